@@ -1,0 +1,8 @@
+//! musclefeas: feasibility analysis of tendon-driven limbs (Valero-Cuevas et al. 2015,
+//! J Biomech 48:2887) as a library and an HTTP service.
+//!
+//! Data flows one way: HTTP (`api`) -> `jobs` -> pure engines (`feasibility`,
+//! `velocity`) -> `store` -> HTTP. The engines never see HTTP or SQL types.
+
+pub mod model;
+pub mod sphere;

@@ -1,0 +1,328 @@
+//! Tendon-driven limb models (../shared/models/FORMAT.md): moment arms R (m x n),
+//! muscle strengths F and the endpoint Jacobian J (6 x m) at one posture.
+
+use nalgebra::{DMatrix, DVector, Vector3};
+use serde_json::{json, Value};
+
+use super::fields::{check_unique, child, parse_json, Invalid, Reader};
+
+/// Largest accepted number of muscles (n).
+pub const MAX_MUSCLES: usize = 2000;
+/// Largest accepted number of degrees of freedom (m).
+pub const MAX_DOFS: usize = 100;
+
+/// One musculotendon actuator.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Muscle {
+    pub name: String,
+    /// Maximal isometric force (N).
+    pub max_isometric_force: f64,
+    /// Dimensionless factor on the maximal force (force-length, pennation); default 1.
+    pub force_scale: f64,
+    /// Resting (optimal) fibre length l_o (m); needed only for velocities.
+    pub optimal_fiber_length: Option<f64>,
+}
+
+impl Muscle {
+    /// F_j = max_isometric_force_j * force_scale_j.
+    pub fn strength(&self) -> f64 {
+        self.max_isometric_force * self.force_scale
+    }
+}
+
+/// A validated limb model.
+#[derive(Debug, Clone, PartialEq)]
+pub struct LimbModel {
+    pub name: String,
+    pub description: Option<String>,
+    pub source: Option<String>,
+    pub dofs: Vec<String>,
+    pub muscles: Vec<Muscle>,
+    /// R, m x n: row i = dof i, column j = muscle j (metres).
+    pub moment_arms: DMatrix<f64>,
+    pub posture_deg: Option<Vec<f64>>,
+    /// J, 6 x m: rows vx vy vz wx wy wz.
+    pub endpoint_jacobian: Option<DMatrix<f64>>,
+}
+
+impl LimbModel {
+    /// Parses and validates a model file, reporting every faulty field.
+    pub fn from_json_bytes(text: &[u8]) -> Result<Self, Invalid> {
+        Self::from_value(&parse_json(text)?)
+    }
+
+    pub fn from_value(v: &Value) -> Result<Self, Invalid> {
+        let mut r = Reader::new();
+        let Some(obj) = r.object(v, "") else {
+            return Err(r.finish(()).unwrap_err());
+        };
+        let name = r.required(obj, "name", "").and_then(|v| r.name(v, "/name"));
+        let description = optional_string(&mut r, obj, "description");
+        let source = optional_string(&mut r, obj, "source");
+
+        let dofs = names_list(&mut r, obj, "dofs", MAX_DOFS, |r, v, p| r.name(v, p));
+        let muscles = names_list(&mut r, obj, "muscles", MAX_MUSCLES, read_muscle);
+        if let Some(ds) = &dofs {
+            let named: Vec<_> = ds
+                .iter()
+                .enumerate()
+                .map(|(i, d)| (format!("/dofs/{i}"), d.clone()))
+                .collect();
+            check_unique(&mut r, &named, "dof");
+        }
+        if let Some(ms) = &muscles {
+            let named: Vec<_> = ms
+                .iter()
+                .enumerate()
+                .map(|(j, m)| (format!("/muscles/{j}/name"), m.name.clone()))
+                .collect();
+            check_unique(&mut r, &named, "muscle");
+        }
+
+        let (mut moment_arms, mut posture_deg, mut endpoint_jacobian) = (None, None, None);
+        if let (Some(ds), Some(ms)) = (&dofs, &muscles) {
+            let (m, n) = (ds.len(), ms.len());
+            moment_arms = r.required(obj, "moment_arms", "").and_then(|v| {
+                r.matrix(v, "/moment_arms", m, n, "one per dof, each with one value per muscle")
+            });
+            if let Some(v) = obj.get("posture_deg").filter(|v| !v.is_null()) {
+                posture_deg = r.vector(v, "/posture_deg", Some(m));
+            }
+            if let Some(v) = obj.get("endpoint_jacobian").filter(|v| !v.is_null()) {
+                endpoint_jacobian = r.matrix(
+                    v,
+                    "/endpoint_jacobian",
+                    6,
+                    m,
+                    "vx vy vz wx wy wz, each with one value per dof",
+                );
+            }
+        }
+        if r.has_errors() {
+            return Err(r.finish(()).unwrap_err());
+        }
+        Ok(LimbModel {
+            name: name.expect("checked"),
+            description,
+            source,
+            dofs: dofs.expect("checked"),
+            muscles: muscles.expect("checked"),
+            moment_arms: moment_arms.expect("checked"),
+            posture_deg,
+            endpoint_jacobian,
+        })
+    }
+
+    pub fn n_dofs(&self) -> usize {
+        self.dofs.len()
+    }
+
+    pub fn n_muscles(&self) -> usize {
+        self.muscles.len()
+    }
+
+    /// F as a vector (N).
+    pub fn strengths(&self) -> DVector<f64> {
+        DVector::from_iterator(self.n_muscles(), self.muscles.iter().map(Muscle::strength))
+    }
+
+    /// R diag(F), m x n: joint torques per unit activation of each muscle.
+    pub fn torque_matrix(&self) -> DMatrix<f64> {
+        let mut a = self.moment_arms.clone();
+        for (j, mus) in self.muscles.iter().enumerate() {
+            a.column_mut(j).scale_mut(mus.strength());
+        }
+        a
+    }
+
+    /// Joint torques J^T [f; 0] needed to hold endpoint force f with zero endpoint moment.
+    pub fn torque_for_force(&self, f: &Vector3<f64>) -> Option<DVector<f64>> {
+        let j = self.endpoint_jacobian.as_ref()?;
+        Some(j.rows(0, 3).transpose() * f)
+    }
+
+    pub fn muscle_index(&self, name: &str) -> Option<usize> {
+        self.muscles.iter().position(|m| m.name == name)
+    }
+
+    pub fn dof_index(&self, name: &str) -> Option<usize> {
+        self.dofs.iter().position(|d| d == name)
+    }
+
+    pub fn muscle_names(&self) -> Vec<String> {
+        self.muscles.iter().map(|m| m.name.clone()).collect()
+    }
+
+    /// The canonical JSON form: fixed key order, defaults filled in, numbers as
+    /// shortest round-trip decimals. Equal models give equal bytes.
+    pub fn to_canonical_json(&self) -> Value {
+        let muscles: Vec<Value> = self
+            .muscles
+            .iter()
+            .map(|m| {
+                let mut o = json!({
+                    "name": m.name,
+                    "max_isometric_force": m.max_isometric_force,
+                    "force_scale": m.force_scale,
+                });
+                if let Some(l) = m.optimal_fiber_length {
+                    o["optimal_fiber_length"] = json!(l);
+                }
+                o
+            })
+            .collect();
+        let mut o = json!({
+            "name": self.name,
+            "dofs": self.dofs,
+            "muscles": muscles,
+            "moment_arms": matrix_rows(&self.moment_arms),
+        });
+        if let Some(d) = &self.description {
+            o["description"] = json!(d);
+        }
+        if let Some(s) = &self.source {
+            o["source"] = json!(s);
+        }
+        if let Some(p) = &self.posture_deg {
+            o["posture_deg"] = json!(p);
+        }
+        if let Some(j) = &self.endpoint_jacobian {
+            o["endpoint_jacobian"] = matrix_rows(j);
+        }
+        o
+    }
+
+    /// Checks that the model can be used for force analyses (it has a Jacobian).
+    pub fn require_jacobian(&self) -> Result<&DMatrix<f64>, Invalid> {
+        self.endpoint_jacobian.as_ref().ok_or_else(|| {
+            Invalid::one(
+                "/endpoint_jacobian",
+                "this analysis needs the model's endpoint_jacobian (6 x m)",
+            )
+        })
+    }
+}
+
+/// A matrix as an array of rows (the file format's layout).
+pub fn matrix_rows(m: &DMatrix<f64>) -> Value {
+    Value::Array(
+        m.row_iter()
+            .map(|r| Value::Array(r.iter().map(|x| json!(x)).collect()))
+            .collect(),
+    )
+}
+
+fn optional_string(r: &mut Reader, obj: &serde_json::Map<String, Value>, key: &str) -> Option<String> {
+    obj.get(key)
+        .filter(|v| !v.is_null())
+        .and_then(|v| r.string(v, &child("", key)))
+}
+
+/// A required, non-empty array of at most `max` items, each read by `item`.
+fn names_list<T>(
+    r: &mut Reader,
+    obj: &serde_json::Map<String, Value>,
+    key: &str,
+    max: usize,
+    item: impl Fn(&mut Reader, &Value, &str) -> Option<T>,
+) -> Option<Vec<T>> {
+    let path = child("", key);
+    let items = r.required(obj, key, "").and_then(|v| r.array(v, &path))?;
+    if items.is_empty() {
+        r.error(path, "expected at least one entry");
+        return None;
+    }
+    if items.len() > max {
+        r.error(
+            path,
+            format!("at most {max} entries are accepted, found {}", items.len()),
+        );
+        return None;
+    }
+    let out: Vec<Option<T>> = items
+        .iter()
+        .enumerate()
+        .map(|(i, v)| item(r, v, &child(&path, i)))
+        .collect();
+    out.into_iter().collect()
+}
+
+fn read_muscle(r: &mut Reader, v: &Value, path: &str) -> Option<Muscle> {
+    let obj = r.object(v, path)?;
+    let name = r
+        .required(obj, "name", path)
+        .and_then(|v| r.name(v, &child(path, "name")));
+    let max_isometric_force = r
+        .required(obj, "max_isometric_force", path)
+        .and_then(|v| r.number_where(v, &child(path, "max_isometric_force"), "> 0", |x| x > 0.0));
+    let force_scale = match obj.get("force_scale").filter(|v| !v.is_null()) {
+        Some(v) => r.number_where(v, &child(path, "force_scale"), ">= 0", |x| x >= 0.0),
+        None => Some(1.0),
+    };
+    let optimal_fiber_length = match obj.get("optimal_fiber_length").filter(|v| !v.is_null()) {
+        Some(v) => Some(r.number_where(
+            v,
+            &child(path, "optimal_fiber_length"),
+            "> 0",
+            |x| x > 0.0,
+        )?),
+        None => None,
+    };
+    Some(Muscle {
+        name: name?,
+        max_isometric_force: max_isometric_force?,
+        force_scale: force_scale?,
+        optimal_fiber_length,
+    })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn tiny() -> Value {
+        json!({
+            "name": "t", "dofs": ["q1", "q2"],
+            "muscles": [{"name": "a", "max_isometric_force": 10.0},
+                        {"name": "b", "max_isometric_force": 20.0, "force_scale": 0.5}],
+            "moment_arms": [[0.01, -0.02], [0.0, 0.03]],
+            "endpoint_jacobian": [[1,0],[0,1],[0,0],[0,0],[0,0],[1,1]]
+        })
+    }
+
+    #[test]
+    fn parses_and_scales_strengths() {
+        let m = LimbModel::from_value(&tiny()).unwrap();
+        assert_eq!(m.strengths().as_slice(), &[10.0, 10.0]);
+        let a = m.torque_matrix();
+        assert_eq!(a[(0, 1)], -0.2);
+    }
+
+    #[test]
+    fn reports_paths_of_all_faults() {
+        let mut v = tiny();
+        v["moment_arms"][1][1] = json!("x");
+        v["muscles"][0]["max_isometric_force"] = json!(-1);
+        v["muscles"][1]["name"] = json!("a");
+        let Invalid(errs) = LimbModel::from_value(&v).unwrap_err();
+        let paths: Vec<_> = errs.iter().map(|e| e.path.as_str()).collect();
+        assert!(paths.contains(&"/moment_arms/1/1"), "{paths:?}");
+        assert!(paths.contains(&"/muscles/0/max_isometric_force"), "{paths:?}");
+        assert!(paths.contains(&"/muscles/1/name"), "{paths:?}");
+    }
+
+    #[test]
+    fn ragged_jacobian_is_named() {
+        let mut v = tiny();
+        v["endpoint_jacobian"][2] = json!([0]);
+        let Invalid(errs) = LimbModel::from_value(&v).unwrap_err();
+        assert_eq!(errs[0].path, "/endpoint_jacobian/2");
+    }
+
+    #[test]
+    fn canonical_form_round_trips() {
+        let m = LimbModel::from_value(&tiny()).unwrap();
+        let again = LimbModel::from_value(&m.to_canonical_json()).unwrap();
+        assert_eq!(m, again);
+    }
+}

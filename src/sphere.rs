@@ -1,0 +1,200 @@
+//! Direction sets on the unit sphere: the spherical Fibonacci lattice, explicit
+//! points, and circles in a plane; latitude/longitude of each direction.
+//!
+//! Convention (in the model's endpoint frame, the frame of J's rows vx vy vz):
+//! latitude is the angle from the x-y plane towards +z, in [-90, 90] degrees;
+//! longitude is measured in the x-y plane from +x towards +y, in (-180, 180].
+
+use nalgebra::Vector3;
+
+use crate::model::fields::{child, Invalid, Reader};
+use serde_json::Value;
+
+/// Largest accepted number of directions in one request.
+pub const MAX_DIRECTIONS: usize = 200_000;
+
+/// An ordered set of unit vectors.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Directions(pub Vec<Vector3<f64>>);
+
+impl Directions {
+    /// The spherical Fibonacci lattice of N points:
+    /// z_i = 1 - (2i + 1)/N, r_i = sqrt(1 - z_i^2), phi_i = i * pi (3 - sqrt 5),
+    /// d_i = (r_i cos phi_i, r_i sin phi_i, z_i) for i = 0..N-1.
+    /// Each point covers an equal area 4 pi / N; the set is deterministic.
+    pub fn fibonacci(n: usize) -> Self {
+        let golden = std::f64::consts::PI * (3.0 - 5f64.sqrt());
+        Directions(
+            (0..n)
+                .map(|i| {
+                    let z = 1.0 - (2.0 * i as f64 + 1.0) / n as f64;
+                    let r = (1.0 - z * z).max(0.0).sqrt();
+                    let phi = golden * i as f64;
+                    Vector3::new(r * phi.cos(), r * phi.sin(), z)
+                })
+                .collect(),
+        )
+    }
+
+    /// N directions evenly spaced on the great circle orthogonal to `normal`,
+    /// starting at the basis vector u (see `plane_basis`) and turning towards v.
+    pub fn circle(n: usize, normal: &Vector3<f64>) -> Self {
+        let (u, v) = plane_basis(normal);
+        Directions(
+            (0..n)
+                .map(|k| {
+                    let t = 2.0 * std::f64::consts::PI * k as f64 / n as f64;
+                    u * t.cos() + v * t.sin()
+                })
+                .collect(),
+        )
+    }
+
+    pub fn len(&self) -> usize {
+        self.0.len()
+    }
+
+    pub fn is_empty(&self) -> bool {
+        self.0.is_empty()
+    }
+
+    /// (latitude, longitude) in degrees of each direction.
+    pub fn lat_lon_deg(&self) -> (Vec<f64>, Vec<f64>) {
+        self.0.iter().map(lat_lon_deg).unzip()
+    }
+
+    pub fn as_arrays(&self) -> Vec<[f64; 3]> {
+        self.0.iter().map(|d| [d.x, d.y, d.z]).collect()
+    }
+
+    /// Reads the API's `directions` object at `path`: `{"fibonacci": N}`,
+    /// `{"points": [[x,y,z], ...]}` or `{"circle": {"count": N, "normal": [x,y,z]}}`.
+    pub fn from_value(v: &Value, path: &str) -> Result<Self, Invalid> {
+        let mut r = Reader::new();
+        let dirs = read_directions(&mut r, v, path);
+        r.finish(())?;
+        Ok(dirs.expect("no error recorded"))
+    }
+}
+
+fn read_directions(r: &mut Reader, v: &Value, path: &str) -> Option<Directions> {
+    let obj = r.object(v, path)?;
+    let keys: Vec<&str> = ["fibonacci", "points", "circle"]
+        .into_iter()
+        .filter(|k| obj.contains_key(*k))
+        .collect();
+    if keys.len() != 1 {
+        r.error(
+            path,
+            "expected exactly one of \"fibonacci\", \"points\" or \"circle\"",
+        );
+        return None;
+    }
+    let max = MAX_DIRECTIONS as u64;
+    match keys[0] {
+        "fibonacci" => {
+            let n = r.count(&obj["fibonacci"], &child(path, "fibonacci"), 1, max)?;
+            Some(Directions::fibonacci(n))
+        }
+        "points" => {
+            let p = child(path, "points");
+            let items = r.array(&obj["points"], &p)?;
+            if items.is_empty() || items.len() > MAX_DIRECTIONS {
+                r.error(
+                    &p,
+                    format!("expected 1 to {MAX_DIRECTIONS} points, found {}", items.len()),
+                );
+                return None;
+            }
+            let mut out = Vec::with_capacity(items.len());
+            for (k, item) in items.iter().enumerate() {
+                if let Some(d) = unit_vector(r, item, &child(&p, k)) {
+                    out.push(d);
+                }
+            }
+            (out.len() == items.len()).then_some(Directions(out))
+        }
+        _ => {
+            let p = child(path, "circle");
+            let c = r.object(&obj["circle"], &p)?;
+            let n = r
+                .required(c, "count", &p)
+                .and_then(|v| r.count(v, &child(&p, "count"), 1, max));
+            let normal = r
+                .required(c, "normal", &p)
+                .and_then(|v| unit_vector(r, v, &child(&p, "normal")));
+            Some(Directions::circle(n?, &normal?))
+        }
+    }
+}
+
+/// A 3-vector of finite numbers, normalised; zero length is an error.
+fn unit_vector(r: &mut Reader, v: &Value, path: &str) -> Option<Vector3<f64>> {
+    let xs = r.vector(v, path, Some(3))?;
+    let d = Vector3::new(xs[0], xs[1], xs[2]);
+    let norm = d.norm();
+    if !(norm > 1e-12) || !norm.is_finite() {
+        r.error(path, "expected a non-zero finite 3-vector");
+        return None;
+    }
+    Some(d / norm)
+}
+
+/// Latitude and longitude (degrees) of a unit vector; see the module convention.
+pub fn lat_lon_deg(d: &Vector3<f64>) -> (f64, f64) {
+    let lat = d.z.clamp(-1.0, 1.0).asin().to_degrees();
+    let lon = d.y.atan2(d.x).to_degrees();
+    (lat, lon)
+}
+
+/// An orthonormal basis (u, v) of the plane orthogonal to `normal`, with
+/// u x v = normal/|normal|. u is the projection of the coordinate axis least
+/// aligned with the normal, so the basis is deterministic.
+pub fn plane_basis(normal: &Vector3<f64>) -> (Vector3<f64>, Vector3<f64>) {
+    let n = normal.normalize();
+    let axis = [Vector3::x(), Vector3::y(), Vector3::z()]
+        .into_iter()
+        .min_by(|a, b| a.dot(&n).abs().total_cmp(&b.dot(&n).abs()))
+        .expect("three axes");
+    let u = (axis - n * axis.dot(&n)).normalize();
+    let v = n.cross(&u);
+    (u, v)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use serde_json::json;
+
+    #[test]
+    fn fibonacci_points_are_unit_and_balanced() {
+        let d = Directions::fibonacci(1000);
+        assert!(d.0.iter().all(|v| (v.norm() - 1.0).abs() < 1e-12));
+        let mean: Vector3<f64> = d.0.iter().sum::<Vector3<f64>>() / 1000.0;
+        assert!(mean.norm() < 1e-3, "lattice centroid {mean}");
+    }
+
+    #[test]
+    fn lat_lon_of_axes() {
+        assert_eq!(lat_lon_deg(&Vector3::z()), (90.0, 0.0));
+        assert_eq!(lat_lon_deg(&Vector3::y()), (0.0, 90.0));
+        assert_eq!(lat_lon_deg(&-Vector3::x()), (0.0, 180.0));
+    }
+
+    #[test]
+    fn circle_lies_in_plane() {
+        let n = Vector3::new(0.0, 1.0, 1.0);
+        let d = Directions::circle(12, &n);
+        assert!(d.0.iter().all(|v| v.dot(&n).abs() < 1e-12 && (v.norm() - 1.0).abs() < 1e-12));
+    }
+
+    #[test]
+    fn bad_points_are_named() {
+        let err = Directions::from_value(&json!({"points": [[1,0,0],[0,0,0],[1,2]]}), "/directions")
+            .unwrap_err();
+        let paths: Vec<_> = err.0.iter().map(|e| e.path.as_str()).collect();
+        assert_eq!(paths, ["/directions/points/1", "/directions/points/2"]);
+        let err = Directions::from_value(&json!({"fibonacci": -5}), "/directions").unwrap_err();
+        assert_eq!(err.0[0].path, "/directions/fibonacci");
+    }
+}
