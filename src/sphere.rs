@@ -7,7 +7,7 @@
 
 use nalgebra::Vector3;
 
-use crate::model::fields::{child, Invalid, Reader};
+use crate::model::fields::{Invalid, Reader, child};
 use serde_json::Value;
 
 /// Largest accepted number of directions in one request.
@@ -102,7 +102,10 @@ fn read_directions(r: &mut Reader, v: &Value, path: &str) -> Option<Directions> 
             if items.is_empty() || items.len() > MAX_DIRECTIONS {
                 r.error(
                     &p,
-                    format!("expected 1 to {MAX_DIRECTIONS} points, found {}", items.len()),
+                    format!(
+                        "expected 1 to {MAX_DIRECTIONS} points, found {}",
+                        items.len()
+                    ),
                 );
                 return None;
             }
@@ -144,7 +147,7 @@ fn unit_vector(r: &mut Reader, v: &Value, path: &str) -> Option<Vector3<f64>> {
 pub fn lat_lon_deg(d: &Vector3<f64>) -> (f64, f64) {
     let lat = d.z.clamp(-1.0, 1.0).asin().to_degrees();
     let lon = d.y.atan2(d.x).to_degrees();
-    (lat, lon)
+    (lat, if lon <= -180.0 { lon + 360.0 } else { lon })
 }
 
 /// An orthonormal basis (u, v) of the plane orthogonal to `normal`, with
@@ -176,22 +179,28 @@ mod tests {
 
     #[test]
     fn lat_lon_of_axes() {
-        assert_eq!(lat_lon_deg(&Vector3::z()), (90.0, 0.0));
-        assert_eq!(lat_lon_deg(&Vector3::y()), (0.0, 90.0));
-        assert_eq!(lat_lon_deg(&-Vector3::x()), (0.0, 180.0));
+        let close =
+            |a: (f64, f64), b: (f64, f64)| (a.0 - b.0).abs() < 1e-12 && (a.1 - b.1).abs() < 1e-12;
+        assert!(close(lat_lon_deg(&Vector3::z()), (90.0, 0.0)));
+        assert!(close(lat_lon_deg(&Vector3::y()), (0.0, 90.0)));
+        assert!(close(lat_lon_deg(&-Vector3::x()), (0.0, 180.0)));
     }
 
     #[test]
     fn circle_lies_in_plane() {
         let n = Vector3::new(0.0, 1.0, 1.0);
         let d = Directions::circle(12, &n);
-        assert!(d.0.iter().all(|v| v.dot(&n).abs() < 1e-12 && (v.norm() - 1.0).abs() < 1e-12));
+        assert!(
+            d.0.iter()
+                .all(|v| v.dot(&n).abs() < 1e-12 && (v.norm() - 1.0).abs() < 1e-12)
+        );
     }
 
     #[test]
     fn bad_points_are_named() {
-        let err = Directions::from_value(&json!({"points": [[1,0,0],[0,0,0],[1,2]]}), "/directions")
-            .unwrap_err();
+        let err =
+            Directions::from_value(&json!({"points": [[1,0,0],[0,0,0],[1,2]]}), "/directions")
+                .unwrap_err();
         let paths: Vec<_> = err.0.iter().map(|e| e.path.as_str()).collect();
         assert_eq!(paths, ["/directions/points/1", "/directions/points/2"]);
         let err = Directions::from_value(&json!({"fibonacci": -5}), "/directions").unwrap_err();

@@ -2,9 +2,9 @@
 //! muscle strengths F and the endpoint Jacobian J (6 x m) at one posture.
 
 use nalgebra::{DMatrix, DVector, Vector3};
-use serde_json::{json, Value};
+use serde_json::{Value, json};
 
-use super::fields::{check_unique, child, parse_json, Invalid, Reader};
+use super::fields::{Invalid, Reader, check_unique, child, parse_json};
 
 /// Largest accepted number of muscles (n).
 pub const MAX_MUSCLES: usize = 2000;
@@ -60,21 +60,24 @@ impl LimbModel {
         let description = optional_string(&mut r, obj, "description");
         let source = optional_string(&mut r, obj, "source");
 
+        // Entries that failed are None; the counts still fix the matrix shapes.
         let dofs = names_list(&mut r, obj, "dofs", MAX_DOFS, |r, v, p| r.name(v, p));
         let muscles = names_list(&mut r, obj, "muscles", MAX_MUSCLES, read_muscle);
         if let Some(ds) = &dofs {
-            let named: Vec<_> = ds
-                .iter()
-                .enumerate()
-                .map(|(i, d)| (format!("/dofs/{i}"), d.clone()))
+            let named: Vec<_> = (ds.iter().enumerate())
+                .filter_map(|(i, d)| Some((format!("/dofs/{i}"), d.clone()?)))
                 .collect();
             check_unique(&mut r, &named, "dof");
         }
-        if let Some(ms) = &muscles {
-            let named: Vec<_> = ms
-                .iter()
-                .enumerate()
-                .map(|(j, m)| (format!("/muscles/{j}/name"), m.name.clone()))
+        if let Some(Value::Array(ms)) = obj.get("muscles") {
+            // Raw names, so a muscle with another faulty field still counts.
+            let named: Vec<_> = (ms.iter().enumerate())
+                .filter_map(|(j, m)| {
+                    Some((
+                        format!("/muscles/{j}/name"),
+                        m.get("name")?.as_str()?.to_string(),
+                    ))
+                })
                 .collect();
             check_unique(&mut r, &named, "muscle");
         }
@@ -83,7 +86,13 @@ impl LimbModel {
         if let (Some(ds), Some(ms)) = (&dofs, &muscles) {
             let (m, n) = (ds.len(), ms.len());
             moment_arms = r.required(obj, "moment_arms", "").and_then(|v| {
-                r.matrix(v, "/moment_arms", m, n, "one per dof, each with one value per muscle")
+                r.matrix(
+                    v,
+                    "/moment_arms",
+                    m,
+                    n,
+                    "one per dof, each with one value per muscle",
+                )
             });
             if let Some(v) = obj.get("posture_deg").filter(|v| !v.is_null()) {
                 posture_deg = r.vector(v, "/posture_deg", Some(m));
@@ -105,8 +114,8 @@ impl LimbModel {
             name: name.expect("checked"),
             description,
             source,
-            dofs: dofs.expect("checked"),
-            muscles: muscles.expect("checked"),
+            dofs: dofs.into_iter().flatten().flatten().collect(),
+            muscles: muscles.into_iter().flatten().flatten().collect(),
             moment_arms: moment_arms.expect("checked"),
             posture_deg,
             endpoint_jacobian,
@@ -212,20 +221,25 @@ pub fn matrix_rows(m: &DMatrix<f64>) -> Value {
     )
 }
 
-fn optional_string(r: &mut Reader, obj: &serde_json::Map<String, Value>, key: &str) -> Option<String> {
+fn optional_string(
+    r: &mut Reader,
+    obj: &serde_json::Map<String, Value>,
+    key: &str,
+) -> Option<String> {
     obj.get(key)
         .filter(|v| !v.is_null())
         .and_then(|v| r.string(v, &child("", key)))
 }
 
-/// A required, non-empty array of at most `max` items, each read by `item`.
+/// A required, non-empty array of at most `max` items, each read by `item`
+/// (None where an item was invalid).
 fn names_list<T>(
     r: &mut Reader,
     obj: &serde_json::Map<String, Value>,
     key: &str,
     max: usize,
     item: impl Fn(&mut Reader, &Value, &str) -> Option<T>,
-) -> Option<Vec<T>> {
+) -> Option<Vec<Option<T>>> {
     let path = child("", key);
     let items = r.required(obj, key, "").and_then(|v| r.array(v, &path))?;
     if items.is_empty() {
@@ -239,12 +253,11 @@ fn names_list<T>(
         );
         return None;
     }
-    let out: Vec<Option<T>> = items
-        .iter()
-        .enumerate()
-        .map(|(i, v)| item(r, v, &child(&path, i)))
-        .collect();
-    out.into_iter().collect()
+    Some(
+        (items.iter().enumerate())
+            .map(|(i, v)| item(r, v, &child(&path, i)))
+            .collect(),
+    )
 }
 
 fn read_muscle(r: &mut Reader, v: &Value, path: &str) -> Option<Muscle> {
@@ -260,12 +273,9 @@ fn read_muscle(r: &mut Reader, v: &Value, path: &str) -> Option<Muscle> {
         None => Some(1.0),
     };
     let optimal_fiber_length = match obj.get("optimal_fiber_length").filter(|v| !v.is_null()) {
-        Some(v) => Some(r.number_where(
-            v,
-            &child(path, "optimal_fiber_length"),
-            "> 0",
-            |x| x > 0.0,
-        )?),
+        Some(v) => {
+            Some(r.number_where(v, &child(path, "optimal_fiber_length"), "> 0", |x| x > 0.0)?)
+        }
         None => None,
     };
     Some(Muscle {
@@ -307,7 +317,10 @@ mod tests {
         let Invalid(errs) = LimbModel::from_value(&v).unwrap_err();
         let paths: Vec<_> = errs.iter().map(|e| e.path.as_str()).collect();
         assert!(paths.contains(&"/moment_arms/1/1"), "{paths:?}");
-        assert!(paths.contains(&"/muscles/0/max_isometric_force"), "{paths:?}");
+        assert!(
+            paths.contains(&"/muscles/0/max_isometric_force"),
+            "{paths:?}"
+        );
         assert!(paths.contains(&"/muscles/1/name"), "{paths:?}");
     }
 

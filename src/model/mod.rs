@@ -5,7 +5,7 @@ pub mod limb;
 pub mod motion;
 
 pub use fields::{FieldError, Invalid};
-pub use limb::{LimbModel, Muscle, MAX_DOFS, MAX_MUSCLES};
+pub use limb::{LimbModel, MAX_DOFS, MAX_MUSCLES, Muscle};
 pub use motion::Motion;
 
 use serde_json::Value;
@@ -71,7 +71,8 @@ mod tests {
 
     #[test]
     fn canonical_ignores_order_whitespace_and_number_spelling() {
-        let a: Value = serde_json::from_str(r#"{"b": [1, 2.50], "a": {"y": 1e0, "x": null}}"#).unwrap();
+        let a: Value =
+            serde_json::from_str(r#"{"b": [1, 2.50], "a": {"y": 1e0, "x": null}}"#).unwrap();
         let b: Value = serde_json::from_str(r#"{"a":{"x":null,"y":1.0},"b":[1.0,2.5]}"#).unwrap();
         assert_eq!(canonical_bytes(&a), canonical_bytes(&b));
         assert_ne!(content_hash(&a), content_hash(&json!({"a": 1})));
