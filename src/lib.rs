@@ -4,5 +4,7 @@
 //! Data flows one way: HTTP (`api`) -> `jobs` -> pure engines (`feasibility`,
 //! `velocity`) -> `store` -> HTTP. The engines never see HTTP or SQL types.
 
+pub mod control;
+pub mod lp;
 pub mod model;
 pub mod sphere;

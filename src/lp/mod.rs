@@ -1,0 +1,86 @@
+//! Linear programs in the one form every analysis here needs:
+//!
+//! minimise cost^T x  subject to  A x = b,  lower <= x <= upper,
+//!
+//! with few equality rows (the dofs), box bounds (activations) and, in sweeps,
+//! only b or the cost changing from one LP to the next. `LpSolver` is the one
+//! interface; `clarabel` is the reference backend, `simplex` the fast one.
+
+pub mod clarabel;
+
+use nalgebra::DMatrix;
+
+/// One LP: min cost^T x s.t. A x = b, lower <= x <= upper (upper may be +inf).
+#[derive(Debug, Clone, Copy)]
+pub struct BoxLp<'a> {
+    pub a: &'a DMatrix<f64>,
+    pub b: &'a [f64],
+    pub cost: &'a [f64],
+    pub lower: &'a [f64],
+    pub upper: &'a [f64],
+}
+
+/// How an LP ended when the solver finished normally.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum LpStatus {
+    /// An optimum was found and written to the caller's `x`.
+    Optimal { objective: f64 },
+    /// No x satisfies the constraints.
+    Infeasible,
+    /// The objective is unbounded below.
+    Unbounded,
+}
+
+/// The solver could not decide the LP; the result must not be trusted.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+pub enum LpError {
+    #[error("LP solver did not converge: {0}")]
+    NotConverged(String),
+    #[error("LP has inconsistent dimensions: {0}")]
+    Dimensions(String),
+}
+
+/// A reusable LP solver. `slot` names the LP's role within a sweep (e.g. "upper
+/// bound of muscle 7 at alpha 0.9"); a warm-starting solver keeps per-slot state
+/// so that the next LP in the same slot starts from the last one's basis.
+/// Solvers without warm starts ignore it.
+pub trait LpSolver: Send {
+    /// Solves `lp`, writing the optimal x into `x` (length = columns of A).
+    fn solve(&mut self, slot: usize, lp: &BoxLp<'_>, x: &mut [f64]) -> Result<LpStatus, LpError>;
+
+    /// Name and settings, for provenance.
+    fn describe(&self) -> serde_json::Value;
+}
+
+impl BoxLp<'_> {
+    /// Checks dimensions once, so backends can index without surprises.
+    pub fn check(&self) -> Result<(), LpError> {
+        let (m, n) = self.a.shape();
+        let ok = self.b.len() == m
+            && self.cost.len() == n
+            && self.lower.len() == n
+            && self.upper.len() == n;
+        if ok {
+            Ok(())
+        } else {
+            Err(LpError::Dimensions(format!(
+                "A is {m}x{n}, b {}, cost {}, lower {}, upper {}",
+                self.b.len(),
+                self.cost.len(),
+                self.lower.len(),
+                self.upper.len()
+            )))
+        }
+    }
+
+    /// Largest violation of A x = b and of the bounds, for checking solutions.
+    pub fn violation(&self, x: &[f64]) -> f64 {
+        let xv = nalgebra::DVector::from_column_slice(x);
+        let r = self.a * &xv - nalgebra::DVector::from_column_slice(self.b);
+        let eq = r.amax();
+        let bounds = (0..x.len())
+            .map(|i| (self.lower[i] - x[i]).max(x[i] - self.upper[i]).max(0.0))
+            .fold(0.0, f64::max);
+        eq.max(bounds)
+    }
+}
