@@ -5,6 +5,7 @@
 //! `velocity`) -> `store` -> HTTP. The engines never see HTTP or SQL types.
 
 pub mod control;
+pub mod feasibility;
 pub mod lp;
 pub mod model;
 pub mod sphere;

@@ -1,0 +1,107 @@
+//! The static force task of one limb: R F a = J^T [f; 0], lo <= a <= hi.
+
+use std::collections::BTreeMap;
+
+use nalgebra::{DMatrix, DVector, Vector3};
+use serde_json::{Value, json};
+
+use crate::model::LimbModel;
+use crate::model::fields::{Invalid, Reader, child};
+
+/// Per-muscle activation limits [lo, hi] within [0, 1] (default [0, 1]):
+/// `[0, 0]` models a lost muscle, `[0.6, 1]` a hypertonic floor, `[0, 0.5]` weakness.
+#[derive(Debug, Clone, Default, PartialEq)]
+pub struct ActivationLimits(pub BTreeMap<String, (f64, f64)>);
+
+impl ActivationLimits {
+    /// Reads `{"sol": [0, 0], ...}` at `path`, checking names against the model.
+    pub fn from_value(v: &Value, path: &str, model: &LimbModel) -> Result<Self, Invalid> {
+        let mut r = Reader::new();
+        let mut out = BTreeMap::new();
+        if let Some(obj) = r.object(v, path) {
+            for (name, lim) in obj {
+                let p = child(path, name);
+                if model.muscle_index(name).is_none() {
+                    r.error(&p, format!("unknown muscle {name:?}"));
+                    continue;
+                }
+                let Some(x) = r.vector(lim, &p, Some(2)) else {
+                    continue;
+                };
+                if !(0.0 <= x[0] && x[0] <= x[1] && x[1] <= 1.0) {
+                    r.error(
+                        &p,
+                        format!(
+                            "expected [lo, hi] with 0 <= lo <= hi <= 1, found [{}, {}]",
+                            x[0], x[1]
+                        ),
+                    );
+                    continue;
+                }
+                out.insert(name.clone(), (x[0], x[1]));
+            }
+        }
+        r.finish(ActivationLimits(out))
+    }
+
+    /// The canonical form (sorted names; empty when no limits).
+    pub fn canonical(&self) -> Value {
+        Value::Object(
+            self.0
+                .iter()
+                .map(|(k, (lo, hi))| (k.clone(), json!([lo, hi])))
+                .collect(),
+        )
+    }
+}
+
+/// A limb prepared for force analyses.
+#[derive(Debug, Clone)]
+pub struct ForceProblem {
+    /// A = R diag(F), m x n: joint torque per unit activation.
+    pub a: DMatrix<f64>,
+    /// J_v^T, m x 3: joint torque per unit endpoint force (zero endpoint moment).
+    pub jv_t: DMatrix<f64>,
+    pub lower: Vec<f64>,
+    pub upper: Vec<f64>,
+    pub muscles: Vec<String>,
+}
+
+impl ForceProblem {
+    pub fn new(model: &LimbModel, limits: &ActivationLimits) -> Result<Self, Invalid> {
+        let j = model.require_jacobian()?;
+        let n = model.n_muscles();
+        let (mut lower, mut upper) = (vec![0.0; n], vec![1.0; n]);
+        for (name, &(lo, hi)) in &limits.0 {
+            let i = model
+                .muscle_index(name)
+                .ok_or_else(|| Invalid::one(child("/activation_limits", name), "unknown muscle"))?;
+            lower[i] = lo;
+            upper[i] = hi;
+        }
+        Ok(ForceProblem {
+            a: model.torque_matrix(),
+            jv_t: j.rows(0, 3).transpose(),
+            lower,
+            upper,
+            muscles: model.muscle_names(),
+        })
+    }
+
+    pub fn n_dofs(&self) -> usize {
+        self.a.nrows()
+    }
+
+    pub fn n_muscles(&self) -> usize {
+        self.a.ncols()
+    }
+
+    /// tau_d = J_v^T d: the joint torques that hold a unit force along d.
+    pub fn tau(&self, d: &Vector3<f64>) -> DVector<f64> {
+        &self.jv_t * d
+    }
+
+    pub fn muscle_index(&self, name: &str) -> Option<usize> {
+        self.muscles.iter().position(|m| m == name)
+    }
+}

@@ -1,0 +1,345 @@
+//! Force vectormaps: per direction d the maximal force c(d) and, for each alpha
+//! and muscle, the range of that muscle's activation over every activation that
+//! produces alpha c(d) d.
+//!
+//! Max force:   c(d) = max c  s.t.  A a - c tau_d = 0,  lo <= a <= hi,  c >= 0.
+//! Bounds:      min / max a_j  s.t.  A a = alpha (1 - ALPHA_BACKOFF) c(d) tau_d,  lo <= a <= hi.
+//! (A = R diag(F), tau_d = J_v^T d.)
+
+use nalgebra::{DMatrix, DVector, Vector3};
+use rayon::prelude::*;
+
+use super::problem::ForceProblem;
+use crate::control::{Cancelled, Control};
+use crate::lp::{BoxLp, LpError, LpSolver, LpStatus};
+use crate::sphere::Directions;
+
+/// At alpha = 1 the bound LPs' feasible set is the optimal face of the max-force
+/// LP and has no interior; solving at (1 - 1e-9) alpha c keeps a rounding error
+/// in c from emptying it. The effect on any bound is below 1e-7 for slopes < 100.
+pub const ALPHA_BACKOFF: f64 = 1e-9;
+
+/// Why a direction has no numbers.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, serde::Serialize)]
+#[serde(rename_all = "snake_case")]
+pub enum DirectionStatus {
+    Ok,
+    /// No activation within the limits holds even zero force (e.g. floors).
+    Infeasible,
+    /// J_v^T d = 0: the structure, not the muscles, carries forces along d.
+    Unbounded,
+    /// A solver did not converge even after its fallback.
+    Failed,
+}
+
+/// Parameters of a sweep: which alphas and which muscles get bounds.
+#[derive(Debug, Clone, PartialEq)]
+pub struct SweepSpec {
+    pub alphas: Vec<f64>,
+    /// Indices of the muscles whose bounds are computed.
+    pub muscles: Vec<usize>,
+}
+
+/// A whole vectormap, laid out for cheap narrowing by muscle and alpha.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Vectormap {
+    pub directions: Directions,
+    /// c(d_k) in newtons (NaN where the status is not Ok).
+    pub max_force: Vec<f64>,
+    /// One maximising activation per direction, row k = direction k (n columns).
+    pub activation_at_max: DMatrix<f64>,
+    pub status: Vec<DirectionStatus>,
+    pub alphas: Vec<f64>,
+    /// Names of the muscles in `lower`/`upper`, in order.
+    pub muscles: Vec<String>,
+    /// lower[(mi * n_alphas + ai) * n_dirs + k]: min activation of muscle mi at alpha ai, direction k.
+    pub lower: Vec<f64>,
+    /// Same layout as `lower`, the maximum.
+    pub upper: Vec<f64>,
+    /// Number of LPs solved.
+    pub lp_count: u64,
+}
+
+impl Vectormap {
+    pub fn n_dirs(&self) -> usize {
+        self.max_force.len()
+    }
+
+    /// The bound series of muscle `mi` at alpha `ai` (one value per direction).
+    pub fn bound(&self, upper: bool, mi: usize, ai: usize) -> &[f64] {
+        let n = self.n_dirs();
+        let start = (mi * self.alphas.len() + ai) * n;
+        let v = if upper { &self.upper } else { &self.lower };
+        &v[start..start + n]
+    }
+
+    /// Widest alpha = 1 range over the bounded muscles per direction, i.e. how far
+    /// the activation at maximal force is from unique (NaN if alpha 1 is absent).
+    pub fn width_at_max(&self) -> Vec<f64> {
+        let Some(ai) = self.alphas.iter().position(|&a| a == 1.0) else {
+            return vec![f64::NAN; self.n_dirs()];
+        };
+        (0..self.n_dirs())
+            .map(|k| {
+                (0..self.muscles.len())
+                    .map(|mi| self.bound(true, mi, ai)[k] - self.bound(false, mi, ai)[k])
+                    .fold(0.0, f64::max)
+            })
+            .collect()
+    }
+}
+
+/// Scratch space of one worker, so the per-direction loop does not allocate.
+pub struct Workspace {
+    /// [A | -tau_d], m x (n + 1).
+    aug: DMatrix<f64>,
+    lower_aug: Vec<f64>,
+    upper_aug: Vec<f64>,
+    cost_max: Vec<f64>,
+    x_aug: Vec<f64>,
+    x: Vec<f64>,
+    b: Vec<f64>,
+    zeros: Vec<f64>,
+    cost: Vec<f64>,
+}
+
+impl Workspace {
+    pub fn new(p: &ForceProblem) -> Self {
+        let (m, n) = p.a.shape();
+        let mut aug = DMatrix::zeros(m, n + 1);
+        aug.columns_mut(0, n).copy_from(&p.a);
+        let mut lower_aug = p.lower.clone();
+        lower_aug.push(0.0);
+        let mut upper_aug = p.upper.clone();
+        upper_aug.push(f64::INFINITY);
+        let mut cost_max = vec![0.0; n + 1];
+        cost_max[n] = -1.0;
+        Workspace {
+            aug,
+            lower_aug,
+            upper_aug,
+            cost_max,
+            x_aug: vec![0.0; n + 1],
+            x: vec![0.0; n],
+            b: vec![0.0; m],
+            zeros: vec![0.0; m],
+            cost: vec![0.0; n],
+        }
+    }
+}
+
+/// Outcome of the max-force LP in one direction.
+#[derive(Debug, Clone, PartialEq)]
+pub enum MaxForce {
+    /// c(d) and one maximising activation.
+    Ok {
+        force: f64,
+        activation: Vec<f64>,
+    },
+    Infeasible,
+    Unbounded,
+}
+
+/// Slot numbers of the LPs of one direction (for warm-starting solvers).
+fn bound_slot(ai: usize, mi: usize, n_sel: usize, upper: bool) -> usize {
+    1 + 2 * (ai * n_sel + mi) + usize::from(upper)
+}
+
+/// c(d) = max c s.t. A a = c tau_d, lo <= a <= hi, c >= 0, with tau_d = J_v^T d.
+pub fn max_force(
+    p: &ForceProblem,
+    tau: &DVector<f64>,
+    solver: &mut dyn LpSolver,
+    ws: &mut Workspace,
+) -> Result<MaxForce, LpError> {
+    let n = p.n_muscles();
+    if tau.amax() <= 1e-12 * p.jv_t.amax().max(f64::MIN_POSITIVE) {
+        return Ok(MaxForce::Unbounded);
+    }
+    for (dst, t) in ws.aug.column_mut(n).iter_mut().zip(tau.iter()) {
+        *dst = -t;
+    }
+    let lp = BoxLp {
+        a: &ws.aug,
+        b: &ws.zeros,
+        cost: &ws.cost_max,
+        lower: &ws.lower_aug,
+        upper: &ws.upper_aug,
+    };
+    match solver.solve(0, &lp, &mut ws.x_aug)? {
+        LpStatus::Optimal { .. } => {
+            let force = ws.x_aug[n].max(0.0);
+            Ok(MaxForce::Ok {
+                force,
+                activation: ws.x_aug[..n].to_vec(),
+            })
+        }
+        LpStatus::Infeasible => Ok(MaxForce::Infeasible),
+        LpStatus::Unbounded => Ok(MaxForce::Unbounded),
+    }
+}
+
+/// min (upper = false) or max (upper = true) of a_j over A a = alpha (1 - ALPHA_BACKOFF) c tau_d.
+/// None when that set is empty (possible only through solver round-off).
+#[allow(clippy::too_many_arguments)]
+pub fn activation_bound(
+    p: &ForceProblem,
+    tau: &DVector<f64>,
+    force: f64,
+    alpha: f64,
+    j: usize,
+    upper: bool,
+    slot: usize,
+    solver: &mut dyn LpSolver,
+    ws: &mut Workspace,
+) -> Result<Option<f64>, LpError> {
+    let scale = alpha * (1.0 - ALPHA_BACKOFF) * force;
+    for (b, t) in ws.b.iter_mut().zip(tau.iter()) {
+        *b = scale * t;
+    }
+    ws.cost.fill(0.0);
+    ws.cost[j] = if upper { -1.0 } else { 1.0 };
+    let lp = BoxLp {
+        a: &p.a,
+        b: &ws.b,
+        cost: &ws.cost,
+        lower: &p.lower,
+        upper: &p.upper,
+    };
+    match solver.solve(slot, &lp, &mut ws.x)? {
+        LpStatus::Optimal { .. } => Ok(Some(ws.x[j].clamp(p.lower[j], p.upper[j]))),
+        LpStatus::Infeasible | LpStatus::Unbounded => Ok(None),
+    }
+}
+
+/// Everything computed for one direction.
+struct DirectionOutput {
+    status: DirectionStatus,
+    force: f64,
+    activation: Vec<f64>,
+    /// [ai][mi] -> (lower, upper)
+    bounds: Vec<(f64, f64)>,
+    lps: u64,
+}
+
+fn solve_direction(
+    p: &ForceProblem,
+    d: &Vector3<f64>,
+    spec: &SweepSpec,
+    solver: &mut dyn LpSolver,
+    ws: &mut Workspace,
+) -> DirectionOutput {
+    let n = p.n_muscles();
+    let n_b = spec.alphas.len() * spec.muscles.len();
+    let failed = |status, lps| DirectionOutput {
+        status,
+        force: f64::NAN,
+        activation: vec![f64::NAN; n],
+        bounds: vec![(f64::NAN, f64::NAN); n_b],
+        lps,
+    };
+    let tau = p.tau(d);
+    let (force, activation) = match max_force(p, &tau, solver, ws) {
+        Ok(MaxForce::Ok { force, activation }) => (force, activation),
+        Ok(MaxForce::Infeasible) => return failed(DirectionStatus::Infeasible, 1),
+        Ok(MaxForce::Unbounded) => return failed(DirectionStatus::Unbounded, 1),
+        Err(_) => return failed(DirectionStatus::Failed, 1),
+    };
+    let mut bounds = Vec::with_capacity(n_b);
+    let mut lps = 1;
+    let mut status = DirectionStatus::Ok;
+    for (ai, &alpha) in spec.alphas.iter().enumerate() {
+        for (mi, &j) in spec.muscles.iter().enumerate() {
+            let mut pair = [f64::NAN; 2];
+            for (k, upper) in [false, true].into_iter().enumerate() {
+                let slot = bound_slot(ai, mi, spec.muscles.len(), upper);
+                lps += 1;
+                match activation_bound(p, &tau, force, alpha, j, upper, slot, solver, ws) {
+                    Ok(Some(v)) => pair[k] = v,
+                    // An empty set here can only be round-off in c: report, don't guess.
+                    Ok(None) | Err(_) => status = DirectionStatus::Failed,
+                }
+            }
+            bounds.push((pair[0], pair[1]));
+        }
+    }
+    DirectionOutput {
+        status,
+        force,
+        activation,
+        bounds,
+        lps,
+    }
+}
+
+/// Visiting order of a sweep and its split into chunks, each solved by one
+/// solver in order (so warm starts see neighbouring directions).
+pub fn sweep_chunks(dirs: &Directions) -> Vec<Vec<usize>> {
+    let order: Vec<usize> = (0..dirs.len()).collect();
+    let threads = rayon::current_num_threads().max(1);
+    // Several chunks per thread for load balance; each long enough to stay coherent.
+    let chunk = dirs.len().div_ceil(threads * 4).max(16);
+    order.chunks(chunk).map(<[usize]>::to_vec).collect()
+}
+
+/// Computes a vectormap over `dirs`, in parallel over coherent chunks, each with
+/// its own solver from `make_solver`. Results are in the caller's direction order
+/// and do not depend on the thread count. Advances `control` by one per direction
+/// (the caller sets the total).
+pub fn vectormap(
+    p: &ForceProblem,
+    dirs: &Directions,
+    spec: &SweepSpec,
+    make_solver: &(dyn Fn() -> Box<dyn LpSolver> + Sync),
+    control: &Control,
+) -> Result<Vectormap, Cancelled> {
+    let n_dirs = dirs.len();
+    let chunks = sweep_chunks(dirs);
+    let outputs: Vec<Vec<(usize, DirectionOutput)>> = chunks
+        .par_iter()
+        .map(|chunk| {
+            let mut solver = make_solver();
+            let mut ws = Workspace::new(p);
+            let mut out = Vec::with_capacity(chunk.len());
+            for &k in chunk {
+                control.check()?;
+                out.push((
+                    k,
+                    solve_direction(p, &dirs.0[k], spec, solver.as_mut(), &mut ws),
+                ));
+                control.advance(1);
+            }
+            Ok(out)
+        })
+        .collect::<Result<_, Cancelled>>()?;
+
+    let (n, n_a, n_m) = (p.n_muscles(), spec.alphas.len(), spec.muscles.len());
+    let mut vm = Vectormap {
+        directions: dirs.clone(),
+        max_force: vec![f64::NAN; n_dirs],
+        activation_at_max: DMatrix::from_element(n_dirs, n, f64::NAN),
+        status: vec![DirectionStatus::Failed; n_dirs],
+        alphas: spec.alphas.clone(),
+        muscles: spec.muscles.iter().map(|&j| p.muscles[j].clone()).collect(),
+        lower: vec![f64::NAN; n_m * n_a * n_dirs],
+        upper: vec![f64::NAN; n_m * n_a * n_dirs],
+        lp_count: 0,
+    };
+    for (k, o) in outputs.into_iter().flatten() {
+        vm.max_force[k] = o.force;
+        vm.status[k] = o.status;
+        vm.lp_count += o.lps;
+        for (j, a) in o.activation.iter().enumerate() {
+            vm.activation_at_max[(k, j)] = *a;
+        }
+        for ai in 0..n_a {
+            for mi in 0..n_m {
+                let (lo, hi) = o.bounds[ai * n_m + mi];
+                let at = (mi * n_a + ai) * n_dirs + k;
+                vm.lower[at] = lo;
+                vm.upper[at] = hi;
+            }
+        }
+    }
+    Ok(vm)
+}
