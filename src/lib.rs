@@ -4,8 +4,12 @@
 //! Data flows one way: HTTP (`api`) -> `jobs` -> pure engines (`feasibility`,
 //! `velocity`) -> `store` -> HTTP. The engines never see HTTP or SQL types.
 
+pub mod api;
+pub mod config;
 pub mod control;
 pub mod feasibility;
+pub mod jobs;
 pub mod lp;
 pub mod model;
 pub mod sphere;
+pub mod store;

@@ -1,1 +1,181 @@
-fn main() {}
+//! `musclefeas`: the service (`serve`) and the same analyses from the command line.
+
+use std::process::ExitCode;
+use std::sync::Arc;
+use std::time::Duration;
+
+use clap::Parser;
+use serde_json::{Value, json};
+
+use musclefeas::api::{self, ApiConfig, App, AppState};
+use musclefeas::config::{Cli, Command, DirectionArgs, ServeArgs};
+use musclefeas::control::Control;
+use musclefeas::jobs::prepare;
+use musclefeas::jobs::render::{Narrowing, to_json};
+use musclefeas::jobs::run::run;
+use musclefeas::jobs::runner::Runner;
+use musclefeas::jobs::spec::MemoryInputs;
+use musclefeas::model::{LimbModel, content_id};
+use musclefeas::store::Store;
+use musclefeas::store::codec::StoredResult;
+use musclefeas::store::sqlite::SqliteStore;
+
+fn main() -> ExitCode {
+    let cli = Cli::parse();
+    tracing_subscriber::fmt()
+        .with_env_filter(
+            tracing_subscriber::EnvFilter::try_from_default_env()
+                .unwrap_or_else(|_| "info,sqlx=warn,tower_http=info".into()),
+        )
+        .with_writer(std::io::stderr)
+        .init();
+    let runtime = tokio::runtime::Runtime::new().expect("tokio runtime");
+    let outcome = runtime.block_on(async {
+        match cli.command {
+            Command::Serve(args) => serve(args).await,
+            Command::Vectormap(a) => {
+                let (inputs, id) = load_inputs(&[a.model.clone()])?;
+                let mut req = json!({"kind": "vectormap", "model": id[0], "directions": directions(&a.directions)?,
+                                     "solver": a.solver});
+                if let Some(al) = a.alphas {
+                    req["alphas"] = json!(al);
+                }
+                if let Some(m) = a.muscles {
+                    req["muscles"] = json!(m);
+                }
+                compute(&req, &inputs).await
+            }
+            Command::Stats(a) => {
+                let (inputs, ids) = load_inputs(&a.models)?;
+                let mut req = json!({"kind": "vectormap_stats", "models": ids, "directions": directions(&a.directions)?});
+                if let Some(al) = a.alphas {
+                    req["alphas"] = json!(al);
+                }
+                compute(&req, &inputs).await
+            }
+        }
+    });
+    match outcome {
+        Ok(()) => ExitCode::SUCCESS,
+        Err(e) => {
+            eprintln!("musclefeas: {e}");
+            ExitCode::FAILURE
+        }
+    }
+}
+
+async fn serve(args: ServeArgs) -> Result<(), String> {
+    let cpus = std::thread::available_parallelism().map_or(1, |n| n.get());
+    let store: Arc<dyn Store> = Arc::new(
+        SqliteStore::open(&args.database)
+            .await
+            .map_err(|e| format!("opening {}: {e}", args.database))?,
+    );
+    let recovered = store.recover_running().await.map_err(|e| e.to_string())?;
+    if recovered > 0 {
+        tracing::info!(
+            recovered,
+            "re-queued jobs left running by a previous process"
+        );
+    }
+    let runner = Runner::new(store.clone(), args.threads.unwrap_or(cpus));
+    let workers = runner.start(args.workers.unwrap_or(cpus));
+    let config = ApiConfig {
+        max_body_bytes: args.max_body_bytes,
+        request_timeout: Duration::from_secs(args.request_timeout_s),
+        max_queued_jobs: args.max_queued_jobs,
+        cors_origins: args.cors_origins,
+    };
+    let app = api::router(AppState(Arc::new(App {
+        store,
+        runner: runner.clone(),
+        config,
+    })));
+    let listener = tokio::net::TcpListener::bind(&args.listen)
+        .await
+        .map_err(|e| format!("binding {}: {e}", args.listen))?;
+    let addr = listener.local_addr().map_err(|e| e.to_string())?;
+    tracing::info!(%addr, database = %args.database, workers = workers.len(), "musclefeas ready");
+    axum::serve(listener, app)
+        .with_graceful_shutdown(shutdown_signal())
+        .await
+        .map_err(|e| e.to_string())?;
+    // Running jobs are cancelled and re-queued, not lost.
+    runner.shutdown();
+    for w in workers {
+        let _ = w.await;
+    }
+    tracing::info!("musclefeas stopped");
+    Ok(())
+}
+
+async fn shutdown_signal() {
+    let ctrl_c = async {
+        let _ = tokio::signal::ctrl_c().await;
+    };
+    #[cfg(unix)]
+    let term = async {
+        if let Ok(mut s) = tokio::signal::unix::signal(tokio::signal::unix::SignalKind::terminate())
+        {
+            s.recv().await;
+        }
+    };
+    #[cfg(not(unix))]
+    let term = std::future::pending::<()>();
+    tokio::select! { _ = ctrl_c => {}, _ = term => {} }
+    tracing::info!("shutting down");
+}
+
+/// Reads model files into memory under their content ids (as the service would store them).
+fn load_inputs(paths: &[std::path::PathBuf]) -> Result<(MemoryInputs, Vec<String>), String> {
+    let mut inputs = MemoryInputs::default();
+    let mut ids = vec![];
+    for p in paths {
+        let bytes = std::fs::read(p).map_err(|e| format!("reading {}: {e}", p.display()))?;
+        let model = LimbModel::from_json_bytes(&bytes)
+            .map_err(|e| format!("{}: {}", p.display(), problems(&e)))?;
+        let canonical = model.to_canonical_json();
+        let id = content_id("m_", &canonical);
+        inputs.0.insert(
+            id.clone(),
+            serde_json::to_vec(&canonical).expect("serialises"),
+        );
+        ids.push(id);
+    }
+    Ok((inputs, ids))
+}
+
+fn problems(e: &musclefeas::model::Invalid) -> String {
+    e.0.iter()
+        .map(|f| format!("{}: {}", f.path, f.message))
+        .collect::<Vec<_>>()
+        .join("; ")
+}
+
+fn directions(d: &DirectionArgs) -> Result<Value, String> {
+    match (&d.fibonacci, &d.points) {
+        (Some(n), None) => Ok(json!({"fibonacci": n})),
+        (None, Some(p)) => {
+            let text = std::fs::read(p).map_err(|e| format!("reading {}: {e}", p.display()))?;
+            let pts: Value =
+                serde_json::from_slice(&text).map_err(|e| format!("{}: {e}", p.display()))?;
+            Ok(json!({"points": pts}))
+        }
+        _ => Ok(json!({"fibonacci": 1000})),
+    }
+}
+
+/// Validates, computes and renders exactly as a service job would, printing the JSON.
+async fn compute(request: &Value, inputs: &MemoryInputs) -> Result<(), String> {
+    let prepared = prepare(request, inputs).await.map_err(|e| problems(&e))?;
+    let control = Control::new();
+    let doc =
+        run(&prepared.spec, &prepared.id, &prepared.params, &control).map_err(|e| e.to_string())?;
+    let stored = StoredResult::open(doc.encode()).map_err(|e| e.to_string())?;
+    let json = to_json(prepared.kind, &stored, &Narrowing::default()).map_err(|e| e.to_string())?;
+    use std::io::Write;
+    let mut out = std::io::stdout().lock();
+    out.write_all(&json)
+        .and_then(|_| out.write_all(b"\n"))
+        .map_err(|e| e.to_string())
+}

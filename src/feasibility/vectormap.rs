@@ -58,6 +58,8 @@ pub struct Vectormap {
     pub upper: Vec<f64>,
     /// Number of LPs solved.
     pub lp_count: u64,
+    /// LPs the fast solver handed to its fallback.
+    pub fallbacks: u64,
 }
 
 impl Vectormap {
@@ -295,7 +297,7 @@ pub fn vectormap(
 ) -> Result<Vectormap, Cancelled> {
     let n_dirs = dirs.len();
     let chunks = sweep_chunks(dirs);
-    let outputs: Vec<Vec<(usize, DirectionOutput)>> = chunks
+    let outputs: Vec<(Vec<(usize, DirectionOutput)>, u64)> = chunks
         .par_iter()
         .map(|chunk| {
             let mut solver = make_solver();
@@ -309,7 +311,7 @@ pub fn vectormap(
                 ));
                 control.advance(1);
             }
-            Ok(out)
+            Ok((out, solver.fallbacks()))
         })
         .collect::<Result<_, Cancelled>>()?;
 
@@ -324,8 +326,9 @@ pub fn vectormap(
         lower: vec![f64::NAN; n_m * n_a * n_dirs],
         upper: vec![f64::NAN; n_m * n_a * n_dirs],
         lp_count: 0,
+        fallbacks: outputs.iter().map(|o| o.1).sum(),
     };
-    for (k, o) in outputs.into_iter().flatten() {
+    for (k, o) in outputs.into_iter().flat_map(|o| o.0) {
         vm.max_force[k] = o.force;
         vm.status[k] = o.status;
         vm.lp_count += o.lps;

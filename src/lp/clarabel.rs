@@ -22,6 +22,10 @@ use super::{BoxLp, LpError, LpSolver, LpStatus};
 /// whose feasible set has no interior, err by ~1e-5).
 pub const TOLERANCE: f64 = 1e-10;
 
+/// Largest residual and relative gap at which a stalled ("almost solved") solve is
+/// still accepted.
+pub const ACCEPT: f64 = 1e-8;
+
 /// The clarabel backend; keeps one solver for the last problem shape.
 pub struct Clarabel {
     settings: DefaultSettings<f64>,
@@ -120,9 +124,22 @@ impl Clarabel {
             }
             SolverStatus::PrimalInfeasible => Ok(LpStatus::Infeasible),
             SolverStatus::DualInfeasible => Ok(LpStatus::Unbounded),
+            // Stalled just short of the 1e-10 targets (typical on the interior-free
+            // alpha = 1 bound LPs): accept only if residuals and gap meet ACCEPT.
+            SolverStatus::AlmostSolved
+                if sol.r_prim <= ACCEPT
+                    && sol.r_dual <= ACCEPT
+                    && (sol.obj_val - sol.obj_val_dual).abs()
+                        <= ACCEPT * (1.0 + sol.obj_val.abs()) =>
+            {
+                x.copy_from_slice(&sol.x);
+                Ok(LpStatus::Optimal {
+                    objective: sol.obj_val,
+                })
+            }
             other => Err(LpError::NotConverged(format!(
-                "clarabel status {other:?} after {} iterations",
-                sol.iterations
+                "clarabel status {other:?} after {} iterations (primal residual {:e}, dual {:e})",
+                sol.iterations, sol.r_prim, sol.r_dual
             ))),
         }
     }

@@ -50,6 +50,11 @@ pub trait LpSolver: Send {
 
     /// Name and settings, for provenance.
     fn describe(&self) -> serde_json::Value;
+
+    /// How many LPs were handed to a fallback solver (0 for solvers without one).
+    fn fallbacks(&self) -> u64 {
+        0
+    }
 }
 
 impl BoxLp<'_> {

@@ -1,0 +1,246 @@
+//! Jobs: submit, poll, cancel, list, fetch results.
+
+use axum::Json;
+use axum::extract::{Path, Query, State};
+use axum::http::{HeaderValue, StatusCode, header};
+use axum::response::{IntoResponse, Response};
+use serde::Deserialize;
+use serde_json::{Value, json};
+
+use super::{ApiError, AppState, Body};
+use crate::jobs::prepare;
+use crate::jobs::render::{Narrowing, to_csv, to_json, to_npy, to_table};
+use crate::jobs::spec::StoreInputs;
+use crate::store::codec::StoredResult;
+use crate::store::{JobRecord, JobStatus, Submitted};
+
+/// Seconds a client is asked to wait when the queue is full.
+const RETRY_AFTER_S: u64 = 5;
+
+/// The job as clients see it (API.md), with live progress when it runs here.
+fn job_json(state: &AppState, job: &JobRecord) -> Value {
+    let (done, total) = match job.status {
+        JobStatus::Running => state
+            .runner
+            .progress(&job.id)
+            .unwrap_or((job.done, job.total)),
+        _ => (job.done, job.total),
+    };
+    json!({
+        "id": job.id,
+        "kind": job.kind,
+        "status": job.status,
+        "progress": {"done": done, "total": total},
+        "created_at": job.created_at,
+        "started_at": job.started_at,
+        "finished_at": job.finished_at,
+        "error": job.error,
+        "attempts": job.attempts,
+        "params": job.params,
+        "links": {"self": format!("/v1/jobs/{}", job.id), "result": format!("/v1/jobs/{}/result", job.id)},
+    })
+}
+
+async fn find(state: &AppState, id: &str) -> Result<JobRecord, ApiError> {
+    state
+        .store
+        .get_job(id)
+        .await?
+        .ok_or_else(|| ApiError::NotFound(format!("no job with id {id:?}")))
+}
+
+/// Submit a job. The id derives from the kind and canonical parameters, so an
+/// identical request joins the queued or running job, or is served from the cache.
+#[utoipa::path(post, path = "/v1/jobs", tag = "jobs",
+    request_body(content = Value, content_type = "application/json",
+        description = "{\"kind\": \"vectormap\" | \"vectormap_stats\", ...parameters} (see README)"),
+    responses(
+        (status = 202, description = "Queued, or an identical job (field `cached` true when already succeeded)", body = Value),
+        (status = 400, description = "Malformed JSON", body = super::error::Problem, content_type = "application/problem+json"),
+        (status = 415, description = "Not JSON", body = super::error::Problem, content_type = "application/problem+json"),
+        (status = 422, description = "Invalid parameters, each field named", body = super::error::Problem, content_type = "application/problem+json"),
+        (status = 429, description = "Queue full; see Retry-After", body = super::error::Problem, content_type = "application/problem+json")))]
+pub async fn post_job(
+    State(state): State<AppState>,
+    body: Body,
+) -> Result<(StatusCode, Json<Value>), ApiError> {
+    let request = body.json()?;
+    let prepared = prepare(&request, &StoreInputs(state.store.as_ref())).await?;
+    let submitted = state
+        .store
+        .submit_job(
+            &prepared.id,
+            prepared.kind,
+            &prepared.params,
+            state.config.max_queued_jobs,
+        )
+        .await?
+        .ok_or_else(|| {
+            ApiError::TooManyRequests(
+                format!(
+                    "the queue holds {} jobs; try again later",
+                    state.config.max_queued_jobs
+                ),
+                RETRY_AFTER_S,
+            )
+        })?;
+    let job = match submitted {
+        Submitted::Queued(job) => {
+            state.runner.notify();
+            job
+        }
+        Submitted::Existing(job) => job,
+    };
+    let mut out = job_json(&state, &job);
+    out["cached"] = json!(job.status == JobStatus::Succeeded);
+    Ok((StatusCode::ACCEPTED, Json(out)))
+}
+
+#[derive(Deserialize, utoipa::IntoParams)]
+pub struct ListQuery {
+    /// Only jobs in this state.
+    status: Option<String>,
+    /// Most jobs returned, newest first (default 100, at most 1000).
+    limit: Option<u32>,
+}
+
+/// List jobs, newest first.
+#[utoipa::path(get, path = "/v1/jobs", tag = "jobs", params(ListQuery),
+    responses((status = 200, description = "{\"jobs\": [...]}", body = Value),
+              (status = 422, description = "Unknown status", body = super::error::Problem, content_type = "application/problem+json")))]
+pub async fn list_jobs(
+    State(state): State<AppState>,
+    Query(q): Query<ListQuery>,
+) -> Result<Json<Value>, ApiError> {
+    let status = match q.status.as_deref() {
+        None | Some("") => None,
+        Some(s) => Some(JobStatus::parse(s).ok_or_else(|| {
+            ApiError::Invalid(vec![crate::model::FieldError::new(
+                "?status",
+                format!("expected queued, running, succeeded, failed or cancelled, found {s:?}"),
+            )])
+        })?),
+    };
+    let jobs = state
+        .store
+        .list_jobs(status, q.limit.unwrap_or(100).clamp(1, 1000))
+        .await?;
+    Ok(Json(
+        json!({"jobs": jobs.iter().map(|j| job_json(&state, j)).collect::<Vec<_>>()}),
+    ))
+}
+
+/// A job's status and progress.
+#[utoipa::path(get, path = "/v1/jobs/{id}", tag = "jobs", params(("id" = String, Path, description = "Job id")),
+    responses((status = 200, description = "The job", body = Value),
+              (status = 404, description = "Unknown id", body = super::error::Problem, content_type = "application/problem+json")))]
+pub async fn get_job(
+    State(state): State<AppState>,
+    Path(id): Path<String>,
+) -> Result<Json<Value>, ApiError> {
+    Ok(Json(job_json(&state, &find(&state, &id).await?)))
+}
+
+/// Cancel a queued or running job (a running sweep stops within about a second).
+#[utoipa::path(delete, path = "/v1/jobs/{id}", tag = "jobs", params(("id" = String, Path, description = "Job id")),
+    responses((status = 200, description = "The job after cancelling (finished jobs are returned unchanged)", body = Value),
+              (status = 404, description = "Unknown id", body = super::error::Problem, content_type = "application/problem+json")))]
+pub async fn delete_job(
+    State(state): State<AppState>,
+    Path(id): Path<String>,
+) -> Result<Json<Value>, ApiError> {
+    find(&state, &id).await?;
+    let job = state
+        .store
+        .cancel_job(&id)
+        .await?
+        .ok_or_else(|| ApiError::NotFound(format!("no job with id {id:?}")))?;
+    state.runner.cancel(&id);
+    Ok(Json(job_json(&state, &job)))
+}
+
+#[derive(Deserialize, utoipa::IntoParams)]
+pub struct ResultQuery {
+    /// Comma-separated muscle names: bounds (and activation columns) of these only.
+    muscles: Option<String>,
+    /// Comma-separated alphas: bounds at these only.
+    alphas: Option<String>,
+    /// `json` (default), `csv` or `npy` (float64 table; column names in the X-Columns header).
+    format: Option<String>,
+}
+
+/// A job's result once it succeeded, narrowed by `muscles` and `alphas`.
+#[utoipa::path(get, path = "/v1/jobs/{id}/result", tag = "jobs",
+    params(("id" = String, Path, description = "Job id"), ResultQuery),
+    responses(
+        (status = 200, description = "The result (JSON, CSV or NPY)", body = Value),
+        (status = 404, description = "Unknown id", body = super::error::Problem, content_type = "application/problem+json"),
+        (status = 409, description = "Not finished, failed or cancelled", body = super::error::Problem, content_type = "application/problem+json"),
+        (status = 422, description = "Unknown muscle or alpha", body = super::error::Problem, content_type = "application/problem+json")))]
+pub async fn get_result(
+    State(state): State<AppState>,
+    Path(id): Path<String>,
+    Query(q): Query<ResultQuery>,
+) -> Result<Response, ApiError> {
+    let job = find(&state, &id).await?;
+    if job.status != JobStatus::Succeeded {
+        return Err(ApiError::Conflict(format!(
+            "job {id} is {}{}",
+            job.status.as_str(),
+            job.error
+                .as_deref()
+                .map(|e| format!(": {e}"))
+                .unwrap_or_default()
+        )));
+    }
+    let narrowing = Narrowing::parse(q.muscles.as_deref(), q.alphas.as_deref())?;
+    let (_, bytes) = state.store.get_result(&id).await?.ok_or_else(|| {
+        ApiError::Internal(format!("job {id} succeeded but has no stored result"))
+    })?;
+    let format = q.format.unwrap_or_else(|| "json".into());
+    let kind = job.kind.clone();
+    // Decoding and rendering are CPU work: keep them off the async threads.
+    let rendered = tokio::task::spawn_blocking(
+        move || -> Result<(&'static str, Vec<u8>, Option<String>), ApiError> {
+            let stored =
+                StoredResult::open(bytes).map_err(|e| ApiError::Internal(e.to_string()))?;
+            Ok(match format.as_str() {
+                "json" => (
+                    "application/json",
+                    to_json(&kind, &stored, &narrowing)?,
+                    None,
+                ),
+                "csv" => (
+                    "text/csv",
+                    to_csv(&to_table(&kind, &stored, &narrowing)?),
+                    None,
+                ),
+                "npy" => {
+                    let table = to_table(&kind, &stored, &narrowing)?;
+                    let names = table
+                        .iter()
+                        .map(|c| c.0.as_str())
+                        .collect::<Vec<_>>()
+                        .join(",");
+                    ("application/octet-stream", to_npy(&table), Some(names))
+                }
+                other => {
+                    return Err(ApiError::Invalid(vec![crate::model::FieldError::new(
+                        "?format",
+                        format!("expected json, csv or npy, found {other:?}"),
+                    )]));
+                }
+            })
+        },
+    )
+    .await
+    .map_err(|e| ApiError::Internal(e.to_string()))??;
+    let (content_type, body, columns) = rendered;
+    let mut resp = (StatusCode::OK, body).into_response();
+    resp.headers_mut()
+        .insert(header::CONTENT_TYPE, HeaderValue::from_static(content_type));
+    if let Some(c) = columns.and_then(|c| HeaderValue::from_str(&c).ok()) {
+        resp.headers_mut().insert("x-columns", c);
+    }
+    Ok(resp)
+}

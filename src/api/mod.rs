@@ -1,0 +1,229 @@
+//! The HTTP edge: router, shared state, middleware, OpenAPI. Handlers validate,
+//! call the store and the job runner, and never solve an LP themselves.
+
+pub mod error;
+pub mod inputs;
+pub mod jobs;
+
+use std::sync::Arc;
+use std::sync::atomic::{AtomicU64, Ordering};
+use std::time::Duration;
+
+use axum::body::Bytes;
+use axum::extract::rejection::BytesRejection;
+use axum::extract::{DefaultBodyLimit, FromRequest, Request};
+use axum::http::{HeaderName, HeaderValue, StatusCode, header};
+use axum::response::IntoResponse;
+use axum::routing::get;
+use axum::{Json, Router};
+use serde_json::Value;
+use tower_http::catch_panic::CatchPanicLayer;
+use tower_http::compression::CompressionLayer;
+use tower_http::cors::{AllowOrigin, CorsLayer};
+use tower_http::request_id::{
+    MakeRequestId, PropagateRequestIdLayer, RequestId, SetRequestIdLayer,
+};
+use tower_http::timeout::TimeoutLayer;
+use tower_http::trace::TraceLayer;
+use utoipa::OpenApi;
+use utoipa_axum::router::OpenApiRouter;
+use utoipa_axum::routes;
+
+pub use error::ApiError;
+
+use crate::jobs::runner::Runner;
+use crate::store::Store;
+
+/// Limits and options of the HTTP edge.
+#[derive(Debug, Clone)]
+pub struct ApiConfig {
+    /// Largest accepted request body (bytes).
+    pub max_body_bytes: usize,
+    /// Requests slower than this are answered 408.
+    pub request_timeout: Duration,
+    /// Most queued jobs before submissions get 429.
+    pub max_queued_jobs: u64,
+    /// Origins allowed by CORS (the dashboard's); empty: no CORS headers.
+    pub cors_origins: Vec<String>,
+}
+
+impl Default for ApiConfig {
+    fn default() -> Self {
+        ApiConfig {
+            max_body_bytes: 16 * 1024 * 1024,
+            request_timeout: Duration::from_secs(60),
+            max_queued_jobs: 1000,
+            cors_origins: vec![],
+        }
+    }
+}
+
+/// Shared state of every handler.
+#[derive(Clone)]
+pub struct AppState(pub Arc<App>);
+
+pub struct App {
+    pub store: Arc<dyn Store>,
+    pub runner: Arc<Runner>,
+    pub config: ApiConfig,
+}
+
+impl std::ops::Deref for AppState {
+    type Target = App;
+    fn deref(&self) -> &App {
+        &self.0
+    }
+}
+
+#[derive(OpenApi)]
+#[openapi(
+    info(
+        title = "musclefeas",
+        description = "Feasibility analysis of tendon-driven limbs: force vectormaps, activation bounds, fibre velocities (Valero-Cuevas et al. 2015). Errors are application/problem+json (RFC 9457).",
+        license(name = "MIT")
+    ),
+    components(schemas(error::Problem))
+)]
+struct ApiDoc;
+
+/// The routes and their OpenAPI description, from the same `routes!` lines.
+fn routes() -> (Router<AppState>, utoipa::openapi::OpenApi) {
+    OpenApiRouter::with_openapi(ApiDoc::openapi())
+        .routes(routes!(healthz))
+        .routes(routes!(inputs::post_model, inputs::list_models))
+        .routes(routes!(inputs::get_model))
+        .routes(routes!(jobs::post_job, jobs::list_jobs))
+        .routes(routes!(jobs::get_job, jobs::delete_job))
+        .routes(routes!(jobs::get_result))
+        .split_for_parts()
+}
+
+/// The OpenAPI 3.1 document of the service.
+pub fn openapi() -> utoipa::openapi::OpenApi {
+    routes().1
+}
+
+/// The whole application with its middleware.
+pub fn router(state: AppState) -> Router {
+    let (api, spec) = routes();
+    let spec = Arc::new(spec);
+    let config = state.config.clone();
+    let cors = if config.cors_origins.is_empty() {
+        CorsLayer::new()
+    } else {
+        let origins: Vec<HeaderValue> = config
+            .cors_origins
+            .iter()
+            .filter_map(|o| HeaderValue::from_str(o).ok())
+            .collect();
+        CorsLayer::new()
+            .allow_origin(AllowOrigin::list(origins))
+            .allow_methods(tower_http::cors::Any)
+            .allow_headers(tower_http::cors::Any)
+    };
+    let x_request_id = HeaderName::from_static("x-request-id");
+    api.route("/openapi.json", get(move || async move { Json(spec.as_ref().clone()) }))
+        .fallback(|| async { ApiError::NotFound("no such route".into()) })
+        .method_not_allowed_fallback(|| async { ApiError::MethodNotAllowed })
+        .with_state(state)
+        .layer(DefaultBodyLimit::max(config.max_body_bytes))
+        .layer(CompressionLayer::new())
+        .layer(cors)
+        .layer(TimeoutLayer::with_status_code(StatusCode::REQUEST_TIMEOUT, config.request_timeout))
+        .layer(CatchPanicLayer::custom(|_| {
+            ApiError::Internal("the request handler panicked".into()).into_response()
+        }))
+        .layer(PropagateRequestIdLayer::new(x_request_id.clone()))
+        .layer(TraceLayer::new_for_http().make_span_with(|req: &Request| {
+            let id = req
+                .headers()
+                .get("x-request-id")
+                .and_then(|v| v.to_str().ok())
+                .unwrap_or("-");
+            tracing::info_span!("request", method = %req.method(), uri = %req.uri().path(), request_id = %id)
+        }))
+        .layer(SetRequestIdLayer::new(x_request_id, Counter::default()))
+}
+
+/// Request ids: process-unique, monotonically increasing.
+#[derive(Clone, Default)]
+struct Counter(Arc<AtomicU64>);
+
+impl MakeRequestId for Counter {
+    fn make_request_id<B>(&mut self, _: &axum::http::Request<B>) -> Option<RequestId> {
+        let n = self.0.fetch_add(1, Ordering::Relaxed);
+        HeaderValue::from_str(&format!("r{n:08x}"))
+            .ok()
+            .map(RequestId::new)
+    }
+}
+
+/// Service health.
+#[utoipa::path(get, path = "/healthz", tag = "health",
+    responses((status = 200, description = "The database is open", body = Value, example = json!({"status": "ok"}))))]
+async fn healthz(state: axum::extract::State<AppState>) -> Result<Json<Value>, ApiError> {
+    state
+        .store
+        .count_jobs(crate::store::JobStatus::Queued)
+        .await?;
+    Ok(Json(serde_json::json!({"status": "ok"})))
+}
+
+/// A request body: JSON (or, where a handler allows, text), read within the body
+/// limit, with problem+json for every way it can be wrong.
+pub struct Body {
+    pub bytes: Bytes,
+    pub content_type: String,
+}
+
+impl FromRequest<AppState> for Body {
+    type Rejection = ApiError;
+
+    async fn from_request(req: Request, state: &AppState) -> Result<Self, ApiError> {
+        let content_type = req
+            .headers()
+            .get(header::CONTENT_TYPE)
+            .and_then(|v| v.to_str().ok())
+            .unwrap_or("")
+            .split(';')
+            .next()
+            .unwrap_or("")
+            .trim()
+            .to_ascii_lowercase();
+        // The DefaultBodyLimit layer enforces the limit; this names it in the error.
+        let limit = state.config.max_body_bytes;
+        let bytes = Bytes::from_request(req, state)
+            .await
+            .map_err(|e: BytesRejection| {
+                if e.status() == StatusCode::PAYLOAD_TOO_LARGE {
+                    ApiError::PayloadTooLarge(limit)
+                } else {
+                    ApiError::BadRequest(format!("could not read the body: {e}"), vec![])
+                }
+            })?;
+        Ok(Body {
+            bytes,
+            content_type,
+        })
+    }
+}
+
+impl Body {
+    /// Requires `application/json` (or `+json`).
+    pub fn require_json(&self) -> Result<(), ApiError> {
+        if self.content_type == "application/json" || self.content_type.ends_with("+json") {
+            Ok(())
+        } else {
+            Err(ApiError::UnsupportedMediaType(format!(
+                "expected Content-Type application/json, found {:?}",
+                self.content_type
+            )))
+        }
+    }
+
+    /// The body as JSON.
+    pub fn json(&self) -> Result<Value, ApiError> {
+        self.require_json()?;
+        Ok(crate::model::fields::parse_json(&self.bytes)?)
+    }
+}

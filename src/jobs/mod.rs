@@ -1,0 +1,10 @@
+//! Jobs: validated specs with content-derived ids (`spec`), running them through
+//! the engines (`run`), the worker pool (`runner`), and rendering stored results
+//! (`render`).
+
+pub mod render;
+pub mod run;
+pub mod runner;
+pub mod spec;
+
+pub use spec::{JobSpec, Prepared, prepare};

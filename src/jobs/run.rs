@@ -1,0 +1,170 @@
+//! Running a job spec through the engines and encoding its result for storage.
+
+use std::time::Instant;
+
+use serde_json::{Value, json};
+
+use super::spec::{JobSpec, SolverChoice};
+use crate::control::{Cancelled, Control};
+use crate::feasibility::stats::vectormap_stats;
+use crate::feasibility::{DirectionStatus, Vectormap, vectormap};
+use crate::lp::LpSolver;
+use crate::lp::clarabel::Clarabel;
+use crate::sphere::Directions;
+use crate::store::codec::ResultDoc;
+
+/// A fresh solver of the chosen kind (one per worker chunk).
+pub fn make_solver(choice: SolverChoice) -> Box<dyn LpSolver> {
+    match choice {
+        SolverChoice::Fast | SolverChoice::Reference => Box::new(Clarabel::new()),
+    }
+}
+
+/// Computes `spec`, returning the encodable result with provenance.
+pub fn run(
+    spec: &JobSpec,
+    id: &str,
+    params: &Value,
+    control: &Control,
+) -> Result<ResultDoc, Cancelled> {
+    let t0 = Instant::now();
+    control.set_total(spec.total_work());
+    let mut doc = match spec {
+        JobSpec::Vectormap {
+            model_id,
+            problem,
+            directions,
+            sweep,
+            solver,
+        } => {
+            let choice = *solver;
+            let vm = vectormap(problem, directions, sweep, &|| make_solver(choice), control)?;
+            let mut doc = ResultDoc::new(json!({
+                "model": model_id,
+                "activation_muscles": problem.muscles,
+                "solver": make_solver(choice).describe(),
+                "lp_count": vm.lp_count,
+                "fallbacks": vm.fallbacks,
+            }));
+            push_directions(&mut doc, directions);
+            push_vectormap(&mut doc, "", &vm);
+            doc
+        }
+        JobSpec::VectormapStats {
+            model_ids,
+            problems,
+            directions,
+            alphas,
+            solver,
+        } => {
+            let choice = *solver;
+            let st = vectormap_stats(
+                problems,
+                directions,
+                alphas,
+                &|| make_solver(choice),
+                control,
+            )?;
+            let mut doc = ResultDoc::new(json!({
+                "models": model_ids,
+                "shared_muscles": st.shared_muscles,
+                "alphas": st.alphas,
+                "solver": make_solver(choice).describe(),
+                "lp_count": st.per_model.iter().map(|v| v.lp_count).sum::<u64>(),
+                "fallbacks": st.per_model.iter().map(|v| v.fallbacks).sum::<u64>(),
+            }));
+            push_directions(&mut doc, directions);
+            let n = directions.len();
+            doc.push("mean_max_force", vec![n], st.mean_max_force.clone());
+            doc.push("sd_max_force", vec![n], st.sd_max_force.clone());
+            let shape = vec![st.shared_muscles.len(), st.alphas.len(), n];
+            doc.push("mean_lower", shape.clone(), st.mean_lower.clone());
+            doc.push("sd_lower", shape.clone(), st.sd_lower.clone());
+            doc.push("mean_upper", shape.clone(), st.mean_upper.clone());
+            doc.push("sd_upper", shape, st.sd_upper.clone());
+            for (i, vm) in st.per_model.iter().enumerate() {
+                doc.push(format!("model{i}/max_force"), vec![n], vm.max_force.clone());
+                doc.push(format!("model{i}/status"), vec![n], status_codes(vm));
+            }
+            doc
+        }
+    };
+    let solve_s = t0.elapsed().as_secs_f64();
+    let meta = doc.meta.as_object_mut().expect("meta is an object");
+    meta.insert(
+        "provenance".into(),
+        json!({
+            "job": id,
+            "kind": kind_name(spec),
+            "params": params,
+            "service_version": env!("CARGO_PKG_VERSION"),
+            "engine_revision": super::spec::ENGINE_REVISION,
+            "timings": {"compute_s": solve_s},
+            "threads": rayon::current_num_threads(),
+        }),
+    );
+    Ok(doc)
+}
+
+pub fn kind_name(spec: &JobSpec) -> &'static str {
+    match spec {
+        JobSpec::Vectormap { .. } => "vectormap",
+        JobSpec::VectormapStats { .. } => "vectormap_stats",
+    }
+}
+
+fn push_directions(doc: &mut ResultDoc, dirs: &Directions) {
+    let n = dirs.len();
+    let xyz: Vec<f64> = dirs.0.iter().flat_map(|d| [d.x, d.y, d.z]).collect();
+    let (lat, lon) = dirs.lat_lon_deg();
+    doc.push("directions", vec![n, 3], xyz);
+    doc.push("lat_deg", vec![n], lat);
+    doc.push("lon_deg", vec![n], lon);
+}
+
+/// Direction status as numbers: 0 ok, 1 infeasible, 2 unbounded, 3 failed.
+fn status_codes(vm: &Vectormap) -> Vec<f64> {
+    vm.status
+        .iter()
+        .map(|s| match s {
+            DirectionStatus::Ok => 0.0,
+            DirectionStatus::Infeasible => 1.0,
+            DirectionStatus::Unbounded => 2.0,
+            DirectionStatus::Failed => 3.0,
+        })
+        .collect()
+}
+
+/// Stores a vectormap: one array per muscle and bound, so narrowing by muscle
+/// reads only that muscle's frames.
+fn push_vectormap(doc: &mut ResultDoc, prefix: &str, vm: &Vectormap) {
+    let n = vm.n_dirs();
+    let n_a = vm.alphas.len();
+    let meta = doc.meta.as_object_mut().expect("object");
+    meta.insert("alphas".into(), json!(vm.alphas));
+    meta.insert("muscles".into(), json!(vm.muscles));
+    doc.push(format!("{prefix}max_force"), vec![n], vm.max_force.clone());
+    doc.push(format!("{prefix}status"), vec![n], status_codes(vm));
+    doc.push(format!("{prefix}width_at_max"), vec![n], vm.width_at_max());
+    let cols = vm.activation_at_max.ncols();
+    // Row-major [direction][muscle].
+    let act: Vec<f64> = (0..n)
+        .flat_map(|k| (0..cols).map(move |j| (k, j)))
+        .map(|(k, j)| vm.activation_at_max[(k, j)])
+        .collect();
+    doc.push(format!("{prefix}activation_at_max"), vec![n, cols], act);
+    for (mi, m) in vm.muscles.iter().enumerate() {
+        let start = mi * n_a * n;
+        let end = start + n_a * n;
+        doc.push(
+            format!("{prefix}lower/{m}"),
+            vec![n_a, n],
+            vm.lower[start..end].to_vec(),
+        );
+        doc.push(
+            format!("{prefix}upper/{m}"),
+            vec![n_a, n],
+            vm.upper[start..end].to_vec(),
+        );
+    }
+}

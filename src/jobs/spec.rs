@@ -1,0 +1,376 @@
+//! Job requests: validation of `POST /v1/jobs` bodies into typed specs, their
+//! canonical parameters, and content-derived job ids.
+//!
+//! Canonical parameters fill in every default and order every list, so two
+//! requests for the same computation have equal canonical JSON and hence the same
+//! id. Model and motion ids are themselves content hashes, so the id covers the
+//! inputs' content. Canonical parameters are valid requests: the worker rebuilds
+//! the spec from them with the same code.
+
+use serde_json::{Map, Value, json};
+
+use crate::feasibility::{ActivationLimits, ForceProblem, SweepSpec};
+use crate::model::fields::{Invalid, Reader, child};
+use crate::model::{LimbModel, content_id};
+use crate::sphere::Directions;
+use crate::store::{DocKind, Store, StoreError};
+
+/// Where job specs find their input documents (the store, or files on the command line).
+#[async_trait::async_trait]
+pub trait Inputs: Send + Sync {
+    /// Canonical JSON of the document, if it exists.
+    async fn document(&self, kind: DocKind, id: &str) -> Result<Option<Vec<u8>>, StoreError>;
+}
+
+/// The store as a source of inputs.
+pub struct StoreInputs<'a>(pub &'a dyn Store);
+
+#[async_trait::async_trait]
+impl Inputs for StoreInputs<'_> {
+    async fn document(&self, kind: DocKind, id: &str) -> Result<Option<Vec<u8>>, StoreError> {
+        Ok(self.0.get_document(kind, id).await?.map(|d| d.body))
+    }
+}
+
+/// Documents held in memory, keyed by id (the command line's inputs).
+#[derive(Default)]
+pub struct MemoryInputs(pub std::collections::HashMap<String, Vec<u8>>);
+
+#[async_trait::async_trait]
+impl Inputs for MemoryInputs {
+    async fn document(&self, _kind: DocKind, id: &str) -> Result<Option<Vec<u8>>, StoreError> {
+        Ok(self.0.get(id).cloned())
+    }
+}
+
+/// Bumped when an engine change alters numbers, so cached results are not reused.
+pub const ENGINE_REVISION: u32 = 1;
+
+/// Alphas used when a request names none (the paper's 10% steps from 50%).
+pub const DEFAULT_ALPHAS: [f64; 6] = [0.5, 0.6, 0.7, 0.8, 0.9, 1.0];
+/// Most alphas in one request.
+pub const MAX_ALPHAS: usize = 101;
+/// Most LPs one job may need (directions x (1 + 2 x alphas x muscles)); 100,000
+/// directions with all 31 cat muscles at 6 alphas is 37.3 million.
+pub const MAX_LPS_PER_JOB: u64 = 50_000_000;
+/// Most models in one `vectormap_stats` job.
+pub const MAX_MODELS_PER_STATS: usize = 20;
+
+/// The job kinds this service runs.
+pub const KINDS: [&str; 2] = ["vectormap", "vectormap_stats"];
+
+/// Which LP solver a force job uses.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum SolverChoice {
+    /// The warm-started simplex with clarabel as fallback.
+    Fast,
+    /// clarabel for every LP (slower; for cross-checks).
+    Reference,
+}
+
+/// A validated job, ready to run.
+#[derive(Debug, Clone)]
+pub enum JobSpec {
+    Vectormap {
+        model_id: String,
+        problem: ForceProblem,
+        directions: Directions,
+        sweep: SweepSpec,
+        solver: SolverChoice,
+    },
+    VectormapStats {
+        model_ids: Vec<String>,
+        problems: Vec<ForceProblem>,
+        directions: Directions,
+        alphas: Vec<f64>,
+        solver: SolverChoice,
+    },
+}
+
+/// A request after validation.
+#[derive(Debug, Clone)]
+pub struct Prepared {
+    pub id: String,
+    pub kind: &'static str,
+    pub params: Value,
+    pub spec: JobSpec,
+}
+
+impl JobSpec {
+    /// Units of progress (directions, summed over models).
+    pub fn total_work(&self) -> u64 {
+        match self {
+            JobSpec::Vectormap { directions, .. } => directions.len() as u64,
+            JobSpec::VectormapStats {
+                directions,
+                problems,
+                ..
+            } => (directions.len() * problems.len()) as u64,
+        }
+    }
+}
+
+/// Validates a job request (or stored canonical parameters) against the store's
+/// models, returning its spec, canonical parameters and id.
+pub async fn prepare(body: &Value, store: &dyn Inputs) -> Result<Prepared, Invalid> {
+    let Some(obj) = body.as_object() else {
+        return Err(Invalid::one("", "expected a JSON object"));
+    };
+    let mut r = Reader::new();
+    let kind = r
+        .required(obj, "kind", "")
+        .and_then(|v| r.string(v, "/kind"));
+    r.finish(())?;
+    let kind = kind.expect("checked");
+    let (kind, params, spec): (&'static str, Value, JobSpec) = match kind.as_str() {
+        "vectormap" => {
+            let (p, s) = vectormap(obj, store).await?;
+            ("vectormap", p, s)
+        }
+        "vectormap_stats" => {
+            let (p, s) = vectormap_stats(obj, store).await?;
+            ("vectormap_stats", p, s)
+        }
+        other => {
+            return Err(Invalid::one(
+                "/kind",
+                format!(
+                    "unknown kind {other:?}; expected one of {}",
+                    KINDS.join(", ")
+                ),
+            ));
+        }
+    };
+    let id = content_id(
+        "j_",
+        &json!({"kind": kind, "params": params, "engine": ENGINE_REVISION}),
+    );
+    Ok(Prepared {
+        id,
+        kind,
+        params,
+        spec,
+    })
+}
+
+/// Loads a stored model by id (the field at `path`).
+async fn load_model(
+    v: &Value,
+    path: &str,
+    store: &dyn Inputs,
+) -> Result<(String, LimbModel), Invalid> {
+    let id = v
+        .as_str()
+        .ok_or_else(|| Invalid::one(path, "expected a model id (string)"))?;
+    let body = store
+        .document(DocKind::Model, id)
+        .await
+        .map_err(|e| Invalid::one(path, format!("could not read model: {e}")))?
+        .ok_or_else(|| {
+            Invalid::one(
+                path,
+                format!("no model with id {id:?}; POST it to /v1/models first"),
+            )
+        })?;
+    let model = LimbModel::from_json_bytes(&body)
+        .map_err(|e| Invalid::one(path, format!("stored model is invalid: {e}")))?;
+    Ok((id.to_string(), model))
+}
+
+/// `alphas`: each in (0, 1], sorted ascending without repeats (default: DEFAULT_ALPHAS).
+fn read_alphas(r: &mut Reader, obj: &Map<String, Value>) -> Vec<f64> {
+    let Some(v) = obj.get("alphas").filter(|v| !v.is_null()) else {
+        return DEFAULT_ALPHAS.to_vec();
+    };
+    let Some(items) = r.array(v, "/alphas") else {
+        return vec![];
+    };
+    if items.len() > MAX_ALPHAS {
+        r.error(
+            "/alphas",
+            format!("at most {MAX_ALPHAS} alphas are accepted"),
+        );
+        return vec![];
+    }
+    let mut out: Vec<f64> = items
+        .iter()
+        .enumerate()
+        .filter_map(|(i, a)| {
+            r.number_where(a, &child("/alphas", i), "in (0, 1]", |x| {
+                x > 0.0 && x <= 1.0
+            })
+        })
+        .collect();
+    out.sort_by(f64::total_cmp);
+    out.dedup();
+    out
+}
+
+fn read_solver(r: &mut Reader, obj: &Map<String, Value>) -> SolverChoice {
+    match obj.get("solver").and_then(Value::as_str) {
+        None | Some("fast") => SolverChoice::Fast,
+        Some("reference") => SolverChoice::Reference,
+        Some(other) => {
+            r.error(
+                "/solver",
+                format!("expected \"fast\" or \"reference\", found {other:?}"),
+            );
+            SolverChoice::Fast
+        }
+    }
+}
+
+fn solver_name(s: SolverChoice) -> &'static str {
+    match s {
+        SolverChoice::Fast => "fast",
+        SolverChoice::Reference => "reference",
+    }
+}
+
+fn read_directions(obj: &Map<String, Value>) -> Result<Directions, Invalid> {
+    let v = obj
+        .get("directions")
+        .ok_or_else(|| Invalid::one("/directions", "required field is missing"))?;
+    Directions::from_value(v, "/directions")
+}
+
+/// Canonical directions: the unit vectors for explicit points, the generator otherwise.
+fn canonical_directions(obj: &Map<String, Value>, dirs: &Directions) -> Value {
+    let v = &obj["directions"];
+    if v.get("points").is_some() {
+        json!({"points": dirs.as_arrays()})
+    } else if let Some(c) = v.get("circle") {
+        json!({"circle": {"count": dirs.len(), "normal": c["normal"]}})
+    } else {
+        json!({"fibonacci": dirs.len()})
+    }
+}
+
+fn check_size(dirs: usize, alphas: usize, muscles: usize, models: usize) -> Result<(), Invalid> {
+    let lps = (dirs as u64) * (1 + 2 * alphas as u64 * muscles as u64) * models as u64;
+    if lps > MAX_LPS_PER_JOB {
+        return Err(Invalid::one(
+            "/directions",
+            format!(
+                "job too large: {lps} LPs (directions x (1 + 2 x alphas x muscles) x models); the limit is {MAX_LPS_PER_JOB}"
+            ),
+        ));
+    }
+    Ok(())
+}
+
+async fn vectormap(
+    obj: &Map<String, Value>,
+    store: &dyn Inputs,
+) -> Result<(Value, JobSpec), Invalid> {
+    let model_v = obj
+        .get("model")
+        .ok_or_else(|| Invalid::one("/model", "required field is missing"))?;
+    let (model_id, model) = load_model(model_v, "/model", store).await?;
+    let directions = read_directions(obj)?;
+    let mut r = Reader::new();
+    let alphas = read_alphas(&mut r, obj);
+    let solver = read_solver(&mut r, obj);
+    let muscles: Vec<usize> = match obj.get("muscles").filter(|v| !v.is_null()) {
+        None => (0..model.n_muscles()).collect(),
+        Some(v) => {
+            let items = r.array(v, "/muscles").cloned().unwrap_or_default();
+            let mut idx: Vec<usize> = items
+                .iter()
+                .enumerate()
+                .filter_map(|(i, m)| {
+                    let p = child("/muscles", i);
+                    let name = r.string(m, &p)?;
+                    let j = model.muscle_index(&name);
+                    if j.is_none() {
+                        r.error(
+                            &p,
+                            format!("unknown muscle {name:?} in model {:?}", model.name),
+                        );
+                    }
+                    j
+                })
+                .collect();
+            idx.sort_unstable();
+            idx.dedup();
+            idx
+        }
+    };
+    r.finish(())?;
+    let limits = match obj.get("activation_limits").filter(|v| !v.is_null()) {
+        Some(v) => ActivationLimits::from_value(v, "/activation_limits", &model)?,
+        None => ActivationLimits::default(),
+    };
+    let problem = ForceProblem::new(&model, &limits)?;
+    check_size(directions.len(), alphas.len(), muscles.len(), 1)?;
+    let params = json!({
+        "model": model_id,
+        "directions": canonical_directions(obj, &directions),
+        "alphas": alphas,
+        "muscles": muscles.iter().map(|&j| &model.muscles[j].name).collect::<Vec<_>>(),
+        "activation_limits": limits.canonical(),
+        "solver": solver_name(solver),
+    });
+    let spec = JobSpec::Vectormap {
+        model_id,
+        problem,
+        directions,
+        sweep: SweepSpec { alphas, muscles },
+        solver,
+    };
+    Ok((params, spec))
+}
+
+async fn vectormap_stats(
+    obj: &Map<String, Value>,
+    store: &dyn Inputs,
+) -> Result<(Value, JobSpec), Invalid> {
+    let items = match obj.get("models") {
+        Some(Value::Array(a)) if a.len() >= 2 && a.len() <= MAX_MODELS_PER_STATS => a,
+        Some(_) => {
+            return Err(Invalid::one(
+                "/models",
+                format!("expected an array of 2 to {MAX_MODELS_PER_STATS} model ids"),
+            ));
+        }
+        None => return Err(Invalid::one("/models", "required field is missing")),
+    };
+    let mut model_ids = Vec::new();
+    let mut problems = Vec::new();
+    for (i, v) in items.iter().enumerate() {
+        let (id, model) = load_model(v, &child("/models", i), store).await?;
+        problems.push(
+            ForceProblem::new(&model, &ActivationLimits::default())
+                .map_err(|e| Invalid::one(child("/models", i), e.to_string()))?,
+        );
+        model_ids.push(id);
+    }
+    let directions = read_directions(obj)?;
+    let mut r = Reader::new();
+    // Bounds statistics only when asked for: the paper's Figure 3 is max force only.
+    let alphas = if obj.get("alphas").is_some_and(|v| !v.is_null()) {
+        read_alphas(&mut r, obj)
+    } else {
+        vec![]
+    };
+    let solver = read_solver(&mut r, obj);
+    r.finish(())?;
+    let n_shared = crate::feasibility::stats::shared_muscles(&problems).len();
+    check_size(directions.len(), alphas.len(), n_shared, problems.len())?;
+    let params = json!({
+        "models": model_ids,
+        "directions": canonical_directions(obj, &directions),
+        "alphas": alphas,
+        "solver": solver_name(solver),
+    });
+    Ok((
+        params,
+        JobSpec::VectormapStats {
+            model_ids,
+            problems,
+            directions,
+            alphas,
+            solver,
+        },
+    ))
+}
