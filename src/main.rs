@@ -28,13 +28,14 @@ fn main() -> ExitCode {
                 .unwrap_or_else(|_| "info,sqlx=warn,tower_http=info".into()),
         )
         .with_writer(std::io::stderr)
+        .with_ansi(std::io::IsTerminal::is_terminal(&std::io::stderr()))
         .init();
     let runtime = tokio::runtime::Runtime::new().expect("tokio runtime");
     let outcome = runtime.block_on(async {
         match cli.command {
             Command::Serve(args) => serve(args).await,
             Command::Vectormap(a) => {
-                let (inputs, id) = load_inputs(&[a.model.clone()])?;
+                let (inputs, id) = load_inputs(std::slice::from_ref(&a.model))?;
                 let mut req = json!({"kind": "vectormap", "model": id[0], "directions": directions(&a.directions)?,
                                      "solver": a.solver});
                 if let Some(al) = a.alphas {

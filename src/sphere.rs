@@ -136,7 +136,7 @@ fn unit_vector(r: &mut Reader, v: &Value, path: &str) -> Option<Vector3<f64>> {
     let xs = r.vector(v, path, Some(3))?;
     let d = Vector3::new(xs[0], xs[1], xs[2]);
     let norm = d.norm();
-    if !(norm > 1e-12) || !norm.is_finite() {
+    if norm.is_nan() || norm <= 1e-12 || !norm.is_finite() {
         r.error(path, "expected a non-zero finite 3-vector");
         return None;
     }

@@ -141,10 +141,10 @@ pub async fn prepare(body: &Value, store: &dyn Inputs) -> Result<Prepared, Inval
             ));
         }
     };
-    let id = content_id(
-        "j_",
-        &json!({"kind": kind, "params": params, "engine": ENGINE_REVISION}),
-    );
+    // The kind is part of the stored parameters, so they are a complete request.
+    let mut params = params;
+    params["kind"] = json!(kind);
+    let id = content_id("j_", &json!({"params": params, "engine": ENGINE_REVISION}));
     Ok(Prepared {
         id,
         kind,

@@ -192,14 +192,14 @@ impl Reader {
     /// An array of `len` finite numbers (`len = None`: any length).
     pub fn vector(&mut self, v: &Value, path: &str, len: Option<usize>) -> Option<Vec<f64>> {
         let items = self.array(v, path)?;
-        if let Some(len) = len {
-            if items.len() != len {
-                self.error(
-                    path,
-                    format!("expected {len} numbers, found {}", items.len()),
-                );
-                return None;
-            }
+        if let Some(len) = len
+            && items.len() != len
+        {
+            self.error(
+                path,
+                format!("expected {len} numbers, found {}", items.len()),
+            );
+            return None;
         }
         let before = self.errors.len();
         let out: Vec<f64> = items

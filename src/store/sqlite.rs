@@ -144,11 +144,11 @@ impl Store for SqliteStore {
             .await?
             .map(|r| Self::job_from_row(&r))
             .transpose()?;
-        if let Some(job) = &existing {
-            if !matches!(job.status, JobStatus::Failed | JobStatus::Cancelled) {
-                tx.commit().await?;
-                return Ok(Some(Submitted::Existing(job.clone())));
-            }
+        if let Some(job) = &existing
+            && !matches!(job.status, JobStatus::Failed | JobStatus::Cancelled)
+        {
+            tx.commit().await?;
+            return Ok(Some(Submitted::Existing(job.clone())));
         }
         let queued: i64 = sqlx::query_scalar("SELECT COUNT(*) FROM jobs WHERE status = 'queued'")
             .fetch_one(&mut *tx)

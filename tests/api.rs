@@ -1,0 +1,735 @@
+//! The service over real HTTP on loopback, a real SQLite file, a real process.
+
+mod common;
+
+use common::*;
+use serde_json::{Value, json};
+
+async fn problem(r: reqwest::Response, status: u16) -> Value {
+    assert_eq!(r.status().as_u16(), status);
+    let ct = r.headers()["content-type"].to_str().unwrap().to_string();
+    assert_eq!(ct, "application/problem+json");
+    let v: Value = r.json().await.unwrap();
+    assert_eq!(v["status"], status);
+    assert!(
+        v["title"].is_string() && v["detail"].is_string() && v["type"].is_string(),
+        "{v}"
+    );
+    v
+}
+
+fn paths(p: &Value) -> Vec<String> {
+    p["errors"]
+        .as_array()
+        .map(|a| {
+            a.iter()
+                .map(|e| e["path"].as_str().unwrap().to_string())
+                .collect()
+        })
+        .unwrap_or_default()
+}
+
+#[tokio::test]
+async fn health_and_models_are_content_addressed() {
+    let s = Server::start(&[]);
+    let c = client();
+    let h: Value = c
+        .get(s.url("/healthz"))
+        .send()
+        .await
+        .unwrap()
+        .json()
+        .await
+        .unwrap();
+    assert_eq!(h, json!({"status": "ok"}));
+
+    let r = c
+        .post(s.url("/v1/models"))
+        .header("content-type", "application/json")
+        .body(demo_model())
+        .send()
+        .await
+        .unwrap();
+    assert_eq!(r.status(), 201);
+    let first: Value = r.json().await.unwrap();
+    assert_eq!(first["n_muscles"], 8);
+    assert_eq!(first["muscles"][0], "flexor");
+    // The same model with other key order and whitespace: same id, 200.
+    let v: Value = serde_json::from_slice(&demo_model()).unwrap();
+    let reordered = serde_json::to_vec(&v).unwrap();
+    let r = c
+        .post(s.url("/v1/models"))
+        .header("content-type", "application/json")
+        .body(reordered)
+        .send()
+        .await
+        .unwrap();
+    assert_eq!(r.status(), 200);
+    assert_eq!(r.json::<Value>().await.unwrap()["id"], first["id"]);
+
+    let list: Value = c
+        .get(s.url("/v1/models"))
+        .send()
+        .await
+        .unwrap()
+        .json()
+        .await
+        .unwrap();
+    assert_eq!(list["models"].as_array().unwrap().len(), 1);
+    assert_eq!(list["models"][0]["n_dofs"], 4);
+    let id = first["id"].as_str().unwrap();
+    let got: Value = c
+        .get(s.url(&format!("/v1/models/{id}")))
+        .send()
+        .await
+        .unwrap()
+        .json()
+        .await
+        .unwrap();
+    assert_eq!(got["name"], "demo-leg-synthetic");
+    assert_eq!(got["moment_arms"][0][1], -0.035);
+    problem(c.get(s.url("/v1/models/m_nope")).send().await.unwrap(), 404).await;
+}
+
+/// The server's vectormap (default fast path) against an in-process computation
+/// with clarabel for every LP: max force to 1e-7 relative, bounds to 1e-6.
+#[tokio::test]
+async fn vectormap_job_end_to_end_matches_reference() {
+    use musclefeas::control::Control;
+    use musclefeas::feasibility::{ActivationLimits, ForceProblem, SweepSpec, vectormap};
+    use musclefeas::lp::clarabel::Clarabel;
+    use musclefeas::sphere::Directions;
+
+    let s = Server::start(&[]);
+    let c = client();
+    let model = post_model(&c, &s, model_bytes("cat-birdy.json")).await;
+    let req = json!({"kind": "vectormap", "model": model, "directions": {"fibonacci": 60}, "alphas": [0.5, 0.9, 1.0]});
+    let job = post_job(&c, &s, &req).await;
+    assert_eq!(job["kind"], "vectormap");
+    let done = wait_job(&c, &s, job["id"].as_str().unwrap(), 120).await;
+    assert_eq!(done["status"], "succeeded", "{done}");
+    assert_eq!(done["progress"]["done"], done["progress"]["total"]);
+    let r: Value = c
+        .get(s.url(&format!("/v1/jobs/{}/result", job["id"].as_str().unwrap())))
+        .send()
+        .await
+        .unwrap()
+        .json()
+        .await
+        .unwrap();
+    assert_eq!(r["directions"].as_array().unwrap().len(), 60);
+    assert_eq!(r["lat_deg"].as_array().unwrap().len(), 60);
+    assert_eq!(r["alphas"], json!([0.5, 0.9, 1.0]));
+    assert_eq!(r["bounds"].as_object().unwrap().len(), 31);
+    assert!(
+        r["provenance"]["params"].is_object() && r["provenance"]["service_version"].is_string()
+    );
+
+    let m = load_model("cat-birdy.json");
+    let p = ForceProblem::new(&m, &ActivationLimits::default()).unwrap();
+    let spec = SweepSpec {
+        alphas: vec![0.5, 0.9, 1.0],
+        muscles: (0..31).collect(),
+    };
+    let reference = vectormap(
+        &p,
+        &Directions::fibonacci(60),
+        &spec,
+        &|| Box::new(Clarabel::new()),
+        &Control::new(),
+    )
+    .unwrap();
+    let mut worst = (0.0f64, 0.0f64);
+    for k in 0..60 {
+        let f = r["max_force"][k].as_f64().unwrap();
+        worst.0 = worst
+            .0
+            .max((f - reference.max_force[k]).abs() / reference.max_force[k]);
+        for (mi, name) in reference.muscles.iter().enumerate() {
+            for ai in 0..3 {
+                for (upper, key) in [(false, "lower"), (true, "upper")] {
+                    let got = r["bounds"][name][key][ai][k].as_f64().unwrap();
+                    worst.1 = worst.1.max((got - reference.bound(upper, mi, ai)[k]).abs());
+                }
+            }
+        }
+    }
+    println!(
+        "service vs clarabel reference: max force rel err {:.2e}, bounds abs err {:.2e}",
+        worst.0, worst.1
+    );
+    assert!(worst.0 < 1e-7 && worst.1 < 1e-6, "{worst:?}");
+}
+
+#[tokio::test]
+async fn identical_requests_share_one_job_and_the_cache() {
+    let s = Server::start(&[]);
+    let c = client();
+    let model = post_model(&c, &s, demo_model()).await;
+    let a = post_job(
+        &c,
+        &s,
+        &json!({"kind": "vectormap", "model": model, "directions": {"fibonacci": 50}}),
+    )
+    .await;
+    // Same computation spelled differently: explicit defaults, other key order, repeated alphas.
+    let b = post_job(&c, &s, &json!({"directions": {"fibonacci": 50}, "alphas": [1.0, 0.5, 0.6, 0.7, 0.8, 0.9, 0.9],
+        "model": model, "kind": "vectormap", "muscles": ["dorsiflexor", "flexor", "extensor", "adductor", "abductor", "knee_flexor", "knee_extensor", "plantarflexor"]})).await;
+    assert_eq!(a["id"], b["id"]);
+    let id = a["id"].as_str().unwrap();
+    assert_eq!(wait_job(&c, &s, id, 60).await["status"], "succeeded");
+    let again = post_job(
+        &c,
+        &s,
+        &json!({"kind": "vectormap", "model": model, "directions": {"fibonacci": 50}}),
+    )
+    .await;
+    assert_eq!(again["id"], a["id"]);
+    assert_eq!(again["status"], "succeeded");
+    assert_eq!(again["cached"], true);
+    let jobs: Value = c
+        .get(s.url("/v1/jobs?status=succeeded"))
+        .send()
+        .await
+        .unwrap()
+        .json()
+        .await
+        .unwrap();
+    assert_eq!(jobs["jobs"].as_array().unwrap().len(), 1);
+    // A different computation is a different job.
+    let other = post_job(
+        &c,
+        &s,
+        &json!({"kind": "vectormap", "model": model, "directions": {"fibonacci": 51}}),
+    )
+    .await;
+    assert_ne!(other["id"], a["id"]);
+}
+
+#[tokio::test]
+async fn results_narrow_and_download_as_csv_and_npy() {
+    let s = Server::start(&[]);
+    let c = client();
+    let model = post_model(&c, &s, demo_model()).await;
+    let job = post_job(
+        &c,
+        &s,
+        &json!({"kind": "vectormap", "model": model, "directions": {"fibonacci": 40}}),
+    )
+    .await;
+    let id = job["id"].as_str().unwrap();
+    wait_job(&c, &s, id, 60).await;
+    let full: Value = c
+        .get(s.url(&format!("/v1/jobs/{id}/result")))
+        .send()
+        .await
+        .unwrap()
+        .json()
+        .await
+        .unwrap();
+    let narrow: Value = c
+        .get(s.url(&format!(
+            "/v1/jobs/{id}/result?muscles=flexor,plantarflexor&alphas=0.9,1"
+        )))
+        .send()
+        .await
+        .unwrap()
+        .json()
+        .await
+        .unwrap();
+    let keys: Vec<&String> = narrow["bounds"].as_object().unwrap().keys().collect();
+    assert_eq!(keys, ["flexor", "plantarflexor"]);
+    assert_eq!(narrow["alphas"], json!([0.9, 1.0]));
+    assert_eq!(
+        narrow["bounds"]["flexor"]["lower"]
+            .as_array()
+            .unwrap()
+            .len(),
+        2
+    );
+    // The narrowed numbers are the full result's numbers.
+    assert_eq!(
+        narrow["bounds"]["flexor"]["upper"][1],
+        full["bounds"]["flexor"]["upper"][5]
+    );
+    assert_eq!(
+        narrow["activation_muscles"],
+        json!(["flexor", "plantarflexor"])
+    );
+    assert_eq!(narrow["max_force"], full["max_force"]);
+
+    let p = problem(
+        c.get(s.url(&format!("/v1/jobs/{id}/result?muscles=sol")))
+            .send()
+            .await
+            .unwrap(),
+        422,
+    )
+    .await;
+    assert_eq!(paths(&p), ["?muscles"]);
+    let p = problem(
+        c.get(s.url(&format!("/v1/jobs/{id}/result?alphas=0.55")))
+            .send()
+            .await
+            .unwrap(),
+        422,
+    )
+    .await;
+    assert_eq!(paths(&p), ["?alphas"]);
+
+    let csv = c
+        .get(s.url(&format!("/v1/jobs/{id}/result?format=csv&muscles=flexor")))
+        .send()
+        .await
+        .unwrap()
+        .text()
+        .await
+        .unwrap();
+    let lines: Vec<&str> = csv.lines().collect();
+    assert_eq!(lines.len(), 41);
+    assert!(
+        lines[0].starts_with("x,y,z,lat_deg,lon_deg,max_force,lower_flexor_0.5,upper_flexor_0.5"),
+        "{}",
+        lines[0]
+    );
+    let f0: f64 = lines[1].split(',').nth(5).unwrap().parse().unwrap();
+    assert_eq!(f0, full["max_force"][0].as_f64().unwrap());
+
+    let r = c
+        .get(s.url(&format!("/v1/jobs/{id}/result?format=npy&muscles=flexor")))
+        .send()
+        .await
+        .unwrap();
+    let cols = r.headers()["x-columns"]
+        .to_str()
+        .unwrap()
+        .split(',')
+        .count();
+    let npy = r.bytes().await.unwrap();
+    assert_eq!(&npy[..6], b"\x93NUMPY");
+    let hlen = u16::from_le_bytes([npy[8], npy[9]]) as usize;
+    assert_eq!((10 + hlen) % 64, 0);
+    assert_eq!(npy.len(), 10 + hlen + 40 * cols * 8);
+    let x0 = f64::from_le_bytes(
+        npy[10 + hlen + 5 * 8..10 + hlen + 6 * 8]
+            .try_into()
+            .unwrap(),
+    );
+    assert_eq!(x0, f0);
+}
+
+#[tokio::test]
+async fn bad_input_gets_problem_json_naming_the_field() {
+    let s = Server::start(&["--max-body-bytes", "200000"]);
+    let c = client();
+    let model = post_model(&c, &s, demo_model()).await;
+    let post = |path: &str, ct: &str, body: Vec<u8>| {
+        c.post(s.url(path))
+            .header("content-type", ct.to_string())
+            .body(body)
+            .send()
+    };
+
+    let p = problem(
+        post("/v1/models", "application/json", b"{\"name\": ".to_vec())
+            .await
+            .unwrap(),
+        400,
+    )
+    .await;
+    assert!(
+        p["detail"].as_str().unwrap().contains("malformed JSON"),
+        "{p}"
+    );
+    problem(
+        post("/v1/models", "text/plain", demo_model())
+            .await
+            .unwrap(),
+        415,
+    )
+    .await;
+    let mut v: Value = serde_json::from_slice(&demo_model()).unwrap();
+    v["moment_arms"][1] = json!([0.1, 0.2]);
+    v["muscles"][2]["max_isometric_force"] = json!("strong");
+    v["endpoint_jacobian"][0][0] = json!(null);
+    let p = problem(
+        post(
+            "/v1/models",
+            "application/json",
+            serde_json::to_vec(&v).unwrap(),
+        )
+        .await
+        .unwrap(),
+        422,
+    )
+    .await;
+    let ps = paths(&p);
+    for want in [
+        "/moment_arms/1",
+        "/muscles/2/max_isometric_force",
+        "/endpoint_jacobian/0/0",
+    ] {
+        assert!(ps.iter().any(|x| x == want), "{want} not in {ps:?}");
+    }
+    problem(
+        post("/v1/models", "application/json", b"{\"a\": NaN}".to_vec())
+            .await
+            .unwrap(),
+        400,
+    )
+    .await;
+    let big = vec![b' '; 300_000];
+    let p = problem(
+        post("/v1/models", "application/json", big).await.unwrap(),
+        413,
+    )
+    .await;
+    assert!(p["detail"].as_str().unwrap().contains("200000"), "{p}");
+
+    let job = |body: Value| c.post(s.url("/v1/jobs")).json(&body).send();
+    let cases = [
+        (
+            json!({"kind": "vectormap", "model": model, "directions": {"fibonacci": -5}}),
+            "/directions/fibonacci",
+        ),
+        (
+            json!({"kind": "vectormap", "model": model, "directions": {"fibonacci": 1_000_000_000u64}}),
+            "/directions/fibonacci",
+        ),
+        (
+            json!({"kind": "vectormap", "model": model, "directions": {"fibonacci": "many"}}),
+            "/directions/fibonacci",
+        ),
+        (
+            json!({"kind": "vectormap", "model": model, "directions": {"points": [[1, 0]]}}),
+            "/directions/points/0",
+        ),
+        (
+            json!({"kind": "vectormap", "model": model, "directions": {"points": [[0, 0, 0]]}}),
+            "/directions/points/0",
+        ),
+        (
+            json!({"kind": "vectormap", "model": model, "directions": {"fibonacci": 10}, "alphas": [0, 0.5]}),
+            "/alphas/0",
+        ),
+        (
+            json!({"kind": "vectormap", "model": model, "directions": {"fibonacci": 10}, "alphas": [1.5]}),
+            "/alphas/0",
+        ),
+        (
+            json!({"kind": "vectormap", "model": model, "directions": {"fibonacci": 10}, "muscles": ["sol"]}),
+            "/muscles/0",
+        ),
+        (
+            json!({"kind": "vectormap", "model": "m_missing", "directions": {"fibonacci": 10}}),
+            "/model",
+        ),
+        (json!({"kind": "vectormap", "model": model}), "/directions"),
+        (json!({"kind": "teleport", "model": model}), "/kind"),
+        (json!({"model": model}), "/kind"),
+        (
+            json!({"kind": "vectormap_stats", "models": [model], "directions": {"fibonacci": 10}}),
+            "/models",
+        ),
+        (
+            json!({"kind": "vectormap", "model": model, "directions": {"fibonacci": 10}, "activation_limits": {"flexor": [0.5, 0.2]}}),
+            "/activation_limits/flexor",
+        ),
+        // Job size: 200,000 x (1 + 2 x 100 x 8) LPs is over the limit.
+        (
+            json!({"kind": "vectormap", "model": model, "directions": {"fibonacci": 200000},
+                "alphas": (1..=100).map(|i| i as f64 / 100.0).collect::<Vec<_>>()}),
+            "/directions",
+        ),
+    ];
+    for (body, path) in cases {
+        let p = problem(job(body.clone()).await.unwrap(), 422).await;
+        assert!(
+            paths(&p).iter().any(|x| x == path),
+            "{body}: wanted {path}, got {p}"
+        );
+    }
+    problem(
+        c.get(s.url("/v1/jobs/j_unknown")).send().await.unwrap(),
+        404,
+    )
+    .await;
+    problem(
+        c.get(s.url("/v1/jobs/j_unknown/result"))
+            .send()
+            .await
+            .unwrap(),
+        404,
+    )
+    .await;
+    problem(
+        c.delete(s.url("/v1/jobs/j_unknown")).send().await.unwrap(),
+        404,
+    )
+    .await;
+    problem(c.put(s.url("/v1/models")).send().await.unwrap(), 405).await;
+    problem(c.get(s.url("/v2/nothing")).send().await.unwrap(), 404).await;
+    let p = problem(
+        c.get(s.url("/v1/jobs?status=sleeping"))
+            .send()
+            .await
+            .unwrap(),
+        422,
+    )
+    .await;
+    assert_eq!(paths(&p), ["?status"]);
+
+    // Still healthy, earlier data intact.
+    assert_eq!(c.get(s.url("/healthz")).send().await.unwrap().status(), 200);
+    let list: Value = c
+        .get(s.url("/v1/models"))
+        .send()
+        .await
+        .unwrap()
+        .json()
+        .await
+        .unwrap();
+    assert_eq!(list["models"][0]["id"], model);
+}
+
+/// A long reference-solver sweep on a cat.
+fn long_job(model: &str, dirs: usize) -> Value {
+    json!({"kind": "vectormap", "model": model, "directions": {"fibonacci": dirs}, "solver": "reference"})
+}
+
+async fn wait_running(c: &reqwest::Client, s: &Server, id: &str) -> Value {
+    for _ in 0..600 {
+        let v: Value = c
+            .get(s.url(&format!("/v1/jobs/{id}")))
+            .send()
+            .await
+            .unwrap()
+            .json()
+            .await
+            .unwrap();
+        if v["status"] == "running" && v["progress"]["done"].as_u64().unwrap() > 0 {
+            return v;
+        }
+        tokio::time::sleep(std::time::Duration::from_millis(20)).await;
+    }
+    panic!("job {id} never ran");
+}
+
+#[tokio::test]
+async fn cancel_stops_a_running_sweep_promptly() {
+    let s = Server::start(&[]);
+    let c = client();
+    let model = post_model(&c, &s, model_bytes("cat-birdy.json")).await;
+    let job = post_job(&c, &s, &long_job(&model, 5000)).await;
+    let id = job["id"].as_str().unwrap();
+    wait_running(&c, &s, id).await;
+    let t = std::time::Instant::now();
+    let r: Value = c
+        .delete(s.url(&format!("/v1/jobs/{id}")))
+        .send()
+        .await
+        .unwrap()
+        .json()
+        .await
+        .unwrap();
+    assert_eq!(r["status"], "cancelled");
+    // The computation stops: a fresh job gets the workers within about a second.
+    let demo = post_model(&c, &s, demo_model()).await;
+    let quick = post_job(
+        &c,
+        &s,
+        &json!({"kind": "vectormap", "model": demo, "directions": {"fibonacci": 5}, "alphas": [1]}),
+    )
+    .await;
+    let done = wait_job(&c, &s, quick["id"].as_str().unwrap(), 30).await;
+    assert_eq!(done["status"], "succeeded");
+    println!(
+        "cancel to next job done: {:.2} s",
+        t.elapsed().as_secs_f64()
+    );
+    assert!(t.elapsed().as_secs_f64() < 5.0);
+    problem(
+        c.get(s.url(&format!("/v1/jobs/{id}/result")))
+            .send()
+            .await
+            .unwrap(),
+        409,
+    )
+    .await;
+    // Re-submitting a cancelled job runs it again.
+    let again = post_job(&c, &s, &long_job(&model, 5000)).await;
+    assert_eq!(again["id"], job["id"]);
+    assert!(
+        again["status"] == "queued" || again["status"] == "running",
+        "{again}"
+    );
+}
+
+fn numbers(r: &Value) -> Value {
+    json!({"max_force": r["max_force"], "bounds": r["bounds"], "activation_at_max": r["activation_at_max"]})
+}
+
+/// kill -9 during a running job; a new process on the same file finishes it with
+/// the numbers of an uninterrupted run (the command line, same code path).
+#[tokio::test]
+async fn a_job_survives_kill_9_and_completes_with_the_same_numbers() {
+    let s = Server::start(&[]);
+    let c = client();
+    let model = post_model(&c, &s, model_bytes("cat-birdy.json")).await;
+    let job = post_job(&c, &s, &long_job(&model, 120)).await;
+    let id = job["id"].as_str().unwrap().to_string();
+    wait_running(&c, &s, &id).await;
+    let s = s.restart(); // kill -9, then start again on the same database
+    let done = wait_job(&c, &s, &id, 300).await;
+    assert_eq!(done["status"], "succeeded", "{done}");
+    assert_eq!(done["attempts"], 2);
+    let r: Value = c
+        .get(s.url(&format!("/v1/jobs/{id}/result")))
+        .send()
+        .await
+        .unwrap()
+        .json()
+        .await
+        .unwrap();
+
+    let out = std::process::Command::new(env!("CARGO_BIN_EXE_musclefeas"))
+        .args([
+            "vectormap",
+            "--fibonacci",
+            "120",
+            "--solver",
+            "reference",
+            "--model",
+        ])
+        .arg(models_dir().join("cat-birdy.json"))
+        .output()
+        .unwrap();
+    assert!(out.status.success());
+    let cli: Value = serde_json::from_slice(&out.stdout).unwrap();
+    assert_eq!(numbers(&r), numbers(&cli));
+    // Finished results survive a restart too.
+    let s = s.restart();
+    let again: Value = c
+        .get(s.url(&format!("/v1/jobs/{id}/result")))
+        .send()
+        .await
+        .unwrap()
+        .json()
+        .await
+        .unwrap();
+    assert_eq!(numbers(&again), numbers(&r));
+}
+
+#[tokio::test]
+async fn sigterm_requeues_the_running_job() {
+    let mut s = Server::start(&[]);
+    let c = client();
+    let model = post_model(&c, &s, model_bytes("cat-nikey.json")).await;
+    let job = post_job(&c, &s, &long_job(&model, 3000)).await;
+    let id = job["id"].as_str().unwrap().to_string();
+    wait_running(&c, &s, &id).await;
+    let t = std::time::Instant::now();
+    assert!(s.terminate().success());
+    assert!(
+        t.elapsed().as_secs_f64() < 10.0,
+        "graceful shutdown took {:?}",
+        t.elapsed()
+    );
+    let s = s.restart();
+    let v = wait_running(&c, &s, &id).await;
+    assert_eq!(v["attempts"], 2);
+}
+
+#[tokio::test]
+async fn a_full_queue_answers_429_with_retry_after() {
+    let s = Server::start(&["--workers", "1", "--max-queued-jobs", "1"]);
+    let c = client();
+    let model = post_model(&c, &s, model_bytes("cat-russl.json")).await;
+    let running = post_job(&c, &s, &long_job(&model, 3000)).await;
+    wait_running(&c, &s, running["id"].as_str().unwrap()).await;
+    post_job(&c, &s, &long_job(&model, 3001)).await;
+    let r = c
+        .post(s.url("/v1/jobs"))
+        .json(&long_job(&model, 3002))
+        .send()
+        .await
+        .unwrap();
+    assert_eq!(r.headers()["retry-after"], "5");
+    problem(r, 429).await;
+    // Joining an existing job is not refused.
+    post_job(&c, &s, &long_job(&model, 3001)).await;
+}
+
+#[tokio::test]
+async fn many_clients_submit_and_poll_concurrently() {
+    let s = std::sync::Arc::new(Server::start(&[]));
+    let c = client();
+    let mut tasks = vec![];
+    for i in 0..24 {
+        let (s, c) = (s.clone(), c.clone());
+        tasks.push(tokio::spawn(async move {
+            let model = post_model(&c, &s, demo_model()).await;
+            let job = post_job(&c, &s, &json!({"kind": "vectormap", "model": model, "directions": {"fibonacci": 30 + i % 3}})).await;
+            let id = job["id"].as_str().unwrap().to_string();
+            let done = wait_job(&c, &s, &id, 120).await;
+            assert_eq!(done["status"], "succeeded");
+            let r = c.get(s.url(&format!("/v1/jobs/{id}/result"))).send().await.unwrap();
+            assert_eq!(r.status(), 200);
+            id
+        }));
+    }
+    let mut ids = vec![];
+    for t in tasks {
+        ids.push(t.await.unwrap());
+    }
+    ids.sort();
+    ids.dedup();
+    assert_eq!(ids.len(), 3);
+    let jobs: Value = c
+        .get(s.url("/v1/jobs"))
+        .send()
+        .await
+        .unwrap()
+        .json()
+        .await
+        .unwrap();
+    assert_eq!(jobs["jobs"].as_array().unwrap().len(), 3);
+}
+
+/// The committed spec (openapi/openapi.json) is what the server serves.
+/// Regenerate with `UPDATE_OPENAPI=1 cargo test --release --test api openapi`.
+#[tokio::test]
+async fn openapi_spec_matches_the_committed_one() {
+    let s = Server::start(&[]);
+    let served: Value = client()
+        .get(s.url("/openapi.json"))
+        .send()
+        .await
+        .unwrap()
+        .json()
+        .await
+        .unwrap();
+    assert!(served["openapi"].as_str().unwrap().starts_with("3.1"));
+    for route in [
+        "/healthz",
+        "/v1/models",
+        "/v1/models/{id}",
+        "/v1/jobs",
+        "/v1/jobs/{id}",
+        "/v1/jobs/{id}/result",
+    ] {
+        assert!(
+            served["paths"][route].is_object(),
+            "{route} missing from the spec"
+        );
+    }
+    let path = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("openapi/openapi.json");
+    if std::env::var_os("UPDATE_OPENAPI").is_some() {
+        std::fs::write(&path, serde_json::to_string_pretty(&served).unwrap() + "\n").unwrap();
+    }
+    let committed: Value = serde_json::from_str(&std::fs::read_to_string(&path).unwrap()).unwrap();
+    assert_eq!(
+        served, committed,
+        "the API changed: regenerate openapi/openapi.json (see the doc comment) and review the diff"
+    );
+}
