@@ -1,10 +1,16 @@
 //! Feasible force and activation sets of a tendon-driven limb (the paper's cat
 //! hindlimb analyses): max force vectormaps, activation bounds, cross-individual
-//! statistics. Pure computation: no I/O.
+//! statistics, the force polytope, its Monte Carlo, and the classical optimum.
+//! Pure computation: no I/O.
 
+pub mod hull;
+pub mod montecarlo;
+pub mod params;
+pub mod polytope;
 pub mod problem;
 pub mod stats;
 pub mod vectormap;
 
+pub use polytope::{Polygon, Polytope, PolytopeParams, PolytopeSpec, feasible_force_polytope};
 pub use problem::{ActivationLimits, ForceProblem};
 pub use vectormap::{DirectionStatus, SweepSpec, Vectormap, vectormap};

@@ -1,0 +1,461 @@
+//! Monte Carlo of the feasible force set under uncertain moment arms (and
+//! optionally muscle strengths), as the authors' code did for one cat.
+//!
+//! Iteration i draws, for every non-zero moment arm r_kj, a factor
+//! u_kj ~ U[1 - s_R, 1 + s_R] and, if s_F > 0, for every muscle a factor
+//! v_j ~ U[1 - s_F, 1 + s_F]; then A_i = (R o U) diag(F o v) and
+//!   c_i(d) = max c  s.t.  A_i a = c J_v^T d,  lo <= a <= hi
+//! for every direction d. Per direction: mean, sample SD (n - 1), 5th and 95th
+//! percentiles (linear interpolation between order statistics, numpy's default),
+//! min and max over iterations; and the running mean of the peak force
+//! m_i = max_d c_i(d), M_k = (1/k) sum_{i<k} m_i, for convergence.
+//!
+//! Reproducibility: iteration i uses its own SplitMix64 stream seeded from
+//! (seed, i) and a fresh solver, and solves its directions in order, so results
+//! are bit-identical whatever the thread count. Moment-arm factors are drawn
+//! first (column by column, dof within muscle), then strength factors, so the
+//! moment-arm draws do not depend on s_F.
+//!
+//! Memory: all iterations x directions forces are kept (8 bytes each) for exact
+//! percentiles; `MAX_CELLS` caps that product (160 MB).
+
+use nalgebra::DMatrix;
+use rayon::prelude::*;
+use serde_json::{Value, json};
+
+use super::params;
+use super::problem::{ActivationLimits, ForceProblem};
+use super::vectormap::{MaxForce, Workspace, max_force};
+use crate::control::{Cancelled, Control};
+use crate::lp::LpSolver;
+use crate::model::LimbModel;
+use crate::model::fields::{Invalid, Reader, child};
+use crate::sphere::Directions;
+
+/// Largest iterations x directions kept in memory.
+pub const MAX_CELLS: usize = 20_000_000;
+/// Largest number of iterations.
+pub const MAX_ITERATIONS: usize = 100_000;
+
+/// SplitMix64 (Steele, Lea, Flood 2014): state += 0x9E3779B97F4A7C15, output the
+/// state through the mixer z = (z ^ z>>30) * 0xBF58476D1CE4E5B9,
+/// z = (z ^ z>>27) * 0x94D049BB133111EB, z ^ z>>31.
+#[derive(Debug, Clone)]
+pub struct SplitMix64(u64);
+
+fn mix64(mut z: u64) -> u64 {
+    z = (z ^ (z >> 30)).wrapping_mul(0xBF58_476D_1CE4_E5B9);
+    z = (z ^ (z >> 27)).wrapping_mul(0x94D0_49BB_1331_11EB);
+    z ^ (z >> 31)
+}
+
+impl SplitMix64 {
+    pub fn new(state: u64) -> Self {
+        SplitMix64(state)
+    }
+
+    /// The independent stream of `iteration` under `seed`: initial state
+    /// mix64(seed) ^ mix64(iteration + golden), so nearby seeds and iterations
+    /// give unrelated streams.
+    pub fn stream(seed: u64, iteration: u64) -> Self {
+        SplitMix64(mix64(seed) ^ mix64(iteration.wrapping_add(0x9E37_79B9_7F4A_7C15)))
+    }
+
+    pub fn next_u64(&mut self) -> u64 {
+        self.0 = self.0.wrapping_add(0x9E37_79B9_7F4A_7C15);
+        mix64(self.0)
+    }
+
+    /// Uniform in [0, 1) with 53 random bits.
+    pub fn next_f64(&mut self) -> f64 {
+        (self.next_u64() >> 11) as f64 * (1.0 / (1u64 << 53) as f64)
+    }
+
+    /// Uniform factor in [1 - spread, 1 + spread).
+    pub fn factor(&mut self, spread: f64) -> f64 {
+        1.0 - spread + 2.0 * spread * self.next_f64()
+    }
+}
+
+/// What to sample.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct MonteCarloSpec {
+    pub iterations: usize,
+    /// s_R in [0, 1): moment-arm factor spread.
+    pub moment_arm_spread: f64,
+    /// s_F in [0, 1): max-force factor spread (0: strengths fixed).
+    pub max_force_spread: f64,
+    pub seed: u64,
+}
+
+/// Why a Monte Carlo did not run.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+pub enum MonteCarloError {
+    #[error(transparent)]
+    Invalid(#[from] Invalid),
+    #[error(
+        "{iterations} iterations x {directions} directions = {cells} values exceeds the limit of {max}"
+    )]
+    TooLarge {
+        iterations: usize,
+        directions: usize,
+        cells: usize,
+        max: usize,
+    },
+    #[error(transparent)]
+    Cancelled(#[from] Cancelled),
+}
+
+/// Per-direction statistics over the iterations (newtons). Directions whose LP
+/// failed in an iteration are left out of that direction's statistics and counted
+/// in `failures`.
+#[derive(Debug, Clone, PartialEq)]
+pub struct ForceMonteCarlo {
+    pub directions: Directions,
+    pub spec: MonteCarloSpec,
+    /// c(d) of the unperturbed model, computed exactly as an iteration is.
+    pub nominal: Vec<f64>,
+    pub mean: Vec<f64>,
+    pub sd: Vec<f64>,
+    pub p05: Vec<f64>,
+    pub p95: Vec<f64>,
+    pub min: Vec<f64>,
+    pub max: Vec<f64>,
+    /// Iterations in which the direction had no number.
+    pub failures: Vec<usize>,
+    /// m_i = max over directions of c_i(d), per iteration.
+    pub peak: Vec<f64>,
+    /// Running mean of m_i: M_k = mean(m_0..m_k).
+    pub running_mean_peak: Vec<f64>,
+}
+
+/// The perturbed problem of iteration `i` (i = None: nominal).
+fn perturbed(
+    model: &LimbModel,
+    base: &ForceProblem,
+    spec: &MonteCarloSpec,
+    i: Option<u64>,
+) -> ForceProblem {
+    let mut p = base.clone();
+    let Some(i) = i else {
+        return p;
+    };
+    let mut rng = SplitMix64::stream(spec.seed, i);
+    let r = &model.moment_arms;
+    let mut rr = DMatrix::zeros(r.nrows(), r.ncols());
+    for j in 0..r.ncols() {
+        for k in 0..r.nrows() {
+            if r[(k, j)] != 0.0 {
+                rr[(k, j)] = r[(k, j)] * rng.factor(spec.moment_arm_spread);
+            }
+        }
+    }
+    for (j, m) in model.muscles.iter().enumerate() {
+        let f = if spec.max_force_spread > 0.0 {
+            m.strength() * rng.factor(spec.max_force_spread)
+        } else {
+            m.strength()
+        };
+        p.a.column_mut(j).copy_from(&(rr.column(j) * f));
+    }
+    p
+}
+
+/// c(d) over `dirs` for one problem, with a fresh solver, in order (NaN: no number).
+fn forces(
+    p: &ForceProblem,
+    dirs: &Directions,
+    make_solver: &(dyn Fn() -> Box<dyn LpSolver> + Sync),
+    control: &Control,
+) -> Result<Vec<f64>, Cancelled> {
+    let mut solver = make_solver();
+    let mut ws = Workspace::new(p);
+    let mut out = Vec::with_capacity(dirs.len());
+    for d in &dirs.0 {
+        control.check()?;
+        let c = match max_force(p, &p.tau(d), solver.as_mut(), &mut ws) {
+            Ok(MaxForce::Ok { force, .. }) => force,
+            _ => f64::NAN,
+        };
+        out.push(c);
+        control.advance(1);
+    }
+    Ok(out)
+}
+
+/// Linear-interpolation quantile of sorted data (numpy "linear"): x[(n-1) q].
+fn quantile(sorted: &[f64], q: f64) -> f64 {
+    if sorted.is_empty() {
+        return f64::NAN;
+    }
+    let h = (sorted.len() - 1) as f64 * q;
+    let (lo, hi) = (h.floor() as usize, h.ceil() as usize);
+    sorted[lo] + (h - lo as f64) * (sorted[hi] - sorted[lo])
+}
+
+/// Runs the Monte Carlo (see the module doc). Progress: one unit per direction
+/// solved; the total is (iterations + 1) x directions (the +1 is the nominal run).
+pub fn force_monte_carlo(
+    model: &LimbModel,
+    limits: &ActivationLimits,
+    dirs: &Directions,
+    spec: &MonteCarloSpec,
+    make_solver: &(dyn Fn() -> Box<dyn LpSolver> + Sync),
+    control: &Control,
+) -> Result<ForceMonteCarlo, MonteCarloError> {
+    let cells = spec.iterations.saturating_mul(dirs.len());
+    if cells > MAX_CELLS || spec.iterations > MAX_ITERATIONS {
+        return Err(MonteCarloError::TooLarge {
+            iterations: spec.iterations,
+            directions: dirs.len(),
+            cells,
+            max: MAX_CELLS,
+        });
+    }
+    let base = ForceProblem::new(model, limits)?;
+    let nominal = forces(&base, dirs, make_solver, control)?;
+    let runs: Vec<Vec<f64>> = (0..spec.iterations as u64)
+        .into_par_iter()
+        .map(|i| {
+            forces(
+                &perturbed(model, &base, spec, Some(i)),
+                dirs,
+                make_solver,
+                control,
+            )
+        })
+        .collect::<Result<_, _>>()?;
+    let n_dirs = dirs.len();
+    let mut out = ForceMonteCarlo {
+        directions: dirs.clone(),
+        spec: *spec,
+        nominal,
+        mean: Vec::with_capacity(n_dirs),
+        sd: Vec::with_capacity(n_dirs),
+        p05: Vec::with_capacity(n_dirs),
+        p95: Vec::with_capacity(n_dirs),
+        min: Vec::with_capacity(n_dirs),
+        max: Vec::with_capacity(n_dirs),
+        failures: Vec::with_capacity(n_dirs),
+        peak: Vec::with_capacity(spec.iterations),
+        running_mean_peak: Vec::with_capacity(spec.iterations),
+    };
+    let mut column = Vec::with_capacity(spec.iterations);
+    for k in 0..n_dirs {
+        column.clear();
+        column.extend(runs.iter().map(|r| r[k]).filter(|c| !c.is_nan()));
+        column.sort_by(f64::total_cmp);
+        let n = column.len() as f64;
+        let mean = column.iter().sum::<f64>() / n;
+        let ss = column.iter().map(|c| (c - mean).powi(2)).sum::<f64>();
+        out.mean.push(mean);
+        out.sd.push(if column.len() > 1 {
+            (ss / (n - 1.0)).sqrt()
+        } else {
+            f64::NAN
+        });
+        out.p05.push(quantile(&column, 0.05));
+        out.p95.push(quantile(&column, 0.95));
+        out.min.push(column.first().copied().unwrap_or(f64::NAN));
+        out.max.push(column.last().copied().unwrap_or(f64::NAN));
+        out.failures.push(spec.iterations - column.len());
+    }
+    let mut sum = 0.0;
+    for (i, r) in runs.iter().enumerate() {
+        let m = r
+            .iter()
+            .copied()
+            .filter(|c| !c.is_nan())
+            .fold(f64::NEG_INFINITY, f64::max);
+        sum += m;
+        out.peak.push(m);
+        out.running_mean_peak.push(sum / (i + 1) as f64);
+    }
+    Ok(out)
+}
+
+impl ForceMonteCarlo {
+    /// Relative change of the running mean of the peak over the last `window`
+    /// iterations: max |M_k - M_last| / M_last for k in the window (the paper's
+    /// convergence criterion, e.g. < 2%). NaN with fewer than window + 1 iterations.
+    pub fn convergence(&self, window: usize) -> f64 {
+        let m = &self.running_mean_peak;
+        if m.len() <= window {
+            return f64::NAN;
+        }
+        let last = m[m.len() - 1];
+        m[m.len() - 1 - window..]
+            .iter()
+            .map(|x| (x - last).abs() / last.abs())
+            .fold(0.0, f64::max)
+    }
+
+    pub fn to_json(&self) -> Value {
+        let (lat, lon) = self.directions.lat_lon_deg();
+        json!({
+            "directions": self.directions.as_arrays(),
+            "lat_deg": lat,
+            "lon_deg": lon,
+            "iterations": self.spec.iterations,
+            "moment_arm_spread": self.spec.moment_arm_spread,
+            "max_force_spread": self.spec.max_force_spread,
+            "seed": self.spec.seed,
+            "nominal": nan_null(&self.nominal),
+            "mean": nan_null(&self.mean),
+            "sd": nan_null(&self.sd),
+            "p05": nan_null(&self.p05),
+            "p95": nan_null(&self.p95),
+            "min": nan_null(&self.min),
+            "max": nan_null(&self.max),
+            "failures": self.failures,
+            "peak": nan_null(&self.peak),
+            "running_mean_peak": nan_null(&self.running_mean_peak),
+            "convergence_last_10": if self.convergence(10).is_nan() { Value::Null } else { json!(self.convergence(10)) },
+            "units": "N",
+        })
+    }
+}
+
+/// Numbers as JSON, NaN as null.
+fn nan_null(v: &[f64]) -> Value {
+    Value::Array(
+        v.iter()
+            .map(|x| if x.is_finite() { json!(x) } else { Value::Null })
+            .collect(),
+    )
+}
+
+/// Parameters of the `force_monte_carlo` job kind.
+#[derive(Debug, Clone, PartialEq)]
+pub struct ForceMonteCarloParams {
+    /// Model id.
+    pub model: String,
+    pub directions: Directions,
+    pub spec: MonteCarloSpec,
+    pub activation_limits: ActivationLimits,
+}
+
+impl ForceMonteCarloParams {
+    /// Reads `{"model": id, "directions": {...}, "iterations": N,
+    /// "moment_arm_spread": s, "max_force_spread"?: s (default 0), "seed"?: u64
+    /// (default 1), "activation_limits"?: {...}}`.
+    pub fn from_value(v: &Value, path: &str) -> Result<Self, Invalid> {
+        let mut r = Reader::new();
+        let Some(obj) = r.object(v, path) else {
+            return Err(r.finish(()).unwrap_err());
+        };
+        params::reject_unknown(
+            &mut r,
+            obj,
+            path,
+            &[
+                "model",
+                "directions",
+                "iterations",
+                "moment_arm_spread",
+                "max_force_spread",
+                "seed",
+                "activation_limits",
+            ],
+        );
+        let model = params::model_id(&mut r, obj, path);
+        let directions = params::directions(&mut r, obj, path);
+        let iterations = r
+            .required(obj, "iterations", path)
+            .and_then(|v| r.count(v, &child(path, "iterations"), 1, MAX_ITERATIONS as u64));
+        let spread = |r: &mut Reader, key: &str, default: Option<f64>| match obj.get(key) {
+            None | Some(Value::Null) if default.is_some() => default,
+            None | Some(Value::Null) => {
+                r.error(child(path, key), "required field is missing");
+                None
+            }
+            Some(x) => r.number_where(x, &child(path, key), "in [0, 1)", |s| {
+                (0.0..1.0).contains(&s)
+            }),
+        };
+        let moment_arm_spread = spread(&mut r, "moment_arm_spread", None);
+        let max_force_spread = spread(&mut r, "max_force_spread", Some(0.0));
+        let seed = match obj.get("seed") {
+            None | Some(Value::Null) => Some(1),
+            Some(s) => s.as_u64().or_else(|| {
+                r.error(
+                    child(path, "seed"),
+                    "expected an integer from 0 to 18446744073709551615",
+                );
+                None
+            }),
+        };
+        let activation_limits = params::limits(&mut r, obj, path);
+        if let (Some(n), Some(d)) = (iterations, &directions) {
+            if n.saturating_mul(d.len()) > MAX_CELLS {
+                r.error(
+                    child(path, "iterations"),
+                    format!(
+                        "iterations x directions = {} exceeds {MAX_CELLS}",
+                        n.saturating_mul(d.len())
+                    ),
+                );
+            }
+        }
+        r.finish(())?;
+        Ok(ForceMonteCarloParams {
+            model: model.expect("checked"),
+            directions: directions.expect("checked"),
+            spec: MonteCarloSpec {
+                iterations: iterations.expect("checked"),
+                moment_arm_spread: moment_arm_spread.expect("checked"),
+                max_force_spread: max_force_spread.expect("checked"),
+                seed: seed.expect("checked"),
+            },
+            activation_limits: activation_limits.expect("checked"),
+        })
+    }
+
+    pub fn canonical(&self) -> Value {
+        json!({
+            "model": self.model,
+            "directions": params::directions_canonical(&self.directions),
+            "iterations": self.spec.iterations,
+            "moment_arm_spread": self.spec.moment_arm_spread,
+            "max_force_spread": self.spec.max_force_spread,
+            "seed": self.spec.seed,
+            "activation_limits": self.activation_limits.canonical(),
+        })
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn splitmix_reference_values() {
+        // First outputs of SplitMix64 seeded with 0 (reference implementation).
+        let mut r = SplitMix64::new(0);
+        assert_eq!(r.next_u64(), 0xE220_A839_7B1D_CDAF);
+        assert_eq!(r.next_u64(), 0x6E78_9E6A_A1B9_65F4);
+    }
+
+    #[test]
+    fn quantile_interpolates() {
+        let x = [1.0, 2.0, 3.0, 4.0, 5.0];
+        assert_eq!(quantile(&x, 0.5), 3.0);
+        assert!((quantile(&x, 0.05) - 1.2).abs() < 1e-15);
+    }
+
+    #[test]
+    fn params_report_paths() {
+        let e = ForceMonteCarloParams::from_value(
+            &json!({"model": "m", "directions": {"fibonacci": 10}, "iterations": 0,
+                    "moment_arm_spread": 1.5, "seed": -1, "bogus": 1}),
+            "",
+        )
+        .unwrap_err();
+        let mut paths: Vec<_> = e.0.iter().map(|f| f.path.as_str()).collect();
+        paths.sort();
+        assert_eq!(
+            paths,
+            ["/bogus", "/iterations", "/moment_arm_spread", "/seed"]
+        );
+    }
+}
