@@ -5,12 +5,15 @@
 
 pub mod hull;
 pub mod montecarlo;
+pub mod optimum;
 pub mod params;
 pub mod polytope;
 pub mod problem;
 pub mod stats;
 pub mod vectormap;
 
+pub use montecarlo::{ForceMonteCarlo, ForceMonteCarloParams, MonteCarloSpec, force_monte_carlo};
+pub use optimum::{Optimum, OptimumParams, optimum};
 pub use polytope::{Polygon, Polytope, PolytopeParams, PolytopeSpec, feasible_force_polytope};
 pub use problem::{ActivationLimits, ForceProblem};
 pub use vectormap::{DirectionStatus, SweepSpec, Vectormap, vectormap};

@@ -386,16 +386,16 @@ impl ForceMonteCarloParams {
             }),
         };
         let activation_limits = params::limits(&mut r, obj, path);
-        if let (Some(n), Some(d)) = (iterations, &directions) {
-            if n.saturating_mul(d.len()) > MAX_CELLS {
-                r.error(
-                    child(path, "iterations"),
-                    format!(
-                        "iterations x directions = {} exceeds {MAX_CELLS}",
-                        n.saturating_mul(d.len())
-                    ),
-                );
-            }
+        if let (Some(n), Some(d)) = (iterations, &directions)
+            && n.saturating_mul(d.len()) > MAX_CELLS
+        {
+            r.error(
+                child(path, "iterations"),
+                format!(
+                    "iterations x directions = {} exceeds {MAX_CELLS}",
+                    n.saturating_mul(d.len())
+                ),
+            );
         }
         r.finish(())?;
         Ok(ForceMonteCarloParams {

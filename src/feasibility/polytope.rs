@@ -380,7 +380,7 @@ fn joggled_hull(
                 x + Vector3::new(r(), r(), r())
             })
             .collect();
-        match convex_hull_checked(&jog, eps, tol / 10.0) {
+        match convex_hull_checked(&jog, eps, tol) {
             Ok(h) => return Ok((h, jog)),
             Err(e @ HullError::Topology(_)) => last = e,
             Err(e) => return Err(PolytopeError::Degenerate(e)),

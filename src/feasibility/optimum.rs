@@ -1,0 +1,201 @@
+//! The classical optimum for comparison: the activation minimising the sum of
+//! squared activations for a force alpha c(d) along d,
+//!
+//!   min sum_j a_j^2  s.t.  A a = alpha (1 - ALPHA_BACKOFF) c(d) J_v^T d,  lo <= a <= hi,
+//!
+//! (a diagonal QP, solved by clarabel), reported with the feasible bounds
+//! [min a_j, max a_j] over the same constraint set (LPs), so a user sees where the
+//! "optimal" pattern sits inside what is feasible. The backoff is the one the
+//! bound LPs use (at alpha = 1 the set has no interior).
+
+use nalgebra::{DVector, Vector3};
+use serde_json::{Value, json};
+
+use super::params;
+use super::problem::{ActivationLimits, ForceProblem};
+use super::vectormap::{ALPHA_BACKOFF, MaxForce, Workspace, activation_bound, max_force};
+use crate::lp::clarabel::Clarabel;
+use crate::lp::{BoxLp, LpError, LpStatus};
+use crate::model::fields::{Invalid, Reader, child};
+
+/// Why no optimum was produced.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+pub enum OptimumError {
+    #[error("alpha must be in [0, 1], found {0}")]
+    Alpha(f64),
+    #[error("no activation within the limits holds zero force")]
+    Infeasible,
+    #[error("J_v^T d = 0: forces along this direction are carried by the structure")]
+    Unbounded,
+    #[error("the bound LPs found an empty set (solver round-off)")]
+    EmptyBounds,
+    #[error(transparent)]
+    Solver(#[from] LpError),
+}
+
+/// The minimum-norm activation and the feasible bounds at the same force.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Optimum {
+    pub direction: Vector3<f64>,
+    pub alpha: f64,
+    /// c(d) (N).
+    pub max_force: f64,
+    /// alpha c(d) (N).
+    pub force: f64,
+    pub muscles: Vec<String>,
+    /// argmin sum a_j^2.
+    pub activation: Vec<f64>,
+    /// sum a_j^2 at the optimum.
+    pub sum_squares: f64,
+    /// Per muscle min and max of a_j over the same constraint set.
+    pub lower: Vec<f64>,
+    pub upper: Vec<f64>,
+    /// (a_j - lower_j) / (upper_j - lower_j), 0 where the range is below 1e-9 wide.
+    pub position: Vec<f64>,
+    /// max |A a - target| (N m).
+    pub residual: f64,
+}
+
+/// The minimum sum-of-squares activation for alpha c(d) along `d` (unit), with
+/// the feasible bounds of every muscle at that force.
+pub fn optimum(
+    p: &ForceProblem,
+    d: &Vector3<f64>,
+    alpha: f64,
+    solver: &mut Clarabel,
+) -> Result<Optimum, OptimumError> {
+    if !(0.0..=1.0).contains(&alpha) {
+        return Err(OptimumError::Alpha(alpha));
+    }
+    let n = p.n_muscles();
+    let tau = p.tau(d);
+    let mut ws = Workspace::new(p);
+    let c = match max_force(p, &tau, solver, &mut ws)? {
+        MaxForce::Ok { force, .. } => force,
+        MaxForce::Infeasible => return Err(OptimumError::Infeasible),
+        MaxForce::Unbounded => return Err(OptimumError::Unbounded),
+    };
+    let target: Vec<f64> = tau
+        .iter()
+        .map(|t| alpha * (1.0 - ALPHA_BACKOFF) * c * t)
+        .collect();
+    let zero = vec![0.0; n];
+    let lp = BoxLp {
+        a: &p.a,
+        b: &target,
+        cost: &zero,
+        lower: &p.lower,
+        upper: &p.upper,
+    };
+    // min 1/2 a^T (2 I) a = sum a_j^2.
+    let mut a = vec![0.0; n];
+    match solver.solve_qp(Some(&vec![2.0; n]), &lp, &mut a)? {
+        LpStatus::Optimal { .. } => {}
+        LpStatus::Infeasible | LpStatus::Unbounded => return Err(OptimumError::EmptyBounds),
+    }
+    for (x, (lo, hi)) in a.iter_mut().zip(p.lower.iter().zip(&p.upper)) {
+        *x = x.clamp(*lo, *hi);
+    }
+    let (mut lower, mut upper) = (vec![0.0; n], vec![0.0; n]);
+    for j in 0..n {
+        for (up, out) in [(false, &mut lower), (true, &mut upper)] {
+            out[j] = activation_bound(p, &tau, c, alpha, j, up, 1, solver, &mut ws)?
+                .ok_or(OptimumError::EmptyBounds)?;
+        }
+    }
+    let r = &p.a * DVector::from_column_slice(&a) - DVector::from_column_slice(&target);
+    let position = (0..n)
+        .map(|j| {
+            let w = upper[j] - lower[j];
+            if w > 1e-9 { (a[j] - lower[j]) / w } else { 0.0 }
+        })
+        .collect();
+    Ok(Optimum {
+        direction: *d,
+        alpha,
+        max_force: c,
+        force: alpha * c,
+        muscles: p.muscles.clone(),
+        sum_squares: a.iter().map(|x| x * x).sum(),
+        activation: a,
+        lower,
+        upper,
+        position,
+        residual: r.amax(),
+    })
+}
+
+impl Optimum {
+    pub fn to_json(&self) -> Value {
+        let d = self.direction;
+        json!({
+            "direction": [d.x, d.y, d.z],
+            "alpha": self.alpha,
+            "max_force": self.max_force,
+            "force": self.force,
+            "muscles": self.muscles,
+            "activation": self.activation,
+            "sum_squares": self.sum_squares,
+            "lower": self.lower,
+            "upper": self.upper,
+            "position": self.position,
+            "residual": self.residual,
+        })
+    }
+}
+
+/// Parameters of the `optimum` job kind.
+#[derive(Debug, Clone, PartialEq)]
+pub struct OptimumParams {
+    /// Model id.
+    pub model: String,
+    /// Unit direction (normalised from the request).
+    pub direction: Vector3<f64>,
+    pub alpha: f64,
+    pub activation_limits: ActivationLimits,
+}
+
+impl OptimumParams {
+    /// Reads `{"model": id, "direction": [x,y,z], "alpha"?: a in [0,1] (default 1),
+    /// "activation_limits"?: {...}}`.
+    pub fn from_value(v: &Value, path: &str) -> Result<Self, Invalid> {
+        let mut r = Reader::new();
+        let Some(obj) = r.object(v, path) else {
+            return Err(r.finish(()).unwrap_err());
+        };
+        params::reject_unknown(
+            &mut r,
+            obj,
+            path,
+            &["model", "direction", "alpha", "activation_limits"],
+        );
+        let model = params::model_id(&mut r, obj, path);
+        let direction = r
+            .required(obj, "direction", path)
+            .and_then(|v| params::unit_vector(&mut r, v, &child(path, "direction")));
+        let alpha = match obj.get("alpha") {
+            None | Some(Value::Null) => Some(1.0),
+            Some(a) => r.number_where(a, &child(path, "alpha"), "in [0, 1]", |x| {
+                (0.0..=1.0).contains(&x)
+            }),
+        };
+        let activation_limits = params::limits(&mut r, obj, path);
+        r.finish(())?;
+        Ok(OptimumParams {
+            model: model.expect("checked"),
+            direction: direction.expect("checked"),
+            alpha: alpha.expect("checked"),
+            activation_limits: activation_limits.expect("checked"),
+        })
+    }
+
+    pub fn canonical(&self) -> Value {
+        let d = self.direction;
+        json!({
+            "model": self.model,
+            "direction": [d.x, d.y, d.z],
+            "alpha": self.alpha,
+            "activation_limits": self.activation_limits.canonical(),
+        })
+    }
+}
