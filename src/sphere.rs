@@ -63,6 +63,16 @@ impl Directions {
         self.0.iter().map(lat_lon_deg).unzip()
     }
 
+    /// Canonical form for job ids: `{"fibonacci": N}` when the set is that lattice,
+    /// else `{"points": [...unit vectors...]}`.
+    pub fn canonical(&self) -> Value {
+        if *self == Directions::fibonacci(self.len()) {
+            serde_json::json!({"fibonacci": self.len()})
+        } else {
+            serde_json::json!({"points": self.as_arrays()})
+        }
+    }
+
     pub fn as_arrays(&self) -> Vec<[f64; 3]> {
         self.0.iter().map(|d| [d.x, d.y, d.z]).collect()
     }
@@ -132,7 +142,7 @@ fn read_directions(r: &mut Reader, v: &Value, path: &str) -> Option<Directions> 
 }
 
 /// A 3-vector of finite numbers, normalised; zero length is an error.
-fn unit_vector(r: &mut Reader, v: &Value, path: &str) -> Option<Vector3<f64>> {
+pub fn unit_vector(r: &mut Reader, v: &Value, path: &str) -> Option<Vector3<f64>> {
     let xs = r.vector(v, path, Some(3))?;
     let d = Vector3::new(xs[0], xs[1], xs[2]);
     let norm = d.norm();

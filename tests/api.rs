@@ -733,3 +733,91 @@ async fn openapi_spec_matches_the_committed_one() {
         "the API changed: regenerate openapi/openapi.json (see the doc comment) and review the diff"
     );
 }
+
+/// The polytope, force Monte Carlo and optimum kinds over HTTP, checked against
+/// the vectormap of the same model (a different LP formulation).
+#[tokio::test]
+async fn polytope_monte_carlo_and_optimum_jobs_agree_with_the_vectormap() {
+    let s = Server::start(&[]);
+    let c = client();
+    let model = post_model(&c, &s, demo_model()).await;
+    let run = |body: Value| {
+        let (c, s) = (&c, &s);
+        async move {
+            let job = post_job(c, s, &body).await;
+            let id = job["id"].as_str().unwrap().to_string();
+            let done = wait_job(c, s, &id, 120).await;
+            assert_eq!(done["status"], "succeeded", "{done}");
+            c.get(s.url(&format!("/v1/jobs/{id}/result")))
+                .send()
+                .await
+                .unwrap()
+                .json::<Value>()
+                .await
+                .unwrap()
+        }
+    };
+    let vm = run(json!({"kind": "vectormap", "model": model, "directions": {"fibonacci": 64}, "alphas": [0.5]})).await;
+    let poly = run(json!({"kind": "polytope", "model": model})).await;
+    assert!(poly["volume"].as_f64().unwrap() > 0.0);
+    // Every vectormap force c(d) d lies in the polytope, so its farthest vertex is
+    // at least as far as the largest max force found.
+    let far = poly["vertices"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|v| {
+            (0..3)
+                .map(|i| v[i].as_f64().unwrap().powi(2))
+                .sum::<f64>()
+                .sqrt()
+        })
+        .fold(0.0, f64::max);
+    let best = vm["max_force"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|x| x.as_f64().unwrap())
+        .fold(0.0, f64::max);
+    assert!(
+        far >= best * (1.0 - 1e-7),
+        "polytope reach {far} < vectormap max {best}"
+    );
+
+    let mc = run(
+        json!({"kind": "force_monte_carlo", "model": model, "directions": {"fibonacci": 64},
+                        "iterations": 5, "moment_arm_spread": 0.25, "seed": 7}),
+    )
+    .await;
+    for k in 0..64 {
+        let (a, b) = (
+            mc["nominal"][k].as_f64().unwrap(),
+            vm["max_force"][k].as_f64().unwrap(),
+        );
+        assert!(
+            (a - b).abs() <= 1e-7 * b.max(1.0),
+            "direction {k}: MC nominal {a} vs vectormap {b}"
+        );
+    }
+
+    let d = &vm["directions"][3];
+    let opt = run(json!({"kind": "optimum", "model": model, "direction": d, "alpha": 0.5})).await;
+    for (j, name) in vm["activation_muscles"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .enumerate()
+    {
+        let a = opt["activation"][j].as_f64().unwrap();
+        let lo = vm["bounds"][name.as_str().unwrap()]["lower"][0][3]
+            .as_f64()
+            .unwrap();
+        let hi = vm["bounds"][name.as_str().unwrap()]["upper"][0][3]
+            .as_f64()
+            .unwrap();
+        assert!(
+            lo - 1e-6 <= a && a <= hi + 1e-6,
+            "{name}: optimum {a} outside [{lo}, {hi}]"
+        );
+    }
+}

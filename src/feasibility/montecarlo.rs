@@ -414,7 +414,7 @@ impl ForceMonteCarloParams {
     pub fn canonical(&self) -> Value {
         json!({
             "model": self.model,
-            "directions": params::directions_canonical(&self.directions),
+            "directions": self.directions.canonical(),
             "iterations": self.spec.iterations,
             "moment_arm_spread": self.spec.moment_arm_spread,
             "max_force_spread": self.spec.max_force_spread,

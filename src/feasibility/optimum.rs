@@ -172,7 +172,7 @@ impl OptimumParams {
         let model = params::model_id(&mut r, obj, path);
         let direction = r
             .required(obj, "direction", path)
-            .and_then(|v| params::unit_vector(&mut r, v, &child(path, "direction")));
+            .and_then(|v| crate::sphere::unit_vector(&mut r, v, &child(path, "direction")));
         let alpha = match obj.get("alpha") {
             None | Some(Value::Null) => Some(1.0),
             Some(a) => r.number_where(a, &child(path, "alpha"), "in [0, 1]", |x| {

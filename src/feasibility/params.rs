@@ -2,10 +2,7 @@
 //! kinds: the model id, activation limits, unit vectors and direction sets, each
 //! read with the JSON path of every fault.
 
-use std::collections::BTreeMap;
-
-use nalgebra::Vector3;
-use serde_json::{Map, Value, json};
+use serde_json::{Map, Value};
 
 use super::problem::ActivationLimits;
 use crate::model::fields::{Reader, child};
@@ -29,46 +26,12 @@ pub fn model_id(r: &mut Reader, obj: &Map<String, Value>, path: &str) -> Option<
     r.name(v, &child(path, "model"))
 }
 
-/// Optional `activation_limits` `{"muscle": [lo, hi]}` with 0 <= lo <= hi <= 1.
-/// Muscle names are checked against the model later, by `ForceProblem::new`
-/// (errors at `/activation_limits/<name>`).
+/// Optional `activation_limits` `{"muscle": [lo, hi]}` (see `ActivationLimits::read`).
 pub fn limits(r: &mut Reader, obj: &Map<String, Value>, path: &str) -> Option<ActivationLimits> {
-    let p = child(path, "activation_limits");
-    let Some(v) = obj.get("activation_limits").filter(|v| !v.is_null()) else {
-        return Some(ActivationLimits::default());
-    };
-    let m = r.object(v, &p)?;
-    let mut out = BTreeMap::new();
-    for (name, lim) in m {
-        let q = child(&p, name);
-        let Some(x) = r.vector(lim, &q, Some(2)) else {
-            continue;
-        };
-        if !(0.0 <= x[0] && x[0] <= x[1] && x[1] <= 1.0) {
-            r.error(
-                &q,
-                format!(
-                    "expected [lo, hi] with 0 <= lo <= hi <= 1, found [{}, {}]",
-                    x[0], x[1]
-                ),
-            );
-            continue;
-        }
-        out.insert(name.clone(), (x[0], x[1]));
+    match obj.get("activation_limits").filter(|v| !v.is_null()) {
+        None => Some(ActivationLimits::default()),
+        Some(v) => ActivationLimits::read(r, v, &child(path, "activation_limits")),
     }
-    Some(ActivationLimits(out))
-}
-
-/// A non-zero finite 3-vector, normalised.
-pub fn unit_vector(r: &mut Reader, v: &Value, path: &str) -> Option<Vector3<f64>> {
-    let xs = r.vector(v, path, Some(3))?;
-    let d = Vector3::new(xs[0], xs[1], xs[2]);
-    let norm = d.norm();
-    if !(norm > 1e-12 && norm.is_finite()) {
-        r.error(path, "expected a non-zero finite 3-vector");
-        return None;
-    }
-    Some(d / norm)
 }
 
 /// The required `directions` member, parsed by `Directions::from_value`.
@@ -82,15 +45,5 @@ pub fn directions(r: &mut Reader, obj: &Map<String, Value>, path: &str) -> Optio
             }
             None
         }
-    }
-}
-
-/// Canonical form of a direction set: `{"fibonacci": N}` when the set is the
-/// lattice of that size, else `{"points": [...unit vectors...]}`.
-pub fn directions_canonical(d: &Directions) -> Value {
-    if *d == Directions::fibonacci(d.len()) {
-        json!({"fibonacci": d.len()})
-    } else {
-        json!({"points": d.as_arrays()})
     }
 }

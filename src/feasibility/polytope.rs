@@ -607,7 +607,7 @@ impl PolytopeParams {
         let activation_limits = super::params::limits(&mut r, obj, path);
         let slice_normal = match obj.get("slice_normal") {
             None | Some(Value::Null) => None,
-            Some(n) => super::params::unit_vector(&mut r, n, &child(path, "slice_normal")),
+            Some(n) => crate::sphere::unit_vector(&mut r, n, &child(path, "slice_normal")),
         };
         r.finish(())?;
         Ok(PolytopeParams {

@@ -14,34 +14,29 @@ use crate::model::fields::{Invalid, Reader, child};
 pub struct ActivationLimits(pub BTreeMap<String, (f64, f64)>);
 
 impl ActivationLimits {
-    /// Reads `{"sol": [0, 0], ...}` at `path`, checking names against the model.
-    pub fn from_value(v: &Value, path: &str, model: &LimbModel) -> Result<Self, Invalid> {
-        let mut r = Reader::new();
+    /// Reads `{"sol": [0, 0], ...}` at `path`: each [lo, hi] with 0 <= lo <= hi <= 1.
+    /// Muscle names are checked against the model by `ForceProblem::new`.
+    pub fn read(r: &mut Reader, v: &Value, path: &str) -> Option<Self> {
+        let obj = r.object(v, path)?;
         let mut out = BTreeMap::new();
-        if let Some(obj) = r.object(v, path) {
-            for (name, lim) in obj {
-                let p = child(path, name);
-                if model.muscle_index(name).is_none() {
-                    r.error(&p, format!("unknown muscle {name:?}"));
-                    continue;
-                }
-                let Some(x) = r.vector(lim, &p, Some(2)) else {
-                    continue;
-                };
-                if !(0.0 <= x[0] && x[0] <= x[1] && x[1] <= 1.0) {
-                    r.error(
-                        &p,
-                        format!(
-                            "expected [lo, hi] with 0 <= lo <= hi <= 1, found [{}, {}]",
-                            x[0], x[1]
-                        ),
-                    );
-                    continue;
-                }
-                out.insert(name.clone(), (x[0], x[1]));
+        for (name, lim) in obj {
+            let p = child(path, name);
+            let Some(x) = r.vector(lim, &p, Some(2)) else {
+                continue;
+            };
+            if !(0.0 <= x[0] && x[0] <= x[1] && x[1] <= 1.0) {
+                r.error(
+                    &p,
+                    format!(
+                        "expected [lo, hi] with 0 <= lo <= hi <= 1, found [{}, {}]",
+                        x[0], x[1]
+                    ),
+                );
+                continue;
             }
+            out.insert(name.clone(), (x[0], x[1]));
         }
-        r.finish(ActivationLimits(out))
+        Some(ActivationLimits(out))
     }
 
     /// The canonical form (sorted names; empty when no limits).
@@ -73,9 +68,12 @@ impl ForceProblem {
         let n = model.n_muscles();
         let (mut lower, mut upper) = (vec![0.0; n], vec![1.0; n]);
         for (name, &(lo, hi)) in &limits.0 {
-            let i = model
-                .muscle_index(name)
-                .ok_or_else(|| Invalid::one(child("/activation_limits", name), "unknown muscle"))?;
+            let i = model.muscle_index(name).ok_or_else(|| {
+                Invalid::one(
+                    child("/activation_limits", name),
+                    format!("unknown muscle {name:?}"),
+                )
+            })?;
             lower[i] = lo;
             upper[i] = hi;
         }

@@ -6,8 +6,11 @@ use serde_json::{Value, json};
 
 use super::spec::{JobSpec, SolverChoice};
 use crate::control::{Cancelled, Control};
+use crate::feasibility::polytope::polytope_result;
 use crate::feasibility::stats::vectormap_stats;
-use crate::feasibility::{DirectionStatus, Vectormap, vectormap};
+use crate::feasibility::{
+    DirectionStatus, Vectormap, feasible_force_polytope, force_monte_carlo, optimum, vectormap,
+};
 use crate::lp::LpSolver;
 use crate::lp::clarabel::Clarabel;
 use crate::sphere::Directions;
@@ -20,13 +23,37 @@ pub fn make_solver(choice: SolverChoice) -> Box<dyn LpSolver> {
     }
 }
 
+/// Why a job produced no result.
+#[derive(Debug, thiserror::Error)]
+pub enum RunError {
+    #[error(transparent)]
+    Cancelled(#[from] Cancelled),
+    /// The engine refused or failed; the message is for the user.
+    #[error("{0}")]
+    Failed(String),
+}
+
+/// Maps an engine error to a job failure (cancellation stays cancellation).
+fn engine_error(e: impl std::fmt::Display, cancelled: bool) -> RunError {
+    if cancelled {
+        RunError::Cancelled(Cancelled)
+    } else {
+        RunError::Failed(e.to_string())
+    }
+}
+
+/// A small result stored whole as JSON in the header.
+fn whole(result: Value) -> ResultDoc {
+    ResultDoc::new(json!({ "result": result }))
+}
+
 /// Computes `spec`, returning the encodable result with provenance.
 pub fn run(
     spec: &JobSpec,
     id: &str,
     params: &Value,
     control: &Control,
-) -> Result<ResultDoc, Cancelled> {
+) -> Result<ResultDoc, RunError> {
     let t0 = Instant::now();
     control.set_total(spec.total_work());
     let mut doc = match spec {
@@ -88,6 +115,36 @@ pub fn run(
             }
             doc
         }
+        JobSpec::Polytope { problem, params } => {
+            let make = || make_solver(SolverChoice::Fast);
+            let poly = feasible_force_polytope(problem, &params.spec(), &make, control)
+                .map_err(|e| engine_error(e, control.check().is_err()))?;
+            whole(polytope_result(&poly, params.slice_normal.as_ref()))
+        }
+        JobSpec::ForceMonteCarlo { model, params } => {
+            let make = || make_solver(SolverChoice::Fast);
+            let mc = force_monte_carlo(
+                model,
+                &params.activation_limits,
+                &params.directions,
+                &params.spec,
+                &make,
+                control,
+            )
+            .map_err(|e| engine_error(e, control.check().is_err()))?;
+            whole(mc.to_json())
+        }
+        JobSpec::Optimum { problem, params } => {
+            let o = optimum(
+                problem,
+                &params.direction,
+                params.alpha,
+                &mut Clarabel::new(),
+            )
+            .map_err(|e| engine_error(e, false))?;
+            control.advance(1);
+            whole(o.to_json())
+        }
     };
     let solve_s = t0.elapsed().as_secs_f64();
     let meta = doc.meta.as_object_mut().expect("meta is an object");
@@ -110,6 +167,9 @@ pub fn kind_name(spec: &JobSpec) -> &'static str {
     match spec {
         JobSpec::Vectormap { .. } => "vectormap",
         JobSpec::VectormapStats { .. } => "vectormap_stats",
+        JobSpec::Polytope { .. } => "polytope",
+        JobSpec::ForceMonteCarlo { .. } => "force_monte_carlo",
+        JobSpec::Optimum { .. } => "optimum",
     }
 }
 

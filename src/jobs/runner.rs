@@ -15,7 +15,7 @@ use std::time::Duration;
 use tokio::sync::Notify;
 use tokio_util::sync::CancellationToken;
 
-use super::run::run;
+use super::run::{RunError, run};
 use super::spec::{StoreInputs, prepare};
 use crate::control::Control;
 use crate::store::{JobRecord, Store};
@@ -146,7 +146,7 @@ impl Runner {
                 let bytes = doc.encode();
                 tracing::info!(job = %jid, compute_s = t_encode.duration_since(t).as_secs_f64(),
                     encode_s = t_encode.elapsed().as_secs_f64(), bytes = bytes.len(), "job computed");
-                Ok::<_, crate::control::Cancelled>(bytes)
+                Ok::<_, RunError>(bytes)
             })
         })
         .await;
@@ -157,12 +157,13 @@ impl Runner {
                 Ok(()) => tracing::info!(job = %id, "job succeeded"),
                 Err(e) => tracing::error!(job = %id, error = %e, "storing a result failed"),
             },
-            Ok(Err(_cancelled)) if self.shutdown.is_cancelled() => {
+            Ok(Err(RunError::Failed(e))) => self.fail(&id, &e).await,
+            Ok(Err(RunError::Cancelled(_))) if self.shutdown.is_cancelled() => {
                 // Not the user's cancel: run it again on the next start.
                 let _ = self.store.requeue_job(&id).await;
                 tracing::info!(job = %id, "job re-queued at shutdown");
             }
-            Ok(Err(_cancelled)) => tracing::info!(job = %id, "job cancelled"),
+            Ok(Err(RunError::Cancelled(_))) => tracing::info!(job = %id, "job cancelled"),
             Err(panic) => {
                 self.fail(&id, &format!("internal error while computing: {panic}"))
                     .await;

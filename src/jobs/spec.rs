@@ -9,7 +9,10 @@
 
 use serde_json::{Map, Value, json};
 
-use crate::feasibility::{ActivationLimits, ForceProblem, SweepSpec};
+use crate::feasibility::params;
+use crate::feasibility::{
+    ActivationLimits, ForceMonteCarloParams, ForceProblem, OptimumParams, PolytopeParams, SweepSpec,
+};
 use crate::model::fields::{Invalid, Reader, child};
 use crate::model::{LimbModel, content_id};
 use crate::sphere::Directions;
@@ -57,7 +60,13 @@ pub const MAX_LPS_PER_JOB: u64 = 50_000_000;
 pub const MAX_MODELS_PER_STATS: usize = 20;
 
 /// The job kinds this service runs.
-pub const KINDS: [&str; 2] = ["vectormap", "vectormap_stats"];
+pub const KINDS: [&str; 5] = [
+    "vectormap",
+    "vectormap_stats",
+    "polytope",
+    "force_monte_carlo",
+    "optimum",
+];
 
 /// Which LP solver a force job uses.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -85,6 +94,18 @@ pub enum JobSpec {
         alphas: Vec<f64>,
         solver: SolverChoice,
     },
+    Polytope {
+        problem: ForceProblem,
+        params: PolytopeParams,
+    },
+    ForceMonteCarlo {
+        model: LimbModel,
+        params: ForceMonteCarloParams,
+    },
+    Optimum {
+        problem: ForceProblem,
+        params: OptimumParams,
+    },
 }
 
 /// A request after validation.
@@ -106,6 +127,12 @@ impl JobSpec {
                 problems,
                 ..
             } => (directions.len() * problems.len()) as u64,
+            // The number of support LPs is known only at the end.
+            JobSpec::Polytope { .. } => 0,
+            JobSpec::ForceMonteCarlo { params, .. } => {
+                (params.spec.iterations as u64 + 1) * params.directions.len() as u64
+            }
+            JobSpec::Optimum { .. } => 1,
         }
     }
 }
@@ -131,6 +158,38 @@ pub async fn prepare(body: &Value, store: &dyn Inputs) -> Result<Prepared, Inval
             let (p, s) = vectormap_stats(obj, store).await?;
             ("vectormap_stats", p, s)
         }
+        "polytope" => {
+            let params = PolytopeParams::from_value(body, "")?;
+            let (_, model) = load_model(&params.model, "/model", store).await?;
+            let problem = ForceProblem::new(&model, &params.activation_limits)?;
+            (
+                "polytope",
+                params.canonical(),
+                JobSpec::Polytope { problem, params },
+            )
+        }
+        "force_monte_carlo" => {
+            let params = ForceMonteCarloParams::from_value(body, "")?;
+            let (_, model) = load_model(&params.model, "/model", store).await?;
+            // Validates the limits' muscle names and the Jacobian.
+            ForceProblem::new(&model, &params.activation_limits)?;
+            let canonical = params.canonical();
+            (
+                "force_monte_carlo",
+                canonical,
+                JobSpec::ForceMonteCarlo { model, params },
+            )
+        }
+        "optimum" => {
+            let params = OptimumParams::from_value(body, "")?;
+            let (_, model) = load_model(&params.model, "/model", store).await?;
+            let problem = ForceProblem::new(&model, &params.activation_limits)?;
+            (
+                "optimum",
+                params.canonical(),
+                JobSpec::Optimum { problem, params },
+            )
+        }
         other => {
             return Err(Invalid::one(
                 "/kind",
@@ -155,13 +214,10 @@ pub async fn prepare(body: &Value, store: &dyn Inputs) -> Result<Prepared, Inval
 
 /// Loads a stored model by id (the field at `path`).
 async fn load_model(
-    v: &Value,
+    id: &str,
     path: &str,
     store: &dyn Inputs,
 ) -> Result<(String, LimbModel), Invalid> {
-    let id = v
-        .as_str()
-        .ok_or_else(|| Invalid::one(path, "expected a model id (string)"))?;
     let body = store
         .document(DocKind::Model, id)
         .await
@@ -227,25 +283,6 @@ fn solver_name(s: SolverChoice) -> &'static str {
     }
 }
 
-fn read_directions(obj: &Map<String, Value>) -> Result<Directions, Invalid> {
-    let v = obj
-        .get("directions")
-        .ok_or_else(|| Invalid::one("/directions", "required field is missing"))?;
-    Directions::from_value(v, "/directions")
-}
-
-/// Canonical directions: the unit vectors for explicit points, the generator otherwise.
-fn canonical_directions(obj: &Map<String, Value>, dirs: &Directions) -> Value {
-    let v = &obj["directions"];
-    if v.get("points").is_some() {
-        json!({"points": dirs.as_arrays()})
-    } else if let Some(c) = v.get("circle") {
-        json!({"circle": {"count": dirs.len(), "normal": c["normal"]}})
-    } else {
-        json!({"fibonacci": dirs.len()})
-    }
-}
-
 fn check_size(dirs: usize, alphas: usize, muscles: usize, models: usize) -> Result<(), Invalid> {
     let lps = (dirs as u64) * (1 + 2 * alphas as u64 * muscles as u64) * models as u64;
     if lps > MAX_LPS_PER_JOB {
@@ -263,21 +300,34 @@ async fn vectormap(
     obj: &Map<String, Value>,
     store: &dyn Inputs,
 ) -> Result<(Value, JobSpec), Invalid> {
-    let model_v = obj
-        .get("model")
-        .ok_or_else(|| Invalid::one("/model", "required field is missing"))?;
-    let (model_id, model) = load_model(model_v, "/model", store).await?;
-    let directions = read_directions(obj)?;
     let mut r = Reader::new();
+    params::reject_unknown(
+        &mut r,
+        obj,
+        "",
+        &[
+            "model",
+            "directions",
+            "alphas",
+            "muscles",
+            "activation_limits",
+            "solver",
+        ],
+    );
+    let model_id = params::model_id(&mut r, obj, "");
+    let directions = params::directions(&mut r, obj, "");
     let alphas = read_alphas(&mut r, obj);
     let solver = read_solver(&mut r, obj);
+    let limits = params::limits(&mut r, obj, "");
+    r.finish(())?;
+    let (model_id, model) = load_model(&model_id.expect("checked"), "/model", store).await?;
+    let (directions, limits) = (directions.expect("checked"), limits.expect("checked"));
+    let mut r = Reader::new();
     let muscles: Vec<usize> = match obj.get("muscles").filter(|v| !v.is_null()) {
         None => (0..model.n_muscles()).collect(),
         Some(v) => {
             let items = r.array(v, "/muscles").cloned().unwrap_or_default();
-            let mut idx: Vec<usize> = items
-                .iter()
-                .enumerate()
+            let mut idx: Vec<usize> = (items.iter().enumerate())
                 .filter_map(|(i, m)| {
                     let p = child("/muscles", i);
                     let name = r.string(m, &p)?;
@@ -297,15 +347,11 @@ async fn vectormap(
         }
     };
     r.finish(())?;
-    let limits = match obj.get("activation_limits").filter(|v| !v.is_null()) {
-        Some(v) => ActivationLimits::from_value(v, "/activation_limits", &model)?,
-        None => ActivationLimits::default(),
-    };
     let problem = ForceProblem::new(&model, &limits)?;
     check_size(directions.len(), alphas.len(), muscles.len(), 1)?;
     let params = json!({
         "model": model_id,
-        "directions": canonical_directions(obj, &directions),
+        "directions": directions.canonical(),
         "alphas": alphas,
         "muscles": muscles.iter().map(|&j| &model.muscles[j].name).collect::<Vec<_>>(),
         "activation_limits": limits.canonical(),
@@ -338,15 +384,25 @@ async fn vectormap_stats(
     let mut model_ids = Vec::new();
     let mut problems = Vec::new();
     for (i, v) in items.iter().enumerate() {
-        let (id, model) = load_model(v, &child("/models", i), store).await?;
+        let path = child("/models", i);
+        let id = v
+            .as_str()
+            .ok_or_else(|| Invalid::one(&path, "expected a model id (string)"))?;
+        let (id, model) = load_model(id, &path, store).await?;
         problems.push(
             ForceProblem::new(&model, &ActivationLimits::default())
                 .map_err(|e| Invalid::one(child("/models", i), e.to_string()))?,
         );
         model_ids.push(id);
     }
-    let directions = read_directions(obj)?;
     let mut r = Reader::new();
+    params::reject_unknown(
+        &mut r,
+        obj,
+        "",
+        &["models", "directions", "alphas", "solver"],
+    );
+    let directions = params::directions(&mut r, obj, "");
     // Bounds statistics only when asked for: the paper's Figure 3 is max force only.
     let alphas = if obj.get("alphas").is_some_and(|v| !v.is_null()) {
         read_alphas(&mut r, obj)
@@ -355,11 +411,12 @@ async fn vectormap_stats(
     };
     let solver = read_solver(&mut r, obj);
     r.finish(())?;
+    let directions = directions.expect("checked");
     let n_shared = crate::feasibility::stats::shared_muscles(&problems).len();
     check_size(directions.len(), alphas.len(), n_shared, problems.len())?;
     let params = json!({
         "models": model_ids,
-        "directions": canonical_directions(obj, &directions),
+        "directions": directions.canonical(),
         "alphas": alphas,
         "solver": solver_name(solver),
     });
