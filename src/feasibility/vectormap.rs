@@ -274,14 +274,16 @@ fn solve_direction(
     }
 }
 
-/// Visiting order of a sweep and its split into chunks, each solved by one
-/// solver in order (so warm starts see neighbouring directions).
+/// Directions solved in sequence by one solver. Fixed (not derived from the thread
+/// count), so a warm-starting solver sees the same history on any machine and the
+/// numbers do not depend on threads or on how a job is split across workers.
+pub const SWEEP_CHUNK: usize = 256;
+
+/// Visiting order of a sweep and its split into chunks of `SWEEP_CHUNK`, each
+/// solved by one solver in order (so warm starts see neighbouring directions).
 pub fn sweep_chunks(dirs: &Directions) -> Vec<Vec<usize>> {
     let order: Vec<usize> = (0..dirs.len()).collect();
-    let threads = rayon::current_num_threads().max(1);
-    // Several chunks per thread for load balance; each long enough to stay coherent.
-    let chunk = dirs.len().div_ceil(threads * 4).max(16);
-    order.chunks(chunk).map(<[usize]>::to_vec).collect()
+    order.chunks(SWEEP_CHUNK).map(<[usize]>::to_vec).collect()
 }
 
 /// Computes a vectormap over `dirs`, in parallel over coherent chunks, each with
