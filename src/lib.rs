@@ -8,3 +8,4 @@ pub mod control;
 pub mod lp;
 pub mod model;
 pub mod sphere;
+pub mod velocity;

@@ -1,0 +1,274 @@
+//! Muscle fibre velocities from joint kinematics and their Monte Carlo over
+//! uncertain moment arms (Valero-Cuevas et al. 2015, "Human arm model").
+//!
+//! For a posture change dtheta over dt (the paper's Eqs. 2-4, FORMAT.md):
+//!
+//! s = -R^T dtheta,   v = s / dt,   vbar = v / l_o
+//!
+//! in fibre lengths per second, with the **physical sign: positive = lengthening
+//! (eccentric), negative = shortening (concentric)**. The paper writes the same
+//! equation but labels negative values "eccentric"; under its own moment-arm
+//! convention that label is reversed (FORMAT.md, SOURCES.md). Results say so.
+//!
+//! Entry point: [`analyse`]. Pure computation: no I/O, no HTTP types.
+
+pub mod monte_carlo;
+pub mod nominal;
+pub mod result;
+pub mod rng;
+
+use serde_json::{Value, json};
+
+use crate::control::{Cancelled, Control};
+use crate::model::fields::{Reader, child};
+use crate::model::{Invalid, LimbModel, Motion};
+
+pub use monte_carlo::{McConfig, MonteCarloStats};
+pub use nominal::Kinematics;
+pub use result::{Exceedance, UnknownMuscles, VelocityResult, narrow_json};
+
+/// Most Monte Carlo iterations accepted.
+pub const MAX_ITERATIONS: u64 = 10_000_000;
+/// Iterations when `monte_carlo` is given without `iterations`.
+pub const DEFAULT_ITERATIONS: u64 = 1000;
+/// Moment-arm spread when not given (the paper's +-25%).
+pub const DEFAULT_MOMENT_ARM_SPREAD: f64 = 0.25;
+/// Largest accepted fibre-length spread (l_o scaled by down to 0.1).
+pub const MAX_FIBER_LENGTH_SPREAD: f64 = 0.9;
+/// Default threshold on |vbar|, fibre lengths per second (the paper's 5).
+pub const DEFAULT_THRESHOLD: f64 = 5.0;
+/// Largest accepted seed: 2^53 - 1, so that every seed is exact as a JSON
+/// number in any client and in content-derived ids.
+pub const MAX_SEED: u64 = (1 << 53) - 1;
+/// Most Monte Carlo work accepted: iterations x (non-zero moment-arm series x
+/// intervals + muscles x intervals), about a few minutes of one core.
+pub const MAX_WORK: u64 = 200_000_000_000;
+
+/// `monte_carlo` parameters.
+#[derive(Debug, Clone, PartialEq)]
+pub struct MonteCarloParams {
+    pub iterations: u64,
+    /// Each non-zero moment arm is scaled by an independent U[1 - s, 1 + s) factor.
+    pub moment_arm_spread: f64,
+    /// Each l_o is scaled by an independent U[1 - s, 1 + s) factor (0: off).
+    pub fiber_length_spread: f64,
+    pub seed: u64,
+}
+
+/// Parameters of a fibre-velocity analysis.
+#[derive(Debug, Clone, PartialEq)]
+pub struct VelocityParams {
+    /// None: nominal velocities only.
+    pub monte_carlo: Option<MonteCarloParams>,
+    /// Threshold on |vbar| (fibre lengths / s), > 0.
+    pub threshold: f64,
+    /// Muscle for the convergence test (default: largest nominal lengthening).
+    pub convergence_muscle: Option<String>,
+}
+
+impl Default for VelocityParams {
+    fn default() -> Self {
+        VelocityParams {
+            monte_carlo: None,
+            threshold: DEFAULT_THRESHOLD,
+            convergence_muscle: None,
+        }
+    }
+}
+
+impl VelocityParams {
+    /// Reads `monte_carlo` ({iterations 1..=10^7 (default 1000), moment_arm_spread
+    /// in [0, 1) (default 0.25), fiber_length_spread in [0, 0.9] (default 0),
+    /// seed 0..=2^53-1 (default 0)}; null or absent: no Monte Carlo), `threshold`
+    /// (> 0, default 5) and `convergence_muscle` (a name) from the object `v`;
+    /// other members of `v` are ignored (it may be a whole job request). Error
+    /// paths are `path_prefix` + the member's pointer, e.g. `/monte_carlo/seed`.
+    pub fn from_value(v: &Value, path_prefix: &str) -> Result<Self, Invalid> {
+        let mut r = Reader::new();
+        let Some(obj) = r.object(v, path_prefix) else {
+            return Err(r.finish(()).unwrap_err());
+        };
+        let mut out = VelocityParams::default();
+        if let Some(t) = obj.get("threshold").filter(|v| !v.is_null()) {
+            let p = child(path_prefix, "threshold");
+            if let Some(t) = r.number_where(t, &p, "> 0 (fibre lengths per second)", |x| x > 0.0) {
+                out.threshold = t;
+            }
+        }
+        if let Some(c) = obj.get("convergence_muscle").filter(|v| !v.is_null()) {
+            out.convergence_muscle = r.name(c, &child(path_prefix, "convergence_muscle"));
+        }
+        if let Some(mc) = obj.get("monte_carlo").filter(|v| !v.is_null()) {
+            let path = child(path_prefix, "monte_carlo");
+            if let Some(m) = r.object(mc, &path) {
+                for k in m.keys() {
+                    if ![
+                        "iterations",
+                        "moment_arm_spread",
+                        "fiber_length_spread",
+                        "seed",
+                    ]
+                    .contains(&k.as_str())
+                    {
+                        r.error(
+                            child(&path, k),
+                            "unknown member; expected iterations, moment_arm_spread, fiber_length_spread or seed",
+                        );
+                    }
+                }
+                let get = |k: &str| m.get(k).filter(|v| !v.is_null());
+                let mut p = MonteCarloParams {
+                    iterations: DEFAULT_ITERATIONS,
+                    moment_arm_spread: DEFAULT_MOMENT_ARM_SPREAD,
+                    fiber_length_spread: 0.0,
+                    seed: 0,
+                };
+                if let Some(x) = get("iterations")
+                    && let Some(n) = r.count(x, &child(&path, "iterations"), 1, MAX_ITERATIONS)
+                {
+                    p.iterations = n as u64;
+                }
+                if let Some(x) = get("moment_arm_spread")
+                    && let Some(s) =
+                        r.number_where(x, &child(&path, "moment_arm_spread"), "in [0, 1)", |s| {
+                            (0.0..1.0).contains(&s)
+                        })
+                {
+                    p.moment_arm_spread = s;
+                }
+                if let Some(x) = get("fiber_length_spread")
+                    && let Some(s) = r.number_where(
+                        x,
+                        &child(&path, "fiber_length_spread"),
+                        &format!("in [0, {MAX_FIBER_LENGTH_SPREAD}]"),
+                        |s| (0.0..=MAX_FIBER_LENGTH_SPREAD).contains(&s),
+                    )
+                {
+                    p.fiber_length_spread = s;
+                }
+                if let Some(x) = get("seed")
+                    && let Some(s) = r.count(x, &child(&path, "seed"), 0, MAX_SEED)
+                {
+                    p.seed = s as u64;
+                }
+                out.monte_carlo = Some(p);
+            }
+        }
+        r.finish(out)
+    }
+
+    /// All parameters with defaults filled in, for content-derived job ids.
+    pub fn canonical(&self) -> Value {
+        json!({
+            "threshold": self.threshold,
+            "convergence_muscle": self.convergence_muscle,
+            "monte_carlo": self.monte_carlo.as_ref().map(|m| json!({
+                "iterations": m.iterations,
+                "moment_arm_spread": m.moment_arm_spread,
+                "fiber_length_spread": m.fiber_length_spread,
+                "seed": m.seed,
+            })),
+        })
+    }
+}
+
+/// Why an analysis did not produce a result.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+pub enum VelocityError {
+    /// The model, motion or parameters do not fit together; paths point into the
+    /// model (`/muscles/j/...`), the motion (`/dofs/k`) or the parameters.
+    #[error(transparent)]
+    Invalid(#[from] Invalid),
+    #[error(transparent)]
+    Cancelled(#[from] Cancelled),
+}
+
+/// Nominal fibre velocities of `model` along `motion`, exceedances of the
+/// threshold and, when requested, the Monte Carlo (see [`monte_carlo`]).
+///
+/// vbar_jk = -sum_i r_ijk (theta_{k+1,i} - theta_{k,i}) / (dt_k l_o,j), one value
+/// per interval k (time-stamped at its midpoint), positive = lengthening.
+pub fn analyse(
+    model: &LimbModel,
+    motion: &Motion,
+    params: &VelocityParams,
+    control: &Control,
+) -> Result<VelocityResult, VelocityError> {
+    let bound = motion.bind(model)?;
+    let kin = Kinematics::new(&bound)?;
+    let nominal = kin.nominal();
+    let exceeding = result::exceedances(&nominal, &kin.time_s, params.threshold);
+    let monte_carlo = match &params.monte_carlo {
+        None => {
+            control.set_total(1);
+            control.advance(1);
+            None
+        }
+        Some(mc) => {
+            let convergence_muscle = match &params.convergence_muscle {
+                Some(name) => model.muscle_index(name).ok_or_else(|| {
+                    Invalid::one(
+                        "/convergence_muscle",
+                        format!("{name:?} is not a muscle of model {:?}", model.name),
+                    )
+                })?,
+                None => largest_lengthening(&nominal),
+            };
+            let cells = kin.n_muscles * kin.n_intervals;
+            if cells > monte_carlo::MAX_CELLS {
+                return Err(Invalid::one(
+                    "/monte_carlo",
+                    format!(
+                        "the Monte Carlo accepts at most {} muscles x intervals, this model and motion have {cells}",
+                        monte_carlo::MAX_CELLS
+                    ),
+                )
+                .into());
+            }
+            let work = (kin.entries.len() as u64 * kin.n_intervals as u64 + cells as u64)
+                .saturating_mul(mc.iterations);
+            if work > MAX_WORK {
+                return Err(Invalid::one(
+                    "/monte_carlo/iterations",
+                    format!(
+                        "{} iterations of this model and motion need {work} updates, more than the limit {MAX_WORK}; use fewer iterations",
+                        mc.iterations
+                    ),
+                )
+                .into());
+            }
+            let cfg = McConfig {
+                iterations: mc.iterations,
+                moment_arm_spread: mc.moment_arm_spread,
+                fiber_length_spread: mc.fiber_length_spread,
+                seed: mc.seed,
+                threshold: params.threshold,
+                convergence_muscle,
+            };
+            Some(monte_carlo::run(&kin, &cfg, control)?)
+        }
+    };
+    Ok(VelocityResult {
+        model: model.name.clone(),
+        motion: motion.name.clone(),
+        muscles: model.muscle_names(),
+        time_s: kin.time_s.clone(),
+        nominal,
+        threshold: params.threshold,
+        exceeding,
+        monte_carlo,
+        params: params.clone(),
+    })
+}
+
+/// The muscle with the largest nominal lengthening velocity (first on ties).
+pub fn largest_lengthening(nominal: &[Vec<f64>]) -> usize {
+    let mut best = (0, f64::NEG_INFINITY);
+    for (j, row) in nominal.iter().enumerate() {
+        let p = row.iter().copied().fold(f64::NEG_INFINITY, f64::max);
+        if p > best.1 {
+            best = (j, p);
+        }
+    }
+    best.0
+}

@@ -1,0 +1,695 @@
+//! Monte Carlo over uncertain moment arms (and optionally resting fibre lengths).
+//!
+//! Iteration t draws, for every non-zero moment arm r_ij, a factor
+//! f_ij ~ U[1 - s_r, 1 + s_r) and, when the fibre-length spread s_l > 0, for every
+//! muscle a factor g_j ~ U[1 - s_l, 1 + s_l) on l_o,j. Then
+//!
+//! vbar_jk = (1 / g_j) sum_i f_ij base_ijk,   base_ijk = -r_ijk dtheta_ik / (dt_k l_o,j)
+//!
+//! (the same factor over the whole motion: a subject's moment arm is uncertain,
+//! not noisy). Random numbers come from [`super::rng`]: draw `j m + i` of the
+//! iteration's stream is f_ij, draw `m n + j` is g_j.
+//!
+//! # Statistics and their memory
+//! Per muscle j and interval k (a "cell"):
+//! - `min`, `max`: exact.
+//! - `mean`: exact up to rounding: mean_jk = sum_i mean(f_ij / g_j) base_ijk (v is
+//!   linear in the weights), the weights' sums kept per block in f64 and across
+//!   blocks in 2^-48 fixed point (i128), so the sum is independent of the order in
+//!   which blocks are combined.
+//! - `p05`, `p95`: from a histogram per cell over the analytic range
+//!   [lo_jk, hi_jk] (every factor at an end of its interval; v is monotone in each
+//!   factor so no sample falls outside), with B equal bins (B = [`PERCENTILE_BINS`]
+//!   unless the model is large, see [`percentile_bins`]). The estimate is the
+//!   nearest-rank order statistic x_(ceil(p N)) located to its bin and
+//!   interpolated linearly inside it, then clamped to [min, max]; the true order
+//!   statistic lies in the same bin, so |error| <= (hi_jk - lo_jk) / B. The bound
+//!   is reported per cell (`percentile_error_bound`). Memory: cells x B counters
+//!   per worker thread, independent of the number of iterations.
+//! - Per muscle: histograms ([`PEAK_BINS`] bins over the analytic range) of the
+//!   per-iteration peak lengthening max_k vbar_jk and peak shortening
+//!   min_k vbar_jk, their exact min/max and mean, and how many iterations exceed
+//!   the threshold (either way, lengthening, shortening).
+//! - Convergence (the paper's test): the running mean M(t) of one muscle's
+//!   per-iteration peak lengthening, and the smallest t* such that
+//!   |M(t) - M(N)| <= 0.02 |M(N)| for every t >= t*. A second pass recomputes
+//!   that muscle's peaks from the same streams, so nothing per iteration is stored.
+//!
+//! # Determinism
+//! Iterations are cut into blocks whose length depends only on the problem size.
+//! Integer counts, min/max and fixed-point sums combine exactly in any order, so
+//! the results are bit-identical for any number of threads.
+
+use rayon::prelude::*;
+
+use super::nominal::Kinematics;
+use super::rng::{iteration_key, uniform};
+use crate::control::{Cancelled, Control};
+
+/// Histogram bins per cell for the percentiles (when memory allows).
+pub const PERCENTILE_BINS: usize = 256;
+/// Fewest percentile bins per cell; larger models are refused.
+pub const MIN_PERCENTILE_BINS: usize = 32;
+/// Most percentile counters (cells x bins) per worker: 2^23 (32 MiB of u32).
+pub const HISTOGRAM_BUDGET: usize = 1 << 23;
+/// Most cells (muscles x intervals) the Monte Carlo accepts.
+pub const MAX_CELLS: usize = HISTOGRAM_BUDGET / MIN_PERCENTILE_BINS;
+/// Bins of the per-muscle peak-velocity histograms.
+pub const PEAK_BINS: usize = 64;
+/// Relative tolerance of the convergence test (the paper's 2%).
+pub const CONVERGENCE_TOLERANCE: f64 = 0.02;
+/// Fractional bits of the fixed-point sums.
+const FIXED_BITS: i32 = 48;
+/// Target work (multiply-adds plus cell updates) per block: ~ a few ms, so
+/// cancellation is seen quickly.
+const BLOCK_WORK: usize = 4_000_000;
+
+/// Percentile bins per cell for a model with `cells` cells.
+pub fn percentile_bins(cells: usize) -> usize {
+    (HISTOGRAM_BUDGET / cells.max(1)).clamp(MIN_PERCENTILE_BINS, PERCENTILE_BINS)
+}
+
+/// The Monte Carlo's inputs besides the kinematics.
+#[derive(Debug, Clone, PartialEq)]
+pub struct McConfig {
+    pub iterations: u64,
+    /// s_r in [0, 1).
+    pub moment_arm_spread: f64,
+    /// s_l in [0, 1).
+    pub fiber_length_spread: f64,
+    pub seed: u64,
+    /// Threshold on |vbar| (fibre lengths / s).
+    pub threshold: f64,
+    /// Muscle index whose running mean is tested for convergence.
+    pub convergence_muscle: usize,
+}
+
+/// A histogram over [lo, hi] in equal bins.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Histogram {
+    pub lo: f64,
+    pub hi: f64,
+    pub counts: Vec<u64>,
+}
+
+impl Histogram {
+    /// Bin edges lo + b (hi - lo) / B, b = 0..=B.
+    pub fn edges(&self) -> Vec<f64> {
+        let b = self.counts.len();
+        (0..=b)
+            .map(|i| self.lo + (self.hi - self.lo) * i as f64 / b as f64)
+            .collect()
+    }
+}
+
+/// Distribution over iterations of one muscle's per-iteration peak.
+#[derive(Debug, Clone, PartialEq)]
+pub struct PeakStats {
+    pub min: f64,
+    pub max: f64,
+    pub mean: f64,
+    pub histogram: Histogram,
+}
+
+/// The paper's convergence test on one muscle.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Convergence {
+    pub muscle: usize,
+    pub tolerance: f64,
+    /// M(N): mean over all iterations of the muscle's per-iteration peak lengthening.
+    pub final_mean: f64,
+    /// t*: the running mean stays within tolerance of M(N) from this iteration
+    /// count on (1-based); None if only the last iteration qualifies trivially.
+    pub iterations_to_converge: Option<u64>,
+    /// (t, M(t)) at t = 1..=100 and then every max(1, N/400) iterations, and N.
+    pub running_mean: Vec<(u64, f64)>,
+}
+
+/// Monte Carlo statistics; per-cell vectors are muscle-major (index j K + k).
+#[derive(Debug, Clone, PartialEq)]
+pub struct MonteCarloStats {
+    pub config: McConfig,
+    pub n_muscles: usize,
+    pub n_intervals: usize,
+    pub min: Vec<f64>,
+    pub max: Vec<f64>,
+    pub mean: Vec<f64>,
+    pub p05: Vec<f64>,
+    pub p95: Vec<f64>,
+    /// (hi - lo) / B per cell: bound on |p05 error| and |p95 error|.
+    pub percentile_error_bound: Vec<f64>,
+    /// Analytic extremes lo_jk, hi_jk (every factor at 1 +- spread).
+    pub analytic_min: Vec<f64>,
+    pub analytic_max: Vec<f64>,
+    pub percentile_bins: usize,
+    pub peak_lengthening: Vec<PeakStats>,
+    pub peak_shortening: Vec<PeakStats>,
+    /// Iterations with max_k |vbar_jk| > threshold, per muscle.
+    pub exceed_count: Vec<u64>,
+    /// Iterations with max_k vbar_jk > threshold.
+    pub exceed_lengthening_count: Vec<u64>,
+    /// Iterations with min_k vbar_jk < -threshold.
+    pub exceed_shortening_count: Vec<u64>,
+    pub convergence: Convergence,
+}
+
+fn to_fixed(x: f64) -> i128 {
+    (x * (2f64).powi(FIXED_BITS)) as i128
+}
+
+fn from_fixed(x: i128) -> f64 {
+    x as f64 * (2f64).powi(-FIXED_BITS)
+}
+
+/// Analytic extremes of each cell (every factor at an end of its interval):
+/// S_max = sum_i max(base (1 - s_r), base (1 + s_r)), hi = max(S_max / (1 - s_l),
+/// S_max / (1 + s_l)); likewise lo from S_min.
+pub fn analytic_range(kin: &Kinematics, s_r: f64, s_l: f64) -> (Vec<f64>, Vec<f64>) {
+    let kk = kin.n_intervals;
+    let mut lo = vec![0.0; kin.n_muscles * kk];
+    let mut hi = vec![0.0; kin.n_muscles * kk];
+    for j in 0..kin.n_muscles {
+        for k in 0..kk {
+            let (mut smin, mut smax) = (0.0f64, 0.0f64);
+            for e in kin.entries_of(j) {
+                let b = kin.base[e * kk + k];
+                let (a, c) = (b * (1.0 - s_r), b * (1.0 + s_r));
+                smin += a.min(c);
+                smax += a.max(c);
+            }
+            lo[j * kk + k] = (smin / (1.0 - s_l)).min(smin / (1.0 + s_l));
+            hi[j * kk + k] = (smax / (1.0 - s_l)).max(smax / (1.0 + s_l));
+        }
+    }
+    (lo, hi)
+}
+
+/// Everything the hot loop reads, precomputed.
+struct Plan<'a> {
+    kin: &'a Kinematics,
+    cfg: &'a McConfig,
+    bins: usize,
+    /// Per cell: histogram origin and 1 / bin width (0 for an empty range).
+    cell_lo: Vec<f64>,
+    cell_inv_w: Vec<f64>,
+    /// Per muscle: peak histogram origin / inverse width (lengthening, shortening).
+    pl_lo: Vec<f64>,
+    pl_inv_w: Vec<f64>,
+    pl_hi: Vec<f64>,
+    ps_lo: Vec<f64>,
+    ps_inv_w: Vec<f64>,
+    ps_hi: Vec<f64>,
+    /// Muscles with at least one entry (the rest are identically zero).
+    active: Vec<usize>,
+    block_len: u64,
+    n_blocks: u64,
+}
+
+/// Worker-owned accumulator; combining two is exact and order-independent.
+struct Acc {
+    min: Vec<f64>,
+    max: Vec<f64>,
+    hist: Vec<u32>,
+    wsum: Vec<i128>,
+    pl_hist: Vec<u64>,
+    ps_hist: Vec<u64>,
+    pl_min: Vec<f64>,
+    pl_max: Vec<f64>,
+    ps_min: Vec<f64>,
+    ps_max: Vec<f64>,
+    pl_sum: Vec<i128>,
+    ps_sum: Vec<i128>,
+    exceed: Vec<u64>,
+    exceed_l: Vec<u64>,
+    exceed_s: Vec<u64>,
+    /// (block, fixed-point sum of the convergence muscle's peaks in the block).
+    conv_blocks: Vec<(u64, i128)>,
+}
+
+impl Acc {
+    fn new(p: &Plan) -> Self {
+        let (n, kk, nnz) = (p.kin.n_muscles, p.kin.n_intervals, p.kin.entries.len());
+        let cells = n * kk;
+        Acc {
+            min: vec![f64::INFINITY; cells],
+            max: vec![f64::NEG_INFINITY; cells],
+            hist: vec![0; cells * p.bins],
+            wsum: vec![0; nnz],
+            pl_hist: vec![0; n * PEAK_BINS],
+            ps_hist: vec![0; n * PEAK_BINS],
+            pl_min: vec![f64::INFINITY; n],
+            pl_max: vec![f64::NEG_INFINITY; n],
+            ps_min: vec![f64::INFINITY; n],
+            ps_max: vec![f64::NEG_INFINITY; n],
+            pl_sum: vec![0; n],
+            ps_sum: vec![0; n],
+            exceed: vec![0; n],
+            exceed_l: vec![0; n],
+            exceed_s: vec![0; n],
+            conv_blocks: Vec::new(),
+        }
+    }
+
+    fn merge(mut self, o: Acc) -> Acc {
+        fn mins(a: &mut [f64], b: &[f64]) {
+            a.iter_mut().zip(b).for_each(|(x, y)| *x = x.min(*y));
+        }
+        fn maxs(a: &mut [f64], b: &[f64]) {
+            a.iter_mut().zip(b).for_each(|(x, y)| *x = x.max(*y));
+        }
+        fn adds<T: Copy + std::ops::AddAssign>(a: &mut [T], b: &[T]) {
+            a.iter_mut().zip(b).for_each(|(x, y)| *x += *y);
+        }
+        mins(&mut self.min, &o.min);
+        maxs(&mut self.max, &o.max);
+        adds(&mut self.hist, &o.hist);
+        adds(&mut self.wsum, &o.wsum);
+        adds(&mut self.pl_hist, &o.pl_hist);
+        adds(&mut self.ps_hist, &o.ps_hist);
+        mins(&mut self.pl_min, &o.pl_min);
+        maxs(&mut self.pl_max, &o.pl_max);
+        mins(&mut self.ps_min, &o.ps_min);
+        maxs(&mut self.ps_max, &o.ps_max);
+        adds(&mut self.pl_sum, &o.pl_sum);
+        adds(&mut self.ps_sum, &o.ps_sum);
+        adds(&mut self.exceed, &o.exceed);
+        adds(&mut self.exceed_l, &o.exceed_l);
+        adds(&mut self.exceed_s, &o.exceed_s);
+        self.conv_blocks.extend(o.conv_blocks);
+        self
+    }
+}
+
+/// Pass 2's result for one block: last out-of-tolerance count, checkpoints.
+type BlockConvergence = (Option<u64>, Vec<(u64, f64)>);
+
+/// Per-block scratch (allocated once per block, never per iteration).
+struct Scratch {
+    /// w_e = f_ij / g_j for each entry.
+    w: Vec<f64>,
+    inv_g: Vec<f64>,
+    v: Vec<f64>,
+}
+
+impl<'a> Plan<'a> {
+    fn new(kin: &'a Kinematics, cfg: &'a McConfig, lo: &[f64], hi: &[f64]) -> Self {
+        let (n, kk) = (kin.n_muscles, kin.n_intervals);
+        let bins = percentile_bins(n * kk);
+        let inv = |lo: f64, hi: f64, b: usize| {
+            let w = (hi - lo) / b as f64;
+            if w > 0.0 && w.is_finite() {
+                1.0 / w
+            } else {
+                0.0
+            }
+        };
+        let cell_inv_w = lo.iter().zip(hi).map(|(&l, &h)| inv(l, h, bins)).collect();
+        let (mut pl_lo, mut pl_inv_w, mut ps_lo, mut ps_inv_w) = (vec![], vec![], vec![], vec![]);
+        let (mut pl_hi, mut ps_hi) = (vec![], vec![]);
+        for j in 0..n {
+            let (l, h) = (&lo[j * kk..(j + 1) * kk], &hi[j * kk..(j + 1) * kk]);
+            let (pll, plh) = (max_of(l), max_of(h));
+            let (psl, psh) = (min_of(l), min_of(h));
+            pl_lo.push(pll);
+            pl_hi.push(plh);
+            ps_hi.push(psh);
+            pl_inv_w.push(inv(pll, plh, PEAK_BINS));
+            ps_lo.push(psl);
+            ps_inv_w.push(inv(psl, psh, PEAK_BINS));
+        }
+        let nnz = kin.entries.len();
+        let work = (nnz * kk + n * kk + nnz + n).max(1);
+        let block_len = (BLOCK_WORK / work).clamp(1, 65_535) as u64;
+        Plan {
+            kin,
+            cfg,
+            bins,
+            cell_lo: lo.to_vec(),
+            cell_inv_w,
+            pl_lo,
+            pl_inv_w,
+            pl_hi,
+            ps_lo,
+            ps_inv_w,
+            ps_hi,
+            active: (0..n).filter(|&j| !kin.entries_of(j).is_empty()).collect(),
+            block_len,
+            n_blocks: cfg.iterations.div_ceil(block_len),
+        }
+    }
+
+    fn scratch(&self) -> Scratch {
+        Scratch {
+            w: vec![0.0; self.kin.entries.len()],
+            inv_g: vec![1.0; self.kin.n_muscles],
+            v: vec![0.0; self.kin.n_intervals],
+        }
+    }
+
+    fn block_range(&self, b: u64) -> std::ops::Range<u64> {
+        let start = b * self.block_len;
+        start..(start + self.block_len).min(self.cfg.iterations)
+    }
+
+    /// Draws iteration `it`'s weights w_e = f_ij / g_j for the muscles `muscles`.
+    #[inline(always)]
+    fn draw(&self, it: u64, muscles: &[usize], s: &mut Scratch) {
+        let key = iteration_key(self.cfg.seed, it);
+        let (m, n) = (self.kin.n_dofs as u64, self.kin.n_muscles as u64);
+        let (sr, sl) = (self.cfg.moment_arm_spread, self.cfg.fiber_length_spread);
+        for &j in muscles {
+            let inv_g = if sl > 0.0 {
+                1.0 / ((1.0 - sl) + 2.0 * sl * uniform(key, m * n + j as u64))
+            } else {
+                1.0
+            };
+            s.inv_g[j] = inv_g;
+            for e in self.kin.entries_of(j) {
+                let (i, _) = self.kin.entries[e];
+                let f = (1.0 - sr) + 2.0 * sr * uniform(key, j as u64 * m + i as u64);
+                s.w[e] = f * inv_g;
+            }
+        }
+    }
+
+    /// v_k = sum_e w_e base_ek for muscle j (the nominal's summation order).
+    #[inline(always)]
+    fn series(&self, j: usize, w: &[f64], v: &mut [f64]) {
+        v.fill(0.0);
+        let kk = self.kin.n_intervals;
+        for e in self.kin.entries_of(j) {
+            let we = w[e];
+            let b = &self.kin.base[e * kk..(e + 1) * kk];
+            for (vk, bk) in v.iter_mut().zip(b) {
+                *vk += we * bk;
+            }
+        }
+    }
+
+    fn run_block(&self, b: u64, acc: &mut Acc, s: &mut Scratch) {
+        let kk = self.kin.n_intervals;
+        let bins = self.bins;
+        let thr = self.cfg.threshold;
+        let conv = self.cfg.convergence_muscle;
+        let mut bw = vec![0.0; self.kin.entries.len()];
+        let mut bpl = vec![0.0; self.kin.n_muscles];
+        let mut bps = vec![0.0; self.kin.n_muscles];
+        let mut conv_sum = 0.0;
+        for it in self.block_range(b) {
+            self.draw(it, &self.active, s);
+            bw.iter_mut().zip(&s.w).for_each(|(a, w)| *a += w);
+            for &j in &self.active {
+                self.series(j, &s.w, &mut s.v);
+                let c0 = j * kk;
+                let (mut pmax, mut pmin) = (f64::NEG_INFINITY, f64::INFINITY);
+                let mins = &mut acc.min[c0..c0 + kk];
+                let maxs = &mut acc.max[c0..c0 + kk];
+                let los = &self.cell_lo[c0..c0 + kk];
+                let invs = &self.cell_inv_w[c0..c0 + kk];
+                let hist = &mut acc.hist[c0 * bins..(c0 + kk) * bins];
+                for k in 0..kk {
+                    let x = s.v[k];
+                    mins[k] = mins[k].min(x);
+                    maxs[k] = maxs[k].max(x);
+                    pmax = pmax.max(x);
+                    pmin = pmin.min(x);
+                    // Saturating float->int cast: below-range and NaN go to bin 0.
+                    let idx = (((x - los[k]) * invs[k]) as usize).min(bins - 1);
+                    hist[k * bins + idx] += 1;
+                }
+                let il = (((pmax - self.pl_lo[j]) * self.pl_inv_w[j]) as usize).min(PEAK_BINS - 1);
+                acc.pl_hist[j * PEAK_BINS + il] += 1;
+                let is = (((pmin - self.ps_lo[j]) * self.ps_inv_w[j]) as usize).min(PEAK_BINS - 1);
+                acc.ps_hist[j * PEAK_BINS + is] += 1;
+                acc.pl_min[j] = acc.pl_min[j].min(pmax);
+                acc.pl_max[j] = acc.pl_max[j].max(pmax);
+                acc.ps_min[j] = acc.ps_min[j].min(pmin);
+                acc.ps_max[j] = acc.ps_max[j].max(pmin);
+                bpl[j] += pmax;
+                bps[j] += pmin;
+                let (el, es) = (pmax > thr, pmin < -thr);
+                acc.exceed_l[j] += el as u64;
+                acc.exceed_s[j] += es as u64;
+                acc.exceed[j] += (el || es) as u64;
+                if j == conv {
+                    conv_sum += pmax;
+                }
+            }
+        }
+        acc.wsum
+            .iter_mut()
+            .zip(&bw)
+            .for_each(|(a, x)| *a += to_fixed(*x));
+        acc.pl_sum
+            .iter_mut()
+            .zip(&bpl)
+            .for_each(|(a, x)| *a += to_fixed(*x));
+        acc.ps_sum
+            .iter_mut()
+            .zip(&bps)
+            .for_each(|(a, x)| *a += to_fixed(*x));
+        acc.conv_blocks.push((b, to_fixed(conv_sum)));
+    }
+
+    /// Pass 2 over one block: the convergence muscle's running mean starting from
+    /// `prefix` (sum of its peaks before the block). Returns the last iteration
+    /// count in the block whose running mean is out of tolerance, and checkpoints.
+    fn convergence_block(
+        &self,
+        b: u64,
+        prefix: f64,
+        target: f64,
+        s: &mut Scratch,
+    ) -> BlockConvergence {
+        let j = self.cfg.convergence_muscle;
+        let n = self.cfg.iterations;
+        let step = (n / 400).max(1);
+        let tol = CONVERGENCE_TOLERANCE * target.abs();
+        let mut sum = prefix;
+        let mut last_bad = None;
+        let mut points = Vec::new();
+        for it in self.block_range(b) {
+            let pmax = if self.kin.entries_of(j).is_empty() {
+                0.0
+            } else {
+                self.draw(it, &[j], s);
+                self.series(j, &s.w, &mut s.v);
+                s.v.iter().fold(f64::NEG_INFINITY, |a, &x| a.max(x))
+            };
+            sum += pmax;
+            let t = it + 1;
+            let mean = sum / t as f64;
+            if (mean - target).abs() > tol {
+                last_bad = Some(t);
+            }
+            if t <= 100 || t % step == 0 || t == n {
+                points.push((t, mean));
+            }
+        }
+        (last_bad, points)
+    }
+}
+
+fn max_of(x: &[f64]) -> f64 {
+    x.iter().copied().fold(f64::NEG_INFINITY, f64::max)
+}
+
+fn min_of(x: &[f64]) -> f64 {
+    x.iter().copied().fold(f64::INFINITY, f64::min)
+}
+
+/// Nearest-rank percentile (rank ceil(pct N / 100)) estimated from a histogram over
+/// [lo, lo + B w], interpolated within its bin and clamped to [min, max].
+pub fn percentile_from_histogram(
+    counts: &[u32],
+    lo: f64,
+    width: f64,
+    pct: u64,
+    min: f64,
+    max: f64,
+) -> f64 {
+    let n: u64 = counts.iter().map(|&c| c as u64).sum();
+    if n == 0 {
+        return f64::NAN;
+    }
+    let rank = (pct * n).div_ceil(100).max(1);
+    let mut before = 0u64;
+    for (b, &c) in counts.iter().enumerate() {
+        let c = c as u64;
+        if c > 0 && before + c >= rank {
+            let frac = (rank - before) as f64 - 0.5;
+            let x = lo + width * (b as f64 + frac / c as f64);
+            return x.clamp(min, max);
+        }
+        before += c;
+    }
+    max
+}
+
+/// Runs the Monte Carlo. Progress: `2 N` units (N per pass); cancellation is
+/// checked before every block.
+pub fn run(
+    kin: &Kinematics,
+    cfg: &McConfig,
+    control: &Control,
+) -> Result<MonteCarloStats, Cancelled> {
+    let (n, kk) = (kin.n_muscles, kin.n_intervals);
+    let cells = n * kk;
+    let (lo, hi) = analytic_range(kin, cfg.moment_arm_spread, cfg.fiber_length_spread);
+    let plan = Plan::new(kin, cfg, &lo, &hi);
+    let big_n = cfg.iterations.max(1);
+    control.set_total(2 * cfg.iterations);
+
+    // Pass 1: all statistics.
+    let acc = (0..plan.n_blocks)
+        .into_par_iter()
+        .try_fold(
+            || (Acc::new(&plan), plan.scratch()),
+            |(mut acc, mut s), b| {
+                control.check()?;
+                plan.run_block(b, &mut acc, &mut s);
+                control.advance(plan.block_range(b).end - plan.block_range(b).start);
+                Ok::<_, Cancelled>((acc, s))
+            },
+        )
+        .map(|r| r.map(|(acc, _)| acc))
+        .try_reduce_with(|a, b| Ok(a.merge(b)))
+        .unwrap_or_else(|| Ok(Acc::new(&plan)))?;
+
+    // Pass 2: the convergence muscle's running mean.
+    let mut blocks = acc.conv_blocks.clone();
+    blocks.sort_unstable_by_key(|&(b, _)| b);
+    let mut prefix = Vec::with_capacity(blocks.len());
+    let mut total: i128 = 0;
+    for &(_, s) in &blocks {
+        prefix.push(from_fixed(total));
+        total += s;
+    }
+    let target = from_fixed(total) / big_n as f64;
+    let per_block: Vec<BlockConvergence> = (0..plan.n_blocks)
+        .into_par_iter()
+        .map_init(
+            || plan.scratch(),
+            |s, b| {
+                control.check()?;
+                let r = plan.convergence_block(b, prefix[b as usize], target, s);
+                control.advance(plan.block_range(b).end - plan.block_range(b).start);
+                Ok(r)
+            },
+        )
+        .collect::<Result<_, Cancelled>>()?;
+    let last_bad = per_block.iter().filter_map(|(l, _)| *l).max();
+    let iterations_to_converge = match last_bad {
+        None => Some(1),
+        Some(t) if t < cfg.iterations => Some(t + 1),
+        Some(_) => None,
+    };
+    let running_mean = per_block.into_iter().flat_map(|(_, p)| p).collect();
+
+    // Finalise per cell.
+    let nf = big_n as f64;
+    let wbar: Vec<f64> = acc.wsum.iter().map(|&s| from_fixed(s) / nf).collect();
+    let mut mean = vec![0.0; cells];
+    for j in 0..n {
+        for e in kin.entries_of(j) {
+            let b = kin.series(e);
+            for k in 0..kk {
+                mean[j * kk + k] += wbar[e] * b[k];
+            }
+        }
+    }
+    let active: Vec<bool> = (0..n).map(|j| !kin.entries_of(j).is_empty()).collect();
+    let (mut min, mut max) = (acc.min.clone(), acc.max.clone());
+    let (mut p05, mut p95, mut bound) = (vec![0.0; cells], vec![0.0; cells], vec![0.0; cells]);
+    for c in 0..cells {
+        if !active[c / kk.max(1)] || cfg.iterations == 0 {
+            min[c] = 0.0;
+            max[c] = 0.0;
+            continue;
+        }
+        let width = (hi[c] - lo[c]) / plan.bins as f64;
+        let counts = &acc.hist[c * plan.bins..(c + 1) * plan.bins];
+        let w = if plan.cell_inv_w[c] > 0.0 { width } else { 0.0 };
+        p05[c] = percentile_from_histogram(counts, lo[c], w, 5, min[c], max[c]);
+        p95[c] = percentile_from_histogram(counts, lo[c], w, 95, min[c], max[c]);
+        bound[c] = w;
+    }
+    let peak = |j: usize, lo: f64, hi: f64, hist: &[u64], mn: f64, mx: f64, sum: i128| {
+        if !active[j] || cfg.iterations == 0 {
+            let mut counts = vec![0; PEAK_BINS];
+            counts[0] = cfg.iterations;
+            return PeakStats {
+                min: 0.0,
+                max: 0.0,
+                mean: 0.0,
+                histogram: Histogram {
+                    lo: 0.0,
+                    hi: 0.0,
+                    counts,
+                },
+            };
+        }
+        PeakStats {
+            min: mn,
+            max: mx,
+            mean: from_fixed(sum) / nf,
+            histogram: Histogram {
+                lo,
+                hi,
+                counts: hist[j * PEAK_BINS..(j + 1) * PEAK_BINS].to_vec(),
+            },
+        }
+    };
+    let peak_lengthening = (0..n)
+        .map(|j| {
+            peak(
+                j,
+                plan.pl_lo[j],
+                plan.pl_hi[j],
+                &acc.pl_hist,
+                acc.pl_min[j],
+                acc.pl_max[j],
+                acc.pl_sum[j],
+            )
+        })
+        .collect();
+    let peak_shortening = (0..n)
+        .map(|j| {
+            peak(
+                j,
+                plan.ps_lo[j],
+                plan.ps_hi[j],
+                &acc.ps_hist,
+                acc.ps_min[j],
+                acc.ps_max[j],
+                acc.ps_sum[j],
+            )
+        })
+        .collect();
+    Ok(MonteCarloStats {
+        config: cfg.clone(),
+        n_muscles: n,
+        n_intervals: kk,
+        min,
+        max,
+        mean,
+        p05,
+        p95,
+        percentile_error_bound: bound,
+        analytic_min: lo,
+        analytic_max: hi,
+        percentile_bins: plan.bins,
+        peak_lengthening,
+        peak_shortening,
+        exceed_count: acc.exceed,
+        exceed_lengthening_count: acc.exceed_l,
+        exceed_shortening_count: acc.exceed_s,
+        convergence: Convergence {
+            muscle: cfg.convergence_muscle,
+            tolerance: CONVERGENCE_TOLERANCE,
+            final_mean: target,
+            iterations_to_converge,
+            running_mean,
+        },
+    })
+}
