@@ -19,8 +19,8 @@
 //!   which blocks are combined.
 //! - `p05`, `p95`: from a histogram per cell over the analytic range
 //!   [lo_jk, hi_jk] (every factor at an end of its interval; v is monotone in each
-//!   factor so no sample falls outside), with B equal bins (B = [`PERCENTILE_BINS`]
-//!   unless the model is large, see [`percentile_bins`]). The estimate is the
+//!   factor so no sample falls outside), with B = [`PERCENTILE_BINS`] equal bins.
+//!   The estimate is the
 //!   nearest-rank order statistic x_(ceil(p N)) located to its bin and
 //!   interpolated linearly inside it, then clamped to [min, max]; the true order
 //!   statistic lies in the same bin, so |error| <= (hi_jk - lo_jk) / B. The bound
@@ -46,14 +46,13 @@ use super::nominal::Kinematics;
 use super::rng::{iteration_key, uniform};
 use crate::control::{Cancelled, Control};
 
-/// Histogram bins per cell for the percentiles (when memory allows).
+/// Histogram bins per cell for the percentiles (a u8 bin index).
 pub const PERCENTILE_BINS: usize = 256;
-/// Fewest percentile bins per cell; larger models are refused.
-pub const MIN_PERCENTILE_BINS: usize = 32;
-/// Most percentile counters (cells x bins) per worker: 2^23 (32 MiB of u32).
-pub const HISTOGRAM_BUDGET: usize = 1 << 23;
-/// Most cells (muscles x intervals) the Monte Carlo accepts.
-pub const MAX_CELLS: usize = HISTOGRAM_BUDGET / MIN_PERCENTILE_BINS;
+/// Most percentile counters (cells x bins) per accumulator: 2^24 (64 MiB of u32).
+/// A run holds a few accumulators per worker thread at most.
+pub const HISTOGRAM_BUDGET: usize = 1 << 24;
+/// Most cells (muscles x intervals) the Monte Carlo accepts (65,536).
+pub const MAX_CELLS: usize = HISTOGRAM_BUDGET / PERCENTILE_BINS;
 /// Bins of the per-muscle peak-velocity histograms.
 pub const PEAK_BINS: usize = 64;
 /// Relative tolerance of the convergence test (the paper's 2%).
@@ -63,11 +62,10 @@ const FIXED_BITS: i32 = 48;
 /// Target work (multiply-adds plus cell updates) per block: ~ a few ms, so
 /// cancellation is seen quickly.
 const BLOCK_WORK: usize = 4_000_000;
-
-/// Percentile bins per cell for a model with `cells` cells.
-pub fn percentile_bins(cells: usize) -> usize {
-    (HISTOGRAM_BUDGET / cells.max(1)).clamp(MIN_PERCENTILE_BINS, PERCENTILE_BINS)
-}
+/// Iterations per tile (a cell's tile of velocities stays in L1).
+const TILE: usize = 256;
+/// Most weights held per tile (entries x tile), 2 MiB of f64.
+const TILE_VALUES: usize = 1 << 18;
 
 /// The Monte Carlo's inputs besides the kinematics.
 #[derive(Debug, Clone, PartialEq)]
@@ -203,6 +201,8 @@ struct Plan<'a> {
     active: Vec<usize>,
     block_len: u64,
     n_blocks: u64,
+    /// Iterations per tile inside a block.
+    tile: usize,
 }
 
 /// Worker-owned accumulator; combining two is exact and order-independent.
@@ -285,16 +285,25 @@ type BlockConvergence = (Option<u64>, Vec<(u64, f64)>);
 
 /// Per-block scratch (allocated once per block, never per iteration).
 struct Scratch {
-    /// w_e = f_ij / g_j for each entry.
+    /// Pass 1: w_e[t] = f_ij / g_j at `e * tile + t`; pass 2: w_e at `e`.
     w: Vec<f64>,
     inv_g: Vec<f64>,
+    /// vbar of one cell over a tile (pass 2: of one muscle over the intervals).
     v: Vec<f64>,
+    pmax: Vec<f64>,
+    pmin: Vec<f64>,
+    /// Block sums of the weights and of the peaks (f64 within a block).
+    bw: Vec<f64>,
+    bpl: Vec<f64>,
+    bps: Vec<f64>,
+    /// Histogram bin of each velocity of a tile.
+    idx: Vec<u8>,
 }
 
 impl<'a> Plan<'a> {
     fn new(kin: &'a Kinematics, cfg: &'a McConfig, lo: &[f64], hi: &[f64]) -> Self {
         let (n, kk) = (kin.n_muscles, kin.n_intervals);
-        let bins = percentile_bins(n * kk);
+        let bins = PERCENTILE_BINS;
         let inv = |lo: f64, hi: f64, b: usize| {
             let w = (hi - lo) / b as f64;
             if w > 0.0 && w.is_finite() {
@@ -319,6 +328,7 @@ impl<'a> Plan<'a> {
         }
         let nnz = kin.entries.len();
         let work = (nnz * kk + n * kk + nnz + n).max(1);
+        let tile = (TILE_VALUES / nnz.max(1)).clamp(1, TILE);
         let block_len = (BLOCK_WORK / work).clamp(1, 65_535) as u64;
         Plan {
             kin,
@@ -335,14 +345,22 @@ impl<'a> Plan<'a> {
             active: (0..n).filter(|&j| !kin.entries_of(j).is_empty()).collect(),
             block_len,
             n_blocks: cfg.iterations.div_ceil(block_len),
+            tile,
         }
     }
 
     fn scratch(&self) -> Scratch {
+        let (nnz, n) = (self.kin.entries.len(), self.kin.n_muscles);
         Scratch {
-            w: vec![0.0; self.kin.entries.len()],
-            inv_g: vec![1.0; self.kin.n_muscles],
-            v: vec![0.0; self.kin.n_intervals],
+            w: vec![0.0; nnz * self.tile],
+            inv_g: vec![1.0; n],
+            v: vec![0.0; self.tile.max(self.kin.n_intervals)],
+            pmax: vec![0.0; self.tile],
+            pmin: vec![0.0; self.tile],
+            bw: vec![0.0; nnz],
+            bpl: vec![0.0; n],
+            bps: vec![0.0; n],
+            idx: vec![0; self.tile],
         }
     }
 
@@ -386,67 +404,123 @@ impl<'a> Plan<'a> {
         }
     }
 
+    /// Pass 1 over one block, in tiles of `tile` iterations: draw every weight of
+    /// the tile, then for each cell run over the tile's iterations (cell-major), so
+    /// the cell's histogram stays in L1 and the inner loops are dense over t.
     fn run_block(&self, b: u64, acc: &mut Acc, s: &mut Scratch) {
         let kk = self.kin.n_intervals;
         let bins = self.bins;
         let thr = self.cfg.threshold;
         let conv = self.cfg.convergence_muscle;
-        let mut bw = vec![0.0; self.kin.entries.len()];
-        let mut bpl = vec![0.0; self.kin.n_muscles];
-        let mut bps = vec![0.0; self.kin.n_muscles];
+        let tile = self.tile;
+        let (m, n) = (self.kin.n_dofs as u64, self.kin.n_muscles as u64);
+        let (sr, sl) = (self.cfg.moment_arm_spread, self.cfg.fiber_length_spread);
+        s.bw.fill(0.0);
+        s.bpl.fill(0.0);
+        s.bps.fill(0.0);
         let mut conv_sum = 0.0;
-        for it in self.block_range(b) {
-            self.draw(it, &self.active, s);
-            bw.iter_mut().zip(&s.w).for_each(|(a, w)| *a += w);
-            for &j in &self.active {
-                self.series(j, &s.w, &mut s.v);
-                let c0 = j * kk;
-                let (mut pmax, mut pmin) = (f64::NEG_INFINITY, f64::INFINITY);
-                let mins = &mut acc.min[c0..c0 + kk];
-                let maxs = &mut acc.max[c0..c0 + kk];
-                let los = &self.cell_lo[c0..c0 + kk];
-                let invs = &self.cell_inv_w[c0..c0 + kk];
-                let hist = &mut acc.hist[c0 * bins..(c0 + kk) * bins];
-                for k in 0..kk {
-                    let x = s.v[k];
-                    mins[k] = mins[k].min(x);
-                    maxs[k] = maxs[k].max(x);
-                    pmax = pmax.max(x);
-                    pmin = pmin.min(x);
-                    // Saturating float->int cast: below-range and NaN go to bin 0.
-                    let idx = (((x - los[k]) * invs[k]) as usize).min(bins - 1);
-                    hist[k * bins + idx] += 1;
-                }
-                let il = (((pmax - self.pl_lo[j]) * self.pl_inv_w[j]) as usize).min(PEAK_BINS - 1);
-                acc.pl_hist[j * PEAK_BINS + il] += 1;
-                let is = (((pmin - self.ps_lo[j]) * self.ps_inv_w[j]) as usize).min(PEAK_BINS - 1);
-                acc.ps_hist[j * PEAK_BINS + is] += 1;
-                acc.pl_min[j] = acc.pl_min[j].min(pmax);
-                acc.pl_max[j] = acc.pl_max[j].max(pmax);
-                acc.ps_min[j] = acc.ps_min[j].min(pmin);
-                acc.ps_max[j] = acc.ps_max[j].max(pmin);
-                bpl[j] += pmax;
-                bps[j] += pmin;
-                let (el, es) = (pmax > thr, pmin < -thr);
-                acc.exceed_l[j] += el as u64;
-                acc.exceed_s[j] += es as u64;
-                acc.exceed[j] += (el || es) as u64;
-                if j == conv {
-                    conv_sum += pmax;
+        let range = self.block_range(b);
+        let mut t0 = range.start;
+        while t0 < range.end {
+            let tl = (range.end - t0).min(tile as u64) as usize;
+            // Weights w_e[t] = f_ij / g_j, entry-major.
+            for t in 0..tl {
+                let key = iteration_key(self.cfg.seed, t0 + t as u64);
+                for &j in &self.active {
+                    let inv_g = if sl > 0.0 {
+                        1.0 / ((1.0 - sl) + 2.0 * sl * uniform(key, m * n + j as u64))
+                    } else {
+                        1.0
+                    };
+                    for e in self.kin.entries_of(j) {
+                        let (i, _) = self.kin.entries[e];
+                        let f = (1.0 - sr) + 2.0 * sr * uniform(key, j as u64 * m + i as u64);
+                        s.w[e * tile + t] = f * inv_g;
+                    }
                 }
             }
+            for (e, bw) in s.bw.iter_mut().enumerate() {
+                *bw += s.w[e * tile..e * tile + tl].iter().sum::<f64>();
+            }
+            for &j in &self.active {
+                let pmax = &mut s.pmax[..tl];
+                let pmin = &mut s.pmin[..tl];
+                pmax.fill(f64::NEG_INFINITY);
+                pmin.fill(f64::INFINITY);
+                for k in 0..kk {
+                    let v = &mut s.v[..tl];
+                    v.fill(0.0);
+                    for e in self.kin.entries_of(j) {
+                        let bk = self.kin.base[e * kk + k];
+                        let w = &s.w[e * tile..e * tile + tl];
+                        for (vt, wt) in v.iter_mut().zip(w) {
+                            *vt += wt * bk;
+                        }
+                    }
+                    let c = j * kk + k;
+                    let (mn, mx) = min_max(v, acc.min[c], acc.max[c]);
+                    acc.min[c] = mn;
+                    acc.max[c] = mx;
+                    for ((p, q), &x) in pmax.iter_mut().zip(pmin.iter_mut()).zip(v.iter()) {
+                        *p = p.max(x);
+                        *q = q.min(x);
+                    }
+                    let (lo, inv) = (self.cell_lo[c], self.cell_inv_w[c]);
+                    // Bin indices first (dense, vectorised), then the increments.
+                    // f64::max/min drop NaN, so every index is in 0..bins.
+                    let top = (bins - 1) as f64;
+                    for (ix, &x) in s.idx.iter_mut().zip(v.iter()) {
+                        *ix = ((x - lo) * inv).max(0.0).min(top) as u8;
+                    }
+                    let hist: &mut [u32; PERCENTILE_BINS] = (&mut acc.hist
+                        [c * PERCENTILE_BINS..(c + 1) * PERCENTILE_BINS])
+                        .try_into()
+                        .expect("PERCENTILE_BINS counters per cell");
+                    for &ix in &s.idx[..tl] {
+                        hist[ix as usize] += 1;
+                    }
+                }
+                let (pl_lo, pl_inv) = (self.pl_lo[j], self.pl_inv_w[j]);
+                let (ps_lo, ps_inv) = (self.ps_lo[j], self.ps_inv_w[j]);
+                let plh = &mut acc.pl_hist[j * PEAK_BINS..(j + 1) * PEAK_BINS];
+                let psh = &mut acc.ps_hist[j * PEAK_BINS..(j + 1) * PEAK_BINS];
+                let (mut el, mut es, mut ea) = (0u64, 0u64, 0u64);
+                for (&p, &q) in pmax.iter().zip(pmin.iter()) {
+                    plh[(((p - pl_lo) * pl_inv) as usize).min(PEAK_BINS - 1)] += 1;
+                    psh[(((q - ps_lo) * ps_inv) as usize).min(PEAK_BINS - 1)] += 1;
+                    s.bpl[j] += p;
+                    s.bps[j] += q;
+                    let (l, h) = (p > thr, q < -thr);
+                    el += l as u64;
+                    es += h as u64;
+                    ea += (l || h) as u64;
+                }
+                acc.exceed_l[j] += el;
+                acc.exceed_s[j] += es;
+                acc.exceed[j] += ea;
+                let (a, z) = min_max(pmax, acc.pl_min[j], acc.pl_max[j]);
+                acc.pl_min[j] = a;
+                acc.pl_max[j] = z;
+                let (a, z) = min_max(pmin, acc.ps_min[j], acc.ps_max[j]);
+                acc.ps_min[j] = a;
+                acc.ps_max[j] = z;
+                if j == conv {
+                    conv_sum += pmax.iter().sum::<f64>();
+                }
+            }
+            t0 += tl as u64;
         }
         acc.wsum
             .iter_mut()
-            .zip(&bw)
+            .zip(&s.bw)
             .for_each(|(a, x)| *a += to_fixed(*x));
         acc.pl_sum
             .iter_mut()
-            .zip(&bpl)
+            .zip(&s.bpl)
             .for_each(|(a, x)| *a += to_fixed(*x));
         acc.ps_sum
             .iter_mut()
-            .zip(&bps)
+            .zip(&s.bps)
             .for_each(|(a, x)| *a += to_fixed(*x));
         acc.conv_blocks.push((b, to_fixed(conv_sum)));
     }
@@ -488,6 +562,29 @@ impl<'a> Plan<'a> {
         }
         (last_bad, points)
     }
+}
+
+/// (min, max) of `x` and the running (mn, mx), in four lanes so it vectorises.
+#[inline(always)]
+fn min_max(x: &[f64], mn: f64, mx: f64) -> (f64, f64) {
+    let mut lo = [mn; 4];
+    let mut hi = [mx; 4];
+    let chunks = x.chunks_exact(4);
+    let rest = chunks.remainder();
+    for c in chunks {
+        for l in 0..4 {
+            lo[l] = if c[l] < lo[l] { c[l] } else { lo[l] };
+            hi[l] = if c[l] > hi[l] { c[l] } else { hi[l] };
+        }
+    }
+    for &v in rest {
+        lo[0] = lo[0].min(v);
+        hi[0] = hi[0].max(v);
+    }
+    (
+        lo[0].min(lo[1]).min(lo[2].min(lo[3])),
+        hi[0].max(hi[1]).max(hi[2].max(hi[3])),
+    )
 }
 
 fn max_of(x: &[f64]) -> f64 {
@@ -541,11 +638,15 @@ pub fn run(
     control.set_total(2 * cfg.iterations);
 
     // Pass 1: all statistics.
-    let acc = (0..plan.n_blocks)
+    // Few enough pieces that accumulators (cells x bins counters each) stay few.
+    let min_len = (plan.n_blocks / (8 * rayon::current_num_threads() as u64)).max(1) as usize;
+    let acc = (0..plan.n_blocks as usize)
         .into_par_iter()
+        .with_min_len(min_len)
         .try_fold(
             || (Acc::new(&plan), plan.scratch()),
             |(mut acc, mut s), b| {
+                let b = b as u64;
                 control.check()?;
                 plan.run_block(b, &mut acc, &mut s);
                 control.advance(plan.block_range(b).end - plan.block_range(b).start);

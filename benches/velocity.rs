@@ -1,0 +1,51 @@
+//! Monte Carlo throughput on the paper's arm (17 muscles, 5 dofs) over the
+//! 44-interval disc throw: iterations per second per core.
+//!
+//! `cargo bench --bench velocity [-- ITERATIONS]` (default 2,000,000). Models
+//! come from `../shared/models` or `$MUSCLEFEAS_MODELS`.
+
+use std::path::PathBuf;
+use std::time::Instant;
+
+use musclefeas::control::Control;
+use musclefeas::model::{LimbModel, Motion};
+use musclefeas::velocity::{self, VelocityParams};
+use serde_json::json;
+
+fn main() {
+    let dir = std::env::var_os("MUSCLEFEAS_MODELS")
+        .map(PathBuf::from)
+        .unwrap_or_else(|| PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../shared/models"));
+    let model =
+        LimbModel::from_json_bytes(&std::fs::read(dir.join("human-arm-17.json")).unwrap()).unwrap();
+    let motion = Motion::from_bytes(&std::fs::read(dir.join("disc-throw.json")).unwrap()).unwrap();
+    let iterations: u64 = std::env::args()
+        .skip(1)
+        .find_map(|a| a.parse().ok())
+        .unwrap_or(2_000_000);
+    for (label, fiber) in [("moment arms", 0.0), ("moment arms + fibre lengths", 0.25)] {
+        let params = VelocityParams::from_value(
+            &json!({"monte_carlo": {"iterations": iterations, "moment_arm_spread": 0.25,
+                                    "fiber_length_spread": fiber, "seed": 1}}),
+            "",
+        )
+        .unwrap();
+        for threads in [1, 2] {
+            let pool = rayon::ThreadPoolBuilder::new()
+                .num_threads(threads)
+                .build()
+                .unwrap();
+            let t = Instant::now();
+            let res = pool
+                .install(|| velocity::analyse(&model, &motion, &params, &Control::new()))
+                .unwrap();
+            let s = t.elapsed().as_secs_f64();
+            let mc = res.monte_carlo.unwrap();
+            println!(
+                "{label}: {iterations} iterations, {threads} thread(s): {s:.3} s, {:.0} iterations/s/core (INFRA p95 at interval 26: {:.4})",
+                iterations as f64 / s / threads as f64,
+                mc.p95[8 * 44 + 26]
+            );
+        }
+    }
+}
