@@ -23,6 +23,12 @@ fn main() {
         .skip(1)
         .find_map(|a| a.parse().ok())
         .unwrap_or(2_000_000);
+    // `MUSCLEFEAS_BENCH_THREADS=1,2` (default) picks the pool sizes.
+    let thread_counts: Vec<usize> = std::env::var("MUSCLEFEAS_BENCH_THREADS")
+        .unwrap_or_else(|_| "1,2".into())
+        .split(',')
+        .filter_map(|t| t.trim().parse().ok())
+        .collect();
     for (label, fiber) in [("moment arms", 0.0), ("moment arms + fibre lengths", 0.25)] {
         let params = VelocityParams::from_value(
             &json!({"monte_carlo": {"iterations": iterations, "moment_arm_spread": 0.25,
@@ -30,7 +36,7 @@ fn main() {
             "",
         )
         .unwrap();
-        for threads in [1, 2] {
+        for &threads in &thread_counts {
             let pool = rayon::ThreadPoolBuilder::new()
                 .num_threads(threads)
                 .build()

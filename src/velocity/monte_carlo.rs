@@ -296,8 +296,8 @@ struct Scratch {
     bw: Vec<f64>,
     bpl: Vec<f64>,
     bps: Vec<f64>,
-    /// Histogram bin of each velocity of a tile.
-    idx: Vec<u8>,
+    /// Histogram bits of each velocity of a tile (bin = bits & 255).
+    idx: Vec<u64>,
 }
 
 impl<'a> Plan<'a> {
@@ -393,9 +393,13 @@ impl<'a> Plan<'a> {
     /// v_k = sum_e w_e base_ek for muscle j (the nominal's summation order).
     #[inline(always)]
     fn series(&self, j: usize, w: &[f64], v: &mut [f64]) {
-        v.fill(0.0);
         let kk = self.kin.n_intervals;
-        for e in self.kin.entries_of(j) {
+        let es = self.kin.entries_of(j);
+        let w0 = w[es.start];
+        for (vk, bk) in v.iter_mut().zip(self.kin.series(es.start)) {
+            *vk = w0 * bk;
+        }
+        for e in es.start + 1..es.end {
             let we = w[e];
             let b = &self.kin.base[e * kk..(e + 1) * kk];
             for (vk, bk) in v.iter_mut().zip(b) {
@@ -409,7 +413,6 @@ impl<'a> Plan<'a> {
     /// the cell's histogram stays in L1 and the inner loops are dense over t.
     fn run_block(&self, b: u64, acc: &mut Acc, s: &mut Scratch) {
         let kk = self.kin.n_intervals;
-        let bins = self.bins;
         let thr = self.cfg.threshold;
         let conv = self.cfg.convergence_muscle;
         let tile = self.tile;
@@ -449,8 +452,13 @@ impl<'a> Plan<'a> {
                 pmin.fill(f64::INFINITY);
                 for k in 0..kk {
                     let v = &mut s.v[..tl];
-                    v.fill(0.0);
-                    for e in self.kin.entries_of(j) {
+                    let es = self.kin.entries_of(j);
+                    let b0 = self.kin.base[es.start * kk + k];
+                    let w0 = &s.w[es.start * tile..es.start * tile + tl];
+                    for (vt, wt) in v.iter_mut().zip(w0) {
+                        *vt = wt * b0;
+                    }
+                    for e in es.start + 1..es.end {
                         let bk = self.kin.base[e * kk + k];
                         let w = &s.w[e * tile..e * tile + tl];
                         for (vt, wt) in v.iter_mut().zip(w) {
@@ -458,26 +466,23 @@ impl<'a> Plan<'a> {
                         }
                     }
                     let c = j * kk + k;
-                    let (mn, mx) = min_max(v, acc.min[c], acc.max[c]);
+                    let (lo, inv) = (self.cell_lo[c], self.cell_inv_w[c]);
+                    let (mn, mx) = cell_pass(
+                        v,
+                        pmax,
+                        pmin,
+                        &mut s.idx[..tl],
+                        (lo, inv),
+                        (acc.min[c], acc.max[c]),
+                    );
                     acc.min[c] = mn;
                     acc.max[c] = mx;
-                    for ((p, q), &x) in pmax.iter_mut().zip(pmin.iter_mut()).zip(v.iter()) {
-                        *p = p.max(x);
-                        *q = q.min(x);
-                    }
-                    let (lo, inv) = (self.cell_lo[c], self.cell_inv_w[c]);
-                    // Bin indices first (dense, vectorised), then the increments.
-                    // f64::max/min drop NaN, so every index is in 0..bins.
-                    let top = (bins - 1) as f64;
-                    for (ix, &x) in s.idx.iter_mut().zip(v.iter()) {
-                        *ix = ((x - lo) * inv).max(0.0).min(top) as u8;
-                    }
                     let hist: &mut [u32; PERCENTILE_BINS] = (&mut acc.hist
                         [c * PERCENTILE_BINS..(c + 1) * PERCENTILE_BINS])
                         .try_into()
                         .expect("PERCENTILE_BINS counters per cell");
                     for &ix in &s.idx[..tl] {
-                        hist[ix as usize] += 1;
+                        hist[(ix & 255) as usize] += 1;
                     }
                 }
                 let (pl_lo, pl_inv) = (self.pl_lo[j], self.pl_inv_w[j]);
@@ -564,7 +569,58 @@ impl<'a> Plan<'a> {
     }
 }
 
-/// (min, max) of `x` and the running (mn, mx), in four lanes so it vectorises.
+/// 2^52: adding it to y in [-0.5, 2^51) leaves round(y) in the low mantissa bits.
+const ROUND_MAGIC: f64 = 4_503_599_627_370_496.0;
+
+/// Histogram bin of y = (x - lo) / width: floor(y) clamped to 0..=255, computed
+/// as round(y - 1/2) through the mantissa (exact-edge values may go to either
+/// neighbouring bin, which the error bound allows). NaN goes to bin 0.
+#[inline(always)]
+fn bin_bits(y: f64) -> u64 {
+    let y = if y > 0.0 { y } else { 0.0 };
+    let y = if y < 255.0 { y } else { 255.0 };
+    ((y - 0.5) + ROUND_MAGIC).to_bits()
+}
+
+#[inline(always)]
+fn fmin(a: f64, b: f64) -> f64 {
+    if a < b { a } else { b }
+}
+
+#[inline(always)]
+fn fmax(a: f64, b: f64) -> f64 {
+    if a > b { a } else { b }
+}
+
+/// One cell over a tile, as simple dense loops that vectorise: the cell's
+/// running (min, max), the per-iteration peaks `pmax`/`pmin` (elementwise), and
+/// each velocity's histogram bits (the bin is `bits & 255`) for the histogram over
+/// [lo, lo + 256 / inv). Velocities are finite (checked bounds), so the NaN-free
+/// comparisons are exact min/max.
+#[inline(always)]
+fn cell_pass(
+    v: &[f64],
+    pmax: &mut [f64],
+    pmin: &mut [f64],
+    idx: &mut [u64],
+    (lo, inv): (f64, f64),
+    (mn, mx): (f64, f64),
+) -> (f64, f64) {
+    let r = min_max(v, mn, mx);
+    for (p, &x) in pmax.iter_mut().zip(v) {
+        *p = fmax(x, *p);
+    }
+    for (q, &x) in pmin.iter_mut().zip(v) {
+        *q = fmin(x, *q);
+    }
+    for (ix, &x) in idx.iter_mut().zip(v) {
+        *ix = bin_bits((x - lo) * inv);
+    }
+    r
+}
+
+/// (min, max) of `x` and the running (mn, mx), in four lanes so it vectorises
+/// (exact for NaN-free input).
 #[inline(always)]
 fn min_max(x: &[f64], mn: f64, mx: f64) -> (f64, f64) {
     let mut lo = [mn; 4];
@@ -573,17 +629,17 @@ fn min_max(x: &[f64], mn: f64, mx: f64) -> (f64, f64) {
     let rest = chunks.remainder();
     for c in chunks {
         for l in 0..4 {
-            lo[l] = if c[l] < lo[l] { c[l] } else { lo[l] };
-            hi[l] = if c[l] > hi[l] { c[l] } else { hi[l] };
+            lo[l] = fmin(c[l], lo[l]);
+            hi[l] = fmax(c[l], hi[l]);
         }
     }
     for &v in rest {
-        lo[0] = lo[0].min(v);
-        hi[0] = hi[0].max(v);
+        lo[0] = fmin(v, lo[0]);
+        hi[0] = fmax(v, hi[0]);
     }
     (
-        lo[0].min(lo[1]).min(lo[2].min(lo[3])),
-        hi[0].max(hi[1]).max(hi[2].max(hi[3])),
+        fmin(fmin(lo[0], lo[1]), fmin(lo[2], lo[3])),
+        fmax(fmax(hi[0], hi[1]), fmax(hi[2], hi[3])),
     )
 }
 

@@ -77,8 +77,8 @@ impl Kinematics {
             for i in (0..m).filter(|&i| bound.drives(i)) {
                 let mut any = false;
                 for k in 0..kk {
-                    let s = -bound.moment_arm(i, j, k) * bound.dtheta(i, k) / (dt[k] * l_oj);
-                    // -0.0 and 0.0 alike count as no contribution.
+                    // `+ 0.0` turns -0.0 into +0.0, so w * base never yields -0.0.
+                    let s = -bound.moment_arm(i, j, k) * bound.dtheta(i, k) / (dt[k] * l_oj) + 0.0;
                     any |= s != 0.0;
                     series[k] = s;
                 }
@@ -132,8 +132,12 @@ impl Kinematics {
     pub fn nominal(&self) -> Vec<Vec<f64>> {
         (0..self.n_muscles)
             .map(|j| {
-                let mut v = vec![0.0; self.n_intervals];
-                for e in self.entries_of(j) {
+                let es = self.entries_of(j);
+                if es.is_empty() {
+                    return vec![0.0; self.n_intervals];
+                }
+                let mut v = self.series(es.start).to_vec();
+                for e in es.start + 1..es.end {
                     for (vk, b) in v.iter_mut().zip(self.series(e)) {
                         *vk += b;
                     }
