@@ -367,12 +367,31 @@ fn statistics_match_brute_force_within_stated_bounds() {
             .count() as u64;
         assert_eq!(mc.exceed_count[j], exceed, "muscle {j}");
     }
-    // Convergence on INFRA (index 8): brute-force running mean.
+    // Convergence on INFRA (index 8): brute-force running mean, for the peak
+    // lengthening (here) and the peak shortening (below, INFRA's sign).
     let j = 8;
     let peaks: Vec<f64> = samples
         .iter()
         .map(|it| it[j].iter().copied().fold(f64::NEG_INFINITY, f64::max))
         .collect();
+    let lows: Vec<f64> = samples
+        .iter()
+        .map(|it| it[j].iter().copied().fold(f64::INFINITY, f64::min))
+        .collect();
+    let p2 = params(
+        json!({"monte_carlo": {"iterations": n, "moment_arm_spread": s,
+                                          "fiber_length_spread": sl, "seed": seed},
+                          "convergence_quantity": "peak_shortening"}),
+    );
+    let res2 = run(&model, &motion, &p2);
+    let c2 = &res2.monte_carlo.as_ref().unwrap().convergence;
+    assert_eq!(c2.muscle, 8, "INFRA has the largest nominal shortening");
+    assert_eq!(
+        c2.iterations_to_converge,
+        Some(brute_convergence(&lows) as u64)
+    );
+    let total_low = lows.iter().sum::<f64>() / n as f64;
+    assert!((c2.final_mean - total_low).abs() < 1e-9);
     let total: f64 = peaks.iter().sum::<f64>() / n as f64;
     let mut sum = 0.0;
     let mut last_bad = 0;
@@ -390,6 +409,20 @@ fn statistics_match_brute_force_within_stated_bounds() {
         last_bad + 1,
         total
     );
+}
+
+/// Smallest t with |M(t') - M(N)| <= 2% |M(N)| for all t' >= t (1-based).
+fn brute_convergence(x: &[f64]) -> usize {
+    let total = x.iter().sum::<f64>() / x.len() as f64;
+    let mut sum = 0.0;
+    let mut last_bad = 0;
+    for (t, v) in x.iter().enumerate() {
+        sum += v;
+        if (sum / (t + 1) as f64 - total).abs() > 0.02 * total.abs() {
+            last_bad = t + 1;
+        }
+    }
+    last_bad + 1
 }
 
 #[test]
@@ -437,6 +470,17 @@ fn disc_throw_exceedances_and_monte_carlo_band() {
     println!(
         "convergence: {} (largest lengthening) within 2% after {:?} iterations",
         model.muscles[longest].name, mc.convergence.iterations_to_converge
+    );
+    // The paper's test, in its labelling: INFRA's peak (physical) shortening.
+    let p = params(
+        json!({"monte_carlo": {"iterations": 10_000, "moment_arm_spread": 0.25, "seed": 1},
+                          "convergence_quantity": "peak_shortening"}),
+    );
+    let c = run(&model, &motion, &p).monte_carlo.unwrap().convergence;
+    assert_eq!(model.muscles[c.muscle].name, "INFRA");
+    println!(
+        "paper's test: INFRA running mean of peak shortening within 2% after {:?} iterations (paper: 12), final mean {:.3} L/s",
+        c.iterations_to_converge, c.final_mean
     );
 }
 

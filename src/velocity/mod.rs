@@ -23,7 +23,7 @@ use crate::control::{Cancelled, Control};
 use crate::model::fields::{Reader, child};
 use crate::model::{Invalid, LimbModel, Motion};
 
-pub use monte_carlo::{McConfig, MonteCarloStats};
+pub use monte_carlo::{ConvergenceQuantity, McConfig, MonteCarloStats};
 pub use nominal::Kinematics;
 pub use result::{Exceedance, UnknownMuscles, VelocityResult, narrow_json};
 
@@ -62,8 +62,13 @@ pub struct VelocityParams {
     pub monte_carlo: Option<MonteCarloParams>,
     /// Threshold on |vbar| (fibre lengths / s), > 0.
     pub threshold: f64,
-    /// Muscle for the convergence test (default: largest nominal lengthening).
+    /// Muscle for the convergence test (default: the muscle with the largest
+    /// nominal value of `convergence_quantity`).
     pub convergence_muscle: Option<String>,
+    /// Per-iteration quantity averaged by the convergence test (default: peak
+    /// lengthening). `peak_shortening` reproduces the paper's choice under its
+    /// reversed label (its "lengthening" infraspinatus is physically shortening).
+    pub convergence_quantity: ConvergenceQuantity,
 }
 
 impl Default for VelocityParams {
@@ -72,6 +77,7 @@ impl Default for VelocityParams {
             monte_carlo: None,
             threshold: DEFAULT_THRESHOLD,
             convergence_muscle: None,
+            convergence_quantity: ConvergenceQuantity::PeakLengthening,
         }
     }
 }
@@ -80,7 +86,8 @@ impl VelocityParams {
     /// Reads `monte_carlo` ({iterations 1..=10^7 (default 1000), moment_arm_spread
     /// in [0, 1) (default 0.25), fiber_length_spread in [0, 0.9] (default 0),
     /// seed 0..=2^53-1 (default 0)}; null or absent: no Monte Carlo), `threshold`
-    /// (> 0, default 5) and `convergence_muscle` (a name) from the object `v`;
+    /// (> 0, default 5), `convergence_muscle` (a name) and `convergence_quantity`
+    /// (`peak_lengthening` (default), `peak_shortening`, `peak_magnitude`) from `v`;
     /// other members of `v` are ignored (it may be a whole job request). Error
     /// paths are `path_prefix` + the member's pointer, e.g. `/monte_carlo/seed`.
     pub fn from_value(v: &Value, path_prefix: &str) -> Result<Self, Invalid> {
@@ -97,6 +104,21 @@ impl VelocityParams {
         }
         if let Some(c) = obj.get("convergence_muscle").filter(|v| !v.is_null()) {
             out.convergence_muscle = r.name(c, &child(path_prefix, "convergence_muscle"));
+        }
+        if let Some(q) = obj.get("convergence_quantity").filter(|v| !v.is_null()) {
+            let p = child(path_prefix, "convergence_quantity");
+            if let Some(name) = r.string(q, &p) {
+                match ConvergenceQuantity::parse(&name) {
+                    Some(q) => out.convergence_quantity = q,
+                    None => r.error(
+                        p,
+                        format!(
+                            "expected one of {}, found {name:?}",
+                            ConvergenceQuantity::NAMES.join(", ")
+                        ),
+                    ),
+                }
+            }
         }
         if let Some(mc) = obj.get("monte_carlo").filter(|v| !v.is_null()) {
             let path = child(path_prefix, "monte_carlo");
@@ -162,6 +184,7 @@ impl VelocityParams {
         json!({
             "threshold": self.threshold,
             "convergence_muscle": self.convergence_muscle,
+            "convergence_quantity": self.convergence_quantity.name(),
             "monte_carlo": self.monte_carlo.as_ref().map(|m| json!({
                 "iterations": m.iterations,
                 "moment_arm_spread": m.moment_arm_spread,
@@ -212,7 +235,7 @@ pub fn analyse(
                         format!("{name:?} is not a muscle of model {:?}", model.name),
                     )
                 })?,
-                None => largest_lengthening(&nominal),
+                None => default_convergence_muscle(&nominal, params.convergence_quantity),
             };
             let cells = kin.n_muscles * kin.n_intervals;
             if cells > monte_carlo::MAX_CELLS {
@@ -244,6 +267,7 @@ pub fn analyse(
                 seed: mc.seed,
                 threshold: params.threshold,
                 convergence_muscle,
+                convergence_quantity: params.convergence_quantity,
             };
             Some(monte_carlo::run(&kin, &cfg, control)?)
         }
@@ -261,11 +285,18 @@ pub fn analyse(
     })
 }
 
-/// The muscle with the largest nominal lengthening velocity (first on ties).
-pub fn largest_lengthening(nominal: &[Vec<f64>]) -> usize {
+/// The muscle with the largest nominal value of the quantity: lengthening
+/// (max_k vbar), shortening (-min_k vbar) or magnitude (max_k |vbar|); first on ties.
+pub fn default_convergence_muscle(nominal: &[Vec<f64>], q: ConvergenceQuantity) -> usize {
     let mut best = (0, f64::NEG_INFINITY);
     for (j, row) in nominal.iter().enumerate() {
-        let p = row.iter().copied().fold(f64::NEG_INFINITY, f64::max);
+        let pmax = row.iter().copied().fold(f64::NEG_INFINITY, f64::max);
+        let pmin = row.iter().copied().fold(f64::INFINITY, f64::min);
+        let p = match q {
+            ConvergenceQuantity::PeakLengthening => pmax,
+            ConvergenceQuantity::PeakShortening => -pmin,
+            ConvergenceQuantity::PeakMagnitude => pmax.max(-pmin),
+        };
         if p > best.1 {
             best = (j, p);
         }

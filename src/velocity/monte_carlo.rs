@@ -31,7 +31,8 @@
 //!   min_k vbar_jk, their exact min/max and mean, and how many iterations exceed
 //!   the threshold (either way, lengthening, shortening).
 //! - Convergence (the paper's test): the running mean M(t) of one muscle's
-//!   per-iteration peak lengthening, and the smallest t* such that
+//!   per-iteration peak lengthening (or peak shortening, or peak |vbar|: see
+//!   [`ConvergenceQuantity`]), and the smallest t* such that
 //!   |M(t) - M(N)| <= 0.02 |M(N)| for every t >= t*. A second pass recomputes
 //!   that muscle's peaks from the same streams, so nothing per iteration is stored.
 //!
@@ -80,6 +81,51 @@ pub struct McConfig {
     pub threshold: f64,
     /// Muscle index whose running mean is tested for convergence.
     pub convergence_muscle: usize,
+    /// Which per-iteration peak of that muscle is averaged.
+    pub convergence_quantity: ConvergenceQuantity,
+}
+
+/// The per-iteration quantity of the convergence test.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub enum ConvergenceQuantity {
+    /// max_k vbar_jk (physical lengthening; the default).
+    #[default]
+    PeakLengthening,
+    /// min_k vbar_jk (physical shortening, the paper's "lengthening" label).
+    PeakShortening,
+    /// max_k |vbar_jk|.
+    PeakMagnitude,
+}
+
+impl ConvergenceQuantity {
+    pub const NAMES: [&'static str; 3] = ["peak_lengthening", "peak_shortening", "peak_magnitude"];
+
+    pub fn name(self) -> &'static str {
+        match self {
+            Self::PeakLengthening => Self::NAMES[0],
+            Self::PeakShortening => Self::NAMES[1],
+            Self::PeakMagnitude => Self::NAMES[2],
+        }
+    }
+
+    pub fn parse(s: &str) -> Option<Self> {
+        match s {
+            "peak_lengthening" => Some(Self::PeakLengthening),
+            "peak_shortening" => Some(Self::PeakShortening),
+            "peak_magnitude" => Some(Self::PeakMagnitude),
+            _ => None,
+        }
+    }
+
+    /// The quantity from an iteration's peak lengthening and peak shortening.
+    #[inline(always)]
+    pub fn of(self, pmax: f64, pmin: f64) -> f64 {
+        match self {
+            Self::PeakLengthening => pmax,
+            Self::PeakShortening => pmin,
+            Self::PeakMagnitude => fmax(pmax, -pmin),
+        }
+    }
 }
 
 /// A histogram over [lo, hi] in equal bins.
@@ -113,8 +159,9 @@ pub struct PeakStats {
 #[derive(Debug, Clone, PartialEq)]
 pub struct Convergence {
     pub muscle: usize,
+    pub quantity: ConvergenceQuantity,
     pub tolerance: f64,
-    /// M(N): mean over all iterations of the muscle's per-iteration peak lengthening.
+    /// M(N): mean over all iterations of the muscle's per-iteration quantity.
     pub final_mean: f64,
     /// t*: the running mean stays within tolerance of M(N) from this iteration
     /// count on (1-based); None if only the last iteration qualifies trivially.
@@ -393,15 +440,13 @@ impl<'a> Plan<'a> {
     /// v_k = sum_e w_e base_ek for muscle j (the nominal's summation order).
     #[inline(always)]
     fn series(&self, j: usize, w: &[f64], v: &mut [f64]) {
-        let kk = self.kin.n_intervals;
         let es = self.kin.entries_of(j);
         let w0 = w[es.start];
         for (vk, bk) in v.iter_mut().zip(self.kin.series(es.start)) {
             *vk = w0 * bk;
         }
-        for e in es.start + 1..es.end {
-            let we = w[e];
-            let b = &self.kin.base[e * kk..(e + 1) * kk];
+        for (e, &we) in w.iter().enumerate().take(es.end).skip(es.start + 1) {
+            let b = self.kin.series(e);
             for (vk, bk) in v.iter_mut().zip(b) {
                 *vk += we * bk;
             }
@@ -510,7 +555,10 @@ impl<'a> Plan<'a> {
                 acc.ps_min[j] = a;
                 acc.ps_max[j] = z;
                 if j == conv {
-                    conv_sum += pmax.iter().sum::<f64>();
+                    let q = self.cfg.convergence_quantity;
+                    for (&p, &m) in pmax.iter().zip(pmin.iter()) {
+                        conv_sum += q.of(p, m);
+                    }
                 }
             }
             t0 += tl as u64;
@@ -548,14 +596,16 @@ impl<'a> Plan<'a> {
         let mut last_bad = None;
         let mut points = Vec::new();
         for it in self.block_range(b) {
-            let pmax = if self.kin.entries_of(j).is_empty() {
+            let x = if self.kin.entries_of(j).is_empty() {
                 0.0
             } else {
+                let kk = self.kin.n_intervals;
                 self.draw(it, &[j], s);
-                self.series(j, &s.w, &mut s.v);
-                s.v.iter().fold(f64::NEG_INFINITY, |a, &x| a.max(x))
+                self.series(j, &s.w, &mut s.v[..kk]);
+                let (pmin, pmax) = min_max(&s.v[..kk], f64::INFINITY, f64::NEG_INFINITY);
+                self.cfg.convergence_quantity.of(pmax, pmin)
             };
-            sum += pmax;
+            sum += x;
             let t = it + 1;
             let mean = sum / t as f64;
             if (mean - target).abs() > tol {
@@ -843,6 +893,7 @@ pub fn run(
         exceed_shortening_count: acc.exceed_s,
         convergence: Convergence {
             muscle: cfg.convergence_muscle,
+            quantity: cfg.convergence_quantity,
             tolerance: CONVERGENCE_TOLERANCE,
             final_mean: target,
             iterations_to_converge,

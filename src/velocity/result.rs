@@ -171,7 +171,12 @@ impl VelocityResult {
                 "exceed_fraction": "fraction of iterations with max over intervals of |vbar| > threshold",
                 "convergence": {
                     "muscle": self.muscles[c.muscle],
-                    "quantity": "running mean of the per-iteration peak lengthening velocity (max over intervals)",
+                    "quantity": c.quantity.name(),
+                    "quantity_description": match c.quantity {
+                        super::ConvergenceQuantity::PeakLengthening => "running mean of the per-iteration peak lengthening velocity (max over intervals of vbar)",
+                        super::ConvergenceQuantity::PeakShortening => "running mean of the per-iteration peak shortening velocity (min over intervals of vbar)",
+                        super::ConvergenceQuantity::PeakMagnitude => "running mean of the per-iteration peak |vbar| (max over intervals)",
+                    },
                     "tolerance": c.tolerance,
                     "final_mean": c.final_mean,
                     "iterations_to_converge": c.iterations_to_converge,
