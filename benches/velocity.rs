@@ -12,6 +12,16 @@ use musclefeas::model::{LimbModel, Motion};
 use musclefeas::velocity::{self, VelocityParams};
 use serde_json::json;
 
+/// User + system CPU time of this process (Linux `/proc/self/stat`, 100 ticks/s):
+/// on a shared machine it measures our work where wall time does not.
+fn cpu_seconds() -> Option<f64> {
+    let stat = std::fs::read_to_string("/proc/self/stat").ok()?;
+    let rest = &stat[stat.rfind(')')? + 2..];
+    let f: Vec<&str> = rest.split_whitespace().collect();
+    let ticks: f64 = f.get(11)?.parse::<f64>().ok()? + f.get(12)?.parse::<f64>().ok()?;
+    Some(ticks / 100.0)
+}
+
 fn main() {
     let dir = std::env::var_os("MUSCLEFEAS_MODELS")
         .map(PathBuf::from)
@@ -41,15 +51,18 @@ fn main() {
                 .num_threads(threads)
                 .build()
                 .unwrap();
-            let t = Instant::now();
+            let (t, cpu0) = (Instant::now(), cpu_seconds());
             let res = pool
                 .install(|| velocity::analyse(&model, &motion, &params, &Control::new()))
                 .unwrap();
             let s = t.elapsed().as_secs_f64();
+            let cpu = cpu_seconds().zip(cpu0).map(|(a, b)| a - b);
             let mc = res.monte_carlo.unwrap();
             println!(
-                "{label}: {iterations} iterations, {threads} thread(s): {s:.3} s, {:.0} iterations/s/core (INFRA p95 at interval 26: {:.4})",
+                "{label}: {iterations} iterations, {threads} thread(s): {s:.3} s wall, {:.0} iterations/s/core by wall time{} (INFRA p95 at interval 26: {:.4})",
                 iterations as f64 / s / threads as f64,
+                cpu.map(|c| format!(", {:.0} iterations per CPU-second", iterations as f64 / c))
+                    .unwrap_or_default(),
                 mc.p95[8 * 44 + 26]
             );
         }

@@ -505,6 +505,67 @@ impl Motion {
         })
     }
 
+    /// Re-checks the invariants the parsers establish (the fields are public, so a
+    /// motion built in code may break them): at least 2 postures, one finite angle
+    /// per dof in each, valid timing, per-posture moment-arm shapes.
+    pub fn validate(&self) -> Result<(), Invalid> {
+        let mut r = Reader::new();
+        let (p, m) = (self.angles.len(), self.dofs.len());
+        if !(2..=MAX_POSTURES).contains(&p) {
+            r.error(
+                "/angles_deg",
+                format!("expected 2 to {MAX_POSTURES} postures, found {p}"),
+            );
+        }
+        if m == 0 {
+            r.error("/dofs", "expected at least one entry");
+        }
+        for (k, row) in self.angles.iter().enumerate() {
+            if row.len() != m || row.iter().any(|x| !x.is_finite()) {
+                r.error(
+                    format!("/angles_deg/{k}"),
+                    format!("expected {m} finite numbers"),
+                );
+            }
+        }
+        match &self.timing {
+            Timing::Uniform { dt } if !(dt.is_finite() && *dt > 0.0) => {
+                r.error("/dt", format!("expected a finite number > 0, found {dt}"))
+            }
+            Timing::Uniform { .. } => {}
+            Timing::Times(t) => {
+                if t.len() != p {
+                    r.error("/times", format!("expected {p} numbers, found {}", t.len()));
+                } else if t.iter().any(|x| !x.is_finite()) {
+                    r.error("/times", "expected finite numbers");
+                } else {
+                    check_increasing(&mut r, t, |k| format!("/times/{k}"));
+                }
+            }
+        }
+        if let Some(pm) = &self.moment_arms {
+            let n = pm.muscles.len();
+            if pm.matrices.len() != p {
+                r.error(
+                    "/moment_arms",
+                    format!(
+                        "expected one matrix per posture ({p}), found {}",
+                        pm.matrices.len()
+                    ),
+                );
+            }
+            for (k, a) in pm.matrices.iter().enumerate() {
+                if a.nrows() != m || a.ncols() != n || a.iter().any(|x| !x.is_finite()) {
+                    r.error(
+                        format!("/moment_arms/{k}"),
+                        format!("expected a {m} x {n} matrix of finite numbers"),
+                    );
+                }
+            }
+        }
+        r.finish(())
+    }
+
     pub fn n_postures(&self) -> usize {
         self.angles.len()
     }
@@ -579,6 +640,7 @@ impl Motion {
     /// optional per-posture moment arms must be a model muscle. Errors name
     /// `/dofs/k` or `/muscles/k` of the motion.
     pub fn bind<'a>(&'a self, model: &'a LimbModel) -> Result<BoundMotion<'a>, Invalid> {
+        self.validate()?;
         let mut r = Reader::new();
         let mut motion_col = vec![None; model.n_dofs()];
         for (k, d) in self.dofs.iter().enumerate() {

@@ -44,6 +44,13 @@ pub const MAX_SEED: u64 = (1 << 53) - 1;
 /// intervals + muscles x intervals), about a few minutes of one core.
 pub const MAX_WORK: u64 = 200_000_000_000;
 
+/// Most muscles x intervals of one analysis (the nominal series and result
+/// size): 5,000,000.
+pub const MAX_RESULT_CELLS: usize = 5_000_000;
+/// Most (moving dof, muscle, interval) terms of one analysis (the memory of
+/// base_ijk, 8 bytes each): 20,000,000.
+pub const MAX_TERMS: usize = 20_000_000;
+
 /// `monte_carlo` parameters.
 #[derive(Debug, Clone, PartialEq)]
 pub struct MonteCarloParams {
@@ -218,6 +225,19 @@ pub fn analyse(
     control: &Control,
 ) -> Result<VelocityResult, VelocityError> {
     let bound = motion.bind(model)?;
+    let (n, kk) = (model.n_muscles(), motion.n_intervals());
+    let cells = n.saturating_mul(kk);
+    let terms = motion.dofs.len().saturating_mul(cells);
+    if cells > MAX_RESULT_CELLS || terms > MAX_TERMS {
+        return Err(Invalid::one(
+            "/angles_deg",
+            format!(
+                "{n} muscles x {kk} intervals (x {} dofs) exceed the limits of {MAX_RESULT_CELLS} muscle-intervals and {MAX_TERMS} terms; use a shorter motion",
+                motion.dofs.len()
+            ),
+        )
+        .into());
+    }
     let kin = Kinematics::new(&bound)?;
     let nominal = kin.nominal();
     let exceeding = result::exceedances(&nominal, &kin.time_s, params.threshold);

@@ -24,8 +24,10 @@
 //!   nearest-rank order statistic x_(ceil(p N)) located to its bin and
 //!   interpolated linearly inside it, then clamped to [min, max]; the true order
 //!   statistic lies in the same bin, so |error| <= (hi_jk - lo_jk) / B. The bound
-//!   is reported per cell (`percentile_error_bound`). Memory: cells x B counters
-//!   per worker thread, independent of the number of iterations.
+//!   is reported per cell (`percentile_error_bound`). Memory: cells x B u32
+//!   counters (1 KiB per cell) per accumulator, about 8 accumulators per worker
+//!   thread at most, independent of the number of iterations; [`MAX_CELLS`] caps
+//!   the cells.
 //! - Per muscle: histograms ([`PEAK_BINS`] bins over the analytic range) of the
 //!   per-iteration peak lengthening max_k vbar_jk and peak shortening
 //!   min_k vbar_jk, their exact min/max and mean, and how many iterations exceed
@@ -729,9 +731,10 @@ pub fn percentile_from_histogram(
     max
 }
 
-/// Runs the Monte Carlo. Progress: `2 N` units (N per pass); cancellation is
-/// checked before every block.
-pub fn run(
+/// Runs the Monte Carlo (callers validate `cfg`: spreads in [0, 1), a muscle
+/// index in range; [`super::analyse`] does). Progress: `2 N` units (N per pass);
+/// cancellation is checked before every block.
+pub(crate) fn run(
     kin: &Kinematics,
     cfg: &McConfig,
     control: &Control,

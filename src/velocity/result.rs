@@ -210,6 +210,9 @@ impl VelocityResult {
 /// `muscles` list, `nominal`, `monte_carlo` and `exceeding`. Works on the stored
 /// form so a server need not keep the typed result.
 pub fn narrow_json(result: &Value, names: &[String]) -> Result<Value, UnknownMuscles> {
+    if !result.is_object() {
+        return Err(UnknownMuscles(names.to_vec()));
+    }
     let all: Vec<&str> = result["muscles"]
         .as_array()
         .map(|a| a.iter().filter_map(Value::as_str).collect())
