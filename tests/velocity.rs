@@ -684,3 +684,81 @@ fn cancellation_stops_the_monte_carlo() {
     let r = velocity::analyse(&model, &motion, &p, &control);
     assert!(matches!(r, Err(velocity::VelocityError::Cancelled(_))));
 }
+
+#[test]
+fn parsers_and_analysis_never_panic_on_damaged_input() {
+    let model = toy_model();
+    let json_motion = serde_json::to_vec(
+        &json!({"name": "x", "dofs": ["q1", "q2"], "times": [0, 0.1, 0.3],
+        "angles_deg": [[0, 0], [10, 0], [10, -20]], "muscles": ["a"],
+        "moment_arms": [[[0.02], [0.0]], [[0.04], [0.01]], [[0.0], [0.0]]]}),
+    )
+    .unwrap();
+    let inputs = [MOT_DEG.as_bytes().to_vec(), json_motion];
+    let p = params(json!({"monte_carlo": {"iterations": 20, "fiber_length_spread": 0.5}}));
+    let mut state: u64 = 12345;
+    let mut next = || {
+        state = state
+            .wrapping_mul(6364136223846793005)
+            .wrapping_add(1442695040888963407);
+        (state >> 33) as usize
+    };
+    for input in &inputs {
+        let mut cases: Vec<Vec<u8>> = (0..input.len()).map(|n| input[..n].to_vec()).collect();
+        for _ in 0..400 {
+            let mut m = input.clone();
+            let at = next() % m.len();
+            let alphabet = b"0123456789.-e\t\n ,[]{}\"xyz=nan";
+            m[at] = alphabet[next() % alphabet.len()];
+            cases.push(m);
+        }
+        for case in cases {
+            if let Ok(motion) = Motion::from_bytes(&case) {
+                // Any outcome but a panic is fine.
+                let _ = velocity::analyse(&model, &motion, &p, &Control::new());
+            }
+        }
+    }
+    assert!(velocity::narrow_json(&json!(3), &["a".to_string()]).is_err());
+}
+
+#[test]
+fn opensim_muscle_analysis_moment_arms() {
+    let model = toy_model();
+    // MOT_DEG: columns q2, q1; times 0, 0.1, 0.3; q1: 0 -> 10 -> 10, q2: 0 -> 0 -> -20 (deg).
+    let mut motion = Motion::from_opensim(MOT_DEG).unwrap();
+    let q1 = "ma\nversion=1\nnRows=3\nnColumns=3\ninDegrees=no\nendheader\ntime\tb\ta\n0\t-0.01\t0.02\n0.1\t-0.03\t0.04\n0.3\t0\t0\n";
+    let q2 = "ma\ninDegrees=no\nendheader\ntime\ta\tb\n0\t0\t0.03\n0.1\t0\t0.05\n0.3\t0\t0.01\n";
+    motion
+        .attach_opensim_moment_arms(&[("q1".into(), q1.into()), ("q2".into(), q2.into())])
+        .unwrap();
+    let res = run(&model, &motion, &VelocityParams::default());
+    let (d10, d20) = (10f64.to_radians(), 20f64.to_radians());
+    // Interval 0 (dt 0.1): a: -mean(0.02, 0.04) d10 / (0.1 0.1); b: -mean(-0.01, -0.03) d10 / (0.1 0.05).
+    // Interval 1 (dt 0.2): q2 moves -d20: a: 0; b: -mean(0.05, 0.01) (-d20) / (0.2 0.05).
+    let hand = [
+        [-0.03 * d10 / 0.01, 0.0],
+        [0.02 * d10 / 0.005, 0.03 * d20 / 0.01],
+    ];
+    for j in 0..2 {
+        for k in 0..2 {
+            assert!(
+                (res.nominal[j][k] - hand[j][k]).abs() < 1e-12,
+                "{:?}",
+                res.nominal
+            );
+        }
+    }
+    // A missing coordinate and a time mismatch are named.
+    let mut m2 = Motion::from_opensim(MOT_DEG).unwrap();
+    let e = m2
+        .attach_opensim_moment_arms(&[("q1".into(), q1.into())])
+        .unwrap_err();
+    assert_eq!(e.0[0].path, "moment_arm_files/q2");
+    let bad = q2.replace("0.3\t", "0.31\t");
+    let e = m2
+        .attach_opensim_moment_arms(&[("q1".into(), q1.into()), ("q2".into(), bad)])
+        .unwrap_err();
+    assert_eq!(e.0[0].path, "moment_arm_files/q2");
+    assert!(e.0[0].message.contains("time"), "{:?}", e.0);
+}
