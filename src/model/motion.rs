@@ -22,7 +22,13 @@
 //!   `moment_arms` holds one matrix per posture, each with one row per entry of
 //!   `dofs` and one column per entry of `muscles` (metres, FORMAT.md's sign).
 //!   Interval k then uses r_ij = (r_ij(theta_k) + r_ij(theta_{k+1})) / 2. Muscles
-//!   of the model not listed keep the model's constant moment arms.
+//!   of the model not listed keep the model's constant moment arms. From OpenSim,
+//!   [`Motion::attach_opensim_moment_arms`] reads MuscleAnalysis's per-coordinate
+//!   `*_MomentArm_<coordinate>.sto` files into this form.
+//!
+//! OpenSim `.mot`/`.sto` files: [`Motion::from_opensim`]; [`Motion::from_bytes`]
+//! accepts either form. Limits: [`MAX_POSTURES`], [`MAX_MOMENT_ARM_VALUES`],
+//! [`MAX_OPENSIM_BYTES`], and the model limits on dofs and muscles.
 //!
 //! Binding a motion to a model ([`Motion::bind`]) matches dofs by name in any order;
 //! model dofs the motion does not mention are held still.
