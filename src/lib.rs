@@ -13,3 +13,4 @@ pub mod lp;
 pub mod model;
 pub mod sphere;
 pub mod store;
+pub mod velocity;

@@ -1,0 +1,906 @@
+//! Monte Carlo over uncertain moment arms (and optionally resting fibre lengths).
+//!
+//! Iteration t draws, for every non-zero moment arm r_ij, a factor
+//! f_ij ~ U[1 - s_r, 1 + s_r) and, when the fibre-length spread s_l > 0, for every
+//! muscle a factor g_j ~ U[1 - s_l, 1 + s_l) on l_o,j. Then
+//!
+//! vbar_jk = (1 / g_j) sum_i f_ij base_ijk,   base_ijk = -r_ijk dtheta_ik / (dt_k l_o,j)
+//!
+//! (the same factor over the whole motion: a subject's moment arm is uncertain,
+//! not noisy). Random numbers come from [`super::rng`]: draw `j m + i` of the
+//! iteration's stream is f_ij, draw `m n + j` is g_j.
+//!
+//! # Statistics and their memory
+//! Per muscle j and interval k (a "cell"):
+//! - `min`, `max`: exact.
+//! - `mean`: exact up to rounding: mean_jk = sum_i mean(f_ij / g_j) base_ijk (v is
+//!   linear in the weights), the weights' sums kept per block in f64 and across
+//!   blocks in 2^-48 fixed point (i128), so the sum is independent of the order in
+//!   which blocks are combined.
+//! - `p05`, `p95`: from a histogram per cell over the analytic range
+//!   [lo_jk, hi_jk] (every factor at an end of its interval; v is monotone in each
+//!   factor so no sample falls outside), with B = [`PERCENTILE_BINS`] equal bins.
+//!   The estimate is the
+//!   nearest-rank order statistic x_(ceil(p N)) located to its bin and
+//!   interpolated linearly inside it, then clamped to [min, max]; the true order
+//!   statistic lies in the same bin, so |error| <= (hi_jk - lo_jk) / B. The bound
+//!   is reported per cell (`percentile_error_bound`). Memory: cells x B u32
+//!   counters (1 KiB per cell) per accumulator, about 8 accumulators per worker
+//!   thread at most, independent of the number of iterations; [`MAX_CELLS`] caps
+//!   the cells.
+//! - Per muscle: histograms ([`PEAK_BINS`] bins over the analytic range) of the
+//!   per-iteration peak lengthening max_k vbar_jk and peak shortening
+//!   min_k vbar_jk, their exact min/max and mean, and how many iterations exceed
+//!   the threshold (either way, lengthening, shortening).
+//! - Convergence (the paper's test): the running mean M(t) of one muscle's
+//!   per-iteration peak lengthening (or peak shortening, or peak |vbar|: see
+//!   [`ConvergenceQuantity`]), and the smallest t* such that
+//!   |M(t) - M(N)| <= 0.02 |M(N)| for every t >= t*. A second pass recomputes
+//!   that muscle's peaks from the same streams, so nothing per iteration is stored.
+//!
+//! # Determinism
+//! Iterations are cut into blocks whose length depends only on the problem size.
+//! Integer counts, min/max and fixed-point sums combine exactly in any order, so
+//! the results are bit-identical for any number of threads.
+
+use rayon::prelude::*;
+
+use super::nominal::Kinematics;
+use super::rng::{iteration_key, uniform};
+use crate::control::{Cancelled, Control};
+
+/// Histogram bins per cell for the percentiles (a u8 bin index).
+pub const PERCENTILE_BINS: usize = 256;
+/// Most percentile counters (cells x bins) per accumulator: 2^24 (64 MiB of u32).
+/// A run holds a few accumulators per worker thread at most.
+pub const HISTOGRAM_BUDGET: usize = 1 << 24;
+/// Most cells (muscles x intervals) the Monte Carlo accepts (65,536).
+pub const MAX_CELLS: usize = HISTOGRAM_BUDGET / PERCENTILE_BINS;
+/// Bins of the per-muscle peak-velocity histograms.
+pub const PEAK_BINS: usize = 64;
+/// Relative tolerance of the convergence test (the paper's 2%).
+pub const CONVERGENCE_TOLERANCE: f64 = 0.02;
+/// Fractional bits of the fixed-point sums.
+const FIXED_BITS: i32 = 48;
+/// Target work (multiply-adds plus cell updates) per block: ~ a few ms, so
+/// cancellation is seen quickly.
+const BLOCK_WORK: usize = 4_000_000;
+/// Iterations per tile (a cell's tile of velocities stays in L1).
+const TILE: usize = 256;
+/// Most weights held per tile (entries x tile), 2 MiB of f64.
+const TILE_VALUES: usize = 1 << 18;
+
+/// The Monte Carlo's inputs besides the kinematics.
+#[derive(Debug, Clone, PartialEq)]
+pub struct McConfig {
+    pub iterations: u64,
+    /// s_r in [0, 1).
+    pub moment_arm_spread: f64,
+    /// s_l in [0, 1).
+    pub fiber_length_spread: f64,
+    pub seed: u64,
+    /// Threshold on |vbar| (fibre lengths / s).
+    pub threshold: f64,
+    /// Muscle index whose running mean is tested for convergence.
+    pub convergence_muscle: usize,
+    /// Which per-iteration peak of that muscle is averaged.
+    pub convergence_quantity: ConvergenceQuantity,
+}
+
+/// The per-iteration quantity of the convergence test.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub enum ConvergenceQuantity {
+    /// max_k vbar_jk (physical lengthening; the default).
+    #[default]
+    PeakLengthening,
+    /// min_k vbar_jk (physical shortening, the paper's "lengthening" label).
+    PeakShortening,
+    /// max_k |vbar_jk|.
+    PeakMagnitude,
+}
+
+impl ConvergenceQuantity {
+    pub const NAMES: [&'static str; 3] = ["peak_lengthening", "peak_shortening", "peak_magnitude"];
+
+    pub fn name(self) -> &'static str {
+        match self {
+            Self::PeakLengthening => Self::NAMES[0],
+            Self::PeakShortening => Self::NAMES[1],
+            Self::PeakMagnitude => Self::NAMES[2],
+        }
+    }
+
+    pub fn parse(s: &str) -> Option<Self> {
+        match s {
+            "peak_lengthening" => Some(Self::PeakLengthening),
+            "peak_shortening" => Some(Self::PeakShortening),
+            "peak_magnitude" => Some(Self::PeakMagnitude),
+            _ => None,
+        }
+    }
+
+    /// The quantity from an iteration's peak lengthening and peak shortening.
+    #[inline(always)]
+    pub fn of(self, pmax: f64, pmin: f64) -> f64 {
+        match self {
+            Self::PeakLengthening => pmax,
+            Self::PeakShortening => pmin,
+            Self::PeakMagnitude => fmax(pmax, -pmin),
+        }
+    }
+}
+
+/// A histogram over [lo, hi] in equal bins.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Histogram {
+    pub lo: f64,
+    pub hi: f64,
+    pub counts: Vec<u64>,
+}
+
+impl Histogram {
+    /// Bin edges lo + b (hi - lo) / B, b = 0..=B.
+    pub fn edges(&self) -> Vec<f64> {
+        let b = self.counts.len();
+        (0..=b)
+            .map(|i| self.lo + (self.hi - self.lo) * i as f64 / b as f64)
+            .collect()
+    }
+}
+
+/// Distribution over iterations of one muscle's per-iteration peak.
+#[derive(Debug, Clone, PartialEq)]
+pub struct PeakStats {
+    pub min: f64,
+    pub max: f64,
+    pub mean: f64,
+    pub histogram: Histogram,
+}
+
+/// The paper's convergence test on one muscle.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Convergence {
+    pub muscle: usize,
+    pub quantity: ConvergenceQuantity,
+    pub tolerance: f64,
+    /// M(N): mean over all iterations of the muscle's per-iteration quantity.
+    pub final_mean: f64,
+    /// t*: the running mean stays within tolerance of M(N) from this iteration
+    /// count on (1-based); None if only the last iteration qualifies trivially.
+    pub iterations_to_converge: Option<u64>,
+    /// (t, M(t)) at t = 1..=100 and then every max(1, N/400) iterations, and N.
+    pub running_mean: Vec<(u64, f64)>,
+}
+
+/// Monte Carlo statistics; per-cell vectors are muscle-major (index j K + k).
+#[derive(Debug, Clone, PartialEq)]
+pub struct MonteCarloStats {
+    pub config: McConfig,
+    pub n_muscles: usize,
+    pub n_intervals: usize,
+    pub min: Vec<f64>,
+    pub max: Vec<f64>,
+    pub mean: Vec<f64>,
+    pub p05: Vec<f64>,
+    pub p95: Vec<f64>,
+    /// (hi - lo) / B per cell: bound on |p05 error| and |p95 error|.
+    pub percentile_error_bound: Vec<f64>,
+    /// Analytic extremes lo_jk, hi_jk (every factor at 1 +- spread).
+    pub analytic_min: Vec<f64>,
+    pub analytic_max: Vec<f64>,
+    pub percentile_bins: usize,
+    pub peak_lengthening: Vec<PeakStats>,
+    pub peak_shortening: Vec<PeakStats>,
+    /// Iterations with max_k |vbar_jk| > threshold, per muscle.
+    pub exceed_count: Vec<u64>,
+    /// Iterations with max_k vbar_jk > threshold.
+    pub exceed_lengthening_count: Vec<u64>,
+    /// Iterations with min_k vbar_jk < -threshold.
+    pub exceed_shortening_count: Vec<u64>,
+    pub convergence: Convergence,
+}
+
+fn to_fixed(x: f64) -> i128 {
+    (x * (2f64).powi(FIXED_BITS)) as i128
+}
+
+fn from_fixed(x: i128) -> f64 {
+    x as f64 * (2f64).powi(-FIXED_BITS)
+}
+
+/// Analytic extremes of each cell (every factor at an end of its interval):
+/// S_max = sum_i max(base (1 - s_r), base (1 + s_r)), hi = max(S_max / (1 - s_l),
+/// S_max / (1 + s_l)); likewise lo from S_min.
+pub fn analytic_range(kin: &Kinematics, s_r: f64, s_l: f64) -> (Vec<f64>, Vec<f64>) {
+    let kk = kin.n_intervals;
+    let mut lo = vec![0.0; kin.n_muscles * kk];
+    let mut hi = vec![0.0; kin.n_muscles * kk];
+    for j in 0..kin.n_muscles {
+        for k in 0..kk {
+            let (mut smin, mut smax) = (0.0f64, 0.0f64);
+            for e in kin.entries_of(j) {
+                let b = kin.base[e * kk + k];
+                let (a, c) = (b * (1.0 - s_r), b * (1.0 + s_r));
+                smin += a.min(c);
+                smax += a.max(c);
+            }
+            lo[j * kk + k] = (smin / (1.0 - s_l)).min(smin / (1.0 + s_l));
+            hi[j * kk + k] = (smax / (1.0 - s_l)).max(smax / (1.0 + s_l));
+        }
+    }
+    (lo, hi)
+}
+
+/// Everything the hot loop reads, precomputed.
+struct Plan<'a> {
+    kin: &'a Kinematics,
+    cfg: &'a McConfig,
+    bins: usize,
+    /// Per cell: histogram origin and 1 / bin width (0 for an empty range).
+    cell_lo: Vec<f64>,
+    cell_inv_w: Vec<f64>,
+    /// Per muscle: peak histogram origin / inverse width (lengthening, shortening).
+    pl_lo: Vec<f64>,
+    pl_inv_w: Vec<f64>,
+    pl_hi: Vec<f64>,
+    ps_lo: Vec<f64>,
+    ps_inv_w: Vec<f64>,
+    ps_hi: Vec<f64>,
+    /// Muscles with at least one entry (the rest are identically zero).
+    active: Vec<usize>,
+    block_len: u64,
+    n_blocks: u64,
+    /// Iterations per tile inside a block.
+    tile: usize,
+}
+
+/// Worker-owned accumulator; combining two is exact and order-independent.
+struct Acc {
+    min: Vec<f64>,
+    max: Vec<f64>,
+    hist: Vec<u32>,
+    wsum: Vec<i128>,
+    pl_hist: Vec<u64>,
+    ps_hist: Vec<u64>,
+    pl_min: Vec<f64>,
+    pl_max: Vec<f64>,
+    ps_min: Vec<f64>,
+    ps_max: Vec<f64>,
+    pl_sum: Vec<i128>,
+    ps_sum: Vec<i128>,
+    exceed: Vec<u64>,
+    exceed_l: Vec<u64>,
+    exceed_s: Vec<u64>,
+    /// (block, fixed-point sum of the convergence muscle's peaks in the block).
+    conv_blocks: Vec<(u64, i128)>,
+}
+
+impl Acc {
+    fn new(p: &Plan) -> Self {
+        let (n, kk, nnz) = (p.kin.n_muscles, p.kin.n_intervals, p.kin.entries.len());
+        let cells = n * kk;
+        Acc {
+            min: vec![f64::INFINITY; cells],
+            max: vec![f64::NEG_INFINITY; cells],
+            hist: vec![0; cells * p.bins],
+            wsum: vec![0; nnz],
+            pl_hist: vec![0; n * PEAK_BINS],
+            ps_hist: vec![0; n * PEAK_BINS],
+            pl_min: vec![f64::INFINITY; n],
+            pl_max: vec![f64::NEG_INFINITY; n],
+            ps_min: vec![f64::INFINITY; n],
+            ps_max: vec![f64::NEG_INFINITY; n],
+            pl_sum: vec![0; n],
+            ps_sum: vec![0; n],
+            exceed: vec![0; n],
+            exceed_l: vec![0; n],
+            exceed_s: vec![0; n],
+            conv_blocks: Vec::new(),
+        }
+    }
+
+    fn merge(mut self, o: Acc) -> Acc {
+        fn mins(a: &mut [f64], b: &[f64]) {
+            a.iter_mut().zip(b).for_each(|(x, y)| *x = x.min(*y));
+        }
+        fn maxs(a: &mut [f64], b: &[f64]) {
+            a.iter_mut().zip(b).for_each(|(x, y)| *x = x.max(*y));
+        }
+        fn adds<T: Copy + std::ops::AddAssign>(a: &mut [T], b: &[T]) {
+            a.iter_mut().zip(b).for_each(|(x, y)| *x += *y);
+        }
+        mins(&mut self.min, &o.min);
+        maxs(&mut self.max, &o.max);
+        adds(&mut self.hist, &o.hist);
+        adds(&mut self.wsum, &o.wsum);
+        adds(&mut self.pl_hist, &o.pl_hist);
+        adds(&mut self.ps_hist, &o.ps_hist);
+        mins(&mut self.pl_min, &o.pl_min);
+        maxs(&mut self.pl_max, &o.pl_max);
+        mins(&mut self.ps_min, &o.ps_min);
+        maxs(&mut self.ps_max, &o.ps_max);
+        adds(&mut self.pl_sum, &o.pl_sum);
+        adds(&mut self.ps_sum, &o.ps_sum);
+        adds(&mut self.exceed, &o.exceed);
+        adds(&mut self.exceed_l, &o.exceed_l);
+        adds(&mut self.exceed_s, &o.exceed_s);
+        self.conv_blocks.extend(o.conv_blocks);
+        self
+    }
+}
+
+/// Pass 2's result for one block: last out-of-tolerance count, checkpoints.
+type BlockConvergence = (Option<u64>, Vec<(u64, f64)>);
+
+/// Per-block scratch (allocated once per block, never per iteration).
+struct Scratch {
+    /// Pass 1: w_e[t] = f_ij / g_j at `e * tile + t`; pass 2: w_e at `e`.
+    w: Vec<f64>,
+    inv_g: Vec<f64>,
+    /// vbar of one cell over a tile (pass 2: of one muscle over the intervals).
+    v: Vec<f64>,
+    pmax: Vec<f64>,
+    pmin: Vec<f64>,
+    /// Block sums of the weights and of the peaks (f64 within a block).
+    bw: Vec<f64>,
+    bpl: Vec<f64>,
+    bps: Vec<f64>,
+    /// Histogram bits of each velocity of a tile (bin = bits & 255).
+    idx: Vec<u64>,
+}
+
+impl<'a> Plan<'a> {
+    fn new(kin: &'a Kinematics, cfg: &'a McConfig, lo: &[f64], hi: &[f64]) -> Self {
+        let (n, kk) = (kin.n_muscles, kin.n_intervals);
+        let bins = PERCENTILE_BINS;
+        let inv = |lo: f64, hi: f64, b: usize| {
+            let w = (hi - lo) / b as f64;
+            if w > 0.0 && w.is_finite() {
+                1.0 / w
+            } else {
+                0.0
+            }
+        };
+        let cell_inv_w = lo.iter().zip(hi).map(|(&l, &h)| inv(l, h, bins)).collect();
+        let (mut pl_lo, mut pl_inv_w, mut ps_lo, mut ps_inv_w) = (vec![], vec![], vec![], vec![]);
+        let (mut pl_hi, mut ps_hi) = (vec![], vec![]);
+        for j in 0..n {
+            let (l, h) = (&lo[j * kk..(j + 1) * kk], &hi[j * kk..(j + 1) * kk]);
+            let (pll, plh) = (max_of(l), max_of(h));
+            let (psl, psh) = (min_of(l), min_of(h));
+            pl_lo.push(pll);
+            pl_hi.push(plh);
+            ps_hi.push(psh);
+            pl_inv_w.push(inv(pll, plh, PEAK_BINS));
+            ps_lo.push(psl);
+            ps_inv_w.push(inv(psl, psh, PEAK_BINS));
+        }
+        let nnz = kin.entries.len();
+        let work = (nnz * kk + n * kk + nnz + n).max(1);
+        let tile = (TILE_VALUES / nnz.max(1)).clamp(1, TILE);
+        let block_len = (BLOCK_WORK / work).clamp(1, 65_535) as u64;
+        Plan {
+            kin,
+            cfg,
+            bins,
+            cell_lo: lo.to_vec(),
+            cell_inv_w,
+            pl_lo,
+            pl_inv_w,
+            pl_hi,
+            ps_lo,
+            ps_inv_w,
+            ps_hi,
+            active: (0..n).filter(|&j| !kin.entries_of(j).is_empty()).collect(),
+            block_len,
+            n_blocks: cfg.iterations.div_ceil(block_len),
+            tile,
+        }
+    }
+
+    fn scratch(&self) -> Scratch {
+        let (nnz, n) = (self.kin.entries.len(), self.kin.n_muscles);
+        Scratch {
+            w: vec![0.0; nnz * self.tile],
+            inv_g: vec![1.0; n],
+            v: vec![0.0; self.tile.max(self.kin.n_intervals)],
+            pmax: vec![0.0; self.tile],
+            pmin: vec![0.0; self.tile],
+            bw: vec![0.0; nnz],
+            bpl: vec![0.0; n],
+            bps: vec![0.0; n],
+            idx: vec![0; self.tile],
+        }
+    }
+
+    fn block_range(&self, b: u64) -> std::ops::Range<u64> {
+        let start = b * self.block_len;
+        start..(start + self.block_len).min(self.cfg.iterations)
+    }
+
+    /// Draws iteration `it`'s weights w_e = f_ij / g_j for the muscles `muscles`.
+    #[inline(always)]
+    fn draw(&self, it: u64, muscles: &[usize], s: &mut Scratch) {
+        let key = iteration_key(self.cfg.seed, it);
+        let (m, n) = (self.kin.n_dofs as u64, self.kin.n_muscles as u64);
+        let (sr, sl) = (self.cfg.moment_arm_spread, self.cfg.fiber_length_spread);
+        for &j in muscles {
+            let inv_g = if sl > 0.0 {
+                1.0 / ((1.0 - sl) + 2.0 * sl * uniform(key, m * n + j as u64))
+            } else {
+                1.0
+            };
+            s.inv_g[j] = inv_g;
+            for e in self.kin.entries_of(j) {
+                let (i, _) = self.kin.entries[e];
+                let f = (1.0 - sr) + 2.0 * sr * uniform(key, j as u64 * m + i as u64);
+                s.w[e] = f * inv_g;
+            }
+        }
+    }
+
+    /// v_k = sum_e w_e base_ek for muscle j (the nominal's summation order).
+    #[inline(always)]
+    fn series(&self, j: usize, w: &[f64], v: &mut [f64]) {
+        let es = self.kin.entries_of(j);
+        let w0 = w[es.start];
+        for (vk, bk) in v.iter_mut().zip(self.kin.series(es.start)) {
+            *vk = w0 * bk;
+        }
+        for (e, &we) in w.iter().enumerate().take(es.end).skip(es.start + 1) {
+            let b = self.kin.series(e);
+            for (vk, bk) in v.iter_mut().zip(b) {
+                *vk += we * bk;
+            }
+        }
+    }
+
+    /// Pass 1 over one block, in tiles of `tile` iterations: draw every weight of
+    /// the tile, then for each cell run over the tile's iterations (cell-major), so
+    /// the cell's histogram stays in L1 and the inner loops are dense over t.
+    fn run_block(&self, b: u64, acc: &mut Acc, s: &mut Scratch) {
+        let kk = self.kin.n_intervals;
+        let thr = self.cfg.threshold;
+        let conv = self.cfg.convergence_muscle;
+        let tile = self.tile;
+        let (m, n) = (self.kin.n_dofs as u64, self.kin.n_muscles as u64);
+        let (sr, sl) = (self.cfg.moment_arm_spread, self.cfg.fiber_length_spread);
+        s.bw.fill(0.0);
+        s.bpl.fill(0.0);
+        s.bps.fill(0.0);
+        let mut conv_sum = 0.0;
+        let range = self.block_range(b);
+        let mut t0 = range.start;
+        while t0 < range.end {
+            let tl = (range.end - t0).min(tile as u64) as usize;
+            // Weights w_e[t] = f_ij / g_j, entry-major.
+            for t in 0..tl {
+                let key = iteration_key(self.cfg.seed, t0 + t as u64);
+                for &j in &self.active {
+                    let inv_g = if sl > 0.0 {
+                        1.0 / ((1.0 - sl) + 2.0 * sl * uniform(key, m * n + j as u64))
+                    } else {
+                        1.0
+                    };
+                    for e in self.kin.entries_of(j) {
+                        let (i, _) = self.kin.entries[e];
+                        let f = (1.0 - sr) + 2.0 * sr * uniform(key, j as u64 * m + i as u64);
+                        s.w[e * tile + t] = f * inv_g;
+                    }
+                }
+            }
+            for (e, bw) in s.bw.iter_mut().enumerate() {
+                *bw += s.w[e * tile..e * tile + tl].iter().sum::<f64>();
+            }
+            for &j in &self.active {
+                let pmax = &mut s.pmax[..tl];
+                let pmin = &mut s.pmin[..tl];
+                pmax.fill(f64::NEG_INFINITY);
+                pmin.fill(f64::INFINITY);
+                for k in 0..kk {
+                    let v = &mut s.v[..tl];
+                    let es = self.kin.entries_of(j);
+                    let b0 = self.kin.base[es.start * kk + k];
+                    let w0 = &s.w[es.start * tile..es.start * tile + tl];
+                    for (vt, wt) in v.iter_mut().zip(w0) {
+                        *vt = wt * b0;
+                    }
+                    for e in es.start + 1..es.end {
+                        let bk = self.kin.base[e * kk + k];
+                        let w = &s.w[e * tile..e * tile + tl];
+                        for (vt, wt) in v.iter_mut().zip(w) {
+                            *vt += wt * bk;
+                        }
+                    }
+                    let c = j * kk + k;
+                    let (lo, inv) = (self.cell_lo[c], self.cell_inv_w[c]);
+                    let (mn, mx) = cell_pass(
+                        v,
+                        pmax,
+                        pmin,
+                        &mut s.idx[..tl],
+                        (lo, inv),
+                        (acc.min[c], acc.max[c]),
+                    );
+                    acc.min[c] = mn;
+                    acc.max[c] = mx;
+                    let hist: &mut [u32; PERCENTILE_BINS] = (&mut acc.hist
+                        [c * PERCENTILE_BINS..(c + 1) * PERCENTILE_BINS])
+                        .try_into()
+                        .expect("PERCENTILE_BINS counters per cell");
+                    for &ix in &s.idx[..tl] {
+                        hist[(ix & 255) as usize] += 1;
+                    }
+                }
+                let (pl_lo, pl_inv) = (self.pl_lo[j], self.pl_inv_w[j]);
+                let (ps_lo, ps_inv) = (self.ps_lo[j], self.ps_inv_w[j]);
+                let plh = &mut acc.pl_hist[j * PEAK_BINS..(j + 1) * PEAK_BINS];
+                let psh = &mut acc.ps_hist[j * PEAK_BINS..(j + 1) * PEAK_BINS];
+                let (mut el, mut es, mut ea) = (0u64, 0u64, 0u64);
+                for (&p, &q) in pmax.iter().zip(pmin.iter()) {
+                    plh[(((p - pl_lo) * pl_inv) as usize).min(PEAK_BINS - 1)] += 1;
+                    psh[(((q - ps_lo) * ps_inv) as usize).min(PEAK_BINS - 1)] += 1;
+                    s.bpl[j] += p;
+                    s.bps[j] += q;
+                    let (l, h) = (p > thr, q < -thr);
+                    el += l as u64;
+                    es += h as u64;
+                    ea += (l || h) as u64;
+                }
+                acc.exceed_l[j] += el;
+                acc.exceed_s[j] += es;
+                acc.exceed[j] += ea;
+                let (a, z) = min_max(pmax, acc.pl_min[j], acc.pl_max[j]);
+                acc.pl_min[j] = a;
+                acc.pl_max[j] = z;
+                let (a, z) = min_max(pmin, acc.ps_min[j], acc.ps_max[j]);
+                acc.ps_min[j] = a;
+                acc.ps_max[j] = z;
+                if j == conv {
+                    let q = self.cfg.convergence_quantity;
+                    for (&p, &m) in pmax.iter().zip(pmin.iter()) {
+                        conv_sum += q.of(p, m);
+                    }
+                }
+            }
+            t0 += tl as u64;
+        }
+        acc.wsum
+            .iter_mut()
+            .zip(&s.bw)
+            .for_each(|(a, x)| *a += to_fixed(*x));
+        acc.pl_sum
+            .iter_mut()
+            .zip(&s.bpl)
+            .for_each(|(a, x)| *a += to_fixed(*x));
+        acc.ps_sum
+            .iter_mut()
+            .zip(&s.bps)
+            .for_each(|(a, x)| *a += to_fixed(*x));
+        acc.conv_blocks.push((b, to_fixed(conv_sum)));
+    }
+
+    /// Pass 2 over one block: the convergence muscle's running mean starting from
+    /// `prefix` (sum of its peaks before the block). Returns the last iteration
+    /// count in the block whose running mean is out of tolerance, and checkpoints.
+    fn convergence_block(
+        &self,
+        b: u64,
+        prefix: f64,
+        target: f64,
+        s: &mut Scratch,
+    ) -> BlockConvergence {
+        let j = self.cfg.convergence_muscle;
+        let n = self.cfg.iterations;
+        let step = (n / 400).max(1);
+        let tol = CONVERGENCE_TOLERANCE * target.abs();
+        let mut sum = prefix;
+        let mut last_bad = None;
+        let mut points = Vec::new();
+        for it in self.block_range(b) {
+            let x = if self.kin.entries_of(j).is_empty() {
+                0.0
+            } else {
+                let kk = self.kin.n_intervals;
+                self.draw(it, &[j], s);
+                self.series(j, &s.w, &mut s.v[..kk]);
+                let (pmin, pmax) = min_max(&s.v[..kk], f64::INFINITY, f64::NEG_INFINITY);
+                self.cfg.convergence_quantity.of(pmax, pmin)
+            };
+            sum += x;
+            let t = it + 1;
+            let mean = sum / t as f64;
+            if (mean - target).abs() > tol {
+                last_bad = Some(t);
+            }
+            if t <= 100 || t % step == 0 || t == n {
+                points.push((t, mean));
+            }
+        }
+        (last_bad, points)
+    }
+}
+
+/// 2^52: adding it to y in [-0.5, 2^51) leaves round(y) in the low mantissa bits.
+const ROUND_MAGIC: f64 = 4_503_599_627_370_496.0;
+
+/// Histogram bin of y = (x - lo) / width: floor(y) clamped to 0..=255, computed
+/// as round(y - 1/2) through the mantissa (exact-edge values may go to either
+/// neighbouring bin, which the error bound allows). NaN goes to bin 0.
+#[inline(always)]
+fn bin_bits(y: f64) -> u64 {
+    let y = if y > 0.0 { y } else { 0.0 };
+    let y = if y < 255.0 { y } else { 255.0 };
+    ((y - 0.5) + ROUND_MAGIC).to_bits()
+}
+
+#[inline(always)]
+fn fmin(a: f64, b: f64) -> f64 {
+    if a < b { a } else { b }
+}
+
+#[inline(always)]
+fn fmax(a: f64, b: f64) -> f64 {
+    if a > b { a } else { b }
+}
+
+/// One cell over a tile, as simple dense loops that vectorise: the cell's
+/// running (min, max), the per-iteration peaks `pmax`/`pmin` (elementwise), and
+/// each velocity's histogram bits (the bin is `bits & 255`) for the histogram over
+/// [lo, lo + 256 / inv). Velocities are finite (checked bounds), so the NaN-free
+/// comparisons are exact min/max.
+#[inline(always)]
+fn cell_pass(
+    v: &[f64],
+    pmax: &mut [f64],
+    pmin: &mut [f64],
+    idx: &mut [u64],
+    (lo, inv): (f64, f64),
+    (mn, mx): (f64, f64),
+) -> (f64, f64) {
+    let r = min_max(v, mn, mx);
+    for (p, &x) in pmax.iter_mut().zip(v) {
+        *p = fmax(x, *p);
+    }
+    for (q, &x) in pmin.iter_mut().zip(v) {
+        *q = fmin(x, *q);
+    }
+    for (ix, &x) in idx.iter_mut().zip(v) {
+        *ix = bin_bits((x - lo) * inv);
+    }
+    r
+}
+
+/// (min, max) of `x` and the running (mn, mx), in four lanes so it vectorises
+/// (exact for NaN-free input).
+#[inline(always)]
+fn min_max(x: &[f64], mn: f64, mx: f64) -> (f64, f64) {
+    let mut lo = [mn; 4];
+    let mut hi = [mx; 4];
+    let chunks = x.chunks_exact(4);
+    let rest = chunks.remainder();
+    for c in chunks {
+        for l in 0..4 {
+            lo[l] = fmin(c[l], lo[l]);
+            hi[l] = fmax(c[l], hi[l]);
+        }
+    }
+    for &v in rest {
+        lo[0] = fmin(v, lo[0]);
+        hi[0] = fmax(v, hi[0]);
+    }
+    (
+        fmin(fmin(lo[0], lo[1]), fmin(lo[2], lo[3])),
+        fmax(fmax(hi[0], hi[1]), fmax(hi[2], hi[3])),
+    )
+}
+
+fn max_of(x: &[f64]) -> f64 {
+    x.iter().copied().fold(f64::NEG_INFINITY, f64::max)
+}
+
+fn min_of(x: &[f64]) -> f64 {
+    x.iter().copied().fold(f64::INFINITY, f64::min)
+}
+
+/// Nearest-rank percentile (rank ceil(pct N / 100)) estimated from a histogram over
+/// [lo, lo + B w], interpolated within its bin and clamped to [min, max].
+pub fn percentile_from_histogram(
+    counts: &[u32],
+    lo: f64,
+    width: f64,
+    pct: u64,
+    min: f64,
+    max: f64,
+) -> f64 {
+    let n: u64 = counts.iter().map(|&c| c as u64).sum();
+    if n == 0 {
+        return f64::NAN;
+    }
+    let rank = (pct * n).div_ceil(100).max(1);
+    let mut before = 0u64;
+    for (b, &c) in counts.iter().enumerate() {
+        let c = c as u64;
+        if c > 0 && before + c >= rank {
+            let frac = (rank - before) as f64 - 0.5;
+            let x = lo + width * (b as f64 + frac / c as f64);
+            return x.clamp(min, max);
+        }
+        before += c;
+    }
+    max
+}
+
+/// Runs the Monte Carlo (callers validate `cfg`: spreads in [0, 1), a muscle
+/// index in range; [`super::analyse`] does). Progress: `2 N` units (N per pass);
+/// cancellation is checked before every block.
+pub(crate) fn run(
+    kin: &Kinematics,
+    cfg: &McConfig,
+    control: &Control,
+) -> Result<MonteCarloStats, Cancelled> {
+    let (n, kk) = (kin.n_muscles, kin.n_intervals);
+    let cells = n * kk;
+    let (lo, hi) = analytic_range(kin, cfg.moment_arm_spread, cfg.fiber_length_spread);
+    let plan = Plan::new(kin, cfg, &lo, &hi);
+    let big_n = cfg.iterations.max(1);
+    control.set_total(2 * cfg.iterations);
+
+    // Pass 1: all statistics.
+    // Few enough pieces that accumulators (cells x bins counters each) stay few.
+    let min_len = (plan.n_blocks / (8 * rayon::current_num_threads() as u64)).max(1) as usize;
+    let acc = (0..plan.n_blocks as usize)
+        .into_par_iter()
+        .with_min_len(min_len)
+        .try_fold(
+            || (Acc::new(&plan), plan.scratch()),
+            |(mut acc, mut s), b| {
+                let b = b as u64;
+                control.check()?;
+                plan.run_block(b, &mut acc, &mut s);
+                control.advance(plan.block_range(b).end - plan.block_range(b).start);
+                Ok::<_, Cancelled>((acc, s))
+            },
+        )
+        .map(|r| r.map(|(acc, _)| acc))
+        .try_reduce_with(|a, b| Ok(a.merge(b)))
+        .unwrap_or_else(|| Ok(Acc::new(&plan)))?;
+
+    // Pass 2: the convergence muscle's running mean.
+    let mut blocks = acc.conv_blocks.clone();
+    blocks.sort_unstable_by_key(|&(b, _)| b);
+    let mut prefix = Vec::with_capacity(blocks.len());
+    let mut total: i128 = 0;
+    for &(_, s) in &blocks {
+        prefix.push(from_fixed(total));
+        total += s;
+    }
+    let target = from_fixed(total) / big_n as f64;
+    let per_block: Vec<BlockConvergence> = (0..plan.n_blocks)
+        .into_par_iter()
+        .map_init(
+            || plan.scratch(),
+            |s, b| {
+                control.check()?;
+                let r = plan.convergence_block(b, prefix[b as usize], target, s);
+                control.advance(plan.block_range(b).end - plan.block_range(b).start);
+                Ok(r)
+            },
+        )
+        .collect::<Result<_, Cancelled>>()?;
+    let last_bad = per_block.iter().filter_map(|(l, _)| *l).max();
+    let iterations_to_converge = match last_bad {
+        None => Some(1),
+        Some(t) if t < cfg.iterations => Some(t + 1),
+        Some(_) => None,
+    };
+    let running_mean = per_block.into_iter().flat_map(|(_, p)| p).collect();
+
+    // Finalise per cell.
+    let nf = big_n as f64;
+    let wbar: Vec<f64> = acc.wsum.iter().map(|&s| from_fixed(s) / nf).collect();
+    let mut mean = vec![0.0; cells];
+    for j in 0..n {
+        for e in kin.entries_of(j) {
+            let b = kin.series(e);
+            for k in 0..kk {
+                mean[j * kk + k] += wbar[e] * b[k];
+            }
+        }
+    }
+    let active: Vec<bool> = (0..n).map(|j| !kin.entries_of(j).is_empty()).collect();
+    let (mut min, mut max) = (acc.min.clone(), acc.max.clone());
+    let (mut p05, mut p95, mut bound) = (vec![0.0; cells], vec![0.0; cells], vec![0.0; cells]);
+    for c in 0..cells {
+        if !active[c / kk.max(1)] || cfg.iterations == 0 {
+            min[c] = 0.0;
+            max[c] = 0.0;
+            continue;
+        }
+        let width = (hi[c] - lo[c]) / plan.bins as f64;
+        let counts = &acc.hist[c * plan.bins..(c + 1) * plan.bins];
+        let w = if plan.cell_inv_w[c] > 0.0 { width } else { 0.0 };
+        p05[c] = percentile_from_histogram(counts, lo[c], w, 5, min[c], max[c]);
+        p95[c] = percentile_from_histogram(counts, lo[c], w, 95, min[c], max[c]);
+        bound[c] = w;
+    }
+    let peak = |j: usize, lo: f64, hi: f64, hist: &[u64], mn: f64, mx: f64, sum: i128| {
+        if !active[j] || cfg.iterations == 0 {
+            let mut counts = vec![0; PEAK_BINS];
+            counts[0] = cfg.iterations;
+            return PeakStats {
+                min: 0.0,
+                max: 0.0,
+                mean: 0.0,
+                histogram: Histogram {
+                    lo: 0.0,
+                    hi: 0.0,
+                    counts,
+                },
+            };
+        }
+        PeakStats {
+            min: mn,
+            max: mx,
+            mean: from_fixed(sum) / nf,
+            histogram: Histogram {
+                lo,
+                hi,
+                counts: hist[j * PEAK_BINS..(j + 1) * PEAK_BINS].to_vec(),
+            },
+        }
+    };
+    let peak_lengthening = (0..n)
+        .map(|j| {
+            peak(
+                j,
+                plan.pl_lo[j],
+                plan.pl_hi[j],
+                &acc.pl_hist,
+                acc.pl_min[j],
+                acc.pl_max[j],
+                acc.pl_sum[j],
+            )
+        })
+        .collect();
+    let peak_shortening = (0..n)
+        .map(|j| {
+            peak(
+                j,
+                plan.ps_lo[j],
+                plan.ps_hi[j],
+                &acc.ps_hist,
+                acc.ps_min[j],
+                acc.ps_max[j],
+                acc.ps_sum[j],
+            )
+        })
+        .collect();
+    Ok(MonteCarloStats {
+        config: cfg.clone(),
+        n_muscles: n,
+        n_intervals: kk,
+        min,
+        max,
+        mean,
+        p05,
+        p95,
+        percentile_error_bound: bound,
+        analytic_min: lo,
+        analytic_max: hi,
+        percentile_bins: plan.bins,
+        peak_lengthening,
+        peak_shortening,
+        exceed_count: acc.exceed,
+        exceed_lengthening_count: acc.exceed_l,
+        exceed_shortening_count: acc.exceed_s,
+        convergence: Convergence {
+            muscle: cfg.convergence_muscle,
+            quantity: cfg.convergence_quantity,
+            tolerance: CONVERGENCE_TOLERANCE,
+            final_mean: target,
+            iterations_to_converge,
+            running_mean,
+        },
+    })
+}
