@@ -11,14 +11,21 @@ mod common;
 use std::time::{Duration, Instant};
 
 use common::*;
-use serde_json::{json, Value};
+use serde_json::{Value, json};
 
 async fn time_job(c: &reqwest::Client, s: &Server, body: Value) -> (String, f64) {
     let t = Instant::now();
     let job = post_job(c, s, &body).await;
     let id = job["id"].as_str().unwrap().to_string();
     loop {
-        let v: Value = c.get(s.url(&format!("/v1/jobs/{id}"))).send().await.unwrap().json().await.unwrap();
+        let v: Value = c
+            .get(s.url(&format!("/v1/jobs/{id}")))
+            .send()
+            .await
+            .unwrap()
+            .json()
+            .await
+            .unwrap();
         match v["status"].as_str().unwrap() {
             "succeeded" => break,
             "failed" | "cancelled" => panic!("{v}"),
@@ -42,28 +49,61 @@ async fn main() {
     let mut last = String::new();
     for i in 0..3 {
         // A distinct direction count each time, so the cache does not answer.
-        let (id, t) = time_job(&c, &s, json!({"kind": "vectormap", "model": model,
-            "directions": {"fibonacci": 10_000 + i}})).await;
+        let (id, t) = time_job(
+            &c,
+            &s,
+            json!({"kind": "vectormap", "model": model,
+            "directions": {"fibonacci": 10_000 + i}}),
+        )
+        .await;
         sweep.push(t);
         last = id;
     }
-    println!("full sweep (10,000 directions x 373 LPs), POST -> succeeded: median {:.3} s of {:?}", median(sweep.clone()), sweep);
+    println!(
+        "full sweep (10,000 directions x 373 LPs), POST -> succeeded: median {:.3} s of {:?}",
+        median(sweep.clone()),
+        sweep
+    );
     let mut maps = vec![];
     for i in 0..3 {
-        let (_, t) = time_job(&c, &s, json!({"kind": "vectormap", "model": model,
-            "directions": {"fibonacci": 100_000 + i}, "alphas": [], "muscles": []})).await;
+        let (_, t) = time_job(
+            &c,
+            &s,
+            json!({"kind": "vectormap", "model": model,
+            "directions": {"fibonacci": 100_000 + i}, "alphas": [], "muscles": []}),
+        )
+        .await;
         maps.push(t);
     }
-    println!("100,000-direction max-force map, POST -> succeeded: median {:.3} s of {:?}", median(maps.clone()), maps);
-    for (label, query) in [("?muscles=sol", "?muscles=sol"), ("?muscles=sol&alphas=0.9", "?muscles=sol&alphas=0.9"), ("whole result", "")] {
+    println!(
+        "100,000-direction max-force map, POST -> succeeded: median {:.3} s of {:?}",
+        median(maps.clone()),
+        maps
+    );
+    for (label, query) in [
+        ("?muscles=sol", "?muscles=sol"),
+        ("?muscles=sol&alphas=0.9", "?muscles=sol&alphas=0.9"),
+        ("whole result", ""),
+    ] {
         let mut ts = vec![];
         let mut bytes = 0;
         for _ in 0..7 {
             let t = Instant::now();
-            let body = c.get(s.url(&format!("/v1/jobs/{last}/result{query}"))).send().await.unwrap().bytes().await.unwrap();
+            let body = c
+                .get(s.url(&format!("/v1/jobs/{last}/result{query}")))
+                .send()
+                .await
+                .unwrap()
+                .bytes()
+                .await
+                .unwrap();
             ts.push(t.elapsed().as_secs_f64());
             bytes = body.len();
         }
-        println!("GET result {label}: median {:.1} ms ({} bytes)", median(ts) * 1e3, bytes);
+        println!(
+            "GET result {label}: median {:.1} ms ({} bytes)",
+            median(ts) * 1e3,
+            bytes
+        );
     }
 }

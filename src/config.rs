@@ -21,6 +21,30 @@ pub enum Command {
     Vectormap(VectormapArgs),
     /// Compute cross-model statistics and print the `vectormap_stats` result JSON.
     Stats(StatsArgs),
+    /// Compute fibre velocities over a motion and print the `fiber_velocity` result JSON.
+    Velocity(VelocityArgs),
+}
+
+#[derive(Debug, Args)]
+pub struct VelocityArgs {
+    /// Model file (FORMAT.md) with optimal fibre lengths.
+    #[arg(long)]
+    pub model: std::path::PathBuf,
+    /// Motion file: FORMAT.md JSON or OpenSim .mot/.sto.
+    #[arg(long)]
+    pub motion: std::path::PathBuf,
+    /// Monte Carlo iterations (0: nominal only).
+    #[arg(long, default_value_t = 0)]
+    pub iterations: u64,
+    /// Moment-arm spread of the Monte Carlo (uniform factor in [1 - s, 1 + s]).
+    #[arg(long, default_value_t = 0.25)]
+    pub spread: f64,
+    /// Monte Carlo seed.
+    #[arg(long, default_value_t = 0)]
+    pub seed: u64,
+    /// Threshold in fibre lengths per second.
+    #[arg(long, default_value_t = 5.0)]
+    pub threshold: f64,
 }
 
 #[derive(Debug, Args)]

@@ -15,7 +15,7 @@ use musclefeas::jobs::render::{Narrowing, to_json};
 use musclefeas::jobs::run::run;
 use musclefeas::jobs::runner::Runner;
 use musclefeas::jobs::spec::MemoryInputs;
-use musclefeas::model::{LimbModel, content_id};
+use musclefeas::model::{LimbModel, Motion, content_id};
 use musclefeas::store::Store;
 use musclefeas::store::codec::StoredResult;
 use musclefeas::store::sqlite::SqliteStore;
@@ -43,6 +43,20 @@ fn main() -> ExitCode {
                 }
                 if let Some(m) = a.muscles {
                     req["muscles"] = json!(m);
+                }
+                compute(&req, &inputs).await
+            }
+            Command::Velocity(a) => {
+                let (mut inputs, ids) = load_inputs(std::slice::from_ref(&a.model))?;
+                let bytes = std::fs::read(&a.motion).map_err(|e| format!("reading {}: {e}", a.motion.display()))?;
+                let motion = Motion::from_bytes(&bytes).map_err(|e| format!("{}: {}", a.motion.display(), problems(&e)))?;
+                let canonical = motion.to_canonical_json();
+                let motion_id = content_id("mo_", &canonical);
+                inputs.0.insert(motion_id.clone(), serde_json::to_vec(&canonical).expect("serialises"));
+                let mut req = json!({"kind": "fiber_velocity", "model": ids[0], "motion": motion_id,
+                                     "threshold": a.threshold});
+                if a.iterations > 0 {
+                    req["monte_carlo"] = json!({"iterations": a.iterations, "moment_arm_spread": a.spread, "seed": a.seed});
                 }
                 compute(&req, &inputs).await
             }

@@ -6,7 +6,7 @@ use axum::http::StatusCode;
 use serde_json::{Value, json};
 
 use super::{ApiError, AppState, Body};
-use crate::model::{LimbModel, content_id};
+use crate::model::{LimbModel, Motion, content_id};
 use crate::store::{DocKind, Document, now_rfc3339};
 
 /// A parsed input ready to be stored.
@@ -130,4 +130,62 @@ pub async fn get_model(
     Path(id): Path<String>,
 ) -> Result<Json<Value>, ApiError> {
     get_document(&state, DocKind::Model, &id).await
+}
+
+pub fn motion_document(m: &Motion) -> NewDocument {
+    let canonical = m.to_canonical_json();
+    NewDocument {
+        name: m.name.clone(),
+        summary: json!({"name": m.name, "n_dofs": m.dofs.len(), "n_postures": m.angles.len(),
+                        "n_intervals": m.n_intervals()}),
+        detail: json!({"dofs": m.dofs, "posture_dependent_moment_arms": m.moment_arms.is_some()}),
+        canonical,
+    }
+}
+
+/// Upload a motion: FORMAT.md JSON (`application/json`) or an OpenSim `.mot`/`.sto`
+/// file (`text/plain`, `text/tab-separated-values` or `application/octet-stream`).
+/// The id is derived from the motion's content.
+#[utoipa::path(post, path = "/v1/motions", tag = "motions",
+    request_body(content = Value, description = "A motion: JSON (FORMAT.md) or OpenSim .mot/.sto text"),
+    responses(
+        (status = 201, description = "Stored", body = Value),
+        (status = 200, description = "An identical motion was already stored", body = Value),
+        (status = 400, description = "Malformed JSON", body = super::error::Problem, content_type = "application/problem+json"),
+        (status = 413, description = "Body too large", body = super::error::Problem, content_type = "application/problem+json"),
+        (status = 415, description = "Unsupported content type", body = super::error::Problem, content_type = "application/problem+json"),
+        (status = 422, description = "Invalid fields", body = super::error::Problem, content_type = "application/problem+json")))]
+pub async fn post_motion(
+    State(state): State<AppState>,
+    body: Body,
+) -> Result<(StatusCode, Json<Value>), ApiError> {
+    let motion = match body.content_type.as_str() {
+        "text/plain" | "text/tab-separated-values" | "application/octet-stream" => {
+            let text = std::str::from_utf8(&body.bytes).map_err(|_| {
+                ApiError::BadRequest("an OpenSim motion file must be UTF-8 text".into(), vec![])
+            })?;
+            Motion::from_opensim(text)?
+        }
+        _ => Motion::from_value(&body.json()?)?,
+    };
+    store_document(&state, DocKind::Motion, "mo_", motion_document(&motion)).await
+}
+
+/// List stored motions.
+#[utoipa::path(get, path = "/v1/motions", tag = "motions",
+    responses((status = 200, description = "{\"motions\": [{id, name, n_dofs, n_postures, n_intervals}]}", body = Value)))]
+pub async fn list_motions(State(state): State<AppState>) -> Result<Json<Value>, ApiError> {
+    list_documents(&state, DocKind::Motion, "motions").await
+}
+
+/// A stored motion (canonical JSON form, with its id).
+#[utoipa::path(get, path = "/v1/motions/{id}", tag = "motions",
+    params(("id" = String, Path, description = "Motion id")),
+    responses((status = 200, description = "The motion", body = Value),
+              (status = 404, description = "Unknown id", body = super::error::Problem, content_type = "application/problem+json")))]
+pub async fn get_motion(
+    State(state): State<AppState>,
+    Path(id): Path<String>,
+) -> Result<Json<Value>, ApiError> {
+    get_document(&state, DocKind::Motion, &id).await
 }

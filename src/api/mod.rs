@@ -92,6 +92,8 @@ fn routes() -> (Router<AppState>, utoipa::openapi::OpenApi) {
         .routes(routes!(healthz))
         .routes(routes!(inputs::post_model, inputs::list_models))
         .routes(routes!(inputs::get_model))
+        .routes(routes!(inputs::post_motion, inputs::list_motions))
+        .routes(routes!(inputs::get_motion))
         .routes(routes!(jobs::post_job, jobs::list_jobs))
         .routes(routes!(jobs::get_job, jobs::delete_job))
         .routes(routes!(jobs::get_result))

@@ -177,7 +177,25 @@ pub fn to_json(kind: &str, r: &StoredResult, n: &Narrowing) -> Result<Vec<u8>, R
         "vectormap" => vectormap_json(r, n),
         "vectormap_stats" => stats_json(r, n),
         // Small results are stored whole in the header.
-        _ => Ok(serde_json::to_vec(&r.meta["result"]).expect("value serialises")),
+        _ => Ok(serde_json::to_vec(&whole_json(kind, r, n)?).expect("value serialises")),
+    }
+}
+
+/// A result stored whole, narrowed where its kind allows (`fiber_velocity` by muscles).
+fn whole_json(kind: &str, r: &StoredResult, n: &Narrowing) -> Result<Value, RenderError> {
+    let result = &r.meta["result"];
+    if n.alphas.is_some() {
+        return Err(Invalid::one("?alphas", format!("{kind} results have no alphas")).into());
+    }
+    match (&n.muscles, kind) {
+        (None, _) => Ok(result.clone()),
+        (Some(m), "fiber_velocity") => crate::velocity::narrow_json(result, m)
+            .map_err(|e| Invalid::one("?muscles", e.to_string()).into()),
+        (Some(_), _) => Err(Invalid::one(
+            "?muscles",
+            format!("{kind} results cannot be narrowed by muscle"),
+        )
+        .into()),
     }
 }
 

@@ -134,6 +134,22 @@ pub fn run(
             .map_err(|e| engine_error(e, control.check().is_err()))?;
             whole(mc.to_json())
         }
+        JobSpec::FiberVelocity {
+            model,
+            motion,
+            params,
+        } => {
+            let result =
+                crate::velocity::analyse(model, motion, params, control).map_err(|e| match e {
+                    crate::velocity::VelocityError::Cancelled(c) => RunError::Cancelled(c),
+                    crate::velocity::VelocityError::Invalid(i) => RunError::Failed(i.to_string()),
+                })?;
+            whole(
+                result
+                    .to_json(None)
+                    .map_err(|e| RunError::Failed(e.to_string()))?,
+            )
+        }
         JobSpec::Optimum { problem, params } => {
             let o = optimum(
                 problem,
@@ -170,6 +186,7 @@ pub fn kind_name(spec: &JobSpec) -> &'static str {
         JobSpec::Polytope { .. } => "polytope",
         JobSpec::ForceMonteCarlo { .. } => "force_monte_carlo",
         JobSpec::Optimum { .. } => "optimum",
+        JobSpec::FiberVelocity { .. } => "fiber_velocity",
     }
 }
 

@@ -14,9 +14,10 @@ use crate::feasibility::{
     ActivationLimits, ForceMonteCarloParams, ForceProblem, OptimumParams, PolytopeParams, SweepSpec,
 };
 use crate::model::fields::{Invalid, Reader, child};
-use crate::model::{LimbModel, content_id};
+use crate::model::{LimbModel, Motion, content_id};
 use crate::sphere::Directions;
 use crate::store::{DocKind, Store, StoreError};
+use crate::velocity::VelocityParams;
 
 /// Where job specs find their input documents (the store, or files on the command line).
 #[async_trait::async_trait]
@@ -60,9 +61,10 @@ pub const MAX_LPS_PER_JOB: u64 = 50_000_000;
 pub const MAX_MODELS_PER_STATS: usize = 20;
 
 /// The job kinds this service runs.
-pub const KINDS: [&str; 5] = [
+pub const KINDS: [&str; 6] = [
     "vectormap",
     "vectormap_stats",
+    "fiber_velocity",
     "polytope",
     "force_monte_carlo",
     "optimum",
@@ -106,6 +108,11 @@ pub enum JobSpec {
         problem: ForceProblem,
         params: OptimumParams,
     },
+    FiberVelocity {
+        model: LimbModel,
+        motion: Motion,
+        params: VelocityParams,
+    },
 }
 
 /// A request after validation.
@@ -133,6 +140,8 @@ impl JobSpec {
                 (params.spec.iterations as u64 + 1) * params.directions.len() as u64
             }
             JobSpec::Optimum { .. } => 1,
+            // The engine sets its own total (two passes over the iterations).
+            JobSpec::FiberVelocity { .. } => 0,
         }
     }
 }
@@ -157,6 +166,10 @@ pub async fn prepare(body: &Value, store: &dyn Inputs) -> Result<Prepared, Inval
         "vectormap_stats" => {
             let (p, s) = vectormap_stats(obj, store).await?;
             ("vectormap_stats", p, s)
+        }
+        "fiber_velocity" => {
+            let (p, s) = fiber_velocity(obj, store).await?;
+            ("fiber_velocity", p, s)
         }
         "polytope" => {
             let params = PolytopeParams::from_value(body, "")?;
@@ -212,25 +225,115 @@ pub async fn prepare(body: &Value, store: &dyn Inputs) -> Result<Prepared, Inval
     })
 }
 
+/// Loads a stored document's canonical JSON by id (the field at `path`).
+async fn load_document(
+    kind: DocKind,
+    id: &str,
+    path: &str,
+    store: &dyn Inputs,
+) -> Result<Vec<u8>, Invalid> {
+    let what = kind.as_str();
+    store
+        .document(kind, id)
+        .await
+        .map_err(|e| Invalid::one(path, format!("could not read {what}: {e}")))?
+        .ok_or_else(|| {
+            Invalid::one(
+                path,
+                format!("no {what} with id {id:?}; POST it to /v1/{what}s first"),
+            )
+        })
+}
+
 /// Loads a stored model by id (the field at `path`).
 async fn load_model(
     id: &str,
     path: &str,
     store: &dyn Inputs,
 ) -> Result<(String, LimbModel), Invalid> {
-    let body = store
-        .document(DocKind::Model, id)
-        .await
-        .map_err(|e| Invalid::one(path, format!("could not read model: {e}")))?
-        .ok_or_else(|| {
-            Invalid::one(
-                path,
-                format!("no model with id {id:?}; POST it to /v1/models first"),
-            )
-        })?;
+    let body = load_document(DocKind::Model, id, path, store).await?;
     let model = LimbModel::from_json_bytes(&body)
         .map_err(|e| Invalid::one(path, format!("stored model is invalid: {e}")))?;
     Ok((id.to_string(), model))
+}
+
+/// Moves the paths of errors found while fitting a motion to a model to the
+/// request field they come from (`/model` or `/motion`), keeping the document
+/// path in the message.
+fn label_fit_errors(e: Invalid) -> Invalid {
+    Invalid(
+        e.0.into_iter()
+            .map(|f| {
+                let field = if f.path.starts_with("/muscles") {
+                    "/model"
+                } else if ["/dofs", "/angles", "/times", "/dt", "/moment_arms"]
+                    .iter()
+                    .any(|p| f.path.starts_with(p))
+                {
+                    "/motion"
+                } else {
+                    return f;
+                };
+                crate::model::FieldError::new(
+                    field,
+                    format!("{} at {}: {}", &field[1..], f.path, f.message),
+                )
+            })
+            .collect(),
+    )
+}
+
+async fn fiber_velocity(
+    obj: &Map<String, Value>,
+    store: &dyn Inputs,
+) -> Result<(Value, JobSpec), Invalid> {
+    let mut r = Reader::new();
+    params::reject_unknown(
+        &mut r,
+        obj,
+        "",
+        &[
+            "model",
+            "motion",
+            "monte_carlo",
+            "threshold",
+            "convergence_muscle",
+            "convergence_quantity",
+        ],
+    );
+    let model_id = params::model_id(&mut r, obj, "");
+    let motion_id = r
+        .required(obj, "motion", "")
+        .and_then(|v| r.name(v, "/motion"));
+    r.finish(())?;
+    let params = VelocityParams::from_value(&Value::Object(obj.clone()), "")?;
+    let (model_id, model) = load_model(&model_id.expect("checked"), "/model", store).await?;
+    let motion_id = motion_id.expect("checked");
+    let body = load_document(DocKind::Motion, &motion_id, "/motion", store).await?;
+    let motion = Motion::from_json_bytes(&body)
+        .map_err(|e| Invalid::one("/motion", format!("stored motion is invalid: {e}")))?;
+    // Fit check now, so a mismatch is a 422 and not a failed job: the nominal
+    // analysis (and a one-iteration Monte Carlo) is microseconds.
+    let mut probe = params.clone();
+    if let Some(mc) = &mut probe.monte_carlo {
+        mc.iterations = 1;
+    }
+    match crate::velocity::analyse(&model, &motion, &probe, &crate::control::Control::new()) {
+        Ok(_) => {}
+        Err(crate::velocity::VelocityError::Invalid(e)) => return Err(label_fit_errors(e)),
+        Err(crate::velocity::VelocityError::Cancelled(_)) => unreachable!("never cancelled"),
+    }
+    let mut canonical = params.canonical();
+    canonical["model"] = json!(model_id);
+    canonical["motion"] = json!(motion_id);
+    Ok((
+        canonical,
+        JobSpec::FiberVelocity {
+            model,
+            motion,
+            params,
+        },
+    ))
 }
 
 /// `alphas`: each in (0, 1], sorted ascending without repeats (default: DEFAULT_ALPHAS).
