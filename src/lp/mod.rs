@@ -7,6 +7,8 @@
 //! interface; `clarabel` is the reference backend, `simplex` the fast one.
 
 pub mod clarabel;
+pub mod fallback;
+pub mod simplex;
 
 use nalgebra::DMatrix;
 

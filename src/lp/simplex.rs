@@ -1,0 +1,1238 @@
+//! Fast LP backend: a dense bounded-variable revised simplex with an explicit basis
+//! inverse and per-slot warm starts, for the sweeps' LPs
+//!
+//!   minimise cost^T x  subject to  A x = b,  lower <= x <= upper,
+//!
+//! with few rows m (the dofs, 7 for the cats), a few dozen columns n and only b (bound
+//! LPs) or one column of A (max-force LPs) changing from one LP to the next.
+//!
+//! # Algorithm
+//! Every row i has an artificial column s_i e_i (index n + i, s_i = +-1). A basis is m
+//! column indices; B^-1 (m x m, row-major) is kept explicitly and updated by the product
+//! form (eta) after each pivot, and recomputed from scratch by Gauss-Jordan elimination
+//! with partial pivoting every [`REFACTOR_EVERY`] updates, whenever A changed since the
+//! slot's inverse was built, and before the final check fails a result. Non-basic
+//! variables sit at their lower bound, their upper bound, or (free variables) at zero.
+//! With y^T = c_B^T B^-1 the reduced costs are d_j = c_j - y^T A_j and the basic values
+//! x_B = B^-1 (b - N x_N).
+//!
+//! * **Warm start** (a slot seen before): the slot's basis and bound states are reused.
+//!   If the basis is dual feasible (d_j >= 0 at lower, <= 0 at upper) but x_B violates a
+//!   bound, as when only b changed, the **dual simplex** runs (leaving row: largest
+//!   bound violation; entering column: Harris two-pass ratio test on d_j / alpha_rj).
+//!   If x_B is feasible but some d_j has the wrong sign, the **primal simplex** runs
+//!   (Dantzig pricing, Harris ratio test, bound flips). If neither holds, boxed
+//!   variables are moved to the bound their reduced cost prefers (which makes them dual
+//!   feasible) and the dual simplex runs; failing that, the LP is cold started.
+//! * **Cold start**: basis = the artificials, fixed to [0, 0]; the same dual route is
+//!   tried first (it applies whenever every variable a reduced cost pushes to infinity
+//!   has a finite bound that way). Otherwise **two phases**: artificials get bounds
+//!   [0, inf) and signs s_i = sign(b - N x_N)_i, phase 1 minimises their sum with the
+//!   primal simplex (a positive optimum means infeasible), phase 2 fixes them to [0, 0]
+//!   and minimises cost^T x. Artificials that stay basic at zero are harmless and are
+//!   pivoted out by later dual iterations if b moves them.
+//! * **Anti-cycling**: after [`DEGENERATE_LIMIT`] consecutive degenerate pivots both
+//!   methods switch to Bland's rule (smallest eligible index) for the rest of the call.
+//! * **Certification**: after an optimum, A x = b is checked in the original data:
+//!   |A x - b|_inf <= [`CHECK_TOL`] (1 + |b|_inf + max_i sum_j |A_ij x_j|), and every
+//!   bound to [`CHECK_TOL`] (1 + |bound|). A result that fails (or an iteration limit,
+//!   a singular basis, or an infeasibility verdict within a hair of feasibility) is
+//!   `Err(LpError::NotConverged)`, so callers can fall back to clarabel.
+//!
+//! All work arrays are owned by the solver and sized once per problem shape (and per
+//! slot on its first use), so a solve allocates nothing.
+
+use serde_json::json;
+
+use super::{BoxLp, LpError, LpSolver, LpStatus};
+
+/// Bound violation tolerated on a basic variable, relative: PRIMAL_TOL (1 + |bound|).
+pub const PRIMAL_TOL: f64 = 1e-10;
+/// Reduced-cost sign tolerance, relative to the cost scale: DUAL_TOL (1 + max |c_j|).
+pub const DUAL_TOL: f64 = 1e-10;
+/// Smallest |alpha| accepted as a pivot element in the ratio tests.
+pub const PIVOT_TOL: f64 = 1e-9;
+/// Final certification tolerance on A x = b (scaled, see module docs) and the bounds.
+pub const CHECK_TOL: f64 = 1e-9;
+/// An infeasibility verdict closer than this (scaled like `CHECK_TOL`) to feasibility
+/// is not certified: the solve returns `NotConverged` instead.
+pub const AMBIGUOUS_TOL: f64 = 1e-7;
+/// Eta updates of B^-1 before it is recomputed from scratch.
+pub const REFACTOR_EVERY: u32 = 32;
+/// Consecutive degenerate pivots before switching to Bland's rule.
+pub const DEGENERATE_LIMIT: usize = 25;
+/// Slots 0..MAX_SLOTS keep warm-start state; larger slot numbers always start cold.
+pub const MAX_SLOTS: usize = 1 << 20;
+/// Relative pivot size below which a basis is treated as singular.
+const SINGULAR_TOL: f64 = 1e-11;
+
+const BASIC: u8 = 0;
+const AT_LOWER: u8 = 1;
+const AT_UPPER: u8 = 2;
+const AT_ZERO: u8 = 3;
+const NONE: usize = usize::MAX;
+
+/// Counters for provenance and benchmarks.
+#[derive(Debug, Default, Clone, Copy, PartialEq, Eq)]
+pub struct SimplexStats {
+    pub solves: u64,
+    /// Basis changes (bound flips not included).
+    pub pivots: u64,
+    /// Solves that needed no pivot at all.
+    pub no_pivot: u64,
+    /// Solves that started from the artificial basis.
+    pub cold_starts: u64,
+    /// From-scratch computations of B^-1.
+    pub refactors: u64,
+    /// Solves that returned an error.
+    pub failures: u64,
+}
+
+/// Per-slot warm-start state: the basis, every variable's bound state and B^-1.
+#[derive(Debug, Default, Clone)]
+struct SlotState {
+    valid: bool,
+    /// The A generation `binv` was computed for.
+    generation: u64,
+    updates: u32,
+    basis: Vec<usize>,
+    status: Vec<u8>,
+    art_sign: Vec<f64>,
+    binv: Vec<f64>,
+}
+
+impl SlotState {
+    fn shape(&mut self, m: usize, n: usize) {
+        if self.basis.len() != m || self.status.len() != n + m {
+            self.basis.resize(m, 0);
+            self.status.resize(n + m, AT_LOWER);
+            self.art_sign.resize(m, 1.0);
+            self.binv.resize(m * m, 0.0);
+            self.valid = false;
+        }
+    }
+}
+
+/// Work arrays shared by all slots (sized n + m or m).
+#[derive(Debug, Default)]
+struct Work {
+    x: Vec<f64>,
+    d: Vec<f64>,
+    lo: Vec<f64>,
+    up: Vec<f64>,
+    cost: Vec<f64>,
+    alpha_row: Vec<f64>,
+    y: Vec<f64>,
+    col: Vec<f64>,
+    rhs: Vec<f64>,
+    bmat: Vec<f64>,
+}
+
+/// The dense bounded-variable revised simplex (see the module docs).
+#[derive(Debug, Default)]
+pub struct Simplex {
+    m: usize,
+    n: usize,
+    /// Copy of the last A seen (column-major), and its generation number.
+    a: Vec<f64>,
+    a_generation: u64,
+    slots: Vec<SlotState>,
+    scratch: SlotState,
+    w: Work,
+    stats: SimplexStats,
+}
+
+impl Simplex {
+    pub fn new() -> Self {
+        Self::default()
+    }
+
+    /// Counters since creation (or the last `reset_stats`).
+    pub fn stats(&self) -> SimplexStats {
+        self.stats
+    }
+
+    pub fn reset_stats(&mut self) {
+        self.stats = SimplexStats::default();
+    }
+
+    /// Forgets every slot's basis, so the next solves start cold.
+    pub fn reset_slots(&mut self) {
+        for s in &mut self.slots {
+            s.valid = false;
+        }
+    }
+
+    fn set_shape(&mut self, m: usize, n: usize) {
+        if self.m == m && self.n == n && self.w.x.len() == n + m {
+            return;
+        }
+        self.m = m;
+        self.n = n;
+        self.a.clear();
+        self.a_generation += 1;
+        let nt = n + m;
+        let w = &mut self.w;
+        for v in [
+            &mut w.x,
+            &mut w.d,
+            &mut w.lo,
+            &mut w.up,
+            &mut w.cost,
+            &mut w.alpha_row,
+        ] {
+            v.clear();
+            v.resize(nt, 0.0);
+        }
+        for v in [&mut w.y, &mut w.col, &mut w.rhs] {
+            v.clear();
+            v.resize(m, 0.0);
+        }
+        w.bmat.clear();
+        w.bmat.resize(m * m, 0.0);
+        for s in &mut self.slots {
+            s.valid = false;
+        }
+    }
+
+    fn solve_inner(
+        &mut self,
+        slot: usize,
+        lp: &BoxLp<'_>,
+        x_out: &mut [f64],
+    ) -> Result<LpStatus, LpError> {
+        lp.check()?;
+        let (m, n) = lp.a.shape();
+        if x_out.len() != n {
+            return Err(LpError::Dimensions(format!(
+                "x has length {}, A has {n} columns",
+                x_out.len()
+            )));
+        }
+        if lp.b.iter().chain(lp.cost).any(|v| !v.is_finite())
+            || lp.lower.iter().chain(lp.upper).any(|v| v.is_nan())
+        {
+            return Err(LpError::NotConverged(
+                "b, cost or bounds contain NaN or an infinite value".into(),
+            ));
+        }
+        if (0..n).any(|j| {
+            lp.lower[j] > lp.upper[j]
+                || lp.lower[j] == f64::INFINITY
+                || lp.upper[j] == -f64::INFINITY
+        }) {
+            return Ok(LpStatus::Infeasible);
+        }
+        self.set_shape(m, n);
+        let a = lp.a.as_slice();
+        if self.a.as_slice() != a {
+            if a.iter().any(|v| !v.is_finite()) {
+                return Err(LpError::NotConverged(
+                    "A contains a non-finite value".into(),
+                ));
+            }
+            self.a.clear();
+            self.a.extend_from_slice(a);
+            self.a_generation += 1;
+        }
+        let w = &mut self.w;
+        w.lo[..n].copy_from_slice(lp.lower);
+        w.up[..n].copy_from_slice(lp.upper);
+        w.cost[..n].copy_from_slice(lp.cost);
+        for i in n..n + m {
+            w.lo[i] = 0.0;
+            w.up[i] = 0.0;
+            w.cost[i] = 0.0;
+        }
+        let cmax = lp.cost.iter().fold(0.0f64, |acc, c| acc.max(c.abs()));
+        let s = if slot < MAX_SLOTS {
+            if self.slots.len() <= slot {
+                self.slots.resize_with(slot + 1, SlotState::default);
+            }
+            &mut self.slots[slot]
+        } else {
+            self.scratch.valid = false;
+            &mut self.scratch
+        };
+        s.shape(m, n);
+        let mut core = Core {
+            m,
+            n,
+            a,
+            b: lp.b,
+            cost_lp: lp.cost,
+            s,
+            w,
+            dtol: DUAL_TOL * (1.0 + cmax),
+            iters: 0,
+            max_iters: 50 * (n + m) + 500,
+            pivots: 0,
+            refactors: 0,
+        };
+        let generation = self.a_generation;
+        let result = core.run_all(generation, x_out);
+        let (pivots, refactors) = (core.pivots, core.refactors);
+        self.stats.solves += 1;
+        self.stats.pivots += pivots;
+        self.stats.refactors += refactors;
+        if pivots == 0 {
+            self.stats.no_pivot += 1;
+        }
+        match &result {
+            Ok((_, was_cold)) => {
+                if *was_cold {
+                    self.stats.cold_starts += 1;
+                }
+            }
+            Err(_) => {
+                self.stats.failures += 1;
+                if slot < MAX_SLOTS {
+                    self.slots[slot].valid = false;
+                }
+            }
+        }
+        result.map(|(st, _)| st)
+    }
+}
+
+impl LpSolver for Simplex {
+    fn solve(&mut self, slot: usize, lp: &BoxLp<'_>, x: &mut [f64]) -> Result<LpStatus, LpError> {
+        self.solve_inner(slot, lp, x)
+    }
+
+    fn describe(&self) -> serde_json::Value {
+        json!({
+            "name": "simplex",
+            "method": "dense bounded-variable revised simplex, explicit basis inverse, \
+                       per-slot warm start (dual simplex when only b changed, primal otherwise), \
+                       two-phase cold start, Bland's rule after degenerate stalls",
+            "primal_tol": PRIMAL_TOL,
+            "dual_tol": DUAL_TOL,
+            "pivot_tol": PIVOT_TOL,
+            "check_tol": CHECK_TOL,
+            "refactor_every": REFACTOR_EVERY,
+        })
+    }
+}
+
+/// How the simplex loops ended.
+#[derive(Debug, Clone, Copy, PartialEq)]
+enum End {
+    Optimal,
+    Infeasible,
+    Unbounded,
+    /// Warm basis is neither primal nor dual feasible (only from `run`).
+    NeedCold,
+}
+
+fn not_converged(msg: &str) -> LpError {
+    LpError::NotConverged(format!("simplex: {msg}"))
+}
+
+#[inline]
+fn ptol(bound: f64) -> f64 {
+    PRIMAL_TOL * (1.0 + bound.abs())
+}
+
+/// One solve's view of the data, the slot state and the work arrays.
+struct Core<'a> {
+    m: usize,
+    n: usize,
+    a: &'a [f64],
+    b: &'a [f64],
+    cost_lp: &'a [f64],
+    s: &'a mut SlotState,
+    w: &'a mut Work,
+    dtol: f64,
+    iters: usize,
+    max_iters: usize,
+    pivots: u64,
+    refactors: u64,
+}
+
+impl Core<'_> {
+    /// Warm start if possible, else cold; then certify. Returns (status, was_cold).
+    fn run_all(&mut self, generation: u64, x_out: &mut [f64]) -> Result<(LpStatus, bool), LpError> {
+        let mut cold = !self.s.valid;
+        if !cold {
+            if (self.s.generation != generation || self.s.updates >= REFACTOR_EVERY)
+                && !self.refactor()
+            {
+                cold = true;
+            } else {
+                self.normalise_status();
+            }
+        }
+        self.s.generation = generation;
+        let mut end = End::NeedCold;
+        if !cold {
+            self.s.valid = true;
+            end = self.run(false)?;
+        }
+        if end == End::NeedCold {
+            cold = true;
+            self.cold_init();
+            self.s.valid = true;
+            end = self.run(true)?;
+        }
+        match end {
+            End::Optimal => {
+                let objective = self.certify(x_out)?;
+                Ok((LpStatus::Optimal { objective }, cold))
+            }
+            End::Infeasible => Ok((LpStatus::Infeasible, cold)),
+            End::Unbounded => Ok((LpStatus::Unbounded, cold)),
+            End::NeedCold => Err(not_converged("no starting basis")),
+        }
+    }
+
+    fn tick(&mut self) -> Result<(), LpError> {
+        self.iters += 1;
+        if self.iters > self.max_iters {
+            Err(not_converged("iteration limit"))
+        } else {
+            Ok(())
+        }
+    }
+
+    /// The bound state a non-basic variable takes by default.
+    fn default_status(lo: f64, up: f64) -> u8 {
+        if lo.is_finite() {
+            AT_LOWER
+        } else if up.is_finite() {
+            AT_UPPER
+        } else {
+            AT_ZERO
+        }
+    }
+
+    /// Keeps each non-basic variable at a bound that exists for this LP's bounds.
+    fn normalise_status(&mut self) {
+        let (s, w) = (&mut *self.s, &*self.w);
+        for j in 0..self.n + self.m {
+            let st = s.status[j];
+            let ok = match st {
+                BASIC => true,
+                AT_LOWER => w.lo[j].is_finite(),
+                AT_UPPER => w.up[j].is_finite(),
+                _ => !w.lo[j].is_finite() && !w.up[j].is_finite(),
+            };
+            if !ok {
+                s.status[j] = Self::default_status(w.lo[j], w.up[j]);
+            }
+        }
+    }
+
+    /// Basis = the artificials (fixed to [0, 0]), B^-1 = diag(s).
+    fn cold_init(&mut self) {
+        let (m, n) = (self.m, self.n);
+        let (s, w) = (&mut *self.s, &mut *self.w);
+        for j in 0..n {
+            s.status[j] = Self::default_status(w.lo[j], w.up[j]);
+        }
+        s.binv.fill(0.0);
+        for i in 0..m {
+            s.basis[i] = n + i;
+            s.status[n + i] = BASIC;
+            s.art_sign[i] = 1.0;
+            s.binv[i * m + i] = 1.0;
+        }
+        s.updates = 0;
+    }
+
+    /// B^-1 from scratch (Gauss-Jordan, partial pivoting); false if B is singular.
+    fn refactor(&mut self) -> bool {
+        let (m, n) = (self.m, self.n);
+        let (s, w) = (&mut *self.s, &mut *self.w);
+        let bmat = &mut w.bmat;
+        for k in 0..m {
+            let j = s.basis[k];
+            for i in 0..m {
+                bmat[i * m + k] = if j < n {
+                    self.a[j * m + i]
+                } else if i == j - n {
+                    s.art_sign[i]
+                } else {
+                    0.0
+                };
+            }
+        }
+        let binv = &mut s.binv;
+        binv.fill(0.0);
+        for i in 0..m {
+            binv[i * m + i] = 1.0;
+        }
+        let bmax = bmat.iter().fold(0.0f64, |acc, v| acc.max(v.abs()));
+        for k in 0..m {
+            let mut p = k;
+            let mut best = bmat[k * m + k].abs();
+            for i in k + 1..m {
+                let v = bmat[i * m + k].abs();
+                if v > best {
+                    best = v;
+                    p = i;
+                }
+            }
+            if best.is_nan() || best <= SINGULAR_TOL * bmax {
+                return false;
+            }
+            if p != k {
+                for c in 0..m {
+                    bmat.swap(p * m + c, k * m + c);
+                    binv.swap(p * m + c, k * m + c);
+                }
+            }
+            let inv = 1.0 / bmat[k * m + k];
+            for c in 0..m {
+                bmat[k * m + c] *= inv;
+                binv[k * m + c] *= inv;
+            }
+            for i in 0..m {
+                if i == k {
+                    continue;
+                }
+                let f = bmat[i * m + k];
+                if f != 0.0 {
+                    for c in 0..m {
+                        bmat[i * m + c] -= f * bmat[k * m + c];
+                        binv[i * m + c] -= f * binv[k * m + c];
+                    }
+                }
+            }
+        }
+        s.updates = 0;
+        self.refactors += 1;
+        true
+    }
+
+    /// Non-basic x_j at their bounds.
+    fn set_nonbasic_values(&mut self) {
+        let (s, w) = (&*self.s, &mut *self.w);
+        for j in 0..self.n + self.m {
+            match s.status[j] {
+                AT_LOWER => w.x[j] = w.lo[j],
+                AT_UPPER => w.x[j] = w.up[j],
+                AT_ZERO => w.x[j] = 0.0,
+                _ => {}
+            }
+        }
+    }
+
+    /// x_B = B^-1 (b - N x_N).
+    fn compute_xb(&mut self) {
+        let (m, n) = (self.m, self.n);
+        let (s, w) = (&*self.s, &mut *self.w);
+        w.rhs.copy_from_slice(self.b);
+        for j in 0..n {
+            let v = w.x[j];
+            if s.status[j] != BASIC && v != 0.0 {
+                let col = &self.a[j * m..(j + 1) * m];
+                for (r, aij) in w.rhs.iter_mut().zip(col) {
+                    *r -= aij * v;
+                }
+            }
+        }
+        for i in 0..m {
+            let v = w.x[n + i];
+            if s.status[n + i] != BASIC && v != 0.0 {
+                w.rhs[i] -= s.art_sign[i] * v;
+            }
+        }
+        for i in 0..m {
+            let row = &s.binv[i * m..(i + 1) * m];
+            let v: f64 = row.iter().zip(&w.rhs).map(|(p, r)| p * r).sum();
+            w.x[s.basis[i]] = v;
+        }
+    }
+
+    /// y^T = c_B^T B^-1 and d_j = c_j - y^T A_j (d = 0 on the basis).
+    fn compute_duals(&mut self) {
+        let (m, n) = (self.m, self.n);
+        let (s, w) = (&*self.s, &mut *self.w);
+        w.y.fill(0.0);
+        for i in 0..m {
+            let cb = w.cost[s.basis[i]];
+            if cb != 0.0 {
+                let row = &s.binv[i * m..(i + 1) * m];
+                for (yk, p) in w.y.iter_mut().zip(row) {
+                    *yk += cb * p;
+                }
+            }
+        }
+        for j in 0..n {
+            w.d[j] = if s.status[j] == BASIC {
+                0.0
+            } else {
+                let col = &self.a[j * m..(j + 1) * m];
+                w.cost[j] - col.iter().zip(&w.y).map(|(a, y)| a * y).sum::<f64>()
+            };
+        }
+        for i in 0..m {
+            let j = n + i;
+            w.d[j] = if s.status[j] == BASIC {
+                0.0
+            } else {
+                w.cost[j] - s.art_sign[i] * w.y[i]
+            };
+        }
+    }
+
+    /// col = B^-1 A_q.
+    fn ftran(&mut self, q: usize) {
+        let (m, n) = (self.m, self.n);
+        let (s, w) = (&*self.s, &mut *self.w);
+        if q < n {
+            let aq = &self.a[q * m..(q + 1) * m];
+            for i in 0..m {
+                let row = &s.binv[i * m..(i + 1) * m];
+                w.col[i] = row.iter().zip(aq).map(|(p, a)| p * a).sum();
+            }
+        } else {
+            let k = q - n;
+            for i in 0..m {
+                w.col[i] = s.binv[i * m + k] * s.art_sign[k];
+            }
+        }
+    }
+
+    /// Row r of B^-1 times column j.
+    #[inline]
+    fn row_dot(&self, r: usize, j: usize) -> f64 {
+        let m = self.m;
+        let rho = &self.s.binv[r * m..(r + 1) * m];
+        if j < self.n {
+            let col = &self.a[j * m..(j + 1) * m];
+            rho.iter().zip(col).map(|(p, a)| p * a).sum()
+        } else {
+            let k = j - self.n;
+            rho[k] * self.s.art_sign[k]
+        }
+    }
+
+    /// Replaces basis[r] by q using col = B^-1 A_q (eta update of B^-1).
+    fn pivot(&mut self, r: usize, q: usize) -> Result<(), LpError> {
+        let m = self.m;
+        {
+            let (s, w) = (&mut *self.s, &*self.w);
+            let piv = w.col[r];
+            let inv = 1.0 / piv;
+            for c in 0..m {
+                s.binv[r * m + c] *= inv;
+            }
+            for i in 0..m {
+                let f = w.col[i];
+                if i != r && f != 0.0 {
+                    for c in 0..m {
+                        s.binv[i * m + c] -= f * s.binv[r * m + c];
+                    }
+                }
+            }
+            s.basis[r] = q;
+            s.status[q] = BASIC;
+            s.updates += 1;
+        }
+        self.pivots += 1;
+        if self.s.updates >= REFACTOR_EVERY {
+            if !self.refactor() {
+                return Err(not_converged("basis became singular"));
+            }
+            self.compute_xb();
+        }
+        Ok(())
+    }
+
+    /// Amount by which basic variable j violates a bound (> 0), and whether it is below.
+    #[inline]
+    fn violation(&self, j: usize) -> (f64, bool) {
+        let (v, lo, up) = (self.w.x[j], self.w.lo[j], self.w.up[j]);
+        if v < lo - ptol(lo) {
+            (lo - v, true)
+        } else if v > up + ptol(up) {
+            (v - up, false)
+        } else {
+            (0.0, false)
+        }
+    }
+
+    fn primal_infeasible(&self) -> bool {
+        self.s.basis.iter().any(|&j| self.violation(j).0 > 0.0)
+    }
+
+    #[inline]
+    fn dual_infeasible_at(&self, j: usize) -> bool {
+        let (s, w) = (&*self.s, &*self.w);
+        let d = w.d[j];
+        match s.status[j] {
+            BASIC => false,
+            _ if w.lo[j] == w.up[j] => false,
+            AT_LOWER => d < -self.dtol,
+            AT_UPPER => d > self.dtol,
+            _ => d.abs() > self.dtol,
+        }
+    }
+
+    fn dual_infeasible(&self) -> bool {
+        (0..self.n + self.m).any(|j| self.dual_infeasible_at(j))
+    }
+
+    /// Moves dual-infeasible non-basic variables to the bound their reduced cost
+    /// prefers; false if some variable has no such bound.
+    fn make_dual_feasible(&mut self) -> bool {
+        let mut all = true;
+        for j in 0..self.n + self.m {
+            if !self.dual_infeasible_at(j) {
+                continue;
+            }
+            let (d, lo, up) = (self.w.d[j], self.w.lo[j], self.w.up[j]);
+            let want = if d > 0.0 { AT_LOWER } else { AT_UPPER };
+            let exists = if want == AT_LOWER {
+                lo.is_finite()
+            } else {
+                up.is_finite()
+            };
+            if exists {
+                self.s.status[j] = want;
+            } else {
+                all = false;
+            }
+        }
+        all
+    }
+
+    /// From the current basis: optimal, dual simplex, primal simplex, or (cold) two phases.
+    fn run(&mut self, cold: bool) -> Result<End, LpError> {
+        self.set_nonbasic_values();
+        self.compute_xb();
+        self.compute_duals();
+        let pinf = self.primal_infeasible();
+        let dinf = self.dual_infeasible();
+        match (pinf, dinf) {
+            (false, false) => Ok(End::Optimal),
+            (true, false) => self.dual(),
+            (false, true) => self.primal(),
+            (true, true) => {
+                if self.make_dual_feasible() {
+                    self.set_nonbasic_values();
+                    self.compute_xb();
+                    self.dual()
+                } else if cold {
+                    self.two_phase()
+                } else {
+                    Ok(End::NeedCold)
+                }
+            }
+        }
+    }
+
+    /// Scale for residuals: 1 + |b|_inf + max_i sum_j |A_ij x_j|.
+    fn residual_scale(&self) -> f64 {
+        let (m, n) = (self.m, self.n);
+        let mut worst = 0.0f64;
+        for i in 0..m {
+            let mut s = 0.0;
+            for j in 0..n {
+                s += (self.a[j * m + i] * self.w.x[j]).abs();
+            }
+            worst = worst.max(s);
+        }
+        let bmax = self.b.iter().fold(0.0f64, |acc, v| acc.max(v.abs()));
+        1.0 + bmax + worst
+    }
+
+    /// Phase 1 (minimise the sum of artificials from the artificial basis), phase 2.
+    fn two_phase(&mut self) -> Result<End, LpError> {
+        let (m, n) = (self.m, self.n);
+        {
+            let (s, w) = (&mut *self.s, &mut *self.w);
+            for j in 0..n {
+                if s.status[j] == BASIC {
+                    s.status[j] = Self::default_status(w.lo[j], w.up[j]);
+                }
+            }
+            for i in 0..m {
+                s.basis[i] = n + i;
+                s.status[n + i] = BASIC;
+            }
+        }
+        self.set_nonbasic_values();
+        // rhs = b - N x_N decides the artificials' signs so they start >= 0.
+        {
+            let (s, w) = (&mut *self.s, &mut *self.w);
+            w.rhs.copy_from_slice(self.b);
+            for j in 0..n {
+                let v = w.x[j];
+                if v != 0.0 {
+                    for i in 0..m {
+                        w.rhs[i] -= self.a[j * m + i] * v;
+                    }
+                }
+            }
+            s.binv.fill(0.0);
+            for i in 0..m {
+                let sign = if w.rhs[i] >= 0.0 { 1.0 } else { -1.0 };
+                s.art_sign[i] = sign;
+                s.binv[i * m + i] = sign;
+                w.up[n + i] = f64::INFINITY;
+                w.cost[n + i] = 1.0;
+            }
+            for j in 0..n {
+                w.cost[j] = 0.0;
+            }
+            s.updates = 0;
+        }
+        let dtol = self.dtol;
+        self.dtol = DUAL_TOL * 2.0;
+        self.compute_xb();
+        let phase1 = self.primal();
+        self.dtol = dtol;
+        let phase1 = phase1?;
+        // Restore phase-2 data before deciding anything.
+        let infeasibility: f64 = (0..m).map(|i| self.w.x[n + i].max(0.0)).sum();
+        {
+            let w = &mut *self.w;
+            w.cost[..n].copy_from_slice(self.cost_lp);
+            for i in 0..m {
+                w.up[n + i] = 0.0;
+                w.cost[n + i] = 0.0;
+            }
+        }
+        if phase1 != End::Optimal {
+            return Err(not_converged("phase 1 did not finish"));
+        }
+        let scale = self.residual_scale();
+        if infeasibility > CHECK_TOL * scale {
+            if infeasibility <= AMBIGUOUS_TOL * scale {
+                return Err(not_converged("phase 1 ended within a hair of feasibility"));
+            }
+            return Ok(End::Infeasible);
+        }
+        // Artificials left the basis at 0 or stay basic at ~0; now fixed to [0, 0].
+        self.set_nonbasic_values();
+        self.compute_xb();
+        self.primal()
+    }
+
+    /// Primal simplex from a primal feasible basis (Dantzig pricing, Harris ratio test).
+    fn primal(&mut self) -> Result<End, LpError> {
+        let (m, n) = (self.m, self.n);
+        let nt = n + m;
+        let mut degenerate = 0usize;
+        let mut bland = false;
+        loop {
+            self.tick()?;
+            self.compute_duals();
+            // Pricing: entering q and its direction (+1 increase, -1 decrease).
+            let (mut q, mut best, mut dir) = (NONE, 0.0, 0.0);
+            {
+                let (s, w) = (&*self.s, &*self.w);
+                for j in 0..nt {
+                    let st = s.status[j];
+                    if st == BASIC || w.lo[j] == w.up[j] {
+                        continue;
+                    }
+                    let dj = w.d[j];
+                    let (inf, dj_dir) = match st {
+                        AT_LOWER => (-dj, 1.0),
+                        AT_UPPER => (dj, -1.0),
+                        _ => (dj.abs(), if dj > 0.0 { -1.0 } else { 1.0 }),
+                    };
+                    if inf > self.dtol && (q == NONE || inf > best) {
+                        q = j;
+                        best = inf;
+                        dir = dj_dir;
+                        if bland {
+                            break;
+                        }
+                    }
+                }
+            }
+            if q == NONE {
+                return Ok(End::Optimal);
+            }
+            self.ftran(q);
+            // Harris pass 1: largest step with bounds relaxed by their tolerance.
+            let (s, w) = (&*self.s, &*self.w);
+            let mut tmax = f64::INFINITY;
+            for i in 0..m {
+                let c = w.col[i];
+                if c.abs() <= PIVOT_TOL {
+                    continue;
+                }
+                let g = -dir * c;
+                let jb = s.basis[i];
+                let t = if g < 0.0 {
+                    let l = w.lo[jb];
+                    (w.x[jb] - l + ptol(l)) / -g
+                } else {
+                    let u = w.up[jb];
+                    (u - w.x[jb] + ptol(u)) / g
+                };
+                if t < tmax {
+                    tmax = t;
+                }
+            }
+            // Pass 2: among steps within tmax the largest pivot (Bland: smallest index).
+            let (mut r, mut t_r, mut piv) = (NONE, f64::INFINITY, 0.0);
+            if tmax.is_finite() {
+                for i in 0..m {
+                    let c = w.col[i];
+                    if c.abs() <= PIVOT_TOL {
+                        continue;
+                    }
+                    let g = -dir * c;
+                    let jb = s.basis[i];
+                    let t = if g < 0.0 {
+                        (w.x[jb] - w.lo[jb]) / -g
+                    } else {
+                        (w.up[jb] - w.x[jb]) / g
+                    };
+                    if t <= tmax {
+                        let better = if bland {
+                            r == NONE || jb < s.basis[r]
+                        } else {
+                            c.abs() > piv
+                        };
+                        if better {
+                            r = i;
+                            t_r = t.max(0.0);
+                            piv = c.abs();
+                        }
+                    }
+                }
+            }
+            let range = w.up[q] - w.lo[q];
+            if r == NONE && !range.is_finite() {
+                return Ok(End::Unbounded);
+            }
+            if r == NONE || range <= t_r {
+                // Bound flip: q moves to its other bound, the basis stays.
+                let (s, w) = (&mut *self.s, &mut *self.w);
+                let step = dir * range;
+                for i in 0..m {
+                    w.x[s.basis[i]] -= step * w.col[i];
+                }
+                if dir > 0.0 {
+                    s.status[q] = AT_UPPER;
+                    w.x[q] = w.up[q];
+                } else {
+                    s.status[q] = AT_LOWER;
+                    w.x[q] = w.lo[q];
+                }
+                degenerate = 0;
+                continue;
+            }
+            let t = t_r;
+            {
+                let (s, w) = (&mut *self.s, &mut *self.w);
+                for i in 0..m {
+                    w.x[s.basis[i]] -= dir * t * w.col[i];
+                }
+                w.x[q] += dir * t;
+                let leaving = s.basis[r];
+                if -dir * w.col[r] < 0.0 || w.lo[leaving] == w.up[leaving] {
+                    s.status[leaving] = AT_LOWER;
+                    w.x[leaving] = w.lo[leaving];
+                } else {
+                    s.status[leaving] = AT_UPPER;
+                    w.x[leaving] = w.up[leaving];
+                }
+            }
+            self.pivot(r, q)?;
+            if t * best <= 1e-14 {
+                degenerate += 1;
+                if degenerate > DEGENERATE_LIMIT {
+                    bland = true;
+                }
+            } else {
+                degenerate = 0;
+            }
+        }
+    }
+
+    /// Dual simplex from a dual feasible basis (largest violation leaves, Harris
+    /// ratio test on the reduced costs).
+    fn dual(&mut self) -> Result<End, LpError> {
+        let (m, n) = (self.m, self.n);
+        let nt = n + m;
+        let mut degenerate = 0usize;
+        let mut bland = false;
+        let mut retries = 0;
+        loop {
+            self.tick()?;
+            // Pricing: leaving row r.
+            let (mut r, mut best) = (NONE, 0.0);
+            for i in 0..m {
+                let jb = self.s.basis[i];
+                let (viol, _) = self.violation(jb);
+                if viol > 0.0 {
+                    let better = if bland {
+                        r == NONE || jb < self.s.basis[r]
+                    } else {
+                        viol > best
+                    };
+                    if better {
+                        r = i;
+                        best = viol;
+                    }
+                }
+            }
+            if r == NONE {
+                return Ok(End::Optimal);
+            }
+            let jp = self.s.basis[r];
+            let (viol, below) = self.violation(jp);
+            // Row r of B^-1 N.
+            for j in 0..nt {
+                let st = self.s.status[j];
+                self.w.alpha_row[j] = if st == BASIC || self.w.lo[j] == self.w.up[j] {
+                    0.0
+                } else {
+                    self.row_dot(r, j)
+                };
+            }
+            let (s, w) = (&*self.s, &*self.w);
+            let dtol = self.dtol;
+            // Eligible q and its (exact, relaxed) ratios.
+            let ratio = |j: usize| -> Option<(f64, f64)> {
+                let a = w.alpha_row[j];
+                if a.abs() <= PIVOT_TOL {
+                    return None;
+                }
+                let d = w.d[j];
+                match s.status[j] {
+                    AT_LOWER if (below && a < 0.0) || (!below && a > 0.0) => {
+                        Some((d.max(0.0) / a.abs(), (d + dtol) / a.abs()))
+                    }
+                    AT_UPPER if (below && a > 0.0) || (!below && a < 0.0) => {
+                        Some(((-d).max(0.0) / a.abs(), (-d + dtol) / a.abs()))
+                    }
+                    AT_ZERO => Some((0.0, dtol / a.abs())),
+                    _ => None,
+                }
+            };
+            let mut tmax = f64::INFINITY;
+            for j in 0..nt {
+                if let Some((_, relaxed)) = ratio(j)
+                    && relaxed < tmax
+                {
+                    tmax = relaxed;
+                }
+            }
+            if !tmax.is_finite() {
+                let bound = if below { w.lo[jp] } else { w.up[jp] };
+                if viol <= AMBIGUOUS_TOL * (1.0 + bound.abs()) {
+                    return Err(not_converged("infeasibility within a hair of feasibility"));
+                }
+                return Ok(End::Infeasible);
+            }
+            let (mut q, mut piv, mut theta) = (NONE, 0.0, 0.0);
+            for j in 0..nt {
+                if let Some((exact, _)) = ratio(j)
+                    && exact <= tmax
+                {
+                    let a = w.alpha_row[j].abs();
+                    let better = if bland { q == NONE } else { a > piv };
+                    if better {
+                        q = j;
+                        piv = a;
+                        theta = exact;
+                    }
+                }
+            }
+            if q == NONE {
+                return Err(not_converged("dual ratio test found no pivot"));
+            }
+            let alpha_q = w.alpha_row[q];
+            self.ftran(q);
+            let c_r = self.w.col[r];
+            if (c_r - alpha_q).abs() > 1e-7 * (1.0 + c_r.abs()) || c_r.abs() <= PIVOT_TOL {
+                retries += 1;
+                if retries > 3 || !self.refactor() {
+                    return Err(not_converged("unstable pivot in the dual simplex"));
+                }
+                self.compute_xb();
+                self.compute_duals();
+                continue;
+            }
+            {
+                let (s, w) = (&mut *self.s, &mut *self.w);
+                let target = if below { w.lo[jp] } else { w.up[jp] };
+                let t = (w.x[jp] - target) / c_r;
+                for i in 0..m {
+                    w.x[s.basis[i]] -= w.col[i] * t;
+                }
+                w.x[q] += t;
+                w.x[jp] = target;
+                s.status[jp] = if below || w.lo[jp] == w.up[jp] {
+                    AT_LOWER
+                } else {
+                    AT_UPPER
+                };
+            }
+            self.pivot(r, q)?;
+            self.compute_duals();
+            if theta <= 1e-14 {
+                degenerate += 1;
+                if degenerate > DEGENERATE_LIMIT {
+                    bland = true;
+                }
+            } else {
+                degenerate = 0;
+            }
+        }
+    }
+
+    /// Checks A x = b and the bounds in the original data (refactoring once if they
+    /// fail), writes x and returns cost^T x.
+    fn certify(&mut self, x_out: &mut [f64]) -> Result<f64, LpError> {
+        let (m, n) = (self.m, self.n);
+        for attempt in 0..2 {
+            let w = &*self.w;
+            let mut ok = w.x[..n].iter().all(|v| v.is_finite());
+            for j in 0..n {
+                let (v, lo, up) = (w.x[j], w.lo[j], w.up[j]);
+                if v < lo - CHECK_TOL * (1.0 + lo.abs()) || v > up + CHECK_TOL * (1.0 + up.abs()) {
+                    ok = false;
+                }
+            }
+            if ok {
+                let mut worst_r = 0.0f64;
+                let mut worst_s = 0.0f64;
+                for i in 0..m {
+                    let (mut r, mut sc) = (-self.b[i], 0.0);
+                    for j in 0..n {
+                        let t = self.a[j * m + i] * w.x[j];
+                        r += t;
+                        sc += t.abs();
+                    }
+                    worst_r = worst_r.max(r.abs());
+                    worst_s = worst_s.max(sc);
+                }
+                let bmax = self.b.iter().fold(0.0f64, |acc, v| acc.max(v.abs()));
+                ok = worst_r <= CHECK_TOL * (1.0 + bmax + worst_s);
+            }
+            if ok {
+                x_out.copy_from_slice(&w.x[..n]);
+                return Ok(self
+                    .cost_lp
+                    .iter()
+                    .zip(x_out.iter())
+                    .map(|(c, x)| c * x)
+                    .sum());
+            }
+            if attempt == 0 {
+                if !self.refactor() {
+                    break;
+                }
+                self.compute_xb();
+            }
+        }
+        Err(not_converged("solution failed the residual check"))
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use nalgebra::DMatrix;
+
+    fn solve(s: &mut Simplex, lp: &BoxLp<'_>) -> (LpStatus, Vec<f64>) {
+        let mut x = vec![0.0; lp.cost.len()];
+        let st = s.solve(0, lp, &mut x).unwrap();
+        (st, x)
+    }
+
+    fn objective(st: LpStatus) -> f64 {
+        match st {
+            LpStatus::Optimal { objective } => objective,
+            other => panic!("{other:?}"),
+        }
+    }
+
+    /// min -x0 - x1 s.t. x0 + 2 x1 = b, 0 <= x <= 1: objective -1.5, -1, -2 (b = 2, 1, 3),
+    /// infeasible at b = 4; warm starts across b.
+    #[test]
+    fn small_lp_warm_over_b() {
+        let a = DMatrix::from_row_slice(1, 2, &[1.0, 2.0]);
+        let mut s = Simplex::new();
+        for (b, want) in [(2.0, -1.5), (1.0, -1.0), (3.0, -2.0), (0.0, 0.0)] {
+            let lp = BoxLp {
+                a: &a,
+                b: &[b],
+                cost: &[-1.0, -1.0],
+                lower: &[0.0; 2],
+                upper: &[1.0; 2],
+            };
+            let (st, x) = solve(&mut s, &lp);
+            assert!((objective(st) - want).abs() < 1e-12, "b={b}: {st:?}");
+            assert!(lp.violation(&x) < 1e-12);
+        }
+        let lp = BoxLp {
+            a: &a,
+            b: &[4.0],
+            cost: &[-1.0, -1.0],
+            lower: &[0.0; 2],
+            upper: &[1.0; 2],
+        };
+        assert_eq!(solve(&mut s, &lp).0, LpStatus::Infeasible);
+    }
+
+    /// min -x1 s.t. x0 - x1 = 0, x0 >= 0 free above: unbounded.
+    #[test]
+    fn unbounded_ray() {
+        let a = DMatrix::from_row_slice(1, 2, &[1.0, -1.0]);
+        let lp = BoxLp {
+            a: &a,
+            b: &[0.0],
+            cost: &[0.0, -1.0],
+            lower: &[0.0; 2],
+            upper: &[f64::INFINITY; 2],
+        };
+        assert_eq!(solve(&mut Simplex::new(), &lp).0, LpStatus::Unbounded);
+    }
+
+    /// Fixed variables, floors and free variables:
+    /// min x0 + x1 + x2 s.t. x0 + x1 - x2 = 1, x0 = 0.25 fixed, x1 in [0.5, 2], x2 free
+    /// (costed, so bounded by x2 = x0 + x1 - 1 >= -0.25): optimum x = (0.25, 0.5, -0.25).
+    #[test]
+    fn fixed_floor_and_free() {
+        let a = DMatrix::from_row_slice(1, 3, &[1.0, 1.0, -1.0]);
+        let lp = BoxLp {
+            a: &a,
+            b: &[1.0],
+            cost: &[1.0, 1.0, 1.0],
+            lower: &[0.25, 0.5, f64::NEG_INFINITY],
+            upper: &[0.25, 2.0, f64::INFINITY],
+        };
+        let (st, x) = solve(&mut Simplex::new(), &lp);
+        assert!((objective(st) - 0.5).abs() < 1e-12, "{st:?} {x:?}");
+        assert!((x[2] + 0.25).abs() < 1e-12);
+    }
+
+    #[test]
+    fn bad_input_is_an_error_or_infeasible() {
+        let a = DMatrix::from_row_slice(1, 2, &[1.0, f64::NAN]);
+        let lp = BoxLp {
+            a: &a,
+            b: &[1.0],
+            cost: &[1.0, 1.0],
+            lower: &[0.0; 2],
+            upper: &[1.0; 2],
+        };
+        let mut x = [0.0; 2];
+        assert!(Simplex::new().solve(0, &lp, &mut x).is_err());
+        let a = DMatrix::from_row_slice(1, 2, &[1.0, 1.0]);
+        let lp = BoxLp {
+            a: &a,
+            b: &[1.0],
+            cost: &[1.0, 1.0],
+            lower: &[0.0, 2.0],
+            upper: &[1.0, 1.0],
+        };
+        assert_eq!(
+            Simplex::new().solve(0, &lp, &mut x),
+            Ok(LpStatus::Infeasible)
+        );
+        assert!(Simplex::new().solve(0, &lp, &mut [0.0; 3]).is_err());
+    }
+}
