@@ -164,6 +164,94 @@ pub fn plane_basis(normal: &Vector3<f64>) -> (Vector3<f64>, Vector3<f64>) {
     (u, v)
 }
 
+/// A spatially coherent visiting order of `dirs`: consecutive entries are neighbours on
+/// the sphere, so a warm-started LP sweep in this order needs few pivots.
+///
+/// Each direction d goes to the cube face of its largest |component| (faces visited
+/// +x, +y, +z, -x, -y, -z, so consecutive faces share an edge); the other two
+/// components divided by the major one, (u, v) in [-1, 1]^2, are mapped equi-angularly
+/// u' = (4/pi) atan(u), which makes cells nearly equal in area, and then to a
+/// 2^k x 2^k grid with 4^k >= 4 N / 6. Directions are sorted by
+/// (face, Hilbert index of the cell, original index): deterministic, and within a face
+/// the Hilbert curve keeps consecutive cells adjacent. Returns a permutation of 0..N.
+pub fn coherent_order(dirs: &Directions) -> Vec<usize> {
+    let n = dirs.len();
+    let mut level = 1u32;
+    while level < 20 && (1u64 << (2 * level)) * 6 < 4 * n as u64 {
+        level += 1;
+    }
+    let side = 1u64 << level;
+    let key = |d: &Vector3<f64>| -> u64 {
+        let (ax, ay, az) = (d.x.abs(), d.y.abs(), d.z.abs());
+        // (face rank in the visiting order, major component, u, v)
+        let (face, major, u, v) = if ax >= ay && ax >= az {
+            (if d.x >= 0.0 { 0 } else { 3 }, d.x, d.y, d.z)
+        } else if ay >= az {
+            (if d.y >= 0.0 { 1 } else { 4 }, d.y, d.z, d.x)
+        } else {
+            (if d.z >= 0.0 { 2 } else { 5 }, d.z, d.x, d.y)
+        };
+        let cell = |t: f64| -> u64 {
+            let t = if major != 0.0 { t / major.abs() } else { 0.0 };
+            let e = (t.clamp(-1.0, 1.0).atan() * 4.0 / std::f64::consts::PI + 1.0) * 0.5;
+            let c = (e * side as f64).floor();
+            if c.is_nan() {
+                0
+            } else {
+                (c.max(0.0) as u64).min(side - 1)
+            }
+        };
+        face * side * side + hilbert_index(side, cell(u), cell(v))
+    };
+    let mut keyed: Vec<(u64, usize)> = dirs
+        .0
+        .iter()
+        .enumerate()
+        .map(|(i, d)| (key(d), i))
+        .collect();
+    keyed.sort_unstable();
+    keyed.into_iter().map(|(_, i)| i).collect()
+}
+
+/// Splits a visiting order into `k` contiguous chunks of near-equal length (sizes
+/// differ by at most one; fewer chunks if the order is shorter than `k`; none if it is
+/// empty). Each chunk stays spatially coherent, so each can be a parallel worker's path.
+pub fn coherent_chunks(order: &[usize], k: usize) -> Vec<&[usize]> {
+    let k = k.clamp(1, order.len().max(1));
+    let (base, extra) = (order.len() / k, order.len() % k);
+    let mut out = Vec::with_capacity(k);
+    let mut start = 0;
+    for c in 0..k {
+        let len = base + usize::from(c < extra);
+        if len > 0 {
+            out.push(&order[start..start + len]);
+        }
+        start += len;
+    }
+    out
+}
+
+/// Position of cell (x, y) along the Hilbert curve filling a side x side grid
+/// (side a power of two), the classic bit-by-bit rotation algorithm.
+fn hilbert_index(side: u64, mut x: u64, mut y: u64) -> u64 {
+    let mut d = 0;
+    let mut s = side / 2;
+    while s > 0 {
+        let rx = u64::from(x & s > 0);
+        let ry = u64::from(y & s > 0);
+        d += s * s * ((3 * rx) ^ ry);
+        if ry == 0 {
+            if rx == 1 {
+                x = side - 1 - x;
+                y = side - 1 - y;
+            }
+            std::mem::swap(&mut x, &mut y);
+        }
+        s /= 2;
+    }
+    d
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -205,5 +293,46 @@ mod tests {
         assert_eq!(paths, ["/directions/points/1", "/directions/points/2"]);
         let err = Directions::from_value(&json!({"fibonacci": -5}), "/directions").unwrap_err();
         assert_eq!(err.0[0].path, "/directions/fibonacci");
+    }
+    fn mean_step(d: &Directions, order: &[usize]) -> f64 {
+        let steps: f64 = order
+            .windows(2)
+            .map(|w| d.0[w[0]].dot(&d.0[w[1]]).clamp(-1.0, 1.0).acos())
+            .sum();
+        steps / (order.len() - 1) as f64
+    }
+
+    #[test]
+    fn coherent_order_takes_short_steps() {
+        for n in [500, 10_000] {
+            let d = Directions::fibonacci(n);
+            let order = coherent_order(&d);
+            let mut sorted = order.clone();
+            sorted.sort_unstable();
+            assert_eq!(sorted, (0..n).collect::<Vec<_>>(), "a permutation");
+            let golden: Vec<usize> = (0..n).collect();
+            let (coh, gold) = (mean_step(&d, &order), mean_step(&d, &golden));
+            // Mean spacing of N equal-area points is about sqrt(4 pi / N).
+            let spacing = (4.0 * std::f64::consts::PI / n as f64).sqrt();
+            println!(
+                "N={n}: coherent {coh:.4} rad, golden-angle {gold:.4} rad, spacing {spacing:.4}"
+            );
+            assert!(
+                coh < 2.0 * spacing,
+                "coherent step {coh} vs spacing {spacing}"
+            );
+            assert!(coh < gold / 5.0);
+            assert_eq!(order, coherent_order(&d), "deterministic");
+        }
+    }
+
+    #[test]
+    fn chunks_are_contiguous_and_balanced() {
+        let order: Vec<usize> = (0..10).collect();
+        let c = coherent_chunks(&order, 3);
+        assert_eq!(c, vec![&order[0..4], &order[4..7], &order[7..10]]);
+        assert_eq!(coherent_chunks(&order, 20).len(), 10);
+        assert!(coherent_chunks(&[], 4).is_empty());
+        assert_eq!(coherent_chunks(&order, 0), vec![&order[..]]);
     }
 }
