@@ -128,13 +128,26 @@ struct Work {
     bmat: Vec<f64>,
 }
 
+/// A copy of a constraint matrix (column-major) and its generation number.
+#[derive(Debug, Default)]
+struct CachedA {
+    a: Vec<f64>,
+    m: usize,
+    n: usize,
+    generation: u64,
+}
+
 /// The dense bounded-variable revised simplex (see the module docs).
 #[derive(Debug, Default)]
 pub struct Simplex {
     m: usize,
     n: usize,
-    /// Copy of the last A seen (column-major), and its generation number.
-    a: Vec<f64>,
+    /// The last two distinct A matrices seen (a sweep alternates between the
+    /// max-force matrix and the bound LPs' fixed one), each with a generation number;
+    /// a slot's B^-1 is reused only if it was built for the same generation.
+    a_cache: [CachedA; 2],
+    /// Index into `a_cache` of the most recently used entry.
+    a_recent: usize,
     a_generation: u64,
     slots: Vec<SlotState>,
     scratch: SlotState,
@@ -169,8 +182,6 @@ impl Simplex {
         }
         self.m = m;
         self.n = n;
-        self.a.clear();
-        self.a_generation += 1;
         let nt = n + m;
         let w = &mut self.w;
         for v in [
@@ -190,9 +201,30 @@ impl Simplex {
         }
         w.bmat.clear();
         w.bmat.resize(m * m, 0.0);
-        for s in &mut self.slots {
-            s.valid = false;
+    }
+
+    /// The generation of `a` (m x n, column-major), caching a copy if it is new.
+    fn generation_of(&mut self, a: &[f64], m: usize, n: usize) -> Result<u64, LpError> {
+        for k in [self.a_recent, 1 - self.a_recent] {
+            let e = &self.a_cache[k];
+            if e.generation != 0 && e.m == m && e.n == n && e.a.as_slice() == a {
+                self.a_recent = k;
+                return Ok(e.generation);
+            }
         }
+        if a.iter().any(|v| !v.is_finite()) {
+            return Err(LpError::NotConverged(
+                "A contains a non-finite value".into(),
+            ));
+        }
+        let k = 1 - self.a_recent;
+        self.a_generation += 1;
+        let e = &mut self.a_cache[k];
+        e.a.clear();
+        e.a.extend_from_slice(a);
+        (e.m, e.n, e.generation) = (m, n, self.a_generation);
+        self.a_recent = k;
+        Ok(self.a_generation)
     }
 
     fn solve_inner(
@@ -225,16 +257,7 @@ impl Simplex {
         }
         self.set_shape(m, n);
         let a = lp.a.as_slice();
-        if self.a.as_slice() != a {
-            if a.iter().any(|v| !v.is_finite()) {
-                return Err(LpError::NotConverged(
-                    "A contains a non-finite value".into(),
-                ));
-            }
-            self.a.clear();
-            self.a.extend_from_slice(a);
-            self.a_generation += 1;
-        }
+        let generation = self.generation_of(a, m, n)?;
         let w = &mut self.w;
         w.lo[..n].copy_from_slice(lp.lower);
         w.up[..n].copy_from_slice(lp.upper);
@@ -269,7 +292,6 @@ impl Simplex {
             pivots: 0,
             refactors: 0,
         };
-        let generation = self.a_generation;
         let result = core.run_all(generation, x_out);
         let (pivots, refactors) = (core.pivots, core.refactors);
         self.stats.solves += 1;
@@ -1025,6 +1047,8 @@ impl Core<'_> {
                 }
                 return Ok(End::Infeasible);
             }
+            // Reduced costs that drifted past -dtol would make tmax negative.
+            let tmax = tmax.max(0.0);
             let (mut q, mut piv, mut theta) = (NONE, 0.0, 0.0);
             for j in 0..nt {
                 if let Some((exact, _)) = ratio(j)
