@@ -1,0 +1,310 @@
+//! LP benchmarks on cat birdy (run briefly: `cargo bench --bench lp`):
+//! (a) per-LP time of clarabel, simplex cold and simplex warm (coherent and
+//!     golden-angle order) on the activation-bound LPs;
+//! (b) the full sweep, 10,000 Fibonacci directions x 6 alphas x 31 muscles x {min, max}
+//!     plus the max-force LP per direction, parallel over coherent chunks;
+//! (c) a 100,000-direction max-force map.
+
+use std::path::PathBuf;
+use std::time::Instant;
+
+use musclefeas::lp::clarabel::Clarabel;
+use musclefeas::lp::simplex::Simplex;
+use musclefeas::lp::{BoxLp, LpSolver, LpStatus};
+use musclefeas::model::LimbModel;
+use musclefeas::sphere::{Directions, coherent_chunks, coherent_order};
+use nalgebra::{DMatrix, DVector};
+use rayon::prelude::*;
+
+const ALPHAS: [f64; 6] = [0.5, 0.6, 0.7, 0.8, 0.9, 1.0];
+
+fn model() -> LimbModel {
+    let dir = std::env::var_os("MUSCLEFEAS_MODELS")
+        .map(PathBuf::from)
+        .unwrap_or_else(|| PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../shared/models"));
+    let bytes = std::fs::read(dir.join("cat-birdy.json")).expect("cat-birdy.json");
+    LimbModel::from_json_bytes(&bytes).expect("valid model")
+}
+
+/// Everything one worker needs, allocated once.
+struct Worker {
+    a: DMatrix<f64>,
+    mf: DMatrix<f64>,
+    mf_cost: Vec<f64>,
+    mf_lower: Vec<f64>,
+    mf_upper: Vec<f64>,
+    zero: Vec<f64>,
+    /// costs[2 j + sense]: +e_j (min) or -e_j (max).
+    costs: Vec<Vec<f64>>,
+    lower: Vec<f64>,
+    upper: Vec<f64>,
+    b: Vec<f64>,
+    x: Vec<f64>,
+    tau: Vec<DVector<f64>>,
+    solver: Simplex,
+}
+
+impl Worker {
+    fn new(model: &LimbModel, dirs: &Directions) -> Self {
+        let a = model.torque_matrix();
+        let (m, n) = a.shape();
+        let mut mf = DMatrix::zeros(m, n + 1);
+        mf.columns_mut(0, n).copy_from(&a);
+        let mut mf_cost = vec![0.0; n + 1];
+        mf_cost[n] = -1.0;
+        let mut mf_upper = vec![1.0; n + 1];
+        mf_upper[n] = f64::INFINITY;
+        let costs = (0..2 * n)
+            .map(|k| {
+                let mut c = vec![0.0; n];
+                c[k / 2] = if k % 2 == 0 { 1.0 } else { -1.0 };
+                c
+            })
+            .collect();
+        Worker {
+            a,
+            mf,
+            mf_cost,
+            mf_lower: vec![0.0; n + 1],
+            mf_upper,
+            zero: vec![0.0; m],
+            costs,
+            lower: vec![0.0; n],
+            upper: vec![1.0; n],
+            b: vec![0.0; m],
+            x: vec![0.0; n + 1],
+            tau: dirs
+                .0
+                .iter()
+                .map(|d| model.torque_for_force(d).expect("jacobian"))
+                .collect(),
+            solver: Simplex::new(),
+        }
+    }
+
+    fn max_force(&mut self, s: &mut impl LpSolver, slot: usize, k: usize) -> f64 {
+        let n = self.a.ncols();
+        for i in 0..self.a.nrows() {
+            self.mf[(i, n)] = -self.tau[k][i];
+        }
+        let lp = BoxLp {
+            a: &self.mf,
+            b: &self.zero,
+            cost: &self.mf_cost,
+            lower: &self.mf_lower,
+            upper: &self.mf_upper,
+        };
+        match s.solve(slot, &lp, &mut self.x) {
+            Ok(LpStatus::Optimal { objective }) => -objective,
+            other => panic!("max force: {other:?}"),
+        }
+    }
+
+    /// Bound LP `kind` = 2 j + sense at right-hand side rhs tau_k; returns a_j.
+    fn bound(
+        &mut self,
+        s: &mut impl LpSolver,
+        slot: usize,
+        kind: usize,
+        rhs: f64,
+        k: usize,
+    ) -> f64 {
+        let n = self.a.ncols();
+        for (b, t) in self.b.iter_mut().zip(self.tau[k].iter()) {
+            *b = rhs * t;
+        }
+        let lp = BoxLp {
+            a: &self.a,
+            b: &self.b,
+            cost: &self.costs[kind],
+            lower: &self.lower,
+            upper: &self.upper,
+        };
+        match s.solve(slot, &lp, &mut self.x[..n]) {
+            Ok(LpStatus::Optimal { .. }) => self.x[kind / 2],
+            // Not certified (clarabel: AlmostSolved): counted by the solver, NaN here.
+            _ => f64::NAN,
+        }
+    }
+
+    /// All 1 + 6 * 2n LPs of direction k with the worker's own simplex; writes the
+    /// bounds to out (alpha-major, then muscle, then min/max).
+    fn direction(&mut self, k: usize, out: &mut [f64]) -> f64 {
+        let mut s = std::mem::take(&mut self.solver);
+        let c = self.max_force(&mut s, 0, k);
+        let kinds = self.costs.len();
+        for (ai, &alpha) in ALPHAS.iter().enumerate() {
+            let rhs = if alpha >= 1.0 { 1.0 - 1e-9 } else { alpha } * c;
+            for kind in 0..kinds {
+                out[ai * kinds + kind] = self.bound(&mut s, 1 + ai * kinds + kind, kind, rhs, k);
+            }
+        }
+        self.solver = s;
+        c
+    }
+}
+
+fn per_lp(model: &LimbModel) {
+    let dirs = Directions::fibonacci(10_000);
+    let order = coherent_order(&dirs);
+    let mut w = Worker::new(model, &dirs);
+    let kinds = w.costs.len();
+    let c: Vec<f64> = (0..dirs.len())
+        .map(|k| {
+            let mut s = std::mem::take(&mut w.solver);
+            let c = w.max_force(&mut s, 0, k);
+            w.solver = s;
+            c
+        })
+        .collect();
+
+    // Clarabel on the bound LPs of 20 directions (all alphas, all muscles).
+    let mut cl = Clarabel::new();
+    let t = Instant::now();
+    let mut count = 0;
+    for &k in order.iter().step_by(500) {
+        for (ai, &alpha) in ALPHAS.iter().enumerate() {
+            let rhs = if alpha >= 1.0 { 1.0 - 1e-9 } else { alpha } * c[k];
+            for kind in 0..kinds {
+                let _ = w.bound(&mut cl, 1 + ai * kinds + kind, kind, rhs, k);
+                count += 1;
+            }
+        }
+    }
+    let clarabel_us = t.elapsed().as_secs_f64() * 1e6 / count as f64;
+
+    // Simplex cold (slot usize::MAX never keeps state) on 200 directions.
+    let mut sx = Simplex::new();
+    let t = Instant::now();
+    let mut count = 0;
+    for &k in order.iter().step_by(50) {
+        for &alpha in &ALPHAS {
+            let rhs = if alpha >= 1.0 { 1.0 - 1e-9 } else { alpha } * c[k];
+            for kind in 0..kinds {
+                let _ = w.bound(&mut sx, usize::MAX, kind, rhs, k);
+                count += 1;
+            }
+        }
+    }
+    let cold_us = t.elapsed().as_secs_f64() * 1e6 / count as f64;
+
+    // Simplex warm, every slot kept, in coherent and in golden-angle order.
+    let mut warm = |visit: &[usize]| {
+        let mut sx = Simplex::new();
+        let t = Instant::now();
+        let mut count = 0;
+        for &k in visit {
+            for (ai, &alpha) in ALPHAS.iter().enumerate() {
+                let rhs = if alpha >= 1.0 { 1.0 - 1e-9 } else { alpha } * c[k];
+                for kind in 0..kinds {
+                    let _ = w.bound(&mut sx, 1 + ai * kinds + kind, kind, rhs, k);
+                    count += 1;
+                }
+            }
+        }
+        let us = t.elapsed().as_secs_f64() * 1e6 / count as f64;
+        let st = sx.stats();
+        (
+            us,
+            st.pivots as f64 / st.solves as f64,
+            st.no_pivot as f64 / st.solves as f64,
+        )
+    };
+    let (coherent_us, coherent_piv, coherent_none) = warm(&order);
+    let golden: Vec<usize> = (0..2000).collect();
+    let (golden_us, golden_piv, golden_none) = warm(&golden);
+    println!("(a) per bound LP on cat birdy, one thread:");
+    println!("    clarabel                 {clarabel_us:9.3} us");
+    println!("    simplex cold             {cold_us:9.3} us");
+    println!(
+        "    simplex warm, coherent   {coherent_us:9.3} us  ({coherent_piv:.3} pivots/LP, \
+         {:.1}% no pivot; 10,000 directions)",
+        100.0 * coherent_none
+    );
+    println!(
+        "    simplex warm, golden     {golden_us:9.3} us  ({golden_piv:.3} pivots/LP, \
+         {:.1}% no pivot; first 2,000 lattice points)",
+        100.0 * golden_none
+    );
+    println!(
+        "    speed-up warm coherent vs clarabel: {:.0}x",
+        clarabel_us / coherent_us
+    );
+}
+
+/// (b) the full sweep, parallel over coherent chunks.
+fn full_sweep(model: &LimbModel) {
+    let dirs = Directions::fibonacci(10_000);
+    let n = model.n_muscles();
+    let per_dir = ALPHAS.len() * 2 * n;
+    let order = coherent_order(&dirs);
+    let threads = rayon::current_num_threads();
+    let chunks = coherent_chunks(&order, threads);
+    let mut workers: Vec<(Worker, Vec<f64>)> = chunks
+        .iter()
+        .map(|ch| (Worker::new(model, &dirs), vec![0.0; ch.len() * per_dir]))
+        .collect();
+    let t = Instant::now();
+    workers
+        .par_iter_mut()
+        .zip(chunks.par_iter())
+        .for_each(|((w, out), ch)| {
+            for (p, &k) in ch.iter().enumerate() {
+                w.direction(k, &mut out[p * per_dir..(p + 1) * per_dir]);
+            }
+        });
+    let secs = t.elapsed().as_secs_f64();
+    let lps = dirs.len() * (per_dir + 1);
+    let pivots: u64 = workers.iter().map(|(w, _)| w.solver.stats().pivots).sum();
+    let fails: u64 = workers.iter().map(|(w, _)| w.solver.stats().failures).sum();
+    println!(
+        "(b) full sweep: {} directions x {} LPs = {lps} LPs in {secs:.3} s on {threads} threads \
+         ({:.3} us/LP/thread, {:.3} pivots/LP, {fails} failures)",
+        dirs.len(),
+        per_dir + 1,
+        secs * 1e6 * threads as f64 / lps as f64,
+        pivots as f64 / lps as f64
+    );
+}
+
+/// (c) max force only, 100,000 directions.
+fn max_force_map(model: &LimbModel) {
+    let dirs = Directions::fibonacci(100_000);
+    let order = coherent_order(&dirs);
+    let threads = rayon::current_num_threads();
+    let chunks = coherent_chunks(&order, threads);
+    let mut workers: Vec<Worker> = chunks.iter().map(|_| Worker::new(model, &dirs)).collect();
+    let t = Instant::now();
+    let sums: Vec<f64> = workers
+        .par_iter_mut()
+        .zip(chunks.par_iter())
+        .map(|(w, ch)| {
+            let mut s = std::mem::take(&mut w.solver);
+            let total = ch.iter().map(|&k| w.max_force(&mut s, 0, k)).sum::<f64>();
+            w.solver = s;
+            total
+        })
+        .collect();
+    let secs = t.elapsed().as_secs_f64();
+    let st: Vec<_> = workers.iter().map(|w| w.solver.stats()).collect();
+    let cold: u64 = st.iter().map(|s| s.cold_starts).sum();
+    let pivots: u64 = st.iter().map(|s| s.pivots).sum();
+    println!(
+        "(c) max-force map: {} directions in {secs:.3} s on {threads} threads \
+         ({:.2} us/LP/thread, {:.2} pivots/LP, {cold} cold starts; mean force {:.2} N)",
+        dirs.len(),
+        secs * 1e6 * threads as f64 / dirs.len() as f64,
+        pivots as f64 / dirs.len() as f64,
+        sums.iter().sum::<f64>() / dirs.len() as f64
+    );
+}
+
+fn main() {
+    if std::env::args().any(|a| a == "--list") {
+        return;
+    }
+    let model = model();
+    per_lp(&model);
+    full_sweep(&model);
+    max_force_map(&model);
+}
