@@ -99,6 +99,28 @@ struct SlotState {
     status: Vec<u8>,
     art_sign: Vec<f64>,
     binv: Vec<f64>,
+    /// Set after a certified optimum: the LP data (cost, bounds) it was solved with
+    /// and, for its final basis, nx = N x_N and nabs_i = sum_j |A_ij x_j| over the
+    /// non-basic columns. A later LP in this slot with the same A, cost and bounds
+    /// needs only x_B = B^-1 (b - nx) (see `Simplex::fast_path`).
+    cache_ok: bool,
+    c_cost: Vec<f64>,
+    c_lo: Vec<f64>,
+    c_up: Vec<f64>,
+    nx: Vec<f64>,
+    nabs: Vec<f64>,
+    /// x with basic entries 0 (non-basic ones at their bounds), and c_N^T x_N.
+    x_nb: Vec<f64>,
+    obj_nb: f64,
+}
+
+/// Bitwise equality of two slices (no early exit, so it vectorises).
+fn same_bits(a: &[f64], b: &[f64]) -> bool {
+    a.len() == b.len()
+        && a.iter()
+            .zip(b)
+            .fold(0u64, |acc, (x, y)| acc | (x.to_bits() ^ y.to_bits()))
+            == 0
 }
 
 impl SlotState {
@@ -108,7 +130,10 @@ impl SlotState {
             self.status.resize(n + m, AT_LOWER);
             self.art_sign.resize(m, 1.0);
             self.binv.resize(m * m, 0.0);
+            self.nx.resize(m, 0.0);
+            self.nabs.resize(m, 0.0);
             self.valid = false;
+            self.cache_ok = false;
         }
     }
 }
@@ -207,7 +232,7 @@ impl Simplex {
     fn generation_of(&mut self, a: &[f64], m: usize, n: usize) -> Result<u64, LpError> {
         for k in [self.a_recent, 1 - self.a_recent] {
             let e = &self.a_cache[k];
-            if e.generation != 0 && e.m == m && e.n == n && e.a.as_slice() == a {
+            if e.generation != 0 && e.m == m && e.n == n && same_bits(&e.a, a) {
                 self.a_recent = k;
                 return Ok(e.generation);
             }
@@ -241,33 +266,45 @@ impl Simplex {
                 x_out.len()
             )));
         }
-        if lp.b.iter().chain(lp.cost).any(|v| !v.is_finite())
-            || lp.lower.iter().chain(lp.upper).any(|v| v.is_nan())
+        self.set_shape(m, n);
+        let a = lp.a.as_slice();
+        let generation = self.generation_of(a, m, n)?;
+        if slot < MAX_SLOTS
+            && slot < self.slots.len()
+            && self.slots[slot].cache_ok
+            && let Some(st) = self.fast_path(slot, generation, lp, x_out)
         {
+            self.stats.solves += 1;
+            self.stats.no_pivot += 1;
+            return Ok(st);
+        }
+        // One pass: copy bounds and costs, check them (NaN, infinite cost, empty box).
+        let w = &mut self.w;
+        let (mut bad, mut empty, mut cmax) = (false, false, 0.0f64);
+        for j in 0..n {
+            let (lo, up, c) = (lp.lower[j], lp.upper[j], lp.cost[j]);
+            bad |= lo.is_nan() || up.is_nan() || !c.is_finite();
+            empty |= lo > up || lo == f64::INFINITY || up == -f64::INFINITY;
+            cmax = cmax.max(c.abs());
+            w.lo[j] = lo;
+            w.up[j] = up;
+            w.cost[j] = c;
+        }
+        bad |= lp.b.iter().any(|v| !v.is_finite());
+        if bad {
             return Err(LpError::NotConverged(
                 "b, cost or bounds contain NaN or an infinite value".into(),
             ));
         }
-        if (0..n).any(|j| {
-            lp.lower[j] > lp.upper[j]
-                || lp.lower[j] == f64::INFINITY
-                || lp.upper[j] == -f64::INFINITY
-        }) {
+        if empty {
             return Ok(LpStatus::Infeasible);
         }
-        self.set_shape(m, n);
-        let a = lp.a.as_slice();
-        let generation = self.generation_of(a, m, n)?;
-        let w = &mut self.w;
-        w.lo[..n].copy_from_slice(lp.lower);
-        w.up[..n].copy_from_slice(lp.upper);
-        w.cost[..n].copy_from_slice(lp.cost);
         for i in n..n + m {
             w.lo[i] = 0.0;
             w.up[i] = 0.0;
             w.cost[i] = 0.0;
         }
-        let cmax = lp.cost.iter().fold(0.0f64, |acc, c| acc.max(c.abs()));
+        let w = &mut self.w;
         let s = if slot < MAX_SLOTS {
             if self.slots.len() <= slot {
                 self.slots.resize_with(slot + 1, SlotState::default);
@@ -291,6 +328,7 @@ impl Simplex {
             max_iters: 50 * (n + m) + 500,
             pivots: 0,
             refactors: 0,
+            rhs_fresh: false,
         };
         let result = core.run_all(generation, x_out);
         let (pivots, refactors) = (core.pivots, core.refactors);
@@ -299,6 +337,14 @@ impl Simplex {
         self.stats.refactors += refactors;
         if pivots == 0 {
             self.stats.no_pivot += 1;
+        }
+        let optimal = matches!(result, Ok((LpStatus::Optimal { .. }, _)));
+        if slot < MAX_SLOTS {
+            let s = &mut self.slots[slot];
+            s.cache_ok = optimal;
+            if optimal {
+                store_cache(s, lp, &self.w.x);
+            }
         }
         match &result {
             Ok((_, was_cold)) => {
@@ -314,6 +360,146 @@ impl Simplex {
             }
         }
         result.map(|(st, _)| st)
+    }
+}
+
+impl Simplex {
+    /// A re-solve in `slot` with the same A (generation), cost and bounds as the
+    /// slot's last certified optimum: the basis is still dual feasible, so if
+    /// x_B = B^-1 (b - nx) is within its bounds it is optimal. It is certified like
+    /// every result (|A x - b| with A x = B x_B + nx, and the bounds of x_B) and written
+    /// to x_out. None means the full path must run (x_B infeasible, check failed,
+    /// data changed); nothing is modified then.
+    fn fast_path(
+        &mut self,
+        slot: usize,
+        generation: u64,
+        lp: &BoxLp<'_>,
+        x_out: &mut [f64],
+    ) -> Option<LpStatus> {
+        // With m a compile-time constant the small loops unroll (m = 7: the cats).
+        match self.m {
+            7 => self.fast_path_m(7, slot, generation, lp, x_out),
+            m => self.fast_path_m(m, slot, generation, lp, x_out),
+        }
+    }
+
+    #[inline(always)]
+    fn fast_path_m(
+        &mut self,
+        m: usize,
+        slot: usize,
+        generation: u64,
+        lp: &BoxLp<'_>,
+        x_out: &mut [f64],
+    ) -> Option<LpStatus> {
+        let n = self.n;
+        let s = &self.slots[slot];
+        let w = &mut self.w;
+        if s.generation != generation
+            || !s.valid
+            || s.updates >= REFACTOR_EVERY
+            || !same_bits(&s.c_cost, lp.cost)
+            || !same_bits(&s.c_lo, lp.lower)
+            || !same_bits(&s.c_up, lp.upper)
+            || lp.b.iter().any(|v| !v.is_finite())
+        {
+            return None;
+        }
+        for i in 0..m {
+            w.rhs[i] = lp.b[i] - s.nx[i];
+        }
+        // x_B = B^-1 rhs into w.col (column sweep: m independent sums), then its bounds;
+        // later the residual into w.y (start: nx - b = -rhs) and the scale into w.rhs.
+        w.col.fill(0.0);
+        for k in 0..m {
+            let r = w.rhs[k];
+            for i in 0..m {
+                w.col[i] += s.binv[i * m + k] * r;
+            }
+        }
+        let mut ok = true;
+        for i in 0..m {
+            let v = w.col[i];
+            let j = s.basis[i];
+            let (lo, up) = if j < n {
+                (lp.lower[j], lp.upper[j])
+            } else {
+                (0.0, 0.0)
+            };
+            ok &= v >= lo - ptol(lo) && v <= up + ptol(up);
+        }
+        if !ok {
+            return None;
+        }
+        for i in 0..m {
+            w.y[i] = -w.rhs[i];
+            w.rhs[i] = s.nabs[i];
+        }
+        for k in 0..m {
+            let j = s.basis[k];
+            let v = w.col[k];
+            if j < n && v != 0.0 {
+                let col = &lp.a.as_slice()[j * m..(j + 1) * m];
+                for ((r, sc), aij) in w.y.iter_mut().zip(w.rhs.iter_mut()).zip(col) {
+                    let t = aij * v;
+                    *r += t;
+                    *sc += t.abs();
+                }
+            }
+        }
+        let bmax = lp.b.iter().fold(0.0f64, |acc, v| acc.max(v.abs()));
+        let smax = w.rhs.iter().fold(0.0f64, |acc, v| acc.max(*v));
+        let rmax = w.y.iter().fold(0.0f64, |acc, v| acc.max(v.abs()));
+        if rmax.is_nan() || rmax > CHECK_TOL * (1.0 + bmax + smax) {
+            return None;
+        }
+        x_out.copy_from_slice(&s.x_nb);
+        let mut objective = s.obj_nb;
+        for k in 0..m {
+            let j = s.basis[k];
+            if j < n {
+                x_out[j] = w.col[k];
+                objective += lp.cost[j] * w.col[k];
+            }
+        }
+        Some(LpStatus::Optimal { objective })
+    }
+}
+
+/// Records the LP data and nx = N x_N, nabs = sum |A_ij x_j| (non-basic structural
+/// columns) for the slot's fast path.
+fn store_cache(s: &mut SlotState, lp: &BoxLp<'_>, x: &[f64]) {
+    let m = s.basis.len();
+    let n = lp.cost.len();
+    for (dst, src) in [
+        (&mut s.c_cost, lp.cost),
+        (&mut s.c_lo, lp.lower),
+        (&mut s.c_up, lp.upper),
+    ] {
+        dst.clear();
+        dst.extend_from_slice(src);
+    }
+    s.nx.fill(0.0);
+    s.nabs.fill(0.0);
+    s.x_nb.clear();
+    s.x_nb.extend_from_slice(&x[..n]);
+    s.obj_nb = 0.0;
+    let a = lp.a.as_slice();
+    for j in 0..n {
+        if s.status[j] == BASIC {
+            s.x_nb[j] = 0.0;
+        }
+        let v = s.x_nb[j];
+        s.obj_nb += lp.cost[j] * v;
+        if v != 0.0 {
+            let col = &a[j * m..(j + 1) * m];
+            for ((nx, nabs), aij) in s.nx.iter_mut().zip(s.nabs.iter_mut()).zip(col) {
+                let t = aij * v;
+                *nx += t;
+                *nabs += t.abs();
+            }
+        }
     }
 }
 
@@ -370,20 +556,20 @@ struct Core<'a> {
     max_iters: usize,
     pivots: u64,
     refactors: u64,
+    /// `w.rhs` = b - N x_N for the current non-basic values (set by `evaluate` and
+    /// `compute_xb`, cleared when a simplex loop moves a non-basic variable).
+    rhs_fresh: bool,
 }
 
 impl Core<'_> {
     /// Warm start if possible, else cold; then certify. Returns (status, was_cold).
     fn run_all(&mut self, generation: u64, x_out: &mut [f64]) -> Result<(LpStatus, bool), LpError> {
         let mut cold = !self.s.valid;
-        if !cold {
-            if (self.s.generation != generation || self.s.updates >= REFACTOR_EVERY)
-                && !self.refactor()
-            {
-                cold = true;
-            } else {
-                self.normalise_status();
-            }
+        if !cold
+            && (self.s.generation != generation || self.s.updates >= REFACTOR_EVERY)
+            && !self.refactor()
+        {
+            cold = true;
         }
         self.s.generation = generation;
         let mut end = End::NeedCold;
@@ -425,23 +611,6 @@ impl Core<'_> {
             AT_UPPER
         } else {
             AT_ZERO
-        }
-    }
-
-    /// Keeps each non-basic variable at a bound that exists for this LP's bounds.
-    fn normalise_status(&mut self) {
-        let (s, w) = (&mut *self.s, &*self.w);
-        for j in 0..self.n + self.m {
-            let st = s.status[j];
-            let ok = match st {
-                BASIC => true,
-                AT_LOWER => w.lo[j].is_finite(),
-                AT_UPPER => w.up[j].is_finite(),
-                _ => !w.lo[j].is_finite() && !w.up[j].is_finite(),
-            };
-            if !ok {
-                s.status[j] = Self::default_status(w.lo[j], w.up[j]);
-            }
         }
     }
 
@@ -527,6 +696,89 @@ impl Core<'_> {
         true
     }
 
+    /// The warm-start hot path in two passes over the columns: puts non-basic x_j at
+    /// existing bounds (repairing states whose bound became infinite), forms
+    /// rhs = b - N x_N, x_B = B^-1 rhs, y^T = c_B^T B^-1 and d, and returns
+    /// (x_B violates a bound, some d_j has the wrong sign).
+    fn evaluate(&mut self) -> (bool, bool) {
+        let (m, n) = (self.m, self.n);
+        let (s, w) = (&mut *self.s, &mut *self.w);
+        w.rhs.copy_from_slice(self.b);
+        for j in 0..n + m {
+            let mut st = s.status[j];
+            if st == BASIC {
+                continue;
+            }
+            let (lo, up) = (w.lo[j], w.up[j]);
+            let ok = match st {
+                AT_LOWER => lo.is_finite(),
+                AT_UPPER => up.is_finite(),
+                _ => !lo.is_finite() && !up.is_finite(),
+            };
+            if !ok {
+                st = Self::default_status(lo, up);
+                s.status[j] = st;
+            }
+            let v = match st {
+                AT_LOWER => lo,
+                AT_UPPER => up,
+                _ => 0.0,
+            };
+            w.x[j] = v;
+            if v != 0.0 {
+                if j < n {
+                    let col = &self.a[j * m..(j + 1) * m];
+                    for (r, aij) in w.rhs.iter_mut().zip(col) {
+                        *r -= aij * v;
+                    }
+                } else {
+                    w.rhs[j - n] -= s.art_sign[j - n] * v;
+                }
+            }
+        }
+        let mut pinf = false;
+        w.y.fill(0.0);
+        for i in 0..m {
+            let row = &s.binv[i * m..(i + 1) * m];
+            let v: f64 = row.iter().zip(&w.rhs).map(|(p, r)| p * r).sum();
+            let jb = s.basis[i];
+            w.x[jb] = v;
+            let (lo, up) = (w.lo[jb], w.up[jb]);
+            pinf |= v < lo - ptol(lo) || v > up + ptol(up);
+            let cb = w.cost[jb];
+            if cb != 0.0 {
+                for (yk, p) in w.y.iter_mut().zip(row) {
+                    *yk += cb * p;
+                }
+            }
+        }
+        let mut dinf = false;
+        let dtol = self.dtol;
+        for j in 0..n + m {
+            let st = s.status[j];
+            if st == BASIC {
+                w.d[j] = 0.0;
+                continue;
+            }
+            let d = if j < n {
+                let col = &self.a[j * m..(j + 1) * m];
+                w.cost[j] - col.iter().zip(&w.y).map(|(a, y)| a * y).sum::<f64>()
+            } else {
+                w.cost[j] - s.art_sign[j - n] * w.y[j - n]
+            };
+            w.d[j] = d;
+            if w.lo[j] != w.up[j] {
+                dinf |= match st {
+                    AT_LOWER => d < -dtol,
+                    AT_UPPER => d > dtol,
+                    _ => d.abs() > dtol,
+                };
+            }
+        }
+        self.rhs_fresh = true;
+        (pinf, dinf)
+    }
+
     /// Non-basic x_j at their bounds.
     fn set_nonbasic_values(&mut self) {
         let (s, w) = (&*self.s, &mut *self.w);
@@ -565,6 +817,7 @@ impl Core<'_> {
             let v: f64 = row.iter().zip(&w.rhs).map(|(p, r)| p * r).sum();
             w.x[s.basis[i]] = v;
         }
+        self.rhs_fresh = true;
     }
 
     /// y^T = c_B^T B^-1 and d_j = c_j - y^T A_j (d = 0 on the basis).
@@ -676,10 +929,6 @@ impl Core<'_> {
         }
     }
 
-    fn primal_infeasible(&self) -> bool {
-        self.s.basis.iter().any(|&j| self.violation(j).0 > 0.0)
-    }
-
     #[inline]
     fn dual_infeasible_at(&self, j: usize) -> bool {
         let (s, w) = (&*self.s, &*self.w);
@@ -691,10 +940,6 @@ impl Core<'_> {
             AT_UPPER => d > self.dtol,
             _ => d.abs() > self.dtol,
         }
-    }
-
-    fn dual_infeasible(&self) -> bool {
-        (0..self.n + self.m).any(|j| self.dual_infeasible_at(j))
     }
 
     /// Moves dual-infeasible non-basic variables to the bound their reduced cost
@@ -723,11 +968,7 @@ impl Core<'_> {
 
     /// From the current basis: optimal, dual simplex, primal simplex, or (cold) two phases.
     fn run(&mut self, cold: bool) -> Result<End, LpError> {
-        self.set_nonbasic_values();
-        self.compute_xb();
-        self.compute_duals();
-        let pinf = self.primal_infeasible();
-        let dinf = self.dual_infeasible();
+        let (pinf, dinf) = self.evaluate();
         match (pinf, dinf) {
             (false, false) => Ok(End::Optimal),
             (true, false) => self.dual(),
@@ -840,6 +1081,7 @@ impl Core<'_> {
         let nt = n + m;
         let mut degenerate = 0usize;
         let mut bland = false;
+        self.rhs_fresh = false;
         loop {
             self.tick()?;
             self.compute_duals();
@@ -979,6 +1221,7 @@ impl Core<'_> {
         let mut degenerate = 0usize;
         let mut bland = false;
         let mut retries = 0;
+        self.rhs_fresh = false;
         loop {
             self.tick()?;
             // Pricing: leaving row r.
@@ -1093,8 +1336,23 @@ impl Core<'_> {
                     AT_UPPER
                 };
             }
+            let d_q = self.w.d[q];
             self.pivot(r, q)?;
-            self.compute_duals();
+            if self.s.updates == 0 {
+                // Just refactored: recompute the duals from scratch too.
+                self.compute_duals();
+            } else {
+                // d_j -= (d_q / alpha_rq) alpha_rj; the leaving variable gets -d_q / alpha_rq.
+                let ratio = d_q / alpha_q;
+                let (s, w) = (&*self.s, &mut *self.w);
+                for j in 0..nt {
+                    if s.status[j] != BASIC {
+                        w.d[j] -= ratio * w.alpha_row[j];
+                    }
+                }
+                w.d[q] = 0.0;
+                w.d[jp] = -ratio;
+            }
             if theta <= 1e-14 {
                 degenerate += 1;
                 if degenerate > DEGENERATE_LIMIT {
@@ -1106,37 +1364,20 @@ impl Core<'_> {
         }
     }
 
-    /// Checks A x = b and the bounds in the original data (refactoring once if they
-    /// fail), writes x and returns cost^T x.
+    /// Certifies the optimum in the original data and writes x; returns cost^T x.
+    /// With rhs = b - N x_N (non-basic x_j exactly at bounds), the residual is
+    /// A x - b = sum over structural basic k of A_k x_k - rhs (a basic artificial
+    /// shows up as residual). Checked: |A x - b|_inf <= CHECK_TOL (1 + |b|_inf +
+    /// max_i sum_j |A_ij x_j|) and each basic x_k within CHECK_TOL (1 + |bound|) of its
+    /// bounds. On failure B^-1 is recomputed, x_B with it, and the check repeated once.
     fn certify(&mut self, x_out: &mut [f64]) -> Result<f64, LpError> {
-        let (m, n) = (self.m, self.n);
         for attempt in 0..2 {
-            let w = &*self.w;
-            let mut ok = w.x[..n].iter().all(|v| v.is_finite());
-            for j in 0..n {
-                let (v, lo, up) = (w.x[j], w.lo[j], w.up[j]);
-                if v < lo - CHECK_TOL * (1.0 + lo.abs()) || v > up + CHECK_TOL * (1.0 + up.abs()) {
-                    ok = false;
-                }
+            if !self.rhs_fresh {
+                self.compute_xb();
             }
-            if ok {
-                let mut worst_r = 0.0f64;
-                let mut worst_s = 0.0f64;
-                for i in 0..m {
-                    let (mut r, mut sc) = (-self.b[i], 0.0);
-                    for j in 0..n {
-                        let t = self.a[j * m + i] * w.x[j];
-                        r += t;
-                        sc += t.abs();
-                    }
-                    worst_r = worst_r.max(r.abs());
-                    worst_s = worst_s.max(sc);
-                }
-                let bmax = self.b.iter().fold(0.0f64, |acc, v| acc.max(v.abs()));
-                ok = worst_r <= CHECK_TOL * (1.0 + bmax + worst_s);
-            }
-            if ok {
-                x_out.copy_from_slice(&w.x[..n]);
+            if self.certified() {
+                let n = self.n;
+                x_out.copy_from_slice(&self.w.x[..n]);
                 return Ok(self
                     .cost_lp
                     .iter()
@@ -1144,14 +1385,52 @@ impl Core<'_> {
                     .map(|(c, x)| c * x)
                     .sum());
             }
-            if attempt == 0 {
-                if !self.refactor() {
-                    break;
-                }
-                self.compute_xb();
+            if attempt == 0 && !self.refactor() {
+                break;
             }
+            self.rhs_fresh = false;
         }
         Err(not_converged("solution failed the residual check"))
+    }
+
+    fn certified(&mut self) -> bool {
+        let (m, n) = (self.m, self.n);
+        let (s, w) = (&*self.s, &mut *self.w);
+        // col (scratch) = residual, y (scratch) = sum_j |A_ij x_j|.
+        for i in 0..m {
+            w.col[i] = -w.rhs[i];
+            w.y[i] = 0.0;
+        }
+        // Row sums of |A_ij x_j| over the non-basic columns.
+        for j in 0..n {
+            let v = w.x[j];
+            if s.status[j] != BASIC && v != 0.0 {
+                let col = &self.a[j * m..(j + 1) * m];
+                for (acc, aij) in w.y.iter_mut().zip(col) {
+                    *acc += (aij * v).abs();
+                }
+            }
+        }
+        let mut ok = true;
+        for k in 0..m {
+            let j = s.basis[k];
+            let v = w.x[j];
+            ok &= v.is_finite();
+            let (lo, up) = (w.lo[j], w.up[j]);
+            ok &= v >= lo - CHECK_TOL * (1.0 + lo.abs()) && v <= up + CHECK_TOL * (1.0 + up.abs());
+            if j < n && v != 0.0 {
+                let col = &self.a[j * m..(j + 1) * m];
+                for ((r, sc), aij) in w.col.iter_mut().zip(w.y.iter_mut()).zip(col) {
+                    let t = aij * v;
+                    *r += t;
+                    *sc += t.abs();
+                }
+            }
+        }
+        let bmax = self.b.iter().fold(0.0f64, |acc, v| acc.max(v.abs()));
+        let smax = w.y.iter().fold(0.0f64, |acc, v| acc.max(*v));
+        let rmax = w.col.iter().fold(0.0f64, |acc, v| acc.max(v.abs()));
+        ok && rmax <= CHECK_TOL * (1.0 + bmax + smax)
     }
 }
 
