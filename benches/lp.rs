@@ -18,6 +18,32 @@ use rayon::prelude::*;
 
 const ALPHAS: [f64; 6] = [0.5, 0.6, 0.7, 0.8, 0.9, 1.0];
 
+/// Wall time and the CPU time of all this process's threads (Linux schedstat; 0 where
+/// unavailable). The machine is shared, so wall time alone overstates solve time.
+struct Timer(Instant, f64);
+
+impl Timer {
+    fn start() -> Self {
+        Timer(Instant::now(), cpu_seconds())
+    }
+    /// (wall seconds, CPU seconds) since start.
+    fn read(&self) -> (f64, f64) {
+        (self.0.elapsed().as_secs_f64(), cpu_seconds() - self.1)
+    }
+}
+
+fn cpu_seconds() -> f64 {
+    let Ok(tasks) = std::fs::read_dir("/proc/self/task") else {
+        return 0.0;
+    };
+    tasks
+        .flatten()
+        .filter_map(|t| std::fs::read_to_string(t.path().join("schedstat")).ok())
+        .filter_map(|s| s.split_whitespace().next()?.parse::<f64>().ok())
+        .sum::<f64>()
+        * 1e-9
+}
+
 fn model() -> LimbModel {
     let dir = std::env::var_os("MUSCLEFEAS_MODELS")
         .map(PathBuf::from)
@@ -160,7 +186,7 @@ fn per_lp(model: &LimbModel) {
 
     // Clarabel on the bound LPs of 20 directions (all alphas, all muscles).
     let mut cl = Clarabel::new();
-    let t = Instant::now();
+    let t = Timer::start();
     let mut count = 0;
     for &k in order.iter().step_by(500) {
         for (ai, &alpha) in ALPHAS.iter().enumerate() {
@@ -171,11 +197,11 @@ fn per_lp(model: &LimbModel) {
             }
         }
     }
-    let clarabel_us = t.elapsed().as_secs_f64() * 1e6 / count as f64;
+    let clarabel_us = t.read().1 * 1e6 / count as f64;
 
     // Simplex cold (slot usize::MAX never keeps state) on 200 directions.
     let mut sx = Simplex::new();
-    let t = Instant::now();
+    let t = Timer::start();
     let mut count = 0;
     for &k in order.iter().step_by(50) {
         for &alpha in &ALPHAS {
@@ -186,12 +212,12 @@ fn per_lp(model: &LimbModel) {
             }
         }
     }
-    let cold_us = t.elapsed().as_secs_f64() * 1e6 / count as f64;
+    let cold_us = t.read().1 * 1e6 / count as f64;
 
     // Simplex warm, every slot kept, in coherent and in golden-angle order.
     let mut warm = |visit: &[usize]| {
         let mut sx = Simplex::new();
-        let t = Instant::now();
+        let t = Timer::start();
         let mut count = 0;
         for &k in visit {
             for (ai, &alpha) in ALPHAS.iter().enumerate() {
@@ -202,7 +228,7 @@ fn per_lp(model: &LimbModel) {
                 }
             }
         }
-        let us = t.elapsed().as_secs_f64() * 1e6 / count as f64;
+        let us = t.read().1 * 1e6 / count as f64;
         let st = sx.stats();
         (
             us,
@@ -213,7 +239,7 @@ fn per_lp(model: &LimbModel) {
     let (coherent_us, coherent_piv, coherent_none) = warm(&order);
     let golden: Vec<usize> = (0..2000).collect();
     let (golden_us, golden_piv, golden_none) = warm(&golden);
-    println!("(a) per bound LP on cat birdy, one thread:");
+    println!("(a) per bound LP on cat birdy, one thread, CPU time per LP:");
     println!("    clarabel                 {clarabel_us:9.3} us");
     println!("    simplex cold             {cold_us:9.3} us");
     println!(
@@ -244,7 +270,7 @@ fn full_sweep(model: &LimbModel) {
         .iter()
         .map(|ch| (Worker::new(model, &dirs), vec![0.0; ch.len() * per_dir]))
         .collect();
-    let t = Instant::now();
+    let t = Timer::start();
     workers
         .par_iter_mut()
         .zip(chunks.par_iter())
@@ -253,16 +279,18 @@ fn full_sweep(model: &LimbModel) {
                 w.direction(k, &mut out[p * per_dir..(p + 1) * per_dir]);
             }
         });
-    let secs = t.elapsed().as_secs_f64();
+    let (secs, cpu) = t.read();
     let lps = dirs.len() * (per_dir + 1);
     let pivots: u64 = workers.iter().map(|(w, _)| w.solver.stats().pivots).sum();
     let fails: u64 = workers.iter().map(|(w, _)| w.solver.stats().failures).sum();
     println!(
         "(b) full sweep: {} directions x {} LPs = {lps} LPs in {secs:.3} s on {threads} threads \
-         ({:.3} us/LP/thread, {:.3} pivots/LP, {fails} failures)",
+         wall; CPU {cpu:.3} s = {:.3} us/LP, so {:.3} s on {threads} free cores; \
+         {:.3} pivots/LP, {fails} failures)",
         dirs.len(),
         per_dir + 1,
-        secs * 1e6 * threads as f64 / lps as f64,
+        cpu * 1e6 / lps as f64,
+        cpu / threads as f64,
         pivots as f64 / lps as f64
     );
 }
@@ -274,7 +302,7 @@ fn max_force_map(model: &LimbModel) {
     let threads = rayon::current_num_threads();
     let chunks = coherent_chunks(&order, threads);
     let mut workers: Vec<Worker> = chunks.iter().map(|_| Worker::new(model, &dirs)).collect();
-    let t = Instant::now();
+    let t = Timer::start();
     let sums: Vec<f64> = workers
         .par_iter_mut()
         .zip(chunks.par_iter())
@@ -285,15 +313,17 @@ fn max_force_map(model: &LimbModel) {
             total
         })
         .collect();
-    let secs = t.elapsed().as_secs_f64();
+    let (secs, cpu) = t.read();
     let st: Vec<_> = workers.iter().map(|w| w.solver.stats()).collect();
     let cold: u64 = st.iter().map(|s| s.cold_starts).sum();
     let pivots: u64 = st.iter().map(|s| s.pivots).sum();
     println!(
         "(c) max-force map: {} directions in {secs:.3} s on {threads} threads \
-         ({:.2} us/LP/thread, {:.2} pivots/LP, {cold} cold starts; mean force {:.2} N)",
+         wall; CPU {cpu:.3} s = {:.2} us/LP, so {:.3} s on {threads} free cores; \
+         {:.2} pivots/LP, {cold} cold starts; mean force {:.2} N)",
         dirs.len(),
-        secs * 1e6 * threads as f64 / dirs.len() as f64,
+        cpu * 1e6 / dirs.len() as f64,
+        cpu / threads as f64,
         pivots as f64 / dirs.len() as f64,
         sums.iter().sum::<f64>() / dirs.len() as f64
     );

@@ -157,6 +157,9 @@ struct Work {
 #[derive(Debug, Default)]
 struct CachedA {
     a: Vec<f64>,
+    /// A row-major (at[i n + j] = A_ij), for the vectorised row products
+    /// y^T A and rho^T A.
+    at: Vec<f64>,
     m: usize,
     n: usize,
     generation: u64,
@@ -247,6 +250,13 @@ impl Simplex {
         let e = &mut self.a_cache[k];
         e.a.clear();
         e.a.extend_from_slice(a);
+        e.at.clear();
+        e.at.resize(m * n, 0.0);
+        for j in 0..n {
+            for i in 0..m {
+                e.at[i * n + j] = a[j * m + i];
+            }
+        }
         (e.m, e.n, e.generation) = (m, n, self.a_generation);
         self.a_recent = k;
         Ok(self.a_generation)
@@ -319,6 +329,7 @@ impl Simplex {
             m,
             n,
             a,
+            at: &self.a_cache[self.a_recent].at,
             b: lp.b,
             cost_lp: lp.cost,
             s,
@@ -547,6 +558,8 @@ struct Core<'a> {
     m: usize,
     n: usize,
     a: &'a [f64],
+    /// A row-major.
+    at: &'a [f64],
     b: &'a [f64],
     cost_lp: &'a [f64],
     s: &'a mut SlotState,
@@ -754,6 +767,7 @@ impl Core<'_> {
         }
         let mut dinf = false;
         let dtol = self.dtol;
+        Self::row_combination(self.at, n, &w.y, &mut w.d);
         for j in 0..n + m {
             let st = s.status[j];
             if st == BASIC {
@@ -761,8 +775,7 @@ impl Core<'_> {
                 continue;
             }
             let d = if j < n {
-                let col = &self.a[j * m..(j + 1) * m];
-                w.cost[j] - col.iter().zip(&w.y).map(|(a, y)| a * y).sum::<f64>()
+                w.cost[j] - w.d[j]
             } else {
                 w.cost[j] - s.art_sign[j - n] * w.y[j - n]
             };
@@ -834,12 +847,12 @@ impl Core<'_> {
                 }
             }
         }
+        Self::row_combination(self.at, n, &w.y, &mut w.d);
         for j in 0..n {
             w.d[j] = if s.status[j] == BASIC {
                 0.0
             } else {
-                let col = &self.a[j * m..(j + 1) * m];
-                w.cost[j] - col.iter().zip(&w.y).map(|(a, y)| a * y).sum::<f64>()
+                w.cost[j] - w.d[j]
             };
         }
         for i in 0..m {
@@ -849,6 +862,21 @@ impl Core<'_> {
             } else {
                 w.cost[j] - s.art_sign[i] * w.y[i]
             };
+        }
+    }
+
+    /// out[j] = sum_i v_i A_ij for the structural columns (row-major sweep over A,
+    /// vectorised across j).
+    #[inline]
+    fn row_combination(at: &[f64], n: usize, v: &[f64], out: &mut [f64]) {
+        out[..n].fill(0.0);
+        for (i, &vi) in v.iter().enumerate() {
+            if vi != 0.0 {
+                let row = &at[i * n..(i + 1) * n];
+                for (o, a) in out[..n].iter_mut().zip(row) {
+                    *o += vi * a;
+                }
+            }
         }
     }
 
@@ -867,20 +895,6 @@ impl Core<'_> {
             for i in 0..m {
                 w.col[i] = s.binv[i * m + k] * s.art_sign[k];
             }
-        }
-    }
-
-    /// Row r of B^-1 times column j.
-    #[inline]
-    fn row_dot(&self, r: usize, j: usize) -> f64 {
-        let m = self.m;
-        let rho = &self.s.binv[r * m..(r + 1) * m];
-        if j < self.n {
-            let col = &self.a[j * m..(j + 1) * m];
-            rho.iter().zip(col).map(|(p, a)| p * a).sum()
-        } else {
-            let k = j - self.n;
-            rho[k] * self.s.art_sign[k]
         }
     }
 
@@ -1246,14 +1260,19 @@ impl Core<'_> {
             }
             let jp = self.s.basis[r];
             let (viol, below) = self.violation(jp);
-            // Row r of B^-1 N.
-            for j in 0..nt {
-                let st = self.s.status[j];
-                self.w.alpha_row[j] = if st == BASIC || self.w.lo[j] == self.w.up[j] {
-                    0.0
-                } else {
-                    self.row_dot(r, j)
-                };
+            // Row r of B^-1 N (zero on basic and fixed columns, which never enter).
+            {
+                let (s, w) = (&*self.s, &mut *self.w);
+                let rho = &s.binv[r * m..(r + 1) * m];
+                Self::row_combination(self.at, n, rho, &mut w.alpha_row);
+                for k in 0..m {
+                    w.alpha_row[n + k] = rho[k] * s.art_sign[k];
+                }
+                for j in 0..nt {
+                    if s.status[j] == BASIC || w.lo[j] == w.up[j] {
+                        w.alpha_row[j] = 0.0;
+                    }
+                }
             }
             let (s, w) = (&*self.s, &*self.w);
             let dtol = self.dtol;
