@@ -1265,8 +1265,8 @@ impl Core<'_> {
                 let (s, w) = (&*self.s, &mut *self.w);
                 let rho = &s.binv[r * m..(r + 1) * m];
                 Self::row_combination(self.at, n, rho, &mut w.alpha_row);
-                for k in 0..m {
-                    w.alpha_row[n + k] = rho[k] * s.art_sign[k];
+                for (k, (r, sign)) in rho.iter().zip(&s.art_sign).enumerate() {
+                    w.alpha_row[n + k] = r * sign;
                 }
                 for j in 0..nt {
                     if s.status[j] == BASIC || w.lo[j] == w.up[j] {
