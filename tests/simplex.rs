@@ -623,3 +623,72 @@ fn errors_are_not_panics() {
     let r = Simplex::new().solve(usize::MAX, &lp, &mut [0.0; 2]);
     assert!(matches!(r, Err(LpError::Dimensions(_))), "{r:?}");
 }
+
+/// Exact bound curves over alpha (parametric right-hand side) on birdy: the
+/// piecewise-linear curve, interpolated, equals clarabel at sampled alphas (1e-7) and a
+/// cold simplex at those alphas and at every mid-point between breakpoints (1e-9).
+#[test]
+fn parametric_bound_curves_match_sampling() {
+    use musclefeas::lp::parametric::{interpolate, value_curve};
+    let model = cat("birdy");
+    let n = model.n_muscles();
+    let directions = Directions::fibonacci(12);
+    let mut lps = CatLps::new(&model, vec![0.0; n], vec![1.0; n]);
+    let (mut sx, mut cl, mut curve_solver) = (Simplex::new(), Clarabel::new(), Simplex::new());
+    let alpha1 = 1.0 - 1e-9;
+    let (mut pieces, mut curves, mut worst_cl, mut worst_sx) = (0, 0, 0.0f64, 0.0f64);
+    for k in (0..12).step_by(3) {
+        let tau = model.torque_for_force(&directions.0[k]).expect("jacobian");
+        let c = lps.max_force(&mut sx, 0, &tau).expect("feasible");
+        let b1: Vec<f64> = tau.iter().map(|t| c * t).collect();
+        for j in (0..n).step_by(4) {
+            for sense in 0..2 {
+                let mut cost = vec![0.0; n];
+                cost[j] = if sense == 0 { 1.0 } else { -1.0 };
+                let lp = BoxLp {
+                    a: &lps.a,
+                    b: &b1,
+                    cost: &cost,
+                    lower: &lps.lower,
+                    upper: &lps.upper,
+                };
+                let curve = value_curve(&mut curve_solver, &lp, 0.5, alpha1).expect("curve");
+                assert!(curve.len() >= 2, "dir {k} muscle {j}: {curve:?}");
+                assert!((curve.last().unwrap().0 - alpha1).abs() < 1e-12);
+                curves += 1;
+                pieces += curve.len() - 1;
+                // Sample alphas and the mid-points of every piece.
+                let mut alphas: Vec<f64> = (0..=20).map(|i| 0.5 + 0.49 * i as f64 / 20.0).collect();
+                alphas.extend(curve.windows(2).map(|w| 0.5 * (w[0].0 + w[1].0)));
+                alphas.push(alpha1);
+                for &alpha in &alphas {
+                    let v = interpolate(&curve, alpha).expect("inside");
+                    let bound = if sense == 0 { v } else { -v };
+                    for (bi, t) in lps.b.iter_mut().zip(tau.iter()) {
+                        *bi = alpha * c * t;
+                    }
+                    let exact = lps.solve_bound(&mut Simplex::new(), 0, j, sense);
+                    let exact = exact.unwrap().expect("feasible");
+                    worst_sx = worst_sx.max((exact - bound).abs());
+                    assert!(
+                        (exact - bound).abs() < 1e-9,
+                        "dir {k} muscle {j} sense {sense} alpha {alpha}: curve {bound} vs {exact}"
+                    );
+                    if alpha <= 0.99
+                        && let Ok(Some(w)) = lps.solve_bound(&mut cl, 0, j, sense)
+                    {
+                        worst_cl = worst_cl.max((w - bound).abs());
+                        assert!(
+                            (w - bound).abs() < 1e-7,
+                            "alpha {alpha}: {bound} vs clarabel {w}"
+                        );
+                    }
+                }
+            }
+        }
+    }
+    println!(
+        "{curves} curves, {pieces} linear pieces; worst gap to cold simplex {worst_sx:.1e}, \
+         to clarabel {worst_cl:.1e}"
+    );
+}

@@ -8,6 +8,7 @@
 
 pub mod clarabel;
 pub mod fallback;
+pub mod parametric;
 pub mod simplex;
 
 use nalgebra::DMatrix;
