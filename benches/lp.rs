@@ -329,6 +329,47 @@ fn max_force_map(model: &LimbModel) {
     );
 }
 
+/// (d) exact bound curves over alpha in [0.5, 1 - 1e-9] for every muscle, min and max,
+/// on 100 directions.
+fn exact_curves(model: &LimbModel) {
+    use musclefeas::lp::parametric::value_curve;
+    let dirs = Directions::fibonacci(100);
+    let order = coherent_order(&dirs);
+    let mut w = Worker::new(model, &dirs);
+    let n = model.n_muscles();
+    let mut curve_solver = Simplex::new();
+    let (mut curves, mut pieces) = (0, 0);
+    let t = Timer::start();
+    for &k in &order {
+        let mut s = std::mem::take(&mut w.solver);
+        let c = w.max_force(&mut s, 0, k);
+        w.solver = s;
+        let b1: Vec<f64> = w.tau[k].iter().map(|t| c * t).collect();
+        for kind in 0..2 * n {
+            let lp = BoxLp {
+                a: &w.a,
+                b: &b1,
+                cost: &w.costs[kind],
+                lower: &w.lower,
+                upper: &w.upper,
+            };
+            if let Ok(curve) = value_curve(&mut curve_solver, kind, &lp, 0.5, 1.0 - 1e-9) {
+                curves += 1;
+                pieces += curve.len().saturating_sub(1);
+            }
+        }
+    }
+    let (secs, cpu) = t.read();
+    println!(
+        "(d) exact bound curves: {curves} curves ({} directions x {} muscles x 2) in {secs:.3} s \
+         wall, CPU {:.1} us/curve; {:.1} linear pieces per curve",
+        dirs.len(),
+        n,
+        cpu * 1e6 / curves as f64,
+        pieces as f64 / curves as f64
+    );
+}
+
 fn main() {
     if std::env::args().any(|a| a == "--list") {
         return;
@@ -337,4 +378,5 @@ fn main() {
     per_lp(&model);
     full_sweep(&model);
     max_force_map(&model);
+    exact_curves(&model);
 }

@@ -652,7 +652,8 @@ fn parametric_bound_curves_match_sampling() {
                     lower: &lps.lower,
                     upper: &lps.upper,
                 };
-                let curve = value_curve(&mut curve_solver, &lp, 0.5, alpha1).expect("curve");
+                let curve = value_curve(&mut curve_solver, 1 + 2 * j + sense, &lp, 0.5, alpha1)
+                    .expect("curve");
                 assert!(curve.len() >= 2, "dir {k} muscle {j}: {curve:?}");
                 assert!((curve.last().unwrap().0 - alpha1).abs() < 1e-12);
                 curves += 1;

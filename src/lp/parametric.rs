@@ -25,15 +25,14 @@ pub const STEP: f64 = 1e-9;
 /// Largest number of breakpoints returned before giving up (NotConverged).
 pub const MAX_BREAKPOINTS: usize = 10_000;
 
-/// Slot of `Simplex` used for the curve (its state is overwritten).
-const SLOT: usize = usize::MAX;
-
 /// Breakpoints (alpha, v(alpha)) of the optimal value, from alpha0 to alpha1 (or to the
-/// last feasible alpha), v linear between consecutive points. `lp.b` is b1. Returns an
+/// last feasible alpha), v linear between consecutive points. `lp.b` is b1. The solves
+/// run in `slot` of `solver` (warm-started from, and overwriting, its state). Returns an
 /// empty list if the LP is infeasible at alpha0, and `Err` if some solve is not
 /// certified or v is unbounded.
 pub fn value_curve(
     solver: &mut Simplex,
+    slot: usize,
     lp: &BoxLp<'_>,
     alpha0: f64,
     alpha1: f64,
@@ -54,7 +53,7 @@ pub fn value_curve(
             *bi = alpha * b1;
         }
         let at = BoxLp { b: &b, ..*lp };
-        solver.solve(SLOT, &at, &mut x)
+        solver.solve(slot, &at, &mut x)
     };
     let mut curve = Vec::new();
     match solve_at(solver, alpha0)? {
@@ -68,7 +67,7 @@ pub fn value_curve(
             return Err(LpError::NotConverged("too many breakpoints".into()));
         }
         let (v0, v1) = solver
-            .affine_basis(SLOT, lp, &mut rows)
+            .affine_basis(slot, lp, &mut rows)
             .ok_or_else(|| LpError::NotConverged("no basis after solve".into()))?;
         // First alpha > current where a basic variable reaches a bound.
         let mut next = alpha1;
@@ -150,7 +149,7 @@ mod tests {
             lower: &[0.0; 2],
             upper: &[1.0; 2],
         };
-        let curve = value_curve(&mut Simplex::new(), &lp, 0.0, 2.0).unwrap();
+        let curve = value_curve(&mut Simplex::new(), 0, &lp, 0.0, 2.0).unwrap();
         assert!((curve[0].0 - 0.0).abs() < 1e-12 && curve[0].1.abs() < 1e-12);
         let near = |a: f64| curve.iter().any(|&(x, _)| (x - a).abs() < 1e-6);
         assert!(near(0.5) && near(1.0), "{curve:?}");

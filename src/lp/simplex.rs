@@ -39,8 +39,18 @@
 //!   a singular basis, or an infeasibility verdict within a hair of feasibility) is
 //!   `Err(LpError::NotConverged)`, so callers can fall back to clarabel.
 //!
-//! All work arrays are owned by the solver and sized once per problem shape (and per
-//! slot on its first use), so a solve allocates nothing.
+//! * **Fast path**: a slot whose last LP ended optimal remembers that LP's cost and
+//!   bounds and, for its final basis, N x_N. The next LP in the slot with bitwise the
+//!   same A, cost and bounds (the bound LPs of a sweep, where only b moves) keeps a dual
+//!   feasible basis, so it only needs x_B = B^-1 (b - N x_N): if that is within its
+//!   bounds, the result is certified (the same residual and bound checks) and returned
+//!   without any pivot. Otherwise the full warm start above runs.
+//!
+//! The solver keeps copies of the last two distinct A matrices (column- and row-major;
+//! a sweep alternates the max-force matrix and the bound LPs' one) and recognises a
+//! matrix by bitwise comparison, so slots are warm across that alternation. All work
+//! arrays are owned by the solver and sized once per problem shape (and per slot on its
+//! first use), so a solve allocates nothing (errors excepted: their messages allocate).
 
 use serde_json::json;
 
@@ -590,7 +600,8 @@ impl LpSolver for Simplex {
         json!({
             "name": "simplex",
             "method": "dense bounded-variable revised simplex, explicit basis inverse, \
-                       per-slot warm start (dual simplex when only b changed, primal otherwise), \
+                       per-slot warm start (no-pivot fast path when only b changed, dual \
+                       simplex when the basis stays dual feasible, primal otherwise), \
                        two-phase cold start, Bland's rule after degenerate stalls",
             "primal_tol": PRIMAL_TOL,
             "dual_tol": DUAL_TOL,
