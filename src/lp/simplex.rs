@@ -157,6 +157,8 @@ struct Work {
     up: Vec<f64>,
     cost: Vec<f64>,
     alpha_row: Vec<f64>,
+    /// Dual ratio-test candidates (column, exact ratio, |alpha|).
+    cand: Vec<(usize, f64, f64)>,
     y: Vec<f64>,
     col: Vec<f64>,
     rhs: Vec<f64>,
@@ -239,6 +241,8 @@ impl Simplex {
         }
         w.bmat.clear();
         w.bmat.resize(m * m, 0.0);
+        w.cand.clear();
+        w.cand.reserve(nt);
     }
 
     /// The generation of `a` (m x n, column-major), caching a copy if it is new.
@@ -1338,7 +1342,7 @@ impl Core<'_> {
             }
             let jp = self.s.basis[r];
             let (viol, below) = self.violation(jp);
-            // Row r of B^-1 N (zero on basic and fixed columns, which never enter).
+            // Row r of B^-1 N.
             {
                 let (s, w) = (&*self.s, &mut *self.w);
                 let rho = &s.binv[r * m..(r + 1) * m];
@@ -1346,40 +1350,39 @@ impl Core<'_> {
                 for (k, (r, sign)) in rho.iter().zip(&s.art_sign).enumerate() {
                     w.alpha_row[n + k] = r * sign;
                 }
-                for j in 0..nt {
-                    if s.status[j] == BASIC || w.lo[j] == w.up[j] {
-                        w.alpha_row[j] = 0.0;
-                    }
-                }
             }
-            let (s, w) = (&*self.s, &*self.w);
+            // Harris pass 1 in one sweep: eligible q (non-basic, not fixed, alpha of the
+            // sign that moves x_p towards its bound) with exact and relaxed ratios
+            // d_q / |alpha_q|; pass 2 then only looks at these candidates.
             let dtol = self.dtol;
-            // Eligible q and its (exact, relaxed) ratios.
-            let ratio = |j: usize| -> Option<(f64, f64)> {
-                let a = w.alpha_row[j];
-                if a.abs() <= PIVOT_TOL {
-                    return None;
-                }
-                let d = w.d[j];
-                match s.status[j] {
-                    AT_LOWER if (below && a < 0.0) || (!below && a > 0.0) => {
-                        Some((d.max(0.0) / a.abs(), (d + dtol) / a.abs()))
-                    }
-                    AT_UPPER if (below && a > 0.0) || (!below && a < 0.0) => {
-                        Some(((-d).max(0.0) / a.abs(), (-d + dtol) / a.abs()))
-                    }
-                    AT_ZERO => Some((0.0, dtol / a.abs())),
-                    _ => None,
-                }
-            };
+            let s_dir = if below { -1.0 } else { 1.0 };
             let mut tmax = f64::INFINITY;
-            for j in 0..nt {
-                if let Some((_, relaxed)) = ratio(j)
-                    && relaxed < tmax
-                {
-                    tmax = relaxed;
+            {
+                let (s, w) = (&*self.s, &mut *self.w);
+                w.cand.clear();
+                for j in 0..nt {
+                    let st = s.status[j];
+                    let a = w.alpha_row[j];
+                    if st == BASIC || a.abs() <= PIVOT_TOL || w.lo[j] == w.up[j] {
+                        continue;
+                    }
+                    let sa = a * s_dir;
+                    let d = w.d[j];
+                    let num = match st {
+                        AT_LOWER if sa > 0.0 => d,
+                        AT_UPPER if sa < 0.0 => -d,
+                        AT_ZERO => 0.0,
+                        _ => continue,
+                    };
+                    let inv = 1.0 / a.abs();
+                    let relaxed = (num + dtol) * inv;
+                    if relaxed < tmax {
+                        tmax = relaxed;
+                    }
+                    w.cand.push((j, num.max(0.0) * inv, a.abs()));
                 }
             }
+            let w = &*self.w;
             if !tmax.is_finite() {
                 let bound = if below { w.lo[jp] } else { w.up[jp] };
                 if viol <= AMBIGUOUS_TOL * (1.0 + bound.abs()) {
@@ -1390,12 +1393,9 @@ impl Core<'_> {
             // Reduced costs that drifted past -dtol would make tmax negative.
             let tmax = tmax.max(0.0);
             let (mut q, mut piv, mut theta) = (NONE, 0.0, 0.0);
-            for j in 0..nt {
-                if let Some((exact, _)) = ratio(j)
-                    && exact <= tmax
-                {
-                    let a = w.alpha_row[j].abs();
-                    let better = if bland { q == NONE } else { a > piv };
+            for &(j, exact, a) in &w.cand {
+                if exact <= tmax {
+                    let better = if bland { q == NONE || j < q } else { a > piv };
                     if better {
                         q = j;
                         piv = a;
