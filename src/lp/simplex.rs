@@ -431,52 +431,11 @@ impl Simplex {
         {
             return None;
         }
-        for i in 0..m {
-            w.rhs[i] = lp.b[i] - s.nx[i];
-        }
-        // x_B = B^-1 rhs into w.col (column sweep: m independent sums), then its bounds;
-        // later the residual into w.y (start: nx - b = -rhs) and the scale into w.rhs.
-        w.col.fill(0.0);
-        for k in 0..m {
-            let r = w.rhs[k];
-            for i in 0..m {
-                w.col[i] += s.binv[i * m + k] * r;
-            }
-        }
-        let mut ok = true;
-        for i in 0..m {
-            let v = w.col[i];
-            let j = s.basis[i];
-            let (lo, up) = if j < n {
-                (lp.lower[j], lp.upper[j])
-            } else {
-                (0.0, 0.0)
-            };
-            ok &= v >= lo - ptol(lo) && v <= up + ptol(up);
-        }
-        if !ok {
-            return None;
-        }
-        for i in 0..m {
-            w.y[i] = -w.rhs[i];
-            w.rhs[i] = s.nabs[i];
-        }
-        for k in 0..m {
-            let j = s.basis[k];
-            let v = w.col[k];
-            if j < n && v != 0.0 {
-                let col = &lp.a.as_slice()[j * m..(j + 1) * m];
-                for ((r, sc), aij) in w.y.iter_mut().zip(w.rhs.iter_mut()).zip(col) {
-                    let t = aij * v;
-                    *r += t;
-                    *sc += t.abs();
-                }
-            }
-        }
-        let bmax = lp.b.iter().fold(0.0f64, |acc, v| acc.max(v.abs()));
-        let smax = w.rhs.iter().fold(0.0f64, |acc, v| acc.max(*v));
-        let rmax = w.y.iter().fold(0.0f64, |acc, v| acc.max(v.abs()));
-        if rmax.is_nan() || rmax > CHECK_TOL * (1.0 + bmax + smax) {
+        if m == 7 {
+            // The cats: fixed-size arrays keep x_B and the residual in registers.
+            let xb = fast_numeric::<7>(s, lp, n)?;
+            w.col[..7].copy_from_slice(&xb);
+        } else if !fast_numeric_dyn(s, w, lp, m, n) {
             return None;
         }
         x_out.copy_from_slice(&s.x_nb);
@@ -490,6 +449,107 @@ impl Simplex {
         }
         Some(LpStatus::Optimal { objective })
     }
+}
+
+/// The fast path's arithmetic for m = M: x_B = B^-1 (b - nx), its bounds, and the
+/// residual check |B x_B + nx - b| <= CHECK_TOL (1 + |b| + max_i sum_j |A_ij x_j|).
+// Index loops over the fixed M are the clearest form here and fully unroll.
+#[allow(clippy::needless_range_loop)]
+#[inline(always)]
+fn fast_numeric<const M: usize>(s: &SlotState, lp: &BoxLp<'_>, n: usize) -> Option<[f64; M]> {
+    let a = lp.a.as_slice();
+    let mut rhs = [0.0f64; M];
+    for i in 0..M {
+        rhs[i] = lp.b[i] - s.nx[i];
+    }
+    let mut xb = [0.0f64; M];
+    for i in 0..M {
+        let row = &s.binv[i * M..(i + 1) * M];
+        let mut v = 0.0;
+        for k in 0..M {
+            v += row[k] * rhs[k];
+        }
+        xb[i] = v;
+    }
+    let (mut res, mut sc) = ([0.0f64; M], [0.0f64; M]);
+    for i in 0..M {
+        res[i] = -rhs[i];
+        sc[i] = s.nabs[i];
+    }
+    let mut ok = true;
+    for k in 0..M {
+        let j = s.basis[k];
+        let v = xb[k];
+        if j < n {
+            let (lo, up) = (lp.lower[j], lp.upper[j]);
+            ok &= v >= lo - ptol(lo) && v <= up + ptol(up);
+            let col = &a[j * M..(j + 1) * M];
+            for i in 0..M {
+                let t = col[i] * v;
+                res[i] += t;
+                sc[i] += t.abs();
+            }
+        } else {
+            ok &= v.abs() <= ptol(0.0);
+        }
+    }
+    let (mut bmax, mut smax, mut rmax) = (0.0f64, 0.0f64, 0.0f64);
+    for i in 0..M {
+        bmax = bmax.max(lp.b[i].abs());
+        smax = smax.max(sc[i]);
+        rmax = rmax.max(res[i].abs());
+    }
+    (ok && rmax <= CHECK_TOL * (1.0 + bmax + smax)).then_some(xb)
+}
+
+/// `fast_numeric` for any m, with x_B left in `w.col`; false if the fast path fails.
+fn fast_numeric_dyn(s: &SlotState, w: &mut Work, lp: &BoxLp<'_>, m: usize, n: usize) -> bool {
+    for i in 0..m {
+        w.rhs[i] = lp.b[i] - s.nx[i];
+    }
+    // x_B = B^-1 rhs into w.col (column sweep: m independent sums), then its bounds;
+    // later the residual into w.y (start: nx - b = -rhs) and the scale into w.rhs.
+    w.col.fill(0.0);
+    for k in 0..m {
+        let r = w.rhs[k];
+        for i in 0..m {
+            w.col[i] += s.binv[i * m + k] * r;
+        }
+    }
+    let mut ok = true;
+    for i in 0..m {
+        let v = w.col[i];
+        let j = s.basis[i];
+        let (lo, up) = if j < n {
+            (lp.lower[j], lp.upper[j])
+        } else {
+            (0.0, 0.0)
+        };
+        ok &= v >= lo - ptol(lo) && v <= up + ptol(up);
+    }
+    if !ok {
+        return false;
+    }
+    for i in 0..m {
+        w.y[i] = -w.rhs[i];
+        w.rhs[i] = s.nabs[i];
+    }
+    for k in 0..m {
+        let j = s.basis[k];
+        let v = w.col[k];
+        if j < n && v != 0.0 {
+            let col = &lp.a.as_slice()[j * m..(j + 1) * m];
+            for ((r, sc), aij) in w.y.iter_mut().zip(w.rhs.iter_mut()).zip(col) {
+                let t = aij * v;
+                *r += t;
+                *sc += t.abs();
+            }
+        }
+    }
+    let bmax = lp.b.iter().fold(0.0f64, |acc, v| acc.max(v.abs()));
+    let smax = w.rhs.iter().fold(0.0f64, |acc, v| acc.max(*v));
+    let rmax = w.y.iter().fold(0.0f64, |acc, v| acc.max(v.abs()));
+    !(rmax.is_nan() || rmax > CHECK_TOL * (1.0 + bmax + smax))
 }
 
 impl Simplex {
