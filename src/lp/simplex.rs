@@ -124,6 +124,37 @@ struct SlotState {
     obj_nb: f64,
 }
 
+/// B^-1 <- E B^-1 for the pivot column col = B^-1 A_q at row r: row r divided by
+/// col_r, then col_i times it subtracted from every other row i.
+#[inline(always)]
+fn eta_update(m: usize, binv: &mut [f64], col: &[f64], r: usize) {
+    let inv = 1.0 / col[r];
+    for c in 0..m {
+        binv[r * m + c] *= inv;
+    }
+    for i in 0..m {
+        let f = col[i];
+        if i != r && f != 0.0 {
+            for c in 0..m {
+                binv[i * m + c] -= f * binv[r * m + c];
+            }
+        }
+    }
+}
+
+/// out = M v for a row-major m x m matrix.
+#[inline(always)]
+fn mat_vec(m: usize, mat: &[f64], v: &[f64], out: &mut [f64]) {
+    for i in 0..m {
+        let row = &mat[i * m..(i + 1) * m];
+        let mut acc = 0.0;
+        for k in 0..m {
+            acc += row[k] * v[k];
+        }
+        out[i] = acc;
+    }
+}
+
 /// Bitwise equality of two slices (no early exit, so it vectorises).
 fn same_bits(a: &[f64], b: &[f64]) -> bool {
     a.len() == b.len()
@@ -1028,9 +1059,9 @@ impl Core<'_> {
         let (s, w) = (&*self.s, &mut *self.w);
         if q < n {
             let aq = &self.a[q * m..(q + 1) * m];
-            for i in 0..m {
-                let row = &s.binv[i * m..(i + 1) * m];
-                w.col[i] = row.iter().zip(aq).map(|(p, a)| p * a).sum();
+            match m {
+                7 => mat_vec(7, &s.binv, aq, &mut w.col),
+                m => mat_vec(m, &s.binv, aq, &mut w.col),
             }
         } else {
             let k = q - n;
@@ -1042,21 +1073,12 @@ impl Core<'_> {
 
     /// Replaces basis[r] by q using col = B^-1 A_q (eta update of B^-1).
     fn pivot(&mut self, r: usize, q: usize) -> Result<(), LpError> {
-        let m = self.m;
         {
             let (s, w) = (&mut *self.s, &*self.w);
-            let piv = w.col[r];
-            let inv = 1.0 / piv;
-            for c in 0..m {
-                s.binv[r * m + c] *= inv;
-            }
-            for i in 0..m {
-                let f = w.col[i];
-                if i != r && f != 0.0 {
-                    for c in 0..m {
-                        s.binv[i * m + c] -= f * s.binv[r * m + c];
-                    }
-                }
+            // m known at compile time for the cats, so the loops unroll.
+            match self.m {
+                7 => eta_update(7, &mut s.binv, &w.col, r),
+                m => eta_update(m, &mut s.binv, &w.col, r),
             }
             s.basis[r] = q;
             s.status[q] = BASIC;
@@ -1069,6 +1091,8 @@ impl Core<'_> {
             }
             self.compute_xb();
         }
+        // The caller keeps moving variables, so b - N x_N must be recomputed later.
+        self.rhs_fresh = false;
         Ok(())
     }
 
