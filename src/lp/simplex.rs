@@ -71,8 +71,9 @@ pub const AMBIGUOUS_TOL: f64 = 1e-7;
 pub const REFACTOR_EVERY: u32 = 32;
 /// Consecutive degenerate pivots before switching to Bland's rule.
 pub const DEGENERATE_LIMIT: usize = 25;
-/// Slots 0..MAX_SLOTS keep warm-start state; larger slot numbers always start cold.
-pub const MAX_SLOTS: usize = 1 << 20;
+/// Slots 0..MAX_SLOTS keep warm-start state (a slot costs ~200 bytes until used, then
+/// O(m^2 + n)); larger slot numbers always start cold.
+pub const MAX_SLOTS: usize = 1 << 16;
 /// Relative pivot size below which a basis is treated as singular.
 const SINGULAR_TOL: f64 = 1e-11;
 
