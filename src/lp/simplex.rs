@@ -1,0 +1,1723 @@
+//! Fast LP backend: a dense bounded-variable revised simplex with an explicit basis
+//! inverse and per-slot warm starts, for the sweeps' LPs
+//!
+//!   minimise cost^T x  subject to  A x = b,  lower <= x <= upper,
+//!
+//! with few rows m (the dofs, 7 for the cats), a few dozen columns n and only b (bound
+//! LPs) or one column of A (max-force LPs) changing from one LP to the next.
+//!
+//! # Algorithm
+//! Every row i has an artificial column s_i e_i (index n + i, s_i = +-1). A basis is m
+//! column indices; B^-1 (m x m, row-major) is kept explicitly and updated by the product
+//! form (eta) after each pivot, and recomputed from scratch by Gauss-Jordan elimination
+//! with partial pivoting every [`REFACTOR_EVERY`] updates, whenever A changed since the
+//! slot's inverse was built, and before the final check fails a result. Non-basic
+//! variables sit at their lower bound, their upper bound, or (free variables) at zero.
+//! With y^T = c_B^T B^-1 the reduced costs are d_j = c_j - y^T A_j and the basic values
+//! x_B = B^-1 (b - N x_N).
+//!
+//! * **Warm start** (a slot seen before): the slot's basis and bound states are reused.
+//!   If the basis is dual feasible (d_j >= 0 at lower, <= 0 at upper) but x_B violates a
+//!   bound, as when only b changed, the **dual simplex** runs (leaving row: largest
+//!   bound violation; entering column: Harris two-pass ratio test on d_j / alpha_rj).
+//!   If x_B is feasible but some d_j has the wrong sign, the **primal simplex** runs
+//!   (Dantzig pricing, Harris ratio test, bound flips). If neither holds, boxed
+//!   variables are moved to the bound their reduced cost prefers (which makes them dual
+//!   feasible) and the dual simplex runs; failing that, the LP is cold started.
+//! * **Cold start**: basis = the artificials, fixed to [0, 0]; the same dual route is
+//!   tried first (it applies whenever every variable a reduced cost pushes to infinity
+//!   has a finite bound that way). Otherwise **two phases**: artificials get bounds
+//!   [0, inf) and signs s_i = sign(b - N x_N)_i, phase 1 minimises their sum with the
+//!   primal simplex (a positive optimum means infeasible), phase 2 fixes them to [0, 0]
+//!   and minimises cost^T x. Artificials that stay basic at zero are harmless and are
+//!   pivoted out by later dual iterations if b moves them.
+//! * **Anti-cycling**: after [`DEGENERATE_LIMIT`] consecutive degenerate pivots both
+//!   methods switch to Bland's rule (smallest eligible index) for the rest of the call.
+//! * **Certification**: after an optimum, A x = b is checked in the original data:
+//!   |A x - b|_inf <= [`CHECK_TOL`] (1 + |b|_inf + max_i sum_j |A_ij x_j|), and every
+//!   bound to [`CHECK_TOL`] (1 + |bound|). A result that fails (or an iteration limit,
+//!   a singular basis, or an infeasibility verdict within a hair of feasibility) is
+//!   `Err(LpError::NotConverged)`, so callers can fall back to clarabel.
+//!
+//! * **Fast path**: a slot whose last LP ended optimal remembers that LP's cost and
+//!   bounds and, for its final basis, N x_N. The next LP in the slot with bitwise the
+//!   same A, cost and bounds (the bound LPs of a sweep, where only b moves) keeps a dual
+//!   feasible basis, so it only needs x_B = B^-1 (b - N x_N): if that is within its
+//!   bounds, the result is certified (the same residual and bound checks) and returned
+//!   without any pivot. Otherwise the full warm start above runs.
+//!
+//! The solver keeps copies of the last two distinct A matrices (column- and row-major;
+//! a sweep alternates the max-force matrix and the bound LPs' one) and recognises a
+//! matrix by bitwise comparison, so slots are warm across that alternation. All work
+//! arrays are owned by the solver and sized once per problem shape (and per slot on its
+//! first use), so a solve allocates nothing (errors excepted: their messages allocate).
+
+use serde_json::json;
+
+use super::{BoxLp, LpError, LpSolver, LpStatus};
+
+/// Bound violation tolerated on a basic variable, relative: PRIMAL_TOL (1 + |bound|).
+pub const PRIMAL_TOL: f64 = 1e-10;
+/// Reduced-cost sign tolerance, relative to the cost scale: DUAL_TOL (1 + max |c_j|).
+pub const DUAL_TOL: f64 = 1e-10;
+/// Smallest |alpha| accepted as a pivot element in the ratio tests.
+pub const PIVOT_TOL: f64 = 1e-9;
+/// Final certification tolerance on A x = b (scaled, see module docs) and the bounds.
+pub const CHECK_TOL: f64 = 1e-9;
+/// An infeasibility verdict closer than this (scaled like `CHECK_TOL`) to feasibility
+/// is not certified: the solve returns `NotConverged` instead.
+pub const AMBIGUOUS_TOL: f64 = 1e-7;
+/// Eta updates of B^-1 before it is recomputed from scratch.
+pub const REFACTOR_EVERY: u32 = 32;
+/// Consecutive degenerate pivots before switching to Bland's rule.
+pub const DEGENERATE_LIMIT: usize = 25;
+/// Slots 0..MAX_SLOTS keep warm-start state (a slot costs ~200 bytes until used, then
+/// O(m^2 + n)); larger slot numbers always start cold.
+pub const MAX_SLOTS: usize = 1 << 16;
+/// Relative pivot size below which a basis is treated as singular.
+const SINGULAR_TOL: f64 = 1e-11;
+
+const BASIC: u8 = 0;
+const AT_LOWER: u8 = 1;
+const AT_UPPER: u8 = 2;
+const AT_ZERO: u8 = 3;
+const NONE: usize = usize::MAX;
+
+/// Counters for provenance and benchmarks.
+#[derive(Debug, Default, Clone, Copy, PartialEq, Eq)]
+pub struct SimplexStats {
+    pub solves: u64,
+    /// Basis changes (bound flips not included).
+    pub pivots: u64,
+    /// Solves that needed no pivot at all.
+    pub no_pivot: u64,
+    /// Solves that started from the artificial basis.
+    pub cold_starts: u64,
+    /// From-scratch computations of B^-1.
+    pub refactors: u64,
+    /// Solves that returned an error.
+    pub failures: u64,
+}
+
+/// Per-slot warm-start state: the basis, every variable's bound state and B^-1.
+#[derive(Debug, Default, Clone)]
+struct SlotState {
+    valid: bool,
+    /// The A generation `binv` was computed for.
+    generation: u64,
+    updates: u32,
+    basis: Vec<usize>,
+    status: Vec<u8>,
+    art_sign: Vec<f64>,
+    binv: Vec<f64>,
+    /// Set after a certified optimum: the LP data (cost, bounds) it was solved with
+    /// and, for its final basis, nx = N x_N and nabs_i = sum_j |A_ij x_j| over the
+    /// non-basic columns. A later LP in this slot with the same A, cost and bounds
+    /// needs only x_B = B^-1 (b - nx) (see `Simplex::fast_path`).
+    cache_ok: bool,
+    c_cost: Vec<f64>,
+    c_lo: Vec<f64>,
+    c_up: Vec<f64>,
+    nx: Vec<f64>,
+    nabs: Vec<f64>,
+    /// x with basic entries 0 (non-basic ones at their bounds), and c_N^T x_N.
+    x_nb: Vec<f64>,
+    obj_nb: f64,
+}
+
+/// B^-1 <- E B^-1 for the pivot column col = B^-1 A_q at row r: row r divided by
+/// col_r, then col_i times it subtracted from every other row i.
+#[inline(always)]
+fn eta_update(m: usize, binv: &mut [f64], col: &[f64], r: usize) {
+    let inv = 1.0 / col[r];
+    for c in 0..m {
+        binv[r * m + c] *= inv;
+    }
+    for i in 0..m {
+        let f = col[i];
+        if i != r && f != 0.0 {
+            for c in 0..m {
+                binv[i * m + c] -= f * binv[r * m + c];
+            }
+        }
+    }
+}
+
+/// out = M v for a row-major m x m matrix.
+#[inline(always)]
+fn mat_vec(m: usize, mat: &[f64], v: &[f64], out: &mut [f64]) {
+    for i in 0..m {
+        let row = &mat[i * m..(i + 1) * m];
+        let mut acc = 0.0;
+        for k in 0..m {
+            acc += row[k] * v[k];
+        }
+        out[i] = acc;
+    }
+}
+
+/// Bitwise equality of two slices (no early exit, so it vectorises).
+fn same_bits(a: &[f64], b: &[f64]) -> bool {
+    a.len() == b.len()
+        && a.iter()
+            .zip(b)
+            .fold(0u64, |acc, (x, y)| acc | (x.to_bits() ^ y.to_bits()))
+            == 0
+}
+
+impl SlotState {
+    fn shape(&mut self, m: usize, n: usize) {
+        if self.basis.len() != m || self.status.len() != n + m {
+            self.basis.resize(m, 0);
+            self.status.resize(n + m, AT_LOWER);
+            self.art_sign.resize(m, 1.0);
+            self.binv.resize(m * m, 0.0);
+            self.nx.resize(m, 0.0);
+            self.nabs.resize(m, 0.0);
+            self.valid = false;
+            self.cache_ok = false;
+        }
+    }
+}
+
+/// Work arrays shared by all slots (sized n + m or m).
+#[derive(Debug, Default)]
+struct Work {
+    x: Vec<f64>,
+    d: Vec<f64>,
+    lo: Vec<f64>,
+    up: Vec<f64>,
+    cost: Vec<f64>,
+    alpha_row: Vec<f64>,
+    /// Dual ratio-test candidates (column, exact ratio, |alpha|).
+    cand: Vec<(usize, f64, f64)>,
+    y: Vec<f64>,
+    col: Vec<f64>,
+    rhs: Vec<f64>,
+    bmat: Vec<f64>,
+}
+
+/// A copy of a constraint matrix (column-major) and its generation number.
+#[derive(Debug, Default)]
+struct CachedA {
+    a: Vec<f64>,
+    /// A row-major (at[i n + j] = A_ij), for the vectorised row products
+    /// y^T A and rho^T A.
+    at: Vec<f64>,
+    m: usize,
+    n: usize,
+    generation: u64,
+}
+
+/// The dense bounded-variable revised simplex (see the module docs).
+#[derive(Debug, Default)]
+pub struct Simplex {
+    m: usize,
+    n: usize,
+    /// The last two distinct A matrices seen (a sweep alternates between the
+    /// max-force matrix and the bound LPs' fixed one), each with a generation number;
+    /// a slot's B^-1 is reused only if it was built for the same generation.
+    a_cache: [CachedA; 2],
+    /// Index into `a_cache` of the most recently used entry.
+    a_recent: usize,
+    a_generation: u64,
+    slots: Vec<SlotState>,
+    scratch: SlotState,
+    w: Work,
+    stats: SimplexStats,
+}
+
+impl Simplex {
+    pub fn new() -> Self {
+        Self::default()
+    }
+
+    /// Counters since creation (or the last `reset_stats`).
+    pub fn stats(&self) -> SimplexStats {
+        self.stats
+    }
+
+    pub fn reset_stats(&mut self) {
+        self.stats = SimplexStats::default();
+    }
+
+    /// Forgets every slot's basis, so the next solves start cold.
+    pub fn reset_slots(&mut self) {
+        for s in &mut self.slots {
+            s.valid = false;
+        }
+    }
+
+    fn set_shape(&mut self, m: usize, n: usize) {
+        if self.m == m && self.n == n && self.w.x.len() == n + m {
+            return;
+        }
+        self.m = m;
+        self.n = n;
+        let nt = n + m;
+        let w = &mut self.w;
+        for v in [
+            &mut w.x,
+            &mut w.d,
+            &mut w.lo,
+            &mut w.up,
+            &mut w.cost,
+            &mut w.alpha_row,
+        ] {
+            v.clear();
+            v.resize(nt, 0.0);
+        }
+        for v in [&mut w.y, &mut w.col, &mut w.rhs] {
+            v.clear();
+            v.resize(m, 0.0);
+        }
+        w.bmat.clear();
+        w.bmat.resize(m * m, 0.0);
+        w.cand.clear();
+        w.cand.reserve(nt);
+    }
+
+    /// The generation of `a` (m x n, column-major), caching a copy if it is new.
+    fn generation_of(&mut self, a: &[f64], m: usize, n: usize) -> Result<u64, LpError> {
+        for k in [self.a_recent, 1 - self.a_recent] {
+            let e = &self.a_cache[k];
+            if e.generation != 0 && e.m == m && e.n == n && same_bits(&e.a, a) {
+                self.a_recent = k;
+                return Ok(e.generation);
+            }
+        }
+        if a.iter().any(|v| !v.is_finite()) {
+            return Err(LpError::NotConverged(
+                "A contains a non-finite value".into(),
+            ));
+        }
+        let k = 1 - self.a_recent;
+        self.a_generation += 1;
+        let e = &mut self.a_cache[k];
+        e.a.clear();
+        e.a.extend_from_slice(a);
+        e.at.clear();
+        e.at.resize(m * n, 0.0);
+        for j in 0..n {
+            for i in 0..m {
+                e.at[i * n + j] = a[j * m + i];
+            }
+        }
+        (e.m, e.n, e.generation) = (m, n, self.a_generation);
+        self.a_recent = k;
+        Ok(self.a_generation)
+    }
+
+    fn solve_inner(
+        &mut self,
+        slot: usize,
+        lp: &BoxLp<'_>,
+        x_out: &mut [f64],
+    ) -> Result<LpStatus, LpError> {
+        lp.check()?;
+        let (m, n) = lp.a.shape();
+        if x_out.len() != n {
+            return Err(LpError::Dimensions(format!(
+                "x has length {}, A has {n} columns",
+                x_out.len()
+            )));
+        }
+        self.set_shape(m, n);
+        let a = lp.a.as_slice();
+        let generation = self.generation_of(a, m, n)?;
+        if slot < MAX_SLOTS
+            && slot < self.slots.len()
+            && self.slots[slot].cache_ok
+            && let Some(st) = self.fast_path(slot, generation, lp, x_out)
+        {
+            self.stats.solves += 1;
+            self.stats.no_pivot += 1;
+            return Ok(st);
+        }
+        // One pass: copy bounds and costs, check them (NaN, infinite cost, empty box).
+        let w = &mut self.w;
+        let (mut bad, mut empty, mut cmax) = (false, false, 0.0f64);
+        for j in 0..n {
+            let (lo, up, c) = (lp.lower[j], lp.upper[j], lp.cost[j]);
+            bad |= lo.is_nan() || up.is_nan() || !c.is_finite();
+            empty |= lo > up || lo == f64::INFINITY || up == -f64::INFINITY;
+            cmax = cmax.max(c.abs());
+            w.lo[j] = lo;
+            w.up[j] = up;
+            w.cost[j] = c;
+        }
+        bad |= lp.b.iter().any(|v| !v.is_finite());
+        if bad {
+            return Err(LpError::NotConverged(
+                "b, cost or bounds contain NaN or an infinite value".into(),
+            ));
+        }
+        if empty {
+            return Ok(LpStatus::Infeasible);
+        }
+        for i in n..n + m {
+            w.lo[i] = 0.0;
+            w.up[i] = 0.0;
+            w.cost[i] = 0.0;
+        }
+        let w = &mut self.w;
+        let s = if slot < MAX_SLOTS {
+            if self.slots.len() <= slot {
+                self.slots.resize_with(slot + 1, SlotState::default);
+            }
+            &mut self.slots[slot]
+        } else {
+            self.scratch.valid = false;
+            &mut self.scratch
+        };
+        s.shape(m, n);
+        let mut core = Core {
+            m,
+            n,
+            a,
+            at: &self.a_cache[self.a_recent].at,
+            b: lp.b,
+            cost_lp: lp.cost,
+            s,
+            w,
+            dtol: DUAL_TOL * (1.0 + cmax),
+            iters: 0,
+            max_iters: 50 * (n + m) + 500,
+            pivots: 0,
+            refactors: 0,
+            rhs_fresh: false,
+        };
+        let result = core.run_all(generation, x_out);
+        let (pivots, refactors) = (core.pivots, core.refactors);
+        self.stats.solves += 1;
+        self.stats.pivots += pivots;
+        self.stats.refactors += refactors;
+        if pivots == 0 {
+            self.stats.no_pivot += 1;
+        }
+        let optimal = matches!(result, Ok((LpStatus::Optimal { .. }, _)));
+        if slot < MAX_SLOTS {
+            let s = &mut self.slots[slot];
+            s.cache_ok = optimal;
+            if optimal {
+                store_cache(s, lp, &self.w.x);
+            }
+        }
+        match &result {
+            Ok((_, was_cold)) => {
+                if *was_cold {
+                    self.stats.cold_starts += 1;
+                }
+            }
+            Err(_) => {
+                self.stats.failures += 1;
+                if slot < MAX_SLOTS {
+                    self.slots[slot].valid = false;
+                }
+            }
+        }
+        result.map(|(st, _)| st)
+    }
+}
+
+impl Simplex {
+    /// A re-solve in `slot` with the same A (generation), cost and bounds as the
+    /// slot's last certified optimum: the basis is still dual feasible, so if
+    /// x_B = B^-1 (b - nx) is within its bounds it is optimal. It is certified like
+    /// every result (|A x - b| with A x = B x_B + nx, and the bounds of x_B) and written
+    /// to x_out. None means the full path must run (x_B infeasible, check failed,
+    /// data changed); nothing is modified then.
+    fn fast_path(
+        &mut self,
+        slot: usize,
+        generation: u64,
+        lp: &BoxLp<'_>,
+        x_out: &mut [f64],
+    ) -> Option<LpStatus> {
+        // With m a compile-time constant the small loops unroll (m = 7: the cats).
+        match self.m {
+            7 => self.fast_path_m(7, slot, generation, lp, x_out),
+            m => self.fast_path_m(m, slot, generation, lp, x_out),
+        }
+    }
+
+    #[inline(always)]
+    fn fast_path_m(
+        &mut self,
+        m: usize,
+        slot: usize,
+        generation: u64,
+        lp: &BoxLp<'_>,
+        x_out: &mut [f64],
+    ) -> Option<LpStatus> {
+        let n = self.n;
+        let s = &self.slots[slot];
+        let w = &mut self.w;
+        if s.generation != generation
+            || !s.valid
+            || s.updates >= REFACTOR_EVERY
+            || !same_bits(&s.c_cost, lp.cost)
+            || !same_bits(&s.c_lo, lp.lower)
+            || !same_bits(&s.c_up, lp.upper)
+            || lp.b.iter().any(|v| !v.is_finite())
+        {
+            return None;
+        }
+        if m == 7 {
+            // The cats: fixed-size arrays keep x_B and the residual in registers.
+            let xb = fast_numeric::<7>(s, lp, n)?;
+            w.col[..7].copy_from_slice(&xb);
+        } else if !fast_numeric_dyn(s, w, lp, m, n) {
+            return None;
+        }
+        x_out.copy_from_slice(&s.x_nb);
+        let mut objective = s.obj_nb;
+        for k in 0..m {
+            let j = s.basis[k];
+            if j < n {
+                x_out[j] = w.col[k];
+                objective += lp.cost[j] * w.col[k];
+            }
+        }
+        Some(LpStatus::Optimal { objective })
+    }
+}
+
+/// The fast path's arithmetic for m = M: x_B = B^-1 (b - nx), its bounds, and the
+/// residual check |B x_B + nx - b| <= CHECK_TOL (1 + |b| + max_i sum_j |A_ij x_j|).
+// Index loops over the fixed M are the clearest form here and fully unroll.
+#[allow(clippy::needless_range_loop)]
+#[inline(always)]
+fn fast_numeric<const M: usize>(s: &SlotState, lp: &BoxLp<'_>, n: usize) -> Option<[f64; M]> {
+    let a = lp.a.as_slice();
+    let mut rhs = [0.0f64; M];
+    for i in 0..M {
+        rhs[i] = lp.b[i] - s.nx[i];
+    }
+    let mut xb = [0.0f64; M];
+    for i in 0..M {
+        let row = &s.binv[i * M..(i + 1) * M];
+        let mut v = 0.0;
+        for k in 0..M {
+            v += row[k] * rhs[k];
+        }
+        xb[i] = v;
+    }
+    let (mut res, mut sc) = ([0.0f64; M], [0.0f64; M]);
+    for i in 0..M {
+        res[i] = -rhs[i];
+        sc[i] = s.nabs[i];
+    }
+    let mut ok = true;
+    for k in 0..M {
+        let j = s.basis[k];
+        let v = xb[k];
+        if j < n {
+            let (lo, up) = (lp.lower[j], lp.upper[j]);
+            ok &= v >= lo - ptol(lo) && v <= up + ptol(up);
+            let col = &a[j * M..(j + 1) * M];
+            for i in 0..M {
+                let t = col[i] * v;
+                res[i] += t;
+                sc[i] += t.abs();
+            }
+        } else {
+            ok &= v.abs() <= ptol(0.0);
+        }
+    }
+    let (mut bmax, mut smax, mut rmax) = (0.0f64, 0.0f64, 0.0f64);
+    for i in 0..M {
+        bmax = bmax.max(lp.b[i].abs());
+        smax = smax.max(sc[i]);
+        rmax = rmax.max(res[i].abs());
+    }
+    (ok && rmax <= CHECK_TOL * (1.0 + bmax + smax)).then_some(xb)
+}
+
+/// `fast_numeric` for any m, with x_B left in `w.col`; false if the fast path fails.
+fn fast_numeric_dyn(s: &SlotState, w: &mut Work, lp: &BoxLp<'_>, m: usize, n: usize) -> bool {
+    for i in 0..m {
+        w.rhs[i] = lp.b[i] - s.nx[i];
+    }
+    // x_B = B^-1 rhs into w.col (column sweep: m independent sums), then its bounds;
+    // later the residual into w.y (start: nx - b = -rhs) and the scale into w.rhs.
+    w.col.fill(0.0);
+    for k in 0..m {
+        let r = w.rhs[k];
+        for i in 0..m {
+            w.col[i] += s.binv[i * m + k] * r;
+        }
+    }
+    let mut ok = true;
+    for i in 0..m {
+        let v = w.col[i];
+        let j = s.basis[i];
+        let (lo, up) = if j < n {
+            (lp.lower[j], lp.upper[j])
+        } else {
+            (0.0, 0.0)
+        };
+        ok &= v >= lo - ptol(lo) && v <= up + ptol(up);
+    }
+    if !ok {
+        return false;
+    }
+    for i in 0..m {
+        w.y[i] = -w.rhs[i];
+        w.rhs[i] = s.nabs[i];
+    }
+    for k in 0..m {
+        let j = s.basis[k];
+        let v = w.col[k];
+        if j < n && v != 0.0 {
+            let col = &lp.a.as_slice()[j * m..(j + 1) * m];
+            for ((r, sc), aij) in w.y.iter_mut().zip(w.rhs.iter_mut()).zip(col) {
+                let t = aij * v;
+                *r += t;
+                *sc += t.abs();
+            }
+        }
+    }
+    let bmax = lp.b.iter().fold(0.0f64, |acc, v| acc.max(v.abs()));
+    let smax = w.rhs.iter().fold(0.0f64, |acc, v| acc.max(*v));
+    let rmax = w.y.iter().fold(0.0f64, |acc, v| acc.max(v.abs()));
+    !(rmax.is_nan() || rmax > CHECK_TOL * (1.0 + bmax + smax))
+}
+
+impl Simplex {
+    /// The slot's current basis as an affine function of a right-hand-side scale:
+    /// with b = alpha b1 (b1 = `lp.b`) and the non-basic x_N at their bounds,
+    /// x_B(alpha) = p + alpha u, u = B^-1 b1, p = -B^-1 N x_N, and the objective is
+    /// v(alpha) = v0 + alpha v1. Fills `rows` with (p_i, u_i, lower_i, upper_i) per basic
+    /// row and returns (v0, v1); None if the slot holds no valid basis for `lp`'s shape.
+    /// Used by the parametric bound curves (`super::parametric`).
+    pub fn affine_basis(
+        &self,
+        slot: usize,
+        lp: &BoxLp<'_>,
+        rows: &mut Vec<[f64; 4]>,
+    ) -> Option<(f64, f64)> {
+        let (m, n) = lp.a.shape();
+        let s = if slot < MAX_SLOTS {
+            self.slots.get(slot)?
+        } else {
+            &self.scratch
+        };
+        if !s.valid || s.basis.len() != m || s.status.len() != n + m || lp.check().is_err() {
+            return None;
+        }
+        let a = lp.a.as_slice();
+        // nb = N x_N (structural non-basic columns; artificials are fixed at 0).
+        let mut nb = [0.0f64; 128];
+        let mut nb_vec;
+        let nb: &mut [f64] = if m <= nb.len() {
+            &mut nb[..m]
+        } else {
+            nb_vec = vec![0.0; m];
+            &mut nb_vec
+        };
+        let mut v0 = 0.0;
+        for j in 0..n {
+            let v = match s.status[j] {
+                BASIC => continue,
+                AT_LOWER => lp.lower[j],
+                AT_UPPER => lp.upper[j],
+                _ => 0.0,
+            };
+            v0 += lp.cost[j] * v;
+            if v != 0.0 {
+                for (acc, aij) in nb.iter_mut().zip(&a[j * m..(j + 1) * m]) {
+                    *acc += aij * v;
+                }
+            }
+        }
+        rows.clear();
+        let mut v1 = 0.0;
+        for i in 0..m {
+            let row = &s.binv[i * m..(i + 1) * m];
+            let u: f64 = row.iter().zip(lp.b).map(|(p, b)| p * b).sum();
+            let p: f64 = -row.iter().zip(nb.iter()).map(|(p, x)| p * x).sum::<f64>();
+            let j = s.basis[i];
+            let (lo, up, c) = if j < n {
+                (lp.lower[j], lp.upper[j], lp.cost[j])
+            } else {
+                (0.0, 0.0, 0.0)
+            };
+            v0 += c * p;
+            v1 += c * u;
+            rows.push([p, u, lo, up]);
+        }
+        Some((v0, v1))
+    }
+}
+
+/// Records the LP data and nx = N x_N, nabs = sum |A_ij x_j| (non-basic structural
+/// columns) for the slot's fast path.
+fn store_cache(s: &mut SlotState, lp: &BoxLp<'_>, x: &[f64]) {
+    let m = s.basis.len();
+    let n = lp.cost.len();
+    for (dst, src) in [
+        (&mut s.c_cost, lp.cost),
+        (&mut s.c_lo, lp.lower),
+        (&mut s.c_up, lp.upper),
+    ] {
+        dst.clear();
+        dst.extend_from_slice(src);
+    }
+    s.nx.fill(0.0);
+    s.nabs.fill(0.0);
+    s.x_nb.clear();
+    s.x_nb.extend_from_slice(&x[..n]);
+    s.obj_nb = 0.0;
+    let a = lp.a.as_slice();
+    for j in 0..n {
+        if s.status[j] == BASIC {
+            s.x_nb[j] = 0.0;
+        }
+        let v = s.x_nb[j];
+        s.obj_nb += lp.cost[j] * v;
+        if v != 0.0 {
+            let col = &a[j * m..(j + 1) * m];
+            for ((nx, nabs), aij) in s.nx.iter_mut().zip(s.nabs.iter_mut()).zip(col) {
+                let t = aij * v;
+                *nx += t;
+                *nabs += t.abs();
+            }
+        }
+    }
+}
+
+impl LpSolver for Simplex {
+    fn solve(&mut self, slot: usize, lp: &BoxLp<'_>, x: &mut [f64]) -> Result<LpStatus, LpError> {
+        self.solve_inner(slot, lp, x)
+    }
+
+    fn describe(&self) -> serde_json::Value {
+        json!({
+            "name": "simplex",
+            "method": "dense bounded-variable revised simplex, explicit basis inverse, \
+                       per-slot warm start (no-pivot fast path when only b changed, dual \
+                       simplex when the basis stays dual feasible, primal otherwise), \
+                       two-phase cold start, Bland's rule after degenerate stalls",
+            "primal_tol": PRIMAL_TOL,
+            "dual_tol": DUAL_TOL,
+            "pivot_tol": PIVOT_TOL,
+            "check_tol": CHECK_TOL,
+            "refactor_every": REFACTOR_EVERY,
+        })
+    }
+}
+
+/// How the simplex loops ended.
+#[derive(Debug, Clone, Copy, PartialEq)]
+enum End {
+    Optimal,
+    Infeasible,
+    Unbounded,
+    /// Warm basis is neither primal nor dual feasible (only from `run`).
+    NeedCold,
+}
+
+fn not_converged(msg: &str) -> LpError {
+    LpError::NotConverged(format!("simplex: {msg}"))
+}
+
+#[inline]
+fn ptol(bound: f64) -> f64 {
+    PRIMAL_TOL * (1.0 + bound.abs())
+}
+
+/// One solve's view of the data, the slot state and the work arrays.
+struct Core<'a> {
+    m: usize,
+    n: usize,
+    a: &'a [f64],
+    /// A row-major.
+    at: &'a [f64],
+    b: &'a [f64],
+    cost_lp: &'a [f64],
+    s: &'a mut SlotState,
+    w: &'a mut Work,
+    dtol: f64,
+    iters: usize,
+    max_iters: usize,
+    pivots: u64,
+    refactors: u64,
+    /// `w.rhs` = b - N x_N for the current non-basic values (set by `evaluate` and
+    /// `compute_xb`, cleared when a simplex loop moves a non-basic variable).
+    rhs_fresh: bool,
+}
+
+impl Core<'_> {
+    /// Warm start if possible, else cold; then certify. Returns (status, was_cold).
+    fn run_all(&mut self, generation: u64, x_out: &mut [f64]) -> Result<(LpStatus, bool), LpError> {
+        let mut cold = !self.s.valid;
+        if !cold
+            && (self.s.generation != generation || self.s.updates >= REFACTOR_EVERY)
+            && !self.refactor()
+        {
+            cold = true;
+        }
+        self.s.generation = generation;
+        let mut end = End::NeedCold;
+        if !cold {
+            self.s.valid = true;
+            end = self.run(false)?;
+        }
+        if end == End::NeedCold {
+            cold = true;
+            self.cold_init();
+            self.s.valid = true;
+            end = self.run(true)?;
+        }
+        match end {
+            End::Optimal => {
+                let objective = self.certify(x_out)?;
+                Ok((LpStatus::Optimal { objective }, cold))
+            }
+            End::Infeasible => Ok((LpStatus::Infeasible, cold)),
+            End::Unbounded => Ok((LpStatus::Unbounded, cold)),
+            End::NeedCold => Err(not_converged("no starting basis")),
+        }
+    }
+
+    fn tick(&mut self) -> Result<(), LpError> {
+        self.iters += 1;
+        if self.iters > self.max_iters {
+            Err(not_converged("iteration limit"))
+        } else {
+            Ok(())
+        }
+    }
+
+    /// The bound state a non-basic variable takes by default.
+    fn default_status(lo: f64, up: f64) -> u8 {
+        if lo.is_finite() {
+            AT_LOWER
+        } else if up.is_finite() {
+            AT_UPPER
+        } else {
+            AT_ZERO
+        }
+    }
+
+    /// Basis = the artificials (fixed to [0, 0]), B^-1 = diag(s).
+    fn cold_init(&mut self) {
+        let (m, n) = (self.m, self.n);
+        let (s, w) = (&mut *self.s, &mut *self.w);
+        for j in 0..n {
+            s.status[j] = Self::default_status(w.lo[j], w.up[j]);
+        }
+        s.binv.fill(0.0);
+        for i in 0..m {
+            s.basis[i] = n + i;
+            s.status[n + i] = BASIC;
+            s.art_sign[i] = 1.0;
+            s.binv[i * m + i] = 1.0;
+        }
+        s.updates = 0;
+    }
+
+    /// B^-1 from scratch (Gauss-Jordan, partial pivoting); false if B is singular.
+    fn refactor(&mut self) -> bool {
+        let (m, n) = (self.m, self.n);
+        let (s, w) = (&mut *self.s, &mut *self.w);
+        let bmat = &mut w.bmat;
+        for k in 0..m {
+            let j = s.basis[k];
+            for i in 0..m {
+                bmat[i * m + k] = if j < n {
+                    self.a[j * m + i]
+                } else if i == j - n {
+                    s.art_sign[i]
+                } else {
+                    0.0
+                };
+            }
+        }
+        let binv = &mut s.binv;
+        binv.fill(0.0);
+        for i in 0..m {
+            binv[i * m + i] = 1.0;
+        }
+        let bmax = bmat.iter().fold(0.0f64, |acc, v| acc.max(v.abs()));
+        for k in 0..m {
+            let mut p = k;
+            let mut best = bmat[k * m + k].abs();
+            for i in k + 1..m {
+                let v = bmat[i * m + k].abs();
+                if v > best {
+                    best = v;
+                    p = i;
+                }
+            }
+            if best.is_nan() || best <= SINGULAR_TOL * bmax {
+                return false;
+            }
+            if p != k {
+                for c in 0..m {
+                    bmat.swap(p * m + c, k * m + c);
+                    binv.swap(p * m + c, k * m + c);
+                }
+            }
+            let inv = 1.0 / bmat[k * m + k];
+            for c in 0..m {
+                bmat[k * m + c] *= inv;
+                binv[k * m + c] *= inv;
+            }
+            for i in 0..m {
+                if i == k {
+                    continue;
+                }
+                let f = bmat[i * m + k];
+                if f != 0.0 {
+                    for c in 0..m {
+                        bmat[i * m + c] -= f * bmat[k * m + c];
+                        binv[i * m + c] -= f * binv[k * m + c];
+                    }
+                }
+            }
+        }
+        s.updates = 0;
+        self.refactors += 1;
+        true
+    }
+
+    /// The warm-start hot path in two passes over the columns: puts non-basic x_j at
+    /// existing bounds (repairing states whose bound became infinite), forms
+    /// rhs = b - N x_N, x_B = B^-1 rhs, y^T = c_B^T B^-1 and d, and returns
+    /// (x_B violates a bound, some d_j has the wrong sign).
+    fn evaluate(&mut self) -> (bool, bool) {
+        let (m, n) = (self.m, self.n);
+        let (s, w) = (&mut *self.s, &mut *self.w);
+        w.rhs.copy_from_slice(self.b);
+        for j in 0..n + m {
+            let mut st = s.status[j];
+            if st == BASIC {
+                continue;
+            }
+            let (lo, up) = (w.lo[j], w.up[j]);
+            let ok = match st {
+                AT_LOWER => lo.is_finite(),
+                AT_UPPER => up.is_finite(),
+                _ => !lo.is_finite() && !up.is_finite(),
+            };
+            if !ok {
+                st = Self::default_status(lo, up);
+                s.status[j] = st;
+            }
+            let v = match st {
+                AT_LOWER => lo,
+                AT_UPPER => up,
+                _ => 0.0,
+            };
+            w.x[j] = v;
+            if v != 0.0 {
+                if j < n {
+                    let col = &self.a[j * m..(j + 1) * m];
+                    for (r, aij) in w.rhs.iter_mut().zip(col) {
+                        *r -= aij * v;
+                    }
+                } else {
+                    w.rhs[j - n] -= s.art_sign[j - n] * v;
+                }
+            }
+        }
+        let mut pinf = false;
+        w.y.fill(0.0);
+        for i in 0..m {
+            let row = &s.binv[i * m..(i + 1) * m];
+            let v: f64 = row.iter().zip(&w.rhs).map(|(p, r)| p * r).sum();
+            let jb = s.basis[i];
+            w.x[jb] = v;
+            let (lo, up) = (w.lo[jb], w.up[jb]);
+            pinf |= v < lo - ptol(lo) || v > up + ptol(up);
+            let cb = w.cost[jb];
+            if cb != 0.0 {
+                for (yk, p) in w.y.iter_mut().zip(row) {
+                    *yk += cb * p;
+                }
+            }
+        }
+        let mut dinf = false;
+        let dtol = self.dtol;
+        Self::row_combination(self.at, n, &w.y, &mut w.d);
+        for j in 0..n + m {
+            let st = s.status[j];
+            if st == BASIC {
+                w.d[j] = 0.0;
+                continue;
+            }
+            let d = if j < n {
+                w.cost[j] - w.d[j]
+            } else {
+                w.cost[j] - s.art_sign[j - n] * w.y[j - n]
+            };
+            w.d[j] = d;
+            if w.lo[j] != w.up[j] {
+                dinf |= match st {
+                    AT_LOWER => d < -dtol,
+                    AT_UPPER => d > dtol,
+                    _ => d.abs() > dtol,
+                };
+            }
+        }
+        self.rhs_fresh = true;
+        (pinf, dinf)
+    }
+
+    /// Non-basic x_j at their bounds.
+    fn set_nonbasic_values(&mut self) {
+        let (s, w) = (&*self.s, &mut *self.w);
+        for j in 0..self.n + self.m {
+            match s.status[j] {
+                AT_LOWER => w.x[j] = w.lo[j],
+                AT_UPPER => w.x[j] = w.up[j],
+                AT_ZERO => w.x[j] = 0.0,
+                _ => {}
+            }
+        }
+    }
+
+    /// x_B = B^-1 (b - N x_N).
+    fn compute_xb(&mut self) {
+        let (m, n) = (self.m, self.n);
+        let (s, w) = (&*self.s, &mut *self.w);
+        w.rhs.copy_from_slice(self.b);
+        for j in 0..n {
+            let v = w.x[j];
+            if s.status[j] != BASIC && v != 0.0 {
+                let col = &self.a[j * m..(j + 1) * m];
+                for (r, aij) in w.rhs.iter_mut().zip(col) {
+                    *r -= aij * v;
+                }
+            }
+        }
+        for i in 0..m {
+            let v = w.x[n + i];
+            if s.status[n + i] != BASIC && v != 0.0 {
+                w.rhs[i] -= s.art_sign[i] * v;
+            }
+        }
+        for i in 0..m {
+            let row = &s.binv[i * m..(i + 1) * m];
+            let v: f64 = row.iter().zip(&w.rhs).map(|(p, r)| p * r).sum();
+            w.x[s.basis[i]] = v;
+        }
+        self.rhs_fresh = true;
+    }
+
+    /// y^T = c_B^T B^-1 and d_j = c_j - y^T A_j (d = 0 on the basis).
+    fn compute_duals(&mut self) {
+        let (m, n) = (self.m, self.n);
+        let (s, w) = (&*self.s, &mut *self.w);
+        w.y.fill(0.0);
+        for i in 0..m {
+            let cb = w.cost[s.basis[i]];
+            if cb != 0.0 {
+                let row = &s.binv[i * m..(i + 1) * m];
+                for (yk, p) in w.y.iter_mut().zip(row) {
+                    *yk += cb * p;
+                }
+            }
+        }
+        Self::row_combination(self.at, n, &w.y, &mut w.d);
+        for j in 0..n {
+            w.d[j] = if s.status[j] == BASIC {
+                0.0
+            } else {
+                w.cost[j] - w.d[j]
+            };
+        }
+        for i in 0..m {
+            let j = n + i;
+            w.d[j] = if s.status[j] == BASIC {
+                0.0
+            } else {
+                w.cost[j] - s.art_sign[i] * w.y[i]
+            };
+        }
+    }
+
+    /// out[j] = sum_i v_i A_ij for the structural columns (row-major sweep over A,
+    /// vectorised across j).
+    #[inline]
+    fn row_combination(at: &[f64], n: usize, v: &[f64], out: &mut [f64]) {
+        out[..n].fill(0.0);
+        for (i, &vi) in v.iter().enumerate() {
+            if vi != 0.0 {
+                let row = &at[i * n..(i + 1) * n];
+                for (o, a) in out[..n].iter_mut().zip(row) {
+                    *o += vi * a;
+                }
+            }
+        }
+    }
+
+    /// col = B^-1 A_q.
+    fn ftran(&mut self, q: usize) {
+        let (m, n) = (self.m, self.n);
+        let (s, w) = (&*self.s, &mut *self.w);
+        if q < n {
+            let aq = &self.a[q * m..(q + 1) * m];
+            match m {
+                7 => mat_vec(7, &s.binv, aq, &mut w.col),
+                m => mat_vec(m, &s.binv, aq, &mut w.col),
+            }
+        } else {
+            let k = q - n;
+            for i in 0..m {
+                w.col[i] = s.binv[i * m + k] * s.art_sign[k];
+            }
+        }
+    }
+
+    /// Replaces basis[r] by q using col = B^-1 A_q (eta update of B^-1).
+    fn pivot(&mut self, r: usize, q: usize) -> Result<(), LpError> {
+        {
+            let (s, w) = (&mut *self.s, &*self.w);
+            // m known at compile time for the cats, so the loops unroll.
+            match self.m {
+                7 => eta_update(7, &mut s.binv, &w.col, r),
+                m => eta_update(m, &mut s.binv, &w.col, r),
+            }
+            s.basis[r] = q;
+            s.status[q] = BASIC;
+            s.updates += 1;
+        }
+        self.pivots += 1;
+        if self.s.updates >= REFACTOR_EVERY {
+            if !self.refactor() {
+                return Err(not_converged("basis became singular"));
+            }
+            self.compute_xb();
+        }
+        // The caller keeps moving variables, so b - N x_N must be recomputed later.
+        self.rhs_fresh = false;
+        Ok(())
+    }
+
+    /// Amount by which basic variable j violates a bound (> 0), and whether it is below.
+    #[inline]
+    fn violation(&self, j: usize) -> (f64, bool) {
+        let (v, lo, up) = (self.w.x[j], self.w.lo[j], self.w.up[j]);
+        if v < lo - ptol(lo) {
+            (lo - v, true)
+        } else if v > up + ptol(up) {
+            (v - up, false)
+        } else {
+            (0.0, false)
+        }
+    }
+
+    #[inline]
+    fn dual_infeasible_at(&self, j: usize) -> bool {
+        let (s, w) = (&*self.s, &*self.w);
+        let d = w.d[j];
+        match s.status[j] {
+            BASIC => false,
+            _ if w.lo[j] == w.up[j] => false,
+            AT_LOWER => d < -self.dtol,
+            AT_UPPER => d > self.dtol,
+            _ => d.abs() > self.dtol,
+        }
+    }
+
+    /// Moves dual-infeasible non-basic variables to the bound their reduced cost
+    /// prefers; false if some variable has no such bound.
+    fn make_dual_feasible(&mut self) -> bool {
+        let mut all = true;
+        for j in 0..self.n + self.m {
+            if !self.dual_infeasible_at(j) {
+                continue;
+            }
+            let (d, lo, up) = (self.w.d[j], self.w.lo[j], self.w.up[j]);
+            let want = if d > 0.0 { AT_LOWER } else { AT_UPPER };
+            let exists = if want == AT_LOWER {
+                lo.is_finite()
+            } else {
+                up.is_finite()
+            };
+            if exists {
+                self.s.status[j] = want;
+            } else {
+                all = false;
+            }
+        }
+        all
+    }
+
+    /// From the current basis: optimal, dual simplex, primal simplex, or (cold) two phases.
+    fn run(&mut self, cold: bool) -> Result<End, LpError> {
+        let (pinf, dinf) = self.evaluate();
+        match (pinf, dinf) {
+            (false, false) => Ok(End::Optimal),
+            (true, false) => self.dual(),
+            (false, true) => self.primal(),
+            (true, true) => {
+                if self.make_dual_feasible() {
+                    self.set_nonbasic_values();
+                    self.compute_xb();
+                    self.dual()
+                } else if cold {
+                    self.two_phase()
+                } else {
+                    Ok(End::NeedCold)
+                }
+            }
+        }
+    }
+
+    /// Scale for residuals: 1 + |b|_inf + max_i sum_j |A_ij x_j|.
+    fn residual_scale(&self) -> f64 {
+        let (m, n) = (self.m, self.n);
+        let mut worst = 0.0f64;
+        for i in 0..m {
+            let mut s = 0.0;
+            for j in 0..n {
+                s += (self.a[j * m + i] * self.w.x[j]).abs();
+            }
+            worst = worst.max(s);
+        }
+        let bmax = self.b.iter().fold(0.0f64, |acc, v| acc.max(v.abs()));
+        1.0 + bmax + worst
+    }
+
+    /// Phase 1 (minimise the sum of artificials from the artificial basis), phase 2.
+    fn two_phase(&mut self) -> Result<End, LpError> {
+        let (m, n) = (self.m, self.n);
+        {
+            let (s, w) = (&mut *self.s, &mut *self.w);
+            for j in 0..n {
+                if s.status[j] == BASIC {
+                    s.status[j] = Self::default_status(w.lo[j], w.up[j]);
+                }
+            }
+            for i in 0..m {
+                s.basis[i] = n + i;
+                s.status[n + i] = BASIC;
+            }
+        }
+        self.set_nonbasic_values();
+        // rhs = b - N x_N decides the artificials' signs so they start >= 0.
+        {
+            let (s, w) = (&mut *self.s, &mut *self.w);
+            w.rhs.copy_from_slice(self.b);
+            for j in 0..n {
+                let v = w.x[j];
+                if v != 0.0 {
+                    for i in 0..m {
+                        w.rhs[i] -= self.a[j * m + i] * v;
+                    }
+                }
+            }
+            s.binv.fill(0.0);
+            for i in 0..m {
+                let sign = if w.rhs[i] >= 0.0 { 1.0 } else { -1.0 };
+                s.art_sign[i] = sign;
+                s.binv[i * m + i] = sign;
+                w.up[n + i] = f64::INFINITY;
+                w.cost[n + i] = 1.0;
+            }
+            for j in 0..n {
+                w.cost[j] = 0.0;
+            }
+            s.updates = 0;
+        }
+        let dtol = self.dtol;
+        self.dtol = DUAL_TOL * 2.0;
+        self.compute_xb();
+        let phase1 = self.primal();
+        self.dtol = dtol;
+        let phase1 = phase1?;
+        // Restore phase-2 data before deciding anything.
+        let infeasibility: f64 = (0..m).map(|i| self.w.x[n + i].max(0.0)).sum();
+        {
+            let w = &mut *self.w;
+            w.cost[..n].copy_from_slice(self.cost_lp);
+            for i in 0..m {
+                w.up[n + i] = 0.0;
+                w.cost[n + i] = 0.0;
+            }
+        }
+        if phase1 != End::Optimal {
+            return Err(not_converged("phase 1 did not finish"));
+        }
+        let scale = self.residual_scale();
+        if infeasibility > CHECK_TOL * scale {
+            if infeasibility <= AMBIGUOUS_TOL * scale {
+                return Err(not_converged("phase 1 ended within a hair of feasibility"));
+            }
+            return Ok(End::Infeasible);
+        }
+        // Artificials left the basis at 0 or stay basic at ~0; now fixed to [0, 0].
+        self.set_nonbasic_values();
+        self.compute_xb();
+        self.primal()
+    }
+
+    /// Primal simplex from a primal feasible basis (Dantzig pricing, Harris ratio test).
+    fn primal(&mut self) -> Result<End, LpError> {
+        let (m, n) = (self.m, self.n);
+        let nt = n + m;
+        let mut degenerate = 0usize;
+        let mut bland = false;
+        self.rhs_fresh = false;
+        loop {
+            self.tick()?;
+            self.compute_duals();
+            // Pricing: entering q and its direction (+1 increase, -1 decrease).
+            let (mut q, mut best, mut dir) = (NONE, 0.0, 0.0);
+            {
+                let (s, w) = (&*self.s, &*self.w);
+                for j in 0..nt {
+                    let st = s.status[j];
+                    if st == BASIC || w.lo[j] == w.up[j] {
+                        continue;
+                    }
+                    let dj = w.d[j];
+                    let (inf, dj_dir) = match st {
+                        AT_LOWER => (-dj, 1.0),
+                        AT_UPPER => (dj, -1.0),
+                        _ => (dj.abs(), if dj > 0.0 { -1.0 } else { 1.0 }),
+                    };
+                    if inf > self.dtol && (q == NONE || inf > best) {
+                        q = j;
+                        best = inf;
+                        dir = dj_dir;
+                        if bland {
+                            break;
+                        }
+                    }
+                }
+            }
+            if q == NONE {
+                return Ok(End::Optimal);
+            }
+            self.ftran(q);
+            // Harris pass 1: largest step with bounds relaxed by their tolerance.
+            let (s, w) = (&*self.s, &*self.w);
+            let mut tmax = f64::INFINITY;
+            for i in 0..m {
+                let c = w.col[i];
+                if c.abs() <= PIVOT_TOL {
+                    continue;
+                }
+                let g = -dir * c;
+                let jb = s.basis[i];
+                let t = if g < 0.0 {
+                    let l = w.lo[jb];
+                    (w.x[jb] - l + ptol(l)) / -g
+                } else {
+                    let u = w.up[jb];
+                    (u - w.x[jb] + ptol(u)) / g
+                };
+                if t < tmax {
+                    tmax = t;
+                }
+            }
+            // Pass 2: among steps within tmax the largest pivot (Bland: smallest index).
+            let (mut r, mut t_r, mut piv) = (NONE, f64::INFINITY, 0.0);
+            if tmax.is_finite() {
+                for i in 0..m {
+                    let c = w.col[i];
+                    if c.abs() <= PIVOT_TOL {
+                        continue;
+                    }
+                    let g = -dir * c;
+                    let jb = s.basis[i];
+                    let t = if g < 0.0 {
+                        (w.x[jb] - w.lo[jb]) / -g
+                    } else {
+                        (w.up[jb] - w.x[jb]) / g
+                    };
+                    if t <= tmax {
+                        let better = if bland {
+                            r == NONE || jb < s.basis[r]
+                        } else {
+                            c.abs() > piv
+                        };
+                        if better {
+                            r = i;
+                            t_r = t.max(0.0);
+                            piv = c.abs();
+                        }
+                    }
+                }
+            }
+            let range = w.up[q] - w.lo[q];
+            if r == NONE && !range.is_finite() {
+                return Ok(End::Unbounded);
+            }
+            if r == NONE || range <= t_r {
+                // Bound flip: q moves to its other bound, the basis stays.
+                let (s, w) = (&mut *self.s, &mut *self.w);
+                let step = dir * range;
+                for i in 0..m {
+                    w.x[s.basis[i]] -= step * w.col[i];
+                }
+                if dir > 0.0 {
+                    s.status[q] = AT_UPPER;
+                    w.x[q] = w.up[q];
+                } else {
+                    s.status[q] = AT_LOWER;
+                    w.x[q] = w.lo[q];
+                }
+                degenerate = 0;
+                continue;
+            }
+            let t = t_r;
+            {
+                let (s, w) = (&mut *self.s, &mut *self.w);
+                for i in 0..m {
+                    w.x[s.basis[i]] -= dir * t * w.col[i];
+                }
+                w.x[q] += dir * t;
+                let leaving = s.basis[r];
+                if -dir * w.col[r] < 0.0 || w.lo[leaving] == w.up[leaving] {
+                    s.status[leaving] = AT_LOWER;
+                    w.x[leaving] = w.lo[leaving];
+                } else {
+                    s.status[leaving] = AT_UPPER;
+                    w.x[leaving] = w.up[leaving];
+                }
+            }
+            self.pivot(r, q)?;
+            if t * best <= 1e-14 {
+                degenerate += 1;
+                if degenerate > DEGENERATE_LIMIT {
+                    bland = true;
+                }
+            } else {
+                degenerate = 0;
+            }
+        }
+    }
+
+    /// Dual simplex from a dual feasible basis (largest violation leaves, Harris
+    /// ratio test on the reduced costs).
+    fn dual(&mut self) -> Result<End, LpError> {
+        let (m, n) = (self.m, self.n);
+        let nt = n + m;
+        let mut degenerate = 0usize;
+        let mut bland = false;
+        let mut retries = 0;
+        self.rhs_fresh = false;
+        loop {
+            self.tick()?;
+            // Pricing: leaving row r.
+            let (mut r, mut best) = (NONE, 0.0);
+            for i in 0..m {
+                let jb = self.s.basis[i];
+                let (viol, _) = self.violation(jb);
+                if viol > 0.0 {
+                    let better = if bland {
+                        r == NONE || jb < self.s.basis[r]
+                    } else {
+                        viol > best
+                    };
+                    if better {
+                        r = i;
+                        best = viol;
+                    }
+                }
+            }
+            if r == NONE {
+                return Ok(End::Optimal);
+            }
+            let jp = self.s.basis[r];
+            let (viol, below) = self.violation(jp);
+            // Row r of B^-1 N.
+            {
+                let (s, w) = (&*self.s, &mut *self.w);
+                let rho = &s.binv[r * m..(r + 1) * m];
+                Self::row_combination(self.at, n, rho, &mut w.alpha_row);
+                for (k, (r, sign)) in rho.iter().zip(&s.art_sign).enumerate() {
+                    w.alpha_row[n + k] = r * sign;
+                }
+            }
+            // Harris pass 1 in one sweep: eligible q (non-basic, not fixed, alpha of the
+            // sign that moves x_p towards its bound) with exact and relaxed ratios
+            // d_q / |alpha_q|; pass 2 then only looks at these candidates.
+            let dtol = self.dtol;
+            let s_dir = if below { -1.0 } else { 1.0 };
+            let mut tmax = f64::INFINITY;
+            {
+                let (s, w) = (&*self.s, &mut *self.w);
+                w.cand.clear();
+                for j in 0..nt {
+                    let st = s.status[j];
+                    let a = w.alpha_row[j];
+                    if st == BASIC || a.abs() <= PIVOT_TOL || w.lo[j] == w.up[j] {
+                        continue;
+                    }
+                    let sa = a * s_dir;
+                    let d = w.d[j];
+                    let num = match st {
+                        AT_LOWER if sa > 0.0 => d,
+                        AT_UPPER if sa < 0.0 => -d,
+                        AT_ZERO => 0.0,
+                        _ => continue,
+                    };
+                    let inv = 1.0 / a.abs();
+                    let relaxed = (num + dtol) * inv;
+                    if relaxed < tmax {
+                        tmax = relaxed;
+                    }
+                    w.cand.push((j, num.max(0.0) * inv, a.abs()));
+                }
+            }
+            let w = &*self.w;
+            if !tmax.is_finite() {
+                let bound = if below { w.lo[jp] } else { w.up[jp] };
+                if viol <= AMBIGUOUS_TOL * (1.0 + bound.abs()) {
+                    return Err(not_converged("infeasibility within a hair of feasibility"));
+                }
+                return Ok(End::Infeasible);
+            }
+            // Reduced costs that drifted past -dtol would make tmax negative.
+            let tmax = tmax.max(0.0);
+            let (mut q, mut piv, mut theta) = (NONE, 0.0, 0.0);
+            for &(j, exact, a) in &w.cand {
+                if exact <= tmax {
+                    let better = if bland { q == NONE || j < q } else { a > piv };
+                    if better {
+                        q = j;
+                        piv = a;
+                        theta = exact;
+                    }
+                }
+            }
+            if q == NONE {
+                return Err(not_converged("dual ratio test found no pivot"));
+            }
+            let alpha_q = w.alpha_row[q];
+            self.ftran(q);
+            let c_r = self.w.col[r];
+            if (c_r - alpha_q).abs() > 1e-7 * (1.0 + c_r.abs()) || c_r.abs() <= PIVOT_TOL {
+                retries += 1;
+                if retries > 3 || !self.refactor() {
+                    return Err(not_converged("unstable pivot in the dual simplex"));
+                }
+                self.compute_xb();
+                self.compute_duals();
+                continue;
+            }
+            {
+                let (s, w) = (&mut *self.s, &mut *self.w);
+                let target = if below { w.lo[jp] } else { w.up[jp] };
+                let t = (w.x[jp] - target) / c_r;
+                for i in 0..m {
+                    w.x[s.basis[i]] -= w.col[i] * t;
+                }
+                w.x[q] += t;
+                w.x[jp] = target;
+                s.status[jp] = if below || w.lo[jp] == w.up[jp] {
+                    AT_LOWER
+                } else {
+                    AT_UPPER
+                };
+            }
+            let d_q = self.w.d[q];
+            self.pivot(r, q)?;
+            if self.s.updates == 0 {
+                // Just refactored: recompute the duals from scratch too.
+                self.compute_duals();
+            } else {
+                // d_j -= (d_q / alpha_rq) alpha_rj; the leaving variable gets -d_q / alpha_rq.
+                let ratio = d_q / alpha_q;
+                let (s, w) = (&*self.s, &mut *self.w);
+                for j in 0..nt {
+                    if s.status[j] != BASIC {
+                        w.d[j] -= ratio * w.alpha_row[j];
+                    }
+                }
+                w.d[q] = 0.0;
+                w.d[jp] = -ratio;
+            }
+            if theta <= 1e-14 {
+                degenerate += 1;
+                if degenerate > DEGENERATE_LIMIT {
+                    bland = true;
+                }
+            } else {
+                degenerate = 0;
+            }
+        }
+    }
+
+    /// Certifies the optimum in the original data and writes x; returns cost^T x.
+    /// With rhs = b - N x_N (non-basic x_j exactly at bounds), the residual is
+    /// A x - b = sum over structural basic k of A_k x_k - rhs (a basic artificial
+    /// shows up as residual). Checked: |A x - b|_inf <= CHECK_TOL (1 + |b|_inf +
+    /// max_i sum_j |A_ij x_j|) and each basic x_k within CHECK_TOL (1 + |bound|) of its
+    /// bounds. On failure B^-1 is recomputed, x_B with it, and the check repeated once.
+    fn certify(&mut self, x_out: &mut [f64]) -> Result<f64, LpError> {
+        for attempt in 0..2 {
+            if !self.rhs_fresh {
+                self.compute_xb();
+            }
+            if self.certified() {
+                let n = self.n;
+                x_out.copy_from_slice(&self.w.x[..n]);
+                return Ok(self
+                    .cost_lp
+                    .iter()
+                    .zip(x_out.iter())
+                    .map(|(c, x)| c * x)
+                    .sum());
+            }
+            if attempt == 0 && !self.refactor() {
+                break;
+            }
+            self.rhs_fresh = false;
+        }
+        Err(not_converged("solution failed the residual check"))
+    }
+
+    fn certified(&mut self) -> bool {
+        let (m, n) = (self.m, self.n);
+        let (s, w) = (&*self.s, &mut *self.w);
+        // col (scratch) = residual, y (scratch) = sum_j |A_ij x_j|.
+        for i in 0..m {
+            w.col[i] = -w.rhs[i];
+            w.y[i] = 0.0;
+        }
+        // Row sums of |A_ij x_j| over the non-basic columns.
+        for j in 0..n {
+            let v = w.x[j];
+            if s.status[j] != BASIC && v != 0.0 {
+                let col = &self.a[j * m..(j + 1) * m];
+                for (acc, aij) in w.y.iter_mut().zip(col) {
+                    *acc += (aij * v).abs();
+                }
+            }
+        }
+        let mut ok = true;
+        for k in 0..m {
+            let j = s.basis[k];
+            let v = w.x[j];
+            ok &= v.is_finite();
+            let (lo, up) = (w.lo[j], w.up[j]);
+            ok &= v >= lo - CHECK_TOL * (1.0 + lo.abs()) && v <= up + CHECK_TOL * (1.0 + up.abs());
+            if j < n && v != 0.0 {
+                let col = &self.a[j * m..(j + 1) * m];
+                for ((r, sc), aij) in w.col.iter_mut().zip(w.y.iter_mut()).zip(col) {
+                    let t = aij * v;
+                    *r += t;
+                    *sc += t.abs();
+                }
+            }
+        }
+        let bmax = self.b.iter().fold(0.0f64, |acc, v| acc.max(v.abs()));
+        let smax = w.y.iter().fold(0.0f64, |acc, v| acc.max(*v));
+        let rmax = w.col.iter().fold(0.0f64, |acc, v| acc.max(v.abs()));
+        ok && rmax <= CHECK_TOL * (1.0 + bmax + smax)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use nalgebra::DMatrix;
+
+    fn solve(s: &mut Simplex, lp: &BoxLp<'_>) -> (LpStatus, Vec<f64>) {
+        let mut x = vec![0.0; lp.cost.len()];
+        let st = s.solve(0, lp, &mut x).unwrap();
+        (st, x)
+    }
+
+    fn objective(st: LpStatus) -> f64 {
+        match st {
+            LpStatus::Optimal { objective } => objective,
+            other => panic!("{other:?}"),
+        }
+    }
+
+    /// min -x0 - x1 s.t. x0 + 2 x1 = b, 0 <= x <= 1: objective -1.5, -1, -2 (b = 2, 1, 3),
+    /// infeasible at b = 4; warm starts across b.
+    #[test]
+    fn small_lp_warm_over_b() {
+        let a = DMatrix::from_row_slice(1, 2, &[1.0, 2.0]);
+        let mut s = Simplex::new();
+        for (b, want) in [(2.0, -1.5), (1.0, -1.0), (3.0, -2.0), (0.0, 0.0)] {
+            let lp = BoxLp {
+                a: &a,
+                b: &[b],
+                cost: &[-1.0, -1.0],
+                lower: &[0.0; 2],
+                upper: &[1.0; 2],
+            };
+            let (st, x) = solve(&mut s, &lp);
+            assert!((objective(st) - want).abs() < 1e-12, "b={b}: {st:?}");
+            assert!(lp.violation(&x) < 1e-12);
+        }
+        let lp = BoxLp {
+            a: &a,
+            b: &[4.0],
+            cost: &[-1.0, -1.0],
+            lower: &[0.0; 2],
+            upper: &[1.0; 2],
+        };
+        assert_eq!(solve(&mut s, &lp).0, LpStatus::Infeasible);
+    }
+
+    /// min -x1 s.t. x0 - x1 = 0, x0 >= 0 free above: unbounded.
+    #[test]
+    fn unbounded_ray() {
+        let a = DMatrix::from_row_slice(1, 2, &[1.0, -1.0]);
+        let lp = BoxLp {
+            a: &a,
+            b: &[0.0],
+            cost: &[0.0, -1.0],
+            lower: &[0.0; 2],
+            upper: &[f64::INFINITY; 2],
+        };
+        assert_eq!(solve(&mut Simplex::new(), &lp).0, LpStatus::Unbounded);
+    }
+
+    /// Fixed variables, floors and free variables:
+    /// min x0 + x1 + x2 s.t. x0 + x1 - x2 = 1, x0 = 0.25 fixed, x1 in [0.5, 2], x2 free
+    /// (costed, so bounded by x2 = x0 + x1 - 1 >= -0.25): optimum x = (0.25, 0.5, -0.25).
+    #[test]
+    fn fixed_floor_and_free() {
+        let a = DMatrix::from_row_slice(1, 3, &[1.0, 1.0, -1.0]);
+        let lp = BoxLp {
+            a: &a,
+            b: &[1.0],
+            cost: &[1.0, 1.0, 1.0],
+            lower: &[0.25, 0.5, f64::NEG_INFINITY],
+            upper: &[0.25, 2.0, f64::INFINITY],
+        };
+        let (st, x) = solve(&mut Simplex::new(), &lp);
+        assert!((objective(st) - 0.5).abs() < 1e-12, "{st:?} {x:?}");
+        assert!((x[2] + 0.25).abs() < 1e-12);
+    }
+
+    #[test]
+    fn bad_input_is_an_error_or_infeasible() {
+        let a = DMatrix::from_row_slice(1, 2, &[1.0, f64::NAN]);
+        let lp = BoxLp {
+            a: &a,
+            b: &[1.0],
+            cost: &[1.0, 1.0],
+            lower: &[0.0; 2],
+            upper: &[1.0; 2],
+        };
+        let mut x = [0.0; 2];
+        assert!(Simplex::new().solve(0, &lp, &mut x).is_err());
+        let a = DMatrix::from_row_slice(1, 2, &[1.0, 1.0]);
+        let lp = BoxLp {
+            a: &a,
+            b: &[1.0],
+            cost: &[1.0, 1.0],
+            lower: &[0.0, 2.0],
+            upper: &[1.0, 1.0],
+        };
+        assert_eq!(
+            Simplex::new().solve(0, &lp, &mut x),
+            Ok(LpStatus::Infeasible)
+        );
+        assert!(Simplex::new().solve(0, &lp, &mut [0.0; 3]).is_err());
+    }
+}
