@@ -282,8 +282,10 @@ pub const SWEEP_CHUNK: usize = 256;
 /// Visiting order of a sweep and its split into chunks of `SWEEP_CHUNK`, each
 /// solved by one solver in order (so warm starts see neighbouring directions).
 pub fn sweep_chunks(dirs: &Directions) -> Vec<Vec<usize>> {
-    let order: Vec<usize> = (0..dirs.len()).collect();
-    order.chunks(SWEEP_CHUNK).map(<[usize]>::to_vec).collect()
+    crate::sphere::coherent_order(dirs)
+        .chunks(SWEEP_CHUNK)
+        .map(<[usize]>::to_vec)
+        .collect()
 }
 
 /// Computes a vectormap over `dirs`, in parallel over coherent chunks, each with

@@ -13,13 +13,16 @@ use crate::feasibility::{
 };
 use crate::lp::LpSolver;
 use crate::lp::clarabel::Clarabel;
+use crate::lp::fallback::Fallback;
+use crate::lp::simplex::Simplex;
 use crate::sphere::Directions;
 use crate::store::codec::ResultDoc;
 
 /// A fresh solver of the chosen kind (one per worker chunk).
 pub fn make_solver(choice: SolverChoice) -> Box<dyn LpSolver> {
     match choice {
-        SolverChoice::Fast | SolverChoice::Reference => Box::new(Clarabel::new()),
+        SolverChoice::Fast => Box::new(Fallback::new(Simplex::new())),
+        SolverChoice::Reference => Box::new(Clarabel::new()),
     }
 }
 
