@@ -8,6 +8,7 @@ pub mod api;
 pub mod config;
 pub mod control;
 pub mod feasibility;
+pub mod figures;
 pub mod jobs;
 pub mod lp;
 pub mod model;
