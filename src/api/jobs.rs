@@ -49,6 +49,26 @@ async fn find(state: &AppState, id: &str) -> Result<JobRecord, ApiError> {
         .ok_or_else(|| ApiError::NotFound(format!("no job with id {id:?}")))
 }
 
+/// A succeeded job and its stored result bytes: 404 for an unknown id, 409 while
+/// it is not finished or when it failed or was cancelled.
+pub async fn find_succeeded(state: &AppState, id: &str) -> Result<(JobRecord, Vec<u8>), ApiError> {
+    let job = find(state, id).await?;
+    if job.status != JobStatus::Succeeded {
+        return Err(ApiError::Conflict(format!(
+            "job {id} is {}{}",
+            job.status.as_str(),
+            job.error
+                .as_deref()
+                .map(|e| format!(": {e}"))
+                .unwrap_or_default()
+        )));
+    }
+    let (_, bytes) = state.store.get_result(id).await?.ok_or_else(|| {
+        ApiError::Internal(format!("job {id} succeeded but has no stored result"))
+    })?;
+    Ok((job, bytes))
+}
+
 /// Submit a job. The id derives from the kind and canonical parameters, so an
 /// identical request joins the queued or running job, or is served from the cache.
 #[utoipa::path(post, path = "/v1/jobs", tag = "jobs",
@@ -182,21 +202,8 @@ pub async fn get_result(
     Path(id): Path<String>,
     Query(q): Query<ResultQuery>,
 ) -> Result<Response, ApiError> {
-    let job = find(&state, &id).await?;
-    if job.status != JobStatus::Succeeded {
-        return Err(ApiError::Conflict(format!(
-            "job {id} is {}{}",
-            job.status.as_str(),
-            job.error
-                .as_deref()
-                .map(|e| format!(": {e}"))
-                .unwrap_or_default()
-        )));
-    }
+    let (job, bytes) = find_succeeded(&state, &id).await?;
     let narrowing = Narrowing::parse(q.muscles.as_deref(), q.alphas.as_deref())?;
-    let (_, bytes) = state.store.get_result(&id).await?.ok_or_else(|| {
-        ApiError::Internal(format!("job {id} succeeded but has no stored result"))
-    })?;
     let format = q.format.unwrap_or_else(|| "json".into());
     let kind = job.kind.clone();
     // Decoding and rendering are CPU work: keep them off the async threads.

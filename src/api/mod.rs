@@ -2,6 +2,7 @@
 //! call the store and the job runner, and never solve an LP themselves.
 
 pub mod error;
+pub mod figures;
 pub mod inputs;
 pub mod jobs;
 
@@ -95,6 +96,7 @@ fn routes() -> (Router<AppState>, utoipa::openapi::OpenApi) {
         .routes(routes!(jobs::post_job, jobs::list_jobs))
         .routes(routes!(jobs::get_job, jobs::delete_job))
         .routes(routes!(jobs::get_result))
+        .routes(routes!(figures::get_figure))
         .split_for_parts()
 }
 

@@ -1,0 +1,359 @@
+//! Figures of a finished job as PNG or SVG: `GET /v1/jobs/{id}/figures/{name}.{png|svg}`.
+//! This module only picks data out of the stored result and checks the query;
+//! drawing is `crate::figures`.
+
+use axum::extract::{Path, Query, State};
+use axum::http::{HeaderValue, StatusCode, header};
+use axum::response::{IntoResponse, Response};
+use serde::Deserialize;
+use serde_json::Value;
+
+use super::jobs::find_succeeded;
+use super::{ApiError, AppState};
+use crate::figures::colour::Scale;
+use crate::figures::polytope::PolytopeData;
+use crate::figures::sphere::{MapPanel, Projection};
+use crate::figures::velocity::Velocities;
+use crate::figures::{self, FigureError, Format};
+use crate::model::fields::Invalid;
+use crate::store::codec::StoredResult;
+
+/// Every figure: its name and the job kinds it is drawn for.
+pub const FIGURES: [(&str, &[&str]); 9] = [
+    ("max_force", &["vectormap"]),
+    ("activation_at_max", &["vectormap"]),
+    ("width_at_max", &["vectormap"]),
+    ("bounds", &["vectormap", "vectormap_stats"]),
+    ("mean_max_force", &["vectormap_stats"]),
+    ("sd_max_force", &["vectormap_stats"]),
+    ("velocity_heatmap", &["fiber_velocity"]),
+    ("velocity_traces", &["fiber_velocity"]),
+    ("polytope", &["polytope"]),
+];
+
+/// The figures drawn for a job kind (the dashboard offers these).
+pub fn figures_for(kind: &str) -> Vec<&'static str> {
+    FIGURES
+        .iter()
+        .filter(|(_, kinds)| kinds.contains(&kind))
+        .map(|(n, _)| *n)
+        .collect()
+}
+
+#[derive(Debug, Default, Deserialize, utoipa::IntoParams)]
+pub struct FigureQuery {
+    /// Width in pixels, 100..=4000 (default per figure; with only one of width and
+    /// height given, the other keeps the default aspect ratio).
+    width: Option<String>,
+    /// Height in pixels, 100..=4000.
+    height: Option<String>,
+    /// Sphere maps: `mollweide` (default, equal-area) or `equirectangular`.
+    projection: Option<String>,
+    /// `bounds`, `activation_at_max`: the muscle (required).
+    muscle: Option<String>,
+    /// `bounds`: one alpha of the job (default: every alpha, as in the paper's Figure 4).
+    alpha: Option<String>,
+    /// `velocity_traces`, `velocity_heatmap`: comma-separated muscles (default all).
+    muscles: Option<String>,
+}
+
+/// A figure of a succeeded job.
+#[utoipa::path(get, path = "/v1/jobs/{id}/figures/{file}", tag = "figures",
+    params(
+        ("id" = String, Path, description = "Job id"),
+        ("file" = String, Path, description = "`{name}.png` or `{name}.svg`; names: max_force, activation_at_max, width_at_max, bounds (vectormap); mean_max_force, sd_max_force, bounds (vectormap_stats: means across models); velocity_heatmap, velocity_traces (fiber_velocity); polytope (polytope)"),
+        FigureQuery),
+    responses(
+        (status = 200, description = "The figure (PNG rasterised from the same SVG, embedded font)",
+            content((Vec<u8> = "image/png"), (String = "image/svg+xml"))),
+        (status = 404, description = "Unknown job or figure name", body = super::error::Problem, content_type = "application/problem+json"),
+        (status = 409, description = "The job has not succeeded", body = super::error::Problem, content_type = "application/problem+json"),
+        (status = 422, description = "Unknown muscle or alpha, bad size or projection, or a figure another kind of job draws", body = super::error::Problem, content_type = "application/problem+json")))]
+pub async fn get_figure(
+    State(state): State<AppState>,
+    Path((id, file)): Path<(String, String)>,
+    Query(q): Query<FigureQuery>,
+) -> Result<Response, ApiError> {
+    let unknown = || {
+        ApiError::NotFound(format!(
+            "no figure {file:?}; figures are {{name}}.png or {{name}}.svg with name one of {}",
+            FIGURES.map(|f| f.0).join(", ")
+        ))
+    };
+    let (name, ext) = file.rsplit_once('.').ok_or_else(unknown)?;
+    let format = Format::from_extension(ext).ok_or_else(unknown)?;
+    let name = FIGURES
+        .iter()
+        .map(|f| f.0)
+        .find(|n| *n == name)
+        .ok_or_else(unknown)?;
+    let (job, bytes) = find_succeeded(&state, &id).await?;
+    let kind = job.kind;
+    let body = tokio::task::spawn_blocking(move || -> Result<Vec<u8>, ApiError> {
+        let stored = StoredResult::open(bytes).map_err(|e| ApiError::Internal(e.to_string()))?;
+        let svg = build(&kind, &stored, name, &q)?;
+        Ok(figures::encode(svg, format)?)
+    })
+    .await
+    .map_err(|e| ApiError::Internal(e.to_string()))??;
+    let mut resp = (StatusCode::OK, body).into_response();
+    let h = resp.headers_mut();
+    h.insert(
+        header::CONTENT_TYPE,
+        HeaderValue::from_static(format.content_type()),
+    );
+    // A succeeded job's result never changes (ids derive from the parameters).
+    h.insert(
+        header::CACHE_CONTROL,
+        HeaderValue::from_static("public, max-age=3600"),
+    );
+    Ok(resp)
+}
+
+impl From<FigureError> for ApiError {
+    fn from(e: FigureError) -> Self {
+        match e {
+            FigureError::Invalid(i) => i.into(),
+            FigureError::Raster(m) => ApiError::Internal(m),
+        }
+    }
+}
+
+fn strings(v: &Value) -> Vec<String> {
+    v.as_array()
+        .map(|a| {
+            a.iter()
+                .filter_map(|s| s.as_str().map(String::from))
+                .collect()
+        })
+        .unwrap_or_default()
+}
+
+/// `?muscle`, required, among `available`.
+fn pick_muscle(q: &FigureQuery, available: &[String]) -> Result<usize, Invalid> {
+    let list = available.join(",");
+    let Some(m) = q.muscle.as_deref() else {
+        return Err(Invalid::one(
+            "?muscle",
+            format!("this figure needs ?muscle=, one of {list}"),
+        ));
+    };
+    available.iter().position(|a| a == m).ok_or_else(|| {
+        Invalid::one(
+            "?muscle",
+            format!("no muscle {m:?} in this result; it has {list}"),
+        )
+    })
+}
+
+/// `?alpha` among `available` (matched to 1e-9), or every alpha when absent.
+fn pick_alphas(q: &FigureQuery, available: &[f64]) -> Result<Vec<usize>, Invalid> {
+    if available.is_empty() {
+        return Err(Invalid::one(
+            "?alpha",
+            "this job computed no activation bounds (it was submitted without alphas)",
+        ));
+    }
+    let Some(s) = q.alpha.as_deref() else {
+        return Ok((0..available.len()).collect());
+    };
+    let a = s.trim().parse::<f64>().ok().filter(|a| a.is_finite());
+    a.and_then(|a| available.iter().position(|b| (a - b).abs() < 1e-9))
+        .map(|i| vec![i])
+        .ok_or_else(|| {
+            Invalid::one(
+                "?alpha",
+                format!("alpha {s:?} is not in this result; it has {available:?}"),
+            )
+        })
+}
+
+fn projection(q: &FigureQuery) -> Result<Projection, Invalid> {
+    let s = q.projection.as_deref().unwrap_or("mollweide");
+    Projection::parse(s).ok_or_else(|| {
+        Invalid::one(
+            "?projection",
+            format!("expected mollweide or equirectangular, found {s:?}"),
+        )
+    })
+}
+
+/// The SVG of figure `name` for a stored result of `kind`.
+fn build(kind: &str, r: &StoredResult, name: &str, q: &FigureQuery) -> Result<String, ApiError> {
+    let fits = FIGURES
+        .iter()
+        .any(|(n, kinds)| *n == name && kinds.contains(&kind));
+    if !fits {
+        return Err(Invalid::one(
+            "figure",
+            format!(
+                "figure {name} is not drawn for a {kind} job; its figures are {}",
+                figures_for(kind).join(", ")
+            ),
+        )
+        .into());
+    }
+    match name {
+        "velocity_heatmap" | "velocity_traces" => {
+            let muscles = q.muscles.as_deref().map(|s| {
+                s.split(',')
+                    .map(str::trim)
+                    .filter(|t| !t.is_empty())
+                    .map(String::from)
+                    .collect::<Vec<_>>()
+            });
+            let v = Velocities::from_json(&r.meta["result"], muscles.as_deref())?;
+            if name == "velocity_heatmap" {
+                let h = (80 + 22 * v.series.len()).clamp(300, 2000) as u32;
+                let size = size(q, (1000, h))?;
+                Ok(figures::velocity_heatmap(
+                    "Normalised fibre velocity (nominal model)",
+                    &v,
+                    size,
+                ))
+            } else {
+                let size = size(q, (1000, 700))?;
+                Ok(figures::velocity_traces(
+                    "Fibre velocity with Monte Carlo 5–95 % band",
+                    &v,
+                    size,
+                ))
+            }
+        }
+        "polytope" => {
+            let p = PolytopeData::from_json(&r.meta["result"]);
+            Ok(figures::polytope(
+                "Force polytope",
+                &p,
+                size(q, (1000, 520))?,
+            ))
+        }
+        _ => sphere_figure(kind, r, name, q),
+    }
+}
+
+fn size(q: &FigureQuery, default: (u32, u32)) -> Result<(u32, u32), Invalid> {
+    figures::size(q.width.as_deref(), q.height.as_deref(), default)
+}
+
+/// Vectormap figures: one or more sphere maps.
+fn sphere_figure(
+    kind: &str,
+    r: &StoredResult,
+    name: &str,
+    q: &FigureQuery,
+) -> Result<String, ApiError> {
+    let projection = projection(q)?;
+    let dirs: Vec<[f64; 3]> = r
+        .array("directions")
+        .map_err(crate::jobs::render::RenderError::from)?
+        .chunks_exact(3)
+        .map(|c| [c[0], c[1], c[2]])
+        .collect();
+    let nd = dirs.len();
+    let array = |key: &str| -> Result<Vec<f64>, ApiError> {
+        r.array(key)
+            .map_err(|e| crate::jobs::render::RenderError::from(e).into())
+    };
+    let single = |title: &str, values: Vec<f64>, scale: Scale| -> Result<String, ApiError> {
+        let size = size(q, (1000, 560))?;
+        let panels = [MapPanel {
+            title: String::new(),
+            values: &values,
+        }];
+        Ok(figures::vector_maps(
+            title, &dirs, &panels, 1, &scale, projection, size,
+        ))
+    };
+    match name {
+        "max_force" | "mean_max_force" | "sd_max_force" => {
+            let (title, label) = match name {
+                "max_force" => ("Maximal endpoint force c(d)", "max force (N)"),
+                "mean_max_force" => ("Mean maximal force across models", "mean max force (N)"),
+                _ => ("SD of maximal force across models", "SD of max force (N)"),
+            };
+            let v = array(name)?;
+            let scale = Scale::from_zero(&v, label);
+            single(title, v, scale)
+        }
+        "width_at_max" => {
+            let v = array("width_at_max")?;
+            single(
+                "Widest activation range at maximal force",
+                v,
+                Scale::activation("activation range"),
+            )
+        }
+        "activation_at_max" => {
+            let muscles = strings(&r.meta["activation_muscles"]);
+            let m = pick_muscle(q, &muscles)?;
+            let act = array("activation_at_max")?;
+            let cols = muscles.len().max(1);
+            let v: Vec<f64> = act.chunks_exact(cols).map(|row| row[m]).collect();
+            single(
+                &format!("Activation of {} at maximal force", muscles[m]),
+                v,
+                Scale::activation("activation"),
+            )
+        }
+        _ => {
+            // bounds: lower (top row) and upper (bottom row), one column per alpha.
+            let stats = kind == "vectormap_stats";
+            let key = if stats { "shared_muscles" } else { "muscles" };
+            let muscles = strings(&r.meta[key]);
+            let alphas: Vec<f64> = r.meta["alphas"]
+                .as_array()
+                .map(|a| a.iter().filter_map(Value::as_f64).collect())
+                .unwrap_or_default();
+            let m = pick_muscle(q, &muscles)?;
+            let ai = pick_alphas(q, &alphas)?;
+            let series = |bound: &str| -> Result<Vec<Vec<f64>>, ApiError> {
+                let (data, base) = if stats {
+                    (array(&format!("mean_{bound}"))?, m * alphas.len())
+                } else {
+                    (array(&format!("{bound}/{}", muscles[m]))?, 0)
+                };
+                ai.iter()
+                    .map(|&a| {
+                        let start = (base + a) * nd;
+                        data.get(start..start + nd)
+                            .map(<[f64]>::to_vec)
+                            .ok_or_else(|| {
+                                ApiError::Internal(format!("stored {bound} bounds are short"))
+                            })
+                    })
+                    .collect()
+            };
+            let (lower, upper) = (series("lower")?, series("upper")?);
+            let mut panels = Vec::new();
+            for (label, data) in [("lower", &lower), ("upper", &upper)] {
+                for (k, &a) in ai.iter().enumerate() {
+                    panels.push(MapPanel {
+                        title: format!("{label}, α = {}", alphas[a]),
+                        values: &data[k],
+                    });
+                }
+            }
+            let cols = ai.len();
+            let default = if cols == 1 {
+                (1100, 380)
+            } else {
+                ((260 * cols + 120).min(4000) as u32, 420)
+            };
+            let mean = if stats { "mean " } else { "" };
+            let title = format!(
+                "Feasible activation bounds of {}: {mean}lower and upper",
+                muscles[m]
+            );
+            Ok(figures::vector_maps(
+                &title,
+                &dirs,
+                &panels,
+                cols,
+                &Scale::activation("activation"),
+                projection,
+                size(q, default)?,
+            ))
+        }
+    }
+}
