@@ -1,6 +1,7 @@
 //! The HTTP edge: router, shared state, middleware, OpenAPI. Handlers validate,
 //! call the store and the job runner, and never solve an LP themselves.
 
+pub mod dashboard;
 pub mod error;
 pub mod figures;
 pub mod inputs;
@@ -125,6 +126,7 @@ pub fn router(state: AppState) -> Router {
     };
     let x_request_id = HeaderName::from_static("x-request-id");
     api.route("/openapi.json", get(move || async move { Json(spec.as_ref().clone()) }))
+        .merge(dashboard::routes())
         .fallback(|| async { ApiError::NotFound("no such route".into()) })
         .method_not_allowed_fallback(|| async { ApiError::MethodNotAllowed })
         .with_state(state)

@@ -1,0 +1,74 @@
+// Models and motions: list, upload, inspect (dofs, muscles, moment-arm matrix).
+
+import { api, esc, hasRoute, say } from './api.js';
+
+export const inputs = { models: [], motions: [] };
+
+/** Reloads both lists; calls `changed` so the job form can refresh its selects. */
+export async function refreshInputs(changed) {
+  inputs.models = (await api('/v1/models')).models || [];
+  inputs.motions = (await hasRoute('/v1/motions')) ? (await api('/v1/motions')).motions || [] : [];
+  fill('model-list', inputs.models, (m) => `${m.name} <span class="mono">${m.n_dofs} dofs × ${m.n_muscles} muscles</span>`, (m) => inspectModel(m.id));
+  fill('motion-list', inputs.motions, (m) => esc(m.name || m.id), (m) => inspectMotion(m.id));
+  changed();
+}
+
+function fill(id, items, label, onClick) {
+  const ul = document.getElementById(id);
+  ul.innerHTML = '';
+  if (!items.length) ul.innerHTML = '<li class="mono">none yet</li>';
+  for (const it of items) {
+    const li = document.createElement('li');
+    li.innerHTML = label(it);
+    li.title = it.id;
+    li.onclick = () => { for (const o of ul.children) o.classList.remove('selected'); li.classList.add('selected'); onClick(it); };
+    ul.appendChild(li);
+  }
+}
+
+/** Posts the chosen file as a model, or as a motion when it has no muscles. */
+export async function upload(file, changed) {
+  const text = await file.text();
+  let doc;
+  try { doc = JSON.parse(text); } catch { say(`${file.name} is not JSON`, true); return; }
+  const motion = !doc.muscles && (await hasRoute('/v1/motions'));
+  const path = motion ? '/v1/motions' : '/v1/models';
+  try {
+    const r = await api(path, { method: 'POST', body: text, headers: { 'content-type': 'application/json' } });
+    say(`stored ${motion ? 'motion' : 'model'} ${r.name || ''} (${r.id})`);
+    await refreshInputs(changed);
+    if (!motion) inspectModel(r.id);
+  } catch (e) {
+    say(`${file.name}: ${e.message}`, true);
+  }
+}
+
+/** Red for positive, blue for negative moment arms (the paper's Figures 1 and 5). */
+function armColour(v, max) {
+  const t = Math.min(1, Math.abs(v) / (max || 1));
+  const fade = Math.round(255 * (1 - 0.75 * t));
+  return v >= 0 ? `rgb(255,${fade},${fade})` : `rgb(${fade},${fade},255)`;
+}
+
+async function inspectModel(id) {
+  const m = await api(`/v1/models/${id}`);
+  const names = m.muscles.map((x) => x.name);
+  const arms = m.moment_arms || [];
+  const max = Math.max(...arms.flat().map(Math.abs));
+  const head = names.map((n) => `<th>${esc(n)}</th>`).join('');
+  const rows = arms.map((row, i) => `<tr><th>${esc(m.dofs[i])}</th>${row.map((v) =>
+    `<td style="background:${armColour(v, max)}">${(v * 100).toFixed(2)}</td>`).join('')}</tr>`).join('');
+  document.getElementById('inspect').innerHTML = `
+    <h3>${esc(m.name)} <span class="mono">${esc(id)}</span></h3>
+    <p>${esc(m.description || '')}</p>
+    <p><b>dofs</b> ${m.dofs.map(esc).join(', ')}<br><b>muscles</b> ${m.muscles.map((x) =>
+      `${esc(x.name)} (${x.max_isometric_force} N)`).join(', ')}</p>
+    <p>Moment arms (cm), red positive, blue negative:</p>
+    <div style="overflow:auto"><table class="ma" id="moment-arms"><tr><th></th>${head}</tr>${rows}</table></div>`;
+}
+
+async function inspectMotion(id) {
+  const m = await api(`/v1/motions/${id}`);
+  document.getElementById('inspect').innerHTML = `<h3>${esc(m.name || id)}</h3>
+    <pre class="mono">${esc(JSON.stringify(m, null, 1).slice(0, 2000))}</pre>`;
+}

@@ -1,0 +1,100 @@
+//! The lab dashboard: static files compiled into the binary (nothing is fetched
+//! from elsewhere at run time), served at `/` and `/assets/{file}` with their
+//! content types and ETags, so browsers revalidate cheaply after an upgrade.
+
+use std::sync::OnceLock;
+
+use axum::Router;
+use axum::extract::Path;
+use axum::http::{HeaderMap, HeaderValue, StatusCode, header};
+use axum::response::{IntoResponse, Response};
+use axum::routing::get;
+use sha2::{Digest, Sha256};
+
+use super::{ApiError, AppState};
+
+/// One embedded file.
+struct Asset {
+    name: &'static str,
+    content_type: &'static str,
+    body: &'static [u8],
+}
+
+macro_rules! asset {
+    ($name:literal, $ct:expr) => {
+        Asset {
+            name: $name,
+            content_type: $ct,
+            body: include_bytes!(concat!("../../assets/dashboard/", $name)),
+        }
+    };
+}
+
+const JS: &str = "text/javascript; charset=utf-8";
+
+static ASSETS: [Asset; 8] = [
+    asset!("index.html", "text/html; charset=utf-8"),
+    asset!("style.css", "text/css; charset=utf-8"),
+    asset!("app.js", JS),
+    asset!("api.js", JS),
+    asset!("inputs.js", JS),
+    asset!("jobs.js", JS),
+    asset!("sphere.js", JS),
+    asset!("views.js", JS),
+];
+
+/// Strong ETags of the assets, computed once.
+fn etags() -> &'static [String] {
+    static TAGS: OnceLock<Vec<String>> = OnceLock::new();
+    TAGS.get_or_init(|| {
+        ASSETS
+            .iter()
+            .map(|a| format!("\"{}\"", &hex::encode(Sha256::digest(a.body))[..16]))
+            .collect()
+    })
+}
+
+/// `/` and `/assets/{file}`.
+pub fn routes() -> Router<AppState> {
+    Router::new()
+        .route(
+            "/",
+            get(|h: HeaderMap| async move { serve("index.html", &h) }),
+        )
+        .route(
+            "/assets/{file}",
+            get(|Path(file): Path<String>, h: HeaderMap| async move { serve(&file, &h) }),
+        )
+}
+
+fn serve(name: &str, headers: &HeaderMap) -> Result<Response, ApiError> {
+    let i = ASSETS
+        .iter()
+        .position(|a| a.name == name)
+        .ok_or_else(|| ApiError::NotFound(format!("no dashboard asset {name:?}")))?;
+    let (asset, tag) = (&ASSETS[i], &etags()[i]);
+    let fresh = headers
+        .get(header::IF_NONE_MATCH)
+        .and_then(|v| v.to_str().ok())
+        .is_some_and(|v| v.split(',').any(|t| t.trim() == tag));
+    let mut resp = if fresh {
+        StatusCode::NOT_MODIFIED.into_response()
+    } else {
+        (StatusCode::OK, asset.body).into_response()
+    };
+    let h = resp.headers_mut();
+    h.insert(
+        header::CONTENT_TYPE,
+        HeaderValue::from_static(asset.content_type),
+    );
+    // Revalidate every time: names carry no version, ETags make it a 304.
+    h.insert(header::CACHE_CONTROL, HeaderValue::from_static("no-cache"));
+    if let Ok(v) = HeaderValue::from_str(tag) {
+        h.insert(header::ETAG, v);
+    }
+    h.insert(
+        header::X_CONTENT_TYPE_OPTIONS,
+        HeaderValue::from_static("nosniff"),
+    );
+    Ok(resp)
+}
