@@ -1,0 +1,239 @@
+//! Figure endpoints over real HTTP: every figure of the kinds this branch runs
+//! comes back as a PNG or SVG of the requested size; bad requests get problem+json.
+
+mod common;
+
+use common::*;
+use serde_json::{Value, json};
+
+/// Width and height from a PNG's IHDR chunk (after checking the signature).
+fn png_size(b: &[u8]) -> (u32, u32) {
+    assert_eq!(&b[..8], b"\x89PNG\r\n\x1a\n", "PNG signature");
+    assert_eq!(&b[12..16], b"IHDR");
+    let be = |r: std::ops::Range<usize>| u32::from_be_bytes(b[r].try_into().unwrap());
+    (be(16..20), be(20..24))
+}
+
+/// Checks the SVG is well-formed enough (balanced tags, one root) and returns
+/// its width and height attributes.
+fn svg_size(s: &str) -> (u32, u32) {
+    let start = s.find("<svg").expect("svg root");
+    let root = &s[start..s[start..].find('>').unwrap() + start];
+    let attr = |name: &str| -> u32 {
+        let k = root.find(&format!(" {name}=\"")).unwrap() + name.len() + 3;
+        root[k..k + root[k..].find('"').unwrap()].parse().unwrap()
+    };
+    let (mut depth, mut rest) = (0i64, &s[start..]);
+    while let Some(i) = rest.find('<') {
+        let end = rest[i..].find('>').expect("tag closes") + i;
+        let tag = &rest[i..=end];
+        if tag.starts_with("</") {
+            depth -= 1;
+        } else if !tag.ends_with("/>") {
+            depth += 1;
+        }
+        assert!(depth >= 0, "unbalanced at {tag}");
+        rest = &rest[end + 1..];
+    }
+    assert_eq!(depth, 0, "unbalanced tags");
+    (attr("width"), attr("height"))
+}
+
+async fn problem(r: reqwest::Response, status: u16) -> Value {
+    assert_eq!(r.status().as_u16(), status);
+    assert_eq!(r.headers()["content-type"], "application/problem+json");
+    r.json().await.unwrap()
+}
+
+fn first_path(p: &Value) -> &str {
+    p["errors"][0]["path"].as_str().unwrap_or("")
+}
+
+#[tokio::test]
+async fn figures_render_at_the_requested_size_and_reject_bad_queries() {
+    let s = Server::start(&[]);
+    let c = client();
+    let model = post_model(&c, &s, demo_model()).await;
+    let job = post_job(
+        &c,
+        &s,
+        &json!({"kind": "vectormap", "model": model,
+        "directions": {"fibonacci": 150}, "alphas": [0.5, 0.9, 1.0]}),
+    )
+    .await;
+    let id = job["id"].as_str().unwrap().to_string();
+    assert_eq!(wait_job(&c, &s, &id, 120).await["status"], "succeeded");
+    let birdy = post_model(&c, &s, model_bytes("cat-birdy.json")).await;
+    let nikey = post_model(&c, &s, model_bytes("cat-nikey.json")).await;
+    let stats = post_job(
+        &c,
+        &s,
+        &json!({"kind": "vectormap_stats", "models": [birdy, nikey],
+        "directions": {"fibonacci": 40}, "alphas": [0.9]}),
+    )
+    .await;
+    let stats = stats["id"].as_str().unwrap().to_string();
+    assert_eq!(wait_job(&c, &s, &stats, 120).await["status"], "succeeded");
+
+    let get = |path: String| {
+        let c = c.clone();
+        let url = s.url(&path);
+        async move { c.get(url).send().await.unwrap() }
+    };
+    let cases = [
+        (&id, "max_force", ""),
+        (&id, "width_at_max", "&projection=equirectangular"),
+        (&id, "activation_at_max", "&muscle=extensor"),
+        (&id, "bounds", "&muscle=flexor&alpha=0.9"),
+        (&id, "bounds", "&muscle=flexor"),
+        (&stats, "mean_max_force", ""),
+        (&stats, "sd_max_force", ""),
+        (&stats, "bounds", "&muscle=sol&alpha=0.9"),
+    ];
+    for (job, name, q) in cases {
+        for (w, h) in [(320, 180), (640, 500)] {
+            let r = get(format!(
+                "/v1/jobs/{job}/figures/{name}.png?width={w}&height={h}{q}"
+            ))
+            .await;
+            assert_eq!(r.status(), 200, "{name}{q}: {}", r.text().await.unwrap());
+            assert_eq!(r.headers()["content-type"], "image/png");
+            assert_eq!(png_size(&r.bytes().await.unwrap()), (w, h), "{name}{q}");
+            let r = get(format!(
+                "/v1/jobs/{job}/figures/{name}.svg?width={w}&height={h}{q}"
+            ))
+            .await;
+            assert_eq!(r.status(), 200, "{name}{q}");
+            assert_eq!(r.headers()["content-type"], "image/svg+xml");
+            assert_eq!(svg_size(&r.text().await.unwrap()), (w, h), "{name}{q}");
+        }
+    }
+    // Only a width: the default aspect ratio is kept.
+    let r = get(format!("/v1/jobs/{id}/figures/max_force.png?width=500")).await;
+    assert_eq!(png_size(&r.bytes().await.unwrap()).0, 500);
+
+    for (path, status, field) in [
+        (
+            format!("/v1/jobs/{id}/figures/bounds.png?muscle=nope"),
+            422,
+            "?muscle",
+        ),
+        (format!("/v1/jobs/{id}/figures/bounds.png"), 422, "?muscle"),
+        (
+            format!("/v1/jobs/{id}/figures/bounds.svg?muscle=flexor&alpha=0.7"),
+            422,
+            "?alpha",
+        ),
+        (
+            format!("/v1/jobs/{id}/figures/bounds.svg?muscle=flexor&alpha=x"),
+            422,
+            "?alpha",
+        ),
+        (
+            format!("/v1/jobs/{id}/figures/activation_at_max.png?muscle=sol"),
+            422,
+            "?muscle",
+        ),
+        (
+            format!("/v1/jobs/{id}/figures/max_force.png?width=99"),
+            422,
+            "?width",
+        ),
+        (
+            format!("/v1/jobs/{id}/figures/max_force.png?height=4001"),
+            422,
+            "?height",
+        ),
+        (
+            format!("/v1/jobs/{id}/figures/max_force.png?projection=globe"),
+            422,
+            "?projection",
+        ),
+        (
+            format!("/v1/jobs/{id}/figures/velocity_heatmap.png"),
+            422,
+            "figure",
+        ),
+        (
+            format!("/v1/jobs/{stats}/figures/max_force.svg"),
+            422,
+            "figure",
+        ),
+        (
+            format!("/v1/jobs/{stats}/figures/bounds.svg?muscle=flexor"),
+            422,
+            "?muscle",
+        ),
+        (format!("/v1/jobs/{id}/figures/nonsense.png"), 404, ""),
+        (format!("/v1/jobs/{id}/figures/max_force.gif"), 404, ""),
+        (format!("/v1/jobs/{id}/figures/max_force"), 404, ""),
+        ("/v1/jobs/j_nope/figures/max_force.png".to_string(), 404, ""),
+    ] {
+        let p = problem(get(path.clone()).await, status).await;
+        assert_eq!(first_path(&p), field, "{path}: {p}");
+    }
+}
+
+/// A job that is still running answers 409 for its figures.
+#[tokio::test]
+async fn figures_of_an_unfinished_job_are_409() {
+    let s = Server::start(&["--workers", "1", "--threads", "1"]);
+    let c = client();
+    let model = post_model(&c, &s, model_bytes("cat-birdy.json")).await;
+    let job = post_job(
+        &c,
+        &s,
+        &json!({"kind": "vectormap", "model": model,
+        "directions": {"fibonacci": 20000}, "alphas": [0.5, 0.6, 0.7, 0.8, 0.9, 1.0]}),
+    )
+    .await;
+    let id = job["id"].as_str().unwrap();
+    let r = c
+        .get(s.url(&format!("/v1/jobs/{id}/figures/max_force.png")))
+        .send()
+        .await
+        .unwrap();
+    let p = problem(r, 409).await;
+    assert!(
+        p["detail"].as_str().unwrap().contains("queued")
+            || p["detail"].as_str().unwrap().contains("running"),
+        "{p}"
+    );
+    c.delete(s.url(&format!("/v1/jobs/{id}")))
+        .send()
+        .await
+        .unwrap();
+}
+
+/// The dashboard and its assets: right content types, ETag revalidation, 404s as problems.
+#[tokio::test]
+async fn dashboard_assets_are_served_with_types_and_etags() {
+    let s = Server::start(&[]);
+    let c = client();
+    for (path, ct) in [
+        ("/", "text/html"),
+        ("/assets/app.js", "text/javascript"),
+        ("/assets/style.css", "text/css"),
+    ] {
+        let r = c.get(s.url(path)).send().await.unwrap();
+        assert_eq!(r.status(), 200, "{path}");
+        assert!(
+            r.headers()["content-type"]
+                .to_str()
+                .unwrap()
+                .starts_with(ct),
+            "{path}"
+        );
+        assert_eq!(r.headers()["cache-control"], "no-cache");
+        let tag = r.headers()["etag"].to_str().unwrap().to_string();
+        let again = c
+            .get(s.url(path))
+            .header("if-none-match", &tag)
+            .send()
+            .await
+            .unwrap();
+        assert_eq!(again.status(), 304, "{path}");
+    }
+    problem(c.get(s.url("/assets/nope.js")).send().await.unwrap(), 404).await;
+    problem(c.get(s.url("/v1/nope")).send().await.unwrap(), 404).await;
+}
