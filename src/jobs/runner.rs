@@ -153,10 +153,17 @@ impl Runner {
         ticker.abort();
         self.running.lock().expect("lock").remove(&id);
         match outcome {
-            Ok(Ok(bytes)) => match self.store.finish_job(&id, "mfr1", &bytes).await {
-                Ok(()) => tracing::info!(job = %id, "job succeeded"),
-                Err(e) => tracing::error!(job = %id, error = %e, "storing a result failed"),
-            },
+            Ok(Ok(bytes)) => {
+                // A job faster than the ticker never wrote its progress; record the
+                // final count (engines with an unknown total count up to it).
+                let (done, total) = control.progress();
+                let total = total.max(done);
+                let stored = self.store.set_progress(&id, total, total).await;
+                match stored.and(self.store.finish_job(&id, "mfr1", &bytes).await) {
+                    Ok(()) => tracing::info!(job = %id, "job succeeded"),
+                    Err(e) => tracing::error!(job = %id, error = %e, "storing a result failed"),
+                }
+            }
             Ok(Err(RunError::Failed(e))) => self.fail(&id, &e).await,
             Ok(Err(RunError::Cancelled(_))) if self.shutdown.is_cancelled() => {
                 // Not the user's cancel: run it again on the next start.
