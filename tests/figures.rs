@@ -74,6 +74,27 @@ async fn figures_render_at_the_requested_size_and_reject_bad_queries() {
     .await;
     let stats = stats["id"].as_str().unwrap().to_string();
     assert_eq!(wait_job(&c, &s, &stats, 120).await["status"], "succeeded");
+    let motion: Value = c
+        .post(s.url("/v1/motions"))
+        .header("content-type", "application/json")
+        .body(std::fs::read(concat!(env!("CARGO_MANIFEST_DIR"), "/examples/demo-motion.json")).unwrap())
+        .send()
+        .await
+        .unwrap()
+        .json()
+        .await
+        .unwrap();
+    let mut finished = vec![];
+    for body in [
+        json!({"kind": "fiber_velocity", "model": model, "motion": motion["id"],
+               "monte_carlo": {"iterations": 500, "seed": 3}}),
+        json!({"kind": "polytope", "model": model, "slice_normal": [0, 0, 1]}),
+    ] {
+        let j = post_job(&c, &s, &body).await["id"].as_str().unwrap().to_string();
+        assert_eq!(wait_job(&c, &s, &j, 120).await["status"], "succeeded");
+        finished.push(j);
+    }
+    let (velocity, polytope) = (&finished[0], &finished[1]);
 
     let get = |path: String| {
         let c = c.clone();
@@ -89,6 +110,9 @@ async fn figures_render_at_the_requested_size_and_reject_bad_queries() {
         (&stats, "mean_max_force", ""),
         (&stats, "sd_max_force", ""),
         (&stats, "bounds", "&muscle=sol&alpha=0.9"),
+        (velocity, "velocity_heatmap", ""),
+        (velocity, "velocity_traces", "&muscles=flexor,plantarflexor"),
+        (polytope, "polytope", ""),
     ];
     for (job, name, q) in cases {
         for (w, h) in [(320, 180), (640, 500)] {
