@@ -821,3 +821,85 @@ async fn polytope_monte_carlo_and_optimum_jobs_agree_with_the_vectormap() {
         );
     }
 }
+
+/// `"alphas": "exact"`: each muscle's bounds as piecewise-linear curves over alpha.
+/// Checked against the sampled bounds of the same job (separate LPs at each alpha),
+/// and for the convexity of min a_j (concavity of max a_j) in alpha.
+#[tokio::test]
+async fn exact_bound_curves_agree_with_sampled_bounds() {
+    let s = Server::start(&[]);
+    let c = client();
+    let model = post_model(&c, &s, model_bytes("cat-birdy.json")).await;
+    let job = post_job(
+        &c,
+        &s,
+        &json!({"kind": "vectormap", "model": model, "directions": {"fibonacci": 40},
+        "alphas": "exact", "alpha_min": 0.5}),
+    )
+    .await;
+    let id = job["id"].as_str().unwrap();
+    assert_eq!(wait_job(&c, &s, id, 120).await["status"], "succeeded");
+    let r: Value = c
+        .get(s.url(&format!("/v1/jobs/{id}/result")))
+        .send()
+        .await
+        .unwrap()
+        .json()
+        .await
+        .unwrap();
+    assert_eq!(r["alphas"], json!([0.5, 0.6, 0.7, 0.8, 0.9, 1.0]));
+    assert_eq!(r["curve_failures"], 0);
+    let lerp = |curve: &Vec<Value>, a: f64| -> f64 {
+        let pts: Vec<(f64, f64)> = curve
+            .iter()
+            .map(|p| (p[0].as_f64().unwrap(), p[1].as_f64().unwrap()))
+            .collect();
+        let k = pts.iter().position(|p| p.0 >= a - 1e-12).unwrap();
+        if k == 0 || (pts[k].0 - a).abs() < 1e-12 {
+            return pts[k].1;
+        }
+        let ((a0, v0), (a1, v1)) = (pts[k - 1], pts[k]);
+        v0 + (v1 - v0) * (a - a0) / (a1 - a0)
+    };
+    let (mut worst, mut pieces, mut curves) = (0.0f64, 0usize, 0usize);
+    for (name, b) in r["bounds"].as_object().unwrap() {
+        for (key, sign) in [("lower", 1.0), ("upper", -1.0)] {
+            for k in 0..40 {
+                let curve = b[format!("{key}_curve")][k].as_array().unwrap();
+                assert!(!curve.is_empty(), "{name} {key} {k}");
+                assert!((curve[0][0].as_f64().unwrap() - 0.5).abs() < 1e-12);
+                assert!((curve.last().unwrap()[0].as_f64().unwrap() - 1.0).abs() < 1e-9);
+                pieces += curve.len() - 1;
+                curves += 1;
+                for (ai, a) in [0.5, 0.6, 0.7, 0.8, 0.9, 1.0].iter().enumerate() {
+                    let sampled = b[key][ai][k].as_f64().unwrap();
+                    worst = worst.max((lerp(curve, *a) - sampled).abs());
+                }
+                // Slopes of sign * curve are non-decreasing (convex min, concave max).
+                let slopes: Vec<f64> = curve
+                    .windows(2)
+                    .map(|w| {
+                        let (a0, v0, a1, v1) = (
+                            w[0][0].as_f64().unwrap(),
+                            w[0][1].as_f64().unwrap(),
+                            w[1][0].as_f64().unwrap(),
+                            w[1][1].as_f64().unwrap(),
+                        );
+                        sign * (v1 - v0) / (a1 - a0)
+                    })
+                    .collect();
+                for w in slopes.windows(2) {
+                    assert!(
+                        w[1] >= w[0] - 1e-5 * (1.0 + w[0].abs()),
+                        "{name} {key} {k}: slopes {slopes:?}"
+                    );
+                }
+            }
+        }
+    }
+    println!(
+        "exact curves: {curves} curves, {:.2} pieces each; worst gap to sampled LP bounds {worst:.2e}",
+        pieces as f64 / curves as f64
+    );
+    assert!(worst < 1e-7, "{worst}");
+}

@@ -77,7 +77,13 @@ async fn figures_render_at_the_requested_size_and_reject_bad_queries() {
     let motion: Value = c
         .post(s.url("/v1/motions"))
         .header("content-type", "application/json")
-        .body(std::fs::read(concat!(env!("CARGO_MANIFEST_DIR"), "/examples/demo-motion.json")).unwrap())
+        .body(
+            std::fs::read(concat!(
+                env!("CARGO_MANIFEST_DIR"),
+                "/examples/demo-motion.json"
+            ))
+            .unwrap(),
+        )
         .send()
         .await
         .unwrap()
@@ -90,7 +96,10 @@ async fn figures_render_at_the_requested_size_and_reject_bad_queries() {
                "monte_carlo": {"iterations": 500, "seed": 3}}),
         json!({"kind": "polytope", "model": model, "slice_normal": [0, 0, 1]}),
     ] {
-        let j = post_job(&c, &s, &body).await["id"].as_str().unwrap().to_string();
+        let j = post_job(&c, &s, &body).await["id"]
+            .as_str()
+            .unwrap()
+            .to_string();
         assert_eq!(wait_job(&c, &s, &j, 120).await["status"], "succeeded");
         finished.push(j);
     }

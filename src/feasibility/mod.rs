@@ -3,6 +3,7 @@
 //! statistics, the force polytope, its Monte Carlo, and the classical optimum.
 //! Pure computation: no I/O.
 
+pub mod curves;
 pub mod hull;
 pub mod montecarlo;
 pub mod optimum;

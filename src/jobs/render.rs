@@ -247,11 +247,36 @@ fn vectormap_json(r: &StoredResult, n: &Narrowing) -> Result<Vec<u8>, RenderErro
         let mut b = JsonObject::new();
         b.field("lower", &pick(&lower));
         b.field("upper", &pick(&upper));
+        for key in ["lower", "upper"] {
+            if r.has(&format!("curve/{key}/{name}")) {
+                b.field(&format!("{key}_curve"), &curves(r, key, name)?);
+            }
+        }
         bounds.field(name, &RawJson(b.finish()));
     }
     o.field("bounds", &RawJson(bounds.finish()));
+    for key in ["alpha_min", "curve_failures"] {
+        if let Some(v) = r.meta.get(key) {
+            o.field(key, v);
+        }
+    }
     o.field("provenance", &provenance(r));
     Ok(o.finish())
+}
+
+/// One muscle's exact curves: per direction, its breakpoints [[alpha, value], ...].
+fn curves(r: &StoredResult, key: &str, name: &str) -> Result<Vec<Vec<[f64; 2]>>, RenderError> {
+    let points = r.array(&format!("curve/{key}/{name}"))?;
+    let offsets = r.array(&format!("curve/{key}_offsets/{name}"))?;
+    Ok(offsets
+        .windows(2)
+        .map(|w| {
+            let (from, to) = (w[0] as usize, w[1] as usize);
+            (from..to)
+                .map(|i| [points[2 * i], points[2 * i + 1]])
+                .collect()
+        })
+        .collect())
 }
 
 fn stats_json(r: &StoredResult, n: &Narrowing) -> Result<Vec<u8>, RenderError> {

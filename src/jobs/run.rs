@@ -6,6 +6,7 @@ use serde_json::{Value, json};
 
 use super::spec::{JobSpec, SolverChoice};
 use crate::control::{Cancelled, Control};
+use crate::feasibility::curves::{BoundCurves, bound_curves};
 use crate::feasibility::polytope::polytope_result;
 use crate::feasibility::stats::vectormap_stats;
 use crate::feasibility::{
@@ -66,9 +67,20 @@ pub fn run(
             directions,
             sweep,
             solver,
+            exact,
         } => {
             let choice = *solver;
             let vm = vectormap(problem, directions, sweep, &|| make_solver(choice), control)?;
+            let curves = match exact {
+                Some(alpha_min) => Some(bound_curves(
+                    problem,
+                    directions,
+                    &sweep.muscles,
+                    *alpha_min,
+                    control,
+                )?),
+                None => None,
+            };
             let mut doc = ResultDoc::new(json!({
                 "model": model_id,
                 "activation_muscles": problem.muscles,
@@ -78,6 +90,9 @@ pub fn run(
             }));
             push_directions(&mut doc, directions);
             push_vectormap(&mut doc, "", &vm);
+            if let Some(c) = curves {
+                push_curves(&mut doc, &vm.muscles, &c);
+            }
             doc
         }
         JobSpec::VectormapStats {
@@ -213,6 +228,33 @@ fn status_codes(vm: &Vectormap) -> Vec<f64> {
             DirectionStatus::Failed => 3.0,
         })
         .collect()
+}
+
+/// Stores exact bound curves: per muscle and bound, the breakpoints of all
+/// directions flattened as [alpha, value, alpha, value, ...] with per-direction offsets
+/// (in breakpoints) so a direction's curve is `points[off[k]..off[k+1]]`.
+fn push_curves(doc: &mut ResultDoc, names: &[String], c: &BoundCurves) {
+    let meta = doc.meta.as_object_mut().expect("object");
+    meta.insert("alpha_min".into(), json!(c.alpha_min));
+    meta.insert("curve_failures".into(), json!(c.failures));
+    for (mi, name) in names.iter().enumerate() {
+        for (key, curves) in [("lower", &c.lower[mi]), ("upper", &c.upper[mi])] {
+            let mut offsets = Vec::with_capacity(curves.len() + 1);
+            let mut points = Vec::new();
+            offsets.push(0.0);
+            for curve in curves {
+                points.extend(curve.iter().flat_map(|&(a, v)| [a, v]));
+                offsets.push((points.len() / 2) as f64);
+            }
+            let n_points = points.len() / 2;
+            doc.push(format!("curve/{key}/{name}"), vec![n_points, 2], points);
+            doc.push(
+                format!("curve/{key}_offsets/{name}"),
+                vec![curves.len() + 1],
+                offsets,
+            );
+        }
+    }
 }
 
 /// Stores a vectormap: one array per muscle and bound, so narrowing by muscle

@@ -57,6 +57,8 @@ pub const MAX_ALPHAS: usize = 101;
 /// Most LPs one job may need (directions x (1 + 2 x alphas x muscles)); 100,000
 /// directions with all 31 cat muscles at 6 alphas is 37.3 million.
 pub const MAX_LPS_PER_JOB: u64 = 50_000_000;
+/// Most directions of a job with exact bound curves.
+pub const MAX_EXACT_DIRECTIONS: usize = 20_000;
 /// Most models in one `vectormap_stats` job.
 pub const MAX_MODELS_PER_STATS: usize = 20;
 
@@ -88,6 +90,8 @@ pub enum JobSpec {
         directions: Directions,
         sweep: SweepSpec,
         solver: SolverChoice,
+        /// `"alphas": "exact"`: also the exact bound curves on [alpha_min, 1].
+        exact: Option<f64>,
     },
     VectormapStats {
         model_ids: Vec<String>,
@@ -128,7 +132,9 @@ impl JobSpec {
     /// Units of progress (directions, summed over models).
     pub fn total_work(&self) -> u64 {
         match self {
-            JobSpec::Vectormap { directions, .. } => directions.len() as u64,
+            JobSpec::Vectormap {
+                directions, exact, ..
+            } => directions.len() as u64 * if exact.is_some() { 2 } else { 1 },
             JobSpec::VectormapStats {
                 directions,
                 problems,
@@ -336,6 +342,35 @@ async fn fiber_velocity(
     ))
 }
 
+/// `"alphas": "exact"` with optional `alpha_min` in (0, 1) (default 0.5): the
+/// lower end of the exact curves. None when alphas are listed.
+fn read_exact(r: &mut Reader, obj: &Map<String, Value>) -> Option<f64> {
+    match obj.get("alphas") {
+        Some(Value::String(s)) if s == "exact" => {
+            match obj.get("alpha_min").filter(|v| !v.is_null()) {
+                None => Some(0.5),
+                Some(v) => r.number_where(v, "/alpha_min", "in (0, 1)", |x| x > 0.0 && x < 1.0),
+            }
+        }
+        Some(Value::String(s)) => {
+            r.error(
+                "/alphas",
+                format!("expected an array of alphas or \"exact\", found {s:?}"),
+            );
+            None
+        }
+        _ => {
+            if obj.get("alpha_min").is_some_and(|v| !v.is_null()) {
+                r.error(
+                    "/alpha_min",
+                    "alpha_min applies only with \"alphas\": \"exact\"",
+                );
+            }
+            None
+        }
+    }
+}
+
 /// `alphas`: each in (0, 1], sorted ascending without repeats (default: DEFAULT_ALPHAS).
 fn read_alphas(r: &mut Reader, obj: &Map<String, Value>) -> Vec<f64> {
     let Some(v) = obj.get("alphas").filter(|v| !v.is_null()) else {
@@ -415,11 +450,27 @@ async fn vectormap(
             "muscles",
             "activation_limits",
             "solver",
+            "alpha_min",
         ],
     );
     let model_id = params::model_id(&mut r, obj, "");
     let directions = params::directions(&mut r, obj, "");
-    let alphas = read_alphas(&mut r, obj);
+    let exact = read_exact(&mut r, obj);
+    let alphas = match exact {
+        // Exact curves also give the bounds at the paper's alphas (from the curves' LPs).
+        Some(alpha_min) => {
+            let mut a: Vec<f64> = DEFAULT_ALPHAS
+                .into_iter()
+                .filter(|&a| a >= alpha_min)
+                .collect();
+            if a.first() != Some(&alpha_min) {
+                a.insert(0, alpha_min);
+            }
+            a
+        }
+        None if obj.get("alphas").is_some_and(Value::is_string) => vec![],
+        None => read_alphas(&mut r, obj),
+    };
     let solver = read_solver(&mut r, obj);
     let limits = params::limits(&mut r, obj, "");
     r.finish(())?;
@@ -452,10 +503,17 @@ async fn vectormap(
     r.finish(())?;
     let problem = ForceProblem::new(&model, &limits)?;
     check_size(directions.len(), alphas.len(), muscles.len(), 1)?;
+    if exact.is_some() && directions.len() > MAX_EXACT_DIRECTIONS {
+        return Err(Invalid::one(
+            "/directions",
+            format!("exact bound curves are limited to {MAX_EXACT_DIRECTIONS} directions"),
+        ));
+    }
     let params = json!({
         "model": model_id,
         "directions": directions.canonical(),
-        "alphas": alphas,
+        "alphas": if exact.is_some() { json!("exact") } else { json!(alphas) },
+        "alpha_min": exact,
         "muscles": muscles.iter().map(|&j| &model.muscles[j].name).collect::<Vec<_>>(),
         "activation_limits": limits.canonical(),
         "solver": solver_name(solver),
@@ -466,6 +524,7 @@ async fn vectormap(
         directions,
         sweep: SweepSpec { alphas, muscles },
         solver,
+        exact,
     };
     Ok((params, spec))
 }
