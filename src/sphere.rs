@@ -223,6 +223,25 @@ pub fn coherent_order(dirs: &Directions) -> Vec<usize> {
     keyed.into_iter().map(|(_, i)| i).collect()
 }
 
+
+/// Splits a visiting order into `k` contiguous chunks of near-equal length (sizes
+/// differ by at most one; fewer chunks if the order is shorter than `k`; none if it is
+/// empty). Each chunk stays spatially coherent, so each can be a parallel worker's path.
+pub fn coherent_chunks(order: &[usize], k: usize) -> Vec<&[usize]> {
+    let k = k.clamp(1, order.len().max(1));
+    let (base, extra) = (order.len() / k, order.len() % k);
+    let mut out = Vec::with_capacity(k);
+    let mut start = 0;
+    for c in 0..k {
+        let len = base + usize::from(c < extra);
+        if len > 0 {
+            out.push(&order[start..start + len]);
+        }
+        start += len;
+    }
+    out
+}
+
 /// Position of cell (x, y) along the Hilbert curve filling a side x side grid
 /// (side a power of two), the classic bit-by-bit rotation algorithm.
 fn hilbert_index(side: u64, mut x: u64, mut y: u64) -> u64 {
