@@ -223,7 +223,6 @@ pub fn coherent_order(dirs: &Directions) -> Vec<usize> {
     keyed.into_iter().map(|(_, i)| i).collect()
 }
 
-
 /// Splits a visiting order into `k` contiguous chunks of near-equal length (sizes
 /// differ by at most one; fewer chunks if the order is shorter than `k`; none if it is
 /// empty). Each chunk stays spatially coherent, so each can be a parallel worker's path.

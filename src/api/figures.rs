@@ -287,9 +287,7 @@ fn sphere_figure(
         "activation_at_max" => {
             let muscles = strings(&r.meta["activation_muscles"]);
             let m = pick_muscle(q, &muscles)?;
-            let act = array("activation_at_max")?;
-            let cols = muscles.len().max(1);
-            let v: Vec<f64> = act.chunks_exact(cols).map(|row| row[m]).collect();
+            let v = array(&format!("activation/{}", muscles[m]))?;
             single(
                 &format!("Activation of {} at maximal force", muscles[m]),
                 v,

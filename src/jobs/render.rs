@@ -211,19 +211,21 @@ fn vectormap_json(r: &StoredResult, n: &Narrowing) -> Result<Vec<u8>, RenderErro
     o.field("lat_deg", &r.array("lat_deg")?);
     o.field("lon_deg", &r.array("lon_deg")?);
     o.field("max_force", &r.array("max_force")?);
-    let act = r.array("activation_at_max")?;
-    let cols = r.shape("activation_at_max").map_or(0, |s| s[1]);
     // Narrowed: only the selected muscles' columns, named in `activation_muscles`.
     let act_cols: Vec<usize> = match &n.muscles {
-        None => (0..cols).collect(),
+        None => (0..act_names.len()).collect(),
         Some(want) => want
             .iter()
             .filter_map(|m| act_names.iter().position(|a| a == m))
             .collect(),
     };
-    let act_rows: Vec<Vec<f64>> = rows(&act, cols)
+    let columns: Vec<Vec<f64>> = act_cols
         .iter()
-        .map(|row| act_cols.iter().map(|&j| row[j]).collect())
+        .map(|&j| r.array(&format!("activation/{}", act_names[j])))
+        .collect::<Result<_, _>>()?;
+    let n_dirs = r.shape("max_force").map_or(0, |s| s[0]);
+    let act_rows: Vec<Vec<f64>> = (0..n_dirs)
+        .map(|k| columns.iter().map(|c| c[k]).collect())
         .collect();
     o.field(
         "activation_muscles",

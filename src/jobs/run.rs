@@ -89,7 +89,7 @@ pub fn run(
                 "fallbacks": vm.fallbacks,
             }));
             push_directions(&mut doc, directions);
-            push_vectormap(&mut doc, "", &vm);
+            push_vectormap(&mut doc, &vm, &problem.muscles);
             if let Some(c) = curves {
                 push_curves(&mut doc, &vm.muscles, &c);
             }
@@ -259,32 +259,33 @@ fn push_curves(doc: &mut ResultDoc, names: &[String], c: &BoundCurves) {
 
 /// Stores a vectormap: one array per muscle and bound, so narrowing by muscle
 /// reads only that muscle's frames.
-fn push_vectormap(doc: &mut ResultDoc, prefix: &str, vm: &Vectormap) {
+fn push_vectormap(doc: &mut ResultDoc, vm: &Vectormap, activation_names: &[String]) {
     let n = vm.n_dirs();
     let n_a = vm.alphas.len();
     let meta = doc.meta.as_object_mut().expect("object");
     meta.insert("alphas".into(), json!(vm.alphas));
     meta.insert("muscles".into(), json!(vm.muscles));
-    doc.push(format!("{prefix}max_force"), vec![n], vm.max_force.clone());
-    doc.push(format!("{prefix}status"), vec![n], status_codes(vm));
-    doc.push(format!("{prefix}width_at_max"), vec![n], vm.width_at_max());
-    let cols = vm.activation_at_max.ncols();
-    // Row-major [direction][muscle].
-    let act: Vec<f64> = (0..n)
-        .flat_map(|k| (0..cols).map(move |j| (k, j)))
-        .map(|(k, j)| vm.activation_at_max[(k, j)])
-        .collect();
-    doc.push(format!("{prefix}activation_at_max"), vec![n, cols], act);
+    doc.push("max_force", vec![n], vm.max_force.clone());
+    doc.push("status", vec![n], status_codes(vm));
+    doc.push("width_at_max", vec![n], vm.width_at_max());
+    // One array per muscle (a column of the matrix), like the bounds.
+    for (j, name) in activation_names.iter().enumerate() {
+        doc.push(
+            format!("activation/{name}"),
+            vec![n],
+            vm.activation_at_max.column(j).iter().copied().collect(),
+        );
+    }
     for (mi, m) in vm.muscles.iter().enumerate() {
         let start = mi * n_a * n;
         let end = start + n_a * n;
         doc.push(
-            format!("{prefix}lower/{m}"),
+            format!("lower/{m}"),
             vec![n_a, n],
             vm.lower[start..end].to_vec(),
         );
         doc.push(
-            format!("{prefix}upper/{m}"),
+            format!("upper/{m}"),
             vec![n_a, n],
             vm.upper[start..end].to_vec(),
         );
