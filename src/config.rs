@@ -1,4 +1,5 @@
 //! Command-line and environment configuration (API.md: listen, database, workers).
+//! Every flag has an environment variable, for containers.
 
 use clap::{Args, Parser, Subcommand};
 
@@ -15,8 +16,10 @@ pub struct Cli {
 
 #[derive(Debug, Subcommand)]
 pub enum Command {
-    /// Run the HTTP service.
+    /// Run the HTTP service (and, unless `--workers 0`, workers).
     Serve(ServeArgs),
+    /// Run workers only, no HTTP, on a shared PostgreSQL database.
+    Worker(WorkArgs),
     /// Compute a vectormap and print the result JSON of the API's `vectormap` kind.
     Vectormap(VectormapArgs),
     /// Compute cross-model statistics and print the `vectormap_stats` result JSON.
@@ -28,15 +31,8 @@ pub struct ServeArgs {
     /// Address to listen on.
     #[arg(long, env = "MUSCLEFEAS_LISTEN", default_value = "127.0.0.1:8080")]
     pub listen: String,
-    /// SQLite database file (created and migrated on start).
-    #[arg(long, env = "MUSCLEFEAS_DATABASE", default_value = "./musclefeas.db")]
-    pub database: String,
-    /// Jobs run at once (default: the number of CPUs).
-    #[arg(long, env = "MUSCLEFEAS_WORKERS")]
-    pub workers: Option<usize>,
-    /// Computing threads shared by all jobs (default: the number of CPUs).
-    #[arg(long, env = "MUSCLEFEAS_THREADS")]
-    pub threads: Option<usize>,
+    #[command(flatten)]
+    pub work: WorkArgs,
     /// Largest request body in bytes.
     #[arg(long, env = "MUSCLEFEAS_MAX_BODY_BYTES", default_value_t = 16 * 1024 * 1024)]
     pub max_body_bytes: usize,
@@ -49,6 +45,36 @@ pub struct ServeArgs {
     /// Comma-separated origins allowed by CORS (e.g. the dashboard's).
     #[arg(long, env = "MUSCLEFEAS_CORS_ORIGINS", value_delimiter = ',')]
     pub cors_origins: Vec<String>,
+}
+
+/// The database and the workers of a process (`serve` and `worker`).
+#[derive(Debug, Args)]
+pub struct WorkArgs {
+    /// Where models, jobs and results live: a `postgres://user@host/db` URL
+    /// (shared by many API and worker processes), or a SQLite file path (one
+    /// process; created and migrated on start).
+    #[arg(long, env = "MUSCLEFEAS_DATABASE", default_value = "./musclefeas.db")]
+    pub database: String,
+    /// Most database connections this process opens. PostgreSQL's own
+    /// `max_connections` (default 100) must exceed the sum over all processes.
+    #[arg(long, env = "MUSCLEFEAS_DB_MAX_CONNECTIONS", default_value_t = 8)]
+    pub db_max_connections: u32,
+    /// Jobs or chunks run at once (default: the number of CPUs); `serve --workers 0`
+    /// serves the API only.
+    #[arg(long, env = "MUSCLEFEAS_WORKERS")]
+    pub workers: Option<usize>,
+    /// Computing threads shared by all work of this process (default: the number of CPUs).
+    #[arg(long, env = "MUSCLEFEAS_THREADS")]
+    pub threads: Option<usize>,
+    /// Directions per chunk (a multiple of 256): larger vectormap and
+    /// vectormap_stats jobs are split into chunks that any worker computes.
+    #[arg(long, env = "MUSCLEFEAS_CHUNK_DIRECTIONS", default_value_t = crate::jobs::chunks::DEFAULT_CHUNK_DIRECTIONS)]
+    pub chunk_directions: usize,
+    /// Seconds claimed work stays leased without a heartbeat (heartbeats come every
+    /// tenth of it, at most every second); a worker silent that long loses its
+    /// work to another.
+    #[arg(long, env = "MUSCLEFEAS_LEASE_S", default_value_t = 10.0)]
+    pub lease_s: f64,
 }
 
 #[derive(Debug, Args)]

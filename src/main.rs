@@ -1,4 +1,5 @@
-//! `musclefeas`: the service (`serve`) and the same analyses from the command line.
+//! `musclefeas`: the service (`serve`), workers for a shared PostgreSQL database
+//! (`worker`), and the same analyses from the command line.
 
 use std::process::ExitCode;
 use std::sync::Arc;
@@ -8,17 +9,17 @@ use clap::Parser;
 use serde_json::{Value, json};
 
 use musclefeas::api::{self, ApiConfig, App, AppState};
-use musclefeas::config::{Cli, Command, DirectionArgs, ServeArgs};
+use musclefeas::config::{Cli, Command, DirectionArgs, ServeArgs, WorkArgs};
 use musclefeas::control::Control;
+use musclefeas::jobs::chunks::ChunkSize;
 use musclefeas::jobs::prepare;
 use musclefeas::jobs::render::{Narrowing, to_json};
 use musclefeas::jobs::run::run;
-use musclefeas::jobs::runner::Runner;
+use musclefeas::jobs::runner::{Runner, RunnerConfig};
 use musclefeas::jobs::spec::MemoryInputs;
 use musclefeas::model::{LimbModel, content_id};
-use musclefeas::store::Store;
 use musclefeas::store::codec::StoredResult;
-use musclefeas::store::sqlite::SqliteStore;
+use musclefeas::store::{self, Store};
 
 fn main() -> ExitCode {
     let cli = Cli::parse();
@@ -34,6 +35,7 @@ fn main() -> ExitCode {
     let outcome = runtime.block_on(async {
         match cli.command {
             Command::Serve(args) => serve(args).await,
+            Command::Worker(args) => worker(args).await,
             Command::Vectormap(a) => {
                 let (inputs, id) = load_inputs(std::slice::from_ref(&a.model))?;
                 let mut req = json!({"kind": "vectormap", "model": id[0], "directions": directions(&a.directions)?,
@@ -65,22 +67,60 @@ fn main() -> ExitCode {
     }
 }
 
-async fn serve(args: ServeArgs) -> Result<(), String> {
+/// The database URL with any password hidden, for logs.
+fn redacted(url: &str) -> String {
+    match (url.find("://"), url.rfind('@')) {
+        (Some(s), Some(at)) if at > s => format!("{}://***{}", &url[..s], &url[at..]),
+        _ => url.to_string(),
+    }
+}
+
+/// Opens the store, releases stale work (SQLite), and starts this process's workers.
+async fn start_work(
+    args: &WorkArgs,
+) -> Result<
+    (
+        Arc<dyn Store>,
+        Arc<Runner>,
+        Vec<tokio::task::JoinHandle<()>>,
+        usize,
+    ),
+    String,
+> {
     let cpus = std::thread::available_parallelism().map_or(1, |n| n.get());
-    let store: Arc<dyn Store> = Arc::new(
-        SqliteStore::open(&args.database)
-            .await
-            .map_err(|e| format!("opening {}: {e}", args.database))?,
-    );
+    let chunk =
+        ChunkSize::new(args.chunk_directions).map_err(|e| format!("--chunk-directions: {e}"))?;
+    if !(args.lease_s.is_finite() && args.lease_s >= 0.5) {
+        return Err(format!(
+            "--lease-s: expected at least 0.5 seconds, found {}",
+            args.lease_s
+        ));
+    }
+    let store = store::open(&args.database, args.db_max_connections)
+        .await
+        .map_err(|e| format!("opening {}: {e}", redacted(&args.database)))?;
     let recovered = store.recover_running().await.map_err(|e| e.to_string())?;
     if recovered > 0 {
         tracing::info!(
             recovered,
-            "re-queued jobs left running by a previous process"
+            "released work left running by a previous process"
         );
     }
-    let runner = Runner::new(store.clone(), args.threads.unwrap_or(cpus));
-    let workers = runner.start(args.workers.unwrap_or(cpus));
+    let runner = Runner::new(
+        store.clone(),
+        RunnerConfig {
+            threads: args.threads.unwrap_or(cpus),
+            chunk,
+            lease: Duration::from_secs_f64(args.lease_s),
+        },
+    )?;
+    let n = args.workers.unwrap_or(cpus);
+    let tasks = runner.start(n);
+    Ok((store, runner, tasks, n))
+}
+
+async fn serve(args: ServeArgs) -> Result<(), String> {
+    let (store, runner, tasks, workers) = start_work(&args.work).await?;
     let config = ApiConfig {
         max_body_bytes: args.max_body_bytes,
         request_timeout: Duration::from_secs(args.request_timeout_s),
@@ -96,17 +136,30 @@ async fn serve(args: ServeArgs) -> Result<(), String> {
         .await
         .map_err(|e| format!("binding {}: {e}", args.listen))?;
     let addr = listener.local_addr().map_err(|e| e.to_string())?;
-    tracing::info!(%addr, database = %args.database, workers = workers.len(), "musclefeas ready");
+    tracing::info!(%addr, database = %redacted(&args.work.database), workers, worker_id = runner.worker_id(), "musclefeas ready");
     axum::serve(listener, app)
         .with_graceful_shutdown(shutdown_signal())
         .await
         .map_err(|e| e.to_string())?;
-    // Running jobs are cancelled and re-queued, not lost.
-    runner.shutdown();
-    for w in workers {
-        let _ = w.await;
-    }
+    // Running work is cancelled and released, not lost.
+    runner.stop(tasks).await;
     tracing::info!("musclefeas stopped");
+    Ok(())
+}
+
+/// Workers only: claims work from a shared PostgreSQL database until SIGTERM.
+async fn worker(args: WorkArgs) -> Result<(), String> {
+    if !args.database.starts_with("postgres://") && !args.database.starts_with("postgresql://") {
+        return Err("`musclefeas worker` needs a postgres:// database; a SQLite file belongs to one `serve` process".into());
+    }
+    if args.workers == Some(0) {
+        return Err("--workers: a worker process needs at least 1".into());
+    }
+    let (_store, runner, tasks, workers) = start_work(&args).await?;
+    tracing::info!(database = %redacted(&args.database), workers, worker_id = runner.worker_id(), "musclefeas worker ready");
+    shutdown_signal().await;
+    runner.stop(tasks).await;
+    tracing::info!("musclefeas worker stopped");
     Ok(())
 }
 

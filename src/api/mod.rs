@@ -4,6 +4,7 @@
 pub mod error;
 pub mod inputs;
 pub mod jobs;
+pub mod workers;
 
 use std::sync::Arc;
 use std::sync::atomic::{AtomicU64, Ordering};
@@ -95,6 +96,7 @@ fn routes() -> (Router<AppState>, utoipa::openapi::OpenApi) {
         .routes(routes!(jobs::post_job, jobs::list_jobs))
         .routes(routes!(jobs::get_job, jobs::delete_job))
         .routes(routes!(jobs::get_result))
+        .routes(routes!(workers::list_workers))
         .split_for_parts()
 }
 

@@ -53,6 +53,24 @@ pub fn shared_muscles(problems: &[ForceProblem]) -> Vec<String> {
         .collect()
 }
 
+/// The shared muscles whose bounds are computed (none without alphas) and each
+/// model's sweep over them.
+pub fn sweep_specs(problems: &[ForceProblem], alphas: &[f64]) -> (Vec<String>, Vec<SweepSpec>) {
+    let shared = if alphas.is_empty() {
+        vec![]
+    } else {
+        shared_muscles(problems)
+    };
+    let specs = problems
+        .iter()
+        .map(|p| SweepSpec {
+            alphas: alphas.to_vec(),
+            muscles: shared.iter().filter_map(|m| p.muscle_index(m)).collect(),
+        })
+        .collect();
+    (shared, specs)
+}
+
 /// Vectormaps of every model on `dirs` (bounds of the shared muscles at `alphas`),
 /// then their mean and SD. Advances `control` by one per model and direction.
 pub fn vectormap_stats(
@@ -62,32 +80,29 @@ pub fn vectormap_stats(
     make_solver: &(dyn Fn() -> Box<dyn LpSolver> + Sync),
     control: &Control,
 ) -> Result<VectormapStats, Cancelled> {
-    let shared = if alphas.is_empty() {
-        vec![]
-    } else {
-        shared_muscles(problems)
-    };
+    let (shared, specs) = sweep_specs(problems, alphas);
     let per_model = problems
         .iter()
-        .map(|p| {
-            let spec = SweepSpec {
-                alphas: alphas.to_vec(),
-                muscles: shared
-                    .iter()
-                    .map(|m| p.muscle_index(m).expect("shared"))
-                    .collect(),
-            };
-            vectormap(p, dirs, &spec, make_solver, control)
-        })
+        .zip(&specs)
+        .map(|(p, spec)| vectormap(p, dirs, spec, make_solver, control))
         .collect::<Result<Vec<_>, _>>()?;
+    Ok(combine(per_model, alphas, shared))
+}
+
+/// The statistics of per-model vectormaps on the same directions (computed
+/// whole, or merged from chunks).
+pub fn combine(per_model: Vec<Vectormap>, alphas: &[f64], shared: Vec<String>) -> VectormapStats {
     let forces: Vec<&[f64]> = per_model.iter().map(|v| v.max_force.as_slice()).collect();
     let (mean_max_force, sd_max_force) = mean_sd(&forces);
     let lowers: Vec<&[f64]> = per_model.iter().map(|v| v.lower.as_slice()).collect();
     let uppers: Vec<&[f64]> = per_model.iter().map(|v| v.upper.as_slice()).collect();
     let (mean_lower, sd_lower) = mean_sd(&lowers);
     let (mean_upper, sd_upper) = mean_sd(&uppers);
-    Ok(VectormapStats {
-        directions: dirs.clone(),
+    VectormapStats {
+        directions: per_model
+            .first()
+            .map(|v| v.directions.clone())
+            .unwrap_or_else(|| Directions(vec![])),
         per_model,
         mean_max_force,
         sd_max_force,
@@ -97,7 +112,7 @@ pub fn vectormap_stats(
         sd_lower,
         mean_upper,
         sd_upper,
-    })
+    }
 }
 
 #[cfg(test)]

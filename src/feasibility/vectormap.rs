@@ -32,6 +32,30 @@ pub enum DirectionStatus {
     Failed,
 }
 
+impl DirectionStatus {
+    /// As a number in stored results: 0 ok, 1 infeasible, 2 unbounded, 3 failed.
+    pub fn code(self) -> f64 {
+        match self {
+            DirectionStatus::Ok => 0.0,
+            DirectionStatus::Infeasible => 1.0,
+            DirectionStatus::Unbounded => 2.0,
+            DirectionStatus::Failed => 3.0,
+        }
+    }
+
+    /// The inverse of `code` (None for any other number).
+    pub fn from_code(code: f64) -> Option<Self> {
+        [
+            DirectionStatus::Ok,
+            DirectionStatus::Infeasible,
+            DirectionStatus::Unbounded,
+            DirectionStatus::Failed,
+        ]
+        .into_iter()
+        .find(|s| s.code() == code)
+    }
+}
+
 /// Parameters of a sweep: which alphas and which muscles get bounds.
 #[derive(Debug, Clone, PartialEq)]
 pub struct SweepSpec {

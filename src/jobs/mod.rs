@@ -1,7 +1,8 @@
 //! Jobs: validated specs with content-derived ids (`spec`), running them through
-//! the engines (`run`), the worker pool (`runner`), and rendering stored results
-//! (`render`).
+//! the engines (`run`), splitting large sweeps into chunks and merging them
+//! (`chunks`), the worker pool (`runner`), and rendering stored results (`render`).
 
+pub mod chunks;
 pub mod render;
 pub mod run;
 pub mod runner;

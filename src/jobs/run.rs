@@ -7,9 +7,9 @@ use serde_json::{Value, json};
 use super::spec::{JobSpec, SolverChoice};
 use crate::control::{Cancelled, Control};
 use crate::feasibility::polytope::polytope_result;
-use crate::feasibility::stats::vectormap_stats;
+use crate::feasibility::stats::{VectormapStats, vectormap_stats};
 use crate::feasibility::{
-    DirectionStatus, Vectormap, feasible_force_polytope, force_monte_carlo, optimum, vectormap,
+    ForceProblem, Vectormap, feasible_force_polytope, force_monte_carlo, optimum, vectormap,
 };
 use crate::lp::LpSolver;
 use crate::lp::clarabel::Clarabel;
@@ -66,16 +66,7 @@ pub fn run(
         } => {
             let choice = *solver;
             let vm = vectormap(problem, directions, sweep, &|| make_solver(choice), control)?;
-            let mut doc = ResultDoc::new(json!({
-                "model": model_id,
-                "activation_muscles": problem.muscles,
-                "solver": make_solver(choice).describe(),
-                "lp_count": vm.lp_count,
-                "fallbacks": vm.fallbacks,
-            }));
-            push_directions(&mut doc, directions);
-            push_vectormap(&mut doc, "", &vm);
-            doc
+            vectormap_doc(model_id, problem, choice, &vm)
         }
         JobSpec::VectormapStats {
             model_ids,
@@ -92,28 +83,7 @@ pub fn run(
                 &|| make_solver(choice),
                 control,
             )?;
-            let mut doc = ResultDoc::new(json!({
-                "models": model_ids,
-                "shared_muscles": st.shared_muscles,
-                "alphas": st.alphas,
-                "solver": make_solver(choice).describe(),
-                "lp_count": st.per_model.iter().map(|v| v.lp_count).sum::<u64>(),
-                "fallbacks": st.per_model.iter().map(|v| v.fallbacks).sum::<u64>(),
-            }));
-            push_directions(&mut doc, directions);
-            let n = directions.len();
-            doc.push("mean_max_force", vec![n], st.mean_max_force.clone());
-            doc.push("sd_max_force", vec![n], st.sd_max_force.clone());
-            let shape = vec![st.shared_muscles.len(), st.alphas.len(), n];
-            doc.push("mean_lower", shape.clone(), st.mean_lower.clone());
-            doc.push("sd_lower", shape.clone(), st.sd_lower.clone());
-            doc.push("mean_upper", shape.clone(), st.mean_upper.clone());
-            doc.push("sd_upper", shape, st.sd_upper.clone());
-            for (i, vm) in st.per_model.iter().enumerate() {
-                doc.push(format!("model{i}/max_force"), vec![n], vm.max_force.clone());
-                doc.push(format!("model{i}/status"), vec![n], status_codes(vm));
-            }
-            doc
+            stats_doc(model_ids, choice, &st)
         }
         JobSpec::Polytope { problem, params } => {
             let make = || make_solver(SolverChoice::Fast);
@@ -146,7 +116,18 @@ pub fn run(
             whole(o.to_json())
         }
     };
-    let solve_s = t0.elapsed().as_secs_f64();
+    with_provenance(&mut doc, spec, id, params, t0.elapsed().as_secs_f64());
+    Ok(doc)
+}
+
+/// Adds the provenance (job, parameters, versions, timings) to a result's metadata.
+pub fn with_provenance(
+    doc: &mut ResultDoc,
+    spec: &JobSpec,
+    id: &str,
+    params: &Value,
+    compute_s: f64,
+) {
     let meta = doc.meta.as_object_mut().expect("meta is an object");
     meta.insert(
         "provenance".into(),
@@ -156,11 +137,56 @@ pub fn run(
             "params": params,
             "service_version": env!("CARGO_PKG_VERSION"),
             "engine_revision": super::spec::ENGINE_REVISION,
-            "timings": {"compute_s": solve_s},
+            "timings": {"compute_s": compute_s},
             "threads": rayon::current_num_threads(),
         }),
     );
-    Ok(doc)
+}
+
+/// The stored result of a `vectormap` job.
+pub fn vectormap_doc(
+    model_id: &str,
+    problem: &ForceProblem,
+    choice: SolverChoice,
+    vm: &Vectormap,
+) -> ResultDoc {
+    let mut doc = ResultDoc::new(json!({
+        "model": model_id,
+        "activation_muscles": problem.muscles,
+        "solver": make_solver(choice).describe(),
+        "lp_count": vm.lp_count,
+        "fallbacks": vm.fallbacks,
+    }));
+    push_directions(&mut doc, &vm.directions);
+    push_vectormap(&mut doc, "", vm);
+    doc
+}
+
+/// The stored result of a `vectormap_stats` job.
+pub fn stats_doc(model_ids: &[String], choice: SolverChoice, st: &VectormapStats) -> ResultDoc {
+    let directions = &st.directions;
+    let mut doc = ResultDoc::new(json!({
+        "models": model_ids,
+        "shared_muscles": st.shared_muscles,
+        "alphas": st.alphas,
+        "solver": make_solver(choice).describe(),
+        "lp_count": st.per_model.iter().map(|v| v.lp_count).sum::<u64>(),
+        "fallbacks": st.per_model.iter().map(|v| v.fallbacks).sum::<u64>(),
+    }));
+    push_directions(&mut doc, directions);
+    let n = directions.len();
+    doc.push("mean_max_force", vec![n], st.mean_max_force.clone());
+    doc.push("sd_max_force", vec![n], st.sd_max_force.clone());
+    let shape = vec![st.shared_muscles.len(), st.alphas.len(), n];
+    doc.push("mean_lower", shape.clone(), st.mean_lower.clone());
+    doc.push("sd_lower", shape.clone(), st.sd_lower.clone());
+    doc.push("mean_upper", shape.clone(), st.mean_upper.clone());
+    doc.push("sd_upper", shape, st.sd_upper.clone());
+    for (i, vm) in st.per_model.iter().enumerate() {
+        doc.push(format!("model{i}/max_force"), vec![n], vm.max_force.clone());
+        doc.push(format!("model{i}/status"), vec![n], status_codes(vm));
+    }
+    doc
 }
 
 pub fn kind_name(spec: &JobSpec) -> &'static str {
@@ -183,16 +209,8 @@ fn push_directions(doc: &mut ResultDoc, dirs: &Directions) {
 }
 
 /// Direction status as numbers: 0 ok, 1 infeasible, 2 unbounded, 3 failed.
-fn status_codes(vm: &Vectormap) -> Vec<f64> {
-    vm.status
-        .iter()
-        .map(|s| match s {
-            DirectionStatus::Ok => 0.0,
-            DirectionStatus::Infeasible => 1.0,
-            DirectionStatus::Unbounded => 2.0,
-            DirectionStatus::Failed => 3.0,
-        })
-        .collect()
+pub(crate) fn status_codes(vm: &Vectormap) -> Vec<f64> {
+    vm.status.iter().map(|s| s.code()).collect()
 }
 
 /// Stores a vectormap: one array per muscle and bound, so narrowing by muscle

@@ -1,12 +1,22 @@
-//! The worker pool: `workers` tasks claim queued jobs from the store in FIFO order
-//! and run them off the async runtime, on one rayon pool sized to the cores (so
-//! the total number of computing threads never exceeds the cores, however many
-//! jobs run at once, and status requests stay fast).
+//! The worker pool of one process: `workers` tasks claim work from the store
+//! (whole jobs, chunks of split sweeps, merges) and run it off the async runtime,
+//! on one rayon pool sized to the cores (so the total number of computing threads
+//! never exceeds the cores, however many pieces run at once, and status requests
+//! stay fast).
 //!
-//! Durability: a job is claimed by marking it `running` in the store; a process
-//! that dies leaves it `running`, and the next start re-queues it
-//! (`Store::recover_running`). Shutdown cancels running computations and
-//! re-queues their jobs.
+//! Leases: everything this process claims is held under its worker id with a
+//! lease of `lease` (default 10 s). One heartbeat task extends the leases of all
+//! held work every `lease / 10` (at most 1 s), writes their progress and learns
+//! which pieces to stop: a job cancelled from any API process, or a lease that
+//! was lost (e.g. the process stalled longer than the lease). So cancellation
+//! reaches a computation within about a second wherever it runs, and a process
+//! that dies (kill -9, host lost) loses its work to another worker after at most
+//! one lease. Ten heartbeats per lease ride out database hiccups of several
+//! seconds without losing work.
+//!
+//! Shutdown (SIGTERM) drains: no new claims, running computations are cancelled
+//! and their pieces released (a job or chunk back to the queue, a merge to any
+//! worker), then the worker deregisters.
 
 use std::collections::HashMap;
 use std::sync::{Arc, Mutex};
@@ -15,50 +25,118 @@ use std::time::Duration;
 use tokio::sync::Notify;
 use tokio_util::sync::CancellationToken;
 
+use super::chunks::{self, ChunkSize};
 use super::run::{RunError, run};
-use super::spec::{StoreInputs, prepare};
+use super::spec::{Prepared, StoreInputs, prepare};
 use crate::control::Control;
-use crate::store::{JobRecord, Store};
+use crate::store::{ChunkFinished, ChunkRecord, Held, JobRecord, Store, Work, WorkerInfo};
 
-/// How often a running job's progress is written to the store.
-const PROGRESS_INTERVAL: Duration = Duration::from_millis(500);
-/// How often idle workers look for work without being notified (jobs queued by
-/// another process, or after a restart).
+/// How often idle workers look for work without being notified (work queued by
+/// another process, chunks freed by a lost worker).
 const POLL_INTERVAL: Duration = Duration::from_secs(1);
+/// Longest gap between heartbeats (bounds how long a cancel takes to arrive).
+const MAX_HEARTBEAT: Duration = Duration::from_secs(1);
+/// Default lease on claimed work.
+pub const DEFAULT_LEASE: Duration = Duration::from_secs(10);
+
+/// How a process's workers run.
+#[derive(Debug, Clone)]
+pub struct RunnerConfig {
+    /// Computing threads shared by all pieces of work.
+    pub threads: usize,
+    /// Directions per chunk of a split sweep.
+    pub chunk: ChunkSize,
+    /// Lease on claimed work; heartbeats come every lease / 10 (at most 1 s).
+    pub lease: Duration,
+}
+
+impl RunnerConfig {
+    fn heartbeat(&self) -> Duration {
+        (self.lease / 10).clamp(Duration::from_millis(50), MAX_HEARTBEAT)
+    }
+}
+
+/// A piece of work held by this process: (job id, chunk index; None for the job).
+type Key = (String, Option<u32>);
+
+struct HeldEntry {
+    control: Arc<Control>,
+    /// Whether its control's progress is the piece's (not for merges).
+    reports_progress: bool,
+}
 
 /// Shared state of the pool.
 pub struct Runner {
     store: Arc<dyn Store>,
     pool: Arc<rayon::ThreadPool>,
-    running: Mutex<HashMap<String, Arc<Control>>>,
+    info: WorkerInfo,
+    config: RunnerConfig,
+    held: Mutex<HashMap<Key, HeldEntry>>,
     wake: Notify,
     shutdown: CancellationToken,
 }
 
+/// This process as a worker: host, pid and a unique id.
+fn worker_info() -> WorkerInfo {
+    let host = std::fs::read_to_string("/proc/sys/kernel/hostname")
+        .ok()
+        .or_else(|| std::env::var("HOSTNAME").ok())
+        .map(|h| h.trim().to_string())
+        .filter(|h| !h.is_empty())
+        .unwrap_or_else(|| "localhost".into());
+    let pid = std::process::id();
+    let started_at_ms = crate::store::now_ms();
+    // Unique even for a reused pid on the same host: the start time and a random hash seed.
+    let salt = {
+        use std::hash::{BuildHasher, Hasher};
+        let mut h = std::collections::hash_map::RandomState::new().build_hasher();
+        h.write_i64(started_at_ms);
+        h.finish() & 0xffff_ffff
+    };
+    WorkerInfo {
+        id: format!("{host}-{pid}-{salt:08x}"),
+        host,
+        pid,
+        started_at_ms,
+    }
+}
+
 impl Runner {
-    pub fn new(store: Arc<dyn Store>, threads: usize) -> Arc<Self> {
+    pub fn new(store: Arc<dyn Store>, config: RunnerConfig) -> Result<Arc<Self>, String> {
         let pool = rayon::ThreadPoolBuilder::new()
-            .num_threads(threads.max(1))
+            .num_threads(config.threads.max(1))
             .thread_name(|i| format!("musclefeas-compute-{i}"))
             .build()
-            .expect("rayon pool");
-        Arc::new(Runner {
+            .map_err(|e| format!("starting the compute threads: {e}"))?;
+        Ok(Arc::new(Runner {
             store,
             pool: Arc::new(pool),
-            running: Mutex::new(HashMap::new()),
+            info: worker_info(),
+            config,
+            held: Mutex::new(HashMap::new()),
             wake: Notify::new(),
             shutdown: CancellationToken::new(),
-        })
+        }))
     }
 
-    /// Starts `workers` worker tasks; they stop after `shutdown`.
+    /// This process's worker id.
+    pub fn worker_id(&self) -> &str {
+        &self.info.id
+    }
+
+    /// Starts `workers` worker tasks and the heartbeat (none for 0: API only);
+    /// they stop after `shutdown`.
     pub fn start(self: &Arc<Self>, workers: usize) -> Vec<tokio::task::JoinHandle<()>> {
-        (0..workers.max(1))
-            .map(|_| {
-                let me = self.clone();
-                tokio::spawn(async move { me.work_loop().await })
-            })
-            .collect()
+        if workers == 0 {
+            return vec![];
+        }
+        let me = self.clone();
+        let mut tasks = vec![tokio::spawn(async move { me.heartbeat_loop().await })];
+        tasks.extend((0..workers).map(|_| {
+            let me = self.clone();
+            tokio::spawn(async move { me.work_loop().await })
+        }));
+        tasks
     }
 
     /// Wakes an idle worker (after a submission).
@@ -66,34 +144,87 @@ impl Runner {
         self.wake.notify_one();
     }
 
-    /// Live progress of a job running in this process.
-    pub fn progress(&self, id: &str) -> Option<(u64, u64)> {
-        self.running
-            .lock()
-            .expect("lock")
-            .get(id)
-            .map(|c| c.progress())
+    fn held(&self) -> std::sync::MutexGuard<'_, HashMap<Key, HeldEntry>> {
+        // A panic while holding the lock cannot leave the map inconsistent.
+        self.held.lock().unwrap_or_else(|e| e.into_inner())
     }
 
-    /// Stops a running computation (the store already says `cancelled`).
+    /// Live progress of a job running whole in this process.
+    pub fn progress(&self, id: &str) -> Option<(u64, u64)> {
+        self.held()
+            .get(&(id.to_string(), None))
+            .filter(|e| e.reports_progress)
+            .map(|e| e.control.progress())
+    }
+
+    /// Stops this process's computations of a job (the store already says
+    /// `cancelled`; other processes learn it from their heartbeat).
     pub fn cancel(&self, id: &str) {
-        if let Some(c) = self.running.lock().expect("lock").get(id) {
-            c.cancel();
+        for (key, entry) in self.held().iter() {
+            if key.0 == id {
+                entry.control.cancel();
+            }
         }
     }
 
-    /// Cancels running computations so their jobs are re-queued, and stops the workers.
-    pub fn shutdown(&self) {
+    /// Drains: stops claiming, cancels running computations so their work is
+    /// released, waits for the tasks, and deregisters the worker.
+    pub async fn stop(&self, tasks: Vec<tokio::task::JoinHandle<()>>) {
         self.shutdown.cancel();
-        for c in self.running.lock().expect("lock").values() {
-            c.cancel();
+        for entry in self.held().values() {
+            entry.control.cancel();
+        }
+        let had_workers = !tasks.is_empty();
+        for t in tasks {
+            let _ = t.await;
+        }
+        if had_workers && let Err(e) = self.store.deregister_worker(&self.info.id).await {
+            tracing::warn!(error = %e, "deregistering the worker failed");
+        }
+    }
+
+    async fn heartbeat_loop(self: Arc<Self>) {
+        let every = self.config.heartbeat();
+        loop {
+            let snapshot: Vec<(Key, Arc<Control>, bool)> = self
+                .held()
+                .iter()
+                .map(|(k, e)| (k.clone(), e.control.clone(), e.reports_progress))
+                .collect();
+            let held: Vec<Held> = snapshot
+                .iter()
+                .map(|(k, c, progress)| Held {
+                    job_id: k.0.clone(),
+                    chunk: k.1,
+                    progress: progress.then(|| c.progress()),
+                })
+                .collect();
+            match self
+                .store
+                .heartbeat(&self.info, self.config.lease, &held)
+                .await
+            {
+                Ok(alive) => {
+                    for ((key, control, _), ok) in snapshot.iter().zip(alive) {
+                        if !ok {
+                            tracing::info!(job = %key.0, chunk = ?key.1, "job cancelled or lease lost: stopping");
+                            control.cancel();
+                        }
+                    }
+                }
+                Err(e) => tracing::warn!(error = %e, "heartbeat failed"),
+            }
+            tokio::select! {
+                _ = tokio::time::sleep(every) => {}
+                _ = self.shutdown.cancelled() => return,
+            }
         }
     }
 
     async fn work_loop(self: Arc<Self>) {
         while !self.shutdown.is_cancelled() {
-            match self.store.claim_job().await {
-                Ok(Some(job)) => self.run_job(job).await,
+            match self.store.claim(&self.info.id, self.config.lease).await {
+                Ok(Some(work)) => self.handle(work).await,
                 Ok(None) => {
                     tokio::select! {
                         _ = self.wake.notified() => {}
@@ -102,71 +233,177 @@ impl Runner {
                     }
                 }
                 Err(e) => {
-                    tracing::error!(error = %e, "claiming a job failed");
+                    tracing::error!(error = %e, "claiming work failed");
                     tokio::time::sleep(POLL_INTERVAL).await;
                 }
             }
         }
     }
 
+    async fn handle(&self, work: Work) {
+        match work {
+            Work::Job(job) => self.run_job(job).await,
+            Work::Chunk(job, chunk) => self.run_chunk(job, chunk).await,
+            Work::Merge(job) => self.merge(job).await,
+        }
+    }
+
+    /// The job's spec from its stored parameters; fails the job when they no
+    /// longer validate (e.g. a model was removed).
+    async fn prepare(&self, job: &JobRecord) -> Option<Prepared> {
+        match prepare(&job.params, &StoreInputs(self.store.as_ref())).await {
+            Ok(p) => Some(p),
+            Err(e) => {
+                self.fail(&job.id, &format!("invalid parameters: {e}"))
+                    .await;
+                None
+            }
+        }
+    }
+
+    /// Runs `f` on the compute pool while holding `key` (heartbeat, cancel).
+    async fn compute<T: Send + 'static>(
+        &self,
+        key: Key,
+        reports_progress: bool,
+        f: impl FnOnce(&Control) -> Result<T, RunError> + Send + 'static,
+    ) -> Result<T, RunError> {
+        let control = Arc::new(Control::new());
+        self.held().insert(
+            key.clone(),
+            HeldEntry {
+                control: control.clone(),
+                reports_progress,
+            },
+        );
+        let pool = self.pool.clone();
+        let ctl = control.clone();
+        let outcome = tokio::task::spawn_blocking(move || pool.install(|| f(&ctl))).await;
+        self.held().remove(&key);
+        outcome.unwrap_or_else(|panic| {
+            Err(RunError::Failed(format!(
+                "internal error while computing: {panic}"
+            )))
+        })
+    }
+
     async fn run_job(&self, job: JobRecord) {
         let id = job.id.clone();
         tracing::info!(job = %id, kind = %job.kind, attempt = job.attempts, "job started");
-        let prepared = match prepare(&job.params, &StoreInputs(self.store.as_ref())).await {
-            Ok(p) => p,
-            Err(e) => {
-                self.fail(&id, &format!("invalid parameters: {e}")).await;
-                return;
-            }
+        let Some(prepared) = self.prepare(&job).await else {
+            return;
         };
-        let control = Arc::new(Control::new());
-        self.running
-            .lock()
-            .expect("lock")
-            .insert(id.clone(), control.clone());
-        let ticker = {
-            let (store, control, id) = (self.store.clone(), control.clone(), id.clone());
-            tokio::spawn(async move {
-                loop {
-                    tokio::time::sleep(PROGRESS_INTERVAL).await;
-                    let (done, total) = control.progress();
-                    let _ = store.set_progress(&id, done, total).await;
+        if let Some(plan) = chunks::plan(&prepared.spec, self.config.chunk) {
+            match self.store.plan_chunks(&id, &self.info.id, &plan).await {
+                Ok(true) => {
+                    tracing::info!(job = %id, chunks = plan.len(), "job split into chunks");
+                    // Idle workers of this process join in; others find the chunks by polling.
+                    self.wake.notify_waiters();
                 }
-            })
-        };
-        let pool = self.pool.clone();
-        let (params, ctl) = (job.params.clone(), control.clone());
-        let spec = prepared.spec;
+                Ok(false) => tracing::info!(job = %id, "lease lost before splitting"),
+                Err(e) => tracing::error!(job = %id, error = %e, "splitting the job failed"),
+            }
+            return;
+        }
+        let Prepared { spec, params, .. } = prepared;
         let jid = id.clone();
-        let outcome = tokio::task::spawn_blocking(move || {
-            pool.install(|| {
+        let outcome = self
+            .compute((id.clone(), None), true, move |ctl| {
                 let t = std::time::Instant::now();
-                let doc = run(&spec, &jid, &params, &ctl)?;
+                let doc = run(&spec, &jid, &params, ctl)?;
                 let t_encode = std::time::Instant::now();
                 let bytes = doc.encode();
                 tracing::info!(job = %jid, compute_s = t_encode.duration_since(t).as_secs_f64(),
                     encode_s = t_encode.elapsed().as_secs_f64(), bytes = bytes.len(), "job computed");
-                Ok::<_, RunError>(bytes)
+                Ok(bytes)
             })
-        })
-        .await;
-        ticker.abort();
-        self.running.lock().expect("lock").remove(&id);
+            .await;
+        self.settle(&id, None, outcome).await;
+    }
+
+    async fn run_chunk(&self, job: JobRecord, chunk: ChunkRecord) {
+        let id = job.id.clone();
+        tracing::info!(job = %id, chunk = chunk.index, start = chunk.start, end = chunk.end, "chunk started");
+        let Some(prepared) = self.prepare(&job).await else {
+            return;
+        };
+        let c = chunk.clone();
+        let outcome = self
+            .compute((id.clone(), Some(chunk.index)), true, move |ctl| {
+                chunks::run_chunk(&prepared.spec, &c, ctl)
+            })
+            .await;
+        let bytes = match outcome {
+            Ok(bytes) => bytes,
+            Err(e) => return self.settle(&id, Some(chunk.index), Err(e)).await,
+        };
+        match self
+            .store
+            .finish_chunk(&chunk, &self.info.id, self.config.lease, &bytes)
+            .await
+        {
+            Ok(ChunkFinished::Merge) => self.merge(job).await,
+            Ok(ChunkFinished::Stored) => {
+                tracing::info!(job = %id, chunk = chunk.index, "chunk stored")
+            }
+            Ok(ChunkFinished::Lost) => {
+                tracing::info!(job = %id, chunk = chunk.index, "chunk discarded: cancelled or lease lost")
+            }
+            Err(e) => {
+                tracing::error!(job = %id, chunk = chunk.index, error = %e, "storing a chunk failed")
+            }
+        }
+    }
+
+    /// Merges a split job's chunks into its result (this process holds its lease).
+    async fn merge(&self, job: JobRecord) {
+        let id = job.id.clone();
+        let Some(prepared) = self.prepare(&job).await else {
+            return;
+        };
+        let parts = match self.store.chunk_results(&id).await {
+            Ok(p) => p,
+            Err(e) => {
+                tracing::error!(job = %id, error = %e, "reading chunk results failed");
+                return;
+            }
+        };
+        let jid = id.clone();
+        let outcome = self
+            .compute((id.clone(), None), false, move |_| {
+                let Prepared { spec, params, .. } = prepared;
+                let doc = chunks::merge(&spec, &jid, &params, parts)?;
+                Ok(doc.encode())
+            })
+            .await;
+        self.settle(&id, None, outcome).await;
+    }
+
+    /// Records how a job (chunk None) or chunk computation ended; a job's result
+    /// is stored only if this process still holds the job.
+    async fn settle(&self, id: &str, chunk: Option<u32>, outcome: Result<Vec<u8>, RunError>) {
         match outcome {
-            Ok(Ok(bytes)) => match self.store.finish_job(&id, "mfr1", &bytes).await {
-                Ok(()) => tracing::info!(job = %id, "job succeeded"),
+            Ok(bytes) => match self
+                .store
+                .finish_job(id, &self.info.id, "mfr1", &bytes)
+                .await
+            {
+                Ok(true) => tracing::info!(job = %id, "job succeeded"),
+                Ok(false) => tracing::info!(job = %id, "result discarded: cancelled or lease lost"),
                 Err(e) => tracing::error!(job = %id, error = %e, "storing a result failed"),
             },
-            Ok(Err(RunError::Failed(e))) => self.fail(&id, &e).await,
-            Ok(Err(RunError::Cancelled(_))) if self.shutdown.is_cancelled() => {
-                // Not the user's cancel: run it again on the next start.
-                let _ = self.store.requeue_job(&id).await;
-                tracing::info!(job = %id, "job re-queued at shutdown");
+            Err(RunError::Failed(e)) => self.fail(id, &e).await,
+            Err(RunError::Cancelled(_)) if self.shutdown.is_cancelled() => {
+                // Not the user's cancel: give the work back for another worker.
+                match self.store.release(&self.info.id, id, chunk).await {
+                    Ok(()) => {
+                        tracing::info!(job = %id, chunk = ?chunk, "work released at shutdown")
+                    }
+                    Err(e) => tracing::error!(job = %id, error = %e, "releasing work failed"),
+                }
             }
-            Ok(Err(RunError::Cancelled(_))) => tracing::info!(job = %id, "job cancelled"),
-            Err(panic) => {
-                self.fail(&id, &format!("internal error while computing: {panic}"))
-                    .await;
+            Err(RunError::Cancelled(_)) => {
+                tracing::info!(job = %id, chunk = ?chunk, "stopped: cancelled or lease lost")
             }
         }
     }

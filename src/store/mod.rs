@@ -1,9 +1,20 @@
 //! Storage: inputs (models, motions), the durable job queue and results, behind one
-//! interface (`Store`) so another backend (PostgreSQL) can be added without
-//! touching handlers or engines.
+//! interface (`Store`) with two backends: embedded SQLite (one machine) and
+//! PostgreSQL (many API and worker processes on many hosts). Both run the same
+//! SQL (`sql::sql_store!`), so the same job code and leases work on both.
+//!
+//! Work is claimed under a lease: the claimer's `worker_id` and a `lease_until`
+//! that its heartbeat extends. A worker that stops heartbeating (kill -9, host
+//! lost) loses the lease and any other worker takes the work over; only the
+//! lease holder's finish counts, so a result is stored once.
 
 pub mod codec;
+pub mod postgres;
+mod sql;
 pub mod sqlite;
+
+use std::sync::Arc;
+use std::time::Duration;
 
 use async_trait::async_trait;
 use serde::Serialize;
@@ -113,6 +124,92 @@ pub enum StoreError {
     Corrupt(String),
 }
 
+/// One chunk of a split job: directions `start..end` (whole sweep chunks).
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub struct ChunkRecord {
+    pub job_id: String,
+    pub index: u32,
+    pub start: u64,
+    pub end: u64,
+}
+
+/// A planned chunk: directions `start..end`, worth `units` of job progress.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct ChunkPlan {
+    pub start: u64,
+    pub end: u64,
+    pub units: u64,
+}
+
+/// What a worker claimed, under its lease.
+#[derive(Debug, Clone, PartialEq)]
+pub enum Work {
+    /// A queued job (or one whose holder lost its lease): run it whole or split it.
+    Job(JobRecord),
+    /// One chunk of a running split job.
+    Chunk(JobRecord, ChunkRecord),
+    /// A split job whose chunks are all done: merge them into its result.
+    Merge(JobRecord),
+}
+
+/// Work a worker holds, reported by its heartbeat.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub struct Held {
+    pub job_id: String,
+    /// None: the job itself (run whole, or merging).
+    pub chunk: Option<u32>,
+    /// (done, total) of this piece, when it reports progress.
+    pub progress: Option<(u64, u64)>,
+}
+
+/// What `finish_chunk` did.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum ChunkFinished {
+    /// The lease was lost (taken over, or the job was cancelled): nothing stored.
+    Lost,
+    /// Stored; other chunks are still to be done.
+    Stored,
+    /// Stored, and it was the last one: the caller now holds the job's lease and merges.
+    Merge,
+}
+
+/// A worker process as it registers itself.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub struct WorkerInfo {
+    pub id: String,
+    pub host: String,
+    pub pid: u32,
+    /// Unix milliseconds.
+    pub started_at_ms: i64,
+}
+
+/// A worker as stored, for `GET /v1/workers`.
+#[derive(Debug, Clone, PartialEq)]
+pub struct WorkerRecord {
+    pub info: WorkerInfo,
+    /// Unix milliseconds of the last heartbeat.
+    pub last_heartbeat_ms: i64,
+    /// Milliseconds since the last heartbeat, by the database's clock.
+    pub heartbeat_age_ms: i64,
+    /// What it holds: [{"job": id, "chunk": index or null}].
+    pub current: Value,
+}
+
+/// Opens the store named by `url`: a `postgres://` (or `postgresql://`) URL is
+/// PostgreSQL with at most `max_connections` pooled connections; anything else is
+/// a SQLite file path. Both are migrated on open.
+pub async fn open(url: &str, max_connections: u32) -> Result<Arc<dyn Store>, StoreError> {
+    if url.starts_with("postgres://") || url.starts_with("postgresql://") {
+        Ok(Arc::new(
+            postgres::PgStore::open(url, max_connections).await?,
+        ))
+    } else {
+        Ok(Arc::new(
+            sqlite::SqliteStore::open(url, max_connections).await?,
+        ))
+    }
+}
+
 /// The storage interface.
 #[async_trait]
 pub trait Store: Send + Sync + 'static {
@@ -137,31 +234,92 @@ pub trait Store: Send + Sync + 'static {
         status: Option<JobStatus>,
         limit: u32,
     ) -> Result<Vec<JobRecord>, StoreError>;
-    /// Claims the oldest queued job: marks it running and returns it.
-    async fn claim_job(&self) -> Result<Option<JobRecord>, StoreError>;
-    async fn set_progress(&self, id: &str, done: u64, total: u64) -> Result<(), StoreError>;
-    /// Marks a running job succeeded and stores its result, atomically.
-    async fn finish_job(&self, id: &str, encoding: &str, result: &[u8]) -> Result<(), StoreError>;
+    /// Claims work for `worker` under a lease of `lease`: first a chunk of a
+    /// running split job (queued, or with an expired lease), then a job whose
+    /// holder's lease expired (taken over, `attempts` + 1), then the oldest queued
+    /// job. Never hands the same unexpired piece to two workers.
+    async fn claim(&self, worker: &str, lease: Duration) -> Result<Option<Work>, StoreError>;
+    /// Splits a job `worker` holds into `chunks` (in direction order); its
+    /// progress total becomes the chunks' units. False when the lease was lost.
+    async fn plan_chunks(
+        &self,
+        job_id: &str,
+        worker: &str,
+        chunks: &[ChunkPlan],
+    ) -> Result<bool, StoreError>;
+    /// Extends the leases on what `worker` holds, records their progress and
+    /// registers the worker (for `list_workers`). Per held piece: true to go on,
+    /// false when the lease is lost or the job is no longer running (cancelled).
+    async fn heartbeat(
+        &self,
+        worker: &WorkerInfo,
+        lease: Duration,
+        held: &[Held],
+    ) -> Result<Vec<bool>, StoreError>;
+    /// Stores a chunk's partial result if `worker` still holds it.
+    async fn finish_chunk(
+        &self,
+        chunk: &ChunkRecord,
+        worker: &str,
+        lease: Duration,
+        result: &[u8],
+    ) -> Result<ChunkFinished, StoreError>;
+    /// Every chunk of a job with its partial result, in order (only done chunks
+    /// have one).
+    async fn chunk_results(
+        &self,
+        job_id: &str,
+    ) -> Result<Vec<(ChunkRecord, Option<Vec<u8>>)>, StoreError>;
+    /// Marks a running job that `worker` holds succeeded and stores its result,
+    /// atomically; false (nothing stored) when `worker` is not the holder.
+    async fn finish_job(
+        &self,
+        id: &str,
+        worker: &str,
+        encoding: &str,
+        result: &[u8],
+    ) -> Result<bool, StoreError>;
     /// Marks a running job failed with a readable error.
     async fn fail_job(&self, id: &str, error: &str) -> Result<(), StoreError>;
     /// Cancels a queued or running job; returns the job as it is afterwards.
     async fn cancel_job(&self, id: &str) -> Result<Option<JobRecord>, StoreError>;
-    /// Puts a running job back in the queue (shutdown, crash recovery).
-    async fn requeue_job(&self, id: &str) -> Result<(), StoreError>;
-    /// Re-queues every job left `running` by a process that died; returns how many.
+    /// Gives back what `worker` holds (graceful drain): a chunk or a whole job is
+    /// queued again, a merge is left for any worker to take over.
+    async fn release(
+        &self,
+        worker: &str,
+        job_id: &str,
+        chunk: Option<u32>,
+    ) -> Result<(), StoreError>;
+    /// At the start of a single-process store (SQLite): releases every lease left
+    /// by a process that died; returns how many jobs and chunks. PostgreSQL: 0, as
+    /// other processes may be alive; expired leases are taken over instead.
     async fn recover_running(&self) -> Result<u64, StoreError>;
+    /// Removes a worker that stopped gracefully from the workers table.
+    async fn deregister_worker(&self, id: &str) -> Result<(), StoreError>;
+    /// Workers that heartbeated in the last hour, oldest first.
+    async fn list_workers(&self) -> Result<Vec<WorkerRecord>, StoreError>;
     async fn get_result(&self, job_id: &str) -> Result<Option<(String, Vec<u8>)>, StoreError>;
     /// Counts jobs per status.
     async fn count_jobs(&self, status: JobStatus) -> Result<u64, StoreError>;
 }
 
+/// Current Unix time in milliseconds.
+pub fn now_ms() -> i64 {
+    std::time::SystemTime::now()
+        .duration_since(std::time::UNIX_EPOCH)
+        .map_or(0, |d| d.as_millis() as i64)
+}
+
 /// Current UTC time in RFC 3339 with milliseconds.
 pub fn now_rfc3339() -> String {
-    let now = std::time::SystemTime::now()
-        .duration_since(std::time::UNIX_EPOCH)
-        .unwrap_or_default();
-    let secs = now.as_secs() as i64;
-    let ms = now.subsec_millis();
+    rfc3339_from_ms(now_ms())
+}
+
+/// Unix milliseconds as UTC RFC 3339 with milliseconds.
+pub fn rfc3339_from_ms(unix_ms: i64) -> String {
+    let secs = unix_ms.div_euclid(1000);
+    let ms = unix_ms.rem_euclid(1000);
     let (days, rem) = (secs.div_euclid(86_400), secs.rem_euclid(86_400));
     let (y, m, d) = civil_from_days(days);
     format!(

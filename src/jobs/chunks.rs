@@ -1,0 +1,499 @@
+//! Large sweeps split into chunks that different workers compute in parallel,
+//! and the merge of their partial results into the job's one result.
+//!
+//! A chunk is a range of directions made of whole sweep chunks
+//! (`SWEEP_CHUNK`), starting at a multiple of it. Each sweep chunk is solved by
+//! a fresh solver in direction order, wherever it runs, so the merged result of a
+//! split job equals the result of the same job run whole, bit for bit.
+//! `vectormap` jobs split into one vectormap per chunk; `vectormap_stats` jobs
+//! into one per model per chunk, whose statistics are taken after the merge.
+
+use std::time::Instant;
+
+use nalgebra::DMatrix;
+use serde_json::{Value, json};
+
+use super::run::{RunError, make_solver, stats_doc, status_codes, vectormap_doc, with_provenance};
+use super::spec::{JobSpec, SolverChoice};
+use crate::control::Control;
+use crate::feasibility::stats::{combine, sweep_specs};
+use crate::feasibility::vectormap::SWEEP_CHUNK;
+use crate::feasibility::{DirectionStatus, ForceProblem, SweepSpec, Vectormap, vectormap};
+use crate::sphere::Directions;
+use crate::store::codec::{ResultDoc, StoredResult};
+use crate::store::{ChunkPlan, ChunkRecord};
+
+/// Directions per chunk unless configured: 8 sweep chunks, a few seconds to a
+/// minute of work, so a lost worker costs little and progress moves steadily.
+pub const DEFAULT_CHUNK_DIRECTIONS: usize = 8 * SWEEP_CHUNK;
+
+/// Why chunks could not be planned or merged.
+#[derive(Debug, Clone, PartialEq, Eq, thiserror::Error)]
+pub enum ChunkError {
+    #[error("a chunk must be a positive multiple of {SWEEP_CHUNK} directions, not {0}")]
+    BadSize(usize),
+    #[error("chunks do not cover the job's directions: {0}")]
+    Gap(String),
+    #[error("partial results do not fit together: {0}")]
+    Mismatch(String),
+    #[error("partial result is corrupt: {0}")]
+    Corrupt(String),
+    #[error("job kind {0} is not split into chunks")]
+    NotSplit(&'static str),
+}
+
+impl From<ChunkError> for RunError {
+    fn from(e: ChunkError) -> Self {
+        RunError::Failed(e.to_string())
+    }
+}
+
+/// Directions per chunk, a positive multiple of `SWEEP_CHUNK`.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct ChunkSize(usize);
+
+impl ChunkSize {
+    pub fn new(directions: usize) -> Result<Self, ChunkError> {
+        if directions == 0 || !directions.is_multiple_of(SWEEP_CHUNK) {
+            return Err(ChunkError::BadSize(directions));
+        }
+        Ok(ChunkSize(directions))
+    }
+
+    pub fn get(self) -> usize {
+        self.0
+    }
+}
+
+impl Default for ChunkSize {
+    fn default() -> Self {
+        ChunkSize(DEFAULT_CHUNK_DIRECTIONS)
+    }
+}
+
+/// What a sweep job computes: one vectormap per problem on the directions.
+struct Sweep<'a> {
+    problems: Vec<&'a ForceProblem>,
+    specs: Vec<SweepSpec>,
+    directions: &'a Directions,
+    solver: SolverChoice,
+}
+
+fn sweep_of(spec: &JobSpec) -> Option<Sweep<'_>> {
+    match spec {
+        JobSpec::Vectormap {
+            problem,
+            directions,
+            sweep,
+            solver,
+            ..
+        } => Some(Sweep {
+            problems: vec![problem],
+            specs: vec![sweep.clone()],
+            directions,
+            solver: *solver,
+        }),
+        JobSpec::VectormapStats {
+            problems,
+            directions,
+            alphas,
+            solver,
+            ..
+        } => Some(Sweep {
+            problems: problems.iter().collect(),
+            specs: sweep_specs(problems, alphas).1,
+            directions,
+            solver: *solver,
+        }),
+        _ => None,
+    }
+}
+
+/// The chunks of a job, in direction order; None when it runs whole (not a
+/// sweep, or no more directions than one chunk). Units are the job's progress
+/// units (directions times models), so they sum to `JobSpec::total_work`.
+pub fn plan(spec: &JobSpec, size: ChunkSize) -> Option<Vec<ChunkPlan>> {
+    let sweep = sweep_of(spec)?;
+    let n = sweep.directions.len();
+    if n <= size.0 {
+        return None;
+    }
+    let models = sweep.problems.len() as u64;
+    Some(
+        (0..n)
+            .step_by(size.0)
+            .map(|start| {
+                let end = (start + size.0).min(n);
+                ChunkPlan {
+                    start: start as u64,
+                    end: end as u64,
+                    units: (end - start) as u64 * models,
+                }
+            })
+            .collect(),
+    )
+}
+
+/// The directions of a chunk, checked against the job.
+fn chunk_directions(sweep: &Sweep, start: u64, end: u64) -> Result<Directions, ChunkError> {
+    let (s, e) = (start as usize, end as usize);
+    if s >= e || e > sweep.directions.len() || !s.is_multiple_of(SWEEP_CHUNK) {
+        return Err(ChunkError::Gap(format!(
+            "chunk {s}..{e} of {} directions",
+            sweep.directions.len()
+        )));
+    }
+    Ok(Directions(sweep.directions.0[s..e].to_vec()))
+}
+
+/// Computes one chunk and encodes its partial result (per model `i`: arrays
+/// `i/max_force`, `i/status`, `i/activation`, `i/lower`, `i/upper` in
+/// `Vectormap` layout; meta `lp_count`, `fallbacks`, `compute_s`).
+pub fn run_chunk(
+    spec: &JobSpec,
+    chunk: &ChunkRecord,
+    control: &Control,
+) -> Result<Vec<u8>, RunError> {
+    let t0 = Instant::now();
+    let sweep = sweep_of(spec).ok_or(ChunkError::NotSplit(super::run::kind_name(spec)))?;
+    let dirs = chunk_directions(&sweep, chunk.start, chunk.end)?;
+    control.set_total((dirs.len() * sweep.problems.len()) as u64);
+    let choice = sweep.solver;
+    let mut doc = ResultDoc::new(json!({}));
+    let (mut lps, mut fallbacks) = (vec![], vec![]);
+    for (i, (p, s)) in sweep.problems.iter().zip(&sweep.specs).enumerate() {
+        let vm = vectormap(p, &dirs, s, &|| make_solver(choice), control)?;
+        let (n, cols) = vm.activation_at_max.shape();
+        let act: Vec<f64> = (0..n)
+            .flat_map(|k| (0..cols).map(move |j| (k, j)))
+            .map(|(k, j)| vm.activation_at_max[(k, j)])
+            .collect();
+        doc.push(format!("{i}/max_force"), vec![n], vm.max_force.clone());
+        doc.push(format!("{i}/status"), vec![n], status_codes(&vm));
+        doc.push(format!("{i}/activation"), vec![n, cols], act);
+        doc.push(format!("{i}/lower"), vec![vm.lower.len()], vm.lower);
+        doc.push(format!("{i}/upper"), vec![vm.upper.len()], vm.upper);
+        lps.push(vm.lp_count);
+        fallbacks.push(vm.fallbacks);
+    }
+    doc.meta =
+        json!({"lp_count": lps, "fallbacks": fallbacks, "compute_s": t0.elapsed().as_secs_f64()});
+    Ok(doc.encode())
+}
+
+/// Decodes a chunk's partial result into one vectormap per model.
+fn decode_part(
+    sweep: &Sweep,
+    chunk: &ChunkRecord,
+    bytes: Vec<u8>,
+) -> Result<(Vec<Vectormap>, f64), ChunkError> {
+    let corrupt = |e: crate::store::codec::CodecError| ChunkError::Corrupt(e.to_string());
+    let dirs = chunk_directions(sweep, chunk.start, chunk.end)?;
+    let n = dirs.len();
+    let part = StoredResult::open(bytes).map_err(corrupt)?;
+    let count = |key: &str, i: usize| part.meta[key][i].as_u64();
+    let mut out = vec![];
+    for (i, (p, s)) in sweep.problems.iter().zip(&sweep.specs).enumerate() {
+        let array = |name: &str| part.array(&format!("{i}/{name}")).map_err(corrupt);
+        let (max_force, codes, act) = (array("max_force")?, array("status")?, array("activation")?);
+        let (lower, upper) = (array("lower")?, array("upper")?);
+        let cols = p.n_muscles();
+        let bounds = s.alphas.len() * s.muscles.len() * n;
+        if max_force.len() != n
+            || codes.len() != n
+            || act.len() != n * cols
+            || lower.len() != bounds
+            || upper.len() != bounds
+        {
+            return Err(ChunkError::Corrupt(format!(
+                "chunk {} has arrays of the wrong length",
+                chunk.index
+            )));
+        }
+        let status = codes
+            .iter()
+            .map(|&c| DirectionStatus::from_code(c))
+            .collect::<Option<Vec<_>>>()
+            .ok_or_else(|| ChunkError::Corrupt("unknown direction status".into()))?;
+        out.push(Vectormap {
+            directions: dirs.clone(),
+            max_force,
+            activation_at_max: DMatrix::from_row_slice(n, cols, &act),
+            status,
+            alphas: s.alphas.clone(),
+            muscles: s.muscles.iter().map(|&j| p.muscles[j].clone()).collect(),
+            lower,
+            upper,
+            lp_count: count("lp_count", i).ok_or_else(|| ChunkError::Corrupt("lp_count".into()))?,
+            fallbacks: count("fallbacks", i)
+                .ok_or_else(|| ChunkError::Corrupt("fallbacks".into()))?,
+        });
+    }
+    Ok((out, part.meta["compute_s"].as_f64().unwrap_or(0.0)))
+}
+
+/// Joins vectormaps of consecutive direction ranges (same alphas and muscles)
+/// into the vectormap of their union, in order. Pure: the merged map equals the
+/// map computed over the union at once when every part starts at a multiple of
+/// `SWEEP_CHUNK`.
+pub fn merge_vectormaps(parts: &[Vectormap]) -> Result<Vectormap, ChunkError> {
+    let first = parts
+        .first()
+        .ok_or_else(|| ChunkError::Gap("no parts".into()))?;
+    let cols = first.activation_at_max.ncols();
+    if let Some(bad) = parts.iter().find(|p| {
+        p.alphas != first.alphas
+            || p.muscles != first.muscles
+            || p.activation_at_max.ncols() != cols
+    }) {
+        return Err(ChunkError::Mismatch(format!(
+            "alphas {:?} / muscles {:?} vs {:?} / {:?}",
+            bad.alphas, bad.muscles, first.alphas, first.muscles
+        )));
+    }
+    let n: usize = parts.iter().map(Vectormap::n_dirs).sum();
+    let (n_a, n_m) = (first.alphas.len(), first.muscles.len());
+    let concat = |f: &dyn Fn(&Vectormap) -> &[f64]| -> Vec<f64> {
+        parts.iter().flat_map(|p| f(p).iter().copied()).collect()
+    };
+    // [(mi * n_a + ai) * n + k]: for each muscle and alpha, the parts' series in order.
+    let bounds = |upper: bool| -> Vec<f64> {
+        (0..n_m)
+            .flat_map(|mi| (0..n_a).map(move |ai| (mi, ai)))
+            .flat_map(|(mi, ai)| {
+                parts
+                    .iter()
+                    .flat_map(move |p| p.bound(upper, mi, ai).iter().copied())
+            })
+            .collect()
+    };
+    let act: Vec<f64> = parts
+        .iter()
+        .flat_map(|p| {
+            (0..p.n_dirs()).flat_map(move |k| (0..cols).map(move |j| p.activation_at_max[(k, j)]))
+        })
+        .collect();
+    Ok(Vectormap {
+        directions: Directions(parts.iter().flat_map(|p| p.directions.0.clone()).collect()),
+        max_force: concat(&|p| &p.max_force),
+        activation_at_max: DMatrix::from_row_slice(n, cols, &act),
+        status: parts.iter().flat_map(|p| p.status.clone()).collect(),
+        alphas: first.alphas.clone(),
+        muscles: first.muscles.clone(),
+        lower: bounds(false),
+        upper: bounds(true),
+        lp_count: parts.iter().map(|p| p.lp_count).sum(),
+        fallbacks: parts.iter().map(|p| p.fallbacks).sum(),
+    })
+}
+
+/// The job's result from all its chunks' partial results (in chunk order), as
+/// `run` would have produced it whole; `compute_s` is the chunks' total.
+pub fn merge(
+    spec: &JobSpec,
+    id: &str,
+    params: &Value,
+    chunks: Vec<(ChunkRecord, Option<Vec<u8>>)>,
+) -> Result<ResultDoc, RunError> {
+    let sweep = sweep_of(spec).ok_or(ChunkError::NotSplit(super::run::kind_name(spec)))?;
+    let mut next = 0;
+    let mut per_model: Vec<Vec<Vectormap>> = vec![vec![]; sweep.problems.len()];
+    let mut compute_s = 0.0;
+    for (chunk, bytes) in chunks {
+        let bytes =
+            bytes.ok_or_else(|| ChunkError::Gap(format!("chunk {} has no result", chunk.index)))?;
+        if chunk.start != next {
+            return Err(ChunkError::Gap(format!(
+                "chunk {} starts at {}, not {next}",
+                chunk.index, chunk.start
+            ))
+            .into());
+        }
+        next = chunk.end;
+        let (vms, s) = decode_part(&sweep, &chunk, bytes)?;
+        compute_s += s;
+        for (all, vm) in per_model.iter_mut().zip(vms) {
+            all.push(vm);
+        }
+    }
+    if next != sweep.directions.len() as u64 {
+        return Err(ChunkError::Gap(format!(
+            "chunks end at {next} of {} directions",
+            sweep.directions.len()
+        ))
+        .into());
+    }
+    let merged = per_model
+        .iter()
+        .map(|parts| merge_vectormaps(parts))
+        .collect::<Result<Vec<_>, _>>()?;
+    let mut doc = match spec {
+        JobSpec::Vectormap {
+            model_id, problem, ..
+        } => vectormap_doc(model_id, problem, sweep.solver, &merged[0]),
+        JobSpec::VectormapStats {
+            model_ids,
+            problems,
+            alphas,
+            ..
+        } => {
+            let shared = sweep_specs(problems, alphas).0;
+            stats_doc(model_ids, sweep.solver, &combine(merged, alphas, shared))
+        }
+        _ => return Err(ChunkError::NotSplit(super::run::kind_name(spec)).into()),
+    };
+    with_provenance(&mut doc, spec, id, params, compute_s);
+    Ok(doc)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::feasibility::ActivationLimits;
+    use crate::jobs::run::run;
+    use crate::jobs::spec::{MemoryInputs, prepare};
+    use crate::lp::clarabel::Clarabel;
+    use crate::model::{LimbModel, content_id};
+
+    fn demo_json() -> Value {
+        let path = concat!(env!("CARGO_MANIFEST_DIR"), "/examples/demo-leg.json");
+        serde_json::from_slice(&std::fs::read(path).expect("demo model")).expect("json")
+    }
+
+    fn bits(v: &[f64]) -> Vec<u64> {
+        v.iter().map(|x| x.to_bits()).collect()
+    }
+
+    /// Field by field, comparing floats by their bits (NaN included).
+    fn assert_same(a: &Vectormap, b: &Vectormap) {
+        assert_eq!(a.directions, b.directions);
+        assert_eq!(bits(&a.max_force), bits(&b.max_force));
+        assert_eq!(
+            bits(a.activation_at_max.as_slice()),
+            bits(b.activation_at_max.as_slice())
+        );
+        assert_eq!(a.status, b.status);
+        assert_eq!((&a.alphas, &a.muscles), (&b.alphas, &b.muscles));
+        assert_eq!(bits(&a.lower), bits(&b.lower));
+        assert_eq!(bits(&a.upper), bits(&b.upper));
+        assert_eq!((a.lp_count, a.fallbacks), (b.lp_count, b.fallbacks));
+    }
+
+    #[test]
+    fn merge_of_chunked_vectormaps_equals_the_unchunked_vectormap() {
+        let model = LimbModel::from_json_bytes(&serde_json::to_vec(&demo_json()).unwrap()).unwrap();
+        let p = ForceProblem::new(&model, &ActivationLimits::default()).unwrap();
+        let spec = SweepSpec {
+            alphas: vec![0.5, 1.0],
+            muscles: vec![0, 3, 5],
+        };
+        let dirs = Directions::fibonacci(3 * SWEEP_CHUNK + 40);
+        let make = || -> Box<dyn crate::lp::LpSolver> { Box::new(Clarabel::new()) };
+        let whole = vectormap(&p, &dirs, &spec, &make, &Control::new()).unwrap();
+        // Uneven parts of whole sweep chunks: 2 + 1 + the remainder.
+        let cuts = [0, 2 * SWEEP_CHUNK, 3 * SWEEP_CHUNK, dirs.len()];
+        let parts: Vec<Vectormap> = cuts
+            .windows(2)
+            .map(|w| {
+                let sub = Directions(dirs.0[w[0]..w[1]].to_vec());
+                vectormap(&p, &sub, &spec, &make, &Control::new()).unwrap()
+            })
+            .collect();
+        assert_same(&merge_vectormaps(&parts).unwrap(), &whole);
+        assert!(matches!(merge_vectormaps(&[]), Err(ChunkError::Gap(_))));
+    }
+
+    #[test]
+    fn chunk_sizes_are_whole_sweep_chunks() {
+        assert!(ChunkSize::new(0).is_err());
+        assert!(ChunkSize::new(SWEEP_CHUNK + 1).is_err());
+        assert_eq!(ChunkSize::new(512).unwrap().get(), 512);
+    }
+
+    /// Planned, computed chunk by chunk, encoded, decoded and merged: the stored
+    /// result's arrays equal those of the job run whole, for both sweep kinds.
+    #[tokio::test]
+    async fn split_jobs_store_the_numbers_of_whole_runs() {
+        let demo = demo_json();
+        let mut other = demo.clone();
+        other["name"] = json!("demo-leg-stronger");
+        other["muscles"][0]["max_isometric_force"] =
+            json!(other["muscles"][0]["max_isometric_force"].as_f64().unwrap() * 1.5);
+        let mut inputs = MemoryInputs::default();
+        let mut ids = vec![];
+        for m in [&demo, &other] {
+            let canonical = LimbModel::from_json_bytes(&serde_json::to_vec(m).unwrap())
+                .unwrap()
+                .to_canonical_json();
+            let id = content_id("m_", &canonical);
+            inputs
+                .0
+                .insert(id.clone(), serde_json::to_vec(&canonical).unwrap());
+            ids.push(id);
+        }
+        let n = 2 * SWEEP_CHUNK + 7;
+        for request in [
+            json!({"kind": "vectormap", "model": ids[0], "directions": {"fibonacci": n}, "alphas": [0.7, 1.0]}),
+            json!({"kind": "vectormap_stats", "models": ids, "directions": {"fibonacci": n}, "alphas": [1.0]}),
+        ] {
+            let prepared = prepare(&request, &inputs).await.unwrap();
+            let whole = run(
+                &prepared.spec,
+                &prepared.id,
+                &prepared.params,
+                &Control::new(),
+            )
+            .unwrap();
+            let planned = plan(&prepared.spec, ChunkSize::new(SWEEP_CHUNK).unwrap()).unwrap();
+            assert_eq!(planned.len(), 3);
+            assert_eq!(
+                planned.iter().map(|c| c.units).sum::<u64>(),
+                prepared.spec.total_work()
+            );
+            let parts = planned
+                .iter()
+                .enumerate()
+                .map(|(i, c)| {
+                    let chunk = ChunkRecord {
+                        job_id: prepared.id.clone(),
+                        index: i as u32,
+                        start: c.start,
+                        end: c.end,
+                    };
+                    let bytes = run_chunk(&prepared.spec, &chunk, &Control::new()).unwrap();
+                    (chunk, Some(bytes))
+                })
+                .collect::<Vec<_>>();
+            let merged = merge(
+                &prepared.spec,
+                &prepared.id,
+                &prepared.params,
+                parts.clone(),
+            )
+            .unwrap();
+            assert_eq!(merged.arrays.len(), whole.arrays.len());
+            for (a, b) in merged.arrays.iter().zip(&whole.arrays) {
+                assert_eq!((&a.name, &a.shape), (&b.name, &b.shape));
+                assert_eq!(bits(&a.data), bits(&b.data), "{}", a.name);
+            }
+            assert_eq!(merged.meta["lp_count"], whole.meta["lp_count"]);
+            // A missing chunk is an error, not a short result.
+            let mut gappy = parts;
+            gappy.remove(1);
+            assert!(merge(&prepared.spec, &prepared.id, &prepared.params, gappy).is_err());
+        }
+        assert!(
+            plan(
+                &prepare(
+                    &json!({"kind": "vectormap", "model": ids[0], "directions": {"fibonacci": 10}}),
+                    &inputs
+                )
+                .await
+                .unwrap()
+                .spec,
+                ChunkSize::default()
+            )
+            .is_none()
+        );
+    }
+}
