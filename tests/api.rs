@@ -1,5 +1,7 @@
-//! The service over real HTTP on loopback, a real SQLite file, a real process.
+//! The service over real HTTP on loopback, real processes, on both backends: a
+//! real SQLite file and a fresh PostgreSQL database (`on_both_backends!`).
 
+#[macro_use]
 mod common;
 
 use common::*;
@@ -29,9 +31,8 @@ fn paths(p: &Value) -> Vec<String> {
         .unwrap_or_default()
 }
 
-#[tokio::test]
-async fn health_and_models_are_content_addressed() {
-    let s = Server::start(&[]);
+async fn health_and_models_are_content_addressed(backend: Backend) {
+    let s = Server::on(backend, &[]);
     let c = client();
     let h: Value = c
         .get(s.url("/healthz"))
@@ -93,14 +94,13 @@ async fn health_and_models_are_content_addressed() {
 
 /// The server's vectormap (default fast path) against an in-process computation
 /// with clarabel for every LP: max force to 1e-7 relative, bounds to 1e-6.
-#[tokio::test]
-async fn vectormap_job_end_to_end_matches_reference() {
+async fn vectormap_job_end_to_end_matches_reference(backend: Backend) {
     use musclefeas::control::Control;
     use musclefeas::feasibility::{ActivationLimits, ForceProblem, SweepSpec, vectormap};
     use musclefeas::lp::clarabel::Clarabel;
     use musclefeas::sphere::Directions;
 
-    let s = Server::start(&[]);
+    let s = Server::on(backend, &[]);
     let c = client();
     let model = post_model(&c, &s, model_bytes("cat-birdy.json")).await;
     let req = json!({"kind": "vectormap", "model": model, "directions": {"fibonacci": 60}, "alphas": [0.5, 0.9, 1.0]});
@@ -161,9 +161,8 @@ async fn vectormap_job_end_to_end_matches_reference() {
     assert!(worst.0 < 1e-7 && worst.1 < 1e-6, "{worst:?}");
 }
 
-#[tokio::test]
-async fn identical_requests_share_one_job_and_the_cache() {
-    let s = Server::start(&[]);
+async fn identical_requests_share_one_job_and_the_cache(backend: Backend) {
+    let s = Server::on(backend, &[]);
     let c = client();
     let model = post_model(&c, &s, demo_model()).await;
     let a = post_job(
@@ -206,9 +205,8 @@ async fn identical_requests_share_one_job_and_the_cache() {
     assert_ne!(other["id"], a["id"]);
 }
 
-#[tokio::test]
-async fn results_narrow_and_download_as_csv_and_npy() {
-    let s = Server::start(&[]);
+async fn results_narrow_and_download_as_csv_and_npy(backend: Backend) {
+    let s = Server::on(backend, &[]);
     let c = client();
     let model = post_model(&c, &s, demo_model()).await;
     let job = post_job(
@@ -318,9 +316,8 @@ async fn results_narrow_and_download_as_csv_and_npy() {
     assert_eq!(x0, f0);
 }
 
-#[tokio::test]
-async fn bad_input_gets_problem_json_naming_the_field() {
-    let s = Server::start(&["--max-body-bytes", "200000"]);
+async fn bad_input_gets_problem_json_naming_the_field(backend: Backend) {
+    let s = Server::on(backend, &["--max-body-bytes", "200000"]);
     let c = client();
     let model = post_model(&c, &s, demo_model()).await;
     let post = |path: &str, ct: &str, body: Vec<u8>| {
@@ -515,9 +512,8 @@ async fn wait_running(c: &reqwest::Client, s: &Server, id: &str) -> Value {
     panic!("job {id} never ran");
 }
 
-#[tokio::test]
-async fn cancel_stops_a_running_sweep_promptly() {
-    let s = Server::start(&[]);
+async fn cancel_stops_a_running_sweep_promptly(backend: Backend) {
+    let s = Server::on(backend, &[]);
     let c = client();
     let model = post_model(&c, &s, model_bytes("cat-birdy.json")).await;
     let job = post_job(&c, &s, &long_job(&model, 5000)).await;
@@ -569,11 +565,12 @@ fn numbers(r: &Value) -> Value {
     json!({"max_force": r["max_force"], "bounds": r["bounds"], "activation_at_max": r["activation_at_max"]})
 }
 
-/// kill -9 during a running job; a new process on the same file finishes it with
-/// the numbers of an uninterrupted run (the command line, same code path).
-#[tokio::test]
-async fn a_job_survives_kill_9_and_completes_with_the_same_numbers() {
-    let s = Server::start(&[]);
+/// kill -9 during a running job; a new process on the same database finishes it
+/// with the numbers of an uninterrupted run (the command line, same code path):
+/// on SQLite at once (the new process owns the file), on PostgreSQL when the dead
+/// process's lease (3 s here) has expired.
+async fn a_job_survives_kill_9_and_completes_with_the_same_numbers(backend: Backend) {
+    let s = Server::on(backend, &["--lease-s", "3"]);
     let c = client();
     let model = post_model(&c, &s, model_bytes("cat-birdy.json")).await;
     let job = post_job(&c, &s, &long_job(&model, 120)).await;
@@ -620,9 +617,8 @@ async fn a_job_survives_kill_9_and_completes_with_the_same_numbers() {
     assert_eq!(numbers(&again), numbers(&r));
 }
 
-#[tokio::test]
-async fn sigterm_requeues_the_running_job() {
-    let mut s = Server::start(&[]);
+async fn sigterm_requeues_the_running_job(backend: Backend) {
+    let mut s = Server::on(backend, &[]);
     let c = client();
     let model = post_model(&c, &s, model_bytes("cat-nikey.json")).await;
     let job = post_job(&c, &s, &long_job(&model, 3000)).await;
@@ -640,9 +636,8 @@ async fn sigterm_requeues_the_running_job() {
     assert_eq!(v["attempts"], 2);
 }
 
-#[tokio::test]
-async fn a_full_queue_answers_429_with_retry_after() {
-    let s = Server::start(&["--workers", "1", "--max-queued-jobs", "1"]);
+async fn a_full_queue_answers_429_with_retry_after(backend: Backend) {
+    let s = Server::on(backend, &["--workers", "1", "--max-queued-jobs", "1"]);
     let c = client();
     let model = post_model(&c, &s, model_bytes("cat-russl.json")).await;
     let running = post_job(&c, &s, &long_job(&model, 3000)).await;
@@ -660,9 +655,8 @@ async fn a_full_queue_answers_429_with_retry_after() {
     post_job(&c, &s, &long_job(&model, 3001)).await;
 }
 
-#[tokio::test]
-async fn many_clients_submit_and_poll_concurrently() {
-    let s = std::sync::Arc::new(Server::start(&[]));
+async fn many_clients_submit_and_poll_concurrently(backend: Backend) {
+    let s = std::sync::Arc::new(Server::on(backend, &[]));
     let c = client();
     let mut tasks = vec![];
     for i in 0..24 {
@@ -717,6 +711,7 @@ async fn openapi_spec_matches_the_committed_one() {
         "/v1/jobs",
         "/v1/jobs/{id}",
         "/v1/jobs/{id}/result",
+        "/v1/workers",
     ] {
         assert!(
             served["paths"][route].is_object(),
@@ -736,9 +731,8 @@ async fn openapi_spec_matches_the_committed_one() {
 
 /// The polytope, force Monte Carlo and optimum kinds over HTTP, checked against
 /// the vectormap of the same model (a different LP formulation).
-#[tokio::test]
-async fn polytope_monte_carlo_and_optimum_jobs_agree_with_the_vectormap() {
-    let s = Server::start(&[]);
+async fn polytope_monte_carlo_and_optimum_jobs_agree_with_the_vectormap(backend: Backend) {
+    let s = Server::on(backend, &[]);
     let c = client();
     let model = post_model(&c, &s, demo_model()).await;
     let run = |body: Value| {
@@ -821,3 +815,17 @@ async fn polytope_monte_carlo_and_optimum_jobs_agree_with_the_vectormap() {
         );
     }
 }
+
+on_both_backends!(
+    health_and_models_are_content_addressed,
+    vectormap_job_end_to_end_matches_reference,
+    identical_requests_share_one_job_and_the_cache,
+    results_narrow_and_download_as_csv_and_npy,
+    bad_input_gets_problem_json_naming_the_field,
+    cancel_stops_a_running_sweep_promptly,
+    a_job_survives_kill_9_and_completes_with_the_same_numbers,
+    sigterm_requeues_the_running_job,
+    a_full_queue_answers_429_with_retry_after,
+    many_clients_submit_and_poll_concurrently,
+    polytope_monte_carlo_and_optimum_jobs_agree_with_the_vectormap,
+);

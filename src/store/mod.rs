@@ -101,6 +101,8 @@ pub struct JobRecord {
     pub done: u64,
     pub total: u64,
     pub error: Option<String>,
+    /// Times the job was started: claims of a whole job; for a split job, the
+    /// claims of its most retried chunk.
     pub attempts: u32,
     pub created_at: String,
     pub started_at: Option<String>,

@@ -300,7 +300,7 @@ macro_rules! sql_store {
                        WHERE (c.status = 'queued' OR (c.status = 'running' AND c.lease_until < {now})) \
                        AND EXISTS (SELECT 1 FROM jobs j WHERE j.id = c.job_id AND j.status = 'running') \
                        ORDER BY (SELECT j.seq FROM jobs j WHERE j.id = c.job_id), c.idx LIMIT 1{skip_locked}) \
-                     RETURNING job_id, idx, start_dir, end_dir",
+                     RETURNING job_id, idx, start_dir, end_dir, attempts",
                 ))
                 .bind(worker)
                 .bind(lease)
@@ -308,6 +308,14 @@ macro_rules! sql_store {
                 .await?;
                 if let Some(row) = chunk {
                     let chunk = Self::chunk_from_row(&row)?;
+                    // A split job's attempts: those of its most retried chunk.
+                    sqlx::query(
+                        "UPDATE jobs SET attempts = CASE WHEN attempts < $1 THEN $1 ELSE attempts END WHERE id = $2",
+                    )
+                    .bind(row.try_get::<i64, _>("attempts")?)
+                    .bind(&chunk.job_id)
+                    .execute(&mut *tx)
+                    .await?;
                     let job = sqlx::query($d.sql("SELECT {jobs} FROM jobs WHERE id = $1"))
                         .bind(&chunk.job_id)
                         .fetch_one(&mut *tx)

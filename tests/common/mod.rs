@@ -1,5 +1,7 @@
 //! Shared test helpers: the published models in ../shared/models (override with
-//! MUSCLEFEAS_MODELS), and a real server on a loopback port with a real SQLite file.
+//! MUSCLEFEAS_MODELS), real server and worker processes on loopback ports with a
+//! real SQLite file or a fresh database on the PostgreSQL of
+//! MUSCLEFEAS_TEST_POSTGRES.
 #![allow(dead_code)]
 
 use std::path::PathBuf;
@@ -24,63 +26,201 @@ pub fn load_model(file: &str) -> LimbModel {
 
 pub const CATS: [&str; 3] = ["cat-birdy.json", "cat-nikey.json", "cat-russl.json"];
 
-/// A real `musclefeas serve` process on a loopback port with its own SQLite file.
+/// The database a test server uses.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Backend {
+    Sqlite,
+    Postgres,
+}
+
+/// Runs `$name(backend)` as two tests, `$name::sqlite` and `$name::postgres`,
+/// so the API suite runs on both backends from one body.
+#[allow(unused_macros)]
+macro_rules! on_both_backends {
+    ($($name:ident),* $(,)?) => {
+        $(
+            mod $name {
+                #[tokio::test]
+                async fn sqlite() {
+                    super::$name(crate::common::Backend::Sqlite).await
+                }
+                #[tokio::test]
+                async fn postgres() {
+                    super::$name(crate::common::Backend::Postgres).await
+                }
+            }
+        )*
+    };
+}
+
+/// The PostgreSQL the tests use (trust auth on loopback in CI): env
+/// MUSCLEFEAS_TEST_POSTGRES, default postgres://postgres@127.0.0.1:5432/test.
+pub fn postgres_url() -> String {
+    std::env::var("MUSCLEFEAS_TEST_POSTGRES")
+        .unwrap_or_else(|_| "postgres://postgres@127.0.0.1:5432/test".into())
+}
+
+/// Runs one statement on the test server's admin database (on its own thread
+/// and runtime, so it also works from Drop and inside async tests).
+fn admin_sql(sql: String) {
+    let url = postgres_url();
+    std::thread::spawn(move || {
+        let rt = tokio::runtime::Builder::new_current_thread()
+            .enable_all()
+            .build()
+            .expect("runtime");
+        rt.block_on(async {
+            use sqlx::Connection;
+            let mut c = sqlx::PgConnection::connect(&url)
+                .await
+                .unwrap_or_else(|e| panic!("PostgreSQL at {url} is not reachable: {e}"));
+            sqlx::raw_sql(sqlx::AssertSqlSafe(sql))
+                .execute(&mut c)
+                .await
+                .expect("admin statement");
+        })
+    })
+    .join()
+    .expect("admin thread");
+}
+
+/// A fresh PostgreSQL database for one test (`mf_<random>`), dropped afterwards.
+pub struct PgDb {
+    pub url: String,
+    name: String,
+}
+
+impl PgDb {
+    pub fn create() -> std::sync::Arc<PgDb> {
+        use std::hash::{BuildHasher, Hasher};
+        let mut h = std::collections::hash_map::RandomState::new().build_hasher();
+        h.write_u32(std::process::id());
+        let name = format!("mf_{:016x}", h.finish());
+        admin_sql(format!("CREATE DATABASE {name}"));
+        let base = postgres_url();
+        let (server, _) = base.rsplit_once('/').expect("a database URL");
+        std::sync::Arc::new(PgDb {
+            url: format!("{server}/{name}"),
+            name,
+        })
+    }
+
+    /// Runs a query on this database (e.g. to count rows).
+    pub async fn scalar(&self, sql: &'static str) -> i64 {
+        use sqlx::Connection;
+        let mut c = sqlx::PgConnection::connect(&self.url)
+            .await
+            .expect("connect");
+        sqlx::query_scalar(sql)
+            .fetch_one(&mut c)
+            .await
+            .expect("query")
+    }
+}
+
+impl Drop for PgDb {
+    fn drop(&mut self) {
+        admin_sql(format!(
+            "DROP DATABASE IF EXISTS {} WITH (FORCE)",
+            self.name
+        ));
+    }
+}
+
+/// Spawns `musclefeas <args>` and waits for the stderr line containing
+/// `ready`; returns the process and the `addr=` of that line, if any.
+fn spawn_ready(args: &[String], ready: &'static str, tag: String) -> (std::process::Child, String) {
+    use std::io::BufRead;
+    let mut child = std::process::Command::new(env!("CARGO_BIN_EXE_musclefeas"))
+        .args(args)
+        .env("RUST_LOG", "info")
+        .stderr(std::process::Stdio::piped())
+        .stdout(std::process::Stdio::null())
+        .spawn()
+        .expect("spawn musclefeas");
+    let stderr = child.stderr.take().expect("stderr");
+    let (tx, rx) = std::sync::mpsc::channel();
+    std::thread::spawn(move || {
+        let mut tx = Some(tx);
+        for line in std::io::BufReader::new(stderr)
+            .lines()
+            .map_while(Result::ok)
+        {
+            if std::env::var_os("MUSCLEFEAS_TEST_LOG").is_some() {
+                eprintln!("[{tag}] {line}");
+            }
+            if line.contains(ready)
+                && let Some(tx) = tx.take()
+            {
+                let addr = line
+                    .split_whitespace()
+                    .find_map(|w| w.strip_prefix("addr="))
+                    .unwrap_or_default();
+                let _ = tx.send(addr.to_string());
+            }
+        }
+    });
+    let addr = rx
+        .recv_timeout(std::time::Duration::from_secs(30))
+        .unwrap_or_else(|_| panic!("musclefeas {} did not report ready within 30 s", args[0]));
+    (child, addr)
+}
+
+/// A real `musclefeas serve` process on a loopback port with its own database:
+/// a SQLite file, or a fresh PostgreSQL database.
 pub struct Server {
     child: Option<std::process::Child>,
     pub base: String,
-    pub db: PathBuf,
+    pub database: String,
     pub dir: std::sync::Arc<tempfile::TempDir>,
+    pub pg: Option<std::sync::Arc<PgDb>>,
     extra: Vec<String>,
 }
 
 impl Server {
-    /// Starts a server on a fresh database.
+    /// Starts a server on a fresh SQLite database.
     pub fn start(extra: &[&str]) -> Server {
-        let dir = std::sync::Arc::new(tempfile::tempdir().expect("tempdir"));
-        let db = dir.path().join("test.db");
-        Self::start_on(dir, db, extra)
+        Self::on(Backend::Sqlite, extra)
     }
 
-    fn start_on(dir: std::sync::Arc<tempfile::TempDir>, db: PathBuf, extra: &[&str]) -> Server {
-        use std::io::BufRead;
-        let mut child = std::process::Command::new(env!("CARGO_BIN_EXE_musclefeas"))
-            .args(["serve", "--listen", "127.0.0.1:0", "--database"])
-            .arg(&db)
-            .args(extra)
-            .env("RUST_LOG", "info")
-            .stderr(std::process::Stdio::piped())
-            .stdout(std::process::Stdio::null())
-            .spawn()
-            .expect("spawn musclefeas");
-        let stderr = child.stderr.take().expect("stderr");
-        let (tx, rx) = std::sync::mpsc::channel();
-        std::thread::spawn(move || {
-            let mut tx = Some(tx);
-            for line in std::io::BufReader::new(stderr)
-                .lines()
-                .map_while(Result::ok)
-            {
-                if std::env::var_os("MUSCLEFEAS_TEST_LOG").is_some() {
-                    eprintln!("[server] {line}");
-                }
-                if line.contains("musclefeas ready")
-                    && let Some(addr) = line
-                        .split_whitespace()
-                        .find_map(|w| w.strip_prefix("addr="))
-                    && let Some(tx) = tx.take()
-                {
-                    let _ = tx.send(addr.to_string());
-                }
-            }
-        });
-        let addr = rx
-            .recv_timeout(std::time::Duration::from_secs(30))
-            .expect("server did not report ready within 30 s");
+    /// Starts a server on a fresh database of `backend`.
+    pub fn on(backend: Backend, extra: &[&str]) -> Server {
+        match backend {
+            Backend::Sqlite => Self::start_sqlite(extra),
+            Backend::Postgres => Self::start_pg(&PgDb::create(), extra),
+        }
+    }
+
+    fn start_sqlite(extra: &[&str]) -> Server {
+        let dir = std::sync::Arc::new(tempfile::tempdir().expect("tempdir"));
+        let db = dir.path().join("test.db").to_string_lossy().into_owned();
+        Self::start_on(dir, db, None, extra)
+    }
+
+    /// Starts a server on a PostgreSQL database (another may share it).
+    pub fn start_pg(db: &std::sync::Arc<PgDb>, extra: &[&str]) -> Server {
+        let dir = std::sync::Arc::new(tempfile::tempdir().expect("tempdir"));
+        Self::start_on(dir, db.url.clone(), Some(db.clone()), extra)
+    }
+
+    fn start_on(
+        dir: std::sync::Arc<tempfile::TempDir>,
+        database: String,
+        pg: Option<std::sync::Arc<PgDb>>,
+        extra: &[&str],
+    ) -> Server {
+        let mut args: Vec<String> = ["serve", "--listen", "127.0.0.1:0", "--database", &database]
+            .iter()
+            .map(|s| s.to_string())
+            .collect();
+        args.extend(extra.iter().map(|s| s.to_string()));
+        let (child, addr) = spawn_ready(&args, "musclefeas ready", "server".into());
         Server {
             child: Some(child),
             base: format!("http://{addr}"),
-            db,
+            database,
             dir,
+            pg,
             extra: extra.iter().map(|s| s.to_string()).collect(),
         }
     }
@@ -104,12 +244,56 @@ impl Server {
         c.wait().expect("wait")
     }
 
-    /// A new process on the same database file.
+    /// A new process on the same database.
     pub fn restart(mut self) -> Server {
         self.kill();
         let extra: Vec<String> = self.extra.clone();
         let refs: Vec<&str> = extra.iter().map(String::as_str).collect();
-        Self::start_on(self.dir.clone(), self.db.clone(), &refs)
+        Self::start_on(
+            self.dir.clone(),
+            self.database.clone(),
+            self.pg.clone(),
+            &refs,
+        )
+    }
+}
+
+/// A real `musclefeas worker` process (no HTTP) on a PostgreSQL database.
+pub struct Worker {
+    child: Option<std::process::Child>,
+    pub pid: u32,
+}
+
+impl Worker {
+    pub fn start(db: &std::sync::Arc<PgDb>, extra: &[&str]) -> Worker {
+        let mut args: Vec<String> = vec!["worker".into(), "--database".into(), db.url.clone()];
+        args.extend(extra.iter().map(|s| s.to_string()));
+        let (child, _) = spawn_ready(&args, "musclefeas worker ready", "worker".into());
+        Worker {
+            pid: child.id(),
+            child: Some(child),
+        }
+    }
+
+    /// kill -9.
+    pub fn kill(&mut self) {
+        if let Some(mut c) = self.child.take() {
+            let _ = c.kill();
+            let _ = c.wait();
+        }
+    }
+
+    /// SIGTERM, then wait for the process to exit.
+    pub fn terminate(&mut self) -> std::process::ExitStatus {
+        let mut c = self.child.take().expect("running");
+        unsafe_sigterm(c.id());
+        c.wait().expect("wait")
+    }
+}
+
+impl Drop for Worker {
+    fn drop(&mut self) {
+        self.kill();
     }
 }
 
