@@ -589,20 +589,10 @@ async fn a_job_survives_kill_9_and_completes_with_the_same_numbers(backend: Back
         .await
         .unwrap();
 
-    let out = std::process::Command::new(env!("CARGO_BIN_EXE_musclefeas"))
-        .args([
-            "vectormap",
-            "--fibonacci",
-            "120",
-            "--solver",
-            "reference",
-            "--model",
-        ])
-        .arg(models_dir().join("cat-birdy.json"))
-        .output()
-        .unwrap();
-    assert!(out.status.success());
-    let cli: Value = serde_json::from_slice(&out.stdout).unwrap();
+    let cli = cli_vectormap(
+        "cat-birdy.json",
+        &["--fibonacci", "120", "--solver", "reference"],
+    );
     assert_eq!(numbers(&r), numbers(&cli));
     // Finished results survive a restart too.
     let s = s.restart();

@@ -33,26 +33,19 @@ fn numbers(r: &Value) -> Value {
 
 /// The same sweep on one machine: the command line, no database.
 fn single_machine(dirs: usize) -> Value {
-    let out = std::process::Command::new(env!("CARGO_BIN_EXE_musclefeas"))
-        .args(["vectormap", "--fibonacci", &dirs.to_string()])
-        .args([
+    cli_vectormap(
+        "cat-birdy.json",
+        &[
+            "--fibonacci",
+            &dirs.to_string(),
             "--alphas",
             "1",
             "--muscles",
             "adf",
             "--solver",
             "reference",
-            "--model",
-        ])
-        .arg(models_dir().join("cat-birdy.json"))
-        .output()
-        .unwrap();
-    assert!(
-        out.status.success(),
-        "{}",
-        String::from_utf8_lossy(&out.stderr)
-    );
-    serde_json::from_slice(&out.stdout).unwrap()
+        ],
+    )
 }
 
 /// Workers holding a chunk of `job`: (worker pid, chunk).
@@ -115,7 +108,7 @@ async fn a_worker_killed_mid_sweep_loses_its_chunk_and_the_job_still_matches() {
         .iter_mut()
         .find(|w| u64::from(w.pid) == victim.0)
         .unwrap();
-    w.kill();
+    w.process.kill();
     let killed = Instant::now();
     println!(
         "killed worker {} holding chunk {} after {:.1} s",
@@ -251,7 +244,7 @@ async fn api_processes_share_jobs_cancels_and_deduplicate_submissions() {
         tokio::time::sleep(Duration::from_millis(50)).await;
     }
     let t = Instant::now();
-    assert!(worker.terminate().success());
+    assert!(worker.process.terminate().success());
     assert!(
         t.elapsed() < Duration::from_secs(10),
         "drain took {:?}",

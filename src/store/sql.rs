@@ -477,16 +477,6 @@ macro_rules! sql_store {
                 result: &[u8],
             ) -> Result<ChunkFinished, StoreError> {
                 let mut tx = self.pool.begin_with($d.begin).await?;
-                // Locks the job row: of two workers finishing the last chunks at
-                // once, exactly one sees none left and merges.
-                let status: Option<String> =
-                    sqlx::query_scalar($d.sql("SELECT status FROM jobs WHERE id = $1{for_update}"))
-                        .bind(&chunk.job_id)
-                        .fetch_optional(&mut *tx)
-                        .await?;
-                if status.as_deref() != Some("running") {
-                    return Ok(ChunkFinished::Lost);
-                }
                 let r = sqlx::query(
                     "UPDATE job_chunks SET status = 'done', result = $1, done = units, worker_id = NULL, \
                      lease_until = NULL WHERE job_id = $2 AND idx = $3 AND worker_id = $4 AND status = 'running'",
@@ -498,6 +488,19 @@ macro_rules! sql_store {
                 .execute(&mut *tx)
                 .await?;
                 if r.rows_affected() != 1 {
+                    return Ok(ChunkFinished::Lost);
+                }
+                // Then the job row, in the order claims lock them (chunk, job),
+                // so the two never deadlock. Of two workers finishing the last
+                // chunks at once, the one that locks the job second sees the
+                // other's committed chunk and no chunk left: exactly one merges.
+                let status: Option<String> =
+                    sqlx::query_scalar($d.sql("SELECT status FROM jobs WHERE id = $1{for_update}"))
+                        .bind(&chunk.job_id)
+                        .fetch_optional(&mut *tx)
+                        .await?;
+                if status.as_deref() != Some("running") {
+                    // Cancelled meanwhile: the transaction is rolled back.
                     return Ok(ChunkFinished::Lost);
                 }
                 self.sum_chunk_progress(&mut *tx, &chunk.job_id).await?;

@@ -166,10 +166,53 @@ fn spawn_ready(args: &[String], ready: &'static str, tag: String) -> (std::proce
     (child, addr)
 }
 
+/// A child process that is killed -9 when dropped.
+pub struct Proc(Option<std::process::Child>);
+
+impl Proc {
+    /// kill -9: no chance to clean up.
+    pub fn kill(&mut self) {
+        if let Some(mut c) = self.0.take() {
+            let _ = c.kill();
+            let _ = c.wait();
+        }
+    }
+
+    /// SIGTERM, then wait for the process to exit.
+    pub fn terminate(&mut self) -> std::process::ExitStatus {
+        let mut c = self.0.take().expect("running");
+        unsafe_sigterm(c.id());
+        c.wait().expect("wait")
+    }
+}
+
+impl Drop for Proc {
+    fn drop(&mut self) {
+        self.kill();
+    }
+}
+
+/// The command line's `musclefeas vectormap --model <published model> <args>` JSON.
+pub fn cli_vectormap(model: &str, args: &[&str]) -> serde_json::Value {
+    let out = std::process::Command::new(env!("CARGO_BIN_EXE_musclefeas"))
+        .arg("vectormap")
+        .args(args)
+        .arg("--model")
+        .arg(models_dir().join(model))
+        .output()
+        .expect("run musclefeas vectormap");
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    serde_json::from_slice(&out.stdout).expect("CLI JSON")
+}
+
 /// A real `musclefeas serve` process on a loopback port with its own database:
 /// a SQLite file, or a fresh PostgreSQL database.
 pub struct Server {
-    child: Option<std::process::Child>,
+    pub process: Proc,
     pub base: String,
     pub database: String,
     pub dir: std::sync::Arc<tempfile::TempDir>,
@@ -216,7 +259,7 @@ impl Server {
         args.extend(extra.iter().map(|s| s.to_string()));
         let (child, addr) = spawn_ready(&args, "musclefeas ready", "server".into());
         Server {
-            child: Some(child),
+            process: Proc(Some(child)),
             base: format!("http://{addr}"),
             database,
             dir,
@@ -231,17 +274,12 @@ impl Server {
 
     /// kill -9: no chance to clean up.
     pub fn kill(&mut self) {
-        if let Some(mut c) = self.child.take() {
-            let _ = c.kill();
-            let _ = c.wait();
-        }
+        self.process.kill();
     }
 
     /// SIGTERM, then wait for the process to exit.
     pub fn terminate(&mut self) -> std::process::ExitStatus {
-        let mut c = self.child.take().expect("running");
-        unsafe_sigterm(c.id());
-        c.wait().expect("wait")
+        self.process.terminate()
     }
 
     /// A new process on the same database.
@@ -260,7 +298,7 @@ impl Server {
 
 /// A real `musclefeas worker` process (no HTTP) on a PostgreSQL database.
 pub struct Worker {
-    child: Option<std::process::Child>,
+    pub process: Proc,
     pub pid: u32,
 }
 
@@ -271,29 +309,8 @@ impl Worker {
         let (child, _) = spawn_ready(&args, "musclefeas worker ready", "worker".into());
         Worker {
             pid: child.id(),
-            child: Some(child),
+            process: Proc(Some(child)),
         }
-    }
-
-    /// kill -9.
-    pub fn kill(&mut self) {
-        if let Some(mut c) = self.child.take() {
-            let _ = c.kill();
-            let _ = c.wait();
-        }
-    }
-
-    /// SIGTERM, then wait for the process to exit.
-    pub fn terminate(&mut self) -> std::process::ExitStatus {
-        let mut c = self.child.take().expect("running");
-        unsafe_sigterm(c.id());
-        c.wait().expect("wait")
-    }
-}
-
-impl Drop for Worker {
-    fn drop(&mut self) {
-        self.kill();
     }
 }
 
@@ -301,12 +318,6 @@ fn unsafe_sigterm(pid: u32) {
     let _ = std::process::Command::new("kill")
         .args(["-TERM", &pid.to_string()])
         .status();
-}
-
-impl Drop for Server {
-    fn drop(&mut self) {
-        self.kill();
-    }
 }
 
 pub fn client() -> reqwest::Client {
