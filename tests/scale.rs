@@ -262,6 +262,24 @@ async fn api_processes_share_jobs_cancels_and_deduplicate_submissions() {
     );
 }
 
+/// User + system CPU seconds of a running process (Linux /proc; 100 ticks/s).
+fn cpu_seconds(pid: u32) -> f64 {
+    let stat = std::fs::read_to_string(format!("/proc/{pid}/stat")).unwrap_or_default();
+    // After the parenthesised command: state, ppid, ..., utime (14th field), stime (15th).
+    let fields: Vec<&str> = stat
+        .rsplit_once(')')
+        .map_or("", |p| p.1)
+        .split_whitespace()
+        .collect();
+    let ticks = |i: usize| {
+        fields
+            .get(i)
+            .and_then(|x| x.parse::<f64>().ok())
+            .unwrap_or(0.0)
+    };
+    (ticks(11) + ticks(12)) / 100.0
+}
+
 /// The scaling of a 100,000-direction max-force sweep on 1 vs 3 worker
 /// processes (one compute thread each). Run once, by hand:
 /// `cargo test --release --test scale -- --ignored --nocapture`.
@@ -272,7 +290,7 @@ async fn scaling_of_a_100k_direction_sweep_on_1_and_3_workers() {
     for n in [1, 3] {
         let db = PgDb::create();
         let api = Server::start_pg(&db, &["--workers", "0"]);
-        let _workers: Vec<Worker> = (0..n)
+        let workers: Vec<Worker> = (0..n)
             .map(|_| Worker::start(&db, &["--workers", "1", "--threads", "1"]))
             .collect();
         let c = client();
@@ -288,7 +306,15 @@ async fn scaling_of_a_100k_direction_sweep_on_1_and_3_workers() {
         let done = wait_job(&c, &api, job["id"].as_str().unwrap(), 3600).await;
         assert_eq!(done["status"], "succeeded");
         let s = t.elapsed().as_secs_f64();
-        println!("100,000 directions on {n} worker process(es): {s:.1} s");
+        // CPU seconds each worker got (utime + stime): on a shared machine the
+        // wall time depends on what else runs; this shows who did the work.
+        let cpu: Vec<String> = workers
+            .iter()
+            .map(|w| format!("{:.1}", cpu_seconds(w.pid)))
+            .collect();
+        println!(
+            "100,000 directions on {n} worker process(es): {s:.1} s wall, CPU s per worker {cpu:?}"
+        );
         times.push(s);
     }
     println!(

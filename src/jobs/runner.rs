@@ -73,6 +73,8 @@ pub struct Runner {
     config: RunnerConfig,
     held: Mutex<HashMap<Key, HeldEntry>>,
     wake: Notify,
+    /// Heartbeat now (what this process holds changed).
+    beat: Notify,
     shutdown: CancellationToken,
 }
 
@@ -115,6 +117,7 @@ impl Runner {
             config,
             held: Mutex::new(HashMap::new()),
             wake: Notify::new(),
+            beat: Notify::new(),
             shutdown: CancellationToken::new(),
         }))
     }
@@ -216,6 +219,7 @@ impl Runner {
             }
             tokio::select! {
                 _ = tokio::time::sleep(every) => {}
+                _ = self.beat.notified() => {}
                 _ = self.shutdown.cancelled() => return,
             }
         }
@@ -280,6 +284,8 @@ impl Runner {
         let ctl = control.clone();
         let outcome = tokio::task::spawn_blocking(move || pool.install(|| f(&ctl))).await;
         self.held().remove(&key);
+        // `GET /v1/workers` shows at once that this piece is no longer held.
+        self.beat.notify_one();
         outcome.unwrap_or_else(|panic| {
             Err(RunError::Failed(format!(
                 "internal error while computing: {panic}"

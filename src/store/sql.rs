@@ -466,6 +466,10 @@ macro_rules! sql_store {
                 .bind(serde_json::Value::from(current).to_string())
                 .execute(&self.pool)
                 .await?;
+                // Workers silent for a day are gone for good (killed, host lost).
+                sqlx::query($d.sql("DELETE FROM workers WHERE last_heartbeat < {now} - 86400000"))
+                    .execute(&self.pool)
+                    .await?;
                 Ok(alive)
             }
 
