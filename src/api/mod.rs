@@ -6,6 +6,7 @@ pub mod error;
 pub mod figures;
 pub mod inputs;
 pub mod jobs;
+pub mod workers;
 
 use std::sync::Arc;
 use std::sync::atomic::{AtomicU64, Ordering};
@@ -100,6 +101,7 @@ fn routes() -> (Router<AppState>, utoipa::openapi::OpenApi) {
         .routes(routes!(jobs::get_job, jobs::delete_job))
         .routes(routes!(jobs::get_result))
         .routes(routes!(figures::get_figure))
+        .routes(routes!(workers::list_workers))
         .split_for_parts()
 }
 
