@@ -8,11 +8,16 @@
 use std::path::PathBuf;
 use std::time::Instant;
 
+use musclefeas::control::Control;
+use musclefeas::feasibility::{
+    ActivationLimits, DirectionStatus, ForceProblem, SweepSpec, vectormap,
+};
 use musclefeas::lp::clarabel::Clarabel;
+use musclefeas::lp::fallback::Fallback;
 use musclefeas::lp::simplex::Simplex;
 use musclefeas::lp::{BoxLp, LpSolver, LpStatus};
 use musclefeas::model::LimbModel;
-use musclefeas::sphere::{Directions, coherent_chunks, coherent_order};
+use musclefeas::sphere::{Directions, coherent_order};
 use nalgebra::{DMatrix, DVector};
 use rayon::prelude::*;
 
@@ -152,22 +157,6 @@ impl Worker {
             _ => f64::NAN,
         }
     }
-
-    /// All 1 + 6 * 2n LPs of direction k with the worker's own simplex; writes the
-    /// bounds to out (alpha-major, then muscle, then min/max).
-    fn direction(&mut self, k: usize, out: &mut [f64]) -> f64 {
-        let mut s = std::mem::take(&mut self.solver);
-        let c = self.max_force(&mut s, 0, k);
-        let kinds = self.costs.len();
-        for (ai, &alpha) in ALPHAS.iter().enumerate() {
-            let rhs = if alpha >= 1.0 { 1.0 - 1e-9 } else { alpha } * c;
-            for kind in 0..kinds {
-                out[ai * kinds + kind] = self.bound(&mut s, 1 + ai * kinds + kind, kind, rhs, k);
-            }
-        }
-        self.solver = s;
-        c
-    }
 }
 
 fn per_lp(model: &LimbModel) {
@@ -258,40 +247,44 @@ fn per_lp(model: &LimbModel) {
     );
 }
 
-/// (b) the full sweep, parallel over coherent chunks.
+/// (b) the full sweep through the service's own path: `vectormap()` with the fast
+/// solver (simplex, clarabel fallback), all 31 muscles at the six alphas.
 fn full_sweep(model: &LimbModel) {
     let dirs = Directions::fibonacci(10_000);
-    let n = model.n_muscles();
-    let per_dir = ALPHAS.len() * 2 * n;
-    let order = coherent_order(&dirs);
+    let p = ForceProblem::new(model, &ActivationLimits::default()).expect("problem");
+    let n = p.n_muscles();
+    let spec = SweepSpec {
+        alphas: ALPHAS.to_vec(),
+        muscles: (0..n).collect(),
+    };
     let threads = rayon::current_num_threads();
-    let chunks = coherent_chunks(&order, threads);
-    let mut workers: Vec<(Worker, Vec<f64>)> = chunks
+    let make = || -> Box<dyn LpSolver> { Box::new(Fallback::new(Simplex::new())) };
+    // Best of three: the machine is shared.
+    let mut best = (f64::INFINITY, f64::INFINITY);
+    let mut vm = None;
+    for _ in 0..3 {
+        let t = Timer::start();
+        let v = vectormap(&p, &dirs, &spec, &make, &Control::new()).expect("not cancelled");
+        let (secs, cpu) = t.read();
+        best = (best.0.min(secs), best.1.min(cpu));
+        vm = Some(v);
+    }
+    let vm = vm.expect("ran");
+    let (secs, cpu) = best;
+    let lps = vm.lp_count;
+    let not_ok = vm
+        .status
         .iter()
-        .map(|ch| (Worker::new(model, &dirs), vec![0.0; ch.len() * per_dir]))
-        .collect();
-    let t = Timer::start();
-    workers
-        .par_iter_mut()
-        .zip(chunks.par_iter())
-        .for_each(|((w, out), ch)| {
-            for (p, &k) in ch.iter().enumerate() {
-                w.direction(k, &mut out[p * per_dir..(p + 1) * per_dir]);
-            }
-        });
-    let (secs, cpu) = t.read();
-    let lps = dirs.len() * (per_dir + 1);
-    let pivots: u64 = workers.iter().map(|(w, _)| w.solver.stats().pivots).sum();
-    let fails: u64 = workers.iter().map(|(w, _)| w.solver.stats().failures).sum();
+        .filter(|s| **s != DirectionStatus::Ok)
+        .count();
     println!(
-        "(b) full sweep: {} directions x {} LPs = {lps} LPs in {secs:.3} s on {threads} threads \
-         wall; CPU {cpu:.3} s = {:.3} us/LP, so {:.3} s on {threads} free cores; \
-         {:.3} pivots/LP, {fails} failures)",
+        "(b) full sweep (vectormap, best of 3): {} directions, {lps} LPs in {secs:.3} s wall \
+         on {threads} threads; CPU {cpu:.3} s = {:.3} us/LP, so {:.3} s on {threads} free \
+         cores; {} fallbacks, {not_ok} directions not ok",
         dirs.len(),
-        per_dir + 1,
         cpu * 1e6 / lps as f64,
         cpu / threads as f64,
-        pivots as f64 / lps as f64
+        vm.fallbacks
     );
 }
 
@@ -300,7 +293,7 @@ fn max_force_map(model: &LimbModel) {
     let dirs = Directions::fibonacci(100_000);
     let order = coherent_order(&dirs);
     let threads = rayon::current_num_threads();
-    let chunks = coherent_chunks(&order, threads);
+    let chunks: Vec<&[usize]> = order.chunks(order.len().div_ceil(threads)).collect();
     let mut workers: Vec<Worker> = chunks.iter().map(|_| Worker::new(model, &dirs)).collect();
     let t = Timer::start();
     let sums: Vec<f64> = workers
@@ -374,9 +367,23 @@ fn main() {
     if std::env::args().any(|a| a == "--list") {
         return;
     }
+    // `cargo bench --bench lp -- sweep` runs only the named sections.
+    let only: Vec<String> = std::env::args()
+        .skip(1)
+        .filter(|a| !a.starts_with('-'))
+        .collect();
+    let run = |name: &str| only.is_empty() || only.iter().any(|o| o == name);
     let model = model();
-    per_lp(&model);
-    full_sweep(&model);
-    max_force_map(&model);
-    exact_curves(&model);
+    if run("per_lp") {
+        per_lp(&model);
+    }
+    if run("sweep") {
+        full_sweep(&model);
+    }
+    if run("maxforce") {
+        max_force_map(&model);
+    }
+    if run("curves") {
+        exact_curves(&model);
+    }
 }

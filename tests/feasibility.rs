@@ -428,3 +428,91 @@ fn quadratic_optimum_lies_within_lp_bounds() {
         assert!(o.residual < 1e-8 * scale, "{}", o.residual);
     }
 }
+
+/// The fast sweep (simplex through `resolve_b`, warm along the coherent order, seeded
+/// across alphas; clarabel fallback) against clarabel solving each LP on its own: all
+/// three cats, every alpha and muscle, over a sample of the swept directions.
+#[test]
+fn fast_sweep_matches_clarabel() {
+    use musclefeas::feasibility::DirectionStatus;
+    use musclefeas::feasibility::vectormap::{MaxForce, Workspace, activation_bound, max_force};
+    use musclefeas::lp::fallback::Fallback;
+    use musclefeas::lp::simplex::Simplex;
+    let fast = || -> Box<dyn LpSolver> { Box::new(Fallback::new(Simplex::new())) };
+    let alphas = vec![0.5, 0.6, 0.7, 0.8, 0.9, 1.0];
+    for cat in CATS {
+        let p = ForceProblem::new(&load_model(cat), &ActivationLimits::default()).unwrap();
+        let spec = SweepSpec {
+            alphas: alphas.clone(),
+            muscles: (0..p.n_muscles()).collect(),
+        };
+        let dirs = Directions::fibonacci(3000);
+        let vm = vectormap(&p, &dirs, &spec, &fast, &Control::new()).unwrap();
+        let mut cl = Clarabel::new();
+        let mut ws = Workspace::new(&p);
+        let (mut worst_bound, mut worst_force) = (0.0f64, 0.0f64);
+        let (mut checked, mut explained) = (0usize, 0usize);
+        for k in (0..dirs.len()).step_by(150) {
+            assert_eq!(vm.status[k], DirectionStatus::Ok, "{cat} dir {k}");
+            let tau = p.tau(&dirs.0[k]);
+            let MaxForce::Ok { force, .. } = max_force(&p, &tau, &mut cl, &mut ws).unwrap() else {
+                panic!("{cat} dir {k}: no max force");
+            };
+            worst_force = worst_force.max((vm.max_force[k] - force).abs() / force);
+            // The bound LPs are compared at the sweep's own c(d): at alpha = 1 a bound
+            // can move by ~1e3 times a relative change of c (the feasible set is a thin
+            // slab of width ALPHA_BACKOFF around the optimal face), so 1e-10 between
+            // the solvers' c would show up as 1e-7 here without any LP being wrong.
+            let force = vm.max_force[k];
+            for (ai, &alpha) in alphas.iter().enumerate() {
+                for j in 0..p.n_muscles() {
+                    for upper in [false, true] {
+                        let want =
+                            activation_bound(&p, &tau, force, alpha, j, upper, 1, &mut cl, &mut ws)
+                                .unwrap()
+                                .unwrap();
+                        let got = vm.bound(upper, j, ai)[k];
+                        checked += 1;
+                        if (got - want).abs() <= 1e-7 {
+                            worst_bound = worst_bound.max((got - want).abs());
+                            continue;
+                        }
+                        // Clarabel (interior point, ~1e-8 residuals) is itself off by
+                        // > 1e-7 on a few alpha = 1 slabs: such a gap must vanish
+                        // against an independent cold simplex solve (two-phase start).
+                        let cold = activation_bound(
+                            &p,
+                            &tau,
+                            force,
+                            alpha,
+                            j,
+                            upper,
+                            usize::MAX,
+                            &mut Simplex::new(),
+                            &mut ws,
+                        );
+                        let cold = cold.unwrap().unwrap();
+                        assert!(
+                            (got - cold).abs() <= 1e-9,
+                            "{cat} dir {k} alpha {alpha} muscle {j} upper {upper}: sweep {got}, \
+                             clarabel {want}, cold simplex {cold}"
+                        );
+                        explained += 1;
+                    }
+                }
+            }
+        }
+        println!(
+            "{cat}: fast sweep vs clarabel: bounds {worst_bound:.1e} abs ({explained} of \
+             {checked} off by > 1e-7 with clarabel, equal to a cold simplex), max force \
+             {worst_force:.1e} rel, {} fallbacks",
+            vm.fallbacks
+        );
+        assert!(
+            explained * 200 <= checked,
+            "{cat}: {explained} of {checked}"
+        );
+        assert!(worst_force < 1e-7, "{cat}: max force {worst_force}");
+        assert!(worst_bound < 1e-7, "{cat}: bounds {worst_bound}");
+    }
+}

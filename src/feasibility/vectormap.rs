@@ -147,6 +147,13 @@ fn bound_slot(ai: usize, mi: usize, n_sel: usize, upper: bool) -> usize {
     1 + 2 * (ai * n_sel + mi) + usize::from(upper)
 }
 
+/// How the max-force LP ended; on `Ok`, the maximiser is in `Workspace::x_aug[..n]`.
+enum Peak {
+    Ok(f64),
+    Infeasible,
+    Unbounded,
+}
+
 /// c(d) = max c s.t. A a = c tau_d, lo <= a <= hi, c >= 0, with tau_d = J_v^T d.
 pub fn max_force(
     p: &ForceProblem,
@@ -154,9 +161,26 @@ pub fn max_force(
     solver: &mut dyn LpSolver,
     ws: &mut Workspace,
 ) -> Result<MaxForce, LpError> {
+    Ok(match peak_force(p, tau, solver, ws)? {
+        Peak::Ok(force) => MaxForce::Ok {
+            force,
+            activation: ws.x_aug[..p.n_muscles()].to_vec(),
+        },
+        Peak::Infeasible => MaxForce::Infeasible,
+        Peak::Unbounded => MaxForce::Unbounded,
+    })
+}
+
+/// `max_force` without allocating: the activation stays in `ws.x_aug`.
+fn peak_force(
+    p: &ForceProblem,
+    tau: &DVector<f64>,
+    solver: &mut dyn LpSolver,
+    ws: &mut Workspace,
+) -> Result<Peak, LpError> {
     let n = p.n_muscles();
     if tau.amax() <= 1e-12 * p.jv_t.amax().max(f64::MIN_POSITIVE) {
-        return Ok(MaxForce::Unbounded);
+        return Ok(Peak::Unbounded);
     }
     for (dst, t) in ws.aug.column_mut(n).iter_mut().zip(tau.iter()) {
         *dst = -t;
@@ -168,17 +192,11 @@ pub fn max_force(
         lower: &ws.lower_aug,
         upper: &ws.upper_aug,
     };
-    match solver.solve(0, &lp, &mut ws.x_aug)? {
-        LpStatus::Optimal { .. } => {
-            let force = ws.x_aug[n].max(0.0);
-            Ok(MaxForce::Ok {
-                force,
-                activation: ws.x_aug[..n].to_vec(),
-            })
-        }
-        LpStatus::Infeasible => Ok(MaxForce::Infeasible),
-        LpStatus::Unbounded => Ok(MaxForce::Unbounded),
-    }
+    Ok(match solver.solve(0, &lp, &mut ws.x_aug)? {
+        LpStatus::Optimal { .. } => Peak::Ok(ws.x_aug[n].max(0.0)),
+        LpStatus::Infeasible => Peak::Infeasible,
+        LpStatus::Unbounded => Peak::Unbounded,
+    })
 }
 
 /// min (upper = false) or max (upper = true) of a_j over A a = alpha (1 - ALPHA_BACKOFF) c tau_d.
@@ -214,64 +232,83 @@ pub fn activation_bound(
     }
 }
 
-/// Everything computed for one direction.
-struct DirectionOutput {
-    status: DirectionStatus,
-    force: f64,
+/// The results of one chunk of directions, row p for the chunk's p-th direction
+/// (one allocation per array and chunk, none per direction).
+struct ChunkOut {
+    force: Vec<f64>,
+    status: Vec<DirectionStatus>,
+    /// n per direction: the activation at maximal force.
     activation: Vec<f64>,
-    /// [ai][mi] -> (lower, upper)
-    bounds: Vec<(f64, f64)>,
+    /// 2 n_alphas n_sel per direction: [ai][mi][lower, upper].
+    bounds: Vec<f64>,
     lps: u64,
+    fallbacks: u64,
 }
 
+/// Solves direction d: the max-force LP, then every bound LP, alpha by alpha. The
+/// bound LPs of a direction share b = alpha (1 - ALPHA_BACKOFF) c(d) tau_d, formed
+/// once per alpha; each slot's A, cost and bounds never change, so they go through
+/// `LpSolver::resolve_b`, seeded with the same bound at the previous alpha (already
+/// solved for this direction: its basis often still fits, and it gives cold slots a
+/// dual feasible start). Writes tau_d to `tau`, the activation (n) and bounds
+/// (2 n_b) to the slices; returns (status, c(d), LPs solved).
+#[allow(clippy::too_many_arguments)]
 fn solve_direction(
     p: &ForceProblem,
     d: &Vector3<f64>,
     spec: &SweepSpec,
     solver: &mut dyn LpSolver,
     ws: &mut Workspace,
-) -> DirectionOutput {
+    tau: &mut DVector<f64>,
+    activation: &mut [f64],
+    bounds: &mut [f64],
+) -> (DirectionStatus, f64, u64) {
     let n = p.n_muscles();
-    let n_b = spec.alphas.len() * spec.muscles.len();
-    let failed = |status, lps| DirectionOutput {
-        status,
-        force: f64::NAN,
-        activation: vec![f64::NAN; n],
-        bounds: vec![(f64::NAN, f64::NAN); n_b],
-        lps,
+    let n_sel = spec.muscles.len();
+    activation.fill(f64::NAN);
+    bounds.fill(f64::NAN);
+    p.jv_t.mul_to(d, tau);
+    let force = match peak_force(p, tau, solver, ws) {
+        Ok(Peak::Ok(force)) => force,
+        Ok(Peak::Infeasible) => return (DirectionStatus::Infeasible, f64::NAN, 1),
+        Ok(Peak::Unbounded) => return (DirectionStatus::Unbounded, f64::NAN, 1),
+        Err(_) => return (DirectionStatus::Failed, f64::NAN, 1),
     };
-    let tau = p.tau(d);
-    let (force, activation) = match max_force(p, &tau, solver, ws) {
-        Ok(MaxForce::Ok { force, activation }) => (force, activation),
-        Ok(MaxForce::Infeasible) => return failed(DirectionStatus::Infeasible, 1),
-        Ok(MaxForce::Unbounded) => return failed(DirectionStatus::Unbounded, 1),
-        Err(_) => return failed(DirectionStatus::Failed, 1),
-    };
-    let mut bounds = Vec::with_capacity(n_b);
+    activation.copy_from_slice(&ws.x_aug[..n]);
     let mut lps = 1;
     let mut status = DirectionStatus::Ok;
-    for (ai, &alpha) in spec.alphas.iter().enumerate() {
-        for (mi, &j) in spec.muscles.iter().enumerate() {
-            let mut pair = [f64::NAN; 2];
-            for (k, upper) in [false, true].into_iter().enumerate() {
-                let slot = bound_slot(ai, mi, spec.muscles.len(), upper);
+    if n_sel == 0 {
+        return (status, force, lps);
+    }
+    let per_alpha = bounds.chunks_exact_mut(2 * n_sel);
+    for ((ai, &alpha), out) in spec.alphas.iter().enumerate().zip(per_alpha) {
+        let scale = alpha * (1.0 - ALPHA_BACKOFF) * force;
+        for (b, t) in ws.b.iter_mut().zip(tau.iter()) {
+            *b = scale * t;
+        }
+        for ((mi, &j), pair) in spec.muscles.iter().enumerate().zip(out.chunks_exact_mut(2)) {
+            for (upper, value) in [false, true].into_iter().zip(pair) {
+                let slot = bound_slot(ai, mi, n_sel, upper);
+                let seed = (ai > 0).then(|| bound_slot(ai - 1, mi, n_sel, upper));
+                ws.cost.fill(0.0);
+                ws.cost[j] = if upper { -1.0 } else { 1.0 };
+                let lp = BoxLp {
+                    a: &p.a,
+                    b: &ws.b,
+                    cost: &ws.cost,
+                    lower: &p.lower,
+                    upper: &p.upper,
+                };
                 lps += 1;
-                match activation_bound(p, &tau, force, alpha, j, upper, slot, solver, ws) {
-                    Ok(Some(v)) => pair[k] = v,
+                match solver.resolve_b(slot, seed, &lp, &mut ws.x) {
+                    Ok(LpStatus::Optimal { .. }) => *value = ws.x[j].clamp(p.lower[j], p.upper[j]),
                     // An empty set here can only be round-off in c: report, don't guess.
-                    Ok(None) | Err(_) => status = DirectionStatus::Failed,
+                    _ => status = DirectionStatus::Failed,
                 }
             }
-            bounds.push((pair[0], pair[1]));
         }
     }
-    DirectionOutput {
-        status,
-        force,
-        activation,
-        bounds,
-        lps,
-    }
+    (status, force, lps)
 }
 
 /// Directions solved in sequence by one solver. Fixed (not derived from the thread
@@ -300,26 +337,44 @@ pub fn vectormap(
     control: &Control,
 ) -> Result<Vectormap, Cancelled> {
     let n_dirs = dirs.len();
+    let (n, n_a, n_m) = (p.n_muscles(), spec.alphas.len(), spec.muscles.len());
+    let n_b = 2 * n_a * n_m;
     let chunks = sweep_chunks(dirs);
-    let outputs: Vec<(Vec<(usize, DirectionOutput)>, u64)> = chunks
+    let outputs: Vec<ChunkOut> = chunks
         .par_iter()
         .map(|chunk| {
             let mut solver = make_solver();
             let mut ws = Workspace::new(p);
-            let mut out = Vec::with_capacity(chunk.len());
-            for &k in chunk {
+            let mut tau = DVector::zeros(p.n_dofs());
+            let len = chunk.len();
+            let mut out = ChunkOut {
+                force: vec![f64::NAN; len],
+                status: vec![DirectionStatus::Failed; len],
+                activation: vec![f64::NAN; len * n],
+                bounds: vec![f64::NAN; len * n_b],
+                lps: 0,
+                fallbacks: 0,
+            };
+            for (pos, &k) in chunk.iter().enumerate() {
                 control.check()?;
-                out.push((
-                    k,
-                    solve_direction(p, &dirs.0[k], spec, solver.as_mut(), &mut ws),
-                ));
+                let (st, force, lps) = solve_direction(
+                    p,
+                    &dirs.0[k],
+                    spec,
+                    solver.as_mut(),
+                    &mut ws,
+                    &mut tau,
+                    &mut out.activation[pos * n..(pos + 1) * n],
+                    &mut out.bounds[pos * n_b..(pos + 1) * n_b],
+                );
+                (out.status[pos], out.force[pos], out.lps) = (st, force, out.lps + lps);
                 control.advance(1);
             }
-            Ok((out, solver.fallbacks()))
+            out.fallbacks = solver.fallbacks();
+            Ok(out)
         })
         .collect::<Result<_, Cancelled>>()?;
 
-    let (n, n_a, n_m) = (p.n_muscles(), spec.alphas.len(), spec.muscles.len());
     let mut vm = Vectormap {
         directions: dirs.clone(),
         max_force: vec![f64::NAN; n_dirs],
@@ -329,24 +384,36 @@ pub fn vectormap(
         muscles: spec.muscles.iter().map(|&j| p.muscles[j].clone()).collect(),
         lower: vec![f64::NAN; n_m * n_a * n_dirs],
         upper: vec![f64::NAN; n_m * n_a * n_dirs],
-        lp_count: 0,
-        fallbacks: outputs.iter().map(|o| o.1).sum(),
+        lp_count: outputs.iter().map(|o| o.lps).sum(),
+        fallbacks: outputs.iter().map(|o| o.fallbacks).sum(),
     };
-    for (k, o) in outputs.into_iter().flat_map(|o| o.0) {
-        vm.max_force[k] = o.force;
-        vm.status[k] = o.status;
-        vm.lp_count += o.lps;
-        for (j, a) in o.activation.iter().enumerate() {
-            vm.activation_at_max[(k, j)] = *a;
-        }
-        for ai in 0..n_a {
-            for mi in 0..n_m {
-                let (lo, hi) = o.bounds[ai * n_m + mi];
-                let at = (mi * n_a + ai) * n_dirs + k;
-                vm.lower[at] = lo;
-                vm.upper[at] = hi;
+    for (chunk, o) in chunks.iter().zip(&outputs) {
+        for (pos, &k) in chunk.iter().enumerate() {
+            vm.max_force[k] = o.force[pos];
+            vm.status[k] = o.status[pos];
+            for j in 0..n {
+                vm.activation_at_max[(k, j)] = o.activation[pos * n + j];
             }
         }
+    }
+    // Muscle-major bound series, one (muscle, alpha) row of n_dirs values per task:
+    // each row is written in place from the chunks' direction-major buffers.
+    if n_dirs > 0 {
+        let rows = vm
+            .lower
+            .par_chunks_mut(n_dirs)
+            .zip(vm.upper.par_chunks_mut(n_dirs))
+            .enumerate();
+        rows.for_each(|(row, (lower, upper))| {
+            let (mi, ai) = (row / n_a, row % n_a);
+            let at = 2 * (ai * n_m + mi);
+            for (chunk, o) in chunks.iter().zip(&outputs) {
+                for (&k, b) in chunk.iter().zip(o.bounds.chunks_exact(n_b)) {
+                    lower[k] = b[at];
+                    upper[k] = b[at + 1];
+                }
+            }
+        });
     }
     Ok(vm)
 }

@@ -57,10 +57,17 @@ impl<P: LpSolver> Fallback<P> {
     }
 }
 
-impl<P: LpSolver> LpSolver for Fallback<P> {
-    fn solve(&mut self, slot: usize, lp: &BoxLp<'_>, x: &mut [f64]) -> Result<LpStatus, LpError> {
+impl<P: LpSolver> Fallback<P> {
+    /// Counts the primary's `result` and hands uncertified LPs to clarabel.
+    fn settle(
+        &mut self,
+        result: Result<LpStatus, LpError>,
+        slot: usize,
+        lp: &BoxLp<'_>,
+        x: &mut [f64],
+    ) -> Result<LpStatus, LpError> {
         self.solves += 1;
-        match self.primary.solve(slot, lp, x) {
+        match result {
             Ok(status) => Ok(status),
             Err(e @ LpError::Dimensions(_)) => Err(e),
             Err(e) => {
@@ -69,6 +76,24 @@ impl<P: LpSolver> LpSolver for Fallback<P> {
                 self.reference.solve(slot, lp, x)
             }
         }
+    }
+}
+
+impl<P: LpSolver> LpSolver for Fallback<P> {
+    fn solve(&mut self, slot: usize, lp: &BoxLp<'_>, x: &mut [f64]) -> Result<LpStatus, LpError> {
+        let result = self.primary.solve(slot, lp, x);
+        self.settle(result, slot, lp, x)
+    }
+
+    fn resolve_b(
+        &mut self,
+        slot: usize,
+        seed: Option<usize>,
+        lp: &BoxLp<'_>,
+        x: &mut [f64],
+    ) -> Result<LpStatus, LpError> {
+        let result = self.primary.resolve_b(slot, seed, lp, x);
+        self.settle(result, slot, lp, x)
     }
 
     fn describe(&self) -> serde_json::Value {

@@ -51,6 +51,23 @@ pub trait LpSolver: Send {
     /// Solves `lp`, writing the optimal x into `x` (length = columns of A).
     fn solve(&mut self, slot: usize, lp: &BoxLp<'_>, x: &mut [f64]) -> Result<LpStatus, LpError>;
 
+    /// Solves `lp` like `solve`, for sweeps where only b moves. The caller promises
+    /// that the last LP solved in `slot` (if any) had bitwise the same A, cost and
+    /// bounds as `lp`, and the same of `seed`'s last LP: a slot of a related LP
+    /// (e.g. the same bound at the previous alpha) whose basis may fit `lp` too. A
+    /// warm-starting solver can then skip comparing the data and start from either
+    /// basis. The default ignores the promise and the seed.
+    fn resolve_b(
+        &mut self,
+        slot: usize,
+        seed: Option<usize>,
+        lp: &BoxLp<'_>,
+        x: &mut [f64],
+    ) -> Result<LpStatus, LpError> {
+        let _ = seed;
+        self.solve(slot, lp, x)
+    }
+
     /// Name and settings, for provenance.
     fn describe(&self) -> serde_json::Value;
 

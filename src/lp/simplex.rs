@@ -422,11 +422,7 @@ impl Simplex {
 
 impl Simplex {
     /// A re-solve in `slot` with the same A (generation), cost and bounds as the
-    /// slot's last certified optimum: the basis is still dual feasible, so if
-    /// x_B = B^-1 (b - nx) is within its bounds it is optimal. It is certified like
-    /// every result (|A x - b| with A x = B x_B + nx, and the bounds of x_B) and written
-    /// to x_out. None means the full path must run (x_B infeasible, check failed,
-    /// data changed); nothing is modified then.
+    /// slot's last certified optimum (checked bitwise here); see `rhs_only_path`.
     fn fast_path(
         &mut self,
         slot: usize,
@@ -434,37 +430,44 @@ impl Simplex {
         lp: &BoxLp<'_>,
         x_out: &mut [f64],
     ) -> Option<LpStatus> {
-        // With m a compile-time constant the small loops unroll (m = 7: the cats).
-        match self.m {
-            7 => self.fast_path_m(7, slot, generation, lp, x_out),
-            m => self.fast_path_m(m, slot, generation, lp, x_out),
-        }
-    }
-
-    #[inline(always)]
-    fn fast_path_m(
-        &mut self,
-        m: usize,
-        slot: usize,
-        generation: u64,
-        lp: &BoxLp<'_>,
-        x_out: &mut [f64],
-    ) -> Option<LpStatus> {
-        let n = self.n;
         let s = &self.slots[slot];
-        let w = &mut self.w;
         if s.generation != generation
-            || !s.valid
-            || s.updates >= REFACTOR_EVERY
             || !same_bits(&s.c_cost, lp.cost)
             || !same_bits(&s.c_lo, lp.lower)
             || !same_bits(&s.c_up, lp.upper)
-            || lp.b.iter().any(|v| !v.is_finite())
         {
             return None;
         }
+        self.rhs_only_path(slot, lp, x_out)
+    }
+
+    /// Whether `slot` holds a certified optimum whose basis the fast path may reuse.
+    fn reusable(&self, slot: usize) -> bool {
+        self.slots.get(slot).is_some_and(|s| {
+            s.cache_ok && s.valid && s.updates < REFACTOR_EVERY && s.basis.len() == self.m
+        })
+    }
+
+    /// The no-pivot re-solve, for a slot whose last LP (a certified optimum) had the
+    /// same A, cost and bounds as `lp` (the caller has made sure): that basis is still
+    /// dual feasible, so if x_B = B^-1 (b - nx) is within its bounds it is optimal. It
+    /// is certified like every result (|A x - b| with A x = B x_B + nx, and the bounds
+    /// of x_B) and written to x_out. None means the full path must run (x_B
+    /// infeasible, check failed); nothing is modified then.
+    fn rhs_only_path(
+        &mut self,
+        slot: usize,
+        lp: &BoxLp<'_>,
+        x_out: &mut [f64],
+    ) -> Option<LpStatus> {
+        if !self.reusable(slot) || lp.b.iter().any(|v| !v.is_finite()) {
+            return None;
+        }
+        let (m, n) = (self.m, self.n);
+        let s = &self.slots[slot];
+        let w = &mut self.w;
+        // With m a compile-time constant the small loops unroll (m = 7: the cats).
         if m == 7 {
-            // The cats: fixed-size arrays keep x_B and the residual in registers.
             let xb = fast_numeric::<7>(s, lp, n)?;
             w.col[..7].copy_from_slice(&xb);
         } else if !fast_numeric_dyn(s, w, lp, m, n) {
@@ -472,14 +475,75 @@ impl Simplex {
         }
         x_out.copy_from_slice(&s.x_nb);
         let mut objective = s.obj_nb;
-        for k in 0..m {
-            let j = s.basis[k];
+        for (&j, &v) in s.basis.iter().zip(&w.col[..m]) {
             if j < n {
-                x_out[j] = w.col[k];
-                objective += lp.cost[j] * w.col[k];
+                x_out[j] = v;
+                objective += lp.cost[j] * v;
             }
         }
         Some(LpStatus::Optimal { objective })
+    }
+
+    /// `LpSolver::resolve_b` (see there for the caller's promise). Tries, without
+    /// comparing the LP data, the no-pivot path on `slot`'s own basis, then on `seed`'s
+    /// (adopting it on success); otherwise the full `solve`, warm from `slot`'s basis
+    /// or, if it has none, from `seed`'s.
+    pub fn resolve_b(
+        &mut self,
+        slot: usize,
+        seed: Option<usize>,
+        lp: &BoxLp<'_>,
+        x_out: &mut [f64],
+    ) -> Result<LpStatus, LpError> {
+        let (m, n) = lp.a.shape();
+        if m == self.m && n == self.n && x_out.len() == n && lp.check().is_ok() {
+            debug_assert!(
+                !self.reusable(slot) || self.same_data(slot, lp),
+                "resolve_b: slot {slot} was last solved with other A, cost or bounds"
+            );
+            if let Some(st) = self.rhs_only_path(slot, lp, x_out) {
+                self.stats.solves += 1;
+                self.stats.no_pivot += 1;
+                return Ok(st);
+            }
+            if let Some(from) = seed.filter(|&k| k != slot && k < MAX_SLOTS && slot < MAX_SLOTS)
+                && self.reusable(from)
+            {
+                debug_assert!(self.same_data(from, lp), "resolve_b: seed {from} differs");
+                let own = self.slots.get(slot).is_some_and(|s| s.valid);
+                let adopted = self.rhs_only_path(from, lp, x_out);
+                if adopted.is_some() || !own {
+                    if self.slots.len() <= slot {
+                        self.slots.resize_with(slot + 1, SlotState::default);
+                    }
+                    let (src, dst) = if from < slot {
+                        let (a, b) = self.slots.split_at_mut(slot);
+                        (&a[from], &mut b[0])
+                    } else {
+                        let (a, b) = self.slots.split_at_mut(from);
+                        (&b[0], &mut a[slot])
+                    };
+                    dst.clone_from(src);
+                }
+                if let Some(st) = adopted {
+                    self.stats.solves += 1;
+                    self.stats.no_pivot += 1;
+                    return Ok(st);
+                }
+            }
+        }
+        self.solve_inner(slot, lp, x_out)
+    }
+
+    /// Whether `slot`'s cached LP data (A generation, cost, bounds) is bitwise `lp`'s.
+    fn same_data(&self, slot: usize, lp: &BoxLp<'_>) -> bool {
+        let s = &self.slots[slot];
+        self.a_cache
+            .iter()
+            .any(|e| e.generation == s.generation && same_bits(&e.a, lp.a.as_slice()))
+            && same_bits(&s.c_cost, lp.cost)
+            && same_bits(&s.c_lo, lp.lower)
+            && same_bits(&s.c_up, lp.upper)
     }
 }
 
@@ -690,6 +754,16 @@ fn store_cache(s: &mut SlotState, lp: &BoxLp<'_>, x: &[f64]) {
 impl LpSolver for Simplex {
     fn solve(&mut self, slot: usize, lp: &BoxLp<'_>, x: &mut [f64]) -> Result<LpStatus, LpError> {
         self.solve_inner(slot, lp, x)
+    }
+
+    fn resolve_b(
+        &mut self,
+        slot: usize,
+        seed: Option<usize>,
+        lp: &BoxLp<'_>,
+        x: &mut [f64],
+    ) -> Result<LpStatus, LpError> {
+        Simplex::resolve_b(self, slot, seed, lp, x)
     }
 
     fn describe(&self) -> serde_json::Value {
