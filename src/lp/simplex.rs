@@ -308,9 +308,12 @@ impl Simplex {
         Ok(self.a_generation)
     }
 
+    /// The full solve; `try_fast` = false when the caller has just tried (and
+    /// failed) the no-pivot path for this LP.
     fn solve_inner(
         &mut self,
         slot: usize,
+        try_fast: bool,
         lp: &BoxLp<'_>,
         x_out: &mut [f64],
     ) -> Result<LpStatus, LpError> {
@@ -325,7 +328,8 @@ impl Simplex {
         self.set_shape(m, n);
         let a = lp.a.as_slice();
         let generation = self.generation_of(a, m, n)?;
-        if slot < MAX_SLOTS
+        if try_fast
+            && slot < MAX_SLOTS
             && slot < self.slots.len()
             && self.slots[slot].cache_ok
             && let Some(st) = self.fast_path(slot, generation, lp, x_out)
@@ -496,6 +500,7 @@ impl Simplex {
         x_out: &mut [f64],
     ) -> Result<LpStatus, LpError> {
         let (m, n) = lp.a.shape();
+        let mut try_fast = true;
         if m == self.m && n == self.n && x_out.len() == n && lp.check().is_ok() {
             debug_assert!(
                 !self.reusable(slot) || self.same_data(slot, lp),
@@ -506,6 +511,9 @@ impl Simplex {
                 self.stats.no_pivot += 1;
                 return Ok(st);
             }
+            // From here on the no-pivot path on `slot`'s basis has failed (a copied seed
+            // basis failed it too), unless `slot` held no reusable basis at all.
+            try_fast = !self.reusable(slot);
             if let Some(from) = seed.filter(|&k| k != slot && k < MAX_SLOTS && slot < MAX_SLOTS)
                 && self.reusable(from)
             {
@@ -532,7 +540,7 @@ impl Simplex {
                 }
             }
         }
-        self.solve_inner(slot, lp, x_out)
+        self.solve_inner(slot, try_fast, lp, x_out)
     }
 
     /// Whether `slot`'s cached LP data (A generation, cost, bounds) is bitwise `lp`'s.
@@ -753,7 +761,7 @@ fn store_cache(s: &mut SlotState, lp: &BoxLp<'_>, x: &[f64]) {
 
 impl LpSolver for Simplex {
     fn solve(&mut self, slot: usize, lp: &BoxLp<'_>, x: &mut [f64]) -> Result<LpStatus, LpError> {
-        self.solve_inner(slot, lp, x)
+        self.solve_inner(slot, true, lp, x)
     }
 
     fn resolve_b(
