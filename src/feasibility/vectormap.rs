@@ -91,6 +91,32 @@ impl Vectormap {
         self.max_force.len()
     }
 
+    /// This vectormap, computed over directions in visiting `order` (position i is
+    /// direction order[i]), rearranged into the caller's order.
+    pub fn in_caller_order(&self, order: &[usize]) -> Vectormap {
+        let n = self.n_dirs();
+        let mut inverse = vec![0; n];
+        for (i, &k) in order.iter().enumerate() {
+            inverse[k] = i;
+        }
+        let pick = |v: &[f64]| -> Vec<f64> {
+            v.chunks(n.max(1))
+                .flat_map(|series| inverse.iter().map(move |&i| series[i]))
+                .collect()
+        };
+        Vectormap {
+            directions: Directions(inverse.iter().map(|&i| self.directions.0[i]).collect()),
+            max_force: pick(&self.max_force),
+            activation_at_max: DMatrix::from_fn(n, self.activation_at_max.ncols(), |k, j| {
+                self.activation_at_max[(inverse[k], j)]
+            }),
+            status: inverse.iter().map(|&i| self.status[i]).collect(),
+            lower: pick(&self.lower),
+            upper: pick(&self.upper),
+            ..self.clone()
+        }
+    }
+
     /// The bound series of muscle `mi` at alpha `ai` (one value per direction).
     pub fn bound(&self, upper: bool, mi: usize, ai: usize) -> &[f64] {
         let n = self.n_dirs();
@@ -343,16 +369,26 @@ pub const SWEEP_CHUNK: usize = 256;
 /// Visiting order of a sweep and its split into chunks of `SWEEP_CHUNK`, each
 /// solved by one solver in order (so warm starts see neighbouring directions).
 pub fn sweep_chunks(dirs: &Directions) -> Vec<Vec<usize>> {
-    crate::sphere::coherent_order(dirs)
-        .chunks(SWEEP_CHUNK)
-        .map(<[usize]>::to_vec)
-        .collect()
+    order_chunks(&crate::sphere::coherent_order(dirs))
 }
 
-/// Computes a vectormap over `dirs`, in parallel over coherent chunks, each with
-/// its own solver from `make_solver`. Results are in the caller's direction order
-/// and do not depend on the thread count. Advances `control` by one per direction
-/// (the caller sets the total).
+/// `order` split into chunks of `SWEEP_CHUNK`.
+fn order_chunks(order: &[usize]) -> Vec<Vec<usize>> {
+    order.chunks(SWEEP_CHUNK).map(<[usize]>::to_vec).collect()
+}
+
+/// The directions of `dirs` in their coherent visiting order. A sweep over a
+/// contiguous run of these starting at a multiple of `SWEEP_CHUNK`, visited as
+/// given (`vectormap_in_order` with the identity order), repeats exactly the
+/// solves of the whole sweep: that is how split jobs get the whole job's numbers.
+pub fn visiting_order(dirs: &Directions) -> (Vec<usize>, Directions) {
+    let order = crate::sphere::coherent_order(dirs);
+    let visited = Directions(order.iter().map(|&k| dirs.0[k]).collect());
+    (order, visited)
+}
+
+/// Computes a vectormap over `dirs` visited along the coherent order (see
+/// `vectormap_in_order`).
 pub fn vectormap(
     p: &ForceProblem,
     dirs: &Directions,
@@ -360,10 +396,33 @@ pub fn vectormap(
     make_solver: &(dyn Fn() -> Box<dyn LpSolver> + Sync),
     control: &Control,
 ) -> Result<Vectormap, Cancelled> {
+    vectormap_in_order(
+        p,
+        dirs,
+        &crate::sphere::coherent_order(dirs),
+        spec,
+        make_solver,
+        control,
+    )
+}
+
+/// Computes a vectormap over `dirs`, visiting them in `order` (a permutation of
+/// 0..n) in chunks of `SWEEP_CHUNK`, in parallel, each chunk with its own solver
+/// from `make_solver`. Results are in the caller's direction order and do not
+/// depend on the thread count. Advances `control` by one per direction (the
+/// caller sets the total).
+pub fn vectormap_in_order(
+    p: &ForceProblem,
+    dirs: &Directions,
+    order: &[usize],
+    spec: &SweepSpec,
+    make_solver: &(dyn Fn() -> Box<dyn LpSolver> + Sync),
+    control: &Control,
+) -> Result<Vectormap, Cancelled> {
     let n_dirs = dirs.len();
     let (n, n_a, n_m) = (p.n_muscles(), spec.alphas.len(), spec.muscles.len());
     let n_b = 2 * n_a * n_m;
-    let chunks = sweep_chunks(dirs);
+    let chunks = order_chunks(order);
     let outputs: Vec<ChunkOut> = chunks
         .par_iter()
         .map(|chunk| {

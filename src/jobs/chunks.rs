@@ -17,8 +17,8 @@ use super::run::{RunError, make_solver, stats_doc, status_codes, vectormap_doc, 
 use super::spec::{JobSpec, SolverChoice};
 use crate::control::Control;
 use crate::feasibility::stats::{combine, sweep_specs};
-use crate::feasibility::vectormap::SWEEP_CHUNK;
-use crate::feasibility::{DirectionStatus, ForceProblem, SweepSpec, Vectormap, vectormap};
+use crate::feasibility::vectormap::{SWEEP_CHUNK, vectormap_in_order, visiting_order};
+use crate::feasibility::{DirectionStatus, ForceProblem, SweepSpec, Vectormap};
 use crate::sphere::Directions;
 use crate::store::codec::{ResultDoc, StoredResult};
 use crate::store::{ChunkPlan, ChunkRecord};
@@ -113,6 +113,10 @@ fn sweep_of(spec: &JobSpec) -> Option<Sweep<'_>> {
 /// sweep, or no more directions than one chunk). Units are the job's progress
 /// units (directions times models), so they sum to `JobSpec::total_work`.
 pub fn plan(spec: &JobSpec, size: ChunkSize) -> Option<Vec<ChunkPlan>> {
+    // Exact bound curves are computed whole (their jobs are limited in size).
+    if matches!(spec, JobSpec::Vectormap { exact: Some(_), .. }) {
+        return None;
+    }
     let sweep = sweep_of(spec)?;
     let n = sweep.directions.len();
     if n <= size.0 {
@@ -143,7 +147,11 @@ fn chunk_directions(sweep: &Sweep, start: u64, end: u64) -> Result<Directions, C
             sweep.directions.len()
         )));
     }
-    Ok(Directions(sweep.directions.0[s..e].to_vec()))
+    // Positions s..e of the whole job's visiting order, so the chunk repeats the
+    // whole sweep's solves (see `visiting_order`).
+    Ok(Directions(
+        visiting_order(sweep.directions).1.0[s..e].to_vec(),
+    ))
 }
 
 /// Computes one chunk and encodes its partial result (per model `i`: arrays
@@ -162,7 +170,8 @@ pub fn run_chunk(
     let mut doc = ResultDoc::new(json!({}));
     let (mut lps, mut fallbacks) = (vec![], vec![]);
     for (i, (p, s)) in sweep.problems.iter().zip(&sweep.specs).enumerate() {
-        let vm = vectormap(p, &dirs, s, &|| make_solver(choice), control)?;
+        let identity: Vec<usize> = (0..dirs.len()).collect();
+        let vm = vectormap_in_order(p, &dirs, &identity, s, &|| make_solver(choice), control)?;
         let (n, cols) = vm.activation_at_max.shape();
         let act: Vec<f64> = (0..n)
             .flat_map(|k| (0..cols).map(move |j| (k, j)))
@@ -323,9 +332,11 @@ pub fn merge(
         ))
         .into());
     }
+    // The parts follow the visiting order; the result follows the caller's.
+    let (order, _) = visiting_order(sweep.directions);
     let merged = per_model
         .iter()
-        .map(|parts| merge_vectormaps(parts))
+        .map(|parts| merge_vectormaps(parts).map(|vm| vm.in_caller_order(&order)))
         .collect::<Result<Vec<_>, _>>()?;
     let mut doc = match spec {
         JobSpec::Vectormap {
@@ -389,17 +400,23 @@ mod tests {
         };
         let dirs = Directions::fibonacci(3 * SWEEP_CHUNK + 40);
         let make = || -> Box<dyn crate::lp::LpSolver> { Box::new(Clarabel::new()) };
-        let whole = vectormap(&p, &dirs, &spec, &make, &Control::new()).unwrap();
-        // Uneven parts of whole sweep chunks: 2 + 1 + the remainder.
+        let whole =
+            crate::feasibility::vectormap(&p, &dirs, &spec, &make, &Control::new()).unwrap();
+        // Uneven parts of whole sweep chunks of the visiting order: 2 + 1 + the remainder.
+        let (order, visited) = visiting_order(&dirs);
         let cuts = [0, 2 * SWEEP_CHUNK, 3 * SWEEP_CHUNK, dirs.len()];
         let parts: Vec<Vectormap> = cuts
             .windows(2)
             .map(|w| {
-                let sub = Directions(dirs.0[w[0]..w[1]].to_vec());
-                vectormap(&p, &sub, &spec, &make, &Control::new()).unwrap()
+                let sub = Directions(visited.0[w[0]..w[1]].to_vec());
+                let identity: Vec<usize> = (0..sub.len()).collect();
+                vectormap_in_order(&p, &sub, &identity, &spec, &make, &Control::new()).unwrap()
             })
             .collect();
-        assert_same(&merge_vectormaps(&parts).unwrap(), &whole);
+        assert_same(
+            &merge_vectormaps(&parts).unwrap().in_caller_order(&order),
+            &whole,
+        );
         assert!(matches!(merge_vectormaps(&[]), Err(ChunkError::Gap(_))));
     }
 

@@ -293,7 +293,11 @@ impl Runner {
                 chunk: key.1,
                 progress: Some((end, end)),
             };
-            if let Err(e) = self.store.heartbeat(&self.info, self.config.lease, &[last]).await {
+            if let Err(e) = self
+                .store
+                .heartbeat(&self.info, self.config.lease, &[last])
+                .await
+            {
                 tracing::warn!(error = %e, "recording final progress failed");
             }
         }
