@@ -124,7 +124,7 @@ pub fn router(state: AppState) -> Router {
             .allow_headers(tower_http::cors::Any)
     };
     let x_request_id = HeaderName::from_static("x-request-id");
-    api.route("/openapi.json", get(move || async move { Json(spec.as_ref().clone()) }))
+    let app = api.route("/openapi.json", get(move || async move { Json(spec.as_ref().clone()) }))
         .fallback(|| async { ApiError::NotFound("no such route".into()) })
         .method_not_allowed_fallback(|| async { ApiError::MethodNotAllowed })
         .with_state(state)
@@ -144,7 +144,72 @@ pub fn router(state: AppState) -> Router {
                 .unwrap_or("-");
             tracing::info_span!("request", method = %req.method(), uri = %req.uri().path(), request_id = %id)
         }))
-        .layer(SetRequestIdLayer::new(x_request_id, Counter::default()))
+        .layer(SetRequestIdLayer::new(x_request_id, Counter::default()));
+    security_headers(app)
+}
+
+/// Content-Security-Policy of every response: only same-origin scripts, styles,
+/// images (plus `data:`/`blob:` images for figures drawn in the page), fonts and
+/// fetches; no plugins, no framing, no foreign form targets or base URLs. Suits
+/// a dashboard served by this service itself.
+pub const CONTENT_SECURITY_POLICY: &str = "default-src 'none'; script-src 'self'; \
+style-src 'self'; img-src 'self' data: blob:; font-src 'self'; connect-src 'self'; \
+manifest-src 'self'; base-uri 'none'; form-action 'self'; frame-ancestors 'none'; \
+object-src 'none'";
+
+/// Security headers on every response, outermost so that errors from the
+/// middleware (timeouts, panics, CORS preflights, 404s) carry them too:
+/// `X-Content-Type-Options: nosniff` (no MIME sniffing of JSON or CSV into
+/// HTML), `Referrer-Policy: no-referrer` (job and model ids stay out of other
+/// sites' logs), `X-Frame-Options: DENY` and a restrictive CSP (no clickjacking,
+/// no foreign scripts), and `Cache-Control: no-store` on everything that is not a
+/// static asset (results are unpublished subject data: no browser or proxy may
+/// keep a copy). A handler that sets its own `Cache-Control` keeps it.
+fn security_headers(app: Router) -> Router {
+    use tower_http::set_header::SetResponseHeaderLayer;
+    app.layer(SetResponseHeaderLayer::if_not_present(
+        header::CACHE_CONTROL,
+        |res: &axum::response::Response| {
+            (!is_static_asset(res)).then_some(HeaderValue::from_static("no-store"))
+        },
+    ))
+    .layer(SetResponseHeaderLayer::overriding(
+        header::CONTENT_SECURITY_POLICY,
+        HeaderValue::from_static(CONTENT_SECURITY_POLICY),
+    ))
+    .layer(SetResponseHeaderLayer::overriding(
+        header::X_FRAME_OPTIONS,
+        HeaderValue::from_static("DENY"),
+    ))
+    .layer(SetResponseHeaderLayer::overriding(
+        header::REFERRER_POLICY,
+        HeaderValue::from_static("no-referrer"),
+    ))
+    .layer(SetResponseHeaderLayer::overriding(
+        header::X_CONTENT_TYPE_OPTIONS,
+        HeaderValue::from_static("nosniff"),
+    ))
+}
+
+/// A page, style sheet, script, image or font: content that browsers may cache.
+fn is_static_asset(res: &axum::response::Response) -> bool {
+    let ct = res
+        .headers()
+        .get(header::CONTENT_TYPE)
+        .and_then(|v| v.to_str().ok())
+        .unwrap_or("")
+        .to_ascii_lowercase();
+    [
+        "text/html",
+        "text/css",
+        "text/javascript",
+        "application/javascript",
+        "image/",
+        "font/",
+        "application/wasm",
+    ]
+    .iter()
+    .any(|p| ct.starts_with(p))
 }
 
 /// Request ids: process-unique, monotonically increasing.
