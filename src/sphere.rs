@@ -13,6 +13,11 @@ use serde_json::Value;
 /// Largest accepted number of directions in one request.
 pub const MAX_DIRECTIONS: usize = 200_000;
 
+/// Largest per-coordinate distance at which a point counts as the Fibonacci
+/// lattice's (neighbouring lattice points are more than 1e-3 apart at
+/// `MAX_DIRECTIONS`).
+pub const LATTICE_TOLERANCE: f64 = 1e-12;
+
 /// An ordered set of unit vectors.
 #[derive(Debug, Clone, PartialEq)]
 pub struct Directions(pub Vec<Vector3<f64>>);
@@ -63,10 +68,16 @@ impl Directions {
         self.0.iter().map(lat_lon_deg).unzip()
     }
 
-    /// Canonical form for job ids: `{"fibonacci": N}` when the set is that lattice,
-    /// else `{"points": [...unit vectors...]}`.
+    /// Canonical form for job ids: `{"fibonacci": N}` when the set is that lattice
+    /// (each point within `LATTICE_TOLERANCE` of the lattice's, so the lattice sent
+    /// as normalised points is recognised despite rounding), else
+    /// `{"points": [...unit vectors...]}`. Workers rebuild the directions from this
+    /// form, so a recognised lattice is computed exactly as `{"fibonacci": N}`.
     pub fn canonical(&self) -> Value {
-        if *self == Directions::fibonacci(self.len()) {
+        let lattice = Directions::fibonacci(self.len());
+        let same =
+            (self.0.iter().zip(&lattice.0)).all(|(a, b)| (a - b).amax() <= LATTICE_TOLERANCE);
+        if same {
             serde_json::json!({"fibonacci": self.len()})
         } else {
             serde_json::json!({"points": self.as_arrays()})
@@ -142,6 +153,10 @@ fn read_directions(r: &mut Reader, v: &Value, path: &str) -> Option<Directions> 
 }
 
 /// A 3-vector of finite numbers, normalised; zero length is an error.
+///
+/// A vector whose length is already 1 to within rounding (4 ulps) is kept as it
+/// is, so normalising is idempotent: canonical parameters, whose vectors were
+/// normalised once, read back bit for bit and give the same job id.
 pub fn unit_vector(r: &mut Reader, v: &Value, path: &str) -> Option<Vector3<f64>> {
     let xs = r.vector(v, path, Some(3))?;
     let d = Vector3::new(xs[0], xs[1], xs[2]);
@@ -149,6 +164,9 @@ pub fn unit_vector(r: &mut Reader, v: &Value, path: &str) -> Option<Vector3<f64>
     if norm.is_nan() || norm <= 1e-12 || !norm.is_finite() {
         r.error(path, "expected a non-zero finite 3-vector");
         return None;
+    }
+    if (norm - 1.0).abs() <= 4.0 * f64::EPSILON {
+        return Some(d);
     }
     Some(d / norm)
 }

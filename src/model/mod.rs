@@ -12,8 +12,9 @@ use serde_json::Value;
 use sha2::{Digest, Sha256};
 
 /// Canonical bytes of a JSON value: object keys sorted, no whitespace, numbers in
-/// serde_json's shortest round-trip form. Two documents that differ only in key
-/// order, whitespace or number spelling (`1`, `1.0`, `1e0`) give the same bytes.
+/// serde_json's shortest round-trip form, with `-0` written as `0` (equal
+/// numbers, one spelling). Two documents that differ only in key order,
+/// whitespace or number spelling (`1`, `1.0`, `1e0`, `-0`) give the same bytes.
 pub fn canonical_bytes(v: &Value) -> Vec<u8> {
     fn write(v: &Value, out: &mut Vec<u8>) {
         match v {
@@ -43,7 +44,8 @@ pub fn canonical_bytes(v: &Value) -> Vec<u8> {
             }
             Value::Number(n) => match n.as_f64() {
                 // Integers and floats with the same value spell the same.
-                Some(x) => out.extend(serde_json::to_vec(&x).expect("finite")),
+                // `+ 0.0` turns -0.0 into 0.0 and leaves every other value alone.
+                Some(x) => out.extend(serde_json::to_vec(&(x + 0.0)).expect("finite")),
                 None => out.extend(n.to_string().bytes()),
             },
             other => out.extend(serde_json::to_vec(other).expect("scalar serialises")),
@@ -75,6 +77,10 @@ mod tests {
             serde_json::from_str(r#"{"b": [1, 2.50], "a": {"y": 1e0, "x": null}}"#).unwrap();
         let b: Value = serde_json::from_str(r#"{"a":{"x":null,"y":1.0},"b":[1.0,2.5]}"#).unwrap();
         assert_eq!(canonical_bytes(&a), canonical_bytes(&b));
+        assert_eq!(
+            canonical_bytes(&json!([-0.0])),
+            canonical_bytes(&json!([0]))
+        );
         assert_ne!(content_hash(&a), content_hash(&json!({"a": 1})));
     }
 }
