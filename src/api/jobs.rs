@@ -1,13 +1,13 @@
 //! Jobs: submit, poll, cancel, list, fetch results.
 
 use axum::Json;
-use axum::extract::{Path, Query, State};
+use axum::extract::{Path, State};
 use axum::http::{HeaderValue, StatusCode, header};
 use axum::response::{IntoResponse, Response};
 use serde::Deserialize;
 use serde_json::{Value, json};
 
-use super::{ApiError, AppState, Body};
+use super::{ApiError, ApiQuery, AppState, Body};
 use crate::jobs::prepare;
 use crate::jobs::render::{Narrowing, to_csv, to_json, to_npy, to_table};
 use crate::jobs::spec::StoreInputs;
@@ -97,6 +97,7 @@ pub async fn post_job(
 }
 
 #[derive(Deserialize, utoipa::IntoParams)]
+#[into_params(parameter_in = Query)]
 pub struct ListQuery {
     /// Only jobs in this state.
     status: Option<String>,
@@ -107,10 +108,10 @@ pub struct ListQuery {
 /// List jobs, newest first.
 #[utoipa::path(get, path = "/v1/jobs", tag = "jobs", params(ListQuery),
     responses((status = 200, description = "{\"jobs\": [...]}", body = Value),
-              (status = 422, description = "Unknown status", body = super::error::Problem, content_type = "application/problem+json")))]
+              (status = 422, description = "Unknown status, or a malformed query string", body = super::error::Problem, content_type = "application/problem+json")))]
 pub async fn list_jobs(
     State(state): State<AppState>,
-    Query(q): Query<ListQuery>,
+    ApiQuery(q): ApiQuery<ListQuery>,
 ) -> Result<Json<Value>, ApiError> {
     let status = match q.status.as_deref() {
         None | Some("") => None,
@@ -160,6 +161,7 @@ pub async fn delete_job(
 }
 
 #[derive(Deserialize, utoipa::IntoParams)]
+#[into_params(parameter_in = Query)]
 pub struct ResultQuery {
     /// Comma-separated muscle names: bounds (and activation columns) of these only.
     muscles: Option<String>,
@@ -173,14 +175,17 @@ pub struct ResultQuery {
 #[utoipa::path(get, path = "/v1/jobs/{id}/result", tag = "jobs",
     params(("id" = String, Path, description = "Job id"), ResultQuery),
     responses(
-        (status = 200, description = "The result (JSON, CSV or NPY)", body = Value),
+        (status = 200, description = "The result (JSON, CSV or NPY)", content(
+            (Value = "application/json"),
+            (String = "text/csv"),
+            (Vec<u8> = "application/octet-stream"))),
         (status = 404, description = "Unknown id", body = super::error::Problem, content_type = "application/problem+json"),
         (status = 409, description = "Not finished, failed or cancelled", body = super::error::Problem, content_type = "application/problem+json"),
-        (status = 422, description = "Unknown muscle or alpha", body = super::error::Problem, content_type = "application/problem+json")))]
+        (status = 422, description = "Unknown muscle or alpha, or a malformed query string", body = super::error::Problem, content_type = "application/problem+json")))]
 pub async fn get_result(
     State(state): State<AppState>,
     Path(id): Path<String>,
-    Query(q): Query<ResultQuery>,
+    ApiQuery(q): ApiQuery<ResultQuery>,
 ) -> Result<Response, ApiError> {
     let job = find(&state, &id).await?;
     if job.status != JobStatus::Succeeded {

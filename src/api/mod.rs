@@ -236,6 +236,30 @@ async fn healthz(state: axum::extract::State<AppState>) -> Result<Json<Value>, A
     Ok(Json(serde_json::json!({"status": "ok"})))
 }
 
+/// Query parameters, with a malformed query string (`?limit=-1`) answered 422
+/// problem+json naming the query like every other invalid field, rather than
+/// axum's plain-text 400.
+pub struct ApiQuery<T>(pub T);
+
+impl<T: serde::de::DeserializeOwned, S: Send + Sync> axum::extract::FromRequestParts<S>
+    for ApiQuery<T>
+{
+    type Rejection = ApiError;
+
+    async fn from_request_parts(
+        parts: &mut axum::http::request::Parts,
+        state: &S,
+    ) -> Result<Self, ApiError> {
+        match axum::extract::Query::<T>::from_request_parts(parts, state).await {
+            Ok(axum::extract::Query(q)) => Ok(ApiQuery(q)),
+            Err(e) => Err(ApiError::Invalid(vec![crate::model::FieldError::new(
+                "?",
+                e.body_text(),
+            )])),
+        }
+    }
+}
+
 /// A request body: JSON (or, where a handler allows, text), read within the body
 /// limit, with problem+json for every way it can be wrong.
 pub struct Body {
