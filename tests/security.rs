@@ -27,7 +27,10 @@ fn assert_secure(r: &reqwest::Response, what: &str) {
         "object-src 'none'",
         "base-uri 'none'",
     ] {
-        assert!(csp.contains(directive), "{what}: CSP {csp:?} lacks {directive}");
+        assert!(
+            csp.contains(directive),
+            "{what}: CSP {csp:?} lacks {directive}"
+        );
     }
     assert!(!csp.contains("unsafe-inline") && !csp.contains("unsafe-eval") && !csp.contains('*'));
     assert_eq!(get("cache-control"), "no-store", "{what}");
@@ -89,7 +92,11 @@ async fn every_response_carries_the_security_headers() {
     .await;
     let id = job["id"].as_str().unwrap();
     wait_job(&c, &s, id, 60).await;
-    let r = c.get(s.url(&format!("/v1/jobs/{id}"))).send().await.unwrap();
+    let r = c
+        .get(s.url(&format!("/v1/jobs/{id}")))
+        .send()
+        .await
+        .unwrap();
     assert_secure(&r, "GET job");
     let r = c
         .get(s.url(&format!("/v1/jobs/{id}/result?format=csv")))
