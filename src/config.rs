@@ -58,7 +58,8 @@ pub struct ServeArgs {
     /// Jobs run at once (default: the number of CPUs).
     #[arg(long, env = "MUSCLEFEAS_WORKERS")]
     pub workers: Option<usize>,
-    /// Computing threads shared by all jobs (default: the number of CPUs).
+    /// Computing threads shared by all jobs (default: the number of CPUs less one,
+    /// at least one, so HTTP stays responsive while sweeps run).
     #[arg(long, env = "MUSCLEFEAS_THREADS")]
     pub threads: Option<usize>,
     /// Largest request body in bytes.

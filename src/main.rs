@@ -93,7 +93,11 @@ async fn serve(args: ServeArgs) -> Result<(), String> {
             "re-queued jobs left running by a previous process"
         );
     }
-    let runner = Runner::new(store.clone(), args.threads.unwrap_or(cpus));
+    let runner = Runner::new(
+        store.clone(),
+        args.threads
+            .unwrap_or_else(|| default_compute_threads(cpus)),
+    );
     let workers = runner.start(args.workers.unwrap_or(cpus));
     let config = ApiConfig {
         max_body_bytes: args.max_body_bytes,
@@ -122,6 +126,16 @@ async fn serve(args: ServeArgs) -> Result<(), String> {
     }
     tracing::info!("musclefeas stopped");
     Ok(())
+}
+
+/// Computing threads when `--threads` is not given: one fewer than the CPUs when
+/// there are several, so the async runtime (HTTP, SQLite) keeps a core for
+/// itself. With the pool on every core, running sweeps starved the runtime:
+/// benches/load.sh on 2 cores, 200 connections polling a job's status while a
+/// sweep ran on each worker, measured p99 136 ms at 3,370 req/s with 2 computing
+/// threads and p99 88 ms at 5,400 req/s with 1 (no sweeps: p99 52 ms).
+fn default_compute_threads(cpus: usize) -> usize {
+    cpus.saturating_sub(1).max(1)
 }
 
 async fn shutdown_signal() {
