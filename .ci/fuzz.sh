@@ -24,7 +24,8 @@ for target in model motion job; do
   if ! cargo fuzz run -s none -O "$target" "$scratch/$target" "corpus/$target" -- \
       -max_total_time="$seconds" -timeout=10 -rss_limit_mb=2048 -malloc_limit_mb=2048 \
       -max_len=65536 -print_final_stats=1 >"$scratch/$target.log" 2>&1; then
-    tail -60 "$scratch/$target.log" >&2
+    grep -A3 "panicked at" "$scratch/$target.log" | head -8 >&2 || true
+    tail -40 "$scratch/$target.log" >&2
     echo "== fuzz $target FAILED: reproducer in fuzz/artifacts/$target/" >&2
     exit 1
   fi

@@ -375,3 +375,17 @@ proptest! {
         })?;
     }
 }
+
+/// Found by the motion fuzz target: an OpenSim header name (or column label)
+/// longer than the JSON form allows parsed, but its canonical JSON did not.
+#[test]
+fn opensim_names_obey_the_json_limits() {
+    let long = "n".repeat(201);
+    let text = format!("{long}\ninDegrees=yes\nendheader\ntime\tq1\n0\t1\n0.1\t3\n");
+    let e = Motion::from_opensim(&text).unwrap_err();
+    assert_eq!(e.0[0].path, "line 1", "{e:?}");
+    let text = format!("x\ninDegrees=yes\nendheader\ntime\t{long}\n0\t1\n0.1\t3\n");
+    assert!(Motion::from_opensim(&text).is_err());
+    let ok = Motion::from_opensim("x\ninDegrees=yes\nendheader\ntime\tq1\n0\t1\n0.1\t3\n").unwrap();
+    Motion::from_value(&ok.to_canonical_json()).unwrap();
+}

@@ -36,7 +36,7 @@
 use nalgebra::DMatrix;
 use serde_json::{Map, Value, json};
 
-use super::fields::{Invalid, Reader, check_unique, child, parse_json};
+use super::fields::{Invalid, MAX_NAME_LEN, Reader, check_unique, child, parse_json};
 use super::limb::{LimbModel, MAX_DOFS, MAX_MUSCLES, matrix_rows};
 
 /// Most postures accepted in one motion (100,000: 1000 s at 100 Hz).
@@ -334,7 +334,14 @@ impl Motion {
                         }
                     }
                 }
-                None if name.is_none() && !line.is_empty() => name = Some(line.to_string()),
+                // The JSON form's name limit holds here too, so the canonical JSON
+                // of a parsed file is itself a valid motion.
+                None if name.is_none() && !line.is_empty() => {
+                    if line.chars().count() > MAX_NAME_LEN {
+                        r.error(path, format!("name longer than {MAX_NAME_LEN} characters"));
+                    }
+                    name = Some(line.to_string());
+                }
                 None => {}
             }
         }
@@ -386,6 +393,11 @@ impl Motion {
                 r.error(
                     format!("line {label_no}, column {}", c + 1),
                     "empty column label",
+                );
+            } else if l.chars().count() > MAX_NAME_LEN {
+                r.error(
+                    format!("line {label_no}, column {}", c + 1),
+                    format!("column label longer than {MAX_NAME_LEN} characters"),
                 );
             } else if c != time_col {
                 named.push((format!("line {label_no}, column {l}"), l.clone()));
