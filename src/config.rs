@@ -87,7 +87,8 @@ pub struct WorkArgs {
     /// serves the API only.
     #[arg(long, env = "MUSCLEFEAS_WORKERS")]
     pub workers: Option<usize>,
-    /// Computing threads shared by all work of this process (default: the number of CPUs).
+    /// Computing threads shared by all work of this process (default: the number of
+    /// CPUs less one, at least one, so HTTP stays responsive while sweeps run).
     #[arg(long, env = "MUSCLEFEAS_THREADS")]
     pub threads: Option<usize>,
     /// Directions per chunk (a multiple of 256): larger vectormap and
