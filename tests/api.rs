@@ -375,9 +375,17 @@ async fn bad_input_gets_problem_json_naming_the_field(backend: Backend) {
         400,
     )
     .await;
+    // The server closes a connection whose body it refused unread: use a client of
+    // its own, so the pooled connection of `c` is not the one closed.
     let big = vec![b' '; 300_000];
     let p = problem(
-        post("/v1/models", "application/json", big).await.unwrap(),
+        client()
+            .post(s.url("/v1/models"))
+            .header("content-type", "application/json")
+            .body(big)
+            .send()
+            .await
+            .unwrap(),
         413,
     )
     .await;
