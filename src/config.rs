@@ -26,6 +26,21 @@ pub enum Command {
     Stats(StatsArgs),
     /// Compute fibre velocities over a motion and print the `fiber_velocity` result JSON.
     Velocity(VelocityArgs),
+    /// Compute the feasible force polytope and print the `polytope` result JSON.
+    Polytope(PolytopeArgs),
+}
+
+#[derive(Debug, Args)]
+pub struct PolytopeArgs {
+    /// Model file (FORMAT.md) with an endpoint Jacobian.
+    #[arg(long)]
+    pub model: std::path::PathBuf,
+    /// Normal of a plane through the origin to slice the polytope with, e.g. 0,0,1.
+    #[arg(long, value_delimiter = ',', num_args = 3)]
+    pub slice_normal: Option<Vec<f64>>,
+    /// Relative refinement tolerance.
+    #[arg(long)]
+    pub tolerance: Option<f64>,
 }
 
 #[derive(Debug, Args)]

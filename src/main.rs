@@ -62,6 +62,17 @@ fn main() -> ExitCode {
                 }
                 compute(&req, &inputs).await
             }
+            Command::Polytope(a) => {
+                let (inputs, ids) = load_inputs(std::slice::from_ref(&a.model))?;
+                let mut req = json!({"kind": "polytope", "model": ids[0]});
+                if let Some(n) = a.slice_normal {
+                    req["slice_normal"] = json!(n);
+                }
+                if let Some(t) = a.tolerance {
+                    req["tolerance"] = json!(t);
+                }
+                compute(&req, &inputs).await
+            }
             Command::Stats(a) => {
                 let (inputs, ids) = load_inputs(&a.models)?;
                 let mut req = json!({"kind": "vectormap_stats", "models": ids, "directions": directions(&a.directions)?});

@@ -752,6 +752,23 @@ async fn polytope_monte_carlo_and_optimum_jobs_agree_with_the_vectormap(backend:
     let vm = run(json!({"kind": "vectormap", "model": model, "directions": {"fibonacci": 64}, "alphas": [0.5]})).await;
     let poly = run(json!({"kind": "polytope", "model": model})).await;
     assert!(poly["volume"].as_f64().unwrap() > 0.0);
+    // The command line gives the same polytope (same validation, engine and rendering).
+    let out = std::process::Command::new(env!("CARGO_BIN_EXE_musclefeas"))
+        .args([
+            "polytope",
+            "--model",
+            concat!(env!("CARGO_MANIFEST_DIR"), "/examples/demo-leg.json"),
+        ])
+        .output()
+        .unwrap();
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let cli: Value = serde_json::from_slice(&out.stdout).unwrap();
+    assert_eq!(cli["volume"], poly["volume"]);
+    assert_eq!(cli["vertices"], poly["vertices"]);
     // Every vectormap force c(d) d lies in the polytope, so its farthest vertex is
     // at least as far as the largest max force found.
     let far = poly["vertices"]

@@ -32,7 +32,16 @@ fn assert_secure(r: &reqwest::Response, what: &str) {
             "{what}: CSP {csp:?} lacks {directive}"
         );
     }
-    assert!(!csp.contains("unsafe-inline") && !csp.contains("unsafe-eval") && !csp.contains('*'));
+    // Scripts: same origin only (inline style attributes are allowed; they cannot run code).
+    let script = csp
+        .split(';')
+        .map(str::trim)
+        .find(|d| d.starts_with("script-src"))
+        .unwrap();
+    assert!(
+        !script.contains("unsafe") && !csp.contains("unsafe-eval") && !csp.contains('*'),
+        "{csp}"
+    );
     assert_eq!(get("cache-control"), "no-store", "{what}");
 }
 

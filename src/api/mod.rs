@@ -158,9 +158,11 @@ pub fn router(state: AppState) -> Router {
 /// Content-Security-Policy of every response: only same-origin scripts, styles,
 /// images (plus `data:`/`blob:` images for figures drawn in the page), fonts and
 /// fetches; no plugins, no framing, no foreign form targets or base URLs. Suits
-/// a dashboard served by this service itself.
+/// a dashboard served by this service itself. Inline *style attributes* are
+/// allowed (the dashboard sizes bars and colour cells with them; styles cannot
+/// run code); inline scripts are not.
 pub const CONTENT_SECURITY_POLICY: &str = "default-src 'none'; script-src 'self'; \
-style-src 'self'; img-src 'self' data: blob:; font-src 'self'; connect-src 'self'; \
+style-src 'self' 'unsafe-inline'; img-src 'self' data: blob:; font-src 'self'; connect-src 'self'; \
 manifest-src 'self'; base-uri 'none'; form-action 'self'; frame-ancestors 'none'; \
 object-src 'none'";
 
