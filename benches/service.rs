@@ -18,14 +18,7 @@ async fn time_job(c: &reqwest::Client, s: &Server, body: Value) -> (String, f64)
     let job = post_job(c, s, &body).await;
     let id = job["id"].as_str().unwrap().to_string();
     loop {
-        let v: Value = c
-            .get(s.url(&format!("/v1/jobs/{id}")))
-            .send()
-            .await
-            .unwrap()
-            .json()
-            .await
-            .unwrap();
+        let v: Value = get_json(c, s.url(&format!("/v1/jobs/{id}"))).await;
         match v["status"].as_str().unwrap() {
             "succeeded" => break,
             "failed" | "cancelled" => panic!("{v}"),

@@ -34,14 +34,7 @@ fn paths(p: &Value) -> Vec<String> {
 async fn health_and_models_are_content_addressed(backend: Backend) {
     let s = Server::on(backend, &[]);
     let c = client();
-    let h: Value = c
-        .get(s.url("/healthz"))
-        .send()
-        .await
-        .unwrap()
-        .json()
-        .await
-        .unwrap();
+    let h: Value = get_json(&c, s.url("/healthz")).await;
     assert_eq!(h, json!({"status": "ok"}));
 
     let r = c
@@ -68,25 +61,11 @@ async fn health_and_models_are_content_addressed(backend: Backend) {
     assert_eq!(r.status(), 200);
     assert_eq!(r.json::<Value>().await.unwrap()["id"], first["id"]);
 
-    let list: Value = c
-        .get(s.url("/v1/models"))
-        .send()
-        .await
-        .unwrap()
-        .json()
-        .await
-        .unwrap();
+    let list: Value = get_json(&c, s.url("/v1/models")).await;
     assert_eq!(list["models"].as_array().unwrap().len(), 1);
     assert_eq!(list["models"][0]["n_dofs"], 4);
     let id = first["id"].as_str().unwrap();
-    let got: Value = c
-        .get(s.url(&format!("/v1/models/{id}")))
-        .send()
-        .await
-        .unwrap()
-        .json()
-        .await
-        .unwrap();
+    let got: Value = get_json(&c, s.url(&format!("/v1/models/{id}"))).await;
     assert_eq!(got["name"], "demo-leg-synthetic");
     assert_eq!(got["moment_arms"][0][1], -0.035);
     problem(c.get(s.url("/v1/models/m_nope")).send().await.unwrap(), 404).await;
@@ -186,14 +165,7 @@ async fn identical_requests_share_one_job_and_the_cache(backend: Backend) {
     assert_eq!(again["id"], a["id"]);
     assert_eq!(again["status"], "succeeded");
     assert_eq!(again["cached"], true);
-    let jobs: Value = c
-        .get(s.url("/v1/jobs?status=succeeded"))
-        .send()
-        .await
-        .unwrap()
-        .json()
-        .await
-        .unwrap();
+    let jobs: Value = get_json(&c, s.url("/v1/jobs?status=succeeded")).await;
     assert_eq!(jobs["jobs"].as_array().unwrap().len(), 1);
     // A different computation is a different job.
     let other = post_job(
@@ -217,24 +189,14 @@ async fn results_narrow_and_download_as_csv_and_npy(backend: Backend) {
     .await;
     let id = job["id"].as_str().unwrap();
     wait_job(&c, &s, id, 60).await;
-    let full: Value = c
-        .get(s.url(&format!("/v1/jobs/{id}/result")))
-        .send()
-        .await
-        .unwrap()
-        .json()
-        .await
-        .unwrap();
-    let narrow: Value = c
-        .get(s.url(&format!(
+    let full: Value = get_json(&c, s.url(&format!("/v1/jobs/{id}/result"))).await;
+    let narrow: Value = get_json(
+        &c,
+        s.url(&format!(
             "/v1/jobs/{id}/result?muscles=flexor,plantarflexor&alphas=0.9,1"
-        )))
-        .send()
-        .await
-        .unwrap()
-        .json()
-        .await
-        .unwrap();
+        )),
+    )
+    .await;
     let keys: Vec<&String> = narrow["bounds"].as_object().unwrap().keys().collect();
     assert_eq!(keys, ["flexor", "plantarflexor"]);
     assert_eq!(narrow["alphas"], json!([0.9, 1.0]));
@@ -486,14 +448,7 @@ async fn bad_input_gets_problem_json_naming_the_field(backend: Backend) {
 
     // Still healthy, earlier data intact.
     assert_eq!(c.get(s.url("/healthz")).send().await.unwrap().status(), 200);
-    let list: Value = c
-        .get(s.url("/v1/models"))
-        .send()
-        .await
-        .unwrap()
-        .json()
-        .await
-        .unwrap();
+    let list: Value = get_json(&c, s.url("/v1/models")).await;
     assert_eq!(list["models"][0]["id"], model);
 }
 
@@ -504,14 +459,7 @@ fn long_job(model: &str, dirs: usize) -> Value {
 
 async fn wait_running(c: &reqwest::Client, s: &Server, id: &str) -> Value {
     for _ in 0..600 {
-        let v: Value = c
-            .get(s.url(&format!("/v1/jobs/{id}")))
-            .send()
-            .await
-            .unwrap()
-            .json()
-            .await
-            .unwrap();
+        let v: Value = get_json(c, s.url(&format!("/v1/jobs/{id}"))).await;
         if v["status"] == "running" && v["progress"]["done"].as_u64().unwrap() > 0 {
             return v;
         }
@@ -588,14 +536,7 @@ async fn a_job_survives_kill_9_and_completes_with_the_same_numbers(backend: Back
     let done = wait_job(&c, &s, &id, 300).await;
     assert_eq!(done["status"], "succeeded", "{done}");
     assert_eq!(done["attempts"], 2);
-    let r: Value = c
-        .get(s.url(&format!("/v1/jobs/{id}/result")))
-        .send()
-        .await
-        .unwrap()
-        .json()
-        .await
-        .unwrap();
+    let r: Value = get_json(&c, s.url(&format!("/v1/jobs/{id}/result"))).await;
 
     let cli = cli_vectormap(
         "cat-birdy.json",
@@ -604,14 +545,7 @@ async fn a_job_survives_kill_9_and_completes_with_the_same_numbers(backend: Back
     assert_eq!(numbers(&r), numbers(&cli));
     // Finished results survive a restart too.
     let s = s.restart();
-    let again: Value = c
-        .get(s.url(&format!("/v1/jobs/{id}/result")))
-        .send()
-        .await
-        .unwrap()
-        .json()
-        .await
-        .unwrap();
+    let again: Value = get_json(&c, s.url(&format!("/v1/jobs/{id}/result"))).await;
     assert_eq!(numbers(&again), numbers(&r));
 }
 
@@ -677,14 +611,7 @@ async fn many_clients_submit_and_poll_concurrently(backend: Backend) {
     ids.sort();
     ids.dedup();
     assert_eq!(ids.len(), 3);
-    let jobs: Value = c
-        .get(s.url("/v1/jobs"))
-        .send()
-        .await
-        .unwrap()
-        .json()
-        .await
-        .unwrap();
+    let jobs: Value = get_json(&c, s.url("/v1/jobs")).await;
     assert_eq!(jobs["jobs"].as_array().unwrap().len(), 3);
 }
 
@@ -848,14 +775,7 @@ async fn exact_bound_curves_agree_with_sampled_bounds() {
     .await;
     let id = job["id"].as_str().unwrap();
     assert_eq!(wait_job(&c, &s, id, 120).await["status"], "succeeded");
-    let r: Value = c
-        .get(s.url(&format!("/v1/jobs/{id}/result")))
-        .send()
-        .await
-        .unwrap()
-        .json()
-        .await
-        .unwrap();
+    let r: Value = get_json(&c, s.url(&format!("/v1/jobs/{id}/result"))).await;
     assert_eq!(r["alphas"], json!([0.5, 0.6, 0.7, 0.8, 0.9, 1.0]));
     assert_eq!(r["curve_failures"], 0);
     let lerp = |curve: &Vec<Value>, a: f64| -> f64 {

@@ -327,6 +327,17 @@ pub fn client() -> reqwest::Client {
         .expect("client")
 }
 
+/// GETs `url` and parses the body as JSON.
+pub async fn get_json(c: &reqwest::Client, url: String) -> serde_json::Value {
+    c.get(url)
+        .send()
+        .await
+        .expect("GET")
+        .json()
+        .await
+        .expect("JSON body")
+}
+
 /// POSTs a model file's bytes; returns its id.
 pub async fn post_model(c: &reqwest::Client, s: &Server, bytes: Vec<u8>) -> String {
     let r = c
