@@ -380,14 +380,7 @@ pub async fn post_job(
 pub async fn wait_job(c: &reqwest::Client, s: &Server, id: &str, secs: u64) -> serde_json::Value {
     let deadline = std::time::Instant::now() + std::time::Duration::from_secs(secs);
     loop {
-        let v: serde_json::Value = c
-            .get(s.url(&format!("/v1/jobs/{id}")))
-            .send()
-            .await
-            .unwrap()
-            .json()
-            .await
-            .unwrap();
+        let v = get_json(c, s.url(&format!("/v1/jobs/{id}"))).await;
         if ["succeeded", "failed", "cancelled"].contains(&v["status"].as_str().unwrap()) {
             return v;
         }
