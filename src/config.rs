@@ -28,6 +28,39 @@ pub enum Command {
     Velocity(VelocityArgs),
     /// Compute the feasible force polytope and print the `polytope` result JSON.
     Polytope(PolytopeArgs),
+    /// Manage bearer tokens: once one exists, every API request needs one.
+    Token(TokenArgs),
+}
+
+#[derive(Debug, Args)]
+pub struct TokenArgs {
+    /// The database holding the tokens (as for `serve`).
+    #[arg(
+        long,
+        env = "MUSCLEFEAS_DATABASE",
+        default_value = "./musclefeas.db",
+        global = true
+    )]
+    pub database: String,
+    #[command(subcommand)]
+    pub action: TokenAction,
+}
+
+#[derive(Debug, Subcommand)]
+pub enum TokenAction {
+    /// Create a token and print its secret on stdout (it is shown only once).
+    Create {
+        /// The user the token acts for; their models, motions and jobs are theirs.
+        #[arg(long)]
+        name: String,
+        /// read (own data), submit (own data, run jobs) or admin (everything).
+        #[arg(long, value_parser = ["read", "submit", "admin"])]
+        role: String,
+    },
+    /// List tokens (never their secrets).
+    List,
+    /// Revoke a token by its id (tok_...); it stops working at once.
+    Revoke { id: String },
 }
 
 #[derive(Debug, Args)]
@@ -84,6 +117,57 @@ pub struct ServeArgs {
     /// Comma-separated origins allowed by CORS (e.g. the dashboard's).
     #[arg(long, env = "MUSCLEFEAS_CORS_ORIGINS", value_delimiter = ',')]
     pub cors_origins: Vec<String>,
+    /// Listen on a non-loopback address although the database has no tokens
+    /// (anyone who can reach the port can then read and submit everything).
+    #[arg(long, env = "MUSCLEFEAS_ALLOW_ANONYMOUS")]
+    pub allow_anonymous: bool,
+    #[command(flatten)]
+    pub limits: UserLimitArgs,
+}
+
+/// Per-user limits (read and submit tokens; administrators are exempt). Each
+/// refusal is a 429 with Retry-After. 0 disables a limit.
+#[derive(Debug, Args)]
+pub struct UserLimitArgs {
+    /// Queued plus running jobs per user.
+    #[arg(long, env = "MUSCLEFEAS_USER_MAX_ACTIVE_JOBS", default_value_t = 20)]
+    pub user_max_active_jobs: u64,
+    /// Directions per job (summed over models).
+    #[arg(
+        long,
+        env = "MUSCLEFEAS_USER_MAX_DIRECTIONS",
+        default_value_t = 100_000
+    )]
+    pub user_max_directions: u64,
+    /// Monte Carlo iterations per job.
+    #[arg(
+        long,
+        env = "MUSCLEFEAS_USER_MAX_ITERATIONS",
+        default_value_t = 10_000_000
+    )]
+    pub user_max_iterations: u64,
+    /// Sustained requests per second per user.
+    #[arg(
+        long,
+        env = "MUSCLEFEAS_USER_REQUESTS_PER_SECOND",
+        default_value_t = 50.0
+    )]
+    pub user_requests_per_second: f64,
+    /// Requests a user may make in a burst above that rate.
+    #[arg(long, env = "MUSCLEFEAS_USER_BURST", default_value_t = 100.0)]
+    pub user_burst: f64,
+}
+
+impl UserLimitArgs {
+    pub fn limits(&self) -> crate::access::UserLimits {
+        crate::access::UserLimits {
+            active_jobs: self.user_max_active_jobs,
+            directions_per_job: self.user_max_directions,
+            iterations_per_job: self.user_max_iterations,
+            requests_per_second: self.user_requests_per_second,
+            burst: self.user_burst,
+        }
+    }
 }
 
 /// The database and the workers of a process (`serve` and `worker`).

@@ -4,6 +4,7 @@
 //! Data flows one way: HTTP (`api`) -> `jobs` -> pure engines (`feasibility`,
 //! `velocity`) -> `store` -> HTTP. The engines never see HTTP or SQL types.
 
+pub mod access;
 pub mod api;
 pub mod config;
 pub mod control;

@@ -8,8 +8,11 @@ use std::time::Duration;
 use clap::Parser;
 use serde_json::{Value, json};
 
+use musclefeas::access::Role;
 use musclefeas::api::{self, ApiConfig, App, AppState};
-use musclefeas::config::{Cli, Command, DirectionArgs, ServeArgs, WorkArgs};
+use musclefeas::config::{
+    Cli, Command, DirectionArgs, ServeArgs, TokenAction, TokenArgs, WorkArgs,
+};
 use musclefeas::control::Control;
 use musclefeas::jobs::chunks::ChunkSize;
 use musclefeas::jobs::prepare;
@@ -36,6 +39,7 @@ fn main() -> ExitCode {
         match cli.command {
             Command::Serve(args) => serve(args).await,
             Command::Worker(args) => worker(args).await,
+            Command::Token(args) => token(args).await,
             Command::Vectormap(a) => {
                 let (inputs, id) = load_inputs(std::slice::from_ref(&a.model))?;
                 let mut req = json!({"kind": "vectormap", "model": id[0], "directions": directions(&a.directions)?,
@@ -154,15 +158,30 @@ async fn serve(args: ServeArgs) -> Result<(), String> {
         max_queued_jobs: args.max_queued_jobs,
         cors_origins: args.cors_origins,
     };
-    let app = api::router(AppState(Arc::new(App {
-        store,
-        runner: runner.clone(),
-        config,
-    })));
     let listener = tokio::net::TcpListener::bind(&args.listen)
         .await
         .map_err(|e| format!("binding {}: {e}", args.listen))?;
     let addr = listener.local_addr().map_err(|e| e.to_string())?;
+    let has_tokens = store.has_tokens().await.map_err(|e| e.to_string())?;
+    if !addr.ip().is_loopback() && !has_tokens && !args.allow_anonymous {
+        runner.stop(tasks).await;
+        return Err(format!(
+            "refusing to listen on {addr} without tokens: anyone reaching it could read and submit \
+             everything. Create one with `musclefeas token create --name NAME --role admin`, listen on \
+             127.0.0.1, or pass --allow-anonymous"
+        ));
+    }
+    if !has_tokens {
+        tracing::warn!(
+            "no tokens in the database: anonymous mode, every caller is an administrator"
+        );
+    }
+    let app = api::router(AppState(Arc::new(App {
+        store,
+        runner: runner.clone(),
+        config,
+        access: api::auth::Access::new(args.limits.limits()),
+    })));
     tracing::info!(%addr, database = %redacted(&args.work.database), workers, worker_id = runner.worker_id(), "musclefeas ready");
     axum::serve(listener, app)
         .with_graceful_shutdown(shutdown_signal())
@@ -187,6 +206,61 @@ async fn worker(args: WorkArgs) -> Result<(), String> {
     shutdown_signal().await;
     runner.stop(tasks).await;
     tracing::info!("musclefeas worker stopped");
+    Ok(())
+}
+
+/// `musclefeas token create|list|revoke` on the database of `serve`.
+async fn token(args: TokenArgs) -> Result<(), String> {
+    let store = store::open(&args.database, 1)
+        .await
+        .map_err(|e| format!("opening {}: {e}", redacted(&args.database)))?;
+    let api_error = |e: api::ApiError| match e {
+        api::ApiError::Invalid(f) => f
+            .iter()
+            .map(|f| format!("--{}: {}", f.path.trim_start_matches('/'), f.message))
+            .collect::<Vec<_>>()
+            .join("; "),
+        other => other.to_string(),
+    };
+    match args.action {
+        TokenAction::Create { name, role } => {
+            let role = Role::parse(&role).ok_or("--role: expected read, submit or admin")?;
+            let (t, secret) = api::auth::create_token(store.as_ref(), &name, role)
+                .await
+                .map_err(api_error)?;
+            println!("{secret}");
+            eprintln!(
+                "created token {} for user {} with role {}; the secret above is shown only once",
+                t.id,
+                t.name,
+                role.as_str()
+            );
+        }
+        TokenAction::List => {
+            println!(
+                "{:<18} {:<24} {:<7} {:<25} revoked",
+                "id", "user", "role", "created"
+            );
+            for t in store.list_tokens().await.map_err(|e| e.to_string())? {
+                println!(
+                    "{:<18} {:<24} {:<7} {:<25} {}",
+                    t.id,
+                    t.name,
+                    t.role.as_str(),
+                    t.created_at,
+                    t.revoked_at.as_deref().unwrap_or("-")
+                );
+            }
+        }
+        TokenAction::Revoke { id } => {
+            let t = store
+                .revoke_token(&id)
+                .await
+                .map_err(|e| e.to_string())?
+                .ok_or_else(|| format!("no token with id {id:?}"))?;
+            eprintln!("revoked token {} of user {}", t.id, t.name);
+        }
+    }
     Ok(())
 }
 

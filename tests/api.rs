@@ -7,30 +7,6 @@ mod common;
 use common::*;
 use serde_json::{Value, json};
 
-async fn problem(r: reqwest::Response, status: u16) -> Value {
-    assert_eq!(r.status().as_u16(), status);
-    let ct = r.headers()["content-type"].to_str().unwrap().to_string();
-    assert_eq!(ct, "application/problem+json");
-    let v: Value = r.json().await.unwrap();
-    assert_eq!(v["status"], status);
-    assert!(
-        v["title"].is_string() && v["detail"].is_string() && v["type"].is_string(),
-        "{v}"
-    );
-    v
-}
-
-fn paths(p: &Value) -> Vec<String> {
-    p["errors"]
-        .as_array()
-        .map(|a| {
-            a.iter()
-                .map(|e| e["path"].as_str().unwrap().to_string())
-                .collect()
-        })
-        .unwrap_or_default()
-}
-
 async fn health_and_models_are_content_addressed(backend: Backend) {
     let s = Server::on(backend, &[]);
     let c = client();

@@ -25,8 +25,15 @@ pub enum ApiError {
     PayloadTooLarge(usize),
     #[error("{0}")]
     UnsupportedMediaType(String),
+    /// 429 with Retry-After seconds, and the request fields over a limit, if any.
     #[error("{0}")]
-    TooManyRequests(String, u64),
+    TooManyRequests(String, u64, Vec<FieldError>),
+    /// 401: no, a malformed, an unknown or a revoked bearer token.
+    #[error("{0}")]
+    Unauthorized(String),
+    /// 403: the token's role does not allow this.
+    #[error("{0}")]
+    Forbidden(String),
     #[error("method not allowed")]
     MethodNotAllowed,
     #[error("{0}")]
@@ -57,6 +64,8 @@ impl ApiError {
             ApiError::PayloadTooLarge(_) => StatusCode::PAYLOAD_TOO_LARGE,
             ApiError::UnsupportedMediaType(_) => StatusCode::UNSUPPORTED_MEDIA_TYPE,
             ApiError::TooManyRequests(..) => StatusCode::TOO_MANY_REQUESTS,
+            ApiError::Unauthorized(_) => StatusCode::UNAUTHORIZED,
+            ApiError::Forbidden(_) => StatusCode::FORBIDDEN,
             ApiError::MethodNotAllowed => StatusCode::METHOD_NOT_ALLOWED,
             ApiError::Internal(_) => StatusCode::INTERNAL_SERVER_ERROR,
         }
@@ -71,6 +80,8 @@ impl ApiError {
             ApiError::PayloadTooLarge(_) => "payload-too-large",
             ApiError::UnsupportedMediaType(_) => "unsupported-media-type",
             ApiError::TooManyRequests(..) => "too-many-requests",
+            ApiError::Unauthorized(_) => "unauthorized",
+            ApiError::Forbidden(_) => "forbidden",
             ApiError::MethodNotAllowed => "method-not-allowed",
             ApiError::Internal(_) => "internal",
         }
@@ -94,7 +105,9 @@ impl ApiError {
                 },
                 errors.clone(),
             ),
-            ApiError::BadRequest(d, errors) => (d.clone(), errors.clone()),
+            ApiError::BadRequest(d, errors) | ApiError::TooManyRequests(d, _, errors) => {
+                (d.clone(), errors.clone())
+            }
             other => (other.to_string(), vec![]),
         };
         Problem {
@@ -117,9 +130,18 @@ impl IntoResponse for ApiError {
             header::CONTENT_TYPE,
             HeaderValue::from_static("application/problem+json"),
         );
-        if let ApiError::TooManyRequests(_, secs) = self {
-            resp.headers_mut()
-                .insert(header::RETRY_AFTER, HeaderValue::from(secs));
+        match self {
+            ApiError::TooManyRequests(_, secs, _) => {
+                resp.headers_mut()
+                    .insert(header::RETRY_AFTER, HeaderValue::from(secs));
+            }
+            ApiError::Unauthorized(_) => {
+                resp.headers_mut().insert(
+                    header::WWW_AUTHENTICATE,
+                    HeaderValue::from_static("Bearer realm=\"musclefeas\""),
+                );
+            }
+            _ => {}
         }
         resp
     }

@@ -71,6 +71,7 @@ pub struct FigureQuery {
         (status = 422, description = "Unknown muscle or alpha, bad size or projection, or a figure another kind of job draws", body = super::error::Problem, content_type = "application/problem+json")))]
 pub async fn get_figure(
     State(state): State<AppState>,
+    caller: super::auth::Caller,
     Path((id, file)): Path<(String, String)>,
     Query(q): Query<FigureQuery>,
 ) -> Result<Response, ApiError> {
@@ -87,7 +88,7 @@ pub async fn get_figure(
         .map(|f| f.0)
         .find(|n| *n == name)
         .ok_or_else(unknown)?;
-    let (job, bytes) = find_succeeded(&state, &id).await?;
+    let (job, bytes) = find_succeeded(&state, &id, caller.scope()).await?;
     let kind = job.kind;
     let body = tokio::task::spawn_blocking(move || -> Result<Vec<u8>, ApiError> {
         let stored = StoredResult::open(bytes).map_err(|e| ApiError::Internal(e.to_string()))?;

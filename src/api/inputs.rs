@@ -5,7 +5,9 @@ use axum::extract::{Path, State};
 use axum::http::StatusCode;
 use serde_json::{Value, json};
 
+use super::auth::Caller;
 use super::{ApiError, AppState, Body};
+use crate::access::Role;
 use crate::model::{LimbModel, Motion, content_id};
 use crate::store::{DocKind, Document, now_rfc3339};
 
@@ -36,6 +38,7 @@ pub fn model_document(m: &LimbModel) -> NewDocument {
 /// Stores `doc` under its content id: 201 when new, 200 when already stored.
 pub async fn store_document(
     state: &AppState,
+    caller: &Caller,
     kind: DocKind,
     prefix: &str,
     doc: NewDocument,
@@ -45,14 +48,17 @@ pub async fn store_document(
     summary["id"] = json!(id);
     let new = state
         .store
-        .put_document(&Document {
-            id: id.clone(),
-            kind,
-            name: doc.name,
-            summary: summary.clone(),
-            body: serde_json::to_vec(&doc.canonical).expect("value serialises"),
-            created_at: now_rfc3339(),
-        })
+        .put_document(
+            &Document {
+                id: id.clone(),
+                kind,
+                name: doc.name,
+                summary: summary.clone(),
+                body: serde_json::to_vec(&doc.canonical).expect("value serialises"),
+                created_at: now_rfc3339(),
+            },
+            &caller.user,
+        )
         .await?;
     let mut out = summary;
     if let (Some(o), Value::Object(extra)) = (out.as_object_mut(), doc.detail) {
@@ -70,10 +76,11 @@ pub async fn store_document(
 
 pub async fn list_documents(
     state: &AppState,
+    caller: &Caller,
     kind: DocKind,
     key: &str,
 ) -> Result<Json<Value>, ApiError> {
-    let docs = state.store.list_documents(kind).await?;
+    let docs = state.store.list_documents(kind, caller.scope()).await?;
     Ok(Json(
         json!({ key: docs.into_iter().map(|d| d.summary).collect::<Vec<_>>() }),
     ))
@@ -81,12 +88,13 @@ pub async fn list_documents(
 
 pub async fn get_document(
     state: &AppState,
+    caller: &Caller,
     kind: DocKind,
     id: &str,
 ) -> Result<Json<Value>, ApiError> {
     let doc = state
         .store
-        .get_document(kind, id)
+        .get_document(kind, id, caller.scope())
         .await?
         .ok_or_else(|| ApiError::NotFound(format!("no {} with id {id:?}", kind.as_str())))?;
     let mut body: Value =
@@ -107,17 +115,29 @@ pub async fn get_document(
         (status = 422, description = "Invalid fields", body = super::error::Problem, content_type = "application/problem+json")))]
 pub async fn post_model(
     State(state): State<AppState>,
+    caller: Caller,
     body: Body,
 ) -> Result<(StatusCode, Json<Value>), ApiError> {
+    caller.require(Role::Submit)?;
     let model = LimbModel::from_value(&body.json()?)?;
-    store_document(&state, DocKind::Model, "m_", model_document(&model)).await
+    store_document(
+        &state,
+        &caller,
+        DocKind::Model,
+        "m_",
+        model_document(&model),
+    )
+    .await
 }
 
 /// List stored models.
 #[utoipa::path(get, path = "/v1/models", tag = "models",
     responses((status = 200, description = "{\"models\": [{id, name, n_dofs, n_muscles}]}", body = Value)))]
-pub async fn list_models(State(state): State<AppState>) -> Result<Json<Value>, ApiError> {
-    list_documents(&state, DocKind::Model, "models").await
+pub async fn list_models(
+    State(state): State<AppState>,
+    caller: Caller,
+) -> Result<Json<Value>, ApiError> {
+    list_documents(&state, &caller, DocKind::Model, "models").await
 }
 
 /// A stored model (canonical form, with its id).
@@ -127,9 +147,10 @@ pub async fn list_models(State(state): State<AppState>) -> Result<Json<Value>, A
               (status = 404, description = "Unknown id", body = super::error::Problem, content_type = "application/problem+json")))]
 pub async fn get_model(
     State(state): State<AppState>,
+    caller: Caller,
     Path(id): Path<String>,
 ) -> Result<Json<Value>, ApiError> {
-    get_document(&state, DocKind::Model, &id).await
+    get_document(&state, &caller, DocKind::Model, &id).await
 }
 
 pub fn motion_document(m: &Motion) -> NewDocument {
@@ -157,8 +178,10 @@ pub fn motion_document(m: &Motion) -> NewDocument {
         (status = 422, description = "Invalid fields", body = super::error::Problem, content_type = "application/problem+json")))]
 pub async fn post_motion(
     State(state): State<AppState>,
+    caller: Caller,
     body: Body,
 ) -> Result<(StatusCode, Json<Value>), ApiError> {
+    caller.require(Role::Submit)?;
     let motion = match body.content_type.as_str() {
         "text/plain" | "text/tab-separated-values" | "application/octet-stream" => {
             let text = std::str::from_utf8(&body.bytes).map_err(|_| {
@@ -168,14 +191,24 @@ pub async fn post_motion(
         }
         _ => Motion::from_value(&body.json()?)?,
     };
-    store_document(&state, DocKind::Motion, "mo_", motion_document(&motion)).await
+    store_document(
+        &state,
+        &caller,
+        DocKind::Motion,
+        "mo_",
+        motion_document(&motion),
+    )
+    .await
 }
 
 /// List stored motions.
 #[utoipa::path(get, path = "/v1/motions", tag = "motions",
     responses((status = 200, description = "{\"motions\": [{id, name, n_dofs, n_postures, n_intervals}]}", body = Value)))]
-pub async fn list_motions(State(state): State<AppState>) -> Result<Json<Value>, ApiError> {
-    list_documents(&state, DocKind::Motion, "motions").await
+pub async fn list_motions(
+    State(state): State<AppState>,
+    caller: Caller,
+) -> Result<Json<Value>, ApiError> {
+    list_documents(&state, &caller, DocKind::Motion, "motions").await
 }
 
 /// A stored motion (canonical JSON form, with its id).
@@ -185,7 +218,8 @@ pub async fn list_motions(State(state): State<AppState>) -> Result<Json<Value>, 
               (status = 404, description = "Unknown id", body = super::error::Problem, content_type = "application/problem+json")))]
 pub async fn get_motion(
     State(state): State<AppState>,
+    caller: Caller,
     Path(id): Path<String>,
 ) -> Result<Json<Value>, ApiError> {
-    get_document(&state, DocKind::Motion, &id).await
+    get_document(&state, &caller, DocKind::Motion, &id).await
 }

@@ -7,12 +7,15 @@ use axum::response::{IntoResponse, Response};
 use serde::Deserialize;
 use serde_json::{Value, json};
 
+use super::auth::Caller;
 use super::{ApiError, ApiQuery, AppState, Body};
+use crate::access::{Role, UserLimits};
 use crate::jobs::prepare;
 use crate::jobs::render::{Narrowing, to_csv, to_json, to_npy, to_table};
-use crate::jobs::spec::StoreInputs;
+use crate::jobs::spec::{JobSize, StoreInputs};
+use crate::model::FieldError;
 use crate::store::codec::StoredResult;
-use crate::store::{JobRecord, JobStatus, Submitted};
+use crate::store::{JobRecord, JobStatus, Scope, SubmitLimits, Submitted};
 
 /// Seconds a client is asked to wait when the queue is full.
 const RETRY_AFTER_S: u64 = 5;
@@ -41,18 +44,22 @@ fn job_json(state: &AppState, job: &JobRecord) -> Value {
     })
 }
 
-async fn find(state: &AppState, id: &str) -> Result<JobRecord, ApiError> {
+async fn find(state: &AppState, id: &str, scope: Scope<'_>) -> Result<JobRecord, ApiError> {
     state
         .store
-        .get_job(id)
+        .get_job(id, scope)
         .await?
         .ok_or_else(|| ApiError::NotFound(format!("no job with id {id:?}")))
 }
 
 /// A succeeded job and its stored result bytes: 404 for an unknown id, 409 while
 /// it is not finished or when it failed or was cancelled.
-pub async fn find_succeeded(state: &AppState, id: &str) -> Result<(JobRecord, Vec<u8>), ApiError> {
-    let job = find(state, id).await?;
+pub async fn find_succeeded(
+    state: &AppState,
+    id: &str,
+    scope: Scope<'_>,
+) -> Result<(JobRecord, Vec<u8>), ApiError> {
+    let job = find(state, id, scope).await?;
     if job.status != JobStatus::Succeeded {
         return Err(ApiError::Conflict(format!(
             "job {id} is {}{}",
@@ -82,38 +89,84 @@ pub async fn find_succeeded(state: &AppState, id: &str) -> Result<(JobRecord, Ve
         (status = 429, description = "Queue full; see Retry-After", body = super::error::Problem, content_type = "application/problem+json")))]
 pub async fn post_job(
     State(state): State<AppState>,
+    caller: Caller,
     body: Body,
 ) -> Result<(StatusCode, Json<Value>), ApiError> {
+    caller.require(Role::Submit)?;
     let request = body.json()?;
-    let prepared = prepare(&request, &StoreInputs(state.store.as_ref())).await?;
+    let prepared = prepare(&request, &StoreInputs(state.store.as_ref(), caller.scope())).await?;
+    let limits = &state.access.limits;
+    if caller.is_limited() {
+        check_size(prepared.spec.size(), limits)?;
+    }
     let submitted = state
         .store
         .submit_job(
             &prepared.id,
             prepared.kind,
             &prepared.params,
-            state.config.max_queued_jobs,
+            &caller.user,
+            SubmitLimits {
+                max_queued: state.config.max_queued_jobs,
+                max_active_per_owner: (caller.is_limited() && limits.active_jobs > 0)
+                    .then_some(limits.active_jobs),
+            },
         )
-        .await?
-        .ok_or_else(|| {
-            ApiError::TooManyRequests(
-                format!(
-                    "the queue holds {} jobs; try again later",
-                    state.config.max_queued_jobs
-                ),
-                RETRY_AFTER_S,
-            )
-        })?;
+        .await?;
     let job = match submitted {
         Submitted::Queued(job) => {
             state.runner.notify();
             job
         }
         Submitted::Existing(job) => job,
+        Submitted::QueueFull => {
+            return Err(ApiError::TooManyRequests(
+                format!(
+                    "the queue holds {} jobs; try again later",
+                    state.config.max_queued_jobs
+                ),
+                RETRY_AFTER_S,
+                vec![],
+            ));
+        }
+        Submitted::OwnerBusy(n) => {
+            return Err(ApiError::TooManyRequests(
+                format!(
+                    "user {:?} has {n} queued or running jobs, the most allowed; submit more when some finish",
+                    caller.user
+                ),
+                RETRY_AFTER_S,
+                vec![],
+            ));
+        }
     };
     let mut out = job_json(&state, &job);
     out["cached"] = json!(job.status == JobStatus::Succeeded);
     Ok((StatusCode::ACCEPTED, Json(out)))
+}
+
+/// 429 naming the field when a job is larger than one user may submit.
+fn check_size(size: JobSize, limits: &UserLimits) -> Result<(), ApiError> {
+    for ((n, field), max, what) in [
+        (size.directions, limits.directions_per_job, "directions"),
+        (
+            size.iterations,
+            limits.iterations_per_job,
+            "Monte Carlo iterations",
+        ),
+    ] {
+        if max > 0 && n > max {
+            return Err(ApiError::TooManyRequests(
+                format!("{n} {what} exceed the per-user limit of {max} per job"),
+                RETRY_AFTER_S,
+                vec![FieldError::new(
+                    field,
+                    format!("at most {max} {what} per job"),
+                )],
+            ));
+        }
+    }
+    Ok(())
 }
 
 #[derive(Deserialize, utoipa::IntoParams)]
@@ -131,6 +184,7 @@ pub struct ListQuery {
               (status = 422, description = "Unknown status, or a malformed query string", body = super::error::Problem, content_type = "application/problem+json")))]
 pub async fn list_jobs(
     State(state): State<AppState>,
+    caller: Caller,
     ApiQuery(q): ApiQuery<ListQuery>,
 ) -> Result<Json<Value>, ApiError> {
     let status = match q.status.as_deref() {
@@ -144,7 +198,11 @@ pub async fn list_jobs(
     };
     let jobs = state
         .store
-        .list_jobs(status, q.limit.unwrap_or(100).clamp(1, 1000))
+        .list_jobs(
+            status,
+            q.limit.unwrap_or(100).clamp(1, 1000),
+            caller.scope(),
+        )
         .await?;
     Ok(Json(
         json!({"jobs": jobs.iter().map(|j| job_json(&state, j)).collect::<Vec<_>>()}),
@@ -157,9 +215,13 @@ pub async fn list_jobs(
               (status = 404, description = "Unknown id", body = super::error::Problem, content_type = "application/problem+json")))]
 pub async fn get_job(
     State(state): State<AppState>,
+    caller: Caller,
     Path(id): Path<String>,
 ) -> Result<Json<Value>, ApiError> {
-    Ok(Json(job_json(&state, &find(&state, &id).await?)))
+    Ok(Json(job_json(
+        &state,
+        &find(&state, &id, caller.scope()).await?,
+    )))
 }
 
 /// Cancel a queued or running job (a running sweep stops within about a second).
@@ -168,15 +230,25 @@ pub async fn get_job(
               (status = 404, description = "Unknown id", body = super::error::Problem, content_type = "application/problem+json")))]
 pub async fn delete_job(
     State(state): State<AppState>,
+    caller: Caller,
     Path(id): Path<String>,
 ) -> Result<Json<Value>, ApiError> {
-    find(&state, &id).await?;
+    find(&state, &id, caller.scope()).await?;
+    caller.require(Role::Submit)?;
     let job = state
         .store
-        .cancel_job(&id)
+        .cancel_job(&id, caller.scope())
         .await?
         .ok_or_else(|| ApiError::NotFound(format!("no job with id {id:?}")))?;
-    state.runner.cancel(&id);
+    // Other owners may still want it: stop the computation only if it stopped.
+    if state
+        .store
+        .get_job(&id, Scope::All)
+        .await?
+        .is_some_and(|j| j.status == JobStatus::Cancelled)
+    {
+        state.runner.cancel(&id);
+    }
     Ok(Json(job_json(&state, &job)))
 }
 
@@ -204,10 +276,11 @@ pub struct ResultQuery {
         (status = 422, description = "Unknown muscle or alpha, or a malformed query string", body = super::error::Problem, content_type = "application/problem+json")))]
 pub async fn get_result(
     State(state): State<AppState>,
+    caller: Caller,
     Path(id): Path<String>,
     ApiQuery(q): ApiQuery<ResultQuery>,
 ) -> Result<Response, ApiError> {
-    let (job, bytes) = find_succeeded(&state, &id).await?;
+    let (job, bytes) = find_succeeded(&state, &id, caller.scope()).await?;
     let narrowing = Narrowing::parse(q.muscles.as_deref(), q.alphas.as_deref())?;
     let format = q.format.unwrap_or_else(|| "json".into());
     let kind = job.kind.clone();

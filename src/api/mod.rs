@@ -1,6 +1,7 @@
 //! The HTTP edge: router, shared state, middleware, OpenAPI. Handlers validate,
 //! call the store and the job runner, and never solve an LP themselves.
 
+pub mod auth;
 pub mod dashboard;
 pub mod error;
 pub mod figures;
@@ -69,6 +70,7 @@ pub struct App {
     pub store: Arc<dyn Store>,
     pub runner: Arc<Runner>,
     pub config: ApiConfig,
+    pub access: auth::Access,
 }
 
 impl std::ops::Deref for AppState {
@@ -91,7 +93,7 @@ struct ApiDoc;
 
 /// The routes and their OpenAPI description, from the same `routes!` lines.
 fn routes() -> (Router<AppState>, utoipa::openapi::OpenApi) {
-    OpenApiRouter::with_openapi(ApiDoc::openapi())
+    let (router, mut spec) = OpenApiRouter::with_openapi(ApiDoc::openapi())
         .routes(routes!(healthz))
         .routes(routes!(inputs::post_model, inputs::list_models))
         .routes(routes!(inputs::get_model))
@@ -102,7 +104,76 @@ fn routes() -> (Router<AppState>, utoipa::openapi::OpenApi) {
         .routes(routes!(jobs::get_result))
         .routes(routes!(figures::get_figure))
         .routes(routes!(workers::list_workers))
-        .split_for_parts()
+        .routes(routes!(auth::post_token, auth::list_tokens))
+        .routes(routes!(auth::delete_token))
+        .split_for_parts();
+    document_access(&mut spec);
+    (router, spec)
+}
+
+/// The access rules in the spec: an optional bearer token (required once the
+/// service has tokens), and the 401, 403 and 429 answers every `/v1` route can give.
+fn document_access(spec: &mut utoipa::openapi::OpenApi) {
+    use utoipa::openapi::security::{
+        HttpAuthScheme, HttpBuilder, SecurityRequirement, SecurityScheme,
+    };
+    use utoipa::openapi::{ContentBuilder, Ref, RefOr, ResponseBuilder};
+    spec.components
+        .get_or_insert_with(Default::default)
+        .add_security_scheme(
+            "bearer",
+            SecurityScheme::Http(
+                HttpBuilder::new()
+                    .scheme(HttpAuthScheme::Bearer)
+                    .description(Some(
+                        "A token from `musclefeas token create` or POST /v1/tokens. Not needed while the \
+                         service has never had a token (anonymous mode, one user on loopback).",
+                    ))
+                    .build(),
+            ),
+        );
+    spec.security = Some(vec![
+        SecurityRequirement::default(),
+        SecurityRequirement::new("bearer", Vec::<String>::new()),
+    ]);
+    let problem = |description: &str| {
+        RefOr::T(
+            ResponseBuilder::new()
+                .description(description)
+                .content(
+                    "application/problem+json",
+                    ContentBuilder::new()
+                        .schema(Some(Ref::from_schema_name("Problem")))
+                        .build(),
+                )
+                .build(),
+        )
+    };
+    for (path, item) in spec.paths.paths.iter_mut() {
+        if !path.starts_with("/v1/") {
+            continue;
+        }
+        for op in [
+            &mut item.get,
+            &mut item.post,
+            &mut item.delete,
+            &mut item.put,
+            &mut item.patch,
+        ]
+        .into_iter()
+        .flatten()
+        {
+            let r = &mut op.responses.responses;
+            r.entry("401".into()).or_insert_with(|| {
+                problem("No, an unknown or a revoked bearer token (the service has tokens); see WWW-Authenticate")
+            });
+            r.entry("403".into())
+                .or_insert_with(|| problem("The token's role does not allow this"));
+            r.entry("429".into()).or_insert_with(|| {
+                problem("A per-user limit (requests per second, active jobs, job size) or the queue is full; see Retry-After")
+            });
+        }
+    }
 }
 
 /// The OpenAPI 3.1 document of the service.
@@ -134,7 +205,8 @@ pub fn router(state: AppState) -> Router {
         .merge(dashboard::routes())
         .fallback(|| async { ApiError::NotFound("no such route".into()) })
         .method_not_allowed_fallback(|| async { ApiError::MethodNotAllowed })
-        .with_state(state)
+        .with_state(state.clone())
+        .layer(axum::middleware::from_fn_with_state(state, auth::authenticate))
         .layer(DefaultBodyLimit::max(config.max_body_bytes))
         .layer(CompressionLayer::new())
         .layer(cors)

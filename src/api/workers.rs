@@ -4,7 +4,9 @@ use axum::Json;
 use axum::extract::State;
 use serde_json::{Value, json};
 
+use super::auth::Caller;
 use super::{ApiError, AppState};
+use crate::access::Scope;
 use crate::store::rfc3339_from_ms;
 
 /// A worker is reported alive while its last heartbeat is younger than this (the
@@ -12,11 +14,27 @@ use crate::store::rfc3339_from_ms;
 const ALIVE_WITHIN_MS: i64 = 10_000;
 
 /// Worker processes that heartbeated in the last hour: id, host, pid, start,
-/// last heartbeat, whether alive, and the jobs and chunks they hold.
+/// last heartbeat, whether alive, and the jobs and chunks they hold (of those,
+/// only the caller's own unless they are an administrator).
 #[utoipa::path(get, path = "/v1/workers", tag = "operations",
     responses((status = 200, description = "{\"workers\": [{\"id\", \"host\", \"pid\", \"started_at\", \"last_heartbeat\", \"heartbeat_age_s\", \"alive\", \"current\": [{\"job\", \"chunk\"}]}]}", body = Value)))]
-pub async fn list_workers(State(state): State<AppState>) -> Result<Json<Value>, ApiError> {
-    let workers = state.store.list_workers().await?;
+pub async fn list_workers(
+    State(state): State<AppState>,
+    caller: Caller,
+) -> Result<Json<Value>, ApiError> {
+    let mut workers = state.store.list_workers().await?;
+    if let Scope::Owner(_) = caller.scope() {
+        for w in &mut workers {
+            let mut mine = vec![];
+            for held in w.current.as_array().into_iter().flatten() {
+                let job = held["job"].as_str().unwrap_or_default();
+                if state.store.get_job(job, caller.scope()).await?.is_some() {
+                    mine.push(held.clone());
+                }
+            }
+            w.current = Value::Array(mine);
+        }
+    }
     Ok(Json(json!({"workers": workers.iter().map(|w| json!({
         "id": w.info.id,
         "host": w.info.host,

@@ -29,7 +29,7 @@ use super::chunks::{self, ChunkSize};
 use super::run::{RunError, run};
 use super::spec::{Prepared, StoreInputs, prepare};
 use crate::control::Control;
-use crate::store::{ChunkFinished, ChunkRecord, Held, JobRecord, Store, Work, WorkerInfo};
+use crate::store::{ChunkFinished, ChunkRecord, Held, JobRecord, Scope, Store, Work, WorkerInfo};
 
 /// How often idle workers look for work without being notified (work queued by
 /// another process, chunks freed by a lost worker).
@@ -255,7 +255,7 @@ impl Runner {
     /// The job's spec from its stored parameters; fails the job when they no
     /// longer validate (e.g. a model was removed).
     async fn prepare(&self, job: &JobRecord) -> Option<Prepared> {
-        match prepare(&job.params, &StoreInputs(self.store.as_ref())).await {
+        match prepare(&job.params, &StoreInputs(self.store.as_ref(), Scope::All)).await {
             Ok(p) => Some(p),
             Err(e) => {
                 self.fail(&job.id, &format!("invalid parameters: {e}"))

@@ -16,7 +16,7 @@ use crate::feasibility::{
 use crate::model::fields::{Invalid, Reader, child};
 use crate::model::{LimbModel, Motion, content_id};
 use crate::sphere::Directions;
-use crate::store::{DocKind, Store, StoreError};
+use crate::store::{DocKind, Scope, Store, StoreError};
 use crate::velocity::VelocityParams;
 
 /// Where job specs find their input documents (the store, or files on the command line).
@@ -26,13 +26,14 @@ pub trait Inputs: Send + Sync {
     async fn document(&self, kind: DocKind, id: &str) -> Result<Option<Vec<u8>>, StoreError>;
 }
 
-/// The store as a source of inputs.
-pub struct StoreInputs<'a>(pub &'a dyn Store);
+/// The store as a source of inputs: the documents within a scope (a user's own,
+/// so nobody computes on another's unpublished model by guessing its id).
+pub struct StoreInputs<'a>(pub &'a dyn Store, pub Scope<'a>);
 
 #[async_trait::async_trait]
 impl Inputs for StoreInputs<'_> {
     async fn document(&self, kind: DocKind, id: &str) -> Result<Option<Vec<u8>>, StoreError> {
-        Ok(self.0.get_document(kind, id).await?.map(|d| d.body))
+        Ok(self.0.get_document(kind, id, self.1).await?.map(|d| d.body))
     }
 }
 
@@ -128,7 +129,48 @@ pub struct Prepared {
     pub spec: JobSpec,
 }
 
+/// How big a job is, for per-user limits: its directions (summed over models)
+/// and its Monte Carlo iterations, each with the request field that sets it.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct JobSize {
+    pub directions: (u64, &'static str),
+    pub iterations: (u64, &'static str),
+}
+
 impl JobSpec {
+    pub fn size(&self) -> JobSize {
+        let none = (0, "");
+        let (directions, iterations) = match self {
+            JobSpec::Vectormap { directions, .. } => {
+                ((directions.len() as u64, "/directions"), none)
+            }
+            JobSpec::VectormapStats {
+                directions,
+                problems,
+                ..
+            } => (
+                ((directions.len() * problems.len()) as u64, "/directions"),
+                none,
+            ),
+            JobSpec::ForceMonteCarlo { params, .. } => (
+                (params.directions.len() as u64, "/directions"),
+                (params.spec.iterations as u64, "/iterations"),
+            ),
+            JobSpec::FiberVelocity { params, .. } => (
+                none,
+                (
+                    params.monte_carlo.as_ref().map_or(0, |m| m.iterations),
+                    "/monte_carlo/iterations",
+                ),
+            ),
+            JobSpec::Polytope { .. } | JobSpec::Optimum { .. } => (none, none),
+        };
+        JobSize {
+            directions,
+            iterations,
+        }
+    }
+
     /// Units of progress (directions, summed over models).
     pub fn total_work(&self) -> u64 {
         match self {

@@ -20,6 +20,9 @@ use async_trait::async_trait;
 use serde::Serialize;
 use serde_json::Value;
 
+use crate::access::Role;
+pub use crate::access::Scope;
+
 /// Kind of stored input document.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub enum DocKind {
@@ -114,8 +117,33 @@ pub struct JobRecord {
 pub enum Submitted {
     /// A new job was queued.
     Queued(JobRecord),
-    /// An identical job exists (queued, running or succeeded) and is returned.
+    /// An identical job exists (queued, running or succeeded) and is returned;
+    /// the submitter now owns it too.
     Existing(JobRecord),
+    /// Refused: the whole queue holds `max_queued` jobs.
+    QueueFull,
+    /// Refused: the submitter already has this many queued or running jobs.
+    OwnerBusy(u64),
+}
+
+/// Limits `submit_job` enforces atomically with the insert.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct SubmitLimits {
+    /// Most queued jobs in all.
+    pub max_queued: u64,
+    /// Most queued plus running jobs of the submitter (None: no limit).
+    pub max_active_per_owner: Option<u64>,
+}
+
+/// A bearer token as stored (never its secret).
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub struct TokenRecord {
+    pub id: String,
+    /// The user the token acts for.
+    pub name: String,
+    pub role: Role,
+    pub created_at: String,
+    pub revoked_at: Option<String>,
 }
 
 #[derive(Debug, thiserror::Error)]
@@ -215,31 +243,50 @@ pub async fn open(url: &str, max_connections: u32) -> Result<Arc<dyn Store>, Sto
 /// The storage interface.
 #[async_trait]
 pub trait Store: Send + Sync + 'static {
-    /// Inserts a document unless one with its id exists; true when newly inserted.
-    async fn put_document(&self, doc: &Document) -> Result<bool, StoreError>;
-    async fn get_document(&self, kind: DocKind, id: &str) -> Result<Option<Document>, StoreError>;
-    async fn list_documents(&self, kind: DocKind) -> Result<Vec<Document>, StoreError>;
+    /// Inserts a document unless one with its id exists, and records that
+    /// `owner` posted it; true when it is new to `owner`.
+    async fn put_document(&self, doc: &Document, owner: &str) -> Result<bool, StoreError>;
+    /// A document, if it exists within `scope`.
+    async fn get_document(
+        &self,
+        kind: DocKind,
+        id: &str,
+        scope: Scope<'_>,
+    ) -> Result<Option<Document>, StoreError>;
+    /// The documents of `kind` within `scope`, oldest first (bodies left empty).
+    async fn list_documents(
+        &self,
+        kind: DocKind,
+        scope: Scope<'_>,
+    ) -> Result<Vec<Document>, StoreError>;
 
     /// Queues a job unless an identical one is queued, running or succeeded;
-    /// a failed or cancelled one is queued again. Refuses (None) when `max_queued`
-    /// jobs are already queued.
+    /// a failed or cancelled one is queued again. Either way `owner` owns it
+    /// afterwards (and a cancel of theirs is undone). New work is refused when
+    /// `limits` are reached; joining existing work never is.
     async fn submit_job(
         &self,
         id: &str,
         kind: &str,
         params: &Value,
-        max_queued: u64,
-    ) -> Result<Option<Submitted>, StoreError>;
-    async fn get_job(&self, id: &str) -> Result<Option<JobRecord>, StoreError>;
+        owner: &str,
+        limits: SubmitLimits,
+    ) -> Result<Submitted, StoreError>;
+    /// A job, if it exists within `scope`. An owner who cancelled their interest
+    /// in a job that others still want sees it `cancelled`.
+    async fn get_job(&self, id: &str, scope: Scope<'_>) -> Result<Option<JobRecord>, StoreError>;
+    /// Jobs within `scope` (by the status their owner sees), newest first.
     async fn list_jobs(
         &self,
         status: Option<JobStatus>,
         limit: u32,
+        scope: Scope<'_>,
     ) -> Result<Vec<JobRecord>, StoreError>;
-    /// Claims work for `worker` under a lease of `lease`: first a chunk of a
-    /// running split job (queued, or with an expired lease), then a job whose
-    /// holder's lease expired (taken over, `attempts` + 1), then the oldest queued
-    /// job. Never hands the same unexpired piece to two workers.
+    /// Claims work for `worker` under a lease of `lease`: first a job whose
+    /// holder's lease expired (taken over, `attempts` + 1); then, for the user
+    /// with waiting work and the fewest pieces running (fair share across users),
+    /// a chunk of their running split job (queued, or with an expired lease), else
+    /// their oldest queued job. Never hands the same unexpired piece to two workers.
     async fn claim(&self, worker: &str, lease: Duration) -> Result<Option<Work>, StoreError>;
     /// Splits a job `worker` holds into `chunks` (in direction order); its
     /// progress total becomes the chunks' units. False when the lease was lost.
@@ -283,8 +330,11 @@ pub trait Store: Send + Sync + 'static {
     ) -> Result<bool, StoreError>;
     /// Marks a running job failed with a readable error.
     async fn fail_job(&self, id: &str, error: &str) -> Result<(), StoreError>;
-    /// Cancels a queued or running job; returns the job as it is afterwards.
-    async fn cancel_job(&self, id: &str) -> Result<Option<JobRecord>, StoreError>;
+    /// Cancels a queued or running job within `scope`; returns the job as the
+    /// caller sees it afterwards. For one owner this withdraws only their
+    /// interest: the job is cancelled when no owner wants it any more.
+    async fn cancel_job(&self, id: &str, scope: Scope<'_>)
+    -> Result<Option<JobRecord>, StoreError>;
     /// Gives back what `worker` holds (graceful drain): a chunk or a whole job is
     /// queued again, a merge is left for any worker to take over.
     async fn release(
@@ -304,6 +354,17 @@ pub trait Store: Send + Sync + 'static {
     async fn get_result(&self, job_id: &str) -> Result<Option<(String, Vec<u8>)>, StoreError>;
     /// Counts jobs per status.
     async fn count_jobs(&self, status: JobStatus) -> Result<u64, StoreError>;
+
+    /// Stores a new token under the hash of its secret.
+    async fn create_token(&self, token: &TokenRecord, hash: &str) -> Result<(), StoreError>;
+    /// Every token, revoked ones too, oldest first.
+    async fn list_tokens(&self) -> Result<Vec<TokenRecord>, StoreError>;
+    /// Revokes a token; returns it afterwards (None: no such id).
+    async fn revoke_token(&self, id: &str) -> Result<Option<TokenRecord>, StoreError>;
+    /// The unrevoked token whose secret hashes to `hash`.
+    async fn find_token(&self, hash: &str) -> Result<Option<TokenRecord>, StoreError>;
+    /// True once any token was ever created: from then on every request needs one.
+    async fn has_tokens(&self) -> Result<bool, StoreError>;
 }
 
 /// Current Unix time in milliseconds.

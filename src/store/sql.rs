@@ -37,20 +37,54 @@ pub(super) struct Dialect {
 pub(super) const JOB_COLUMNS: &str =
     "id, kind, params, status, done, total, error, attempts, created_at, started_at, finished_at";
 
+/// Visibility of a document row (`documents`) to the owner bound at `{owner}`
+/// (NULL: everyone's).
+const DOC_VISIBLE: &str = "({owner} IS NULL OR EXISTS (SELECT 1 FROM document_owners o \
+    WHERE o.doc_id = documents.id AND o.owner = {owner}))";
+/// A document's creation time as its owner sees it: when they posted it.
+const DOC_CREATED: &str = "COALESCE((SELECT o.posted_at FROM document_owners o \
+    WHERE o.doc_id = documents.id AND o.owner = {owner}), documents.created_at)";
+/// Visibility of a job row (`jobs`) to the owner bound at `{owner}`.
+const JOB_VISIBLE: &str = "({owner} IS NULL OR EXISTS (SELECT 1 FROM job_owners o \
+    WHERE o.job_id = jobs.id AND o.owner = {owner}))";
+/// When the owner bound at `{owner}` cancelled their interest in a job.
+const OWNER_CANCELLED: &str = "(SELECT o.cancelled_at FROM job_owners o \
+    WHERE o.job_id = jobs.id AND o.owner = {owner}) AS owner_cancelled";
+
 impl Dialect {
     /// A statement from a literal template with `{now}`, `{skip_locked}`,
     /// `{for_update}`, `{empty_blob}`, `{next_seq}` and `{jobs}` (the job
     /// columns) filled in. Templates are literals, so the result is SQL-safe.
     pub fn sql(&self, template: &'static str) -> sqlx::AssertSqlSafe<String> {
+        sqlx::AssertSqlSafe(self.expand(template))
+    }
+
+    /// `sql` with the ownership clauses `{doc_visible}`, `{doc_created}`,
+    /// `{job_visible}` and `{owner_cancelled}` too, their owner being the bind
+    /// parameter `owner` (e.g. `"$3"`).
+    pub fn owned_sql(
+        &self,
+        template: &'static str,
+        owner: &'static str,
+    ) -> sqlx::AssertSqlSafe<String> {
         sqlx::AssertSqlSafe(
-            template
-                .replace("{now}", self.now)
-                .replace("{skip_locked}", self.skip_locked)
-                .replace("{for_update}", self.for_update)
-                .replace("{empty_blob}", self.empty_blob)
-                .replace("{next_seq}", self.next_seq)
-                .replace("{jobs}", JOB_COLUMNS),
+            self.expand(template)
+                .replace("{doc_visible}", DOC_VISIBLE)
+                .replace("{doc_created}", DOC_CREATED)
+                .replace("{job_visible}", JOB_VISIBLE)
+                .replace("{owner_cancelled}", OWNER_CANCELLED)
+                .replace("{owner}", owner),
         )
+    }
+
+    fn expand(&self, template: &str) -> String {
+        template
+            .replace("{now}", self.now)
+            .replace("{skip_locked}", self.skip_locked)
+            .replace("{for_update}", self.for_update)
+            .replace("{empty_blob}", self.empty_blob)
+            .replace("{next_seq}", self.next_seq)
+            .replace("{jobs}", JOB_COLUMNS)
     }
 }
 
@@ -84,7 +118,8 @@ macro_rules! sql_store {
         use $crate::store::sql::{json, lease_ms};
         use $crate::store::{
             ChunkFinished, ChunkPlan, ChunkRecord, DocKind, Document, Held, JobRecord, JobStatus,
-            Store, StoreError, Submitted, Work, WorkerInfo, WorkerRecord, now_rfc3339,
+            Scope, Store, StoreError, SubmitLimits, Submitted, TokenRecord, Work, WorkerInfo,
+            WorkerRecord, now_rfc3339,
         };
 
         impl $store {
@@ -104,6 +139,48 @@ macro_rules! sql_store {
                     created_at: row.try_get("created_at")?,
                     started_at: row.try_get("started_at")?,
                     finished_at: row.try_get("finished_at")?,
+                })
+            }
+
+            /// A job as one owner sees it (`owner_cancelled` column): cancelled
+            /// once they withdrew, whatever it does for its other owners.
+            fn owned_job_from_row(row: &$row) -> Result<JobRecord, StoreError> {
+                let mut job = Self::job_from_row(row)?;
+                if let Some(at) = row.try_get::<Option<String>, _>("owner_cancelled")? {
+                    job.status = JobStatus::Cancelled;
+                    job.finished_at = Some(at);
+                    job.error = None;
+                }
+                Ok(job)
+            }
+
+            /// Records that `owner` wants job `id` (again, if they had cancelled).
+            async fn own_job<'c, E: sqlx::Executor<'c, Database = $db>>(
+                ex: E,
+                id: &str,
+                owner: &str,
+            ) -> Result<(), StoreError> {
+                sqlx::query(
+                    "INSERT INTO job_owners (owner, job_id, submitted_at) VALUES ($1, $2, $3) \
+                     ON CONFLICT (owner, job_id) DO UPDATE SET cancelled_at = NULL",
+                )
+                .bind(owner)
+                .bind(id)
+                .bind(now_rfc3339())
+                .execute(ex)
+                .await?;
+                Ok(())
+            }
+
+            fn token_from_row(row: &$row) -> Result<TokenRecord, StoreError> {
+                let role: String = row.try_get("role")?;
+                Ok(TokenRecord {
+                    id: row.try_get("id")?,
+                    name: row.try_get("name")?,
+                    role: $crate::access::Role::parse(&role)
+                        .ok_or_else(|| StoreError::Corrupt(format!("role {role}")))?,
+                    created_at: row.try_get("created_at")?,
+                    revoked_at: row.try_get("revoked_at")?,
                 })
             }
 
@@ -147,8 +224,9 @@ macro_rules! sql_store {
 
         #[async_trait::async_trait]
         impl Store for $store {
-            async fn put_document(&self, doc: &Document) -> Result<bool, StoreError> {
-                let r = sqlx::query(
+            async fn put_document(&self, doc: &Document, owner: &str) -> Result<bool, StoreError> {
+                let mut tx = self.pool.begin_with($d.begin).await?;
+                sqlx::query(
                     "INSERT INTO documents (id, kind, name, summary, body, created_at) \
                      VALUES ($1, $2, $3, $4, $5, $6) ON CONFLICT (id) DO NOTHING",
                 )
@@ -158,8 +236,18 @@ macro_rules! sql_store {
                 .bind(doc.summary.to_string())
                 .bind(&doc.body)
                 .bind(&doc.created_at)
-                .execute(&self.pool)
+                .execute(&mut *tx)
                 .await?;
+                let r = sqlx::query(
+                    "INSERT INTO document_owners (owner, doc_id, posted_at) VALUES ($1, $2, $3) \
+                     ON CONFLICT (owner, doc_id) DO NOTHING",
+                )
+                .bind(owner)
+                .bind(&doc.id)
+                .bind(&doc.created_at)
+                .execute(&mut *tx)
+                .await?;
+                tx.commit().await?;
                 Ok(r.rows_affected() == 1)
             }
 
@@ -167,23 +255,34 @@ macro_rules! sql_store {
                 &self,
                 kind: DocKind,
                 id: &str,
+                scope: Scope<'_>,
             ) -> Result<Option<Document>, StoreError> {
-                let row = sqlx::query(
-                    "SELECT id, name, summary, body, created_at FROM documents WHERE kind = $1 AND id = $2",
-                )
+                let row = sqlx::query($d.owned_sql(
+                    "SELECT id, name, summary, body, {doc_created} AS created_at FROM documents \
+                     WHERE kind = $1 AND id = $2 AND {doc_visible}",
+                    "$3",
+                ))
                 .bind(kind.as_str())
                 .bind(id)
+                .bind(scope.owner())
                 .fetch_optional(&self.pool)
                 .await?;
                 row.map(|r| Self::doc_from_row(kind, &r)).transpose()
             }
 
-            async fn list_documents(&self, kind: DocKind) -> Result<Vec<Document>, StoreError> {
-                let rows = sqlx::query($d.sql(
-                    "SELECT id, name, summary, {empty_blob} AS body, created_at FROM documents \
-                     WHERE kind = $1 ORDER BY created_at, id",
+            async fn list_documents(
+                &self,
+                kind: DocKind,
+                scope: Scope<'_>,
+            ) -> Result<Vec<Document>, StoreError> {
+                let rows = sqlx::query($d.owned_sql(
+                    "SELECT * FROM (SELECT id, name, summary, {empty_blob} AS body, \
+                     {doc_created} AS created_at FROM documents WHERE kind = $1 AND {doc_visible}) d \
+                     ORDER BY created_at, id",
+                    "$2",
                 ))
                 .bind(kind.as_str())
+                .bind(scope.owner())
                 .fetch_all(&self.pool)
                 .await?;
                 rows.iter().map(|r| Self::doc_from_row(kind, r)).collect()
@@ -194,8 +293,9 @@ macro_rules! sql_store {
                 id: &str,
                 kind: &str,
                 params: &serde_json::Value,
-                max_queued: u64,
-            ) -> Result<Option<Submitted>, StoreError> {
+                owner: &str,
+                limits: SubmitLimits,
+            ) -> Result<Submitted, StoreError> {
                 // The check-then-insert must not interleave with another submit
                 // (BEGIN IMMEDIATE on SQLite; the row lock and the unique id on
                 // PostgreSQL).
@@ -209,15 +309,28 @@ macro_rules! sql_store {
                 if let Some(job) = &existing
                     && !matches!(job.status, JobStatus::Failed | JobStatus::Cancelled)
                 {
+                    Self::own_job(&mut *tx, id, owner).await?;
                     tx.commit().await?;
-                    return Ok(Some(Submitted::Existing(job.clone())));
+                    return Ok(Submitted::Existing(job.clone()));
                 }
                 let queued: i64 =
                     sqlx::query_scalar("SELECT COUNT(*) FROM jobs WHERE status = 'queued'")
                         .fetch_one(&mut *tx)
                         .await?;
-                if queued as u64 >= max_queued {
-                    return Ok(None);
+                if queued as u64 >= limits.max_queued {
+                    return Ok(Submitted::QueueFull);
+                }
+                if let Some(max) = limits.max_active_per_owner {
+                    let active: i64 = sqlx::query_scalar(
+                        "SELECT COUNT(*) FROM job_owners o JOIN jobs j ON j.id = o.job_id \
+                         WHERE o.owner = $1 AND o.cancelled_at IS NULL AND j.status IN ('queued', 'running')",
+                    )
+                    .bind(owner)
+                    .fetch_one(&mut *tx)
+                    .await?;
+                    if active as u64 >= max {
+                        return Ok(Submitted::OwnerBusy(active as u64));
+                    }
                 }
                 let now = now_rfc3339();
                 if existing.is_some() {
@@ -229,60 +342,80 @@ macro_rules! sql_store {
                     sqlx::query($d.sql(
                         "UPDATE jobs SET status = 'queued', done = 0, total = 0, error = NULL, \
                          started_at = NULL, finished_at = NULL, created_at = $1, seq = {next_seq}, \
-                         worker_id = NULL, lease_until = NULL, n_chunks = 0 WHERE id = $2",
+                         worker_id = NULL, lease_until = NULL, n_chunks = 0, owner = $3 WHERE id = $2",
                     ))
                     .bind(&now)
                     .bind(id)
+                    .bind(owner)
                     .execute(&mut *tx)
                     .await?;
                 } else {
                     let r = sqlx::query(
-                        "INSERT INTO jobs (id, kind, params, status, created_at) \
-                         VALUES ($1, $2, $3, 'queued', $4) ON CONFLICT (id) DO NOTHING",
+                        "INSERT INTO jobs (id, kind, params, status, created_at, owner) \
+                         VALUES ($1, $2, $3, 'queued', $4, $5) ON CONFLICT (id) DO NOTHING",
                     )
                     .bind(id)
                     .bind(kind)
                     .bind(params.to_string())
                     .bind(&now)
+                    .bind(owner)
                     .execute(&mut *tx)
                     .await?;
                     if r.rows_affected() == 0 {
                         // Another API process inserted it a moment ago: join it.
+                        Self::own_job(&mut *tx, id, owner).await?;
                         tx.commit().await?;
-                        return Ok(self.get_job(id).await?.map(Submitted::Existing));
+                        return Ok(match self.get_job(id, Scope::All).await? {
+                            Some(job) => Submitted::Existing(job),
+                            None => Submitted::QueueFull,
+                        });
                     }
                 }
+                Self::own_job(&mut *tx, id, owner).await?;
                 let job = sqlx::query($d.sql("SELECT {jobs} FROM jobs WHERE id = $1"))
                     .bind(id)
                     .fetch_one(&mut *tx)
                     .await?;
                 let job = Self::job_from_row(&job)?;
                 tx.commit().await?;
-                Ok(Some(Submitted::Queued(job)))
+                Ok(Submitted::Queued(job))
             }
 
-            async fn get_job(&self, id: &str) -> Result<Option<JobRecord>, StoreError> {
-                sqlx::query($d.sql("SELECT {jobs} FROM jobs WHERE id = $1"))
-                    .bind(id)
-                    .fetch_optional(&self.pool)
-                    .await?
-                    .map(|r| Self::job_from_row(&r))
-                    .transpose()
+            async fn get_job(
+                &self,
+                id: &str,
+                scope: Scope<'_>,
+            ) -> Result<Option<JobRecord>, StoreError> {
+                sqlx::query($d.owned_sql(
+                    "SELECT {jobs}, {owner_cancelled} FROM jobs WHERE id = $1 AND {job_visible}",
+                    "$2",
+                ))
+                .bind(id)
+                .bind(scope.owner())
+                .fetch_optional(&self.pool)
+                .await?
+                .map(|r| Self::owned_job_from_row(&r))
+                .transpose()
             }
 
             async fn list_jobs(
                 &self,
                 status: Option<JobStatus>,
                 limit: u32,
+                scope: Scope<'_>,
             ) -> Result<Vec<JobRecord>, StoreError> {
-                let rows = sqlx::query($d.sql(
-                    "SELECT {jobs} FROM jobs WHERE ($1 IS NULL OR status = $1) ORDER BY seq DESC LIMIT $2",
+                let rows = sqlx::query($d.owned_sql(
+                    "SELECT * FROM (SELECT {jobs}, seq, {owner_cancelled} FROM jobs WHERE {job_visible}) t \
+                     WHERE ($2 IS NULL OR (CASE WHEN owner_cancelled IS NULL THEN status ELSE 'cancelled' END) = $2) \
+                     ORDER BY seq DESC LIMIT $3",
+                    "$1",
                 ))
+                .bind(scope.owner())
                 .bind(status.map(JobStatus::as_str))
                 .bind(limit as i64)
                 .fetch_all(&self.pool)
                 .await?;
-                rows.iter().map(Self::job_from_row).collect()
+                rows.iter().map(Self::owned_job_from_row).collect()
             }
 
             async fn claim(
@@ -292,39 +425,7 @@ macro_rules! sql_store {
             ) -> Result<Option<Work>, StoreError> {
                 let lease = lease_ms(lease);
                 let mut tx = self.pool.begin_with($d.begin).await?;
-                // 1. A chunk of a running split job: started jobs finish first.
-                let chunk = sqlx::query($d.sql(
-                    "UPDATE job_chunks SET status = 'running', worker_id = $1, lease_until = {now} + $2, \
-                     attempts = attempts + 1, done = 0 \
-                     WHERE (job_id, idx) = (SELECT c.job_id, c.idx FROM job_chunks c \
-                       WHERE (c.status = 'queued' OR (c.status = 'running' AND c.lease_until < {now})) \
-                       AND EXISTS (SELECT 1 FROM jobs j WHERE j.id = c.job_id AND j.status = 'running') \
-                       ORDER BY (SELECT j.seq FROM jobs j WHERE j.id = c.job_id), c.idx LIMIT 1{skip_locked}) \
-                     RETURNING job_id, idx, start_dir, end_dir, attempts",
-                ))
-                .bind(worker)
-                .bind(lease)
-                .fetch_optional(&mut *tx)
-                .await?;
-                if let Some(row) = chunk {
-                    let chunk = Self::chunk_from_row(&row)?;
-                    // A split job's attempts: those of its most retried chunk.
-                    sqlx::query(
-                        "UPDATE jobs SET attempts = CASE WHEN attempts < $1 THEN $1 ELSE attempts END WHERE id = $2",
-                    )
-                    .bind(row.try_get::<i64, _>("attempts")?)
-                    .bind(&chunk.job_id)
-                    .execute(&mut *tx)
-                    .await?;
-                    let job = sqlx::query($d.sql("SELECT {jobs} FROM jobs WHERE id = $1"))
-                        .bind(&chunk.job_id)
-                        .fetch_one(&mut *tx)
-                        .await?;
-                    let job = Self::job_from_row(&job)?;
-                    tx.commit().await?;
-                    return Ok(Some(Work::Chunk(job, chunk)));
-                }
-                // 2. A job whose holder's lease expired: run it again, or merge its chunks.
+                // 1. A job whose holder's lease expired: run it again, or merge its chunks.
                 let taken = sqlx::query($d.sql(
                     "UPDATE jobs SET worker_id = $1, lease_until = {now} + $2, \
                      attempts = attempts + CASE WHEN n_chunks = 0 THEN 1 ELSE 0 END \
@@ -342,21 +443,93 @@ macro_rules! sql_store {
                     tx.commit().await?;
                     return Ok(Some(if split { Work::Merge(job) } else { Work::Job(job) }));
                 }
-                // 3. The oldest queued job.
-                let queued = sqlx::query($d.sql(
-                    "UPDATE jobs SET status = 'running', started_at = $3, attempts = attempts + 1, \
-                     worker_id = $1, lease_until = {now} + $2 \
-                     WHERE seq = (SELECT seq FROM jobs WHERE status = 'queued' ORDER BY seq LIMIT 1{skip_locked}) \
-                     RETURNING {jobs}",
+                // 2. Fair share: of the users with work waiting (queued jobs, or
+                // chunks of their running split jobs), the one with the fewest
+                // pieces running now; among equals, the one whose last job
+                // started longest ago (never: first), then the oldest waiting
+                // work. Users take turns, so a flood of one user's jobs delays
+                // another user's job by at most one piece per worker.
+                let owner: Option<String> = sqlx::query_scalar($d.sql(
+                    "SELECT w.owner FROM (\
+                       SELECT owner, seq FROM jobs WHERE status = 'queued' \
+                       UNION ALL \
+                       SELECT j.owner, j.seq FROM job_chunks c JOIN jobs j ON j.id = c.job_id \
+                       WHERE j.status = 'running' \
+                       AND (c.status = 'queued' OR (c.status = 'running' AND c.lease_until < {now}))\
+                     ) w GROUP BY w.owner \
+                     ORDER BY (SELECT COUNT(*) FROM jobs r WHERE r.owner = w.owner \
+                         AND r.status = 'running' AND r.n_chunks = 0) \
+                       + (SELECT COUNT(*) FROM job_chunks rc JOIN jobs rj ON rj.id = rc.job_id \
+                         WHERE rj.owner = w.owner AND rc.status = 'running' AND rc.lease_until >= {now}), \
+                       (SELECT COALESCE(MAX(s.started_at), '') FROM jobs s WHERE s.owner = w.owner), \
+                       MIN(w.seq) \
+                     LIMIT 1",
                 ))
-                .bind(worker)
-                .bind(lease)
-                .bind(now_rfc3339())
                 .fetch_optional(&mut *tx)
                 .await?;
-                let work = queued.map(|r| Self::job_from_row(&r)).transpose()?.map(Work::Job);
+                let Some(owner) = owner else {
+                    tx.commit().await?;
+                    return Ok(None);
+                };
+                // 3. That user's work: a chunk of a running split job (started
+                // jobs finish first), else their oldest queued job. Another
+                // claimer may have taken those rows a moment ago (PostgreSQL skips
+                // locked rows): then anyone's.
+                for owner in [Some(owner.as_str()), None] {
+                    let chunk = sqlx::query($d.sql(
+                        "UPDATE job_chunks SET status = 'running', worker_id = $1, lease_until = {now} + $2, \
+                         attempts = attempts + 1, done = 0 \
+                         WHERE (job_id, idx) = (SELECT c.job_id, c.idx FROM job_chunks c \
+                           WHERE (c.status = 'queued' OR (c.status = 'running' AND c.lease_until < {now})) \
+                           AND EXISTS (SELECT 1 FROM jobs j WHERE j.id = c.job_id AND j.status = 'running' \
+                             AND ($3 IS NULL OR j.owner = $3)) \
+                           ORDER BY (SELECT j.seq FROM jobs j WHERE j.id = c.job_id), c.idx LIMIT 1{skip_locked}) \
+                         RETURNING job_id, idx, start_dir, end_dir, attempts",
+                    ))
+                    .bind(worker)
+                    .bind(lease)
+                    .bind(owner)
+                    .fetch_optional(&mut *tx)
+                    .await?;
+                    if let Some(row) = chunk {
+                        let chunk = Self::chunk_from_row(&row)?;
+                        // A split job's attempts: those of its most retried chunk.
+                        sqlx::query(
+                            "UPDATE jobs SET attempts = CASE WHEN attempts < $1 THEN $1 ELSE attempts END WHERE id = $2",
+                        )
+                        .bind(row.try_get::<i64, _>("attempts")?)
+                        .bind(&chunk.job_id)
+                        .execute(&mut *tx)
+                        .await?;
+                        let job = sqlx::query($d.sql("SELECT {jobs} FROM jobs WHERE id = $1"))
+                            .bind(&chunk.job_id)
+                            .fetch_one(&mut *tx)
+                            .await?;
+                        let job = Self::job_from_row(&job)?;
+                        tx.commit().await?;
+                        return Ok(Some(Work::Chunk(job, chunk)));
+                    }
+                    let queued = sqlx::query($d.sql(
+                        "UPDATE jobs SET status = 'running', started_at = $3, attempts = attempts + 1, \
+                         worker_id = $1, lease_until = {now} + $2 \
+                         WHERE seq = (SELECT seq FROM jobs WHERE status = 'queued' AND ($4 IS NULL OR owner = $4) \
+                           ORDER BY seq LIMIT 1{skip_locked}) \
+                         RETURNING {jobs}",
+                    ))
+                    .bind(worker)
+                    .bind(lease)
+                    .bind(now_rfc3339())
+                    .bind(owner)
+                    .fetch_optional(&mut *tx)
+                    .await?;
+                    if let Some(row) = queued {
+                        let job = Self::job_from_row(&row)?;
+                        tx.commit().await?;
+                        return Ok(Some(Work::Job(job)));
+                    }
+                }
                 tx.commit().await?;
-                Ok(work)
+                Ok(None)
             }
 
             async fn plan_chunks(
@@ -599,16 +772,47 @@ macro_rules! sql_store {
                 Ok(())
             }
 
-            async fn cancel_job(&self, id: &str) -> Result<Option<JobRecord>, StoreError> {
-                sqlx::query(
-                    "UPDATE jobs SET status = 'cancelled', finished_at = $1, worker_id = NULL, lease_until = NULL \
-                     WHERE id = $2 AND status IN ('queued', 'running')",
-                )
-                .bind(now_rfc3339())
-                .bind(id)
-                .execute(&self.pool)
-                .await?;
-                self.get_job(id).await
+            async fn cancel_job(
+                &self,
+                id: &str,
+                scope: Scope<'_>,
+            ) -> Result<Option<JobRecord>, StoreError> {
+                let mut tx = self.pool.begin_with($d.begin).await?;
+                let now = now_rfc3339();
+                let wanted: i64 = match scope.owner() {
+                    // An administrator cancels the job for everyone.
+                    None => 0,
+                    Some(owner) => {
+                        sqlx::query(
+                            "UPDATE job_owners SET cancelled_at = $1 WHERE job_id = $2 AND owner = $3 \
+                             AND cancelled_at IS NULL \
+                             AND EXISTS (SELECT 1 FROM jobs WHERE id = $2 AND status IN ('queued', 'running'))",
+                        )
+                        .bind(&now)
+                        .bind(id)
+                        .bind(owner)
+                        .execute(&mut *tx)
+                        .await?;
+                        sqlx::query_scalar(
+                            "SELECT COUNT(*) FROM job_owners WHERE job_id = $1 AND cancelled_at IS NULL",
+                        )
+                        .bind(id)
+                        .fetch_one(&mut *tx)
+                        .await?
+                    }
+                };
+                if wanted == 0 {
+                    sqlx::query(
+                        "UPDATE jobs SET status = 'cancelled', finished_at = $1, worker_id = NULL, lease_until = NULL \
+                         WHERE id = $2 AND status IN ('queued', 'running')",
+                    )
+                    .bind(&now)
+                    .bind(id)
+                    .execute(&mut *tx)
+                    .await?;
+                }
+                tx.commit().await?;
+                self.get_job(id, scope).await
             }
 
             async fn release(
@@ -730,6 +934,62 @@ macro_rules! sql_store {
                     .fetch_one(&self.pool)
                     .await?;
                 Ok(n as u64)
+            }
+
+            async fn create_token(&self, token: &TokenRecord, hash: &str) -> Result<(), StoreError> {
+                sqlx::query(
+                    "INSERT INTO tokens (id, name, role, hash, created_at) VALUES ($1, $2, $3, $4, $5)",
+                )
+                .bind(&token.id)
+                .bind(&token.name)
+                .bind(token.role.as_str())
+                .bind(hash)
+                .bind(&token.created_at)
+                .execute(&self.pool)
+                .await?;
+                Ok(())
+            }
+
+            async fn list_tokens(&self) -> Result<Vec<TokenRecord>, StoreError> {
+                let rows = sqlx::query(
+                    "SELECT id, name, role, created_at, revoked_at FROM tokens ORDER BY created_at, id",
+                )
+                .fetch_all(&self.pool)
+                .await?;
+                rows.iter().map(Self::token_from_row).collect()
+            }
+
+            async fn revoke_token(&self, id: &str) -> Result<Option<TokenRecord>, StoreError> {
+                sqlx::query("UPDATE tokens SET revoked_at = $1 WHERE id = $2 AND revoked_at IS NULL")
+                    .bind(now_rfc3339())
+                    .bind(id)
+                    .execute(&self.pool)
+                    .await?;
+                sqlx::query("SELECT id, name, role, created_at, revoked_at FROM tokens WHERE id = $1")
+                    .bind(id)
+                    .fetch_optional(&self.pool)
+                    .await?
+                    .map(|r| Self::token_from_row(&r))
+                    .transpose()
+            }
+
+            async fn find_token(&self, hash: &str) -> Result<Option<TokenRecord>, StoreError> {
+                sqlx::query(
+                    "SELECT id, name, role, created_at, revoked_at FROM tokens \
+                     WHERE hash = $1 AND revoked_at IS NULL",
+                )
+                .bind(hash)
+                .fetch_optional(&self.pool)
+                .await?
+                .map(|r| Self::token_from_row(&r))
+                .transpose()
+            }
+
+            async fn has_tokens(&self) -> Result<bool, StoreError> {
+                let n: i64 = sqlx::query_scalar("SELECT COUNT(*) FROM (SELECT 1 FROM tokens LIMIT 1) t")
+                    .fetch_one(&self.pool)
+                    .await?;
+                Ok(n > 0)
             }
         }
     };
