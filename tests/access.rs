@@ -397,3 +397,29 @@ async fn wait_started(c: &reqwest::Client, s: &Server, id: &str) {
     }
     panic!("job {id} did not start");
 }
+
+#[tokio::test]
+async fn logs_hold_no_tokens_and_no_model_contents_even_at_trace_level() {
+    let s = Server::start_traced(&[]);
+    let secret = create_token(&s, "ann", "submit");
+    let ann = client_with_token(&secret);
+    let model = post_model(&ann, &s, demo_model()).await;
+    let job = post_job(&ann, &s, &vectormap(&model, 20)).await;
+    wait_job(&ann, &s, job["id"].as_str().unwrap(), 30).await;
+    get_json(&ann, s.url(&format!("/v1/models/{model}"))).await;
+    // A rejected token is not logged either.
+    let wrong = "mf_wrong-secret-that-must-not-be-logged";
+    client_with_token(wrong)
+        .get(s.url("/v1/jobs"))
+        .send()
+        .await
+        .unwrap();
+    let log = s.log.lock().unwrap().clone();
+    assert!(
+        log.contains("uri=/v1/models"),
+        "the request log is on: {log}"
+    );
+    for needle in [&secret[3..], &wrong[3..], "knee_flexor", "plantarflexor"] {
+        assert!(!log.contains(needle), "{needle:?} is in the log");
+    }
+}

@@ -127,19 +127,30 @@ impl Drop for PgDb {
     }
 }
 
-/// Spawns `musclefeas <args>` and waits for the stderr line containing
-/// `ready`; returns the process and the `addr=` of that line, if any.
-fn spawn_ready(args: &[String], ready: &'static str, tag: String) -> (std::process::Child, String) {
+/// Everything a process wrote to stderr (its log), as it arrives.
+pub type Log = std::sync::Arc<std::sync::Mutex<String>>;
+
+/// Spawns `musclefeas <args>` with `RUST_LOG=rust_log` and waits for the stderr
+/// line containing `ready`; returns the process, the `addr=` of that line, if
+/// any, and its log.
+fn spawn_ready(
+    args: &[String],
+    rust_log: &str,
+    ready: &'static str,
+    tag: String,
+) -> (std::process::Child, String, Log) {
     use std::io::BufRead;
     let mut child = std::process::Command::new(env!("CARGO_BIN_EXE_musclefeas"))
         .args(args)
-        .env("RUST_LOG", "info")
+        .env("RUST_LOG", rust_log)
         .stderr(std::process::Stdio::piped())
         .stdout(std::process::Stdio::null())
         .spawn()
         .expect("spawn musclefeas");
     let stderr = child.stderr.take().expect("stderr");
     let (tx, rx) = std::sync::mpsc::channel();
+    let log = Log::default();
+    let sink = log.clone();
     std::thread::spawn(move || {
         let mut tx = Some(tx);
         for line in std::io::BufReader::new(stderr)
@@ -148,6 +159,10 @@ fn spawn_ready(args: &[String], ready: &'static str, tag: String) -> (std::proce
         {
             if std::env::var_os("MUSCLEFEAS_TEST_LOG").is_some() {
                 eprintln!("[{tag}] {line}");
+            }
+            if let Ok(mut l) = sink.lock() {
+                l.push_str(&line);
+                l.push('\n');
             }
             if line.contains(ready)
                 && let Some(tx) = tx.take()
@@ -163,7 +178,7 @@ fn spawn_ready(args: &[String], ready: &'static str, tag: String) -> (std::proce
     let addr = rx
         .recv_timeout(std::time::Duration::from_secs(30))
         .unwrap_or_else(|_| panic!("musclefeas {} did not report ready within 30 s", args[0]));
-    (child, addr)
+    (child, addr, log)
 }
 
 /// A child process that is killed -9 when dropped.
@@ -217,6 +232,8 @@ pub struct Server {
     pub database: String,
     pub dir: std::sync::Arc<tempfile::TempDir>,
     pub pg: Option<std::sync::Arc<PgDb>>,
+    /// The server's log (RUST_LOG=info, or trace for `start_traced`).
+    pub log: Log,
     extra: Vec<String>,
 }
 
@@ -240,6 +257,13 @@ impl Server {
         Self::start_on(dir, db, None, extra)
     }
 
+    /// Starts a server on a fresh SQLite database logging everything (RUST_LOG=trace).
+    pub fn start_traced(extra: &[&str]) -> Server {
+        let dir = std::sync::Arc::new(tempfile::tempdir().expect("tempdir"));
+        let db = dir.path().join("test.db").to_string_lossy().into_owned();
+        Self::launch(dir, db, None, extra, "trace")
+    }
+
     /// Starts a server on a PostgreSQL database (another may share it).
     pub fn start_pg(db: &std::sync::Arc<PgDb>, extra: &[&str]) -> Server {
         let dir = std::sync::Arc::new(tempfile::tempdir().expect("tempdir"));
@@ -252,18 +276,29 @@ impl Server {
         pg: Option<std::sync::Arc<PgDb>>,
         extra: &[&str],
     ) -> Server {
+        Self::launch(dir, database, pg, extra, "info")
+    }
+
+    fn launch(
+        dir: std::sync::Arc<tempfile::TempDir>,
+        database: String,
+        pg: Option<std::sync::Arc<PgDb>>,
+        extra: &[&str],
+        rust_log: &str,
+    ) -> Server {
         let mut args: Vec<String> = ["serve", "--listen", "127.0.0.1:0", "--database", &database]
             .iter()
             .map(|s| s.to_string())
             .collect();
         args.extend(extra.iter().map(|s| s.to_string()));
-        let (child, addr) = spawn_ready(&args, "musclefeas ready", "server".into());
+        let (child, addr, log) = spawn_ready(&args, rust_log, "musclefeas ready", "server".into());
         Server {
             process: Proc(Some(child)),
             base: format!("http://{addr}"),
             database,
             dir,
             pg,
+            log,
             extra: extra.iter().map(|s| s.to_string()).collect(),
         }
     }
@@ -306,7 +341,7 @@ impl Worker {
     pub fn start(db: &std::sync::Arc<PgDb>, extra: &[&str]) -> Worker {
         let mut args: Vec<String> = vec!["worker".into(), "--database".into(), db.url.clone()];
         args.extend(extra.iter().map(|s| s.to_string()));
-        let (child, _) = spawn_ready(&args, "musclefeas worker ready", "worker".into());
+        let (child, _, _) = spawn_ready(&args, "info", "musclefeas worker ready", "worker".into());
         Worker {
             pid: child.id(),
             process: Proc(Some(child)),
