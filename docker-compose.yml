@@ -1,7 +1,10 @@
 # PostgreSQL + one API process + N workers (scale with --scale worker=N).
 # Written for Docker Compose v2; not run where it was written (no Docker engine).
+#   docker compose up -d db
+#   TOKEN=$(docker compose run --rm api token create --name it --role admin)
 #   docker compose up -d --scale worker=3
-#   curl -s localhost:8080/v1/workers
+#   curl -s -H "Authorization: Bearer $TOKEN" localhost:8080/v1/workers
+# (The API listens on 0.0.0.0, so it refuses to start until a token exists.)
 services:
   db:
     image: postgres:16
@@ -26,6 +29,7 @@ services:
       MUSCLEFEAS_DB_MAX_CONNECTIONS: "16"
     ports:
       - "8080:8080"
+    restart: on-failure
     depends_on:
       db:
         condition: service_healthy

@@ -194,6 +194,9 @@ pub fn token_json(t: &TokenRecord) -> Value {
         description = "{\"name\": user, \"role\": \"read\" | \"submit\" | \"admin\"}"),
     responses(
         (status = 201, description = "The token with its secret in `token` (shown once)", body = Value),
+        (status = 400, description = "Malformed JSON", body = super::error::Problem, content_type = "application/problem+json"),
+        (status = 413, description = "Body too large", body = super::error::Problem, content_type = "application/problem+json"),
+        (status = 415, description = "Not JSON", body = super::error::Problem, content_type = "application/problem+json"),
         (status = 422, description = "Invalid name or role", body = super::error::Problem, content_type = "application/problem+json")))]
 pub async fn post_token(
     State(state): State<AppState>,

@@ -103,11 +103,29 @@ fn worker_info() -> WorkerInfo {
     }
 }
 
+/// Nice value of the compute threads: they yield the CPU to the HTTP runtime
+/// when both want it, so status polls and small requests stay fast while sweeps
+/// saturate every core (CFS weight 110 against 1024 for the runtime's threads);
+/// on an otherwise idle machine they still get all of it.
+const COMPUTE_NICE: i32 = 10;
+
+/// Lowers the calling thread's scheduling priority to [`COMPUTE_NICE`] (Linux:
+/// the nice value is per thread). Best effort: elsewhere, or when refused, a no-op.
+fn lower_priority() {
+    #[cfg(target_os = "linux")]
+    // SAFETY: setpriority only reads its integer arguments; `who = 0` is the
+    // calling thread. Failure (e.g. forbidden by a sandbox) changes nothing.
+    unsafe {
+        libc::setpriority(libc::PRIO_PROCESS, 0, COMPUTE_NICE);
+    }
+}
+
 impl Runner {
     pub fn new(store: Arc<dyn Store>, config: RunnerConfig) -> Result<Arc<Self>, String> {
         let pool = rayon::ThreadPoolBuilder::new()
             .num_threads(config.threads.max(1))
             .thread_name(|i| format!("musclefeas-compute-{i}"))
+            .start_handler(|_| lower_priority())
             .build()
             .map_err(|e| format!("starting the compute threads: {e}"))?;
         Ok(Arc::new(Runner {
