@@ -10,6 +10,11 @@
 #   bash benches/load.sh                   # defaults: as `musclefeas serve`
 #   LOAD_SERVER_ARGS="--threads 1" bash benches/load.sh
 #   LOAD_SWEEPS=0 bash benches/load.sh     # baseline: no CPU work running
+#   LOAD_ANONYMOUS=1 bash benches/load.sh  # no tokens (the single-user quick start)
+#
+# By default an admin token is created first, so every request is authenticated
+# (token lookup included) as on a shared server; admins are exempt from the
+# per-user request rate, which would otherwise answer most of these with 429.
 #
 # Needs wrk (Debian: apt-get install -y wrk) and a release build.
 set -euo pipefail
@@ -23,6 +28,10 @@ command -v wrk >/dev/null || { echo "error: wrk not found (apt-get install -y wr
 tmp=$(mktemp -d)
 port=$(python3 -c 'import socket; s=socket.socket(); s.bind(("127.0.0.1",0)); print(s.getsockname()[1])')
 base="http://127.0.0.1:$port"
+auth=()
+if [ -z "${LOAD_ANONYMOUS:-}" ]; then
+  auth=(-H "Authorization: Bearer $("$BIN" token create --database "$tmp/load.db" --name load --role admin 2>/dev/null)")
+fi
 # shellcheck disable=SC2086
 "$BIN" serve --listen "127.0.0.1:$port" --database "$tmp/load.db" ${LOAD_SERVER_ARGS:-} 2>"$tmp/server.log" &
 pid=$!
@@ -31,13 +40,13 @@ trap cleanup EXIT
 for _ in $(seq 1 100); do curl -fs "$base/healthz" >/dev/null 2>&1 && break; sleep 0.1; done
 workers=$(sed -n 's/.*workers=\([0-9]*\).*/\1/p' "$tmp/server.log" | head -1)
 json_id() { python3 -c 'import json,sys; print(json.load(sys.stdin)["id"])'; }
-post() { curl -fs -H 'content-type: application/json' "$base$1" --data-binary "$2"; }
+post() { curl -fs "${auth[@]}" -H 'content-type: application/json' "$base$1" --data-binary "$2"; }
 
 demo=$(post /v1/models @examples/demo-leg.json | json_id)
 cat=$(post /v1/models @"$MODELS/cat-birdy.json" | json_id)
 small=$(post /v1/jobs '{"kind":"vectormap","model":"'"$demo"'","directions":{"fibonacci":500}}' | json_id)
 for _ in $(seq 1 600); do
-  curl -fs "$base/v1/jobs/$small" | grep -q '"status":"succeeded"' && break
+  curl -fs "${auth[@]}" "$base/v1/jobs/$small" | grep -q '"status":"succeeded"' && break
   sleep 0.1
 done
 # One long reference-solver sweep per worker (distinct sizes: distinct jobs).
@@ -46,7 +55,7 @@ for w in $(seq 1 "${LOAD_SWEEPS:-${workers:-2}}"); do
   sweeps+=("$(post /v1/jobs '{"kind":"vectormap","model":"'"$cat"'","directions":{"fibonacci":'$((100000 - w))'},"solver":"reference"}' | json_id)")
 done
 sleep 2
-running=$(curl -fs "$base/v1/jobs?status=running" | { grep -o "\"status\":\"running\"" || true; } | wc -l)
+running=$(curl -fs "${auth[@]}" "$base/v1/jobs?status=running" | { grep -o "\"status\":\"running\"" || true; } | wc -l)
 echo "== server: ${LOAD_SERVER_ARGS:-default args}, workers=$workers, $(nproc) CPUs; sweeps running: $running"
 
 cat >"$tmp/post_model.lua" <<'LUA'
@@ -77,7 +86,7 @@ declare -a rows
 run() {
   local name=$1 url=$2 script=$3
   echo "== wrk -c $CONNS -d ${DURATION}s: $name"
-  wrk -t 2 -c "$CONNS" -d "${DURATION}s" --timeout 10s --latency -s "$script" "$url" | tee "$tmp/$name.out" | grep -v '^RESULT'
+  wrk -t 2 -c "$CONNS" -d "${DURATION}s" --timeout 10s --latency "${auth[@]}" -s "$script" "$url" | tee "$tmp/$name.out" | grep -v '^RESULT'
   rows+=("$name $(sed -n 's/^RESULT //p' "$tmp/$name.out")")
 }
 status_job=${sweeps[0]:-$small}
@@ -85,7 +94,7 @@ run status "$base/v1/jobs/$status_job" "$tmp/report.lua"
 run post_model "$base/v1/models" "$tmp/post_model.lua"
 run result "$base/v1/jobs/$small/result" "$tmp/report.lua"
 
-progress=$(curl -fs "$base/v1/jobs/$status_job" | python3 -c 'import json,sys; j=json.load(sys.stdin); print(j["status"], j.get("progress"))')
+progress=$(curl -fs "${auth[@]}" "$base/v1/jobs/$status_job" | python3 -c 'import json,sys; j=json.load(sys.stdin); print(j["status"], j.get("progress"))')
 echo
 echo "== summary (status polled on $status_job: $progress)"
 printf '%-11s %9s %10s %9s %9s %7s %9s\n' endpoint requests "req/s" "p50 ms" "p99 ms" errors non-2xx
@@ -93,4 +102,4 @@ for r in "${rows[@]}"; do
   # shellcheck disable=SC2086
   printf '%-11s %9s %10s %9s %9s %7s %9s\n' $r
 done
-for s in "${sweeps[@]+"${sweeps[@]}"}"; do curl -fs -X DELETE "$base/v1/jobs/$s" >/dev/null || true; done
+for s in "${sweeps[@]+"${sweeps[@]}"}"; do curl -fs "${auth[@]}" -X DELETE "$base/v1/jobs/$s" >/dev/null || true; done

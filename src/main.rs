@@ -157,6 +157,7 @@ async fn serve(args: ServeArgs) -> Result<(), String> {
         request_timeout: Duration::from_secs(args.request_timeout_s),
         max_queued_jobs: args.max_queued_jobs,
         cors_origins: args.cors_origins,
+        worker_lease: Duration::from_secs_f64(args.work.lease_s),
     };
     let listener = tokio::net::TcpListener::bind(&args.listen)
         .await

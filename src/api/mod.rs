@@ -49,6 +49,9 @@ pub struct ApiConfig {
     pub max_queued_jobs: u64,
     /// Origins allowed by CORS (the dashboard's); empty: no CORS headers.
     pub cors_origins: Vec<String>,
+    /// A worker whose last heartbeat is older than this is reported dead (the
+    /// deployment's lease: after it, its work goes to others).
+    pub worker_lease: Duration,
 }
 
 impl Default for ApiConfig {
@@ -58,6 +61,7 @@ impl Default for ApiConfig {
             request_timeout: Duration::from_secs(60),
             max_queued_jobs: 1000,
             cors_origins: vec![],
+            worker_lease: Duration::from_secs(10),
         }
     }
 }

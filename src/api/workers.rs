@@ -9,12 +9,9 @@ use super::{ApiError, AppState};
 use crate::access::Scope;
 use crate::store::rfc3339_from_ms;
 
-/// A worker is reported alive while its last heartbeat is younger than this (the
-/// default lease: a worker silent longer has lost its work to others).
-const ALIVE_WITHIN_MS: i64 = 10_000;
-
 /// Worker processes that heartbeated in the last hour: id, host, pid, start,
-/// last heartbeat, whether alive, and the jobs and chunks they hold (of those,
+/// last heartbeat, whether alive (heartbeat younger than the lease, `--lease-s`:
+/// a worker silent longer has lost its work to others), and the jobs and chunks they hold (of those,
 /// only the caller's own unless they are an administrator).
 #[utoipa::path(get, path = "/v1/workers", tag = "operations",
     responses((status = 200, description = "{\"workers\": [{\"id\", \"host\", \"pid\", \"started_at\", \"last_heartbeat\", \"heartbeat_age_s\", \"alive\", \"current\": [{\"job\", \"chunk\"}]}]}", body = Value)))]
@@ -22,6 +19,7 @@ pub async fn list_workers(
     State(state): State<AppState>,
     caller: Caller,
 ) -> Result<Json<Value>, ApiError> {
+    let alive_within_ms = state.config.worker_lease.as_millis() as i64;
     let mut workers = state.store.list_workers().await?;
     if let Scope::Owner(_) = caller.scope() {
         for w in &mut workers {
@@ -42,7 +40,7 @@ pub async fn list_workers(
         "started_at": rfc3339_from_ms(w.info.started_at_ms),
         "last_heartbeat": rfc3339_from_ms(w.last_heartbeat_ms),
         "heartbeat_age_s": w.heartbeat_age_ms as f64 / 1000.0,
-        "alive": w.heartbeat_age_ms < ALIVE_WITHIN_MS,
+        "alive": w.heartbeat_age_ms < alive_within_ms,
         "current": w.current,
     })).collect::<Vec<_>>()})))
 }
