@@ -35,6 +35,13 @@ async fn tokens_roles_and_ownership(backend: Backend) {
         );
         problem(r, 401).await;
     }
+    let me = get_json(&bob, s.url("/v1/me")).await;
+    assert_eq!(
+        (me["user"].as_str(), me["role"].as_str()),
+        (Some("bob"), Some("read"))
+    );
+    assert_eq!(me["limits"]["active_jobs"], 20, "{me}");
+    assert!(get_json(&admin, s.url("/v1/me")).await["limits"].is_null());
     // Health and the spec stay public.
     assert_eq!(status(&client(), s.url("/healthz")).await, 200);
     assert_eq!(status(&client(), s.url("/openapi.json")).await, 200);

@@ -188,6 +188,27 @@ pub fn token_json(t: &TokenRecord) -> Value {
            "revoked_at": t.revoked_at})
 }
 
+/// Who the caller is: user, role and token id (none in anonymous mode), and
+/// the per-user limits that apply to them.
+#[utoipa::path(get, path = "/v1/me", tag = "tokens",
+    responses((status = 200, description = "{\"user\", \"role\", \"token\", \"anonymous\", \"limits\"}", body = Value)))]
+pub async fn me(State(state): State<AppState>, caller: Caller) -> Json<Value> {
+    let l = &state.access.limits;
+    Json(json!({
+        "user": caller.user,
+        "role": caller.role,
+        "token": caller.token_id,
+        "anonymous": caller.token_id.is_none(),
+        "limits": if caller.is_limited() {
+            json!({"active_jobs": l.active_jobs, "directions_per_job": l.directions_per_job,
+                   "iterations_per_job": l.iterations_per_job,
+                   "requests_per_second": l.requests_per_second, "burst": l.burst})
+        } else {
+            Value::Null
+        },
+    }))
+}
+
 /// Create a token (administrators). The secret is in the response only.
 #[utoipa::path(post, path = "/v1/tokens", tag = "tokens",
     request_body(content = Value, content_type = "application/json",

@@ -110,6 +110,7 @@ fn routes() -> (Router<AppState>, utoipa::openapi::OpenApi) {
         .routes(routes!(workers::list_workers))
         .routes(routes!(auth::post_token, auth::list_tokens))
         .routes(routes!(auth::delete_token))
+        .routes(routes!(auth::me))
         .split_for_parts();
     document_access(&mut spec);
     (router, spec)
