@@ -270,3 +270,80 @@ async fn dashboard_assets_are_served_with_types_and_etags() {
     problem(c.get(s.url("/assets/nope.js")).send().await.unwrap(), 404).await;
     problem(c.get(s.url("/v1/nope")).send().await.unwrap(), 404).await;
 }
+
+/// `bound_curves` of an exact job: PNG and SVG of the requested size for each
+/// direction; problem+json for an unknown or missing muscle, a bad direction
+/// index, and a job computed without exact curves.
+#[tokio::test]
+async fn exact_bound_curves_figure_renders_and_rejects_bad_queries() {
+    let s = Server::start(&[]);
+    let c = client();
+    let model = post_model(&c, &s, demo_model()).await;
+    let mut ids = vec![];
+    for body in [
+        json!({"kind": "vectormap", "model": model, "alphas": "exact", "alpha_min": 0.3,
+               "directions": {"points": [[-1, 0.2, 0.1], [0, 0, 1]]}}),
+        json!({"kind": "vectormap", "model": model, "alphas": [1.0],
+               "directions": {"fibonacci": 20}}),
+    ] {
+        let id = post_job(&c, &s, &body).await["id"]
+            .as_str()
+            .unwrap()
+            .to_string();
+        assert_eq!(wait_job(&c, &s, &id, 120).await["status"], "succeeded");
+        ids.push(id);
+    }
+    let (exact, listed) = (&ids[0], &ids[1]);
+    let get = |path: String| {
+        let c = c.clone();
+        let url = s.url(&path);
+        async move { c.get(url).send().await.unwrap() }
+    };
+    for (q, (w, h)) in [
+        ("muscle=flexor", (400, 250)),
+        ("muscle=extensor&direction=1", (900, 520)),
+    ] {
+        let base = format!("/v1/jobs/{exact}/figures/bound_curves");
+        let r = get(format!("{base}.png?{q}&width={w}&height={h}")).await;
+        assert_eq!(r.status(), 200, "{q}: {}", r.text().await.unwrap());
+        assert_eq!(r.headers()["content-type"], "image/png");
+        assert_eq!(png_size(&r.bytes().await.unwrap()), (w, h), "{q}");
+        let r = get(format!("{base}.svg?{q}&width={w}&height={h}")).await;
+        assert_eq!(r.status(), 200, "{q}");
+        assert_eq!(r.headers()["content-type"], "image/svg+xml");
+        let text = r.text().await.unwrap();
+        assert_eq!(svg_size(&text), (w, h), "{q}");
+        assert!(text.contains("Exact activation bounds of "), "{q}");
+    }
+    // Without a size: the default.
+    let r = get(format!(
+        "/v1/jobs/{exact}/figures/bound_curves.png?muscle=flexor"
+    ))
+    .await;
+    assert_eq!(png_size(&r.bytes().await.unwrap()), (900, 520));
+    for (path, field) in [
+        (
+            format!("/v1/jobs/{exact}/figures/bound_curves.png?muscle=nope"),
+            "?muscle",
+        ),
+        (
+            format!("/v1/jobs/{exact}/figures/bound_curves.svg"),
+            "?muscle",
+        ),
+        (
+            format!("/v1/jobs/{exact}/figures/bound_curves.svg?muscle=flexor&direction=2"),
+            "?direction",
+        ),
+        (
+            format!("/v1/jobs/{exact}/figures/bound_curves.svg?muscle=flexor&direction=-1"),
+            "?direction",
+        ),
+        (
+            format!("/v1/jobs/{listed}/figures/bound_curves.png?muscle=flexor"),
+            "figure",
+        ),
+    ] {
+        let p = problem(get(path.clone()).await, 422).await;
+        assert_eq!(first_path(&p), field, "{path}: {p}");
+    }
+}

@@ -11,19 +11,22 @@ use serde_json::Value;
 use super::jobs::find_succeeded;
 use super::{ApiError, AppState};
 use crate::figures::colour::Scale;
+use crate::figures::curves::{BoundCurves, curve_from_json};
 use crate::figures::polytope::PolytopeData;
 use crate::figures::sphere::{MapPanel, Projection};
 use crate::figures::velocity::Velocities;
 use crate::figures::{self, FigureError, Format};
+use crate::jobs::render::{Narrowing, to_json};
 use crate::model::fields::Invalid;
 use crate::store::codec::StoredResult;
 
 /// Every figure: its name and the job kinds it is drawn for.
-pub const FIGURES: [(&str, &[&str]); 9] = [
+pub const FIGURES: [(&str, &[&str]); 10] = [
     ("max_force", &["vectormap"]),
     ("activation_at_max", &["vectormap"]),
     ("width_at_max", &["vectormap"]),
     ("bounds", &["vectormap", "vectormap_stats"]),
+    ("bound_curves", &["vectormap"]),
     ("mean_max_force", &["vectormap_stats"]),
     ("sd_max_force", &["vectormap_stats"]),
     ("velocity_heatmap", &["fiber_velocity"]),
@@ -49,26 +52,28 @@ pub struct FigureQuery {
     height: Option<String>,
     /// Sphere maps: `mollweide` (default, equal-area) or `equirectangular`.
     projection: Option<String>,
-    /// `bounds`, `activation_at_max`: the muscle (required).
+    /// `bounds`, `activation_at_max`, `bound_curves`: the muscle (required).
     muscle: Option<String>,
     /// `bounds`: one alpha of the job (default: every alpha, as in the paper's Figure 4).
     alpha: Option<String>,
     /// `velocity_traces`, `velocity_heatmap`: comma-separated muscles (default all).
     muscles: Option<String>,
+    /// `bound_curves`: index of the direction in the job's result (default 0).
+    direction: Option<String>,
 }
 
 /// A figure of a succeeded job.
 #[utoipa::path(get, path = "/v1/jobs/{id}/figures/{file}", tag = "figures",
     params(
         ("id" = String, Path, description = "Job id"),
-        ("file" = String, Path, description = "`{name}.png` or `{name}.svg`; names: max_force, activation_at_max, width_at_max, bounds (vectormap); mean_max_force, sd_max_force, bounds (vectormap_stats: means across models); velocity_heatmap, velocity_traces (fiber_velocity); polytope (polytope)"),
+        ("file" = String, Path, description = "`{name}.png` or `{name}.svg`; names: max_force, activation_at_max, width_at_max, bounds (vectormap); bound_curves (vectormap with \"alphas\": \"exact\": one direction's exact lower and upper bounds over alpha); mean_max_force, sd_max_force, bounds (vectormap_stats: means across models); velocity_heatmap, velocity_traces (fiber_velocity); polytope (polytope)"),
         FigureQuery),
     responses(
         (status = 200, description = "The figure (PNG rasterised from the same SVG, embedded font)",
             content((Vec<u8> = "image/png"), (String = "image/svg+xml"))),
         (status = 404, description = "Unknown job or figure name", body = super::error::Problem, content_type = "application/problem+json"),
         (status = 409, description = "The job has not succeeded", body = super::error::Problem, content_type = "application/problem+json"),
-        (status = 422, description = "Unknown muscle or alpha, bad size or projection, or a figure another kind of job draws", body = super::error::Problem, content_type = "application/problem+json")))]
+        (status = 422, description = "Unknown muscle, alpha or direction, bad size or projection, bound_curves of a job without exact curves, or a figure another kind of job draws", body = super::error::Problem, content_type = "application/problem+json")))]
 pub async fn get_figure(
     State(state): State<AppState>,
     Path((id, file)): Path<(String, String)>,
@@ -220,6 +225,7 @@ fn build(kind: &str, r: &StoredResult, name: &str, q: &FigureQuery) -> Result<St
                 ))
             }
         }
+        "bound_curves" => bound_curves(r, q),
         "polytope" => {
             let p = PolytopeData::from_json(&r.meta["result"]);
             Ok(figures::polytope(
@@ -230,6 +236,59 @@ fn build(kind: &str, r: &StoredResult, name: &str, q: &FigureQuery) -> Result<St
         }
         _ => sphere_figure(kind, r, name, q),
     }
+}
+
+/// One direction's exact bound curves of `?muscle` (read through the result's
+/// JSON rendering, the one reader of stored curves).
+fn bound_curves(r: &StoredResult, q: &FigureQuery) -> Result<String, ApiError> {
+    let muscles = strings(&r.meta["muscles"]);
+    let m = pick_muscle(q, &muscles)?;
+    let name = &muscles[m];
+    if !r.has(&format!("curve/lower/{name}")) {
+        return Err(Invalid::one(
+            "figure",
+            "figure bound_curves needs a vectormap job submitted with \"alphas\": \"exact\"",
+        )
+        .into());
+    }
+    let narrowing = Narrowing {
+        muscles: Some(vec![name.clone()]),
+        alphas: None,
+    };
+    let json = to_json("vectormap", r, &narrowing).map_err(ApiError::from)?;
+    let v: Value = serde_json::from_slice(&json).map_err(|e| ApiError::Internal(e.to_string()))?;
+    let n = v["directions"].as_array().map_or(0, Vec::len);
+    let k = match q.direction.as_deref() {
+        None => 0,
+        Some(s) => s
+            .trim()
+            .parse::<usize>()
+            .ok()
+            .filter(|&k| k < n)
+            .ok_or_else(|| {
+                Invalid::one(
+                    "?direction",
+                    format!(
+                        "expected a direction index from 0 to {}, found {s:?}",
+                        n.saturating_sub(1)
+                    ),
+                )
+            })?,
+    };
+    let b = &v["bounds"][name.as_str()];
+    let curves = BoundCurves {
+        lower: curve_from_json(&b["lower_curve"][k]),
+        upper: curve_from_json(&b["upper_curve"][k]),
+        alpha_min: v["alpha_min"].as_f64().unwrap_or(0.5),
+    };
+    let d: Vec<String> = (0..3)
+        .map(|i| format!("{:.3}", v["directions"][k][i].as_f64().unwrap_or(f64::NAN)))
+        .collect();
+    let title = format!(
+        "Exact activation bounds of {name} over α, direction ({})",
+        d.join(", ")
+    );
+    Ok(figures::bound_curves(&title, &curves, size(q, (900, 520))?))
 }
 
 fn size(q: &FigureQuery, default: (u32, u32)) -> Result<(u32, u32), Invalid> {

@@ -3,6 +3,7 @@
 //! (`api::figures`) picks the data out of stored results.
 
 pub mod colour;
+pub mod curves;
 pub mod polytope;
 pub mod sphere;
 pub mod svg;
@@ -120,6 +121,14 @@ pub fn velocity_traces(title: &str, v: &velocity::Velocities, (w, h): (u32, u32)
     let mut svg = Svg::new(w, h);
     let area = svg.title(title);
     velocity::traces(&mut svg, area, v);
+    svg.finish()
+}
+
+/// Exact lower and upper activation bounds over alpha in one direction.
+pub fn bound_curves(title: &str, b: &curves::BoundCurves, (w, h): (u32, u32)) -> String {
+    let mut svg = Svg::new(w, h);
+    let area = svg.title(title);
+    curves::draw(&mut svg, area, b);
     svg.finish()
 }
 
