@@ -1,8 +1,11 @@
 //! The dashboard end to end in a real headless browser (Debian's chromium,
 //! driven by tests/browser/dashboard.mjs through playwright-core): upload the
 //! demo model, submit a vectormap job, watch progress reach done, see the maps
-//! drawn, switch muscle and alpha, no console errors. The screenshot is saved
-//! as target/dashboard-screenshot.png.
+//! drawn, switch muscle and alpha, pick a direction and see its exact bound
+//! curves, submit the optimum form (a server validation message next to its
+//! field, then a valid job) and the polytope form (figure through a blob: URL),
+//! the bearer-token prompt and header, no console errors. The screenshot is
+//! saved as target/dashboard-screenshot.png.
 
 mod common;
 
@@ -47,7 +50,8 @@ fn dashboard_runs_a_vectormap_job_in_headless_chromium() {
         .env("CHROMIUM", &chromium)
         .spawn()
         .expect("node");
-    let deadline = Instant::now() + Duration::from_secs(50);
+    // A guard against a hung browser, not a timing: the script takes about 15 s.
+    let deadline = Instant::now() + Duration::from_secs(120);
     let status = loop {
         if let Some(st) = child.try_wait().expect("wait node") {
             break st;
@@ -55,7 +59,7 @@ fn dashboard_runs_a_vectormap_job_in_headless_chromium() {
         if Instant::now() > deadline {
             let _ = child.kill();
             let _ = child.wait();
-            panic!("the browser test did not finish within 50 s");
+            panic!("the browser test did not finish within 120 s");
         }
         std::thread::sleep(Duration::from_millis(100));
     };

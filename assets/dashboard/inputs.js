@@ -2,13 +2,14 @@
 
 import { api, esc, hasRoute, say } from './api.js';
 
-export const inputs = { models: [], motions: [] };
+/** The stored inputs; `selected`: the model or motion last uploaded or clicked (the forms' default). */
+export const inputs = { models: [], motions: [], selected: { model: null, motion: null } };
 
 /** Reloads both lists; calls `changed` so the job form can refresh its selects. */
 export async function refreshInputs(changed) {
   inputs.models = (await api('/v1/models')).models || [];
   inputs.motions = (await hasRoute('/v1/motions')) ? (await api('/v1/motions')).motions || [] : [];
-  fill('model-list', inputs.models, (m) => `${m.name} <span class="mono">${m.n_dofs} dofs × ${m.n_muscles} muscles</span>`, (m) => inspectModel(m.id));
+  fill('model-list', inputs.models, (m) => `${esc(m.name)} <span class="mono">${m.n_dofs} dofs × ${m.n_muscles} muscles</span>`, (m) => inspectModel(m.id));
   fill('motion-list', inputs.motions, (m) => esc(m.name || m.id), (m) => inspectMotion(m.id));
   changed();
 }
@@ -21,23 +22,34 @@ function fill(id, items, label, onClick) {
     const li = document.createElement('li');
     li.innerHTML = label(it);
     li.title = it.id;
-    li.onclick = () => { for (const o of ul.children) o.classList.remove('selected'); li.classList.add('selected'); onClick(it); };
+    li.onclick = () => {
+      for (const o of ul.children) o.classList.remove('selected');
+      li.classList.add('selected');
+      inputs.selected[id === 'model-list' ? 'model' : 'motion'] = it.id;
+      for (const s of document.querySelectorAll('#job-form select[name=model], #job-form select[name=motion]')) {
+        if ([...s.options].some((o) => o.value === it.id)) s.value = it.id;
+      }
+      onClick(it);
+    };
     ul.appendChild(li);
   }
 }
 
-/** Posts the chosen file as a model, or as a motion when it has no muscles. */
+/** Posts the chosen file: JSON with muscles as a model, other JSON as a motion,
+ *  anything else (OpenSim .mot/.sto) as a text/plain motion. */
 export async function upload(file, changed) {
   const text = await file.text();
-  let doc;
-  try { doc = JSON.parse(text); } catch { say(`${file.name} is not JSON`, true); return; }
-  const motion = !doc.muscles && (await hasRoute('/v1/motions'));
+  let doc = null;
+  try { doc = JSON.parse(text); } catch { doc = null; }
+  const motion = !(doc && doc.muscles) && (await hasRoute('/v1/motions'));
+  if (!doc && !motion) { say(`${file.name} is not JSON`, true); return; }
   const path = motion ? '/v1/motions' : '/v1/models';
   try {
-    const r = await api(path, { method: 'POST', body: text, headers: { 'content-type': 'application/json' } });
+    const r = await api(path, { method: 'POST', body: text, headers: { 'content-type': doc ? 'application/json' : 'text/plain' } });
     say(`stored ${motion ? 'motion' : 'model'} ${r.name || ''} (${r.id})`);
+    inputs.selected[motion ? 'motion' : 'model'] = r.id;
     await refreshInputs(changed);
-    if (!motion) inspectModel(r.id);
+    if (motion) inspectMotion(r.id); else inspectModel(r.id);
   } catch (e) {
     say(`${file.name}: ${e.message}`, true);
   }
@@ -69,6 +81,9 @@ async function inspectModel(id) {
 
 async function inspectMotion(id) {
   const m = await api(`/v1/motions/${id}`);
-  document.getElementById('inspect').innerHTML = `<h3>${esc(m.name || id)}</h3>
-    <pre class="mono">${esc(JSON.stringify(m, null, 1).slice(0, 2000))}</pre>`;
+  const rows = m.angles_deg || [];
+  document.getElementById('inspect').innerHTML = `<h3>${esc(m.name || id)} <span class="mono">${esc(id)}</span></h3>
+    <p>${esc(m.source || '')}</p>
+    <p><b>dofs</b> ${(m.dofs || []).map(esc).join(', ')}<br><b>postures</b> ${rows.length}${m.dt ? `, dt ${m.dt} s (${((rows.length - 1) * m.dt).toFixed(3)} s)` : ''}</p>
+    <details><summary>JSON</summary><pre class="mono">${esc(JSON.stringify(m, null, 1).slice(0, 4000))}</pre></details>`;
 }

@@ -1,58 +1,184 @@
-// Jobs: a form per kind, the job list with progress bars (polled), cancel, view.
+// Jobs: a form per kind (fields with the server's defaults; the server's
+// validation messages shown next to the field they name), the job list with
+// progress bars (polled), cancel, view.
 
-import { api, esc, say } from './api.js';
+import { ApiError, api, esc, say } from './api.js';
 import { inputs } from './inputs.js';
 
-const opts = (items) => items.map((m) => `<option value="${esc(m.id)}">${esc(m.name)} (${esc(m.id.slice(0, 10))})</option>`).join('');
-const model = () => `<label>Model <select name="model">${opts(inputs.models)}</select></label>`;
-const directions = (n) => `<label>Directions (Fibonacci) <input name="fibonacci" type="number" min="1" max="200000" value="${n}"></label>`;
-const alphas = `<label>Alphas <input name="alphas" value="0.5,0.6,0.7,0.8,0.9,1.0" size="22"></label>`;
-const extra = `<label>Extra parameters (JSON) <textarea name="extra" rows="2" cols="36">{}</textarea></label>`;
+const opts = (items) => items.map((m) => `<option value="${esc(m.id)}"${Object.values(inputs.selected).includes(m.id) ? ' selected' : ''}>${esc(m.name || m.id)} (${esc(m.id.slice(0, 10))})</option>`).join('');
+
+// Field builders: each is a <label> carrying the request path its errors come back under.
+const field = (path, label, control, cls = '') => `<label data-path="${path}" class="${cls}">${label} ${control}<span class="field-error"></span></label>`;
+const num = (name, path, label, value, step = 'any') => field(path, label, `<input name="${name}" type="number" step="${step}" value="${value}">`);
+const text = (name, path, label, value = '', size = 16, ph = '') => field(path, label, `<input name="${name}" value="${esc(value)}" size="${size}" placeholder="${esc(ph)}">`);
+const select = (name, path, label, choices, value) => field(path, label, `<select name="${name}">${choices.map((c) => `<option${c === value ? ' selected' : ''}>${c}</option>`).join('')}</select>`);
+const model = () => field('/model', 'Model', `<select name="model">${opts(inputs.models)}</select>`);
+const limits = () => text('limits', '/activation_limits', 'Activation limits (JSON, blank: none)', '', 20, '{"sol": [0, 0.5]}');
+const solver = () => select('solver', '/solver', 'LP solver', ['fast', 'reference'], 'fast');
+/** A direction set: Fibonacci count, a great circle (count and normal) or listed points. */
+const directions = (n) => `<fieldset class="dirs"><legend>Directions</legend>
+  ${select('dir_kind', '/directions', 'Set', ['fibonacci', 'circle', 'points'], 'fibonacci')}
+  <span data-when="fibonacci circle">${num('dir_count', '/directions/fibonacci', 'Count', n, 1)}</span>
+  <span data-when="circle">${text('dir_normal', '/directions/circle/normal', 'Plane normal x,y,z', '0,1,0', 10)}</span>
+  <span data-when="points">${field('/directions/points', 'Points (x,y,z per line)', '<textarea name="dir_points" rows="2" cols="18">-1,0,0</textarea>')}</span>
+</fieldset>`;
+
+// Reading values: blank fields are left out (the server's default applies);
+// text that is not a number is sent as is, so the server's message names it.
+const raw = (f, name) => (f[name] ? f[name].value.trim() : '');
+const number = (s) => (s === '' ? undefined : Number.isFinite(Number(s)) ? Number(s) : s);
+const numberOf = (f, name) => number(raw(f, name));
+const list = (s) => s.split(',').map((t) => t.trim()).filter(Boolean);
+const vector = (s) => (s === '' ? undefined : list(s).map(number));
+/** Client-side error (JSON the server never saw), shown like the server's. */
+class FormError extends Error { constructor(path, message) { super(message); this.path = path; } }
+function json(f, name, path) {
+  const s = raw(f, name);
+  if (!s) return undefined;
+  try { return JSON.parse(s); } catch (e) { throw new FormError(path, `not JSON: ${e.message}`); }
+}
+function readDirections(f) {
+  const kind = f.dir_kind.value;
+  if (kind === 'fibonacci') return { fibonacci: numberOf(f, 'dir_count') };
+  if (kind === 'circle') return { circle: { count: numberOf(f, 'dir_count'), normal: vector(raw(f, 'dir_normal')) } };
+  return { points: raw(f, 'dir_points').split('\n').map((l) => l.trim()).filter(Boolean).map(vector) };
+}
+/** Leaves out undefined members (JSON.stringify would too; this keeps bodies readable in tests). */
+const clean = (o) => Object.fromEntries(Object.entries(o).filter(([, v]) => v !== undefined));
 
 /** Form fields of each kind; `read` turns the form into the request body. */
-const KINDS = {
+export const KINDS = {
   vectormap: {
-    fields: () => model() + directions(2000) + alphas + `<label>Muscles (blank: all) <input name="muscles" size="18"></label>` + extra,
-    read: (f) => ({ model: f.model.value, directions: { fibonacci: +f.fibonacci.value }, alphas: list(f.alphas.value).map(Number), ...(f.muscles.value.trim() ? { muscles: list(f.muscles.value) } : {}) }),
+    fields: () => model() + directions(2000)
+      + text('alphas', '/alphas', 'Alphas (list, or "exact")', '0.5,0.6,0.7,0.8,0.9,1.0', 22)
+      + `<span data-when-alphas="exact">${num('alpha_min', '/alpha_min', 'Exact from α', 0.5)}</span>`
+      + text('muscles', '/muscles', 'Muscles (blank: all)', '', 18, 'flexor,extensor') + limits() + solver(),
+    read: (f) => {
+      const a = raw(f, 'alphas');
+      const exact = a === 'exact';
+      return clean({
+        model: f.model.value, directions: readDirections(f),
+        alphas: exact ? 'exact' : a ? list(a).map(number) : undefined,
+        alpha_min: exact ? numberOf(f, 'alpha_min') : undefined,
+        muscles: raw(f, 'muscles') ? list(raw(f, 'muscles')) : undefined,
+        activation_limits: json(f, 'limits', '/activation_limits'), solver: f.solver.value,
+      });
+    },
   },
   vectormap_stats: {
-    fields: () => `<label>Models (two or more) <select name="models" multiple size="4">${opts(inputs.models)}</select></label>` + directions(1000) + alphas + extra,
-    read: (f) => ({ models: [...f.models.selectedOptions].map((o) => o.value), directions: { fibonacci: +f.fibonacci.value }, alphas: list(f.alphas.value).map(Number) }),
+    fields: () => field('/models', 'Models (two or more)', `<select name="models" multiple size="4">${opts(inputs.models)}</select>`)
+      + directions(1000) + text('alphas', '/alphas', 'Alphas for bound statistics (blank: max force only)', '', 22, '0.9,1.0') + solver(),
+    read: (f) => clean({
+      models: [...f.models.selectedOptions].map((o) => o.value), directions: readDirections(f),
+      alphas: raw(f, 'alphas') ? list(raw(f, 'alphas')).map(number) : undefined, solver: f.solver.value,
+    }),
   },
   fiber_velocity: {
-    fields: () => model() + `<label>Motion <select name="motion">${opts(inputs.motions)}</select></label>
-      <label>Monte Carlo iterations <input name="iterations" type="number" min="0" value="1000"></label>
-      <label>Moment-arm spread <input name="spread" type="number" step="0.01" value="0.25"></label>
-      <label>Seed <input name="seed" type="number" value="1"></label>
-      <label>Threshold (lengths/s) <input name="threshold" type="number" step="0.1" value="5"></label>` + extra,
-    read: (f) => ({ model: f.model.value, motion: f.motion.value, threshold: +f.threshold.value,
-      ...(+f.iterations.value > 0 ? { monte_carlo: { iterations: +f.iterations.value, moment_arm_spread: +f.spread.value, seed: +f.seed.value } } : {}) }),
+    fields: () => model() + field('/motion', 'Motion', `<select name="motion">${opts(inputs.motions)}</select>`)
+      + num('threshold', '/threshold', 'Threshold (fibre lengths/s)', 5)
+      + `<fieldset><legend>Monte Carlo (iterations 0: nominal only)</legend>
+        ${num('iterations', '/monte_carlo/iterations', 'Iterations', 1000, 1)}
+        ${num('spread', '/monte_carlo/moment_arm_spread', 'Moment-arm spread', 0.25)}
+        ${num('length_spread', '/monte_carlo/fiber_length_spread', 'Fibre-length spread', 0)}
+        ${num('seed', '/monte_carlo/seed', 'Seed', 0, 1)}</fieldset>`
+      + select('quantity', '/convergence_quantity', 'Convergence quantity', ['peak_lengthening', 'peak_shortening', 'peak_magnitude'], 'peak_lengthening')
+      + text('conv_muscle', '/convergence_muscle', 'Convergence muscle (blank: auto)', '', 12),
+    read: (f) => clean({
+      model: f.model.value, motion: f.motion.value, threshold: numberOf(f, 'threshold'),
+      monte_carlo: numberOf(f, 'iterations') === 0 ? undefined : clean({
+        iterations: numberOf(f, 'iterations'), moment_arm_spread: numberOf(f, 'spread'),
+        fiber_length_spread: numberOf(f, 'length_spread'), seed: numberOf(f, 'seed'),
+      }),
+      convergence_quantity: f.quantity.value, convergence_muscle: raw(f, 'conv_muscle') || undefined,
+    }),
   },
-  polytope: { fields: () => model() + extra, read: (f) => ({ model: f.model.value }) },
-  force_monte_carlo: { fields: () => model() + extra, read: (f) => ({ model: f.model.value }) },
-  optimum: { fields: () => model() + extra, read: (f) => ({ model: f.model.value }) },
+  polytope: {
+    fields: () => model() + text('slice_normal', '/slice_normal', 'Slice plane normal x,y,z (blank: no slice)', '0,0,1', 10)
+      + num('tolerance', '/tolerance', 'Relative tolerance', '1e-9') + limits(),
+    read: (f) => clean({
+      model: f.model.value, slice_normal: vector(raw(f, 'slice_normal')), tolerance: numberOf(f, 'tolerance'),
+      activation_limits: json(f, 'limits', '/activation_limits'),
+    }),
+  },
+  force_monte_carlo: {
+    fields: () => model() + directions(200) + num('iterations', '/iterations', 'Iterations', 100, 1)
+      + num('spread', '/moment_arm_spread', 'Moment-arm spread', 0.25) + num('force_spread', '/max_force_spread', 'Max-force spread', 0)
+      + num('seed', '/seed', 'Seed', 1, 1) + limits(),
+    read: (f) => clean({
+      model: f.model.value, directions: readDirections(f), iterations: numberOf(f, 'iterations'),
+      moment_arm_spread: numberOf(f, 'spread'), max_force_spread: numberOf(f, 'force_spread'), seed: numberOf(f, 'seed'),
+      activation_limits: json(f, 'limits', '/activation_limits'),
+    }),
+  },
+  optimum: {
+    fields: () => model() + text('direction', '/direction', 'Direction x,y,z', '-1,0,0', 10) + num('alpha', '/alpha', 'α (fraction of max force)', 0.9) + limits(),
+    read: (f) => clean({
+      model: f.model.value, direction: vector(raw(f, 'direction')), alpha: numberOf(f, 'alpha'),
+      activation_limits: json(f, 'limits', '/activation_limits'),
+    }),
+  },
 };
 
-const list = (s) => s.split(',').map((t) => t.trim()).filter(Boolean);
+/** Shows each error next to the field whose path is its longest prefix; the rest under the form. */
+function showErrors(errors) {
+  const form = document.getElementById('job-form');
+  for (const s of form.querySelectorAll('.field-error')) s.textContent = '';
+  for (const l of form.querySelectorAll('label.invalid')) l.classList.remove('invalid');
+  const rest = [];
+  const labels = [...form.querySelectorAll('label[data-path]')].filter((l) => l.offsetParent !== null);
+  for (const e of errors) {
+    const p = e.path || '';
+    let best = null;
+    for (const l of labels) {
+      const lp = l.dataset.path;
+      if ((p === lp || p.startsWith(`${lp}/`)) && (!best || lp.length > best.dataset.path.length)) best = l;
+    }
+    if (best) {
+      best.classList.add('invalid');
+      const s = best.querySelector('.field-error');
+      s.textContent = (s.textContent ? `${s.textContent}; ` : '') + (p === best.dataset.path ? e.message : `${p}: ${e.message}`);
+    } else rest.push(`${p || 'request'}: ${e.message}`);
+  }
+  const box = document.getElementById('job-errors');
+  box.innerHTML = rest.map((r) => `<li>${esc(r)}</li>`).join('');
+  box.hidden = !rest.length;
+}
+
+/** Shows only the direction inputs of the chosen set, and alpha_min only for exact curves. */
+function toggleParts() {
+  const form = document.getElementById('job-form');
+  const kind = form.dir_kind ? form.dir_kind.value : '';
+  for (const el of form.querySelectorAll('[data-when]')) el.hidden = !el.dataset.when.split(' ').includes(kind);
+  const exact = form.alphas && form.alphas.value.trim() === 'exact';
+  for (const el of form.querySelectorAll('[data-when-alphas]')) el.hidden = !exact;
+}
 
 /** Builds the kind selector and the fields of the chosen kind. */
 export function initForm(onSubmitted) {
   const kind = document.getElementById('job-kind');
   kind.innerHTML = Object.keys(KINDS).map((k) => `<option>${k}</option>`).join('');
   kind.onchange = renderFields;
-  document.getElementById('job-form').onsubmit = async (ev) => {
+  const form = document.getElementById('job-form');
+  form.oninput = toggleParts;
+  form.onsubmit = async (ev) => {
     ev.preventDefault();
-    const f = ev.target;
-    const spec = KINDS[kind.value];
     let body;
     try {
-      body = { kind: kind.value, ...spec.read(f), ...JSON.parse(f.extra.value || '{}') };
-    } catch (e) { say(`extra parameters: ${e.message}`, true); return; }
+      body = { kind: kind.value, ...KINDS[kind.value].read(form) };
+    } catch (e) {
+      if (e instanceof FormError) { showErrors([{ path: e.path, message: e.message }]); say('not submitted: see the form', true); return; }
+      throw e;
+    }
     try {
       const job = await api('/v1/jobs', { json: body });
+      showErrors([]);
       say(job.cached ? `job ${job.id} was already computed` : `submitted ${job.id}`);
       onSubmitted(job);
-    } catch (e) { say(`not submitted: ${e.message}`, true); }
+    } catch (e) {
+      if (e instanceof ApiError && e.problem.errors && e.problem.errors.length) showErrors(e.problem.errors);
+      else showErrors([{ path: '', message: e.message }]);
+      say(`not submitted (HTTP ${e.status || '?'}): see the form`, true);
+    }
   };
   renderFields();
 }
@@ -61,9 +187,12 @@ export function initForm(onSubmitted) {
 export function renderFields() {
   const kind = document.getElementById('job-kind').value;
   document.getElementById('job-fields').innerHTML = KINDS[kind].fields();
+  showErrors([]);
+  toggleParts();
 }
 
 let timer = null;
+const live = (j) => j.status === 'queued' || j.status === 'running';
 
 /** Reloads the job list, polling while any job is queued or running. */
 export async function refreshJobs(onView) {
@@ -75,17 +204,32 @@ export async function refreshJobs(onView) {
     const tr = document.createElement('tr');
     tr.dataset.job = j.id;
     const { done, total } = j.progress;
-    const live = j.status === 'queued' || j.status === 'running';
+    // No total yet (polytope, velocity before their first pass): an indeterminate bar.
+    const bar = total > 0 || !live(j) ? `<progress max="${total || 1}" value="${total ? done : +(j.status === 'succeeded')}"></progress>` : '<progress></progress>';
     tr.innerHTML = `<td class="mono" title="${esc(j.id)}">${esc(j.id.slice(0, 12))}</td><td>${esc(j.kind)}</td>
-      <td class="status status-${j.status}" title="${esc(j.error || '')}">${j.status}</td>
-      <td><progress max="${total || 1}" value="${done}"></progress> <span class="mono">${done}/${total}</span></td><td></td>`;
+      <td class="status status-${esc(j.status)}" title="${esc(j.error || '')}">${esc(j.status)}</td>
+      <td>${bar} <span class="mono">${done}/${total}</span></td><td></td>`;
     const cell = tr.lastElementChild;
-    if (live) cell.appendChild(button('cancel', 'secondary', async () => { await api(`/v1/jobs/${j.id}`, { method: 'DELETE' }); refreshJobs(onView); }));
+    if (live(j)) {
+      cell.appendChild(button('cancel', 'secondary', async () => {
+        try { await api(`/v1/jobs/${j.id}`, { method: 'DELETE' }); } catch (e) { say(`cancel: ${e.message}`, true); }
+        refreshJobs(onView).catch((e) => say(e.message, true));
+      }));
+    }
     if (j.status === 'succeeded') cell.appendChild(button('view', '', () => onView(j)));
+    if (j.status === 'failed' && j.error) cell.insertAdjacentHTML('beforeend', `<span class="error-text">${esc(j.error)}</span>`);
     tbody.appendChild(tr);
   }
-  if (jobs.some((j) => j.status === 'queued' || j.status === 'running')) {
-    timer = setTimeout(() => refreshJobs(onView).catch((e) => say(e.message, true)), 400);
+  if (jobs.some(live)) timer = setTimeout(() => refreshJobs(onView).catch((e) => say(e.message, true)), 400);
+}
+
+/** Polls one job until it finishes (for the dashboard's own small jobs). */
+export async function waitJob(id, onProgress = () => {}) {
+  for (;;) {
+    const j = await api(`/v1/jobs/${id}`);
+    onProgress(j);
+    if (!live(j)) return j;
+    await new Promise((r) => setTimeout(r, 250));
   }
 }
 

@@ -69,12 +69,51 @@ export function colourRaster(raster, values, lo, hi) {
 }
 
 /** Map coordinates (u, v in [-1, 1]) to latitude and longitude in degrees, or null. */
-function inverse(projection, u, v) {
+export function inverse(projection, u, v) {
   if (projection === 'equirectangular') return [v * 90, u * 180];
   const t = Math.asin(v);
   const lon = Math.PI * u / Math.cos(t);
   if (Math.abs(lon) > Math.PI) return null;
   return [Math.asin((2 * t + Math.sin(2 * t)) / Math.PI) * 180 / Math.PI, lon * 180 / Math.PI];
+}
+
+/** Latitude and longitude (degrees) to map coordinates (u, v in [-1, 1]); for
+ *  Mollweide theta solves 2 theta + sin 2 theta = pi sin(lat) (Newton). */
+export function forward(projection, lat, lon) {
+  if (projection === 'equirectangular') return [lon / 180, lat / 90];
+  const phi = lat * Math.PI / 180;
+  let t = phi;
+  for (let k = 0; k < 30 && Math.abs(Math.abs(phi) - Math.PI / 2) > 1e-9; k++) {
+    const f = 2 * t + Math.sin(2 * t) - Math.PI * Math.sin(phi);
+    t -= f / (2 + 2 * Math.cos(2 * t) || 1e-12);
+  }
+  if (Math.abs(Math.abs(phi) - Math.PI / 2) <= 1e-9) t = phi;
+  return [(lon / 180) * Math.cos(t), Math.sin(t)];
+}
+
+/** The unit direction under a point of a drawn map (canvas pixels), or null off the map. */
+export function directionAt(projection, canvas, x, y) {
+  const ll = inverse(projection, (x / canvas.width) * 2 - 1, 1 - (y / canvas.height) * 2);
+  return ll && unit(ll[0] * Math.PI / 180, ll[1] * Math.PI / 180);
+}
+
+/** Latitude and longitude (degrees) of a direction (z up, longitude from +x towards +y). */
+export function latLon(d) {
+  const r = Math.hypot(d[0], d[1], d[2]) || 1;
+  return [Math.asin(Math.max(-1, Math.min(1, d[2] / r))) * 180 / Math.PI, Math.atan2(d[1], d[0]) * 180 / Math.PI];
+}
+
+/** Marks a direction on a drawn map with a ring. */
+export function markMap(canvas, projection, d) {
+  const [lat, lon] = latLon(d);
+  const [u, v] = forward(projection, lat, lon);
+  const x = ((u + 1) / 2) * canvas.width; const y = ((1 - v) / 2) * canvas.height;
+  const ctx = canvas.getContext('2d');
+  ctx.lineWidth = 2;
+  for (const [colour, r] of [['#000', 7], ['#fff', 5]]) {
+    ctx.strokeStyle = colour;
+    ctx.beginPath(); ctx.arc(x, y, r, 0, 2 * Math.PI); ctx.stroke();
+  }
 }
 
 /** Draws a coloured raster as a 2:1 map on a 2-D canvas. */

@@ -32,7 +32,7 @@ macro_rules! asset {
 
 const JS: &str = "text/javascript; charset=utf-8";
 
-static ASSETS: [Asset; 8] = [
+static ASSETS: [Asset; 9] = [
     asset!("index.html", "text/html; charset=utf-8"),
     asset!("style.css", "text/css; charset=utf-8"),
     asset!("app.js", JS),
@@ -40,6 +40,7 @@ static ASSETS: [Asset; 8] = [
     asset!("inputs.js", JS),
     asset!("jobs.js", JS),
     asset!("sphere.js", JS),
+    asset!("curves.js", JS),
     asset!("views.js", JS),
 ];
 
