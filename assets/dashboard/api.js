@@ -41,17 +41,24 @@ function authProblem(status, problem) {
   if (!box) return;
   box.hidden = false;
   box.textContent = status === 401
-    ? `The service needs a token${token() ? ' (the stored one was refused)' : ''}: ${problem.detail || 'unauthorized'}. Enter it in the token field above.`
+    ? `Token needed${token() ? ' (the stored one was refused)' : ''}: ${problem.detail || 'unauthorized'}. Enter a token in the field above.`
     : `This token may not do that: ${problem.detail || 'forbidden'}.`;
   if (status === 401) document.getElementById('token')?.focus();
 }
 
-/** fetch() with the bearer token when one is set; 401/403 raise the prompt. */
+/** fetch() with the bearer token when one is set; 401/403 raise the prompt. A
+ *  GET refused for the request rate (429) is retried after its Retry-After
+ *  (at most 10 s, three times). */
 export async function authFetch(path, init = {}) {
   const headers = { ...(init.headers || {}) };
   const t = token();
   if (t) headers.authorization = `Bearer ${t}`;
-  const r = await fetch(path, { ...init, headers });
+  let r = await fetch(path, { ...init, headers });
+  for (let k = 0; k < 3 && r.status === 429 && (init.method || 'GET') === 'GET'; k++) {
+    const wait = Math.min(10, Math.max(1, +r.headers.get('retry-after') || 1));
+    await new Promise((ok) => setTimeout(ok, wait * 1000));
+    r = await fetch(path, { ...init, headers });
+  }
   if (r.status === 401 || r.status === 403) {
     const body = await r.clone().json().catch(() => ({}));
     authProblem(r.status, body);

@@ -127,6 +127,8 @@ async function vectormapView(job, body) {
     const [lat, lon] = latLon(picked.dir);
     const title = `${m}: feasible activation over α at (${picked.dir.map((v) => v.toFixed(2)).join(', ')}), lat ${lat.toFixed(0)}° lon ${lon.toFixed(0)}°`;
     plot.replaceChildren(curvesSvg(c.lower, c.upper, picked.alphaMin, title));
+    plot.dataset.job = picked.job;
+    plot.dataset.direction = picked.index;
     const file = `bound_curves-${m}`;
     downloads('curves-downloads', [
       ['SVG', figurePath(picked.job, 'bound_curves.svg', `?muscle=${encodeURIComponent(m)}&direction=${picked.index}`), `${file}.svg`],

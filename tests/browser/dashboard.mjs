@@ -135,6 +135,14 @@ try {
   if (p.lower < 2 || p.upper < 2 || p.band < 4) throw new Error(`exact curves not drawn: ${JSON.stringify(p)}`);
   const muscleNow = await page.inputValue('#muscle');
   if (!p.title.startsWith(`${muscleNow}:`)) throw new Error(`curves title ${p.title} is not for ${muscleNow}`);
+  // The plot has exactly the breakpoints the service returns for that job.
+  const served = await page.evaluate(async (m) => {
+    const el = document.getElementById('curves-plot');
+    const r = await (await fetch(`/v1/jobs/${el.dataset.job}/result?muscles=${m}`)).json();
+    const b = r.bounds[m];
+    return { lower: b.lower_curve[+el.dataset.direction].length, upper: b.upper_curve[+el.dataset.direction].length };
+  }, muscleNow);
+  if (served.lower !== p.lower || served.upper !== p.upper) throw new Error(`plotted ${JSON.stringify(p)}, served ${JSON.stringify(served)}`);
   const status = await page.textContent('#curves-status');
   if (!/^job j_\w+ done$/.test(status)) throw new Error(`curves status: ${status}`);
   step(`exact curves of ${muscleNow}: ${p.lower} lower and ${p.upper} upper breakpoints (${status})`);
@@ -205,7 +213,7 @@ try {
   await page.reload();
   await page.waitForSelector('#auth-prompt:visible');
   const prompt = await page.textContent('#auth-prompt');
-  if (!prompt.includes('needs a token')) throw new Error(`auth prompt: ${prompt}`);
+  if (!prompt.startsWith('Token needed')) throw new Error(`auth prompt: ${prompt}`);
   step(`401 prompts: ${prompt}`);
   expectedStatus = [];
   await page.fill('#token', 'lab-token');
