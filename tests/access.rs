@@ -48,38 +48,21 @@ async fn tokens_roles_and_ownership(backend: Backend) {
 
     // ann owns her model; bob (read) may not post; others do not see it.
     let model = post_model(&ann, &s, demo_model()).await;
-    let r = bob
-        .post(s.url("/v1/models"))
-        .header("content-type", "application/json")
-        .body(demo_model())
-        .send()
-        .await
-        .unwrap();
+    let r = send_model(&bob, &s, demo_model()).await;
     problem(r, 403).await;
     for c in [&bob, &carl] {
         assert_eq!(status(c, s.url(&format!("/v1/models/{model}"))).await, 404);
         assert_eq!(get_json(c, s.url("/v1/models")).await["models"], json!([]));
     }
     // Computing on another user's model by its id: as if it did not exist.
-    let r = carl
-        .post(s.url("/v1/jobs"))
-        .json(&vectormap(&model, 300))
-        .send()
-        .await
-        .unwrap();
+    let r = send_job(&carl, &s, &vectormap(&model, 300)).await;
     assert_eq!(paths(&problem(r, 422).await), ["/model"]);
 
     // ann's job; carl posts the identical model (201: new to him, same content
     // id) and the identical job: he joins the computation without seeing ann.
     let job = post_job(&ann, &s, &vectormap(&model, 300)).await;
     let id = job["id"].as_str().unwrap().to_string();
-    let r = carl
-        .post(s.url("/v1/models"))
-        .header("content-type", "application/json")
-        .body(demo_model())
-        .send()
-        .await
-        .unwrap();
+    let r = send_model(&carl, &s, demo_model()).await;
     assert_eq!(r.status(), 201);
     assert_eq!(r.json::<Value>().await.unwrap()["id"], model);
     assert_eq!(post_job(&carl, &s, &vectormap(&model, 300)).await["id"], id);
@@ -305,12 +288,7 @@ async fn per_user_limits_answer_429_with_retry_after() {
     post_job(&ann, &s, &vectormap(&model, 100)).await;
     post_job(&ann, &s, &vectormap(&model, 101)).await;
     // The third active job.
-    let r = ann
-        .post(s.url("/v1/jobs"))
-        .json(&vectormap(&model, 102))
-        .send()
-        .await
-        .unwrap();
+    let r = send_job(&ann, &s, &vectormap(&model, 102)).await;
     let (secs, p) = retry_after(r).await;
     assert!(
         secs >= 1
@@ -323,16 +301,11 @@ async fn per_user_limits_answer_429_with_retry_after() {
     // Joining an identical job is not new work: allowed.
     post_job(&ann, &s, &vectormap(&model, 100)).await;
     // Too many directions, or iterations, for one job: the field is named.
-    let r = ann
-        .post(s.url("/v1/jobs"))
-        .json(&vectormap(&model, 1001))
-        .send()
-        .await
-        .unwrap();
+    let r = send_job(&ann, &s, &vectormap(&model, 1001)).await;
     assert_eq!(paths(&retry_after(r).await.1), ["/directions"]);
     let mc = json!({"kind": "force_monte_carlo", "model": model, "directions": {"fibonacci": 10},
                     "iterations": 501, "moment_arm_spread": 0.1});
-    let r = ann.post(s.url("/v1/jobs")).json(&mc).send().await.unwrap();
+    let r = send_job(&ann, &s, &mc).await;
     assert_eq!(paths(&retry_after(r).await.1), ["/iterations"]);
     // Administrators are exempt.
     post_job(&admin, &s, &vectormap(&model, 5000)).await;

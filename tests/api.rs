@@ -13,13 +13,7 @@ async fn health_and_models_are_content_addressed(backend: Backend) {
     let h: Value = get_json(&c, s.url("/healthz")).await;
     assert_eq!(h, json!({"status": "ok"}));
 
-    let r = c
-        .post(s.url("/v1/models"))
-        .header("content-type", "application/json")
-        .body(demo_model())
-        .send()
-        .await
-        .unwrap();
+    let r = send_model(&c, &s, demo_model()).await;
     assert_eq!(r.status(), 201);
     let first: Value = r.json().await.unwrap();
     assert_eq!(first["n_muscles"], 8);
@@ -27,13 +21,7 @@ async fn health_and_models_are_content_addressed(backend: Backend) {
     // The same model with other key order and whitespace: same id, 200.
     let v: Value = serde_json::from_slice(&demo_model()).unwrap();
     let reordered = serde_json::to_vec(&v).unwrap();
-    let r = c
-        .post(s.url("/v1/models"))
-        .header("content-type", "application/json")
-        .body(reordered)
-        .send()
-        .await
-        .unwrap();
+    let r = send_model(&c, &s, reordered).await;
     assert_eq!(r.status(), 200);
     assert_eq!(r.json::<Value>().await.unwrap()["id"], first["id"]);
 
@@ -551,12 +539,7 @@ async fn a_full_queue_answers_429_with_retry_after(backend: Backend) {
     let running = post_job(&c, &s, &long_job(&model, 3000)).await;
     wait_running(&c, &s, running["id"].as_str().unwrap()).await;
     post_job(&c, &s, &long_job(&model, 3001)).await;
-    let r = c
-        .post(s.url("/v1/jobs"))
-        .json(&long_job(&model, 3002))
-        .send()
-        .await
-        .unwrap();
+    let r = send_job(&c, &s, &long_job(&model, 3002)).await;
     assert_eq!(r.headers()["retry-after"], "5");
     problem(r, 429).await;
     // Joining an existing job is not refused.

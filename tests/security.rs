@@ -58,13 +58,7 @@ async fn every_response_carries_the_security_headers() {
     assert_eq!(r.status(), 200);
     assert_secure(&r, "GET /openapi.json");
 
-    let r = c
-        .post(s.url("/v1/models"))
-        .header("content-type", "application/json")
-        .body(demo_model())
-        .send()
-        .await
-        .unwrap();
+    let r = send_model(&c, &s, demo_model()).await;
     assert_eq!(r.status(), 201);
     assert_secure(&r, "POST /v1/models");
     let model = r.json::<serde_json::Value>().await.unwrap()["id"]

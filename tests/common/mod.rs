@@ -373,15 +373,32 @@ pub async fn get_json(c: &reqwest::Client, url: String) -> serde_json::Value {
         .expect("JSON body")
 }
 
-/// POSTs a model file's bytes; returns its id.
-pub async fn post_model(c: &reqwest::Client, s: &Server, bytes: Vec<u8>) -> String {
-    let r = c
-        .post(s.url("/v1/models"))
+/// POSTs a model file's bytes as JSON; returns the response, whatever it is.
+pub async fn send_model(c: &reqwest::Client, s: &Server, bytes: Vec<u8>) -> reqwest::Response {
+    c.post(s.url("/v1/models"))
         .header("content-type", "application/json")
         .body(bytes)
         .send()
         .await
-        .expect("post model");
+        .expect("post model")
+}
+
+/// POSTs a job request; returns the response, whatever it is.
+pub async fn send_job(
+    c: &reqwest::Client,
+    s: &Server,
+    body: &serde_json::Value,
+) -> reqwest::Response {
+    c.post(s.url("/v1/jobs"))
+        .json(body)
+        .send()
+        .await
+        .expect("post job")
+}
+
+/// POSTs a model file's bytes; returns its id.
+pub async fn post_model(c: &reqwest::Client, s: &Server, bytes: Vec<u8>) -> String {
+    let r = send_model(c, s, bytes).await;
     assert!(
         r.status().is_success(),
         "{}",
@@ -399,12 +416,7 @@ pub async fn post_job(
     s: &Server,
     body: &serde_json::Value,
 ) -> serde_json::Value {
-    let r = c
-        .post(s.url("/v1/jobs"))
-        .json(body)
-        .send()
-        .await
-        .expect("post job");
+    let r = send_job(c, s, body).await;
     let status = r.status();
     let v: serde_json::Value = r.json().await.unwrap();
     assert_eq!(status, 202, "{v}");
