@@ -19,8 +19,9 @@
 //!   which blocks are combined.
 //! - `p05`, `p95`: from a histogram per cell over the analytic range
 //!   [lo_jk, hi_jk] (every factor at an end of its interval; v is monotone in each
-//!   factor so no sample falls outside), with B = [`PERCENTILE_BINS`] equal bins.
-//!   The estimate is the
+//!   factor so no sample falls outside), with B = [`PERCENTILE_BINS`] equal bins
+//!   (bin floor((v - lo) / w); a value on an edge may go to either neighbour, and
+//!   the binning is monotone in v). The estimate is the
 //!   nearest-rank order statistic x_(ceil(p N)) located to its bin and
 //!   interpolated linearly inside it, then clamped to [min, max]; the true order
 //!   statistic lies in the same bin, so |error| <= (hi_jk - lo_jk) / B. The bound
@@ -41,7 +42,16 @@
 //! # Determinism
 //! Iterations are cut into blocks whose length depends only on the problem size.
 //! Integer counts, min/max and fixed-point sums combine exactly in any order, so
-//! the results are bit-identical for any number of threads.
+//! the results are bit-identical for any number of threads. Within a block, f64
+//! sums run in a fixed order (`sum_lanes`).
+//!
+//! # Kernels
+//! Per tile of iterations, the weights are drawn entry by entry over the tile and
+//! each cell's velocities, extremes, peaks and bins are computed in one fused pass
+//! (`cell_tile`), then counted. The passes are written once over a lane type
+//! (`Lanes`) and compiled for scalar, AVX2 and AVX-512 code; `Isa::detect`
+//! picks one at run time (no `-C target-cpu` needed). All do the same IEEE
+//! operations per value in the same order, so every path gives the same bits.
 
 use rayon::prelude::*;
 
@@ -231,6 +241,46 @@ pub fn analytic_range(kin: &Kinematics, s_r: f64, s_l: f64) -> (Vec<f64>, Vec<f6
     (lo, hi)
 }
 
+/// Instruction sets the kernels are compiled for (chosen at run time, so the
+/// binary needs no `-C target-cpu`). Each performs the same IEEE operations in
+/// the same order per lane (no fused multiply-add), so all give identical bits.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+enum Isa {
+    Scalar,
+    /// 8 lanes in two 256-bit registers.
+    #[cfg(target_arch = "x86_64")]
+    Avx2,
+    /// 16 lanes in two 512-bit registers; AVX-512DQ vectorises the 64-bit
+    /// multiplies of the random-number generator.
+    #[cfg(target_arch = "x86_64")]
+    Avx512,
+}
+
+impl Isa {
+    /// The widest instruction set this CPU has.
+    fn detect() -> Isa {
+        *Isa::available().last().expect("scalar is always available")
+    }
+
+    /// Every instruction set this CPU has, narrowest first.
+    fn available() -> Vec<Isa> {
+        #[allow(unused_mut)]
+        let mut v = vec![Isa::Scalar];
+        #[cfg(target_arch = "x86_64")]
+        {
+            if std::arch::is_x86_feature_detected!("avx2") {
+                v.push(Isa::Avx2);
+            }
+            if std::arch::is_x86_feature_detected!("avx512f")
+                && std::arch::is_x86_feature_detected!("avx512dq")
+            {
+                v.push(Isa::Avx512);
+            }
+        }
+        v
+    }
+}
+
 /// Everything the hot loop reads, precomputed.
 struct Plan<'a> {
     kin: &'a Kinematics,
@@ -252,6 +302,8 @@ struct Plan<'a> {
     n_blocks: u64,
     /// Iterations per tile inside a block.
     tile: usize,
+    /// The instruction set the kernels run in.
+    isa: Isa,
 }
 
 /// Worker-owned accumulator; combining two is exact and order-independent.
@@ -345,12 +397,17 @@ struct Scratch {
     bw: Vec<f64>,
     bpl: Vec<f64>,
     bps: Vec<f64>,
-    /// Histogram bits of each velocity of a tile (bin = bits & 255).
-    idx: Vec<u64>,
+    /// Histogram bins ([`bin_of`]) of a cell's velocities over a tile; of the
+    /// per-iteration peak lengthening and shortening.
+    bins: Vec<f64>,
+    bins2: Vec<f64>,
+    /// Iteration keys of a tile, and 1 / g_j of one muscle over the tile.
+    keys: Vec<u64>,
+    inv_g_t: Vec<f64>,
 }
 
 impl<'a> Plan<'a> {
-    fn new(kin: &'a Kinematics, cfg: &'a McConfig, lo: &[f64], hi: &[f64]) -> Self {
+    fn new(kin: &'a Kinematics, cfg: &'a McConfig, lo: &[f64], hi: &[f64], isa: Isa) -> Self {
         let (n, kk) = (kin.n_muscles, kin.n_intervals);
         let bins = PERCENTILE_BINS;
         let inv = |lo: f64, hi: f64, b: usize| {
@@ -395,6 +452,7 @@ impl<'a> Plan<'a> {
             block_len,
             n_blocks: cfg.iterations.div_ceil(block_len),
             tile,
+            isa,
         }
     }
 
@@ -409,7 +467,10 @@ impl<'a> Plan<'a> {
             bw: vec![0.0; nnz],
             bpl: vec![0.0; n],
             bps: vec![0.0; n],
-            idx: vec![0; self.tile],
+            bins: vec![0.0; self.tile],
+            bins2: vec![0.0; self.tile],
+            keys: vec![0; self.tile],
+            inv_g_t: vec![0.0; self.tile],
         }
     }
 
@@ -459,6 +520,31 @@ impl<'a> Plan<'a> {
     /// the tile, then for each cell run over the tile's iterations (cell-major), so
     /// the cell's histogram stays in L1 and the inner loops are dense over t.
     fn run_block(&self, b: u64, acc: &mut Acc, s: &mut Scratch) {
+        match self.isa {
+            #[cfg(target_arch = "x86_64")]
+            Isa::Avx512 => {
+                #[target_feature(enable = "avx512f,avx512dq")]
+                fn avx512(p: &Plan, b: u64, acc: &mut Acc, s: &mut Scratch) {
+                    p.run_block_with::<x86::Avx512>(b, acc, s)
+                }
+                // SAFETY: `Isa::Avx512` is only chosen when the CPU has it.
+                unsafe { avx512(self, b, acc, s) }
+            }
+            #[cfg(target_arch = "x86_64")]
+            Isa::Avx2 => {
+                #[target_feature(enable = "avx2")]
+                fn avx2(p: &Plan, b: u64, acc: &mut Acc, s: &mut Scratch) {
+                    p.run_block_with::<x86::Avx>(b, acc, s)
+                }
+                // SAFETY: `Isa::Avx2` is only chosen when the CPU has it.
+                unsafe { avx2(self, b, acc, s) }
+            }
+            _ => self.run_block_with::<f64>(b, acc, s),
+        }
+    }
+
+    #[inline(always)]
+    fn run_block_with<V: Lanes>(&self, b: u64, acc: &mut Acc, s: &mut Scratch) {
         let kk = self.kin.n_intervals;
         let thr = self.cfg.threshold;
         let conv = self.cfg.convergence_muscle;
@@ -473,53 +559,52 @@ impl<'a> Plan<'a> {
         let mut t0 = range.start;
         while t0 < range.end {
             let tl = (range.end - t0).min(tile as u64) as usize;
+            let keys = &mut s.keys[..tl];
+            for (t, key) in keys.iter_mut().enumerate() {
+                *key = iteration_key(self.cfg.seed, t0 + t as u64);
+            }
             // Weights w_e[t] = f_ij / g_j, entry-major.
-            for t in 0..tl {
-                let key = iteration_key(self.cfg.seed, t0 + t as u64);
-                for &j in &self.active {
-                    let inv_g = if sl > 0.0 {
-                        1.0 / ((1.0 - sl) + 2.0 * sl * uniform(key, m * n + j as u64))
-                    } else {
-                        1.0
-                    };
-                    for e in self.kin.entries_of(j) {
-                        let (i, _) = self.kin.entries[e];
-                        let f = (1.0 - sr) + 2.0 * sr * uniform(key, j as u64 * m + i as u64);
-                        s.w[e * tile + t] = f * inv_g;
+            for &j in &self.active {
+                let ig = &mut s.inv_g_t[..tl];
+                if sl > 0.0 {
+                    let d = m * n + j as u64;
+                    for (g, &key) in ig.iter_mut().zip(keys.iter()) {
+                        *g = 1.0 / ((1.0 - sl) + 2.0 * sl * uniform(key, d));
+                    }
+                } else {
+                    ig.fill(1.0);
+                }
+                for e in self.kin.entries_of(j) {
+                    let (i, _) = self.kin.entries[e];
+                    let d = j as u64 * m + i as u64;
+                    let w = &mut s.w[e * tile..e * tile + tl];
+                    for ((w, &key), &g) in w.iter_mut().zip(keys.iter()).zip(ig.iter()) {
+                        *w = ((1.0 - sr) + 2.0 * sr * uniform(key, d)) * g;
                     }
                 }
             }
             for (e, bw) in s.bw.iter_mut().enumerate() {
-                *bw += s.w[e * tile..e * tile + tl].iter().sum::<f64>();
+                *bw += sum_lanes(&s.w[e * tile..e * tile + tl]);
             }
             for &j in &self.active {
                 let pmax = &mut s.pmax[..tl];
                 let pmin = &mut s.pmin[..tl];
                 pmax.fill(f64::NEG_INFINITY);
                 pmin.fill(f64::INFINITY);
+                let es = self.kin.entries_of(j);
                 for k in 0..kk {
-                    let v = &mut s.v[..tl];
-                    let es = self.kin.entries_of(j);
-                    let b0 = self.kin.base[es.start * kk + k];
-                    let w0 = &s.w[es.start * tile..es.start * tile + tl];
-                    for (vt, wt) in v.iter_mut().zip(w0) {
-                        *vt = wt * b0;
-                    }
-                    for e in es.start + 1..es.end {
-                        let bk = self.kin.base[e * kk + k];
-                        let w = &s.w[e * tile..e * tile + tl];
-                        for (vt, wt) in v.iter_mut().zip(w) {
-                            *vt += wt * bk;
-                        }
-                    }
                     let c = j * kk + k;
-                    let (lo, inv) = (self.cell_lo[c], self.cell_inv_w[c]);
-                    let (mn, mx) = cell_pass(
-                        v,
+                    let (mn, mx) = cell_tile::<V>(
+                        &s.w,
+                        tile,
+                        es.clone(),
+                        &self.kin.base,
+                        kk,
+                        k,
                         pmax,
                         pmin,
-                        &mut s.idx[..tl],
-                        (lo, inv),
+                        &mut s.bins[..tl],
+                        (self.cell_lo[c], self.cell_inv_w[c]),
                         (acc.min[c], acc.max[c]),
                     );
                     acc.min[c] = mn;
@@ -528,39 +613,42 @@ impl<'a> Plan<'a> {
                         [c * PERCENTILE_BINS..(c + 1) * PERCENTILE_BINS])
                         .try_into()
                         .expect("PERCENTILE_BINS counters per cell");
-                    for &ix in &s.idx[..tl] {
-                        hist[(ix & 255) as usize] += 1;
+                    for &ix in &s.bins[..tl] {
+                        hist[(ix.to_bits() & 255) as usize] += 1;
                     }
                 }
-                let (pl_lo, pl_inv) = (self.pl_lo[j], self.pl_inv_w[j]);
-                let (ps_lo, ps_inv) = (self.ps_lo[j], self.ps_inv_w[j]);
+                let top = (PEAK_BINS - 1) as f64;
+                let (bl, bs) = (&mut s.bins[..tl], &mut s.bins2[..tl]);
+                let pl = (self.pl_lo[j], self.pl_inv_w[j]);
+                let (a, z) = bins_tile::<V>(pmax, pl, top, bl, (acc.pl_min[j], acc.pl_max[j]));
+                (acc.pl_min[j], acc.pl_max[j]) = (a, z);
+                let ps = (self.ps_lo[j], self.ps_inv_w[j]);
+                let (a, z) = bins_tile::<V>(pmin, ps, top, bs, (acc.ps_min[j], acc.ps_max[j]));
+                (acc.ps_min[j], acc.ps_max[j]) = (a, z);
                 let plh = &mut acc.pl_hist[j * PEAK_BINS..(j + 1) * PEAK_BINS];
                 let psh = &mut acc.ps_hist[j * PEAK_BINS..(j + 1) * PEAK_BINS];
+                for (&l, &h) in bl.iter().zip(bs.iter()) {
+                    plh[(l.to_bits() % PEAK_BINS as u64) as usize] += 1;
+                    psh[(h.to_bits() % PEAK_BINS as u64) as usize] += 1;
+                }
+                s.bpl[j] += sum_lanes(pmax);
+                s.bps[j] += sum_lanes(pmin);
                 let (mut el, mut es, mut ea) = (0u64, 0u64, 0u64);
                 for (&p, &q) in pmax.iter().zip(pmin.iter()) {
-                    plh[(((p - pl_lo) * pl_inv) as usize).min(PEAK_BINS - 1)] += 1;
-                    psh[(((q - ps_lo) * ps_inv) as usize).min(PEAK_BINS - 1)] += 1;
-                    s.bpl[j] += p;
-                    s.bps[j] += q;
                     let (l, h) = (p > thr, q < -thr);
                     el += l as u64;
                     es += h as u64;
-                    ea += (l || h) as u64;
+                    ea += (l | h) as u64;
                 }
                 acc.exceed_l[j] += el;
                 acc.exceed_s[j] += es;
                 acc.exceed[j] += ea;
-                let (a, z) = min_max(pmax, acc.pl_min[j], acc.pl_max[j]);
-                acc.pl_min[j] = a;
-                acc.pl_max[j] = z;
-                let (a, z) = min_max(pmin, acc.ps_min[j], acc.ps_max[j]);
-                acc.ps_min[j] = a;
-                acc.ps_max[j] = z;
                 if j == conv {
                     let q = self.cfg.convergence_quantity;
-                    for (&p, &m) in pmax.iter().zip(pmin.iter()) {
-                        conv_sum += q.of(p, m);
+                    for (x, (&p, &m)) in s.v.iter_mut().zip(pmax.iter().zip(pmin.iter())) {
+                        *x = q.of(p, m);
                     }
+                    conv_sum += sum_lanes(&s.v[..tl]);
                 }
             }
             t0 += tl as u64;
@@ -621,18 +709,9 @@ impl<'a> Plan<'a> {
     }
 }
 
-/// 2^52: adding it to y in [-0.5, 2^51) leaves round(y) in the low mantissa bits.
+/// 2^52: at this magnitude f64 spacing is 1, so adding 2^52 - 1/2 to y >= 0 rounds
+/// y - 1/2 to an integer in the low mantissa bits.
 const ROUND_MAGIC: f64 = 4_503_599_627_370_496.0;
-
-/// Histogram bin of y = (x - lo) / width: floor(y) clamped to 0..=255, computed
-/// as round(y - 1/2) through the mantissa (exact-edge values may go to either
-/// neighbouring bin, which the error bound allows). NaN goes to bin 0.
-#[inline(always)]
-fn bin_bits(y: f64) -> u64 {
-    let y = if y > 0.0 { y } else { 0.0 };
-    let y = if y < 255.0 { y } else { 255.0 };
-    ((y - 0.5) + ROUND_MAGIC).to_bits()
-}
 
 #[inline(always)]
 fn fmin(a: f64, b: f64) -> f64 {
@@ -644,31 +723,287 @@ fn fmax(a: f64, b: f64) -> f64 {
     if a > b { a } else { b }
 }
 
-/// One cell over a tile, as simple dense loops that vectorise: the cell's
-/// running (min, max), the per-iteration peaks `pmax`/`pmin` (elementwise), and
-/// each velocity's histogram bits (the bin is `bits & 255`) for the histogram over
-/// [lo, lo + 256 / inv). Velocities are finite (checked bounds), so the NaN-free
-/// comparisons are exact min/max.
+/// Histogram bin of y = (x - lo) / width, as the f64 2^52 + b (b = bits & 255):
+/// b = round(y - 1/2) clamped to 0..=255, i.e. floor(y) except that an exact bin
+/// edge may go to either neighbouring bin (which the error bound allows). It is
+/// monotone in y; NaN goes to bin 0.
 #[inline(always)]
-fn cell_pass(
-    v: &[f64],
+fn bin_of<V: Lanes>(y: V, top: V) -> V {
+    let z = y.add(V::splat(ROUND_MAGIC - 0.5));
+    z.max(V::splat(ROUND_MAGIC)).min(top)
+}
+
+/// Sum of `x` in eight interleaved partial sums (a fixed order, so the same
+/// bits in every code path; independent chains, so it pipelines).
+#[inline(always)]
+fn sum_lanes(x: &[f64]) -> f64 {
+    let mut acc = [0.0; 8];
+    let chunks = x.chunks_exact(8);
+    let rest = chunks.remainder();
+    for c in chunks {
+        for l in 0..8 {
+            acc[l] += c[l];
+        }
+    }
+    for (a, &r) in acc.iter_mut().zip(rest) {
+        *a += r;
+    }
+    ((acc[0] + acc[1]) + (acc[2] + acc[3])) + ((acc[4] + acc[5]) + (acc[6] + acc[7]))
+}
+
+/// Histogram bins ([`bin_of`], over [lo, lo + (top + 1) / inv)) of `x` into
+/// `bins`, and the running (min, max) of `x`.
+#[inline(always)]
+fn bins_tile<V: Lanes>(
+    x: &[f64],
+    (lo, inv): (f64, f64),
+    top: f64,
+    bins: &mut [f64],
+    (mn, mx): (f64, f64),
+) -> (f64, f64) {
+    let n = x.len();
+    assert!(bins.len() == n);
+    let full = n / V::N * V::N;
+    let (vlo, vinv, vtop) = (V::splat(lo), V::splat(inv), V::splat(ROUND_MAGIC + top));
+    let (mut amin, mut amax) = (V::splat(mn), V::splat(mx));
+    let (mut smin, mut smax) = (mn, mx);
+    let mut t = 0;
+    // SAFETY: t + N <= n = bins.len().
+    unsafe {
+        while t < full {
+            let v = V::load(x.as_ptr().add(t));
+            amin = v.min(amin);
+            amax = v.max(amax);
+            bin_of(v.sub(vlo).mul(vinv), vtop).store(bins.as_mut_ptr().add(t));
+            t += V::N;
+        }
+    }
+    for t in full..n {
+        let v = x[t];
+        smin = fmin(v, smin);
+        smax = fmax(v, smax);
+        bins[t] = bin_of((v - lo) * inv, ROUND_MAGIC + top);
+    }
+    (fmin(amin.hmin(), smin), fmax(amax.hmax(), smax))
+}
+
+/// f64 lanes for the cell kernel. Every implementation performs the same IEEE
+/// operations per lane (no fused multiply-add), so results are bit-identical
+/// whichever is used. `min(a, b)` is `if a < b { a } else { b }` and `max` the
+/// same with `>` (the x86 MINPD/MAXPD semantics).
+trait Lanes: Copy {
+    const N: usize;
+    /// # Safety
+    /// `p` is valid for reading `N` f64 and the CPU has the type's features.
+    unsafe fn load(p: *const f64) -> Self;
+    /// # Safety
+    /// `p` is valid for writing `N` f64 and the CPU has the type's features.
+    unsafe fn store(self, p: *mut f64);
+    fn splat(x: f64) -> Self;
+    fn add(self, o: Self) -> Self;
+    fn sub(self, o: Self) -> Self;
+    fn mul(self, o: Self) -> Self;
+    fn min(self, o: Self) -> Self;
+    fn max(self, o: Self) -> Self;
+    /// Smallest / largest lane.
+    fn hmin(self) -> f64;
+    fn hmax(self) -> f64;
+}
+
+impl Lanes for f64 {
+    const N: usize = 1;
+    #[inline(always)]
+    unsafe fn load(p: *const f64) -> Self {
+        unsafe { *p }
+    }
+    #[inline(always)]
+    unsafe fn store(self, p: *mut f64) {
+        unsafe { *p = self }
+    }
+    #[inline(always)]
+    fn splat(x: f64) -> Self {
+        x
+    }
+    #[inline(always)]
+    fn add(self, o: Self) -> Self {
+        self + o
+    }
+    #[inline(always)]
+    fn sub(self, o: Self) -> Self {
+        self - o
+    }
+    #[inline(always)]
+    fn mul(self, o: Self) -> Self {
+        self * o
+    }
+    #[inline(always)]
+    fn min(self, o: Self) -> Self {
+        fmin(self, o)
+    }
+    #[inline(always)]
+    fn max(self, o: Self) -> Self {
+        fmax(self, o)
+    }
+    #[inline(always)]
+    fn hmin(self) -> f64 {
+        self
+    }
+    #[inline(always)]
+    fn hmax(self) -> f64 {
+        self
+    }
+}
+
+#[cfg(target_arch = "x86_64")]
+mod x86 {
+    use super::{Lanes, fmax, fmin};
+    use std::arch::x86_64::*;
+
+    /// Implements [`Lanes`] for a pair of registers of `$w` f64 each.
+    ///
+    /// SAFETY of the safe methods: values of these types are only created in
+    /// code compiled for, and entered after run-time detection of, their
+    /// instruction set (`Plan::run_block`; the tests check `Isa::available`).
+    macro_rules! register_pair {
+        ($name:ident, $reg:ty, $w:literal, $load:ident, $store:ident, $set1:ident,
+         $($op:ident = $intr:ident),*) => {
+            #[derive(Clone, Copy)]
+            pub(super) struct $name([$reg; 2]);
+
+            impl Lanes for $name {
+                const N: usize = 2 * $w;
+                #[inline(always)]
+                unsafe fn load(p: *const f64) -> Self {
+                    unsafe { $name([$load(p), $load(p.add($w))]) }
+                }
+                #[inline(always)]
+                unsafe fn store(self, p: *mut f64) {
+                    unsafe {
+                        $store(p, self.0[0]);
+                        $store(p.add($w), self.0[1]);
+                    }
+                }
+                #[inline(always)]
+                fn splat(x: f64) -> Self {
+                    unsafe { $name([$set1(x); 2]) }
+                }
+                $(
+                    #[inline(always)]
+                    fn $op(self, o: Self) -> Self {
+                        unsafe { $name([$intr(self.0[0], o.0[0]), $intr(self.0[1], o.0[1])]) }
+                    }
+                )*
+                #[inline(always)]
+                fn hmin(self) -> f64 {
+                    let mut a = [0.0; 2 * $w];
+                    // SAFETY: `a` holds N f64.
+                    unsafe { self.store(a.as_mut_ptr()) };
+                    a.into_iter().fold(f64::INFINITY, fmin)
+                }
+                #[inline(always)]
+                fn hmax(self) -> f64 {
+                    let mut a = [0.0; 2 * $w];
+                    // SAFETY: `a` holds N f64.
+                    unsafe { self.store(a.as_mut_ptr()) };
+                    a.into_iter().fold(f64::NEG_INFINITY, fmax)
+                }
+            }
+        };
+    }
+
+    register_pair!(
+        Avx,
+        __m256d,
+        4,
+        _mm256_loadu_pd,
+        _mm256_storeu_pd,
+        _mm256_set1_pd,
+        add = _mm256_add_pd,
+        sub = _mm256_sub_pd,
+        mul = _mm256_mul_pd,
+        min = _mm256_min_pd,
+        max = _mm256_max_pd
+    );
+    register_pair!(
+        Avx512,
+        __m512d,
+        8,
+        _mm512_loadu_pd,
+        _mm512_storeu_pd,
+        _mm512_set1_pd,
+        add = _mm512_add_pd,
+        sub = _mm512_sub_pd,
+        mul = _mm512_mul_pd,
+        min = _mm512_min_pd,
+        max = _mm512_max_pd
+    );
+}
+
+/// One cell (j, k) over a tile of `tl = pmax.len()` iterations:
+/// v_t = sum_e w_e[t] base_ek (the nominal's summation order), the cell's running
+/// (min, max), the per-iteration peaks `pmax`/`pmin` (elementwise), and each
+/// velocity's histogram bin ([`bin_of`], over [lo, lo + 256 / inv)) in `bins`.
+/// Weights of entry e are at `w[e * stride..][..tl]`, coefficients at
+/// `base[e * kk + k]`. Velocities are finite (checked bounds), so the
+/// comparisons are exact min/max.
+#[allow(clippy::too_many_arguments)]
+#[inline(always)]
+fn cell_tile<V: Lanes>(
+    w: &[f64],
+    stride: usize,
+    es: std::ops::Range<usize>,
+    base: &[f64],
+    kk: usize,
+    k: usize,
     pmax: &mut [f64],
     pmin: &mut [f64],
-    idx: &mut [u64],
+    bins: &mut [f64],
     (lo, inv): (f64, f64),
     (mn, mx): (f64, f64),
 ) -> (f64, f64) {
-    let r = min_max(v, mn, mx);
-    for (p, &x) in pmax.iter_mut().zip(v) {
-        *p = fmax(x, *p);
+    let tl = pmax.len();
+    assert!(bins.len() == tl && pmin.len() == tl && !es.is_empty());
+    assert!(es.end * kk <= base.len() && (es.end - 1) * stride + tl <= w.len());
+    let full = tl / V::N * V::N;
+    let (vlo, vinv) = (V::splat(lo), V::splat(inv));
+    let top = ROUND_MAGIC + (PERCENTILE_BINS - 1) as f64;
+    let vtop = V::splat(top);
+    let (mut amin, mut amax) = (V::splat(mn), V::splat(mx));
+    let (mut smin, mut smax) = (mn, mx);
+    let b0 = base[es.start * kk + k];
+    let wp = w.as_ptr();
+    let mut t = 0;
+    // SAFETY: t + N <= tl and the asserts bound every pointer offset.
+    unsafe {
+        while t < full {
+            let mut v = V::load(wp.add(es.start * stride + t)).mul(V::splat(b0));
+            for e in es.start + 1..es.end {
+                let be = V::splat(*base.get_unchecked(e * kk + k));
+                v = v.add(V::load(wp.add(e * stride + t)).mul(be));
+            }
+            amin = v.min(amin);
+            amax = v.max(amax);
+            let pm = pmax.as_mut_ptr().add(t);
+            v.max(V::load(pm)).store(pm);
+            let pn = pmin.as_mut_ptr().add(t);
+            v.min(V::load(pn)).store(pn);
+            bin_of(v.sub(vlo).mul(vinv), vtop).store(bins.as_mut_ptr().add(t));
+            t += V::N;
+        }
+        while t < tl {
+            let mut v = *wp.add(es.start * stride + t) * b0;
+            for e in es.start + 1..es.end {
+                v += *wp.add(e * stride + t) * *base.get_unchecked(e * kk + k);
+            }
+            smin = fmin(v, smin);
+            smax = fmax(v, smax);
+            pmax[t] = fmax(v, pmax[t]);
+            pmin[t] = fmin(v, pmin[t]);
+            bins[t] = bin_of((v - lo) * inv, top);
+            t += 1;
+        }
     }
-    for (q, &x) in pmin.iter_mut().zip(v) {
-        *q = fmin(x, *q);
-    }
-    for (ix, &x) in idx.iter_mut().zip(v) {
-        *ix = bin_bits((x - lo) * inv);
-    }
-    r
+    (fmin(amin.hmin(), smin), fmax(amax.hmax(), smax))
 }
 
 /// (min, max) of `x` and the running (mn, mx), in four lanes so it vectorises
@@ -733,16 +1068,27 @@ pub fn percentile_from_histogram(
 
 /// Runs the Monte Carlo (callers validate `cfg`: spreads in [0, 1), a muscle
 /// index in range; [`super::analyse`] does). Progress: `2 N` units (N per pass);
-/// cancellation is checked before every block.
+/// cancellation is checked before every block. The kernels use the widest
+/// instruction set the CPU has ([`Isa::detect`]); the results do not depend on it.
 pub(crate) fn run(
     kin: &Kinematics,
     cfg: &McConfig,
     control: &Control,
 ) -> Result<MonteCarloStats, Cancelled> {
+    run_with(kin, cfg, control, Isa::detect())
+}
+
+/// [`run`] with the kernels in `isa` (which the CPU must have: see [`Isa::available`]).
+fn run_with(
+    kin: &Kinematics,
+    cfg: &McConfig,
+    control: &Control,
+    isa: Isa,
+) -> Result<MonteCarloStats, Cancelled> {
     let (n, kk) = (kin.n_muscles, kin.n_intervals);
     let cells = n * kk;
     let (lo, hi) = analytic_range(kin, cfg.moment_arm_spread, cfg.fiber_length_spread);
-    let plan = Plan::new(kin, cfg, &lo, &hi);
+    let plan = Plan::new(kin, cfg, &lo, &hi, isa);
     let big_n = cfg.iterations.max(1);
     control.set_total(2 * cfg.iterations);
 
@@ -903,4 +1249,198 @@ pub(crate) fn run(
             running_mean,
         },
     })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// A deterministic pseudo-random f64 in [0, 1) (test data only).
+    fn rand01(i: u64) -> f64 {
+        uniform(0x5EED, i)
+    }
+
+    /// `kernel::<V>(args)` with the lane type V of `isa`.
+    macro_rules! in_lanes {
+        ($isa:expr, $kernel:ident($($arg:expr),* $(,)?)) => {
+            match $isa {
+                Isa::Scalar => $kernel::<f64>($($arg),*),
+                #[cfg(target_arch = "x86_64")]
+                Isa::Avx2 => $kernel::<x86::Avx>($($arg),*),
+                #[cfg(target_arch = "x86_64")]
+                Isa::Avx512 => $kernel::<x86::Avx512>($($arg),*),
+            }
+        };
+    }
+
+    /// `f` run with every instruction set this CPU has.
+    fn for_each_isa(mut f: impl FnMut(Isa)) {
+        for isa in Isa::available() {
+            f(isa)
+        }
+    }
+
+    fn bins_in(isa: Isa, x: &[f64], lo_inv: (f64, f64), top: f64) -> (Vec<f64>, (f64, f64)) {
+        let mut bins = vec![0.0; x.len()];
+        let inf = (f64::INFINITY, f64::NEG_INFINITY);
+        let r = in_lanes!(isa, bins_tile(x, lo_inv, top, &mut bins, inf));
+        (bins, r)
+    }
+
+    #[test]
+    fn bins_are_floor_clamped_in_every_instruction_set() {
+        // y = x exactly (lo = 0, 1 / width = 1): floor(y) clamped to 0..=255; an
+        // exact edge (integer y) may go to the bin below. NaN goes to bin 0.
+        let mut y = vec![
+            0.0, 1e-300, 1e-17, 0.3, 0.5, 0.99, 1.0, 1.5, 2.0, 127.5, 254.2, 254.99, 255.0, 255.5,
+            255.999, 256.0, 300.0, 1e300, -0.0, -1e-17, -1.0, -1e300,
+        ];
+        y.extend((0..100).map(|i| 258.0 * rand01(i) - 1.0));
+        for_each_isa(|isa| {
+            let (bins, _) = bins_in(isa, &y, (0.0, 1.0), 255.0);
+            for (&y, &b) in y.iter().zip(&bins) {
+                let got = (b.to_bits() & 255) as f64;
+                let want = y.floor().clamp(0.0, 255.0);
+                let edge = y == y.floor() && (1.0..=255.0).contains(&y);
+                assert!(
+                    got == want || (edge && got == want - 1.0),
+                    "{isa:?}: y = {y}: bin {got}, want {want}"
+                );
+            }
+            let special = [f64::NAN, f64::INFINITY, f64::NEG_INFINITY];
+            let (bins, _) = bins_in(isa, &special, (0.0, 1.0), 63.0);
+            let got: Vec<u64> = bins.iter().map(|b| b.to_bits() & 255).collect();
+            assert_eq!(got, [0, 63, 0], "{isa:?}");
+        });
+    }
+
+    #[test]
+    fn bins_and_extremes_agree_across_instruction_sets() {
+        // 263 values: full lanes and a scalar remainder in every instruction set.
+        let x: Vec<f64> = (0..263).map(|i| 10.0 * rand01(i) - 4.0).collect();
+        let (lo, w) = (-4.5, 11.0 / 64.0);
+        let reference = bins_in(Isa::Scalar, &x, (lo, 1.0 / w), 63.0);
+        let mn = x.iter().copied().fold(f64::INFINITY, f64::min);
+        let mx = x.iter().copied().fold(f64::NEG_INFINITY, f64::max);
+        assert_eq!(reference.1, (mn, mx));
+        for (&v, &b) in x.iter().zip(&reference.0) {
+            let b = (b.to_bits() & 255) as f64;
+            // Bin b covers [lo + b w, lo + (b + 1) w] up to rounding.
+            assert!(
+                lo + b * w <= v + 1e-12 && v <= lo + (b + 1.0) * w + 1e-12,
+                "{v} {b}"
+            );
+        }
+        for_each_isa(|isa| {
+            let r = bins_in(isa, &x, (lo, 1.0 / w), 63.0);
+            assert_eq!(r.1, reference.1, "{isa:?}");
+            let bits = |b: &[f64]| b.iter().map(|x| x.to_bits()).collect::<Vec<_>>();
+            assert_eq!(bits(&r.0), bits(&reference.0), "{isa:?}");
+        });
+    }
+
+    #[test]
+    fn cell_kernel_matches_the_plain_sum_in_every_instruction_set() {
+        // Three entries, 44 intervals, a tile of 261 iterations (not a multiple
+        // of any lane count).
+        let (ne, kk, tl, stride) = (3, 44, 261, 264);
+        let w: Vec<f64> = (0..ne * stride).map(|i| 0.5 + rand01(i as u64)).collect();
+        let base: Vec<f64> = (0..ne * kk)
+            .map(|i| 4.0 * rand01(10_000 + i as u64) - 2.0)
+            .collect();
+        let k = 17;
+        let (lo, inv) = (-6.0, 256.0 / 12.0);
+        let pm0: Vec<f64> = (0..tl).map(|t| rand01(20_000 + t as u64) - 0.5).collect();
+        // Reference: the nominal's summation order, one value at a time.
+        let v: Vec<f64> = (0..tl)
+            .map(|t| {
+                let mut v = w[t] * base[k];
+                for e in 1..ne {
+                    v += w[e * stride + t] * base[e * kk + k];
+                }
+                v
+            })
+            .collect();
+        let want_max: Vec<f64> = v.iter().zip(&pm0).map(|(&v, &p)| v.max(p)).collect();
+        let want_min: Vec<f64> = v.iter().zip(&pm0).map(|(&v, &p)| v.min(p)).collect();
+        let want_bins: Vec<u64> = v
+            .iter()
+            .map(|&v| (((v - lo) * inv).floor().clamp(0.0, 255.0)) as u64)
+            .collect();
+        let mn = v.iter().copied().fold(0.25, f64::min);
+        let mx = v.iter().copied().fold(-0.25, f64::max);
+        for_each_isa(|isa| {
+            let (mut pmax, mut pmin, mut bins) = (pm0.clone(), pm0.clone(), vec![0.0; tl]);
+            let r = in_lanes!(
+                isa,
+                cell_tile(
+                    &w,
+                    stride,
+                    0..ne,
+                    &base,
+                    kk,
+                    k,
+                    &mut pmax,
+                    &mut pmin,
+                    &mut bins,
+                    (lo, inv),
+                    (0.25, -0.25),
+                )
+            );
+            assert_eq!(r, (mn, mx), "{isa:?}");
+            assert_eq!(pmax, want_max, "{isa:?}");
+            assert_eq!(pmin, want_min, "{isa:?}");
+            // Random data: no value sits exactly on a bin edge.
+            let got: Vec<u64> = bins.iter().map(|b| b.to_bits() & 255).collect();
+            assert_eq!(got, want_bins, "{isa:?}");
+        });
+    }
+
+    #[test]
+    fn lane_sums_add_every_value() {
+        for n in [0u64, 1, 7, 8, 9, 263] {
+            let x: Vec<f64> = (0..n).map(|i| i as f64).collect();
+            assert_eq!(sum_lanes(&x), (n * n.saturating_sub(1) / 2) as f64, "{n}");
+        }
+    }
+
+    #[test]
+    fn statistics_are_identical_in_every_instruction_set() {
+        // A toy problem: 3 dofs, 4 muscles (one with no entry), 9 intervals.
+        let (m, n, kk) = (3, 4, 9);
+        let entries = vec![(0, 0), (1, 0), (2, 0), (1, 1), (0, 3), (2, 3)];
+        let base = (0..entries.len() * kk)
+            .map(|i| 6.0 * rand01(30_000 + i as u64) - 3.0)
+            .collect();
+        let kin = Kinematics {
+            n_dofs: m,
+            n_muscles: n,
+            n_intervals: kk,
+            entries,
+            base,
+            muscle_start: vec![0, 3, 4, 4, 6],
+            time_s: (0..kk).map(|k| k as f64).collect(),
+            optimal_fiber_length: vec![0.1; n],
+        };
+        for (fiber, quantity) in [
+            (0.0, ConvergenceQuantity::PeakLengthening),
+            (0.3, ConvergenceQuantity::PeakMagnitude),
+        ] {
+            let cfg = McConfig {
+                iterations: 3001,
+                moment_arm_spread: 0.25,
+                fiber_length_spread: fiber,
+                seed: 9,
+                threshold: 2.0,
+                convergence_muscle: 3,
+                convergence_quantity: quantity,
+            };
+            let reference = run_with(&kin, &cfg, &Control::new(), Isa::Scalar).unwrap();
+            for_each_isa(|isa| {
+                let got = run_with(&kin, &cfg, &Control::new(), isa).unwrap();
+                // Debug text compares f64 bit patterns (NaN included) exactly.
+                assert_eq!(format!("{got:?}"), format!("{reference:?}"), "{isa:?}");
+            });
+        }
+    }
 }
