@@ -386,10 +386,9 @@ type BlockConvergence = (Option<u64>, Vec<(u64, f64)>);
 
 /// Per-block scratch (allocated once per block, never per iteration).
 struct Scratch {
-    /// Pass 1: w_e[t] = f_ij / g_j at `e * tile + t`; pass 2: w_e at `e`.
+    /// w_e[t] = f_ij / g_j at `e * tile + t`.
     w: Vec<f64>,
-    inv_g: Vec<f64>,
-    /// vbar of one cell over a tile (pass 2: of one muscle over the intervals).
+    /// Per-iteration values over a tile (the convergence quantity).
     v: Vec<f64>,
     pmax: Vec<f64>,
     pmin: Vec<f64>,
@@ -460,8 +459,7 @@ impl<'a> Plan<'a> {
         let (nnz, n) = (self.kin.entries.len(), self.kin.n_muscles);
         Scratch {
             w: vec![0.0; nnz * self.tile],
-            inv_g: vec![1.0; n],
-            v: vec![0.0; self.tile.max(self.kin.n_intervals)],
+            v: vec![0.0; self.tile],
             pmax: vec![0.0; self.tile],
             pmin: vec![0.0; self.tile],
             bw: vec![0.0; nnz],
@@ -479,39 +477,36 @@ impl<'a> Plan<'a> {
         start..(start + self.block_len).min(self.cfg.iterations)
     }
 
-    /// Draws iteration `it`'s weights w_e = f_ij / g_j for the muscles `muscles`.
+    /// Keys of iterations t0..t0 + tl into `s.keys`.
     #[inline(always)]
-    fn draw(&self, it: u64, muscles: &[usize], s: &mut Scratch) {
-        let key = iteration_key(self.cfg.seed, it);
-        let (m, n) = (self.kin.n_dofs as u64, self.kin.n_muscles as u64);
-        let (sr, sl) = (self.cfg.moment_arm_spread, self.cfg.fiber_length_spread);
-        for &j in muscles {
-            let inv_g = if sl > 0.0 {
-                1.0 / ((1.0 - sl) + 2.0 * sl * uniform(key, m * n + j as u64))
-            } else {
-                1.0
-            };
-            s.inv_g[j] = inv_g;
-            for e in self.kin.entries_of(j) {
-                let (i, _) = self.kin.entries[e];
-                let f = (1.0 - sr) + 2.0 * sr * uniform(key, j as u64 * m + i as u64);
-                s.w[e] = f * inv_g;
-            }
+    fn tile_keys(&self, t0: u64, tl: usize, s: &mut Scratch) {
+        for (t, key) in s.keys[..tl].iter_mut().enumerate() {
+            *key = iteration_key(self.cfg.seed, t0 + t as u64);
         }
     }
 
-    /// v_k = sum_e w_e base_ek for muscle j (the nominal's summation order).
+    /// Muscle j's weights w_e[t] = f_ij / g_j over a tile (keys in `s.keys`),
+    /// at `s.w[e * tile + t]`.
     #[inline(always)]
-    fn series(&self, j: usize, w: &[f64], v: &mut [f64]) {
-        let es = self.kin.entries_of(j);
-        let w0 = w[es.start];
-        for (vk, bk) in v.iter_mut().zip(self.kin.series(es.start)) {
-            *vk = w0 * bk;
+    fn draw_tile(&self, j: usize, tl: usize, s: &mut Scratch) {
+        let (m, n) = (self.kin.n_dofs as u64, self.kin.n_muscles as u64);
+        let (sr, sl) = (self.cfg.moment_arm_spread, self.cfg.fiber_length_spread);
+        let keys = &s.keys[..tl];
+        let ig = &mut s.inv_g_t[..tl];
+        if sl > 0.0 {
+            let d = m * n + j as u64;
+            for (g, &key) in ig.iter_mut().zip(keys) {
+                *g = 1.0 / ((1.0 - sl) + 2.0 * sl * uniform(key, d));
+            }
+        } else {
+            ig.fill(1.0);
         }
-        for (e, &we) in w.iter().enumerate().take(es.end).skip(es.start + 1) {
-            let b = self.kin.series(e);
-            for (vk, bk) in v.iter_mut().zip(b) {
-                *vk += we * bk;
+        for e in self.kin.entries_of(j) {
+            let (i, _) = self.kin.entries[e];
+            let d = j as u64 * m + i as u64;
+            let w = &mut s.w[e * self.tile..e * self.tile + tl];
+            for ((w, &key), &g) in w.iter_mut().zip(keys).zip(ig.iter()) {
+                *w = ((1.0 - sr) + 2.0 * sr * uniform(key, d)) * g;
             }
         }
     }
@@ -520,27 +515,28 @@ impl<'a> Plan<'a> {
     /// the tile, then for each cell run over the tile's iterations (cell-major), so
     /// the cell's histogram stays in L1 and the inner loops are dense over t.
     fn run_block(&self, b: u64, acc: &mut Acc, s: &mut Scratch) {
-        match self.isa {
-            #[cfg(target_arch = "x86_64")]
-            Isa::Avx512 => {
-                #[target_feature(enable = "avx512f,avx512dq")]
-                fn avx512(p: &Plan, b: u64, acc: &mut Acc, s: &mut Scratch) {
-                    p.run_block_with::<x86::Avx512>(b, acc, s)
-                }
-                // SAFETY: `Isa::Avx512` is only chosen when the CPU has it.
-                unsafe { avx512(self, b, acc, s) }
-            }
-            #[cfg(target_arch = "x86_64")]
-            Isa::Avx2 => {
-                #[target_feature(enable = "avx2")]
-                fn avx2(p: &Plan, b: u64, acc: &mut Acc, s: &mut Scratch) {
-                    p.run_block_with::<x86::Avx>(b, acc, s)
-                }
-                // SAFETY: `Isa::Avx2` is only chosen when the CPU has it.
-                unsafe { avx2(self, b, acc, s) }
-            }
-            _ => self.run_block_with::<f64>(b, acc, s),
+        struct Pass1<'p, 'a, 's> {
+            plan: &'p Plan<'a>,
+            b: u64,
+            acc: &'s mut Acc,
+            s: &'s mut Scratch,
         }
+        impl LaneJob for Pass1<'_, '_, '_> {
+            type Out = ();
+            #[inline(always)]
+            fn run<V: Lanes>(self) {
+                self.plan.run_block_with::<V>(self.b, self.acc, self.s)
+            }
+        }
+        in_isa(
+            self.isa,
+            Pass1 {
+                plan: self,
+                b,
+                acc,
+                s,
+            },
+        )
     }
 
     #[inline(always)]
@@ -549,8 +545,6 @@ impl<'a> Plan<'a> {
         let thr = self.cfg.threshold;
         let conv = self.cfg.convergence_muscle;
         let tile = self.tile;
-        let (m, n) = (self.kin.n_dofs as u64, self.kin.n_muscles as u64);
-        let (sr, sl) = (self.cfg.moment_arm_spread, self.cfg.fiber_length_spread);
         s.bw.fill(0.0);
         s.bpl.fill(0.0);
         s.bps.fill(0.0);
@@ -559,29 +553,9 @@ impl<'a> Plan<'a> {
         let mut t0 = range.start;
         while t0 < range.end {
             let tl = (range.end - t0).min(tile as u64) as usize;
-            let keys = &mut s.keys[..tl];
-            for (t, key) in keys.iter_mut().enumerate() {
-                *key = iteration_key(self.cfg.seed, t0 + t as u64);
-            }
-            // Weights w_e[t] = f_ij / g_j, entry-major.
+            self.tile_keys(t0, tl, s);
             for &j in &self.active {
-                let ig = &mut s.inv_g_t[..tl];
-                if sl > 0.0 {
-                    let d = m * n + j as u64;
-                    for (g, &key) in ig.iter_mut().zip(keys.iter()) {
-                        *g = 1.0 / ((1.0 - sl) + 2.0 * sl * uniform(key, d));
-                    }
-                } else {
-                    ig.fill(1.0);
-                }
-                for e in self.kin.entries_of(j) {
-                    let (i, _) = self.kin.entries[e];
-                    let d = j as u64 * m + i as u64;
-                    let w = &mut s.w[e * tile..e * tile + tl];
-                    for ((w, &key), &g) in w.iter_mut().zip(keys.iter()).zip(ig.iter()) {
-                        *w = ((1.0 - sr) + 2.0 * sr * uniform(key, d)) * g;
-                    }
-                }
+                self.draw_tile(j, tl, s);
             }
             for (e, bw) in s.bw.iter_mut().enumerate() {
                 *bw += sum_lanes(&s.w[e * tile..e * tile + tl]);
@@ -671,6 +645,7 @@ impl<'a> Plan<'a> {
     /// Pass 2 over one block: the convergence muscle's running mean starting from
     /// `prefix` (sum of its peaks before the block). Returns the last iteration
     /// count in the block whose running mean is out of tolerance, and checkpoints.
+    /// The peaks come from the same kernel as pass 1's, so they are the same bits.
     fn convergence_block(
         &self,
         b: u64,
@@ -678,34 +653,125 @@ impl<'a> Plan<'a> {
         target: f64,
         s: &mut Scratch,
     ) -> BlockConvergence {
+        struct Pass2<'p, 'a, 's> {
+            plan: &'p Plan<'a>,
+            b: u64,
+            prefix: f64,
+            target: f64,
+            s: &'s mut Scratch,
+        }
+        impl LaneJob for Pass2<'_, '_, '_> {
+            type Out = BlockConvergence;
+            #[inline(always)]
+            fn run<V: Lanes>(self) -> BlockConvergence {
+                self.plan
+                    .convergence_block_with::<V>(self.b, self.prefix, self.target, self.s)
+            }
+        }
+        let job = Pass2 {
+            plan: self,
+            b,
+            prefix,
+            target,
+            s,
+        };
+        in_isa(self.isa, job)
+    }
+
+    #[inline(always)]
+    fn convergence_block_with<V: Lanes>(
+        &self,
+        b: u64,
+        prefix: f64,
+        target: f64,
+        s: &mut Scratch,
+    ) -> BlockConvergence {
         let j = self.cfg.convergence_muscle;
-        let n = self.cfg.iterations;
+        let (kk, n) = (self.kin.n_intervals, self.cfg.iterations);
         let step = (n / 400).max(1);
         let tol = CONVERGENCE_TOLERANCE * target.abs();
+        let es = self.kin.entries_of(j);
         let mut sum = prefix;
         let mut last_bad = None;
         let mut points = Vec::new();
-        for it in self.block_range(b) {
-            let x = if self.kin.entries_of(j).is_empty() {
-                0.0
+        let range = self.block_range(b);
+        let mut t0 = range.start;
+        while t0 < range.end {
+            let tl = (range.end - t0).min(self.tile as u64) as usize;
+            let x = &mut s.v[..tl];
+            if es.is_empty() {
+                x.fill(0.0);
             } else {
-                let kk = self.kin.n_intervals;
-                self.draw(it, &[j], s);
-                self.series(j, &s.w, &mut s.v[..kk]);
-                let (pmin, pmax) = min_max(&s.v[..kk], f64::INFINITY, f64::NEG_INFINITY);
-                self.cfg.convergence_quantity.of(pmax, pmin)
-            };
-            sum += x;
-            let t = it + 1;
-            let mean = sum / t as f64;
-            if (mean - target).abs() > tol {
-                last_bad = Some(t);
+                self.tile_keys(t0, tl, s);
+                self.draw_tile(j, tl, s);
+                let (pmax, pmin) = (&mut s.pmax[..tl], &mut s.pmin[..tl]);
+                pmax.fill(f64::NEG_INFINITY);
+                pmin.fill(f64::INFINITY);
+                for k in 0..kk {
+                    cell_tile::<V>(
+                        &s.w,
+                        self.tile,
+                        es.clone(),
+                        &self.kin.base,
+                        kk,
+                        k,
+                        pmax,
+                        pmin,
+                        &mut s.bins[..tl],
+                        (0.0, 0.0),
+                        (0.0, 0.0),
+                    );
+                }
+                let q = self.cfg.convergence_quantity;
+                for (x, (&p, &m)) in s.v[..tl].iter_mut().zip(pmax.iter().zip(pmin.iter())) {
+                    *x = q.of(p, m);
+                }
             }
-            if t <= 100 || t % step == 0 || t == n {
-                points.push((t, mean));
+            for (dt, &x) in s.v[..tl].iter().enumerate() {
+                sum += x;
+                let t = t0 + dt as u64 + 1;
+                let mean = sum / t as f64;
+                if (mean - target).abs() > tol {
+                    last_bad = Some(t);
+                }
+                if t <= 100 || t.is_multiple_of(step) || t == n {
+                    points.push((t, mean));
+                }
             }
+            t0 += tl as u64;
         }
         (last_bad, points)
+    }
+}
+
+/// A computation generic over the lane type, run by [`in_isa`].
+trait LaneJob {
+    type Out;
+    fn run<V: Lanes>(self) -> Self::Out;
+}
+
+/// `job.run::<V>()` with the lanes of `isa`, compiled for that instruction set.
+fn in_isa<J: LaneJob>(isa: Isa, job: J) -> J::Out {
+    match isa {
+        #[cfg(target_arch = "x86_64")]
+        Isa::Avx512 => {
+            #[target_feature(enable = "avx512f,avx512dq")]
+            fn avx512<J: LaneJob>(job: J) -> J::Out {
+                job.run::<x86::Avx512>()
+            }
+            // SAFETY: `Isa::Avx512` is only chosen when the CPU has it.
+            unsafe { avx512(job) }
+        }
+        #[cfg(target_arch = "x86_64")]
+        Isa::Avx2 => {
+            #[target_feature(enable = "avx2")]
+            fn avx2<J: LaneJob>(job: J) -> J::Out {
+                job.run::<x86::Avx>()
+            }
+            // SAFETY: `Isa::Avx2` is only chosen when the CPU has it.
+            unsafe { avx2(job) }
+        }
+        _ => job.run::<f64>(),
     }
 }
 
@@ -1004,30 +1070,6 @@ fn cell_tile<V: Lanes>(
         }
     }
     (fmin(amin.hmin(), smin), fmax(amax.hmax(), smax))
-}
-
-/// (min, max) of `x` and the running (mn, mx), in four lanes so it vectorises
-/// (exact for NaN-free input).
-#[inline(always)]
-fn min_max(x: &[f64], mn: f64, mx: f64) -> (f64, f64) {
-    let mut lo = [mn; 4];
-    let mut hi = [mx; 4];
-    let chunks = x.chunks_exact(4);
-    let rest = chunks.remainder();
-    for c in chunks {
-        for l in 0..4 {
-            lo[l] = fmin(c[l], lo[l]);
-            hi[l] = fmax(c[l], hi[l]);
-        }
-    }
-    for &v in rest {
-        lo[0] = fmin(v, lo[0]);
-        hi[0] = fmax(v, hi[0]);
-    }
-    (
-        fmin(fmin(lo[0], lo[1]), fmin(lo[2], lo[3])),
-        fmax(fmax(hi[0], hi[1]), fmax(hi[2], hi[3])),
-    )
 }
 
 fn max_of(x: &[f64]) -> f64 {
