@@ -1,7 +1,7 @@
 #!/usr/bin/env bash
 # Bounded fuzzing of the parsers with cargo-fuzz (libFuzzer). The machine has only
 # a stable toolchain; libFuzzer's -Z flags are enabled with RUSTC_BOOTSTRAP=1.
-# Each target runs FUZZ_SECONDS (default 45) from the kept seed corpus in
+# Each target runs FUZZ_SECONDS (default 20) from the kept seed corpus in
 # fuzz/corpus/<target> (new inputs go to a scratch folder, not the repo), with a
 # per-input timeout (-timeout=10 s) and a memory limit (-rss_limit_mb=2048,
 # -malloc_limit_mb=2048): a panic, a hang or an unbounded allocation fails CI
