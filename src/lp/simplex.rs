@@ -100,7 +100,7 @@ pub struct SimplexStats {
 }
 
 /// Per-slot warm-start state: the basis, every variable's bound state and B^-1.
-#[derive(Debug, Default, Clone)]
+#[derive(Debug, Default)]
 struct SlotState {
     valid: bool,
     /// The A generation `binv` was computed for.
@@ -123,6 +123,12 @@ struct SlotState {
     /// x with basic entries 0 (non-basic ones at their bounds), and c_N^T x_N.
     x_nb: Vec<f64>,
     obj_nb: f64,
+    /// The reduced costs d_j = c_j - c_B^T B^-1 A_j of the final basis (n + m; 0 on
+    /// the basis). They do not depend on b, so a b-only re-solve whose x_B leaves its
+    /// bounds starts the dual simplex from them (`Simplex::warm_dual`).
+    d: Vec<f64>,
+    /// DUAL_TOL (1 + max |c_j|) of the cached LP.
+    dtol: f64,
 }
 
 /// B^-1 <- E B^-1 for the pivot column col = B^-1 A_q at row r: row r divided by
@@ -130,14 +136,17 @@ struct SlotState {
 #[inline(always)]
 fn eta_update(m: usize, binv: &mut [f64], col: &[f64], r: usize) {
     let inv = 1.0 / col[r];
-    for c in 0..m {
-        binv[r * m + c] *= inv;
+    let (above, rest) = binv[..m * m].split_at_mut(r * m);
+    let (pivot_row, below) = rest.split_at_mut(m);
+    for v in pivot_row.iter_mut() {
+        *v *= inv;
     }
-    for i in 0..m {
-        let f = col[i];
-        if i != r && f != 0.0 {
-            for c in 0..m {
-                binv[i * m + c] -= f * binv[r * m + c];
+    let rows = above.chunks_exact_mut(m).chain(below.chunks_exact_mut(m));
+    let factors = col[..r].iter().chain(&col[r + 1..m]);
+    for (row, &f) in rows.zip(factors) {
+        if f != 0.0 {
+            for (v, p) in row.iter_mut().zip(pivot_row.iter()) {
+                *v -= f * p;
             }
         }
     }
@@ -163,6 +172,55 @@ fn same_bits(a: &[f64], b: &[f64]) -> bool {
             .zip(b)
             .fold(0u64, |acc, (x, y)| acc | (x.to_bits() ^ y.to_bits()))
             == 0
+}
+
+impl Clone for SlotState {
+    fn clone(&self) -> Self {
+        let mut s = SlotState::default();
+        s.clone_from(self);
+        s
+    }
+
+    /// Field by field, reusing this slot's allocations (a seed's basis is copied
+    /// into a slot often; the derived `clone_from` would reallocate every array).
+    fn clone_from(&mut self, src: &Self) {
+        let SlotState {
+            valid,
+            generation,
+            updates,
+            basis,
+            status,
+            art_sign,
+            binv,
+            cache_ok,
+            c_cost,
+            c_lo,
+            c_up,
+            nx,
+            nabs,
+            x_nb,
+            obj_nb,
+            d,
+            dtol,
+        } = src;
+        (self.valid, self.generation, self.updates) = (*valid, *generation, *updates);
+        (self.cache_ok, self.obj_nb, self.dtol) = (*cache_ok, *obj_nb, *dtol);
+        self.basis.clone_from(basis);
+        self.status.clone_from(status);
+        for (dst, src) in [
+            (&mut self.art_sign, art_sign),
+            (&mut self.binv, binv),
+            (&mut self.c_cost, c_cost),
+            (&mut self.c_lo, c_lo),
+            (&mut self.c_up, c_up),
+            (&mut self.nx, nx),
+            (&mut self.nabs, nabs),
+            (&mut self.x_nb, x_nb),
+            (&mut self.d, d),
+        ] {
+            dst.clone_from(src);
+        }
+    }
 }
 
 impl SlotState {
@@ -392,19 +450,14 @@ impl Simplex {
             rhs_fresh: false,
         };
         let result = core.run_all(generation, x_out);
-        let (pivots, refactors) = (core.pivots, core.refactors);
-        self.stats.solves += 1;
-        self.stats.pivots += pivots;
-        self.stats.refactors += refactors;
-        if pivots == 0 {
-            self.stats.no_pivot += 1;
-        }
+        let (pivots, refactors, dtol) = (core.pivots, core.refactors, core.dtol);
+        self.count(pivots, refactors);
         let optimal = matches!(result, Ok((LpStatus::Optimal { .. }, _)));
         if slot < MAX_SLOTS {
             let s = &mut self.slots[slot];
             s.cache_ok = optimal;
             if optimal {
-                store_cache(s, lp, &self.w.x);
+                store_cache(s, lp, &self.w, dtol);
             }
         }
         match &result {
@@ -425,6 +478,16 @@ impl Simplex {
 }
 
 impl Simplex {
+    /// Counts one solve with its pivots and refactorisations.
+    fn count(&mut self, pivots: u64, refactors: u64) {
+        self.stats.solves += 1;
+        self.stats.pivots += pivots;
+        self.stats.refactors += refactors;
+        if pivots == 0 {
+            self.stats.no_pivot += 1;
+        }
+    }
+
     /// A re-solve in `slot` with the same A (generation), cost and bounds as the
     /// slot's last certified optimum (checked bitwise here); see `rhs_only_path`.
     fn fast_path(
@@ -539,8 +602,80 @@ impl Simplex {
                     return Ok(st);
                 }
             }
+            if !try_fast && let Some(result) = self.warm_dual(slot, lp, x_out) {
+                return Ok(result);
+            }
         }
         self.solve_inner(slot, try_fast, lp, x_out)
+    }
+
+    /// The b-only re-solve when `slot`'s own basis (a certified optimum for the same
+    /// A, cost and bounds, as `resolve_b`'s caller promises) put x_B = B^-1 (b - nx)
+    /// out of bounds: the basis is still dual feasible with the cached reduced costs
+    /// (d = c - A^T B^-T c_B does not involve b), so the dual simplex starts at once,
+    /// without `solve_inner`'s data checks and from-scratch evaluation. The result is
+    /// certified like every other. None (the full solve must run) if the slot's
+    /// matrix is no longer cached, or if the dual simplex fails or finds the LP
+    /// infeasible: the full solve then rechecks from a fresh evaluation.
+    fn warm_dual(&mut self, slot: usize, lp: &BoxLp<'_>, x_out: &mut [f64]) -> Option<LpStatus> {
+        let (m, n) = (self.m, self.n);
+        if !self.reusable(slot) {
+            return None;
+        }
+        let s = &mut self.slots[slot];
+        let e = self
+            .a_cache
+            .iter()
+            .find(|e| e.generation == s.generation && e.m == m && e.n == n)?;
+        let w = &mut self.w;
+        w.lo[..n].copy_from_slice(lp.lower);
+        w.up[..n].copy_from_slice(lp.upper);
+        w.cost[..n].copy_from_slice(lp.cost);
+        for v in [&mut w.lo, &mut w.up, &mut w.cost] {
+            v[n..].fill(0.0);
+        }
+        // Non-basic x at their bounds (artificials at 0), then x_B = B^-1 (b - nx).
+        w.x[..n].copy_from_slice(&s.x_nb);
+        w.x[n..].fill(0.0);
+        for ((r, b), nx) in w.rhs.iter_mut().zip(lp.b).zip(&s.nx) {
+            *r = b - nx;
+        }
+        for i in 0..m {
+            let row = &s.binv[i * m..(i + 1) * m];
+            w.x[s.basis[i]] = row.iter().zip(&w.rhs).map(|(p, r)| p * r).sum();
+        }
+        w.d.copy_from_slice(&s.d);
+        let mut core = Core {
+            m,
+            n,
+            a: &e.a,
+            at: &e.at,
+            b: lp.b,
+            cost_lp: lp.cost,
+            dtol: s.dtol,
+            s,
+            w,
+            iters: 0,
+            max_iters: 50 * (n + m) + 500,
+            pivots: 0,
+            refactors: 0,
+            rhs_fresh: true,
+        };
+        let end = core.dual();
+        let result = match end {
+            Ok(End::Optimal) => core.certify(x_out).ok(),
+            _ => None,
+        };
+        let (pivots, refactors, dtol) = (core.pivots, core.refactors, core.dtol);
+        let s = &mut self.slots[slot];
+        s.cache_ok = result.is_some();
+        // After an error or a failed check B^-1 may be unusable (a failed
+        // refactorisation): the full solve then starts cold.
+        s.valid &= result.is_some() || matches!(end, Ok(End::Infeasible));
+        let objective = result?;
+        store_basis_cache(s, lp, &self.w, dtol);
+        self.count(pivots, refactors);
+        Some(LpStatus::Optimal { objective })
     }
 
     /// Whether `slot`'s cached LP data (A generation, cost, bounds) is bitwise `lp`'s.
@@ -575,26 +710,35 @@ fn fast_numeric<const M: usize>(s: &SlotState, lp: &BoxLp<'_>, n: usize) -> Opti
         }
         xb[i] = v;
     }
+    // Bounds first: when x_B leaves them (the usual failure) the residual is not needed.
+    let mut ok = true;
+    for k in 0..M {
+        let j = s.basis[k];
+        let (lo, up) = if j < n {
+            (lp.lower[j], lp.upper[j])
+        } else {
+            (0.0, 0.0)
+        };
+        ok &= xb[k] >= lo - ptol(lo) && xb[k] <= up + ptol(up);
+    }
+    if !ok {
+        return None;
+    }
     let (mut res, mut sc) = ([0.0f64; M], [0.0f64; M]);
     for i in 0..M {
         res[i] = -rhs[i];
         sc[i] = s.nabs[i];
     }
-    let mut ok = true;
     for k in 0..M {
         let j = s.basis[k];
         let v = xb[k];
         if j < n {
-            let (lo, up) = (lp.lower[j], lp.upper[j]);
-            ok &= v >= lo - ptol(lo) && v <= up + ptol(up);
             let col = &a[j * M..(j + 1) * M];
             for i in 0..M {
                 let t = col[i] * v;
                 res[i] += t;
                 sc[i] += t.abs();
             }
-        } else {
-            ok &= v.abs() <= ptol(0.0);
         }
     }
     let (mut bmax, mut smax, mut rmax) = (0.0f64, 0.0f64, 0.0f64);
@@ -603,7 +747,7 @@ fn fast_numeric<const M: usize>(s: &SlotState, lp: &BoxLp<'_>, n: usize) -> Opti
         smax = smax.max(sc[i]);
         rmax = rmax.max(res[i].abs());
     }
-    (ok && rmax <= CHECK_TOL * (1.0 + bmax + smax)).then_some(xb)
+    (rmax <= CHECK_TOL * (1.0 + bmax + smax)).then_some(xb)
 }
 
 /// `fast_numeric` for any m, with x_B left in `w.col`; false if the fast path fails.
@@ -723,11 +867,9 @@ impl Simplex {
     }
 }
 
-/// Records the LP data and nx = N x_N, nabs = sum |A_ij x_j| (non-basic structural
-/// columns) for the slot's fast path.
-fn store_cache(s: &mut SlotState, lp: &BoxLp<'_>, x: &[f64]) {
-    let m = s.basis.len();
-    let n = lp.cost.len();
+/// Records the LP data (cost, bounds) of a certified optimum and, for its final
+/// basis, the fast path's cache (`store_basis_cache`).
+fn store_cache(s: &mut SlotState, lp: &BoxLp<'_>, w: &Work, dtol: f64) {
     for (dst, src) in [
         (&mut s.c_cost, lp.cost),
         (&mut s.c_lo, lp.lower),
@@ -736,10 +878,22 @@ fn store_cache(s: &mut SlotState, lp: &BoxLp<'_>, x: &[f64]) {
         dst.clear();
         dst.extend_from_slice(src);
     }
+    store_basis_cache(s, lp, w, dtol);
+}
+
+/// For the slot's final basis: nx = N x_N and nabs = sum |A_ij x_j| (non-basic
+/// structural columns), x with basic entries 0, c_N^T x_N, the reduced costs and
+/// the dual tolerance, from the work arrays of the solve that ended there.
+fn store_basis_cache(s: &mut SlotState, lp: &BoxLp<'_>, w: &Work, dtol: f64) {
+    let m = s.basis.len();
+    let n = lp.cost.len();
     s.nx.fill(0.0);
     s.nabs.fill(0.0);
     s.x_nb.clear();
-    s.x_nb.extend_from_slice(&x[..n]);
+    s.x_nb.extend_from_slice(&w.x[..n]);
+    s.d.clear();
+    s.d.extend_from_slice(&w.d[..n + m]);
+    s.dtol = dtol;
     s.obj_nb = 0.0;
     let a = lp.a.as_slice();
     for j in 0..n {
