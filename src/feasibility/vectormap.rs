@@ -6,6 +6,8 @@
 //! Bounds:      min / max a_j  s.t.  A a = alpha (1 - ALPHA_BACKOFF) c(d) tau_d,  lo <= a <= hi.
 //! (A = R diag(F), tau_d = J_v^T d.)
 
+use std::sync::{Arc, Mutex};
+
 use nalgebra::{DMatrix, DVector, Vector3};
 use rayon::prelude::*;
 
@@ -99,10 +101,17 @@ impl Vectormap {
         for (i, &k) in order.iter().enumerate() {
             inverse[k] = i;
         }
+        // Each series of n values scattered to the caller's positions, in one pass.
         let pick = |v: &[f64]| -> Vec<f64> {
-            v.chunks(n.max(1))
-                .flat_map(|series| inverse.iter().map(move |&i| series[i]))
-                .collect()
+            let mut out = vec![f64::NAN; v.len()];
+            if n > 0 {
+                for (src, dst) in v.chunks_exact(n).zip(out.chunks_exact_mut(n)) {
+                    for (&k, &x) in order.iter().zip(src) {
+                        dst[k] = x;
+                    }
+                }
+            }
+            out
         };
         Vectormap {
             directions: Directions(inverse.iter().map(|&i| self.directions.0[i]).collect()),
@@ -111,9 +120,12 @@ impl Vectormap {
                 self.activation_at_max[(inverse[k], j)]
             }),
             status: inverse.iter().map(|&i| self.status[i]).collect(),
+            alphas: self.alphas.clone(),
+            muscles: self.muscles.clone(),
             lower: pick(&self.lower),
             upper: pick(&self.upper),
-            ..self.clone()
+            lp_count: self.lp_count,
+            fallbacks: self.fallbacks,
         }
     }
 
@@ -377,14 +389,33 @@ fn order_chunks(order: &[usize]) -> Vec<Vec<usize>> {
     order.chunks(SWEEP_CHUNK).map(<[usize]>::to_vec).collect()
 }
 
-/// The directions of `dirs` in their coherent visiting order. A sweep over a
-/// contiguous run of these starting at a multiple of `SWEEP_CHUNK`, visited as
-/// given (`vectormap_in_order` with the identity order), repeats exactly the
-/// solves of the whole sweep: that is how split jobs get the whole job's numbers.
-pub fn visiting_order(dirs: &Directions) -> (Vec<usize>, Directions) {
+/// The coherent visiting order of `dirs` and the directions in that order. A sweep
+/// over a contiguous run of these starting at a multiple of `SWEEP_CHUNK`, visited as
+/// given (`vectormap_in_order` with the identity order), repeats exactly the solves
+/// of the whole sweep: that is how split jobs get the whole job's numbers.
+///
+/// Every chunk of a split job and its merge need the whole job's order, a sort of
+/// all its directions (~10 ms for 100,000, against ~5 ms to solve a chunk's max-force
+/// LPs), so the orders of the last few direction sets are kept and shared.
+pub fn visiting_order(dirs: &Directions) -> Arc<(Vec<usize>, Directions)> {
+    type Recent = Vec<(Directions, Arc<(Vec<usize>, Directions)>)>;
+    static RECENT: Mutex<Recent> = Mutex::new(Vec::new());
+    const KEEP: usize = 4;
+    let lock = || {
+        RECENT
+            .lock()
+            .unwrap_or_else(|poisoned| poisoned.into_inner())
+    };
+    if let Some((_, hit)) = lock().iter().find(|(d, _)| d == dirs) {
+        return hit.clone();
+    }
     let order = crate::sphere::coherent_order(dirs);
     let visited = Directions(order.iter().map(|&k| dirs.0[k]).collect());
-    (order, visited)
+    let computed = Arc::new((order, visited));
+    let mut recent = lock();
+    recent.insert(0, (dirs.clone(), computed.clone()));
+    recent.truncate(KEEP);
+    computed
 }
 
 /// Computes a vectormap over `dirs` visited along the coherent order (see

@@ -263,25 +263,29 @@ pub fn merge_vectormaps(parts: &[Vectormap]) -> Result<Vectormap, ChunkError> {
     let n: usize = parts.iter().map(Vectormap::n_dirs).sum();
     let (n_a, n_m) = (first.alphas.len(), first.muscles.len());
     let concat = |f: &dyn Fn(&Vectormap) -> &[f64]| -> Vec<f64> {
-        parts.iter().flat_map(|p| f(p).iter().copied()).collect()
+        let mut out = Vec::with_capacity(n);
+        for p in parts {
+            out.extend_from_slice(f(p));
+        }
+        out
     };
     // [(mi * n_a + ai) * n + k]: for each muscle and alpha, the parts' series in order.
     let bounds = |upper: bool| -> Vec<f64> {
-        (0..n_m)
-            .flat_map(|mi| (0..n_a).map(move |ai| (mi, ai)))
-            .flat_map(|(mi, ai)| {
-                parts
-                    .iter()
-                    .flat_map(move |p| p.bound(upper, mi, ai).iter().copied())
-            })
-            .collect()
+        let mut out = Vec::with_capacity(n_m * n_a * n);
+        for mi in 0..n_m {
+            for ai in 0..n_a {
+                for p in parts {
+                    out.extend_from_slice(p.bound(upper, mi, ai));
+                }
+            }
+        }
+        out
     };
-    let act: Vec<f64> = parts
-        .iter()
-        .flat_map(|p| {
-            (0..p.n_dirs()).flat_map(move |k| (0..cols).map(move |j| p.activation_at_max[(k, j)]))
-        })
-        .collect();
+    let mut act = Vec::with_capacity(n * cols);
+    for p in parts {
+        // Row-major rows of the part (its matrix is column-major).
+        act.extend_from_slice(p.activation_at_max.transpose().as_slice());
+    }
     Ok(Vectormap {
         directions: Directions(parts.iter().flat_map(|p| p.directions.0.clone()).collect()),
         max_force: concat(&|p| &p.max_force),
@@ -333,10 +337,10 @@ pub fn merge(
         .into());
     }
     // The parts follow the visiting order; the result follows the caller's.
-    let (order, _) = visiting_order(sweep.directions);
+    let order = &visiting_order(sweep.directions).0;
     let merged = per_model
         .iter()
-        .map(|parts| merge_vectormaps(parts).map(|vm| vm.in_caller_order(&order)))
+        .map(|parts| merge_vectormaps(parts).map(|vm| vm.in_caller_order(order)))
         .collect::<Result<Vec<_>, _>>()?;
     let mut doc = match spec {
         JobSpec::Vectormap {
@@ -403,7 +407,8 @@ mod tests {
         let whole =
             crate::feasibility::vectormap(&p, &dirs, &spec, &make, &Control::new()).unwrap();
         // Uneven parts of whole sweep chunks of the visiting order: 2 + 1 + the remainder.
-        let (order, visited) = visiting_order(&dirs);
+        let shared = visiting_order(&dirs);
+        let (order, visited) = (&shared.0, &shared.1);
         let cuts = [0, 2 * SWEEP_CHUNK, 3 * SWEEP_CHUNK, dirs.len()];
         let parts: Vec<Vectormap> = cuts
             .windows(2)
@@ -414,7 +419,7 @@ mod tests {
             })
             .collect();
         assert_same(
-            &merge_vectormaps(&parts).unwrap().in_caller_order(&order),
+            &merge_vectormaps(&parts).unwrap().in_caller_order(order),
             &whole,
         );
         assert!(matches!(merge_vectormaps(&[]), Err(ChunkError::Gap(_))));
