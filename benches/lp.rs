@@ -1,6 +1,7 @@
 //! LP benchmarks on cat birdy (run briefly: `cargo bench --bench lp`):
 //! (a) per-LP time of clarabel, simplex cold and simplex warm (coherent and
-//!     golden-angle order) on the activation-bound LPs;
+//!     golden-angle order; `solve`, and `resolve_b` as the sweep calls it) on the
+//!     activation-bound LPs;
 //! (b) the full sweep, 10,000 Fibonacci directions x 6 alphas x 31 muscles x {min, max}
 //!     plus the max-force LP per direction, parallel over coherent chunks;
 //! (c) a 100,000-direction max-force map.
@@ -131,11 +132,15 @@ impl Worker {
         }
     }
 
-    /// Bound LP `kind` = 2 j + sense at right-hand side rhs tau_k; returns a_j.
+    /// Bound LP `kind` = 2 j + sense at right-hand side rhs tau_k; returns a_j. With
+    /// `seed`, through `resolve_b` as the sweep does (the seed: the same bound at the
+    /// previous alpha), else through `solve`.
+    #[allow(clippy::too_many_arguments)]
     fn bound(
         &mut self,
         s: &mut impl LpSolver,
         slot: usize,
+        seed: Option<Option<usize>>,
         kind: usize,
         rhs: f64,
         k: usize,
@@ -151,7 +156,11 @@ impl Worker {
             lower: &self.lower,
             upper: &self.upper,
         };
-        match s.solve(slot, &lp, &mut self.x[..n]) {
+        let result = match seed {
+            Some(seed) => s.resolve_b(slot, seed, &lp, &mut self.x[..n]),
+            None => s.solve(slot, &lp, &mut self.x[..n]),
+        };
+        match result {
             Ok(LpStatus::Optimal { .. }) => self.x[kind / 2],
             // Not certified (clarabel: AlmostSolved): counted by the solver, NaN here.
             _ => f64::NAN,
@@ -181,7 +190,7 @@ fn per_lp(model: &LimbModel) {
         for (ai, &alpha) in ALPHAS.iter().enumerate() {
             let rhs = if alpha >= 1.0 { 1.0 - 1e-9 } else { alpha } * c[k];
             for kind in 0..kinds {
-                let _ = w.bound(&mut cl, 1 + ai * kinds + kind, kind, rhs, k);
+                let _ = w.bound(&mut cl, 1 + ai * kinds + kind, None, kind, rhs, k);
                 count += 1;
             }
         }
@@ -196,15 +205,16 @@ fn per_lp(model: &LimbModel) {
         for &alpha in &ALPHAS {
             let rhs = if alpha >= 1.0 { 1.0 - 1e-9 } else { alpha } * c[k];
             for kind in 0..kinds {
-                let _ = w.bound(&mut sx, usize::MAX, kind, rhs, k);
+                let _ = w.bound(&mut sx, usize::MAX, None, kind, rhs, k);
                 count += 1;
             }
         }
     }
     let cold_us = t.read().1 * 1e6 / count as f64;
 
-    // Simplex warm, every slot kept, in coherent and in golden-angle order.
-    let mut warm = |visit: &[usize]| {
+    // Simplex warm, every slot kept, in coherent and in golden-angle order, through
+    // `solve` or (sweep path) through `resolve_b` seeded by the previous alpha's slot.
+    let mut warm = |visit: &[usize], sweep_path: bool| {
         let mut sx = Simplex::new();
         let t = Timer::start();
         let mut count = 0;
@@ -212,7 +222,9 @@ fn per_lp(model: &LimbModel) {
             for (ai, &alpha) in ALPHAS.iter().enumerate() {
                 let rhs = if alpha >= 1.0 { 1.0 - 1e-9 } else { alpha } * c[k];
                 for kind in 0..kinds {
-                    let _ = w.bound(&mut sx, 1 + ai * kinds + kind, kind, rhs, k);
+                    let slot = 1 + ai * kinds + kind;
+                    let seed = sweep_path.then(|| (ai > 0).then(|| slot - kinds));
+                    let _ = w.bound(&mut sx, slot, seed, kind, rhs, k);
                     count += 1;
                 }
             }
@@ -225,9 +237,10 @@ fn per_lp(model: &LimbModel) {
             st.no_pivot as f64 / st.solves as f64,
         )
     };
-    let (coherent_us, coherent_piv, coherent_none) = warm(&order);
+    let (coherent_us, coherent_piv, coherent_none) = warm(&order, false);
+    let (sweep_us, sweep_piv, sweep_none) = warm(&order, true);
     let golden: Vec<usize> = (0..2000).collect();
-    let (golden_us, golden_piv, golden_none) = warm(&golden);
+    let (golden_us, golden_piv, golden_none) = warm(&golden, false);
     println!("(a) per bound LP on cat birdy, one thread, CPU time per LP:");
     println!("    clarabel                 {clarabel_us:9.3} us");
     println!("    simplex cold             {cold_us:9.3} us");
@@ -235,6 +248,11 @@ fn per_lp(model: &LimbModel) {
         "    simplex warm, coherent   {coherent_us:9.3} us  ({coherent_piv:.3} pivots/LP, \
          {:.1}% no pivot; 10,000 directions)",
         100.0 * coherent_none
+    );
+    println!(
+        "    simplex warm, sweep path {sweep_us:9.3} us  ({sweep_piv:.3} pivots/LP, \
+         {:.1}% no pivot; resolve_b seeded by the previous alpha)",
+        100.0 * sweep_none
     );
     println!(
         "    simplex warm, golden     {golden_us:9.3} us  ({golden_piv:.3} pivots/LP, \

@@ -40,11 +40,14 @@
 //!   `Err(LpError::NotConverged)`, so callers can fall back to clarabel.
 //!
 //! * **Fast path**: a slot whose last LP ended optimal remembers that LP's cost and
-//!   bounds and, for its final basis, N x_N. The next LP in the slot with bitwise the
-//!   same A, cost and bounds (the bound LPs of a sweep, where only b moves) keeps a dual
-//!   feasible basis, so it only needs x_B = B^-1 (b - N x_N): if that is within its
-//!   bounds, the result is certified (the same residual and bound checks) and returned
-//!   without any pivot. Otherwise the full warm start above runs.
+//!   bounds and, for its final basis, N x_N and the reduced costs. The next LP in the
+//!   slot with bitwise the same A, cost and bounds (the bound LPs of a sweep, where only
+//!   b moves) keeps a dual feasible basis, so it only needs x_B = B^-1 (b - N x_N): if
+//!   that is within its bounds, the result is certified (the same residual and bound
+//!   checks) and returned without any pivot. Otherwise, in `resolve_b` (whose caller
+//!   promises the same data), the dual simplex starts at once from that x_B and the
+//!   cached reduced costs (they do not depend on b); elsewhere the full warm start
+//!   above runs.
 //!
 //! The solver keeps copies of the last two distinct A matrices (column- and row-major;
 //! a sweep alternates the max-force matrix and the bound LPs' one) and recognises a
