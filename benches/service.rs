@@ -4,6 +4,7 @@
 //! a 100,000-direction max-force map, and result retrieval (`?muscles=sol`, whole).
 //!
 //!     cargo bench --bench service
+//!     MUSCLEFEAS_BENCH_SERVER_ARGS="--threads 1" cargo bench --bench service
 
 #[path = "../tests/common/mod.rs"]
 mod common;
@@ -35,7 +36,8 @@ fn median(mut v: Vec<f64>) -> f64 {
 
 #[tokio::main]
 async fn main() {
-    let s = Server::start(&[]);
+    let extra = std::env::var("MUSCLEFEAS_BENCH_SERVER_ARGS").unwrap_or_default();
+    let s = Server::start(&extra.split_whitespace().collect::<Vec<_>>());
     let c = client();
     let model = post_model(&c, &s, model_bytes("cat-birdy.json")).await;
     let mut sweep = vec![];

@@ -187,7 +187,7 @@ pub struct WorkArgs {
     #[arg(long, env = "MUSCLEFEAS_WORKERS")]
     pub workers: Option<usize>,
     /// Computing threads shared by all work of this process (default: the number of
-    /// CPUs less one, at least one, so HTTP stays responsive while sweeps run).
+    /// CPUs; they run at nice 10, so HTTP stays responsive while sweeps run).
     #[arg(long, env = "MUSCLEFEAS_THREADS")]
     pub threads: Option<usize>,
     /// Directions per chunk (a multiple of 256): larger vectormap and

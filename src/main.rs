@@ -265,14 +265,16 @@ async fn token(args: TokenArgs) -> Result<(), String> {
     Ok(())
 }
 
-/// Computing threads when `--threads` is not given: one fewer than the CPUs when
-/// there are several, so the async runtime (HTTP, SQLite) keeps a core for
-/// itself. With the pool on every core, running sweeps starved the runtime:
-/// benches/load.sh on 2 cores, 200 connections polling a job's status while a
-/// sweep ran on each worker, measured p99 136 ms at 3,370 req/s with 2 computing
-/// threads and p99 88 ms at 5,400 req/s with 1 (no sweeps: p99 52 ms).
+/// Computing threads when `--threads` is not given: one per CPU. The compute
+/// threads run at a lower priority (`jobs::runner`, nice 10), so the async
+/// runtime (HTTP, SQLite) still wins a core the moment it has work. Measured on
+/// 2 cores (benches/load.sh, 200 connections polling a job's status while a sweep
+/// runs on each worker): with 2 niced compute threads, status p99 28.6 ms at
+/// 9,830 req/s (1 thread: 30.3 ms at 9,540 req/s), and the full paper sweep
+/// POST -> succeeded in 0.88 s (1 thread: 1.50 s). Before the threads were niced,
+/// 2 threads starved the runtime (p99 136 ms), hence the old default of CPUs - 1.
 fn default_compute_threads(cpus: usize) -> usize {
-    cpus.saturating_sub(1).max(1)
+    cpus.max(1)
 }
 
 async fn shutdown_signal() {
