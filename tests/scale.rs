@@ -280,8 +280,9 @@ fn cpu_seconds(pid: u32) -> f64 {
     (ticks(11) + ticks(12)) / 100.0
 }
 
-/// The scaling of a 100,000-direction max-force sweep on 1 vs 3 worker
-/// processes (one compute thread each). Run once, by hand:
+/// The scaling of a 100,000-direction sweep (max force and all 31 muscles'
+/// bounds at three alphas: 18.7 million LPs) on 1 vs 3 worker processes (one
+/// compute thread each; on 2 cores the ideal is 2x). Run once, by hand:
 /// `cargo test --release --test scale -- --ignored --nocapture`.
 #[tokio::test]
 #[ignore]
@@ -300,7 +301,7 @@ async fn scaling_of_a_100k_direction_sweep_on_1_and_3_workers() {
             &c,
             &api,
             &json!({"kind": "vectormap", "model": model,
-            "directions": {"fibonacci": 100_000}, "alphas": [1.0], "muscles": []}),
+            "directions": {"fibonacci": 100_000}, "alphas": [0.5, 0.75, 1.0]}),
         )
         .await;
         let done = wait_job(&c, &api, job["id"].as_str().unwrap(), 3600).await;
