@@ -227,7 +227,9 @@ impl Runner {
             {
                 Ok(alive) => {
                     for ((key, control, _), ok) in snapshot.iter().zip(alive) {
-                        if !ok {
+                        // A piece that finished (and was stored) since the
+                        // snapshot is no longer leased: not a lost lease.
+                        if !ok && self.held().contains_key(key) {
                             tracing::info!(job = %key.0, chunk = ?key.1, "job cancelled or lease lost: stopping");
                             control.cancel();
                         }
