@@ -330,14 +330,15 @@ async fn per_user_limits_answer_429_with_retry_after() {
 
 #[tokio::test]
 async fn a_flood_of_one_users_jobs_delays_anothers_by_one_slot() {
-    // One job at a time; jobs small enough not to be split into chunks.
-    let s = Server::start(&["--workers", "1"]);
+    // One job at a time; each of ann's takes about a second, unsplit.
+    let s = Server::start(&["--workers", "1", "--chunk-directions", "8192"]);
     let ann = client_with_token(&create_token(&s, "ann", "submit"));
     let bob = client_with_token(&create_token(&s, "bob", "submit"));
     let cat = post_model(&ann, &s, model_bytes("cat-birdy.json")).await;
+    let own = post_model(&bob, &s, demo_model()).await;
     let mut flood = vec![];
     for n in 0..5 {
-        let job = json!({"kind": "vectormap", "model": cat, "directions": {"fibonacci": 2000 + n}});
+        let job = json!({"kind": "vectormap", "model": cat, "directions": {"fibonacci": 8000 + n}});
         flood.push(
             post_job(&ann, &s, &job).await["id"]
                 .as_str()
@@ -347,7 +348,6 @@ async fn a_flood_of_one_users_jobs_delays_anothers_by_one_slot() {
     }
     // bob's small job arrives while ann's first runs and four wait.
     wait_started(&ann, &s, &flood[0]).await;
-    let own = post_model(&bob, &s, demo_model()).await;
     let small = post_job(&bob, &s, &vectormap(&own, 50)).await["id"]
         .as_str()
         .unwrap()
