@@ -132,6 +132,26 @@ struct SlotState {
     d: Vec<f64>,
     /// DUAL_TOL (1 + max |c_j|) of the cached LP.
     dtol: f64,
+    /// The fast path's data in fixed-width form (m <= LANES), set with the cache.
+    packed: Packed,
+}
+
+/// Rows of the fixed-width fast path: models with up to this many dofs take it.
+const LANES: usize = 8;
+
+/// What the no-pivot re-solve reads for a basis, each array padded with zeros to
+/// LANES rows so its loops have a fixed width (they vectorise, and the padding rows
+/// stay exactly 0): B^-1 by columns, the basic columns B of A (0 for a basic
+/// artificial, whose value then shows up as residual), nx = N x_N, nabs_i = sum over
+/// non-basic j of |A_ij x_j|, and each basic variable's bounds widened by `ptol`.
+#[derive(Debug, Clone, Default)]
+struct Packed {
+    binv_cols: [[f64; LANES]; LANES],
+    b_cols: [[f64; LANES]; LANES],
+    nx: [f64; LANES],
+    nabs: [f64; LANES],
+    lo: [f64; LANES],
+    up: [f64; LANES],
 }
 
 /// B^-1 <- E B^-1 for the pivot column col = B^-1 A_q at row r: row r divided by
@@ -205,9 +225,11 @@ impl Clone for SlotState {
             obj_nb,
             d,
             dtol,
+            packed,
         } = src;
         (self.valid, self.generation, self.updates) = (*valid, *generation, *updates);
         (self.cache_ok, self.obj_nb, self.dtol) = (*cache_ok, *obj_nb, *dtol);
+        self.packed.clone_from(packed);
         self.basis.clone_from(basis);
         self.status.clone_from(status);
         for (dst, src) in [
@@ -436,24 +458,27 @@ impl Simplex {
             &mut self.scratch
         };
         s.shape(m, n);
-        let mut core = Core {
-            m,
-            n,
-            a,
-            at: &self.a_cache[self.a_recent].at,
-            b: lp.b,
-            cost_lp: lp.cost,
-            s,
-            w,
-            dtol: DUAL_TOL * (1.0 + cmax),
-            iters: 0,
-            max_iters: 50 * (n + m) + 500,
-            pivots: 0,
-            refactors: 0,
-            rhs_fresh: false,
+        let at = &self.a_cache[self.a_recent].at;
+        let (result, pivots, refactors, dtol) = {
+            let mut core = Core {
+                m,
+                n,
+                a,
+                at,
+                b: lp.b,
+                cost_lp: lp.cost,
+                s,
+                w,
+                dtol: DUAL_TOL * (1.0 + cmax),
+                iters: 0,
+                max_iters: 50 * (n + m) + 500,
+                pivots: 0,
+                refactors: 0,
+                rhs_fresh: false,
+            };
+            let result = core.run_all(generation, x_out);
+            (result, core.pivots, core.refactors, core.dtol)
         };
-        let result = core.run_all(generation, x_out);
-        let (pivots, refactors, dtol) = (core.pivots, core.refactors, core.dtol);
         self.count(pivots, refactors);
         let optimal = matches!(result, Ok((LpStatus::Optimal { .. }, _)));
         if slot < MAX_SLOTS {
@@ -536,10 +561,9 @@ impl Simplex {
         let (m, n) = (self.m, self.n);
         let s = &self.slots[slot];
         let w = &mut self.w;
-        // With m a compile-time constant the small loops unroll (m = 7: the cats).
-        if m == 7 {
-            let xb = fast_numeric::<7>(s, lp, n)?;
-            w.col[..7].copy_from_slice(&xb);
+        if m <= LANES {
+            let xb = packed_numeric(&s.packed, lp.b)?;
+            w.col[..m].copy_from_slice(&xb[..m]);
         } else if !fast_numeric_dyn(s, w, lp, m, n) {
             return None;
         }
@@ -648,28 +672,30 @@ impl Simplex {
             w.x[s.basis[i]] = row.iter().zip(&w.rhs).map(|(p, r)| p * r).sum();
         }
         w.d.copy_from_slice(&s.d);
-        let mut core = Core {
-            m,
-            n,
-            a: &e.a,
-            at: &e.at,
-            b: lp.b,
-            cost_lp: lp.cost,
-            dtol: s.dtol,
-            s,
-            w,
-            iters: 0,
-            max_iters: 50 * (n + m) + 500,
-            pivots: 0,
-            refactors: 0,
-            rhs_fresh: true,
+        let (end, result, pivots, refactors, dtol) = {
+            let mut core = Core {
+                m,
+                n,
+                a: &e.a,
+                at: &e.at,
+                b: lp.b,
+                cost_lp: lp.cost,
+                dtol: s.dtol,
+                s,
+                w,
+                iters: 0,
+                max_iters: 50 * (n + m) + 500,
+                pivots: 0,
+                refactors: 0,
+                rhs_fresh: true,
+            };
+            let end = core.dual();
+            let result = match end {
+                Ok(End::Optimal) => core.certify(x_out).ok(),
+                _ => None,
+            };
+            (end, result, core.pivots, core.refactors, core.dtol)
         };
-        let end = core.dual();
-        let result = match end {
-            Ok(End::Optimal) => core.certify(x_out).ok(),
-            _ => None,
-        };
-        let (pivots, refactors, dtol) = (core.pivots, core.refactors, core.dtol);
         let s = &mut self.slots[slot];
         s.cache_ok = result.is_some();
         // After an error or a failed check B^-1 may be unusable (a failed
@@ -693,67 +719,55 @@ impl Simplex {
     }
 }
 
-/// The fast path's arithmetic for m = M: x_B = B^-1 (b - nx), its bounds, and the
-/// residual check |B x_B + nx - b| <= CHECK_TOL (1 + |b| + max_i sum_j |A_ij x_j|).
-// Index loops over the fixed M are the clearest form here and fully unroll.
+/// The fast path's arithmetic for m <= LANES on the packed basis data: x_B = B^-1
+/// (b - nx), its bounds, and the residual check |B x_B + nx - b| <= CHECK_TOL (1 + |b|
+/// + max_i sum_j |A_ij x_j|). None if x_B leaves its bounds or the check fails.
+// Fixed-width index loops are the clearest form here, and they vectorise.
 #[allow(clippy::needless_range_loop)]
 #[inline(always)]
-fn fast_numeric<const M: usize>(s: &SlotState, lp: &BoxLp<'_>, n: usize) -> Option<[f64; M]> {
-    let a = lp.a.as_slice();
-    let mut rhs = [0.0f64; M];
-    for i in 0..M {
-        rhs[i] = lp.b[i] - s.nx[i];
+fn packed_numeric(p: &Packed, b: &[f64]) -> Option<[f64; LANES]> {
+    let m = b.len();
+    let mut bv = [0.0f64; LANES];
+    bv[..m].copy_from_slice(b);
+    let mut rhs = [0.0f64; LANES];
+    for i in 0..LANES {
+        rhs[i] = bv[i] - p.nx[i];
     }
-    let mut xb = [0.0f64; M];
-    for i in 0..M {
-        let row = &s.binv[i * M..(i + 1) * M];
-        let mut v = 0.0;
-        for k in 0..M {
-            v += row[k] * rhs[k];
+    let mut xb = [0.0f64; LANES];
+    for (col, &r) in p.binv_cols[..m].iter().zip(&rhs) {
+        for i in 0..LANES {
+            xb[i] += col[i] * r;
         }
-        xb[i] = v;
     }
     // Bounds first: when x_B leaves them (the usual failure) the residual is not needed.
     let mut ok = true;
-    for k in 0..M {
-        let j = s.basis[k];
-        let (lo, up) = if j < n {
-            (lp.lower[j], lp.upper[j])
-        } else {
-            (0.0, 0.0)
-        };
-        ok &= xb[k] >= lo - ptol(lo) && xb[k] <= up + ptol(up);
+    for i in 0..LANES {
+        ok &= xb[i] >= p.lo[i] && xb[i] <= p.up[i];
     }
     if !ok {
         return None;
     }
-    let (mut res, mut sc) = ([0.0f64; M], [0.0f64; M]);
-    for i in 0..M {
+    let (mut res, mut sc) = ([0.0f64; LANES], p.nabs);
+    for i in 0..LANES {
         res[i] = -rhs[i];
-        sc[i] = s.nabs[i];
     }
-    for k in 0..M {
-        let j = s.basis[k];
-        let v = xb[k];
-        if j < n {
-            let col = &a[j * M..(j + 1) * M];
-            for i in 0..M {
-                let t = col[i] * v;
-                res[i] += t;
-                sc[i] += t.abs();
-            }
+    for (col, &v) in p.b_cols[..m].iter().zip(&xb) {
+        for i in 0..LANES {
+            let t = col[i] * v;
+            res[i] += t;
+            sc[i] += t.abs();
         }
     }
     let (mut bmax, mut smax, mut rmax) = (0.0f64, 0.0f64, 0.0f64);
-    for i in 0..M {
-        bmax = bmax.max(lp.b[i].abs());
+    for i in 0..LANES {
+        bmax = bmax.max(bv[i].abs());
         smax = smax.max(sc[i]);
         rmax = rmax.max(res[i].abs());
     }
     (rmax <= CHECK_TOL * (1.0 + bmax + smax)).then_some(xb)
 }
 
-/// `fast_numeric` for any m, with x_B left in `w.col`; false if the fast path fails.
+/// `packed_numeric` for any m, with x_B left in `w.col`; false if the fast path fails.
 fn fast_numeric_dyn(s: &SlotState, w: &mut Work, lp: &BoxLp<'_>, m: usize, n: usize) -> bool {
     for i in 0..m {
         w.rhs[i] = lp.b[i] - s.nx[i];
@@ -914,6 +928,34 @@ fn store_basis_cache(s: &mut SlotState, lp: &BoxLp<'_>, w: &Work, dtol: f64) {
             }
         }
     }
+    if m <= LANES {
+        pack(s, lp);
+    }
+}
+
+/// Fills `s.packed` from the slot's basis, B^-1 and fast-path cache (m <= LANES).
+fn pack(s: &mut SlotState, lp: &BoxLp<'_>) {
+    let (m, n) = lp.a.shape();
+    let a = lp.a.as_slice();
+    let p = &mut s.packed;
+    *p = Packed::default();
+    for k in 0..m {
+        for i in 0..m {
+            p.binv_cols[k][i] = s.binv[i * m + k];
+        }
+        let j = s.basis[k];
+        if j < n {
+            p.b_cols[k][..m].copy_from_slice(&a[j * m..(j + 1) * m]);
+            let (lo, up) = (lp.lower[j], lp.upper[j]);
+            p.lo[k] = lo - ptol(lo);
+            p.up[k] = up + ptol(up);
+        } else {
+            p.lo[k] = -ptol(0.0);
+            p.up[k] = ptol(0.0);
+        }
+    }
+    p.nx[..m].copy_from_slice(&s.nx);
+    p.nabs[..m].copy_from_slice(&s.nabs);
 }
 
 impl LpSolver for Simplex {
@@ -1299,10 +1341,7 @@ impl Core<'_> {
         let (s, w) = (&*self.s, &mut *self.w);
         if q < n {
             let aq = &self.a[q * m..(q + 1) * m];
-            match m {
-                7 => mat_vec(7, &s.binv, aq, &mut w.col),
-                m => mat_vec(m, &s.binv, aq, &mut w.col),
-            }
+            mat_vec(m, &s.binv, aq, &mut w.col);
         } else {
             let k = q - n;
             for i in 0..m {
@@ -1316,10 +1355,7 @@ impl Core<'_> {
         {
             let (s, w) = (&mut *self.s, &*self.w);
             // m known at compile time for the cats, so the loops unroll.
-            match self.m {
-                7 => eta_update(7, &mut s.binv, &w.col, r),
-                m => eta_update(m, &mut s.binv, &w.col, r),
-            }
+            eta_update(self.m, &mut s.binv, &w.col, r);
             s.basis[r] = q;
             s.status[q] = BASIC;
             s.updates += 1;
