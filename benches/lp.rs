@@ -289,17 +289,20 @@ fn full_sweep(model: &LimbModel) {
     }
     let vm = vm.expect("ran");
     let (secs, cpu) = best;
-    let lps = vm.lp_count;
+    let (lps, implied) = (vm.lp_count, vm.implied_bounds);
+    let results = lps + implied;
     let not_ok = vm
         .status
         .iter()
         .filter(|s| **s != DirectionStatus::Ok)
         .count();
     println!(
-        "(b) full sweep (vectormap, best of 3): {} directions, {lps} LPs in {secs:.3} s wall \
-         on {threads} threads; CPU {cpu:.3} s = {:.3} us/LP, so {:.3} s on {threads} free \
-         cores; {} fallbacks, {not_ok} directions not ok",
+        "(b) full sweep (vectormap, best of 3): {} directions, {results} LP results ({lps} \
+         solved, {implied} bounds implied at their limit) in {secs:.3} s wall on {threads} \
+         threads; CPU {cpu:.3} s = {:.3} us per result ({:.3} us per LP solved), so {:.3} s \
+         on {threads} free cores; {} fallbacks, {not_ok} directions not ok",
         dirs.len(),
+        cpu * 1e6 / results as f64,
         cpu * 1e6 / lps as f64,
         cpu / threads as f64,
         vm.fallbacks

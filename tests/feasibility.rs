@@ -502,12 +502,20 @@ fn fast_sweep_matches_clarabel() {
                 }
             }
         }
+        let bounds = (2 * alphas.len() * p.n_muscles() * dirs.len()) as u64;
         println!(
             "{cat}: fast sweep vs clarabel: bounds {worst_bound:.1e} abs ({explained} of \
              {checked} off by > 1e-7 with clarabel, equal to a cold simplex), max force \
-             {worst_force:.1e} rel, {} fallbacks",
-            vm.fallbacks
+             {worst_force:.1e} rel, {} fallbacks, {} of {bounds} bounds implied at a limit",
+            vm.fallbacks, vm.implied_bounds
         );
+        // The comparison covers the implied bounds too: on the cats about half are.
+        assert!(
+            vm.implied_bounds * 4 > bounds,
+            "{cat}: {}",
+            vm.implied_bounds
+        );
+        assert_eq!(vm.lp_count + vm.implied_bounds, bounds + dirs.len() as u64);
         assert!(
             explained * 200 <= checked,
             "{cat}: {explained} of {checked}"

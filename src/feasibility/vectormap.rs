@@ -84,6 +84,8 @@ pub struct Vectormap {
     pub upper: Vec<f64>,
     /// Number of LPs solved.
     pub lp_count: u64,
+    /// Bounds known exactly without an LP (see `BoundPlan`).
+    pub implied_bounds: u64,
     /// LPs the fast solver handed to its fallback.
     pub fallbacks: u64,
 }
@@ -125,6 +127,7 @@ impl Vectormap {
             lower: pick(&self.lower),
             upper: pick(&self.upper),
             lp_count: self.lp_count,
+            implied_bounds: self.implied_bounds,
             fallbacks: self.fallbacks,
         }
     }
@@ -304,27 +307,75 @@ struct ChunkOut {
     /// 2 n_alphas n_sel per direction: [ai][mi][lower, upper].
     bounds: Vec<f64>,
     lps: u64,
+    implied: u64,
     fallbacks: u64,
 }
 
-/// Solves direction d: the max-force LP, then every bound LP, alpha by alpha. The
-/// bound LPs of a direction share b = alpha (1 - ALPHA_BACKOFF) c(d) tau_d, formed
-/// once per alpha; each slot's A, cost and bounds never change, so they go through
-/// `LpSolver::resolve_b`, seeded with the same bound at the previous alpha (already
-/// solved for this direction: its basis often still fits, and it gives cold slots a
-/// dual feasible start). Writes tau_d to `tau`, the activation (n) and bounds
-/// (2 n_b) to the slices; returns (status, c(d), LPs solved).
+/// How the bound LPs of a direction are walked: alphas from the largest down, and,
+/// per selected muscle, whether its min (max) over the activations that produce
+/// zero force reaches its lower (upper) limit.
+///
+/// With F(s) = {a : A a = s b1, lo <= a <= hi}, convexity gives, for 0 <= s <= t,
+///   F(s) ⊇ (s/t) F(t) + (1 - s/t) F(0),
+/// so the bound v(s) = min over F(s) of a_j is at most (s/t) v(t) + (1 - s/t) v(0).
+/// When v(t) = lo_j and v(0) = lo_j, then v(s) = lo_j exactly (likewise the max at
+/// hi_j): once a bound reaches its limit at some alpha, it is at that limit for every
+/// smaller alpha, and those LPs need not be solved (most minima are 0 well below
+/// alpha = 1; many maxima are 1).
+pub struct BoundPlan {
+    /// Alpha indices by decreasing alpha.
+    descending: Vec<usize>,
+    /// Per selected muscle: [min at zero force is lo_j, max at zero force is hi_j].
+    at_rest: Vec<[bool; 2]>,
+}
+
+impl BoundPlan {
+    /// Solves the 2 n_sel LPs at zero force (b = 0) with `solver`, without warm
+    /// starts. A failed or infeasible LP only disables the shortcut for its bound.
+    pub fn new(p: &ForceProblem, spec: &SweepSpec, solver: &mut dyn LpSolver) -> Self {
+        let mut descending: Vec<usize> = (0..spec.alphas.len()).collect();
+        descending.sort_by(|&a, &b| spec.alphas[b].total_cmp(&spec.alphas[a]));
+        let mut ws = Workspace::new(p);
+        let zero = DVector::zeros(p.n_dofs());
+        let at_rest = spec
+            .muscles
+            .iter()
+            .map(|&j| {
+                [false, true].map(|upper| {
+                    let limit = if upper { p.upper[j] } else { p.lower[j] };
+                    let bound =
+                        activation_bound(p, &zero, 0.0, 0.0, j, upper, usize::MAX, solver, &mut ws);
+                    matches!(bound, Ok(Some(v)) if v == limit)
+                })
+            })
+            .collect();
+        BoundPlan {
+            descending,
+            at_rest,
+        }
+    }
+}
+
+/// Solves direction d: the max-force LP, then the bound LPs, muscle by muscle and
+/// for each alpha from the largest down (see `BoundPlan`: a bound at its limit
+/// fixes it for the smaller alphas). b = alpha (1 - ALPHA_BACKOFF) c(d) tau_d; each
+/// slot's A, cost and bounds never change, so the LPs go through
+/// `LpSolver::resolve_b`, seeded with the same bound at the next larger alpha
+/// (already solved for this direction: its basis often still fits, and it gives
+/// cold slots a dual feasible start). Writes tau_d to `tau`, the activation (n) and
+/// bounds (2 n_b) to the slices; returns (status, c(d), LPs solved, bounds implied).
 #[allow(clippy::too_many_arguments)]
 fn solve_direction(
     p: &ForceProblem,
     d: &Vector3<f64>,
     spec: &SweepSpec,
+    plan: &BoundPlan,
     solver: &mut dyn LpSolver,
     ws: &mut Workspace,
     tau: &mut DVector<f64>,
     activation: &mut [f64],
     bounds: &mut [f64],
-) -> (DirectionStatus, f64, u64) {
+) -> (DirectionStatus, f64, u64, u64) {
     let n = p.n_muscles();
     let n_sel = spec.muscles.len();
     activation.fill(f64::NAN);
@@ -332,28 +383,33 @@ fn solve_direction(
     p.jv_t.mul_to(d, tau);
     let force = match peak_force(p, tau, solver, ws) {
         Ok(Peak::Ok(force)) => force,
-        Ok(Peak::Infeasible) => return (DirectionStatus::Infeasible, f64::NAN, 1),
-        Ok(Peak::Unbounded) => return (DirectionStatus::Unbounded, f64::NAN, 1),
-        Err(_) => return (DirectionStatus::Failed, f64::NAN, 1),
+        Ok(Peak::Infeasible) => return (DirectionStatus::Infeasible, f64::NAN, 1, 0),
+        Ok(Peak::Unbounded) => return (DirectionStatus::Unbounded, f64::NAN, 1, 0),
+        Err(_) => return (DirectionStatus::Failed, f64::NAN, 1, 0),
     };
     activation.copy_from_slice(&ws.x_aug[..n]);
-    let mut lps = 1;
+    let (mut lps, mut implied) = (1, 0);
     let mut status = DirectionStatus::Ok;
-    if n_sel == 0 {
-        return (status, force, lps);
-    }
-    let per_alpha = bounds.chunks_exact_mut(2 * n_sel);
-    for ((ai, &alpha), out) in spec.alphas.iter().enumerate().zip(per_alpha) {
-        let scale = alpha * (1.0 - ALPHA_BACKOFF) * force;
-        for (b, t) in ws.b.iter_mut().zip(tau.iter()) {
-            *b = scale * t;
-        }
-        for ((mi, &j), pair) in spec.muscles.iter().enumerate().zip(out.chunks_exact_mut(2)) {
-            for (upper, value) in [false, true].into_iter().zip(pair) {
+    for ((mi, &j), rest) in spec.muscles.iter().enumerate().zip(&plan.at_rest) {
+        for upper in [false, true] {
+            let limit = if upper { p.upper[j] } else { p.lower[j] };
+            ws.cost.fill(0.0);
+            ws.cost[j] = if upper { -1.0 } else { 1.0 };
+            let mut seed = None;
+            let mut at_limit = false;
+            for &ai in &plan.descending {
                 let slot = bound_slot(ai, mi, n_sel, upper);
-                let seed = (ai > 0).then(|| bound_slot(ai - 1, mi, n_sel, upper));
-                ws.cost.fill(0.0);
-                ws.cost[j] = if upper { -1.0 } else { 1.0 };
+                let value = &mut bounds[2 * (ai * n_sel + mi) + usize::from(upper)];
+                if at_limit {
+                    *value = limit;
+                    implied += 1;
+                    continue;
+                }
+                let alpha = spec.alphas[ai];
+                let scale = alpha * (1.0 - ALPHA_BACKOFF) * force;
+                for (b, t) in ws.b.iter_mut().zip(tau.iter()) {
+                    *b = scale * t;
+                }
                 let lp = BoxLp {
                     a: &p.a,
                     b: &ws.b,
@@ -363,14 +419,18 @@ fn solve_direction(
                 };
                 lps += 1;
                 match solver.resolve_b(slot, seed, &lp, &mut ws.x) {
-                    Ok(LpStatus::Optimal { .. }) => *value = ws.x[j].clamp(p.lower[j], p.upper[j]),
+                    Ok(LpStatus::Optimal { .. }) => {
+                        *value = ws.x[j].clamp(p.lower[j], p.upper[j]);
+                        at_limit = rest[usize::from(upper)] && *value == limit && alpha >= 0.0;
+                    }
                     // An empty set here can only be round-off in c: report, don't guess.
                     _ => status = DirectionStatus::Failed,
                 }
+                seed = Some(slot);
             }
         }
     }
-    (status, force, lps)
+    (status, force, lps, implied)
 }
 
 /// Directions solved in sequence by one solver. Fixed (not derived from the thread
@@ -454,6 +514,7 @@ pub fn vectormap_in_order(
     let (n, n_a, n_m) = (p.n_muscles(), spec.alphas.len(), spec.muscles.len());
     let n_b = 2 * n_a * n_m;
     let chunks = order_chunks(order);
+    let plan = BoundPlan::new(p, spec, make_solver().as_mut());
     let outputs: Vec<ChunkOut> = chunks
         .par_iter()
         .map(|chunk| {
@@ -467,21 +528,24 @@ pub fn vectormap_in_order(
                 activation: vec![f64::NAN; len * n],
                 bounds: vec![f64::NAN; len * n_b],
                 lps: 0,
+                implied: 0,
                 fallbacks: 0,
             };
             for (pos, &k) in chunk.iter().enumerate() {
                 control.check()?;
-                let (st, force, lps) = solve_direction(
+                let (st, force, lps, implied) = solve_direction(
                     p,
                     &dirs.0[k],
                     spec,
+                    &plan,
                     solver.as_mut(),
                     &mut ws,
                     &mut tau,
                     &mut out.activation[pos * n..(pos + 1) * n],
                     &mut out.bounds[pos * n_b..(pos + 1) * n_b],
                 );
-                (out.status[pos], out.force[pos], out.lps) = (st, force, out.lps + lps);
+                (out.status[pos], out.force[pos]) = (st, force);
+                (out.lps, out.implied) = (out.lps + lps, out.implied + implied);
                 control.advance(1);
             }
             out.fallbacks = solver.fallbacks();
@@ -499,6 +563,7 @@ pub fn vectormap_in_order(
         lower: vec![f64::NAN; n_m * n_a * n_dirs],
         upper: vec![f64::NAN; n_m * n_a * n_dirs],
         lp_count: outputs.iter().map(|o| o.lps).sum(),
+        implied_bounds: outputs.iter().map(|o| o.implied).sum(),
         fallbacks: outputs.iter().map(|o| o.fallbacks).sum(),
     };
     for (chunk, o) in chunks.iter().zip(&outputs) {

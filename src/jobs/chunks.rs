@@ -156,7 +156,7 @@ fn chunk_directions(sweep: &Sweep, start: u64, end: u64) -> Result<Directions, C
 
 /// Computes one chunk and encodes its partial result (per model `i`: arrays
 /// `i/max_force`, `i/status`, `i/activation`, `i/lower`, `i/upper` in
-/// `Vectormap` layout; meta `lp_count`, `fallbacks`, `compute_s`).
+/// `Vectormap` layout; meta `lp_count`, `implied_bounds`, `fallbacks`, `compute_s`).
 pub fn run_chunk(
     spec: &JobSpec,
     chunk: &ChunkRecord,
@@ -168,7 +168,7 @@ pub fn run_chunk(
     control.set_total((dirs.len() * sweep.problems.len()) as u64);
     let choice = sweep.solver;
     let mut doc = ResultDoc::new(json!({}));
-    let (mut lps, mut fallbacks) = (vec![], vec![]);
+    let (mut lps, mut implied, mut fallbacks) = (vec![], vec![], vec![]);
     for (i, (p, s)) in sweep.problems.iter().zip(&sweep.specs).enumerate() {
         let identity: Vec<usize> = (0..dirs.len()).collect();
         let vm = vectormap_in_order(p, &dirs, &identity, s, &|| make_solver(choice), control)?;
@@ -183,10 +183,15 @@ pub fn run_chunk(
         doc.push(format!("{i}/lower"), vec![vm.lower.len()], vm.lower);
         doc.push(format!("{i}/upper"), vec![vm.upper.len()], vm.upper);
         lps.push(vm.lp_count);
+        implied.push(vm.implied_bounds);
         fallbacks.push(vm.fallbacks);
     }
-    doc.meta =
-        json!({"lp_count": lps, "fallbacks": fallbacks, "compute_s": t0.elapsed().as_secs_f64()});
+    doc.meta = json!({
+        "lp_count": lps,
+        "implied_bounds": implied,
+        "fallbacks": fallbacks,
+        "compute_s": t0.elapsed().as_secs_f64(),
+    });
     Ok(doc.encode())
 }
 
@@ -234,6 +239,8 @@ fn decode_part(
             lower,
             upper,
             lp_count: count("lp_count", i).ok_or_else(|| ChunkError::Corrupt("lp_count".into()))?,
+            // Absent in chunks stored before bounds were implied: none were.
+            implied_bounds: count("implied_bounds", i).unwrap_or(0),
             fallbacks: count("fallbacks", i)
                 .ok_or_else(|| ChunkError::Corrupt("fallbacks".into()))?,
         });
@@ -296,6 +303,7 @@ pub fn merge_vectormaps(parts: &[Vectormap]) -> Result<Vectormap, ChunkError> {
         lower: bounds(false),
         upper: bounds(true),
         lp_count: parts.iter().map(|p| p.lp_count).sum(),
+        implied_bounds: parts.iter().map(|p| p.implied_bounds).sum(),
         fallbacks: parts.iter().map(|p| p.fallbacks).sum(),
     })
 }
@@ -391,7 +399,10 @@ mod tests {
         assert_eq!((&a.alphas, &a.muscles), (&b.alphas, &b.muscles));
         assert_eq!(bits(&a.lower), bits(&b.lower));
         assert_eq!(bits(&a.upper), bits(&b.upper));
-        assert_eq!((a.lp_count, a.fallbacks), (b.lp_count, b.fallbacks));
+        assert_eq!(
+            (a.lp_count, a.implied_bounds, a.fallbacks),
+            (b.lp_count, b.implied_bounds, b.fallbacks)
+        );
     }
 
     #[test]
@@ -499,6 +510,7 @@ mod tests {
                 assert_eq!(bits(&a.data), bits(&b.data), "{}", a.name);
             }
             assert_eq!(merged.meta["lp_count"], whole.meta["lp_count"]);
+            assert_eq!(merged.meta["implied_bounds"], whole.meta["implied_bounds"]);
             // A missing chunk is an error, not a short result.
             let mut gappy = parts;
             gappy.remove(1);

@@ -181,6 +181,7 @@ pub fn vectormap_doc(
         "activation_muscles": problem.muscles,
         "solver": make_solver(choice).describe(),
         "lp_count": vm.lp_count,
+        "implied_bounds": vm.implied_bounds,
         "fallbacks": vm.fallbacks,
     }));
     push_directions(&mut doc, &vm.directions);
@@ -197,6 +198,7 @@ pub fn stats_doc(model_ids: &[String], choice: SolverChoice, st: &VectormapStats
         "alphas": st.alphas,
         "solver": make_solver(choice).describe(),
         "lp_count": st.per_model.iter().map(|v| v.lp_count).sum::<u64>(),
+        "implied_bounds": st.per_model.iter().map(|v| v.implied_bounds).sum::<u64>(),
         "fallbacks": st.per_model.iter().map(|v| v.fallbacks).sum::<u64>(),
     }));
     push_directions(&mut doc, directions);

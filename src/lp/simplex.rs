@@ -272,7 +272,7 @@ struct Work {
     up: Vec<f64>,
     cost: Vec<f64>,
     alpha_row: Vec<f64>,
-    /// Dual ratio-test candidates (column, exact ratio, |alpha|).
+    /// Dual ratio-test candidates (column, exact ratio, |alpha|), n + m slots.
     cand: Vec<(usize, f64, f64)>,
     y: Vec<f64>,
     col: Vec<f64>,
@@ -357,7 +357,7 @@ impl Simplex {
         w.bmat.clear();
         w.bmat.resize(m * m, 0.0);
         w.cand.clear();
-        w.cand.reserve(nt);
+        w.cand.resize(nt, (0, 0.0, 0.0));
     }
 
     /// The generation of `a` (m x n, column-major), caching a copy if it is new.
@@ -1717,17 +1717,20 @@ impl Core<'_> {
             let dtol = self.dtol;
             let s_dir = if below { -1.0 } else { 1.0 };
             let mut tmax = f64::INFINITY;
+            let mut n_cand = 0;
             {
                 let (s, w) = (&*self.s, &mut *self.w);
-                w.cand.clear();
+                let (status, alpha_row) = (&s.status[..nt], &w.alpha_row[..nt]);
+                let (lo, up, dj) = (&w.lo[..nt], &w.up[..nt], &w.d[..nt]);
+                let cand = &mut w.cand[..nt];
                 for j in 0..nt {
-                    let st = s.status[j];
-                    let a = w.alpha_row[j];
-                    if st == BASIC || a.abs() <= PIVOT_TOL || w.lo[j] == w.up[j] {
+                    let st = status[j];
+                    let a = alpha_row[j];
+                    if st == BASIC || a.abs() <= PIVOT_TOL || lo[j] == up[j] {
                         continue;
                     }
                     let sa = a * s_dir;
-                    let d = w.d[j];
+                    let d = dj[j];
                     let num = match st {
                         AT_LOWER if sa > 0.0 => d,
                         AT_UPPER if sa < 0.0 => -d,
@@ -1739,7 +1742,8 @@ impl Core<'_> {
                     if relaxed < tmax {
                         tmax = relaxed;
                     }
-                    w.cand.push((j, num.max(0.0) * inv, a.abs()));
+                    cand[n_cand] = (j, num.max(0.0) * inv, a.abs());
+                    n_cand += 1;
                 }
             }
             let w = &*self.w;
@@ -1753,7 +1757,7 @@ impl Core<'_> {
             // Reduced costs that drifted past -dtol would make tmax negative.
             let tmax = tmax.max(0.0);
             let (mut q, mut piv, mut theta) = (NONE, 0.0, 0.0);
-            for &(j, exact, a) in &w.cand {
+            for &(j, exact, a) in &w.cand[..n_cand] {
                 if exact <= tmax {
                     let better = if bland { q == NONE || j < q } else { a > piv };
                     if better {
