@@ -277,6 +277,11 @@ struct Work {
     y: Vec<f64>,
     col: Vec<f64>,
     rhs: Vec<f64>,
+    /// x with the basic entries 0 (n), and N x_N and sum_j |A_ij x_j| over the
+    /// non-basic structural columns (m): see `Core::nonbasic_products`.
+    xn: Vec<f64>,
+    nx: Vec<f64>,
+    nabs: Vec<f64>,
     bmat: Vec<f64>,
 }
 
@@ -350,7 +355,9 @@ impl Simplex {
             v.clear();
             v.resize(nt, 0.0);
         }
-        for v in [&mut w.y, &mut w.col, &mut w.rhs] {
+        w.xn.clear();
+        w.xn.resize(n, 0.0);
+        for v in [&mut w.y, &mut w.col, &mut w.rhs, &mut w.nx, &mut w.nabs] {
             v.clear();
             v.resize(m, 0.0);
         }
@@ -687,7 +694,8 @@ impl Simplex {
                 max_iters: 50 * (n + m) + 500,
                 pivots: 0,
                 refactors: 0,
-                rhs_fresh: true,
+                // The dual simplex moves non-basic variables: certify recomputes.
+                rhs_fresh: false,
             };
             let end = core.dual();
             let result = match end {
@@ -900,34 +908,21 @@ fn store_cache(s: &mut SlotState, lp: &BoxLp<'_>, w: &Work, dtol: f64) {
 
 /// For the slot's final basis: nx = N x_N and nabs = sum |A_ij x_j| (non-basic
 /// structural columns), x with basic entries 0, c_N^T x_N, the reduced costs and
-/// the dual tolerance, from the work arrays of the solve that ended there.
+/// the dual tolerance, from the work arrays of the solve that ended there (its
+/// certification formed them: `Core::nonbasic_products`).
 fn store_basis_cache(s: &mut SlotState, lp: &BoxLp<'_>, w: &Work, dtol: f64) {
     let m = s.basis.len();
     let n = lp.cost.len();
-    s.nx.fill(0.0);
-    s.nabs.fill(0.0);
+    s.nx.clear();
+    s.nx.extend_from_slice(&w.nx[..m]);
+    s.nabs.clear();
+    s.nabs.extend_from_slice(&w.nabs[..m]);
     s.x_nb.clear();
-    s.x_nb.extend_from_slice(&w.x[..n]);
+    s.x_nb.extend_from_slice(&w.xn[..n]);
     s.d.clear();
     s.d.extend_from_slice(&w.d[..n + m]);
     s.dtol = dtol;
-    s.obj_nb = 0.0;
-    let a = lp.a.as_slice();
-    for j in 0..n {
-        if s.status[j] == BASIC {
-            s.x_nb[j] = 0.0;
-        }
-        let v = s.x_nb[j];
-        s.obj_nb += lp.cost[j] * v;
-        if v != 0.0 {
-            let col = &a[j * m..(j + 1) * m];
-            for ((nx, nabs), aij) in s.nx.iter_mut().zip(s.nabs.iter_mut()).zip(col) {
-                let t = aij * v;
-                *nx += t;
-                *nabs += t.abs();
-            }
-        }
-    }
+    s.obj_nb = lp.cost.iter().zip(&s.x_nb).map(|(c, x)| c * x).sum();
     if m <= LANES {
         pack(s, lp);
     }
@@ -1171,7 +1166,6 @@ impl Core<'_> {
     fn evaluate(&mut self) -> (bool, bool) {
         let (m, n) = (self.m, self.n);
         let (s, w) = (&mut *self.s, &mut *self.w);
-        w.rhs.copy_from_slice(self.b);
         for j in 0..n + m {
             let mut st = s.status[j];
             if st == BASIC {
@@ -1193,17 +1187,9 @@ impl Core<'_> {
                 _ => 0.0,
             };
             w.x[j] = v;
-            if v != 0.0 {
-                if j < n {
-                    let col = &self.a[j * m..(j + 1) * m];
-                    for (r, aij) in w.rhs.iter_mut().zip(col) {
-                        *r -= aij * v;
-                    }
-                } else {
-                    w.rhs[j - n] -= s.art_sign[j - n] * v;
-                }
-            }
         }
+        self.nonbasic_products();
+        let (s, w) = (&mut *self.s, &mut *self.w);
         let mut pinf = false;
         w.y.fill(0.0);
         for i in 0..m {
@@ -1262,17 +1248,55 @@ impl Core<'_> {
 
     /// x_B = B^-1 (b - N x_N).
     fn compute_xb(&mut self) {
+        self.nonbasic_products();
+        let m = self.m;
+        let (s, w) = (&*self.s, &mut *self.w);
+        for i in 0..m {
+            let row = &s.binv[i * m..(i + 1) * m];
+            let v: f64 = row.iter().zip(&w.rhs).map(|(p, r)| p * r).sum();
+            w.x[s.basis[i]] = v;
+        }
+        self.rhs_fresh = true;
+    }
+
+    /// From the non-basic values in x: xn = x with the basic entries 0, nx = A xn,
+    /// nabs_i = sum_j |A_ij xn_j| (structural columns) and rhs = b - N x_N (the
+    /// artificials included). One dense pass over A by rows, four columns at a
+    /// time, so it vectorises and needs no branch per column.
+    fn nonbasic_products(&mut self) {
         let (m, n) = (self.m, self.n);
         let (s, w) = (&*self.s, &mut *self.w);
-        w.rhs.copy_from_slice(self.b);
-        for j in 0..n {
-            let v = w.x[j];
-            if s.status[j] != BASIC && v != 0.0 {
-                let col = &self.a[j * m..(j + 1) * m];
-                for (r, aij) in w.rhs.iter_mut().zip(col) {
-                    *r -= aij * v;
+        let xn = &mut w.xn[..n];
+        xn.copy_from_slice(&w.x[..n]);
+        for &j in &s.basis {
+            if j < n {
+                xn[j] = 0.0;
+            }
+        }
+        for i in 0..m {
+            let row = &self.at[i * n..(i + 1) * n];
+            let (mut acc, mut abs) = ([0.0f64; 4], [0.0f64; 4]);
+            let (rows4, xs4) = (row.chunks_exact(4), xn.chunks_exact(4));
+            let tail: f64 = rows4
+                .remainder()
+                .iter()
+                .zip(xs4.remainder())
+                .map(|(a, x)| a * x)
+                .fold(0.0, |t, v| {
+                    abs[0] += v.abs();
+                    t + v
+                });
+            for (r, x) in rows4.zip(xs4) {
+                for k in 0..4 {
+                    let t = r[k] * x[k];
+                    acc[k] += t;
+                    abs[k] += t.abs();
                 }
             }
+            let nx = (acc[0] + acc[1]) + (acc[2] + acc[3]) + tail;
+            w.nx[i] = nx;
+            w.nabs[i] = (abs[0] + abs[1]) + (abs[2] + abs[3]);
+            w.rhs[i] = self.b[i] - nx;
         }
         for i in 0..m {
             let v = w.x[n + i];
@@ -1280,12 +1304,6 @@ impl Core<'_> {
                 w.rhs[i] -= s.art_sign[i] * v;
             }
         }
-        for i in 0..m {
-            let row = &s.binv[i * m..(i + 1) * m];
-            let v: f64 = row.iter().zip(&w.rhs).map(|(p, r)| p * r).sum();
-            w.x[s.basis[i]] = v;
-        }
-        self.rhs_fresh = true;
     }
 
     /// y^T = c_B^T B^-1 and d_j = c_j - y^T A_j (d = 0 on the basis).
@@ -1857,20 +1875,11 @@ impl Core<'_> {
     fn certified(&mut self) -> bool {
         let (m, n) = (self.m, self.n);
         let (s, w) = (&*self.s, &mut *self.w);
-        // col (scratch) = residual, y (scratch) = sum_j |A_ij x_j|.
+        // col (scratch) = residual, y (scratch) = sum_j |A_ij x_j|, from the
+        // non-basic sums of the pass that formed rhs.
         for i in 0..m {
             w.col[i] = -w.rhs[i];
-            w.y[i] = 0.0;
-        }
-        // Row sums of |A_ij x_j| over the non-basic columns.
-        for j in 0..n {
-            let v = w.x[j];
-            if s.status[j] != BASIC && v != 0.0 {
-                let col = &self.a[j * m..(j + 1) * m];
-                for (acc, aij) in w.y.iter_mut().zip(col) {
-                    *acc += (aij * v).abs();
-                }
-            }
+            w.y[i] = w.nabs[i];
         }
         let mut ok = true;
         for k in 0..m {
