@@ -85,6 +85,9 @@ const AT_LOWER: u8 = 1;
 const AT_UPPER: u8 = 2;
 const AT_ZERO: u8 = 3;
 const NONE: usize = usize::MAX;
+/// Per bound state (indexed by it): the sign of the move that takes a non-basic
+/// variable into the interior (+1 up from its lower bound, -1 down from its upper).
+const TOWARD: [f64; 4] = [0.0, 1.0, -1.0, 0.0];
 
 /// Counters for provenance and benchmarks.
 #[derive(Debug, Default, Clone, Copy, PartialEq, Eq)]
@@ -152,6 +155,24 @@ struct Packed {
     nabs: [f64; LANES],
     lo: [f64; LANES],
     up: [f64; LANES],
+}
+
+/// Calls the small-matrix kernel `$f(m, args..)` with m as a literal for m <= LANES,
+/// so that its `#[inline(always)]` loops unroll for every model with few dofs.
+macro_rules! with_const_m {
+    ($m:expr, $f:ident($($arg:expr),*)) => {
+        match $m {
+            1 => $f(1, $($arg),*),
+            2 => $f(2, $($arg),*),
+            3 => $f(3, $($arg),*),
+            4 => $f(4, $($arg),*),
+            5 => $f(5, $($arg),*),
+            6 => $f(6, $($arg),*),
+            7 => $f(7, $($arg),*),
+            8 => $f(8, $($arg),*),
+            m => $f(m, $($arg),*),
+        }
+    };
 }
 
 /// B^-1 <- E B^-1 for the pivot column col = B^-1 A_q at row r: row r divided by
@@ -272,8 +293,6 @@ struct Work {
     up: Vec<f64>,
     cost: Vec<f64>,
     alpha_row: Vec<f64>,
-    /// Dual ratio-test candidates (column, exact ratio, |alpha|), n + m slots.
-    cand: Vec<(usize, f64, f64)>,
     y: Vec<f64>,
     col: Vec<f64>,
     rhs: Vec<f64>,
@@ -363,8 +382,6 @@ impl Simplex {
         }
         w.bmat.clear();
         w.bmat.resize(m * m, 0.0);
-        w.cand.clear();
-        w.cand.resize(nt, (0, 0.0, 0.0));
     }
 
     /// The generation of `a` (m x n, column-major), caching a copy if it is new.
@@ -1359,7 +1376,7 @@ impl Core<'_> {
         let (s, w) = (&*self.s, &mut *self.w);
         if q < n {
             let aq = &self.a[q * m..(q + 1) * m];
-            mat_vec(m, &s.binv, aq, &mut w.col);
+            with_const_m!(m, mat_vec(&s.binv, aq, &mut w.col));
         } else {
             let k = q - n;
             for i in 0..m {
@@ -1372,8 +1389,7 @@ impl Core<'_> {
     fn pivot(&mut self, r: usize, q: usize) -> Result<(), LpError> {
         {
             let (s, w) = (&mut *self.s, &*self.w);
-            // m known at compile time for the cats, so the loops unroll.
-            eta_update(self.m, &mut s.binv, &w.col, r);
+            with_const_m!(self.m, eta_update(&mut s.binv, &w.col, r));
             s.basis[r] = q;
             s.status[q] = BASIC;
             s.updates += 1;
@@ -1729,43 +1745,36 @@ impl Core<'_> {
                     w.alpha_row[n + k] = r * sign;
                 }
             }
-            // Harris pass 1 in one sweep: eligible q (non-basic, not fixed, alpha of the
-            // sign that moves x_p towards its bound) with exact and relaxed ratios
-            // d_q / |alpha_q|; pass 2 then only looks at these candidates.
+            // Harris ratio test in two branch-free passes over the columns. Eligible q:
+            // non-basic, not fixed, |alpha_q| > PIVOT_TOL, and alpha of the sign that
+            // moves x_p towards its bound (at lower s alpha_q > 0, at upper s alpha_q < 0,
+            // free either way), with num_q = d_q at lower, -d_q at upper, 0 if free.
+            // Pass 1: tmax = min (num_q + dtol) / |alpha_q| (kept as a fraction, so no
+            // division per column); pass 2: among eligible q with num_q / |alpha_q| <=
+            // tmax the largest |alpha_q| (Bland: the smallest q).
             let dtol = self.dtol;
             let s_dir = if below { -1.0 } else { 1.0 };
-            let mut tmax = f64::INFINITY;
-            let mut n_cand = 0;
-            {
-                let (s, w) = (&*self.s, &mut *self.w);
-                let (status, alpha_row) = (&s.status[..nt], &w.alpha_row[..nt]);
-                let (lo, up, dj) = (&w.lo[..nt], &w.up[..nt], &w.d[..nt]);
-                let cand = &mut w.cand[..nt];
-                for j in 0..nt {
-                    let st = status[j];
-                    let a = alpha_row[j];
-                    if st == BASIC || a.abs() <= PIVOT_TOL || lo[j] == up[j] {
-                        continue;
-                    }
-                    let sa = a * s_dir;
-                    let d = dj[j];
-                    let num = match st {
-                        AT_LOWER if sa > 0.0 => d,
-                        AT_UPPER if sa < 0.0 => -d,
-                        AT_ZERO => 0.0,
-                        _ => continue,
-                    };
-                    let inv = 1.0 / a.abs();
-                    let relaxed = (num + dtol) * inv;
-                    if relaxed < tmax {
-                        tmax = relaxed;
-                    }
-                    cand[n_cand] = (j, num.max(0.0) * inv, a.abs());
-                    n_cand += 1;
-                }
-            }
             let w = &*self.w;
-            if !tmax.is_finite() {
+            let (status, alpha_row) = (&self.s.status[..nt], &w.alpha_row[..nt]);
+            let (lo, up, dj) = (&w.lo[..nt], &w.up[..nt], &w.d[..nt]);
+            let eligible = |j: usize| -> (bool, f64, f64) {
+                let (st, a) = (status[j], alpha_row[j]);
+                let toward = TOWARD[usize::from(st & 3)];
+                let ok = (toward * a * s_dir > 0.0 || st == AT_ZERO)
+                    & (st != BASIC)
+                    & (a.abs() > PIVOT_TOL)
+                    & (lo[j] != up[j]);
+                (ok, toward * dj[j], a.abs())
+            };
+            let (mut t_num, mut t_den) = (f64::INFINITY, 1.0);
+            for j in 0..nt {
+                let (ok, num, a) = eligible(j);
+                let relaxed = num + dtol;
+                let better = ok & (relaxed * t_den < t_num * a);
+                t_num = if better { relaxed } else { t_num };
+                t_den = if better { a } else { t_den };
+            }
+            if !t_num.is_finite() {
                 let bound = if below { w.lo[jp] } else { w.up[jp] };
                 if viol <= AMBIGUOUS_TOL * (1.0 + bound.abs()) {
                     return Err(not_converged("infeasibility within a hair of feasibility"));
@@ -1773,21 +1782,21 @@ impl Core<'_> {
                 return Ok(End::Infeasible);
             }
             // Reduced costs that drifted past -dtol would make tmax negative.
-            let tmax = tmax.max(0.0);
-            let (mut q, mut piv, mut theta) = (NONE, 0.0, 0.0);
-            for &(j, exact, a) in &w.cand[..n_cand] {
-                if exact <= tmax {
-                    let better = if bland { q == NONE || j < q } else { a > piv };
-                    if better {
-                        q = j;
-                        piv = a;
-                        theta = exact;
+            let tmax = (t_num / t_den).max(0.0);
+            let (mut q, mut piv) = (NONE, 0.0);
+            for j in 0..nt {
+                let (ok, num, a) = eligible(j);
+                if ok & (num.max(0.0) <= tmax * a) & (a > piv) {
+                    (q, piv) = (j, a);
+                    if bland {
+                        break;
                     }
                 }
             }
             if q == NONE {
                 return Err(not_converged("dual ratio test found no pivot"));
             }
+            let theta = eligible(q).1.max(0.0) / piv;
             let alpha_q = w.alpha_row[q];
             self.ftran(q);
             let c_r = self.w.col[r];
@@ -1823,13 +1832,15 @@ impl Core<'_> {
             } else {
                 // d_j -= (d_q / alpha_rq) alpha_rj; the leaving variable gets -d_q / alpha_rq.
                 let ratio = d_q / alpha_q;
+                // Branch-free over all columns (alpha_rj is ~0 on the rest of the
+                // basis), then the new basis' entries set to exactly 0.
                 let (s, w) = (&*self.s, &mut *self.w);
-                for j in 0..nt {
-                    if s.status[j] != BASIC {
-                        w.d[j] -= ratio * w.alpha_row[j];
-                    }
+                for (d, a) in w.d[..nt].iter_mut().zip(&w.alpha_row[..nt]) {
+                    *d -= ratio * a;
                 }
-                w.d[q] = 0.0;
+                for &j in &s.basis {
+                    w.d[j] = 0.0;
+                }
                 w.d[jp] = -ratio;
             }
             if theta <= 1e-14 {
