@@ -304,7 +304,8 @@ struct ChunkOut {
     status: Vec<DirectionStatus>,
     /// n per direction: the activation at maximal force.
     activation: Vec<f64>,
-    /// 2 n_alphas n_sel per direction: [ai][mi][lower, upper].
+    /// 2 n_alphas n_sel rows of one value per direction: row 2 (ai n_sel + mi) +
+    /// upper, so the merge into `Vectormap`'s muscle-major series reads rows.
     bounds: Vec<f64>,
     lps: u64,
     implied: u64,
@@ -362,8 +363,9 @@ impl BoundPlan {
 /// slot's A, cost and bounds never change, so the LPs go through
 /// `LpSolver::resolve_b`, seeded with the same bound at the next larger alpha
 /// (already solved for this direction: its basis often still fits, and it gives
-/// cold slots a dual feasible start). Writes tau_d to `tau`, the activation (n) and
-/// bounds (2 n_b) to the slices; returns (status, c(d), LPs solved, bounds implied).
+/// cold slots a dual feasible start). Writes tau_d to `tau`, the activation (n) to
+/// its slice and bound i to `bounds[i * stride]` (left as they are where not
+/// computed); returns (status, c(d), LPs solved, bounds implied).
 #[allow(clippy::too_many_arguments)]
 fn solve_direction(
     p: &ForceProblem,
@@ -375,11 +377,11 @@ fn solve_direction(
     tau: &mut DVector<f64>,
     activation: &mut [f64],
     bounds: &mut [f64],
+    stride: usize,
 ) -> (DirectionStatus, f64, u64, u64) {
     let n = p.n_muscles();
     let n_sel = spec.muscles.len();
     activation.fill(f64::NAN);
-    bounds.fill(f64::NAN);
     p.jv_t.mul_to(d, tau);
     let force = match peak_force(p, tau, solver, ws) {
         Ok(Peak::Ok(force)) => force,
@@ -399,7 +401,7 @@ fn solve_direction(
             let mut at_limit = false;
             for &ai in &plan.descending {
                 let slot = bound_slot(ai, mi, n_sel, upper);
-                let value = &mut bounds[2 * (ai * n_sel + mi) + usize::from(upper)];
+                let value = &mut bounds[(2 * (ai * n_sel + mi) + usize::from(upper)) * stride];
                 if at_limit {
                     *value = limit;
                     implied += 1;
@@ -542,7 +544,9 @@ pub fn vectormap_in_order(
                     &mut ws,
                     &mut tau,
                     &mut out.activation[pos * n..(pos + 1) * n],
-                    &mut out.bounds[pos * n_b..(pos + 1) * n_b],
+                    // Empty when no bounds are asked for.
+                    out.bounds.get_mut(pos..).unwrap_or_default(),
+                    len,
                 );
                 (out.status[pos], out.force[pos]) = (st, force);
                 (out.lps, out.implied) = (out.lps + lps, out.implied + implied);
@@ -587,9 +591,11 @@ pub fn vectormap_in_order(
             let (mi, ai) = (row / n_a, row % n_a);
             let at = 2 * (ai * n_m + mi);
             for (chunk, o) in chunks.iter().zip(&outputs) {
-                for (&k, b) in chunk.iter().zip(o.bounds.chunks_exact(n_b)) {
-                    lower[k] = b[at];
-                    upper[k] = b[at + 1];
+                let len = chunk.len();
+                let (lo, up) = (&o.bounds[at * len..], &o.bounds[(at + 1) * len..]);
+                for ((&k, &l), &u) in chunk.iter().zip(lo).zip(up) {
+                    lower[k] = l;
+                    upper[k] = u;
                 }
             }
         });
