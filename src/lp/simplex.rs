@@ -482,27 +482,24 @@ impl Simplex {
             &mut self.scratch
         };
         s.shape(m, n);
-        let at = &self.a_cache[self.a_recent].at;
-        let (result, pivots, refactors, dtol) = {
-            let mut core = Core {
-                m,
-                n,
-                a,
-                at,
-                b: lp.b,
-                cost_lp: lp.cost,
-                s,
-                w,
-                dtol: DUAL_TOL * (1.0 + cmax),
-                iters: 0,
-                max_iters: 50 * (n + m) + 500,
-                pivots: 0,
-                refactors: 0,
-                rhs_fresh: false,
-            };
-            let result = core.run_all(generation, x_out);
-            (result, core.pivots, core.refactors, core.dtol)
+        let mut core = Core {
+            m,
+            n,
+            a,
+            at: &self.a_cache[self.a_recent].at,
+            b: lp.b,
+            cost_lp: lp.cost,
+            s,
+            w,
+            dtol: DUAL_TOL * (1.0 + cmax),
+            iters: 0,
+            max_iters: 50 * (n + m) + 500,
+            pivots: 0,
+            refactors: 0,
+            rhs_fresh: false,
         };
+        let result = core.run_all(generation, x_out);
+        let (pivots, refactors, dtol) = (core.pivots, core.refactors, core.dtol);
         self.count(pivots, refactors);
         let optimal = matches!(result, Ok((LpStatus::Optimal { .. }, _)));
         if slot < MAX_SLOTS {
@@ -696,31 +693,29 @@ impl Simplex {
             w.x[s.basis[i]] = row.iter().zip(&w.rhs).map(|(p, r)| p * r).sum();
         }
         w.d.copy_from_slice(&s.d);
-        let (end, result, pivots, refactors, dtol) = {
-            let mut core = Core {
-                m,
-                n,
-                a: &e.a,
-                at: &e.at,
-                b: lp.b,
-                cost_lp: lp.cost,
-                dtol: s.dtol,
-                s,
-                w,
-                iters: 0,
-                max_iters: 50 * (n + m) + 500,
-                pivots: 0,
-                refactors: 0,
-                // The dual simplex moves non-basic variables: certify recomputes.
-                rhs_fresh: false,
-            };
-            let end = core.dual();
-            let result = match end {
-                Ok(End::Optimal) => core.certify(x_out).ok(),
-                _ => None,
-            };
-            (end, result, core.pivots, core.refactors, core.dtol)
+        let mut core = Core {
+            m,
+            n,
+            a: &e.a,
+            at: &e.at,
+            b: lp.b,
+            cost_lp: lp.cost,
+            dtol: s.dtol,
+            s,
+            w,
+            iters: 0,
+            max_iters: 50 * (n + m) + 500,
+            pivots: 0,
+            refactors: 0,
+            // The dual simplex moves non-basic variables: certify recomputes.
+            rhs_fresh: false,
         };
+        let end = core.dual();
+        let result = match end {
+            Ok(End::Optimal) => core.certify(x_out).ok(),
+            _ => None,
+        };
+        let (pivots, refactors, dtol) = (core.pivots, core.refactors, core.dtol);
         let s = &mut self.slots[slot];
         s.cache_ok = result.is_some();
         // After an error or a failed check B^-1 may be unusable (a failed
@@ -1294,15 +1289,7 @@ impl Core<'_> {
             let row = &self.at[i * n..(i + 1) * n];
             let (mut acc, mut abs) = ([0.0f64; 4], [0.0f64; 4]);
             let (rows4, xs4) = (row.chunks_exact(4), xn.chunks_exact(4));
-            let tail: f64 = rows4
-                .remainder()
-                .iter()
-                .zip(xs4.remainder())
-                .map(|(a, x)| a * x)
-                .fold(0.0, |t, v| {
-                    abs[0] += v.abs();
-                    t + v
-                });
+            let (row_rest, x_rest) = (rows4.remainder(), xs4.remainder());
             for (r, x) in rows4.zip(xs4) {
                 for k in 0..4 {
                     let t = r[k] * x[k];
@@ -1310,7 +1297,12 @@ impl Core<'_> {
                     abs[k] += t.abs();
                 }
             }
-            let nx = (acc[0] + acc[1]) + (acc[2] + acc[3]) + tail;
+            for (a, x) in row_rest.iter().zip(x_rest) {
+                let t = a * x;
+                acc[0] += t;
+                abs[0] += t.abs();
+            }
+            let nx = (acc[0] + acc[1]) + (acc[2] + acc[3]);
             w.nx[i] = nx;
             w.nabs[i] = (abs[0] + abs[1]) + (abs[2] + abs[3]);
             w.rhs[i] = self.b[i] - nx;
