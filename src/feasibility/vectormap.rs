@@ -168,6 +168,8 @@ pub struct Workspace {
     b: Vec<f64>,
     zeros: Vec<f64>,
     cost: Vec<f64>,
+    /// Per muscle, for the sweep: [min, max] known to be at the limit.
+    known: Vec<[bool; 2]>,
 }
 
 impl Workspace {
@@ -191,6 +193,7 @@ impl Workspace {
             b: vec![0.0; m],
             zeros: vec![0.0; m],
             cost: vec![0.0; n],
+            known: vec![[false; 2]; n],
         }
     }
 }
@@ -323,33 +326,31 @@ struct ChunkOut {
 /// hi_j): once a bound reaches its limit at some alpha, it is at that limit for every
 /// smaller alpha, and those LPs need not be solved (most minima are 0 well below
 /// alpha = 1; many maxima are 1).
-pub struct BoundPlan {
+struct BoundPlan {
     /// Alpha indices by decreasing alpha.
     descending: Vec<usize>,
-    /// Per selected muscle: [min at zero force is lo_j, max at zero force is hi_j].
+    /// Per muscle j: [min at zero force is lo_j, max at zero force is hi_j] (both
+    /// false for muscles without bounds in the sweep).
     at_rest: Vec<[bool; 2]>,
 }
 
 impl BoundPlan {
     /// Solves the 2 n_sel LPs at zero force (b = 0) with `solver`, without warm
     /// starts. A failed or infeasible LP only disables the shortcut for its bound.
-    pub fn new(p: &ForceProblem, spec: &SweepSpec, solver: &mut dyn LpSolver) -> Self {
+    fn new(p: &ForceProblem, spec: &SweepSpec, solver: &mut dyn LpSolver) -> Self {
         let mut descending: Vec<usize> = (0..spec.alphas.len()).collect();
         descending.sort_by(|&a, &b| spec.alphas[b].total_cmp(&spec.alphas[a]));
         let mut ws = Workspace::new(p);
         let zero = DVector::zeros(p.n_dofs());
-        let at_rest = spec
-            .muscles
-            .iter()
-            .map(|&j| {
-                [false, true].map(|upper| {
-                    let limit = if upper { p.upper[j] } else { p.lower[j] };
-                    let bound =
-                        activation_bound(p, &zero, 0.0, 0.0, j, upper, usize::MAX, solver, &mut ws);
-                    matches!(bound, Ok(Some(v)) if v == limit)
-                })
-            })
-            .collect();
+        let mut at_rest = vec![[false; 2]; p.n_muscles()];
+        for &j in &spec.muscles {
+            at_rest[j] = [false, true].map(|upper| {
+                let limit = if upper { p.upper[j] } else { p.lower[j] };
+                let bound =
+                    activation_bound(p, &zero, 0.0, 0.0, j, upper, usize::MAX, solver, &mut ws);
+                matches!(bound, Ok(Some(v)) if v == limit)
+            });
+        }
         BoundPlan {
             descending,
             at_rest,
@@ -357,15 +358,17 @@ impl BoundPlan {
     }
 }
 
-/// Solves direction d: the max-force LP, then the bound LPs, muscle by muscle and
-/// for each alpha from the largest down (see `BoundPlan`: a bound at its limit
-/// fixes it for the smaller alphas). b = alpha (1 - ALPHA_BACKOFF) c(d) tau_d; each
-/// slot's A, cost and bounds never change, so the LPs go through
-/// `LpSolver::resolve_b`, seeded with the same bound at the next larger alpha
-/// (already solved for this direction: its basis often still fits, and it gives
-/// cold slots a dual feasible start). Writes tau_d to `tau`, the activation (n) to
-/// its slice and bound i to `bounds[i * stride]` (left as they are where not
-/// computed); returns (status, c(d), LPs solved, bounds implied).
+/// Solves direction d: the max-force LP, then the bound LPs alpha by alpha from the
+/// largest down, muscle by muscle. A bound is not solved when it is known to be at
+/// its limit: some LP of this alpha and direction ended at a point with the muscle at
+/// that limit (such a point attains it, and no point passes it), or it was at the
+/// limit at a larger alpha and is at zero force too (`BoundPlan`).
+/// b = alpha (1 - ALPHA_BACKOFF) c(d) tau_d; each slot's A, cost and bounds never
+/// change, so the LPs go through `LpSolver::resolve_b`, seeded with the same bound at
+/// the next larger alpha (its basis often still fits, and it gives cold slots a dual
+/// feasible start). Writes tau_d to `tau`, the activation (n) to its slice and bound
+/// i to `bounds[i * stride]` (left as they are where not computed); returns
+/// (status, c(d), LPs solved, bounds implied).
 #[allow(clippy::too_many_arguments)]
 fn solve_direction(
     p: &ForceProblem,
@@ -392,26 +395,33 @@ fn solve_direction(
     activation.copy_from_slice(&ws.x_aug[..n]);
     let (mut lps, mut implied) = (1, 0);
     let mut status = DirectionStatus::Ok;
-    for ((mi, &j), rest) in spec.muscles.iter().enumerate().zip(&plan.at_rest) {
-        for upper in [false, true] {
-            let limit = if upper { p.upper[j] } else { p.lower[j] };
-            ws.cost.fill(0.0);
-            ws.cost[j] = if upper { -1.0 } else { 1.0 };
-            let mut seed = None;
-            let mut at_limit = false;
-            for &ai in &plan.descending {
-                let slot = bound_slot(ai, mi, n_sel, upper);
-                let value = &mut bounds[(2 * (ai * n_sel + mi) + usize::from(upper)) * stride];
-                if at_limit {
-                    *value = limit;
+    // known[k]: whether muscle k's [min, max] at this alpha is known to be at its
+    // [lower, upper] limit, from a solved LP's point x with x_k at that limit (a
+    // feasible point attains the limit, and no point passes it) or carried from the
+    // larger alphas (`BoundPlan`).
+    ws.known.fill([false; 2]);
+    ws.cost.fill(0.0);
+    let mut larger = None;
+    for &ai in &plan.descending {
+        let alpha = spec.alphas[ai];
+        for (known, rest) in ws.known.iter_mut().zip(&plan.at_rest) {
+            known[0] &= rest[0] && alpha >= 0.0;
+            known[1] &= rest[1] && alpha >= 0.0;
+        }
+        let scale = alpha * (1.0 - ALPHA_BACKOFF) * force;
+        for (b, t) in ws.b.iter_mut().zip(tau.iter()) {
+            *b = scale * t;
+        }
+        for (mi, &j) in spec.muscles.iter().enumerate() {
+            for upper in [false, true] {
+                let u = usize::from(upper);
+                let value = &mut bounds[(2 * (ai * n_sel + mi) + u) * stride];
+                if ws.known[j][u] {
+                    *value = if upper { p.upper[j] } else { p.lower[j] };
                     implied += 1;
                     continue;
                 }
-                let alpha = spec.alphas[ai];
-                let scale = alpha * (1.0 - ALPHA_BACKOFF) * force;
-                for (b, t) in ws.b.iter_mut().zip(tau.iter()) {
-                    *b = scale * t;
-                }
+                ws.cost[j] = if upper { -1.0 } else { 1.0 };
                 let lp = BoxLp {
                     a: &p.a,
                     b: &ws.b,
@@ -420,17 +430,25 @@ fn solve_direction(
                     upper: &p.upper,
                 };
                 lps += 1;
+                let slot = bound_slot(ai, mi, n_sel, upper);
+                let seed = larger.map(|l| bound_slot(l, mi, n_sel, upper));
                 match solver.resolve_b(slot, seed, &lp, &mut ws.x) {
                     Ok(LpStatus::Optimal { .. }) => {
                         *value = ws.x[j].clamp(p.lower[j], p.upper[j]);
-                        at_limit = rest[usize::from(upper)] && *value == limit && alpha >= 0.0;
+                        let limits = p.lower.iter().zip(&p.upper);
+                        for ((known, &x), (&lo, &hi)) in ws.known.iter_mut().zip(&ws.x).zip(limits)
+                        {
+                            known[0] |= x == lo;
+                            known[1] |= x == hi;
+                        }
                     }
                     // An empty set here can only be round-off in c: report, don't guess.
                     _ => status = DirectionStatus::Failed,
                 }
-                seed = Some(slot);
+                ws.cost[j] = 0.0;
             }
         }
+        larger = Some(ai);
     }
     (status, force, lps, implied)
 }
