@@ -168,8 +168,8 @@ pub struct Workspace {
     b: Vec<f64>,
     zeros: Vec<f64>,
     cost: Vec<f64>,
-    /// Per muscle, for the sweep: [min, max] known to be at the limit.
-    known: Vec<[bool; 2]>,
+    /// For the sweep, per muscle: [min, max] known to be at the limit.
+    known: [Vec<bool>; 2],
 }
 
 impl Workspace {
@@ -193,7 +193,7 @@ impl Workspace {
             b: vec![0.0; m],
             zeros: vec![0.0; m],
             cost: vec![0.0; n],
-            known: vec![[false; 2]; n],
+            known: [vec![false; n], vec![false; n]],
         }
     }
 }
@@ -329,9 +329,9 @@ struct ChunkOut {
 struct BoundPlan {
     /// Alpha indices by decreasing alpha.
     descending: Vec<usize>,
-    /// Per muscle j: [min at zero force is lo_j, max at zero force is hi_j] (both
-    /// false for muscles without bounds in the sweep).
-    at_rest: Vec<[bool; 2]>,
+    /// [min, max] per muscle j: whether the bound at zero force is at lo_j (hi_j);
+    /// false for muscles without bounds in the sweep.
+    at_rest: [Vec<bool>; 2],
 }
 
 impl BoundPlan {
@@ -342,14 +342,14 @@ impl BoundPlan {
         descending.sort_by(|&a, &b| spec.alphas[b].total_cmp(&spec.alphas[a]));
         let mut ws = Workspace::new(p);
         let zero = DVector::zeros(p.n_dofs());
-        let mut at_rest = vec![[false; 2]; p.n_muscles()];
+        let mut at_rest = [vec![false; p.n_muscles()], vec![false; p.n_muscles()]];
         for &j in &spec.muscles {
-            at_rest[j] = [false, true].map(|upper| {
+            for (u, upper) in [false, true].into_iter().enumerate() {
                 let limit = if upper { p.upper[j] } else { p.lower[j] };
                 let bound =
                     activation_bound(p, &zero, 0.0, 0.0, j, upper, usize::MAX, solver, &mut ws);
-                matches!(bound, Ok(Some(v)) if v == limit)
-            });
+                at_rest[u][j] = matches!(bound, Ok(Some(v)) if v == limit);
+            }
         }
         BoundPlan {
             descending,
@@ -399,14 +399,17 @@ fn solve_direction(
     // [lower, upper] limit, from a solved LP's point x with x_k at that limit (a
     // feasible point attains the limit, and no point passes it) or carried from the
     // larger alphas (`BoundPlan`).
-    ws.known.fill([false; 2]);
+    for known in &mut ws.known {
+        known.fill(false);
+    }
     ws.cost.fill(0.0);
     let mut larger = None;
     for &ai in &plan.descending {
         let alpha = spec.alphas[ai];
         for (known, rest) in ws.known.iter_mut().zip(&plan.at_rest) {
-            known[0] &= rest[0] && alpha >= 0.0;
-            known[1] &= rest[1] && alpha >= 0.0;
+            for (k, &r) in known.iter_mut().zip(rest) {
+                *k &= r && alpha >= 0.0;
+            }
         }
         let scale = alpha * (1.0 - ALPHA_BACKOFF) * force;
         for (b, t) in ws.b.iter_mut().zip(tau.iter()) {
@@ -416,7 +419,7 @@ fn solve_direction(
             for upper in [false, true] {
                 let u = usize::from(upper);
                 let value = &mut bounds[(2 * (ai * n_sel + mi) + u) * stride];
-                if ws.known[j][u] {
+                if ws.known[u][j] {
                     *value = if upper { p.upper[j] } else { p.lower[j] };
                     implied += 1;
                     continue;
@@ -435,11 +438,12 @@ fn solve_direction(
                 match solver.resolve_b(slot, seed, &lp, &mut ws.x) {
                     Ok(LpStatus::Optimal { .. }) => {
                         *value = ws.x[j].clamp(p.lower[j], p.upper[j]);
-                        let limits = p.lower.iter().zip(&p.upper);
-                        for ((known, &x), (&lo, &hi)) in ws.known.iter_mut().zip(&ws.x).zip(limits)
-                        {
-                            known[0] |= x == lo;
-                            known[1] |= x == hi;
+                        let [at_lower, at_upper] = &mut ws.known;
+                        for (k, (&x, &lo)) in at_lower.iter_mut().zip(ws.x.iter().zip(&p.lower)) {
+                            *k |= x == lo;
+                        }
+                        for (k, (&x, &hi)) in at_upper.iter_mut().zip(ws.x.iter().zip(&p.upper)) {
+                            *k |= x == hi;
                         }
                     }
                     // An empty set here can only be round-off in c: report, don't guess.
