@@ -1,7 +1,7 @@
 //! LP benchmarks on cat birdy (run briefly: `cargo bench --bench lp`):
 //! (a) per-LP time of clarabel, simplex cold and simplex warm (coherent and
-//!     golden-angle order; `solve`, and `resolve_b` as the sweep calls it) on the
-//!     activation-bound LPs;
+//!     golden-angle order; `solve`, and `resolve_b` seeded by an adjacent alpha) on the
+//!     activation-bound LPs, every one of them solved;
 //! (b) the full sweep, 10,000 Fibonacci directions x 6 alphas x 31 muscles x {min, max}
 //!     plus the max-force LP per direction, parallel over coherent chunks;
 //! (c) a 100,000-direction max-force map.
@@ -213,7 +213,8 @@ fn per_lp(model: &LimbModel) {
     let cold_us = t.read().1 * 1e6 / count as f64;
 
     // Simplex warm, every slot kept, in coherent and in golden-angle order, through
-    // `solve` or (sweep path) through `resolve_b` seeded by the previous alpha's slot.
+    // `solve` or through `resolve_b` seeded by the previous alpha's slot. Every LP is
+    // solved here: the sweep itself also skips bounds known at their limit (see (b)).
     let mut warm = |visit: &[usize], sweep_path: bool| {
         let mut sx = Simplex::new();
         let t = Timer::start();
@@ -250,7 +251,7 @@ fn per_lp(model: &LimbModel) {
         100.0 * coherent_none
     );
     println!(
-        "    simplex warm, sweep path {sweep_us:9.3} us  ({sweep_piv:.3} pivots/LP, \
+        "    simplex warm, resolve_b  {sweep_us:9.3} us  ({sweep_piv:.3} pivots/LP, \
          {:.1}% no pivot; resolve_b seeded by the previous alpha)",
         100.0 * sweep_none
     );
