@@ -11,7 +11,12 @@ cd "$(dirname "$0")/../fuzz"
 export RUSTC_BOOTSTRAP=1
 if ! cargo fuzz --version >/dev/null 2>&1; then
   echo "== installing cargo-fuzz from crates.io"
-  cargo install --locked cargo-fuzz
+  # Three tries: a registry hiccup should not fail CI.
+  for try in 1 2 3; do
+    cargo install --locked cargo-fuzz && break
+    [ "$try" = 3 ] && exit 1
+    sleep 10
+  done
 fi
 seconds="${FUZZ_SECONDS:-20}"
 echo "== cargo fuzz build (sanitizer none: safe Rust; libFuzzer coverage only)"

@@ -12,7 +12,11 @@ BIN=target/release/musclefeas
 [ -x "$BIN" ] || { echo "error: $BIN not built (run cargo build --release)" >&2; exit 1; }
 if ! command -v schemathesis >/dev/null 2>&1; then
   echo "== installing schemathesis from PyPI"
-  python3 -m pip install --quiet schemathesis
+  for try in 1 2 3; do
+    python3 -m pip install --quiet schemathesis && break
+    [ "$try" = 3 ] && exit 1
+    sleep 10
+  done
 fi
 tmp=$(mktemp -d)
 port=$(python3 -c 'import socket; s=socket.socket(); s.bind(("127.0.0.1",0)); print(s.getsockname()[1])')

@@ -367,15 +367,12 @@ async fn a_flood_of_one_users_jobs_delays_anothers_by_one_slot() {
     );
 }
 
-/// Waits until a job left the queue.
+/// Waits until a job left the queue (60 s at most).
 async fn wait_started(c: &reqwest::Client, s: &Server, id: &str) {
-    for _ in 0..600 {
-        if get_json(c, s.url(&format!("/v1/jobs/{id}"))).await["status"] != "queued" {
-            return;
-        }
-        tokio::time::sleep(std::time::Duration::from_millis(20)).await;
+    let started = |v: &serde_json::Value| v["status"] != "queued";
+    if poll_job(c, s, id, 60, started).await.is_none() {
+        panic!("job {id} did not start");
     }
-    panic!("job {id} did not start");
 }
 
 #[tokio::test]

@@ -421,15 +421,14 @@ fn long_job(model: &str, dirs: usize) -> Value {
     json!({"kind": "vectormap", "model": model, "directions": {"fibonacci": dirs}, "solver": "reference"})
 }
 
+/// Waits until the job runs and has progress (60 s at most: generous for a loaded
+/// 2-core CI machine that runs the other tests' servers at the same time).
 async fn wait_running(c: &reqwest::Client, s: &Server, id: &str) -> Value {
-    for _ in 0..600 {
-        let v: Value = get_json(c, s.url(&format!("/v1/jobs/{id}"))).await;
-        if v["status"] == "running" && v["progress"]["done"].as_u64().unwrap() > 0 {
-            return v;
-        }
-        tokio::time::sleep(std::time::Duration::from_millis(20)).await;
-    }
-    panic!("job {id} never ran");
+    let running =
+        |v: &Value| v["status"] == "running" && v["progress"]["done"].as_u64().unwrap() > 0;
+    poll_job(c, s, id, 60, running)
+        .await
+        .unwrap_or_else(|| panic!("job {id} never ran"))
 }
 
 async fn cancel_stops_a_running_sweep_promptly(backend: Backend) {

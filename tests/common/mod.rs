@@ -423,20 +423,34 @@ pub async fn post_job(
     v
 }
 
-/// Polls a job until it is finished; returns its final JSON.
-pub async fn wait_job(c: &reqwest::Client, s: &Server, id: &str, secs: u64) -> serde_json::Value {
+/// Polls a job (every 50 ms, for at most `secs`) until `done` holds for its JSON;
+/// returns that JSON, or None at the deadline.
+pub async fn poll_job(
+    c: &reqwest::Client,
+    s: &Server,
+    id: &str,
+    secs: u64,
+    done: impl Fn(&serde_json::Value) -> bool,
+) -> Option<serde_json::Value> {
     let deadline = std::time::Instant::now() + std::time::Duration::from_secs(secs);
-    loop {
+    while std::time::Instant::now() < deadline {
         let v = get_json(c, s.url(&format!("/v1/jobs/{id}"))).await;
-        if ["succeeded", "failed", "cancelled"].contains(&v["status"].as_str().unwrap()) {
-            return v;
+        if done(&v) {
+            return Some(v);
         }
-        assert!(
-            std::time::Instant::now() < deadline,
-            "job {id} not finished after {secs} s: {v}"
-        );
         tokio::time::sleep(std::time::Duration::from_millis(50)).await;
     }
+    None
+}
+
+/// Polls a job until it is finished; returns its final JSON.
+pub async fn wait_job(c: &reqwest::Client, s: &Server, id: &str, secs: u64) -> serde_json::Value {
+    let finished = |v: &serde_json::Value| {
+        ["succeeded", "failed", "cancelled"].contains(&v["status"].as_str().unwrap())
+    };
+    poll_job(c, s, id, secs, finished)
+        .await
+        .unwrap_or_else(|| panic!("job {id} not finished after {secs} s"))
 }
 
 pub fn demo_model() -> Vec<u8> {
