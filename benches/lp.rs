@@ -278,10 +278,14 @@ fn full_sweep(model: &LimbModel) {
     };
     let threads = rayon::current_num_threads();
     let make = || -> Box<dyn LpSolver> { Box::new(Fallback::new(Simplex::new())) };
-    // Best of three: the machine is shared.
+    // Best of three (LP_BENCH_REPEAT; 1 for profilers): the machine is shared.
+    let repeat = std::env::var("LP_BENCH_REPEAT")
+        .ok()
+        .and_then(|v| v.parse().ok())
+        .unwrap_or(3);
     let mut best = (f64::INFINITY, f64::INFINITY);
     let mut vm = None;
-    for _ in 0..3 {
+    for _ in 0..repeat {
         let t = Timer::start();
         let v = vectormap(&p, &dirs, &spec, &make, &Control::new()).expect("not cancelled");
         let (secs, cpu) = t.read();

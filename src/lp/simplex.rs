@@ -293,6 +293,11 @@ struct Work {
     up: Vec<f64>,
     cost: Vec<f64>,
     alpha_row: Vec<f64>,
+    /// Dual ratio test keys per column (kept by `Core::dual`): `toward` is TOWARD of
+    /// the status for a movable non-basic column and 0 for basic or fixed ones;
+    /// `free` is 1 for a movable non-basic column at zero (free variable), else 0.
+    toward: Vec<f64>,
+    free: Vec<f64>,
     y: Vec<f64>,
     col: Vec<f64>,
     rhs: Vec<f64>,
@@ -302,6 +307,117 @@ struct Work {
     nx: Vec<f64>,
     nabs: Vec<f64>,
     bmat: Vec<f64>,
+}
+
+/// Lanes of the dual ratio test's reductions.
+const RATIO_LANES: usize = 4;
+
+impl Work {
+    /// Dual simplex ratio test (Harris, two passes) for the leaving row whose
+    /// `alpha_row` holds row r of B^-1 [A I], its basic variable `below` its lower bound
+    /// (else above its upper). Eligible q: key_q = max(toward_q s alpha_q, free_q
+    /// |alpha_q|) > PIVOT_TOL, with s = -1 below and +1 above (the sign that moves x_p
+    /// towards its bound; key_q is then |alpha_q|), and num_q = toward_q d_q. Pass 1:
+    /// tmax = min (num_q + dtol) / key_q; pass 2: among eligible q with num_q / key_q
+    /// <= tmax the largest key_q, ties to the smallest q (Bland: the smallest such q).
+    /// The reductions run in RATIO_LANES independent lanes, so
+    /// they vectorise; their combination is fixed, so the choice is deterministic.
+    // Fixed-width index loops over lanes are the clearest form here.
+    #[allow(clippy::needless_range_loop)]
+    fn dual_ratio(&self, nt: usize, below: bool, dtol: f64, bland: bool) -> DualRatio {
+        const L: usize = RATIO_LANES;
+        let s_dir = if below { -1.0 } else { 1.0 };
+        let (alpha, d) = (&self.alpha_row[..nt], &self.d[..nt]);
+        let (toward, free) = (&self.toward[..nt], &self.free[..nt]);
+        // (eligible, num, key) of one column; plain compares (no f64::max) so the
+        // lanes compile to packed instructions. NaN in alpha is never eligible.
+        #[inline(always)]
+        fn key(a: f64, d: f64, t: f64, f: f64, s_dir: f64) -> (bool, f64, f64) {
+            let (k1, k2) = (t * s_dir * a, f * a.abs());
+            let k = if k1 > k2 { k1 } else { k2 };
+            (k > PIVOT_TOL, t * d, k)
+        }
+        let full = nt / L * L;
+        let lanes = || {
+            alpha[..full]
+                .chunks_exact(L)
+                .zip(d[..full].chunks_exact(L))
+                .zip(toward[..full].chunks_exact(L).zip(free[..full].chunks_exact(L)))
+        };
+        // Pass 1: per lane the smallest (num + dtol) / key, kept as a fraction.
+        let (mut tn, mut td) = ([f64::INFINITY; L], [1.0f64; L]);
+        let mut p1 = |l: usize, (ok, num, k): (bool, f64, f64)| {
+            let relaxed = num + dtol;
+            let better = ok & (relaxed * td[l] < tn[l] * k);
+            tn[l] = if better { relaxed } else { tn[l] };
+            td[l] = if better { k } else { td[l] };
+        };
+        for ((a, dj), (t, f)) in lanes() {
+            for l in 0..L {
+                p1(l, key(a[l], dj[l], t[l], f[l], s_dir));
+            }
+        }
+        for j in full..nt {
+            p1(j - full, key(alpha[j], d[j], toward[j], free[j], s_dir));
+        }
+        let (mut t_num, mut t_den) = (f64::INFINITY, 1.0);
+        for l in 0..L {
+            if tn[l] * t_den < t_num * td[l] {
+                (t_num, t_den) = (tn[l], td[l]);
+            }
+        }
+        if !t_num.is_finite() {
+            return DualRatio::NoneEligible;
+        }
+        // Reduced costs that drifted past -dtol would make tmax negative.
+        let tmax = (t_num / t_den).max(0.0);
+        // Pass 2: per lane the largest key (Bland: the first) within tmax.
+        let (mut bk, mut bq) = ([0.0f64; L], [usize::MAX; L]);
+        let mut p2 = |l: usize, j: usize, (ok, num, k): (bool, f64, f64)| {
+            let num = if num > 0.0 { num } else { 0.0 };
+            let within = ok & (num <= tmax * k);
+            let take = within & if bland { bq[l] == usize::MAX } else { k > bk[l] };
+            bk[l] = if take { k } else { bk[l] };
+            bq[l] = if take { j } else { bq[l] };
+        };
+        for (c, ((a, dj), (t, f))) in lanes().enumerate() {
+            for l in 0..L {
+                p2(l, c * L + l, key(a[l], dj[l], t[l], f[l], s_dir));
+            }
+        }
+        for j in full..nt {
+            p2(j - full, j, key(alpha[j], d[j], toward[j], free[j], s_dir));
+        }
+        let (mut q, mut piv) = (usize::MAX, 0.0);
+        for l in 0..L {
+            let take = if bland {
+                bq[l] < q
+            } else {
+                bk[l] > piv || (bk[l] == piv && bq[l] < q)
+            };
+            if bq[l] != usize::MAX && take {
+                (q, piv) = (bq[l], bk[l]);
+            }
+        }
+        if q == usize::MAX {
+            return DualRatio::NoPivot;
+        }
+        let (_, num, _) = key(alpha[q], d[q], toward[q], free[q], s_dir);
+        DualRatio::Enter {
+            q,
+            step: num.max(0.0) / piv,
+        }
+    }
+}
+
+/// What the dual ratio test found.
+enum DualRatio {
+    /// q enters; the dual step is `step`.
+    Enter { q: usize, step: f64 },
+    /// No column can enter: the LP is infeasible.
+    NoneEligible,
+    /// Pass 2 found nothing within pass 1's bound (only through round-off).
+    NoPivot,
 }
 
 /// A copy of a constraint matrix (column-major) and its generation number.
@@ -370,6 +486,8 @@ impl Simplex {
             &mut w.up,
             &mut w.cost,
             &mut w.alpha_row,
+            &mut w.toward,
+            &mut w.free,
         ] {
             v.clear();
             v.resize(nt, 0.0);
@@ -1704,6 +1822,19 @@ impl Core<'_> {
         let mut bland = false;
         let mut retries = 0;
         self.rhs_fresh = false;
+        {
+            let (s, w) = (&*self.s, &mut *self.w);
+            for j in 0..nt {
+                let (st, movable) = (s.status[j], w.lo[j] != w.up[j]);
+                let movable = movable && st != BASIC;
+                w.toward[j] = if movable {
+                    TOWARD[usize::from(st)]
+                } else {
+                    0.0
+                };
+                w.free[j] = if movable && st == AT_ZERO { 1.0 } else { 0.0 };
+            }
+        }
         loop {
             self.tick()?;
             // Pricing: leaving row r.
@@ -1737,59 +1868,18 @@ impl Core<'_> {
                     w.alpha_row[n + k] = r * sign;
                 }
             }
-            // Harris ratio test in two branch-free passes over the columns. Eligible q:
-            // non-basic, not fixed, |alpha_q| > PIVOT_TOL, and alpha of the sign that
-            // moves x_p towards its bound (at lower s alpha_q > 0, at upper s alpha_q < 0,
-            // free either way), with num_q = d_q at lower, -d_q at upper, 0 if free.
-            // Pass 1: tmax = min (num_q + dtol) / |alpha_q| (kept as a fraction, so no
-            // division per column); pass 2: among eligible q with num_q / |alpha_q| <=
-            // tmax the largest |alpha_q| (Bland: the smallest q).
-            let dtol = self.dtol;
-            let s_dir = if below { -1.0 } else { 1.0 };
-            let w = &*self.w;
-            let (status, alpha_row) = (&self.s.status[..nt], &w.alpha_row[..nt]);
-            let (lo, up, dj) = (&w.lo[..nt], &w.up[..nt], &w.d[..nt]);
-            let eligible = |j: usize| -> (bool, f64, f64) {
-                let (st, a) = (status[j], alpha_row[j]);
-                let toward = TOWARD[usize::from(st & 3)];
-                let ok = (toward * a * s_dir > 0.0 || st == AT_ZERO)
-                    & (st != BASIC)
-                    & (a.abs() > PIVOT_TOL)
-                    & (lo[j] != up[j]);
-                (ok, toward * dj[j], a.abs())
-            };
-            let (mut t_num, mut t_den) = (f64::INFINITY, 1.0);
-            for j in 0..nt {
-                let (ok, num, a) = eligible(j);
-                let relaxed = num + dtol;
-                let better = ok & (relaxed * t_den < t_num * a);
-                t_num = if better { relaxed } else { t_num };
-                t_den = if better { a } else { t_den };
-            }
-            if !t_num.is_finite() {
-                let bound = if below { w.lo[jp] } else { w.up[jp] };
-                if viol <= AMBIGUOUS_TOL * (1.0 + bound.abs()) {
-                    return Err(not_converged("infeasibility within a hair of feasibility"));
-                }
-                return Ok(End::Infeasible);
-            }
-            // Reduced costs that drifted past -dtol would make tmax negative.
-            let tmax = (t_num / t_den).max(0.0);
-            let (mut q, mut piv) = (NONE, 0.0);
-            for j in 0..nt {
-                let (ok, num, a) = eligible(j);
-                if ok & (num.max(0.0) <= tmax * a) & (a > piv) {
-                    (q, piv) = (j, a);
-                    if bland {
-                        break;
+            let (q, theta) = match self.w.dual_ratio(nt, below, self.dtol, bland) {
+                DualRatio::Enter { q, step } => (q, step),
+                DualRatio::NoneEligible => {
+                    let bound = if below { self.w.lo[jp] } else { self.w.up[jp] };
+                    if viol <= AMBIGUOUS_TOL * (1.0 + bound.abs()) {
+                        return Err(not_converged("infeasibility within a hair of feasibility"));
                     }
+                    return Ok(End::Infeasible);
                 }
-            }
-            if q == NONE {
-                return Err(not_converged("dual ratio test found no pivot"));
-            }
-            let theta = eligible(q).1.max(0.0) / piv;
-            let alpha_q = w.alpha_row[q];
+                DualRatio::NoPivot => return Err(not_converged("dual ratio test found no pivot")),
+            };
+            let alpha_q = self.w.alpha_row[q];
             self.ftran(q);
             let c_r = self.w.col[r];
             if (c_r - alpha_q).abs() > 1e-7 * (1.0 + c_r.abs()) || c_r.abs() <= PIVOT_TOL {
@@ -1815,6 +1905,12 @@ impl Core<'_> {
                 } else {
                     AT_UPPER
                 };
+                w.toward[jp] = if w.lo[jp] == w.up[jp] {
+                    0.0
+                } else {
+                    TOWARD[usize::from(s.status[jp])]
+                };
+                (w.toward[q], w.free[q]) = (0.0, 0.0);
             }
             let d_q = self.w.d[q];
             self.pivot(r, q)?;
