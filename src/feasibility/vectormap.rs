@@ -168,8 +168,9 @@ pub struct Workspace {
     b: Vec<f64>,
     zeros: Vec<f64>,
     cost: Vec<f64>,
-    /// For the sweep, per muscle: [min, max] known to be at the limit.
-    known: [Vec<bool>; 2],
+    /// For the sweep, per muscle: [min, max] known to be at the limit (1) or not (0);
+    /// bytes rather than bools, so marking them from x compiles to packed compares.
+    known: [Vec<u8>; 2],
 }
 
 impl Workspace {
@@ -193,7 +194,7 @@ impl Workspace {
             b: vec![0.0; m],
             zeros: vec![0.0; m],
             cost: vec![0.0; n],
-            known: [vec![false; n], vec![false; n]],
+            known: [vec![0; n], vec![0; n]],
         }
     }
 }
@@ -400,7 +401,7 @@ fn solve_direction(
     // feasible point attains the limit, and no point passes it) or carried from the
     // larger alphas (`BoundPlan`).
     for known in &mut ws.known {
-        known.fill(false);
+        known.fill(0);
     }
     ws.cost.fill(0.0);
     let mut larger = None;
@@ -408,7 +409,7 @@ fn solve_direction(
         let alpha = spec.alphas[ai];
         for (known, rest) in ws.known.iter_mut().zip(&plan.at_rest) {
             for (k, &r) in known.iter_mut().zip(rest) {
-                *k &= r && alpha >= 0.0;
+                *k &= u8::from(r && alpha >= 0.0);
             }
         }
         let scale = alpha * (1.0 - ALPHA_BACKOFF) * force;
@@ -419,7 +420,7 @@ fn solve_direction(
             for upper in [false, true] {
                 let u = usize::from(upper);
                 let value = &mut bounds[(2 * (ai * n_sel + mi) + u) * stride];
-                if ws.known[u][j] {
+                if ws.known[u][j] != 0 {
                     *value = if upper { p.upper[j] } else { p.lower[j] };
                     implied += 1;
                     continue;
@@ -439,11 +440,11 @@ fn solve_direction(
                     Ok(LpStatus::Optimal { .. }) => {
                         *value = ws.x[j].clamp(p.lower[j], p.upper[j]);
                         let [at_lower, at_upper] = &mut ws.known;
-                        for (k, (&x, &lo)) in at_lower.iter_mut().zip(ws.x.iter().zip(&p.lower)) {
-                            *k |= x == lo;
-                        }
-                        for (k, (&x, &hi)) in at_upper.iter_mut().zip(ws.x.iter().zip(&p.upper)) {
-                            *k |= x == hi;
+                        let (at_lower, at_upper) = (&mut at_lower[..n], &mut at_upper[..n]);
+                        let (x, lo, hi) = (&ws.x[..n], &p.lower[..n], &p.upper[..n]);
+                        for k in 0..n {
+                            at_lower[k] |= u8::from(x[k] == lo[k]);
+                            at_upper[k] |= u8::from(x[k] == hi[k]);
                         }
                     }
                     // An empty set here can only be round-off in c: report, don't guess.
