@@ -169,8 +169,9 @@ pub struct Workspace {
     zeros: Vec<f64>,
     cost: Vec<f64>,
     /// For the sweep, per muscle: [min, max] known to be at the limit (1) or not (0);
-    /// bytes rather than bools, so marking them from x compiles to packed compares.
-    known: [Vec<u8>; 2],
+    /// 64-bit words rather than bools, so marking them from x compiles to packed
+    /// compares with nothing to narrow.
+    known: [Vec<u64>; 2],
 }
 
 impl Workspace {
@@ -409,7 +410,7 @@ fn solve_direction(
         let alpha = spec.alphas[ai];
         for (known, rest) in ws.known.iter_mut().zip(&plan.at_rest) {
             for (k, &r) in known.iter_mut().zip(rest) {
-                *k &= u8::from(r && alpha >= 0.0);
+                *k &= u64::from(r && alpha >= 0.0);
             }
         }
         let scale = alpha * (1.0 - ALPHA_BACKOFF) * force;
@@ -443,8 +444,8 @@ fn solve_direction(
                         let (at_lower, at_upper) = (&mut at_lower[..n], &mut at_upper[..n]);
                         let (x, lo, hi) = (&ws.x[..n], &p.lower[..n], &p.upper[..n]);
                         for k in 0..n {
-                            at_lower[k] |= u8::from(x[k] == lo[k]);
-                            at_upper[k] |= u8::from(x[k] == hi[k]);
+                            at_lower[k] |= u64::from(x[k] == lo[k]);
+                            at_upper[k] |= u64::from(x[k] == hi[k]);
                         }
                     }
                     // An empty set here can only be round-off in c: report, don't guess.
