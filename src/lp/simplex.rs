@@ -342,7 +342,11 @@ impl Work {
             alpha[..full]
                 .chunks_exact(L)
                 .zip(d[..full].chunks_exact(L))
-                .zip(toward[..full].chunks_exact(L).zip(free[..full].chunks_exact(L)))
+                .zip(
+                    toward[..full]
+                        .chunks_exact(L)
+                        .zip(free[..full].chunks_exact(L)),
+                )
         };
         // Pass 1: per lane the smallest (num + dtol) / key, kept as a fraction.
         let (mut tn, mut td) = ([f64::INFINITY; L], [1.0f64; L]);
@@ -376,7 +380,12 @@ impl Work {
         let mut p2 = |l: usize, j: usize, (ok, num, k): (bool, f64, f64)| {
             let num = if num > 0.0 { num } else { 0.0 };
             let within = ok & (num <= tmax * k);
-            let take = within & if bland { bq[l] == usize::MAX } else { k > bk[l] };
+            let take = within
+                & if bland {
+                    bq[l] == usize::MAX
+                } else {
+                    k > bk[l]
+                };
             bk[l] = if take { k } else { bk[l] };
             bq[l] = if take { j } else { bq[l] };
         };
@@ -800,9 +809,13 @@ impl Simplex {
         for v in [&mut w.lo, &mut w.up, &mut w.cost] {
             v[n..].fill(0.0);
         }
-        // Non-basic x at their bounds (artificials at 0), then x_B = B^-1 (b - nx).
+        // Non-basic x at their bounds (artificials at 0) with the slot's products
+        // (N x_N and its absolute sums), then x_B = B^-1 (b - nx).
         w.x[..n].copy_from_slice(&s.x_nb);
         w.x[n..].fill(0.0);
+        w.xn[..n].copy_from_slice(&s.x_nb);
+        w.nx[..m].copy_from_slice(&s.nx);
+        w.nabs[..m].copy_from_slice(&s.nabs);
         for ((r, b), nx) in w.rhs.iter_mut().zip(lp.b).zip(&s.nx) {
             *r = b - nx;
         }
@@ -825,8 +838,9 @@ impl Simplex {
             max_iters: 50 * (n + m) + 500,
             pivots: 0,
             refactors: 0,
-            // The dual simplex moves non-basic variables: certify recomputes.
-            rhs_fresh: false,
+            // rhs, the products and x_B are those of the slot's basis (the dual
+            // simplex keeps them up to date: `Core::exchange_products`).
+            rhs_fresh: true,
         };
         let end = core.dual();
         let result = match end {
@@ -1505,15 +1519,45 @@ impl Core<'_> {
             s.updates += 1;
         }
         self.pivots += 1;
+        // The non-basic set changed: rhs and the products are stale until the caller
+        // updates them or, every REFACTOR_EVERY updates, they are recomputed here.
+        self.rhs_fresh = false;
         if self.s.updates >= REFACTOR_EVERY {
             if !self.refactor() {
                 return Err(not_converged("basis became singular"));
             }
             self.compute_xb();
         }
-        // The caller keeps moving variables, so b - N x_N must be recomputed later.
-        self.rhs_fresh = false;
         Ok(())
+    }
+
+    /// After a pivot in which `entered` left the non-basic set (at the value kept in
+    /// xn) and `left` joined it (at its value in x), updates xn, nx = N x_N, nabs and
+    /// rhs = b - N x_N by those two columns instead of a pass over all of them.
+    /// Artificials are fixed at 0 and change nothing. nabs, a scale for the residual
+    /// check, is kept non-negative. Every REFACTOR_EVERY updates `pivot` recomputes
+    /// all of them from scratch, so the round-off of these updates stays within a few
+    /// dozen ulps of the products.
+    fn exchange_products(&mut self, entered: usize, left: usize) {
+        let (m, n) = (self.m, self.n);
+        let w = &mut *self.w;
+        for (j, sign) in [(entered, -1.0), (left, 1.0)] {
+            if j >= n {
+                continue;
+            }
+            let v = if sign > 0.0 { w.x[j] } else { w.xn[j] };
+            w.xn[j] = if sign > 0.0 { v } else { 0.0 };
+            if v != 0.0 {
+                let col = &self.a[j * m..(j + 1) * m];
+                for (i, &aij) in col.iter().enumerate() {
+                    let t = sign * aij * v;
+                    w.nx[i] += t;
+                    w.nabs[i] = (w.nabs[i] + sign * t.abs()).max(0.0);
+                    w.rhs[i] -= t;
+                }
+            }
+        }
+        self.rhs_fresh = true;
     }
 
     /// Amount by which basic variable j violates a bound (> 0), and whether it is below.
@@ -1821,7 +1865,6 @@ impl Core<'_> {
         let mut degenerate = 0usize;
         let mut bland = false;
         let mut retries = 0;
-        self.rhs_fresh = false;
         {
             let (s, w) = (&*self.s, &mut *self.w);
             for j in 0..nt {
@@ -1912,8 +1955,11 @@ impl Core<'_> {
                 };
                 (w.toward[q], w.free[q]) = (0.0, 0.0);
             }
-            let d_q = self.w.d[q];
+            let (d_q, fresh) = (self.w.d[q], self.rhs_fresh);
             self.pivot(r, q)?;
+            if fresh && !self.rhs_fresh {
+                self.exchange_products(q, jp);
+            }
             if self.s.updates == 0 {
                 // Just refactored: recompute the duals from scratch too.
                 self.compute_duals();
@@ -1947,7 +1993,10 @@ impl Core<'_> {
     /// A x - b = sum over structural basic k of A_k x_k - rhs (a basic artificial
     /// shows up as residual). Checked: |A x - b|_inf <= CHECK_TOL (1 + |b|_inf +
     /// max_i sum_j |A_ij x_j|) and each basic x_k within CHECK_TOL (1 + |bound|) of its
-    /// bounds. On failure B^-1 is recomputed, x_B with it, and the check repeated once.
+    /// bounds. rhs and x_B are used as the simplex left them when still fresh (the dual
+    /// simplex updates them pivot by pivot, and `pivot` recomputes them from scratch
+    /// every REFACTOR_EVERY updates); otherwise they are recomputed first. On failure
+    /// B^-1 is recomputed, x_B with it, and the check repeated once.
     fn certify(&mut self, x_out: &mut [f64]) -> Result<f64, LpError> {
         for attempt in 0..2 {
             if !self.rhs_fresh {
@@ -2047,6 +2096,69 @@ mod tests {
             upper: &[1.0; 2],
         };
         assert_eq!(solve(&mut s, &lp).0, LpStatus::Infeasible);
+    }
+
+    /// The warm dual simplex updates N x_N, its absolute sums and b - N x_N by the two
+    /// columns a pivot exchanges (`Core::exchange_products`). Along a path of b that
+    /// makes many of those re-solves pivot, the slot's cached products equal a direct
+    /// computation from its non-basic values (1e-12 relative), and certification never
+    /// needed the recomputation it falls back to: refactorisations stay at the
+    /// REFACTOR_EVERY cadence (a wrong update fails the residual check, which refactors).
+    #[test]
+    fn warm_dual_keeps_products_exact() {
+        let (m, n) = (3, 8);
+        let a = DMatrix::from_fn(m, n, |i, j| {
+            ((i * 7 + j * 3) % 5) as f64 - 1.7 + 0.1 * j as f64
+        });
+        let cost: Vec<f64> = (0..n).map(|j| if j == 2 { 1.0 } else { 0.0 }).collect();
+        let (lower, upper) = (vec![0.0; n], vec![1.0; n]);
+        let mut s = Simplex::new();
+        let mut x = vec![0.0; n];
+        let mut warm = 0;
+        for step in 0..400 {
+            let t = step as f64 * 0.2;
+            // b = A x0 for an interior x0 that moves, so every LP is feasible.
+            let x0: Vec<f64> = (0..n).map(|j| 0.5 + 0.4 * (t + j as f64).sin()).collect();
+            let b: Vec<f64> = (0..m)
+                .map(|i| (0..n).map(|j| a[(i, j)] * x0[j]).sum())
+                .collect();
+            let lp = BoxLp {
+                a: &a,
+                b: &b,
+                cost: &cost,
+                lower: &lower,
+                upper: &upper,
+            };
+            let before = s.stats();
+            let st = s.resolve_b(1, None, &lp, &mut x).unwrap();
+            assert!(matches!(st, LpStatus::Optimal { .. }), "{st:?}");
+            assert!(lp.violation(&x) < 1e-9);
+            let after = s.stats();
+            warm += usize::from(
+                after.pivots > before.pivots && after.cold_starts == before.cold_starts,
+            );
+            let slot = &s.slots[1];
+            for i in 0..m {
+                let (nx, nabs): (f64, f64) = (0..n)
+                    .map(|j| a[(i, j)] * slot.x_nb[j])
+                    .fold((0.0, 0.0), |(p, q), t| (p + t, q + t.abs()));
+                let scale = 1.0 + nabs;
+                assert!(
+                    (slot.nx[i] - nx).abs() <= 1e-12 * scale,
+                    "step {step} row {i}"
+                );
+                assert!(
+                    (slot.nabs[i] - nabs).abs() <= 1e-12 * scale,
+                    "step {step} row {i}"
+                );
+            }
+        }
+        let st = s.stats();
+        assert!(warm >= 40, "only {warm} warm re-solves pivoted");
+        assert!(
+            st.refactors <= st.pivots / u64::from(REFACTOR_EVERY) + 2 + st.cold_starts,
+            "{st:?}"
+        );
     }
 
     /// min -x1 s.t. x0 - x1 = 0, x0 >= 0 free above: unbounded.
