@@ -439,6 +439,12 @@ struct CachedA {
     m: usize,
     n: usize,
     generation: u64,
+    /// The generation of the cached matrix of the same shape seen just before this
+    /// one (else 0), and the columns in which the two differ: a basis built for `base`
+    /// is brought to this matrix by column updates instead of a refactorisation
+    /// (`Core::adopt_columns`).
+    base: u64,
+    changed: Vec<usize>,
 }
 
 /// The dense bounded-variable revised simplex (see the module docs).
@@ -525,9 +531,28 @@ impl Simplex {
                 "A contains a non-finite value".into(),
             ));
         }
+        // The base for column updates: the cached matrix of the same shape, the most
+        // recent first (a sweep's max-force matrices differ from one direction to the
+        // next in their last column only).
         let k = 1 - self.a_recent;
+        let (mut changed, mut base) = (std::mem::take(&mut self.a_cache[k].changed), 0);
+        changed.clear();
+        let same_shape = [self.a_recent, k].into_iter().find(|&c| {
+            let e = &self.a_cache[c];
+            e.generation != 0 && (e.m, e.n) == (m, n)
+        });
+        if let Some(b) = same_shape {
+            let old = &self.a_cache[b].a;
+            for j in 0..n {
+                if !same_bits(&old[j * m..(j + 1) * m], &a[j * m..(j + 1) * m]) {
+                    changed.push(j);
+                }
+            }
+            base = self.a_cache[b].generation;
+        }
         self.a_generation += 1;
         let e = &mut self.a_cache[k];
+        (e.changed, e.base) = (changed, base);
         e.a.clear();
         e.a.extend_from_slice(a);
         e.at.clear();
@@ -625,7 +650,8 @@ impl Simplex {
             refactors: 0,
             rhs_fresh: false,
         };
-        let result = core.run_all(generation, x_out);
+        let e = &self.a_cache[self.a_recent];
+        let result = core.run_all(generation, (e.base, &e.changed), x_out);
         let (pivots, refactors, dtol) = (core.pivots, core.refactors, core.dtol);
         self.count(pivots, refactors);
         let optimal = matches!(result, Ok((LpStatus::Optimal { .. }, _)));
@@ -1170,9 +1196,21 @@ struct Core<'a> {
 
 impl Core<'_> {
     /// Warm start if possible, else cold; then certify. Returns (status, was_cold).
-    fn run_all(&mut self, generation: u64, x_out: &mut [f64]) -> Result<(LpStatus, bool), LpError> {
+    /// `base`: the generation of the matrix `generation`'s differs from in a few
+    /// columns, and those columns (see `CachedA`).
+    fn run_all(
+        &mut self,
+        generation: u64,
+        base: (u64, &[usize]),
+        x_out: &mut [f64],
+    ) -> Result<(LpStatus, bool), LpError> {
         let mut cold = !self.s.valid;
+        let adopted = !cold
+            && self.s.generation != generation
+            && self.s.generation == base.0
+            && self.adopt_columns(base.1);
         if !cold
+            && !adopted
             && (self.s.generation != generation || self.s.updates >= REFACTOR_EVERY)
             && !self.refactor()
         {
@@ -1507,6 +1545,36 @@ impl Core<'_> {
                 w.col[i] = s.binv[i * m + k] * s.art_sign[k];
             }
         }
+    }
+
+    /// Brings B^-1 from the previous matrix to the current one (`self.a`), which
+    /// differs in the columns `changed`: a changed non-basic column needs nothing, and
+    /// a changed basic column k in row r is a basis change from the old column to the
+    /// new one, B_new^-1 = E B_old^-1 with col = B_old^-1 A_k (new) and pivot row r, an
+    /// eta update like a pivot's (col_r is 1 when the column did not change). False,
+    /// with B^-1 left for a refactorisation, when a pivot element is small (|col_r| <
+    /// 1e-3) or the updates would pass REFACTOR_EVERY.
+    fn adopt_columns(&mut self, changed: &[usize]) -> bool {
+        let (m, n) = (self.m, self.n);
+        for &k in changed {
+            if k >= n || self.s.status[k] != BASIC {
+                continue;
+            }
+            let Some(r) = self.s.basis.iter().position(|&j| j == k) else {
+                return false;
+            };
+            if self.s.updates + 1 >= REFACTOR_EVERY {
+                return false;
+            }
+            self.ftran(k);
+            let (s, w) = (&mut *self.s, &*self.w);
+            if w.col[r].abs() < 1e-3 || !w.col[..m].iter().all(|v| v.is_finite()) {
+                return false;
+            }
+            with_const_m!(m, eta_update(&mut s.binv, &w.col, r));
+            s.updates += 1;
+        }
+        true
     }
 
     /// Replaces basis[r] by q using col = B^-1 A_q (eta update of B^-1).
@@ -2157,6 +2225,58 @@ mod tests {
         assert!(warm >= 40, "only {warm} warm re-solves pivoted");
         assert!(
             st.refactors <= st.pivots / u64::from(REFACTOR_EVERY) + 2 + st.cold_starts,
+            "{st:?}"
+        );
+    }
+
+    /// A max-force-like LP whose last column changes at every solve: max c s.t.
+    /// A a - c tau = 0, 0 <= a <= 1, c >= 0, tau turning. The slot's B^-1 follows the
+    /// changed column by an eta update (`Core::adopt_columns`) instead of a
+    /// refactorisation: refactorisations stay at the REFACTOR_EVERY cadence (a wrong
+    /// update fails certification, which refactors), and every optimum equals a cold
+    /// solve's to 1e-12 (relative).
+    #[test]
+    fn changed_column_is_adopted_without_refactoring() {
+        let (m, n) = (3, 7);
+        let mut a = DMatrix::from_fn(m, n, |i, j| {
+            ((i * 5 + j * 3) % 7) as f64 - 3.1 + 0.2 * i as f64
+        });
+        let mut cost = vec![0.0; n];
+        cost[n - 1] = -1.0;
+        let mut lower = vec![0.0; n];
+        let mut upper = vec![1.0; n];
+        (lower[n - 1], upper[n - 1]) = (0.0, f64::INFINITY);
+        let (mut warm, mut x, mut xc) = (Simplex::new(), vec![0.0; n], vec![0.0; n]);
+        let steps = 300;
+        for step in 0..steps {
+            let t = step as f64 * 0.02;
+            let tau = [t.cos(), t.sin(), 0.3 * (2.0 * t).cos()];
+            for i in 0..m {
+                a[(i, n - 1)] = -tau[i];
+            }
+            let lp = BoxLp {
+                a: &a,
+                b: &[0.0; 3],
+                cost: &cost,
+                lower: &lower,
+                upper: &upper,
+            };
+            let got = warm.solve(0, &lp, &mut x).unwrap();
+            let want = Simplex::new().solve(0, &lp, &mut xc).unwrap();
+            let (LpStatus::Optimal { objective: g }, LpStatus::Optimal { objective: w }) =
+                (got, want)
+            else {
+                panic!("step {step}: {got:?} vs {want:?}");
+            };
+            assert!(
+                (g - w).abs() <= 1e-12 * (1.0 + w.abs()),
+                "step {step}: {g} vs {w}"
+            );
+        }
+        let st = warm.stats();
+        assert!(
+            st.refactors
+                <= steps / u64::from(REFACTOR_EVERY) + 2 + st.pivots / u64::from(REFACTOR_EVERY),
             "{st:?}"
         );
     }
