@@ -754,8 +754,8 @@ impl Simplex {
 
     /// `LpSolver::resolve_b` (see there for the caller's promise). Tries, without
     /// comparing the LP data, the no-pivot path on `slot`'s own basis, then on `seed`'s
-    /// (adopting it on success); otherwise the full `solve`, warm from `slot`'s basis
-    /// or, if it has none, from `seed`'s.
+    /// (adopting it on success); otherwise the warm dual simplex from `slot`'s basis or,
+    /// if it has none, from `seed`'s (copied); the full `solve` if that fails too.
     pub fn resolve_b(
         &mut self,
         slot: usize,
@@ -775,9 +775,6 @@ impl Simplex {
                 self.stats.no_pivot += 1;
                 return Ok(st);
             }
-            // From here on the no-pivot path on `slot`'s basis has failed (a copied seed
-            // basis failed it too), unless `slot` held no reusable basis at all.
-            try_fast = !self.reusable(slot);
             if let Some(from) = seed.filter(|&k| k != slot && k < MAX_SLOTS && slot < MAX_SLOTS)
                 && self.reusable(from)
             {
@@ -803,9 +800,12 @@ impl Simplex {
                     return Ok(st);
                 }
             }
-            if !try_fast && let Some(result) = self.warm_dual(slot, lp, x_out) {
+            // The no-pivot path has failed on `slot`'s basis (its own, or the seed's
+            // just copied), if it holds one: the dual simplex starts from there.
+            if let Some(result) = self.warm_dual(slot, lp, x_out) {
                 return Ok(result);
             }
+            try_fast = !self.reusable(slot);
         }
         self.solve_inner(slot, try_fast, lp, x_out)
     }
