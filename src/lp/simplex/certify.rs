@@ -1,0 +1,70 @@
+//! Certification of an optimum in the original data (see the module docs).
+
+use super::core::Core;
+use super::settings::{CHECK_TOL, not_converged};
+use crate::lp::LpError;
+
+impl Core<'_> {
+    /// Certifies the optimum in the original data and writes x; returns cost^T x.
+    /// With rhs = b - N x_N (non-basic x_j exactly at bounds), the residual is
+    /// A x - b = sum over structural basic k of A_k x_k - rhs (a basic artificial
+    /// shows up as residual). Checked: |A x - b|_inf <= CHECK_TOL (1 + |b|_inf +
+    /// max_i sum_j |A_ij x_j|) and each basic x_k within CHECK_TOL (1 + |bound|) of its
+    /// bounds. rhs and x_B are used as the simplex left them when still fresh (the dual
+    /// simplex updates them pivot by pivot, and `pivot` recomputes them from scratch
+    /// every REFACTOR_EVERY updates); otherwise they are recomputed first. On failure
+    /// B^-1 is recomputed, x_B with it, and the check repeated once.
+    pub(super) fn certify(&mut self, x_out: &mut [f64]) -> Result<f64, LpError> {
+        for attempt in 0..2 {
+            if !self.rhs_fresh {
+                self.compute_xb();
+            }
+            if self.certified() {
+                let n = self.n;
+                x_out.copy_from_slice(&self.w.x[..n]);
+                return Ok(self
+                    .cost_lp
+                    .iter()
+                    .zip(x_out.iter())
+                    .map(|(c, x)| c * x)
+                    .sum());
+            }
+            if attempt == 0 && !self.refactor() {
+                break;
+            }
+            self.rhs_fresh = false;
+        }
+        Err(not_converged("solution failed the residual check"))
+    }
+
+    pub(super) fn certified(&mut self) -> bool {
+        let (m, n) = (self.m, self.n);
+        let (s, w) = (&*self.s, &mut *self.w);
+        // col (scratch) = residual, y (scratch) = sum_j |A_ij x_j|, from the
+        // non-basic sums of the pass that formed rhs.
+        for i in 0..m {
+            w.col[i] = -w.rhs[i];
+            w.y[i] = w.nabs[i];
+        }
+        let mut ok = true;
+        for k in 0..m {
+            let j = s.basis[k];
+            let v = w.x[j];
+            ok &= v.is_finite();
+            let (lo, up) = (w.lo[j], w.up[j]);
+            ok &= v >= lo - CHECK_TOL * (1.0 + lo.abs()) && v <= up + CHECK_TOL * (1.0 + up.abs());
+            if j < n && v != 0.0 {
+                let col = &self.a[j * m..(j + 1) * m];
+                for ((r, sc), aij) in w.col.iter_mut().zip(w.y.iter_mut()).zip(col) {
+                    let t = aij * v;
+                    *r += t;
+                    *sc += t.abs();
+                }
+            }
+        }
+        let bmax = self.b.iter().fold(0.0f64, |acc, v| acc.max(v.abs()));
+        let smax = w.y.iter().fold(0.0f64, |acc, v| acc.max(*v));
+        let rmax = w.col.iter().fold(0.0f64, |acc, v| acc.max(v.abs()));
+        ok && rmax <= CHECK_TOL * (1.0 + bmax + smax)
+    }
+}

@@ -1,0 +1,177 @@
+//! The no-pivot re-solve: a slot whose last LP had the same A, cost and bounds keeps
+//! a dual feasible basis, so x_B = B^-1 (b - N x_N) within its bounds is optimal.
+
+use super::Simplex;
+use super::kernels::same_bits;
+use super::settings::{CHECK_TOL, REFACTOR_EVERY, ptol};
+use super::slots::{LANES, Packed, SlotState};
+use super::work::Work;
+use crate::lp::{BoxLp, LpStatus};
+
+impl Simplex {
+    /// A re-solve in `slot` with the same A (generation), cost and bounds as the
+    /// slot's last certified optimum (checked bitwise here); see `rhs_only_path`.
+    pub(super) fn fast_path(
+        &mut self,
+        slot: usize,
+        generation: u64,
+        lp: &BoxLp<'_>,
+        x_out: &mut [f64],
+    ) -> Option<LpStatus> {
+        let s = &self.slots[slot];
+        if s.generation != generation
+            || !same_bits(&s.c_cost, lp.cost)
+            || !same_bits(&s.c_lo, lp.lower)
+            || !same_bits(&s.c_up, lp.upper)
+        {
+            return None;
+        }
+        self.rhs_only_path(slot, lp, x_out)
+    }
+
+    /// Whether `slot` holds a certified optimum whose basis the fast path may reuse.
+    pub(super) fn reusable(&self, slot: usize) -> bool {
+        self.slots.get(slot).is_some_and(|s| {
+            s.cache_ok && s.valid && s.updates < REFACTOR_EVERY && s.basis.len() == self.m
+        })
+    }
+
+    /// The no-pivot re-solve, for a slot whose last LP (a certified optimum) had the
+    /// same A, cost and bounds as `lp` (the caller has made sure): that basis is still
+    /// dual feasible, so if x_B = B^-1 (b - nx) is within its bounds it is optimal. It
+    /// is certified like every result (|A x - b| with A x = B x_B + nx, and the bounds
+    /// of x_B) and written to x_out. None means the full path must run (x_B
+    /// infeasible, check failed); nothing is modified then.
+    pub(super) fn rhs_only_path(
+        &mut self,
+        slot: usize,
+        lp: &BoxLp<'_>,
+        x_out: &mut [f64],
+    ) -> Option<LpStatus> {
+        if !self.reusable(slot) || lp.b.iter().any(|v| !v.is_finite()) {
+            return None;
+        }
+        let (m, n) = (self.m, self.n);
+        let s = &self.slots[slot];
+        let w = &mut self.w;
+        if m <= LANES {
+            let xb = packed_numeric(&s.packed, lp.b)?;
+            w.col[..m].copy_from_slice(&xb[..m]);
+        } else if !fast_numeric_dyn(s, w, lp, m, n) {
+            return None;
+        }
+        x_out.copy_from_slice(&s.x_nb);
+        let mut objective = s.obj_nb;
+        for (&j, &v) in s.basis.iter().zip(&w.col[..m]) {
+            if j < n {
+                x_out[j] = v;
+                objective += lp.cost[j] * v;
+            }
+        }
+        Some(LpStatus::Optimal { objective })
+    }
+}
+
+/// The fast path's arithmetic for m <= LANES on the packed basis data: x_B = B^-1
+/// (b - nx), its bounds, and the residual check |B x_B + nx - b| <= CHECK_TOL (1 + |b|
+/// + max_i sum_j |A_ij x_j|). None if x_B leaves its bounds or the check fails.
+// Fixed-width index loops are the clearest form here, and they vectorise.
+#[allow(clippy::needless_range_loop)]
+#[inline(always)]
+pub(super) fn packed_numeric(p: &Packed, b: &[f64]) -> Option<[f64; LANES]> {
+    let m = b.len();
+    let mut bv = [0.0f64; LANES];
+    bv[..m].copy_from_slice(b);
+    let mut rhs = [0.0f64; LANES];
+    for i in 0..LANES {
+        rhs[i] = bv[i] - p.nx[i];
+    }
+    let mut xb = [0.0f64; LANES];
+    for (col, &r) in p.binv_cols[..m].iter().zip(&rhs) {
+        for i in 0..LANES {
+            xb[i] += col[i] * r;
+        }
+    }
+    // Bounds first: when x_B leaves them (the usual failure) the residual is not needed.
+    let mut ok = true;
+    for i in 0..LANES {
+        ok &= xb[i] >= p.lo[i] && xb[i] <= p.up[i];
+    }
+    if !ok {
+        return None;
+    }
+    let (mut res, mut sc) = ([0.0f64; LANES], p.nabs);
+    for i in 0..LANES {
+        res[i] = -rhs[i];
+    }
+    for (col, &v) in p.b_cols[..m].iter().zip(&xb) {
+        for i in 0..LANES {
+            let t = col[i] * v;
+            res[i] += t;
+            sc[i] += t.abs();
+        }
+    }
+    let (mut bmax, mut smax, mut rmax) = (0.0f64, 0.0f64, 0.0f64);
+    for i in 0..LANES {
+        bmax = bmax.max(bv[i].abs());
+        smax = smax.max(sc[i]);
+        rmax = rmax.max(res[i].abs());
+    }
+    (rmax <= CHECK_TOL * (1.0 + bmax + smax)).then_some(xb)
+}
+
+/// `packed_numeric` for any m, with x_B left in `w.col`; false if the fast path fails.
+pub(super) fn fast_numeric_dyn(
+    s: &SlotState,
+    w: &mut Work,
+    lp: &BoxLp<'_>,
+    m: usize,
+    n: usize,
+) -> bool {
+    for i in 0..m {
+        w.rhs[i] = lp.b[i] - s.nx[i];
+    }
+    // x_B = B^-1 rhs into w.col (column sweep: m independent sums), then its bounds;
+    // later the residual into w.y (start: nx - b = -rhs) and the scale into w.rhs.
+    w.col.fill(0.0);
+    for k in 0..m {
+        let r = w.rhs[k];
+        for i in 0..m {
+            w.col[i] += s.binv[i * m + k] * r;
+        }
+    }
+    let mut ok = true;
+    for i in 0..m {
+        let v = w.col[i];
+        let j = s.basis[i];
+        let (lo, up) = if j < n {
+            (lp.lower[j], lp.upper[j])
+        } else {
+            (0.0, 0.0)
+        };
+        ok &= v >= lo - ptol(lo) && v <= up + ptol(up);
+    }
+    if !ok {
+        return false;
+    }
+    for i in 0..m {
+        w.y[i] = -w.rhs[i];
+        w.rhs[i] = s.nabs[i];
+    }
+    for k in 0..m {
+        let j = s.basis[k];
+        let v = w.col[k];
+        if j < n && v != 0.0 {
+            let col = &lp.a.as_slice()[j * m..(j + 1) * m];
+            for ((r, sc), aij) in w.y.iter_mut().zip(w.rhs.iter_mut()).zip(col) {
+                let t = aij * v;
+                *r += t;
+                *sc += t.abs();
+            }
+        }
+    }
+    let bmax = lp.b.iter().fold(0.0f64, |acc, v| acc.max(v.abs()));
+    let smax = w.rhs.iter().fold(0.0f64, |acc, v| acc.max(*v));
+    let rmax = w.y.iter().fold(0.0f64, |acc, v| acc.max(v.abs()));
+    !(rmax.is_nan() || rmax > CHECK_TOL * (1.0 + bmax + smax))
+}

@@ -1,0 +1,217 @@
+//! Unit tests of the simplex internals.
+
+use super::*;
+use nalgebra::DMatrix;
+
+fn solve(s: &mut Simplex, lp: &BoxLp<'_>) -> (LpStatus, Vec<f64>) {
+    let mut x = vec![0.0; lp.cost.len()];
+    let st = s.solve(0, lp, &mut x).unwrap();
+    (st, x)
+}
+
+fn objective(st: LpStatus) -> f64 {
+    match st {
+        LpStatus::Optimal { objective } => objective,
+        other => panic!("{other:?}"),
+    }
+}
+
+/// min -x0 - x1 s.t. x0 + 2 x1 = b, 0 <= x <= 1: objective -1.5, -1, -2 (b = 2, 1, 3),
+/// infeasible at b = 4; warm starts across b.
+#[test]
+fn small_lp_warm_over_b() {
+    let a = DMatrix::from_row_slice(1, 2, &[1.0, 2.0]);
+    let mut s = Simplex::new();
+    for (b, want) in [(2.0, -1.5), (1.0, -1.0), (3.0, -2.0), (0.0, 0.0)] {
+        let lp = BoxLp {
+            a: &a,
+            b: &[b],
+            cost: &[-1.0, -1.0],
+            lower: &[0.0; 2],
+            upper: &[1.0; 2],
+        };
+        let (st, x) = solve(&mut s, &lp);
+        assert!((objective(st) - want).abs() < 1e-12, "b={b}: {st:?}");
+        assert!(lp.violation(&x) < 1e-12);
+    }
+    let lp = BoxLp {
+        a: &a,
+        b: &[4.0],
+        cost: &[-1.0, -1.0],
+        lower: &[0.0; 2],
+        upper: &[1.0; 2],
+    };
+    assert_eq!(solve(&mut s, &lp).0, LpStatus::Infeasible);
+}
+
+/// The warm dual simplex updates N x_N, its absolute sums and b - N x_N by the two
+/// columns a pivot exchanges (`Core::exchange_products`). Along a path of b that
+/// makes many of those re-solves pivot, the slot's cached products equal a direct
+/// computation from its non-basic values (1e-12 relative), and certification never
+/// needed the recomputation it falls back to: refactorisations stay at the
+/// REFACTOR_EVERY cadence (a wrong update fails the residual check, which refactors).
+#[test]
+fn warm_dual_keeps_products_exact() {
+    let (m, n) = (3, 8);
+    let a = DMatrix::from_fn(m, n, |i, j| {
+        ((i * 7 + j * 3) % 5) as f64 - 1.7 + 0.1 * j as f64
+    });
+    let cost: Vec<f64> = (0..n).map(|j| if j == 2 { 1.0 } else { 0.0 }).collect();
+    let (lower, upper) = (vec![0.0; n], vec![1.0; n]);
+    let mut s = Simplex::new();
+    let mut x = vec![0.0; n];
+    let mut warm = 0;
+    for step in 0..400 {
+        let t = step as f64 * 0.2;
+        // b = A x0 for an interior x0 that moves, so every LP is feasible.
+        let x0: Vec<f64> = (0..n).map(|j| 0.5 + 0.4 * (t + j as f64).sin()).collect();
+        let b: Vec<f64> = (0..m)
+            .map(|i| (0..n).map(|j| a[(i, j)] * x0[j]).sum())
+            .collect();
+        let lp = BoxLp {
+            a: &a,
+            b: &b,
+            cost: &cost,
+            lower: &lower,
+            upper: &upper,
+        };
+        let before = s.stats();
+        let st = s.resolve_b(1, None, &lp, &mut x).unwrap();
+        assert!(matches!(st, LpStatus::Optimal { .. }), "{st:?}");
+        assert!(lp.violation(&x) < 1e-9);
+        let after = s.stats();
+        warm +=
+            usize::from(after.pivots > before.pivots && after.cold_starts == before.cold_starts);
+        let slot = &s.slots[1];
+        for i in 0..m {
+            let (nx, nabs): (f64, f64) = (0..n)
+                .map(|j| a[(i, j)] * slot.x_nb[j])
+                .fold((0.0, 0.0), |(p, q), t| (p + t, q + t.abs()));
+            let scale = 1.0 + nabs;
+            assert!(
+                (slot.nx[i] - nx).abs() <= 1e-12 * scale,
+                "step {step} row {i}"
+            );
+            assert!(
+                (slot.nabs[i] - nabs).abs() <= 1e-12 * scale,
+                "step {step} row {i}"
+            );
+        }
+    }
+    let st = s.stats();
+    assert!(warm >= 40, "only {warm} warm re-solves pivoted");
+    assert!(
+        st.refactors <= st.pivots / u64::from(REFACTOR_EVERY) + 2 + st.cold_starts,
+        "{st:?}"
+    );
+}
+
+/// A max-force-like LP whose last column changes at every solve: max c s.t.
+/// A a - c tau = 0, 0 <= a <= 1, c >= 0, tau turning. The slot's B^-1 follows the
+/// changed column by an eta update (`Core::adopt_columns`) instead of a
+/// refactorisation: refactorisations stay at the REFACTOR_EVERY cadence (a wrong
+/// update fails certification, which refactors), and every optimum equals a cold
+/// solve's to 1e-12 (relative).
+#[test]
+fn changed_column_is_adopted_without_refactoring() {
+    let (m, n) = (3, 7);
+    let mut a = DMatrix::from_fn(m, n, |i, j| {
+        ((i * 5 + j * 3) % 7) as f64 - 3.1 + 0.2 * i as f64
+    });
+    let mut cost = vec![0.0; n];
+    cost[n - 1] = -1.0;
+    let mut lower = vec![0.0; n];
+    let mut upper = vec![1.0; n];
+    (lower[n - 1], upper[n - 1]) = (0.0, f64::INFINITY);
+    let (mut warm, mut x, mut xc) = (Simplex::new(), vec![0.0; n], vec![0.0; n]);
+    let steps = 300;
+    for step in 0..steps {
+        let t = step as f64 * 0.02;
+        let tau = [t.cos(), t.sin(), 0.3 * (2.0 * t).cos()];
+        for i in 0..m {
+            a[(i, n - 1)] = -tau[i];
+        }
+        let lp = BoxLp {
+            a: &a,
+            b: &[0.0; 3],
+            cost: &cost,
+            lower: &lower,
+            upper: &upper,
+        };
+        let got = warm.solve(0, &lp, &mut x).unwrap();
+        let want = Simplex::new().solve(0, &lp, &mut xc).unwrap();
+        let (LpStatus::Optimal { objective: g }, LpStatus::Optimal { objective: w }) = (got, want)
+        else {
+            panic!("step {step}: {got:?} vs {want:?}");
+        };
+        assert!(
+            (g - w).abs() <= 1e-12 * (1.0 + w.abs()),
+            "step {step}: {g} vs {w}"
+        );
+    }
+    let st = warm.stats();
+    assert!(
+        st.refactors
+            <= steps / u64::from(REFACTOR_EVERY) + 2 + st.pivots / u64::from(REFACTOR_EVERY),
+        "{st:?}"
+    );
+}
+
+/// min -x1 s.t. x0 - x1 = 0, x0 >= 0 free above: unbounded.
+#[test]
+fn unbounded_ray() {
+    let a = DMatrix::from_row_slice(1, 2, &[1.0, -1.0]);
+    let lp = BoxLp {
+        a: &a,
+        b: &[0.0],
+        cost: &[0.0, -1.0],
+        lower: &[0.0; 2],
+        upper: &[f64::INFINITY; 2],
+    };
+    assert_eq!(solve(&mut Simplex::new(), &lp).0, LpStatus::Unbounded);
+}
+
+/// Fixed variables, floors and free variables:
+/// min x0 + x1 + x2 s.t. x0 + x1 - x2 = 1, x0 = 0.25 fixed, x1 in [0.5, 2], x2 free
+/// (costed, so bounded by x2 = x0 + x1 - 1 >= -0.25): optimum x = (0.25, 0.5, -0.25).
+#[test]
+fn fixed_floor_and_free() {
+    let a = DMatrix::from_row_slice(1, 3, &[1.0, 1.0, -1.0]);
+    let lp = BoxLp {
+        a: &a,
+        b: &[1.0],
+        cost: &[1.0, 1.0, 1.0],
+        lower: &[0.25, 0.5, f64::NEG_INFINITY],
+        upper: &[0.25, 2.0, f64::INFINITY],
+    };
+    let (st, x) = solve(&mut Simplex::new(), &lp);
+    assert!((objective(st) - 0.5).abs() < 1e-12, "{st:?} {x:?}");
+    assert!((x[2] + 0.25).abs() < 1e-12);
+}
+
+#[test]
+fn bad_input_is_an_error_or_infeasible() {
+    let a = DMatrix::from_row_slice(1, 2, &[1.0, f64::NAN]);
+    let lp = BoxLp {
+        a: &a,
+        b: &[1.0],
+        cost: &[1.0, 1.0],
+        lower: &[0.0; 2],
+        upper: &[1.0; 2],
+    };
+    let mut x = [0.0; 2];
+    assert!(Simplex::new().solve(0, &lp, &mut x).is_err());
+    let a = DMatrix::from_row_slice(1, 2, &[1.0, 1.0]);
+    let lp = BoxLp {
+        a: &a,
+        b: &[1.0],
+        cost: &[1.0, 1.0],
+        lower: &[0.0, 2.0],
+        upper: &[1.0, 1.0],
+    };
+    assert_eq!(
+        Simplex::new().solve(0, &lp, &mut x),
+        Ok(LpStatus::Infeasible)
+    );
+    assert!(Simplex::new().solve(0, &lp, &mut [0.0; 3]).is_err());
+}

@@ -1,0 +1,160 @@
+//! Re-solves in a sweep where only b moves (`resolve_b`): the no-pivot path on the
+//! slot's or a seed's basis, then the dual simplex from the cached reduced costs.
+
+use super::Simplex;
+use super::core::{Core, End};
+use super::kernels::same_bits;
+use super::settings::MAX_SLOTS;
+use super::slots::{SlotState, store_basis_cache};
+use crate::lp::{BoxLp, LpError, LpStatus};
+
+impl Simplex {
+    /// `LpSolver::resolve_b` (see there for the caller's promise). Tries, without
+    /// comparing the LP data, the no-pivot path on `slot`'s own basis, then on `seed`'s
+    /// (adopting it on success); otherwise the warm dual simplex from `slot`'s basis or,
+    /// if it has none, from `seed`'s (copied); the full `solve` if that fails too.
+    pub fn resolve_b(
+        &mut self,
+        slot: usize,
+        seed: Option<usize>,
+        lp: &BoxLp<'_>,
+        x_out: &mut [f64],
+    ) -> Result<LpStatus, LpError> {
+        let (m, n) = lp.a.shape();
+        let mut try_fast = true;
+        if m == self.m && n == self.n && x_out.len() == n && lp.check().is_ok() {
+            debug_assert!(
+                !self.reusable(slot) || self.same_data(slot, lp),
+                "resolve_b: slot {slot} was last solved with other A, cost or bounds"
+            );
+            if let Some(st) = self.rhs_only_path(slot, lp, x_out) {
+                self.stats.solves += 1;
+                self.stats.no_pivot += 1;
+                return Ok(st);
+            }
+            if let Some(from) = seed.filter(|&k| k != slot && k < MAX_SLOTS && slot < MAX_SLOTS)
+                && self.reusable(from)
+            {
+                debug_assert!(self.same_data(from, lp), "resolve_b: seed {from} differs");
+                let own = self.slots.get(slot).is_some_and(|s| s.valid);
+                let adopted = self.rhs_only_path(from, lp, x_out);
+                if adopted.is_some() || !own {
+                    if self.slots.len() <= slot {
+                        self.slots.resize_with(slot + 1, SlotState::default);
+                    }
+                    let (src, dst) = if from < slot {
+                        let (a, b) = self.slots.split_at_mut(slot);
+                        (&a[from], &mut b[0])
+                    } else {
+                        let (a, b) = self.slots.split_at_mut(from);
+                        (&b[0], &mut a[slot])
+                    };
+                    dst.clone_from(src);
+                }
+                if let Some(st) = adopted {
+                    self.stats.solves += 1;
+                    self.stats.no_pivot += 1;
+                    return Ok(st);
+                }
+            }
+            // The no-pivot path has failed on `slot`'s basis (its own, or the seed's
+            // just copied), if it holds one: the dual simplex starts from there.
+            if let Some(result) = self.warm_dual(slot, lp, x_out) {
+                return Ok(result);
+            }
+            try_fast = !self.reusable(slot);
+        }
+        self.solve_inner(slot, try_fast, lp, x_out)
+    }
+
+    /// The b-only re-solve when `slot`'s own basis (a certified optimum for the same
+    /// A, cost and bounds, as `resolve_b`'s caller promises) put x_B = B^-1 (b - nx)
+    /// out of bounds: the basis is still dual feasible with the cached reduced costs
+    /// (d = c - A^T B^-T c_B does not involve b), so the dual simplex starts at once,
+    /// without `solve_inner`'s data checks and from-scratch evaluation. The result is
+    /// certified like every other. None (the full solve must run) if the slot's
+    /// matrix is no longer cached, or if the dual simplex fails or finds the LP
+    /// infeasible: the full solve then rechecks from a fresh evaluation.
+    pub(super) fn warm_dual(
+        &mut self,
+        slot: usize,
+        lp: &BoxLp<'_>,
+        x_out: &mut [f64],
+    ) -> Option<LpStatus> {
+        let (m, n) = (self.m, self.n);
+        if !self.reusable(slot) {
+            return None;
+        }
+        let s = &mut self.slots[slot];
+        let e = self
+            .a_cache
+            .iter()
+            .find(|e| e.generation == s.generation && e.m == m && e.n == n)?;
+        let w = &mut self.w;
+        w.lo[..n].copy_from_slice(lp.lower);
+        w.up[..n].copy_from_slice(lp.upper);
+        w.cost[..n].copy_from_slice(lp.cost);
+        for v in [&mut w.lo, &mut w.up, &mut w.cost] {
+            v[n..].fill(0.0);
+        }
+        // Non-basic x at their bounds (artificials at 0) with the slot's products
+        // (N x_N and its absolute sums), then x_B = B^-1 (b - nx).
+        w.x[..n].copy_from_slice(&s.x_nb);
+        w.x[n..].fill(0.0);
+        w.xn[..n].copy_from_slice(&s.x_nb);
+        w.nx[..m].copy_from_slice(&s.nx);
+        w.nabs[..m].copy_from_slice(&s.nabs);
+        for ((r, b), nx) in w.rhs.iter_mut().zip(lp.b).zip(&s.nx) {
+            *r = b - nx;
+        }
+        for i in 0..m {
+            let row = &s.binv[i * m..(i + 1) * m];
+            w.x[s.basis[i]] = row.iter().zip(&w.rhs).map(|(p, r)| p * r).sum();
+        }
+        w.d.copy_from_slice(&s.d);
+        let mut core = Core {
+            m,
+            n,
+            a: &e.a,
+            at: &e.at,
+            b: lp.b,
+            cost_lp: lp.cost,
+            dtol: s.dtol,
+            s,
+            w,
+            iters: 0,
+            max_iters: 50 * (n + m) + 500,
+            pivots: 0,
+            refactors: 0,
+            // rhs, the products and x_B are those of the slot's basis (the dual
+            // simplex keeps them up to date: `Core::exchange_products`).
+            rhs_fresh: true,
+        };
+        let end = core.dual();
+        let result = match end {
+            Ok(End::Optimal) => core.certify(x_out).ok(),
+            _ => None,
+        };
+        let (pivots, refactors, dtol) = (core.pivots, core.refactors, core.dtol);
+        let s = &mut self.slots[slot];
+        s.cache_ok = result.is_some();
+        // After an error or a failed check B^-1 may be unusable (a failed
+        // refactorisation): the full solve then starts cold.
+        s.valid &= result.is_some() || matches!(end, Ok(End::Infeasible));
+        let objective = result?;
+        store_basis_cache(s, lp, &self.w, dtol);
+        self.count(pivots, refactors);
+        Some(LpStatus::Optimal { objective })
+    }
+
+    /// Whether `slot`'s cached LP data (A generation, cost, bounds) is bitwise `lp`'s.
+    pub(super) fn same_data(&self, slot: usize, lp: &BoxLp<'_>) -> bool {
+        let s = &self.slots[slot];
+        self.a_cache
+            .iter()
+            .any(|e| e.generation == s.generation && same_bits(&e.a, lp.a.as_slice()))
+            && same_bits(&s.c_cost, lp.cost)
+            && same_bits(&s.c_lo, lp.lower)
+            && same_bits(&s.c_up, lp.upper)
+    }
+}

@@ -1,0 +1,26 @@
+//! Work arrays shared by all slots of one solver.
+
+/// Work arrays shared by all slots (sized n + m or m).
+#[derive(Debug, Default)]
+pub(super) struct Work {
+    pub(super) x: Vec<f64>,
+    pub(super) d: Vec<f64>,
+    pub(super) lo: Vec<f64>,
+    pub(super) up: Vec<f64>,
+    pub(super) cost: Vec<f64>,
+    pub(super) alpha_row: Vec<f64>,
+    /// Dual ratio test keys per column (kept by `Core::dual`): `toward` is TOWARD of
+    /// the status for a movable non-basic column and 0 for basic or fixed ones;
+    /// `free` is 1 for a movable non-basic column at zero (free variable), else 0.
+    pub(super) toward: Vec<f64>,
+    pub(super) free: Vec<f64>,
+    pub(super) y: Vec<f64>,
+    pub(super) col: Vec<f64>,
+    pub(super) rhs: Vec<f64>,
+    /// x with the basic entries 0 (n), and N x_N and sum_j |A_ij x_j| over the
+    /// non-basic structural columns (m): see `Core::nonbasic_products`.
+    pub(super) xn: Vec<f64>,
+    pub(super) nx: Vec<f64>,
+    pub(super) nabs: Vec<f64>,
+    pub(super) bmat: Vec<f64>,
+}
