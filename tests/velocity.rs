@@ -556,8 +556,8 @@ fn clear_errors() {
             .map(|e| (e.path, e.message))
             .collect::<Vec<_>>()
     };
-    // Mismatched dof name.
-    let motion = Motion::from_value(&json!({"name": "x", "dofs": ["q1", "elbow"], "dt": 0.1,
+    // No column of the motion is a model dof.
+    let motion = Motion::from_value(&json!({"name": "x", "dofs": ["wrist", "elbow"], "dt": 0.1,
         "angles_deg": [[0, 0], [1, 1]]}))
     .unwrap();
     let Err(velocity::VelocityError::Invalid(e)) =
@@ -566,9 +566,9 @@ fn clear_errors() {
         panic!()
     };
     let p = paths(e);
-    assert_eq!(p[0].0, "/dofs/1");
+    assert_eq!(p[0].0, "/dofs");
     assert!(
-        p[0].1.contains("elbow") && p[0].1.contains("q1, q2"),
+        p[0].1.contains("wrist, elbow") && p[0].1.contains("q1, q2"),
         "{p:?}"
     );
     // One posture.
@@ -667,12 +667,18 @@ fn posture_dependent_moment_arms_use_interval_means() {
         assert!((res.nominal[0][k] - hand_a[k]).abs() < 1e-12);
         assert!((res.nominal[1][k] - hand_b[k]).abs() < 1e-12);
     }
-    // Unknown muscle in the motion's moment arms.
-    let bad = Motion::from_value(&json!({"name": "x", "dofs": ["q1"], "dt": 0.1,
-        "angles_deg": [[0], [10]], "muscles": ["zz"], "moment_arms": [[[0.02]], [[0.04]]]}))
+    // A muscle of the motion's moment arms that the model lacks is ignored and
+    // reported; the model's muscles keep their constant moment arms.
+    let extra = Motion::from_value(&json!({"name": "x", "dofs": ["q1"], "dt": 0.1,
+        "angles_deg": [[0], [10]], "muscles": ["zz", "a"], "moment_arms": [[[0.02, 0.01]], [[0.04, 0.03]]]}))
     .unwrap();
-    let e = bad.bind(&model).unwrap_err();
-    assert_eq!(e.0[0].path, "/muscles/0");
+    let bound = extra.bind(&model).unwrap();
+    let arms = bound.columns.moment_arms.as_ref().unwrap();
+    assert_eq!(arms.ignored, ["zz"]);
+    assert_eq!(arms.posture_dependent, ["a"]);
+    assert_eq!(arms.constant, ["b"]);
+    assert!(bound.posture_dependent(0) && !bound.posture_dependent(1));
+    assert_eq!(bound.moment_arm(0, 0, 0), 0.02);
 }
 
 #[test]
@@ -761,4 +767,33 @@ fn opensim_muscle_analysis_moment_arms() {
         .unwrap_err();
     assert_eq!(e.0[0].path, "moment_arm_files/q2");
     assert!(e.0[0].message.contains("time"), "{:?}", e.0);
+}
+
+/// A motion with more columns than the model has dofs: the extra columns are
+/// ignored, the missing dof is held still, both are reported, and a
+/// translational dof's values are metres although the file says inDegrees=yes.
+/// Reference: the hand formula vbar = -sum_i r_i dq_i / (dt l_o).
+#[test]
+fn superset_columns_and_translational_dofs() {
+    let model = LimbModel::from_value(&json!({
+        "name": "slide", "dofs": ["knee", "pelvis_tx", "ankle"],
+        "dof_kinds": ["rotational", "translational", "rotational"],
+        "muscles": [{"name": "a", "max_isometric_force": 1.0, "optimal_fiber_length": 0.1}],
+        "moment_arms": [[0.02], [0.5], [0.01]]
+    }))
+    .unwrap();
+    let text = "walk\ninDegrees=yes\nendheader\ntime\tpelvis_tilt\tpelvis_tx\tknee\n0\t5\t0.5\t10\n0.1\t7\t0.6\t16\n";
+    let motion = Motion::from_opensim(text).unwrap();
+    let res = run(&model, &motion, &VelocityParams::default());
+    let want = -(0.02 * 6f64.to_radians() + 0.5 * 0.1) / (0.1 * 0.1);
+    assert!(
+        (res.nominal[0][0] - want).abs() < 1e-12 * want.abs(),
+        "{:?} vs {want}",
+        res.nominal
+    );
+    assert_eq!(res.columns.used, ["pelvis_tx", "knee"]);
+    assert_eq!(res.columns.ignored, ["pelvis_tilt"]);
+    assert_eq!(res.columns.missing, ["ankle"]);
+    let j = res.to_json(None).unwrap();
+    assert_eq!(j["motion_columns"]["ignored"], json!(["pelvis_tilt"]));
 }

@@ -11,6 +11,40 @@ pub const MAX_MUSCLES: usize = 2000;
 /// Largest accepted number of degrees of freedom (m).
 pub const MAX_DOFS: usize = 100;
 
+/// Kind of a degree of freedom (the model-format extension `dof_kinds`, after
+/// OpenSim's coordinate motion types). It fixes the units of the dof's
+/// coordinate q_i and of its rows of R and columns of J:
+///
+/// - rotational: q in rad (degrees in `posture_deg` and in motions), R row in m
+///   (N m of torque per N of tension), J column per rad/s;
+/// - translational: q in m (also in `posture_deg` and in motions, as in OpenSim
+///   `.mot` files), R row dimensionless (N of generalised force per N), J column
+///   per m/s.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum DofKind {
+    Rotational,
+    Translational,
+}
+
+impl DofKind {
+    pub const NAMES: [&'static str; 2] = ["rotational", "translational"];
+
+    pub fn name(self) -> &'static str {
+        match self {
+            DofKind::Rotational => "rotational",
+            DofKind::Translational => "translational",
+        }
+    }
+
+    pub fn parse(s: &str) -> Option<Self> {
+        match s {
+            "rotational" => Some(DofKind::Rotational),
+            "translational" => Some(DofKind::Translational),
+            _ => None,
+        }
+    }
+}
+
 /// One musculotendon actuator.
 #[derive(Debug, Clone, PartialEq)]
 pub struct Muscle {
@@ -37,6 +71,8 @@ pub struct LimbModel {
     pub description: Option<String>,
     pub source: Option<String>,
     pub dofs: Vec<String>,
+    /// One kind per dof (default: all rotational).
+    pub dof_kinds: Vec<DofKind>,
     pub muscles: Vec<Muscle>,
     /// R, m x n: row i = dof i, column j = muscle j (metres).
     pub moment_arms: DMatrix<f64>,
@@ -83,8 +119,10 @@ impl LimbModel {
         }
 
         let (mut moment_arms, mut posture_deg, mut endpoint_jacobian) = (None, None, None);
+        let mut dof_kinds = None;
         if let (Some(ds), Some(ms)) = (&dofs, &muscles) {
             let (m, n) = (ds.len(), ms.len());
+            dof_kinds = read_dof_kinds(&mut r, obj, m);
             moment_arms = r.required(obj, "moment_arms", "").and_then(|v| {
                 r.matrix(
                     v,
@@ -115,6 +153,7 @@ impl LimbModel {
             description,
             source,
             dofs: dofs.into_iter().flatten().flatten().collect(),
+            dof_kinds: dof_kinds.expect("checked"),
             muscles: muscles.into_iter().flatten().flatten().collect(),
             moment_arms: moment_arms.expect("checked"),
             posture_deg,
@@ -158,6 +197,11 @@ impl LimbModel {
         self.dofs.iter().position(|d| d == name)
     }
 
+    /// Whether dof i is translational (its coordinate in metres).
+    pub fn is_translational(&self, i: usize) -> bool {
+        self.dof_kinds[i] == DofKind::Translational
+    }
+
     pub fn muscle_names(&self) -> Vec<String> {
         self.muscles.iter().map(|m| m.name.clone()).collect()
     }
@@ -186,6 +230,11 @@ impl LimbModel {
             "muscles": muscles,
             "moment_arms": matrix_rows(&self.moment_arms),
         });
+        // All-rotational (the default) is left out, so models without the
+        // extension keep their content ids.
+        if self.dof_kinds.contains(&DofKind::Translational) {
+            o["dof_kinds"] = json!(self.dof_kinds.iter().map(|k| k.name()).collect::<Vec<_>>());
+        }
         if let Some(d) = &self.description {
             o["description"] = json!(d);
         }
@@ -260,6 +309,41 @@ fn names_list<T>(
     )
 }
 
+/// The optional `dof_kinds`: one of [`DofKind::NAMES`] per dof; absent or null
+/// means all rotational. None after an error.
+fn read_dof_kinds(
+    r: &mut Reader,
+    obj: &serde_json::Map<String, Value>,
+    m: usize,
+) -> Option<Vec<DofKind>> {
+    let Some(v) = obj.get("dof_kinds").filter(|v| !v.is_null()) else {
+        return Some(vec![DofKind::Rotational; m]);
+    };
+    let items = r.array(v, "/dof_kinds")?;
+    if items.len() != m {
+        r.error(
+            "/dof_kinds",
+            format!("expected one kind per dof ({m}), found {}", items.len()),
+        );
+        return None;
+    }
+    let kinds: Vec<Option<DofKind>> = (items.iter().enumerate())
+        .map(|(i, v)| {
+            let path = child("/dof_kinds", i);
+            let s = r.string(v, &path)?;
+            let kind = DofKind::parse(&s);
+            if kind.is_none() {
+                r.error(
+                    path,
+                    format!("expected one of {}, found {s:?}", DofKind::NAMES.join(", ")),
+                );
+            }
+            kind
+        })
+        .collect();
+    kinds.into_iter().collect()
+}
+
 fn read_muscle(r: &mut Reader, v: &Value, path: &str) -> Option<Muscle> {
     let obj = r.object(v, path)?;
     let name = r
@@ -330,6 +414,24 @@ mod tests {
         v["endpoint_jacobian"][2] = json!([0]);
         let Invalid(errs) = LimbModel::from_value(&v).unwrap_err();
         assert_eq!(errs[0].path, "/endpoint_jacobian/2");
+    }
+
+    #[test]
+    fn dof_kinds_default_to_rotational_and_are_checked() {
+        let m = LimbModel::from_value(&tiny()).unwrap();
+        assert_eq!(m.dof_kinds, [DofKind::Rotational; 2]);
+        assert!(m.to_canonical_json().get("dof_kinds").is_none());
+        let mut v = tiny();
+        v["dof_kinds"] = json!(["rotational", "translational"]);
+        let t = LimbModel::from_value(&v).unwrap();
+        assert!(t.is_translational(1) && !t.is_translational(0));
+        assert_eq!(LimbModel::from_value(&t.to_canonical_json()).unwrap(), t);
+        v["dof_kinds"] = json!(["rotational", "sliding"]);
+        let Invalid(errs) = LimbModel::from_value(&v).unwrap_err();
+        assert_eq!(errs[0].path, "/dof_kinds/1");
+        v["dof_kinds"] = json!(["rotational"]);
+        let Invalid(errs) = LimbModel::from_value(&v).unwrap_err();
+        assert_eq!(errs[0].path, "/dof_kinds");
     }
 
     #[test]

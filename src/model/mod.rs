@@ -5,7 +5,7 @@ pub mod limb;
 pub mod motion;
 
 pub use fields::{FieldError, Invalid};
-pub use limb::{LimbModel, MAX_DOFS, MAX_MUSCLES, Muscle};
+pub use limb::{DofKind, LimbModel, MAX_DOFS, MAX_MUSCLES, Muscle};
 pub use motion::Motion;
 
 use serde_json::Value;

@@ -30,8 +30,10 @@
 //! accepts either form. Limits: [`MAX_POSTURES`], [`MAX_MOMENT_ARM_VALUES`],
 //! [`MAX_OPENSIM_BYTES`], and the model limits on dofs and muscles.
 //!
-//! Binding a motion to a model ([`Motion::bind`]) matches dofs by name in any order;
-//! model dofs the motion does not mention are held still.
+//! Binding a motion to a model ([`Motion::bind`]) matches dofs by name in any order:
+//! motion columns the model lacks are ignored, model dofs the motion lacks are
+//! held still, and both are reported. Values of the model's translational dofs
+//! are metres, whatever the angle unit (as in OpenSim `.mot` files).
 
 use nalgebra::DMatrix;
 use serde_json::{Map, Value, json};
@@ -765,45 +767,104 @@ impl Motion {
         Value::Object(o)
     }
 
-    /// Matches this motion to `model`: every motion dof must be a model dof (any
-    /// order; model dofs not in the motion are held still), and every muscle of the
-    /// optional per-posture moment arms must be a model muscle. Errors name
-    /// `/dofs/k` or `/muscles/k` of the motion.
+    /// Matches this motion to `model` by dof name, in any order. Motion columns
+    /// that are not model dofs are ignored (a raw inverse-kinematics file of a
+    /// full-body model fits a model of some of its coordinates); model dofs the
+    /// motion lacks are held still; at least one column must be used. Muscles of
+    /// the optional per-posture moment arms that are not model muscles are
+    /// ignored likewise. [`BoundMotion::columns`] reports all of it.
     pub fn bind<'a>(&'a self, model: &'a LimbModel) -> Result<BoundMotion<'a>, Invalid> {
         self.validate()?;
-        let mut r = Reader::new();
         let mut motion_col = vec![None; model.n_dofs()];
+        let mut columns = ColumnUse::default();
         for (k, d) in self.dofs.iter().enumerate() {
             match model.dof_index(d) {
-                Some(i) => motion_col[i] = Some(k),
-                None => r.error(
-                    format!("/dofs/{k}"),
-                    format!(
-                        "dof {d:?} of the motion is not a dof of model {:?} (its dofs: {})",
-                        model.name,
-                        model.dofs.join(", ")
-                    ),
-                ),
+                Some(i) => {
+                    motion_col[i] = Some(k);
+                    columns.used.push(d.clone());
+                }
+                None => columns.ignored.push(d.clone()),
             }
+        }
+        columns.missing = (model.dofs.iter().zip(&motion_col))
+            .filter(|(_, c)| c.is_none())
+            .map(|(d, _)| d.clone())
+            .collect();
+        if columns.used.is_empty() {
+            return Err(Invalid::one(
+                "/dofs",
+                format!(
+                    "none of the motion's columns ({}) is a dof of model {:?} (its dofs: {})",
+                    self.dofs.join(", "),
+                    model.name,
+                    model.dofs.join(", ")
+                ),
+            ));
         }
         let mut arm_col = vec![None; model.n_muscles()];
         if let Some(pm) = &self.moment_arms {
+            let mut arms = MomentArmUse::default();
             for (k, m) in pm.muscles.iter().enumerate() {
                 match model.muscle_index(m) {
                     Some(j) => arm_col[j] = Some(k),
-                    None => r.error(
-                        format!("/muscles/{k}"),
-                        format!("muscle {m:?} of the motion's moment arms is not a muscle of model {:?}", model.name),
-                    ),
+                    None => arms.ignored.push(m.clone()),
                 }
             }
+            for (j, c) in arm_col.iter().enumerate() {
+                let name = model.muscles[j].name.clone();
+                match c {
+                    Some(_) => arms.posture_dependent.push(name),
+                    None => arms.constant.push(name),
+                }
+            }
+            columns.moment_arms = Some(arms);
         }
-        r.finish(BoundMotion {
+        Ok(BoundMotion {
             motion: self,
             model,
             motion_col,
             arm_col,
+            columns,
         })
+    }
+}
+
+/// Which motion columns a bound motion uses (see [`Motion::bind`]).
+#[derive(Debug, Clone, Default, PartialEq)]
+pub struct ColumnUse {
+    /// Motion columns that drive a model dof, in the motion's order.
+    pub used: Vec<String>,
+    /// Motion columns that are not model dofs.
+    pub ignored: Vec<String>,
+    /// Model dofs without a column (held still), in the model's order.
+    pub missing: Vec<String>,
+    /// How the per-posture moment arms are used, when the motion has them.
+    pub moment_arms: Option<MomentArmUse>,
+}
+
+/// Which muscles take their moment arms from the motion's per-posture matrices.
+#[derive(Debug, Clone, Default, PartialEq)]
+pub struct MomentArmUse {
+    /// Model muscles with per-posture moment arms.
+    pub posture_dependent: Vec<String>,
+    /// Model muscles the motion has no moment arms for (the model's constant R).
+    pub constant: Vec<String>,
+    /// Muscles of the motion's moment arms that are not model muscles.
+    pub ignored: Vec<String>,
+}
+
+impl ColumnUse {
+    /// `{used, ignored, missing[, moment_arms: {posture_dependent, constant, ignored}]}`.
+    pub fn to_json(&self) -> Value {
+        let mut o = json!({"used": self.used, "ignored": self.ignored, "missing": self.missing});
+        if let Some(a) = &self.moment_arms {
+            o["moment_arms"] = json!({
+                "posture_dependent": a.posture_dependent,
+                "constant": a.constant,
+                "ignored": a.ignored,
+            });
+        }
+        o
     }
 }
 
@@ -816,6 +877,7 @@ pub struct BoundMotion<'a> {
     motion_col: Vec<Option<usize>>,
     /// For each model muscle, its column in the motion's per-posture moment arms.
     arm_col: Vec<Option<usize>>,
+    pub columns: ColumnUse,
 }
 
 impl BoundMotion<'_> {
@@ -823,9 +885,17 @@ impl BoundMotion<'_> {
         self.motion.n_intervals()
     }
 
-    /// dtheta_ik = theta_{k+1,i} - theta_{k,i} (radians) of model dof i; 0 if held.
+    /// dq_ik = q_{k+1,i} - q_{k,i} of model dof i, in rad for a rotational dof
+    /// and in m for a translational one (whose motion values are metres whatever
+    /// the motion's angle unit, as in OpenSim `.mot` files); 0 if held.
     pub fn dtheta(&self, i: usize, k: usize) -> f64 {
-        self.motion_col[i].map_or(0.0, |c| self.motion.dtheta_rad(c, k))
+        match self.motion_col[i] {
+            None => 0.0,
+            Some(c) if self.model.is_translational(i) => {
+                self.motion.angles[k + 1][c] - self.motion.angles[k][c]
+            }
+            Some(c) => self.motion.dtheta_rad(c, k),
+        }
     }
 
     /// Whether model dof i moves in this motion (is driven by a column).

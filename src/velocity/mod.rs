@@ -5,6 +5,10 @@
 //!
 //! s = -R^T dtheta,   v = s / dt,   vbar = v / l_o
 //!
+//! with dtheta_i in rad for a rotational dof and in m for a translational one
+//! (whose row of R is then dimensionless). s is the musculotendon length change,
+//! taken as the fibre's: the tendon is assumed rigid (and pennation constant).
+//!
 //! in fibre lengths per second, with the **physical sign: positive = lengthening
 //! (eccentric), negative = shortening (concentric)**. The paper writes the same
 //! equation but labels negative values "eccentric"; under its own moment-arm
@@ -302,6 +306,7 @@ pub fn analyse(
         exceeding,
         monte_carlo,
         params: params.clone(),
+        columns: bound.columns.clone(),
     })
 }
 

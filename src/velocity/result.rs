@@ -4,6 +4,7 @@ use serde_json::{Map, Value, json};
 
 use super::VelocityParams;
 use super::monte_carlo::{MonteCarloStats, PeakStats};
+use crate::model::motion::ColumnUse;
 
 /// The note every result carries about the sign.
 pub const SIGN_CONVENTION: &str = "Physical sign: positive = lengthening (eccentric), negative = shortening (concentric); vbar = -R^T dtheta / (dt l_o). Valero-Cuevas et al. 2015 write the same equation but label negative values 'eccentric'; under their own moment-arm convention (positive when pulling the tendon rotates the joint counter-clockwise) that label is reversed, so this service reports the physical sign.";
@@ -39,6 +40,8 @@ pub struct VelocityResult {
     pub exceeding: Vec<Exceedance>,
     pub monte_carlo: Option<MonteCarloStats>,
     pub params: VelocityParams,
+    /// Motion columns used, ignored, and model dofs held still.
+    pub columns: ColumnUse,
 }
 
 /// Some requested muscles are not in the result.
@@ -103,7 +106,8 @@ impl VelocityResult {
     /// `monte_carlo` (per muscle min/max/mean/p05/p95 per interval, plus
     /// percentile_error_bound, analytic_min/max, peak histograms, exceed
     /// fractions; `{}` without a Monte Carlo), `exceeding`, plus `sign_convention`,
-    /// `units`, `threshold`, `monte_carlo_info` (parameters, method, convergence).
+    /// `units`, `threshold`, `monte_carlo_info` (parameters, method, convergence),
+    /// `motion_columns` ([`ColumnUse::to_json`]).
     /// `muscles = Some(names)` narrows every per-muscle part to those names (in the
     /// model's order); an unknown name is an error.
     pub fn to_json(&self, muscles: Option<&[String]>) -> Result<Value, UnknownMuscles> {
@@ -201,6 +205,7 @@ impl VelocityResult {
             "sign_convention": SIGN_CONVENTION,
             "monte_carlo_info": info,
             "params": self.params.canonical(),
+            "motion_columns": self.columns.to_json(),
         })
     }
 }
