@@ -1,0 +1,214 @@
+"""A small client of the musclefeas HTTP service (../shared/API.md).
+
+>>> c = Client("http://127.0.0.1:8080")
+>>> model = c.post_model("leg.json")                  # or a dict
+>>> job = c.submit("vectormap", model=model["id"], directions={"fibonacci": 500})
+>>> job = c.wait(job)                                  # a tqdm progress bar
+>>> res = c.result(job)                                # numbers as numpy arrays
+>>> res["max_force"].max()
+
+Every error response (RFC 9457 problem+json) is raised as ProblemError with its
+detail and field errors; a job that ends failed or cancelled as JobFailed.
+"""
+
+import json
+import os
+import time
+import urllib.error
+import urllib.parse
+import urllib.request
+
+import numpy as np
+from tqdm import tqdm
+
+
+class ProblemError(Exception):
+    """An HTTP error answer: ``status``, ``title``, ``detail`` and ``errors``
+    (a list of {"path", "message"}, the JSON Pointer of each faulty field)."""
+
+    def __init__(self, status, problem):
+        self.status = status
+        self.problem = problem
+        self.title = problem.get("title", "")
+        self.detail = problem.get("detail", "")
+        self.errors = problem.get("errors") or []
+        lines = [f"{status} {self.title}: {self.detail}"]
+        lines += [f"  {e.get('path')}: {e.get('message')}" for e in self.errors]
+        super().__init__("\n".join(lines))
+
+    def paths(self):
+        """The paths of the field errors."""
+        return [e.get("path") for e in self.errors]
+
+
+class JobFailed(Exception):
+    """A job that ended ``failed`` or ``cancelled``; ``job`` is its last state."""
+
+    def __init__(self, job):
+        self.job = job
+        super().__init__(f"job {job.get('id')} {job.get('status')}: {job.get('error')}")
+
+
+def arrays(v):
+    """``v`` with every non-empty rectangular list of numbers (null: NaN) as a
+    float numpy array; other values unchanged."""
+    if isinstance(v, dict):
+        return {k: arrays(x) for k, x in v.items()}
+    if isinstance(v, list):
+        if v and _numeric(v):
+            try:
+                return np.array(v, dtype=float)
+            except ValueError:  # ragged
+                pass
+        return [arrays(x) for x in v]
+    return v
+
+
+def _numeric(v):
+    if isinstance(v, list):
+        return all(_numeric(x) for x in v)
+    return v is None or (isinstance(v, (int, float)) and not isinstance(v, bool))
+
+
+def read_npy_table(data, columns):
+    """{column: 1-D array} from an NPY (rows x columns) and its column names."""
+    import io
+
+    a = np.load(io.BytesIO(data), allow_pickle=False)
+    names = columns.split(",") if columns else []
+    if a.ndim != 2 or a.shape[1] != len(names):
+        raise ValueError(f"NPY of shape {a.shape} does not match {len(names)} column names")
+    return {n: a[:, i].copy() for i, n in enumerate(names)}
+
+
+class Client:
+    """The service at ``base_url`` (e.g. ``http://127.0.0.1:8080``), with a
+    bearer ``token`` when the service requires one."""
+
+    def __init__(self, base_url, token=None, timeout=60.0):
+        self.base_url = base_url.rstrip("/")
+        self.token = token
+        self.timeout = timeout
+
+    # HTTP ------------------------------------------------------------------
+
+    def _request(self, method, path, body=None, content_type=None, query=None):
+        url = self.base_url + path
+        if query:
+            url += "?" + urllib.parse.urlencode({k: v for k, v in query.items() if v is not None})
+        headers = {}
+        if self.token:
+            headers["Authorization"] = f"Bearer {self.token}"
+        if content_type:
+            headers["Content-Type"] = content_type
+        req = urllib.request.Request(url, data=body, method=method, headers=headers)
+        try:
+            with urllib.request.urlopen(req, timeout=self.timeout) as r:
+                return r.status, r.headers, r.read()
+        except urllib.error.HTTPError as e:
+            data = e.read()
+            try:
+                problem = json.loads(data)
+            except ValueError:
+                problem = {"title": e.reason, "detail": data.decode("utf-8", "replace")}
+            raise ProblemError(e.code, problem) from None
+
+    def _json(self, method, path, doc=None, query=None):
+        body = None if doc is None else json.dumps(doc).encode()
+        _, _, data = self._request(method, path, body, "application/json" if body else None, query)
+        return json.loads(data)
+
+    # Inputs ----------------------------------------------------------------
+
+    def post_model(self, model):
+        """Stores a model (a dict, or the path of a JSON file); returns the
+        service's answer ({"id", "name", "dofs", "muscles", ...})."""
+        if isinstance(model, (str, os.PathLike)):
+            with open(model, "rb") as f:
+                return json.loads(self._request("POST", "/v1/models", f.read(), "application/json")[2])
+        return self._json("POST", "/v1/models", model)
+
+    def post_motion(self, motion):
+        """Stores a motion: a dict, a JSON file, or an OpenSim ``.mot``/``.sto``
+        file (sent as text); returns the service's answer ({"id", ...})."""
+        if isinstance(motion, (str, os.PathLike)):
+            with open(motion, "rb") as f:
+                data = f.read()
+            opensim_text = str(motion).lower().endswith((".mot", ".sto"))
+            ctype = "text/plain" if opensim_text else "application/json"
+            return json.loads(self._request("POST", "/v1/motions", data, ctype)[2])
+        return self._json("POST", "/v1/motions", motion)
+
+    # Jobs ------------------------------------------------------------------
+
+    def submit(self, kind, **params):
+        """Submits a job of ``kind`` with ``params`` (API.md); returns the job."""
+        return self._json("POST", "/v1/jobs", {"kind": kind, **params})
+
+    def job(self, job):
+        """The current state of a job (a job dict or an id)."""
+        return self._json("GET", f"/v1/jobs/{_id(job)}")
+
+    def cancel(self, job):
+        return self._json("DELETE", f"/v1/jobs/{_id(job)}")
+
+    def wait(self, job, timeout=None, progress=True, poll_s=0.2):
+        """Polls until the job ends, showing a tqdm progress bar (``progress``);
+        returns the succeeded job, raises JobFailed if it failed or was
+        cancelled and TimeoutError after ``timeout`` seconds."""
+        start = time.monotonic()
+        state = self.job(job)
+        bar = tqdm(total=None, desc=f"{state.get('kind', 'job')} {_id(job)}", disable=not progress,
+                   unit="step", leave=False)
+        try:
+            while True:
+                p = state.get("progress") or {}
+                if p.get("total"):
+                    bar.total = p["total"]
+                    bar.n = p.get("done", 0)
+                    bar.refresh()
+                if state["status"] == "succeeded":
+                    return state
+                if state["status"] in ("failed", "cancelled"):
+                    raise JobFailed(state)
+                if timeout is not None and time.monotonic() - start > timeout:
+                    raise TimeoutError(f"job {_id(job)} still {state['status']} after {timeout} s")
+                time.sleep(poll_s)
+                state = self.job(job)
+        finally:
+            bar.close()
+
+    def result(self, job, muscles=None, alphas=None):
+        """A succeeded job's result (JSON form, narrowed to ``muscles`` and
+        ``alphas`` when given) with its numbers as numpy arrays."""
+        q = {"muscles": _csv(muscles), "alphas": _csv(alphas)}
+        _, _, data = self._request("GET", f"/v1/jobs/{_id(job)}/result", query=q)
+        return arrays(json.loads(data))
+
+    def table(self, job, muscles=None, alphas=None):
+        """A vectormap (or vectormap_stats) result's table from its NPY form:
+        {column: 1-D array}, columns as the service names them (x, y, z,
+        lat_deg, lon_deg, max_force, lower_<muscle>_<alpha>, ...)."""
+        q = {"format": "npy", "muscles": _csv(muscles), "alphas": _csv(alphas)}
+        _, headers, data = self._request("GET", f"/v1/jobs/{_id(job)}/result", query=q)
+        return read_npy_table(data, headers.get("X-Columns", ""))
+
+    def figure(self, job, name, **params):
+        """A figure of a succeeded job as bytes: ``name`` like ``max_force.png``
+        or ``bounds.svg``, ``params`` its query (muscle=, alpha=, width=, ...)."""
+        return self._request("GET", f"/v1/jobs/{_id(job)}/figures/{name}", query=params)[2]
+
+    def run(self, kind, progress=True, timeout=None, **params):
+        """submit + wait + result."""
+        job = self.wait(self.submit(kind, **params), timeout=timeout, progress=progress)
+        return self.result(job)
+
+
+def _id(job):
+    return job["id"] if isinstance(job, dict) else str(job)
+
+
+def _csv(v):
+    if v is None:
+        return None
+    return v if isinstance(v, str) else ",".join(str(x) for x in v)
