@@ -39,9 +39,3 @@ class Reference:
     def moment_arm(self, muscle, coord):
         return self.model.getMuscles().get(muscle).computeMomentArm(self.state, self.cs.get(coord))
 
-
-def internal(model_json, values):
-    """User posture (deg / m) -> OpenSim units, from the converted model's dof kinds."""
-    kinds = dict(zip(model_json["dofs"], model_json["dof_kinds"]))
-    return {k: np.radians(v) if kinds.get(k, "rotational") == "rotational" else v
-            for k, v in values.items()}

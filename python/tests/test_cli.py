@@ -101,6 +101,12 @@ def test_bad_inputs_exit_2_with_a_clear_message(case, tmp_path):
     assert "Traceback" not in p.stderr
 
 
+def test_unwritable_output_exits_2(tmp_path):
+    p = run("model", ARM26, "--dofs", "r_elbow_flex", "--endpoint", "r_ulna_radius_hand",
+            "-o", str(tmp_path / "no" / "such" / "dir.json"))
+    assert p.returncode == 2 and "cannot write" in p.stderr and "Traceback" not in p.stderr
+
+
 def test_argument_errors_exit_2():
     p = run("model", GAIT, "--dofs", LEG, "--endpoint", "calcn_r", "--station", "1,2")
     assert p.returncode == 2 and "three numbers" in p.stderr

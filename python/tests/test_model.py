@@ -41,10 +41,6 @@ def loaded(path):
     return _loaded[path]
 
 
-def kinds_of(om, names):
-    return {n: om.kind(n) for n in names}
-
-
 def to_internal(om, posture):
     return {k: math.radians(v) if om.kind(k) == "rotational" else v for k, v in posture.items()}
 

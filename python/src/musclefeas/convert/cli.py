@@ -122,6 +122,9 @@ def main(argv=None):
     except ConversionError as e:
         print(f"musclefeas-opensim: error: {e}", file=sys.stderr)
         return 2
+    except RuntimeError as e:  # OpenSim's own exceptions
+        print(f"musclefeas-opensim: error: OpenSim: {e}", file=sys.stderr)
+        return 2
     except ImportError as e:
         print(f"musclefeas-opensim: error: {e} (install the extra: pip install 'musclefeas[opensim]')",
               file=sys.stderr)
@@ -130,7 +133,11 @@ def main(argv=None):
         sys.stdout.flush()
         os.dup2(saved, 1)
         os.close(saved)
-    write(json.dumps(doc, indent=1) + "\n", args.output)
+    try:
+        write(json.dumps(doc, indent=1) + "\n", args.output)
+    except OSError as e:
+        print(f"musclefeas-opensim: error: cannot write {args.output}: {e}", file=sys.stderr)
+        return 2
     return 0
 
 
