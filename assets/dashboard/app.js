@@ -1,20 +1,33 @@
-// The dashboard's entry point: wires the panels together, and the token field.
+// The dashboard's entry point: wires the panels together, the token field,
+// and reopens the view named in the URL (#job=… or #compare=a,b) after a reload.
 
-import { say, setToken, token } from './api.js';
+import { api, say, setToken, token } from './api.js';
 import { refreshInputs, upload } from './inputs.js';
 import { initForm, refreshJobs, renderFields } from './jobs.js';
-import { onJobsChanged, showJob } from './views.js';
+import { onJobsChanged, readHash, showComparison, showJob } from './views.js';
 
 const fail = (e) => say(e.message, true);
 const onView = (job) => showJob(job);
-const reloadJobs = () => refreshJobs(onView).catch(fail);
+const onCompare = (a, b) => showComparison(a, b);
+const reloadJobs = () => refreshJobs(onView, onCompare).catch(fail);
+
+/** Reopens the view of the URL's fragment, if any. */
+async function restore() {
+  const h = readHash();
+  if (h.job) await showJob(await api(`/v1/jobs/${encodeURIComponent(h.job)}`), h);
+  else if (h.compare) {
+    const [a, b] = h.compare.split(',');
+    await showComparison(await api(`/v1/jobs/${encodeURIComponent(a)}`), await api(`/v1/jobs/${encodeURIComponent(b)}`));
+  }
+}
 
 /** Loads the lists (again after a new token). */
 async function load() {
   await refreshInputs(renderFields);
-  await refreshJobs(onView);
+  await refreshJobs(onView, onCompare);
   document.getElementById('auth-prompt').hidden = true;
   say('ready');
+  await restore().catch((e) => say(`cannot reopen the view in the URL: ${e.message}`, true));
 }
 
 async function main() {
@@ -28,6 +41,7 @@ async function main() {
   };
   initForm(reloadJobs);
   onJobsChanged(reloadJobs);
+  document.getElementById('show-helpers').onchange = reloadJobs;
   document.getElementById('input-file').onchange = (e) => {
     const f = e.target.files[0];
     if (f) upload(f, renderFields).catch(fail);

@@ -3,7 +3,8 @@
 // (piecewise linear between the parametric LP's breakpoints), the breakpoints,
 // and where the band closes (redundancy lost: lower = upper).
 
-const NS = 'http://www.w3.org/2000/svg';
+import { el } from './plot.js';
+import { ticks } from './scale.js';
 
 /** A curve's value at `a` (linear between breakpoints [[alpha, value], ...]). */
 export function valueAt(curve, a) {
@@ -27,23 +28,6 @@ export function collapseAlpha(lower, upper, tol = 1e-6) {
     else break;
   }
   return from;
-}
-
-/** About `n` round ticks (1, 2 or 5 times a power of ten) in [lo, hi]. */
-function ticks(lo, hi, n) {
-  const raw = (hi - lo) / n;
-  const mag = 10 ** Math.floor(Math.log10(raw));
-  const step = [1, 2, 5, 10].map((k) => k * mag).find((s) => s >= raw);
-  const out = [];
-  for (let k = Math.ceil(lo / step - 1e-9); k * step <= hi + 1e-9; k++) out.push(+(k * step).toPrecision(12));
-  return out;
-}
-
-function el(name, attrs = {}, text = '') {
-  const e = document.createElementNS(NS, name);
-  for (const [k, v] of Object.entries(attrs)) e.setAttribute(k, v);
-  if (text) e.textContent = text;
-  return e;
 }
 
 /** An SVG element plotting `lower` and `upper` for alpha in [alphaMin, 1]. */

@@ -1,6 +1,8 @@
 // Models and motions: list, upload, inspect (dofs, muscles, moment-arm matrix).
 
 import { api, esc, hasRoute, say } from './api.js';
+import { heatmap } from './plot.js';
+import { scale } from './scale.js';
 
 /** The stored inputs; `selected`: the model or motion last uploaded or clicked (the forms' default). */
 export const inputs = { models: [], motions: [], selected: { model: null, motion: null } };
@@ -20,11 +22,18 @@ function fill(id, items, label, onClick) {
   if (!items.length) ul.innerHTML = '<li class="mono">none yet</li>';
   for (const it of items) {
     const li = document.createElement('li');
-    li.innerHTML = label(it);
-    li.title = it.id;
-    li.onclick = () => {
-      for (const o of ul.children) o.classList.remove('selected');
+    // A button per item: reachable and usable by keyboard.
+    const b = document.createElement('button');
+    b.type = 'button';
+    b.className = 'item';
+    b.innerHTML = label(it);
+    b.title = it.id;
+    b.setAttribute('aria-pressed', 'false');
+    li.appendChild(b);
+    b.onclick = () => {
+      for (const o of ul.children) { o.classList.remove('selected'); o.firstChild?.setAttribute?.('aria-pressed', 'false'); }
       li.classList.add('selected');
+      b.setAttribute('aria-pressed', 'true');
       inputs.selected[id === 'model-list' ? 'model' : 'motion'] = it.id;
       for (const s of document.querySelectorAll('#job-form select[name=model], #job-form select[name=motion]')) {
         if ([...s.options].some((o) => o.value === it.id)) s.value = it.id;
@@ -55,28 +64,30 @@ export async function upload(file, changed) {
   }
 }
 
-/** Red for positive, blue for negative moment arms (the paper's Figures 1 and 5). */
-function armColour(v, max) {
-  const t = Math.min(1, Math.abs(v) / (max || 1));
-  const fade = Math.round(255 * (1 - 0.75 * t));
-  return v >= 0 ? `rgb(255,${fade},${fade})` : `rgb(${fade},${fade},255)`;
+/** The moment-arm matrix as a full-width heatmap: red positive, blue negative
+ *  (the paper's Figures 1 and 5), values in cm in each cell's tooltip and text. */
+function armsHeatmap(m) {
+  const arms = m.moment_arms || [];
+  const max = Math.max(...arms.flat().map(Math.abs)) || 1;
+  const names = m.muscles.map((x) => x.name);
+  const sc = scale(-max * 100, max * 100, 'diverging');
+  const svg = heatmap({ title: `Moment arms of ${m.name} (cm): ${m.dofs.length} dofs × ${names.length} muscles`, rows: m.dofs, cols: names,
+    values: arms.map((row) => row.map((v) => v * 100)), sc, cell: 22, label: 96 });
+  svg.id = 'moment-arms';
+  return svg;
 }
 
 async function inspectModel(id) {
   const m = await api(`/v1/models/${id}`);
-  const names = m.muscles.map((x) => x.name);
-  const arms = m.moment_arms || [];
-  const max = Math.max(...arms.flat().map(Math.abs));
-  const head = names.map((n) => `<th>${esc(n)}</th>`).join('');
-  const rows = arms.map((row, i) => `<tr><th>${esc(m.dofs[i])}</th>${row.map((v) =>
-    `<td style="background:${armColour(v, max)}">${(v * 100).toFixed(2)}</td>`).join('')}</tr>`).join('');
   document.getElementById('inspect').innerHTML = `
     <h3>${esc(m.name)} <span class="mono">${esc(id)}</span></h3>
     <p>${esc(m.description || '')}</p>
     <p><b>dofs</b> ${m.dofs.map(esc).join(', ')}<br><b>muscles</b> ${m.muscles.map((x) =>
       `${esc(x.name)} (${x.max_isometric_force} N)`).join(', ')}</p>
-    <p>Moment arms (cm), red positive, blue negative:</p>
-    <div style="overflow:auto"><table class="ma" id="moment-arms"><tr><th></th>${head}</tr>${rows}</table></div>`;
+    <p>Moment arms (cm), red positive, blue negative (hover a cell for its value):</p><div class="heatmap-box"></div>
+    <details><summary>as a table</summary><div class="table-box"><table class="ma"><tr><th></th>${m.muscles.map((x) => `<th scope="col">${esc(x.name)}</th>`).join('')}</tr>
+    ${(m.moment_arms || []).map((row, i) => `<tr><th scope="row">${esc(m.dofs[i])}</th>${row.map((v) => `<td>${(v * 100).toFixed(2)}</td>`).join('')}</tr>`).join('')}</table></div></details>`;
+  document.querySelector('#inspect .heatmap-box').appendChild(armsHeatmap(m));
 }
 
 async function inspectMotion(id) {

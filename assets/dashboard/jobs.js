@@ -173,6 +173,7 @@ export function initForm(onSubmitted) {
       const job = await api('/v1/jobs', { json: body });
       showErrors([]);
       say(job.cached ? `job ${job.id} was already computed` : `submitted ${job.id}`);
+      watch(job.id);
       onSubmitted(job);
     } catch (e) {
       if (e instanceof ApiError && e.problem.errors && e.problem.errors.length) showErrors(e.problem.errors);
@@ -194,33 +195,98 @@ export function renderFields() {
 let timer = null;
 const live = (j) => j.status === 'queued' || j.status === 'running';
 
+const LABELS = 'musclefeas.labels';
+const labels = () => { try { return JSON.parse(localStorage.getItem(LABELS) || '{}'); } catch { return {}; } };
+function setLabel(id, text) {
+  const all = labels();
+  if (text) all[id] = text; else delete all[id];
+  localStorage.setItem(LABELS, JSON.stringify(all));
+}
+
+/** The one-direction exact jobs the vectormap view submits for its curves. */
+export const isHelper = (j) => j.kind === 'vectormap' && j.params.alphas === 'exact' && (j.params.directions?.points || []).length === 1;
+
+const nameOf = (id) => (inputs.models.find((m) => m.id === id) || inputs.motions.find((m) => m.id === id) || {}).name || (id ? id.slice(0, 10) : '');
+function dirs(d) {
+  if (!d) return '';
+  if (d.fibonacci) return `${d.fibonacci} directions`;
+  if (d.circle) return `circle of ${d.circle.count}`;
+  return `${(d.points || []).length} direction${(d.points || []).length === 1 ? '' : 's'}`;
+}
+/** Model name and the parameters that tell jobs apart. */
+export function describeJob(j) {
+  const p = j.params || {};
+  const limits = p.activation_limits && Object.keys(p.activation_limits).length ? `limits ${Object.entries(p.activation_limits).map(([m, v]) => `${m} [${v}]`).join(', ')}` : '';
+  const parts = {
+    vectormap: [dirs(p.directions), p.alphas === 'exact' ? 'exact curves' : p.alphas ? `α ${[].concat(p.alphas).join(',')}` : '', p.muscles ? `${p.muscles.length} muscles` : '', limits],
+    vectormap_stats: [dirs(p.directions), p.alphas ? `α ${p.alphas.join(',')}` : ''],
+    fiber_velocity: [nameOf(p.motion), p.monte_carlo ? `${p.monte_carlo.iterations} iterations` : 'nominal'],
+    force_monte_carlo: [dirs(p.directions), `${p.iterations} iterations`, `spread ${p.moment_arm_spread}`, limits],
+    optimum: [`d (${(p.direction || []).join(', ')})`, `α ${p.alpha}`, limits],
+    polytope: [p.slice_normal ? `slice ⟂ (${p.slice_normal.join(', ')})` : '', limits],
+  }[j.kind] || [];
+  const models = p.models ? p.models.map(nameOf).join(' + ') : nameOf(p.model);
+  return [models, ...parts].filter(Boolean).join(' · ');
+}
+
+/** Jobs the form submitted: their view opens when they succeed. */
+const watched = new Set();
+export const watch = (id) => watched.add(id);
+
 /** Reloads the job list, polling while any job is queued or running. */
-export async function refreshJobs(onView) {
+export async function refreshJobs(onView, onCompare) {
   clearTimeout(timer);
-  const { jobs } = await api('/v1/jobs?limit=50');
+  const { jobs } = await api('/v1/jobs?limit=100');
+  const showHelpers = document.getElementById('show-helpers').checked;
   const tbody = document.querySelector('#job-table tbody');
   tbody.innerHTML = '';
+  const names = labels();
+  const helpers = jobs.filter(isHelper).length;
+  document.getElementById('helper-count').textContent = helpers ? `(${helpers})` : '';
   for (const j of jobs) {
+    if (isHelper(j) && !showHelpers) continue;
     const tr = document.createElement('tr');
     tr.dataset.job = j.id;
     const { done, total } = j.progress;
+    const storing = j.status === 'running' && total > 0 && done === total;
     // No total yet (polytope, velocity before their first pass): an indeterminate bar.
-    const bar = total > 0 || !live(j) ? `<progress max="${total || 1}" value="${total ? done : +(j.status === 'succeeded')}"></progress>` : '<progress></progress>';
-    tr.innerHTML = `<td class="mono" title="${esc(j.id)}">${esc(j.id.slice(0, 12))}</td><td>${esc(j.kind)}</td>
-      <td class="status status-${esc(j.status)}" title="${esc(j.error || '')}">${esc(j.status)}</td>
-      <td>${bar} <span class="mono">${done}/${total}</span></td><td></td>`;
+    const bar = total > 0 || !live(j) ? `<progress max="${total || 1}" value="${total ? done : +(j.status === 'succeeded')}" aria-label="progress of ${esc(j.id)}"></progress>` : `<progress aria-label="progress of ${esc(j.id)}"></progress>`;
+    tr.innerHTML = `<td><span class="job-label">${esc(names[j.id] || '')}</span> <span class="mono" title="${esc(j.id)}">${esc(j.id.slice(0, 12))}</span></td><td>${esc(j.kind)}${isHelper(j) ? ' (curve helper)' : ''}</td>
+      <td class="context">${esc(describeJob(j))}</td>
+      <td class="status status-${esc(j.status)}" title="${esc(j.error || '')}">${esc(storing ? 'storing results…' : j.status)}</td>
+      <td>${bar} <span class="mono">${done}/${total}</span></td><td class="actions"></td>`;
     const cell = tr.lastElementChild;
     if (live(j)) {
-      cell.appendChild(button('cancel', 'secondary', async () => {
+      cell.appendChild(button('cancel', 'secondary', `cancel job ${j.id}`, async () => {
         try { await api(`/v1/jobs/${j.id}`, { method: 'DELETE' }); } catch (e) { say(`cancel: ${e.message}`, true); }
-        refreshJobs(onView).catch((e) => say(e.message, true));
+        refreshJobs(onView, onCompare).catch((e) => say(e.message, true));
       }));
     }
-    if (j.status === 'succeeded') cell.appendChild(button('view', '', () => onView(j)));
+    if (j.status === 'succeeded') cell.appendChild(button('view', '', `view job ${j.id}`, () => onView(j)));
+    cell.appendChild(button('label', 'secondary', `label job ${j.id}`, () => {
+      const t = prompt(`Label for ${j.id}`, names[j.id] || '');
+      if (t !== null) { setLabel(j.id, t.trim()); refreshJobs(onView, onCompare).catch((e) => say(e.message, true)); }
+    }));
     if (j.status === 'failed' && j.error) cell.insertAdjacentHTML('beforeend', `<span class="error-text">${esc(j.error)}</span>`);
     tbody.appendChild(tr);
+    if (j.status === 'succeeded' && watched.delete(j.id)) onView(j);
+    if (j.status !== 'succeeded' && !live(j)) watched.delete(j.id);
   }
-  if (jobs.some(live)) timer = setTimeout(() => refreshJobs(onView).catch((e) => say(e.message, true)), 400);
+  fillCompare(jobs.filter((j) => j.kind === 'vectormap' && j.status === 'succeeded' && !isHelper(j)), names, onCompare);
+  if (jobs.some(live)) timer = setTimeout(() => refreshJobs(onView, onCompare).catch((e) => say(e.message, true)), 400);
+}
+
+/** The "compare two vectormap jobs" selectors. */
+function fillCompare(jobs, names, onCompare) {
+  const box = document.getElementById('compare');
+  box.hidden = jobs.length < 2;
+  const opts2 = (k) => jobs.map((j, i) => `<option value="${esc(j.id)}"${i === k ? ' selected' : ''}>${esc(names[j.id] || j.id.slice(0, 12))}: ${esc(describeJob(j))}</option>`).join('');
+  const a = document.getElementById('compare-a'); const b = document.getElementById('compare-b');
+  const keep = [a.value, b.value];
+  a.innerHTML = opts2(0); b.innerHTML = opts2(1);
+  if (keep[0] && jobs.some((j) => j.id === keep[0])) a.value = keep[0];
+  if (keep[1] && jobs.some((j) => j.id === keep[1])) b.value = keep[1];
+  document.getElementById('compare-go').onclick = () => onCompare(jobs.find((j) => j.id === a.value), jobs.find((j) => j.id === b.value));
 }
 
 /** Polls one job until it finishes (for the dashboard's own small jobs). */
@@ -233,10 +299,11 @@ export async function waitJob(id, onProgress = () => {}) {
   }
 }
 
-function button(text, cls, onclick) {
+function button(text, cls, label, onclick) {
   const b = document.createElement('button');
   b.type = 'button';
   b.textContent = text;
+  b.setAttribute('aria-label', label);
   b.className = `small ${cls}`;
   b.onclick = onclick;
   return b;

@@ -1,25 +1,19 @@
 // Vectormaps on screen: nearest-direction rasters (each computed direction is
 // drawn as the cell of sphere points closest to it, the same rule as the
-// server's figures), viridis colours, a Mollweide / equirectangular 2-D map, a
-// colour bar, and a WebGL globe that rotates by dragging.
+// server's figures), Mollweide / equirectangular maps centred on a chosen
+// longitude, hatching, markers, and a WebGL globe with axes that rotates by
+// dragging or by the arrow keys.
 
-const VIRIDIS = [[68, 1, 84], [72, 40, 120], [62, 73, 137], [49, 104, 142], [38, 130, 142], [31, 158, 137], [53, 183, 121], [110, 206, 88], [253, 231, 37]];
-const MISSING = [187, 187, 187];
-
-/** Viridis at t in [0, 1]; non-finite values are grey. */
-export function viridis(t) {
-  if (!Number.isFinite(t)) return MISSING;
-  const x = Math.min(1, Math.max(0, t)) * (VIRIDIS.length - 1);
-  const i = Math.min(VIRIDIS.length - 2, Math.floor(x));
-  const f = x - i;
-  return VIRIDIS[i].map((a, k) => Math.round(a + (VIRIDIS[i + 1][k] - a) * f));
-}
+import { MISSING } from './scale.js';
 
 /** Equirectangular raster size: 1 degree cells. */
 export const W = 360;
 export const H = 180;
 
-const unit = (lat, lon) => [Math.cos(lat) * Math.cos(lon), Math.cos(lat) * Math.sin(lon), Math.sin(lat)];
+export const unit = (lat, lon) => [Math.cos(lat) * Math.cos(lon), Math.cos(lat) * Math.sin(lon), Math.sin(lat)];
+const DEG = Math.PI / 180;
+/** Longitude wrapped into [-180, 180). */
+export const wrapLon = (l) => ((((l + 180) % 360) + 360) % 360) - 180;
 
 /** For every 1-degree cell, the index of the nearest direction (a uniform 3-D
  *  grid over the cube keeps each query near O(1)). */
@@ -56,130 +50,125 @@ export function nearestRaster(dirs) {
   return out;
 }
 
-/** RGBA texture (W x H) of `values` through the raster, scaled to [lo, hi]. */
-export function colourRaster(raster, values, lo, hi) {
+/** The raster cell (index into W x H) holding latitude/longitude in degrees. */
+export function cellAt(lat, lon) {
+  const r = Math.min(H - 1, Math.max(0, Math.floor(90 - lat)));
+  const c = Math.min(W - 1, Math.max(0, Math.floor(wrapLon(lon) + 180)));
+  return r * W + c;
+}
+
+/** RGBA texture (W x H) of `values` through the raster, coloured by `sc.colour`. */
+export function colourRaster(raster, values, sc) {
   const px = new Uint8Array(W * H * 4);
-  const span = hi - lo || 1;
   for (let i = 0; i < W * H; i++) {
-    const v = raster[i] >= 0 ? values[raster[i]] : NaN;
-    const c = viridis(v == null ? NaN : (v - lo) / span);
-    px.set([c[0], c[1], c[2], 255], i * 4);
+    const c = raster[i] >= 0 ? sc.colour(values[raster[i]]) : MISSING;
+    px[i * 4] = c[0]; px[i * 4 + 1] = c[1]; px[i * 4 + 2] = c[2]; px[i * 4 + 3] = 255;
   }
   return px;
 }
 
-/** Map coordinates (u, v in [-1, 1]) to latitude and longitude in degrees, or null. */
-export function inverse(projection, u, v) {
-  if (projection === 'equirectangular') return [v * 90, u * 180];
+/** Map coordinates (u, v in [-1, 1]) to latitude and longitude in degrees, or
+ *  null off the map; `centre` is the longitude drawn in the middle. */
+export function inverse(projection, u, v, centre = 0) {
+  if (Math.abs(v) > 1) return null;
+  if (projection === 'equirectangular') return Math.abs(u) > 1 ? null : [v * 90, wrapLon(u * 180 + centre)];
   const t = Math.asin(v);
   const lon = Math.PI * u / Math.cos(t);
   if (Math.abs(lon) > Math.PI) return null;
-  return [Math.asin((2 * t + Math.sin(2 * t)) / Math.PI) * 180 / Math.PI, lon * 180 / Math.PI];
+  return [Math.asin((2 * t + Math.sin(2 * t)) / Math.PI) / DEG, wrapLon(lon / DEG + centre)];
 }
 
 /** Latitude and longitude (degrees) to map coordinates (u, v in [-1, 1]); for
  *  Mollweide theta solves 2 theta + sin 2 theta = pi sin(lat) (Newton). */
-export function forward(projection, lat, lon) {
-  if (projection === 'equirectangular') return [lon / 180, lat / 90];
-  const phi = lat * Math.PI / 180;
+export function forward(projection, lat, lon, centre = 0) {
+  const rel = wrapLon(lon - centre);
+  if (projection === 'equirectangular') return [rel / 180, lat / 90];
+  const phi = lat * DEG;
   let t = phi;
   for (let k = 0; k < 30 && Math.abs(Math.abs(phi) - Math.PI / 2) > 1e-9; k++) {
     const f = 2 * t + Math.sin(2 * t) - Math.PI * Math.sin(phi);
     t -= f / (2 + 2 * Math.cos(2 * t) || 1e-12);
   }
   if (Math.abs(Math.abs(phi) - Math.PI / 2) <= 1e-9) t = phi;
-  return [(lon / 180) * Math.cos(t), Math.sin(t)];
-}
-
-/** The unit direction under a point of a drawn map (canvas pixels), or null off the map. */
-export function directionAt(projection, canvas, x, y) {
-  const ll = inverse(projection, (x / canvas.width) * 2 - 1, 1 - (y / canvas.height) * 2);
-  return ll && unit(ll[0] * Math.PI / 180, ll[1] * Math.PI / 180);
+  return [(rel / 180) * Math.cos(t), Math.sin(t)];
 }
 
 /** Latitude and longitude (degrees) of a direction (z up, longitude from +x towards +y). */
 export function latLon(d) {
   const r = Math.hypot(d[0], d[1], d[2]) || 1;
-  return [Math.asin(Math.max(-1, Math.min(1, d[2] / r))) * 180 / Math.PI, Math.atan2(d[1], d[0]) * 180 / Math.PI];
+  return [Math.asin(Math.max(-1, Math.min(1, d[2] / r))) / DEG, Math.atan2(d[1], d[0]) / DEG];
 }
 
-/** Marks a direction on a drawn map with a ring. */
-export function markMap(canvas, projection, d) {
-  const [lat, lon] = latLon(d);
-  const [u, v] = forward(projection, lat, lon);
-  const x = ((u + 1) / 2) * canvas.width; const y = ((1 - v) / 2) * canvas.height;
-  const ctx = canvas.getContext('2d');
-  ctx.lineWidth = 2;
-  for (const [colour, r] of [['#000', 7], ['#fff', 5]]) {
-    ctx.strokeStyle = colour;
-    ctx.beginPath(); ctx.arc(x, y, r, 0, 2 * Math.PI); ctx.stroke();
-  }
-}
-
-/** Draws a coloured raster as a 2:1 map on a 2-D canvas. */
-export function drawMap(canvas, rgba, projection) {
+/** Draws a coloured raster on a 2-D canvas (2:1, its full size), hatching the
+ *  cells where `hatch[cell]` is set, with the axis directions labelled. */
+export function drawMap(canvas, rgba, projection, centre = 0, hatch = null) {
   const ctx = canvas.getContext('2d');
   const { width: w, height: h } = canvas;
   const img = ctx.createImageData(w, h);
+  const period = Math.max(6, Math.round(w / 90));
   for (let y = 0; y < h; y++) {
     for (let x = 0; x < w; x++) {
-      const ll = inverse(projection, ((x + 0.5) / w) * 2 - 1, 1 - ((y + 0.5) / h) * 2);
+      const ll = inverse(projection, ((x + 0.5) / w) * 2 - 1, 1 - ((y + 0.5) / h) * 2, centre);
       const o = (y * w + x) * 4;
-      if (!ll) { img.data.set([255, 255, 255, 255], o); continue; }
-      const r = Math.min(H - 1, Math.floor(90 - ll[0]));
-      const c = Math.min(W - 1, Math.floor(ll[1] + 180));
-      img.data.set(rgba.subarray((r * W + c) * 4, (r * W + c) * 4 + 4), o);
+      if (!ll) { img.data[o] = img.data[o + 1] = img.data[o + 2] = img.data[o + 3] = 255; continue; }
+      const cell = cellAt(ll[0], ll[1]);
+      if (hatch && hatch[cell] && (x + y) % period < Math.max(1, period / 5)) {
+        img.data[o] = img.data[o + 1] = img.data[o + 2] = 255; img.data[o + 3] = 255;
+        continue;
+      }
+      img.data.set(rgba.subarray(cell * 4, cell * 4 + 4), o);
     }
   }
   ctx.putImageData(img, 0, 0);
-  ctx.fillStyle = '#fff';
-  ctx.font = `${Math.max(9, h / 16)}px sans-serif`;
+  const font = Math.max(10, Math.min(22, Math.round(h / 20)));
+  ctx.font = `bold ${font}px sans-serif`;
   ctx.textAlign = 'center';
-  for (const [label, u] of [['+x', 0], ['+y', 0.5], ['−y', -0.5]]) ctx.fillText(label, w * (u + 1) / 2, h / 2 + 4);
+  ctx.textBaseline = 'middle';
+  ctx.lineJoin = 'round';
+  for (const [label, d] of [['+x', [1, 0, 0]], ['−x', [-1, 0, 0]], ['+y', [0, 1, 0]], ['−y', [0, -1, 0]], ['+z', [0, 0, 1]], ['−z', [0, 0, -1]]]) {
+    const [lat, lon] = latLon(d);
+    const [u, v] = forward(projection, lat, lon, centre);
+    if (Math.abs(u) > 0.97) continue;
+    const x = w * (u + 1) / 2; const y = Math.min(h - font, Math.max(font, h * (1 - v) / 2));
+    // A dark outline under white text: readable on every colour of the scale.
+    ctx.lineWidth = Math.max(3, font / 4); ctx.strokeStyle = '#000'; ctx.strokeText(label, x, y);
+    ctx.fillStyle = '#fff'; ctx.fillText(label, x, y);
+  }
 }
 
-/** A vertical colour bar with ticks and a unit label. */
-export function drawBar(canvas, lo, hi, label) {
-  const ctx = canvas.getContext('2d');
-  const { width: w, height: h } = canvas;
-  ctx.clearRect(0, 0, w, h);
-  const top = 10; const bh = h - 20; const bw = 16;
-  for (let y = 0; y < bh; y++) {
-    const c = viridis(1 - y / bh);
-    ctx.fillStyle = `rgb(${c[0]},${c[1]},${c[2]})`;
-    ctx.fillRect(4, top + y, bw, 1);
+/** Canvas pixel of a direction on a drawn map. */
+export function mapPixel(canvas, projection, centre, d) {
+  const [lat, lon] = latLon(d);
+  const [u, v] = forward(projection, lat, lon, centre);
+  return [((u + 1) / 2) * canvas.width, ((1 - v) / 2) * canvas.height];
+}
+
+/** Marks a point of a canvas with a black-and-white ring (visible on any colour). */
+export function ring(ctx, x, y, scale = 1) {
+  ctx.lineWidth = 2 * scale;
+  for (const [colour, r] of [['#000', 7], ['#fff', 5]]) {
+    ctx.strokeStyle = colour;
+    ctx.beginPath(); ctx.arc(x, y, r * scale, 0, 2 * Math.PI); ctx.stroke();
   }
-  ctx.strokeStyle = '#444';
-  ctx.strokeRect(4, top, bw, bh);
-  ctx.fillStyle = '#222';
-  ctx.font = '11px sans-serif';
-  ctx.textAlign = 'left';
-  for (let k = 0; k <= 4; k++) {
-    const v = lo + ((hi - lo) * k) / 4;
-    ctx.fillText(Math.abs(hi - lo) >= 10 ? v.toFixed(0) : v.toFixed(2), bw + 8, top + bh - (bh * k) / 4 + 4);
-  }
-  ctx.save();
-  ctx.translate(w - 6, top + bh / 2);
-  ctx.rotate(-Math.PI / 2);
-  ctx.textAlign = 'center';
-  ctx.fillText(label, 0, 0);
-  ctx.restore();
 }
 
 const VS = `attribute vec3 p; attribute vec2 uv; uniform mat3 R; varying vec2 t; varying float shade;
 void main() { vec3 q = R * vec3(p.y, p.z, p.x); t = uv; shade = 0.55 + 0.45 * max(q.z, 0.0);
-  gl_Position = vec4(q.x * 0.95, q.y * 0.95, -q.z * 0.5, 1.0); }`;
+  gl_Position = vec4(q.x * 0.8, q.y * 0.8, -q.z * 0.5, 1.0); }`;
 const FS = `precision mediump float; uniform sampler2D tex; varying vec2 t; varying float shade;
 void main() { gl_FragColor = vec4(texture2D(tex, t).rgb * shade, 1.0); }`;
 
-/** A WebGL globe on `canvas`; `setTexture(rgba)` recolours it. Returns null
- *  (and says so in the canvas's place) when the browser has no WebGL. */
-export function makeGlobe(canvas) {
+/** A WebGL globe on `canvas` with a 2-D `overlay` canvas on top (the x, y, z
+ *  axes and the picked direction). `setTexture(rgba)` recolours it, `mark(d)`
+ *  marks a direction, `directionAt(x, y)` inverts a canvas point (CSS pixels).
+ *  Returns null (and says so in the canvas's place) when the browser has no WebGL. */
+export function makeGlobe(canvas, overlay) {
   const gl = canvas.getContext('webgl', { preserveDrawingBuffer: true, antialias: true });
   if (!gl) {
     const note = document.createElement('p');
     note.textContent = 'This browser has no WebGL: the globe is not shown (the 2-D map is).';
     canvas.replaceWith(note);
+    overlay.remove();
     return null;
   }
   const sh = (type, src) => { const s = gl.createShader(type); gl.shaderSource(s, src); gl.compileShader(s); return s; };
@@ -215,32 +204,83 @@ export function makeGlobe(canvas) {
   gl.bindTexture(gl.TEXTURE_2D, tex);
   for (const [k, v] of [[gl.TEXTURE_MIN_FILTER, gl.NEAREST], [gl.TEXTURE_MAG_FILTER, gl.NEAREST], [gl.TEXTURE_WRAP_S, gl.CLAMP_TO_EDGE], [gl.TEXTURE_WRAP_T, gl.CLAMP_TO_EDGE]]) gl.texParameteri(gl.TEXTURE_2D, k, v);
   gl.enable(gl.DEPTH_TEST);
-  let yaw = 0.4; let pitch = 0.3;
-  const draw = () => {
+  let yaw = 0.4; let pitch = 0.3; let marked = null;
+  // Column-major: rotate about screen-up by yaw, then about screen-right by pitch.
+  const rotation = () => {
     const cy = Math.cos(yaw); const sy = Math.sin(yaw); const cp = Math.cos(pitch); const sp = Math.sin(pitch);
-    // Column-major: rotate about screen-up by yaw, then about screen-right by pitch.
-    const R = [cy, sp * sy, -cp * sy, 0, cp, sp, sy, -sp * cy, cp * cy];
-    gl.uniformMatrix3fv(gl.getUniformLocation(prog, 'R'), false, new Float32Array(R));
+    return [cy, sp * sy, -cp * sy, 0, cp, sp, sy, -sp * cy, cp * cy];
+  };
+  /** Screen coordinates (q.x, q.y in [-1, 1], q.z > 0 in front) of a direction: q = R (d_y, d_z, d_x). */
+  const project = (d) => {
+    const R = rotation(); const p = [d[1], d[2], d[0]];
+    return [0, 1, 2].map((r) => R[r] * p[0] + R[3 + r] * p[1] + R[6 + r] * p[2]);
+  };
+  const drawOverlay = () => {
+    const ctx = overlay.getContext('2d');
+    const { width: w, height: h } = overlay;
+    const s = w / 2;
+    ctx.clearRect(0, 0, w, h);
+    ctx.font = `bold ${Math.round(w / 22)}px sans-serif`;
+    ctx.textAlign = 'center'; ctx.textBaseline = 'middle'; ctx.lineJoin = 'round';
+    for (const [name, d, colour] of [['x', [1, 0, 0], '#d62728'], ['y', [0, 1, 0], '#2ca02c'], ['z', [0, 0, 1], '#1f77b4']]) {
+      const q = project(d);
+      const px = (f) => [s + q[0] * 0.8 * s * f, s - q[1] * 0.8 * s * f];
+      const [x0, y0] = px(q[2] > 0 ? 1 : 0.2); const [x1, y1] = px(1.12);
+      ctx.strokeStyle = colour; ctx.lineWidth = Math.max(2, w / 150);
+      ctx.setLineDash(q[2] > 0 ? [] : [4, 4]);
+      ctx.beginPath(); ctx.moveTo(x0, y0); ctx.lineTo(x1, y1); ctx.stroke();
+      ctx.setLineDash([]);
+      const [tx, ty] = px(1.2);
+      ctx.lineWidth = 3; ctx.strokeStyle = '#fff'; ctx.strokeText(`+${name}`, tx, ty);
+      ctx.fillStyle = colour; ctx.fillText(`+${name}`, tx, ty);
+    }
+    if (marked) {
+      const q = project(marked);
+      if (q[2] > 0) ring(ctx, s + q[0] * 0.8 * s, s - q[1] * 0.8 * s, w / 300);
+    }
+  };
+  const draw = () => {
+    gl.uniformMatrix3fv(gl.getUniformLocation(prog, 'R'), false, new Float32Array(rotation()));
     gl.viewport(0, 0, canvas.width, canvas.height);
     gl.clearColor(1, 1, 1, 1);
     gl.clear(gl.COLOR_BUFFER_BIT | gl.DEPTH_BUFFER_BIT);
     gl.drawElements(gl.TRIANGLES, idx.length, gl.UNSIGNED_SHORT, 0);
+    drawOverlay();
+    canvas.dataset.yaw = yaw.toFixed(3);
   };
   let drag = null;
-  canvas.addEventListener('pointerdown', (e) => { drag = [e.clientX, e.clientY]; canvas.setPointerCapture(e.pointerId); });
-  canvas.addEventListener('pointerup', () => { drag = null; });
-  canvas.addEventListener('pointermove', (e) => {
+  const turn = (dy, dp) => { yaw += dy; pitch = Math.max(-1.5, Math.min(1.5, pitch + dp)); draw(); };
+  overlay.addEventListener('pointerdown', (e) => { drag = [e.clientX, e.clientY]; overlay.setPointerCapture(e.pointerId); });
+  overlay.addEventListener('pointerup', () => { drag = null; });
+  overlay.addEventListener('pointermove', (e) => {
     if (!drag) return;
-    yaw += (e.clientX - drag[0]) * 0.01;
-    pitch = Math.max(-1.5, Math.min(1.5, pitch + (e.clientY - drag[1]) * 0.01));
+    turn((e.clientX - drag[0]) * 0.01, (e.clientY - drag[1]) * 0.01);
     drag = [e.clientX, e.clientY];
-    draw();
+  });
+  overlay.addEventListener('keydown', (e) => {
+    const step = { ArrowLeft: [-0.1, 0], ArrowRight: [0.1, 0], ArrowUp: [0, -0.1], ArrowDown: [0, 0.1] }[e.key];
+    if (step) { e.preventDefault(); turn(...step); }
   });
   return {
     setTexture(rgba) {
       gl.bindTexture(gl.TEXTURE_2D, tex);
       gl.texImage2D(gl.TEXTURE_2D, 0, gl.RGBA, W, H, 0, gl.RGBA, gl.UNSIGNED_BYTE, rgba);
       draw();
+    },
+    mark(d) { marked = d; drawOverlay(); },
+    /** Turns the globe so longitude `lon` (degrees) faces the viewer: q_z = cos(lon + yaw). */
+    face(lon) { yaw = (-lon * Math.PI) / 180; draw(); },
+    resize(px) { canvas.width = canvas.height = overlay.width = overlay.height = px; draw(); },
+    /** The direction under a point (CSS pixels from the canvas's corner), or null off the globe. */
+    directionAt(x, y, cssSize) {
+      const qx = ((2 * x) / cssSize - 1) / 0.8; const qy = (1 - (2 * y) / cssSize) / 0.8;
+      const r2 = qx * qx + qy * qy;
+      if (r2 > 1) return null;
+      const q = [qx, qy, Math.sqrt(1 - r2)];
+      const R = rotation();
+      // p = R^T q (R is orthogonal); d = (p_z, p_x, p_y).
+      const p = [0, 1, 2].map((c) => R[3 * c] * q[0] + R[3 * c + 1] * q[1] + R[3 * c + 2] * q[2]);
+      return [p[2], p[0], p[1]];
     },
   };
 }

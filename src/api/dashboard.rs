@@ -1,10 +1,16 @@
 //! The lab dashboard: static files compiled into the binary (nothing is fetched
 //! from elsewhere at run time), served at `/` and `/assets/{file}` with their
 //! content types and ETags, so browsers revalidate cheaply after an upgrade.
+//!
+//! For dashboard development only, `MUSCLEFEAS_DASHBOARD_DIR=assets/dashboard`
+//! serves the same files (only the names in the table) from that folder, read
+//! per request, so edits show on reload without a rebuild. Unset (the default
+//! and the tested path), the embedded copies are served.
 
 use std::sync::OnceLock;
 
 use axum::Router;
+use axum::body::Bytes;
 use axum::extract::Path;
 use axum::http::{HeaderMap, HeaderValue, StatusCode, header};
 use axum::response::{IntoResponse, Response};
@@ -32,27 +38,38 @@ macro_rules! asset {
 
 const JS: &str = "text/javascript; charset=utf-8";
 
-static ASSETS: [Asset; 9] = [
+static ASSETS: [Asset; 20] = [
     asset!("index.html", "text/html; charset=utf-8"),
     asset!("style.css", "text/css; charset=utf-8"),
     asset!("app.js", JS),
     asset!("api.js", JS),
     asset!("inputs.js", JS),
     asset!("jobs.js", JS),
-    asset!("sphere.js", JS),
-    asset!("curves.js", JS),
     asset!("views.js", JS),
+    asset!("panel.js", JS),
+    asset!("scale.js", JS),
+    asset!("sphere.js", JS),
+    asset!("mapview.js", JS),
+    asset!("plot.js", JS),
+    asset!("curves.js", JS),
+    asset!("vectormap.js", JS),
+    asset!("stats.js", JS),
+    asset!("montecarlo.js", JS),
+    asset!("velocity.js", JS),
+    asset!("polytope.js", JS),
+    asset!("optimum.js", JS),
+    asset!("samples.js", JS),
 ];
 
 /// Strong ETags of the assets, computed once.
 fn etags() -> &'static [String] {
     static TAGS: OnceLock<Vec<String>> = OnceLock::new();
-    TAGS.get_or_init(|| {
-        ASSETS
-            .iter()
-            .map(|a| format!("\"{}\"", &hex::encode(Sha256::digest(a.body))[..16]))
-            .collect()
-    })
+    TAGS.get_or_init(|| ASSETS.iter().map(|a| etag(a.body)).collect())
+}
+
+/// A strong ETag: the first 64 bits of the body's SHA-256.
+fn etag(body: &[u8]) -> String {
+    format!("\"{}\"", &hex::encode(Sha256::digest(body))[..16])
 }
 
 /// `/` and `/assets/{file}`.
@@ -73,7 +90,17 @@ fn serve(name: &str, headers: &HeaderMap) -> Result<Response, ApiError> {
         .iter()
         .position(|a| a.name == name)
         .ok_or_else(|| ApiError::NotFound(format!("no dashboard asset {name:?}")))?;
-    let (asset, tag) = (&ASSETS[i], &etags()[i]);
+    let asset = &ASSETS[i];
+    let (body, tag) = match std::env::var_os("MUSCLEFEAS_DASHBOARD_DIR")
+        .and_then(|dir| std::fs::read(std::path::Path::new(&dir).join(asset.name)).ok())
+    {
+        Some(b) => {
+            let tag = etag(&b);
+            (Bytes::from(b), tag)
+        }
+        None => (Bytes::from_static(asset.body), etags()[i].clone()),
+    };
+    let tag = tag.as_str();
     let fresh = headers
         .get(header::IF_NONE_MATCH)
         .and_then(|v| v.to_str().ok())
@@ -81,7 +108,7 @@ fn serve(name: &str, headers: &HeaderMap) -> Result<Response, ApiError> {
     let mut resp = if fresh {
         StatusCode::NOT_MODIFIED.into_response()
     } else {
-        (StatusCode::OK, asset.body).into_response()
+        (StatusCode::OK, body).into_response()
     };
     let h = resp.headers_mut();
     h.insert(

@@ -303,6 +303,9 @@ fn stats_json(r: &StoredResult, n: &Narrowing) -> Result<Vec<u8>, RenderError> {
         })
         .collect::<Result<_, CodecError>>()?;
     o.field("per_model", &per_model);
+    // Every muscle with bound statistics, even when `?muscles=` narrows `bounds`,
+    // so a client can offer them without downloading any bounds.
+    o.field("shared_muscles", &muscles);
     o.field("alphas", &ai.iter().map(|&i| alphas[i]).collect::<Vec<_>>());
     let nd = r.array("lat_deg")?.len();
     let mut bounds = JsonObject::new();
