@@ -1,12 +1,14 @@
 //! The dashboard end to end in a real headless browser (Debian's chromium,
-//! driven by tests/browser/dashboard.mjs through playwright-core): upload the
-//! demo model, submit a vectormap job, watch progress reach done, see the maps
-//! drawn, switch muscle and alpha, pick a direction and see its exact bound
-//! curves, submit the optimum form (a server validation message next to its
-//! field, then a valid job) and the polytope form (figure through a blob: URL),
-//! the bearer-token prompt and header, no console errors. The screenshot is
-//! saved as target/dashboard-screenshot.png.
+//! driven by tests/browser/dashboard.mjs through playwright-core, with
+//! axe-core): the published cats (31 muscles, 3000 directions), the arm and the
+//! throw through every view at a desktop and a phone viewport (see the script's
+//! header for the checks: colours against served values, readouts, overflow at
+//! 360 px, accessibility, the URL state, narrowed fetches, exact curves, forms,
+//! tokens). Screenshots go to target/dashboard/. And the small server addition
+//! the stats view relies on: `?muscles=` (none) returns the maps, the alphas and
+//! `shared_muscles` without any bounds, on both backends.
 
+#[macro_use]
 mod common;
 
 use std::path::Path;
@@ -14,10 +16,13 @@ use std::process::Command;
 use std::time::{Duration, Instant};
 
 use common::*;
+use serde_json::{Value, json};
 
 /// Installs the script's npm dependencies from the lock file when missing.
 fn npm_ci(dir: &Path) {
-    if dir.join("node_modules/playwright-core").is_dir() {
+    if dir.join("node_modules/playwright-core").is_dir()
+        && dir.join("node_modules/axe-core").is_dir()
+    {
         return;
     }
     let ok = Command::new("npm")
@@ -30,7 +35,7 @@ fn npm_ci(dir: &Path) {
 }
 
 #[test]
-fn dashboard_runs_a_vectormap_job_in_headless_chromium() {
+fn dashboard_drives_every_view_in_headless_chromium() {
     let chromium = std::env::var("CHROMIUM").unwrap_or_else(|_| "/usr/bin/chromium".into());
     assert!(
         Path::new(&chromium).exists(),
@@ -40,18 +45,20 @@ fn dashboard_runs_a_vectormap_job_in_headless_chromium() {
     let dir = root.join("tests/browser");
     npm_ci(&dir);
     let s = Server::start(&[]);
-    let shot = root.join("target/dashboard-screenshot.png");
-    let _ = std::fs::remove_file(&shot);
+    let shots = root.join("target/dashboard");
+    let _ = std::fs::remove_dir_all(&shots);
+    std::fs::create_dir_all(&shots).expect("screenshot folder");
     let mut child = Command::new("node")
         .arg(dir.join("dashboard.mjs"))
         .arg(&s.base)
-        .arg(root.join("examples/demo-leg.json"))
-        .arg(&shot)
+        .arg(models_dir())
+        .arg(&shots)
         .env("CHROMIUM", &chromium)
         .spawn()
         .expect("node");
-    // A guard against a hung browser, not a timing: the script takes about 15 s.
-    let deadline = Instant::now() + Duration::from_secs(120);
+    // A guard against a hung browser, not a timing: the script takes about 90 s
+    // on two shared cores (its jobs included).
+    let deadline = Instant::now() + Duration::from_secs(600);
     let status = loop {
         if let Some(st) = child.try_wait().expect("wait node") {
             break st;
@@ -59,14 +66,79 @@ fn dashboard_runs_a_vectormap_job_in_headless_chromium() {
         if Instant::now() > deadline {
             let _ = child.kill();
             let _ = child.wait();
-            panic!("the browser test did not finish within 120 s");
+            panic!("the browser test did not finish within 600 s");
         }
-        std::thread::sleep(Duration::from_millis(100));
+        std::thread::sleep(Duration::from_millis(200));
     };
     assert!(
         status.success(),
         "the dashboard check failed (see its output above)"
     );
-    let png = std::fs::read(&shot).expect("screenshot saved");
-    assert_eq!(&png[..8], b"\x89PNG\r\n\x1a\n");
+    for name in ["desktop-vectormap", "desktop-stats", "phone-vectormap"] {
+        let png = std::fs::read(shots.join(format!("{name}.png"))).expect("screenshot saved");
+        assert_eq!(&png[..8], b"\x89PNG\r\n\x1a\n", "{name}");
+    }
 }
+
+/// `?muscles=` with no muscle narrows a stats result to its maps: no bounds,
+/// but every alpha and the names of the muscles that have bounds; one muscle
+/// and alpha then returns exactly that muscle's series from the whole result.
+async fn stats_result_narrows_to_no_bounds(backend: Backend) {
+    let s = Server::on(backend, &[]);
+    let c = client();
+    let mut models = vec![];
+    for f in ["cat-birdy.json", "cat-nikey.json"] {
+        models.push(post_model(&c, &s, model_bytes(f)).await);
+    }
+    let job = post_job(
+        &c,
+        &s,
+        &json!({"kind": "vectormap_stats", "models": models, "directions": {"fibonacci": 64}, "alphas": [0.9, 1.0]}),
+    )
+    .await;
+    let id = job["id"].as_str().unwrap();
+    assert_eq!(wait_job(&c, &s, id, 120).await["status"], "succeeded");
+    let whole: Value = get_json(&c, s.url(&format!("/v1/jobs/{id}/result"))).await;
+    let none: Value = get_json(&c, s.url(&format!("/v1/jobs/{id}/result?muscles="))).await;
+    let names: Vec<&str> = whole["bounds"]
+        .as_object()
+        .unwrap()
+        .keys()
+        .map(String::as_str)
+        .collect();
+    assert!(names.len() > 20, "{names:?}");
+    assert_eq!(none["bounds"], json!({}));
+    assert_eq!(none["alphas"], json!([0.9, 1.0]));
+    assert_eq!(none["mean_max_force"], whole["mean_max_force"]);
+    assert_eq!(none["per_model"], whole["per_model"]);
+    let mut shared: Vec<&str> = none["shared_muscles"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|v| v.as_str().unwrap())
+        .collect();
+    shared.sort();
+    let mut sorted = names.clone();
+    sorted.sort();
+    assert_eq!(
+        shared, sorted,
+        "shared_muscles lists exactly the muscles with bounds"
+    );
+    let m = names[3];
+    let one: Value = get_json(
+        &c,
+        s.url(&format!("/v1/jobs/{id}/result?muscles={m}&alphas=1")),
+    )
+    .await;
+    assert_eq!(one["bounds"].as_object().unwrap().len(), 1);
+    assert_eq!(
+        one["bounds"][m]["mean_upper"][0],
+        whole["bounds"][m]["mean_upper"][1]
+    );
+    assert_eq!(
+        one["bounds"][m]["sd_lower"][0],
+        whole["bounds"][m]["sd_lower"][1]
+    );
+}
+
+on_both_backends!(stats_result_narrows_to_no_bounds);

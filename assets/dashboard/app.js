@@ -42,6 +42,8 @@ async function main() {
   initForm(reloadJobs);
   onJobsChanged(reloadJobs);
   document.getElementById('show-helpers').onchange = reloadJobs;
+  // A pasted or edited link (#job=…) opens its view without a reload.
+  window.addEventListener('hashchange', () => restore().catch(fail));
   document.getElementById('input-file').onchange = (e) => {
     const f = e.target.files[0];
     if (f) upload(f, renderFields).catch(fail);

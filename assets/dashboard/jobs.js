@@ -217,14 +217,14 @@ function dirs(d) {
 export function describeJob(j) {
   const p = j.params || {};
   const limits = p.activation_limits && Object.keys(p.activation_limits).length ? `limits ${Object.entries(p.activation_limits).map(([m, v]) => `${m} [${v}]`).join(', ')}` : '';
-  const parts = {
-    vectormap: [dirs(p.directions), p.alphas === 'exact' ? 'exact curves' : p.alphas ? `α ${[].concat(p.alphas).join(',')}` : '', p.muscles ? `${p.muscles.length} muscles` : '', limits],
-    vectormap_stats: [dirs(p.directions), p.alphas ? `α ${p.alphas.join(',')}` : ''],
-    fiber_velocity: [nameOf(p.motion), p.monte_carlo ? `${p.monte_carlo.iterations} iterations` : 'nominal'],
-    force_monte_carlo: [dirs(p.directions), `${p.iterations} iterations`, `spread ${p.moment_arm_spread}`, limits],
-    optimum: [`d (${(p.direction || []).join(', ')})`, `α ${p.alpha}`, limits],
-    polytope: [p.slice_normal ? `slice ⟂ (${p.slice_normal.join(', ')})` : '', limits],
-  }[j.kind] || [];
+  const parts = ({
+    vectormap: () => [dirs(p.directions), p.alphas === 'exact' ? 'exact curves' : p.alphas ? `α ${[].concat(p.alphas).join(',')}` : '', p.muscles ? `${p.muscles.length} muscles` : '', limits],
+    vectormap_stats: () => [dirs(p.directions), p.alphas ? `α ${p.alphas.join(',')}` : ''],
+    fiber_velocity: () => [nameOf(p.motion), p.monte_carlo ? `${p.monte_carlo.iterations} iterations` : 'nominal'],
+    force_monte_carlo: () => [dirs(p.directions), `${p.iterations} iterations`, `spread ${p.moment_arm_spread}`, limits],
+    optimum: () => [`d (${(p.direction || []).join(', ')})`, `α ${p.alpha}`, limits],
+    polytope: () => [p.slice_normal ? `slice ⟂ (${p.slice_normal.join(', ')})` : '', limits],
+  }[j.kind] || (() => []))();
   const models = p.models ? p.models.map(nameOf).join(' + ') : nameOf(p.model);
   return [models, ...parts].filter(Boolean).join(' · ');
 }

@@ -93,7 +93,8 @@ export class SphereMap {
   }
 
   draw() {
-    if (!this.data) return;
+    // A map of a view since replaced draws nothing.
+    if (!this.data || !this.canvas.isConnected) return;
     const { canvas, state } = this;
     const dpr = window.devicePixelRatio || 1;
     const w = Math.max(120, Math.round(canvas.parentElement.clientWidth * dpr));
@@ -162,6 +163,7 @@ export class GlobeMap {
   }
 
   resize() {
+    if (!this.overlay.isConnected) return;
     const px = Math.round(this.overlay.parentElement.clientWidth * (window.devicePixelRatio || 1));
     if (px > 0 && px !== this.canvas.width) this.globe.resize(px);
   }

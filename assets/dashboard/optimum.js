@@ -9,7 +9,7 @@ export async function optimumView(job, body) {
   body.innerHTML = `<p class="caption">${esc(caption(job, 1, 'direction'))}</p>
     <p>Direction (${r.direction.map((v) => v.toFixed(3)).join(', ')}), α = ${r.alpha}: force ${Number(r.force).toFixed(1)} N of
     ${Number(r.max_force).toFixed(1)} N; sum of squares ${Number(r.sum_squares).toFixed(4)}. Bars: the feasible activation range; dot: the optimum.</p>
-    <div class="table-box"><table id="optimum-table" class="optimum"><tr><th scope="col">muscle</th><th scope="col">activation range and optimum</th><th scope="col">lower</th><th scope="col">optimum</th><th scope="col">upper</th></tr>
+    <div class="table-box" tabindex="0"><table id="optimum-table" class="optimum"><tr><th scope="col">muscle</th><th scope="col">activation range and optimum</th><th scope="col">lower</th><th scope="col">optimum</th><th scope="col">upper</th></tr>
     ${r.muscles.map((m, i) => `<tr><th scope="row">${esc(m)}</th><td><div class="range" role="img" aria-label="${esc(m)}: feasible ${r.lower[i].toFixed(3)} to ${r.upper[i].toFixed(3)}, optimum ${r.activation[i].toFixed(3)}"><div class="feasible" style="left:${100 * r.lower[i]}%;width:${100 * Math.max(0, r.upper[i] - r.lower[i])}%"></div>
       <div class="dot" style="left:${100 * r.activation[i]}%"></div></div></td>
       <td class="mono">${r.lower[i].toFixed(3)}</td><td class="mono">${r.activation[i].toFixed(3)}</td><td class="mono">${r.upper[i].toFixed(3)}</td></tr>`).join('')}</table></div>

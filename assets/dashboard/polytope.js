@@ -44,6 +44,7 @@ export async function polytopeView(job, body) {
   let yaw = 0.6; let pitch = -0.4;
   const canvas = $('poly3d');
   const draw = () => {
+    if (!canvas.isConnected) return;
     const dpr = window.devicePixelRatio || 1;
     const w = Math.round(canvas.parentElement.clientWidth * dpr);
     if (canvas.width !== w) { canvas.width = w; canvas.height = w; }

@@ -54,7 +54,7 @@ export async function samplesView(job, body) {
     $('sa-caption').textContent = `${caption(job, t.n_samples, 'samples')} · direction (${t.direction.map((v) => v.toFixed(3)).join(', ')}), α = ${t.alpha}, status ${t.status}`;
     const box = $('sa-body');
     box.innerHTML = `<h3>Marginals inside each muscle's exact feasible range (bar: [lower, upper]; strip: histogram; box: p25–p75, line p05–p95; red: median; dotted: sampled extremes)</h3>
-      <div class="table-box"><table id="sa-table"><tr><th scope="col">muscle</th><th scope="col">marginal</th><th scope="col">mean ± SD</th><th scope="col">ESS</th><th scope="col">R̂</th></tr>
+      <div class="table-box" tabindex="0"><table id="sa-table"><tr><th scope="col">muscle</th><th scope="col">marginal</th><th scope="col">mean ± SD</th><th scope="col">ESS</th><th scope="col">R̂</th></tr>
       ${t.muscles.map((m, i) => `<tr><th scope="row">${esc(m)}</th><td class="marginal-cell"></td><td class="mono">${t.mean[i].toFixed(3)} ± ${t.sd[i].toFixed(3)}</td>
         <td class="mono">${Math.round(t.ess[i])}</td><td class="mono${t.rhat[i] > 1.01 ? ' warn' : ''}">${t.rhat[i].toFixed(3)}</td></tr>`).join('')}</table></div>
       <div class="plots"><div id="sa-corr" class="plot-box"></div><div id="sa-costs" class="plots"></div></div>`;

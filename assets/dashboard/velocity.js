@@ -34,7 +34,7 @@ export async function velocityView(job, body) {
   const cap = caption(job, t.length, 'intervals');
   body.innerHTML = `<p class="caption">${esc(cap)} · threshold ±${r.threshold} fibre lengths/s${r.monte_carlo_info ? ` · Monte Carlo: ${r.monte_carlo_info.iterations} iterations, moment-arm spread ${r.monte_carlo_info.moment_arm_spread}` : ''}. ${esc(r.sign_convention || '')}</p>
     <h3>Fraction of iterations beyond the threshold</h3>
-    <div class="table-box"><table id="exceed-table"><tr><th scope="col">muscle</th><th scope="col">joint</th><th scope="col">nominal peak |v|</th><th scope="col">fraction of iterations beyond ±${r.threshold}</th></tr>
+    <div class="table-box" tabindex="0"><table id="exceed-table"><tr><th scope="col">muscle</th><th scope="col">joint</th><th scope="col">nominal peak |v|</th><th scope="col">fraction of iterations beyond ±${r.threshold}</th></tr>
     ${byRisk.map((m) => `<tr><th scope="row"><label class="inline"><input type="checkbox" class="trace-pick" value="${esc(m)}"${defaults.has(m) ? ' checked' : ''}> ${esc(m)}</label></th>
       <td>${esc(model.dofs[jointOfMuscle[m]] || '')}</td><td class="mono">${peak(m).toFixed(2)}</td>
       <td>${Number.isFinite(frac(m)) ? `<span class="fraction" style="--f:${frac(m)}"></span> <span class="mono">${(100 * frac(m)).toFixed(1)} %</span>` : 'no Monte Carlo'}</td></tr>`).join('')}</table></div>

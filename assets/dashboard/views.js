@@ -32,6 +32,7 @@ async function open(title, work) {
   $('view-title').textContent = title;
   const body = $('view-body');
   body.innerHTML = '';
+  delete $('view').dataset.renderMs;
   $('view').scrollIntoView({ block: 'start', behavior: 'instant' });
   const t0 = performance.now();
   try {
