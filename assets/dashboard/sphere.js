@@ -120,7 +120,8 @@ export function drawMap(canvas, rgba, projection, centre = 0, hatch = null) {
     }
   }
   ctx.putImageData(img, 0, 0);
-  const font = Math.max(10, Math.min(22, Math.round(h / 20)));
+  const dpr = window.devicePixelRatio || 1;
+  const font = Math.round(dpr * Math.max(10, Math.min(20, h / dpr / 20)));
   ctx.font = `bold ${font}px sans-serif`;
   ctx.textAlign = 'center';
   ctx.textBaseline = 'middle';
