@@ -59,7 +59,7 @@ export async function samplesView(job, body) {
         <td class="mono">${Math.round(t.ess[i])}</td><td class="mono${t.rhat[i] > 1.01 ? ' warn' : ''}">${t.rhat[i].toFixed(3)}</td></tr>`).join('')}</table></div>
       <div class="plots"><div id="sa-corr" class="plot-box"></div><div id="sa-costs" class="plots"></div></div>`;
     box.querySelectorAll('.marginal-cell').forEach((td, i) => td.appendChild(marginal(t, i)));
-    $('sa-corr').appendChild(heatmap({ title: 'Correlation of the sampled activations', rows: t.muscles, cols: t.muscles, values: t.correlation, sc: scale(-1, 1, 'diverging'), cell: Math.max(10, Math.min(24, Math.floor(560 / t.muscles.length))) }));
+    $('sa-corr').appendChild(heatmap({ title: 'Correlation of the sampled activations (blue −1, white 0, red +1)', rows: t.muscles, cols: t.muscles, values: t.correlation, sc: scale(-1, 1, 'diverging'), cell: Math.max(10, Math.min(24, Math.floor(560 / t.muscles.length))) }));
     const costs = t.costs || {};
     for (const name of ['sum', 'sum_sq', 'sum_cube', 'max']) if (costs[name] !== undefined) $('sa-costs').appendChild(costPlot(name, costs[name], costs.optimum_sum_sq));
     if (Number.isFinite(costs.optimum_percentile)) {

@@ -36,9 +36,9 @@ export async function vectormapView(job, body, hash, setHash, jobsChanged) {
     <p id="vm-caption" class="caption"></p>
     <div class="maps">${globeFigure('globe', 'globe')}${mapFigure('map2d', 'max force (N)', { wide: true })}</div>
     <p class="downloads" id="downloads"></p>
-    <h3 id="bounds-title"></h3>
+    <section id="bounds-section"><h3 id="bounds-title"></h3>
     <div class="maps">${mapFigure('lower', 'lower bound')}${mapFigure('upper', 'upper bound')}</div>
-    <p class="downloads" id="bounds-downloads"></p>
+    <p class="downloads" id="bounds-downloads"></p></section>
     <section id="curves-panel"><h3>Exact bound curves over α for one direction (click or tap a map)</h3>
       <div class="controls">
         <label>Latitude (°) <input id="pick-lat" type="number" step="any" value="0" size="6"></label>
@@ -64,6 +64,8 @@ export async function vectormapView(job, body, hash, setHash, jobsChanged) {
     const last = Math.max(0, data.alphas.length - 1);
     if (+a.max !== last) { a.max = last; a.value = hash.alpha != null && +hash.alpha <= last ? hash.alpha : last; }
     a.disabled = !data.alphas.length;
+    // A job without alphas has no bounds to map.
+    $('bounds-section').hidden = !data.alphas.length;
   };
   const draw = () => {
     const field = $('field').value; const m = $('muscle').value; const k = +$('alpha').value;
