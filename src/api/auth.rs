@@ -276,11 +276,12 @@ pub async fn delete_token(
     Path(id): Path<String>,
 ) -> Result<Json<Value>, ApiError> {
     caller.require(Role::Admin)?;
-    let t = state
-        .store
-        .revoke_token(&id)
-        .await?
-        .ok_or_else(|| ApiError::NotFound(format!("no token with id {id:?}")))?;
+    let unknown = || ApiError::NotFound(format!("no token with id {id:?}"));
+    // No id holds a control character: such text is not sent to the database.
+    if crate::model::fields::name_problem(&id).is_some() {
+        return Err(unknown());
+    }
+    let t = state.store.revoke_token(&id).await?.ok_or_else(unknown)?;
     tracing::info!(token = %t.id, "token revoked");
     Ok(Json(token_json(&t)))
 }

@@ -92,11 +92,16 @@ pub async fn get_document(
     kind: DocKind,
     id: &str,
 ) -> Result<Json<Value>, ApiError> {
+    let unknown = || ApiError::NotFound(format!("no {} with id {id:?}", kind.as_str()));
+    // No id holds a control character: such text is not sent to the database.
+    if crate::model::fields::name_problem(id).is_some() {
+        return Err(unknown());
+    }
     let doc = state
         .store
         .get_document(kind, id, caller.scope())
         .await?
-        .ok_or_else(|| ApiError::NotFound(format!("no {} with id {id:?}", kind.as_str())))?;
+        .ok_or_else(unknown)?;
     let mut body: Value =
         serde_json::from_slice(&doc.body).map_err(|e| ApiError::Internal(e.to_string()))?;
     body["id"] = json!(doc.id);

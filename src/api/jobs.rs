@@ -45,6 +45,10 @@ fn job_json(state: &AppState, job: &JobRecord) -> Value {
 }
 
 async fn find(state: &AppState, id: &str, scope: Scope<'_>) -> Result<JobRecord, ApiError> {
+    // No id holds a control character: such text is not sent to the database.
+    if crate::model::fields::name_problem(id).is_some() {
+        return Err(ApiError::NotFound(format!("no job with id {id:?}")));
+    }
     state
         .store
         .get_job(id, scope)

@@ -8,16 +8,14 @@ use super::problem::ActivationLimits;
 use crate::model::fields::{Reader, child};
 use crate::sphere::Directions;
 
-/// Reports every member of `obj` not in `allowed` (a `"kind"` member is allowed).
+/// Reports every member of `obj` not in `allowed` or `kind`, with the nearest
+/// allowed name as a suggestion (`Reader::reject_unknown`).
 pub fn reject_unknown(r: &mut Reader, obj: &Map<String, Value>, path: &str, allowed: &[&str]) {
-    for k in obj.keys() {
-        if k != "kind" && !allowed.contains(&k.as_str()) {
-            r.error(
-                child(path, k),
-                format!("unknown parameter (expected one of {})", allowed.join(", ")),
-            );
-        }
+    let mut with_kind = allowed.to_vec();
+    if path.is_empty() {
+        with_kind.push("kind");
     }
+    r.reject_unknown(obj, path, &with_kind);
 }
 
 /// The required `model` id (a non-empty string).

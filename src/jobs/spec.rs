@@ -463,6 +463,17 @@ fn solver_name(s: SolverChoice) -> &'static str {
     }
 }
 
+/// `"alphas": []` or `"muscles": []` asks for no bounds: a max-force map. Either
+/// spelling gives the same canonical parameters (both lists empty), so the same
+/// computation has one job id.
+fn max_force_only(alphas: Vec<f64>, muscles: Vec<usize>) -> (Vec<f64>, Vec<usize>) {
+    if alphas.is_empty() || muscles.is_empty() {
+        (vec![], vec![])
+    } else {
+        (alphas, muscles)
+    }
+}
+
 fn check_size(dirs: usize, alphas: usize, muscles: usize, models: usize) -> Result<(), Invalid> {
     let lps = (dirs as u64) * (1 + 2 * alphas as u64 * muscles as u64) * models as u64;
     if lps > MAX_LPS_PER_JOB {
@@ -543,6 +554,13 @@ async fn vectormap(
         }
     };
     r.finish(())?;
+    let (alphas, muscles) = max_force_only(alphas, muscles);
+    if exact.is_some() && muscles.is_empty() {
+        return Err(Invalid::one(
+            "/muscles",
+            "exact bound curves need at least one muscle",
+        ));
+    }
     let problem = ForceProblem::new(&model, &limits)?;
     check_size(directions.len(), alphas.len(), muscles.len(), 1)?;
     if exact.is_some() && directions.len() > MAX_EXACT_DIRECTIONS {
@@ -585,13 +603,22 @@ async fn vectormap_stats(
         }
         None => return Err(Invalid::one("/models", "required field is missing")),
     };
-    let mut model_ids = Vec::new();
+    let mut model_ids: Vec<String> = Vec::new();
     let mut problems = Vec::new();
     for (i, v) in items.iter().enumerate() {
         let path = child("/models", i);
         let id = v
             .as_str()
             .ok_or_else(|| Invalid::one(&path, "expected a model id (string)"))?;
+        // Statistics across individuals count each individual once.
+        if let Some(first) = model_ids.iter().position(|m| m == id) {
+            return Err(Invalid::one(
+                &path,
+                format!(
+                    "model {id:?} is already listed at /models/{first}; list each individual once"
+                ),
+            ));
+        }
         let (id, model) = load_model(id, &path, store).await?;
         problems.push(
             ForceProblem::new(&model, &ActivationLimits::default())

@@ -116,17 +116,46 @@ impl Reader {
         }
     }
 
-    /// A non-empty name of at most `MAX_NAME_LEN` characters.
+    /// A non-empty name (or identifier) of at most `MAX_NAME_LEN` characters and
+    /// no control characters (see [`name_problem`]).
     pub fn name(&mut self, v: &Value, path: &str) -> Option<String> {
         let s = self.string(v, path)?;
-        if s.trim().is_empty() {
-            self.error(path, "expected a non-empty name");
-            None
-        } else if s.chars().count() > MAX_NAME_LEN {
-            self.error(path, format!("name longer than {MAX_NAME_LEN} characters"));
-            None
-        } else {
-            Some(s)
+        match name_problem(&s) {
+            Some(problem) => {
+                self.error(path, problem);
+                None
+            }
+            None => Some(s),
+        }
+    }
+
+    /// Free text (a description, a citation): any length, line breaks and tabs
+    /// allowed, no other control characters (see [`text_problem`]).
+    pub fn text(&mut self, v: &Value, path: &str) -> Option<String> {
+        let s = self.string(v, path)?;
+        match text_problem(&s) {
+            Some(problem) => {
+                self.error(path, problem);
+                None
+            }
+            None => Some(s),
+        }
+    }
+
+    /// Reports every member of `obj` not in `allowed`, suggesting the nearest
+    /// allowed name when it is a likely typo (see [`suggestion`]).
+    pub fn reject_unknown(&mut self, obj: &Map<String, Value>, path: &str, allowed: &[&str]) {
+        for k in obj.keys().filter(|k| !allowed.contains(&k.as_str())) {
+            let hint = suggestion(k, allowed)
+                .map(|s| format!("did you mean {s:?}? "))
+                .unwrap_or_default();
+            self.error(
+                child(path, k),
+                format!(
+                    "unknown field {k:?}; {hint}expected one of {}",
+                    allowed.join(", ")
+                ),
+            );
         }
     }
 
@@ -242,6 +271,72 @@ impl Reader {
 /// Longest accepted muscle, dof or model name.
 pub const MAX_NAME_LEN: usize = 200;
 
+/// Why `s` is not an acceptable name or identifier: blank, longer than
+/// `MAX_NAME_LEN` characters, or holding a control character (Unicode category
+/// Cc: U+0000-U+001F, U+007F-U+009F). Names travel into databases (PostgreSQL
+/// text cannot hold U+0000), CSV headers, file names and logs, where control
+/// characters either fail or mislead, so both backends refuse them alike.
+pub fn name_problem(s: &str) -> Option<String> {
+    if s.trim().is_empty() {
+        Some("expected a non-empty name".into())
+    } else if s.chars().count() > MAX_NAME_LEN {
+        Some(format!("name longer than {MAX_NAME_LEN} characters"))
+    } else {
+        control_problem(s, |_| false)
+    }
+}
+
+/// Why `s` is not acceptable free text: a control character other than tab,
+/// line feed and carriage return.
+pub fn text_problem(s: &str) -> Option<String> {
+    control_problem(s, |c| matches!(c, '\t' | '\n' | '\r'))
+}
+
+fn control_problem(s: &str, allowed: impl Fn(char) -> bool) -> Option<String> {
+    let (i, c) = s
+        .chars()
+        .enumerate()
+        .find(|&(_, c)| c.is_control() && !allowed(c))?;
+    Some(format!(
+        "control character U+{:04X} at character {i} is not allowed",
+        c as u32
+    ))
+}
+
+/// The entry of `allowed` closest to `unknown` in edit distance (Levenshtein,
+/// case-insensitive), if at most a third of the longer name differs: a typo such
+/// as `endpoint_jacobain` suggests `endpoint_jacobian`, unrelated words nothing.
+pub fn suggestion<'a>(unknown: &str, allowed: &[&'a str]) -> Option<&'a str> {
+    let u: Vec<char> = unknown.to_lowercase().chars().collect();
+    allowed
+        .iter()
+        .map(|a| {
+            let w: Vec<char> = a.to_lowercase().chars().collect();
+            (edit_distance(&u, &w), u.len().max(w.len()), *a)
+        })
+        .filter(|&(d, len, _)| d > 0 && 3 * d <= len)
+        .min_by_key(|&(d, _, _)| d)
+        .map(|(_, _, a)| a)
+}
+
+/// Levenshtein distance (insertions, deletions, substitutions), one row of the
+/// dynamic programme at a time.
+fn edit_distance(a: &[char], b: &[char]) -> usize {
+    let mut row: Vec<usize> = (0..=b.len()).collect();
+    for (i, ca) in a.iter().enumerate() {
+        let mut diag = row[0];
+        row[0] = i + 1;
+        for (j, cb) in b.iter().enumerate() {
+            let next = (diag + usize::from(ca != cb))
+                .min(row[j] + 1)
+                .min(row[j + 1] + 1);
+            diag = row[j + 1];
+            row[j + 1] = next;
+        }
+    }
+    row[b.len()]
+}
+
 fn kind(v: &Value) -> &'static str {
     match v {
         Value::Null => "null",
@@ -297,6 +392,76 @@ mod tests {
     fn pointer_escapes_tilde_and_slash() {
         assert_eq!(child("/a", "b/c~d"), "/a/b~1c~0d");
         assert_eq!(child("", 3), "/3");
+    }
+
+    #[test]
+    fn names_refuse_control_characters_text_keeps_line_breaks() {
+        let mut r = Reader::new();
+        assert_eq!(r.name(&"a\u{0}b".into(), "/name"), None);
+        assert_eq!(r.name(&"a\tb".into(), "/dofs/0"), None);
+        assert_eq!(r.name(&"x\u{9f}".into(), "/m"), None);
+        assert_eq!(
+            r.name(&"Soleus \u{e9}".into(), "/ok"),
+            Some("Soleus \u{e9}".into())
+        );
+        assert_eq!(
+            r.text(&"line 1\r\nline\t2".into(), "/d").as_deref(),
+            Some("line 1\r\nline\t2")
+        );
+        assert_eq!(r.text(&"a\u{0}".into(), "/source"), None);
+        let Invalid(errs) = r.finish(()).unwrap_err();
+        let got: Vec<_> = errs
+            .iter()
+            .map(|e| (e.path.as_str(), e.message.as_str()))
+            .collect();
+        assert_eq!(
+            got[0],
+            (
+                "/name",
+                "control character U+0000 at character 1 is not allowed"
+            )
+        );
+        assert_eq!(got[1].0, "/dofs/0");
+        assert_eq!(
+            got[2],
+            (
+                "/m",
+                "control character U+009F at character 1 is not allowed"
+            )
+        );
+        assert_eq!(got[3].0, "/source");
+        assert_eq!(got.len(), 4);
+    }
+
+    #[test]
+    fn unknown_fields_suggest_the_nearest_name() {
+        let allowed = ["name", "moment_arms", "endpoint_jacobian", "posture_deg"];
+        assert_eq!(
+            suggestion("endpoint_jacobain", &allowed),
+            Some("endpoint_jacobian")
+        );
+        assert_eq!(suggestion("Moment_Arm", &allowed), Some("moment_arms"));
+        assert_eq!(suggestion("colour", &allowed), None);
+        assert_eq!(edit_distance(&['a', 'b'], &[]), 2);
+        let obj = serde_json::json!({"name": "x", "endpoint_jacobain": 1, "zzz": 2});
+        let mut r = Reader::new();
+        r.reject_unknown(obj.as_object().unwrap(), "", &allowed);
+        let Invalid(errs) = r.finish(()).unwrap_err();
+        assert_eq!(errs.len(), 2);
+        assert_eq!(errs[0].path, "/endpoint_jacobain");
+        assert!(
+            errs[0]
+                .message
+                .contains("did you mean \"endpoint_jacobian\"?"),
+            "{}",
+            errs[0].message
+        );
+        assert_eq!(errs[1].path, "/zzz");
+        assert!(
+            !errs[1].message.contains("did you mean"),
+            "{}",
+            errs[1].message
+        );
     }
 
     #[test]

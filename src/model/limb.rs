@@ -11,6 +11,28 @@ pub const MAX_MUSCLES: usize = 2000;
 /// Largest accepted number of degrees of freedom (m).
 pub const MAX_DOFS: usize = 100;
 
+/// Fields of a model file (FORMAT.md); any other is refused, so a misspelt
+/// optional field is not silently dropped. `id` (as `GET /v1/models/{id}`
+/// returns it) is accepted and ignored: the id derives from the content.
+pub const MODEL_FIELDS: [&str; 9] = [
+    "name",
+    "description",
+    "source",
+    "dofs",
+    "muscles",
+    "moment_arms",
+    "posture_deg",
+    "endpoint_jacobian",
+    "id",
+];
+/// Fields of one muscle of a model file.
+pub const MUSCLE_FIELDS: [&str; 4] = [
+    "name",
+    "max_isometric_force",
+    "force_scale",
+    "optimal_fiber_length",
+];
+
 /// One musculotendon actuator.
 #[derive(Debug, Clone, PartialEq)]
 pub struct Muscle {
@@ -56,6 +78,7 @@ impl LimbModel {
         let Some(obj) = r.object(v, "") else {
             return Err(r.finish(()).unwrap_err());
         };
+        r.reject_unknown(obj, "", &MODEL_FIELDS);
         let name = r.required(obj, "name", "").and_then(|v| r.name(v, "/name"));
         let description = optional_string(&mut r, obj, "description");
         let source = optional_string(&mut r, obj, "source");
@@ -228,7 +251,7 @@ fn optional_string(
 ) -> Option<String> {
     obj.get(key)
         .filter(|v| !v.is_null())
-        .and_then(|v| r.string(v, &child("", key)))
+        .and_then(|v| r.text(v, &child("", key)))
 }
 
 /// A required, non-empty array of at most `max` items, each read by `item`
@@ -262,6 +285,7 @@ fn names_list<T>(
 
 fn read_muscle(r: &mut Reader, v: &Value, path: &str) -> Option<Muscle> {
     let obj = r.object(v, path)?;
+    r.reject_unknown(obj, path, &MUSCLE_FIELDS);
     let name = r
         .required(obj, "name", path)
         .and_then(|v| r.name(v, &child(path, "name")));
@@ -322,6 +346,38 @@ mod tests {
             "{paths:?}"
         );
         assert!(paths.contains(&"/muscles/1/name"), "{paths:?}");
+    }
+
+    #[test]
+    fn unknown_fields_and_control_characters_are_named() {
+        let mut v = tiny();
+        v["endpoint_jacobain"] = v["endpoint_jacobian"].take();
+        v["muscles"][1]["forcescale"] = json!(1);
+        v["dofs"][1] = json!("q\u{0}2");
+        v["description"] = json!("two\nlines");
+        v["source"] = json!("x\u{1b}[31m");
+        let Invalid(errs) = LimbModel::from_value(&v).unwrap_err();
+        let paths: Vec<_> = errs.iter().map(|e| e.path.as_str()).collect();
+        assert_eq!(
+            paths,
+            [
+                "/endpoint_jacobain",
+                "/source",
+                "/dofs/1",
+                "/muscles/1/forcescale"
+            ],
+            "{errs:?}"
+        );
+        assert!(
+            errs[0]
+                .message
+                .contains("did you mean \"endpoint_jacobian\"")
+        );
+        assert!(errs[3].message.contains("did you mean \"force_scale\""));
+        // A model as GET returns it (with its id) is accepted.
+        let mut v = tiny();
+        v["id"] = json!("m_0123");
+        assert!(LimbModel::from_value(&v).is_ok());
     }
 
     #[test]

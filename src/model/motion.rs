@@ -36,7 +36,7 @@
 use nalgebra::DMatrix;
 use serde_json::{Map, Value, json};
 
-use super::fields::{Invalid, MAX_NAME_LEN, Reader, check_unique, child, parse_json};
+use super::fields::{Invalid, Reader, check_unique, child, name_problem, parse_json};
 use super::limb::{LimbModel, MAX_DOFS, MAX_MUSCLES, matrix_rows};
 
 /// Most postures accepted in one motion (100,000: 1000 s at 100 Hz).
@@ -46,6 +46,21 @@ pub const MAX_POSTURES: usize = 100_000;
 pub const MAX_MOMENT_ARM_VALUES: usize = 10_000_000;
 /// Longest accepted OpenSim motion file, in bytes (256 MiB).
 pub const MAX_OPENSIM_BYTES: usize = 256 << 20;
+
+/// Fields of the JSON form; any other is refused (a misspelt optional field is
+/// not silently dropped). `id`, as `GET /v1/motions/{id}` returns it, is ignored.
+pub const MOTION_FIELDS: [&str; 10] = [
+    "name",
+    "source",
+    "dofs",
+    "dt",
+    "times",
+    "angles_deg",
+    "angles_rad",
+    "muscles",
+    "moment_arms",
+    "id",
+];
 
 /// How posture times are given.
 #[derive(Debug, Clone, PartialEq)]
@@ -123,9 +138,10 @@ impl Motion {
         let Some(obj) = r.object(v, "") else {
             return Err(r.finish(()).unwrap_err());
         };
+        r.reject_unknown(obj, "", &MOTION_FIELDS);
         let name = r.required(obj, "name", "").and_then(|v| r.name(v, "/name"));
         let source = match obj.get("source").filter(|v| !v.is_null()) {
-            Some(v) => r.string(v, "/source"),
+            Some(v) => r.text(v, "/source"),
             None => None,
         };
         let dofs = name_list(&mut r, obj, "dofs", MAX_DOFS, true);
@@ -334,11 +350,11 @@ impl Motion {
                         }
                     }
                 }
-                // The JSON form's name limit holds here too, so the canonical JSON
+                // The JSON form's name rules hold here too, so the canonical JSON
                 // of a parsed file is itself a valid motion.
                 None if name.is_none() && !line.is_empty() => {
-                    if line.chars().count() > MAX_NAME_LEN {
-                        r.error(path, format!("name longer than {MAX_NAME_LEN} characters"));
+                    if let Some(problem) = name_problem(line) {
+                        r.error(path, problem);
                     }
                     name = Some(line.to_string());
                 }
@@ -394,10 +410,10 @@ impl Motion {
                     format!("line {label_no}, column {}", c + 1),
                     "empty column label",
                 );
-            } else if l.chars().count() > MAX_NAME_LEN {
+            } else if let Some(problem) = name_problem(l) {
                 r.error(
                     format!("line {label_no}, column {}", c + 1),
-                    format!("column label longer than {MAX_NAME_LEN} characters"),
+                    format!("column label: {problem}"),
                 );
             } else if c != time_col {
                 named.push((format!("line {label_no}, column {l}"), l.clone()));
@@ -952,6 +968,23 @@ mod tests {
         assert_eq!(
             paths(Motion::from_value(&v).unwrap_err()),
             ["/moment_arms/1/0"]
+        );
+    }
+
+    #[test]
+    fn unknown_fields_and_control_characters_are_named() {
+        let v = json!({"name": "m\u{0}", "dofs": ["a", "b\u{7f}"], "dt": 0.01, "angle_deg": [],
+                       "angles_deg": [[0, 0], [1, 2]], "source": "s\u{0}"});
+        let e = Motion::from_value(&v).unwrap_err();
+        assert!(
+            e.0[0].message.contains("did you mean \"angles_deg\""),
+            "{e:?}"
+        );
+        assert_eq!(paths(e), ["/angle_deg", "/name", "/source", "/dofs/1"]);
+        let t = "name\u{0}\ninDegrees=yes\nendheader\ntime\ta\u{1}\tb\n0\t1\t1\n0.1\t2\t2\n";
+        assert_eq!(
+            paths(Motion::from_opensim(t).unwrap_err()),
+            ["line 1", "line 4, column 2"]
         );
     }
 
