@@ -2,15 +2,20 @@
 //! upper feasible activation are piecewise-linear functions of the force fraction,
 //!
 //!   lower_j(alpha) = min a_j,  upper_j(alpha) = max a_j
-//!   s.t. A a = alpha (1 - ALPHA_BACKOFF) c(d) tau_d,  lo <= a <= hi,
+//!   s.t. A a = alpha c(d) tau_d,  lo <= a <= hi,
 //!
-//! returned as their breakpoints (parametric right-hand-side LP, `lp::parametric`),
-//! so users see exactly where redundancy is lost instead of sampling 10 % steps.
+//! for alpha in [max(alpha_min, c_min(d) / c(d)), 1], returned as their breakpoints
+//! (parametric right-hand-side LP, `lp::parametric`), so users see exactly where
+//! redundancy is lost instead of sampling 10 % steps. The point at alpha = 1 is the
+//! bound on the max-force LP's optimal face, evaluated from the last optimal basis
+//! (no LP is solved at alpha = 1, whose feasible set has no interior). With
+//! activation floors (c_min(d) > 0) the curves start just above c_min(d) / c(d), at
+//! (1 + 1e-9) c_min(d) / c(d), the first alpha whose set has an interior.
 
 use rayon::prelude::*;
 
 use super::problem::ForceProblem;
-use super::vectormap::{ALPHA_BACKOFF, MaxForce, Workspace, max_force, sweep_chunks};
+use super::vectormap::{Workspace, force_range, sweep_chunks, zero_force_feasible};
 use crate::control::{Cancelled, Control};
 use crate::lp::BoxLp;
 use crate::lp::parametric::value_curve;
@@ -19,6 +24,9 @@ use crate::sphere::Directions;
 
 /// Breakpoints (alpha, activation), alpha ascending; empty where not computed.
 pub type Curve = Vec<(f64, f64)>;
+
+/// Relative margin above c_min(d) / c(d) where curves start under activation floors.
+pub const FLOOR_MARGIN: f64 = 1e-9;
 
 /// Curves of the chosen muscles in every direction.
 #[derive(Debug, Clone, PartialEq)]
@@ -45,6 +53,7 @@ pub fn bound_curves(
     control: &Control,
 ) -> Result<BoundCurves, Cancelled> {
     let n_m = muscles.len();
+    let zero_feasible = zero_force_feasible(p, &mut Simplex::new()).unwrap_or(false);
     type Out = (usize, f64, Vec<Curve>, Vec<Curve>, u64);
     let chunks: Vec<Vec<Out>> = sweep_chunks(dirs)
         .par_iter()
@@ -56,8 +65,17 @@ pub fn bound_curves(
             for &k in chunk {
                 control.check()?;
                 let tau = p.tau(&dirs.0[k]);
-                let force = match max_force(p, &tau, &mut solver, &mut ws) {
-                    Ok(MaxForce::Ok { force, .. }) => force,
+                let min_slot = 1 + 2 * n_m;
+                let range = force_range(p, &tau, zero_feasible, &mut solver, min_slot, &mut ws);
+                let (start, force) = match range {
+                    Ok(Some((least, force))) => {
+                        let floor = if least > 0.0 {
+                            (1.0 + FLOOR_MARGIN) * least / force
+                        } else {
+                            0.0
+                        };
+                        (alpha_min.max(floor), force)
+                    }
                     _ => {
                         out.push((
                             k,
@@ -70,10 +88,7 @@ pub fn bound_curves(
                         continue;
                     }
                 };
-                let b1: Vec<f64> = tau
-                    .iter()
-                    .map(|t| (1.0 - ALPHA_BACKOFF) * force * t)
-                    .collect();
+                let b1: Vec<f64> = tau.iter().map(|t| force * t).collect();
                 let (mut lower, mut upper, mut failures) =
                     (Vec::with_capacity(n_m), Vec::with_capacity(n_m), 0);
                 for (mi, &j) in muscles.iter().enumerate() {
@@ -88,8 +103,13 @@ pub fn bound_curves(
                             upper: &p.upper,
                         };
                         let slot = 1 + 2 * mi + usize::from(sign < 0.0);
-                        let curve: Curve = match value_curve(&mut solver, slot, &lp, alpha_min, 1.0)
-                        {
+                        // Floors that leave only alpha = 1 (c_min = c) leave no curve.
+                        let curve = if start < 1.0 {
+                            value_curve(&mut solver, slot, &lp, start, 1.0)
+                        } else {
+                            Ok(vec![])
+                        };
+                        let curve: Curve = match curve {
                             // min of sign * a_j: the upper bound is minus the minimum of -a_j.
                             Ok(c) => c.into_iter().map(|(a, v)| (a, sign * v)).collect(),
                             Err(_) => {

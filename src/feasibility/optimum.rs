@@ -1,19 +1,21 @@
 //! The classical optimum for comparison: the activation minimising the sum of
 //! squared activations for a force alpha c(d) along d,
 //!
-//!   min sum_j a_j^2  s.t.  A a = alpha (1 - ALPHA_BACKOFF) c(d) J_v^T d,  lo <= a <= hi,
+//!   min sum_j a_j^2  s.t.  A a = alpha c(d) J_v^T d,  lo <= a <= hi,
 //!
 //! (a diagonal QP, solved by clarabel), reported with the feasible bounds
 //! [min a_j, max a_j] over the same constraint set (LPs), so a user sees where the
-//! "optimal" pattern sits inside what is feasible. The backoff is the one the
-//! bound LPs use (at alpha = 1 the set has no interior).
+//! "optimal" pattern sits inside what is feasible. At alpha = 1 the set is the
+//! max-force LP's optimal face and has no interior; should round-off in c(d) empty
+//! it, the target is backed off to alpha (1 - ALPHA_BACKOFF) c(d), and the result
+//! says so: `alpha_used` and `force` are always the target actually solved for.
 
 use nalgebra::{DVector, Vector3};
 use serde_json::{Value, json};
 
 use super::params;
 use super::problem::{ActivationLimits, ForceProblem};
-use super::vectormap::{ALPHA_BACKOFF, MaxForce, Workspace, activation_bound, max_force};
+use super::vectormap::{ALPHA_BACKOFF, MaxForce, Workspace, bound_at, max_force};
 use crate::lp::clarabel::Clarabel;
 use crate::lp::{BoxLp, LpError, LpStatus};
 use crate::model::fields::{Invalid, Reader, child};
@@ -38,9 +40,12 @@ pub enum OptimumError {
 pub struct Optimum {
     pub direction: Vector3<f64>,
     pub alpha: f64,
+    /// The fraction of c(d) solved for: `alpha`, or alpha (1 - ALPHA_BACKOFF) where
+    /// round-off emptied the set at alpha.
+    pub alpha_used: f64,
     /// c(d) (N).
     pub max_force: f64,
-    /// alpha c(d) (N).
+    /// alpha_used c(d) (N), the force the activation and bounds produce.
     pub force: f64,
     pub muscles: Vec<String>,
     /// argmin sum a_j^2.
@@ -75,34 +80,17 @@ pub fn optimum(
         MaxForce::Infeasible => return Err(OptimumError::Infeasible),
         MaxForce::Unbounded => return Err(OptimumError::Unbounded),
     };
-    let target: Vec<f64> = tau
-        .iter()
-        .map(|t| alpha * (1.0 - ALPHA_BACKOFF) * c * t)
-        .collect();
-    let zero = vec![0.0; n];
-    let lp = BoxLp {
-        a: &p.a,
-        b: &target,
-        cost: &zero,
-        lower: &p.lower,
-        upper: &p.upper,
-    };
-    // min 1/2 a^T (2 I) a = sum a_j^2.
-    let mut a = vec![0.0; n];
-    match solver.solve_qp(Some(&vec![2.0; n]), &lp, &mut a)? {
-        LpStatus::Optimal { .. } => {}
-        LpStatus::Infeasible | LpStatus::Unbounded => return Err(OptimumError::EmptyBounds),
-    }
-    for (x, (lo, hi)) in a.iter_mut().zip(p.lower.iter().zip(&p.upper)) {
-        *x = x.clamp(*lo, *hi);
-    }
-    let (mut lower, mut upper) = (vec![0.0; n], vec![0.0; n]);
-    for j in 0..n {
-        for (up, out) in [(false, &mut lower), (true, &mut upper)] {
-            out[j] = activation_bound(p, &tau, c, alpha, j, up, 1, solver, &mut ws)?
+    let exact = solve_at(p, &tau, alpha * c, solver, &mut ws)?;
+    let (alpha_used, a, lower, upper) = match exact {
+        Some((a, lower, upper)) => (alpha, a, lower, upper),
+        None => {
+            let backed_off = alpha * (1.0 - ALPHA_BACKOFF);
+            let (a, lower, upper) = solve_at(p, &tau, backed_off * c, solver, &mut ws)?
                 .ok_or(OptimumError::EmptyBounds)?;
+            (backed_off, a, lower, upper)
         }
-    }
+    };
+    let target: Vec<f64> = tau.iter().map(|t| alpha_used * c * t).collect();
     let r = &p.a * DVector::from_column_slice(&a) - DVector::from_column_slice(&target);
     let position = (0..n)
         .map(|j| {
@@ -113,8 +101,9 @@ pub fn optimum(
     Ok(Optimum {
         direction: *d,
         alpha,
+        alpha_used,
         max_force: c,
-        force: alpha * c,
+        force: alpha_used * c,
         muscles: p.muscles.clone(),
         sum_squares: a.iter().map(|x| x * x).sum(),
         activation: a,
@@ -125,12 +114,56 @@ pub fn optimum(
     })
 }
 
+/// The minimum-norm activation and every muscle's [lower, upper] bound for the
+/// force `target` (N) along d (tau = J_v^T d); None when a solver finds that set
+/// empty.
+fn solve_at(
+    p: &ForceProblem,
+    tau: &DVector<f64>,
+    target: f64,
+    solver: &mut Clarabel,
+    ws: &mut Workspace,
+) -> Result<Option<(Vec<f64>, Vec<f64>, Vec<f64>)>, OptimumError> {
+    let n = p.n_muscles();
+    let b: Vec<f64> = tau.iter().map(|t| target * t).collect();
+    let zero = vec![0.0; n];
+    let lp = BoxLp {
+        a: &p.a,
+        b: &b,
+        cost: &zero,
+        lower: &p.lower,
+        upper: &p.upper,
+    };
+    // min 1/2 a^T (2 I) a = sum a_j^2.
+    let mut a = vec![0.0; n];
+    match solver.solve_qp(Some(&vec![2.0; n]), &lp, &mut a) {
+        Ok(LpStatus::Optimal { .. }) => {}
+        Ok(_) | Err(LpError::NotConverged(_)) => return Ok(None),
+        Err(e) => return Err(e.into()),
+    }
+    for (x, (lo, hi)) in a.iter_mut().zip(p.lower.iter().zip(&p.upper)) {
+        *x = x.clamp(*lo, *hi);
+    }
+    let (mut lower, mut upper) = (vec![0.0; n], vec![0.0; n]);
+    for j in 0..n {
+        for (up, out) in [(false, &mut lower), (true, &mut upper)] {
+            match bound_at(p, tau, target, j, up, 1, solver, ws) {
+                Ok(Some(v)) => out[j] = v,
+                Ok(None) | Err(LpError::NotConverged(_)) => return Ok(None),
+                Err(e) => return Err(e.into()),
+            }
+        }
+    }
+    Ok(Some((a, lower, upper)))
+}
+
 impl Optimum {
     pub fn to_json(&self) -> Value {
         let d = self.direction;
         json!({
             "direction": [d.x, d.y, d.z],
             "alpha": self.alpha,
+            "alpha_used": self.alpha_used,
             "max_force": self.max_force,
             "force": self.force,
             "muscles": self.muscles,

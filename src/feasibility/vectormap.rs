@@ -3,7 +3,10 @@
 //! produces alpha c(d) d.
 //!
 //! Max force:   c(d) = max c  s.t.  A a - c tau_d = 0,  lo <= a <= hi,  c >= 0.
-//! Bounds:      min / max a_j  s.t.  A a = alpha (1 - ALPHA_BACKOFF) c(d) tau_d,  lo <= a <= hi.
+//! Min force:   c_min(d), the same LP minimised: 0 unless activation floors make
+//!              zero force impossible; the forces along d are then [c_min(d), c(d)].
+//! Bounds:      min / max a_j  s.t.  A a = alpha (1 - ALPHA_BACKOFF) c(d) tau_d,  lo <= a <= hi,
+//!              for each alpha with alpha c(d) >= c_min(d) (else that task is infeasible).
 //! (A = R diag(F), tau_d = J_v^T d.)
 
 use std::sync::{Arc, Mutex};
@@ -21,12 +24,21 @@ use crate::sphere::Directions;
 /// in c from emptying it. The effect on any bound is below 1e-7 for slopes < 100.
 pub const ALPHA_BACKOFF: f64 = 1e-9;
 
-/// Why a direction has no numbers.
+/// The outcome of a direction, or of one alpha in a direction.
+///
+/// Per direction: `Ok` when c_min(d), c(d) and every bound LP solved (bounds of
+/// infeasible alphas are absent by definition, not by failure); `Infeasible` when
+/// no activation within the limits produces any force c d with c >= 0, not even
+/// zero; `Unbounded` when J_v^T d = 0; `Failed` when some LP did not converge even
+/// after its fallback (its numbers are NaN, never guessed).
+/// Per alpha: `Infeasible` when alpha c(d) < c_min(d) (floors force more than
+/// alpha c(d) along d); `Failed` when a bound LP of that alpha did not converge;
+/// else the direction's status.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, serde::Serialize)]
 #[serde(rename_all = "snake_case")]
 pub enum DirectionStatus {
     Ok,
-    /// No activation within the limits holds even zero force (e.g. floors).
+    /// No force along d within the limits (per alpha: not alpha c(d)).
     Infeasible,
     /// J_v^T d = 0: the structure, not the muscles, carries forces along d.
     Unbounded,
@@ -72,10 +84,15 @@ pub struct Vectormap {
     pub directions: Directions,
     /// c(d_k) in newtons (NaN where the status is not Ok).
     pub max_force: Vec<f64>,
+    /// c_min(d_k) in newtons: the least force along d_k (0 without activation
+    /// floors; NaN where c(d_k) is NaN or its LP failed).
+    pub min_force: Vec<f64>,
     /// One maximising activation per direction, row k = direction k (n columns).
     pub activation_at_max: DMatrix<f64>,
     pub status: Vec<DirectionStatus>,
     pub alphas: Vec<f64>,
+    /// alpha_status[ai * n_dirs + k]: the outcome of alpha ai in direction k.
+    pub alpha_status: Vec<DirectionStatus>,
     /// Names of the muscles in `lower`/`upper`, in order.
     pub muscles: Vec<String>,
     /// lower[(mi * n_alphas + ai) * n_dirs + k]: min activation of muscle mi at alpha ai, direction k.
@@ -115,14 +132,27 @@ impl Vectormap {
             }
             out
         };
+        let pick_status = |v: &[DirectionStatus]| -> Vec<DirectionStatus> {
+            let mut out = v.to_vec();
+            if n > 0 {
+                for (src, dst) in v.chunks_exact(n).zip(out.chunks_exact_mut(n)) {
+                    for (&k, &x) in order.iter().zip(src) {
+                        dst[k] = x;
+                    }
+                }
+            }
+            out
+        };
         Vectormap {
             directions: Directions(inverse.iter().map(|&i| self.directions.0[i]).collect()),
             max_force: pick(&self.max_force),
+            min_force: pick(&self.min_force),
             activation_at_max: DMatrix::from_fn(n, self.activation_at_max.ncols(), |k, j| {
                 self.activation_at_max[(inverse[k], j)]
             }),
-            status: inverse.iter().map(|&i| self.status[i]).collect(),
+            status: pick_status(&self.status),
             alphas: self.alphas.clone(),
+            alpha_status: pick_status(&self.alpha_status),
             muscles: self.muscles.clone(),
             lower: pick(&self.lower),
             upper: pick(&self.upper),
@@ -163,6 +193,7 @@ pub struct Workspace {
     lower_aug: Vec<f64>,
     upper_aug: Vec<f64>,
     cost_max: Vec<f64>,
+    cost_min: Vec<f64>,
     x_aug: Vec<f64>,
     x: Vec<f64>,
     b: Vec<f64>,
@@ -185,11 +216,14 @@ impl Workspace {
         upper_aug.push(f64::INFINITY);
         let mut cost_max = vec![0.0; n + 1];
         cost_max[n] = -1.0;
+        let mut cost_min = vec![0.0; n + 1];
+        cost_min[n] = 1.0;
         Workspace {
             aug,
             lower_aug,
             upper_aug,
             cost_max,
+            cost_min,
             x_aug: vec![0.0; n + 1],
             x: vec![0.0; n],
             b: vec![0.0; m],
@@ -212,9 +246,63 @@ pub enum MaxForce {
     Unbounded,
 }
 
-/// Slot numbers of the LPs of one direction (for warm-starting solvers).
+/// Slot numbers of the LPs of one direction (for warm-starting solvers): 0 the
+/// max-force LP, then the bound LPs, then the min-force LP.
 fn bound_slot(ai: usize, mi: usize, n_sel: usize, upper: bool) -> usize {
     1 + 2 * (ai * n_sel + mi) + usize::from(upper)
+}
+
+fn min_force_slot(n_alphas: usize, n_sel: usize) -> usize {
+    bound_slot(n_alphas, 0, n_sel, false)
+}
+
+/// Whether zero force is feasible, {a : A a = 0, lo <= a <= hi} non-empty: always
+/// without floors (a = 0); with floors, one LP. Then c_min(d) = 0 in every direction.
+pub fn zero_force_feasible(p: &ForceProblem, solver: &mut dyn LpSolver) -> Result<bool, LpError> {
+    if p.lower.iter().all(|&lo| lo == 0.0) {
+        return Ok(true);
+    }
+    let mut ws = Workspace::new(p);
+    let zero = DVector::zeros(p.n_dofs());
+    Ok(activation_bound(p, &zero, 0.0, 0.0, 0, false, usize::MAX, solver, &mut ws)?.is_some())
+}
+
+/// c_min(d) = min c s.t. A a = c tau_d, lo <= a <= hi, c >= 0, for the tau_d of the
+/// last `peak_force` call (which left it in `ws.aug`, and found the set non-empty).
+fn least_force(solver: &mut dyn LpSolver, slot: usize, ws: &mut Workspace) -> Result<f64, LpError> {
+    let n = ws.x.len();
+    let lp = BoxLp {
+        a: &ws.aug,
+        b: &ws.zeros,
+        cost: &ws.cost_min,
+        lower: &ws.lower_aug,
+        upper: &ws.upper_aug,
+    };
+    match solver.solve(slot, &lp, &mut ws.x_aug)? {
+        LpStatus::Optimal { .. } => Ok(ws.x_aug[n].max(0.0)),
+        other => Err(LpError::NotConverged(format!(
+            "min-force LP {other:?} where the max-force LP was feasible"
+        ))),
+    }
+}
+
+/// The range [c_min(d), c(d)] of forces along d (c_min = 0 when `zero_feasible`);
+/// None when no force along d is feasible or J_v^T d = 0. `slot` is the min-force LP's.
+pub fn force_range(
+    p: &ForceProblem,
+    tau: &DVector<f64>,
+    zero_feasible: bool,
+    solver: &mut dyn LpSolver,
+    slot: usize,
+    ws: &mut Workspace,
+) -> Result<Option<(f64, f64)>, LpError> {
+    let Peak::Ok(c_max) = peak_force(p, tau, solver, ws)? else {
+        return Ok(None);
+    };
+    if zero_feasible {
+        return Ok(Some((0.0, c_max)));
+    }
+    Ok(Some((least_force(solver, slot, ws)?.min(c_max), c_max)))
 }
 
 /// How the max-force LP ended; on `Ok`, the maximiser is in `Workspace::x_aug[..n]`.
@@ -283,9 +371,25 @@ pub fn activation_bound(
     solver: &mut dyn LpSolver,
     ws: &mut Workspace,
 ) -> Result<Option<f64>, LpError> {
-    let scale = alpha * (1.0 - ALPHA_BACKOFF) * force;
+    let target = alpha * (1.0 - ALPHA_BACKOFF) * force;
+    bound_at(p, tau, target, j, upper, slot, solver, ws)
+}
+
+/// min (upper = false) or max (upper = true) of a_j over A a = target tau_d, for a
+/// force `target` (N) along d. None when that set is empty.
+#[allow(clippy::too_many_arguments)]
+pub fn bound_at(
+    p: &ForceProblem,
+    tau: &DVector<f64>,
+    target: f64,
+    j: usize,
+    upper: bool,
+    slot: usize,
+    solver: &mut dyn LpSolver,
+    ws: &mut Workspace,
+) -> Result<Option<f64>, LpError> {
     for (b, t) in ws.b.iter_mut().zip(tau.iter()) {
-        *b = scale * t;
+        *b = target * t;
     }
     ws.cost.fill(0.0);
     ws.cost[j] = if upper { -1.0 } else { 1.0 };
@@ -306,7 +410,10 @@ pub fn activation_bound(
 /// (one allocation per array and chunk, none per direction).
 struct ChunkOut {
     force: Vec<f64>,
+    min_force: Vec<f64>,
     status: Vec<DirectionStatus>,
+    /// n_alphas rows of one status per direction.
+    alpha_status: Vec<DirectionStatus>,
     /// n per direction: the activation at maximal force.
     activation: Vec<f64>,
     /// 2 n_alphas n_sel rows of one value per direction: row 2 (ai n_sel + mi) +
@@ -331,6 +438,8 @@ struct ChunkOut {
 struct BoundPlan {
     /// Alpha indices by decreasing alpha.
     descending: Vec<usize>,
+    /// Whether zero force is feasible (then c_min = 0 everywhere, no LP needed).
+    zero_feasible: bool,
     /// [min, max] per muscle j: whether the bound at zero force is at lo_j (hi_j);
     /// false for muscles without bounds in the sweep.
     at_rest: [Vec<bool>; 2],
@@ -345,6 +454,8 @@ impl BoundPlan {
         let mut ws = Workspace::new(p);
         let zero = DVector::zeros(p.n_dofs());
         let mut at_rest = [vec![false; p.n_muscles()], vec![false; p.n_muscles()]];
+        // A failed check solves c_min LPs that were not needed: numbers stay right.
+        let zero_feasible = zero_force_feasible(p, solver).unwrap_or(false);
         for &j in &spec.muscles {
             for (u, upper) in [false, true].into_iter().enumerate() {
                 let limit = if upper { p.upper[j] } else { p.lower[j] };
@@ -355,6 +466,7 @@ impl BoundPlan {
         }
         BoundPlan {
             descending,
+            zero_feasible,
             at_rest,
         }
     }
@@ -369,8 +481,9 @@ impl BoundPlan {
 /// change, so the LPs go through `LpSolver::resolve_b`, seeded with the same bound at
 /// the next larger alpha (its basis often still fits, and it gives cold slots a dual
 /// feasible start). Writes tau_d to `tau`, the activation (n) to its slice and bound
-/// i to `bounds[i * stride]` (left as they are where not computed); returns
-/// (status, c(d), LPs solved, bounds implied).
+/// i to `bounds[i * stride]` (left as they are where not computed) and alpha ai's
+/// status to `alpha_status[ai * stride]`; returns (status, c(d), c_min(d), LPs
+/// solved, bounds implied).
 #[allow(clippy::too_many_arguments)]
 fn solve_direction(
     p: &ForceProblem,
@@ -382,20 +495,46 @@ fn solve_direction(
     tau: &mut DVector<f64>,
     activation: &mut [f64],
     bounds: &mut [f64],
+    alpha_status: &mut [DirectionStatus],
     stride: usize,
-) -> (DirectionStatus, f64, u64, u64) {
+) -> (DirectionStatus, f64, f64, u64, u64) {
     let n = p.n_muscles();
     let n_sel = spec.muscles.len();
     activation.fill(f64::NAN);
     p.jv_t.mul_to(d, tau);
+    let mut mark_alphas = |st: DirectionStatus| {
+        for ai in 0..spec.alphas.len() {
+            alpha_status[ai * stride] = st;
+        }
+    };
     let force = match peak_force(p, tau, solver, ws) {
         Ok(Peak::Ok(force)) => force,
-        Ok(Peak::Infeasible) => return (DirectionStatus::Infeasible, f64::NAN, 1, 0),
-        Ok(Peak::Unbounded) => return (DirectionStatus::Unbounded, f64::NAN, 1, 0),
-        Err(_) => return (DirectionStatus::Failed, f64::NAN, 1, 0),
+        Ok(Peak::Infeasible) => {
+            mark_alphas(DirectionStatus::Infeasible);
+            return (DirectionStatus::Infeasible, f64::NAN, f64::NAN, 1, 0);
+        }
+        Ok(Peak::Unbounded) => {
+            mark_alphas(DirectionStatus::Unbounded);
+            return (DirectionStatus::Unbounded, f64::NAN, f64::NAN, 1, 0);
+        }
+        Err(_) => {
+            mark_alphas(DirectionStatus::Failed);
+            return (DirectionStatus::Failed, f64::NAN, f64::NAN, 1, 0);
+        }
     };
     activation.copy_from_slice(&ws.x_aug[..n]);
     let (mut lps, mut implied) = (1, 0);
+    let least = if plan.zero_feasible {
+        Ok(0.0)
+    } else {
+        lps += 1;
+        least_force(solver, min_force_slot(spec.alphas.len(), n_sel), ws).map(|c| c.min(force))
+    };
+    let Ok(least) = least else {
+        mark_alphas(DirectionStatus::Failed);
+        return (DirectionStatus::Failed, force, f64::NAN, lps, 0);
+    };
+    mark_alphas(DirectionStatus::Ok);
     let mut status = DirectionStatus::Ok;
     // known[k]: whether muscle k's [min, max] at this alpha is known to be at its
     // [lower, upper] limit, from a solved LP's point x with x_k at that limit (a
@@ -408,12 +547,17 @@ fn solve_direction(
     let mut larger = None;
     for &ai in &plan.descending {
         let alpha = spec.alphas[ai];
+        // Floors force at least c_min along d: below it the task has no activation.
+        if alpha * force < least {
+            alpha_status[ai * stride] = DirectionStatus::Infeasible;
+            continue;
+        }
         for (known, rest) in ws.known.iter_mut().zip(&plan.at_rest) {
             for (k, &r) in known.iter_mut().zip(rest) {
                 *k &= u64::from(r && alpha >= 0.0);
             }
         }
-        let scale = alpha * (1.0 - ALPHA_BACKOFF) * force;
+        let scale = (alpha * (1.0 - ALPHA_BACKOFF) * force).max(least);
         for (b, t) in ws.b.iter_mut().zip(tau.iter()) {
             *b = scale * t;
         }
@@ -449,14 +593,17 @@ fn solve_direction(
                         }
                     }
                     // An empty set here can only be round-off in c: report, don't guess.
-                    _ => status = DirectionStatus::Failed,
+                    _ => {
+                        status = DirectionStatus::Failed;
+                        alpha_status[ai * stride] = DirectionStatus::Failed;
+                    }
                 }
                 ws.cost[j] = 0.0;
             }
         }
         larger = Some(ai);
     }
-    (status, force, lps, implied)
+    (status, force, least, lps, implied)
 }
 
 /// Directions solved in sequence by one solver. Fixed (not derived from the thread
@@ -550,7 +697,9 @@ pub fn vectormap_in_order(
             let len = chunk.len();
             let mut out = ChunkOut {
                 force: vec![f64::NAN; len],
+                min_force: vec![f64::NAN; len],
                 status: vec![DirectionStatus::Failed; len],
+                alpha_status: vec![DirectionStatus::Failed; len * n_a],
                 activation: vec![f64::NAN; len * n],
                 bounds: vec![f64::NAN; len * n_b],
                 lps: 0,
@@ -559,7 +708,7 @@ pub fn vectormap_in_order(
             };
             for (pos, &k) in chunk.iter().enumerate() {
                 control.check()?;
-                let (st, force, lps, implied) = solve_direction(
+                let (st, force, least, lps, implied) = solve_direction(
                     p,
                     &dirs.0[k],
                     spec,
@@ -570,9 +719,10 @@ pub fn vectormap_in_order(
                     &mut out.activation[pos * n..(pos + 1) * n],
                     // Empty when no bounds are asked for.
                     out.bounds.get_mut(pos..).unwrap_or_default(),
+                    out.alpha_status.get_mut(pos..).unwrap_or_default(),
                     len,
                 );
-                (out.status[pos], out.force[pos]) = (st, force);
+                (out.status[pos], out.force[pos], out.min_force[pos]) = (st, force, least);
                 (out.lps, out.implied) = (out.lps + lps, out.implied + implied);
                 control.advance(1);
             }
@@ -584,9 +734,11 @@ pub fn vectormap_in_order(
     let mut vm = Vectormap {
         directions: dirs.clone(),
         max_force: vec![f64::NAN; n_dirs],
+        min_force: vec![f64::NAN; n_dirs],
         activation_at_max: DMatrix::from_element(n_dirs, n, f64::NAN),
         status: vec![DirectionStatus::Failed; n_dirs],
         alphas: spec.alphas.clone(),
+        alpha_status: vec![DirectionStatus::Failed; n_a * n_dirs],
         muscles: spec.muscles.iter().map(|&j| p.muscles[j].clone()).collect(),
         lower: vec![f64::NAN; n_m * n_a * n_dirs],
         upper: vec![f64::NAN; n_m * n_a * n_dirs],
@@ -597,7 +749,11 @@ pub fn vectormap_in_order(
     for (chunk, o) in chunks.iter().zip(&outputs) {
         for (pos, &k) in chunk.iter().enumerate() {
             vm.max_force[k] = o.force[pos];
+            vm.min_force[k] = o.min_force[pos];
             vm.status[k] = o.status[pos];
+            for ai in 0..n_a {
+                vm.alpha_status[ai * n_dirs + k] = o.alpha_status[ai * chunk.len() + pos];
+            }
             for j in 0..n {
                 vm.activation_at_max[(k, j)] = o.activation[pos * n + j];
             }

@@ -155,7 +155,8 @@ fn chunk_directions(sweep: &Sweep, start: u64, end: u64) -> Result<Directions, C
 }
 
 /// Computes one chunk and encodes its partial result (per model `i`: arrays
-/// `i/max_force`, `i/status`, `i/activation`, `i/lower`, `i/upper` in
+/// `i/max_force`, `i/min_force`, `i/status`, `i/alpha_status`, `i/activation`,
+/// `i/lower`, `i/upper` in
 /// `Vectormap` layout; meta `lp_count`, `implied_bounds`, `fallbacks`, `compute_s`).
 pub fn run_chunk(
     spec: &JobSpec,
@@ -178,7 +179,14 @@ pub fn run_chunk(
             .map(|(k, j)| vm.activation_at_max[(k, j)])
             .collect();
         doc.push(format!("{i}/max_force"), vec![n], vm.max_force.clone());
-        doc.push(format!("{i}/status"), vec![n], status_codes(&vm));
+        doc.push(format!("{i}/min_force"), vec![n], vm.min_force.clone());
+        doc.push(format!("{i}/status"), vec![n], status_codes(&vm.status));
+        let alpha_codes = status_codes(&vm.alpha_status);
+        doc.push(
+            format!("{i}/alpha_status"),
+            vec![alpha_codes.len()],
+            alpha_codes,
+        );
         doc.push(format!("{i}/activation"), vec![n, cols], act);
         doc.push(format!("{i}/lower"), vec![vm.lower.len()], vm.lower);
         doc.push(format!("{i}/upper"), vec![vm.upper.len()], vm.upper);
@@ -211,9 +219,12 @@ fn decode_part(
         let array = |name: &str| part.array(&format!("{i}/{name}")).map_err(corrupt);
         let (max_force, codes, act) = (array("max_force")?, array("status")?, array("activation")?);
         let (lower, upper) = (array("lower")?, array("upper")?);
+        let (min_force, alpha_codes) = (array("min_force")?, array("alpha_status")?);
         let cols = p.n_muscles();
         let bounds = s.alphas.len() * s.muscles.len() * n;
         if max_force.len() != n
+            || min_force.len() != n
+            || alpha_codes.len() != s.alphas.len() * n
             || codes.len() != n
             || act.len() != n * cols
             || lower.len() != bounds
@@ -224,17 +235,22 @@ fn decode_part(
                 chunk.index
             )));
         }
-        let status = codes
-            .iter()
-            .map(|&c| DirectionStatus::from_code(c))
-            .collect::<Option<Vec<_>>>()
-            .ok_or_else(|| ChunkError::Corrupt("unknown direction status".into()))?;
+        let statuses = |codes: &[f64]| {
+            codes
+                .iter()
+                .map(|&c| DirectionStatus::from_code(c))
+                .collect::<Option<Vec<_>>>()
+                .ok_or_else(|| ChunkError::Corrupt("unknown direction status".into()))
+        };
+        let (status, alpha_status) = (statuses(&codes)?, statuses(&alpha_codes)?);
         out.push(Vectormap {
             directions: dirs.clone(),
             max_force,
+            min_force,
             activation_at_max: DMatrix::from_row_slice(n, cols, &act),
             status,
             alphas: s.alphas.clone(),
+            alpha_status,
             muscles: s.muscles.iter().map(|&j| p.muscles[j].clone()).collect(),
             lower,
             upper,
@@ -288,6 +304,14 @@ pub fn merge_vectormaps(parts: &[Vectormap]) -> Result<Vectormap, ChunkError> {
         }
         out
     };
+    // [ai * n + k]: for each alpha, the parts' statuses in order.
+    let mut alpha_status = Vec::with_capacity(n_a * n);
+    for ai in 0..n_a {
+        for p in parts {
+            let m = p.n_dirs();
+            alpha_status.extend_from_slice(&p.alpha_status[ai * m..(ai + 1) * m]);
+        }
+    }
     let mut act = Vec::with_capacity(n * cols);
     for p in parts {
         // Row-major rows of the part (its matrix is column-major).
@@ -296,9 +320,11 @@ pub fn merge_vectormaps(parts: &[Vectormap]) -> Result<Vectormap, ChunkError> {
     Ok(Vectormap {
         directions: Directions(parts.iter().flat_map(|p| p.directions.0.clone()).collect()),
         max_force: concat(&|p| &p.max_force),
+        min_force: concat(&|p| &p.min_force),
         activation_at_max: DMatrix::from_row_slice(n, cols, &act),
         status: parts.iter().flat_map(|p| p.status.clone()).collect(),
         alphas: first.alphas.clone(),
+        alpha_status,
         muscles: first.muscles.clone(),
         lower: bounds(false),
         upper: bounds(true),

@@ -211,6 +211,10 @@ fn vectormap_json(r: &StoredResult, n: &Narrowing) -> Result<Vec<u8>, RenderErro
     o.field("lat_deg", &r.array("lat_deg")?);
     o.field("lon_deg", &r.array("lon_deg")?);
     o.field("max_force", &r.array("max_force")?);
+    // Results computed before c_min and per-alpha statuses have neither.
+    if r.has("min_force") {
+        o.field("min_force", &r.array("min_force")?);
+    }
     // Narrowed: only the selected muscles' columns, named in `activation_muscles`.
     let act_cols: Vec<usize> = match &n.muscles {
         None => (0..act_names.len()).collect(),
@@ -235,6 +239,14 @@ fn vectormap_json(r: &StoredResult, n: &Narrowing) -> Result<Vec<u8>, RenderErro
     o.field("width_at_max", &r.array("width_at_max")?);
     o.field("status", &status_names(&r.array("status")?));
     o.field("alphas", &ai.iter().map(|&i| alphas[i]).collect::<Vec<_>>());
+    if r.has("alpha_status") {
+        let alpha_status = r.array("alpha_status")?;
+        let series: Vec<Vec<&str>> = ai
+            .iter()
+            .map(|&a| status_names(&alpha_status[a * n_dirs..(a + 1) * n_dirs]))
+            .collect();
+        o.field("alpha_status", &series);
+    }
     let mut bounds = JsonObject::new();
     for &m in &mi {
         let name = &muscles[m];

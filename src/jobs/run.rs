@@ -9,6 +9,7 @@ use crate::control::{Cancelled, Control};
 use crate::feasibility::curves::{BoundCurves, bound_curves};
 use crate::feasibility::polytope::polytope_result;
 use crate::feasibility::stats::{VectormapStats, vectormap_stats};
+use crate::feasibility::vectormap::DirectionStatus;
 use crate::feasibility::{
     ForceProblem, Vectormap, feasible_force_polytope, force_monte_carlo, optimum, vectormap,
 };
@@ -212,7 +213,11 @@ pub fn stats_doc(model_ids: &[String], choice: SolverChoice, st: &VectormapStats
     doc.push("sd_upper", shape, st.sd_upper.clone());
     for (i, vm) in st.per_model.iter().enumerate() {
         doc.push(format!("model{i}/max_force"), vec![n], vm.max_force.clone());
-        doc.push(format!("model{i}/status"), vec![n], status_codes(vm));
+        doc.push(
+            format!("model{i}/status"),
+            vec![n],
+            status_codes(&vm.status),
+        );
     }
     doc
 }
@@ -237,9 +242,9 @@ fn push_directions(doc: &mut ResultDoc, dirs: &Directions) {
     doc.push("lon_deg", vec![n], lon);
 }
 
-/// Direction status as numbers: 0 ok, 1 infeasible, 2 unbounded, 3 failed.
-pub(crate) fn status_codes(vm: &Vectormap) -> Vec<f64> {
-    vm.status.iter().map(|s| s.code()).collect()
+/// Statuses as numbers: 0 ok, 1 infeasible, 2 unbounded, 3 failed.
+pub(crate) fn status_codes(status: &[DirectionStatus]) -> Vec<f64> {
+    status.iter().map(|s| s.code()).collect()
 }
 
 /// Stores exact bound curves: per muscle and bound, the breakpoints of all
@@ -278,7 +283,9 @@ fn push_vectormap(doc: &mut ResultDoc, vm: &Vectormap, activation_names: &[Strin
     meta.insert("alphas".into(), json!(vm.alphas));
     meta.insert("muscles".into(), json!(vm.muscles));
     doc.push("max_force", vec![n], vm.max_force.clone());
-    doc.push("status", vec![n], status_codes(vm));
+    doc.push("min_force", vec![n], vm.min_force.clone());
+    doc.push("status", vec![n], status_codes(&vm.status));
+    doc.push("alpha_status", vec![n_a, n], status_codes(&vm.alpha_status));
     doc.push("width_at_max", vec![n], vm.width_at_max());
     // One array per muscle (a column of the matrix), like the bounds.
     for (j, name) in activation_names.iter().enumerate() {

@@ -49,7 +49,7 @@ impl Inputs for MemoryInputs {
 }
 
 /// Bumped when an engine change alters numbers, so cached results are not reused.
-pub const ENGINE_REVISION: u32 = 1;
+pub const ENGINE_REVISION: u32 = 2;
 
 /// Alphas used when a request names none (the paper's 10% steps from 50%).
 pub const DEFAULT_ALPHAS: [f64; 6] = [0.5, 0.6, 0.7, 0.8, 0.9, 1.0];

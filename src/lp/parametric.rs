@@ -13,9 +13,12 @@
 //! which is a breakpoint; the dual simplex then re-optimises just past it (at
 //! alpha* + h, h = [`STEP`] (alpha1 - alpha0), warm-started, so it pivots the crossing
 //! variable out), and the sweep continues with the new basis. Breakpoints closer together
-//! than h are merged (their values are still exact points of v). If the LP becomes
-//! infeasible past a breakpoint, the curve ends there (where that verdict is ambiguous at
-//! alpha* + h it is taken at alpha* + 1000 h).
+//! than h are merged (their values are still exact points of v), and a breakpoint within
+//! h of alpha1 ends the curve: its last piece is evaluated at alpha1 itself, so a curve
+//! whose feasible set shrinks to a face exactly at alpha1 (a bound at maximal force) gets
+//! v(alpha1) from its basis, never from an LP solved at a backed-off alpha. If the LP
+//! becomes infeasible past a breakpoint, the curve ends there (where that verdict is
+//! ambiguous at alpha* + h it is taken at alpha* + 1000 h).
 
 use super::simplex::Simplex;
 use super::{BoxLp, LpError, LpSolver, LpStatus};
@@ -83,7 +86,7 @@ pub fn value_curve(
             // makes the current alpha itself the breakpoint.
             next = next.min(hit.max(alpha));
         }
-        if next >= alpha1 {
+        if next >= alpha1 - h {
             curve.push((alpha1, v0 + v1 * alpha1));
             break;
         }
@@ -139,6 +142,34 @@ mod tests {
 
     /// min -x0 s.t. x0 + x1 = alpha * 2, 0 <= x <= 1: v = -2 alpha up to alpha = 0.5,
     /// then -1 (x0 saturates), infeasible beyond alpha = 1.
+    /// min x0 s.t. x0 + 1000 x1 = 1001 alpha, 0 <= x <= 1: v = max(0, 1001 alpha - 1000),
+    /// slope 1001, and the set is the single point (1, 1) at alpha = 1, where
+    /// v(1) = 1 exactly (an LP at 1 - 1e-9 would give 1 - 1.001e-6).
+    #[test]
+    fn steep_curve_ends_exactly_at_its_face() {
+        let a = DMatrix::from_row_slice(1, 2, &[1.0, 1000.0]);
+        let lp = BoxLp {
+            a: &a,
+            b: &[1001.0],
+            cost: &[1.0, 0.0],
+            lower: &[0.0; 2],
+            upper: &[1.0; 2],
+        };
+        let curve = value_curve(&mut Simplex::new(), 0, &lp, 0.5, 1.0).unwrap();
+        let &(a_end, v_end) = curve.last().unwrap();
+        assert_eq!(a_end, 1.0, "{curve:?}");
+        assert!((v_end - 1.0).abs() < 1e-12, "{curve:?}");
+        let kink = 1000.0 / 1001.0;
+        assert!(
+            curve
+                .iter()
+                .any(|&(x, v)| (x - kink).abs() < 1e-9 && v.abs() < 1e-9),
+            "{curve:?}"
+        );
+        let v = interpolate(&curve, 0.9995).unwrap();
+        assert!((v - (1001.0 * 0.9995 - 1000.0)).abs() < 1e-9, "{v}");
+    }
+
     #[test]
     fn two_pieces_and_infeasible_end() {
         let a = DMatrix::from_row_slice(1, 2, &[1.0, 1.0]);
