@@ -160,11 +160,11 @@ fn rows(data: &[f64], cols: usize) -> Vec<&[f64]> {
     }
 }
 
-/// The provenance block, with the narrowing applied noted.
+/// The provenance block: the job's provenance with the solver and its counts.
 fn provenance(r: &StoredResult) -> Value {
     let mut p = r.meta.get("provenance").cloned().unwrap_or(json!({}));
-    for key in ["solver", "lp_count", "fallbacks"] {
-        if let Some(v) = r.meta.get(key) {
+    for key in ["solver", "lp_count", "implied_bounds", "fallbacks"] {
+        if let Some(v) = r.meta.get(key).filter(|v| !v.is_null()) {
             p[key] = v.clone();
         }
     }
@@ -181,22 +181,29 @@ pub fn to_json(kind: &str, r: &StoredResult, n: &Narrowing) -> Result<Vec<u8>, R
     }
 }
 
-/// A result stored whole, narrowed where its kind allows (`fiber_velocity` by muscles).
+/// A result stored whole, narrowed where its kind allows (`fiber_velocity` by
+/// muscles), with its provenance like every other result.
 fn whole_json(kind: &str, r: &StoredResult, n: &Narrowing) -> Result<Value, RenderError> {
     let result = &r.meta["result"];
     if n.alphas.is_some() {
         return Err(Invalid::one("?alphas", format!("{kind} results have no alphas")).into());
     }
-    match (&n.muscles, kind) {
-        (None, _) => Ok(result.clone()),
+    let mut out = match (&n.muscles, kind) {
+        (None, _) => result.clone(),
         (Some(m), "fiber_velocity") => crate::velocity::narrow_json(result, m)
-            .map_err(|e| Invalid::one("?muscles", e.to_string()).into()),
-        (Some(_), _) => Err(Invalid::one(
-            "?muscles",
-            format!("{kind} results cannot be narrowed by muscle"),
-        )
-        .into()),
+            .map_err(|e| Invalid::one("?muscles", e.to_string()))?,
+        (Some(_), _) => {
+            return Err(Invalid::one(
+                "?muscles",
+                format!("{kind} results cannot be narrowed by muscle"),
+            )
+            .into());
+        }
+    };
+    if let Some(o) = out.as_object_mut() {
+        o.insert("provenance".into(), provenance(r));
     }
+    Ok(out)
 }
 
 fn vectormap_json(r: &StoredResult, n: &Narrowing) -> Result<Vec<u8>, RenderError> {

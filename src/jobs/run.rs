@@ -47,9 +47,10 @@ fn engine_error(e: impl std::fmt::Display, cancelled: bool) -> RunError {
     }
 }
 
-/// A small result stored whole as JSON in the header.
-fn whole(result: Value) -> ResultDoc {
-    ResultDoc::new(json!({ "result": result }))
+/// A small result stored whole as JSON in the header, with the solver that
+/// computed it (`null` for analyses without LPs) for its provenance.
+fn whole(result: Value, solver: Value) -> ResultDoc {
+    ResultDoc::new(json!({ "result": result, "solver": solver }))
 }
 
 /// Computes `spec`, returning the encodable result with provenance.
@@ -100,7 +101,10 @@ pub fn run(
             let make = || make_solver(SolverChoice::Fast);
             let poly = feasible_force_polytope(problem, &params.spec(), &make, control)
                 .map_err(|e| engine_error(e, control.check().is_err()))?;
-            whole(polytope_result(&poly, params.slice_normal.as_ref()))
+            whole(
+                polytope_result(&poly, params.slice_normal.as_ref()),
+                make().describe(),
+            )
         }
         JobSpec::ForceMonteCarlo { model, params } => {
             let make = || make_solver(SolverChoice::Fast);
@@ -113,7 +117,7 @@ pub fn run(
                 control,
             )
             .map_err(|e| engine_error(e, control.check().is_err()))?;
-            whole(mc.to_json())
+            whole(mc.to_json(), make().describe())
         }
         JobSpec::FiberVelocity {
             model,
@@ -129,18 +133,15 @@ pub fn run(
                 result
                     .to_json(None)
                     .map_err(|e| RunError::Failed(e.to_string()))?,
+                Value::Null,
             )
         }
         JobSpec::Optimum { problem, params } => {
-            let o = optimum(
-                problem,
-                &params.direction,
-                params.alpha,
-                &mut Clarabel::new(),
-            )
-            .map_err(|e| engine_error(e, false))?;
+            let mut solver = Clarabel::new();
+            let o = optimum(problem, &params.direction, params.alpha, &mut solver)
+                .map_err(|e| engine_error(e, false))?;
             control.advance(1);
-            whole(o.to_json())
+            whole(o.to_json(), solver.describe())
         }
     };
     with_provenance(&mut doc, spec, id, params, t0.elapsed().as_secs_f64());
