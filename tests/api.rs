@@ -224,11 +224,9 @@ async fn results_narrow_and_download_as_csv_and_npy(backend: Backend) {
         .send()
         .await
         .unwrap();
-    let cols = r.headers()["x-columns"]
-        .to_str()
-        .unwrap()
-        .split(',')
-        .count();
+    // The names are the CSV's header (or the NPZ's `columns`), not a header line.
+    assert!(r.headers().get("x-columns").is_none());
+    let cols = lines[0].split(',').count();
     let npy = r.bytes().await.unwrap();
     assert_eq!(&npy[..6], b"\x93NUMPY");
     let hlen = u16::from_le_bytes([npy[8], npy[9]]) as usize;

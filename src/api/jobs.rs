@@ -11,7 +11,7 @@ use super::auth::Caller;
 use super::{ApiError, ApiQuery, AppState, Body};
 use crate::access::{Role, UserLimits};
 use crate::jobs::prepare;
-use crate::jobs::render::{Narrowing, to_csv, to_json, to_npy, to_table};
+use crate::jobs::render::{Narrowing, to_csv, to_json, to_npy, to_npz, to_table};
 use crate::jobs::spec::{JobSize, StoreInputs};
 use crate::model::FieldError;
 use crate::store::codec::StoredResult;
@@ -263,7 +263,8 @@ pub struct ResultQuery {
     muscles: Option<String>,
     /// Comma-separated alphas: bounds at these only.
     alphas: Option<String>,
-    /// `json` (default), `csv` or `npy` (float64 table; column names in the X-Columns header).
+    /// `json` (default), `csv` (header row of column names), `npy` (the float64
+    /// table alone) or `npz` (`data`: that table, `columns`: its names).
     format: Option<String>,
 }
 
@@ -271,10 +272,11 @@ pub struct ResultQuery {
 #[utoipa::path(get, path = "/v1/jobs/{id}/result", tag = "jobs",
     params(("id" = String, Path, description = "Job id"), ResultQuery),
     responses(
-        (status = 200, description = "The result (JSON, CSV or NPY)", content(
+        (status = 200, description = "The result (JSON, CSV, NPY or NPZ)", content(
             (Value = "application/json"),
             (String = "text/csv"),
-            (Vec<u8> = "application/octet-stream"))),
+            (Vec<u8> = "application/octet-stream"),
+            (Vec<u8> = "application/zip"))),
         (status = 404, description = "Unknown id", body = super::error::Problem, content_type = "application/problem+json"),
         (status = 409, description = "Not finished, failed or cancelled", body = super::error::Problem, content_type = "application/problem+json"),
         (status = 422, description = "Unknown muscle or alpha, or a malformed query string", body = super::error::Problem, content_type = "application/problem+json")))]
@@ -289,47 +291,29 @@ pub async fn get_result(
     let format = q.format.unwrap_or_else(|| "json".into());
     let kind = job.kind.clone();
     // Decoding and rendering are CPU work: keep them off the async threads.
-    let rendered = tokio::task::spawn_blocking(
-        move || -> Result<(&'static str, Vec<u8>, Option<String>), ApiError> {
+    let rendered =
+        tokio::task::spawn_blocking(move || -> Result<(&'static str, Vec<u8>), ApiError> {
             let stored =
                 StoredResult::open(bytes).map_err(|e| ApiError::Internal(e.to_string()))?;
+            let table = || to_table(&kind, &stored, &narrowing);
             Ok(match format.as_str() {
-                "json" => (
-                    "application/json",
-                    to_json(&kind, &stored, &narrowing)?,
-                    None,
-                ),
-                "csv" => (
-                    "text/csv",
-                    to_csv(&to_table(&kind, &stored, &narrowing)?),
-                    None,
-                ),
-                "npy" => {
-                    let table = to_table(&kind, &stored, &narrowing)?;
-                    let names = table
-                        .iter()
-                        .map(|c| c.0.as_str())
-                        .collect::<Vec<_>>()
-                        .join(",");
-                    ("application/octet-stream", to_npy(&table), Some(names))
-                }
+                "json" => ("application/json", to_json(&kind, &stored, &narrowing)?),
+                "csv" => ("text/csv", to_csv(&table()?)),
+                "npy" => ("application/octet-stream", to_npy(&table()?)),
+                "npz" => ("application/zip", to_npz(&table()?)?),
                 other => {
                     return Err(ApiError::Invalid(vec![crate::model::FieldError::new(
                         "?format",
-                        format!("expected json, csv or npy, found {other:?}"),
+                        format!("expected json, csv, npy or npz, found {other:?}"),
                     )]));
                 }
             })
-        },
-    )
-    .await
-    .map_err(|e| ApiError::Internal(e.to_string()))??;
-    let (content_type, body, columns) = rendered;
+        })
+        .await
+        .map_err(|e| ApiError::Internal(e.to_string()))??;
+    let (content_type, body) = rendered;
     let mut resp = (StatusCode::OK, body).into_response();
     resp.headers_mut()
         .insert(header::CONTENT_TYPE, HeaderValue::from_static(content_type));
-    if let Some(c) = columns.and_then(|c| HeaderValue::from_str(&c).ok()) {
-        resp.headers_mut().insert("x-columns", c);
-    }
     Ok(resp)
 }

@@ -453,22 +453,116 @@ pub fn to_csv(cols: &[(String, Vec<f64>)]) -> Vec<u8> {
 /// NPY v1.0: a C-order float64 array of shape (rows, columns).
 pub fn to_npy(cols: &[(String, Vec<f64>)]) -> Vec<u8> {
     let rows = cols.first().map_or(0, |c| c.1.len());
-    let mut header = format!(
-        "{{'descr': '<f8', 'fortran_order': False, 'shape': ({rows}, {}), }}",
-        cols.len()
-    );
-    // Pad so that magic + version + len + header is a multiple of 64, ending in \n.
+    let mut data = Vec::with_capacity(rows * cols.len() * 8);
+    for k in 0..rows {
+        for c in cols {
+            data.extend_from_slice(&c.1[k].to_le_bytes());
+        }
+    }
+    npy("<f8", &format!("({rows}, {})", cols.len()), &data)
+}
+
+/// An NPY v1.0 file: magic, header dict (`descr`, C order, `shape`) padded with
+/// spaces to a multiple of 64 bytes and ending in a newline, then `data`.
+fn npy(descr: &str, shape: &str, data: &[u8]) -> Vec<u8> {
+    let mut header = format!("{{'descr': '{descr}', 'fortran_order': False, 'shape': {shape}, }}");
     let total = 10 + header.len() + 1;
     header.push_str(&" ".repeat((64 - total % 64) % 64));
     header.push('\n');
-    let mut out = Vec::with_capacity(10 + header.len() + rows * cols.len() * 8);
+    let mut out = Vec::with_capacity(10 + header.len() + data.len());
     out.extend_from_slice(b"\x93NUMPY\x01\x00");
     out.extend_from_slice(&(header.len() as u16).to_le_bytes());
     out.extend_from_slice(header.as_bytes());
-    for k in 0..rows {
-        for c in cols {
-            out.extend_from_slice(&c.1[k].to_le_bytes());
+    out.extend_from_slice(data);
+    out
+}
+
+/// The column names as an NPY array of fixed-width Unicode strings (`<U{len}`:
+/// UTF-32LE code points, zero-padded to the longest name).
+fn names_npy(cols: &[(String, Vec<f64>)]) -> Vec<u8> {
+    let width = cols
+        .iter()
+        .map(|c| c.0.chars().count())
+        .max()
+        .unwrap_or(0)
+        .max(1);
+    let mut data = Vec::with_capacity(cols.len() * width * 4);
+    for (name, _) in cols {
+        let chars: Vec<char> = name.chars().collect();
+        for i in 0..width {
+            let c = chars.get(i).map_or(0, |&c| c as u32);
+            data.extend_from_slice(&c.to_le_bytes());
         }
     }
-    out
+    npy(&format!("<U{width}"), &format!("({},)", cols.len()), &data)
+}
+
+/// Largest NPZ archive written (ZIP without its 64-bit extension): 4 GiB - 1.
+/// Job limits keep tables far below it (at most 50 million LPs, ~400 MB).
+const MAX_NPZ_BYTES: usize = u32::MAX as usize;
+
+/// NPZ (what `numpy.savez` writes, read by `numpy.load`): a ZIP archive of
+/// stored (uncompressed) members `data.npy`, the float64 table as `to_npy`, and
+/// `columns.npy`, its column names, so the names travel in the body.
+pub fn to_npz(cols: &[(String, Vec<f64>)]) -> Result<Vec<u8>, Invalid> {
+    let members = [("data.npy", to_npy(cols)), ("columns.npy", names_npy(cols))];
+    let size: usize = members
+        .iter()
+        .map(|(n, d)| 76 + 2 * n.len() + d.len())
+        .sum::<usize>()
+        + 22;
+    if size > MAX_NPZ_BYTES {
+        return Err(Invalid::one(
+            "?format",
+            format!(
+                "the NPZ archive would exceed {MAX_NPZ_BYTES} bytes; narrow it with ?muscles= or ?alphas="
+            ),
+        ));
+    }
+    // ZIP (APPNOTE 6.3): local header + data per member, central directory, end record.
+    // DOS time 00:00, date 1980-01-01: archives of equal tables are equal bytes.
+    let (time, date) = (0u16, (1 << 5) | 1);
+    let mut out = Vec::with_capacity(size);
+    let mut central = Vec::new();
+    for (name, data) in &members {
+        let (offset, crc, len) = (out.len() as u32, crc32fast::hash(data), data.len() as u32);
+        let fixed = |sig: u32, central: bool| {
+            let mut h = Vec::with_capacity(46);
+            h.extend_from_slice(&sig.to_le_bytes());
+            if central {
+                h.extend_from_slice(&20u16.to_le_bytes()); // version made by
+            }
+            for v in [20u16, 0, 0, time, date] {
+                h.extend_from_slice(&v.to_le_bytes()); // needed, flags, stored, time, date
+            }
+            for v in [crc, len, len] {
+                h.extend_from_slice(&v.to_le_bytes());
+            }
+            h.extend_from_slice(&(name.len() as u16).to_le_bytes());
+            h.extend_from_slice(&0u16.to_le_bytes()); // extra field length
+            h
+        };
+        out.extend(fixed(0x0403_4b50, false));
+        out.extend_from_slice(name.as_bytes());
+        out.extend_from_slice(data);
+        central.extend(fixed(0x0201_4b50, true));
+        // Comment length, disk, internal and external attributes, local offset.
+        for v in [0u16, 0, 0] {
+            central.extend_from_slice(&v.to_le_bytes());
+        }
+        central.extend_from_slice(&0u32.to_le_bytes());
+        central.extend_from_slice(&offset.to_le_bytes());
+        central.extend_from_slice(name.as_bytes());
+    }
+    let (cd_offset, cd_len) = (out.len() as u32, central.len() as u32);
+    out.extend(central);
+    out.extend_from_slice(&0x0605_4b50u32.to_le_bytes());
+    let n = members.len() as u16;
+    for v in [0u16, 0, n, n] {
+        out.extend_from_slice(&v.to_le_bytes());
+    }
+    out.extend_from_slice(&cd_len.to_le_bytes());
+    out.extend_from_slice(&cd_offset.to_le_bytes());
+    out.extend_from_slice(&0u16.to_le_bytes()); // comment length
+    Ok(out)
 }
