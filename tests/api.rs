@@ -756,9 +756,11 @@ async fn exact_bound_curves_agree_with_sampled_bounds() {
                 assert!((curve.last().unwrap()[0].as_f64().unwrap() - 1.0).abs() < 1e-9);
                 pieces += curve.len() - 1;
                 curves += 1;
+                // The sampled bounds are solved at alpha (1 - 1e-9); the curves are
+                // exact up to alpha = 1, so compare them where the LPs were solved.
                 for (ai, a) in [0.5, 0.6, 0.7, 0.8, 0.9, 1.0].iter().enumerate() {
                     let sampled = b[key][ai][k].as_f64().unwrap();
-                    worst = worst.max((lerp(curve, *a) - sampled).abs());
+                    worst = worst.max((lerp(curve, a * (1.0 - 1e-9)) - sampled).abs());
                 }
                 // Slopes of sign * curve are non-decreasing (convex min, concave max).
                 let slopes: Vec<f64> = curve
