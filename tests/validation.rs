@@ -22,7 +22,8 @@ async fn post_json(c: &reqwest::Client, s: &Server, path: &str, body: &Value) ->
 async fn control_characters_are_refused_alike(backend: Backend) {
     let s = Server::on(backend, &[]);
     let c = client();
-    let cases: [(&str, fn(&mut Value)); 5] = [
+    type Edit = fn(&mut Value);
+    let cases: [(&str, Edit); 5] = [
         ("/name", |m| m["name"] = json!("a\u{0}b")),
         ("/dofs/1", |m| m["dofs"][1] = json!("knee\u{0}")),
         ("/muscles/0/name", |m| {

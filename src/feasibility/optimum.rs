@@ -80,16 +80,16 @@ pub fn optimum(
         MaxForce::Infeasible => return Err(OptimumError::Infeasible),
         MaxForce::Unbounded => return Err(OptimumError::Unbounded),
     };
-    let exact = solve_at(p, &tau, alpha * c, solver, &mut ws)?;
-    let (alpha_used, a, lower, upper) = match exact {
-        Some((a, lower, upper)) => (alpha, a, lower, upper),
-        None => {
-            let backed_off = alpha * (1.0 - ALPHA_BACKOFF);
-            let (a, lower, upper) = solve_at(p, &tau, backed_off * c, solver, &mut ws)?
-                .ok_or(OptimumError::EmptyBounds)?;
-            (backed_off, a, lower, upper)
-        }
-    };
+    let (alpha_used, AtTarget { a, lower, upper }) =
+        match solve_at(p, &tau, alpha * c, solver, &mut ws)? {
+            Some(at) => (alpha, at),
+            None => {
+                let backed_off = alpha * (1.0 - ALPHA_BACKOFF);
+                let at = solve_at(p, &tau, backed_off * c, solver, &mut ws)?
+                    .ok_or(OptimumError::EmptyBounds)?;
+                (backed_off, at)
+            }
+        };
     let target: Vec<f64> = tau.iter().map(|t| alpha_used * c * t).collect();
     let r = &p.a * DVector::from_column_slice(&a) - DVector::from_column_slice(&target);
     let position = (0..n)
@@ -114,6 +114,13 @@ pub fn optimum(
     })
 }
 
+/// The minimum-norm activation `a` and every muscle's bounds at one target force.
+struct AtTarget {
+    a: Vec<f64>,
+    lower: Vec<f64>,
+    upper: Vec<f64>,
+}
+
 /// The minimum-norm activation and every muscle's [lower, upper] bound for the
 /// force `target` (N) along d (tau = J_v^T d); None when a solver finds that set
 /// empty.
@@ -123,7 +130,7 @@ fn solve_at(
     target: f64,
     solver: &mut Clarabel,
     ws: &mut Workspace,
-) -> Result<Option<(Vec<f64>, Vec<f64>, Vec<f64>)>, OptimumError> {
+) -> Result<Option<AtTarget>, OptimumError> {
     let n = p.n_muscles();
     let b: Vec<f64> = tau.iter().map(|t| target * t).collect();
     let zero = vec![0.0; n];
@@ -154,7 +161,7 @@ fn solve_at(
             }
         }
     }
-    Ok(Some((a, lower, upper)))
+    Ok(Some(AtTarget { a, lower, upper }))
 }
 
 impl Optimum {
