@@ -224,11 +224,9 @@ async fn results_narrow_and_download_as_csv_and_npy(backend: Backend) {
         .send()
         .await
         .unwrap();
-    let cols = r.headers()["x-columns"]
-        .to_str()
-        .unwrap()
-        .split(',')
-        .count();
+    // The names are the CSV's header (or the NPZ's `columns`), not a header line.
+    assert!(r.headers().get("x-columns").is_none());
+    let cols = lines[0].split(',').count();
     let npy = r.bytes().await.unwrap();
     assert_eq!(&npy[..6], b"\x93NUMPY");
     let hlen = u16::from_le_bytes([npy[8], npy[9]]) as usize;
@@ -758,9 +756,11 @@ async fn exact_bound_curves_agree_with_sampled_bounds() {
                 assert!((curve.last().unwrap()[0].as_f64().unwrap() - 1.0).abs() < 1e-9);
                 pieces += curve.len() - 1;
                 curves += 1;
+                // The sampled bounds are solved at alpha (1 - 1e-9); the curves are
+                // exact up to alpha = 1, so compare them where the LPs were solved.
                 for (ai, a) in [0.5, 0.6, 0.7, 0.8, 0.9, 1.0].iter().enumerate() {
                     let sampled = b[key][ai][k].as_f64().unwrap();
-                    worst = worst.max((lerp(curve, *a) - sampled).abs());
+                    worst = worst.max((lerp(curve, a * (1.0 - 1e-9)) - sampled).abs());
                 }
                 // Slopes of sign * curve are non-decreasing (convex min, concave max).
                 let slopes: Vec<f64> = curve

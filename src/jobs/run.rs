@@ -9,6 +9,7 @@ use crate::control::{Cancelled, Control};
 use crate::feasibility::curves::{BoundCurves, bound_curves};
 use crate::feasibility::polytope::polytope_result;
 use crate::feasibility::stats::{VectormapStats, vectormap_stats};
+use crate::feasibility::vectormap::DirectionStatus;
 use crate::feasibility::{
     ForceProblem, Vectormap, feasible_force_polytope, force_monte_carlo, optimum, vectormap,
 };
@@ -46,9 +47,10 @@ fn engine_error(e: impl std::fmt::Display, cancelled: bool) -> RunError {
     }
 }
 
-/// A small result stored whole as JSON in the header.
-fn whole(result: Value) -> ResultDoc {
-    ResultDoc::new(json!({ "result": result }))
+/// A small result stored whole as JSON in the header, with the solver that
+/// computed it (`null` for analyses without LPs) for its provenance.
+fn whole(result: Value, solver: Value) -> ResultDoc {
+    ResultDoc::new(json!({ "result": result, "solver": solver }))
 }
 
 /// Computes `spec`, returning the encodable result with provenance.
@@ -99,7 +101,10 @@ pub fn run(
             let make = || make_solver(SolverChoice::Fast);
             let poly = feasible_force_polytope(problem, &params.spec(), &make, control)
                 .map_err(|e| engine_error(e, control.check().is_err()))?;
-            whole(polytope_result(&poly, params.slice_normal.as_ref()))
+            whole(
+                polytope_result(&poly, params.slice_normal.as_ref()),
+                make().describe(),
+            )
         }
         JobSpec::ForceMonteCarlo { model, params } => {
             let make = || make_solver(SolverChoice::Fast);
@@ -112,7 +117,7 @@ pub fn run(
                 control,
             )
             .map_err(|e| engine_error(e, control.check().is_err()))?;
-            whole(mc.to_json())
+            whole(mc.to_json(), make().describe())
         }
         JobSpec::FiberVelocity {
             model,
@@ -128,18 +133,15 @@ pub fn run(
                 result
                     .to_json(None)
                     .map_err(|e| RunError::Failed(e.to_string()))?,
+                Value::Null,
             )
         }
         JobSpec::Optimum { problem, params } => {
-            let o = optimum(
-                problem,
-                &params.direction,
-                params.alpha,
-                &mut Clarabel::new(),
-            )
-            .map_err(|e| engine_error(e, false))?;
+            let mut solver = Clarabel::new();
+            let o = optimum(problem, &params.direction, params.alpha, &mut solver)
+                .map_err(|e| engine_error(e, false))?;
             control.advance(1);
-            whole(o.to_json())
+            whole(o.to_json(), solver.describe())
         }
     };
     with_provenance(&mut doc, spec, id, params, t0.elapsed().as_secs_f64());
@@ -212,7 +214,11 @@ pub fn stats_doc(model_ids: &[String], choice: SolverChoice, st: &VectormapStats
     doc.push("sd_upper", shape, st.sd_upper.clone());
     for (i, vm) in st.per_model.iter().enumerate() {
         doc.push(format!("model{i}/max_force"), vec![n], vm.max_force.clone());
-        doc.push(format!("model{i}/status"), vec![n], status_codes(vm));
+        doc.push(
+            format!("model{i}/status"),
+            vec![n],
+            status_codes(&vm.status),
+        );
     }
     doc
 }
@@ -237,9 +243,9 @@ fn push_directions(doc: &mut ResultDoc, dirs: &Directions) {
     doc.push("lon_deg", vec![n], lon);
 }
 
-/// Direction status as numbers: 0 ok, 1 infeasible, 2 unbounded, 3 failed.
-pub(crate) fn status_codes(vm: &Vectormap) -> Vec<f64> {
-    vm.status.iter().map(|s| s.code()).collect()
+/// Statuses as numbers: 0 ok, 1 infeasible, 2 unbounded, 3 failed.
+pub(crate) fn status_codes(status: &[DirectionStatus]) -> Vec<f64> {
+    status.iter().map(|s| s.code()).collect()
 }
 
 /// Stores exact bound curves: per muscle and bound, the breakpoints of all
@@ -278,7 +284,9 @@ fn push_vectormap(doc: &mut ResultDoc, vm: &Vectormap, activation_names: &[Strin
     meta.insert("alphas".into(), json!(vm.alphas));
     meta.insert("muscles".into(), json!(vm.muscles));
     doc.push("max_force", vec![n], vm.max_force.clone());
-    doc.push("status", vec![n], status_codes(vm));
+    doc.push("min_force", vec![n], vm.min_force.clone());
+    doc.push("status", vec![n], status_codes(&vm.status));
+    doc.push("alpha_status", vec![n_a, n], status_codes(&vm.alpha_status));
     doc.push("width_at_max", vec![n], vm.width_at_max());
     // One array per muscle (a column of the matrix), like the bounds.
     for (j, name) in activation_names.iter().enumerate() {
