@@ -28,7 +28,7 @@ pub struct BoundCurves {
     pub muscles: Vec<usize>,
     /// c(d_k) (NaN where the max-force LP failed or is infeasible).
     pub max_force: Vec<f64>,
-    /// lower[mi][k], upper[mi][k]: curves of muscle `muscles[mi]` in direction k.
+    /// `lower[mi][k]`, `upper[mi][k]`: curves of muscle `muscles[mi]` in direction k.
     pub lower: Vec<Vec<Curve>>,
     pub upper: Vec<Vec<Curve>>,
     /// Curves the parametric solver could not certify (left empty).

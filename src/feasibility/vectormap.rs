@@ -96,7 +96,7 @@ impl Vectormap {
     }
 
     /// This vectormap, computed over directions in visiting `order` (position i is
-    /// direction order[i]), rearranged into the caller's order.
+    /// direction `order[i]`), rearranged into the caller's order.
     pub fn in_caller_order(&self, order: &[usize]) -> Vectormap {
         let n = self.n_dirs();
         let mut inverse = vec![0; n];

@@ -11,7 +11,7 @@ use super::colour::{Scale, nice_ticks, tick_label};
 /// DejaVu Sans (Bitstream Vera licence, see assets/fonts/DejaVu-LICENSE.txt):
 /// compiled in so PNGs look the same on every machine and need no system fonts.
 const FONT: &[u8] = include_bytes!("../../assets/fonts/DejaVuSans.ttf");
-/// The family name of [`FONT`], used in every `font-family` attribute.
+/// The family name of the embedded font, used in every `font-family` attribute.
 pub const FONT_FAMILY: &str = "DejaVu Sans";
 
 /// A rectangle in figure pixels.
