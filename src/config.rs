@@ -19,6 +19,10 @@ pub enum Command {
     /// Run the HTTP service (and, unless `--workers 0`, workers).
     Serve(ServeArgs),
     /// Run workers only, no HTTP, on a shared PostgreSQL database.
+    #[command(mut_arg("database", |a| a
+        .help("The shared database: a `postgres://user:password@host:5432/db` URL (a SQLite file belongs to one `serve` process)")
+        .default_value(None::<&str>)
+        .required(true)))]
     Worker(WorkArgs),
     /// Compute a vectormap and print the result JSON of the API's `vectormap` kind.
     Vectormap(VectormapArgs),
@@ -65,12 +69,12 @@ pub enum TokenAction {
 
 #[derive(Debug, Args)]
 pub struct PolytopeArgs {
-    /// Model file (FORMAT.md) with an endpoint Jacobian.
+    /// Model file (docs/FORMAT.md) with an endpoint Jacobian.
     #[arg(long)]
     pub model: std::path::PathBuf,
     /// Normal of a plane through the origin to slice the polytope with, e.g. 0,0,1.
-    #[arg(long, value_delimiter = ',', num_args = 3)]
-    pub slice_normal: Option<Vec<f64>>,
+    #[arg(long, value_name = "X,Y,Z", value_parser = vector3, allow_hyphen_values = true)]
+    pub slice_normal: Option<[f64; 3]>,
     /// Relative refinement tolerance.
     #[arg(long)]
     pub tolerance: Option<f64>,
@@ -78,10 +82,10 @@ pub struct PolytopeArgs {
 
 #[derive(Debug, Args)]
 pub struct VelocityArgs {
-    /// Model file (FORMAT.md) with optimal fibre lengths.
+    /// Model file (docs/FORMAT.md) with optimal fibre lengths.
     #[arg(long)]
     pub model: std::path::PathBuf,
-    /// Motion file: FORMAT.md JSON or OpenSim .mot/.sto.
+    /// Motion file: JSON (docs/FORMAT.md) or OpenSim .mot/.sto.
     #[arg(long)]
     pub motion: std::path::PathBuf,
     /// Monte Carlo iterations (0: nominal only).
@@ -201,19 +205,38 @@ pub struct WorkArgs {
     pub lease_s: f64,
 }
 
+/// Directions when neither `--fibonacci` nor `--points` is given.
+pub const DEFAULT_FIBONACCI: usize = 1000;
+
 #[derive(Debug, Args)]
 pub struct DirectionArgs {
-    /// A spherical Fibonacci lattice of N directions.
-    #[arg(long, conflicts_with = "points")]
+    /// A spherical Fibonacci lattice of N directions (default: 1000 directions when --points is not given).
+    #[arg(long, value_name = "N", conflicts_with = "points")]
     pub fibonacci: Option<usize>,
-    /// A JSON file with [[x,y,z], ...].
-    #[arg(long)]
+    /// A JSON file with the directions, `[[x,y,z], ...]` (normalised).
+    #[arg(long, value_name = "FILE")]
     pub points: Option<std::path::PathBuf>,
+}
+
+/// Parses a 3-vector given as `x,y,z`.
+pub fn vector3(s: &str) -> Result<[f64; 3], String> {
+    let parts: Vec<&str> = s.split(',').map(str::trim).collect();
+    let numbers: Vec<f64> = parts
+        .iter()
+        .map(|p| p.parse::<f64>().ok().filter(|x| x.is_finite()))
+        .collect::<Option<_>>()
+        .ok_or_else(|| format!("expected three comma-separated numbers x,y,z, found {s:?}"))?;
+    <[f64; 3]>::try_from(numbers).map_err(|v| {
+        format!(
+            "expected three comma-separated numbers x,y,z, found {} in {s:?}",
+            v.len()
+        )
+    })
 }
 
 #[derive(Debug, Args)]
 pub struct VectormapArgs {
-    /// Model file (FORMAT.md).
+    /// Model file (docs/FORMAT.md).
     #[arg(long)]
     pub model: std::path::PathBuf,
     #[command(flatten)]
@@ -231,8 +254,8 @@ pub struct VectormapArgs {
 
 #[derive(Debug, Args)]
 pub struct StatsArgs {
-    /// Two or more model files.
-    #[arg(long, num_args = 2.., required = true)]
+    /// Two or more model files (docs/FORMAT.md), e.g. ../shared/models/cat-*.json.
+    #[arg(long, value_name = "MODEL", num_args = 1.., required = true)]
     pub models: Vec<std::path::PathBuf>,
     #[command(flatten)]
     pub directions: DirectionArgs,

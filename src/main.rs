@@ -11,7 +11,7 @@ use serde_json::{Value, json};
 use musclefeas::access::Role;
 use musclefeas::api::{self, ApiConfig, App, AppState};
 use musclefeas::config::{
-    Cli, Command, DirectionArgs, ServeArgs, TokenAction, TokenArgs, WorkArgs,
+    Cli, Command, DEFAULT_FIBONACCI, DirectionArgs, ServeArgs, TokenAction, TokenArgs, WorkArgs,
 };
 use musclefeas::control::Control;
 use musclefeas::jobs::chunks::ChunkSize;
@@ -54,7 +54,7 @@ fn main() -> ExitCode {
             }
             Command::Velocity(a) => {
                 let (mut inputs, ids) = load_inputs(std::slice::from_ref(&a.model))?;
-                let bytes = std::fs::read(&a.motion).map_err(|e| format!("reading {}: {e}", a.motion.display()))?;
+                let bytes = read_file(&a.motion)?;
                 let motion = Motion::from_bytes(&bytes).map_err(|e| format!("{}: {}", a.motion.display(), problems(&e)))?;
                 let canonical = motion.to_canonical_json();
                 let motion_id = content_id("mo_", &canonical);
@@ -78,6 +78,9 @@ fn main() -> ExitCode {
                 compute(&req, &inputs).await
             }
             Command::Stats(a) => {
+                if a.models.len() < 2 {
+                    return Err("--models: expected two or more model files".into());
+                }
                 let (inputs, ids) = load_inputs(&a.models)?;
                 let mut req = json!({"kind": "vectormap_stats", "models": ids, "directions": directions(&a.directions)?});
                 if let Some(al) = a.alphas {
@@ -294,12 +297,21 @@ async fn shutdown_signal() {
     tracing::info!("shutting down");
 }
 
+/// A file's bytes; the error names the file (and says so when it is empty).
+fn read_file(path: &std::path::Path) -> Result<Vec<u8>, String> {
+    let bytes = std::fs::read(path).map_err(|e| format!("reading {}: {e}", path.display()))?;
+    if bytes.iter().all(u8::is_ascii_whitespace) {
+        return Err(format!("{}: the file is empty", path.display()));
+    }
+    Ok(bytes)
+}
+
 /// Reads model files into memory under their content ids (as the service would store them).
 fn load_inputs(paths: &[std::path::PathBuf]) -> Result<(MemoryInputs, Vec<String>), String> {
     let mut inputs = MemoryInputs::default();
     let mut ids = vec![];
     for p in paths {
-        let bytes = std::fs::read(p).map_err(|e| format!("reading {}: {e}", p.display()))?;
+        let bytes = read_file(p)?;
         let model = LimbModel::from_json_bytes(&bytes)
             .map_err(|e| format!("{}: {}", p.display(), problems(&e)))?;
         let canonical = model.to_canonical_json();
@@ -313,9 +325,46 @@ fn load_inputs(paths: &[std::path::PathBuf]) -> Result<(MemoryInputs, Vec<String
     Ok((inputs, ids))
 }
 
+/// Field errors of a file as `path: message` (the JSON pointer into the file;
+/// just the message for the file as a whole).
 fn problems(e: &musclefeas::model::Invalid) -> String {
     e.0.iter()
-        .map(|f| format!("{}: {}", f.path, f.message))
+        .map(|f| match f.path.as_str() {
+            "" => f.message.clone(),
+            path => format!("{path}: {}", f.message),
+        })
+        .collect::<Vec<_>>()
+        .join("; ")
+}
+
+/// The command-line flag a job-parameter path comes from.
+fn flag_for(path: &str) -> String {
+    const FLAGS: [(&str, &str); 14] = [
+        ("/model", "--model"),
+        ("/models", "--models"),
+        ("/directions/fibonacci", "--fibonacci"),
+        ("/directions/points", "--points"),
+        ("/directions", "--fibonacci/--points"),
+        ("/alphas", "--alphas"),
+        ("/muscles", "--muscles"),
+        ("/solver", "--solver"),
+        ("/slice_normal", "--slice-normal"),
+        ("/tolerance", "--tolerance"),
+        ("/threshold", "--threshold"),
+        ("/monte_carlo/iterations", "--iterations"),
+        ("/monte_carlo/moment_arm_spread", "--spread"),
+        ("/monte_carlo/seed", "--seed"),
+    ];
+    FLAGS
+        .iter()
+        .find(|(prefix, _)| path == *prefix || path.starts_with(&format!("{prefix}/")))
+        .map_or_else(|| format!("parameter {path}"), |(_, flag)| flag.to_string())
+}
+
+/// Job-parameter errors named by the flags they come from.
+fn flag_problems(e: &musclefeas::model::Invalid) -> String {
+    e.0.iter()
+        .map(|f| format!("{}: {}", flag_for(&f.path), f.message))
         .collect::<Vec<_>>()
         .join("; ")
 }
@@ -324,18 +373,20 @@ fn directions(d: &DirectionArgs) -> Result<Value, String> {
     match (&d.fibonacci, &d.points) {
         (Some(n), None) => Ok(json!({"fibonacci": n})),
         (None, Some(p)) => {
-            let text = std::fs::read(p).map_err(|e| format!("reading {}: {e}", p.display()))?;
-            let pts: Value =
-                serde_json::from_slice(&text).map_err(|e| format!("{}: {e}", p.display()))?;
+            let text = read_file(p)?;
+            let pts: Value = serde_json::from_slice(&text)
+                .map_err(|e| format!("{}: not JSON: {e}", p.display()))?;
             Ok(json!({"points": pts}))
         }
-        _ => Ok(json!({"fibonacci": 1000})),
+        _ => Ok(json!({"fibonacci": DEFAULT_FIBONACCI})),
     }
 }
 
 /// Validates, computes and renders exactly as a service job would, printing the JSON.
 async fn compute(request: &Value, inputs: &MemoryInputs) -> Result<(), String> {
-    let prepared = prepare(request, inputs).await.map_err(|e| problems(&e))?;
+    let prepared = prepare(request, inputs)
+        .await
+        .map_err(|e| flag_problems(&e))?;
     let control = Control::new();
     let doc =
         run(&prepared.spec, &prepared.id, &prepared.params, &control).map_err(|e| e.to_string())?;
