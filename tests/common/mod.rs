@@ -1,8 +1,10 @@
 //! Shared test helpers: the published models in ../shared/models (override with
 //! MUSCLEFEAS_MODELS), real server and worker processes on loopback ports with a
-//! real SQLite file or a fresh database on the PostgreSQL of
-//! MUSCLEFEAS_TEST_POSTGRES.
+//! real SQLite file or a fresh database on the tests' PostgreSQL
+//! ([`postgres`]: MUSCLEFEAS_TEST_POSTGRES, or a throw-away cluster).
 #![allow(dead_code)]
+
+mod postgres;
 
 use std::path::PathBuf;
 
@@ -53,11 +55,9 @@ macro_rules! on_both_backends {
     };
 }
 
-/// The PostgreSQL the tests use (trust auth on loopback in CI): env
-/// MUSCLEFEAS_TEST_POSTGRES, default postgres://postgres@127.0.0.1:5432/test.
+/// The admin database URL of the tests' PostgreSQL (see [`postgres`]).
 pub fn postgres_url() -> String {
-    std::env::var("MUSCLEFEAS_TEST_POSTGRES")
-        .unwrap_or_else(|_| "postgres://postgres@127.0.0.1:5432/test".into())
+    postgres::admin_url()
 }
 
 /// Runs one statement on the test server's admin database (on its own thread
