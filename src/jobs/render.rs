@@ -1,5 +1,6 @@
-//! Rendering stored results on demand: JSON (API.md shapes), CSV and NPY tables,
-//! narrowed by `?muscles=` and `?alphas=`.
+//! Rendering stored results on demand: JSON (API.md shapes), CSV and NPY tables
+//! (one row per direction, or per interval for fibre velocities), narrowed by
+//! `?muscles=` and `?alphas=`.
 
 use std::io::Write;
 
@@ -398,6 +399,7 @@ pub fn to_table(
                 }
             }
         }
+        "fiber_velocity" => cols = fiber_velocity_table(&whole_json(kind, r, n)?),
         _ => {
             return Err(Invalid::one(
                 "?format",
@@ -407,6 +409,46 @@ pub fn to_table(
         }
     }
     Ok(cols)
+}
+
+/// Per-interval statistics of a fibre-velocity Monte Carlo, as table columns.
+const VELOCITY_MC_STATS: [&str; 8] = [
+    "min",
+    "max",
+    "mean",
+    "p05",
+    "p95",
+    "percentile_error_bound",
+    "analytic_min",
+    "analytic_max",
+];
+
+/// A (narrowed) `fiber_velocity` result JSON as a table, one row per interval:
+/// `interval`, `time_s` (its midpoint), then per muscle `nominal_<muscle>` and,
+/// with a Monte Carlo, `mc_<stat>_<muscle>` for each of [`VELOCITY_MC_STATS`]
+/// (fibre lengths per second).
+fn fiber_velocity_table(result: &Value) -> Vec<(String, Vec<f64>)> {
+    let time = floats(&result["time_s"]);
+    let mut cols = vec![
+        (
+            "interval".to_string(),
+            (0..time.len()).map(|k| k as f64).collect(),
+        ),
+        ("time_s".to_string(), time),
+    ];
+    let muscles = strings(&result["muscles"]);
+    for m in &muscles {
+        cols.push((format!("nominal_{m}"), floats(&result["nominal"][m])));
+    }
+    for m in &muscles {
+        let Some(mc) = result["monte_carlo"].get(m) else {
+            continue;
+        };
+        for stat in VELOCITY_MC_STATS {
+            cols.push((format!("mc_{stat}_{m}"), floats(&mc[stat])));
+        }
+    }
+    cols
 }
 
 /// CSV with a header row; NaN as an empty cell.
