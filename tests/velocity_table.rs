@@ -111,6 +111,12 @@ async fn fiber_velocity_has_a_table_form(backend: Backend) {
     let id = job["id"].as_str().unwrap();
     let done = wait_job(&c, &s, id, 120).await;
     assert_eq!(done["status"], "succeeded", "{done}");
+    // Progress counts the Monte Carlo iterations, once each.
+    assert_eq!(
+        done["progress"],
+        json!({"done": 2000, "total": 2000}),
+        "{done}"
+    );
     let full = get_json(&c, s.url(&format!("/v1/jobs/{id}/result"))).await;
     let muscles: Vec<String> = full["muscles"]
         .as_array()

@@ -188,7 +188,7 @@ impl JobSpec {
                 (params.spec.iterations as u64 + 1) * params.directions.len() as u64
             }
             JobSpec::Optimum { .. } => 1,
-            // The engine sets its own total (two passes over the iterations).
+            // The engine sets its own total (its Monte Carlo iterations).
             JobSpec::FiberVelocity { .. } => 0,
         }
     }

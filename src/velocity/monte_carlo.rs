@@ -1109,8 +1109,9 @@ pub fn percentile_from_histogram(
 }
 
 /// Runs the Monte Carlo (callers validate `cfg`: spreads in [0, 1), a muscle
-/// index in range; [`super::analyse`] does). Progress: `2 N` units (N per pass);
-/// cancellation is checked before every block. The kernels use the widest
+/// index in range; [`super::analyse`] does). Progress: N units, one per iteration
+/// of the statistics pass (the convergence pass after it reruns one muscle and
+/// is not counted); cancellation is checked before every block. The kernels use the widest
 /// instruction set the CPU has ([`Isa::detect`]); the results do not depend on it.
 pub(crate) fn run(
     kin: &Kinematics,
@@ -1132,7 +1133,7 @@ fn run_with(
     let (lo, hi) = analytic_range(kin, cfg.moment_arm_spread, cfg.fiber_length_spread);
     let plan = Plan::new(kin, cfg, &lo, &hi, isa);
     let big_n = cfg.iterations.max(1);
-    control.set_total(2 * cfg.iterations);
+    control.set_total(cfg.iterations);
 
     // Pass 1: all statistics.
     // Few enough pieces that accumulators (cells x bins counters each) stay few.
@@ -1170,9 +1171,7 @@ fn run_with(
             || plan.scratch(),
             |s, b| {
                 control.check()?;
-                let r = plan.convergence_block(b, prefix[b as usize], target, s);
-                control.advance(plan.block_range(b).end - plan.block_range(b).start);
-                Ok(r)
+                Ok(plan.convergence_block(b, prefix[b as usize], target, s))
             },
         )
         .collect::<Result<_, Cancelled>>()?;
