@@ -1,5 +1,5 @@
 #!/usr/bin/env bash
-# Load benchmark (issue 8): the release server with a long sweep running on every
+# Load benchmark: the release server with a long sweep running on every
 # worker, then wrk with 200 connections for 10 s each on
 #   1. GET  /v1/jobs/{id}          (polling a running sweep's status),
 #   2. POST /v1/models             (a new model name per request: real inserts),

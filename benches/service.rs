@@ -1,4 +1,4 @@
-//! End-to-end service benchmark (issue 5): a real server process, real HTTP, a real
+//! End-to-end service benchmark: a real server process, real HTTP, a real
 //! SQLite file. Times `POST /v1/jobs` -> `succeeded` for the full paper sweep (one
 //! cat, 10,000 directions, 6 alphas, 31 muscles x lower/upper: 3.73 million LPs),
 //! a 100,000-direction max-force map, and result retrieval (`?muscles=sol`, whole).

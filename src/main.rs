@@ -274,8 +274,8 @@ async fn token(args: TokenArgs) -> Result<(), String> {
 /// 2 cores (benches/load.sh, 200 connections polling a job's status while a sweep
 /// runs on each worker): with 2 niced compute threads, status p99 28.6 ms at
 /// 9,830 req/s (1 thread: 30.3 ms at 9,540 req/s), and the full paper sweep
-/// POST -> succeeded in 0.88 s (1 thread: 1.50 s). Before the threads were niced,
-/// 2 threads starved the runtime (p99 136 ms), hence the old default of CPUs - 1.
+/// POST -> succeeded in 0.88 s (1 thread: 1.50 s). Un-niced, 2 compute threads
+/// starve the runtime (p99 136 ms).
 fn default_compute_threads(cpus: usize) -> usize {
     cpus.max(1)
 }

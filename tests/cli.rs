@@ -66,7 +66,13 @@ fn usage_strings_and_defaults_match_the_readme() {
 
     let (_, help, _) = run(&["vectormap", "--help"]);
     assert!(help.contains("default: 1000 directions"), "{help}");
-    let v = ok_json(&["vectormap", "--model", "examples/demo-leg.json", "--alphas", "1"]);
+    let v = ok_json(&[
+        "vectormap",
+        "--model",
+        "examples/demo-leg.json",
+        "--alphas",
+        "1",
+    ]);
     assert_eq!(v["max_force"].as_array().unwrap().len(), 1000);
     let err = fails_with(&[
         "vectormap",
@@ -77,7 +83,10 @@ fn usage_strings_and_defaults_match_the_readme() {
         "--points",
         "dirs.json",
     ]);
-    assert!(err.contains("--fibonacci") && err.contains("--points"), "{err}");
+    assert!(
+        err.contains("--fibonacci") && err.contains("--points"),
+        "{err}"
+    );
 
     // `worker` takes only a PostgreSQL URL, and its help says so.
     let (_, help, _) = run(&["worker", "--help"]);
@@ -103,11 +112,17 @@ fn errors_name_the_file_or_the_flag() {
     };
     let empty = file("empty.json", "\n");
     let err = fails_with(&["vectormap", "--model", &empty]);
-    assert!(err.contains(&format!("{empty}: the file is empty")), "{err}");
+    assert!(
+        err.contains(&format!("{empty}: the file is empty")),
+        "{err}"
+    );
 
     let not_json = file("not.json", "muscles?");
     let err = fails_with(&["vectormap", "--model", &not_json]);
-    assert!(err.contains(&format!("{not_json}: malformed JSON")), "{err}");
+    assert!(
+        err.contains(&format!("{not_json}: malformed JSON")),
+        "{err}"
+    );
 
     let partial = file("partial.json", r#"{"name": "x"}"#);
     let err = fails_with(&["vectormap", "--model", &partial]);
@@ -118,7 +133,10 @@ fn errors_name_the_file_or_the_flag() {
 
     let missing = dir.path().join("missing.json");
     let err = fails_with(&["vectormap", "--model", missing.to_str().unwrap()]);
-    assert!(err.contains(&format!("reading {}", missing.display())), "{err}");
+    assert!(
+        err.contains(&format!("reading {}", missing.display())),
+        "{err}"
+    );
 
     let motion = file("throw.mot", "time\tx\n0\t1\n");
     let err = fails_with(&[
