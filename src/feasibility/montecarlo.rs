@@ -375,16 +375,7 @@ impl ForceMonteCarloParams {
         };
         let moment_arm_spread = spread(&mut r, "moment_arm_spread", None);
         let max_force_spread = spread(&mut r, "max_force_spread", Some(0.0));
-        let seed = match obj.get("seed") {
-            None | Some(Value::Null) => Some(1),
-            Some(s) => s.as_u64().or_else(|| {
-                r.error(
-                    child(path, "seed"),
-                    "expected an integer from 0 to 18446744073709551615",
-                );
-                None
-            }),
-        };
+        let seed = params::seed(&mut r, obj, path);
         let activation_limits = params::limits(&mut r, obj, path);
         if let (Some(n), Some(d)) = (iterations, &directions)
             && n.saturating_mul(d.len()) > MAX_CELLS

@@ -47,3 +47,17 @@ pub fn directions(r: &mut Reader, obj: &Map<String, Value>, path: &str) -> Optio
         }
     }
 }
+
+/// Optional `seed`: an unsigned 64-bit integer (default 1).
+pub fn seed(r: &mut Reader, obj: &Map<String, Value>, path: &str) -> Option<u64> {
+    match obj.get("seed") {
+        None | Some(Value::Null) => Some(1),
+        Some(s) => s.as_u64().or_else(|| {
+            r.error(
+                child(path, "seed"),
+                "expected an integer from 0 to 18446744073709551615",
+            );
+            None
+        }),
+    }
+}

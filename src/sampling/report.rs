@@ -1,0 +1,171 @@
+//! The result object of one sampled task: per muscle its marginal inside its LP
+//! bounds, the correlations, chain diagnostics, and the classical costs
+//! (sum a, sum a^2, sum a^3, max a) over the samples with the min-sum-of-squares
+//! optimum placed among them.
+
+use nalgebra::DVector;
+use rayon::prelude::*;
+use serde_json::{Map, Value, json};
+
+use super::diagnostics::{ess, split_rhat};
+use super::summary::{Marginal, QUANTILES, correlation, histogram, percentile_of};
+use super::task::{Status, TaskSamples};
+use crate::feasibility::ForceProblem;
+
+/// The classical costs of an activation pattern, with their result keys.
+pub const COSTS: [(&str, fn(&[f64]) -> f64); 4] = [
+    ("sum", |a| a.iter().sum()),
+    ("sum_sq", |a| a.iter().map(|x| x * x).sum()),
+    ("sum_cube", |a| a.iter().map(|x| x * x * x).sum()),
+    ("max", |a| {
+        a.iter().copied().fold(f64::NEG_INFINITY, f64::max)
+    }),
+];
+
+fn quantiles_json(q: &[[f64; 5]]) -> Value {
+    let mut o = Map::new();
+    for (k, (key, _)) in QUANTILES.iter().enumerate() {
+        o.insert(
+            (*key).into(),
+            json!(q.iter().map(|v| v[k]).collect::<Vec<_>>()),
+        );
+    }
+    Value::Object(o)
+}
+
+/// The summary of one series of a cost over the samples, with the optimum's value.
+fn cost_json(values: &[f64], at_optimum: f64, bins: usize) -> Value {
+    let m = Marginal::of(values);
+    let (lo, hi) = (m.min.min(at_optimum), m.max.max(at_optimum));
+    let (edges, counts) = histogram(values.iter().copied(), lo, hi, bins);
+    let q: Map<String, Value> = QUANTILES
+        .iter()
+        .zip(m.quantiles)
+        .map(|((k, _), v)| ((*k).to_string(), json!(v)))
+        .collect();
+    json!({
+        "mean": m.mean, "sd": m.sd, "min": m.min, "max": m.max,
+        "quantiles": q,
+        "histogram": {"edges": edges, "counts": counts},
+        "at_optimum": at_optimum,
+        "optimum_percentile": percentile_of(values, at_optimum),
+    })
+}
+
+/// Largest |A a - b| over the samples (N m).
+pub fn max_residual(p: &ForceProblem, t: &TaskSamples) -> f64 {
+    let Some(b) = t.target(p) else {
+        return f64::NAN;
+    };
+    let b = DVector::from_column_slice(&b);
+    t.samples
+        .par_chunks_exact(t.muscles.len())
+        .map(|a| (&p.a * DVector::from_column_slice(a) - &b).amax())
+        .reduce(|| 0.0, f64::max)
+}
+
+/// The task's result object; `bins` histogram bins per muscle and cost.
+pub fn task_json(p: &ForceProblem, t: &TaskSamples, bins: usize) -> Value {
+    let d = t.direction;
+    let mut o = json!({
+        "muscles": t.muscles,
+        "direction": [d.x, d.y, d.z],
+        "alpha": t.alpha,
+        "status": t.status.name(),
+        "n_samples": t.n_samples(),
+    });
+    if let Some(reason) = &t.reason {
+        o["reason"] = json!(reason);
+    }
+    let Some(lp) = &t.lp else { return o };
+    o["max_force"] = json!(lp.max_force);
+    o["force"] = json!(lp.force);
+    o["lower"] = json!(lp.lower);
+    o["upper"] = json!(lp.upper);
+    o["fixed_muscles"] = json!(
+        (0..t.muscles.len())
+            .filter(|&j| t.fixed[j])
+            .map(|j| &t.muscles[j])
+            .collect::<Vec<_>>()
+    );
+    o["dimension"] = json!(t.dimension);
+    o["chebyshev_radius"] = json!(t.radius);
+    o["start"] = json!(t.start);
+    if t.status == Status::Point {
+        o["point"] = json!(t.start);
+    }
+    if t.status != Status::Ok {
+        return o;
+    }
+    let n = t.muscles.len();
+    let chains = t.chains();
+    let columns: Vec<Vec<f64>> = (0..n)
+        .into_par_iter()
+        .map(|j| t.samples.iter().skip(j).step_by(n).copied().collect())
+        .collect();
+    let per_muscle: Vec<(Marginal, Vec<f64>, Vec<u64>, f64, f64, f64)> = (0..n)
+        .into_par_iter()
+        .map(|j| {
+            let col = &columns[j];
+            let m = Marginal::of(col);
+            let (edges, counts) = histogram(col.iter().copied(), lp.lower[j], lp.upper[j], bins);
+            let per_chain: Vec<Vec<f64>> = chains
+                .iter()
+                .map(|c| c.iter().skip(j).step_by(n).copied().collect())
+                .collect();
+            let refs: Vec<&[f64]> = per_chain.iter().map(Vec::as_slice).collect();
+            let (e, r) = if t.fixed[j] {
+                (f64::NAN, f64::NAN)
+            } else {
+                (ess(&refs), split_rhat(&refs))
+            };
+            (m, edges, counts, e, r, percentile_of(col, lp.activation[j]))
+        })
+        .collect();
+    let pick = |f: &dyn Fn(&(Marginal, Vec<f64>, Vec<u64>, f64, f64, f64)) -> Value| -> Vec<Value> {
+        per_muscle.iter().map(f).collect()
+    };
+    o["mean"] = json!(pick(&|x| json!(x.0.mean)));
+    o["sd"] = json!(pick(&|x| json!(x.0.sd)));
+    o["quantiles"] = quantiles_json(&per_muscle.iter().map(|x| x.0.quantiles).collect::<Vec<_>>());
+    o["histogram"] = json!({"edges": pick(&|x| json!(x.1)), "counts": pick(&|x| json!(x.2))});
+    o["sampled_min"] = json!(pick(&|x| json!(x.0.min)));
+    o["sampled_max"] = json!(pick(&|x| json!(x.0.max)));
+    // How much of each muscle's LP range the samples reach (1 = all of it).
+    o["coverage"] = json!(
+        (0..n)
+            .map(|j| {
+                let w = lp.upper[j] - lp.lower[j];
+                if t.fixed[j] || w <= 0.0 {
+                    f64::NAN
+                } else {
+                    (per_muscle[j].0.max - per_muscle[j].0.min) / w
+                }
+            })
+            .collect::<Vec<_>>()
+    );
+    o["correlation"] = json!(correlation(&t.samples, n));
+    o["ess"] = json!(pick(&|x| json!(x.3)));
+    o["rhat"] = json!(pick(&|x| json!(x.4)));
+    let mut costs = Map::new();
+    for (key, cost) in COSTS {
+        let values: Vec<f64> = t.samples.par_chunks_exact(n).map(cost).collect();
+        costs.insert(key.into(), cost_json(&values, cost(&lp.activation), bins));
+    }
+    costs.insert("optimum_sum_sq".into(), json!(lp.sum_squares));
+    costs.insert(
+        "optimum_percentile".into(),
+        costs["sum_sq"]["optimum_percentile"].clone(),
+    );
+    o["costs"] = Value::Object(costs);
+    o["optimum"] = json!({
+        "activation": lp.activation,
+        "sum_sq": lp.sum_squares,
+        // Per muscle: where the optimum's activation falls in the sampled marginal (percent).
+        "marginal_percentile": pick(&|x| json!(x.5)),
+    });
+    o["chains"] = json!(t.chain_lengths.len());
+    o["chain_lengths"] = json!(t.chain_lengths);
+    o["max_residual"] = json!(max_residual(p, t));
+    o
+}

@@ -1,0 +1,244 @@
+//! Sampling the feasible activation set of one task (direction d, level alpha):
+//! the LP answer first (max force c(d), each muscle's bounds, the
+//! min-sum-of-squares optimum, all from `feasibility::optimum`), then the set's
+//! affine hull and Chebyshev centre, then independent chains started there.
+
+use nalgebra::Vector3;
+use rayon::prelude::*;
+
+use super::centre::chebyshev_centre;
+use super::geometry::Geometry;
+use super::walk::{Chain, Walk};
+use crate::control::{Cancelled, Control};
+use crate::feasibility::ForceProblem;
+use crate::feasibility::optimum::{Optimum, OptimumError, optimum};
+use crate::feasibility::vectormap::ALPHA_BACKOFF;
+use crate::lp::LpError;
+use crate::lp::clarabel::Clarabel;
+use crate::velocity::rng::iteration_key;
+
+/// A muscle whose feasible range is narrower than this is held at the middle of
+/// it: the set lies in that muscle's limit face (alpha = 1 typically), and the
+/// walk moves the others.
+pub const FIXED_WIDTH: f64 = 1e-6;
+/// A set whose largest inscribed ball (in the free muscles' hull) is smaller
+/// than this is reported as a point.
+pub const MIN_RADIUS: f64 = 1e-9;
+
+/// How a chain walks and how much it keeps.
+#[derive(Debug, Clone, PartialEq)]
+pub struct SamplerSpec {
+    /// Samples per task, over all chains (chain c keeps samples / chains, the
+    /// first samples % chains chains one more).
+    pub samples: usize,
+    pub chains: usize,
+    /// Steps between kept samples.
+    pub thinning: u64,
+    /// Steps each chain takes from the centre before it keeps any.
+    pub burn_in: u64,
+    pub seed: u64,
+    pub walk: Walk,
+}
+
+impl SamplerSpec {
+    /// The samples chain `c` keeps.
+    pub fn chain_len(&self, c: usize) -> usize {
+        self.samples / self.chains + usize::from(c < self.samples % self.chains)
+    }
+
+    /// Steps of all chains of one task.
+    pub fn steps(&self) -> u64 {
+        self.chains as u64 * self.burn_in + self.samples as u64 * self.thinning
+    }
+
+    /// The random stream of chain `c` of task `t`: independent of every other
+    /// chain and task, and of how chains are spread over threads.
+    pub fn key(&self, t: usize, c: usize) -> u64 {
+        iteration_key(iteration_key(self.seed, t as u64), c as u64)
+    }
+}
+
+/// What the sampler found for a task.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Status {
+    /// Sampled.
+    Ok,
+    /// No activation holds the force (limits exclude even zero force).
+    Empty,
+    /// The set is one activation (every muscle's range narrower than FIXED_WIDTH,
+    /// or no inscribed ball of MIN_RADIUS): reported, not sampled.
+    Point,
+    /// J_v^T d = 0: the structure carries forces along d, c(d) is unbounded.
+    Unbounded,
+}
+
+impl Status {
+    pub fn name(self) -> &'static str {
+        match self {
+            Status::Ok => "ok",
+            Status::Empty => "empty",
+            Status::Point => "point",
+            Status::Unbounded => "unbounded",
+        }
+    }
+}
+
+/// One task's samples with the LP answers they are judged against.
+#[derive(Debug, Clone)]
+pub struct TaskSamples {
+    pub direction: Vector3<f64>,
+    pub alpha: f64,
+    pub status: Status,
+    /// Why the task was not sampled (empty, point, unbounded).
+    pub reason: Option<String>,
+    pub muscles: Vec<String>,
+    /// The LP answer: optimum, max force and bounds (None when empty or unbounded).
+    pub lp: Option<Optimum>,
+    /// Muscles held fixed (range narrower than FIXED_WIDTH).
+    pub fixed: Vec<bool>,
+    /// Dimension of the set (null space of A over the free muscles).
+    pub dimension: usize,
+    /// Radius of the Chebyshev ball the chains start from.
+    pub radius: f64,
+    /// The chains' start (the Chebyshev centre).
+    pub start: Vec<f64>,
+    /// Samples, row-major (rows x n), chain 0's rows first.
+    pub samples: Vec<f64>,
+    pub chain_lengths: Vec<usize>,
+}
+
+impl TaskSamples {
+    pub fn n_samples(&self) -> usize {
+        self.chain_lengths.iter().sum()
+    }
+
+    /// Each chain's rows.
+    pub fn chains(&self) -> Vec<&[f64]> {
+        let n = self.muscles.len();
+        let mut out = vec![];
+        let mut at = 0;
+        for &len in &self.chain_lengths {
+            out.push(&self.samples[at * n..(at + len) * n]);
+            at += len;
+        }
+        out
+    }
+
+    /// The torque target b = alpha (1 - ALPHA_BACKOFF) c(d) J_v^T d of the set.
+    pub fn target(&self, p: &ForceProblem) -> Option<Vec<f64>> {
+        let lp = self.lp.as_ref()?;
+        let s = self.alpha * (1.0 - ALPHA_BACKOFF) * lp.max_force;
+        Some(p.tau(&self.direction).iter().map(|t| s * t).collect())
+    }
+}
+
+/// Why a task could not be answered.
+#[derive(Debug, thiserror::Error)]
+pub enum SampleError {
+    #[error(transparent)]
+    Cancelled(#[from] Cancelled),
+    #[error(transparent)]
+    Solver(#[from] LpError),
+}
+
+/// Samples task `t` (unit `direction`, `alpha` in (0, 1]) of problem `p`. Chains
+/// run in parallel; the samples do not depend on the thread count.
+pub fn sample_task(
+    p: &ForceProblem,
+    t: usize,
+    direction: &Vector3<f64>,
+    alpha: f64,
+    spec: &SamplerSpec,
+    control: &Control,
+) -> Result<TaskSamples, SampleError> {
+    let n = p.n_muscles();
+    let mut out = TaskSamples {
+        direction: *direction,
+        alpha,
+        status: Status::Ok,
+        reason: None,
+        muscles: p.muscles.clone(),
+        lp: None,
+        fixed: vec![false; n],
+        dimension: 0,
+        radius: 0.0,
+        start: vec![],
+        samples: vec![],
+        chain_lengths: vec![],
+    };
+    let skip = |out: &mut TaskSamples, status: Status, reason: String| {
+        out.status = status;
+        out.reason = Some(reason);
+        control.advance(spec.steps());
+    };
+    let mut solver = Clarabel::new();
+    let lp = match optimum(p, direction, alpha, &mut solver) {
+        Ok(o) => o,
+        Err(OptimumError::Solver(e)) => return Err(e.into()),
+        Err(e @ OptimumError::Unbounded) => {
+            skip(&mut out, Status::Unbounded, e.to_string());
+            return Ok(out);
+        }
+        Err(e) => {
+            skip(&mut out, Status::Empty, e.to_string());
+            return Ok(out);
+        }
+    };
+    let fixed: Vec<Option<f64>> = (0..n)
+        .map(|j| {
+            (lp.upper[j] - lp.lower[j] < FIXED_WIDTH).then(|| 0.5 * (lp.lower[j] + lp.upper[j]))
+        })
+        .collect();
+    out.fixed = fixed.iter().map(Option::is_some).collect();
+    out.lp = Some(lp);
+    let b = out.target(p).expect("lp is set");
+    let g = Geometry::new(&p.a, &b, &p.lower, &p.upper, &fixed);
+    out.dimension = g.dim();
+    let point = |out: &mut TaskSamples, why: String| {
+        out.start = out.lp.as_ref().expect("set").activation.clone();
+        skip(out, Status::Point, why);
+    };
+    if g.dim() == 0 {
+        point(
+            &mut out,
+            format!(
+                "every muscle's feasible range is narrower than {FIXED_WIDTH}: the set is one activation"
+            ),
+        );
+        return Ok(out);
+    }
+    let Some(centre) = chebyshev_centre(&g, &mut solver)? else {
+        skip(
+            &mut out,
+            Status::Empty,
+            "the Chebyshev centre LP found the set empty (the bound LPs did not: solver round-off)"
+                .into(),
+        );
+        return Ok(out);
+    };
+    out.radius = centre.radius;
+    out.start = g.point(&centre.z);
+    if centre.radius < MIN_RADIUS {
+        point(
+            &mut out,
+            format!(
+                "the largest ball inside the set has radius {:.3e} < {MIN_RADIUS}",
+                centre.radius
+            ),
+        );
+        return Ok(out);
+    }
+    control.check()?;
+    let chains: Vec<Vec<f64>> = (0..spec.chains)
+        .into_par_iter()
+        .map(|c| {
+            let mut chain = Chain::new(&g, &centre.z, spec.walk, spec.key(t, c));
+            let mut rows = vec![0.0; spec.chain_len(c) * n];
+            chain.run(spec.burn_in, spec.thinning, &mut rows, control)?;
+            Ok(rows)
+        })
+        .collect::<Result<_, Cancelled>>()?;
+    out.chain_lengths = (0..spec.chains).map(|c| spec.chain_len(c)).collect();
+    out.samples = chains.concat();
+    Ok(out)
+}
