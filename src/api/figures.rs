@@ -21,7 +21,7 @@ use crate::model::fields::Invalid;
 use crate::store::codec::StoredResult;
 
 /// Every figure: its name and the job kinds it is drawn for.
-pub const FIGURES: [(&str, &[&str]); 10] = [
+pub const FIGURES: [(&str, &[&str]); 13] = [
     ("max_force", &["vectormap"]),
     ("activation_at_max", &["vectormap"]),
     ("width_at_max", &["vectormap"]),
@@ -32,6 +32,9 @@ pub const FIGURES: [(&str, &[&str]); 10] = [
     ("velocity_heatmap", &["fiber_velocity"]),
     ("velocity_traces", &["fiber_velocity"]),
     ("polytope", &["polytope"]),
+    ("sample_marginals", &["activation_samples"]),
+    ("sample_correlation", &["activation_samples"]),
+    ("sample_costs", &["activation_samples"]),
 ];
 
 /// The figures drawn for a job kind (the dashboard offers these).
@@ -60,13 +63,15 @@ pub struct FigureQuery {
     muscles: Option<String>,
     /// `bound_curves`: index of the direction in the job's result (default 0).
     direction: Option<String>,
+    /// `sample_*`: index of the task in an `activation_samples` job (default 0).
+    task: Option<String>,
 }
 
 /// A figure of a succeeded job.
 #[utoipa::path(get, path = "/v1/jobs/{id}/figures/{file}", tag = "figures",
     params(
         ("id" = String, Path, description = "Job id"),
-        ("file" = String, Path, description = "`{name}.png` or `{name}.svg`; names: max_force, activation_at_max, width_at_max, bounds (vectormap); bound_curves (vectormap with \"alphas\": \"exact\": one direction's exact lower and upper bounds over alpha); mean_max_force, sd_max_force, bounds (vectormap_stats: means across models); velocity_heatmap, velocity_traces (fiber_velocity); polytope (polytope)"),
+        ("file" = String, Path, description = "`{name}.png` or `{name}.svg`; names: max_force, activation_at_max, width_at_max, bounds (vectormap); bound_curves (vectormap with \"alphas\": \"exact\": one direction's exact lower and upper bounds over alpha); mean_max_force, sd_max_force, bounds (vectormap_stats: means across models); velocity_heatmap, velocity_traces (fiber_velocity); polytope (polytope); sample_marginals, sample_correlation, sample_costs (activation_samples, ?task=K)"),
         FigureQuery),
     responses(
         (status = 200, description = "The figure (PNG rasterised from the same SVG, embedded font)",
@@ -227,6 +232,7 @@ fn build(kind: &str, r: &StoredResult, name: &str, q: &FigureQuery) -> Result<St
             }
         }
         "bound_curves" => bound_curves(r, q),
+        "sample_marginals" | "sample_correlation" | "sample_costs" => sample_figure(r, name, q),
         "polytope" => {
             let p = PolytopeData::from_json(&r.meta["result"]);
             Ok(figures::polytope(
@@ -237,6 +243,37 @@ fn build(kind: &str, r: &StoredResult, name: &str, q: &FigureQuery) -> Result<St
         }
         _ => sphere_figure(kind, r, name, q),
     }
+}
+
+/// A sampler figure of task `?task`.
+fn sample_figure(r: &StoredResult, name: &str, q: &FigureQuery) -> Result<String, ApiError> {
+    use crate::figures::samples;
+    let t = crate::jobs::activation_samples::task_result(r, q.task.as_deref())?;
+    let d = samples::SampleData::from_json(t);
+    let alpha = t["alpha"].as_f64().unwrap_or(f64::NAN);
+    let n = d.muscles.len() as u32;
+    type Draw = fn(&mut crate::figures::svg::Svg, crate::figures::svg::Rect, &samples::SampleData);
+    let (title, draw, default): (String, Draw, (u32, u32)) = match name {
+        "sample_marginals" => (
+            format!("Sampled activations within their feasible ranges, α = {alpha}"),
+            samples::marginals,
+            (1000, (90 + 22 * n).clamp(300, 2000)),
+        ),
+        "sample_correlation" => (
+            format!("Correlations of sampled activations, α = {alpha}"),
+            samples::correlation,
+            (
+                (260 + 20 * n).clamp(400, 2000),
+                (200 + 20 * n).clamp(340, 2000),
+            ),
+        ),
+        _ => (
+            format!("Costs of the sampled activations, α = {alpha}"),
+            samples::costs,
+            (1000, 700),
+        ),
+    };
+    Ok(figures::sample_figure(&title, &d, draw, size(q, default)?))
 }
 
 /// One direction's exact bound curves of `?muscle` (read through the result's

@@ -5,6 +5,7 @@
 pub mod colour;
 pub mod curves;
 pub mod polytope;
+pub mod samples;
 pub mod sphere;
 pub mod svg;
 pub mod velocity;
@@ -137,6 +138,19 @@ pub fn polytope(title: &str, p: &polytope::PolytopeData, (w, h): (u32, u32)) -> 
     let mut svg = Svg::new(w, h);
     let area = svg.title(title);
     polytope::draw(&mut svg, area, p);
+    svg.finish()
+}
+
+/// One of the sampler's figures (`samples::marginals`, `correlation`, `costs`).
+pub fn sample_figure(
+    title: &str,
+    d: &samples::SampleData,
+    draw: fn(&mut Svg, svg::Rect, &samples::SampleData),
+    (w, h): (u32, u32),
+) -> String {
+    let mut svg = Svg::new(w, h);
+    let area = svg.title(title);
+    draw(&mut svg, area, d);
     svg.finish()
 }
 

@@ -2,6 +2,7 @@
 //! the engines (`run`), splitting large sweeps into chunks and merging them
 //! (`chunks`), the worker pool (`runner`), and rendering stored results (`render`).
 
+pub mod activation_samples;
 pub mod chunks;
 pub mod render;
 pub mod run;

@@ -141,6 +141,9 @@ pub fn run(
             control.advance(1);
             whole(o.to_json())
         }
+        JobSpec::ActivationSamples { problem, params } => {
+            super::activation_samples::run(problem, params, control)?
+        }
     };
     with_provenance(&mut doc, spec, id, params, t0.elapsed().as_secs_f64());
     Ok(doc)
@@ -225,6 +228,7 @@ pub fn kind_name(spec: &JobSpec) -> &'static str {
         JobSpec::ForceMonteCarlo { .. } => "force_monte_carlo",
         JobSpec::Optimum { .. } => "optimum",
         JobSpec::FiberVelocity { .. } => "fiber_velocity",
+        JobSpec::ActivationSamples { .. } => super::activation_samples::KIND,
     }
 }
 

@@ -64,13 +64,14 @@ pub const MAX_EXACT_DIRECTIONS: usize = 20_000;
 pub const MAX_MODELS_PER_STATS: usize = 20;
 
 /// The job kinds this service runs.
-pub const KINDS: [&str; 6] = [
+pub const KINDS: [&str; 7] = [
     "vectormap",
     "vectormap_stats",
     "fiber_velocity",
     "polytope",
     "force_monte_carlo",
     "optimum",
+    super::activation_samples::KIND,
 ];
 
 /// Which LP solver a force job uses.
@@ -118,6 +119,10 @@ pub enum JobSpec {
         motion: Motion,
         params: VelocityParams,
     },
+    ActivationSamples {
+        problem: ForceProblem,
+        params: super::activation_samples::SamplesParams,
+    },
 }
 
 /// A request after validation.
@@ -163,6 +168,9 @@ impl JobSpec {
                     "/monte_carlo/iterations",
                 ),
             ),
+            JobSpec::ActivationSamples { params, .. } => {
+                (none, (params.total_samples(), "/samples"))
+            }
             JobSpec::Polytope { .. } | JobSpec::Optimum { .. } => (none, none),
         };
         JobSize {
@@ -188,6 +196,7 @@ impl JobSpec {
                 (params.spec.iterations as u64 + 1) * params.directions.len() as u64
             }
             JobSpec::Optimum { .. } => 1,
+            JobSpec::ActivationSamples { params, .. } => params.steps(),
             // The engine sets its own total (two passes over the iterations).
             JobSpec::FiberVelocity { .. } => 0,
         }
@@ -249,6 +258,16 @@ pub async fn prepare(body: &Value, store: &dyn Inputs) -> Result<Prepared, Inval
                 "optimum",
                 params.canonical(),
                 JobSpec::Optimum { problem, params },
+            )
+        }
+        super::activation_samples::KIND => {
+            let params = super::activation_samples::SamplesParams::from_value(body)?;
+            let (_, model) = load_model(&params.model, "/model", store).await?;
+            let problem = ForceProblem::new(&model, &params.activation_limits)?;
+            (
+                super::activation_samples::KIND,
+                params.canonical(),
+                JobSpec::ActivationSamples { problem, params },
             )
         }
         other => {
