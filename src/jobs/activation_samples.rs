@@ -32,8 +32,11 @@ pub const MAX_TOTAL_SAMPLES: usize = 200_000;
 pub const MAX_TASKS: usize = 10;
 pub const DEFAULT_CHAINS: usize = 4;
 pub const MAX_CHAINS: usize = 16;
-/// Default steps between kept samples.
-pub const DEFAULT_THINNING: u64 = 25;
+/// Default steps between kept samples: on the cats (24-D) the rounded
+/// hit-and-run needs about 1,000 steps per effective sample for its slowest
+/// muscle, so 10,000 samples 200 steps apart give an ESS near 2,000 and
+/// split-R-hat below 1.01 (`benches/sampler.rs`, `tests/sampling.rs`).
+pub const DEFAULT_THINNING: u64 = 200;
 pub const MAX_THINNING: u64 = 10_000;
 /// Default burn-in per chain, in steps.
 pub const DEFAULT_BURN_IN: u64 = 100_000;
