@@ -213,11 +213,11 @@ fn cat_samples_hold_the_task_stay_within_the_lp_bounds_and_converge() {
         assert!(residual <= 1e-9, "{file}: torque residual {residual:e}");
         let lp = s.lp.as_ref().unwrap();
         for row in s.samples.chunks_exact(31) {
-            for j in 0..31 {
-                assert!(row[j] >= p.lower[j] && row[j] <= p.upper[j]);
+            for (j, &x) in row.iter().enumerate() {
+                assert!(x >= p.lower[j] && x <= p.upper[j]);
                 // The LP bounds (clarabel, 1e-10) hold every sample, to the LPs' accuracy.
                 assert!(
-                    row[j] >= lp.lower[j] - 1e-7 && row[j] <= lp.upper[j] + 1e-7,
+                    x >= lp.lower[j] - 1e-7 && x <= lp.upper[j] + 1e-7,
                     "{file} muscle {j}"
                 );
             }

@@ -12,8 +12,11 @@ use super::summary::{Marginal, QUANTILES, correlation, histogram, percentile_of}
 use super::task::{Status, TaskSamples};
 use crate::feasibility::ForceProblem;
 
+/// A cost function of an activation pattern.
+pub type Cost = fn(&[f64]) -> f64;
+
 /// The classical costs of an activation pattern, with their result keys.
-pub const COSTS: [(&str, fn(&[f64]) -> f64); 4] = [
+pub const COSTS: [(&str, Cost); 4] = [
     ("sum", |a| a.iter().sum()),
     ("sum_sq", |a| a.iter().map(|x| x * x).sum()),
     ("sum_cube", |a| a.iter().map(|x| x * x * x).sum()),
@@ -50,6 +53,17 @@ fn cost_json(values: &[f64], at_optimum: f64, bins: usize) -> Value {
         "at_optimum": at_optimum,
         "optimum_percentile": percentile_of(values, at_optimum),
     })
+}
+
+/// One muscle's summaries.
+struct MuscleSummary {
+    marginal: Marginal,
+    edges: Vec<f64>,
+    counts: Vec<u64>,
+    ess: f64,
+    rhat: f64,
+    /// Where the optimum's activation falls in the marginal (percent).
+    optimum_percentile: f64,
 }
 
 /// Largest |A a - b| over the samples (N m).
@@ -103,34 +117,45 @@ pub fn task_json(p: &ForceProblem, t: &TaskSamples, bins: usize) -> Value {
         .into_par_iter()
         .map(|j| t.samples.iter().skip(j).step_by(n).copied().collect())
         .collect();
-    let per_muscle: Vec<(Marginal, Vec<f64>, Vec<u64>, f64, f64, f64)> = (0..n)
+    let per_muscle: Vec<MuscleSummary> = (0..n)
         .into_par_iter()
         .map(|j| {
             let col = &columns[j];
-            let m = Marginal::of(col);
             let (edges, counts) = histogram(col.iter().copied(), lp.lower[j], lp.upper[j], bins);
             let per_chain: Vec<Vec<f64>> = chains
                 .iter()
                 .map(|c| c.iter().skip(j).step_by(n).copied().collect())
                 .collect();
             let refs: Vec<&[f64]> = per_chain.iter().map(Vec::as_slice).collect();
-            let (e, r) = if t.fixed[j] {
+            let (ess, rhat) = if t.fixed[j] {
                 (f64::NAN, f64::NAN)
             } else {
                 (ess(&refs), split_rhat(&refs))
             };
-            (m, edges, counts, e, r, percentile_of(col, lp.activation[j]))
+            MuscleSummary {
+                marginal: Marginal::of(col),
+                edges,
+                counts,
+                ess,
+                rhat,
+                optimum_percentile: percentile_of(col, lp.activation[j]),
+            }
         })
         .collect();
-    let pick = |f: &dyn Fn(&(Marginal, Vec<f64>, Vec<u64>, f64, f64, f64)) -> Value| -> Vec<Value> {
-        per_muscle.iter().map(f).collect()
-    };
-    o["mean"] = json!(pick(&|x| json!(x.0.mean)));
-    o["sd"] = json!(pick(&|x| json!(x.0.sd)));
-    o["quantiles"] = quantiles_json(&per_muscle.iter().map(|x| x.0.quantiles).collect::<Vec<_>>());
-    o["histogram"] = json!({"edges": pick(&|x| json!(x.1)), "counts": pick(&|x| json!(x.2))});
-    o["sampled_min"] = json!(pick(&|x| json!(x.0.min)));
-    o["sampled_max"] = json!(pick(&|x| json!(x.0.max)));
+    let pick =
+        |f: &dyn Fn(&MuscleSummary) -> Value| -> Vec<Value> { per_muscle.iter().map(f).collect() };
+    o["mean"] = json!(pick(&|x| json!(x.marginal.mean)));
+    o["sd"] = json!(pick(&|x| json!(x.marginal.sd)));
+    o["quantiles"] = quantiles_json(
+        &per_muscle
+            .iter()
+            .map(|x| x.marginal.quantiles)
+            .collect::<Vec<_>>(),
+    );
+    o["histogram"] =
+        json!({"edges": pick(&|x| json!(x.edges)), "counts": pick(&|x| json!(x.counts))});
+    o["sampled_min"] = json!(pick(&|x| json!(x.marginal.min)));
+    o["sampled_max"] = json!(pick(&|x| json!(x.marginal.max)));
     // How much of each muscle's LP range the samples reach (1 = all of it).
     o["coverage"] = json!(
         (0..n)
@@ -139,14 +164,14 @@ pub fn task_json(p: &ForceProblem, t: &TaskSamples, bins: usize) -> Value {
                 if t.fixed[j] || w <= 0.0 {
                     f64::NAN
                 } else {
-                    (per_muscle[j].0.max - per_muscle[j].0.min) / w
+                    (per_muscle[j].marginal.max - per_muscle[j].marginal.min) / w
                 }
             })
             .collect::<Vec<_>>()
     );
     o["correlation"] = json!(correlation(&t.samples, n));
-    o["ess"] = json!(pick(&|x| json!(x.3)));
-    o["rhat"] = json!(pick(&|x| json!(x.4)));
+    o["ess"] = json!(pick(&|x| json!(x.ess)));
+    o["rhat"] = json!(pick(&|x| json!(x.rhat)));
     let mut costs = Map::new();
     for (key, cost) in COSTS {
         let values: Vec<f64> = t.samples.par_chunks_exact(n).map(cost).collect();
@@ -162,7 +187,7 @@ pub fn task_json(p: &ForceProblem, t: &TaskSamples, bins: usize) -> Value {
         "activation": lp.activation,
         "sum_sq": lp.sum_squares,
         // Per muscle: where the optimum's activation falls in the sampled marginal (percent).
-        "marginal_percentile": pick(&|x| json!(x.5)),
+        "marginal_percentile": pick(&|x| json!(x.optimum_percentile)),
     });
     o["chains"] = json!(t.chain_lengths.len());
     o["chain_lengths"] = json!(t.chain_lengths);
