@@ -143,6 +143,9 @@ pub fn run(
             control.advance(1);
             whole(o.to_json(), solver.describe())
         }
+        JobSpec::ActivationSamples { problem, params } => {
+            super::activation_samples::run(problem, params, control)?
+        }
     };
     with_provenance(&mut doc, spec, id, params, t0.elapsed().as_secs_f64());
     Ok(doc)
@@ -231,6 +234,7 @@ pub fn kind_name(spec: &JobSpec) -> &'static str {
         JobSpec::ForceMonteCarlo { .. } => "force_monte_carlo",
         JobSpec::Optimum { .. } => "optimum",
         JobSpec::FiberVelocity { .. } => "fiber_velocity",
+        JobSpec::ActivationSamples { .. } => super::activation_samples::KIND,
     }
 }
 
