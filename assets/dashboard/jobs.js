@@ -117,6 +117,17 @@ export const KINDS = {
       activation_limits: json(f, 'limits', '/activation_limits'),
     }),
   },
+  activation_samples: {
+    fields: () => model() + text('direction', '/direction', 'Direction x,y,z', '-1,0,0', 10) + num('alpha', '/alpha', 'α (fraction of max force)', 0.7)
+      + num('samples', '/samples', 'Samples', 10000, 1) + num('chains', '/chains', 'Chains', 4, 1)
+      + select('walk', '/walk', 'Walk', ['hit_and_run', 'coordinate_hit_and_run'], 'hit_and_run')
+      + num('seed', '/seed', 'Seed', 1, 1) + limits(),
+    read: (f) => clean({
+      model: f.model.value, direction: vector(raw(f, 'direction')), alpha: numberOf(f, 'alpha'),
+      samples: numberOf(f, 'samples'), chains: numberOf(f, 'chains'), walk: f.walk.value, seed: numberOf(f, 'seed'),
+      activation_limits: json(f, 'limits', '/activation_limits'),
+    }),
+  },
 };
 
 /** Shows each error next to the field whose path is its longest prefix; the rest under the form. */
@@ -223,6 +234,7 @@ export function describeJob(j) {
     fiber_velocity: () => [nameOf(p.motion), p.monte_carlo ? `${p.monte_carlo.iterations} iterations` : 'nominal'],
     force_monte_carlo: () => [dirs(p.directions), `${p.iterations} iterations`, `spread ${p.moment_arm_spread}`, limits],
     optimum: () => [`d (${(p.direction || []).join(', ')})`, `α ${p.alpha}`, limits],
+    activation_samples: () => [p.tasks ? `${p.tasks.length} tasks` : `d (${(p.direction || []).join(', ')}) α ${p.alpha}`, `${p.samples} samples`, limits],
     polytope: () => [p.slice_normal ? `slice ⟂ (${p.slice_normal.join(', ')})` : '', limits],
   }[j.kind] || (() => []))();
   const models = p.models ? p.models.map(nameOf).join(' + ') : nameOf(p.model);
