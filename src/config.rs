@@ -117,6 +117,11 @@ pub struct ServeArgs {
     /// Comma-separated origins allowed by CORS (e.g. the dashboard's).
     #[arg(long, env = "MUSCLEFEAS_CORS_ORIGINS", value_delimiter = ',')]
     pub cors_origins: Vec<String>,
+    /// Comma-separated names the `Host` header may carry (`*`: any). Default: on a
+    /// loopback address, only localhost, 127.0.0.1, ::1 and the listen address
+    /// (no DNS rebinding); elsewhere any name.
+    #[arg(long, env = "MUSCLEFEAS_ALLOWED_HOSTS", value_delimiter = ',')]
+    pub allowed_hosts: Vec<String>,
     /// Listen on a non-loopback address although the database has no tokens
     /// (anyone who can reach the port can then read and submit everything).
     #[arg(long, env = "MUSCLEFEAS_ALLOW_ANONYMOUS")]

@@ -152,17 +152,18 @@ async fn start_work(
 
 async fn serve(args: ServeArgs) -> Result<(), String> {
     let (store, runner, tasks, workers) = start_work(&args.work).await?;
+    let listener = tokio::net::TcpListener::bind(&args.listen)
+        .await
+        .map_err(|e| format!("binding {}: {e}", args.listen))?;
+    let addr = listener.local_addr().map_err(|e| e.to_string())?;
     let config = ApiConfig {
         max_body_bytes: args.max_body_bytes,
         request_timeout: Duration::from_secs(args.request_timeout_s),
         max_queued_jobs: args.max_queued_jobs,
         cors_origins: args.cors_origins,
+        allowed_hosts: api::HostPolicy::new(&args.allowed_hosts, addr),
         worker_lease: Duration::from_secs_f64(args.work.lease_s),
     };
-    let listener = tokio::net::TcpListener::bind(&args.listen)
-        .await
-        .map_err(|e| format!("binding {}: {e}", args.listen))?;
-    let addr = listener.local_addr().map_err(|e| e.to_string())?;
     let has_tokens = store.has_tokens().await.map_err(|e| e.to_string())?;
     if !addr.ip().is_loopback() && !has_tokens && !args.allow_anonymous {
         runner.stop(tasks).await;

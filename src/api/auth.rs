@@ -13,14 +13,14 @@ use std::sync::atomic::{AtomicBool, Ordering};
 use std::time::{Duration, Instant};
 
 use axum::Json;
-use axum::extract::{FromRequestParts, Path, Request, State};
+use axum::extract::{FromRequestParts, Request, State};
 use axum::http::header;
 use axum::http::request::Parts;
 use axum::middleware::Next;
 use axum::response::{IntoResponse, Response};
 use serde_json::{Value, json};
 
-use super::{ApiError, AppState, Body};
+use super::{ApiError, ApiPath, AppState, Body};
 use crate::access::{Principal, RateLimiter, Role, UserLimits, bearer, token_hash};
 use crate::model::FieldError;
 use crate::store::{Store, StoreError, TokenRecord};
@@ -273,7 +273,7 @@ pub async fn list_tokens(
 pub async fn delete_token(
     State(state): State<AppState>,
     caller: Caller,
-    Path(id): Path<String>,
+    ApiPath(id): ApiPath<String>,
 ) -> Result<Json<Value>, ApiError> {
     caller.require(Role::Admin)?;
     let t = state

@@ -4,8 +4,8 @@
 
 use std::sync::OnceLock;
 
+use super::ApiPath;
 use axum::Router;
-use axum::extract::Path;
 use axum::http::{HeaderMap, HeaderValue, StatusCode, header};
 use axum::response::{IntoResponse, Response};
 use axum::routing::get;
@@ -64,7 +64,7 @@ pub fn routes() -> Router<AppState> {
         )
         .route(
             "/assets/{file}",
-            get(|Path(file): Path<String>, h: HeaderMap| async move { serve(&file, &h) }),
+            get(|ApiPath(file): ApiPath<String>, h: HeaderMap| async move { serve(&file, &h) }),
         )
 }
 

@@ -36,6 +36,9 @@ pub enum ApiError {
     Forbidden(String),
     #[error("method not allowed")]
     MethodNotAllowed,
+    /// 408: no answer within the request timeout.
+    #[error("no answer within {} s; the request was abandoned", .0.as_secs_f64())]
+    Timeout(std::time::Duration),
     #[error("{0}")]
     Internal(String),
 }
@@ -67,6 +70,7 @@ impl ApiError {
             ApiError::Unauthorized(_) => StatusCode::UNAUTHORIZED,
             ApiError::Forbidden(_) => StatusCode::FORBIDDEN,
             ApiError::MethodNotAllowed => StatusCode::METHOD_NOT_ALLOWED,
+            ApiError::Timeout(_) => StatusCode::REQUEST_TIMEOUT,
             ApiError::Internal(_) => StatusCode::INTERNAL_SERVER_ERROR,
         }
     }
@@ -83,6 +87,7 @@ impl ApiError {
             ApiError::Unauthorized(_) => "unauthorized",
             ApiError::Forbidden(_) => "forbidden",
             ApiError::MethodNotAllowed => "method-not-allowed",
+            ApiError::Timeout(_) => "timeout",
             ApiError::Internal(_) => "internal",
         }
     }

@@ -2,14 +2,14 @@
 //! This module only picks data out of the stored result and checks the query;
 //! drawing is `crate::figures`.
 
-use axum::extract::{Path, Query, State};
+use axum::extract::State;
 use axum::http::{HeaderValue, StatusCode, header};
 use axum::response::{IntoResponse, Response};
 use serde::Deserialize;
 use serde_json::Value;
 
 use super::jobs::find_succeeded;
-use super::{ApiError, AppState};
+use super::{ApiError, ApiPath, ApiQuery, AppState};
 use crate::figures::colour::Scale;
 use crate::figures::curves::{BoundCurves, curve_from_json};
 use crate::figures::polytope::PolytopeData;
@@ -77,8 +77,8 @@ pub struct FigureQuery {
 pub async fn get_figure(
     State(state): State<AppState>,
     caller: super::auth::Caller,
-    Path((id, file)): Path<(String, String)>,
-    Query(q): Query<FigureQuery>,
+    ApiPath((id, file)): ApiPath<(String, String)>,
+    ApiQuery(q): ApiQuery<FigureQuery>,
 ) -> Result<Response, ApiError> {
     let unknown = || {
         ApiError::NotFound(format!(
@@ -107,11 +107,6 @@ pub async fn get_figure(
     h.insert(
         header::CONTENT_TYPE,
         HeaderValue::from_static(format.content_type()),
-    );
-    // A succeeded job's result never changes (ids derive from the parameters).
-    h.insert(
-        header::CACHE_CONTROL,
-        HeaderValue::from_static("public, max-age=3600"),
     );
     Ok(resp)
 }

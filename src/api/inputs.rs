@@ -1,12 +1,12 @@
 //! Models and motions: content-addressed input documents.
 
 use axum::Json;
-use axum::extract::{Path, State};
+use axum::extract::State;
 use axum::http::StatusCode;
 use serde_json::{Value, json};
 
 use super::auth::Caller;
-use super::{ApiError, AppState, Body};
+use super::{ApiError, ApiPath, AppState, Body};
 use crate::access::Role;
 use crate::model::{LimbModel, Motion, content_id};
 use crate::store::{DocKind, Document, now_rfc3339};
@@ -148,7 +148,7 @@ pub async fn list_models(
 pub async fn get_model(
     State(state): State<AppState>,
     caller: Caller,
-    Path(id): Path<String>,
+    ApiPath(id): ApiPath<String>,
 ) -> Result<Json<Value>, ApiError> {
     get_document(&state, &caller, DocKind::Model, &id).await
 }
@@ -219,7 +219,7 @@ pub async fn list_motions(
 pub async fn get_motion(
     State(state): State<AppState>,
     caller: Caller,
-    Path(id): Path<String>,
+    ApiPath(id): ApiPath<String>,
 ) -> Result<Json<Value>, ApiError> {
     get_document(&state, &caller, DocKind::Motion, &id).await
 }

@@ -1,14 +1,14 @@
 //! Jobs: submit, poll, cancel, list, fetch results.
 
 use axum::Json;
-use axum::extract::{Path, State};
+use axum::extract::State;
 use axum::http::{HeaderValue, StatusCode, header};
 use axum::response::{IntoResponse, Response};
 use serde::Deserialize;
 use serde_json::{Value, json};
 
 use super::auth::Caller;
-use super::{ApiError, ApiQuery, AppState, Body};
+use super::{ApiError, ApiPath, ApiQuery, AppState, Body};
 use crate::access::{Role, UserLimits};
 use crate::jobs::prepare;
 use crate::jobs::render::{Narrowing, to_csv, to_json, to_npy, to_table};
@@ -216,7 +216,7 @@ pub async fn list_jobs(
 pub async fn get_job(
     State(state): State<AppState>,
     caller: Caller,
-    Path(id): Path<String>,
+    ApiPath(id): ApiPath<String>,
 ) -> Result<Json<Value>, ApiError> {
     Ok(Json(job_json(
         &state,
@@ -231,7 +231,7 @@ pub async fn get_job(
 pub async fn delete_job(
     State(state): State<AppState>,
     caller: Caller,
-    Path(id): Path<String>,
+    ApiPath(id): ApiPath<String>,
 ) -> Result<Json<Value>, ApiError> {
     find(&state, &id, caller.scope()).await?;
     caller.require(Role::Submit)?;
@@ -277,7 +277,7 @@ pub struct ResultQuery {
 pub async fn get_result(
     State(state): State<AppState>,
     caller: Caller,
-    Path(id): Path<String>,
+    ApiPath(id): ApiPath<String>,
     ApiQuery(q): ApiQuery<ResultQuery>,
 ) -> Result<Response, ApiError> {
     let (job, bytes) = find_succeeded(&state, &id, caller.scope()).await?;

@@ -4,7 +4,9 @@
 pub mod auth;
 pub mod dashboard;
 pub mod error;
+pub mod extract;
 pub mod figures;
+pub mod guard;
 pub mod inputs;
 pub mod jobs;
 pub mod workers;
@@ -13,10 +15,8 @@ use std::sync::Arc;
 use std::sync::atomic::{AtomicU64, Ordering};
 use std::time::Duration;
 
-use axum::body::Bytes;
-use axum::extract::rejection::BytesRejection;
-use axum::extract::{DefaultBodyLimit, FromRequest, Request};
-use axum::http::{HeaderName, HeaderValue, StatusCode, header};
+use axum::extract::{DefaultBodyLimit, Request};
+use axum::http::{HeaderName, HeaderValue, header};
 use axum::response::IntoResponse;
 use axum::routing::get;
 use axum::{Json, Router};
@@ -27,13 +27,14 @@ use tower_http::cors::{AllowOrigin, CorsLayer};
 use tower_http::request_id::{
     MakeRequestId, PropagateRequestIdLayer, RequestId, SetRequestIdLayer,
 };
-use tower_http::timeout::TimeoutLayer;
 use tower_http::trace::TraceLayer;
 use utoipa::OpenApi;
 use utoipa_axum::router::OpenApiRouter;
 use utoipa_axum::routes;
 
 pub use error::ApiError;
+pub use extract::{ApiPath, ApiQuery, Body};
+pub use guard::HostPolicy;
 
 use crate::jobs::runner::Runner;
 use crate::store::Store;
@@ -49,6 +50,8 @@ pub struct ApiConfig {
     pub max_queued_jobs: u64,
     /// Origins allowed by CORS (the dashboard's); empty: no CORS headers.
     pub cors_origins: Vec<String>,
+    /// The `Host` names requests may carry (`guard`).
+    pub allowed_hosts: HostPolicy,
     /// A worker whose last heartbeat is older than this is reported dead (the
     /// deployment's lease: after it, its work goes to others).
     pub worker_lease: Duration,
@@ -61,6 +64,7 @@ impl Default for ApiConfig {
             request_timeout: Duration::from_secs(60),
             max_queued_jobs: 1000,
             cors_origins: vec![],
+            allowed_hosts: HostPolicy::Any,
             worker_lease: Duration::from_secs(10),
         }
     }
@@ -211,23 +215,30 @@ pub fn router(state: AppState) -> Router {
         .fallback(|| async { ApiError::NotFound("no such route".into()) })
         .method_not_allowed_fallback(|| async { ApiError::MethodNotAllowed })
         .with_state(state.clone())
-        .layer(axum::middleware::from_fn_with_state(state, auth::authenticate))
+        .layer(axum::middleware::from_fn_with_state(state.clone(), auth::authenticate))
         .layer(DefaultBodyLimit::max(config.max_body_bytes))
         .layer(CompressionLayer::new())
         .layer(cors)
-        .layer(TimeoutLayer::with_status_code(StatusCode::REQUEST_TIMEOUT, config.request_timeout))
+        .layer(axum::middleware::from_fn_with_state(state, guard::guard))
+        .layer(axum::middleware::from_fn_with_state(config.request_timeout, deadline))
         .layer(CatchPanicLayer::custom(|_| {
             ApiError::Internal("the request handler panicked".into()).into_response()
         }))
         .layer(PropagateRequestIdLayer::new(x_request_id.clone()))
-        .layer(TraceLayer::new_for_http().make_span_with(|req: &Request| {
-            let id = req
-                .headers()
-                .get("x-request-id")
-                .and_then(|v| v.to_str().ok())
-                .unwrap_or("-");
-            tracing::info_span!("request", method = %req.method(), uri = %req.uri().path(), request_id = %id)
-        }))
+        .layer(
+            TraceLayer::new_for_http()
+                .make_span_with(|req: &Request| {
+                    let id = req
+                        .headers()
+                        .get("x-request-id")
+                        .and_then(|v| v.to_str().ok())
+                        .unwrap_or("-");
+                    tracing::info_span!("request", method = %req.method(), path = %req.uri().path(), request_id = %id)
+                })
+                .on_request(())
+                .on_response(log_response)
+                .on_failure(()),
+        )
         .layer(SetRequestIdLayer::new(x_request_id, Counter::default()));
     security_headers(app)
 }
@@ -248,16 +259,15 @@ object-src 'none'";
 /// `X-Content-Type-Options: nosniff` (no MIME sniffing of JSON or CSV into
 /// HTML), `Referrer-Policy: no-referrer` (job and model ids stay out of other
 /// sites' logs), `X-Frame-Options: DENY` and a restrictive CSP (no clickjacking,
-/// no foreign scripts), and `Cache-Control: no-store` on everything that is not a
-/// static asset (results are unpublished subject data: no browser or proxy may
-/// keep a copy). A handler that sets its own `Cache-Control` keeps it.
+/// no foreign scripts), and `Cache-Control: no-store` unless a handler set its
+/// own (the dashboard's files: `no-cache`). Results and figures are unpublished
+/// subject data, possibly fetched with a bearer token: no browser or shared
+/// cache may keep a copy.
 fn security_headers(app: Router) -> Router {
     use tower_http::set_header::SetResponseHeaderLayer;
     app.layer(SetResponseHeaderLayer::if_not_present(
         header::CACHE_CONTROL,
-        |res: &axum::response::Response| {
-            (!is_static_asset(res)).then_some(HeaderValue::from_static("no-store"))
-        },
+        HeaderValue::from_static("no-store"),
     ))
     .layer(SetResponseHeaderLayer::overriding(
         header::CONTENT_SECURITY_POLICY,
@@ -277,25 +287,30 @@ fn security_headers(app: Router) -> Router {
     ))
 }
 
-/// A page, style sheet, script, image or font: content that browsers may cache.
-fn is_static_asset(res: &axum::response::Response) -> bool {
-    let ct = res
-        .headers()
-        .get(header::CONTENT_TYPE)
-        .and_then(|v| v.to_str().ok())
-        .unwrap_or("")
-        .to_ascii_lowercase();
-    [
-        "text/html",
-        "text/css",
-        "text/javascript",
-        "application/javascript",
-        "image/",
-        "font/",
-        "application/wasm",
-    ]
-    .iter()
-    .any(|p| ct.starts_with(p))
+/// One log line per request, in its span (method, path, request id): status and
+/// time to the response head. Never headers, tokens, query strings or bodies.
+/// Server errors log at `error`, everything else at `info`.
+fn log_response(res: &axum::response::Response, latency: Duration, _: &tracing::Span) {
+    let status = res.status().as_u16();
+    let ms = latency.as_secs_f64() * 1e3;
+    if res.status().is_server_error() {
+        tracing::error!(status, ms, "request");
+    } else {
+        tracing::info!(status, ms, "request");
+    }
+}
+
+/// Middleware: a request still unanswered after `limit` gets 408 problem+json
+/// (its handler is dropped).
+async fn deadline(
+    axum::extract::State(limit): axum::extract::State<Duration>,
+    req: Request,
+    next: axum::middleware::Next,
+) -> axum::response::Response {
+    match tokio::time::timeout(limit, next.run(req)).await {
+        Ok(res) => res,
+        Err(_) => ApiError::Timeout(limit).into_response(),
+    }
 }
 
 /// Request ids: process-unique, monotonically increasing.
@@ -320,87 +335,4 @@ async fn healthz(state: axum::extract::State<AppState>) -> Result<Json<Value>, A
         .count_jobs(crate::store::JobStatus::Queued)
         .await?;
     Ok(Json(serde_json::json!({"status": "ok"})))
-}
-
-/// Query parameters, with a malformed query string (`?limit=-1`) answered 422
-/// problem+json naming the query like every other invalid field, rather than
-/// axum's plain-text 400.
-pub struct ApiQuery<T>(pub T);
-
-impl<T: serde::de::DeserializeOwned, S: Send + Sync> axum::extract::FromRequestParts<S>
-    for ApiQuery<T>
-{
-    type Rejection = ApiError;
-
-    async fn from_request_parts(
-        parts: &mut axum::http::request::Parts,
-        state: &S,
-    ) -> Result<Self, ApiError> {
-        match axum::extract::Query::<T>::from_request_parts(parts, state).await {
-            Ok(axum::extract::Query(q)) => Ok(ApiQuery(q)),
-            Err(e) => Err(ApiError::Invalid(vec![crate::model::FieldError::new(
-                "?",
-                e.body_text(),
-            )])),
-        }
-    }
-}
-
-/// A request body: JSON (or, where a handler allows, text), read within the body
-/// limit, with problem+json for every way it can be wrong.
-pub struct Body {
-    pub bytes: Bytes,
-    pub content_type: String,
-}
-
-impl FromRequest<AppState> for Body {
-    type Rejection = ApiError;
-
-    async fn from_request(req: Request, state: &AppState) -> Result<Self, ApiError> {
-        let content_type = req
-            .headers()
-            .get(header::CONTENT_TYPE)
-            .and_then(|v| v.to_str().ok())
-            .unwrap_or("")
-            .split(';')
-            .next()
-            .unwrap_or("")
-            .trim()
-            .to_ascii_lowercase();
-        // The DefaultBodyLimit layer enforces the limit; this names it in the error.
-        let limit = state.config.max_body_bytes;
-        let bytes = Bytes::from_request(req, state)
-            .await
-            .map_err(|e: BytesRejection| {
-                if e.status() == StatusCode::PAYLOAD_TOO_LARGE {
-                    ApiError::PayloadTooLarge(limit)
-                } else {
-                    ApiError::BadRequest(format!("could not read the body: {e}"), vec![])
-                }
-            })?;
-        Ok(Body {
-            bytes,
-            content_type,
-        })
-    }
-}
-
-impl Body {
-    /// Requires `application/json` (or `+json`).
-    pub fn require_json(&self) -> Result<(), ApiError> {
-        if self.content_type == "application/json" || self.content_type.ends_with("+json") {
-            Ok(())
-        } else {
-            Err(ApiError::UnsupportedMediaType(format!(
-                "expected Content-Type application/json, found {:?}",
-                self.content_type
-            )))
-        }
-    }
-
-    /// The body as JSON.
-    pub fn json(&self) -> Result<Value, ApiError> {
-        self.require_json()?;
-        Ok(crate::model::fields::parse_json(&self.bytes)?)
-    }
 }
