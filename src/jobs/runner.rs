@@ -285,13 +285,15 @@ impl Runner {
         }
     }
 
-    /// Runs `f` on the compute pool while holding `key` (heartbeat, cancel).
+    /// Runs `f` on the compute pool while holding `key` (heartbeat, cancel). The
+    /// piece stays held, its lease extended, until the returned [`Holding`] is
+    /// dropped: after its result is stored.
     async fn compute<T: Send + 'static>(
         &self,
         key: Key,
         reports_progress: bool,
         f: impl FnOnce(&Control) -> Result<T, RunError> + Send + 'static,
-    ) -> Result<T, RunError> {
+    ) -> (Result<T, RunError>, Holding<'_>) {
         let control = Arc::new(Control::new());
         self.held().insert(
             key.clone(),
@@ -321,14 +323,38 @@ impl Runner {
                 tracing::warn!(error = %e, "recording final progress failed");
             }
         }
-        self.held().remove(&key);
-        // `GET /v1/workers` shows at once that this piece is no longer held.
-        self.beat.notify_one();
-        outcome.unwrap_or_else(|panic| {
+        let outcome = outcome.unwrap_or_else(|panic| {
             Err(RunError::Failed(format!(
                 "internal error while computing: {panic}"
             )))
-        })
+        });
+        (outcome, Holding { runner: self, key })
+    }
+
+    /// Retries a store write until it succeeds or one lease has passed: a row
+    /// another session holds (`lock_timeout`), a connection the server ended,
+    /// a database restarting. The piece's lease is extended meanwhile.
+    async fn persist<T, Fut>(
+        &self,
+        what: &str,
+        mut write: impl FnMut() -> Fut,
+    ) -> Result<T, crate::store::StoreError>
+    where
+        Fut: std::future::Future<Output = Result<T, crate::store::StoreError>>,
+    {
+        let start = std::time::Instant::now();
+        let mut wait = Duration::from_millis(50);
+        loop {
+            match write().await {
+                Ok(v) => return Ok(v),
+                Err(e) if start.elapsed() + wait < self.config.lease => {
+                    tracing::warn!(error = %e, what, "store write failed; retrying");
+                    tokio::time::sleep(wait).await;
+                    wait = (wait * 2).min(MAX_HEARTBEAT);
+                }
+                Err(e) => return Err(e),
+            }
+        }
     }
 
     async fn run_job(&self, job: JobRecord) {
@@ -351,7 +377,7 @@ impl Runner {
         }
         let Prepared { spec, params, .. } = prepared;
         let jid = id.clone();
-        let outcome = self
+        let (outcome, _holding) = self
             .compute((id.clone(), None), true, move |ctl| {
                 let t = std::time::Instant::now();
                 let doc = run(&spec, &jid, &params, ctl)?;
@@ -372,7 +398,7 @@ impl Runner {
             return;
         };
         let c = chunk.clone();
-        let outcome = self
+        let (outcome, holding) = self
             .compute((id.clone(), Some(chunk.index)), true, move |ctl| {
                 chunks::run_chunk(&prepared.spec, &c, ctl)
             })
@@ -381,11 +407,14 @@ impl Runner {
             Ok(bytes) => bytes,
             Err(e) => return self.settle(&id, Some(chunk.index), Err(e)).await,
         };
-        match self
-            .store
-            .finish_chunk(&chunk, &self.info.id, self.config.lease, &bytes)
-            .await
-        {
+        let finished = self
+            .persist("storing a chunk", || {
+                self.store
+                    .finish_chunk(&chunk, &self.info.id, self.config.lease, &bytes)
+            })
+            .await;
+        drop(holding);
+        match finished {
             Ok(ChunkFinished::Merge) => self.merge(job).await,
             Ok(ChunkFinished::Stored) => {
                 tracing::info!(job = %id, chunk = chunk.index, "chunk stored")
@@ -413,7 +442,7 @@ impl Runner {
             }
         };
         let jid = id.clone();
-        let outcome = self
+        let (outcome, _holding) = self
             .compute((id.clone(), None), false, move |_| {
                 let Prepared { spec, params, .. } = prepared;
                 let doc = chunks::merge(&spec, &jid, &params, parts)?;
@@ -428,8 +457,9 @@ impl Runner {
     async fn settle(&self, id: &str, chunk: Option<u32>, outcome: Result<Vec<u8>, RunError>) {
         match outcome {
             Ok(bytes) => match self
-                .store
-                .finish_job(id, &self.info.id, "mfr1", &bytes)
+                .persist("storing a result", || {
+                    self.store.finish_job(id, &self.info.id, "mfr1", &bytes)
+                })
                 .await
             {
                 Ok(true) => tracing::info!(job = %id, "job succeeded"),
@@ -439,7 +469,12 @@ impl Runner {
             Err(RunError::Failed(e)) => self.fail(id, &e).await,
             Err(RunError::Cancelled(_)) if self.shutdown.is_cancelled() => {
                 // Not the user's cancel: give the work back for another worker.
-                match self.store.release(&self.info.id, id, chunk).await {
+                match self
+                    .persist("releasing work", || {
+                        self.store.release(&self.info.id, id, chunk)
+                    })
+                    .await
+                {
                     Ok(()) => {
                         tracing::info!(job = %id, chunk = ?chunk, "work released at shutdown")
                     }
@@ -454,8 +489,25 @@ impl Runner {
 
     async fn fail(&self, id: &str, error: &str) {
         tracing::warn!(job = %id, error, "job failed");
-        if let Err(e) = self.store.fail_job(id, error).await {
+        if let Err(e) = self
+            .persist("recording a failure", || self.store.fail_job(id, error))
+            .await
+        {
             tracing::error!(job = %id, error = %e, "recording a failure failed");
         }
+    }
+}
+
+/// A piece of work this process holds (heartbeat, cancel) until dropped.
+struct Holding<'a> {
+    runner: &'a Runner,
+    key: Key,
+}
+
+impl Drop for Holding<'_> {
+    fn drop(&mut self) {
+        self.runner.held().remove(&self.key);
+        // `GET /v1/workers` shows at once that this piece is no longer held.
+        self.runner.beat.notify_one();
     }
 }

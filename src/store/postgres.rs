@@ -9,8 +9,8 @@
 
 use std::time::Duration;
 
-use sqlx::PgPool;
-use sqlx::postgres::PgPoolOptions;
+use sqlx::postgres::{PgConnectOptions, PgConnection, PgPoolOptions};
+use sqlx::{Connection, PgPool};
 
 use super::sql::{Dialect, sql_store};
 
@@ -30,17 +30,48 @@ const DIALECT: Dialect = Dialect {
     single_process: false,
 };
 
+/// Bounds on every session of this process, so that no process can hold rows
+/// for long, whatever happens to it (SIGSTOP, a VM pause, a swap storm, a
+/// half-open TCP connection):
+///
+/// - `idle_in_transaction_session_timeout`: a session idle inside a transaction
+///   (its process stopped between two statements) is ended by the server, which
+///   rolls back and releases its row locks. Our transactions run a few
+///   statements back to back, in milliseconds.
+/// - `lock_timeout`: no statement waits longer than this for a row another
+///   session holds; the caller retries later (claims, heartbeats, finishes).
+/// - `statement_timeout`: no statement runs longer (the largest is a result
+///   insert of a few tens of MB).
+/// - `tcp_keepalives_*`: the server notices a vanished client within about 25 s.
+///
+/// With the default 10 s lease, a job whose worker hangs inside a transaction
+/// continues on another worker within about max(lease, 5 s) + one poll.
+pub const SESSION_BOUNDS: [(&str, &str); 6] = [
+    ("idle_in_transaction_session_timeout", "5s"),
+    ("lock_timeout", "2s"),
+    ("statement_timeout", "60s"),
+    ("tcp_keepalives_idle", "10"),
+    ("tcp_keepalives_interval", "5"),
+    ("tcp_keepalives_count", "3"),
+];
+
 impl PgStore {
-    /// Connects to `url` with at most `max_connections` pooled connections and
-    /// migrates the database (sqlx holds an advisory lock while migrating, so
-    /// processes starting together do not race).
+    /// Connects to `url` with at most `max_connections` pooled connections (each
+    /// under [`SESSION_BOUNDS`]) and migrates the database first, on a connection
+    /// of its own without those bounds (sqlx holds an advisory lock while
+    /// migrating, so processes starting together wait for each other).
     pub async fn open(url: &str, max_connections: u32) -> Result<Self, super::StoreError> {
+        let options: PgConnectOptions = url.parse()?;
+        let mut migrating = PgConnection::connect_with(&options).await?;
+        sqlx::migrate!("./migrations/postgres")
+            .run(&mut migrating)
+            .await?;
+        migrating.close().await?;
         let pool = PgPoolOptions::new()
             .max_connections(max_connections.max(1))
             .acquire_timeout(Duration::from_secs(30))
-            .connect(url)
+            .connect_with(options.options(SESSION_BOUNDS))
             .await?;
-        sqlx::migrate!("./migrations/postgres").run(&pool).await?;
         Ok(PgStore { pool })
     }
 }

@@ -172,6 +172,21 @@ macro_rules! sql_store {
                 Ok(())
             }
 
+            /// Removes the chunks of a job that ended without a result (failed,
+            /// cancelled): none stays `running` under a worker that no longer
+            /// computes it. Their workers learn it at their next heartbeat, and
+            /// a job submitted again is planned afresh anyway.
+            async fn drop_chunks<'c, E: sqlx::Executor<'c, Database = $db>>(
+                ex: E,
+                job_id: &str,
+            ) -> Result<(), StoreError> {
+                sqlx::query("DELETE FROM job_chunks WHERE job_id = $1")
+                    .bind(job_id)
+                    .execute(ex)
+                    .await?;
+                Ok(())
+            }
+
             fn token_from_row(row: &$row) -> Result<TokenRecord, StoreError> {
                 let role: String = row.try_get("role")?;
                 Ok(TokenRecord {
@@ -205,16 +220,19 @@ macro_rules! sql_store {
                 })
             }
 
-            /// A split job's progress: the sum of its chunks'.
+            /// A split job's progress: the sum of its chunks'. Skipped while
+            /// another session holds the job row (the next heartbeat writes it):
+            /// progress never waits on a row lock.
             async fn sum_chunk_progress<'c, E: sqlx::Executor<'c, Database = $db>>(
                 &self,
                 ex: E,
                 job_id: &str,
             ) -> Result<(), StoreError> {
-                sqlx::query(
+                sqlx::query($d.sql(
                     "UPDATE jobs SET done = (SELECT CAST(COALESCE(SUM(done), 0) AS BIGINT) \
-                     FROM job_chunks WHERE job_id = $1) WHERE id = $1 AND status = 'running'",
-                )
+                     FROM job_chunks WHERE job_id = $1) \
+                     WHERE id = (SELECT id FROM jobs WHERE id = $1 AND status = 'running'{skip_locked})",
+                ))
                 .bind(job_id.to_string())
                 .execute(ex)
                 .await?;
@@ -425,10 +443,10 @@ macro_rules! sql_store {
             ) -> Result<Option<Work>, StoreError> {
                 let lease = lease_ms(lease);
                 let mut tx = self.pool.begin_with($d.begin).await?;
-                // 1. A job whose holder's lease expired: run it again, or merge its chunks.
+                // 1. A job whose holder's lease expired: run it again, or merge its
+                // chunks. Either way its work was interrupted: one more attempt.
                 let taken = sqlx::query($d.sql(
-                    "UPDATE jobs SET worker_id = $1, lease_until = {now} + $2, \
-                     attempts = attempts + CASE WHEN n_chunks = 0 THEN 1 ELSE 0 END \
+                    "UPDATE jobs SET worker_id = $1, lease_until = {now} + $2, attempts = attempts + 1 \
                      WHERE seq = (SELECT seq FROM jobs WHERE status = 'running' AND lease_until < {now} \
                        ORDER BY seq LIMIT 1{skip_locked}) \
                      RETURNING {jobs}, n_chunks",
@@ -493,14 +511,15 @@ macro_rules! sql_store {
                     .await?;
                     if let Some(row) = chunk {
                         let chunk = Self::chunk_from_row(&row)?;
-                        // A split job's attempts: those of its most retried chunk.
-                        sqlx::query(
-                            "UPDATE jobs SET attempts = CASE WHEN attempts < $1 THEN $1 ELSE attempts END WHERE id = $2",
-                        )
-                        .bind(row.try_get::<i64, _>("attempts")?)
-                        .bind(&chunk.job_id)
-                        .execute(&mut *tx)
-                        .await?;
+                        // A chunk started again was interrupted (its worker lost or
+                        // stopped): one more attempt of the job. Only then is the job
+                        // row touched, so claims do not queue behind its lock.
+                        if row.try_get::<i64, _>("attempts")? > 1 {
+                            sqlx::query("UPDATE jobs SET attempts = attempts + 1 WHERE id = $1")
+                                .bind(&chunk.job_id)
+                                .execute(&mut *tx)
+                                .await?;
+                        }
                         let job = sqlx::query($d.sql("SELECT {jobs} FROM jobs WHERE id = $1"))
                             .bind(&chunk.job_id)
                             .fetch_one(&mut *tx)
@@ -539,13 +558,39 @@ macro_rules! sql_store {
                 chunks: &[ChunkPlan],
             ) -> Result<bool, StoreError> {
                 let mut tx = self.pool.begin_with($d.begin).await?;
+                // Chunks finished before the job was re-queued (a stopped process)
+                // are kept when the plan has them unchanged; the others are planned
+                // afresh. At least one chunk is computed, so that its finish merges.
+                let finished = sqlx::query(
+                    "SELECT idx, start_dir, end_dir FROM job_chunks \
+                     WHERE job_id = $1 AND status = 'done' AND result IS NOT NULL ORDER BY idx",
+                )
+                .bind(job_id)
+                .fetch_all(&mut *tx)
+                .await?;
+                let mut kept = std::collections::BTreeSet::new();
+                for r in &finished {
+                    let idx = r.try_get::<i64, _>("idx")? as usize;
+                    let same = chunks.get(idx).is_some_and(|c| {
+                        r.try_get::<i64, _>("start_dir").ok() == Some(c.start as i64)
+                            && r.try_get::<i64, _>("end_dir").ok() == Some(c.end as i64)
+                    });
+                    if same {
+                        kept.insert(idx);
+                    }
+                }
+                if kept.len() == chunks.len() {
+                    kept.pop_last();
+                }
                 let total: u64 = chunks.iter().map(|c| c.units).sum();
+                let done: u64 = kept.iter().map(|&i| chunks[i].units).sum();
                 let r = sqlx::query(
-                    "UPDATE jobs SET n_chunks = $1, total = $2, done = 0, worker_id = NULL, lease_until = NULL \
-                     WHERE id = $3 AND worker_id = $4 AND status = 'running'",
+                    "UPDATE jobs SET n_chunks = $1, total = $2, done = $3, worker_id = NULL, lease_until = NULL \
+                     WHERE id = $4 AND worker_id = $5 AND status = 'running'",
                 )
                 .bind(chunks.len() as i64)
                 .bind(total as i64)
+                .bind(done as i64)
                 .bind(job_id)
                 .bind(worker)
                 .execute(&mut *tx)
@@ -553,11 +598,21 @@ macro_rules! sql_store {
                 if r.rows_affected() != 1 {
                     return Ok(false);
                 }
-                sqlx::query("DELETE FROM job_chunks WHERE job_id = $1")
-                    .bind(job_id)
-                    .execute(&mut *tx)
-                    .await?;
-                for (i, c) in chunks.iter().enumerate() {
+                let rows: Vec<i64> =
+                    sqlx::query_scalar("SELECT idx FROM job_chunks WHERE job_id = $1")
+                        .bind(job_id)
+                        .fetch_all(&mut *tx)
+                        .await?;
+                for idx in rows {
+                    if !kept.contains(&(idx as usize)) {
+                        sqlx::query("DELETE FROM job_chunks WHERE job_id = $1 AND idx = $2")
+                            .bind(job_id)
+                            .bind(idx)
+                            .execute(&mut *tx)
+                            .await?;
+                    }
+                }
+                for (i, c) in chunks.iter().enumerate().filter(|(i, _)| !kept.contains(i)) {
                     sqlx::query(
                         "INSERT INTO job_chunks (job_id, idx, start_dir, end_dir, units, status) \
                          VALUES ($1, $2, $3, $4, $5, 'queued')",
@@ -760,15 +815,20 @@ macro_rules! sql_store {
             }
 
             async fn fail_job(&self, id: &str, error: &str) -> Result<(), StoreError> {
-                sqlx::query(
+                let mut tx = self.pool.begin_with($d.begin).await?;
+                let r = sqlx::query(
                     "UPDATE jobs SET status = 'failed', error = $1, finished_at = $2, worker_id = NULL, \
                      lease_until = NULL WHERE id = $3 AND status = 'running'",
                 )
                 .bind(error)
                 .bind(now_rfc3339())
                 .bind(id)
-                .execute(&self.pool)
+                .execute(&mut *tx)
                 .await?;
+                if r.rows_affected() == 1 {
+                    Self::drop_chunks(&mut *tx, id).await?;
+                }
+                tx.commit().await?;
                 Ok(())
             }
 
@@ -802,7 +862,7 @@ macro_rules! sql_store {
                     }
                 };
                 if wanted == 0 {
-                    sqlx::query(
+                    let r = sqlx::query(
                         "UPDATE jobs SET status = 'cancelled', finished_at = $1, worker_id = NULL, lease_until = NULL \
                          WHERE id = $2 AND status IN ('queued', 'running')",
                     )
@@ -810,6 +870,9 @@ macro_rules! sql_store {
                     .bind(id)
                     .execute(&mut *tx)
                     .await?;
+                    if r.rows_affected() == 1 {
+                        Self::drop_chunks(&mut *tx, id).await?;
+                    }
                 }
                 tx.commit().await?;
                 self.get_job(id, scope).await
@@ -823,6 +886,7 @@ macro_rules! sql_store {
             ) -> Result<(), StoreError> {
                 match chunk {
                     Some(idx) => {
+                        let mut tx = self.pool.begin_with($d.begin).await?;
                         sqlx::query(
                             "UPDATE job_chunks SET status = 'queued', worker_id = NULL, lease_until = NULL, done = 0 \
                              WHERE job_id = $1 AND idx = $2 AND worker_id = $3 AND status = 'running'",
@@ -830,9 +894,23 @@ macro_rules! sql_store {
                         .bind(job_id)
                         .bind(idx as i64)
                         .bind(worker)
-                        .execute(&self.pool)
+                        .execute(&mut *tx)
                         .await?;
-                        self.sum_chunk_progress(&self.pool, job_id).await?;
+                        // The last piece of a split job given back: nobody runs the
+                        // job now, so it is queued again (its finished chunks kept).
+                        let requeued = sqlx::query(
+                            "UPDATE jobs SET status = 'queued', started_at = NULL, \
+                             done = (SELECT CAST(COALESCE(SUM(done), 0) AS BIGINT) FROM job_chunks WHERE job_id = $1) \
+                             WHERE id = $1 AND status = 'running' AND n_chunks > 0 AND worker_id IS NULL \
+                             AND NOT EXISTS (SELECT 1 FROM job_chunks WHERE job_id = $1 AND status = 'running')",
+                        )
+                        .bind(job_id)
+                        .execute(&mut *tx)
+                        .await?;
+                        if requeued.rows_affected() == 0 {
+                            self.sum_chunk_progress(&mut *tx, job_id).await?;
+                        }
+                        tx.commit().await?;
                     }
                     None => {
                         // A whole job goes back to the queue; a merge is left with
@@ -841,6 +919,7 @@ macro_rules! sql_store {
                             "UPDATE jobs SET \
                              status = CASE WHEN n_chunks = 0 THEN 'queued' ELSE status END, \
                              started_at = CASE WHEN n_chunks = 0 THEN NULL ELSE started_at END, \
+                             done = CASE WHEN n_chunks = 0 THEN 0 ELSE done END, \
                              lease_until = CASE WHEN n_chunks = 0 THEN NULL ELSE 0 END, worker_id = NULL \
                              WHERE id = $1 AND worker_id = $2 AND status = 'running'",
                         )
@@ -864,9 +943,12 @@ macro_rules! sql_store {
                 )
                 .execute(&mut *tx)
                 .await?;
+                // Whole jobs, and split jobs not being merged, are queued again
+                // (a split job keeps its finished chunks: `plan_chunks`).
                 let whole = sqlx::query(
-                    "UPDATE jobs SET status = 'queued', started_at = NULL, worker_id = NULL, lease_until = NULL \
-                     WHERE status = 'running' AND n_chunks = 0",
+                    "UPDATE jobs SET status = 'queued', started_at = NULL, worker_id = NULL, lease_until = NULL, \
+                     done = CASE WHEN n_chunks = 0 THEN 0 ELSE done END \
+                     WHERE status = 'running' AND (n_chunks = 0 OR lease_until IS NULL)",
                 )
                 .execute(&mut *tx)
                 .await?;

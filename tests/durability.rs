@@ -1,0 +1,349 @@
+//! What happens to work when processes misbehave, on real processes and
+//! databases: a PostgreSQL worker paused by SIGSTOP inside a transaction, a
+//! SQLite server stopped with SIGTERM mid-sweep, a cancelled split job, workers
+//! killed -9 again and again. Each time the job must finish (or stop) with the
+//! numbers of an undisturbed run, and the stored state must say what happened.
+
+mod common;
+
+use std::time::{Duration, Instant};
+
+use common::*;
+use serde_json::{Value, json};
+use sqlx::Connection;
+
+/// A cat-birdy sweep: max force and adf's bounds at alpha 1, `solver` fast or reference.
+fn sweep(model: &str, dirs: usize, solver: &str) -> Value {
+    json!({"kind": "vectormap", "model": model, "directions": {"fibonacci": dirs},
+           "alphas": [1.0], "muscles": ["adf"], "solver": solver})
+}
+
+fn numbers(r: &Value) -> Value {
+    json!({"max_force": r["max_force"], "bounds": r["bounds"],
+           "activation_at_max": r["activation_at_max"], "status": r["status"]})
+}
+
+/// The same sweep by the command line: no database, no chunks, nobody paused.
+fn undisturbed(dirs: usize, solver: &str) -> Value {
+    cli_vectormap(
+        "cat-birdy.json",
+        &[
+            "--fibonacci",
+            &dirs.to_string(),
+            "--alphas",
+            "1",
+            "--muscles",
+            "adf",
+            "--solver",
+            solver,
+        ],
+    )
+}
+
+fn signal(pid: u32, sig: &str) {
+    let ok = std::process::Command::new("kill")
+        .args([sig, &pid.to_string()])
+        .status()
+        .expect("kill")
+        .success();
+    assert!(ok, "kill {sig} {pid}");
+}
+
+/// The process (among `pids`) owning the local TCP port `port`: the socket
+/// inode from /proc/net/tcp{,6}, then the process whose fds include it.
+fn owner_of_port(port: u16, pids: &[u32]) -> Option<u32> {
+    let mut inodes = vec![];
+    for table in ["/proc/net/tcp", "/proc/net/tcp6"] {
+        let text = std::fs::read_to_string(table).unwrap_or_default();
+        for line in text.lines().skip(1) {
+            let f: Vec<&str> = line.split_whitespace().collect();
+            let local_port = f
+                .get(1)
+                .and_then(|a| a.rsplit(':').next())
+                .and_then(|p| u16::from_str_radix(p, 16).ok());
+            if local_port == Some(port)
+                && let Some(inode) = f.get(9)
+            {
+                inodes.push(format!("socket:[{inode}]"));
+            }
+        }
+    }
+    pids.iter().copied().find(|pid| {
+        std::fs::read_dir(format!("/proc/{pid}/fd"))
+            .into_iter()
+            .flatten()
+            .flatten()
+            .any(|fd| {
+                std::fs::read_link(fd.path())
+                    .is_ok_and(|l| inodes.iter().any(|i| l.to_string_lossy() == *i))
+            })
+    })
+}
+
+/// Sessions of the database that are idle inside a transaction: (client port, query).
+async fn idle_in_transaction(c: &mut sqlx::PgConnection) -> Vec<(u16, String)> {
+    sqlx::query_as::<_, (i32, Option<String>)>(
+        "SELECT client_port, query FROM pg_stat_activity WHERE datname = current_database() \
+         AND state = 'idle in transaction' AND pid <> pg_backend_pid() AND client_port IS NOT NULL",
+    )
+    .fetch_all(c)
+    .await
+    .expect("pg_stat_activity")
+    .into_iter()
+    .map(|(p, q)| (p as u16, q.unwrap_or_default()))
+    .collect()
+}
+
+/// Two workers (lease 4 s) share a sweep of 120 chunks; one is stopped with
+/// SIGSTOP at a moment when one of its connections is idle inside a transaction
+/// (holding row locks: a claim, a chunk's finish). The server ends that session
+/// (idle_in_transaction_session_timeout), the other worker takes the stopped
+/// worker's chunk over after its lease, and the job finishes within lease + 30 s
+/// of the stop, with the numbers of an undisturbed run. The stopped process is
+/// never resumed until the end.
+#[tokio::test]
+async fn a_worker_paused_inside_a_transaction_delays_its_job_by_at_most_a_lease() {
+    const DIRS: usize = 120 * 256;
+    const LEASE_S: u64 = 4;
+    let db = PgDb::create();
+    let api = Server::start_pg(&db, &["--workers", "0"]);
+    let lease = LEASE_S.to_string();
+    let opts = [
+        "--workers",
+        "1",
+        "--threads",
+        "1",
+        "--chunk-directions",
+        "256",
+        "--lease-s",
+        &lease,
+    ];
+    let workers = [Worker::start(&db, &opts), Worker::start(&db, &opts)];
+    let pids: Vec<u32> = workers.iter().map(|w| w.pid).collect();
+    let c = client();
+    let model = post_model(&c, &api, model_bytes("cat-birdy.json")).await;
+    let job = post_job(&c, &api, &sweep(&model, DIRS, "fast")).await;
+    let id = job["id"].as_str().unwrap().to_string();
+
+    // Stop a worker at random moments until one is caught inside a transaction.
+    let mut pg = sqlx::PgConnection::connect(&db.url).await.unwrap();
+    let mut caught = None;
+    for attempt in 0..2000 {
+        let pid = pids[attempt % 2];
+        signal(pid, "-STOP");
+        tokio::time::sleep(Duration::from_millis(20)).await;
+        let held = idle_in_transaction(&mut pg).await;
+        if let Some((port, query)) = held
+            .iter()
+            .find(|(port, _)| owner_of_port(*port, &pids) == Some(pid))
+        {
+            caught = Some((pid, *port, query.clone(), Instant::now()));
+            break;
+        }
+        signal(pid, "-CONT");
+        let v = get_json(&c, api.url(&format!("/v1/jobs/{id}"))).await;
+        assert!(
+            v["status"] == "running" || v["status"] == "queued",
+            "the job ended before a worker was caught in a transaction: {v}"
+        );
+        tokio::time::sleep(Duration::from_millis(3 + (attempt as u64 * 7) % 23)).await;
+    }
+    let (pid, port, query, stopped) = caught.expect("no worker caught inside a transaction");
+    println!(
+        "stopped worker {pid} with its connection (port {port}) idle in transaction after: {query}"
+    );
+
+    let deadline = LEASE_S + 30;
+    let done = poll_job(&c, &api, &id, deadline, |v| {
+        v["status"] != "running" && v["status"] != "queued"
+    })
+    .await
+    .unwrap_or_else(|| panic!("job {id} not finished {deadline} s after its worker was paused"));
+    println!(
+        "job finished {:.1} s after the stop",
+        stopped.elapsed().as_secs_f64()
+    );
+    assert_eq!(done["status"], "succeeded", "{done}");
+    assert!(done["attempts"].as_u64().unwrap() >= 1, "{done}");
+    // The server ends the stopped worker's transaction (after 5 s idle).
+    let t = Instant::now();
+    while idle_in_transaction(&mut pg)
+        .await
+        .iter()
+        .any(|(p, _)| *p == port)
+    {
+        assert!(
+            t.elapsed() < Duration::from_secs(10),
+            "the paused session still holds its transaction"
+        );
+        tokio::time::sleep(Duration::from_millis(100)).await;
+    }
+    let r = get_json(&c, api.url(&format!("/v1/jobs/{id}/result"))).await;
+    assert_eq!(numbers(&r), numbers(&undisturbed(DIRS, "fast")));
+    signal(pid, "-CONT");
+    drop(workers);
+}
+
+/// SIGTERM to a SQLite server in the middle of a split sweep: the job row says
+/// `queued` (nobody runs it), no chunk stays `running`, finished chunks are
+/// kept; the next start resumes it, computes only the unfinished chunks, and
+/// counts the interruption in `attempts`.
+#[tokio::test]
+async fn sigterm_on_sqlite_requeues_a_split_job_and_keeps_its_finished_chunks() {
+    const DIRS: usize = 12 * 256;
+    let opts = [
+        "--workers",
+        "1",
+        "--threads",
+        "1",
+        "--chunk-directions",
+        "256",
+    ];
+    let mut s = Server::start(&opts);
+    let c = client();
+    let model = post_model(&c, &s, model_bytes("cat-birdy.json")).await;
+    let id = post_job(&c, &s, &sweep(&model, DIRS, "reference")).await["id"]
+        .as_str()
+        .unwrap()
+        .to_string();
+    poll_job(&c, &s, &id, 120, |v| {
+        v["progress"]["done"].as_u64().unwrap() >= 512
+    })
+    .await
+    .expect("two chunks done");
+    assert!(s.terminate().success());
+
+    let mut db = sqlx::SqliteConnection::connect(&format!("sqlite://{}", s.database))
+        .await
+        .unwrap();
+    let (status, worker, done): (String, Option<String>, i64) =
+        sqlx::query_as("SELECT status, worker_id, done FROM jobs WHERE id = $1")
+            .bind(&id)
+            .fetch_one(&mut db)
+            .await
+            .unwrap();
+    assert_eq!((status.as_str(), worker), ("queued", None));
+    let chunks: Vec<(String, Option<String>, i64)> = sqlx::query_as(
+        "SELECT status, worker_id, done FROM job_chunks WHERE job_id = $1 ORDER BY idx",
+    )
+    .bind(&id)
+    .fetch_all(&mut db)
+    .await
+    .unwrap();
+    assert!(
+        chunks
+            .iter()
+            .all(|(st, w, _)| st != "running" && w.is_none()),
+        "{chunks:?}"
+    );
+    let finished = chunks.iter().filter(|(st, _, _)| st == "done").count();
+    assert!(finished >= 2, "{chunks:?}");
+    assert_eq!(done, chunks.iter().map(|c| c.2).sum::<i64>());
+    db.close().await.unwrap();
+
+    let s = s.restart();
+    let v = wait_job(&c, &s, &id, 120).await;
+    assert_eq!(v["status"], "succeeded", "{v}");
+    assert_eq!(v["attempts"], 2, "one interruption: {v}");
+    let started = s.log.lock().unwrap().matches("chunk started").count();
+    assert!(
+        started <= 12 - finished + 1,
+        "finished chunks were recomputed: {started} started after the restart, {finished} were done"
+    );
+    let r = get_json(&c, s.url(&format!("/v1/jobs/{id}/result"))).await;
+    assert_eq!(numbers(&r), numbers(&undisturbed(DIRS, "reference")));
+}
+
+/// Live workers holding a chunk of `job`: (worker pid, chunk).
+async fn holders(c: &reqwest::Client, s: &Server, job: &str) -> Vec<(u32, u64)> {
+    let w = get_json(c, s.url("/v1/workers")).await;
+    let mut out = vec![];
+    for worker in w["workers"].as_array().unwrap() {
+        if worker["alive"] != true {
+            continue;
+        }
+        for cur in worker["current"].as_array().unwrap() {
+            if cur["job"] == job && cur["chunk"].is_u64() {
+                out.push((
+                    worker["pid"].as_u64().unwrap() as u32,
+                    cur["chunk"].as_u64().unwrap(),
+                ));
+            }
+        }
+    }
+    out
+}
+
+/// Three workers killed -9 one after another, each while computing a chunk:
+/// `attempts` is 1 + 3. A cancel afterwards leaves no chunk `running`.
+#[tokio::test]
+async fn attempts_count_every_interruption_and_a_cancel_leaves_no_chunk_running() {
+    const DIRS: usize = 40 * 256;
+    let db = PgDb::create();
+    let api = Server::start_pg(&db, &["--workers", "0", "--lease-s", "2"]);
+    let opts = [
+        "--workers",
+        "1",
+        "--threads",
+        "1",
+        "--chunk-directions",
+        "256",
+        "--lease-s",
+        "2",
+    ];
+    let c = client();
+    let model = post_model(&c, &api, model_bytes("cat-birdy.json")).await;
+    let id = post_job(&c, &api, &sweep(&model, DIRS, "reference")).await["id"]
+        .as_str()
+        .unwrap()
+        .to_string();
+    for kill in 0..3 {
+        let mut w = Worker::start(&db, &opts);
+        let t = Instant::now();
+        while !holders(&c, &api, &id).await.iter().any(|h| h.0 == w.pid) {
+            assert!(
+                t.elapsed() < Duration::from_secs(60),
+                "worker {kill} never held a chunk"
+            );
+            tokio::time::sleep(Duration::from_millis(20)).await;
+        }
+        w.process.kill();
+    }
+    let _last = [Worker::start(&db, &opts), Worker::start(&db, &opts)];
+    // The three interrupted chunks are taken over after their leases.
+    let v = poll_job(&c, &api, &id, 120, |v| v["attempts"] == 4).await;
+    assert!(v.is_some(), "attempts never reached 4");
+    let t = Instant::now();
+    while holders(&c, &api, &id).await.len() < 2 {
+        assert!(
+            t.elapsed() < Duration::from_secs(60),
+            "two workers never held chunks"
+        );
+        tokio::time::sleep(Duration::from_millis(20)).await;
+    }
+    let r = c
+        .delete(api.url(&format!("/v1/jobs/{id}")))
+        .send()
+        .await
+        .unwrap();
+    assert_eq!(r.status(), 200);
+    let v = get_json(&c, api.url(&format!("/v1/jobs/{id}"))).await;
+    assert_eq!(v["status"], "cancelled");
+    assert_eq!(v["attempts"], 4, "{v}");
+    assert_eq!(
+        db.scalar(
+            "SELECT COUNT(*) FROM job_chunks WHERE status = 'running' OR worker_id IS NOT NULL"
+        )
+        .await,
+        0
+    );
+    // The workers stop computing within about a second.
+    let t = Instant::now();
+    while !holders(&c, &api, &id).await.is_empty() {
+        assert!(
+            t.elapsed() < Duration::from_secs(5),
+            "workers still compute the cancelled job"
+        );
+        tokio::time::sleep(Duration::from_millis(50)).await;
+    }
+}
