@@ -150,6 +150,11 @@ async fn start_work(
     Ok((store, runner, tasks, n))
 }
 
+/// Submissions validated and stored at once by one API process: enough to keep
+/// a core busy with validation and the database with writes, few enough that
+/// status requests still find a core and a connection (see api::submissions).
+const SUBMISSIONS_AT_ONCE: usize = 2;
+
 async fn serve(args: ServeArgs) -> Result<(), String> {
     let (store, runner, tasks, workers) = start_work(&args.work).await?;
     let listener = tokio::net::TcpListener::bind(&args.listen)
@@ -183,6 +188,7 @@ async fn serve(args: ServeArgs) -> Result<(), String> {
         runner: runner.clone(),
         config,
         access: api::auth::Access::new(args.limits.limits()),
+        submissions: api::submissions::Submissions::new(SUBMISSIONS_AT_ONCE),
     })));
     tracing::info!(%addr, database = %redacted(&args.work.database), workers, worker_id = runner.worker_id(), "musclefeas ready");
     axum::serve(listener, app)

@@ -10,9 +10,8 @@ use serde_json::{Value, json};
 use super::auth::Caller;
 use super::{ApiError, ApiPath, ApiQuery, AppState, Body};
 use crate::access::{Role, UserLimits};
-use crate::jobs::prepare;
 use crate::jobs::render::{Narrowing, to_csv, to_json, to_npy, to_table};
-use crate::jobs::spec::{JobSize, StoreInputs};
+use crate::jobs::spec::JobSize;
 use crate::model::FieldError;
 use crate::store::codec::StoredResult;
 use crate::store::{JobRecord, JobStatus, Scope, SubmitLimits, Submitted};
@@ -93,11 +92,16 @@ pub async fn post_job(
     body: Body,
 ) -> Result<(StatusCode, Json<Value>), ApiError> {
     caller.require(Role::Submit)?;
-    let request = body.json()?;
-    let prepared = prepare(&request, &StoreInputs(state.store.as_ref(), caller.scope())).await?;
+    body.require_json()?;
+    // Validation off the runtime, once per identical request (api::submissions).
+    let _turn = state.submissions.turn().await;
+    let prepared = state
+        .submissions
+        .prepare(state.store.clone(), &caller, body.bytes)
+        .await?;
     let limits = &state.access.limits;
     if caller.is_limited() {
-        check_size(prepared.spec.size(), limits)?;
+        check_size(prepared.size, limits)?;
     }
     let submitted = state
         .store

@@ -9,6 +9,7 @@ pub mod figures;
 pub mod guard;
 pub mod inputs;
 pub mod jobs;
+pub mod submissions;
 pub mod workers;
 
 use std::sync::Arc;
@@ -79,6 +80,7 @@ pub struct App {
     pub runner: Arc<Runner>,
     pub config: ApiConfig,
     pub access: auth::Access,
+    pub submissions: submissions::Submissions,
 }
 
 impl std::ops::Deref for AppState {
