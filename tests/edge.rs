@@ -150,7 +150,7 @@ async fn every_request_is_logged_once_with_its_request_id_and_never_its_token() 
         assert_eq!(finished.len(), 1, "request {id}: {lines:?}");
         assert!(
             finished[0].contains("method=")
-                && finished[0].contains("path=/")
+                && finished[0].contains("uri=/")
                 && finished[0].contains("ms="),
             "{}",
             finished[0]

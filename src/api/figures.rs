@@ -44,6 +44,7 @@ pub fn figures_for(kind: &str) -> Vec<&'static str> {
 }
 
 #[derive(Debug, Default, Deserialize, utoipa::IntoParams)]
+#[into_params(parameter_in = Query)]
 pub struct FigureQuery {
     /// Width in pixels, 100..=4000 (default per figure; with only one of width and
     /// height given, the other keeps the default aspect ratio).
