@@ -490,7 +490,8 @@ macro_rules! sql_store {
                     return Ok(None);
                 };
                 // 3. That user's work: a chunk of a running split job (started
-                // jobs finish first), else their oldest queued job. Another
+                // jobs finish first; not while a worker holds the job whole, e.g.
+                // re-planning it after a stop), else their oldest queued job. Another
                 // claimer may have taken those rows a moment ago (PostgreSQL skips
                 // locked rows): then anyone's.
                 for owner in [Some(owner.as_str()), None] {
@@ -500,7 +501,7 @@ macro_rules! sql_store {
                          WHERE (job_id, idx) = (SELECT c.job_id, c.idx FROM job_chunks c \
                            WHERE (c.status = 'queued' OR (c.status = 'running' AND c.lease_until < {now})) \
                            AND EXISTS (SELECT 1 FROM jobs j WHERE j.id = c.job_id AND j.status = 'running' \
-                             AND ($3 IS NULL OR j.owner = $3)) \
+                             AND j.worker_id IS NULL AND ($3 IS NULL OR j.owner = $3)) \
                            ORDER BY (SELECT j.seq FROM jobs j WHERE j.id = c.job_id), c.idx LIMIT 1{skip_locked}) \
                          RETURNING job_id, idx, start_dir, end_dir, attempts",
                     ))
