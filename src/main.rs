@@ -153,19 +153,25 @@ async fn start_work(
     Ok((store, runner, tasks, n))
 }
 
+/// Submissions validated and stored at once by one API process: enough to keep
+/// a core busy with validation and the database with writes, few enough that
+/// status requests still find a core and a connection (see api::submissions).
+const SUBMISSIONS_AT_ONCE: usize = 2;
+
 async fn serve(args: ServeArgs) -> Result<(), String> {
     let (store, runner, tasks, workers) = start_work(&args.work).await?;
+    let listener = tokio::net::TcpListener::bind(&args.listen)
+        .await
+        .map_err(|e| format!("binding {}: {e}", args.listen))?;
+    let addr = listener.local_addr().map_err(|e| e.to_string())?;
     let config = ApiConfig {
         max_body_bytes: args.max_body_bytes,
         request_timeout: Duration::from_secs(args.request_timeout_s),
         max_queued_jobs: args.max_queued_jobs,
         cors_origins: args.cors_origins,
+        allowed_hosts: api::HostPolicy::new(&args.allowed_hosts, addr),
         worker_lease: Duration::from_secs_f64(args.work.lease_s),
     };
-    let listener = tokio::net::TcpListener::bind(&args.listen)
-        .await
-        .map_err(|e| format!("binding {}: {e}", args.listen))?;
-    let addr = listener.local_addr().map_err(|e| e.to_string())?;
     let has_tokens = store.has_tokens().await.map_err(|e| e.to_string())?;
     if !addr.ip().is_loopback() && !has_tokens && !args.allow_anonymous {
         runner.stop(tasks).await;
@@ -185,6 +191,7 @@ async fn serve(args: ServeArgs) -> Result<(), String> {
         runner: runner.clone(),
         config,
         access: api::auth::Access::new(args.limits.limits()),
+        submissions: api::submissions::Submissions::new(SUBMISSIONS_AT_ONCE),
     })));
     tracing::info!(%addr, database = %redacted(&args.work.database), workers, worker_id = runner.worker_id(), "musclefeas ready");
     axum::serve(listener, app)

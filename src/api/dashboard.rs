@@ -9,9 +9,9 @@
 
 use std::sync::OnceLock;
 
+use super::ApiPath;
 use axum::Router;
 use axum::body::Bytes;
-use axum::extract::Path;
 use axum::http::{HeaderMap, HeaderValue, StatusCode, header};
 use axum::response::{IntoResponse, Response};
 use axum::routing::get;
@@ -81,7 +81,7 @@ pub fn routes() -> Router<AppState> {
         )
         .route(
             "/assets/{file}",
-            get(|Path(file): Path<String>, h: HeaderMap| async move { serve(&file, &h) }),
+            get(|ApiPath(file): ApiPath<String>, h: HeaderMap| async move { serve(&file, &h) }),
         )
 }
 

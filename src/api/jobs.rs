@@ -1,18 +1,17 @@
 //! Jobs: submit, poll, cancel, list, fetch results.
 
 use axum::Json;
-use axum::extract::{Path, State};
+use axum::extract::State;
 use axum::http::{HeaderValue, StatusCode, header};
 use axum::response::{IntoResponse, Response};
 use serde::Deserialize;
 use serde_json::{Value, json};
 
 use super::auth::Caller;
-use super::{ApiError, ApiQuery, AppState, Body};
+use super::{ApiError, ApiPath, ApiQuery, AppState, Body};
 use crate::access::{Role, UserLimits};
-use crate::jobs::prepare;
 use crate::jobs::render::{Narrowing, to_csv, to_json, to_npy, to_npz, to_table};
-use crate::jobs::spec::{JobSize, StoreInputs};
+use crate::jobs::spec::JobSize;
 use crate::model::FieldError;
 use crate::store::codec::StoredResult;
 use crate::store::{JobRecord, JobStatus, Scope, SubmitLimits, Submitted};
@@ -97,11 +96,16 @@ pub async fn post_job(
     body: Body,
 ) -> Result<(StatusCode, Json<Value>), ApiError> {
     caller.require(Role::Submit)?;
-    let request = body.json()?;
-    let prepared = prepare(&request, &StoreInputs(state.store.as_ref(), caller.scope())).await?;
+    body.require_json()?;
+    // Validation off the runtime, once per identical request (api::submissions).
+    let _turn = state.submissions.turn().await;
+    let prepared = state
+        .submissions
+        .prepare(state.store.clone(), &caller, body.bytes)
+        .await?;
     let limits = &state.access.limits;
     if caller.is_limited() {
-        check_size(prepared.spec.size(), limits)?;
+        check_size(prepared.size, limits)?;
     }
     let submitted = state
         .store
@@ -220,7 +224,7 @@ pub async fn list_jobs(
 pub async fn get_job(
     State(state): State<AppState>,
     caller: Caller,
-    Path(id): Path<String>,
+    ApiPath(id): ApiPath<String>,
 ) -> Result<Json<Value>, ApiError> {
     Ok(Json(job_json(
         &state,
@@ -235,7 +239,7 @@ pub async fn get_job(
 pub async fn delete_job(
     State(state): State<AppState>,
     caller: Caller,
-    Path(id): Path<String>,
+    ApiPath(id): ApiPath<String>,
 ) -> Result<Json<Value>, ApiError> {
     find(&state, &id, caller.scope()).await?;
     caller.require(Role::Submit)?;
@@ -283,7 +287,7 @@ pub struct ResultQuery {
 pub async fn get_result(
     State(state): State<AppState>,
     caller: Caller,
-    Path(id): Path<String>,
+    ApiPath(id): ApiPath<String>,
     ApiQuery(q): ApiQuery<ResultQuery>,
 ) -> Result<Response, ApiError> {
     let (job, bytes) = find_succeeded(&state, &id, caller.scope()).await?;
