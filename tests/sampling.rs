@@ -379,10 +379,8 @@ async fn samples_job_over_http(backend: Backend) {
         .await
         .unwrap();
     assert_eq!(resp.status(), 200);
-    assert_eq!(
-        resp.headers()["x-columns"].to_str().unwrap(),
-        "m1,m2,m3,m4,m5"
-    );
+    // Column names travel in the body (NPZ, CSV), not in a header.
+    assert!(resp.headers().get("x-columns").is_none());
     let npy = resp.bytes().await.unwrap();
     let hlen = u16::from_le_bytes([npy[8], npy[9]]) as usize;
     let header = std::str::from_utf8(&npy[10..10 + hlen]).unwrap();

@@ -70,14 +70,15 @@ def _numeric(v):
     return v is None or (isinstance(v, (int, float)) and not isinstance(v, bool))
 
 
-def read_npy_table(data, columns):
-    """{column: 1-D array} from an NPY (rows x columns) and its column names."""
+def read_npz_table(data):
+    """{column: 1-D array} from the service's NPZ: the float64 table ``data``
+    (rows x columns) and its column names ``columns``."""
     import io
 
-    a = np.load(io.BytesIO(data), allow_pickle=False)
-    names = columns.split(",") if columns else []
+    with np.load(io.BytesIO(data), allow_pickle=False) as z:
+        a, names = z["data"], [str(n) for n in z["columns"]]
     if a.ndim != 2 or a.shape[1] != len(names):
-        raise ValueError(f"NPY of shape {a.shape} does not match {len(names)} column names")
+        raise ValueError(f"NPZ table of shape {a.shape} does not match {len(names)} column names")
     return {n: a[:, i].copy() for i, n in enumerate(names)}
 
 
@@ -186,12 +187,13 @@ class Client:
         return arrays(json.loads(data))
 
     def table(self, job, muscles=None, alphas=None):
-        """A vectormap (or vectormap_stats) result's table from its NPY form:
+        """A result's table from its NPZ form (every kind with a table form:
+        vectormap, vectormap_stats, fiber_velocity, activation_samples):
         {column: 1-D array}, columns as the service names them (x, y, z,
         lat_deg, lon_deg, max_force, lower_<muscle>_<alpha>, ...)."""
-        q = {"format": "npy", "muscles": _csv(muscles), "alphas": _csv(alphas)}
-        _, headers, data = self._request("GET", f"/v1/jobs/{_id(job)}/result", query=q)
-        return read_npy_table(data, headers.get("X-Columns", ""))
+        q = {"format": "npz", "muscles": _csv(muscles), "alphas": _csv(alphas)}
+        _, _, data = self._request("GET", f"/v1/jobs/{_id(job)}/result", query=q)
+        return read_npz_table(data)
 
     def figure(self, job, name, **params):
         """A figure of a succeeded job as bytes: ``name`` like ``max_force.png``
