@@ -91,7 +91,9 @@ export function histogram({ title, xLabel, edges, counts, markers = [], width = 
   });
   for (const mk of markers) {
     f.svg.appendChild(el('line', { x1: f.x(mk.x), x2: f.x(mk.x), y1: f.m.t, y2: f.m.t + f.ph, stroke: '#b2182b', 'stroke-width': 2, class: 'marker' }));
-    f.svg.appendChild(el('text', { x: f.x(mk.x) + 3, y: f.m.t + 12, 'font-size': 11, fill: '#7a1010' }, mk.label));
+    // Right of the line in the left half, left of it in the right half, so the label stays inside.
+    const right = f.x(mk.x) > f.m.l + f.pw / 2;
+    f.svg.appendChild(el('text', { x: f.x(mk.x) + (right ? -3 : 3), y: f.m.t + 12, 'text-anchor': right ? 'end' : 'start', 'font-size': 11, fill: '#7a1010' }, mk.label));
   }
   return f.svg;
 }
