@@ -1,7 +1,7 @@
 // End-to-end check of the dashboard in Debian's headless chromium, driven by
 // tests/dashboard.rs, with the published cats (31 muscles), the arm and the
 // throw: every view (vectormap, stats, comparison, force Monte Carlo,
-// polytope, optimum, fibre velocity) at a desktop (1440x900) and a phone
+// polytope, optimum, activation samples, fibre velocity) at a desktop (1440x900) and a phone
 // (390x844, touch, 3x pixels) viewport, then 360 px wide. Checks:
 // - no horizontal overflow at 390 and 360 px, no console errors;
 // - axe-core: no serious or critical violation on any view;
@@ -386,6 +386,42 @@ try {
   if ((await page.locator('#optimum-table tr').count()) !== cat.muscles.length + 1) throw new Error('optimum table is not one row per muscle');
   await axeCheck(page, 'the optimum view');
 
+  // Activation samples at one direction: per muscle the marginal drawn inside
+  // its served [lower, upper] at the served median, the correlation heatmap,
+  // the cost histograms with the optimum marked at its served value.
+  await page.selectOption('#job-kind', 'activation_samples');
+  await page.selectOption('select[name=model]', modelId);
+  await page.fill('input[name=direction]', '-1,0,0');
+  await page.fill('input[name=alpha]', '0.7');
+  await page.fill('input[name=samples]', '2000');
+  const sa = await submit();
+  await opened(sa, 'activation_samples');
+  const sar = await inPage(page, `/v1/jobs/${sa}/result`);
+  if (sar.status !== 'ok') throw new Error(`activation_samples status ${sar.status}`);
+  const marg = await page.evaluate(() => [...document.querySelectorAll('#sa-table td.marginal-cell svg.marginal')].map((g) => {
+    const bar = g.querySelector('rect.feasible');
+    return { median: +g.querySelector('line.median').getAttribute('x1'), x: +bar.getAttribute('x'), w: +bar.getAttribute('width'), width: g.viewBox.baseVal.width };
+  }));
+  if (marg.length !== sar.muscles.length) throw new Error(`${marg.length} marginals drawn for ${sar.muscles.length} muscles`);
+  marg.forEach((g, i) => {
+    const at = (v) => 4 + v * (g.width - 8); // the marginal's activation axis, [0, 1] inside a 4 px margin
+    const m = sar.muscles[i];
+    if (Math.abs(g.median - at(sar.quantiles.p50[i])) > 0.01) throw new Error(`${m}: median drawn at ${g.median}, served p50 ${sar.quantiles.p50[i]}`);
+    if (Math.abs(g.x - at(sar.lower[i])) > 0.01 || g.median < g.x - 0.01 || g.median > g.x + g.w + 0.01) throw new Error(`${m}: median outside its bar [${sar.lower[i]}, ${sar.upper[i]}]`);
+  });
+  const corr = await page.locator('#sa-corr svg.heatmap > rect').count();
+  if (corr !== sar.muscles.length ** 2) throw new Error(`correlation heatmap has ${corr} cells`);
+  const costs = await page.evaluate(() => [...document.querySelectorAll('#sa-costs svg[data-cost]')].map((g) => ({ name: g.dataset.cost, bins: g.querySelectorAll('rect.bin').length, marker: g.querySelector('line.marker + text')?.textContent || '' })));
+  for (const name of ['sum', 'sum_sq', 'sum_cube', 'max']) {
+    const c = costs.find((x) => x.name === name); const served = sar.costs[name];
+    if (!c || c.bins !== served.histogram.counts.length || !c.marker.includes(served.at_optimum.toPrecision(3)) || !c.marker.includes(`${served.optimum_percentile.toFixed(1)} %ile`)) throw new Error(`cost ${name}: ${JSON.stringify(c)}, served optimum ${served.at_optimum} at ${served.optimum_percentile} %`);
+  }
+  const optText = await page.textContent('#sa-optimum');
+  if (!optText.includes(`percentile ${sar.costs.optimum_percentile.toFixed(1)} `)) throw new Error(`optimum line "${optText}", served percentile ${sar.costs.optimum_percentile}`);
+  step(`activation samples: ${marg.length} marginals at their served medians inside [lower, upper], ${corr} correlation cells, 4 cost histograms; optimum at percentile ${sar.costs.optimum_percentile.toFixed(1)} of Σ a²`);
+  await shot('desktop-activation-samples');
+  await axeCheck(page, 'the activation-samples view');
+
   // Fibre velocity of the arm over the throw, with a Monte Carlo.
   await page.selectOption('#job-kind', 'fiber_velocity');
   const arm = await page.evaluate(() => [...document.querySelectorAll('select[name=model] option')].find((o) => o.textContent.startsWith('human-arm')).value);
@@ -413,7 +449,7 @@ try {
   const mobile = await phone.newPage();
   watchConsole(mobile);
   mobile.setDefaultTimeout(30000);
-  for (const [id, kind] of [[vm, 'vectormap'], [st, 'vectormap_stats'], [mc, 'force_monte_carlo'], [po, 'polytope'], [fv, 'fiber_velocity'], [op, 'optimum']]) {
+  for (const [id, kind] of [[vm, 'vectormap'], [st, 'vectormap_stats'], [mc, 'force_monte_carlo'], [po, 'polytope'], [fv, 'fiber_velocity'], [op, 'optimum'], [sa, 'activation_samples']]) {
     await mobile.setViewportSize({ width: 390, height: 844 });
     await mobile.goto(`${base}/#job=${id}`);
     await mobile.waitForFunction((id) => document.getElementById('view-title').textContent.endsWith(id) && document.getElementById('view').dataset.renderMs, id);
