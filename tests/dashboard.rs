@@ -74,7 +74,12 @@ fn dashboard_drives_every_view_in_headless_chromium() {
         status.success(),
         "the dashboard check failed (see its output above)"
     );
-    for name in ["desktop-vectormap", "desktop-stats", "phone-vectormap"] {
+    for name in [
+        "desktop-vectormap",
+        "desktop-stats",
+        "desktop-activation-samples",
+        "phone-vectormap",
+    ] {
         let png = std::fs::read(shots.join(format!("{name}.png"))).expect("screenshot saved");
         assert_eq!(&png[..8], b"\x89PNG\r\n\x1a\n", "{name}");
     }
