@@ -1,8 +1,9 @@
 // End-to-end check of the dashboard in Debian's headless chromium, driven by
 // tests/dashboard.rs, with the published cats (31 muscles), the arm and the
 // throw: every view (vectormap, stats, comparison, force Monte Carlo,
-// polytope, optimum, activation samples, fibre velocity) at a desktop (1440x900) and a phone
-// (390x844, touch, 3x pixels) viewport, then 360 px wide. Checks:
+// polytope, optimum, activation samples, fibre velocity) at a desktop
+// (1440x900) and a phone (390x844, touch, 3x pixels) viewport, then 360 px
+// wide. Checks:
 // - no horizontal overflow at 390 and 360 px, no console errors;
 // - axe-core: no serious or critical violation on any view;
 // - per map, a colour check: canvas pixels sampled on the map are converted
@@ -10,6 +11,9 @@
 //   server directions found by brute force, and the pixel must show one of
 //   their served values through the colour table (each channel within 2);
 // - readouts: hovering (tapping on the phone) shows the served value;
+// - activation samples: one marginal per served muscle, its median at the
+//   served p50 inside its [lower, upper] bar; n x n correlation cells; each
+//   cost histogram's bins and optimum marker (value, percentile) as served;
 // - the view opens when its job succeeds, reopens from the URL after a reload;
 // - the stats view downloads a narrowed result (no bounds it does not show);
 // - exact bound curves for a picked direction, the form's validation message,
