@@ -37,7 +37,7 @@ impl Marginal {
     }
 }
 
-/// The p-quantile of sorted data: x[h] interpolated linearly at h = (n - 1) p
+/// The p-quantile of sorted data: x\[h\] interpolated linearly at h = (n - 1) p
 /// (Hyndman & Fan type 7, numpy's `quantile` default).
 pub fn quantile_sorted(sorted: &[f64], p: f64) -> f64 {
     let h = (sorted.len() - 1) as f64 * p;
