@@ -16,7 +16,7 @@ use std::time::Instant;
 
 use musclefeas::control::Control;
 use musclefeas::feasibility::{ActivationLimits, ForceProblem};
-use musclefeas::jobs::activation_samples::{DEFAULT_BURN_IN, DEFAULT_THINNING};
+use musclefeas::jobs::kinds::activation_samples::{DEFAULT_BURN_IN, DEFAULT_THINNING};
 use musclefeas::lp::clarabel::Clarabel;
 use musclefeas::model::LimbModel;
 use musclefeas::sampling::centre::chebyshev_centre;

@@ -74,14 +74,18 @@ impl Directions {
     /// `{"points": [...unit vectors...]}`. Workers rebuild the directions from this
     /// form, so a recognised lattice is computed exactly as `{"fibonacci": N}`.
     pub fn canonical(&self) -> Value {
-        let lattice = Directions::fibonacci(self.len());
-        let same =
-            (self.0.iter().zip(&lattice.0)).all(|(a, b)| (a - b).amax() <= LATTICE_TOLERANCE);
-        if same {
+        if self.is_fibonacci() {
             serde_json::json!({"fibonacci": self.len()})
         } else {
             serde_json::json!({"points": self.as_arrays()})
         }
+    }
+
+    /// Whether the set is the Fibonacci lattice of its size (each point within
+    /// `LATTICE_TOLERANCE` of the lattice's).
+    pub fn is_fibonacci(&self) -> bool {
+        let lattice = Directions::fibonacci(self.len());
+        (self.0.iter().zip(&lattice.0)).all(|(a, b)| (a - b).amax() <= LATTICE_TOLERANCE)
     }
 
     pub fn as_arrays(&self) -> Vec<[f64; 3]> {
@@ -165,10 +169,18 @@ pub fn unit_vector(r: &mut Reader, v: &Value, path: &str) -> Option<Vector3<f64>
         r.error(path, "expected a non-zero finite 3-vector");
         return None;
     }
+    Some(normalised(d))
+}
+
+/// `d` scaled to unit length, unchanged when its length is 1 to within 4 ulps
+/// (so normalising is idempotent); `d` must be finite and non-zero.
+pub fn normalised(d: Vector3<f64>) -> Vector3<f64> {
+    let norm = d.norm();
     if (norm - 1.0).abs() <= 4.0 * f64::EPSILON {
-        return Some(d);
+        d
+    } else {
+        d / norm
     }
-    Some(d / norm)
 }
 
 /// Latitude and longitude (degrees) of a unit vector; see the module convention.

@@ -202,8 +202,8 @@ fn cat_samples_hold_the_task_stay_within_the_lp_bounds_and_converge() {
         let spec = SamplerSpec {
             samples: 10_000,
             chains: 4,
-            thinning: musclefeas::jobs::activation_samples::DEFAULT_THINNING,
-            burn_in: musclefeas::jobs::activation_samples::DEFAULT_BURN_IN,
+            thinning: musclefeas::jobs::kinds::activation_samples::DEFAULT_THINNING,
+            burn_in: musclefeas::jobs::kinds::activation_samples::DEFAULT_BURN_IN,
             seed: 1,
             walk: Walk::HitAndRun,
         };
@@ -250,7 +250,10 @@ fn hundred_thousand_samples_reach_toward_the_lp_bounds() {
     let d = Vector3::new(0.3, -0.2, -1.0).normalize();
     let spec = SamplerSpec {
         samples: 100_000,
-        ..spec(0, musclefeas::jobs::activation_samples::DEFAULT_THINNING)
+        ..spec(
+            0,
+            musclefeas::jobs::kinds::activation_samples::DEFAULT_THINNING,
+        )
     };
     let s = sample_task(&p, 0, &d, 0.7, &spec, &Control::new()).unwrap();
     let summary = musclefeas::sampling::report::task_json(&p, &s, 40);

@@ -20,30 +20,26 @@ use crate::jobs::render::{Narrowing, to_json};
 use crate::model::fields::Invalid;
 use crate::store::codec::StoredResult;
 
-/// Every figure: its name and the job kinds it is drawn for.
-pub const FIGURES: [(&str, &[&str]); 13] = [
-    ("max_force", &["vectormap"]),
-    ("activation_at_max", &["vectormap"]),
-    ("width_at_max", &["vectormap"]),
-    ("bounds", &["vectormap", "vectormap_stats"]),
-    ("bound_curves", &["vectormap"]),
-    ("mean_max_force", &["vectormap_stats"]),
-    ("sd_max_force", &["vectormap_stats"]),
-    ("velocity_heatmap", &["fiber_velocity"]),
-    ("velocity_traces", &["fiber_velocity"]),
-    ("polytope", &["polytope"]),
-    ("sample_marginals", &["activation_samples"]),
-    ("sample_correlation", &["activation_samples"]),
-    ("sample_costs", &["activation_samples"]),
+/// Every figure `build` draws (each kind names its own, `JobKind::figures`).
+pub const RENDERED: [&str; 13] = [
+    "max_force",
+    "activation_at_max",
+    "width_at_max",
+    "bounds",
+    "bound_curves",
+    "mean_max_force",
+    "sd_max_force",
+    "velocity_heatmap",
+    "velocity_traces",
+    "polytope",
+    "sample_marginals",
+    "sample_correlation",
+    "sample_costs",
 ];
 
 /// The figures drawn for a job kind (the dashboard offers these).
 pub fn figures_for(kind: &str) -> Vec<&'static str> {
-    FIGURES
-        .iter()
-        .filter(|(_, kinds)| kinds.contains(&kind))
-        .map(|(n, _)| *n)
-        .collect()
+    crate::jobs::kinds::find(kind).map_or(vec![], |k| k.figures().to_vec())
 }
 
 #[derive(Debug, Default, Deserialize, utoipa::IntoParams)]
@@ -89,14 +85,13 @@ pub async fn get_figure(
     let unknown = || {
         ApiError::NotFound(format!(
             "no figure {file:?}; figures are {{name}}.png or {{name}}.svg with name one of {}",
-            FIGURES.map(|f| f.0).join(", ")
+            RENDERED.join(", ")
         ))
     };
     let (name, ext) = file.rsplit_once('.').ok_or_else(unknown)?;
     let format = Format::from_extension(ext).ok_or_else(unknown)?;
-    let name = FIGURES
-        .iter()
-        .map(|f| f.0)
+    let name = RENDERED
+        .into_iter()
         .find(|n| *n == name)
         .ok_or_else(unknown)?;
     let (job, bytes) = find_succeeded(&state, &id, caller.scope()).await?;
@@ -187,10 +182,7 @@ fn projection(q: &FigureQuery) -> Result<Projection, Invalid> {
 
 /// The SVG of figure `name` for a stored result of `kind`.
 fn build(kind: &str, r: &StoredResult, name: &str, q: &FigureQuery) -> Result<String, ApiError> {
-    let fits = FIGURES
-        .iter()
-        .any(|(n, kinds)| *n == name && kinds.contains(&kind));
-    if !fits {
+    if !figures_for(kind).contains(&name) {
         return Err(Invalid::one(
             "figure",
             format!(
@@ -244,7 +236,7 @@ fn build(kind: &str, r: &StoredResult, name: &str, q: &FigureQuery) -> Result<St
 /// A sampler figure of task `?task`.
 fn sample_figure(r: &StoredResult, name: &str, q: &FigureQuery) -> Result<String, ApiError> {
     use crate::figures::samples;
-    let t = crate::jobs::activation_samples::task_result(r, q.task.as_deref())?;
+    let t = crate::jobs::kinds::activation_samples::task_result(r, q.task.as_deref())?;
     let d = samples::SampleData::from_json(t);
     let alpha = t["alpha"].as_f64().unwrap_or(f64::NAN);
     let n = d.muscles.len() as u32;

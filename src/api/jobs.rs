@@ -83,7 +83,7 @@ pub async fn find_succeeded(
 /// identical request joins the queued or running job, or is served from the cache.
 #[utoipa::path(post, path = "/v1/jobs", tag = "jobs",
     request_body(content = Value, content_type = "application/json",
-        description = "{\"kind\": \"vectormap\" | \"vectormap_stats\", ...parameters} (see README)"),
+        description = "A job request (its schema is set from the kinds' registry, api::kinds)"),
     responses(
         (status = 202, description = "Queued, or an identical job (field `cached` true when already succeeded)", body = Value),
         (status = 400, description = "Malformed JSON", body = super::error::Problem, content_type = "application/problem+json"),

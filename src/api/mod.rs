@@ -9,6 +9,7 @@ pub mod figures;
 pub mod guard;
 pub mod inputs;
 pub mod jobs;
+pub mod kinds;
 pub mod submissions;
 pub mod workers;
 
@@ -109,6 +110,7 @@ fn routes() -> (Router<AppState>, utoipa::openapi::OpenApi) {
         .routes(routes!(inputs::get_model))
         .routes(routes!(inputs::post_motion, inputs::list_motions))
         .routes(routes!(inputs::get_motion))
+        .routes(routes!(kinds::list_kinds))
         .routes(routes!(jobs::post_job, jobs::list_jobs))
         .routes(routes!(jobs::get_job, jobs::delete_job))
         .routes(routes!(jobs::get_result))
@@ -119,6 +121,7 @@ fn routes() -> (Router<AppState>, utoipa::openapi::OpenApi) {
         .routes(routes!(auth::me))
         .split_for_parts();
     document_access(&mut spec);
+    kinds::document_kinds(&mut spec);
     (router, spec)
 }
 

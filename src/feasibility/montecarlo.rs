@@ -23,13 +23,12 @@ use nalgebra::DMatrix;
 use rayon::prelude::*;
 use serde_json::{Value, json};
 
-use super::params;
 use super::problem::{ActivationLimits, ForceProblem};
 use super::vectormap::{MaxForce, Workspace, max_force};
 use crate::control::{Cancelled, Control};
 use crate::lp::LpSolver;
 use crate::model::LimbModel;
-use crate::model::fields::{Invalid, Reader, child};
+use crate::model::fields::Invalid;
 use crate::sphere::Directions;
 
 /// Largest iterations x directions kept in memory.
@@ -335,86 +334,6 @@ pub struct ForceMonteCarloParams {
     pub activation_limits: ActivationLimits,
 }
 
-impl ForceMonteCarloParams {
-    /// Reads `{"model": id, "directions": {...}, "iterations": N,
-    /// "moment_arm_spread": s, "max_force_spread"?: s (default 0), "seed"?: u64
-    /// (default 1), "activation_limits"?: {...}}`.
-    pub fn from_value(v: &Value, path: &str) -> Result<Self, Invalid> {
-        let mut r = Reader::new();
-        let Some(obj) = r.object(v, path) else {
-            return Err(r.finish(()).unwrap_err());
-        };
-        params::reject_unknown(
-            &mut r,
-            obj,
-            path,
-            &[
-                "model",
-                "directions",
-                "iterations",
-                "moment_arm_spread",
-                "max_force_spread",
-                "seed",
-                "activation_limits",
-            ],
-        );
-        let model = params::model_id(&mut r, obj, path);
-        let directions = params::directions(&mut r, obj, path);
-        let iterations = r
-            .required(obj, "iterations", path)
-            .and_then(|v| r.count(v, &child(path, "iterations"), 1, MAX_ITERATIONS as u64));
-        let spread = |r: &mut Reader, key: &str, default: Option<f64>| match obj.get(key) {
-            None | Some(Value::Null) if default.is_some() => default,
-            None | Some(Value::Null) => {
-                r.error(child(path, key), "required field is missing");
-                None
-            }
-            Some(x) => r.number_where(x, &child(path, key), "in [0, 1)", |s| {
-                (0.0..1.0).contains(&s)
-            }),
-        };
-        let moment_arm_spread = spread(&mut r, "moment_arm_spread", None);
-        let max_force_spread = spread(&mut r, "max_force_spread", Some(0.0));
-        let seed = params::seed(&mut r, obj, path);
-        let activation_limits = params::limits(&mut r, obj, path);
-        if let (Some(n), Some(d)) = (iterations, &directions)
-            && n.saturating_mul(d.len()) > MAX_CELLS
-        {
-            r.error(
-                child(path, "iterations"),
-                format!(
-                    "iterations x directions = {} exceeds {MAX_CELLS}",
-                    n.saturating_mul(d.len())
-                ),
-            );
-        }
-        r.finish(())?;
-        Ok(ForceMonteCarloParams {
-            model: model.expect("checked"),
-            directions: directions.expect("checked"),
-            spec: MonteCarloSpec {
-                iterations: iterations.expect("checked"),
-                moment_arm_spread: moment_arm_spread.expect("checked"),
-                max_force_spread: max_force_spread.expect("checked"),
-                seed: seed.expect("checked"),
-            },
-            activation_limits: activation_limits.expect("checked"),
-        })
-    }
-
-    pub fn canonical(&self) -> Value {
-        json!({
-            "model": self.model,
-            "directions": self.directions.canonical(),
-            "iterations": self.spec.iterations,
-            "moment_arm_spread": self.spec.moment_arm_spread,
-            "max_force_spread": self.spec.max_force_spread,
-            "seed": self.spec.seed,
-            "activation_limits": self.activation_limits.canonical(),
-        })
-    }
-}
-
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -432,21 +351,5 @@ mod tests {
         let x = [1.0, 2.0, 3.0, 4.0, 5.0];
         assert_eq!(quantile(&x, 0.5), 3.0);
         assert!((quantile(&x, 0.05) - 1.2).abs() < 1e-15);
-    }
-
-    #[test]
-    fn params_report_paths() {
-        let e = ForceMonteCarloParams::from_value(
-            &json!({"model": "m", "directions": {"fibonacci": 10}, "iterations": 0,
-                    "moment_arm_spread": 1.5, "seed": -1, "bogus": 1}),
-            "",
-        )
-        .unwrap_err();
-        let mut paths: Vec<_> = e.0.iter().map(|f| f.path.as_str()).collect();
-        paths.sort();
-        assert_eq!(
-            paths,
-            ["/bogus", "/iterations", "/moment_arm_spread", "/seed"]
-        );
     }
 }

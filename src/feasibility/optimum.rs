@@ -13,12 +13,10 @@
 use nalgebra::{DVector, Vector3};
 use serde_json::{Value, json};
 
-use super::params;
 use super::problem::{ActivationLimits, ForceProblem};
 use super::vectormap::{ALPHA_BACKOFF, MaxForce, Workspace, bound_at, max_force};
 use crate::lp::clarabel::Clarabel;
 use crate::lp::{BoxLp, LpError, LpStatus};
-use crate::model::fields::{Invalid, Reader, child};
 
 /// Why no optimum was produced.
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
@@ -193,49 +191,4 @@ pub struct OptimumParams {
     pub direction: Vector3<f64>,
     pub alpha: f64,
     pub activation_limits: ActivationLimits,
-}
-
-impl OptimumParams {
-    /// Reads `{"model": id, "direction": [x,y,z], "alpha"?: a in [0,1] (default 1),
-    /// "activation_limits"?: {...}}`.
-    pub fn from_value(v: &Value, path: &str) -> Result<Self, Invalid> {
-        let mut r = Reader::new();
-        let Some(obj) = r.object(v, path) else {
-            return Err(r.finish(()).unwrap_err());
-        };
-        params::reject_unknown(
-            &mut r,
-            obj,
-            path,
-            &["model", "direction", "alpha", "activation_limits"],
-        );
-        let model = params::model_id(&mut r, obj, path);
-        let direction = r
-            .required(obj, "direction", path)
-            .and_then(|v| crate::sphere::unit_vector(&mut r, v, &child(path, "direction")));
-        let alpha = match obj.get("alpha") {
-            None | Some(Value::Null) => Some(1.0),
-            Some(a) => r.number_where(a, &child(path, "alpha"), "in [0, 1]", |x| {
-                (0.0..=1.0).contains(&x)
-            }),
-        };
-        let activation_limits = params::limits(&mut r, obj, path);
-        r.finish(())?;
-        Ok(OptimumParams {
-            model: model.expect("checked"),
-            direction: direction.expect("checked"),
-            alpha: alpha.expect("checked"),
-            activation_limits: activation_limits.expect("checked"),
-        })
-    }
-
-    pub fn canonical(&self) -> Value {
-        let d = self.direction;
-        json!({
-            "model": self.model,
-            "direction": [d.x, d.y, d.z],
-            "alpha": self.alpha,
-            "activation_limits": self.activation_limits.canonical(),
-        })
-    }
 }

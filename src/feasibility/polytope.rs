@@ -26,7 +26,6 @@ use super::montecarlo::SplitMix64;
 use super::problem::{ActivationLimits, ForceProblem};
 use crate::control::{Cancelled, Control};
 use crate::lp::{BoxLp, LpError, LpSolver, LpStatus};
-use crate::model::fields::{Invalid, Reader, child};
 use crate::sphere::{Directions, plane_basis};
 
 /// Default relative refinement tolerance (of the largest support value).
@@ -580,56 +579,6 @@ pub struct PolytopeParams {
 }
 
 impl PolytopeParams {
-    /// Reads `{"model": id, "tolerance"?: t, "activation_limits"?: {...},
-    /// "slice_normal"?: [x,y,z]}` (a `"kind"` member is ignored).
-    pub fn from_value(v: &Value, path: &str) -> Result<Self, Invalid> {
-        let mut r = Reader::new();
-        let Some(obj) = r.object(v, path) else {
-            return Err(r.finish(()).unwrap_err());
-        };
-        super::params::reject_unknown(
-            &mut r,
-            obj,
-            path,
-            &["model", "tolerance", "activation_limits", "slice_normal"],
-        );
-        let model = super::params::model_id(&mut r, obj, path);
-        let (lo, hi) = TOLERANCE_RANGE;
-        let tolerance = match obj.get("tolerance") {
-            None | Some(Value::Null) => Some(DEFAULT_TOLERANCE),
-            Some(t) => r.number_where(
-                t,
-                &child(path, "tolerance"),
-                &format!("from {lo:e} to {hi:e}"),
-                |x| (lo..=hi).contains(&x),
-            ),
-        };
-        let activation_limits = super::params::limits(&mut r, obj, path);
-        let slice_normal = match obj.get("slice_normal") {
-            None | Some(Value::Null) => None,
-            Some(n) => crate::sphere::unit_vector(&mut r, n, &child(path, "slice_normal")),
-        };
-        r.finish(())?;
-        Ok(PolytopeParams {
-            model: model.expect("checked"),
-            tolerance: tolerance.expect("checked"),
-            activation_limits: activation_limits.expect("checked"),
-            slice_normal,
-        })
-    }
-
-    pub fn canonical(&self) -> Value {
-        let mut o = json!({
-            "model": self.model,
-            "tolerance": self.tolerance,
-            "activation_limits": self.activation_limits.canonical(),
-        });
-        if let Some(n) = self.slice_normal {
-            o["slice_normal"] = json!([n.x, n.y, n.z]);
-        }
-        o
-    }
-
     pub fn spec(&self) -> PolytopeSpec {
         PolytopeSpec {
             tolerance: self.tolerance,

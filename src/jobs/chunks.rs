@@ -13,10 +13,10 @@ use std::time::Instant;
 use nalgebra::DMatrix;
 use serde_json::{Value, json};
 
-use super::run::{RunError, make_solver, stats_doc, status_codes, vectormap_doc, with_provenance};
-use super::spec::{JobSpec, SolverChoice};
+use super::run::SolverChoice;
+use super::run::{RunError, make_solver, status_codes, with_provenance};
+use super::spec::JobSpec;
 use crate::control::Control;
-use crate::feasibility::stats::{combine, sweep_specs};
 use crate::feasibility::vectormap::{SWEEP_CHUNK, vectormap_in_order, visiting_order};
 use crate::feasibility::{DirectionStatus, ForceProblem, SweepSpec, Vectormap};
 use crate::sphere::Directions;
@@ -72,51 +72,28 @@ impl Default for ChunkSize {
 }
 
 /// What a sweep job computes: one vectormap per problem on the directions.
-struct Sweep<'a> {
-    problems: Vec<&'a ForceProblem>,
-    specs: Vec<SweepSpec>,
-    directions: &'a Directions,
-    solver: SolverChoice,
+pub struct Sweep<'a> {
+    pub problems: Vec<&'a ForceProblem>,
+    pub specs: Vec<SweepSpec>,
+    pub directions: &'a Directions,
+    pub solver: SolverChoice,
+}
+
+/// A job split into chunks: its sweep, and its result from the merged
+/// vectormaps (one per problem, in the caller's direction order).
+pub trait Chunked {
+    fn sweep(&self) -> Sweep<'_>;
+    fn merged(&self, merged: Vec<Vectormap>) -> ResultDoc;
 }
 
 fn sweep_of(spec: &JobSpec) -> Option<Sweep<'_>> {
-    match spec {
-        JobSpec::Vectormap {
-            problem,
-            directions,
-            sweep,
-            solver,
-            ..
-        } => Some(Sweep {
-            problems: vec![problem],
-            specs: vec![sweep.clone()],
-            directions,
-            solver: *solver,
-        }),
-        JobSpec::VectormapStats {
-            problems,
-            directions,
-            alphas,
-            solver,
-            ..
-        } => Some(Sweep {
-            problems: problems.iter().collect(),
-            specs: sweep_specs(problems, alphas).1,
-            directions,
-            solver: *solver,
-        }),
-        _ => None,
-    }
+    spec.chunked().map(Chunked::sweep)
 }
 
 /// The chunks of a job, in direction order; None when it runs whole (not a
 /// sweep, or no more directions than one chunk). Units are the job's progress
-/// units (directions times models), so they sum to `JobSpec::total_work`.
+/// units (directions times models), so they sum to `Job::total_work`.
 pub fn plan(spec: &JobSpec, size: ChunkSize) -> Option<Vec<ChunkPlan>> {
-    // Exact bound curves are computed whole (their jobs are limited in size).
-    if matches!(spec, JobSpec::Vectormap { exact: Some(_), .. }) {
-        return None;
-    }
     let sweep = sweep_of(spec)?;
     let n = sweep.directions.len();
     if n <= size.0 {
@@ -164,7 +141,7 @@ pub fn run_chunk(
     control: &Control,
 ) -> Result<Vec<u8>, RunError> {
     let t0 = Instant::now();
-    let sweep = sweep_of(spec).ok_or(ChunkError::NotSplit(super::run::kind_name(spec)))?;
+    let sweep = sweep_of(spec).ok_or(ChunkError::NotSplit(spec.kind()))?;
     let dirs = chunk_directions(&sweep, chunk.start, chunk.end)?;
     control.set_total((dirs.len() * sweep.problems.len()) as u64);
     let choice = sweep.solver;
@@ -342,7 +319,7 @@ pub fn merge(
     params: &Value,
     chunks: Vec<(ChunkRecord, Option<Vec<u8>>)>,
 ) -> Result<ResultDoc, RunError> {
-    let sweep = sweep_of(spec).ok_or(ChunkError::NotSplit(super::run::kind_name(spec)))?;
+    let sweep = sweep_of(spec).ok_or(ChunkError::NotSplit(spec.kind()))?;
     let mut next = 0;
     let mut per_model: Vec<Vec<Vectormap>> = vec![vec![]; sweep.problems.len()];
     let mut compute_s = 0.0;
@@ -376,21 +353,8 @@ pub fn merge(
         .iter()
         .map(|parts| merge_vectormaps(parts).map(|vm| vm.in_caller_order(order)))
         .collect::<Result<Vec<_>, _>>()?;
-    let mut doc = match spec {
-        JobSpec::Vectormap {
-            model_id, problem, ..
-        } => vectormap_doc(model_id, problem, sweep.solver, &merged[0]),
-        JobSpec::VectormapStats {
-            model_ids,
-            problems,
-            alphas,
-            ..
-        } => {
-            let shared = sweep_specs(problems, alphas).0;
-            stats_doc(model_ids, sweep.solver, &combine(merged, alphas, shared))
-        }
-        _ => return Err(ChunkError::NotSplit(super::run::kind_name(spec)).into()),
-    };
+    let chunked = spec.chunked().ok_or(ChunkError::NotSplit(spec.kind()))?;
+    let mut doc = chunked.merged(merged);
     with_provenance(&mut doc, spec, id, params, compute_s);
     Ok(doc)
 }

@@ -1,9 +1,10 @@
-//! Jobs: validated specs with content-derived ids (`spec`), running them through
+//! Jobs: the kinds (`kinds`, one module each), validated specs with
+//! content-derived ids (`spec`), running them through
 //! the engines (`run`), splitting large sweeps into chunks and merging them
 //! (`chunks`), the worker pool (`runner`), and rendering stored results (`render`).
 
-pub mod activation_samples;
 pub mod chunks;
+pub mod kinds;
 pub mod render;
 pub mod run;
 pub mod runner;

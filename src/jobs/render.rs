@@ -177,7 +177,7 @@ pub fn to_json(kind: &str, r: &StoredResult, n: &Narrowing) -> Result<Vec<u8>, R
     match kind {
         "vectormap" => vectormap_json(r, n),
         "vectormap_stats" => stats_json(r, n),
-        super::activation_samples::KIND => super::activation_samples::to_json(r, n),
+        super::kinds::activation_samples::KIND => super::kinds::activation_samples::to_json(r, n),
         // Small results are stored whole in the header.
         _ => Ok(serde_json::to_vec(&whole_json(kind, r, n)?).expect("value serialises")),
     }
@@ -383,8 +383,8 @@ pub fn to_table(
     r: &StoredResult,
     n: &Narrowing,
 ) -> Result<Vec<(String, Vec<f64>)>, RenderError> {
-    if kind == super::activation_samples::KIND {
-        return super::activation_samples::to_table(r, n);
+    if kind == super::kinds::activation_samples::KIND {
+        return super::kinds::activation_samples::to_table(r, n);
     }
     let mut cols: Vec<(String, Vec<f64>)> = vec![];
     match kind {

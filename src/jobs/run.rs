@@ -4,15 +4,13 @@ use std::time::Instant;
 
 use serde_json::{Value, json};
 
-use super::spec::{JobSpec, SolverChoice};
+pub use super::kinds::fields::SolverChoice;
+use super::spec::JobSpec;
 use crate::control::{Cancelled, Control};
-use crate::feasibility::curves::{BoundCurves, bound_curves};
-use crate::feasibility::polytope::polytope_result;
-use crate::feasibility::stats::{VectormapStats, vectormap_stats};
+use crate::feasibility::curves::BoundCurves;
+use crate::feasibility::stats::VectormapStats;
 use crate::feasibility::vectormap::DirectionStatus;
-use crate::feasibility::{
-    ForceProblem, Vectormap, feasible_force_polytope, force_monte_carlo, optimum, vectormap,
-};
+use crate::feasibility::{ForceProblem, Vectormap};
 use crate::lp::LpSolver;
 use crate::lp::clarabel::Clarabel;
 use crate::lp::fallback::Fallback;
@@ -39,7 +37,7 @@ pub enum RunError {
 }
 
 /// Maps an engine error to a job failure (cancellation stays cancellation).
-fn engine_error(e: impl std::fmt::Display, cancelled: bool) -> RunError {
+pub(crate) fn engine_error(e: impl std::fmt::Display, cancelled: bool) -> RunError {
     if cancelled {
         RunError::Cancelled(Cancelled)
     } else {
@@ -49,7 +47,7 @@ fn engine_error(e: impl std::fmt::Display, cancelled: bool) -> RunError {
 
 /// A small result stored whole as JSON in the header, with the solver that
 /// computed it (`null` for analyses without LPs) for its provenance.
-fn whole(result: Value, solver: Value) -> ResultDoc {
+pub(crate) fn whole(result: Value, solver: Value) -> ResultDoc {
     ResultDoc::new(json!({ "result": result, "solver": solver }))
 }
 
@@ -62,91 +60,7 @@ pub fn run(
 ) -> Result<ResultDoc, RunError> {
     let t0 = Instant::now();
     control.set_total(spec.total_work());
-    let mut doc = match spec {
-        JobSpec::Vectormap {
-            model_id,
-            problem,
-            directions,
-            sweep,
-            solver,
-            exact,
-        } => {
-            let choice = *solver;
-            let vm = vectormap(problem, directions, sweep, &|| make_solver(choice), control)?;
-            let mut doc = vectormap_doc(model_id, problem, choice, &vm);
-            if let Some(alpha_min) = exact {
-                let c = bound_curves(problem, directions, &sweep.muscles, *alpha_min, control)?;
-                push_curves(&mut doc, &vm.muscles, &c);
-            }
-            doc
-        }
-        JobSpec::VectormapStats {
-            model_ids,
-            problems,
-            directions,
-            alphas,
-            solver,
-        } => {
-            let choice = *solver;
-            let st = vectormap_stats(
-                problems,
-                directions,
-                alphas,
-                &|| make_solver(choice),
-                control,
-            )?;
-            stats_doc(model_ids, choice, &st)
-        }
-        JobSpec::Polytope { problem, params } => {
-            let make = || make_solver(SolverChoice::Fast);
-            let poly = feasible_force_polytope(problem, &params.spec(), &make, control)
-                .map_err(|e| engine_error(e, control.check().is_err()))?;
-            whole(
-                polytope_result(&poly, params.slice_normal.as_ref()),
-                make().describe(),
-            )
-        }
-        JobSpec::ForceMonteCarlo { model, params } => {
-            let make = || make_solver(SolverChoice::Fast);
-            let mc = force_monte_carlo(
-                model,
-                &params.activation_limits,
-                &params.directions,
-                &params.spec,
-                &make,
-                control,
-            )
-            .map_err(|e| engine_error(e, control.check().is_err()))?;
-            whole(mc.to_json(), make().describe())
-        }
-        JobSpec::FiberVelocity {
-            model,
-            motion,
-            params,
-        } => {
-            let result =
-                crate::velocity::analyse(model, motion, params, control).map_err(|e| match e {
-                    crate::velocity::VelocityError::Cancelled(c) => RunError::Cancelled(c),
-                    crate::velocity::VelocityError::Invalid(i) => RunError::Failed(i.to_string()),
-                })?;
-            whole(
-                result
-                    .to_json(None)
-                    .map_err(|e| RunError::Failed(e.to_string()))?,
-                Value::Null,
-            )
-        }
-        JobSpec::Optimum { problem, params } => {
-            let mut solver = Clarabel::new();
-            let o = optimum(problem, &params.direction, params.alpha, &mut solver)
-                .map_err(|e| engine_error(e, false))?;
-            control.advance(1);
-            whole(o.to_json(), solver.describe())
-        }
-        JobSpec::ActivationSamples { problem, params } => {
-            super::activation_samples::run(problem, params, control)?
-        }
-    };
+    let mut doc = spec.run(control)?;
     with_provenance(&mut doc, spec, id, params, t0.elapsed().as_secs_f64());
     Ok(doc)
 }
@@ -164,7 +78,7 @@ pub fn with_provenance(
         "provenance".into(),
         json!({
             "job": id,
-            "kind": kind_name(spec),
+            "kind": spec.kind(),
             "params": params,
             "service_version": env!("CARGO_PKG_VERSION"),
             "engine_revision": super::spec::ENGINE_REVISION,
@@ -226,18 +140,6 @@ pub fn stats_doc(model_ids: &[String], choice: SolverChoice, st: &VectormapStats
     doc
 }
 
-pub fn kind_name(spec: &JobSpec) -> &'static str {
-    match spec {
-        JobSpec::Vectormap { .. } => "vectormap",
-        JobSpec::VectormapStats { .. } => "vectormap_stats",
-        JobSpec::Polytope { .. } => "polytope",
-        JobSpec::ForceMonteCarlo { .. } => "force_monte_carlo",
-        JobSpec::Optimum { .. } => "optimum",
-        JobSpec::FiberVelocity { .. } => "fiber_velocity",
-        JobSpec::ActivationSamples { .. } => super::activation_samples::KIND,
-    }
-}
-
 fn push_directions(doc: &mut ResultDoc, dirs: &Directions) {
     let n = dirs.len();
     let xyz: Vec<f64> = dirs.0.iter().flat_map(|d| [d.x, d.y, d.z]).collect();
@@ -255,7 +157,7 @@ pub(crate) fn status_codes(status: &[DirectionStatus]) -> Vec<f64> {
 /// Stores exact bound curves: per muscle and bound, the breakpoints of all
 /// directions flattened as [alpha, value, alpha, value, ...] with per-direction offsets
 /// (in breakpoints) so a direction's curve is `points[off[k]..off[k+1]]`.
-fn push_curves(doc: &mut ResultDoc, names: &[String], c: &BoundCurves) {
+pub(crate) fn push_curves(doc: &mut ResultDoc, names: &[String], c: &BoundCurves) {
     let meta = doc.meta.as_object_mut().expect("object");
     meta.insert("alpha_min".into(), json!(c.alpha_min));
     meta.insert("curve_failures".into(), json!(c.failures));

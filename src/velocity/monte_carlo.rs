@@ -98,7 +98,18 @@ pub struct McConfig {
 }
 
 /// The per-iteration quantity of the convergence test.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+#[derive(
+    Debug,
+    Clone,
+    Copy,
+    PartialEq,
+    Eq,
+    Default,
+    serde::Serialize,
+    serde::Deserialize,
+    utoipa::ToSchema,
+)]
+#[serde(rename_all = "snake_case")]
 pub enum ConvergenceQuantity {
     /// max_k vbar_jk (physical lengthening; the default).
     #[default]

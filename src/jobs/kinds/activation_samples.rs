@@ -1,0 +1,598 @@
+//! The `activation_samples` job kind: uniform samples of the feasible activation
+//! set of one task (`direction`, `alpha`) or a short list (`tasks`), with their
+//! summaries. Everything the kind needs is here: its parameters (validation with
+//! JSON paths, canonical form, size), its run, its rendering (JSON, and the
+//! samples as CSV/NPY) and the data of its figures; the numerical core is
+//! `crate::sampling`.
+
+use nalgebra::Vector3;
+use serde::{Deserialize, Serialize};
+use serde_json::{Map, Value, json};
+use utoipa::ToSchema;
+
+use super::fields::{LimitsRequest, Vec3, array, limits, load_model, unit};
+use super::{Job, JobKind, RequestSchema, read_request};
+use crate::control::Control;
+use crate::feasibility::{ActivationLimits, ForceProblem, params};
+use crate::jobs::render::{Narrowing, RenderError};
+use crate::jobs::run::RunError;
+use crate::jobs::spec::{Inputs, JobSize};
+use crate::lp::LpSolver;
+use crate::lp::clarabel::Clarabel;
+use crate::model::fields::{FieldError, Invalid, Reader, child};
+use crate::sampling::report::task_json;
+use crate::sampling::{SampleError, SamplerSpec, Walk, sample_task};
+use crate::store::codec::{ResultDoc, StoredResult};
+
+pub const KIND: &str = "activation_samples";
+
+pub struct Kind;
+
+/// Default samples per task (over all chains).
+pub const DEFAULT_SAMPLES: usize = 10_000;
+/// Most samples per task.
+pub const MAX_SAMPLES: usize = 100_000;
+/// Most samples per job, over its tasks (the stored samples: 200,000 x 31 muscles
+/// x 8 bytes is 50 MB).
+pub const MAX_TOTAL_SAMPLES: usize = 200_000;
+/// Most tasks in one job.
+pub const MAX_TASKS: usize = 10;
+pub const DEFAULT_CHAINS: usize = 4;
+pub const MAX_CHAINS: usize = 16;
+/// Default steps between kept samples: on the cats (24-D) the rounded
+/// hit-and-run needs about 1,000 steps per effective sample for its slowest
+/// muscle, so 10,000 samples 200 steps apart give an ESS near 2,000 and
+/// split-R-hat below 1.01 (`benches/sampler.rs`, `tests/sampling.rs`).
+pub const DEFAULT_THINNING: u64 = 200;
+pub const MAX_THINNING: u64 = 10_000;
+/// Default burn-in per chain, in steps.
+pub const DEFAULT_BURN_IN: u64 = 100_000;
+pub const MAX_BURN_IN: u64 = 10_000_000;
+/// Most walk steps in one job (burn-in and kept, all chains and tasks): about
+/// two minutes of one core.
+pub const MAX_STEPS: u64 = 200_000_000;
+pub const DEFAULT_BINS: usize = 40;
+pub const MAX_BINS: usize = 200;
+
+/// One task: a unit direction and a level.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Task {
+    pub direction: Vector3<f64>,
+    pub alpha: f64,
+}
+
+/// Parameters of an `activation_samples` job.
+#[derive(Debug, Clone, PartialEq)]
+pub struct SamplesParams {
+    pub model: String,
+    pub tasks: Vec<Task>,
+    /// True when the request listed `tasks` (the result is then a list).
+    pub listed: bool,
+    pub activation_limits: ActivationLimits,
+    pub sampler: SamplerSpec,
+    pub bins: usize,
+}
+
+/// A task of a listed request: a direction (normalised) and a level.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize, ToSchema)]
+#[serde(deny_unknown_fields)]
+pub struct TaskRequest {
+    pub direction: Vec3,
+    /// Fraction of the maximum force in `direction`, in (0, 1].
+    #[schema(exclusive_minimum = 0, maximum = 1)]
+    pub alpha: f64,
+}
+
+/// The random walk.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize, ToSchema)]
+#[serde(rename_all = "snake_case")]
+pub enum WalkName {
+    HitAndRun,
+    CoordinateHitAndRun,
+}
+
+impl From<WalkName> for Walk {
+    fn from(w: WalkName) -> Walk {
+        match w {
+            WalkName::HitAndRun => Walk::HitAndRun,
+            WalkName::CoordinateHitAndRun => Walk::Coordinate,
+        }
+    }
+}
+
+impl From<Walk> for WalkName {
+    fn from(w: Walk) -> WalkName {
+        match w {
+            Walk::HitAndRun => WalkName::HitAndRun,
+            Walk::Coordinate => WalkName::CoordinateHitAndRun,
+        }
+    }
+}
+
+/// An `activation_samples` job: uniform samples of the activations producing
+/// `alpha` times the maximum force in `direction` (or of each of `tasks`).
+/// Give either `direction` and `alpha`, or `tasks`.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize, ToSchema)]
+#[serde(deny_unknown_fields)]
+#[schema(as = ActivationSamplesRequest)]
+pub struct Request {
+    /// Model id.
+    pub model: String,
+    /// The one task's force direction (normalised).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub direction: Option<Vec3>,
+    /// The one task's level, in (0, 1].
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    #[schema(exclusive_minimum = 0, maximum = 1)]
+    pub alpha: Option<f64>,
+    /// 1 to 10 tasks (the result is then a list).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    #[schema(min_items = 1, max_items = 10)]
+    pub tasks: Option<Vec<TaskRequest>>,
+    pub activation_limits: Option<LimitsRequest>,
+    /// Samples per task over all chains, 1 to 100,000 and at least 2 per chain
+    /// (default 10,000; samples x tasks at most 200,000).
+    #[schema(minimum = 1, maximum = 100_000, default = 10_000)]
+    pub samples: Option<usize>,
+    /// Independent chains, 1 to 16 (default 4).
+    #[schema(minimum = 1, maximum = 16, default = 4)]
+    pub chains: Option<usize>,
+    /// Steps between kept samples, 1 to 10,000 (default 200).
+    #[schema(minimum = 1, maximum = 10_000, default = 200)]
+    pub thinning: Option<u64>,
+    /// Steps per chain before it keeps samples, 0 to 10,000,000 (default
+    /// 100,000). All steps of a job: at most 200,000,000.
+    #[schema(minimum = 0, maximum = 10_000_000, default = 100_000)]
+    pub burn_in: Option<u64>,
+    /// Seed of the chains' random streams, an unsigned 64-bit integer (default 1).
+    #[schema(minimum = 0, default = 1)]
+    pub seed: Option<u64>,
+    /// The walk (default `hit_and_run`).
+    pub walk: Option<WalkName>,
+    /// Histogram bins of the marginals, 2 to 200 (default 40).
+    #[schema(minimum = 2, maximum = 200, default = 40)]
+    pub bins: Option<usize>,
+}
+
+fn check_task(r: &mut Reader, obj: &Map<String, Value>, path: &str) {
+    if let Some(v) = r.required(obj, "direction", path) {
+        crate::sphere::unit_vector(r, v, &child(path, "direction"));
+    }
+    if let Some(v) = r.required(obj, "alpha", path) {
+        r.number_where(v, &child(path, "alpha"), "in (0, 1]", |a| {
+            a > 0.0 && a <= 1.0
+        });
+    }
+}
+
+fn optional_count(
+    r: &mut Reader,
+    obj: &Map<String, Value>,
+    key: &str,
+    min: u64,
+    max: u64,
+    default: u64,
+) -> Option<u64> {
+    match obj.get(key) {
+        None | Some(Value::Null) => Some(default),
+        Some(v) => r.count(v, &child("", key), min, max).map(|n| n as u64),
+    }
+}
+
+/// The field checks of a request, each fault with its path.
+fn check(r: &mut Reader, obj: &Map<String, Value>) {
+    params::reject_unknown(
+        r,
+        obj,
+        "",
+        &[
+            "model",
+            "direction",
+            "alpha",
+            "tasks",
+            "activation_limits",
+            "samples",
+            "chains",
+            "thinning",
+            "burn_in",
+            "seed",
+            "walk",
+            "bins",
+        ],
+    );
+    params::model_id(r, obj, "");
+    if let Some(tasks) = obj.get("tasks").filter(|t| !t.is_null()) {
+        for key in ["direction", "alpha"] {
+            if obj.get(key).is_some_and(|v| !v.is_null()) {
+                r.error(
+                    child("", key),
+                    "give either direction and alpha, or tasks, not both",
+                );
+            }
+        }
+        match r.array(tasks, "/tasks") {
+            Some(items) if items.is_empty() || items.len() > MAX_TASKS => {
+                r.error(
+                    "/tasks",
+                    format!("expected 1 to {MAX_TASKS} tasks, found {}", items.len()),
+                );
+            }
+            Some(items) => {
+                for (i, t) in items.iter().enumerate() {
+                    let p = child("/tasks", i);
+                    if let Some(o) = r.object(t, &p) {
+                        params::reject_unknown(r, o, &p, &["direction", "alpha"]);
+                        check_task(r, o, &p);
+                    }
+                }
+            }
+            None => {}
+        }
+    } else {
+        check_task(r, obj, "");
+    }
+    params::limits(r, obj, "");
+    let samples = optional_count(
+        r,
+        obj,
+        "samples",
+        1,
+        MAX_SAMPLES as u64,
+        DEFAULT_SAMPLES as u64,
+    );
+    let chains = optional_count(
+        r,
+        obj,
+        "chains",
+        1,
+        MAX_CHAINS as u64,
+        DEFAULT_CHAINS as u64,
+    );
+    optional_count(r, obj, "thinning", 1, MAX_THINNING, DEFAULT_THINNING);
+    optional_count(r, obj, "burn_in", 0, MAX_BURN_IN, DEFAULT_BURN_IN);
+    optional_count(r, obj, "bins", 2, MAX_BINS as u64, DEFAULT_BINS as u64);
+    params::seed(r, obj, "");
+    if let Some(v) = obj.get("walk").filter(|v| !v.is_null())
+        && let Some(s) = r.string(v, "/walk")
+        && Walk::parse(&s).is_none()
+    {
+        r.error(
+            "/walk",
+            format!("expected one of {}, found {s:?}", Walk::NAMES.join(", ")),
+        );
+    }
+    if let (Some(s), Some(c)) = (samples, chains)
+        && s < 2 * c
+    {
+        r.error(
+            "/samples",
+            format!(
+                "expected at least 2 samples per chain ({} for {c} chains), found {s}",
+                2 * c
+            ),
+        );
+    }
+}
+
+impl SamplesParams {
+    /// The parameters of a checked request, defaults filled in, within the
+    /// job's limits on samples and walk steps.
+    pub fn new(req: &Request) -> Result<Self, Invalid> {
+        let task = |d: Vec3, alpha: f64| Task {
+            direction: unit(d),
+            alpha,
+        };
+        let (listed, tasks) = match (&req.tasks, req.direction, req.alpha) {
+            (Some(t), _, _) => (true, t.iter().map(|t| task(t.direction, t.alpha)).collect()),
+            (None, Some(d), Some(a)) => (false, vec![task(d, a)]),
+            _ => return Err(Invalid::one("/direction", "required field is missing")),
+        };
+        let out = SamplesParams {
+            model: req.model.clone(),
+            tasks,
+            listed,
+            activation_limits: limits(&req.activation_limits),
+            sampler: SamplerSpec {
+                samples: req.samples.unwrap_or(DEFAULT_SAMPLES),
+                chains: req.chains.unwrap_or(DEFAULT_CHAINS),
+                thinning: req.thinning.unwrap_or(DEFAULT_THINNING),
+                burn_in: req.burn_in.unwrap_or(DEFAULT_BURN_IN),
+                seed: req.seed.unwrap_or(1),
+                walk: req.walk.map_or(Walk::HitAndRun, Walk::from),
+            },
+            bins: req.bins.unwrap_or(DEFAULT_BINS),
+        };
+        let total = out.tasks.len() * out.sampler.samples;
+        if total > MAX_TOTAL_SAMPLES {
+            return Err(Invalid::one(
+                "/samples",
+                format!("samples x tasks = {total} exceeds {MAX_TOTAL_SAMPLES}"),
+            ));
+        }
+        if out.steps() > MAX_STEPS {
+            return Err(Invalid::one(
+                "/thinning",
+                format!(
+                    "the walk would take {} steps (tasks x (chains x burn_in + samples x thinning)); at most {MAX_STEPS}",
+                    out.steps()
+                ),
+            ));
+        }
+        Ok(out)
+    }
+
+    /// Walk steps of the whole job (the unit of progress).
+    pub fn steps(&self) -> u64 {
+        self.tasks.len() as u64 * self.sampler.steps()
+    }
+
+    /// Samples of the whole job (its Monte Carlo iterations, for per-user limits).
+    pub fn total_samples(&self) -> u64 {
+        (self.tasks.len() * self.sampler.samples) as u64
+    }
+
+    /// The canonical request: defaults filled in; a single task stays
+    /// `direction` + `alpha`.
+    pub fn canonical(&self, activation_limits: LimitsRequest) -> Request {
+        let s = &self.sampler;
+        let (direction, alpha, tasks) = if self.listed {
+            let tasks = self.tasks.iter().map(|t| TaskRequest {
+                direction: array(&t.direction),
+                alpha: t.alpha,
+            });
+            (None, None, Some(tasks.collect()))
+        } else {
+            let t = &self.tasks[0];
+            (Some(array(&t.direction)), Some(t.alpha), None)
+        };
+        Request {
+            model: self.model.clone(),
+            direction,
+            alpha,
+            tasks,
+            activation_limits: Some(activation_limits),
+            samples: Some(s.samples),
+            chains: Some(s.chains),
+            thinning: Some(s.thinning),
+            burn_in: Some(s.burn_in),
+            seed: Some(s.seed),
+            walk: Some(s.walk.into()),
+            bins: Some(self.bins),
+        }
+    }
+}
+
+#[derive(Debug)]
+struct Samples {
+    problem: ForceProblem,
+    params: SamplesParams,
+}
+
+#[async_trait::async_trait]
+impl JobKind for Kind {
+    fn name(&self) -> &'static str {
+        KIND
+    }
+
+    fn summary(&self) -> &'static str {
+        "Uniform samples of the feasible activation set of one task (or a few), with their summaries"
+    }
+
+    fn request_schema(&self) -> RequestSchema {
+        RequestSchema::of::<Request>()
+    }
+
+    fn example(&self, model: &str, _motion: &str) -> Value {
+        json!({"model": model, "direction": [-1, 0, 0], "alpha": 0.7, "samples": 2000})
+    }
+
+    fn defaults(&self) -> Value {
+        json!({
+            "activation_limits": {},
+            "samples": DEFAULT_SAMPLES,
+            "chains": DEFAULT_CHAINS,
+            "thinning": DEFAULT_THINNING,
+            "burn_in": DEFAULT_BURN_IN,
+            "seed": 1,
+            "walk": WalkName::from(Walk::HitAndRun),
+            "bins": DEFAULT_BINS,
+        })
+    }
+
+    fn figures(&self) -> &'static [&'static str] {
+        &["sample_marginals", "sample_correlation", "sample_costs"]
+    }
+
+    async fn prepare(
+        &self,
+        body: &Map<String, Value>,
+        inputs: &dyn Inputs,
+    ) -> Result<(Value, Box<dyn Job>), Invalid> {
+        let req: Request = read_request(body, check)?;
+        let params = SamplesParams::new(&req)?;
+        let model = load_model(&req.model, "/model", inputs).await?;
+        let problem = ForceProblem::new(&model, &params.activation_limits)?;
+        let canonical = params.canonical(req.activation_limits.unwrap_or_default());
+        Ok((json!(canonical), Box::new(Samples { problem, params })))
+    }
+}
+
+impl Job for Samples {
+    fn kind(&self) -> &'static str {
+        KIND
+    }
+
+    /// Its samples count as Monte Carlo iterations for per-user limits.
+    fn size(&self) -> JobSize {
+        JobSize {
+            iterations: (self.params.total_samples(), "/samples"),
+            ..JobSize::default()
+        }
+    }
+
+    fn total_work(&self) -> u64 {
+        self.params.steps()
+    }
+
+    fn run(&self, control: &Control) -> Result<ResultDoc, RunError> {
+        run(&self.problem, &self.params, control)
+    }
+}
+
+/// Runs the job: each task's chains in parallel, tasks in order. Stores the
+/// summaries whole in the header and each task's samples as `samples/{t}`
+/// (rows x muscles).
+pub fn run(
+    problem: &ForceProblem,
+    params: &SamplesParams,
+    control: &Control,
+) -> Result<ResultDoc, RunError> {
+    let mut tasks = vec![];
+    let mut arrays = vec![];
+    for (t, task) in params.tasks.iter().enumerate() {
+        let s = sample_task(
+            problem,
+            t,
+            &task.direction,
+            task.alpha,
+            &params.sampler,
+            control,
+        )
+        .map_err(|e| match e {
+            SampleError::Cancelled(c) => RunError::Cancelled(c),
+            SampleError::Solver(e) => RunError::Failed(format!("task {t}: {e}")),
+        })?;
+        tasks.push(task_json(problem, &s, params.bins));
+        arrays.push((s.n_samples(), s.samples));
+    }
+    let result = if params.listed {
+        json!({"tasks": tasks})
+    } else {
+        tasks.pop().expect("one task")
+    };
+    let mut doc = ResultDoc::new(json!({
+        "result": result,
+        "muscles": problem.muscles,
+        "sampler": {
+            "walk": params.sampler.walk.name(),
+            "start": "Chebyshev centre (LP)",
+            "burn_in": params.sampler.burn_in,
+            "thinning": params.sampler.thinning,
+            "chains": params.sampler.chains,
+            "rng": "SplitMix64 streams per (seed, task, chain); ziggurat normals",
+            "fixed_width": crate::sampling::task::FIXED_WIDTH,
+        },
+        "solver": Clarabel::new().describe(),
+    }));
+    let n = problem.n_muscles();
+    for (t, (rows, data)) in arrays.into_iter().enumerate() {
+        doc.push(format!("samples/{t}"), vec![rows, n], data);
+    }
+    Ok(doc)
+}
+
+fn provenance(r: &StoredResult) -> Value {
+    let mut p = r.meta.get("provenance").cloned().unwrap_or(json!({}));
+    for key in ["solver", "sampler"] {
+        if let Some(v) = r.meta.get(key) {
+            p[key] = v.clone();
+        }
+    }
+    p
+}
+
+/// The result as JSON: the task object (or `{"tasks": [...]}`) with provenance.
+pub fn to_json(r: &StoredResult, n: &Narrowing) -> Result<Vec<u8>, RenderError> {
+    if n.alphas.is_some() || n.muscles.is_some() {
+        let key = if n.alphas.is_some() {
+            "?alphas"
+        } else {
+            "?muscles"
+        };
+        return Err(Invalid::one(key, format!("{KIND} JSON results are not narrowed; ?muscles= selects columns of format=csv or npy")).into());
+    }
+    let mut result = r.meta["result"].clone();
+    result["provenance"] = provenance(r);
+    Ok(serde_json::to_vec(&result).expect("value serialises"))
+}
+
+/// The samples as a table: one column per (selected) muscle, one row per sample,
+/// chains concatenated in order, tasks concatenated in order.
+pub fn to_table(r: &StoredResult, n: &Narrowing) -> Result<Vec<(String, Vec<f64>)>, RenderError> {
+    let muscles: Vec<String> =
+        serde_json::from_value(r.meta["muscles"].clone()).unwrap_or_default();
+    let selected: Vec<usize> = match &n.muscles {
+        None => (0..muscles.len()).collect(),
+        Some(want) => {
+            let mut errors = vec![];
+            let idx = want
+                .iter()
+                .filter_map(|m| {
+                    let i = muscles.iter().position(|a| a == m);
+                    if i.is_none() {
+                        errors.push(FieldError::new(
+                            "?muscles",
+                            format!("no muscle {m:?}; the model has {}", muscles.join(",")),
+                        ));
+                    }
+                    i
+                })
+                .collect();
+            if !errors.is_empty() {
+                return Err(Invalid(errors).into());
+            }
+            idx
+        }
+    };
+    if n.alphas.is_some() {
+        return Err(Invalid::one("?alphas", format!("{KIND} results have no alphas")).into());
+    }
+    let mut cols: Vec<(String, Vec<f64>)> = selected
+        .iter()
+        .map(|&j| (muscles[j].clone(), vec![]))
+        .collect();
+    let mut t = 0;
+    while r.has(&format!("samples/{t}")) {
+        let data = r.array(&format!("samples/{t}"))?;
+        for (c, &j) in selected.iter().enumerate() {
+            cols[c]
+                .1
+                .extend(data.iter().skip(j).step_by(muscles.len().max(1)));
+        }
+        t += 1;
+    }
+    Ok(cols)
+}
+
+/// The stored task object `?task=` (index, default 0) of a result, for figures.
+pub fn task_result<'a>(r: &'a StoredResult, task: Option<&str>) -> Result<&'a Value, Invalid> {
+    let result = &r.meta["result"];
+    let list = result["tasks"].as_array();
+    let count = list.map_or(1, Vec::len);
+    let k = match task {
+        None => 0,
+        Some(s) => s
+            .trim()
+            .parse::<usize>()
+            .ok()
+            .filter(|&k| k < count)
+            .ok_or_else(|| {
+                Invalid::one(
+                    "?task",
+                    format!("expected a task index from 0 to {}, found {s:?}", count - 1),
+                )
+            })?,
+    };
+    let t = list.map_or(result, |l| &l[k]);
+    if t["status"] != "ok" {
+        return Err(Invalid::one(
+            "?task",
+            format!(
+                "task {k} was not sampled (status {}): {}",
+                t["status"],
+                t["reason"].as_str().unwrap_or("")
+            ),
+        ));
+    }
+    Ok(t)
+}

@@ -1,0 +1,241 @@
+//! The `fiber_velocity` kind: normalised fibre velocities of a model's muscles
+//! along a motion, their exceedances of a threshold and, optionally, a Monte
+//! Carlo over moment arms and fibre lengths.
+
+use serde::{Deserialize, Serialize};
+use serde_json::{Map, Value, json};
+use utoipa::ToSchema;
+
+use super::fields::{load_model, load_motion};
+use super::{Job, JobKind, RequestSchema, read_request};
+use crate::control::Control;
+use crate::feasibility::params;
+use crate::jobs::run::{RunError, whole};
+use crate::jobs::spec::{Inputs, JobSize};
+use crate::model::fields::{FieldError, Invalid, Reader};
+use crate::model::{LimbModel, Motion};
+use crate::store::codec::ResultDoc;
+use crate::velocity::{
+    ConvergenceQuantity, DEFAULT_ITERATIONS, DEFAULT_MOMENT_ARM_SPREAD, DEFAULT_THRESHOLD,
+    MonteCarloParams, VelocityError, VelocityParams,
+};
+
+pub struct Kind;
+
+/// A `fiber_velocity` job: the model's fibre velocities along the motion.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize, ToSchema)]
+#[serde(deny_unknown_fields)]
+#[schema(as = FiberVelocityRequest)]
+pub struct Request {
+    /// Model id (its muscles need optimal fibre lengths).
+    pub model: String,
+    /// Motion id (its degrees of freedom are the model's).
+    pub motion: String,
+    /// The Monte Carlo over moment arms and fibre lengths; absent or null:
+    /// nominal velocities only.
+    pub monte_carlo: Option<MonteCarloRequest>,
+    /// Threshold on |normalised velocity|, fibre lengths per second, > 0 (default 5).
+    #[schema(exclusive_minimum = 0, default = 5.0)]
+    pub threshold: Option<f64>,
+    /// Muscle of the convergence test (default: the muscle with the largest
+    /// nominal value of `convergence_quantity`).
+    pub convergence_muscle: Option<String>,
+    /// Per-iteration quantity of the convergence test (default `peak_lengthening`).
+    pub convergence_quantity: Option<ConvergenceQuantity>,
+}
+
+/// Monte Carlo parameters: each non-zero moment arm and each optimal fibre
+/// length scaled by independent U[1 - s, 1 + s) factors.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize, ToSchema)]
+#[serde(deny_unknown_fields)]
+pub struct MonteCarloRequest {
+    /// Iterations, 1 to 10,000,000 (default 1000).
+    #[schema(minimum = 1, maximum = 10_000_000, default = 1000)]
+    pub iterations: Option<u64>,
+    /// Moment-arm spread in [0, 1) (default 0.25).
+    #[schema(minimum = 0, exclusive_maximum = 1, default = 0.25)]
+    pub moment_arm_spread: Option<f64>,
+    /// Fibre-length spread in [0, 0.9] (default 0: off).
+    #[schema(minimum = 0, maximum = 0.9, default = 0.0)]
+    pub fiber_length_spread: Option<f64>,
+    /// Seed, 0 to 2^53 - 1 (default 0).
+    #[schema(minimum = 0, maximum = 9_007_199_254_740_991_u64, default = 0)]
+    pub seed: Option<u64>,
+}
+
+fn check(r: &mut Reader, obj: &Map<String, Value>) {
+    params::reject_unknown(
+        r,
+        obj,
+        "",
+        &[
+            "model",
+            "motion",
+            "monte_carlo",
+            "threshold",
+            "convergence_muscle",
+            "convergence_quantity",
+        ],
+    );
+    params::model_id(r, obj, "");
+    if let Some(v) = r.required(obj, "motion", "") {
+        r.name(v, "/motion");
+    }
+    if let Err(e) = VelocityParams::from_value(&Value::Object(obj.clone()), "") {
+        for f in e.0 {
+            r.error(f.path, f.message);
+        }
+    }
+}
+
+/// The engine's parameters of a checked request, defaults filled in.
+fn velocity_params(req: &Request) -> VelocityParams {
+    VelocityParams {
+        monte_carlo: req.monte_carlo.as_ref().map(|m| MonteCarloParams {
+            iterations: m.iterations.unwrap_or(DEFAULT_ITERATIONS),
+            moment_arm_spread: m.moment_arm_spread.unwrap_or(DEFAULT_MOMENT_ARM_SPREAD),
+            fiber_length_spread: m.fiber_length_spread.unwrap_or(0.0),
+            seed: m.seed.unwrap_or(0),
+        }),
+        threshold: req.threshold.unwrap_or(DEFAULT_THRESHOLD),
+        convergence_muscle: req.convergence_muscle.clone(),
+        convergence_quantity: req.convergence_quantity.unwrap_or_default(),
+    }
+}
+
+/// Moves the paths of errors found while fitting a motion to a model to the
+/// request field they come from (`/model` or `/motion`), keeping the document
+/// path in the message.
+fn label_fit_errors(e: Invalid) -> Invalid {
+    Invalid(
+        e.0.into_iter()
+            .map(|f| {
+                let field = if f.path.starts_with("/muscles") {
+                    "/model"
+                } else if ["/dofs", "/angles", "/times", "/dt", "/moment_arms"]
+                    .iter()
+                    .any(|p| f.path.starts_with(p))
+                {
+                    "/motion"
+                } else {
+                    return f;
+                };
+                FieldError::new(
+                    field,
+                    format!("{} at {}: {}", &field[1..], f.path, f.message),
+                )
+            })
+            .collect(),
+    )
+}
+
+#[derive(Debug)]
+struct FiberVelocity {
+    model: LimbModel,
+    motion: Motion,
+    params: VelocityParams,
+}
+
+#[async_trait::async_trait]
+impl JobKind for Kind {
+    fn name(&self) -> &'static str {
+        "fiber_velocity"
+    }
+
+    fn summary(&self) -> &'static str {
+        "Normalised muscle fibre velocities along a motion, their threshold exceedances and a Monte Carlo"
+    }
+
+    fn request_schema(&self) -> RequestSchema {
+        RequestSchema::of::<Request>()
+    }
+
+    fn example(&self, model: &str, motion: &str) -> Value {
+        json!({"model": model, "motion": motion, "threshold": 5,
+               "monte_carlo": {"iterations": 1000, "moment_arm_spread": 0.25}})
+    }
+
+    fn defaults(&self) -> Value {
+        json!({
+            "threshold": DEFAULT_THRESHOLD,
+            "convergence_quantity": ConvergenceQuantity::default(),
+            "monte_carlo": null,
+        })
+    }
+
+    fn figures(&self) -> &'static [&'static str] {
+        &["velocity_heatmap", "velocity_traces"]
+    }
+
+    async fn prepare(
+        &self,
+        body: &Map<String, Value>,
+        inputs: &dyn Inputs,
+    ) -> Result<(Value, Box<dyn Job>), Invalid> {
+        let req: Request = read_request(body, check)?;
+        let params = velocity_params(&req);
+        let model = load_model(&req.model, "/model", inputs).await?;
+        let motion = load_motion(&req.motion, "/motion", inputs).await?;
+        // Fit check now, so a mismatch is a 422 and not a failed job: the nominal
+        // analysis (and a one-iteration Monte Carlo) is microseconds.
+        let mut probe = params.clone();
+        if let Some(mc) = &mut probe.monte_carlo {
+            mc.iterations = 1;
+        }
+        match crate::velocity::analyse(&model, &motion, &probe, &Control::new()) {
+            Ok(_) => {}
+            Err(VelocityError::Invalid(e)) => return Err(label_fit_errors(e)),
+            Err(VelocityError::Cancelled(_)) => unreachable!("never cancelled"),
+        }
+        let canonical = Request {
+            model: req.model,
+            motion: req.motion,
+            monte_carlo: params.monte_carlo.as_ref().map(|m| MonteCarloRequest {
+                iterations: Some(m.iterations),
+                moment_arm_spread: Some(m.moment_arm_spread),
+                fiber_length_spread: Some(m.fiber_length_spread),
+                seed: Some(m.seed),
+            }),
+            threshold: Some(params.threshold),
+            convergence_muscle: params.convergence_muscle.clone(),
+            convergence_quantity: Some(params.convergence_quantity),
+        };
+        let job = FiberVelocity {
+            model,
+            motion,
+            params,
+        };
+        Ok((json!(canonical), Box::new(job)))
+    }
+}
+
+impl Job for FiberVelocity {
+    fn kind(&self) -> &'static str {
+        Kind.name()
+    }
+
+    fn size(&self) -> JobSize {
+        let iterations = self.params.monte_carlo.as_ref().map_or(0, |m| m.iterations);
+        JobSize {
+            iterations: (iterations, "/monte_carlo/iterations"),
+            ..JobSize::default()
+        }
+    }
+
+    /// The engine sets its own total (its Monte Carlo iterations).
+    fn total_work(&self) -> u64 {
+        0
+    }
+
+    fn run(&self, control: &Control) -> Result<ResultDoc, RunError> {
+        let result = crate::velocity::analyse(&self.model, &self.motion, &self.params, control)
+            .map_err(|e| match e {
+                VelocityError::Cancelled(c) => RunError::Cancelled(c),
+                VelocityError::Invalid(i) => RunError::Failed(i.to_string()),
+            })?;
+        let json = result
+            .to_json(None)
+            .map_err(|e| RunError::Failed(e.to_string()))?;
+        Ok(whole(json, Value::Null))
+    }
+}

@@ -1,0 +1,197 @@
+//! Request fields shared by several kinds: the direction set, activation
+//! limits, unit vectors and the LP solver choice, as typed request pieces with
+//! their conversions to the engines' types, and the loading of input documents.
+
+use std::collections::BTreeMap;
+
+use nalgebra::Vector3;
+use serde::{Deserialize, Serialize};
+use utoipa::openapi::RefOr;
+use utoipa::openapi::schema::{ArrayBuilder, ObjectBuilder, Schema, Type};
+use utoipa::{PartialSchema, ToSchema};
+
+use super::super::spec::Inputs;
+use crate::feasibility::ActivationLimits;
+use crate::model::fields::Invalid;
+use crate::model::{LimbModel, Motion};
+use crate::sphere::Directions;
+use crate::store::DocKind;
+
+/// A 3-vector `[x, y, z]` of finite numbers; directions and normals are
+/// normalised (a zero vector is refused).
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(transparent)]
+pub struct Vec3(pub [f64; 3]);
+
+/// The unit vector of `v` (the request was checked: `v` is finite and non-zero).
+pub fn unit(v: Vec3) -> Vector3<f64> {
+    let [x, y, z] = v.0;
+    crate::sphere::normalised(Vector3::new(x, y, z))
+}
+
+/// The array form of a vector.
+pub fn array(v: &Vector3<f64>) -> Vec3 {
+    Vec3([v.x, v.y, v.z])
+}
+
+/// An array schema of `n` numbers within `range`.
+fn numbers(n: usize, range: Option<(f64, f64)>) -> RefOr<Schema> {
+    let item = ObjectBuilder::new()
+        .schema_type(Type::Number)
+        .minimum(range.map(|r| r.0))
+        .maximum(range.map(|r| r.1));
+    ArrayBuilder::new()
+        .items(item)
+        .min_items(Some(n))
+        .max_items(Some(n))
+        .into()
+}
+
+impl PartialSchema for Vec3 {
+    fn schema() -> RefOr<Schema> {
+        numbers(3, None)
+    }
+}
+
+impl ToSchema for Vec3 {}
+
+/// Per-muscle activation limits `{"muscle": [lo, hi]}`, each
+/// `0 <= lo <= hi <= 1` (default: none, every muscle in [0, 1]). `[0, 0]`
+/// models a lost muscle, `[0.6, 1]` a hypertonic floor, `[0, 0.5]` weakness.
+#[derive(Debug, Clone, Default, PartialEq, Serialize, Deserialize)]
+#[serde(transparent)]
+pub struct LimitsRequest(pub BTreeMap<String, [f64; 2]>);
+
+impl PartialSchema for LimitsRequest {
+    fn schema() -> RefOr<Schema> {
+        ObjectBuilder::new()
+            .schema_type(Type::Object)
+            .description(Some(
+                "Per-muscle activation limits {\"muscle\": [lo, hi]}, each 0 <= lo <= hi <= 1 (default: none)",
+            ))
+            .additional_properties(Some(numbers(2, Some((0.0, 1.0)))))
+            .into()
+    }
+}
+
+impl ToSchema for LimitsRequest {}
+
+pub fn limits(l: &Option<LimitsRequest>) -> ActivationLimits {
+    ActivationLimits(
+        l.iter()
+            .flat_map(|l| &l.0)
+            .map(|(k, [lo, hi])| (k.clone(), (*lo, *hi)))
+            .collect(),
+    )
+}
+
+/// A set of force directions: exactly one of `fibonacci`, `points` or `circle`
+/// (at most 200,000 directions).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize, ToSchema)]
+#[serde(untagged)]
+pub enum DirectionsRequest {
+    Fibonacci(FibonacciDirections),
+    Points(PointDirections),
+    Circle(CircleDirections),
+}
+
+/// `N` points of the Fibonacci lattice on the unit sphere.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize, ToSchema)]
+#[serde(deny_unknown_fields)]
+pub struct FibonacciDirections {
+    #[schema(minimum = 1, maximum = 200_000)]
+    pub fibonacci: usize,
+}
+
+/// Listed directions (each normalised).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize, ToSchema)]
+#[serde(deny_unknown_fields)]
+pub struct PointDirections {
+    #[schema(min_items = 1, max_items = 200_000)]
+    pub points: Vec<Vec3>,
+}
+
+/// `count` directions evenly spaced on the great circle normal to `normal`.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize, ToSchema)]
+#[serde(deny_unknown_fields)]
+pub struct CircleDirections {
+    pub circle: Circle,
+}
+
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize, ToSchema)]
+#[serde(deny_unknown_fields)]
+pub struct Circle {
+    #[schema(minimum = 1, maximum = 200_000)]
+    pub count: usize,
+    pub normal: Vec3,
+}
+
+impl DirectionsRequest {
+    /// The directions (the request was checked by `Directions::from_value`).
+    pub fn directions(&self) -> Directions {
+        match self {
+            DirectionsRequest::Fibonacci(f) => Directions::fibonacci(f.fibonacci),
+            DirectionsRequest::Points(p) => Directions(p.points.iter().map(|&d| unit(d)).collect()),
+            DirectionsRequest::Circle(c) => {
+                Directions::circle(c.circle.count, &unit(c.circle.normal))
+            }
+        }
+    }
+
+    /// The canonical form of `d`: `fibonacci` when it is that lattice, else its
+    /// points (see `Directions::canonical`).
+    pub fn canonical(d: &Directions) -> Self {
+        if d.is_fibonacci() {
+            DirectionsRequest::Fibonacci(FibonacciDirections { fibonacci: d.len() })
+        } else {
+            DirectionsRequest::Points(PointDirections {
+                points: d.as_arrays().into_iter().map(Vec3).collect(),
+            })
+        }
+    }
+}
+
+/// Which LP solver a force job uses.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq, Serialize, Deserialize, ToSchema)]
+#[serde(rename_all = "lowercase")]
+pub enum SolverChoice {
+    /// The warm-started simplex with clarabel as fallback.
+    #[default]
+    Fast,
+    /// clarabel for every LP (slower; for cross-checks).
+    Reference,
+}
+
+/// Loads a stored document's canonical JSON by id (the field at `path`).
+pub async fn load_document(
+    kind: DocKind,
+    id: &str,
+    path: &str,
+    store: &dyn Inputs,
+) -> Result<Vec<u8>, Invalid> {
+    let what = kind.as_str();
+    store
+        .document(kind, id)
+        .await
+        .map_err(|e| Invalid::one(path, format!("could not read {what}: {e}")))?
+        .ok_or_else(|| {
+            Invalid::one(
+                path,
+                format!("no {what} with id {id:?}; POST it to /v1/{what}s first"),
+            )
+        })
+}
+
+/// Loads a stored model by id (the field at `path`).
+pub async fn load_model(id: &str, path: &str, store: &dyn Inputs) -> Result<LimbModel, Invalid> {
+    let body = load_document(DocKind::Model, id, path, store).await?;
+    LimbModel::from_json_bytes(&body)
+        .map_err(|e| Invalid::one(path, format!("stored model is invalid: {e}")))
+}
+
+/// Loads a stored motion by id (the field at `path`).
+pub async fn load_motion(id: &str, path: &str, store: &dyn Inputs) -> Result<Motion, Invalid> {
+    let body = load_document(DocKind::Motion, id, path, store).await?;
+    Motion::from_json_bytes(&body)
+        .map_err(|e| Invalid::one(path, format!("stored motion is invalid: {e}")))
+}

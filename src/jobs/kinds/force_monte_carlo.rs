@@ -1,0 +1,213 @@
+//! The `force_monte_carlo` kind: the distribution of the maximum force per
+//! direction when moment arms (and optionally strengths) vary at random.
+
+use serde::{Deserialize, Serialize};
+use serde_json::{Map, Value, json};
+use utoipa::ToSchema;
+
+use super::fields::{DirectionsRequest, LimitsRequest, limits, load_model};
+use super::{Job, JobKind, RequestSchema, read_request};
+use crate::control::Control;
+use crate::feasibility::montecarlo::{MAX_CELLS, MAX_ITERATIONS};
+use crate::feasibility::{
+    ForceMonteCarloParams, ForceProblem, MonteCarloSpec, force_monte_carlo, params,
+};
+use crate::jobs::run::{RunError, SolverChoice, engine_error, make_solver, whole};
+use crate::jobs::spec::{Inputs, JobSize};
+use crate::model::LimbModel;
+use crate::model::fields::{Invalid, Reader, child};
+use crate::store::codec::ResultDoc;
+
+pub struct Kind;
+
+/// Default seed of the random factors.
+pub const DEFAULT_SEED: u64 = 1;
+
+/// A `force_monte_carlo` job: `iterations` perturbed models, each moment arm
+/// scaled by U[1 - s, 1 + s) with s = `moment_arm_spread` (and each maximum
+/// force by `max_force_spread`), the maximum force of each in every direction.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize, ToSchema)]
+#[serde(deny_unknown_fields)]
+#[schema(as = ForceMonteCarloRequest)]
+pub struct Request {
+    /// Model id.
+    pub model: String,
+    pub directions: DirectionsRequest,
+    /// Perturbed models, 1 to 100,000 (iterations x directions at most 20,000,000).
+    #[schema(minimum = 1, maximum = 100_000)]
+    pub iterations: usize,
+    /// Moment-arm spread s in [0, 1).
+    #[schema(minimum = 0, exclusive_maximum = 1)]
+    pub moment_arm_spread: f64,
+    /// Maximum-force spread in [0, 1) (default 0: strengths fixed).
+    #[schema(minimum = 0, exclusive_maximum = 1, default = 0.0)]
+    pub max_force_spread: Option<f64>,
+    /// Seed of the random factors, an unsigned 64-bit integer (default 1).
+    #[schema(minimum = 0, default = 1)]
+    pub seed: Option<u64>,
+    pub activation_limits: Option<LimitsRequest>,
+}
+
+fn check(r: &mut Reader, obj: &Map<String, Value>) {
+    params::reject_unknown(
+        r,
+        obj,
+        "",
+        &[
+            "model",
+            "directions",
+            "iterations",
+            "moment_arm_spread",
+            "max_force_spread",
+            "seed",
+            "activation_limits",
+        ],
+    );
+    params::model_id(r, obj, "");
+    let directions = params::directions(r, obj, "");
+    let iterations = r
+        .required(obj, "iterations", "")
+        .and_then(|v| r.count(v, "/iterations", 1, MAX_ITERATIONS as u64));
+    let spread = |r: &mut Reader, v: &Value, key: &str| {
+        r.number_where(v, &child("", key), "in [0, 1)", |s| (0.0..1.0).contains(&s));
+    };
+    if let Some(v) = r.required(obj, "moment_arm_spread", "") {
+        spread(r, v, "moment_arm_spread");
+    }
+    if let Some(v) = obj.get("max_force_spread").filter(|v| !v.is_null()) {
+        spread(r, v, "max_force_spread");
+    }
+    params::seed(r, obj, "");
+    params::limits(r, obj, "");
+    if let (Some(n), Some(d)) = (iterations, &directions)
+        && n.saturating_mul(d.len()) > MAX_CELLS
+    {
+        r.error(
+            "/iterations",
+            format!(
+                "iterations x directions = {} exceeds {MAX_CELLS}",
+                n.saturating_mul(d.len())
+            ),
+        );
+    }
+}
+
+#[derive(Debug)]
+struct ForceMonteCarlo {
+    model: LimbModel,
+    params: ForceMonteCarloParams,
+}
+
+#[async_trait::async_trait]
+impl JobKind for Kind {
+    fn name(&self) -> &'static str {
+        "force_monte_carlo"
+    }
+
+    fn summary(&self) -> &'static str {
+        "The spread of the maximum force per direction under random moment arms and strengths"
+    }
+
+    fn request_schema(&self) -> RequestSchema {
+        RequestSchema::of::<Request>()
+    }
+
+    fn example(&self, model: &str, _motion: &str) -> Value {
+        json!({"model": model, "directions": {"fibonacci": 200}, "iterations": 100,
+               "moment_arm_spread": 0.25})
+    }
+
+    fn defaults(&self) -> Value {
+        json!({"max_force_spread": 0.0, "seed": DEFAULT_SEED, "activation_limits": {}})
+    }
+
+    fn has_table(&self) -> bool {
+        false
+    }
+
+    async fn prepare(
+        &self,
+        body: &Map<String, Value>,
+        inputs: &dyn Inputs,
+    ) -> Result<(Value, Box<dyn Job>), Invalid> {
+        let req: Request = read_request(body, check)?;
+        let model = load_model(&req.model, "/model", inputs).await?;
+        let directions = req.directions.directions();
+        let params = ForceMonteCarloParams {
+            model: req.model.clone(),
+            spec: MonteCarloSpec {
+                iterations: req.iterations,
+                moment_arm_spread: req.moment_arm_spread,
+                max_force_spread: req.max_force_spread.unwrap_or(0.0),
+                seed: req.seed.unwrap_or(DEFAULT_SEED),
+            },
+            activation_limits: limits(&req.activation_limits),
+            directions,
+        };
+        // Validates the limits' muscle names and the Jacobian.
+        ForceProblem::new(&model, &params.activation_limits)?;
+        let canonical = Request {
+            model: req.model,
+            directions: DirectionsRequest::canonical(&params.directions),
+            iterations: params.spec.iterations,
+            moment_arm_spread: params.spec.moment_arm_spread,
+            max_force_spread: Some(params.spec.max_force_spread),
+            seed: Some(params.spec.seed),
+            activation_limits: Some(req.activation_limits.unwrap_or_default()),
+        };
+        Ok((
+            json!(canonical),
+            Box::new(ForceMonteCarlo { model, params }),
+        ))
+    }
+}
+
+impl Job for ForceMonteCarlo {
+    fn kind(&self) -> &'static str {
+        Kind.name()
+    }
+
+    fn size(&self) -> JobSize {
+        JobSize {
+            directions: (self.params.directions.len() as u64, "/directions"),
+            iterations: (self.params.spec.iterations as u64, "/iterations"),
+        }
+    }
+
+    fn total_work(&self) -> u64 {
+        (self.params.spec.iterations as u64 + 1) * self.params.directions.len() as u64
+    }
+
+    fn run(&self, control: &Control) -> Result<ResultDoc, RunError> {
+        let make = || make_solver(SolverChoice::Fast);
+        let p = &self.params;
+        let mc = force_monte_carlo(
+            &self.model,
+            &p.activation_limits,
+            &p.directions,
+            &p.spec,
+            &make,
+            control,
+        )
+        .map_err(|e| engine_error(e, control.check().is_err()))?;
+        Ok(whole(mc.to_json(), make().describe()))
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn every_faulty_field_is_reported_with_its_path() {
+        let body = json!({"model": "m", "directions": {"fibonacci": 10}, "iterations": 0,
+                          "moment_arm_spread": 1.5, "seed": -1, "bogus": 1});
+        let e = read_request::<Request>(body.as_object().unwrap(), check).unwrap_err();
+        let mut paths: Vec<_> = e.0.iter().map(|f| f.path.as_str()).collect();
+        paths.sort();
+        assert_eq!(
+            paths,
+            ["/bogus", "/iterations", "/moment_arm_spread", "/seed"]
+        );
+    }
+}
