@@ -4,6 +4,7 @@
 import { api, say, setToken, token } from './api.js';
 import { refreshInputs, upload } from './inputs.js';
 import { initForm, refreshJobs, renderFields } from './jobs.js';
+import { loadKinds } from './kinds.js';
 import { onJobsChanged, readHash, showComparison, showJob } from './views.js';
 
 const fail = (e) => say(e.message, true);
@@ -23,6 +24,7 @@ async function restore() {
 
 /** Loads the lists (again after a new token). */
 async function load() {
+  await loadKinds();
   await refreshInputs(renderFields);
   await refreshJobs(onView, onCompare);
   document.getElementById('auth-prompt').hidden = true;

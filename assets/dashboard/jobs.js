@@ -4,6 +4,7 @@
 
 import { ApiError, api, esc, say } from './api.js';
 import { inputs } from './inputs.js';
+import { defaultOf, kindNames } from './kinds.js';
 
 const opts = (items) => items.map((m) => `<option value="${esc(m.id)}"${Object.values(inputs.selected).includes(m.id) ? ' selected' : ''}>${esc(m.name || m.id)} (${esc(m.id.slice(0, 10))})</option>`).join('');
 
@@ -14,7 +15,7 @@ const text = (name, path, label, value = '', size = 16, ph = '') => field(path, 
 const select = (name, path, label, choices, value) => field(path, label, `<select name="${name}">${choices.map((c) => `<option${c === value ? ' selected' : ''}>${c}</option>`).join('')}</select>`);
 const model = () => field('/model', 'Model', `<select name="model">${opts(inputs.models)}</select>`);
 const limits = () => text('limits', '/activation_limits', 'Activation limits (JSON, blank: none)', '', 20, '{"sol": [0, 0.5]}');
-const solver = () => select('solver', '/solver', 'LP solver', ['fast', 'reference'], 'fast');
+const solver = (kind) => select('solver', '/solver', 'LP solver', ['fast', 'reference'], defaultOf(kind, '/solver'));
 /** A direction set: Fibonacci count, a great circle (count and normal) or listed points. */
 const directions = (n) => `<fieldset class="dirs"><legend>Directions</legend>
   ${select('dir_kind', '/directions', 'Set', ['fibonacci', 'circle', 'points'], 'fibonacci')}
@@ -50,9 +51,9 @@ const clean = (o) => Object.fromEntries(Object.entries(o).filter(([, v]) => v !=
 export const KINDS = {
   vectormap: {
     fields: () => model() + directions(2000)
-      + text('alphas', '/alphas', 'Alphas (list, or "exact")', '0.5,0.6,0.7,0.8,0.9,1.0', 22)
-      + `<span data-when-alphas="exact">${num('alpha_min', '/alpha_min', 'Exact from α', 0.5)}</span>`
-      + text('muscles', '/muscles', 'Muscles (blank: all)', '', 18, 'flexor,extensor') + limits() + solver(),
+      + text('alphas', '/alphas', 'Alphas (list, or "exact")', defaultOf('vectormap', '/alphas'), 22)
+      + `<span data-when-alphas="exact">${num('alpha_min', '/alpha_min', 'Exact from α', defaultOf('vectormap', '/alpha_min'))}</span>`
+      + text('muscles', '/muscles', 'Muscles (blank: all)', '', 18, 'flexor,extensor') + limits() + solver('vectormap'),
     read: (f) => {
       const a = raw(f, 'alphas');
       const exact = a === 'exact';
@@ -67,7 +68,7 @@ export const KINDS = {
   },
   vectormap_stats: {
     fields: () => field('/models', 'Models (two or more)', `<select name="models" multiple size="4">${opts(inputs.models)}</select>`)
-      + directions(1000) + text('alphas', '/alphas', 'Alphas for bound statistics (blank: max force only)', '', 22, '0.9,1.0') + solver(),
+      + directions(1000) + text('alphas', '/alphas', 'Alphas for bound statistics (blank: max force only)', '', 22, '0.9,1.0') + solver('vectormap_stats'),
     read: (f) => clean({
       models: [...f.models.selectedOptions].map((o) => o.value), directions: readDirections(f),
       alphas: raw(f, 'alphas') ? list(raw(f, 'alphas')).map(number) : undefined, solver: f.solver.value,
@@ -75,13 +76,13 @@ export const KINDS = {
   },
   fiber_velocity: {
     fields: () => model() + field('/motion', 'Motion', `<select name="motion">${opts(inputs.motions)}</select>`)
-      + num('threshold', '/threshold', 'Threshold (fibre lengths/s)', 5)
+      + num('threshold', '/threshold', 'Threshold (fibre lengths/s)', defaultOf('fiber_velocity', '/threshold'))
       + `<fieldset><legend>Monte Carlo (iterations 0: nominal only)</legend>
-        ${num('iterations', '/monte_carlo/iterations', 'Iterations', 1000, 1)}
-        ${num('spread', '/monte_carlo/moment_arm_spread', 'Moment-arm spread', 0.25)}
-        ${num('length_spread', '/monte_carlo/fiber_length_spread', 'Fibre-length spread', 0)}
-        ${num('seed', '/monte_carlo/seed', 'Seed', 0, 1)}</fieldset>`
-      + select('quantity', '/convergence_quantity', 'Convergence quantity', ['peak_lengthening', 'peak_shortening', 'peak_magnitude'], 'peak_lengthening')
+        ${num('iterations', '/monte_carlo/iterations', 'Iterations', defaultOf('fiber_velocity', '/monte_carlo/iterations'), 1)}
+        ${num('spread', '/monte_carlo/moment_arm_spread', 'Moment-arm spread', defaultOf('fiber_velocity', '/monte_carlo/moment_arm_spread'))}
+        ${num('length_spread', '/monte_carlo/fiber_length_spread', 'Fibre-length spread', defaultOf('fiber_velocity', '/monte_carlo/fiber_length_spread'))}
+        ${num('seed', '/monte_carlo/seed', 'Seed', defaultOf('fiber_velocity', '/monte_carlo/seed'), 1)}</fieldset>`
+      + select('quantity', '/convergence_quantity', 'Convergence quantity', ['peak_lengthening', 'peak_shortening', 'peak_magnitude'], defaultOf('fiber_velocity', '/convergence_quantity'))
       + text('conv_muscle', '/convergence_muscle', 'Convergence muscle (blank: auto)', '', 12),
     read: (f) => clean({
       model: f.model.value, motion: f.motion.value, threshold: numberOf(f, 'threshold'),
@@ -94,7 +95,7 @@ export const KINDS = {
   },
   polytope: {
     fields: () => model() + text('slice_normal', '/slice_normal', 'Slice plane normal x,y,z (blank: no slice)', '0,0,1', 10)
-      + num('tolerance', '/tolerance', 'Relative tolerance', '1e-9') + limits(),
+      + num('tolerance', '/tolerance', 'Relative tolerance', defaultOf('polytope', '/tolerance')) + limits(),
     read: (f) => clean({
       model: f.model.value, slice_normal: vector(raw(f, 'slice_normal')), tolerance: numberOf(f, 'tolerance'),
       activation_limits: json(f, 'limits', '/activation_limits'),
@@ -102,8 +103,8 @@ export const KINDS = {
   },
   force_monte_carlo: {
     fields: () => model() + directions(200) + num('iterations', '/iterations', 'Iterations', 100, 1)
-      + num('spread', '/moment_arm_spread', 'Moment-arm spread', 0.25) + num('force_spread', '/max_force_spread', 'Max-force spread', 0)
-      + num('seed', '/seed', 'Seed', 1, 1) + limits(),
+      + num('spread', '/moment_arm_spread', 'Moment-arm spread', 0.25) + num('force_spread', '/max_force_spread', 'Max-force spread', defaultOf('force_monte_carlo', '/max_force_spread'))
+      + num('seed', '/seed', 'Seed', defaultOf('force_monte_carlo', '/seed'), 1) + limits(),
     read: (f) => clean({
       model: f.model.value, directions: readDirections(f), iterations: numberOf(f, 'iterations'),
       moment_arm_spread: numberOf(f, 'spread'), max_force_spread: numberOf(f, 'force_spread'), seed: numberOf(f, 'seed'),
@@ -119,9 +120,9 @@ export const KINDS = {
   },
   activation_samples: {
     fields: () => model() + text('direction', '/direction', 'Direction x,y,z', '-1,0,0', 10) + num('alpha', '/alpha', 'α (fraction of max force)', 0.7)
-      + num('samples', '/samples', 'Samples', 10000, 1) + num('chains', '/chains', 'Chains', 4, 1)
-      + select('walk', '/walk', 'Walk', ['hit_and_run', 'coordinate_hit_and_run'], 'hit_and_run')
-      + num('seed', '/seed', 'Seed', 1, 1) + limits(),
+      + num('samples', '/samples', 'Samples', defaultOf('activation_samples', '/samples'), 1) + num('chains', '/chains', 'Chains', defaultOf('activation_samples', '/chains'), 1)
+      + select('walk', '/walk', 'Walk', ['hit_and_run', 'coordinate_hit_and_run'], defaultOf('activation_samples', '/walk'))
+      + num('seed', '/seed', 'Seed', defaultOf('activation_samples', '/seed'), 1) + limits(),
     read: (f) => clean({
       model: f.model.value, direction: vector(raw(f, 'direction')), alpha: numberOf(f, 'alpha'),
       samples: numberOf(f, 'samples'), chains: numberOf(f, 'chains'), walk: f.walk.value, seed: numberOf(f, 'seed'),
@@ -167,7 +168,6 @@ function toggleParts() {
 /** Builds the kind selector and the fields of the chosen kind. */
 export function initForm(onSubmitted) {
   const kind = document.getElementById('job-kind');
-  kind.innerHTML = Object.keys(KINDS).map((k) => `<option>${k}</option>`).join('');
   kind.onchange = renderFields;
   const form = document.getElementById('job-form');
   form.oninput = toggleParts;
@@ -197,7 +197,16 @@ export function initForm(onSubmitted) {
 
 /** Re-renders the fields (after the model or motion lists change). */
 export function renderFields() {
-  const kind = document.getElementById('job-kind').value;
+  const select = document.getElementById('job-kind');
+  // The kinds the server runs that have a form here (every form until they load).
+  const served = kindNames().filter((k) => KINDS[k]);
+  const names = served.length ? served : Object.keys(KINDS);
+  if ([...select.options].map((o) => o.value).join() !== names.join()) {
+    const was = select.value;
+    select.innerHTML = names.map((k) => `<option>${k}</option>`).join('');
+    if (names.includes(was)) select.value = was;
+  }
+  const kind = select.value;
   document.getElementById('job-fields').innerHTML = KINDS[kind].fields();
   showErrors([]);
   toggleParts();

@@ -38,13 +38,14 @@ macro_rules! asset {
 
 const JS: &str = "text/javascript; charset=utf-8";
 
-static ASSETS: [Asset; 20] = [
+static ASSETS: [Asset; 21] = [
     asset!("index.html", "text/html; charset=utf-8"),
     asset!("style.css", "text/css; charset=utf-8"),
     asset!("app.js", JS),
     asset!("api.js", JS),
     asset!("inputs.js", JS),
     asset!("jobs.js", JS),
+    asset!("kinds.js", JS),
     asset!("views.js", JS),
     asset!("panel.js", JS),
     asset!("scale.js", JS),

@@ -45,7 +45,7 @@ pub struct Request {
     /// force only), or `"exact"` for exact bound curves on [alpha_min, 1].
     pub alphas: Option<Alphas>,
     /// With `"alphas": "exact"`: the curves' lower end, in (0, 1) (default 0.5).
-    #[schema(exclusive_minimum = 0, exclusive_maximum = 1)]
+    #[schema(exclusive_minimum = 0, exclusive_maximum = 1, default = 0.5)]
     pub alpha_min: Option<f64>,
     /// Muscles whose bounds are computed (default: all; `[]`: maximum force only).
     pub muscles: Option<Vec<String>>,
