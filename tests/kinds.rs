@@ -1,0 +1,204 @@
+//! The job kinds as the service describes them (`GET /v1/kinds`) and as the
+//! README shows them: every README job example is accepted by a real server
+//! (202), each kind's served defaults are what the server fills into the
+//! canonical parameters, and the spec's POST body names every served kind.
+
+mod common;
+
+use common::*;
+use serde_json::{Value, json};
+
+/// The JSON job bodies of README.md: the shell examples' `-d '{...}'` bodies
+/// (with `'"$VAR"'` splices replaced by `vars`) and the inline `{"kind": ...}`
+/// examples (with `"m_…"` replaced by the model id and `{...}` by a direction
+/// set).
+fn readme_jobs(vars: &[(&str, String)], model: &str) -> Vec<Value> {
+    let text = std::fs::read_to_string(concat!(env!("CARGO_MANIFEST_DIR"), "/README.md"))
+        .expect("README.md");
+    let fill = |s: &str| {
+        let mut s = s.replace("\"m_…\"", &format!("{model:?}"));
+        for (name, value) in vars {
+            s = s.replace(&format!("'\"${name}\"'"), value);
+        }
+        s.replace("{...}", r#"{"fibonacci": 100}"#)
+    };
+    let mut out = vec![];
+    // Shell bodies: from `-d '{` to the first `}'` after it.
+    let mut rest = text.as_str();
+    while let Some(i) = rest.find("-d '{") {
+        let body = &rest[i + 4..];
+        let end = body.find("}'").expect("a closing }' after -d '{");
+        out.push(fill(&body[..=end]));
+        rest = &body[end..];
+    }
+    // Inline examples: `{"kind": ...}` between backticks (possibly over lines).
+    let mut rest = text.as_str();
+    while let Some(i) = rest.find("`{\"kind\"") {
+        let body = &rest[i + 1..];
+        let end = body.find('`').expect("a closing backtick");
+        out.push(fill(&body[..end].replace('\n', " ")));
+        rest = &body[end..];
+    }
+    out.into_iter()
+        .map(|s| serde_json::from_str(&s).unwrap_or_else(|e| panic!("README job {s}: {e}")))
+        .collect()
+}
+
+async fn post_motion(c: &reqwest::Client, s: &Server) -> String {
+    let mot = std::fs::read(concat!(
+        env!("CARGO_MANIFEST_DIR"),
+        "/examples/demo-kick.mot"
+    ))
+    .expect("demo motion");
+    let r = c
+        .post(s.url("/v1/motions"))
+        .header("content-type", "text/plain")
+        .body(mot)
+        .send()
+        .await
+        .expect("post motion");
+    assert!(r.status().is_success());
+    r.json::<Value>().await.unwrap()["id"]
+        .as_str()
+        .unwrap()
+        .to_string()
+}
+
+#[tokio::test]
+async fn every_readme_job_example_is_accepted() {
+    // No workers: the jobs are validated and queued, not run.
+    let s = Server::start(&["--workers", "0"]);
+    let c = client();
+    let model = post_model(&c, &s, demo_model()).await;
+    let motion = post_motion(&c, &s).await;
+    let mut cats = vec![];
+    for cat in CATS {
+        cats.push(post_model(&c, &s, model_bytes(cat)).await);
+    }
+    let vars = [
+        ("MODEL", model.clone()),
+        ("MOTION", motion),
+        ("CATS", json!(cats).to_string()),
+    ];
+    let jobs = readme_jobs(&vars, &model);
+    let kinds: std::collections::BTreeSet<&str> =
+        jobs.iter().filter_map(|j| j["kind"].as_str()).collect();
+    let served = get_json(&c, s.url("/v1/kinds")).await;
+    let all: std::collections::BTreeSet<&str> = served["kinds"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|k| k["name"].as_str().unwrap())
+        .collect();
+    assert_eq!(kinds, all, "the README shows every kind");
+    for body in &jobs {
+        let r = send_job(&c, &s, body).await;
+        let status = r.status();
+        let v: Value = r.json().await.unwrap();
+        assert_eq!(status, 202, "README job {body}: {v}");
+        assert_eq!(v["kind"], body["kind"]);
+    }
+}
+
+/// For each kind: a request giving only the required fields gets canonical
+/// parameters holding exactly the served defaults, and the served request
+/// schema lists every field the canonical parameters hold.
+#[tokio::test]
+async fn served_defaults_are_the_canonical_parameters_defaults() {
+    let s = Server::start(&["--workers", "0"]);
+    let c = client();
+    let model = post_model(&c, &s, demo_model()).await;
+    let motion = post_motion(&c, &s).await;
+    let other = post_model(&c, &s, model_bytes(CATS[0])).await;
+    let minimal = |kind: &str| -> Value {
+        match kind {
+            "vectormap" => json!({"model": model, "directions": {"fibonacci": 10}}),
+            "vectormap_stats" => {
+                json!({"models": [model, other], "directions": {"fibonacci": 10}})
+            }
+            "fiber_velocity" => json!({"model": model, "motion": motion}),
+            "polytope" => json!({"model": model}),
+            "force_monte_carlo" => json!({"model": model, "directions": {"fibonacci": 10},
+                                          "iterations": 5, "moment_arm_spread": 0.25}),
+            "optimum" => json!({"model": model, "direction": [-1, 0, 0]}),
+            "activation_samples" => json!({"model": model, "direction": [-1, 0, 0], "alpha": 0.5}),
+            other => panic!("no minimal request for the new kind {other}: add one here"),
+        }
+    };
+    let served = get_json(&c, s.url("/v1/kinds")).await;
+    let spec = get_json(&c, s.url("/openapi.json")).await;
+    let mapping = &spec["paths"]["/v1/jobs"]["post"]["requestBody"]["content"]["application/json"]
+        ["schema"]["discriminator"]["mapping"];
+    let kinds = served["kinds"].as_array().unwrap();
+    assert_eq!(mapping.as_object().unwrap().len(), kinds.len());
+    for k in kinds {
+        let name = k["name"].as_str().unwrap();
+        let schema_name = k["request_schema"].as_str().unwrap();
+        assert_eq!(
+            mapping[name],
+            json!(format!("#/components/schemas/{schema_name}"))
+        );
+        assert_eq!(spec["components"]["schemas"][schema_name], k["request"]);
+        let mut body = minimal(name);
+        body["kind"] = json!(name);
+        let job = post_job(&c, &s, &body).await;
+        let params = job["params"].as_object().unwrap();
+        let fields = k["request"]["properties"].as_object().unwrap();
+        for key in params.keys() {
+            assert!(fields.contains_key(key), "{name}: {key} not in its schema");
+        }
+        for (key, value) in k["defaults"].as_object().unwrap() {
+            assert_eq!(&params[key], value, "{name}: default of {key}");
+            // The schema's documented default, where it has one, is the same.
+            if let Some(d) = fields[key].get("default") {
+                assert_eq!(d, value, "{name}: schema default of {key}");
+            }
+        }
+        assert!(
+            k["figures"]
+                .as_array()
+                .unwrap()
+                .iter()
+                .all(Value::is_string),
+            "{name}"
+        );
+    }
+}
+
+/// The Monte Carlo of `fiber_velocity`, given empty, gets the defaults its
+/// schema documents; `alphas: "exact"` gets the documented `alpha_min`.
+#[tokio::test]
+async fn nested_schema_defaults_are_the_canonical_parameters_defaults() {
+    let s = Server::start(&["--workers", "0"]);
+    let c = client();
+    let model = post_model(&c, &s, demo_model()).await;
+    let motion = post_motion(&c, &s).await;
+    let spec = get_json(&c, s.url("/openapi.json")).await;
+    let schemas = &spec["components"]["schemas"];
+    let job = post_job(
+        &c,
+        &s,
+        &json!({"kind": "fiber_velocity", "model": model, "motion": motion, "monte_carlo": {}}),
+    )
+    .await;
+    let mc = schemas["MonteCarloRequest"]["properties"]
+        .as_object()
+        .unwrap();
+    assert_eq!(mc.len(), 4);
+    for (key, field) in mc {
+        assert_eq!(
+            job["params"]["monte_carlo"][key], field["default"],
+            "monte_carlo.{key}"
+        );
+    }
+    let job = post_job(
+        &c,
+        &s,
+        &json!({"kind": "vectormap", "model": model, "directions": {"fibonacci": 10}, "alphas": "exact"}),
+    )
+    .await;
+    assert_eq!(
+        job["params"]["alpha_min"],
+        schemas["VectormapRequest"]["properties"]["alpha_min"]["default"]
+    );
+}
