@@ -68,19 +68,6 @@ impl Directions {
         self.0.iter().map(lat_lon_deg).unzip()
     }
 
-    /// Canonical form for job ids: `{"fibonacci": N}` when the set is that lattice
-    /// (each point within `LATTICE_TOLERANCE` of the lattice's, so the lattice sent
-    /// as normalised points is recognised despite rounding), else
-    /// `{"points": [...unit vectors...]}`. Workers rebuild the directions from this
-    /// form, so a recognised lattice is computed exactly as `{"fibonacci": N}`.
-    pub fn canonical(&self) -> Value {
-        if self.is_fibonacci() {
-            serde_json::json!({"fibonacci": self.len()})
-        } else {
-            serde_json::json!({"points": self.as_arrays()})
-        }
-    }
-
     /// Whether the set is the Fibonacci lattice of its size (each point within
     /// `LATTICE_TOLERANCE` of the lattice's).
     pub fn is_fibonacci(&self) -> bool {

@@ -3,7 +3,7 @@
 use std::collections::BTreeMap;
 
 use nalgebra::{DMatrix, DVector, Vector3};
-use serde_json::{Value, json};
+use serde_json::Value;
 
 use crate::model::LimbModel;
 use crate::model::fields::{Invalid, Reader, child};
@@ -37,16 +37,6 @@ impl ActivationLimits {
             out.insert(name.clone(), (x[0], x[1]));
         }
         Some(ActivationLimits(out))
-    }
-
-    /// The canonical form (sorted names; empty when no limits).
-    pub fn canonical(&self) -> Value {
-        Value::Object(
-            self.0
-                .iter()
-                .map(|(k, (lo, hi))| (k.clone(), json!([lo, hi])))
-                .collect(),
-        )
     }
 }
 

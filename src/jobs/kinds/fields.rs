@@ -138,8 +138,11 @@ impl DirectionsRequest {
         }
     }
 
-    /// The canonical form of `d`: `fibonacci` when it is that lattice, else its
-    /// points (see `Directions::canonical`).
+    /// The canonical form of `d`: `fibonacci` when it is that lattice (each
+    /// point within `LATTICE_TOLERANCE` of the lattice's, so the lattice sent as
+    /// normalised points is recognised despite rounding), else its unit points.
+    /// Workers rebuild the directions from this form, so a recognised lattice is
+    /// computed exactly as `{"fibonacci": N}`.
     pub fn canonical(d: &Directions) -> Self {
         if d.is_fibonacci() {
             DirectionsRequest::Fibonacci(FibonacciDirections { fibonacci: d.len() })
