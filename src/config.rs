@@ -203,6 +203,11 @@ pub struct WorkArgs {
     /// vectormap_stats jobs are split into chunks that any worker computes.
     #[arg(long, env = "MUSCLEFEAS_CHUNK_DIRECTIONS", default_value_t = crate::jobs::chunks::DEFAULT_CHUNK_DIRECTIONS)]
     pub chunk_directions: usize,
+    /// Monte Carlo iterations per chunk: larger force_monte_carlo and fiber_velocity
+    /// Monte Carlo jobs are split into chunks that any worker computes (at most 32
+    /// chunks per job; fibre-velocity chunks are whole blocks of iterations).
+    #[arg(long, env = "MUSCLEFEAS_CHUNK_ITERATIONS", default_value_t = crate::jobs::chunks::DEFAULT_CHUNK_ITERATIONS)]
+    pub chunk_iterations: u64,
     /// Seconds claimed work stays leased without a heartbeat (heartbeats come every
     /// tenth of it, at most every second); a worker silent that long loses its
     /// work to another.

@@ -122,6 +122,9 @@ async fn start_work(
     let cpus = std::thread::available_parallelism().map_or(1, |n| n.get());
     let chunk =
         ChunkSize::new(args.chunk_directions).map_err(|e| format!("--chunk-directions: {e}"))?;
+    let chunk = chunk
+        .with_iterations(args.chunk_iterations)
+        .map_err(|e| format!("--chunk-iterations: {e}"))?;
     if !(args.lease_s.is_finite() && args.lease_s >= 0.5) {
         return Err(format!(
             "--lease-s: expected at least 0.5 seconds, found {}",

@@ -203,6 +203,15 @@ pub fn force_monte_carlo(
     make_solver: &(dyn Fn() -> Box<dyn LpSolver> + Sync),
     control: &Control,
 ) -> Result<ForceMonteCarlo, MonteCarloError> {
+    check_size(dirs, spec)?;
+    let nominal = nominal_forces(model, limits, dirs, make_solver, control)?;
+    let iterations = 0..spec.iterations as u64;
+    let runs = iteration_forces(model, limits, dirs, spec, iterations, make_solver, control)?;
+    Ok(summarise(dirs, spec, nominal, &runs))
+}
+
+/// Refuses more iterations, or iterations x directions, than the limits.
+pub fn check_size(dirs: &Directions, spec: &MonteCarloSpec) -> Result<(), MonteCarloError> {
     let cells = spec.iterations.saturating_mul(dirs.len());
     if cells > MAX_CELLS || spec.iterations > MAX_ITERATIONS {
         return Err(MonteCarloError::TooLarge {
@@ -212,9 +221,35 @@ pub fn force_monte_carlo(
             max: MAX_CELLS,
         });
     }
+    Ok(())
+}
+
+/// c(d) of the unperturbed model over `dirs` (one progress unit per direction).
+pub fn nominal_forces(
+    model: &LimbModel,
+    limits: &ActivationLimits,
+    dirs: &Directions,
+    make_solver: &(dyn Fn() -> Box<dyn LpSolver> + Sync),
+    control: &Control,
+) -> Result<Vec<f64>, MonteCarloError> {
     let base = ForceProblem::new(model, limits)?;
-    let nominal = forces(&base, dirs, make_solver, control)?;
-    let runs: Vec<Vec<f64>> = (0..spec.iterations as u64)
+    Ok(forces(&base, dirs, make_solver, control)?)
+}
+
+/// c_i(d) over `dirs` for the iterations `iterations`, one row per iteration in
+/// order; each iteration has its own stream and solver, so any range gives the
+/// rows of the whole run.
+pub fn iteration_forces(
+    model: &LimbModel,
+    limits: &ActivationLimits,
+    dirs: &Directions,
+    spec: &MonteCarloSpec,
+    iterations: std::ops::Range<u64>,
+    make_solver: &(dyn Fn() -> Box<dyn LpSolver> + Sync),
+    control: &Control,
+) -> Result<Vec<Vec<f64>>, MonteCarloError> {
+    let base = ForceProblem::new(model, limits)?;
+    Ok(iterations
         .into_par_iter()
         .map(|i| {
             forces(
@@ -224,7 +259,16 @@ pub fn force_monte_carlo(
                 control,
             )
         })
-        .collect::<Result<_, _>>()?;
+        .collect::<Result<_, _>>()?)
+}
+
+/// The statistics of the iterations' rows `runs` (all of them, in order).
+pub fn summarise(
+    dirs: &Directions,
+    spec: &MonteCarloSpec,
+    nominal: Vec<f64>,
+    runs: &[Vec<f64>],
+) -> ForceMonteCarlo {
     let n_dirs = dirs.len();
     let mut out = ForceMonteCarlo {
         directions: dirs.clone(),
@@ -271,7 +315,7 @@ pub fn force_monte_carlo(
         out.peak.push(m);
         out.running_mean_peak.push(sum / (i + 1) as f64);
     }
-    Ok(out)
+    out
 }
 
 impl ForceMonteCarlo {

@@ -7,6 +7,10 @@
 //! split job equals the result of the same job run whole, bit for bit.
 //! `vectormap` jobs split into one vectormap per chunk; `vectormap_stats` jobs
 //! into one per model per chunk, whose statistics are taken after the merge.
+//!
+//! Monte Carlo jobs split into ranges of iterations instead
+//! ([`super::velocity_chunks`], [`super::force_mc_chunks`]); `plan`, `run_chunk`
+//! and `merge` here dispatch on the kind.
 
 use std::time::Instant;
 
@@ -27,6 +31,12 @@ use crate::store::{ChunkPlan, ChunkRecord};
 /// minute of work, so a lost worker costs little and progress moves steadily.
 pub const DEFAULT_CHUNK_DIRECTIONS: usize = 8 * SWEEP_CHUNK;
 
+/// Monte Carlo iterations per chunk unless configured.
+pub const DEFAULT_CHUNK_ITERATIONS: u64 = 1000;
+/// Most chunks of one Monte Carlo job (chunks grow to fit): bounds the partial
+/// results stored at once (a fibre-velocity chunk keeps its histograms).
+pub const MAX_MC_CHUNKS: u64 = 32;
+
 /// Why chunks could not be planned or merged.
 #[derive(Debug, Clone, PartialEq, Eq, thiserror::Error)]
 pub enum ChunkError {
@@ -38,6 +48,8 @@ pub enum ChunkError {
     Mismatch(String),
     #[error("partial result is corrupt: {0}")]
     Corrupt(String),
+    #[error("a chunk must have at least one Monte Carlo iteration")]
+    BadIterations,
     #[error("job kind {0} is not split into chunks")]
     NotSplit(&'static str),
 }
@@ -48,27 +60,78 @@ impl From<ChunkError> for RunError {
     }
 }
 
-/// Directions per chunk, a positive multiple of `SWEEP_CHUNK`.
+/// Directions per chunk of a sweep, a positive multiple of `SWEEP_CHUNK`, and
+/// iterations per chunk of a Monte Carlo job (positive).
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
-pub struct ChunkSize(usize);
+pub struct ChunkSize {
+    directions: usize,
+    iterations: u64,
+}
 
 impl ChunkSize {
     pub fn new(directions: usize) -> Result<Self, ChunkError> {
         if directions == 0 || !directions.is_multiple_of(SWEEP_CHUNK) {
             return Err(ChunkError::BadSize(directions));
         }
-        Ok(ChunkSize(directions))
+        Ok(ChunkSize {
+            directions,
+            iterations: DEFAULT_CHUNK_ITERATIONS,
+        })
+    }
+
+    /// The same with `iterations` Monte Carlo iterations per chunk.
+    pub fn with_iterations(self, iterations: u64) -> Result<Self, ChunkError> {
+        if iterations == 0 {
+            return Err(ChunkError::BadIterations);
+        }
+        Ok(ChunkSize { iterations, ..self })
     }
 
     pub fn get(self) -> usize {
-        self.0
+        self.directions
+    }
+
+    pub fn iterations(self) -> u64 {
+        self.iterations
     }
 }
 
 impl Default for ChunkSize {
     fn default() -> Self {
-        ChunkSize(DEFAULT_CHUNK_DIRECTIONS)
+        ChunkSize {
+            directions: DEFAULT_CHUNK_DIRECTIONS,
+            iterations: DEFAULT_CHUNK_ITERATIONS,
+        }
     }
+}
+
+/// Cuts iterations 0..n into chunks of `per` (a multiple of `step`) or more,
+/// at most [`MAX_MC_CHUNKS`] of them; None when one chunk holds them all.
+/// Chunk units are `units(range)`.
+pub(super) fn iteration_ranges(
+    n: u64,
+    per: u64,
+    step: u64,
+    units: impl Fn(u64, u64) -> u64,
+) -> Option<Vec<ChunkPlan>> {
+    let step = step.max(1);
+    let per = per.max(n.div_ceil(MAX_MC_CHUNKS)).div_ceil(step) * step;
+    if n <= per {
+        return None;
+    }
+    Some(
+        (0..n)
+            .step_by(per as usize)
+            .map(|start| {
+                let end = (start + per).min(n);
+                ChunkPlan {
+                    start,
+                    end,
+                    units: units(start, end),
+                }
+            })
+            .collect(),
+    )
 }
 
 /// What a sweep job computes: one vectormap per problem on the directions.
@@ -113,21 +176,26 @@ fn sweep_of(spec: &JobSpec) -> Option<Sweep<'_>> {
 /// sweep, or no more directions than one chunk). Units are the job's progress
 /// units (directions times models), so they sum to `JobSpec::total_work`.
 pub fn plan(spec: &JobSpec, size: ChunkSize) -> Option<Vec<ChunkPlan>> {
+    match spec {
+        JobSpec::FiberVelocity { .. } => return super::velocity_chunks::chunks(spec, size),
+        JobSpec::ForceMonteCarlo { .. } => return super::force_mc_chunks::chunks(spec, size),
+        _ => {}
+    }
     // Exact bound curves are computed whole (their jobs are limited in size).
     if matches!(spec, JobSpec::Vectormap { exact: Some(_), .. }) {
         return None;
     }
     let sweep = sweep_of(spec)?;
     let n = sweep.directions.len();
-    if n <= size.0 {
+    if n <= size.directions {
         return None;
     }
     let models = sweep.problems.len() as u64;
     Some(
         (0..n)
-            .step_by(size.0)
+            .step_by(size.directions)
             .map(|start| {
-                let end = (start + size.0).min(n);
+                let end = (start + size.directions).min(n);
                 ChunkPlan {
                     start: start as u64,
                     end: end as u64,
@@ -163,6 +231,15 @@ pub fn run_chunk(
     chunk: &ChunkRecord,
     control: &Control,
 ) -> Result<Vec<u8>, RunError> {
+    match spec {
+        JobSpec::FiberVelocity { .. } => {
+            return super::velocity_chunks::run_chunk(spec, chunk, control);
+        }
+        JobSpec::ForceMonteCarlo { .. } => {
+            return super::force_mc_chunks::run_chunk(spec, chunk, control);
+        }
+        _ => {}
+    }
     let t0 = Instant::now();
     let sweep = sweep_of(spec).ok_or(ChunkError::NotSplit(super::run::kind_name(spec)))?;
     let dirs = chunk_directions(&sweep, chunk.start, chunk.end)?;
@@ -334,6 +411,32 @@ pub fn merge_vectormaps(parts: &[Vectormap]) -> Result<Vectormap, ChunkError> {
     })
 }
 
+/// The chunks with their partial results, checked to cover `0..n` in order
+/// without gaps (each starts where the previous ended, all have a result).
+pub(super) fn in_order(
+    chunks: Vec<(ChunkRecord, Option<Vec<u8>>)>,
+    n: u64,
+) -> Result<Vec<(ChunkRecord, Vec<u8>)>, ChunkError> {
+    let mut next = 0;
+    let mut out = Vec::with_capacity(chunks.len());
+    for (chunk, bytes) in chunks {
+        let bytes =
+            bytes.ok_or_else(|| ChunkError::Gap(format!("chunk {} has no result", chunk.index)))?;
+        if chunk.start != next {
+            return Err(ChunkError::Gap(format!(
+                "chunk {} starts at {}, not {next}",
+                chunk.index, chunk.start
+            )));
+        }
+        next = chunk.end;
+        out.push((chunk, bytes));
+    }
+    if next != n {
+        return Err(ChunkError::Gap(format!("chunks end at {next} of {n}")));
+    }
+    Ok(out)
+}
+
 /// The job's result from all its chunks' partial results (in chunk order), as
 /// `run` would have produced it whole; `compute_s` is the chunks' total.
 pub fn merge(
@@ -342,33 +445,24 @@ pub fn merge(
     params: &Value,
     chunks: Vec<(ChunkRecord, Option<Vec<u8>>)>,
 ) -> Result<ResultDoc, RunError> {
+    match spec {
+        JobSpec::FiberVelocity { .. } => {
+            return super::velocity_chunks::merge(spec, id, params, chunks);
+        }
+        JobSpec::ForceMonteCarlo { .. } => {
+            return super::force_mc_chunks::merge(spec, id, params, chunks);
+        }
+        _ => {}
+    }
     let sweep = sweep_of(spec).ok_or(ChunkError::NotSplit(super::run::kind_name(spec)))?;
-    let mut next = 0;
     let mut per_model: Vec<Vec<Vectormap>> = vec![vec![]; sweep.problems.len()];
     let mut compute_s = 0.0;
-    for (chunk, bytes) in chunks {
-        let bytes =
-            bytes.ok_or_else(|| ChunkError::Gap(format!("chunk {} has no result", chunk.index)))?;
-        if chunk.start != next {
-            return Err(ChunkError::Gap(format!(
-                "chunk {} starts at {}, not {next}",
-                chunk.index, chunk.start
-            ))
-            .into());
-        }
-        next = chunk.end;
+    for (chunk, bytes) in in_order(chunks, sweep.directions.len() as u64)? {
         let (vms, s) = decode_part(&sweep, &chunk, bytes)?;
         compute_s += s;
         for (all, vm) in per_model.iter_mut().zip(vms) {
             all.push(vm);
         }
-    }
-    if next != sweep.directions.len() as u64 {
-        return Err(ChunkError::Gap(format!(
-            "chunks end at {next} of {} directions",
-            sweep.directions.len()
-        ))
-        .into());
     }
     // The parts follow the visiting order; the result follows the caller's.
     let order = &visiting_order(sweep.directions).0;

@@ -49,7 +49,7 @@ fn engine_error(e: impl std::fmt::Display, cancelled: bool) -> RunError {
 
 /// A small result stored whole as JSON in the header, with the solver that
 /// computed it (`null` for analyses without LPs) for its provenance.
-fn whole(result: Value, solver: Value) -> ResultDoc {
+pub(super) fn whole(result: Value, solver: Value) -> ResultDoc {
     ResultDoc::new(json!({ "result": result, "solver": solver }))
 }
 

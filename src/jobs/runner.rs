@@ -1,5 +1,5 @@
 //! The worker pool of one process: `workers` tasks claim work from the store
-//! (whole jobs, chunks of split sweeps, merges) and run it off the async runtime,
+//! (whole jobs, chunks of split sweeps and Monte Carlo jobs, merges) and run it off the async runtime,
 //! on one rayon pool sized to the cores (so the total number of computing threads
 //! never exceeds the cores, however many pieces run at once, and status requests
 //! stay fast).
@@ -44,7 +44,8 @@ pub const DEFAULT_LEASE: Duration = Duration::from_secs(10);
 pub struct RunnerConfig {
     /// Computing threads shared by all pieces of work.
     pub threads: usize,
-    /// Directions per chunk of a split sweep.
+    /// Directions per chunk of a split sweep, iterations per chunk of a split
+    /// Monte Carlo.
     pub chunk: ChunkSize,
     /// Lease on claimed work; heartbeats come every lease / 10 (at most 1 s).
     pub lease: Duration,

@@ -228,85 +228,132 @@ pub fn analyse(
     params: &VelocityParams,
     control: &Control,
 ) -> Result<VelocityResult, VelocityError> {
-    let bound = motion.bind(model)?;
-    let (n, kk) = (model.n_muscles(), motion.n_intervals());
-    let cells = n.saturating_mul(kk);
-    let terms = motion.dofs.len().saturating_mul(cells);
-    if cells > MAX_RESULT_CELLS || terms > MAX_TERMS {
-        return Err(Invalid::one(
-            "/angles_deg",
-            format!(
-                "{n} muscles x {kk} intervals (x {} dofs) exceed the limits of {MAX_RESULT_CELLS} muscle-intervals and {MAX_TERMS} terms; use a shorter motion",
-                motion.dofs.len()
-            ),
-        )
-        .into());
-    }
-    let kin = Kinematics::new(&bound)?;
-    let nominal = kin.nominal();
-    let exceeding = result::exceedances(&nominal, &kin.time_s, params.threshold);
-    let monte_carlo = match &params.monte_carlo {
+    let setup = Setup::new(model, motion, params)?;
+    let monte_carlo = match &setup.monte_carlo {
         None => {
             control.set_total(1);
             control.advance(1);
             None
         }
-        Some(mc) => {
-            let convergence_muscle = match &params.convergence_muscle {
-                Some(name) => model.muscle_index(name).ok_or_else(|| {
-                    Invalid::one(
-                        "/convergence_muscle",
-                        format!("{name:?} is not a muscle of model {:?}", model.name),
-                    )
-                })?,
-                None => default_convergence_muscle(&nominal, params.convergence_quantity),
-            };
-            let cells = kin.n_muscles * kin.n_intervals;
-            if cells > monte_carlo::MAX_CELLS {
-                return Err(Invalid::one(
-                    "/monte_carlo",
-                    format!(
-                        "the Monte Carlo accepts at most {} muscles x intervals, this model and motion have {cells}",
-                        monte_carlo::MAX_CELLS
-                    ),
-                )
-                .into());
-            }
-            let work = (kin.entries.len() as u64 * kin.n_intervals as u64 + cells as u64)
-                .saturating_mul(mc.iterations);
-            if work > MAX_WORK {
-                return Err(Invalid::one(
-                    "/monte_carlo/iterations",
-                    format!(
-                        "{} iterations of this model and motion need {work} updates, more than the limit {MAX_WORK}; use fewer iterations",
-                        mc.iterations
-                    ),
-                )
-                .into());
-            }
-            let cfg = McConfig {
-                iterations: mc.iterations,
-                moment_arm_spread: mc.moment_arm_spread,
-                fiber_length_spread: mc.fiber_length_spread,
-                seed: mc.seed,
-                threshold: params.threshold,
-                convergence_muscle,
-                convergence_quantity: params.convergence_quantity,
-            };
-            Some(monte_carlo::run(&kin, &cfg, control)?)
-        }
+        Some(cfg) => Some(monte_carlo::run(&setup.kin, cfg, control)?),
     };
-    Ok(VelocityResult {
-        model: model.name.clone(),
-        motion: motion.name.clone(),
-        muscles: model.muscle_names(),
-        time_s: kin.time_s.clone(),
-        nominal,
+    Ok(setup.result(model, motion, params, monte_carlo))
+}
+
+/// An analysis checked and ready for its Monte Carlo: the kinematics, the
+/// nominal velocities and the Monte Carlo's configuration (None: not requested).
+/// A split job builds it in every chunk and in the merge.
+pub struct Setup {
+    pub kin: Kinematics,
+    pub monte_carlo: Option<McConfig>,
+    nominal: Vec<Vec<f64>>,
+    columns: crate::model::motion::ColumnUse,
+}
+
+impl Setup {
+    /// Binds the motion to the model and checks the limits (cells, terms, work).
+    pub fn new(
+        model: &LimbModel,
+        motion: &Motion,
+        params: &VelocityParams,
+    ) -> Result<Setup, VelocityError> {
+        let bound = motion.bind(model)?;
+        let (n, kk) = (model.n_muscles(), motion.n_intervals());
+        let cells = n.saturating_mul(kk);
+        let terms = motion.dofs.len().saturating_mul(cells);
+        if cells > MAX_RESULT_CELLS || terms > MAX_TERMS {
+            return Err(Invalid::one(
+                "/angles_deg",
+                format!(
+                    "{n} muscles x {kk} intervals (x {} dofs) exceed the limits of {MAX_RESULT_CELLS} muscle-intervals and {MAX_TERMS} terms; use a shorter motion",
+                    motion.dofs.len()
+                ),
+            )
+            .into());
+        }
+        let kin = Kinematics::new(&bound)?;
+        let nominal = kin.nominal();
+        let monte_carlo = match &params.monte_carlo {
+            None => None,
+            Some(mc) => Some(mc_config(model, &kin, &nominal, params, mc)?),
+        };
+        Ok(Setup {
+            kin,
+            monte_carlo,
+            nominal,
+            columns: bound.columns.clone(),
+        })
+    }
+
+    /// The analysis' result with the Monte Carlo's statistics.
+    pub fn result(
+        self,
+        model: &LimbModel,
+        motion: &Motion,
+        params: &VelocityParams,
+        monte_carlo: Option<MonteCarloStats>,
+    ) -> VelocityResult {
+        VelocityResult {
+            model: model.name.clone(),
+            motion: motion.name.clone(),
+            muscles: model.muscle_names(),
+            time_s: self.kin.time_s.clone(),
+            exceeding: result::exceedances(&self.nominal, &self.kin.time_s, params.threshold),
+            nominal: self.nominal,
+            threshold: params.threshold,
+            monte_carlo,
+            params: params.clone(),
+            columns: self.columns,
+        }
+    }
+}
+
+/// The Monte Carlo's configuration, checked against its limits (cells, work).
+fn mc_config(
+    model: &LimbModel,
+    kin: &Kinematics,
+    nominal: &[Vec<f64>],
+    params: &VelocityParams,
+    mc: &MonteCarloParams,
+) -> Result<McConfig, Invalid> {
+    let convergence_muscle = match &params.convergence_muscle {
+        Some(name) => model.muscle_index(name).ok_or_else(|| {
+            Invalid::one(
+                "/convergence_muscle",
+                format!("{name:?} is not a muscle of model {:?}", model.name),
+            )
+        })?,
+        None => default_convergence_muscle(nominal, params.convergence_quantity),
+    };
+    let cells = kin.n_muscles * kin.n_intervals;
+    if cells > monte_carlo::MAX_CELLS {
+        return Err(Invalid::one(
+            "/monte_carlo",
+            format!(
+                "the Monte Carlo accepts at most {} muscles x intervals, this model and motion have {cells}",
+                monte_carlo::MAX_CELLS
+            ),
+        ));
+    }
+    let work = (kin.entries.len() as u64 * kin.n_intervals as u64 + cells as u64)
+        .saturating_mul(mc.iterations);
+    if work > MAX_WORK {
+        return Err(Invalid::one(
+            "/monte_carlo/iterations",
+            format!(
+                "{} iterations of this model and motion need {work} updates, more than the limit {MAX_WORK}; use fewer iterations",
+                mc.iterations
+            ),
+        ));
+    }
+    Ok(McConfig {
+        iterations: mc.iterations,
+        moment_arm_spread: mc.moment_arm_spread,
+        fiber_length_spread: mc.fiber_length_spread,
+        seed: mc.seed,
         threshold: params.threshold,
-        exceeding,
-        monte_carlo,
-        params: params.clone(),
-        columns: bound.columns.clone(),
+        convergence_muscle,
+        convergence_quantity: params.convergence_quantity,
     })
 }
 

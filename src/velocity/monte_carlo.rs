@@ -59,6 +59,8 @@ use super::nominal::Kinematics;
 use super::rng::{iteration_key, uniform};
 use crate::control::{Cancelled, Control};
 
+mod partial;
+
 /// Histogram bins per cell for the percentiles (a u8 bin index).
 pub const PERCENTILE_BINS: usize = 256;
 /// Most percentile counters (cells x bins) per accumulator: 2^24 (64 MiB of u32).
@@ -1128,21 +1130,91 @@ fn run_with(
     control: &Control,
     isa: Isa,
 ) -> Result<MonteCarloStats, Cancelled> {
-    let (n, kk) = (kin.n_muscles, kin.n_intervals);
-    let cells = n * kk;
-    let (lo, hi) = analytic_range(kin, cfg.moment_arm_spread, cfg.fiber_length_spread);
-    let plan = Plan::new(kin, cfg, &lo, &hi, isa);
-    let big_n = cfg.iterations.max(1);
+    let range = Ranges::new(kin, cfg);
+    let plan = Plan::new(kin, cfg, &range.lo, &range.hi, isa);
     control.set_total(cfg.iterations);
+    let acc = statistics_pass(&plan, 0..plan.n_blocks, control)?;
+    finish_with(&plan, &range, acc, control)
+}
 
-    // Pass 1: all statistics.
+/// The statistics of the iterations of some whole blocks (pass 1), to be combined
+/// with the other blocks' by [`finish`]. Combining is exact, so a run split into
+/// block ranges computed anywhere gives the bits of the run done at once.
+pub struct Partial(Acc);
+
+/// Iterations per block of the Monte Carlo of `cfg` on `kin` (it depends only on
+/// the problem's size); a split run cuts its iterations at multiples of it.
+pub fn block_iterations(kin: &Kinematics, cfg: &McConfig) -> u64 {
+    plan_of(kin, cfg).block_len
+}
+
+/// Pass 1 over the iterations `iterations` (from and to multiples of
+/// [`block_iterations`], or to N), one progress unit per iteration.
+pub(crate) fn partial(
+    kin: &Kinematics,
+    cfg: &McConfig,
+    iterations: std::ops::Range<u64>,
+    control: &Control,
+) -> Result<Partial, Cancelled> {
+    let plan = plan_of(kin, cfg);
+    let first = iterations.start / plan.block_len;
+    let end = iterations.end.div_ceil(plan.block_len).min(plan.n_blocks);
+    Ok(Partial(statistics_pass(&plan, first..end, control)?))
+}
+
+impl Partial {
+    /// The statistics of both partials' blocks (exact, in any order).
+    pub fn combine(self, other: Partial) -> Partial {
+        Partial(self.0.merge(other.0))
+    }
+}
+
+/// The statistics from the combined partial of every block: pass 2 (the
+/// convergence muscle's running mean) and the summaries.
+pub(crate) fn finish(
+    kin: &Kinematics,
+    cfg: &McConfig,
+    all: Partial,
+    control: &Control,
+) -> Result<MonteCarloStats, Cancelled> {
+    let range = Ranges::new(kin, cfg);
+    let plan = Plan::new(kin, cfg, &range.lo, &range.hi, Isa::detect());
+    finish_with(&plan, &range, all.0, control)
+}
+
+/// The analytic range of every cell ([`analytic_range`]).
+struct Ranges {
+    lo: Vec<f64>,
+    hi: Vec<f64>,
+}
+
+impl Ranges {
+    fn new(kin: &Kinematics, cfg: &McConfig) -> Self {
+        let (lo, hi) = analytic_range(kin, cfg.moment_arm_spread, cfg.fiber_length_spread);
+        Ranges { lo, hi }
+    }
+}
+
+/// The plan of `cfg` on `kin` in the widest instruction set.
+fn plan_of<'a>(kin: &'a Kinematics, cfg: &'a McConfig) -> Plan<'a> {
+    let range = Ranges::new(kin, cfg);
+    Plan::new(kin, cfg, &range.lo, &range.hi, Isa::detect())
+}
+
+/// Pass 1 over `blocks`: every statistic but the running mean.
+fn statistics_pass(
+    plan: &Plan,
+    blocks: std::ops::Range<u64>,
+    control: &Control,
+) -> Result<Acc, Cancelled> {
     // Few enough pieces that accumulators (cells x bins counters each) stay few.
-    let min_len = (plan.n_blocks / (8 * rayon::current_num_threads() as u64)).max(1) as usize;
-    let acc = (0..plan.n_blocks as usize)
+    let n = blocks.end.saturating_sub(blocks.start);
+    let min_len = (n / (8 * rayon::current_num_threads() as u64)).max(1) as usize;
+    (blocks.start as usize..blocks.end as usize)
         .into_par_iter()
         .with_min_len(min_len)
         .try_fold(
-            || (Acc::new(&plan), plan.scratch()),
+            || (Acc::new(plan), plan.scratch()),
             |(mut acc, mut s), b| {
                 let b = b as u64;
                 control.check()?;
@@ -1153,10 +1225,96 @@ fn run_with(
         )
         .map(|r| r.map(|(acc, _)| acc))
         .try_reduce_with(|a, b| Ok(a.merge(b)))
-        .unwrap_or_else(|| Ok(Acc::new(&plan)))?;
+        .unwrap_or_else(|| Ok(Acc::new(plan)))
+}
 
-    // Pass 2: the convergence muscle's running mean.
-    let mut blocks = acc.conv_blocks.clone();
+/// Pass 2 and the summaries from the combined pass-1 statistics of all blocks.
+fn finish_with(
+    plan: &Plan,
+    range: &Ranges,
+    acc: Acc,
+    control: &Control,
+) -> Result<MonteCarloStats, Cancelled> {
+    let (kin, cfg) = (plan.kin, plan.cfg);
+    let convergence = convergence_pass(plan, &acc.conv_blocks, control)?;
+    let cells = cell_stats(plan, range, &acc);
+    let n = kin.n_muscles;
+    let nf = cfg.iterations.max(1) as f64;
+    let peaks = |lo: &[f64], hi: &[f64], hist: &[u64], mn: &[f64], mx: &[f64], sum: &[i128]| {
+        (0..n)
+            .map(|j| {
+                if kin.entries_of(j).is_empty() || cfg.iterations == 0 {
+                    return PeakStats::idle(cfg.iterations);
+                }
+                PeakStats {
+                    min: mn[j],
+                    max: mx[j],
+                    mean: from_fixed(sum[j]) / nf,
+                    histogram: Histogram {
+                        lo: lo[j],
+                        hi: hi[j],
+                        counts: hist[j * PEAK_BINS..(j + 1) * PEAK_BINS].to_vec(),
+                    },
+                }
+            })
+            .collect()
+    };
+    let (p, a) = (plan, &acc);
+    let peak_lengthening = peaks(
+        &p.pl_lo, &p.pl_hi, &a.pl_hist, &a.pl_min, &a.pl_max, &a.pl_sum,
+    );
+    let peak_shortening = peaks(
+        &p.ps_lo, &p.ps_hi, &a.ps_hist, &a.ps_min, &a.ps_max, &a.ps_sum,
+    );
+    Ok(MonteCarloStats {
+        config: cfg.clone(),
+        n_muscles: n,
+        n_intervals: kin.n_intervals,
+        min: cells.min,
+        max: cells.max,
+        mean: cells.mean,
+        p05: cells.p05,
+        p95: cells.p95,
+        percentile_error_bound: cells.bound,
+        analytic_min: range.lo.clone(),
+        analytic_max: range.hi.clone(),
+        percentile_bins: plan.bins,
+        peak_lengthening,
+        peak_shortening,
+        exceed_count: acc.exceed,
+        exceed_lengthening_count: acc.exceed_l,
+        exceed_shortening_count: acc.exceed_s,
+        convergence,
+    })
+}
+
+impl PeakStats {
+    /// A muscle that does not move (or no iterations): every peak is 0.
+    fn idle(iterations: u64) -> PeakStats {
+        let mut counts = vec![0; PEAK_BINS];
+        counts[0] = iterations;
+        PeakStats {
+            min: 0.0,
+            max: 0.0,
+            mean: 0.0,
+            histogram: Histogram {
+                lo: 0.0,
+                hi: 0.0,
+                counts,
+            },
+        }
+    }
+}
+
+/// Pass 2: the convergence muscle's running mean M(t), block by block from the
+/// fixed-point prefix sums of pass 1's block sums, and t*.
+fn convergence_pass(
+    plan: &Plan,
+    block_sums: &[(u64, i128)],
+    control: &Control,
+) -> Result<Convergence, Cancelled> {
+    let cfg = plan.cfg;
+    let mut blocks = block_sums.to_vec();
     blocks.sort_unstable_by_key(|&(b, _)| b);
     let mut prefix = Vec::with_capacity(blocks.len());
     let mut total: i128 = 0;
@@ -1164,7 +1322,7 @@ fn run_with(
         prefix.push(from_fixed(total));
         total += s;
     }
-    let target = from_fixed(total) / big_n as f64;
+    let target = from_fixed(total) / cfg.iterations.max(1) as f64;
     let per_block: Vec<BlockConvergence> = (0..plan.n_blocks)
         .into_par_iter()
         .map_init(
@@ -1181,10 +1339,33 @@ fn run_with(
         Some(t) if t < cfg.iterations => Some(t + 1),
         Some(_) => None,
     };
-    let running_mean = per_block.into_iter().flat_map(|(_, p)| p).collect();
+    Ok(Convergence {
+        muscle: cfg.convergence_muscle,
+        quantity: cfg.convergence_quantity,
+        tolerance: CONVERGENCE_TOLERANCE,
+        final_mean: target,
+        iterations_to_converge,
+        running_mean: per_block.into_iter().flat_map(|(_, p)| p).collect(),
+    })
+}
 
-    // Finalise per cell.
-    let nf = big_n as f64;
+/// Per-cell summaries (muscle-major).
+struct CellStats {
+    min: Vec<f64>,
+    max: Vec<f64>,
+    mean: Vec<f64>,
+    p05: Vec<f64>,
+    p95: Vec<f64>,
+    bound: Vec<f64>,
+}
+
+/// mean_jk = sum_i wbar_ij base_ijk from the exact weight sums; min, max and the
+/// percentiles of each cell's histogram (0 for muscles that do not move).
+fn cell_stats(plan: &Plan, range: &Ranges, acc: &Acc) -> CellStats {
+    let (kin, cfg) = (plan.kin, plan.cfg);
+    let (n, kk) = (kin.n_muscles, kin.n_intervals);
+    let cells = n * kk;
+    let nf = cfg.iterations.max(1) as f64;
     let wbar: Vec<f64> = acc.wsum.iter().map(|&s| from_fixed(s) / nf).collect();
     let mut mean = vec![0.0; cells];
     for j in 0..n {
@@ -1195,101 +1376,29 @@ fn run_with(
             }
         }
     }
-    let active: Vec<bool> = (0..n).map(|j| !kin.entries_of(j).is_empty()).collect();
     let (mut min, mut max) = (acc.min.clone(), acc.max.clone());
     let (mut p05, mut p95, mut bound) = (vec![0.0; cells], vec![0.0; cells], vec![0.0; cells]);
     for c in 0..cells {
-        if !active[c / kk.max(1)] || cfg.iterations == 0 {
+        if kin.entries_of(c / kk.max(1)).is_empty() || cfg.iterations == 0 {
             min[c] = 0.0;
             max[c] = 0.0;
             continue;
         }
-        let width = (hi[c] - lo[c]) / plan.bins as f64;
+        let width = (range.hi[c] - range.lo[c]) / plan.bins as f64;
         let counts = &acc.hist[c * plan.bins..(c + 1) * plan.bins];
         let w = if plan.cell_inv_w[c] > 0.0 { width } else { 0.0 };
-        p05[c] = percentile_from_histogram(counts, lo[c], w, 5, min[c], max[c]);
-        p95[c] = percentile_from_histogram(counts, lo[c], w, 95, min[c], max[c]);
+        p05[c] = percentile_from_histogram(counts, range.lo[c], w, 5, min[c], max[c]);
+        p95[c] = percentile_from_histogram(counts, range.lo[c], w, 95, min[c], max[c]);
         bound[c] = w;
     }
-    let peak = |j: usize, lo: f64, hi: f64, hist: &[u64], mn: f64, mx: f64, sum: i128| {
-        if !active[j] || cfg.iterations == 0 {
-            let mut counts = vec![0; PEAK_BINS];
-            counts[0] = cfg.iterations;
-            return PeakStats {
-                min: 0.0,
-                max: 0.0,
-                mean: 0.0,
-                histogram: Histogram {
-                    lo: 0.0,
-                    hi: 0.0,
-                    counts,
-                },
-            };
-        }
-        PeakStats {
-            min: mn,
-            max: mx,
-            mean: from_fixed(sum) / nf,
-            histogram: Histogram {
-                lo,
-                hi,
-                counts: hist[j * PEAK_BINS..(j + 1) * PEAK_BINS].to_vec(),
-            },
-        }
-    };
-    let peak_lengthening = (0..n)
-        .map(|j| {
-            peak(
-                j,
-                plan.pl_lo[j],
-                plan.pl_hi[j],
-                &acc.pl_hist,
-                acc.pl_min[j],
-                acc.pl_max[j],
-                acc.pl_sum[j],
-            )
-        })
-        .collect();
-    let peak_shortening = (0..n)
-        .map(|j| {
-            peak(
-                j,
-                plan.ps_lo[j],
-                plan.ps_hi[j],
-                &acc.ps_hist,
-                acc.ps_min[j],
-                acc.ps_max[j],
-                acc.ps_sum[j],
-            )
-        })
-        .collect();
-    Ok(MonteCarloStats {
-        config: cfg.clone(),
-        n_muscles: n,
-        n_intervals: kk,
+    CellStats {
         min,
         max,
         mean,
         p05,
         p95,
-        percentile_error_bound: bound,
-        analytic_min: lo,
-        analytic_max: hi,
-        percentile_bins: plan.bins,
-        peak_lengthening,
-        peak_shortening,
-        exceed_count: acc.exceed,
-        exceed_lengthening_count: acc.exceed_l,
-        exceed_shortening_count: acc.exceed_s,
-        convergence: Convergence {
-            muscle: cfg.convergence_muscle,
-            quantity: cfg.convergence_quantity,
-            tolerance: CONVERGENCE_TOLERANCE,
-            final_mean: target,
-            iterations_to_converge,
-            running_mean,
-        },
-    })
+        bound,
+    }
 }
 
 #[cfg(test)]
@@ -1445,15 +1554,14 @@ mod tests {
         }
     }
 
-    #[test]
-    fn statistics_are_identical_in_every_instruction_set() {
-        // A toy problem: 3 dofs, 4 muscles (one with no entry), 9 intervals.
-        let (m, n, kk) = (3, 4, 9);
+    /// A toy problem: 3 dofs, 4 muscles (one with no entry), `kk` intervals.
+    fn toy_kinematics(kk: usize) -> Kinematics {
+        let (m, n) = (3, 4);
         let entries = vec![(0, 0), (1, 0), (2, 0), (1, 1), (0, 3), (2, 3)];
         let base = (0..entries.len() * kk)
             .map(|i| 6.0 * rand01(30_000 + i as u64) - 3.0)
             .collect();
-        let kin = Kinematics {
+        Kinematics {
             n_dofs: m,
             n_muscles: n,
             n_intervals: kk,
@@ -1462,7 +1570,54 @@ mod tests {
             muscle_start: vec![0, 3, 4, 4, 6],
             time_s: (0..kk).map(|k| k as f64).collect(),
             optimal_fiber_length: vec![0.1; n],
+        }
+    }
+
+    /// Pass 1 over block ranges (uneven, out of order, each through its stored
+    /// columns), combined, then finished: the statistics of the run done at once,
+    /// bit for bit.
+    #[test]
+    fn a_run_split_into_block_ranges_gives_the_bits_of_the_whole_run() {
+        // Many intervals make blocks short, so 5,000 iterations are many blocks.
+        let kin = toy_kinematics(4000);
+        let cfg = McConfig {
+            iterations: 5_000,
+            moment_arm_spread: 0.25,
+            fiber_length_spread: 0.2,
+            seed: 3,
+            threshold: 2.0,
+            convergence_muscle: 0,
+            convergence_quantity: ConvergenceQuantity::PeakShortening,
         };
+        let block = block_iterations(&kin, &cfg);
+        assert!(block < 500, "blocks of {block} iterations");
+        let whole = run(&kin, &cfg, &Control::new()).unwrap();
+        let n = cfg.iterations;
+        for cuts in [
+            vec![0, n],
+            vec![0, block, 7 * block, n],
+            vec![0, n - n % block, n],
+        ] {
+            let mut parts: Vec<Partial> = cuts
+                .windows(2)
+                .map(|w| {
+                    let p = partial(&kin, &cfg, w[0]..w[1], &Control::new()).unwrap();
+                    let cols: std::collections::HashMap<_, _> = p.columns().into_iter().collect();
+                    Partial::from_columns(&kin, &cfg, |name| cols.get(name).cloned()).unwrap()
+                })
+                .collect();
+            parts.reverse();
+            let all = parts.into_iter().reduce(Partial::combine).unwrap();
+            let got = finish(&kin, &cfg, all, &Control::new()).unwrap();
+            assert_eq!(format!("{got:?}"), format!("{whole:?}"), "cuts {cuts:?}");
+        }
+        // Columns of the wrong length are refused.
+        assert!(Partial::from_columns(&kin, &cfg, |_| Some(vec![0.0])).is_err());
+    }
+
+    #[test]
+    fn statistics_are_identical_in_every_instruction_set() {
+        let kin = toy_kinematics(9);
         for (fiber, quantity) in [
             (0.0, ConvergenceQuantity::PeakLengthening),
             (0.3, ConvergenceQuantity::PeakMagnitude),

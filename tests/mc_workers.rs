@@ -1,0 +1,184 @@
+//! Monte Carlo jobs over workers on PostgreSQL: fibre-velocity and force Monte
+//! Carlo jobs split into chunks of iterations that three worker processes
+//! claim; one worker is killed -9 while it computes a chunk. The job still
+//! succeeds (the chunk runs again elsewhere after the 3 s lease) and its result
+//! equals the one-process result bit for bit (JSON numbers print the shortest
+//! text that round-trips, so equal text is equal bits). The 1-vs-3-worker
+//! scaling figure is `--ignored`.
+
+mod common;
+
+use std::time::{Duration, Instant};
+
+use common::*;
+use serde_json::{Value, json};
+
+fn examples(file: &str) -> std::path::PathBuf {
+    std::path::PathBuf::from(env!("CARGO_MANIFEST_DIR"))
+        .join("examples")
+        .join(file)
+}
+
+/// The result without its provenance (job id, timings, threads differ).
+fn numbers(mut r: Value) -> Value {
+    r.as_object_mut().unwrap().remove("provenance");
+    r
+}
+
+/// The CLI's `musclefeas velocity` result on the demo leg and kick (one process).
+fn cli_velocity(iterations: u64, seed: u64) -> Value {
+    let out = std::process::Command::new(env!("CARGO_BIN_EXE_musclefeas"))
+        .args(["velocity", "--iterations", &iterations.to_string()])
+        .args(["--seed", &seed.to_string(), "--spread", "0.25"])
+        .arg("--model")
+        .arg(examples("demo-leg.json"))
+        .arg("--motion")
+        .arg(examples("demo-kick.mot"))
+        .output()
+        .expect("run musclefeas velocity");
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    serde_json::from_slice(&out.stdout).expect("CLI JSON")
+}
+
+/// Workers holding a chunk of `job`: (worker pid, chunk).
+async fn holders(c: &reqwest::Client, s: &Server, job: &str) -> Vec<(u64, u64)> {
+    let w = get_json(c, s.url("/v1/workers")).await;
+    let mut out = vec![];
+    for worker in w["workers"].as_array().unwrap() {
+        for cur in worker["current"].as_array().unwrap() {
+            if cur["job"] == job && cur["chunk"].is_u64() {
+                out.push((
+                    worker["pid"].as_u64().unwrap(),
+                    cur["chunk"].as_u64().unwrap(),
+                ));
+            }
+        }
+    }
+    out
+}
+
+/// Posts `job` to an API process with three one-thread workers splitting Monte
+/// Carlo jobs every `chunk` iterations, kills one while all three compute, and
+/// returns the result and the job's final JSON.
+async fn split_with_a_kill(request: impl Fn(&str, &str) -> Value, chunk: u64) -> (Value, Value) {
+    let db = PgDb::create();
+    let api = Server::start_pg(&db, &["--workers", "0"]);
+    let chunk = chunk.to_string();
+    let opts = [
+        "--workers",
+        "1",
+        "--threads",
+        "1",
+        "--chunk-iterations",
+        &chunk,
+        "--lease-s",
+        "3",
+    ];
+    let mut workers: Vec<Worker> = (0..3).map(|_| Worker::start(&db, &opts)).collect();
+    let c = client();
+    let model = post_model(&c, &api, std::fs::read(examples("demo-leg.json")).unwrap()).await;
+    let motion: Value = c
+        .post(api.url("/v1/motions"))
+        .header("content-type", "text/plain")
+        .body(std::fs::read(examples("demo-kick.mot")).unwrap())
+        .send()
+        .await
+        .unwrap()
+        .json()
+        .await
+        .unwrap();
+    let job = post_job(&c, &api, &request(&model, motion["id"].as_str().unwrap())).await;
+    let id = job["id"].as_str().unwrap().to_string();
+    let t = Instant::now();
+    let victim = loop {
+        let h = holders(&c, &api, &id).await;
+        if h.len() == 3 {
+            break h[0];
+        }
+        let v = get_json(&c, api.url(&format!("/v1/jobs/{id}"))).await;
+        assert!(
+            t.elapsed() < Duration::from_secs(60),
+            "chunks never ran on 3 workers: {v}"
+        );
+        tokio::time::sleep(Duration::from_millis(20)).await;
+    };
+    let w = workers
+        .iter_mut()
+        .find(|w| u64::from(w.pid) == victim.0)
+        .unwrap();
+    w.process.kill();
+    println!(
+        "killed worker {} holding chunk {} after {:.1} s",
+        victim.0,
+        victim.1,
+        t.elapsed().as_secs_f64()
+    );
+    let done = wait_job(&c, &api, &id, 300).await;
+    assert_eq!(done["status"], "succeeded", "{done}");
+    assert_eq!(
+        done["attempts"], 2,
+        "the killed worker's chunk ran again: {done}"
+    );
+    assert_eq!(
+        done["progress"]["done"], done["progress"]["total"],
+        "{done}"
+    );
+    assert!(
+        db.scalar("SELECT MAX(n_chunks) FROM jobs").await >= 4,
+        "the job was split"
+    );
+    println!("split job done in {:.1} s", t.elapsed().as_secs_f64());
+    (
+        get_json(&c, api.url(&format!("/v1/jobs/{id}/result"))).await,
+        done,
+    )
+}
+
+#[tokio::test]
+async fn a_fibre_velocity_monte_carlo_over_three_workers_with_one_killed_matches_the_cli() {
+    const ITERATIONS: u64 = 3_000_000;
+    let (split, _) = split_with_a_kill(
+        |model, motion| {
+            json!({"kind": "fiber_velocity", "model": model, "motion": motion, "threshold": 5.0,
+                   "monte_carlo": {"iterations": ITERATIONS, "moment_arm_spread": 0.25, "seed": 11}})
+        },
+        ITERATIONS / 12,
+    )
+    .await;
+    let cli = cli_velocity(ITERATIONS, 11);
+    assert_eq!(
+        cli["monte_carlo"]["flexor"]["mean"]
+            .as_array()
+            .unwrap()
+            .len(),
+        50,
+        "{}",
+        cli["monte_carlo_info"]
+    );
+    assert_eq!(numbers(split), numbers(cli));
+}
+
+#[tokio::test]
+async fn a_force_monte_carlo_over_three_workers_with_one_killed_matches_one_process() {
+    let request = |model: &str, _: &str| {
+        json!({"kind": "force_monte_carlo", "model": model, "directions": {"fibonacci": 2000},
+               "iterations": 240, "moment_arm_spread": 0.25, "max_force_spread": 0.1, "seed": 5})
+    };
+    let (split, done) = split_with_a_kill(request, 20).await;
+    assert_eq!(done["progress"]["total"], 241 * 2000);
+    // The same job in one process (SQLite, Monte Carlo jobs of up to 1,000
+    // iterations run whole).
+    let one = Server::start(&[]);
+    let c = client();
+    let model = post_model(&c, &one, std::fs::read(examples("demo-leg.json")).unwrap()).await;
+    let job = post_job(&c, &one, &request(&model, "")).await;
+    let id = job["id"].as_str().unwrap();
+    assert_eq!(wait_job(&c, &one, id, 300).await["status"], "succeeded");
+    let whole = get_json(&c, one.url(&format!("/v1/jobs/{id}/result"))).await;
+    assert_eq!(whole["mean"].as_array().unwrap().len(), 2000);
+    assert_eq!(numbers(split), numbers(whole));
+}
