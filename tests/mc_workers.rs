@@ -182,3 +182,79 @@ async fn a_force_monte_carlo_over_three_workers_with_one_killed_matches_one_proc
     assert_eq!(whole["mean"].as_array().unwrap().len(), 2000);
     assert_eq!(numbers(split), numbers(whole));
 }
+
+/// User + system CPU seconds of a running process (Linux /proc; 100 ticks/s).
+fn cpu_seconds(pid: u32) -> f64 {
+    let stat = std::fs::read_to_string(format!("/proc/{pid}/stat")).unwrap_or_default();
+    let fields: Vec<&str> = stat
+        .rsplit_once(')')
+        .map_or("", |p| p.1)
+        .split_whitespace()
+        .collect();
+    let ticks = |i: usize| {
+        fields
+            .get(i)
+            .and_then(|x| x.parse::<f64>().ok())
+            .unwrap_or(0.0)
+    };
+    (ticks(11) + ticks(12)) / 100.0
+}
+
+/// The scaling of a force Monte Carlo (cat-birdy, 2,000 directions x 600
+/// iterations: 1.2 M LPs) and a fibre-velocity Monte Carlo (demo leg, 10 M
+/// iterations) on 1 vs 3 worker processes of one compute thread each (on 2
+/// cores the ideal is 2x). Run by hand:
+/// `cargo test --release --test mc_workers -- --ignored --nocapture`.
+#[tokio::test]
+#[ignore]
+async fn scaling_of_monte_carlo_jobs_on_1_and_3_workers() {
+    for kind in ["force_monte_carlo", "fiber_velocity"] {
+        let mut times = vec![];
+        for n in [1, 3] {
+            let db = PgDb::create();
+            let api = Server::start_pg(&db, &["--workers", "0"]);
+            let opts = [
+                "--workers",
+                "1",
+                "--threads",
+                "1",
+                "--chunk-iterations",
+                "25",
+            ];
+            let workers: Vec<Worker> = (0..n).map(|_| Worker::start(&db, &opts)).collect();
+            let c = client();
+            let request = if kind == "force_monte_carlo" {
+                let model = post_model(&c, &api, model_bytes("cat-birdy.json")).await;
+                json!({"kind": kind, "model": model, "directions": {"fibonacci": 2000},
+                       "iterations": 600, "moment_arm_spread": 0.25, "seed": 1})
+            } else {
+                let model =
+                    post_model(&c, &api, std::fs::read(examples("demo-leg.json")).unwrap()).await;
+                let motion: Value = c
+                    .post(api.url("/v1/motions"))
+                    .header("content-type", "text/plain")
+                    .body(std::fs::read(examples("demo-kick.mot")).unwrap())
+                    .send()
+                    .await
+                    .unwrap()
+                    .json()
+                    .await
+                    .unwrap();
+                json!({"kind": kind, "model": model, "motion": motion["id"],
+                       "monte_carlo": {"iterations": 10_000_000, "seed": 1}})
+            };
+            let t = Instant::now();
+            let job = post_job(&c, &api, &request).await;
+            let done = wait_job(&c, &api, job["id"].as_str().unwrap(), 3600).await;
+            assert_eq!(done["status"], "succeeded", "{done}");
+            let s = t.elapsed().as_secs_f64();
+            let cpu: Vec<String> = workers
+                .iter()
+                .map(|w| format!("{:.1}", cpu_seconds(w.pid)))
+                .collect();
+            println!("{kind} on {n} worker process(es): {s:.1} s wall, CPU s per worker {cpu:?}");
+            times.push(s);
+        }
+        println!("{kind}: speed-up 3 vs 1: {:.2}x", times[0] / times[1]);
+    }
+}
