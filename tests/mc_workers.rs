@@ -258,3 +258,26 @@ async fn scaling_of_monte_carlo_jobs_on_1_and_3_workers() {
         println!("{kind}: speed-up 3 vs 1: {:.2}x", times[0] / times[1]);
     }
 }
+
+#[tokio::test]
+async fn activation_sample_chains_over_three_workers_with_one_killed_match_one_process() {
+    let request = |model: &str, _: &str| {
+        json!({"kind": "activation_samples", "model": model,
+               "tasks": [{"direction": [1.0, 0.0, 0.0], "alpha": 0.5},
+                         {"direction": [0.0, 0.6, 0.8], "alpha": 0.3}],
+               "samples": 8000, "chains": 4, "thinning": 2000, "burn_in": 10000, "seed": 9})
+    };
+    let (split, done) = split_with_a_kill(request, 1000).await;
+    assert_eq!(done["progress"]["total"], 2 * (4 * 10_000 + 8000 * 2000));
+    let one = Server::start(&[]);
+    let c = client();
+    let model = post_model(&c, &one, std::fs::read(examples("demo-leg.json")).unwrap()).await;
+    let job = post_job(&c, &one, &request(&model, "")).await;
+    let id = job["id"].as_str().unwrap();
+    assert_eq!(wait_job(&c, &one, id, 300).await["status"], "succeeded");
+    let whole = get_json(&c, one.url(&format!("/v1/jobs/{id}/result"))).await;
+    for t in 0..2 {
+        assert_eq!(whole["tasks"][t]["status"], "ok", "{}", whole["tasks"][t]);
+    }
+    assert_eq!(numbers(split), numbers(whole));
+}

@@ -16,8 +16,10 @@ use crate::lp::LpSolver;
 use crate::lp::clarabel::Clarabel;
 use crate::model::fields::{FieldError, Invalid, Reader, child};
 use crate::sampling::report::task_json;
-use crate::sampling::{SampleError, SamplerSpec, Walk, sample_task};
+use crate::sampling::task::sample_chains;
+use crate::sampling::{SampleError, SamplerSpec, TaskSamples, Walk};
 use crate::store::codec::{ResultDoc, StoredResult};
+use crate::store::{ChunkPlan, ChunkRecord};
 
 pub const KIND: &str = "activation_samples";
 
@@ -285,21 +287,46 @@ pub fn run(
     params: &SamplesParams,
     control: &Control,
 ) -> Result<ResultDoc, RunError> {
+    let chains = 0..params.sampler.chains;
+    let tasks = (0..params.tasks.len())
+        .map(|t| sample(problem, params, t, chains.clone(), control))
+        .collect::<Result<Vec<_>, _>>()?;
+    Ok(result_doc(problem, params, tasks))
+}
+
+/// Task `t` walked by the chains `chains` ([`sample_chains`]).
+fn sample(
+    problem: &ForceProblem,
+    params: &SamplesParams,
+    t: usize,
+    chains: std::ops::Range<usize>,
+    control: &Control,
+) -> Result<TaskSamples, RunError> {
+    let task = &params.tasks[t];
+    sample_chains(
+        problem,
+        t,
+        &task.direction,
+        task.alpha,
+        &params.sampler,
+        chains,
+        control,
+    )
+    .map_err(|e| match e {
+        SampleError::Cancelled(c) => RunError::Cancelled(c),
+        SampleError::Solver(e) => RunError::Failed(format!("task {t}: {e}")),
+    })
+}
+
+/// The stored result of the sampled tasks (all their chains).
+fn result_doc(
+    problem: &ForceProblem,
+    params: &SamplesParams,
+    samples: Vec<TaskSamples>,
+) -> ResultDoc {
     let mut tasks = vec![];
     let mut arrays = vec![];
-    for (t, task) in params.tasks.iter().enumerate() {
-        let s = sample_task(
-            problem,
-            t,
-            &task.direction,
-            task.alpha,
-            &params.sampler,
-            control,
-        )
-        .map_err(|e| match e {
-            SampleError::Cancelled(c) => RunError::Cancelled(c),
-            SampleError::Solver(e) => RunError::Failed(format!("task {t}: {e}")),
-        })?;
+    for s in samples {
         tasks.push(task_json(problem, &s, params.bins));
         arrays.push((s.n_samples(), s.samples));
     }
@@ -326,7 +353,92 @@ pub fn run(
     for (t, (rows, data)) in arrays.into_iter().enumerate() {
         doc.push(format!("samples/{t}"), vec![rows, n], data);
     }
-    Ok(doc)
+    doc
+}
+
+/// Walk steps below which a job runs whole (about a second of one core).
+pub const SPLIT_STEPS: u64 = 2_000_000;
+
+/// One chunk per chain (each over every task) for jobs of two or more chains
+/// and at least [`SPLIT_STEPS`] steps; units are walk steps.
+pub fn chunks(params: &SamplesParams) -> Option<Vec<ChunkPlan>> {
+    let chains = params.sampler.chains as u64;
+    if chains < 2 || params.steps() < SPLIT_STEPS {
+        return None;
+    }
+    let tasks = params.tasks.len() as u64;
+    Some(
+        (0..chains)
+            .map(|c| ChunkPlan {
+                start: c,
+                end: c + 1,
+                units: tasks * params.sampler.chain_steps(c as usize..c as usize + 1),
+            })
+            .collect(),
+    )
+}
+
+/// The chunk's chains of every task: arrays `samples/{t}`.
+pub fn run_chunk(
+    problem: &ForceProblem,
+    params: &SamplesParams,
+    chunk: &ChunkRecord,
+    control: &Control,
+) -> Result<Vec<u8>, RunError> {
+    let chains = chunk.start as usize..chunk.end as usize;
+    if chains.is_empty() || chains.end > params.sampler.chains {
+        return Err(RunError::Failed(format!(
+            "chunk {}: chains {chains:?} of {}",
+            chunk.index, params.sampler.chains
+        )));
+    }
+    let t0 = std::time::Instant::now();
+    control.set_total(params.tasks.len() as u64 * params.sampler.chain_steps(chains.clone()));
+    let mut doc = ResultDoc::new(json!({}));
+    let n = problem.n_muscles();
+    for t in 0..params.tasks.len() {
+        let s = sample(problem, params, t, chains.clone(), control)?;
+        doc.push(format!("samples/{t}"), vec![s.n_samples(), n], s.samples);
+    }
+    doc.meta = json!({"compute_s": t0.elapsed().as_secs_f64()});
+    Ok(doc.encode())
+}
+
+/// Each task's LP answer and centre again (no chains), with the chunks' samples
+/// appended in chain order: the result of the job run whole. Returns it with
+/// the chunks' total compute time.
+pub fn merge(
+    problem: &ForceProblem,
+    params: &SamplesParams,
+    chunks: Vec<(ChunkRecord, Vec<u8>)>,
+) -> Result<(ResultDoc, f64), RunError> {
+    let spec = &params.sampler;
+    let mut tasks = (0..params.tasks.len())
+        .map(|t| sample(problem, params, t, 0..0, &Control::new()))
+        .collect::<Result<Vec<_>, _>>()?;
+    let mut compute_s = 0.0;
+    for (chunk, bytes) in chunks {
+        let corrupt = |e: String| RunError::Failed(format!("chunk {}: {e}", chunk.index));
+        let part = StoredResult::open(bytes).map_err(|e| corrupt(e.to_string()))?;
+        compute_s += part.meta["compute_s"].as_f64().unwrap_or(0.0);
+        for (t, task) in tasks.iter_mut().enumerate() {
+            let rows = part
+                .array(&format!("samples/{t}"))
+                .map_err(|e| corrupt(e.to_string()))?;
+            task.samples.extend(rows);
+        }
+    }
+    for task in &mut tasks {
+        if task.status == crate::sampling::Status::Ok {
+            task.chain_lengths = (0..spec.chains).map(|c| spec.chain_len(c)).collect();
+        }
+        if task.samples.len() != task.chain_lengths.iter().sum::<usize>() * problem.n_muscles() {
+            return Err(RunError::Failed(
+                "chunks' samples do not fit the chains".into(),
+            ));
+        }
+    }
+    Ok((result_doc(problem, params, tasks), compute_s))
 }
 
 fn provenance(r: &StoredResult) -> Value {

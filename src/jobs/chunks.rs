@@ -9,8 +9,9 @@
 //! into one per model per chunk, whose statistics are taken after the merge.
 //!
 //! Monte Carlo jobs split into ranges of iterations instead
-//! ([`super::velocity_chunks`], [`super::force_mc_chunks`]); `plan`, `run_chunk`
-//! and `merge` here dispatch on the kind.
+//! ([`super::velocity_chunks`], [`super::force_mc_chunks`]), activation samples
+//! into ranges of chains ([`super::activation_samples::chunks`]); `plan`,
+//! `run_chunk` and `merge` here dispatch on the kind.
 
 use std::time::Instant;
 
@@ -179,6 +180,9 @@ pub fn plan(spec: &JobSpec, size: ChunkSize) -> Option<Vec<ChunkPlan>> {
     match spec {
         JobSpec::FiberVelocity { .. } => return super::velocity_chunks::chunks(spec, size),
         JobSpec::ForceMonteCarlo { .. } => return super::force_mc_chunks::chunks(spec, size),
+        JobSpec::ActivationSamples { params, .. } => {
+            return super::activation_samples::chunks(params);
+        }
         _ => {}
     }
     // Exact bound curves are computed whole (their jobs are limited in size).
@@ -237,6 +241,9 @@ pub fn run_chunk(
         }
         JobSpec::ForceMonteCarlo { .. } => {
             return super::force_mc_chunks::run_chunk(spec, chunk, control);
+        }
+        JobSpec::ActivationSamples { problem, params } => {
+            return super::activation_samples::run_chunk(problem, params, chunk, control);
         }
         _ => {}
     }
@@ -451,6 +458,13 @@ pub fn merge(
         }
         JobSpec::ForceMonteCarlo { .. } => {
             return super::force_mc_chunks::merge(spec, id, params, chunks);
+        }
+        JobSpec::ActivationSamples { problem, params: p } => {
+            let chains = p.sampler.chains as u64;
+            let parts = in_order(chunks, chains)?;
+            let (mut doc, compute_s) = super::activation_samples::merge(problem, p, parts)?;
+            with_provenance(&mut doc, spec, id, params, compute_s);
+            return Ok(doc);
         }
         _ => {}
     }

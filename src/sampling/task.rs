@@ -51,6 +51,13 @@ impl SamplerSpec {
         self.chains as u64 * self.burn_in + self.samples as u64 * self.thinning
     }
 
+    /// Steps of the chains `chains` of one task.
+    pub fn chain_steps(&self, chains: std::ops::Range<usize>) -> u64 {
+        chains
+            .map(|c| self.burn_in + self.chain_len(c) as u64 * self.thinning)
+            .sum()
+    }
+
     /// The random stream of chain `c` of task `t`: independent of every other
     /// chain and task, and of how chains are spread over threads.
     pub fn key(&self, t: usize, c: usize) -> u64 {
@@ -151,6 +158,21 @@ pub fn sample_task(
     spec: &SamplerSpec,
     control: &Control,
 ) -> Result<TaskSamples, SampleError> {
+    sample_chains(p, t, direction, alpha, spec, 0..spec.chains, control)
+}
+
+/// [`sample_task`] walking only the chains `chains` (the LP answer, hull and
+/// centre are the whole task's): ranges of chains sampled apart and concatenated
+/// in order are the whole task's samples, bit for bit.
+pub fn sample_chains(
+    p: &ForceProblem,
+    t: usize,
+    direction: &Vector3<f64>,
+    alpha: f64,
+    spec: &SamplerSpec,
+    chains: std::ops::Range<usize>,
+    control: &Control,
+) -> Result<TaskSamples, SampleError> {
     let n = p.n_muscles();
     let mut out = TaskSamples {
         direction: *direction,
@@ -169,7 +191,7 @@ pub fn sample_task(
     let skip = |out: &mut TaskSamples, status: Status, reason: String| {
         out.status = status;
         out.reason = Some(reason);
-        control.advance(spec.steps());
+        control.advance(spec.chain_steps(chains.clone()));
     };
     let mut solver = Clarabel::new();
     let lp = match optimum(p, direction, alpha, &mut solver) {
@@ -229,7 +251,8 @@ pub fn sample_task(
         return Ok(out);
     }
     control.check()?;
-    let chains: Vec<Vec<f64>> = (0..spec.chains)
+    let rows: Vec<Vec<f64>> = chains
+        .clone()
         .into_par_iter()
         .map(|c| {
             let mut chain = Chain::new(&g, &centre.z, spec.walk, spec.key(t, c));
@@ -238,7 +261,7 @@ pub fn sample_task(
             Ok(rows)
         })
         .collect::<Result<_, Cancelled>>()?;
-    out.chain_lengths = (0..spec.chains).map(|c| spec.chain_len(c)).collect();
-    out.samples = chains.concat();
+    out.chain_lengths = chains.map(|c| spec.chain_len(c)).collect();
+    out.samples = rows.concat();
     Ok(out)
 }
