@@ -1,10 +1,11 @@
 //! Monte Carlo jobs over workers on PostgreSQL: fibre-velocity and force Monte
 //! Carlo jobs split into chunks of iterations that three worker processes
-//! claim; one worker is killed -9 while it computes a chunk. The job still
-//! succeeds (the chunk runs again elsewhere after the 3 s lease) and its result
-//! equals the one-process result bit for bit (JSON numbers print the shortest
-//! text that round-trips, so equal text is equal bits). The 1-vs-3-worker
-//! scaling figure is `--ignored`.
+//! claim, and activation-sampler jobs into chunks of chains; one worker is
+//! killed -9 while it computes a chunk. The job still succeeds (the chunk runs
+//! again elsewhere after the 3 s lease) and its result equals the one-process
+//! result (the CLI, or the job run whole in the test's process) bit for bit
+//! (JSON numbers print the shortest text that round-trips, so equal text is
+//! equal bits). The 1-vs-3-worker scaling figure is `--ignored`.
 
 mod common;
 
@@ -44,21 +45,39 @@ fn cli_velocity(iterations: u64, seed: u64) -> Value {
     serde_json::from_slice(&out.stdout).expect("CLI JSON")
 }
 
-/// Workers holding a chunk of `job`: (worker pid, chunk).
-async fn holders(c: &reqwest::Client, s: &Server, job: &str) -> Vec<(u64, u64)> {
-    let w = get_json(c, s.url("/v1/workers")).await;
-    let mut out = vec![];
-    for worker in w["workers"].as_array().unwrap() {
-        for cur in worker["current"].as_array().unwrap() {
-            if cur["job"] == job && cur["chunk"].is_u64() {
-                out.push((
-                    worker["pid"].as_u64().unwrap(),
-                    cur["chunk"].as_u64().unwrap(),
-                ));
-            }
-        }
-    }
-    out
+/// The job on the demo leg run whole in this process, rendered as the API and
+/// the CLI render it (`jobs::run` and `render::to_json`, no chunks, no store).
+async fn unsplit(request: &impl Fn(&str, &str) -> Value) -> Value {
+    use musclefeas::control::Control;
+    use musclefeas::jobs::render::{Narrowing, to_json};
+    use musclefeas::jobs::spec::{MemoryInputs, prepare};
+    use musclefeas::model::{LimbModel, content_id};
+    let bytes = std::fs::read(examples("demo-leg.json")).unwrap();
+    let canonical = LimbModel::from_json_bytes(&bytes)
+        .unwrap()
+        .to_canonical_json();
+    let id = content_id("m_", &canonical);
+    let mut inputs = MemoryInputs::default();
+    inputs
+        .0
+        .insert(id.clone(), serde_json::to_vec(&canonical).unwrap());
+    let p = prepare(&request(&id, ""), &inputs).await.unwrap();
+    let doc = musclefeas::jobs::run::run(&p.spec, &p.id, &p.params, &Control::new()).unwrap();
+    let stored = musclefeas::store::codec::StoredResult::open(doc.encode()).unwrap();
+    serde_json::from_slice(&to_json(p.kind, &stored, &Narrowing::default()).unwrap()).unwrap()
+}
+
+/// Posts the demo kick (.mot text) and returns the motion's JSON.
+async fn post_demo_kick(c: &reqwest::Client, api: &Server) -> Value {
+    c.post(api.url("/v1/motions"))
+        .header("content-type", "text/plain")
+        .body(std::fs::read(examples("demo-kick.mot")).unwrap())
+        .send()
+        .await
+        .unwrap()
+        .json()
+        .await
+        .unwrap()
 }
 
 /// Posts `job` to an API process with three one-thread workers splitting Monte
@@ -81,21 +100,12 @@ async fn split_with_a_kill(request: impl Fn(&str, &str) -> Value, chunk: u64) ->
     let mut workers: Vec<Worker> = (0..3).map(|_| Worker::start(&db, &opts)).collect();
     let c = client();
     let model = post_model(&c, &api, std::fs::read(examples("demo-leg.json")).unwrap()).await;
-    let motion: Value = c
-        .post(api.url("/v1/motions"))
-        .header("content-type", "text/plain")
-        .body(std::fs::read(examples("demo-kick.mot")).unwrap())
-        .send()
-        .await
-        .unwrap()
-        .json()
-        .await
-        .unwrap();
+    let motion = post_demo_kick(&c, &api).await;
     let job = post_job(&c, &api, &request(&model, motion["id"].as_str().unwrap())).await;
     let id = job["id"].as_str().unwrap().to_string();
     let t = Instant::now();
     let victim = loop {
-        let h = holders(&c, &api, &id).await;
+        let h = chunk_holders(&c, &api, &id).await;
         if h.len() == 3 {
             break h[0];
         }
@@ -170,34 +180,9 @@ async fn a_force_monte_carlo_over_three_workers_with_one_killed_matches_one_proc
     };
     let (split, done) = split_with_a_kill(request, 20).await;
     assert_eq!(done["progress"]["total"], 241 * 2000);
-    // The same job in one process (SQLite, Monte Carlo jobs of up to 1,000
-    // iterations run whole).
-    let one = Server::start(&[]);
-    let c = client();
-    let model = post_model(&c, &one, std::fs::read(examples("demo-leg.json")).unwrap()).await;
-    let job = post_job(&c, &one, &request(&model, "")).await;
-    let id = job["id"].as_str().unwrap();
-    assert_eq!(wait_job(&c, &one, id, 300).await["status"], "succeeded");
-    let whole = get_json(&c, one.url(&format!("/v1/jobs/{id}/result"))).await;
+    let whole = unsplit(&request).await;
     assert_eq!(whole["mean"].as_array().unwrap().len(), 2000);
     assert_eq!(numbers(split), numbers(whole));
-}
-
-/// User + system CPU seconds of a running process (Linux /proc; 100 ticks/s).
-fn cpu_seconds(pid: u32) -> f64 {
-    let stat = std::fs::read_to_string(format!("/proc/{pid}/stat")).unwrap_or_default();
-    let fields: Vec<&str> = stat
-        .rsplit_once(')')
-        .map_or("", |p| p.1)
-        .split_whitespace()
-        .collect();
-    let ticks = |i: usize| {
-        fields
-            .get(i)
-            .and_then(|x| x.parse::<f64>().ok())
-            .unwrap_or(0.0)
-    };
-    (ticks(11) + ticks(12)) / 100.0
 }
 
 /// The scaling of a force Monte Carlo (cat-birdy, 2,000 directions x 600
@@ -230,16 +215,7 @@ async fn scaling_of_monte_carlo_jobs_on_1_and_3_workers() {
             } else {
                 let model =
                     post_model(&c, &api, std::fs::read(examples("demo-leg.json")).unwrap()).await;
-                let motion: Value = c
-                    .post(api.url("/v1/motions"))
-                    .header("content-type", "text/plain")
-                    .body(std::fs::read(examples("demo-kick.mot")).unwrap())
-                    .send()
-                    .await
-                    .unwrap()
-                    .json()
-                    .await
-                    .unwrap();
+                let motion = post_demo_kick(&c, &api).await;
                 json!({"kind": kind, "model": model, "motion": motion["id"],
                        "monte_carlo": {"iterations": 10_000_000, "seed": 1}})
             };
@@ -269,13 +245,7 @@ async fn activation_sample_chains_over_three_workers_with_one_killed_match_one_p
     };
     let (split, done) = split_with_a_kill(request, 1000).await;
     assert_eq!(done["progress"]["total"], 2 * (4 * 10_000 + 8000 * 2000));
-    let one = Server::start(&[]);
-    let c = client();
-    let model = post_model(&c, &one, std::fs::read(examples("demo-leg.json")).unwrap()).await;
-    let job = post_job(&c, &one, &request(&model, "")).await;
-    let id = job["id"].as_str().unwrap();
-    assert_eq!(wait_job(&c, &one, id, 300).await["status"], "succeeded");
-    let whole = get_json(&c, one.url(&format!("/v1/jobs/{id}/result"))).await;
+    let whole = unsplit(&request).await;
     for t in 0..2 {
         assert_eq!(whole["tasks"][t]["status"], "ok", "{}", whole["tasks"][t]);
     }

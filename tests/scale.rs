@@ -48,23 +48,6 @@ fn single_machine(dirs: usize) -> Value {
     )
 }
 
-/// Workers holding a chunk of `job`: (worker pid, chunk).
-async fn holders(c: &reqwest::Client, s: &Server, job: &str) -> Vec<(u64, u64)> {
-    let w = get(c, s, "/v1/workers").await;
-    let mut out = vec![];
-    for worker in w["workers"].as_array().unwrap() {
-        for cur in worker["current"].as_array().unwrap() {
-            if cur["job"] == job && cur["chunk"].is_u64() {
-                out.push((
-                    worker["pid"].as_u64().unwrap(),
-                    cur["chunk"].as_u64().unwrap(),
-                ));
-            }
-        }
-    }
-    out
-}
-
 /// One API process (no workers) and three worker processes; one worker is
 /// killed -9 while it computes a chunk. Another worker takes the chunk over when
 /// the lease (3 s here) expires, and the job completes with the numbers of a
@@ -93,7 +76,7 @@ async fn a_worker_killed_mid_sweep_loses_its_chunk_and_the_job_still_matches() {
 
     // Wait until every worker holds a chunk and some progress is recorded, then kill one.
     let victim = loop {
-        let h = holders(&c, &api, &id).await;
+        let h = chunk_holders(&c, &api, &id).await;
         let v = get(&c, &api, &format!("/v1/jobs/{id}")).await;
         if h.len() == 3 && v["progress"]["done"].as_u64().unwrap() > 0 {
             break h[0];
@@ -214,7 +197,7 @@ async fn api_processes_share_jobs_cancels_and_deduplicate_submissions() {
     let long = post_job(&c, &a, &sweep(&model, 40 * 256)).await;
     let lid = long["id"].as_str().unwrap().to_string();
     let t = Instant::now();
-    while holders(&c, &a, &lid).await.is_empty() {
+    while chunk_holders(&c, &a, &lid).await.is_empty() {
         assert!(t.elapsed() < Duration::from_secs(60), "never ran");
         tokio::time::sleep(Duration::from_millis(50)).await;
     }
@@ -225,7 +208,7 @@ async fn api_processes_share_jobs_cancels_and_deduplicate_submissions() {
         .await
         .unwrap();
     assert_eq!(r.json::<Value>().await.unwrap()["status"], "cancelled");
-    while !holders(&c, &a, &lid).await.is_empty() {
+    while !chunk_holders(&c, &a, &lid).await.is_empty() {
         assert!(t.elapsed() < Duration::from_secs(5), "chunks still running");
         tokio::time::sleep(Duration::from_millis(50)).await;
     }
@@ -240,7 +223,7 @@ async fn api_processes_share_jobs_cancels_and_deduplicate_submissions() {
 
     // Graceful drain: a resubmitted sweep is running; SIGTERM releases its chunks.
     post_job(&c, &b, &sweep(&model, 40 * 256)).await;
-    while holders(&c, &a, &lid).await.is_empty() {
+    while chunk_holders(&c, &a, &lid).await.is_empty() {
         tokio::time::sleep(Duration::from_millis(50)).await;
     }
     let t = Instant::now();
@@ -260,24 +243,6 @@ async fn api_processes_share_jobs_cancels_and_deduplicate_submissions() {
             .unwrap()
             .is_empty()
     );
-}
-
-/// User + system CPU seconds of a running process (Linux /proc; 100 ticks/s).
-fn cpu_seconds(pid: u32) -> f64 {
-    let stat = std::fs::read_to_string(format!("/proc/{pid}/stat")).unwrap_or_default();
-    // After the parenthesised command: state, ppid, ..., utime (14th field), stime (15th).
-    let fields: Vec<&str> = stat
-        .rsplit_once(')')
-        .map_or("", |p| p.1)
-        .split_whitespace()
-        .collect();
-    let ticks = |i: usize| {
-        fields
-            .get(i)
-            .and_then(|x| x.parse::<f64>().ok())
-            .unwrap_or(0.0)
-    };
-    (ticks(11) + ticks(12)) / 100.0
 }
 
 /// The scaling of a 100,000-direction sweep (max force and all 31 muscles'

@@ -400,32 +400,23 @@ pub fn run_chunk(
         let s = sample(problem, params, t, chains.clone(), control)?;
         doc.push(format!("samples/{t}"), vec![s.n_samples(), n], s.samples);
     }
-    doc.meta = json!({"compute_s": t0.elapsed().as_secs_f64()});
-    Ok(doc.encode())
+    Ok(super::chunks::encode_part(doc, t0))
 }
 
 /// Each task's LP answer and centre again (no chains), with the chunks' samples
-/// appended in chain order: the result of the job run whole. Returns it with
-/// the chunks' total compute time.
-pub fn merge(
+/// appended in chain order: the result of the job run whole.
+pub(super) fn merge(
     problem: &ForceProblem,
     params: &SamplesParams,
-    chunks: Vec<(ChunkRecord, Vec<u8>)>,
-) -> Result<(ResultDoc, f64), RunError> {
+    parts: Vec<super::chunks::Part>,
+) -> Result<ResultDoc, RunError> {
     let spec = &params.sampler;
     let mut tasks = (0..params.tasks.len())
         .map(|t| sample(problem, params, t, 0..0, &Control::new()))
         .collect::<Result<Vec<_>, _>>()?;
-    let mut compute_s = 0.0;
-    for (chunk, bytes) in chunks {
-        let corrupt = |e: String| RunError::Failed(format!("chunk {}: {e}", chunk.index));
-        let part = StoredResult::open(bytes).map_err(|e| corrupt(e.to_string()))?;
-        compute_s += part.meta["compute_s"].as_f64().unwrap_or(0.0);
+    for part in parts {
         for (t, task) in tasks.iter_mut().enumerate() {
-            let rows = part
-                .array(&format!("samples/{t}"))
-                .map_err(|e| corrupt(e.to_string()))?;
-            task.samples.extend(rows);
+            task.samples.extend(part.array(&format!("samples/{t}"))?);
         }
     }
     for task in &mut tasks {
@@ -438,7 +429,7 @@ pub fn merge(
             ));
         }
     }
-    Ok((result_doc(problem, params, tasks), compute_s))
+    Ok(result_doc(problem, params, tasks))
 }
 
 fn provenance(r: &StoredResult) -> Value {

@@ -444,6 +444,53 @@ pub(super) fn in_order(
     Ok(out)
 }
 
+/// A chunk's opened partial result (of a Monte Carlo or sampler job).
+pub(super) struct Part {
+    pub chunk: ChunkRecord,
+    pub stored: StoredResult,
+    /// Seconds the chunk computed.
+    pub compute_s: f64,
+}
+
+impl Part {
+    /// The array `name`; a missing or corrupt one is an error naming the chunk.
+    pub fn array(&self, name: &str) -> Result<Vec<f64>, ChunkError> {
+        self.stored
+            .array(name)
+            .map_err(|e| self.corrupt(e.to_string()))
+    }
+
+    pub fn corrupt(&self, what: String) -> ChunkError {
+        ChunkError::Corrupt(format!("chunk {}: {what}", self.chunk.index))
+    }
+}
+
+/// The chunks covering `0..n` ([`in_order`]), opened.
+pub(super) fn open_parts(
+    chunks: Vec<(ChunkRecord, Option<Vec<u8>>)>,
+    n: u64,
+) -> Result<Vec<Part>, ChunkError> {
+    in_order(chunks, n)?
+        .into_iter()
+        .map(|(chunk, bytes)| {
+            let stored = StoredResult::open(bytes)
+                .map_err(|e| ChunkError::Corrupt(format!("chunk {}: {e}", chunk.index)))?;
+            let compute_s = stored.meta["compute_s"].as_f64().unwrap_or(0.0);
+            Ok(Part {
+                chunk,
+                stored,
+                compute_s,
+            })
+        })
+        .collect()
+}
+
+/// Encodes a chunk's partial result with its compute time since `t0`.
+pub(super) fn encode_part(mut doc: ResultDoc, t0: Instant) -> Vec<u8> {
+    doc.meta = json!({"compute_s": t0.elapsed().as_secs_f64()});
+    doc.encode()
+}
+
 /// The job's result from all its chunks' partial results (in chunk order), as
 /// `run` would have produced it whole; `compute_s` is the chunks' total.
 pub fn merge(
@@ -460,9 +507,9 @@ pub fn merge(
             return super::force_mc_chunks::merge(spec, id, params, chunks);
         }
         JobSpec::ActivationSamples { problem, params: p } => {
-            let chains = p.sampler.chains as u64;
-            let parts = in_order(chunks, chains)?;
-            let (mut doc, compute_s) = super::activation_samples::merge(problem, p, parts)?;
+            let parts = open_parts(chunks, p.sampler.chains as u64)?;
+            let compute_s = parts.iter().map(|p| p.compute_s).sum();
+            let mut doc = super::activation_samples::merge(problem, p, parts)?;
             with_provenance(&mut doc, spec, id, params, compute_s);
             return Ok(doc);
         }

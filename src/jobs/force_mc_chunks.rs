@@ -9,7 +9,7 @@ use std::time::Instant;
 
 use serde_json::{Value, json};
 
-use super::chunks::{ChunkError, ChunkSize, in_order, iteration_ranges};
+use super::chunks::{ChunkError, ChunkSize, encode_part, iteration_ranges, open_parts};
 use super::run::{RunError, make_solver, whole, with_provenance};
 use super::spec::{JobSpec, SolverChoice};
 use crate::control::Control;
@@ -18,7 +18,7 @@ use crate::feasibility::montecarlo::{
 };
 use crate::feasibility::{ForceMonteCarloParams, MonteCarloSpec};
 use crate::model::LimbModel;
-use crate::store::codec::{ResultDoc, StoredResult};
+use crate::store::codec::ResultDoc;
 use crate::store::{ChunkPlan, ChunkRecord};
 
 fn parts_of(spec: &JobSpec) -> Result<(&LimbModel, &ForceMonteCarloParams), ChunkError> {
@@ -85,8 +85,7 @@ pub fn run_chunk(
     )
     .map_err(failed)?;
     doc.push("forces", vec![rows.len(), d], rows.concat());
-    doc.meta = json!({"compute_s": t0.elapsed().as_secs_f64()});
-    Ok(doc.encode())
+    Ok(encode_part(doc, t0))
 }
 
 /// The rows of all chunks in iteration order, summarised as the whole run is.
@@ -101,17 +100,15 @@ pub fn merge(
     let d = p.directions.len();
     let mut nominal = None;
     let mut runs: Vec<Vec<f64>> = Vec::with_capacity(iterations);
-    let mut compute_s = 0.0;
-    for (chunk, bytes) in in_order(chunks, iterations as u64)? {
-        let corrupt = |e: String| ChunkError::Corrupt(format!("chunk {}: {e}", chunk.index));
-        let part = StoredResult::open(bytes).map_err(|e| corrupt(e.to_string()))?;
-        compute_s += part.meta["compute_s"].as_f64().unwrap_or(0.0);
-        if chunk.start == 0 {
-            nominal = Some(part.array("nominal").map_err(|e| corrupt(e.to_string()))?);
+    let parts = open_parts(chunks, iterations as u64)?;
+    let compute_s = parts.iter().map(|p| p.compute_s).sum();
+    for part in parts {
+        if part.chunk.start == 0 {
+            nominal = Some(part.array("nominal")?);
         }
-        let forces = part.array("forces").map_err(|e| corrupt(e.to_string()))?;
-        if forces.len() != (chunk.end - chunk.start) as usize * d {
-            return Err(corrupt(format!("{} forces", forces.len())).into());
+        let forces = part.array("forces")?;
+        if forces.len() != (part.chunk.end - part.chunk.start) as usize * d {
+            return Err(part.corrupt(format!("{} forces", forces.len())).into());
         }
         runs.extend(forces.chunks_exact(d.max(1)).map(<[f64]>::to_vec));
     }

@@ -8,13 +8,13 @@ use std::time::Instant;
 
 use serde_json::{Value, json};
 
-use super::chunks::{ChunkError, ChunkSize, in_order, iteration_ranges};
+use super::chunks::{ChunkError, ChunkSize, encode_part, iteration_ranges, open_parts};
 use super::run::{RunError, whole, with_provenance};
 use super::spec::JobSpec;
 use crate::control::Control;
 use crate::model::LimbModel;
 use crate::model::motion::Motion;
-use crate::store::codec::{ResultDoc, StoredResult};
+use crate::store::codec::ResultDoc;
 use crate::store::{ChunkPlan, ChunkRecord};
 use crate::velocity::monte_carlo::{self, Partial, block_iterations};
 use crate::velocity::{McConfig, Setup, VelocityError, VelocityParams};
@@ -93,8 +93,7 @@ pub fn run_chunk(
     for (name, values) in part.columns() {
         doc.push(name, vec![values.len()], values);
     }
-    doc.meta = json!({"compute_s": t0.elapsed().as_secs_f64()});
-    Ok(doc.encode())
+    Ok(encode_part(doc, t0))
 }
 
 /// Combines the chunks' accumulators (in chunk order, one at a time), then pass
@@ -106,14 +105,12 @@ pub fn merge(
     chunks: Vec<(ChunkRecord, Option<Vec<u8>>)>,
 ) -> Result<ResultDoc, RunError> {
     let s = split_of(spec)?;
+    let parts = open_parts(chunks, s.cfg.iterations)?;
+    let compute_s = parts.iter().map(|p| p.compute_s).sum();
     let mut acc: Option<Partial> = None;
-    let mut compute_s = 0.0;
-    for (chunk, bytes) in in_order(chunks, s.cfg.iterations)? {
-        let corrupt = |e: String| ChunkError::Corrupt(format!("chunk {}: {e}", chunk.index));
-        let part = StoredResult::open(bytes).map_err(|e| corrupt(e.to_string()))?;
-        compute_s += part.meta["compute_s"].as_f64().unwrap_or(0.0);
+    for part in parts {
         let p = Partial::from_columns(&s.setup.kin, &s.cfg, |name| part.array(name).ok())
-            .map_err(corrupt)?;
+            .map_err(|e| part.corrupt(e))?;
         acc = Some(match acc {
             None => p,
             Some(a) => a.combine(p),

@@ -1138,7 +1138,7 @@ fn run_with(
 }
 
 /// The statistics of the iterations of some whole blocks (pass 1), to be combined
-/// with the other blocks' by [`finish`]. Combining is exact, so a run split into
+/// with the other blocks' by `finish`. Combining is exact, so a run split into
 /// block ranges computed anywhere gives the bits of the run done at once.
 pub struct Partial(Acc);
 

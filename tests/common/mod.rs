@@ -523,3 +523,38 @@ pub fn paths(p: &serde_json::Value) -> Vec<String> {
         })
         .unwrap_or_default()
 }
+
+/// User + system CPU seconds of a running process (Linux /proc; 100 ticks/s).
+pub fn cpu_seconds(pid: u32) -> f64 {
+    let stat = std::fs::read_to_string(format!("/proc/{pid}/stat")).unwrap_or_default();
+    // After the parenthesised command: state, ppid, ..., utime (14th field), stime (15th).
+    let fields: Vec<&str> = stat
+        .rsplit_once(')')
+        .map_or("", |p| p.1)
+        .split_whitespace()
+        .collect();
+    let ticks = |i: usize| {
+        fields
+            .get(i)
+            .and_then(|x| x.parse::<f64>().ok())
+            .unwrap_or(0.0)
+    };
+    (ticks(11) + ticks(12)) / 100.0
+}
+
+/// Workers holding a chunk of `job` (`GET /v1/workers`): (worker pid, chunk).
+pub async fn chunk_holders(c: &reqwest::Client, s: &Server, job: &str) -> Vec<(u64, u64)> {
+    let w = get_json(c, s.url("/v1/workers")).await;
+    let mut out = vec![];
+    for worker in w["workers"].as_array().unwrap() {
+        for cur in worker["current"].as_array().unwrap() {
+            if cur["job"] == job && cur["chunk"].is_u64() {
+                out.push((
+                    worker["pid"].as_u64().unwrap(),
+                    cur["chunk"].as_u64().unwrap(),
+                ));
+            }
+        }
+    }
+    out
+}
