@@ -1,7 +1,7 @@
 //! Jobs: the kinds (`kinds`, one module each), validated specs with
 //! content-derived ids (`spec`), running them through
-//! the engines (`run`), splitting large sweeps into chunks and merging them
-//! (`chunks`), the worker pool (`runner`), and rendering stored results (`render`).
+//! the engines (`run`), splitting large sweeps and Monte Carlo jobs into chunks
+//! and merging them (`chunks`), the worker pool (`runner`), and rendering stored results (`render`).
 
 pub mod chunks;
 pub mod kinds;

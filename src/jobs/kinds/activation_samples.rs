@@ -14,6 +14,7 @@ use super::fields::{LimitsRequest, Vec3, array, limits, load_model, unit};
 use super::{Job, JobKind, RequestSchema, read_request};
 use crate::control::Control;
 use crate::feasibility::{ActivationLimits, ForceProblem, params};
+use crate::jobs::chunks::{ChunkSize, Part, Split, encode_part};
 use crate::jobs::render::{Narrowing, RenderError};
 use crate::jobs::run::RunError;
 use crate::jobs::spec::{Inputs, JobSize};
@@ -21,8 +22,10 @@ use crate::lp::LpSolver;
 use crate::lp::clarabel::Clarabel;
 use crate::model::fields::{FieldError, Invalid, Reader, child};
 use crate::sampling::report::task_json;
-use crate::sampling::{SampleError, SamplerSpec, Walk, sample_task};
+use crate::sampling::task::sample_chains;
+use crate::sampling::{SampleError, SamplerSpec, TaskSamples, Walk};
 use crate::store::codec::{ResultDoc, StoredResult};
+use crate::store::{ChunkPlan, ChunkRecord};
 
 pub const KIND: &str = "activation_samples";
 
@@ -403,6 +406,10 @@ impl JobKind for Kind {
         &["sample_marginals", "sample_correlation", "sample_costs"]
     }
 
+    fn chunked(&self) -> bool {
+        true
+    }
+
     async fn prepare(
         &self,
         body: &Map<String, Value>,
@@ -437,6 +444,10 @@ impl Job for Samples {
     fn run(&self, control: &Control) -> Result<ResultDoc, RunError> {
         run(&self.problem, &self.params, control)
     }
+
+    fn split(&self) -> Option<&dyn Split> {
+        Some(self)
+    }
 }
 
 /// Runs the job: each task's chains in parallel, tasks in order. Stores the
@@ -447,21 +458,46 @@ pub fn run(
     params: &SamplesParams,
     control: &Control,
 ) -> Result<ResultDoc, RunError> {
+    let chains = 0..params.sampler.chains;
+    let tasks = (0..params.tasks.len())
+        .map(|t| sample(problem, params, t, chains.clone(), control))
+        .collect::<Result<Vec<_>, _>>()?;
+    Ok(result_doc(problem, params, tasks))
+}
+
+/// Task `t` walked by the chains `chains` ([`sample_chains`]).
+fn sample(
+    problem: &ForceProblem,
+    params: &SamplesParams,
+    t: usize,
+    chains: std::ops::Range<usize>,
+    control: &Control,
+) -> Result<TaskSamples, RunError> {
+    let task = &params.tasks[t];
+    sample_chains(
+        problem,
+        t,
+        &task.direction,
+        task.alpha,
+        &params.sampler,
+        chains,
+        control,
+    )
+    .map_err(|e| match e {
+        SampleError::Cancelled(c) => RunError::Cancelled(c),
+        SampleError::Solver(e) => RunError::Failed(format!("task {t}: {e}")),
+    })
+}
+
+/// The stored result of the sampled tasks (all their chains).
+fn result_doc(
+    problem: &ForceProblem,
+    params: &SamplesParams,
+    samples: Vec<TaskSamples>,
+) -> ResultDoc {
     let mut tasks = vec![];
     let mut arrays = vec![];
-    for (t, task) in params.tasks.iter().enumerate() {
-        let s = sample_task(
-            problem,
-            t,
-            &task.direction,
-            task.alpha,
-            &params.sampler,
-            control,
-        )
-        .map_err(|e| match e {
-            SampleError::Cancelled(c) => RunError::Cancelled(c),
-            SampleError::Solver(e) => RunError::Failed(format!("task {t}: {e}")),
-        })?;
+    for s in samples {
         tasks.push(task_json(problem, &s, params.bins));
         arrays.push((s.n_samples(), s.samples));
     }
@@ -488,7 +524,85 @@ pub fn run(
     for (t, (rows, data)) in arrays.into_iter().enumerate() {
         doc.push(format!("samples/{t}"), vec![rows, n], data);
     }
-    Ok(doc)
+    doc
+}
+
+/// Walk steps below which a job runs whole (about a second of one core).
+pub const SPLIT_STEPS: u64 = 2_000_000;
+
+/// Split into one chunk per chain (each over every task), for jobs of two or
+/// more chains and at least [`SPLIT_STEPS`] steps; units are walk steps.
+impl Split for Samples {
+    fn plan(&self, _size: ChunkSize) -> Option<Vec<ChunkPlan>> {
+        let params = &self.params;
+        let chains = params.sampler.chains as u64;
+        if chains < 2 || params.steps() < SPLIT_STEPS {
+            return None;
+        }
+        let tasks = params.tasks.len() as u64;
+        Some(
+            (0..chains)
+                .map(|c| ChunkPlan {
+                    start: c,
+                    end: c + 1,
+                    units: tasks * params.sampler.chain_steps(c as usize..c as usize + 1),
+                })
+                .collect(),
+        )
+    }
+
+    /// Chains.
+    fn extent(&self) -> u64 {
+        self.params.sampler.chains as u64
+    }
+
+    /// The chunk's chains of every task: arrays `samples/{t}`.
+    fn run_chunk(&self, chunk: &ChunkRecord, control: &Control) -> Result<Vec<u8>, RunError> {
+        let (problem, params) = (&self.problem, &self.params);
+        let chains = chunk.start as usize..chunk.end as usize;
+        if chains.is_empty() || chains.end > params.sampler.chains {
+            return Err(RunError::Failed(format!(
+                "chunk {}: chains {chains:?} of {}",
+                chunk.index, params.sampler.chains
+            )));
+        }
+        let t0 = std::time::Instant::now();
+        control.set_total(params.tasks.len() as u64 * params.sampler.chain_steps(chains.clone()));
+        let mut doc = ResultDoc::new(json!({}));
+        let n = problem.n_muscles();
+        for t in 0..params.tasks.len() {
+            let s = sample(problem, params, t, chains.clone(), control)?;
+            doc.push(format!("samples/{t}"), vec![s.n_samples(), n], s.samples);
+        }
+        Ok(encode_part(doc, t0))
+    }
+
+    /// Each task's LP answer and centre again (no chains), with the chunks'
+    /// samples appended in chain order: the result of the job run whole.
+    fn merge(&self, parts: Vec<Part>) -> Result<ResultDoc, RunError> {
+        let (problem, params) = (&self.problem, &self.params);
+        let spec = &params.sampler;
+        let mut tasks = (0..params.tasks.len())
+            .map(|t| sample(problem, params, t, 0..0, &Control::new()))
+            .collect::<Result<Vec<_>, _>>()?;
+        for part in parts {
+            for (t, task) in tasks.iter_mut().enumerate() {
+                task.samples.extend(part.array(&format!("samples/{t}"))?);
+            }
+        }
+        for task in &mut tasks {
+            if task.status == crate::sampling::Status::Ok {
+                task.chain_lengths = (0..spec.chains).map(|c| spec.chain_len(c)).collect();
+            }
+            if task.samples.len() != task.chain_lengths.iter().sum::<usize>() * problem.n_muscles()
+            {
+                return Err(RunError::Failed(
+                    "chunks' samples do not fit the chains".into(),
+                ));
+            }
+        }
+        Ok(result_doc(problem, params, tasks))
+    }
 }
 
 fn provenance(r: &StoredResult) -> Value {

@@ -10,6 +10,7 @@ use super::fields::{load_model, load_motion};
 use super::{Job, JobKind, RequestSchema, read_request};
 use crate::control::Control;
 use crate::feasibility::params;
+use crate::jobs::chunks::Split;
 use crate::jobs::run::{RunError, whole};
 use crate::jobs::spec::{Inputs, JobSize};
 use crate::model::fields::{FieldError, Invalid, Reader};
@@ -19,6 +20,8 @@ use crate::velocity::{
     ConvergenceQuantity, DEFAULT_ITERATIONS, DEFAULT_MOMENT_ARM_SPREAD, DEFAULT_THRESHOLD,
     MonteCarloParams, VelocityError, VelocityParams,
 };
+
+mod chunks;
 
 pub struct Kind;
 
@@ -167,6 +170,11 @@ impl JobKind for Kind {
         &["velocity_heatmap", "velocity_traces"]
     }
 
+    /// Its Monte Carlo, in chunks of iterations ([`chunks`]).
+    fn chunked(&self) -> bool {
+        true
+    }
+
     async fn prepare(
         &self,
         body: &Map<String, Value>,
@@ -229,13 +237,24 @@ impl Job for FiberVelocity {
 
     fn run(&self, control: &Control) -> Result<ResultDoc, RunError> {
         let result = crate::velocity::analyse(&self.model, &self.motion, &self.params, control)
-            .map_err(|e| match e {
-                VelocityError::Cancelled(c) => RunError::Cancelled(c),
-                VelocityError::Invalid(i) => RunError::Failed(i.to_string()),
-            })?;
+            .map_err(failed)?;
         let json = result
             .to_json(None)
             .map_err(|e| RunError::Failed(e.to_string()))?;
         Ok(whole(json, Value::Null))
+    }
+
+    fn split(&self) -> Option<&dyn Split> {
+        self.params
+            .monte_carlo
+            .is_some()
+            .then_some(self as &dyn Split)
+    }
+}
+
+fn failed(e: VelocityError) -> RunError {
+    match e {
+        VelocityError::Cancelled(c) => RunError::Cancelled(c),
+        VelocityError::Invalid(i) => RunError::Failed(i.to_string()),
     }
 }

@@ -12,11 +12,14 @@ use crate::feasibility::montecarlo::{MAX_CELLS, MAX_ITERATIONS};
 use crate::feasibility::{
     ForceMonteCarloParams, ForceProblem, MonteCarloSpec, force_monte_carlo, params,
 };
+use crate::jobs::chunks::Split;
 use crate::jobs::run::{RunError, SolverChoice, engine_error, make_solver, whole};
 use crate::jobs::spec::{Inputs, JobSize};
 use crate::model::LimbModel;
 use crate::model::fields::{Invalid, Reader, child};
 use crate::store::codec::ResultDoc;
+
+mod chunks;
 
 pub struct Kind;
 
@@ -125,6 +128,11 @@ impl JobKind for Kind {
         false
     }
 
+    /// In chunks of iterations ([`chunks`]).
+    fn chunked(&self) -> bool {
+        true
+    }
+
     async fn prepare(
         &self,
         body: &Map<String, Value>,
@@ -191,6 +199,10 @@ impl Job for ForceMonteCarlo {
         )
         .map_err(|e| engine_error(e, control.check().is_err()))?;
         Ok(whole(mc.to_json(), make().describe()))
+    }
+
+    fn split(&self) -> Option<&dyn Split> {
+        Some(self)
     }
 }
 

@@ -1,7 +1,7 @@
 //! The job kinds: one module per kind, each implementing [`JobKind`] (its
 //! name, request type and validation, figures and result forms) and producing
 //! a validated [`Job`] (its size, total work, run, and chunking where it is
-//! split). [`KINDS`] registers them; adding a kind is one module and one line
+//! split: a sweep of directions [`Chunked`], or ranges of its own [`Split`]). [`KINDS`] registers them; adding a kind is one module and one line
 //! there, and the tests below fail when a registered kind lacks a piece.
 //!
 //! A request is validated in two steps: a [`crate::model::fields::Reader`] pass
@@ -22,7 +22,7 @@ pub mod vectormap_stats;
 use serde_json::{Map, Value};
 use utoipa::openapi::{RefOr, schema::Schema};
 
-use super::chunks::Chunked;
+use super::chunks::{Chunked, Split};
 use super::render::{Narrowing, RenderError};
 use super::run::RunError;
 use super::spec::{Inputs, JobSize};
@@ -133,6 +133,11 @@ pub trait Job: Send + Sync + std::fmt::Debug {
     fn run(&self, control: &Control) -> Result<ResultDoc, RunError>;
     /// The job as a sweep to split into chunks, when its kind is chunked.
     fn chunked(&self) -> Option<&dyn Chunked> {
+        None
+    }
+    /// The job as ranges of its own (iterations, chains) to split into chunks,
+    /// when its kind splits that way.
+    fn split(&self) -> Option<&dyn Split> {
         None
     }
 }

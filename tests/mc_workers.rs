@@ -1,0 +1,253 @@
+//! Monte Carlo jobs over workers on PostgreSQL: fibre-velocity and force Monte
+//! Carlo jobs split into chunks of iterations that three worker processes
+//! claim, and activation-sampler jobs into chunks of chains; one worker is
+//! killed -9 while it computes a chunk. The job still succeeds (the chunk runs
+//! again elsewhere after the 3 s lease) and its result equals the one-process
+//! result (the CLI, or the job run whole in the test's process) bit for bit
+//! (JSON numbers print the shortest text that round-trips, so equal text is
+//! equal bits). The 1-vs-3-worker scaling figure is `--ignored`.
+
+mod common;
+
+use std::time::{Duration, Instant};
+
+use common::*;
+use serde_json::{Value, json};
+
+fn examples(file: &str) -> std::path::PathBuf {
+    std::path::PathBuf::from(env!("CARGO_MANIFEST_DIR"))
+        .join("examples")
+        .join(file)
+}
+
+/// The result without its provenance (job id, timings, threads differ).
+fn numbers(mut r: Value) -> Value {
+    r.as_object_mut().unwrap().remove("provenance");
+    r
+}
+
+/// The CLI's `musclefeas velocity` result on the demo leg and kick (one process).
+fn cli_velocity(iterations: u64, seed: u64) -> Value {
+    let out = std::process::Command::new(env!("CARGO_BIN_EXE_musclefeas"))
+        .args(["velocity", "--iterations", &iterations.to_string()])
+        .args(["--seed", &seed.to_string(), "--spread", "0.25"])
+        .arg("--model")
+        .arg(examples("demo-leg.json"))
+        .arg("--motion")
+        .arg(examples("demo-kick.mot"))
+        .output()
+        .expect("run musclefeas velocity");
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    serde_json::from_slice(&out.stdout).expect("CLI JSON")
+}
+
+/// The job on the demo leg run whole in this process, rendered as the API and
+/// the CLI render it (`jobs::run` and `render::to_json`, no chunks, no store).
+async fn unsplit(request: &impl Fn(&str, &str) -> Value) -> Value {
+    use musclefeas::control::Control;
+    use musclefeas::jobs::render::{Narrowing, to_json};
+    use musclefeas::jobs::spec::{MemoryInputs, prepare};
+    use musclefeas::model::{LimbModel, content_id};
+    let bytes = std::fs::read(examples("demo-leg.json")).unwrap();
+    let canonical = LimbModel::from_json_bytes(&bytes)
+        .unwrap()
+        .to_canonical_json();
+    let id = content_id("m_", &canonical);
+    let mut inputs = MemoryInputs::default();
+    inputs
+        .0
+        .insert(id.clone(), serde_json::to_vec(&canonical).unwrap());
+    let p = prepare(&request(&id, ""), &inputs).await.unwrap();
+    let doc = musclefeas::jobs::run::run(&p.spec, &p.id, &p.params, &Control::new()).unwrap();
+    let stored = musclefeas::store::codec::StoredResult::open(doc.encode()).unwrap();
+    serde_json::from_slice(&to_json(p.kind, &stored, &Narrowing::default()).unwrap()).unwrap()
+}
+
+/// Posts the demo kick (.mot text) and returns the motion's JSON.
+async fn post_demo_kick(c: &reqwest::Client, api: &Server) -> Value {
+    c.post(api.url("/v1/motions"))
+        .header("content-type", "text/plain")
+        .body(std::fs::read(examples("demo-kick.mot")).unwrap())
+        .send()
+        .await
+        .unwrap()
+        .json()
+        .await
+        .unwrap()
+}
+
+/// Posts `job` to an API process with three one-thread workers splitting Monte
+/// Carlo jobs every `chunk` iterations, kills one while all three compute, and
+/// returns the result and the job's final JSON.
+async fn split_with_a_kill(request: impl Fn(&str, &str) -> Value, chunk: u64) -> (Value, Value) {
+    let db = PgDb::create();
+    let api = Server::start_pg(&db, &["--workers", "0"]);
+    let chunk = chunk.to_string();
+    let opts = [
+        "--workers",
+        "1",
+        "--threads",
+        "1",
+        "--chunk-iterations",
+        &chunk,
+        "--lease-s",
+        "3",
+    ];
+    let mut workers: Vec<Worker> = (0..3).map(|_| Worker::start(&db, &opts)).collect();
+    let c = client();
+    let model = post_model(&c, &api, std::fs::read(examples("demo-leg.json")).unwrap()).await;
+    let motion = post_demo_kick(&c, &api).await;
+    let job = post_job(&c, &api, &request(&model, motion["id"].as_str().unwrap())).await;
+    let id = job["id"].as_str().unwrap().to_string();
+    let t = Instant::now();
+    let victim = loop {
+        let h = chunk_holders(&c, &api, &id).await;
+        if h.len() == 3 {
+            break h[0];
+        }
+        let v = get_json(&c, api.url(&format!("/v1/jobs/{id}"))).await;
+        assert!(
+            t.elapsed() < Duration::from_secs(60),
+            "chunks never ran on 3 workers: {v}"
+        );
+        tokio::time::sleep(Duration::from_millis(20)).await;
+    };
+    let w = workers
+        .iter_mut()
+        .find(|w| u64::from(w.pid) == victim.0)
+        .unwrap();
+    w.process.kill();
+    println!(
+        "killed worker {} holding chunk {} after {:.1} s",
+        victim.0,
+        victim.1,
+        t.elapsed().as_secs_f64()
+    );
+    let done = wait_job(&c, &api, &id, 300).await;
+    assert_eq!(done["status"], "succeeded", "{done}");
+    assert_eq!(
+        done["attempts"], 2,
+        "the killed worker's chunk ran again: {done}"
+    );
+    assert_eq!(
+        done["progress"]["done"], done["progress"]["total"],
+        "{done}"
+    );
+    assert!(
+        db.scalar("SELECT MAX(n_chunks) FROM jobs").await >= 4,
+        "the job was split"
+    );
+    println!("split job done in {:.1} s", t.elapsed().as_secs_f64());
+    (
+        get_json(&c, api.url(&format!("/v1/jobs/{id}/result"))).await,
+        done,
+    )
+}
+
+#[tokio::test]
+async fn a_fibre_velocity_monte_carlo_over_three_workers_with_one_killed_matches_the_cli() {
+    const ITERATIONS: u64 = 3_000_000;
+    let (split, _) = split_with_a_kill(
+        |model, motion| {
+            json!({"kind": "fiber_velocity", "model": model, "motion": motion, "threshold": 5.0,
+                   "monte_carlo": {"iterations": ITERATIONS, "moment_arm_spread": 0.25, "seed": 11}})
+        },
+        ITERATIONS / 12,
+    )
+    .await;
+    let cli = cli_velocity(ITERATIONS, 11);
+    assert_eq!(
+        cli["monte_carlo"]["flexor"]["mean"]
+            .as_array()
+            .unwrap()
+            .len(),
+        50,
+        "{}",
+        cli["monte_carlo_info"]
+    );
+    assert_eq!(numbers(split), numbers(cli));
+}
+
+#[tokio::test]
+async fn a_force_monte_carlo_over_three_workers_with_one_killed_matches_one_process() {
+    let request = |model: &str, _: &str| {
+        json!({"kind": "force_monte_carlo", "model": model, "directions": {"fibonacci": 2000},
+               "iterations": 240, "moment_arm_spread": 0.25, "max_force_spread": 0.1, "seed": 5})
+    };
+    let (split, done) = split_with_a_kill(request, 20).await;
+    assert_eq!(done["progress"]["total"], 241 * 2000);
+    let whole = unsplit(&request).await;
+    assert_eq!(whole["mean"].as_array().unwrap().len(), 2000);
+    assert_eq!(numbers(split), numbers(whole));
+}
+
+/// The scaling of a force Monte Carlo (cat-birdy, 2,000 directions x 600
+/// iterations: 1.2 M LPs) and a fibre-velocity Monte Carlo (demo leg, 10 M
+/// iterations) on 1 vs 3 worker processes of one compute thread each (on 2
+/// cores the ideal is 2x). Run by hand:
+/// `cargo test --release --test mc_workers -- --ignored --nocapture`.
+#[tokio::test]
+#[ignore]
+async fn scaling_of_monte_carlo_jobs_on_1_and_3_workers() {
+    for kind in ["force_monte_carlo", "fiber_velocity"] {
+        let mut times = vec![];
+        for n in [1, 3] {
+            let db = PgDb::create();
+            let api = Server::start_pg(&db, &["--workers", "0"]);
+            let opts = [
+                "--workers",
+                "1",
+                "--threads",
+                "1",
+                "--chunk-iterations",
+                "25",
+            ];
+            let workers: Vec<Worker> = (0..n).map(|_| Worker::start(&db, &opts)).collect();
+            let c = client();
+            let request = if kind == "force_monte_carlo" {
+                let model = post_model(&c, &api, model_bytes("cat-birdy.json")).await;
+                json!({"kind": kind, "model": model, "directions": {"fibonacci": 2000},
+                       "iterations": 600, "moment_arm_spread": 0.25, "seed": 1})
+            } else {
+                let model =
+                    post_model(&c, &api, std::fs::read(examples("demo-leg.json")).unwrap()).await;
+                let motion = post_demo_kick(&c, &api).await;
+                json!({"kind": kind, "model": model, "motion": motion["id"],
+                       "monte_carlo": {"iterations": 10_000_000, "seed": 1}})
+            };
+            let t = Instant::now();
+            let job = post_job(&c, &api, &request).await;
+            let done = wait_job(&c, &api, job["id"].as_str().unwrap(), 3600).await;
+            assert_eq!(done["status"], "succeeded", "{done}");
+            let s = t.elapsed().as_secs_f64();
+            let cpu: Vec<String> = workers
+                .iter()
+                .map(|w| format!("{:.1}", cpu_seconds(w.pid)))
+                .collect();
+            println!("{kind} on {n} worker process(es): {s:.1} s wall, CPU s per worker {cpu:?}");
+            times.push(s);
+        }
+        println!("{kind}: speed-up 3 vs 1: {:.2}x", times[0] / times[1]);
+    }
+}
+
+#[tokio::test]
+async fn activation_sample_chains_over_three_workers_with_one_killed_match_one_process() {
+    let request = |model: &str, _: &str| {
+        json!({"kind": "activation_samples", "model": model,
+               "tasks": [{"direction": [1.0, 0.0, 0.0], "alpha": 0.5},
+                         {"direction": [0.0, 0.6, 0.8], "alpha": 0.3}],
+               "samples": 8000, "chains": 4, "thinning": 2000, "burn_in": 10000, "seed": 9})
+    };
+    let (split, done) = split_with_a_kill(request, 1000).await;
+    assert_eq!(done["progress"]["total"], 2 * (4 * 10_000 + 8000 * 2000));
+    let whole = unsplit(&request).await;
+    for t in 0..2 {
+        assert_eq!(whole["tasks"][t]["status"], "ok", "{}", whole["tasks"][t]);
+    }
+    assert_eq!(numbers(split), numbers(whole));
+}
