@@ -104,6 +104,52 @@ async fn figures_render_at_the_requested_size_and_reject_bad_queries() {
         finished.push(j);
     }
     let (velocity, polytope) = (&finished[0], &finished[1]);
+    // Every figure carries a caption: the inputs' names as the server lists
+    // them, the job's short id, N as submitted and the key parameters.
+    let name = |id: String| {
+        let c = c.clone();
+        let url = s.url(&id);
+        async move {
+            get_json(&c, url).await["name"]
+                .as_str()
+                .unwrap()
+                .to_string()
+        }
+    };
+    let demo = name(format!("/v1/models/{model}")).await;
+    let (birdy_name, nikey_name) = (
+        name(format!("/v1/models/{birdy}")).await,
+        name(format!("/v1/models/{nikey}")).await,
+    );
+    let motion_name = name(format!("/v1/motions/{}", motion["id"].as_str().unwrap())).await;
+    let vertices = get_json(&c, s.url(&format!("/v1/jobs/{polytope}/result"))).await["vertices"]
+        .as_array()
+        .unwrap()
+        .len();
+    let short = |j: &str| j[..12].to_string();
+    let caption = |job: &String| -> String {
+        if job == &id {
+            format!(
+                "{demo} · job {} · N = 150 directions · α 0.5, 0.9, 1 · solver fast",
+                short(job)
+            )
+        } else if job == &stats {
+            format!(
+                "{birdy_name} + {nikey_name} · job {} · N = 40 directions · α 0.9 · solver fast",
+                short(job)
+            )
+        } else if job == velocity {
+            format!(
+                "{demo} · motion {motion_name} · job {} · N = 500 Monte Carlo iterations (",
+                short(job)
+            )
+        } else {
+            format!(
+                "{demo} · job {} · slice ⟂ (0, 0, 1) · tolerance 1e-9 · N = {vertices} vertices",
+                short(job)
+            )
+        }
+    };
 
     let get = |path: String| {
         let c = c.clone();
@@ -138,7 +184,10 @@ async fn figures_render_at_the_requested_size_and_reject_bad_queries() {
             .await;
             assert_eq!(r.status(), 200, "{name}{q}");
             assert_eq!(r.headers()["content-type"], "image/svg+xml");
-            assert_eq!(svg_size(&r.text().await.unwrap()), (w, h), "{name}{q}");
+            let text = r.text().await.unwrap();
+            assert_eq!(svg_size(&text), (w, h), "{name}{q}");
+            let want = caption(job);
+            assert!(text.contains(&want), "{name}{q}: no caption {want:?}");
         }
     }
     // Only a width: the default aspect ratio is kept.

@@ -10,15 +10,18 @@ use serde_json::Value;
 
 use super::jobs::find_succeeded;
 use super::{ApiError, ApiPath, ApiQuery, AppState};
+use crate::figures::caption::caption;
 use crate::figures::colour::Scale;
 use crate::figures::curves::{BoundCurves, curve_from_json};
 use crate::figures::polytope::PolytopeData;
 use crate::figures::sphere::{MapPanel, Projection};
+use crate::figures::svg::Heading;
 use crate::figures::velocity::Velocities;
 use crate::figures::{self, FigureError, Format};
 use crate::jobs::render::{Narrowing, to_json};
 use crate::model::fields::Invalid;
 use crate::store::codec::StoredResult;
+use crate::store::{DocKind, JobRecord};
 
 /// Every figure: its name and the job kinds it is drawn for.
 pub const FIGURES: [(&str, &[&str]); 13] = [
@@ -100,10 +103,10 @@ pub async fn get_figure(
         .find(|n| *n == name)
         .ok_or_else(unknown)?;
     let (job, bytes) = find_succeeded(&state, &id, caller.scope()).await?;
-    let kind = job.kind;
+    let head = Head::of(&state, &caller, job).await?;
     let body = tokio::task::spawn_blocking(move || -> Result<Vec<u8>, ApiError> {
         let stored = StoredResult::open(bytes).map_err(|e| ApiError::Internal(e.to_string()))?;
-        let svg = build(&kind, &stored, name, &q)?;
+        let svg = build(&head, &stored, name, &q)?;
         Ok(figures::encode(svg, format)?)
     })
     .await
@@ -115,6 +118,60 @@ pub async fn get_figure(
         HeaderValue::from_static(format.content_type()),
     );
     Ok(resp)
+}
+
+/// The job a figure is drawn for, with the names of its inputs: each figure's
+/// heading is its title over the job's caption line.
+struct Head {
+    job: JobRecord,
+    names: Vec<(String, String)>,
+}
+
+impl Head {
+    /// Looks up the names of the job's models and motion (ids kept when not found).
+    async fn of(
+        state: &AppState,
+        caller: &super::auth::Caller,
+        job: JobRecord,
+    ) -> Result<Head, ApiError> {
+        let p = &job.params;
+        let mut wanted: Vec<(DocKind, String)> = strings(&p["models"])
+            .into_iter()
+            .chain(p["model"].as_str().map(String::from))
+            .map(|id| (DocKind::Model, id))
+            .collect();
+        wanted.extend(
+            p["motion"]
+                .as_str()
+                .map(|m| (DocKind::Motion, m.to_string())),
+        );
+        let mut names = Vec::new();
+        for (kind, id) in wanted {
+            if let Some(d) = state.store.get_document(kind, &id, caller.scope()).await? {
+                names.push((id, d.name));
+            }
+        }
+        Ok(Head { job, names })
+    }
+
+    fn kind(&self) -> &str {
+        &self.job.kind
+    }
+
+    /// `title` over the caption; `count` is the figure's N when the job's
+    /// parameters hold none.
+    fn heading(&self, title: impl Into<String>, count: Option<String>) -> Heading {
+        let name_of = |id: &str| {
+            self.names
+                .iter()
+                .find(|(i, _)| i == id)
+                .map(|(_, n)| n.clone())
+        };
+        Heading {
+            title: title.into(),
+            caption: caption(&self.job.id, &self.job.params, &name_of, count),
+        }
+    }
 }
 
 impl From<FigureError> for ApiError {
@@ -186,7 +243,8 @@ fn projection(q: &FigureQuery) -> Result<Projection, Invalid> {
 }
 
 /// The SVG of figure `name` for a stored result of `kind`.
-fn build(kind: &str, r: &StoredResult, name: &str, q: &FigureQuery) -> Result<String, ApiError> {
+fn build(head: &Head, r: &StoredResult, name: &str, q: &FigureQuery) -> Result<String, ApiError> {
+    let kind = head.kind();
     let fits = FIGURES
         .iter()
         .any(|(n, kinds)| *n == name && kinds.contains(&kind));
@@ -214,35 +272,43 @@ fn build(kind: &str, r: &StoredResult, name: &str, q: &FigureQuery) -> Result<St
                 let h = (80 + 22 * v.series.len()).clamp(300, 2000) as u32;
                 let size = size(q, (1000, h))?;
                 Ok(figures::velocity_heatmap(
-                    "Normalised fibre velocity (nominal model)",
+                    &head.heading("Normalised fibre velocity (nominal model)", None),
                     &v,
                     size,
                 ))
             } else {
                 let size = size(q, (1000, 700))?;
                 Ok(figures::velocity_traces(
-                    "Fibre velocity with Monte Carlo 5–95 % band",
+                    &head.heading("Fibre velocity with Monte Carlo 5–95 % band", None),
                     &v,
                     size,
                 ))
             }
         }
-        "bound_curves" => bound_curves(r, q),
-        "sample_marginals" | "sample_correlation" | "sample_costs" => sample_figure(r, name, q),
+        "bound_curves" => bound_curves(head, r, q),
+        "sample_marginals" | "sample_correlation" | "sample_costs" => {
+            sample_figure(head, r, name, q)
+        }
         "polytope" => {
             let p = PolytopeData::from_json(&r.meta["result"]);
+            let vertices = format!("N = {} vertices", p.vertices.len());
             Ok(figures::polytope(
-                "Force polytope",
+                &head.heading("Force polytope", Some(vertices)),
                 &p,
                 size(q, (1000, 520))?,
             ))
         }
-        _ => sphere_figure(kind, r, name, q),
+        _ => sphere_figure(head, r, name, q),
     }
 }
 
 /// A sampler figure of task `?task`.
-fn sample_figure(r: &StoredResult, name: &str, q: &FigureQuery) -> Result<String, ApiError> {
+fn sample_figure(
+    head: &Head,
+    r: &StoredResult,
+    name: &str,
+    q: &FigureQuery,
+) -> Result<String, ApiError> {
     use crate::figures::samples;
     let t = crate::jobs::activation_samples::task_result(r, q.task.as_deref())?;
     let d = samples::SampleData::from_json(t);
@@ -269,12 +335,18 @@ fn sample_figure(r: &StoredResult, name: &str, q: &FigureQuery) -> Result<String
             (1000, 700),
         ),
     };
-    Ok(figures::sample_figure(&title, &d, draw, size(q, default)?))
+    let heading = head.heading(title, None);
+    Ok(figures::sample_figure(
+        &heading,
+        &d,
+        draw,
+        size(q, default)?,
+    ))
 }
 
 /// One direction's exact bound curves of `?muscle` (read through the result's
 /// JSON rendering, the one reader of stored curves).
-fn bound_curves(r: &StoredResult, q: &FigureQuery) -> Result<String, ApiError> {
+fn bound_curves(head: &Head, r: &StoredResult, q: &FigureQuery) -> Result<String, ApiError> {
     let muscles = strings(&r.meta["muscles"]);
     let m = pick_muscle(q, &muscles)?;
     let name = &muscles[m];
@@ -322,7 +394,12 @@ fn bound_curves(r: &StoredResult, q: &FigureQuery) -> Result<String, ApiError> {
         "Exact activation bounds of {name} over α, direction ({})",
         d.join(", ")
     );
-    Ok(figures::bound_curves(&title, &curves, size(q, (900, 520))?))
+    let heading = head.heading(title, None);
+    Ok(figures::bound_curves(
+        &heading,
+        &curves,
+        size(q, (900, 520))?,
+    ))
 }
 
 fn size(q: &FigureQuery, default: (u32, u32)) -> Result<(u32, u32), Invalid> {
@@ -331,11 +408,12 @@ fn size(q: &FigureQuery, default: (u32, u32)) -> Result<(u32, u32), Invalid> {
 
 /// Vectormap figures: one or more sphere maps.
 fn sphere_figure(
-    kind: &str,
+    head: &Head,
     r: &StoredResult,
     name: &str,
     q: &FigureQuery,
 ) -> Result<String, ApiError> {
+    let kind = head.kind();
     let projection = projection(q)?;
     let dirs: Vec<[f64; 3]> = r
         .array("directions")
@@ -354,8 +432,9 @@ fn sphere_figure(
             title: String::new(),
             values: &values,
         }];
+        let heading = head.heading(title, None);
         Ok(figures::vector_maps(
-            title, &dirs, &panels, 1, &scale, projection, size,
+            &heading, &dirs, &panels, 1, &scale, projection, size,
         ))
     };
     match name {
@@ -437,7 +516,7 @@ fn sphere_figure(
                 muscles[m]
             );
             Ok(figures::vector_maps(
-                &title,
+                &head.heading(title, None),
                 &dirs,
                 &panels,
                 cols,

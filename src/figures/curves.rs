@@ -102,18 +102,7 @@ pub fn draw(svg: &mut Svg, area: Rect, b: &BoundCurves) {
             &tick_label(t),
         );
     }
-    for t in nice_ticks(a0, 1.0, 6) {
-        let (px, py) = (x(t), plot.y + plot.h);
-        svg.line(&[(px, py), (px, py + fs * 0.3)], "#444444", 0.8, None);
-        svg.text(px, py + fs * 1.3, fs * 0.85, Anchor::Middle, &tick_label(t));
-    }
-    svg.text(
-        plot.x + plot.w / 2.0,
-        plot.y + plot.h + fs * 2.6,
-        fs,
-        Anchor::Middle,
-        "α (fraction of the maximal force)",
-    );
+    svg.x_axis(plot, (a0, 1.0), 6, "α (fraction of the maximal force)");
     let (lx, ly) = (area.x + fs * 1.1, plot.y + plot.h / 2.0);
     svg.text_styled(lx, ly, fs, Anchor::Middle, "#222222", -90.0, "activation");
     let pts =

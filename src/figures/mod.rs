@@ -2,6 +2,7 @@
 //! by resvg with an embedded font). Pure: data in, bytes out; the HTTP edge
 //! (`api::figures`) picks the data out of stored results.
 
+pub mod caption;
 pub mod colour;
 pub mod curves;
 pub mod polytope;
@@ -13,7 +14,7 @@ pub mod velocity;
 use crate::model::fields::Invalid;
 use colour::Scale;
 use sphere::{MapPanel, NearestIndex, Projection};
-use svg::Svg;
+use svg::{Heading, Svg};
 
 /// Smallest and largest accepted figure side in pixels.
 pub const MIN_SIDE: u32 = 100;
@@ -94,7 +95,7 @@ pub fn encode(svg: String, format: Format) -> Result<Vec<u8>, FigureError> {
 
 /// A figure of sphere maps (vectormaps) sharing one colour scale.
 pub fn vector_maps(
-    title: &str,
+    heading: &Heading,
     dirs: &[[f64; 3]],
     panels: &[MapPanel],
     cols: usize,
@@ -103,53 +104,53 @@ pub fn vector_maps(
     (w, h): (u32, u32),
 ) -> String {
     let mut svg = Svg::new(w, h);
-    let area = svg.title(title);
+    let area = svg.heading(heading);
     let index = NearestIndex::new(dirs);
     sphere::maps_figure(&mut svg, area, &index, panels, cols, scale, projection);
     svg.finish()
 }
 
 /// The velocity heatmap (Figure 7, top).
-pub fn velocity_heatmap(title: &str, v: &velocity::Velocities, (w, h): (u32, u32)) -> String {
+pub fn velocity_heatmap(heading: &Heading, v: &velocity::Velocities, (w, h): (u32, u32)) -> String {
     let mut svg = Svg::new(w, h);
-    let area = svg.title(title);
+    let area = svg.heading(heading);
     velocity::heatmap(&mut svg, area, v);
     svg.finish()
 }
 
 /// The velocity traces with Monte Carlo bands (Figure 7, bottom).
-pub fn velocity_traces(title: &str, v: &velocity::Velocities, (w, h): (u32, u32)) -> String {
+pub fn velocity_traces(heading: &Heading, v: &velocity::Velocities, (w, h): (u32, u32)) -> String {
     let mut svg = Svg::new(w, h);
-    let area = svg.title(title);
+    let area = svg.heading(heading);
     velocity::traces(&mut svg, area, v);
     svg.finish()
 }
 
 /// Exact lower and upper activation bounds over alpha in one direction.
-pub fn bound_curves(title: &str, b: &curves::BoundCurves, (w, h): (u32, u32)) -> String {
+pub fn bound_curves(heading: &Heading, b: &curves::BoundCurves, (w, h): (u32, u32)) -> String {
     let mut svg = Svg::new(w, h);
-    let area = svg.title(title);
+    let area = svg.heading(heading);
     curves::draw(&mut svg, area, b);
     svg.finish()
 }
 
 /// The force polytope and its slice (Figure 2).
-pub fn polytope(title: &str, p: &polytope::PolytopeData, (w, h): (u32, u32)) -> String {
+pub fn polytope(heading: &Heading, p: &polytope::PolytopeData, (w, h): (u32, u32)) -> String {
     let mut svg = Svg::new(w, h);
-    let area = svg.title(title);
+    let area = svg.heading(heading);
     polytope::draw(&mut svg, area, p);
     svg.finish()
 }
 
 /// One of the sampler's figures (`samples::marginals`, `correlation`, `costs`).
 pub fn sample_figure(
-    title: &str,
+    heading: &Heading,
     d: &samples::SampleData,
     draw: fn(&mut Svg, svg::Rect, &samples::SampleData),
     (w, h): (u32, u32),
 ) -> String {
     let mut svg = Svg::new(w, h);
-    let area = svg.title(title);
+    let area = svg.heading(heading);
     draw(&mut svg, area, d);
     svg.finish()
 }
@@ -191,8 +192,13 @@ mod tests {
             values: &values,
         }];
         for p in [Projection::Mollweide, Projection::Equirectangular] {
-            let svg = vector_maps("t", &dirs, &panels, 1, &scale, p, (300, 160));
+            let heading = Heading {
+                title: "t".into(),
+                caption: "cat · job j_1 · N = 50 directions".into(),
+            };
+            let svg = vector_maps(&heading, &dirs, &panels, 1, &scale, p, (300, 160));
             assert!(svg.contains(r#"width="300" height="160""#));
+            assert!(svg.contains(">cat · job j_1 · N = 50 directions</text>"));
             let png = encode(svg, Format::Png).unwrap();
             assert_eq!(u32::from_be_bytes(png[16..20].try_into().unwrap()), 300);
             assert_eq!(u32::from_be_bytes(png[20..24].try_into().unwrap()), 160);

@@ -5,7 +5,7 @@
 
 use serde_json::Value;
 
-use super::colour::{Scale, nice_ticks, tick_label};
+use super::colour::Scale;
 use super::svg::{Anchor, Rect, Svg};
 
 /// A histogram: bin edges (one more than counts) and counts.
@@ -87,24 +87,6 @@ impl SampleData {
     }
 }
 
-/// Horizontal axis ticks and labels under `plot` for values lo..hi.
-fn x_axis(svg: &mut Svg, plot: Rect, lo: f64, hi: f64, fs: f64, label: &str) {
-    let span = (hi - lo).max(f64::MIN_POSITIVE);
-    for t in nice_ticks(lo, hi, 5) {
-        let px = plot.x + (t - lo) / span * plot.w;
-        let py = plot.y + plot.h;
-        svg.line(&[(px, py), (px, py + fs * 0.3)], "#444444", 0.8, None);
-        svg.text(px, py + fs * 1.3, fs * 0.85, Anchor::Middle, &tick_label(t));
-    }
-    svg.text(
-        plot.x + plot.w / 2.0,
-        plot.y + plot.h + fs * 2.6,
-        fs,
-        Anchor::Middle,
-        label,
-    );
-}
-
 /// One row per muscle on a common 0..1 activation axis: the grey feasible bar
 /// [lower, upper], the histogram strip of the samples inside it (bar heights
 /// relative to the muscle's fullest bin), the median (black tick) and the
@@ -174,12 +156,10 @@ pub fn marginals(svg: &mut Svg, area: Rect, d: &SampleData) {
         }
     }
     svg.rect(plot, "none", Some(("#888888", 0.6)));
-    x_axis(
-        svg,
+    svg.x_axis(
         plot,
-        0.0,
-        1.0,
-        fs,
+        (0.0, 1.0),
+        5,
         "activation (grey: feasible range; blue: samples; black: median; red: min Σa² optimum)",
     );
 }
@@ -276,12 +256,10 @@ pub fn costs(svg: &mut Svg, area: Rect, d: &SampleData) {
                 Some("5 3"),
             );
         }
-        x_axis(
-            svg,
+        svg.x_axis(
             plot,
-            lo,
-            hi,
-            fs,
+            (lo, hi),
+            5,
             "cost over the samples (red: min Σa² optimum)",
         );
     }

@@ -53,6 +53,14 @@ pub enum Anchor {
     End,
 }
 
+/// What heads a figure: its title, and a caption line saying what it was
+/// computed from (model, job, N and the key parameters).
+#[derive(Debug, Clone, Default, PartialEq)]
+pub struct Heading {
+    pub title: String,
+    pub caption: String,
+}
+
 /// An SVG document being written.
 pub struct Svg {
     pub width: u32,
@@ -281,12 +289,55 @@ impl Svg {
         self.text_styled(lx, ly, fs, Anchor::Middle, "#222222", -90.0, &scale.label);
     }
 
-    /// The title line at the top of the figure; returns the space left below it.
-    pub fn title(&mut self, title: &str) -> Rect {
+    /// The title line at the top of the figure and the caption line at its
+    /// foot (shrunk to fit the width); returns the space left between them.
+    pub fn heading(&mut self, h: &Heading) -> Rect {
         let fs = self.font_size() * 1.15;
         let full = self.full();
-        self.text(full.w / 2.0, fs * 1.3, fs, Anchor::Middle, title);
-        full.inset(0.0, fs * 2.0, 0.0, 0.0)
+        self.text(full.w / 2.0, fs * 1.3, fs, Anchor::Middle, &h.title);
+        let mut bottom = 0.0;
+        if !h.caption.is_empty() {
+            // DejaVu Sans averages about 0.56 em per character.
+            let chars = h.caption.chars().count() as f64;
+            let cs = (self.font_size() * 0.8).min((full.w - fs) / (0.56 * chars));
+            let y = full.h - cs * 0.5;
+            self.text_styled(
+                full.w / 2.0,
+                y,
+                cs,
+                Anchor::Middle,
+                "#555555",
+                0.0,
+                &h.caption,
+            );
+            bottom = cs * 1.6;
+        }
+        full.inset(0.0, fs * 2.0, 0.0, bottom)
+    }
+
+    /// An x axis under `plot`: round ticks for values `lo..hi` (about `ticks` of
+    /// them) placed linearly from the plot's left to its right edge, and `label`
+    /// centred below them.
+    pub fn x_axis(&mut self, plot: Rect, (lo, hi): (f64, f64), ticks: usize, label: &str) {
+        let fs = self.font_size();
+        let span = hi - lo;
+        let py = plot.y + plot.h;
+        for t in nice_ticks(lo, hi, ticks) {
+            let px = if span > 0.0 {
+                plot.x + (t - lo) / span * plot.w
+            } else {
+                plot.x + plot.w / 2.0
+            };
+            self.line(&[(px, py), (px, py + fs * 0.3)], "#444444", 0.8, None);
+            self.text(px, py + fs * 1.3, fs * 0.85, Anchor::Middle, &tick_label(t));
+        }
+        self.text(
+            plot.x + plot.w / 2.0,
+            py + fs * 2.6,
+            fs,
+            Anchor::Middle,
+            label,
+        );
     }
 
     /// The finished document, with its requested width and height attributes.

@@ -5,7 +5,7 @@
 
 use serde_json::Value;
 
-use super::colour::{Scale, finite_max, nice_ticks, tick_label};
+use super::colour::{Scale, finite_max, tick_label};
 use super::svg::{Anchor, Rect, Svg};
 use crate::model::fields::Invalid;
 
@@ -166,36 +166,23 @@ pub fn heatmap(svg: &mut Svg, area: Rect, v: &Velocities) {
     svg.colour_bar(bar, &scale);
 }
 
-/// A time axis (ms) under `plot`, whose columns are the intervals.
+/// A time axis (ms) under `plot`, whose columns are the intervals: the ticks
+/// run from the centre of the first column to the centre of the last.
 fn time_axis(svg: &mut Svg, plot: Rect, v: &Velocities) {
-    let fs = svg.font_size();
-    let n = v.intervals().max(1);
-    let (t0, t1) = (v.time_ms(0), v.time_ms(n.saturating_sub(1)));
-    let x_of = |t: f64| {
-        if t1 > t0 {
-            plot.x + plot.w * ((t - t0) / (t1 - t0) * (n as f64 - 1.0) + 0.5) / n as f64
-        } else {
-            plot.x + plot.w / 2.0
-        }
-    };
-    for t in nice_ticks(t0, t1, 6) {
-        let x = x_of(t);
-        let y = plot.y + plot.h;
-        svg.line(&[(x, y), (x, y + fs * 0.3)], "#444444", 0.8, None);
-        svg.text(x, y + fs * 1.3, fs * 0.85, Anchor::Middle, &tick_label(t));
-    }
+    let n = v.intervals().max(1) as f64;
+    let (t0, t1) = (v.time_ms(0), v.time_ms(v.intervals().saturating_sub(1)));
+    let centres = Rect::new(
+        plot.x + plot.w * 0.5 / n,
+        plot.y,
+        plot.w * (n - 1.0) / n,
+        plot.h,
+    );
     let label = if v.time_s.is_empty() {
         "interval"
     } else {
         "time (ms)"
     };
-    svg.text(
-        plot.x + plot.w / 2.0,
-        plot.y + plot.h + fs * 2.6,
-        fs,
-        Anchor::Middle,
-        label,
-    );
+    svg.x_axis(centres, (t0, t1), 6, label);
 }
 
 /// The traces of the paper's Figure 7 (bottom): one small panel per muscle with
