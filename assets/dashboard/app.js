@@ -41,7 +41,6 @@ async function main() {
   };
   initForm(reloadJobs);
   onJobsChanged(reloadJobs);
-  document.getElementById('show-helpers').onchange = reloadJobs;
   // A pasted or edited link (#job=…) opens its view without a reload.
   window.addEventListener('hashchange', () => restore().catch(fail));
   document.getElementById('input-file').onchange = (e) => {

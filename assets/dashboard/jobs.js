@@ -217,6 +217,25 @@ function setLabel(id, text) {
 /** The one-direction exact jobs the vectormap view submits for its curves. */
 export const isHelper = (j) => j.kind === 'vectormap' && j.params.alphas === 'exact' && (j.params.directions?.points || []).length === 1;
 
+/** Helper id -> the vectormap job it was submitted for (kept in localStorage). */
+const HELPERS = 'musclefeas.helpers';
+const helperParents = () => { try { return JSON.parse(localStorage.getItem(HELPERS) || '{}'); } catch { return {}; } };
+export function recordHelper(helper, parent) {
+  const all = helperParents();
+  all[helper] = parent;
+  localStorage.setItem(HELPERS, JSON.stringify(all));
+}
+/** The job `h` serves: the one recorded when it was submitted, else the newest
+ *  vectormap job on the same model, muscles, limits and solver (null if none). */
+function parentOf(h, jobs) {
+  const recorded = jobs.find((j) => j.id === helperParents()[h.id]);
+  if (recorded) return recorded;
+  const key = (p) => JSON.stringify([p.model, p.muscles, p.activation_limits, p.solver]);
+  return jobs.find((j) => j.kind === 'vectormap' && !isHelper(j) && key(j.params) === key(h.params)) || null;
+}
+/** Job ids whose helper rows are expanded. */
+const expanded = new Set();
+
 const nameOf = (id) => (inputs.models.find((m) => m.id === id) || inputs.motions.find((m) => m.id === id) || {}).name || (id ? id.slice(0, 10) : '');
 function dirs(d) {
   if (!d) return '';
@@ -224,8 +243,8 @@ function dirs(d) {
   if (d.circle) return `circle of ${d.circle.count}`;
   return `${(d.points || []).length} direction${(d.points || []).length === 1 ? '' : 's'}`;
 }
-/** Model name and the parameters that tell jobs apart. */
-export function describeJob(j) {
+/** The parameters that tell jobs of a kind apart (inputs' names left out). */
+export function jobParameters(j) {
   const p = j.params || {};
   const limits = p.activation_limits && Object.keys(p.activation_limits).length ? `limits ${Object.entries(p.activation_limits).map(([m, v]) => `${m} [${v}]`).join(', ')}` : '';
   const parts = ({
@@ -237,8 +256,14 @@ export function describeJob(j) {
     activation_samples: () => [p.tasks ? `${p.tasks.length} tasks` : `d (${(p.direction || []).join(', ')}) α ${p.alpha}`, `${p.samples} samples`, limits],
     polytope: () => [p.slice_normal ? `slice ⟂ (${p.slice_normal.join(', ')})` : '', limits],
   }[j.kind] || (() => []))();
+  return parts.filter(Boolean);
+}
+
+/** Model name and the parameters that tell jobs apart. */
+export function describeJob(j) {
+  const p = j.params || {};
   const models = p.models ? p.models.map(nameOf).join(' + ') : nameOf(p.model);
-  return [models, ...parts].filter(Boolean).join(' · ');
+  return [models, ...jobParameters(j)].filter(Boolean).join(' · ');
 }
 
 /** Jobs the form submitted: their view opens when they succeed. */
@@ -249,21 +274,26 @@ export const watch = (id) => watched.add(id);
 export async function refreshJobs(onView, onCompare) {
   clearTimeout(timer);
   const { jobs } = await api('/v1/jobs?limit=100');
-  const showHelpers = document.getElementById('show-helpers').checked;
   const tbody = document.querySelector('#job-table tbody');
   tbody.innerHTML = '';
   const names = labels();
-  const helpers = jobs.filter(isHelper).length;
-  document.getElementById('helper-count').textContent = helpers ? `(${helpers})` : '';
-  for (const j of jobs) {
-    if (isHelper(j) && !showHelpers) continue;
+  // Helpers are listed under the job they serve, folded until expanded.
+  const served = new Map();
+  for (const h of jobs.filter(isHelper)) {
+    const p = parentOf(h, jobs);
+    if (p) served.set(p.id, [...(served.get(p.id) || []), h]);
+  }
+  const grouped = new Set([...served.values()].flat().map((h) => h.id));
+  const rows = jobs.filter((j) => !grouped.has(j.id)).flatMap((j) => [[j, null], ...(served.get(j.id) || []).map((h) => [h, j])]);
+  for (const [j, parent] of rows) {
     const tr = document.createElement('tr');
     tr.dataset.job = j.id;
+    if (parent) { tr.className = 'helper-row'; tr.dataset.parent = parent.id; tr.hidden = !expanded.has(parent.id); }
     const { done, total } = j.progress;
     const storing = j.status === 'running' && total > 0 && done === total;
     // No total yet (polytope, velocity before their first pass): an indeterminate bar.
     const bar = total > 0 || !live(j) ? `<progress max="${total || 1}" value="${total ? done : +(j.status === 'succeeded')}" aria-label="progress of ${esc(j.id)}"></progress>` : `<progress aria-label="progress of ${esc(j.id)}"></progress>`;
-    tr.innerHTML = `<td><span class="job-label">${esc(names[j.id] || '')}</span> <span class="mono" title="${esc(j.id)}">${esc(j.id.slice(0, 12))}</span></td><td>${esc(j.kind)}${isHelper(j) ? ' (curve helper)' : ''}</td>
+    tr.innerHTML = `<td>${parent ? '<span aria-hidden="true">└ </span>' : ''}<span class="job-label">${esc(names[j.id] || '')}</span> <span class="mono" title="${esc(j.id)}">${esc(j.id.slice(0, 12))}</span></td><td>${esc(j.kind)}${isHelper(j) ? ` (curve helper${parent ? ` of ${esc(parent.id.slice(0, 12))}` : ''})` : ''}</td>
       <td class="context">${esc(describeJob(j))}</td>
       <td class="status status-${esc(j.status)}" title="${esc(j.error || '')}">${esc(storing ? 'storing results…' : j.status)}</td>
       <td>${bar} <span class="mono">${done}/${total}</span></td><td class="actions"></td>`;
@@ -275,6 +305,17 @@ export async function refreshJobs(onView, onCompare) {
       }));
     }
     if (j.status === 'succeeded') cell.appendChild(button('view', '', `view job ${j.id}`, () => onView(j)));
+    const mine = served.get(j.id);
+    if (mine) {
+      const open = expanded.has(j.id);
+      const text = `${open ? 'hide' : 'show'} curves (${mine.length})`;
+      const t = button(text, 'secondary helpers-toggle', `${text} of job ${j.id}`, () => {
+        if (expanded.has(j.id)) expanded.delete(j.id); else expanded.add(j.id);
+        refreshJobs(onView, onCompare).catch((e) => say(e.message, true));
+      });
+      t.setAttribute('aria-expanded', String(open));
+      cell.appendChild(t);
+    }
     cell.appendChild(button('label', 'secondary', `label job ${j.id}`, () => {
       const t = prompt(`Label for ${j.id}`, names[j.id] || '');
       if (t !== null) { setLabel(j.id, t.trim()); refreshJobs(onView, onCompare).catch((e) => say(e.message, true)); }

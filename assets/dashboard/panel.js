@@ -5,6 +5,7 @@
 
 import { downloadLink } from './api.js';
 import { inputs } from './inputs.js';
+import { jobParameters } from './jobs.js';
 import { latLon } from './sphere.js';
 
 export const $ = (id) => document.getElementById(id);
@@ -35,10 +36,12 @@ export async function loading(el, work, text = 'loading…') {
 /** A model's name from the loaded list (its id when unknown). */
 export const modelName = (id) => (inputs.models.find((m) => m.id === id) || {}).name || id;
 
-/** The caption every figure of a job carries: model, job and N. */
+/** The caption every figure of a job carries: model, job (short id), N and the
+ *  key parameters (as the job list shows them). */
 export function caption(job, n, what = 'directions') {
-  const models = job.params.models ? job.params.models.map(modelName).join(', ') : modelName(job.params.model);
-  return `${models} · job ${job.id} · N = ${n} ${what}`;
+  const models = job.params.models ? job.params.models.map(modelName).join(' + ') : modelName(job.params.model);
+  const rest = jobParameters(job).filter((x) => x !== `${n} ${what}`);
+  return [models, `job ${job.id.slice(0, 12)}`, `N = ${n} ${what}`, ...rest].join(' · ');
 }
 
 /** Replaces the contents of element `id` with download links: [text, path, filename]

@@ -51,6 +51,8 @@ export function linePlot({ title, xLabel, yLabel, series, markers = [], hlines =
   const showLegend = legend && series.length > 1 && series.length <= 16;
   const f = frame({ title, xLabel, yLabel, x: [Math.min(...xs), Math.max(...xs)], y: [y0 - pad, y1 + pad], width, height, right: showLegend ? 150 : 14 });
   const { svg, x, y, m, ph } = f;
+  // The x axis in viewBox units, for cursors: data x0..x1 across left..left + width.
+  Object.assign(svg.dataset, { x0: Math.min(...xs), x1: Math.max(...xs), left: m.l, width: f.pw, top: m.t, height: ph });
   const pts = (a, b) => a.map((v, i) => (Number.isFinite(b[i]) ? `${x(v).toFixed(1)},${y(b[i]).toFixed(1)}` : '')).filter(Boolean).join(' ');
   for (const s of series) {
     if (s.band) svg.appendChild(el('polygon', { points: `${pts(s.xs, s.band[1])} ${pts([...s.xs].reverse(), [...s.band[0]].reverse())}`, fill: s.colour, 'fill-opacity': 0.18, stroke: 'none', class: 'band' }));

@@ -1,7 +1,10 @@
 // The polytope view: the feasible force set as a rotatable solid (drag or
 // arrow keys), facets coloured by the force magnitude at their centre, and the
 // planar slice (the paper's Figure 2) with a ring of directions coloured by the
-// largest force in each, c(theta) = min over edges n.x = b with n.d > 0 of b / (n.d).
+// largest force in each, c(theta) = min over edges n.x = b with n.d > 0 of b / (n.d),
+// and each muscle's line of action: its endpoint force at full activation,
+// f_j = (J_v^T)^+ R_j F_j (least squares when the limb has more dofs than 3),
+// projected on the slice plane.
 
 import { api, esc } from './api.js';
 import { drawBar } from './mapview.js';
@@ -22,16 +25,36 @@ export function rayReach(pts, a) {
   return t;
 }
 
+/** Solves the 3 x 3 system M x = b by Cramer's rule (null when singular). */
+function solve3(M, b) {
+  const det = (A) => A[0][0] * (A[1][1] * A[2][2] - A[1][2] * A[2][1]) - A[0][1] * (A[1][0] * A[2][2] - A[1][2] * A[2][0]) + A[0][2] * (A[1][0] * A[2][1] - A[1][1] * A[2][0]);
+  const d = det(M);
+  if (!(Math.abs(d) > 1e-300)) return null;
+  return [0, 1, 2].map((k) => det(M.map((row, i) => row.map((x, j) => (j === k ? b[i] : x)))) / d);
+}
+
+/** Each muscle's endpoint force at full activation: the least-squares f with
+ *  J_v^T f = R_j F_j, from the normal equations (J_v J_v^T) f = J_v R_j F_j. */
+export function muscleForces(model) {
+  const Jv = model.endpoint_jacobian.slice(0, 3);
+  const M = Jv.map((a) => Jv.map((b) => a.reduce((s, x, i) => s + x * b[i], 0)));
+  return model.muscles.map((mu, j) => {
+    const F = mu.max_isometric_force * (mu.force_scale ?? 1);
+    const tau = model.moment_arms.map((row) => row[j] * F);
+    return { name: mu.name, f: solve3(M, Jv.map((a) => a.reduce((s, x, i) => s + x * tau[i], 0))) };
+  });
+}
+
 const sub = (a, b) => [a[0] - b[0], a[1] - b[1], a[2] - b[2]];
 const cross = (a, b) => [a[1] * b[2] - a[2] * b[1], a[2] * b[0] - a[0] * b[2], a[0] * b[1] - a[1] * b[0]];
 
 export async function polytopeView(job, body) {
-  const r = await api(resultPath(job.id));
+  const [r, model] = await Promise.all([api(resultPath(job.id)), api(`/v1/models/${job.params.model}`)]);
   const cap = caption(job, r.n_vertices, 'vertices');
   body.innerHTML = `<p class="caption">${esc(cap)} · ${r.n_facets} facets, volume ${Number(r.volume).toExponential(3)} N³${r.slice ? `; slice normal to (${r.slice.normal.map((v) => v.toFixed(2)).join(', ')}): area ${Number(r.slice.area).toExponential(3)} N²` : ''}</p>
     <div class="maps"><figure class="map"><div class="canvas-box square"><canvas id="poly3d" tabindex="0" role="img" aria-label="Feasible force polytope, ${r.n_vertices} vertices; arrow keys rotate"></canvas></div>
       <canvas id="poly3d-bar" class="bar" aria-hidden="true"></canvas><figcaption id="poly3d-caption">feasible force set, coloured by |f| at each facet's centre: drag or arrow keys to rotate</figcaption></figure>
-      <figure class="map"><div id="slice-plot"></div><figcaption>planar slice with the ring of directions coloured by the largest force in each</figcaption></figure></div>
+      <figure class="map"><div id="slice-plot"></div><figcaption>planar slice with the ring of directions coloured by the largest force in each, and each muscle's line of action (its endpoint force at full activation, projected; the longest labelled)</figcaption></figure></div>
     <p class="downloads" id="downloads"></p>`;
   const V = r.vertices;
   const mags = V.map((v) => Math.hypot(...v));
@@ -91,13 +114,14 @@ export async function polytopeView(job, body) {
   };
   new ResizeObserver(() => requestAnimationFrame(draw)).observe(canvas.parentElement);
   draw();
-  if (r.slice && r.slice.planar.length >= 3) $('slice-plot').replaceChildren(sliceSvg(r.slice));
+  if (r.slice && r.slice.planar.length >= 3) $('slice-plot').replaceChildren(sliceSvg(r.slice, muscleForces(model)));
   downloads('downloads', [['polytope SVG', figurePath(job.id, 'polytope.svg'), 'polytope.svg'], ['polytope PNG', figurePath(job.id, 'polytope.png'), 'polytope.png'], ['JSON', resultPath(job.id), `${job.id}.json`]]);
   rendered();
 }
 
-/** The slice polygon in its plane basis (u, v), axes, and the direction ring. */
-function sliceSvg(slice) {
+/** The slice polygon in its plane basis (u, v), axes, the direction ring and
+ *  the muscles' lines of action `forces` ([{name, f}], f in N). */
+function sliceSvg(slice, forces) {
   const pts = slice.planar;
   const reach = Array.from({ length: 72 }, (_, k) => rayReach(pts, (k * 2 * Math.PI) / 72));
   const R = Math.max(...pts.map((p) => Math.hypot(p[0], p[1])));
@@ -118,7 +142,42 @@ function sliceSvg(slice) {
     svg.appendChild(el('text', { x: c + 0.2 * size * Math.cos(a) + 4, y: c - 0.2 * size * Math.sin(a) - 4, 'font-size': 11 }, name));
   }
   svg.appendChild(el('polygon', { points: pts.map((p) => `${c + p[0] * s},${c - p[1] * s}`).join(' '), fill: '#9ecae1', 'fill-opacity': 0.7, stroke: '#08519c', 'stroke-width': 1.5, class: 'slice-polygon' }));
+  svg.appendChild(actionLines(slice, forces, c, s, 0.4 * size));
   const ts = ticks(sc.lo, sc.hi, 4);
   svg.appendChild(el('text', { x: 10, y: size + 28, 'font-size': 11 }, `ring: largest force per direction, ${ts.map((x) => tickLabel(x, ts)).join(' · ')} N (viridis, ${sc.lo.toFixed(0)}–${sc.hi.toFixed(0)} N)`));
   return svg;
+}
+
+/** Lines of action in the slice: each muscle's force projected on (u, v), drawn
+ *  from the origin at the polygon's scale `s` (clipped at radius `rMax`,
+ *  dashed there). The `LABELLED` longest are named just inside the ring along
+ *  their direction (a dotted leader from the tip), skipping a name within 7°
+ *  of one already placed. */
+const LABELLED = 10;
+function actionLines(slice, forces, c, s, rMax) {
+  const g = el('g', { class: 'lines-of-action' });
+  const dot = (a, b) => a[0] * b[0] + a[1] * b[1] + a[2] * b[2];
+  const proj = forces.filter((m) => m.f).map((m) => ({ ...m, fu: dot(m.f, slice.u), fv: dot(m.f, slice.v) }))
+    .map((m) => ({ ...m, len: Math.hypot(m.fu, m.fv) })).sort((a, b) => b.len - a.len);
+  const placed = [];
+  const rLabel = rMax * 0.93;
+  proj.forEach((m, k) => {
+    const r = Math.min(m.len * s, rMax); const clipped = m.len * s > rMax;
+    const [ux, uy] = m.len > 0 ? [m.fu / m.len, m.fv / m.len] : [0, 0];
+    const x2 = c + r * ux; const y2 = c - r * uy;
+    const strong = k < LABELLED;
+    const line = el('line', { x1: c, y1: c, x2, y2, stroke: strong ? '#b2182b' : '#d6604d', 'stroke-width': strong ? 1.6 : 0.8, class: 'action',
+      'data-muscle': m.name, 'data-fu': m.fu, 'data-fv': m.fv, ...(clipped ? { 'stroke-dasharray': '4 2' } : {}) });
+    line.appendChild(el('title', {}, `${m.name}: (${m.fu.toFixed(1)}, ${m.fv.toFixed(1)}) N in (u, v), |f| = ${m.len.toFixed(1)} N in the plane`));
+    g.appendChild(line);
+    const angle = Math.atan2(uy, ux);
+    const near = placed.some((a) => Math.abs(Math.atan2(Math.sin(a - angle), Math.cos(a - angle))) < (7 * Math.PI) / 180);
+    if (!strong || near || m.len === 0) return;
+    placed.push(angle);
+    const lx = c + rLabel * ux; const ly = c - rLabel * uy;
+    if (r < rLabel - 4) g.appendChild(el('line', { x1: x2, y1: y2, x2: lx, y2: ly, stroke: '#b2182b', 'stroke-width': 0.6, 'stroke-dasharray': '1 2' }));
+    g.appendChild(el('text', { x: lx - 3 * ux, y: ly + 3 * uy + 3.5, 'text-anchor': ux > 0.3 ? 'end' : ux < -0.3 ? 'start' : 'middle', 'font-size': 10, fill: '#67000d', class: 'action-label',
+      stroke: '#fff', 'stroke-width': 3, 'paint-order': 'stroke' }, m.name));
+  });
+  return g;
 }

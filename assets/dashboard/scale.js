@@ -33,10 +33,10 @@ export function magnitudeScale(...series) {
   return scale(0, hi || 1);
 }
 
-/** A diverging scale symmetric about 0 covering every finite |value|. */
-export function differenceScale(values) {
+/** A diverging scale symmetric about 0 covering every finite |value| of every series. */
+export function differenceScale(...series) {
   let m = 0;
-  for (const v of values) if (Number.isFinite(v)) m = Math.max(m, Math.abs(v));
+  for (const s of series) for (const v of s) if (Number.isFinite(v)) m = Math.max(m, Math.abs(v));
   return scale(-(m || 1), m || 1, 'diverging');
 }
 

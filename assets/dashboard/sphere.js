@@ -247,7 +247,7 @@ export function makeGlobe(canvas, overlay) {
     gl.clear(gl.COLOR_BUFFER_BIT | gl.DEPTH_BUFFER_BIT);
     gl.drawElements(gl.TRIANGLES, idx.length, gl.UNSIGNED_SHORT, 0);
     drawOverlay();
-    canvas.dataset.yaw = yaw.toFixed(3);
+    Object.assign(canvas.dataset, { yaw, pitch });
   };
   let drag = null;
   const turn = (dy, dp) => { yaw += dy; pitch = Math.max(-1.5, Math.min(1.5, pitch + dp)); draw(); };

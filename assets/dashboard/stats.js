@@ -97,7 +97,8 @@ export async function compareView(a, b, body) {
     <div class="controls">${mapControls('cmp')}</div>
     <div class="maps">${mapFigure('cmp-a', 'A: max force (N)')}${mapFigure('cmp-b', 'B: max force (N)')}</div>
     <div class="maps">${mapFigure('cmp-diff', 'A − B max force (N)')}${mapFigure('cmp-ratio', 'B / A (fraction of A kept)')}</div>
-    <p class="downloads" id="downloads"></p>`;
+    <p class="downloads" id="downloads"></p>
+    <section id="cmp-bounds"></section>`;
   const state = new MapState();
   const dirs = ra.directions; const raster = nearestRaster(dirs);
   const sc = magnitudeScale(ra.max_force, rb.max_force);
@@ -111,5 +112,55 @@ export async function compareView(a, b, body) {
   state.redraw();
   const cap = `A ${a.id} − B ${b.id}, N = ${dirs.length}`;
   downloads('downloads', [['difference PNG', mapPng('cmp-diff', cap), 'difference.png'], ['difference CSV', fieldCsv(dirs, d, 'a_minus_b_max_force', cap), 'difference.csv']]);
+  await compareBounds(a, b, ra, rb, body, state, raster, cap);
   rendered();
+}
+
+/** Both jobs' bounds of one muscle at one alpha and their activations at max,
+ *  with the three differences A − B on one symmetric diverging scale. */
+async function compareBounds(a, b, ra, rb, body, state, raster, cap) {
+  const box = $('cmp-bounds');
+  const muscles = (a.params.muscles || []).filter((m) => (b.params.muscles || []).includes(m));
+  const alphas = ra.alphas.filter((x) => rb.alphas.some((y) => Math.abs(x - y) < 1e-9));
+  if (!muscles.length || !alphas.length) {
+    box.innerHTML = '<p class="caption">No muscle and α in both jobs: their bounds cannot be compared.</p>';
+    return;
+  }
+  box.innerHTML = `<h3>Bounds and the activation at max of one muscle in both jobs</h3>
+    <div class="controls"><label>Muscle <select id="cmp-muscle">${muscles.map((m) => `<option>${esc(m)}</option>`).join('')}</select></label>
+    <label>α <select id="cmp-alpha">${alphas.map((x) => `<option>${x}</option>`).join('')}</select></label></div>
+    <p id="cmp-bounds-caption" class="caption"></p>
+    <div class="maps">${['lower', 'upper', 'act'].map((k) => ['a', 'b', 'd'].map((w) => mapFigure(`cmp-${w}${k}`, `${w === 'd' ? 'A − B' : w.toUpperCase()}: ${{ lower: 'lower bound', upper: 'upper bound', act: 'one maximising activation' }[k]}`)).join('')).join('')}</div>
+    <p class="downloads" id="cmp-bounds-downloads"></p>`;
+  const maps = Object.fromEntries(['lower', 'upper', 'act'].flatMap((k) => ['a', 'b', 'd'].map((w) => [`${w}${k}`, new SphereMap(`cmp-${w}${k}`, state)])));
+  const dirs = ra.directions;
+  $('cmp-alpha').value = alphas[alphas.length - 1];
+  const draw = async () => {
+    const m = $('cmp-muscle').value; const x = $('cmp-alpha').value;
+    const q = `?muscles=${encodeURIComponent(m)}&alphas=${x}`;
+    const [ba, bb] = await loading(box, () => Promise.all([a, b].map((j) => api(resultPath(j.id, q)))), `loading ${m} at α = ${x}…`);
+    const act = (r, res) => res.activation_at_max.map((row) => row[r.activation_muscles.indexOf(m)]);
+    const fields = {
+      lower: [ba.bounds[m].lower[0], bb.bounds[m].lower[0], `lower bound of ${m} at α = ${x}`],
+      upper: [ba.bounds[m].upper[0], bb.bounds[m].upper[0], `upper bound of ${m} at α = ${x}`],
+      act: [act(ra, ra), act(rb, rb), `one maximising activation of ${m}`],
+    };
+    const diffs = Object.fromEntries(Object.entries(fields).map(([k, [va, vb]]) => [k, va.map((v, i) => v - vb[i])]));
+    const ds = differenceScale(...Object.values(diffs));
+    const unit = scale(0, 1);
+    for (const [k, [va, vb, what]] of Object.entries(fields)) {
+      maps[`a${k}`].set({ dirs, raster, values: va, scale: unit, unit: 'activation', label: `A: ${what}` });
+      maps[`b${k}`].set({ dirs, raster, values: vb, scale: unit, unit: 'activation', label: `B: ${what}` });
+      maps[`d${k}`].set({ dirs, raster, values: diffs[k], scale: ds, unit: 'activation', label: `A − B: ${what}` });
+    }
+    $('cmp-bounds-caption').textContent = `${m} at α = ${x}: A and B on the 0–1 activation scale; the three differences A − B share one diverging scale ±${ds.hi.toFixed(3)}`;
+    const file = `${m}-${x}`;
+    downloads('cmp-bounds-downloads', [
+      ...Object.entries(diffs).map(([k, v]) => [`A − B ${k} CSV`, fieldCsv(dirs, v, `a_minus_b_${k}_${m}_alpha_${x}`, cap), `difference-${k}-${file}.csv`]),
+      ['A − B upper PNG', mapPng('cmp-dupper', `${cap}; ${m}, α = ${x}`), `difference-upper-${file}.png`],
+    ]);
+    rendered();
+  };
+  $('cmp-muscle').onchange = draw; $('cmp-alpha').onchange = draw;
+  await draw();
 }

@@ -5,7 +5,7 @@
 
 import { api, esc, say } from './api.js';
 import { curvesSvg } from './curves.js';
-import { waitJob } from './jobs.js';
+import { recordHelper, waitJob } from './jobs.js';
 import { GlobeMap, MapState, SphereMap, globeFigure, mapFigure } from './mapview.js';
 import { $, caption, downloads, fieldCsv, figurePath, loading, mapControls, mapPng, peakLongitude, rendered, resultPath, wireMapControls } from './panel.js';
 import { magnitudeScale, scale } from './scale.js';
@@ -101,7 +101,7 @@ export async function vectormapView(job, body, hash, setHash, jobsChanged) {
     downloads('downloads', [
       ['map PNG', mapPng('map2d', cap), `${file}.png`],
       ...(serverFig ? [['map SVG', serverFig, `${file}.svg`]] : []),
-      ['map CSV', fieldCsv(dirs, values, file, cap), `${file}.csv`],
+      ['map CSV', fieldCsv(dirs, values, file, `${cap} · ${label}`), `${file}.csv`],
       ['all results JSON', resultPath(job.id), `${job.id}.json`],
     ]);
     if (b && data.alphas.length) {
@@ -113,6 +113,7 @@ export async function vectormapView(job, body, hash, setHash, jobsChanged) {
       upper.set({ dirs, raster, values: b.upper[k], scale: bs, unit: 'activation', label: `upper bound of ${m} at α = ${alpha}` });
       downloads('bounds-downloads', [
         ['lower PNG', mapPng('lower', cap), `lower-${m}-${alpha}.png`], ['upper PNG', mapPng('upper', cap), `upper-${m}-${alpha}.png`],
+        ...[['lower', b.lower[k]], ['upper', b.upper[k]]].map(([w, v]) => [`${w} CSV`, fieldCsv(dirs, v, `${w}_${m}_alpha_${alpha}`, `${cap} · ${w} bound of ${m} at α = ${alpha}`), `${w}-${m}-${alpha}.csv`]),
         ['bounds SVG', figurePath(job.id, 'bounds.svg', `${q}&alpha=${alpha}`), `bounds-${m}-${alpha}.svg`],
         ['bounds CSV', resultPath(job.id, `?format=csv&muscles=${encodeURIComponent(m)}&alphas=${alpha}`), `bounds-${m}-${alpha}.csv`],
       ]);
@@ -157,6 +158,7 @@ export async function vectormapView(job, body, hash, setHash, jobsChanged) {
         muscles: p.muscles, activation_limits: p.activation_limits, solver: p.solver };
       status.textContent = 'submitting…';
       const sub = await api('/v1/jobs', { json: req });
+      recordHelper(sub.id, job.id);
       jobsChanged();
       const done = await waitJob(sub.id, (j) => { status.textContent = `${j.id.slice(0, 12)} ${j.status} ${j.progress.done}/${j.progress.total}`; });
       if (done.status !== 'succeeded') throw new Error(`exact curves job ${done.status}: ${done.error || ''}`);

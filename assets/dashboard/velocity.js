@@ -1,12 +1,14 @@
 // The fibre-velocity view (the paper's Figure 7): per muscle the fraction of
 // Monte Carlo iterations beyond the threshold, traces of the chosen muscles
 // coloured by the joint they mostly cross (p05-p95 band, threshold lines, the
-// peak instant marked), the running-mean convergence, the motion's joint
-// angles, and the server's heatmap.
+// instant of the largest |v| of the shown traces marked: motions carry no
+// events, so no release instant is claimed), a time cursor reading every
+// trace, the running-mean convergence, the motion's joint angles, and the
+// server's heatmap.
 
 import { api, esc, showFigure } from './api.js';
 import { $, caption, downloads, figurePath, loading, rendered, resultPath } from './panel.js';
-import { linePlot } from './plot.js';
+import { el, linePlot } from './plot.js';
 
 /** Categorical colours per joint (Okabe-Ito, readable on white). */
 const JOINT = ['#0072B2', '#D55E00', '#009E73', '#CC79A7', '#E69F00', '#56B4E9', '#000000', '#8c564b'];
@@ -39,6 +41,7 @@ export async function velocityView(job, body) {
       <td>${esc(model.dofs[jointOfMuscle[m]] || '')}</td><td class="mono">${peak(m).toFixed(2)}</td>
       <td>${Number.isFinite(frac(m)) ? `<span class="fraction" style="--f:${frac(m)}"></span> <span class="mono">${(100 * frac(m)).toFixed(1)} %</span>` : 'no Monte Carlo'}</td></tr>`).join('')}</table></div>
     <div id="vel-traces" class="plot-box"></div>
+    <p class="readout-line"><output id="vel-cursor" class="readout mono" aria-live="polite">move over the traces (or focus them and use ← →) to read every trace at one instant</output></p>
     <div class="plots"><div id="vel-convergence" class="plot-box"></div><div id="vel-angles" class="plot-box"></div></div>
     <p class="downloads" id="downloads"></p>
     <p><img class="figure" data-figure="velocity_heatmap" alt="Heatmap of every muscle's fibre velocity over the motion (server figure)"></p>`;
@@ -55,8 +58,10 @@ export async function velocityView(job, body) {
     $('vel-traces').replaceChildren(series.length ? linePlot({
       title: 'Fibre velocity: nominal, with the Monte Carlo p05–p95 band', width: 900, xLabel: 'time (s)', yLabel: 'fibre velocity (l_o/s)', series,
       hlines: [{ y: r.threshold, label: `+${r.threshold}` }, { y: -r.threshold, label: `−${r.threshold}` }],
-      markers: [{ x: t[at], label: `peak ${top.toFixed(1)} at t = ${t[at].toFixed(3)} s` }], height: 360,
+      markers: [{ x: t[at], label: `largest |v| of the shown traces: ${top.toFixed(1)} at t = ${t[at].toFixed(3)} s` }], height: 360,
     }) : document.createTextNode('choose muscles in the table'));
+    const svg = $('vel-traces').querySelector('svg');
+    if (svg) cursor(svg, t, series);
     rendered();
   };
   body.querySelectorAll('.trace-pick').forEach((c) => { c.onchange = drawTraces; });
@@ -84,4 +89,32 @@ export async function velocityView(job, body) {
   ]);
   await loading(body, () => showFigure(body.querySelector('img[data-figure=velocity_heatmap]'), figurePath(job.id, 'velocity_heatmap.svg')), 'loading the heatmap…');
   rendered();
+}
+
+/** A vertical time cursor on trace plot `svg` (pointer or arrow keys), snapped
+ *  to the nearest interval, whose readout lists every trace's value there. */
+function cursor(svg, t, series) {
+  const { x0, x1, left, width, top, height } = Object.fromEntries(Object.entries(svg.dataset).map(([k, v]) => [k, +v]));
+  const xOf = (time) => left + ((time - x0) / (x1 - x0 || 1)) * width;
+  const line = svg.appendChild(el('line', { y1: top, y2: top + height, stroke: '#555', 'stroke-width': 1, class: 'cursor', visibility: 'hidden' }));
+  svg.setAttribute('tabindex', '0');
+  svg.setAttribute('aria-describedby', 'vel-cursor');
+  let k = -1;
+  const show = (i) => {
+    k = Math.max(0, Math.min(t.length - 1, i));
+    line.setAttribute('x1', xOf(t[k])); line.setAttribute('x2', xOf(t[k])); line.setAttribute('visibility', 'visible');
+    $('vel-cursor').dataset.index = k;
+    $('vel-cursor').textContent = `t = ${t[k].toFixed(3)} s: ${series.map((s) => `${s.name} ${Number.isFinite(s.ys[k]) ? s.ys[k].toFixed(2) : 'n/a'}`).join(', ')} (l_o/s)`;
+  };
+  svg.addEventListener('pointermove', (e) => {
+    const p = new DOMPoint(e.clientX, e.clientY).matrixTransform(svg.getScreenCTM().inverse());
+    const time = x0 + ((p.x - left) / width) * (x1 - x0);
+    let best = 0;
+    t.forEach((v, i) => { if (Math.abs(v - time) < Math.abs(t[best] - time)) best = i; });
+    show(best);
+  });
+  svg.addEventListener('keydown', (e) => {
+    const step = { ArrowLeft: -1, ArrowRight: 1 }[e.key];
+    if (step) { e.preventDefault(); show(k < 0 ? 0 : k + step); }
+  });
 }

@@ -10,13 +10,26 @@
 //   back to a direction by this script's own inverse projection, the nearest
 //   server directions found by brute force, and the pixel must show one of
 //   their served values through the colour table (each channel within 2);
-// - readouts: hovering (tapping on the phone) shows the served value;
+// - readouts: hovering (tapping on the phone) a map, and hovering the globe
+//   (its pixel turned into a direction by this script's own inverse of the
+//   globe's view), show the served direction and value;
+// - exports: the bounds CSV names the muscle and alpha shown and holds the
+//   served numbers; the PNG is the map with its bar and caption;
+// - the polytope's slice: one line of action per muscle equal to the
+//   least-squares endpoint force (J_v^T)^+ R_j F_j (QR here) projected;
+// - the comparison of intact and a cat with a muscle's strength cut to 1 mN:
+//   max force, and a muscle's bounds and activation at max with the three
+//   differences on one symmetric diverging scale;
+// - fibre velocity: the largest-|v| instant marked as served, a time cursor
+//   reading every shown trace (pointer and arrow keys);
+// - activation samples with two tasks, the first at alpha 1 with muscles fixed;
 // - activation samples: one marginal per served muscle, its median at the
 //   served p50 inside its [lower, upper] bar; n x n correlation cells; each
 //   cost histogram's bins and optimum marker (value, percentile) as served;
 // - the view opens when its job succeeds, reopens from the URL after a reload;
 // - the stats view downloads a narrowed result (no bounds it does not show);
-// - exact bound curves for a picked direction, the form's validation message,
+// - exact bound curves for a picked direction, its helper job grouped under
+//   the vectormap job (folded, expandable), the form's validation message,
 //   the bearer-token prompt and header.
 // Prints the render time of each view (job succeeded -> view drawn). Saves
 // screenshots in SHOT_DIR.
@@ -232,6 +245,26 @@ try {
   await page.mouse.up();
   if (g0 === (await page.evaluate(() => document.getElementById('globe').toDataURL()))) throw new Error('globe did not rotate');
   step('globe rotates by key and drag');
+  // The globe's readout at a pixel: the direction there by this script's own
+  // inverse of the globe's view (yaw about screen-up, then pitch about
+  // screen-right; radius 0.8 of the half-width), and the served value there.
+  {
+    const [fx, fy] = [0.58, 0.4];
+    await page.mouse.move(b.x + b.width * fx, b.y + b.height * fy);
+    await page.waitForFunction(() => document.getElementById('globe-readout').textContent.includes(':'));
+    const { yaw, pitch } = await page.evaluate(() => ({ ...document.getElementById('globe').dataset }));
+    const qx = (2 * fx - 1) / 0.8; const qy = (1 - 2 * fy) / 0.8; const q = [qx, qy, Math.sqrt(1 - qx * qx - qy * qy)];
+    // q = Rp(pitch) Ry(yaw) (d_y, d_z, d_x): undo the pitch, then the yaw.
+    const [cp, sp, cy, sy] = [Math.cos(+pitch), Math.sin(+pitch), Math.cos(+yaw), Math.sin(+yaw)];
+    const r1 = [q[0], cp * q[1] + sp * q[2], -sp * q[1] + cp * q[2]];
+    const p = [cy * r1[0] - sy * r1[2], r1[1], sy * r1[0] + cy * r1[2]];
+    const d = [p[2], p[0], p[1]];
+    const text = await page.textContent('#globe-readout');
+    const [, sx, sy2, sz, sv] = /^\((-?[\d.]+), (-?[\d.]+), (-?[\d.]+)\).*: (-?[\d.]+(?:e-?\d+)?)/.exec(text);
+    const ok = nearest(dirs, d).some((i) => dirs[i].every((x, k) => Math.abs(x - [+sx, +sy2, +sz][k]) <= 0.006) && Math.abs(served.max_force[i] - +sv) <= 0.006 * Math.max(1, served.max_force[i]));
+    if (!ok) throw new Error(`globe readout "${text}" is not the served direction and value near (${d.map((x) => x.toFixed(3))})`);
+    step(`globe readout at (${d.map((x) => x.toFixed(2)).join(', ')}): ${text}`);
+  }
   // Where the maximising activation is not unique: hatched, and the share told.
   let renders = await page.evaluate(() => +document.body.dataset.renders);
   await page.selectOption('#field', 'activation_at_max');
@@ -264,6 +297,26 @@ try {
   served = await inPage(page, `/v1/jobs/${vm}/result?muscles=${m1}`);
   await colourCheck(page, 'upper', dirs, served.bounds[m1].upper[0], `upper bound of ${m1} at α 0.5`);
   step('muscle and alpha switched, maps redrawn');
+  // The exports follow the screen: the upper-bound CSV names the muscle and
+  // alpha shown and holds the served numbers; the PNG is the map with its bar.
+  const fetchDownload = async (text) => {
+    const [dl] = await Promise.all([page.waitForEvent('download'), page.click(`#bounds-downloads a:text-is("${text}")`)]);
+    return { name: dl.suggestedFilename(), body: readFileSync(await dl.path()) };
+  };
+  const up = await fetchDownload('upper CSV');
+  const csvLines = up.body.toString('utf8').trim().split('\n');
+  const col = `upper_${m1}_alpha_${served.alphas[0]}`;
+  if (!csvLines[0].includes(`job ${vm.slice(0, 12)}`) || !csvLines[0].includes('N = 3000 directions') || !csvLines[0].includes(`upper bound of ${m1} at α = ${served.alphas[0]}`) || !csvLines[0].includes('cat-birdy')) throw new Error(`CSV header "${csvLines[0]}"`);
+  if (csvLines[1] !== `x,y,z,lat_deg,lon_deg,${col}` || csvLines.length !== dirs.length + 2) throw new Error(`CSV columns "${csvLines[1]}", ${csvLines.length} lines`);
+  csvLines.slice(2).forEach((l, i) => {
+    const c = l.split(',').map(Number);
+    if (c.slice(0, 3).some((x, k) => x !== dirs[i][k]) || c[5] !== served.bounds[m1].upper[0][i]) throw new Error(`CSV row ${i} "${l}" is not the served direction and upper bound`);
+  });
+  const png = await fetchDownload('upper PNG');
+  const [pw, ph] = [png.body.readUInt32BE(16), png.body.readUInt32BE(20)];
+  const [cw, chh] = await page.evaluate(() => { const m = document.getElementById('upper'); const b = document.getElementById('upper-bar'); return [Math.max(m.width, b.width) + 16, m.height + b.height + 60]; });
+  if (png.body.subarray(1, 4).toString() !== 'PNG' || pw !== cw || ph !== chh) throw new Error(`PNG ${pw}x${ph}, the map with bar and caption is ${cw}x${chh}`);
+  step(`exports: ${up.name} names ${col} and holds the ${dirs.length} served values; ${png.name} is the map with its bar and caption (${pw}x${ph})`);
 
   // Pick a direction on the 2-D map: a one-direction exact job, then its curves.
   await page.locator('#map2d').click({ position: { x: 330, y: 150 } });
@@ -282,12 +335,24 @@ try {
   }, m1);
   if (exact.lower !== p.lower || exact.upper !== p.upper) throw new Error(`plotted ${JSON.stringify(p)}, served ${JSON.stringify(exact)}`);
   step(`exact curves of ${m1}: ${p.lower} lower and ${p.upper} upper breakpoints, as served`);
+  // The helper job is listed under the vectormap job it serves, folded.
   const helper = await page.getAttribute('#curves-plot', 'data-job');
-  if (await page.locator(`#job-table tbody tr[data-job="${helper}"]`).count()) throw new Error('the exact-curve helper job is listed although helpers are hidden');
-  await page.check('#show-helpers');
-  await page.waitForSelector(`#job-table tbody tr[data-job="${helper}"]`);
-  await page.uncheck('#show-helpers');
-  step('the exact-curve helper job is listed only on request');
+  const helperRow = `#job-table tbody tr[data-job="${helper}"]`;
+  await page.waitForSelector(helperRow, { state: 'attached' });
+  const placed = await page.evaluate(([h, p]) => {
+    const row = document.querySelector(`#job-table tbody tr[data-job="${h}"]`);
+    let prev = row.previousElementSibling;
+    while (prev && prev.classList.contains('helper-row')) prev = prev.previousElementSibling;
+    return { parent: row.dataset.parent, above: prev?.dataset.job, hidden: row.hidden, p };
+  }, [helper, vm]);
+  if (placed.parent !== vm || placed.above !== vm || !placed.hidden) throw new Error(`helper row ${JSON.stringify(placed)}: expected folded under ${vm}`);
+  const toggle = page.locator(`#job-table tbody tr[data-job="${vm}"] button.helpers-toggle`);
+  await toggle.click();
+  await page.waitForSelector(`${helperRow}:visible`);
+  if ((await page.getAttribute(`#job-table tbody tr[data-job="${vm}"] button.helpers-toggle`, 'aria-expanded')) !== 'true') throw new Error('toggle not expanded');
+  await page.locator(`#job-table tbody tr[data-job="${vm}"] button.helpers-toggle`).click();
+  await page.waitForSelector(helperRow, { state: 'hidden' });
+  step(`the exact-curve helper job ${helper.slice(0, 12)} is grouped under ${vm.slice(0, 12)}: folded, expands and folds`);
 
   // Stats over the three cats; the view fetches narrowed results only.
   const resultBytes = [];
@@ -324,13 +389,18 @@ try {
   await shot('desktop-stats');
   await axeCheck(page, 'the stats view');
 
-  // Compare intact with a lost muscle.
+  // Compare intact with a lost muscle: a second model, the cat with its
+  // strongest muscle's strength cut to 1 mN (the format needs a force > 0).
   const lost = cat.muscles.reduce((a, x) => (x.max_isometric_force > a.max_isometric_force ? x : a)).name;
+  const lostName = `cat-birdy-without-${lost}`;
+  const lostCat = { ...cat, name: lostName, muscles: cat.muscles.map((x) => (x.name === lost ? { ...x, max_isometric_force: 0.001 } : x)) };
+  await page.setInputFiles('#input-file', { name: `${lostName}.json`, mimeType: 'application/json', buffer: Buffer.from(JSON.stringify(lostCat)) });
+  await page.waitForSelector(`#model-list button:has-text("${lostName}")`);
+  const lostId = await page.evaluate((n) => [...document.querySelectorAll('#model-list li')].find((li) => li.textContent.includes(n)).firstChild.title, lostName);
   await page.selectOption('#job-kind', 'vectormap');
-  await page.selectOption('select[name=model]', modelId);
+  await page.selectOption('select[name=model]', lostId);
   await page.fill('input[name=dir_count]', '3000');
   await page.fill('input[name=alphas]', '1.0');
-  await page.fill('input[name=limits]', JSON.stringify({ [lost]: [0, 0] }));
   const vmLost = await submit();
   await opened(vmLost, 'vectormap');
   await page.selectOption('#compare-a', vm);
@@ -342,6 +412,21 @@ try {
   const intact = await inPage(page, `/v1/jobs/${vm}/result?muscles=`);
   await colourCheck(page, 'cmp-diff', dirs, intact.max_force.map((v, i) => v - lostRes.max_force[i]), `intact − without ${lost}`);
   await colourCheck(page, 'cmp-b', dirs, lostRes.max_force, `without ${lost}, shared scale`);
+  // Bounds and the activation at max of a muscle in both, the differences on one symmetric scale.
+  await page.waitForFunction(() => document.getElementById('cmp-dact')?.dataset.hi);
+  const cm = await page.inputValue('#cmp-muscle'); const ca = await page.inputValue('#cmp-alpha');
+  const [ba, bb] = await Promise.all([vm, vmLost].map((j) => inPage(page, `/v1/jobs/${j}/result?muscles=${cm}&alphas=${ca}`)));
+  const actOf = (r) => r.activation_at_max.map((row) => row[r.activation_muscles.indexOf(cm)]);
+  const dl = ba.bounds[cm].lower[0].map((v, i) => v - bb.bounds[cm].lower[0][i]);
+  const du = ba.bounds[cm].upper[0].map((v, i) => v - bb.bounds[cm].upper[0][i]);
+  const dact = actOf(intact).map((v, i) => v - actOf(lostRes)[i]);
+  const dmax = Math.max(...[...dl, ...du, ...dact].filter(Number.isFinite).map(Math.abs));
+  for (const [id, values, what] of [['cmp-dlower', dl, 'lower'], ['cmp-dupper', du, 'upper'], ['cmp-dact', dact, 'activation at max']]) {
+    const d = await colourCheck(page, id, dirs, values, `intact − without ${lost}: ${what} of ${cm} at α ${ca}`);
+    if (Math.abs(+d.hi - dmax) > 1e-12 || Math.abs(+d.lo + dmax) > 1e-12 || d.scale !== 'diverging') throw new Error(`#${id} scale [${d.lo}, ${d.hi}] ${d.scale}, expected ±${dmax} diverging`);
+  }
+  await colourCheck(page, 'cmp-bupper', dirs, bb.bounds[cm].upper[0], `without ${lost}: upper of ${cm}`);
+  step(`compare: lower, upper and activation-at-max differences of ${cm} at α ${ca} on one diverging scale ±${dmax.toFixed(3)}`);
   await shot('desktop-compare');
   await axeCheck(page, 'the comparison view');
 
@@ -370,6 +455,35 @@ try {
   await page.keyboard.press('ArrowLeft');
   if (p0 === (await page.evaluate(() => document.getElementById('poly3d').toDataURL()))) throw new Error('polytope did not rotate');
   if ((await page.locator('#slice-plot polygon.ring').count()) !== 72) throw new Error('slice ring missing');
+  // Lines of action: each muscle's least-squares endpoint force at full
+  // activation, J_v^T f = R_j F_j, solved here by Gram-Schmidt QR of J_v^T
+  // (R x = Q^T tau), projected on the served slice axes.
+  const por = await inPage(page, `/v1/jobs/${po}/result`);
+  const Jt = cat.endpoint_jacobian[0].map((_, i) => [0, 1, 2].map((k) => cat.endpoint_jacobian[k][i]));
+  const Q = []; const Rq = [[0, 0, 0], [0, 0, 0], [0, 0, 0]];
+  for (let k = 0; k < 3; k++) {
+    let v = Jt.map((row) => row[k]);
+    for (let i = 0; i < k; i++) { Rq[i][k] = Q[i].reduce((a, q, r) => a + q * v[r], 0); v = v.map((x, r) => x - Rq[i][k] * Q[i][r]); }
+    Rq[k][k] = Math.hypot(...v); Q.push(v.map((x) => x / Rq[k][k]));
+  }
+  const lines = await page.evaluate(() => [...document.querySelectorAll('#slice-plot line.action')].map((l) => ({ m: l.dataset.muscle, fu: +l.dataset.fu, fv: +l.dataset.fv,
+    a: Math.atan2(+l.getAttribute('y1') - +l.getAttribute('y2'), +l.getAttribute('x2') - +l.getAttribute('x1')) })));
+  if (lines.length !== cat.muscles.length) throw new Error(`${lines.length} lines of action for ${cat.muscles.length} muscles`);
+  let worstAngle = 0;
+  for (const [j, mu] of cat.muscles.entries()) {
+    const tau = cat.moment_arms.map((row) => row[j] * mu.max_isometric_force * (mu.force_scale ?? 1));
+    const qt = Q.map((q) => q.reduce((a, x, r) => a + x * tau[r], 0));
+    const f = [0, 0, 0];
+    for (let k = 2; k >= 0; k--) f[k] = (qt[k] - Rq[k].slice(k + 1).reduce((a, x, i) => a + x * f[k + 1 + i], 0)) / Rq[k][k];
+    const [fu, fv] = [por.slice.u, por.slice.v].map((e) => e.reduce((a, x, k) => a + x * f[k], 0));
+    const l = lines.find((x) => x.m === mu.name);
+    const tol = 1e-6 * Math.max(1, Math.hypot(...f));
+    if (!l || Math.abs(l.fu - fu) > tol || Math.abs(l.fv - fv) > tol) throw new Error(`${mu.name}: line of action ${JSON.stringify(l)}, expected (${fu}, ${fv})`);
+    if (Math.hypot(fu, fv) > 1e-9) worstAngle = Math.max(worstAngle, Math.abs(Math.atan2(Math.sin(l.a - Math.atan2(fv, fu)), Math.cos(l.a - Math.atan2(fv, fu)))));
+  }
+  if (worstAngle > 0.01) throw new Error(`a line of action is drawn ${worstAngle} rad off its force`);
+  const labelled = await page.locator('#slice-plot text.action-label').count();
+  step(`slice: ${lines.length} lines of action equal (J_vᵀ)⁺ R_j F_j projected (QR here, 1e-6 N), drawn within ${(worstAngle * 180 / Math.PI).toFixed(2)}°; ${labelled} labelled`);
   await shot('desktop-polytope');
   await axeCheck(page, 'the polytope view');
 
@@ -425,6 +539,32 @@ try {
   step(`activation samples: ${marg.length} marginals at their served medians inside [lower, upper], ${corr} correlation cells, 4 cost histograms; optimum at percentile ${sar.costs.optimum_percentile.toFixed(1)} of Σ a²`);
   await shot('desktop-activation-samples');
   await axeCheck(page, 'the activation-samples view');
+  // Two tasks, the first at alpha 1 where muscles are fixed: the task picker,
+  // the fixed muscles named, each task's medians as served.
+  const saMulti = await page.evaluate(async (model) => (await (await fetch('/v1/jobs', { method: 'POST', headers: { 'content-type': 'application/json' },
+    body: JSON.stringify({ kind: 'activation_samples', model, samples: 1000, tasks: [{ direction: [-1, 0, 0], alpha: 1 }, { direction: [0, 0, -1], alpha: 0.7 }] }) })).json()).id, modelId);
+  for (const t0 = Date.now(); ; await page.waitForTimeout(300)) {
+    const j = await inPage(page, `/v1/jobs/${saMulti}`);
+    if (j.status === 'succeeded') break;
+    if (!['queued', 'running'].includes(j.status) || Date.now() - t0 > JOB_WAIT) throw new Error(`multi-task job ${saMulti}: ${j.status} ${j.error || ''}`);
+  }
+  await page.evaluate((id) => { location.hash = `job=${id}`; }, saMulti);
+  await page.waitForFunction((id) => document.getElementById('view-title').textContent.endsWith(id) && document.getElementById('view').dataset.renderMs && document.getElementById('sa-task'), saMulti);
+  const multi = (await inPage(page, `/v1/jobs/${saMulti}/result`)).tasks;
+  if ((await page.locator('#sa-task option').count()) !== 2) throw new Error('task picker missing');
+  const medians = () => page.evaluate(() => [...document.querySelectorAll('#sa-table tr[data-muscle]')].map((tr) => ({ m: tr.dataset.muscle, fixed: tr.querySelector('th').textContent.endsWith('(fixed)'), median: +tr.querySelector('line.median').getAttribute('x1') })));
+  for (const k of [0, 1]) {
+    if (k) { renders = await page.evaluate(() => +document.body.dataset.renders); await page.selectOption('#sa-task', '1'); await page.waitForFunction((n) => +document.body.dataset.renders > n, renders); }
+    const tk = multi[k];
+    if (tk.status !== 'ok') throw new Error(`task ${k} status ${tk.status}`);
+    const rowsK = await medians();
+    const fixedShown = rowsK.filter((x) => x.fixed).map((x) => x.m).sort();
+    if (JSON.stringify(fixedShown) !== JSON.stringify([...(tk.fixed_muscles || [])].sort())) throw new Error(`task ${k}: fixed shown ${fixedShown}, served ${tk.fixed_muscles}`);
+    rowsK.forEach((x, i) => { if (Math.abs(x.median - (4 + tk.quantiles.p50[i] * 352)) > 0.01) throw new Error(`task ${k} ${x.m}: median at ${x.median}, served ${tk.quantiles.p50[i]}`); });
+    step(`activation samples task ${k} (α ${tk.alpha}): ${fixedShown.length} fixed muscles named as served, ${rowsK.length} medians as served`);
+  }
+  if (!(multi[0].fixed_muscles || []).length) throw new Error('the cat at α = 1 has no fixed muscle');
+  await axeCheck(page, 'the multi-task activation-samples view');
 
   // Fibre velocity of the arm over the throw, with a Monte Carlo.
   await page.selectOption('#job-kind', 'fiber_velocity');
@@ -442,6 +582,29 @@ try {
   const checked = await page.locator('.trace-pick:checked').count();
   if ((await page.locator('#vel-traces polyline.series').count()) !== checked || !(await page.locator('#vel-traces line.marker').count())) throw new Error('traces not drawn');
   if ((await page.locator('#vel-angles polyline.series').count()) !== 5 || !(await page.locator('#vel-convergence polyline.series').count())) throw new Error('joint angles or convergence missing');
+  // The marked instant: the largest |v| of the shown traces, as served (the
+  // motion names no release event); the cursor reads every trace there.
+  const shownM = await page.evaluate(() => [...document.querySelectorAll('.trace-pick:checked')].map((c) => c.value));
+  let atK = 0; let topV = -1;
+  for (const m of shownM) fvr.nominal[m].forEach((v, i) => { if (Math.abs(v) > topV) { topV = Math.abs(v); atK = i; } });
+  const mark = await page.textContent('#vel-traces line.marker + text');
+  if (!mark.includes(`largest |v| of the shown traces: ${topV.toFixed(1)} at t = ${fvr.time_s[atK].toFixed(3)} s`)) throw new Error(`peak marker "${mark}", served ${topV} at ${fvr.time_s[atK]}`);
+  await page.locator('#vel-traces svg').scrollIntoViewIfNeeded();
+  const tb = await page.locator('#vel-traces svg').boundingBox();
+  await page.mouse.move(tb.x + tb.width * 0.45, tb.y + tb.height * 0.5);
+  await page.waitForFunction(() => document.getElementById('vel-cursor').dataset.index);
+  const ck = +(await page.getAttribute('#vel-cursor', 'data-index'));
+  const read = await page.textContent('#vel-cursor');
+  for (const m of shownM) {
+    const v = fvr.nominal[m][ck];
+    const want = `${m.replace(/[.*+?^${}()|[\]\\]/g, '\\$&')} \\([^)]*\\) ${Number.isFinite(v) ? v.toFixed(2) : 'n/a'}(,|$| )`;
+    if (!new RegExp(want).test(read)) throw new Error(`cursor "${read}" lacks ${m} = ${v} at interval ${ck}`);
+  }
+  if (!read.startsWith(`t = ${fvr.time_s[ck].toFixed(3)} s`)) throw new Error(`cursor time "${read}" at interval ${ck}`);
+  await page.focus('#vel-traces svg');
+  await page.keyboard.press('ArrowRight');
+  if (+(await page.getAttribute('#vel-cursor', 'data-index')) !== Math.min(ck + 1, fvr.time_s.length - 1)) throw new Error('cursor did not step by key');
+  step(`velocity cursor at t = ${fvr.time_s[ck].toFixed(3)} s reads ${shownM.length} served traces; marked: ${mark}`);
   step(`velocity: ${worst} beyond the threshold in ${(100 * fvr.monte_carlo[worst].exceed_fraction).toFixed(1)} % of iterations; ${checked} traces, joint angles, convergence`);
   await page.waitForSelector('img[data-figure=velocity_heatmap]');
   await shot('desktop-velocity');
@@ -453,9 +616,10 @@ try {
   const mobile = await phone.newPage();
   watchConsole(mobile);
   mobile.setDefaultTimeout(30000);
-  for (const [id, kind] of [[vm, 'vectormap'], [st, 'vectormap_stats'], [mc, 'force_monte_carlo'], [po, 'polytope'], [fv, 'fiber_velocity'], [op, 'optimum'], [sa, 'activation_samples']]) {
+  for (const [id, kind, hash] of [[vm, 'vectormap'], [st, 'vectormap_stats'], [vmLost, 'comparison', `compare=${vm},${vmLost}`], [mc, 'force_monte_carlo'], [po, 'polytope'],
+    [fv, 'fiber_velocity'], [op, 'optimum'], [sa, 'activation_samples'], [saMulti, 'activation_samples-tasks']]) {
     await mobile.setViewportSize({ width: 390, height: 844 });
-    await mobile.goto(`${base}/#job=${id}`);
+    await mobile.goto(`${base}/#${hash || `job=${id}`}`);
     await mobile.waitForFunction((id) => document.getElementById('view-title').textContent.endsWith(id) && document.getElementById('view').dataset.renderMs, id);
     await overflowCheck(mobile, `${kind} at 390 px`);
     if (kind === 'vectormap') {
