@@ -69,7 +69,9 @@ export function linePlot({ title, xLabel, yLabel, series, markers = [], hlines =
   }
   for (const mk of markers) {
     svg.appendChild(el('line', { x1: x(mk.x), x2: x(mk.x), y1: m.t, y2: m.t + ph, stroke: '#222', 'stroke-dasharray': '5 3', class: 'marker' }));
-    svg.appendChild(el('text', { x: x(mk.x) + 4, y: m.t + 12, 'font-size': 11 }, mk.label));
+    // Right of the line in the left half, left of it in the right half, so the label stays inside.
+    const right = x(mk.x) > m.l + f.pw / 2;
+    svg.appendChild(el('text', { x: x(mk.x) + (right ? -4 : 4), y: m.t + 12, 'text-anchor': right ? 'end' : 'start', 'font-size': 11 }, mk.label));
   }
   if (showLegend) {
     series.forEach((s, i) => {

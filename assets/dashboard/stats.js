@@ -92,7 +92,7 @@ export async function compareView(a, b, body) {
     rendered();
     return;
   }
-  const label = (j) => `${modelName(j.params.model)}${j.params.activation_limits ? ` with limits ${JSON.stringify(j.params.activation_limits)}` : ''} (${j.id.slice(0, 12)})`;
+  const label = (j) => `${modelName(j.params.model)}${Object.keys(j.params.activation_limits || {}).length ? ` with limits ${JSON.stringify(j.params.activation_limits)}` : ''} (${j.id.slice(0, 12)})`;
   body.innerHTML = `<p class="caption">A: ${esc(label(a))} · B: ${esc(label(b))} · N = ${ra.directions.length} directions</p>
     <div class="controls">${mapControls('cmp')}</div>
     <div class="maps">${mapFigure('cmp-a', 'A: max force (N)')}${mapFigure('cmp-b', 'B: max force (N)')}</div>
@@ -139,11 +139,11 @@ async function compareBounds(a, b, ra, rb, body, state, raster, cap) {
     const m = $('cmp-muscle').value; const x = $('cmp-alpha').value;
     const q = `?muscles=${encodeURIComponent(m)}&alphas=${x}`;
     const [ba, bb] = await loading(box, () => Promise.all([a, b].map((j) => api(resultPath(j.id, q)))), `loading ${m} at α = ${x}…`);
-    const act = (r, res) => res.activation_at_max.map((row) => row[r.activation_muscles.indexOf(m)]);
+    const act = (r) => r.activation_at_max.map((row) => row[r.activation_muscles.indexOf(m)]);
     const fields = {
       lower: [ba.bounds[m].lower[0], bb.bounds[m].lower[0], `lower bound of ${m} at α = ${x}`],
       upper: [ba.bounds[m].upper[0], bb.bounds[m].upper[0], `upper bound of ${m} at α = ${x}`],
-      act: [act(ra, ra), act(rb, rb), `one maximising activation of ${m}`],
+      act: [act(ba), act(bb), `one maximising activation of ${m}`],
     };
     const diffs = Object.fromEntries(Object.entries(fields).map(([k, [va, vb]]) => [k, va.map((v, i) => v - vb[i])]));
     const ds = differenceScale(...Object.values(diffs));

@@ -419,7 +419,9 @@ try {
   const actOf = (r) => r.activation_at_max.map((row) => row[r.activation_muscles.indexOf(cm)]);
   const dl = ba.bounds[cm].lower[0].map((v, i) => v - bb.bounds[cm].lower[0][i]);
   const du = ba.bounds[cm].upper[0].map((v, i) => v - bb.bounds[cm].upper[0][i]);
-  const dact = actOf(intact).map((v, i) => v - actOf(lostRes)[i]);
+  const [actA, actB] = [actOf(ba), actOf(bb)];
+  if (actA.filter(Number.isFinite).length < 0.9 * dirs.length || actB.filter(Number.isFinite).length < 0.9 * dirs.length) throw new Error(`activation at max of ${cm} is missing in the served results`);
+  const dact = actA.map((v, i) => v - actB[i]);
   const dmax = Math.max(...[...dl, ...du, ...dact].filter(Number.isFinite).map(Math.abs));
   for (const [id, values, what] of [['cmp-dlower', dl, 'lower'], ['cmp-dupper', du, 'upper'], ['cmp-dact', dact, 'activation at max']]) {
     const d = await colourCheck(page, id, dirs, values, `intact − without ${lost}: ${what} of ${cm} at α ${ca}`);
