@@ -56,8 +56,8 @@ fn dashboard_drives_every_view_in_headless_chromium() {
         .env("CHROMIUM", &chromium)
         .spawn()
         .expect("node");
-    // A guard against a hung browser, not a timing: the script takes about 90 s
-    // on two shared cores (its jobs included).
+    // A guard against a hung browser, not a timing: the script takes about 170 s
+    // on two shared cores at load 11 (its jobs included).
     let deadline = Instant::now() + Duration::from_secs(600);
     let status = loop {
         if let Some(st) = child.try_wait().expect("wait node") {
