@@ -363,6 +363,15 @@ async fn exact_bound_curves_figure_renders_and_rejects_bad_queries() {
         let text = r.text().await.unwrap();
         assert_eq!(svg_size(&text), (w, h), "{q}");
         assert!(text.contains("Exact activation bounds of "), "{q}");
+        let demo = get_json(&c, s.url(&format!("/v1/models/{model}"))).await["name"]
+            .as_str()
+            .unwrap()
+            .to_string();
+        let want = format!(
+            "{demo} · job {} · N = 2 directions · exact curves from α = 0.3 · solver fast",
+            &exact[..12]
+        );
+        assert!(text.contains(&want), "{q}: no caption {want:?}");
     }
     // Without a size: the default.
     let r = get(format!(
