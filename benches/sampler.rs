@@ -22,6 +22,7 @@ use musclefeas::model::LimbModel;
 use musclefeas::sampling::centre::chebyshev_centre;
 use musclefeas::sampling::diagnostics::ess;
 use musclefeas::sampling::geometry::Geometry;
+use musclefeas::sampling::rounding::dikin;
 use musclefeas::sampling::walk::Chain;
 use musclefeas::sampling::{SamplerSpec, Walk, sample_task};
 use nalgebra::Vector3;
@@ -102,13 +103,17 @@ fn main() {
     // Raw steps per second of one chain on this thread.
     let n = p.n_muscles();
     let free: Vec<usize> = (0..n).collect();
+    let rounding = dikin(&g, &centre.z);
     let mut rust_single = None;
     for walk in [Walk::HitAndRun, Walk::Coordinate] {
         let steps = 4_000_000u64;
         let mut chain = Chain::new(&g, &centre.z, walk, 7);
+        if let Some(r) = &rounding {
+            chain.round_with(&r.factor);
+        }
         let rows = steps / thinning;
         let mut out = vec![0.0; rows as usize * n];
-        // Rounding (burn-in) first, then the timed steps.
+        // Rounding (Dikin, then the burn-in's) first, then the timed steps.
         chain
             .run(spec.burn_in, 1, &mut vec![0.0; n], &Control::new())
             .unwrap();

@@ -4,8 +4,9 @@
 //!
 //! a convex polytope of dimension n - rank(R F) (24 for a cat), by hit-and-run
 //! Markov chains in an orthonormal basis of the null space of R F, started at the
-//! Chebyshev centre, with split-R-hat and effective sample sizes to judge them and
-//! summaries (marginals, correlations, classical cost functions) of the samples.
+//! Chebyshev centre and rounded (Dikin ellipsoid, then the chains' covariance),
+//! with split-R-hat and effective sample sizes to judge them and summaries
+//! (marginals, correlations, classical cost functions) of the samples.
 //! Pure computation: no I/O.
 
 pub mod centre;
@@ -13,6 +14,7 @@ pub mod diagnostics;
 pub mod geometry;
 pub mod normal;
 pub mod report;
+pub mod rounding;
 pub mod summary;
 pub mod task;
 pub mod walk;

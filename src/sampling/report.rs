@@ -12,6 +12,47 @@ use super::summary::{Marginal, QUANTILES, correlation, histogram, percentile_of}
 use super::task::{Status, TaskSamples};
 use crate::feasibility::ForceProblem;
 
+/// Split-R-hat above this marks a muscle's chains as disagreeing (the threshold
+/// of Vehtari et al. 2021).
+pub const RHAT_MAX: f64 = 1.01;
+/// Effective samples below this mark a muscle's summaries as imprecise: at 400
+/// the Monte Carlo SE of its mean is sd / 20 (100 per chain for 4 chains, Vehtari
+/// et al. 2021).
+pub const ESS_MIN: f64 = 400.0;
+
+/// Whether every free muscle has split-R-hat <= RHAT_MAX and ESS >= ESS_MIN, and
+/// a warning naming the muscles that fail each (`names` per muscle, NaN for a
+/// fixed one; a NaN of a free muscle means too few samples per chain to judge).
+pub fn convergence(
+    names: &[String],
+    fixed: &[bool],
+    ess: &[f64],
+    rhat: &[f64],
+) -> (bool, Vec<String>) {
+    let list = |bad: &dyn Fn(usize) -> bool, value: &[f64]| -> Vec<String> {
+        (0..names.len())
+            .filter(|&j| !fixed[j] && bad(j))
+            .map(|j| format!("{} ({:.4})", names[j], value[j]))
+            .collect()
+    };
+    let high_rhat = list(&|j| rhat[j].is_nan() || rhat[j] > RHAT_MAX, rhat);
+    let low_ess = list(&|j| ess[j].is_nan() || ess[j] < ESS_MIN, ess);
+    let mut warnings = vec![];
+    if !high_rhat.is_empty() {
+        warnings.push(format!(
+            "split-R-hat above {RHAT_MAX} (chains disagree; raise thinning or burn_in): {}",
+            high_rhat.join(", ")
+        ));
+    }
+    if !low_ess.is_empty() {
+        warnings.push(format!(
+            "effective sample size below {ESS_MIN} (imprecise summaries; raise samples or thinning): {}",
+            low_ess.join(", ")
+        ));
+    }
+    (warnings.is_empty(), warnings)
+}
+
 /// A cost function of an activation pattern.
 pub type Cost = fn(&[f64]) -> f64;
 
@@ -172,6 +213,11 @@ pub fn task_json(p: &ForceProblem, t: &TaskSamples, bins: usize) -> Value {
     o["correlation"] = json!(correlation(&t.samples, n));
     o["ess"] = json!(pick(&|x| json!(x.ess)));
     o["rhat"] = json!(pick(&|x| json!(x.rhat)));
+    let ess: Vec<f64> = per_muscle.iter().map(|x| x.ess).collect();
+    let rhat: Vec<f64> = per_muscle.iter().map(|x| x.rhat).collect();
+    let (converged, warnings) = convergence(&t.muscles, &t.fixed, &ess, &rhat);
+    o["converged"] = json!(converged);
+    o["warnings"] = json!(warnings);
     let mut costs = Map::new();
     for (key, cost) in COSTS {
         let values: Vec<f64> = t.samples.par_chunks_exact(n).map(cost).collect();

@@ -8,18 +8,18 @@ use rayon::prelude::*;
 
 use super::centre::chebyshev_centre;
 use super::geometry::Geometry;
+use super::rounding::dikin;
 use super::walk::{Chain, Walk};
 use crate::control::{Cancelled, Control};
 use crate::feasibility::ForceProblem;
 use crate::feasibility::optimum::{Optimum, OptimumError, optimum};
-use crate::feasibility::vectormap::ALPHA_BACKOFF;
 use crate::lp::LpError;
 use crate::lp::clarabel::Clarabel;
 use crate::velocity::rng::iteration_key;
 
-/// A muscle whose feasible range is narrower than this is held at the middle of
-/// it: the set lies in that muscle's limit face (alpha = 1 typically), and the
-/// walk moves the others.
+/// A muscle whose feasible range is narrower than this is held fixed: the set
+/// lies in that muscle's limit face (alpha = 1 typically), and the walk moves the
+/// others.
 pub const FIXED_WIDTH: f64 = 1e-6;
 /// A set whose largest inscribed ball (in the free muscles' hull) is smaller
 /// than this is reported as a point.
@@ -124,12 +124,42 @@ impl TaskSamples {
         out
     }
 
-    /// The torque target b = alpha (1 - ALPHA_BACKOFF) c(d) J_v^T d of the set.
+    /// The torque target b = alpha_used c(d) J_v^T d of the set: the force the LP
+    /// bounds and the optimum were solved for (alpha, or alpha (1 - ALPHA_BACKOFF)
+    /// where round-off emptied the set at alpha).
     pub fn target(&self, p: &ForceProblem) -> Option<Vec<f64>> {
         let lp = self.lp.as_ref()?;
-        let s = self.alpha * (1.0 - ALPHA_BACKOFF) * lp.max_force;
-        Some(p.tau(&self.direction).iter().map(|t| s * t).collect())
+        Some(
+            p.tau(&self.direction)
+                .iter()
+                .map(|t| lp.force * t)
+                .collect(),
+        )
     }
+}
+
+/// The value each muscle narrower than FIXED_WIDTH is held at, None for the
+/// others. Such a muscle lies in a limit face on the whole set (an inequality
+/// tight on a face of {A a = b, box} is a limit), so it is held exactly at the
+/// limit its range touches; the rare one touching neither takes the
+/// min-sum-of-squares optimum's value (which holds A a = b). Mid-range values
+/// would leave A_free a_free = b - A_fixed a_fixed inconsistent by the range's
+/// width (5.8e-9 N m on the cats at alpha = 1).
+pub fn fixed_values(p: &ForceProblem, lp: &Optimum) -> Vec<Option<f64>> {
+    (0..p.n_muscles())
+        .map(|j| {
+            let (lo, hi) = (lp.lower[j], lp.upper[j]);
+            (hi - lo < FIXED_WIDTH).then(|| {
+                if lo - p.lower[j] < FIXED_WIDTH {
+                    p.lower[j]
+                } else if p.upper[j] - hi < FIXED_WIDTH {
+                    p.upper[j]
+                } else {
+                    lp.activation[j].clamp(lo, hi)
+                }
+            })
+        })
+        .collect()
 }
 
 /// Why a task could not be answered.
@@ -184,11 +214,7 @@ pub fn sample_task(
             return Ok(out);
         }
     };
-    let fixed: Vec<Option<f64>> = (0..n)
-        .map(|j| {
-            (lp.upper[j] - lp.lower[j] < FIXED_WIDTH).then(|| 0.5 * (lp.lower[j] + lp.upper[j]))
-        })
-        .collect();
+    let fixed = fixed_values(p, &lp);
     out.fixed = fixed.iter().map(Option::is_some).collect();
     out.lp = Some(lp);
     let b = out.target(p).expect("lp is set");
@@ -199,10 +225,11 @@ pub fn sample_task(
         skip(out, Status::Point, why);
     };
     if g.dim() == 0 {
+        let held = out.fixed.iter().filter(|&&f| f).count();
         point(
             &mut out,
             format!(
-                "every muscle's feasible range is narrower than {FIXED_WIDTH}: the set is one activation"
+                "{held} of {n} muscles have a feasible range narrower than {FIXED_WIDTH} and the torque equation fixes the others: the set is one activation"
             ),
         );
         return Ok(out);
@@ -229,10 +256,14 @@ pub fn sample_task(
         return Ok(out);
     }
     control.check()?;
+    let rounding = dikin(&g, &centre.z);
     let chains: Vec<Vec<f64>> = (0..spec.chains)
         .into_par_iter()
         .map(|c| {
             let mut chain = Chain::new(&g, &centre.z, spec.walk, spec.key(t, c));
+            if let Some(r) = &rounding {
+                chain.round_with(&r.factor);
+            }
             let mut rows = vec![0.0; spec.chain_len(c) * n];
             chain.run(spec.burn_in, spec.thinning, &mut rows, control)?;
             Ok(rows)

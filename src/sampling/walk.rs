@@ -13,9 +13,10 @@
 //! draws one column of M at random (coordinate hit-and-run, no normals needed).
 //!
 //! Rounding: a cat's set is long and thin (inscribed radius ~0.01 against ranges
-//! ~1), where hit-and-run in the orthonormal basis N mixes slowly. During burn-in
-//! each chain estimates the covariance S of its own points in z = N^T (a - x0)
-//! and walks along M = N L (L L^T = S) from then on: directions g ~ N(0, I) give
+//! ~1), where hit-and-run in the orthonormal basis N mixes slowly. A chain starts
+//! walking along M = N L with L L^T = H^{-1} of the Dikin ellipsoid
+//! (`rounding`); during burn-in it estimates the covariance S of its own points
+//! in z = N^T (a - x0) and walks along M = N L (L L^T = S) from then on: directions g ~ N(0, I) give
 //! v = M g ~ N(0, N S N^T), still symmetric, so the uniform law stays stationary
 //! once M is fixed, and the set looks round to the walk (the coordinate
 //! hit-and-run of rounded polytopes, CHRR, Haraldsdottir et al. 2017). Samples
@@ -99,6 +100,13 @@ impl<'g> Chain<'g> {
         }
     }
 
+    /// Walks along M = N L from now on (L k x k; L L^T the directions' covariance
+    /// in walking coordinates).
+    pub fn round_with(&mut self, l: &nalgebra::DMatrix<f64>) {
+        let n = nalgebra::DMatrix::from_column_slice(self.a.len(), self.normals.len(), &self.basis);
+        self.dirs.copy_from_slice((n * l).as_slice());
+    }
+
     /// One step of the walk.
     #[inline]
     pub fn step(&mut self) {
@@ -175,7 +183,6 @@ impl<'g> Chain<'g> {
         tick: &mut dyn FnMut(u64) -> Result<(), Cancelled>,
     ) -> Result<(), Cancelled> {
         let k = self.normals.len();
-        let nf = self.a.len();
         let mut z = vec![0.0; k];
         let mut sum = nalgebra::DVector::<f64>::zeros(k);
         let mut scatter = nalgebra::DMatrix::<f64>::zeros(k, k);
@@ -197,9 +204,7 @@ impl<'g> Chain<'g> {
         let mean = sum / count;
         let cov = scatter / count - &mean * mean.transpose();
         if let Some(ch) = nalgebra::Cholesky::new(cov) {
-            let n = nalgebra::DMatrix::from_column_slice(nf, k, &self.basis);
-            let m = n * ch.l();
-            self.dirs.copy_from_slice(m.as_slice());
+            self.round_with(&ch.l());
         }
         Ok(())
     }
