@@ -108,6 +108,183 @@ fn ks(mut x: Vec<f64>, mut y: Vec<f64>) -> f64 {
     d
 }
 
+/// ln Gamma(x), Lanczos (g = 7, 9 terms; relative error ~1e-15 for x > 0).
+fn ln_gamma(x: f64) -> f64 {
+    const C: [f64; 9] = [
+        0.999_999_999_999_809_9,
+        676.520_368_121_885_1,
+        -1_259.139_216_722_402_8,
+        771.323_428_777_653_1,
+        -176.615_029_162_140_6,
+        12.507_343_278_686_905,
+        -0.138_571_095_265_720_12,
+        9.984_369_578_019_572e-6,
+        1.505_632_735_149_311_6e-7,
+    ];
+    let x = x - 1.0;
+    let t = x + 7.5;
+    let a = C[0] + (1..9).map(|i| C[i] / (x + i as f64)).sum::<f64>();
+    0.5 * (2.0 * std::f64::consts::PI).ln() + (x + 0.5) * t.ln() - t + a.ln()
+}
+
+/// The regularised lower incomplete gamma function P(a, x): its series below
+/// x = a + 1, Lentz's continued fraction for 1 - P above (Numerical Recipes 6.2).
+fn gamma_p(a: f64, x: f64) -> f64 {
+    if x <= 0.0 {
+        return 0.0;
+    }
+    let lead = (a * x.ln() - x - ln_gamma(a)).exp();
+    if x < a + 1.0 {
+        let (mut ap, mut term) = (a, 1.0 / a);
+        let mut sum = term;
+        while term > sum * 1e-17 {
+            ap += 1.0;
+            term *= x / ap;
+            sum += term;
+        }
+        return sum * lead;
+    }
+    let tiny = 1e-300;
+    let (mut b, mut c) = (x + 1.0 - a, 1.0 / tiny);
+    let mut d = 1.0 / b;
+    let mut h = d;
+    for i in 1..10_000 {
+        let an = -(i as f64) * (i as f64 - a);
+        b += 2.0;
+        d = an * d + b;
+        d = if d.abs() < tiny { tiny } else { d };
+        c = b + an / c;
+        c = if c.abs() < tiny { tiny } else { c };
+        d = 1.0 / d;
+        h *= d * c;
+        if (d * c - 1.0).abs() < 1e-16 {
+            break;
+        }
+    }
+    1.0 - lead * h
+}
+
+/// Chi-square CDF with `df` degrees of freedom.
+fn chi2_cdf(x: f64, df: f64) -> f64 {
+    gamma_p(df / 2.0, x / 2.0)
+}
+
+/// Noncentral chi-square CDF: the Poisson(lambda / 2) mixture of central ones
+/// with df + 2i degrees of freedom.
+fn ncx2_cdf(x: f64, df: f64, lambda: f64) -> f64 {
+    let h = lambda / 2.0;
+    let last = (h + 20.0 * h.sqrt() + 50.0) as usize;
+    (0..=last)
+        .map(|i| {
+            let w = if h > 0.0 {
+                (-h + i as f64 * h.ln() - ln_gamma(i as f64 + 1.0)).exp()
+            } else {
+                f64::from(i == 0)
+            };
+            w * chi2_cdf(x, df + 2.0 * i as f64)
+        })
+        .sum()
+}
+
+/// The x with `cdf(x) = p` (cdf increasing), by bisection on [0, hi].
+fn invert(cdf: impl Fn(f64) -> f64, p: f64, mut hi: f64) -> f64 {
+    let mut lo = 0.0;
+    while cdf(hi) < p {
+        hi *= 2.0;
+    }
+    for _ in 0..200 {
+        let mid = 0.5 * (lo + hi);
+        if cdf(mid) < p { lo = mid } else { hi = mid }
+    }
+    0.5 * (lo + hi)
+}
+
+/// A chi-square test of a sampler's histogram against a reference sample.
+#[derive(Debug)]
+struct ChiSquare {
+    statistic: f64,
+    df: usize,
+    critical: f64,
+    /// The smallest shift of the marginal (activation units) the test detects
+    /// with probability 0.9 at its level.
+    shift_90: f64,
+}
+
+/// Chi-square of `counts` (n draws worth `n_eff` independent ones, in the bins
+/// `edges`, values beyond them in the end bins) against the sorted `reference`
+/// (m independent draws of the exact law), at `level`. Bins are merged left to
+/// right until each expects at least 10 of the n_eff draws; with q_g the
+/// reference's and p_g the sampler's share of group g,
+///
+///   X^2 = sum_g (p_g - q_g)^2 / (q_g (1 / n_eff + 1 / m))  ~  chi^2(G - 1)
+///
+/// under the null. The power against the reference law shifted by delta is that
+/// of the noncentral chi^2(G - 1, lambda(delta)) with lambda(delta) the same sum
+/// with the shifted law's shares (from the reference's empirical CDF) for p_g;
+/// `shift_90` is the smallest |delta| on a grid of sd / 2,000 whose power reaches
+/// 0.9 for both signs.
+fn chi_square(
+    counts: &[f64],
+    edges: &[f64],
+    n_eff: f64,
+    reference: &[f64],
+    level: f64,
+) -> ChiSquare {
+    let (n, m) = (counts.iter().sum::<f64>(), reference.len() as f64);
+    let cdf = |x: f64| reference.partition_point(|&r| r < x) as f64 / m;
+    // Group g covers bins [starts[g], starts[g + 1]).
+    let share = |b0: usize, b1: usize, shift: f64| {
+        let lo = if b0 == 0 { 0.0 } else { cdf(edges[b0] - shift) };
+        let hi = if b1 == counts.len() {
+            1.0
+        } else {
+            cdf(edges[b1] - shift)
+        };
+        hi - lo
+    };
+    let mut starts = vec![0];
+    let mut acc = 0.0;
+    for b in 0..counts.len() {
+        acc += share(b, b + 1, 0.0);
+        if acc * n_eff >= 10.0 && b + 1 < counts.len() {
+            starts.push(b + 1);
+            acc = 0.0;
+        }
+    }
+    if acc * n_eff < 10.0 && starts.len() > 1 {
+        starts.pop();
+    }
+    starts.push(counts.len());
+    let groups: Vec<(usize, usize)> = starts.windows(2).map(|w| (w[0], w[1])).collect();
+    let q: Vec<f64> = groups.iter().map(|&(a, b)| share(a, b, 0.0)).collect();
+    let scale = 1.0 / n_eff + 1.0 / m;
+    let stat = |p: &dyn Fn(usize) -> f64| -> f64 {
+        (0..groups.len())
+            .map(|g| (p(g) - q[g]).powi(2) / (q[g] * scale))
+            .sum()
+    };
+    let statistic = stat(&|g| counts[groups[g].0..groups[g].1].iter().sum::<f64>() / n);
+    let df = groups.len() - 1;
+    let critical = invert(|x| chi2_cdf(x, df as f64), 1.0 - level, 10.0);
+    let lambda_90 = invert(|l| 1.0 - ncx2_cdf(critical, df as f64, l), 0.9, 10.0);
+    let mean = reference.iter().sum::<f64>() / m;
+    let sd = (reference.iter().map(|r| (r - mean).powi(2)).sum::<f64>() / m).sqrt();
+    let shift_90 = (1..=2_000)
+        .map(|i| sd * i as f64 / 2_000.0)
+        .find(|&d| {
+            [d, -d]
+                .iter()
+                .all(|&s| stat(&|g| share(groups[g].0, groups[g].1, s)) >= lambda_90)
+        })
+        .unwrap_or(f64::INFINITY);
+    ChiSquare {
+        statistic,
+        df,
+        critical,
+        shift_90,
+    }
+}
+
 fn pearson(x: &[f64], y: &[f64]) -> f64 {
     let n = x.len() as f64;
     let (mx, my) = (x.iter().sum::<f64>() / n, y.iter().sum::<f64>() / n);
@@ -118,10 +295,26 @@ fn pearson(x: &[f64], y: &[f64]) -> f64 {
 }
 
 #[test]
+fn chi_square_tools_match_published_values() {
+    // Tables: chi^2(1) 0.95-quantile 3.841459, chi^2(10) 18.307038. Noncentral
+    // chi^2(4, lambda = 10) at 9.487729 (the 0.95 critical value): 0.284014 from
+    // the closed form for even df, sum_i Pois(i; 5) (1 - e^{-x/2} sum_{l<2+i}
+    // (x/2)^l / l!), and 0.2832 +- 0.0005 by simulating (Z1 + sqrt 10)^2 + Z2^2 +
+    // Z3^2 + Z4^2 (10^6 draws).
+    assert!((chi2_cdf(3.841_459, 1.0) - 0.95).abs() < 1e-6);
+    assert!((chi2_cdf(18.307_038, 10.0) - 0.95).abs() < 1e-6);
+    assert!((invert(|x| chi2_cdf(x, 4.0), 0.95, 1.0) - 9.487_729).abs() < 1e-5);
+    assert!((ncx2_cdf(9.487_729, 4.0, 10.0) - 0.284_014).abs() < 1e-5);
+    assert!((ncx2_cdf(9.487_729, 4.0, 0.0) - 0.95).abs() < 1e-6);
+}
+
+#[test]
 fn small_set_marginals_and_correlations_match_rejection_sampling() {
     let p = small_problem();
     let d = Vector3::new(1.0, 0.5, 0.0).normalize();
     for walk in [Walk::HitAndRun, Walk::Coordinate] {
+        // 20,000 samples 50 steps apart: nearly independent in 3-D (ESS >= 0.8 n
+        // is asserted below; the tests use n_eff = min(ESS, n)).
         let s = sample_task(
             &p,
             0,
@@ -129,28 +322,54 @@ fn small_set_marginals_and_correlations_match_rejection_sampling() {
             0.6,
             &SamplerSpec {
                 walk,
-                ..spec(20_000, 10)
+                ..spec(20_000, 50)
             },
             &Control::new(),
         )
         .unwrap();
         assert_eq!((s.status, s.dimension), (Status::Ok, 3));
         let b = s.target(&p).unwrap();
-        let reference = rejection_reference(&p, &b, 200_000);
+        let reference = rejection_reference(&p, &b, 1_000_000);
+        let m = reference.len() as f64;
         let summary = musclefeas::sampling::report::task_json(&p, &s, 40);
         for j in 0..5 {
             let mine: Vec<f64> = s.samples.iter().skip(j).step_by(5).copied().collect();
-            let theirs: Vec<f64> = reference.iter().map(|r| r[j]).collect();
-            // KS at level 0.001 with the chain's effective size: c(0.001) = 1.949, so
-            // D_crit = 1.949 sqrt(1/ESS + 1/200,000), about 0.02 at ESS 10,000; a
-            // CDF error of 0.04 exceeds it with power above 0.99.
-            let n_eff = summary["ess"][j].as_f64().unwrap();
-            assert!(n_eff > 2_000.0, "{walk:?} m{}: ESS {n_eff}", j + 1);
-            let m = theirs.len() as f64;
+            let mut theirs: Vec<f64> = reference.iter().map(|r| r[j]).collect();
+            let n_eff = summary["ess"][j].as_f64().unwrap().min(mine.len() as f64);
+            assert!(n_eff > 16_000.0, "{walk:?} m{}: ESS {n_eff}", j + 1);
+            // KS at level 0.001: c(0.001) = 1.949, D_crit = 1.949 sqrt(1/n_eff + 1/m).
             let crit = 1.949 * (1.0 / n_eff + 1.0 / m).sqrt();
-            let dks = ks(mine.clone(), theirs);
+            let dks = ks(mine.clone(), theirs.clone());
             assert!(dks < crit, "{walk:?} m{}: KS {dks} >= {crit}", j + 1);
-            // Correlations within 5 Monte Carlo SEs, (1 - r^2) / sqrt(ESS).
+            // Chi-square on the result's own 40-bin histogram at level 0.001 (10
+            // tests: family-wise 0.01). Its power, computed by `chi_square` from
+            // the noncentral chi-square: at n_eff ~ 20,000 it detects a shift of
+            // the marginal by 0.022-0.037 sd with probability 0.9 (measured at
+            // seed 1, printed; asserted below 0.05 sd), where the mean's own 4-SE
+            // test needs 0.029 sd.
+            theirs.sort_by(f64::total_cmp);
+            let counts = floats(&summary["histogram"]["counts"][j]);
+            let edges = floats(&summary["histogram"]["edges"][j]);
+            let chi = chi_square(&counts, &edges, n_eff, &theirs, 1e-3);
+            let mean_ref = theirs.iter().sum::<f64>() / m;
+            let sd_ref = (theirs.iter().map(|x| (x - mean_ref).powi(2)).sum::<f64>() / m).sqrt();
+            eprintln!(
+                "{walk:?} m{}: chi^2 {:.1} on {} df (critical {:.1}), detects a shift of {:.4} ({:.3} sd) with power 0.9",
+                j + 1,
+                chi.statistic,
+                chi.df,
+                chi.critical,
+                chi.shift_90,
+                chi.shift_90 / sd_ref
+            );
+            assert!(chi.statistic < chi.critical, "{walk:?} m{}: {chi:?}", j + 1);
+            assert!(chi.df >= 20 && chi.shift_90 < 0.05 * sd_ref, "{chi:?}");
+            let mean = summary["mean"][j].as_f64().unwrap();
+            assert!((mean - mean_ref).abs() < 4.0 * sd_ref * (1.0 / n_eff + 1.0 / m).sqrt());
+            // Correlations: the SE of a Pearson r over n independent draws is
+            // (1 - r^2) / sqrt(n); the difference of the two estimates stays
+            // within 4 combined SEs, (1 - r^2) sqrt(1/n_eff + 1/m) (about 0.03
+            // at r = 0).
             for k in 0..j {
                 let other: Vec<f64> = s.samples.iter().skip(k).step_by(5).copied().collect();
                 let r_ref = pearson(
@@ -159,9 +378,9 @@ fn small_set_marginals_and_correlations_match_rejection_sampling() {
                 );
                 let r_mine = summary["correlation"][j][k].as_f64().unwrap();
                 assert!((pearson(&mine, &other) - r_mine).abs() < 1e-9);
-                let se = (1.0 - r_ref * r_ref) / n_eff.sqrt() + (1.0 - r_ref * r_ref) / m.sqrt();
+                let se = (1.0 - r_ref * r_ref) * (1.0 / n_eff + 1.0 / m).sqrt();
                 assert!(
-                    (r_mine - r_ref).abs() < 5.0 * se,
+                    (r_mine - r_ref).abs() < 4.0 * se,
                     "{walk:?} r(m{}, m{}) = {r_mine} vs {r_ref}",
                     j + 1,
                     k + 1
@@ -243,6 +462,193 @@ fn cat_samples_hold_the_task_stay_within_the_lp_bounds_and_converge() {
     }
 }
 
+fn floats(v: &Value) -> Vec<f64> {
+    v.as_array()
+        .unwrap()
+        .iter()
+        .map(|x| x.as_f64().unwrap_or(f64::NAN))
+        .collect()
+}
+
+/// Rank of the centred samples (rows x n): singular values above 1e-7 of the
+/// largest. The set's dimension seen from the samples alone.
+fn sample_rank(rows: &[f64], n: usize) -> usize {
+    let m = rows.len() / n;
+    let x = DMatrix::from_row_slice(m, n, rows);
+    let mean = x.row_mean();
+    let centred = DMatrix::from_fn(m, n, |i, j| x[(i, j)] - mean[j]);
+    let sv = centred.singular_values();
+    sv.iter().filter(|&&s| s > 1e-7 * sv.max()).count()
+}
+
+#[test]
+fn cats_at_alpha_one_and_near_it_hold_the_task_on_their_face() {
+    let directions = [
+        Vector3::new(0.3, -0.2, -1.0),
+        Vector3::new(1.0, 0.0, -0.5),
+        Vector3::new(0.0, 1.0, 0.2),
+    ];
+    let spec = SamplerSpec {
+        samples: 2_000,
+        chains: 4,
+        thinning: 20,
+        burn_in: 20_000,
+        seed: 1,
+        walk: Walk::HitAndRun,
+    };
+    for file in CATS {
+        let model = load_model(file);
+        let p = ForceProblem::new(&model, &ActivationLimits::default()).unwrap();
+        for d in &directions {
+            let d = d.normalize();
+            for alpha in [1.0, 0.999] {
+                let s = sample_task(&p, 0, &d, alpha, &spec, &Control::new()).unwrap();
+                let lp = s.lp.as_ref().unwrap();
+                let b = s.target(&p).unwrap();
+                let fixed = s.fixed.iter().filter(|&&f| f).count();
+                let at = |a: &[f64]| {
+                    (&p.a * nalgebra::DVector::from_column_slice(a)
+                        - nalgebra::DVector::from_column_slice(&b))
+                    .amax()
+                };
+                eprintln!(
+                    "{file} d {:.2?} alpha {alpha}: {:?}, {fixed} muscles fixed, dimension {}, radius {:.2e}",
+                    d.as_slice(),
+                    s.status,
+                    s.dimension,
+                    s.radius
+                );
+                let rows: Vec<&[f64]> = match s.status {
+                    Status::Ok => s.samples.chunks_exact(31).collect(),
+                    Status::Point => vec![&s.start[..]],
+                    other => panic!("{file} alpha {alpha}: {other:?} {:?}", s.reason),
+                };
+                for a in &rows {
+                    let r = at(a);
+                    assert!(r <= 1e-9, "{file} {d:?} alpha {alpha}: residual {r:e}");
+                    for j in 0..31 {
+                        assert!(a[j] >= p.lower[j] && a[j] <= p.upper[j]);
+                        assert!(
+                            a[j] >= lp.lower[j] - 1e-7 && a[j] <= lp.upper[j] + 1e-7,
+                            "{file} alpha {alpha} muscle {j}: {} not in [{}, {}]",
+                            a[j],
+                            lp.lower[j],
+                            lp.upper[j]
+                        );
+                    }
+                }
+                if s.status == Status::Ok {
+                    // The walk moves exactly the free muscles, in a set of the stated
+                    // dimension: the samples' own spread has that rank.
+                    assert_eq!(sample_rank(&s.samples, 31), s.dimension, "{file} {alpha}");
+                    for (j, _) in s.fixed.iter().enumerate().filter(|(_, f)| **f) {
+                        let first = s.samples[j];
+                        assert!(s.samples.iter().skip(j).step_by(31).all(|&x| x == first));
+                    }
+                }
+                if alpha < 1.0 {
+                    assert_eq!(s.status, Status::Ok, "{file} {alpha}");
+                }
+            }
+        }
+    }
+}
+
+#[test]
+fn convergence_at_the_defaults_is_reached_or_flagged_over_a_grid_of_tasks() {
+    use musclefeas::jobs::activation_samples::{DEFAULT_BURN_IN, DEFAULT_THINNING};
+    use musclefeas::sampling::report::{ESS_MIN, RHAT_MAX};
+    let spec = SamplerSpec {
+        samples: musclefeas::jobs::activation_samples::DEFAULT_SAMPLES,
+        chains: musclefeas::jobs::activation_samples::DEFAULT_CHAINS,
+        thinning: DEFAULT_THINNING,
+        burn_in: DEFAULT_BURN_IN,
+        seed: 1,
+        walk: Walk::HitAndRun,
+    };
+    let directions = [
+        Vector3::new(0.3, -0.2, -1.0),
+        Vector3::new(1.0, 0.0, -0.5),
+        Vector3::new(-0.4, 1.0, 0.2),
+    ];
+    let (mut flagged, mut total) = (vec![], 0);
+    for file in CATS {
+        let model = load_model(file);
+        let p = ForceProblem::new(&model, &ActivationLimits::default()).unwrap();
+        for d in &directions {
+            for alpha in [0.5, 0.9, 0.99] {
+                let s = sample_task(&p, 0, &d.normalize(), alpha, &spec, &Control::new()).unwrap();
+                assert_eq!(s.status, Status::Ok, "{file} {alpha}");
+                let r = musclefeas::sampling::report::task_json(&p, &s, 40);
+                let (rhat, ess) = (floats(&r["rhat"]), floats(&r["ess"]));
+                // Recomputed here: which free muscles fail either criterion.
+                let bad: Vec<&str> = (0..31)
+                    .filter(|&j| !(s.fixed[j] || (rhat[j] <= RHAT_MAX && ess[j] >= ESS_MIN)))
+                    .map(|j| s.muscles[j].as_str())
+                    .collect();
+                let worst = rhat
+                    .iter()
+                    .copied()
+                    .filter(|x| !x.is_nan())
+                    .fold(0.0, f64::max);
+                let min_ess = ess
+                    .iter()
+                    .copied()
+                    .filter(|x| !x.is_nan())
+                    .fold(f64::INFINITY, f64::min);
+                eprintln!(
+                    "{file} d {:?} alpha {alpha}: max split-R-hat {worst:.4}, min ESS {min_ess:.0}, converged {}",
+                    d.as_slice(),
+                    r["converged"]
+                );
+                total += 1;
+                assert_eq!(r["converged"], bad.is_empty(), "{file} {alpha}: {bad:?}");
+                let warnings = r["warnings"].as_array().unwrap();
+                assert_eq!(warnings.is_empty(), bad.is_empty());
+                let text = warnings
+                    .iter()
+                    .map(|w| w.as_str().unwrap())
+                    .collect::<Vec<_>>()
+                    .join("; ");
+                for m in &bad {
+                    assert!(text.contains(&format!("{m} (")), "{m} not named in {text}");
+                }
+                if !bad.is_empty() {
+                    flagged.push(format!("{file} {:?} {alpha}: {text}", d.as_slice()));
+                }
+            }
+        }
+    }
+    eprintln!("{} of {total} tasks flagged: {flagged:#?}", flagged.len());
+    // The defaults are chosen so that the grid converges; a flagged task is
+    // honest, but more than one in the grid means the defaults need raising.
+    assert!(flagged.len() <= 1, "{flagged:#?}");
+}
+
+#[test]
+fn too_short_chains_are_flagged_not_silently_reported() {
+    let model = load_model("cat-birdy.json");
+    let p = ForceProblem::new(&model, &ActivationLimits::default()).unwrap();
+    let d = Vector3::new(0.3, -0.2, -1.0).normalize();
+    let short = SamplerSpec {
+        samples: 400,
+        chains: 4,
+        thinning: 1,
+        burn_in: 0,
+        seed: 1,
+        walk: Walk::HitAndRun,
+    };
+    let s = sample_task(&p, 0, &d, 0.9, &short, &Control::new()).unwrap();
+    let r = musclefeas::sampling::report::task_json(&p, &s, 40);
+    assert_eq!(r["converged"], false);
+    let w = r["warnings"].as_array().unwrap();
+    assert!(
+        w.iter()
+            .any(|w| w.as_str().unwrap().contains("effective sample size below")),
+        "{w:?}"
+    );
+}
+
 #[test]
 fn hundred_thousand_samples_reach_toward_the_lp_bounds() {
     let model = load_model("cat-birdy.json");
@@ -268,7 +674,7 @@ fn hundred_thousand_samples_reach_toward_the_lp_bounds() {
     // A muscle's extremes are attained at vertices of the 24-D polytope, near which
     // the marginal density vanishes like a high power of the distance, so uniform
     // samples cover the middle of each range and rarely its ends (measured at seed 1:
-    // min 0.36, median 0.54 of the LP range; 1.0 for muscles reaching both limits).
+    // min 0.41, median 0.60 of the LP range; 1.0 for muscles reaching both limits).
     assert!(median > 0.45 && min > 0.25, "min {min}, median {median}");
     for j in 0..31 {
         let (lo, hi) = (
@@ -316,6 +722,97 @@ fn same_seed_gives_the_same_bits_on_one_or_two_threads() {
     )
     .unwrap();
     assert_ne!(one.samples[..31], other.samples[..31]);
+}
+
+/// min sum a_j^2 s.t. A a = b, 0 <= a <= 1 for the small limb, by clarabel set
+/// up here (A as a zero cone, both limits as one nonnegative cone), not through
+/// the service's LP layer.
+fn min_sum_squares(p: &ForceProblem, b: &[f64]) -> Vec<f64> {
+    use clarabel::algebra::CscMatrix;
+    use clarabel::solver::{
+        DefaultSettingsBuilder, DefaultSolver, IPSolver, SolverStatus, SupportedConeT,
+    };
+    let mut rows: Vec<Vec<f64>> = (0..2)
+        .map(|i| (0..5).map(|j| p.a[(i, j)]).collect())
+        .collect();
+    for sign in [-1.0, 1.0] {
+        for j in 0..5 {
+            let mut r = vec![0.0; 5];
+            r[j] = sign;
+            rows.push(r);
+        }
+    }
+    let mut rhs = b.to_vec();
+    rhs.extend([0.0; 5]);
+    rhs.extend([1.0; 5]);
+    let identity: Vec<Vec<f64>> = (0..5)
+        .map(|i| (0..5).map(|j| if i == j { 2.0 } else { 0.0 }).collect())
+        .collect();
+    let settings = DefaultSettingsBuilder::default()
+        .verbose(false)
+        .tol_gap_abs(1e-11)
+        .tol_gap_rel(1e-11)
+        .tol_feas(1e-11)
+        .build()
+        .unwrap();
+    let cones = [
+        SupportedConeT::ZeroConeT(2),
+        SupportedConeT::NonnegativeConeT(10),
+    ];
+    let mut solver = DefaultSolver::new(
+        &CscMatrix::from(&identity),
+        &[0.0; 5],
+        &CscMatrix::from(&rows),
+        &rhs,
+        &cones,
+        settings,
+    )
+    .unwrap();
+    solver.solve();
+    assert!(matches!(
+        solver.solution.status,
+        SolverStatus::Solved | SolverStatus::AlmostSolved
+    ));
+    solver.solution.x.clone()
+}
+
+/// (x, label value) of the numeric tick labels of an SVG.
+fn svg_ticks(svg: &str) -> Vec<(f64, f64, f64)> {
+    svg.split("<text ")
+        .skip(1)
+        .filter_map(|t| {
+            let attr = |name: &str| -> Option<f64> {
+                let at = t
+                    .find(&format!(" {name}=\""))
+                    .or_else(|| t.starts_with(&format!("{name}=\"")).then_some(0))?;
+                let rest = &t[at..];
+                let start = rest.find('"')? + 1;
+                let end = start + rest[start..].find('"')?;
+                rest[start..end].parse().ok()
+            };
+            let label: f64 = t[t.find('>')? + 1..t.find("</text>")?].parse().ok()?;
+            Some((attr("x")?, attr("y")?, label))
+        })
+        .collect()
+}
+
+/// The x of each vertical dashed red line (the optimum markers) of an SVG, with its top y.
+fn svg_optimum_markers(svg: &str) -> Vec<(f64, f64)> {
+    svg.split("<path ")
+        .skip(1)
+        .filter(|p| p.contains(r##"stroke="#b2182b""##) && p.contains("stroke-dasharray"))
+        .filter_map(|p| {
+            let d = &p[p.find("d=\"M")? + 4..];
+            let d = &d[..d.find('"')?];
+            let mut it = d.split([' ', 'L']).filter_map(|v| v.parse::<f64>().ok());
+            let (x, y) = (it.next()?, it.next()?);
+            Some((x, y))
+        })
+        .collect()
+}
+
+async fn get_text(c: &reqwest::Client, url: String) -> String {
+    c.get(url).send().await.unwrap().text().await.unwrap()
 }
 
 async fn samples_job_over_http(backend: Backend) {
@@ -394,14 +891,110 @@ async fn samples_job_over_http(backend: Backend) {
         let mean = data.iter().skip(j).step_by(5).sum::<f64>() / 4000.0;
         assert!((mean - r["mean"][j].as_f64().unwrap()).abs() < 1e-12);
     }
-    let csv = c
-        .get(s.url(&format!("/v1/jobs/{id}/result?format=csv&muscles=m2")))
-        .send()
-        .await
-        .unwrap()
-        .text()
-        .await
-        .unwrap();
+    // The histograms served over HTTP against rejection samples of the same set:
+    // the target the result states, b = force J_v^T d with J_v^T d = (d_x, d_y).
+    let small = small_problem();
+    let dir = floats(&r["direction"]);
+    let force = r["force"].as_f64().unwrap();
+    let b = [force * dir[0], force * dir[1]];
+    let reference = rejection_reference(&small, &b, 400_000);
+    for j in 0..5 {
+        let mut col: Vec<f64> = reference.iter().map(|x| x[j]).collect();
+        col.sort_by(f64::total_cmp);
+        let n_eff = r["ess"][j].as_f64().unwrap().min(4000.0);
+        let counts = floats(&r["histogram"]["counts"][j]);
+        let chi = chi_square(
+            &counts,
+            &floats(&r["histogram"]["edges"][j]),
+            n_eff,
+            &col,
+            1e-3,
+        );
+        assert!(
+            chi.statistic < chi.critical,
+            "m{} over HTTP: {chi:?}",
+            j + 1
+        );
+    }
+    // Costs against an independent computation: the optimum from clarabel set up
+    // in this test, and each cost's summaries recomputed from the NPY samples.
+    let qp = min_sum_squares(&small, &b);
+    let optimum_sq: f64 = qp.iter().map(|x| x * x).sum();
+    let stated = r["costs"]["optimum_sum_sq"].as_f64().unwrap();
+    assert!(
+        (stated - optimum_sq).abs() < 1e-7,
+        "{stated} vs {optimum_sq}"
+    );
+    assert_eq!(
+        r["costs"]["optimum_percentile"],
+        r["costs"]["sum_sq"]["optimum_percentile"]
+    );
+    let rows: Vec<&[f64]> = data.chunks_exact(5).collect();
+    type CostFn = fn(&[f64]) -> f64;
+    let costs: [(&str, CostFn); 4] = [
+        ("sum", |a| a.iter().sum()),
+        ("sum_sq", |a| a.iter().map(|x| x.powi(2)).sum()),
+        ("sum_cube", |a| a.iter().map(|x| x.powi(3)).sum()),
+        ("max", |a| a.iter().copied().fold(0.0, f64::max)),
+    ];
+    for (key, f) in costs {
+        let cost = &r["costs"][key];
+        let mut values: Vec<f64> = rows.iter().map(|a| f(a)).collect();
+        let mean = values.iter().sum::<f64>() / 4000.0;
+        assert!(
+            (cost["mean"].as_f64().unwrap() - mean).abs() < 1e-12,
+            "{key}"
+        );
+        values.sort_by(f64::total_cmp);
+        // numpy's default quantile: linear between order statistics at (n - 1) p.
+        for (q, p) in [
+            ("p05", 0.05),
+            ("p25", 0.25),
+            ("p50", 0.5),
+            ("p75", 0.75),
+            ("p95", 0.95),
+        ] {
+            let h = 3999.0 * p;
+            let (lo, frac) = (h as usize, h - (h as usize) as f64);
+            let expect = values[lo] + frac * (values[(lo + 1).min(3999)] - values[lo]);
+            assert!(
+                (cost["quantiles"][q].as_f64().unwrap() - expect).abs() < 1e-12,
+                "{key} {q}"
+            );
+        }
+        let at = f(&qp);
+        assert!(
+            (cost["at_optimum"].as_f64().unwrap() - at).abs() < 1e-6,
+            "{key}"
+        );
+        // Percentile of the optimum among the samples (ties half), with the
+        // tolerance of the samples lying within 1e-6 of it.
+        let below = values.iter().filter(|&&v| v < at).count() as f64;
+        let near = values.iter().filter(|&&v| (v - at).abs() <= 1e-6).count() as f64;
+        let pct = cost["optimum_percentile"].as_f64().unwrap();
+        assert!(
+            (pct - 100.0 * below / 4000.0).abs() <= 100.0 * (near + 0.5) / 4000.0,
+            "{key}: {pct} vs {below}"
+        );
+        let edges = floats(&cost["histogram"]["edges"]);
+        let served = floats(&cost["histogram"]["counts"]);
+        assert_eq!(served.iter().sum::<f64>(), 4000.0);
+        let width = edges[1] - edges[0];
+        for (k, count) in served.iter().enumerate() {
+            let mine = values
+                .iter()
+                .filter(|&&v| {
+                    (((v - edges[0]) / width).floor().max(0.0) as usize).min(served.len() - 1) == k
+                })
+                .count() as f64;
+            assert_eq!(*count, mine, "{key} bin {k}");
+        }
+    }
+    let csv = get_text(
+        &c,
+        s.url(&format!("/v1/jobs/{id}/result?format=csv&muscles=m2")),
+    )
+    .await;
     assert_eq!(csv.lines().count(), 4001);
     assert_eq!(csv.lines().next(), Some("m2"));
     // Figures.
@@ -415,6 +1008,35 @@ async fn samples_job_over_http(backend: Backend) {
             assert_eq!(resp.status(), 200, "{fig}.{ext}");
         }
     }
+    // The drawn optimum marker of the Σ a² panel (top right of four) sits at
+    // optimum_sum_sq on that panel's axis, read from its own tick labels.
+    let svg = get_text(
+        &c,
+        s.url(&format!("/v1/jobs/{id}/figures/sample_costs.svg?width=800")),
+    )
+    .await;
+    let markers = svg_optimum_markers(&svg);
+    assert_eq!(markers.len(), 4, "{markers:?}");
+    let marker_x = markers[1].0;
+    let top_right: Vec<(f64, f64, f64)> = svg_ticks(&svg)
+        .into_iter()
+        .filter(|t| t.0 > 400.0)
+        .collect();
+    let row_y = top_right.iter().map(|t| t.1).fold(f64::INFINITY, f64::min);
+    let ticks: Vec<(f64, f64)> = top_right
+        .iter()
+        .filter(|t| t.1 == row_y)
+        .map(|t| (t.0, t.2))
+        .collect();
+    assert!(ticks.len() >= 3, "{ticks:?}");
+    let (first, last) = (ticks[0], ticks[ticks.len() - 1]);
+    let px_per_unit = (last.0 - first.0) / (last.1 - first.1);
+    let expect = first.0 + (stated - first.1) * px_per_unit;
+    // SVG coordinates carry two decimals.
+    assert!(
+        (marker_x - expect).abs() < 0.05,
+        "marker at {marker_x}, optimum {stated} maps to {expect}"
+    );
     let bad = c
         .get(s.url(&format!(
             "/v1/jobs/{id}/figures/sample_marginals.svg?task=3"
