@@ -610,6 +610,67 @@ async fn openapi_spec_matches_the_committed_one() {
     );
 }
 
+/// Every schema of the committed spec says something: no `{}` (any value) for
+/// a request body, a response, a property, an item or a component.
+#[test]
+fn openapi_spec_has_no_empty_schema() {
+    fn walk(v: &Value, at: &str, is_schema: bool, empty: &mut Vec<String>) {
+        match v {
+            Value::Object(o) => {
+                if is_schema && o.is_empty() {
+                    empty.push(at.to_string());
+                }
+                for (k, x) in o {
+                    let here = format!("{at}/{k}");
+                    match k.as_str() {
+                        "schema" | "items" | "additionalProperties" | "not" => {
+                            walk(x, &here, true, empty)
+                        }
+                        "properties" | "schemas" => {
+                            for (name, s) in x.as_object().into_iter().flatten() {
+                                walk(s, &format!("{here}/{name}"), true, empty);
+                            }
+                        }
+                        "oneOf" | "anyOf" | "allOf" | "prefixItems" => {
+                            for (i, s) in x.as_array().into_iter().flatten().enumerate() {
+                                walk(s, &format!("{here}/{i}"), true, empty);
+                            }
+                        }
+                        _ => walk(x, &here, false, empty),
+                    }
+                }
+            }
+            Value::Array(a) => {
+                for (i, x) in a.iter().enumerate() {
+                    walk(x, &format!("{at}/{i}"), false, empty);
+                }
+            }
+            _ => {}
+        }
+    }
+    let path = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("openapi/openapi.json");
+    let spec: Value = serde_json::from_str(&std::fs::read_to_string(&path).unwrap()).unwrap();
+    let mut empty = vec![];
+    walk(&spec, "", false, &mut empty);
+    assert!(
+        empty.is_empty(),
+        "empty schemas in openapi/openapi.json: {empty:#?}"
+    );
+    // The walk finds them: the same spec with one response's schema emptied fails.
+    let mut broken = spec.clone();
+    broken["paths"]["/healthz"]["get"]["responses"]["200"]["content"]["application/json"]["schema"] =
+        json!({});
+    let mut found = vec![];
+    walk(&broken, "", false, &mut found);
+    assert_eq!(
+        found,
+        [
+            "/paths/~1healthz/get/responses/200/content/application~1json/schema"
+                .replace("~1", "/")
+        ]
+    );
+}
+
 /// The polytope, force Monte Carlo and optimum kinds over HTTP, checked against
 /// the vectormap of the same model (a different LP formulation).
 async fn polytope_monte_carlo_and_optimum_jobs_agree_with_the_vectormap(backend: Backend) {

@@ -18,12 +18,14 @@ use axum::http::header;
 use axum::http::request::Parts;
 use axum::middleware::Next;
 use axum::response::{IntoResponse, Response};
-use serde_json::{Value, json};
+use serde_json::Value;
 
+use super::bodies::{Limits, Me, NewToken, Token, TokenCreated, TokenList};
+use super::error::Problem;
 use super::{ApiError, ApiPath, AppState, Body};
 use crate::access::{Principal, RateLimiter, Role, UserLimits, bearer, token_hash};
 use crate::model::FieldError;
-use crate::store::{Store, StoreError, TokenRecord};
+use crate::store::{StoreError, TokenRecord, Tokens};
 
 /// Authentication state shared by all requests.
 pub struct Access {
@@ -47,7 +49,7 @@ impl Access {
         }
     }
 
-    async fn tokens_exist(&self, store: &dyn Store) -> Result<bool, StoreError> {
+    async fn tokens_exist(&self, store: &dyn Tokens) -> Result<bool, StoreError> {
         if self.tokens_exist.load(Ordering::Relaxed) {
             return Ok(true);
         }
@@ -164,7 +166,7 @@ async fn resolve(state: &AppState, headers: &axum::http::HeaderMap) -> Result<Pr
 /// Creates a token for `name` with `role`; returns it and its secret (which is
 /// not stored and cannot be shown again).
 pub async fn create_token(
-    store: &dyn Store,
+    store: &dyn Tokens,
     name: &str,
     role: Role,
 ) -> Result<(TokenRecord, String), ApiError> {
@@ -182,48 +184,42 @@ pub async fn create_token(
     Ok((record, new.secret))
 }
 
-/// A token as listed (never its secret).
-pub fn token_json(t: &TokenRecord) -> Value {
-    json!({"id": t.id, "name": t.name, "role": t.role, "created_at": t.created_at,
-           "revoked_at": t.revoked_at})
-}
-
 /// Who the caller is: user, role and token id (none in anonymous mode), and
 /// the per-user limits that apply to them.
 #[utoipa::path(get, path = "/v1/me", tag = "tokens",
-    responses((status = 200, description = "{\"user\", \"role\", \"token\", \"anonymous\", \"limits\"}", body = Value)))]
-pub async fn me(State(state): State<AppState>, caller: Caller) -> Json<Value> {
+    responses((status = 200, description = "The caller", body = Me)))]
+pub async fn me(State(state): State<AppState>, caller: Caller) -> Json<Me> {
     let l = &state.access.limits;
-    Json(json!({
-        "user": caller.user,
-        "role": caller.role,
-        "token": caller.token_id,
-        "anonymous": caller.token_id.is_none(),
-        "limits": if caller.is_limited() {
-            json!({"active_jobs": l.active_jobs, "directions_per_job": l.directions_per_job,
-                   "iterations_per_job": l.iterations_per_job,
-                   "requests_per_second": l.requests_per_second, "burst": l.burst})
-        } else {
-            Value::Null
-        },
-    }))
+    Json(Me {
+        user: caller.user.clone(),
+        role: caller.role,
+        token: caller.token_id.clone(),
+        anonymous: caller.token_id.is_none(),
+        limits: caller.is_limited().then_some(Limits {
+            active_jobs: l.active_jobs,
+            directions_per_job: l.directions_per_job,
+            iterations_per_job: l.iterations_per_job,
+            requests_per_second: l.requests_per_second,
+            burst: l.burst,
+        }),
+    })
 }
 
 /// Create a token (administrators). The secret is in the response only.
 #[utoipa::path(post, path = "/v1/tokens", tag = "tokens",
-    request_body(content = Value, content_type = "application/json",
-        description = "{\"name\": user, \"role\": \"read\" | \"submit\" | \"admin\"}"),
+    request_body(content = NewToken, content_type = "application/json"),
     responses(
-        (status = 201, description = "The token with its secret in `token` (shown once)", body = Value),
-        (status = 400, description = "Malformed JSON", body = super::error::Problem, content_type = "application/problem+json"),
-        (status = 413, description = "Body too large", body = super::error::Problem, content_type = "application/problem+json"),
-        (status = 415, description = "Not JSON", body = super::error::Problem, content_type = "application/problem+json"),
-        (status = 422, description = "Invalid name or role", body = super::error::Problem, content_type = "application/problem+json")))]
+        (status = 201, description = "The token with its secret in `token` (shown once)", body = TokenCreated, links(
+            ("revoke" = (operation_id = "delete_token", parameters(("id" = "$response.body#/id")))))),
+        (status = 400, description = "Malformed JSON", body = Problem, content_type = "application/problem+json"),
+        (status = 413, description = "Body too large", body = Problem, content_type = "application/problem+json"),
+        (status = 415, description = "Not JSON", body = Problem, content_type = "application/problem+json"),
+        (status = 422, description = "Invalid name or role", body = Problem, content_type = "application/problem+json")))]
 pub async fn post_token(
     State(state): State<AppState>,
     caller: Caller,
     body: Body,
-) -> Result<(axum::http::StatusCode, Json<Value>), ApiError> {
+) -> Result<(axum::http::StatusCode, Json<TokenCreated>), ApiError> {
     caller.require(Role::Admin)?;
     let v = body.json()?;
     let name = v.get("name").and_then(Value::as_str);
@@ -246,35 +242,39 @@ pub async fn post_token(
     let (record, secret) = create_token(state.store.as_ref(), name, role).await?;
     state.access.token_created();
     tracing::info!(token = %record.id, user = %record.name, role = role.as_str(), "token created");
-    let mut out = token_json(&record);
-    out["token"] = json!(secret);
-    Ok((axum::http::StatusCode::CREATED, Json(out)))
+    Ok((
+        axum::http::StatusCode::CREATED,
+        Json(TokenCreated {
+            record: Token::from(&record),
+            token: secret,
+        }),
+    ))
 }
 
 /// List tokens (administrators): ids, users, roles; never secrets.
 #[utoipa::path(get, path = "/v1/tokens", tag = "tokens",
-    responses((status = 200, description = "{\"tokens\": [{id, name, role, created_at, revoked_at}]}", body = Value)))]
+    responses((status = 200, description = "The tokens", body = TokenList)))]
 pub async fn list_tokens(
     State(state): State<AppState>,
     caller: Caller,
-) -> Result<Json<Value>, ApiError> {
+) -> Result<Json<TokenList>, ApiError> {
     caller.require(Role::Admin)?;
     let tokens = state.store.list_tokens().await?;
-    Ok(Json(
-        json!({"tokens": tokens.iter().map(token_json).collect::<Vec<_>>()}),
-    ))
+    Ok(Json(TokenList {
+        tokens: tokens.iter().map(Token::from).collect(),
+    }))
 }
 
 /// Revoke a token (administrators); it stops working at once.
 #[utoipa::path(delete, path = "/v1/tokens/{id}", tag = "tokens",
     params(("id" = String, Path, description = "Token id (tok_...)")),
-    responses((status = 200, description = "The revoked token", body = Value),
-              (status = 404, description = "Unknown id", body = super::error::Problem, content_type = "application/problem+json")))]
+    responses((status = 200, description = "The revoked token", body = Token),
+              (status = 404, description = "Unknown id", body = Problem, content_type = "application/problem+json")))]
 pub async fn delete_token(
     State(state): State<AppState>,
     caller: Caller,
     ApiPath(id): ApiPath<String>,
-) -> Result<Json<Value>, ApiError> {
+) -> Result<Json<Token>, ApiError> {
     caller.require(Role::Admin)?;
     let unknown = || ApiError::NotFound(format!("no token with id {id:?}"));
     // No id holds a control character: such text is not sent to the database.
@@ -283,5 +283,5 @@ pub async fn delete_token(
     }
     let t = state.store.revoke_token(&id).await?.ok_or_else(unknown)?;
     tracing::info!(token = %t.id, "token revoked");
-    Ok(Json(token_json(&t)))
+    Ok(Json(Token::from(&t)))
 }

@@ -1,11 +1,16 @@
 //! RFC 9457 problem details: every error leaves the service through `ApiError`.
+//!
+//! An internal error (a database failure, a panic, corrupt stored data) is
+//! logged with its detail in the request's span, which carries the request id;
+//! the client gets a generic 500 naming only that id (`request_id`, also the
+//! `X-Request-Id` header), so database text never leaves the service.
 
 use axum::http::{HeaderValue, StatusCode, header};
 use axum::response::{IntoResponse, Response};
 use serde::Serialize;
 
 use crate::jobs::render::RenderError;
-use crate::model::fields::{FieldError, Invalid};
+use crate::model::fields::{FieldError, Invalid, Malformed};
 use crate::store::StoreError;
 
 /// An error response.
@@ -39,9 +44,14 @@ pub enum ApiError {
     /// 408: no answer within the request timeout.
     #[error("no answer within {} s; the request was abandoned", .0.as_secs_f64())]
     Timeout(std::time::Duration),
+    /// 500: the detail is logged, never sent.
     #[error("{0}")]
     Internal(String),
 }
+
+/// The detail a client gets for any internal error.
+const INTERNAL_DETAIL: &str =
+    "internal error; it was logged: quote the request_id when reporting it";
 
 /// The problem+json body.
 #[derive(Debug, Serialize, utoipa::ToSchema)]
@@ -55,6 +65,10 @@ pub struct Problem {
     /// For validation errors: each offending field.
     #[serde(skip_serializing_if = "Vec::is_empty")]
     pub errors: Vec<FieldError>,
+    /// For internal errors: the request's id (as in `X-Request-Id`), under which
+    /// the detail was logged.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub request_id: Option<String>,
 }
 
 impl ApiError {
@@ -113,6 +127,7 @@ impl ApiError {
             ApiError::BadRequest(d, errors) | ApiError::TooManyRequests(d, _, errors) => {
                 (d.clone(), errors.clone())
             }
+            ApiError::Internal(_) => (INTERNAL_DETAIL.to_string(), vec![]),
             other => (other.to_string(), vec![]),
         };
         Problem {
@@ -121,8 +136,47 @@ impl ApiError {
             status: status.as_u16(),
             detail,
             errors,
+            request_id: None,
         }
     }
+}
+
+/// Marks a response as an internal error's, for `stamp_request_id`.
+#[derive(Debug, Clone, Copy)]
+struct InternalMarker;
+
+/// Middleware (inside the layer that sets `X-Request-Id`): puts the request id
+/// into the body of every internal error's response.
+pub async fn stamp_request_id(
+    req: axum::extract::Request,
+    next: axum::middleware::Next,
+) -> Response {
+    let id = req
+        .headers()
+        .get("x-request-id")
+        .and_then(|v| v.to_str().ok())
+        .map(String::from);
+    let resp = next.run(req).await;
+    if resp.extensions().get::<InternalMarker>().is_none() {
+        return resp;
+    }
+    let mut problem = ApiError::Internal(String::new()).problem();
+    problem.request_id = id;
+    let (mut parts, _) = resp.into_parts();
+    let body = serde_json::to_vec(&problem).expect("a problem serialises");
+    parts.headers.remove(header::CONTENT_LENGTH);
+    Response::from_parts(parts, axum::body::Body::from(body))
+}
+
+/// The answer to a panic in a handler: the payload is logged (in the request's
+/// span), the client gets the generic internal error.
+pub fn panic_response(payload: Box<dyn std::any::Any + Send + 'static>) -> Response {
+    let message = payload
+        .downcast_ref::<&str>()
+        .map(|s| s.to_string())
+        .or_else(|| payload.downcast_ref::<String>().cloned())
+        .unwrap_or_else(|| "a panic with a non-text payload".into());
+    ApiError::Internal(format!("handler panicked: {message}")).into_response()
 }
 
 impl IntoResponse for ApiError {
@@ -146,6 +200,9 @@ impl IntoResponse for ApiError {
                     HeaderValue::from_static("Bearer realm=\"musclefeas\""),
                 );
             }
+            ApiError::Internal(_) => {
+                resp.extensions_mut().insert(InternalMarker);
+            }
             _ => {}
         }
         resp
@@ -154,13 +211,14 @@ impl IntoResponse for ApiError {
 
 impl From<Invalid> for ApiError {
     fn from(e: Invalid) -> Self {
-        // A document that is not JSON at all is a 400; anything else a 422.
-        if e.0.len() == 1 && e.0[0].path.is_empty() && e.0[0].message.starts_with("malformed JSON")
-        {
-            ApiError::BadRequest(e.0[0].message.clone(), e.0)
-        } else {
-            ApiError::Invalid(e.0)
-        }
+        ApiError::Invalid(e.0)
+    }
+}
+
+/// Text that is not JSON: 400, the syntax error at the document root.
+impl From<Malformed> for ApiError {
+    fn from(e: Malformed) -> Self {
+        ApiError::BadRequest(e.0.clone(), vec![FieldError::new("", e.0)])
     }
 }
 
@@ -176,5 +234,92 @@ impl From<RenderError> for ApiError {
             RenderError::Invalid(i) => i.into(),
             RenderError::Codec(c) => ApiError::Internal(c.to_string()),
         }
+    }
+}
+
+/// The layers that answer a panic or an internal error with the generic 500
+/// naming the request id; `router` must already sit inside the layer that sets
+/// `X-Request-Id` once this is applied.
+pub fn catch_internal(router: axum::Router) -> axum::Router {
+    router
+        .layer(tower_http::catch_panic::CatchPanicLayer::custom(
+            panic_response,
+        ))
+        .layer(axum::middleware::from_fn(stamp_request_id))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use axum::routing::get;
+    use tower::ServiceExt;
+
+    /// A router with a panicking route and a failing one, under `catch_internal`
+    /// (the requests carry their `X-Request-Id`, as the outer layer sets it).
+    fn app() -> axum::Router {
+        let app = axum::Router::new()
+            .route(
+                "/panic",
+                get(|| async {
+                    if true {
+                        panic!("secret panic text");
+                    }
+                }),
+            )
+            .route(
+                "/internal",
+                get(|| async { ApiError::Internal("no such table: jobs".into()) }),
+            );
+        catch_internal(app)
+    }
+
+    async fn body(path: &str) -> (StatusCode, String, serde_json::Value) {
+        let res = app()
+            .oneshot(
+                axum::http::Request::get(path)
+                    .header("x-request-id", "r-test-1")
+                    .body(axum::body::Body::empty())
+                    .unwrap(),
+            )
+            .await
+            .unwrap();
+        let status = res.status();
+        let ct = res.headers()[header::CONTENT_TYPE]
+            .to_str()
+            .unwrap()
+            .to_string();
+        let bytes = axum::body::to_bytes(res.into_body(), 1 << 20)
+            .await
+            .unwrap();
+        (status, ct, serde_json::from_slice(&bytes).unwrap())
+    }
+
+    #[tokio::test]
+    async fn panics_and_internal_errors_answer_a_generic_problem_with_the_request_id() {
+        for path in ["/panic", "/internal"] {
+            let (status, ct, p) = body(path).await;
+            assert_eq!(status, StatusCode::INTERNAL_SERVER_ERROR, "{path}");
+            assert_eq!(ct, "application/problem+json", "{path}");
+            assert_eq!(p["request_id"], "r-test-1", "{path}: {p}");
+            assert_eq!(p["detail"], INTERNAL_DETAIL, "{path}");
+            assert_eq!(p["type"], "/problems/internal");
+            let text = p.to_string();
+            assert!(
+                !text.contains("secret") && !text.contains("no such table"),
+                "{text}"
+            );
+        }
+    }
+
+    #[test]
+    fn malformed_json_is_400_and_invalid_fields_422_by_type() {
+        let malformed = crate::model::fields::parse_json(b"{\"a\": ").unwrap_err();
+        assert_eq!(ApiError::from(malformed).status(), StatusCode::BAD_REQUEST);
+        // The same text as a field error stays a 422: the type decides.
+        let invalid = Invalid::one("", "malformed JSON at line 1 column 7");
+        assert_eq!(
+            ApiError::from(invalid).status(),
+            StatusCode::UNPROCESSABLE_ENTITY
+        );
     }
 }

@@ -3,67 +3,75 @@
 use axum::Json;
 use axum::extract::State;
 use axum::http::StatusCode;
-use serde_json::{Value, json};
+use serde::Serialize;
+use serde::de::DeserializeOwned;
+use serde_json::Value;
 
 use super::auth::Caller;
+use super::bodies::{
+    Model, ModelList, ModelStored, ModelSummary, Motion as MotionBody, MotionList, MotionStored,
+    MotionSummary,
+};
+use super::error::Problem;
 use super::{ApiError, ApiPath, AppState, Body};
 use crate::access::Role;
 use crate::model::{LimbModel, Motion, content_id};
 use crate::store::{DocKind, Document, now_rfc3339};
 
-/// A parsed input ready to be stored.
-pub struct NewDocument {
+/// A parsed input ready to be stored: its canonical JSON, and its POST answer
+/// (`S`, with its list summary inside) made from the content id.
+pub struct NewDocument<S> {
     pub canonical: Value,
     pub name: String,
-    /// List-route summary (id added on store).
+    /// List-route summary, stored with the document.
     pub summary: Value,
-    /// Extra fields of the POST response.
-    pub detail: Value,
+    /// The POST answer.
+    pub stored: S,
 }
 
-pub fn model_document(m: &LimbModel) -> NewDocument {
-    NewDocument {
-        canonical: m.to_canonical_json(),
-        name: m.name.clone(),
-        summary: json!({"name": m.name, "n_dofs": m.n_dofs(), "n_muscles": m.n_muscles()}),
-        detail: json!({
-            "dofs": m.dofs,
-            "muscles": m.muscle_names(),
-            "has_endpoint_jacobian": m.endpoint_jacobian.is_some(),
-            "has_fiber_lengths": m.muscles.iter().all(|x| x.optimal_fiber_length.is_some()),
-        }),
+pub fn model_document(m: &LimbModel, id: String) -> ModelStored {
+    ModelStored {
+        summary: ModelSummary {
+            id,
+            name: m.name.clone(),
+            n_dofs: m.n_dofs(),
+            n_muscles: m.n_muscles(),
+        },
+        dofs: m.dofs.clone(),
+        muscles: m.muscle_names(),
+        has_endpoint_jacobian: m.endpoint_jacobian.is_some(),
+        has_fiber_lengths: m.muscles.iter().all(|x| x.optimal_fiber_length.is_some()),
     }
 }
 
-/// Stores `doc` under its content id: 201 when new, 200 when already stored.
-pub async fn store_document(
+/// Stores a document of `canonical` JSON under its content id, with the list
+/// summary `summary` picks out of its POST answer `stored(id)`: 201 when new,
+/// 200 when already stored.
+pub async fn store_document<S: Serialize, T: Serialize>(
     state: &AppState,
     caller: &Caller,
     kind: DocKind,
-    prefix: &str,
-    doc: NewDocument,
-) -> Result<(StatusCode, Json<Value>), ApiError> {
-    let id = content_id(prefix, &doc.canonical);
-    let mut summary = doc.summary;
-    summary["id"] = json!(id);
+    (prefix, canonical, name): (&str, Value, String),
+    stored: impl FnOnce(String) -> S,
+    summary: impl FnOnce(&S) -> &T,
+) -> Result<(StatusCode, Json<S>), ApiError> {
+    let id = content_id(prefix, &canonical);
+    let out = stored(id.clone());
+    let summary = serde_json::to_value(summary(&out)).expect("a summary serialises");
     let new = state
         .store
         .put_document(
             &Document {
-                id: id.clone(),
+                id,
                 kind,
-                name: doc.name,
-                summary: summary.clone(),
-                body: serde_json::to_vec(&doc.canonical).expect("value serialises"),
+                name,
+                summary,
+                body: serde_json::to_vec(&canonical).expect("value serialises"),
                 created_at: now_rfc3339(),
             },
             &caller.user,
         )
         .await?;
-    let mut out = summary;
-    if let (Some(o), Value::Object(extra)) = (out.as_object_mut(), doc.detail) {
-        o.extend(extra);
-    }
     Ok((
         if new {
             StatusCode::CREATED
@@ -74,24 +82,28 @@ pub async fn store_document(
     ))
 }
 
-pub async fn list_documents(
+/// The stored summaries of the documents of `kind` the caller may see.
+pub async fn list_documents<T: DeserializeOwned>(
     state: &AppState,
     caller: &Caller,
     kind: DocKind,
-    key: &str,
-) -> Result<Json<Value>, ApiError> {
+) -> Result<Vec<T>, ApiError> {
     let docs = state.store.list_documents(kind, caller.scope()).await?;
-    Ok(Json(
-        json!({ key: docs.into_iter().map(|d| d.summary).collect::<Vec<_>>() }),
-    ))
+    docs.into_iter()
+        .map(|d| {
+            serde_json::from_value(d.summary)
+                .map_err(|e| ApiError::Internal(format!("stored summary of {}: {e}", d.id)))
+        })
+        .collect()
 }
 
-pub async fn get_document(
+/// A stored document in canonical form, with its id.
+pub async fn get_document<T: DeserializeOwned>(
     state: &AppState,
     caller: &Caller,
     kind: DocKind,
     id: &str,
-) -> Result<Json<Value>, ApiError> {
+) -> Result<Json<T>, ApiError> {
     let unknown = || ApiError::NotFound(format!("no {} with id {id:?}", kind.as_str()));
     // No id holds a control character: such text is not sent to the database.
     if crate::model::fields::name_problem(id).is_some() {
@@ -104,68 +116,85 @@ pub async fn get_document(
         .ok_or_else(unknown)?;
     let mut body: Value =
         serde_json::from_slice(&doc.body).map_err(|e| ApiError::Internal(e.to_string()))?;
-    body["id"] = json!(doc.id);
-    Ok(Json(body))
+    body["id"] = Value::String(doc.id);
+    serde_json::from_value(body)
+        .map(Json)
+        .map_err(|e| ApiError::Internal(format!("stored {} {id}: {e}", kind.as_str())))
 }
 
 /// Upload a limb model (FORMAT.md). The id is derived from the model's content.
 #[utoipa::path(post, path = "/v1/models", tag = "models",
-    request_body(content = Value, content_type = "application/json", description = "A model file (../shared/models/FORMAT.md)"),
+    request_body(content = Model, content_type = "application/json",
+        description = "A model file (../shared/models/FORMAT.md); an `id` member is ignored",
+        example = json!(demo_model())),
     responses(
-        (status = 201, description = "Stored", body = Value),
-        (status = 200, description = "An identical model was already stored", body = Value),
-        (status = 400, description = "Malformed JSON", body = super::error::Problem, content_type = "application/problem+json"),
-        (status = 413, description = "Body too large", body = super::error::Problem, content_type = "application/problem+json"),
-        (status = 415, description = "Not JSON", body = super::error::Problem, content_type = "application/problem+json"),
-        (status = 422, description = "Invalid fields", body = super::error::Problem, content_type = "application/problem+json")))]
+        (status = 201, description = "Stored", body = ModelStored, links(
+            ("model" = (operation_id = "get_model", parameters(("id" = "$response.body#/id")))),
+            ("vectormap" = (operation_id = "post_job", request_body = json!({"kind": "vectormap",
+                "model": "$response.body#/id", "directions": {"fibonacci": 20}, "alphas": [0.5, 1.0]}))))),
+        (status = 200, description = "An identical model was already stored", body = ModelStored, links(
+            ("model" = (operation_id = "get_model", parameters(("id" = "$response.body#/id")))),
+            ("vectormap" = (operation_id = "post_job", request_body = json!({"kind": "vectormap",
+                "model": "$response.body#/id", "directions": {"fibonacci": 20}, "alphas": [0.5, 1.0]}))))),
+        (status = 400, description = "Malformed JSON", body = Problem, content_type = "application/problem+json"),
+        (status = 413, description = "Body too large", body = Problem, content_type = "application/problem+json"),
+        (status = 415, description = "Not JSON", body = Problem, content_type = "application/problem+json"),
+        (status = 422, description = "Invalid fields", body = Problem, content_type = "application/problem+json")))]
 pub async fn post_model(
     State(state): State<AppState>,
     caller: Caller,
     body: Body,
-) -> Result<(StatusCode, Json<Value>), ApiError> {
+) -> Result<(StatusCode, Json<ModelStored>), ApiError> {
     caller.require(Role::Submit)?;
     let model = LimbModel::from_value(&body.json()?)?;
     store_document(
         &state,
         &caller,
         DocKind::Model,
-        "m_",
-        model_document(&model),
+        ("m_", model.to_canonical_json(), model.name.clone()),
+        |id| model_document(&model, id),
+        |s| &s.summary,
     )
     .await
 }
 
 /// List stored models.
 #[utoipa::path(get, path = "/v1/models", tag = "models",
-    responses((status = 200, description = "{\"models\": [{id, name, n_dofs, n_muscles}]}", body = Value)))]
+    responses((status = 200, description = "The models", body = ModelList, links(
+        ("first" = (operation_id = "get_model", parameters(("id" = "$response.body#/models/0/id"))))))))]
 pub async fn list_models(
     State(state): State<AppState>,
     caller: Caller,
-) -> Result<Json<Value>, ApiError> {
-    list_documents(&state, &caller, DocKind::Model, "models").await
+) -> Result<Json<ModelList>, ApiError> {
+    Ok(Json(ModelList {
+        models: list_documents(&state, &caller, DocKind::Model).await?,
+    }))
 }
 
 /// A stored model (canonical form, with its id).
 #[utoipa::path(get, path = "/v1/models/{id}", tag = "models",
     params(("id" = String, Path, description = "Model id")),
-    responses((status = 200, description = "The model", body = Value),
-              (status = 404, description = "Unknown id", body = super::error::Problem, content_type = "application/problem+json")))]
+    responses((status = 200, description = "The model", body = Model),
+              (status = 404, description = "Unknown id", body = Problem, content_type = "application/problem+json")))]
 pub async fn get_model(
     State(state): State<AppState>,
     caller: Caller,
     ApiPath(id): ApiPath<String>,
-) -> Result<Json<Value>, ApiError> {
+) -> Result<Json<Model>, ApiError> {
     get_document(&state, &caller, DocKind::Model, &id).await
 }
 
-pub fn motion_document(m: &Motion) -> NewDocument {
-    let canonical = m.to_canonical_json();
-    NewDocument {
-        name: m.name.clone(),
-        summary: json!({"name": m.name, "n_dofs": m.dofs.len(), "n_postures": m.angles.len(),
-                        "n_intervals": m.n_intervals()}),
-        detail: json!({"dofs": m.dofs, "posture_dependent_moment_arms": m.moment_arms.is_some()}),
-        canonical,
+pub fn motion_document(m: &Motion, id: String) -> MotionStored {
+    MotionStored {
+        summary: MotionSummary {
+            id,
+            name: m.name.clone(),
+            n_dofs: m.dofs.len(),
+            n_postures: m.angles.len(),
+            n_intervals: m.n_intervals(),
+        },
+        dofs: m.dofs.clone(),
+        posture_dependent_moment_arms: m.moment_arms.is_some(),
     }
 }
 
@@ -173,19 +202,23 @@ pub fn motion_document(m: &Motion) -> NewDocument {
 /// file (`text/plain`, `text/tab-separated-values` or `application/octet-stream`).
 /// The id is derived from the motion's content.
 #[utoipa::path(post, path = "/v1/motions", tag = "motions",
-    request_body(content = Value, description = "A motion: JSON (FORMAT.md) or OpenSim .mot/.sto text"),
+    request_body(description = "A motion: JSON (FORMAT.md) or OpenSim .mot/.sto text", content(
+        (MotionBody = "application/json", example = json!(demo_motion())),
+        (String = "text/plain"))),
     responses(
-        (status = 201, description = "Stored", body = Value),
-        (status = 200, description = "An identical motion was already stored", body = Value),
-        (status = 400, description = "Malformed JSON", body = super::error::Problem, content_type = "application/problem+json"),
-        (status = 413, description = "Body too large", body = super::error::Problem, content_type = "application/problem+json"),
-        (status = 415, description = "Unsupported content type", body = super::error::Problem, content_type = "application/problem+json"),
-        (status = 422, description = "Invalid fields", body = super::error::Problem, content_type = "application/problem+json")))]
+        (status = 201, description = "Stored", body = MotionStored, links(
+            ("motion" = (operation_id = "get_motion", parameters(("id" = "$response.body#/id")))))),
+        (status = 200, description = "An identical motion was already stored", body = MotionStored, links(
+            ("motion" = (operation_id = "get_motion", parameters(("id" = "$response.body#/id")))))),
+        (status = 400, description = "Malformed JSON", body = Problem, content_type = "application/problem+json"),
+        (status = 413, description = "Body too large", body = Problem, content_type = "application/problem+json"),
+        (status = 415, description = "Unsupported content type", body = Problem, content_type = "application/problem+json"),
+        (status = 422, description = "Invalid fields", body = Problem, content_type = "application/problem+json")))]
 pub async fn post_motion(
     State(state): State<AppState>,
     caller: Caller,
     body: Body,
-) -> Result<(StatusCode, Json<Value>), ApiError> {
+) -> Result<(StatusCode, Json<MotionStored>), ApiError> {
     caller.require(Role::Submit)?;
     let motion = match body.content_type.as_str() {
         "text/plain" | "text/tab-separated-values" | "application/octet-stream" => {
@@ -200,31 +233,47 @@ pub async fn post_motion(
         &state,
         &caller,
         DocKind::Motion,
-        "mo_",
-        motion_document(&motion),
+        ("mo_", motion.to_canonical_json(), motion.name.clone()),
+        |id| motion_document(&motion, id),
+        |s| &s.summary,
     )
     .await
 }
 
 /// List stored motions.
 #[utoipa::path(get, path = "/v1/motions", tag = "motions",
-    responses((status = 200, description = "{\"motions\": [{id, name, n_dofs, n_postures, n_intervals}]}", body = Value)))]
+    responses((status = 200, description = "The motions", body = MotionList, links(
+        ("first" = (operation_id = "get_motion", parameters(("id" = "$response.body#/motions/0/id"))))))))]
 pub async fn list_motions(
     State(state): State<AppState>,
     caller: Caller,
-) -> Result<Json<Value>, ApiError> {
-    list_documents(&state, &caller, DocKind::Motion, "motions").await
+) -> Result<Json<MotionList>, ApiError> {
+    Ok(Json(MotionList {
+        motions: list_documents(&state, &caller, DocKind::Motion).await?,
+    }))
 }
 
 /// A stored motion (canonical JSON form, with its id).
 #[utoipa::path(get, path = "/v1/motions/{id}", tag = "motions",
     params(("id" = String, Path, description = "Motion id")),
-    responses((status = 200, description = "The motion", body = Value),
-              (status = 404, description = "Unknown id", body = super::error::Problem, content_type = "application/problem+json")))]
+    responses((status = 200, description = "The motion", body = MotionBody),
+              (status = 404, description = "Unknown id", body = Problem, content_type = "application/problem+json")))]
 pub async fn get_motion(
     State(state): State<AppState>,
     caller: Caller,
     ApiPath(id): ApiPath<String>,
-) -> Result<Json<Value>, ApiError> {
+) -> Result<Json<MotionBody>, ApiError> {
     get_document(&state, &caller, DocKind::Motion, &id).await
+}
+
+/// The demo leg (examples/demo-leg.json), the spec's example model.
+fn demo_model() -> Value {
+    serde_json::from_str(include_str!("../../examples/demo-leg.json"))
+        .expect("the demo model is JSON")
+}
+
+/// The demo motion (examples/demo-motion.json), the spec's example motion.
+fn demo_motion() -> Value {
+    serde_json::from_str(include_str!("../../examples/demo-motion.json"))
+        .expect("the demo motion is JSON")
 }

@@ -5,9 +5,10 @@ use axum::extract::State;
 use axum::http::{HeaderValue, StatusCode, header};
 use axum::response::{IntoResponse, Response};
 use serde::Deserialize;
-use serde_json::{Value, json};
 
 use super::auth::Caller;
+use super::bodies::{Job, JobList, Progress};
+use super::error::Problem;
 use super::{ApiError, ApiPath, ApiQuery, AppState, Body};
 use crate::access::{Role, UserLimits};
 use crate::jobs::render::{Narrowing, to_csv, to_json, to_npy, to_npz, to_table};
@@ -20,7 +21,7 @@ use crate::store::{JobRecord, JobStatus, Scope, SubmitLimits, Submitted};
 const RETRY_AFTER_S: u64 = 5;
 
 /// The job as clients see it (API.md), with live progress when it runs here.
-fn job_json(state: &AppState, job: &JobRecord) -> Value {
+fn job_view(state: &AppState, job: &JobRecord) -> Job {
     let (done, total) = match job.status {
         JobStatus::Running => state
             .runner
@@ -28,19 +29,7 @@ fn job_json(state: &AppState, job: &JobRecord) -> Value {
             .unwrap_or((job.done, job.total)),
         _ => (job.done, job.total),
     };
-    json!({
-        "id": job.id,
-        "kind": job.kind,
-        "status": job.status,
-        "progress": {"done": done, "total": total},
-        "created_at": job.created_at,
-        "started_at": job.started_at,
-        "finished_at": job.finished_at,
-        "error": job.error,
-        "attempts": job.attempts,
-        "params": job.params,
-        "links": {"self": format!("/v1/jobs/{}", job.id), "result": format!("/v1/jobs/{}/result", job.id)},
-    })
+    Job::new(job, Progress { done, total })
 }
 
 async fn find(state: &AppState, id: &str, scope: Scope<'_>) -> Result<JobRecord, ApiError> {
@@ -82,19 +71,23 @@ pub async fn find_succeeded(
 /// Submit a job. The id derives from the kind and canonical parameters, so an
 /// identical request joins the queued or running job, or is served from the cache.
 #[utoipa::path(post, path = "/v1/jobs", tag = "jobs",
-    request_body(content = Value, content_type = "application/json",
-        description = "{\"kind\": \"vectormap\" | \"vectormap_stats\", ...parameters} (see README)"),
+    request_body(content = super::requests::JobRequest, content_type = "application/json",
+        description = "{\"kind\": ..., ...parameters} (see README, \"Job kinds\")"),
     responses(
-        (status = 202, description = "Queued, or an identical job (field `cached` true when already succeeded)", body = Value),
-        (status = 400, description = "Malformed JSON", body = super::error::Problem, content_type = "application/problem+json"),
-        (status = 415, description = "Not JSON", body = super::error::Problem, content_type = "application/problem+json"),
-        (status = 422, description = "Invalid parameters, each field named", body = super::error::Problem, content_type = "application/problem+json"),
-        (status = 429, description = "Queue full; see Retry-After", body = super::error::Problem, content_type = "application/problem+json")))]
+        (status = 202, description = "Queued, or an identical job (field `cached` true when already succeeded)", body = Job, links(
+            ("job" = (operation_id = "get_job", parameters(("id" = "$response.body#/id")))),
+            ("result" = (operation_id = "get_result", parameters(("id" = "$response.body#/id")))),
+            ("figure" = (operation_id = "get_figure", parameters(("id" = "$response.body#/id"), ("file" = "$response.body#/figures/0")))),
+            ("cancel" = (operation_id = "delete_job", parameters(("id" = "$response.body#/id")))))),
+        (status = 400, description = "Malformed JSON", body = Problem, content_type = "application/problem+json"),
+        (status = 415, description = "Not JSON", body = Problem, content_type = "application/problem+json"),
+        (status = 422, description = "Invalid parameters, each field named", body = Problem, content_type = "application/problem+json"),
+        (status = 429, description = "Queue full; see Retry-After", body = Problem, content_type = "application/problem+json")))]
 pub async fn post_job(
     State(state): State<AppState>,
     caller: Caller,
     body: Body,
-) -> Result<(StatusCode, Json<Value>), ApiError> {
+) -> Result<(StatusCode, Json<Job>), ApiError> {
     caller.require(Role::Submit)?;
     body.require_json()?;
     // Validation off the runtime, once per identical request (api::submissions).
@@ -148,8 +141,8 @@ pub async fn post_job(
             ));
         }
     };
-    let mut out = job_json(&state, &job);
-    out["cached"] = json!(job.status == JobStatus::Succeeded);
+    let mut out = job_view(&state, &job);
+    out.cached = Some(job.status == JobStatus::Succeeded);
     Ok((StatusCode::ACCEPTED, Json(out)))
 }
 
@@ -188,13 +181,13 @@ pub struct ListQuery {
 
 /// List jobs, newest first.
 #[utoipa::path(get, path = "/v1/jobs", tag = "jobs", params(ListQuery),
-    responses((status = 200, description = "{\"jobs\": [...]}", body = Value),
-              (status = 422, description = "Unknown status, or a malformed query string", body = super::error::Problem, content_type = "application/problem+json")))]
+    responses((status = 200, description = "The jobs", body = JobList),
+              (status = 422, description = "Unknown status, or a malformed query string", body = Problem, content_type = "application/problem+json")))]
 pub async fn list_jobs(
     State(state): State<AppState>,
     caller: Caller,
     ApiQuery(q): ApiQuery<ListQuery>,
-) -> Result<Json<Value>, ApiError> {
+) -> Result<Json<JobList>, ApiError> {
     let status = match q.status.as_deref() {
         None | Some("") => None,
         Some(s) => Some(JobStatus::parse(s).ok_or_else(|| {
@@ -212,21 +205,21 @@ pub async fn list_jobs(
             caller.scope(),
         )
         .await?;
-    Ok(Json(
-        json!({"jobs": jobs.iter().map(|j| job_json(&state, j)).collect::<Vec<_>>()}),
-    ))
+    Ok(Json(JobList {
+        jobs: jobs.iter().map(|j| job_view(&state, j)).collect(),
+    }))
 }
 
 /// A job's status and progress.
 #[utoipa::path(get, path = "/v1/jobs/{id}", tag = "jobs", params(("id" = String, Path, description = "Job id")),
-    responses((status = 200, description = "The job", body = Value),
-              (status = 404, description = "Unknown id", body = super::error::Problem, content_type = "application/problem+json")))]
+    responses((status = 200, description = "The job", body = Job),
+              (status = 404, description = "Unknown id", body = Problem, content_type = "application/problem+json")))]
 pub async fn get_job(
     State(state): State<AppState>,
     caller: Caller,
     ApiPath(id): ApiPath<String>,
-) -> Result<Json<Value>, ApiError> {
-    Ok(Json(job_json(
+) -> Result<Json<Job>, ApiError> {
+    Ok(Json(job_view(
         &state,
         &find(&state, &id, caller.scope()).await?,
     )))
@@ -234,13 +227,13 @@ pub async fn get_job(
 
 /// Cancel a queued or running job (a running sweep stops within about a second).
 #[utoipa::path(delete, path = "/v1/jobs/{id}", tag = "jobs", params(("id" = String, Path, description = "Job id")),
-    responses((status = 200, description = "The job after cancelling (finished jobs are returned unchanged)", body = Value),
-              (status = 404, description = "Unknown id", body = super::error::Problem, content_type = "application/problem+json")))]
+    responses((status = 200, description = "The job after cancelling (finished jobs are returned unchanged)", body = Job),
+              (status = 404, description = "Unknown id", body = Problem, content_type = "application/problem+json")))]
 pub async fn delete_job(
     State(state): State<AppState>,
     caller: Caller,
     ApiPath(id): ApiPath<String>,
-) -> Result<Json<Value>, ApiError> {
+) -> Result<Json<Job>, ApiError> {
     find(&state, &id, caller.scope()).await?;
     caller.require(Role::Submit)?;
     let job = state
@@ -257,7 +250,7 @@ pub async fn delete_job(
     {
         state.runner.cancel(&id);
     }
-    Ok(Json(job_json(&state, &job)))
+    Ok(Json(job_view(&state, &job)))
 }
 
 #[derive(Deserialize, utoipa::IntoParams)]
@@ -277,13 +270,13 @@ pub struct ResultQuery {
     params(("id" = String, Path, description = "Job id"), ResultQuery),
     responses(
         (status = 200, description = "The result (JSON, CSV, NPY or NPZ)", content(
-            (Value = "application/json"),
+            (super::results::JobResult = "application/json"),
             (String = "text/csv"),
             (Vec<u8> = "application/octet-stream"),
             (Vec<u8> = "application/zip"))),
-        (status = 404, description = "Unknown id", body = super::error::Problem, content_type = "application/problem+json"),
-        (status = 409, description = "Not finished, failed or cancelled", body = super::error::Problem, content_type = "application/problem+json"),
-        (status = 422, description = "Unknown muscle or alpha, or a malformed query string", body = super::error::Problem, content_type = "application/problem+json")))]
+        (status = 404, description = "Unknown id", body = Problem, content_type = "application/problem+json"),
+        (status = 409, description = "Not finished, failed or cancelled", body = Problem, content_type = "application/problem+json"),
+        (status = 422, description = "Unknown muscle or alpha, or a malformed query string", body = Problem, content_type = "application/problem+json")))]
 pub async fn get_result(
     State(state): State<AppState>,
     caller: Caller,

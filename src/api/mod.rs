@@ -2,6 +2,7 @@
 //! call the store and the job runner, and never solve an LP themselves.
 
 pub mod auth;
+pub mod bodies;
 pub mod dashboard;
 pub mod error;
 pub mod extract;
@@ -9,6 +10,8 @@ pub mod figures;
 pub mod guard;
 pub mod inputs;
 pub mod jobs;
+pub mod requests;
+pub mod results;
 pub mod submissions;
 pub mod workers;
 
@@ -21,8 +24,6 @@ use axum::http::{HeaderName, HeaderValue, header};
 use axum::response::IntoResponse;
 use axum::routing::get;
 use axum::{Json, Router};
-use serde_json::Value;
-use tower_http::catch_panic::CatchPanicLayer;
 use tower_http::compression::CompressionLayer;
 use tower_http::cors::{AllowOrigin, CorsLayer};
 use tower_http::request_id::{
@@ -97,7 +98,7 @@ impl std::ops::Deref for AppState {
         description = "Feasibility analysis of tendon-driven limbs: force vectormaps, activation bounds, fibre velocities (Valero-Cuevas et al. 2015). Errors are application/problem+json (RFC 9457).",
         license(name = "MIT")
     ),
-    components(schemas(error::Problem))
+    components(schemas(error::Problem, requests::JobRequest, results::JobResult))
 )]
 struct ApiDoc;
 
@@ -211,8 +212,8 @@ pub fn router(state: AppState) -> Router {
             .allow_headers(tower_http::cors::Any)
     };
     let x_request_id = HeaderName::from_static("x-request-id");
-    let app = api
-        .route("/openapi.json", get(move || async move { Json(spec.as_ref().clone()) }))
+    let app = error::catch_internal(
+        api.route("/openapi.json", get(move || async move { Json(spec.as_ref().clone()) }))
         .merge(dashboard::routes())
         .fallback(|| async { ApiError::NotFound("no such route".into()) })
         .method_not_allowed_fallback(|| async { ApiError::MethodNotAllowed })
@@ -222,11 +223,9 @@ pub fn router(state: AppState) -> Router {
         .layer(CompressionLayer::new())
         .layer(cors)
         .layer(axum::middleware::from_fn_with_state(state, guard::guard))
-        .layer(axum::middleware::from_fn_with_state(config.request_timeout, deadline))
-        .layer(CatchPanicLayer::custom(|_| {
-            ApiError::Internal("the request handler panicked".into()).into_response()
-        }))
-        .layer(PropagateRequestIdLayer::new(x_request_id.clone()))
+        .layer(axum::middleware::from_fn_with_state(config.request_timeout, deadline)),
+    )
+    .layer(PropagateRequestIdLayer::new(x_request_id.clone()))
         .layer(
             TraceLayer::new_for_http()
                 .make_span_with(|req: &Request| {
@@ -330,11 +329,14 @@ impl MakeRequestId for Counter {
 
 /// Service health.
 #[utoipa::path(get, path = "/healthz", tag = "health",
-    responses((status = 200, description = "The database is open", body = Value, example = json!({"status": "ok"}))))]
-async fn healthz(state: axum::extract::State<AppState>) -> Result<Json<Value>, ApiError> {
+    responses((status = 200, description = "The database is open", body = bodies::Health),
+        (status = 500, description = "The database does not answer", body = error::Problem, content_type = "application/problem+json")))]
+async fn healthz(state: axum::extract::State<AppState>) -> Result<Json<bodies::Health>, ApiError> {
     state
         .store
         .count_jobs(crate::store::JobStatus::Queued)
         .await?;
-    Ok(Json(serde_json::json!({"status": "ok"})))
+    Ok(Json(bodies::Health {
+        status: "ok".into(),
+    }))
 }

@@ -370,17 +370,25 @@ pub fn check_unique(reader: &mut Reader, names: &[(String, String)], what: &str)
     }
 }
 
-/// Parses JSON text, turning a syntax error into a field error at the document root.
-pub fn parse_json(text: &[u8]) -> Result<Value, Invalid> {
+/// Text that is not JSON at all (an HTTP 400, where an `Invalid` field is a 422).
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+#[error("{0}")]
+pub struct Malformed(pub String);
+
+impl From<Malformed> for Invalid {
+    fn from(e: Malformed) -> Invalid {
+        Invalid::one("", e.0)
+    }
+}
+
+/// Parses JSON text; a syntax error names its line and column.
+pub fn parse_json(text: &[u8]) -> Result<Value, Malformed> {
     serde_json::from_slice(text).map_err(|e| {
-        Invalid::one(
-            "",
-            format!(
-                "malformed JSON at line {} column {}: {e}",
-                e.line(),
-                e.column()
-            ),
-        )
+        Malformed(format!(
+            "malformed JSON at line {} column {}: {e}",
+            e.line(),
+            e.column()
+        ))
     })
 }
 

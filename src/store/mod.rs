@@ -1,5 +1,6 @@
 //! Storage: inputs (models, motions), the durable job queue and results, behind one
-//! interface (`Store`) with two backends: embedded SQLite (one machine) and
+//! interface (`Store`, the sum of the capabilities `Documents`, `Queue`,
+//! `Workers` and `Tokens`) with two backends: embedded SQLite (one machine) and
 //! PostgreSQL (many API and worker processes on many hosts). Both run the same
 //! SQL (`sql::sql_store!`), so the same job code and leases work on both.
 //!
@@ -146,10 +147,19 @@ pub struct TokenRecord {
     pub revoked_at: Option<String>,
 }
 
+/// A storage failure. The database's own error is kept as the source, and its
+/// text is in the message for the log and the command line; the HTTP edge never
+/// sends it to a client (`api::error`).
 #[derive(Debug, thiserror::Error)]
 pub enum StoreError {
     #[error("database error: {0}")]
-    Database(String),
+    Database(#[from] sqlx::Error),
+    #[error("database migration failed: {0}")]
+    Migration(#[from] sqlx::migrate::MigrateError),
+    /// Stored JSON that does not parse.
+    #[error("stored JSON is corrupt: {0}")]
+    CorruptJson(#[source] serde_json::Error),
+    /// A stored value outside its domain (a status or role name).
     #[error("stored data is corrupt: {0}")]
     Corrupt(String),
 }
@@ -240,9 +250,9 @@ pub async fn open(url: &str, max_connections: u32) -> Result<Arc<dyn Store>, Sto
     }
 }
 
-/// The storage interface.
+/// Input documents (models, motions), content-addressed, and who posted them.
 #[async_trait]
-pub trait Store: Send + Sync + 'static {
+pub trait Documents: Send + Sync + 'static {
     /// Inserts a document unless one with its id exists, and records that
     /// `owner` posted it; true when it is new to `owner`.
     async fn put_document(&self, doc: &Document, owner: &str) -> Result<bool, StoreError>;
@@ -259,7 +269,11 @@ pub trait Store: Send + Sync + 'static {
         kind: DocKind,
         scope: Scope<'_>,
     ) -> Result<Vec<Document>, StoreError>;
+}
 
+/// The durable job queue: submissions, leases on jobs and chunks, results.
+#[async_trait]
+pub trait Queue: Send + Sync + 'static {
     /// Queues a job unless an identical one is queued, running or succeeded;
     /// a failed or cancelled one is queued again. Either way `owner` owns it
     /// afterwards (and a cancel of theirs is undone). New work is refused when
@@ -347,14 +361,23 @@ pub trait Store: Send + Sync + 'static {
     /// by a process that died; returns how many jobs and chunks. PostgreSQL: 0, as
     /// other processes may be alive; expired leases are taken over instead.
     async fn recover_running(&self) -> Result<u64, StoreError>;
+    async fn get_result(&self, job_id: &str) -> Result<Option<(String, Vec<u8>)>, StoreError>;
+    /// Counts jobs per status.
+    async fn count_jobs(&self, status: JobStatus) -> Result<u64, StoreError>;
+}
+
+/// The registry of worker processes (they register through `Queue::heartbeat`).
+#[async_trait]
+pub trait Workers: Send + Sync + 'static {
     /// Removes a worker that stopped gracefully from the workers table.
     async fn deregister_worker(&self, id: &str) -> Result<(), StoreError>;
     /// Workers that heartbeated in the last hour, oldest first.
     async fn list_workers(&self) -> Result<Vec<WorkerRecord>, StoreError>;
-    async fn get_result(&self, job_id: &str) -> Result<Option<(String, Vec<u8>)>, StoreError>;
-    /// Counts jobs per status.
-    async fn count_jobs(&self, status: JobStatus) -> Result<u64, StoreError>;
+}
 
+/// Bearer tokens, stored under the hash of their secret.
+#[async_trait]
+pub trait Tokens: Send + Sync + 'static {
     /// Stores a new token under the hash of its secret.
     async fn create_token(&self, token: &TokenRecord, hash: &str) -> Result<(), StoreError>;
     /// Every token, revoked ones too, oldest first.
@@ -366,6 +389,12 @@ pub trait Store: Send + Sync + 'static {
     /// True once any token was ever created: from then on every request needs one.
     async fn has_tokens(&self) -> Result<bool, StoreError>;
 }
+
+/// The whole storage interface: every capability. Callers that need only some
+/// take `&dyn Documents`, `&dyn Queue`, `&dyn Workers` or `&dyn Tokens`.
+pub trait Store: Documents + Queue + Workers + Tokens {}
+
+impl<T: Documents + Queue + Workers + Tokens + ?Sized> Store for T {}
 
 /// Current Unix time in milliseconds.
 pub fn now_ms() -> i64 {

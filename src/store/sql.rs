@@ -88,18 +88,6 @@ impl Dialect {
     }
 }
 
-impl From<sqlx::Error> for StoreError {
-    fn from(e: sqlx::Error) -> Self {
-        StoreError::Database(e.to_string())
-    }
-}
-
-impl From<sqlx::migrate::MigrateError> for StoreError {
-    fn from(e: sqlx::migrate::MigrateError) -> Self {
-        StoreError::Database(format!("migration failed: {e}"))
-    }
-}
-
 /// Milliseconds of a lease, as bound to SQL.
 pub(super) fn lease_ms(lease: std::time::Duration) -> i64 {
     lease.as_millis().min(i64::MAX as u128) as i64
@@ -107,19 +95,19 @@ pub(super) fn lease_ms(lease: std::time::Duration) -> i64 {
 
 /// Parses stored JSON text.
 pub(super) fn json(text: &str) -> Result<serde_json::Value, StoreError> {
-    serde_json::from_str(text).map_err(|e| StoreError::Corrupt(e.to_string()))
+    serde_json::from_str(text).map_err(StoreError::CorruptJson)
 }
 
-/// Implements `Store` for `$store` (a struct with a `pool` field) whose rows are
+/// Implements the `Store` capabilities for `$store` (a struct with a `pool` field) whose rows are
 /// `$row` of database `$db`, with the SQL of `$d` (a `Dialect`).
 macro_rules! sql_store {
     ($store:ident, $db:ty, $row:ty, $d:expr) => {
         use sqlx::Row as _;
         use $crate::store::sql::{json, lease_ms};
         use $crate::store::{
-            ChunkFinished, ChunkPlan, ChunkRecord, DocKind, Document, Held, JobRecord, JobStatus,
-            Scope, Store, StoreError, SubmitLimits, Submitted, TokenRecord, Work, WorkerInfo,
-            WorkerRecord, now_rfc3339,
+            ChunkFinished, ChunkPlan, ChunkRecord, DocKind, Document, Documents, Held, JobRecord,
+            JobStatus, Queue, Scope, StoreError, SubmitLimits, Submitted, TokenRecord, Tokens, Work,
+            WorkerInfo, WorkerRecord, Workers, now_rfc3339,
         };
 
         impl $store {
@@ -241,7 +229,7 @@ macro_rules! sql_store {
         }
 
         #[async_trait::async_trait]
-        impl Store for $store {
+        impl Documents for $store {
             async fn put_document(&self, doc: &Document, owner: &str) -> Result<bool, StoreError> {
                 let mut tx = self.pool.begin_with($d.begin).await?;
                 sqlx::query(
@@ -306,6 +294,10 @@ macro_rules! sql_store {
                 rows.iter().map(|r| Self::doc_from_row(kind, r)).collect()
             }
 
+        }
+
+        #[async_trait::async_trait]
+        impl Queue for $store {
             async fn submit_job(
                 &self,
                 id: &str,
@@ -964,6 +956,32 @@ macro_rules! sql_store {
                 Ok(chunks.rows_affected() + whole.rows_affected() + merges.rows_affected())
             }
 
+            async fn get_result(
+                &self,
+                job_id: &str,
+            ) -> Result<Option<(String, Vec<u8>)>, StoreError> {
+                let row = sqlx::query("SELECT encoding, body FROM results WHERE job_id = $1")
+                    .bind(job_id)
+                    .fetch_optional(&self.pool)
+                    .await?;
+                Ok(match row {
+                    Some(r) => Some((r.try_get("encoding")?, r.try_get("body")?)),
+                    None => None,
+                })
+            }
+
+            async fn count_jobs(&self, status: JobStatus) -> Result<u64, StoreError> {
+                let n: i64 = sqlx::query_scalar("SELECT COUNT(*) FROM jobs WHERE status = $1")
+                    .bind(status.as_str())
+                    .fetch_one(&self.pool)
+                    .await?;
+                Ok(n as u64)
+            }
+
+        }
+
+        #[async_trait::async_trait]
+        impl Workers for $store {
             async fn deregister_worker(&self, id: &str) -> Result<(), StoreError> {
                 sqlx::query("DELETE FROM workers WHERE id = $1")
                     .bind(id)
@@ -997,28 +1015,10 @@ macro_rules! sql_store {
                     .collect()
             }
 
-            async fn get_result(
-                &self,
-                job_id: &str,
-            ) -> Result<Option<(String, Vec<u8>)>, StoreError> {
-                let row = sqlx::query("SELECT encoding, body FROM results WHERE job_id = $1")
-                    .bind(job_id)
-                    .fetch_optional(&self.pool)
-                    .await?;
-                Ok(match row {
-                    Some(r) => Some((r.try_get("encoding")?, r.try_get("body")?)),
-                    None => None,
-                })
-            }
+        }
 
-            async fn count_jobs(&self, status: JobStatus) -> Result<u64, StoreError> {
-                let n: i64 = sqlx::query_scalar("SELECT COUNT(*) FROM jobs WHERE status = $1")
-                    .bind(status.as_str())
-                    .fetch_one(&self.pool)
-                    .await?;
-                Ok(n as u64)
-            }
-
+        #[async_trait::async_trait]
+        impl Tokens for $store {
             async fn create_token(&self, token: &TokenRecord, hash: &str) -> Result<(), StoreError> {
                 sqlx::query(
                     "INSERT INTO tokens (id, name, role, hash, created_at) VALUES ($1, $2, $3, $4, $5)",

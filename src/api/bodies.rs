@@ -1,0 +1,318 @@
+//! The JSON bodies the service answers with (other than a kind's result, see
+//! `results`), as types: each handler returns one, and the OpenAPI spec
+//! describes the same type, so the two cannot drift apart.
+
+use serde::{Deserialize, Serialize};
+use serde_json::Value;
+use utoipa::ToSchema;
+
+use crate::access::Role;
+use crate::store::{JobRecord, JobStatus, TokenRecord};
+
+/// `GET /healthz`.
+#[derive(Debug, Serialize, ToSchema)]
+pub struct Health {
+    /// Always `ok` (the database answered).
+    #[schema(example = "ok")]
+    pub status: String,
+}
+
+/// Progress of a job in work units (directions, iterations, ...).
+#[derive(Debug, Clone, Copy, Serialize, ToSchema)]
+pub struct Progress {
+    pub done: u64,
+    pub total: u64,
+}
+
+/// Where to read a job and its outputs.
+#[derive(Debug, Serialize, ToSchema)]
+pub struct JobLinks {
+    /// `/v1/jobs/{id}`.
+    #[serde(rename = "self")]
+    pub this: String,
+    /// `/v1/jobs/{id}/result`.
+    pub result: String,
+}
+
+/// A job as clients see it (API.md).
+#[derive(Debug, Serialize, ToSchema)]
+pub struct Job {
+    /// Derived from the kind and the canonical parameters.
+    pub id: String,
+    pub kind: String,
+    pub status: JobStatus,
+    /// Live while it runs in this process.
+    pub progress: Progress,
+    /// RFC 3339, UTC.
+    pub created_at: String,
+    pub started_at: Option<String>,
+    pub finished_at: Option<String>,
+    /// Why it failed (`failed` only).
+    pub error: Option<String>,
+    /// Times it was started (takeovers after a lost lease count).
+    pub attempts: u32,
+    /// The canonical parameters (defaults filled in).
+    #[schema(value_type = Object)]
+    pub params: Value,
+    pub links: JobLinks,
+    /// Figure files drawn for this kind: `GET /v1/jobs/{id}/figures/{file}`.
+    pub figures: Vec<String>,
+    /// `POST /v1/jobs` only: true when the job had already succeeded (cache hit).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub cached: Option<bool>,
+}
+
+impl Job {
+    /// The view of `job`, with `progress` (live progress when it runs here).
+    pub fn new(job: &JobRecord, progress: Progress) -> Job {
+        Job {
+            id: job.id.clone(),
+            kind: job.kind.clone(),
+            status: job.status,
+            progress,
+            created_at: job.created_at.clone(),
+            started_at: job.started_at.clone(),
+            finished_at: job.finished_at.clone(),
+            error: job.error.clone(),
+            attempts: job.attempts,
+            params: job.params.clone(),
+            links: JobLinks {
+                this: format!("/v1/jobs/{}", job.id),
+                result: format!("/v1/jobs/{}/result", job.id),
+            },
+            figures: super::figures::figures_for(&job.kind)
+                .into_iter()
+                .map(|n| format!("{n}.svg"))
+                .collect(),
+            cached: None,
+        }
+    }
+}
+
+/// `GET /v1/jobs`.
+#[derive(Debug, Serialize, ToSchema)]
+pub struct JobList {
+    /// Newest first.
+    pub jobs: Vec<Job>,
+}
+
+/// A muscle of a stored model (FORMAT.md).
+#[derive(Debug, Serialize, Deserialize, ToSchema)]
+pub struct Muscle {
+    pub name: String,
+    /// Newtons.
+    pub max_isometric_force: f64,
+    pub force_scale: f64,
+    /// Metres; needed by velocity analyses only.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub optimal_fiber_length: Option<f64>,
+}
+
+/// A stored model in canonical form, with its id (FORMAT.md).
+#[derive(Debug, Serialize, Deserialize, ToSchema)]
+pub struct Model {
+    #[serde(default)]
+    pub id: String,
+    pub name: String,
+    pub dofs: Vec<String>,
+    pub muscles: Vec<Muscle>,
+    /// R, one row per dof, one column per muscle (metres).
+    pub moment_arms: Vec<Vec<f64>>,
+    /// `rotational` or `translational` per dof (absent: all rotational).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub dof_kinds: Option<Vec<String>>,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub description: Option<String>,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub source: Option<String>,
+    /// Degrees, one per dof.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub posture_deg: Option<Vec<f64>>,
+    /// J, 6 rows (vx vy vz wx wy wz), one column per dof.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub endpoint_jacobian: Option<Vec<Vec<f64>>>,
+}
+
+/// A stored model as listed.
+#[derive(Debug, Serialize, Deserialize, ToSchema)]
+pub struct ModelSummary {
+    pub id: String,
+    pub name: String,
+    pub n_dofs: usize,
+    pub n_muscles: usize,
+}
+
+/// `POST /v1/models`: the stored model's summary and what it can be used for.
+#[derive(Debug, Serialize, ToSchema)]
+pub struct ModelStored {
+    #[serde(flatten)]
+    pub summary: ModelSummary,
+    pub dofs: Vec<String>,
+    /// Muscle names, in column order.
+    pub muscles: Vec<String>,
+    /// Force analyses need it.
+    pub has_endpoint_jacobian: bool,
+    /// Velocity analyses need every muscle's.
+    pub has_fiber_lengths: bool,
+}
+
+/// `GET /v1/models`.
+#[derive(Debug, Serialize, ToSchema)]
+pub struct ModelList {
+    /// Oldest first.
+    pub models: Vec<ModelSummary>,
+}
+
+/// A stored motion in canonical JSON form, with its id (FORMAT.md).
+#[derive(Debug, Serialize, Deserialize, ToSchema)]
+pub struct Motion {
+    #[serde(default)]
+    pub id: String,
+    pub name: String,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub source: Option<String>,
+    pub dofs: Vec<String>,
+    /// Seconds between postures (uniform timing), or `times`.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub dt: Option<f64>,
+    /// Seconds, one per posture (non-uniform timing).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub times: Option<Vec<f64>>,
+    /// One row per posture, one column per dof; or `angles_rad`.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub angles_deg: Option<Vec<Vec<f64>>>,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub angles_rad: Option<Vec<Vec<f64>>>,
+    /// Muscles of the per-posture moment arms.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub muscles: Option<Vec<String>>,
+    /// Per posture, R (one row per dof, one column per muscle).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub moment_arms: Option<Vec<Vec<Vec<f64>>>>,
+}
+
+/// A stored motion as listed.
+#[derive(Debug, Serialize, Deserialize, ToSchema)]
+pub struct MotionSummary {
+    pub id: String,
+    pub name: String,
+    pub n_dofs: usize,
+    pub n_postures: usize,
+    pub n_intervals: usize,
+}
+
+/// `POST /v1/motions`.
+#[derive(Debug, Serialize, ToSchema)]
+pub struct MotionStored {
+    #[serde(flatten)]
+    pub summary: MotionSummary,
+    pub dofs: Vec<String>,
+    pub posture_dependent_moment_arms: bool,
+}
+
+/// `GET /v1/motions`.
+#[derive(Debug, Serialize, ToSchema)]
+pub struct MotionList {
+    /// Oldest first.
+    pub motions: Vec<MotionSummary>,
+}
+
+/// The body of `POST /v1/tokens` (read field by field, so that every wrong
+/// field is named).
+#[derive(Debug, ToSchema)]
+pub struct NewToken {
+    /// The user the token acts for: 1 to 64 letters, digits, `.`, `_`, `-`, `@`.
+    #[schema(example = "ana", pattern = "^[A-Za-z0-9._@-]{1,64}$")]
+    pub name: String,
+    pub role: Role,
+}
+
+/// A bearer token (never its secret).
+#[derive(Debug, Serialize, ToSchema)]
+pub struct Token {
+    /// `tok_...`.
+    pub id: String,
+    /// The user it acts for.
+    pub name: String,
+    pub role: Role,
+    pub created_at: String,
+    pub revoked_at: Option<String>,
+}
+
+impl From<&TokenRecord> for Token {
+    fn from(t: &TokenRecord) -> Token {
+        Token {
+            id: t.id.clone(),
+            name: t.name.clone(),
+            role: t.role,
+            created_at: t.created_at.clone(),
+            revoked_at: t.revoked_at.clone(),
+        }
+    }
+}
+
+/// A token just created, with its secret (shown once).
+#[derive(Debug, Serialize, ToSchema)]
+pub struct TokenCreated {
+    #[serde(flatten)]
+    pub record: Token,
+    /// The secret to send as `Authorization: Bearer <token>`.
+    pub token: String,
+}
+
+/// `GET /v1/tokens`.
+#[derive(Debug, Serialize, ToSchema)]
+pub struct TokenList {
+    /// Oldest first, revoked ones too.
+    pub tokens: Vec<Token>,
+}
+
+/// Per-user limits (0: none).
+#[derive(Debug, Serialize, ToSchema)]
+pub struct Limits {
+    pub active_jobs: u64,
+    pub directions_per_job: u64,
+    pub iterations_per_job: u64,
+    pub requests_per_second: f64,
+    pub burst: f64,
+}
+
+/// `GET /v1/me`.
+#[derive(Debug, Serialize, ToSchema)]
+pub struct Me {
+    pub user: String,
+    pub role: Role,
+    /// Token id (none in anonymous mode).
+    pub token: Option<String>,
+    pub anonymous: bool,
+    /// The limits that apply (none for administrators).
+    pub limits: Option<Limits>,
+}
+
+/// A piece of work a worker holds.
+#[derive(Debug, Clone, Serialize, Deserialize, ToSchema)]
+pub struct HeldPiece {
+    pub job: String,
+    /// None: the whole job (run whole, or merging).
+    pub chunk: Option<u32>,
+}
+
+/// A worker process.
+#[derive(Debug, Serialize, ToSchema)]
+pub struct Worker {
+    pub id: String,
+    pub host: String,
+    pub pid: u32,
+    pub started_at: String,
+    pub last_heartbeat: String,
+    pub heartbeat_age_s: f64,
+    /// Heartbeat younger than the lease.
+    pub alive: bool,
+    pub current: Vec<HeldPiece>,
+}
+
+/// `GET /v1/workers`.
+#[derive(Debug, Serialize, ToSchema)]
+pub struct WorkerList {
+    pub workers: Vec<Worker>,
+}
