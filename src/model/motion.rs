@@ -150,145 +150,12 @@ impl Motion {
         // With faulty dof names the row length is still known: check the angles too.
         let raw_dof_count = obj.get("dofs").and_then(Value::as_array).map(Vec::len);
 
-        // Angles: exactly one of angles_deg / angles_rad.
-        let (unit, angles_v, angles_key) = match (
-            obj.get("angles_deg").filter(|v| !v.is_null()),
-            obj.get("angles_rad").filter(|v| !v.is_null()),
-        ) {
-            (Some(v), None) => (AngleUnit::Degrees, Some(v), "angles_deg"),
-            (None, Some(v)) => (AngleUnit::Radians, Some(v), "angles_rad"),
-            (Some(_), Some(_)) => {
-                r.error(
-                    "/angles_rad",
-                    "give either angles_deg or angles_rad, not both",
-                );
-                (AngleUnit::Degrees, None, "angles_deg")
-            }
-            (None, None) => {
-                r.error(
-                    "/angles_deg",
-                    "required field is missing (one row of joint angles per posture)",
-                );
-                (AngleUnit::Degrees, None, "angles_deg")
-            }
-        };
-        let angles_path = child("", angles_key);
-        let mut n_postures = None;
-        let mut angles = None;
-        if let Some(av) = angles_v
-            && let Some(rows) = r.array(av, &angles_path)
-        {
-            n_postures = Some(rows.len());
-            if rows.len() < 2 {
-                r.error(
-                    &angles_path,
-                    format!(
-                        "expected at least 2 postures (velocities need an interval), found {}",
-                        rows.len()
-                    ),
-                );
-            } else if rows.len() > MAX_POSTURES {
-                r.error(
-                    &angles_path,
-                    format!(
-                        "at most {MAX_POSTURES} postures are accepted, found {}",
-                        rows.len()
-                    ),
-                );
-            } else if let Some(m) = dofs.as_ref().map(Vec::len).or(raw_dof_count) {
-                let mut out = Vec::with_capacity(rows.len());
-                for (k, row) in rows.iter().enumerate() {
-                    if let Some(x) = r.vector(row, &child(&angles_path, k), Some(m)) {
-                        out.push(x);
-                    }
-                }
-                if out.len() == rows.len() {
-                    angles = Some(out);
-                }
-            }
-        }
+        let (unit, n_postures, angles) =
+            read_angles(&mut r, obj, dofs.as_ref().map(Vec::len).or(raw_dof_count));
 
-        // Timing: exactly one of dt / times.
-        let timing = match (
-            obj.get("dt").filter(|v| !v.is_null()),
-            obj.get("times").filter(|v| !v.is_null()),
-        ) {
-            (Some(v), None) => r
-                .number_where(v, "/dt", "> 0 (seconds between postures)", |x| x > 0.0)
-                .map(|dt| Timing::Uniform { dt }),
-            (None, Some(v)) => r.vector(v, "/times", n_postures).and_then(|t| {
-                check_increasing(&mut r, &t, |k| format!("/times/{k}")).then_some(Timing::Times(t))
-            }),
-            (Some(_), Some(_)) => {
-                r.error("/times", "give either dt or times, not both");
-                None
-            }
-            (None, None) => {
-                r.error(
-                    "/dt",
-                    "required field is missing (give dt in seconds, or one time per posture in times)",
-                );
-                None
-            }
-        };
+        let timing = read_timing(&mut r, obj, n_postures);
 
-        // Optional per-posture moment arms.
-        let mut moment_arms = None;
-        let muscles_v = obj.get("muscles").filter(|v| !v.is_null());
-        let arms_v = obj.get("moment_arms").filter(|v| !v.is_null());
-        match (muscles_v, arms_v) {
-            (None, None) => {}
-            (Some(_), None) => r.error(
-                "/moment_arms",
-                "muscles is given, so moment_arms (one dofs x muscles matrix per posture) is required",
-            ),
-            (None, Some(_)) => r.error(
-                "/muscles",
-                "moment_arms is given, so muscles (the names of its columns) is required",
-            ),
-            (Some(_), Some(av)) => {
-                let muscles = name_list(&mut r, obj, "muscles", MAX_MUSCLES, false);
-                if let (Some(ms), Some(ds), Some(p)) = (&muscles, &dofs, n_postures) {
-                    let (m, n) = (ds.len(), ms.len());
-                    if p.saturating_mul(m).saturating_mul(n) > MAX_MOMENT_ARM_VALUES {
-                        r.error(
-                            "/moment_arms",
-                            format!(
-                                "postures x dofs x muscles = {p} x {m} x {n} exceeds the limit of {MAX_MOMENT_ARM_VALUES} values"
-                            ),
-                        );
-                    } else if let Some(items) = r.array(av, "/moment_arms") {
-                        if items.len() != p {
-                            r.error(
-                                "/moment_arms",
-                                format!(
-                                    "expected one matrix per posture ({p}), found {}",
-                                    items.len()
-                                ),
-                            );
-                        } else {
-                            let mats: Vec<_> = (items.iter().enumerate())
-                                .filter_map(|(k, mv)| {
-                                    r.matrix(
-                                        mv,
-                                        &format!("/moment_arms/{k}"),
-                                        m,
-                                        n,
-                                        "one per dof, each with one value per muscle",
-                                    )
-                                })
-                                .collect();
-                            if mats.len() == p {
-                                moment_arms = Some(PostureMomentArms {
-                                    muscles: ms.clone(),
-                                    matrices: mats,
-                                });
-                            }
-                        }
-                    }
-                }
-            }
-        }
+        let moment_arms = read_posture_moment_arms(&mut r, obj, dofs.as_deref(), n_postures);
 
         if r.has_errors() {
             return Err(r.finish(()).unwrap_err());
@@ -325,44 +192,12 @@ impl Motion {
                 "no `endheader` line: an OpenSim .mot/.sto file starts with a header ending in `endheader`",
             ));
         };
-        let mut name = None;
-        let mut in_degrees = None;
-        let (mut n_rows, mut n_cols) = (None, None);
-        for (i, line) in lines[..end].iter().enumerate() {
-            let line = line.trim();
-            let path = format!("line {}", i + 1);
-            match line.split_once('=') {
-                Some((k, v)) => {
-                    let (k, v) = (k.trim(), v.trim());
-                    if k.eq_ignore_ascii_case("inDegrees") {
-                        match v.to_ascii_lowercase().as_str() {
-                            "yes" => in_degrees = Some(true),
-                            "no" => in_degrees = Some(false),
-                            _ => r.error(
-                                path,
-                                format!("expected inDegrees=yes or inDegrees=no, found {v:?}"),
-                            ),
-                        }
-                    } else if k.eq_ignore_ascii_case("nRows") || k.eq_ignore_ascii_case("nColumns")
-                    {
-                        match v.parse::<usize>() {
-                            Ok(x) if k.eq_ignore_ascii_case("nRows") => n_rows = Some((x, i + 1)),
-                            Ok(x) => n_cols = Some((x, i + 1)),
-                            Err(_) => r.error(path, format!("expected {k}=<integer>, found {v:?}")),
-                        }
-                    }
-                }
-                // The JSON form's name rules hold here too, so the canonical JSON
-                // of a parsed file is itself a valid motion.
-                None if name.is_none() && !line.is_empty() => {
-                    if let Some(problem) = name_problem(line) {
-                        r.error(path, problem);
-                    }
-                    name = Some(line.to_string());
-                }
-                None => {}
-            }
-        }
+        let OpensimHeader {
+            name,
+            in_degrees,
+            n_rows,
+            n_cols,
+        } = read_opensim_header(&mut r, &lines[..end]);
         if in_degrees.is_none() {
             r.error(
                 format!("line {}", end + 1),
@@ -382,22 +217,7 @@ impl Motion {
             return Err(r.finish(()).unwrap_err());
         };
         let label_no = idx + 1;
-        let labels: Vec<String> = if label_line.contains('\t') {
-            label_line
-                .split('\t')
-                .map(|s| s.trim().to_string())
-                .collect()
-        } else {
-            label_line.split_whitespace().map(str::to_string).collect()
-        };
-        let labels: Vec<String> = {
-            // A trailing tab leaves an empty label; drop trailing empties only.
-            let mut l = labels;
-            while l.last().is_some_and(|s| s.is_empty()) {
-                l.pop();
-            }
-            l
-        };
+        let labels = opensim_labels(label_line);
         let Some(time_col) = labels.iter().position(|l| l.eq_ignore_ascii_case("time")) else {
             r.error(
                 format!("line {label_no}"),
@@ -405,102 +225,13 @@ impl Motion {
             );
             return Err(r.finish(()).unwrap_err());
         };
-        let mut named = Vec::new();
-        for (c, l) in labels.iter().enumerate() {
-            if l.is_empty() {
-                r.error(
-                    format!("line {label_no}, column {}", c + 1),
-                    "empty column label",
-                );
-            } else if let Some(problem) = name_problem(l) {
-                r.error(
-                    format!("line {label_no}, column {}", c + 1),
-                    format!("column label: {problem}"),
-                );
-            } else if c != time_col {
-                named.push((format!("line {label_no}, column {l}"), l.clone()));
-            }
-        }
-        check_unique(&mut r, &named, "column");
-        if named.is_empty() {
-            r.error(
-                format!("line {label_no}"),
-                "no joint-angle columns besides time",
-            );
-        }
-        if named.len() > MAX_DOFS {
-            r.error(
-                format!("line {label_no}"),
-                format!(
-                    "at most {MAX_DOFS} joint-angle columns are accepted, found {}",
-                    named.len()
-                ),
-            );
-        }
-        if let Some((nc, at)) = n_cols
-            && nc != labels.len()
-        {
-            r.error(
-                format!("line {at}"),
-                format!(
-                    "nColumns={nc} but line {label_no} has {} column labels",
-                    labels.len()
-                ),
-            );
-        }
+        let named = check_opensim_columns(&mut r, &labels, time_col, label_no, n_cols);
         if r.has_errors() {
             return Err(r.finish(()).unwrap_err());
         }
 
-        let ncol = labels.len();
-        let mut times = Vec::new();
-        let mut angles = Vec::new();
-        let mut time_lines = Vec::new();
-        for (i, line) in lines.iter().enumerate().skip(idx + 1) {
-            if line.trim().is_empty() {
-                continue;
-            }
-            let fields: Vec<&str> = line.split_whitespace().collect();
-            if fields.len() != ncol {
-                r.error(
-                    format!("line {}", i + 1),
-                    format!(
-                        "expected {ncol} values (one per column label), found {}",
-                        fields.len()
-                    ),
-                );
-                continue;
-            }
-            if times.len() >= MAX_POSTURES {
-                r.error(
-                    format!("line {}", i + 1),
-                    format!("at most {MAX_POSTURES} postures (rows) are accepted"),
-                );
-                break;
-            }
-            let mut row = Vec::with_capacity(ncol - 1);
-            let mut t = f64::NAN;
-            for (c, f) in fields.iter().enumerate() {
-                let x = match f.parse::<f64>() {
-                    Ok(x) if x.is_finite() => x,
-                    _ => {
-                        r.error(
-                            format!("line {}, column {}", i + 1, labels[c]),
-                            format!("expected a finite number, found {f:?}"),
-                        );
-                        f64::NAN
-                    }
-                };
-                if c == time_col {
-                    t = x;
-                } else {
-                    row.push(x);
-                }
-            }
-            times.push(t);
-            time_lines.push(i + 1);
-            angles.push(row);
-        }
+        let (times, angles, time_lines) =
+            read_opensim_rows(&mut r, &lines, idx + 1, &labels, time_col);
         if let Some((nr, at)) = n_rows
             && nr != times.len()
             && !r.has_errors()
@@ -938,6 +669,362 @@ impl BoundMotion<'_> {
             _ => self.model.moment_arms[(i, j)],
         }
     }
+}
+
+/// The joint angles of the JSON form: exactly one of `angles_deg` /
+/// `angles_rad`, at least 2 and at most `MAX_POSTURES` rows of `m` values (`m`
+/// when the dof count is known). Returns the unit, the number of rows (when it
+/// is an array) and the rows (when all are valid).
+fn read_angles(
+    r: &mut Reader,
+    obj: &Map<String, Value>,
+    m: Option<usize>,
+) -> (AngleUnit, Option<usize>, Option<Vec<Vec<f64>>>) {
+    let (unit, angles_v, angles_key) = match (
+        obj.get("angles_deg").filter(|v| !v.is_null()),
+        obj.get("angles_rad").filter(|v| !v.is_null()),
+    ) {
+        (Some(v), None) => (AngleUnit::Degrees, Some(v), "angles_deg"),
+        (None, Some(v)) => (AngleUnit::Radians, Some(v), "angles_rad"),
+        (Some(_), Some(_)) => {
+            r.error(
+                "/angles_rad",
+                "give either angles_deg or angles_rad, not both",
+            );
+            (AngleUnit::Degrees, None, "angles_deg")
+        }
+        (None, None) => {
+            r.error(
+                "/angles_deg",
+                "required field is missing (one row of joint angles per posture)",
+            );
+            (AngleUnit::Degrees, None, "angles_deg")
+        }
+    };
+    let angles_path = child("", angles_key);
+    let mut n_postures = None;
+    let mut angles = None;
+    if let Some(av) = angles_v
+        && let Some(rows) = r.array(av, &angles_path)
+    {
+        n_postures = Some(rows.len());
+        if rows.len() < 2 {
+            r.error(
+                &angles_path,
+                format!(
+                    "expected at least 2 postures (velocities need an interval), found {}",
+                    rows.len()
+                ),
+            );
+        } else if rows.len() > MAX_POSTURES {
+            r.error(
+                &angles_path,
+                format!(
+                    "at most {MAX_POSTURES} postures are accepted, found {}",
+                    rows.len()
+                ),
+            );
+        } else if let Some(m) = m {
+            let mut out = Vec::with_capacity(rows.len());
+            for (k, row) in rows.iter().enumerate() {
+                if let Some(x) = r.vector(row, &child(&angles_path, k), Some(m)) {
+                    out.push(x);
+                }
+            }
+            if out.len() == rows.len() {
+                angles = Some(out);
+            }
+        }
+    }
+    (unit, n_postures, angles)
+}
+
+/// The posture times of the JSON form: exactly one of `dt` (> 0) and `times`
+/// (one strictly increasing time per posture).
+fn read_timing(
+    r: &mut Reader,
+    obj: &Map<String, Value>,
+    n_postures: Option<usize>,
+) -> Option<Timing> {
+    match (
+        obj.get("dt").filter(|v| !v.is_null()),
+        obj.get("times").filter(|v| !v.is_null()),
+    ) {
+        (Some(v), None) => r
+            .number_where(v, "/dt", "> 0 (seconds between postures)", |x| x > 0.0)
+            .map(|dt| Timing::Uniform { dt }),
+        (None, Some(v)) => r.vector(v, "/times", n_postures).and_then(|t| {
+            check_increasing(r, &t, |k| format!("/times/{k}")).then_some(Timing::Times(t))
+        }),
+        (Some(_), Some(_)) => {
+            r.error("/times", "give either dt or times, not both");
+            None
+        }
+        (None, None) => {
+            r.error(
+                "/dt",
+                "required field is missing (give dt in seconds, or one time per posture in times)",
+            );
+            None
+        }
+    }
+}
+
+/// The optional per-posture moment arms of the JSON form: `muscles` (column
+/// names) and `moment_arms` (one dofs x muscles matrix per posture) together,
+/// within `MAX_MOMENT_ARM_VALUES`.
+fn read_posture_moment_arms(
+    r: &mut Reader,
+    obj: &Map<String, Value>,
+    dofs: Option<&[String]>,
+    n_postures: Option<usize>,
+) -> Option<PostureMomentArms> {
+    let mut moment_arms = None;
+    let muscles_v = obj.get("muscles").filter(|v| !v.is_null());
+    let arms_v = obj.get("moment_arms").filter(|v| !v.is_null());
+    match (muscles_v, arms_v) {
+        (None, None) => {}
+        (Some(_), None) => r.error(
+            "/moment_arms",
+            "muscles is given, so moment_arms (one dofs x muscles matrix per posture) is required",
+        ),
+        (None, Some(_)) => r.error(
+            "/muscles",
+            "moment_arms is given, so muscles (the names of its columns) is required",
+        ),
+        (Some(_), Some(av)) => {
+            let muscles = name_list(r, obj, "muscles", MAX_MUSCLES, false);
+            if let (Some(ms), Some(ds), Some(p)) = (&muscles, dofs, n_postures) {
+                let (m, n) = (ds.len(), ms.len());
+                if p.saturating_mul(m).saturating_mul(n) > MAX_MOMENT_ARM_VALUES {
+                    r.error(
+                        "/moment_arms",
+                        format!(
+                            "postures x dofs x muscles = {p} x {m} x {n} exceeds the limit of {MAX_MOMENT_ARM_VALUES} values"
+                        ),
+                    );
+                } else if let Some(items) = r.array(av, "/moment_arms") {
+                    if items.len() != p {
+                        r.error(
+                            "/moment_arms",
+                            format!(
+                                "expected one matrix per posture ({p}), found {}",
+                                items.len()
+                            ),
+                        );
+                    } else {
+                        let mats: Vec<_> = (items.iter().enumerate())
+                            .filter_map(|(k, mv)| {
+                                r.matrix(
+                                    mv,
+                                    &format!("/moment_arms/{k}"),
+                                    m,
+                                    n,
+                                    "one per dof, each with one value per muscle",
+                                )
+                            })
+                            .collect();
+                        if mats.len() == p {
+                            moment_arms = Some(PostureMomentArms {
+                                muscles: ms.clone(),
+                                matrices: mats,
+                            });
+                        }
+                    }
+                }
+            }
+        }
+    }
+    moment_arms
+}
+
+/// What an OpenSim file's header says (the lines before `endheader`).
+struct OpensimHeader {
+    /// The first line without `=`.
+    name: Option<String>,
+    in_degrees: Option<bool>,
+    /// `nRows` and `nColumns`, each with its line number.
+    n_rows: Option<(usize, usize)>,
+    n_cols: Option<(usize, usize)>,
+}
+
+/// Reads the header lines of an OpenSim file; errors name their line.
+fn read_opensim_header(r: &mut Reader, header: &[&str]) -> OpensimHeader {
+    let mut name = None;
+    let mut in_degrees = None;
+    let (mut n_rows, mut n_cols) = (None, None);
+    for (i, line) in header.iter().enumerate() {
+        let line = line.trim();
+        let path = format!("line {}", i + 1);
+        match line.split_once('=') {
+            Some((k, v)) => {
+                let (k, v) = (k.trim(), v.trim());
+                if k.eq_ignore_ascii_case("inDegrees") {
+                    match v.to_ascii_lowercase().as_str() {
+                        "yes" => in_degrees = Some(true),
+                        "no" => in_degrees = Some(false),
+                        _ => r.error(
+                            path,
+                            format!("expected inDegrees=yes or inDegrees=no, found {v:?}"),
+                        ),
+                    }
+                } else if k.eq_ignore_ascii_case("nRows") || k.eq_ignore_ascii_case("nColumns") {
+                    match v.parse::<usize>() {
+                        Ok(x) if k.eq_ignore_ascii_case("nRows") => n_rows = Some((x, i + 1)),
+                        Ok(x) => n_cols = Some((x, i + 1)),
+                        Err(_) => r.error(path, format!("expected {k}=<integer>, found {v:?}")),
+                    }
+                }
+            }
+            // The JSON form's name rules hold here too, so the canonical JSON
+            // of a parsed file is itself a valid motion.
+            None if name.is_none() && !line.is_empty() => {
+                if let Some(problem) = name_problem(line) {
+                    r.error(path, problem);
+                }
+                name = Some(line.to_string());
+            }
+            None => {}
+        }
+    }
+    OpensimHeader {
+        name,
+        in_degrees,
+        n_rows,
+        n_cols,
+    }
+}
+
+/// The column labels of an OpenSim file: tab-separated when the line has a tab
+/// (labels may hold spaces), else whitespace-separated.
+fn opensim_labels(line: &str) -> Vec<String> {
+    let labels: Vec<String> = if line.contains('\t') {
+        line.split('\t').map(|s| s.trim().to_string()).collect()
+    } else {
+        line.split_whitespace().map(str::to_string).collect()
+    };
+    // A trailing tab leaves an empty label; drop trailing empties only.
+    let mut labels = labels;
+    while labels.last().is_some_and(|s| s.is_empty()) {
+        labels.pop();
+    }
+    labels
+}
+
+/// The joint-angle columns of an OpenSim file (all but `time_col`), as (error
+/// path, name); checks the labels, their number and `nColumns` (value, line).
+fn check_opensim_columns(
+    r: &mut Reader,
+    labels: &[String],
+    time_col: usize,
+    label_no: usize,
+    n_cols: Option<(usize, usize)>,
+) -> Vec<(String, String)> {
+    let mut named = Vec::new();
+    for (c, l) in labels.iter().enumerate() {
+        if l.is_empty() {
+            r.error(
+                format!("line {label_no}, column {}", c + 1),
+                "empty column label",
+            );
+        } else if let Some(problem) = name_problem(l) {
+            r.error(
+                format!("line {label_no}, column {}", c + 1),
+                format!("column label: {problem}"),
+            );
+        } else if c != time_col {
+            named.push((format!("line {label_no}, column {l}"), l.clone()));
+        }
+    }
+    check_unique(r, &named, "column");
+    if named.is_empty() {
+        r.error(
+            format!("line {label_no}"),
+            "no joint-angle columns besides time",
+        );
+    }
+    if named.len() > MAX_DOFS {
+        r.error(
+            format!("line {label_no}"),
+            format!(
+                "at most {MAX_DOFS} joint-angle columns are accepted, found {}",
+                named.len()
+            ),
+        );
+    }
+    if let Some((nc, at)) = n_cols
+        && nc != labels.len()
+    {
+        r.error(
+            format!("line {at}"),
+            format!(
+                "nColumns={nc} but line {label_no} has {} column labels",
+                labels.len()
+            ),
+        );
+    }
+    named
+}
+
+/// The data rows of an OpenSim file from line index `first`: the time and the
+/// angles of each, and each row's line number; errors name line and column.
+fn read_opensim_rows(
+    r: &mut Reader,
+    lines: &[&str],
+    first: usize,
+    labels: &[String],
+    time_col: usize,
+) -> (Vec<f64>, Vec<Vec<f64>>, Vec<usize>) {
+    let ncol = labels.len();
+    let mut times = Vec::new();
+    let mut angles = Vec::new();
+    let mut time_lines = Vec::new();
+    for (i, line) in lines.iter().enumerate().skip(first) {
+        if line.trim().is_empty() {
+            continue;
+        }
+        let fields: Vec<&str> = line.split_whitespace().collect();
+        if fields.len() != ncol {
+            r.error(
+                format!("line {}", i + 1),
+                format!(
+                    "expected {ncol} values (one per column label), found {}",
+                    fields.len()
+                ),
+            );
+            continue;
+        }
+        if times.len() >= MAX_POSTURES {
+            r.error(
+                format!("line {}", i + 1),
+                format!("at most {MAX_POSTURES} postures (rows) are accepted"),
+            );
+            break;
+        }
+        let mut row = Vec::with_capacity(ncol - 1);
+        let mut t = f64::NAN;
+        for (c, f) in fields.iter().enumerate() {
+            let x = match f.parse::<f64>() {
+                Ok(x) if x.is_finite() => x,
+                _ => {
+                    r.error(
+                        format!("line {}, column {}", i + 1, labels[c]),
+                        format!("expected a finite number, found {f:?}"),
+                    );
+                    f64::NAN
+                }
+            };
+            if c == time_col {
+                t = x;
+            } else {
+                row.push(x);
+            }
+        }
+        times.push(t);
+        time_lines.push(i + 1);
+        angles.push(row);
+    }
+    (times, angles, time_lines)
 }
 
 /// Requires `t` strictly increasing; reports the first offending index.
