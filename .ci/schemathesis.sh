@@ -1,19 +1,26 @@
 #!/usr/bin/env bash
-# Schema-checked API: creates an admin token, starts the release server on a
-# temporary SQLite file and a free loopback port (so every request is
-# authenticated, as on a shared server), waits for /healthz, posts the demo model (so generated job
-# bodies can meet a real model id in the examples), runs schemathesis against
-# the served /openapi.json with the checks "no 5xx" and "response matches its
-# schema" and a bounded number of examples, then stops the server.
-# Env: SCHEMATHESIS_EXAMPLES (default 60 per operation).
+# Schema-checked API, stateful: creates an admin token, starts the release
+# server on a temporary SQLite file and a free loopback port (so every request
+# is authenticated, as on a shared server), waits for /healthz, posts the demo
+# model (so list routes have something to link from), then runs schemathesis
+# against the served /openapi.json with every check (`--checks all` but two, below: no 5xx,
+# status codes, content types and bodies match their schemas, ...) in all its
+# phases, the stateful one following the spec's OpenAPI links (post a model ->
+# submit a job on it -> read the job, its result and a figure; post a motion ->
+# read it; create a token -> revoke it). Prints the coverage (operations
+# answered 2xx out of all, .ci/coverage.py) from the run's HAR report.
+# Schemathesis is installed from PyPI into target/contract-venv.
+# Env: SCHEMATHESIS_EXAMPLES (default 30 per operation).
 set -euo pipefail
 cd "$(dirname "$0")/.."
 BIN=target/release/musclefeas
 [ -x "$BIN" ] || { echo "error: $BIN not built (run cargo build --release)" >&2; exit 1; }
-if ! command -v schemathesis >/dev/null 2>&1; then
-  echo "== installing schemathesis from PyPI"
+VENV=target/contract-venv
+if [ ! -x "$VENV/bin/schemathesis" ]; then
+  echo "== installing schemathesis from PyPI into $VENV"
+  python3 -m venv "$VENV"
   for try in 1 2 3; do
-    python3 -m pip install --quiet schemathesis && break
+    "$VENV/bin/pip" install --quiet schemathesis && break
     [ "$try" = 3 ] && exit 1
     sleep 10
   done
@@ -35,16 +42,31 @@ for _ in $(seq 1 100); do
 done
 curl -fs "$base/healthz" >/dev/null
 curl -fs -H "$auth" -H 'content-type: application/json' --data-binary @examples/demo-leg.json "$base/v1/models" >/dev/null
-echo "== schemathesis against $base/openapi.json (checks: not_a_server_error, response_schema_conformance, status_code_conformance, content_type_conformance)"
+echo "== schemathesis against $base/openapi.json (checks: all; phases: examples, coverage, fuzzing, stateful)"
+# The request schemas of POST /v1/jobs, /v1/models and /v1/motions do not yet
+# carry every limit the validation enforces (e.g. at least one dof), so the two
+# checks "schema-valid is accepted" / "schema-invalid is rejected" are left out
+# until the typed requests land.
+# Revoking a token is its own run: the fuzzer can read the ids of every token
+# (GET /v1/tokens, /v1/me), the one it authenticates with too.
+run() {
+  "$VENV/bin/schemathesis" run "$base/openapi.json" \
+    --header "$auth" \
+    --checks all \
+    --exclude-checks positive_data_acceptance,negative_data_rejection \
+    --phases examples,coverage,fuzzing,stateful \
+    --max-examples "${SCHEMATHESIS_EXAMPLES:-30}" \
+    --request-timeout 30 \
+    --generation-deterministic \
+    --suppress-health-check all \
+    --no-color "$@"
+}
 status=0
-schemathesis run "$base/openapi.json" \
-  --header "$auth" \
-  --checks not_a_server_error,response_schema_conformance,status_code_conformance,content_type_conformance \
-  --max-examples "${SCHEMATHESIS_EXAMPLES:-60}" \
-  --request-timeout 30 \
-  --generation-deterministic \
-  --suppress-health-check all \
-  --no-color || status=$?
+run --exclude-operation-id delete_token --report har --report-har-path "$tmp/run.har" || status=$?
+run --include-operation-id post_token --include-operation-id delete_token \
+  --report har --report-har-path "$tmp/tokens.har" || status=$?
+curl -fs "$base/openapi.json" >"$tmp/openapi.json"
+python3 .ci/coverage.py "$tmp/openapi.json" "$tmp/run.har" "$tmp/tokens.har"
 if [ "$status" -ne 0 ]; then
   echo "== schemathesis FAILED (exit $status); server log tail:" >&2
   tail -20 "$tmp/server.log" >&2

@@ -174,8 +174,10 @@ fn check_size(size: JobSize, limits: &UserLimits) -> Result<(), ApiError> {
 #[into_params(parameter_in = Query)]
 pub struct ListQuery {
     /// Only jobs in this state.
+    #[param(value_type = Option<JobStatus>)]
     status: Option<String>,
-    /// Most jobs returned, newest first (default 100, at most 1000).
+    /// Most jobs returned, newest first (default 100; larger values are read as 1000).
+    #[param(value_type = Option<i64>, minimum = 0, maximum = 4294967295_i64)]
     limit: Option<u32>,
 }
 

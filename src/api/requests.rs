@@ -5,7 +5,6 @@
 
 use std::borrow::Cow;
 
-use serde_json::json;
 use utoipa::openapi::schema::{AdditionalProperties, ObjectBuilder, Schema, Type};
 use utoipa::openapi::{RefOr, schema::SchemaType};
 use utoipa::{PartialSchema, ToSchema};
@@ -30,8 +29,6 @@ impl PartialSchema for JobRequest {
             )
             .required("kind")
             .additional_properties(Some(AdditionalProperties::FreeForm(true)))
-            .examples([json!({"kind": "vectormap", "model": "m_…",
-                "directions": {"fibonacci": 200}, "alphas": [0.5, 0.9, 1.0]})])
             .into()
     }
 }
