@@ -22,4 +22,4 @@ trap 'rm -rf "$tmp"' EXIT
 "$VENV/bin/datamodel-codegen" --input openapi/openapi.json --input-file-type openapi \
   --output-model-type pydantic_v2.BaseModel --output "$tmp/client_models.py"
 echo "== generated $(grep -c '^class ' "$tmp/client_models.py") models from openapi/openapi.json"
-"$VENV/bin/python" .ci/readme_jobs.py README.md "$tmp/client_models.py"
+"$VENV/bin/python" .ci/readme_jobs.py README.md "$tmp/client_models.py" openapi/openapi.json

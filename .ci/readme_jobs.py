@@ -1,11 +1,11 @@
 """The job examples of README.md against a client generated from the committed
 spec: every JSON body the README sends to `POST /v1/jobs` (curl `-d '{...}'`
 bodies and inline `{"kind": ...}` examples) must be accepted by the generated
-request model of that operation (`JobRequest`, or per kind once the spec has
-them). Shell variables in the bodies stand for ids and become example ids;
+request model of its kind (the schema the spec's `kind` discriminator maps it
+to). Shell variables in the bodies stand for ids and become example ids;
 `{...}` (an elided object) becomes a small `directions` object.
 
-Usage: python3 .ci/readme_jobs.py README.md GENERATED_MODELS.py"""
+Usage: python3 .ci/readme_jobs.py README.md GENERATED_MODELS.py openapi/openapi.json"""
 
 import importlib.util
 import json
@@ -36,16 +36,19 @@ def main():
     spec = importlib.util.spec_from_file_location("generated", sys.argv[2])
     generated = importlib.util.module_from_spec(spec)
     spec.loader.exec_module(generated)
-    model = generated.JobRequest
+    body_schema = json.load(open(sys.argv[3]))["paths"]["/v1/jobs"]["post"]["requestBody"][
+        "content"]["application/json"]["schema"]
+    mapping = body_schema["discriminator"]["mapping"]
     bodies = examples(readme)
     kinds = set()
     for line, text in bodies:
         body = as_json(text)
-        model.model_validate(body)
+        name = mapping[body["kind"]].rsplit("/", 1)[-1]
+        getattr(generated, name).model_validate(body)
         kinds.add(body["kind"])
-        print(f"   README.md:{line}: {body['kind']} accepted")
+        print(f"   README.md:{line}: {body['kind']} accepted by {name}")
     assert len(bodies) >= 7, f"expected at least 7 job examples in the README, found {len(bodies)}"
-    print(f"== {len(bodies)} README job examples ({len(kinds)} kinds) accepted by the generated {model.__name__}")
+    print(f"== {len(bodies)} README job examples ({len(kinds)} kinds) accepted by their generated request models")
 
 
 if __name__ == "__main__":

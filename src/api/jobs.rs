@@ -71,8 +71,8 @@ pub async fn find_succeeded(
 /// Submit a job. The id derives from the kind and canonical parameters, so an
 /// identical request joins the queued or running job, or is served from the cache.
 #[utoipa::path(post, path = "/v1/jobs", tag = "jobs",
-    request_body(content = super::requests::JobRequest, content_type = "application/json",
-        description = "{\"kind\": ..., ...parameters} (see README, \"Job kinds\")"),
+    request_body(content = Value, content_type = "application/json",
+        description = "A job request (its schema is set from the kinds' registry, api::kinds)"),
     responses(
         (status = 202, description = "Queued, or an identical job (field `cached` true when already succeeded)", body = Job, links(
             ("job" = (operation_id = "get_job", parameters(("id" = "$response.body#/id")))),

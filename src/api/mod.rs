@@ -10,7 +10,7 @@ pub mod figures;
 pub mod guard;
 pub mod inputs;
 pub mod jobs;
-pub mod requests;
+pub mod kinds;
 pub mod results;
 pub mod submissions;
 pub mod workers;
@@ -98,7 +98,7 @@ impl std::ops::Deref for AppState {
         description = "Feasibility analysis of tendon-driven limbs: force vectormaps, activation bounds, fibre velocities (Valero-Cuevas et al. 2015). Errors are application/problem+json (RFC 9457).",
         license(name = "MIT")
     ),
-    components(schemas(error::Problem, requests::JobRequest, results::JobResult))
+    components(schemas(error::Problem, results::JobResult))
 )]
 struct ApiDoc;
 
@@ -110,6 +110,7 @@ fn routes() -> (Router<AppState>, utoipa::openapi::OpenApi) {
         .routes(routes!(inputs::get_model))
         .routes(routes!(inputs::post_motion, inputs::list_motions))
         .routes(routes!(inputs::get_motion))
+        .routes(routes!(kinds::list_kinds))
         .routes(routes!(jobs::post_job, jobs::list_jobs))
         .routes(routes!(jobs::get_job, jobs::delete_job))
         .routes(routes!(jobs::get_result))
@@ -120,6 +121,7 @@ fn routes() -> (Router<AppState>, utoipa::openapi::OpenApi) {
         .routes(routes!(auth::me))
         .split_for_parts();
     document_access(&mut spec);
+    kinds::document_kinds(&mut spec);
     (router, spec)
 }
 
