@@ -9,30 +9,10 @@
 #[path = "../tests/common/mod.rs"]
 mod common;
 
-use std::time::{Duration, Instant};
+use std::time::Instant;
 
 use common::*;
-use serde_json::{Value, json};
-
-async fn time_job(c: &reqwest::Client, s: &Server, body: Value) -> (String, f64) {
-    let t = Instant::now();
-    let job = post_job(c, s, &body).await;
-    let id = job["id"].as_str().unwrap().to_string();
-    loop {
-        let v: Value = get_json(c, s.url(&format!("/v1/jobs/{id}"))).await;
-        match v["status"].as_str().unwrap() {
-            "succeeded" => break,
-            "failed" | "cancelled" => panic!("{v}"),
-            _ => tokio::time::sleep(Duration::from_millis(2)).await,
-        }
-    }
-    (id, t.elapsed().as_secs_f64())
-}
-
-fn median(mut v: Vec<f64>) -> f64 {
-    v.sort_by(f64::total_cmp);
-    v[v.len() / 2]
-}
+use serde_json::json;
 
 #[tokio::main]
 async fn main() {

@@ -192,6 +192,7 @@ async fn serve(args: ServeArgs) -> Result<(), String> {
         config,
         access: api::auth::Access::new(args.limits.limits()),
         submissions: api::submissions::Submissions::new(SUBMISSIONS_AT_ONCE),
+        reads: api::reads::Reads::new(args.max_result_reads as usize),
     })));
     tracing::info!(%addr, database = %redacted(&args.work.database), workers, worker_id = runner.worker_id(), "musclefeas ready");
     axum::serve(listener, app)

@@ -175,6 +175,7 @@ impl From<RenderError> for ApiError {
         match e {
             RenderError::Invalid(i) => i.into(),
             RenderError::Codec(c) => ApiError::Internal(c.to_string()),
+            RenderError::Io(e) => ApiError::Internal(e.to_string()),
         }
     }
 }

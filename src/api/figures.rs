@@ -11,12 +11,13 @@ use serde_json::Value;
 use super::jobs::find_succeeded;
 use super::{ApiError, ApiPath, ApiQuery, AppState};
 use crate::figures::colour::Scale;
-use crate::figures::curves::{BoundCurves, curve_from_json};
+use crate::figures::curves::BoundCurves;
 use crate::figures::polytope::PolytopeData;
 use crate::figures::sphere::{MapPanel, Projection};
 use crate::figures::velocity::Velocities;
 use crate::figures::{self, FigureError, Format};
-use crate::jobs::render::{Narrowing, to_json};
+use crate::jobs::layout::{Bound, Field, Stat};
+use crate::jobs::render::curves;
 use crate::model::fields::Invalid;
 use crate::store::codec::StoredResult;
 
@@ -99,10 +100,10 @@ pub async fn get_figure(
         .map(|f| f.0)
         .find(|n| *n == name)
         .ok_or_else(unknown)?;
-    let (job, bytes) = find_succeeded(&state, &id, caller.scope()).await?;
+    let _slot = state.reads.slot()?;
+    let (job, stored) = find_succeeded(&state, &id, caller.scope()).await?;
     let kind = job.kind;
     let body = tokio::task::spawn_blocking(move || -> Result<Vec<u8>, ApiError> {
-        let stored = StoredResult::open(bytes).map_err(|e| ApiError::Internal(e.to_string()))?;
         let svg = build(&kind, &stored, name, &q)?;
         Ok(figures::encode(svg, format)?)
     })
@@ -272,26 +273,24 @@ fn sample_figure(r: &StoredResult, name: &str, q: &FigureQuery) -> Result<String
     Ok(figures::sample_figure(&title, &d, draw, size(q, default)?))
 }
 
-/// One direction's exact bound curves of `?muscle` (read through the result's
-/// JSON rendering, the one reader of stored curves).
+/// One direction's exact bound curves of `?muscle`.
 fn bound_curves(r: &StoredResult, q: &FigureQuery) -> Result<String, ApiError> {
     let muscles = strings(&r.meta["muscles"]);
     let m = pick_muscle(q, &muscles)?;
     let name = &muscles[m];
-    if !r.has(&format!("curve/lower/{name}")) {
+    let codec = |e| ApiError::from(crate::jobs::render::RenderError::from(e));
+    let (Some(lower), Some(upper)) = (
+        curves(r, Bound::Lower, name).map_err(codec)?,
+        curves(r, Bound::Upper, name).map_err(codec)?,
+    ) else {
         return Err(Invalid::one(
             "figure",
             "figure bound_curves needs a vectormap job submitted with \"alphas\": \"exact\"",
         )
         .into());
-    }
-    let narrowing = Narrowing {
-        muscles: Some(vec![name.clone()]),
-        alphas: None,
     };
-    let json = to_json("vectormap", r, &narrowing).map_err(ApiError::from)?;
-    let v: Value = serde_json::from_slice(&json).map_err(|e| ApiError::Internal(e.to_string()))?;
-    let n = v["directions"].as_array().map_or(0, Vec::len);
+    let directions = r.array(&Field::Directions).map_err(codec)?;
+    let n = directions.len() / 3;
     let k = match q.direction.as_deref() {
         None => 0,
         Some(s) => s
@@ -309,14 +308,20 @@ fn bound_curves(r: &StoredResult, q: &FigureQuery) -> Result<String, ApiError> {
                 )
             })?,
     };
-    let b = &v["bounds"][name.as_str()];
-    let curves = BoundCurves {
-        lower: curve_from_json(&b["lower_curve"][k]),
-        upper: curve_from_json(&b["upper_curve"][k]),
-        alpha_min: v["alpha_min"].as_f64().unwrap_or(0.5),
+    let finite = |c: &[(f64, f64)]| -> Vec<(f64, f64)> {
+        c.iter()
+            .copied()
+            .filter(|(a, v)| a.is_finite() && v.is_finite())
+            .collect()
     };
-    let d: Vec<String> = (0..3)
-        .map(|i| format!("{:.3}", v["directions"][k][i].as_f64().unwrap_or(f64::NAN)))
+    let curves = BoundCurves {
+        lower: lower.get(k).map(|c| finite(c)).unwrap_or_default(),
+        upper: upper.get(k).map(|c| finite(c)).unwrap_or_default(),
+        alpha_min: r.meta["alpha_min"].as_f64().unwrap_or(0.5),
+    };
+    let d: Vec<String> = directions[3 * k..3 * k + 3]
+        .iter()
+        .map(|x| format!("{x:.3}"))
         .collect();
     let title = format!(
         "Exact activation bounds of {name} over α, direction ({})",
@@ -338,14 +343,14 @@ fn sphere_figure(
 ) -> Result<String, ApiError> {
     let projection = projection(q)?;
     let dirs: Vec<[f64; 3]> = r
-        .array("directions")
+        .array(&Field::Directions)
         .map_err(crate::jobs::render::RenderError::from)?
         .chunks_exact(3)
         .map(|c| [c[0], c[1], c[2]])
         .collect();
     let nd = dirs.len();
-    let array = |key: &str| -> Result<Vec<f64>, ApiError> {
-        r.array(key)
+    let array = |field: Field| -> Result<Vec<f64>, ApiError> {
+        r.array(&field)
             .map_err(|e| crate::jobs::render::RenderError::from(e).into())
     };
     let single = |title: &str, values: Vec<f64>, scale: Scale| -> Result<String, ApiError> {
@@ -365,12 +370,17 @@ fn sphere_figure(
                 "mean_max_force" => ("Mean maximal force across models", "mean max force (N)"),
                 _ => ("SD of maximal force across models", "SD of max force (N)"),
             };
-            let v = array(name)?;
+            let field = match name {
+                "max_force" => Field::MaxForce,
+                "mean_max_force" => Field::StatMaxForce(Stat::Mean),
+                _ => Field::StatMaxForce(Stat::Sd),
+            };
+            let v = array(field)?;
             let scale = Scale::from_zero(&v, label);
             single(title, v, scale)
         }
         "width_at_max" => {
-            let v = array("width_at_max")?;
+            let v = array(Field::WidthAtMax)?;
             single(
                 "Widest activation range at maximal force",
                 v,
@@ -380,7 +390,9 @@ fn sphere_figure(
         "activation_at_max" => {
             let muscles = strings(&r.meta["activation_muscles"]);
             let m = pick_muscle(q, &muscles)?;
-            let v = array(&format!("activation/{}", muscles[m]))?;
+            let v = array(Field::Activation {
+                muscle: muscles[m].clone(),
+            })?;
             single(
                 &format!("Activation of {} at maximal force", muscles[m]),
                 v,
@@ -398,11 +410,15 @@ fn sphere_figure(
                 .unwrap_or_default();
             let m = pick_muscle(q, &muscles)?;
             let ai = pick_alphas(q, &alphas)?;
-            let series = |bound: &str| -> Result<Vec<Vec<f64>>, ApiError> {
+            let series = |bound: Bound| -> Result<Vec<Vec<f64>>, ApiError> {
                 let (data, base) = if stats {
-                    (array(&format!("mean_{bound}"))?, m * alphas.len())
+                    (
+                        array(Field::StatBound(Stat::Mean, bound))?,
+                        m * alphas.len(),
+                    )
                 } else {
-                    (array(&format!("{bound}/{}", muscles[m]))?, 0)
+                    let muscle = muscles[m].clone();
+                    (array(Field::Bound { bound, muscle })?, 0)
                 };
                 ai.iter()
                     .map(|&a| {
@@ -410,12 +426,13 @@ fn sphere_figure(
                         data.get(start..start + nd)
                             .map(<[f64]>::to_vec)
                             .ok_or_else(|| {
+                                let bound = bound.name();
                                 ApiError::Internal(format!("stored {bound} bounds are short"))
                             })
                     })
                     .collect()
             };
-            let (lower, upper) = (series("lower")?, series("upper")?);
+            let (lower, upper) = (series(Bound::Lower)?, series(Bound::Upper)?);
             let mut panels = Vec::new();
             for (label, data) in [("lower", &lower), ("upper", &upper)] {
                 for (k, &a) in ai.iter().enumerate() {

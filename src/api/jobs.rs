@@ -1,5 +1,7 @@
 //! Jobs: submit, poll, cancel, list, fetch results.
 
+use std::sync::Arc;
+
 use axum::Json;
 use axum::extract::State;
 use axum::http::{HeaderValue, StatusCode, header};
@@ -10,7 +12,7 @@ use serde_json::{Value, json};
 use super::auth::Caller;
 use super::{ApiError, ApiPath, ApiQuery, AppState, Body};
 use crate::access::{Role, UserLimits};
-use crate::jobs::render::{Narrowing, to_csv, to_json, to_npy, to_npz, to_table};
+use crate::jobs::render::{Narrowing, to_table, write_csv, write_json, write_npy, write_npz};
 use crate::jobs::spec::JobSize;
 use crate::model::FieldError;
 use crate::store::codec::StoredResult;
@@ -55,13 +57,14 @@ async fn find(state: &AppState, id: &str, scope: Scope<'_>) -> Result<JobRecord,
         .ok_or_else(|| ApiError::NotFound(format!("no job with id {id:?}")))
 }
 
-/// A succeeded job and its stored result bytes: 404 for an unknown id, 409 while
-/// it is not finished or when it failed or was cancelled.
+/// A succeeded job and its stored result, opened (or shared with its readers in
+/// flight): 404 for an unknown id, 409 while it is not finished or when it
+/// failed or was cancelled.
 pub async fn find_succeeded(
     state: &AppState,
     id: &str,
     scope: Scope<'_>,
-) -> Result<(JobRecord, Vec<u8>), ApiError> {
+) -> Result<(JobRecord, Arc<StoredResult>), ApiError> {
     let job = find(state, id, scope).await?;
     if job.status != JobStatus::Succeeded {
         return Err(ApiError::Conflict(format!(
@@ -73,10 +76,13 @@ pub async fn find_succeeded(
                 .unwrap_or_default()
         )));
     }
+    if let Some(shared) = state.reads.shared(id) {
+        return Ok((job, shared));
+    }
     let (_, bytes) = state.store.get_result(id).await?.ok_or_else(|| {
         ApiError::Internal(format!("job {id} succeeded but has no stored result"))
     })?;
-    Ok((job, bytes))
+    Ok((job, state.reads.open(id, bytes)?))
 }
 
 /// Submit a job. The id derives from the kind and canonical parameters, so an
@@ -283,39 +289,43 @@ pub struct ResultQuery {
             (Vec<u8> = "application/zip"))),
         (status = 404, description = "Unknown id", body = super::error::Problem, content_type = "application/problem+json"),
         (status = 409, description = "Not finished, failed or cancelled", body = super::error::Problem, content_type = "application/problem+json"),
-        (status = 422, description = "Unknown muscle or alpha, or a malformed query string", body = super::error::Problem, content_type = "application/problem+json")))]
+        (status = 422, description = "Unknown muscle or alpha, or a malformed query string", body = super::error::Problem, content_type = "application/problem+json"),
+        (status = 429, description = "As many result and figure reads as the server serves at once (`--max-result-reads`) are in flight; see Retry-After", body = super::error::Problem, content_type = "application/problem+json")))]
 pub async fn get_result(
     State(state): State<AppState>,
     caller: Caller,
     ApiPath(id): ApiPath<String>,
     ApiQuery(q): ApiQuery<ResultQuery>,
 ) -> Result<Response, ApiError> {
-    let (job, bytes) = find_succeeded(&state, &id, caller.scope()).await?;
+    let slot = state.reads.slot()?;
+    let (job, stored) = find_succeeded(&state, &id, caller.scope()).await?;
     let narrowing = Narrowing::parse(q.muscles.as_deref(), q.alphas.as_deref())?;
     let format = q.format.unwrap_or_else(|| "json".into());
+    let content_type = match format.as_str() {
+        "json" => "application/json",
+        "csv" => "text/csv",
+        "npy" => "application/octet-stream",
+        "npz" => "application/zip",
+        other => {
+            return Err(ApiError::Invalid(vec![crate::model::FieldError::new(
+                "?format",
+                format!("expected json, csv, npy or npz, found {other:?}"),
+            )]));
+        }
+    };
     let kind = job.kind.clone();
-    // Decoding and rendering are CPU work: keep them off the async threads.
-    let rendered =
-        tokio::task::spawn_blocking(move || -> Result<(&'static str, Vec<u8>), ApiError> {
-            let stored =
-                StoredResult::open(bytes).map_err(|e| ApiError::Internal(e.to_string()))?;
-            let table = || to_table(&kind, &stored, &narrowing);
-            Ok(match format.as_str() {
-                "json" => ("application/json", to_json(&kind, &stored, &narrowing)?),
-                "csv" => ("text/csv", to_csv(&table()?)),
-                "npy" => ("application/octet-stream", to_npy(&table()?)),
-                "npz" => ("application/zip", to_npz(&table()?)?),
-                other => {
-                    return Err(ApiError::Invalid(vec![crate::model::FieldError::new(
-                        "?format",
-                        format!("expected json, csv, npy or npz, found {other:?}"),
-                    )]));
-                }
-            })
-        })
-        .await
-        .map_err(|e| ApiError::Internal(e.to_string()))??;
-    let (content_type, body) = rendered;
+    // Decoding and rendering are CPU work, streamed from a blocking thread.
+    let body = super::reads::stream(slot, move |w| {
+        let r = stored.as_ref();
+        let table = || to_table(&kind, r, &narrowing);
+        match format.as_str() {
+            "json" => write_json(&kind, r, &narrowing, w),
+            "csv" => write_csv(&table()?, r, w),
+            "npy" => write_npy(&table()?, r, w),
+            _ => write_npz(&table()?, r, w),
+        }
+    })
+    .await?;
     let mut resp = (StatusCode::OK, body).into_response();
     resp.headers_mut()
         .insert(header::CONTENT_TYPE, HeaderValue::from_static(content_type));

@@ -9,6 +9,7 @@ pub mod figures;
 pub mod guard;
 pub mod inputs;
 pub mod jobs;
+pub mod reads;
 pub mod submissions;
 pub mod workers;
 
@@ -23,7 +24,7 @@ use axum::routing::get;
 use axum::{Json, Router};
 use serde_json::Value;
 use tower_http::catch_panic::CatchPanicLayer;
-use tower_http::compression::CompressionLayer;
+use tower_http::compression::{CompressionLayer, CompressionLevel};
 use tower_http::cors::{AllowOrigin, CorsLayer};
 use tower_http::request_id::{
     MakeRequestId, PropagateRequestIdLayer, RequestId, SetRequestIdLayer,
@@ -81,6 +82,7 @@ pub struct App {
     pub config: ApiConfig,
     pub access: auth::Access,
     pub submissions: submissions::Submissions,
+    pub reads: reads::Reads,
 }
 
 impl std::ops::Deref for AppState {
@@ -219,7 +221,9 @@ pub fn router(state: AppState) -> Router {
         .with_state(state.clone())
         .layer(axum::middleware::from_fn_with_state(state.clone(), auth::authenticate))
         .layer(DefaultBodyLimit::max(config.max_body_bytes))
-        .layer(CompressionLayer::new())
+        // Fastest levels (gzip 1, brotli 0, zstd 1): compressing the paper
+        // sweep's 38 MB costs less than computing it (benches/results.rs).
+        .layer(CompressionLayer::new().quality(CompressionLevel::Fastest))
         .layer(cors)
         .layer(axum::middleware::from_fn_with_state(state, guard::guard))
         .layer(axum::middleware::from_fn_with_state(config.request_timeout, deadline))

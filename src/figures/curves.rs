@@ -3,8 +3,6 @@
 //! parametric LP's breakpoints, with the feasible band between them shaded and
 //! the alpha from which the band has closed (redundancy lost) marked.
 
-use serde_json::Value;
-
 use super::colour::{nice_ticks, tick_label};
 use super::svg::{Anchor, Rect, Svg};
 
@@ -18,19 +16,6 @@ pub struct BoundCurves {
     pub upper: Curve,
     /// Left end of the alpha axis (the job's `alpha_min`).
     pub alpha_min: f64,
-}
-
-/// Breakpoints `[[alpha, value], ...]` from a result's `lower_curve`/`upper_curve`
-/// entry; malformed points are skipped.
-pub fn curve_from_json(v: &Value) -> Curve {
-    v.as_array()
-        .map(|a| {
-            a.iter()
-                .filter_map(|p| Some((p.get(0)?.as_f64()?, p.get(1)?.as_f64()?)))
-                .filter(|(a, v)| a.is_finite() && v.is_finite())
-                .collect()
-        })
-        .unwrap_or_default()
 }
 
 /// The curve's value at `a`: linear interpolation between breakpoints, held

@@ -8,6 +8,7 @@
 use nalgebra::Vector3;
 use serde_json::{Map, Value, json};
 
+use super::layout::Field;
 use super::render::{Narrowing, RenderError};
 use super::run::RunError;
 use crate::control::Control;
@@ -324,7 +325,7 @@ pub fn run(
     }));
     let n = problem.n_muscles();
     for (t, (rows, data)) in arrays.into_iter().enumerate() {
-        doc.push(format!("samples/{t}"), vec![rows, n], data);
+        doc.push(Field::Samples(t), vec![rows, n], data);
     }
     Ok(doc)
 }
@@ -390,8 +391,8 @@ pub fn to_table(r: &StoredResult, n: &Narrowing) -> Result<Vec<(String, Vec<f64>
         .map(|&j| (muscles[j].clone(), vec![]))
         .collect();
     let mut t = 0;
-    while r.has(&format!("samples/{t}")) {
-        let data = r.array(&format!("samples/{t}"))?;
+    while r.has(&Field::Samples(t)) {
+        let data = r.array(&Field::Samples(t))?;
         for (c, &j) in selected.iter().enumerate() {
             cols[c]
                 .1

@@ -13,6 +13,7 @@ use std::time::Instant;
 use nalgebra::DMatrix;
 use serde_json::{Value, json};
 
+use super::layout::{Bound, Field, PartArray};
 use super::run::{RunError, make_solver, stats_doc, status_codes, vectormap_doc, with_provenance};
 use super::spec::{JobSpec, SolverChoice};
 use crate::control::Control;
@@ -178,18 +179,17 @@ pub fn run_chunk(
             .flat_map(|k| (0..cols).map(move |j| (k, j)))
             .map(|(k, j)| vm.activation_at_max[(k, j)])
             .collect();
-        doc.push(format!("{i}/max_force"), vec![n], vm.max_force.clone());
-        doc.push(format!("{i}/min_force"), vec![n], vm.min_force.clone());
-        doc.push(format!("{i}/status"), vec![n], status_codes(&vm.status));
+        let part = |array| Field::Part { model: i, array };
+        doc.push(part(PartArray::MaxForce), vec![n], vm.max_force.clone());
+        doc.push(part(PartArray::MinForce), vec![n], vm.min_force.clone());
+        doc.push(part(PartArray::Status), vec![n], status_codes(&vm.status));
         let alpha_codes = status_codes(&vm.alpha_status);
-        doc.push(
-            format!("{i}/alpha_status"),
-            vec![alpha_codes.len()],
-            alpha_codes,
-        );
-        doc.push(format!("{i}/activation"), vec![n, cols], act);
-        doc.push(format!("{i}/lower"), vec![vm.lower.len()], vm.lower);
-        doc.push(format!("{i}/upper"), vec![vm.upper.len()], vm.upper);
+        let n_codes = alpha_codes.len();
+        doc.push(part(PartArray::AlphaStatus), vec![n_codes], alpha_codes);
+        doc.push(part(PartArray::Activation), vec![n, cols], act);
+        for (bound, data) in [(Bound::Lower, vm.lower), (Bound::Upper, vm.upper)] {
+            doc.push(part(PartArray::Bound(bound)), vec![data.len()], data);
+        }
         lps.push(vm.lp_count);
         implied.push(vm.implied_bounds);
         fallbacks.push(vm.fallbacks);
@@ -216,10 +216,16 @@ fn decode_part(
     let count = |key: &str, i: usize| part.meta[key][i].as_u64();
     let mut out = vec![];
     for (i, (p, s)) in sweep.problems.iter().zip(&sweep.specs).enumerate() {
-        let array = |name: &str| part.array(&format!("{i}/{name}")).map_err(corrupt);
-        let (max_force, codes, act) = (array("max_force")?, array("status")?, array("activation")?);
-        let (lower, upper) = (array("lower")?, array("upper")?);
-        let (min_force, alpha_codes) = (array("min_force")?, array("alpha_status")?);
+        let array = |array| {
+            part.array(&Field::Part { model: i, array })
+                .map_err(corrupt)
+        };
+        let max_force = array(PartArray::MaxForce)?;
+        let (codes, act) = (array(PartArray::Status)?, array(PartArray::Activation)?);
+        let lower = array(PartArray::Bound(Bound::Lower))?;
+        let upper = array(PartArray::Bound(Bound::Upper))?;
+        let min_force = array(PartArray::MinForce)?;
+        let alpha_codes = array(PartArray::AlphaStatus)?;
         let cols = p.n_muscles();
         let bounds = s.alphas.len() * s.muscles.len() * n;
         if max_force.len() != n
@@ -532,8 +538,8 @@ mod tests {
             .unwrap();
             assert_eq!(merged.arrays.len(), whole.arrays.len());
             for (a, b) in merged.arrays.iter().zip(&whole.arrays) {
-                assert_eq!((&a.name, &a.shape), (&b.name, &b.shape));
-                assert_eq!(bits(&a.data), bits(&b.data), "{}", a.name);
+                assert_eq!((&a.field, &a.shape), (&b.field, &b.shape));
+                assert_eq!(bits(&a.data), bits(&b.data), "{}", a.field);
             }
             assert_eq!(merged.meta["lp_count"], whole.meta["lp_count"]);
             assert_eq!(merged.meta["implied_bounds"], whole.meta["implied_bounds"]);

@@ -1,9 +1,11 @@
 //! Jobs: validated specs with content-derived ids (`spec`), running them through
 //! the engines (`run`), splitting large sweeps into chunks and merging them
-//! (`chunks`), the worker pool (`runner`), and rendering stored results (`render`).
+//! (`chunks`), the worker pool (`runner`), the stored arrays of every result
+//! (`layout`), and rendering stored results (`render`).
 
 pub mod activation_samples;
 pub mod chunks;
+pub mod layout;
 pub mod render;
 pub mod run;
 pub mod runner;

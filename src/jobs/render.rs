@@ -1,14 +1,27 @@
-//! Rendering stored results on demand: JSON (API.md shapes), CSV and NPY tables
-//! (one row per direction, or per interval for fibre velocities), narrowed by
-//! `?muscles=` and `?alphas=`.
+//! Rendering stored results on demand: JSON (API.md shapes), CSV, NPY and NPZ
+//! tables (one row per direction, or per interval for fibre velocities),
+//! narrowed by `?muscles=` and `?alphas=`.
+//!
+//! Everything is written to an `io::Write` as the stored frames are decoded: a
+//! render holds at most [`BLOCK_VALUES`] decoded values (8 MiB) at a time, plus
+//! the results stored whole as JSON (small kinds), whatever the result's size.
+//! Invalid narrowing is reported before the first byte is written.
 
-use std::io::Write;
+use std::io::{self, Write};
+use std::ops::Range;
 
 use serde::Serialize;
+use serde_json::ser::{CompactFormatter, Formatter};
 use serde_json::{Value, json};
 
+use super::layout::{Bound, Field, Stat};
+use crate::feasibility::curves::Curve;
 use crate::model::fields::{FieldError, Invalid};
-use crate::store::codec::{CodecError, StoredResult};
+use crate::store::codec::{CodecError, FRAME_VALUES, StoredResult};
+
+/// Most decoded values a render holds at once (a table's block of rows, or
+/// the activation columns of a block of directions).
+pub const BLOCK_VALUES: usize = 1 << 20;
 
 /// The `?muscles=` / `?alphas=` narrowing of a result.
 #[derive(Debug, Clone, Default, PartialEq)]
@@ -23,6 +36,9 @@ pub enum RenderError {
     Invalid(#[from] Invalid),
     #[error(transparent)]
     Codec(#[from] CodecError),
+    /// The output failed (the client went away).
+    #[error("writing the result: {0}")]
+    Io(#[from] io::Error),
 }
 
 impl Narrowing {
@@ -106,35 +122,161 @@ impl Narrowing {
     }
 }
 
-/// A JSON object written field by field (large arrays are serialised straight
-/// into the buffer, never through `serde_json::Value`).
-struct JsonObject {
-    buf: Vec<u8>,
+/// A JSON object written member by member to `w`.
+struct JsonObject<'w> {
+    w: &'w mut dyn Write,
     empty: bool,
 }
 
-impl JsonObject {
-    fn new() -> Self {
-        JsonObject {
-            buf: b"{".to_vec(),
-            empty: true,
-        }
+impl<'w> JsonObject<'w> {
+    fn new(w: &'w mut dyn Write) -> io::Result<Self> {
+        w.write_all(b"{")?;
+        Ok(JsonObject { w, empty: true })
     }
 
-    fn field(&mut self, key: &str, value: &impl Serialize) {
+    /// Starts member `key`; its value is written next, to `self.w`.
+    fn key(&mut self, key: &str) -> io::Result<&mut dyn Write> {
         if !self.empty {
-            self.buf.push(b',');
+            self.w.write_all(b",")?;
         }
         self.empty = false;
-        serde_json::to_writer(&mut self.buf, key).expect("write to Vec");
-        self.buf.push(b':');
-        serde_json::to_writer(&mut self.buf, value).expect("write to Vec");
+        serde_json::to_writer(&mut *self.w, key)?;
+        self.w.write_all(b":")?;
+        Ok(&mut *self.w)
     }
 
-    fn finish(mut self) -> Vec<u8> {
-        self.buf.push(b'}');
-        self.buf
+    fn field(&mut self, key: &str, value: &impl Serialize) -> io::Result<()> {
+        let w = self.key(key)?;
+        serde_json::to_writer(w, value)?;
+        Ok(())
     }
+
+    fn finish(self) -> io::Result<()> {
+        self.w.write_all(b"}")
+    }
+}
+
+/// A number as serde_json writes it (`null` when not finite).
+fn write_f64(w: &mut dyn Write, x: f64) -> io::Result<()> {
+    if x.is_finite() {
+        CompactFormatter.write_f64(w, x)
+    } else {
+        w.write_all(b"null")
+    }
+}
+
+/// Blocks of at most `block` positions covering `range`, aligned to `block`.
+fn blocks(range: Range<usize>, block: usize) -> impl Iterator<Item = Range<usize>> {
+    let mut k = range.start;
+    std::iter::from_fn(move || {
+        (k < range.end).then(|| {
+            let e = ((k / block + 1) * block).min(range.end);
+            let r = k..e;
+            k = e;
+            r
+        })
+    })
+}
+
+/// The values `range` of an array as a JSON array, `each` writing one value.
+fn series(
+    w: &mut dyn Write,
+    r: &StoredResult,
+    field: &Field,
+    range: Range<usize>,
+    each: fn(&mut dyn Write, f64) -> io::Result<()>,
+) -> Result<(), RenderError> {
+    w.write_all(b"[")?;
+    let start = range.start;
+    for b in blocks(range, FRAME_VALUES) {
+        for (i, x) in r.range(field, b.clone())?.into_iter().enumerate() {
+            if b.start + i > start {
+                w.write_all(b",")?;
+            }
+            each(w, x)?;
+        }
+    }
+    w.write_all(b"]")?;
+    Ok(())
+}
+
+/// A whole array of numbers.
+fn numbers(w: &mut dyn Write, r: &StoredResult, field: &Field) -> Result<(), RenderError> {
+    let n = r
+        .len(field)
+        .ok_or_else(|| CodecError::Missing(field.clone()))?;
+    series(w, r, field, 0..n, write_f64)
+}
+
+/// A status code as its name.
+fn write_status(w: &mut dyn Write, code: f64) -> io::Result<()> {
+    serde_json::to_writer(w, status_name(code))?;
+    Ok(())
+}
+
+/// A (rows, width) array as a JSON array of rows.
+fn matrix_rows(
+    w: &mut dyn Write,
+    r: &StoredResult,
+    field: &Field,
+    width: usize,
+) -> Result<(), RenderError> {
+    let n = r
+        .len(field)
+        .ok_or_else(|| CodecError::Missing(field.clone()))?;
+    let rows = n.checked_div(width).unwrap_or(0);
+    w.write_all(b"[")?;
+    for b in blocks(0..rows, (FRAME_VALUES / width.max(1)).max(1)) {
+        let values = r.range(field, b.start * width..b.end * width)?;
+        for (i, row) in values.chunks(width.max(1)).enumerate() {
+            if b.start + i > 0 {
+                w.write_all(b",")?;
+            }
+            write_row(w, row)?;
+        }
+    }
+    w.write_all(b"]")?;
+    Ok(())
+}
+
+fn write_row(w: &mut dyn Write, row: &[f64]) -> io::Result<()> {
+    w.write_all(b"[")?;
+    for (j, &x) in row.iter().enumerate() {
+        if j > 0 {
+            w.write_all(b",")?;
+        }
+        write_f64(w, x)?;
+    }
+    w.write_all(b"]")
+}
+
+/// Rows `0..rows` of columns stored as separate arrays, as a JSON array of
+/// rows, a block of rows at a time.
+fn column_rows(
+    w: &mut dyn Write,
+    r: &StoredResult,
+    columns: &[Field],
+    rows: usize,
+) -> Result<(), RenderError> {
+    w.write_all(b"[")?;
+    let block = (BLOCK_VALUES / columns.len().max(1)).clamp(1, FRAME_VALUES);
+    let mut row = Vec::with_capacity(columns.len());
+    for b in blocks(0..rows, block) {
+        let cols: Vec<Vec<f64>> = columns
+            .iter()
+            .map(|c| r.range(c, b.clone()))
+            .collect::<Result<_, _>>()?;
+        for i in 0..b.len() {
+            if b.start + i > 0 {
+                w.write_all(b",")?;
+            }
+            row.clear();
+            row.extend(cols.iter().map(|c| c[i]));
+            write_row(w, &row)?;
+        }
+    }
+    w.write_all(b"]")?;
+    Ok(())
 }
 
 fn strings(v: &Value) -> Vec<String> {
@@ -153,14 +295,6 @@ fn floats(v: &Value) -> Vec<f64> {
         .unwrap_or_default()
 }
 
-fn rows(data: &[f64], cols: usize) -> Vec<&[f64]> {
-    if cols == 0 {
-        vec![]
-    } else {
-        data.chunks(cols).collect()
-    }
-}
-
 /// The provenance block: the job's provenance with the solver and its counts.
 fn provenance(r: &StoredResult) -> Value {
     let mut p = r.meta.get("provenance").cloned().unwrap_or(json!({}));
@@ -172,14 +306,28 @@ fn provenance(r: &StoredResult) -> Value {
     p
 }
 
-/// JSON for a stored result of `kind`.
+/// JSON for a stored result of `kind`, in memory (see [`write_json`]).
 pub fn to_json(kind: &str, r: &StoredResult, n: &Narrowing) -> Result<Vec<u8>, RenderError> {
+    let mut out = vec![];
+    write_json(kind, r, n, &mut out)?;
+    Ok(out)
+}
+
+/// Writes the JSON of a stored result of `kind` to `w`.
+pub fn write_json(
+    kind: &str,
+    r: &StoredResult,
+    n: &Narrowing,
+    w: &mut dyn Write,
+) -> Result<(), RenderError> {
     match kind {
-        "vectormap" => vectormap_json(r, n),
-        "vectormap_stats" => stats_json(r, n),
-        super::activation_samples::KIND => super::activation_samples::to_json(r, n),
+        "vectormap" => vectormap_json(r, n, w),
+        "vectormap_stats" => stats_json(r, n, w),
+        super::activation_samples::KIND => {
+            Ok(w.write_all(&super::activation_samples::to_json(r, n)?)?)
+        }
         // Small results are stored whole in the header.
-        _ => Ok(serde_json::to_vec(&whole_json(kind, r, n)?).expect("value serialises")),
+        _ => Ok(serde_json::to_writer(w, &whole_json(kind, r, n)?).map_err(io::Error::from)?),
     }
 }
 
@@ -208,21 +356,31 @@ fn whole_json(kind: &str, r: &StoredResult, n: &Narrowing) -> Result<Value, Rend
     Ok(out)
 }
 
-fn vectormap_json(r: &StoredResult, n: &Narrowing) -> Result<Vec<u8>, RenderError> {
+/// Number of directions of a sweep result.
+fn direction_count(r: &StoredResult) -> usize {
+    r.shape(&Field::LatDeg).map_or(0, |s| s[0])
+}
+
+fn vectormap_json(r: &StoredResult, n: &Narrowing, w: &mut dyn Write) -> Result<(), RenderError> {
     let muscles = strings(&r.meta["muscles"]);
     let alphas = floats(&r.meta["alphas"]);
     let mi = n.muscle_indices(&muscles)?;
     let ai = n.alpha_indices(&alphas)?;
     let act_names = strings(&r.meta["activation_muscles"]);
-    let mut o = JsonObject::new();
-    o.field("model", &r.meta["model"]);
-    o.field("directions", &rows(&r.array("directions")?, 3));
-    o.field("lat_deg", &r.array("lat_deg")?);
-    o.field("lon_deg", &r.array("lon_deg")?);
-    o.field("max_force", &r.array("max_force")?);
+    let nd = direction_count(r);
+    let mut o = JsonObject::new(w)?;
+    o.field("model", &r.meta["model"])?;
+    matrix_rows(o.key("directions")?, r, &Field::Directions, 3)?;
+    for (key, field) in [
+        ("lat_deg", Field::LatDeg),
+        ("lon_deg", Field::LonDeg),
+        ("max_force", Field::MaxForce),
+    ] {
+        numbers(o.key(key)?, r, &field)?;
+    }
     // Results computed before c_min and per-alpha statuses have neither.
-    if r.has("min_force") {
-        o.field("min_force", &r.array("min_force")?);
+    if r.has(&Field::MinForce) {
+        numbers(o.key("min_force")?, r, &Field::MinForce)?;
     }
     // Narrowed: only the selected muscles' columns, named in `activation_muscles`.
     let act_cols: Vec<usize> = match &n.muscles {
@@ -232,209 +390,390 @@ fn vectormap_json(r: &StoredResult, n: &Narrowing) -> Result<Vec<u8>, RenderErro
             .filter_map(|m| act_names.iter().position(|a| a == m))
             .collect(),
     };
-    let columns: Vec<Vec<f64>> = act_cols
-        .iter()
-        .map(|&j| r.array(&format!("activation/{}", act_names[j])))
-        .collect::<Result<_, _>>()?;
-    let n_dirs = r.shape("max_force").map_or(0, |s| s[0]);
-    let act_rows: Vec<Vec<f64>> = (0..n_dirs)
-        .map(|k| columns.iter().map(|c| c[k]).collect())
-        .collect();
     o.field(
         "activation_muscles",
         &act_cols.iter().map(|&j| &act_names[j]).collect::<Vec<_>>(),
-    );
-    o.field("activation_at_max", &act_rows);
-    o.field("width_at_max", &r.array("width_at_max")?);
-    o.field("status", &status_names(&r.array("status")?));
-    o.field("alphas", &ai.iter().map(|&i| alphas[i]).collect::<Vec<_>>());
-    if r.has("alpha_status") {
-        let alpha_status = r.array("alpha_status")?;
-        let series: Vec<Vec<&str>> = ai
-            .iter()
-            .map(|&a| status_names(&alpha_status[a * n_dirs..(a + 1) * n_dirs]))
-            .collect();
-        o.field("alpha_status", &series);
+    )?;
+    let columns: Vec<Field> = act_cols
+        .iter()
+        .map(|&j| Field::Activation {
+            muscle: act_names[j].clone(),
+        })
+        .collect();
+    column_rows(o.key("activation_at_max")?, r, &columns, nd)?;
+    numbers(o.key("width_at_max")?, r, &Field::WidthAtMax)?;
+    series(o.key("status")?, r, &Field::Status, 0..nd, write_status)?;
+    o.field("alphas", &ai.iter().map(|&i| alphas[i]).collect::<Vec<_>>())?;
+    if r.has(&Field::AlphaStatus) {
+        let w = o.key("alpha_status")?;
+        w.write_all(b"[")?;
+        for (k, &a) in ai.iter().enumerate() {
+            if k > 0 {
+                w.write_all(b",")?;
+            }
+            series(
+                w,
+                r,
+                &Field::AlphaStatus,
+                a * nd..(a + 1) * nd,
+                write_status,
+            )?;
+        }
+        w.write_all(b"]")?;
     }
-    let mut bounds = JsonObject::new();
+    let mut bounds = JsonObject::new(o.key("bounds")?)?;
     for &m in &mi {
         let name = &muscles[m];
-        let lower = r.array(&format!("lower/{name}"))?;
-        let upper = r.array(&format!("upper/{name}"))?;
-        let nd = lower.len() / alphas.len().max(1);
-        let pick = |v: &[f64]| -> Vec<Vec<f64>> {
-            ai.iter()
-                .map(|&a| v[a * nd..(a + 1) * nd].to_vec())
-                .collect()
-        };
-        let mut b = JsonObject::new();
-        b.field("lower", &pick(&lower));
-        b.field("upper", &pick(&upper));
-        for key in ["lower", "upper"] {
-            if r.has(&format!("curve/{key}/{name}")) {
-                b.field(&format!("{key}_curve"), &curves(r, key, name)?);
+        let mut b = JsonObject::new(bounds.key(name)?)?;
+        for bound in Bound::BOTH {
+            let muscle = name.clone();
+            let field = Field::Bound { bound, muscle };
+            per_alpha(b.key(bound.name())?, r, &field, &ai, 0, nd)?;
+        }
+        for bound in Bound::BOTH {
+            let muscle = name.clone();
+            let points = Field::CurvePoints { bound, muscle };
+            if r.has(&points) {
+                let w = b.key(&format!("{}_curve", bound.name()))?;
+                curves_json(w, r, bound, name)?;
             }
         }
-        bounds.field(name, &RawJson(b.finish()));
+        b.finish()?;
     }
-    o.field("bounds", &RawJson(bounds.finish()));
+    bounds.finish()?;
     for key in ["alpha_min", "curve_failures"] {
         if let Some(v) = r.meta.get(key) {
-            o.field(key, v);
+            o.field(key, v)?;
         }
     }
-    o.field("provenance", &provenance(r));
-    Ok(o.finish())
+    o.field("provenance", &provenance(r))?;
+    o.finish()?;
+    Ok(())
 }
 
-/// One muscle's exact curves: per direction, its breakpoints [[alpha, value], ...].
-fn curves(r: &StoredResult, key: &str, name: &str) -> Result<Vec<Vec<[f64; 2]>>, RenderError> {
-    let points = r.array(&format!("curve/{key}/{name}"))?;
-    let offsets = r.array(&format!("curve/{key}_offsets/{name}"))?;
-    Ok(offsets
-        .windows(2)
-        .map(|w| {
-            let (from, to) = (w[0] as usize, w[1] as usize);
-            (from..to)
-                .map(|i| [points[2 * i], points[2 * i + 1]])
-                .collect()
-        })
-        .collect())
+/// The series of alphas `ai` of an array laid out `[(base + alpha) * nd + k]`.
+fn per_alpha(
+    w: &mut dyn Write,
+    r: &StoredResult,
+    field: &Field,
+    ai: &[usize],
+    base: usize,
+    nd: usize,
+) -> Result<(), RenderError> {
+    w.write_all(b"[")?;
+    for (k, &a) in ai.iter().enumerate() {
+        if k > 0 {
+            w.write_all(b",")?;
+        }
+        let start = (base + a) * nd;
+        series(w, r, field, start..start + nd, write_f64)?;
+    }
+    w.write_all(b"]")?;
+    Ok(())
 }
 
-fn stats_json(r: &StoredResult, n: &Narrowing) -> Result<Vec<u8>, RenderError> {
+/// Where each direction's breakpoints start in a muscle's curve points.
+fn curve_offsets(r: &StoredResult, bound: Bound, muscle: &str) -> Result<Vec<usize>, CodecError> {
+    let muscle = muscle.to_string();
+    let offsets = r.array(&Field::CurveOffsets { bound, muscle })?;
+    Ok(offsets.into_iter().map(|x| x as usize).collect())
+}
+
+/// One muscle's exact curves as JSON: per direction, `[[alpha, value], ...]`,
+/// a block of directions at a time.
+fn curves_json(
+    w: &mut dyn Write,
+    r: &StoredResult,
+    bound: Bound,
+    muscle: &str,
+) -> Result<(), RenderError> {
+    let offsets = curve_offsets(r, bound, muscle)?;
+    let points = Field::CurvePoints {
+        bound,
+        muscle: muscle.to_string(),
+    };
+    let dirs = offsets.len().saturating_sub(1);
+    w.write_all(b"[")?;
+    for b in blocks(0..dirs, 1024) {
+        let (p0, p1) = (offsets[b.start], offsets[b.end]);
+        let values = r.range(&points, 2 * p0..2 * p1)?;
+        for k in b.clone() {
+            if k > 0 {
+                w.write_all(b",")?;
+            }
+            let curve = &values[2 * (offsets[k] - p0)..2 * (offsets[k + 1] - p0)];
+            w.write_all(b"[")?;
+            for (i, p) in curve.chunks_exact(2).enumerate() {
+                if i > 0 {
+                    w.write_all(b",")?;
+                }
+                write_row(w, p)?;
+            }
+            w.write_all(b"]")?;
+        }
+    }
+    w.write_all(b"]")?;
+    Ok(())
+}
+
+/// One muscle's exact curves of `bound`, when the job computed them: per
+/// direction, its breakpoints (alpha, value).
+pub fn curves(
+    r: &StoredResult,
+    bound: Bound,
+    muscle: &str,
+) -> Result<Option<Vec<Curve>>, CodecError> {
+    let points = Field::CurvePoints {
+        bound,
+        muscle: muscle.to_string(),
+    };
+    if !r.has(&points) {
+        return Ok(None);
+    }
+    let points = r.array(&points)?;
+    let offsets = curve_offsets(r, bound, muscle)?;
+    Ok(Some(
+        offsets
+            .windows(2)
+            .map(|w| {
+                (w[0]..w[1])
+                    .map(|i| (points[2 * i], points[2 * i + 1]))
+                    .collect()
+            })
+            .collect(),
+    ))
+}
+
+fn stats_json(r: &StoredResult, n: &Narrowing, w: &mut dyn Write) -> Result<(), RenderError> {
     let muscles = strings(&r.meta["shared_muscles"]);
     let alphas = floats(&r.meta["alphas"]);
     let mi = n.muscle_indices(&muscles)?;
     let ai = n.alpha_indices(&alphas)?;
     let models = strings(&r.meta["models"]);
-    let mut o = JsonObject::new();
-    o.field("models", &models);
-    o.field("directions", &rows(&r.array("directions")?, 3));
-    o.field("lat_deg", &r.array("lat_deg")?);
-    o.field("lon_deg", &r.array("lon_deg")?);
-    o.field("mean_max_force", &r.array("mean_max_force")?);
-    o.field("sd_max_force", &r.array("sd_max_force")?);
-    let per_model: Vec<Value> = (0..models.len())
-        .map(|i| {
-            Ok(
-                json!({"model": models[i], "max_force": r.array(&format!("model{i}/max_force"))?,
-                      "status": status_names(&r.array(&format!("model{i}/status"))?)}),
-            )
-        })
-        .collect::<Result<_, CodecError>>()?;
-    o.field("per_model", &per_model);
+    let nd = direction_count(r);
+    let mut o = JsonObject::new(w)?;
+    o.field("models", &models)?;
+    matrix_rows(o.key("directions")?, r, &Field::Directions, 3)?;
+    numbers(o.key("lat_deg")?, r, &Field::LatDeg)?;
+    numbers(o.key("lon_deg")?, r, &Field::LonDeg)?;
+    for s in Stat::BOTH {
+        let field = Field::StatMaxForce(s);
+        numbers(o.key(&field.key())?, r, &field)?;
+    }
+    let w = o.key("per_model")?;
+    w.write_all(b"[")?;
+    for (i, model) in models.iter().enumerate() {
+        if i > 0 {
+            w.write_all(b",")?;
+        }
+        let mut m = JsonObject::new(&mut *w)?;
+        m.field("model", model)?;
+        numbers(m.key("max_force")?, r, &Field::ModelMaxForce(i))?;
+        series(
+            m.key("status")?,
+            r,
+            &Field::ModelStatus(i),
+            0..nd,
+            write_status,
+        )?;
+        m.finish()?;
+    }
+    w.write_all(b"]")?;
     // Every muscle with bound statistics, even when `?muscles=` narrows `bounds`,
     // so a client can offer them without downloading any bounds.
-    o.field("shared_muscles", &muscles);
-    o.field("alphas", &ai.iter().map(|&i| alphas[i]).collect::<Vec<_>>());
-    let nd = r.array("lat_deg")?.len();
-    let mut bounds = JsonObject::new();
-    let arrays = ["mean_lower", "sd_lower", "mean_upper", "sd_upper"].map(|k| r.array(k));
-    let arrays: Vec<Vec<f64>> = arrays.into_iter().collect::<Result<_, _>>()?;
+    o.field("shared_muscles", &muscles)?;
+    o.field("alphas", &ai.iter().map(|&i| alphas[i]).collect::<Vec<_>>())?;
+    let mut bounds = JsonObject::new(o.key("bounds")?)?;
     for &m in &mi {
-        let mut b = JsonObject::new();
-        for (k, key) in ["mean_lower", "sd_lower", "mean_upper", "sd_upper"]
-            .iter()
-            .enumerate()
-        {
-            let series: Vec<&[f64]> = ai
-                .iter()
-                .map(|&a| {
-                    let start = (m * alphas.len() + a) * nd;
-                    &arrays[k][start..start + nd]
-                })
-                .collect();
-            b.field(key, &series);
+        let mut b = JsonObject::new(bounds.key(&muscles[m])?)?;
+        for bound in Bound::BOTH {
+            for stat in Stat::BOTH {
+                let field = Field::StatBound(stat, bound);
+                let base = m * alphas.len();
+                per_alpha(b.key(&field.key())?, r, &field, &ai, base, nd)?;
+            }
         }
-        bounds.field(&muscles[m], &RawJson(b.finish()));
+        b.finish()?;
     }
-    o.field("bounds", &RawJson(bounds.finish()));
-    o.field("provenance", &provenance(r));
-    Ok(o.finish())
+    bounds.finish()?;
+    o.field("provenance", &provenance(r))?;
+    o.finish()?;
+    Ok(())
 }
 
-fn status_names(codes: &[f64]) -> Vec<&'static str> {
-    codes
-        .iter()
-        .map(|c| match *c as u8 {
-            0 => "ok",
-            1 => "infeasible",
-            2 => "unbounded",
-            _ => "failed",
-        })
-        .collect()
-}
-
-/// Already-serialised JSON, written verbatim.
-struct RawJson(Vec<u8>);
-
-impl Serialize for RawJson {
-    fn serialize<S: serde::Serializer>(&self, s: S) -> Result<S::Ok, S::Error> {
-        let raw: &serde_json::value::RawValue =
-            serde_json::from_slice(&self.0).map_err(serde::ser::Error::custom)?;
-        raw.serialize(s)
+fn status_name(code: f64) -> &'static str {
+    match code as u8 {
+        0 => "ok",
+        1 => "infeasible",
+        2 => "unbounded",
+        _ => "failed",
     }
 }
 
-/// A result as a table: named columns of equal length (one row per direction or interval).
-pub fn to_table(
-    kind: &str,
-    r: &StoredResult,
-    n: &Narrowing,
-) -> Result<Vec<(String, Vec<f64>)>, RenderError> {
+/// Where a table column's values come from.
+#[derive(Debug, Clone)]
+enum Source {
+    /// Value k is `field[start + k * stride]` of the stored array.
+    Stored {
+        field: Field,
+        start: usize,
+        stride: usize,
+    },
+    /// Values held in memory (results stored whole, samples).
+    Values(Vec<f64>),
+}
+
+/// A result as a table: named columns of `rows` values each (one row per
+/// direction or interval), read a block of rows at a time.
+#[derive(Debug, Clone)]
+pub struct Table {
+    names: Vec<String>,
+    sources: Vec<Source>,
+    rows: usize,
+}
+
+impl Table {
+    fn new(rows: usize) -> Self {
+        Table {
+            names: vec![],
+            sources: vec![],
+            rows,
+        }
+    }
+
+    /// A table of columns held in memory (all of one length).
+    pub fn from_columns(cols: Vec<(String, Vec<f64>)>) -> Self {
+        let mut t = Table::new(cols.first().map_or(0, |c| c.1.len()));
+        for (name, values) in cols {
+            t.names.push(name);
+            t.sources.push(Source::Values(values));
+        }
+        t
+    }
+
+    fn stored(&mut self, name: String, field: Field, start: usize, stride: usize) {
+        self.names.push(name);
+        self.sources.push(Source::Stored {
+            field,
+            start,
+            stride,
+        });
+    }
+
+    pub fn names(&self) -> &[String] {
+        &self.names
+    }
+
+    pub fn rows(&self) -> usize {
+        self.rows
+    }
+
+    /// Rows per block: [`BLOCK_VALUES`] values in all.
+    fn block_rows(&self) -> usize {
+        (BLOCK_VALUES / self.names.len().max(1)).clamp(1, FRAME_VALUES)
+    }
+
+    /// Rows `rows` of every column.
+    fn block(&self, r: &StoredResult, rows: Range<usize>) -> Result<Vec<Vec<f64>>, CodecError> {
+        self.sources
+            .iter()
+            .map(|s| match s {
+                Source::Values(v) => Ok(v[rows.clone()].to_vec()),
+                Source::Stored {
+                    field,
+                    start,
+                    stride,
+                } => {
+                    if rows.is_empty() {
+                        return Ok(vec![]);
+                    }
+                    let from = start + rows.start * stride;
+                    let to = start + (rows.end - 1) * stride + 1;
+                    let v = r.range(field, from..to)?;
+                    Ok(v.into_iter().step_by(*stride).collect())
+                }
+            })
+            .collect()
+    }
+
+    /// Calls `each` with every row, in order.
+    fn for_each_row(
+        &self,
+        r: &StoredResult,
+        mut each: impl FnMut(&[f64]) -> io::Result<()>,
+    ) -> Result<(), RenderError> {
+        let mut row = Vec::with_capacity(self.names.len());
+        for b in blocks(0..self.rows, self.block_rows()) {
+            let cols = self.block(r, b.clone())?;
+            for i in 0..b.len() {
+                row.clear();
+                row.extend(cols.iter().map(|c| c[i]));
+                each(&row)?;
+            }
+        }
+        Ok(())
+    }
+}
+
+/// A result as a table (see [`Table`]), narrowed.
+pub fn to_table(kind: &str, r: &StoredResult, n: &Narrowing) -> Result<Table, RenderError> {
     if kind == super::activation_samples::KIND {
-        return super::activation_samples::to_table(r, n);
+        return Ok(Table::from_columns(super::activation_samples::to_table(
+            r, n,
+        )?));
     }
-    let mut cols: Vec<(String, Vec<f64>)> = vec![];
     match kind {
         "vectormap" | "vectormap_stats" => {
-            let xyz = r.array("directions")?;
-            for (c, name) in ["x", "y", "z"].iter().enumerate() {
-                cols.push((
-                    name.to_string(),
-                    xyz.iter().skip(c).step_by(3).copied().collect(),
-                ));
-            }
-            cols.push(("lat_deg".into(), r.array("lat_deg")?));
-            cols.push(("lon_deg".into(), r.array("lon_deg")?));
-            let (mkey, lo, hi) = if kind == "vectormap" {
-                cols.push(("max_force".into(), r.array("max_force")?));
-                ("muscles", "lower", "upper")
-            } else {
-                cols.push(("mean_max_force".into(), r.array("mean_max_force")?));
-                cols.push(("sd_max_force".into(), r.array("sd_max_force")?));
-                ("shared_muscles", "mean_lower", "mean_upper")
-            };
-            let muscles = strings(&r.meta[mkey]);
+            let nd = direction_count(r);
+            let stats = kind == "vectormap_stats";
+            let muscles = strings(&r.meta[if stats { "shared_muscles" } else { "muscles" }]);
             let alphas = floats(&r.meta["alphas"]);
-            let nd = cols[0].1.len();
-            for m in n.muscle_indices(&muscles)? {
-                for a in n.alpha_indices(&alphas)? {
-                    for key in [lo, hi] {
-                        let data = if kind == "vectormap" {
-                            let v = r.array(&format!("{key}/{}", muscles[m]))?;
-                            v[a * nd..(a + 1) * nd].to_vec()
+            let (mi, ai) = (n.muscle_indices(&muscles)?, n.alpha_indices(&alphas)?);
+            let mut t = Table::new(nd);
+            for (c, name) in ["x", "y", "z"].iter().enumerate() {
+                t.stored(name.to_string(), Field::Directions, c, 3);
+            }
+            t.stored("lat_deg".into(), Field::LatDeg, 0, 1);
+            t.stored("lon_deg".into(), Field::LonDeg, 0, 1);
+            if stats {
+                for s in Stat::BOTH {
+                    let f = Field::StatMaxForce(s);
+                    t.stored(f.key(), f, 0, 1);
+                }
+            } else {
+                t.stored("max_force".into(), Field::MaxForce, 0, 1);
+            }
+            for m in mi {
+                for &a in &ai {
+                    for bound in Bound::BOTH {
+                        let (field, start) = if stats {
+                            let f = Field::StatBound(Stat::Mean, bound);
+                            (f, (m * alphas.len() + a) * nd)
                         } else {
-                            let v = r.array(key)?;
-                            let start = (m * alphas.len() + a) * nd;
-                            v[start..start + nd].to_vec()
+                            let muscle = muscles[m].clone();
+                            (Field::Bound { bound, muscle }, a * nd)
                         };
-                        cols.push((format!("{key}_{}_{}", muscles[m], alphas[a]), data));
+                        let key = if stats {
+                            field.key()
+                        } else {
+                            bound.name().into()
+                        };
+                        let name = format!("{key}_{}_{}", muscles[m], alphas[a]);
+                        t.stored(name, field, start, 1);
                     }
                 }
             }
+            Ok(t)
         }
-        "fiber_velocity" => cols = fiber_velocity_table(&whole_json(kind, r, n)?),
-        _ => {
-            return Err(Invalid::one(
-                "?format",
-                format!("kind {kind} has no table form; use JSON"),
-            )
-            .into());
-        }
+        "fiber_velocity" => Ok(Table::from_columns(fiber_velocity_table(&whole_json(
+            kind, r, n,
+        )?))),
+        _ => Err(Invalid::one(
+            "?format",
+            format!("kind {kind} has no table form; use JSON"),
+        )
+        .into()),
     }
-    Ok(cols)
 }
 
 /// Per-interval statistics of a fibre-velocity Monte Carlo, as table columns.
@@ -478,86 +817,114 @@ fn fiber_velocity_table(result: &Value) -> Vec<(String, Vec<f64>)> {
 }
 
 /// CSV with a header row; NaN as an empty cell.
-pub fn to_csv(cols: &[(String, Vec<f64>)]) -> Vec<u8> {
-    let mut out = Vec::new();
-    let names: Vec<&str> = cols.iter().map(|c| c.0.as_str()).collect();
-    writeln!(out, "{}", names.join(",")).expect("Vec write");
-    let rows = cols.first().map_or(0, |c| c.1.len());
-    for k in 0..rows {
-        for (i, c) in cols.iter().enumerate() {
+pub fn write_csv(t: &Table, r: &StoredResult, w: &mut dyn Write) -> Result<(), RenderError> {
+    writeln!(w, "{}", t.names.join(","))?;
+    t.for_each_row(r, |row| {
+        for (i, &x) in row.iter().enumerate() {
             if i > 0 {
-                out.push(b',');
+                w.write_all(b",")?;
             }
-            let x = c.1[k];
             if x.is_finite() {
                 // Display for f64 is the shortest string that round-trips.
-                write!(out, "{x}").expect("Vec write");
+                write!(w, "{x}")?;
             }
         }
-        out.push(b'\n');
-    }
-    out
+        w.write_all(b"\n")
+    })
+}
+
+/// The NPY v1.0 header of the float64 table (rows, columns).
+fn table_npy_header(t: &Table) -> Vec<u8> {
+    npy_header("<f8", &format!("({}, {})", t.rows, t.names.len()))
 }
 
 /// NPY v1.0: a C-order float64 array of shape (rows, columns).
-pub fn to_npy(cols: &[(String, Vec<f64>)]) -> Vec<u8> {
-    let rows = cols.first().map_or(0, |c| c.1.len());
-    let mut data = Vec::with_capacity(rows * cols.len() * 8);
-    for k in 0..rows {
-        for c in cols {
-            data.extend_from_slice(&c.1[k].to_le_bytes());
+pub fn write_npy(t: &Table, r: &StoredResult, w: &mut dyn Write) -> Result<(), RenderError> {
+    w.write_all(&table_npy_header(t))?;
+    let mut buf = Vec::with_capacity(t.names.len() * 8);
+    t.for_each_row(r, |row| {
+        buf.clear();
+        for x in row {
+            buf.extend_from_slice(&x.to_le_bytes());
         }
-    }
-    npy("<f8", &format!("({rows}, {})", cols.len()), &data)
+        w.write_all(&buf)
+    })
 }
 
-/// An NPY v1.0 file: magic, header dict (`descr`, C order, `shape`) padded with
-/// spaces to a multiple of 64 bytes and ending in a newline, then `data`.
-fn npy(descr: &str, shape: &str, data: &[u8]) -> Vec<u8> {
+/// An NPY v1.0 header: magic, header dict (`descr`, C order, `shape`) padded
+/// with spaces to a multiple of 64 bytes and ending in a newline; the data follows.
+fn npy_header(descr: &str, shape: &str) -> Vec<u8> {
     let mut header = format!("{{'descr': '{descr}', 'fortran_order': False, 'shape': {shape}, }}");
     let total = 10 + header.len() + 1;
     header.push_str(&" ".repeat((64 - total % 64) % 64));
     header.push('\n');
-    let mut out = Vec::with_capacity(10 + header.len() + data.len());
+    let mut out = Vec::with_capacity(10 + header.len());
     out.extend_from_slice(b"\x93NUMPY\x01\x00");
     out.extend_from_slice(&(header.len() as u16).to_le_bytes());
     out.extend_from_slice(header.as_bytes());
+    out
+}
+
+/// An NPY file held in memory.
+fn npy(descr: &str, shape: &str, data: &[u8]) -> Vec<u8> {
+    let mut out = npy_header(descr, shape);
     out.extend_from_slice(data);
     out
 }
 
 /// The column names as an NPY array of fixed-width Unicode strings (`<U{len}`:
 /// UTF-32LE code points, zero-padded to the longest name).
-fn names_npy(cols: &[(String, Vec<f64>)]) -> Vec<u8> {
-    let width = cols
+fn names_npy(names: &[String]) -> Vec<u8> {
+    let width = names
         .iter()
-        .map(|c| c.0.chars().count())
+        .map(|c| c.chars().count())
         .max()
         .unwrap_or(0)
         .max(1);
-    let mut data = Vec::with_capacity(cols.len() * width * 4);
-    for (name, _) in cols {
+    let mut data = Vec::with_capacity(names.len() * width * 4);
+    for name in names {
         let chars: Vec<char> = name.chars().collect();
         for i in 0..width {
             let c = chars.get(i).map_or(0, |&c| c as u32);
             data.extend_from_slice(&c.to_le_bytes());
         }
     }
-    npy(&format!("<U{width}"), &format!("({},)", cols.len()), &data)
+    npy(&format!("<U{width}"), &format!("({},)", names.len()), &data)
 }
 
 /// Largest NPZ archive written (ZIP without its 64-bit extension): 4 GiB - 1.
 /// Job limits keep tables far below it (at most 50 million LPs, ~400 MB).
 const MAX_NPZ_BYTES: usize = u32::MAX as usize;
 
+/// A writer that only counts and checksums what passes through it.
+struct Crc {
+    hasher: crc32fast::Hasher,
+    len: usize,
+}
+
+impl Write for Crc {
+    fn write(&mut self, buf: &[u8]) -> io::Result<usize> {
+        self.hasher.update(buf);
+        self.len += buf.len();
+        Ok(buf.len())
+    }
+
+    fn flush(&mut self) -> io::Result<()> {
+        Ok(())
+    }
+}
+
 /// NPZ (what `numpy.savez` writes, read by `numpy.load`): a ZIP archive of
-/// stored (uncompressed) members `data.npy`, the float64 table as `to_npy`, and
-/// `columns.npy`, its column names, so the names travel in the body.
-pub fn to_npz(cols: &[(String, Vec<f64>)]) -> Result<Vec<u8>, Invalid> {
-    let members = [("data.npy", to_npy(cols)), ("columns.npy", names_npy(cols))];
-    let size: usize = members
+/// stored (uncompressed) members `data.npy`, the float64 table as `write_npy`,
+/// and `columns.npy`, its column names, so the names travel in the body. The
+/// table is rendered twice, first for its CRC-32 (the local header precedes
+/// the data), so the archive is streamed in bounded memory.
+pub fn write_npz(t: &Table, r: &StoredResult, w: &mut dyn Write) -> Result<(), RenderError> {
+    let data_len = table_npy_header(t).len() + t.rows * t.names.len() * 8;
+    let names = names_npy(&t.names);
+    let size = [("data.npy", data_len), ("columns.npy", names.len())]
         .iter()
-        .map(|(n, d)| 76 + 2 * n.len() + d.len())
+        .map(|(n, len)| 76 + 2 * n.len() + len)
         .sum::<usize>()
         + 22;
     if size > MAX_NPZ_BYTES {
@@ -566,15 +933,26 @@ pub fn to_npz(cols: &[(String, Vec<f64>)]) -> Result<Vec<u8>, Invalid> {
             format!(
                 "the NPZ archive would exceed {MAX_NPZ_BYTES} bytes; narrow it with ?muscles= or ?alphas="
             ),
-        ));
+        )
+        .into());
     }
+    let mut crc = Crc {
+        hasher: crc32fast::Hasher::new(),
+        len: 0,
+    };
+    write_npy(t, r, &mut crc)?;
+    let data_crc = (crc.hasher.finalize(), crc.len as u32);
+    let members: [(&str, (u32, u32)); 2] = [
+        ("data.npy", data_crc),
+        ("columns.npy", (crc32fast::hash(&names), names.len() as u32)),
+    ];
     // ZIP (APPNOTE 6.3): local header + data per member, central directory, end record.
     // DOS time 00:00, date 1980-01-01: archives of equal tables are equal bytes.
     let (time, date) = (0u16, (1 << 5) | 1);
-    let mut out = Vec::with_capacity(size);
+    let mut written = 0usize;
     let mut central = Vec::new();
-    for (name, data) in &members {
-        let (offset, crc, len) = (out.len() as u32, crc32fast::hash(data), data.len() as u32);
+    for (name, (crc, len)) in members {
+        let offset = written as u32;
         let fixed = |sig: u32, central: bool| {
             let mut h = Vec::with_capacity(46);
             h.extend_from_slice(&sig.to_le_bytes());
@@ -591,9 +969,15 @@ pub fn to_npz(cols: &[(String, Vec<f64>)]) -> Result<Vec<u8>, Invalid> {
             h.extend_from_slice(&0u16.to_le_bytes()); // extra field length
             h
         };
-        out.extend(fixed(0x0403_4b50, false));
-        out.extend_from_slice(name.as_bytes());
-        out.extend_from_slice(data);
+        let local = fixed(0x0403_4b50, false);
+        w.write_all(&local)?;
+        w.write_all(name.as_bytes())?;
+        if name == "data.npy" {
+            write_npy(t, r, w)?;
+        } else {
+            w.write_all(&names)?;
+        }
+        written += local.len() + name.len() + len as usize;
         central.extend(fixed(0x0201_4b50, true));
         // Comment length, disk, internal and external attributes, local offset.
         for v in [0u16, 0, 0] {
@@ -603,15 +987,17 @@ pub fn to_npz(cols: &[(String, Vec<f64>)]) -> Result<Vec<u8>, Invalid> {
         central.extend_from_slice(&offset.to_le_bytes());
         central.extend_from_slice(name.as_bytes());
     }
-    let (cd_offset, cd_len) = (out.len() as u32, central.len() as u32);
-    out.extend(central);
-    out.extend_from_slice(&0x0605_4b50u32.to_le_bytes());
+    let (cd_offset, cd_len) = (written as u32, central.len() as u32);
+    w.write_all(&central)?;
+    let mut end = Vec::with_capacity(22);
+    end.extend_from_slice(&0x0605_4b50u32.to_le_bytes());
     let n = members.len() as u16;
     for v in [0u16, 0, n, n] {
-        out.extend_from_slice(&v.to_le_bytes());
+        end.extend_from_slice(&v.to_le_bytes());
     }
-    out.extend_from_slice(&cd_len.to_le_bytes());
-    out.extend_from_slice(&cd_offset.to_le_bytes());
-    out.extend_from_slice(&0u16.to_le_bytes()); // comment length
-    Ok(out)
+    end.extend_from_slice(&cd_len.to_le_bytes());
+    end.extend_from_slice(&cd_offset.to_le_bytes());
+    end.extend_from_slice(&0u16.to_le_bytes()); // comment length
+    w.write_all(&end)?;
+    Ok(())
 }

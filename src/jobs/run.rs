@@ -4,6 +4,7 @@ use std::time::Instant;
 
 use serde_json::{Value, json};
 
+use super::layout::{Bound, Field, Stat};
 use super::spec::{JobSpec, SolverChoice};
 use crate::control::{Cancelled, Control};
 use crate::feasibility::curves::{BoundCurves, bound_curves};
@@ -208,20 +209,28 @@ pub fn stats_doc(model_ids: &[String], choice: SolverChoice, st: &VectormapStats
     }));
     push_directions(&mut doc, directions);
     let n = directions.len();
-    doc.push("mean_max_force", vec![n], st.mean_max_force.clone());
-    doc.push("sd_max_force", vec![n], st.sd_max_force.clone());
+    doc.push(
+        Field::StatMaxForce(Stat::Mean),
+        vec![n],
+        st.mean_max_force.clone(),
+    );
+    doc.push(
+        Field::StatMaxForce(Stat::Sd),
+        vec![n],
+        st.sd_max_force.clone(),
+    );
     let shape = vec![st.shared_muscles.len(), st.alphas.len(), n];
-    doc.push("mean_lower", shape.clone(), st.mean_lower.clone());
-    doc.push("sd_lower", shape.clone(), st.sd_lower.clone());
-    doc.push("mean_upper", shape.clone(), st.mean_upper.clone());
-    doc.push("sd_upper", shape, st.sd_upper.clone());
+    for (stat, bound, data) in [
+        (Stat::Mean, Bound::Lower, &st.mean_lower),
+        (Stat::Sd, Bound::Lower, &st.sd_lower),
+        (Stat::Mean, Bound::Upper, &st.mean_upper),
+        (Stat::Sd, Bound::Upper, &st.sd_upper),
+    ] {
+        doc.push(Field::StatBound(stat, bound), shape.clone(), data.clone());
+    }
     for (i, vm) in st.per_model.iter().enumerate() {
-        doc.push(format!("model{i}/max_force"), vec![n], vm.max_force.clone());
-        doc.push(
-            format!("model{i}/status"),
-            vec![n],
-            status_codes(&vm.status),
-        );
+        doc.push(Field::ModelMaxForce(i), vec![n], vm.max_force.clone());
+        doc.push(Field::ModelStatus(i), vec![n], status_codes(&vm.status));
     }
     doc
 }
@@ -242,9 +251,9 @@ fn push_directions(doc: &mut ResultDoc, dirs: &Directions) {
     let n = dirs.len();
     let xyz: Vec<f64> = dirs.0.iter().flat_map(|d| [d.x, d.y, d.z]).collect();
     let (lat, lon) = dirs.lat_lon_deg();
-    doc.push("directions", vec![n, 3], xyz);
-    doc.push("lat_deg", vec![n], lat);
-    doc.push("lon_deg", vec![n], lon);
+    doc.push(Field::Directions, vec![n, 3], xyz);
+    doc.push(Field::LatDeg, vec![n], lat);
+    doc.push(Field::LonDeg, vec![n], lon);
 }
 
 /// Statuses as numbers: 0 ok, 1 infeasible, 2 unbounded, 3 failed.
@@ -260,7 +269,7 @@ fn push_curves(doc: &mut ResultDoc, names: &[String], c: &BoundCurves) {
     meta.insert("alpha_min".into(), json!(c.alpha_min));
     meta.insert("curve_failures".into(), json!(c.failures));
     for (mi, name) in names.iter().enumerate() {
-        for (key, curves) in [("lower", &c.lower[mi]), ("upper", &c.upper[mi])] {
+        for (bound, curves) in [(Bound::Lower, &c.lower[mi]), (Bound::Upper, &c.upper[mi])] {
             let mut offsets = Vec::with_capacity(curves.len() + 1);
             let mut points = Vec::new();
             offsets.push(0.0);
@@ -269,9 +278,17 @@ fn push_curves(doc: &mut ResultDoc, names: &[String], c: &BoundCurves) {
                 offsets.push((points.len() / 2) as f64);
             }
             let n_points = points.len() / 2;
-            doc.push(format!("curve/{key}/{name}"), vec![n_points, 2], points);
+            let muscle = name.clone();
             doc.push(
-                format!("curve/{key}_offsets/{name}"),
+                Field::CurvePoints {
+                    bound,
+                    muscle: muscle.clone(),
+                },
+                vec![n_points, 2],
+                points,
+            );
+            doc.push(
+                Field::CurveOffsets { bound, muscle },
                 vec![curves.len() + 1],
                 offsets,
             );
@@ -287,15 +304,21 @@ fn push_vectormap(doc: &mut ResultDoc, vm: &Vectormap, activation_names: &[Strin
     let meta = doc.meta.as_object_mut().expect("object");
     meta.insert("alphas".into(), json!(vm.alphas));
     meta.insert("muscles".into(), json!(vm.muscles));
-    doc.push("max_force", vec![n], vm.max_force.clone());
-    doc.push("min_force", vec![n], vm.min_force.clone());
-    doc.push("status", vec![n], status_codes(&vm.status));
-    doc.push("alpha_status", vec![n_a, n], status_codes(&vm.alpha_status));
-    doc.push("width_at_max", vec![n], vm.width_at_max());
+    doc.push(Field::MaxForce, vec![n], vm.max_force.clone());
+    doc.push(Field::MinForce, vec![n], vm.min_force.clone());
+    doc.push(Field::Status, vec![n], status_codes(&vm.status));
+    doc.push(
+        Field::AlphaStatus,
+        vec![n_a, n],
+        status_codes(&vm.alpha_status),
+    );
+    doc.push(Field::WidthAtMax, vec![n], vm.width_at_max());
     // One array per muscle (a column of the matrix), like the bounds.
     for (j, name) in activation_names.iter().enumerate() {
         doc.push(
-            format!("activation/{name}"),
+            Field::Activation {
+                muscle: name.clone(),
+            },
             vec![n],
             vm.activation_at_max.column(j).iter().copied().collect(),
         );
@@ -303,15 +326,13 @@ fn push_vectormap(doc: &mut ResultDoc, vm: &Vectormap, activation_names: &[Strin
     for (mi, m) in vm.muscles.iter().enumerate() {
         let start = mi * n_a * n;
         let end = start + n_a * n;
-        doc.push(
-            format!("lower/{m}"),
-            vec![n_a, n],
-            vm.lower[start..end].to_vec(),
-        );
-        doc.push(
-            format!("upper/{m}"),
-            vec![n_a, n],
-            vm.upper[start..end].to_vec(),
-        );
+        for (bound, data) in [(Bound::Lower, &vm.lower), (Bound::Upper, &vm.upper)] {
+            let muscle = m.clone();
+            doc.push(
+                Field::Bound { bound, muscle },
+                vec![n_a, n],
+                data[start..end].to_vec(),
+            );
+        }
     }
 }

@@ -1,24 +1,37 @@
 //! Compact result encoding: a JSON header (metadata, provenance, small fields) and
-//! named f64 arrays, each compressed as its own zstd frame so a narrowed read
-//! (`?muscles=sol`) decompresses only the arrays it needs.
+//! named f64 arrays (their names are `jobs::layout::Field` keys), each compressed
+//! as zstd frames of at most [`FRAME_VALUES`] values, so a narrowed read
+//! (`?muscles=sol`) decompresses only the arrays it needs and a streamed read
+//! holds one frame of an array at a time.
 //!
 //! Layout: b"MFR1" | u32 LE header length | header JSON | frames.
-//! Header: {"meta": ..., "arrays": [{"name", "shape", "offset", "len"}]}, offsets
-//! relative to the first frame.
+//! Header: {"meta": ..., "arrays": [{"name", "shape", "offset", "len", "frames"}]},
+//! offsets relative to the first frame; `frames` lists the compressed lengths of
+//! an array's consecutive frames when it has more than one (an array's bytes are
+//! always a valid sequence of zstd frames, so readers that ignore `frames` still
+//! decode it whole).
+
+use std::collections::HashMap;
+use std::ops::Range;
 
 use serde::{Deserialize, Serialize};
 use serde_json::Value;
 
+use crate::jobs::layout::Field;
+
 /// zstd level: 1 compresses the all-0/all-1 bound maps well at ~500 MB/s.
 const LEVEL: i32 = 1;
 const MAGIC: &[u8; 4] = b"MFR1";
+/// Values per frame: 64 KiB decoded, small enough to hold one per column of a
+/// streamed table, large enough to compress the bound maps well.
+pub const FRAME_VALUES: usize = 8192;
 
 #[derive(Debug, thiserror::Error)]
 pub enum CodecError {
     #[error("stored result is corrupt: {0}")]
     Corrupt(String),
-    #[error("stored result has no array {0:?}")]
-    Missing(String),
+    #[error("stored result has no array {0}")]
+    Missing(Field),
 }
 
 /// A result to be stored: metadata plus named numeric arrays.
@@ -30,7 +43,7 @@ pub struct ResultDoc {
 
 #[derive(Debug, Clone, PartialEq)]
 pub struct Array {
-    pub name: String,
+    pub field: Field,
     pub shape: Vec<usize>,
     pub data: Vec<f64>,
 }
@@ -47,6 +60,9 @@ struct Entry {
     shape: Vec<usize>,
     offset: usize,
     len: usize,
+    /// Compressed length of each frame, when there are several.
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    frames: Vec<usize>,
 }
 
 impl ResultDoc {
@@ -57,42 +73,61 @@ impl ResultDoc {
         }
     }
 
-    pub fn push(&mut self, name: impl Into<String>, shape: Vec<usize>, data: Vec<f64>) {
+    pub fn push(&mut self, field: Field, shape: Vec<usize>, data: Vec<f64>) {
         debug_assert_eq!(shape.iter().product::<usize>(), data.len());
-        self.arrays.push(Array {
-            name: name.into(),
-            shape,
-            data,
-        });
+        self.arrays.push(Array { field, shape, data });
     }
 
-    /// Encodes; arrays are compressed in parallel.
+    /// Encodes; frames are compressed in parallel.
     pub fn encode(&self) -> Vec<u8> {
         use rayon::prelude::*;
-        let frames: Vec<Vec<u8>> = self
+        let pieces: Vec<(usize, &[f64])> = self
             .arrays
-            .par_iter()
-            .map(|a| {
-                let mut raw = Vec::with_capacity(a.data.len() * 8);
-                for x in &a.data {
-                    raw.extend_from_slice(&x.to_le_bytes());
-                }
-                zstd::bulk::compress(&raw, LEVEL).expect("in-memory zstd")
+            .iter()
+            .enumerate()
+            .flat_map(|(i, a)| {
+                // An empty array is one empty frame.
+                let empty: &[f64] = &[];
+                let chunks: Vec<&[f64]> = if a.data.is_empty() {
+                    vec![empty]
+                } else {
+                    a.data.chunks(FRAME_VALUES).collect()
+                };
+                chunks.into_iter().map(move |c| (i, c))
             })
             .collect();
+        let frames: Vec<(usize, Vec<u8>)> = pieces
+            .par_iter()
+            .map(|&(i, values)| {
+                let mut raw = Vec::with_capacity(values.len() * 8);
+                for x in values {
+                    raw.extend_from_slice(&x.to_le_bytes());
+                }
+                (
+                    i,
+                    zstd::bulk::compress(&raw, LEVEL).expect("in-memory zstd"),
+                )
+            })
+            .collect();
+        let mut lens: Vec<Vec<usize>> = vec![vec![]; self.arrays.len()];
+        for (i, f) in &frames {
+            lens[*i].push(f.len());
+        }
         let mut offset = 0;
         let entries = self
             .arrays
             .iter()
-            .zip(&frames)
-            .map(|(a, f)| {
+            .zip(lens)
+            .map(|(a, lens)| {
+                let len = lens.iter().sum();
                 let e = Entry {
-                    name: a.name.clone(),
+                    name: a.field.key(),
                     shape: a.shape.clone(),
                     offset,
-                    len: f.len(),
+                    len,
+                    frames: if lens.len() > 1 { lens } else { vec![] },
                 };
-                offset += f.len();
+                offset += len;
                 e
             })
             .collect();
@@ -105,18 +140,21 @@ impl ResultDoc {
         out.extend_from_slice(MAGIC);
         out.extend_from_slice(&(header.len() as u32).to_le_bytes());
         out.extend_from_slice(&header);
-        for f in frames {
+        for (_, f) in frames {
             out.extend_from_slice(&f);
         }
         out
     }
 }
 
-/// A stored result opened for reading; arrays are decoded on demand.
+/// A stored result opened for reading; arrays are decoded on demand, each from
+/// its own frame, so a narrowed read decompresses only what it renders.
 pub struct StoredResult {
     pub meta: Value,
-    entries: Vec<Entry>,
-    frames: Vec<u8>,
+    entries: HashMap<Field, Entry>,
+    bytes: Vec<u8>,
+    /// Where the first frame starts in `bytes`.
+    base: usize,
 }
 
 impl StoredResult {
@@ -129,47 +167,98 @@ impl StoredResult {
         let header: Header =
             serde_json::from_slice(bytes.get(8..8 + hlen).ok_or_else(|| bad("short header"))?)
                 .map_err(|e| CodecError::Corrupt(e.to_string()))?;
+        let entries = header
+            .arrays
+            .into_iter()
+            .map(|e| match Field::parse(&e.name) {
+                Some(f) => Ok((f, e)),
+                None => Err(CodecError::Corrupt(format!("unknown array {:?}", e.name))),
+            })
+            .collect::<Result<_, _>>()?;
         Ok(StoredResult {
             meta: header.meta,
-            entries: header.arrays,
-            frames: bytes[8 + hlen..].to_vec(),
+            entries,
+            bytes,
+            base: 8 + hlen,
         })
     }
 
-    pub fn has(&self, name: &str) -> bool {
-        self.entries.iter().any(|e| e.name == name)
+    /// Size of the stored (compressed) result in bytes.
+    pub fn stored_bytes(&self) -> usize {
+        self.bytes.len()
     }
 
-    pub fn shape(&self, name: &str) -> Option<&[usize]> {
+    pub fn has(&self, field: &Field) -> bool {
+        self.entries.contains_key(field)
+    }
+
+    pub fn shape(&self, field: &Field) -> Option<&[usize]> {
+        self.entries.get(field).map(|e| e.shape.as_slice())
+    }
+
+    /// The number of values of an array (the product of its shape).
+    pub fn len(&self, field: &Field) -> Option<usize> {
+        self.shape(field).map(|s| s.iter().product())
+    }
+
+    fn entry(&self, field: &Field) -> Result<&Entry, CodecError> {
         self.entries
-            .iter()
-            .find(|e| e.name == name)
-            .map(|e| e.shape.as_slice())
+            .get(field)
+            .ok_or_else(|| CodecError::Missing(field.clone()))
     }
 
-    /// Decodes one array.
-    pub fn array(&self, name: &str) -> Result<Vec<f64>, CodecError> {
-        let e = self
-            .entries
-            .iter()
-            .find(|e| e.name == name)
-            .ok_or_else(|| CodecError::Missing(name.to_string()))?;
-        let frame = self
-            .frames
-            .get(e.offset..e.offset + e.len)
-            .ok_or_else(|| CodecError::Corrupt(format!("frame {name} out of range")))?;
-        let n: usize = e.shape.iter().product();
-        let raw = zstd::bulk::decompress(frame, n * 8)
-            .map_err(|err| CodecError::Corrupt(err.to_string()))?;
+    /// Decodes `n` values from `bytes` (one or more whole frames).
+    fn decode(field: &Field, bytes: &[u8], n: usize) -> Result<Vec<f64>, CodecError> {
+        let raw =
+            zstd::bulk::decompress(bytes, n * 8).map_err(|e| CodecError::Corrupt(e.to_string()))?;
         if raw.len() != n * 8 {
             return Err(CodecError::Corrupt(format!(
-                "array {name} has wrong length"
+                "array {field} has wrong length"
             )));
         }
         Ok(raw
             .chunks_exact(8)
             .map(|c| f64::from_le_bytes(c.try_into().expect("8 bytes")))
             .collect())
+    }
+
+    fn bytes_of(&self, field: &Field, from: usize, len: usize) -> Result<&[u8], CodecError> {
+        self.bytes
+            .get(self.base + from..self.base + from + len)
+            .ok_or_else(|| CodecError::Corrupt(format!("frame {field} out of range")))
+    }
+
+    /// Decodes one array.
+    pub fn array(&self, field: &Field) -> Result<Vec<f64>, CodecError> {
+        let e = self.entry(field)?;
+        let n: usize = e.shape.iter().product();
+        Self::decode(field, self.bytes_of(field, e.offset, e.len)?, n)
+    }
+
+    /// Values `range` of an array in its C order, decoding only the frames
+    /// that hold them (arrays stored in one frame are decoded whole).
+    pub fn range(&self, field: &Field, range: Range<usize>) -> Result<Vec<f64>, CodecError> {
+        let e = self.entry(field)?;
+        let n: usize = e.shape.iter().product();
+        if range.start > range.end || range.end > n {
+            return Err(CodecError::Corrupt(format!(
+                "values {range:?} of array {field} with {n}"
+            )));
+        }
+        if e.frames.is_empty() {
+            return Ok(self.array(field)?[range].to_vec());
+        }
+        if range.is_empty() {
+            return Ok(vec![]);
+        }
+        let (first, last) = (range.start / FRAME_VALUES, (range.end - 1) / FRAME_VALUES);
+        let from = e.offset + e.frames[..first].iter().sum::<usize>();
+        let len = e.frames.get(first..=last).map(|f| f.iter().sum());
+        let len = len.ok_or_else(|| CodecError::Corrupt(format!("frames of {field}")))?;
+        let count = ((last + 1) * FRAME_VALUES).min(n) - first * FRAME_VALUES;
+        let values = Self::decode(field, self.bytes_of(field, from, len)?, count)?;
+        let skip = range.start - first * FRAME_VALUES;
+        Ok(values[skip..skip + range.len()].to_vec())
     }
 }
 
@@ -180,15 +269,47 @@ mod tests {
     #[test]
     fn round_trips_bits_including_nan() {
         let mut doc = ResultDoc::new(serde_json::json!({"k": 1}));
-        doc.push("a", vec![2, 2], vec![1.0, -0.0, f64::NAN, 1e-300]);
-        doc.push("b", vec![1], vec![42.0]);
+        doc.push(
+            Field::MaxForce,
+            vec![2, 2],
+            vec![1.0, -0.0, f64::NAN, 1e-300],
+        );
+        doc.push(Field::Samples(1), vec![1], vec![42.0]);
         let r = StoredResult::open(doc.encode()).unwrap();
         assert_eq!(r.meta["k"], 1);
-        let a = r.array("a").unwrap();
+        let a = r.array(&Field::MaxForce).unwrap();
         let bits: Vec<u64> = a.iter().map(|x| x.to_bits()).collect();
         let want: Vec<u64> = doc.arrays[0].data.iter().map(|x| x.to_bits()).collect();
         assert_eq!(bits, want);
-        assert_eq!(r.array("b").unwrap(), vec![42.0]);
-        assert!(r.array("c").is_err());
+        assert_eq!(r.array(&Field::Samples(1)).unwrap(), vec![42.0]);
+        assert!(r.array(&Field::Status).is_err());
+    }
+
+    #[test]
+    fn ranges_across_frames_equal_slices_of_the_whole_array() {
+        let n = 3 * FRAME_VALUES + 17;
+        let data: Vec<f64> = (0..n).map(|i| (i as f64).sqrt()).collect();
+        let mut doc = ResultDoc::new(serde_json::json!({}));
+        doc.push(Field::LatDeg, vec![n], data.clone());
+        doc.push(Field::LonDeg, vec![0], vec![]);
+        let r = StoredResult::open(doc.encode()).unwrap();
+        assert_eq!(r.array(&Field::LatDeg).unwrap(), data);
+        for (a, b) in [
+            (0, 0),
+            (0, 1),
+            (5, FRAME_VALUES + 3),
+            (FRAME_VALUES, 2 * FRAME_VALUES),
+            (n - 20, n),
+            (0, n),
+        ] {
+            assert_eq!(
+                r.range(&Field::LatDeg, a..b).unwrap(),
+                data[a..b],
+                "{a}..{b}"
+            );
+        }
+        assert!(r.range(&Field::LatDeg, 0..n + 1).is_err());
+        assert_eq!(r.array(&Field::LonDeg).unwrap(), Vec::<f64>::new());
+        assert_eq!(r.range(&Field::LonDeg, 0..0).unwrap(), Vec::<f64>::new());
     }
 }

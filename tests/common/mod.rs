@@ -307,6 +307,11 @@ impl Server {
         format!("{}{path}", self.base)
     }
 
+    /// The server's process id (for /proc readings).
+    pub fn pid(&self) -> u32 {
+        self.process.0.as_ref().expect("running").id()
+    }
+
     /// kill -9: no chance to clean up.
     pub fn kill(&mut self) {
         self.process.kill();
@@ -522,4 +527,26 @@ pub fn paths(p: &serde_json::Value) -> Vec<String> {
                 .collect()
         })
         .unwrap_or_default()
+}
+
+/// Seconds from `POST /v1/jobs` to `succeeded` (polling every 2 ms), with the job id.
+pub async fn time_job(c: &reqwest::Client, s: &Server, body: serde_json::Value) -> (String, f64) {
+    let t = std::time::Instant::now();
+    let job = post_job(c, s, &body).await;
+    let id = job["id"].as_str().unwrap().to_string();
+    loop {
+        let v = get_json(c, s.url(&format!("/v1/jobs/{id}"))).await;
+        match v["status"].as_str().unwrap() {
+            "succeeded" => break,
+            "failed" | "cancelled" => panic!("{v}"),
+            _ => tokio::time::sleep(std::time::Duration::from_millis(2)).await,
+        }
+    }
+    (id, t.elapsed().as_secs_f64())
+}
+
+/// The median of some timings.
+pub fn median(mut v: Vec<f64>) -> f64 {
+    v.sort_by(f64::total_cmp);
+    v[v.len() / 2]
 }

@@ -1,0 +1,185 @@
+//! Reading stored results for responses: a limit on reads in flight, one copy of
+//! a stored result shared by its concurrent readers (and the recently read ones
+//! kept, up to [`KEPT_BYTES`], so a dashboard's narrowed reads skip the
+//! database), and bodies streamed to the socket as they are rendered.
+//!
+//! Memory per read in flight: at most `render::BLOCK_VALUES` decoded values
+//! (8 MiB) plus [`CHUNK_BYTES`] x ([`CHUNKS_IN_FLIGHT`] + 1) of rendered bytes
+//! (1.25 MiB), whatever the result's size; a compressed stored result is held
+//! once however many read it at a time.
+
+use std::collections::{HashMap, VecDeque};
+use std::io::{self, Write};
+use std::pin::Pin;
+use std::sync::{Arc, Mutex, Weak};
+use std::task::{Context, Poll};
+
+use axum::body::{Body, Bytes, HttpBody};
+use http_body::Frame;
+use tokio::sync::{OwnedSemaphorePermit, Semaphore, mpsc};
+
+use super::ApiError;
+use crate::jobs::render::RenderError;
+use crate::store::codec::StoredResult;
+
+/// Rendered bytes sent to the socket at a time.
+pub const CHUNK_BYTES: usize = 256 * 1024;
+/// Chunks rendered ahead of the socket.
+pub const CHUNKS_IN_FLIGHT: usize = 4;
+/// Seconds a client is asked to wait when every read slot is taken.
+const RETRY_AFTER_S: u64 = 1;
+/// Compressed bytes of recently read results kept open after their reads end.
+pub const KEPT_BYTES: usize = 64 << 20;
+
+/// Result reads in flight and the stored results they share.
+pub struct Reads {
+    slots: Arc<Semaphore>,
+    max: usize,
+    open: Mutex<Open>,
+}
+
+#[derive(Default)]
+struct Open {
+    /// Every result a reader holds, by job id.
+    shared: HashMap<String, Weak<StoredResult>>,
+    /// The most recently opened results, newest last, at most [`KEPT_BYTES`].
+    kept: VecDeque<Arc<StoredResult>>,
+}
+
+impl Reads {
+    /// At most `max` result and figure reads at a time.
+    pub fn new(max: usize) -> Self {
+        Reads {
+            slots: Arc::new(Semaphore::new(max)),
+            max,
+            open: Mutex::new(Open::default()),
+        }
+    }
+
+    /// A read slot, or 429 with Retry-After when all `max` are taken.
+    pub fn slot(&self) -> Result<OwnedSemaphorePermit, ApiError> {
+        self.slots.clone().try_acquire_owned().map_err(|_| {
+            ApiError::TooManyRequests(
+                format!(
+                    "{} result reads are in flight, the most this server serves at once; try again shortly",
+                    self.max
+                ),
+                RETRY_AFTER_S,
+                vec![],
+            )
+        })
+    }
+
+    /// The result of job `id` if a reader holds it open already.
+    pub fn shared(&self, id: &str) -> Option<Arc<StoredResult>> {
+        let mut open = self.open.lock().expect("reads lock");
+        open.shared.retain(|_, w| w.strong_count() > 0);
+        open.shared.get(id).and_then(Weak::upgrade)
+    }
+
+    /// Opens stored bytes of job `id`, shared with later concurrent readers.
+    pub fn open(&self, id: &str, bytes: Vec<u8>) -> Result<Arc<StoredResult>, ApiError> {
+        let r = Arc::new(StoredResult::open(bytes).map_err(|e| ApiError::Internal(e.to_string()))?);
+        let mut open = self.open.lock().expect("reads lock");
+        open.shared.insert(id.to_string(), Arc::downgrade(&r));
+        open.kept.push_back(r.clone());
+        let mut kept: usize = open.kept.iter().map(|k| k.stored_bytes()).sum();
+        while kept > KEPT_BYTES {
+            let Some(old) = open.kept.pop_front() else {
+                break;
+            };
+            kept -= old.stored_bytes();
+        }
+        Ok(r)
+    }
+}
+
+/// Bytes written to it are sent as chunks of [`CHUNK_BYTES`] to a response body.
+struct ChunkWriter {
+    buf: Vec<u8>,
+    tx: mpsc::Sender<Result<Bytes, RenderError>>,
+}
+
+impl ChunkWriter {
+    fn send(&mut self) -> io::Result<()> {
+        if self.buf.is_empty() {
+            return Ok(());
+        }
+        let chunk = std::mem::replace(&mut self.buf, Vec::with_capacity(CHUNK_BYTES));
+        self.tx
+            .blocking_send(Ok(Bytes::from(chunk)))
+            .map_err(|_| io::Error::new(io::ErrorKind::BrokenPipe, "the client went away"))
+    }
+}
+
+impl Write for ChunkWriter {
+    fn write(&mut self, data: &[u8]) -> io::Result<usize> {
+        self.buf.extend_from_slice(data);
+        if self.buf.len() >= CHUNK_BYTES {
+            self.send()?;
+        }
+        Ok(data.len())
+    }
+
+    fn flush(&mut self) -> io::Result<()> {
+        self.send()
+    }
+}
+
+/// A response body rendered by `render` on a blocking thread while the socket
+/// takes it, at most [`CHUNKS_IN_FLIGHT`] chunks ahead. An error before the
+/// first chunk is returned as the error response (invalid narrowing is found
+/// before anything is written); one after it aborts the body. `slot` is held
+/// until the body is rendered or the client goes away.
+pub async fn stream<F>(slot: OwnedSemaphorePermit, render: F) -> Result<Body, ApiError>
+where
+    F: FnOnce(&mut dyn Write) -> Result<(), RenderError> + Send + 'static,
+{
+    let (tx, mut rx) = mpsc::channel(CHUNKS_IN_FLIGHT);
+    tokio::task::spawn_blocking(move || {
+        let _slot = slot;
+        let mut w = ChunkWriter {
+            buf: Vec::with_capacity(CHUNK_BYTES),
+            tx: tx.clone(),
+        };
+        let outcome = render(&mut w).and_then(|()| Ok(w.flush()?));
+        if let Err(e) = outcome {
+            let _ = tx.blocking_send(Err(e));
+        }
+    });
+    let first = match rx.recv().await {
+        None => Bytes::new(),
+        Some(Ok(bytes)) => bytes,
+        Some(Err(e)) => return Err(e.into()),
+    };
+    Ok(Body::new(Chunks {
+        first: Some(first),
+        rx,
+    }))
+}
+
+/// The body of [`stream`]: the first chunk, then the rest as rendered.
+struct Chunks {
+    first: Option<Bytes>,
+    rx: mpsc::Receiver<Result<Bytes, RenderError>>,
+}
+
+impl HttpBody for Chunks {
+    type Data = Bytes;
+    type Error = io::Error;
+
+    fn poll_frame(
+        mut self: Pin<&mut Self>,
+        cx: &mut Context<'_>,
+    ) -> Poll<Option<Result<Frame<Bytes>, io::Error>>> {
+        if let Some(first) = self.first.take() {
+            return Poll::Ready(Some(Ok(Frame::data(first))));
+        }
+        self.rx.poll_recv(cx).map(|item| {
+            item.map(|r| {
+                r.map(Frame::data)
+                    .map_err(|e| io::Error::other(e.to_string()))
+            })
+        })
+    }
+}
