@@ -2,7 +2,28 @@
 //! observers (the job runner, the HTTP status route). Engines call `advance` as
 //! units of work finish and `check` between them; both are lock-free.
 
-use std::sync::atomic::{AtomicBool, AtomicU64, Ordering};
+use std::sync::atomic::{AtomicBool, AtomicU8, AtomicU64, Ordering};
+
+/// What a running job does: its progress counts the solving; merging a split
+/// job's chunks and storing the result follow it.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Phase {
+    Solving,
+    Merging,
+    Storing,
+}
+
+impl Phase {
+    const ALL: [Phase; 3] = [Phase::Solving, Phase::Merging, Phase::Storing];
+
+    pub fn name(self) -> &'static str {
+        match self {
+            Phase::Solving => "solving",
+            Phase::Merging => "merging",
+            Phase::Storing => "storing",
+        }
+    }
+}
 
 /// The computation was cancelled by its owner.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, thiserror::Error)]
@@ -14,6 +35,7 @@ pub struct Control {
     done: AtomicU64,
     total: AtomicU64,
     cancelled: AtomicBool,
+    phase: AtomicU8,
 }
 
 impl Control {
@@ -37,6 +59,14 @@ impl Control {
             self.done.load(Ordering::Relaxed),
             self.total.load(Ordering::Relaxed),
         )
+    }
+
+    pub fn set_phase(&self, phase: Phase) {
+        self.phase.store(phase as u8, Ordering::Relaxed);
+    }
+
+    pub fn phase(&self) -> Phase {
+        Phase::ALL[self.phase.load(Ordering::Relaxed) as usize]
     }
 
     pub fn cancel(&self) {

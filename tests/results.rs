@@ -207,3 +207,40 @@ on_both_backends!(
     npz_carries_column_names_in_the_body,
     floor_statuses_over_http,
 );
+
+/// `phase` follows the job: queued, solving, then merging (split sweeps) and
+/// storing, in that order, and `done` exactly when it has finished; a sweep
+/// split into chunks (more than 2048 directions) merges before it stores.
+#[tokio::test]
+async fn phase_goes_from_queued_through_storing_to_done() {
+    let s = Server::start(&[]);
+    let c = client();
+    let cat = post_model(&c, &s, model_bytes("cat-birdy.json")).await;
+    let job = post_job(
+        &c,
+        &s,
+        &json!({"kind": "vectormap", "model": cat, "directions": {"fibonacci": 30_000},
+                "alphas": [1], "muscles": ["sol"]}),
+    )
+    .await;
+    let order = ["queued", "solving", "merging", "storing", "done"];
+    let mut seen = vec![order.iter().position(|p| *p == job["phase"]).unwrap()];
+    let id = job["id"].as_str().unwrap();
+    let t = std::time::Instant::now();
+    loop {
+        let v = get_json(&c, s.url(&format!("/v1/jobs/{id}"))).await;
+        let phase = v["phase"].as_str().unwrap();
+        let k = order
+            .iter()
+            .position(|p| *p == phase)
+            .unwrap_or_else(|| panic!("{v}"));
+        assert!(k >= *seen.last().unwrap(), "{phase} after {:?}", seen);
+        assert_eq!(phase == "done", v["status"] == "succeeded", "{v}");
+        seen.push(k);
+        if phase == "done" {
+            break;
+        }
+        assert!(t.elapsed().as_secs() < 300, "the job never finished");
+        tokio::time::sleep(std::time::Duration::from_millis(1)).await;
+    }
+}

@@ -30,10 +30,18 @@ fn job_json(state: &AppState, job: &JobRecord) -> Value {
             .unwrap_or((job.done, job.total)),
         _ => (job.done, job.total),
     };
+    // Progress counts the solving; a running job then merges (split jobs) and
+    // stores its result before it succeeds.
+    let phase = match job.status {
+        JobStatus::Queued => "queued",
+        JobStatus::Running => state.runner.phase(&job.id).map_or("solving", |p| p.name()),
+        _ => "done",
+    };
     json!({
         "id": job.id,
         "kind": job.kind,
         "status": job.status,
+        "phase": phase,
         "progress": {"done": done, "total": total},
         "created_at": job.created_at,
         "started_at": job.started_at,
@@ -76,13 +84,13 @@ pub async fn find_succeeded(
                 .unwrap_or_default()
         )));
     }
-    if let Some(shared) = state.reads.shared(id) {
-        return Ok((job, shared));
-    }
-    let (_, bytes) = state.store.get_result(id).await?.ok_or_else(|| {
-        ApiError::Internal(format!("job {id} succeeded but has no stored result"))
-    })?;
-    Ok((job, state.reads.open(id, bytes)?))
+    let fetch = async {
+        let (_, bytes) = state.store.get_result(id).await?.ok_or_else(|| {
+            ApiError::Internal(format!("job {id} succeeded but has no stored result"))
+        })?;
+        Ok(bytes)
+    };
+    Ok((job, state.reads.get(id, fetch).await?))
 }
 
 /// Submit a job. The id derives from the kind and canonical parameters, so an

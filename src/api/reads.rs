@@ -36,6 +36,8 @@ pub struct Reads {
     slots: Arc<Semaphore>,
     max: usize,
     open: Mutex<Open>,
+    /// Held while a result is fetched, so concurrent first reads fetch it once.
+    fetching: tokio::sync::Mutex<()>,
 }
 
 #[derive(Default)]
@@ -53,6 +55,7 @@ impl Reads {
             slots: Arc::new(Semaphore::new(max)),
             max,
             open: Mutex::new(Open::default()),
+            fetching: tokio::sync::Mutex::new(()),
         }
     }
 
@@ -70,15 +73,32 @@ impl Reads {
         })
     }
 
-    /// The result of job `id` if a reader holds it open already.
-    pub fn shared(&self, id: &str) -> Option<Arc<StoredResult>> {
+    /// The result of job `id`: the copy readers hold open already, or the bytes
+    /// `fetch` reads, opened (one fetch at a time, so concurrent first reads of
+    /// a result share one copy).
+    pub async fn get(
+        &self,
+        id: &str,
+        fetch: impl Future<Output = Result<Vec<u8>, ApiError>>,
+    ) -> Result<Arc<StoredResult>, ApiError> {
+        if let Some(r) = self.shared(id) {
+            return Ok(r);
+        }
+        let _turn = self.fetching.lock().await;
+        if let Some(r) = self.shared(id) {
+            return Ok(r);
+        }
+        self.open(id, fetch.await?)
+    }
+
+    fn shared(&self, id: &str) -> Option<Arc<StoredResult>> {
         let mut open = self.open.lock().expect("reads lock");
         open.shared.retain(|_, w| w.strong_count() > 0);
         open.shared.get(id).and_then(Weak::upgrade)
     }
 
     /// Opens stored bytes of job `id`, shared with later concurrent readers.
-    pub fn open(&self, id: &str, bytes: Vec<u8>) -> Result<Arc<StoredResult>, ApiError> {
+    fn open(&self, id: &str, bytes: Vec<u8>) -> Result<Arc<StoredResult>, ApiError> {
         let r = Arc::new(StoredResult::open(bytes).map_err(|e| ApiError::Internal(e.to_string()))?);
         let mut open = self.open.lock().expect("reads lock");
         open.shared.insert(id.to_string(), Arc::downgrade(&r));

@@ -28,7 +28,7 @@ use tokio_util::sync::CancellationToken;
 use super::chunks::{self, ChunkSize};
 use super::run::{RunError, run};
 use super::spec::{Prepared, StoreInputs, prepare};
-use crate::control::Control;
+use crate::control::{Control, Phase};
 use crate::store::{ChunkFinished, ChunkRecord, Held, JobRecord, Scope, Store, Work, WorkerInfo};
 
 /// How often idle workers look for work without being notified (work queued by
@@ -176,6 +176,13 @@ impl Runner {
             .get(&(id.to_string(), None))
             .filter(|e| e.reports_progress)
             .map(|e| e.control.progress())
+    }
+
+    /// What a job held whole by this process does (its merge included).
+    pub fn phase(&self, id: &str) -> Option<Phase> {
+        self.held()
+            .get(&(id.to_string(), None))
+            .map(|e| e.control.phase())
     }
 
     /// Stops this process's computations of a job (the store already says
@@ -381,6 +388,7 @@ impl Runner {
             .compute((id.clone(), None), true, move |ctl| {
                 let t = std::time::Instant::now();
                 let doc = run(&spec, &jid, &params, ctl)?;
+                ctl.set_phase(Phase::Storing);
                 let t_encode = std::time::Instant::now();
                 let bytes = doc.encode();
                 tracing::info!(job = %jid, compute_s = t_encode.duration_since(t).as_secs_f64(),
@@ -443,10 +451,17 @@ impl Runner {
         };
         let jid = id.clone();
         let (outcome, _holding) = self
-            .compute((id.clone(), None), false, move |_| {
+            .compute((id.clone(), None), false, move |ctl| {
                 let Prepared { spec, params, .. } = prepared;
+                ctl.set_phase(Phase::Merging);
+                let t = std::time::Instant::now();
                 let doc = chunks::merge(&spec, &jid, &params, parts)?;
-                Ok(doc.encode())
+                ctl.set_phase(Phase::Storing);
+                let t_encode = std::time::Instant::now();
+                let bytes = doc.encode();
+                tracing::info!(job = %jid, merge_s = t_encode.duration_since(t).as_secs_f64(),
+                    encode_s = t_encode.elapsed().as_secs_f64(), bytes = bytes.len(), "job merged");
+                Ok(bytes)
             })
             .await;
         self.settle(&id, None, outcome).await;
