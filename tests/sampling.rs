@@ -556,11 +556,11 @@ fn cats_at_alpha_one_and_near_it_hold_the_task_on_their_face() {
 
 #[test]
 fn convergence_at_the_defaults_is_reached_or_flagged_over_a_grid_of_tasks() {
-    use musclefeas::jobs::activation_samples::{DEFAULT_BURN_IN, DEFAULT_THINNING};
+    use musclefeas::jobs::kinds::activation_samples::{DEFAULT_BURN_IN, DEFAULT_THINNING};
     use musclefeas::sampling::report::{ESS_MIN, RHAT_MAX};
     let spec = SamplerSpec {
-        samples: musclefeas::jobs::activation_samples::DEFAULT_SAMPLES,
-        chains: musclefeas::jobs::activation_samples::DEFAULT_CHAINS,
+        samples: musclefeas::jobs::kinds::activation_samples::DEFAULT_SAMPLES,
+        chains: musclefeas::jobs::kinds::activation_samples::DEFAULT_CHAINS,
         thinning: DEFAULT_THINNING,
         burn_in: DEFAULT_BURN_IN,
         seed: 1,

@@ -43,6 +43,10 @@ pub struct Job {
     pub status: JobStatus,
     /// Live while it runs in this process.
     pub progress: Progress,
+    /// Where it is: `queued`, `solving`, `merging` (split jobs), `storing`
+    /// or `done`; progress counts the solving only.
+    #[schema(example = "solving")]
+    pub phase: &'static str,
     /// RFC 3339, UTC.
     pub created_at: String,
     pub started_at: Option<String>,
@@ -64,12 +68,13 @@ pub struct Job {
 
 impl Job {
     /// The view of `job`, with `progress` (live progress when it runs here).
-    pub fn new(job: &JobRecord, progress: Progress) -> Job {
+    pub fn new(job: &JobRecord, progress: Progress, phase: &'static str) -> Job {
         Job {
             id: job.id.clone(),
             kind: job.kind.clone(),
             status: job.status,
             progress,
+            phase,
             created_at: job.created_at.clone(),
             started_at: job.started_at.clone(),
             finished_at: job.finished_at.clone(),

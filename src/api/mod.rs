@@ -11,6 +11,7 @@ pub mod guard;
 pub mod inputs;
 pub mod jobs;
 pub mod kinds;
+pub mod reads;
 pub mod results;
 pub mod submissions;
 pub mod workers;
@@ -24,7 +25,7 @@ use axum::http::{HeaderName, HeaderValue, header};
 use axum::response::IntoResponse;
 use axum::routing::get;
 use axum::{Json, Router};
-use tower_http::compression::CompressionLayer;
+use tower_http::compression::{CompressionLayer, CompressionLevel};
 use tower_http::cors::{AllowOrigin, CorsLayer};
 use tower_http::request_id::{
     MakeRequestId, PropagateRequestIdLayer, RequestId, SetRequestIdLayer,
@@ -82,6 +83,7 @@ pub struct App {
     pub config: ApiConfig,
     pub access: auth::Access,
     pub submissions: submissions::Submissions,
+    pub reads: reads::Reads,
 }
 
 impl std::ops::Deref for AppState {
@@ -222,7 +224,9 @@ pub fn router(state: AppState) -> Router {
         .with_state(state.clone())
         .layer(axum::middleware::from_fn_with_state(state.clone(), auth::authenticate))
         .layer(DefaultBodyLimit::max(config.max_body_bytes))
-        .layer(CompressionLayer::new())
+        // Fastest levels (gzip 1, brotli 0, zstd 1): compressing the paper
+        // sweep's 38 MB costs less than computing it (benches/results.rs).
+        .layer(CompressionLayer::new().quality(CompressionLevel::Fastest))
         .layer(cors)
         .layer(axum::middleware::from_fn_with_state(state, guard::guard))
         .layer(axum::middleware::from_fn_with_state(config.request_timeout, deadline)),

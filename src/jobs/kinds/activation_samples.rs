@@ -14,6 +14,7 @@ use super::fields::{LimitsRequest, Vec3, array, limits, load_model, unit};
 use super::{Job, JobKind, RequestSchema, read_request};
 use crate::control::Control;
 use crate::feasibility::{ActivationLimits, ForceProblem, params};
+use crate::jobs::layout::Field;
 use crate::jobs::render::{Narrowing, RenderError};
 use crate::jobs::run::RunError;
 use crate::jobs::spec::{Inputs, JobSize};
@@ -486,7 +487,7 @@ pub fn run(
     }));
     let n = problem.n_muscles();
     for (t, (rows, data)) in arrays.into_iter().enumerate() {
-        doc.push(format!("samples/{t}"), vec![rows, n], data);
+        doc.push(Field::Samples(t), vec![rows, n], data);
     }
     Ok(doc)
 }
@@ -552,8 +553,8 @@ pub fn to_table(r: &StoredResult, n: &Narrowing) -> Result<Vec<(String, Vec<f64>
         .map(|&j| (muscles[j].clone(), vec![]))
         .collect();
     let mut t = 0;
-    while r.has(&format!("samples/{t}")) {
-        let data = r.array(&format!("samples/{t}"))?;
+    while r.has(&Field::Samples(t)) {
+        let data = r.array(&Field::Samples(t))?;
         for (c, &j) in selected.iter().enumerate() {
             cols[c]
                 .1
