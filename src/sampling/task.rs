@@ -148,7 +148,8 @@ impl TaskSamples {
 pub fn fixed_values(p: &ForceProblem, lp: &Optimum) -> Vec<Option<f64>> {
     (0..p.n_muscles())
         .map(|j| {
-            let (lo, hi) = (lp.lower[j], lp.upper[j]);
+            // The LPs may cross their bounds by round-off (hi < lo by ~1e-12).
+            let (lo, hi) = (lp.lower[j].min(lp.upper[j]), lp.upper[j].max(lp.lower[j]));
             (hi - lo < FIXED_WIDTH).then(|| {
                 if lo - p.lower[j] < FIXED_WIDTH {
                     p.lower[j]
