@@ -10,15 +10,19 @@ use serde_json::Value;
 
 use super::jobs::find_succeeded;
 use super::{ApiError, ApiPath, ApiQuery, AppState};
+use crate::figures::caption::caption;
 use crate::figures::colour::Scale;
-use crate::figures::curves::{BoundCurves, curve_from_json};
+use crate::figures::curves::BoundCurves;
 use crate::figures::polytope::PolytopeData;
 use crate::figures::sphere::{MapPanel, Projection};
+use crate::figures::svg::Heading;
 use crate::figures::velocity::Velocities;
 use crate::figures::{self, FigureError, Format};
-use crate::jobs::render::{Narrowing, to_json};
+use crate::jobs::layout::{Bound, Field, Stat};
+use crate::jobs::render::curves;
 use crate::model::fields::Invalid;
 use crate::store::codec::StoredResult;
+use crate::store::{DocKind, JobRecord};
 
 /// Every figure `build` draws (each kind names its own, `JobKind::figures`).
 pub const RENDERED: [&str; 13] = [
@@ -94,11 +98,11 @@ pub async fn get_figure(
         .into_iter()
         .find(|n| *n == name)
         .ok_or_else(unknown)?;
-    let (job, bytes) = find_succeeded(&state, &id, caller.scope()).await?;
-    let kind = job.kind;
+    let _slot = state.reads.slot()?;
+    let (job, stored) = find_succeeded(&state, &id, caller.scope()).await?;
+    let head = Head::of(&state, &caller, job).await?;
     let body = tokio::task::spawn_blocking(move || -> Result<Vec<u8>, ApiError> {
-        let stored = StoredResult::open(bytes).map_err(|e| ApiError::Internal(e.to_string()))?;
-        let svg = build(&kind, &stored, name, &q)?;
+        let svg = build(&head, &stored, name, &q)?;
         Ok(figures::encode(svg, format)?)
     })
     .await
@@ -110,6 +114,60 @@ pub async fn get_figure(
         HeaderValue::from_static(format.content_type()),
     );
     Ok(resp)
+}
+
+/// The job a figure is drawn for, with the names of its inputs: each figure's
+/// heading is its title over the job's caption line.
+struct Head {
+    job: JobRecord,
+    names: Vec<(String, String)>,
+}
+
+impl Head {
+    /// Looks up the names of the job's models and motion (ids kept when not found).
+    async fn of(
+        state: &AppState,
+        caller: &super::auth::Caller,
+        job: JobRecord,
+    ) -> Result<Head, ApiError> {
+        let p = &job.params;
+        let mut wanted: Vec<(DocKind, String)> = strings(&p["models"])
+            .into_iter()
+            .chain(p["model"].as_str().map(String::from))
+            .map(|id| (DocKind::Model, id))
+            .collect();
+        wanted.extend(
+            p["motion"]
+                .as_str()
+                .map(|m| (DocKind::Motion, m.to_string())),
+        );
+        let mut names = Vec::new();
+        for (kind, id) in wanted {
+            if let Some(d) = state.store.get_document(kind, &id, caller.scope()).await? {
+                names.push((id, d.name));
+            }
+        }
+        Ok(Head { job, names })
+    }
+
+    fn kind(&self) -> &str {
+        &self.job.kind
+    }
+
+    /// `title` over the caption; `count` is the figure's N when the job's
+    /// parameters hold none.
+    fn heading(&self, title: impl Into<String>, count: Option<String>) -> Heading {
+        let name_of = |id: &str| {
+            self.names
+                .iter()
+                .find(|(i, _)| i == id)
+                .map(|(_, n)| n.clone())
+        };
+        Heading {
+            title: title.into(),
+            caption: caption(&self.job.id, &self.job.params, &name_of, count),
+        }
+    }
 }
 
 impl From<FigureError> for ApiError {
@@ -181,7 +239,8 @@ fn projection(q: &FigureQuery) -> Result<Projection, Invalid> {
 }
 
 /// The SVG of figure `name` for a stored result of `kind`.
-fn build(kind: &str, r: &StoredResult, name: &str, q: &FigureQuery) -> Result<String, ApiError> {
+fn build(head: &Head, r: &StoredResult, name: &str, q: &FigureQuery) -> Result<String, ApiError> {
+    let kind = head.kind();
     if !figures_for(kind).contains(&name) {
         return Err(Invalid::one(
             "figure",
@@ -206,35 +265,43 @@ fn build(kind: &str, r: &StoredResult, name: &str, q: &FigureQuery) -> Result<St
                 let h = (80 + 22 * v.series.len()).clamp(300, 2000) as u32;
                 let size = size(q, (1000, h))?;
                 Ok(figures::velocity_heatmap(
-                    "Normalised fibre velocity (nominal model)",
+                    &head.heading("Normalised fibre velocity (nominal model)", None),
                     &v,
                     size,
                 ))
             } else {
                 let size = size(q, (1000, 700))?;
                 Ok(figures::velocity_traces(
-                    "Fibre velocity with Monte Carlo 5–95 % band",
+                    &head.heading("Fibre velocity with Monte Carlo 5–95 % band", None),
                     &v,
                     size,
                 ))
             }
         }
-        "bound_curves" => bound_curves(r, q),
-        "sample_marginals" | "sample_correlation" | "sample_costs" => sample_figure(r, name, q),
+        "bound_curves" => bound_curves(head, r, q),
+        "sample_marginals" | "sample_correlation" | "sample_costs" => {
+            sample_figure(head, r, name, q)
+        }
         "polytope" => {
             let p = PolytopeData::from_json(&r.meta["result"]);
+            let vertices = format!("N = {} vertices", p.vertices.len());
             Ok(figures::polytope(
-                "Force polytope",
+                &head.heading("Force polytope", Some(vertices)),
                 &p,
                 size(q, (1000, 520))?,
             ))
         }
-        _ => sphere_figure(kind, r, name, q),
+        _ => sphere_figure(head, r, name, q),
     }
 }
 
 /// A sampler figure of task `?task`.
-fn sample_figure(r: &StoredResult, name: &str, q: &FigureQuery) -> Result<String, ApiError> {
+fn sample_figure(
+    head: &Head,
+    r: &StoredResult,
+    name: &str,
+    q: &FigureQuery,
+) -> Result<String, ApiError> {
     use crate::figures::samples;
     let t = crate::jobs::kinds::activation_samples::task_result(r, q.task.as_deref())?;
     let d = samples::SampleData::from_json(t);
@@ -261,29 +328,33 @@ fn sample_figure(r: &StoredResult, name: &str, q: &FigureQuery) -> Result<String
             (1000, 700),
         ),
     };
-    Ok(figures::sample_figure(&title, &d, draw, size(q, default)?))
+    let heading = head.heading(title, None);
+    Ok(figures::sample_figure(
+        &heading,
+        &d,
+        draw,
+        size(q, default)?,
+    ))
 }
 
-/// One direction's exact bound curves of `?muscle` (read through the result's
-/// JSON rendering, the one reader of stored curves).
-fn bound_curves(r: &StoredResult, q: &FigureQuery) -> Result<String, ApiError> {
+/// One direction's exact bound curves of `?muscle`.
+fn bound_curves(head: &Head, r: &StoredResult, q: &FigureQuery) -> Result<String, ApiError> {
     let muscles = strings(&r.meta["muscles"]);
     let m = pick_muscle(q, &muscles)?;
     let name = &muscles[m];
-    if !r.has(&format!("curve/lower/{name}")) {
+    let codec = |e| ApiError::from(crate::jobs::render::RenderError::from(e));
+    let (Some(lower), Some(upper)) = (
+        curves(r, Bound::Lower, name).map_err(codec)?,
+        curves(r, Bound::Upper, name).map_err(codec)?,
+    ) else {
         return Err(Invalid::one(
             "figure",
             "figure bound_curves needs a vectormap job submitted with \"alphas\": \"exact\"",
         )
         .into());
-    }
-    let narrowing = Narrowing {
-        muscles: Some(vec![name.clone()]),
-        alphas: None,
     };
-    let json = to_json("vectormap", r, &narrowing).map_err(ApiError::from)?;
-    let v: Value = serde_json::from_slice(&json).map_err(|e| ApiError::Internal(e.to_string()))?;
-    let n = v["directions"].as_array().map_or(0, Vec::len);
+    let directions = r.array(&Field::Directions).map_err(codec)?;
+    let n = directions.len() / 3;
     let k = match q.direction.as_deref() {
         None => 0,
         Some(s) => s
@@ -301,20 +372,31 @@ fn bound_curves(r: &StoredResult, q: &FigureQuery) -> Result<String, ApiError> {
                 )
             })?,
     };
-    let b = &v["bounds"][name.as_str()];
-    let curves = BoundCurves {
-        lower: curve_from_json(&b["lower_curve"][k]),
-        upper: curve_from_json(&b["upper_curve"][k]),
-        alpha_min: v["alpha_min"].as_f64().unwrap_or(0.5),
+    let finite = |c: &[(f64, f64)]| -> Vec<(f64, f64)> {
+        c.iter()
+            .copied()
+            .filter(|(a, v)| a.is_finite() && v.is_finite())
+            .collect()
     };
-    let d: Vec<String> = (0..3)
-        .map(|i| format!("{:.3}", v["directions"][k][i].as_f64().unwrap_or(f64::NAN)))
+    let curves = BoundCurves {
+        lower: lower.get(k).map(|c| finite(c)).unwrap_or_default(),
+        upper: upper.get(k).map(|c| finite(c)).unwrap_or_default(),
+        alpha_min: r.meta["alpha_min"].as_f64().unwrap_or(0.5),
+    };
+    let d: Vec<String> = directions[3 * k..3 * k + 3]
+        .iter()
+        .map(|x| format!("{x:.3}"))
         .collect();
     let title = format!(
         "Exact activation bounds of {name} over α, direction ({})",
         d.join(", ")
     );
-    Ok(figures::bound_curves(&title, &curves, size(q, (900, 520))?))
+    let heading = head.heading(title, None);
+    Ok(figures::bound_curves(
+        &heading,
+        &curves,
+        size(q, (900, 520))?,
+    ))
 }
 
 fn size(q: &FigureQuery, default: (u32, u32)) -> Result<(u32, u32), Invalid> {
@@ -323,21 +405,22 @@ fn size(q: &FigureQuery, default: (u32, u32)) -> Result<(u32, u32), Invalid> {
 
 /// Vectormap figures: one or more sphere maps.
 fn sphere_figure(
-    kind: &str,
+    head: &Head,
     r: &StoredResult,
     name: &str,
     q: &FigureQuery,
 ) -> Result<String, ApiError> {
+    let kind = head.kind();
     let projection = projection(q)?;
     let dirs: Vec<[f64; 3]> = r
-        .array("directions")
+        .array(&Field::Directions)
         .map_err(crate::jobs::render::RenderError::from)?
         .chunks_exact(3)
         .map(|c| [c[0], c[1], c[2]])
         .collect();
     let nd = dirs.len();
-    let array = |key: &str| -> Result<Vec<f64>, ApiError> {
-        r.array(key)
+    let array = |field: Field| -> Result<Vec<f64>, ApiError> {
+        r.array(&field)
             .map_err(|e| crate::jobs::render::RenderError::from(e).into())
     };
     let single = |title: &str, values: Vec<f64>, scale: Scale| -> Result<String, ApiError> {
@@ -346,8 +429,9 @@ fn sphere_figure(
             title: String::new(),
             values: &values,
         }];
+        let heading = head.heading(title, None);
         Ok(figures::vector_maps(
-            title, &dirs, &panels, 1, &scale, projection, size,
+            &heading, &dirs, &panels, 1, &scale, projection, size,
         ))
     };
     match name {
@@ -357,12 +441,17 @@ fn sphere_figure(
                 "mean_max_force" => ("Mean maximal force across models", "mean max force (N)"),
                 _ => ("SD of maximal force across models", "SD of max force (N)"),
             };
-            let v = array(name)?;
+            let field = match name {
+                "max_force" => Field::MaxForce,
+                "mean_max_force" => Field::StatMaxForce(Stat::Mean),
+                _ => Field::StatMaxForce(Stat::Sd),
+            };
+            let v = array(field)?;
             let scale = Scale::from_zero(&v, label);
             single(title, v, scale)
         }
         "width_at_max" => {
-            let v = array("width_at_max")?;
+            let v = array(Field::WidthAtMax)?;
             single(
                 "Widest activation range at maximal force",
                 v,
@@ -372,7 +461,9 @@ fn sphere_figure(
         "activation_at_max" => {
             let muscles = strings(&r.meta["activation_muscles"]);
             let m = pick_muscle(q, &muscles)?;
-            let v = array(&format!("activation/{}", muscles[m]))?;
+            let v = array(Field::Activation {
+                muscle: muscles[m].clone(),
+            })?;
             single(
                 &format!("Activation of {} at maximal force", muscles[m]),
                 v,
@@ -390,11 +481,15 @@ fn sphere_figure(
                 .unwrap_or_default();
             let m = pick_muscle(q, &muscles)?;
             let ai = pick_alphas(q, &alphas)?;
-            let series = |bound: &str| -> Result<Vec<Vec<f64>>, ApiError> {
+            let series = |bound: Bound| -> Result<Vec<Vec<f64>>, ApiError> {
                 let (data, base) = if stats {
-                    (array(&format!("mean_{bound}"))?, m * alphas.len())
+                    (
+                        array(Field::StatBound(Stat::Mean, bound))?,
+                        m * alphas.len(),
+                    )
                 } else {
-                    (array(&format!("{bound}/{}", muscles[m]))?, 0)
+                    let muscle = muscles[m].clone();
+                    (array(Field::Bound { bound, muscle })?, 0)
                 };
                 ai.iter()
                     .map(|&a| {
@@ -402,12 +497,13 @@ fn sphere_figure(
                         data.get(start..start + nd)
                             .map(<[f64]>::to_vec)
                             .ok_or_else(|| {
+                                let bound = bound.name();
                                 ApiError::Internal(format!("stored {bound} bounds are short"))
                             })
                     })
                     .collect()
             };
-            let (lower, upper) = (series("lower")?, series("upper")?);
+            let (lower, upper) = (series(Bound::Lower)?, series(Bound::Upper)?);
             let mut panels = Vec::new();
             for (label, data) in [("lower", &lower), ("upper", &upper)] {
                 for (k, &a) in ai.iter().enumerate() {
@@ -429,7 +525,7 @@ fn sphere_figure(
                 muscles[m]
             );
             Ok(figures::vector_maps(
-                &title,
+                &head.heading(title, None),
                 &dirs,
                 &panels,
                 cols,

@@ -1,16 +1,19 @@
 //! Jobs: submit, poll, cancel, list, fetch results.
 
+use std::sync::Arc;
+
 use axum::Json;
 use axum::extract::State;
 use axum::http::{HeaderValue, StatusCode, header};
 use axum::response::{IntoResponse, Response};
 use serde::Deserialize;
-use serde_json::{Value, json};
 
 use super::auth::Caller;
+use super::bodies::{Job, JobList, Progress};
+use super::error::Problem;
 use super::{ApiError, ApiPath, ApiQuery, AppState, Body};
 use crate::access::{Role, UserLimits};
-use crate::jobs::render::{Narrowing, to_csv, to_json, to_npy, to_npz, to_table};
+use crate::jobs::render::{Narrowing, to_table, write_csv, write_json, write_npy, write_npz};
 use crate::jobs::spec::JobSize;
 use crate::model::FieldError;
 use crate::store::codec::StoredResult;
@@ -20,7 +23,7 @@ use crate::store::{JobRecord, JobStatus, Scope, SubmitLimits, Submitted};
 const RETRY_AFTER_S: u64 = 5;
 
 /// The job as clients see it (API.md), with live progress when it runs here.
-fn job_json(state: &AppState, job: &JobRecord) -> Value {
+fn job_view(state: &AppState, job: &JobRecord) -> Job {
     let (done, total) = match job.status {
         JobStatus::Running => state
             .runner
@@ -28,19 +31,14 @@ fn job_json(state: &AppState, job: &JobRecord) -> Value {
             .unwrap_or((job.done, job.total)),
         _ => (job.done, job.total),
     };
-    json!({
-        "id": job.id,
-        "kind": job.kind,
-        "status": job.status,
-        "progress": {"done": done, "total": total},
-        "created_at": job.created_at,
-        "started_at": job.started_at,
-        "finished_at": job.finished_at,
-        "error": job.error,
-        "attempts": job.attempts,
-        "params": job.params,
-        "links": {"self": format!("/v1/jobs/{}", job.id), "result": format!("/v1/jobs/{}/result", job.id)},
-    })
+    // Progress counts the solving; a running job then merges (split jobs) and
+    // stores its result before it succeeds.
+    let phase = match job.status {
+        JobStatus::Queued => "queued",
+        JobStatus::Running => state.runner.phase(&job.id).map_or("solving", |p| p.name()),
+        _ => "done",
+    };
+    Job::new(job, Progress { done, total }, phase)
 }
 
 async fn find(state: &AppState, id: &str, scope: Scope<'_>) -> Result<JobRecord, ApiError> {
@@ -55,13 +53,14 @@ async fn find(state: &AppState, id: &str, scope: Scope<'_>) -> Result<JobRecord,
         .ok_or_else(|| ApiError::NotFound(format!("no job with id {id:?}")))
 }
 
-/// A succeeded job and its stored result bytes: 404 for an unknown id, 409 while
-/// it is not finished or when it failed or was cancelled.
+/// A succeeded job and its stored result, opened (or shared with its readers in
+/// flight): 404 for an unknown id, 409 while it is not finished or when it
+/// failed or was cancelled.
 pub async fn find_succeeded(
     state: &AppState,
     id: &str,
     scope: Scope<'_>,
-) -> Result<(JobRecord, Vec<u8>), ApiError> {
+) -> Result<(JobRecord, Arc<StoredResult>), ApiError> {
     let job = find(state, id, scope).await?;
     if job.status != JobStatus::Succeeded {
         return Err(ApiError::Conflict(format!(
@@ -73,10 +72,13 @@ pub async fn find_succeeded(
                 .unwrap_or_default()
         )));
     }
-    let (_, bytes) = state.store.get_result(id).await?.ok_or_else(|| {
-        ApiError::Internal(format!("job {id} succeeded but has no stored result"))
-    })?;
-    Ok((job, bytes))
+    let fetch = async {
+        let (_, bytes) = state.store.get_result(id).await?.ok_or_else(|| {
+            ApiError::Internal(format!("job {id} succeeded but has no stored result"))
+        })?;
+        Ok(bytes)
+    };
+    Ok((job, state.reads.get(id, fetch).await?))
 }
 
 /// Submit a job. The id derives from the kind and canonical parameters, so an
@@ -85,16 +87,20 @@ pub async fn find_succeeded(
     request_body(content = Value, content_type = "application/json",
         description = "A job request (its schema is set from the kinds' registry, api::kinds)"),
     responses(
-        (status = 202, description = "Queued, or an identical job (field `cached` true when already succeeded)", body = Value),
-        (status = 400, description = "Malformed JSON", body = super::error::Problem, content_type = "application/problem+json"),
-        (status = 415, description = "Not JSON", body = super::error::Problem, content_type = "application/problem+json"),
-        (status = 422, description = "Invalid parameters, each field named", body = super::error::Problem, content_type = "application/problem+json"),
-        (status = 429, description = "Queue full; see Retry-After", body = super::error::Problem, content_type = "application/problem+json")))]
+        (status = 202, description = "Queued, or an identical job (field `cached` true when already succeeded)", body = Job, links(
+            ("job" = (operation_id = "get_job", parameters(("id" = "$response.body#/id")))),
+            ("result" = (operation_id = "get_result", parameters(("id" = "$response.body#/id")))),
+            ("figure" = (operation_id = "get_figure", parameters(("id" = "$response.body#/id"), ("file" = "$response.body#/figures/0")))),
+            ("cancel" = (operation_id = "delete_job", parameters(("id" = "$response.body#/id")))))),
+        (status = 400, description = "Malformed JSON", body = Problem, content_type = "application/problem+json"),
+        (status = 415, description = "Not JSON", body = Problem, content_type = "application/problem+json"),
+        (status = 422, description = "Invalid parameters, each field named", body = Problem, content_type = "application/problem+json"),
+        (status = 429, description = "Queue full; see Retry-After", body = Problem, content_type = "application/problem+json")))]
 pub async fn post_job(
     State(state): State<AppState>,
     caller: Caller,
     body: Body,
-) -> Result<(StatusCode, Json<Value>), ApiError> {
+) -> Result<(StatusCode, Json<Job>), ApiError> {
     caller.require(Role::Submit)?;
     body.require_json()?;
     // Validation off the runtime, once per identical request (api::submissions).
@@ -148,8 +154,8 @@ pub async fn post_job(
             ));
         }
     };
-    let mut out = job_json(&state, &job);
-    out["cached"] = json!(job.status == JobStatus::Succeeded);
+    let mut out = job_view(&state, &job);
+    out.cached = Some(job.status == JobStatus::Succeeded);
     Ok((StatusCode::ACCEPTED, Json(out)))
 }
 
@@ -181,20 +187,22 @@ fn check_size(size: JobSize, limits: &UserLimits) -> Result<(), ApiError> {
 #[into_params(parameter_in = Query)]
 pub struct ListQuery {
     /// Only jobs in this state.
+    #[param(value_type = Option<JobStatus>)]
     status: Option<String>,
-    /// Most jobs returned, newest first (default 100, at most 1000).
+    /// Most jobs returned, newest first (default 100; larger values are read as 1000).
+    #[param(value_type = Option<i64>, minimum = 0, maximum = 4294967295_i64)]
     limit: Option<u32>,
 }
 
 /// List jobs, newest first.
 #[utoipa::path(get, path = "/v1/jobs", tag = "jobs", params(ListQuery),
-    responses((status = 200, description = "{\"jobs\": [...]}", body = Value),
-              (status = 422, description = "Unknown status, or a malformed query string", body = super::error::Problem, content_type = "application/problem+json")))]
+    responses((status = 200, description = "The jobs", body = JobList),
+              (status = 422, description = "Unknown status, or a malformed query string", body = Problem, content_type = "application/problem+json")))]
 pub async fn list_jobs(
     State(state): State<AppState>,
     caller: Caller,
     ApiQuery(q): ApiQuery<ListQuery>,
-) -> Result<Json<Value>, ApiError> {
+) -> Result<Json<JobList>, ApiError> {
     let status = match q.status.as_deref() {
         None | Some("") => None,
         Some(s) => Some(JobStatus::parse(s).ok_or_else(|| {
@@ -212,21 +220,21 @@ pub async fn list_jobs(
             caller.scope(),
         )
         .await?;
-    Ok(Json(
-        json!({"jobs": jobs.iter().map(|j| job_json(&state, j)).collect::<Vec<_>>()}),
-    ))
+    Ok(Json(JobList {
+        jobs: jobs.iter().map(|j| job_view(&state, j)).collect(),
+    }))
 }
 
 /// A job's status and progress.
 #[utoipa::path(get, path = "/v1/jobs/{id}", tag = "jobs", params(("id" = String, Path, description = "Job id")),
-    responses((status = 200, description = "The job", body = Value),
-              (status = 404, description = "Unknown id", body = super::error::Problem, content_type = "application/problem+json")))]
+    responses((status = 200, description = "The job", body = Job),
+              (status = 404, description = "Unknown id", body = Problem, content_type = "application/problem+json")))]
 pub async fn get_job(
     State(state): State<AppState>,
     caller: Caller,
     ApiPath(id): ApiPath<String>,
-) -> Result<Json<Value>, ApiError> {
-    Ok(Json(job_json(
+) -> Result<Json<Job>, ApiError> {
+    Ok(Json(job_view(
         &state,
         &find(&state, &id, caller.scope()).await?,
     )))
@@ -234,13 +242,13 @@ pub async fn get_job(
 
 /// Cancel a queued or running job (a running sweep stops within about a second).
 #[utoipa::path(delete, path = "/v1/jobs/{id}", tag = "jobs", params(("id" = String, Path, description = "Job id")),
-    responses((status = 200, description = "The job after cancelling (finished jobs are returned unchanged)", body = Value),
-              (status = 404, description = "Unknown id", body = super::error::Problem, content_type = "application/problem+json")))]
+    responses((status = 200, description = "The job after cancelling (finished jobs are returned unchanged)", body = Job),
+              (status = 404, description = "Unknown id", body = Problem, content_type = "application/problem+json")))]
 pub async fn delete_job(
     State(state): State<AppState>,
     caller: Caller,
     ApiPath(id): ApiPath<String>,
-) -> Result<Json<Value>, ApiError> {
+) -> Result<Json<Job>, ApiError> {
     find(&state, &id, caller.scope()).await?;
     caller.require(Role::Submit)?;
     let job = state
@@ -257,7 +265,7 @@ pub async fn delete_job(
     {
         state.runner.cancel(&id);
     }
-    Ok(Json(job_json(&state, &job)))
+    Ok(Json(job_view(&state, &job)))
 }
 
 #[derive(Deserialize, utoipa::IntoParams)]
@@ -277,45 +285,49 @@ pub struct ResultQuery {
     params(("id" = String, Path, description = "Job id"), ResultQuery),
     responses(
         (status = 200, description = "The result (JSON, CSV, NPY or NPZ)", content(
-            (Value = "application/json"),
+            (super::results::JobResult = "application/json"),
             (String = "text/csv"),
             (Vec<u8> = "application/octet-stream"),
             (Vec<u8> = "application/zip"))),
-        (status = 404, description = "Unknown id", body = super::error::Problem, content_type = "application/problem+json"),
-        (status = 409, description = "Not finished, failed or cancelled", body = super::error::Problem, content_type = "application/problem+json"),
-        (status = 422, description = "Unknown muscle or alpha, or a malformed query string", body = super::error::Problem, content_type = "application/problem+json")))]
+        (status = 404, description = "Unknown id", body = Problem, content_type = "application/problem+json"),
+        (status = 409, description = "Not finished, failed or cancelled", body = Problem, content_type = "application/problem+json"),
+        (status = 422, description = "Unknown muscle or alpha, or a malformed query string", body = Problem, content_type = "application/problem+json"),
+        (status = 429, description = "As many result and figure reads as the server serves at once (`--max-result-reads`) are in flight; see Retry-After", body = Problem, content_type = "application/problem+json")))]
 pub async fn get_result(
     State(state): State<AppState>,
     caller: Caller,
     ApiPath(id): ApiPath<String>,
     ApiQuery(q): ApiQuery<ResultQuery>,
 ) -> Result<Response, ApiError> {
-    let (job, bytes) = find_succeeded(&state, &id, caller.scope()).await?;
+    let slot = state.reads.slot()?;
+    let (job, stored) = find_succeeded(&state, &id, caller.scope()).await?;
     let narrowing = Narrowing::parse(q.muscles.as_deref(), q.alphas.as_deref())?;
     let format = q.format.unwrap_or_else(|| "json".into());
+    let content_type = match format.as_str() {
+        "json" => "application/json",
+        "csv" => "text/csv",
+        "npy" => "application/octet-stream",
+        "npz" => "application/zip",
+        other => {
+            return Err(ApiError::Invalid(vec![crate::model::FieldError::new(
+                "?format",
+                format!("expected json, csv, npy or npz, found {other:?}"),
+            )]));
+        }
+    };
     let kind = job.kind.clone();
-    // Decoding and rendering are CPU work: keep them off the async threads.
-    let rendered =
-        tokio::task::spawn_blocking(move || -> Result<(&'static str, Vec<u8>), ApiError> {
-            let stored =
-                StoredResult::open(bytes).map_err(|e| ApiError::Internal(e.to_string()))?;
-            let table = || to_table(&kind, &stored, &narrowing);
-            Ok(match format.as_str() {
-                "json" => ("application/json", to_json(&kind, &stored, &narrowing)?),
-                "csv" => ("text/csv", to_csv(&table()?)),
-                "npy" => ("application/octet-stream", to_npy(&table()?)),
-                "npz" => ("application/zip", to_npz(&table()?)?),
-                other => {
-                    return Err(ApiError::Invalid(vec![crate::model::FieldError::new(
-                        "?format",
-                        format!("expected json, csv, npy or npz, found {other:?}"),
-                    )]));
-                }
-            })
-        })
-        .await
-        .map_err(|e| ApiError::Internal(e.to_string()))??;
-    let (content_type, body) = rendered;
+    // Decoding and rendering are CPU work, streamed from a blocking thread.
+    let body = super::reads::stream(slot, move |w| {
+        let r = stored.as_ref();
+        let table = || to_table(&kind, r, &narrowing);
+        match format.as_str() {
+            "json" => write_json(&kind, r, &narrowing, w),
+            "csv" => write_csv(&table()?, r, w),
+            "npy" => write_npy(&table()?, r, w),
+            _ => write_npz(&table()?, r, w),
+        }
+    })
+    .await?;
     let mut resp = (StatusCode::OK, body).into_response();
     resp.headers_mut()
         .insert(header::CONTENT_TYPE, HeaderValue::from_static(content_type));

@@ -2,6 +2,7 @@
 //! call the store and the job runner, and never solve an LP themselves.
 
 pub mod auth;
+pub mod bodies;
 pub mod dashboard;
 pub mod error;
 pub mod extract;
@@ -10,6 +11,8 @@ pub mod guard;
 pub mod inputs;
 pub mod jobs;
 pub mod kinds;
+pub mod reads;
+pub mod results;
 pub mod submissions;
 pub mod workers;
 
@@ -22,9 +25,7 @@ use axum::http::{HeaderName, HeaderValue, header};
 use axum::response::IntoResponse;
 use axum::routing::get;
 use axum::{Json, Router};
-use serde_json::Value;
-use tower_http::catch_panic::CatchPanicLayer;
-use tower_http::compression::CompressionLayer;
+use tower_http::compression::{CompressionLayer, CompressionLevel};
 use tower_http::cors::{AllowOrigin, CorsLayer};
 use tower_http::request_id::{
     MakeRequestId, PropagateRequestIdLayer, RequestId, SetRequestIdLayer,
@@ -82,6 +83,7 @@ pub struct App {
     pub config: ApiConfig,
     pub access: auth::Access,
     pub submissions: submissions::Submissions,
+    pub reads: reads::Reads,
 }
 
 impl std::ops::Deref for AppState {
@@ -98,7 +100,7 @@ impl std::ops::Deref for AppState {
         description = "Feasibility analysis of tendon-driven limbs: force vectormaps, activation bounds, fibre velocities (Valero-Cuevas et al. 2015). Errors are application/problem+json (RFC 9457).",
         license(name = "MIT")
     ),
-    components(schemas(error::Problem))
+    components(schemas(error::Problem, results::JobResult))
 )]
 struct ApiDoc;
 
@@ -214,22 +216,22 @@ pub fn router(state: AppState) -> Router {
             .allow_headers(tower_http::cors::Any)
     };
     let x_request_id = HeaderName::from_static("x-request-id");
-    let app = api
-        .route("/openapi.json", get(move || async move { Json(spec.as_ref().clone()) }))
+    let app = error::catch_internal(
+        api.route("/openapi.json", get(move || async move { Json(spec.as_ref().clone()) }))
         .merge(dashboard::routes())
         .fallback(|| async { ApiError::NotFound("no such route".into()) })
         .method_not_allowed_fallback(|| async { ApiError::MethodNotAllowed })
         .with_state(state.clone())
         .layer(axum::middleware::from_fn_with_state(state.clone(), auth::authenticate))
         .layer(DefaultBodyLimit::max(config.max_body_bytes))
-        .layer(CompressionLayer::new())
+        // Fastest levels (gzip 1, brotli 0, zstd 1): compressing the paper
+        // sweep's 38 MB costs less than computing it (benches/results.rs).
+        .layer(CompressionLayer::new().quality(CompressionLevel::Fastest))
         .layer(cors)
         .layer(axum::middleware::from_fn_with_state(state, guard::guard))
-        .layer(axum::middleware::from_fn_with_state(config.request_timeout, deadline))
-        .layer(CatchPanicLayer::custom(|_| {
-            ApiError::Internal("the request handler panicked".into()).into_response()
-        }))
-        .layer(PropagateRequestIdLayer::new(x_request_id.clone()))
+        .layer(axum::middleware::from_fn_with_state(config.request_timeout, deadline)),
+    )
+    .layer(PropagateRequestIdLayer::new(x_request_id.clone()))
         .layer(
             TraceLayer::new_for_http()
                 .make_span_with(|req: &Request| {
@@ -333,11 +335,14 @@ impl MakeRequestId for Counter {
 
 /// Service health.
 #[utoipa::path(get, path = "/healthz", tag = "health",
-    responses((status = 200, description = "The database is open", body = Value, example = json!({"status": "ok"}))))]
-async fn healthz(state: axum::extract::State<AppState>) -> Result<Json<Value>, ApiError> {
+    responses((status = 200, description = "The database is open", body = bodies::Health),
+        (status = 500, description = "The database does not answer", body = error::Problem, content_type = "application/problem+json")))]
+async fn healthz(state: axum::extract::State<AppState>) -> Result<Json<bodies::Health>, ApiError> {
     state
         .store
         .count_jobs(crate::store::JobStatus::Queued)
         .await?;
-    Ok(Json(serde_json::json!({"status": "ok"})))
+    Ok(Json(bodies::Health {
+        status: "ok".into(),
+    }))
 }

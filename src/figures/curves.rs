@@ -3,8 +3,6 @@
 //! parametric LP's breakpoints, with the feasible band between them shaded and
 //! the alpha from which the band has closed (redundancy lost) marked.
 
-use serde_json::Value;
-
 use super::colour::{nice_ticks, tick_label};
 use super::svg::{Anchor, Rect, Svg};
 
@@ -18,19 +16,6 @@ pub struct BoundCurves {
     pub upper: Curve,
     /// Left end of the alpha axis (the job's `alpha_min`).
     pub alpha_min: f64,
-}
-
-/// Breakpoints `[[alpha, value], ...]` from a result's `lower_curve`/`upper_curve`
-/// entry; malformed points are skipped.
-pub fn curve_from_json(v: &Value) -> Curve {
-    v.as_array()
-        .map(|a| {
-            a.iter()
-                .filter_map(|p| Some((p.get(0)?.as_f64()?, p.get(1)?.as_f64()?)))
-                .filter(|(a, v)| a.is_finite() && v.is_finite())
-                .collect()
-        })
-        .unwrap_or_default()
 }
 
 /// The curve's value at `a`: linear interpolation between breakpoints, held
@@ -102,18 +87,7 @@ pub fn draw(svg: &mut Svg, area: Rect, b: &BoundCurves) {
             &tick_label(t),
         );
     }
-    for t in nice_ticks(a0, 1.0, 6) {
-        let (px, py) = (x(t), plot.y + plot.h);
-        svg.line(&[(px, py), (px, py + fs * 0.3)], "#444444", 0.8, None);
-        svg.text(px, py + fs * 1.3, fs * 0.85, Anchor::Middle, &tick_label(t));
-    }
-    svg.text(
-        plot.x + plot.w / 2.0,
-        plot.y + plot.h + fs * 2.6,
-        fs,
-        Anchor::Middle,
-        "α (fraction of the maximal force)",
-    );
+    svg.x_axis(plot, (a0, 1.0), 6, "α (fraction of the maximal force)");
     let (lx, ly) = (area.x + fs * 1.1, plot.y + plot.h / 2.0);
     svg.text_styled(lx, ly, fs, Anchor::Middle, "#222222", -90.0, "activation");
     let pts =

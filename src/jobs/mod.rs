@@ -1,10 +1,12 @@
 //! Jobs: the kinds (`kinds`, one module each), validated specs with
 //! content-derived ids (`spec`), running them through
 //! the engines (`run`), splitting large sweeps and Monte Carlo jobs into chunks
-//! and merging them (`chunks`), the worker pool (`runner`), and rendering stored results (`render`).
+//! and merging them (`chunks`), the worker pool (`runner`), the stored arrays of
+//! every result (`layout`), and rendering stored results (`render`).
 
 pub mod chunks;
 pub mod kinds;
+pub mod layout;
 pub mod render;
 pub mod run;
 pub mod runner;

@@ -15,6 +15,7 @@ use super::{Job, JobKind, RequestSchema, read_request};
 use crate::control::Control;
 use crate::feasibility::{ActivationLimits, ForceProblem, params};
 use crate::jobs::chunks::{ChunkSize, Part, Split, encode_part};
+use crate::jobs::layout::Field;
 use crate::jobs::render::{Narrowing, RenderError};
 use crate::jobs::run::RunError;
 use crate::jobs::spec::{Inputs, JobSize};
@@ -522,7 +523,7 @@ fn result_doc(
     }));
     let n = problem.n_muscles();
     for (t, (rows, data)) in arrays.into_iter().enumerate() {
-        doc.push(format!("samples/{t}"), vec![rows, n], data);
+        doc.push(Field::Samples(t), vec![rows, n], data);
     }
     doc
 }
@@ -572,7 +573,7 @@ impl Split for Samples {
         let n = problem.n_muscles();
         for t in 0..params.tasks.len() {
             let s = sample(problem, params, t, chains.clone(), control)?;
-            doc.push(format!("samples/{t}"), vec![s.n_samples(), n], s.samples);
+            doc.push(Field::Samples(t), vec![s.n_samples(), n], s.samples);
         }
         Ok(encode_part(doc, t0))
     }
@@ -587,7 +588,7 @@ impl Split for Samples {
             .collect::<Result<Vec<_>, _>>()?;
         for part in parts {
             for (t, task) in tasks.iter_mut().enumerate() {
-                task.samples.extend(part.array(&format!("samples/{t}"))?);
+                task.samples.extend(part.array(&Field::Samples(t))?);
             }
         }
         for task in &mut tasks {
@@ -666,8 +667,8 @@ pub fn to_table(r: &StoredResult, n: &Narrowing) -> Result<Vec<(String, Vec<f64>
         .map(|&j| (muscles[j].clone(), vec![]))
         .collect();
     let mut t = 0;
-    while r.has(&format!("samples/{t}")) {
-        let data = r.array(&format!("samples/{t}"))?;
+    while r.has(&Field::Samples(t)) {
+        let data = r.array(&Field::Samples(t))?;
         for (c, &j) in selected.iter().enumerate() {
             cols[c]
                 .1

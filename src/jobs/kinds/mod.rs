@@ -117,7 +117,7 @@ pub trait JobKind: Send + Sync {
         &self,
         r: &StoredResult,
         n: &Narrowing,
-    ) -> Result<Vec<(String, Vec<f64>)>, RenderError> {
+    ) -> Result<super::render::Table, RenderError> {
         super::render::to_table(self.name(), r, n)
     }
 }

@@ -28,31 +28,53 @@ fn counts<T: Copy + Into<f64>>(x: &[T]) -> Vec<f64> {
 }
 
 impl Partial {
+    /// The names of [`Partial::columns`], in order.
+    pub const COLUMNS: [&'static str; 17] = [
+        "min",
+        "max",
+        "hist",
+        "wsum",
+        "pl_hist",
+        "ps_hist",
+        "pl_min",
+        "pl_max",
+        "ps_min",
+        "ps_max",
+        "pl_sum",
+        "ps_sum",
+        "exceed",
+        "exceed_l",
+        "exceed_s",
+        "conv_block",
+        "conv_sum",
+    ];
+
     /// The accumulator's fields as (name, values).
     pub fn columns(&self) -> Vec<(&'static str, Vec<f64>)> {
         let a = &self.0;
         let u64s = |x: &[u64]| x.iter().map(|&c| c as f64).collect::<Vec<_>>();
         let (blocks, block_sums): (Vec<f64>, Vec<i128>) =
             a.conv_blocks.iter().map(|&(b, s)| (b as f64, s)).unzip();
-        vec![
-            ("min", a.min.clone()),
-            ("max", a.max.clone()),
-            ("hist", counts(&a.hist)),
-            ("wsum", limbs(&a.wsum)),
-            ("pl_hist", u64s(&a.pl_hist)),
-            ("ps_hist", u64s(&a.ps_hist)),
-            ("pl_min", a.pl_min.clone()),
-            ("pl_max", a.pl_max.clone()),
-            ("ps_min", a.ps_min.clone()),
-            ("ps_max", a.ps_max.clone()),
-            ("pl_sum", limbs(&a.pl_sum)),
-            ("ps_sum", limbs(&a.ps_sum)),
-            ("exceed", u64s(&a.exceed)),
-            ("exceed_l", u64s(&a.exceed_l)),
-            ("exceed_s", u64s(&a.exceed_s)),
-            ("conv_block", blocks),
-            ("conv_sum", limbs(&block_sums)),
-        ]
+        let values = [
+            a.min.clone(),
+            a.max.clone(),
+            counts(&a.hist),
+            limbs(&a.wsum),
+            u64s(&a.pl_hist),
+            u64s(&a.ps_hist),
+            a.pl_min.clone(),
+            a.pl_max.clone(),
+            a.ps_min.clone(),
+            a.ps_max.clone(),
+            limbs(&a.pl_sum),
+            limbs(&a.ps_sum),
+            u64s(&a.exceed),
+            u64s(&a.exceed_l),
+            u64s(&a.exceed_s),
+            blocks,
+            limbs(&block_sums),
+        ];
+        Self::COLUMNS.into_iter().zip(values).collect()
     }
 
     /// The partial from its columns (`column(name)`), checked against the sizes
@@ -60,11 +82,11 @@ impl Partial {
     pub fn from_columns(
         kin: &Kinematics,
         cfg: &McConfig,
-        mut column: impl FnMut(&str) -> Option<Vec<f64>>,
+        mut column: impl FnMut(&'static str) -> Option<Vec<f64>>,
     ) -> Result<Partial, String> {
         let plan: Plan = plan_of(kin, cfg);
         let empty = Acc::new(&plan);
-        let mut get = |name: &str, len: Option<usize>| {
+        let mut get = |name: &'static str, len: Option<usize>| {
             let v = column(name).ok_or_else(|| format!("no column {name}"))?;
             match len {
                 Some(n) if v.len() != n => {

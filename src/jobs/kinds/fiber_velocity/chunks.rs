@@ -11,11 +11,16 @@ use serde_json::{Value, json};
 use super::{FiberVelocity, failed};
 use crate::control::Control;
 use crate::jobs::chunks::{ChunkError, ChunkSize, Part, Split, encode_part, iteration_ranges};
+use crate::jobs::layout::{Field, McPart};
 use crate::jobs::run::{RunError, whole};
 use crate::store::codec::ResultDoc;
 use crate::store::{ChunkPlan, ChunkRecord};
 use crate::velocity::monte_carlo::{self, Partial, block_iterations};
 use crate::velocity::{McConfig, Setup};
+
+fn accumulator(column: &'static str) -> Field {
+    Field::McPart(McPart::Accumulator(column))
+}
 
 impl FiberVelocity {
     /// The job's checked setup and its Monte Carlo.
@@ -64,7 +69,7 @@ impl Split for FiberVelocity {
         let part = monte_carlo::partial(&setup.kin, &cfg, chunk.start..chunk.end, control)?;
         let mut doc = ResultDoc::new(json!({}));
         for (name, values) in part.columns() {
-            doc.push(name, vec![values.len()], values);
+            doc.push(accumulator(name), vec![values.len()], values);
         }
         Ok(encode_part(doc, t0))
     }
@@ -75,8 +80,9 @@ impl Split for FiberVelocity {
         let (setup, cfg) = self.setup()?;
         let mut acc: Option<Partial> = None;
         for part in parts {
-            let p = Partial::from_columns(&setup.kin, &cfg, |name| part.array(name).ok())
-                .map_err(|e| part.corrupt(e))?;
+            let p =
+                Partial::from_columns(&setup.kin, &cfg, |name| part.array(&accumulator(name)).ok())
+                    .map_err(|e| part.corrupt(e))?;
             acc = Some(match acc {
                 None => p,
                 Some(a) => a.combine(p),

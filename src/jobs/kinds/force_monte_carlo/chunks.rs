@@ -16,6 +16,7 @@ use crate::feasibility::montecarlo::{
     MonteCarloError, check_size, iteration_forces, nominal_forces, summarise,
 };
 use crate::jobs::chunks::{ChunkError, ChunkSize, Part, Split, encode_part, iteration_ranges};
+use crate::jobs::layout::{Field, McPart};
 use crate::jobs::run::{RunError, SolverChoice, make_solver, whole};
 use crate::store::codec::ResultDoc;
 use crate::store::{ChunkPlan, ChunkRecord};
@@ -66,7 +67,7 @@ impl Split for ForceMonteCarlo {
         if first {
             let nominal =
                 nominal_forces(model, limits, &p.directions, &make, control).map_err(failed)?;
-            doc.push("nominal", vec![d], nominal);
+            doc.push(Field::McPart(McPart::Nominal), vec![d], nominal);
         }
         let rows = iteration_forces(
             model,
@@ -78,7 +79,11 @@ impl Split for ForceMonteCarlo {
             control,
         )
         .map_err(failed)?;
-        doc.push("forces", vec![rows.len(), d], rows.concat());
+        doc.push(
+            Field::McPart(McPart::Forces),
+            vec![rows.len(), d],
+            rows.concat(),
+        );
         Ok(encode_part(doc, t0))
     }
 
@@ -91,9 +96,9 @@ impl Split for ForceMonteCarlo {
         let mut runs: Vec<Vec<f64>> = Vec::with_capacity(iterations);
         for part in parts {
             if part.chunk.start == 0 {
-                nominal = Some(part.array("nominal")?);
+                nominal = Some(part.array(&Field::McPart(McPart::Nominal))?);
             }
-            let forces = part.array("forces")?;
+            let forces = part.array(&Field::McPart(McPart::Forces))?;
             if forces.len() != (part.chunk.end - part.chunk.start) as usize * d {
                 return Err(part.corrupt(format!("{} forces", forces.len())).into());
             }
