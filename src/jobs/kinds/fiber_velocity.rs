@@ -170,7 +170,7 @@ impl JobKind for Kind {
         &["velocity_heatmap", "velocity_traces"]
     }
 
-    /// Its Monte Carlo, in chunks of iterations ([`chunks`]).
+    /// Its Monte Carlo, in chunks of iterations (`chunks.rs` next to this file).
     fn chunked(&self) -> bool {
         true
     }

@@ -128,7 +128,7 @@ impl JobKind for Kind {
         false
     }
 
-    /// In chunks of iterations ([`chunks`]).
+    /// In chunks of iterations (`chunks.rs` next to this file).
     fn chunked(&self) -> bool {
         true
     }
