@@ -217,6 +217,11 @@ pub struct WorkArgs {
     /// work to another.
     #[arg(long, env = "MUSCLEFEAS_LEASE_S", default_value_t = 10.0)]
     pub lease_s: f64,
+    /// Seconds between an idle worker's looks for work queued by another process
+    /// (work queued by this process wakes it at once): latency of a scaled-out
+    /// pool against one claim query per interval per worker.
+    #[arg(long, env = "MUSCLEFEAS_POLL_S", default_value_t = 1.0)]
+    pub poll_s: f64,
 }
 
 /// Directions when neither `--fibonacci` nor `--points` is given.

@@ -131,6 +131,12 @@ async fn start_work(
             args.lease_s
         ));
     }
+    if !(args.poll_s.is_finite() && (0.01..=60.0).contains(&args.poll_s)) {
+        return Err(format!(
+            "--poll-s: expected 0.01 to 60 seconds, found {}",
+            args.poll_s
+        ));
+    }
     let store = store::open(&args.database, args.db_max_connections)
         .await
         .map_err(|e| format!("opening {}: {e}", redacted(&args.database)))?;
@@ -149,6 +155,7 @@ async fn start_work(
                 .unwrap_or_else(|| default_compute_threads(cpus)),
             chunk,
             lease: Duration::from_secs_f64(args.lease_s),
+            poll: Duration::from_secs_f64(args.poll_s),
         },
     )?;
     let n = args.workers.unwrap_or(cpus);

@@ -96,6 +96,10 @@ async fn split_with_a_kill(request: impl Fn(&str, &str) -> Value, chunk: u64) ->
         &chunk,
         "--lease-s",
         "3",
+        // Idle workers look for work every 50 ms, so all three join a job of a
+        // few seconds (at the default 1 s the first could finish it alone).
+        "--poll-s",
+        "0.05",
     ];
     let mut workers: Vec<Worker> = (0..3).map(|_| Worker::start(&db, &opts)).collect();
     let c = client();

@@ -31,9 +31,6 @@ use super::spec::{Prepared, StoreInputs, prepare};
 use crate::control::{Control, Phase};
 use crate::store::{ChunkFinished, ChunkRecord, Held, JobRecord, Scope, Store, Work, WorkerInfo};
 
-/// How often idle workers look for work without being notified (work queued by
-/// another process, chunks freed by a lost worker).
-const POLL_INTERVAL: Duration = Duration::from_secs(1);
 /// Longest gap between heartbeats (bounds how long a cancel takes to arrive).
 const MAX_HEARTBEAT: Duration = Duration::from_secs(1);
 /// Default lease on claimed work.
@@ -49,6 +46,9 @@ pub struct RunnerConfig {
     pub chunk: ChunkSize,
     /// Lease on claimed work; heartbeats come every lease / 10 (at most 1 s).
     pub lease: Duration,
+    /// How often an idle worker looks for work it was not notified of (work
+    /// queued by another process, chunks freed by a lost worker).
+    pub poll: Duration,
 }
 
 impl RunnerConfig {
@@ -260,13 +260,13 @@ impl Runner {
                 Ok(None) => {
                     tokio::select! {
                         _ = self.wake.notified() => {}
-                        _ = tokio::time::sleep(POLL_INTERVAL) => {}
+                        _ = tokio::time::sleep(self.config.poll) => {}
                         _ = self.shutdown.cancelled() => {}
                     }
                 }
                 Err(e) => {
                     tracing::error!(error = %e, "claiming work failed");
-                    tokio::time::sleep(POLL_INTERVAL).await;
+                    tokio::time::sleep(self.config.poll).await;
                 }
             }
         }
