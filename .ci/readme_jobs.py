@@ -35,6 +35,8 @@ def main():
     readme = open(sys.argv[1]).read()
     spec = importlib.util.spec_from_file_location("generated", sys.argv[2])
     generated = importlib.util.module_from_spec(spec)
+    # pydantic resolves generic models through sys.modules.
+    sys.modules["generated"] = generated
     spec.loader.exec_module(generated)
     body_schema = json.load(open(sys.argv[3]))["paths"]["/v1/jobs"]["post"]["requestBody"][
         "content"]["application/json"]["schema"]
