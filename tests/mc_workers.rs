@@ -178,12 +178,15 @@ async fn a_fibre_velocity_monte_carlo_over_three_workers_with_one_killed_matches
 
 #[tokio::test]
 async fn a_force_monte_carlo_over_three_workers_with_one_killed_matches_one_process() {
+    // 12 chunks of 150 iterations x 2,000 directions (300k LPs, about a second
+    // each): a chunk must outlast several heartbeats (every 0.3 s at a 3 s
+    // lease) for `/v1/workers` to show all three holders at once.
     let request = |model: &str, _: &str| {
         json!({"kind": "force_monte_carlo", "model": model, "directions": {"fibonacci": 2000},
-               "iterations": 240, "moment_arm_spread": 0.25, "max_force_spread": 0.1, "seed": 5})
+               "iterations": 1800, "moment_arm_spread": 0.25, "max_force_spread": 0.1, "seed": 5})
     };
-    let (split, done) = split_with_a_kill(request, 20).await;
-    assert_eq!(done["progress"]["total"], 241 * 2000);
+    let (split, done) = split_with_a_kill(request, 150).await;
+    assert_eq!(done["progress"]["total"], 1801 * 2000);
     let whole = unsplit(&request).await;
     assert_eq!(whole["mean"].as_array().unwrap().len(), 2000);
     assert_eq!(numbers(split), numbers(whole));
