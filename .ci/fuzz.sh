@@ -1,39 +1,41 @@
 #!/usr/bin/env bash
-# Bounded fuzzing of the parsers with cargo-fuzz (libFuzzer). The machine has only
-# a stable toolchain; libFuzzer's -Z flags are enabled with RUSTC_BOOTSTRAP=1.
+# Bounded coverage-guided fuzzing of the parsers (libFuzzer, via libfuzzer-sys,
+# on the stable toolchain). The fuzz workspace (fuzz/) builds into this
+# repository's target directory with .ci/fuzz-rustc as the compiler wrapper: the
+# service's library and the targets get libFuzzer's coverage instrumentation and
+# debug assertions (fuzz/Cargo.toml's profile override), while every dependency
+# compiles exactly as in `cargo test --release` and is reused from it. That is
+# what cargo-fuzz's `--sanitizer none` mode builds, minus installing cargo-fuzz
+# and building all dependencies a second time; safe Rust needs no sanitizer.
 # Each target runs FUZZ_SECONDS (default 20) from the kept seed corpus in
 # fuzz/corpus/<target> (new inputs go to a scratch folder, not the repo), with a
 # per-input timeout (-timeout=10 s) and a memory limit (-rss_limit_mb=2048,
 # -malloc_limit_mb=2048): a panic, a hang or an unbounded allocation fails CI
 # and leaves the reproducer in fuzz/artifacts/<target>/.
 set -euo pipefail
-cd "$(dirname "$0")/../fuzz"
-export RUSTC_BOOTSTRAP=1
-if ! cargo fuzz --version >/dev/null 2>&1; then
-  echo "== installing cargo-fuzz from crates.io"
-  # Three tries: a registry hiccup should not fail CI.
-  for try in 1 2 3; do
-    cargo install --locked cargo-fuzz && break
-    [ "$try" = 3 ] && exit 1
-    sleep 10
-  done
-fi
+root="$(cd "$(dirname "$0")/.." && pwd)"
+cd "$root/fuzz"
+export CARGO_TARGET_DIR="${CARGO_TARGET_DIR:-$root/target}"
+export RUSTC_WRAPPER="$root/.ci/fuzz-rustc"
 seconds="${FUZZ_SECONDS:-20}"
-echo "== cargo fuzz build (sanitizer none: safe Rust; libFuzzer coverage only)"
-cargo fuzz build -s none -O
+echo "== building the fuzz targets (instrumented: musclefeas and the targets)"
+cargo build --release --locked --bins
 scratch=$(mktemp -d)
 trap 'rm -rf "$scratch"' EXIT
 for target in model motion job; do
-  mkdir -p "$scratch/$target"
+  mkdir -p "$scratch/$target" "artifacts/$target"
   echo "== fuzz $target for ${seconds} s (corpus fuzz/corpus/$target)"
-  if ! cargo fuzz run -s none -O "$target" "$scratch/$target" "corpus/$target" -- \
-      -max_total_time="$seconds" -timeout=10 -rss_limit_mb=2048 -malloc_limit_mb=2048 \
-      -max_len=65536 -print_final_stats=1 >"$scratch/$target.log" 2>&1; then
+  if ! "$CARGO_TARGET_DIR/release/$target" "$scratch/$target" "corpus/$target" \
+      -artifact_prefix="artifacts/$target/" -max_total_time="$seconds" -timeout=10 \
+      -rss_limit_mb=2048 -malloc_limit_mb=2048 -max_len=65536 -print_final_stats=1 \
+      >"$scratch/$target.log" 2>&1; then
     grep -A3 "panicked at" "$scratch/$target.log" | head -8 >&2 || true
     tail -40 "$scratch/$target.log" >&2
     echo "== fuzz $target FAILED: reproducer in fuzz/artifacts/$target/" >&2
     exit 1
   fi
   grep -E "^(#[0-9]+\s+DONE|Done [0-9]+ runs|stat::number_of_executed_units)" "$scratch/$target.log" | tail -2 || true
+  grep -qE "^#[0-9]+\s+INITED .*cov: [1-9]" "$scratch/$target.log" \
+    || { tail -20 "$scratch/$target.log" >&2; echo "== fuzz $target: no coverage (not instrumented?)" >&2; exit 1; }
   echo "== fuzz $target: no crash, hang or memory blow-up"
 done
