@@ -18,7 +18,7 @@
 //! and their pieces released (a job or chunk back to the queue, a merge to any
 //! worker), then the worker deregisters.
 
-use std::collections::HashMap;
+use std::collections::{HashMap, HashSet};
 use std::sync::{Arc, Mutex};
 use std::time::Duration;
 
@@ -73,6 +73,8 @@ pub struct Runner {
     info: WorkerInfo,
     config: RunnerConfig,
     held: Mutex<HashMap<Key, HeldEntry>>,
+    /// Split jobs this process stored a chunk of (requeued at a drain if idle).
+    chunked: Mutex<HashSet<String>>,
     wake: Notify,
     /// Heartbeat now (what this process holds changed).
     beat: Notify,
@@ -135,6 +137,7 @@ impl Runner {
             info: worker_info(),
             config,
             held: Mutex::new(HashMap::new()),
+            chunked: Mutex::new(HashSet::new()),
             wake: Notify::new(),
             beat: Notify::new(),
             shutdown: CancellationToken::new(),
@@ -167,8 +170,7 @@ impl Runner {
     }
 
     fn held(&self) -> std::sync::MutexGuard<'_, HashMap<Key, HeldEntry>> {
-        // A panic while holding the lock cannot leave the map inconsistent.
-        self.held.lock().unwrap_or_else(|e| e.into_inner())
+        lock(&self.held)
     }
 
     /// Live progress of a job running whole in this process.
@@ -206,6 +208,14 @@ impl Runner {
         let had_workers = !tasks.is_empty();
         for t in tasks {
             let _ = t.await;
+        }
+        // A chunk stored just as the drain began leaves its job running with no
+        // chunk running and no worker here to claim the next: queue it again.
+        let chunked: Vec<String> = lock(&self.chunked).drain().collect();
+        for id in chunked {
+            if let Err(e) = self.store.requeue_if_idle(&id).await {
+                tracing::warn!(job = %id, error = %e, "requeueing a split job failed");
+            }
         }
         if had_workers && let Err(e) = self.store.deregister_worker(&self.info.id).await {
             tracing::warn!(error = %e, "deregistering the worker failed");
@@ -426,7 +436,8 @@ impl Runner {
         match finished {
             Ok(ChunkFinished::Merge) => self.merge(job).await,
             Ok(ChunkFinished::Stored) => {
-                tracing::info!(job = %id, chunk = chunk.index, "chunk stored")
+                tracing::info!(job = %id, chunk = chunk.index, "chunk stored");
+                lock(&self.chunked).insert(id);
             }
             Ok(ChunkFinished::Lost) => {
                 tracing::info!(job = %id, chunk = chunk.index, "chunk discarded: cancelled or lease lost")
@@ -526,4 +537,10 @@ impl Drop for Holding<'_> {
         // `GET /v1/workers` shows at once that this piece is no longer held.
         self.runner.beat.notify_one();
     }
+}
+
+/// Locks `m`; a panic while holding one of the runner's locks cannot leave its
+/// map or set inconsistent, so a poisoned lock is taken as it is.
+fn lock<T>(m: &Mutex<T>) -> std::sync::MutexGuard<'_, T> {
+    m.lock().unwrap_or_else(|e| e.into_inner())
 }

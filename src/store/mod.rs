@@ -357,6 +357,10 @@ pub trait Queue: Send + Sync + 'static {
         job_id: &str,
         chunk: Option<u32>,
     ) -> Result<(), StoreError>;
+    /// Queues a split job again when no chunk of it runs while chunks remain
+    /// (its last running chunk was stored or given back, and no worker went on
+    /// to claim the next, as at a drain); its finished chunks are kept.
+    async fn requeue_if_idle(&self, job_id: &str) -> Result<(), StoreError>;
     /// At the start of a single-process store (SQLite): releases every lease left
     /// by a process that died; returns how many jobs and chunks. PostgreSQL: 0, as
     /// other processes may be alive; expired leases are taken over instead.

@@ -50,6 +50,12 @@ const JOB_VISIBLE: &str = "({owner} IS NULL OR EXISTS (SELECT 1 FROM job_owners 
 /// When the owner bound at `{owner}` cancelled their interest in a job.
 const OWNER_CANCELLED: &str = "(SELECT o.cancelled_at FROM job_owners o \
     WHERE o.job_id = jobs.id AND o.owner = {owner}) AS owner_cancelled";
+/// Queues the split job bound at `$1` again when it runs but no chunk of it
+/// does (nobody computes it); its progress is that of its finished chunks.
+pub(super) const REQUEUE_IDLE_SPLIT_JOB: &str = "UPDATE jobs SET status = 'queued', started_at = NULL, \
+    done = (SELECT CAST(COALESCE(SUM(done), 0) AS BIGINT) FROM job_chunks WHERE job_id = $1) \
+    WHERE id = $1 AND status = 'running' AND n_chunks > 0 AND worker_id IS NULL \
+    AND NOT EXISTS (SELECT 1 FROM job_chunks WHERE job_id = $1 AND status = 'running')";
 
 impl Dialect {
     /// A statement from a literal template with `{now}`, `{skip_locked}`,
@@ -891,15 +897,10 @@ macro_rules! sql_store {
                         .await?;
                         // The last piece of a split job given back: nobody runs the
                         // job now, so it is queued again (its finished chunks kept).
-                        let requeued = sqlx::query(
-                            "UPDATE jobs SET status = 'queued', started_at = NULL, \
-                             done = (SELECT CAST(COALESCE(SUM(done), 0) AS BIGINT) FROM job_chunks WHERE job_id = $1) \
-                             WHERE id = $1 AND status = 'running' AND n_chunks > 0 AND worker_id IS NULL \
-                             AND NOT EXISTS (SELECT 1 FROM job_chunks WHERE job_id = $1 AND status = 'running')",
-                        )
-                        .bind(job_id)
-                        .execute(&mut *tx)
-                        .await?;
+                        let requeued = sqlx::query($crate::store::sql::REQUEUE_IDLE_SPLIT_JOB)
+                            .bind(job_id)
+                            .execute(&mut *tx)
+                            .await?;
                         if requeued.rows_affected() == 0 {
                             self.sum_chunk_progress(&mut *tx, job_id).await?;
                         }
@@ -922,6 +923,14 @@ macro_rules! sql_store {
                         .await?;
                     }
                 }
+                Ok(())
+            }
+
+            async fn requeue_if_idle(&self, job_id: &str) -> Result<(), StoreError> {
+                sqlx::query($crate::store::sql::REQUEUE_IDLE_SPLIT_JOB)
+                    .bind(job_id)
+                    .execute(&self.pool)
+                    .await?;
                 Ok(())
             }
 
