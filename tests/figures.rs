@@ -39,6 +39,50 @@ fn svg_size(s: &str) -> (u32, u32) {
     (attr("width"), attr("height"))
 }
 
+/// The points of every `<path>` of `svg` whose attributes contain `attr`.
+fn path_points(svg: &str, attr: &str) -> Vec<Vec<(f64, f64)>> {
+    svg.split("<path ")
+        .skip(1)
+        .map(|p| &p[..p.find("/>").unwrap()])
+        .filter(|p| p.contains(attr))
+        .map(|p| {
+            let d = &p[p.find("d=\"").unwrap() + 3..];
+            let d = &d[..d.find('"').unwrap()];
+            let v: Vec<f64> = d
+                .split(['M', 'L', ' ', 'Z'])
+                .filter(|x| !x.is_empty())
+                .map(|x| x.parse().unwrap())
+                .collect();
+            v.chunks_exact(2).map(|c| (c[0], c[1])).collect()
+        })
+        .collect()
+}
+
+/// The centres of every `<circle>` of `svg`.
+fn circles(svg: &str) -> Vec<(f64, f64)> {
+    let attr = |c: &str, name: &str| -> f64 {
+        let k = c
+            .find(&format!(" {name}=\""))
+            .unwrap_or_else(|| c.find(&format!("{name}=\"")).unwrap());
+        let rest = &c[k..];
+        let start = rest.find('"').unwrap() + 1;
+        rest[start..start + rest[start..].find('"').unwrap()]
+            .parse()
+            .unwrap()
+    };
+    svg.split("<circle ")
+        .skip(1)
+        .map(|c| (attr(c, "cx"), attr(c, "cy")))
+        .collect()
+}
+
+/// A number as the figures label it: at most four decimals, no trailing zeros.
+fn round4(v: f64) -> String {
+    let s = format!("{v:.4}");
+    let s = s.trim_end_matches('0').trim_end_matches('.');
+    if s == "-0" { "0".into() } else { s.into() }
+}
+
 async fn problem(r: reqwest::Response, status: u16) -> Value {
     assert_eq!(r.status().as_u16(), status);
     assert_eq!(r.headers()["content-type"], "application/problem+json");
@@ -190,6 +234,55 @@ async fn figures_render_at_the_requested_size_and_reject_bad_queries() {
             assert!(text.contains(&want), "{name}{q}: no caption {want:?}");
         }
     }
+    // The traces' peak markers: in each muscle's panel the dot sits at the
+    // served nominal series' largest |v|, within 0.05 px of where the panel's
+    // own axis puts it. The axis is read from the panel: its dashed lines are
+    // +threshold and -threshold (y) and run from the first interval to the last (x).
+    let served = get_json(&c, s.url(&format!("/v1/jobs/{velocity}/result"))).await;
+    let svg = get(format!(
+        "/v1/jobs/{velocity}/figures/velocity_traces.svg?width=900&height=500&muscles=flexor,plantarflexor"
+    ))
+    .await
+    .text()
+    .await
+    .unwrap();
+    let threshold = served["threshold"].as_f64().unwrap();
+    let panels: Vec<&str> = svg.split(r##"fill="#fafafa""##).skip(1).collect();
+    assert_eq!(panels.len(), 2);
+    for (panel, muscle) in panels.iter().zip(["flexor", "plantarflexor"]) {
+        let nominal: Vec<f64> = served["nominal"][muscle]
+            .as_array()
+            .unwrap()
+            .iter()
+            .map(|v| v.as_f64().unwrap_or(f64::NAN))
+            .collect();
+        let (k, peak) = nominal
+            .iter()
+            .copied()
+            .enumerate()
+            .filter(|(_, v)| v.is_finite())
+            .fold(
+                (0, 0.0f64),
+                |b, (k, v)| if v.abs() > b.1.abs() { (k, v) } else { b },
+            );
+        let dashed = path_points(panel, r#"stroke-dasharray="4 3""#);
+        assert_eq!(dashed.len(), 2, "{muscle}: the two threshold lines");
+        let (top, bottom) = (dashed[0][0], dashed[1][0]);
+        let (x_first, x_last) = (top.0, dashed[0][1].0);
+        let x = x_first + (x_last - x_first) * k as f64 / (nominal.len() - 1) as f64;
+        let y = top.1 + (threshold - peak) / (2.0 * threshold) * (bottom.1 - top.1);
+        let dots = circles(panel);
+        assert_eq!(dots.len(), 1, "{muscle}: one peak marker");
+        let (cx, cy) = dots[0];
+        assert!(
+            (cx - x).abs() < 0.05 && (cy - y).abs() < 0.05,
+            "{muscle}: marker at ({cx}, {cy}), peak {peak} at interval {k} maps to ({x}, {y})"
+        );
+        let t_ms = served["time_s"][k].as_f64().unwrap() * 1000.0;
+        let label = format!(">peak {} at {} ms</text>", round4(peak), round4(t_ms));
+        assert!(panel.contains(&label), "{muscle}: no {label:?}");
+    }
+
     // Only a width: the default aspect ratio is kept.
     let r = get(format!("/v1/jobs/{id}/figures/max_force.png?width=500")).await;
     assert_eq!(png_size(&r.bytes().await.unwrap()).0, 500);

@@ -198,6 +198,27 @@ impl Svg {
         self.body.push_str("/>");
     }
 
+    /// A filled circle of radius `r` centred at (`cx`, `cy`).
+    pub fn circle(
+        &mut self,
+        (cx, cy): (f64, f64),
+        r: f64,
+        fill: &str,
+        stroke: Option<(&str, f64)>,
+    ) {
+        let _ = write!(
+            self.body,
+            r#"<circle cx="{}" cy="{}" r="{}" fill="{fill}""#,
+            n(cx),
+            n(cy),
+            n(r)
+        );
+        if let Some((c, w)) = stroke {
+            let _ = write!(self.body, r#" stroke="{c}" stroke-width="{}""#, n(w));
+        }
+        self.body.push_str("/>");
+    }
+
     pub fn text(&mut self, x: f64, y: f64, size: f64, anchor: Anchor, s: &str) {
         self.text_styled(x, y, size, anchor, "#222222", 0.0, s);
     }

@@ -27,6 +27,24 @@ pub struct Series {
     pub band: Option<Band>,
 }
 
+impl Series {
+    /// The interval k and value v of the largest |nominal velocity| (the first
+    /// of equals; NaN intervals skipped), None when no interval is finite.
+    pub fn peak(&self) -> Option<(usize, f64)> {
+        self.nominal
+            .iter()
+            .enumerate()
+            .filter(|(_, v)| v.is_finite())
+            .fold(None, |best: Option<(usize, f64)>, (k, &v)| match best {
+                Some((_, b)) if b.abs() >= v.abs() => best,
+                _ => Some((k, v)),
+            })
+    }
+}
+
+/// Colour of the peak marker (Okabe-Ito vermillion, apart from the blues).
+pub const PEAK_COLOUR: &str = "#d55e00";
+
 /// The parts of a `fiber_velocity` result the figures draw.
 #[derive(Debug, Clone, PartialEq)]
 pub struct Velocities {
@@ -244,6 +262,30 @@ pub fn traces(svg: &mut Svg, area: Rect, v: &Velocities) {
             .map(|(k, y)| px(k, *y))
             .collect();
         svg.line(&line, "#08519c", 1.4, None);
+        // The peak |v|: a dotted vertical at its interval, a dot at its value.
+        if let Some((k, peak)) = s.peak() {
+            let (x, y) = px(k, peak);
+            svg.line(
+                &[(x, plot.y), (x, plot.y + plot.h)],
+                PEAK_COLOUR,
+                0.8,
+                Some("2 2"),
+            );
+            svg.circle((x, y), (fs * 0.3).max(2.0), PEAK_COLOUR, None);
+            svg.text_styled(
+                plot.x + plot.w - fs * 0.3,
+                cell.y + tfs * 1.05,
+                tfs * 0.85,
+                Anchor::End,
+                PEAK_COLOUR,
+                0.0,
+                &format!(
+                    "peak {} at {} ms",
+                    tick_label(peak),
+                    tick_label(v.time_ms(k))
+                ),
+            );
+        }
         svg.text(
             plot.x + fs * 0.3,
             cell.y + tfs * 1.05,
@@ -265,7 +307,7 @@ pub fn traces(svg: &mut Svg, area: Rect, v: &Velocities) {
         }
     }
     let legend = format!(
-        "nominal (line), Monte Carlo 5–95 % (band), ±{} {UNIT} (dashed); x: {}",
+        "nominal (line), Monte Carlo 5–95 % (band), ±{} {UNIT} (dashed), largest |v| (dot); x: {}",
         tick_label(v.threshold),
         if v.time_s.is_empty() {
             "interval".to_string()
@@ -340,6 +382,13 @@ mod tests {
             "two lines per panel"
         );
         assert_eq!(doc.matches(r##"fill="#9ecae1""##).count(), 1, "one band");
+        // One peak marker per panel: delt's -6 at 15 ms, bic's 7.5 at 5 ms.
+        assert_eq!(v.series[0].peak(), Some((1, -6.0)));
+        assert_eq!(v.series[1].peak(), Some((0, 7.5)));
+        assert_eq!(doc.matches("<circle ").count(), 2);
+        assert!(
+            doc.contains(">peak -6 at 15 ms</text>") && doc.contains(">peak 7.5 at 5 ms</text>")
+        );
         let mut svg = Svg::new(200, 100);
         traces(
             &mut svg,
