@@ -208,6 +208,10 @@ struct ChiSquare {
     /// The smallest shift of the marginal (activation units) the test detects
     /// with probability 0.9 at its level.
     shift_90: f64,
+    /// The groups of bins [first, end) the statistic sums over.
+    groups: Vec<(usize, usize)>,
+    /// The reference's share of each group.
+    q: Vec<f64>,
 }
 
 /// Chi-square of `counts` (n draws worth `n_eff` independent ones, in the bins
@@ -282,7 +286,87 @@ fn chi_square(
         df,
         critical,
         shift_90,
+        groups,
+        q,
     }
+}
+
+/// The draws a chain's histogram is worth, by batch means: n / max(1, lambda),
+/// with lambda the largest eigenvalue of M^{-1} S. S is the long-run covariance
+/// of the group-indicator vector (first G - 1 groups), from `batch`-sample
+/// batches within each chain, S = L / (B - 1) sum_b (p_b - p)(p_b - p)^T, and
+/// M = diag(q) - q q^T the covariance of one independent draw of the law.
+///
+/// Why this makes the chi-square sound: the CLT for the chains gives
+/// sqrt(n) (p - q) ~ N(0, S), and S <= lambda M in the Loewner order, so by
+/// Anderson's inequality (a centred Gaussian with the smaller covariance is the
+/// likelier to fall in a symmetric convex set, here the ellipsoid X^2 <= c) the
+/// statistic computed as if from n / lambda independent draws exceeds the
+/// chi^2(G - 1) critical value with probability at most the level. The same
+/// holds for coarser groups (a Rayleigh quotient over a subspace). With
+/// estimated S the eigenvalue is biased upwards (for independent draws,
+/// (1 + sqrt((G - 1) / B))^2, Marchenko-Pastur): conservative, at some power.
+fn batch_means_draws(
+    chains: &[Vec<f64>],
+    edges: &[f64],
+    groups: &[(usize, usize)],
+    q: &[f64],
+    batch: usize,
+) -> f64 {
+    let k = groups.len() - 1;
+    let bins = edges.len() - 1;
+    let group_of: Vec<usize> = (0..bins)
+        .map(|b| {
+            groups
+                .iter()
+                .position(|&(lo, hi)| b >= lo && b < hi)
+                .unwrap()
+        })
+        .collect();
+    let group = |v: f64| group_of[edges.partition_point(|&e| e <= v).clamp(1, bins) - 1];
+    let mut shares: Vec<nalgebra::DVector<f64>> = vec![];
+    for chain in chains {
+        for b in chain.chunks_exact(batch) {
+            let mut p = nalgebra::DVector::zeros(k);
+            for &v in b {
+                let g = group(v);
+                if g < k {
+                    p[g] += 1.0 / batch as f64;
+                }
+            }
+            shares.push(p);
+        }
+    }
+    let nb = shares.len() as f64;
+    let n: f64 = chains.iter().map(|c| c.len() as f64).sum();
+    let mean = shares.iter().sum::<nalgebra::DVector<f64>>() / nb;
+    let mut s = DMatrix::zeros(k, k);
+    for p in &shares {
+        let d = p - &mean;
+        s.ger(batch as f64 / (nb - 1.0), &d, &d, 1.0);
+    }
+    let qv = nalgebra::DVector::from_column_slice(&q[..k]);
+    let m = DMatrix::from_diagonal(&qv) - &qv * qv.transpose();
+    let c_inv = m.cholesky().expect("M > 0").l().try_inverse().unwrap();
+    let w = &c_inv * s * c_inv.transpose();
+    let lambda = w.symmetric_eigen().eigenvalues.max();
+    n / lambda.max(1.0)
+}
+
+/// Chi-square of a histogram of chained samples against the reference: the
+/// groups from the bins at n draws, then the statistic at the batch-means
+/// draws of those groups (`batch_means_draws`, 50-sample batches).
+fn chained_chi_square(
+    counts: &[f64],
+    edges: &[f64],
+    chains: &[Vec<f64>],
+    reference: &[f64],
+    level: f64,
+) -> (ChiSquare, f64) {
+    let n = counts.iter().sum::<f64>();
+    let fine = chi_square(counts, edges, n, reference, level);
+    let draws = batch_means_draws(chains, edges, &fine.groups, &fine.q, 50);
+    (chi_square(counts, edges, draws, reference, level), draws)
 }
 
 fn pearson(x: &[f64], y: &[f64]) -> f64 {
@@ -314,7 +398,8 @@ fn small_set_marginals_and_correlations_match_rejection_sampling() {
     let d = Vector3::new(1.0, 0.5, 0.0).normalize();
     for walk in [Walk::HitAndRun, Walk::Coordinate] {
         // 20,000 samples 50 steps apart: nearly independent in 3-D (ESS >= 0.8 n
-        // is asserted below; the tests use n_eff = min(ESS, n)).
+        // is asserted below); the tests count them as the draws they are worth
+        // by batch means (`batch_means_draws`).
         let s = sample_task(
             &p,
             0,
@@ -335,27 +420,34 @@ fn small_set_marginals_and_correlations_match_rejection_sampling() {
         for j in 0..5 {
             let mine: Vec<f64> = s.samples.iter().skip(j).step_by(5).copied().collect();
             let mut theirs: Vec<f64> = reference.iter().map(|r| r[j]).collect();
-            let n_eff = summary["ess"][j].as_f64().unwrap().min(mine.len() as f64);
-            assert!(n_eff > 16_000.0, "{walk:?} m{}: ESS {n_eff}", j + 1);
+            theirs.sort_by(f64::total_cmp);
+            let ess = summary["ess"][j].as_f64().unwrap();
+            assert!(ess > 16_000.0, "{walk:?} m{}: ESS {ess}", j + 1);
+            // The draws the samples are worth, measured by batch means on the
+            // result's 40-bin histogram (conservative; see batch_means_draws),
+            // for every test below.
+            let by_chain: Vec<Vec<f64>> = s
+                .chains()
+                .iter()
+                .map(|c| c.iter().skip(j).step_by(5).copied().collect())
+                .collect();
+            let counts = floats(&summary["histogram"]["counts"][j]);
+            let edges = floats(&summary["histogram"]["edges"][j]);
+            let (chi, n_eff) = chained_chi_square(&counts, &edges, &by_chain, &theirs, 1e-3);
             // KS at level 0.001: c(0.001) = 1.949, D_crit = 1.949 sqrt(1/n_eff + 1/m).
             let crit = 1.949 * (1.0 / n_eff + 1.0 / m).sqrt();
             let dks = ks(mine.clone(), theirs.clone());
             assert!(dks < crit, "{walk:?} m{}: KS {dks} >= {crit}", j + 1);
             // Chi-square on the result's own 40-bin histogram at level 0.001 (10
             // tests: family-wise 0.01). Its power, computed by `chi_square` from
-            // the noncentral chi-square: at n_eff ~ 20,000 it detects a shift of
-            // the marginal by 0.022-0.037 sd with probability 0.9 (measured at
-            // seed 1, printed; asserted below 0.05 sd), where the mean's own 4-SE
-            // test needs 0.029 sd.
-            theirs.sort_by(f64::total_cmp);
-            let counts = floats(&summary["histogram"]["counts"][j]);
-            let edges = floats(&summary["histogram"]["edges"][j]);
-            let chi = chi_square(&counts, &edges, n_eff, &theirs, 1e-3);
+            // the noncentral chi-square at the batch-means draws: printed per
+            // muscle, asserted below 0.06 sd.
             let mean_ref = theirs.iter().sum::<f64>() / m;
             let sd_ref = (theirs.iter().map(|x| (x - mean_ref).powi(2)).sum::<f64>() / m).sqrt();
             eprintln!(
-                "{walk:?} m{}: chi^2 {:.1} on {} df (critical {:.1}), detects a shift of {:.4} ({:.3} sd) with power 0.9",
+                "{walk:?} m{}: worth {n_eff:.0} of {} draws (ESS {ess:.0}); chi^2 {:.1} on {} df (critical {:.1}), detects a shift of {:.4} ({:.3} sd) with power 0.9",
                 j + 1,
+                mine.len(),
                 chi.statistic,
                 chi.df,
                 chi.critical,
@@ -363,7 +455,7 @@ fn small_set_marginals_and_correlations_match_rejection_sampling() {
                 chi.shift_90 / sd_ref
             );
             assert!(chi.statistic < chi.critical, "{walk:?} m{}: {chi:?}", j + 1);
-            assert!(chi.df >= 20 && chi.shift_90 < 0.05 * sd_ref, "{chi:?}");
+            assert!(chi.df >= 20 && chi.shift_90 < 0.06 * sd_ref, "{chi:?}");
             let mean = summary["mean"][j].as_f64().unwrap();
             assert!((mean - mean_ref).abs() < 4.0 * sd_ref * (1.0 / n_eff + 1.0 / m).sqrt());
             // Correlations: the SE of a Pearson r over n independent draws is
@@ -410,6 +502,99 @@ fn empty_point_and_unbounded_tasks_are_reported_not_sampled() {
     let s = sample_task(&p, 0, &d, 0.5, &spec(100, 1), &Control::new()).unwrap();
     assert_eq!(s.status, Status::Empty);
     assert!(s.reason.unwrap().contains("zero force"));
+}
+
+/// The small limb with a sixth muscle that alone crosses a third dof
+/// (A_36 = 1; it also pulls on dof 1), and J_v^T = I_3: the third torque
+/// equation fixes a6 = b_3 inside (0, 1), a fixed muscle touching neither limit.
+fn small_problem_with_a_held_muscle() -> ForceProblem {
+    let five = small_problem();
+    let mut a = DMatrix::zeros(3, 6);
+    a.view_mut((0, 0), (2, 5)).copy_from(&five.a);
+    a[(0, 5)] = 0.3;
+    a[(2, 5)] = 1.0;
+    ForceProblem {
+        a,
+        jv_t: DMatrix::identity(3, 3),
+        lower: vec![0.0; 6],
+        upper: vec![1.0; 6],
+        muscles: (1..=6).map(|j| format!("m{j}")).collect(),
+    }
+}
+
+#[test]
+fn a_muscle_fixed_inside_its_limits_is_held_at_the_optimum_and_the_rest_sampled() {
+    let p = small_problem_with_a_held_muscle();
+    let d = Vector3::new(1.0, 0.5, 0.1).normalize();
+    let s = sample_task(&p, 0, &d, 0.6, &spec(8_000, 20), &Control::new()).unwrap();
+    assert_eq!((s.status, s.dimension), (Status::Ok, 3), "{:?}", s.reason);
+    assert_eq!(s.fixed, [false, false, false, false, false, true]);
+    let lp = s.lp.as_ref().unwrap();
+    let b = s.target(&p).unwrap();
+    // Independently of the LPs: the third equation alone gives a6 = b_3 / A_36.
+    let held = b[2] / p.a[(2, 5)];
+    assert!(lp.upper[5] - lp.lower[5] < 1e-6, "{lp:?}");
+    assert!(
+        held > 1e-3 && held < 1.0 - 1e-3,
+        "a6 = {held} must touch neither limit"
+    );
+    assert!(
+        (lp.activation[5] - held).abs() < 1e-9,
+        "{} vs {held}",
+        lp.activation[5]
+    );
+    // Held at the optimum's value (brought into the LP range, which it may
+    // cross by round-off), the same in every sample.
+    let a6 = s.samples[5];
+    assert!(
+        (a6 - lp.activation[5]).abs() <= lp.upper[5] - lp.lower[5] + 1e-12,
+        "a6 = {a6}, optimum {}",
+        lp.activation[5]
+    );
+    assert!((a6 - held).abs() < 1e-9, "a6 = {a6} vs {held}");
+    for row in s.samples.chunks_exact(6) {
+        assert_eq!(row[5].to_bits(), a6.to_bits(), "a6 is held");
+        for j in 0..6 {
+            assert!(row[j] >= 0.0 && row[j] <= 1.0);
+            assert!(row[j] >= lp.lower[j] - 1e-7 && row[j] <= lp.upper[j] + 1e-7);
+        }
+    }
+    let residual = max_residual(&p, &s);
+    assert!(residual <= 1e-9, "torque residual {residual:e}");
+    // The free muscles are uniform on the rest of the set: the five-muscle set
+    // with a6's pull taken off dof 1, by rejection (KS at level 0.001 each).
+    let rest = [b[0] - p.a[(0, 5)] * lp.activation[5], b[1]];
+    let reference = rejection_reference(&small_problem(), &rest, 400_000);
+    let summary = musclefeas::sampling::report::task_json(&p, &s, 40);
+    assert_eq!(summary["fixed_muscles"], json!(["m6"]));
+    assert!(summary["max_residual"].as_f64().unwrap() <= 1e-9);
+    for j in 0..5 {
+        let mine: Vec<f64> = s.samples.iter().skip(j).step_by(6).copied().collect();
+        let mut theirs: Vec<f64> = reference.iter().map(|r| r[j]).collect();
+        theirs.sort_by(f64::total_cmp);
+        let by_chain: Vec<Vec<f64>> = s
+            .chains()
+            .iter()
+            .map(|c| c.iter().skip(j).step_by(6).copied().collect())
+            .collect();
+        let (chi, n_eff) = chained_chi_square(
+            &floats(&summary["histogram"]["counts"][j]),
+            &floats(&summary["histogram"]["edges"][j]),
+            &by_chain,
+            &theirs,
+            1e-3,
+        );
+        let crit = 1.949 * (1.0 / n_eff + 1.0 / theirs.len() as f64).sqrt();
+        let d = ks(mine, theirs);
+        eprintln!(
+            "m{}: worth {n_eff:.0} draws; KS {d:.4} (critical {crit:.4}), chi^2 {:.1} (critical {:.1})",
+            j + 1,
+            chi.statistic,
+            chi.critical
+        );
+        assert!(d < crit, "m{}: KS {d} >= {crit}", j + 1);
+        assert!(chi.statistic < chi.critical, "m{}: {chi:?}", j + 1);
+    }
 }
 
 #[test]
@@ -872,6 +1057,23 @@ async fn samples_job_over_http(backend: Backend) {
             >= r["costs"]["optimum_sum_sq"].as_f64().unwrap() - 1e-9
     );
     assert_eq!(r["provenance"]["params"]["walk"], "hit_and_run");
+    // The provenance names both roundings with their settings; this task used the first.
+    let rounding = &r["provenance"]["sampler"]["rounding"];
+    assert!(
+        rounding[0]["method"]
+            .as_str()
+            .unwrap()
+            .starts_with("Dikin ellipsoid")
+    );
+    assert_eq!(rounding[0]["newton_tolerance"], 1e-12);
+    assert!(
+        rounding[1]["method"]
+            .as_str()
+            .unwrap()
+            .starts_with("covariance")
+    );
+    assert_eq!(rounding[1]["rounds"], 4);
+    assert_eq!(r["dikin_rounding"], true);
     // The samples as NPY: 4000 x 5 float64, chains in order; their means are the result's.
     let resp = c
         .get(s.url(&format!("/v1/jobs/{id}/result?format=npy")))
@@ -901,15 +1103,28 @@ async fn samples_job_over_http(backend: Backend) {
     let force = r["force"].as_f64().unwrap();
     let b = [force * dir[0], force * dir[1]];
     let reference = rejection_reference(&small, &b, 400_000);
+    let lengths: Vec<usize> = r["chain_lengths"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|l| l.as_u64().unwrap() as usize)
+        .collect();
+    assert_eq!(lengths.iter().sum::<usize>(), 4000);
     for j in 0..5 {
         let mut col: Vec<f64> = reference.iter().map(|x| x[j]).collect();
         col.sort_by(f64::total_cmp);
-        let n_eff = r["ess"][j].as_f64().unwrap().min(4000.0);
+        let column: Vec<f64> = data.iter().skip(j).step_by(5).copied().collect();
+        let mut by_chain = vec![];
+        let mut at = 0;
+        for &len in &lengths {
+            by_chain.push(column[at..at + len].to_vec());
+            at += len;
+        }
         let counts = floats(&r["histogram"]["counts"][j]);
-        let chi = chi_square(
+        let (chi, _) = chained_chi_square(
             &counts,
             &floats(&r["histogram"]["edges"][j]),
-            n_eff,
+            &by_chain,
             &col,
             1e-3,
         );

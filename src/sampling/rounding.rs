@@ -20,8 +20,8 @@ use nalgebra::{DMatrix, DVector};
 use super::geometry::Geometry;
 
 /// Newton stops when half the squared Newton decrement falls below this.
-const NEWTON_TOLERANCE: f64 = 1e-12;
-const NEWTON_ITERATIONS: usize = 100;
+pub const NEWTON_TOLERANCE: f64 = 1e-12;
+pub const NEWTON_ITERATIONS: usize = 100;
 
 /// The analytic centre z* and the Cholesky factor L of H^{-1} (L L^T = H^{-1}).
 #[derive(Debug, Clone)]

@@ -5,11 +5,12 @@
 
 use nalgebra::Vector3;
 use rayon::prelude::*;
+use serde_json::{Value, json};
 
 use super::centre::chebyshev_centre;
 use super::geometry::Geometry;
-use super::rounding::dikin;
-use super::walk::{Chain, Walk};
+use super::rounding::{self, dikin};
+use super::walk::{self, Chain, Walk};
 use crate::control::{Cancelled, Control};
 use crate::feasibility::ForceProblem;
 use crate::feasibility::optimum::{Optimum, OptimumError, optimum};
@@ -56,6 +57,39 @@ impl SamplerSpec {
         chains
             .map(|c| self.burn_in + self.chain_len(c) as u64 * self.thinning)
             .sum()
+    }
+
+    /// The sampler's provenance: the walk, its start, burn-in and thinning, the
+    /// random streams, the fixed-muscle width and both roundings with their
+    /// settings (each task's result says whether its Dikin rounding applied).
+    pub fn describe(&self) -> Value {
+        json!({
+            "walk": self.walk.name(),
+            "start": "Chebyshev centre (LP)",
+            "burn_in": self.burn_in,
+            "thinning": self.thinning,
+            "chains": self.chains,
+            "rng": "SplitMix64 streams per (seed, task, chain); ziggurat normals",
+            "fixed_width": FIXED_WIDTH,
+            "rounding": [
+                {
+                    "method": "Dikin ellipsoid at the analytic centre: directions N L, L L^T = H^-1 of the log barrier's Hessian",
+                    "newton_tolerance": rounding::NEWTON_TOLERANCE,
+                    "newton_iterations": rounding::NEWTON_ITERATIONS,
+                    "line_search": "backtracking, Armijo 1/4, halving",
+                    "start": "the Chebyshev centre",
+                    "skipped": "when the barrier's Hessian is singular (the task's dikin_rounding is false)",
+                },
+                {
+                    "method": "covariance of the chain's own points: directions N L, L L^T = S",
+                    "rounds": walk::ROUNDING_ROUNDS,
+                    "steps": "the first half of burn_in, split evenly over the rounds",
+                    "stride": walk::ROUNDING_STRIDE,
+                    "skipped": "for a 1-D set, or a round with fewer than 2 k points or a singular S",
+                },
+            ],
+            "reproject_every": walk::REPROJECT_EVERY,
+        })
     }
 
     /// The random stream of chain `c` of task `t`: independent of every other
@@ -109,6 +143,9 @@ pub struct TaskSamples {
     pub radius: f64,
     /// The chains' start (the Chebyshev centre).
     pub start: Vec<f64>,
+    /// Whether the chains walk the Dikin-rounded directions (false: the
+    /// orthonormal basis, the barrier's Hessian being singular).
+    pub dikin_rounding: bool,
     /// Samples, row-major (rows x n), chain 0's rows first.
     pub samples: Vec<f64>,
     pub chain_lengths: Vec<usize>,
@@ -216,6 +253,7 @@ pub fn sample_chains(
         dimension: 0,
         radius: 0.0,
         start: vec![],
+        dikin_rounding: false,
         samples: vec![],
         chain_lengths: vec![],
     };
@@ -280,6 +318,7 @@ pub fn sample_chains(
     }
     control.check()?;
     let rounding = dikin(&g, &centre.z);
+    out.dikin_rounding = rounding.is_some();
     let rows: Vec<Vec<f64>> = chains
         .clone()
         .into_par_iter()

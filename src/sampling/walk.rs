@@ -34,7 +34,7 @@ const REPORT_EVERY: u64 = 4096;
 /// Rounding rounds in the first half of the burn-in (each from the last's M).
 pub const ROUNDING_ROUNDS: u64 = 4;
 /// Steps between the points a rounding round collects.
-const ROUNDING_STRIDE: u64 = 4;
+pub const ROUNDING_STRIDE: u64 = 4;
 
 /// Which walk a chain takes.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]

@@ -510,15 +510,7 @@ fn result_doc(
     let mut doc = ResultDoc::new(json!({
         "result": result,
         "muscles": problem.muscles,
-        "sampler": {
-            "walk": params.sampler.walk.name(),
-            "start": "Chebyshev centre (LP)",
-            "burn_in": params.sampler.burn_in,
-            "thinning": params.sampler.thinning,
-            "chains": params.sampler.chains,
-            "rng": "SplitMix64 streams per (seed, task, chain); ziggurat normals",
-            "fixed_width": crate::sampling::task::FIXED_WIDTH,
-        },
+        "sampler": params.sampler.describe(),
         "solver": Clarabel::new().describe(),
     }));
     let n = problem.n_muscles();
