@@ -2,8 +2,10 @@
 // arrow keys), facets coloured by the force magnitude at their centre, and the
 // planar slice (the paper's Figure 2) with a ring of directions coloured by the
 // largest force in each, c(theta) = min over edges n.x = b with n.d > 0 of b / (n.d),
-// and each muscle's line of action: its endpoint force at full activation,
-// f_j = (J_v^T)^+ R_j F_j (least squares when the limb has more dofs than 3),
+// and each muscle's line of action: the endpoint forces it produces alone over
+// its activation range [lo_j, hi_j] (the job's activation_limits; 0-1 without),
+// the segment from lo_j f_j to hi_j f_j with f_j = (J_v^T)^+ R_j F_j its force
+// at full activation (least squares when the limb has more dofs than 3),
 // projected on the slice plane.
 
 import { api, esc } from './api.js';
@@ -33,15 +35,17 @@ function solve3(M, b) {
   return [0, 1, 2].map((k) => det(M.map((row, i) => row.map((x, j) => (j === k ? b[i] : x)))) / d);
 }
 
-/** Each muscle's endpoint force at full activation: the least-squares f with
- *  J_v^T f = R_j F_j, from the normal equations (J_v J_v^T) f = J_v R_j F_j. */
-export function muscleForces(model) {
+/** Each muscle's endpoint force at full activation, the least-squares f with
+ *  J_v^T f = R_j F_j from the normal equations (J_v J_v^T) f = J_v R_j F_j, and
+ *  its activation range [lo, hi] from `limits` ({name: [lo, hi]}; else [0, 1]). */
+export function muscleForces(model, limits = {}) {
   const Jv = model.endpoint_jacobian.slice(0, 3);
   const M = Jv.map((a) => Jv.map((b) => a.reduce((s, x, i) => s + x * b[i], 0)));
   return model.muscles.map((mu, j) => {
     const F = mu.max_isometric_force * (mu.force_scale ?? 1);
     const tau = model.moment_arms.map((row) => row[j] * F);
-    return { name: mu.name, f: solve3(M, Jv.map((a) => a.reduce((s, x, i) => s + x * tau[i], 0))) };
+    const [lo, hi] = limits[mu.name] ?? [0, 1];
+    return { name: mu.name, f: solve3(M, Jv.map((a) => a.reduce((s, x, i) => s + x * tau[i], 0))), lo, hi };
   });
 }
 
@@ -54,7 +58,7 @@ export async function polytopeView(job, body) {
   body.innerHTML = `<p class="caption">${esc(cap)} · ${r.n_facets} facets, volume ${Number(r.volume).toExponential(3)} N³${r.slice ? `; slice normal to (${r.slice.normal.map((v) => v.toFixed(2)).join(', ')}): area ${Number(r.slice.area).toExponential(3)} N²` : ''}</p>
     <div class="maps"><figure class="map"><div class="canvas-box square"><canvas id="poly3d" tabindex="0" role="img" aria-label="Feasible force polytope, ${r.n_vertices} vertices; arrow keys rotate"></canvas></div>
       <canvas id="poly3d-bar" class="bar" aria-hidden="true"></canvas><figcaption id="poly3d-caption">feasible force set, coloured by |f| at each facet's centre: drag or arrow keys to rotate</figcaption></figure>
-      <figure class="map"><div id="slice-plot"></div><figcaption>planar slice with the ring of directions coloured by the largest force in each, and each muscle's line of action (its endpoint force at full activation, projected; the longest labelled)</figcaption></figure></div>
+      <figure class="map"><div id="slice-plot"></div><figcaption>planar slice with the ring of directions coloured by the largest force in each, and each muscle's line of action (the endpoint forces it produces alone over its activation range${Object.keys(job.params.activation_limits || {}).length ? ', within the job\'s activation limits' : ', 0 to full activation'}, projected; the longest labelled)</figcaption></figure></div>
     <p class="downloads" id="downloads"></p>`;
   const V = r.vertices;
   const mags = V.map((v) => Math.hypot(...v));
@@ -114,7 +118,7 @@ export async function polytopeView(job, body) {
   };
   new ResizeObserver(() => requestAnimationFrame(draw)).observe(canvas.parentElement);
   draw();
-  if (r.slice && r.slice.planar.length >= 3) $('slice-plot').replaceChildren(sliceSvg(r.slice, muscleForces(model)));
+  if (r.slice && r.slice.planar.length >= 3) $('slice-plot').replaceChildren(sliceSvg(r.slice, muscleForces(model, job.params.activation_limits || {})));
   downloads('downloads', [['polytope SVG', figurePath(job.id, 'polytope.svg'), 'polytope.svg'], ['polytope PNG', figurePath(job.id, 'polytope.png'), 'polytope.png'], ['JSON', resultPath(job.id), `${job.id}.json`]]);
   rendered();
 }
@@ -148,31 +152,33 @@ function sliceSvg(slice, forces) {
   return svg;
 }
 
-/** Lines of action in the slice: each muscle's force projected on (u, v), drawn
- *  from the origin at the polygon's scale `s` (clipped at radius `rMax`,
- *  dashed there). The `LABELLED` longest are named just inside the ring along
- *  their direction (a dotted leader from the tip), skipping a name within 7°
- *  of one already placed. */
+/** Lines of action in the slice: each muscle's full-activation force f
+ *  projected on (u, v), drawn from lo f to hi f (its activation range) at the
+ *  polygon's scale `s` (clipped at radius `rMax`, dashed there). The
+ *  `LABELLED` longest reaches are named just inside the ring along their
+ *  direction (a dotted leader from the tip), skipping a name within 7° of one
+ *  already placed. */
 const LABELLED = 10;
 function actionLines(slice, forces, c, s, rMax) {
-  const g = el('g', { class: 'lines-of-action' });
+  const g = el('g', { class: 'lines-of-action', 'data-r-max': rMax });
   const dot = (a, b) => a[0] * b[0] + a[1] * b[1] + a[2] * b[2];
   const proj = forces.filter((m) => m.f).map((m) => ({ ...m, fu: dot(m.f, slice.u), fv: dot(m.f, slice.v) }))
-    .map((m) => ({ ...m, len: Math.hypot(m.fu, m.fv) })).sort((a, b) => b.len - a.len);
+    .map((m) => ({ ...m, len: Math.hypot(m.fu, m.fv) })).sort((a, b) => b.hi * b.len - a.hi * a.len);
   const placed = [];
   const rLabel = rMax * 0.93;
   proj.forEach((m, k) => {
-    const r = Math.min(m.len * s, rMax); const clipped = m.len * s > rMax;
+    const r1 = Math.min(m.lo * m.len * s, rMax); const r = Math.min(m.hi * m.len * s, rMax); const clipped = m.hi * m.len * s > rMax;
     const [ux, uy] = m.len > 0 ? [m.fu / m.len, m.fv / m.len] : [0, 0];
     const x2 = c + r * ux; const y2 = c - r * uy;
     const strong = k < LABELLED;
-    const line = el('line', { x1: c, y1: c, x2, y2, stroke: strong ? '#b2182b' : '#d6604d', 'stroke-width': strong ? 1.6 : 0.8, class: 'action',
-      'data-muscle': m.name, 'data-fu': m.fu, 'data-fv': m.fv, ...(clipped ? { 'stroke-dasharray': '4 2' } : {}) });
-    line.appendChild(el('title', {}, `${m.name}: (${m.fu.toFixed(1)}, ${m.fv.toFixed(1)}) N in (u, v), |f| = ${m.len.toFixed(1)} N in the plane`));
+    const line = el('line', { x1: c + r1 * ux, y1: c - r1 * uy, x2, y2, stroke: strong ? '#b2182b' : '#d6604d', 'stroke-width': strong ? 1.6 : 0.8, class: 'action',
+      'data-muscle': m.name, 'data-fu': m.fu, 'data-fv': m.fv, 'data-lo': m.lo, 'data-hi': m.hi, ...(clipped ? { 'stroke-dasharray': '4 2' } : {}) });
+    const range = m.lo === 0 && m.hi === 1 ? 'full activation' : `activation ${m.lo}–${m.hi}`;
+    line.appendChild(el('title', {}, `${m.name}: (${(m.lo * m.fu).toFixed(1)}, ${(m.lo * m.fv).toFixed(1)}) to (${(m.hi * m.fu).toFixed(1)}, ${(m.hi * m.fv).toFixed(1)}) N in (u, v) over ${range}`));
     g.appendChild(line);
     const angle = Math.atan2(uy, ux);
     const near = placed.some((a) => Math.abs(Math.atan2(Math.sin(a - angle), Math.cos(a - angle))) < (7 * Math.PI) / 180);
-    if (!strong || near || m.len === 0) return;
+    if (!strong || near || m.hi * m.len === 0) return;
     placed.push(angle);
     const lx = c + rLabel * ux; const ly = c - rLabel * uy;
     if (r < rLabel - 4) g.appendChild(el('line', { x1: x2, y1: y2, x2: lx, y2: ly, stroke: '#b2182b', 'stroke-width': 0.6, 'stroke-dasharray': '1 2' }));

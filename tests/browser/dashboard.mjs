@@ -14,9 +14,11 @@
 //   (its pixel turned into a direction by this script's own inverse of the
 //   globe's view), show the served direction and value;
 // - exports: the bounds CSV names the muscle and alpha shown and holds the
-//   served numbers; the PNG is the map with its bar and caption;
-// - the polytope's slice: one line of action per muscle equal to the
-//   least-squares endpoint force (J_v^T)^+ R_j F_j (QR here) projected;
+//   served numbers; the PNG is the map with its bar and caption: decoded
+//   here, its pixels equal the on-screen canvases' and show the served values;
+// - the polytope's slice (a job with activation limits): one line of action
+//   per muscle along the least-squares endpoint force f = (J_v^T)^+ R_j F_j
+//   (QR here) projected, from lo f to hi f of its limits;
 // - the comparison of intact and a cat with a muscle's strength cut to 1 mN:
 //   max force, and a muscle's bounds and activation at max with the three
 //   differences on one symmetric diverging scale;
@@ -38,6 +40,7 @@
 // usage: node dashboard.mjs BASE_URL MODELS_DIR SHOT_DIR
 import { chromium } from 'playwright-core';
 import { mkdtempSync, readFileSync, rmSync } from 'node:fs';
+import { inflateSync } from 'node:zlib';
 import { createRequire } from 'node:module';
 import { tmpdir } from 'node:os';
 import { join } from 'node:path';
@@ -89,6 +92,39 @@ function nearest(dirs, p) {
   const ang = dirs.map((d) => Math.acos(Math.max(-1, Math.min(1, (d[0] * p[0] + d[1] * p[1] + d[2] * p[2]) / Math.hypot(...d)))));
   const best = Math.min(...ang);
   return ang.map((a, i) => [a, i]).filter(([a]) => a <= best + (1.5 * Math.PI) / 180).map(([, i]) => i);
+}
+
+/** Decodes an 8-bit, non-interlaced RGB or RGBA PNG (what canvas.toBlob
+ *  writes) to { width, height, rgba }: chunks, zlib inflate of the IDAT data,
+ *  then the five scanline filters of the PNG specification. */
+function decodePng(buf) {
+  if (buf.readUInt32BE(0) !== 0x89504e47) throw new Error('not a PNG');
+  let at = 8; let ihdr = null; const idat = [];
+  while (at < buf.length) {
+    const len = buf.readUInt32BE(at); const type = buf.toString('latin1', at + 4, at + 8); const data = buf.subarray(at + 8, at + 8 + len);
+    if (type === 'IHDR') ihdr = { width: data.readUInt32BE(0), height: data.readUInt32BE(4), depth: data[8], colour: data[9], interlace: data[12] };
+    if (type === 'IDAT') idat.push(data);
+    if (type === 'IEND') break;
+    at += 12 + len;
+  }
+  const { width, height, depth, colour, interlace } = ihdr;
+  if (depth !== 8 || interlace !== 0 || (colour !== 6 && colour !== 2)) throw new Error(`PNG depth ${depth}, colour type ${colour}, interlace ${interlace}: not decoded here`);
+  const bpp = colour === 6 ? 4 : 3; const stride = width * bpp;
+  const raw = inflateSync(Buffer.concat(idat));
+  const px = new Uint8Array(height * stride);
+  for (let y = 0; y < height; y++) {
+    const filter = raw[y * (stride + 1)]; const line = raw.subarray(y * (stride + 1) + 1, (y + 1) * (stride + 1));
+    for (let i = 0; i < stride; i++) {
+      const a = i >= bpp ? px[y * stride + i - bpp] : 0; const b = y ? px[(y - 1) * stride + i] : 0; const c = i >= bpp && y ? px[(y - 1) * stride + i - bpp] : 0;
+      const p = a + b - c; const [pa, pb, pc] = [Math.abs(p - a), Math.abs(p - b), Math.abs(p - c)];
+      const pred = [0, a, b, (a + b) >> 1, pa <= pb && pa <= pc ? a : pb <= pc ? b : c][filter];
+      if (pred === undefined) throw new Error(`PNG filter ${filter}`);
+      px[y * stride + i] = (line[i] + pred) & 255;
+    }
+  }
+  const rgba = new Uint8Array(width * height * 4);
+  for (let k = 0; k < width * height; k++) for (let ch = 0; ch < 4; ch++) rgba[4 * k + ch] = ch < bpp ? px[bpp * k + ch] : 255;
+  return { width, height, rgba };
 }
 
 /** Samples pixels of map canvas `id` and checks each against the served values. */
@@ -316,6 +352,46 @@ try {
   const [pw, ph] = [png.body.readUInt32BE(16), png.body.readUInt32BE(20)];
   const [cw, chh] = await page.evaluate(() => { const m = document.getElementById('upper'); const b = document.getElementById('upper-bar'); return [Math.max(m.width, b.width) + 16, m.height + b.height + 60]; });
   if (png.body.subarray(1, 4).toString() !== 'PNG' || pw !== cw || ph !== chh) throw new Error(`PNG ${pw}x${ph}, the map with bar and caption is ${cw}x${chh}`);
+  // Its pixels, decoded here: the map at (8, 8) and the bar under it are the
+  // on-screen canvases' pixels (composited on white), and the map's pixels
+  // show the served upper bounds through the colour table, as on screen.
+  {
+    const img = decodePng(png.body);
+    const at = (x, y) => Array.from(img.rgba.subarray(4 * (y * img.width + x), 4 * (y * img.width + x) + 3));
+    const screen = await page.evaluate(() => {
+      const read = (id) => { const c = document.getElementById(id); return { w: c.width, h: c.height, px: Array.from(c.getContext('2d').getImageData(0, 0, c.width, c.height).data), ds: { ...c.dataset } }; };
+      return { map: read('upper'), bar: read('upper-bar') };
+    });
+    const pad = 8; let compared = 0; let differ = 0; let coloured = 0;
+    for (const [canvas, y0] of [[screen.map, pad], [screen.bar, pad + screen.map.h]]) {
+      for (let y = 0; y < canvas.h; y += 3) {
+        for (let x = 0; x < canvas.w; x += 3) {
+          const k = 4 * (y * canvas.w + x); const alpha = canvas.px[k + 3] / 255;
+          const want = [0, 1, 2].map((ch) => canvas.px[k + ch] * alpha + 255 * (1 - alpha));
+          const got = at(pad + x, y0 + y);
+          compared++;
+          if (want.some((v, ch) => Math.abs(v - got[ch]) > 2)) differ++;
+          if (canvas === screen.map && got.some((v) => v < 235)) coloured++;
+        }
+      }
+    }
+    const mapSamples = Math.ceil(screen.map.w / 3) * Math.ceil(screen.map.h / 3);
+    if (differ || coloured < 0.5 * mapSamples) throw new Error(`PNG pixels: ${differ} of ${compared} differ from the canvases on screen; ${coloured} of ${mapSamples} map samples coloured`);
+    const { projection, centre, lo, hi, scale } = screen.map.ds;
+    const values = served.bounds[m1].upper[0];
+    let tested = 0; let ok = 0; let seed = 777;
+    const rnd = () => { seed = (seed * 1103515245 + 12345) % 2147483648; return seed / 2147483648; };
+    for (let k = 0; k < 400; k++) {
+      const [x, y] = [Math.floor(rnd() * screen.map.w), Math.floor(rnd() * screen.map.h)];
+      const dir = mapDirection(projection, ((x + 0.5) / screen.map.w) * 2 - 1, 1 - ((y + 0.5) / screen.map.h) * 2, +centre);
+      if (!dir) continue;
+      tested++;
+      const rgb = at(pad + x, pad + y);
+      if (nearest(dirs, dir).some((i) => expectedColour(scale, +lo, +hi, values[i]).every((c, ch) => Math.abs(c - rgb[ch]) <= 2))) ok++;
+    }
+    if (tested < 100 || ok < 0.9 * tested) throw new Error(`PNG map: ${ok} of ${tested} pixels show the served value's colour`);
+    step(`exports: ${png.name} decoded: ${compared} sampled pixels equal the on-screen map and bar, ${coloured} of ${mapSamples} map samples coloured; ${ok}/${tested} map pixels show the served upper bound of ${m1}`);
+  }
   step(`exports: ${up.name} names ${col} and holds the ${dirs.length} served values; ${png.name} is the map with its bar and caption (${pw}x${ph})`);
 
   // Pick a direction on the 2-D map: a one-direction exact job, then its curves.
@@ -450,6 +526,8 @@ try {
   // The polytope: rotatable, coloured; its slice with the direction ring.
   await page.selectOption('#job-kind', 'polytope');
   await page.selectOption('select[name=model]', modelId);
+  const polyLimits = { sol: [0.2, 0.6], vl: [0, 0.4], mg: [0.1, 1] };
+  await page.fill('input[name=limits]', JSON.stringify(polyLimits));
   const po = await submit();
   await opened(po, 'polytope');
   const p0 = await page.evaluate(() => document.getElementById('poly3d').toDataURL());
@@ -459,7 +537,9 @@ try {
   if ((await page.locator('#slice-plot polygon.ring').count()) !== 72) throw new Error('slice ring missing');
   // Lines of action: each muscle's least-squares endpoint force at full
   // activation, J_v^T f = R_j F_j, solved here by Gram-Schmidt QR of J_v^T
-  // (R x = Q^T tau), projected on the served slice axes.
+  // (R x = Q^T tau), projected on the served slice axes; drawn from lo f to
+  // hi f with [lo, hi] the limits this test submitted (0-1 for the others), at
+  // the scale and centre that map the served slice vertices onto the drawn polygon.
   const por = await inPage(page, `/v1/jobs/${po}/result`);
   const Jt = cat.endpoint_jacobian[0].map((_, i) => [0, 1, 2].map((k) => cat.endpoint_jacobian[k][i]));
   const Q = []; const Rq = [[0, 0, 0], [0, 0, 0], [0, 0, 0]];
@@ -469,7 +549,20 @@ try {
     Rq[k][k] = Math.hypot(...v); Q.push(v.map((x) => x / Rq[k][k]));
   }
   const lines = await page.evaluate(() => [...document.querySelectorAll('#slice-plot line.action')].map((l) => ({ m: l.dataset.muscle, fu: +l.dataset.fu, fv: +l.dataset.fv,
+    x1: +l.getAttribute('x1'), y1: +l.getAttribute('y1'), x2: +l.getAttribute('x2'), y2: +l.getAttribute('y2'),
     a: Math.atan2(+l.getAttribute('y1') - +l.getAttribute('y2'), +l.getAttribute('x2') - +l.getAttribute('x1')) })));
+  const { drawn, rMax } = await page.evaluate(() => ({
+    drawn: document.querySelector('#slice-plot polygon.slice-polygon').getAttribute('points').trim().split(/\s+/).map((p) => p.split(',').map(Number)),
+    rMax: +document.querySelector('#slice-plot g.lines-of-action').dataset.rMax,
+  }));
+  const planar = por.slice.planar;
+  const [ia, ib] = [0, planar.findIndex((p) => Math.abs(p[0] - planar[0][0]) > 1e-6 * Math.abs(planar[0][0]) + 1e-9)];
+  const sPx = (drawn[ia][0] - drawn[ib][0]) / (planar[ia][0] - planar[ib][0]);
+  const [cx, cy] = [drawn[ia][0] - sPx * planar[ia][0], drawn[ia][1] + sPx * planar[ia][1]];
+  planar.forEach((p, i) => {
+    if (Math.abs(cx + sPx * p[0] - drawn[i][0]) > 0.01 || Math.abs(cy - sPx * p[1] - drawn[i][1]) > 0.01) throw new Error(`slice vertex ${i} drawn at ${drawn[i]}, not at scale ${sPx} about (${cx}, ${cy})`);
+  });
+  let worstEnd = 0;
   if (lines.length !== cat.muscles.length) throw new Error(`${lines.length} lines of action for ${cat.muscles.length} muscles`);
   let worstAngle = 0;
   for (const [j, mu] of cat.muscles.entries()) {
@@ -481,11 +574,19 @@ try {
     const l = lines.find((x) => x.m === mu.name);
     const tol = 1e-6 * Math.max(1, Math.hypot(...f));
     if (!l || Math.abs(l.fu - fu) > tol || Math.abs(l.fv - fv) > tol) throw new Error(`${mu.name}: line of action ${JSON.stringify(l)}, expected (${fu}, ${fv})`);
-    if (Math.hypot(fu, fv) > 1e-9) worstAngle = Math.max(worstAngle, Math.abs(Math.atan2(Math.sin(l.a - Math.atan2(fv, fu)), Math.cos(l.a - Math.atan2(fv, fu)))));
+    if (Math.hypot(fu, fv) > 1e-9 && l.x1 !== l.x2) worstAngle = Math.max(worstAngle, Math.abs(Math.atan2(Math.sin(l.a - Math.atan2(fv, fu)), Math.cos(l.a - Math.atan2(fv, fu)))));
+    const [lo, hi] = polyLimits[mu.name] ?? [0, 1];
+    const len = Math.hypot(fu, fv);
+    for (const [t, x, y] of [[lo, l.x1, l.y1], [hi, l.x2, l.y2]]) {
+      const r = Math.min(t * len * sPx, rMax);
+      const [ex, ey] = len > 0 ? [cx + (r * fu) / len, cy - (r * fv) / len] : [cx, cy];
+      worstEnd = Math.max(worstEnd, Math.hypot(x - ex, y - ey));
+      if (Math.hypot(x - ex, y - ey) > 0.01) throw new Error(`${mu.name}: line of action ends at (${x}, ${y}), expected ${t} f at (${ex}, ${ey})`);
+    }
   }
   if (worstAngle > 0.01) throw new Error(`a line of action is drawn ${worstAngle} rad off its force`);
   const labelled = await page.locator('#slice-plot text.action-label').count();
-  step(`slice: ${lines.length} lines of action equal (J_vᵀ)⁺ R_j F_j projected (QR here, 1e-6 N), drawn within ${(worstAngle * 180 / Math.PI).toFixed(2)}°; ${labelled} labelled`);
+  step(`slice: ${lines.length} lines of action equal (J_vᵀ)⁺ R_j F_j projected (QR here, 1e-6 N), drawn within ${(worstAngle * 180 / Math.PI).toFixed(2)}°, from lo f to hi f within the limits ${JSON.stringify(polyLimits)} (ends within ${worstEnd.toExponential(1)} px); ${labelled} labelled`);
   await shot('desktop-polytope');
   await axeCheck(page, 'the polytope view');
 
