@@ -279,7 +279,7 @@ async fn figures_render_at_the_requested_size_and_reject_bad_queries() {
             "{muscle}: marker at ({cx}, {cy}), peak {peak} at interval {k} maps to ({x}, {y})"
         );
         let t_ms = served["time_s"][k].as_f64().unwrap() * 1000.0;
-        let label = format!(">peak {} at {} ms</text>", round4(peak), round4(t_ms));
+        let label = format!(">peak {peak:.2} at {} ms</text>", round4(t_ms));
         assert!(panel.contains(&label), "{muscle}: no {label:?}");
     }
 

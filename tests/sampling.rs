@@ -554,16 +554,17 @@ fn a_muscle_fixed_inside_its_limits_is_held_at_the_optimum_and_the_rest_sampled(
     assert!((a6 - held).abs() < 1e-9, "a6 = {a6} vs {held}");
     for row in s.samples.chunks_exact(6) {
         assert_eq!(row[5].to_bits(), a6.to_bits(), "a6 is held");
-        for j in 0..6 {
-            assert!(row[j] >= 0.0 && row[j] <= 1.0);
-            assert!(row[j] >= lp.lower[j] - 1e-7 && row[j] <= lp.upper[j] + 1e-7);
+        for (j, &x) in row.iter().enumerate() {
+            assert!((0.0..=1.0).contains(&x));
+            assert!(x >= lp.lower[j] - 1e-7 && x <= lp.upper[j] + 1e-7);
         }
     }
     let residual = max_residual(&p, &s);
     assert!(residual <= 1e-9, "torque residual {residual:e}");
     // The free muscles are uniform on the rest of the set: the five-muscle set
-    // with a6's pull taken off dof 1, by rejection (KS at level 0.001 each).
-    let rest = [b[0] - p.a[(0, 5)] * lp.activation[5], b[1]];
+    // with a6's pull taken off dof 1, by rejection (KS and chi-square at level
+    // 0.001 each).
+    let rest = [b[0] - p.a[(0, 5)] * a6, b[1]];
     let reference = rejection_reference(&small_problem(), &rest, 400_000);
     let summary = musclefeas::sampling::report::task_json(&p, &s, 40);
     assert_eq!(summary["fixed_muscles"], json!(["m6"]));

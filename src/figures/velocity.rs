@@ -279,11 +279,7 @@ pub fn traces(svg: &mut Svg, area: Rect, v: &Velocities) {
                 Anchor::End,
                 PEAK_COLOUR,
                 0.0,
-                &format!(
-                    "peak {} at {} ms",
-                    tick_label(peak),
-                    tick_label(v.time_ms(k))
-                ),
+                &format!("peak {peak:.2} at {} ms", tick_label(v.time_ms(k))),
             );
         }
         svg.text(
@@ -387,7 +383,8 @@ mod tests {
         assert_eq!(v.series[1].peak(), Some((0, 7.5)));
         assert_eq!(doc.matches("<circle ").count(), 2);
         assert!(
-            doc.contains(">peak -6 at 15 ms</text>") && doc.contains(">peak 7.5 at 5 ms</text>")
+            doc.contains(">peak -6.00 at 15 ms</text>")
+                && doc.contains(">peak 7.50 at 5 ms</text>")
         );
         let mut svg = Svg::new(200, 100);
         traces(
