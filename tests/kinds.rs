@@ -202,3 +202,145 @@ async fn nested_schema_defaults_are_the_canonical_parameters_defaults() {
         schemas["VectormapRequest"]["properties"]["alpha_min"]["default"]
     );
 }
+
+/// A validator for the schema `name` of the served spec (its references
+/// resolve into the spec's `components.schemas`).
+fn validator(spec: &Value, name: &str) -> jsonschema::Validator {
+    let mut root = json!({
+        "$schema": "https://json-schema.org/draft/2020-12/schema",
+        "components": spec["components"],
+    });
+    root["$ref"] = json!(format!("#/components/schemas/{name}"));
+    jsonschema::draft202012::new(&root).unwrap_or_else(|e| panic!("schema {name}: {e}"))
+}
+
+/// Fails with every error of `value` against `v`.
+fn check_valid(v: &jsonschema::Validator, value: &Value, what: &str) {
+    let errors: Vec<String> = v
+        .iter_errors(value)
+        .take(10)
+        .map(|e| format!("{} at {}", e, e.instance_path()))
+        .collect();
+    assert!(errors.is_empty(), "{what}: {}", errors.join("\n"));
+}
+
+/// The served results of every kind (whole and narrowed, with and without
+/// their optional parts) validate against their kind's published result
+/// schema and against the result response's `oneOf`, so the schemas cannot
+/// drift from the writers; a result of one kind fails another kind's schema.
+#[tokio::test]
+async fn served_results_of_every_kind_match_their_schema() {
+    let s = Server::start(&["--workers", "1"]);
+    let c = client();
+    let model = post_model(&c, &s, demo_model()).await;
+    let motion = post_motion(&c, &s).await;
+    let cat1 = post_model(&c, &s, model_bytes(CATS[0])).await;
+    let cat2 = post_model(&c, &s, model_bytes(CATS[1])).await;
+    let few = json!({"fibonacci": 6});
+    let sampled = json!({"samples": 40, "chains": 2, "burn_in": 50, "thinning": 2});
+    let mut jobs = vec![
+        (
+            json!({"kind": "vectormap", "model": model, "directions": few, "alphas": [0.5, 1]}),
+            vec!["", "?muscles=flexor&alphas=1", "?muscles="],
+        ),
+        (
+            json!({"kind": "vectormap", "model": model, "directions": few, "alphas": "exact"}),
+            vec![""],
+        ),
+        (
+            json!({"kind": "vectormap", "model": model, "directions": few, "alphas": []}),
+            vec![""],
+        ),
+        (
+            json!({"kind": "vectormap_stats", "models": [cat1, cat2], "directions": few, "alphas": [0.9]}),
+            vec!["", "?muscles=sol&alphas=0.9"],
+        ),
+        (
+            json!({"kind": "vectormap_stats", "models": [cat1, cat2], "directions": few}),
+            vec![""],
+        ),
+        (
+            json!({"kind": "fiber_velocity", "model": model, "motion": motion,
+                "monte_carlo": {"iterations": 30, "moment_arm_spread": 0.25}}),
+            vec!["", "?muscles=flexor"],
+        ),
+        (
+            json!({"kind": "fiber_velocity", "model": model, "motion": motion}),
+            vec![""],
+        ),
+        (
+            json!({"kind": "polytope", "model": model, "slice_normal": [0, 0, 1]}),
+            vec![""],
+        ),
+        (json!({"kind": "polytope", "model": model}), vec![""]),
+        (
+            json!({"kind": "force_monte_carlo", "model": model, "directions": few, "iterations": 12,
+                "moment_arm_spread": 0.25}),
+            vec![""],
+        ),
+        (
+            json!({"kind": "optimum", "model": model, "direction": [-1, 0, 0], "alpha": 0.9}),
+            vec![""],
+        ),
+        (
+            json!({"kind": "activation_samples", "model": model, "direction": [-1, 0, 0], "alpha": 0.7}),
+            vec![""],
+        ),
+        (
+            json!({"kind": "activation_samples", "model": model,
+                "tasks": [{"direction": [-1, 0, 0], "alpha": 0.7}, {"direction": [0, 0, 1], "alpha": 1}]}),
+            vec![""],
+        ),
+    ];
+    for (body, _) in &mut jobs {
+        if body["kind"] == "activation_samples" {
+            for (k, v) in sampled.as_object().unwrap() {
+                body[k] = v.clone();
+            }
+        }
+    }
+    let spec = get_json(&c, s.url("/openapi.json")).await;
+    let served = get_json(&c, s.url("/v1/kinds")).await;
+    let kinds = served["kinds"].as_array().unwrap();
+    let schema_of = |kind: &str| -> String {
+        let k = kinds.iter().find(|k| k["name"] == kind).unwrap();
+        k["result_schema"].as_str().unwrap().to_string()
+    };
+    let response = &spec["paths"]["/v1/jobs/{id}/result"]["get"]["responses"]["200"]["content"]["application/json"]
+        ["schema"];
+    assert_eq!(response["$ref"], "#/components/schemas/JobResult");
+    let any = validator(&spec, "JobResult");
+    let tested: std::collections::BTreeSet<&str> = jobs
+        .iter()
+        .map(|(b, _)| b["kind"].as_str().unwrap())
+        .collect();
+    assert_eq!(
+        tested.len(),
+        kinds.len(),
+        "every kind has a result tested here"
+    );
+    for (body, queries) in &jobs {
+        let kind = body["kind"].as_str().unwrap();
+        let own = validator(&spec, &schema_of(kind));
+        let id = post_job(&c, &s, body).await["id"]
+            .as_str()
+            .unwrap()
+            .to_string();
+        let job = wait_job(&c, &s, &id, 120).await;
+        assert_eq!(job["status"], "succeeded", "{body}: {job}");
+        for q in queries {
+            let result = get_json(&c, s.url(&format!("/v1/jobs/{id}/result{q}"))).await;
+            let what = format!("{kind} result{q} of {body}");
+            check_valid(&own, &result, &what);
+            check_valid(&any, &result, &what);
+            assert_eq!(result["provenance"]["kind"], kind);
+            for other in kinds.iter().filter(|k| k["name"] != kind) {
+                let name = other["result_schema"].as_str().unwrap();
+                assert!(
+                    !validator(&spec, name).is_valid(&result),
+                    "{what} also matches {name}"
+                );
+            }
+        }
+    }
+}

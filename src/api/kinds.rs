@@ -10,7 +10,7 @@ use utoipa::openapi::schema::{Discriminator, ObjectBuilder, OneOfBuilder, Schema
 use utoipa::openapi::{ContentBuilder, OpenApi, Ref, RefOr};
 
 use super::auth::Caller;
-use crate::jobs::kinds::{JobKind, KINDS, RequestSchema, TABLE_FORMATS};
+use crate::jobs::kinds::{JobKind, KINDS, NamedSchema, TABLE_FORMATS};
 
 /// One job kind: what to send and what comes back.
 #[derive(Debug, Serialize, ToSchema)]
@@ -25,6 +25,9 @@ pub struct KindInfo {
     /// `components.schemas`.
     #[schema(value_type = Object)]
     pub request: Value,
+    /// Name of its JSON result's schema in the spec's `components.schemas`
+    /// (`GET /v1/jobs/{id}/result` is one of these, by the job's kind).
+    pub result_schema: String,
     /// Values the optional fields take when left out (a default that depends
     /// on the model, such as all its muscles, is not listed).
     #[schema(value_type = Object)]
@@ -44,7 +47,7 @@ pub struct KindList {
 }
 
 /// The request schema of `kind`, with its `kind` member (the full POST body).
-fn job_schema(kind: &dyn JobKind) -> RequestSchema {
+fn job_schema(kind: &dyn JobKind) -> NamedSchema {
     let mut s = kind.request_schema();
     if let RefOr::T(Schema::Object(o)) = &mut s.schema {
         let tag = ObjectBuilder::new()
@@ -65,6 +68,7 @@ pub fn kind_info(kind: &dyn JobKind) -> KindInfo {
         summary: kind.summary(),
         request_schema: s.name,
         request: serde_json::to_value(&s.schema).expect("a schema serialises"),
+        result_schema: kind.result_schema().name,
         defaults: kind.defaults(),
         figures: kind.figures().to_vec(),
         tables: if kind.has_table() {

@@ -1,30 +1,48 @@
-//! The schema of a job's result. Each kind's result layout is its own; until the
-//! kinds register their result types here, `JobResult` is a named placeholder:
-//! a JSON object whose members README.md describes per kind.
+//! The schema of a job's JSON result: one of the registered kinds' result
+//! schemas ([`crate::jobs::kinds::Definition::Result`]), which the spec
+//! publishes in `components.schemas`. A result does not carry its kind at the
+//! top level, so the `oneOf` has no discriminator: the job's `kind` (and the
+//! result's `provenance.kind`) names the schema.
 
 use std::borrow::Cow;
 
-use utoipa::openapi::RefOr;
-use utoipa::openapi::schema::{AdditionalProperties, ObjectBuilder, Schema};
+use utoipa::openapi::schema::{OneOfBuilder, Schema};
+use utoipa::openapi::{Ref, RefOr};
 use utoipa::{PartialSchema, ToSchema};
 
-/// A job's result as JSON (placeholder until each kind's result type is registered).
+use crate::jobs::kinds::KINDS;
+
+/// A job's JSON result, one schema per kind.
 pub struct JobResult;
 
 impl PartialSchema for JobResult {
     fn schema() -> RefOr<Schema> {
-        ObjectBuilder::new()
-            .description(Some(
-                "A job's result. Its members depend on the job's kind (README.md, \"Job kinds\"); \
-                 every kind's has `provenance`. Placeholder until each kind registers its result type.",
-            ))
-            .additional_properties(Some(AdditionalProperties::FreeForm(true)))
-            .into()
+        let list: Vec<String> = KINDS
+            .iter()
+            .map(|k| format!("`{}`: {}", k.name(), k.result_schema().name))
+            .collect();
+        let mut one_of = OneOfBuilder::new().description(Some(format!(
+            "A job's result (unnarrowed, or narrowed by `?muscles=` / `?alphas=`): the result schema of the job's kind ({}). Every kind's has `provenance`, whose `kind` names it.",
+            list.join(", ")
+        )));
+        for k in KINDS {
+            one_of = one_of.item(Ref::from_schema_name(k.result_schema().name));
+        }
+        one_of.into()
     }
 }
 
 impl ToSchema for JobResult {
     fn name() -> Cow<'static, str> {
         Cow::Borrowed("JobResult")
+    }
+
+    /// Every kind's result schema and the schemas they refer to.
+    fn schemas(out: &mut Vec<(String, RefOr<Schema>)>) {
+        for k in KINDS {
+            let s = k.result_schema();
+            out.push((s.name, s.schema));
+            out.extend(s.refs);
+        }
     }
 }

@@ -34,7 +34,7 @@ pub const ALPHA_BACKOFF: f64 = 1e-9;
 /// Per alpha: `Infeasible` when alpha c(d) < c_min(d) (floors force more than
 /// alpha c(d) along d); `Failed` when a bound LP of that alpha did not converge;
 /// else the direction's status.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, serde::Serialize)]
+#[derive(Debug, Clone, Copy, PartialEq, Eq, serde::Serialize, utoipa::ToSchema)]
 #[serde(rename_all = "snake_case")]
 pub enum DirectionStatus {
     Ok,

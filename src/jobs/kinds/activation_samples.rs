@@ -11,7 +11,7 @@ use serde_json::{Map, Value, json};
 use utoipa::ToSchema;
 
 use super::fields::{LimitsRequest, Vec3, array, limits, load_model, unit};
-use super::{Job, JobKind, RequestSchema, read_request};
+use super::{Definition, Job, JobKind, read_request};
 use crate::control::Control;
 use crate::feasibility::{ActivationLimits, ForceProblem, params};
 use crate::jobs::chunks::{ChunkSize, Part, Split, encode_part};
@@ -372,20 +372,15 @@ struct Samples {
     params: SamplesParams,
 }
 
+impl Definition for Kind {
+    const NAME: &'static str = KIND;
+    const SUMMARY: &'static str = "Uniform samples of the feasible activation set of one task (or a few), with their summaries";
+    type Request = Request;
+    type Result = ActivationSamplesResult;
+}
+
 #[async_trait::async_trait]
 impl JobKind for Kind {
-    fn name(&self) -> &'static str {
-        KIND
-    }
-
-    fn summary(&self) -> &'static str {
-        "Uniform samples of the feasible activation set of one task (or a few), with their summaries"
-    }
-
-    fn request_schema(&self) -> RequestSchema {
-        RequestSchema::of::<Request>()
-    }
-
     fn example(&self, model: &str, _motion: &str) -> Value {
         json!({"model": model, "direction": [-1, 0, 0], "alpha": 0.7, "samples": 2000})
     }
@@ -710,4 +705,185 @@ pub fn task_result<'a>(r: &'a StoredResult, task: Option<&str>) -> Result<&'a Va
         ));
     }
     Ok(t)
+}
+
+/// An `activation_samples` result: one task's object for a request with
+/// `direction` and `alpha`, `{"tasks": [...]}` for one with `tasks`.
+#[derive(ToSchema)]
+#[serde(untagged)]
+pub enum ActivationSamplesResult {
+    One(SampledTask),
+    Listed(SampledTasks),
+}
+
+/// The tasks of a request with `tasks`, in its order.
+#[derive(ToSchema)]
+#[serde(deny_unknown_fields)]
+pub struct SampledTasks {
+    pub tasks: Vec<SampledTask>,
+    pub provenance: super::results::Provenance,
+}
+
+/// One task: the LP answer at alpha c(d) along d, and with `"status": "ok"`
+/// the summaries of the samples of FAS(d, alpha) = {a in limits : R F a =
+/// J^T alpha c(d) d}. m muscles (the model's, in its order); per-muscle
+/// numbers are null for a muscle held fixed where they are undefined.
+#[derive(ToSchema)]
+#[serde(deny_unknown_fields)]
+pub struct SampledTask {
+    /// Muscle names, (m).
+    pub muscles: Vec<String>,
+    /// The unit direction d.
+    pub direction: [f64; 3],
+    pub alpha: f64,
+    pub status: SampleStatus,
+    /// Samples kept (0 unless `ok`).
+    pub n_samples: u64,
+    /// Why the task was not sampled (`empty`, `unbounded`).
+    pub reason: Option<String>,
+    /// c(d), N (with the LP answer: not `empty` nor `unbounded`).
+    pub max_force: Option<f64>,
+    /// The target force alpha c(d) (or alpha (1 - 1e-9) c(d)), N.
+    pub force: Option<f64>,
+    /// Least feasible activation per muscle, (m).
+    pub lower: Option<Vec<f64>>,
+    /// Greatest feasible activation per muscle, (m).
+    pub upper: Option<Vec<f64>>,
+    /// Muscles whose range is narrower than 1e-6, held at their limit.
+    pub fixed_muscles: Option<Vec<String>>,
+    /// Dimension of the set (free muscles minus the rank of R F over them).
+    pub dimension: Option<u64>,
+    /// Radius of the largest ball inside the set (the chains' start).
+    pub chebyshev_radius: Option<f64>,
+    /// The chains' start: the set's Chebyshev centre, (m).
+    pub start: Option<Vec<f64>>,
+    /// With `"status": "point"`: the set's only activation, (m).
+    pub point: Option<Vec<f64>>,
+    /// Per muscle, over all samples, (m).
+    pub mean: Option<Vec<Option<f64>>>,
+    pub sd: Option<Vec<Option<f64>>>,
+    /// Quantiles per muscle, interpolated linearly.
+    pub quantiles: Option<MuscleQuantiles>,
+    /// Per muscle, `bins` equal bins from `lower` to `upper`: edges (m, bins +
+    /// 1) and counts (m, bins).
+    pub histogram: Option<MuscleHistograms>,
+    /// Least and greatest sampled activation per muscle, (m).
+    pub sampled_min: Option<Vec<Option<f64>>>,
+    pub sampled_max: Option<Vec<Option<f64>>>,
+    /// (sampled_max - sampled_min) / (upper - lower), (m).
+    pub coverage: Option<Vec<Option<f64>>>,
+    /// Pearson correlations, (m, m).
+    pub correlation: Option<Vec<Vec<Option<f64>>>>,
+    /// Effective sample size per muscle (Geyer's initial monotone sequence
+    /// over split chains), (m).
+    pub ess: Option<Vec<Option<f64>>>,
+    /// Split-R-hat per muscle, (m).
+    pub rhat: Option<Vec<Option<f64>>>,
+    /// Whether every free muscle has split-R-hat <= 1.01 and ESS >= 400.
+    pub converged: Option<bool>,
+    /// One line per failed criterion, naming the muscles.
+    pub warnings: Option<Vec<String>>,
+    /// The classical costs over the samples.
+    pub costs: Option<Costs>,
+    /// The min-sum-of-squares optimum and where it falls among the samples.
+    pub optimum: Option<SampledOptimum>,
+    /// Number of chains.
+    pub chains: Option<u64>,
+    /// Samples per chain.
+    pub chain_lengths: Option<Vec<u64>>,
+    /// Largest |R F a - J^T w| over the samples, N m.
+    pub max_residual: Option<f64>,
+    /// On a one-task result only (not inside `tasks`).
+    pub provenance: Option<super::results::Provenance>,
+}
+
+/// What the sampler found for a task.
+#[derive(ToSchema)]
+#[serde(rename_all = "snake_case")]
+pub enum SampleStatus {
+    /// Sampled.
+    Ok,
+    /// No activation holds the force.
+    Empty,
+    /// The set is one activation: reported, not sampled.
+    Point,
+    /// J_v^T d = 0: c(d) is unbounded.
+    Unbounded,
+}
+
+/// Per-muscle histograms.
+#[derive(ToSchema)]
+#[serde(deny_unknown_fields)]
+pub struct MuscleHistograms {
+    /// (m, bins + 1).
+    pub edges: Vec<Vec<f64>>,
+    /// (m, bins).
+    pub counts: Vec<Vec<u64>>,
+}
+
+/// The min-sum-of-squares optimum of a task.
+#[derive(ToSchema)]
+#[serde(deny_unknown_fields)]
+pub struct SampledOptimum {
+    /// Its activation, (m).
+    pub activation: Vec<f64>,
+    /// sum a_j^2.
+    pub sum_sq: f64,
+    /// Per muscle, where its activation falls in the sampled marginal, percent, (m).
+    pub marginal_percentile: Vec<Option<f64>>,
+}
+
+/// Quantiles of each muscle's samples, each (m).
+#[derive(ToSchema)]
+#[serde(deny_unknown_fields)]
+pub struct MuscleQuantiles {
+    pub p05: Vec<Option<f64>>,
+    pub p25: Vec<Option<f64>>,
+    pub p50: Vec<Option<f64>>,
+    pub p75: Vec<Option<f64>>,
+    pub p95: Vec<Option<f64>>,
+}
+
+/// The costs sum a, sum a^2, sum a^3 and max a over the samples, with the
+/// optimum's.
+#[derive(ToSchema)]
+#[serde(deny_unknown_fields)]
+pub struct Costs {
+    pub sum: CostSummary,
+    pub sum_sq: CostSummary,
+    pub sum_cube: CostSummary,
+    pub max: CostSummary,
+    /// sum a^2 of the min-sum-of-squares optimum.
+    pub optimum_sum_sq: f64,
+    /// Its percentile among the samples' sum a^2 (near 0: the set's extreme
+    /// point for that cost).
+    pub optimum_percentile: f64,
+}
+
+/// One cost over the samples.
+#[derive(ToSchema)]
+#[serde(deny_unknown_fields)]
+pub struct CostSummary {
+    pub mean: f64,
+    pub sd: f64,
+    pub min: f64,
+    pub max: f64,
+    pub quantiles: CostQuantiles,
+    /// `bins` equal bins over [min, max] of the samples and the optimum.
+    pub histogram: super::results::Histogram,
+    /// The optimum's value.
+    pub at_optimum: f64,
+    /// Its percentile among the samples.
+    pub optimum_percentile: f64,
+}
+
+/// Quantiles of a cost, interpolated linearly.
+#[derive(ToSchema)]
+#[serde(deny_unknown_fields)]
+pub struct CostQuantiles {
+    pub p05: f64,
+    pub p25: f64,
+    pub p50: f64,
+    pub p75: f64,
+    pub p95: f64,
 }

@@ -7,7 +7,7 @@ use serde_json::{Map, Value, json};
 use utoipa::ToSchema;
 
 use super::fields::{load_model, load_motion};
-use super::{Job, JobKind, RequestSchema, read_request};
+use super::{Definition, Job, JobKind, read_request};
 use crate::control::Control;
 use crate::feasibility::params;
 use crate::jobs::chunks::Split;
@@ -139,20 +139,15 @@ struct FiberVelocity {
     params: VelocityParams,
 }
 
+impl Definition for Kind {
+    const NAME: &'static str = "fiber_velocity";
+    const SUMMARY: &'static str = "Normalised muscle fibre velocities along a motion, their threshold exceedances and a Monte Carlo";
+    type Request = Request;
+    type Result = FiberVelocityResult;
+}
+
 #[async_trait::async_trait]
 impl JobKind for Kind {
-    fn name(&self) -> &'static str {
-        "fiber_velocity"
-    }
-
-    fn summary(&self) -> &'static str {
-        "Normalised muscle fibre velocities along a motion, their threshold exceedances and a Monte Carlo"
-    }
-
-    fn request_schema(&self) -> RequestSchema {
-        RequestSchema::of::<Request>()
-    }
-
     fn example(&self, model: &str, motion: &str) -> Value {
         json!({"model": model, "motion": motion, "threshold": 5,
                "monte_carlo": {"iterations": 1000, "moment_arm_spread": 0.25}})
@@ -219,7 +214,7 @@ impl JobKind for Kind {
 
 impl Job for FiberVelocity {
     fn kind(&self) -> &'static str {
-        Kind.name()
+        Kind::NAME
     }
 
     fn size(&self) -> JobSize {
@@ -257,4 +252,169 @@ fn failed(e: VelocityError) -> RunError {
         VelocityError::Cancelled(c) => RunError::Cancelled(c),
         VelocityError::Invalid(i) => RunError::Failed(i.to_string()),
     }
+}
+
+/// A `fiber_velocity` result: normalised fibre velocities vbar = -R^T dtheta /
+/// (dt l_o) (fibre lengths per second, positive = lengthening) per muscle and
+/// motion interval. k intervals, m muscles; `?muscles=` narrows `muscles`,
+/// `nominal`, `monte_carlo` and `exceeding` to those listed.
+#[derive(ToSchema)]
+#[serde(deny_unknown_fields)]
+pub struct FiberVelocityResult {
+    /// Model id.
+    pub model: String,
+    /// Motion id.
+    pub motion: String,
+    /// Muscle names, (m).
+    pub muscles: Vec<String>,
+    /// Interval midpoints, s, (k).
+    pub time_s: Vec<f64>,
+    /// Per muscle (by name), vbar of the unperturbed model, (k).
+    pub nominal: std::collections::BTreeMap<String, Vec<Option<f64>>>,
+    /// Per muscle (by name), the Monte Carlo's statistics; `{}` without a
+    /// Monte Carlo.
+    pub monte_carlo: std::collections::BTreeMap<String, MuscleMonteCarlo>,
+    /// Muscles whose nominal |vbar| exceeds `threshold`, largest |peak| first.
+    pub exceeding: Vec<Exceedance>,
+    /// The |vbar| threshold, fibre lengths/s.
+    pub threshold: f64,
+    /// The units of vbar and `time_s`.
+    pub units: String,
+    /// The sign of vbar, and how it relates to the paper's labels.
+    pub sign_convention: String,
+    /// The Monte Carlo's parameters, method and convergence; null without one.
+    #[schema(required = true)]
+    pub monte_carlo_info: Option<MonteCarloInfo>,
+    /// The analysis parameters with defaults filled in.
+    #[schema(value_type = Object)]
+    pub params: serde_json::Value,
+    pub motion_columns: MotionColumns,
+    pub provenance: super::results::Provenance,
+}
+
+/// One muscle's nominal |vbar| above the threshold.
+#[derive(ToSchema)]
+#[serde(deny_unknown_fields)]
+pub struct Exceedance {
+    pub muscle: String,
+    /// Signed vbar of largest magnitude.
+    pub peak: f64,
+    /// Its interval and time (s).
+    pub interval: u64,
+    pub time_s: f64,
+    /// `lengthening` (peak > 0) or `shortening`.
+    pub direction: String,
+    /// Largest lengthening vbar and where.
+    pub peak_lengthening: Peak,
+    /// Largest shortening (most negative) vbar and where.
+    pub peak_shortening: Peak,
+    /// Every interval with |vbar| > threshold.
+    pub intervals: Vec<u64>,
+}
+
+/// A vbar and the interval (and its time, s) where it occurs.
+#[derive(ToSchema)]
+#[serde(deny_unknown_fields)]
+pub struct Peak {
+    pub value: f64,
+    pub interval: u64,
+    pub time_s: f64,
+}
+
+/// One muscle's Monte Carlo statistics of vbar per interval, each (k).
+#[derive(ToSchema)]
+#[serde(deny_unknown_fields)]
+pub struct MuscleMonteCarlo {
+    pub min: Vec<Option<f64>>,
+    pub max: Vec<Option<f64>>,
+    pub mean: Vec<Option<f64>>,
+    /// Nearest-rank 5th percentile from a histogram (error below
+    /// `percentile_error_bound`).
+    pub p05: Vec<Option<f64>>,
+    pub p95: Vec<Option<f64>>,
+    /// (analytic_max - analytic_min) / percentile_bins.
+    pub percentile_error_bound: Vec<Option<f64>>,
+    /// Least and greatest vbar any scaling within the spreads can give.
+    pub analytic_min: Vec<Option<f64>>,
+    pub analytic_max: Vec<Option<f64>>,
+    /// Per iteration, max over intervals of vbar: its range, mean and histogram.
+    pub peak_lengthening: PeakStats,
+    /// Per iteration, min over intervals of vbar.
+    pub peak_shortening: PeakStats,
+    /// Fraction of iterations with max over intervals of |vbar| > threshold.
+    pub exceed_fraction: f64,
+    /// The same for lengthening (vbar > threshold) only.
+    pub exceed_fraction_lengthening: f64,
+    /// The same for shortening (vbar < -threshold) only.
+    pub exceed_fraction_shortening: f64,
+}
+
+/// The distribution over the iterations of a per-iteration peak.
+#[derive(ToSchema)]
+#[serde(deny_unknown_fields)]
+pub struct PeakStats {
+    pub min: f64,
+    pub max: f64,
+    pub mean: f64,
+    /// Histogram bin edges, (bins + 1).
+    pub bin_edges: Vec<f64>,
+    /// Iterations per bin, (bins).
+    pub counts: Vec<u64>,
+}
+
+/// The Monte Carlo's parameters, method and convergence.
+#[derive(ToSchema)]
+#[serde(deny_unknown_fields)]
+pub struct MonteCarloInfo {
+    pub iterations: u64,
+    pub moment_arm_spread: f64,
+    pub fiber_length_spread: f64,
+    pub seed: u64,
+    /// How the models are drawn (text).
+    pub sampling: String,
+    /// How percentiles are computed (text).
+    pub percentiles: String,
+    /// Histogram bins of the percentiles.
+    pub percentile_bins: u64,
+    /// What `exceed_fraction` counts (text).
+    pub exceed_fraction: String,
+    pub convergence: Convergence,
+}
+
+/// Convergence of the running mean M(t) of a per-iteration quantity of one
+/// muscle: the smallest t with |M(t') - M(N)| <= tolerance |M(N)| for every
+/// t' >= t.
+#[derive(ToSchema)]
+#[serde(deny_unknown_fields)]
+pub struct Convergence {
+    pub muscle: String,
+    /// `peak_lengthening`, `peak_shortening` or `peak_magnitude`.
+    pub quantity: String,
+    pub quantity_description: String,
+    pub tolerance: f64,
+    /// M(N).
+    pub final_mean: f64,
+    /// t; null if never within tolerance before the end.
+    #[schema(required = true)]
+    pub iterations_to_converge: Option<u64>,
+    /// The criterion (text).
+    pub criterion: String,
+    /// M(t) at some iterations t.
+    #[schema(value_type = Object)]
+    pub running_mean: serde_json::Value,
+}
+
+/// How the motion's columns were matched to the model's dofs.
+#[derive(ToSchema)]
+#[serde(deny_unknown_fields)]
+pub struct MotionColumns {
+    /// Motion columns that are model dofs.
+    pub used: Vec<String>,
+    /// Motion columns that are not model dofs.
+    pub ignored: Vec<String>,
+    /// Model dofs the motion lacks (held still).
+    pub missing: Vec<String>,
+    /// With per-posture moment arms in the motion: which muscles use them.
+    #[schema(value_type = Option<Object>)]
+    pub moment_arms: Option<serde_json::Value>,
 }

@@ -6,7 +6,7 @@ use serde_json::{Map, Value, json};
 use utoipa::ToSchema;
 
 use super::fields::{DirectionsRequest, LimitsRequest, limits, load_model};
-use super::{Job, JobKind, RequestSchema, read_request};
+use super::{Definition, Job, JobKind, read_request};
 use crate::control::Control;
 use crate::feasibility::montecarlo::{MAX_CELLS, MAX_ITERATIONS};
 use crate::feasibility::{
@@ -101,20 +101,16 @@ struct ForceMonteCarlo {
     params: ForceMonteCarloParams,
 }
 
+impl Definition for Kind {
+    const NAME: &'static str = "force_monte_carlo";
+    const SUMMARY: &'static str =
+        "The spread of the maximum force per direction under random moment arms and strengths";
+    type Request = Request;
+    type Result = ForceMonteCarloResult;
+}
+
 #[async_trait::async_trait]
 impl JobKind for Kind {
-    fn name(&self) -> &'static str {
-        "force_monte_carlo"
-    }
-
-    fn summary(&self) -> &'static str {
-        "The spread of the maximum force per direction under random moment arms and strengths"
-    }
-
-    fn request_schema(&self) -> RequestSchema {
-        RequestSchema::of::<Request>()
-    }
-
     fn example(&self, model: &str, _motion: &str) -> Value {
         json!({"model": model, "directions": {"fibonacci": 200}, "iterations": 100,
                "moment_arm_spread": 0.25})
@@ -172,7 +168,7 @@ impl JobKind for Kind {
 
 impl Job for ForceMonteCarlo {
     fn kind(&self) -> &'static str {
-        Kind.name()
+        Kind::NAME
     }
 
     fn size(&self) -> JobSize {
@@ -222,4 +218,49 @@ mod tests {
             ["/bogus", "/iterations", "/moment_arm_spread", "/seed"]
         );
     }
+}
+
+/// A `force_monte_carlo` result: c(d) per direction over `iterations` models
+/// with moment arms (and strengths) scaled by random factors. n directions,
+/// N forces; null where no iteration had a number.
+#[derive(ToSchema)]
+#[serde(deny_unknown_fields)]
+pub struct ForceMonteCarloResult {
+    /// Unit directions d, (n, 3).
+    pub directions: Vec<[f64; 3]>,
+    /// Latitude of each direction, degrees, (n).
+    pub lat_deg: Vec<f64>,
+    /// Longitude of each direction, degrees, (n).
+    pub lon_deg: Vec<f64>,
+    pub iterations: u64,
+    /// Each non-zero moment arm scaled by U[1 - s, 1 + s).
+    pub moment_arm_spread: f64,
+    /// Each strength scaled by U[1 - s, 1 + s).
+    pub max_force_spread: f64,
+    pub seed: u64,
+    /// c(d) of the unperturbed model, (n).
+    pub nominal: Vec<Option<f64>>,
+    /// Mean over the iterations, (n).
+    pub mean: Vec<Option<f64>>,
+    /// Standard deviation over the iterations, (n).
+    pub sd: Vec<Option<f64>>,
+    /// 5th percentile, (n).
+    pub p05: Vec<Option<f64>>,
+    /// 95th percentile, (n).
+    pub p95: Vec<Option<f64>>,
+    pub min: Vec<Option<f64>>,
+    pub max: Vec<Option<f64>>,
+    /// Iterations whose LP failed, per direction, (n).
+    pub failures: Vec<u64>,
+    /// Per iteration, the largest c(d) over the directions, (iterations).
+    pub peak: Vec<Option<f64>>,
+    /// Running mean of `peak`, (iterations).
+    pub running_mean_peak: Vec<Option<f64>>,
+    /// max |M_k - M_last| / M_last over the last 10 iterations' running means
+    /// (the paper's convergence criterion); null with 10 iterations or fewer.
+    #[schema(required = true)]
+    pub convergence_last_10: Option<f64>,
+    /// `"N"`.
+    pub units: String,
+    pub provenance: super::results::Provenance,
 }

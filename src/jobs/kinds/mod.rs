@@ -16,6 +16,7 @@ pub mod fields;
 pub mod force_monte_carlo;
 pub mod optimum;
 pub mod polytope;
+pub mod results;
 pub mod vectormap;
 pub mod vectormap_stats;
 
@@ -54,19 +55,19 @@ pub fn names() -> String {
 /// Table forms of a result (`GET /v1/jobs/{id}/result?format=`), besides JSON.
 pub const TABLE_FORMATS: [&str; 3] = ["csv", "npy", "npz"];
 
-/// A request type's JSON schema: its name in `components.schemas`, the schema,
-/// and the schemas it refers to.
-pub struct RequestSchema {
+/// A request's or result's JSON schema: its name in `components.schemas`, the
+/// schema, and the schemas it refers to.
+pub struct NamedSchema {
     pub name: String,
     pub schema: RefOr<Schema>,
     pub refs: Vec<(String, RefOr<Schema>)>,
 }
 
-impl RequestSchema {
+impl NamedSchema {
     pub fn of<T: utoipa::ToSchema>() -> Self {
         let mut refs = vec![];
         T::schemas(&mut refs);
-        RequestSchema {
+        NamedSchema {
             name: T::name().into_owned(),
             schema: T::schema(),
             refs,
@@ -74,15 +75,49 @@ impl RequestSchema {
     }
 }
 
+/// What a kind is, statically: its name and summary, and the types of its
+/// request and of its JSON result, whose schemas the spec publishes.
+pub trait Definition {
+    /// The request's `kind`.
+    const NAME: &'static str;
+    /// One line for the API's list of kinds.
+    const SUMMARY: &'static str;
+    /// The request (without `kind`).
+    type Request: utoipa::ToSchema;
+    /// The JSON result, unnarrowed (`GET /v1/jobs/{id}/result`).
+    type Result: utoipa::ToSchema;
+}
+
+/// A kind's [`Definition`] as methods the registry can call (on `dyn JobKind`).
+pub trait Described {
+    /// [`Definition::NAME`].
+    fn name(&self) -> &'static str;
+    /// [`Definition::SUMMARY`].
+    fn summary(&self) -> &'static str;
+    /// The schema of [`Definition::Request`].
+    fn request_schema(&self) -> NamedSchema;
+    /// The schema of [`Definition::Result`].
+    fn result_schema(&self) -> NamedSchema;
+}
+
+impl<K: Definition> Described for K {
+    fn name(&self) -> &'static str {
+        K::NAME
+    }
+    fn summary(&self) -> &'static str {
+        K::SUMMARY
+    }
+    fn request_schema(&self) -> NamedSchema {
+        NamedSchema::of::<K::Request>()
+    }
+    fn result_schema(&self) -> NamedSchema {
+        NamedSchema::of::<K::Result>()
+    }
+}
+
 /// One job kind: what `POST /v1/jobs` accepts for it and how its results are served.
 #[async_trait::async_trait]
-pub trait JobKind: Send + Sync {
-    /// The request's `kind`.
-    fn name(&self) -> &'static str;
-    /// One line for the API's list of kinds.
-    fn summary(&self) -> &'static str;
-    /// The schema of the request (without `kind`).
-    fn request_schema(&self) -> RequestSchema;
+pub trait JobKind: Described + Send + Sync {
     /// A valid request (without `kind`) on the model `model` (and, for kinds
     /// with a motion, the motion `motion`).
     fn example(&self, model: &str, motion: &str) -> Value;
@@ -180,13 +215,18 @@ mod tests {
         assert!(find("nonsense").is_none());
     }
 
-    /// Every kind's request schema is an object schema named after the kind,
-    /// listing its fields; every schema it refers to is supplied.
+    /// Every kind's request and result schemas are object schemas (or a
+    /// `oneOf` of them) named after the kind, listing their members; every
+    /// schema they refer to is supplied.
     #[test]
-    fn every_kind_has_a_request_schema() {
-        for k in KINDS {
-            let s = k.request_schema();
-            assert!(s.name.ends_with("Request"), "{}: {}", k.name(), s.name);
+    fn every_kind_has_a_request_and_a_result_schema() {
+        for (k, s, suffix) in KINDS.iter().flat_map(|k| {
+            [
+                (k, k.request_schema(), "Request"),
+                (k, k.result_schema(), "Result"),
+            ]
+        }) {
+            assert!(s.name.ends_with(suffix), "{}: {}", k.name(), s.name);
             let json = serde_json::to_value(&s.schema).unwrap();
             let text = json.to_string();
             assert!(

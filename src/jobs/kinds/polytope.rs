@@ -6,7 +6,7 @@ use serde_json::{Map, Value, json};
 use utoipa::ToSchema;
 
 use super::fields::{LimitsRequest, Vec3, array, limits, load_model, unit};
-use super::{Job, JobKind, RequestSchema, read_request};
+use super::{Definition, Job, JobKind, read_request};
 use crate::control::Control;
 use crate::feasibility::params;
 use crate::feasibility::polytope::{DEFAULT_TOLERANCE, TOLERANCE_RANGE, polytope_result};
@@ -61,20 +61,15 @@ struct Polytope {
     params: PolytopeParams,
 }
 
+impl Definition for Kind {
+    const NAME: &'static str = "polytope";
+    const SUMMARY: &'static str = "The feasible force polytope of a model (vertices, faces, volume), optionally sliced by a plane";
+    type Request = Request;
+    type Result = PolytopeResult;
+}
+
 #[async_trait::async_trait]
 impl JobKind for Kind {
-    fn name(&self) -> &'static str {
-        "polytope"
-    }
-
-    fn summary(&self) -> &'static str {
-        "The feasible force polytope of a model (vertices, faces, volume), optionally sliced by a plane"
-    }
-
-    fn request_schema(&self) -> RequestSchema {
-        RequestSchema::of::<Request>()
-    }
-
     fn example(&self, model: &str, _motion: &str) -> Value {
         json!({"model": model, "slice_normal": [0, 0, 1]})
     }
@@ -118,7 +113,7 @@ impl JobKind for Kind {
 
 impl Job for Polytope {
     fn kind(&self) -> &'static str {
-        Kind.name()
+        Kind::NAME
     }
 
     fn size(&self) -> JobSize {
@@ -139,4 +134,58 @@ impl Job for Polytope {
             make().describe(),
         ))
     }
+}
+
+/// A `polytope` result: the feasible force set {J^-T R F a : a in limits} as a
+/// convex polytope, N, and with `slice_normal` its slice by that plane.
+#[derive(ToSchema)]
+#[serde(deny_unknown_fields)]
+pub struct PolytopeResult {
+    /// Vertices, N, (n_vertices, 3).
+    pub vertices: Vec<[f64; 3]>,
+    /// Triangles of vertex indices, counter-clockwise seen from outside,
+    /// (n_facets, 3).
+    pub facets: Vec<[u64; 3]>,
+    /// Outward unit normal per facet, (n_facets, 3): n . x <= offset on the set.
+    pub normals: Vec<[f64; 3]>,
+    /// Offset per facet, N, (n_facets).
+    pub offsets: Vec<f64>,
+    pub n_vertices: u64,
+    pub n_facets: u64,
+    /// Volume, N^3.
+    pub volume: f64,
+    /// The absolute tolerance (N) every facet was certified to.
+    pub tolerance: f64,
+    /// Largest excess h(n) - offset over the facets, N (a final support LP per
+    /// facet): the polytope contains the true set grown by at most this.
+    pub max_excess: f64,
+    /// Support LPs solved.
+    pub support_lps: u64,
+    /// Refinement rounds.
+    pub rounds: u64,
+    /// Units of `vertices` (N) and `volume` (N^3).
+    #[schema(value_type = Object)]
+    pub units: serde_json::Value,
+    /// With `slice_normal`: the polygon where the plane through the origin
+    /// cuts the polytope.
+    pub slice: Option<Slice>,
+    pub provenance: super::results::Provenance,
+}
+
+/// A convex polygon in a plane through the origin, counter-clockwise about
+/// `normal`.
+#[derive(ToSchema)]
+#[serde(deny_unknown_fields)]
+pub struct Slice {
+    /// The plane's unit normal.
+    pub normal: [f64; 3],
+    /// In-plane basis, u x v = normal.
+    pub u: [f64; 3],
+    pub v: [f64; 3],
+    /// Vertices in 3-D, N, (k, 3).
+    pub vertices: Vec<[f64; 3]>,
+    /// The same in (u, v) coordinates, N, (k, 2).
+    pub planar: Vec<[f64; 2]>,
+    /// Area, N^2.
+    pub area: f64,
 }

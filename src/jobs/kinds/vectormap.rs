@@ -7,7 +7,7 @@ use serde_json::{Map, Value, json};
 use utoipa::ToSchema;
 
 use super::fields::{DirectionsRequest, LimitsRequest, SolverChoice, limits, load_model};
-use super::{Job, JobKind, RequestSchema, read_request};
+use super::{Definition, Job, JobKind, read_request};
 use crate::control::Control;
 use crate::feasibility::curves::bound_curves;
 use crate::feasibility::{ForceProblem, SweepSpec, Vectormap, params, vectormap};
@@ -220,20 +220,15 @@ pub struct VectormapJob {
     exact: Option<f64>,
 }
 
+impl Definition for Kind {
+    const NAME: &'static str = "vectormap";
+    const SUMMARY: &'static str = "Maximum force per direction and the muscles' activation bounds at fractions alpha of it (or their exact curves)";
+    type Request = Request;
+    type Result = VectormapResult;
+}
+
 #[async_trait::async_trait]
 impl JobKind for Kind {
-    fn name(&self) -> &'static str {
-        "vectormap"
-    }
-
-    fn summary(&self) -> &'static str {
-        "Maximum force per direction and the muscles' activation bounds at fractions alpha of it (or their exact curves)"
-    }
-
-    fn request_schema(&self) -> RequestSchema {
-        RequestSchema::of::<Request>()
-    }
-
     fn example(&self, model: &str, _motion: &str) -> Value {
         json!({"model": model, "directions": {"fibonacci": 2000}, "alphas": [0.5, 0.7, 0.9, 1.0]})
     }
@@ -340,7 +335,7 @@ impl JobKind for Kind {
 
 impl Job for VectormapJob {
     fn kind(&self) -> &'static str {
-        Kind.name()
+        Kind::NAME
     }
 
     fn size(&self) -> JobSize {
@@ -387,4 +382,65 @@ impl Chunked for VectormapJob {
         let vm = merged.swap_remove(0);
         vectormap_doc(&self.model_id, &self.problem, self.solver, &vm)
     }
+}
+
+/// A `vectormap` result (`GET /v1/jobs/{id}/result`). Shapes: n directions,
+/// a alphas and m muscles with bounds; `?alphas=` narrows a to those listed,
+/// `?muscles=` narrows `bounds` and `activation_muscles` to those listed.
+#[derive(ToSchema)]
+#[serde(deny_unknown_fields)]
+pub struct VectormapResult {
+    /// Model id.
+    pub model: String,
+    /// Unit directions d, (n, 3).
+    pub directions: Vec<[f64; 3]>,
+    /// Latitude of each direction, degrees, (n).
+    pub lat_deg: Vec<f64>,
+    /// Longitude of each direction, degrees, (n).
+    pub lon_deg: Vec<f64>,
+    /// c(d), the largest static endpoint force along d, N, (n); null where the
+    /// direction's status is not `ok`.
+    pub max_force: Vec<Option<f64>>,
+    /// c_min(d), the least force along d the activation floors impose, N (0
+    /// without floors), (n).
+    pub min_force: Vec<Option<f64>>,
+    /// The muscles of `activation_at_max`'s columns: all of the model's, or
+    /// those of `?muscles=`.
+    pub activation_muscles: Vec<String>,
+    /// One activation pattern achieving c(d), (n, activation_muscles), in [0, 1].
+    pub activation_at_max: Vec<Vec<Option<f64>>>,
+    /// Widest alpha = 1 range (upper - lower) over the muscles with bounds, (n):
+    /// how far the activation at maximal force is from unique; null without
+    /// alpha 1 among the job's alphas.
+    pub width_at_max: Vec<Option<f64>>,
+    /// Each direction's status, (n).
+    pub status: Vec<crate::feasibility::vectormap::DirectionStatus>,
+    /// The alphas of `bounds` (fractions of c(d)), ascending, (a).
+    pub alphas: Vec<f64>,
+    /// Status per alpha and direction, (a, n).
+    pub alpha_status: Vec<Vec<crate::feasibility::vectormap::DirectionStatus>>,
+    /// Per muscle (by name), its feasible activation bounds.
+    pub bounds: std::collections::BTreeMap<String, MuscleBounds>,
+    /// With `"alphas": "exact"`: the curves' lower end.
+    pub alpha_min: Option<f64>,
+    /// With `"alphas": "exact"`: directions whose curves failed (left empty).
+    pub curve_failures: Option<u64>,
+    pub provenance: super::results::Provenance,
+}
+
+/// One muscle's feasible activation range at each alpha: the least and greatest
+/// activation a_j over {a in limits : R F a = J^T alpha c(d) d}.
+#[derive(ToSchema)]
+#[serde(deny_unknown_fields)]
+pub struct MuscleBounds {
+    /// Least activation, (a, n); null where the alpha is infeasible or failed.
+    pub lower: Vec<Vec<Option<f64>>>,
+    /// Greatest activation, (a, n).
+    pub upper: Vec<Vec<Option<f64>>>,
+    /// With `"alphas": "exact"`: per direction, the breakpoints
+    /// `[alpha, activation]` of the least activation over [alpha_min, 1]
+    /// (linear between them), (n, points, 2).
+    pub lower_curve: Option<Vec<Vec<[f64; 2]>>>,
+    /// As `lower_curve`, for the greatest activation.
+    pub upper_curve: Option<Vec<Vec<[f64; 2]>>>,
 }

@@ -8,7 +8,7 @@ use utoipa::ToSchema;
 
 use super::fields::{DirectionsRequest, SolverChoice, load_model};
 use super::vectormap::{check_alphas, check_size, check_solver, sorted};
-use super::{Job, JobKind, RequestSchema, read_request};
+use super::{Definition, Job, JobKind, read_request};
 use crate::control::Control;
 use crate::feasibility::stats::{combine, shared_muscles, sweep_specs, vectormap_stats};
 use crate::feasibility::{ActivationLimits, ForceProblem, Vectormap, params};
@@ -82,20 +82,15 @@ pub struct StatsJob {
     solver: SolverChoice,
 }
 
+impl Definition for Kind {
+    const NAME: &'static str = "vectormap_stats";
+    const SUMMARY: &'static str = "Mean and standard deviation across individuals of the maximum force (and shared muscles' bounds)";
+    type Request = Request;
+    type Result = VectormapStatsResult;
+}
+
 #[async_trait::async_trait]
 impl JobKind for Kind {
-    fn name(&self) -> &'static str {
-        "vectormap_stats"
-    }
-
-    fn summary(&self) -> &'static str {
-        "Mean and standard deviation across individuals of the maximum force (and shared muscles' bounds)"
-    }
-
-    fn request_schema(&self) -> RequestSchema {
-        RequestSchema::of::<Request>()
-    }
-
     fn example(&self, model: &str, _motion: &str) -> Value {
         json!({"models": [model, format!("{model}_2")], "directions": {"fibonacci": 1000}})
     }
@@ -151,7 +146,7 @@ impl JobKind for Kind {
 
 impl Job for StatsJob {
     fn kind(&self) -> &'static str {
-        Kind.name()
+        Kind::NAME
     }
 
     fn size(&self) -> JobSize {
@@ -198,4 +193,57 @@ impl Chunked for StatsJob {
         let st = combine(merged, &self.alphas, shared);
         stats_doc(&self.model_ids, self.solver, &st)
     }
+}
+
+/// A `vectormap_stats` result. Shapes: n directions, k models, a alphas and
+/// the shared muscles' bounds; `?alphas=` narrows a, `?muscles=` narrows
+/// `bounds` (an empty `?muscles=` leaves them out).
+#[derive(ToSchema)]
+#[serde(deny_unknown_fields)]
+pub struct VectormapStatsResult {
+    /// Model ids, each once, (k).
+    pub models: Vec<String>,
+    /// Unit directions d, (n, 3).
+    pub directions: Vec<[f64; 3]>,
+    /// Latitude of each direction, degrees, (n).
+    pub lat_deg: Vec<f64>,
+    /// Longitude of each direction, degrees, (n).
+    pub lon_deg: Vec<f64>,
+    /// Mean over the models of c(d), N, (n).
+    pub mean_max_force: Vec<Option<f64>>,
+    /// Sample standard deviation (n - 1) over the models of c(d), N, (n).
+    pub sd_max_force: Vec<Option<f64>>,
+    /// Each model's c(d) and statuses, (k).
+    pub per_model: Vec<ModelMaxForce>,
+    /// Muscles every model has (by name), whose bound statistics are computed;
+    /// all of them even when `?muscles=` narrows `bounds`.
+    pub shared_muscles: Vec<String>,
+    /// The alphas of `bounds`, ascending, (a); empty: max force only.
+    pub alphas: Vec<f64>,
+    /// Per shared muscle, mean and SD over the models of its bounds.
+    pub bounds: std::collections::BTreeMap<String, StatBounds>,
+    pub provenance: super::results::Provenance,
+}
+
+/// One model's maximum force per direction.
+#[derive(ToSchema)]
+#[serde(deny_unknown_fields)]
+pub struct ModelMaxForce {
+    /// Model id.
+    pub model: String,
+    /// c(d), N, (n).
+    pub max_force: Vec<Option<f64>>,
+    /// Each direction's status, (n).
+    pub status: Vec<crate::feasibility::vectormap::DirectionStatus>,
+}
+
+/// Mean and SD over the models of one muscle's bounds, each (a, n); null where
+/// a model has no bound there.
+#[derive(ToSchema)]
+#[serde(deny_unknown_fields)]
+pub struct StatBounds {
+    pub mean_lower: Vec<Vec<Option<f64>>>,
+    pub sd_lower: Vec<Vec<Option<f64>>>,
+    pub mean_upper: Vec<Vec<Option<f64>>>,
+    pub sd_upper: Vec<Vec<Option<f64>>>,
 }

@@ -1,0 +1,64 @@
+//! Parts of the kinds' result schemas that several kinds share: the
+//! provenance every result carries and histograms (direction statuses are
+//! [`crate::feasibility::vectormap::DirectionStatus`]).
+//!
+//! These types describe the JSON the kinds' writers produce (they are never
+//! built: the writers stream or store the JSON); `tests/kinds.rs` validates
+//! served results of every kind against the published schemas, so the two
+//! cannot drift apart. Numbers are JSON numbers; a value that is not finite
+//! (NaN: no value, e.g. the bound of an infeasible direction) is written as
+//! `null`, hence the nullable items.
+
+use utoipa::ToSchema;
+
+/// Where a result comes from: the job, its canonical parameters, the engine
+/// and how it ran.
+#[derive(ToSchema)]
+#[serde(deny_unknown_fields)]
+pub struct Provenance {
+    /// The job's id (content-derived from `params` and `engine_revision`).
+    pub job: String,
+    /// The job's kind.
+    pub kind: String,
+    /// The canonical parameters: the request with its defaults filled in
+    /// (model and motion ids are content hashes).
+    #[schema(value_type = Object)]
+    pub params: serde_json::Value,
+    /// The service's version (Cargo package version).
+    pub service_version: String,
+    /// The engine revision; a new one gives every job a new id.
+    pub engine_revision: u32,
+    /// Rayon threads of the process that computed it.
+    pub threads: u32,
+    pub timings: Timings,
+    /// The LP solver and its settings (tolerances), where LPs are solved.
+    #[schema(value_type = Option<Object>)]
+    pub solver: Option<serde_json::Value>,
+    /// LPs solved (sweep kinds).
+    pub lp_count: Option<u64>,
+    /// Bounds implied without an LP (sweep kinds).
+    pub implied_bounds: Option<u64>,
+    /// LPs the fast solver handed to the reference solver (sweep kinds).
+    pub fallbacks: Option<u64>,
+    /// The sampler's settings (`activation_samples`).
+    #[schema(value_type = Option<Object>)]
+    pub sampler: Option<serde_json::Value>,
+}
+
+/// How long the computation took.
+#[derive(ToSchema)]
+#[serde(deny_unknown_fields)]
+pub struct Timings {
+    /// CPU-bound compute time, s (summed over chunks for a split job).
+    pub compute_s: f64,
+}
+
+/// A histogram: `counts[i]` values in [`edges[i]`, `edges[i + 1]`).
+#[derive(ToSchema)]
+#[serde(deny_unknown_fields)]
+pub struct Histogram {
+    /// Bin edges, (bins + 1).
+    pub edges: Vec<f64>,
+    /// Values per bin, (bins).
+    pub counts: Vec<u64>,
+}
