@@ -2,8 +2,11 @@
 # Schema-checked API, stateful: creates an admin token, starts the release
 # server on a temporary SQLite file and a free loopback port (so every request
 # is authenticated, as on a shared server), waits for /healthz, posts the demo
-# model (so list routes have something to link from), then runs schemathesis
-# against the served /openapi.json with every check (`--checks all` but two, below: no 5xx,
+# model (so list routes have something to link from) and runs a small
+# vectormap on it to success (the operations on one job take its id, and
+# generated job requests the model's, .ci/schemathesis.toml), then runs
+# schemathesis against the served /openapi.json with every check
+# (`--checks all` but three, below: no 5xx,
 # status codes, content types and bodies match their schemas, ...) in all its
 # phases, the stateful one following the spec's OpenAPI links (post a model ->
 # submit a job on it -> read the job, its result and a figure; post a motion ->
@@ -41,19 +44,36 @@ for _ in $(seq 1 100); do
   sleep 0.1
 done
 curl -fs "$base/healthz" >/dev/null
-curl -fs -H "$auth" -H 'content-type: application/json' --data-binary @examples/demo-leg.json "$base/v1/models" >/dev/null
+ST_MODEL=$(curl -fs -H "$auth" -H 'content-type: application/json' --data-binary @examples/demo-leg.json "$base/v1/models" \
+  | python3 -c 'import json,sys; print(json.load(sys.stdin)["id"])')
+# A finished job for the operations on one job (.ci/schemathesis.toml).
+ST_JOB=$(curl -fs -H "$auth" -H 'content-type: application/json' "$base/v1/jobs" \
+  -d '{"kind": "vectormap", "model": "'"$ST_MODEL"'", "directions": {"fibonacci": 20}, "alphas": [0.5, 1]}' \
+  | python3 -c 'import json,sys; print(json.load(sys.stdin)["id"])')
+for _ in $(seq 1 300); do
+  curl -fs -H "$auth" "$base/v1/jobs/$ST_JOB" | grep -q '"status":"succeeded"' && break
+  sleep 0.1
+done
+export ST_MODEL ST_JOB
 echo "== schemathesis against $base/openapi.json (checks: all; phases: examples, coverage, fuzzing, stateful)"
-# The request schemas of POST /v1/jobs, /v1/models and /v1/motions do not yet
-# carry every limit the validation enforces (e.g. at least one dof), so the two
-# checks "schema-valid is accepted" / "schema-invalid is rejected" are left out
-# until the typed requests land.
+# Checks left out, each for its reason:
+# - positive_data_acceptance / negative_data_rejection ("schema-valid is
+#   accepted", "schema-invalid is rejected"): the request schemas do not yet
+#   carry every rule the validation enforces (a job names a stored model or
+#   motion, a model has at least one dof and consistent matrix shapes, a
+#   direction is non-zero, at most 200 million walk steps, ...), and the
+#   validation takes an integer-valued number such as 11315.0 for an integer
+#   field as invalid where JSON Schema calls it an integer.
+# - use_after_free ("deleted resource still available"): DELETE /v1/jobs/{id}
+#   cancels a job, which stays readable (`cancelled`, or as it was once
+#   finished); the only other DELETE, of a token, has no GET to check.
 # Revoking a token is its own run: the fuzzer can read the ids of every token
 # (GET /v1/tokens, /v1/me), the one it authenticates with too.
 run() {
-  "$VENV/bin/schemathesis" run "$base/openapi.json" \
+  "$VENV/bin/schemathesis" --config-file .ci/schemathesis.toml run "$base/openapi.json" \
     --header "$auth" \
     --checks all \
-    --exclude-checks positive_data_acceptance,negative_data_rejection \
+    --exclude-checks positive_data_acceptance,negative_data_rejection,use_after_free \
     --phases examples,coverage,fuzzing,stateful \
     --max-examples "${SCHEMATHESIS_EXAMPLES:-30}" \
     --request-timeout 30 \
