@@ -712,8 +712,8 @@ pub fn task_result<'a>(r: &'a StoredResult, task: Option<&str>) -> Result<&'a Va
 #[derive(ToSchema)]
 #[serde(untagged)]
 pub enum ActivationSamplesResult {
-    One(SampledTask),
-    Listed(SampledTasks),
+    One(Box<SampledTask>),
+    Listed(Box<SampledTasks>),
 }
 
 /// The tasks of a request with `tasks`, in its order.
