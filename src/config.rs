@@ -115,7 +115,7 @@ pub struct ServeArgs {
     /// Most queued jobs; further submissions get 429 with Retry-After.
     #[arg(long, env = "MUSCLEFEAS_MAX_QUEUED_JOBS", default_value_t = 1000)]
     pub max_queued_jobs: u64,
-    /// Most result and figure reads served at once (each holds at most ~10 MiB
+    /// Most result and figure reads served at once (each holds at most ~14 MiB
     /// while it streams); further reads get 429 with Retry-After.
     #[arg(long, env = "MUSCLEFEAS_MAX_RESULT_READS", default_value_t = 16, value_parser = clap::value_parser!(u32).range(1..))]
     pub max_result_reads: u32,

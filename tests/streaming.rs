@@ -90,6 +90,9 @@ async fn streamed_results_equal_the_in_memory_rendering_and_tables_their_numbers
     let c = client();
     let id = sweep(&c, &s, DIRS, json!([0.5, 0.9]), json!(["sol", "adf"])).await;
     let url = |q: &str| s.url(&format!("/v1/jobs/{id}/result{q}"));
+    // The first read renders every member; later reads serve the members that
+    // do not depend on the narrowing from the opened result's memo.
+    let first_narrow = get_bytes(&c, url("?muscles=sol&alphas=0.9")).await;
     let streamed: Value = serde_json::from_slice(&get_bytes(&c, url("")).await).unwrap();
     let cli = cli_vectormap(
         "cat-birdy.json",
@@ -105,8 +108,20 @@ async fn streamed_results_equal_the_in_memory_rendering_and_tables_their_numbers
     assert_eq!(numbers(streamed.clone()), numbers(cli));
 
     // Narrowed: the same numbers as the matching parts of the whole.
-    let narrow: Value =
-        serde_json::from_slice(&get_bytes(&c, url("?muscles=sol&alphas=0.9")).await).unwrap();
+    let narrow_bytes = get_bytes(&c, url("?muscles=sol&alphas=0.9")).await;
+    assert!(narrow_bytes == first_narrow, "a repeated read differs");
+    let narrow: Value = serde_json::from_slice(&narrow_bytes).unwrap();
+    for key in [
+        "directions",
+        "lat_deg",
+        "lon_deg",
+        "min_force",
+        "width_at_max",
+        "status",
+    ] {
+        assert_eq!(narrow[key], streamed[key], "{key}");
+    }
+    assert_eq!(narrow["alpha_status"][0], streamed["alpha_status"][1]);
     assert_eq!(
         narrow["bounds"]["sol"]["lower"][0],
         streamed["bounds"]["sol"]["lower"][1]

@@ -5,8 +5,11 @@
 //!
 //! Memory per read in flight: at most `render::BLOCK_VALUES` decoded values
 //! (8 MiB) plus [`CHUNK_BYTES`] x ([`CHUNKS_IN_FLIGHT`] + 1) of rendered bytes
-//! (1.25 MiB), whatever the result's size; a compressed stored result is held
-//! once however many read it at a time.
+//! (1.25 MiB) and one JSON fragment being memoised
+//! (`render::MEMO_FRAGMENT_BYTES`, 4 MiB), whatever the result's size; a
+//! compressed stored result is held once however many read it at a time, with
+//! at most `codec::MEMO_BYTES` (16 MiB) of its memoised fragments, counted in
+//! [`KEPT_BYTES`].
 
 use std::collections::{HashMap, VecDeque};
 use std::io::{self, Write};

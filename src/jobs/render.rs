@@ -156,14 +156,22 @@ impl<'w> JsonObject<'w> {
     }
 }
 
-/// A number as serde_json writes it (`null` when not finite).
-fn write_f64(w: &mut dyn Write, x: f64) -> io::Result<()> {
+/// A number as serde_json writes it (`null` when not finite), appended to a
+/// buffer: the JSON of a block of values is built in memory and written at
+/// once, rather than through two dynamic `write` calls per number.
+fn write_f64(buf: &mut Vec<u8>, x: f64) {
     if x.is_finite() {
-        CompactFormatter.write_f64(w, x)
+        CompactFormatter
+            .write_f64(buf, x)
+            .expect("writing to a Vec cannot fail");
     } else {
-        w.write_all(b"null")
+        buf.extend_from_slice(b"null");
     }
 }
+
+/// Bytes of the JSON of one frame of numbers, reserved ahead (ryu writes at
+/// most 24 bytes per f64, and a comma).
+const FRAME_JSON_BYTES: usize = FRAME_VALUES * 25;
 
 /// Blocks of at most `block` positions covering `range`, aligned to `block`.
 fn blocks(range: Range<usize>, block: usize) -> impl Iterator<Item = Range<usize>> {
@@ -184,34 +192,81 @@ fn series(
     r: &StoredResult,
     field: &Field,
     range: Range<usize>,
-    each: fn(&mut dyn Write, f64) -> io::Result<()>,
+    each: fn(&mut Vec<u8>, f64),
 ) -> Result<(), RenderError> {
-    w.write_all(b"[")?;
+    let mut buf = Vec::with_capacity(FRAME_JSON_BYTES.min(range.len() * 25 + 2));
+    buf.push(b'[');
     let start = range.start;
     for b in blocks(range, FRAME_VALUES) {
         for (i, x) in r.range(field, b.clone())?.into_iter().enumerate() {
             if b.start + i > start {
-                w.write_all(b",")?;
+                buf.push(b',');
             }
-            each(w, x)?;
+            each(&mut buf, x);
         }
+        w.write_all(&buf)?;
+        buf.clear();
     }
-    w.write_all(b"]")?;
+    buf.push(b']');
+    w.write_all(&buf)?;
     Ok(())
 }
 
-/// A whole array of numbers.
+/// Largest fragment rendered in memory to be memoised (about 170,000 numbers);
+/// larger ones are streamed each time, so a read's memory stays bounded.
+pub const MEMO_FRAGMENT_BYTES: usize = 4 << 20;
+
+/// Writes the JSON that `render` writes for `values` values, memoised in the
+/// opened result under `key` ([`StoredResult::memo`]) when it is small enough.
+/// For the parts of a result that every read serves whatever its narrowing
+/// (directions, max force, statuses), so repeated narrowed reads render only
+/// the muscles and alphas they select.
+fn memoised(
+    w: &mut dyn Write,
+    r: &StoredResult,
+    key: &str,
+    values: usize,
+    render: impl FnOnce(&mut dyn Write) -> Result<(), RenderError>,
+) -> Result<(), RenderError> {
+    if values.saturating_mul(25) > MEMO_FRAGMENT_BYTES {
+        return render(w);
+    }
+    let bytes = r.memo(key, || {
+        let mut buf = vec![];
+        render(&mut buf)?;
+        Ok::<_, RenderError>(buf)
+    })?;
+    Ok(w.write_all(&bytes)?)
+}
+
+/// A whole array of numbers (memoised: it does not depend on the narrowing).
 fn numbers(w: &mut dyn Write, r: &StoredResult, field: &Field) -> Result<(), RenderError> {
     let n = r
         .len(field)
         .ok_or_else(|| CodecError::Missing(field.clone()))?;
-    series(w, r, field, 0..n, write_f64)
+    memoised(w, r, &format!("json:{field}"), n, |w| {
+        series(w, r, field, 0..n, write_f64)
+    })
 }
 
-/// A status code as its name.
-fn write_status(w: &mut dyn Write, code: f64) -> io::Result<()> {
-    serde_json::to_writer(w, status_name(code))?;
-    Ok(())
+/// The statuses `range` of a status array as names (memoised, like [`numbers`]).
+fn statuses(
+    w: &mut dyn Write,
+    r: &StoredResult,
+    field: &Field,
+    range: Range<usize>,
+) -> Result<(), RenderError> {
+    let key = format!("json:{field}:{}..{}", range.start, range.end);
+    memoised(w, r, &key, range.len(), |w| {
+        series(w, r, field, range, write_status)
+    })
+}
+
+/// A status code as its name, a JSON string (the names need no escaping).
+fn write_status(buf: &mut Vec<u8>, code: f64) {
+    buf.push(b'"');
+    buf.extend_from_slice(status_name(code).as_bytes());
+    buf.push(b'"');
 }
 
 /// A (rows, width) array as a JSON array of rows.
@@ -225,29 +280,40 @@ fn matrix_rows(
         .len(field)
         .ok_or_else(|| CodecError::Missing(field.clone()))?;
     let rows = n.checked_div(width).unwrap_or(0);
-    w.write_all(b"[")?;
+    let mut buf = Vec::with_capacity(FRAME_JSON_BYTES);
+    buf.push(b'[');
     for b in blocks(0..rows, (FRAME_VALUES / width.max(1)).max(1)) {
         let values = r.range(field, b.start * width..b.end * width)?;
         for (i, row) in values.chunks(width.max(1)).enumerate() {
             if b.start + i > 0 {
-                w.write_all(b",")?;
+                buf.push(b',');
             }
-            write_row(w, row)?;
+            write_row(&mut buf, row);
         }
+        w.write_all(&buf)?;
+        buf.clear();
     }
-    w.write_all(b"]")?;
+    buf.push(b']');
+    w.write_all(&buf)?;
     Ok(())
 }
 
-fn write_row(w: &mut dyn Write, row: &[f64]) -> io::Result<()> {
-    w.write_all(b"[")?;
+/// The directions as rows [x, y, z] (memoised, like [`numbers`]).
+fn directions(w: &mut dyn Write, r: &StoredResult) -> Result<(), RenderError> {
+    let field = Field::Directions;
+    let n = r.len(&field).unwrap_or(0);
+    memoised(w, r, "json:directions", n, |w| matrix_rows(w, r, &field, 3))
+}
+
+fn write_row(buf: &mut Vec<u8>, row: &[f64]) {
+    buf.push(b'[');
     for (j, &x) in row.iter().enumerate() {
         if j > 0 {
-            w.write_all(b",")?;
+            buf.push(b',');
         }
-        write_f64(w, x)?;
+        write_f64(buf, x);
     }
-    w.write_all(b"]")
+    buf.push(b']');
 }
 
 /// Rows `0..rows` of columns stored as separate arrays, as a JSON array of
@@ -258,7 +324,7 @@ fn column_rows(
     columns: &[Field],
     rows: usize,
 ) -> Result<(), RenderError> {
-    w.write_all(b"[")?;
+    let mut buf = vec![b'['];
     let block = (BLOCK_VALUES / columns.len().max(1)).clamp(1, FRAME_VALUES);
     let mut row = Vec::with_capacity(columns.len());
     for b in blocks(0..rows, block) {
@@ -268,14 +334,19 @@ fn column_rows(
             .collect::<Result<_, _>>()?;
         for i in 0..b.len() {
             if b.start + i > 0 {
-                w.write_all(b",")?;
+                buf.push(b',');
             }
             row.clear();
             row.extend(cols.iter().map(|c| c[i]));
-            write_row(w, &row)?;
+            write_row(&mut buf, &row);
+            if buf.len() >= FRAME_JSON_BYTES {
+                w.write_all(&buf)?;
+                buf.clear();
+            }
         }
     }
-    w.write_all(b"]")?;
+    buf.push(b']');
+    w.write_all(&buf)?;
     Ok(())
 }
 
@@ -370,7 +441,7 @@ fn vectormap_json(r: &StoredResult, n: &Narrowing, w: &mut dyn Write) -> Result<
     let nd = direction_count(r);
     let mut o = JsonObject::new(w)?;
     o.field("model", &r.meta["model"])?;
-    matrix_rows(o.key("directions")?, r, &Field::Directions, 3)?;
+    directions(o.key("directions")?, r)?;
     for (key, field) in [
         ("lat_deg", Field::LatDeg),
         ("lon_deg", Field::LonDeg),
@@ -402,7 +473,7 @@ fn vectormap_json(r: &StoredResult, n: &Narrowing, w: &mut dyn Write) -> Result<
         .collect();
     column_rows(o.key("activation_at_max")?, r, &columns, nd)?;
     numbers(o.key("width_at_max")?, r, &Field::WidthAtMax)?;
-    series(o.key("status")?, r, &Field::Status, 0..nd, write_status)?;
+    statuses(o.key("status")?, r, &Field::Status, 0..nd)?;
     o.field("alphas", &ai.iter().map(|&i| alphas[i]).collect::<Vec<_>>())?;
     if r.has(&Field::AlphaStatus) {
         let w = o.key("alpha_status")?;
@@ -411,13 +482,7 @@ fn vectormap_json(r: &StoredResult, n: &Narrowing, w: &mut dyn Write) -> Result<
             if k > 0 {
                 w.write_all(b",")?;
             }
-            series(
-                w,
-                r,
-                &Field::AlphaStatus,
-                a * nd..(a + 1) * nd,
-                write_status,
-            )?;
+            statuses(w, r, &Field::AlphaStatus, a * nd..(a + 1) * nd)?;
         }
         w.write_all(b"]")?;
     }
@@ -493,26 +558,29 @@ fn curves_json(
         muscle: muscle.to_string(),
     };
     let dirs = offsets.len().saturating_sub(1);
-    w.write_all(b"[")?;
+    let mut buf = vec![b'['];
     for b in blocks(0..dirs, 1024) {
         let (p0, p1) = (offsets[b.start], offsets[b.end]);
         let values = r.range(&points, 2 * p0..2 * p1)?;
         for k in b.clone() {
             if k > 0 {
-                w.write_all(b",")?;
+                buf.push(b',');
             }
             let curve = &values[2 * (offsets[k] - p0)..2 * (offsets[k + 1] - p0)];
-            w.write_all(b"[")?;
+            buf.push(b'[');
             for (i, p) in curve.chunks_exact(2).enumerate() {
                 if i > 0 {
-                    w.write_all(b",")?;
+                    buf.push(b',');
                 }
-                write_row(w, p)?;
+                write_row(&mut buf, p);
             }
-            w.write_all(b"]")?;
+            buf.push(b']');
         }
+        w.write_all(&buf)?;
+        buf.clear();
     }
-    w.write_all(b"]")?;
+    buf.push(b']');
+    w.write_all(&buf)?;
     Ok(())
 }
 
@@ -553,7 +621,7 @@ fn stats_json(r: &StoredResult, n: &Narrowing, w: &mut dyn Write) -> Result<(), 
     let nd = direction_count(r);
     let mut o = JsonObject::new(w)?;
     o.field("models", &models)?;
-    matrix_rows(o.key("directions")?, r, &Field::Directions, 3)?;
+    directions(o.key("directions")?, r)?;
     numbers(o.key("lat_deg")?, r, &Field::LatDeg)?;
     numbers(o.key("lon_deg")?, r, &Field::LonDeg)?;
     for s in Stat::BOTH {
@@ -569,13 +637,7 @@ fn stats_json(r: &StoredResult, n: &Narrowing, w: &mut dyn Write) -> Result<(), 
         let mut m = JsonObject::new(&mut *w)?;
         m.field("model", model)?;
         numbers(m.key("max_force")?, r, &Field::ModelMaxForce(i))?;
-        series(
-            m.key("status")?,
-            r,
-            &Field::ModelStatus(i),
-            0..nd,
-            write_status,
-        )?;
+        statuses(m.key("status")?, r, &Field::ModelStatus(i), 0..nd)?;
         m.finish()?;
     }
     w.write_all(b"]")?;

@@ -13,6 +13,7 @@
 
 use std::collections::HashMap;
 use std::ops::Range;
+use std::sync::{Arc, Mutex};
 
 use serde::{Deserialize, Serialize};
 use serde_json::Value;
@@ -147,6 +148,9 @@ impl ResultDoc {
     }
 }
 
+/// Most bytes of rendered fragments one opened result keeps ([`StoredResult::memo`]).
+pub const MEMO_BYTES: usize = 16 << 20;
+
 /// A stored result opened for reading; arrays are decoded on demand, each from
 /// its own frame, so a narrowed read decompresses only what it renders.
 pub struct StoredResult {
@@ -155,6 +159,14 @@ pub struct StoredResult {
     bytes: Vec<u8>,
     /// Where the first frame starts in `bytes`.
     base: usize,
+    /// Rendered fragments that every read of this result serves, by key.
+    memo: Mutex<Memo>,
+}
+
+#[derive(Default)]
+struct Memo {
+    fragments: HashMap<String, Arc<[u8]>>,
+    bytes: usize,
 }
 
 impl StoredResult {
@@ -180,12 +192,40 @@ impl StoredResult {
             entries,
             bytes,
             base: 8 + hlen,
+            memo: Mutex::new(Memo::default()),
         })
     }
 
-    /// Size of the stored (compressed) result in bytes.
+    /// Bytes this opened result holds: the stored (compressed) result and its
+    /// memoised fragments.
     pub fn stored_bytes(&self) -> usize {
-        self.bytes.len()
+        self.bytes.len() + self.memo_lock().bytes
+    }
+
+    fn memo_lock(&self) -> std::sync::MutexGuard<'_, Memo> {
+        // A panic while holding the lock leaves at worst a fragment missing.
+        self.memo.lock().unwrap_or_else(|e| e.into_inner())
+    }
+
+    /// The fragment `key` rendered by `render`, kept for later reads of this
+    /// result while the kept fragments total at most [`MEMO_BYTES`] (beyond
+    /// that it is rendered each time). For the parts of a rendering that do
+    /// not depend on the narrowing, so each read renders only what it selects.
+    pub fn memo<E>(
+        &self,
+        key: &str,
+        render: impl FnOnce() -> Result<Vec<u8>, E>,
+    ) -> Result<Arc<[u8]>, E> {
+        if let Some(hit) = self.memo_lock().fragments.get(key) {
+            return Ok(hit.clone());
+        }
+        let rendered: Arc<[u8]> = render()?.into();
+        let mut memo = self.memo_lock();
+        if memo.bytes + rendered.len() <= MEMO_BYTES && !memo.fragments.contains_key(key) {
+            memo.bytes += rendered.len();
+            memo.fragments.insert(key.to_string(), rendered.clone());
+        }
+        Ok(rendered)
     }
 
     pub fn has(&self, field: &Field) -> bool {
@@ -283,6 +323,30 @@ mod tests {
         assert_eq!(bits, want);
         assert_eq!(r.array(&Field::Samples(1)).unwrap(), vec![42.0]);
         assert!(r.array(&Field::Status).is_err());
+    }
+
+    #[test]
+    fn memo_keeps_fragments_up_to_its_budget_and_counts_them() {
+        let r = StoredResult::open(ResultDoc::new(serde_json::json!({})).encode()).unwrap();
+        let base = r.stored_bytes();
+        let calls = std::cell::Cell::new(0);
+        let render = |n: usize| {
+            calls.set(calls.get() + 1);
+            Ok::<_, ()>(vec![7u8; n])
+        };
+        let a = r.memo("a", || render(10)).unwrap();
+        let again = r.memo("a", || render(99)).unwrap();
+        assert_eq!(
+            (&*a, &*again, calls.get()),
+            (&[7u8; 10][..], &[7u8; 10][..], 1)
+        );
+        assert_eq!(r.stored_bytes(), base + 10);
+        // Past the budget a fragment is rendered every time, and not kept.
+        let big = r.memo("big", || render(MEMO_BYTES)).unwrap();
+        assert_eq!(big.len(), MEMO_BYTES);
+        r.memo("big", || render(MEMO_BYTES)).unwrap();
+        assert_eq!((calls.get(), r.stored_bytes()), (3, base + 10));
+        assert_eq!(r.memo("e", || Err::<Vec<u8>, _>("no")), Err("no"));
     }
 
     #[test]
