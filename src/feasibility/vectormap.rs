@@ -112,56 +112,6 @@ impl Vectormap {
         self.max_force.len()
     }
 
-    /// This vectormap, computed over directions in visiting `order` (position i is
-    /// direction `order[i]`), rearranged into the caller's order.
-    pub fn in_caller_order(&self, order: &[usize]) -> Vectormap {
-        let n = self.n_dirs();
-        let mut inverse = vec![0; n];
-        for (i, &k) in order.iter().enumerate() {
-            inverse[k] = i;
-        }
-        // Each series of n values scattered to the caller's positions, in one pass.
-        let pick = |v: &[f64]| -> Vec<f64> {
-            let mut out = vec![f64::NAN; v.len()];
-            if n > 0 {
-                for (src, dst) in v.chunks_exact(n).zip(out.chunks_exact_mut(n)) {
-                    for (&k, &x) in order.iter().zip(src) {
-                        dst[k] = x;
-                    }
-                }
-            }
-            out
-        };
-        let pick_status = |v: &[DirectionStatus]| -> Vec<DirectionStatus> {
-            let mut out = v.to_vec();
-            if n > 0 {
-                for (src, dst) in v.chunks_exact(n).zip(out.chunks_exact_mut(n)) {
-                    for (&k, &x) in order.iter().zip(src) {
-                        dst[k] = x;
-                    }
-                }
-            }
-            out
-        };
-        Vectormap {
-            directions: Directions(inverse.iter().map(|&i| self.directions.0[i]).collect()),
-            max_force: pick(&self.max_force),
-            min_force: pick(&self.min_force),
-            activation_at_max: DMatrix::from_fn(n, self.activation_at_max.ncols(), |k, j| {
-                self.activation_at_max[(inverse[k], j)]
-            }),
-            status: pick_status(&self.status),
-            alphas: self.alphas.clone(),
-            alpha_status: pick_status(&self.alpha_status),
-            muscles: self.muscles.clone(),
-            lower: pick(&self.lower),
-            upper: pick(&self.upper),
-            lp_count: self.lp_count,
-            implied_bounds: self.implied_bounds,
-            fallbacks: self.fallbacks,
-        }
-    }
-
     /// The bound series of muscle `mi` at alpha `ai` (one value per direction).
     pub fn bound(&self, upper: bool, mi: usize, ai: usize) -> &[f64] {
         let n = self.n_dirs();

@@ -333,11 +333,15 @@ fn decode_part(
     Ok((out, part.meta["compute_s"].as_f64().unwrap_or(0.0)))
 }
 
-/// Joins vectormaps of consecutive direction ranges (same alphas and muscles)
-/// into the vectormap of their union, in order. Pure: the merged map equals the
-/// map computed over the union at once when every part starts at a multiple of
+/// Joins vectormaps of consecutive ranges of a sweep's visiting `order`
+/// (same alphas and muscles) into the vectormap of their union, in the
+/// caller's order: the value at visiting position i goes to direction
+/// `order[i]`. One pass over the values, written in place (the bound series
+/// and activation columns in parallel). Pure: the merged map equals the map
+/// computed over the union at once when every part starts at a multiple of
 /// `SWEEP_CHUNK`.
-pub fn merge_vectormaps(parts: &[Vectormap]) -> Result<Vectormap, ChunkError> {
+pub fn merge_vectormaps(parts: &[Vectormap], order: &[usize]) -> Result<Vectormap, ChunkError> {
+    use rayon::prelude::*;
     let first = parts
         .first()
         .ok_or_else(|| ChunkError::Gap("no parts".into()))?;
@@ -353,54 +357,76 @@ pub fn merge_vectormaps(parts: &[Vectormap]) -> Result<Vectormap, ChunkError> {
         )));
     }
     let n: usize = parts.iter().map(Vectormap::n_dirs).sum();
+    if order.len() != n {
+        return Err(ChunkError::Mismatch(format!(
+            "{n} directions in the parts, {} in the order",
+            order.len()
+        )));
+    }
     let (n_a, n_m) = (first.alphas.len(), first.muscles.len());
-    let concat = |f: &dyn Fn(&Vectormap) -> &[f64]| -> Vec<f64> {
-        let mut out = Vec::with_capacity(n);
-        for p in parts {
-            out.extend_from_slice(f(p));
-        }
-        out
-    };
-    // [(mi * n_a + ai) * n + k]: for each muscle and alpha, the parts' series in order.
-    let bounds = |upper: bool| -> Vec<f64> {
-        let mut out = Vec::with_capacity(n_m * n_a * n);
-        for mi in 0..n_m {
-            for ai in 0..n_a {
-                for p in parts {
-                    out.extend_from_slice(p.bound(upper, mi, ai));
-                }
+    // Each part with the slice of `order` its positions map through.
+    let mut spans = Vec::with_capacity(parts.len());
+    let mut off = 0;
+    for p in parts {
+        spans.push((p, &order[off..off + p.n_dirs()]));
+        off += p.n_dirs();
+    }
+    // Row `row` of n values of every part (`series(p, row)`) scattered to the caller's positions.
+    let scatter = |out: &mut [f64], series: &dyn Fn(&Vectormap) -> &[f64]| {
+        for (p, to) in &spans {
+            for (&k, &x) in to.iter().zip(series(p)) {
+                out[k] = x;
             }
         }
-        out
     };
-    // [ai * n + k]: for each alpha, the parts' statuses in order.
-    let mut alpha_status = Vec::with_capacity(n_a * n);
-    for ai in 0..n_a {
-        for p in parts {
-            let m = p.n_dirs();
-            alpha_status.extend_from_slice(&p.alpha_status[ai * m..(ai + 1) * m]);
-        }
-    }
-    let mut act = Vec::with_capacity(n * cols);
-    for p in parts {
-        // Row-major rows of the part (its matrix is column-major).
-        act.extend_from_slice(p.activation_at_max.transpose().as_slice());
-    }
-    Ok(Vectormap {
-        directions: Directions(parts.iter().flat_map(|p| p.directions.0.clone()).collect()),
-        max_force: concat(&|p| &p.max_force),
-        min_force: concat(&|p| &p.min_force),
-        activation_at_max: DMatrix::from_row_slice(n, cols, &act),
-        status: parts.iter().flat_map(|p| p.status.clone()).collect(),
+    let mut vm = Vectormap {
+        directions: Directions(vec![nalgebra::Vector3::zeros(); n]),
+        max_force: vec![f64::NAN; n],
+        min_force: vec![f64::NAN; n],
+        activation_at_max: DMatrix::from_element(n, cols, f64::NAN),
+        status: vec![DirectionStatus::Failed; n],
         alphas: first.alphas.clone(),
-        alpha_status,
+        alpha_status: vec![DirectionStatus::Failed; n_a * n],
         muscles: first.muscles.clone(),
-        lower: bounds(false),
-        upper: bounds(true),
+        lower: vec![f64::NAN; n_m * n_a * n],
+        upper: vec![f64::NAN; n_m * n_a * n],
         lp_count: parts.iter().map(|p| p.lp_count).sum(),
         implied_bounds: parts.iter().map(|p| p.implied_bounds).sum(),
         fallbacks: parts.iter().map(|p| p.fallbacks).sum(),
-    })
+    };
+    for (p, to) in &spans {
+        for (pos, &k) in to.iter().enumerate() {
+            vm.directions.0[k] = p.directions.0[pos];
+            vm.status[k] = p.status[pos];
+        }
+        let m = p.n_dirs();
+        for ai in 0..n_a {
+            let (src, dst) = (&p.alpha_status[ai * m..], &mut vm.alpha_status[ai * n..]);
+            for (&k, &st) in to.iter().zip(src) {
+                dst[k] = st;
+            }
+        }
+    }
+    scatter(&mut vm.max_force, &|p| &p.max_force);
+    scatter(&mut vm.min_force, &|p| &p.min_force);
+    if n > 0 {
+        // Column-major: column j of every part is contiguous.
+        let act = vm.activation_at_max.as_mut_slice();
+        act.par_chunks_mut(n).enumerate().for_each(|(j, out)| {
+            scatter(out, &|p| {
+                let m = p.n_dirs();
+                &p.activation_at_max.as_slice()[j * m..(j + 1) * m]
+            })
+        });
+        // [(mi * n_a + ai) * n + k]: one (muscle, alpha) series per row.
+        let rows = vm.lower.par_chunks_mut(n).zip(vm.upper.par_chunks_mut(n));
+        rows.enumerate().for_each(|(row, (lower, upper))| {
+            let (mi, ai) = (row / n_a, row % n_a);
+            scatter(lower, &|p| p.bound(false, mi, ai));
+            scatter(upper, &|p| p.bound(true, mi, ai));
+        });
+    }
+    Ok(vm)
 }
 
 /// The chunks with their partial results, checked to cover `0..n` in order
@@ -494,8 +520,15 @@ pub fn merge(
     let sweep = sweep_of(spec).ok_or(ChunkError::NotSplit(spec.kind()))?;
     let mut per_model: Vec<Vec<Vectormap>> = vec![vec![]; sweep.problems.len()];
     let mut compute_s = 0.0;
-    for (chunk, bytes) in in_order(chunks, sweep.directions.len() as u64)? {
-        let (vms, s) = decode_part(&sweep, &chunk, bytes)?;
+    // Decoded in parallel (each part is its own frames).
+    let decoded = {
+        use rayon::prelude::*;
+        in_order(chunks, sweep.directions.len() as u64)?
+            .into_par_iter()
+            .map(|(chunk, bytes)| decode_part(&sweep, &chunk, bytes))
+            .collect::<Result<Vec<_>, _>>()?
+    };
+    for (vms, s) in decoded {
         compute_s += s;
         for (all, vm) in per_model.iter_mut().zip(vms) {
             all.push(vm);
@@ -505,8 +538,9 @@ pub fn merge(
     let order = &visiting_order(sweep.directions).0;
     let merged = per_model
         .iter()
-        .map(|parts| merge_vectormaps(parts).map(|vm| vm.in_caller_order(order)))
+        .map(|parts| merge_vectormaps(parts, order))
         .collect::<Result<Vec<_>, _>>()?;
+    drop(per_model);
     let chunked = spec.chunked().ok_or(ChunkError::NotSplit(spec.kind()))?;
     let mut doc = chunked.merged(merged);
     with_provenance(&mut doc, spec, id, params, compute_s);
@@ -535,6 +569,8 @@ mod tests {
     fn assert_same(a: &Vectormap, b: &Vectormap) {
         assert_eq!(a.directions, b.directions);
         assert_eq!(bits(&a.max_force), bits(&b.max_force));
+        assert_eq!(bits(&a.min_force), bits(&b.min_force));
+        assert_eq!(a.alpha_status, b.alpha_status);
         assert_eq!(
             bits(a.activation_at_max.as_slice()),
             bits(b.activation_at_max.as_slice())
@@ -573,11 +609,15 @@ mod tests {
                 vectormap_in_order(&p, &sub, &identity, &spec, &make, &Control::new()).unwrap()
             })
             .collect();
-        assert_same(
-            &merge_vectormaps(&parts).unwrap().in_caller_order(order),
-            &whole,
-        );
-        assert!(matches!(merge_vectormaps(&[]), Err(ChunkError::Gap(_))));
+        assert_same(&merge_vectormaps(&parts, order).unwrap(), &whole);
+        assert!(matches!(
+            merge_vectormaps(&[], order),
+            Err(ChunkError::Gap(_))
+        ));
+        assert!(matches!(
+            merge_vectormaps(&parts, &order[1..]),
+            Err(ChunkError::Mismatch(_))
+        ));
     }
 
     #[test]
