@@ -11,7 +11,8 @@
 //! - narrowed reads: `?muscles=sol`, `?muscles=sol&alphas=0.9`, and a stats
 //!   job's means without bounds (`?muscles=`).
 //!
-//! Run:
+//! With the scipy baseline's ratio: put numpy and scipy on `python3`'s path
+//! (e.g. a venv's `bin` first on `PATH`). Run:
 //!
 //!     cargo bench --bench results
 //!     MUSCLEFEAS_BENCH_SKIP_100K=1 cargo bench --bench results   # about 1 min less
@@ -43,7 +44,9 @@ async fn fetch(c: &reqwest::Client, url: &str, accept: &str) -> (f64, f64, usize
     (first.unwrap_or(0.0), t.elapsed().as_secs_f64(), bytes)
 }
 
-fn scipy_baseline() {
+/// Runs the scipy baseline, printing its report; returns its extrapolated
+/// one-core time of the full paper sweep in seconds.
+fn scipy_baseline() -> Option<f64> {
     let script = concat!(
         env!("CARGO_MANIFEST_DIR"),
         "/../shared/bench/scipy_baseline.py"
@@ -56,16 +59,29 @@ fn scipy_baseline() {
         .output()
     {
         Ok(out) if out.status.success() => {
-            print!("{}", String::from_utf8_lossy(&out.stdout));
+            let report = String::from_utf8_lossy(&out.stdout);
+            print!("{report}");
+            // "... extrapolated 12345 s on one core"
+            report
+                .split("extrapolated ")
+                .nth(1)
+                .and_then(|t| t.split_whitespace().next())
+                .and_then(|t| t.parse().ok())
         }
-        Ok(out) => println!(
-            "scipy baseline not run: {}",
-            String::from_utf8_lossy(&out.stderr)
-                .lines()
-                .last()
-                .unwrap_or("")
-        ),
-        Err(e) => println!("scipy baseline not run: {e}"),
+        Ok(out) => {
+            println!(
+                "scipy baseline not run: {}",
+                String::from_utf8_lossy(&out.stderr)
+                    .lines()
+                    .last()
+                    .unwrap_or("")
+            );
+            None
+        }
+        Err(e) => {
+            println!("scipy baseline not run: {e}");
+            None
+        }
     }
 }
 
@@ -73,7 +89,7 @@ fn scipy_baseline() {
 async fn main() {
     let load = std::fs::read_to_string("/proc/loadavg").unwrap_or_default();
     println!("load average: {}", load.trim());
-    scipy_baseline();
+    let scipy_s = scipy_baseline();
     let s = Server::start(&[]);
     let c = reqwest::Client::builder()
         .timeout(Duration::from_secs(600))
@@ -94,10 +110,16 @@ async fn main() {
         sweeps.push(t);
         paper = id;
     }
+    let paper_s = median(sweeps.clone());
     println!(
-        "paper sweep (10,000 directions, 3.73 M LPs), POST -> succeeded: median {:.3} s of {sweeps:.3?}",
-        median(sweeps.clone())
+        "paper sweep (10,000 directions, 3.73 M LPs), POST -> succeeded: median {paper_s:.3} s of {sweeps:.3?}"
     );
+    if let Some(scipy_s) = scipy_s {
+        println!(
+            "paper sweep end to end: {:.0}x the scipy-HiGHS extrapolation of this run ({scipy_s:.0} s)",
+            scipy_s / paper_s
+        );
+    }
     if std::env::var_os("MUSCLEFEAS_BENCH_SKIP_100K").is_none() {
         let (_, t) = time_job(
             &c,
