@@ -4,19 +4,26 @@
 //!     activation-bound LPs, every one of them solved;
 //! (b) the full sweep, 10,000 Fibonacci directions x 6 alphas x 31 muscles x {min, max}
 //!     plus the max-force LP per direction, parallel over coherent chunks;
-//! (c) a 100,000-direction max-force map.
+//! (c) a 100,000-direction max-force map;
+//! (d) exact bound curves;
+//! (e) where the sweep's time goes: the sweep of (b) on one thread, every LP timed
+//!     and sorted by kind (max force, bounds per alpha) and by how it was solved
+//!     (no pivot on its own slot's basis, no pivot on the seed's, warm dual simplex,
+//!     full solve), with pivots per LP.
 
 use std::path::PathBuf;
+use std::sync::{Arc, Mutex};
 use std::time::Instant;
 
 use musclefeas::control::Control;
+use musclefeas::feasibility::vectormap::SweepLp;
 use musclefeas::feasibility::{
     ActivationLimits, DirectionStatus, ForceProblem, SweepSpec, vectormap,
 };
 use musclefeas::lp::clarabel::Clarabel;
 use musclefeas::lp::fallback::Fallback;
-use musclefeas::lp::simplex::Simplex;
-use musclefeas::lp::{BoxLp, LpSolver, LpStatus};
+use musclefeas::lp::simplex::{Simplex, SimplexStats};
+use musclefeas::lp::{BoxLp, LpError, LpSolver, LpStatus};
 use musclefeas::model::LimbModel;
 use musclefeas::sphere::{Directions, coherent_order};
 use nalgebra::{DMatrix, DVector};
@@ -314,6 +321,254 @@ fn full_sweep(model: &LimbModel) {
     );
 }
 
+/// How an LP of the sweep was solved, from the simplex's counters around the call.
+#[derive(Clone, Copy)]
+enum Route {
+    /// No pivot, on the slot's own basis (the previous direction's).
+    Own,
+    /// No pivot, on the seed's basis (the same bound at the next larger alpha).
+    Seed,
+    /// The dual simplex from the slot's cached reduced costs.
+    WarmDual,
+    /// `solve`'s full path (warm start with a fresh evaluation, or cold).
+    Full,
+}
+
+const ROUTES: [(&str, Route); 4] = [
+    ("no pivot, own", Route::Own),
+    ("no pivot, seed", Route::Seed),
+    ("warm dual", Route::WarmDual),
+    ("full solve", Route::Full),
+];
+
+/// LPs, time (in `ticks`) and pivots of one kind of LP and one route.
+#[derive(Default, Clone, Copy)]
+struct Tally {
+    lps: u64,
+    ticks: u64,
+    pivots: u64,
+}
+
+/// The CPU's time-stamp counter: a clock read in a few dozen cycles, where
+/// `Instant::now` costs ~100 ns on this machine (more than most LPs here).
+#[cfg(target_arch = "x86_64")]
+fn ticks() -> u64 {
+    // SAFETY: RDTSC has no preconditions on x86_64 (it only reads a counter).
+    unsafe { core::arch::x86_64::_rdtsc() }
+}
+
+/// Elsewhere a monotonic clock in nanoseconds (dearer: the breakdown overstates).
+#[cfg(not(target_arch = "x86_64"))]
+fn ticks() -> u64 {
+    use std::sync::OnceLock;
+    static START: OnceLock<Instant> = OnceLock::new();
+    START.get_or_init(Instant::now).elapsed().as_nanos() as u64
+}
+
+impl Tally {
+    fn add(&mut self, o: &Tally) {
+        self.lps += o.lps;
+        self.ticks += o.ticks;
+        self.pivots += o.pivots;
+    }
+}
+
+/// A sweep solver (simplex with the clarabel fallback, as the service's) that times
+/// every LP and files it under its kind (`SweepLp`: row 0 max force, rows 1..=n_alphas
+/// the bounds of each alpha, the last the rest) and its route. On drop it adds its
+/// tallies to `sink`.
+struct Probe {
+    inner: Fallback<Simplex>,
+    n_alphas: usize,
+    n_sel: usize,
+    tallies: Vec<[Tally; 4]>,
+    sink: Arc<Mutex<Vec<[Tally; 4]>>>,
+}
+
+impl Probe {
+    fn row(&self, slot: usize) -> usize {
+        match SweepLp::of_slot(slot, self.n_alphas, self.n_sel) {
+            SweepLp::MaxForce => 0,
+            SweepLp::Bound { alpha, .. } => 1 + alpha,
+            SweepLp::MinForce | SweepLp::Other => 1 + self.n_alphas,
+        }
+    }
+
+    fn timed(
+        &mut self,
+        slot: usize,
+        call: impl FnOnce(&mut Fallback<Simplex>) -> Result<LpStatus, LpError>,
+    ) -> Result<LpStatus, LpError> {
+        let before = self.inner.primary().stats();
+        let t = ticks();
+        let result = call(&mut self.inner);
+        let spent = ticks() - t;
+        let after = self.inner.primary().stats();
+        let diff = |f: fn(&SimplexStats) -> u64| f(&after) - f(&before);
+        let route = if diff(|s| s.seeded) > 0 {
+            Route::Seed
+        } else if diff(|s| s.warm_dual) > 0 {
+            Route::WarmDual
+        } else if diff(|s| s.no_pivot) > 0 && diff(|s| s.refactors) == 0 {
+            Route::Own
+        } else {
+            Route::Full
+        };
+        let row = self.row(slot);
+        let t = &mut self.tallies[row][route as usize];
+        t.lps += 1;
+        t.ticks += spent;
+        t.pivots += diff(|s| s.pivots);
+        result
+    }
+}
+
+impl LpSolver for Probe {
+    fn solve(&mut self, slot: usize, lp: &BoxLp<'_>, x: &mut [f64]) -> Result<LpStatus, LpError> {
+        self.timed(slot, |s| s.solve(slot, lp, x))
+    }
+
+    fn resolve_b(
+        &mut self,
+        slot: usize,
+        seed: Option<usize>,
+        lp: &BoxLp<'_>,
+        x: &mut [f64],
+    ) -> Result<LpStatus, LpError> {
+        self.timed(slot, |s| s.resolve_b(slot, seed, lp, x))
+    }
+
+    fn describe(&self) -> serde_json::Value {
+        self.inner.describe()
+    }
+
+    fn fallbacks(&self) -> u64 {
+        self.inner.fallbacks()
+    }
+}
+
+impl Drop for Probe {
+    fn drop(&mut self) {
+        let mut sink = self.sink.lock().unwrap_or_else(|e| e.into_inner());
+        for (dst, src) in sink.iter_mut().zip(&self.tallies) {
+            for (d, s) in dst.iter_mut().zip(src) {
+                d.add(s);
+            }
+        }
+    }
+}
+
+/// (e) The sweep of (b) on one thread with every LP timed (`Probe`). The timer's own
+/// cost (two `ticks` per LP, measured here) is subtracted from each row, and ticks are
+/// converted to CPU seconds by the run's CPU time over its ticks.
+fn breakdown(model: &LimbModel) {
+    let dirs = Directions::fibonacci(10_000);
+    let p = ForceProblem::new(model, &ActivationLimits::default()).expect("problem");
+    let n = p.n_muscles();
+    let spec = SweepSpec {
+        alphas: ALPHAS.to_vec(),
+        muscles: (0..n).collect(),
+    };
+    let rows = ALPHAS.len() + 2;
+    let sink = Arc::new(Mutex::new(vec![[Tally::default(); 4]; rows]));
+    let make = || -> Box<dyn LpSolver> {
+        Box::new(Probe {
+            inner: Fallback::new(Simplex::new()),
+            n_alphas: ALPHAS.len(),
+            n_sel: n,
+            tallies: vec![[Tally::default(); 4]; rows],
+            sink: sink.clone(),
+        })
+    };
+    let pool = rayon::ThreadPoolBuilder::new()
+        .num_threads(1)
+        .build()
+        .expect("pool");
+    let t = Timer::start();
+    let t0 = ticks();
+    let vm = pool
+        .install(|| vectormap(&p, &dirs, &spec, &make, &Control::new()))
+        .expect("not cancelled");
+    let (secs, cpu) = t.read();
+    // Seconds of CPU per tick: on a loaded machine the thread runs part of the time.
+    let tick_s = cpu / (ticks() - t0) as f64;
+    // The timer's cost per LP: a pair of reads around nothing (best of 5).
+    let reps = 100_000u64;
+    let overhead = (0..5)
+        .map(|_| {
+            let start = ticks();
+            let mut sum = 0u64;
+            for _ in 0..reps {
+                let t = ticks();
+                sum = sum.wrapping_add(ticks() - t);
+            }
+            std::hint::black_box(sum);
+            (ticks() - start) as f64 / reps as f64
+        })
+        .fold(f64::INFINITY, f64::min);
+    let tallies = sink.lock().expect("tallies").clone();
+    let net = |t: &Tally| (t.ticks as f64 - overhead * t.lps as f64).max(0.0) * tick_s;
+    let all_lps: u64 = tallies.iter().flatten().map(|t| t.lps).sum();
+    let lp_secs: f64 = tallies.iter().flatten().map(net).sum();
+    println!(
+        "(e) where the sweep's time goes: the sweep of (b) on 1 thread, every LP timed: \
+         {secs:.3} s wall, CPU {cpu:.3} s (LP times below are CPU: counter ticks scaled by \
+         CPU / wall); {all_lps} LPs take {lp_secs:.3} s (the timer's {:.0} ns per LP \
+         subtracted), the rest of the sweep {:.3} s ({} bounds implied at a limit)",
+        overhead * tick_s * 1e9,
+        cpu - lp_secs - overhead * tick_s * all_lps as f64,
+        vm.implied_bounds
+    );
+    println!(
+        "    {:<14} {:>9} {:>7} {:>8} {:>8} | share of LPs by route: {}",
+        "LPs",
+        "count",
+        "s",
+        "ns/LP",
+        "piv/LP",
+        ROUTES.map(|(name, _)| name).join(" / ")
+    );
+    let mut by_route = [Tally::default(); 4];
+    for (row, t) in tallies.iter().enumerate() {
+        let name = match row {
+            0 => "max force".to_string(),
+            r if r <= ALPHAS.len() => format!("bounds a={:.1}", ALPHAS[r - 1]),
+            _ => "other".to_string(),
+        };
+        let mut total = Tally::default();
+        for (r, route) in t.iter().enumerate() {
+            total.add(route);
+            by_route[r].add(route);
+        }
+        if total.lps == 0 {
+            continue;
+        }
+        let s: f64 = t.iter().map(net).sum();
+        let shares: Vec<String> = t
+            .iter()
+            .map(|r| format!("{:.1}%", 100.0 * r.lps as f64 / total.lps as f64))
+            .collect();
+        println!(
+            "    {name:<14} {:>9} {s:>7.3} {:>8.0} {:>8.3} | {}",
+            total.lps,
+            s * 1e9 / total.lps as f64,
+            total.pivots as f64 / total.lps as f64,
+            shares.join(" / ")
+        );
+    }
+    for ((name, _), t) in ROUTES.iter().zip(&by_route) {
+        if t.lps > 0 {
+            println!(
+                "    route {name:<15} {:>9} LPs, {:>7.3} s, {:>6.0} ns/LP, {:.3} pivots/LP",
+                t.lps,
+                net(t),
+                net(t) * 1e9 / t.lps as f64,
+                t.pivots as f64 / t.lps as f64
+            );
+        }
+    }
+}
+
 /// (c) max force only, 100,000 directions.
 fn max_force_map(model: &LimbModel) {
     let dirs = Directions::fibonacci(100_000);
@@ -411,5 +666,8 @@ fn main() {
     }
     if run("curves") {
         exact_curves(&model);
+    }
+    if run("breakdown") {
+        breakdown(&model);
     }
 }

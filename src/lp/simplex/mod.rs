@@ -95,6 +95,11 @@ pub struct SimplexStats {
     pub pivots: u64,
     /// Solves that needed no pivot at all.
     pub no_pivot: u64,
+    /// Of those, solves on a seed slot's basis (`resolve_b`'s seed, adopted).
+    pub seeded: u64,
+    /// Solves that ran the dual simplex from a slot's cached reduced costs
+    /// (`resolve_b` after the no-pivot path failed).
+    pub warm_dual: u64,
     /// Solves that started from the artificial basis.
     pub cold_starts: u64,
     /// From-scratch computations of B^-1.

@@ -54,6 +54,7 @@ impl Simplex {
                 if let Some(st) = adopted {
                     self.stats.solves += 1;
                     self.stats.no_pivot += 1;
+                    self.stats.seeded += 1;
                     return Ok(st);
                 }
             }
@@ -144,6 +145,7 @@ impl Simplex {
         let objective = result?;
         store_basis_cache(s, lp, &self.w, dtol);
         self.count(pivots, refactors);
+        self.stats.warm_dual += 1;
         Some(LpStatus::Optimal { objective })
     }
 
