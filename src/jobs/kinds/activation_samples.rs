@@ -749,6 +749,10 @@ pub struct SampledTask {
     pub chebyshev_radius: Option<f64>,
     /// The chains' start: the set's Chebyshev centre, (m).
     pub start: Option<Vec<f64>>,
+    /// Whether the set was rounded by its Dikin ellipsoid at the start before
+    /// the chains' covariance rounding (false when the barrier's Hessian is
+    /// singular).
+    pub dikin_rounding: Option<bool>,
     /// With `"status": "point"`: the set's only activation, (m).
     pub point: Option<Vec<f64>>,
     /// Per muscle, over all samples, (m).
