@@ -36,11 +36,15 @@ async fn a_database_error_reaches_the_log_not_the_client() {
             !text.contains("jobs") && !text.contains("table") && !text.contains("database"),
             "{path}: database text reached the client: {text}"
         );
-        let log = s.log.lock().unwrap().clone();
-        assert!(
+        let logged = wait_log(&s.log, 10, |log| {
             log.lines()
-                .any(|l| l.contains(&id) && l.contains("no such table: jobs")),
-            "{path}: no log line with the request id {id} and the database's error:\n{log}"
+                .any(|l| l.contains(&id) && l.contains("no such table: jobs"))
+        })
+        .await;
+        assert!(
+            logged.is_some(),
+            "{path}: no log line with the request id {id} and the database's error in 10 s:\n{}",
+            s.log.lock().unwrap()
         );
     }
 }

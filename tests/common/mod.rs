@@ -130,6 +130,23 @@ impl Drop for PgDb {
 /// Everything a process wrote to stderr (its log), as it arrives.
 pub type Log = std::sync::Arc<std::sync::Mutex<String>>;
 
+/// The log once `holds` is true of it, or None after `secs` seconds. A line
+/// logged as a response is sent can reach the log after the client has the
+/// response (stderr is read by another thread).
+pub async fn wait_log(log: &Log, secs: u64, holds: impl Fn(&str) -> bool) -> Option<String> {
+    let t = std::time::Instant::now();
+    loop {
+        let now = log.lock().unwrap().clone();
+        if holds(&now) {
+            return Some(now);
+        }
+        if t.elapsed() > std::time::Duration::from_secs(secs) {
+            return None;
+        }
+        tokio::time::sleep(std::time::Duration::from_millis(20)).await;
+    }
+}
+
 /// Spawns `musclefeas <args>` with `RUST_LOG=rust_log` and waits for the stderr
 /// line containing `ready`; returns the process, the `addr=` of that line, if
 /// any, and its log.
