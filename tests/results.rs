@@ -210,10 +210,10 @@ on_both_backends!(
 
 /// `phase` follows the job: queued, solving, then merging (split sweeps) and
 /// storing, in that order, and `done` exactly when it has finished; a sweep
-/// split into chunks (more than 2048 directions) merges before it stores.
+/// split into chunks (more than `--chunk-directions`) merges before it stores.
 #[tokio::test]
 async fn phase_goes_from_queued_through_storing_to_done() {
-    let s = Server::start(&[]);
+    let s = Server::start(&["--chunk-directions", "2048"]);
     let c = client();
     let cat = post_model(&c, &s, model_bytes("cat-birdy.json")).await;
     let job = post_job(

@@ -29,9 +29,13 @@ use crate::sphere::Directions;
 use crate::store::codec::{ResultDoc, StoredResult};
 use crate::store::{ChunkPlan, ChunkRecord};
 
-/// Directions per chunk unless configured: 8 sweep chunks, a few seconds to a
-/// minute of work, so a lost worker costs little and progress moves steadily.
-pub const DEFAULT_CHUNK_DIRECTIONS: usize = 8 * SWEEP_CHUNK;
+/// Directions per chunk unless configured: 128 sweep chunks, about a second of
+/// the heaviest sweep (all 31 muscles of a cat at 6 alphas) on 2 cores, so a
+/// lost worker costs little while a job's chunks stay few enough that storing
+/// and merging them does not outweigh the solving (the paper's 10,000-direction
+/// sweep runs whole: 0.47 s POST -> succeeded against 0.64 s in 5 chunks of
+/// 2,048 directions, `cargo bench --bench results`).
+pub const DEFAULT_CHUNK_DIRECTIONS: usize = 128 * SWEEP_CHUNK;
 
 /// Monte Carlo iterations per chunk unless configured.
 pub const DEFAULT_CHUNK_ITERATIONS: u64 = 1000;
