@@ -154,13 +154,16 @@ async fn split_with_a_kill(request: impl Fn(&str, &str) -> Value, chunk: u64) ->
 
 #[tokio::test]
 async fn a_fibre_velocity_monte_carlo_over_three_workers_with_one_killed_matches_the_cli() {
-    const ITERATIONS: u64 = 3_000_000;
+    // 8 chunks of 1.2 M iterations (about a second each on a quiet machine), so
+    // a chunk outlasts several heartbeats and `/v1/workers` shows all three
+    // holders at once.
+    const ITERATIONS: u64 = 9_600_000;
     let (split, _) = split_with_a_kill(
         |model, motion| {
             json!({"kind": "fiber_velocity", "model": model, "motion": motion, "threshold": 5.0,
                    "monte_carlo": {"iterations": ITERATIONS, "moment_arm_spread": 0.25, "seed": 11}})
         },
-        ITERATIONS / 12,
+        ITERATIONS / 8,
     )
     .await;
     let cli = cli_velocity(ITERATIONS, 11);
