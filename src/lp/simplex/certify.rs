@@ -38,33 +38,39 @@ impl Core<'_> {
     }
 
     pub(super) fn certified(&mut self) -> bool {
-        let (m, n) = (self.m, self.n);
-        let (s, w) = (&*self.s, &mut *self.w);
-        // col (scratch) = residual, y (scratch) = sum_j |A_ij x_j|, from the
-        // non-basic sums of the pass that formed rhs.
-        for i in 0..m {
-            w.col[i] = -w.rhs[i];
-            w.y[i] = w.nabs[i];
-        }
-        let mut ok = true;
-        for k in 0..m {
-            let j = s.basis[k];
-            let v = w.x[j];
-            ok &= v.is_finite();
-            let (lo, up) = (w.lo[j], w.up[j]);
-            ok &= v >= lo - CHECK_TOL * (1.0 + lo.abs()) && v <= up + CHECK_TOL * (1.0 + up.abs());
-            if j < n && v != 0.0 {
-                let col = &self.a[j * m..(j + 1) * m];
-                for ((r, sc), aij) in w.col.iter_mut().zip(w.y.iter_mut()).zip(col) {
-                    let t = aij * v;
-                    *r += t;
-                    *sc += t.abs();
-                }
+        with_const_m!(self.m, certified_m(self))
+    }
+}
+
+/// `Core::certified` with m a literal (`with_const_m`), so its loops over rows unroll.
+#[inline(always)]
+fn certified_m(m: usize, core: &mut Core<'_>) -> bool {
+    let n = core.n;
+    let (s, w) = (&*core.s, &mut *core.w);
+    // col (scratch) = residual, y (scratch) = sum_j |A_ij x_j|, from the
+    // non-basic sums of the pass that formed rhs.
+    for i in 0..m {
+        w.col[i] = -w.rhs[i];
+        w.y[i] = w.nabs[i];
+    }
+    let mut ok = true;
+    for k in 0..m {
+        let j = s.basis[k];
+        let v = w.x[j];
+        ok &= v.is_finite();
+        let (lo, up) = (w.lo[j], w.up[j]);
+        ok &= v >= lo - CHECK_TOL * (1.0 + lo.abs()) && v <= up + CHECK_TOL * (1.0 + up.abs());
+        if j < n && v != 0.0 {
+            let col = &core.a[j * m..(j + 1) * m];
+            for ((r, sc), aij) in w.col.iter_mut().zip(w.y.iter_mut()).zip(col) {
+                let t = aij * v;
+                *r += t;
+                *sc += t.abs();
             }
         }
-        let bmax = self.b.iter().fold(0.0f64, |acc, v| acc.max(v.abs()));
-        let smax = w.y.iter().fold(0.0f64, |acc, v| acc.max(*v));
-        let rmax = w.col.iter().fold(0.0f64, |acc, v| acc.max(v.abs()));
-        ok && rmax <= CHECK_TOL * (1.0 + bmax + smax)
     }
+    let bmax = core.b[..m].iter().fold(0.0f64, |acc, v| acc.max(v.abs()));
+    let smax = w.y[..m].iter().fold(0.0f64, |acc, v| acc.max(*v));
+    let rmax = w.col[..m].iter().fold(0.0f64, |acc, v| acc.max(v.abs()));
+    ok && rmax <= CHECK_TOL * (1.0 + bmax + smax)
 }

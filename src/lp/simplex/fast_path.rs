@@ -55,7 +55,7 @@ impl Simplex {
         let s = &self.slots[slot];
         let w = &mut self.w;
         if m <= LANES {
-            let xb = packed_numeric(&s.packed, lp.b)?;
+            let xb = with_const_m!(m, packed_numeric(&s.packed, lp.b))?;
             w.col[..m].copy_from_slice(&xb[..m]);
         } else if !fast_numeric_dyn(s, w, lp, m, n) {
             return None;
@@ -72,16 +72,16 @@ impl Simplex {
     }
 }
 
-/// The fast path's arithmetic for m <= LANES on the packed basis data: x_B = B^-1
+/// The fast path's arithmetic for m = b.len() <= LANES (a literal at the call, so the
+/// copies inline) on the packed basis data: x_B = B^-1
 /// (b - nx), its bounds, and the residual check |B x_B + nx - b| <= CHECK_TOL (1 + |b|
 /// + max_i sum_j |A_ij x_j|). None if x_B leaves its bounds or the check fails.
 // Fixed-width index loops are the clearest form here, and they vectorise.
 #[allow(clippy::needless_range_loop)]
 #[inline(always)]
-pub(super) fn packed_numeric(p: &Packed, b: &[f64]) -> Option<[f64; LANES]> {
-    let m = b.len();
+pub(super) fn packed_numeric(m: usize, p: &Packed, b: &[f64]) -> Option<[f64; LANES]> {
     let mut bv = [0.0f64; LANES];
-    bv[..m].copy_from_slice(b);
+    bv[..m].copy_from_slice(&b[..m]);
     let mut rhs = [0.0f64; LANES];
     for i in 0..LANES {
         rhs[i] = bv[i] - p.nx[i];

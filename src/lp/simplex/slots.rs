@@ -156,13 +156,15 @@ pub(super) fn store_basis_cache(s: &mut SlotState, lp: &BoxLp<'_>, w: &Work, dto
     s.dtol = dtol;
     s.obj_nb = lp.cost.iter().zip(&s.x_nb).map(|(c, x)| c * x).sum();
     if m <= LANES {
-        pack(s, lp);
+        with_const_m!(m, pack(s, lp));
     }
 }
 
-/// Fills `s.packed` from the slot's basis, B^-1 and fast-path cache (m <= LANES).
-pub(super) fn pack(s: &mut SlotState, lp: &BoxLp<'_>) {
-    let (m, n) = lp.a.shape();
+/// Fills `s.packed` from the slot's basis, B^-1 and fast-path cache (m <= LANES rows,
+/// a literal at the call so the row copies inline).
+#[inline(always)]
+pub(super) fn pack(m: usize, s: &mut SlotState, lp: &BoxLp<'_>) {
+    let n = lp.a.ncols();
     let a = lp.a.as_slice();
     let p = &mut s.packed;
     *p = Packed::default();
@@ -181,6 +183,6 @@ pub(super) fn pack(s: &mut SlotState, lp: &BoxLp<'_>) {
             p.up[k] = ptol(0.0);
         }
     }
-    p.nx[..m].copy_from_slice(&s.nx);
-    p.nabs[..m].copy_from_slice(&s.nabs);
+    p.nx[..m].copy_from_slice(&s.nx[..m]);
+    p.nabs[..m].copy_from_slice(&s.nabs[..m]);
 }
