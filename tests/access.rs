@@ -3,8 +3,7 @@
 //! Real `musclefeas serve` processes over loopback HTTP, tokens made with the
 //! real `musclefeas token` command line.
 
-#[macro_use]
-mod common;
+use crate::common;
 
 use common::*;
 use serde_json::{Value, json};

@@ -1,8 +1,7 @@
 //! The service over real HTTP on loopback, real processes, on both backends: a
 //! real SQLite file and a fresh PostgreSQL database (`on_both_backends!`).
 
-#[macro_use]
-mod common;
+use crate::common;
 
 use common::*;
 use serde_json::{Value, json};
@@ -572,7 +571,7 @@ async fn many_clients_submit_and_poll_concurrently(backend: Backend) {
 }
 
 /// The committed spec (openapi/openapi.json) is what the server serves.
-/// Regenerate with `UPDATE_OPENAPI=1 cargo test --release --test api openapi`.
+/// Regenerate with `UPDATE_OPENAPI=1 cargo test --release --test integration api::openapi`.
 #[tokio::test]
 async fn openapi_spec_matches_the_committed_one() {
     let s = Server::start(&[]);

@@ -1,8 +1,7 @@
 //! The command line as the README and `--help` describe it: comma-separated
 //! vectors, usage strings, defaults, and errors that name the file or flag.
 
-#[macro_use]
-mod common;
+use crate::common;
 
 use common::*;
 use serde_json::Value;

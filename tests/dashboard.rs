@@ -8,8 +8,7 @@
 //! the stats view relies on: `?muscles=` (none) returns the maps, the alphas and
 //! `shared_muscles` without any bounds, on both backends.
 
-#[macro_use]
-mod common;
+use crate::common;
 
 use std::path::Path;
 use std::process::Command;

@@ -4,7 +4,7 @@
 //! killed -9 again and again. Each time the job must finish (or stop) with the
 //! numbers of an undisturbed run, and the stored state must say what happened.
 
-mod common;
+use crate::common;
 
 use std::time::{Duration, Instant};
 

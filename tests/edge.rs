@@ -2,7 +2,7 @@
 //! naming the parameter, empty bodies, cache headers of user data, one log line
 //! per request, and browsers on loopback (foreign Host, foreign Origin).
 
-mod common;
+use crate::common;
 
 use common::*;
 use serde_json::{Value, json};

@@ -4,8 +4,7 @@
 //! (A panicking handler is tested at unit level, `api::error::tests`: the
 //! release server has no route that panics.)
 
-#[macro_use]
-mod common;
+use crate::common;
 
 use common::*;
 use serde_json::Value;

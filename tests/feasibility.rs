@@ -1,6 +1,6 @@
 //! The feasibility engine against independent computations.
 
-mod common;
+use crate::common;
 
 use common::*;
 use musclefeas::control::Control;

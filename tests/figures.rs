@@ -1,7 +1,7 @@
 //! Figure endpoints over real HTTP: every figure of the kinds this branch runs
 //! comes back as a PNG or SVG of the requested size; bad requests get problem+json.
 
-mod common;
+use crate::common;
 
 use common::*;
 use serde_json::{Value, json};

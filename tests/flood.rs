@@ -1,9 +1,9 @@
 //! A flood of big submissions against a real server: `/healthz` latency while
 //! 100 identical 200,000-direction jobs are POSTed at once. A measurement, not a
 //! check of speed: run it with
-//! `cargo test --release --test flood -- --ignored --nocapture`.
+//! `cargo test --release --test integration flood:: -- --ignored --nocapture`.
 
-mod common;
+use crate::common;
 
 use std::time::{Duration, Instant};
 

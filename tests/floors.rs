@@ -3,7 +3,7 @@
 //! the test builds itself and clarabel solves; exact bound curves and the optimum at
 //! alpha = 1 against clarabel on the max-force LP's optimal face.
 
-mod common;
+use crate::common;
 
 use common::*;
 use musclefeas::control::Control;

@@ -3,7 +3,7 @@
 //! (202), each kind's served defaults are what the server fills into the
 //! canonical parameters, and the spec's POST body names every served kind.
 
-mod common;
+use crate::common;
 
 use common::*;
 use serde_json::{Value, json};

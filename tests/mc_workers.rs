@@ -7,7 +7,7 @@
 //! (JSON numbers print the shortest text that round-trips, so equal text is
 //! equal bits). The 1-vs-3-worker scaling figure is `--ignored`.
 
-mod common;
+use crate::common;
 
 use std::time::{Duration, Instant};
 
@@ -199,7 +199,7 @@ async fn a_force_monte_carlo_over_three_workers_with_one_killed_matches_one_proc
 /// iterations: 1.2 M LPs) and a fibre-velocity Monte Carlo (demo leg, 10 M
 /// iterations) on 1 vs 3 worker processes of one compute thread each (on 2
 /// cores the ideal is 2x). Run by hand:
-/// `cargo test --release --test mc_workers -- --ignored --nocapture`.
+/// `cargo test --release --test integration mc_workers:: -- --ignored --nocapture`.
 #[tokio::test]
 #[ignore]
 async fn scaling_of_monte_carlo_jobs_on_1_and_3_workers() {

@@ -3,8 +3,7 @@
 //! motion files (columns beyond the model's dofs, translational coordinates)
 //! over HTTP on both backends.
 
-#[macro_use]
-mod common;
+use crate::common;
 #[path = "common/python.rs"]
 mod python;
 

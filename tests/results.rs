@@ -2,8 +2,7 @@
 //! NPZ table with its column names in the body (read back by Python's zipfile, an
 //! independent ZIP reader), and the statuses of a vectormap under activation floors.
 
-#[macro_use]
-mod common;
+use crate::common;
 
 use common::*;
 use serde_json::{Value, json};

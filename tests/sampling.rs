@@ -3,8 +3,7 @@
 //! the cats, chain diagnostics, reproducibility across thread counts, and the
 //! `activation_samples` job over real HTTP on both backends.
 
-#[macro_use]
-mod common;
+use crate::common;
 
 use common::*;
 use musclefeas::control::Control;

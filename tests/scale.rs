@@ -2,7 +2,7 @@
 //! one fresh database; a worker killed -9 mid-sweep; cancellation and
 //! submissions across API processes; the 1-vs-3-worker benchmark (`--ignored`).
 
-mod common;
+use crate::common;
 
 use std::time::{Duration, Instant};
 
@@ -248,7 +248,7 @@ async fn api_processes_share_jobs_cancels_and_deduplicate_submissions() {
 /// The scaling of a 100,000-direction sweep (max force and all 31 muscles'
 /// bounds at three alphas: 18.7 million LPs) on 1 vs 3 worker processes (one
 /// compute thread each; on 2 cores the ideal is 2x). Run once, by hand:
-/// `cargo test --release --test scale -- --ignored --nocapture`.
+/// `cargo test --release --test integration scale:: -- --ignored --nocapture`.
 #[tokio::test]
 #[ignore]
 async fn scaling_of_a_100k_direction_sweep_on_1_and_3_workers() {

@@ -1,7 +1,7 @@
 //! Security headers on every response of a real server: successes, problem+json
 //! errors, unknown routes, wrong methods, CSV downloads and CORS preflights.
 
-mod common;
+use crate::common;
 
 use common::*;
 use serde_json::json;

@@ -3,7 +3,7 @@
 //! content encoding decoding to the same JSON, bounded server memory under 16
 //! concurrent full reads, and 429 with Retry-After beyond the read limit.
 
-mod common;
+use crate::common;
 
 use std::io::Read;
 use std::time::{Duration, Instant};

@@ -2,8 +2,7 @@
 //! and identifiers, unknown fields with suggestions, and the job parameters that
 //! used to be accepted without meaning (a model twice, empty lists).
 
-#[macro_use]
-mod common;
+use crate::common;
 
 use common::*;
 use serde_json::{Value, json};

@@ -4,8 +4,7 @@
 //! against the JSON result, and the nominal columns against a hand computation
 //! from the raw files.
 
-#[macro_use]
-mod common;
+use crate::common;
 
 use common::*;
 use serde_json::{Value, json};

@@ -1,6 +1,6 @@
 """Shared fixtures: the real OpenSim files of ../shared/opensim (or
 $MUSCLEFEAS_OPENSIM) and, for the tests that talk to the service, a running
-server at $MUSCLEFEAS_URL (``cargo test --release --test opensim`` starts one
+server at $MUSCLEFEAS_URL (``cargo test --release --test integration opensim::`` starts one
 and runs this suite)."""
 
 import os
@@ -25,7 +25,7 @@ RIGHT_LEG = ["hip_flexion_r", "hip_adduction_r", "hip_rotation_r", "knee_angle_r
 def server_url():
     url = os.environ.get("MUSCLEFEAS_URL")
     if not url:
-        pytest.fail("MUSCLEFEAS_URL is not set: run `cargo test --release --test opensim`, "
+        pytest.fail("MUSCLEFEAS_URL is not set: run `cargo test --release --test integration opensim::`, "
                     "or start `musclefeas serve` and set MUSCLEFEAS_URL")
     return url
 

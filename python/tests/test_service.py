@@ -1,5 +1,5 @@
 """Converted OpenSim models and motions in the real service (a server started
-by ``cargo test --release --test opensim``), each result checked against an
+by ``cargo test --release --test integration opensim::``), each result checked against an
 independent computation."""
 
 import numpy as np
