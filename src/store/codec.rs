@@ -97,18 +97,17 @@ impl ResultDoc {
                 chunks.into_iter().map(move |c| (i, c))
             })
             .collect();
+        // One compression context per thread, reused for its frames: creating
+        // one per 64 KiB frame cost about as much as compressing it.
         let frames: Vec<(usize, Vec<u8>)> = pieces
             .par_iter()
-            .map(|&(i, values)| {
-                let mut raw = Vec::with_capacity(values.len() * 8);
-                for x in values {
-                    raw.extend_from_slice(&x.to_le_bytes());
-                }
-                (
-                    i,
-                    zstd::bulk::compress(&raw, LEVEL).expect("in-memory zstd"),
-                )
-            })
+            .map_init(
+                || zstd::bulk::Compressor::new(LEVEL).expect("zstd context"),
+                |zstd, &(i, values)| {
+                    let frame = zstd.compress(&le_bytes(values)).expect("in-memory zstd");
+                    (i, frame)
+                },
+            )
             .collect();
         let mut lens: Vec<Vec<usize>> = vec![vec![]; self.arrays.len()];
         for (i, f) in &frames {
@@ -145,6 +144,15 @@ impl ResultDoc {
             out.extend_from_slice(&f);
         }
         out
+    }
+}
+
+/// The little-endian bytes of `values`: borrowed where that is the native order.
+fn le_bytes(values: &[f64]) -> std::borrow::Cow<'_, [u8]> {
+    if cfg!(target_endian = "little") {
+        std::borrow::Cow::Borrowed(bytemuck::cast_slice(values))
+    } else {
+        values.iter().flat_map(|x| x.to_le_bytes()).collect()
     }
 }
 
@@ -247,19 +255,24 @@ impl StoredResult {
             .ok_or_else(|| CodecError::Missing(field.clone()))
     }
 
-    /// Decodes `n` values from `bytes` (one or more whole frames).
+    /// Decodes `n` values from `bytes` (one or more whole frames), straight
+    /// into the values' memory.
     fn decode(field: &Field, bytes: &[u8], n: usize) -> Result<Vec<f64>, CodecError> {
-        let raw =
-            zstd::bulk::decompress(bytes, n * 8).map_err(|e| CodecError::Corrupt(e.to_string()))?;
-        if raw.len() != n * 8 {
+        let mut values = vec![0.0f64; n];
+        let written =
+            zstd::bulk::decompress_to_buffer(bytes, bytemuck::cast_slice_mut(&mut values))
+                .map_err(|e| CodecError::Corrupt(e.to_string()))?;
+        if written != n * 8 {
             return Err(CodecError::Corrupt(format!(
                 "array {field} has wrong length"
             )));
         }
-        Ok(raw
-            .chunks_exact(8)
-            .map(|c| f64::from_le_bytes(c.try_into().expect("8 bytes")))
-            .collect())
+        if cfg!(target_endian = "big") {
+            for x in &mut values {
+                *x = f64::from_bits(u64::from_le(x.to_bits()));
+            }
+        }
+        Ok(values)
     }
 
     fn bytes_of(&self, field: &Field, from: usize, len: usize) -> Result<&[u8], CodecError> {
