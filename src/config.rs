@@ -203,10 +203,12 @@ pub struct WorkArgs {
     /// CPUs; they run at nice 10, so HTTP stays responsive while sweeps run).
     #[arg(long, env = "MUSCLEFEAS_THREADS")]
     pub threads: Option<usize>,
-    /// Directions per chunk (a multiple of 256): larger vectormap and
-    /// vectormap_stats jobs are split into chunks that any worker computes.
-    #[arg(long, env = "MUSCLEFEAS_CHUNK_DIRECTIONS", default_value_t = crate::jobs::chunks::DEFAULT_CHUNK_DIRECTIONS)]
-    pub chunk_directions: usize,
+    /// LP solves per chunk: vectormap and vectormap_stats jobs with more are split
+    /// into chunks of whole 256-direction sweep chunks that any worker computes,
+    /// as many as this many LPs hold (at least one) at 1 + 2 x alphas x muscles LPs
+    /// per direction and model (default: 32,768 directions of the paper's sweep).
+    #[arg(long, env = "MUSCLEFEAS_CHUNK_LPS", default_value_t = crate::jobs::chunks::DEFAULT_CHUNK_LPS)]
+    pub chunk_lps: u64,
     /// Monte Carlo iterations per chunk: larger force_monte_carlo and fiber_velocity
     /// Monte Carlo jobs are split into chunks that any worker computes (at most 32
     /// chunks per job; fibre-velocity chunks are whole blocks of iterations).

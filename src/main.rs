@@ -120,8 +120,7 @@ async fn start_work(
     String,
 > {
     let cpus = std::thread::available_parallelism().map_or(1, |n| n.get());
-    let chunk =
-        ChunkSize::new(args.chunk_directions).map_err(|e| format!("--chunk-directions: {e}"))?;
+    let chunk = ChunkSize::new(args.chunk_lps).map_err(|e| format!("--chunk-lps: {e}"))?;
     let chunk = chunk
         .with_iterations(args.chunk_iterations)
         .map_err(|e| format!("--chunk-iterations: {e}"))?;

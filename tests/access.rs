@@ -330,8 +330,9 @@ async fn per_user_limits_answer_429_with_retry_after() {
 
 #[tokio::test]
 async fn a_flood_of_one_users_jobs_delays_anothers_by_one_slot() {
-    // One job at a time; each of ann's takes about a second, unsplit.
-    let s = Server::start(&["--workers", "1", "--chunk-directions", "8192"]);
+    // One job at a time; each of ann's takes about a second, unsplit (8,000
+    // directions x 373 LPs is less than a chunk).
+    let s = Server::start(&["--workers", "1", "--chunk-lps", "4000000"]);
     let ann = client_with_token(&create_token(&s, "ann", "submit"));
     let bob = client_with_token(&create_token(&s, "bob", "submit"));
     let cat = post_model(&ann, &s, model_bytes("cat-birdy.json")).await;

@@ -113,8 +113,9 @@ async fn a_worker_paused_inside_a_transaction_delays_its_job_by_at_most_a_lease(
         "1",
         "--threads",
         "1",
-        "--chunk-directions",
-        "256",
+        // 256 directions of `sweep` (one muscle, one alpha: 3 LPs each).
+        "--chunk-lps",
+        "768",
         "--lease-s",
         &lease,
     ];
@@ -196,8 +197,9 @@ async fn sigterm_on_sqlite_requeues_a_split_job_and_keeps_its_finished_chunks() 
         "1",
         "--threads",
         "1",
-        "--chunk-directions",
-        "256",
+        // 256 directions of `sweep` (one muscle, one alpha: 3 LPs each).
+        "--chunk-lps",
+        "768",
     ];
     let mut s = Server::start(&opts);
     let c = client();
@@ -286,8 +288,9 @@ async fn attempts_count_every_interruption_and_a_cancel_leaves_no_chunk_running(
         "1",
         "--threads",
         "1",
-        "--chunk-directions",
-        "256",
+        // 256 directions of `sweep` (one muscle, one alpha: 3 LPs each).
+        "--chunk-lps",
+        "768",
         "--lease-s",
         "2",
     ];

@@ -210,10 +210,11 @@ on_both_backends!(
 
 /// `phase` follows the job: queued, solving, then merging (split sweeps) and
 /// storing, in that order, and `done` exactly when it has finished; a sweep
-/// split into chunks (more than `--chunk-directions`) merges before it stores.
+/// split into chunks (more LPs than `--chunk-lps`) merges before it stores.
 #[tokio::test]
 async fn phase_goes_from_queued_through_storing_to_done() {
-    let s = Server::start(&["--chunk-directions", "2048"]);
+    // Chunks of 2,048 directions of one muscle at one alpha (3 LPs each).
+    let s = Server::start(&["--chunk-lps", "6144"]);
     let c = client();
     let cat = post_model(&c, &s, model_bytes("cat-birdy.json")).await;
     let job = post_job(

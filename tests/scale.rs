@@ -62,8 +62,9 @@ async fn a_worker_killed_mid_sweep_loses_its_chunk_and_the_job_still_matches() {
         "1",
         "--threads",
         "1",
-        "--chunk-directions",
-        "256",
+        // 256 directions of `sweep` (one muscle, one alpha: 3 LPs each).
+        "--chunk-lps",
+        "768",
         "--lease-s",
         "3",
     ];
@@ -139,7 +140,7 @@ async fn api_processes_share_jobs_cancels_and_deduplicate_submissions() {
     let db = PgDb::create();
     let a = Server::start_pg(&db, &["--workers", "0"]);
     let b = Server::start_pg(&db, &["--workers", "0"]);
-    let mut worker = Worker::start(&db, &["--workers", "2", "--chunk-directions", "256"]);
+    let mut worker = Worker::start(&db, &["--workers", "2", "--chunk-lps", "768"]);
     let c = client();
     let model = post_model(&c, &a, model_bytes("cat-birdy.json")).await;
     assert_eq!(

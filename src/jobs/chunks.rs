@@ -29,13 +29,15 @@ use crate::sphere::Directions;
 use crate::store::codec::{ResultDoc, StoredResult};
 use crate::store::{ChunkPlan, ChunkRecord};
 
-/// Directions per chunk unless configured: 128 sweep chunks, about a second of
-/// the heaviest sweep (all 31 muscles of a cat at 6 alphas) on 2 cores, so a
-/// lost worker costs little while a job's chunks stay few enough that storing
-/// and merging them does not outweigh the solving (the paper's 10,000-direction
-/// sweep runs whole: 0.47 s POST -> succeeded against 0.64 s in 5 chunks of
-/// 2,048 directions, `cargo bench --bench results`).
-pub const DEFAULT_CHUNK_DIRECTIONS: usize = 128 * SWEEP_CHUNK;
+/// LP solves per direction of the paper's sweep: the max-force LP and the
+/// lower and upper bounds of 31 muscles at 6 alphas, 1 + 2 * 31 * 6.
+pub const PAPER_LPS_PER_DIRECTION: u64 = 373;
+
+/// LP solves per chunk of a sweep unless configured: 32,768 directions of the
+/// paper's sweep, about a second on 2 cores, so a lost worker costs little
+/// while a job's chunks stay few enough that storing and merging them does not
+/// outweigh the solving (the paper's 10,000-direction sweep runs whole).
+pub const DEFAULT_CHUNK_LPS: u64 = 32_768 * PAPER_LPS_PER_DIRECTION;
 
 /// Monte Carlo iterations per chunk unless configured.
 pub const DEFAULT_CHUNK_ITERATIONS: u64 = 1000;
@@ -46,8 +48,8 @@ pub const MAX_MC_CHUNKS: u64 = 32;
 /// Why chunks could not be planned or merged.
 #[derive(Debug, Clone, PartialEq, Eq, thiserror::Error)]
 pub enum ChunkError {
-    #[error("a chunk must be a positive multiple of {SWEEP_CHUNK} directions, not {0}")]
-    BadSize(usize),
+    #[error("a chunk must have at least one LP solve")]
+    BadSize,
     #[error("chunks do not cover the job's directions: {0}")]
     Gap(String),
     #[error("partial results do not fit together: {0}")]
@@ -66,21 +68,21 @@ impl From<ChunkError> for RunError {
     }
 }
 
-/// Directions per chunk of a sweep, a positive multiple of `SWEEP_CHUNK`, and
-/// iterations per chunk of a Monte Carlo job (positive).
+/// How much work a chunk holds: LP solves of a sweep (positive), iterations of
+/// a Monte Carlo job (positive).
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub struct ChunkSize {
-    directions: usize,
+    lps: u64,
     iterations: u64,
 }
 
 impl ChunkSize {
-    pub fn new(directions: usize) -> Result<Self, ChunkError> {
-        if directions == 0 || !directions.is_multiple_of(SWEEP_CHUNK) {
-            return Err(ChunkError::BadSize(directions));
+    pub fn new(lps: u64) -> Result<Self, ChunkError> {
+        if lps == 0 {
+            return Err(ChunkError::BadSize);
         }
         Ok(ChunkSize {
-            directions,
+            lps,
             iterations: DEFAULT_CHUNK_ITERATIONS,
         })
     }
@@ -93,8 +95,16 @@ impl ChunkSize {
         Ok(ChunkSize { iterations, ..self })
     }
 
-    pub fn get(self) -> usize {
-        self.directions
+    pub fn lps(self) -> u64 {
+        self.lps
+    }
+
+    /// Directions per chunk of a sweep of `lps_per_direction` LP solves per
+    /// direction: as many whole sweep chunks as fit in `lps`, at least one,
+    /// floor(lps / (lps_per_direction * SWEEP_CHUNK)) * SWEEP_CHUNK.
+    pub fn directions(self, lps_per_direction: u64) -> usize {
+        let per_sweep_chunk = lps_per_direction.max(1) * SWEEP_CHUNK as u64;
+        (self.lps / per_sweep_chunk).max(1) as usize * SWEEP_CHUNK
     }
 
     pub fn iterations(self) -> u64 {
@@ -105,7 +115,7 @@ impl ChunkSize {
 impl Default for ChunkSize {
     fn default() -> Self {
         ChunkSize {
-            directions: DEFAULT_CHUNK_DIRECTIONS,
+            lps: DEFAULT_CHUNK_LPS,
             iterations: DEFAULT_CHUNK_ITERATIONS,
         }
     }
@@ -175,24 +185,39 @@ fn sweep_of(spec: &JobSpec) -> Option<Sweep<'_>> {
     spec.chunked().map(Chunked::sweep)
 }
 
+impl Sweep<'_> {
+    /// LP solves per direction, over all problems: the max-force LP and two
+    /// per muscle and alpha, sum of 1 + 2 * alphas * muscles (an estimate:
+    /// bounds implied at the optimum are not solved).
+    pub fn lps_per_direction(&self) -> u64 {
+        self.specs
+            .iter()
+            .map(|s| 1 + 2 * (s.alphas.len() * s.muscles.len()) as u64)
+            .sum()
+    }
+}
+
 /// The chunks of a job, in direction order; None when it runs whole (not a
-/// sweep, or no more directions than one chunk). Units are the job's progress
-/// units (directions times models), so they sum to `Job::total_work`.
+/// sweep, or no more directions than one chunk). A sweep's chunks hold about
+/// `size.lps()` LP solves each ([`ChunkSize::directions`]), so a light sweep
+/// is cut into fewer, longer chunks than a heavy one. Units are the job's
+/// progress units (directions times models), so they sum to `Job::total_work`.
 pub fn plan(spec: &JobSpec, size: ChunkSize) -> Option<Vec<ChunkPlan>> {
     if let Some(split) = spec.split() {
         return split.plan(size);
     }
     let sweep = sweep_of(spec)?;
     let n = sweep.directions.len();
-    if n <= size.directions {
+    let per = size.directions(sweep.lps_per_direction());
+    if n <= per {
         return None;
     }
     let models = sweep.problems.len() as u64;
     Some(
         (0..n)
-            .step_by(size.directions)
+            .step_by(per)
             .map(|start| {
-                let end = (start + size.directions).min(n);
+                let end = (start + per).min(n);
                 ChunkPlan {
                     start: start as u64,
                     end: end as u64,
@@ -624,11 +649,20 @@ mod tests {
         ));
     }
 
+    /// Chunks hold whole sweep chunks, as many as the LP budget fits.
     #[test]
-    fn chunk_sizes_are_whole_sweep_chunks() {
+    fn chunk_sizes_are_whole_sweep_chunks_by_work() {
         assert!(ChunkSize::new(0).is_err());
-        assert!(ChunkSize::new(SWEEP_CHUNK + 1).is_err());
-        assert_eq!(ChunkSize::new(512).unwrap().get(), 512);
+        let paper = PAPER_LPS_PER_DIRECTION;
+        let size = ChunkSize::new(3 * 256 * paper + 1).unwrap();
+        assert_eq!(SWEEP_CHUNK, 256);
+        // The paper's sweep: 3 sweep chunks; a one-muscle, one-alpha sweep
+        // (3 LPs a direction): floor(3 * 373 / 3) = 373 of them.
+        assert_eq!(size.directions(paper), 3 * 256);
+        assert_eq!(size.directions(3), 373 * 256);
+        // Heavier than the budget: still one sweep chunk.
+        assert_eq!(size.directions(4 * 256 * paper), 256);
+        assert_eq!(ChunkSize::default().directions(paper), 32_768);
     }
 
     /// Planned, computed chunk by chunk, encoded, decoded and merged: the stored
@@ -665,8 +699,15 @@ mod tests {
                 &Control::new(),
             )
             .unwrap();
-            let planned = plan(&prepared.spec, ChunkSize::new(SWEEP_CHUNK).unwrap()).unwrap();
+            // One sweep chunk of the heavier request's work (2 models x (1 + 2 x 8
+            // muscles)) per chunk: 3 chunks of 256, 256 and 7 directions for both.
+            let size = ChunkSize::new(34 * SWEEP_CHUNK as u64).unwrap();
+            let planned = plan(&prepared.spec, size).unwrap();
             assert_eq!(planned.len(), 3);
+            // Two sweep chunks of its own work: 2 chunks.
+            let w = prepared.spec.chunked().unwrap().sweep().lps_per_direction();
+            let size = ChunkSize::new(2 * w * SWEEP_CHUNK as u64).unwrap();
+            assert_eq!(plan(&prepared.spec, size).unwrap().len(), 2);
             assert_eq!(
                 planned.iter().map(|c| c.units).sum::<u64>(),
                 prepared.spec.total_work()
