@@ -299,12 +299,13 @@ export async function refreshJobs(onView, onCompare) {
     tr.dataset.job = j.id;
     if (parent) { tr.className = 'helper-row'; tr.dataset.parent = parent.id; tr.hidden = !expanded.has(parent.id); }
     const { done, total } = j.progress;
-    const storing = j.status === 'running' && total > 0 && done === total;
+    // After the solving a running job merges its chunks (split sweeps) and stores its result.
+    const after = { merging: 'merging chunks…', storing: 'storing results…' }[j.status === 'running' && j.phase];
     // No total yet (polytope, velocity before their first pass): an indeterminate bar.
     const bar = total > 0 || !live(j) ? `<progress max="${total || 1}" value="${total ? done : +(j.status === 'succeeded')}" aria-label="progress of ${esc(j.id)}"></progress>` : `<progress aria-label="progress of ${esc(j.id)}"></progress>`;
     tr.innerHTML = `<td>${parent ? '<span aria-hidden="true">└ </span>' : ''}<span class="job-label">${esc(names[j.id] || '')}</span> <span class="mono" title="${esc(j.id)}">${esc(j.id.slice(0, 12))}</span></td><td>${esc(j.kind)}${isHelper(j) ? ` (curve helper${parent ? ` of ${esc(parent.id.slice(0, 12))}` : ''})` : ''}</td>
       <td class="context">${esc(describeJob(j))}</td>
-      <td class="status status-${esc(j.status)}" title="${esc(j.error || '')}">${esc(storing ? 'storing results…' : j.status)}</td>
+      <td class="status status-${esc(j.status)}" title="${esc(j.error || '')}">${esc(after || j.status)}</td>
       <td>${bar} <span class="mono">${done}/${total}</span></td><td class="actions"></td>`;
     const cell = tr.lastElementChild;
     if (live(j)) {

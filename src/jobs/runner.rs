@@ -303,6 +303,20 @@ impl Runner {
         }
     }
 
+    /// Holds `key` (heartbeat, cancel) until the returned [`Holding`] is dropped,
+    /// with a fresh control for its computation.
+    fn hold(&self, key: Key, reports_progress: bool) -> (Arc<Control>, Holding<'_>) {
+        let control = Arc::new(Control::new());
+        self.held().insert(
+            key.clone(),
+            HeldEntry {
+                control: control.clone(),
+                reports_progress,
+            },
+        );
+        (control, Holding { runner: self, key })
+    }
+
     /// Runs `f` on the compute pool while holding `key` (heartbeat, cancel). The
     /// piece stays held, its lease extended, until the returned [`Holding`] is
     /// dropped: after its result is stored.
@@ -312,14 +326,22 @@ impl Runner {
         reports_progress: bool,
         f: impl FnOnce(&Control) -> Result<T, RunError> + Send + 'static,
     ) -> (Result<T, RunError>, Holding<'_>) {
-        let control = Arc::new(Control::new());
-        self.held().insert(
-            key.clone(),
-            HeldEntry {
-                control: control.clone(),
-                reports_progress,
-            },
-        );
+        let (control, holding) = self.hold(key, reports_progress);
+        let outcome = self
+            .compute_held(&holding, control, reports_progress, f)
+            .await;
+        (outcome, holding)
+    }
+
+    /// Runs `f` on the compute pool with the control of a piece already held.
+    async fn compute_held<T: Send + 'static>(
+        &self,
+        holding: &Holding<'_>,
+        control: Arc<Control>,
+        reports_progress: bool,
+        f: impl FnOnce(&Control) -> Result<T, RunError> + Send + 'static,
+    ) -> Result<T, RunError> {
+        let key = &holding.key;
         let pool = self.pool.clone();
         let ctl = control.clone();
         let outcome = tokio::task::spawn_blocking(move || pool.install(|| f(&ctl))).await;
@@ -341,12 +363,11 @@ impl Runner {
                 tracing::warn!(error = %e, "recording final progress failed");
             }
         }
-        let outcome = outcome.unwrap_or_else(|panic| {
+        outcome.unwrap_or_else(|panic| {
             Err(RunError::Failed(format!(
                 "internal error while computing: {panic}"
             )))
-        });
-        (outcome, Holding { runner: self, key })
+        })
     }
 
     /// Retries a store write until it succeeds or one lease has passed: a row
@@ -451,9 +472,13 @@ impl Runner {
     /// Merges a split job's chunks into its result (this process holds its lease).
     async fn merge(&self, job: JobRecord) {
         let id = job.id.clone();
+        // Held, and merging, from the read of the chunks' results on.
+        let (control, holding) = self.hold((id.clone(), None), false);
+        control.set_phase(Phase::Merging);
         let Some(prepared) = self.prepare(&job).await else {
             return;
         };
+        let t = std::time::Instant::now();
         let parts = match self.store.chunk_results(&id).await {
             Ok(p) => p,
             Err(e) => {
@@ -461,17 +486,17 @@ impl Runner {
                 return;
             }
         };
+        let read_s = t.elapsed().as_secs_f64();
         let jid = id.clone();
-        let (outcome, _holding) = self
-            .compute((id.clone(), None), false, move |ctl| {
+        let outcome = self
+            .compute_held(&holding, control, false, move |ctl| {
                 let Prepared { spec, params, .. } = prepared;
-                ctl.set_phase(Phase::Merging);
                 let t = std::time::Instant::now();
                 let doc = chunks::merge(&spec, &jid, &params, parts)?;
                 ctl.set_phase(Phase::Storing);
                 let t_encode = std::time::Instant::now();
                 let bytes = doc.encode();
-                tracing::info!(job = %jid, merge_s = t_encode.duration_since(t).as_secs_f64(),
+                tracing::info!(job = %jid, read_s, merge_s = t_encode.duration_since(t).as_secs_f64(),
                     encode_s = t_encode.elapsed().as_secs_f64(), bytes = bytes.len(), "job merged");
                 Ok(bytes)
             })
