@@ -209,6 +209,10 @@ pub struct WorkArgs {
     /// per direction and model (default: 32,768 directions of the paper's sweep).
     #[arg(long, env = "MUSCLEFEAS_CHUNK_LPS", default_value_t = crate::jobs::chunks::DEFAULT_CHUNK_LPS)]
     pub chunk_lps: u64,
+    /// Replaced by `--chunk-lps` (a chunk's work, not its directions): refused
+    /// with a message, so a deployment that still sets it is told, not ignored.
+    #[arg(long, env = "MUSCLEFEAS_CHUNK_DIRECTIONS", hide = true)]
+    pub chunk_directions: Option<String>,
     /// Monte Carlo iterations per chunk: larger force_monte_carlo and fiber_velocity
     /// Monte Carlo jobs are split into chunks that any worker computes (at most 32
     /// chunks per job; fibre-velocity chunks are whole blocks of iterations).

@@ -120,6 +120,13 @@ async fn start_work(
     String,
 > {
     let cpus = std::thread::available_parallelism().map_or(1, |n| n.get());
+    if args.chunk_directions.is_some() {
+        return Err(
+            "--chunk-directions (MUSCLEFEAS_CHUNK_DIRECTIONS) was replaced by \
+                    --chunk-lps (MUSCLEFEAS_CHUNK_LPS): LP solves per chunk, see --help"
+                .into(),
+        );
+    }
     let chunk = ChunkSize::new(args.chunk_lps).map_err(|e| format!("--chunk-lps: {e}"))?;
     let chunk = chunk
         .with_iterations(args.chunk_iterations)

@@ -189,3 +189,25 @@ fn the_example_motion_runs_on_the_demo_model() {
     assert_eq!(v["time_s"].as_array().unwrap().len(), 50);
     assert_eq!(v["exceeding"][0]["muscle"], "flexor", "{}", v["exceeding"]);
 }
+
+/// The replaced `--chunk-directions` (and its environment variable) is refused
+/// with the name of its successor, so an old deployment is told, not ignored.
+#[test]
+fn the_replaced_chunk_flag_is_refused_by_name() {
+    let dir = tempfile::tempdir().unwrap();
+    let db = dir.path().join("m.db");
+    let db = db.to_str().unwrap();
+    let args = ["serve", "--listen", "127.0.0.1:0", "--database", db];
+    let err = fails_with(&[&args[..], &["--chunk-directions", "2048"]].concat());
+    assert!(err.contains("replaced by --chunk-lps"), "{err}");
+    let out = std::process::Command::new(env!("CARGO_BIN_EXE_musclefeas"))
+        .args(args)
+        .env("MUSCLEFEAS_CHUNK_DIRECTIONS", "2048")
+        .output()
+        .expect("run musclefeas");
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(
+        !out.status.success() && err.contains("MUSCLEFEAS_CHUNK_LPS"),
+        "{err}"
+    );
+}
