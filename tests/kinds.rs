@@ -344,3 +344,35 @@ async fn served_results_of_every_kind_match_their_schema() {
         }
     }
 }
+
+/// The served `optimum` result is the serialisation of the engine's
+/// [`musclefeas::feasibility::Optimum`] (the one type behind its writer and its
+/// schema) plus provenance: equal, number for number, to the optimum this test
+/// computes in process for the same model, direction and alpha.
+#[tokio::test]
+async fn served_optimum_is_the_serialised_engine_optimum() {
+    use musclefeas::feasibility::{ActivationLimits, ForceProblem, optimum};
+    use musclefeas::lp::clarabel::Clarabel;
+    let s = Server::start(&["--workers", "1"]);
+    let c = client();
+    let model = post_model(&c, &s, model_bytes(CATS[0])).await;
+    let body = json!({"kind": "optimum", "model": model, "direction": [-1, 0.2, 0], "alpha": 0.9});
+    let id = post_job(&c, &s, &body).await["id"]
+        .as_str()
+        .unwrap()
+        .to_string();
+    let job = wait_job(&c, &s, &id, 120).await;
+    assert_eq!(job["status"], "succeeded", "{job}");
+    let mut served = get_json(&c, s.url(&format!("/v1/jobs/{id}/result"))).await;
+    assert!(
+        served
+            .as_object_mut()
+            .unwrap()
+            .remove("provenance")
+            .is_some()
+    );
+    let p = ForceProblem::new(&load_model(CATS[0]), &ActivationLimits::default()).unwrap();
+    let d = musclefeas::sphere::normalised(nalgebra::Vector3::new(-1.0, 0.2, 0.0));
+    let o = optimum(&p, &d, 0.9, &mut Clarabel::new()).unwrap();
+    assert_eq!(served, serde_json::to_value(&o).unwrap());
+}

@@ -11,7 +11,6 @@
 //! says so: `alpha_used` and `force` are always the target actually solved for.
 
 use nalgebra::{DVector, Vector3};
-use serde_json::{Value, json};
 
 use super::problem::{ActivationLimits, ForceProblem};
 use super::vectormap::{ALPHA_BACKOFF, MaxForce, Workspace, bound_at, max_force};
@@ -33,30 +32,45 @@ pub enum OptimumError {
     Solver(#[from] LpError),
 }
 
-/// The minimum-norm activation and the feasible bounds at the same force.
-#[derive(Debug, Clone, PartialEq)]
+/// The minimum sum-of-squares activation for a force of `alpha_used` c(d) along
+/// d, and each muscle's feasible range at that force; m muscles (the model's,
+/// in its order). Served, with its provenance, as the `optimum` job's result.
+#[derive(Debug, Clone, PartialEq, serde::Serialize, utoipa::ToSchema)]
+#[serde(deny_unknown_fields)]
 pub struct Optimum {
+    /// The unit direction d.
+    #[serde(serialize_with = "xyz")]
+    #[schema(value_type = Vec<f64>, min_items = 3, max_items = 3)]
     pub direction: Vector3<f64>,
+    /// The requested fraction of c(d).
     pub alpha: f64,
-    /// The fraction of c(d) solved for: `alpha`, or alpha (1 - ALPHA_BACKOFF) where
-    /// round-off emptied the set at alpha.
+    /// The fraction solved for: `alpha`, or alpha (1 - 1e-9) where round-off
+    /// leaves no activation at alpha = 1 exactly.
     pub alpha_used: f64,
-    /// c(d) (N).
+    /// c(d), N.
     pub max_force: f64,
-    /// alpha_used c(d) (N), the force the activation and bounds produce.
+    /// alpha_used c(d), N: the force the activation produces.
     pub force: f64,
+    /// Muscle names, (m).
     pub muscles: Vec<String>,
-    /// argmin sum a_j^2.
+    /// argmin sum a_j^2 over the feasible set, (m).
     pub activation: Vec<f64>,
     /// sum a_j^2 at the optimum.
     pub sum_squares: f64,
-    /// Per muscle min and max of a_j over the same constraint set.
+    /// Least feasible activation per muscle at the same force, (m).
     pub lower: Vec<f64>,
+    /// Greatest feasible activation per muscle, (m).
     pub upper: Vec<f64>,
-    /// (a_j - lower_j) / (upper_j - lower_j), 0 where the range is below 1e-9 wide.
+    /// (a_j - lower_j) / (upper_j - lower_j), 0 where the range is below 1e-9
+    /// wide, (m).
     pub position: Vec<f64>,
-    /// max |A a - target| (N m).
+    /// max |R F a - J^T w|, N m.
     pub residual: f64,
+}
+
+/// `[x, y, z]`.
+fn xyz<S: serde::Serializer>(v: &Vector3<f64>, s: S) -> Result<S::Ok, S::Error> {
+    serde::Serialize::serialize(&[v.x, v.y, v.z], s)
 }
 
 /// The minimum sum-of-squares activation for alpha c(d) along `d` (unit), with
@@ -160,26 +174,6 @@ fn solve_at(
         }
     }
     Ok(Some(AtTarget { a, lower, upper }))
-}
-
-impl Optimum {
-    pub fn to_json(&self) -> Value {
-        let d = self.direction;
-        json!({
-            "direction": [d.x, d.y, d.z],
-            "alpha": self.alpha,
-            "alpha_used": self.alpha_used,
-            "max_force": self.max_force,
-            "force": self.force,
-            "muscles": self.muscles,
-            "activation": self.activation,
-            "sum_squares": self.sum_squares,
-            "lower": self.lower,
-            "upper": self.upper,
-            "position": self.position,
-            "residual": self.residual,
-        })
-    }
 }
 
 /// Parameters of the `optimum` job kind.

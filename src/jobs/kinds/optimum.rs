@@ -6,6 +6,7 @@ use serde_json::{Map, Value, json};
 use utoipa::ToSchema;
 
 use super::fields::{LimitsRequest, Vec3, array, limits, load_model, unit};
+use super::results::WithProvenance;
 use super::{Definition, Job, JobKind, read_request};
 use crate::control::Control;
 use crate::feasibility::{ForceProblem, OptimumParams, optimum, params};
@@ -65,7 +66,7 @@ impl Definition for Kind {
     const SUMMARY: &'static str =
         "The minimum-effort activation for a fraction alpha of the maximum force in one direction";
     type Request = Request;
-    type Result = OptimumResult;
+    type Result = WithProvenance<crate::feasibility::Optimum>;
 }
 
 #[async_trait::async_trait]
@@ -125,41 +126,6 @@ impl Job for Optimum {
         let o = optimum(&self.problem, &p.direction, p.alpha, &mut solver)
             .map_err(|e| engine_error(e, false))?;
         control.advance(1);
-        Ok(whole(o.to_json(), solver.describe()))
+        Ok(whole(json!(o), solver.describe()))
     }
-}
-
-/// An `optimum` result: the minimum sum-of-squares activation for a force of
-/// `alpha_used` c(d) along d, and each muscle's feasible range at that force.
-/// m muscles (the model's, in its order).
-#[derive(ToSchema)]
-#[serde(deny_unknown_fields)]
-pub struct OptimumResult {
-    /// The unit direction d.
-    pub direction: [f64; 3],
-    /// The requested fraction of c(d).
-    pub alpha: f64,
-    /// The fraction solved for: `alpha`, or alpha (1 - 1e-9) where round-off
-    /// leaves no activation at alpha = 1 exactly.
-    pub alpha_used: f64,
-    /// c(d), N.
-    pub max_force: f64,
-    /// alpha_used c(d), N: the force the activation produces.
-    pub force: f64,
-    /// Muscle names, (m).
-    pub muscles: Vec<String>,
-    /// argmin sum a_j^2 over the feasible set, (m).
-    pub activation: Vec<f64>,
-    /// sum a_j^2 at the optimum.
-    pub sum_squares: f64,
-    /// Least feasible activation per muscle at the same force, (m).
-    pub lower: Vec<f64>,
-    /// Greatest feasible activation per muscle, (m).
-    pub upper: Vec<f64>,
-    /// (a_j - lower_j) / (upper_j - lower_j), 0 where the range is below 1e-9
-    /// wide, (m).
-    pub position: Vec<f64>,
-    /// max |R F a - J^T w|, N m.
-    pub residual: f64,
-    pub provenance: super::results::Provenance,
 }

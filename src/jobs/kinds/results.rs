@@ -9,7 +9,45 @@
 //! (NaN: no value, e.g. the bound of an infeasible direction) is written as
 //! `null`, hence the nullable items.
 
-use utoipa::ToSchema;
+use std::borrow::Cow;
+use std::marker::PhantomData;
+
+use utoipa::openapi::schema::Schema;
+use utoipa::openapi::{Ref, RefOr};
+use utoipa::{PartialSchema, ToSchema};
+
+/// The served result of a kind whose writer serialises an engine type `T`:
+/// `T`'s object schema with the `provenance` member added, named
+/// `{T}Result`. The writer and the schema share `T`, so one type describes
+/// both.
+pub struct WithProvenance<T>(PhantomData<T>);
+
+impl<T: ToSchema> PartialSchema for WithProvenance<T> {
+    fn schema() -> RefOr<Schema> {
+        let mut schema = T::schema();
+        let RefOr::T(Schema::Object(o)) = &mut schema else {
+            panic!("{} has no object schema", T::name());
+        };
+        o.properties.insert(
+            "provenance".into(),
+            Ref::from_schema_name(Provenance::name()).into(),
+        );
+        o.required.push("provenance".into());
+        schema
+    }
+}
+
+impl<T: ToSchema> ToSchema for WithProvenance<T> {
+    fn name() -> Cow<'static, str> {
+        format!("{}Result", T::name()).into()
+    }
+
+    fn schemas(schemas: &mut Vec<(String, RefOr<Schema>)>) {
+        T::schemas(schemas);
+        schemas.push((Provenance::name().into(), Provenance::schema()));
+        Provenance::schemas(schemas);
+    }
+}
 
 /// Where a result comes from: the job, its canonical parameters, the engine
 /// and how it ran.
