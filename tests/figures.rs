@@ -498,3 +498,152 @@ async fn exact_bound_curves_figure_renders_and_rejects_bad_queries() {
         assert_eq!(first_path(&p), field, "{path}: {p}");
     }
 }
+
+/// The points of every `<path>` of `svg` whose attributes contain `marker`
+/// (e.g. its fill or stroke), in document order, with whether it is dashed.
+fn paths_with(svg: &str, marker: &str) -> Vec<(Vec<(f64, f64)>, bool)> {
+    svg.split("<path ")
+        .skip(1)
+        .map(|t| &t[..t.find("/>").unwrap()])
+        .filter(|t| t.contains(marker))
+        .map(|t| {
+            let d = &t[t.find("d=\"").unwrap() + 3..];
+            let d = &d[..d.find('"').unwrap()];
+            let nums: Vec<f64> = d
+                .split(['M', 'L', 'Z', ' '])
+                .filter(|s| !s.is_empty())
+                .map(|s| s.parse().unwrap())
+                .collect();
+            let pts = nums.chunks(2).map(|p| (p[0], p[1])).collect();
+            (pts, t.contains("stroke-dasharray"))
+        })
+        .collect()
+}
+
+/// The polytope figure's slice draws every muscle's line of action as the
+/// dashboard does: from lo_j f_j to hi_j f_j within the job's activation limits
+/// (0 to 1 for the others), f_j = (J_v^T)^+ R_j F_j solved here by QR of J_v^T
+/// from the model file, projected on the served slice axes (u, v), at the scale
+/// and centre that map the served slice vertices onto the drawn polygon. Each
+/// drawn end is within 0.05 px of its computed place (coordinates are written
+/// to 0.01 px and the scale is read back from them), pulled in to the plot's
+/// half-width, and the line dashed, where it reaches beyond.
+#[tokio::test]
+async fn polytope_figure_draws_the_lines_of_action_within_the_limits() {
+    let s = Server::start(&["--workers", "1"]);
+    let c = client();
+    let model = post_model(&c, &s, model_bytes(CATS[0])).await;
+    let limits = json!({"sol": [0.2, 0.6], "vl": [0, 0.4], "mg": [0.1, 1]});
+    let body = json!({"kind": "polytope", "model": model, "slice_normal": [0, 1, 0],
+                      "activation_limits": limits});
+    let id = post_job(&c, &s, &body).await["id"]
+        .as_str()
+        .unwrap()
+        .to_string();
+    assert_eq!(wait_job(&c, &s, &id, 120).await["status"], "succeeded");
+    let result = get_json(&c, s.url(&format!("/v1/jobs/{id}/result"))).await;
+    let r = c
+        .get(s.url(&format!(
+            "/v1/jobs/{id}/figures/polytope.svg?width=1000&height=520"
+        )))
+        .send()
+        .await
+        .unwrap();
+    assert_eq!(r.status(), 200);
+    let svg = r.text().await.unwrap();
+
+    let slice = &result["slice"];
+    let vec3 = |v: &Value| -> [f64; 3] { [0, 1, 2].map(|k| v[k].as_f64().unwrap()) };
+    let (u, v) = (vec3(&slice["u"]), vec3(&slice["v"]));
+    let planar: Vec<[f64; 2]> = slice["planar"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|p| [p[0].as_f64().unwrap(), p[1].as_f64().unwrap()])
+        .collect();
+    let polygon = paths_with(&svg, r##"fill="#9ecae1""##);
+    assert_eq!(polygon.len(), 1, "one slice polygon");
+    let drawn = &polygon[0].0;
+    assert_eq!(drawn.len(), planar.len());
+    // Scale and centre from the two served vertices furthest apart in u.
+    let (ia, ib) = (0..planar.len())
+        .flat_map(|a| (0..planar.len()).map(move |b| (a, b)))
+        .max_by(|x, y| {
+            let w = |(a, b): &(usize, usize)| (planar[*a][0] - planar[*b][0]).abs();
+            w(x).total_cmp(&w(y))
+        })
+        .unwrap();
+    let k = (drawn[ia].0 - drawn[ib].0) / (planar[ia][0] - planar[ib][0]);
+    let (cx, cy) = (
+        drawn[ia].0 - k * planar[ia][0],
+        drawn[ia].1 + k * planar[ia][1],
+    );
+    for (p, d) in planar.iter().zip(drawn) {
+        assert!(
+            (cx + k * p[0] - d.0).abs() < 0.05 && (cy - k * p[1] - d.1).abs() < 0.05,
+            "slice vertex {p:?} drawn at {d:?}, not at scale {k} about ({cx}, {cy})"
+        );
+    }
+    // The plot square's half-width bounds the drawn lines.
+    let plot = &svg[svg.find(r##"fill="#fafafa""##).unwrap() - 120..];
+    let plot = &plot[plot.find("<rect ").unwrap()..];
+    let attr = |name: &str| -> f64 {
+        let i = plot.find(&format!(" {name}=\"")).unwrap() + name.len() + 3;
+        plot[i..i + plot[i..].find('"').unwrap()].parse().unwrap()
+    };
+    let r_max = attr("width") / 2.0;
+
+    // f_j = R^-1 Q^T (R_j F_j) with J_v^T = Q R, from the model file itself.
+    let m: Value = serde_json::from_slice(&model_bytes(CATS[0])).unwrap();
+    let rows = |v: &Value| -> Vec<Vec<f64>> {
+        v.as_array()
+            .unwrap()
+            .iter()
+            .map(|r| {
+                r.as_array()
+                    .unwrap()
+                    .iter()
+                    .map(|x| x.as_f64().unwrap())
+                    .collect()
+            })
+            .collect()
+    };
+    let (jac, arms) = (rows(&m["endpoint_jacobian"]), rows(&m["moment_arms"]));
+    let dofs = arms.len();
+    let jv_t = nalgebra::DMatrix::from_fn(dofs, 3, |i, k| jac[k][i]);
+    let qr = jv_t.qr();
+    let (q, rr) = (qr.q(), qr.r());
+    let lines = paths_with(&svg, r##"stroke="#b2182b""##);
+    let muscles = m["muscles"].as_array().unwrap();
+    assert_eq!(lines.len(), muscles.len(), "one line of action per muscle");
+    let mut worst = 0.0f64;
+    for (j, (mu, (line, dashed))) in muscles.iter().zip(&lines).enumerate() {
+        let name = mu["name"].as_str().unwrap();
+        let strength =
+            mu["max_isometric_force"].as_f64().unwrap() * mu["force_scale"].as_f64().unwrap_or(1.0);
+        let tau = nalgebra::DVector::from_fn(dofs, |i, _| arms[i][j] * strength);
+        let f = rr.solve_upper_triangular(&(q.transpose() * tau)).unwrap();
+        let (fu, fv) = (
+            f[0] * u[0] + f[1] * u[1] + f[2] * u[2],
+            f[0] * v[0] + f[1] * v[1] + f[2] * v[2],
+        );
+        let len = fu.hypot(fv) * k;
+        let (lo, hi) = limits
+            .get(name)
+            .map(|l| (l[0].as_f64().unwrap(), l[1].as_f64().unwrap()))
+            .unwrap_or((0.0, 1.0));
+        assert_eq!(*dashed, hi * len > r_max, "{name}: dashed iff clipped");
+        assert_eq!(line.len(), 2, "{name}");
+        for (t, (x, y)) in [(lo, line[0]), (hi, line[1])] {
+            let r = (t * len).min(r_max);
+            let (ex, ey) = (cx + r * fu * k / len, cy - r * fv * k / len);
+            let off = (x - ex).hypot(y - ey);
+            worst = worst.max(off);
+            assert!(
+                off < 0.05,
+                "{name}: line of action end {t} f drawn at ({x}, {y}), expected ({ex}, {ey})"
+            );
+        }
+    }
+    eprintln!("{} lines of action, ends within {worst:.3} px", lines.len());
+}

@@ -10,16 +10,19 @@ use serde_json::Value;
 
 use super::jobs::find_succeeded;
 use super::{ApiError, ApiPath, ApiQuery, AppState};
+use crate::feasibility::ForceProblem;
 use crate::figures::caption::caption;
 use crate::figures::colour::Scale;
 use crate::figures::curves::BoundCurves;
-use crate::figures::polytope::PolytopeData;
+use crate::figures::polytope::{LineOfAction, PolytopeData};
 use crate::figures::sphere::{MapPanel, Projection};
 use crate::figures::svg::Heading;
 use crate::figures::velocity::Velocities;
 use crate::figures::{self, FigureError, Format};
+use crate::jobs::kinds::fields::{LimitsRequest, limits as limits_of};
 use crate::jobs::layout::{Bound, Field, Stat};
 use crate::jobs::render::curves;
+use crate::model::LimbModel;
 use crate::model::fields::Invalid;
 use crate::store::codec::StoredResult;
 use crate::store::{DocKind, JobRecord};
@@ -121,6 +124,8 @@ pub async fn get_figure(
 struct Head {
     job: JobRecord,
     names: Vec<(String, String)>,
+    /// The body of the job's `model`, when it has one and it is still stored.
+    model: Option<Vec<u8>>,
 }
 
 impl Head {
@@ -142,12 +147,41 @@ impl Head {
                 .map(|m| (DocKind::Motion, m.to_string())),
         );
         let mut names = Vec::new();
+        let mut model = None;
         for (kind, id) in wanted {
             if let Some(d) = state.store.get_document(kind, &id, caller.scope()).await? {
+                if kind == DocKind::Model && p["model"] == id.as_str() {
+                    model = Some(d.body);
+                }
                 names.push((id, d.name));
             }
         }
-        Ok(Head { job, names })
+        Ok(Head { job, names, model })
+    }
+
+    /// The lines of action of the job's model within its `activation_limits`
+    /// (none when the model is gone or its J_v^T has rank below 3).
+    fn lines_of_action(&self) -> Result<Vec<LineOfAction>, Invalid> {
+        let Some(body) = &self.model else {
+            return Ok(vec![]);
+        };
+        let model = LimbModel::from_json_bytes(body)?;
+        let limits: Option<LimitsRequest> =
+            serde_json::from_value(self.job.params["activation_limits"].clone()).ok();
+        let p = ForceProblem::new(&model, &limits_of(&limits))?;
+        Ok(p.lines_of_action()
+            .map(|f| {
+                f.iter()
+                    .enumerate()
+                    .map(|(j, f)| LineOfAction {
+                        muscle: p.muscles[j].clone(),
+                        f: [f.x, f.y, f.z],
+                        lo: p.lower[j],
+                        hi: p.upper[j],
+                    })
+                    .collect()
+            })
+            .unwrap_or_default())
     }
 
     fn kind(&self) -> &str {
@@ -283,7 +317,8 @@ fn build(head: &Head, r: &StoredResult, name: &str, q: &FigureQuery) -> Result<S
             sample_figure(head, r, name, q)
         }
         "polytope" => {
-            let p = PolytopeData::from_json(&r.meta["result"]);
+            let mut p = PolytopeData::from_json(&r.meta["result"]);
+            p.lines = head.lines_of_action()?;
             let vertices = format!("N = {} vertices", p.vertices.len());
             Ok(figures::polytope(
                 &head.heading("Force polytope", Some(vertices)),

@@ -92,4 +92,19 @@ impl ForceProblem {
     pub fn muscle_index(&self, name: &str) -> Option<usize> {
         self.muscles.iter().position(|m| m == name)
     }
+
+    /// Each muscle's line of action: the endpoint force f_j it produces alone at
+    /// full activation, J_v^T f_j = R_j F_j (column j of A), in the least-squares
+    /// sense when the limb has more than 3 dofs: (J_v J_v^T) f_j = J_v A_j.
+    /// None when J_v^T has rank below 3. Over its limits the muscle produces
+    /// the segment from lower_j f_j to upper_j f_j.
+    pub fn lines_of_action(&self) -> Option<Vec<Vector3<f64>>> {
+        let normal = (self.jv_t.transpose() * &self.jv_t).cholesky()?;
+        let f = normal.solve(&(self.jv_t.transpose() * &self.a));
+        Some(
+            f.column_iter()
+                .map(|c| Vector3::new(c[0], c[1], c[2]))
+                .collect(),
+        )
+    }
 }

@@ -1,6 +1,9 @@
 //! The feasible force set (the paper's Figure 2): the 3-D polytope drawn in an
 //! oblique orthographic view with shaded facets, beside its planar slice (the
-//! sagittal polygon) when the result has one.
+//! sagittal polygon) when the result has one, with each muscle's line of
+//! action in the slice plane: the segment from lo_j f_j to hi_j f_j, f_j its
+//! endpoint force at full activation and [lo_j, hi_j] its activation limits,
+//! projected on the slice axes (u, v).
 
 use serde_json::Value;
 
@@ -16,7 +19,26 @@ pub struct PolytopeData {
     pub volume: Option<f64>,
     /// The slice polygon in its own plane coordinates (N), in order.
     pub slice: Vec<[f64; 2]>,
+    /// The slice plane's axes (u, v), when the result names them.
+    pub axes: Option<([f64; 3], [f64; 3])>,
+    /// The muscles' lines of action, drawn in the slice (none without axes).
+    pub lines: Vec<LineOfAction>,
 }
+
+/// One muscle's endpoint forces over its activation range: lo f to hi f.
+#[derive(Debug, Clone, PartialEq)]
+pub struct LineOfAction {
+    pub muscle: String,
+    /// Its endpoint force at full activation (N).
+    pub f: [f64; 3],
+    pub lo: f64,
+    pub hi: f64,
+}
+
+/// Stroke of the lines of action (the dashboard's colour).
+pub const ACTION_STROKE: &str = "#b2182b";
+/// Muscles named at their line's end, the longest reaches first.
+const LABELLED: usize = 6;
 
 fn point<const N: usize>(v: &Value) -> Option<[f64; N]> {
     let a = v.as_array()?;
@@ -58,6 +80,7 @@ impl PolytopeData {
             })
             .unwrap_or_default();
         let s = &r["slice"];
+        let axes = point::<3>(&s["u"]).zip(point::<3>(&s["v"]));
         let slice = if s.is_array() {
             points::<2>(s)
         } else if s["planar"].is_array() {
@@ -76,6 +99,8 @@ impl PolytopeData {
             facets,
             volume: r["volume"].as_f64(),
             slice,
+            axes,
+            lines: vec![],
         }
     }
 }
@@ -164,12 +189,13 @@ pub fn draw(svg: &mut Svg, area: Rect, p: &PolytopeData) {
         svg.text(e.0, e.1, fs * 0.9, Anchor::Middle, label);
     }
     if panels == 2 {
-        draw_slice(svg, area.cell(1, 2, 0, 1), &p.slice);
+        draw_slice(svg, area.cell(1, 2, 0, 1), p);
     }
 }
 
-/// The planar slice with axes in newtons.
-fn draw_slice(svg: &mut Svg, cell: Rect, slice: &[[f64; 2]]) {
+/// The planar slice with axes in newtons and the lines of action.
+fn draw_slice(svg: &mut Svg, cell: Rect, p: &PolytopeData) {
+    let slice = &p.slice;
     let fs = svg.font_size();
     svg.text(
         cell.x + cell.w / 2.0,
@@ -215,6 +241,9 @@ fn draw_slice(svg: &mut Svg, cell: Rect, slice: &[[f64; 2]]) {
         .map(|q| (cx + q[0] * k, cy - q[1] * k))
         .collect();
     svg.path(&pts, true, "#9ecae1", Some(("#08519c", 1.5)), None);
+    if let Some(axes) = p.axes {
+        action_lines(svg, &p.lines, axes, (cx, cy), k, plot.w / 2.0);
+    }
     svg.line(
         &[(cx - fs * 0.5, cy), (cx + fs * 0.5, cy)],
         "#c0392b",
@@ -227,6 +256,45 @@ fn draw_slice(svg: &mut Svg, cell: Rect, slice: &[[f64; 2]]) {
         1.2,
         None,
     );
+}
+
+/// Each line of action projected on the slice axes (u, v), (f.u, f.v), drawn
+/// from lo (f.u, f.v) to hi (f.u, f.v) at the polygon's scale `k` about the
+/// origin's pixel `c`, in the muscles' order; an end beyond radius `r_max`
+/// (px) is pulled in to it along the line, which is then dashed. The
+/// [`LABELLED`] longest reaches are named at their ends.
+fn action_lines(
+    svg: &mut Svg,
+    lines: &[LineOfAction],
+    (u, v): ([f64; 3], [f64; 3]),
+    (cx, cy): (f64, f64),
+    k: f64,
+    r_max: f64,
+) {
+    let dot = |a: &[f64; 3], b: &[f64; 3]| a[0] * b[0] + a[1] * b[1] + a[2] * b[2];
+    let fs = svg.font_size();
+    let mut ends = vec![];
+    for l in lines {
+        let (fu, fv) = (dot(&l.f, &u), dot(&l.f, &v));
+        let len = fu.hypot(fv) * k;
+        let (ux, uy) = if len > 0.0 {
+            (fu * k / len, fv * k / len)
+        } else {
+            (0.0, 0.0)
+        };
+        let (r1, r2) = ((l.lo * len).min(r_max), (l.hi * len).min(r_max));
+        let at = |r: f64| (cx + r * ux, cy - r * uy);
+        let dash = (l.hi * len > r_max).then_some("4 2");
+        svg.line(&[at(r1), at(r2)], ACTION_STROKE, 1.2, dash);
+        ends.push((l.hi * len, at(r2), &l.muscle));
+    }
+    ends.sort_by(|a, b| b.0.total_cmp(&a.0));
+    for (reach, (x, y), name) in ends.into_iter().take(LABELLED) {
+        if reach > 0.0 {
+            let anchor = if x >= cx { Anchor::Start } else { Anchor::End };
+            svg.text_styled(x, y, fs * 0.75, anchor, "#67000d", 0.0, name);
+        }
+    }
 }
 
 #[cfg(test)]
