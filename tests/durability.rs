@@ -347,3 +347,57 @@ async fn attempts_count_every_interruption_and_a_cancel_leaves_no_chunk_running(
         tokio::time::sleep(Duration::from_millis(50)).await;
     }
 }
+
+/// Jobs that complete undisturbed, whole and split, with heartbeats every
+/// 50 ms (lease 0.5 s) racing the stores of their results: the log names no
+/// piece as cancelled or as having lost its lease. The check waits until
+/// `/v1/workers` shows the worker holding nothing, so a heartbeat after the
+/// last piece was let go has run and every earlier one has been handled.
+#[tokio::test]
+async fn a_completed_job_is_logged_neither_cancelled_nor_lease_lost() {
+    let s = Server::start(&[
+        "--workers",
+        "2",
+        "--lease-s",
+        "0.5",
+        "--chunk-directions",
+        "8192",
+    ]);
+    let c = client();
+    let model = post_model(&c, &s, model_bytes("cat-birdy.json")).await;
+    let mut ids = vec![];
+    for dirs in [30000, 29000, 12288] {
+        let body = json!({"kind": "vectormap", "model": model, "directions": {"fibonacci": dirs},
+                          "alphas": [1.0]});
+        ids.push(
+            post_job(&c, &s, &body).await["id"]
+                .as_str()
+                .unwrap()
+                .to_string(),
+        );
+    }
+    for id in &ids {
+        let v = wait_job(&c, &s, id, 300).await;
+        assert_eq!(v["status"], "succeeded", "{v}");
+    }
+    let t = Instant::now();
+    loop {
+        let w = get_json(&c, s.url("/v1/workers")).await;
+        let idle =
+            w["workers"].as_array().unwrap().iter().all(|w| {
+                w["alive"] != true || w["current"].as_array().is_some_and(|c| c.is_empty())
+            });
+        if idle {
+            break;
+        }
+        assert!(t.elapsed() < Duration::from_secs(30), "still held: {w}");
+        tokio::time::sleep(Duration::from_millis(20)).await;
+    }
+    let log = s.log.lock().unwrap().clone();
+    assert_eq!(log.matches("job succeeded").count(), ids.len(), "{log}");
+    let stopped: Vec<&str> = log.lines().filter(|l| l.contains("stopping")).collect();
+    assert!(
+        stopped.is_empty(),
+        "completed jobs logged as stopped: {stopped:#?}"
+    );
+}

@@ -64,6 +64,10 @@ struct HeldEntry {
     control: Arc<Control>,
     /// Whether its control's progress is the piece's (not for merges).
     reports_progress: bool,
+    /// Still computing; false once its outcome is being stored, when a lease
+    /// the store no longer reports is the store's own doing (the piece
+    /// finished) and the storing step reports what became of it.
+    computing: bool,
 }
 
 /// Shared state of the pool.
@@ -245,10 +249,10 @@ impl Runner {
             {
                 Ok(alive) => {
                     for ((key, control, _), ok) in snapshot.iter().zip(alive) {
-                        // A piece that finished (and was stored) since the
-                        // snapshot is no longer leased: not a lost lease.
-                        if !ok && self.held().contains_key(key) {
-                            tracing::info!(job = %key.0, chunk = ?key.1, "job cancelled or lease lost: stopping");
+                        let computing = self.held().get(key).is_some_and(|e| e.computing);
+                        if !ok && computing {
+                            let why = self.why_stopped(&key.0).await;
+                            tracing::info!(job = %key.0, chunk = ?key.1, "{why}: stopping");
                             control.cancel();
                         }
                     }
@@ -260,6 +264,16 @@ impl Runner {
                 _ = self.beat.notified() => {}
                 _ = self.shutdown.cancelled() => return,
             }
+        }
+    }
+
+    /// Why the store no longer leases a piece of job `id` that is computing
+    /// here: the job was cancelled, or else the lease was lost.
+    async fn why_stopped(&self, id: &str) -> &'static str {
+        match self.store.get_job(id, Scope::All).await {
+            Ok(Some(j)) if j.status == crate::store::JobStatus::Cancelled => "job cancelled",
+            Ok(_) => "lease lost",
+            Err(_) => "job cancelled or lease lost",
         }
     }
 
@@ -318,11 +332,15 @@ impl Runner {
             HeldEntry {
                 control: control.clone(),
                 reports_progress,
+                computing: true,
             },
         );
         let pool = self.pool.clone();
         let ctl = control.clone();
         let outcome = tokio::task::spawn_blocking(move || pool.install(|| f(&ctl))).await;
+        if let Some(e) = self.held().get_mut(&key) {
+            e.computing = false;
+        }
         if reports_progress && matches!(outcome, Ok(Ok(_))) {
             // A piece faster than the heartbeat never wrote its progress; record the
             // final count (engines with an unknown total count up to it).
