@@ -726,6 +726,7 @@ pub struct SampledTask {
     /// Muscle names, (m).
     pub muscles: Vec<String>,
     /// The unit direction d.
+    #[schema(value_type = super::fields::Vec3)]
     pub direction: [f64; 3],
     pub alpha: f64,
     pub status: SampleStatus,

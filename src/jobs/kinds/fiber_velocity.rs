@@ -285,11 +285,25 @@ pub struct FiberVelocityResult {
     /// The Monte Carlo's parameters, method and convergence; null without one.
     #[schema(required = true)]
     pub monte_carlo_info: Option<MonteCarloInfo>,
-    /// The analysis parameters with defaults filled in.
-    #[schema(value_type = Object)]
-    pub params: serde_json::Value,
+    pub params: AnalysisParams,
     pub motion_columns: MotionColumns,
     pub provenance: super::results::Provenance,
+}
+
+/// The analysis parameters the engine ran with, defaults filled in.
+#[derive(ToSchema)]
+#[serde(deny_unknown_fields)]
+pub struct AnalysisParams {
+    /// The |vbar| threshold, fibre lengths/s.
+    pub threshold: f64,
+    /// The muscle whose convergence is reported; null: the engine's choice.
+    #[schema(required = true)]
+    pub convergence_muscle: Option<String>,
+    /// `peak_lengthening`, `peak_shortening` or `peak_magnitude`.
+    pub convergence_quantity: String,
+    /// The Monte Carlo's settings; null without one.
+    #[schema(required = true)]
+    pub monte_carlo: Option<MonteCarloRequest>,
 }
 
 /// One muscle's nominal |vbar| above the threshold.
@@ -399,9 +413,18 @@ pub struct Convergence {
     pub iterations_to_converge: Option<u64>,
     /// The criterion (text).
     pub criterion: String,
-    /// M(t) at some iterations t.
-    #[schema(value_type = Object)]
-    pub running_mean: serde_json::Value,
+    /// M(t) at t = 1..=100, then every max(1, N/400) iterations, and N.
+    pub running_mean: RunningMean,
+}
+
+/// A running mean M(t) at some iteration counts t.
+#[derive(ToSchema)]
+#[serde(deny_unknown_fields)]
+pub struct RunningMean {
+    /// t, ascending, (p).
+    pub iterations: Vec<u64>,
+    /// M(t), (p).
+    pub mean: Vec<f64>,
 }
 
 /// How the motion's columns were matched to the model's dofs.

@@ -35,7 +35,7 @@ pub fn array(v: &Vector3<f64>) -> Vec3 {
 }
 
 /// An array schema of `n` numbers within `range`.
-fn numbers(n: usize, range: Option<(f64, f64)>) -> RefOr<Schema> {
+pub(crate) fn numbers(n: usize, range: Option<(f64, f64)>) -> RefOr<Schema> {
     let item = ObjectBuilder::new()
         .schema_type(Type::Number)
         .minimum(range.map(|r| r.0))

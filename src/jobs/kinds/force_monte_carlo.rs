@@ -227,6 +227,7 @@ mod tests {
 #[serde(deny_unknown_fields)]
 pub struct ForceMonteCarloResult {
     /// Unit directions d, (n, 3).
+    #[schema(value_type = Vec<super::fields::Vec3>)]
     pub directions: Vec<[f64; 3]>,
     /// Latitude of each direction, degrees, (n).
     pub lat_deg: Vec<f64>,

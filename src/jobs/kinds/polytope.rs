@@ -6,6 +6,7 @@ use serde_json::{Map, Value, json};
 use utoipa::ToSchema;
 
 use super::fields::{LimitsRequest, Vec3, array, limits, load_model, unit};
+use super::results::{Triangle, Vec2};
 use super::{Definition, Job, JobKind, read_request};
 use crate::control::Control;
 use crate::feasibility::params;
@@ -142,11 +143,14 @@ impl Job for Polytope {
 #[serde(deny_unknown_fields)]
 pub struct PolytopeResult {
     /// Vertices, N, (n_vertices, 3).
+    #[schema(value_type = Vec<Vec3>)]
     pub vertices: Vec<[f64; 3]>,
     /// Triangles of vertex indices, counter-clockwise seen from outside,
     /// (n_facets, 3).
+    #[schema(value_type = Vec<Triangle>)]
     pub facets: Vec<[u64; 3]>,
     /// Outward unit normal per facet, (n_facets, 3): n . x <= offset on the set.
+    #[schema(value_type = Vec<Vec3>)]
     pub normals: Vec<[f64; 3]>,
     /// Offset per facet, N, (n_facets).
     pub offsets: Vec<f64>,
@@ -163,13 +167,22 @@ pub struct PolytopeResult {
     pub support_lps: u64,
     /// Refinement rounds.
     pub rounds: u64,
-    /// Units of `vertices` (N) and `volume` (N^3).
-    #[schema(value_type = Object)]
-    pub units: serde_json::Value,
+    /// Units of `vertices` and `volume`.
+    pub units: PolytopeUnits,
     /// With `slice_normal`: the polygon where the plane through the origin
     /// cuts the polytope.
     pub slice: Option<Slice>,
     pub provenance: super::results::Provenance,
+}
+
+/// The units of a polytope result.
+#[derive(ToSchema)]
+#[serde(deny_unknown_fields)]
+pub struct PolytopeUnits {
+    /// Of `vertices`: `N`.
+    pub vertices: String,
+    /// Of `volume`: `N^3`.
+    pub volume: String,
 }
 
 /// A convex polygon in a plane through the origin, counter-clockwise about
@@ -178,13 +191,18 @@ pub struct PolytopeResult {
 #[serde(deny_unknown_fields)]
 pub struct Slice {
     /// The plane's unit normal.
+    #[schema(value_type = Vec3)]
     pub normal: [f64; 3],
     /// In-plane basis, u x v = normal.
+    #[schema(value_type = Vec3)]
     pub u: [f64; 3],
+    #[schema(value_type = Vec3)]
     pub v: [f64; 3],
     /// Vertices in 3-D, N, (k, 3).
+    #[schema(value_type = Vec<Vec3>)]
     pub vertices: Vec<[f64; 3]>,
     /// The same in (u, v) coordinates, N, (k, 2).
+    #[schema(value_type = Vec<Vec2>)]
     pub planar: Vec<[f64; 2]>,
     /// Area, N^2.
     pub area: f64,

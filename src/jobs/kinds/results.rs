@@ -49,6 +49,37 @@ impl<T: ToSchema> ToSchema for WithProvenance<T> {
     }
 }
 
+/// A pair of numbers: a point `[u, v]` in a plane's coordinates, or a
+/// breakpoint `[alpha, activation]` (schema only).
+pub struct Vec2;
+
+impl PartialSchema for Vec2 {
+    fn schema() -> RefOr<Schema> {
+        super::fields::numbers(2, None)
+    }
+}
+
+impl ToSchema for Vec2 {}
+
+/// Three vertex indices `[i, j, k]` of a triangle (schema only).
+pub struct Triangle;
+
+impl PartialSchema for Triangle {
+    fn schema() -> RefOr<Schema> {
+        use utoipa::openapi::schema::{ArrayBuilder, ObjectBuilder, Type};
+        let index = ObjectBuilder::new()
+            .schema_type(Type::Integer)
+            .minimum(Some(0));
+        ArrayBuilder::new()
+            .items(index)
+            .min_items(Some(3))
+            .max_items(Some(3))
+            .into()
+    }
+}
+
+impl ToSchema for Triangle {}
+
 /// Where a result comes from: the job, its canonical parameters, the engine
 /// and how it ran.
 #[derive(ToSchema)]
@@ -59,7 +90,8 @@ pub struct Provenance {
     /// The job's kind.
     pub kind: String,
     /// The canonical parameters: the request with its defaults filled in
-    /// (model and motion ids are content hashes).
+    /// (model and motion ids are content hashes); its members are those of
+    /// the kind's request schema.
     #[schema(value_type = Object)]
     pub params: serde_json::Value,
     /// The service's version (Cargo package version).
@@ -69,7 +101,9 @@ pub struct Provenance {
     /// Rayon threads of the process that computed it.
     pub threads: u32,
     pub timings: Timings,
-    /// The LP solver and its settings (tolerances), where LPs are solved.
+    /// The LP solver and its settings, where LPs are solved: `name` (`simplex`
+    /// or `clarabel`), `method` and the tolerances that solver has (they
+    /// differ between the solvers).
     #[schema(value_type = Option<Object>)]
     pub solver: Option<serde_json::Value>,
     /// LPs solved (sweep kinds).
@@ -78,7 +112,9 @@ pub struct Provenance {
     pub implied_bounds: Option<u64>,
     /// LPs the fast solver handed to the reference solver (sweep kinds).
     pub fallbacks: Option<u64>,
-    /// The sampler's settings (`activation_samples`).
+    /// The sampler's settings (`activation_samples`): the walk, its start,
+    /// burn-in, thinning, chains, random streams and roundings, described in
+    /// words and numbers that follow the sampler's method.
     #[schema(value_type = Option<Object>)]
     pub sampler: Option<serde_json::Value>,
 }

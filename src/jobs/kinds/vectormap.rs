@@ -393,6 +393,7 @@ pub struct VectormapResult {
     /// Model id.
     pub model: String,
     /// Unit directions d, (n, 3).
+    #[schema(value_type = Vec<super::fields::Vec3>)]
     pub directions: Vec<[f64; 3]>,
     /// Latitude of each direction, degrees, (n).
     pub lat_deg: Vec<f64>,
@@ -440,7 +441,9 @@ pub struct MuscleBounds {
     /// With `"alphas": "exact"`: per direction, the breakpoints
     /// `[alpha, activation]` of the least activation over [alpha_min, 1]
     /// (linear between them), (n, points, 2).
+    #[schema(value_type = Option<Vec<Vec<super::results::Vec2>>>)]
     pub lower_curve: Option<Vec<Vec<[f64; 2]>>>,
     /// As `lower_curve`, for the greatest activation.
+    #[schema(value_type = Option<Vec<Vec<super::results::Vec2>>>)]
     pub upper_curve: Option<Vec<Vec<[f64; 2]>>>,
 }

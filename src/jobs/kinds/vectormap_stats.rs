@@ -204,6 +204,7 @@ pub struct VectormapStatsResult {
     /// Model ids, each once, (k).
     pub models: Vec<String>,
     /// Unit directions d, (n, 3).
+    #[schema(value_type = Vec<super::fields::Vec3>)]
     pub directions: Vec<[f64; 3]>,
     /// Latitude of each direction, degrees, (n).
     pub lat_deg: Vec<f64>,
