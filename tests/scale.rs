@@ -54,7 +54,10 @@ fn single_machine(dirs: usize) -> Value {
 /// single-machine run, bit for bit.
 #[tokio::test]
 async fn a_worker_killed_mid_sweep_loses_its_chunk_and_the_job_still_matches() {
-    const DIRS: usize = 12 * 256;
+    // Six chunks of 1,024 directions, about a second each with clarabel: long
+    // enough that all three workers' heartbeats (every 0.3 s) show them holding
+    // one at once, on a quiet machine too, before the job is done.
+    const DIRS: usize = 6 * 1024;
     let db = PgDb::create();
     let api = Server::start_pg(&db, &["--workers", "0"]);
     let opts = [
@@ -62,9 +65,9 @@ async fn a_worker_killed_mid_sweep_loses_its_chunk_and_the_job_still_matches() {
         "1",
         "--threads",
         "1",
-        // 256 directions of `sweep` (one muscle, one alpha: 3 LPs each).
+        // 1,024 directions of `sweep` (one muscle, one alpha: 3 LPs each).
         "--chunk-lps",
-        "768",
+        "3072",
         "--lease-s",
         "3",
     ];
