@@ -41,20 +41,9 @@ fn svg_size(s: &str) -> (u32, u32) {
 
 /// The points of every `<path>` of `svg` whose attributes contain `attr`.
 fn path_points(svg: &str, attr: &str) -> Vec<Vec<(f64, f64)>> {
-    svg.split("<path ")
-        .skip(1)
-        .map(|p| &p[..p.find("/>").unwrap()])
-        .filter(|p| p.contains(attr))
-        .map(|p| {
-            let d = &p[p.find("d=\"").unwrap() + 3..];
-            let d = &d[..d.find('"').unwrap()];
-            let v: Vec<f64> = d
-                .split(['M', 'L', ' ', 'Z'])
-                .filter(|x| !x.is_empty())
-                .map(|x| x.parse().unwrap())
-                .collect();
-            v.chunks_exact(2).map(|c| (c[0], c[1])).collect()
-        })
+    paths_with(svg, attr)
+        .into_iter()
+        .map(|(pts, _)| pts)
         .collect()
 }
 
