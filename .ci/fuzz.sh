@@ -18,6 +18,21 @@ cd "$root/fuzz"
 export CARGO_TARGET_DIR="${CARGO_TARGET_DIR:-$root/target}"
 export RUSTC_WRAPPER="$root/.ci/fuzz-rustc"
 seconds="${FUZZ_SECONDS:-20}"
+# Every crate both workspaces build must resolve to the same version and
+# features, or its artifact is not reused and the fuzz build compiles it again
+# (a dev-dependency added to Cargo.toml and not to fuzz/Cargo.toml does that).
+tree() { cargo tree --locked -e normal,build,dev --prefix none --no-dedupe -f '{p} {f}' \
+  | sed 's/ (.*)//' | sort -u; }
+service=$( (cd "$root" && tree) )
+fuzz=$(tree)
+drift=$(comm -13 <(echo "$service") <(echo "$fuzz") \
+  | awk 'NR==FNR { have[$1] = 1; next } ($1 in have)' <(echo "$service") -)
+if [ -n "$drift" ]; then
+  echo "error: fuzz/Cargo.toml resolves these crates unlike Cargo.toml (list the service's" >&2
+  echo "dev-dependencies there too, with the same features):" >&2
+  echo "$drift" >&2
+  exit 1
+fi
 echo "== building the fuzz targets (instrumented: musclefeas and the targets)"
 cargo build --release --locked --bins
 scratch=$(mktemp -d)
