@@ -398,9 +398,11 @@ async fn a_completed_job_is_logged_neither_cancelled_nor_lease_lost() {
         tokio::time::sleep(Duration::from_millis(20)).await;
     }
     // The "job succeeded" line can reach the log after the client sees the status.
-    let log = wait_log(&s.log, 30, |l| l.matches("job succeeded").count() >= ids.len())
-        .await
-        .unwrap_or_else(|| s.log.lock().unwrap().clone());
+    let log = wait_log(&s.log, 30, |l| {
+        l.matches("job succeeded").count() >= ids.len()
+    })
+    .await
+    .unwrap_or_else(|| s.log.lock().unwrap().clone());
     assert_eq!(log.matches("job succeeded").count(), ids.len(), "{log}");
     let stopped: Vec<&str> = log.lines().filter(|l| l.contains("stopping")).collect();
     assert!(

@@ -4,6 +4,7 @@
 //! Pure computation: no I/O.
 
 pub mod curves;
+pub mod face;
 pub mod hull;
 pub mod montecarlo;
 pub mod optimum;

@@ -14,6 +14,7 @@ use std::sync::{Arc, Mutex};
 use nalgebra::{DMatrix, DVector, Vector3};
 use rayon::prelude::*;
 
+use super::face::OptimalFace;
 use super::problem::ForceProblem;
 use crate::control::{Cancelled, Control};
 use crate::lp::{BoxLp, LpError, LpSolver, LpStatus};
@@ -153,6 +154,8 @@ pub struct Workspace {
     /// 64-bit words rather than bools, so marking them from x compiles to packed
     /// compares with nothing to narrow.
     known: [Vec<u64>; 2],
+    /// The max-force optimum's tangent cone, for bounds near maximal force.
+    face: OptimalFace,
 }
 
 impl Workspace {
@@ -180,6 +183,7 @@ impl Workspace {
             zeros: vec![0.0; m],
             cost: vec![0.0; n],
             known: [vec![0; n], vec![0; n]],
+            face: OptimalFace::new(p),
         }
     }
 }
@@ -456,8 +460,9 @@ impl BoundPlan {
 }
 
 /// Solves direction d: the max-force LP, then the bound LPs alpha by alpha from the
-/// largest down, muscle by muscle. A bound is not solved when it is known to be at
-/// its limit: some LP of this alpha and direction ended at a point with the muscle at
+/// largest down, muscle by muscle. Near maximal force the bounds are the optimal
+/// face's, in closed form (`face::OptimalFace`), for as long as it applies. A bound
+/// is not solved either when it is known to be at its limit: some LP of this alpha and direction ended at a point with the muscle at
 /// that limit (such a point attains it, and no point passes it), or it was at the
 /// limit at a larger alpha and is at zero force too (`BoundPlan`).
 /// b = alpha (1 - ALPHA_BACKOFF) c(d) tau_d; each slot's A, cost and bounds never
@@ -528,6 +533,10 @@ fn solve_direction(
     }
     ws.cost.fill(0.0);
     let mut larger = None;
+    // Near maximal force (alpha = 1) the bounds come in closed form from the
+    // optimum's vertex while that holds (`face`); from the first alpha where it
+    // does not, they are LPs.
+    let mut on_face = n_sel > 0 && ws.face.set_vertex(p, tau, activation, force);
     for &ai in &plan.descending {
         let alpha = spec.alphas[ai];
         // Floors force at least c_min along d: below it the task has no activation.
@@ -541,6 +550,24 @@ fn solve_direction(
             }
         }
         let scale = (alpha * (1.0 - ALPHA_BACKOFF) * force).max(least);
+        on_face = on_face && ws.face.bounds_at(p, scale);
+        if on_face {
+            let face = &ws.face;
+            for (mi, &j) in spec.muscles.iter().enumerate() {
+                let at = 2 * (ai * n_sel + mi) * stride;
+                bounds[at] = face.lower[j];
+                bounds[at + stride] = face.upper[j];
+            }
+            implied += 2 * n_sel as u64;
+            let [at_lower, at_upper] = &mut ws.known;
+            for k in 0..n {
+                at_lower[k] = u64::from(face.lower[k] == p.lower[k]);
+                at_upper[k] = u64::from(face.upper[k] == p.upper[k]);
+            }
+            // Its slots keep an earlier direction's basis: still a seed.
+            larger = Some(ai);
+            continue;
+        }
         for (b, t) in ws.b.iter_mut().zip(tau.iter()) {
             *b = scale * t;
         }

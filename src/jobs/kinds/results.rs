@@ -108,7 +108,8 @@ pub struct Provenance {
     pub solver: Option<serde_json::Value>,
     /// LPs solved (sweep kinds).
     pub lp_count: Option<u64>,
-    /// Bounds implied without an LP (sweep kinds).
+    /// Bounds found without an LP (sweep kinds): known to be at a limit, or on the
+    /// optimal face near maximal force (closed form).
     pub implied_bounds: Option<u64>,
     /// LPs the fast solver handed to the reference solver (sweep kinds).
     pub fallbacks: Option<u64>,
