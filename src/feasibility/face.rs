@@ -39,6 +39,7 @@ pub struct OptimalFace {
     basis: DMatrix<f64>,
     inverse: DMatrix<f64>,
     product: DMatrix<f64>,
+    y: DVector<f64>,
     /// [min, max] of a_j over F(s), per muscle, from the last `bounds_at` that held.
     pub lower: Vec<f64>,
     pub upper: Vec<f64>,
@@ -56,6 +57,7 @@ impl OptimalFace {
             basis: DMatrix::zeros(m, m),
             inverse: DMatrix::zeros(m, m),
             product: DMatrix::zeros(m, m),
+            y: DVector::zeros(m),
             lower: vec![0.0; n],
             upper: vec![0.0; n],
         }
@@ -75,7 +77,7 @@ impl OptimalFace {
         self.edges.clear();
         self.rates.clear();
         let (m, n) = p.a.shape();
-        if !(force > 0.0 && force.is_finite()) || m == 0 {
+        if !(force.is_finite() && force > 0.0) || m == 0 {
             return false;
         }
         self.at.copy_from_slice(at);
@@ -88,7 +90,8 @@ impl OptimalFace {
         for (col, &b) in self.basic.iter().enumerate() {
             self.basis.set_column(col, &p.a.column(b));
         }
-        self.basis.set_column(m - 1, &(-tau));
+        self.basis.set_column(m - 1, tau);
+        self.basis.column_mut(m - 1).neg_mut();
         self.inverse.copy_from(&self.basis);
         if !self.inverse.try_inverse_mut() {
             return false;
@@ -99,20 +102,19 @@ impl OptimalFace {
         for i in 0..m {
             self.product[(i, i)] -= 1.0;
         }
-        if !(self.product.amax() <= 1e-10) {
+        if self.product.amax().is_nan() || self.product.amax() > 1e-10 {
             return false;
         }
-        let mut y = DVector::zeros(m);
-        for k in 0..n {
-            let (lo, hi) = (p.lower[k], p.upper[k]);
-            if at[k] != lo && at[k] != hi || lo == hi {
+        let y = &mut self.y;
+        for (k, (&a, (&lo, &hi))) in at.iter().zip(p.lower.iter().zip(&p.upper)).enumerate() {
+            if a != lo && a != hi || lo == hi {
                 continue;
             }
-            let sigma = if at[k] == lo { 1.0 } else { -1.0 };
+            let sigma = if a == lo { 1.0 } else { -1.0 };
             // y = M^-1 A_k sigma_k, so [da_B; dc] = -y.
-            self.inverse.mul_to(&p.a.column(k), &mut y);
+            self.inverse.mul_to(&p.a.column(k), y);
             let fall = sigma * y[m - 1];
-            if !(fall > 0.0) {
+            if fall.is_nan() || fall <= 0.0 {
                 return false;
             }
             self.edges.push((k, sigma, fall));
