@@ -33,6 +33,17 @@ if [ -n "$drift" ]; then
   echo "$drift" >&2
   exit 1
 fi
+# Likewise every dependency's profile override must be the service's.
+python3 - "$root/Cargo.toml" Cargo.toml <<'EOF'
+import sys, tomllib
+def overrides(path):
+    with open(path, "rb") as f:
+        packages = tomllib.load(f).get("profile", {}).get("release", {}).get("package", {})
+    return {k: v for k, v in packages.items() if k not in ("musclefeas", "musclefeas-fuzz")}
+service, fuzz = (overrides(p) for p in sys.argv[1:])
+if service != fuzz:
+    sys.exit(f"error: [profile.release.package.*] differ: Cargo.toml {service}, fuzz/Cargo.toml {fuzz}")
+EOF
 echo "== building the fuzz targets (instrumented: musclefeas and the targets)"
 cargo build --release --locked --bins
 scratch=$(mktemp -d)
