@@ -863,4 +863,66 @@ on_both_backends!(
     a_full_queue_answers_429_with_retry_after,
     many_clients_submit_and_poll_concurrently,
     polytope_monte_carlo_and_optimum_jobs_agree_with_the_vectormap,
+    waiting_answers_when_the_job_ends,
 );
+
+/// `GET /v1/jobs/{id}?wait=S` is a long poll: it answers with the finished job
+/// (not a running one) when the job ends within S seconds, at once for a job
+/// already finished, and refuses waits outside [0, 30] s naming `?wait`.
+async fn waiting_answers_when_the_job_ends(backend: Backend) {
+    let s = Server::on(backend, &[]);
+    let c = client();
+    let model = post_model(&c, &s, model_bytes("cat-birdy.json")).await;
+    let body = json!({"kind": "vectormap", "model": model, "directions": {"fibonacci": 20000}});
+    let id = post_job(&c, &s, &body).await["id"]
+        .as_str()
+        .unwrap()
+        .to_string();
+    let v = get_json(&c, s.url(&format!("/v1/jobs/{id}?wait=30"))).await;
+    assert_eq!(v["status"], "succeeded", "{v}");
+    let t = std::time::Instant::now();
+    let v = get_json(&c, s.url(&format!("/v1/jobs/{id}?wait=30"))).await;
+    assert_eq!(v["status"], "succeeded", "{v}");
+    assert!(
+        t.elapsed().as_secs_f64() < 10.0,
+        "a finished job waited {:?}",
+        t.elapsed()
+    );
+    for bad in ["-1", "30.5", "NaN", "inf", "soon"] {
+        let r = c
+            .get(s.url(&format!("/v1/jobs/{id}?wait={bad}")))
+            .send()
+            .await
+            .unwrap();
+        let p = problem(r, 422).await;
+        assert_eq!(paths(&p), ["?wait"], "wait={bad}: {p}");
+    }
+}
+
+/// With the job run by another process (an API process without workers and a
+/// `musclefeas worker` on the same PostgreSQL database), a wait ends when the
+/// wait is over while nothing runs the job, and when the other process
+/// finishes it.
+#[tokio::test]
+async fn waiting_sees_a_job_finished_by_another_process() {
+    let db = PgDb::create();
+    let api = Server::start_pg(&db, &["--workers", "0"]);
+    let c = client();
+    let model = post_model(&c, &api, model_bytes("cat-birdy.json")).await;
+    let body = json!({"kind": "vectormap", "model": model, "directions": {"fibonacci": 2000}});
+    let id = post_job(&c, &api, &body).await["id"]
+        .as_str()
+        .unwrap()
+        .to_string();
+    let t = std::time::Instant::now();
+    let v = get_json(&c, api.url(&format!("/v1/jobs/{id}?wait=0.5"))).await;
+    assert_eq!(v["status"], "queued", "{v}");
+    assert!(
+        t.elapsed().as_secs_f64() >= 0.5,
+        "answered after {:?}",
+        t.elapsed()
+    );
+    let _worker = Worker::start(&db, &[]);
+    let v = get_json(&c, api.url(&format!("/v1/jobs/{id}?wait=30"))).await;
+    assert_eq!(v["status"], "succeeded", "{v}");
+}

@@ -352,13 +352,13 @@ function fillCompare(jobs, names, onCompare) {
   document.getElementById('compare-go').onclick = () => onCompare(jobs.find((j) => j.id === a.value), jobs.find((j) => j.id === b.value));
 }
 
-/** Polls one job until it finishes (for the dashboard's own small jobs). */
+/** Waits for one job to finish (for the dashboard's own small jobs): long
+ * polls that answer as soon as it ends, or after 0.25 s with its progress. */
 export async function waitJob(id, onProgress = () => {}) {
   for (;;) {
-    const j = await api(`/v1/jobs/${id}`);
+    const j = await api(`/v1/jobs/${id}?wait=0.25`);
     onProgress(j);
     if (!live(j)) return j;
-    await new Promise((r) => setTimeout(r, 250));
   }
 }
 

@@ -1,6 +1,7 @@
 //! Jobs: submit, poll, cancel, list, fetch results.
 
 use std::sync::Arc;
+use std::time::Duration;
 
 use axum::Json;
 use axum::extract::State;
@@ -225,19 +226,65 @@ pub async fn list_jobs(
     }))
 }
 
-/// A job's status and progress.
-#[utoipa::path(get, path = "/v1/jobs/{id}", tag = "jobs", params(("id" = String, Path, description = "Job id")),
+/// Longest `?wait` of `GET /v1/jobs/{id}`, seconds.
+pub const MAX_WAIT_S: f64 = 30.0;
+
+/// How often a waiting `GET /v1/jobs/{id}` rereads a job that another process
+/// may finish (this process's own finishes end the wait at once).
+const WAIT_RECHECK: Duration = Duration::from_millis(250);
+
+#[derive(Deserialize, utoipa::IntoParams)]
+#[into_params(parameter_in = Query)]
+pub struct JobQuery {
+    /// Seconds to wait for the job to finish (succeeded, failed or cancelled),
+    /// 0 to 30 (default 0: answer at once). The answer comes as soon as it
+    /// finishes, else with its state when the wait ends (and at the latest a
+    /// second before the request timeout).
+    #[param(minimum = 0, maximum = 30)]
+    wait: Option<f64>,
+}
+
+/// A job's status and progress; with `?wait=S`, once it finishes or S seconds
+/// have passed (a long poll: no polling loop needed to learn of the end).
+#[utoipa::path(get, path = "/v1/jobs/{id}", tag = "jobs", params(("id" = String, Path, description = "Job id"), JobQuery),
     responses((status = 200, description = "The job", body = Job),
-              (status = 404, description = "Unknown id", body = Problem, content_type = "application/problem+json")))]
+              (status = 404, description = "Unknown id", body = Problem, content_type = "application/problem+json"),
+              (status = 422, description = "A wait outside [0, 30] s, or a malformed query string", body = Problem, content_type = "application/problem+json")))]
 pub async fn get_job(
     State(state): State<AppState>,
     caller: Caller,
     ApiPath(id): ApiPath<String>,
+    ApiQuery(q): ApiQuery<JobQuery>,
 ) -> Result<Json<Job>, ApiError> {
-    Ok(Json(job_view(
-        &state,
-        &find(&state, &id, caller.scope()).await?,
-    )))
+    let wait = match q.wait {
+        None => 0.0,
+        Some(w) if (0.0..=MAX_WAIT_S).contains(&w) => w,
+        Some(w) => {
+            return Err(ApiError::Invalid(vec![FieldError::new(
+                "?wait",
+                format!("expected seconds in [0, {MAX_WAIT_S}], found {w}"),
+            )]));
+        }
+    };
+    let longest = state
+        .config
+        .request_timeout
+        .saturating_sub(Duration::from_secs(1));
+    let deadline = tokio::time::Instant::now() + Duration::from_secs_f64(wait).min(longest);
+    loop {
+        let finished = state.runner.finished();
+        tokio::pin!(finished);
+        finished.as_mut().enable();
+        let job = find(&state, &id, caller.scope()).await?;
+        let now = tokio::time::Instant::now();
+        if job.status.is_finished() || now >= deadline {
+            return Ok(Json(job_view(&state, &job)));
+        }
+        tokio::select! {
+            _ = finished => {}
+            _ = tokio::time::sleep(WAIT_RECHECK.min(deadline - now)) => {}
+        }
+    }
 }
 
 /// Cancel a queued or running job (a running sweep stops within about a second).

@@ -82,6 +82,8 @@ pub struct Runner {
     wake: Notify,
     /// Heartbeat now (what this process holds changed).
     beat: Notify,
+    /// A job this process worked on has just finished (succeeded or failed).
+    finished: Notify,
     shutdown: CancellationToken,
 }
 
@@ -144,6 +146,7 @@ impl Runner {
             chunked: Mutex::new(HashSet::new()),
             wake: Notify::new(),
             beat: Notify::new(),
+            finished: Notify::new(),
             shutdown: CancellationToken::new(),
         }))
     }
@@ -200,6 +203,14 @@ impl Runner {
                 entry.control.cancel();
             }
         }
+        self.finished.notify_waiters();
+    }
+
+    /// Completes when a job this process worked on next finishes (succeeds,
+    /// fails or is cancelled here), for waits on a job's end. Enable it before
+    /// reading the job's status, so a finish in between is not missed.
+    pub fn finished(&self) -> tokio::sync::futures::Notified<'_> {
+        self.finished.notified()
     }
 
     /// Drains: stops claiming, cancels running computations so their work is
@@ -532,7 +543,10 @@ impl Runner {
                 })
                 .await
             {
-                Ok(true) => tracing::info!(job = %id, "job succeeded"),
+                Ok(true) => {
+                    tracing::info!(job = %id, "job succeeded");
+                    self.finished.notify_waiters();
+                }
                 Ok(false) => tracing::info!(job = %id, "result discarded: cancelled or lease lost"),
                 Err(e) => tracing::error!(job = %id, error = %e, "storing a result failed"),
             },
@@ -565,6 +579,7 @@ impl Runner {
         {
             tracing::error!(job = %id, error = %e, "recording a failure failed");
         }
+        self.finished.notify_waiters();
     }
 }
 

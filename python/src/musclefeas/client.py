@@ -146,17 +146,20 @@ class Client:
         """Submits a job of ``kind`` with ``params`` (API.md); returns the job."""
         return self._json("POST", "/v1/jobs", {"kind": kind, **params})
 
-    def job(self, job):
-        """The current state of a job (a job dict or an id)."""
-        return self._json("GET", f"/v1/jobs/{_id(job)}")
+    def job(self, job, wait=None):
+        """The state of a job (a job dict or an id): at once, or with ``wait``
+        seconds (at most 30) as soon as it ends or when the wait is over."""
+        return self._json("GET", f"/v1/jobs/{_id(job)}", query={"wait": wait})
 
     def cancel(self, job):
         return self._json("DELETE", f"/v1/jobs/{_id(job)}")
 
     def wait(self, job, timeout=None, progress=True, poll_s=0.2):
-        """Polls until the job ends, showing a tqdm progress bar (``progress``);
-        returns the succeeded job, raises JobFailed if it failed or was
-        cancelled and TimeoutError after ``timeout`` seconds."""
+        """Waits until the job ends, showing a tqdm progress bar (``progress``,
+        updated every ``poll_s`` seconds; each request is a long poll that
+        answers as soon as the job ends); returns the succeeded job, raises
+        JobFailed if it failed or was cancelled and TimeoutError after
+        ``timeout`` seconds."""
         start = time.monotonic()
         state = self.job(job)
         bar = tqdm(total=None, desc=f"{state.get('kind', 'job')} {_id(job)}", disable=not progress,
@@ -174,8 +177,10 @@ class Client:
                     raise JobFailed(state)
                 if timeout is not None and time.monotonic() - start > timeout:
                     raise TimeoutError(f"job {_id(job)} still {state['status']} after {timeout} s")
-                time.sleep(poll_s)
-                state = self.job(job)
+                wait = poll_s
+                if timeout is not None:
+                    wait = max(0.0, min(wait, timeout - (time.monotonic() - start)))
+                state = self.job(job, wait=min(wait, 30.0))
         finally:
             bar.close()
 
