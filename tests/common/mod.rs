@@ -581,17 +581,18 @@ pub async fn chunk_holders(c: &reqwest::Client, s: &Server, job: &str) -> Vec<(u
     out
 }
 
-/// Seconds from `POST /v1/jobs` to `succeeded` (polling every 2 ms), with the job id.
+/// Seconds from `POST /v1/jobs` to `succeeded` as a client learns it with long
+/// polls (`?wait=30`: answered when the job ends), with the job id.
 pub async fn time_job(c: &reqwest::Client, s: &Server, body: serde_json::Value) -> (String, f64) {
     let t = std::time::Instant::now();
     let job = post_job(c, s, &body).await;
     let id = job["id"].as_str().unwrap().to_string();
     loop {
-        let v = get_json(c, s.url(&format!("/v1/jobs/{id}"))).await;
+        let v = get_json(c, s.url(&format!("/v1/jobs/{id}?wait=30"))).await;
         match v["status"].as_str().unwrap() {
             "succeeded" => break,
             "failed" | "cancelled" => panic!("{v}"),
-            _ => tokio::time::sleep(std::time::Duration::from_millis(2)).await,
+            _ => {}
         }
     }
     (id, t.elapsed().as_secs_f64())
