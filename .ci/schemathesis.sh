@@ -12,22 +12,14 @@
 # submit a job on it -> read the job, its result and a figure; post a motion ->
 # read it; create a token -> revoke it). Prints the coverage (operations
 # answered 2xx out of all, .ci/coverage.py) from the run's HAR report.
-# Schemathesis is installed from PyPI into target/contract-venv.
+# Schemathesis is installed from PyPI into target/contract-venv (.ci/contract-venv.sh).
 # Env: SCHEMATHESIS_EXAMPLES (default 30 per operation).
 set -euo pipefail
 cd "$(dirname "$0")/.."
 BIN=target/release/musclefeas
 [ -x "$BIN" ] || { echo "error: $BIN not built (run cargo build --release)" >&2; exit 1; }
 VENV=target/contract-venv
-if [ ! -x "$VENV/bin/schemathesis" ]; then
-  echo "== installing schemathesis from PyPI into $VENV"
-  python3 -m venv "$VENV"
-  for try in 1 2 3; do
-    "$VENV/bin/pip" install --quiet schemathesis && break
-    [ "$try" = 3 ] && exit 1
-    sleep 10
-  done
-fi
+bash .ci/contract-venv.sh
 tmp=$(mktemp -d)
 port=$(python3 -c 'import socket; s=socket.socket(); s.bind(("127.0.0.1",0)); print(s.getsockname()[1])')
 base="http://127.0.0.1:$port"
