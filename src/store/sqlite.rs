@@ -14,6 +14,13 @@ use sqlx::sqlite::{SqliteConnectOptions, SqliteJournalMode, SqlitePoolOptions, S
 
 use super::sql::{Dialect, sql_store};
 
+/// Page size of a new database file (an existing one keeps its own). Results
+/// are blobs of up to ~100 MB, stored as chains of overflow pages: writing an
+/// 85 MB blob with its commit took 0.45 s at SQLite's default of 4 KiB and
+/// 0.32 s at 16 KiB (one WAL frame per page); the small rows of jobs and
+/// heartbeats cost a 16 KiB frame each instead of 4 KiB.
+const PAGE_SIZE: u32 = 16384;
+
 pub struct SqliteStore {
     pool: SqlitePool,
 }
@@ -36,6 +43,7 @@ impl SqliteStore {
     pub async fn open(path: &str, max_connections: u32) -> Result<Self, super::StoreError> {
         let opts = SqliteConnectOptions::from_str(&format!("sqlite://{path}"))?
             .create_if_missing(true)
+            .page_size(PAGE_SIZE)
             .journal_mode(SqliteJournalMode::Wal)
             .synchronous(SqliteSynchronous::Full)
             .busy_timeout(Duration::from_secs(10))
