@@ -627,6 +627,15 @@ pub fn sweep_chunks(dirs: &Directions) -> Vec<Vec<usize>> {
     order_chunks(&crate::sphere::coherent_order(dirs))
 }
 
+/// Whether `order` holds each of 0..n exactly once.
+pub fn is_permutation(order: &[usize], n: usize) -> bool {
+    let mut seen = vec![false; n];
+    order.len() == n
+        && order
+            .iter()
+            .all(|&k| k < n && !std::mem::replace(&mut seen[k], true))
+}
+
 /// `order` split into chunks of `SWEEP_CHUNK`.
 fn order_chunks(order: &[usize]) -> Vec<Vec<usize>> {
     order.chunks(SWEEP_CHUNK).map(<[usize]>::to_vec).collect()
@@ -696,6 +705,10 @@ pub fn vectormap_in_order(
     let n_dirs = dirs.len();
     let (n, n_a, n_m) = (p.n_muscles(), spec.alphas.len(), spec.muscles.len());
     let n_b = 2 * n_a * n_m;
+    assert!(
+        is_permutation(order, n_dirs),
+        "visiting order is not a permutation of the directions"
+    );
     let chunks = order_chunks(order);
     let plan = BoundPlan::new(p, spec, make_solver().as_mut());
     let outputs: Vec<ChunkOut> = chunks
@@ -741,17 +754,19 @@ pub fn vectormap_in_order(
         })
         .collect::<Result<_, Cancelled>>()?;
 
+    // Every value is written below (`order` is a permutation of 0..n_dirs and
+    // the chunks cover it), so the large arrays start as zeroed pages.
     let mut vm = Vectormap {
         directions: dirs.clone(),
         max_force: vec![f64::NAN; n_dirs],
         min_force: vec![f64::NAN; n_dirs],
-        activation_at_max: DMatrix::from_element(n_dirs, n, f64::NAN),
+        activation_at_max: DMatrix::from_vec(n_dirs, n, vec![0.0; n_dirs * n]),
         status: vec![DirectionStatus::Failed; n_dirs],
         alphas: spec.alphas.clone(),
         alpha_status: vec![DirectionStatus::Failed; n_a * n_dirs],
         muscles: spec.muscles.iter().map(|&j| p.muscles[j].clone()).collect(),
-        lower: vec![f64::NAN; n_m * n_a * n_dirs],
-        upper: vec![f64::NAN; n_m * n_a * n_dirs],
+        lower: vec![0.0; n_m * n_a * n_dirs],
+        upper: vec![0.0; n_m * n_a * n_dirs],
         lp_count: outputs.iter().map(|o| o.lps).sum(),
         implied_bounds: outputs.iter().map(|o| o.implied).sum(),
         fallbacks: outputs.iter().map(|o| o.fallbacks).sum(),

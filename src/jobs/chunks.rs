@@ -386,9 +386,9 @@ pub fn merge_vectormaps(parts: &[Vectormap], order: &[usize]) -> Result<Vectorma
         )));
     }
     let n: usize = parts.iter().map(Vectormap::n_dirs).sum();
-    if order.len() != n {
+    if !crate::feasibility::vectormap::is_permutation(order, n) {
         return Err(ChunkError::Mismatch(format!(
-            "{n} directions in the parts, {} in the order",
+            "{n} directions in the parts, {} in the order (a permutation of them)",
             order.len()
         )));
     }
@@ -408,17 +408,20 @@ pub fn merge_vectormaps(parts: &[Vectormap], order: &[usize]) -> Result<Vectorma
             }
         }
     };
+    // Every value is written below (`order` is a permutation of 0..n and the
+    // parts cover it), so the large arrays start as zeroed pages rather than
+    // being filled first (~300 MB at 100,000 directions).
     let mut vm = Vectormap {
         directions: Directions(vec![nalgebra::Vector3::zeros(); n]),
         max_force: vec![f64::NAN; n],
         min_force: vec![f64::NAN; n],
-        activation_at_max: DMatrix::from_element(n, cols, f64::NAN),
+        activation_at_max: DMatrix::from_vec(n, cols, vec![0.0; n * cols]),
         status: vec![DirectionStatus::Failed; n],
         alphas: first.alphas.clone(),
         alpha_status: vec![DirectionStatus::Failed; n_a * n],
         muscles: first.muscles.clone(),
-        lower: vec![f64::NAN; n_m * n_a * n],
-        upper: vec![f64::NAN; n_m * n_a * n],
+        lower: vec![0.0; n_m * n_a * n],
+        upper: vec![0.0; n_m * n_a * n],
         lp_count: parts.iter().map(|p| p.lp_count).sum(),
         implied_bounds: parts.iter().map(|p| p.implied_bounds).sum(),
         fallbacks: parts.iter().map(|p| p.fallbacks).sum(),
@@ -736,7 +739,7 @@ mod tests {
             assert_eq!(merged.arrays.len(), whole.arrays.len());
             for (a, b) in merged.arrays.iter().zip(&whole.arrays) {
                 assert_eq!((&a.field, &a.shape), (&b.field, &b.shape));
-                assert_eq!(bits(&a.data), bits(&b.data), "{}", a.field);
+                assert_eq!(bits(a.values()), bits(b.values()), "{}", a.field);
             }
             assert_eq!(merged.meta["lp_count"], whole.meta["lp_count"]);
             assert_eq!(merged.meta["implied_bounds"], whole.meta["implied_bounds"]);

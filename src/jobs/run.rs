@@ -1,5 +1,6 @@
 //! Running a job spec through the engines and encoding its result for storage.
 
+use std::sync::Arc;
 use std::time::Instant;
 
 use serde_json::{Value, json};
@@ -94,7 +95,7 @@ pub fn vectormap_doc(
     model_id: &str,
     problem: &ForceProblem,
     choice: SolverChoice,
-    vm: &Vectormap,
+    vm: Vectormap,
 ) -> ResultDoc {
     let mut doc = ResultDoc::new(json!({
         "model": model_id,
@@ -199,41 +200,45 @@ pub(crate) fn push_curves(doc: &mut ResultDoc, names: &[String], c: &BoundCurves
 }
 
 /// Stores a vectormap: one array per muscle and bound, so narrowing by muscle
-/// reads only that muscle's frames.
-fn push_vectormap(doc: &mut ResultDoc, vm: &Vectormap, activation_names: &[String]) {
+/// reads only that muscle's frames. The arrays share the map's buffers (a
+/// 100,000-direction map's bounds are ~300 MB): nothing is copied.
+fn push_vectormap(doc: &mut ResultDoc, vm: Vectormap, activation_names: &[String]) {
     let n = vm.n_dirs();
     let n_a = vm.alphas.len();
     let meta = doc.meta.as_object_mut().expect("object");
     meta.insert("alphas".into(), json!(vm.alphas));
     meta.insert("muscles".into(), json!(vm.muscles));
-    doc.push(Field::MaxForce, vec![n], vm.max_force.clone());
-    doc.push(Field::MinForce, vec![n], vm.min_force.clone());
+    let width = vm.width_at_max();
+    doc.push(Field::MaxForce, vec![n], vm.max_force);
+    doc.push(Field::MinForce, vec![n], vm.min_force);
     doc.push(Field::Status, vec![n], status_codes(&vm.status));
     doc.push(
         Field::AlphaStatus,
         vec![n_a, n],
         status_codes(&vm.alpha_status),
     );
-    doc.push(Field::WidthAtMax, vec![n], vm.width_at_max());
-    // One array per muscle (a column of the matrix), like the bounds.
+    doc.push(Field::WidthAtMax, vec![n], width);
+    // One array per muscle (a column of the column-major matrix), like the bounds.
+    let activation = Arc::new(Vec::from(vm.activation_at_max.data));
     for (j, name) in activation_names.iter().enumerate() {
-        doc.push(
-            Field::Activation {
-                muscle: name.clone(),
-            },
+        let muscle = name.clone();
+        doc.push_shared(
+            Field::Activation { muscle },
             vec![n],
-            vm.activation_at_max.column(j).iter().copied().collect(),
+            &activation,
+            j * n..(j + 1) * n,
         );
     }
+    let (lower, upper) = (Arc::new(vm.lower), Arc::new(vm.upper));
     for (mi, m) in vm.muscles.iter().enumerate() {
-        let start = mi * n_a * n;
-        let end = start + n_a * n;
-        for (bound, data) in [(Bound::Lower, &vm.lower), (Bound::Upper, &vm.upper)] {
+        let rows = mi * n_a * n..(mi + 1) * n_a * n;
+        for (bound, data) in [(Bound::Lower, &lower), (Bound::Upper, &upper)] {
             let muscle = m.clone();
-            doc.push(
+            doc.push_shared(
                 Field::Bound { bound, muscle },
                 vec![n_a, n],
-                data[start..end].to_vec(),
+                data,
+                rows.clone(),
             );
         }
     }

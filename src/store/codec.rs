@@ -42,11 +42,27 @@ pub struct ResultDoc {
     pub arrays: Vec<Array>,
 }
 
-#[derive(Debug, Clone, PartialEq)]
+#[derive(Debug, Clone)]
 pub struct Array {
     pub field: Field,
     pub shape: Vec<usize>,
-    pub data: Vec<f64>,
+    /// The values are `buffer[range]`: a buffer may hold several arrays'
+    /// values (a vectormap's bound series, one array per muscle), shared
+    /// rather than copied.
+    buffer: Arc<Vec<f64>>,
+    range: Range<usize>,
+}
+
+impl Array {
+    pub fn values(&self) -> &[f64] {
+        &self.buffer[self.range.clone()]
+    }
+}
+
+impl PartialEq for Array {
+    fn eq(&self, other: &Self) -> bool {
+        self.field == other.field && self.shape == other.shape && self.values() == other.values()
+    }
 }
 
 #[derive(Serialize, Deserialize)]
@@ -75,8 +91,25 @@ impl ResultDoc {
     }
 
     pub fn push(&mut self, field: Field, shape: Vec<usize>, data: Vec<f64>) {
-        debug_assert_eq!(shape.iter().product::<usize>(), data.len());
-        self.arrays.push(Array { field, shape, data });
+        let range = 0..data.len();
+        self.push_shared(field, shape, &Arc::new(data), range);
+    }
+
+    /// An array whose values are `buffer[range]`, without copying them.
+    pub fn push_shared(
+        &mut self,
+        field: Field,
+        shape: Vec<usize>,
+        buffer: &Arc<Vec<f64>>,
+        range: Range<usize>,
+    ) {
+        debug_assert_eq!(shape.iter().product::<usize>(), range.len());
+        self.arrays.push(Array {
+            field,
+            shape,
+            buffer: buffer.clone(),
+            range,
+        });
     }
 
     /// Encodes; frames are compressed in parallel.
@@ -89,10 +122,10 @@ impl ResultDoc {
             .flat_map(|(i, a)| {
                 // An empty array is one empty frame.
                 let empty: &[f64] = &[];
-                let chunks: Vec<&[f64]> = if a.data.is_empty() {
+                let chunks: Vec<&[f64]> = if a.values().is_empty() {
                     vec![empty]
                 } else {
-                    a.data.chunks(FRAME_VALUES).collect()
+                    a.values().chunks(FRAME_VALUES).collect()
                 };
                 chunks.into_iter().map(move |c| (i, c))
             })
@@ -332,7 +365,7 @@ mod tests {
         assert_eq!(r.meta["k"], 1);
         let a = r.array(&Field::MaxForce).unwrap();
         let bits: Vec<u64> = a.iter().map(|x| x.to_bits()).collect();
-        let want: Vec<u64> = doc.arrays[0].data.iter().map(|x| x.to_bits()).collect();
+        let want: Vec<u64> = doc.arrays[0].values().iter().map(|x| x.to_bits()).collect();
         assert_eq!(bits, want);
         assert_eq!(r.array(&Field::Samples(1)).unwrap(), vec![42.0]);
         assert!(r.array(&Field::Status).is_err());

@@ -354,10 +354,11 @@ impl Job for VectormapJob {
         let choice = self.solver;
         let (p, dirs, sweep) = (&self.problem, &self.directions, &self.sweep);
         let vm = vectormap(p, dirs, sweep, &|| make_solver(choice), control)?;
-        let mut doc = vectormap_doc(&self.model_id, p, choice, &vm);
+        let muscles = vm.muscles.clone();
+        let mut doc = vectormap_doc(&self.model_id, p, choice, vm);
         if let Some(alpha_min) = self.exact {
             let c = bound_curves(p, dirs, &sweep.muscles, alpha_min, control)?;
-            push_curves(&mut doc, &vm.muscles, &c);
+            push_curves(&mut doc, &muscles, &c);
         }
         Ok(doc)
     }
@@ -380,7 +381,7 @@ impl Chunked for VectormapJob {
 
     fn merged(&self, mut merged: Vec<Vectormap>) -> ResultDoc {
         let vm = merged.swap_remove(0);
-        vectormap_doc(&self.model_id, &self.problem, self.solver, &vm)
+        vectormap_doc(&self.model_id, &self.problem, self.solver, vm)
     }
 }
 
