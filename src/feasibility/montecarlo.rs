@@ -21,7 +21,6 @@
 
 use nalgebra::DMatrix;
 use rayon::prelude::*;
-use serde_json::{Value, json};
 
 use super::problem::{ActivationLimits, ForceProblem};
 use super::vectormap::{MaxForce, Workspace, max_force};
@@ -332,40 +331,6 @@ impl ForceMonteCarlo {
             .map(|x| (x - last).abs() / last.abs())
             .fold(0.0, f64::max)
     }
-
-    pub fn to_json(&self) -> Value {
-        let (lat, lon) = self.directions.lat_lon_deg();
-        json!({
-            "directions": self.directions.as_arrays(),
-            "lat_deg": lat,
-            "lon_deg": lon,
-            "iterations": self.spec.iterations,
-            "moment_arm_spread": self.spec.moment_arm_spread,
-            "max_force_spread": self.spec.max_force_spread,
-            "seed": self.spec.seed,
-            "nominal": nan_null(&self.nominal),
-            "mean": nan_null(&self.mean),
-            "sd": nan_null(&self.sd),
-            "p05": nan_null(&self.p05),
-            "p95": nan_null(&self.p95),
-            "min": nan_null(&self.min),
-            "max": nan_null(&self.max),
-            "failures": self.failures,
-            "peak": nan_null(&self.peak),
-            "running_mean_peak": nan_null(&self.running_mean_peak),
-            "convergence_last_10": if self.convergence(10).is_nan() { Value::Null } else { json!(self.convergence(10)) },
-            "units": "N",
-        })
-    }
-}
-
-/// Numbers as JSON, NaN as null.
-fn nan_null(v: &[f64]) -> Value {
-    Value::Array(
-        v.iter()
-            .map(|x| if x.is_finite() { json!(x) } else { Value::Null })
-            .collect(),
-    )
 }
 
 /// Parameters of the `force_monte_carlo` job kind.

@@ -6,8 +6,10 @@ use serde_json::{Map, Value, json};
 use utoipa::ToSchema;
 
 use super::fields::{DirectionsRequest, LimitsRequest, limits, load_model};
+use super::results::WithProvenance;
 use super::{Definition, Job, JobKind, read_request};
 use crate::control::Control;
+use crate::feasibility::ForceMonteCarlo as Distribution;
 use crate::feasibility::montecarlo::{MAX_CELLS, MAX_ITERATIONS};
 use crate::feasibility::{
     ForceMonteCarloParams, ForceProblem, MonteCarloSpec, force_monte_carlo, params,
@@ -106,7 +108,7 @@ impl Definition for Kind {
     const SUMMARY: &'static str =
         "The spread of the maximum force per direction under random moment arms and strengths";
     type Request = Request;
-    type Result = ForceMonteCarloResult;
+    type Result = WithProvenance<Report>;
 }
 
 #[async_trait::async_trait]
@@ -194,7 +196,7 @@ impl Job for ForceMonteCarlo {
             control,
         )
         .map_err(|e| engine_error(e, control.check().is_err()))?;
-        Ok(whole(mc.to_json(), make().describe()))
+        Ok(result_doc(&mc))
     }
 
     fn split(&self) -> Option<&dyn Split> {
@@ -223,9 +225,11 @@ mod tests {
 /// A `force_monte_carlo` result: c(d) per direction over `iterations` models
 /// with moment arms (and strengths) scaled by random factors. n directions,
 /// N forces; null where no iteration had a number.
-#[derive(ToSchema)]
+// Served with `provenance` as `ForceMonteCarloResult` (`WithProvenance`).
+#[derive(Serialize, ToSchema)]
 #[serde(deny_unknown_fields)]
-pub struct ForceMonteCarloResult {
+#[schema(as = ForceMonteCarlo)]
+pub struct Report {
     /// Unit directions d, (n, 3).
     #[schema(value_type = Vec<super::fields::Vec3>)]
     pub directions: Vec<[f64; 3]>,
@@ -252,7 +256,8 @@ pub struct ForceMonteCarloResult {
     pub min: Vec<Option<f64>>,
     pub max: Vec<Option<f64>>,
     /// Iterations whose LP failed, per direction, (n).
-    pub failures: Vec<u64>,
+    #[schema(value_type = Vec<u64>)]
+    pub failures: Vec<usize>,
     /// Per iteration, the largest c(d) over the directions, (iterations).
     pub peak: Vec<Option<f64>>,
     /// Running mean of `peak`, (iterations).
@@ -262,6 +267,47 @@ pub struct ForceMonteCarloResult {
     #[schema(required = true)]
     pub convergence_last_10: Option<f64>,
     /// `"N"`.
-    pub units: String,
-    pub provenance: super::results::Provenance,
+    pub units: &'static str,
+}
+
+/// NaN (no number) as null.
+fn number(x: f64) -> Option<f64> {
+    x.is_finite().then_some(x)
+}
+
+fn numbers(v: &[f64]) -> Vec<Option<f64>> {
+    v.iter().copied().map(number).collect()
+}
+
+impl From<&Distribution> for Report {
+    fn from(mc: &Distribution) -> Self {
+        let (lat_deg, lon_deg) = mc.directions.lat_lon_deg();
+        Report {
+            directions: mc.directions.as_arrays(),
+            lat_deg,
+            lon_deg,
+            iterations: mc.spec.iterations as u64,
+            moment_arm_spread: mc.spec.moment_arm_spread,
+            max_force_spread: mc.spec.max_force_spread,
+            seed: mc.spec.seed,
+            nominal: numbers(&mc.nominal),
+            mean: numbers(&mc.mean),
+            sd: numbers(&mc.sd),
+            p05: numbers(&mc.p05),
+            p95: numbers(&mc.p95),
+            min: numbers(&mc.min),
+            max: numbers(&mc.max),
+            failures: mc.failures.clone(),
+            peak: numbers(&mc.peak),
+            running_mean_peak: numbers(&mc.running_mean_peak),
+            convergence_last_10: number(mc.convergence(10)),
+            units: "N",
+        }
+    }
+}
+
+/// The result document of a force Monte Carlo (whole or merged from chunks).
+fn result_doc(mc: &Distribution) -> ResultDoc {
+    let report = serde_json::to_value(Report::from(mc)).expect("a report serialises");
+    whole(report, make_solver(SolverChoice::Fast).describe())
 }

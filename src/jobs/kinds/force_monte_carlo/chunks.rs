@@ -17,7 +17,7 @@ use crate::feasibility::montecarlo::{
 };
 use crate::jobs::chunks::{ChunkError, ChunkSize, Part, Split, encode_part, iteration_ranges};
 use crate::jobs::layout::{Field, McPart};
-use crate::jobs::run::{RunError, SolverChoice, make_solver, whole};
+use crate::jobs::run::{RunError, SolverChoice, make_solver};
 use crate::store::codec::ResultDoc;
 use crate::store::{ChunkPlan, ChunkRecord};
 
@@ -108,9 +108,6 @@ impl Split for ForceMonteCarlo {
             .filter(|n| n.len() == d)
             .ok_or_else(|| ChunkError::Corrupt("no nominal forces".into()))?;
         let mc = summarise(&p.directions, &p.spec, nominal, &runs);
-        Ok(whole(
-            mc.to_json(),
-            make_solver(SolverChoice::Fast).describe(),
-        ))
+        Ok(super::result_doc(&mc))
     }
 }
