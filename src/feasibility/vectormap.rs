@@ -462,9 +462,10 @@ impl BoundPlan {
 /// Solves direction d: the max-force LP, then the bound LPs alpha by alpha from the
 /// largest down, muscle by muscle. Near maximal force the bounds are the optimal
 /// face's, in closed form (`face::OptimalFace`), for as long as it applies. A bound
-/// is not solved either when it is known to be at its limit: some LP of this alpha and direction ended at a point with the muscle at
-/// that limit (such a point attains it, and no point passes it), or it was at the
-/// limit at a larger alpha and is at zero force too (`BoundPlan`).
+/// is not solved either when it is known to be at its limit: some LP of this alpha
+/// and direction ended at a point with the muscle at that limit (such a point
+/// attains it, and no point passes it), or it was at the limit at a larger alpha
+/// and is at zero force too (`BoundPlan`).
 /// b = alpha (1 - ALPHA_BACKOFF) c(d) tau_d; each slot's A, cost and bounds never
 /// change, so the LPs go through `LpSolver::resolve_b`, seeded with the same bound at
 /// the next larger alpha (its basis often still fits, and it gives cold slots a dual

@@ -82,7 +82,8 @@ pub struct Runner {
     wake: Notify,
     /// Heartbeat now (what this process holds changed).
     beat: Notify,
-    /// A job this process worked on has just finished (succeeded or failed).
+    /// A job this process worked on has just succeeded or failed, or was
+    /// cancelled here (`finished` waits on it).
     finished: Notify,
     shutdown: CancellationToken,
 }
