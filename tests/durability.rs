@@ -253,7 +253,59 @@ async fn sigterm_on_sqlite_requeues_a_split_job_and_keeps_its_finished_chunks() 
         "finished chunks were recomputed: {started} started after the restart, {finished} were done"
     );
     let r = get_json(&c, s.url(&format!("/v1/jobs/{id}/result"))).await;
-    assert_eq!(numbers(&r), numbers(&undisturbed(DIRS, "reference")));
+    let want = numbers(&undisturbed(DIRS, "reference"));
+    assert_eq!(numbers(&r), want);
+
+    // The chunks' partial results are freed once the result is stored; some
+    // left behind (a stop between the two) are freed at the next start.
+    let mut s = s;
+    assert!(s.terminate().success());
+    let mut db = sqlx::SqliteConnection::connect(&format!("sqlite://{}", s.database))
+        .await
+        .unwrap();
+    let kept = "SELECT COUNT(*) FROM job_chunks WHERE result IS NOT NULL";
+    let n: i64 = sqlx::query_scalar(kept).fetch_one(&mut db).await.unwrap();
+    assert_eq!(n, 0, "partial results kept after the merge");
+    sqlx::query("UPDATE job_chunks SET result = X'00' WHERE job_id = $1")
+        .bind(&id)
+        .execute(&mut db)
+        .await
+        .unwrap();
+    db.close().await.unwrap();
+    let s = s.restart();
+    let r = get_json(&c, s.url(&format!("/v1/jobs/{id}/result"))).await;
+    assert_eq!(numbers(&r), want);
+    let mut db = sqlx::SqliteConnection::connect(&format!("sqlite://{}", s.database))
+        .await
+        .unwrap();
+    let n: i64 = sqlx::query_scalar(kept).fetch_one(&mut db).await.unwrap();
+    assert_eq!(n, 0, "left-over partial results not freed at start");
+}
+
+/// SQLite checkpoints its WAL in the background (not in the commit that stores
+/// a result): the result's pages reach the database file while the server runs.
+#[tokio::test]
+async fn sqlite_checkpoints_results_into_the_database_file_while_running() {
+    let s = Server::start(&[]);
+    let c = client();
+    let model = post_model(&c, &s, model_bytes("cat-birdy.json")).await;
+    let before = std::fs::metadata(&s.database).unwrap().len();
+    let body = json!({"kind": "vectormap", "model": model, "directions": {"fibonacci": 3000}});
+    let id = post_job(&c, &s, &body).await["id"]
+        .as_str()
+        .unwrap()
+        .to_string();
+    assert_eq!(wait_job(&c, &s, &id, 120).await["status"], "succeeded");
+    // The stored result is ~2.5 MB of zstd frames.
+    let grew = || std::fs::metadata(&s.database).unwrap().len() > before + (1 << 20);
+    let t = Instant::now();
+    while !grew() && t.elapsed() < Duration::from_secs(10) {
+        tokio::time::sleep(Duration::from_millis(100)).await;
+    }
+    assert!(
+        grew(),
+        "the database file stayed at {before} bytes: no checkpoint"
+    );
 }
 
 /// Live workers holding a chunk of `job`: (worker pid, chunk).

@@ -5,6 +5,11 @@
 //! process crash (NORMAL would be safe against crashes but may lose the last
 //! commits on power loss). Our write rate (submissions, one heartbeat per worker
 //! process per second, results) is far below what FULL costs.
+//!
+//! Checkpoints (copying the WAL into the database file) run in a background task
+//! rather than in the commit that fills the WAL past its threshold: that commit
+//! is usually a result's, and copying its ~85 MB took 0.19 s before the job
+//! could read `succeeded`.
 
 use std::str::FromStr;
 use std::time::Duration;
@@ -21,8 +26,20 @@ use super::sql::{Dialect, sql_store};
 /// heartbeats cost a 16 KiB frame each instead of 4 KiB.
 const PAGE_SIZE: u32 = 16384;
 
+/// How often the background task checkpoints the WAL.
+const CHECKPOINT_EVERY: Duration = Duration::from_millis(500);
+/// The WAL file is truncated to at most this size after a checkpoint resets it.
+const WAL_KEEP_BYTES: u64 = 64 << 20;
+
 pub struct SqliteStore {
     pool: SqlitePool,
+    checkpointer: tokio::task::JoinHandle<()>,
+}
+
+impl Drop for SqliteStore {
+    fn drop(&mut self) {
+        self.checkpointer.abort();
+    }
 }
 
 /// SQLite's spelling. One writer at a time (`BEGIN IMMEDIATE`), so claims need no
@@ -47,13 +64,33 @@ impl SqliteStore {
             .journal_mode(SqliteJournalMode::Wal)
             .synchronous(SqliteSynchronous::Full)
             .busy_timeout(Duration::from_secs(10))
-            .foreign_keys(true);
+            .foreign_keys(true)
+            .pragma("wal_autocheckpoint", "0")
+            .pragma("journal_size_limit", WAL_KEEP_BYTES.to_string());
         let pool = SqlitePoolOptions::new()
             .max_connections(max_connections.max(1))
             .connect_with(opts)
             .await?;
         sqlx::migrate!("./migrations/sqlite").run(&pool).await?;
-        Ok(SqliteStore { pool })
+        let checkpointer = tokio::spawn(checkpoint_loop(pool.clone()));
+        Ok(SqliteStore { pool, checkpointer })
+    }
+}
+
+/// Checkpoints the WAL every [`CHECKPOINT_EVERY`]: PASSIVE, so it waits for no
+/// reader or writer (frames a reader still needs are copied at a later turn),
+/// and is a no-op when the WAL holds nothing new.
+async fn checkpoint_loop(pool: SqlitePool) {
+    let mut tick = tokio::time::interval(CHECKPOINT_EVERY);
+    tick.set_missed_tick_behavior(tokio::time::MissedTickBehavior::Delay);
+    loop {
+        tick.tick().await;
+        if let Err(e) = sqlx::query("PRAGMA wal_checkpoint(PASSIVE)")
+            .execute(&pool)
+            .await
+        {
+            tracing::warn!(error = %e, "WAL checkpoint failed");
+        }
     }
 }
 
