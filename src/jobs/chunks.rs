@@ -26,7 +26,7 @@ use crate::control::Control;
 use crate::feasibility::vectormap::{SWEEP_CHUNK, vectormap_in_order, visiting_order};
 use crate::feasibility::{DirectionStatus, ForceProblem, SweepSpec, Vectormap};
 use crate::sphere::Directions;
-use crate::store::codec::{ResultDoc, StoredResult};
+use crate::store::codec::{FRAME_VALUES, ResultDoc, StoredResult};
 use crate::store::{ChunkPlan, ChunkRecord};
 
 /// LP solves per direction of the paper's sweep: the max-force LP and the
@@ -295,38 +295,50 @@ pub fn run_chunk(
     Ok(doc.encode())
 }
 
-/// Decodes a chunk's partial result into one vectormap per model.
-fn decode_part(
-    sweep: &Sweep,
-    chunk: &ChunkRecord,
-    bytes: Vec<u8>,
-) -> Result<(Vec<Vectormap>, f64), ChunkError> {
+/// A chunk's partial result, opened: per model the vectormap of its chunk,
+/// whose bound series are decoded only when a series is shorter than a frame
+/// (else `lower` and `upper` are empty and the merge decodes them a series at
+/// a time from `stored`, see [`StoredBounds`]), and its compute time.
+struct OpenedPart {
+    heads: Vec<Vectormap>,
+    stored: StoredResult,
+    compute_s: f64,
+}
+
+/// Opens a chunk's partial result and decodes it (its bound series only if
+/// shorter than a frame), checking that every array has its length.
+fn open_part(sweep: &Sweep, chunk: &ChunkRecord, bytes: Vec<u8>) -> Result<OpenedPart, ChunkError> {
     let corrupt = |e: crate::store::codec::CodecError| ChunkError::Corrupt(e.to_string());
     let dirs = chunk_directions(sweep, chunk.start, chunk.end)?;
     let n = dirs.len();
     let part = StoredResult::open(bytes).map_err(corrupt)?;
     let count = |key: &str, i: usize| part.meta[key][i].as_u64();
-    let mut out = vec![];
+    let mut heads = vec![];
     for (i, (p, s)) in sweep.problems.iter().zip(&sweep.specs).enumerate() {
-        let array = |array| {
-            part.array(&Field::Part { model: i, array })
-                .map_err(corrupt)
-        };
+        let field = |array| Field::Part { model: i, array };
+        let array = |array| part.array(&field(array)).map_err(corrupt);
         let max_force = array(PartArray::MaxForce)?;
         let (codes, act) = (array(PartArray::Status)?, array(PartArray::Activation)?);
-        let lower = array(PartArray::Bound(Bound::Lower))?;
-        let upper = array(PartArray::Bound(Bound::Upper))?;
         let min_force = array(PartArray::MinForce)?;
         let alpha_codes = array(PartArray::AlphaStatus)?;
         let cols = p.n_muscles();
         let bounds = s.alphas.len() * s.muscles.len() * n;
+        let bound_len = |b| part.len(&field(PartArray::Bound(b)));
+        // A series shorter than a frame shares its frames with others: each
+        // would be decoded again for every series it holds.
+        let (lower, upper) = if n < FRAME_VALUES {
+            let lower = array(PartArray::Bound(Bound::Lower))?;
+            (lower, array(PartArray::Bound(Bound::Upper))?)
+        } else {
+            (vec![], vec![])
+        };
         if max_force.len() != n
             || min_force.len() != n
             || alpha_codes.len() != s.alphas.len() * n
             || codes.len() != n
             || act.len() != n * cols
-            || lower.len() != bounds
-            || upper.len() != bounds
+            || bound_len(Bound::Lower) != Some(bounds)
+            || bound_len(Bound::Upper) != Some(bounds)
         {
             return Err(ChunkError::Corrupt(format!(
                 "chunk {} has arrays of the wrong length",
@@ -341,7 +353,7 @@ fn decode_part(
                 .ok_or_else(|| ChunkError::Corrupt("unknown direction status".into()))
         };
         let (status, alpha_status) = (statuses(&codes)?, statuses(&alpha_codes)?);
-        out.push(Vectormap {
+        heads.push(Vectormap {
             directions: dirs.clone(),
             max_force,
             min_force,
@@ -359,7 +371,77 @@ fn decode_part(
                 .ok_or_else(|| ChunkError::Corrupt("fallbacks".into()))?,
         });
     }
-    Ok((out, part.meta["compute_s"].as_f64().unwrap_or(0.0)))
+    let compute_s = part.meta["compute_s"].as_f64().unwrap_or(0.0);
+    Ok(OpenedPart {
+        heads,
+        stored: part,
+        compute_s,
+    })
+}
+
+/// Where a merge reads the parts' bound series from.
+trait BoundSeries: Sync {
+    /// Part `p`'s series of muscle `mi` at alpha `ai` (the upper bound or the
+    /// lower), one value per direction of the part in its order; it may be
+    /// decoded into `buf`.
+    fn series<'a>(
+        &'a self,
+        p: usize,
+        upper: bool,
+        mi: usize,
+        ai: usize,
+        buf: &'a mut Vec<f64>,
+    ) -> Result<&'a [f64], ChunkError>;
+}
+
+/// Parts in memory.
+impl BoundSeries for [Vectormap] {
+    fn series<'a>(
+        &'a self,
+        p: usize,
+        upper: bool,
+        mi: usize,
+        ai: usize,
+        _: &'a mut Vec<f64>,
+    ) -> Result<&'a [f64], ChunkError> {
+        Ok(self[p].bound(upper, mi, ai))
+    }
+}
+
+/// Model `model`'s bound series: those of its parts' `heads` if decoded, else
+/// from the stored parts, one series (the frames that hold it) at a time, so
+/// the merge does not hold the parts' bounds whole (~320 MB at 100,000
+/// directions of the paper's sweep).
+struct StoredBounds<'a> {
+    heads: &'a [Vectormap],
+    parts: &'a [StoredResult],
+    model: usize,
+}
+
+impl BoundSeries for StoredBounds<'_> {
+    fn series<'a>(
+        &'a self,
+        p: usize,
+        upper: bool,
+        mi: usize,
+        ai: usize,
+        buf: &'a mut Vec<f64>,
+    ) -> Result<&'a [f64], ChunkError> {
+        let head = &self.heads[p];
+        if !head.lower.is_empty() {
+            return Ok(head.bound(upper, mi, ai));
+        }
+        let m = head.n_dirs();
+        let start = (mi * head.alphas.len() + ai) * m;
+        let bound = if upper { Bound::Upper } else { Bound::Lower };
+        let field = Field::Part {
+            model: self.model,
+            array: PartArray::Bound(bound),
+        };
+        self.parts[p]
+            .range_into(&field, start..start + m, buf)
+            .map_err(|e| ChunkError::Corrupt(e.to_string()))
+    }
 }
 
 /// Joins vectormaps of consecutive ranges of a sweep's visiting `order`
@@ -370,6 +452,15 @@ fn decode_part(
 /// computed over the union at once when every part starts at a multiple of
 /// `SWEEP_CHUNK`.
 pub fn merge_vectormaps(parts: &[Vectormap], order: &[usize]) -> Result<Vectormap, ChunkError> {
+    merge_parts(parts, parts, order)
+}
+
+/// `merge_vectormaps` of `parts` whose bound series come from `bounds`.
+fn merge_parts(
+    parts: &[Vectormap],
+    bounds: &(impl BoundSeries + ?Sized),
+    order: &[usize],
+) -> Result<Vectormap, ChunkError> {
     use rayon::prelude::*;
     let first = parts
         .first()
@@ -452,11 +543,19 @@ pub fn merge_vectormaps(parts: &[Vectormap], order: &[usize]) -> Result<Vectorma
         });
         // [(mi * n_a + ai) * n + k]: one (muscle, alpha) series per row.
         let rows = vm.lower.par_chunks_mut(n).zip(vm.upper.par_chunks_mut(n));
-        rows.enumerate().for_each(|(row, (lower, upper))| {
-            let (mi, ai) = (row / n_a, row % n_a);
-            scatter(lower, &|p| p.bound(false, mi, ai));
-            scatter(upper, &|p| p.bound(true, mi, ai));
-        });
+        rows.enumerate()
+            .try_for_each_init(Vec::new, |buf, (row, (lower, upper))| {
+                let (mi, ai) = (row / n_a, row % n_a);
+                for (out, up) in [(lower, false), (upper, true)] {
+                    for (pi, (_, to)) in spans.iter().enumerate() {
+                        let series = bounds.series(pi, up, mi, ai, buf)?;
+                        for (&k, &x) in to.iter().zip(series) {
+                            out[k] = x;
+                        }
+                    }
+                }
+                Ok::<_, ChunkError>(())
+            })?;
     }
     Ok(vm)
 }
@@ -550,19 +649,20 @@ pub fn merge(
         return Ok(doc);
     }
     let sweep = sweep_of(spec).ok_or(ChunkError::NotSplit(spec.kind()))?;
-    let mut per_model: Vec<Vec<Vectormap>> = vec![vec![]; sweep.problems.len()];
-    let mut compute_s = 0.0;
-    // Decoded in parallel (each part is its own frames).
-    let decoded = {
+    // Opened in parallel (each part is its own frames).
+    let opened = {
         use rayon::prelude::*;
         in_order(chunks, sweep.directions.len() as u64)?
             .into_par_iter()
-            .map(|(chunk, bytes)| decode_part(&sweep, &chunk, bytes))
+            .map(|(chunk, bytes)| open_part(&sweep, &chunk, bytes))
             .collect::<Result<Vec<_>, _>>()?
     };
-    for (vms, s) in decoded {
-        compute_s += s;
-        for (all, vm) in per_model.iter_mut().zip(vms) {
+    let mut per_model: Vec<Vec<Vectormap>> = vec![vec![]; sweep.problems.len()];
+    let (mut stored, mut compute_s) = (vec![], 0.0);
+    for o in opened {
+        compute_s += o.compute_s;
+        stored.push(o.stored);
+        for (all, vm) in per_model.iter_mut().zip(o.heads) {
             all.push(vm);
         }
     }
@@ -570,9 +670,17 @@ pub fn merge(
     let order = &visiting_order(sweep.directions).0;
     let merged = per_model
         .iter()
-        .map(|parts| merge_vectormaps(parts, order))
+        .enumerate()
+        .map(|(model, heads)| {
+            let bounds = StoredBounds {
+                heads,
+                parts: &stored,
+                model,
+            };
+            merge_parts(heads, &bounds, order)
+        })
         .collect::<Result<Vec<_>, _>>()?;
-    drop(per_model);
+    drop((per_model, stored));
     let chunked = spec.chunked().ok_or(ChunkError::NotSplit(spec.kind()))?;
     let mut doc = chunked.merged(merged);
     with_provenance(&mut doc, spec, id, params, compute_s);
@@ -584,7 +692,7 @@ mod tests {
     use super::*;
     use crate::feasibility::ActivationLimits;
     use crate::jobs::run::run;
-    use crate::jobs::spec::{MemoryInputs, prepare};
+    use crate::jobs::spec::{MemoryInputs, Prepared, prepare};
     use crate::lp::clarabel::Clarabel;
     use crate::model::{LimbModel, content_id};
 
@@ -668,10 +776,8 @@ mod tests {
         assert_eq!(ChunkSize::default().directions(paper), 32_768);
     }
 
-    /// Planned, computed chunk by chunk, encoded, decoded and merged: the stored
-    /// result's arrays equal those of the job run whole, for both sweep kinds.
-    #[tokio::test]
-    async fn split_jobs_store_the_numbers_of_whole_runs() {
+    /// The demo model and a stronger copy, as stored inputs, and their ids.
+    fn demo_inputs() -> (MemoryInputs, Vec<String>) {
         let demo = demo_json();
         let mut other = demo.clone();
         other["name"] = json!("demo-leg-stronger");
@@ -689,6 +795,79 @@ mod tests {
                 .insert(id.clone(), serde_json::to_vec(&canonical).unwrap());
             ids.push(id);
         }
+        (inputs, ids)
+    }
+
+    /// The partial results of `planned`'s chunks, each computed and encoded.
+    fn run_chunks(
+        prepared: &Prepared,
+        planned: &[ChunkPlan],
+    ) -> Vec<(ChunkRecord, Option<Vec<u8>>)> {
+        planned
+            .iter()
+            .enumerate()
+            .map(|(i, c)| {
+                let chunk = ChunkRecord {
+                    job_id: prepared.id.clone(),
+                    index: i as u32,
+                    start: c.start,
+                    end: c.end,
+                };
+                let bytes = run_chunk(&prepared.spec, &chunk, &Control::new()).unwrap();
+                (chunk, Some(bytes))
+            })
+            .collect()
+    }
+
+    /// Every array of `merged` equals `whole`'s, bit for bit.
+    fn assert_same_doc(merged: &ResultDoc, whole: &ResultDoc) {
+        assert_eq!(merged.arrays.len(), whole.arrays.len());
+        for (a, b) in merged.arrays.iter().zip(&whole.arrays) {
+            assert_eq!((&a.field, &a.shape), (&b.field, &b.shape));
+            assert_eq!(bits(a.values()), bits(b.values()), "{}", a.field);
+        }
+        assert_eq!(merged.meta["lp_count"], whole.meta["lp_count"]);
+        assert_eq!(merged.meta["implied_bounds"], whole.meta["implied_bounds"]);
+    }
+
+    /// Parts whose series span several frames, starting mid-frame (8,448
+    /// directions: 1 + 1/32 frames), with a short last part: the merge decodes
+    /// the long parts' bounds a series at a time and the short one's whole,
+    /// and stores the numbers of the job run whole.
+    #[tokio::test]
+    async fn merges_of_parts_longer_than_a_frame_store_the_numbers_of_whole_runs() {
+        let (inputs, ids) = demo_inputs();
+        let part = 33 * SWEEP_CHUNK;
+        assert!(part > FRAME_VALUES && !part.is_multiple_of(FRAME_VALUES));
+        let n = 2 * part + 700;
+        let request = json!({"kind": "vectormap", "model": ids[0], "directions": {"fibonacci": n},
+                             "alphas": [0.6, 1.0], "muscles": ["flexor", "knee_extensor", "dorsiflexor"]});
+        let prepared = prepare(&request, &inputs).await.unwrap();
+        let whole = run(
+            &prepared.spec,
+            &prepared.id,
+            &prepared.params,
+            &Control::new(),
+        )
+        .unwrap();
+        let w = prepared.spec.chunked().unwrap().sweep().lps_per_direction();
+        let planned = plan(
+            &prepared.spec,
+            ChunkSize::new(33 * w * SWEEP_CHUNK as u64).unwrap(),
+        )
+        .unwrap();
+        let lens: Vec<u64> = planned.iter().map(|c| c.end - c.start).collect();
+        assert_eq!(lens, [part as u64, part as u64, 700]);
+        let parts = run_chunks(&prepared, &planned);
+        let merged = merge(&prepared.spec, &prepared.id, &prepared.params, parts).unwrap();
+        assert_same_doc(&merged, &whole);
+    }
+
+    /// Planned, computed chunk by chunk, encoded, decoded and merged: the stored
+    /// result's arrays equal those of the job run whole, for both sweep kinds.
+    #[tokio::test]
+    async fn split_jobs_store_the_numbers_of_whole_runs() {
+        let (inputs, ids) = demo_inputs();
         let n = 2 * SWEEP_CHUNK + 7;
         for request in [
             json!({"kind": "vectormap", "model": ids[0], "directions": {"fibonacci": n}, "alphas": [0.7, 1.0]}),
@@ -715,20 +894,7 @@ mod tests {
                 planned.iter().map(|c| c.units).sum::<u64>(),
                 prepared.spec.total_work()
             );
-            let parts = planned
-                .iter()
-                .enumerate()
-                .map(|(i, c)| {
-                    let chunk = ChunkRecord {
-                        job_id: prepared.id.clone(),
-                        index: i as u32,
-                        start: c.start,
-                        end: c.end,
-                    };
-                    let bytes = run_chunk(&prepared.spec, &chunk, &Control::new()).unwrap();
-                    (chunk, Some(bytes))
-                })
-                .collect::<Vec<_>>();
+            let parts = run_chunks(&prepared, &planned);
             let merged = merge(
                 &prepared.spec,
                 &prepared.id,
@@ -736,13 +902,7 @@ mod tests {
                 parts.clone(),
             )
             .unwrap();
-            assert_eq!(merged.arrays.len(), whole.arrays.len());
-            for (a, b) in merged.arrays.iter().zip(&whole.arrays) {
-                assert_eq!((&a.field, &a.shape), (&b.field, &b.shape));
-                assert_eq!(bits(a.values()), bits(b.values()), "{}", a.field);
-            }
-            assert_eq!(merged.meta["lp_count"], whole.meta["lp_count"]);
-            assert_eq!(merged.meta["implied_bounds"], whole.meta["implied_bounds"]);
+            assert_same_doc(&merged, &whole);
             // A missing chunk is an error, not a short result.
             let mut gappy = parts;
             gappy.remove(1);

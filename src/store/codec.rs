@@ -291,21 +291,32 @@ impl StoredResult {
     /// Decodes `n` values from `bytes` (one or more whole frames), straight
     /// into the values' memory.
     fn decode(field: &Field, bytes: &[u8], n: usize) -> Result<Vec<f64>, CodecError> {
-        let mut values = vec![0.0f64; n];
-        let written =
-            zstd::bulk::decompress_to_buffer(bytes, bytemuck::cast_slice_mut(&mut values))
-                .map_err(|e| CodecError::Corrupt(e.to_string()))?;
+        let mut values = vec![];
+        Self::decode_into(field, bytes, n, &mut values)?;
+        Ok(values)
+    }
+
+    /// `decode` into `values` (resized to `n`), reusing its memory.
+    fn decode_into(
+        field: &Field,
+        bytes: &[u8],
+        n: usize,
+        values: &mut Vec<f64>,
+    ) -> Result<(), CodecError> {
+        values.resize(n, 0.0);
+        let written = zstd::bulk::decompress_to_buffer(bytes, bytemuck::cast_slice_mut(values))
+            .map_err(|e| CodecError::Corrupt(e.to_string()))?;
         if written != n * 8 {
             return Err(CodecError::Corrupt(format!(
                 "array {field} has wrong length"
             )));
         }
         if cfg!(target_endian = "big") {
-            for x in &mut values {
+            for x in values.iter_mut() {
                 *x = f64::from_bits(u64::from_le(x.to_bits()));
             }
         }
-        Ok(values)
+        Ok(())
     }
 
     fn bytes_of(&self, field: &Field, from: usize, len: usize) -> Result<&[u8], CodecError> {
@@ -324,6 +335,18 @@ impl StoredResult {
     /// Values `range` of an array in its C order, decoding only the frames
     /// that hold them (arrays stored in one frame are decoded whole).
     pub fn range(&self, field: &Field, range: Range<usize>) -> Result<Vec<f64>, CodecError> {
+        let mut buf = vec![];
+        Ok(self.range_into(field, range, &mut buf)?.to_vec())
+    }
+
+    /// `range`, decoded into `buf` (reused across calls): the values are the
+    /// returned slice of it.
+    pub fn range_into<'b>(
+        &self,
+        field: &Field,
+        range: Range<usize>,
+        buf: &'b mut Vec<f64>,
+    ) -> Result<&'b [f64], CodecError> {
         let e = self.entry(field)?;
         let n: usize = e.shape.iter().product();
         if range.start > range.end || range.end > n {
@@ -332,19 +355,20 @@ impl StoredResult {
             )));
         }
         if e.frames.is_empty() {
-            return Ok(self.array(field)?[range].to_vec());
+            Self::decode_into(field, self.bytes_of(field, e.offset, e.len)?, n, buf)?;
+            return Ok(&buf[range]);
         }
         if range.is_empty() {
-            return Ok(vec![]);
+            return Ok(&[]);
         }
         let (first, last) = (range.start / FRAME_VALUES, (range.end - 1) / FRAME_VALUES);
         let from = e.offset + e.frames[..first].iter().sum::<usize>();
         let len = e.frames.get(first..=last).map(|f| f.iter().sum());
         let len = len.ok_or_else(|| CodecError::Corrupt(format!("frames of {field}")))?;
         let count = ((last + 1) * FRAME_VALUES).min(n) - first * FRAME_VALUES;
-        let values = Self::decode(field, self.bytes_of(field, from, len)?, count)?;
+        Self::decode_into(field, self.bytes_of(field, from, len)?, count, buf)?;
         let skip = range.start - first * FRAME_VALUES;
-        Ok(values[skip..skip + range.len()].to_vec())
+        Ok(&buf[skip..skip + range.len()])
     }
 }
 
@@ -417,6 +441,17 @@ mod tests {
                 data[a..b],
                 "{a}..{b}"
             );
+        }
+        // Into one buffer, reused from larger reads to smaller and back.
+        let mut buf = vec![f64::NAN; 5];
+        for (a, b) in [
+            (0, n),
+            (FRAME_VALUES + 1, FRAME_VALUES + 2),
+            (n - 20, n),
+            (3, 2 * FRAME_VALUES),
+        ] {
+            let got = r.range_into(&Field::LatDeg, a..b, &mut buf).unwrap();
+            assert_eq!(got, &data[a..b], "{a}..{b} into a reused buffer");
         }
         assert!(r.range(&Field::LatDeg, 0..n + 1).is_err());
         assert_eq!(r.array(&Field::LonDeg).unwrap(), Vec::<f64>::new());
