@@ -95,10 +95,7 @@ async fn tokens_roles_and_ownership(backend: Backend) {
     let cat = post_model(&ann, &s, model_bytes("cat-birdy.json")).await;
     post_model(&carl, &s, model_bytes("cat-birdy.json")).await;
     let long = vectormap(&cat, 60_000);
-    let long_id = post_job(&ann, &s, &long).await["id"]
-        .as_str()
-        .unwrap()
-        .to_string();
+    let long_id = submit(&ann, &s, &long).await;
     post_job(&carl, &s, &long).await;
     let r = carl
         .delete(s.url(&format!("/v1/jobs/{long_id}")))
@@ -339,19 +336,11 @@ async fn a_flood_of_one_users_jobs_delays_anothers_by_one_slot() {
     let mut flood = vec![];
     for n in 0..5 {
         let job = json!({"kind": "vectormap", "model": cat, "directions": {"fibonacci": 8000 + n}});
-        flood.push(
-            post_job(&ann, &s, &job).await["id"]
-                .as_str()
-                .unwrap()
-                .to_string(),
-        );
+        flood.push(submit(&ann, &s, &job).await);
     }
     // bob's small job arrives while ann's first runs and four wait.
     wait_started(&ann, &s, &flood[0]).await;
-    let small = post_job(&bob, &s, &vectormap(&own, 50)).await["id"]
-        .as_str()
-        .unwrap()
-        .to_string();
+    let small = submit(&bob, &s, &vectormap(&own, 50)).await;
     let small = wait_job(&bob, &s, &small, 120).await;
     let mut started = vec![];
     for id in &flood {

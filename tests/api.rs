@@ -874,10 +874,7 @@ async fn waiting_answers_when_the_job_ends(backend: Backend) {
     let c = client();
     let model = post_model(&c, &s, model_bytes("cat-birdy.json")).await;
     let body = json!({"kind": "vectormap", "model": model, "directions": {"fibonacci": 20000}});
-    let id = post_job(&c, &s, &body).await["id"]
-        .as_str()
-        .unwrap()
-        .to_string();
+    let id = submit(&c, &s, &body).await;
     let v = get_json(&c, s.url(&format!("/v1/jobs/{id}?wait=30"))).await;
     assert_eq!(v["status"], "succeeded", "{v}");
     let t = std::time::Instant::now();
@@ -910,10 +907,7 @@ async fn waiting_sees_a_job_finished_by_another_process() {
     let c = client();
     let model = post_model(&c, &api, model_bytes("cat-birdy.json")).await;
     let body = json!({"kind": "vectormap", "model": model, "directions": {"fibonacci": 2000}});
-    let id = post_job(&c, &api, &body).await["id"]
-        .as_str()
-        .unwrap()
-        .to_string();
+    let id = submit(&c, &api, &body).await;
     let t = std::time::Instant::now();
     let v = get_json(&c, api.url(&format!("/v1/jobs/{id}?wait=0.5"))).await;
     assert_eq!(v["status"], "queued", "{v}");

@@ -204,10 +204,7 @@ async fn sigterm_on_sqlite_requeues_a_split_job_and_keeps_its_finished_chunks() 
     let mut s = Server::start(&opts);
     let c = client();
     let model = post_model(&c, &s, model_bytes("cat-birdy.json")).await;
-    let id = post_job(&c, &s, &sweep(&model, DIRS, "reference")).await["id"]
-        .as_str()
-        .unwrap()
-        .to_string();
+    let id = submit(&c, &s, &sweep(&model, DIRS, "reference")).await;
     poll_job(&c, &s, &id, 120, |v| {
         v["progress"]["done"].as_u64().unwrap() >= 512
     })
@@ -291,10 +288,7 @@ async fn sqlite_checkpoints_results_into_the_database_file_while_running() {
     let model = post_model(&c, &s, model_bytes("cat-birdy.json")).await;
     let before = std::fs::metadata(&s.database).unwrap().len();
     let body = json!({"kind": "vectormap", "model": model, "directions": {"fibonacci": 3000}});
-    let id = post_job(&c, &s, &body).await["id"]
-        .as_str()
-        .unwrap()
-        .to_string();
+    let id = submit(&c, &s, &body).await;
     assert_eq!(wait_job(&c, &s, &id, 120).await["status"], "succeeded");
     // The stored result is ~2.5 MB of zstd frames.
     let grew = || std::fs::metadata(&s.database).unwrap().len() > before + (1 << 20);
@@ -348,10 +342,7 @@ async fn attempts_count_every_interruption_and_a_cancel_leaves_no_chunk_running(
     ];
     let c = client();
     let model = post_model(&c, &api, model_bytes("cat-birdy.json")).await;
-    let id = post_job(&c, &api, &sweep(&model, DIRS, "reference")).await["id"]
-        .as_str()
-        .unwrap()
-        .to_string();
+    let id = submit(&c, &api, &sweep(&model, DIRS, "reference")).await;
     for kill in 0..3 {
         let mut w = Worker::start(&db, &opts);
         let t = Instant::now();
@@ -425,12 +416,7 @@ async fn a_completed_job_is_logged_neither_cancelled_nor_lease_lost() {
     for dirs in [30000, 29000, 12288] {
         let body = json!({"kind": "vectormap", "model": model, "directions": {"fibonacci": dirs},
                           "alphas": [1.0]});
-        ids.push(
-            post_job(&c, &s, &body).await["id"]
-                .as_str()
-                .unwrap()
-                .to_string(),
-        );
+        ids.push(submit(&c, &s, &body).await);
     }
     for id in &ids {
         let v = wait_job(&c, &s, id, 300).await;

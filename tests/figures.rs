@@ -129,10 +129,7 @@ async fn figures_render_at_the_requested_size_and_reject_bad_queries() {
                "monte_carlo": {"iterations": 500, "seed": 3}}),
         json!({"kind": "polytope", "model": model, "slice_normal": [0, 0, 1]}),
     ] {
-        let j = post_job(&c, &s, &body).await["id"]
-            .as_str()
-            .unwrap()
-            .to_string();
+        let j = submit(&c, &s, &body).await;
         assert_eq!(wait_job(&c, &s, &j, 120).await["status"], "succeeded");
         finished.push(j);
     }
@@ -417,10 +414,7 @@ async fn exact_bound_curves_figure_renders_and_rejects_bad_queries() {
         json!({"kind": "vectormap", "model": model, "alphas": [1.0],
                "directions": {"fibonacci": 20}}),
     ] {
-        let id = post_job(&c, &s, &body).await["id"]
-            .as_str()
-            .unwrap()
-            .to_string();
+        let id = submit(&c, &s, &body).await;
         assert_eq!(wait_job(&c, &s, &id, 120).await["status"], "succeeded");
         ids.push(id);
     }
@@ -525,10 +519,7 @@ async fn polytope_figure_draws_the_lines_of_action_within_the_limits() {
     let limits = json!({"sol": [0.2, 0.6], "vl": [0, 0.4], "mg": [0.1, 1]});
     let body = json!({"kind": "polytope", "model": model, "slice_normal": [0, 1, 0],
                       "activation_limits": limits});
-    let id = post_job(&c, &s, &body).await["id"]
-        .as_str()
-        .unwrap()
-        .to_string();
+    let id = submit(&c, &s, &body).await;
     assert_eq!(wait_job(&c, &s, &id, 120).await["status"], "succeeded");
     let result = get_json(&c, s.url(&format!("/v1/jobs/{id}/result"))).await;
     let r = c

@@ -322,10 +322,7 @@ async fn served_results_of_every_kind_match_their_schema() {
     for (body, queries) in &jobs {
         let kind = body["kind"].as_str().unwrap();
         let own = validator(&spec, &schema_of(kind));
-        let id = post_job(&c, &s, body).await["id"]
-            .as_str()
-            .unwrap()
-            .to_string();
+        let id = submit(&c, &s, body).await;
         let job = wait_job(&c, &s, &id, 120).await;
         assert_eq!(job["status"], "succeeded", "{body}: {job}");
         for q in queries {
@@ -357,10 +354,7 @@ async fn served_optimum_is_the_serialised_engine_optimum() {
     let c = client();
     let model = post_model(&c, &s, model_bytes(CATS[0])).await;
     let body = json!({"kind": "optimum", "model": model, "direction": [-1, 0.2, 0], "alpha": 0.9});
-    let id = post_job(&c, &s, &body).await["id"]
-        .as_str()
-        .unwrap()
-        .to_string();
+    let id = submit(&c, &s, &body).await;
     let job = wait_job(&c, &s, &id, 120).await;
     assert_eq!(job["status"], "succeeded", "{job}");
     let mut served = get_json(&c, s.url(&format!("/v1/jobs/{id}/result"))).await;

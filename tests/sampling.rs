@@ -1269,10 +1269,7 @@ async fn samples_job_over_http(backend: Backend) {
     // A list of tasks, one of them unsampled.
     let body = json!({"kind": "activation_samples", "model": model, "samples": 400, "chains": 2,
         "tasks": [{"direction": [1, 0.5, 0], "alpha": 0.5}, {"direction": [0, 0, 1], "alpha": 0.5}]});
-    let id = post_job(&c, &s, &body).await["id"]
-        .as_str()
-        .unwrap()
-        .to_string();
+    let id = submit(&c, &s, &body).await;
     assert_eq!(wait_job(&c, &s, &id, 120).await["status"], "succeeded");
     let r = get_json(&c, s.url(&format!("/v1/jobs/{id}/result"))).await;
     let tasks = r["tasks"].as_array().unwrap();

@@ -445,6 +445,12 @@ pub async fn post_job(
     v
 }
 
+/// Submits a job (202) and returns its id.
+pub async fn submit(c: &reqwest::Client, s: &Server, body: &serde_json::Value) -> String {
+    let v = post_job(c, s, body).await;
+    v["id"].as_str().expect("job id").to_string()
+}
+
 /// Polls a job (every 50 ms, for at most `secs`) until `done` holds for its JSON;
 /// returns that JSON, or None at the deadline.
 pub async fn poll_job(
