@@ -244,6 +244,13 @@ async fn sigterm_on_sqlite_requeues_a_split_job_and_keeps_its_finished_chunks() 
     let v = wait_job(&c, &s, &id, 120).await;
     assert_eq!(v["status"], "succeeded", "{v}");
     assert_eq!(v["attempts"], 2, "one interruption: {v}");
+    // The chunks finished before the restart are read back from the database.
+    let merged = wait_log(&s.log, 30, |l| l.contains("parts_read=")).await;
+    let read = parts_read(&merged.expect("a merge logged"));
+    assert!(
+        read >= finished,
+        "{read} parts read, {finished} finished before the restart"
+    );
     let started = s.log.lock().unwrap().matches("chunk started").count();
     assert!(
         started <= 12 - finished + 1,
@@ -277,6 +284,30 @@ async fn sigterm_on_sqlite_requeues_a_split_job_and_keeps_its_finished_chunks() 
         .unwrap();
     let n: i64 = sqlx::query_scalar(kept).fetch_one(&mut db).await.unwrap();
     assert_eq!(n, 0, "left-over partial results not freed at start");
+}
+
+/// The `parts_read` of the log's first merge.
+fn parts_read(log: &str) -> usize {
+    let at = log.find("parts_read=").expect("a merge logged") + "parts_read=".len();
+    let digits: String = log[at..].chars().take_while(char::is_ascii_digit).collect();
+    digits.parse().unwrap()
+}
+
+/// A split job whose chunks one process computed merges from the parts it
+/// kept (none read back from the database) to the numbers of a whole run.
+#[tokio::test]
+async fn a_split_job_on_one_process_merges_the_parts_it_kept() {
+    const DIRS: usize = 4 * 256;
+    // 256 directions of `sweep` (one muscle, one alpha: 3 LPs each) per chunk.
+    let s = Server::start(&["--chunk-lps", "768"]);
+    let c = client();
+    let model = post_model(&c, &s, model_bytes("cat-birdy.json")).await;
+    let id = submit(&c, &s, &sweep(&model, DIRS, "fast")).await;
+    assert_eq!(wait_job(&c, &s, &id, 120).await["status"], "succeeded");
+    let merged = wait_log(&s.log, 30, |l| l.contains("parts_read=")).await;
+    assert_eq!(parts_read(&merged.expect("a merge logged")), 0);
+    let r = get_json(&c, s.url(&format!("/v1/jobs/{id}/result"))).await;
+    assert_eq!(numbers(&r), numbers(&undisturbed(DIRS, "fast")));
 }
 
 /// SQLite checkpoints its WAL in the background (not in the commit that stores

@@ -26,6 +26,7 @@ use tokio::sync::Notify;
 use tokio_util::sync::CancellationToken;
 
 use super::chunks::{self, ChunkSize};
+use super::part_cache::PartCache;
 use super::run::{RunError, run};
 use super::spec::{Prepared, StoreInputs, prepare};
 use crate::control::{Control, Phase};
@@ -79,6 +80,8 @@ pub struct Runner {
     held: Mutex<HashMap<Key, HeldEntry>>,
     /// Split jobs this process stored a chunk of (requeued at a drain if idle).
     chunked: Mutex<HashSet<String>>,
+    /// The partial results it stored, for their job's merge.
+    parts: PartCache,
     wake: Notify,
     /// Heartbeat now (what this process holds changed).
     beat: Notify,
@@ -145,6 +148,7 @@ impl Runner {
             config,
             held: Mutex::new(HashMap::new()),
             chunked: Mutex::new(HashSet::new()),
+            parts: PartCache::default(),
             wake: Notify::new(),
             beat: Notify::new(),
             finished: Notify::new(),
@@ -484,6 +488,9 @@ impl Runner {
             })
             .await;
         drop(holding);
+        if matches!(finished, Ok(ChunkFinished::Merge | ChunkFinished::Stored)) {
+            self.parts.insert(&chunk, bytes);
+        }
         match finished {
             Ok(ChunkFinished::Merge) => self.merge(job).await,
             Ok(ChunkFinished::Stored) => {
@@ -509,13 +516,21 @@ impl Runner {
             return;
         };
         let t = std::time::Instant::now();
-        let parts = match self.store.chunk_results(&id).await {
+        let held = self.parts.held(&id);
+        let mut parts = match self.store.chunk_results(&id, &held).await {
             Ok(p) => p,
             Err(e) => {
                 tracing::error!(job = %id, error = %e, "reading chunk results failed");
                 return;
             }
         };
+        let read = parts.iter().filter(|(_, bytes)| bytes.is_some()).count();
+        for (chunk, bytes) in &mut parts {
+            if bytes.is_none() {
+                *bytes = self.parts.take(chunk);
+            }
+        }
+        self.parts.forget(&id);
         let read_s = t.elapsed().as_secs_f64();
         let jid = id.clone();
         let outcome = self
@@ -526,7 +541,7 @@ impl Runner {
                 ctl.set_phase(Phase::Storing);
                 let t_encode = std::time::Instant::now();
                 let bytes = doc.encode();
-                tracing::info!(job = %jid, read_s, merge_s = t_encode.duration_since(t).as_secs_f64(),
+                tracing::info!(job = %jid, parts_read = read, read_s, merge_s = t_encode.duration_since(t).as_secs_f64(),
                     encode_s = t_encode.elapsed().as_secs_f64(), bytes = bytes.len(), "job merged");
                 Ok(bytes)
             })
@@ -574,6 +589,7 @@ impl Runner {
 
     async fn fail(&self, id: &str, error: &str) {
         tracing::warn!(job = %id, error, "job failed");
+        self.parts.forget(id);
         if let Err(e) = self
             .persist("recording a failure", || self.store.fail_job(id, error))
             .await

@@ -328,10 +328,12 @@ pub trait Queue: Send + Sync + 'static {
         result: &[u8],
     ) -> Result<ChunkFinished, StoreError>;
     /// Every chunk of a job with its partial result, in order (only done chunks
-    /// have one).
+    /// have one); not read for the chunks in `have` (index, start, end), which
+    /// the caller holds.
     async fn chunk_results(
         &self,
         job_id: &str,
+        have: &[(u32, u64, u64)],
     ) -> Result<Vec<(ChunkRecord, Option<Vec<u8>>)>, StoreError>;
     /// Marks a running job that `worker` holds succeeded and stores its result,
     /// atomically; false (nothing stored) when `worker` is not the holder.

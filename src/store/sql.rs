@@ -777,16 +777,33 @@ macro_rules! sql_store {
             async fn chunk_results(
                 &self,
                 job_id: &str,
+                have: &[(u32, u64, u64)],
             ) -> Result<Vec<(ChunkRecord, Option<Vec<u8>>)>, StoreError> {
                 let rows = sqlx::query(
-                    "SELECT job_id, idx, start_dir, end_dir, result FROM job_chunks WHERE job_id = $1 ORDER BY idx",
+                    "SELECT job_id, idx, start_dir, end_dir, result IS NOT NULL AS stored \
+                     FROM job_chunks WHERE job_id = $1 ORDER BY idx",
                 )
                 .bind(job_id)
                 .fetch_all(&self.pool)
                 .await?;
-                rows.iter()
-                    .map(|r| Ok((Self::chunk_from_row(r)?, r.try_get("result")?)))
-                    .collect()
+                let mut out = Vec::with_capacity(rows.len());
+                for r in &rows {
+                    let chunk = Self::chunk_from_row(r)?;
+                    let held = have.contains(&(chunk.index, chunk.start, chunk.end));
+                    let result = if r.try_get::<bool, _>("stored")? && !held {
+                        sqlx::query_scalar(
+                            "SELECT result FROM job_chunks WHERE job_id = $1 AND idx = $2",
+                        )
+                        .bind(job_id)
+                        .bind(chunk.index as i64)
+                        .fetch_one(&self.pool)
+                        .await?
+                    } else {
+                        None
+                    };
+                    out.push((chunk, result));
+                }
+                Ok(out)
             }
 
             async fn finish_job(

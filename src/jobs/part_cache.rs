@@ -1,0 +1,139 @@
+//! Partial results of chunks this process computed and stored, kept in memory
+//! until their job merges, so that the merge reads from the database only the
+//! chunks that other processes computed (reading the four parts of a
+//! 100,000-direction sweep back from SQLite took 0.1-0.15 s). The bytes are the
+//! ones stored, so the merge sees the same input either way.
+
+use std::collections::VecDeque;
+use std::sync::Mutex;
+use std::time::{Duration, Instant};
+
+use crate::store::ChunkRecord;
+
+/// Most bytes kept: three 100,000-direction paper sweeps' parts. Beyond it the
+/// oldest go first (their job's merge reads them from the database).
+pub const PART_CACHE_BYTES: usize = 256 << 20;
+/// Parts kept longer are dropped: those of a job that another process merged,
+/// or that ended without a merge, leave this way.
+pub const PART_CACHE_AGE: Duration = Duration::from_secs(600);
+
+#[derive(Default)]
+pub struct PartCache {
+    parts: Mutex<Parts>,
+}
+
+#[derive(Default)]
+struct Parts {
+    /// Oldest first: (job, index, start, end), the stored bytes, and when.
+    entries: VecDeque<(Key, Vec<u8>, Instant)>,
+    bytes: usize,
+}
+
+type Key = (String, u32, u64, u64);
+
+fn key(c: &ChunkRecord) -> Key {
+    (c.job_id.clone(), c.index, c.start, c.end)
+}
+
+impl PartCache {
+    fn lock(&self) -> std::sync::MutexGuard<'_, Parts> {
+        // A panic while holding the lock leaves at worst a part missing.
+        self.parts.lock().unwrap_or_else(|e| e.into_inner())
+    }
+
+    /// Keeps the stored partial result of `chunk` (an identical chunk's replaces it).
+    pub fn insert(&self, chunk: &ChunkRecord, bytes: Vec<u8>) {
+        let mut p = self.lock();
+        let k = key(chunk);
+        if let Some(at) = p.entries.iter().position(|(e, _, _)| *e == k) {
+            let (_, old, _) = p.entries.remove(at).expect("position is in range");
+            p.bytes -= old.len();
+        }
+        p.bytes += bytes.len();
+        p.entries.push_back((k, bytes, Instant::now()));
+        let old = |p: &Parts| {
+            p.entries
+                .front()
+                .is_some_and(|(_, _, at)| at.elapsed() > PART_CACHE_AGE)
+        };
+        while p.bytes > PART_CACHE_BYTES || old(&p) {
+            let Some((_, bytes, _)) = p.entries.pop_front() else {
+                break;
+            };
+            p.bytes -= bytes.len();
+        }
+    }
+
+    /// The chunks of `job` kept here: (index, start, end).
+    pub fn held(&self, job: &str) -> Vec<(u32, u64, u64)> {
+        let p = self.lock();
+        let of_job = p.entries.iter().filter(|(k, _, _)| k.0 == job);
+        of_job.map(|(k, _, _)| (k.1, k.2, k.3)).collect()
+    }
+
+    /// Removes and returns `chunk`'s kept partial result, if any.
+    pub fn take(&self, chunk: &ChunkRecord) -> Option<Vec<u8>> {
+        let mut p = self.lock();
+        let k = key(chunk);
+        let at = p.entries.iter().position(|(e, _, _)| *e == k)?;
+        let (_, bytes, _) = p.entries.remove(at)?;
+        p.bytes -= bytes.len();
+        Some(bytes)
+    }
+
+    /// Forgets every kept part of `job` (merged, or ended without a result).
+    pub fn forget(&self, job: &str) {
+        let mut p = self.lock();
+        let mut freed = 0;
+        p.entries.retain(|(k, b, _)| {
+            let keep = k.0 != job;
+            freed += if keep { 0 } else { b.len() };
+            keep
+        });
+        p.bytes -= freed;
+    }
+
+    /// Bytes kept.
+    pub fn bytes(&self) -> usize {
+        self.lock().bytes
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn chunk(job: &str, index: u32, start: u64, end: u64) -> ChunkRecord {
+        ChunkRecord {
+            job_id: job.into(),
+            index,
+            start,
+            end,
+        }
+    }
+
+    #[test]
+    fn parts_are_taken_once_by_their_exact_chunk_and_the_oldest_go_beyond_the_budget() {
+        let cache = PartCache::default();
+        let a0 = chunk("a", 0, 0, 256);
+        cache.insert(&a0, vec![1; 10]);
+        cache.insert(&chunk("a", 1, 256, 512), vec![2; 20]);
+        cache.insert(&chunk("b", 0, 0, 256), vec![3; 30]);
+        assert_eq!(cache.bytes(), 60);
+        assert_eq!(cache.held("a"), [(0, 0, 256), (1, 256, 512)]);
+        // Another plan of the same job (other boundaries) is another chunk.
+        assert!(cache.take(&chunk("a", 0, 0, 512)).is_none());
+        assert_eq!(cache.take(&a0).unwrap(), vec![1; 10]);
+        assert!(cache.take(&a0).is_none());
+        cache.forget("a");
+        assert_eq!((cache.bytes(), cache.held("a").len()), (30, 0));
+        // Replacing an identical chunk's part counts its bytes once.
+        cache.insert(&chunk("b", 0, 0, 256), vec![4; 40]);
+        assert_eq!(cache.bytes(), 40);
+        // Past the budget the oldest part goes.
+        let big = PART_CACHE_BYTES - 10;
+        cache.insert(&chunk("c", 0, 0, 256), vec![0; big]);
+        assert_eq!(cache.held("b").len(), 0);
+        assert_eq!(cache.bytes(), big);
+    }
+}
