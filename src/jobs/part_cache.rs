@@ -64,33 +64,23 @@ impl PartCache {
         }
     }
 
-    /// The chunks of `job` kept here: (index, start, end).
-    pub fn held(&self, job: &str) -> Vec<(u32, u64, u64)> {
-        let p = self.lock();
-        let of_job = p.entries.iter().filter(|(k, _, _)| k.0 == job);
-        of_job.map(|(k, _, _)| (k.1, k.2, k.3)).collect()
-    }
-
-    /// Removes and returns `chunk`'s kept partial result, if any.
-    pub fn take(&self, chunk: &ChunkRecord) -> Option<Vec<u8>> {
+    /// Removes and returns every kept part of `job`: ((index, start, end), bytes).
+    /// Taken at once, so no insert can evict one between the caller's look and
+    /// its use.
+    pub fn take_job(&self, job: &str) -> Vec<((u32, u64, u64), Vec<u8>)> {
         let mut p = self.lock();
-        let k = key(chunk);
-        let at = p.entries.iter().position(|(e, _, _)| *e == k)?;
-        let (_, bytes, _) = p.entries.remove(at)?;
-        p.bytes -= bytes.len();
-        Some(bytes)
+        let (mine, rest): (VecDeque<_>, VecDeque<_>) =
+            p.entries.drain(..).partition(|(k, _, _)| k.0 == job);
+        p.entries = rest;
+        p.bytes -= mine.iter().map(|(_, b, _)| b.len()).sum::<usize>();
+        mine.into_iter()
+            .map(|(k, bytes, _)| ((k.1, k.2, k.3), bytes))
+            .collect()
     }
 
-    /// Forgets every kept part of `job` (merged, or ended without a result).
+    /// Forgets every kept part of `job` (it ended without a result).
     pub fn forget(&self, job: &str) {
-        let mut p = self.lock();
-        let mut freed = 0;
-        p.entries.retain(|(k, b, _)| {
-            let keep = k.0 != job;
-            freed += if keep { 0 } else { b.len() };
-            keep
-        });
-        p.bytes -= freed;
+        self.take_job(job);
     }
 
     /// Bytes kept.
@@ -113,27 +103,29 @@ mod tests {
     }
 
     #[test]
-    fn parts_are_taken_once_by_their_exact_chunk_and_the_oldest_go_beyond_the_budget() {
+    fn parts_are_taken_by_job_and_the_oldest_go_beyond_the_budget() {
         let cache = PartCache::default();
         let a0 = chunk("a", 0, 0, 256);
         cache.insert(&a0, vec![1; 10]);
         cache.insert(&chunk("a", 1, 256, 512), vec![2; 20]);
         cache.insert(&chunk("b", 0, 0, 256), vec![3; 30]);
         assert_eq!(cache.bytes(), 60);
-        assert_eq!(cache.held("a"), [(0, 0, 256), (1, 256, 512)]);
-        // Another plan of the same job (other boundaries) is another chunk.
-        assert!(cache.take(&chunk("a", 0, 0, 512)).is_none());
-        assert_eq!(cache.take(&a0).unwrap(), vec![1; 10]);
-        assert!(cache.take(&a0).is_none());
+        let a = cache.take_job("a");
+        assert_eq!(
+            a,
+            [((0, 0, 256), vec![1; 10]), ((1, 256, 512), vec![2; 20])]
+        );
+        assert_eq!((cache.bytes(), cache.take_job("a").len()), (30, 0));
+        cache.insert(&a0, vec![1; 10]);
         cache.forget("a");
-        assert_eq!((cache.bytes(), cache.held("a").len()), (30, 0));
+        assert_eq!(cache.bytes(), 30);
         // Replacing an identical chunk's part counts its bytes once.
         cache.insert(&chunk("b", 0, 0, 256), vec![4; 40]);
         assert_eq!(cache.bytes(), 40);
         // Past the budget the oldest part goes.
         let big = PART_CACHE_BYTES - 10;
         cache.insert(&chunk("c", 0, 0, 256), vec![0; big]);
-        assert_eq!(cache.held("b").len(), 0);
+        assert_eq!(cache.take_job("b").len(), 0);
         assert_eq!(cache.bytes(), big);
     }
 }

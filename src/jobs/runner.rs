@@ -516,7 +516,8 @@ impl Runner {
             return;
         };
         let t = std::time::Instant::now();
-        let held = self.parts.held(&id);
+        let mut mine = self.parts.take_job(&id);
+        let held: Vec<_> = mine.iter().map(|(k, _)| *k).collect();
         let mut parts = match self.store.chunk_results(&id, &held).await {
             Ok(p) => p,
             Err(e) => {
@@ -526,11 +527,13 @@ impl Runner {
         };
         let read = parts.iter().filter(|(_, bytes)| bytes.is_some()).count();
         for (chunk, bytes) in &mut parts {
-            if bytes.is_none() {
-                *bytes = self.parts.take(chunk);
+            let k = (chunk.index, chunk.start, chunk.end);
+            if bytes.is_none()
+                && let Some(at) = mine.iter().position(|(held, _)| *held == k)
+            {
+                *bytes = Some(mine.swap_remove(at).1);
             }
         }
-        self.parts.forget(&id);
         let read_s = t.elapsed().as_secs_f64();
         let jid = id.clone();
         let outcome = self
