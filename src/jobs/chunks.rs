@@ -298,7 +298,7 @@ pub fn run_chunk(
 /// A chunk's partial result, opened: per model the vectormap of its chunk,
 /// whose bound series are decoded only when a series is shorter than a frame
 /// (else `lower` and `upper` are empty and the merge decodes them a series at
-/// a time from `stored`, see [`StoredBounds`]), and its compute time.
+/// a time from `stored`, see [`PartBounds`]), and its compute time.
 struct OpenedPart {
     heads: Vec<Vectormap>,
     stored: StoredResult,
@@ -379,8 +379,17 @@ fn open_part(sweep: &Sweep, chunk: &ChunkRecord, bytes: Vec<u8>) -> Result<Opene
     })
 }
 
-/// Where a merge reads the parts' bound series from.
-trait BoundSeries: Sync {
+/// Model `model`'s bound series, one per part: those of its `heads` where
+/// decoded, else from the stored `parts`, one series (the frames that hold it)
+/// at a time, so the merge does not hold the parts' bounds whole (~320 MB at
+/// 100,000 directions of the paper's sweep).
+struct PartBounds<'a> {
+    heads: &'a [Vectormap],
+    parts: &'a [StoredResult],
+    model: usize,
+}
+
+impl PartBounds<'_> {
     /// Part `p`'s series of muscle `mi` at alpha `ai` (the upper bound or the
     /// lower), one value per direction of the part in its order; it may be
     /// decoded into `buf`.
@@ -391,44 +400,10 @@ trait BoundSeries: Sync {
         mi: usize,
         ai: usize,
         buf: &'a mut Vec<f64>,
-    ) -> Result<&'a [f64], ChunkError>;
-}
-
-/// Parts in memory.
-impl BoundSeries for [Vectormap] {
-    fn series<'a>(
-        &'a self,
-        p: usize,
-        upper: bool,
-        mi: usize,
-        ai: usize,
-        _: &'a mut Vec<f64>,
-    ) -> Result<&'a [f64], ChunkError> {
-        Ok(self[p].bound(upper, mi, ai))
-    }
-}
-
-/// Model `model`'s bound series: those of its parts' `heads` if decoded, else
-/// from the stored parts, one series (the frames that hold it) at a time, so
-/// the merge does not hold the parts' bounds whole (~320 MB at 100,000
-/// directions of the paper's sweep).
-struct StoredBounds<'a> {
-    heads: &'a [Vectormap],
-    parts: &'a [StoredResult],
-    model: usize,
-}
-
-impl BoundSeries for StoredBounds<'_> {
-    fn series<'a>(
-        &'a self,
-        p: usize,
-        upper: bool,
-        mi: usize,
-        ai: usize,
-        buf: &'a mut Vec<f64>,
     ) -> Result<&'a [f64], ChunkError> {
         let head = &self.heads[p];
-        if !head.lower.is_empty() {
+        let decoded = head.n_dirs() * head.alphas.len() * head.muscles.len();
+        if head.lower.len() == decoded {
             return Ok(head.bound(upper, mi, ai));
         }
         let m = head.n_dirs();
@@ -452,13 +427,18 @@ impl BoundSeries for StoredBounds<'_> {
 /// computed over the union at once when every part starts at a multiple of
 /// `SWEEP_CHUNK`.
 pub fn merge_vectormaps(parts: &[Vectormap], order: &[usize]) -> Result<Vectormap, ChunkError> {
-    merge_parts(parts, parts, order)
+    let bounds = PartBounds {
+        heads: parts,
+        parts: &[],
+        model: 0,
+    };
+    merge_parts(parts, &bounds, order)
 }
 
 /// `merge_vectormaps` of `parts` whose bound series come from `bounds`.
 fn merge_parts(
     parts: &[Vectormap],
-    bounds: &(impl BoundSeries + ?Sized),
+    bounds: &PartBounds<'_>,
     order: &[usize],
 ) -> Result<Vectormap, ChunkError> {
     use rayon::prelude::*;
@@ -672,7 +652,7 @@ pub fn merge(
         .iter()
         .enumerate()
         .map(|(model, heads)| {
-            let bounds = StoredBounds {
+            let bounds = PartBounds {
                 heads,
                 parts: &stored,
                 model,
