@@ -509,7 +509,7 @@ fn fast_sweep_matches_clarabel() {
              {worst_force:.1e} rel, {} fallbacks, {} of {bounds} bounds implied at a limit",
             vm.fallbacks, vm.implied_bounds
         );
-        // The comparison covers the implied bounds too: on the cats about 60% are.
+        // The comparison covers the implied bounds too: on the cats about 72% are.
         assert!(
             vm.implied_bounds * 4 > bounds,
             "{cat}: {}",

@@ -1,46 +1,80 @@
-//! The activation bounds near maximal force in closed form, from the optimal
-//! vertex of the max-force LP, with no bound LP.
+//! Activation bounds near maximal force in closed form, from the optimal vertex of
+//! the max-force LP, wherever they need no bound LP.
 //!
 //! Near alpha = 1 the bound LPs ask for min / max a_j over
 //!   F(s) = {a : A a = s tau, lo <= a <= hi},  s just below c = c(d),
-//! a sliver of P = {(a, c') : A a - c' tau = 0, lo <= a <= hi} under its top
-//! vertex (a*, c). Let the vertex be simple: the m - 1 muscles strictly inside
-//! their limits (set B) and c' form a basis, M = [A_B, -tau] (m x m). P lies in
-//! the vertex's tangent cone, whose edges are one per muscle k at a limit: a_k
-//! leaves it by sigma_k t (sigma_k = +1 at lo_k, -1 at hi_k) and the basis follows,
-//!   M [da_B; dc] = -sigma_k A_k.
-//! If c' falls along every edge (dc_k < 0), the cone's slice at c' = s is the
-//! simplex with vertices v_k = a* + t_k (sigma_k e_k + da_B), t_k = (c - s) / -dc_k.
-//! If every v_k is within the limits, it lies in P (convexity), so
-//! F(s) = conv{v_k} exactly and min / max a_j over F(s) are over the v_k.
-//! Otherwise (a degenerate or non-unique optimum, or s so far below c that a v_k
-//! leaves the limits) the closed form does not apply and the LPs decide.
-//! Since t_k grows with c - s, once it fails at some s it fails below it too.
+//! a slice of P = {(a, c') : A a - c' tau = 0, lo <= a <= hi} under its top
+//! vertex (a*, c). Let the vertex be primal non-degenerate: the m - 1 muscles
+//! strictly inside their limits (set B) and c' form a basis, M = [A_B, -tau]. A
+//! muscle k at a limit (set N) leaves it by sigma_k t (sigma_k = +1 at lo_k, -1 at
+//! hi_k) while the basis follows, M [da_B; dc] = -sigma_k A_k; let f_k = -dc_k, the
+//! force lost per unit of activation (f_k >= 0 since a* is optimal). Solving the
+//! equations for the basis gives, at every point of P,
+//!   c' = c - sum_{k in N} f_k |a_k - a*_k|,
+//! so on F(s) no muscle k with f_k > 0 moves further than t_k = (c - s) / f_k off
+//! its limit, and it moves exactly that far at the edge point
+//!   v_k = a* + t_k (sigma_k e_k + da_B),
+//! which is in F(s) when it is within the limits (the edge is *open* at s). Hence:
+//! * the far bound of k (off its limit) is a*_k + sigma_k t_k when edge k is open
+//!   (and round-off in flat f_h cannot move it by more than `FAR_ERROR`);
+//! * the near bound of every k in N is its limit a*_k when another edge is open
+//!   (its point keeps a_k there);
+//! * when every edge is open and no f_k is 0, F(s) is the slice of the vertex's
+//!   tangent cone, conv{v_k}, so every bound is over the v_k.
+//!
+//! Muscles along *flat* edges (f_k = 0: the optimum is a whole face, as when one
+//! joint's strength alone limits the force and the muscles not crossing it are
+//! free) and, then, the basic ones are left to the LPs, as is everything when the
+//! vertex is degenerate. Since t_k grows with c - s, an edge closed at some s stays
+//! closed below it.
 
-use nalgebra::{DMatrix, DVector};
+use nalgebra::DVector;
 
 use super::problem::ForceProblem;
+use crate::lp::dense;
+
+/// |f_k| <= FLAT c: the edge is flat (f_k is 0 but for round-off; on the paper's
+/// cat the computed flat f_k are below 1e-16 c and the others above 3e-5 c).
+/// f_k < -FLAT c: a* is not optimal after all, and nothing is in closed form.
+const FLAT: f64 = 1e-12;
+
+/// Largest error accepted in a far bound (activation units). Round-off makes flat
+/// f_h up to |f_h| instead of 0, which could let a_k move a further
+/// sum_flat |f_h| (hi_h - lo_h) / f_k; the far bound of k is used only when that
+/// is at most FAR_ERROR.
+const FAR_ERROR: f64 = 1e-10;
 
 /// The edges of the max-force optimum's tangent cone, for `bounds_at`. Buffers
 /// are reused from direction to direction.
 #[derive(Debug, Clone)]
 pub struct OptimalFace {
-    /// c(d); 0 when `edges` does not describe a simple vertex with a unique optimum.
+    /// c(d); 0 when the vertex is not simple (`set_vertex` returned false).
     force: f64,
     /// The optimal activation a*.
     at: Vec<f64>,
     /// B: the muscles strictly inside their limits at a*.
     basic: Vec<usize>,
-    /// Per edge: the muscle k leaving its limit, sigma_k, -dc_k.
+    /// Per muscle, whether it is in B.
+    is_basic: Vec<bool>,
+    /// Per edge with f_k > FLAT c: the muscle k leaving its limit, sigma_k, f_k.
     edges: Vec<(usize, f64, f64)>,
     /// Per edge, the basics' rates da_B (|B| values each).
     rates: Vec<f64>,
-    /// M, its inverse and their product (to check the inverse).
-    basis: DMatrix<f64>,
-    inverse: DMatrix<f64>,
-    product: DMatrix<f64>,
-    y: DVector<f64>,
-    /// [min, max] of a_j over F(s), per muscle, from the last `bounds_at` that held.
+    /// Per muscle, its index in `edges` (usize::MAX if it has none).
+    edge_of: Vec<usize>,
+    /// Muscles at a limit along flat edges.
+    flats: usize,
+    /// sum over flat edges of |f_h| (hi_h - lo_h): how far round-off in the flat
+    /// f_h could move a far bound, times f_k.
+    flat_slack: f64,
+    /// Per edge, t_k at the last `bounds_at`, NaN where the edge is closed.
+    reach: Vec<f64>,
+    /// M (row-major, m x m), a copy that inversion destroys, and M^-1.
+    basis: Vec<f64>,
+    work: Vec<f64>,
+    inverse: Vec<f64>,
+    /// [min, max] of a_j over F(s), per muscle, from the last `bounds_at`; NaN
+    /// where the LPs must decide.
     pub lower: Vec<f64>,
     pub upper: Vec<f64>,
 }
@@ -52,19 +86,23 @@ impl OptimalFace {
             force: 0.0,
             at: vec![0.0; n],
             basic: Vec::with_capacity(n),
+            is_basic: vec![false; n],
             edges: Vec::with_capacity(n),
             rates: Vec::with_capacity(n * m),
-            basis: DMatrix::zeros(m, m),
-            inverse: DMatrix::zeros(m, m),
-            product: DMatrix::zeros(m, m),
-            y: DVector::zeros(m),
-            lower: vec![0.0; n],
-            upper: vec![0.0; n],
+            edge_of: vec![usize::MAX; n],
+            flats: 0,
+            flat_slack: 0.0,
+            reach: Vec::with_capacity(n),
+            basis: vec![0.0; m * m],
+            work: vec![0.0; m * m],
+            inverse: vec![0.0; m * m],
+            lower: vec![f64::NAN; n],
+            upper: vec![f64::NAN; n],
         }
     }
 
     /// Reads the vertex (a*, c) of the max-force LP along tau; returns whether it
-    /// is simple with a unique optimum (else `bounds_at` always declines).
+    /// is simple (primal non-degenerate, optimal), else `bounds_at` always declines.
     /// a* must come from a vertex solver: the muscles at a limit equal it exactly.
     pub fn set_vertex(
         &mut self,
@@ -76,96 +114,151 @@ impl OptimalFace {
         self.force = 0.0;
         self.edges.clear();
         self.rates.clear();
-        let (m, n) = p.a.shape();
+        self.edge_of.fill(usize::MAX);
+        self.flats = 0;
+        self.flat_slack = 0.0;
+        let m = p.a.nrows();
         if !(force.is_finite() && force > 0.0) || m == 0 {
             return false;
         }
         self.at.copy_from_slice(at);
         self.basic.clear();
-        self.basic
-            .extend((0..n).filter(|&k| at[k] != p.lower[k] && at[k] != p.upper[k]));
+        for (k, b) in self.is_basic.iter_mut().enumerate() {
+            *b = at[k] != p.lower[k] && at[k] != p.upper[k];
+            if *b {
+                self.basic.push(k);
+            }
+        }
         if self.basic.len() != m - 1 {
             return false;
         }
+        let a = p.a.as_slice();
+        let column = |k: usize| &a[k * m..(k + 1) * m];
         for (col, &b) in self.basic.iter().enumerate() {
-            self.basis.set_column(col, &p.a.column(b));
+            for (i, &v) in column(b).iter().enumerate() {
+                self.basis[i * m + col] = v;
+            }
         }
-        self.basis.set_column(m - 1, tau);
-        self.basis.column_mut(m - 1).neg_mut();
-        self.inverse.copy_from(&self.basis);
-        if !self.inverse.try_inverse_mut() {
+        for (i, &t) in tau.iter().enumerate() {
+            self.basis[i * m + m - 1] = -t;
+        }
+        self.work.copy_from_slice(&self.basis);
+        if !dense::invert(m, &mut self.work, &mut self.inverse, 1e-13) {
             return false;
         }
-        // An inverse this far from exact means a basis too ill-conditioned to
-        // trust the signs of dc_k.
-        self.product.gemm(1.0, &self.basis, &self.inverse, 0.0);
+        // An inverse this far from exact (|M M^-1 - I| > 1e-10) means a basis too
+        // ill-conditioned to trust the signs of f_k.
+        let (basis, inverse) = (&self.basis, &self.inverse);
         for i in 0..m {
-            self.product[(i, i)] -= 1.0;
+            for j in 0..m {
+                let e: f64 = (0..m).map(|k| basis[i * m + k] * inverse[k * m + j]).sum();
+                let err = e - f64::from(u8::from(i == j));
+                if err.is_nan() || err.abs() > 1e-10 {
+                    return false;
+                }
+            }
         }
-        if self.product.amax().is_nan() || self.product.amax() > 1e-10 {
-            return false;
-        }
-        let y = &mut self.y;
-        for (k, (&a, (&lo, &hi))) in at.iter().zip(p.lower.iter().zip(&p.upper)).enumerate() {
-            if a != lo && a != hi || lo == hi {
+        for (k, (&x, (&lo, &hi))) in at.iter().zip(p.lower.iter().zip(&p.upper)).enumerate() {
+            if self.is_basic[k] || lo == hi {
                 continue;
             }
-            let sigma = if a == lo { 1.0 } else { -1.0 };
-            // y = M^-1 A_k sigma_k, so [da_B; dc] = -y.
-            self.inverse.mul_to(&p.a.column(k), y);
-            let fall = sigma * y[m - 1];
-            if fall.is_nan() || fall <= 0.0 {
+            let sigma = if x == lo { 1.0 } else { -1.0 };
+            // y = M^-1 A_k sigma_k, so [da_B; dc] = -y and f_k = y_c: the last row.
+            let y = |i: usize| -> f64 {
+                let row = &inverse[i * m..(i + 1) * m];
+                sigma * row.iter().zip(column(k)).map(|(r, v)| r * v).sum::<f64>()
+            };
+            let fall = y(m - 1);
+            if fall.is_nan() || fall < -FLAT * force {
                 return false;
             }
+            if fall <= FLAT * force {
+                self.flats += 1;
+                self.flat_slack += fall.abs() * (hi - lo);
+                continue;
+            }
+            self.edge_of[k] = self.edges.len();
             self.edges.push((k, sigma, fall));
-            self.rates
-                .extend(y.iter().take(m - 1).map(|&yi| -sigma * yi));
-        }
-        if self.edges.is_empty() {
-            return false;
+            self.rates.extend((0..m - 1).map(|i| -y(i)));
         }
         self.force = force;
         true
     }
 
-    /// [min, max] of a_j over F(s) for every muscle into `lower` / `upper`, when
-    /// the closed form applies at s (0 <= s < c); false when the LPs must decide.
+    /// The bounds over F(s) known in closed form (0 <= s < c) into `lower` /
+    /// `upper`, NaN for the rest; false when none is (and none will be at any
+    /// smaller s).
     pub fn bounds_at(&mut self, p: &ForceProblem, s: f64) -> bool {
+        self.lower.fill(f64::NAN);
+        self.upper.fill(f64::NAN);
         let c = self.force;
         if !(c > 0.0 && (0.0..c).contains(&s)) {
             return false;
         }
         let nb = self.basic.len();
-        for j in 0..self.at.len() {
-            // Fixed muscles, and muscles at a limit on every vertex but their own.
-            self.lower[j] = self.at[j];
-            self.upper[j] = self.at[j];
-        }
-        for &b in &self.basic {
-            self.lower[b] = f64::INFINITY;
-            self.upper[b] = f64::NEG_INFINITY;
-        }
-        let single = self.edges.len() == 1;
+        self.reach.clear();
+        let mut open = 0;
         for (e, &(k, sigma, fall)) in self.edges.iter().enumerate() {
             let t = (c - s) / fall;
-            let (lo, hi) = (p.lower[k], p.upper[k]);
             let vk = self.at[k] + sigma * t;
-            if !(lo <= vk && vk <= hi) {
-                return false;
-            }
-            if single {
-                (self.lower[k], self.upper[k]) = (vk, vk);
-            } else {
-                self.lower[k] = self.lower[k].min(vk);
-                self.upper[k] = self.upper[k].max(vk);
-            }
-            for (&b, &rate) in self.basic.iter().zip(&self.rates[e * nb..(e + 1) * nb]) {
-                let v = self.at[b] + t * rate;
-                if !(p.lower[b] <= v && v <= p.upper[b]) {
-                    return false;
+            let rates = &self.rates[e * nb..(e + 1) * nb];
+            let within = p.lower[k] <= vk
+                && vk <= p.upper[k]
+                && self.basic.iter().zip(rates).all(|(&b, &rate)| {
+                    let v = self.at[b] + t * rate;
+                    p.lower[b] <= v && v <= p.upper[b]
+                });
+            open += usize::from(within);
+            self.reach.push(if within { t } else { f64::NAN });
+        }
+        if open == 0 {
+            return false;
+        }
+        // F(s) = conv{v_k}: every bound is over the edge points.
+        let whole = open == self.edges.len() && self.flats == 0;
+        for j in 0..self.at.len() {
+            if self.is_basic[j] {
+                if whole {
+                    (self.lower[j], self.upper[j]) = (f64::INFINITY, f64::NEG_INFINITY);
                 }
-                self.lower[b] = self.lower[b].min(v);
-                self.upper[b] = self.upper[b].max(v);
+                continue;
+            }
+            if p.lower[j] == p.upper[j] {
+                (self.lower[j], self.upper[j]) = (self.at[j], self.at[j]);
+                continue;
+            }
+            // The near bound, from the point of an open edge other than j's (every
+            // edge point but v_j keeps a_j at its limit).
+            let own_open = self.reach.get(self.edge_of[j]).is_some_and(|t| !t.is_nan());
+            if open > usize::from(own_open) {
+                if self.at[j] == p.lower[j] {
+                    self.lower[j] = self.at[j];
+                } else {
+                    self.upper[j] = self.at[j];
+                }
+            }
+        }
+        for (e, (&(k, sigma, fall), &t)) in self.edges.iter().zip(&self.reach).enumerate() {
+            if t.is_nan() || !(whole || self.flat_slack <= FAR_ERROR * fall) {
+                continue;
+            }
+            let vk = self.at[k] + sigma * t;
+            if sigma > 0.0 {
+                self.upper[k] = vk;
+            } else {
+                self.lower[k] = vk;
+            }
+            if whole && self.edges.len() == 1 {
+                // F(s) is the single point v_k.
+                (self.lower[k], self.upper[k]) = (vk, vk);
+            }
+            if whole {
+                let rates = &self.rates[e * nb..(e + 1) * nb];
+                for (&b, &rate) in self.basic.iter().zip(rates) {
+                    let v = self.at[b] + t * rate;
+                    self.lower[b] = self.lower[b].min(v);
+                    self.upper[b] = self.upper[b].max(v);
+                }
             }
         }
         true
@@ -175,6 +268,7 @@ impl OptimalFace {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use nalgebra::DMatrix;
     use crate::feasibility::vectormap::{MaxForce, Workspace, bound_at, max_force};
     use crate::lp::clarabel::Clarabel;
     use crate::lp::simplex::Simplex;
@@ -208,69 +302,140 @@ mod tests {
         (p, tau)
     }
 
-    /// Wherever the closed form applies, its [min, max] of every muscle equals the
-    /// bound LPs' at the same force: clarabel (interior point, ~1e-8 residuals)
-    /// within 1e-7 and a cold two-phase simplex within 1e-9. It must apply to most
-    /// optima just below c (s = (1 - 1e-9) c) and decline somewhere further down.
+    /// Every bound `bounds_at` gives at s equals the bound LP's at the same force:
+    /// clarabel (interior point, ~1e-8 residuals) within 1e-7 and a cold two-phase
+    /// simplex within 1e-9. Returns how many bounds it gave and how many it left.
+    fn check_against_lps(p: &ForceProblem, tau: &DVector<f64>, face: &mut OptimalFace, s: f64) -> (usize, usize) {
+        let mut ws = Workspace::new(p);
+        let (mut given, mut left) = (0, 0);
+        if !face.bounds_at(p, s) {
+            assert!(face.lower.iter().chain(&face.upper).all(|v| v.is_nan()));
+            return (0, 2 * p.n_muscles());
+        }
+        for j in 0..p.n_muscles() {
+            for upper in [false, true] {
+                let got = if upper { face.upper[j] } else { face.lower[j] };
+                if got.is_nan() {
+                    left += 1;
+                    continue;
+                }
+                given += 1;
+                let lp = |solver: &mut dyn crate::lp::LpSolver, ws: &mut Workspace| {
+                    bound_at(p, tau, s, j, upper, usize::MAX, solver, ws)
+                        .unwrap()
+                        .unwrap()
+                };
+                let clarabel = lp(&mut Clarabel::new(), &mut ws);
+                let cold = lp(&mut Simplex::new(), &mut ws);
+                assert!(
+                    (got - clarabel).abs() <= 1e-7 && (got - cold).abs() <= 1e-9,
+                    "s = {s}, muscle {j} upper {upper}: closed form {got}, clarabel \
+                     {clarabel}, simplex {cold}"
+                );
+            }
+        }
+        (given, left)
+    }
+
+    /// The max-force vertex of a problem, if it is simple.
+    fn vertex(p: &ForceProblem, tau: &DVector<f64>) -> Option<(OptimalFace, f64)> {
+        let mut ws = Workspace::new(p);
+        let Ok(MaxForce::Ok { force, activation }) =
+            max_force(p, tau, &mut Simplex::new(), &mut ws)
+        else {
+            return None;
+        };
+        let mut face = OptimalFace::new(p);
+        face.set_vertex(p, tau, &activation, force).then_some((face, force))
+    }
+
+    const FRACTIONS: [f64; 4] = [1.0 - 1e-9, 1.0 - 1e-5, 0.99, 0.8];
+
+    /// Random problems, whose optima are unique: wherever the closed form applies
+    /// its bounds are the LPs'. Just below c it must give every bound of every
+    /// simple vertex, and further down decline somewhere.
     #[test]
     fn closed_form_bounds_equal_the_bound_lps() {
         let mut seed = 0x9e37_79b9_7f4a_7c15u64;
-        let (mut vertices, mut applied, mut declined) = (0, [0usize; 4], [0usize; 4]);
-        let fractions = [1.0 - 1e-9, 1.0 - 1e-5, 0.99, 0.8];
+        let (mut vertices, mut whole, mut declined) = (0, [0usize; 4], [0usize; 4]);
         for trial in 0..60 {
             let (m, n) = (2 + trial % 4, 8 + trial % 9);
             let (p, tau) = random_problem(&mut seed, m, n);
-            let mut ws = Workspace::new(&p);
-            let Ok(MaxForce::Ok { force, activation }) =
-                max_force(&p, &tau, &mut Simplex::new(), &mut ws)
-            else {
+            let Some((mut face, force)) = vertex(&p, &tau) else {
                 continue;
             };
-            let mut face = OptimalFace::new(&p);
-            if !face.set_vertex(&p, &tau, &activation, force) {
-                continue;
-            }
             vertices += 1;
-            for (f, &fraction) in fractions.iter().enumerate() {
-                let s = fraction * force;
-                if !face.bounds_at(&p, s) {
-                    declined[f] += 1;
-                    continue;
-                }
-                applied[f] += 1;
-                for j in 0..n {
-                    for upper in [false, true] {
-                        let got = if upper { face.upper[j] } else { face.lower[j] };
-                        let lp = |solver: &mut dyn crate::lp::LpSolver, ws: &mut Workspace| {
-                            bound_at(&p, &tau, s, j, upper, usize::MAX, solver, ws)
-                                .unwrap()
-                                .unwrap()
-                        };
-                        let clarabel = lp(&mut Clarabel::new(), &mut ws);
-                        let cold = lp(&mut Simplex::new(), &mut ws);
-                        assert!(
-                            (got - clarabel).abs() <= 1e-7 && (got - cold).abs() <= 1e-9,
-                            "trial {trial} s = {fraction} c, muscle {j} upper {upper}: \
-                             closed form {got}, clarabel {clarabel}, simplex {cold}"
-                        );
-                    }
-                }
+            for (f, &fraction) in FRACTIONS.iter().enumerate() {
+                let (given, left) = check_against_lps(&p, &tau, &mut face, fraction * force);
+                whole[f] += usize::from(left == 0);
+                declined[f] += usize::from(given == 0);
             }
         }
         println!(
-            "{vertices} simple optima of 60; closed form at {fractions:?} c: applied {applied:?}, declined {declined:?}"
+            "{vertices} simple optima of 60; at {FRACTIONS:?} c: every bound given \
+             {whole:?}, none {declined:?}"
         );
-        assert!(
-            vertices >= 45,
-            "only {vertices} of 60 optima were simple vertices"
-        );
-        assert!(applied[0] == vertices, "applied {applied:?} of {vertices}");
+        assert!(vertices >= 45, "only {vertices} of 60 optima were simple vertices");
+        assert!(whole[0] == vertices, "whole {whole:?} of {vertices}");
         assert!(declined[3] > 0, "never declined: {declined:?}");
     }
 
+    /// Joint m - 1 alone limits the force when the muscles that do not cross it
+    /// (`free` of them, strong) can balance any torque at the other joints: the
+    /// optimum is then a whole face, along which those muscles move freely (flat
+    /// edges). The far bounds of the muscles crossing that joint are still in closed
+    /// form, and equal the LPs'; the free muscles' bounds are left to the LPs.
+    #[test]
+    fn along_flat_edges_only_the_bounds_they_leave_open_are_given() {
+        let mut seed = 0x2545_f491_4f6c_dd1du64;
+        let (mut faces, mut given, mut left, mut far) = (0, 0, 0, 0);
+        for trial in 0..40 {
+            let (m, n, free) = (3 + trial % 3, 12 + trial % 5, 6);
+            let (mut p, mut tau) = random_problem(&mut seed, m, n);
+            for k in 0..free {
+                p.a[(m - 1, k)] = 0.0;
+                for i in 0..m - 1 {
+                    p.a[(i, k)] *= 20.0;
+                }
+            }
+            tau[m - 1] = tau[m - 1].abs().max(0.2);
+            let Some((mut face, force)) = vertex(&p, &tau) else {
+                continue;
+            };
+            if face.flats == 0 {
+                continue;
+            }
+            faces += 1;
+            for fraction in FRACTIONS {
+                let (g, l) = check_against_lps(&p, &tau, &mut face, fraction * force);
+                given += g;
+                left += l;
+            }
+            face.bounds_at(&p, FRACTIONS[0] * force);
+            for k in 0..free {
+                assert!(
+                    face.lower[k].is_nan() || face.upper[k].is_nan(),
+                    "trial {trial}: free muscle {k} has both bounds"
+                );
+            }
+            far += (free..n)
+                .filter(|&k| {
+                    let inside = |v: f64| p.lower[k] < v && v < p.upper[k];
+                    inside(face.lower[k]) || inside(face.upper[k])
+                })
+                .count();
+        }
+        println!(
+            "{faces} optima with flat edges: {given} bounds given ({far} just off a limit \
+             at 1 - 1e-9), {left} left"
+        );
+        assert!(faces >= 12, "only {faces} of 40 optima had flat edges");
+        assert!(given > 0 && left > 0 && far > 0, "given {given} ({far}), left {left}");
+    }
+
     /// A muscle that produces no torque can take any activation at maximal force:
-    /// the optimum is not unique (c does not fall along its edge) and the closed
-    /// form declines.
+    /// the optimum is not unique, and that muscle's upper bound (1, not near 0) is
+    /// left to the LPs, while its lower bound (0) and the others are given.
     #[test]
     fn a_non_unique_optimum_is_left_to_the_lps() {
         let mut seed = 7u64;
@@ -278,16 +443,10 @@ mod tests {
         p.a.column_mut(5).fill(0.0);
         p.lower[5] = 0.0;
         p.upper[5] = 1.0;
-        let mut ws = Workspace::new(&p);
-        let Ok(MaxForce::Ok { force, activation }) =
-            max_force(&p, &tau, &mut Simplex::new(), &mut ws)
-        else {
-            panic!("no max force");
-        };
-        let mut face = OptimalFace::new(&p);
-        assert!(
-            !(face.set_vertex(&p, &tau, &activation, force)
-                && face.bounds_at(&p, force * (1.0 - 1e-9)))
-        );
+        let (mut face, force) = vertex(&p, &tau).expect("a simple vertex");
+        let (given, _) = check_against_lps(&p, &tau, &mut face, force * (1.0 - 1e-9));
+        assert!(given > 0);
+        assert!(face.upper[5].is_nan(), "upper {}", face.upper[5]);
+        assert_eq!(face.lower[5], 0.0);
     }
 }

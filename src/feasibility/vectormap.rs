@@ -460,9 +460,9 @@ impl BoundPlan {
 }
 
 /// Solves direction d: the max-force LP, then the bound LPs alpha by alpha from the
-/// largest down, muscle by muscle. Near maximal force the bounds are the optimal
-/// face's, in closed form (`face::OptimalFace`), for as long as it applies. A bound
-/// is not solved either when it is known to be at its limit: some LP of this alpha
+/// largest down, muscle by muscle. Near maximal force some or all bounds are known
+/// in closed form from the max-force optimum's vertex (`face::OptimalFace`), and are
+/// not solved. A bound is not solved either when it is known to be at its limit: some LP of this alpha
 /// and direction ended at a point with the muscle at that limit (such a point
 /// attains it, and no point passes it), or it was at the limit at a larger alpha
 /// and is at zero force too (`BoundPlan`).
@@ -534,9 +534,8 @@ fn solve_direction(
     }
     ws.cost.fill(0.0);
     let mut larger = None;
-    // Near maximal force (alpha = 1) the bounds come in closed form from the
-    // optimum's vertex while that holds (`face`); from the first alpha where it
-    // does not, they are LPs.
+    // Near maximal force (alpha = 1) some or all bounds come in closed form from the
+    // optimum's vertex (`face`), for as long as any does.
     let mut on_face = n_sel > 0 && ws.face.set_vertex(p, tau, activation, force);
     for &ai in &plan.descending {
         let alpha = spec.alphas[ai];
@@ -554,20 +553,27 @@ fn solve_direction(
         on_face = on_face && ws.face.bounds_at(p, scale);
         if on_face {
             let face = &ws.face;
-            for (mi, &j) in spec.muscles.iter().enumerate() {
-                let at = 2 * (ai * n_sel + mi) * stride;
-                bounds[at] = face.lower[j];
-                bounds[at + stride] = face.upper[j];
-            }
-            implied += 2 * n_sel as u64;
             let [at_lower, at_upper] = &mut ws.known;
             for k in 0..n {
-                at_lower[k] = u64::from(face.lower[k] == p.lower[k]);
-                at_upper[k] = u64::from(face.upper[k] == p.upper[k]);
+                at_lower[k] |= u64::from(face.lower[k] == p.lower[k]);
+                at_upper[k] |= u64::from(face.upper[k] == p.upper[k]);
             }
-            // Its slots keep an earlier direction's basis: still a seed.
-            larger = Some(ai);
-            continue;
+            let mut all = true;
+            for (mi, &j) in spec.muscles.iter().enumerate() {
+                let at = 2 * (ai * n_sel + mi) * stride;
+                for (u, v) in [face.lower[j], face.upper[j]].into_iter().enumerate() {
+                    if !v.is_nan() {
+                        bounds[at + u * stride] = v;
+                        implied += 1;
+                    }
+                    all &= !v.is_nan();
+                }
+            }
+            if all {
+                // Its slots keep an earlier direction's basis: still a seed.
+                larger = Some(ai);
+                continue;
+            }
         }
         for (b, t) in ws.b.iter_mut().zip(tau.iter()) {
             *b = scale * t;
@@ -576,6 +582,9 @@ fn solve_direction(
             for upper in [false, true] {
                 let u = usize::from(upper);
                 let value = &mut bounds[(2 * (ai * n_sel + mi) + u) * stride];
+                if on_face && ![ws.face.lower[j], ws.face.upper[j]][u].is_nan() {
+                    continue;
+                }
                 if ws.known[u][j] != 0 {
                     *value = if upper { p.upper[j] } else { p.lower[j] };
                     implied += 1;

@@ -7,6 +7,7 @@
 //! interface; `clarabel` is the reference backend, `simplex` the fast one.
 
 pub mod clarabel;
+pub mod dense;
 pub mod fallback;
 pub mod parametric;
 pub mod simplex;

@@ -25,48 +25,8 @@ impl Core<'_> {
                 };
             }
         }
-        let binv = &mut s.binv;
-        binv.fill(0.0);
-        for i in 0..m {
-            binv[i * m + i] = 1.0;
-        }
-        let bmax = bmat.iter().fold(0.0f64, |acc, v| acc.max(v.abs()));
-        for k in 0..m {
-            let mut p = k;
-            let mut best = bmat[k * m + k].abs();
-            for i in k + 1..m {
-                let v = bmat[i * m + k].abs();
-                if v > best {
-                    best = v;
-                    p = i;
-                }
-            }
-            if best.is_nan() || best <= SINGULAR_TOL * bmax {
-                return false;
-            }
-            if p != k {
-                for c in 0..m {
-                    bmat.swap(p * m + c, k * m + c);
-                    binv.swap(p * m + c, k * m + c);
-                }
-            }
-            let inv = 1.0 / bmat[k * m + k];
-            for c in 0..m {
-                bmat[k * m + c] *= inv;
-                binv[k * m + c] *= inv;
-            }
-            for i in 0..m {
-                if i == k {
-                    continue;
-                }
-                let f = bmat[i * m + k];
-                if f != 0.0 {
-                    for c in 0..m {
-                        bmat[i * m + c] -= f * bmat[k * m + c];
-                        binv[i * m + c] -= f * binv[k * m + c];
-                    }
-                }
-            }
+        if !crate::lp::dense::invert(m, bmat, &mut s.binv, SINGULAR_TOL) {
+            return false;
         }
         s.updates = 0;
         self.refactors += 1;
