@@ -44,6 +44,18 @@ const FLAT: f64 = 1e-12;
 /// is at most FAR_ERROR.
 const FAR_ERROR: f64 = 1e-10;
 
+/// An edge of the optimum's tangent cone along which c falls.
+#[derive(Debug, Clone, Copy)]
+struct Edge {
+    /// k, the muscle leaving its limit, and sigma_k.
+    muscle: usize,
+    sigma: f64,
+    /// f_k > 0.
+    fall: f64,
+    /// The edge point v_k is within the limits for t_k <= this.
+    open_until: f64,
+}
+
 /// The edges of the max-force optimum's tangent cone, for `bounds_at`. Buffers
 /// are reused from direction to direction.
 #[derive(Debug, Clone)]
@@ -56,8 +68,8 @@ pub struct OptimalFace {
     basic: Vec<usize>,
     /// Per muscle, whether it is in B.
     is_basic: Vec<bool>,
-    /// Per edge with f_k > FLAT c: the muscle k leaving its limit, sigma_k, f_k.
-    edges: Vec<(usize, f64, f64)>,
+    /// The edges with f_k > FLAT c.
+    edges: Vec<Edge>,
     /// Per edge, the basics' rates da_B (|B| values each).
     rates: Vec<f64>,
     /// Per muscle, its index in `edges` (usize::MAX if it has none).
@@ -69,7 +81,7 @@ pub struct OptimalFace {
     flat_slack: f64,
     /// Per edge, t_k at the last `bounds_at`, NaN where the edge is closed.
     reach: Vec<f64>,
-    /// M (row-major, m x m), a copy that inversion destroys, and M^-1.
+    /// M (row-major, m x m), scratch (inversion destroys a copy of M) and M^-1.
     basis: Vec<f64>,
     work: Vec<f64>,
     inverse: Vec<f64>,
@@ -147,15 +159,19 @@ impl OptimalFace {
             return false;
         }
         // An inverse this far from exact (|M M^-1 - I| > 1e-10) means a basis too
-        // ill-conditioned to trust the signs of f_k.
-        let (basis, inverse) = (&self.basis, &self.inverse);
+        // ill-conditioned to trust the signs of f_k. Row i of M M^-1 is
+        // sum_k M_ik (row k of M^-1), accumulated in `work`.
+        let (basis, inverse, row) = (&self.basis, &self.inverse, &mut self.work[..m]);
         for i in 0..m {
-            for j in 0..m {
-                let e: f64 = (0..m).map(|k| basis[i * m + k] * inverse[k * m + j]).sum();
-                let err = e - f64::from(u8::from(i == j));
-                if err.is_nan() || err.abs() > 1e-10 {
-                    return false;
+            row.fill(0.0);
+            for (&mik, inv_k) in basis[i * m..(i + 1) * m].iter().zip(inverse.chunks_exact(m)) {
+                for (r, &v) in row.iter_mut().zip(inv_k) {
+                    *r += mik * v;
                 }
+            }
+            row[i] -= 1.0;
+            if row.iter().any(|e| e.is_nan() || e.abs() > 1e-10) {
+                return false;
             }
         }
         for (k, (&x, (&lo, &hi))) in at.iter().zip(p.lower.iter().zip(&p.upper)).enumerate() {
@@ -177,9 +193,28 @@ impl OptimalFace {
                 self.flat_slack += fall.abs() * (hi - lo);
                 continue;
             }
+            // The edge is open while t <= the first t where a_k or a basic reaches
+            // a limit.
+            let mut open_until = hi - lo;
+            for (&b, i) in self.basic.iter().zip(0..) {
+                let rate = -y(i);
+                self.rates.push(rate);
+                let room = if rate > 0.0 {
+                    p.upper[b] - at[b]
+                } else {
+                    p.lower[b] - at[b]
+                };
+                if rate != 0.0 {
+                    open_until = open_until.min(room / rate);
+                }
+            }
             self.edge_of[k] = self.edges.len();
-            self.edges.push((k, sigma, fall));
-            self.rates.extend((0..m - 1).map(|i| -y(i)));
+            self.edges.push(Edge {
+                muscle: k,
+                sigma,
+                fall,
+                open_until,
+            });
         }
         self.force = force;
         true
@@ -198,16 +233,9 @@ impl OptimalFace {
         let nb = self.basic.len();
         self.reach.clear();
         let mut open = 0;
-        for (e, &(k, sigma, fall)) in self.edges.iter().enumerate() {
-            let t = (c - s) / fall;
-            let vk = self.at[k] + sigma * t;
-            let rates = &self.rates[e * nb..(e + 1) * nb];
-            let within = p.lower[k] <= vk
-                && vk <= p.upper[k]
-                && self.basic.iter().zip(rates).all(|(&b, &rate)| {
-                    let v = self.at[b] + t * rate;
-                    p.lower[b] <= v && v <= p.upper[b]
-                });
+        for e in &self.edges {
+            let t = (c - s) / e.fall;
+            let within = t <= e.open_until;
             open += usize::from(within);
             self.reach.push(if within { t } else { f64::NAN });
         }
@@ -238,12 +266,13 @@ impl OptimalFace {
                 }
             }
         }
-        for (e, (&(k, sigma, fall), &t)) in self.edges.iter().zip(&self.reach).enumerate() {
-            if t.is_nan() || !(whole || self.flat_slack <= FAR_ERROR * fall) {
+        for (e, (edge, &t)) in self.edges.iter().zip(&self.reach).enumerate() {
+            if t.is_nan() || !(whole || self.flat_slack <= FAR_ERROR * edge.fall) {
                 continue;
             }
-            let vk = self.at[k] + sigma * t;
-            if sigma > 0.0 {
+            let k = edge.muscle;
+            let vk = (self.at[k] + edge.sigma * t).clamp(p.lower[k], p.upper[k]);
+            if edge.sigma > 0.0 {
                 self.upper[k] = vk;
             } else {
                 self.lower[k] = vk;
@@ -255,7 +284,7 @@ impl OptimalFace {
             if whole {
                 let rates = &self.rates[e * nb..(e + 1) * nb];
                 for (&b, &rate) in self.basic.iter().zip(rates) {
-                    let v = self.at[b] + t * rate;
+                    let v = (self.at[b] + t * rate).clamp(p.lower[b], p.upper[b]);
                     self.lower[b] = self.lower[b].min(v);
                     self.upper[b] = self.upper[b].max(v);
                 }
