@@ -5,6 +5,22 @@
 /// destroyed. False (inv unusable) when a pivot is NaN or at most
 /// `singular_tol` times the largest |entry|: mat is singular for the purpose.
 pub fn invert(m: usize, mat: &mut [f64], inv: &mut [f64], singular_tol: f64) -> bool {
+    // m as a literal for the small sizes, so the loops unroll.
+    match m {
+        1 => invert_m(1, mat, inv, singular_tol),
+        2 => invert_m(2, mat, inv, singular_tol),
+        3 => invert_m(3, mat, inv, singular_tol),
+        4 => invert_m(4, mat, inv, singular_tol),
+        5 => invert_m(5, mat, inv, singular_tol),
+        6 => invert_m(6, mat, inv, singular_tol),
+        7 => invert_m(7, mat, inv, singular_tol),
+        8 => invert_m(8, mat, inv, singular_tol),
+        m => invert_m(m, mat, inv, singular_tol),
+    }
+}
+
+#[inline(always)]
+fn invert_m(m: usize, mat: &mut [f64], inv: &mut [f64], singular_tol: f64) -> bool {
     let (mat, inv) = (&mut mat[..m * m], &mut inv[..m * m]);
     inv.fill(0.0);
     for i in 0..m {
