@@ -164,7 +164,10 @@ impl OptimalFace {
         let (basis, inverse, row) = (&self.basis, &self.inverse, &mut self.work[..m]);
         for i in 0..m {
             row.fill(0.0);
-            for (&mik, inv_k) in basis[i * m..(i + 1) * m].iter().zip(inverse.chunks_exact(m)) {
+            for (&mik, inv_k) in basis[i * m..(i + 1) * m]
+                .iter()
+                .zip(inverse.chunks_exact(m))
+            {
                 for (r, &v) in row.iter_mut().zip(inv_k) {
                     *r += mik * v;
                 }
@@ -297,10 +300,10 @@ impl OptimalFace {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use nalgebra::DMatrix;
     use crate::feasibility::vectormap::{MaxForce, Workspace, bound_at, max_force};
     use crate::lp::clarabel::Clarabel;
     use crate::lp::simplex::Simplex;
+    use nalgebra::DMatrix;
 
     /// A random limb-like problem: m dofs, n muscles, entries in [-1, 1], a few
     /// activation floors and ceilings; xorshift so the test needs no crate.
@@ -334,7 +337,12 @@ mod tests {
     /// Every bound `bounds_at` gives at s equals the bound LP's at the same force:
     /// clarabel (interior point, ~1e-8 residuals) within 1e-7 and a cold two-phase
     /// simplex within 1e-9. Returns how many bounds it gave and how many it left.
-    fn check_against_lps(p: &ForceProblem, tau: &DVector<f64>, face: &mut OptimalFace, s: f64) -> (usize, usize) {
+    fn check_against_lps(
+        p: &ForceProblem,
+        tau: &DVector<f64>,
+        face: &mut OptimalFace,
+        s: f64,
+    ) -> (usize, usize) {
         let mut ws = Workspace::new(p);
         let (mut given, mut left) = (0, 0);
         if !face.bounds_at(p, s) {
@@ -375,7 +383,8 @@ mod tests {
             return None;
         };
         let mut face = OptimalFace::new(p);
-        face.set_vertex(p, tau, &activation, force).then_some((face, force))
+        face.set_vertex(p, tau, &activation, force)
+            .then_some((face, force))
     }
 
     const FRACTIONS: [f64; 4] = [1.0 - 1e-9, 1.0 - 1e-5, 0.99, 0.8];
@@ -404,7 +413,10 @@ mod tests {
             "{vertices} simple optima of 60; at {FRACTIONS:?} c: every bound given \
              {whole:?}, none {declined:?}"
         );
-        assert!(vertices >= 45, "only {vertices} of 60 optima were simple vertices");
+        assert!(
+            vertices >= 45,
+            "only {vertices} of 60 optima were simple vertices"
+        );
         assert!(whole[0] == vertices, "whole {whole:?} of {vertices}");
         assert!(declined[3] > 0, "never declined: {declined:?}");
     }
@@ -459,7 +471,10 @@ mod tests {
              at 1 - 1e-9), {left} left"
         );
         assert!(faces >= 12, "only {faces} of 40 optima had flat edges");
-        assert!(given > 0 && left > 0 && far > 0, "given {given} ({far}), left {left}");
+        assert!(
+            given > 0 && left > 0 && far > 0,
+            "given {given} ({far}), left {left}"
+        );
     }
 
     /// A muscle that produces no torque can take any activation at maximal force:

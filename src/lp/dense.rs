@@ -81,7 +81,10 @@ mod tests {
         for i in 0..3 {
             for j in 0..3 {
                 let p: f64 = (0..3).map(|k| a[i * 3 + k] * inv[k * 3 + j]).sum();
-                assert!((p - f64::from(u8::from(i == j))).abs() < 1e-14, "{i} {j} {p}");
+                assert!(
+                    (p - f64::from(u8::from(i == j))).abs() < 1e-14,
+                    "{i} {j} {p}"
+                );
             }
         }
         let mut twin = [1.0, 2.0, 3.0, 1.0, 2.0, 3.0, 0.0, 1.0, 1.0];
