@@ -102,7 +102,7 @@ pub struct Vectormap {
     pub upper: Vec<f64>,
     /// Number of LPs solved.
     pub lp_count: u64,
-    /// Bounds known exactly without an LP (see `BoundPlan`).
+    /// Bounds known exactly without an LP (see `BoundPlan` and `face`).
     pub implied_bounds: u64,
     /// LPs the fast solver handed to its fallback.
     pub fallbacks: u64,
