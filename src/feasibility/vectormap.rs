@@ -461,8 +461,8 @@ impl BoundPlan {
 
 /// Solves direction d: the max-force LP, then the bound LPs alpha by alpha from the
 /// largest down, muscle by muscle. Near maximal force some or all bounds are known
-/// in closed form from the max-force optimum's vertex (`face::OptimalFace`), and are
-/// not solved. A bound is not solved either when it is known to be at its limit: some LP of this alpha
+/// in closed form from the max-force optimum's vertex (`face::OptimalFace`) and are
+/// not solved; nor is a bound known to be at its limit: some LP of this alpha
 /// and direction ended at a point with the muscle at that limit (such a point
 /// attains it, and no point passes it), or it was at the limit at a larger alpha
 /// and is at zero force too (`BoundPlan`).
@@ -558,22 +558,6 @@ fn solve_direction(
                 at_lower[k] |= u64::from(face.lower[k] == p.lower[k]);
                 at_upper[k] |= u64::from(face.upper[k] == p.upper[k]);
             }
-            let mut all = true;
-            for (mi, &j) in spec.muscles.iter().enumerate() {
-                let at = 2 * (ai * n_sel + mi) * stride;
-                for (u, v) in [face.lower[j], face.upper[j]].into_iter().enumerate() {
-                    if !v.is_nan() {
-                        bounds[at + u * stride] = v;
-                        implied += 1;
-                    }
-                    all &= !v.is_nan();
-                }
-            }
-            if all {
-                // Its slots keep an earlier direction's basis: still a seed.
-                larger = Some(ai);
-                continue;
-            }
         }
         for (b, t) in ws.b.iter_mut().zip(tau.iter()) {
             *b = scale * t;
@@ -582,7 +566,14 @@ fn solve_direction(
             for upper in [false, true] {
                 let u = usize::from(upper);
                 let value = &mut bounds[(2 * (ai * n_sel + mi) + u) * stride];
-                if on_face && ![ws.face.lower[j], ws.face.upper[j]][u].is_nan() {
+                let closed = if upper {
+                    ws.face.upper[j]
+                } else {
+                    ws.face.lower[j]
+                };
+                if on_face && !closed.is_nan() {
+                    *value = closed;
+                    implied += 1;
                     continue;
                 }
                 if ws.known[u][j] != 0 {
