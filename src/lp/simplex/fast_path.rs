@@ -95,7 +95,7 @@ pub(super) fn packed_numeric(m: usize, p: &Packed, b: &[f64]) -> Option<[f64; LA
     // Bounds first: when x_B leaves them (the usual failure) the residual is not needed.
     let mut ok = true;
     for i in 0..LANES {
-        ok &= xb[i] >= p.lo[i] && xb[i] <= p.up[i];
+        ok &= (xb[i] >= p.lo[i]) & (xb[i] <= p.up[i]);
     }
     if !ok {
         return None;
@@ -111,13 +111,20 @@ pub(super) fn packed_numeric(m: usize, p: &Packed, b: &[f64]) -> Option<[f64; LA
             sc[i] += t.abs();
         }
     }
-    let (mut bmax, mut smax, mut rmax) = (0.0f64, 0.0f64, 0.0f64);
-    for i in 0..LANES {
-        bmax = bmax.max(bv[i].abs());
-        smax = smax.max(sc[i]);
-        rmax = rmax.max(res[i].abs());
+    // Maxima by plain compares (f64::max's NaN rule keeps them scalar), and the
+    // residual compared lane by lane, so that a NaN in it fails.
+    #[inline(always)]
+    fn larger(a: f64, b: f64) -> f64 {
+        if a > b { a } else { b }
     }
-    (rmax <= CHECK_TOL * (1.0 + bmax + smax)).then_some(xb)
+    let bmax = bv.iter().fold(0.0, |acc, v| larger(acc, v.abs()));
+    let smax = sc.iter().fold(0.0, |acc, &v| larger(acc, v));
+    let tol = CHECK_TOL * (1.0 + bmax + smax);
+    let mut within = true;
+    for r in res {
+        within &= r.abs() <= tol;
+    }
+    within.then_some(xb)
 }
 
 /// `packed_numeric` for any m, with x_B left in `w.col`; false if the fast path fails.

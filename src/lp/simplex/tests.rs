@@ -215,3 +215,36 @@ fn bad_input_is_an_error_or_infeasible() {
     );
     assert!(Simplex::new().solve(0, &lp, &mut [0.0; 3]).is_err());
 }
+
+/// The no-pivot path's check (`fast_path::packed_numeric`) on a 2-row basis B = I:
+/// x_B = b - nx is returned while |B x_B + nx - b| stays within CHECK_TOL (1 + |b| +
+/// sum |A x|), and refused when a residual lane passes it or is NaN (a NaN in one
+/// lane must not be hidden by a max over the others).
+#[test]
+fn fast_path_check_refuses_large_and_nan_residuals() {
+    use super::fast_path::packed_numeric;
+    use super::slots::Packed;
+    let mut p = Packed::default();
+    for k in 0..2 {
+        p.binv_cols[k][k] = 1.0;
+        p.b_cols[k][k] = 1.0;
+        p.lo[k] = 0.0;
+        p.up[k] = 1.0;
+    }
+    let b = [0.5, 0.25];
+    assert_eq!(
+        packed_numeric(2, &p, &b),
+        Some([0.5, 0.25, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0])
+    );
+    // B as stored differs from the B^-1 used: residual 0.5 x 1e-3 in row 0.
+    let mut off = p.clone();
+    off.b_cols[0][0] = 1.0 + 1e-3;
+    assert_eq!(packed_numeric(2, &off, &b), None);
+    // Within the tolerance (~2.5e-9 here) it passes.
+    let mut near = p.clone();
+    near.b_cols[0][0] = 1.0 + 1e-12;
+    assert!(packed_numeric(2, &near, &b).is_some());
+    let mut nan = p.clone();
+    nan.b_cols[1][1] = f64::NAN;
+    assert_eq!(packed_numeric(2, &nan, &b), None);
+}
