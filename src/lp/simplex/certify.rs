@@ -1,6 +1,7 @@
 //! Certification of an optimum in the original data (see the module docs).
 
 use super::core::Core;
+use super::kernels::residual_within;
 use super::settings::{CHECK_TOL, not_converged};
 use crate::lp::LpError;
 
@@ -69,8 +70,5 @@ fn certified_m(m: usize, core: &mut Core<'_>) -> bool {
             }
         }
     }
-    let bmax = core.b[..m].iter().fold(0.0f64, |acc, v| acc.max(v.abs()));
-    let smax = w.y[..m].iter().fold(0.0f64, |acc, v| acc.max(*v));
-    let rmax = w.col[..m].iter().fold(0.0f64, |acc, v| acc.max(v.abs()));
-    ok && rmax <= CHECK_TOL * (1.0 + bmax + smax)
+    ok && residual_within(&w.col[..m], &core.b[..m], &w.y[..m])
 }

@@ -2,8 +2,8 @@
 //! a dual feasible basis, so x_B = B^-1 (b - N x_N) within its bounds is optimal.
 
 use super::Simplex;
-use super::kernels::same_bits;
-use super::settings::{CHECK_TOL, REFACTOR_EVERY, ptol};
+use super::kernels::{residual_within, same_bits};
+use super::settings::{REFACTOR_EVERY, ptol};
 use super::slots::{LANES, Packed, SlotState};
 use super::work::Work;
 use crate::lp::{BoxLp, LpStatus};
@@ -111,20 +111,7 @@ pub(super) fn packed_numeric(m: usize, p: &Packed, b: &[f64]) -> Option<[f64; LA
             sc[i] += t.abs();
         }
     }
-    // Maxima by plain compares (f64::max's NaN rule keeps them scalar), and the
-    // residual compared lane by lane, so that a NaN in it fails.
-    #[inline(always)]
-    fn larger(a: f64, b: f64) -> f64 {
-        if a > b { a } else { b }
-    }
-    let bmax = bv.iter().fold(0.0, |acc, v| larger(acc, v.abs()));
-    let smax = sc.iter().fold(0.0, |acc, &v| larger(acc, v));
-    let tol = CHECK_TOL * (1.0 + bmax + smax);
-    let mut within = true;
-    for r in res {
-        within &= r.abs() <= tol;
-    }
-    within.then_some(xb)
+    residual_within(&res, &bv, &sc).then_some(xb)
 }
 
 /// `packed_numeric` for any m, with x_B left in `w.col`; false if the fast path fails.
@@ -177,8 +164,5 @@ pub(super) fn fast_numeric_dyn(
             }
         }
     }
-    let bmax = lp.b.iter().fold(0.0f64, |acc, v| acc.max(v.abs()));
-    let smax = w.rhs.iter().fold(0.0f64, |acc, v| acc.max(*v));
-    let rmax = w.y.iter().fold(0.0f64, |acc, v| acc.max(v.abs()));
-    !(rmax.is_nan() || rmax > CHECK_TOL * (1.0 + bmax + smax))
+    residual_within(&w.y, lp.b, &w.rhs)
 }

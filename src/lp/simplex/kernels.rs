@@ -53,6 +53,26 @@ pub(super) fn mat_vec(m: usize, mat: &[f64], v: &[f64], out: &mut [f64]) {
     }
 }
 
+/// The certification of A x = b: every |res_i| <= CHECK_TOL (1 + |b|_inf + max_i
+/// scale_i), with scale_i = sum_j |A_ij x_j|. The maxima are plain compares
+/// (f64::max's NaN rule keeps them scalar), and each residual is compared by itself,
+/// so a NaN in any row fails (a max over the rows would drop it).
+#[inline(always)]
+pub(super) fn residual_within(res: &[f64], b: &[f64], scale: &[f64]) -> bool {
+    #[inline(always)]
+    fn larger(a: f64, b: f64) -> f64 {
+        if a > b { a } else { b }
+    }
+    let bmax = b.iter().fold(0.0, |acc, v| larger(acc, v.abs()));
+    let smax = scale.iter().fold(0.0, |acc, &v| larger(acc, v));
+    let tol = super::settings::CHECK_TOL * (1.0 + bmax + smax);
+    let mut within = true;
+    for r in res {
+        within &= r.abs() <= tol;
+    }
+    within
+}
+
 /// Bitwise equality of two slices (no early exit, so it vectorises).
 pub(super) fn same_bits(a: &[f64], b: &[f64]) -> bool {
     a.len() == b.len()
