@@ -240,7 +240,7 @@ fn fast_path_check_refuses_large_and_nan_residuals() {
     let mut off = p.clone();
     off.b_cols[0][0] = 1.0 + 1e-3;
     assert_eq!(packed_numeric(2, &off, &b), None);
-    // Within the tolerance (~2.5e-9 here) it passes.
+    // Within the tolerance (1e-9 (1 + 0.5 + 0.5) = 2e-9 here) it passes.
     let mut near = p.clone();
     near.b_cols[0][0] = 1.0 + 1e-12;
     assert!(packed_numeric(2, &near, &b).is_some());
