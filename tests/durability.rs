@@ -310,6 +310,61 @@ async fn a_split_job_on_one_process_merges_the_parts_it_kept() {
     assert_eq!(numbers(&r), numbers(&undisturbed(DIRS, "fast")));
 }
 
+/// On PostgreSQL, a worker that stored parts of a job that another process
+/// merged frees them once the job has ended (its heartbeat looks the job up),
+/// rather than at its next insert or after `PART_CACHE_AGE`.
+#[tokio::test]
+async fn a_worker_frees_kept_parts_of_a_job_another_process_merged() {
+    // 64 chunks of 256 directions (373 LPs each, about 10 ms on one thread), so
+    // both workers compute some.
+    const DIRS: usize = 64 * 256;
+    let chunk_lps = (256 * 373).to_string();
+    let db = PgDb::create();
+    let api = Server::start_pg(&db, &["--workers", "0"]);
+    let opts = [
+        "--workers",
+        "1",
+        "--threads",
+        "1",
+        "--chunk-lps",
+        &chunk_lps,
+        "--poll-s",
+        "0.05",
+    ];
+    let workers: Vec<Worker> = (0..2).map(|_| Worker::start(&db, &opts)).collect();
+    let c = client();
+    let model = post_model(&c, &api, model_bytes("cat-birdy.json")).await;
+    let body = json!({"kind": "vectormap", "model": model, "directions": {"fibonacci": DIRS}});
+    let id = submit(&c, &api, &body).await;
+    assert_eq!(wait_job(&c, &api, &id, 120).await["status"], "succeeded");
+    let (stored, merged) = (
+        format!("chunk stored job={id}"),
+        format!("job merged job={id}"),
+    );
+    let others: Vec<&Worker> = workers
+        .iter()
+        .filter(|w| {
+            let log = w.log.lock().unwrap();
+            log.contains(&stored) && !log.contains(&merged)
+        })
+        .collect();
+    assert_eq!(
+        others.len(),
+        1,
+        "one worker stored chunks and left the merge to the other"
+    );
+    let freed = format!("kept parts of an ended job freed job={id}");
+    let line = wait_log(&others[0].log, 10, |l| l.contains(&freed)).await;
+    let line = line.expect("the parts of the merged job were not freed");
+    let at = line.find(&freed).unwrap() + freed.len();
+    let bytes: usize = line[at..]
+        .split_whitespace()
+        .find_map(|w| w.strip_prefix("bytes="))
+        .and_then(|b| b.parse().ok())
+        .expect("bytes= in the line");
+    assert!(bytes > 0, "{line}");
+}
+
 /// SQLite checkpoints its WAL in the background (not in the commit that stores
 /// a result): the result's pages reach the database file while the server runs.
 #[tokio::test]

@@ -13,8 +13,9 @@ use crate::store::ChunkRecord;
 /// Most bytes kept: three 100,000-direction paper sweeps' parts. Beyond it the
 /// oldest go first (their job's merge reads them from the database).
 pub const PART_CACHE_BYTES: usize = 256 << 20;
-/// Parts kept longer are dropped: those of a job that another process merged,
-/// or that ended without a merge, leave this way.
+/// Parts kept longer are dropped, at an insert or at the runner's next
+/// heartbeat (`drop_expired`). The runner frees the parts of a job that has
+/// ended (another process merged it, or it failed or was cancelled) sooner.
 pub const PART_CACHE_AGE: Duration = Duration::from_secs(600);
 
 #[derive(Default)]
@@ -51,17 +52,25 @@ impl PartCache {
         }
         p.bytes += bytes.len();
         p.entries.push_back((k, bytes, Instant::now()));
-        let old = |p: &Parts| {
-            p.entries
-                .front()
-                .is_some_and(|(_, _, at)| at.elapsed() > PART_CACHE_AGE)
-        };
-        while p.bytes > PART_CACHE_BYTES || old(&p) {
-            let Some((_, bytes, _)) = p.entries.pop_front() else {
-                break;
-            };
-            p.bytes -= bytes.len();
-        }
+        p.shrink(PART_CACHE_AGE);
+    }
+
+    /// Drops the parts kept longer than `PART_CACHE_AGE`.
+    pub fn drop_expired(&self) {
+        self.lock().shrink(PART_CACHE_AGE);
+    }
+
+    /// The jobs that have parts kept, each once.
+    pub fn jobs(&self) -> Vec<String> {
+        let mut ids: Vec<String> = self
+            .lock()
+            .entries
+            .iter()
+            .map(|(k, _, _)| k.0.clone())
+            .collect();
+        ids.sort_unstable();
+        ids.dedup();
+        ids
     }
 
     /// Removes and returns every kept part of `job`: ((index, start, end), bytes).
@@ -78,14 +87,32 @@ impl PartCache {
             .collect()
     }
 
-    /// Forgets every kept part of `job` (it ended without a result).
-    pub fn forget(&self, job: &str) {
-        self.take_job(job);
+    /// Forgets every kept part of `job` (it ended, here or elsewhere); returns
+    /// the bytes freed.
+    pub fn forget(&self, job: &str) -> usize {
+        self.take_job(job).iter().map(|(_, b)| b.len()).sum()
     }
 
     /// Bytes kept.
     pub fn bytes(&self) -> usize {
         self.lock().bytes
+    }
+}
+
+impl Parts {
+    /// Drops the oldest parts while the budget is exceeded or they are older than `age`.
+    fn shrink(&mut self, age: Duration) {
+        let old = |p: &Parts| {
+            p.entries
+                .front()
+                .is_some_and(|(_, _, at)| at.elapsed() > age)
+        };
+        while self.bytes > PART_CACHE_BYTES || old(self) {
+            let Some((_, bytes, _)) = self.entries.pop_front() else {
+                break;
+            };
+            self.bytes -= bytes.len();
+        }
     }
 }
 
@@ -127,5 +154,21 @@ mod tests {
         cache.insert(&chunk("c", 0, 0, 256), vec![0; big]);
         assert_eq!(cache.take_job("b").len(), 0);
         assert_eq!(cache.bytes(), big);
+    }
+
+    #[test]
+    fn jobs_are_listed_once_and_forgetting_frees_their_bytes() {
+        let cache = PartCache::default();
+        cache.insert(&chunk("b", 0, 0, 256), vec![1; 10]);
+        cache.insert(&chunk("a", 0, 0, 256), vec![2; 20]);
+        cache.insert(&chunk("b", 1, 256, 512), vec![3; 30]);
+        assert_eq!(cache.jobs(), ["a", "b"]);
+        assert_eq!(cache.forget("b"), 40);
+        assert_eq!((cache.jobs(), cache.bytes()), (vec!["a".to_string()], 20));
+        // Nothing is old yet; with a zero age everything is.
+        cache.drop_expired();
+        assert_eq!(cache.bytes(), 20);
+        cache.lock().shrink(Duration::ZERO);
+        assert_eq!((cache.jobs().len(), cache.bytes()), (0, 0));
     }
 }

@@ -275,10 +275,32 @@ impl Runner {
                 }
                 Err(e) => tracing::warn!(error = %e, "heartbeat failed"),
             }
+            self.free_ended_parts().await;
             tokio::select! {
                 _ = tokio::time::sleep(every) => {}
                 _ = self.beat.notified() => {}
                 _ = self.shutdown.cancelled() => return,
+            }
+        }
+    }
+
+    /// Frees the kept parts of jobs that have ended: merged by another process,
+    /// failed or cancelled (this process's own merge takes its parts while the
+    /// job still runs), and any older than `PART_CACHE_AGE`. Without this a
+    /// worker would hold them until its next insert. One job lookup per job with
+    /// kept parts; none when there are none.
+    async fn free_ended_parts(&self) {
+        use crate::store::JobStatus::{Cancelled, Failed, Succeeded};
+        self.parts.drop_expired();
+        for id in self.parts.jobs() {
+            let ended = match self.store.get_job(&id, Scope::All).await {
+                Ok(Some(j)) => matches!(j.status, Succeeded | Failed | Cancelled),
+                Ok(None) => true,
+                Err(_) => false,
+            };
+            if ended {
+                let bytes = self.parts.forget(&id);
+                tracing::info!(job = %id, bytes, "kept parts of an ended job freed");
             }
         }
     }

@@ -357,16 +357,19 @@ impl Server {
 pub struct Worker {
     pub process: Proc,
     pub pid: u32,
+    pub log: Log,
 }
 
 impl Worker {
     pub fn start(db: &std::sync::Arc<PgDb>, extra: &[&str]) -> Worker {
         let mut args: Vec<String> = vec!["worker".into(), "--database".into(), db.url.clone()];
         args.extend(extra.iter().map(|s| s.to_string()));
-        let (child, _, _) = spawn_ready(&args, "info", "musclefeas worker ready", "worker".into());
+        let (child, _, log) =
+            spawn_ready(&args, "info", "musclefeas worker ready", "worker".into());
         Worker {
             pid: child.id(),
             process: Proc(Some(child)),
+            log,
         }
     }
 }
