@@ -109,17 +109,13 @@ async fn a_worker_paused_inside_a_transaction_delays_its_job_by_at_most_a_lease(
     let api = Server::start_pg(&db, &["--workers", "0"]);
     let lease = LEASE_S.to_string();
     let opts = [
-        "--workers",
-        "1",
-        "--threads",
-        "1",
         // 256 directions of `sweep` (one muscle, one alpha: 3 LPs each).
         "--chunk-lps",
         "768",
         "--lease-s",
         &lease,
     ];
-    let workers = [Worker::start(&db, &opts), Worker::start(&db, &opts)];
+    let workers = [Worker::single(&db, &opts), Worker::single(&db, &opts)];
     let pids: Vec<u32> = workers.iter().map(|w| w.pid).collect();
     let c = client();
     let model = post_model(&c, &api, model_bytes("cat-birdy.json")).await;
@@ -321,17 +317,8 @@ async fn a_worker_frees_kept_parts_of_a_job_another_process_merged() {
     let chunk_lps = (256 * 373).to_string();
     let db = PgDb::create();
     let api = Server::start_pg(&db, &["--workers", "0"]);
-    let opts = [
-        "--workers",
-        "1",
-        "--threads",
-        "1",
-        "--chunk-lps",
-        &chunk_lps,
-        "--poll-s",
-        "0.05",
-    ];
-    let workers: Vec<Worker> = (0..2).map(|_| Worker::start(&db, &opts)).collect();
+    let opts = ["--chunk-lps", &chunk_lps, "--poll-s", "0.05"];
+    let workers: Vec<Worker> = (0..2).map(|_| Worker::single(&db, &opts)).collect();
     let c = client();
     let model = post_model(&c, &api, model_bytes("cat-birdy.json")).await;
     let body = json!({"kind": "vectormap", "model": model, "directions": {"fibonacci": DIRS}});
@@ -416,10 +403,6 @@ async fn attempts_count_every_interruption_and_a_cancel_leaves_no_chunk_running(
     let db = PgDb::create();
     let api = Server::start_pg(&db, &["--workers", "0", "--lease-s", "2"]);
     let opts = [
-        "--workers",
-        "1",
-        "--threads",
-        "1",
         // 256 directions of `sweep` (one muscle, one alpha: 3 LPs each).
         "--chunk-lps",
         "768",
@@ -430,7 +413,7 @@ async fn attempts_count_every_interruption_and_a_cancel_leaves_no_chunk_running(
     let model = post_model(&c, &api, model_bytes("cat-birdy.json")).await;
     let id = submit(&c, &api, &sweep(&model, DIRS, "reference")).await;
     for kill in 0..3 {
-        let mut w = Worker::start(&db, &opts);
+        let mut w = Worker::single(&db, &opts);
         let t = Instant::now();
         while !holders(&c, &api, &id).await.iter().any(|h| h.0 == w.pid) {
             assert!(
@@ -441,7 +424,7 @@ async fn attempts_count_every_interruption_and_a_cancel_leaves_no_chunk_running(
         }
         w.process.kill();
     }
-    let _last = [Worker::start(&db, &opts), Worker::start(&db, &opts)];
+    let _last = [Worker::single(&db, &opts), Worker::single(&db, &opts)];
     // The three interrupted chunks are taken over after their leases.
     let v = poll_job(&c, &api, &id, 120, |v| v["attempts"] == 4).await;
     assert!(v.is_some(), "attempts never reached 4");

@@ -88,10 +88,6 @@ async fn split_with_a_kill(request: impl Fn(&str, &str) -> Value, chunk: u64) ->
     let api = Server::start_pg(&db, &["--workers", "0"]);
     let chunk = chunk.to_string();
     let opts = [
-        "--workers",
-        "1",
-        "--threads",
-        "1",
         "--chunk-iterations",
         &chunk,
         "--lease-s",
@@ -101,7 +97,7 @@ async fn split_with_a_kill(request: impl Fn(&str, &str) -> Value, chunk: u64) ->
         "--poll-s",
         "0.05",
     ];
-    let mut workers: Vec<Worker> = (0..3).map(|_| Worker::start(&db, &opts)).collect();
+    let mut workers: Vec<Worker> = (0..3).map(|_| Worker::single(&db, &opts)).collect();
     let c = client();
     let model = post_model(&c, &api, std::fs::read(examples("demo-leg.json")).unwrap()).await;
     let motion = post_demo_kick(&c, &api).await;
@@ -208,15 +204,8 @@ async fn scaling_of_monte_carlo_jobs_on_1_and_3_workers() {
         for n in [1, 3] {
             let db = PgDb::create();
             let api = Server::start_pg(&db, &["--workers", "0"]);
-            let opts = [
-                "--workers",
-                "1",
-                "--threads",
-                "1",
-                "--chunk-iterations",
-                "25",
-            ];
-            let workers: Vec<Worker> = (0..n).map(|_| Worker::start(&db, &opts)).collect();
+            let opts = ["--chunk-iterations", "25"];
+            let workers: Vec<Worker> = (0..n).map(|_| Worker::single(&db, &opts)).collect();
             let c = client();
             let request = if kind == "force_monte_carlo" {
                 let model = post_model(&c, &api, model_bytes("cat-birdy.json")).await;

@@ -61,17 +61,13 @@ async fn a_worker_killed_mid_sweep_loses_its_chunk_and_the_job_still_matches() {
     let db = PgDb::create();
     let api = Server::start_pg(&db, &["--workers", "0"]);
     let opts = [
-        "--workers",
-        "1",
-        "--threads",
-        "1",
         // 1,024 directions of `sweep` (one muscle, one alpha: 3 LPs each).
         "--chunk-lps",
         "3072",
         "--lease-s",
         "3",
     ];
-    let mut workers: Vec<Worker> = (0..3).map(|_| Worker::start(&db, &opts)).collect();
+    let mut workers: Vec<Worker> = (0..3).map(|_| Worker::single(&db, &opts)).collect();
     let c = client();
     let model = post_model(&c, &api, model_bytes("cat-birdy.json")).await;
     let t = Instant::now();
@@ -260,9 +256,7 @@ async fn scaling_of_a_100k_direction_sweep_on_1_and_3_workers() {
     for n in [1, 3] {
         let db = PgDb::create();
         let api = Server::start_pg(&db, &["--workers", "0"]);
-        let workers: Vec<Worker> = (0..n)
-            .map(|_| Worker::start(&db, &["--workers", "1", "--threads", "1"]))
-            .collect();
+        let workers: Vec<Worker> = (0..n).map(|_| Worker::single(&db, &[])).collect();
         let c = client();
         let model = post_model(&c, &api, model_bytes("cat-birdy.json")).await;
         let t = Instant::now();

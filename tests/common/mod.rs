@@ -361,6 +361,14 @@ pub struct Worker {
 }
 
 impl Worker {
+    /// A worker with one job slot and one compute thread (`--workers 1
+    /// --threads 1`), and `extra` options: the tests' scale-out unit.
+    pub fn single(db: &std::sync::Arc<PgDb>, extra: &[&str]) -> Worker {
+        let mut args = vec!["--workers", "1", "--threads", "1"];
+        args.extend_from_slice(extra);
+        Worker::start(db, &args)
+    }
+
     pub fn start(db: &std::sync::Arc<PgDb>, extra: &[&str]) -> Worker {
         let mut args: Vec<String> = vec!["worker".into(), "--database".into(), db.url.clone()];
         args.extend(extra.iter().map(|s| s.to_string()));
