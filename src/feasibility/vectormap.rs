@@ -124,16 +124,33 @@ impl Vectormap {
     /// Widest alpha = 1 range over the bounded muscles per direction, i.e. how far
     /// the activation at maximal force is from unique (NaN if alpha 1 is absent).
     pub fn width_at_max(&self) -> Vec<f64> {
-        let Some(ai) = self.alphas.iter().position(|&a| a == 1.0) else {
-            return vec![f64::NAN; self.n_dirs()];
+        let n = self.n_dirs();
+        let Some(ai) = alpha_one(&self.alphas) else {
+            return vec![f64::NAN; n];
         };
-        (0..self.n_dirs())
-            .map(|k| {
-                (0..self.muscles.len())
-                    .map(|mi| self.bound(true, mi, ai)[k] - self.bound(false, mi, ai)[k])
-                    .fold(0.0, f64::max)
-            })
-            .collect()
+        let mut width = vec![0.0; n];
+        for mi in 0..self.muscles.len() {
+            widen(
+                &mut width,
+                self.bound(false, mi, ai),
+                self.bound(true, mi, ai),
+            );
+        }
+        width
+    }
+}
+
+/// The position of alpha = 1 among `alphas`, if it is one of them.
+pub fn alpha_one(alphas: &[f64]) -> Option<usize> {
+    alphas.iter().position(|&a| a == 1.0)
+}
+
+/// One muscle's step of `width_at_max`: width[k] = max(width[k], upper[k] -
+/// lower[k]), a NaN range leaving width[k] as it was. Taken over the muscles
+/// in order from 0, so a merge that widens muscle by muscle gives the same bits.
+pub fn widen(width: &mut [f64], lower: &[f64], upper: &[f64]) {
+    for ((w, l), u) in width.iter_mut().zip(lower).zip(upper) {
+        *w = f64::max(*w, u - l);
     }
 }
 

@@ -23,10 +23,12 @@ use super::run::SolverChoice;
 use super::run::{RunError, make_solver, status_codes, with_provenance};
 use super::spec::JobSpec;
 use crate::control::Control;
-use crate::feasibility::vectormap::{SWEEP_CHUNK, vectormap_in_order, visiting_order};
+use crate::feasibility::vectormap::{
+    SWEEP_CHUNK, alpha_one, vectormap_in_order, visiting_order, widen,
+};
 use crate::feasibility::{DirectionStatus, ForceProblem, SweepSpec, Vectormap};
 use crate::sphere::Directions;
-use crate::store::codec::{FRAME_VALUES, ResultDoc, StoredResult};
+use crate::store::codec::{FRAME_VALUES, FrameCoder, Frames, ResultDoc, StoredResult};
 use crate::store::{ChunkPlan, ChunkRecord};
 
 /// LP solves per direction of the paper's sweep: the max-force LP and the
@@ -162,7 +164,10 @@ pub struct Sweep<'a> {
 /// vectormaps (one per problem, in the caller's direction order).
 pub trait Chunked {
     fn sweep(&self) -> Sweep<'_>;
-    fn merged(&self, merged: Vec<Vectormap>) -> ResultDoc;
+    /// Whether `merged` reads the maps' bound series; if not, they come to it
+    /// compressed ([`EncodedBounds`]).
+    fn reads_bounds(&self) -> bool;
+    fn merged(&self, merged: Vec<Merged>) -> ResultDoc;
 }
 
 /// A job split into chunks of a range of its own, `0..extent()` (Monte Carlo
@@ -390,32 +395,54 @@ struct PartBounds<'a> {
 }
 
 impl PartBounds<'_> {
-    /// Part `p`'s series of muscle `mi` at alpha `ai` (the upper bound or the
-    /// lower), one value per direction of the part in its order; it may be
-    /// decoded into `buf`.
-    fn series<'a>(
+    /// Part `p`'s series of muscle `mi` (the upper bounds or the lower), all
+    /// alphas: [alphas x m] values for the part's m directions in its order.
+    /// They are decoded into `buf` unless the part's head holds them.
+    fn block<'a>(
         &'a self,
         p: usize,
         upper: bool,
         mi: usize,
-        ai: usize,
         buf: &'a mut Vec<f64>,
     ) -> Result<&'a [f64], ChunkError> {
         let head = &self.heads[p];
-        let decoded = head.n_dirs() * head.alphas.len() * head.muscles.len();
-        if head.lower.len() == decoded {
-            return Ok(head.bound(upper, mi, ai));
+        let len = head.n_dirs() * head.alphas.len();
+        let range = mi * len..(mi + 1) * len;
+        if head.lower.len() == len * head.muscles.len() {
+            let v = if upper { &head.upper } else { &head.lower };
+            return Ok(&v[range]);
         }
-        let m = head.n_dirs();
-        let start = (mi * head.alphas.len() + ai) * m;
         let bound = if upper { Bound::Upper } else { Bound::Lower };
         let field = Field::Part {
             model: self.model,
             array: PartArray::Bound(bound),
         };
         self.parts[p]
-            .range_into(&field, start..start + m, buf)
+            .range_into(&field, range, buf)
             .map_err(|e| ChunkError::Corrupt(e.to_string()))
+    }
+
+    /// Muscle `mi`'s series of all parts (its upper bounds or its lower),
+    /// gathered into `out`, [alphas x n] in the caller's order: the value at
+    /// position i of part p goes to direction `spans[p][i]`.
+    fn gather(
+        &self,
+        spans: &[&[usize]],
+        upper: bool,
+        mi: usize,
+        out: &mut [f64],
+        buf: &mut Vec<f64>,
+    ) -> Result<(), ChunkError> {
+        let n: usize = spans.iter().map(|to| to.len()).sum();
+        for (p, to) in spans.iter().enumerate() {
+            let block = self.block(p, upper, mi, buf)?;
+            for (series, out) in block.chunks_exact(to.len()).zip(out.chunks_exact_mut(n)) {
+                for (&k, &x) in to.iter().zip(series) {
+                    out[k] = x;
+                }
+            }
+        }
+        Ok(())
     }
 }
 
@@ -432,15 +459,36 @@ pub fn merge_vectormaps(parts: &[Vectormap], order: &[usize]) -> Result<Vectorma
         parts: &[],
         model: 0,
     };
-    merge_parts(parts, &bounds, order)
+    Ok(merge_parts(parts, &bounds, order, false)?.map)
 }
 
-/// `merge_vectormaps` of `parts` whose bound series come from `bounds`.
+/// A merged vectormap, its bound series either in the map or compressed.
+pub struct Merged {
+    /// With `encoded`, its `lower` and `upper` are empty.
+    pub map: Vectormap,
+    pub encoded: Option<EncodedBounds>,
+}
+
+/// A merged vectormap's bound series compressed as the merge gathers them
+/// from the parts, a muscle at a time: the merge then skips writing the
+/// whole map's (~300 MB at 100,000 directions of the paper's sweep) for
+/// encoding to read again.
+pub struct EncodedBounds {
+    /// Per muscle, its lower and upper bounds, [alphas x n] each (the rows
+    /// `Vectormap::lower` and `upper` would hold).
+    pub arrays: Vec<[Frames; 2]>,
+    /// `Vectormap::width_at_max` of the merged map.
+    pub width_at_max: Vec<f64>,
+}
+
+/// `merge_vectormaps` of `parts` whose bound series come from `bounds`; with
+/// `encode`, those series are compressed ([`EncodedBounds`]) rather than kept.
 fn merge_parts(
     parts: &[Vectormap],
     bounds: &PartBounds<'_>,
     order: &[usize],
-) -> Result<Vectormap, ChunkError> {
+    encode: bool,
+) -> Result<Merged, ChunkError> {
     use rayon::prelude::*;
     let first = parts
         .first()
@@ -471,6 +519,7 @@ fn merge_parts(
         spans.push((p, &order[off..off + p.n_dirs()]));
         off += p.n_dirs();
     }
+    let to: Vec<&[usize]> = spans.iter().map(|(_, to)| *to).collect();
     // Row `row` of n values of every part (`series(p, row)`) scattered to the caller's positions.
     let scatter = |out: &mut [f64], series: &dyn Fn(&Vectormap) -> &[f64]| {
         for (p, to) in &spans {
@@ -482,6 +531,7 @@ fn merge_parts(
     // Every value is written below (`order` is a permutation of 0..n and the
     // parts cover it), so the large arrays start as zeroed pages rather than
     // being filled first (~300 MB at 100,000 directions).
+    let series = if encode { 0 } else { n_m * n_a * n };
     let mut vm = Vectormap {
         directions: Directions(vec![nalgebra::Vector3::zeros(); n]),
         max_force: vec![f64::NAN; n],
@@ -491,8 +541,8 @@ fn merge_parts(
         alphas: first.alphas.clone(),
         alpha_status: vec![DirectionStatus::Failed; n_a * n],
         muscles: first.muscles.clone(),
-        lower: vec![0.0; n_m * n_a * n],
-        upper: vec![0.0; n_m * n_a * n],
+        lower: vec![0.0; series],
+        upper: vec![0.0; series],
         lp_count: parts.iter().map(|p| p.lp_count).sum(),
         implied_bounds: parts.iter().map(|p| p.implied_bounds).sum(),
         fallbacks: parts.iter().map(|p| p.fallbacks).sum(),
@@ -521,23 +571,72 @@ fn merge_parts(
                 &p.activation_at_max.as_slice()[j * m..(j + 1) * m]
             })
         });
-        // [(mi * n_a + ai) * n + k]: one (muscle, alpha) series per row.
-        let rows = vm.lower.par_chunks_mut(n).zip(vm.upper.par_chunks_mut(n));
-        rows.enumerate()
-            .try_for_each_init(Vec::new, |buf, (row, (lower, upper))| {
-                let (mi, ai) = (row / n_a, row % n_a);
-                for (out, up) in [(lower, false), (upper, true)] {
-                    for (pi, (_, to)) in spans.iter().enumerate() {
-                        let series = bounds.series(pi, up, mi, ai, buf)?;
-                        for (&k, &x) in to.iter().zip(series) {
-                            out[k] = x;
-                        }
-                    }
-                }
-                Ok::<_, ChunkError>(())
-            })?;
+        if !encode {
+            // [(mi * n_a + ai) * n + k]: one muscle's series per block of n_a rows.
+            let blocks = vm
+                .lower
+                .par_chunks_mut(n_a * n)
+                .zip(vm.upper.par_chunks_mut(n_a * n));
+            blocks
+                .enumerate()
+                .try_for_each_init(Vec::new, |buf, (mi, (lower, upper))| {
+                    bounds.gather(&to, false, mi, lower, buf)?;
+                    bounds.gather(&to, true, mi, upper, buf)
+                })?;
+        }
     }
-    Ok(vm)
+    let encoded = encode
+        .then(|| encode_bounds(bounds, &to, n_m, &vm.alphas))
+        .transpose()?;
+    Ok(Merged { map: vm, encoded })
+}
+
+/// The bound series of `n_m` muscles gathered from the parts
+/// ([`PartBounds::gather`]) and compressed, in parallel over the muscles;
+/// each thread holds one muscle's [alphas x n] lower and upper bounds.
+fn encode_bounds(
+    bounds: &PartBounds<'_>,
+    to: &[&[usize]],
+    n_m: usize,
+    alphas: &[f64],
+) -> Result<EncodedBounds, ChunkError> {
+    use rayon::prelude::*;
+    let n: usize = to.iter().map(|t| t.len()).sum();
+    let len = alphas.len() * n;
+    let one = alpha_one(alphas).map(|ai| ai * n..(ai + 1) * n);
+    let per_muscle = (0..n_m)
+        .into_par_iter()
+        .map_init(
+            || {
+                (
+                    FrameCoder::new(),
+                    vec![0.0; len],
+                    vec![0.0; len],
+                    Vec::new(),
+                )
+            },
+            |(coder, lower, upper, buf), mi| {
+                bounds.gather(to, false, mi, lower, buf)?;
+                bounds.gather(to, true, mi, upper, buf)?;
+                let at_max = one
+                    .clone()
+                    .map(|r| (lower[r.clone()].to_vec(), upper[r].to_vec()));
+                Ok(([coder.frames(lower), coder.frames(upper)], at_max))
+            },
+        )
+        .collect::<Result<Vec<_>, ChunkError>>()?;
+    let mut width_at_max = vec![if one.is_some() { 0.0 } else { f64::NAN }; n];
+    let mut arrays = Vec::with_capacity(n_m);
+    for (frames, at_max) in per_muscle {
+        if let Some((lower, upper)) = at_max {
+            widen(&mut width_at_max, &lower, &upper);
+        }
+        arrays.push(frames);
+    }
+    Ok(EncodedBounds {
+        arrays,
+        width_at_max,
+    })
 }
 
 /// The chunks with their partial results, checked to cover `0..n` in order
@@ -628,7 +727,8 @@ pub fn merge(
         with_provenance(&mut doc, spec, id, params, compute_s);
         return Ok(doc);
     }
-    let sweep = sweep_of(spec).ok_or(ChunkError::NotSplit(spec.kind()))?;
+    let chunked = spec.chunked().ok_or(ChunkError::NotSplit(spec.kind()))?;
+    let sweep = chunked.sweep();
     // Opened in parallel (each part is its own frames).
     let opened = {
         use rayon::prelude::*;
@@ -657,11 +757,10 @@ pub fn merge(
                 parts: &stored,
                 model,
             };
-            merge_parts(heads, &bounds, order)
+            merge_parts(heads, &bounds, order, !chunked.reads_bounds())
         })
         .collect::<Result<Vec<_>, _>>()?;
     drop((per_model, stored));
-    let chunked = spec.chunked().ok_or(ChunkError::NotSplit(spec.kind()))?;
     let mut doc = chunked.merged(merged);
     with_provenance(&mut doc, spec, id, params, compute_s);
     Ok(doc)
@@ -799,12 +898,16 @@ mod tests {
             .collect()
     }
 
-    /// Every array of `merged` equals `whole`'s, bit for bit.
+    /// Every array of `merged` equals `whole`'s, bit for bit, and so do they
+    /// stored and opened again.
     fn assert_same_doc(merged: &ResultDoc, whole: &ResultDoc) {
         assert_eq!(merged.arrays.len(), whole.arrays.len());
+        let stored = [merged, whole].map(|d| StoredResult::open(d.encode()).unwrap());
         for (a, b) in merged.arrays.iter().zip(&whole.arrays) {
             assert_eq!((&a.field, &a.shape), (&b.field, &b.shape));
-            assert_eq!(bits(a.values()), bits(b.values()), "{}", a.field);
+            assert_eq!(bits(&a.values()), bits(&b.values()), "{}", a.field);
+            let [from_merged, from_whole] = stored.each_ref().map(|s| s.array(&a.field).unwrap());
+            assert_eq!(bits(&from_merged), bits(&from_whole), "{} stored", a.field);
         }
         assert_eq!(merged.meta["lp_count"], whole.meta["lp_count"]);
         assert_eq!(merged.meta["implied_bounds"], whole.meta["implied_bounds"]);

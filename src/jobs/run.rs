@@ -5,6 +5,7 @@ use std::time::Instant;
 
 use serde_json::{Value, json};
 
+use super::chunks::EncodedBounds;
 pub use super::kinds::fields::SolverChoice;
 use super::layout::{Bound, Field, Stat};
 use super::spec::JobSpec;
@@ -90,12 +91,14 @@ pub fn with_provenance(
     );
 }
 
-/// The stored result of a `vectormap` job.
+/// The stored result of a `vectormap` job; `encoded` holds its bound series
+/// when a merge has compressed them (`vm`'s own are then empty).
 pub fn vectormap_doc(
     model_id: &str,
     problem: &ForceProblem,
     choice: SolverChoice,
     vm: Vectormap,
+    encoded: Option<EncodedBounds>,
 ) -> ResultDoc {
     let mut doc = ResultDoc::new(json!({
         "model": model_id,
@@ -106,7 +109,7 @@ pub fn vectormap_doc(
         "fallbacks": vm.fallbacks,
     }));
     push_directions(&mut doc, &vm.directions);
-    push_vectormap(&mut doc, vm, &problem.muscles);
+    push_vectormap(&mut doc, vm, encoded, &problem.muscles);
     doc
 }
 
@@ -201,14 +204,23 @@ pub(crate) fn push_curves(doc: &mut ResultDoc, names: &[String], c: &BoundCurves
 
 /// Stores a vectormap: one array per muscle and bound, so narrowing by muscle
 /// reads only that muscle's frames. The arrays share the map's buffers (a
-/// 100,000-direction map's bounds are ~300 MB): nothing is copied.
-fn push_vectormap(doc: &mut ResultDoc, vm: Vectormap, activation_names: &[String]) {
+/// 100,000-direction map's bounds are ~300 MB), or are `encoded`'s frames:
+/// nothing is copied.
+fn push_vectormap(
+    doc: &mut ResultDoc,
+    vm: Vectormap,
+    encoded: Option<EncodedBounds>,
+    activation_names: &[String],
+) {
     let n = vm.n_dirs();
     let n_a = vm.alphas.len();
     let meta = doc.meta.as_object_mut().expect("object");
     meta.insert("alphas".into(), json!(vm.alphas));
     meta.insert("muscles".into(), json!(vm.muscles));
-    let width = vm.width_at_max();
+    let (width, frames) = match encoded {
+        Some(e) => (e.width_at_max, Some(e.arrays)),
+        None => (vm.width_at_max(), None),
+    };
     doc.push(Field::MaxForce, vec![n], vm.max_force);
     doc.push(Field::MinForce, vec![n], vm.min_force);
     doc.push(Field::Status, vec![n], status_codes(&vm.status));
@@ -229,17 +241,25 @@ fn push_vectormap(doc: &mut ResultDoc, vm: Vectormap, activation_names: &[String
             j * n..(j + 1) * n,
         );
     }
+    let field = |bound, muscle: &String| Field::Bound {
+        bound,
+        muscle: muscle.clone(),
+    };
+    let shape = vec![n_a, n];
+    let bounds = [Bound::Lower, Bound::Upper];
+    if let Some(frames) = frames {
+        for (m, arrays) in vm.muscles.iter().zip(frames) {
+            for (bound, f) in bounds.into_iter().zip(arrays) {
+                doc.push_frames(field(bound, m), shape.clone(), f);
+            }
+        }
+        return;
+    }
     let (lower, upper) = (Arc::new(vm.lower), Arc::new(vm.upper));
     for (mi, m) in vm.muscles.iter().enumerate() {
         let rows = mi * n_a * n..(mi + 1) * n_a * n;
-        for (bound, data) in [(Bound::Lower, &lower), (Bound::Upper, &upper)] {
-            let muscle = m.clone();
-            doc.push_shared(
-                Field::Bound { bound, muscle },
-                vec![n_a, n],
-                data,
-                rows.clone(),
-            );
+        for (bound, data) in bounds.into_iter().zip([&lower, &upper]) {
+            doc.push_shared(field(bound, m), shape.clone(), data, rows.clone());
         }
     }
 }

@@ -587,6 +587,9 @@ impl Runner {
                 Ok(true) => {
                     tracing::info!(job = %id, "job succeeded");
                     self.finished.notify_waiters();
+                    if let Err(e) = self.store.free_merged_chunks(id).await {
+                        tracing::warn!(job = %id, error = %e, "freeing merged chunk results failed");
+                    }
                 }
                 Ok(false) => tracing::info!(job = %id, "result discarded: cancelled or lease lost"),
                 Err(e) => tracing::error!(job = %id, error = %e, "storing a result failed"),

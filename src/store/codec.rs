@@ -46,16 +46,83 @@ pub struct ResultDoc {
 pub struct Array {
     pub field: Field,
     pub shape: Vec<usize>,
-    /// The values are `buffer[range]`: a buffer may hold several arrays'
-    /// values (a vectormap's bound series, one array per muscle), shared
-    /// rather than copied.
-    buffer: Arc<Vec<f64>>,
-    range: Range<usize>,
+    values: Values,
+}
+
+#[derive(Debug, Clone)]
+enum Values {
+    /// `buffer[range]`: a buffer may hold several arrays' values (a
+    /// vectormap's bound series, one array per muscle), shared rather than
+    /// copied.
+    Shared {
+        buffer: Arc<Vec<f64>>,
+        range: Range<usize>,
+    },
+    /// Already compressed, as `encode` would have compressed them.
+    Frames(Frames),
+}
+
+/// An array's values compressed into frames of [`FRAME_VALUES`] ([`FrameCoder`]).
+#[derive(Debug, Clone)]
+pub struct Frames {
+    len: usize,
+    frames: Vec<Vec<u8>>,
+}
+
+/// Compresses arrays into frames; one per thread, reused for its frames
+/// (creating a zstd context per 64 KiB frame cost about as much as
+/// compressing it).
+pub struct FrameCoder(zstd::bulk::Compressor<'static>);
+
+impl FrameCoder {
+    pub fn new() -> Self {
+        FrameCoder(zstd::bulk::Compressor::new(LEVEL).expect("zstd context"))
+    }
+
+    /// One frame of at most [`FRAME_VALUES`] values.
+    fn frame(&mut self, values: &[f64]) -> Vec<u8> {
+        self.0.compress(&le_bytes(values)).expect("in-memory zstd")
+    }
+
+    /// All the frames of `values` (an empty array is one empty frame).
+    pub fn frames(&mut self, values: &[f64]) -> Frames {
+        Frames {
+            len: values.len(),
+            frames: frame_slices(values).map(|c| self.frame(c)).collect(),
+        }
+    }
+}
+
+impl Default for FrameCoder {
+    fn default() -> Self {
+        Self::new()
+    }
+}
+
+/// The values of each frame of an array: chunks of [`FRAME_VALUES`], or one
+/// empty frame for an empty array.
+fn frame_slices(values: &[f64]) -> impl Iterator<Item = &[f64]> {
+    let empty = values.is_empty().then_some(values);
+    empty.into_iter().chain(values.chunks(FRAME_VALUES))
 }
 
 impl Array {
-    pub fn values(&self) -> &[f64] {
-        &self.buffer[self.range.clone()]
+    /// The values (decoded, for an array stored as frames).
+    pub fn values(&self) -> std::borrow::Cow<'_, [f64]> {
+        match &self.values {
+            Values::Shared { buffer, range } => std::borrow::Cow::Borrowed(&buffer[range.clone()]),
+            Values::Frames(f) => {
+                let mut out = vec![0.0; f.len];
+                for (frame, dst) in f.frames.iter().zip(out.chunks_mut(FRAME_VALUES)) {
+                    let written =
+                        zstd::bulk::decompress_to_buffer(frame, bytemuck::cast_slice_mut(dst))
+                            .expect("frames this process compressed");
+                    debug_assert_eq!(written, dst.len() * 8);
+                }
+                from_le(&mut out);
+                std::borrow::Cow::Owned(out)
+            }
+        }
     }
 }
 
@@ -104,54 +171,63 @@ impl ResultDoc {
         range: Range<usize>,
     ) {
         debug_assert_eq!(shape.iter().product::<usize>(), range.len());
+        let buffer = buffer.clone();
+        let values = Values::Shared { buffer, range };
         self.arrays.push(Array {
             field,
             shape,
-            buffer: buffer.clone(),
-            range,
+            values,
         });
     }
 
-    /// Encodes; frames are compressed in parallel.
+    /// An array already compressed into its frames.
+    pub fn push_frames(&mut self, field: Field, shape: Vec<usize>, frames: Frames) {
+        debug_assert_eq!(shape.iter().product::<usize>(), frames.len);
+        self.arrays.push(Array {
+            field,
+            shape,
+            values: Values::Frames(frames),
+        });
+    }
+
+    /// Encodes; the frames of arrays in memory are compressed in parallel.
     pub fn encode(&self) -> Vec<u8> {
         use rayon::prelude::*;
         let pieces: Vec<(usize, &[f64])> = self
             .arrays
             .iter()
             .enumerate()
-            .flat_map(|(i, a)| {
-                // An empty array is one empty frame.
-                let empty: &[f64] = &[];
-                let chunks: Vec<&[f64]> = if a.values().is_empty() {
-                    vec![empty]
-                } else {
-                    a.values().chunks(FRAME_VALUES).collect()
-                };
-                chunks.into_iter().map(move |c| (i, c))
+            .filter_map(|(i, a)| match &a.values {
+                Values::Shared { buffer, range } => Some((i, &buffer[range.clone()])),
+                Values::Frames(_) => None,
+            })
+            .flat_map(|(i, values)| frame_slices(values).map(move |c| (i, c)))
+            .collect();
+        let compressed: Vec<(usize, Vec<u8>)> = pieces
+            .par_iter()
+            .map_init(FrameCoder::new, |coder, &(i, values)| {
+                (i, coder.frame(values))
             })
             .collect();
-        // One compression context per thread, reused for its frames: creating
-        // one per 64 KiB frame cost about as much as compressing it.
-        let frames: Vec<(usize, Vec<u8>)> = pieces
-            .par_iter()
-            .map_init(
-                || zstd::bulk::Compressor::new(LEVEL).expect("zstd context"),
-                |zstd, &(i, values)| {
-                    let frame = zstd.compress(&le_bytes(values)).expect("in-memory zstd");
-                    (i, frame)
-                },
-            )
+        // Each array's frames, in order.
+        let mut frames: Vec<Vec<&[u8]>> = self
+            .arrays
+            .iter()
+            .map(|a| match &a.values {
+                Values::Frames(f) => f.frames.iter().map(Vec::as_slice).collect(),
+                Values::Shared { .. } => vec![],
+            })
             .collect();
-        let mut lens: Vec<Vec<usize>> = vec![vec![]; self.arrays.len()];
-        for (i, f) in &frames {
-            lens[*i].push(f.len());
+        for (i, f) in &compressed {
+            frames[*i].push(f);
         }
         let mut offset = 0;
         let entries = self
             .arrays
             .iter()
-            .zip(lens)
-            .map(|(a, lens)| {
+            .zip(&frames)
+            .map(|(a, frames)| {
+                let lens: Vec<usize> = frames.iter().map(|f| f.len()).collect();
                 let len = lens.iter().sum();
                 let e = Entry {
                     name: a.field.key(),
@@ -173,8 +249,8 @@ impl ResultDoc {
         out.extend_from_slice(MAGIC);
         out.extend_from_slice(&(header.len() as u32).to_le_bytes());
         out.extend_from_slice(&header);
-        for (_, f) in frames {
-            out.extend_from_slice(&f);
+        for f in frames.iter().flatten() {
+            out.extend_from_slice(f);
         }
         out
     }
@@ -186,6 +262,15 @@ fn le_bytes(values: &[f64]) -> std::borrow::Cow<'_, [u8]> {
         std::borrow::Cow::Borrowed(bytemuck::cast_slice(values))
     } else {
         values.iter().flat_map(|x| x.to_le_bytes()).collect()
+    }
+}
+
+/// Values decoded from little-endian bytes in place (a no-op on little-endian machines).
+fn from_le(values: &mut [f64]) {
+    if cfg!(target_endian = "big") {
+        for x in values.iter_mut() {
+            *x = f64::from_bits(u64::from_le(x.to_bits()));
+        }
     }
 }
 
@@ -311,11 +396,7 @@ impl StoredResult {
                 "array {field} has wrong length"
             )));
         }
-        if cfg!(target_endian = "big") {
-            for x in values.iter_mut() {
-                *x = f64::from_bits(u64::from_le(x.to_bits()));
-            }
-        }
+        from_le(values);
         Ok(())
     }
 
@@ -393,6 +474,31 @@ mod tests {
         assert_eq!(bits, want);
         assert_eq!(r.array(&Field::Samples(1)).unwrap(), vec![42.0]);
         assert!(r.array(&Field::Status).is_err());
+    }
+
+    /// Arrays compressed ahead (`push_frames`) are stored as `encode` stores
+    /// arrays in memory: the same bytes, whatever their length in frames.
+    #[test]
+    fn arrays_compressed_ahead_encode_to_the_same_bytes() {
+        let mut coder = FrameCoder::new();
+        for n in [0, 1, FRAME_VALUES, 2 * FRAME_VALUES + 5] {
+            let data: Vec<f64> = (0..n).map(|i| (i as f64).ln()).collect();
+            let [mut ahead, mut inline] = [0, 1].map(|_| ResultDoc::new(serde_json::json!({})));
+            ahead.push(Field::Samples(0), vec![1], vec![f64::NAN]);
+            inline.push(Field::Samples(0), vec![1], vec![f64::NAN]);
+            ahead.push_frames(Field::LatDeg, vec![n], coder.frames(&data));
+            inline.push(Field::LatDeg, vec![n], data.clone());
+            ahead.push(Field::LonDeg, vec![2], vec![1.0, 2.0]);
+            inline.push(Field::LonDeg, vec![2], vec![1.0, 2.0]);
+            assert_eq!(ahead.encode(), inline.encode(), "{n} values");
+            assert_eq!(
+                ahead.arrays[1].values(),
+                data.as_slice(),
+                "{n} values decoded"
+            );
+            let r = StoredResult::open(ahead.encode()).unwrap();
+            assert_eq!(r.array(&Field::LatDeg).unwrap(), data);
+        }
     }
 
     #[test]

@@ -336,7 +336,8 @@ pub trait Queue: Send + Sync + 'static {
         have: &[(u32, u64, u64)],
     ) -> Result<Vec<(ChunkRecord, Option<Vec<u8>>)>, StoreError>;
     /// Marks a running job that `worker` holds succeeded and stores its result,
-    /// atomically; false (nothing stored) when `worker` is not the holder.
+    /// atomically; false (nothing stored) when `worker` is not the holder. Its
+    /// chunks' partial results are kept until `free_merged_chunks`.
     async fn finish_job(
         &self,
         id: &str,
@@ -344,6 +345,11 @@ pub trait Queue: Send + Sync + 'static {
         encoding: &str,
         result: &[u8],
     ) -> Result<bool, StoreError>;
+    /// Frees the chunks' partial results of job `id` if its result is stored;
+    /// returns how many. Separate from `finish_job`, so that waiters hear of
+    /// the result first (freeing ~85 MB of blobs takes ~0.08 s); any that a
+    /// stop leaves behind are freed by `recover_running`.
+    async fn free_merged_chunks(&self, id: &str) -> Result<u64, StoreError>;
     /// Marks a running job failed with a readable error.
     async fn fail_job(&self, id: &str, error: &str) -> Result<(), StoreError>;
     /// Cancels a queued or running job within `scope`; returns the job as the

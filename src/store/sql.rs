@@ -183,7 +183,7 @@ macro_rules! sql_store {
 
             /// Frees the partial results of chunks whose job has its result (of
             /// job `id`, or of every job), which nothing reads again.
-            async fn free_merged_chunks<'c, E: sqlx::Executor<'c, Database = $db>>(
+            async fn free_chunk_results<'c, E: sqlx::Executor<'c, Database = $db>>(
                 ex: E,
                 id: Option<&str>,
             ) -> Result<u64, StoreError> {
@@ -838,16 +838,11 @@ macro_rules! sql_store {
                     .await?;
                 }
                 tx.commit().await?;
-                if stored {
-                    // The partial results are merged into the result now. Freed
-                    // after the commit, so the job reads `succeeded` without
-                    // waiting for it (freeing ~85 MB of blobs took 0.08 s); if
-                    // the process stops first, `free_merged_chunks` frees them.
-                    if let Err(e) = Self::free_merged_chunks(&self.pool, Some(id)).await {
-                        tracing::warn!(job = %id, error = %e, "freeing merged chunk results failed");
-                    }
-                }
                 Ok(stored)
+            }
+
+            async fn free_merged_chunks(&self, id: &str) -> Result<u64, StoreError> {
+                Self::free_chunk_results(&self.pool, Some(id)).await
             }
 
             async fn fail_job(&self, id: &str, error: &str) -> Result<(), StoreError> {
@@ -973,8 +968,8 @@ macro_rules! sql_store {
 
             async fn recover_running(&self) -> Result<u64, StoreError> {
                 // Left by a process that stopped between storing a result and
-                // freeing its chunks' (`finish_job`).
-                Self::free_merged_chunks(&self.pool, None).await?;
+                // freeing its chunks' (`free_merged_chunks`).
+                Self::free_chunk_results(&self.pool, None).await?;
                 if !$d.single_process {
                     return Ok(0);
                 }

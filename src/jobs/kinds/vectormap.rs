@@ -10,8 +10,8 @@ use super::fields::{DirectionsRequest, LimitsRequest, SolverChoice, limits, load
 use super::{Definition, Job, JobKind, read_request};
 use crate::control::Control;
 use crate::feasibility::curves::bound_curves;
-use crate::feasibility::{ForceProblem, SweepSpec, Vectormap, params, vectormap};
-use crate::jobs::chunks::{Chunked, Sweep};
+use crate::feasibility::{ForceProblem, SweepSpec, params, vectormap};
+use crate::jobs::chunks::{Chunked, Merged, Sweep};
 use crate::jobs::run::{RunError, make_solver, push_curves, vectormap_doc};
 use crate::jobs::spec::{Inputs, JobSize};
 use crate::model::fields::{Invalid, Reader, child};
@@ -355,7 +355,7 @@ impl Job for VectormapJob {
         let (p, dirs, sweep) = (&self.problem, &self.directions, &self.sweep);
         let vm = vectormap(p, dirs, sweep, &|| make_solver(choice), control)?;
         let muscles = vm.muscles.clone();
-        let mut doc = vectormap_doc(&self.model_id, p, choice, vm);
+        let mut doc = vectormap_doc(&self.model_id, p, choice, vm, None);
         if let Some(alpha_min) = self.exact {
             let c = bound_curves(p, dirs, &sweep.muscles, alpha_min, control)?;
             push_curves(&mut doc, &muscles, &c);
@@ -379,9 +379,14 @@ impl Chunked for VectormapJob {
         }
     }
 
-    fn merged(&self, mut merged: Vec<Vectormap>) -> ResultDoc {
-        let vm = merged.swap_remove(0);
-        vectormap_doc(&self.model_id, &self.problem, self.solver, vm)
+    /// The bounds are stored as they are: the merge compresses them.
+    fn reads_bounds(&self) -> bool {
+        false
+    }
+
+    fn merged(&self, mut merged: Vec<Merged>) -> ResultDoc {
+        let Merged { map, encoded } = merged.swap_remove(0);
+        vectormap_doc(&self.model_id, &self.problem, self.solver, map, encoded)
     }
 }
 

@@ -11,8 +11,8 @@ use super::vectormap::{check_alphas, check_size, check_solver, sorted};
 use super::{Definition, Job, JobKind, read_request};
 use crate::control::Control;
 use crate::feasibility::stats::{combine, shared_muscles, sweep_specs, vectormap_stats};
-use crate::feasibility::{ActivationLimits, ForceProblem, Vectormap, params};
-use crate::jobs::chunks::{Chunked, Sweep};
+use crate::feasibility::{ActivationLimits, ForceProblem, params};
+use crate::jobs::chunks::{Chunked, Merged, Sweep};
 use crate::jobs::run::{RunError, make_solver, stats_doc};
 use crate::jobs::spec::{Inputs, JobSize};
 use crate::model::fields::{Invalid, Reader, child};
@@ -188,9 +188,14 @@ impl Chunked for StatsJob {
         }
     }
 
-    fn merged(&self, merged: Vec<Vectormap>) -> ResultDoc {
+    fn reads_bounds(&self) -> bool {
+        true
+    }
+
+    fn merged(&self, merged: Vec<Merged>) -> ResultDoc {
         let shared = sweep_specs(&self.problems, &self.alphas).0;
-        let st = combine(merged, &self.alphas, shared);
+        let maps = merged.into_iter().map(|m| m.map).collect();
+        let st = combine(maps, &self.alphas, shared);
         stats_doc(&self.model_ids, self.solver, &st)
     }
 }
