@@ -307,7 +307,7 @@ async fn a_split_job_on_one_process_merges_the_parts_it_kept() {
 }
 
 /// On PostgreSQL, a worker that stored parts of a job that another process
-/// merged frees them once the job has ended (its heartbeat looks the job up),
+/// merged frees them once the job has ended (it looks the job up every heartbeat period),
 /// rather than at its next insert or after `PART_CACHE_AGE`.
 #[tokio::test]
 async fn a_worker_frees_kept_parts_of_a_job_another_process_merged() {

@@ -161,14 +161,17 @@ impl Runner {
         &self.info.id
     }
 
-    /// Starts `workers` worker tasks and the heartbeat (none for 0: API only);
-    /// they stop after `shutdown`.
+    /// Starts `workers` worker tasks, the heartbeat and the freeing of kept
+    /// parts (none for 0: API only); they stop after `shutdown`.
     pub fn start(self: &Arc<Self>, workers: usize) -> Vec<tokio::task::JoinHandle<()>> {
         if workers == 0 {
             return vec![];
         }
-        let me = self.clone();
-        let mut tasks = vec![tokio::spawn(async move { me.heartbeat_loop().await })];
+        let (me, parts) = (self.clone(), self.clone());
+        let mut tasks = vec![
+            tokio::spawn(async move { me.heartbeat_loop().await }),
+            tokio::spawn(async move { parts.parts_loop().await }),
+        ];
         tasks.extend((0..workers).map(|_| {
             let me = self.clone();
             tokio::spawn(async move { me.work_loop().await })
@@ -275,10 +278,22 @@ impl Runner {
                 }
                 Err(e) => tracing::warn!(error = %e, "heartbeat failed"),
             }
-            self.free_ended_parts().await;
             tokio::select! {
                 _ = tokio::time::sleep(every) => {}
                 _ = self.beat.notified() => {}
+                _ = self.shutdown.cancelled() => return,
+            }
+        }
+    }
+
+    /// `free_ended_parts` once per heartbeat period, in a task of its own so a
+    /// slow job lookup never delays a heartbeat (and with it the leases).
+    async fn parts_loop(self: Arc<Self>) {
+        let every = self.config.heartbeat();
+        loop {
+            self.free_ended_parts().await;
+            tokio::select! {
+                _ = tokio::time::sleep(every) => {}
                 _ = self.shutdown.cancelled() => return,
             }
         }
