@@ -435,6 +435,9 @@ impl PartBounds<'_> {
     ) -> Result<(), ChunkError> {
         let n: usize = spans.iter().map(|to| to.len()).sum();
         for (p, to) in spans.iter().enumerate() {
+            if to.is_empty() {
+                continue;
+            }
             let block = self.block(p, upper, mi, buf)?;
             for (series, out) in block.chunks_exact(to.len()).zip(out.chunks_exact_mut(n)) {
                 for (&k, &x) in to.iter().zip(series) {
@@ -829,6 +832,32 @@ mod tests {
             })
             .collect();
         assert_same(&merge_vectormaps(&parts, order).unwrap(), &whole);
+        // Compressed as gathered, with an empty part among them: the frames
+        // hold the whole map's rows, and its width at maximal force.
+        let empty = Directions(vec![]);
+        let none = vectormap_in_order(&p, &empty, &[], &spec, &make, &Control::new()).unwrap();
+        let with_empty = [&parts[..1], &[none], &parts[1..]].concat();
+        let bounds = PartBounds {
+            heads: &with_empty,
+            parts: &[],
+            model: 0,
+        };
+        let merged = merge_parts(&with_empty, &bounds, order, true).unwrap();
+        let encoded = merged.encoded.expect("encoded");
+        assert!(merged.map.lower.is_empty() && merged.map.upper.is_empty());
+        assert_eq!(bits(&encoded.width_at_max), bits(&whole.width_at_max()));
+        let row = spec.alphas.len() * dirs.len();
+        for (mi, [lower, upper]) in encoded.arrays.iter().enumerate() {
+            let mut doc = ResultDoc::new(json!({}));
+            doc.push_frames(Field::LatDeg, vec![row], lower.clone());
+            doc.push_frames(Field::LonDeg, vec![row], upper.clone());
+            let rows = mi * row..(mi + 1) * row;
+            assert_eq!(
+                bits(&doc.arrays[0].values()),
+                bits(&whole.lower[rows.clone()])
+            );
+            assert_eq!(bits(&doc.arrays[1].values()), bits(&whole.upper[rows]));
+        }
         assert!(matches!(
             merge_vectormaps(&[], order),
             Err(ChunkError::Gap(_))
