@@ -145,8 +145,8 @@ pub fn alpha_one(alphas: &[f64]) -> Option<usize> {
     alphas.iter().position(|&a| a == 1.0)
 }
 
-/// One muscle's step of `width_at_max`: width[k] = max(width[k], upper[k] -
-/// lower[k]), a NaN range leaving width[k] as it was. Taken over the muscles
+/// One muscle's step of `width_at_max`: `width[k] = max(width[k], upper[k] -
+/// lower[k])`, a NaN range leaving `width[k]` as it was. Taken over the muscles
 /// in order from 0, so a merge that widens muscle by muscle gives the same bits.
 pub fn widen(width: &mut [f64], lower: &[f64], upper: &[f64]) {
     for ((w, l), u) in width.iter_mut().zip(lower).zip(upper) {
