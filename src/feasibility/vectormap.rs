@@ -130,11 +130,8 @@ impl Vectormap {
         };
         let mut width = vec![0.0; n];
         for mi in 0..self.muscles.len() {
-            widen(
-                &mut width,
-                self.bound(false, mi, ai),
-                self.bound(true, mi, ai),
-            );
+            let ranges = spread(self.bound(false, mi, ai), self.bound(true, mi, ai));
+            widen(&mut width, ranges);
         }
         width
     }
@@ -145,12 +142,17 @@ pub fn alpha_one(alphas: &[f64]) -> Option<usize> {
     alphas.iter().position(|&a| a == 1.0)
 }
 
-/// One muscle's step of `width_at_max`: `width[k] = max(width[k], upper[k] -
-/// lower[k])`, a NaN range leaving `width[k]` as it was. Taken over the muscles
-/// in order from 0, so a merge that widens muscle by muscle gives the same bits.
-pub fn widen(width: &mut [f64], lower: &[f64], upper: &[f64]) {
-    for ((w, l), u) in width.iter_mut().zip(lower).zip(upper) {
-        *w = f64::max(*w, u - l);
+/// One muscle's ranges `upper[k] - lower[k]`, per direction k.
+pub fn spread<'a>(lower: &'a [f64], upper: &'a [f64]) -> impl Iterator<Item = f64> + 'a {
+    lower.iter().zip(upper).map(|(l, u)| u - l)
+}
+
+/// One muscle's step of `width_at_max`: `width[k] = max(width[k], spread[k])`,
+/// a NaN range leaving `width[k]` as it was. Taken over the muscles in order
+/// from 0, so a merge that widens muscle by muscle gives the same bits.
+pub fn widen(width: &mut [f64], spread: impl IntoIterator<Item = f64>) {
+    for (w, d) in width.iter_mut().zip(spread) {
+        *w = f64::max(*w, d);
     }
 }
 

@@ -24,7 +24,7 @@ use super::run::{RunError, make_solver, status_codes, with_provenance};
 use super::spec::JobSpec;
 use crate::control::Control;
 use crate::feasibility::vectormap::{
-    SWEEP_CHUNK, alpha_one, vectormap_in_order, visiting_order, widen,
+    SWEEP_CHUNK, alpha_one, spread, vectormap_in_order, visiting_order, widen,
 };
 use crate::feasibility::{DirectionStatus, ForceProblem, SweepSpec, Vectormap};
 use crate::sphere::Directions;
@@ -596,7 +596,9 @@ fn merge_parts(
 
 /// The bound series of `n_m` muscles gathered from the parts
 /// ([`PartBounds::gather`]) and compressed, in parallel over the muscles;
-/// each thread holds one muscle's [alphas x n] lower and upper bounds.
+/// each thread holds one muscle's [alphas x n] lower and upper bounds, and
+/// each muscle's alpha = 1 ranges are kept to fold `width_at_max` in muscle
+/// order.
 fn encode_bounds(
     bounds: &PartBounds<'_>,
     to: &[&[usize]],
@@ -623,7 +625,7 @@ fn encode_bounds(
                 bounds.gather(to, true, mi, upper, buf)?;
                 let at_max = one
                     .clone()
-                    .map(|r| (lower[r.clone()].to_vec(), upper[r].to_vec()));
+                    .map(|r| spread(&lower[r.clone()], &upper[r]).collect::<Vec<_>>());
                 Ok(([coder.frames(lower), coder.frames(upper)], at_max))
             },
         )
@@ -631,8 +633,8 @@ fn encode_bounds(
     let mut width_at_max = vec![if one.is_some() { 0.0 } else { f64::NAN }; n];
     let mut arrays = Vec::with_capacity(n_m);
     for (frames, at_max) in per_muscle {
-        if let Some((lower, upper)) = at_max {
-            widen(&mut width_at_max, &lower, &upper);
+        if let Some(ranges) = at_max {
+            widen(&mut width_at_max, ranges);
         }
         arrays.push(frames);
     }
