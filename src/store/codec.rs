@@ -114,12 +114,8 @@ impl Array {
             Values::Frames(f) => {
                 let mut out = vec![0.0; f.len];
                 for (frame, dst) in f.frames.iter().zip(out.chunks_mut(FRAME_VALUES)) {
-                    let written =
-                        zstd::bulk::decompress_to_buffer(frame, bytemuck::cast_slice_mut(dst))
-                            .expect("frames this process compressed");
-                    debug_assert_eq!(written, dst.len() * 8);
+                    decompress(frame, dst).expect("frames this process compressed");
                 }
-                from_le(&mut out);
                 std::borrow::Cow::Owned(out)
             }
         }
@@ -265,13 +261,20 @@ fn le_bytes(values: &[f64]) -> std::borrow::Cow<'_, [u8]> {
     }
 }
 
-/// Values decoded from little-endian bytes in place (a no-op on little-endian machines).
-fn from_le(values: &mut [f64]) {
+/// Decompresses `bytes` (whole frames of little-endian doubles) straight into
+/// `out`, which they must fill exactly.
+fn decompress(bytes: &[u8], out: &mut [f64]) -> Result<(), String> {
+    let written = zstd::bulk::decompress_to_buffer(bytes, bytemuck::cast_slice_mut(out))
+        .map_err(|e| e.to_string())?;
+    if written != out.len() * 8 {
+        return Err("wrong length".into());
+    }
     if cfg!(target_endian = "big") {
-        for x in values.iter_mut() {
+        for x in out.iter_mut() {
             *x = f64::from_bits(u64::from_le(x.to_bits()));
         }
     }
+    Ok(())
 }
 
 /// Most bytes of rendered fragments one opened result keeps ([`StoredResult::memo`]).
@@ -389,15 +392,7 @@ impl StoredResult {
         values: &mut Vec<f64>,
     ) -> Result<(), CodecError> {
         values.resize(n, 0.0);
-        let written = zstd::bulk::decompress_to_buffer(bytes, bytemuck::cast_slice_mut(values))
-            .map_err(|e| CodecError::Corrupt(e.to_string()))?;
-        if written != n * 8 {
-            return Err(CodecError::Corrupt(format!(
-                "array {field} has wrong length"
-            )));
-        }
-        from_le(values);
-        Ok(())
+        decompress(bytes, values).map_err(|e| CodecError::Corrupt(format!("array {field}: {e}")))
     }
 
     fn bytes_of(&self, field: &Field, from: usize, len: usize) -> Result<&[u8], CodecError> {
