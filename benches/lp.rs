@@ -312,13 +312,34 @@ fn full_sweep(model: &LimbModel) {
         "(b) full sweep (vectormap, best of 3): {} directions, {results} LP results ({lps} \
          solved, {implied} bounds implied at their limit) in {secs:.3} s wall on {threads} \
          threads; CPU {cpu:.3} s = {:.3} us per result ({:.3} us per LP solved), so {:.3} s \
-         on {threads} free cores; {} fallbacks, {not_ok} directions not ok",
+         on {threads} free cores; {} fallbacks, {not_ok} directions not ok; results digest \
+         {:016x}",
         dirs.len(),
         cpu * 1e6 / results as f64,
         cpu * 1e6 / lps as f64,
         cpu / threads as f64,
-        vm.fallbacks
+        vm.fallbacks,
+        digest(&vm)
     );
+}
+
+/// FNV-1a over the bits of every number of a vectormap: equal digests mean a change
+/// left the results bit for bit as they were.
+fn digest(vm: &musclefeas::feasibility::Vectormap) -> u64 {
+    let series = [
+        &vm.max_force[..],
+        &vm.min_force[..],
+        vm.activation_at_max.as_slice(),
+        &vm.lower[..],
+        &vm.upper[..],
+    ];
+    let mut h = 0xcbf2_9ce4_8422_2325u64;
+    for v in series.into_iter().flatten() {
+        for byte in v.to_bits().to_le_bytes() {
+            h = (h ^ u64::from(byte)).wrapping_mul(0x0100_0000_01b3);
+        }
+    }
+    h
 }
 
 /// How an LP of the sweep was solved, from the simplex's counters around the call.

@@ -60,7 +60,12 @@ impl Lp {
 /// Random LP. `degenerate`: the point generating b sits at bounds for most variables,
 /// columns and costs are duplicated. `shift`: b is moved off A x0 (often infeasible).
 fn random_lp(rng: &mut Rng, degenerate: bool, shift: bool) -> Lp {
-    let m = 1 + rng.below(6);
+    // One LP in four has more rows than the fixed-width kernels (LANES = 8) hold.
+    let m = if rng.below(4) == 0 {
+        9 + rng.below(4)
+    } else {
+        1 + rng.below(6)
+    };
     let n = m + rng.below(12);
     let mut a = DMatrix::from_fn(m, n, |_, _| rng.range(-1.0, 1.0));
     let (mut lower, mut upper, mut x0) = (vec![0.0; n], vec![0.0; n], vec![0.0; n]);

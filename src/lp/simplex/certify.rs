@@ -3,6 +3,7 @@
 use super::core::Core;
 use super::kernels::residual_within;
 use super::settings::{CHECK_TOL, not_converged};
+use super::slots::LANES;
 use crate::lp::LpError;
 
 impl Core<'_> {
@@ -43,13 +44,48 @@ impl Core<'_> {
     }
 }
 
-/// `Core::certified` with m a literal (`with_const_m`), so its loops over rows unroll.
+/// `Core::certified` with m a literal (`with_const_m`). For m <= LANES the rows
+/// live in fixed-width arrays padded with zeros, so the loops over rows unroll and
+/// vectorise; each row adds the same terms in the same order either way.
 #[inline(always)]
 fn certified_m(m: usize, core: &mut Core<'_>) -> bool {
+    if m > LANES {
+        return certified_rows(m, core);
+    }
+    let n = core.n;
+    let (s, w) = (&*core.s, &*core.w);
+    // res = residual, sc = sum_j |A_ij x_j|, from the non-basic sums of the pass
+    // that formed rhs.
+    let (mut res, mut sc, mut b) = ([0.0f64; LANES], [0.0f64; LANES], [0.0f64; LANES]);
+    for i in 0..m {
+        res[i] = -w.rhs[i];
+        sc[i] = w.nabs[i];
+        b[i] = core.b[i];
+    }
+    let mut ok = true;
+    for &j in &s.basis[..m] {
+        let v = w.x[j];
+        let (lo, up) = (w.lo[j], w.up[j]);
+        ok &= v.is_finite();
+        ok &= v >= lo - CHECK_TOL * (1.0 + lo.abs()) && v <= up + CHECK_TOL * (1.0 + up.abs());
+        if j < n && v != 0.0 {
+            let mut col = [0.0f64; LANES];
+            col[..m].copy_from_slice(&core.a[j * m..(j + 1) * m]);
+            for i in 0..LANES {
+                let t = col[i] * v;
+                res[i] += t;
+                sc[i] += t.abs();
+            }
+        }
+    }
+    ok && residual_within(&res, &b, &sc)
+}
+
+/// `certified_m` for models with more than LANES dofs, on the work arrays.
+fn certified_rows(m: usize, core: &mut Core<'_>) -> bool {
     let n = core.n;
     let (s, w) = (&*core.s, &mut *core.w);
-    // col (scratch) = residual, y (scratch) = sum_j |A_ij x_j|, from the
-    // non-basic sums of the pass that formed rhs.
+    // col (scratch) = residual, y (scratch) = sum_j |A_ij x_j|.
     for i in 0..m {
         w.col[i] = -w.rhs[i];
         w.y[i] = w.nabs[i];
