@@ -323,8 +323,9 @@ fn full_sweep(model: &LimbModel) {
     );
 }
 
-/// FNV-1a over the bits of every number of a vectormap: equal digests mean a change
-/// left the results bit for bit as they were.
+/// FNV-1a's step over the 64-bit patterns of every number of a vectormap (one
+/// word at a time, so it adds little to an instruction count): equal digests
+/// mean a change left the results bit for bit as they were.
 fn digest(vm: &musclefeas::feasibility::Vectormap) -> u64 {
     let series = [
         &vm.max_force[..],
@@ -335,9 +336,7 @@ fn digest(vm: &musclefeas::feasibility::Vectormap) -> u64 {
     ];
     let mut h = 0xcbf2_9ce4_8422_2325u64;
     for v in series.into_iter().flatten() {
-        for byte in v.to_bits().to_le_bytes() {
-            h = (h ^ u64::from(byte)).wrapping_mul(0x0100_0000_01b3);
-        }
+        h = (h ^ v.to_bits()).wrapping_mul(0x0100_0000_01b3);
     }
     h
 }
