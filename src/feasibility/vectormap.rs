@@ -488,7 +488,8 @@ impl BoundPlan {
 /// b = alpha (1 - ALPHA_BACKOFF) c(d) tau_d; each slot's A, cost and bounds never
 /// change, so the LPs go through `LpSolver::resolve_b`, seeded with the same bound at
 /// the next larger alpha (its basis often still fits, and it gives cold slots a dual
-/// feasible start). Writes tau_d to `tau`, the activation (n) to its slice and bound
+/// feasible start) and then at the next smaller alpha (the previous direction's
+/// basis, which fits often enough to spare a fifth of the dual simplex runs). Writes tau_d to `tau`, the activation (n) to its slice and bound
 /// i to `bounds[i * stride]` (left as they are where not computed) and alpha ai's
 /// status to `alpha_status[ai * stride]`; returns (status, c(d), c_min(d), LPs
 /// solved, bounds implied).
@@ -556,7 +557,8 @@ fn solve_direction(
     // Near maximal force (alpha = 1) some or all bounds come in closed form from the
     // optimum's vertex (`face`), for as long as any does.
     let mut on_face = n_sel > 0 && ws.face.set_vertex(p, tau, activation, force);
-    for &ai in &plan.descending {
+    for (rank, &ai) in plan.descending.iter().enumerate() {
+        let smaller = plan.descending.get(rank + 1).copied();
         let alpha = spec.alphas[ai];
         // Floors force at least c_min along d: below it the task has no activation.
         if alpha * force < least {
@@ -610,8 +612,14 @@ fn solve_direction(
                 };
                 lps += 1;
                 let slot = bound_slot(ai, mi, n_sel, upper);
-                let seed = larger.map(|l| bound_slot(l, mi, n_sel, upper));
-                match solver.resolve_b(slot, seed, &lp, &mut ws.x) {
+                // Seeds: the same bound at the next larger alpha (this direction's
+                // basis), then at the next smaller one (the previous direction's).
+                let (mut seeds, mut n_seeds) = ([0; 2], 0);
+                for k in [larger, smaller].into_iter().flatten() {
+                    seeds[n_seeds] = bound_slot(k, mi, n_sel, upper);
+                    n_seeds += 1;
+                }
+                match solver.resolve_b(slot, &seeds[..n_seeds], &lp, &mut ws.x) {
                     Ok(LpStatus::Optimal { .. }) => {
                         *value = ws.x[j].clamp(p.lower[j], p.upper[j]);
                         let [at_lower, at_upper] = &mut ws.known;

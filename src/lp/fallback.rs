@@ -88,11 +88,11 @@ impl<P: LpSolver> LpSolver for Fallback<P> {
     fn resolve_b(
         &mut self,
         slot: usize,
-        seed: Option<usize>,
+        seeds: &[usize],
         lp: &BoxLp<'_>,
         x: &mut [f64],
     ) -> Result<LpStatus, LpError> {
-        let result = self.primary.resolve_b(slot, seed, lp, x);
+        let result = self.primary.resolve_b(slot, seeds, lp, x);
         self.settle(result, slot, lp, x)
     }
 

@@ -54,18 +54,19 @@ pub trait LpSolver: Send {
 
     /// Solves `lp` like `solve`, for sweeps where only b moves. The caller promises
     /// that the last LP solved in `slot` (if any) had bitwise the same A, cost and
-    /// bounds as `lp`, and the same of `seed`'s last LP: a slot of a related LP
-    /// (e.g. the same bound at the previous alpha) whose basis may fit `lp` too. A
-    /// warm-starting solver can then skip comparing the data and start from either
-    /// basis. The default ignores the promise and the seed.
+    /// bounds as `lp`, and the same of each of `seeds`' last LPs: slots of related
+    /// LPs (e.g. the same bound at a neighbouring alpha) whose bases may fit `lp`
+    /// too, the likeliest first. A warm-starting solver can then skip comparing the
+    /// data and start from any of these bases. The default ignores the promise and
+    /// the seeds.
     fn resolve_b(
         &mut self,
         slot: usize,
-        seed: Option<usize>,
+        seeds: &[usize],
         lp: &BoxLp<'_>,
         x: &mut [f64],
     ) -> Result<LpStatus, LpError> {
-        let _ = seed;
+        let _ = seeds;
         self.solve(slot, lp, x)
     }
 

@@ -308,11 +308,11 @@ impl LpSolver for Simplex {
     fn resolve_b(
         &mut self,
         slot: usize,
-        seed: Option<usize>,
+        seeds: &[usize],
         lp: &BoxLp<'_>,
         x: &mut [f64],
     ) -> Result<LpStatus, LpError> {
-        Simplex::resolve_b(self, slot, seed, lp, x)
+        Simplex::resolve_b(self, slot, seeds, lp, x)
     }
 
     fn describe(&self) -> serde_json::Value {

@@ -76,7 +76,7 @@ fn warm_dual_keeps_products_exact() {
             upper: &upper,
         };
         let before = s.stats();
-        let st = s.resolve_b(1, None, &lp, &mut x).unwrap();
+        let st = s.resolve_b(1, &[], &lp, &mut x).unwrap();
         assert!(matches!(st, LpStatus::Optimal { .. }), "{st:?}");
         assert!(lp.violation(&x) < 1e-9);
         let after = s.stats();

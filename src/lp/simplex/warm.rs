@@ -10,13 +10,14 @@ use crate::lp::{BoxLp, LpError, LpStatus};
 
 impl Simplex {
     /// `LpSolver::resolve_b` (see there for the caller's promise). Tries, without
-    /// comparing the LP data, the no-pivot path on `slot`'s own basis, then on `seed`'s
-    /// (adopting it on success); otherwise the warm dual simplex from `slot`'s basis or,
-    /// if it has none, from `seed`'s (copied); the full `solve` if that fails too.
+    /// comparing the LP data, the no-pivot path on `slot`'s own basis, then on each
+    /// seed's in turn (adopting the first that fits); otherwise the warm dual simplex
+    /// from `slot`'s basis or, if it has none, from the first usable seed's (copied);
+    /// the full `solve` if that fails too.
     pub fn resolve_b(
         &mut self,
         slot: usize,
-        seed: Option<usize>,
+        seeds: &[usize],
         lp: &BoxLp<'_>,
         x_out: &mut [f64],
     ) -> Result<LpStatus, LpError> {
@@ -32,9 +33,10 @@ impl Simplex {
                 self.stats.no_pivot += 1;
                 return Ok(st);
             }
-            if let Some(from) = seed.filter(|&k| k != slot && k < MAX_SLOTS && slot < MAX_SLOTS)
-                && self.reusable(from)
-            {
+            for &from in seeds {
+                if from == slot || from >= MAX_SLOTS || slot >= MAX_SLOTS || !self.reusable(from) {
+                    continue;
+                }
                 debug_assert!(self.same_data(from, lp), "resolve_b: seed {from} differs");
                 let own = self.slots.get(slot).is_some_and(|s| s.valid);
                 let adopted = self.rhs_only_path(from, lp, x_out);
@@ -58,7 +60,7 @@ impl Simplex {
                     return Ok(st);
                 }
             }
-            // The no-pivot path has failed on `slot`'s basis (its own, or the seed's
+            // The no-pivot path has failed on `slot`'s basis (its own, or a seed's
             // just copied), if it holds one: the dual simplex starts from there.
             if let Some(result) = self.warm_dual(slot, lp, x_out) {
                 return Ok(result);
