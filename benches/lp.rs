@@ -346,7 +346,7 @@ fn digest(vm: &musclefeas::feasibility::Vectormap) -> u64 {
 enum Route {
     /// No pivot, on the slot's own basis (the previous direction's).
     Own,
-    /// No pivot, on the seed's basis (the same bound at the next larger alpha).
+    /// No pivot, on a seed's basis (the same bound at the next larger or smaller alpha).
     Seed,
     /// The dual simplex from the slot's cached reduced costs.
     WarmDual,

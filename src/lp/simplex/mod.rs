@@ -95,7 +95,7 @@ pub struct SimplexStats {
     pub pivots: u64,
     /// Solves that needed no pivot at all.
     pub no_pivot: u64,
-    /// Of those, solves on a seed slot's basis (`resolve_b`'s seed, adopted).
+    /// Of those, solves on a seed slot's basis (one of `resolve_b`'s seeds, adopted).
     pub seeded: u64,
     /// Solves that ran the dual simplex from a slot's cached reduced costs
     /// (`resolve_b` after the no-pivot path failed).
