@@ -489,10 +489,11 @@ impl BoundPlan {
 /// change, so the LPs go through `LpSolver::resolve_b`, seeded with the same bound at
 /// the next larger alpha (its basis often still fits, and it gives cold slots a dual
 /// feasible start) and then at the next smaller alpha (the previous direction's
-/// basis, which fits often enough to spare a fifth of the dual simplex runs). Writes tau_d to `tau`, the activation (n) to its slice and bound
-/// i to `bounds[i * stride]` (left as they are where not computed) and alpha ai's
-/// status to `alpha_status[ai * stride]`; returns (status, c(d), c_min(d), LPs
-/// solved, bounds implied).
+/// basis, which fits often enough to spare a fifth of the dual simplex runs).
+/// Writes tau_d to `tau`, the activation (n) to its slice and bound i to
+/// `bounds[i * stride]` (left as they are where not computed) and alpha ai's status
+/// to `alpha_status[ai * stride]`; returns (status, c(d), c_min(d), LPs solved,
+/// bounds implied).
 #[allow(clippy::too_many_arguments)]
 fn solve_direction(
     p: &ForceProblem,

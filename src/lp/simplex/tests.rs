@@ -44,6 +44,58 @@ fn small_lp_warm_over_b() {
     assert_eq!(solve(&mut s, &lp).0, LpStatus::Infeasible);
 }
 
+/// `resolve_b` tries its seeds' bases in order and adopts the first that fits
+/// without a pivot; a slot with no basis starts the dual simplex from the first
+/// usable seed's. min -x0 - x1 s.t. x0 + 2 x1 = b, 0 <= x <= 1: for b <= 1 the
+/// optimal basis is {x0} (x1 = 0), for 1 < b <= 3 it is {x1} (x0 = 1).
+#[test]
+fn resolve_b_adopts_the_first_seed_that_fits() {
+    fn lp<'a>(a: &'a DMatrix<f64>, b: &'a [f64; 1]) -> BoxLp<'a> {
+        BoxLp {
+            a,
+            b,
+            cost: &[-1.0, -1.0],
+            lower: &[0.0; 2],
+            upper: &[1.0; 2],
+        }
+    }
+    let a = DMatrix::from_row_slice(1, 2, &[1.0, 2.0]);
+    let mut s = Simplex::new();
+    let mut x = [0.0; 2];
+    // Slot 1 ends on {x0}, slot 2 on {x1}.
+    s.solve(1, &lp(&a, &[0.5]), &mut x).unwrap();
+    s.solve(2, &lp(&a, &[2.0]), &mut x).unwrap();
+    for (slot, seeds, b, want) in [(3, [1, 2], 2.5, 0.75), (4, [2, 1], 0.7, 0.0)] {
+        let before = s.stats();
+        let st = s.resolve_b(slot, &seeds, &lp(&a, &[b]), &mut x).unwrap();
+        let after = s.stats();
+        assert!(matches!(st, LpStatus::Optimal { .. }), "{st:?}");
+        assert!((x[1] - want).abs() < 1e-12, "b = {b}: {x:?}");
+        assert_eq!(
+            after.seeded,
+            before.seeded + 1,
+            "b = {b}: adopted the fitting seed"
+        );
+        assert_eq!(after.pivots, before.pivots, "b = {b}: no pivot");
+        // The slot now holds that basis: a nearby b needs no pivot and no seed.
+        let st = s.resolve_b(slot, &[], &lp(&a, &[b + 0.1]), &mut x).unwrap();
+        assert!(matches!(st, LpStatus::Optimal { .. }), "{st:?}");
+        assert_eq!(s.stats().pivots, before.pivots);
+        assert_eq!(s.stats().no_pivot, before.no_pivot + 2);
+    }
+    // The seed does not fit: an empty slot starts the dual simplex from its basis.
+    let before = s.stats();
+    s.resolve_b(5, &[1], &lp(&a, &[1.8]), &mut x).unwrap();
+    let after = s.stats();
+    assert!(
+        (x[0] - 1.0).abs() < 1e-12 && (x[1] - 0.4).abs() < 1e-12,
+        "{x:?}"
+    );
+    assert_eq!(after.warm_dual, before.warm_dual + 1);
+    assert_eq!(after.cold_starts, before.cold_starts);
+    assert!(after.pivots > before.pivots);
+}
+
 /// The warm dual simplex updates N x_N, its absolute sums and b - N x_N by the two
 /// columns a pivot exchanges (`Core::exchange_products`). Along a path of b that
 /// makes many of those re-solves pivot, the slot's cached products equal a direct
