@@ -31,7 +31,7 @@
 use nalgebra::DVector;
 
 use super::problem::ForceProblem;
-use crate::lp::dense;
+use crate::lp::dense::{self, mat_vec, with_const_m};
 
 /// |f_k| <= FLAT c: the edge is flat (f_k is 0 but for round-off; on the paper's
 /// cat the computed flat f_k are below 1e-16 c and the others above 3e-5 c).
@@ -85,6 +85,8 @@ pub struct OptimalFace {
     basis: Vec<f64>,
     work: Vec<f64>,
     inverse: Vec<f64>,
+    /// M^-1 A_k of the edge being read (m).
+    y: Vec<f64>,
     /// [min, max] of a_j over F(s), per muscle, from the last `bounds_at`; NaN
     /// where the LPs must decide.
     pub lower: Vec<f64>,
@@ -108,6 +110,7 @@ impl OptimalFace {
             basis: vec![0.0; m * m],
             work: vec![0.0; m * m],
             inverse: vec![0.0; m * m],
+            y: vec![0.0; m],
             lower: vec![f64::NAN; n],
             upper: vec![f64::NAN; n],
         }
@@ -159,23 +162,10 @@ impl OptimalFace {
             return false;
         }
         // An inverse this far from exact (|M M^-1 - I| > 1e-10) means a basis too
-        // ill-conditioned to trust the signs of f_k. Row i of M M^-1 is
-        // sum_k M_ik (row k of M^-1), accumulated in `work`.
-        let (basis, inverse, row) = (&self.basis, &self.inverse, &mut self.work[..m]);
-        for i in 0..m {
-            row.fill(0.0);
-            for (&mik, inv_k) in basis[i * m..(i + 1) * m]
-                .iter()
-                .zip(inverse.chunks_exact(m))
-            {
-                for (r, &v) in row.iter_mut().zip(inv_k) {
-                    *r += mik * v;
-                }
-            }
-            row[i] -= 1.0;
-            if row.iter().any(|e| e.is_nan() || e.abs() > 1e-10) {
-                return false;
-            }
+        // ill-conditioned to trust the signs of f_k.
+        let (basis, inverse) = (&self.basis, &self.inverse);
+        if !with_const_m!(m, near_inverse(basis, inverse, &mut self.work)) {
+            return false;
         }
         for (k, (&x, (&lo, &hi))) in at.iter().zip(p.lower.iter().zip(&p.upper)).enumerate() {
             if self.is_basic[k] || lo == hi {
@@ -183,10 +173,8 @@ impl OptimalFace {
             }
             let sigma = if x == lo { 1.0 } else { -1.0 };
             // y = M^-1 A_k sigma_k, so [da_B; dc] = -y and f_k = y_c: the last row.
-            let y = |i: usize| -> f64 {
-                let row = &inverse[i * m..(i + 1) * m];
-                sigma * row.iter().zip(column(k)).map(|(r, v)| r * v).sum::<f64>()
-            };
+            with_const_m!(m, mat_vec(inverse, column(k), &mut self.y));
+            let y = |i: usize| sigma * self.y[i];
             let fall = y(m - 1);
             if fall.is_nan() || fall < -FLAT * force {
                 return false;
@@ -295,6 +283,27 @@ impl OptimalFace {
         }
         true
     }
+}
+
+/// Whether |M M^-1 - I| <= 1e-10 entrywise (m x m, row-major; m a literal at
+/// the call, `with_const_m`): row i of the product, sum_k M_ik (row k of M^-1),
+/// is accumulated in `row`.
+#[inline(always)]
+fn near_inverse(m: usize, mat: &[f64], inverse: &[f64], row: &mut [f64]) -> bool {
+    let row = &mut row[..m];
+    for i in 0..m {
+        row.fill(0.0);
+        for (&mik, inv_k) in mat[i * m..(i + 1) * m].iter().zip(inverse.chunks_exact(m)) {
+            for (r, &v) in row.iter_mut().zip(inv_k) {
+                *r += mik * v;
+            }
+        }
+        row[i] -= 1.0;
+        if row.iter().any(|e| e.is_nan() || e.abs() > 1e-10) {
+            return false;
+        }
+    }
+    true
 }
 
 #[cfg(test)]

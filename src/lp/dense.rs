@@ -1,22 +1,44 @@
 //! Small dense kernels on m x m row-major matrices, for the simplex's basis and the
 //! max-force vertex's (`feasibility::face`).
 
+/// Calls the small-matrix kernel `$f(m, args..)` with m as a literal for m <= 8, so
+/// that its `#[inline(always)]` loops unroll for every model with few dofs.
+macro_rules! with_const_m {
+    ($m:expr, $f:ident($($arg:expr),*)) => {
+        match $m {
+            1 => $f(1, $($arg),*),
+            2 => $f(2, $($arg),*),
+            3 => $f(3, $($arg),*),
+            4 => $f(4, $($arg),*),
+            5 => $f(5, $($arg),*),
+            6 => $f(6, $($arg),*),
+            7 => $f(7, $($arg),*),
+            8 => $f(8, $($arg),*),
+            m => $f(m, $($arg),*),
+        }
+    };
+}
+pub(crate) use with_const_m;
+
+/// out = M v for a row-major m x m matrix.
+#[inline(always)]
+pub(crate) fn mat_vec(m: usize, mat: &[f64], v: &[f64], out: &mut [f64]) {
+    for i in 0..m {
+        let row = &mat[i * m..(i + 1) * m];
+        let mut acc = 0.0;
+        for k in 0..m {
+            acc += row[k] * v[k];
+        }
+        out[i] = acc;
+    }
+}
+
 /// inv = mat^-1 by Gauss-Jordan elimination with partial pivoting; `mat` is
 /// destroyed. False (inv unusable) when a pivot is NaN or at most
 /// `singular_tol` times the largest |entry|: mat is singular for the purpose.
 pub fn invert(m: usize, mat: &mut [f64], inv: &mut [f64], singular_tol: f64) -> bool {
     // m as a literal for the small sizes, so the loops unroll.
-    match m {
-        1 => invert_m(1, mat, inv, singular_tol),
-        2 => invert_m(2, mat, inv, singular_tol),
-        3 => invert_m(3, mat, inv, singular_tol),
-        4 => invert_m(4, mat, inv, singular_tol),
-        5 => invert_m(5, mat, inv, singular_tol),
-        6 => invert_m(6, mat, inv, singular_tol),
-        7 => invert_m(7, mat, inv, singular_tol),
-        8 => invert_m(8, mat, inv, singular_tol),
-        m => invert_m(m, mat, inv, singular_tol),
-    }
+    with_const_m!(m, invert_m(mat, inv, singular_tol))
 }
 
 #[inline(always)]

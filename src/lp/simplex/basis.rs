@@ -3,9 +3,10 @@
 
 use super::bound_state::BoundState::Basic;
 use super::core::Core;
-use super::kernels::{eta_update, mat_vec};
+use super::kernels::eta_update;
 use super::settings::{REFACTOR_EVERY, SINGULAR_TOL, not_converged};
 use crate::lp::LpError;
+use crate::lp::dense::{mat_vec, with_const_m};
 
 impl Core<'_> {
     /// B^-1 from scratch (Gauss-Jordan, partial pivoting); false if B is singular.

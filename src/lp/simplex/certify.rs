@@ -5,6 +5,7 @@ use super::kernels::residual_within;
 use super::settings::{CHECK_TOL, not_converged};
 use super::slots::LANES;
 use crate::lp::LpError;
+use crate::lp::dense::with_const_m;
 
 impl Core<'_> {
     /// Certifies the optimum in the original data and writes x; returns cost^T x.

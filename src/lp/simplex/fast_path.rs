@@ -6,6 +6,7 @@ use super::kernels::{residual_within, same_bits};
 use super::settings::{REFACTOR_EVERY, ptol};
 use super::slots::{LANES, Packed, SlotState};
 use super::work::Work;
+use crate::lp::dense::with_const_m;
 use crate::lp::{BoxLp, LpStatus};
 
 impl Simplex {

@@ -1,23 +1,5 @@
-//! Small dense kernels on m x m row-major matrices, with m a literal for m <= 8 so
-//! their loops unroll.
-
-/// Calls the small-matrix kernel `$f(m, args..)` with m as a literal for m <= LANES,
-/// so that its `#[inline(always)]` loops unroll for every model with few dofs.
-macro_rules! with_const_m {
-    ($m:expr, $f:ident($($arg:expr),*)) => {
-        match $m {
-            1 => $f(1, $($arg),*),
-            2 => $f(2, $($arg),*),
-            3 => $f(3, $($arg),*),
-            4 => $f(4, $($arg),*),
-            5 => $f(5, $($arg),*),
-            6 => $f(6, $($arg),*),
-            7 => $f(7, $($arg),*),
-            8 => $f(8, $($arg),*),
-            m => $f(m, $($arg),*),
-        }
-    };
-}
+//! The simplex's own small kernels: eta updates of B^-1 (m a literal for m <= 8, see
+//! `dense::with_const_m`), the residual check and bitwise comparison.
 
 /// B^-1 <- E B^-1 for the pivot column col = B^-1 A_q at row r: row r divided by
 /// col_r, then col_i times it subtracted from every other row i.
@@ -37,19 +19,6 @@ pub(super) fn eta_update(m: usize, binv: &mut [f64], col: &[f64], r: usize) {
                 *v -= f * p;
             }
         }
-    }
-}
-
-/// out = M v for a row-major m x m matrix.
-#[inline(always)]
-pub(super) fn mat_vec(m: usize, mat: &[f64], v: &[f64], out: &mut [f64]) {
-    for i in 0..m {
-        let row = &mat[i * m..(i + 1) * m];
-        let mut acc = 0.0;
-        for k in 0..m {
-            acc += row[k] * v[k];
-        }
-        out[i] = acc;
     }
 }
 

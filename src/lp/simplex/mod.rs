@@ -55,8 +55,6 @@
 //! arrays are owned by the solver and sized once per problem shape (and per slot on its
 //! first use), so a solve allocates nothing (errors excepted: their messages allocate).
 
-#[macro_use]
-mod kernels;
 mod affine;
 mod basis;
 mod bound_state;
@@ -65,6 +63,7 @@ mod core;
 mod dual;
 mod evaluate;
 mod fast_path;
+mod kernels;
 mod matrices;
 mod primal;
 mod settings;

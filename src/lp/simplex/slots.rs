@@ -5,6 +5,7 @@ use super::bound_state::BoundState::{self, AtLower};
 use super::settings::ptol;
 use super::work::Work;
 use crate::lp::BoxLp;
+use crate::lp::dense::with_const_m;
 
 /// Per-slot warm-start state: the basis, every variable's bound state and B^-1.
 #[derive(Debug, Default)]
