@@ -27,7 +27,7 @@ impl Simplex {
         {
             return None;
         }
-        self.rhs_only_path(slot, lp, x_out)
+        self.rhs_only_path(slot, lp, x_out).ok()
     }
 
     /// Whether `slot` holds a certified optimum whose basis the fast path may reuse.
@@ -41,16 +41,18 @@ impl Simplex {
     /// same A, cost and bounds as `lp` (the caller has made sure): that basis is still
     /// dual feasible, so if x_B = B^-1 (b - nx) is within its bounds it is optimal. It
     /// is certified like every result (|A x - b| with A x = B x_B + nx, and the bounds
-    /// of x_B) and written to x_out. None means the full path must run (x_B
-    /// infeasible, check failed); nothing is modified then.
+    /// of x_B) and written to x_out. Otherwise nothing is modified and the error is
+    /// how many basic variables left their bounds (u32::MAX when that is not known:
+    /// the slot is not reusable, or the check failed), a measure of how far the dual
+    /// simplex has to go from this basis.
     pub(super) fn rhs_only_path(
         &mut self,
         slot: usize,
         lp: &BoxLp<'_>,
         x_out: &mut [f64],
-    ) -> Option<LpStatus> {
+    ) -> Result<LpStatus, u32> {
         if !self.reusable(slot) || lp.b.iter().any(|v| !v.is_finite()) {
-            return None;
+            return Err(u32::MAX);
         }
         let (m, n) = (self.m, self.n);
         let s = &self.slots[slot];
@@ -59,7 +61,7 @@ impl Simplex {
             let xb = with_const_m!(m, packed_numeric(&s.packed, lp.b))?;
             w.col[..m].copy_from_slice(&xb[..m]);
         } else if !fast_numeric_dyn(s, w, lp, m, n) {
-            return None;
+            return Err(u32::MAX);
         }
         x_out.copy_from_slice(&s.x_nb);
         let mut objective = s.obj_nb;
@@ -69,18 +71,18 @@ impl Simplex {
                 objective += lp.cost[j] * v;
             }
         }
-        Some(LpStatus::Optimal { objective })
+        Ok(LpStatus::Optimal { objective })
     }
 }
 
 /// The fast path's arithmetic for m = b.len() <= LANES (a literal at the call, so the
-/// copies inline) on the packed basis data: x_B = B^-1
-/// (b - nx), its bounds, and the residual check |B x_B + nx - b| <= CHECK_TOL (1 + |b|
-/// + max_i sum_j |A_ij x_j|). None if x_B leaves its bounds or the check fails.
+/// copies inline) on the packed basis data: x_B = B^-1 (b - nx), its bounds, and the
+/// residual check |B x_B + nx - b| <= CHECK_TOL (1 + |b| + max_i sum_j |A_ij x_j|).
+/// Err(k) if k basic variables leave their bounds, Err(u32::MAX) if the check fails.
 // Fixed-width index loops are the clearest form here, and they vectorise.
 #[allow(clippy::needless_range_loop)]
 #[inline(always)]
-pub(super) fn packed_numeric(m: usize, p: &Packed, b: &[f64]) -> Option<[f64; LANES]> {
+pub(super) fn packed_numeric(m: usize, p: &Packed, b: &[f64]) -> Result<[f64; LANES], u32> {
     let mut bv = [0.0f64; LANES];
     bv[..m].copy_from_slice(&b[..m]);
     let mut rhs = [0.0f64; LANES];
@@ -94,12 +96,12 @@ pub(super) fn packed_numeric(m: usize, p: &Packed, b: &[f64]) -> Option<[f64; LA
         }
     }
     // Bounds first: when x_B leaves them (the usual failure) the residual is not needed.
-    let mut ok = true;
+    let mut out = 0u32;
     for i in 0..LANES {
-        ok &= (xb[i] >= p.lo[i]) & (xb[i] <= p.up[i]);
+        out += u32::from(!((xb[i] >= p.lo[i]) & (xb[i] <= p.up[i])));
     }
-    if !ok {
-        return None;
+    if out > 0 {
+        return Err(out);
     }
     let (mut res, mut sc) = ([0.0f64; LANES], p.nabs);
     for i in 0..LANES {
@@ -112,7 +114,11 @@ pub(super) fn packed_numeric(m: usize, p: &Packed, b: &[f64]) -> Option<[f64; LA
             sc[i] += t.abs();
         }
     }
-    residual_within(&res, &bv, &sc).then_some(xb)
+    if residual_within(&res, &bv, &sc) {
+        Ok(xb)
+    } else {
+        Err(u32::MAX)
+    }
 }
 
 /// `packed_numeric` for any m, with x_B left in `w.col`; false if the fast path fails.

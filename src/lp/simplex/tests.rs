@@ -96,6 +96,40 @@ fn resolve_b_adopts_the_first_seed_that_fits() {
     assert!(after.pivots > before.pivots);
 }
 
+/// When no basis fits, the dual simplex starts from the one (the slot's own or a
+/// seed's) that leaves the fewest basic variables out of bounds. With rows
+/// x0 + x2 = b0 and x1 + x3 = b1 in [0, 1]^4 and x0, x1 preferred, b = (0.5, 0.5)
+/// ends on {x0, x1} and b = (1.5, 0.5) on {x2, x1}; at b = (1.6, 1.6) the first
+/// has both basics above 1 (two pivots from it), the second only x1 (one pivot).
+#[test]
+fn resolve_b_starts_the_dual_simplex_from_the_closest_basis() {
+    let a = DMatrix::from_row_slice(2, 4, &[1.0, 0.0, 1.0, 0.0, 0.0, 1.0, 0.0, 1.0]);
+    let lp = |b: &'static [f64; 2]| BoxLp {
+        a: &a,
+        b,
+        cost: &[-2.0, -2.0, -1.0, -1.0],
+        lower: &[0.0; 4],
+        upper: &[1.0; 4],
+    };
+    let mut s = Simplex::new();
+    let mut x = [0.0; 4];
+    for slot in [1, 2] {
+        s.solve(slot, &lp(&[0.5, 0.5]), &mut x).unwrap();
+    }
+    s.solve(3, &lp(&[1.5, 0.5]), &mut x).unwrap();
+    for (slot, seeds, pivots) in [(1, &[][..], 2), (2, &[3][..], 1)] {
+        let before = s.stats();
+        let st = s.resolve_b(slot, seeds, &lp(&[1.6, 1.6]), &mut x).unwrap();
+        let after = s.stats();
+        assert!(matches!(st, LpStatus::Optimal { .. }), "{st:?}");
+        for (v, want) in x.iter().zip([1.0, 1.0, 0.6, 0.6]) {
+            assert!((v - want).abs() < 1e-12, "seeds {seeds:?}: {x:?}");
+        }
+        assert_eq!(after.warm_dual, before.warm_dual + 1);
+        assert_eq!(after.pivots - before.pivots, pivots, "seeds {seeds:?}");
+    }
+}
+
 /// The warm dual simplex updates N x_N, its absolute sums and b - N x_N by the two
 /// columns a pivot exchanges (`Core::exchange_products`). Along a path of b that
 /// makes many of those re-solves pivot, the slot's cached products equal a direct
@@ -271,7 +305,8 @@ fn bad_input_is_an_error_or_infeasible() {
 /// The no-pivot path's check (`fast_path::packed_numeric`) on a 2-row basis B = I:
 /// x_B = b - nx is returned while |B x_B + nx - b| stays within CHECK_TOL (1 + |b| +
 /// sum |A x|), and refused when a residual lane passes it or is NaN (a NaN in one
-/// lane must not be hidden by a max over the others).
+/// lane must not be hidden by a max over the others); out of bounds, it counts the
+/// basic variables outside them.
 #[test]
 fn fast_path_check_refuses_large_and_nan_residuals() {
     use super::fast_path::packed_numeric;
@@ -286,17 +321,20 @@ fn fast_path_check_refuses_large_and_nan_residuals() {
     let b = [0.5, 0.25];
     assert_eq!(
         packed_numeric(2, &p, &b),
-        Some([0.5, 0.25, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0])
+        Ok([0.5, 0.25, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0])
     );
     // B as stored differs from the B^-1 used: residual 0.5 x 1e-3 in row 0.
     let mut off = p.clone();
     off.b_cols[0][0] = 1.0 + 1e-3;
-    assert_eq!(packed_numeric(2, &off, &b), None);
+    assert_eq!(packed_numeric(2, &off, &b), Err(u32::MAX));
     // Within the tolerance (1e-9 (1 + 0.5 + 0.5) = 2e-9 here) it passes.
     let mut near = p.clone();
     near.b_cols[0][0] = 1.0 + 1e-12;
-    assert!(packed_numeric(2, &near, &b).is_some());
+    assert!(packed_numeric(2, &near, &b).is_ok());
     let mut nan = p.clone();
     nan.b_cols[1][1] = f64::NAN;
-    assert_eq!(packed_numeric(2, &nan, &b), None);
+    assert_eq!(packed_numeric(2, &nan, &b), Err(u32::MAX));
+    // Out of bounds: the count of basic variables outside them.
+    assert_eq!(packed_numeric(2, &p, &[1.5, 0.5]), Err(1));
+    assert_eq!(packed_numeric(2, &p, &[1.5, -0.5]), Err(2));
 }

@@ -12,8 +12,10 @@ impl Simplex {
     /// `LpSolver::resolve_b` (see there for the caller's promise). Tries, without
     /// comparing the LP data, the no-pivot path on `slot`'s own basis, then on each
     /// seed's in turn (adopting the first that fits); otherwise the warm dual simplex
-    /// from `slot`'s basis or, if it has none, from the first usable seed's (copied);
-    /// the full `solve` if that fails too.
+    /// from the basis among these that leaves the fewest basic variables out of
+    /// bounds (the slot's own on a tie; a seed's is copied into the slot; with no
+    /// basis of its own, the slot takes the first usable seed's); the full `solve`
+    /// if that fails too.
     pub fn resolve_b(
         &mut self,
         slot: usize,
@@ -28,37 +30,42 @@ impl Simplex {
                 !self.reusable(slot) || self.same_data(slot, lp),
                 "resolve_b: slot {slot} was last solved with other A, cost or bounds"
             );
-            if let Some(st) = self.rhs_only_path(slot, lp, x_out) {
-                self.stats.solves += 1;
-                self.stats.no_pivot += 1;
-                return Ok(st);
-            }
+            let mut fewest = match self.rhs_only_path(slot, lp, x_out) {
+                Ok(st) => {
+                    self.stats.solves += 1;
+                    self.stats.no_pivot += 1;
+                    return Ok(st);
+                }
+                Err(out) => out,
+            };
+            // The basis to start the dual simplex from: the slot's own unless a
+            // seed's leaves fewer basic variables out of bounds.
+            let mut start = None;
             for &from in seeds {
                 if from == slot || from >= MAX_SLOTS || slot >= MAX_SLOTS || !self.reusable(from) {
                     continue;
                 }
                 debug_assert!(self.same_data(from, lp), "resolve_b: seed {from} differs");
-                let own = self.slots.get(slot).is_some_and(|s| s.valid);
-                let adopted = self.rhs_only_path(from, lp, x_out);
-                if adopted.is_some() || !own {
-                    if self.slots.len() <= slot {
-                        self.slots.resize_with(slot + 1, SlotState::default);
+                match self.rhs_only_path(from, lp, x_out) {
+                    Ok(st) => {
+                        self.copy_slot(from, slot);
+                        self.stats.solves += 1;
+                        self.stats.no_pivot += 1;
+                        self.stats.seeded += 1;
+                        return Ok(st);
                     }
-                    let (src, dst) = if from < slot {
-                        let (a, b) = self.slots.split_at_mut(slot);
-                        (&a[from], &mut b[0])
-                    } else {
-                        let (a, b) = self.slots.split_at_mut(from);
-                        (&b[0], &mut a[slot])
-                    };
-                    dst.clone_from(src);
+                    Err(out)
+                        if out < fewest
+                            || start.is_none()
+                                && !self.slots.get(slot).is_some_and(|s| s.valid) =>
+                    {
+                        (fewest, start) = (out, Some(from));
+                    }
+                    Err(_) => {}
                 }
-                if let Some(st) = adopted {
-                    self.stats.solves += 1;
-                    self.stats.no_pivot += 1;
-                    self.stats.seeded += 1;
-                    return Ok(st);
-                }
+            }
+            if let Some(from) = start {
+                self.copy_slot(from, slot);
             }
             // The no-pivot path has failed on `slot`'s basis (its own, or a seed's
             // just copied), if it holds one: the dual simplex starts from there.
@@ -149,6 +156,21 @@ impl Simplex {
         self.count(pivots, refactors);
         self.stats.warm_dual += 1;
         Some(LpStatus::Optimal { objective })
+    }
+
+    /// Copies slot `from`'s state into `slot`.
+    fn copy_slot(&mut self, from: usize, slot: usize) {
+        if self.slots.len() <= slot {
+            self.slots.resize_with(slot + 1, SlotState::default);
+        }
+        let (src, dst) = if from < slot {
+            let (a, b) = self.slots.split_at_mut(slot);
+            (&a[from], &mut b[0])
+        } else {
+            let (a, b) = self.slots.split_at_mut(from);
+            (&b[0], &mut a[slot])
+        };
+        dst.clone_from(src);
     }
 
     /// Whether `slot`'s cached LP data (A generation, cost, bounds) is bitwise `lp`'s.
