@@ -269,7 +269,7 @@ impl Simplex {
             let s = &mut self.slots[slot];
             s.cache_ok = optimal;
             if optimal {
-                store_cache(s, lp, &self.w, dtol);
+                store_cache(s, lp, &mut self.w, dtol);
             }
         }
         match &result {

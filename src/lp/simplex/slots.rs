@@ -127,7 +127,7 @@ impl SlotState {
 
 /// Records the LP data (cost, bounds) of a certified optimum and, for its final
 /// basis, the fast path's cache (`store_basis_cache`).
-pub(super) fn store_cache(s: &mut SlotState, lp: &BoxLp<'_>, w: &Work, dtol: f64) {
+pub(super) fn store_cache(s: &mut SlotState, lp: &BoxLp<'_>, w: &mut Work, dtol: f64) {
     for (dst, src) in [
         (&mut s.c_cost, lp.cost),
         (&mut s.c_lo, lp.lower),
@@ -141,23 +141,32 @@ pub(super) fn store_cache(s: &mut SlotState, lp: &BoxLp<'_>, w: &Work, dtol: f64
 
 /// For the slot's final basis: nx = N x_N and nabs = sum |A_ij x_j| (non-basic
 /// structural columns), x with basic entries 0, c_N^T x_N, the reduced costs and
-/// the dual tolerance, from the work arrays of the solve that ended there (its
-/// certification formed them: `Core::nonbasic_products`).
-pub(super) fn store_basis_cache(s: &mut SlotState, lp: &BoxLp<'_>, w: &Work, dtol: f64) {
+/// the dual tolerance, moved from the work arrays of the solve that ended there (its
+/// certification formed them: `Core::nonbasic_products`), which are scratch after.
+pub(super) fn store_basis_cache(s: &mut SlotState, lp: &BoxLp<'_>, w: &mut Work, dtol: f64) {
     let m = s.basis.len();
     let n = lp.cost.len();
-    s.nx.clear();
-    s.nx.extend_from_slice(&w.nx[..m]);
-    s.nabs.clear();
-    s.nabs.extend_from_slice(&w.nabs[..m]);
-    s.x_nb.clear();
-    s.x_nb.extend_from_slice(&w.xn[..n]);
-    s.d.clear();
-    s.d.extend_from_slice(&w.d[..n + m]);
+    debug_assert_eq!((w.nx.len(), w.xn.len(), w.d.len()), (m, n, n + m));
+    swap_cached(&mut s.nx, &mut w.nx);
+    swap_cached(&mut s.nabs, &mut w.nabs);
+    swap_cached(&mut s.x_nb, &mut w.xn);
+    swap_cached(&mut s.d, &mut w.d);
     s.dtol = dtol;
     s.obj_nb = lp.cost.iter().zip(&s.x_nb).map(|(c, x)| c * x).sum();
     if m <= LANES {
         with_const_m!(m, pack(s, lp));
+    }
+}
+
+/// Moves `src`'s values into `dst`: swaps the two when they are as long (`src`
+/// then holds `dst`'s old values, scratch to the caller), else copies them (a
+/// `dst` not sized yet).
+pub(super) fn swap_cached(dst: &mut Vec<f64>, src: &mut Vec<f64>) {
+    if dst.len() == src.len() {
+        std::mem::swap(dst, src);
+    } else {
+        dst.clear();
+        dst.extend_from_slice(src);
     }
 }
 

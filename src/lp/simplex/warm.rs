@@ -5,7 +5,7 @@ use super::Simplex;
 use super::core::{Core, End};
 use super::kernels::same_bits;
 use super::settings::MAX_SLOTS;
-use super::slots::{SlotState, store_basis_cache};
+use super::slots::{SlotState, store_basis_cache, swap_cached};
 use crate::lp::{BoxLp, LpError, LpStatus};
 
 impl Simplex {
@@ -108,20 +108,24 @@ impl Simplex {
             v[n..].fill(0.0);
         }
         // Non-basic x at their bounds (artificials at 0) with the slot's products
-        // (N x_N and its absolute sums), then x_B = B^-1 (b - nx).
+        // (N x_N and its absolute sums) and reduced costs, then x_B = B^-1 (b - nx).
+        // The cached arrays are swapped into the work arrays, not copied: the
+        // slot's cache is stored anew if the dual simplex succeeds, and is invalid
+        // otherwise.
         w.x[..n].copy_from_slice(&s.x_nb);
         w.x[n..].fill(0.0);
-        w.xn[..n].copy_from_slice(&s.x_nb);
-        w.nx[..m].copy_from_slice(&s.nx);
-        w.nabs[..m].copy_from_slice(&s.nabs);
-        for ((r, b), nx) in w.rhs.iter_mut().zip(lp.b).zip(&s.nx) {
+        swap_cached(&mut w.xn, &mut s.x_nb);
+        swap_cached(&mut w.nx, &mut s.nx);
+        swap_cached(&mut w.nabs, &mut s.nabs);
+        swap_cached(&mut w.d, &mut s.d);
+        s.cache_ok = false;
+        for ((r, b), nx) in w.rhs.iter_mut().zip(lp.b).zip(&w.nx) {
             *r = b - nx;
         }
         for i in 0..m {
             let row = &s.binv[i * m..(i + 1) * m];
             w.x[s.basis[i]] = row.iter().zip(&w.rhs).map(|(p, r)| p * r).sum();
         }
-        w.d.copy_from_slice(&s.d);
         let mut core = Core {
             m,
             n,
@@ -152,7 +156,7 @@ impl Simplex {
         // refactorisation): the full solve then starts cold.
         s.valid &= result.is_some() || matches!(end, Ok(End::Infeasible));
         let objective = result?;
-        store_basis_cache(s, lp, &self.w, dtol);
+        store_basis_cache(s, lp, &mut self.w, dtol);
         self.count(pivots, refactors);
         self.stats.warm_dual += 1;
         Some(LpStatus::Optimal { objective })
