@@ -39,7 +39,8 @@ impl Simplex {
                 Err(out) => out,
             };
             // The basis to start the dual simplex from: the slot's own unless a
-            // seed's leaves fewer basic variables out of bounds.
+            // seed's leaves fewer basic variables out of bounds (or the slot has
+            // none: then the first usable seed's).
             let mut start = None;
             for &from in seeds {
                 if from == slot || from >= MAX_SLOTS || slot >= MAX_SLOTS || !self.reusable(from) {
