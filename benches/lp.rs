@@ -23,7 +23,7 @@ use musclefeas::feasibility::{
 use musclefeas::lp::clarabel::Clarabel;
 use musclefeas::lp::fallback::Fallback;
 use musclefeas::lp::simplex::{Simplex, SimplexStats};
-use musclefeas::lp::{BoxLp, LpError, LpSolver, LpStatus};
+use musclefeas::lp::{AtBounds, BoxLp, LpError, LpSolver, LpStatus};
 use musclefeas::model::LimbModel;
 use musclefeas::sphere::{Directions, coherent_order};
 use nalgebra::{DMatrix, DVector};
@@ -460,6 +460,10 @@ impl LpSolver for Probe {
 
     fn describe(&self) -> serde_json::Value {
         self.inner.describe()
+    }
+
+    fn at_bounds(&self) -> Option<AtBounds> {
+        self.inner.at_bounds()
     }
 
     fn fallbacks(&self) -> u64 {

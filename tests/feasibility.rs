@@ -524,3 +524,67 @@ fn fast_sweep_matches_clarabel() {
         assert!(worst_bound < 1e-7, "{cat}: bounds {worst_bound}");
     }
 }
+
+/// A solver that hides its `at_bounds` (the sweep then compares x itself).
+struct Blind(Box<dyn LpSolver>);
+
+impl LpSolver for Blind {
+    fn solve(
+        &mut self,
+        slot: usize,
+        lp: &musclefeas::lp::BoxLp<'_>,
+        x: &mut [f64],
+    ) -> Result<musclefeas::lp::LpStatus, musclefeas::lp::LpError> {
+        self.0.solve(slot, lp, x)
+    }
+
+    fn resolve_b(
+        &mut self,
+        slot: usize,
+        seeds: &[usize],
+        lp: &musclefeas::lp::BoxLp<'_>,
+        x: &mut [f64],
+    ) -> Result<musclefeas::lp::LpStatus, musclefeas::lp::LpError> {
+        self.0.resolve_b(slot, seeds, lp, x)
+    }
+
+    fn describe(&self) -> serde_json::Value {
+        self.0.describe()
+    }
+}
+
+/// The sweep marks the bounds a solved LP's point attains from the simplex's
+/// `at_bounds` when it has them and by comparing x otherwise: both give bitwise
+/// the same vectormap (the cats: all three, 31 muscles each).
+#[test]
+fn sweep_is_the_same_with_and_without_the_solvers_at_bounds() {
+    use musclefeas::lp::fallback::Fallback;
+    use musclefeas::lp::simplex::Simplex;
+    let fast = || -> Box<dyn LpSolver> { Box::new(Fallback::new(Simplex::new())) };
+    let blind =
+        || -> Box<dyn LpSolver> { Box::new(Blind(Box::new(Fallback::new(Simplex::new())))) };
+    let bits = |v: &[f64]| v.iter().map(|x| x.to_bits()).collect::<Vec<_>>();
+    for cat in CATS {
+        let p = ForceProblem::new(&load_model(cat), &ActivationLimits::default()).unwrap();
+        let spec = SweepSpec {
+            alphas: vec![0.5, 0.8, 1.0],
+            muscles: (0..p.n_muscles()).collect(),
+        };
+        let dirs = Directions::fibonacci(300);
+        let a = vectormap(&p, &dirs, &spec, &fast, &Control::new()).unwrap();
+        let b = vectormap(&p, &dirs, &spec, &blind, &Control::new()).unwrap();
+        assert_eq!(bits(&a.max_force), bits(&b.max_force), "{cat}");
+        assert_eq!(bits(&a.lower), bits(&b.lower), "{cat}");
+        assert_eq!(bits(&a.upper), bits(&b.upper), "{cat}");
+        assert_eq!(
+            (a.lp_count, a.implied_bounds),
+            (b.lp_count, b.implied_bounds)
+        );
+        assert!(
+            a.implied_bounds > a.lp_count,
+            "{} {}",
+            a.implied_bounds,
+            a.lp_count
+        );
+    }
+}

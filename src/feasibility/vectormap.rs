@@ -17,7 +17,8 @@ use rayon::prelude::*;
 use super::face::OptimalFace;
 use super::problem::ForceProblem;
 use crate::control::{Cancelled, Control};
-use crate::lp::{BoxLp, LpError, LpSolver, LpStatus};
+use crate::lp::at_bounds::WORD;
+use crate::lp::{AtBounds, BoxLp, LpError, LpSolver, LpStatus};
 use crate::sphere::Directions;
 
 /// At alpha = 1 the bound LPs' feasible set is the optimal face of the max-force
@@ -169,10 +170,9 @@ pub struct Workspace {
     b: Vec<f64>,
     zeros: Vec<f64>,
     cost: Vec<f64>,
-    /// For the sweep, per muscle: [min, max] known to be at the limit (1) or not (0);
-    /// 64-bit words rather than bools, so marking them from x compiles to packed
-    /// compares with nothing to narrow.
-    known: [Vec<u64>; 2],
+    /// For the sweep: the muscles whose min (`lower`) or max (`upper`) at this alpha
+    /// is known to be at its limit, muscle j in bit j % 64 of word j / 64.
+    known: Vec<AtBounds>,
     /// The max-force optimum's tangent cone, for bounds near maximal force.
     face: OptimalFace,
 }
@@ -201,7 +201,7 @@ impl Workspace {
             b: vec![0.0; m],
             zeros: vec![0.0; m],
             cost: vec![0.0; n],
-            known: [vec![0; n], vec![0; n]],
+            known: vec![AtBounds::default(); n.div_ceil(WORD)],
             face: OptimalFace::new(p),
         }
     }
@@ -446,9 +446,10 @@ struct BoundPlan {
     descending: Vec<usize>,
     /// Whether zero force is feasible (then c_min = 0 everywhere, no LP needed).
     zero_feasible: bool,
-    /// [min, max] per muscle j: whether the bound at zero force is at lo_j (hi_j);
-    /// false for muscles without bounds in the sweep.
-    at_rest: [Vec<bool>; 2],
+    /// Per muscle j (bit j % 64 of word j / 64): whether its min (`lower`) or max
+    /// (`upper`) at zero force is at lo_j (hi_j); not for muscles without bounds in
+    /// the sweep.
+    at_rest: Vec<AtBounds>,
 }
 
 impl BoundPlan {
@@ -459,15 +460,16 @@ impl BoundPlan {
         descending.sort_by(|&a, &b| spec.alphas[b].total_cmp(&spec.alphas[a]));
         let mut ws = Workspace::new(p);
         let zero = DVector::zeros(p.n_dofs());
-        let mut at_rest = [vec![false; p.n_muscles()], vec![false; p.n_muscles()]];
+        let mut at_rest = vec![AtBounds::default(); p.n_muscles().div_ceil(WORD)];
         // A failed check solves c_min LPs that were not needed: numbers stay right.
         let zero_feasible = zero_force_feasible(p, solver).unwrap_or(false);
         for &j in &spec.muscles {
-            for (u, upper) in [false, true].into_iter().enumerate() {
+            for upper in [false, true] {
                 let limit = if upper { p.upper[j] } else { p.lower[j] };
                 let bound =
                     activation_bound(p, &zero, 0.0, 0.0, j, upper, usize::MAX, solver, &mut ws);
-                at_rest[u][j] = matches!(bound, Ok(Some(v)) if v == limit);
+                let at = matches!(bound, Ok(Some(v)) if v == limit);
+                at_rest[j / WORD].insert(j % WORD, at && !upper, at && upper);
             }
         }
         BoundPlan {
@@ -546,13 +548,11 @@ fn solve_direction(
     };
     mark_alphas(DirectionStatus::Ok);
     let mut status = DirectionStatus::Ok;
-    // known[k]: whether muscle k's [min, max] at this alpha is known to be at its
-    // [lower, upper] limit, from a solved LP's point x with x_k at that limit (a
-    // feasible point attains the limit, and no point passes it) or carried from the
-    // larger alphas (`BoundPlan`).
-    for known in &mut ws.known {
-        known.fill(0);
-    }
+    // known: whether muscle k's min (max) at this alpha is known to be at its lower
+    // (upper) limit, from a solved LP's point x with x_k at that limit (a feasible
+    // point attains the limit, and no point passes it) or carried from the larger
+    // alphas (`BoundPlan`).
+    ws.known.fill(AtBounds::default());
     ws.cost.fill(0.0);
     let mut larger = None;
     // Near maximal force (alpha = 1) some or all bounds come in closed form from the
@@ -566,19 +566,20 @@ fn solve_direction(
             alpha_status[ai * stride] = DirectionStatus::Infeasible;
             continue;
         }
-        for (known, rest) in ws.known.iter_mut().zip(&plan.at_rest) {
-            for (k, &r) in known.iter_mut().zip(rest) {
-                *k &= u64::from(r && alpha >= 0.0);
-            }
+        for (known, &rest) in ws.known.iter_mut().zip(&plan.at_rest) {
+            *known = if alpha >= 0.0 {
+                known.and(rest)
+            } else {
+                AtBounds::default()
+            };
         }
         let scale = (alpha * (1.0 - ALPHA_BACKOFF) * force).max(least);
         on_face = on_face && ws.face.bounds_at(p, scale);
         if on_face {
             let face = &ws.face;
-            let [at_lower, at_upper] = &mut ws.known;
             for k in 0..n {
-                at_lower[k] |= u64::from(face.lower[k] == p.lower[k]);
-                at_upper[k] |= u64::from(face.upper[k] == p.upper[k]);
+                let (lo, hi) = (face.lower[k] == p.lower[k], face.upper[k] == p.upper[k]);
+                ws.known[k / WORD].insert(k % WORD, lo, hi);
             }
         }
         for (b, t) in ws.b.iter_mut().zip(tau.iter()) {
@@ -598,7 +599,7 @@ fn solve_direction(
                     implied += 1;
                     continue;
                 }
-                if ws.known[u][j] != 0 {
+                if ws.known[j / WORD].has(j % WORD, upper) {
                     *value = if upper { p.upper[j] } else { p.lower[j] };
                     implied += 1;
                     continue;
@@ -623,13 +624,7 @@ fn solve_direction(
                 match solver.resolve_b(slot, &seeds[..n_seeds], &lp, &mut ws.x) {
                     Ok(LpStatus::Optimal { .. }) => {
                         *value = ws.x[j].clamp(p.lower[j], p.upper[j]);
-                        let [at_lower, at_upper] = &mut ws.known;
-                        let (at_lower, at_upper) = (&mut at_lower[..n], &mut at_upper[..n]);
-                        let (x, lo, hi) = (&ws.x[..n], &p.lower[..n], &p.upper[..n]);
-                        for k in 0..n {
-                            at_lower[k] |= u64::from(x[k] == lo[k]);
-                            at_upper[k] |= u64::from(x[k] == hi[k]);
-                        }
+                        mark_at_bounds(&mut ws.known, solver.at_bounds(), &ws.x, p);
                     }
                     // An empty set here can only be round-off in c: report, don't guess.
                     _ => {
@@ -643,6 +638,22 @@ fn solve_direction(
         larger = Some(ai);
     }
     (status, force, least, lps, implied)
+}
+
+/// Adds to `known` the muscles at a limit in a solved bound LP's point x: as the
+/// solver reports them (`LpSolver::at_bounds`), else compared here.
+fn mark_at_bounds(known: &mut [AtBounds], reported: Option<AtBounds>, x: &[f64], p: &ForceProblem) {
+    if let (Some(at), [only]) = (reported, &mut *known) {
+        *only = only.or(at);
+        return;
+    }
+    let chunks = x
+        .chunks(WORD)
+        .zip(p.lower.chunks(WORD))
+        .zip(p.upper.chunks(WORD));
+    for (k, ((x, lo), hi)) in known.iter_mut().zip(chunks) {
+        *k = k.or(AtBounds::of(x, lo, hi).unwrap_or_default());
+    }
 }
 
 /// Directions solved in sequence by one solver. Fixed (not derived from the thread
@@ -840,6 +851,42 @@ pub fn vectormap_in_order(
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    /// `mark_at_bounds` adds a point's muscles at a limit to the known ones: the
+    /// solver's report for one word, a comparison of x otherwise (here 93 muscles
+    /// in two words, the second partial), leaving earlier marks set.
+    #[test]
+    fn marks_are_the_point_at_its_limits_added_to_the_known() {
+        let n = 93;
+        let model = serde_json::json!({
+            "name": "wide", "source": "test", "dofs": ["q"],
+            "muscles": (0..n).map(|j| serde_json::json!({
+                "name": format!("m{j}"), "max_isometric_force": 1.0
+            })).collect::<Vec<_>>(),
+            "moment_arms": [vec![0.01; n]],
+            "posture_deg": [0.0],
+            "endpoint_jacobian": [[1.0], [0.0], [0.0], [0.0], [0.0], [0.0]],
+        });
+        let model = crate::model::LimbModel::from_json_bytes(model.to_string().as_bytes()).unwrap();
+        let p =
+            ForceProblem::new(&model, &crate::feasibility::ActivationLimits::default()).unwrap();
+        let x: Vec<f64> = (0..n).map(|j| [0.0, 1.0, 0.5][j % 3]).collect();
+        let mut known = vec![AtBounds::default(); 2];
+        known[1].insert(90 - WORD, false, true);
+        mark_at_bounds(&mut known, None, &x, &p);
+        for j in 0..n {
+            let (lo, hi) = (
+                known[j / WORD].has(j % WORD, false),
+                known[j / WORD].has(j % WORD, true),
+            );
+            assert_eq!((lo, hi), (j % 3 == 0, j % 3 == 1 || j == 90), "muscle {j}");
+        }
+        // One word and a report: the report, added.
+        let mut one = vec![AtBounds { lower: 1, upper: 0 }];
+        let reported = AtBounds { lower: 4, upper: 2 };
+        mark_at_bounds(&mut one, Some(reported), &x[..3], &p);
+        assert_eq!(one[0], AtBounds { lower: 5, upper: 2 });
+    }
 
     /// `SweepLp::of_slot` inverts the slot numbering of a direction's LPs.
     #[test]

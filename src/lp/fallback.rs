@@ -5,7 +5,7 @@
 use serde_json::json;
 
 use super::clarabel::Clarabel;
-use super::{BoxLp, LpError, LpSolver, LpStatus};
+use super::{AtBounds, BoxLp, LpError, LpSolver, LpStatus};
 
 /// Primary solver `P` with a clarabel fallback.
 pub struct Fallback<P: LpSolver> {
@@ -14,6 +14,8 @@ pub struct Fallback<P: LpSolver> {
     solves: u64,
     fallbacks: u64,
     last_error: Option<LpError>,
+    /// Whether clarabel solved the last LP (the primary's `at_bounds` is then stale).
+    last_fell_back: bool,
 }
 
 impl<P: LpSolver> Fallback<P> {
@@ -24,6 +26,7 @@ impl<P: LpSolver> Fallback<P> {
             solves: 0,
             fallbacks: 0,
             last_error: None,
+            last_fell_back: false,
         }
     }
 
@@ -67,6 +70,7 @@ impl<P: LpSolver> Fallback<P> {
         x: &mut [f64],
     ) -> Result<LpStatus, LpError> {
         self.solves += 1;
+        self.last_fell_back = matches!(result, Err(LpError::NotConverged(_)));
         match result {
             Ok(status) => Ok(status),
             Err(e @ LpError::Dimensions(_)) => Err(e),
@@ -96,6 +100,14 @@ impl<P: LpSolver> LpSolver for Fallback<P> {
         self.settle(result, slot, lp, x)
     }
 
+    fn at_bounds(&self) -> Option<AtBounds> {
+        if self.last_fell_back {
+            None
+        } else {
+            self.primary.at_bounds()
+        }
+    }
+
     fn describe(&self) -> serde_json::Value {
         json!({
             "name": "fallback",
@@ -121,6 +133,43 @@ mod tests {
         fn describe(&self) -> serde_json::Value {
             json!({"name": "broken"})
         }
+    }
+
+    /// A primary that fails but reports bounds, as a simplex would from an
+    /// earlier LP.
+    struct Stale;
+    impl LpSolver for Stale {
+        fn solve(&mut self, _: usize, _: &BoxLp<'_>, _: &mut [f64]) -> Result<LpStatus, LpError> {
+            Err(LpError::NotConverged("stale".into()))
+        }
+        fn at_bounds(&self) -> Option<AtBounds> {
+            Some(AtBounds { lower: 1, upper: 0 })
+        }
+        fn describe(&self) -> serde_json::Value {
+            json!({"name": "stale"})
+        }
+    }
+
+    /// After clarabel solved an LP the primary's `at_bounds` is not passed on;
+    /// after the primary solved it, it is.
+    #[test]
+    fn at_bounds_only_from_the_solver_that_solved() {
+        let a = DMatrix::from_row_slice(1, 2, &[1.0, 2.0]);
+        let lp = BoxLp {
+            a: &a,
+            b: &[2.0],
+            cost: &[-1.0, -1.0],
+            lower: &[0.0; 2],
+            upper: &[1.0; 2],
+        };
+        let mut x = [0.0; 2];
+        let mut f = Fallback::new(Stale);
+        f.solve(0, &lp, &mut x).unwrap();
+        assert_eq!((f.fallbacks(), f.at_bounds()), (1, None));
+        let mut f = Fallback::new(crate::lp::simplex::Simplex::new());
+        f.resolve_b(0, &[], &lp, &mut x).unwrap();
+        // x = (1, 0.5): x0 at its upper bound.
+        assert_eq!(f.at_bounds(), Some(AtBounds { lower: 0, upper: 1 }));
     }
 
     #[test]

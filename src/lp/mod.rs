@@ -6,6 +6,7 @@
 //! only b or the cost changing from one LP to the next. `LpSolver` is the one
 //! interface; `clarabel` is the reference backend, `simplex` the fast one.
 
+pub mod at_bounds;
 pub mod clarabel;
 pub mod dense;
 pub mod fallback;
@@ -13,6 +14,8 @@ pub mod parametric;
 pub mod simplex;
 
 use nalgebra::DMatrix;
+
+pub use at_bounds::AtBounds;
 
 /// One LP: min cost^T x s.t. A x = b, lower <= x <= upper (upper may be +inf).
 #[derive(Debug, Clone, Copy)]
@@ -72,6 +75,14 @@ pub trait LpSolver: Send {
 
     /// Name and settings, for provenance.
     fn describe(&self) -> serde_json::Value;
+
+    /// Which entries of the x that the last `solve` or `resolve_b` wrote (when it
+    /// returned `Optimal`, for at most `at_bounds::WORD` columns) are exactly at
+    /// their bounds, if the solver knows that without comparing x; None otherwise,
+    /// and after any other outcome. The default knows nothing.
+    fn at_bounds(&self) -> Option<AtBounds> {
+        None
+    }
 
     /// How many LPs were handed to a fallback solver (0 for solvers without one).
     fn fallbacks(&self) -> u64 {

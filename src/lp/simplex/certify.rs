@@ -4,11 +4,12 @@ use super::core::Core;
 use super::kernels::residual_within;
 use super::settings::{CHECK_TOL, not_converged};
 use super::slots::LANES;
-use crate::lp::LpError;
 use crate::lp::dense::with_const_m;
+use crate::lp::{AtBounds, LpError};
 
 impl Core<'_> {
-    /// Certifies the optimum in the original data and writes x; returns cost^T x.
+    /// Certifies the optimum in the original data and writes x (its entries at their
+    /// bounds to `w.at`); returns cost^T x.
     /// With rhs = b - N x_N (non-basic x_j exactly at bounds), the residual is
     /// A x - b = sum over structural basic k of A_k x_k - rhs (a basic artificial
     /// shows up as residual). Checked: |A x - b|_inf <= CHECK_TOL (1 + |b|_inf +
@@ -25,6 +26,8 @@ impl Core<'_> {
             if self.certified() {
                 let n = self.n;
                 x_out.copy_from_slice(&self.w.x[..n]);
+                let w = &mut *self.w;
+                w.at = AtBounds::of(x_out, &w.lo[..n], &w.up[..n]).unwrap_or_default();
                 return Ok(self
                     .cost_lp
                     .iter()

@@ -6,6 +6,7 @@ use super::kernels::{residual_within, same_bits};
 use super::settings::{REFACTOR_EVERY, ptol};
 use super::slots::{LANES, Packed, SlotState};
 use super::work::Work;
+use crate::lp::at_bounds::WORD;
 use crate::lp::dense::with_const_m;
 use crate::lp::{BoxLp, LpStatus};
 
@@ -41,7 +42,7 @@ impl Simplex {
     /// same A, cost and bounds as `lp` (the caller has made sure): that basis is still
     /// dual feasible, so if x_B = B^-1 (b - nx) is within its bounds it is optimal. It
     /// is certified like every result (|A x - b| with A x = B x_B + nx, and the bounds
-    /// of x_B) and written to x_out. Otherwise nothing is modified and the error is
+    /// of x_B) and written to x_out, its entries at their bounds to `w.at`. Otherwise nothing is modified and the error is
     /// how many basic variables left their bounds (u32::MAX when that is not known:
     /// the slot is not reusable, or the check failed), a measure of how far the dual
     /// simplex has to go from this basis.
@@ -60,7 +61,15 @@ impl Simplex {
         if m <= LANES {
             let xb = with_const_m!(m, packed_numeric(&s.packed, lp.b))?;
             w.col[..m].copy_from_slice(&xb[..m]);
-        } else if !fast_numeric_dyn(s, w, lp, m, n) {
+            w.at = s.nb_at.or(s.packed.basic_at_bounds(&xb));
+        } else if fast_numeric_dyn(s, w, lp, m, n) {
+            w.at = s.nb_at;
+            for (&j, &v) in s.basis.iter().zip(&w.col[..m]) {
+                if j < n.min(WORD) {
+                    w.at.insert(j, v == lp.lower[j], v == lp.upper[j]);
+                }
+            }
+        } else {
             return Err(u32::MAX);
         }
         x_out.copy_from_slice(&s.x_nb);

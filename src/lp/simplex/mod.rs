@@ -75,7 +75,8 @@ mod work;
 
 use serde_json::json;
 
-use super::{BoxLp, LpError, LpSolver, LpStatus};
+use super::at_bounds::WORD;
+use super::{AtBounds, BoxLp, LpError, LpSolver, LpStatus};
 use core::Core;
 use matrices::CachedA;
 use settings::SINGULAR_TOL;
@@ -122,6 +123,8 @@ pub struct Simplex {
     slots: Vec<SlotState>,
     scratch: SlotState,
     w: Work,
+    /// Whether the last `LpSolver` call ended `Optimal` (`w.at` is then its x's).
+    at_ok: bool,
     stats: SimplexStats,
 }
 
@@ -301,7 +304,9 @@ impl Simplex {
 
 impl LpSolver for Simplex {
     fn solve(&mut self, slot: usize, lp: &BoxLp<'_>, x: &mut [f64]) -> Result<LpStatus, LpError> {
-        self.solve_inner(slot, true, lp, x)
+        let result = self.solve_inner(slot, true, lp, x);
+        self.at_ok = matches!(result, Ok(LpStatus::Optimal { .. }));
+        result
     }
 
     fn resolve_b(
@@ -311,7 +316,13 @@ impl LpSolver for Simplex {
         lp: &BoxLp<'_>,
         x: &mut [f64],
     ) -> Result<LpStatus, LpError> {
-        Simplex::resolve_b(self, slot, seeds, lp, x)
+        let result = Simplex::resolve_b(self, slot, seeds, lp, x);
+        self.at_ok = matches!(result, Ok(LpStatus::Optimal { .. }));
+        result
+    }
+
+    fn at_bounds(&self) -> Option<AtBounds> {
+        (self.at_ok && self.n <= WORD).then_some(self.w.at)
     }
 
     fn describe(&self) -> serde_json::Value {

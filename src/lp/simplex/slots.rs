@@ -4,8 +4,9 @@
 use super::bound_state::BoundState::{self, AtLower};
 use super::settings::ptol;
 use super::work::Work;
-use crate::lp::BoxLp;
+use crate::lp::at_bounds::WORD;
 use crate::lp::dense::with_const_m;
+use crate::lp::{AtBounds, BoxLp};
 
 /// Per-slot warm-start state: the basis, every variable's bound state and B^-1.
 #[derive(Debug, Default)]
@@ -39,6 +40,10 @@ pub(super) struct SlotState {
     pub(super) dtol: f64,
     /// The fast path's data in fixed-width form (m <= LANES), set with the cache.
     pub(super) packed: Packed,
+    /// The non-basic entries of `x_nb` at their bounds (n <= `at_bounds::WORD`), set
+    /// with the cache: with the basic ones' values, those of x at its bounds
+    /// (`LpSolver::at_bounds`).
+    pub(super) nb_at: AtBounds,
 }
 
 /// Rows of the fixed-width fast path: models with up to this many dofs take it.
@@ -48,7 +53,9 @@ pub(super) const LANES: usize = 8;
 /// LANES rows so its loops have a fixed width (they vectorise, and the padding rows
 /// stay exactly 0): B^-1 by columns, the basic columns B of A (0 for a basic
 /// artificial, whose value then shows up as residual), nx = N x_N, nabs_i = sum over
-/// non-basic j of |A_ij x_j|, and each basic variable's bounds widened by `ptol`.
+/// non-basic j of |A_ij x_j|, each basic variable's bounds widened by `ptol`, and,
+/// for `at_bounds`, its exact bounds and its bit 1 << j (0 for an artificial, for
+/// padding, and for j >= `at_bounds::WORD`).
 #[derive(Debug, Clone, Default)]
 pub(super) struct Packed {
     pub(super) binv_cols: [[f64; LANES]; LANES],
@@ -57,6 +64,32 @@ pub(super) struct Packed {
     pub(super) nabs: [f64; LANES],
     pub(super) lo: [f64; LANES],
     pub(super) up: [f64; LANES],
+    pub(super) bound_lo: [f64; LANES],
+    pub(super) bound_up: [f64; LANES],
+    pub(super) bit: [u64; LANES],
+}
+
+impl Packed {
+    /// The basic variables exactly at a bound for basic values `xb`.
+    // Fixed-width index loops vectorise.
+    #[allow(clippy::needless_range_loop)]
+    #[inline(always)]
+    pub(super) fn basic_at_bounds(&self, xb: &[f64; LANES]) -> AtBounds {
+        let (mut lower, mut upper) = (0u64, 0u64);
+        for i in 0..LANES {
+            lower |= if xb[i] == self.bound_lo[i] {
+                self.bit[i]
+            } else {
+                0
+            };
+            upper |= if xb[i] == self.bound_up[i] {
+                self.bit[i]
+            } else {
+                0
+            };
+        }
+        AtBounds { lower, upper }
+    }
 }
 
 impl Clone for SlotState {
@@ -88,9 +121,11 @@ impl Clone for SlotState {
             d,
             dtol,
             packed,
+            nb_at,
         } = src;
         (self.valid, self.generation, self.updates) = (*valid, *generation, *updates);
         (self.cache_ok, self.obj_nb, self.dtol) = (*cache_ok, *obj_nb, *dtol);
+        self.nb_at = *nb_at;
         self.packed.clone_from(packed);
         self.basis.clone_from(basis);
         self.status.clone_from(status);
@@ -153,6 +188,12 @@ pub(super) fn store_basis_cache(s: &mut SlotState, lp: &BoxLp<'_>, w: &mut Work,
     swap_cached(&mut s.d, &mut w.d);
     s.dtol = dtol;
     s.obj_nb = lp.cost.iter().zip(&s.x_nb).map(|(c, x)| c * x).sum();
+    s.nb_at = AtBounds::of(&s.x_nb, lp.lower, lp.upper).unwrap_or_default();
+    if n <= WORD {
+        for &j in s.basis.iter().filter(|&&j| j < n) {
+            s.nb_at.remove(j);
+        }
+    }
     if m <= LANES {
         with_const_m!(m, pack(s, lp));
     }
@@ -188,6 +229,8 @@ pub(super) fn pack(m: usize, s: &mut SlotState, lp: &BoxLp<'_>) {
             let (lo, up) = (lp.lower[j], lp.upper[j]);
             p.lo[k] = lo - ptol(lo);
             p.up[k] = up + ptol(up);
+            (p.bound_lo[k], p.bound_up[k]) = (lo, up);
+            p.bit[k] = if j < WORD { 1 << j } else { 0 };
         } else {
             p.lo[k] = -ptol(0.0);
             p.up[k] = ptol(0.0);

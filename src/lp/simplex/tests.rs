@@ -338,3 +338,78 @@ fn fast_path_check_refuses_large_and_nan_residuals() {
     assert_eq!(packed_numeric(2, &p, &[1.5, 0.5]), Err(1));
     assert_eq!(packed_numeric(2, &p, &[1.5, -0.5]), Err(2));
 }
+
+/// `at_bounds` reports exactly the entries of the written x at a bound, whichever
+/// route the solve took (no pivot on the slot's basis or a seed's, warm dual,
+/// full solve), and nothing after an LP without an optimum. Bound LPs of a small
+/// sweep: min or max of x_j over A x = b(t), 0 <= x <= 1 (x3 fixed at 0.5), for t
+/// falling from 1 past the feasible range.
+#[test]
+fn at_bounds_match_the_written_x_on_every_route() {
+    let a = DMatrix::from_row_slice(
+        2,
+        6,
+        &[1.0, 0.5, -0.3, 0.2, 0.8, 0.0, 0.1, 1.0, 0.4, -0.2, 0.3, 0.9],
+    );
+    let (lower, upper) = (
+        [0.0, 0.0, 0.0, 0.5, 0.0, 0.0],
+        [1.0, 1.0, 1.0, 0.5, 1.0, 1.0],
+    );
+    let mut s = Simplex::new();
+    let mut x = [0.0; 6];
+    let (mut checked, mut infeasible) = (0, 0);
+    for step in 0..=24 {
+        let t = 1.0 - step as f64 / 16.0;
+        let b = [1.2 * t + 0.1, 1.1 * t + 0.05];
+        for j in 0..6 {
+            for (u, sign) in [1.0, -1.0].into_iter().enumerate() {
+                let mut cost = [0.0; 6];
+                cost[j] = sign;
+                let lp = BoxLp {
+                    a: &a,
+                    b: &b,
+                    cost: &cost,
+                    lower: &lower,
+                    upper: &upper,
+                };
+                // Two slots per LP, taken in turn, each the other's seed.
+                let slot = 2 * j + u + 12 * (step % 2);
+                let seeds = [2 * j + u + 12 * (1 - step % 2)];
+                let seeds = if step % 3 == 0 { &[][..] } else { &seeds[..] };
+                match LpSolver::resolve_b(&mut s, slot, seeds, &lp, &mut x) {
+                    Ok(LpStatus::Optimal { .. }) => {
+                        let want = AtBounds::of(&x, &lower, &upper);
+                        assert_eq!(s.at_bounds(), want, "t {t}, slot {slot}: x {x:?}");
+                        checked += 1;
+                    }
+                    _ => {
+                        assert_eq!(s.at_bounds(), None);
+                        infeasible += 1;
+                    }
+                }
+            }
+        }
+    }
+    // A basic variable exactly at its bound on the no-pivot path: min x0 over
+    // x0 + x1 = b in [0, 1]^2 ends with x1 = 1 and x0 = b - 1 basic, 0 at b = 1.
+    let a1 = DMatrix::from_row_slice(1, 2, &[1.0, 1.0]);
+    let mut x1 = [0.0; 2];
+    for b in [1.5, 1.0] {
+        let lp = BoxLp {
+            a: &a1,
+            b: &[b],
+            cost: &[1.0, 0.0],
+            lower: &[0.0; 2],
+            upper: &[1.0; 2],
+        };
+        LpSolver::resolve_b(&mut s, 30, &[], &lp, &mut x1).unwrap();
+    }
+    assert_eq!(x1, [0.0, 1.0]);
+    assert_eq!(s.at_bounds(), Some(AtBounds { lower: 1, upper: 2 }));
+    let st = s.stats();
+    assert!(checked > 150 && infeasible > 0, "{checked} {infeasible}");
+    assert!(
+        st.no_pivot > 0 && st.seeded > 0 && st.warm_dual > 0 && st.cold_starts > 0,
+        "{st:?}"
+    );
+}

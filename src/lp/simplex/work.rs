@@ -1,5 +1,7 @@
 //! Work arrays shared by all slots of one solver.
 
+use crate::lp::AtBounds;
+
 /// Work arrays shared by all slots (sized n + m or m).
 #[derive(Debug, Default)]
 pub(super) struct Work {
@@ -23,4 +25,7 @@ pub(super) struct Work {
     pub(super) nx: Vec<f64>,
     pub(super) nabs: Vec<f64>,
     pub(super) bmat: Vec<f64>,
+    /// The entries of the last certified x at their bounds (`LpSolver::at_bounds`;
+    /// n <= `at_bounds::WORD` only).
+    pub(super) at: AtBounds,
 }
