@@ -7,6 +7,7 @@
 //! interface; `clarabel` is the reference backend, `simplex` the fast one.
 
 pub mod at_bounds;
+pub(crate) mod avx2;
 pub mod clarabel;
 pub mod dense;
 pub mod fallback;

@@ -6,6 +6,7 @@ use super::core::{Core, End, NONE};
 use super::settings::{AMBIGUOUS_TOL, DEGENERATE_LIMIT, PIVOT_TOL, not_converged, ptol};
 use super::work::Work;
 use crate::lp::LpError;
+use crate::lp::avx2::{self, Kernel};
 
 /// Lanes of the dual ratio test's reductions.
 pub(super) const RATIO_LANES: usize = 4;
@@ -19,10 +20,31 @@ impl Work {
     /// tmax = min (num_q + dtol) / key_q; pass 2: among eligible q with num_q / key_q
     /// <= tmax the largest key_q, ties to the smallest q (Bland: the smallest such q).
     /// The reductions run in RATIO_LANES independent lanes, so
-    /// they vectorise; their combination is fixed, so the choice is deterministic.
+    /// they vectorise (AVX2 when the CPU has it); their combination is fixed, so
+    /// the choice is deterministic.
+    pub(super) fn dual_ratio(&self, nt: usize, below: bool, dtol: f64, bland: bool) -> DualRatio {
+        struct Ratio<'a>(&'a Work, usize, bool, f64, bool);
+        impl Kernel for Ratio<'_> {
+            type Out = DualRatio;
+            #[inline(always)]
+            fn run(self) -> DualRatio {
+                self.0.dual_ratio_lanes(self.1, self.2, self.3, self.4)
+            }
+        }
+        avx2::run(Ratio(self, nt, below, dtol, bland))
+    }
+
+    /// `dual_ratio`'s body.
     // Fixed-width index loops over lanes are the clearest form here.
     #[allow(clippy::needless_range_loop)]
-    pub(super) fn dual_ratio(&self, nt: usize, below: bool, dtol: f64, bland: bool) -> DualRatio {
+    #[inline(always)]
+    pub(super) fn dual_ratio_lanes(
+        &self,
+        nt: usize,
+        below: bool,
+        dtol: f64,
+        bland: bool,
+    ) -> DualRatio {
         const L: usize = RATIO_LANES;
         let s_dir = if below { -1.0 } else { 1.0 };
         let (alpha, d) = (&self.alpha_row[..nt], &self.d[..nt]);
@@ -118,6 +140,7 @@ impl Work {
 }
 
 /// What the dual ratio test found.
+#[derive(Debug, Clone, Copy, PartialEq)]
 pub(super) enum DualRatio {
     /// q enters; the dual step is `step`.
     Enter { q: usize, step: f64 },

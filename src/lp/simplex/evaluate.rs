@@ -4,6 +4,7 @@
 use super::bound_state::BoundState::{AtLower, AtUpper, AtZero, Basic};
 use super::core::Core;
 use super::settings::ptol;
+use crate::lp::avx2::{self, Kernel};
 
 impl Core<'_> {
     /// The warm-start hot path in two passes over the columns: puts non-basic x_j at
@@ -183,9 +184,22 @@ impl Core<'_> {
     }
 
     /// out[j] = sum_i v_i A_ij for the structural columns (row-major sweep over A,
-    /// vectorised across j).
-    #[inline]
+    /// vectorised across j; AVX2 when the CPU has it).
     pub(super) fn row_combination(at: &[f64], n: usize, v: &[f64], out: &mut [f64]) {
+        struct Rows<'a>(&'a [f64], usize, &'a [f64], &'a mut [f64]);
+        impl Kernel for Rows<'_> {
+            type Out = ();
+            #[inline(always)]
+            fn run(self) {
+                Core::row_combination_lanes(self.0, self.1, self.2, self.3);
+            }
+        }
+        avx2::run(Rows(at, n, v, out));
+    }
+
+    /// `row_combination`'s body.
+    #[inline(always)]
+    pub(super) fn row_combination_lanes(at: &[f64], n: usize, v: &[f64], out: &mut [f64]) {
         out[..n].fill(0.0);
         for (i, &vi) in v.iter().enumerate() {
             if vi != 0.0 {

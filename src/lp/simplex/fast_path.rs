@@ -7,6 +7,7 @@ use super::settings::{REFACTOR_EVERY, ptol};
 use super::slots::{LANES, Packed, SlotState};
 use super::work::Work;
 use crate::lp::at_bounds::WORD;
+use crate::lp::avx2::{self, Kernel};
 use crate::lp::dense::with_const_m;
 use crate::lp::{BoxLp, LpStatus};
 
@@ -59,7 +60,7 @@ impl Simplex {
         let s = &self.slots[slot];
         let w = &mut self.w;
         if m <= LANES {
-            let xb = with_const_m!(m, packed_numeric(&s.packed, lp.b))?;
+            let xb = avx2::run(Numeric(m, &s.packed, lp.b))?;
             w.col[..m].copy_from_slice(&xb[..m]);
             w.at = s.nb_at.or(s.packed.basic_at_bounds(&xb));
         } else if fast_numeric_dyn(s, w, lp, m, n) {
@@ -81,6 +82,21 @@ impl Simplex {
             }
         }
         Ok(LpStatus::Optimal { objective })
+    }
+}
+
+/// `packed_numeric` of (m, the packed basis data, b) as an AVX2 kernel.
+pub(super) struct Numeric<'a>(
+    pub(super) usize,
+    pub(super) &'a Packed,
+    pub(super) &'a [f64],
+);
+
+impl Kernel for Numeric<'_> {
+    type Out = Result<[f64; LANES], u32>;
+    #[inline(always)]
+    fn run(self) -> Self::Out {
+        with_const_m!(self.0, packed_numeric(self.1, self.2))
     }
 }
 

@@ -413,3 +413,66 @@ fn at_bounds_match_the_written_x_on_every_route() {
         "{st:?}"
     );
 }
+
+/// The kernels run through `avx2::run` (AVX2 on this CPU if it has it) give the
+/// same bits as their bodies compiled for baseline x86-64, on data whose sums
+/// round (a mix of magnitudes and signs).
+#[test]
+fn avx2_kernels_match_the_baseline_bits() {
+    use super::fast_path::{Numeric, packed_numeric};
+    use super::slots::Packed;
+    use super::work::Work;
+    use crate::lp::avx2;
+    use crate::lp::dense::with_const_m;
+    let mut seed = 0x9e37_79b9_7f4a_7c15u64;
+    let mut next = move || {
+        seed ^= seed << 13;
+        seed ^= seed >> 7;
+        seed ^= seed << 17;
+        (seed >> 11) as f64 / (1u64 << 53) as f64 * 2.0 - 1.0
+    };
+    let (m, n) = (7, 37);
+    for _ in 0..200 {
+        let at: Vec<f64> = (0..m * n)
+            .map(|k| next() * 10f64.powi(k as i32 % 5 - 2))
+            .collect();
+        let v: Vec<f64> = (0..m).map(|_| next()).collect();
+        let (mut wide, mut base) = (vec![0.0; n], vec![0.0; n]);
+        Core::row_combination(&at, n, &v, &mut wide);
+        Core::row_combination_lanes(&at, n, &v, &mut base);
+        let bits = |x: &[f64]| x.iter().map(|v| v.to_bits()).collect::<Vec<_>>();
+        assert_eq!(bits(&wide), bits(&base));
+
+        let nt = n + m;
+        let w = Work {
+            alpha_row: (0..nt).map(|_| next()).collect(),
+            d: (0..nt).map(|_| next().abs() * 1e-3).collect(),
+            toward: (0..nt).map(|k| [1.0, -1.0, 0.0][k % 3]).collect(),
+            free: (0..nt)
+                .map(|k| if k % 11 == 0 { 1.0 } else { 0.0 })
+                .collect(),
+            ..Work::default()
+        };
+        for (below, bland) in [(true, false), (false, false), (true, true)] {
+            let wide = w.dual_ratio(nt, below, 1e-9, bland);
+            assert_eq!(wide, w.dual_ratio_lanes(nt, below, 1e-9, bland));
+        }
+
+        let mut p = Packed::default();
+        for k in 0..m {
+            for i in 0..m {
+                p.binv_cols[k][i] = next();
+                p.b_cols[k][i] = next();
+            }
+            (p.nx[k], p.nabs[k]) = (next(), next().abs());
+            (p.lo[k], p.up[k]) = (-2.0, 2.0);
+        }
+        let b: Vec<f64> = (0..m).map(|_| next()).collect();
+        let wide = avx2::run(Numeric(m, &p, &b));
+        let base = with_const_m!(m, packed_numeric(&p, &b));
+        assert_eq!(
+            wide.map(|x| x.map(f64::to_bits)),
+            base.map(|x| x.map(f64::to_bits))
+        );
+    }
+}
