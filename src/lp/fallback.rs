@@ -124,54 +124,23 @@ mod tests {
     use super::*;
     use nalgebra::DMatrix;
 
-    /// A primary that always fails.
+    /// A primary that always fails, yet reports bounds as a simplex would from
+    /// an earlier LP.
     struct Broken;
     impl LpSolver for Broken {
         fn solve(&mut self, _: usize, _: &BoxLp<'_>, _: &mut [f64]) -> Result<LpStatus, LpError> {
             Err(LpError::NotConverged("broken".into()))
+        }
+        fn at_bounds(&self) -> Option<AtBounds> {
+            Some(AtBounds { lower: 1, upper: 0 })
         }
         fn describe(&self) -> serde_json::Value {
             json!({"name": "broken"})
         }
     }
 
-    /// A primary that fails but reports bounds, as a simplex would from an
-    /// earlier LP.
-    struct Stale;
-    impl LpSolver for Stale {
-        fn solve(&mut self, _: usize, _: &BoxLp<'_>, _: &mut [f64]) -> Result<LpStatus, LpError> {
-            Err(LpError::NotConverged("stale".into()))
-        }
-        fn at_bounds(&self) -> Option<AtBounds> {
-            Some(AtBounds { lower: 1, upper: 0 })
-        }
-        fn describe(&self) -> serde_json::Value {
-            json!({"name": "stale"})
-        }
-    }
-
-    /// After clarabel solved an LP the primary's `at_bounds` is not passed on;
-    /// after the primary solved it, it is.
-    #[test]
-    fn at_bounds_only_from_the_solver_that_solved() {
-        let a = DMatrix::from_row_slice(1, 2, &[1.0, 2.0]);
-        let lp = BoxLp {
-            a: &a,
-            b: &[2.0],
-            cost: &[-1.0, -1.0],
-            lower: &[0.0; 2],
-            upper: &[1.0; 2],
-        };
-        let mut x = [0.0; 2];
-        let mut f = Fallback::new(Stale);
-        f.solve(0, &lp, &mut x).unwrap();
-        assert_eq!((f.fallbacks(), f.at_bounds()), (1, None));
-        let mut f = Fallback::new(crate::lp::simplex::Simplex::new());
-        f.resolve_b(0, &[], &lp, &mut x).unwrap();
-        // x = (1, 0.5): x0 at its upper bound.
-        assert_eq!(f.at_bounds(), Some(AtBounds { lower: 0, upper: 1 }));
-    }
-
+    /// Uncertified LPs go to clarabel, counted; the primary's `at_bounds` is
+    /// passed on only for the LPs it solved.
     #[test]
     fn falls_back_and_counts() {
         let a = DMatrix::from_row_slice(1, 2, &[1.0, 2.0]);
@@ -188,8 +157,11 @@ mod tests {
         assert!(matches!(st, LpStatus::Optimal { objective } if (objective + 1.5).abs() < 1e-8));
         assert_eq!((f.solves(), f.fallbacks()), (1, 1));
         assert_eq!(f.describe()["fallbacks"], 1);
+        assert_eq!(f.at_bounds(), None);
         let mut f = Fallback::new(crate::lp::simplex::Simplex::new());
         f.solve(0, &lp, &mut x).unwrap();
         assert_eq!((f.solves(), f.fallbacks()), (1, 0));
+        // x = (1, 0.5): x0 at its upper bound.
+        assert_eq!(f.at_bounds(), Some(AtBounds { lower: 0, upper: 1 }));
     }
 }
