@@ -43,10 +43,11 @@ impl Simplex {
     /// same A, cost and bounds as `lp` (the caller has made sure): that basis is still
     /// dual feasible, so if x_B = B^-1 (b - nx) is within its bounds it is optimal. It
     /// is certified like every result (|A x - b| with A x = B x_B + nx, and the bounds
-    /// of x_B) and written to x_out, its entries at their bounds to `w.at`. Otherwise nothing is modified and the error is
-    /// how many basic variables left their bounds (u32::MAX when that is not known:
-    /// the slot is not reusable, or the check failed), a measure of how far the dual
-    /// simplex has to go from this basis.
+    /// of x_B) and written to x_out, its entries at their bounds to `w.at`.
+    /// Otherwise nothing is modified and the error is how many basic variables left
+    /// their bounds (u32::MAX when that is not known: the slot is not reusable, or
+    /// the check failed), a measure of how far the dual simplex has to go from this
+    /// basis.
     pub(super) fn rhs_only_path(
         &mut self,
         slot: usize,
