@@ -7,9 +7,9 @@
 # compiles exactly as in `cargo test --release` and is reused from it. That is
 # what cargo-fuzz's `--sanitizer none` mode builds, minus installing cargo-fuzz
 # and building all dependencies a second time; safe Rust needs no sanitizer.
-# Each target runs FUZZ_SECONDS (default 20) from the kept seed corpus in
-# fuzz/corpus/<target> (new inputs go to a scratch folder, not the repo), with a
-# per-input timeout (-timeout=10 s) and a memory limit (-rss_limit_mb=2048,
+# Each target runs FUZZ_SECONDS (default 20; the three at once) from the kept
+# seed corpus in fuzz/corpus/<target> (new inputs go to a scratch folder, not
+# the repo), with a per-input timeout (-timeout=10 s) and a memory limit (-rss_limit_mb=2048,
 # -malloc_limit_mb=2048): a panic, a hang or an unbounded allocation fails CI
 # and leaves the reproducer in fuzz/artifacts/<target>/.
 set -euo pipefail
@@ -48,20 +48,36 @@ echo "== building the fuzz targets (instrumented: musclefeas and the targets)"
 cargo build --release --locked --bins
 scratch=$(mktemp -d)
 trap 'rm -rf "$scratch"' EXIT
-for target in model motion job; do
+# The targets run at once (each in its own process, FUZZ_SECONDS of wall time):
+# on CI's two cores that is ~40 s less than one after another.
+targets=(model motion job)
+pids=()
+for target in "${targets[@]}"; do
   mkdir -p "$scratch/$target" "artifacts/$target"
   echo "== fuzz $target for ${seconds} s (corpus fuzz/corpus/$target)"
-  if ! "$CARGO_TARGET_DIR/release/$target" "$scratch/$target" "corpus/$target" \
-      -artifact_prefix="artifacts/$target/" -max_total_time="$seconds" -timeout=10 \
-      -rss_limit_mb=2048 -malloc_limit_mb=2048 -max_len=65536 -print_final_stats=1 \
-      >"$scratch/$target.log" 2>&1; then
+  "$CARGO_TARGET_DIR/release/$target" "$scratch/$target" "corpus/$target" \
+    -artifact_prefix="artifacts/$target/" -max_total_time="$seconds" -timeout=10 \
+    -rss_limit_mb=2048 -malloc_limit_mb=2048 -max_len=65536 -print_final_stats=1 \
+    >"$scratch/$target.log" 2>&1 &
+  pids+=($!)
+done
+failed=0
+for i in "${!targets[@]}"; do
+  target=${targets[$i]}
+  if ! wait "${pids[$i]}"; then
     grep -A3 "panicked at" "$scratch/$target.log" | head -8 >&2 || true
     tail -40 "$scratch/$target.log" >&2
     echo "== fuzz $target FAILED: reproducer in fuzz/artifacts/$target/" >&2
-    exit 1
+    failed=1
+    continue
   fi
   grep -E "^(#[0-9]+\s+DONE|Done [0-9]+ runs|stat::number_of_executed_units)" "$scratch/$target.log" | tail -2 || true
-  grep -qE "^#[0-9]+\s+INITED .*cov: [1-9]" "$scratch/$target.log" \
-    || { tail -20 "$scratch/$target.log" >&2; echo "== fuzz $target: no coverage (not instrumented?)" >&2; exit 1; }
+  if ! grep -qE "^#[0-9]+\s+INITED .*cov: [1-9]" "$scratch/$target.log"; then
+    tail -20 "$scratch/$target.log" >&2
+    echo "== fuzz $target: no coverage (not instrumented?)" >&2
+    failed=1
+    continue
+  fi
   echo "== fuzz $target: no crash, hang or memory blow-up"
 done
+exit "$failed"
