@@ -9,9 +9,9 @@
 # and building all dependencies a second time; safe Rust needs no sanitizer.
 # Each target runs FUZZ_SECONDS (default 20; the three at once) from the kept
 # seed corpus in fuzz/corpus/<target> (new inputs go to a scratch folder, not
-# the repo), with a per-input timeout (-timeout=10 s) and a memory limit (-rss_limit_mb=2048,
-# -malloc_limit_mb=2048): a panic, a hang or an unbounded allocation fails CI
-# and leaves the reproducer in fuzz/artifacts/<target>/.
+# the repo), with a per-input timeout (-timeout=10 s) and a memory limit
+# (-rss_limit_mb=2048, -malloc_limit_mb=2048): a panic, a hang or an unbounded
+# allocation fails CI and leaves the reproducer in fuzz/artifacts/<target>/.
 set -euo pipefail
 root="$(cd "$(dirname "$0")/.." && pwd)"
 cd "$root/fuzz"

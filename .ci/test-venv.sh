@@ -2,8 +2,8 @@
 # The Python environment the OpenSim and Python-client tests use
 # (target/python-venv: the repository's package, editable, with its opensim and
 # test extras), made before the tests need it. .ci/run starts this in the
-# background at set-up so that the download (OpenSim, numpy) overlaps the lint
-# step, and waits for it before the tests. It follows tests/common/python.rs's
+# background at set-up so that the download (OpenSim, numpy) overlaps the
+# build, and waits for it before the tests. It follows tests/common/python.rs's
 # protocol (the interpreter, the stamp holding the pyproject.toml installed):
 # the tests then find the environment ready; without this script they make it
 # themselves.
