@@ -1,9 +1,9 @@
 //! The Python side of the tests and benchmarks: a virtual environment with
 //! the repository's `musclefeas` package installed editable with its
-//! `opensim` and `test` extras (OpenSim 4.6 from PyPI), created on first use
-//! under `target/python-venv` (or `$MUSCLEFEAS_PYTHON_VENV`) and reused while
-//! `python/pyproject.toml` is unchanged. The interpreter that creates it is
-//! `$MUSCLEFEAS_PYTHON`, else `python3.11` (OpenSim's wheel), else `python3`.
+//! `opensim` and `test` extras (OpenSim 4.6 from PyPI), made and kept up to
+//! date by `python/test-venv.sh` under `target/python-venv` (or
+//! `$MUSCLEFEAS_PYTHON_VENV`; the interpreter that creates it is
+//! `$MUSCLEFEAS_PYTHON`, else `python3.11`, else `python3`).
 
 use std::path::{Path, PathBuf};
 use std::process::Command;
@@ -35,49 +35,20 @@ fn run(cmd: &mut Command, what: &str) {
     );
 }
 
-fn base_interpreter() -> String {
-    if let Ok(p) = std::env::var("MUSCLEFEAS_PYTHON") {
-        return p;
-    }
-    for p in ["python3.11", "python3"] {
-        if Command::new(p)
-            .arg("--version")
-            .output()
-            .is_ok_and(|o| o.status.success())
-        {
-            return p.to_string();
-        }
-    }
-    panic!("no Python found: install python3.11 or set MUSCLEFEAS_PYTHON");
-}
-
-/// The venv's python, set up if needed.
+/// The venv's python, set up first if needed (`python/test-venv.sh`, which
+/// returns at once when the environment is ready).
 pub fn python() -> PathBuf {
     let _guard = SETUP.lock().unwrap_or_else(|e| e.into_inner());
     let venv = std::env::var_os("MUSCLEFEAS_PYTHON_VENV")
         .map(PathBuf::from)
         .unwrap_or_else(|| repo().join("target/python-venv"));
-    let py = venv.join("bin/python");
-    if !py.exists() {
-        run(
-            Command::new(base_interpreter())
-                .args(["-m", "venv"])
-                .arg(&venv),
-            "creating the Python virtual environment",
-        );
-    }
-    let project = repo().join("python/pyproject.toml");
-    let want = std::fs::read_to_string(&project).expect("python/pyproject.toml");
-    let stamp = venv.join("musclefeas-installed.toml");
-    if std::fs::read_to_string(&stamp).ok().as_deref() != Some(want.as_str()) {
-        let pkg = format!("{}[opensim,test]", repo().join("python").display());
-        run(
-            Command::new(&py).args(["-m", "pip", "install", "--quiet", "--editable", &pkg]),
-            "pip install musclefeas[opensim,test]",
-        );
-        std::fs::write(&stamp, want).expect("writing the venv stamp");
-    }
-    py
+    run(
+        Command::new("bash")
+            .arg(repo().join("python/test-venv.sh"))
+            .env("MUSCLEFEAS_PYTHON_VENV", &venv),
+        "setting up the Python environment (python/test-venv.sh)",
+    );
+    venv.join("bin/python")
 }
 
 /// Runs `python args...` in `dir` with `envs`; returns (success, stdout + stderr).
