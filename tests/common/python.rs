@@ -22,7 +22,8 @@ pub fn opensim_dir() -> PathBuf {
         .unwrap_or_else(|| repo().join("../shared/opensim"))
 }
 
-fn run(cmd: &mut Command, what: &str) {
+/// Runs `cmd`; its stdout, or a panic with its output if it fails.
+fn run(cmd: &mut Command, what: &str) -> Vec<u8> {
     let out = cmd
         .output()
         .unwrap_or_else(|e| panic!("{what}: cannot run {cmd:?}: {e}"));
@@ -33,22 +34,18 @@ fn run(cmd: &mut Command, what: &str) {
         String::from_utf8_lossy(&out.stdout),
         String::from_utf8_lossy(&out.stderr)
     );
+    out.stdout
 }
 
-/// The venv's python, set up first if needed (`python/test-venv.sh`, which
-/// returns at once when the environment is ready).
+/// The venv's python, set up first if needed by `python/test-venv.sh` (which
+/// returns at once when the environment is ready, and prints its python).
 pub fn python() -> PathBuf {
     let _guard = SETUP.lock().unwrap_or_else(|e| e.into_inner());
-    let venv = std::env::var_os("MUSCLEFEAS_PYTHON_VENV")
-        .map(PathBuf::from)
-        .unwrap_or_else(|| repo().join("target/python-venv"));
-    run(
-        Command::new("bash")
-            .arg(repo().join("python/test-venv.sh"))
-            .env("MUSCLEFEAS_PYTHON_VENV", &venv),
+    let out = run(
+        Command::new("bash").arg(repo().join("python/test-venv.sh")),
         "setting up the Python environment (python/test-venv.sh)",
     );
-    venv.join("bin/python")
+    PathBuf::from(String::from_utf8_lossy(&out).trim())
 }
 
 /// Runs `python args...` in `dir` with `envs`; returns (success, stdout + stderr).
