@@ -4,7 +4,8 @@
 //! installed):
 //! - POST -> succeeded of the full paper sweep (cat-birdy, 10,000 directions,
 //!   6 alphas, 31 muscles: 3.73 M LPs) and of the 100,000-direction sweep of all
-//!   muscles (37.3 M LPs);
+//!   muscles (37.3 M LPs), run whole (the default for a lone worker process)
+//!   and split into chunks on a second server with `--chunk-lps` given;
 //! - the paper sweep's full JSON per content encoding (the levels are the
 //!   `CompressionLayer`'s fastest: gzip 1, brotli 0, zstd 1): first byte, total
 //!   time and bytes on the wire, and the browser's `gzip, deflate, br, zstd`;
@@ -121,13 +122,28 @@ async fn main() {
         );
     }
     if std::env::var_os("MUSCLEFEAS_BENCH_SKIP_100K").is_none() {
-        let (_, t) = time_job(
-            &c,
-            &s,
-            json!({"kind": "vectormap", "model": cat, "directions": {"fibonacci": 100_000}}),
-        )
-        .await;
-        println!("100,000-direction all-muscle sweep (37.3 M LPs), POST -> succeeded: {t:.3} s");
+        let chunk_lps = musclefeas::jobs::chunks::DEFAULT_CHUNK_LPS.to_string();
+        let split = Server::start(&["--chunk-lps", &chunk_lps]);
+        let split_cat = post_model(&c, &split, model_bytes("cat-birdy.json")).await;
+        for (server, model, how) in [
+            (&s, &cat, "run whole (one worker process)"),
+            (
+                &split,
+                &split_cat,
+                "split into 4 chunks (--chunk-lps given)",
+            ),
+        ] {
+            let mut runs = vec![];
+            for i in 0..3 {
+                let body = json!({"kind": "vectormap", "model": model,
+                                  "directions": {"fibonacci": 100_000 - i}});
+                runs.push(time_job(&c, server, body).await.1);
+            }
+            println!(
+                "100,000-direction all-muscle sweep (37.3 M LPs), {how}, POST -> succeeded: median {:.3} s of {runs:.3?}",
+                median(runs.clone())
+            );
+        }
     }
     let url = s.url(&format!("/v1/jobs/{paper}/result"));
     for accept in ["identity", "gzip", "br", "zstd", "gzip, deflate, br, zstd"] {

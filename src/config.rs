@@ -206,18 +206,22 @@ pub struct WorkArgs {
     /// LP solves per chunk: vectormap and vectormap_stats jobs with more are split
     /// into chunks of whole 256-direction sweep chunks that any worker computes,
     /// as many as this many LPs hold (at least one) at 1 + 2 x alphas x muscles LPs
-    /// per direction and model (default: 32,768 directions of the paper's sweep).
-    #[arg(long, env = "MUSCLEFEAS_CHUNK_LPS", default_value_t = crate::jobs::chunks::DEFAULT_CHUNK_LPS)]
-    pub chunk_lps: u64,
+    /// per direction and model (default: 12222464, 32,768 directions of the paper's
+    /// sweep). Unless this or `--chunk-iterations` is given, jobs are split only
+    /// while another worker process is live (the workers of one process share its
+    /// threads, which a job run whole already keeps busy).
+    #[arg(long, env = "MUSCLEFEAS_CHUNK_LPS")]
+    pub chunk_lps: Option<u64>,
     /// Replaced by `--chunk-lps` (a chunk's work, not its directions): refused
     /// with a message, so a deployment that still sets it is told, not ignored.
     #[arg(long, env = "MUSCLEFEAS_CHUNK_DIRECTIONS", hide = true)]
     pub chunk_directions: Option<String>,
     /// Monte Carlo iterations per chunk: larger force_monte_carlo and fiber_velocity
     /// Monte Carlo jobs are split into chunks that any worker computes (at most 32
-    /// chunks per job; fibre-velocity chunks are whole blocks of iterations).
-    #[arg(long, env = "MUSCLEFEAS_CHUNK_ITERATIONS", default_value_t = crate::jobs::chunks::DEFAULT_CHUNK_ITERATIONS)]
-    pub chunk_iterations: u64,
+    /// chunks per job; fibre-velocity chunks are whole blocks of iterations;
+    /// default 1000; see `--chunk-lps` for when jobs are split).
+    #[arg(long, env = "MUSCLEFEAS_CHUNK_ITERATIONS")]
+    pub chunk_iterations: Option<u64>,
     /// Seconds claimed work stays leased without a heartbeat (heartbeats come every
     /// tenth of it, at most every second); a worker silent that long loses its
     /// work to another.

@@ -14,11 +14,11 @@ use musclefeas::config::{
     Cli, Command, DEFAULT_FIBONACCI, DirectionArgs, ServeArgs, TokenAction, TokenArgs, WorkArgs,
 };
 use musclefeas::control::Control;
-use musclefeas::jobs::chunks::ChunkSize;
+use musclefeas::jobs::chunks::{ChunkSize, DEFAULT_CHUNK_ITERATIONS, DEFAULT_CHUNK_LPS};
 use musclefeas::jobs::prepare;
 use musclefeas::jobs::render::{Narrowing, to_json};
 use musclefeas::jobs::run::run;
-use musclefeas::jobs::runner::{Runner, RunnerConfig};
+use musclefeas::jobs::runner::{Runner, RunnerConfig, Splitting};
 use musclefeas::jobs::spec::MemoryInputs;
 use musclefeas::model::{LimbModel, Motion, content_id};
 use musclefeas::store::codec::StoredResult;
@@ -127,10 +127,15 @@ async fn start_work(
                 .into(),
         );
     }
-    let chunk = ChunkSize::new(args.chunk_lps).map_err(|e| format!("--chunk-lps: {e}"))?;
-    let chunk = chunk
-        .with_iterations(args.chunk_iterations)
+    let chunk = ChunkSize::new(args.chunk_lps.unwrap_or(DEFAULT_CHUNK_LPS))
+        .map_err(|e| format!("--chunk-lps: {e}"))?
+        .with_iterations(args.chunk_iterations.unwrap_or(DEFAULT_CHUNK_ITERATIONS))
         .map_err(|e| format!("--chunk-iterations: {e}"))?;
+    let splitting = if args.chunk_lps.is_some() || args.chunk_iterations.is_some() {
+        Splitting::Always
+    } else {
+        Splitting::Shared
+    };
     if !(args.lease_s.is_finite() && args.lease_s >= 0.5) {
         return Err(format!(
             "--lease-s: expected at least 0.5 seconds, found {}",
@@ -160,6 +165,7 @@ async fn start_work(
                 .threads
                 .unwrap_or_else(|| default_compute_threads(cpus)),
             chunk,
+            splitting,
             lease: Duration::from_secs_f64(args.lease_s),
             poll: Duration::from_secs_f64(args.poll_s),
         },

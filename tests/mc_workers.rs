@@ -250,3 +250,155 @@ async fn activation_sample_chains_over_three_workers_with_one_killed_match_one_p
     }
     assert_eq!(numbers(split), numbers(whole));
 }
+
+/// With the default chunk sizes a job is split only when another worker
+/// process could take chunks: on SQLite (one process) and on PostgreSQL with a
+/// lone worker process a 2,000-iteration force Monte Carlo (two chunks of the
+/// default 1,000) runs whole; once a second worker process heartbeats, the same
+/// kind of job is split. Every result equals the job run whole in the test's
+/// process, bit for bit.
+#[tokio::test]
+async fn jobs_are_split_by_default_only_when_another_worker_process_is_live() {
+    let request = |seed: u64| {
+        move |model: &str, _: &str| {
+            json!({"kind": "force_monte_carlo", "model": model, "directions": {"fibonacci": 200},
+                   "iterations": 2000, "moment_arm_spread": 0.25, "seed": seed})
+        }
+    };
+    let c = client();
+    let demo = || std::fs::read(examples("demo-leg.json")).unwrap();
+    let run = |s: &Server, model: &str, seed: u64| {
+        let (c, job) = (c.clone(), request(seed)(model, ""));
+        let base = s.url("");
+        async move {
+            let api = |p: &str| format!("{base}{p}");
+            let job = c.post(api("/v1/jobs")).json(&job).send().await.unwrap();
+            let id = job.json::<Value>().await.unwrap()["id"]
+                .as_str()
+                .unwrap()
+                .to_string();
+            for _ in 0..600 {
+                let v = get_json(&c, api(&format!("/v1/jobs/{id}?wait=30"))).await;
+                if v["status"] != "queued" && v["status"] != "running" {
+                    assert_eq!(v["status"], "succeeded", "{v}");
+                    return get_json(&c, api(&format!("/v1/jobs/{id}/result"))).await;
+                }
+            }
+            panic!("job {id} did not end");
+        }
+    };
+
+    let sqlite = Server::start(&[]);
+    let model = post_model(&c, &sqlite, demo()).await;
+    let alone = run(&sqlite, &model, 5).await;
+    let log = sqlite.log.lock().unwrap().clone();
+    assert!(
+        log.contains("job computed") && !log.contains("split into chunks"),
+        "{log}"
+    );
+    assert_eq!(numbers(alone.clone()), numbers(unsplit(&request(5)).await));
+
+    let db = PgDb::create();
+    let api = Server::start_pg(&db, &["--workers", "0"]);
+    let first = Worker::single(&db, &[]);
+    let model = post_model(&c, &api, demo()).await;
+    let on_pg = run(&api, &model, 5).await;
+    assert_eq!(
+        db.scalar("SELECT MAX(n_chunks) FROM jobs").await,
+        0,
+        "{}",
+        first.log.lock().unwrap()
+    );
+    assert_eq!(numbers(on_pg), numbers(alone));
+
+    let _second = Worker::single(&db, &[]);
+    let t = Instant::now();
+    loop {
+        let w = get_json(&c, api.url("/v1/workers")).await;
+        let live = w["workers"]
+            .as_array()
+            .unwrap()
+            .iter()
+            .filter(|w| w["alive"] == true)
+            .count();
+        if live == 2 {
+            break;
+        }
+        assert!(
+            t.elapsed() < Duration::from_secs(30),
+            "the second worker never heartbeated: {w}"
+        );
+        tokio::time::sleep(Duration::from_millis(50)).await;
+    }
+    let split = run(&api, &model, 6).await;
+    assert_eq!(
+        db.scalar("SELECT MAX(n_chunks) FROM jobs").await,
+        2,
+        "the job was split in two"
+    );
+    assert_eq!(numbers(split), numbers(unsplit(&request(6)).await));
+}
+
+/// A job split while two default worker processes were live, both stopped
+/// (SIGTERM) after some of its chunks finished, is resumed by a lone worker
+/// process still split: the finished chunks are kept (only the others run) and
+/// the result equals the job run whole.
+#[tokio::test]
+async fn a_split_job_resumed_by_a_lone_worker_keeps_its_finished_chunks() {
+    // 12 chunks of the default 1,000 iterations x 200 directions (200k LPs,
+    // about 0.3 s on one thread).
+    const CHUNKS: u64 = 12;
+    let request = |model: &str, _: &str| {
+        json!({"kind": "force_monte_carlo", "model": model, "directions": {"fibonacci": 200},
+               "iterations": CHUNKS * 1000, "moment_arm_spread": 0.25, "seed": 7})
+    };
+    let db = PgDb::create();
+    let api = Server::start_pg(&db, &["--workers", "0"]);
+    let mut workers: Vec<Worker> = (0..2)
+        .map(|_| Worker::single(&db, &["--poll-s", "0.05"]))
+        .collect();
+    let c = client();
+    let t = Instant::now();
+    while get_json(&c, api.url("/v1/workers")).await["workers"]
+        .as_array()
+        .unwrap()
+        .len()
+        < 2
+    {
+        assert!(
+            t.elapsed() < Duration::from_secs(30),
+            "the workers never heartbeated"
+        );
+        tokio::time::sleep(Duration::from_millis(50)).await;
+    }
+    let model = post_model(&c, &api, std::fs::read(examples("demo-leg.json")).unwrap()).await;
+    let id = submit(&c, &api, &request(&model, "")).await;
+    poll_job(&c, &api, &id, 120, |v| {
+        v["progress"]["done"].as_u64().unwrap() >= 2 * 200 * 1000
+    })
+    .await
+    .expect("two chunks done");
+    for w in &mut workers {
+        assert!(w.process.terminate().success());
+    }
+    let finished = db
+        .scalar("SELECT COUNT(*) FROM job_chunks WHERE status = 'done'")
+        .await;
+    assert!(
+        (2..CHUNKS as i64).contains(&finished),
+        "{finished} chunks finished"
+    );
+
+    let lone = Worker::single(&db, &[]);
+    let v = wait_job(&c, &api, &id, 120).await;
+    assert_eq!(v["status"], "succeeded", "{v}");
+    let log = lone.log.lock().unwrap().clone();
+    assert!(log.contains("job split into chunks"), "{log}");
+    let started = log.matches("chunk started").count() as i64;
+    assert!(
+        started <= CHUNKS as i64 - finished,
+        "finished chunks were recomputed: {started} started, {finished} were done"
+    );
+    let r = get_json(&c, api.url(&format!("/v1/jobs/{id}/result"))).await;
+    assert_eq!(numbers(r), numbers(unsplit(&request).await));
+}

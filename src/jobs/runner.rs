@@ -45,11 +45,27 @@ pub struct RunnerConfig {
     /// Directions per chunk of a split sweep, iterations per chunk of a split
     /// Monte Carlo.
     pub chunk: ChunkSize,
+    /// When jobs larger than a chunk are split.
+    pub splitting: Splitting,
     /// Lease on claimed work; heartbeats come every lease / 10 (at most 1 s).
     pub lease: Duration,
     /// How often an idle worker looks for work it was not notified of (work
     /// queued by another process, chunks freed by a lost worker).
     pub poll: Duration,
+}
+
+/// When a process splits a job larger than a chunk into chunks.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Splitting {
+    /// Always (chunk sizes set explicitly).
+    Always,
+    /// Only when the chunks would be shared ([`Queue::chunks_shared`](crate::store::Queue::chunks_shared): another
+    /// worker process is live, or the job has chunks already). This process's
+    /// workers share one thread pool, which a job run whole already fills, so a
+    /// split within one process only adds encoding, storing and merging the
+    /// parts: a 100,000-direction paper sweep took 3.1-3.7 s split into four
+    /// chunks and 2.7 s whole.
+    Shared,
 }
 
 impl RunnerConfig {
@@ -473,7 +489,9 @@ impl Runner {
         let Some(prepared) = self.prepare(&job).await else {
             return;
         };
-        if let Some(plan) = chunks::plan(&prepared.spec, self.config.chunk) {
+        if self.splits(&id).await
+            && let Some(plan) = chunks::plan(&prepared.spec, self.config.chunk)
+        {
             match self.store.plan_chunks(&id, &self.info.id, &plan).await {
                 Ok(true) => {
                     tracing::info!(job = %id, chunks = plan.len(), "job split into chunks");
@@ -500,6 +518,23 @@ impl Runner {
             })
             .await;
         self.settle(&id, None, outcome).await;
+    }
+
+    /// Whether job `id` is split if it is larger than a chunk ([`Splitting`]);
+    /// when the store cannot tell, it is (as a lone process's split, that only
+    /// costs time).
+    async fn splits(&self, id: &str) -> bool {
+        match self.config.splitting {
+            Splitting::Always => true,
+            Splitting::Shared => self
+                .store
+                .chunks_shared(id, &self.info.id, self.config.lease)
+                .await
+                .unwrap_or_else(|e| {
+                    tracing::warn!(job = %id, error = %e, "looking for other workers failed");
+                    true
+                }),
+        }
     }
 
     async fn run_chunk(&self, job: JobRecord, chunk: ChunkRecord) {

@@ -310,6 +310,16 @@ pub trait Queue: Send + Sync + 'static {
         worker: &str,
         chunks: &[ChunkPlan],
     ) -> Result<bool, StoreError>;
+    /// Whether chunks of job `job_id` would be shared: a worker process other
+    /// than `worker` heartbeated within `within`, or the job has chunks already
+    /// (it was split before it was queued again, and splitting it keeps their
+    /// finished parts: `plan_chunks`).
+    async fn chunks_shared(
+        &self,
+        job_id: &str,
+        worker: &str,
+        within: Duration,
+    ) -> Result<bool, StoreError>;
     /// Extends the leases on what `worker` holds, records their progress and
     /// registers the worker (for `list_workers`). Per held piece: true to go on,
     /// false when the lease is lost or the job is no longer running (cancelled).

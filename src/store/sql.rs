@@ -644,6 +644,23 @@ macro_rules! sql_store {
                 Ok(true)
             }
 
+            async fn chunks_shared(
+                &self,
+                job_id: &str,
+                worker: &str,
+                within: std::time::Duration,
+            ) -> Result<bool, StoreError> {
+                Ok(sqlx::query_scalar($d.sql(
+                    "SELECT EXISTS (SELECT 1 FROM workers WHERE id <> $1 AND last_heartbeat > {now} - $2) \
+                     OR EXISTS (SELECT 1 FROM job_chunks WHERE job_id = $3)",
+                ))
+                .bind(worker)
+                .bind(lease_ms(within))
+                .bind(job_id)
+                .fetch_one(&self.pool)
+                .await?)
+            }
+
             async fn heartbeat(
                 &self,
                 worker: &WorkerInfo,
