@@ -63,8 +63,8 @@ pub enum Splitting {
     /// worker process is live, or the job has chunks already). This process's
     /// workers share one thread pool, which a job run whole already fills, so a
     /// split within one process only adds encoding, storing and merging the
-    /// parts: a 100,000-direction paper sweep took 3.1-3.7 s split into four
-    /// chunks and 2.7 s whole.
+    /// parts: a 100,000-direction paper sweep took 2.98 s split into four
+    /// chunks and 2.40 s whole (medians, `cargo bench --bench results`).
     Shared,
 }
 
