@@ -207,9 +207,10 @@ pub struct WorkArgs {
     /// into chunks of whole 256-direction sweep chunks that any worker computes,
     /// as many as this many LPs hold (at least one) at 1 + 2 x alphas x muscles LPs
     /// per direction and model (default: 12222464, 32,768 directions of the paper's
-    /// sweep). Unless this or `--chunk-iterations` is given, jobs are split only
-    /// while another worker process is live (the workers of one process share its
-    /// threads, which a job run whole already keeps busy).
+    /// sweep). Unless this or `--chunk-iterations` is given, a job is split only
+    /// when another worker process is live as it starts, or it has chunks from an
+    /// earlier split (the workers of one process share its threads, which a job
+    /// run whole already keeps busy).
     #[arg(long, env = "MUSCLEFEAS_CHUNK_LPS")]
     pub chunk_lps: Option<u64>,
     /// Replaced by `--chunk-lps` (a chunk's work, not its directions): refused

@@ -282,6 +282,53 @@ async fn sigterm_on_sqlite_requeues_a_split_job_and_keeps_its_finished_chunks() 
     assert_eq!(n, 0, "left-over partial results not freed at start");
 }
 
+/// A job split under explicit chunk sizes and stopped part-way, resumed by a
+/// process with the default sizes (under which it is one chunk), runs whole: it
+/// drops the earlier split's chunks first (so that a later interruption brings
+/// it back as a job, not as a merge of missing parts) and ends with the numbers
+/// of an undisturbed run.
+#[tokio::test]
+async fn a_split_job_resumed_under_sizes_that_run_it_whole_drops_its_chunks() {
+    const DIRS: usize = 12 * 256;
+    let one = ["--workers", "1", "--threads", "1"];
+    let mut split = one.to_vec();
+    // 256 directions of `sweep` (one muscle, one alpha: 3 LPs each).
+    split.extend(["--chunk-lps", "768"]);
+    let mut s = Server::start(&split);
+    let c = client();
+    let model = post_model(&c, &s, model_bytes("cat-birdy.json")).await;
+    let id = submit(&c, &s, &sweep(&model, DIRS, "reference")).await;
+    poll_job(&c, &s, &id, 120, |v| {
+        v["progress"]["done"].as_u64().unwrap() >= 512
+    })
+    .await
+    .expect("two chunks done");
+    assert!(s.terminate().success());
+
+    let s = s.restart_with(&one);
+    let v = wait_job(&c, &s, &id, 120).await;
+    assert_eq!(v["status"], "succeeded", "{v}");
+    let log = s.log.lock().unwrap().clone();
+    assert!(
+        log.contains("chunks of an earlier split dropped") && log.contains("job computed"),
+        "{log}"
+    );
+    let r = get_json(&c, s.url(&format!("/v1/jobs/{id}/result"))).await;
+    assert_eq!(numbers(&r), numbers(&undisturbed(DIRS, "reference")));
+    let mut db = sqlx::SqliteConnection::connect(&format!("sqlite://{}", s.database))
+        .await
+        .unwrap();
+    let (n_chunks, rows): (i64, i64) = sqlx::query_as(
+        "SELECT n_chunks, (SELECT COUNT(*) FROM job_chunks WHERE job_id = $1) FROM jobs WHERE id = $1",
+    )
+    .bind(&id)
+    .fetch_one(&mut db)
+    .await
+    .unwrap();
+    assert_eq!((n_chunks, rows), (0, 0));
+    db.close().await.unwrap();
+}
+
 /// The `parts_read` of the log's first merge.
 fn parts_read(log: &str) -> usize {
     let at = log.find("parts_read=").expect("a merge logged") + "parts_read=".len();

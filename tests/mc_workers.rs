@@ -255,8 +255,9 @@ async fn activation_sample_chains_over_three_workers_with_one_killed_match_one_p
 /// process could take chunks: on SQLite (one process) and on PostgreSQL with a
 /// lone worker process a 2,000-iteration force Monte Carlo (two chunks of the
 /// default 1,000) runs whole; once a second worker process heartbeats, the same
-/// kind of job is split. Every result equals the job run whole in the test's
-/// process, bit for bit.
+/// kind of job is split, and once that worker has been dead for a lease the
+/// next job runs whole again. Every result equals the job run whole in the
+/// test's process, bit for bit.
 #[tokio::test]
 async fn jobs_are_split_by_default_only_when_another_worker_process_is_live() {
     let request = |seed: u64| {
@@ -300,7 +301,9 @@ async fn jobs_are_split_by_default_only_when_another_worker_process_is_live() {
 
     let db = PgDb::create();
     let api = Server::start_pg(&db, &["--workers", "0"]);
-    let first = Worker::single(&db, &[]);
+    // A 1 s lease: a worker silent for longer is not counted as live.
+    let lease = ["--lease-s", "1"];
+    let first = Worker::single(&db, &lease);
     let model = post_model(&c, &api, demo()).await;
     let on_pg = run(&api, &model, 5).await;
     assert_eq!(
@@ -311,7 +314,7 @@ async fn jobs_are_split_by_default_only_when_another_worker_process_is_live() {
     );
     assert_eq!(numbers(on_pg), numbers(alone));
 
-    let _second = Worker::single(&db, &[]);
+    let mut second = Worker::single(&db, &lease);
     let t = Instant::now();
     loop {
         let w = get_json(&c, api.url("/v1/workers")).await;
@@ -337,6 +340,17 @@ async fn jobs_are_split_by_default_only_when_another_worker_process_is_live() {
         "the job was split in two"
     );
     assert_eq!(numbers(split), numbers(unsplit(&request(6)).await));
+
+    // Killed -9, the second worker leaves its row; after a lease it no longer counts.
+    second.process.kill();
+    tokio::time::sleep(Duration::from_millis(1500)).await;
+    run(&api, &model, 8).await;
+    let latest = "SELECT n_chunks FROM jobs ORDER BY seq DESC LIMIT 1";
+    assert_eq!(
+        db.scalar(latest).await,
+        0,
+        "a job after the second worker died was split"
+    );
 }
 
 /// A job split while two default worker processes were live, both stopped
@@ -373,17 +387,23 @@ async fn a_split_job_resumed_by_a_lone_worker_keeps_its_finished_chunks() {
     }
     let model = post_model(&c, &api, std::fs::read(examples("demo-leg.json")).unwrap()).await;
     let id = submit(&c, &api, &request(&model, "")).await;
-    poll_job(&c, &api, &id, 120, |v| {
-        v["progress"]["done"].as_u64().unwrap() >= 2 * 200 * 1000
-    })
-    .await
-    .expect("two chunks done");
-    for w in &mut workers {
-        assert!(w.process.terminate().success());
+    // Chunks finished (progress also counts the running chunks' partial work).
+    let finished = || db.scalar("SELECT COUNT(*) FROM job_chunks WHERE status = 'done'");
+    while finished().await < 2 {
+        assert!(
+            t.elapsed() < Duration::from_secs(120),
+            "two chunks never finished"
+        );
+        tokio::time::sleep(Duration::from_millis(10)).await;
     }
-    let finished = db
-        .scalar("SELECT COUNT(*) FROM job_chunks WHERE status = 'done'")
-        .await;
+    // Both drain at once, so neither takes a chunk the other released.
+    for w in &workers {
+        w.process.sigterm();
+    }
+    for w in &mut workers {
+        assert!(w.process.wait().success());
+    }
+    let finished = finished().await;
     assert!(
         (2..CHUNKS as i64).contains(&finished),
         "{finished} chunks finished"

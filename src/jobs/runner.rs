@@ -30,7 +30,10 @@ use super::part_cache::PartCache;
 use super::run::{RunError, run};
 use super::spec::{Prepared, StoreInputs, prepare};
 use crate::control::{Control, Phase};
-use crate::store::{ChunkFinished, ChunkRecord, Held, JobRecord, Scope, Store, Work, WorkerInfo};
+use crate::store::{
+    ChunkFinished, ChunkPlan, ChunkRecord, Held, JobRecord, Scope, SplitState, Store, Work,
+    WorkerInfo,
+};
 
 /// Longest gap between heartbeats (bounds how long a cancel takes to arrive).
 const MAX_HEARTBEAT: Duration = Duration::from_secs(1);
@@ -42,7 +45,7 @@ pub const DEFAULT_LEASE: Duration = Duration::from_secs(10);
 pub struct RunnerConfig {
     /// Computing threads shared by all pieces of work.
     pub threads: usize,
-    /// Directions per chunk of a split sweep, iterations per chunk of a split
+    /// LP solves per chunk of a split sweep, iterations per chunk of a split
     /// Monte Carlo.
     pub chunk: ChunkSize,
     /// When jobs larger than a chunk are split.
@@ -54,17 +57,17 @@ pub struct RunnerConfig {
     pub poll: Duration,
 }
 
-/// When a process splits a job larger than a chunk into chunks.
+/// When a process splits a job larger than a chunk into chunks; decided once,
+/// when a worker starts the job.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub enum Splitting {
     /// Always (chunk sizes set explicitly).
     Always,
-    /// Only when the chunks would be shared ([`Queue::chunks_shared`](crate::store::Queue::chunks_shared): another
-    /// worker process is live, or the job has chunks already). This process's
-    /// workers share one thread pool, which a job run whole already fills, so a
-    /// split within one process only adds encoding, storing and merging the
-    /// parts: a 100,000-direction paper sweep took 2.98 s split into four
-    /// chunks and 2.40 s whole (medians, `cargo bench --bench results`).
+    /// Only when the chunks would be shared: another worker process is live, or
+    /// the job has chunks already ([`SplitState`]). The workers of one process
+    /// share its thread pool, which a job run whole already fills, so a split
+    /// within one process only adds encoding, storing and merging the parts
+    /// (the README's benchmark table has the cost for a 100,000-direction sweep).
     Shared,
 }
 
@@ -489,9 +492,7 @@ impl Runner {
         let Some(prepared) = self.prepare(&job).await else {
             return;
         };
-        if self.splits(&id).await
-            && let Some(plan) = chunks::plan(&prepared.spec, self.config.chunk)
-        {
+        if let Some(plan) = self.split_plan(&job, &prepared).await {
             match self.store.plan_chunks(&id, &self.info.id, &plan).await {
                 Ok(true) => {
                     tracing::info!(job = %id, chunks = plan.len(), "job split into chunks");
@@ -520,21 +521,41 @@ impl Runner {
         self.settle(&id, None, outcome).await;
     }
 
-    /// Whether job `id` is split if it is larger than a chunk ([`Splitting`]);
-    /// when the store cannot tell, it is (as a lone process's split, that only
-    /// costs time).
-    async fn splits(&self, id: &str) -> bool {
-        match self.config.splitting {
-            Splitting::Always => true,
-            Splitting::Shared => self
-                .store
-                .chunks_shared(id, &self.info.id, self.config.lease)
-                .await
-                .unwrap_or_else(|e| {
-                    tracing::warn!(job = %id, error = %e, "looking for other workers failed");
-                    true
-                }),
+    /// The chunks `job` is split into, or None to run it whole ([`Splitting`]).
+    /// A job run whole that holds chunks of an earlier split (under other chunk
+    /// sizes) drops them first (`Queue::unsplit`). Only a job larger than a chunk,
+    /// or one claimed before (a split job queued again), asks the store; when the
+    /// store cannot tell, a job larger than a chunk is split (a lone process's
+    /// split only costs time).
+    async fn split_plan(&self, job: &JobRecord, prepared: &Prepared) -> Option<Vec<ChunkPlan>> {
+        let plan = chunks::plan(&prepared.spec, self.config.chunk);
+        let state = if plan.is_some() || job.attempts > 1 {
+            let lease = self.config.lease;
+            match self.store.split_state(&job.id, &self.info.id, lease).await {
+                Ok(state) => state,
+                Err(e) => {
+                    tracing::warn!(job = %job.id, error = %e, "reading the job's split state failed");
+                    SplitState {
+                        others_live: true,
+                        has_chunks: false,
+                    }
+                }
+            }
+        } else {
+            SplitState::default()
+        };
+        let shared = state.others_live || state.has_chunks;
+        let plan = plan.filter(|_| self.config.splitting == Splitting::Always || shared);
+        if plan.is_none() && state.has_chunks {
+            match self.store.unsplit(&job.id, &self.info.id).await {
+                Ok(true) => tracing::info!(job = %job.id, "chunks of an earlier split dropped"),
+                Ok(false) => tracing::info!(job = %job.id, "lease lost before unsplitting"),
+                Err(e) => {
+                    tracing::error!(job = %job.id, error = %e, "dropping the job's chunks failed")
+                }
+            }
         }
+        plan
     }
 
     async fn run_chunk(&self, job: JobRecord, chunk: ChunkRecord) {

@@ -113,6 +113,16 @@ pub struct JobRecord {
     pub finished_at: Option<String>,
 }
 
+/// What a process sees when it decides whether to split a job.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq)]
+pub struct SplitState {
+    /// A worker process other than the asking one heartbeated within the window.
+    pub others_live: bool,
+    /// The job has chunks: it was split before it was queued again (splitting it
+    /// again keeps their finished parts, `plan_chunks`).
+    pub has_chunks: bool,
+}
+
 /// What `submit_job` did.
 #[derive(Debug, Clone, PartialEq)]
 pub enum Submitted {
@@ -310,16 +320,19 @@ pub trait Queue: Send + Sync + 'static {
         worker: &str,
         chunks: &[ChunkPlan],
     ) -> Result<bool, StoreError>;
-    /// Whether chunks of job `job_id` would be shared: a worker process other
-    /// than `worker` heartbeated within `within`, or the job has chunks already
-    /// (it was split before it was queued again, and splitting it keeps their
-    /// finished parts: `plan_chunks`).
-    async fn chunks_shared(
+    /// What decides whether job `job_id` is split ([`SplitState`]), as seen by
+    /// `worker` with a liveness window of `within`.
+    async fn split_state(
         &self,
         job_id: &str,
         worker: &str,
         within: Duration,
-    ) -> Result<bool, StoreError>;
+    ) -> Result<SplitState, StoreError>;
+    /// Makes a job `worker` holds whole again before it runs whole: drops the
+    /// chunks of an earlier split (planned under other chunk sizes), so that an
+    /// interruption brings it back as a job to run, not as a merge of parts that
+    /// do not exist. False when the lease was lost.
+    async fn unsplit(&self, job_id: &str, worker: &str) -> Result<bool, StoreError>;
     /// Extends the leases on what `worker` holds, records their progress and
     /// registers the worker (for `list_workers`). Per held piece: true to go on,
     /// false when the lease is lost or the job is no longer running (cancelled).

@@ -112,7 +112,7 @@ macro_rules! sql_store {
         use $crate::store::sql::{json, lease_ms};
         use $crate::store::{
             ChunkFinished, ChunkPlan, ChunkRecord, DocKind, Document, Documents, Held, JobRecord,
-            JobStatus, Queue, Scope, StoreError, SubmitLimits, Submitted, TokenRecord, Tokens, Work,
+            JobStatus, Queue, Scope, SplitState, StoreError, SubmitLimits, Submitted, TokenRecord, Tokens, Work,
             WorkerInfo, WorkerRecord, Workers, now_rfc3339,
         };
 
@@ -644,21 +644,42 @@ macro_rules! sql_store {
                 Ok(true)
             }
 
-            async fn chunks_shared(
+            async fn split_state(
                 &self,
                 job_id: &str,
                 worker: &str,
                 within: std::time::Duration,
-            ) -> Result<bool, StoreError> {
-                Ok(sqlx::query_scalar($d.sql(
+            ) -> Result<SplitState, StoreError> {
+                let row = sqlx::query($d.sql(
                     "SELECT EXISTS (SELECT 1 FROM workers WHERE id <> $1 AND last_heartbeat > {now} - $2) \
-                     OR EXISTS (SELECT 1 FROM job_chunks WHERE job_id = $3)",
+                     AS others_live, EXISTS (SELECT 1 FROM job_chunks WHERE job_id = $3) AS has_chunks",
                 ))
                 .bind(worker)
                 .bind(lease_ms(within))
                 .bind(job_id)
                 .fetch_one(&self.pool)
-                .await?)
+                .await?;
+                Ok(SplitState {
+                    others_live: row.try_get("others_live")?,
+                    has_chunks: row.try_get("has_chunks")?,
+                })
+            }
+
+            async fn unsplit(&self, job_id: &str, worker: &str) -> Result<bool, StoreError> {
+                let mut tx = self.pool.begin_with($d.begin).await?;
+                let r = sqlx::query(
+                    "UPDATE jobs SET n_chunks = 0 WHERE id = $1 AND worker_id = $2 AND status = 'running'",
+                )
+                .bind(job_id)
+                .bind(worker)
+                .execute(&mut *tx)
+                .await?;
+                if r.rows_affected() != 1 {
+                    return Ok(false);
+                }
+                Self::drop_chunks(&mut *tx, job_id).await?;
+                tx.commit().await?;
+                Ok(true)
             }
 
             async fn heartbeat(

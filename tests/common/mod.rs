@@ -212,9 +212,18 @@ impl Proc {
 
     /// SIGTERM, then wait for the process to exit.
     pub fn terminate(&mut self) -> std::process::ExitStatus {
-        let mut c = self.0.take().expect("running");
-        unsafe_sigterm(c.id());
-        c.wait().expect("wait")
+        self.sigterm();
+        self.wait()
+    }
+
+    /// SIGTERM, without waiting (several processes can then drain at once).
+    pub fn sigterm(&self) {
+        unsafe_sigterm(self.0.as_ref().expect("running").id());
+    }
+
+    /// Waits for the process to exit.
+    pub fn wait(&mut self) -> std::process::ExitStatus {
+        self.0.take().expect("running").wait().expect("wait")
     }
 }
 
@@ -340,15 +349,19 @@ impl Server {
     }
 
     /// A new process on the same database.
-    pub fn restart(mut self) -> Server {
-        self.kill();
+    pub fn restart(self) -> Server {
         let extra: Vec<String> = self.extra.clone();
-        let refs: Vec<&str> = extra.iter().map(String::as_str).collect();
+        self.restart_with(&extra.iter().map(String::as_str).collect::<Vec<_>>())
+    }
+
+    /// A new process on the same database, with options `refs` instead.
+    pub fn restart_with(mut self, refs: &[&str]) -> Server {
+        self.kill();
         Self::start_on(
             self.dir.clone(),
             self.database.clone(),
             self.pg.clone(),
-            &refs,
+            refs,
         )
     }
 }
