@@ -181,32 +181,38 @@ async fn a_worker_paused_inside_a_transaction_delays_its_job_by_at_most_a_lease(
     drop(workers);
 }
 
-/// SIGTERM to a SQLite server in the middle of a split sweep: the job row says
-/// `queued` (nobody runs it), no chunk stays `running`, finished chunks are
-/// kept; the next start resumes it, computes only the unfinished chunks, and
-/// counts the interruption in `attempts`.
-#[tokio::test]
-async fn sigterm_on_sqlite_requeues_a_split_job_and_keeps_its_finished_chunks() {
-    const DIRS: usize = 12 * 256;
-    let opts = [
-        "--workers",
-        "1",
-        "--threads",
-        "1",
-        // 256 directions of `sweep` (one muscle, one alpha: 3 LPs each).
-        "--chunk-lps",
-        "768",
-    ];
+/// Directions of the split sweep that SIGTERM interrupts: 12 chunks.
+const STOPPED_DIRS: usize = 12 * 256;
+/// One worker of one compute thread.
+const ONE_WORKER: [&str; 4] = ["--workers", "1", "--threads", "1"];
+
+/// A SQLite server of `ONE_WORKER` splitting the reference-solver `sweep` of
+/// `STOPPED_DIRS` directions into chunks of 256 (one muscle, one alpha: 3 LPs each),
+/// stopped by SIGTERM once two chunks are done (one chunk runs at a time, so
+/// progress counts at most one partial chunk); the server, a client, the job id.
+async fn split_sweep_stopped_after_two_chunks() -> (Server, reqwest::Client, String) {
+    let mut opts = ONE_WORKER.to_vec();
+    opts.extend(["--chunk-lps", "768"]);
     let mut s = Server::start(&opts);
     let c = client();
     let model = post_model(&c, &s, model_bytes("cat-birdy.json")).await;
-    let id = submit(&c, &s, &sweep(&model, DIRS, "reference")).await;
+    let id = submit(&c, &s, &sweep(&model, STOPPED_DIRS, "reference")).await;
     poll_job(&c, &s, &id, 120, |v| {
         v["progress"]["done"].as_u64().unwrap() >= 512
     })
     .await
     .expect("two chunks done");
     assert!(s.terminate().success());
+    (s, c, id)
+}
+
+/// SIGTERM to a SQLite server in the middle of a split sweep: the job row says
+/// `queued` (nobody runs it), no chunk stays `running`, finished chunks are
+/// kept; the next start resumes it, computes only the unfinished chunks, and
+/// counts the interruption in `attempts`.
+#[tokio::test]
+async fn sigterm_on_sqlite_requeues_a_split_job_and_keeps_its_finished_chunks() {
+    let (s, c, id) = split_sweep_stopped_after_two_chunks().await;
 
     let mut db = sqlx::SqliteConnection::connect(&format!("sqlite://{}", s.database))
         .await
@@ -253,7 +259,7 @@ async fn sigterm_on_sqlite_requeues_a_split_job_and_keeps_its_finished_chunks() 
         "finished chunks were recomputed: {started} started after the restart, {finished} were done"
     );
     let r = get_json(&c, s.url(&format!("/v1/jobs/{id}/result"))).await;
-    let want = numbers(&undisturbed(DIRS, "reference"));
+    let want = numbers(&undisturbed(STOPPED_DIRS, "reference"));
     assert_eq!(numbers(&r), want);
 
     // The chunks' partial results are freed once the result is stored; some
@@ -289,23 +295,8 @@ async fn sigterm_on_sqlite_requeues_a_split_job_and_keeps_its_finished_chunks() 
 /// of an undisturbed run.
 #[tokio::test]
 async fn a_split_job_resumed_under_sizes_that_run_it_whole_drops_its_chunks() {
-    const DIRS: usize = 12 * 256;
-    let one = ["--workers", "1", "--threads", "1"];
-    let mut split = one.to_vec();
-    // 256 directions of `sweep` (one muscle, one alpha: 3 LPs each).
-    split.extend(["--chunk-lps", "768"]);
-    let mut s = Server::start(&split);
-    let c = client();
-    let model = post_model(&c, &s, model_bytes("cat-birdy.json")).await;
-    let id = submit(&c, &s, &sweep(&model, DIRS, "reference")).await;
-    poll_job(&c, &s, &id, 120, |v| {
-        v["progress"]["done"].as_u64().unwrap() >= 512
-    })
-    .await
-    .expect("two chunks done");
-    assert!(s.terminate().success());
-
-    let s = s.restart_with(&one);
+    let (s, c, id) = split_sweep_stopped_after_two_chunks().await;
+    let s = s.restart_with(&ONE_WORKER);
     let v = wait_job(&c, &s, &id, 120).await;
     assert_eq!(v["status"], "succeeded", "{v}");
     let log = s.log.lock().unwrap().clone();
@@ -314,7 +305,10 @@ async fn a_split_job_resumed_under_sizes_that_run_it_whole_drops_its_chunks() {
         "{log}"
     );
     let r = get_json(&c, s.url(&format!("/v1/jobs/{id}/result"))).await;
-    assert_eq!(numbers(&r), numbers(&undisturbed(DIRS, "reference")));
+    assert_eq!(
+        numbers(&r),
+        numbers(&undisturbed(STOPPED_DIRS, "reference"))
+    );
     let mut db = sqlx::SqliteConnection::connect(&format!("sqlite://{}", s.database))
         .await
         .unwrap();
