@@ -112,8 +112,8 @@ macro_rules! sql_store {
         use $crate::store::sql::{json, lease_ms};
         use $crate::store::{
             ChunkFinished, ChunkPlan, ChunkRecord, DocKind, Document, Documents, Held, JobRecord,
-            JobStatus, Queue, Scope, SplitState, StoreError, SubmitLimits, Submitted, TokenRecord, Tokens, Work,
-            WorkerInfo, WorkerRecord, Workers, now_rfc3339,
+            JobStatus, Queue, Scope, SplitState, StoreError, SubmitLimits, Submitted, TokenRecord,
+            Tokens, Work, WorkerInfo, WorkerRecord, Workers, now_rfc3339,
         };
 
         impl $store {
