@@ -87,6 +87,27 @@ fn usage_strings_and_defaults_match_the_readme() {
         "{err}"
     );
 
+    // The chunk sizes' defaults are written in their help (they are optional:
+    // given, they split jobs always), so the text follows the constants.
+    use musclefeas::jobs::chunks::{DEFAULT_CHUNK_ITERATIONS, DEFAULT_CHUNK_LPS};
+    let (_, help, _) = run(&["serve", "--help"]);
+    let of = |flag: &str| {
+        let at = help
+            .find(flag)
+            .unwrap_or_else(|| panic!("{flag} in {help}"));
+        help[at..].split("\n      --").next().unwrap().to_string()
+    };
+    let lps = of("--chunk-lps <");
+    assert!(
+        lps.contains(&format!("(default: {DEFAULT_CHUNK_LPS},")),
+        "{lps}"
+    );
+    let iterations = of("--chunk-iterations <");
+    assert!(
+        iterations.contains(&format!("default {DEFAULT_CHUNK_ITERATIONS};")),
+        "{iterations}"
+    );
+
     // `worker` takes only a PostgreSQL URL, and its help says so.
     let (_, help, _) = run(&["worker", "--help"]);
     assert!(help.contains("postgres://"), "{help}");
