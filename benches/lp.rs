@@ -164,7 +164,7 @@ impl Worker {
             upper: &self.upper,
         };
         let result = match seed {
-            Some(seed) => s.resolve_b(slot, seed.as_slice(), &lp, &mut self.x[..n]),
+            Some(seed) => s.resolve_b(slot, seed.as_slice(), None, &lp, &mut self.x[..n]),
             None => s.solve(slot, &lp, &mut self.x[..n]),
         };
         match result {
@@ -452,10 +452,11 @@ impl LpSolver for Probe {
         &mut self,
         slot: usize,
         seeds: &[usize],
+        sibling: Option<usize>,
         lp: &BoxLp<'_>,
         x: &mut [f64],
     ) -> Result<LpStatus, LpError> {
-        self.timed(slot, |s| s.resolve_b(slot, seeds, lp, x))
+        self.timed(slot, |s| s.resolve_b(slot, seeds, sibling, lp, x))
     }
 
     fn describe(&self) -> serde_json::Value {

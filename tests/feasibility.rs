@@ -542,10 +542,11 @@ impl LpSolver for Blind {
         &mut self,
         slot: usize,
         seeds: &[usize],
+        sibling: Option<usize>,
         lp: &musclefeas::lp::BoxLp<'_>,
         x: &mut [f64],
     ) -> Result<musclefeas::lp::LpStatus, musclefeas::lp::LpError> {
-        self.0.resolve_b(slot, seeds, lp, x)
+        self.0.resolve_b(slot, seeds, sibling, lp, x)
     }
 
     fn describe(&self) -> serde_json::Value {

@@ -491,7 +491,9 @@ impl BoundPlan {
 /// change, so the LPs go through `LpSolver::resolve_b`, seeded with the same bound at
 /// the next larger alpha (its basis often still fits, and it gives cold slots a dual
 /// feasible start) and then at the next smaller alpha (the previous direction's
-/// basis, which fits often enough to spare a fifth of the dual simplex runs).
+/// basis, which fits often enough to spare a fifth of the dual simplex runs); a slot
+/// with no basis yet starts from the last bound LP solved at this alpha (its
+/// sibling: the same b, so its point is feasible).
 /// Writes tau_d to `tau`, the activation (n) to its slice and bound i to
 /// `bounds[i * stride]` (left as they are where not computed) and alpha ai's status
 /// to `alpha_status[ai * stride]`; returns (status, c(d), c_min(d), LPs solved,
@@ -585,6 +587,7 @@ fn solve_direction(
         for (b, t) in ws.b.iter_mut().zip(tau.iter()) {
             *b = scale * t;
         }
+        let mut sibling = None;
         for (mi, &j) in spec.muscles.iter().enumerate() {
             for upper in [false, true] {
                 let u = usize::from(upper);
@@ -621,8 +624,9 @@ fn solve_direction(
                     seeds[n_seeds] = bound_slot(k, mi, n_sel, upper);
                     n_seeds += 1;
                 }
-                match solver.resolve_b(slot, &seeds[..n_seeds], &lp, &mut ws.x) {
+                match solver.resolve_b(slot, &seeds[..n_seeds], sibling, &lp, &mut ws.x) {
                     Ok(LpStatus::Optimal { .. }) => {
+                        sibling = Some(slot);
                         *value = ws.x[j].clamp(p.lower[j], p.upper[j]);
                         mark_at_bounds(&mut ws.known, solver.at_bounds(), &ws.x, p);
                     }

@@ -93,10 +93,11 @@ impl<P: LpSolver> LpSolver for Fallback<P> {
         &mut self,
         slot: usize,
         seeds: &[usize],
+        sibling: Option<usize>,
         lp: &BoxLp<'_>,
         x: &mut [f64],
     ) -> Result<LpStatus, LpError> {
-        let result = self.primary.resolve_b(slot, seeds, lp, x);
+        let result = self.primary.resolve_b(slot, seeds, sibling, lp, x);
         self.settle(result, slot, lp, x)
     }
 

@@ -61,16 +61,20 @@ pub trait LpSolver: Send {
     /// bounds as `lp`, and the same of each of `seeds`' last LPs: slots of related
     /// LPs (e.g. the same bound at a neighbouring alpha) whose bases may fit `lp`
     /// too, the likeliest first. A warm-starting solver can then skip comparing the
-    /// data and start from any of these bases. The default ignores the promise and
-    /// the seeds.
+    /// data and start from any of these bases. `sibling`: a slot whose last LP had
+    /// the same A and bounds (and, usually, b) but another cost, e.g. another
+    /// muscle's bound in the same direction and alpha; its optimal basis is a
+    /// primal feasible start for a slot that has no basis of its own yet. The
+    /// default ignores the promise, the seeds and the sibling.
     fn resolve_b(
         &mut self,
         slot: usize,
         seeds: &[usize],
+        sibling: Option<usize>,
         lp: &BoxLp<'_>,
         x: &mut [f64],
     ) -> Result<LpStatus, LpError> {
-        let _ = seeds;
+        let _ = (seeds, sibling);
         self.solve(slot, lp, x)
     }
 

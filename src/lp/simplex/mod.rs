@@ -313,10 +313,11 @@ impl LpSolver for Simplex {
         &mut self,
         slot: usize,
         seeds: &[usize],
+        sibling: Option<usize>,
         lp: &BoxLp<'_>,
         x: &mut [f64],
     ) -> Result<LpStatus, LpError> {
-        let result = Simplex::resolve_b(self, slot, seeds, lp, x);
+        let result = Simplex::resolve_b(self, slot, seeds, sibling, lp, x);
         self.at_ok = matches!(result, Ok(LpStatus::Optimal { .. }));
         result
     }

@@ -67,7 +67,9 @@ fn resolve_b_adopts_the_first_seed_that_fits() {
     s.solve(2, &lp(&a, &[2.0]), &mut x).unwrap();
     for (slot, seeds, b, want) in [(3, [1, 2], 2.5, 0.75), (4, [2, 1], 0.7, 0.0)] {
         let before = s.stats();
-        let st = s.resolve_b(slot, &seeds, &lp(&a, &[b]), &mut x).unwrap();
+        let st = s
+            .resolve_b(slot, &seeds, None, &lp(&a, &[b]), &mut x)
+            .unwrap();
         let after = s.stats();
         assert!(matches!(st, LpStatus::Optimal { .. }), "{st:?}");
         assert!((x[1] - want).abs() < 1e-12, "b = {b}: {x:?}");
@@ -78,14 +80,16 @@ fn resolve_b_adopts_the_first_seed_that_fits() {
         );
         assert_eq!(after.pivots, before.pivots, "b = {b}: no pivot");
         // The slot now holds that basis: a nearby b needs no pivot and no seed.
-        let st = s.resolve_b(slot, &[], &lp(&a, &[b + 0.1]), &mut x).unwrap();
+        let st = s
+            .resolve_b(slot, &[], None, &lp(&a, &[b + 0.1]), &mut x)
+            .unwrap();
         assert!(matches!(st, LpStatus::Optimal { .. }), "{st:?}");
         assert_eq!(s.stats().pivots, before.pivots);
         assert_eq!(s.stats().no_pivot, before.no_pivot + 2);
     }
     // The seed does not fit: an empty slot starts the dual simplex from its basis.
     let before = s.stats();
-    s.resolve_b(5, &[1], &lp(&a, &[1.8]), &mut x).unwrap();
+    s.resolve_b(5, &[1], None, &lp(&a, &[1.8]), &mut x).unwrap();
     let after = s.stats();
     assert!(
         (x[0] - 1.0).abs() < 1e-12 && (x[1] - 0.4).abs() < 1e-12,
@@ -119,7 +123,9 @@ fn resolve_b_starts_the_dual_simplex_from_the_closest_basis() {
     s.solve(3, &lp(&[1.5, 0.5]), &mut x).unwrap();
     for (slot, seeds, pivots) in [(1, &[][..], 2), (2, &[3][..], 1)] {
         let before = s.stats();
-        let st = s.resolve_b(slot, seeds, &lp(&[1.6, 1.6]), &mut x).unwrap();
+        let st = s
+            .resolve_b(slot, seeds, None, &lp(&[1.6, 1.6]), &mut x)
+            .unwrap();
         let after = s.stats();
         assert!(matches!(st, LpStatus::Optimal { .. }), "{st:?}");
         for (v, want) in x.iter().zip([1.0, 1.0, 0.6, 0.6]) {
@@ -127,6 +133,60 @@ fn resolve_b_starts_the_dual_simplex_from_the_closest_basis() {
         }
         assert_eq!(after.warm_dual, before.warm_dual + 1);
         assert_eq!(after.pivots - before.pivots, pivots, "seeds {seeds:?}");
+    }
+}
+
+/// A slot with no basis and no usable seed starts from its sibling's basis (same
+/// A, b and bounds, another cost): a warm solve, not a cold start, with the cold
+/// solve's optimum. Without a sibling the same LP starts cold. 3 rows, 8 columns
+/// in [0, 1], b = A x0 for an interior x0; the sibling minimises x0, the slot each
+/// other x_j in turn, down and up.
+#[test]
+fn resolve_b_starts_a_slot_without_a_basis_from_its_sibling() {
+    let (m, n) = (3, 8);
+    let a = DMatrix::from_fn(m, n, |i, j| {
+        ((i * 5 + j * 3) % 7) as f64 - 2.6 + 0.1 * j as f64
+    });
+    let b: Vec<f64> = (0..m)
+        .map(|i| (0..n).map(|j| a[(i, j)] * (0.3 + 0.05 * j as f64)).sum())
+        .collect();
+    let (lower, upper) = (vec![0.0; n], vec![1.0; n]);
+    let lp = |cost: &'static [f64]| BoxLp {
+        a: &a,
+        b: &b,
+        cost,
+        lower: &lower,
+        upper: &upper,
+    };
+    let costs: Vec<&'static [f64]> = (0..n)
+        .flat_map(|j| {
+            [1.0, -1.0].map(|sign| -> &'static [f64] {
+                let mut c = vec![0.0; n];
+                c[j] = sign;
+                c.leak()
+            })
+        })
+        .collect();
+    let mut s = Simplex::new();
+    let mut x = vec![0.0; n];
+    s.resolve_b(1, &[], None, &lp(costs[0]), &mut x).unwrap();
+    for (k, &cost) in costs.iter().enumerate().skip(2) {
+        let want = objective(Simplex::new().solve(0, &lp(cost), &mut x).unwrap());
+        for (slot, sibling, cold) in [(10 + k, Some(1), 0), (100 + k, None, 1)] {
+            let before = s.stats();
+            let st = s.resolve_b(slot, &[], sibling, &lp(cost), &mut x).unwrap();
+            let after = s.stats();
+            assert!(
+                (objective(st) - want).abs() < 1e-12,
+                "cost {k}: {st:?} against {want}"
+            );
+            assert!(lp(cost).violation(&x) < 1e-9);
+            assert_eq!(
+                after.cold_starts - before.cold_starts,
+                cold,
+                "cost {k}, {sibling:?}"
+            );
+        }
     }
 }
 
@@ -162,7 +222,7 @@ fn warm_dual_keeps_products_exact() {
             upper: &upper,
         };
         let before = s.stats();
-        let st = s.resolve_b(1, &[], &lp, &mut x).unwrap();
+        let st = s.resolve_b(1, &[], None, &lp, &mut x).unwrap();
         assert!(matches!(st, LpStatus::Optimal { .. }), "{st:?}");
         assert!(lp.violation(&x) < 1e-9);
         let after = s.stats();
@@ -376,7 +436,7 @@ fn at_bounds_match_the_written_x_on_every_route() {
                 let slot = 2 * j + u + 12 * (step % 2);
                 let seeds = [2 * j + u + 12 * (1 - step % 2)];
                 let seeds = if step % 3 == 0 { &[][..] } else { &seeds[..] };
-                match LpSolver::resolve_b(&mut s, slot, seeds, &lp, &mut x) {
+                match LpSolver::resolve_b(&mut s, slot, seeds, None, &lp, &mut x) {
                     Ok(LpStatus::Optimal { .. }) => {
                         let want = AtBounds::of(&x, &lower, &upper);
                         assert_eq!(s.at_bounds(), want, "t {t}, slot {slot}: x {x:?}");
@@ -402,7 +462,7 @@ fn at_bounds_match_the_written_x_on_every_route() {
             lower: &[0.0; 2],
             upper: &[1.0; 2],
         };
-        LpSolver::resolve_b(&mut s, 30, &[], &lp, &mut x1).unwrap();
+        LpSolver::resolve_b(&mut s, 30, &[], None, &lp, &mut x1).unwrap();
     }
     assert_eq!(x1, [0.0, 1.0]);
     assert_eq!(s.at_bounds(), Some(AtBounds { lower: 1, upper: 2 }));

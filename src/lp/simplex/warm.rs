@@ -14,12 +14,17 @@ impl Simplex {
     /// seed's in turn (adopting the first that fits); otherwise the warm dual simplex
     /// from the basis among these that leaves the fewest basic variables out of
     /// bounds (the slot's own on a tie; a seed's is copied into the slot; with no
-    /// basis of its own, the slot takes the first usable seed's); the full `solve`
-    /// if that fails too.
+    /// basis of its own, the slot takes the first usable seed's). A slot with no
+    /// basis and no usable seed starts the full `solve` from the sibling's basis
+    /// (copied in; the solve prices it for this cost, so from the sibling's point,
+    /// feasible when b is the same, the primal simplex usually needs a few pivots
+    /// where a cold start needs about m). Otherwise the full `solve` runs, from
+    /// whatever basis the slot holds.
     pub fn resolve_b(
         &mut self,
         slot: usize,
         seeds: &[usize],
+        sibling: Option<usize>,
         lp: &BoxLp<'_>,
         x_out: &mut [f64],
     ) -> Result<LpStatus, LpError> {
@@ -67,6 +72,18 @@ impl Simplex {
             }
             if let Some(from) = start {
                 self.copy_slot(from, slot);
+            } else if let Some(from) = sibling
+                && from != slot
+                && from < MAX_SLOTS
+                && slot < MAX_SLOTS
+                && self.reusable(from)
+                && !self.slots.get(slot).is_some_and(|s| s.valid)
+            {
+                // The sibling's cache (reduced costs, no-pivot data) is for its own
+                // cost: only its basis is taken.
+                self.copy_slot(from, slot);
+                self.slots[slot].cache_ok = false;
+                return self.solve_inner(slot, false, lp, x_out);
             }
             // The no-pivot path has failed on `slot`'s basis (its own, or a seed's
             // just copied), if it holds one: the dual simplex starts from there.
