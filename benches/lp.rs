@@ -581,6 +581,12 @@ fn breakdown(model: &LimbModel) {
             shares.join(" / ")
         );
     }
+    let max_force_lps: u64 = tallies[0].iter().map(|t| t.lps).sum();
+    println!(
+        "    max force re-solved on the last direction's vertex, no LP \
+         (`OptimalFace::advance`, in the rest): {}",
+        dirs.len() as u64 - max_force_lps
+    );
     for ((name, _), t) in ROUTES.iter().zip(&by_route) {
         if t.lps > 0 {
             println!(

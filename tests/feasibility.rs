@@ -8,6 +8,8 @@ use musclefeas::feasibility::{ActivationLimits, ForceProblem, SweepSpec, vectorm
 use musclefeas::lp::LpSolver;
 use musclefeas::lp::clarabel::Clarabel;
 use musclefeas::sphere::Directions;
+use std::sync::Arc;
+use std::sync::atomic::{AtomicU64, Ordering};
 
 fn clarabel() -> Box<dyn LpSolver> {
     Box::new(Clarabel::new())
@@ -587,5 +589,68 @@ fn sweep_is_the_same_with_and_without_the_solvers_at_bounds() {
             a.implied_bounds,
             a.lp_count
         );
+    }
+}
+
+/// Counts the max-force LPs (slot 0) that reach the solver.
+struct MaxForceCount(Box<dyn LpSolver>, Arc<AtomicU64>);
+
+impl LpSolver for MaxForceCount {
+    fn solve(
+        &mut self,
+        slot: usize,
+        lp: &musclefeas::lp::BoxLp<'_>,
+        x: &mut [f64],
+    ) -> Result<musclefeas::lp::LpStatus, musclefeas::lp::LpError> {
+        if slot == 0 {
+            self.1.fetch_add(1, Ordering::Relaxed);
+        }
+        self.0.solve(slot, lp, x)
+    }
+
+    fn describe(&self) -> serde_json::Value {
+        self.0.describe()
+    }
+}
+
+/// The sweep re-solves a max-force LP on the last direction's optimal vertex only
+/// after a vertex solver: with the simplex many directions skip the LP, with
+/// clarabel (the reference, an interior-point solver) none does, so the reference
+/// stays an independent cross-check. Both agree on c(d) to 1e-7 (relative).
+#[test]
+fn only_a_vertex_solvers_optimum_is_reused_along_the_sweep() {
+    use musclefeas::lp::fallback::Fallback;
+    use musclefeas::lp::simplex::Simplex;
+    let p = ForceProblem::new(&load_model("cat-birdy.json"), &ActivationLimits::default()).unwrap();
+    let spec = SweepSpec {
+        alphas: vec![1.0],
+        muscles: (0..p.n_muscles()).collect(),
+    };
+    let dirs = Directions::fibonacci(400);
+    let run = |reference: bool| {
+        let count = Arc::new(AtomicU64::new(0));
+        let solvers = count.clone();
+        let make = move || -> Box<dyn LpSolver> {
+            let inner: Box<dyn LpSolver> = if reference {
+                Box::new(Clarabel::new())
+            } else {
+                Box::new(Fallback::new(Simplex::new()))
+            };
+            Box::new(MaxForceCount(inner, solvers.clone()))
+        };
+        let vm = vectormap(&p, &dirs, &spec, &make, &Control::new()).unwrap();
+        (vm, count.load(Ordering::Relaxed))
+    };
+    let (fast, fast_lps) = run(false);
+    let (reference, reference_lps) = run(true);
+    assert_eq!(reference_lps, dirs.len() as u64);
+    // 400 directions are far apart: about half keep the last direction's basis.
+    assert!(
+        fast_lps * 3 < 2 * dirs.len() as u64,
+        "{fast_lps} of {}",
+        dirs.len()
+    );
+    for (k, (a, b)) in fast.max_force.iter().zip(&reference.max_force).enumerate() {
+        assert!((a - b).abs() <= 1e-7 * b, "dir {k}: {a} against {b}");
     }
 }

@@ -27,6 +27,11 @@
 //! free) and, then, the basic ones are left to the LPs, as is everything when the
 //! vertex is degenerate. Since t_k grows with c - s, an edge closed at some s stays
 //! closed below it.
+//!
+//! M^-1 also re-solves the max-force LP along a nearby tau (the next direction of
+//! a sweep) on the same basis, as the simplex's no-pivot path would: a_B and c from
+//! M's new last column, optimal when a_B stays inside its limits and every f_k >= 0
+//! (`advance`); the LP runs only where the basis changes.
 
 use nalgebra::DVector;
 
@@ -43,6 +48,10 @@ const FLAT: f64 = 1e-12;
 /// sum_flat |f_h| (hi_h - lo_h) / f_k; the far bound of k is used only when that
 /// is at most FAR_ERROR.
 const FAR_ERROR: f64 = 1e-10;
+
+/// Largest residual |A a - c tau|_i accepted from `advance`, relative to
+/// 1 + sum_k |A_ik a_k| + |c tau_i| (the simplex's certificate, `CHECK_TOL`).
+const RESIDUAL: f64 = 1e-9;
 
 /// An edge of the optimum's tangent cone along which c falls.
 #[derive(Debug, Clone, Copy)]
@@ -85,8 +94,10 @@ pub struct OptimalFace {
     basis: Vec<f64>,
     work: Vec<f64>,
     inverse: Vec<f64>,
-    /// M^-1 A_k of the edge being read (m).
+    /// M^-1 A_k of the edge being read, or `advance`'s [a_B; c] (m).
     y: Vec<f64>,
+    /// `advance`'s residual scale, sum_k |A_ik a_k| + |c tau_i| (m).
+    scale: Vec<f64>,
     /// [min, max] of a_j over F(s), per muscle, from the last `bounds_at`; NaN
     /// where the LPs must decide.
     pub lower: Vec<f64>,
@@ -111,6 +122,7 @@ impl OptimalFace {
             work: vec![0.0; m * m],
             inverse: vec![0.0; m * m],
             y: vec![0.0; m],
+            scale: vec![0.0; m],
             lower: vec![f64::NAN; n],
             upper: vec![f64::NAN; n],
         }
@@ -126,12 +138,7 @@ impl OptimalFace {
         at: &[f64],
         force: f64,
     ) -> bool {
-        self.force = 0.0;
-        self.edges.clear();
-        self.rates.clear();
-        self.edge_of.fill(usize::MAX);
-        self.flats = 0;
-        self.flat_slack = 0.0;
+        self.clear();
         let m = p.a.nrows();
         if !(force.is_finite() && force > 0.0) || m == 0 {
             return false;
@@ -144,13 +151,99 @@ impl OptimalFace {
                 self.basic.push(k);
             }
         }
-        if self.basic.len() != m - 1 {
-            return false;
+        self.basic.len() == m - 1 && self.factor(p, tau) && self.read_edges(p, force)
+    }
+
+    /// The max-force LP along a new tau, solved on the basis of the simple vertex
+    /// held (the last `set_vertex` or `advance` that returned true): the same
+    /// muscles B inside their limits, the others at the same limits a*_N, so
+    ///   [a_B; c'] = M'^-1 (-A_N a*_N),  M' = [A_B, -tau'].
+    /// The basis stays dual feasible: the last row y' of M'^-1 is normal to A_B, so
+    /// y' = lambda y, and c' = lambda c, f'_k = lambda f_k; with c' > 0 no edge
+    /// raises c' (`read_edges` still checks f'_k >= -FLAT c', against round-off).
+    /// So when c' > 0 and every a_B is strictly inside its limits (and A a = c' tau'
+    /// holds to `RESIDUAL`), (a, c') is a simple optimal vertex along tau': returns
+    /// c', with the face set for it (as `set_vertex` would) and a in `activation`.
+    /// None otherwise (the LP decides), with no vertex held. It is the simplex's
+    /// no-pivot re-solve on this basis, on the factorisation the face needs anyway.
+    /// Only a vertex solver's optimum is ever held (`set_vertex` needs the muscles
+    /// off B exactly at their limits): after an interior-point solver's (clarabel,
+    /// the reference), this declines and every max-force LP goes to that solver.
+    pub fn advance(&mut self, p: &ForceProblem, tau: &DVector<f64>) -> Option<f64> {
+        let m = p.a.nrows();
+        if self.force <= 0.0 || self.basic.len() + 1 != m {
+            return None;
+        }
+        self.clear();
+        if !self.factor(p, tau) {
+            return None;
         }
         let a = p.a.as_slice();
         let column = |k: usize| &a[k * m..(k + 1) * m];
+        // rhs = -A_N a*_N (into `work`'s first row), then [a_B; c] = M^-1 rhs (`y`).
+        let rhs = &mut self.work[..m];
+        rhs.fill(0.0);
+        for (k, &x) in self.at.iter().enumerate() {
+            if !self.is_basic[k] && x != 0.0 {
+                for (r, &aik) in rhs.iter_mut().zip(column(k)) {
+                    *r -= aik * x;
+                }
+            }
+        }
+        with_const_m!(m, mat_vec(&self.inverse, &self.work, &mut self.y));
+        let force = self.y[m - 1];
+        if !(force.is_finite() && force > 0.0) {
+            return None;
+        }
+        for (&b, &v) in self.basic.iter().zip(&self.y) {
+            if !(p.lower[b] < v && v < p.upper[b]) {
+                return None;
+            }
+            self.at[b] = v;
+        }
+        // A a - c tau, against the scale of its terms.
+        let (res, scale) = (&mut self.work[..m], &mut self.scale);
+        for (i, (r, sc)) in res.iter_mut().zip(scale.iter_mut()).enumerate() {
+            *r = -force * tau[i];
+            *sc = r.abs();
+        }
+        for (k, &x) in self.at.iter().enumerate() {
+            for ((r, sc), &aik) in res.iter_mut().zip(scale.iter_mut()).zip(column(k)) {
+                let t = aik * x;
+                *r += t;
+                *sc += t.abs();
+            }
+        }
+        let within = res
+            .iter()
+            .zip(scale.iter())
+            .all(|(r, sc)| r.abs() <= RESIDUAL * (1.0 + sc));
+        (within && self.read_edges(p, force)).then_some(force)
+    }
+
+    /// The activation of the vertex held (after `advance` returned a force).
+    pub fn activation(&self) -> &[f64] {
+        &self.at
+    }
+
+    /// Forgets the vertex and its edges.
+    fn clear(&mut self) {
+        self.force = 0.0;
+        self.edges.clear();
+        self.rates.clear();
+        self.edge_of.fill(usize::MAX);
+        self.flats = 0;
+        self.flat_slack = 0.0;
+    }
+
+    /// M = [A_B, -tau] for the basic muscles `basic`, and M^-1; false when M is
+    /// singular or its inverse too far from exact (|M M^-1 - I| > 1e-10: a basis
+    /// too ill-conditioned to trust the signs of f_k).
+    fn factor(&mut self, p: &ForceProblem, tau: &DVector<f64>) -> bool {
+        let m = p.a.nrows();
+        let a = p.a.as_slice();
         for (col, &b) in self.basic.iter().enumerate() {
-            for (i, &v) in column(b).iter().enumerate() {
+            for (i, &v) in a[b * m..(b + 1) * m].iter().enumerate() {
                 self.basis[i * m + col] = v;
             }
         }
@@ -161,12 +254,19 @@ impl OptimalFace {
         if !dense::invert(m, &mut self.work, &mut self.inverse, 1e-13) {
             return false;
         }
-        // An inverse this far from exact (|M M^-1 - I| > 1e-10) means a basis too
-        // ill-conditioned to trust the signs of f_k.
         let (basis, inverse) = (&self.basis, &self.inverse);
-        if !with_const_m!(m, near_inverse(basis, inverse, &mut self.work)) {
-            return false;
-        }
+        with_const_m!(m, near_inverse(basis, inverse, &mut self.work))
+    }
+
+    /// The edges of the vertex (a*, c) = (`at`, force) on the factored basis:
+    /// f_k per muscle k at a limit, and how far each edge stays open. False when
+    /// some f_k < -FLAT c (a* is not optimal: nothing is in closed form).
+    fn read_edges(&mut self, p: &ForceProblem, force: f64) -> bool {
+        let m = p.a.nrows();
+        let a = p.a.as_slice();
+        let column = |k: usize| &a[k * m..(k + 1) * m];
+        let inverse = &self.inverse;
+        let at = &self.at;
         for (k, (&x, (&lo, &hi))) in at.iter().zip(p.lower.iter().zip(&p.upper)).enumerate() {
             if self.is_basic[k] || lo == hi {
                 continue;
@@ -317,12 +417,7 @@ mod tests {
     /// A random limb-like problem: m dofs, n muscles, entries in [-1, 1], a few
     /// activation floors and ceilings; xorshift so the test needs no crate.
     fn random_problem(seed: &mut u64, m: usize, n: usize) -> (ForceProblem, DVector<f64>) {
-        let mut next = || {
-            *seed ^= *seed << 13;
-            *seed ^= *seed >> 7;
-            *seed ^= *seed << 17;
-            (*seed >> 11) as f64 / (1u64 << 53) as f64 * 2.0 - 1.0
-        };
+        let mut next = || uniform(seed);
         let a = DMatrix::from_fn(m, n, |_, _| next());
         let tau = DVector::from_fn(m, |_, _| next());
         let (mut lower, mut upper) = (vec![0.0; n], vec![1.0; n]);
@@ -383,6 +478,14 @@ mod tests {
         (given, left)
     }
 
+    /// The next xorshift number, uniform in [-1, 1).
+    fn uniform(seed: &mut u64) -> f64 {
+        *seed ^= *seed << 13;
+        *seed ^= *seed >> 7;
+        *seed ^= *seed << 17;
+        (*seed >> 11) as f64 / (1u64 << 53) as f64 * 2.0 - 1.0
+    }
+
     /// The max-force vertex of a problem, if it is simple.
     fn vertex(p: &ForceProblem, tau: &DVector<f64>) -> Option<(OptimalFace, f64)> {
         let mut ws = Workspace::new(p);
@@ -397,6 +500,71 @@ mod tests {
     }
 
     const FRACTIONS: [f64; 4] = [1.0 - 1e-9, 1.0 - 1e-5, 0.99, 0.8];
+
+    /// `advance` re-solves the max-force LP on the vertex held, along taus moved away
+    /// from the first by growing steps. Wherever it gives a force, that force is a
+    /// cold simplex's within 1e-9 and clarabel's within 1e-7 (relative), its
+    /// activation produces it within the limits, and the face it leaves gives the
+    /// bound LPs' values (`check_against_lps`). Along -tau the basis gives c < 0 and
+    /// it declines; after declining it holds no vertex.
+    #[test]
+    fn advanced_vertices_are_the_max_force_optima() {
+        let mut seed = 0x5851_f42d_4c95_7f2du64;
+        let (mut advanced, mut declined) = (0, 0);
+        for trial in 0..60 {
+            let (m, n) = (2 + trial % 4, 8 + trial % 9);
+            let (p, tau) = random_problem(&mut seed, m, n);
+            let Some((face, _)) = vertex(&p, &tau) else {
+                continue;
+            };
+            let mut back = face.clone();
+            assert_eq!(back.advance(&p, &-&tau), None, "trial {trial}: along -tau");
+            assert_eq!(back.advance(&p, &tau), None, "trial {trial}: a vertex held");
+            for step in [1e-6, 1e-3, 3e-2, 0.3] {
+                let moved = DVector::from_fn(m, |i, _| tau[i] + step * uniform(&mut seed));
+                let mut f = face.clone();
+                let Some(force) = f.advance(&p, &moved) else {
+                    declined += 1;
+                    assert_eq!(f.advance(&p, &moved), None, "trial {trial}: held");
+                    continue;
+                };
+                advanced += 1;
+                let mut ws = Workspace::new(&p);
+                let mut lp = |solver: &mut dyn crate::lp::LpSolver| match max_force(
+                    &p, &moved, solver, &mut ws,
+                ) {
+                    Ok(MaxForce::Ok { force, .. }) => force,
+                    other => panic!("trial {trial}: max force {other:?}"),
+                };
+                let (cold, clarabel) = (lp(&mut Simplex::new()), lp(&mut Clarabel::new()));
+                assert!(
+                    (force - cold).abs() <= 1e-9 * cold && (force - clarabel).abs() <= 1e-7 * cold,
+                    "trial {trial}, step {step}: advanced {force}, simplex {cold}, clarabel \
+                     {clarabel}"
+                );
+                let a = f.activation();
+                let residual = &p.a * DVector::from_column_slice(a) - &moved * force;
+                assert!(
+                    residual.amax() <= 1e-9 * (1.0 + force),
+                    "trial {trial}: {residual}"
+                );
+                for (k, &x) in a.iter().enumerate() {
+                    assert!(
+                        p.lower[k] <= x && x <= p.upper[k],
+                        "trial {trial}: a_{k} = {x}"
+                    );
+                }
+                for fraction in FRACTIONS {
+                    check_against_lps(&p, &moved, &mut f, fraction * force);
+                }
+            }
+        }
+        println!("advance: {advanced} vertices re-solved, {declined} declined");
+        assert!(
+            advanced >= 60 && declined >= 10,
+            "{advanced} re-solved, {declined} declined"
+        );
+    }
 
     /// Random problems, whose optima are unique: wherever the closed form applies
     /// its bounds are the LPs'. Just below c it must give every bound of every

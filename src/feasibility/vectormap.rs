@@ -101,7 +101,8 @@ pub struct Vectormap {
     pub lower: Vec<f64>,
     /// Same layout as `lower`, the maximum.
     pub upper: Vec<f64>,
-    /// Number of LPs solved.
+    /// Number of LPs solved (the max-force LP once per direction, whether the
+    /// solver or `OptimalFace::advance` solved it).
     pub lp_count: u64,
     /// Bounds known exactly without an LP (see `BoundPlan` and `face`).
     pub implied_bounds: u64,
@@ -302,7 +303,7 @@ pub fn force_range(
     slot: usize,
     ws: &mut Workspace,
 ) -> Result<Option<(f64, f64)>, LpError> {
-    let Peak::Ok(c_max) = peak_force(p, tau, solver, ws)? else {
+    let Peak::Ok { force: c_max, .. } = peak_force(p, tau, solver, ws, false)? else {
         return Ok(None);
     };
     if zero_feasible {
@@ -311,9 +312,10 @@ pub fn force_range(
     Ok(Some((least_force(solver, slot, ws)?.min(c_max), c_max)))
 }
 
-/// How the max-force LP ended; on `Ok`, the maximiser is in `Workspace::x_aug[..n]`.
+/// How the max-force LP ended; on `Ok`, the maximiser is in `Workspace::x_aug[..n]`
+/// (and, when `face_set`, `Workspace::face` holds its vertex).
 enum Peak {
-    Ok(f64),
+    Ok { force: f64, face_set: bool },
     Infeasible,
     Unbounded,
 }
@@ -325,8 +327,8 @@ pub fn max_force(
     solver: &mut dyn LpSolver,
     ws: &mut Workspace,
 ) -> Result<MaxForce, LpError> {
-    Ok(match peak_force(p, tau, solver, ws)? {
-        Peak::Ok(force) => MaxForce::Ok {
+    Ok(match peak_force(p, tau, solver, ws, false)? {
+        Peak::Ok { force, .. } => MaxForce::Ok {
             force,
             activation: ws.x_aug[..p.n_muscles()].to_vec(),
         },
@@ -335,12 +337,16 @@ pub fn max_force(
     })
 }
 
-/// `max_force` without allocating: the activation stays in `ws.x_aug`.
+/// `max_force` without allocating: the activation stays in `ws.x_aug`. With
+/// `on_vertex`, first on the optimal vertex `ws.face` holds from the last direction
+/// (`OptimalFace::advance`), which spares the LP wherever that basis stays optimal
+/// and leaves the face set for this direction (`Peak::Ok`'s `face_set`).
 fn peak_force(
     p: &ForceProblem,
     tau: &DVector<f64>,
     solver: &mut dyn LpSolver,
     ws: &mut Workspace,
+    on_vertex: bool,
 ) -> Result<Peak, LpError> {
     let n = p.n_muscles();
     if tau.amax() <= 1e-12 * p.jv_t.amax().max(f64::MIN_POSITIVE) {
@@ -348,6 +354,14 @@ fn peak_force(
     }
     for (dst, t) in ws.aug.column_mut(n).iter_mut().zip(tau.iter()) {
         *dst = -t;
+    }
+    if on_vertex && let Some(force) = ws.face.advance(p, tau) {
+        ws.x_aug[..n].copy_from_slice(ws.face.activation());
+        ws.x_aug[n] = force;
+        return Ok(Peak::Ok {
+            force,
+            face_set: true,
+        });
     }
     let lp = BoxLp {
         a: &ws.aug,
@@ -357,7 +371,10 @@ fn peak_force(
         upper: &ws.upper_aug,
     };
     Ok(match solver.solve(0, &lp, &mut ws.x_aug)? {
-        LpStatus::Optimal { .. } => Peak::Ok(ws.x_aug[n].max(0.0)),
+        LpStatus::Optimal { .. } => Peak::Ok {
+            force: ws.x_aug[n].max(0.0),
+            face_set: false,
+        },
         LpStatus::Infeasible => Peak::Infeasible,
         LpStatus::Unbounded => Peak::Unbounded,
     })
@@ -480,13 +497,14 @@ impl BoundPlan {
     }
 }
 
-/// Solves direction d: the max-force LP, then the bound LPs alpha by alpha from the
-/// largest down, muscle by muscle. Near maximal force some or all bounds are known
-/// in closed form from the max-force optimum's vertex (`face::OptimalFace`) and are
-/// not solved; nor is a bound known to be at its limit: some LP of this alpha
-/// and direction ended at a point with the muscle at that limit (such a point
-/// attains it, and no point passes it), or it was at the limit at a larger alpha
-/// and is at zero force too (`BoundPlan`).
+/// Solves direction d: the max-force LP (on the last direction's optimal vertex
+/// when that basis is still optimal: `OptimalFace::advance`), then the bound LPs
+/// alpha by alpha from the largest down, muscle by muscle. Near maximal force some
+/// or all bounds are known in closed form from the max-force optimum's vertex
+/// (`face::OptimalFace`) and are not solved; nor is a bound known to be at its
+/// limit: some LP of this alpha and direction ended at a point with the muscle at
+/// that limit (such a point attains it, and no point passes it), or it was at the
+/// limit at a larger alpha and is at zero force too (`BoundPlan`).
 /// b = alpha (1 - ALPHA_BACKOFF) c(d) tau_d; each slot's A, cost and bounds never
 /// change, so the LPs go through `LpSolver::resolve_b`, seeded with the same bound at
 /// the next larger alpha (its basis often still fits, and it gives cold slots a dual
@@ -521,8 +539,8 @@ fn solve_direction(
             alpha_status[ai * stride] = st;
         }
     };
-    let force = match peak_force(p, tau, solver, ws) {
-        Ok(Peak::Ok(force)) => force,
+    let (force, face_set) = match peak_force(p, tau, solver, ws, n_sel > 0) {
+        Ok(Peak::Ok { force, face_set }) => (force, face_set),
         Ok(Peak::Infeasible) => {
             mark_alphas(DirectionStatus::Infeasible);
             return (DirectionStatus::Infeasible, f64::NAN, f64::NAN, 1, 0);
@@ -559,7 +577,7 @@ fn solve_direction(
     let mut larger = None;
     // Near maximal force (alpha = 1) some or all bounds come in closed form from the
     // optimum's vertex (`face`), for as long as any does.
-    let mut on_face = n_sel > 0 && ws.face.set_vertex(p, tau, activation, force);
+    let mut on_face = n_sel > 0 && (face_set || ws.face.set_vertex(p, tau, activation, force));
     for (rank, &ai) in plan.descending.iter().enumerate() {
         let smaller = plan.descending.get(rank + 1).copied();
         let alpha = spec.alphas[ai];
