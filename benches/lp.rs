@@ -467,6 +467,10 @@ impl LpSolver for Probe {
         self.inner.at_bounds()
     }
 
+    fn vertex(&self) -> bool {
+        self.inner.vertex()
+    }
+
     fn fallbacks(&self) -> u64 {
         self.inner.fallbacks()
     }
@@ -585,7 +589,7 @@ fn breakdown(model: &LimbModel) {
     println!(
         "    max force re-solved on the last direction's vertex, no LP \
          (`OptimalFace::advance`, in the rest): {}",
-        dirs.len() as u64 - max_force_lps
+        (dirs.len() as u64).saturating_sub(max_force_lps)
     );
     for ((name, _), t) in ROUTES.iter().zip(&by_route) {
         if t.lps > 0 {

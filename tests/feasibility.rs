@@ -551,6 +551,10 @@ impl LpSolver for Blind {
         self.0.resolve_b(slot, seeds, sibling, lp, x)
     }
 
+    fn vertex(&self) -> bool {
+        self.0.vertex()
+    }
+
     fn describe(&self) -> serde_json::Value {
         self.0.describe()
     }
@@ -592,7 +596,7 @@ fn sweep_is_the_same_with_and_without_the_solvers_at_bounds() {
     }
 }
 
-/// Counts the max-force LPs (slot 0) that reach the solver.
+/// Counts the max-force LPs (slot 0) that reach the solver, passing everything on.
 struct MaxForceCount(Box<dyn LpSolver>, Arc<AtomicU64>);
 
 impl LpSolver for MaxForceCount {
@@ -608,15 +612,39 @@ impl LpSolver for MaxForceCount {
         self.0.solve(slot, lp, x)
     }
 
+    fn resolve_b(
+        &mut self,
+        slot: usize,
+        seeds: &[usize],
+        sibling: Option<usize>,
+        lp: &musclefeas::lp::BoxLp<'_>,
+        x: &mut [f64],
+    ) -> Result<musclefeas::lp::LpStatus, musclefeas::lp::LpError> {
+        self.0.resolve_b(slot, seeds, sibling, lp, x)
+    }
+
+    fn at_bounds(&self) -> Option<musclefeas::lp::AtBounds> {
+        self.0.at_bounds()
+    }
+
+    fn vertex(&self) -> bool {
+        self.0.vertex()
+    }
+
+    fn fallbacks(&self) -> u64 {
+        self.0.fallbacks()
+    }
+
     fn describe(&self) -> serde_json::Value {
         self.0.describe()
     }
 }
 
 /// The sweep re-solves a max-force LP on the last direction's optimal vertex only
-/// after a vertex solver: with the simplex many directions skip the LP, with
-/// clarabel (the reference, an interior-point solver) none does, so the reference
-/// stays an independent cross-check. Both agree on c(d) to 1e-7 (relative).
+/// after a vertex solver (`LpSolver::vertex`): with the simplex many directions
+/// skip the LP, with clarabel (the reference, an interior-point solver) none does,
+/// so the reference stays an independent cross-check. Both agree on c(d) to 1e-7
+/// (relative).
 #[test]
 fn only_a_vertex_solvers_optimum_is_reused_along_the_sweep() {
     use musclefeas::lp::fallback::Fallback;

@@ -50,7 +50,8 @@ const FLAT: f64 = 1e-12;
 const FAR_ERROR: f64 = 1e-10;
 
 /// Largest residual |A a - c tau|_i accepted from `advance`, relative to
-/// 1 + sum_k |A_ik a_k| + |c tau_i| (the simplex's certificate, `CHECK_TOL`).
+/// 1 + sum_k |A_ik a_k| + |c tau_i|, row by row (the simplex's `CHECK_TOL`,
+/// which scales every row by the largest of them: this is stricter).
 const RESIDUAL: f64 = 1e-9;
 
 /// An edge of the optimum's tangent cone along which c falls.
@@ -69,9 +70,10 @@ struct Edge {
 /// are reused from direction to direction.
 #[derive(Debug, Clone)]
 pub struct OptimalFace {
-    /// c(d); 0 when the vertex is not simple (`set_vertex` returned false).
+    /// c(d) of the vertex held; 0 when none is (`set_vertex` or `advance` declined:
+    /// the other fields may then hold a partial computation, and are not read).
     force: f64,
-    /// The optimal activation a*.
+    /// The optimal activation a* of the vertex held.
     at: Vec<f64>,
     /// B: the muscles strictly inside their limits at a*.
     basic: Vec<usize>,
@@ -195,10 +197,12 @@ impl OptimalFace {
         if !(force.is_finite() && force > 0.0) {
             return None;
         }
+        let inside =
+            (self.basic.iter().zip(&self.y)).all(|(&b, &v)| p.lower[b] < v && v < p.upper[b]);
+        if !inside {
+            return None;
+        }
         for (&b, &v) in self.basic.iter().zip(&self.y) {
-            if !(p.lower[b] < v && v < p.upper[b]) {
-                return None;
-            }
             self.at[b] = v;
         }
         // A a - c tau, against the scale of its terms.
@@ -463,15 +467,15 @@ mod tests {
                 given += 1;
                 let lp = |solver: &mut dyn crate::lp::LpSolver, ws: &mut Workspace| {
                     bound_at(p, tau, s, j, upper, usize::MAX, solver, ws)
-                        .unwrap()
-                        .unwrap()
                 };
-                let clarabel = lp(&mut Clarabel::new(), &mut ws);
-                let cold = lp(&mut Simplex::new(), &mut ws);
+                // Clarabel may stop short (AlmostSolved) on a thin slab; the cold
+                // simplex must always agree.
+                let clarabel = lp(&mut Clarabel::new(), &mut ws).ok().flatten();
+                let cold = lp(&mut Simplex::new(), &mut ws).unwrap().unwrap();
                 assert!(
-                    (got - clarabel).abs() <= 1e-7 && (got - cold).abs() <= 1e-9,
+                    clarabel.is_none_or(|c| (got - c).abs() <= 1e-7) && (got - cold).abs() <= 1e-9,
                     "s = {s}, muscle {j} upper {upper}: closed form {got}, clarabel \
-                     {clarabel}, simplex {cold}"
+                     {clarabel:?}, simplex {cold}"
                 );
             }
         }
@@ -501,48 +505,59 @@ mod tests {
 
     const FRACTIONS: [f64; 4] = [1.0 - 1e-9, 1.0 - 1e-5, 0.99, 0.8];
 
-    /// `advance` re-solves the max-force LP on the vertex held, along taus moved away
-    /// from the first by growing steps. Wherever it gives a force, that force is a
-    /// cold simplex's within 1e-9 and clarabel's within 1e-7 (relative), its
-    /// activation produces it within the limits, and the face it leaves gives the
-    /// bound LPs' values (`check_against_lps`). Along -tau the basis gives c < 0 and
-    /// it declines; after declining it holds no vertex.
+    /// `advance` re-solves the max-force LP on the vertex held, along a path of taus
+    /// moved from the first by growing steps, each from the last: wherever it gives
+    /// a force, that force is a cold simplex's within 1e-9 and clarabel's within 1e-7
+    /// (relative), its activation produces it within the limits, and the face it
+    /// leaves gives the bound LPs' values (`check_against_lps`); the next step
+    /// advances from that face. Where it declines it holds no vertex, and the path
+    /// goes on from the simplex's optimum (`set_vertex`). Along -tau the basis gives
+    /// c < 0 and it declines.
     #[test]
     fn advanced_vertices_are_the_max_force_optima() {
         let mut seed = 0x5851_f42d_4c95_7f2du64;
-        let (mut advanced, mut declined) = (0, 0);
+        let (mut advanced, mut chained, mut declined, mut resumed) = (0, 0, 0, 0);
         for trial in 0..60 {
             let (m, n) = (2 + trial % 4, 8 + trial % 9);
             let (p, tau) = random_problem(&mut seed, m, n);
-            let Some((face, _)) = vertex(&p, &tau) else {
+            let Some((mut face, _)) = vertex(&p, &tau) else {
                 continue;
             };
             let mut back = face.clone();
             assert_eq!(back.advance(&p, &-&tau), None, "trial {trial}: along -tau");
             assert_eq!(back.advance(&p, &tau), None, "trial {trial}: a vertex held");
-            for step in [1e-6, 1e-3, 3e-2, 0.3] {
-                let moved = DVector::from_fn(m, |i, _| tau[i] + step * uniform(&mut seed));
-                let mut f = face.clone();
-                let Some(force) = f.advance(&p, &moved) else {
-                    declined += 1;
-                    assert_eq!(f.advance(&p, &moved), None, "trial {trial}: held");
-                    continue;
-                };
-                advanced += 1;
+            let (mut current, mut from_advance) = (tau.clone(), false);
+            for step in [1e-6, 1e-4, 1e-3, 1e-2, 3e-2, 0.1, 0.3] {
+                let moved = DVector::from_fn(m, |i, _| current[i] + step * uniform(&mut seed));
                 let mut ws = Workspace::new(&p);
                 let mut lp = |solver: &mut dyn crate::lp::LpSolver| match max_force(
                     &p, &moved, solver, &mut ws,
                 ) {
-                    Ok(MaxForce::Ok { force, .. }) => force,
+                    Ok(MaxForce::Ok { force, activation }) => (force, activation),
                     other => panic!("trial {trial}: max force {other:?}"),
                 };
-                let (cold, clarabel) = (lp(&mut Simplex::new()), lp(&mut Clarabel::new()));
+                let ((cold, at_cold), (clarabel, _)) =
+                    (lp(&mut Simplex::new()), lp(&mut Clarabel::new()));
+                current = moved.clone();
+                let Some(force) = face.advance(&p, &moved) else {
+                    declined += 1;
+                    assert_eq!(face.advance(&p, &moved), None, "trial {trial}: held");
+                    from_advance = false;
+                    if face.set_vertex(&p, &moved, &at_cold, cold) {
+                        resumed += 1;
+                        continue;
+                    }
+                    break;
+                };
+                advanced += 1;
+                chained += usize::from(from_advance);
+                from_advance = true;
                 assert!(
                     (force - cold).abs() <= 1e-9 * cold && (force - clarabel).abs() <= 1e-7 * cold,
                     "trial {trial}, step {step}: advanced {force}, simplex {cold}, clarabel \
                      {clarabel}"
                 );
-                let a = f.activation();
+                let a = face.activation();
                 let residual = &p.a * DVector::from_column_slice(a) - &moved * force;
                 assert!(
                     residual.amax() <= 1e-9 * (1.0 + force),
@@ -555,14 +570,17 @@ mod tests {
                     );
                 }
                 for fraction in FRACTIONS {
-                    check_against_lps(&p, &moved, &mut f, fraction * force);
+                    check_against_lps(&p, &moved, &mut face, fraction * force);
                 }
             }
         }
-        println!("advance: {advanced} vertices re-solved, {declined} declined");
+        println!(
+            "advance: {advanced} vertices re-solved ({chained} from an advanced face), \
+             {declined} declined ({resumed} resumed from the simplex's optimum)"
+        );
         assert!(
-            advanced >= 60 && declined >= 10,
-            "{advanced} re-solved, {declined} declined"
+            advanced >= 100 && chained >= 50 && declined >= 10 && resumed >= 5,
+            "{advanced} re-solved ({chained} chained), {declined} declined ({resumed} resumed)"
         );
     }
 

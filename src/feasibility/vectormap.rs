@@ -313,7 +313,7 @@ pub fn force_range(
 }
 
 /// How the max-force LP ended; on `Ok`, the maximiser is in `Workspace::x_aug[..n]`
-/// (and, when `face_set`, `Workspace::face` holds its vertex).
+/// (and, when `face_set`, `Workspace::face` holds it as a simple vertex).
 enum Peak {
     Ok { force: f64, face_set: bool },
     Infeasible,
@@ -339,8 +339,11 @@ pub fn max_force(
 
 /// `max_force` without allocating: the activation stays in `ws.x_aug`. With
 /// `on_vertex`, first on the optimal vertex `ws.face` holds from the last direction
-/// (`OptimalFace::advance`), which spares the LP wherever that basis stays optimal
-/// and leaves the face set for this direction (`Peak::Ok`'s `face_set`).
+/// (`OptimalFace::advance`), which spares the LP wherever that basis stays optimal;
+/// else the LP, whose optimum the face then reads if the solver gives vertices
+/// (`LpSolver::vertex`). `Peak::Ok`'s `face_set` says whether the face holds this
+/// direction's optimum; an interior-point solver's never is, so a sweep with the
+/// reference solver never takes either shortcut.
 fn peak_force(
     p: &ForceProblem,
     tau: &DVector<f64>,
@@ -371,10 +374,12 @@ fn peak_force(
         upper: &ws.upper_aug,
     };
     Ok(match solver.solve(0, &lp, &mut ws.x_aug)? {
-        LpStatus::Optimal { .. } => Peak::Ok {
-            force: ws.x_aug[n].max(0.0),
-            face_set: false,
-        },
+        LpStatus::Optimal { .. } => {
+            let force = ws.x_aug[n].max(0.0);
+            let face_set =
+                on_vertex && solver.vertex() && ws.face.set_vertex(p, tau, &ws.x_aug[..n], force);
+            Peak::Ok { force, face_set }
+        }
         LpStatus::Infeasible => Peak::Infeasible,
         LpStatus::Unbounded => Peak::Unbounded,
     })
@@ -577,7 +582,7 @@ fn solve_direction(
     let mut larger = None;
     // Near maximal force (alpha = 1) some or all bounds come in closed form from the
     // optimum's vertex (`face`), for as long as any does.
-    let mut on_face = n_sel > 0 && (face_set || ws.face.set_vertex(p, tau, activation, force));
+    let mut on_face = n_sel > 0 && face_set;
     for (rank, &ai) in plan.descending.iter().enumerate() {
         let smaller = plan.descending.get(rank + 1).copied();
         let alpha = spec.alphas[ai];

@@ -101,6 +101,10 @@ impl<P: LpSolver> LpSolver for Fallback<P> {
         self.settle(result, slot, lp, x)
     }
 
+    fn vertex(&self) -> bool {
+        !self.last_fell_back && self.primary.vertex()
+    }
+
     fn at_bounds(&self) -> Option<AtBounds> {
         if self.last_fell_back {
             None

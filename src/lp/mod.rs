@@ -62,10 +62,10 @@ pub trait LpSolver: Send {
     /// LPs (e.g. the same bound at a neighbouring alpha) whose bases may fit `lp`
     /// too, the likeliest first. A warm-starting solver can then skip comparing the
     /// data and start from any of these bases. `sibling`: a slot whose last LP had
-    /// the same A and bounds (and, usually, b) but another cost, e.g. another
-    /// muscle's bound in the same direction and alpha; its optimal basis is a
-    /// primal feasible start for a slot that has no basis of its own yet. The
-    /// default ignores the promise, the seeds and the sibling.
+    /// the same A and bounds but another cost, e.g. another muscle's bound in the
+    /// same direction and alpha, for a slot that has no basis of its own yet; with
+    /// the same b too, its optimal basis is a primal feasible start. The default
+    /// ignores the promise, the seeds and the sibling.
     fn resolve_b(
         &mut self,
         slot: usize,
@@ -87,6 +87,14 @@ pub trait LpSolver: Send {
     /// and after any other outcome. The default knows nothing.
     fn at_bounds(&self) -> Option<AtBounds> {
         None
+    }
+
+    /// Whether the x that the last `solve` or `resolve_b` wrote (when it returned
+    /// `Optimal`) is a vertex: each non-basic entry exactly at a bound, as a
+    /// simplex gives, which the closed forms built on the optimal basis
+    /// (`feasibility::face`) need. The default: not known to be.
+    fn vertex(&self) -> bool {
+        false
     }
 
     /// How many LPs were handed to a fallback solver (0 for solvers without one).

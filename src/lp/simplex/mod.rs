@@ -326,6 +326,10 @@ impl LpSolver for Simplex {
         (self.at_ok && self.n <= WORD).then_some(self.w.at)
     }
 
+    fn vertex(&self) -> bool {
+        self.at_ok
+    }
+
     fn describe(&self) -> serde_json::Value {
         json!({
             "name": "simplex",

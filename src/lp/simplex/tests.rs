@@ -138,9 +138,10 @@ fn resolve_b_starts_the_dual_simplex_from_the_closest_basis() {
 
 /// A slot with no basis and no usable seed starts from its sibling's basis (same
 /// A, b and bounds, another cost): a warm solve, not a cold start, with the cold
-/// solve's optimum. Without a sibling the same LP starts cold. 3 rows, 8 columns
-/// in [0, 1], b = A x0 for an interior x0; the sibling minimises x0, the slot each
-/// other x_j in turn, down and up.
+/// solve's optimum. Without a sibling the same LP starts cold. The slot then holds
+/// its own LP's cache: a re-solve at a nearby b is warm and right. 3 rows, 8
+/// columns in [0, 1], b = A x0 for an interior x0; the sibling minimises x0, the
+/// slot each other x_j in turn, down and up.
 #[test]
 fn resolve_b_starts_a_slot_without_a_basis_from_its_sibling() {
     let (m, n) = (3, 8);
@@ -167,25 +168,32 @@ fn resolve_b_starts_a_slot_without_a_basis_from_its_sibling() {
             })
         })
         .collect();
+    let nearby: Vec<f64> = b.iter().map(|v| v * 1.01).collect();
+    let moved = |cost: &'static [f64]| BoxLp {
+        b: &nearby,
+        ..lp(cost)
+    };
     let mut s = Simplex::new();
     let mut x = vec![0.0; n];
     s.resolve_b(1, &[], None, &lp(costs[0]), &mut x).unwrap();
     for (k, &cost) in costs.iter().enumerate().skip(2) {
-        let want = objective(Simplex::new().solve(0, &lp(cost), &mut x).unwrap());
         for (slot, sibling, cold) in [(10 + k, Some(1), 0), (100 + k, None, 1)] {
-            let before = s.stats();
-            let st = s.resolve_b(slot, &[], sibling, &lp(cost), &mut x).unwrap();
-            let after = s.stats();
-            assert!(
-                (objective(st) - want).abs() < 1e-12,
-                "cost {k}: {st:?} against {want}"
-            );
-            assert!(lp(cost).violation(&x) < 1e-9);
-            assert_eq!(
-                after.cold_starts - before.cold_starts,
-                cold,
-                "cost {k}, {sibling:?}"
-            );
+            for (case, cold) in [(lp(cost), cold), (moved(cost), 0)] {
+                let want = objective(Simplex::new().solve(0, &case, &mut x).unwrap());
+                let before = s.stats();
+                let st = s.resolve_b(slot, &[], sibling, &case, &mut x).unwrap();
+                let after = s.stats();
+                assert!(
+                    (objective(st) - want).abs() < 1e-12,
+                    "cost {k}: {st:?} against {want}"
+                );
+                assert!(case.violation(&x) < 1e-9);
+                assert_eq!(
+                    after.cold_starts - before.cold_starts,
+                    cold,
+                    "cost {k}, {sibling:?}"
+                );
+            }
         }
     }
 }
