@@ -54,7 +54,7 @@ impl Simplex {
         lp: &BoxLp<'_>,
         x_out: &mut [f64],
     ) -> Result<LpStatus, u32> {
-        if !self.reusable(slot) || lp.b.iter().any(|v| !v.is_finite()) {
+        if !self.reusable(slot) {
             return Err(u32::MAX);
         }
         let (m, n) = (self.m, self.n);
@@ -62,9 +62,15 @@ impl Simplex {
         let w = &mut self.w;
         if m <= LANES {
             let xb = avx2::run(Numeric(m, &s.packed, lp.b))?;
-            w.col[..m].copy_from_slice(&xb[..m]);
             w.at = s.nb_at.or(s.packed.basic_at_bounds(&xb));
-        } else if fast_numeric_dyn(s, w, lp, m, n) {
+            x_out.copy_from_slice(&s.x_nb);
+            let objective = with_const_m!(m, place_basic(&s.basis, &xb, lp.cost, s.obj_nb, x_out));
+            return Ok(LpStatus::Optimal { objective });
+        }
+        if lp.b.iter().any(|v| !v.is_finite()) {
+            return Err(u32::MAX);
+        }
+        if fast_numeric_dyn(s, w, lp, m, n) {
             w.at = s.nb_at;
             for (&j, &v) in s.basis.iter().zip(&w.col[..m]) {
                 if j < n.min(WORD) {
@@ -86,6 +92,27 @@ impl Simplex {
     }
 }
 
+/// Writes the basic values x_B into x (a basic artificial, j >= n, has no entry)
+/// and returns `objective` + c_B^T x_B, for m a literal at the call
+/// (`with_const_m`), so the loop unrolls.
+#[inline(always)]
+fn place_basic(
+    m: usize,
+    basis: &[usize],
+    xb: &[f64; LANES],
+    cost: &[f64],
+    mut objective: f64,
+    x: &mut [f64],
+) -> f64 {
+    for (&j, &v) in basis[..m].iter().zip(&xb[..m]) {
+        if let (Some(xj), Some(&c)) = (x.get_mut(j), cost.get(j)) {
+            *xj = v;
+            objective += c * v;
+        }
+    }
+    objective
+}
+
 /// `packed_numeric` of (m, the packed basis data, b) as an AVX2 kernel.
 pub(super) struct Numeric<'a>(
     pub(super) usize,
@@ -104,13 +131,17 @@ impl Kernel for Numeric<'_> {
 /// The fast path's arithmetic for m = b.len() <= LANES (a literal at the call, so the
 /// copies inline) on the packed basis data: x_B = B^-1 (b - nx), its bounds, and the
 /// residual check |B x_B + nx - b| <= CHECK_TOL (1 + |b| + max_i sum_j |A_ij x_j|).
-/// Err(k) if k basic variables leave their bounds, Err(u32::MAX) if the check fails.
+/// Err(k) if k basic variables leave their bounds, Err(u32::MAX) if b is not finite
+/// or the check fails.
 // Fixed-width index loops are the clearest form here, and they vectorise.
 #[allow(clippy::needless_range_loop)]
 #[inline(always)]
 pub(super) fn packed_numeric(m: usize, p: &Packed, b: &[f64]) -> Result<[f64; LANES], u32> {
     let mut bv = [0.0f64; LANES];
     bv[..m].copy_from_slice(&b[..m]);
+    if !bv.iter().fold(true, |ok, v| ok & v.is_finite()) {
+        return Err(u32::MAX);
+    }
     let mut rhs = [0.0f64; LANES];
     for i in 0..LANES {
         rhs[i] = bv[i] - p.nx[i];

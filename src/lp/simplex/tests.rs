@@ -368,6 +368,26 @@ fn bad_input_is_an_error_or_infeasible() {
         Ok(LpStatus::Infeasible)
     );
     assert!(Simplex::new().solve(0, &lp, &mut [0.0; 3]).is_err());
+    // A warm slot re-solved at a b that is not finite: an error, on every path.
+    let lp = |b: &'static [f64]| BoxLp {
+        a: &a,
+        b,
+        cost: &[1.0, 2.0],
+        lower: &[0.0; 2],
+        upper: &[1.0; 2],
+    };
+    let mut s = Simplex::new();
+    assert!(matches!(
+        s.solve(1, &lp(&[1.5]), &mut x),
+        Ok(LpStatus::Optimal { .. })
+    ));
+    for bad in [&[f64::NAN][..], &[f64::INFINITY][..]] {
+        assert!(
+            s.resolve_b(1, &[], None, &lp(bad), &mut x).is_err(),
+            "{bad:?}"
+        );
+        assert!(s.solve(1, &lp(bad), &mut x).is_err(), "{bad:?}");
+    }
 }
 
 /// The no-pivot path's check (`fast_path::packed_numeric`) on a 2-row basis B = I:
@@ -391,6 +411,10 @@ fn fast_path_check_refuses_large_and_nan_residuals() {
         packed_numeric(2, &p, &b),
         Ok([0.5, 0.25, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0])
     );
+    // A b that is not finite is refused as such, not counted as out of bounds.
+    for bad in [f64::NAN, f64::INFINITY] {
+        assert_eq!(packed_numeric(2, &p, &[0.5, bad]), Err(u32::MAX));
+    }
     // B as stored differs from the B^-1 used: residual 0.5 x 1e-3 in row 0.
     let mut off = p.clone();
     off.b_cols[0][0] = 1.0 + 1e-3;
