@@ -615,18 +615,16 @@ fn solve_direction(
             for upper in [false, true] {
                 let u = usize::from(upper);
                 let value = &mut bounds[(2 * (ai * n_sel + mi) + u) * stride];
-                let closed = if upper {
-                    ws.face.upper[j]
+                // In closed form, or known at its limit: one branch on both, the
+                // value selected (which holds is data, and mispredicts).
+                let (closed, limit) = if upper {
+                    (ws.face.upper[j], p.upper[j])
                 } else {
-                    ws.face.lower[j]
+                    (ws.face.lower[j], p.lower[j])
                 };
-                if on_face && !closed.is_nan() {
-                    *value = closed;
-                    implied += 1;
-                    continue;
-                }
-                if ws.known[j / WORD].has(j % WORD, upper) {
-                    *value = if upper { p.upper[j] } else { p.lower[j] };
+                let in_closed_form = on_face & !closed.is_nan();
+                if in_closed_form | ws.known[j / WORD].has(j % WORD, upper) {
+                    *value = if in_closed_form { closed } else { limit };
                     implied += 1;
                     continue;
                 }
