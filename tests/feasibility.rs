@@ -527,17 +527,35 @@ fn fast_sweep_matches_clarabel() {
     }
 }
 
-/// A solver that hides its `at_bounds` (the sweep then compares x itself).
-struct Blind(Box<dyn LpSolver>);
+/// A solver passed through, counting the max-force LPs (slot 0) that reach it
+/// and, when `blind`, hiding its `at_bounds` (the sweep then compares x itself).
+struct Observed {
+    inner: Box<dyn LpSolver>,
+    blind: bool,
+    max_force_lps: Arc<AtomicU64>,
+}
 
-impl LpSolver for Blind {
+impl Observed {
+    fn new(inner: Box<dyn LpSolver>, blind: bool, max_force_lps: Arc<AtomicU64>) -> Self {
+        Observed {
+            inner,
+            blind,
+            max_force_lps,
+        }
+    }
+}
+
+impl LpSolver for Observed {
     fn solve(
         &mut self,
         slot: usize,
         lp: &musclefeas::lp::BoxLp<'_>,
         x: &mut [f64],
     ) -> Result<musclefeas::lp::LpStatus, musclefeas::lp::LpError> {
-        self.0.solve(slot, lp, x)
+        if slot == 0 {
+            self.max_force_lps.fetch_add(1, Ordering::Relaxed);
+        }
+        self.inner.solve(slot, lp, x)
     }
 
     fn resolve_b(
@@ -548,15 +566,27 @@ impl LpSolver for Blind {
         lp: &musclefeas::lp::BoxLp<'_>,
         x: &mut [f64],
     ) -> Result<musclefeas::lp::LpStatus, musclefeas::lp::LpError> {
-        self.0.resolve_b(slot, seeds, sibling, lp, x)
+        self.inner.resolve_b(slot, seeds, sibling, lp, x)
+    }
+
+    fn at_bounds(&self) -> Option<musclefeas::lp::AtBounds> {
+        if self.blind {
+            None
+        } else {
+            self.inner.at_bounds()
+        }
     }
 
     fn vertex(&self) -> bool {
-        self.0.vertex()
+        self.inner.vertex()
+    }
+
+    fn fallbacks(&self) -> u64 {
+        self.inner.fallbacks()
     }
 
     fn describe(&self) -> serde_json::Value {
-        self.0.describe()
+        self.inner.describe()
     }
 }
 
@@ -568,8 +598,10 @@ fn sweep_is_the_same_with_and_without_the_solvers_at_bounds() {
     use musclefeas::lp::fallback::Fallback;
     use musclefeas::lp::simplex::Simplex;
     let fast = || -> Box<dyn LpSolver> { Box::new(Fallback::new(Simplex::new())) };
-    let blind =
-        || -> Box<dyn LpSolver> { Box::new(Blind(Box::new(Fallback::new(Simplex::new())))) };
+    let blind = || -> Box<dyn LpSolver> {
+        let inner = Box::new(Fallback::new(Simplex::new()));
+        Box::new(Observed::new(inner, true, Arc::default()))
+    };
     let bits = |v: &[f64]| v.iter().map(|x| x.to_bits()).collect::<Vec<_>>();
     for cat in CATS {
         let p = ForceProblem::new(&load_model(cat), &ActivationLimits::default()).unwrap();
@@ -593,50 +625,6 @@ fn sweep_is_the_same_with_and_without_the_solvers_at_bounds() {
             a.implied_bounds,
             a.lp_count
         );
-    }
-}
-
-/// Counts the max-force LPs (slot 0) that reach the solver, passing everything on.
-struct MaxForceCount(Box<dyn LpSolver>, Arc<AtomicU64>);
-
-impl LpSolver for MaxForceCount {
-    fn solve(
-        &mut self,
-        slot: usize,
-        lp: &musclefeas::lp::BoxLp<'_>,
-        x: &mut [f64],
-    ) -> Result<musclefeas::lp::LpStatus, musclefeas::lp::LpError> {
-        if slot == 0 {
-            self.1.fetch_add(1, Ordering::Relaxed);
-        }
-        self.0.solve(slot, lp, x)
-    }
-
-    fn resolve_b(
-        &mut self,
-        slot: usize,
-        seeds: &[usize],
-        sibling: Option<usize>,
-        lp: &musclefeas::lp::BoxLp<'_>,
-        x: &mut [f64],
-    ) -> Result<musclefeas::lp::LpStatus, musclefeas::lp::LpError> {
-        self.0.resolve_b(slot, seeds, sibling, lp, x)
-    }
-
-    fn at_bounds(&self) -> Option<musclefeas::lp::AtBounds> {
-        self.0.at_bounds()
-    }
-
-    fn vertex(&self) -> bool {
-        self.0.vertex()
-    }
-
-    fn fallbacks(&self) -> u64 {
-        self.0.fallbacks()
-    }
-
-    fn describe(&self) -> serde_json::Value {
-        self.0.describe()
     }
 }
 
@@ -664,7 +652,7 @@ fn only_a_vertex_solvers_optimum_is_reused_along_the_sweep() {
             } else {
                 Box::new(Fallback::new(Simplex::new()))
             };
-            Box::new(MaxForceCount(inner, solvers.clone()))
+            Box::new(Observed::new(inner, false, solvers.clone()))
         };
         let vm = vectormap(&p, &dirs, &spec, &make, &Control::new()).unwrap();
         (vm, count.load(Ordering::Relaxed))
