@@ -437,16 +437,19 @@ async fn holders(c: &reqwest::Client, s: &Server, job: &str) -> Vec<(u32, u64)> 
 }
 
 /// Three workers killed -9 one after another, each while computing a chunk:
-/// `attempts` is 1 + 3. A cancel afterwards leaves no chunk `running`.
+/// `attempts` is 1 + 3. A cancel afterwards leaves no chunk `running`. The
+/// chunks are long enough (about 0.3 s of clarabel LPs on a fast core) that a
+/// kill lands while one is computed, and many enough that the two last workers
+/// are still busy when the killed ones' leases (2 s) run out.
 #[tokio::test]
 async fn attempts_count_every_interruption_and_a_cancel_leaves_no_chunk_running() {
-    const DIRS: usize = 40 * 256;
+    const DIRS: usize = 40 * 1024;
     let db = PgDb::create();
     let api = Server::start_pg(&db, &["--workers", "0", "--lease-s", "2"]);
     let opts = [
-        // 256 directions of `sweep` (one muscle, one alpha: 3 LPs each).
+        // 1,024 directions of `sweep` (one muscle, one alpha: 3 LPs each).
         "--chunk-lps",
-        "768",
+        "3072",
         "--lease-s",
         "2",
     ];
