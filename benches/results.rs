@@ -122,7 +122,7 @@ async fn main() {
         );
     }
     if std::env::var_os("MUSCLEFEAS_BENCH_SKIP_100K").is_none() {
-        let chunk_lps = musclefeas::jobs::chunks::DEFAULT_CHUNK_LPS.to_string();
+        let chunk_lps = musclefeas::jobs::split::DEFAULT_CHUNK_LPS.to_string();
         let split = Server::start(&["--chunk-lps", &chunk_lps]);
         let split_cat = post_model(&c, &split, model_bytes("cat-birdy.json")).await;
         for (server, model, how) in [

@@ -14,14 +14,15 @@ use musclefeas::config::{
     Cli, Command, DEFAULT_FIBONACCI, DirectionArgs, ServeArgs, TokenAction, TokenArgs, WorkArgs,
 };
 use musclefeas::control::Control;
-use musclefeas::jobs::chunks::{ChunkSize, DEFAULT_CHUNK_ITERATIONS, DEFAULT_CHUNK_LPS};
-use musclefeas::jobs::prepare;
-use musclefeas::jobs::render::{Narrowing, to_json};
+use musclefeas::jobs::inputs::MemoryInputs;
+use musclefeas::jobs::kinds;
 use musclefeas::jobs::run::run;
 use musclefeas::jobs::runner::{Runner, RunnerConfig, Splitting};
-use musclefeas::jobs::spec::MemoryInputs;
+use musclefeas::jobs::spec::prepare;
+use musclefeas::jobs::split::{ChunkSize, DEFAULT_CHUNK_ITERATIONS, DEFAULT_CHUNK_LPS};
 use musclefeas::model::{LimbModel, Motion, content_id};
-use musclefeas::store::codec::StoredResult;
+use musclefeas::result::codec::StoredResult;
+use musclefeas::result::narrowing::Narrowing;
 use musclefeas::store::{self, Store};
 
 fn main() -> ExitCode {
@@ -421,7 +422,10 @@ async fn compute(request: &Value, inputs: &MemoryInputs) -> Result<(), String> {
     let doc =
         run(&prepared.spec, &prepared.id, &prepared.params, &control).map_err(|e| e.to_string())?;
     let stored = StoredResult::open(doc.encode()).map_err(|e| e.to_string())?;
-    let json = to_json(prepared.kind, &stored, &Narrowing::default()).map_err(|e| e.to_string())?;
+    let kind = kinds::find(prepared.kind).expect("a prepared job's kind is registered");
+    let mut json = vec![];
+    kind.write_json(&stored, &Narrowing::default(), &mut json)
+        .map_err(|e| e.to_string())?;
     use std::io::Write;
     let mut out = std::io::stdout().lock();
     out.write_all(&json)

@@ -7,9 +7,6 @@
 
 use nalgebra::Vector3;
 
-use crate::model::fields::{Invalid, Reader, child};
-use serde_json::Value;
-
 /// Largest accepted number of directions in one request.
 pub const MAX_DIRECTIONS: usize = 200_000;
 
@@ -78,85 +75,6 @@ impl Directions {
     pub fn as_arrays(&self) -> Vec<[f64; 3]> {
         self.0.iter().map(|d| [d.x, d.y, d.z]).collect()
     }
-
-    /// Reads the API's `directions` object at `path`: `{"fibonacci": N}`,
-    /// `{"points": [[x,y,z], ...]}` or `{"circle": {"count": N, "normal": [x,y,z]}}`.
-    pub fn from_value(v: &Value, path: &str) -> Result<Self, Invalid> {
-        let mut r = Reader::new();
-        let dirs = read_directions(&mut r, v, path);
-        r.finish(())?;
-        Ok(dirs.expect("no error recorded"))
-    }
-}
-
-fn read_directions(r: &mut Reader, v: &Value, path: &str) -> Option<Directions> {
-    let obj = r.object(v, path)?;
-    let keys: Vec<&str> = ["fibonacci", "points", "circle"]
-        .into_iter()
-        .filter(|k| obj.contains_key(*k))
-        .collect();
-    if keys.len() != 1 {
-        r.error(
-            path,
-            "expected exactly one of \"fibonacci\", \"points\" or \"circle\"",
-        );
-        return None;
-    }
-    let max = MAX_DIRECTIONS as u64;
-    match keys[0] {
-        "fibonacci" => {
-            let n = r.count(&obj["fibonacci"], &child(path, "fibonacci"), 1, max)?;
-            Some(Directions::fibonacci(n))
-        }
-        "points" => {
-            let p = child(path, "points");
-            let items = r.array(&obj["points"], &p)?;
-            if items.is_empty() || items.len() > MAX_DIRECTIONS {
-                r.error(
-                    &p,
-                    format!(
-                        "expected 1 to {MAX_DIRECTIONS} points, found {}",
-                        items.len()
-                    ),
-                );
-                return None;
-            }
-            let mut out = Vec::with_capacity(items.len());
-            for (k, item) in items.iter().enumerate() {
-                if let Some(d) = unit_vector(r, item, &child(&p, k)) {
-                    out.push(d);
-                }
-            }
-            (out.len() == items.len()).then_some(Directions(out))
-        }
-        _ => {
-            let p = child(path, "circle");
-            let c = r.object(&obj["circle"], &p)?;
-            let n = r
-                .required(c, "count", &p)
-                .and_then(|v| r.count(v, &child(&p, "count"), 1, max));
-            let normal = r
-                .required(c, "normal", &p)
-                .and_then(|v| unit_vector(r, v, &child(&p, "normal")));
-            Some(Directions::circle(n?, &normal?))
-        }
-    }
-}
-
-/// A 3-vector of finite numbers, normalised; zero length is an error.
-///
-/// A vector whose length is already 1 to within rounding (4 ulps) is kept as it
-/// is, so normalising is idempotent: canonical parameters, whose vectors were
-/// normalised once, read back bit for bit and give the same job id.
-pub fn unit_vector(r: &mut Reader, v: &Value, path: &str) -> Option<Vector3<f64>> {
-    let xs = r.vector(v, path, Some(3))?;
-    let d = Vector3::new(xs[0], xs[1], xs[2]);
-    let norm = d.norm();
-    if norm.is_nan() || norm <= 1e-12 || !norm.is_finite() {
-        r.error(path, "expected a non-zero finite 3-vector");
-        return None;
-    }
-    Some(normalised(d))
 }
 
 /// `d` scaled to unit length, unchanged when its length is 1 to within 4 ulps
@@ -282,7 +200,6 @@ fn hilbert_index(side: u64, mut x: u64, mut y: u64) -> u64 {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use serde_json::json;
 
     #[test]
     fn fibonacci_points_are_unit_and_balanced() {
@@ -311,16 +228,6 @@ mod tests {
         );
     }
 
-    #[test]
-    fn bad_points_are_named() {
-        let err =
-            Directions::from_value(&json!({"points": [[1,0,0],[0,0,0],[1,2]]}), "/directions")
-                .unwrap_err();
-        let paths: Vec<_> = err.0.iter().map(|e| e.path.as_str()).collect();
-        assert_eq!(paths, ["/directions/points/1", "/directions/points/2"]);
-        let err = Directions::from_value(&json!({"fibonacci": -5}), "/directions").unwrap_err();
-        assert_eq!(err.0[0].path, "/directions/fibonacci");
-    }
     fn mean_step(d: &Directions, order: &[usize]) -> f64 {
         let steps: f64 = order
             .windows(2)

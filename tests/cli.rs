@@ -89,7 +89,7 @@ fn usage_strings_and_defaults_match_the_readme() {
 
     // The chunk sizes' defaults are written in their help (they are optional:
     // given, they split jobs always), so the text follows the constants.
-    use musclefeas::jobs::chunks::{DEFAULT_CHUNK_ITERATIONS, DEFAULT_CHUNK_LPS};
+    use musclefeas::jobs::split::{DEFAULT_CHUNK_ITERATIONS, DEFAULT_CHUNK_LPS};
     let (_, help, _) = run(&["serve", "--help"]);
     let of = |flag: &str| {
         let at = help

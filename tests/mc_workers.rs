@@ -46,12 +46,14 @@ fn cli_velocity(iterations: u64, seed: u64) -> Value {
 }
 
 /// The job on the demo leg run whole in this process, rendered as the API and
-/// the CLI render it (`jobs::run` and `render::to_json`, no chunks, no store).
+/// the CLI render it (`jobs::run` and the kind's `write_json`, no chunks, no store).
 async fn unsplit(request: &impl Fn(&str, &str) -> Value) -> Value {
     use musclefeas::control::Control;
-    use musclefeas::jobs::render::{Narrowing, to_json};
-    use musclefeas::jobs::spec::{MemoryInputs, prepare};
+    use musclefeas::jobs::inputs::MemoryInputs;
+    use musclefeas::jobs::kinds;
+    use musclefeas::jobs::spec::prepare;
     use musclefeas::model::{LimbModel, content_id};
+    use musclefeas::result::narrowing::Narrowing;
     let bytes = std::fs::read(examples("demo-leg.json")).unwrap();
     let canonical = LimbModel::from_json_bytes(&bytes)
         .unwrap()
@@ -63,8 +65,13 @@ async fn unsplit(request: &impl Fn(&str, &str) -> Value) -> Value {
         .insert(id.clone(), serde_json::to_vec(&canonical).unwrap());
     let p = prepare(&request(&id, ""), &inputs).await.unwrap();
     let doc = musclefeas::jobs::run::run(&p.spec, &p.id, &p.params, &Control::new()).unwrap();
-    let stored = musclefeas::store::codec::StoredResult::open(doc.encode()).unwrap();
-    serde_json::from_slice(&to_json(p.kind, &stored, &Narrowing::default()).unwrap()).unwrap()
+    let stored = musclefeas::result::codec::StoredResult::open(doc.encode()).unwrap();
+    let mut json = vec![];
+    kinds::find(p.kind)
+        .unwrap()
+        .write_json(&stored, &Narrowing::default(), &mut json)
+        .unwrap();
+    serde_json::from_slice(&json).unwrap()
 }
 
 /// Posts the demo kick (.mot text) and returns the motion's JSON.

@@ -9,8 +9,8 @@
 //!   parameters `p` with `prepare(p)` giving `p` and the same id again; the body
 //!   respelled the same ways also gives that id.
 
-use musclefeas::jobs::prepare;
-use musclefeas::jobs::spec::MemoryInputs;
+use musclefeas::jobs::inputs::MemoryInputs;
+use musclefeas::jobs::spec::prepare;
 use musclefeas::model::{LimbModel, Motion, content_id};
 use proptest::prelude::*;
 use serde_json::{Value, json};

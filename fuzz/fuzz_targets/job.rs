@@ -6,8 +6,8 @@
 use std::sync::OnceLock;
 
 use libfuzzer_sys::fuzz_target;
-use musclefeas::jobs::prepare;
-use musclefeas::jobs::spec::MemoryInputs;
+use musclefeas::jobs::spec::prepare;
+use musclefeas::jobs::inputs::MemoryInputs;
 use musclefeas::model::{LimbModel, Motion, content_id};
 
 struct World {

@@ -85,9 +85,10 @@ impl Job {
                 this: format!("/v1/jobs/{}", job.id),
                 result: format!("/v1/jobs/{}/result", job.id),
             },
-            figures: super::figures::figures_for(&job.kind)
-                .into_iter()
-                .map(|n| format!("{n}.svg"))
+            figures: crate::jobs::kinds::find(&job.kind)
+                .map_or(&[][..], |k| k.figures())
+                .iter()
+                .map(|f| format!("{}.svg", f.name))
                 .collect(),
             cached: None,
         }

@@ -9,8 +9,8 @@ use axum::http::{HeaderValue, StatusCode, header};
 use axum::response::{IntoResponse, Response};
 use serde::Serialize;
 
-use crate::jobs::render::RenderError;
 use crate::model::fields::{FieldError, Invalid, Malformed};
+use crate::result::error::RenderError;
 use crate::store::StoreError;
 
 /// An error response.

@@ -1,6 +1,5 @@
 //! Jobs: submit, poll, cancel, list, fetch results.
 
-use std::sync::Arc;
 use std::time::Duration;
 
 use axum::Json;
@@ -12,12 +11,15 @@ use serde::Deserialize;
 use super::auth::Caller;
 use super::bodies::{Job, JobList, Progress};
 use super::error::Problem;
+use super::reads::{find_job, find_succeeded};
 use super::{ApiError, ApiPath, ApiQuery, AppState, Body};
 use crate::access::{Role, UserLimits};
-use crate::jobs::render::{Narrowing, to_table, write_csv, write_json, write_npy, write_npz};
-use crate::jobs::spec::JobSize;
+use crate::jobs::kinds;
+use crate::jobs::kinds::kind::JobSize;
 use crate::model::FieldError;
-use crate::store::codec::StoredResult;
+use crate::result::narrowing::Narrowing;
+use crate::result::npz::write_npz;
+use crate::result::table::{write_csv, write_npy};
 use crate::store::{JobRecord, JobStatus, Scope, SubmitLimits, Submitted};
 
 /// Seconds a client is asked to wait when the queue is full.
@@ -40,46 +42,6 @@ fn job_view(state: &AppState, job: &JobRecord) -> Job {
         _ => "done",
     };
     Job::new(job, Progress { done, total }, phase)
-}
-
-async fn find(state: &AppState, id: &str, scope: Scope<'_>) -> Result<JobRecord, ApiError> {
-    // No id holds a control character: such text is not sent to the database.
-    if crate::model::fields::name_problem(id).is_some() {
-        return Err(ApiError::NotFound(format!("no job with id {id:?}")));
-    }
-    state
-        .store
-        .get_job(id, scope)
-        .await?
-        .ok_or_else(|| ApiError::NotFound(format!("no job with id {id:?}")))
-}
-
-/// A succeeded job and its stored result, opened (or shared with its readers in
-/// flight): 404 for an unknown id, 409 while it is not finished or when it
-/// failed or was cancelled.
-pub async fn find_succeeded(
-    state: &AppState,
-    id: &str,
-    scope: Scope<'_>,
-) -> Result<(JobRecord, Arc<StoredResult>), ApiError> {
-    let job = find(state, id, scope).await?;
-    if job.status != JobStatus::Succeeded {
-        return Err(ApiError::Conflict(format!(
-            "job {id} is {}{}",
-            job.status.as_str(),
-            job.error
-                .as_deref()
-                .map(|e| format!(": {e}"))
-                .unwrap_or_default()
-        )));
-    }
-    let fetch = async {
-        let (_, bytes) = state.store.get_result(id).await?.ok_or_else(|| {
-            ApiError::Internal(format!("job {id} succeeded but has no stored result"))
-        })?;
-        Ok(bytes)
-    };
-    Ok((job, state.reads.get(id, fetch).await?))
 }
 
 /// Submit a job. The id derives from the kind and canonical parameters, so an
@@ -275,7 +237,7 @@ pub async fn get_job(
         let finished = state.runner.finished();
         tokio::pin!(finished);
         finished.as_mut().enable();
-        let job = find(&state, &id, caller.scope()).await?;
+        let job = find_job(&state, &id, caller.scope()).await?;
         let now = tokio::time::Instant::now();
         if job.status.is_finished() || now >= deadline {
             return Ok(Json(job_view(&state, &job)));
@@ -296,7 +258,7 @@ pub async fn delete_job(
     caller: Caller,
     ApiPath(id): ApiPath<String>,
 ) -> Result<Json<Job>, ApiError> {
-    find(&state, &id, caller.scope()).await?;
+    find_job(&state, &id, caller.scope()).await?;
     caller.require(Role::Submit)?;
     let job = state
         .store
@@ -362,13 +324,22 @@ pub async fn get_result(
             )]));
         }
     };
-    let kind = job.kind.clone();
+    let kind = kinds::find(&job.kind).ok_or_else(|| {
+        ApiError::Internal(format!("job {id} is of no known kind {:?}", job.kind))
+    })?;
     // Decoding and rendering are CPU work, streamed from a blocking thread.
     let body = super::reads::stream(slot, move |w| {
         let r = stored.as_ref();
-        let table = || to_table(&kind, r, &narrowing);
+        let table = || match kind.table() {
+            Some(table) => table(r, &narrowing),
+            None => Err(crate::model::fields::Invalid::one(
+                "?format",
+                format!("kind {} has no table form; use JSON", kind.name()),
+            )
+            .into()),
+        };
         match format.as_str() {
-            "json" => write_json(&kind, r, &narrowing, w),
+            "json" => kind.write_json(r, &narrowing, w),
             "csv" => write_csv(&table()?, r, w),
             "npy" => write_npy(&table()?, r, w),
             _ => write_npz(&table()?, r, w),

@@ -10,7 +10,8 @@ use utoipa::openapi::schema::{Discriminator, ObjectBuilder, OneOfBuilder, Schema
 use utoipa::openapi::{ContentBuilder, OpenApi, Ref, RefOr};
 
 use super::auth::Caller;
-use crate::jobs::kinds::{JobKind, KINDS, NamedSchema, TABLE_FORMATS};
+use crate::jobs::kinds::KINDS;
+use crate::jobs::kinds::kind::{JobKind, NamedSchema, TABLE_FORMATS};
 
 /// One job kind: what to send and what comes back.
 #[derive(Debug, Serialize, ToSchema)]
@@ -70,8 +71,8 @@ pub fn kind_info(kind: &dyn JobKind) -> KindInfo {
         request: serde_json::to_value(&s.schema).expect("a schema serialises"),
         result_schema: kind.result_schema().name,
         defaults: kind.defaults(),
-        figures: kind.figures().to_vec(),
-        tables: if kind.has_table() {
+        figures: kind.figures().iter().map(|f| f.name).collect(),
+        tables: if kind.table().is_some() {
             TABLE_FORMATS.to_vec()
         } else {
             vec![]
@@ -97,7 +98,7 @@ pub fn document_kinds(spec: &mut OpenApi) {
     let mut one_of = OneOfBuilder::new();
     let mut discriminator = Discriminator::new("kind");
     for k in KINDS {
-        let s = job_schema(k);
+        let s = job_schema(*k);
         for (name, schema) in s.refs {
             components.schemas.entry(name).or_insert(schema);
         }

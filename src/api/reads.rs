@@ -1,12 +1,13 @@
-//! Reading stored results for responses: a limit on reads in flight, one copy of
+//! Reading stored results for responses: the job and its result
+//! ([`find_succeeded`]), a limit on reads in flight, one copy of
 //! a stored result shared by its concurrent readers (and the recently read ones
 //! kept, up to [`KEPT_BYTES`], so a dashboard's narrowed reads skip the
 //! database), and bodies streamed to the socket as they are rendered.
 //!
-//! Memory per read in flight: at most `render::BLOCK_VALUES` decoded values
+//! Memory per read in flight: at most `result::table::BLOCK_VALUES` decoded values
 //! (8 MiB) plus [`CHUNK_BYTES`] x ([`CHUNKS_IN_FLIGHT`] + 1) of rendered bytes
 //! (1.25 MiB) and one JSON fragment being memoised
-//! (`render::MEMO_FRAGMENT_BYTES`, 4 MiB), whatever the result's size; a
+//! (`result::json::MEMO_FRAGMENT_BYTES`, 4 MiB), whatever the result's size; a
 //! compressed stored result is held once however many read it at a time, with
 //! at most `codec::MEMO_BYTES` (16 MiB) of its memoised fragments, counted in
 //! [`KEPT_BYTES`].
@@ -21,9 +22,10 @@ use axum::body::{Body, Bytes, HttpBody};
 use http_body::Frame;
 use tokio::sync::{OwnedSemaphorePermit, Semaphore, mpsc};
 
-use super::ApiError;
-use crate::jobs::render::RenderError;
-use crate::store::codec::StoredResult;
+use super::{ApiError, AppState};
+use crate::result::codec::StoredResult;
+use crate::result::error::RenderError;
+use crate::store::{JobRecord, JobStatus, Scope};
 
 /// Rendered bytes sent to the socket at a time.
 pub const CHUNK_BYTES: usize = 256 * 1024;
@@ -205,4 +207,45 @@ impl HttpBody for Chunks {
             })
         })
     }
+}
+
+/// The job `id` within `scope`: 404 when unknown (or another user's).
+pub async fn find_job(state: &AppState, id: &str, scope: Scope<'_>) -> Result<JobRecord, ApiError> {
+    // No id holds a control character: such text is not sent to the database.
+    if crate::model::fields::name_problem(id).is_some() {
+        return Err(ApiError::NotFound(format!("no job with id {id:?}")));
+    }
+    state
+        .store
+        .get_job(id, scope)
+        .await?
+        .ok_or_else(|| ApiError::NotFound(format!("no job with id {id:?}")))
+}
+
+/// A succeeded job and its stored result, opened (or shared with its readers in
+/// flight): 404 for an unknown id, 409 while it is not finished or when it
+/// failed or was cancelled.
+pub async fn find_succeeded(
+    state: &AppState,
+    id: &str,
+    scope: Scope<'_>,
+) -> Result<(JobRecord, Arc<StoredResult>), ApiError> {
+    let job = find_job(state, id, scope).await?;
+    if job.status != JobStatus::Succeeded {
+        return Err(ApiError::Conflict(format!(
+            "job {id} is {}{}",
+            job.status.as_str(),
+            job.error
+                .as_deref()
+                .map(|e| format!(": {e}"))
+                .unwrap_or_default()
+        )));
+    }
+    let fetch = async {
+        let (_, bytes) = state.store.get_result(id).await?.ok_or_else(|| {
+            ApiError::Internal(format!("job {id} succeeded but has no stored result"))
+        })?;
+        Ok(bytes)
+    };
+    Ok((job, state.reads.get(id, fetch).await?))
 }

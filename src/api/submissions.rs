@@ -1,4 +1,4 @@
-//! Job submissions under load. Validating and sizing a request (`jobs::prepare`)
+//! Job submissions under load. Validating and sizing a request (`jobs::spec::prepare`)
 //! is CPU work: tens of milliseconds for a 200,000-direction sweep, more for a
 //! large `points` body. So it runs on a blocking thread, never on the async
 //! runtime's threads; identical requests of one caller are prepared once (the
@@ -17,8 +17,9 @@ use tokio::sync::{OnceCell, Semaphore, SemaphorePermit};
 
 use super::ApiError;
 use crate::access::Principal;
-use crate::jobs::prepare;
-use crate::jobs::spec::{JobSize, StoreInputs};
+use crate::jobs::inputs::StoreInputs;
+use crate::jobs::kinds::kind::JobSize;
+use crate::jobs::spec::prepare;
 use crate::store::Store;
 
 /// Most distinct requests remembered; the memory is cleared when full.

@@ -8,7 +8,6 @@ pub mod face;
 pub mod hull;
 pub mod montecarlo;
 pub mod optimum;
-pub mod params;
 pub mod polytope;
 pub mod problem;
 pub mod stats;

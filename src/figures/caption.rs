@@ -8,14 +8,16 @@ use serde_json::Value;
 /// Characters of the job id shown (the `j_` prefix and 10 hex digits).
 pub const SHORT_ID: usize = 12;
 
-/// The caption of a figure of job `job_id` (its canonical `params`, which hold
-/// `kind`). `name_of` gives a stored model's or motion's name from its id;
-/// `count` is the figure's own N when the parameters do not hold one (the
-/// polytope's vertices).
+/// The caption of a figure of job `job_id` (its canonical `params`): its
+/// inputs, the job, `kind_parts` (what its kind says of its parameters,
+/// `JobKind::caption`), `count` (the figure's own N when the parameters do
+/// not hold one, e.g. the polytope's vertices) and the activation limits.
+/// `name_of` gives a stored model's or motion's name from its id.
 pub fn caption(
     job_id: &str,
     params: &Value,
     name_of: &dyn Fn(&str) -> Option<String>,
+    kind_parts: &[String],
     count: Option<String>,
 ) -> String {
     let input = |key: &str| -> Option<String> {
@@ -36,71 +38,7 @@ pub fn caption(
         parts.push(format!("motion {m}"));
     }
     parts.push(format!("job {}", short(job_id)));
-    let kind = params["kind"].as_str().unwrap_or("");
-    match kind {
-        "vectormap" | "vectormap_stats" => {
-            parts.push(format!(
-                "N = {} directions",
-                directions(&params["directions"])
-            ));
-            match &params["alphas"] {
-                Value::String(_) => parts.push(format!(
-                    "exact curves from α = {}",
-                    num(&params["alpha_min"])
-                )),
-                Value::Array(a) if !a.is_empty() => parts.push(format!("α {}", list(a))),
-                _ => {}
-            }
-            if let Some(s) = params["solver"].as_str() {
-                parts.push(format!("solver {s}"));
-            }
-        }
-        "fiber_velocity" => {
-            let mc = &params["monte_carlo"];
-            if mc.is_object() {
-                parts.push(format!(
-                    "N = {} Monte Carlo iterations (moment-arm spread {}, fibre-length spread {}, seed {})",
-                    num(&mc["iterations"]),
-                    num(&mc["moment_arm_spread"]),
-                    num(&mc["fiber_length_spread"]),
-                    num(&mc["seed"])
-                ));
-            } else {
-                parts.push("nominal only (no Monte Carlo)".into());
-            }
-            parts.push(format!(
-                "threshold {} fibre lengths/s",
-                num(&params["threshold"])
-            ));
-        }
-        "activation_samples" => {
-            parts.push(format!(
-                "N = {} samples ({} chains, {}, seed {})",
-                num(&params["samples"]),
-                num(&params["chains"]),
-                params["walk"].as_str().unwrap_or("?"),
-                num(&params["seed"])
-            ));
-            match params["tasks"].as_array() {
-                Some(t) => parts.push(format!("{} tasks", t.len())),
-                None => parts.push(format!(
-                    "d = ({}), α = {}",
-                    params["direction"]
-                        .as_array()
-                        .map(|a| list(a))
-                        .unwrap_or_default(),
-                    num(&params["alpha"])
-                )),
-            }
-        }
-        "polytope" => {
-            if let Some(n) = params["slice_normal"].as_array() {
-                parts.push(format!("slice ⟂ ({})", list(n)));
-            }
-            parts.push(format!("tolerance {}", num(&params["tolerance"])));
-        }
-        _ => {}
-    }
+    parts.extend(kind_parts.iter().cloned());
     if let Some(n) = count {
         parts.push(n);
     }
@@ -124,14 +62,14 @@ pub fn caption(
 }
 
 /// The first `SHORT_ID` characters of an id.
-fn short(id: &str) -> &str {
+pub fn short(id: &str) -> &str {
     id.char_indices()
         .nth(SHORT_ID)
         .map_or(id, |(i, _)| &id[..i])
 }
 
 /// How many directions a canonical `directions` object lists.
-fn directions(d: &Value) -> String {
+pub fn direction_count(d: &Value) -> String {
     if let Some(n) = d["fibonacci"].as_u64() {
         n.to_string()
     } else if let Some(p) = d["points"].as_array() {
@@ -145,7 +83,7 @@ fn directions(d: &Value) -> String {
 
 /// A parameter as written in JSON (shortest round-trip form), whole numbers
 /// without a decimal point.
-fn num(v: &Value) -> String {
+pub fn num(v: &Value) -> String {
     match v.as_f64() {
         Some(x) if x.fract() == 0.0 && x.abs() < 1e15 => format!("{}", x as i64),
         Some(_) => v.to_string(),
@@ -153,42 +91,6 @@ fn num(v: &Value) -> String {
     }
 }
 
-fn list(a: &[Value]) -> String {
+pub fn list(a: &[Value]) -> String {
     a.iter().map(num).collect::<Vec<_>>().join(", ")
-}
-
-#[cfg(test)]
-mod tests {
-    use super::*;
-    use serde_json::json;
-
-    fn names(id: &str) -> Option<String> {
-        (id == "m_cat").then(|| "cat-birdy".to_string())
-    }
-
-    #[test]
-    fn names_inputs_job_n_and_key_parameters() {
-        let p = json!({"kind": "vectormap", "model": "m_cat", "directions": {"fibonacci": 3000},
-            "alphas": [0.5, 1.0], "solver": "fast", "activation_limits": {"sol": [0, 0.5]}});
-        assert_eq!(
-            caption("j_0123456789abcdef", &p, &names, None),
-            "cat-birdy · job j_0123456789 · N = 3000 directions · α 0.5, 1 · solver fast · limits sol [0, 0.5]"
-        );
-        let p = json!({"kind": "vectormap_stats", "models": ["m_cat", "m_unknown_model"],
-            "directions": {"points": [[1, 0, 0], [0, 1, 0]]}, "alphas": [], "solver": "fast"});
-        assert_eq!(
-            caption("j_1", &p, &names, None),
-            "cat-birdy + m_unknown_mo · job j_1 · N = 2 directions · solver fast"
-        );
-        let p = json!({"kind": "fiber_velocity", "model": "m_cat", "motion": "mo_x", "threshold": 5,
-            "monte_carlo": {"iterations": 1000, "moment_arm_spread": 0.25, "fiber_length_spread": 0, "seed": 3}});
-        assert!(caption("j_2", &p, &names, None).contains(
-            "motion mo_x · job j_2 · N = 1000 Monte Carlo iterations (moment-arm spread 0.25"
-        ));
-        let p = json!({"kind": "polytope", "model": "m_cat", "tolerance": 1e-9, "slice_normal": [0, 0, 1]});
-        assert!(
-            caption("j_3", &p, &names, Some("N = 561 vertices".into()))
-                .ends_with("slice ⟂ (0, 0, 1) · tolerance 1e-9 · N = 561 vertices")
-        );
-    }
 }

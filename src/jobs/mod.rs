@@ -1,17 +1,14 @@
-//! Jobs: the kinds (`kinds`, one module each), validated specs with
-//! content-derived ids (`spec`), running them through
-//! the engines (`run`), splitting large sweeps and Monte Carlo jobs into chunks
-//! and merging them (`chunks`; `part_cache` keeps the parts a process stored for
-//! the merge), the worker pool (`runner`), the stored arrays of
-//! every result (`layout`), and rendering stored results (`render`).
+//! Jobs: the kinds (`kinds`, one module each), validated requests with
+//! content-derived ids (`spec`) and the inputs they read (`inputs`), running
+//! them whole or split into chunks (`run`, through the kinds' `split::Split`;
+//! `part_cache` keeps the parts a process stored for the merge), why a job
+//! fails (`error`), and the worker pool (`runner`).
 
-pub mod chunks;
+pub mod error;
+pub mod inputs;
 pub mod kinds;
-pub mod layout;
 pub mod part_cache;
-pub mod render;
 pub mod run;
 pub mod runner;
 pub mod spec;
-
-pub use spec::{JobSpec, Prepared, prepare};
+pub mod split;

@@ -1,60 +1,20 @@
-//! Running a job spec through the engines and encoding its result for storage.
+//! Running a validated job: whole, or split into chunks (its plan, one
+//! chunk, and the merge of all chunks' partial results, through the kind's
+//! [`crate::jobs::split::Split`]), each result with the provenance every
+//! result carries.
 
-use std::sync::Arc;
 use std::time::Instant;
 
 use serde_json::{Value, json};
 
-use super::chunks::EncodedBounds;
-pub use super::kinds::fields::SolverChoice;
-use super::layout::{Bound, Field, Stat};
-use super::spec::JobSpec;
-use crate::control::{Cancelled, Control};
-use crate::feasibility::curves::BoundCurves;
-use crate::feasibility::stats::VectormapStats;
-use crate::feasibility::vectormap::DirectionStatus;
-use crate::feasibility::{ForceProblem, Vectormap};
-use crate::lp::LpSolver;
-use crate::lp::clarabel::Clarabel;
-use crate::lp::fallback::Fallback;
-use crate::lp::simplex::Simplex;
-use crate::sphere::Directions;
-use crate::store::codec::ResultDoc;
+use super::error::RunError;
+use super::spec::{ENGINE_REVISION, JobSpec};
+use super::split::{ChunkError, ChunkSize, open_parts};
+use crate::control::Control;
+use crate::result::codec::ResultDoc;
+use crate::store::{ChunkPlan, ChunkRecord};
 
-/// A fresh solver of the chosen kind (one per worker chunk).
-pub fn make_solver(choice: SolverChoice) -> Box<dyn LpSolver> {
-    match choice {
-        SolverChoice::Fast => Box::new(Fallback::new(Simplex::new())),
-        SolverChoice::Reference => Box::new(Clarabel::new()),
-    }
-}
-
-/// Why a job produced no result.
-#[derive(Debug, thiserror::Error)]
-pub enum RunError {
-    #[error(transparent)]
-    Cancelled(#[from] Cancelled),
-    /// The engine refused or failed; the message is for the user.
-    #[error("{0}")]
-    Failed(String),
-}
-
-/// Maps an engine error to a job failure (cancellation stays cancellation).
-pub(crate) fn engine_error(e: impl std::fmt::Display, cancelled: bool) -> RunError {
-    if cancelled {
-        RunError::Cancelled(Cancelled)
-    } else {
-        RunError::Failed(e.to_string())
-    }
-}
-
-/// A small result stored whole as JSON in the header, with the solver that
-/// computed it (`null` for analyses without LPs) for its provenance.
-pub(crate) fn whole(result: Value, solver: Value) -> ResultDoc {
-    ResultDoc::new(json!({ "result": result, "solver": solver }))
-}
-
-/// Computes `spec`, returning the encodable result with provenance.
+/// Computes `spec` whole, returning the encodable result with provenance.
 pub fn run(
     spec: &JobSpec,
     id: &str,
@@ -84,182 +44,41 @@ pub fn with_provenance(
             "kind": spec.kind(),
             "params": params,
             "service_version": env!("CARGO_PKG_VERSION"),
-            "engine_revision": super::spec::ENGINE_REVISION,
+            "engine_revision": ENGINE_REVISION,
             "timings": {"compute_s": compute_s},
             "threads": rayon::current_num_threads(),
         }),
     );
 }
 
-/// The stored result of a `vectormap` job; `encoded` holds its bound series
-/// when a merge has compressed them (`vm`'s own are then empty).
-pub fn vectormap_doc(
-    model_id: &str,
-    problem: &ForceProblem,
-    choice: SolverChoice,
-    vm: Vectormap,
-    encoded: Option<EncodedBounds>,
-) -> ResultDoc {
-    let mut doc = ResultDoc::new(json!({
-        "model": model_id,
-        "activation_muscles": problem.muscles,
-        "solver": make_solver(choice).describe(),
-        "lp_count": vm.lp_count,
-        "implied_bounds": vm.implied_bounds,
-        "fallbacks": vm.fallbacks,
-    }));
-    push_directions(&mut doc, &vm.directions);
-    push_vectormap(&mut doc, vm, encoded, &problem.muscles);
-    doc
+/// The chunks of a job, in order; None when it runs whole (its kind does
+/// not split, or it fits one chunk).
+pub fn plan(spec: &JobSpec, size: ChunkSize) -> Option<Vec<ChunkPlan>> {
+    spec.split()?.plan(size)
 }
 
-/// The stored result of a `vectormap_stats` job.
-pub fn stats_doc(model_ids: &[String], choice: SolverChoice, st: &VectormapStats) -> ResultDoc {
-    let directions = &st.directions;
-    let mut doc = ResultDoc::new(json!({
-        "models": model_ids,
-        "shared_muscles": st.shared_muscles,
-        "alphas": st.alphas,
-        "solver": make_solver(choice).describe(),
-        "lp_count": st.per_model.iter().map(|v| v.lp_count).sum::<u64>(),
-        "implied_bounds": st.per_model.iter().map(|v| v.implied_bounds).sum::<u64>(),
-        "fallbacks": st.per_model.iter().map(|v| v.fallbacks).sum::<u64>(),
-    }));
-    push_directions(&mut doc, directions);
-    let n = directions.len();
-    doc.push(
-        Field::StatMaxForce(Stat::Mean),
-        vec![n],
-        st.mean_max_force.clone(),
-    );
-    doc.push(
-        Field::StatMaxForce(Stat::Sd),
-        vec![n],
-        st.sd_max_force.clone(),
-    );
-    let shape = vec![st.shared_muscles.len(), st.alphas.len(), n];
-    for (stat, bound, data) in [
-        (Stat::Mean, Bound::Lower, &st.mean_lower),
-        (Stat::Sd, Bound::Lower, &st.sd_lower),
-        (Stat::Mean, Bound::Upper, &st.mean_upper),
-        (Stat::Sd, Bound::Upper, &st.sd_upper),
-    ] {
-        doc.push(Field::StatBound(stat, bound), shape.clone(), data.clone());
-    }
-    for (i, vm) in st.per_model.iter().enumerate() {
-        doc.push(Field::ModelMaxForce(i), vec![n], vm.max_force.clone());
-        doc.push(Field::ModelStatus(i), vec![n], status_codes(&vm.status));
-    }
-    doc
+/// Computes one chunk of a split job: its partial result, encoded.
+pub fn run_chunk(
+    spec: &JobSpec,
+    chunk: &ChunkRecord,
+    control: &Control,
+) -> Result<Vec<u8>, RunError> {
+    let split = spec.split().ok_or(ChunkError::NotSplit(spec.kind()))?;
+    split.run_chunk(chunk, control)
 }
 
-fn push_directions(doc: &mut ResultDoc, dirs: &Directions) {
-    let n = dirs.len();
-    let xyz: Vec<f64> = dirs.0.iter().flat_map(|d| [d.x, d.y, d.z]).collect();
-    let (lat, lon) = dirs.lat_lon_deg();
-    doc.push(Field::Directions, vec![n, 3], xyz);
-    doc.push(Field::LatDeg, vec![n], lat);
-    doc.push(Field::LonDeg, vec![n], lon);
-}
-
-/// Statuses as numbers: 0 ok, 1 infeasible, 2 unbounded, 3 failed.
-pub(crate) fn status_codes(status: &[DirectionStatus]) -> Vec<f64> {
-    status.iter().map(|s| s.code()).collect()
-}
-
-/// Stores exact bound curves: per muscle and bound, the breakpoints of all
-/// directions flattened as [alpha, value, alpha, value, ...] with per-direction offsets
-/// (in breakpoints) so a direction's curve is `points[off[k]..off[k+1]]`.
-pub(crate) fn push_curves(doc: &mut ResultDoc, names: &[String], c: &BoundCurves) {
-    let meta = doc.meta.as_object_mut().expect("object");
-    meta.insert("alpha_min".into(), json!(c.alpha_min));
-    meta.insert("curve_failures".into(), json!(c.failures));
-    for (mi, name) in names.iter().enumerate() {
-        for (bound, curves) in [(Bound::Lower, &c.lower[mi]), (Bound::Upper, &c.upper[mi])] {
-            let mut offsets = Vec::with_capacity(curves.len() + 1);
-            let mut points = Vec::new();
-            offsets.push(0.0);
-            for curve in curves {
-                points.extend(curve.iter().flat_map(|&(a, v)| [a, v]));
-                offsets.push((points.len() / 2) as f64);
-            }
-            let n_points = points.len() / 2;
-            let muscle = name.clone();
-            doc.push(
-                Field::CurvePoints {
-                    bound,
-                    muscle: muscle.clone(),
-                },
-                vec![n_points, 2],
-                points,
-            );
-            doc.push(
-                Field::CurveOffsets { bound, muscle },
-                vec![curves.len() + 1],
-                offsets,
-            );
-        }
-    }
-}
-
-/// Stores a vectormap: one array per muscle and bound, so narrowing by muscle
-/// reads only that muscle's frames. The arrays share the map's buffers (a
-/// 100,000-direction map's bounds are ~300 MB), or are `encoded`'s frames:
-/// nothing is copied.
-fn push_vectormap(
-    doc: &mut ResultDoc,
-    vm: Vectormap,
-    encoded: Option<EncodedBounds>,
-    activation_names: &[String],
-) {
-    let n = vm.n_dirs();
-    let n_a = vm.alphas.len();
-    let meta = doc.meta.as_object_mut().expect("object");
-    meta.insert("alphas".into(), json!(vm.alphas));
-    meta.insert("muscles".into(), json!(vm.muscles));
-    let (width, frames) = match encoded {
-        Some(e) => (e.width_at_max, Some(e.arrays)),
-        None => (vm.width_at_max(), None),
-    };
-    doc.push(Field::MaxForce, vec![n], vm.max_force);
-    doc.push(Field::MinForce, vec![n], vm.min_force);
-    doc.push(Field::Status, vec![n], status_codes(&vm.status));
-    doc.push(
-        Field::AlphaStatus,
-        vec![n_a, n],
-        status_codes(&vm.alpha_status),
-    );
-    doc.push(Field::WidthAtMax, vec![n], width);
-    // One array per muscle (a column of the column-major matrix), like the bounds.
-    let activation = Arc::new(Vec::from(vm.activation_at_max.data));
-    for (j, name) in activation_names.iter().enumerate() {
-        let muscle = name.clone();
-        doc.push_shared(
-            Field::Activation { muscle },
-            vec![n],
-            &activation,
-            j * n..(j + 1) * n,
-        );
-    }
-    let field = |bound, muscle: &String| Field::Bound {
-        bound,
-        muscle: muscle.clone(),
-    };
-    let shape = vec![n_a, n];
-    let bounds = [Bound::Lower, Bound::Upper];
-    if let Some(frames) = frames {
-        for (m, arrays) in vm.muscles.iter().zip(frames) {
-            for (bound, f) in bounds.into_iter().zip(arrays) {
-                doc.push_frames(field(bound, m), shape.clone(), f);
-            }
-        }
-        return;
-    }
-    let (lower, upper) = (Arc::new(vm.lower), Arc::new(vm.upper));
-    for (mi, m) in vm.muscles.iter().enumerate() {
-        let rows = mi * n_a * n..(mi + 1) * n_a * n;
-        for (bound, data) in bounds.into_iter().zip([&lower, &upper]) {
-            doc.push_shared(field(bound, m), shape.clone(), data, rows.clone());
-        }
-    }
+/// The job's result from all its chunks' partial results (in chunk order), as
+/// `run` would have produced it whole; `compute_s` is the chunks' total.
+pub fn merge(
+    spec: &JobSpec,
+    id: &str,
+    params: &Value,
+    chunks: Vec<(ChunkRecord, Option<Vec<u8>>)>,
+) -> Result<ResultDoc, RunError> {
+    let split = spec.split().ok_or(ChunkError::NotSplit(spec.kind()))?;
+    let parts = open_parts(chunks, split.extent())?;
+    let compute_s = parts.iter().map(|p| p.compute_s).sum();
+    let mut doc = split.merge(parts)?;
+    with_provenance(&mut doc, spec, id, params, compute_s);
+    Ok(doc)
 }

@@ -25,10 +25,12 @@ use std::time::Duration;
 use tokio::sync::Notify;
 use tokio_util::sync::CancellationToken;
 
-use super::chunks::{self, ChunkSize};
+use super::error::RunError;
+use super::inputs::StoreInputs;
 use super::part_cache::PartCache;
-use super::run::{RunError, run};
-use super::spec::{Prepared, StoreInputs, prepare};
+use super::run::{self, run};
+use super::spec::{Prepared, prepare};
+use super::split::ChunkSize;
 use crate::control::{Control, Phase};
 use crate::store::{
     ChunkFinished, ChunkPlan, ChunkRecord, Held, JobRecord, Scope, SplitState, Store, Work,
@@ -528,7 +530,7 @@ impl Runner {
     /// store cannot tell, a job larger than a chunk is split (a lone process's
     /// split only costs time).
     async fn split_plan(&self, job: &JobRecord, prepared: &Prepared) -> Option<Vec<ChunkPlan>> {
-        let plan = chunks::plan(&prepared.spec, self.config.chunk);
+        let plan = run::plan(&prepared.spec, self.config.chunk);
         let state = if plan.is_some() || job.attempts > 1 {
             let lease = self.config.lease;
             match self.store.split_state(&job.id, &self.info.id, lease).await {
@@ -567,7 +569,7 @@ impl Runner {
         let c = chunk.clone();
         let (outcome, holding) = self
             .compute((id.clone(), Some(chunk.index)), true, move |ctl| {
-                chunks::run_chunk(&prepared.spec, &c, ctl)
+                run::run_chunk(&prepared.spec, &c, ctl)
             })
             .await;
         let bytes = match outcome {
@@ -633,7 +635,7 @@ impl Runner {
             .compute_held(&holding, control, false, move |ctl| {
                 let Prepared { spec, params, .. } = prepared;
                 let t = std::time::Instant::now();
-                let doc = chunks::merge(&spec, &jid, &params, parts)?;
+                let doc = run::merge(&spec, &jid, &params, parts)?;
                 ctl.set_phase(Phase::Storing);
                 let t_encode = std::time::Instant::now();
                 let bytes = doc.encode();

@@ -9,39 +9,10 @@
 
 use serde_json::{Value, json};
 
-use super::kinds::{self, Job};
+use super::inputs::Inputs;
+use super::kinds::{self, kind::Job};
 use crate::model::content_id;
 use crate::model::fields::{Invalid, Reader};
-use crate::store::{DocKind, Scope, Store, StoreError};
-
-/// Where job specs find their input documents (the store, or files on the command line).
-#[async_trait::async_trait]
-pub trait Inputs: Send + Sync {
-    /// Canonical JSON of the document, if it exists.
-    async fn document(&self, kind: DocKind, id: &str) -> Result<Option<Vec<u8>>, StoreError>;
-}
-
-/// The store as a source of inputs: the documents within a scope (a user's own,
-/// so nobody computes on another's unpublished model by guessing its id).
-pub struct StoreInputs<'a>(pub &'a dyn Store, pub Scope<'a>);
-
-#[async_trait::async_trait]
-impl Inputs for StoreInputs<'_> {
-    async fn document(&self, kind: DocKind, id: &str) -> Result<Option<Vec<u8>>, StoreError> {
-        Ok(self.0.get_document(kind, id, self.1).await?.map(|d| d.body))
-    }
-}
-
-/// Documents held in memory, keyed by id (the command line's inputs).
-#[derive(Default)]
-pub struct MemoryInputs(pub std::collections::HashMap<String, Vec<u8>>);
-
-#[async_trait::async_trait]
-impl Inputs for MemoryInputs {
-    async fn document(&self, _kind: DocKind, id: &str) -> Result<Option<Vec<u8>>, StoreError> {
-        Ok(self.0.get(id).cloned())
-    }
-}
 
 /// Bumped when an engine change alters numbers, so cached results are not reused.
 pub const ENGINE_REVISION: u32 = 2;
@@ -56,14 +27,6 @@ pub struct Prepared {
     pub kind: &'static str,
     pub params: Value,
     pub spec: JobSpec,
-}
-
-/// How big a job is, for per-user limits: its directions (summed over models)
-/// and its Monte Carlo iterations, each with the request field that sets it.
-#[derive(Debug, Clone, Copy, Default, PartialEq, Eq)]
-pub struct JobSize {
-    pub directions: (u64, &'static str),
-    pub iterations: (u64, &'static str),
 }
 
 /// Validates a job request (or stored canonical parameters) against the store's

@@ -8,6 +8,7 @@
 
 pub mod at_bounds;
 pub(crate) mod avx2;
+pub mod choice;
 pub mod clarabel;
 pub mod dense;
 pub mod fallback;

@@ -84,7 +84,10 @@ impl Reader {
         match v {
             Value::Object(m) => Some(m),
             other => {
-                self.error(path, format!("expected an object, found {}", kind(other)));
+                self.error(
+                    path,
+                    format!("expected an object, found {}", json_kind(other)),
+                );
                 None
             }
         }
@@ -110,7 +113,10 @@ impl Reader {
         match v {
             Value::String(s) => Some(s.clone()),
             other => {
-                self.error(path, format!("expected a string, found {}", kind(other)));
+                self.error(
+                    path,
+                    format!("expected a string, found {}", json_kind(other)),
+                );
                 None
             }
         }
@@ -168,7 +174,7 @@ impl Reader {
                 None
             }
             None => {
-                self.error(path, format!("expected a number, found {}", kind(v)));
+                self.error(path, format!("expected a number, found {}", json_kind(v)));
                 None
             }
         }
@@ -212,7 +218,10 @@ impl Reader {
         match v {
             Value::Array(a) => Some(a),
             other => {
-                self.error(path, format!("expected an array, found {}", kind(other)));
+                self.error(
+                    path,
+                    format!("expected an array, found {}", json_kind(other)),
+                );
                 None
             }
         }
@@ -337,7 +346,8 @@ fn edit_distance(a: &[char], b: &[char]) -> usize {
     row[b.len()]
 }
 
-fn kind(v: &Value) -> &'static str {
+/// What a JSON value is, for messages ("a number", "an object", ...).
+pub fn json_kind(v: &Value) -> &'static str {
     match v {
         Value::Null => "null",
         Value::Bool(_) => "a boolean",

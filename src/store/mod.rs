@@ -9,7 +9,6 @@
 //! lost) loses the lease and any other worker takes the work over; only the
 //! lease holder's finish counts, so a result is stored once.
 
-pub mod codec;
 pub mod postgres;
 mod sql;
 pub mod sqlite;

@@ -5,28 +5,24 @@
 //! samples as CSV/NPY) and the data of its figures; the numerical core is
 //! `crate::sampling`.
 
-use nalgebra::Vector3;
-use serde::{Deserialize, Serialize};
-use serde_json::{Map, Value, json};
-use utoipa::ToSchema;
+mod result;
 
-use super::fields::{LimitsRequest, Vec3, array, limits, load_model, unit};
-use super::{Definition, Job, JobKind, read_request};
-use crate::control::Control;
-use crate::feasibility::{ActivationLimits, ForceProblem, params};
-use crate::jobs::chunks::{ChunkSize, Part, Split, encode_part};
-use crate::jobs::layout::Field;
-use crate::jobs::render::{Narrowing, RenderError};
-use crate::jobs::run::RunError;
-use crate::jobs::spec::{Inputs, JobSize};
+pub use result::{ActivationSamplesResult, task_result};
+
+use std::io::Write;
+
+use nalgebra::Vector3;
+
+use super::fields::{LimitsRequest, Vec3, array, check_direction, check_name, limits, unit};
+use super::prelude::*;
+use super::request::Validate;
+use crate::feasibility::{ActivationLimits, ForceProblem};
+use crate::jobs::split::encode_part;
 use crate::lp::LpSolver;
 use crate::lp::clarabel::Clarabel;
-use crate::model::fields::{FieldError, Invalid, Reader, child};
 use crate::sampling::report::task_json;
 use crate::sampling::task::sample_chains;
 use crate::sampling::{SampleError, SamplerSpec, TaskSamples, Walk};
-use crate::store::codec::{ResultDoc, StoredResult};
-use crate::store::{ChunkPlan, ChunkRecord};
 
 pub const KIND: &str = "activation_samples";
 
@@ -158,123 +154,50 @@ pub struct Request {
     pub bins: Option<usize>,
 }
 
-fn check_task(r: &mut Reader, obj: &Map<String, Value>, path: &str) {
-    if let Some(v) = r.required(obj, "direction", path) {
-        crate::sphere::unit_vector(r, v, &child(path, "direction"));
-    }
-    if let Some(v) = r.required(obj, "alpha", path) {
-        r.number_where(v, &child(path, "alpha"), "in (0, 1]", |a| {
-            a > 0.0 && a <= 1.0
-        });
-    }
-}
-
-fn optional_count(
-    r: &mut Reader,
-    obj: &Map<String, Value>,
-    key: &str,
-    min: u64,
-    max: u64,
-    default: u64,
-) -> Option<u64> {
-    match obj.get(key) {
-        None | Some(Value::Null) => Some(default),
-        Some(v) => r.count(v, &child("", key), min, max).map(|n| n as u64),
-    }
-}
-
-/// The field checks of a request, each fault with its path.
-fn check(r: &mut Reader, obj: &Map<String, Value>) {
-    params::reject_unknown(
-        r,
-        obj,
-        "",
-        &[
-            "model",
-            "direction",
-            "alpha",
-            "tasks",
-            "activation_limits",
-            "samples",
-            "chains",
-            "thinning",
-            "burn_in",
-            "seed",
-            "walk",
-            "bins",
-        ],
-    );
-    params::model_id(r, obj, "");
-    if let Some(tasks) = obj.get("tasks").filter(|t| !t.is_null()) {
-        for key in ["direction", "alpha"] {
-            if obj.get(key).is_some_and(|v| !v.is_null()) {
-                r.error(
-                    child("", key),
-                    "give either direction and alpha, or tasks, not both",
-                );
-            }
-        }
-        match r.array(tasks, "/tasks") {
-            Some(items) if items.is_empty() || items.len() > MAX_TASKS => {
-                r.error(
-                    "/tasks",
-                    format!("expected 1 to {MAX_TASKS} tasks, found {}", items.len()),
-                );
-            }
-            Some(items) => {
-                for (i, t) in items.iter().enumerate() {
-                    let p = child("/tasks", i);
-                    if let Some(o) = r.object(t, &p) {
-                        params::reject_unknown(r, o, &p, &["direction", "alpha"]);
-                        check_task(r, o, &p);
+/// What the schema cannot say: the id without control characters, either
+/// one task (`direction` and `alpha`) or `tasks`, non-zero directions,
+/// ordered limits, and at least 2 samples per chain.
+impl Validate for Request {
+    fn validate(&self, r: &mut Reader) {
+        check_name(r, &self.model, "/model");
+        match &self.tasks {
+            Some(tasks) => {
+                for (key, given) in [
+                    ("/direction", self.direction.is_some()),
+                    ("/alpha", self.alpha.is_some()),
+                ] {
+                    if given {
+                        r.error(key, "give either direction and alpha, or tasks, not both");
                     }
                 }
+                for (i, t) in tasks.iter().enumerate() {
+                    check_direction(r, &t.direction, &child(&child("/tasks", i), "direction"));
+                }
             }
-            None => {}
+            None => {
+                match &self.direction {
+                    Some(d) => check_direction(r, d, "/direction"),
+                    None => r.error("/direction", "required field is missing"),
+                }
+                if self.alpha.is_none() {
+                    r.error("/alpha", "required field is missing");
+                }
+            }
         }
-    } else {
-        check_task(r, obj, "");
-    }
-    params::limits(r, obj, "");
-    let samples = optional_count(
-        r,
-        obj,
-        "samples",
-        1,
-        MAX_SAMPLES as u64,
-        DEFAULT_SAMPLES as u64,
-    );
-    let chains = optional_count(
-        r,
-        obj,
-        "chains",
-        1,
-        MAX_CHAINS as u64,
-        DEFAULT_CHAINS as u64,
-    );
-    optional_count(r, obj, "thinning", 1, MAX_THINNING, DEFAULT_THINNING);
-    optional_count(r, obj, "burn_in", 0, MAX_BURN_IN, DEFAULT_BURN_IN);
-    optional_count(r, obj, "bins", 2, MAX_BINS as u64, DEFAULT_BINS as u64);
-    params::seed(r, obj, "");
-    if let Some(v) = obj.get("walk").filter(|v| !v.is_null())
-        && let Some(s) = r.string(v, "/walk")
-        && Walk::parse(&s).is_none()
-    {
-        r.error(
-            "/walk",
-            format!("expected one of {}, found {s:?}", Walk::NAMES.join(", ")),
-        );
-    }
-    if let (Some(s), Some(c)) = (samples, chains)
-        && s < 2 * c
-    {
-        r.error(
-            "/samples",
-            format!(
-                "expected at least 2 samples per chain ({} for {c} chains), found {s}",
-                2 * c
-            ),
-        );
+        if let Some(l) = &self.activation_limits {
+            l.check(r, "/activation_limits");
+        }
+        let samples = self.samples.unwrap_or(DEFAULT_SAMPLES);
+        let chains = self.chains.unwrap_or(DEFAULT_CHAINS);
+        if samples < 2 * chains {
+            r.error(
+                "/samples",
+                format!(
+                    "expected at least 2 samples per chain ({} for {chains} chains), found {samples}",
+                    2 * chains
+                ),
+            );
+        }
     }
 }
 
@@ -398,8 +321,25 @@ impl JobKind for Kind {
         })
     }
 
-    fn figures(&self) -> &'static [&'static str] {
-        &["sample_marginals", "sample_correlation", "sample_costs"]
+    fn write_json(
+        &self,
+        r: &StoredResult,
+        n: &Narrowing,
+        w: &mut dyn Write,
+    ) -> Result<(), RenderError> {
+        result::write_json(r, n, w)
+    }
+
+    fn table(&self) -> Option<TableForm> {
+        Some(result::table)
+    }
+
+    fn figures(&self) -> &'static [Figure] {
+        &result::FIGURES
+    }
+
+    fn caption(&self, params: &Value) -> Vec<String> {
+        result::caption(params)
     }
 
     fn chunked(&self) -> bool {
@@ -411,7 +351,7 @@ impl JobKind for Kind {
         body: &Map<String, Value>,
         inputs: &dyn Inputs,
     ) -> Result<(Value, Box<dyn Job>), Invalid> {
-        let req: Request = read_request(body, check)?;
+        let req: Request = read_request(body)?;
         let params = SamplesParams::new(&req)?;
         let model = load_model(&req.model, "/model", inputs).await?;
         let problem = ForceProblem::new(&model, &params.activation_limits)?;
@@ -591,296 +531,4 @@ impl Split for Samples {
         }
         Ok(result_doc(problem, params, tasks))
     }
-}
-
-fn provenance(r: &StoredResult) -> Value {
-    let mut p = r.meta.get("provenance").cloned().unwrap_or(json!({}));
-    for key in ["solver", "sampler"] {
-        if let Some(v) = r.meta.get(key) {
-            p[key] = v.clone();
-        }
-    }
-    p
-}
-
-/// The result as JSON: the task object (or `{"tasks": [...]}`) with provenance.
-pub fn to_json(r: &StoredResult, n: &Narrowing) -> Result<Vec<u8>, RenderError> {
-    if n.alphas.is_some() || n.muscles.is_some() {
-        let key = if n.alphas.is_some() {
-            "?alphas"
-        } else {
-            "?muscles"
-        };
-        return Err(Invalid::one(key, format!("{KIND} JSON results are not narrowed; ?muscles= selects columns of format=csv or npy")).into());
-    }
-    let mut result = r.meta["result"].clone();
-    result["provenance"] = provenance(r);
-    Ok(serde_json::to_vec(&result).expect("value serialises"))
-}
-
-/// The samples as a table: one column per (selected) muscle, one row per sample,
-/// chains concatenated in order, tasks concatenated in order.
-pub fn to_table(r: &StoredResult, n: &Narrowing) -> Result<Vec<(String, Vec<f64>)>, RenderError> {
-    let muscles: Vec<String> =
-        serde_json::from_value(r.meta["muscles"].clone()).unwrap_or_default();
-    let selected: Vec<usize> = match &n.muscles {
-        None => (0..muscles.len()).collect(),
-        Some(want) => {
-            let mut errors = vec![];
-            let idx = want
-                .iter()
-                .filter_map(|m| {
-                    let i = muscles.iter().position(|a| a == m);
-                    if i.is_none() {
-                        errors.push(FieldError::new(
-                            "?muscles",
-                            format!("no muscle {m:?}; the model has {}", muscles.join(",")),
-                        ));
-                    }
-                    i
-                })
-                .collect();
-            if !errors.is_empty() {
-                return Err(Invalid(errors).into());
-            }
-            idx
-        }
-    };
-    if n.alphas.is_some() {
-        return Err(Invalid::one("?alphas", format!("{KIND} results have no alphas")).into());
-    }
-    let mut cols: Vec<(String, Vec<f64>)> = selected
-        .iter()
-        .map(|&j| (muscles[j].clone(), vec![]))
-        .collect();
-    let mut t = 0;
-    while r.has(&Field::Samples(t)) {
-        let data = r.array(&Field::Samples(t))?;
-        for (c, &j) in selected.iter().enumerate() {
-            cols[c]
-                .1
-                .extend(data.iter().skip(j).step_by(muscles.len().max(1)));
-        }
-        t += 1;
-    }
-    Ok(cols)
-}
-
-/// The stored task object `?task=` (index, default 0) of a result, for figures.
-pub fn task_result<'a>(r: &'a StoredResult, task: Option<&str>) -> Result<&'a Value, Invalid> {
-    let result = &r.meta["result"];
-    let list = result["tasks"].as_array();
-    let count = list.map_or(1, Vec::len);
-    let k = match task {
-        None => 0,
-        Some(s) => s
-            .trim()
-            .parse::<usize>()
-            .ok()
-            .filter(|&k| k < count)
-            .ok_or_else(|| {
-                Invalid::one(
-                    "?task",
-                    format!("expected a task index from 0 to {}, found {s:?}", count - 1),
-                )
-            })?,
-    };
-    let t = list.map_or(result, |l| &l[k]);
-    if t["status"] != "ok" {
-        return Err(Invalid::one(
-            "?task",
-            format!(
-                "task {k} was not sampled (status {}): {}",
-                t["status"],
-                t["reason"].as_str().unwrap_or("")
-            ),
-        ));
-    }
-    Ok(t)
-}
-
-/// An `activation_samples` result: one task's object for a request with
-/// `direction` and `alpha`, `{"tasks": [...]}` for one with `tasks`.
-#[derive(ToSchema)]
-#[serde(untagged)]
-pub enum ActivationSamplesResult {
-    One(Box<SampledTask>),
-    Listed(Box<SampledTasks>),
-}
-
-/// The tasks of a request with `tasks`, in its order.
-#[derive(ToSchema)]
-#[serde(deny_unknown_fields)]
-pub struct SampledTasks {
-    pub tasks: Vec<SampledTask>,
-    pub provenance: super::results::Provenance,
-}
-
-/// One task: the LP answer at alpha c(d) along d, and with `"status": "ok"`
-/// the summaries of the samples of FAS(d, alpha) = {a in limits : R F a =
-/// J^T alpha c(d) d}. m muscles (the model's, in its order); per-muscle
-/// numbers are null for a muscle held fixed where they are undefined.
-#[derive(ToSchema)]
-#[serde(deny_unknown_fields)]
-pub struct SampledTask {
-    /// Muscle names, (m).
-    pub muscles: Vec<String>,
-    /// The unit direction d.
-    #[schema(value_type = super::fields::Vec3)]
-    pub direction: [f64; 3],
-    pub alpha: f64,
-    pub status: SampleStatus,
-    /// Samples kept (0 unless `ok`).
-    pub n_samples: u64,
-    /// Why the task was not sampled (`empty`, `unbounded`).
-    pub reason: Option<String>,
-    /// c(d), N (with the LP answer: not `empty` nor `unbounded`).
-    pub max_force: Option<f64>,
-    /// The target force alpha c(d) (or alpha (1 - 1e-9) c(d)), N.
-    pub force: Option<f64>,
-    /// Least feasible activation per muscle, (m).
-    pub lower: Option<Vec<f64>>,
-    /// Greatest feasible activation per muscle, (m).
-    pub upper: Option<Vec<f64>>,
-    /// Muscles whose range is narrower than 1e-6, held at their limit.
-    pub fixed_muscles: Option<Vec<String>>,
-    /// Dimension of the set (free muscles minus the rank of R F over them).
-    pub dimension: Option<u64>,
-    /// Radius of the largest ball inside the set (the chains' start).
-    pub chebyshev_radius: Option<f64>,
-    /// The chains' start: the set's Chebyshev centre, (m).
-    pub start: Option<Vec<f64>>,
-    /// Whether the set was rounded by its Dikin ellipsoid at the start before
-    /// the chains' covariance rounding (false when the barrier's Hessian is
-    /// singular).
-    pub dikin_rounding: Option<bool>,
-    /// With `"status": "point"`: the set's only activation, (m).
-    pub point: Option<Vec<f64>>,
-    /// Per muscle, over all samples, (m).
-    pub mean: Option<Vec<Option<f64>>>,
-    pub sd: Option<Vec<Option<f64>>>,
-    /// Quantiles per muscle, interpolated linearly.
-    pub quantiles: Option<MuscleQuantiles>,
-    /// Per muscle, `bins` equal bins from `lower` to `upper`: edges (m, bins +
-    /// 1) and counts (m, bins).
-    pub histogram: Option<MuscleHistograms>,
-    /// Least and greatest sampled activation per muscle, (m).
-    pub sampled_min: Option<Vec<Option<f64>>>,
-    pub sampled_max: Option<Vec<Option<f64>>>,
-    /// (sampled_max - sampled_min) / (upper - lower), (m).
-    pub coverage: Option<Vec<Option<f64>>>,
-    /// Pearson correlations, (m, m).
-    pub correlation: Option<Vec<Vec<Option<f64>>>>,
-    /// Effective sample size per muscle (Geyer's initial monotone sequence
-    /// over split chains), (m).
-    pub ess: Option<Vec<Option<f64>>>,
-    /// Split-R-hat per muscle, (m).
-    pub rhat: Option<Vec<Option<f64>>>,
-    /// Whether every free muscle has split-R-hat <= 1.01 and ESS >= 400.
-    pub converged: Option<bool>,
-    /// One line per failed criterion, naming the muscles.
-    pub warnings: Option<Vec<String>>,
-    /// The classical costs over the samples.
-    pub costs: Option<Costs>,
-    /// The min-sum-of-squares optimum and where it falls among the samples.
-    pub optimum: Option<SampledOptimum>,
-    /// Number of chains.
-    pub chains: Option<u64>,
-    /// Samples per chain.
-    pub chain_lengths: Option<Vec<u64>>,
-    /// Largest |R F a - J^T w| over the samples, N m.
-    pub max_residual: Option<f64>,
-    /// On a one-task result only (not inside `tasks`).
-    pub provenance: Option<super::results::Provenance>,
-}
-
-/// What the sampler found for a task.
-#[derive(ToSchema)]
-#[serde(rename_all = "snake_case")]
-pub enum SampleStatus {
-    /// Sampled.
-    Ok,
-    /// No activation holds the force.
-    Empty,
-    /// The set is one activation: reported, not sampled.
-    Point,
-    /// J_v^T d = 0: c(d) is unbounded.
-    Unbounded,
-}
-
-/// Per-muscle histograms.
-#[derive(ToSchema)]
-#[serde(deny_unknown_fields)]
-pub struct MuscleHistograms {
-    /// (m, bins + 1).
-    pub edges: Vec<Vec<f64>>,
-    /// (m, bins).
-    pub counts: Vec<Vec<u64>>,
-}
-
-/// The min-sum-of-squares optimum of a task.
-#[derive(ToSchema)]
-#[serde(deny_unknown_fields)]
-pub struct SampledOptimum {
-    /// Its activation, (m).
-    pub activation: Vec<f64>,
-    /// sum a_j^2.
-    pub sum_sq: f64,
-    /// Per muscle, where its activation falls in the sampled marginal, percent, (m).
-    pub marginal_percentile: Vec<Option<f64>>,
-}
-
-/// Quantiles of each muscle's samples, each (m).
-#[derive(ToSchema)]
-#[serde(deny_unknown_fields)]
-pub struct MuscleQuantiles {
-    pub p05: Vec<Option<f64>>,
-    pub p25: Vec<Option<f64>>,
-    pub p50: Vec<Option<f64>>,
-    pub p75: Vec<Option<f64>>,
-    pub p95: Vec<Option<f64>>,
-}
-
-/// The costs sum a, sum a^2, sum a^3 and max a over the samples, with the
-/// optimum's.
-#[derive(ToSchema)]
-#[serde(deny_unknown_fields)]
-pub struct Costs {
-    pub sum: CostSummary,
-    pub sum_sq: CostSummary,
-    pub sum_cube: CostSummary,
-    pub max: CostSummary,
-    /// sum a^2 of the min-sum-of-squares optimum.
-    pub optimum_sum_sq: f64,
-    /// Its percentile among the samples' sum a^2 (near 0: the set's extreme
-    /// point for that cost).
-    pub optimum_percentile: f64,
-}
-
-/// One cost over the samples.
-#[derive(ToSchema)]
-#[serde(deny_unknown_fields)]
-pub struct CostSummary {
-    pub mean: f64,
-    pub sd: f64,
-    pub min: f64,
-    pub max: f64,
-    pub quantiles: CostQuantiles,
-    /// `bins` equal bins over [min, max] of the samples and the optimum.
-    pub histogram: super::results::Histogram,
-    /// The optimum's value.
-    pub at_optimum: f64,
-    /// Its percentile among the samples.
-    pub optimum_percentile: f64,
-}
-
-/// Quantiles of a cost, interpolated linearly.
-#[derive(ToSchema)]
-#[serde(deny_unknown_fields)]
-pub struct CostQuantiles {
-    pub p05: f64,
-    pub p25: f64,
-    pub p50: f64,
-    pub p75: f64,
-    pub p95: f64,
 }

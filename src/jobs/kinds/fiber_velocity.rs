@@ -2,26 +2,23 @@
 //! along a motion, their exceedances of a threshold and, optionally, a Monte
 //! Carlo over moment arms and fibre lengths.
 
-use serde::{Deserialize, Serialize};
-use serde_json::{Map, Value, json};
-use utoipa::ToSchema;
+use std::io::Write;
 
-use super::fields::{load_model, load_motion};
-use super::{Definition, Job, JobKind, read_request};
-use crate::control::Control;
-use crate::feasibility::params;
-use crate::jobs::chunks::Split;
-use crate::jobs::run::{RunError, whole};
-use crate::jobs::spec::{Inputs, JobSize};
-use crate::model::fields::{FieldError, Invalid, Reader};
+use super::fields::check_name;
+use super::prelude::*;
+use super::request::Validate;
+use crate::model::fields::FieldError;
 use crate::model::{LimbModel, Motion};
-use crate::store::codec::ResultDoc;
+use crate::result::json::write_whole;
 use crate::velocity::{
     ConvergenceQuantity, DEFAULT_ITERATIONS, DEFAULT_MOMENT_ARM_SPREAD, DEFAULT_THRESHOLD,
     MonteCarloParams, VelocityError, VelocityParams,
 };
 
 mod chunks;
+mod result;
+
+pub use result::FiberVelocityResult;
 
 pub struct Kind;
 
@@ -66,27 +63,13 @@ pub struct MonteCarloRequest {
     pub seed: Option<u64>,
 }
 
-fn check(r: &mut Reader, obj: &Map<String, Value>) {
-    params::reject_unknown(
-        r,
-        obj,
-        "",
-        &[
-            "model",
-            "motion",
-            "monte_carlo",
-            "threshold",
-            "convergence_muscle",
-            "convergence_quantity",
-        ],
-    );
-    params::model_id(r, obj, "");
-    if let Some(v) = r.required(obj, "motion", "") {
-        r.name(v, "/motion");
-    }
-    if let Err(e) = VelocityParams::from_value(&Value::Object(obj.clone()), "") {
-        for f in e.0 {
-            r.error(f.path, f.message);
+/// What the schema cannot say: ids and the muscle without control characters.
+impl Validate for Request {
+    fn validate(&self, r: &mut Reader) {
+        check_name(r, &self.model, "/model");
+        check_name(r, &self.motion, "/motion");
+        if let Some(m) = &self.convergence_muscle {
+            check_name(r, m, "/convergence_muscle");
         }
     }
 }
@@ -161,8 +144,26 @@ impl JobKind for Kind {
         })
     }
 
-    fn figures(&self) -> &'static [&'static str] {
-        &["velocity_heatmap", "velocity_traces"]
+    /// Narrowed by `?muscles=` to those muscles' series.
+    fn write_json(
+        &self,
+        r: &StoredResult,
+        n: &Narrowing,
+        w: &mut dyn Write,
+    ) -> Result<(), RenderError> {
+        write_whole(Kind::NAME, r, n, Some(result::narrow), w)
+    }
+
+    fn table(&self) -> Option<TableForm> {
+        Some(result::table)
+    }
+
+    fn figures(&self) -> &'static [Figure] {
+        &result::FIGURES
+    }
+
+    fn caption(&self, params: &Value) -> Vec<String> {
+        result::caption(params)
     }
 
     /// Its Monte Carlo, in chunks of iterations (`chunks.rs` next to this file).
@@ -175,7 +176,7 @@ impl JobKind for Kind {
         body: &Map<String, Value>,
         inputs: &dyn Inputs,
     ) -> Result<(Value, Box<dyn Job>), Invalid> {
-        let req: Request = read_request(body, check)?;
+        let req: Request = read_request(body)?;
         let params = velocity_params(&req);
         let model = load_model(&req.model, "/model", inputs).await?;
         let motion = load_motion(&req.motion, "/motion", inputs).await?;
@@ -236,7 +237,7 @@ impl Job for FiberVelocity {
         let json = result
             .to_json(None)
             .map_err(|e| RunError::Failed(e.to_string()))?;
-        Ok(whole(json, Value::Null))
+        Ok(ResultDoc::whole(json, Value::Null))
     }
 
     fn split(&self) -> Option<&dyn Split> {
@@ -252,192 +253,4 @@ fn failed(e: VelocityError) -> RunError {
         VelocityError::Cancelled(c) => RunError::Cancelled(c),
         VelocityError::Invalid(i) => RunError::Failed(i.to_string()),
     }
-}
-
-/// A `fiber_velocity` result: normalised fibre velocities vbar = -R^T dtheta /
-/// (dt l_o) (fibre lengths per second, positive = lengthening) per muscle and
-/// motion interval. k intervals, m muscles; `?muscles=` narrows `muscles`,
-/// `nominal`, `monte_carlo` and `exceeding` to those listed.
-#[derive(ToSchema)]
-#[serde(deny_unknown_fields)]
-pub struct FiberVelocityResult {
-    /// Model id.
-    pub model: String,
-    /// Motion id.
-    pub motion: String,
-    /// Muscle names, (m).
-    pub muscles: Vec<String>,
-    /// Interval midpoints, s, (k).
-    pub time_s: Vec<f64>,
-    /// Per muscle (by name), vbar of the unperturbed model, (k).
-    pub nominal: std::collections::BTreeMap<String, Vec<Option<f64>>>,
-    /// Per muscle (by name), the Monte Carlo's statistics; `{}` without a
-    /// Monte Carlo.
-    pub monte_carlo: std::collections::BTreeMap<String, MuscleMonteCarlo>,
-    /// Muscles whose nominal |vbar| exceeds `threshold`, largest |peak| first.
-    pub exceeding: Vec<Exceedance>,
-    /// The |vbar| threshold, fibre lengths/s.
-    pub threshold: f64,
-    /// The units of vbar and `time_s`.
-    pub units: String,
-    /// The sign of vbar, and how it relates to the paper's labels.
-    pub sign_convention: String,
-    /// The Monte Carlo's parameters, method and convergence; null without one.
-    #[schema(required = true)]
-    pub monte_carlo_info: Option<MonteCarloInfo>,
-    pub params: AnalysisParams,
-    pub motion_columns: MotionColumns,
-    pub provenance: super::results::Provenance,
-}
-
-/// The analysis parameters the engine ran with, defaults filled in.
-#[derive(ToSchema)]
-#[serde(deny_unknown_fields)]
-pub struct AnalysisParams {
-    /// The |vbar| threshold, fibre lengths/s.
-    pub threshold: f64,
-    /// The muscle whose convergence is reported; null: the engine's choice.
-    #[schema(required = true)]
-    pub convergence_muscle: Option<String>,
-    /// `peak_lengthening`, `peak_shortening` or `peak_magnitude`.
-    pub convergence_quantity: String,
-    /// The Monte Carlo's settings; null without one.
-    #[schema(required = true)]
-    pub monte_carlo: Option<MonteCarloRequest>,
-}
-
-/// One muscle's nominal |vbar| above the threshold.
-#[derive(ToSchema)]
-#[serde(deny_unknown_fields)]
-pub struct Exceedance {
-    pub muscle: String,
-    /// Signed vbar of largest magnitude.
-    pub peak: f64,
-    /// Its interval and time (s).
-    pub interval: u64,
-    pub time_s: f64,
-    /// `lengthening` (peak > 0) or `shortening`.
-    pub direction: String,
-    /// Largest lengthening vbar and where.
-    pub peak_lengthening: Peak,
-    /// Largest shortening (most negative) vbar and where.
-    pub peak_shortening: Peak,
-    /// Every interval with |vbar| > threshold.
-    pub intervals: Vec<u64>,
-}
-
-/// A vbar and the interval (and its time, s) where it occurs.
-#[derive(ToSchema)]
-#[serde(deny_unknown_fields)]
-pub struct Peak {
-    pub value: f64,
-    pub interval: u64,
-    pub time_s: f64,
-}
-
-/// One muscle's Monte Carlo statistics of vbar per interval, each (k).
-#[derive(ToSchema)]
-#[serde(deny_unknown_fields)]
-pub struct MuscleMonteCarlo {
-    pub min: Vec<Option<f64>>,
-    pub max: Vec<Option<f64>>,
-    pub mean: Vec<Option<f64>>,
-    /// Nearest-rank 5th percentile from a histogram (error below
-    /// `percentile_error_bound`).
-    pub p05: Vec<Option<f64>>,
-    pub p95: Vec<Option<f64>>,
-    /// (analytic_max - analytic_min) / percentile_bins.
-    pub percentile_error_bound: Vec<Option<f64>>,
-    /// Least and greatest vbar any scaling within the spreads can give.
-    pub analytic_min: Vec<Option<f64>>,
-    pub analytic_max: Vec<Option<f64>>,
-    /// Per iteration, max over intervals of vbar: its range, mean and histogram.
-    pub peak_lengthening: PeakStats,
-    /// Per iteration, min over intervals of vbar.
-    pub peak_shortening: PeakStats,
-    /// Fraction of iterations with max over intervals of |vbar| > threshold.
-    pub exceed_fraction: f64,
-    /// The same for lengthening (vbar > threshold) only.
-    pub exceed_fraction_lengthening: f64,
-    /// The same for shortening (vbar < -threshold) only.
-    pub exceed_fraction_shortening: f64,
-}
-
-/// The distribution over the iterations of a per-iteration peak.
-#[derive(ToSchema)]
-#[serde(deny_unknown_fields)]
-pub struct PeakStats {
-    pub min: f64,
-    pub max: f64,
-    pub mean: f64,
-    /// Histogram bin edges, (bins + 1).
-    pub bin_edges: Vec<f64>,
-    /// Iterations per bin, (bins).
-    pub counts: Vec<u64>,
-}
-
-/// The Monte Carlo's parameters, method and convergence.
-#[derive(ToSchema)]
-#[serde(deny_unknown_fields)]
-pub struct MonteCarloInfo {
-    pub iterations: u64,
-    pub moment_arm_spread: f64,
-    pub fiber_length_spread: f64,
-    pub seed: u64,
-    /// How the models are drawn (text).
-    pub sampling: String,
-    /// How percentiles are computed (text).
-    pub percentiles: String,
-    /// Histogram bins of the percentiles.
-    pub percentile_bins: u64,
-    /// What `exceed_fraction` counts (text).
-    pub exceed_fraction: String,
-    pub convergence: Convergence,
-}
-
-/// Convergence of the running mean M(t) of a per-iteration quantity of one
-/// muscle: the smallest t with |M(t') - M(N)| <= tolerance |M(N)| for every
-/// t' >= t.
-#[derive(ToSchema)]
-#[serde(deny_unknown_fields)]
-pub struct Convergence {
-    pub muscle: String,
-    /// `peak_lengthening`, `peak_shortening` or `peak_magnitude`.
-    pub quantity: String,
-    pub quantity_description: String,
-    pub tolerance: f64,
-    /// M(N).
-    pub final_mean: f64,
-    /// t; null if never within tolerance before the end.
-    #[schema(required = true)]
-    pub iterations_to_converge: Option<u64>,
-    /// The criterion (text).
-    pub criterion: String,
-    /// M(t) at t = 1..=100, then every max(1, N/400) iterations, and N.
-    pub running_mean: RunningMean,
-}
-
-/// A running mean M(t) at some iteration counts t.
-#[derive(ToSchema)]
-#[serde(deny_unknown_fields)]
-pub struct RunningMean {
-    /// t, ascending, (p).
-    pub iterations: Vec<u64>,
-    /// M(t), (p).
-    pub mean: Vec<f64>,
-}
-
-/// How the motion's columns were matched to the model's dofs.
-#[derive(ToSchema)]
-#[serde(deny_unknown_fields)]
-pub struct MotionColumns {
-    /// Motion columns that are model dofs.
-    pub used: Vec<String>,
-    /// Motion columns that are not model dofs.
-    pub ignored: Vec<String>,
-    /// Model dofs the motion lacks (held still).
-    pub missing: Vec<String>,
-    /// With per-posture moment arms in the motion: which muscles use them.
-    #[schema(value_type = Option<Object>)]
-    pub moment_arms: Option<serde_json::Value>,
 }

@@ -1,6 +1,6 @@
 //! Request fields shared by several kinds: the direction set, activation
-//! limits, unit vectors and the LP solver choice, as typed request pieces with
-//! their conversions to the engines' types, and the loading of input documents.
+//! limits and unit vectors, as typed request pieces with their conversions
+//! to the engines' types.
 
 use std::collections::BTreeMap;
 
@@ -10,12 +10,9 @@ use utoipa::openapi::RefOr;
 use utoipa::openapi::schema::{ArrayBuilder, ObjectBuilder, Schema, Type};
 use utoipa::{PartialSchema, ToSchema};
 
-use super::super::spec::Inputs;
 use crate::feasibility::ActivationLimits;
-use crate::model::fields::Invalid;
-use crate::model::{LimbModel, Motion};
+use crate::model::fields::{Reader, child, name_problem};
 use crate::sphere::Directions;
-use crate::store::DocKind;
 
 /// A 3-vector `[x, y, z]` of finite numbers; directions and normals are
 /// normalised (a zero vector is refused).
@@ -127,7 +124,7 @@ pub struct Circle {
 }
 
 impl DirectionsRequest {
-    /// The directions (the request was checked by `Directions::from_value`).
+    /// The directions (the request was checked: its vectors are non-zero).
     pub fn directions(&self) -> Directions {
         match self {
             DirectionsRequest::Fibonacci(f) => Directions::fibonacci(f.fibonacci),
@@ -154,47 +151,68 @@ impl DirectionsRequest {
     }
 }
 
-/// Which LP solver a force job uses.
-#[derive(Debug, Clone, Copy, Default, PartialEq, Eq, Serialize, Deserialize, ToSchema)]
-#[serde(rename_all = "lowercase")]
-pub enum SolverChoice {
-    /// The warm-started simplex with clarabel as fallback.
-    #[default]
-    Fast,
-    /// clarabel for every LP (slower; for cross-checks).
-    Reference,
+/// A name or identifier (a model id, a muscle) without control characters
+/// ([`name_problem`]), at `path`.
+pub fn check_name(r: &mut Reader, name: &str, path: &str) {
+    if let Some(problem) = name_problem(name) {
+        r.error(path, problem);
+    }
 }
 
-/// Loads a stored document's canonical JSON by id (the field at `path`).
-pub async fn load_document(
-    kind: DocKind,
-    id: &str,
-    path: &str,
-    store: &dyn Inputs,
-) -> Result<Vec<u8>, Invalid> {
-    let what = kind.as_str();
-    store
-        .document(kind, id)
-        .await
-        .map_err(|e| Invalid::one(path, format!("could not read {what}: {e}")))?
-        .ok_or_else(|| {
-            Invalid::one(
-                path,
-                format!("no {what} with id {id:?}; POST it to /v1/{what}s first"),
-            )
-        })
+/// A vector whose direction is what counts: finite and non-zero, at `path`.
+pub fn check_direction(r: &mut Reader, v: &Vec3, path: &str) {
+    let [x, y, z] = v.0;
+    let norm = Vector3::new(x, y, z).norm();
+    if !(norm.is_finite() && norm > 1e-12) {
+        r.error(path, "expected a non-zero finite 3-vector");
+    }
 }
 
-/// Loads a stored model by id (the field at `path`).
-pub async fn load_model(id: &str, path: &str, store: &dyn Inputs) -> Result<LimbModel, Invalid> {
-    let body = load_document(DocKind::Model, id, path, store).await?;
-    LimbModel::from_json_bytes(&body)
-        .map_err(|e| Invalid::one(path, format!("stored model is invalid: {e}")))
+impl DirectionsRequest {
+    /// How many directions it lists.
+    pub fn count(&self) -> usize {
+        match self {
+            DirectionsRequest::Fibonacci(f) => f.fibonacci,
+            DirectionsRequest::Points(p) => p.points.len(),
+            DirectionsRequest::Circle(c) => c.circle.count,
+        }
+    }
+
+    /// What its schema cannot say: listed points and a circle's normal are
+    /// non-zero (`path` is the request's `directions`).
+    pub fn check(&self, r: &mut Reader, path: &str) {
+        match self {
+            DirectionsRequest::Fibonacci(_) => {}
+            DirectionsRequest::Points(p) => {
+                let at = child(path, "points");
+                for (k, d) in p.points.iter().enumerate() {
+                    check_direction(r, d, &child(&at, k));
+                }
+            }
+            DirectionsRequest::Circle(c) => {
+                check_direction(
+                    r,
+                    &c.circle.normal,
+                    &child(&child(path, "circle"), "normal"),
+                );
+            }
+        }
+    }
 }
 
-/// Loads a stored motion by id (the field at `path`).
-pub async fn load_motion(id: &str, path: &str, store: &dyn Inputs) -> Result<Motion, Invalid> {
-    let body = load_document(DocKind::Motion, id, path, store).await?;
-    Motion::from_json_bytes(&body)
-        .map_err(|e| Invalid::one(path, format!("stored motion is invalid: {e}")))
+impl LimitsRequest {
+    /// Each muscle's `[lo, hi]` is ordered and its name has no control
+    /// character (`path` is the request's `activation_limits`).
+    pub fn check(&self, r: &mut Reader, path: &str) {
+        for (name, [lo, hi]) in &self.0 {
+            let at = child(path, name);
+            check_name(r, name, &at);
+            if lo > hi {
+                r.error(
+                    at,
+                    format!("expected [lo, hi] with 0 <= lo <= hi <= 1, found [{lo}, {hi}]"),
+                );
+            }
+        }
+    }
 }

@@ -1,25 +1,15 @@
 //! The `force_monte_carlo` kind: the distribution of the maximum force per
 //! direction when moment arms (and optionally strengths) vary at random.
 
-use serde::{Deserialize, Serialize};
-use serde_json::{Map, Value, json};
-use utoipa::ToSchema;
-
-use super::fields::{DirectionsRequest, LimitsRequest, limits, load_model};
+use super::fields::{DirectionsRequest, LimitsRequest, check_name, limits};
+use super::prelude::*;
+use super::request::Validate;
 use super::results::WithProvenance;
-use super::{Definition, Job, JobKind, read_request};
-use crate::control::Control;
 use crate::feasibility::ForceMonteCarlo as Distribution;
-use crate::feasibility::montecarlo::{MAX_CELLS, MAX_ITERATIONS};
-use crate::feasibility::{
-    ForceMonteCarloParams, ForceProblem, MonteCarloSpec, force_monte_carlo, params,
-};
-use crate::jobs::chunks::Split;
-use crate::jobs::run::{RunError, SolverChoice, engine_error, make_solver, whole};
-use crate::jobs::spec::{Inputs, JobSize};
+use crate::feasibility::montecarlo::MAX_CELLS;
+use crate::feasibility::{ForceMonteCarloParams, ForceProblem, MonteCarloSpec, force_monte_carlo};
+use crate::lp::choice::{SolverChoice, make_solver};
 use crate::model::LimbModel;
-use crate::model::fields::{Invalid, Reader, child};
-use crate::store::codec::ResultDoc;
 
 mod chunks;
 
@@ -53,47 +43,23 @@ pub struct Request {
     pub activation_limits: Option<LimitsRequest>,
 }
 
-fn check(r: &mut Reader, obj: &Map<String, Value>) {
-    params::reject_unknown(
-        r,
-        obj,
-        "",
-        &[
-            "model",
-            "directions",
-            "iterations",
-            "moment_arm_spread",
-            "max_force_spread",
-            "seed",
-            "activation_limits",
-        ],
-    );
-    params::model_id(r, obj, "");
-    let directions = params::directions(r, obj, "");
-    let iterations = r
-        .required(obj, "iterations", "")
-        .and_then(|v| r.count(v, "/iterations", 1, MAX_ITERATIONS as u64));
-    let spread = |r: &mut Reader, v: &Value, key: &str| {
-        r.number_where(v, &child("", key), "in [0, 1)", |s| (0.0..1.0).contains(&s));
-    };
-    if let Some(v) = r.required(obj, "moment_arm_spread", "") {
-        spread(r, v, "moment_arm_spread");
-    }
-    if let Some(v) = obj.get("max_force_spread").filter(|v| !v.is_null()) {
-        spread(r, v, "max_force_spread");
-    }
-    params::seed(r, obj, "");
-    params::limits(r, obj, "");
-    if let (Some(n), Some(d)) = (iterations, &directions)
-        && n.saturating_mul(d.len()) > MAX_CELLS
-    {
-        r.error(
-            "/iterations",
-            format!(
-                "iterations x directions = {} exceeds {MAX_CELLS}",
-                n.saturating_mul(d.len())
-            ),
-        );
+/// What the schema cannot say: the id without control characters, non-zero
+/// directions, ordered limits, and iterations x directions within
+/// [`MAX_CELLS`].
+impl Validate for Request {
+    fn validate(&self, r: &mut Reader) {
+        check_name(r, &self.model, "/model");
+        self.directions.check(r, "/directions");
+        if let Some(l) = &self.activation_limits {
+            l.check(r, "/activation_limits");
+        }
+        let cells = self.iterations.saturating_mul(self.directions.count());
+        if cells > MAX_CELLS {
+            r.error(
+                "/iterations",
+                format!("iterations x directions = {cells} exceeds {MAX_CELLS}"),
+            );
+        }
     }
 }
 
@@ -122,10 +88,6 @@ impl JobKind for Kind {
         json!({"max_force_spread": 0.0, "seed": DEFAULT_SEED, "activation_limits": {}})
     }
 
-    fn has_table(&self) -> bool {
-        false
-    }
-
     /// In chunks of iterations (`chunks.rs` next to this file).
     fn chunked(&self) -> bool {
         true
@@ -136,7 +98,7 @@ impl JobKind for Kind {
         body: &Map<String, Value>,
         inputs: &dyn Inputs,
     ) -> Result<(Value, Box<dyn Job>), Invalid> {
-        let req: Request = read_request(body, check)?;
+        let req: Request = read_request(body)?;
         let model = load_model(&req.model, "/model", inputs).await?;
         let directions = req.directions.directions();
         let params = ForceMonteCarloParams {
@@ -212,7 +174,7 @@ mod tests {
     fn every_faulty_field_is_reported_with_its_path() {
         let body = json!({"model": "m", "directions": {"fibonacci": 10}, "iterations": 0,
                           "moment_arm_spread": 1.5, "seed": -1, "bogus": 1});
-        let e = read_request::<Request>(body.as_object().unwrap(), check).unwrap_err();
+        let e = read_request::<Request>(body.as_object().unwrap()).unwrap_err();
         let mut paths: Vec<_> = e.0.iter().map(|f| f.path.as_str()).collect();
         paths.sort();
         assert_eq!(
@@ -309,5 +271,5 @@ impl From<&Distribution> for Report {
 /// The result document of a force Monte Carlo (whole or merged from chunks).
 fn result_doc(mc: &Distribution) -> ResultDoc {
     let report = serde_json::to_value(Report::from(mc)).expect("a report serialises");
-    whole(report, make_solver(SolverChoice::Fast).describe())
+    ResultDoc::whole(report, make_solver(SolverChoice::Fast).describe())
 }

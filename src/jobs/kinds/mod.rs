@@ -1,38 +1,40 @@
-//! The job kinds: one module per kind, each implementing [`JobKind`] (its
-//! name, request type and validation, figures and result forms) and producing
-//! a validated [`Job`] (its size, total work, run, and chunking where it is
-//! split: a sweep of directions [`Chunked`], or ranges of its own [`Split`]). [`KINDS`] registers them; adding a kind is one module and one line
-//! there, and the tests below fail when a registered kind lacks a piece.
+//! The job kinds: one module per kind, each implementing [`kind::JobKind`]
+//! (its name, request type and validation, result forms, figures and
+//! caption) and producing a validated [`kind::Job`] (its size, total work,
+//! run, and its split into chunks where it has one, [`crate::jobs::split`]).
+//! [`KINDS`] registers them; adding a kind is one module and one line there,
+//! and the tests below fail when a registered kind lacks a piece. The
+//! framework (routes, command line, workers) calls kinds only through the
+//! trait: it never matches on a kind's name.
 //!
-//! A request is validated in two steps: a [`crate::model::fields::Reader`] pass
-//! that collects every fault with its JSON path and a clear message, then serde
-//! into the kind's request type (which cannot fail once the first pass found
-//! nothing). The canonical parameters, hence the job id, are the serialisation
-//! of the request with its defaults filled in and its lists ordered.
+//! A request's fields are declared once, in the kind's typed request and its
+//! schema attributes: [`request::read_request`] checks a body against that
+//! published schema (every fault with its JSON path), reads it, and runs the
+//! type's own [`request::Validate`]. The canonical parameters, hence the job
+//! id, are the serialisation of the request with its defaults filled in and
+//! its lists ordered.
 
 pub mod activation_samples;
 pub mod fiber_velocity;
 pub mod fields;
+pub mod figure;
 pub mod force_monte_carlo;
+pub mod kind;
 pub mod optimum;
 pub mod polytope;
+pub mod prelude;
+pub mod request;
 pub mod results;
+pub mod sweep;
+#[cfg(test)]
+pub mod throwaway;
 pub mod vectormap;
 pub mod vectormap_stats;
 
-use serde_json::{Map, Value};
-use utoipa::openapi::{RefOr, schema::Schema};
-
-use super::chunks::{Chunked, Split};
-use super::render::{Narrowing, RenderError};
-use super::run::RunError;
-use super::spec::{Inputs, JobSize};
-use crate::control::Control;
-use crate::model::fields::Invalid;
-use crate::store::codec::{ResultDoc, StoredResult};
+use kind::JobKind;
 
 /// Every job kind the service runs, in the order the API lists them.
-pub static KINDS: [&dyn JobKind; 7] = [
+pub static KINDS: &[&dyn JobKind] = &[
     &vectormap::Kind,
     &vectormap_stats::Kind,
     &fiber_velocity::Kind,
@@ -40,6 +42,8 @@ pub static KINDS: [&dyn JobKind; 7] = [
     &force_monte_carlo::Kind,
     &optimum::Kind,
     &activation_samples::Kind,
+    #[cfg(test)]
+    &throwaway::Kind,
 ];
 
 /// The registered kind called `name`.
@@ -49,159 +53,28 @@ pub fn find(name: &str) -> Option<&'static dyn JobKind> {
 
 /// The names of all kinds, comma-separated (for messages and the spec).
 pub fn names() -> String {
-    KINDS.map(|k| k.name()).join(", ")
+    KINDS
+        .iter()
+        .map(|k| k.name())
+        .collect::<Vec<_>>()
+        .join(", ")
 }
 
-/// Table forms of a result (`GET /v1/jobs/{id}/result?format=`), besides JSON.
-pub const TABLE_FORMATS: [&str; 3] = ["csv", "npy", "npz"];
-
-/// A request's or result's JSON schema: its name in `components.schemas`, the
-/// schema, and the schemas it refers to.
-pub struct NamedSchema {
-    pub name: String,
-    pub schema: RefOr<Schema>,
-    pub refs: Vec<(String, RefOr<Schema>)>,
-}
-
-impl NamedSchema {
-    pub fn of<T: utoipa::ToSchema>() -> Self {
-        let mut refs = vec![];
-        T::schemas(&mut refs);
-        NamedSchema {
-            name: T::name().into_owned(),
-            schema: T::schema(),
-            refs,
+/// Every figure name some kind draws, each once, in registry order.
+pub fn figure_names() -> Vec<&'static str> {
+    let mut all: Vec<&'static str> = vec![];
+    for f in KINDS.iter().flat_map(|k| k.figures()) {
+        if !all.contains(&f.name) {
+            all.push(f.name);
         }
     }
-}
-
-/// What a kind is, statically: its name and summary, and the types of its
-/// request and of its JSON result, whose schemas the spec publishes.
-pub trait Definition {
-    /// The request's `kind`.
-    const NAME: &'static str;
-    /// One line for the API's list of kinds.
-    const SUMMARY: &'static str;
-    /// The request (without `kind`).
-    type Request: utoipa::ToSchema;
-    /// The JSON result, unnarrowed (`GET /v1/jobs/{id}/result`).
-    type Result: utoipa::ToSchema;
-}
-
-/// A kind's [`Definition`] as methods the registry can call (on `dyn JobKind`).
-pub trait Described {
-    /// [`Definition::NAME`].
-    fn name(&self) -> &'static str;
-    /// [`Definition::SUMMARY`].
-    fn summary(&self) -> &'static str;
-    /// The schema of [`Definition::Request`].
-    fn request_schema(&self) -> NamedSchema;
-    /// The schema of [`Definition::Result`].
-    fn result_schema(&self) -> NamedSchema;
-}
-
-impl<K: Definition> Described for K {
-    fn name(&self) -> &'static str {
-        K::NAME
-    }
-    fn summary(&self) -> &'static str {
-        K::SUMMARY
-    }
-    fn request_schema(&self) -> NamedSchema {
-        NamedSchema::of::<K::Request>()
-    }
-    fn result_schema(&self) -> NamedSchema {
-        NamedSchema::of::<K::Result>()
-    }
-}
-
-/// One job kind: what `POST /v1/jobs` accepts for it and how its results are served.
-#[async_trait::async_trait]
-pub trait JobKind: Described + Send + Sync {
-    /// A valid request (without `kind`) on the model `model` (and, for kinds
-    /// with a motion, the motion `motion`).
-    fn example(&self, model: &str, motion: &str) -> Value;
-    /// The values optional fields take when a request leaves them out (a field
-    /// whose default depends on the model, such as all its muscles, is absent).
-    fn defaults(&self) -> Value;
-    /// Validates a request (`kind` removed) against the inputs: its canonical
-    /// parameters and the job to run.
-    async fn prepare(
-        &self,
-        body: &Map<String, Value>,
-        inputs: &dyn Inputs,
-    ) -> Result<(Value, Box<dyn Job>), Invalid>;
-    /// The figures drawn for its results (`GET /v1/jobs/{id}/figures/{name}`).
-    fn figures(&self) -> &'static [&'static str] {
-        &[]
-    }
-    /// Whether its result has table forms ([`TABLE_FORMATS`]).
-    fn has_table(&self) -> bool {
-        true
-    }
-    /// Whether large jobs of this kind are split into chunks.
-    fn chunked(&self) -> bool {
-        false
-    }
-    /// Its stored result as JSON, narrowed by `n`.
-    fn to_json(&self, r: &StoredResult, n: &Narrowing) -> Result<Vec<u8>, RenderError> {
-        super::render::to_json(self.name(), r, n)
-    }
-    /// Its stored result as named columns, narrowed by `n`.
-    fn to_table(
-        &self,
-        r: &StoredResult,
-        n: &Narrowing,
-    ) -> Result<super::render::Table, RenderError> {
-        super::render::to_table(self.name(), r, n)
-    }
-}
-
-/// A validated job, ready to run.
-pub trait Job: Send + Sync + std::fmt::Debug {
-    fn kind(&self) -> &'static str;
-    /// Its size for per-user limits.
-    fn size(&self) -> JobSize;
-    /// Units of progress of a whole run (0 when only the engine knows).
-    fn total_work(&self) -> u64;
-    /// Computes the result, without provenance (`jobs::run` adds it).
-    fn run(&self, control: &Control) -> Result<ResultDoc, RunError>;
-    /// The job as a sweep to split into chunks, when its kind is chunked.
-    fn chunked(&self) -> Option<&dyn Chunked> {
-        None
-    }
-    /// The job as ranges of its own (iterations, chains) to split into chunks,
-    /// when its kind splits that way.
-    fn split(&self) -> Option<&dyn Split> {
-        None
-    }
-}
-
-/// Runs the kind's `Reader` pass and, when it found nothing, reads the body into
-/// the request type. A serde error after a clean pass (the two disagree) is
-/// reported at its path rather than panicking.
-pub fn read_request<T: serde::de::DeserializeOwned>(
-    body: &Map<String, Value>,
-    check: impl FnOnce(&mut crate::model::fields::Reader, &Map<String, Value>),
-) -> Result<T, Invalid> {
-    let mut r = crate::model::fields::Reader::new();
-    check(&mut r, body);
-    r.finish(())?;
-    let de = Value::Object(body.clone());
-    serde_path_to_error::deserialize(de).map_err(|e| {
-        let path = e.path().to_string();
-        let pointer = if path == "." {
-            String::new()
-        } else {
-            format!("/{}", path.replace('.', "/"))
-        };
-        Invalid::one(pointer, e.into_inner().to_string())
-    })
+    all
 }
 
 #[cfg(test)]
 mod tests {
     use super::*;
+    use serde_json::{Value, json};
     use std::collections::BTreeSet;
 
     #[test]
@@ -276,20 +149,164 @@ mod tests {
         }
     }
 
-    /// Every figure a kind names has a renderer, and every renderer is some
-    /// kind's figure.
+    /// Within a kind, figures have distinct names.
     #[test]
-    fn every_figure_has_a_renderer() {
-        let rendered: BTreeSet<&str> = crate::api::figures::RENDERED.into_iter().collect();
-        let named: BTreeSet<&str> = KINDS
-            .iter()
-            .flat_map(|k| k.figures().iter().copied())
-            .collect();
+    fn figure_names_are_unique_within_a_kind() {
         for k in KINDS {
-            for f in k.figures() {
-                assert!(rendered.contains(f), "{}: no renderer for {f}", k.name());
-            }
+            let names: BTreeSet<_> = k.figures().iter().map(|f| f.name).collect();
+            assert_eq!(names.len(), k.figures().len(), "{}", k.name());
         }
-        assert_eq!(named, rendered);
+    }
+
+    /// A caption names the inputs, the job, N and the parameters that tell
+    /// two jobs of a kind apart (its kind's part), and the limits.
+    #[test]
+    fn captions_name_inputs_job_n_and_key_parameters() {
+        use crate::figures::caption::caption;
+        let names = |id: &str| (id == "m_cat").then(|| "cat-birdy".to_string());
+        let of = |id: &str, p: &Value, count: Option<String>| {
+            let kind = find(p["kind"].as_str().unwrap()).unwrap();
+            caption(id, p, &names, &kind.caption(p), count)
+        };
+        let p = json!({"kind": "vectormap", "model": "m_cat", "directions": {"fibonacci": 3000},
+            "alphas": [0.5, 1.0], "solver": "fast", "activation_limits": {"sol": [0, 0.5]}});
+        assert_eq!(
+            of("j_0123456789abcdef", &p, None),
+            "cat-birdy · job j_0123456789 · N = 3000 directions · α 0.5, 1 · solver fast · limits sol [0, 0.5]"
+        );
+        let p = json!({"kind": "vectormap_stats", "models": ["m_cat", "m_unknown_model"],
+            "directions": {"points": [[1, 0, 0], [0, 1, 0]]}, "alphas": [], "solver": "fast"});
+        assert_eq!(
+            of("j_1", &p, None),
+            "cat-birdy + m_unknown_mo · job j_1 · N = 2 directions · solver fast"
+        );
+        let p = json!({"kind": "fiber_velocity", "model": "m_cat", "motion": "mo_x", "threshold": 5,
+            "monte_carlo": {"iterations": 1000, "moment_arm_spread": 0.25, "fiber_length_spread": 0, "seed": 3}});
+        assert!(of("j_2", &p, None).contains(
+            "motion mo_x · job j_2 · N = 1000 Monte Carlo iterations (moment-arm spread 0.25"
+        ));
+        let p = json!({"kind": "polytope", "model": "m_cat", "tolerance": 1e-9, "slice_normal": [0, 0, 1]});
+        assert!(
+            of("j_3", &p, Some("N = 561 vertices".into()))
+                .ends_with("slice ⟂ (0, 0, 1) · tolerance 1e-9 · N = 561 vertices")
+        );
+    }
+
+    /// The limits the engines enforce are the ones the request schemas
+    /// publish (utoipa's attributes take literals, so they are stated twice
+    /// and checked equal here): the schema is what requests are checked
+    /// against (`request::read_request`).
+    #[test]
+    fn schema_limits_are_the_engines_limits() {
+        let spec: Value = {
+            let mut all = serde_json::Map::new();
+            for k in KINDS {
+                let s = k.request_schema();
+                all.insert(s.name, serde_json::to_value(&s.schema).unwrap());
+                for (n, r) in s.refs {
+                    all.insert(n, serde_json::to_value(&r).unwrap());
+                }
+            }
+            Value::Object(all)
+        };
+        let at = |schema: &str, member: &str, key: &str| -> f64 {
+            spec[schema]["properties"][member][key]
+                .as_f64()
+                .unwrap_or_else(|| panic!("{schema}.{member}.{key} in {}", spec[schema]))
+        };
+        use crate::feasibility::{montecarlo, polytope};
+        let samples = activation_samples::MAX_SAMPLES as f64;
+        for (got, want) in [
+            (
+                at("FibonacciDirections", "fibonacci", "maximum"),
+                crate::sphere::MAX_DIRECTIONS as f64,
+            ),
+            (
+                at("PointDirections", "points", "maxItems"),
+                crate::sphere::MAX_DIRECTIONS as f64,
+            ),
+            (
+                at("Circle", "count", "maximum"),
+                crate::sphere::MAX_DIRECTIONS as f64,
+            ),
+            (
+                at("VectormapStatsRequest", "models", "maxItems"),
+                vectormap_stats::MAX_MODELS_PER_STATS as f64,
+            ),
+            (
+                at("MonteCarloRequest", "iterations", "maximum"),
+                crate::velocity::MAX_ITERATIONS as f64,
+            ),
+            (
+                at("MonteCarloRequest", "fiber_length_spread", "maximum"),
+                crate::velocity::MAX_FIBER_LENGTH_SPREAD,
+            ),
+            (
+                at("MonteCarloRequest", "seed", "maximum"),
+                crate::velocity::MAX_SEED as f64,
+            ),
+            (
+                at("ForceMonteCarloRequest", "iterations", "maximum"),
+                montecarlo::MAX_ITERATIONS as f64,
+            ),
+            (
+                at("PolytopeRequest", "tolerance", "minimum"),
+                polytope::TOLERANCE_RANGE.0,
+            ),
+            (
+                at("PolytopeRequest", "tolerance", "maximum"),
+                polytope::TOLERANCE_RANGE.1,
+            ),
+            (
+                at("PolytopeRequest", "tolerance", "default"),
+                polytope::DEFAULT_TOLERANCE,
+            ),
+            (
+                at("ActivationSamplesRequest", "samples", "maximum"),
+                samples,
+            ),
+            (
+                at("ActivationSamplesRequest", "samples", "default"),
+                activation_samples::DEFAULT_SAMPLES as f64,
+            ),
+            (
+                at("ActivationSamplesRequest", "tasks", "maxItems"),
+                activation_samples::MAX_TASKS as f64,
+            ),
+            (
+                at("ActivationSamplesRequest", "chains", "maximum"),
+                activation_samples::MAX_CHAINS as f64,
+            ),
+            (
+                at("ActivationSamplesRequest", "chains", "default"),
+                activation_samples::DEFAULT_CHAINS as f64,
+            ),
+            (
+                at("ActivationSamplesRequest", "thinning", "maximum"),
+                activation_samples::MAX_THINNING as f64,
+            ),
+            (
+                at("ActivationSamplesRequest", "thinning", "default"),
+                activation_samples::DEFAULT_THINNING as f64,
+            ),
+            (
+                at("ActivationSamplesRequest", "burn_in", "maximum"),
+                activation_samples::MAX_BURN_IN as f64,
+            ),
+            (
+                at("ActivationSamplesRequest", "burn_in", "default"),
+                activation_samples::DEFAULT_BURN_IN as f64,
+            ),
+            (
+                at("ActivationSamplesRequest", "bins", "maximum"),
+                activation_samples::MAX_BINS as f64,
+            ),
+            (
+                at("ActivationSamplesRequest", "bins", "default"),
+                activation_samples::DEFAULT_BINS as f64,
+            ),
+        ] {
+            assert_eq!(got, want);
+        }
     }
 }

@@ -1,21 +1,13 @@
 //! The `optimum` kind: the minimum-effort activation producing a fraction
 //! `alpha` of the maximum force in one direction.
 
-use serde::{Deserialize, Serialize};
-use serde_json::{Map, Value, json};
-use utoipa::ToSchema;
-
-use super::fields::{LimitsRequest, Vec3, array, limits, load_model, unit};
+use super::fields::{LimitsRequest, Vec3, array, check_direction, check_name, limits, unit};
+use super::prelude::*;
+use super::request::Validate;
 use super::results::WithProvenance;
-use super::{Definition, Job, JobKind, read_request};
-use crate::control::Control;
-use crate::feasibility::{ForceProblem, OptimumParams, optimum, params};
-use crate::jobs::run::{RunError, engine_error, whole};
-use crate::jobs::spec::{Inputs, JobSize};
+use crate::feasibility::{ForceProblem, OptimumParams, optimum};
 use crate::lp::LpSolver;
 use crate::lp::clarabel::Clarabel;
-use crate::model::fields::{Invalid, Reader, child};
-use crate::store::codec::ResultDoc;
 
 pub struct Kind;
 
@@ -38,21 +30,16 @@ pub struct Request {
     pub activation_limits: Option<LimitsRequest>,
 }
 
-fn check(r: &mut Reader, obj: &Map<String, Value>) {
-    params::reject_unknown(
-        r,
-        obj,
-        "",
-        &["model", "direction", "alpha", "activation_limits"],
-    );
-    params::model_id(r, obj, "");
-    if let Some(v) = r.required(obj, "direction", "") {
-        crate::sphere::unit_vector(r, v, &child("", "direction"));
+/// What the schema cannot say: the id without control characters, a
+/// non-zero direction, ordered limits.
+impl Validate for Request {
+    fn validate(&self, r: &mut Reader) {
+        check_name(r, &self.model, "/model");
+        check_direction(r, &self.direction, "/direction");
+        if let Some(l) = &self.activation_limits {
+            l.check(r, "/activation_limits");
+        }
     }
-    if let Some(a) = obj.get("alpha").filter(|v| !v.is_null()) {
-        r.number_where(a, "/alpha", "in [0, 1]", |x| (0.0..=1.0).contains(&x));
-    }
-    params::limits(r, obj, "");
 }
 
 #[derive(Debug)]
@@ -79,16 +66,12 @@ impl JobKind for Kind {
         json!({"alpha": DEFAULT_ALPHA, "activation_limits": {}})
     }
 
-    fn has_table(&self) -> bool {
-        false
-    }
-
     async fn prepare(
         &self,
         body: &Map<String, Value>,
         inputs: &dyn Inputs,
     ) -> Result<(Value, Box<dyn Job>), Invalid> {
-        let req: Request = read_request(body, check)?;
+        let req: Request = read_request(body)?;
         let model = load_model(&req.model, "/model", inputs).await?;
         let params = OptimumParams {
             model: req.model.clone(),
@@ -126,6 +109,6 @@ impl Job for Optimum {
         let o = optimum(&self.problem, &p.direction, p.alpha, &mut solver)
             .map_err(|e| engine_error(e, false))?;
         control.advance(1);
-        Ok(whole(json!(o), solver.describe()))
+        Ok(ResultDoc::whole(json!(o), solver.describe()))
     }
 }

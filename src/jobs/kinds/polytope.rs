@@ -1,21 +1,16 @@
 //! The `polytope` kind: the feasible force polytope of a model (its vertices,
 //! faces and volume), optionally sliced by a plane through the origin.
 
-use serde::{Deserialize, Serialize};
-use serde_json::{Map, Value, json};
-use utoipa::ToSchema;
-
-use super::fields::{LimitsRequest, Vec3, array, limits, load_model, unit};
+use super::fields::{LimitsRequest, Vec3, array, check_direction, check_name, limits, unit};
+use super::prelude::*;
+use super::request::Validate;
 use super::results::{Triangle, Vec2};
-use super::{Definition, Job, JobKind, read_request};
-use crate::control::Control;
-use crate::feasibility::params;
-use crate::feasibility::polytope::{DEFAULT_TOLERANCE, TOLERANCE_RANGE, polytope_result};
+use crate::feasibility::polytope::{DEFAULT_TOLERANCE, polytope_result};
 use crate::feasibility::{ForceProblem, PolytopeParams, feasible_force_polytope};
-use crate::jobs::run::{RunError, SolverChoice, engine_error, make_solver, whole};
-use crate::jobs::spec::{Inputs, JobSize};
-use crate::model::fields::{Invalid, Reader, child};
-use crate::store::codec::ResultDoc;
+use crate::figures::caption::{list, num};
+use crate::figures::polytope::{LineOfAction, PolytopeData};
+use crate::lp::choice::{SolverChoice, make_solver};
+use crate::model::LimbModel;
 
 pub struct Kind;
 
@@ -36,23 +31,17 @@ pub struct Request {
     pub slice_normal: Option<Vec3>,
 }
 
-fn check(r: &mut Reader, obj: &Map<String, Value>) {
-    params::reject_unknown(
-        r,
-        obj,
-        "",
-        &["model", "tolerance", "activation_limits", "slice_normal"],
-    );
-    params::model_id(r, obj, "");
-    let (lo, hi) = TOLERANCE_RANGE;
-    if let Some(t) = obj.get("tolerance").filter(|v| !v.is_null()) {
-        r.number_where(t, "/tolerance", &format!("from {lo:e} to {hi:e}"), |x| {
-            (lo..=hi).contains(&x)
-        });
-    }
-    params::limits(r, obj, "");
-    if let Some(n) = obj.get("slice_normal").filter(|v| !v.is_null()) {
-        crate::sphere::unit_vector(r, n, &child("", "slice_normal"));
+/// What the schema cannot say: the id without control characters, a
+/// non-zero slice normal, ordered limits.
+impl Validate for Request {
+    fn validate(&self, r: &mut Reader) {
+        check_name(r, &self.model, "/model");
+        if let Some(n) = &self.slice_normal {
+            check_direction(r, n, "/slice_normal");
+        }
+        if let Some(l) = &self.activation_limits {
+            l.check(r, "/activation_limits");
+        }
     }
 }
 
@@ -79,12 +68,18 @@ impl JobKind for Kind {
         json!({"tolerance": DEFAULT_TOLERANCE, "activation_limits": {}})
     }
 
-    fn figures(&self) -> &'static [&'static str] {
-        &["polytope"]
+    fn figures(&self) -> &'static [Figure] {
+        &FIGURES
     }
 
-    fn has_table(&self) -> bool {
-        false
+    /// The slice plane (when any) and the tolerance.
+    fn caption(&self, params: &Value) -> Vec<String> {
+        let mut parts = vec![];
+        if let Some(n) = params["slice_normal"].as_array() {
+            parts.push(format!("slice ⟂ ({})", list(n)));
+        }
+        parts.push(format!("tolerance {}", num(&params["tolerance"])));
+        parts
     }
 
     async fn prepare(
@@ -92,7 +87,7 @@ impl JobKind for Kind {
         body: &Map<String, Value>,
         inputs: &dyn Inputs,
     ) -> Result<(Value, Box<dyn Job>), Invalid> {
-        let req: Request = read_request(body, check)?;
+        let req: Request = read_request(body)?;
         let model = load_model(&req.model, "/model", inputs).await?;
         let params = PolytopeParams {
             model: req.model.clone(),
@@ -130,11 +125,51 @@ impl Job for Polytope {
         let make = || make_solver(SolverChoice::Fast);
         let poly = feasible_force_polytope(&self.problem, &self.params.spec(), &make, control)
             .map_err(|e| engine_error(e, control.check().is_err()))?;
-        Ok(whole(
+        Ok(ResultDoc::whole(
             polytope_result(&poly, self.params.slice_normal.as_ref()),
             make().describe(),
         ))
     }
+}
+
+static FIGURES: [Figure; 1] = [Figure {
+    name: "polytope",
+    default_size: |_, _| (1000, 520),
+    draw: |ctx, r, _, size| {
+        let mut p = PolytopeData::from_json(&r.meta["result"]);
+        p.lines = lines_of_action(ctx)?;
+        let vertices = format!("N = {} vertices", p.vertices.len());
+        Ok(crate::figures::polytope(
+            &ctx.heading("Force polytope", Some(vertices)),
+            &p,
+            size,
+        ))
+    },
+}];
+
+/// The lines of action of the job's model within its `activation_limits`
+/// (none when the model is gone or its J_v^T has rank below 3).
+fn lines_of_action(ctx: &FigureContext) -> Result<Vec<LineOfAction>, Invalid> {
+    let Some(body) = &ctx.model else {
+        return Ok(vec![]);
+    };
+    let model = LimbModel::from_json_bytes(body)?;
+    let limits_req: Option<LimitsRequest> =
+        serde_json::from_value(ctx.params["activation_limits"].clone()).ok();
+    let p = ForceProblem::new(&model, &limits(&limits_req))?;
+    Ok(p.lines_of_action()
+        .map(|f| {
+            f.iter()
+                .enumerate()
+                .map(|(j, f)| LineOfAction {
+                    muscle: p.muscles[j].clone(),
+                    f: [f.x, f.y, f.z],
+                    lo: p.lower[j],
+                    hi: p.upper[j],
+                })
+                .collect()
+        })
+        .unwrap_or_default())
 }
 
 /// A `polytope` result: the feasible force set {J^-T R F a : a in limits} as a

@@ -10,10 +10,10 @@ use serde_json::{Value, json};
 
 use super::{FiberVelocity, failed};
 use crate::control::Control;
-use crate::jobs::chunks::{ChunkError, ChunkSize, Part, Split, encode_part, iteration_ranges};
-use crate::jobs::layout::{Field, McPart};
-use crate::jobs::run::{RunError, whole};
-use crate::store::codec::ResultDoc;
+use crate::jobs::error::RunError;
+use crate::jobs::split::{ChunkError, ChunkSize, Part, Split, encode_part, iteration_ranges};
+use crate::result::codec::ResultDoc;
+use crate::result::layout::{Field, McPart};
 use crate::store::{ChunkPlan, ChunkRecord};
 use crate::velocity::monte_carlo::{self, Partial, block_iterations};
 use crate::velocity::{McConfig, Setup};
@@ -91,7 +91,7 @@ impl Split for FiberVelocity {
         let acc = acc.ok_or_else(|| ChunkError::Gap("no chunks".into()))?;
         let stats = monte_carlo::finish(&setup.kin, &cfg, acc, &Control::new())?;
         let result = setup.result(&self.model, &self.motion, &self.params, Some(stats));
-        Ok(whole(
+        Ok(ResultDoc::whole(
             result
                 .to_json(None)
                 .map_err(|e| RunError::Failed(e.to_string()))?,

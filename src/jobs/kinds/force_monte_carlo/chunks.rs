@@ -15,10 +15,11 @@ use crate::feasibility::MonteCarloSpec;
 use crate::feasibility::montecarlo::{
     MonteCarloError, check_size, iteration_forces, nominal_forces, summarise,
 };
-use crate::jobs::chunks::{ChunkError, ChunkSize, Part, Split, encode_part, iteration_ranges};
-use crate::jobs::layout::{Field, McPart};
-use crate::jobs::run::{RunError, SolverChoice, make_solver};
-use crate::store::codec::ResultDoc;
+use crate::jobs::error::RunError;
+use crate::jobs::split::{ChunkError, ChunkSize, Part, Split, encode_part, iteration_ranges};
+use crate::lp::choice::{SolverChoice, make_solver};
+use crate::result::codec::ResultDoc;
+use crate::result::layout::{Field, McPart};
 use crate::store::{ChunkPlan, ChunkRecord};
 
 fn failed(e: MonteCarloError) -> RunError {

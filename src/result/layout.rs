@@ -1,5 +1,5 @@
 //! The one result layout: every stored array of every job kind as a typed
-//! [`Field`], written by `jobs::run` (and the chunk partials of `jobs::chunks`)
+//! [`Field`], written by the kinds (and their chunks' partial results)
 //! and read by rendering, tables and figures. [`Field::key`] and
 //! [`Field::parse`] are the only translation to and from the names stored in a
 //! result's header (`"lower/sol"`, `"curve/upper_offsets/sol"`,
@@ -167,6 +167,12 @@ pub enum Field {
     },
     /// A Monte Carlo chunk's partial result.
     McPart(McPart),
+    /// An array of a kind's own layout, named by the kind (`"{kind}:{name}"`),
+    /// so a kind stores arrays without adding variants here.
+    Own {
+        kind: String,
+        name: String,
+    },
 }
 
 impl Field {
@@ -193,10 +199,25 @@ impl Field {
         self.to_string()
     }
 
+    /// Array `name` of kind `kind`'s own layout.
+    pub fn own(kind: &str, name: impl Into<String>) -> Field {
+        Field::Own {
+            kind: kind.to_string(),
+            name: name.into(),
+        }
+    }
+
     /// The field a stored name denotes (`None` for a name no writer produces).
     pub fn parse(key: &str) -> Option<Field> {
         if let Some(f) = Field::UNIT.into_iter().find(|f| f.key() == key) {
             return Some(f);
+        }
+        if let Some((kind, name)) = key.split_once(':')
+            && !kind.is_empty()
+            && !name.is_empty()
+            && kind.bytes().all(|b| b.is_ascii_lowercase() || b == b'_')
+        {
+            return Some(Field::own(kind, name));
         }
         if let Some(p) = McPart::parse(key) {
             return Some(Field::McPart(p));
@@ -264,6 +285,7 @@ impl fmt::Display for Field {
             Field::Samples(t) => write!(f, "samples/{t}"),
             Field::Part { model, array } => write!(f, "{model}/{}", array.name()),
             Field::McPart(p) => f.write_str(p.name()),
+            Field::Own { kind, name } => write!(f, "{kind}:{name}"),
         }
     }
 }
@@ -290,6 +312,7 @@ mod tests {
             all.push(Field::Part { model: 2, array });
         }
         all.extend([McPart::Nominal, McPart::Forces].map(Field::McPart));
+        all.push(Field::own("motion_feasibility", "lower/flexor:digitorum"));
         for c in crate::velocity::monte_carlo::Partial::COLUMNS {
             all.push(Field::McPart(McPart::Accumulator(c)));
         }
@@ -355,6 +378,10 @@ mod tests {
             "model01/max_force",
             "curve/side/sol",
             "1/nope",
+            ":x",
+            "k:",
+            "Kind:x",
+            "a/b:c",
         ] {
             assert_eq!(Field::parse(unknown), None, "{unknown}");
         }

@@ -2,21 +2,25 @@
 //! activation bounds of its muscles at levels alpha of that force and,
 //! with `"alphas": "exact"`, their exact curves over [alpha_min, 1].
 
-use serde::{Deserialize, Serialize};
-use serde_json::{Map, Value, json};
-use utoipa::ToSchema;
+mod figures;
+mod result;
 
-use super::fields::{DirectionsRequest, LimitsRequest, SolverChoice, limits, load_model};
-use super::{Definition, Job, JobKind, read_request};
-use crate::control::Control;
+pub use result::{MuscleBounds, VectormapResult, curves};
+
+use std::io::Write;
+
+use super::fields::{DirectionsRequest, LimitsRequest, check_name, limits};
+use super::prelude::*;
+use super::request::Validate;
+use super::sweep::Sweep;
+use super::sweep::doc::{push_curves, vectormap_doc};
+use super::sweep::merge::Merged;
+use super::sweep::request::{AlphaList, check_size};
+use super::sweep::result::{Sweeps, table};
 use crate::feasibility::curves::bound_curves;
-use crate::feasibility::{ForceProblem, SweepSpec, params, vectormap};
-use crate::jobs::chunks::{Chunked, Merged, Sweep};
-use crate::jobs::run::{RunError, make_solver, push_curves, vectormap_doc};
-use crate::jobs::spec::{Inputs, JobSize};
-use crate::model::fields::{Invalid, Reader, child};
+use crate::feasibility::{ForceProblem, SweepSpec, vectormap};
+use crate::lp::choice::{SolverChoice, make_solver};
 use crate::sphere::Directions;
-use crate::store::codec::ResultDoc;
 
 pub struct Kind;
 
@@ -24,11 +28,6 @@ pub struct Kind;
 pub const DEFAULT_ALPHAS: [f64; 6] = [0.5, 0.6, 0.7, 0.8, 0.9, 1.0];
 /// Lower end of exact bound curves unless `alpha_min` says otherwise.
 pub const DEFAULT_ALPHA_MIN: f64 = 0.5;
-/// Most alphas in one request.
-pub const MAX_ALPHAS: usize = 101;
-/// Most LPs one job may need (directions x (1 + 2 x alphas x muscles)); 100,000
-/// directions with all 31 cat muscles at 6 alphas is 37.3 million.
-pub const MAX_LPS_PER_JOB: u64 = 50_000_000;
 /// Most directions of a job with exact bound curves.
 pub const MAX_EXACT_DIRECTIONS: usize = 20_000;
 
@@ -59,7 +58,7 @@ pub struct Request {
 #[serde(untagged)]
 pub enum Alphas {
     Exact(Exact),
-    Listed(Vec<f64>),
+    Listed(AlphaList),
 }
 
 /// Exact bound curves (piecewise-linear in alpha) instead of listed alphas.
@@ -69,114 +68,23 @@ pub enum Exact {
     Exact,
 }
 
-/// Checks `alphas` when it is a list: each in (0, 1], at most `MAX_ALPHAS`.
-pub(super) fn check_alphas(r: &mut Reader, obj: &Map<String, Value>) {
-    let Some(v) = obj.get("alphas").filter(|v| !v.is_null()) else {
-        return;
-    };
-    let Some(items) = r.array(v, "/alphas") else {
-        return;
-    };
-    if items.len() > MAX_ALPHAS {
-        r.error(
-            "/alphas",
-            format!("at most {MAX_ALPHAS} alphas are accepted"),
-        );
-        return;
-    }
-    for (i, a) in items.iter().enumerate() {
-        r.number_where(a, &child("/alphas", i), "in (0, 1]", |x| {
-            x > 0.0 && x <= 1.0
-        });
-    }
-}
-
-/// Listed alphas sorted ascending without repeats.
-pub(super) fn sorted(mut alphas: Vec<f64>) -> Vec<f64> {
-    alphas.sort_by(f64::total_cmp);
-    alphas.dedup();
-    alphas
-}
-
-pub(super) fn check_solver(r: &mut Reader, obj: &Map<String, Value>) {
-    match obj.get("solver").filter(|v| !v.is_null()) {
-        None => {}
-        Some(Value::String(s)) if s == "fast" || s == "reference" => {}
-        Some(other) => r.error(
-            "/solver",
-            format!("expected \"fast\" or \"reference\", found {other}"),
-        ),
-    }
-}
-
-/// The LPs of a sweep within `MAX_LPS_PER_JOB`.
-pub(super) fn check_size(
-    dirs: usize,
-    alphas: usize,
-    muscles: usize,
-    models: usize,
-) -> Result<(), Invalid> {
-    let lps = (dirs as u64) * (1 + 2 * alphas as u64 * muscles as u64) * models as u64;
-    if lps > MAX_LPS_PER_JOB {
-        return Err(Invalid::one(
-            "/directions",
-            format!(
-                "job too large: {lps} LPs (directions x (1 + 2 x alphas x muscles) x models); the limit is {MAX_LPS_PER_JOB}"
-            ),
-        ));
-    }
-    Ok(())
-}
-
-/// `"alphas": "exact"` with optional `alpha_min` in (0, 1); `alpha_min` only then.
-fn check_exact(r: &mut Reader, obj: &Map<String, Value>) {
-    let alpha_min = obj.get("alpha_min").filter(|v| !v.is_null());
-    match obj.get("alphas") {
-        Some(Value::String(s)) if s == "exact" => {
-            if let Some(v) = alpha_min {
-                r.number_where(v, "/alpha_min", "in (0, 1)", |x| x > 0.0 && x < 1.0);
-            }
+/// What the schema cannot say: names without control characters, non-zero
+/// directions, ordered limits, and `alpha_min` only with exact curves.
+impl Validate for Request {
+    fn validate(&self, r: &mut Reader) {
+        check_name(r, &self.model, "/model");
+        self.directions.check(r, "/directions");
+        if self.alpha_min.is_some() && !matches!(self.alphas, Some(Alphas::Exact(_))) {
+            r.error(
+                "/alpha_min",
+                "alpha_min applies only with \"alphas\": \"exact\"",
+            );
         }
-        Some(Value::String(s)) => r.error(
-            "/alphas",
-            format!("expected an array of alphas or \"exact\", found {s:?}"),
-        ),
-        _ if alpha_min.is_some() => r.error(
-            "/alpha_min",
-            "alpha_min applies only with \"alphas\": \"exact\"",
-        ),
-        _ => {}
-    }
-}
-
-fn check(r: &mut Reader, obj: &Map<String, Value>) {
-    params::reject_unknown(
-        r,
-        obj,
-        "",
-        &[
-            "model",
-            "directions",
-            "alphas",
-            "muscles",
-            "activation_limits",
-            "solver",
-            "alpha_min",
-        ],
-    );
-    params::model_id(r, obj, "");
-    params::directions(r, obj, "");
-    check_exact(r, obj);
-    if !obj.get("alphas").is_some_and(Value::is_string) {
-        check_alphas(r, obj);
-    }
-    check_solver(r, obj);
-    params::limits(r, obj, "");
-    if let Some(v) = obj.get("muscles").filter(|v| !v.is_null())
-        && let Some(items) = r.array(v, "/muscles")
-    {
-        for (i, m) in items.iter().enumerate() {
-            r.string(m, &child("/muscles", i));
+        for (i, m) in self.muscles.iter().flatten().enumerate() {
+            check_name(r, m, &child("/muscles", i));
+        }
+        if let Some(l) = &self.activation_limits {
+            l.check(r, "/activation_limits");
         }
     }
 }
@@ -237,14 +145,25 @@ impl JobKind for Kind {
         json!({"alphas": DEFAULT_ALPHAS, "activation_limits": {}, "solver": SolverChoice::default()})
     }
 
-    fn figures(&self) -> &'static [&'static str] {
-        &[
-            "max_force",
-            "activation_at_max",
-            "width_at_max",
-            "bounds",
-            "bound_curves",
-        ]
+    fn write_json(
+        &self,
+        r: &StoredResult,
+        n: &Narrowing,
+        w: &mut dyn Write,
+    ) -> Result<(), RenderError> {
+        result::write_json(r, n, w)
+    }
+
+    fn table(&self) -> Option<TableForm> {
+        Some(|r, n| table(r, n, Sweeps::One))
+    }
+
+    fn figures(&self) -> &'static [Figure] {
+        &figures::FIGURES
+    }
+
+    fn caption(&self, params: &Value) -> Vec<String> {
+        super::sweep::result::caption(params)
     }
 
     fn chunked(&self) -> bool {
@@ -256,7 +175,7 @@ impl JobKind for Kind {
         body: &Map<String, Value>,
         inputs: &dyn Inputs,
     ) -> Result<(Value, Box<dyn Job>), Invalid> {
-        let req: Request = read_request(body, check)?;
+        let req: Request = read_request(body)?;
         let model = load_model(&req.model, "/model", inputs).await?;
         let directions = req.directions.directions();
         let exact = match req.alphas {
@@ -275,7 +194,7 @@ impl JobKind for Kind {
                 }
                 a
             }
-            (Some(Alphas::Listed(a)), None) => sorted(a.clone()),
+            (Some(Alphas::Listed(a)), None) => a.sorted(),
             _ => DEFAULT_ALPHAS.to_vec(),
         };
         let mut muscles = muscle_indices(req.muscles.as_deref(), &model)?;
@@ -309,7 +228,7 @@ impl JobKind for Kind {
             directions: DirectionsRequest::canonical(&directions),
             alphas: Some(match exact {
                 Some(_) => Alphas::Exact(Exact::Exact),
-                None => Alphas::Listed(alphas.clone()),
+                None => Alphas::Listed(AlphaList(alphas.clone())),
             }),
             alpha_min: exact,
             muscles: Some(
@@ -364,12 +283,12 @@ impl Job for VectormapJob {
     }
 
     /// Exact bound curves are computed whole (their jobs are limited in size).
-    fn chunked(&self) -> Option<&dyn Chunked> {
-        self.exact.is_none().then_some(self as &dyn Chunked)
+    fn split(&self) -> Option<&dyn Split> {
+        self.exact.is_none().then_some(self as &dyn Split)
     }
 }
 
-impl Chunked for VectormapJob {
+impl VectormapJob {
     fn sweep(&self) -> Sweep<'_> {
         Sweep {
             problems: vec![&self.problem],
@@ -378,78 +297,32 @@ impl Chunked for VectormapJob {
             solver: self.solver,
         }
     }
+}
+
+/// Split over its directions ([`Sweep`]).
+impl Split for VectormapJob {
+    fn plan(&self, size: ChunkSize) -> Option<Vec<ChunkPlan>> {
+        self.sweep().plan(size)
+    }
+
+    fn extent(&self) -> u64 {
+        self.directions.len() as u64
+    }
+
+    fn run_chunk(&self, chunk: &ChunkRecord, control: &Control) -> Result<Vec<u8>, RunError> {
+        self.sweep().run_chunk(chunk, control)
+    }
 
     /// The bounds are stored as they are: the merge compresses them.
-    fn reads_bounds(&self) -> bool {
-        false
+    fn merge(&self, parts: Vec<Part>) -> Result<ResultDoc, RunError> {
+        let Merged { map, encoded } = self.sweep().merge(&parts, true)?.swap_remove(0);
+        drop(parts);
+        Ok(vectormap_doc(
+            &self.model_id,
+            &self.problem,
+            self.solver,
+            map,
+            encoded,
+        ))
     }
-
-    fn merged(&self, mut merged: Vec<Merged>) -> ResultDoc {
-        let Merged { map, encoded } = merged.swap_remove(0);
-        vectormap_doc(&self.model_id, &self.problem, self.solver, map, encoded)
-    }
-}
-
-/// A `vectormap` result (`GET /v1/jobs/{id}/result`). Shapes: n directions,
-/// a alphas and m muscles with bounds; `?alphas=` narrows a to those listed,
-/// `?muscles=` narrows `bounds` and `activation_muscles` to those listed.
-#[derive(ToSchema)]
-#[serde(deny_unknown_fields)]
-pub struct VectormapResult {
-    /// Model id.
-    pub model: String,
-    /// Unit directions d, (n, 3).
-    #[schema(value_type = Vec<super::fields::Vec3>)]
-    pub directions: Vec<[f64; 3]>,
-    /// Latitude of each direction, degrees, (n).
-    pub lat_deg: Vec<f64>,
-    /// Longitude of each direction, degrees, (n).
-    pub lon_deg: Vec<f64>,
-    /// c(d), the largest static endpoint force along d, N, (n); null where the
-    /// direction's status is not `ok`.
-    pub max_force: Vec<Option<f64>>,
-    /// c_min(d), the least force along d the activation floors impose, N (0
-    /// without floors), (n).
-    pub min_force: Vec<Option<f64>>,
-    /// The muscles of `activation_at_max`'s columns: all of the model's, or
-    /// those of `?muscles=`.
-    pub activation_muscles: Vec<String>,
-    /// One activation pattern achieving c(d), (n, activation_muscles), in [0, 1].
-    pub activation_at_max: Vec<Vec<Option<f64>>>,
-    /// Widest alpha = 1 range (upper - lower) over the muscles with bounds, (n):
-    /// how far the activation at maximal force is from unique; null without
-    /// alpha 1 among the job's alphas.
-    pub width_at_max: Vec<Option<f64>>,
-    /// Each direction's status, (n).
-    pub status: Vec<crate::feasibility::vectormap::DirectionStatus>,
-    /// The alphas of `bounds` (fractions of c(d)), ascending, (a).
-    pub alphas: Vec<f64>,
-    /// Status per alpha and direction, (a, n).
-    pub alpha_status: Vec<Vec<crate::feasibility::vectormap::DirectionStatus>>,
-    /// Per muscle (by name), its feasible activation bounds.
-    pub bounds: std::collections::BTreeMap<String, MuscleBounds>,
-    /// With `"alphas": "exact"`: the curves' lower end.
-    pub alpha_min: Option<f64>,
-    /// With `"alphas": "exact"`: directions whose curves failed (left empty).
-    pub curve_failures: Option<u64>,
-    pub provenance: super::results::Provenance,
-}
-
-/// One muscle's feasible activation range at each alpha: the least and greatest
-/// activation a_j over {a in limits : R F a = J^T alpha c(d) d}.
-#[derive(ToSchema)]
-#[serde(deny_unknown_fields)]
-pub struct MuscleBounds {
-    /// Least activation, (a, n); null where the alpha is infeasible or failed.
-    pub lower: Vec<Vec<Option<f64>>>,
-    /// Greatest activation, (a, n).
-    pub upper: Vec<Vec<Option<f64>>>,
-    /// With `"alphas": "exact"`: per direction, the breakpoints
-    /// `[alpha, activation]` of the least activation over [alpha_min, 1]
-    /// (linear between them), (n, points, 2).
-    #[schema(value_type = Option<Vec<Vec<super::results::Vec2>>>)]
-    pub lower_curve: Option<Vec<Vec<[f64; 2]>>>,
-    /// As `lower_curve`, for the greatest activation.
-    #[schema(value_type = Option<Vec<Vec<super::results::Vec2>>>)]
-    pub upper_curve: Option<Vec<Vec<[f64; 2]>>>,
 }

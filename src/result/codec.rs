@@ -1,5 +1,5 @@
 //! Compact result encoding: a JSON header (metadata, provenance, small fields) and
-//! named f64 arrays (their names are `jobs::layout::Field` keys), each compressed
+//! named f64 arrays (their names are `result::layout::Field` keys), each compressed
 //! as zstd frames of at most [`FRAME_VALUES`] values, so a narrowed read
 //! (`?muscles=sol`) decompresses only the arrays it needs and a streamed read
 //! holds one frame of an array at a time.
@@ -18,7 +18,7 @@ use std::sync::{Arc, Mutex};
 use serde::{Deserialize, Serialize};
 use serde_json::Value;
 
-use crate::jobs::layout::Field;
+use crate::result::layout::Field;
 
 /// zstd level: 1 compresses the all-0/all-1 bound maps well at ~500 MB/s.
 const LEVEL: i32 = 1;
@@ -151,6 +151,12 @@ impl ResultDoc {
             meta,
             arrays: vec![],
         }
+    }
+
+    /// A small result stored whole as JSON in the header, with the solver
+    /// that computed it (`null` for analyses without LPs) for its provenance.
+    pub fn whole(result: Value, solver: Value) -> Self {
+        ResultDoc::new(serde_json::json!({ "result": result, "solver": solver }))
     }
 
     pub fn push(&mut self, field: Field, shape: Vec<usize>, data: Vec<f64>) {

@@ -1,0 +1,201 @@
+#!/usr/bin/env python3
+"""Checks that the file-level import graph of src/ has no cycle.
+
+Nodes are the source files of the library (src/main.rs, the binary, is left
+out); an edge a -> b means file a names an item of file b, by a `use` line or
+an inline path (`crate::x::y`, `super::z`, `self::w`, or a path through a
+module name that a `use` line brought into scope). A `mod x;` declaration is
+not an edge: a parent declaring its children does not use them. A path
+resolves to the deepest file of its module prefix (so a re-export in a
+mod.rs is an edge to that mod.rs, and from it to the re-exported file).
+
+Prints the strongly connected components of more than one file, and each
+file's line count when --sizes is given; exits 1 if there is a cycle.
+"""
+import os
+import re
+import sys
+
+ROOT = os.path.join(os.path.dirname(os.path.abspath(__file__)), "..", "src")
+
+
+def module_of(path):
+    """The module path (list of names) of a source file."""
+    rel = os.path.relpath(path, ROOT)[:-3].split(os.sep)
+    if rel[-1] in ("mod", "lib"):
+        rel = rel[:-1]
+    return rel
+
+
+def file_of(module):
+    """The file of a module path, or None."""
+    if not module:
+        return os.path.join(ROOT, "lib.rs")
+    base = os.path.join(ROOT, *module)
+    for cand in (base + ".rs", os.path.join(base, "mod.rs")):
+        if os.path.isfile(cand):
+            return cand
+    return None
+
+
+def strip(text):
+    """Source without comments and string literals (so paths in docs are not edges)."""
+    text = re.sub(r"//[^\n]*", "", text)
+    text = re.sub(r"/\*.*?\*/", "", text, flags=re.S)
+    text = re.sub(r'r#*"(?:.|\n)*?"#*', '""', text)
+    text = re.sub(r'"(?:\\.|[^"\\])*"', '""', text)
+    return text
+
+
+def expand(tree):
+    """Paths of a use tree: `a::{b, c::{d, e}}` -> a::b, a::c::d, a::c::e."""
+    tree = tree.strip()
+    depth, i = 0, 0
+    for i, ch in enumerate(tree):
+        if ch == "{":
+            if depth == 0:
+                prefix = tree[:i].rstrip(":").strip()
+                inner = tree[i + 1 : tree.rindex("}")]
+                parts, d, start = [], 0, 0
+                for j, c in enumerate(inner):
+                    if c == "{":
+                        d += 1
+                    elif c == "}":
+                        d -= 1
+                    elif c == "," and d == 0:
+                        parts.append(inner[start:j])
+                        start = j + 1
+                parts.append(inner[start:])
+                out = []
+                for p in parts:
+                    p = p.strip()
+                    if not p:
+                        continue
+                    for sub in expand(p):
+                        out.append(prefix if sub == "self" else (prefix + "::" + sub if prefix else sub))
+                return out
+            depth += 1
+    return [re.sub(r"\s+as\s+\w+$", "", tree)]
+
+
+def resolve(module, path, aliases, top):
+    """The absolute module path a path starts from, or None when external."""
+    segs = [s for s in path.split("::") if s]
+    if not segs:
+        return None
+    if segs[0] in ("crate", "musclefeas"):
+        return segs[1:]
+    if segs[0] == "self":
+        return module + segs[1:]
+    if segs[0] == "super":
+        base = list(module)
+        while segs and segs[0] == "super":
+            base = base[:-1]
+            segs = segs[1:]
+        return base + segs
+    if segs[0] in aliases:
+        return aliases[segs[0]] + segs[1:]
+    if segs[0] in top and not module:
+        return segs
+    # A child module of this one named without `self::`.
+    if file_of(module + segs[:1]):
+        return module + segs
+    return None
+
+
+def deepest(abs_path):
+    for k in range(len(abs_path), -1, -1):
+        f = file_of(abs_path[:k])
+        if f:
+            return f
+    return None
+
+
+def edges_of(path, top):
+    module = module_of(path)
+    text = strip(open(path, encoding="utf-8").read())
+    out = set()
+    aliases = {}
+    for m in re.finditer(r"\buse\s+([^;]+);", text):
+        for p in expand(m.group(1)):
+            name = p.split("::")[-1]
+            abs_path = resolve(module, p, aliases, top)
+            if abs_path is None:
+                continue
+            if file_of(abs_path):
+                aliases[name] = abs_path
+            f = deepest(abs_path)
+            if f:
+                out.add(f)
+    for m in re.finditer(r"\b((?:crate|super|self|musclefeas|[a-z_][a-z0-9_]*)(?:::[A-Za-z_][A-Za-z0-9_]*)+)", text):
+        p = m.group(1)
+        first = p.split("::")[0]
+        if first not in ("crate", "super", "self", "musclefeas") and first not in aliases:
+            continue
+        abs_path = resolve(module, p, aliases, top)
+        if abs_path is None:
+            continue
+        f = deepest(abs_path)
+        if f:
+            out.add(f)
+    out.discard(path)
+    return out
+
+
+def sccs(graph):
+    index, low, stack, on, comps = {}, {}, [], set(), []
+    counter = [0]
+    sys.setrecursionlimit(10000)
+
+    def visit(v):
+        index[v] = low[v] = counter[0]
+        counter[0] += 1
+        stack.append(v)
+        on.add(v)
+        for w in graph[v]:
+            if w not in index:
+                visit(w)
+                low[v] = min(low[v], low[w])
+            elif w in on:
+                low[v] = min(low[v], index[w])
+        if low[v] == index[v]:
+            comp = []
+            while True:
+                w = stack.pop()
+                on.discard(w)
+                comp.append(w)
+                if w == v:
+                    break
+            comps.append(comp)
+
+    for v in graph:
+        if v not in index:
+            visit(v)
+    return comps
+
+
+def main():
+    files = []
+    for d, _, names in os.walk(ROOT):
+        for n in names:
+            if n.endswith(".rs") and not (d == ROOT and n == "main.rs"):
+                files.append(os.path.join(d, n))
+    top = {module_of(f)[0] for f in files if module_of(f)}
+    graph = {f: edges_of(f, top) for f in files}
+    rel = lambda f: os.path.relpath(f, os.path.join(ROOT, ".."))
+    cycles = [c for c in sccs(graph) if len(c) > 1]
+    for c in sorted(cycles, key=len, reverse=True):
+        print(f"cycle of {len(c)} files:")
+        cs = set(c)
+        for f in sorted(c):
+            print(f"  {rel(f)} -> {', '.join(sorted(rel(g) for g in graph[f] if g in cs))}")
+    if "--sizes" in sys.argv:
+        sizes = sorted(((sum(1 for _ in open(f)), rel(f)) for f in files), reverse=True)
+        for n, f in sizes[:10]:
+            print(f"{n:6} {f}")
+    print(f"{len(files)} files, {sum(len(v) for v in graph.values())} edges, {len(cycles)} cycles")
+    return 1 if cycles else 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,69 @@
+//! Where job requests find their input documents (the store, or files on the
+//! command line), and the loading of a stored model or motion by id.
+
+use crate::model::fields::Invalid;
+use crate::model::{LimbModel, Motion};
+use crate::store::{DocKind, Scope, Store, StoreError};
+
+/// Where job specs find their input documents (the store, or files on the command line).
+#[async_trait::async_trait]
+pub trait Inputs: Send + Sync {
+    /// Canonical JSON of the document, if it exists.
+    async fn document(&self, kind: DocKind, id: &str) -> Result<Option<Vec<u8>>, StoreError>;
+}
+
+/// The store as a source of inputs: the documents within a scope (a user's own,
+/// so nobody computes on another's unpublished model by guessing its id).
+pub struct StoreInputs<'a>(pub &'a dyn Store, pub Scope<'a>);
+
+#[async_trait::async_trait]
+impl Inputs for StoreInputs<'_> {
+    async fn document(&self, kind: DocKind, id: &str) -> Result<Option<Vec<u8>>, StoreError> {
+        Ok(self.0.get_document(kind, id, self.1).await?.map(|d| d.body))
+    }
+}
+
+/// Documents held in memory, keyed by id (the command line's inputs).
+#[derive(Default)]
+pub struct MemoryInputs(pub std::collections::HashMap<String, Vec<u8>>);
+
+#[async_trait::async_trait]
+impl Inputs for MemoryInputs {
+    async fn document(&self, _kind: DocKind, id: &str) -> Result<Option<Vec<u8>>, StoreError> {
+        Ok(self.0.get(id).cloned())
+    }
+}
+
+/// Loads a stored document's canonical JSON by id (the field at `path`).
+pub async fn load_document(
+    kind: DocKind,
+    id: &str,
+    path: &str,
+    store: &dyn Inputs,
+) -> Result<Vec<u8>, Invalid> {
+    let what = kind.as_str();
+    store
+        .document(kind, id)
+        .await
+        .map_err(|e| Invalid::one(path, format!("could not read {what}: {e}")))?
+        .ok_or_else(|| {
+            Invalid::one(
+                path,
+                format!("no {what} with id {id:?}; POST it to /v1/{what}s first"),
+            )
+        })
+}
+
+/// Loads a stored model by id (the field at `path`).
+pub async fn load_model(id: &str, path: &str, store: &dyn Inputs) -> Result<LimbModel, Invalid> {
+    let body = load_document(DocKind::Model, id, path, store).await?;
+    LimbModel::from_json_bytes(&body)
+        .map_err(|e| Invalid::one(path, format!("stored model is invalid: {e}")))
+}
+
+/// Loads a stored motion by id (the field at `path`).
+pub async fn load_motion(id: &str, path: &str, store: &dyn Inputs) -> Result<Motion, Invalid> {
+    let body = load_document(DocKind::Motion, id, path, store).await?;
+    Motion::from_json_bytes(&body)
+        .map_err(|e| Invalid::one(path, format!("stored motion is invalid: {e}")))
+}

@@ -1,0 +1,200 @@
+//! The sphere maps both sweep kinds draw: a force map over the directions
+//! (c(d), or its mean and SD across models) and each muscle's lower and upper
+//! bounds at the job's alphas (the paper's Figures 2-4), with the query
+//! parameters they read.
+
+use super::result::Sweeps;
+use crate::figures::colour::Scale;
+use crate::figures::sphere::{MapPanel, Projection};
+use crate::figures::vector_maps;
+use crate::jobs::kinds::figure::{FigureContext, FigureQuery};
+use crate::model::fields::Invalid;
+use crate::result::codec::{CodecError, StoredResult};
+use crate::result::error::RenderError;
+use crate::result::json::{floats, strings};
+use crate::result::layout::{Bound, Field, Stat};
+
+/// Default size of a single map.
+pub const MAP_SIZE: (u32, u32) = (1000, 560);
+
+/// `?muscle`, required, among `available`.
+pub fn pick_muscle(q: &FigureQuery, available: &[String]) -> Result<usize, Invalid> {
+    let list = available.join(",");
+    let Some(m) = q.muscle.as_deref() else {
+        return Err(Invalid::one(
+            "?muscle",
+            format!("this figure needs ?muscle=, one of {list}"),
+        ));
+    };
+    available.iter().position(|a| a == m).ok_or_else(|| {
+        Invalid::one(
+            "?muscle",
+            format!("no muscle {m:?} in this result; it has {list}"),
+        )
+    })
+}
+
+/// `?alpha` among `available` (matched to 1e-9), or every alpha when absent.
+pub fn pick_alphas(q: &FigureQuery, available: &[f64]) -> Result<Vec<usize>, Invalid> {
+    if available.is_empty() {
+        return Err(Invalid::one(
+            "?alpha",
+            "this job computed no activation bounds (it was submitted without alphas)",
+        ));
+    }
+    let Some(s) = q.alpha.as_deref() else {
+        return Ok((0..available.len()).collect());
+    };
+    let a = s.trim().parse::<f64>().ok().filter(|a| a.is_finite());
+    a.and_then(|a| available.iter().position(|b| (a - b).abs() < 1e-9))
+        .map(|i| vec![i])
+        .ok_or_else(|| {
+            Invalid::one(
+                "?alpha",
+                format!("alpha {s:?} is not in this result; it has {available:?}"),
+            )
+        })
+}
+
+/// `?projection` (default Mollweide).
+pub fn projection(q: &FigureQuery) -> Result<Projection, Invalid> {
+    let s = q.projection.as_deref().unwrap_or("mollweide");
+    Projection::parse(s).ok_or_else(|| {
+        Invalid::one(
+            "?projection",
+            format!("expected mollweide or equirectangular, found {s:?}"),
+        )
+    })
+}
+
+/// The result's unit directions.
+fn directions(r: &StoredResult) -> Result<Vec<[f64; 3]>, CodecError> {
+    Ok(r.array(&Field::Directions)?
+        .chunks_exact(3)
+        .map(|c| [c[0], c[1], c[2]])
+        .collect())
+}
+
+/// One map of `values` over the result's directions.
+pub fn single_map(
+    ctx: &FigureContext,
+    r: &StoredResult,
+    q: &FigureQuery,
+    size: (u32, u32),
+    title: &str,
+    values: Vec<f64>,
+    scale: Scale,
+) -> Result<String, RenderError> {
+    let dirs = directions(r)?;
+    let panels = [MapPanel {
+        title: String::new(),
+        values: &values,
+    }];
+    Ok(vector_maps(
+        &ctx.heading(title, None),
+        &dirs,
+        &panels,
+        1,
+        &scale,
+        projection(q)?,
+        size,
+    ))
+}
+
+/// A map of forces (N) stored in `field`, its scale from zero.
+pub fn force_map(
+    ctx: &FigureContext,
+    r: &StoredResult,
+    q: &FigureQuery,
+    size: (u32, u32),
+    field: Field,
+    title: &str,
+    label: &str,
+) -> Result<String, RenderError> {
+    let v = r.array(&field)?;
+    let scale = Scale::from_zero(&v, label);
+    single_map(ctx, r, q, size, title, v, scale)
+}
+
+/// The muscles with bounds and the alphas of a sweep result.
+fn bound_axes(r: &StoredResult, of: Sweeps) -> (Vec<String>, Vec<f64>) {
+    let key = match of {
+        Sweeps::One => "muscles",
+        Sweeps::Stats => "shared_muscles",
+    };
+    (strings(&r.meta[key]), floats(&r.meta["alphas"]))
+}
+
+/// The default size of the bounds figure: one column per selected alpha.
+pub fn bounds_size(r: &StoredResult, q: &FigureQuery, of: Sweeps) -> (u32, u32) {
+    let (_, alphas) = bound_axes(r, of);
+    let cols = pick_alphas(q, &alphas).map_or(alphas.len(), |a| a.len());
+    if cols == 1 {
+        (1100, 380)
+    } else {
+        ((260 * cols + 120).min(4000) as u32, 420)
+    }
+}
+
+/// `?muscle`'s lower (top row) and upper (bottom row) bounds, one column per
+/// alpha (`?alpha`: one): the paper's Figure 4; for statistics, the means.
+pub fn bounds(
+    ctx: &FigureContext,
+    r: &StoredResult,
+    q: &FigureQuery,
+    size: (u32, u32),
+    of: Sweeps,
+) -> Result<String, RenderError> {
+    let (muscles, alphas) = bound_axes(r, of);
+    let m = pick_muscle(q, &muscles)?;
+    let ai = pick_alphas(q, &alphas)?;
+    let dirs = directions(r)?;
+    let nd = dirs.len();
+    let series = |bound: Bound| -> Result<Vec<Vec<f64>>, RenderError> {
+        let (data, base) = match of {
+            Sweeps::Stats => (
+                r.array(&Field::StatBound(Stat::Mean, bound))?,
+                m * alphas.len(),
+            ),
+            Sweeps::One => {
+                let muscle = muscles[m].clone();
+                (r.array(&Field::Bound { bound, muscle })?, 0)
+            }
+        };
+        ai.iter()
+            .map(|&a| {
+                let start = (base + a) * nd;
+                data.get(start..start + nd)
+                    .map(<[f64]>::to_vec)
+                    .ok_or_else(|| {
+                        let bound = bound.name();
+                        CodecError::Corrupt(format!("stored {bound} bounds are short")).into()
+                    })
+            })
+            .collect()
+    };
+    let (lower, upper) = (series(Bound::Lower)?, series(Bound::Upper)?);
+    let mut panels = Vec::new();
+    for (label, data) in [("lower", &lower), ("upper", &upper)] {
+        for (k, &a) in ai.iter().enumerate() {
+            panels.push(MapPanel {
+                title: format!("{label}, α = {}", alphas[a]),
+                values: &data[k],
+            });
+        }
+    }
+    let mean = if of == Sweeps::Stats { "mean " } else { "" };
+    let title = format!(
+        "Feasible activation bounds of {}: {mean}lower and upper",
+        muscles[m]
+    );
+    Ok(vector_maps(
+        &ctx.heading(title, None),
+        &dirs,
+        &panels,
+        ai.len(),
+        &Scale::activation("activation"),
+        projection(q)?,
+        size,
+    ))
+}

@@ -1,0 +1,92 @@
+//! The `?muscles=` / `?alphas=` narrowing of a result: which muscles' and
+//! alphas' series a read serves.
+
+use crate::model::fields::{FieldError, Invalid};
+
+/// The `?muscles=` / `?alphas=` narrowing of a result.
+#[derive(Debug, Clone, Default, PartialEq)]
+pub struct Narrowing {
+    pub muscles: Option<Vec<String>>,
+    pub alphas: Option<Vec<f64>>,
+}
+
+impl Narrowing {
+    /// Parses the query values (`sol,vl` and `0.9,1`).
+    pub fn parse(muscles: Option<&str>, alphas: Option<&str>) -> Result<Self, Invalid> {
+        let split = |s: &str| -> Vec<String> {
+            s.split(',')
+                .map(str::trim)
+                .filter(|t| !t.is_empty())
+                .map(String::from)
+                .collect()
+        };
+        let alphas = match alphas {
+            None => None,
+            Some(s) => Some(
+                split(s)
+                    .iter()
+                    .map(|t| t.parse::<f64>().ok().filter(|a| a.is_finite()))
+                    .collect::<Option<Vec<f64>>>()
+                    .ok_or_else(|| {
+                        Invalid::one(
+                            "?alphas",
+                            format!("expected comma-separated numbers, found {s:?}"),
+                        )
+                    })?,
+            ),
+        };
+        Ok(Narrowing {
+            muscles: muscles.map(split),
+            alphas,
+        })
+    }
+
+    /// Indices of the selected muscles among `available` (all when not narrowed).
+    pub fn muscle_indices(&self, available: &[String]) -> Result<Vec<usize>, Invalid> {
+        let Some(want) = &self.muscles else {
+            return Ok((0..available.len()).collect());
+        };
+        let mut errors = vec![];
+        let idx = want
+            .iter()
+            .filter_map(|m| {
+                let i = available.iter().position(|a| a == m);
+                if i.is_none() {
+                    errors.push(FieldError::new(
+                        "?muscles",
+                        format!(
+                            "no bounds for muscle {m:?} in this result; it has {}",
+                            available.join(",")
+                        ),
+                    ));
+                }
+                i
+            })
+            .collect();
+        if errors.is_empty() {
+            Ok(idx)
+        } else {
+            Err(Invalid(errors))
+        }
+    }
+
+    /// Indices of the selected alphas among `available` (matched to 1e-9).
+    pub fn alpha_indices(&self, available: &[f64]) -> Result<Vec<usize>, Invalid> {
+        let Some(want) = &self.alphas else {
+            return Ok((0..available.len()).collect());
+        };
+        want.iter()
+            .map(|a| {
+                available
+                    .iter()
+                    .position(|b| (a - b).abs() < 1e-9)
+                    .ok_or_else(|| {
+                        Invalid::one(
+                            "?alphas",
+                            format!("alpha {a} is not in this result; it has {available:?}"),
+                        )
+                    })
+            })
+            .collect()
+    }
+}
