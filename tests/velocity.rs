@@ -675,8 +675,8 @@ fn posture_dependent_moment_arms_use_interval_means() {
     let bound = extra.bind(&model).unwrap();
     let arms = bound.columns.moment_arms.as_ref().unwrap();
     assert_eq!(arms.ignored, ["zz"]);
-    assert_eq!(arms.posture_dependent, ["a"]);
-    assert_eq!(arms.constant, ["b"]);
+    assert_eq!(arms.posture_dependent(), ["a"]);
+    assert_eq!(arms.constant(), ["b"]);
     assert!(bound.posture_dependent(0) && !bound.posture_dependent(1));
     assert_eq!(bound.moment_arm(0, 0, 0), 0.02);
 }

@@ -136,6 +136,10 @@ pub struct Model {
     /// J, 6 rows (vx vy vz wx wy wz), one column per dof.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub endpoint_jacobian: Option<Vec<Vec<f64>>>,
+    /// What the converter found and did (FORMAT.md, `conversion`).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    #[schema(value_type = Option<Object>)]
+    pub conversion: Option<serde_json::Value>,
 }
 
 /// A stored model as listed.
@@ -194,6 +198,21 @@ pub struct Motion {
     /// Per posture, R (one row per dof, one column per muscle).
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub moment_arms: Option<Vec<Vec<Vec<f64>>>>,
+    /// Per posture, one value per muscle of `muscles`: musculotendon lengths
+    /// (m), force scales, passive fibre forces along the tendon (N).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub lengths: Option<Vec<Vec<f64>>>,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub force_scales: Option<Vec<Vec<f64>>>,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub passive_forces: Option<Vec<Vec<f64>>>,
+    /// Per posture, J (6 rows vx vy vz wx wy wz, one column per dof).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub endpoint_jacobians: Option<Vec<Vec<Vec<f64>>>>,
+    /// What the converter found and did (FORMAT.md, `conversion`).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    #[schema(value_type = Option<Object>)]
+    pub conversion: Option<serde_json::Value>,
 }
 
 /// A stored motion as listed.

@@ -194,7 +194,7 @@ pub fn motion_document(m: &Motion, id: String) -> MotionStored {
             n_intervals: m.n_intervals(),
         },
         dofs: m.dofs.clone(),
-        posture_dependent_moment_arms: m.moment_arms.is_some(),
+        posture_dependent_moment_arms: m.has_posture_moment_arms(),
     }
 }
 

@@ -4,6 +4,7 @@
 use nalgebra::{DMatrix, DVector, Vector3};
 use serde_json::{Value, json};
 
+use super::conversion;
 use super::fields::{Invalid, Reader, check_unique, child, parse_json};
 
 /// Largest accepted number of muscles (n).
@@ -48,7 +49,7 @@ impl DofKind {
 /// Fields of a model file (FORMAT.md); any other is refused, so a misspelt
 /// optional field is not silently dropped. `id` (as `GET /v1/models/{id}`
 /// returns it) is accepted and ignored: the id derives from the content.
-pub const MODEL_FIELDS: [&str; 10] = [
+pub const MODEL_FIELDS: [&str; 11] = [
     "name",
     "description",
     "source",
@@ -58,6 +59,7 @@ pub const MODEL_FIELDS: [&str; 10] = [
     "moment_arms",
     "posture_deg",
     "endpoint_jacobian",
+    "conversion",
     "id",
 ];
 /// Fields of one muscle of a model file.
@@ -102,6 +104,8 @@ pub struct LimbModel {
     pub posture_deg: Option<Vec<f64>>,
     /// J, 6 x m: rows vx vy vz wx wy wz.
     pub endpoint_jacobian: Option<DMatrix<f64>>,
+    /// The converter's report ([`super::conversion`]), kept as given.
+    pub conversion: Option<Value>,
 }
 
 impl LimbModel {
@@ -169,6 +173,7 @@ impl LimbModel {
                 );
             }
         }
+        let conversion = conversion::read(&mut r, obj, conversion::Of::Model);
         if r.has_errors() {
             return Err(r.finish(()).unwrap_err());
         }
@@ -182,6 +187,7 @@ impl LimbModel {
             moment_arms: moment_arms.expect("checked"),
             posture_deg,
             endpoint_jacobian,
+            conversion,
         })
     }
 
@@ -271,6 +277,9 @@ impl LimbModel {
         if let Some(j) = &self.endpoint_jacobian {
             o["endpoint_jacobian"] = matrix_rows(j);
         }
+        if let Some(c) = &self.conversion {
+            o["conversion"] = c.clone();
+        }
         o
     }
 
@@ -335,7 +344,7 @@ fn names_list<T>(
 
 /// The optional `dof_kinds`: one of [`DofKind::NAMES`] per dof; absent or null
 /// means all rotational. None after an error.
-fn read_dof_kinds(
+pub(crate) fn read_dof_kinds(
     r: &mut Reader,
     obj: &serde_json::Map<String, Value>,
     m: usize,
@@ -496,5 +505,23 @@ mod tests {
         let m = LimbModel::from_value(&tiny()).unwrap();
         let again = LimbModel::from_value(&m.to_canonical_json()).unwrap();
         assert_eq!(m, again);
+    }
+
+    #[test]
+    fn conversion_is_kept_and_checked() {
+        let mut v = tiny();
+        v["conversion"] = json!({"moment_arms": "path", "excluded": {"c": "appliesForce is false"},
+                                 "uncovered": {"a": ["elbow"]}});
+        let m = LimbModel::from_value(&v).unwrap();
+        assert_eq!(m.to_canonical_json()["conversion"], v["conversion"]);
+        assert_eq!(LimbModel::from_value(&m.to_canonical_json()).unwrap(), m);
+        let plain = LimbModel::from_value(&tiny()).unwrap();
+        assert_ne!(
+            crate::model::content_hash(&plain.to_canonical_json()),
+            crate::model::content_hash(&m.to_canonical_json())
+        );
+        v["conversion"]["uncovered"]["a"] = json!("elbow");
+        let Invalid(errs) = LimbModel::from_value(&v).unwrap_err();
+        assert_eq!(errs[0].path, "/conversion/uncovered/a");
     }
 }

@@ -1,12 +1,15 @@
-//! Limb models and motions: parsing, validation with field paths, content ids.
+//! Limb models, motions and tasks: parsing, validation with field paths, content ids.
 
+pub mod conversion;
 pub mod fields;
 pub mod limb;
 pub mod motion;
+pub mod task;
 
 pub use fields::{FieldError, Invalid};
 pub use limb::{DofKind, LimbModel, MAX_DOFS, MAX_MUSCLES, Muscle};
 pub use motion::Motion;
+pub use task::Task;
 
 use serde_json::Value;
 use sha2::{Digest, Sha256};
