@@ -30,6 +30,7 @@ mod simplex;
 mod streaming;
 mod validation;
 mod velocity;
+mod velocity_motions;
 mod velocity_table;
 
 /// Every file of tests/ is declared above: with `autotests = false`, a file

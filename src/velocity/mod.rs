@@ -29,7 +29,7 @@ use crate::model::{Invalid, LimbModel, Motion};
 
 pub use monte_carlo::{ConvergenceQuantity, McConfig, MonteCarloStats};
 pub use nominal::Kinematics;
-pub use result::{Exceedance, UnknownMuscles, VelocityResult, narrow_json};
+pub use result::{Exceedance, LengthChanges, UnknownMuscles, VelocityResult, narrow_json};
 
 /// Most Monte Carlo iterations accepted.
 pub const MAX_ITERATIONS: u64 = 10_000_000;
@@ -54,6 +54,12 @@ pub const MAX_RESULT_CELLS: usize = 5_000_000;
 /// Most (moving dof, muscle, interval) terms of one analysis (the memory of
 /// base_ijk, 8 bytes each): 20,000,000.
 pub const MAX_TERMS: usize = 20_000_000;
+/// |L_j,k+1 - L_jk - (-sum_i r_ij dtheta_ik)| (m) above which an interval of a
+/// muscle whose motion carries lengths and per-posture moment arms is named
+/// as a path switch: a jump in length the moment arms do not explain (a
+/// conditional path point switching, a wrapping surface engaging). 0.1 mm: the
+/// trapezoid rule's own error stays below 0.03 mm on a 60 Hz walk.
+pub const PATH_SWITCH_TOLERANCE: f64 = 1e-4;
 
 /// `monte_carlo` parameters.
 #[derive(Debug, Clone, PartialEq)]
@@ -248,6 +254,7 @@ pub struct Setup {
     pub monte_carlo: Option<McConfig>,
     nominal: Vec<Vec<f64>>,
     columns: crate::model::motion::ColumnUse,
+    length_changes: Option<LengthChanges>,
 }
 
 impl Setup {
@@ -260,7 +267,8 @@ impl Setup {
         let bound = motion.bind(model)?;
         let (n, kk) = (model.n_muscles(), motion.n_intervals());
         let cells = n.saturating_mul(kk);
-        let terms = motion.dofs.len().saturating_mul(cells);
+        // One more series per muscle for a length residual.
+        let terms = (motion.dofs.len() + 1).saturating_mul(cells);
         if cells > MAX_RESULT_CELLS || terms > MAX_TERMS {
             return Err(Invalid::one(
                 "/angles_deg",
@@ -282,6 +290,7 @@ impl Setup {
             monte_carlo,
             nominal,
             columns: bound.columns.clone(),
+            length_changes: length_changes(&bound),
         })
     }
 
@@ -304,8 +313,34 @@ impl Setup {
             monte_carlo,
             params: params.clone(),
             columns: self.columns,
+            length_changes: self.length_changes,
         }
     }
+}
+
+/// Which muscles' nominal velocities come from the motion's lengths, and the
+/// intervals where their length change departs from the moment arms' by more
+/// than [`PATH_SWITCH_TOLERANCE`] (for muscles with per-posture moment arms
+/// too). None when the motion has no lengths for any model muscle.
+fn length_changes(bound: &crate::model::motion::BoundMotion) -> Option<LengthChanges> {
+    let n = bound.model.n_muscles();
+    let muscles: Vec<usize> = (0..n).filter(|&j| bound.has_lengths(j)).collect();
+    if muscles.is_empty() {
+        return None;
+    }
+    let switches = (muscles.iter().copied())
+        .filter(|&j| bound.posture_dependent(j))
+        .filter_map(|j| {
+            let ks: Vec<usize> = (0..bound.n_intervals())
+                .filter(|&k| {
+                    let dl = bound.length_change(j, k).expect("has lengths");
+                    (dl - bound.length_change_from_moment_arms(j, k)).abs() > PATH_SWITCH_TOLERANCE
+                })
+                .collect();
+            (!ks.is_empty()).then_some((j, ks))
+        })
+        .collect();
+    Some(LengthChanges { muscles, switches })
 }
 
 /// The Monte Carlo's configuration, checked against its limits (cells, work).

@@ -6,6 +6,10 @@
 //!
 //! vbar_jk = (1 / g_j) sum_i f_ij base_ijk,   base_ijk = -r_ijk dtheta_ik / (dt_k l_o,j)
 //!
+//! where a muscle's length-residual entry (dof [`LENGTH_RESIDUAL`], when the
+//! motion carries its lengths: see [`Kinematics`]) takes no moment-arm factor
+//! (f = 1): the uncertainty is in the moment arms, not in the path's length.
+//!
 //! (the same factor over the whole motion: a subject's moment arm is uncertain,
 //! not noisy). Random numbers come from [`super::rng`]: draw `j m + i` of the
 //! iteration's stream is f_ij, draw `m n + j` is g_j.
@@ -55,7 +59,7 @@
 
 use rayon::prelude::*;
 
-use super::nominal::Kinematics;
+use super::nominal::{Kinematics, LENGTH_RESIDUAL};
 use super::rng::{iteration_key, uniform};
 use crate::control::{Cancelled, Control};
 
@@ -232,7 +236,8 @@ fn from_fixed(x: i128) -> f64 {
 }
 
 /// Analytic extremes of each cell (every factor at an end of its interval):
-/// S_max = sum_i max(base (1 - s_r), base (1 + s_r)), hi = max(S_max / (1 - s_l),
+/// S_max = sum_i max(base (1 - s_r), base (1 + s_r)) (s_r = 0 for a length
+/// residual), hi = max(S_max / (1 - s_l),
 /// S_max / (1 + s_l)); likewise lo from S_min.
 pub fn analytic_range(kin: &Kinematics, s_r: f64, s_l: f64) -> (Vec<f64>, Vec<f64>) {
     let kk = kin.n_intervals;
@@ -243,6 +248,11 @@ pub fn analytic_range(kin: &Kinematics, s_r: f64, s_l: f64) -> (Vec<f64>, Vec<f6
             let (mut smin, mut smax) = (0.0f64, 0.0f64);
             for e in kin.entries_of(j) {
                 let b = kin.base[e * kk + k];
+                let s_r = if kin.entries[e].0 == LENGTH_RESIDUAL {
+                    0.0
+                } else {
+                    s_r
+                };
                 let (a, c) = (b * (1.0 - s_r), b * (1.0 + s_r));
                 smin += a.min(c);
                 smax += a.max(c);
@@ -516,8 +526,12 @@ impl<'a> Plan<'a> {
         }
         for e in self.kin.entries_of(j) {
             let (i, _) = self.kin.entries[e];
-            let d = j as u64 * m + i as u64;
             let w = &mut s.w[e * self.tile..e * self.tile + tl];
+            if i == LENGTH_RESIDUAL {
+                w.copy_from_slice(ig);
+                continue;
+            }
+            let d = j as u64 * m + i as u64;
             for ((w, &key), &g) in w.iter_mut().zip(keys).zip(ig.iter()) {
                 *w = ((1.0 - sr) + 2.0 * sr * uniform(key, d)) * g;
             }

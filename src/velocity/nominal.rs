@@ -8,6 +8,10 @@ use crate::model::{FieldError, Invalid};
 /// fixed-point sums (see `monte_carlo`) far from overflow.
 pub const MAX_ABS_VELOCITY: f64 = 1e12;
 
+/// The dof index of the entry that carries a muscle's length residual (see
+/// [`Kinematics`]): no dof, so no moment-arm factor.
+pub const LENGTH_RESIDUAL: usize = usize::MAX;
+
 /// The motion's kinematics folded into the moment arms, one dense series per
 /// (dof, muscle) pair that moves the muscle:
 ///
@@ -15,8 +19,18 @@ pub const MAX_ABS_VELOCITY: f64 = 1e12;
 ///
 /// so that the normalised velocity of muscle j over interval k is
 /// vbar_jk = sum_i base_ijk (Eq. 2-4: s = -R^T dtheta, v = s / dt, vbar = v / l_o),
-/// positive = lengthening. A Monte Carlo iteration with moment-arm factors f_ij
-/// and fibre-length factors g_j gives vbar_jk = (1/g_j) sum_i f_ij base_ijk.
+/// positive = lengthening. When the motion carries muscle j's musculotendon
+/// lengths L_jk (OpenSim's own path lengths), the nominal velocity is their
+/// change instead, (L_j,k+1 - L_jk) / (dt_k l_o,j): one more entry, dof
+/// [`LENGTH_RESIDUAL`], holds the part the moment arms do not explain,
+///
+/// base_*jk = (L_j,k+1 - L_jk) / (dt_k l_o,j) - sum_i base_ijk
+///
+/// (the trapezoid rule's error, and the length jumps of path points that switch
+/// on or off). A Monte Carlo iteration with moment-arm factors f_ij and
+/// fibre-length factors g_j gives vbar_jk = (1/g_j) (sum_i f_ij base_ijk +
+/// base_*jk): the moment-arm uncertainty perturbs the length change the moment
+/// arms account for, around the nominal.
 #[derive(Debug, Clone)]
 pub struct Kinematics {
     /// m: the model's dofs (draw indices are laid out over all of them).
@@ -25,7 +39,8 @@ pub struct Kinematics {
     pub n_muscles: usize,
     /// K = postures - 1.
     pub n_intervals: usize,
-    /// (dof i, muscle j) of each entry; muscle-major, dof-minor.
+    /// (dof i, muscle j) of each entry; muscle-major, dof-minor, a muscle's
+    /// length residual (dof [`LENGTH_RESIDUAL`]) last.
     pub entries: Vec<(usize, usize)>,
     /// base[e * K + k] for entry e, interval k.
     pub base: Vec<f64>,
@@ -38,8 +53,9 @@ pub struct Kinematics {
 }
 
 impl Kinematics {
-    /// Builds base_ijk from a bound motion. Entries whose series is all zero
-    /// (held dof, zero moment arm) are left out. Errors: a muscle without
+    /// Builds base_ijk (and base_*jk where the motion has lengths) from a bound
+    /// motion. Entries whose series is all zero (held dof, zero moment arm) are
+    /// left out. Errors: a muscle without
     /// `optimal_fiber_length` (at `/muscles/j/optimal_fiber_length`), or
     /// velocities beyond [`MAX_ABS_VELOCITY`].
     pub fn new(bound: &BoundMotion) -> Result<Self, Invalid> {
@@ -84,6 +100,28 @@ impl Kinematics {
                 }
                 if any {
                     entries.push((i, j));
+                    base.extend_from_slice(&series);
+                }
+            }
+            if bound.has_lengths(j) {
+                // The moment arms' sum in the nominal's order, then the residual.
+                let first = muscle_start[j];
+                let mut any = false;
+                for k in 0..kk {
+                    let explained = (first..entries.len()).fold(0.0, |acc, e| {
+                        if e == first {
+                            base[e * kk + k]
+                        } else {
+                            acc + base[e * kk + k]
+                        }
+                    });
+                    let dl = bound.length_change(j, k).expect("has lengths");
+                    let s = dl / (dt[k] * l_oj) - explained + 0.0;
+                    any |= s != 0.0;
+                    series[k] = s;
+                }
+                if any {
+                    entries.push((LENGTH_RESIDUAL, j));
                     base.extend_from_slice(&series);
                 }
             }

@@ -42,7 +42,25 @@ pub struct VelocityResult {
     pub params: VelocityParams,
     /// Motion columns used, ignored, and model dofs held still.
     pub columns: ColumnUse,
+    /// With musculotendon lengths in the motion: which muscles use them.
+    pub length_changes: Option<LengthChanges>,
 }
+
+/// The muscles whose nominal velocity is the change of the motion's lengths,
+/// and where those changes are not explained by the moment arms.
+#[derive(Debug, Clone, PartialEq)]
+pub struct LengthChanges {
+    /// Model muscle indices, ascending.
+    pub muscles: Vec<usize>,
+    /// (muscle, intervals) with |dL - (-R^T dtheta)| > `PATH_SWITCH_TOLERANCE`.
+    pub switches: Vec<(usize, Vec<usize>)>,
+}
+
+/// What `length_changes.method` says.
+pub const LENGTH_METHOD: &str = "for these muscles nominal vbar = (L_{k+1} - L_k) / (dt_k l_o), the change of the motion's musculotendon lengths (OpenSim's own path lengths), instead of -R^T dtheta / (dt_k l_o); a Monte Carlo perturbs the part -R^T dtheta the moment arms account for, around that nominal";
+
+/// What `length_changes.path_switches` says.
+pub const PATH_SWITCH_NOTE: &str = "intervals where the length change differs from -R^T dtheta (interval-mean moment arms) by more than tolerance_m: a path point switching on or off, or a wrapping surface engaging; the velocity there is the path's, but it is not a smooth fibre velocity and deserves distrust";
 
 /// Some requested muscles are not in the result.
 #[derive(Debug, Clone, PartialEq, Eq, thiserror::Error)]
@@ -107,7 +125,9 @@ impl VelocityResult {
     /// percentile_error_bound, analytic_min/max, peak histograms, exceed
     /// fractions; `{}` without a Monte Carlo), `exceeding`, plus `sign_convention`,
     /// `units`, `threshold`, `monte_carlo_info` (parameters, method, convergence),
-    /// `motion_columns` ([`ColumnUse::to_json`]).
+    /// `motion_columns` ([`ColumnUse::to_json`]), `length_changes` (null, or
+    /// `{muscles, method, tolerance_m, path_switches: {muscle: [interval]},
+    /// path_switches_note}`).
     /// `muscles = Some(names)` narrows every per-muscle part to those names (in the
     /// model's order); an unknown name is an error.
     pub fn to_json(&self, muscles: Option<&[String]>) -> Result<Value, UnknownMuscles> {
@@ -206,13 +226,23 @@ impl VelocityResult {
             "monte_carlo_info": info,
             "params": self.params.canonical(),
             "motion_columns": self.columns.to_json(),
+            "length_changes": self.length_changes.as_ref().map(|l| json!({
+                "muscles": l.muscles.iter().map(|&j| &self.muscles[j]).collect::<Vec<_>>(),
+                "method": LENGTH_METHOD,
+                "tolerance_m": super::PATH_SWITCH_TOLERANCE,
+                "path_switches": l.switches.iter()
+                    .map(|(j, ks)| (self.muscles[*j].clone(), json!(ks)))
+                    .collect::<Map<String, Value>>(),
+                "path_switches_note": PATH_SWITCH_NOTE,
+            })),
         })
     }
 }
 
 /// Narrows a `fiber_velocity` result JSON (as produced by
 /// [`VelocityResult::to_json`], e.g. read back from storage) to `names`: the
-/// `muscles` list, `nominal`, `monte_carlo` and `exceeding`. Works on the stored
+/// `muscles` list, `nominal`, `monte_carlo`, `exceeding` and the muscles of
+/// `length_changes`. Works on the stored
 /// form so a server need not keep the typed result.
 pub fn narrow_json(result: &Value, names: &[String]) -> Result<Value, UnknownMuscles> {
     if !result.is_object() {
@@ -240,6 +270,14 @@ pub fn narrow_json(result: &Value, names: &[String]) -> Result<Value, UnknownMus
     }
     if let Some(a) = out.get_mut("exceeding").and_then(Value::as_array_mut) {
         a.retain(|e| e["muscle"].as_str().is_some_and(keep));
+    }
+    if let Some(l) = out.get_mut("length_changes").and_then(Value::as_object_mut) {
+        if let Some(a) = l.get_mut("muscles").and_then(Value::as_array_mut) {
+            a.retain(|m| m.as_str().is_some_and(keep));
+        }
+        if let Some(m) = l.get_mut("path_switches").and_then(Value::as_object_mut) {
+            m.retain(|k, _| keep(k));
+        }
     }
     Ok(out)
 }

@@ -106,6 +106,19 @@ fn velocity_params(req: &Request) -> VelocityParams {
     }
 }
 
+/// Motion members an error found while fitting may point into.
+const MOTION_PATHS: [&str; 9] = [
+    "/dofs",
+    "/angles",
+    "/times",
+    "/dt",
+    "/moment_arms",
+    "/lengths",
+    "/force_scales",
+    "/passive_forces",
+    "/endpoint_jacobians",
+];
+
 /// Moves the paths of errors found while fitting a motion to a model to the
 /// request field they come from (`/model` or `/motion`), keeping the document
 /// path in the message.
@@ -115,10 +128,7 @@ fn label_fit_errors(e: Invalid) -> Invalid {
             .map(|f| {
                 let field = if f.path.starts_with("/muscles") {
                     "/model"
-                } else if ["/dofs", "/angles", "/times", "/dt", "/moment_arms"]
-                    .iter()
-                    .any(|p| f.path.starts_with(p))
-                {
+                } else if MOTION_PATHS.iter().any(|p| f.path.starts_with(p)) {
                     "/motion"
                 } else {
                     return f;
@@ -287,7 +297,28 @@ pub struct FiberVelocityResult {
     pub monte_carlo_info: Option<MonteCarloInfo>,
     pub params: AnalysisParams,
     pub motion_columns: MotionColumns,
+    /// With musculotendon lengths in the motion: the muscles whose nominal
+    /// velocity is their change, and the intervals to distrust; else null.
+    #[schema(required = true)]
+    pub length_changes: Option<LengthChanges>,
     pub provenance: super::results::Provenance,
+}
+
+/// The muscles whose nominal vbar is (L_{k+1} - L_k) / (dt_k l_o) from the
+/// motion's lengths, and their path switches.
+#[derive(ToSchema)]
+#[serde(deny_unknown_fields)]
+pub struct LengthChanges {
+    pub muscles: Vec<String>,
+    /// How their velocities are computed (text).
+    pub method: String,
+    /// m: the largest length change the moment arms may leave unexplained.
+    pub tolerance_m: f64,
+    /// Per muscle (with per-posture moment arms too), the intervals where
+    /// |L_{k+1} - L_k + R^T dtheta| > tolerance_m.
+    pub path_switches: std::collections::BTreeMap<String, Vec<u64>>,
+    /// What a path switch means (text).
+    pub path_switches_note: String,
 }
 
 /// The analysis parameters the engine ran with, defaults filled in.
@@ -440,4 +471,8 @@ pub struct MotionColumns {
     /// With per-posture moment arms in the motion: which muscles use them.
     #[schema(value_type = Option<Object>)]
     pub moment_arms: Option<serde_json::Value>,
+    /// With per-posture lengths (`force_scales`, `passive_forces` alike):
+    /// `{given, absent, ignored}` muscles.
+    #[schema(value_type = Option<Object>)]
+    pub lengths: Option<serde_json::Value>,
 }
