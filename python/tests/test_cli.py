@@ -4,11 +4,14 @@ off it), and for each bad input exit status 2, a message naming the problem
 
 import json
 import os
+
+import numpy as np
 import subprocess
 import sys
 
 import pytest
 
+import edits
 from conftest import ARM26, GAIT, LEG6, RIGHT_LEG, WALK
 
 CLI = os.path.join(os.path.dirname(sys.executable), "musclefeas-opensim")
@@ -65,9 +68,40 @@ def trimmed_motion(tmp_path):
 LEG = ",".join(RIGHT_LEG)
 
 
+def switched_off_copy(tmp_path):
+    """leg6dof9musc with soleus_r switched off and a CoordinateActuator."""
+    text = edits.add_forces(edits.disable(open(LEG6).read(), "soleus_r"),
+                            edits.coordinate_actuator("reserve_knee", "knee_angle_r"))
+    return edits.write(tmp_path, text, "leg6-off.osim")
+
+
+def test_warnings_go_to_stderr_and_the_report_into_the_file():
+    p = run("model", ARM26, "--dofs", "r_shoulder_elev,r_elbow_flex", "--endpoint", "r_ulna_radius_hand",
+            "--posture", "r_shoulder_elev=30,r_elbow_flex=90", "--muscles", "all", "--moment-arms", "path")
+    assert p.returncode == 0, p.stderr
+    doc = json.loads(p.stdout)
+    assert doc["conversion"]["moment_arms"] == "path"
+    assert any(e["muscle"] == "BIClong" for e in doc["conversion"]["moment_arm_disagreements"])
+    lines = [ln for ln in p.stderr.splitlines() if ln.startswith("musclefeas-opensim: warning: ")]
+    assert len(lines) == len(doc["conversion"]["warnings"]) >= 2
+    assert any("BIClong about r_shoulder_elev" in ln for ln in lines)
+
+
+def test_motion_writes_the_frames(tmp_path):
+    mot = edits.mot(tmp_path, "two", ["r_shoulder_elev", "r_elbow_flex"], [[0, 10, 40], [0.1, 12, 45]])
+    p = run("motion", ARM26, mot, "--dofs", "r_shoulder_elev,r_elbow_flex", "--endpoint", "r_ulna_radius_hand",
+            "--station", "0,-0.2,0", "--strengths", "physiology", "--muscles", "BRA")
+    assert p.returncode == 0, p.stderr
+    doc = json.loads(p.stdout)
+    for key in ("lengths", "force_scales", "passive_forces"):
+        assert len(doc[key]) == 2 and len(doc[key][0]) == 1, key
+    assert np.shape(doc["endpoint_jacobians"]) == (2, 6, 2)
+
+
 @pytest.mark.parametrize("case", [
     "unknown_coordinate", "unknown_body", "unknown_muscle", "locked", "dependent",
-    "missing_column", "unloadable", "missing_file", "posture_unknown",
+    "missing_column", "unloadable", "missing_file", "posture_unknown", "disabled", "not_a_muscle",
+    "clamped", "tolerance", "motion_endpoint", "torques_missing",
 ])
 def test_bad_inputs_exit_2_with_a_clear_message(case, tmp_path):
     out = tmp_path / "out.json"
@@ -90,6 +124,17 @@ def test_bad_inputs_exit_2_with_a_clear_message(case, tmp_path):
                          ["none.osim: no such file"]),
         "posture_unknown": (["model", GAIT, "--dofs", LEG, "--endpoint", "calcn_r", "--posture", "knee=10"],
                             ["unknown coordinate 'knee'"]),
+        "disabled": (["model", switched_off_copy(tmp_path), "--dofs", "knee_angle_r", "--endpoint", "tibia_r",
+                      "--muscles", "soleus_r"], ["muscle 'soleus_r' is disabled in the model"]),
+        "not_a_muscle": (["model", switched_off_copy(tmp_path), "--dofs", "knee_angle_r", "--endpoint", "tibia_r",
+                          "--muscles", "reserve_knee"], ["'reserve_knee' is a CoordinateActuator, not a muscle"]),
+        "clamped": (["model", LEG6, "--dofs", "knee_angle_r", "--endpoint", "tibia_r", "--posture",
+                     "knee_angle_r=30"], ["'knee_angle_r' is 30, beyond its range", "clamped"]),
+        "tolerance": (["model", LEG6, "--dofs", "knee_angle_r", "--endpoint", "tibia_r",
+                       "--moment-arm-tolerance", "-1"], ["expected a number > 0"]),
+        "motion_endpoint": (["motion", GAIT, WALK, "--dofs", LEG, "--endpoint", "calcaneus_r"],
+                            ["unknown body 'calcaneus_r'"]),
+        "torques_missing": (["torques", LEG6, str(tmp_path / "none.mot")], ["none.mot: no such file"]),
     }[case]
     (tmp_path / "broken.osim").write_text("<OpenSimDocument Version=\"40000\"><Model name=\"x\"><BodySet>")
     p = run(*args, "-o", str(out))

@@ -38,38 +38,66 @@ def reference_lengths(muscles):
     return np.array(times), np.array(lengths), active
 
 
-def test_walk_velocities_match_opensim_path_lengths(client, gait, gait_leg_model, walk_json):
-    """vbar from dl = -R(q)^T dq (trapezoidal in R over each interval) against
-    (L_{k+1} - L_k) / (dt l_o) from OpenSim's path lengths. Both are the
-    musculotendon rate taken as the fibre's (rigid tendon, as dl = -R^T dq
-    assumes); they differ by the quadrature error of the trapezoid rule:
-    tolerance 0.05 fibre lengths/s, 1 % of the paper's 5 fibre lengths/s
-    threshold (measured: max 0.021, 99th percentile 0.0044). In the
-    few intervals where a ConditionalPathPoint switches on or off (e.g.
-    med_gas_r's at knee -45 deg), L has a kink that R at the two ends does not
-    see: there the error is larger (measured up to 0.39) and is bounded by 0.5."""
-    assert walk_json["muscles"] == [m["name"] for m in gait_leg_model["muscles"]]
+def walk_velocities(client, gait, gait_leg_model, motion_json):
+    """(result, service's vbar, OpenSim path-length rate, switching cells):
+    vbar and (L_{k+1} - L_k) / (dt l_o) from OpenSim's own reading of the walk,
+    intervals x muscles, and the cells where a path's active points change."""
+    assert motion_json["muscles"] == [m["name"] for m in gait_leg_model["muscles"]]
     model = client.post_model(gait_leg_model)
-    motion = client.post_motion(walk_json)
+    motion = client.post_motion(motion_json)
     res = client.run("fiber_velocity", model=model["id"], motion=motion["id"], progress=False)
     cols = res["motion_columns"]
     assert cols["used"] == RIGHT_LEG and cols["ignored"] == [] and cols["missing"] == []
-    assert cols["moment_arms"]["posture_dependent"] == walk_json["muscles"]
+    assert cols["moment_arms"]["posture_dependent"] == motion_json["muscles"]
     names = list(res["muscles"])
     times, lengths, active = reference_lengths(names)
     np.testing.assert_allclose(res["time_s"], (times[1:] + times[:-1]) / 2, rtol=0, atol=1e-12)
     lo = np.array([gait.muscle[m].getOptimalFiberLength() for m in names])
     want = np.diff(lengths, axis=0) / np.diff(times)[:, None] / lo  # intervals x muscles
     got = np.array([res["nominal"][m] for m in names]).T
-    err = np.abs(got - want)
     switch = np.array([[active[k][j] != active[k + 1][j] for j in range(len(names))]
                        for k in range(len(times) - 1)])
+    assert np.abs(want).max() > 1.0  # the comparison is not of near-zero series
+    return res, got, want, switch
+
+
+def test_walk_velocities_are_opensims_path_length_rates(client, gait, gait_leg_model, walk_json):
+    """The converted walk carries OpenSim's musculotendon lengths, so the
+    service's nominal vbar is the rate of OpenSim's own path lengths in every
+    interval, switches of conditional path points included (1e-9 fibre
+    lengths/s), and the intervals it names as path switches are the
+    converter's."""
+    res, got, want, switch = walk_velocities(client, gait, gait_leg_model, walk_json)
+    np.testing.assert_allclose(got, want, rtol=0, atol=1e-9)
+    assert res["length_changes"]["muscles"] == walk_json["muscles"]
+    named = {}
+    for e in walk_json["conversion"]["path_switches"]:
+        named.setdefault(e["muscle"], []).append(e["interval"])
+    assert {m: list(ks) for m, ks in res["length_changes"]["path_switches"].items()} == named
+    # med_gas_r's conditional point at knee -45 deg (0.38 mm) in the push-off.
+    assert 53 in named["med_gas_r"] and all(switch[k, walk_json["muscles"].index(m)]
+                                            for m, ks in named.items() for k in ks)
+
+
+def test_walk_velocities_from_moment_arms_match_opensim_path_lengths(client, gait, gait_leg_model, walk_json):
+    """Without the lengths, vbar from dl = -R(q)^T dq (trapezoidal in R over
+    each interval) against (L_{k+1} - L_k) / (dt l_o) from OpenSim's path
+    lengths. Both are the musculotendon rate taken as the fibre's (rigid
+    tendon); they differ by the quadrature error of the trapezoid rule:
+    tolerance 0.05 fibre lengths/s, 1 % of the paper's 5 fibre lengths/s
+    threshold (measured: max 0.021, 99th percentile 0.0044). In the few
+    intervals where a ConditionalPathPoint switches on or off (e.g. med_gas_r's
+    at knee -45 deg), L has a kink that R at the two ends does not see: there
+    the error is larger (measured up to 0.39) and is bounded by 0.5."""
+    plain = {k: v for k, v in walk_json.items() if k != "lengths"}
+    res, got, want, switch = walk_velocities(client, gait, gait_leg_model, plain)
+    assert res["length_changes"] is None
+    err = np.abs(got - want)
     smooth = err[~switch]
     print(f"max |vbar - OpenSim path-length rate| = {smooth.max():.3g} fibre lengths/s "
           f"({err[switch].max(initial=0):.3g} in {switch.sum()} switching cells), max |vbar| = {np.abs(want).max():.3g}")
     assert smooth.max() <= 0.05, f"max |error| {smooth.max()} fibre lengths/s"
     assert err[switch].max(initial=0) <= 0.5 and switch.sum() < 0.01 * switch.size
-    assert np.abs(want).max() > 1.0  # the comparison is not of near-zero series
 
 
 def test_raw_full_body_mot_is_used_with_a_leg_model(client, gait_leg_model):

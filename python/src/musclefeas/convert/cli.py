@@ -1,8 +1,9 @@
-"""``musclefeas-opensim``: OpenSim models and motions as the service's JSON.
+"""``musclefeas-opensim``: OpenSim models and motions as the service's JSON,
+and a motion's joint moments by OpenSim's inverse dynamics.
 
-Exit status 0 with the JSON on stdout (or in ``--output``), 2 with a message on
-stderr and nothing written. OpenSim's own log goes to stderr, so stdout holds
-only the JSON.
+Exit status 0 with the output on stdout (or in ``--output``) and the
+converter's warnings on stderr, 2 with a message on stderr and nothing
+written. OpenSim's own log goes to stderr, so stdout holds only the output.
 """
 
 import argparse
@@ -50,6 +51,26 @@ def muscles(text):
     return text if text in ("auto", "all") else names(text)
 
 
+def positive(text):
+    try:
+        v = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected a number, found {text!r}") from None
+    if not v > 0:
+        raise argparse.ArgumentTypeError(f"expected a number > 0, found {text!r}")
+    return v
+
+
+def moment_arm_options(p):
+    """--moment-arms and --moment-arm-tolerance (model and motion)."""
+    p.add_argument("--moment-arms", default="opensim", choices=["opensim", "path"],
+                   help="opensim: Muscle.computeMomentArm (the generalised force a unit tension applies, "
+                   "as in OpenSim's simulations); path: -dL/dq of the path length (what fibre velocities "
+                   "integrate)")
+    p.add_argument("--moment-arm-tolerance", type=positive, default=1e-4,
+                   help="m: report muscle-dof pairs whose two moment arms differ by more (default 1e-4)")
+
+
 def parser():
     p = argparse.ArgumentParser(
         prog="musclefeas-opensim",
@@ -70,28 +91,49 @@ def parser():
                    help="auto (|moment arm| > 1e-5 m about a dof), all, or m1,m2,...")
     m.add_argument("--force-scale", default="one", choices=["one", "pennation"],
                    help="one: 1; pennation: cos of the pennation angle at the posture")
+    moment_arm_options(m)
     m.add_argument("--name")
     m.add_argument("-o", "--output", help="write here instead of stdout")
-    t = sub.add_parser("motion", help="a motion file with per-frame moment arms")
+    t = sub.add_parser("motion", help="a motion file with per-frame moment arms and lengths")
     t.add_argument("osim")
     t.add_argument("mot")
     t.add_argument("--dofs", type=names, required=True)
     t.add_argument("--muscles", type=muscles, default="auto",
                    help="auto (|moment arm| > 1e-5 m about a dof at some frame), all, or m1,m2,...")
+    t.add_argument("--endpoint", help="body carrying the endpoint: write each frame's endpoint Jacobian")
+    t.add_argument("--station", type=numbers, default=[0.0, 0.0, 0.0],
+                   help="endpoint point in the body's frame, m (default: the body's origin)")
+    t.add_argument("--strengths", default="isometric", choices=["isometric", "physiology"],
+                   help="isometric: the model's constant strengths; physiology: per frame, each muscle's "
+                   "force scale and passive force at fibre-tendon equilibrium (activation 1, speeds zero)")
+    moment_arm_options(t)
     t.add_argument("--name")
     t.add_argument("-o", "--output")
+    d = sub.add_parser("torques", help="a motion's joint moments by OpenSim's InverseDynamicsTool (.sto)")
+    d.add_argument("osim")
+    d.add_argument("mot")
+    d.add_argument("--external-loads", help="an OpenSim ExternalLoads XML file (e.g. ground reactions)")
+    d.add_argument("--lowpass-hz", type=positive,
+                   help="low-pass filter the coordinates at this frequency (default: not filtered)")
+    d.add_argument("-o", "--output")
     return p
 
 
 def run(args):
+    """The output: a JSON document (dict) or, for ``torques``, text."""
+    from .dynamics import inverse_dynamics
     from .model import convert_model, load
     from .motion import convert_motion
 
     om = load(args.osim)
     if args.command == "model":
         return convert_model(om, args.dofs, args.endpoint, args.station, args.posture,
-                             args.muscles, args.name, args.force_scale)
-    return convert_motion(om, args.mot, args.dofs, args.muscles, args.name)
+                             args.muscles, args.name, args.force_scale, args.moment_arms,
+                             args.moment_arm_tolerance)
+    if args.command == "motion":
+        return convert_motion(om, args.mot, args.dofs, args.muscles, args.name, args.endpoint,
+                              args.station, args.strengths, args.moment_arms, args.moment_arm_tolerance)
+    return inverse_dynamics(om, args.mot, args.external_loads, args.lowpass_hz)
 
 
 def write(text, output):
@@ -133,8 +175,14 @@ def main(argv=None):
         sys.stdout.flush()
         os.dup2(saved, 1)
         os.close(saved)
+    if isinstance(doc, dict):
+        for w in doc.get("conversion", {}).get("warnings", []):
+            print(f"musclefeas-opensim: warning: {w}", file=sys.stderr)
+        text = json.dumps(doc, indent=1) + "\n"
+    else:
+        text = doc
     try:
-        write(json.dumps(doc, indent=1) + "\n", args.output)
+        write(text, args.output)
     except OSError as e:
         print(f"musclefeas-opensim: error: cannot write {args.output}: {e}", file=sys.stderr)
         return 2

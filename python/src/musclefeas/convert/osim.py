@@ -11,6 +11,14 @@ wrapping and coordinates coupled to q by constraints. The model format defines
 r_ij = -dl_j/dtheta_i (FORMAT.md), positive when pulling the tendon rotates the
 joint counter-clockwise (positively) about its axis: the same sign, so the
 values are used as OpenSim gives them.
+
+Two moment arms. computeMomentArm (and the path's lengthening speed per unit
+rate, which equals it to rounding) treats the path's points, wrap tangent
+points included, as fixed in their bodies. -dL/dq of the path length itself
+also sees the tangent points slide over a wrap surface; where OpenSim's
+wrapping is not length-minimising the two differ (arm26's biceps long head
+by 0.5 mm at shoulder 30 deg). [`OsimModel.path_derivatives`] gives -dL/dq by
+central differences of the path length.
 """
 
 import os
@@ -24,6 +32,14 @@ TRANSLATIONAL = "translational"
 
 #: |dL/dq| (m per unit rate) at or below which a path does not move with a dof.
 STILL = 1e-12
+
+#: Step of the central differences of path lengths (rad or m).
+FD_STEP = 1e-6
+
+#: |forward - backward difference| (m per unit) above which a path length has
+#: a kink within FD_STEP (a conditional path point switching there): smooth
+#: paths differ by about FD_STEP * |d2L/dq2|, below 1e-6.
+KINK = 1e-4
 
 # Joints whose coordinate rates are not their mobility speeds (quaternion or
 # angular-velocity speeds), so that a unit speed is not a unit coordinate rate.
@@ -77,6 +93,9 @@ class OsimModel:
         ms = self.model.getMuscles()
         self.muscles = [ms.get(j) for j in range(ms.getSize())]
         self.muscle = {m.getName(): m for m in self.muscles}
+        fs = self.model.getForceSet()
+        #: Every force of the model by name: muscles, other actuators, passive forces.
+        self.force = {fs.get(i).getName(): fs.get(i) for i in range(fs.getSize())}
         bs = self.model.getBodySet()
         self.body = {bs.get(i).getName(): bs.get(i) for i in range(bs.getSize())}
         self.couplers = []
@@ -137,8 +156,31 @@ class OsimModel:
             )
 
     def check_muscle(self, name):
+        """Raises ConversionError unless ``name`` is a muscle that applies force:
+        naming what a non-muscle force is, or that the muscle is switched off."""
         if name not in self.muscle:
+            if name in self.force:
+                raise ConversionError(
+                    f"{name!r} is a {self.force_class(name)}, not a muscle: only muscles "
+                    f"(with a strength and a path) can be --muscles"
+                )
             raise unknown("muscle", name, self.muscle)
+        if not self.applies_force(name):
+            raise ConversionError(
+                f"muscle {name!r} is disabled in the model (appliesForce is false): it applies no "
+                f"force, so it cannot be one of --muscles"
+            )
+
+    def applies_force(self, name):
+        """Whether force ``name`` is switched on (OpenSim's appliesForce)."""
+        return bool(self.force[name].appliesForce(self.state))
+
+    def force_class(self, name):
+        """OpenSim's class of force ``name``, e.g. CoordinateActuator."""
+        return self.force[name].getConcreteClassName()
+
+    def is_actuator(self, name):
+        return opensim.Actuator.safeDownCast(self.force[name]) is not None
 
     def check_body(self, name):
         if name not in self.body:
@@ -177,10 +219,28 @@ class OsimModel:
     def value(self, name):
         return self.coordinate[name].getValue(self.state)
 
+    def out_of_range(self, values):
+        """(coordinate, value, (min, max), clamped) for each of ``values``
+        ({name: rad or m}) outside its coordinate's range. OpenSim's setValue
+        moves the value of a clamped coordinate to the range's end."""
+        out = []
+        for name, v in values.items():
+            c = self.coordinate[name]
+            lo, hi = c.getRangeMin(), c.getRangeMax()
+            if v < lo or v > hi:
+                out.append((name, v, (lo, hi), bool(c.getClamped(self.state))))
+        return out
+
+    def rest(self):
+        """Sets every speed to zero (a still posture) and realises velocities."""
+        for c in self.coordinates:
+            c.setSpeedValue(self.state, 0.0)
+        self.model.realizeVelocity(self.state)
+
     def unit_rate(self, name):
         """Sets the speeds of a unit rate of coordinate ``name`` (every other free
         coordinate still, dependent ones moving with their couplers) and realises
-        velocities."""
+        velocities. Its callers put the model back at rest when done."""
         s = self.state
         for c in self.coordinates:
             c.setSpeedValue(s, 0.0)
@@ -210,6 +270,39 @@ class OsimModel:
             for c, row in zip(coords, rates)
         ]
 
+    def path_derivatives(self, dofs, muscles, values):
+        """-dL_j/dq_i (len(dofs) x len(muscles)) of the path lengths by central
+        differences (step FD_STEP) about the posture ``values`` ({name: rad or
+        m}, as set_posture takes it), which it sets again on return. Where the
+        length has a kink within the step (a conditional path point switching
+        there: the one-sided differences differ by more than KINK) it takes the
+        one-sided difference on the side whose active path points are the
+        posture's."""
+        self.set_posture(values)
+        mid = self.lengths(muscles)
+        out = []
+        for d in dofs:
+            at = {**values, d: values.get(d, self.value(d))}
+            side = {}
+            for sgn in (1, -1):
+                self.set_posture({**at, d: at[d] + sgn * FD_STEP})
+                side[sgn] = self.lengths(muscles)
+            row = [-(u - w) / (2 * FD_STEP) for u, w in zip(side[1], side[-1])]
+            kinked = [j for j in range(len(muscles))
+                      if abs((side[1][j] - mid[j]) - (mid[j] - side[-1][j])) > KINK * FD_STEP]
+            if kinked:
+                names = [muscles[j] for j in kinked]
+                paths = {}
+                for sgn in (0, 1):
+                    self.set_posture({**at, d: at[d] + sgn * FD_STEP})
+                    paths[sgn] = self.current_paths(names)
+                for n, j in enumerate(kinked):
+                    up = paths[1][n] == paths[0][n]
+                    row[j] = -(side[1][j] - mid[j]) / FD_STEP if up else -(mid[j] - side[-1][j]) / FD_STEP
+            out.append(row)
+        self.set_posture(values)
+        return out
+
     def lengthening_rates(self, dofs, muscles):
         """dL_j/dq_i (len(dofs) x len(muscles)) from OpenSim's path lengthening
         speed at a unit rate of each dof: -R by virtual work, a cheaper second
@@ -219,6 +312,7 @@ class OsimModel:
         for d in dofs:
             self.unit_rate(d)
             out.append([m.getGeometryPath().getLengtheningSpeed(self.state) for m in mus])
+        self.rest()
         return out
 
     def jacobian(self, dofs, body, station):
@@ -233,15 +327,65 @@ class OsimModel:
             v = b.findStationVelocityInGround(self.state, p)
             w = b.getAngularVelocityInGround(self.state)
             cols.append([v.get(0), v.get(1), v.get(2), w.get(0), w.get(1), w.get(2)])
+        self.rest()
         return [[cols[i][r] for i in range(len(dofs))] for r in range(6)]
 
     def cos_pennation(self, muscles):
         """cos of each muscle's pennation angle at the current posture, at
-        fibre-tendon equilibrium with the model's default activations."""
+        fibre-tendon equilibrium with the model's default activations and every
+        speed zero (a speed left from a Jacobian would stretch the fibres)."""
+        self.rest()
         self.model.equilibrateMuscles(self.state)
         self.model.realizeVelocity(self.state)
         return [self.muscle[m].getCosPennationAngle(self.state) for m in muscles]
 
+    def physiology(self, muscles):
+        """(force scale, passive force, shortest) of each muscle at the current
+        posture, at fibre-tendon equilibrium with activation 1 and every speed
+        zero: OpenSim's active fibre force along the tendon per unit maximal
+        isometric force (the active force-length multiplier times
+        cos(pennation), the force-velocity multiplier being 1), the passive
+        fibre force along the tendon (N), and whether the fibre is held at its
+        shortest length (no equilibrium: the path is too short, and OpenSim
+        gives the fibre no active force). Then F0 * scale + passive is the
+        tendon force at full activation. Activations are restored after."""
+        s = self.state
+        mus = [self.muscle[m] for m in muscles]
+        saved = [m.getActivation(s) for m in mus]
+        self.rest()
+        for m in mus:
+            m.setActivation(s, 1.0)
+        try:
+            self.model.equilibrateMuscles(s)
+            self.model.realizeDynamics(s)
+            out = []
+            for m in mus:
+                try:
+                    f0 = m.getMaxIsometricForce()
+                    scale = m.getActiveFiberForceAlongTendon(s) / f0
+                    curve = m.getActiveForceLengthMultiplier(s) * m.getCosPennationAngle(s)
+                    passive = m.getPassiveFiberForceAlongTendon(s)
+                except RuntimeError as e:
+                    raise ConversionError(
+                        f"OpenSim gives no fibre forces of muscle {m.getName()!r} "
+                        f"({m.getConcreteClassName()}): {e}"
+                    ) from None
+                out.append((scale, passive, abs(scale - curve) > 1e-6))
+            return out
+        finally:
+            for m, a in zip(mus, saved):
+                m.setActivation(s, a)
+            self.model.realizeVelocity(s)
+
     def lengths(self, muscles):
         """Musculotendon path lengths L (m) at the current posture."""
         return [self.muscle[m].getLength(self.state) for m in muscles]
+
+    def current_paths(self, muscles):
+        """The names of each path's active points at the current posture (a
+        conditional path point drops out of its range)."""
+        out = []
+        for m in muscles:
+            cur = self.muscle[m].getGeometryPath().getCurrentPath(self.state)
+            out.append(tuple(cur.get(i).getName() for i in range(cur.getSize())))
+        return out
