@@ -79,8 +79,10 @@ class OsimModel:
     def __init__(self, path):
         if not os.path.isfile(path):
             raise ConversionError(f"{path}: no such file")
-        # Missing bone meshes (.vtp) only warn; keep the log to errors.
+        # Missing bone meshes (.vtp) only warn; keep the log to errors, and out
+        # of an opensim.log in the working directory.
         opensim.Logger.setLevelString("Error")
+        opensim.Logger.removeFileSink()
         try:
             self.model = opensim.Model(path)
             self.state = self.model.initSystem()
