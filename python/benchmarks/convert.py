@@ -1,7 +1,9 @@
 """Conversion speed (run by ``cargo bench --bench opensim``): loading
 gait2392, its right leg (7 dofs, 43 muscles) at one posture after the model
-has loaded (target <= 1 s), and the 211-frame walk with per-frame moment arms
-(target <= 10 s). Prints the median wall and CPU time of several runs."""
+has loaded (target <= 1 s), and the 211-frame walk with per-frame moment arms,
+-dL/dq and lengths (target <= 10 s), and with the endpoint Jacobian and the
+muscles' physiology per frame as well. Every conversion includes its checks
+(the `conversion` report). Prints the median wall and CPU time of several runs."""
 
 import os
 import statistics
@@ -49,7 +51,10 @@ def main():
           f"(auto of 92): median wall {w:.3f} s, CPU {c:.3f} s (5 runs; target 1 s)")
     t, w, c = timed(lambda: convert_motion(om, WALK, LEG), 3)
     print(f"motion: walk, {len(t['times'])} frames x {len(t['dofs'])} dofs x {len(t['muscles'])} muscles "
-          f"per-frame moment arms: median wall {w:.3f} s, CPU {c:.3f} s (3 runs; target 10 s)")
+          f"per-frame moment arms and lengths: median wall {w:.3f} s, CPU {c:.3f} s (3 runs; target 10 s)")
+    t, w, c = timed(lambda: convert_motion(om, WALK, LEG, endpoint="calcn_r", strengths="physiology"), 3)
+    print(f"motion: the same with per-frame endpoint Jacobians, force scales and passive forces: "
+          f"median wall {w:.3f} s, CPU {c:.3f} s (3 runs)")
     return 0
 
 
