@@ -163,3 +163,68 @@ async fn unusable_motion_and_bad_kind(backend: Backend) {
 }
 
 on_both_backends!(unusable_motion_and_bad_kind);
+
+/// A pendulum's joint moments by OpenSim's InverseDynamicsTool, written by
+/// `musclefeas-opensim torques` (python/tests/edits.py builds the model: mass
+/// m 2 kg, centre of mass l 0.5 m below the pin, inertia I 0.01 kg m^2 about
+/// it), read back as a task: tau at times between the file's rows (linear
+/// interpolation) equals the closed form tau = (I + m l^2) q'' + m g l sin q
+/// for q = 0.6 sin(2 pi t), within 0.5 % of the peak moment away from the ends
+/// (the tool differentiates a spline of q; the 5 ms rows add O(dt^2)).
+#[test]
+fn inverse_dynamics_output_is_read_as_a_task() {
+    let dir = tempfile::tempdir().unwrap();
+    let script = r#"
+import pathlib, sys
+import numpy as np
+sys.path.insert(0, "tests")
+import edits
+from musclefeas.convert.cli import main
+out = pathlib.Path(sys.argv[1])
+model, _ = edits.pendulum(out)
+t = np.arange(0, 1.0 + 1e-9, 0.005)
+rows = np.column_stack([t, 0.6 * np.sin(2 * np.pi * t)]).tolist()
+mot = edits.mot(out, "swing", ["swing"], rows, in_degrees=False)
+sys.exit(main(["torques", model, mot, "-o", str(out / "id.sto")]))
+"#;
+    let (ok, out) = run_python(
+        &repo().join("python"),
+        &["-c", script, &dir.path().display().to_string()],
+        &[],
+    );
+    assert!(ok, "torques failed:\n{out}");
+    let text = std::fs::read_to_string(dir.path().join("id.sto")).unwrap();
+    let task = musclefeas::model::Task::from_opensim(&text).unwrap();
+    let musclefeas::model::task::Load::GeneralizedForces {
+        dofs, dof_kinds, ..
+    } = &task.load
+    else {
+        panic!("{task:?}")
+    };
+    assert_eq!(dofs, &["swing"]);
+    assert_eq!(
+        dof_kinds.as_deref(),
+        Some(&[musclefeas::model::DofKind::Rotational][..])
+    );
+    assert_eq!(task.n_frames(), 201);
+    let (m, l, i, g) = (2.0, 0.5, 0.01, 9.80665);
+    let w = 2.0 * std::f64::consts::PI;
+    let closed = |t: f64| {
+        let q = 0.6 * (w * t).sin();
+        (i + m * l * l) * (-0.6 * w * w * (w * t).sin()) + m * g * l * q.sin()
+    };
+    let peak = (0..=1000)
+        .map(|k| closed(k as f64 / 1000.0).abs())
+        .fold(0.0, f64::max);
+    let mut t = 0.05;
+    while t < 0.95 {
+        let tau = task.at(t).unwrap()[0];
+        assert!(
+            (tau - closed(t)).abs() <= 0.005 * peak,
+            "t {t}: {tau} vs {}",
+            closed(t)
+        );
+        t += 0.0123;
+    }
+    assert!(task.at(1.2).is_err());
+}

@@ -1,9 +1,12 @@
 """Edited copies of the real OpenSim models, written to a test's temporary
 directory: a muscle switched off, actuators that are not muscles, a variant
-of a muscle, a clamped coordinate, a conditional path point's range. Each
-edit is a text substitution checked to have happened."""
+of a muscle, a clamped coordinate. Each edit is a text substitution checked
+to have happened. Also small models and motions built for the tests: a
+pendulum, .mot files."""
 
 import pathlib
+
+import opensim
 
 
 def replace_once(text, old, new):
@@ -83,3 +86,21 @@ def mot(tmp_path, name, labels, rows, in_degrees=True):
     path = pathlib.Path(tmp_path) / f"{name}.mot"
     path.write_text("\n".join(head + body) + "\n")
     return str(path)
+
+
+def pendulum(tmp_path, mass=2.0, length=0.5, inertia=0.01):
+    """One body on a pin joint about z, its centre of mass ``length`` below the
+    pin, gravity -9.80665 y: tau = (I + m l^2) q'' + m g l sin q."""
+    model = opensim.Model()
+    model.setName("pendulum")
+    model.setGravity(opensim.Vec3(0, -9.80665, 0))
+    body = opensim.Body("bob", mass, opensim.Vec3(0, -length, 0), opensim.Inertia(inertia, inertia, inertia))
+    joint = opensim.PinJoint("pin", model.getGround(), opensim.Vec3(0), opensim.Vec3(0),
+                             body, opensim.Vec3(0), opensim.Vec3(0))
+    joint.updCoordinate().setName("swing")
+    model.addBody(body)
+    model.addJoint(joint)
+    model.finalizeConnections()
+    path = str(pathlib.Path(tmp_path) / "pendulum.osim")
+    model.printToXML(path)
+    return path, (mass, length, inertia)

@@ -107,29 +107,11 @@ def test_isometric_strengths_leave_the_frames_out(gait, tmp_path):
     assert len(out["lengths"]) == 2
 
 
-def pendulum(tmp_path, mass=2.0, length=0.5, inertia=0.01):
-    """One body on a pin joint about z, its centre of mass ``length`` below the
-    pin, gravity -9.80665 y: tau = (I + m l^2) q'' + m g l sin q."""
-    model = opensim.Model()
-    model.setName("pendulum")
-    model.setGravity(opensim.Vec3(0, -9.80665, 0))
-    body = opensim.Body("bob", mass, opensim.Vec3(0, -length, 0), opensim.Inertia(inertia, inertia, inertia))
-    joint = opensim.PinJoint("pin", model.getGround(), opensim.Vec3(0), opensim.Vec3(0),
-                             body, opensim.Vec3(0), opensim.Vec3(0))
-    joint.updCoordinate().setName("swing")
-    model.addBody(body)
-    model.addJoint(joint)
-    model.finalizeConnections()
-    path = str(tmp_path / "pendulum.osim")
-    model.printToXML(path)
-    return path, (mass, length, inertia)
-
-
 def test_torques_are_opensims_inverse_dynamics(tmp_path):
     """q(t) = 0.6 sin(2 pi t) rad at 200 Hz over 1 s: the tool's swing_moment
     equals the closed form within 0.5 % of its peak away from the ends (the
     tool differentiates a spline of q)."""
-    path, (m, length, inertia) = pendulum(tmp_path)
+    path, (m, length, inertia) = edits.pendulum(tmp_path)
     t = np.arange(0, 1.0 + 1e-9, 0.005)
     q = 0.6 * np.sin(2 * np.pi * t)
     mot = edits.mot(tmp_path, "swing", ["swing"], np.column_stack([t, q]).tolist(), in_degrees=False)

@@ -60,7 +60,7 @@ pub struct LengthChanges {
 pub const LENGTH_METHOD: &str = "for these muscles nominal vbar = (L_{k+1} - L_k) / (dt_k l_o), the change of the motion's musculotendon lengths (OpenSim's own path lengths), instead of -R^T dtheta / (dt_k l_o); a Monte Carlo perturbs the part -R^T dtheta the moment arms account for, around that nominal";
 
 /// What `length_changes.path_switches` says.
-pub const PATH_SWITCH_NOTE: &str = "intervals where the length change differs from -R^T dtheta (interval-mean moment arms) by more than tolerance_m: a path point switching on or off, or a wrapping surface engaging; the velocity there is the path's, but it is not a smooth fibre velocity and deserves distrust";
+pub const PATH_SWITCH_NOTE: &str = "intervals where the length change differs from -R^T dtheta (interval-mean moment arms) by more than tolerance_m: a path point switching on or off, a wrapping surface engaging, a coordinate that is not a dof moving, or moment arms that are not the path length's derivative (see the motion's conversion.moment_arm_disagreements); the velocity there is the path's, not a smooth fibre velocity: distrust it";
 
 /// Some requested muscles are not in the result.
 #[derive(Debug, Clone, PartialEq, Eq, thiserror::Error)]
