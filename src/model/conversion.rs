@@ -71,7 +71,11 @@ pub fn read(r: &mut Reader, obj: &Map<String, Value>, of: Of) -> Option<Value> {
         Of::Model => &[],
         Of::Motion => &MOTION_ONLY_CONVERSION_FIELDS,
     };
-    let fields: Vec<&str> = MODEL_CONVERSION_FIELDS.iter().chain(extra).copied().collect();
+    let fields: Vec<&str> = MODEL_CONVERSION_FIELDS
+        .iter()
+        .chain(extra)
+        .copied()
+        .collect();
     r.reject_unknown(c, "/conversion", &fields);
     let at = |k: &str| child("/conversion", k);
     if let Some(v) = c.get("moment_arms")

@@ -471,8 +471,13 @@ pub struct MotionColumns {
     /// With per-posture moment arms in the motion: which muscles use them.
     #[schema(value_type = Option<Object>)]
     pub moment_arms: Option<serde_json::Value>,
-    /// With per-posture lengths (`force_scales`, `passive_forces` alike):
-    /// `{given, absent, ignored}` muscles.
+    /// With per-posture lengths: `{given, absent, ignored}` muscles.
     #[schema(value_type = Option<Object>)]
     pub lengths: Option<serde_json::Value>,
+    /// With per-posture force scales: the same (unused by this analysis).
+    #[schema(value_type = Option<Object>)]
+    pub force_scales: Option<serde_json::Value>,
+    /// With per-posture passive forces: the same (unused by this analysis).
+    #[schema(value_type = Option<Object>)]
+    pub passive_forces: Option<serde_json::Value>,
 }
