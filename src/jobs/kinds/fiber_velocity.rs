@@ -89,6 +89,19 @@ fn velocity_params(req: &Request) -> VelocityParams {
     }
 }
 
+/// Motion members an error found while fitting may point into.
+const MOTION_PATHS: [&str; 9] = [
+    "/dofs",
+    "/angles",
+    "/times",
+    "/dt",
+    "/moment_arms",
+    "/lengths",
+    "/force_scales",
+    "/passive_forces",
+    "/endpoint_jacobians",
+];
+
 /// Moves the paths of errors found while fitting a motion to a model to the
 /// request field they come from (`/model` or `/motion`), keeping the document
 /// path in the message.
@@ -98,10 +111,7 @@ fn label_fit_errors(e: Invalid) -> Invalid {
             .map(|f| {
                 let field = if f.path.starts_with("/muscles") {
                     "/model"
-                } else if ["/dofs", "/angles", "/times", "/dt", "/moment_arms"]
-                    .iter()
-                    .any(|p| f.path.starts_with(p))
-                {
+                } else if MOTION_PATHS.iter().any(|p| f.path.starts_with(p)) {
                     "/motion"
                 } else {
                     return f;

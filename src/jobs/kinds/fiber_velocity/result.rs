@@ -161,7 +161,28 @@ pub struct FiberVelocityResult {
     pub monte_carlo_info: Option<MonteCarloInfo>,
     pub params: AnalysisParams,
     pub motion_columns: MotionColumns,
+    /// With musculotendon lengths in the motion: the muscles whose nominal
+    /// velocity is their change, and the intervals to distrust; else null.
+    #[schema(required = true)]
+    pub length_changes: Option<LengthChanges>,
     pub provenance: crate::jobs::kinds::results::Provenance,
+}
+
+/// The muscles whose nominal vbar is (L_{k+1} - L_k) / (dt_k l_o) from the
+/// motion's lengths, and their path switches.
+#[derive(ToSchema)]
+#[serde(deny_unknown_fields)]
+pub struct LengthChanges {
+    pub muscles: Vec<String>,
+    /// How their velocities are computed (text).
+    pub method: String,
+    /// m: the largest length change the moment arms may leave unexplained.
+    pub tolerance_m: f64,
+    /// Per muscle (with per-posture moment arms too), the intervals where
+    /// |L_{k+1} - L_k + R^T dtheta| > tolerance_m.
+    pub path_switches: std::collections::BTreeMap<String, Vec<u64>>,
+    /// What a path switch means (text).
+    pub path_switches_note: String,
 }
 
 /// The analysis parameters the engine ran with, defaults filled in.
@@ -314,4 +335,13 @@ pub struct MotionColumns {
     /// With per-posture moment arms in the motion: which muscles use them.
     #[schema(value_type = Option<Object>)]
     pub moment_arms: Option<serde_json::Value>,
+    /// With per-posture lengths: `{given, absent, ignored}` muscles.
+    #[schema(value_type = Option<Object>)]
+    pub lengths: Option<serde_json::Value>,
+    /// With per-posture force scales: the same (unused by this analysis).
+    #[schema(value_type = Option<Object>)]
+    pub force_scales: Option<serde_json::Value>,
+    /// With per-posture passive forces: the same (unused by this analysis).
+    #[schema(value_type = Option<Object>)]
+    pub passive_forces: Option<serde_json::Value>,
 }
