@@ -146,7 +146,7 @@ pub fn task_json(p: &ForceProblem, t: &TaskSamples, bins: usize) -> Value {
     o["dimension"] = json!(t.dimension);
     o["chebyshev_radius"] = json!(t.radius);
     o["start"] = json!(t.start);
-    o["dikin_rounding"] = json!(t.dikin_rounding);
+    o["rounding"] = json!(t.rounding.name());
     if t.status == Status::Point {
         o["point"] = json!(t.start);
     }

@@ -1,22 +1,25 @@
-//! The chains' first rounding: the analytic centre of the set in walking
-//! coordinates and its Dikin ellipsoid. With slacks of the free muscles' limits
+//! The chains' rounding: an ellipsoid inside the set whose factor L makes the
+//! set look round to the walk (directions N L). First choice, the set's
+//! maximum-volume inscribed ellipsoid (`ellipsoid`, within a factor k of the
+//! set); where that solve fails, the Dikin ellipsoid at the analytic centre.
+//! With slacks of the free muscles' limits
 //!
 //!   s_i(z) = x0_i + N_i z - lo_i,   t_i(z) = hi_i - x0_i - N_i z,
 //!
-//! the centre minimises the log barrier phi(z) = -sum_i (ln s_i + ln t_i) (damped
-//! Newton from an interior point), and its Hessian there,
+//! the analytic centre minimises the log barrier phi(z) = -sum_i (ln s_i + ln t_i)
+//! (damped Newton from an interior point), and its Hessian there,
 //!
 //!   H = sum_i N_i^T N_i (1 / s_i^2 + 1 / t_i^2),
 //!
 //! defines the Dikin ellipsoid {z : (z - z*)^T H (z - z*) <= 1}, which lies inside
 //! the set while the set lies inside its 2 n_free-fold enlargement (Nesterov &
 //! Nemirovskii 1994). Walking along N L with L L^T = H^{-1} makes a thin set look
-//! round from the first step, where the orthonormal N would mix as slowly as the
-//! set's aspect ratio squared; the chains then refine L from their own points
-//! (`walk`).
+//! round, where the orthonormal N would mix as slowly as the set's aspect ratio
+//! squared.
 
 use nalgebra::{DMatrix, DVector};
 
+use super::ellipsoid::max_volume_ellipsoid;
 use super::geometry::Geometry;
 
 /// Newton stops when half the squared Newton decrement falls below this.
@@ -92,6 +95,80 @@ pub fn dikin(g: &Geometry, start: &[f64]) -> Option<Dikin> {
         centre: z.as_slice().to_vec(),
         factor: c_inv.transpose(),
     })
+}
+
+/// Which ellipsoid rounds a task's set.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Method {
+    MaxVolumeEllipsoid,
+    Dikin,
+    /// Neither could be found: the chains walk the orthonormal basis.
+    None,
+}
+
+impl Method {
+    pub fn name(self) -> &'static str {
+        match self {
+            Method::MaxVolumeEllipsoid => "max_volume_ellipsoid",
+            Method::Dikin => "dikin",
+            Method::None => "none",
+        }
+    }
+}
+
+/// A task's rounding: its method, the ellipsoid's centre (the chains' start,
+/// walking coordinates) and its factor L (k x k).
+#[derive(Debug, Clone)]
+pub struct Rounding {
+    pub method: Method,
+    pub centre: Vec<f64>,
+    pub factor: Option<DMatrix<f64>>,
+}
+
+/// The set {z : lo <= x0 + N z <= hi} as G z <= h (rows N_i and -N_i), without
+/// the rows of muscles that no direction moves.
+pub fn inequalities(g: &Geometry) -> (DMatrix<f64>, DVector<f64>) {
+    let x0 = g.x0_free();
+    let rows: Vec<usize> = (0..g.free.len())
+        .filter(|&i| g.basis.row(i).norm() > 1e-12)
+        .collect();
+    let k = g.dim();
+    let mut a = DMatrix::zeros(2 * rows.len(), k);
+    let mut b = DVector::zeros(2 * rows.len());
+    for (r, &i) in rows.iter().enumerate() {
+        let row = g.basis.row(i);
+        a.row_mut(2 * r).copy_from(&row);
+        a.row_mut(2 * r + 1).copy_from(&(-row));
+        b[2 * r] = g.hi[i] - x0[i];
+        b[2 * r + 1] = x0[i] - g.lo[i];
+    }
+    (a, b)
+}
+
+/// The rounding of `g` from the interior point `start` (walking coordinates):
+/// the maximum-volume ellipsoid, else the Dikin ellipsoid, else none (the
+/// chains then start at `start`).
+pub fn round(g: &Geometry, start: &[f64]) -> Rounding {
+    let (a, b) = inequalities(g);
+    if let Some(e) = max_volume_ellipsoid(&a, &b, &DVector::from_column_slice(start)) {
+        return Rounding {
+            method: Method::MaxVolumeEllipsoid,
+            centre: e.centre.as_slice().to_vec(),
+            factor: Some(e.factor),
+        };
+    }
+    match dikin(g, start) {
+        Some(d) => Rounding {
+            method: Method::Dikin,
+            centre: d.centre,
+            factor: Some(d.factor),
+        },
+        None => Rounding {
+            method: Method::None,
+            centre: start.to_vec(),
+            factor: None,
+        },
+    }
 }
 
 #[cfg(test)]

@@ -9,7 +9,8 @@ use serde_json::{Value, json};
 
 use super::centre::chebyshev_centre;
 use super::geometry::Geometry;
-use super::rounding::{self, dikin};
+use super::ellipsoid;
+use super::rounding::{self, Method, round};
 use super::walk::{self, Chain, Walk};
 use crate::control::{Cancelled, Control};
 use crate::feasibility::ForceProblem;
@@ -60,12 +61,12 @@ impl SamplerSpec {
     }
 
     /// The sampler's provenance: the walk, its start, burn-in and thinning, the
-    /// random streams, the fixed-muscle width and both roundings with their
-    /// settings (each task's result says whether its Dikin rounding applied).
+    /// random streams, the fixed-muscle width and the roundings with their
+    /// settings (each task's result says which applied).
     pub fn describe(&self) -> Value {
         json!({
             "walk": self.walk.name(),
-            "start": "Chebyshev centre (LP)",
+            "start": "the rounding ellipsoid's centre (from the Chebyshev centre, an LP)",
             "burn_in": self.burn_in,
             "thinning": self.thinning,
             "chains": self.chains,
@@ -73,19 +74,20 @@ impl SamplerSpec {
             "fixed_width": FIXED_WIDTH,
             "rounding": [
                 {
-                    "method": "Dikin ellipsoid at the analytic centre: directions N L, L L^T = H^-1 of the log barrier's Hessian",
+                    "method": "maximum-volume inscribed ellipsoid (Zhang & Gao 2003 interior point, from the Chebyshev centre): directions N L, L L^T = E2 of the ellipsoid {c + L s : |s| <= 1}",
+                    "tolerance": ellipsoid::TOLERANCE,
+                    "iterations": ellipsoid::ITERATIONS,
+                    "passes": ellipsoid::PASSES,
+                    "pass_stop": "when a pass's ellipsoid has axes within this ratio",
+                    "round_ratio": ellipsoid::ROUND_RATIO,
+                },
+                {
+                    "method": "Dikin ellipsoid at the analytic centre, where the first fails: directions N L, L L^T = H^-1 of the log barrier's Hessian",
                     "newton_tolerance": rounding::NEWTON_TOLERANCE,
                     "newton_iterations": rounding::NEWTON_ITERATIONS,
                     "line_search": "backtracking, Armijo 1/4, halving",
                     "start": "the Chebyshev centre",
-                    "skipped": "when the barrier's Hessian is singular (the task's dikin_rounding is false)",
-                },
-                {
-                    "method": "covariance of the chain's own points: directions N L, L L^T = S",
-                    "rounds": walk::ROUNDING_ROUNDS,
-                    "steps": "the first half of burn_in, split evenly over the rounds",
-                    "stride": walk::ROUNDING_STRIDE,
-                    "skipped": "for a 1-D set, or a round with fewer than 2 k points or a singular S",
+                    "skipped": "when the barrier's Hessian is singular (the task's rounding is then none: the orthonormal basis)",
                 },
             ],
             "reproject_every": walk::REPROJECT_EVERY,
@@ -141,11 +143,10 @@ pub struct TaskSamples {
     pub dimension: usize,
     /// Radius of the Chebyshev ball the chains start from.
     pub radius: f64,
-    /// The chains' start (the Chebyshev centre).
+    /// The chains' start (the rounding ellipsoid's centre).
     pub start: Vec<f64>,
-    /// Whether the chains walk the Dikin-rounded directions (false: the
-    /// orthonormal basis, the barrier's Hessian being singular).
-    pub dikin_rounding: bool,
+    /// The ellipsoid whose factor the chains walk along.
+    pub rounding: Method,
     /// Samples, row-major (rows x n), chain 0's rows first.
     pub samples: Vec<f64>,
     pub chain_lengths: Vec<usize>,
@@ -253,7 +254,7 @@ pub fn sample_chains(
         dimension: 0,
         radius: 0.0,
         start: vec![],
-        dikin_rounding: false,
+        rounding: Method::None,
         samples: vec![],
         chain_lengths: vec![],
     };
@@ -317,15 +318,16 @@ pub fn sample_chains(
         return Ok(out);
     }
     control.check()?;
-    let rounding = dikin(&g, &centre.z);
-    out.dikin_rounding = rounding.is_some();
+    let rounding = round(&g, &centre.z);
+    out.rounding = rounding.method;
+    out.start = g.point(&rounding.centre);
     let rows: Vec<Vec<f64>> = chains
         .clone()
         .into_par_iter()
         .map(|c| {
-            let mut chain = Chain::new(&g, &centre.z, spec.walk, spec.key(t, c));
-            if let Some(r) = &rounding {
-                chain.round_with(&r.factor);
+            let mut chain = Chain::new(&g, &rounding.centre, spec.walk, spec.key(t, c));
+            if let Some(l) = &rounding.factor {
+                chain.round_with(l);
             }
             let mut rows = vec![0.0; spec.chain_len(c) * n];
             chain.run(spec.burn_in, spec.thinning, &mut rows, control)?;

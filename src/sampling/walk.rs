@@ -1,40 +1,44 @@
 //! The Markov chains: hit-and-run (Smith 1984) in the null-space coordinates of
-//! the set. From a point a, pick a direction v = N g, find the chord
+//! the set. From a point a, pick a direction v = M g, find the chord
 //! {a + t v : lo <= a + t v <= hi} exactly,
 //!
 //!   t_min = max_i min(t1_i, t2_i),  t_max = min_i max(t1_i, t2_i),
 //!   t1_i = (lo_i - a_i) / v_i,      t2_i = (hi_i - a_i) / v_i,
 //!
-//! and move to a uniform point on it. Every move keeps A a = b (N spans the null
-//! space) and the box. The kernel is symmetric whenever the direction law is
-//! (g and -g equally likely), so the uniform law on the set is stationary:
-//! `HitAndRun` draws g ~ N(0, I_k) (a uniform direction on the sphere; the length
-//! of v does not matter, t is uniform on the chord either way), `Coordinate`
-//! draws one column of M at random (coordinate hit-and-run, no normals needed).
+//! and move to a uniform point on it. Every move keeps A a = b (M = N L, N
+//! spanning the null space) and the box. A move along a given line is
+//! reversible with respect to the uniform law on the set (its kernel on the
+//! chord is the uniform law of the chord), so every step keeps that law:
+//! `Coordinate` takes the columns of M in turn, step s along column s mod k
+//! (systematic-scan coordinate hit-and-run of the rounded set, CHRR,
+//! Haraldsdottir et al. 2017, as HOPS runs it; a sweep of k steps mixes faster
+//! than k columns drawn at random, and needs no random index), `HitAndRun`
+//! draws g ~ N(0, I_k) (a uniform direction in the rounded coordinates).
 //!
 //! Rounding: a cat's set is long and thin (inscribed radius ~0.01 against ranges
-//! ~1), where hit-and-run in the orthonormal basis N mixes slowly. A chain starts
-//! walking along M = N L with L L^T = H^{-1} of the Dikin ellipsoid
-//! (`rounding`); during burn-in it estimates the covariance S of its own points
-//! in z = N^T (a - x0) and walks along M = N L (L L^T = S) from then on: directions g ~ N(0, I) give
-//! v = M g ~ N(0, N S N^T), still symmetric, so the uniform law stays stationary
-//! once M is fixed, and the set looks round to the walk (the coordinate
-//! hit-and-run of rounded polytopes, CHRR, Haraldsdottir et al. 2017). Samples
-//! are kept only after the last adaptation.
+//! ~1), where hit-and-run in the orthonormal basis N mixes slowly; L is the
+//! factor of the set's maximum-volume inscribed ellipsoid (`ellipsoid`), in
+//! whose coordinates the set is round. M is fixed for the whole chain, so the
+//! chain is a time-homogeneous reversible Markov chain from its first step.
+//!
+//! The step's vectors are padded to a multiple of LANES with neutral entries
+//! (v = 0, a = 0 inside [-1, 1]: an infinite chord) so the compiler vectorises
+//! the chord and the move; the steps run in the AVX2 copy of the kernel where
+//! the CPU has it, with the same IEEE operations in the same order (no fused
+//! multiply-add), hence the same bits.
 
 use super::geometry::Geometry;
 use super::normal::Stream;
 use crate::control::{Cancelled, Control};
+use crate::lp::avx2::{self, Kernel};
 
 /// Steps between re-projections of the point onto the affine hull, which removes
 /// the round-off that accumulates in a += t v (about 1e-16 per step).
 pub const REPROJECT_EVERY: u64 = 256;
 /// Steps between progress reports and cancellation checks.
 const REPORT_EVERY: u64 = 4096;
-/// Rounding rounds in the first half of the burn-in (each from the last's M).
-pub const ROUNDING_ROUNDS: u64 = 4;
-/// Steps between the points a rounding round collects.
-pub const ROUNDING_STRIDE: u64 = 4;
+/// Vector width the step's arrays are padded to.
+const LANES: usize = 8;
 
 /// Which walk a chain takes.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -66,83 +70,118 @@ impl Walk {
 pub struct Chain<'g> {
     g: &'g Geometry,
     walk: Walk,
+    /// Free muscles, and that count padded to a multiple of LANES.
+    nf: usize,
+    np: usize,
     /// N column-major (column c at c * nf): the orthonormal basis.
     basis: Vec<f64>,
-    /// M = N L column-major: the walk's directions (N until rounded).
+    /// M = N L column-major, padded (column c at c * np): the walk's directions.
     dirs: Vec<f64>,
+    /// 1 / M elementwise (the coordinate walk's chord without a division).
+    inv: Vec<f64>,
+    lo: Vec<f64>,
+    hi: Vec<f64>,
     x0: Vec<f64>,
-    /// The free muscles' current activations.
+    /// The free muscles' current activations (padded).
     a: Vec<f64>,
     v: Vec<f64>,
+    inv_v: Vec<f64>,
     normals: Vec<f64>,
     stream: Stream,
     steps: u64,
+    /// The coordinate walk's next column (steps mod k).
+    column: usize,
+}
+
+/// A vector padded with `fill` to `np` entries.
+fn padded(x: &[f64], np: usize, fill: f64) -> Vec<f64> {
+    let mut out = x.to_vec();
+    out.resize(np, fill);
+    out
 }
 
 impl<'g> Chain<'g> {
-    /// A chain at walking coordinates `start` (an interior point), drawing from
-    /// the stream `key`.
+    /// A chain at walking coordinates `start` (an interior point) walking along
+    /// the orthonormal basis, drawing from the stream `key`.
     pub fn new(g: &'g Geometry, start: &[f64], walk: Walk, key: u64) -> Self {
         let nf = g.free.len();
+        let np = nf.div_ceil(LANES) * LANES;
         let p = g.point(start);
         let a: Vec<f64> = g.free.iter().map(|&j| p[j]).collect();
-        Chain {
+        let mut chain = Chain {
             g,
             walk,
+            nf,
+            np,
             basis: g.basis.as_slice().to_vec(),
-            dirs: g.basis.as_slice().to_vec(),
+            dirs: vec![],
+            inv: vec![],
+            lo: padded(&g.lo, np, -1.0),
+            hi: padded(&g.hi, np, 1.0),
             x0: g.x0_free(),
-            a,
-            v: vec![0.0; nf],
+            a: padded(&a, np, 0.0),
+            v: vec![0.0; np],
+            inv_v: vec![0.0; np],
             normals: vec![0.0; g.dim()],
             stream: Stream::new(key),
             steps: 0,
-        }
+            column: 0,
+        };
+        chain.set_dirs(&g.basis);
+        chain
     }
 
-    /// Walks along M = N L from now on (L k x k; L L^T the directions' covariance
-    /// in walking coordinates).
+    fn set_dirs(&mut self, m: &nalgebra::DMatrix<f64>) {
+        let np = self.np;
+        self.dirs = m
+            .column_iter()
+            .flat_map(|c| padded(c.as_slice(), np, 0.0))
+            .collect();
+        self.inv = self.dirs.iter().map(|v| 1.0 / v).collect();
+    }
+
+    /// Walks along M = N L from now on (L k x k: the rounding, L L^T the
+    /// directions' covariance in walking coordinates).
     pub fn round_with(&mut self, l: &nalgebra::DMatrix<f64>) {
-        let n = nalgebra::DMatrix::from_column_slice(self.a.len(), self.normals.len(), &self.basis);
-        self.dirs.copy_from_slice((n * l).as_slice());
+        let n = nalgebra::DMatrix::from_column_slice(self.nf, self.normals.len(), &self.basis);
+        self.set_dirs(&(n * l));
     }
 
     /// One step of the walk.
-    #[inline]
-    pub fn step(&mut self) {
-        let nf = self.a.len();
-        let k = self.normals.len();
+    #[inline(always)]
+    fn step(&mut self) {
+        let (np, k) = (self.np, self.normals.len());
         if k == 0 {
             return;
         }
-        match self.walk {
+        let (v, inv): (&[f64], &[f64]) = match self.walk {
             Walk::HitAndRun => {
                 for g in self.normals.iter_mut() {
                     *g = self.stream.normal();
                 }
                 self.v.fill(0.0);
-                for (col, &g) in self.dirs.chunks_exact(nf).zip(&self.normals) {
+                for (col, &g) in self.dirs.chunks_exact(np).zip(&self.normals) {
                     for (v, &n) in self.v.iter_mut().zip(col) {
                         *v += n * g;
                     }
                 }
+                for (i, v) in self.inv_v.iter_mut().zip(&self.v) {
+                    *i = 1.0 / v;
+                }
+                (&self.v, &self.inv_v)
             }
             Walk::Coordinate => {
-                let c = self.stream.index(k);
-                self.v.copy_from_slice(&self.dirs[c * nf..(c + 1) * nf]);
+                let c = self.column;
+                self.column = if c + 1 == k { 0 } else { c + 1 };
+                (
+                    &self.dirs[c * np..(c + 1) * np],
+                    &self.inv[c * np..(c + 1) * np],
+                )
             }
-        }
-        let (mut t_min, mut t_max) = (f64::NEG_INFINITY, f64::INFINITY);
-        for i in 0..nf {
-            let inv = 1.0 / self.v[i];
-            let t1 = (self.g.lo[i] - self.a[i]) * inv;
-            let t2 = (self.g.hi[i] - self.a[i]) * inv;
-            let (near, far) = if t1 < t2 { (t1, t2) } else { (t2, t1) };
-            t_min = if near > t_min { near } else { t_min };
-            t_max = if far < t_max { far } else { t_max };
-        }
+        };
+        let (t_min, t_max) = chord(&self.a, &self.lo, &self.hi, inv);
         let t = t_min + (t_max - t_min) * self.stream.uniform();
-        for (a, &v) in self.a.iter_mut().zip(&self.v) {
+        for (a, &v) in self.a.iter_mut().zip(v) {
             *a += t * v;
         }
         self.steps += 1;
@@ -151,62 +190,37 @@ impl<'g> Chain<'g> {
         }
     }
 
-    /// The walking coordinates z = N^T (a - x0) of the current point.
-    fn coordinates(&mut self, z: &mut [f64]) {
-        let nf = self.a.len();
-        for (d, (&a, &x)) in self.v.iter_mut().zip(self.a.iter().zip(&self.x0)) {
-            *d = a - x;
+    /// `n` steps, in the widest instruction set the CPU has.
+    fn steps_of(&mut self, n: u64) {
+        struct Steps<'c, 'g>(&'c mut Chain<'g>, u64);
+        impl Kernel for Steps<'_, '_> {
+            type Out = ();
+            #[inline(always)]
+            fn run(self) {
+                for _ in 0..self.1 {
+                    self.0.step();
+                }
+            }
         }
-        for (z, col) in z.iter_mut().zip(self.basis.chunks_exact(nf)) {
-            *z = col.iter().zip(&self.v).map(|(n, d)| n * d).sum();
-        }
+        avx2::run(Steps(self, n));
     }
 
     /// a <- x0 + N N^T (a - x0): the nearest point of the affine hull.
+    #[cold]
     fn reproject(&mut self) {
-        let nf = self.a.len();
-        let mut z = vec![0.0; self.normals.len()];
-        self.coordinates(&mut z);
-        self.a.copy_from_slice(&self.x0);
-        for (col, &z) in self.basis.chunks_exact(nf).zip(&z) {
+        let nf = self.nf;
+        let d: Vec<f64> = self.a[..nf]
+            .iter()
+            .zip(&self.x0)
+            .map(|(a, x)| a - x)
+            .collect();
+        self.a[..nf].copy_from_slice(&self.x0);
+        for col in self.basis.chunks_exact(nf) {
+            let z: f64 = col.iter().zip(&d).map(|(n, d)| n * d).sum();
             for (a, &n) in self.a.iter_mut().zip(col) {
                 *a += z * n;
             }
         }
-    }
-
-    /// One rounding round: `steps` steps collecting z every ROUNDING_STRIDE, then
-    /// M = N L with L L^T their covariance (unchanged if it is singular).
-    fn round(
-        &mut self,
-        steps: u64,
-        tick: &mut dyn FnMut(u64) -> Result<(), Cancelled>,
-    ) -> Result<(), Cancelled> {
-        let k = self.normals.len();
-        let mut z = vec![0.0; k];
-        let mut sum = nalgebra::DVector::<f64>::zeros(k);
-        let mut scatter = nalgebra::DMatrix::<f64>::zeros(k, k);
-        let mut count = 0.0;
-        for s in 1..=steps {
-            self.step();
-            tick(1)?;
-            if s % ROUNDING_STRIDE == 0 {
-                self.coordinates(&mut z);
-                let zv = nalgebra::DVector::from_column_slice(&z);
-                sum += &zv;
-                scatter.ger(1.0, &zv, &zv, 1.0);
-                count += 1.0;
-            }
-        }
-        if count < 2.0 * k as f64 {
-            return Ok(());
-        }
-        let mean = sum / count;
-        let cov = scatter / count - &mean * mean.transpose();
-        if let Some(ch) = nalgebra::Cholesky::new(cov) {
-            self.round_with(&ch.l());
-        }
-        Ok(())
     }
 
     /// Every muscle's activation at the current point into `out` (length n), the
@@ -218,9 +232,8 @@ impl<'g> Chain<'g> {
         }
     }
 
-    /// `burn_in` steps (the first half in ROUNDING_ROUNDS rounding rounds), then
-    /// `out.len() / n` samples `thinning` steps apart, written row by row; reports
-    /// its steps to `control`.
+    /// `burn_in` steps, then `out.len() / n` samples `thinning` steps apart,
+    /// written row by row; reports its steps to `control`.
     pub fn run(
         &mut self,
         burn_in: u64,
@@ -228,38 +241,24 @@ impl<'g> Chain<'g> {
         out: &mut [f64],
         control: &Control,
     ) -> Result<(), Cancelled> {
-        let n = self.g.n;
+        let mut left = burn_in;
+        while left > 0 {
+            let n = left.min(REPORT_EVERY);
+            self.steps_of(n);
+            left -= n;
+            control.advance(n);
+            control.check()?;
+        }
         let mut pending = 0;
-        let mut tick = |steps: u64| -> Result<(), Cancelled> {
-            pending += steps;
+        for row in out.chunks_exact_mut(self.g.n) {
+            self.steps_of(thinning);
+            self.record(row);
+            pending += thinning;
             if pending >= REPORT_EVERY {
                 control.advance(pending);
                 pending = 0;
                 control.check()?;
             }
-            Ok(())
-        };
-        let per_round = burn_in / 2 / ROUNDING_ROUNDS;
-        if self.normals.len() > 1 {
-            for _ in 0..ROUNDING_ROUNDS {
-                self.round(per_round, &mut tick)?;
-            }
-        }
-        let adapted = if self.normals.len() > 1 {
-            per_round * ROUNDING_ROUNDS
-        } else {
-            0
-        };
-        for _ in adapted..burn_in {
-            self.step();
-            tick(1)?;
-        }
-        for row in out.chunks_exact_mut(n) {
-            for _ in 0..thinning {
-                self.step();
-            }
-            tick(thinning)?;
-            self.record(row);
         }
         control.advance(pending);
         Ok(())
@@ -268,5 +267,46 @@ impl<'g> Chain<'g> {
     /// Steps taken so far.
     pub fn steps(&self) -> u64 {
         self.steps
+    }
+}
+
+/// The chord (t_min, t_max) of {a + t v : lo <= a + t v <= hi} given 1 / v,
+/// lane-wise over LANES-wide blocks (vectorised), then across lanes.
+#[inline(always)]
+fn chord(a: &[f64], lo: &[f64], hi: &[f64], inv: &[f64]) -> (f64, f64) {
+    let mut t_min = [f64::NEG_INFINITY; LANES];
+    let mut t_max = [f64::INFINITY; LANES];
+    let blocks = a
+        .chunks_exact(LANES)
+        .zip(lo.chunks_exact(LANES))
+        .zip(hi.chunks_exact(LANES).zip(inv.chunks_exact(LANES)));
+    for ((a, lo), (hi, inv)) in blocks {
+        for l in 0..LANES {
+            let t1 = (lo[l] - a[l]) * inv[l];
+            let t2 = (hi[l] - a[l]) * inv[l];
+            let (near, far) = if t1 < t2 { (t1, t2) } else { (t2, t1) };
+            t_min[l] = if near > t_min[l] { near } else { t_min[l] };
+            t_max[l] = if far < t_max[l] { far } else { t_max[l] };
+        }
+    }
+    let lo = t_min.iter().fold(f64::NEG_INFINITY, |m, &t| if t > m { t } else { m });
+    let hi = t_max.iter().fold(f64::INFINITY, |m, &t| if t < m { t } else { m });
+    (lo, hi)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn chord_of_a_box_along_a_direction() {
+        // a = (0.5, 0.2) in [0, 1]^2 along v = (1, -2): t in [-0.4, 0.1]; padded
+        // lanes (v = 0) leave the chord alone.
+        let a = padded(&[0.5, 0.2], LANES, 0.0);
+        let lo = padded(&[0.0, 0.0], LANES, -1.0);
+        let hi = padded(&[1.0, 1.0], LANES, 1.0);
+        let inv = padded(&[1.0, -0.5], LANES, f64::INFINITY);
+        let (t0, t1) = chord(&a, &lo, &hi, &inv);
+        assert!((t0 + 0.4).abs() < 1e-15 && (t1 - 0.1).abs() < 1e-15, "{t0} {t1}");
     }
 }
