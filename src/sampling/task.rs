@@ -8,8 +8,8 @@ use rayon::prelude::*;
 use serde_json::{Value, json};
 
 use super::centre::chebyshev_centre;
-use super::geometry::Geometry;
 use super::ellipsoid;
+use super::geometry::Geometry;
 use super::rounding::{self, Method, round};
 use super::walk::{self, Chain, Walk};
 use crate::control::{Cancelled, Control};

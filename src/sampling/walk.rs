@@ -38,7 +38,7 @@ pub const REPROJECT_EVERY: u64 = 256;
 /// Steps between progress reports and cancellation checks.
 const REPORT_EVERY: u64 = 4096;
 /// Vector width the step's arrays are padded to.
-const LANES: usize = 8;
+const LANES: usize = 4;
 
 /// Which walk a chain takes.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -284,13 +284,19 @@ fn chord(a: &[f64], lo: &[f64], hi: &[f64], inv: &[f64]) -> (f64, f64) {
         for l in 0..LANES {
             let t1 = (lo[l] - a[l]) * inv[l];
             let t2 = (hi[l] - a[l]) * inv[l];
-            let (near, far) = if t1 < t2 { (t1, t2) } else { (t2, t1) };
+            // Each select is one vector min or max (x86's minpd is a < b ? a : b).
+            let near = if t1 < t2 { t1 } else { t2 };
+            let far = if t2 > t1 { t2 } else { t1 };
             t_min[l] = if near > t_min[l] { near } else { t_min[l] };
             t_max[l] = if far < t_max[l] { far } else { t_max[l] };
         }
     }
-    let lo = t_min.iter().fold(f64::NEG_INFINITY, |m, &t| if t > m { t } else { m });
-    let hi = t_max.iter().fold(f64::INFINITY, |m, &t| if t < m { t } else { m });
+    let lo = t_min
+        .iter()
+        .fold(f64::NEG_INFINITY, |m, &t| if t > m { t } else { m });
+    let hi = t_max
+        .iter()
+        .fold(f64::INFINITY, |m, &t| if t < m { t } else { m });
     (lo, hi)
 }
 
@@ -307,6 +313,9 @@ mod tests {
         let hi = padded(&[1.0, 1.0], LANES, 1.0);
         let inv = padded(&[1.0, -0.5], LANES, f64::INFINITY);
         let (t0, t1) = chord(&a, &lo, &hi, &inv);
-        assert!((t0 + 0.4).abs() < 1e-15 && (t1 - 0.1).abs() < 1e-15, "{t0} {t1}");
+        assert!(
+            (t0 + 0.4).abs() < 1e-15 && (t1 - 0.1).abs() < 1e-15,
+            "{t0} {t1}"
+        );
     }
 }
