@@ -43,18 +43,23 @@ pub const MAX_TOTAL_SAMPLES: usize = 200_000;
 pub const MAX_TASKS: usize = 10;
 pub const DEFAULT_CHAINS: usize = 4;
 pub const MAX_CHAINS: usize = 16;
-/// Default steps between kept samples: on the cats (24-D) the rounded
-/// hit-and-run needs about 1,000 steps per effective sample for its slowest
-/// muscle, so 10,000 samples 200 steps apart give an ESS near 2,000 and
-/// split-R-hat below 1.01 (`benches/sampler.rs`, `tests/sampling.rs`).
+/// Default steps between kept samples: the default walk needs 300-700 steps
+/// per effective sample of its slowest muscle on the benchmark's tasks (cats
+/// 24-D, the gait2392 leg 36-D), so 10,000 samples 200 steps apart give a
+/// min-muscle ESS of 2,800-6,300 there (`benches/sampler.rs`, README).
 pub const DEFAULT_THINNING: u64 = 200;
 pub const MAX_THINNING: u64 = 10_000;
-/// Default burn-in per chain, in steps.
-pub const DEFAULT_BURN_IN: u64 = 100_000;
+/// Default burn-in per chain, in steps: the chains start at the centre of the
+/// set's maximum-volume inscribed ellipsoid, and this is 7 or more of the
+/// slowest muscle's autocorrelation times on the benchmark's tasks.
+pub const DEFAULT_BURN_IN: u64 = 5_000;
 pub const MAX_BURN_IN: u64 = 10_000_000;
 /// Most walk steps in one job (burn-in and kept, all chains and tasks): about
 /// two minutes of one core.
 pub const MAX_STEPS: u64 = 200_000_000;
+/// Default walk: coordinate hit-and-run gave 1.3-2.5x the min-muscle ESS per
+/// CPU-second of hit-and-run over the benchmark's tasks (README).
+pub const DEFAULT_WALK: Walk = Walk::Coordinate;
 pub const DEFAULT_BINS: usize = 40;
 pub const MAX_BINS: usize = 200;
 
@@ -145,13 +150,13 @@ pub struct Request {
     #[schema(minimum = 1, maximum = 10_000, default = 200)]
     pub thinning: Option<u64>,
     /// Steps per chain before it keeps samples, 0 to 10,000,000 (default
-    /// 100,000). All steps of a job: at most 200,000,000.
-    #[schema(minimum = 0, maximum = 10_000_000, default = 100_000)]
+    /// 5,000). All steps of a job: at most 200,000,000.
+    #[schema(minimum = 0, maximum = 10_000_000, default = 5_000)]
     pub burn_in: Option<u64>,
     /// Seed of the chains' random streams, an unsigned 64-bit integer (default 1).
     #[schema(minimum = 0, default = 1)]
     pub seed: Option<u64>,
-    /// The walk (default `hit_and_run`).
+    /// The walk (default `coordinate_hit_and_run`).
     pub walk: Option<WalkName>,
     /// Histogram bins of the marginals, 2 to 200 (default 40).
     #[schema(minimum = 2, maximum = 200, default = 40)]
@@ -302,7 +307,7 @@ impl SamplesParams {
                 thinning: req.thinning.unwrap_or(DEFAULT_THINNING),
                 burn_in: req.burn_in.unwrap_or(DEFAULT_BURN_IN),
                 seed: req.seed.unwrap_or(1),
-                walk: req.walk.map_or(Walk::HitAndRun, Walk::from),
+                walk: req.walk.map_or(DEFAULT_WALK, Walk::from),
             },
             bins: req.bins.unwrap_or(DEFAULT_BINS),
         };
@@ -393,7 +398,7 @@ impl JobKind for Kind {
             "thinning": DEFAULT_THINNING,
             "burn_in": DEFAULT_BURN_IN,
             "seed": 1,
-            "walk": WalkName::from(Walk::HitAndRun),
+            "walk": WalkName::from(DEFAULT_WALK),
             "bins": DEFAULT_BINS,
         })
     }
@@ -748,12 +753,12 @@ pub struct SampledTask {
     pub dimension: Option<u64>,
     /// Radius of the largest ball inside the set (the chains' start).
     pub chebyshev_radius: Option<f64>,
-    /// The chains' start: the set's Chebyshev centre, (m).
+    /// The chains' start: the centre of the rounding ellipsoid, (m).
     pub start: Option<Vec<f64>>,
-    /// Whether the set was rounded by its Dikin ellipsoid at the start before
-    /// the chains' covariance rounding (false when the barrier's Hessian is
-    /// singular).
-    pub dikin_rounding: Option<bool>,
+    /// The ellipsoid the chains' directions are rounded by: the set's
+    /// maximum-volume inscribed ellipsoid, the Dikin ellipsoid where that
+    /// solve fails, or none (the orthonormal null-space basis).
+    pub rounding: Option<RoundingName>,
     /// With `"status": "point"`: the set's only activation, (m).
     pub point: Option<Vec<f64>>,
     /// Per muscle, over all samples, (m).
@@ -792,6 +797,15 @@ pub struct SampledTask {
     pub max_residual: Option<f64>,
     /// On a one-task result only (not inside `tasks`).
     pub provenance: Option<super::results::Provenance>,
+}
+
+/// The rounding of a task's set.
+#[derive(ToSchema)]
+#[serde(rename_all = "snake_case")]
+pub enum RoundingName {
+    MaxVolumeEllipsoid,
+    Dikin,
+    None,
 }
 
 /// What the sampler found for a task.
