@@ -1,234 +1,374 @@
-//! Hit-and-run on a cat's feasible activation set (cat-birdy, 31 muscles, 7 dofs:
-//! a 24-dimensional polytope), beside a straightforward numpy hit-and-run on the
-//! same polytope (`benches/sampler_numpy.py`) in the same run.
+//! The activation sampler beside hopsy (HOPS's Python interface: PolyRound
+//! rounding, then uniform coordinate hit-and-run, several chains) on a fixed set
+//! of tasks, both single-process and in the same run, each on one core (hopsy
+//! is given each set without its equality, as {z : G z <= h} in the service's
+//! null-space coordinates, see `python/benchmarks/sampler_hopsy.py`):
+//! effective samples per CPU-second of the slowest muscle, rounding and burn-in
+//! included on both sides, ESS from the same estimator
+//! (`sampling::diagnostics::ess`, over the chains) for both.
 //!
-//! `cargo bench --bench sampler` prints JSON lines: walk steps per second of one
-//! chain on one thread; a default job's task (10,000 samples, 4 chains) on 1 and
-//! 2 threads with its effective samples per second per muscle; and the numpy
-//! walk's steps and effective samples per second with the ratios. Effective
-//! sample sizes of both come from the same estimator (`sampling::diagnostics::ess`).
-//! Environment: `MUSCLEFEAS_MODELS` (models folder), `SAMPLER_BENCH_PYTHON`
-//! (default `python3`, needs numpy), `SAMPLER_BENCH_NUMPY_STEPS` (default 200,000),
-//! `SAMPLER_BENCH_THINNING` and `SAMPLER_BENCH_BURN_IN` (default: the job defaults).
+//! `cargo bench --bench sampler` prints one JSON line per task (the service at
+//! its defaults and hopsy), then the ratios, then the default task's wall time
+//! on 1 and 2 threads.
+//! Environment: `MUSCLEFEAS_MODELS` (models folder), `SAMPLER_BENCH_LEG` (the
+//! converted gait2392 right leg; default `target/gait2392-right-leg.json`, made
+//! with the project's Python environment when missing), `SAMPLER_BENCH_HOPSY`
+//! (hopsy's python, default `target/hopsy-venv/bin/python`, made with
+//! `pip install hopsy` when missing; `none` skips hopsy), `SAMPLER_BENCH_HOPSY_SAMPLES`
+//! (default 100,000), `SAMPLER_BENCH_HOPSY_THINNING` (default twice the set's
+//! dimension, the best of those measured: see the README),
+//! `SAMPLER_BENCH_HOPSY_TIMEOUT` (seconds, default 300: past it the rounding is
+//! reported unfinished and hopsy runs unrounded), `SAMPLER_BENCH_TASKS` (names to
+//! run, comma-separated), `SAMPLER_BENCH_SEEDS` (service seeds per task, default
+//! 1) and, to explore other settings than the defaults, `SAMPLER_BENCH_WALK`,
+//! `SAMPLER_BENCH_SAMPLES`, `SAMPLER_BENCH_THINNING`, `SAMPLER_BENCH_BURN_IN`.
 
-use std::path::PathBuf;
-use std::time::Instant;
+use std::path::{Path, PathBuf};
+use std::process::Command;
+use std::time::{Duration, Instant};
 
 use musclefeas::control::Control;
 use musclefeas::feasibility::{ActivationLimits, ForceProblem};
-use musclefeas::jobs::kinds::activation_samples::{DEFAULT_BURN_IN, DEFAULT_THINNING};
-use musclefeas::lp::clarabel::Clarabel;
+use musclefeas::jobs::kinds::activation_samples as defaults;
 use musclefeas::model::LimbModel;
-use musclefeas::sampling::centre::chebyshev_centre;
 use musclefeas::sampling::diagnostics::ess;
 use musclefeas::sampling::geometry::Geometry;
-use musclefeas::sampling::rounding::dikin;
-use musclefeas::sampling::walk::Chain;
-use musclefeas::sampling::{SamplerSpec, Walk, sample_task};
+use musclefeas::sampling::report::task_json;
+use musclefeas::sampling::rounding::inequalities;
+use musclefeas::sampling::task::fixed_values;
+use musclefeas::sampling::{SamplerSpec, Status, TaskSamples, Walk, sample_task};
 use nalgebra::Vector3;
-use serde_json::json;
+use serde_json::{Value, json};
 
-/// User + system CPU seconds of this process (Linux `/proc/self/stat`).
+/// The benchmark's tasks: (name, model file, direction, alpha).
+const TASKS: [(&str, &str, [f64; 3], f64); 10] = [
+    ("birdy-y-0.3", "cat-birdy.json", [0.0, 1.0, 0.0], 0.3),
+    ("birdy-y-0.5", "cat-birdy.json", [0.0, 1.0, 0.0], 0.5),
+    ("birdy-y-0.95", "cat-birdy.json", [0.0, 1.0, 0.0], 0.95),
+    ("birdy-xz-0.8", "cat-birdy.json", [0.3, -0.2, -1.0], 0.8),
+    ("nikey-xz-0.95", "cat-nikey.json", [1.0, 0.0, -0.5], 0.95),
+    ("russl-x-0.999", "cat-russl.json", [-1.0, 0.0, 0.0], 0.999),
+    ("birdy-y-0.999", "cat-birdy.json", [0.0, 1.0, 0.0], 0.999),
+    ("arm-0.8", "ARM", [0.0, 0.5, 1.0], 0.8),
+    ("leg-0.5", "LEG", [0.0, 1.0, 0.3], 0.5),
+    ("leg-0.95", "LEG", [0.3, 0.0, -1.0], 0.95),
+];
+
+/// The human arm (human-arm-17, 5 dofs, 17 muscles, no endpoint Jacobian) as a
+/// torque task: "force" (x, y, z) is the torque about shoulder_add, elbow_flex
+/// and wrist_flex, with zero torque about the other two dofs (J_v^T selects
+/// those three), so its sets are 12-D slices of the 17 muscles' box.
+fn arm_model(models: &Path) -> LimbModel {
+    let mut m: Value =
+        serde_json::from_slice(&std::fs::read(models.join("human-arm-17.json")).unwrap()).unwrap();
+    let dofs: Vec<String> = serde_json::from_value(m["dofs"].clone()).unwrap();
+    let mut jac = vec![vec![0.0; dofs.len()]; 6];
+    for (row, dof) in ["shoulder_add", "elbow_flex", "wrist_flex"]
+        .iter()
+        .enumerate()
+    {
+        jac[row][dofs.iter().position(|d| d == dof).unwrap()] = 1.0;
+    }
+    m["endpoint_jacobian"] = json!(jac);
+    LimbModel::from_json_bytes(m.to_string().as_bytes()).unwrap()
+}
+
+/// This process's CPU seconds (all threads).
 fn cpu_seconds() -> f64 {
-    let stat = std::fs::read_to_string("/proc/self/stat").unwrap_or_default();
-    let rest = &stat[stat.rfind(')').map_or(0, |i| i + 2)..];
-    let f: Vec<&str> = rest.split_whitespace().collect();
-    let tick = |i: usize| f.get(i).and_then(|s| s.parse::<f64>().ok()).unwrap_or(0.0);
-    (tick(11) + tick(12)) / 100.0
+    let mut t = libc::timespec {
+        tv_sec: 0,
+        tv_nsec: 0,
+    };
+    // SAFETY: a valid clock id and a pointer to a live timespec.
+    unsafe { libc::clock_gettime(libc::CLOCK_PROCESS_CPUTIME_ID, &mut t) };
+    t.tv_sec as f64 + t.tv_nsec as f64 * 1e-9
 }
 
-fn median(mut v: Vec<f64>) -> f64 {
-    v.sort_by(f64::total_cmp);
-    v[v.len() / 2]
+fn env<T: std::str::FromStr>(key: &str) -> Option<T> {
+    std::env::var(key).ok().and_then(|s| s.parse().ok())
 }
 
-/// ESS of each column of row-major single-chain samples.
-fn column_ess(rows: &[f64], n: usize, cols: &[usize]) -> Vec<f64> {
-    cols.iter()
-        .map(|&j| {
-            let c: Vec<f64> = rows.iter().skip(j).step_by(n).copied().collect();
-            ess(&[&c])
+fn root() -> PathBuf {
+    PathBuf::from(env!("CARGO_MANIFEST_DIR"))
+}
+
+/// The converted gait2392 right leg: `SAMPLER_BENCH_LEG`, else made once into target/.
+fn leg_model() -> PathBuf {
+    if let Ok(p) = std::env::var("SAMPLER_BENCH_LEG") {
+        return p.into();
+    }
+    let out = root().join("target/gait2392-right-leg.json");
+    if !out.exists() {
+        let venv = Command::new("bash")
+            .arg(root().join("python/test-venv.sh"))
+            .output()
+            .expect("python/test-venv.sh");
+        let python = String::from_utf8(venv.stdout).unwrap().trim().to_string();
+        let opensim = std::env::var("MUSCLEFEAS_OPENSIM")
+            .map(PathBuf::from)
+            .unwrap_or_else(|_| root().join("../shared/opensim"));
+        let status = Command::new(Path::new(&python).with_file_name("musclefeas-opensim"))
+            .arg("model")
+            .arg(opensim.join("gait2392_thelen2003muscle.osim"))
+            .args(["--dofs", "hip_flexion_r,hip_adduction_r,hip_rotation_r,knee_angle_r,ankle_angle_r,subtalar_angle_r,mtp_angle_r"])
+            .args(["--endpoint", "calcn_r", "-o"])
+            .arg(&out)
+            .status()
+            .expect("musclefeas-opensim");
+        assert!(status.success(), "converting gait2392 failed");
+    }
+    out
+}
+
+/// hopsy's python: `SAMPLER_BENCH_HOPSY`, else a venv in target/ (made once).
+fn hopsy_python() -> Option<PathBuf> {
+    match std::env::var("SAMPLER_BENCH_HOPSY") {
+        Ok(s) if s == "none" => return None,
+        Ok(s) => return Some(s.into()),
+        Err(_) => {}
+    }
+    let venv = root().join("target/hopsy-venv");
+    let python = venv.join("bin/python");
+    if !python.exists() {
+        let ok = Command::new("python3.11")
+            .args(["-m", "venv"])
+            .arg(&venv)
+            .status()
+            .is_ok_and(|s| s.success())
+            && Command::new(&python)
+                .args(["-m", "pip", "install", "--quiet", "hopsy==1.7.0"])
+                .status()
+                .is_ok_and(|s| s.success());
+        assert!(ok, "making {venv:?} with hopsy failed");
+    }
+    Some(python)
+}
+
+fn min(v: impl IntoIterator<Item = f64>) -> f64 {
+    v.into_iter().fold(f64::INFINITY, f64::min)
+}
+
+/// Per muscle ESS of chain-by-chain row-major samples (rows x n in `chains`
+/// equal chains); NaN for a muscle that does not move.
+fn muscle_ess(rows: &[f64], n: usize, chains: usize) -> Vec<f64> {
+    let per = rows.len() / n / chains;
+    (0..n)
+        .map(|j| {
+            let cols: Vec<Vec<f64>> = (0..chains)
+                .map(|c| {
+                    rows[c * per * n..(c + 1) * per * n]
+                        .iter()
+                        .skip(j)
+                        .step_by(n)
+                        .copied()
+                        .collect()
+                })
+                .collect();
+            let first = cols[0][0];
+            if cols.iter().flatten().all(|&x| (x - first).abs() < 1e-9) {
+                return f64::NAN;
+            }
+            let refs: Vec<&[f64]> = cols.iter().map(Vec::as_slice).collect();
+            ess(&refs)
         })
         .collect()
 }
 
-fn main() {
-    let dir = std::env::var_os("MUSCLEFEAS_MODELS")
-        .map(PathBuf::from)
-        .unwrap_or_else(|| PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../shared/models"));
-    let model =
-        LimbModel::from_json_bytes(&std::fs::read(dir.join("cat-birdy.json")).unwrap()).unwrap();
-    let p = ForceProblem::new(&model, &ActivationLimits::default()).unwrap();
-    let direction = Vector3::new(0.3, -0.2, -1.0).normalize();
-    let alpha = 0.7;
-    let thinning: u64 = std::env::var("SAMPLER_BENCH_THINNING")
-        .ok()
-        .and_then(|s| s.parse().ok())
-        .unwrap_or(DEFAULT_THINNING);
-    let spec = SamplerSpec {
-        samples: 10_000,
-        chains: 4,
-        thinning,
-        burn_in: std::env::var("SAMPLER_BENCH_BURN_IN")
-            .ok()
-            .and_then(|s| s.parse().ok())
-            .unwrap_or(DEFAULT_BURN_IN),
-        seed: 1,
-        walk: Walk::HitAndRun,
+/// The service on one thread: the task's samples, its CPU and wall seconds.
+fn service(
+    p: &ForceProblem,
+    d: &Vector3<f64>,
+    alpha: f64,
+    spec: &SamplerSpec,
+    threads: usize,
+) -> (TaskSamples, f64, f64) {
+    let pool = rayon::ThreadPoolBuilder::new()
+        .num_threads(threads)
+        .build()
+        .unwrap();
+    let (t0, c0) = (Instant::now(), cpu_seconds());
+    let s = pool
+        .install(|| sample_task(p, 0, d, alpha, spec, &Control::new()))
+        .unwrap();
+    (s, cpu_seconds() - c0, t0.elapsed().as_secs_f64())
+}
+
+/// hopsy on the task's set: its report (CPU seconds) and per-muscle ESS, or why not.
+fn hopsy(python: &Path, name: &str, p: &ForceProblem, s: &TaskSamples, rounding: &str) -> Value {
+    let dir = root().join("target/sampler-bench");
+    std::fs::create_dir_all(&dir).unwrap();
+    let (task, out) = (
+        dir.join(format!("{name}.json")),
+        dir.join(format!("{name}.f64")),
+    );
+    // The set as G z <= h in the null-space coordinates the service walks.
+    let b = s.target(p).unwrap();
+    let fixed = fixed_values(p, s.lp.as_ref().unwrap());
+    let geometry = Geometry::new(&p.a, &b, &p.lower, &p.upper, &fixed);
+    let (g, h) = inequalities(&geometry);
+    let rows: Vec<Vec<f64>> = (0..g.nrows())
+        .map(|i| g.row(i).iter().copied().collect())
+        .collect();
+    std::fs::write(&task, json!({"G": rows, "h": h.as_slice()}).to_string()).unwrap();
+    let samples: usize = env("SAMPLER_BENCH_HOPSY_SAMPLES").unwrap_or(100_000);
+    let thinning: u64 = env("SAMPLER_BENCH_HOPSY_THINNING").unwrap_or(2 * s.dimension as u64);
+    let timeout = Duration::from_secs(env("SAMPLER_BENCH_HOPSY_TIMEOUT").unwrap_or(300));
+    let chains = 4;
+    let mut child = Command::new(python)
+        .arg(root().join("python/benchmarks/sampler_hopsy.py"))
+        .arg(&task)
+        .arg(&out)
+        .args([samples, thinning as usize, chains].map(|x| x.to_string()))
+        .args([rounding, "1"])
+        .stdout(std::process::Stdio::piped())
+        .stderr(std::process::Stdio::null())
+        .spawn()
+        .expect("hopsy's python");
+    let t0 = Instant::now();
+    while child.try_wait().unwrap().is_none() {
+        if t0.elapsed() > timeout {
+            child.kill().unwrap();
+            child.wait().unwrap();
+            return json!({"rounding": rounding, "unfinished_after_s": timeout.as_secs()});
+        }
+        std::thread::sleep(Duration::from_millis(50));
+    }
+    let o = child.wait_with_output().unwrap();
+    let Ok(mut report) = serde_json::from_slice::<Value>(&o.stdout) else {
+        return json!({"rounding": rounding, "failed": o.status.to_string()});
     };
-    // The polytope itself, from a one-sample run's LP answer.
-    let probe = sample_task(
-        &p,
-        0,
-        &direction,
-        alpha,
-        &SamplerSpec {
-            samples: 4,
-            chains: 1,
-            ..spec.clone()
-        },
-        &Control::new(),
-    )
-    .unwrap();
-    let b = probe.target(&p).unwrap();
-    let fixed: Vec<Option<f64>> = probe.fixed.iter().map(|_| None).collect();
-    let g = Geometry::new(&p.a, &b, &p.lower, &p.upper, &fixed);
-    let centre = chebyshev_centre(&g, &mut Clarabel::new()).unwrap().unwrap();
+    let bytes = std::fs::read(&out).unwrap();
+    let z: Vec<f64> = bytes
+        .chunks_exact(8)
+        .map(|c| f64::from_le_bytes(c.try_into().unwrap()))
+        .collect();
+    let rows: Vec<f64> = z
+        .chunks_exact(geometry.dim())
+        .flat_map(|z| geometry.point(z))
+        .collect();
+    let e = muscle_ess(&rows, p.n_muscles(), chains);
+    let cpu = report["round_cpu_s"].as_f64().unwrap() + report["sample_cpu_s"].as_f64().unwrap();
+    let min_ess = min(e.iter().copied().filter(|x| !x.is_nan()));
+    report["thinning"] = json!(thinning);
+    report["samples"] = json!(samples);
+    report["cpu_s"] = json!(cpu);
+    report["min_ess"] = json!(min_ess);
+    report["min_ess_per_cpu_s"] = json!(min_ess / cpu);
+    report
+}
+
+fn main() {
+    let models = std::env::var_os("MUSCLEFEAS_MODELS")
+        .map(PathBuf::from)
+        .unwrap_or_else(|| root().join("../shared/models"));
+    let only: Option<Vec<String>> = std::env::var("SAMPLER_BENCH_TASKS")
+        .ok()
+        .map(|s| s.split(',').map(str::to_string).collect());
+    let spec = SamplerSpec {
+        samples: env("SAMPLER_BENCH_SAMPLES").unwrap_or(defaults::DEFAULT_SAMPLES),
+        chains: defaults::DEFAULT_CHAINS,
+        thinning: env("SAMPLER_BENCH_THINNING").unwrap_or(defaults::DEFAULT_THINNING),
+        burn_in: env("SAMPLER_BENCH_BURN_IN").unwrap_or(defaults::DEFAULT_BURN_IN),
+        seed: 1,
+        walk: std::env::var("SAMPLER_BENCH_WALK")
+            .ok()
+            .and_then(|w| Walk::parse(&w))
+            .unwrap_or(defaults::DEFAULT_WALK),
+    };
+    let seeds: u64 = env("SAMPLER_BENCH_SEEDS").unwrap_or(1);
+    let python = hopsy_python();
     println!(
         "{}",
-        json!({"polytope": "cat-birdy", "direction": [direction.x, direction.y, direction.z], "alpha": alpha,
-        "dimension": g.dim(), "free_muscles": g.free.len(), "chebyshev_radius": centre.radius})
+        json!({"service": {"walk": spec.walk.name(), "samples": spec.samples, "chains": spec.chains,
+            "thinning": spec.thinning, "burn_in": spec.burn_in, "threads": 1},
+            "hopsy": python.as_ref().map(|p| p.display().to_string())})
     );
-
-    // Raw steps per second of one chain on this thread.
-    let n = p.n_muscles();
-    let free: Vec<usize> = (0..n).collect();
-    let rounding = dikin(&g, &centre.z);
-    let mut rust_single = None;
-    for walk in [Walk::HitAndRun, Walk::Coordinate] {
-        let steps = 4_000_000u64;
-        let mut chain = Chain::new(&g, &centre.z, walk, 7);
-        if let Some(r) = &rounding {
-            chain.round_with(&r.factor);
+    let mut ratios = vec![];
+    for (name, file, d, alpha) in TASKS {
+        if only.as_ref().is_some_and(|o| !o.iter().any(|x| x == name)) {
+            continue;
         }
-        let rows = steps / thinning;
-        let mut out = vec![0.0; rows as usize * n];
-        // Rounding (Dikin, then the burn-in's) first, then the timed steps.
-        chain
-            .run(spec.burn_in, 1, &mut vec![0.0; n], &Control::new())
-            .unwrap();
-        let (t0, c0) = (Instant::now(), cpu_seconds());
-        chain.run(0, thinning, &mut out, &Control::new()).unwrap();
-        let (wall, cpu) = (t0.elapsed().as_secs_f64(), cpu_seconds() - c0);
-        let e = column_ess(&out, n, &free);
-        let ess_per_s: Vec<f64> = e.iter().map(|x| x / wall).collect();
-        println!(
-            "{}",
-            json!({"bench": "one chain, one thread (after its burn-in)", "walk": walk.name(), "steps": steps, "thinning": thinning,
-            "wall_s": wall, "cpu_s": cpu, "steps_per_s": steps as f64 / wall, "steps_per_cpu_s": steps as f64 / cpu,
-            "ess_per_s_per_muscle": {"min": ess_per_s.iter().copied().fold(f64::INFINITY, f64::min), "median": median(ess_per_s.clone())}})
-        );
-        if walk == Walk::HitAndRun {
-            rust_single = Some((
-                steps as f64 / wall,
-                median(ess_per_s.clone()),
-                ess_per_s.iter().copied().fold(f64::INFINITY, f64::min),
-            ));
-        }
-    }
-
-    // A default task, chains in parallel.
-    for threads in [1, 2] {
-        let pool = rayon::ThreadPoolBuilder::new()
-            .num_threads(threads)
-            .build()
-            .unwrap();
-        let (t0, c0) = (Instant::now(), cpu_seconds());
-        let s = pool
-            .install(|| sample_task(&p, 0, &direction, alpha, &spec, &Control::new()))
-            .unwrap();
-        let (wall, cpu) = (t0.elapsed().as_secs_f64(), cpu_seconds() - c0);
-        // The job's own diagnostics.
-        let summary = musclefeas::sampling::report::task_json(&p, &s, 40);
-        let floats = |key: &str| -> Vec<f64> {
-            summary[key]
+        let model = match file {
+            "ARM" => arm_model(&models),
+            "LEG" => LimbModel::from_json_bytes(&std::fs::read(leg_model()).unwrap()).unwrap(),
+            _ => LimbModel::from_json_bytes(&std::fs::read(models.join(file)).unwrap()).unwrap(),
+        };
+        let p = ForceProblem::new(&model, &ActivationLimits::default()).unwrap();
+        let d = Vector3::from(d).normalize();
+        let mut runs = vec![];
+        let mut last = None;
+        for seed in 1..=seeds {
+            let spec = SamplerSpec {
+                seed,
+                ..spec.clone()
+            };
+            let (s, cpu, wall) = service(&p, &d, alpha, &spec, 1);
+            assert_eq!(s.status, Status::Ok, "{name}: {:?}", s.reason);
+            let r = task_json(&p, &s, 40);
+            let e: Vec<f64> = r["ess"]
                 .as_array()
                 .unwrap()
                 .iter()
-                .map(|v| v.as_f64().unwrap())
-                .collect()
-        };
-        let (e, rhat) = (floats("ess"), floats("rhat"));
+                .filter_map(Value::as_f64)
+                .collect();
+            let rhat = r["rhat"]
+                .as_array()
+                .unwrap()
+                .iter()
+                .filter_map(Value::as_f64);
+            runs.push(
+                json!({"seed": seed, "cpu_s": cpu, "wall_s": wall, "min_ess": min(e.clone()),
+                "min_ess_per_cpu_s": min(e) / cpu, "rhat_max": -min(rhat.map(|x| -x)),
+                "converged": r["converged"], "rounding": r["rounding"]}),
+            );
+            last = Some(s);
+        }
+        let s = last.unwrap();
+        let per_cpu = min(runs
+            .iter()
+            .map(|r| r["min_ess_per_cpu_s"].as_f64().unwrap()));
+        let mut line = json!({"task": name, "model": model.name, "direction": [d.x, d.y, d.z], "alpha": alpha,
+            "dimension": s.dimension, "fixed": s.fixed.iter().filter(|&&f| f).count(),
+            "chebyshev_radius": s.radius, "service": runs});
+        if let Some(python) = &python {
+            let mut h = hopsy(python, name, &p, &s, "round");
+            if h.get("unfinished_after_s").is_some() {
+                h = json!({"round": h, "unrounded": hopsy(python, name, &p, &s, "none")});
+                h["min_ess_per_cpu_s"] = h["unrounded"]["min_ess_per_cpu_s"].clone();
+            }
+            if let Some(hp) = h["min_ess_per_cpu_s"].as_f64() {
+                line["service_over_hopsy"] = json!(per_cpu / hp);
+                ratios.push((name, per_cpu / hp));
+            }
+            line["hopsy"] = h;
+        }
+        println!("{line}");
+    }
+    if !ratios.is_empty() {
         println!(
             "{}",
-            json!({"bench": "default task (LPs + 4 chains)", "threads": threads, "samples": spec.samples, "thinning": thinning,
-            "burn_in": spec.burn_in, "wall_s": wall, "cpu_s": cpu, "steps": spec.steps(),
-            "ess": {"min": e.iter().copied().fold(f64::INFINITY, f64::min), "median": median(e.clone())},
-            "ess_per_s_per_muscle": {"min": e.iter().copied().fold(f64::INFINITY, f64::min) / wall, "median": median(e.clone()) / wall},
-            "rhat_max": rhat.iter().copied().fold(0.0, f64::max)})
+            json!({"min_ess_per_cpu_s_service_over_hopsy": ratios.iter().map(|(n, r)| json!({"task": n, "ratio": r})).collect::<Vec<_>>(),
+                "smallest": min(ratios.iter().map(|r| r.1))})
         );
     }
-
-    // numpy on the same polytope: the basis, offset, limits and start.
-    let target = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("target");
-    let poly = target.join("sampler-polytope.json");
-    let samples = target.join("sampler-numpy-samples.f64");
-    let nf = g.free.len();
-    let basis: Vec<Vec<f64>> = (0..nf)
-        .map(|i| g.basis.row(i).iter().copied().collect())
-        .collect();
-    std::fs::write(
-        &poly,
-        json!({"basis": basis, "x0": g.x0_free(), "lo": g.lo, "hi": g.hi, "start": centre.z})
-            .to_string(),
-    )
-    .unwrap();
-    let python = std::env::var("SAMPLER_BENCH_PYTHON").unwrap_or_else(|_| "python3".into());
-    let steps: u64 = std::env::var("SAMPLER_BENCH_NUMPY_STEPS")
-        .ok()
-        .and_then(|s| s.parse().ok())
-        .unwrap_or(200_000);
-    let script = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("benches/sampler_numpy.py");
-    let out = std::process::Command::new(&python)
-        .arg(&script)
-        .args([
-            poly.to_str().unwrap(),
-            samples.to_str().unwrap(),
-            &steps.to_string(),
-            &thinning.to_string(),
-        ])
-        .output();
-    match out {
-        Ok(o) if o.status.success() => {
-            let report: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
-            let wall = report["wall_s"].as_f64().unwrap();
-            let bytes = std::fs::read(&samples).unwrap();
-            let rows: Vec<f64> = bytes
-                .chunks_exact(8)
-                .map(|c| f64::from_le_bytes(c.try_into().unwrap()))
-                .collect();
-            let e = column_ess(&rows, nf, &(0..nf).collect::<Vec<_>>());
-            let ess_per_s: Vec<f64> = e.iter().map(|x| x / wall).collect();
-            let (np_med, np_min) = (
-                median(ess_per_s.clone()),
-                ess_per_s.iter().copied().fold(f64::INFINITY, f64::min),
-            );
-            let (rs_steps, rs_med, rs_min) = rust_single.unwrap();
-            println!(
-                "{}",
-                json!({"bench": "numpy hit-and-run, one chain", "python": python, "steps": steps, "thinning": thinning,
-                "wall_s": wall, "steps_per_s": steps as f64 / wall,
-                "ess_per_s_per_muscle": {"min": np_min, "median": np_med},
-                "rust_over_numpy": {"steps_per_s": rs_steps / (steps as f64 / wall), "ess_per_s_median": rs_med / np_med, "ess_per_s_min": rs_min / np_min}})
-            );
+    // Chains in parallel: the default task on 1 and 2 threads, alternating.
+    if only.is_none() || std::env::var("SAMPLER_BENCH_THREADS").is_ok() {
+        let model =
+            LimbModel::from_json_bytes(&std::fs::read(models.join("cat-birdy.json")).unwrap())
+                .unwrap();
+        let p = ForceProblem::new(&model, &ActivationLimits::default()).unwrap();
+        let d = Vector3::new(0.3, -0.2, -1.0).normalize();
+        let (mut one, mut two) = (vec![], vec![]);
+        for _ in 0..5 {
+            one.push(service(&p, &d, 0.8, &spec, 1).2);
+            two.push(service(&p, &d, 0.8, &spec, 2).2);
         }
-        Ok(o) => println!(
+        one.sort_by(f64::total_cmp);
+        two.sort_by(f64::total_cmp);
+        println!(
             "{}",
-            json!({"bench": "numpy hit-and-run", "skipped": String::from_utf8_lossy(&o.stderr)})
-        ),
-        Err(e) => println!(
-            "{}",
-            json!({"bench": "numpy hit-and-run", "skipped": format!("{python}: {e}")})
-        ),
+            json!({"bench": "birdy-xz-0.8 at the defaults, wall seconds (5 runs each, alternating)",
+                "one_thread": one, "two_threads": two, "speedup_of_medians": one[2] / two[2]})
+        );
     }
 }
