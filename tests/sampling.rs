@@ -5,9 +5,13 @@
 
 use crate::common;
 
+#[path = "common/python.rs"]
+mod python;
+
 use common::*;
 use musclefeas::control::Control;
 use musclefeas::feasibility::{ActivationLimits, ForceProblem};
+use musclefeas::jobs::kinds::activation_samples::DEFAULT_WALK;
 use musclefeas::sampling::report::max_residual;
 use musclefeas::sampling::{SamplerSpec, Status, Walk, sample_task};
 use nalgebra::{DMatrix, Vector3};
@@ -55,7 +59,7 @@ fn spec(samples: usize, thinning: u64) -> SamplerSpec {
         thinning,
         burn_in: 5_000,
         seed: 1,
-        walk: Walk::HitAndRun,
+        walk: DEFAULT_WALK,
     }
 }
 
@@ -609,7 +613,7 @@ fn cat_samples_hold_the_task_stay_within_the_lp_bounds_and_converge() {
             thinning: musclefeas::jobs::kinds::activation_samples::DEFAULT_THINNING,
             burn_in: musclefeas::jobs::kinds::activation_samples::DEFAULT_BURN_IN,
             seed: 1,
-            walk: Walk::HitAndRun,
+            walk: DEFAULT_WALK,
         };
         let s = sample_task(&p, 0, &d, 0.7, &spec, &Control::new()).unwrap();
         assert_eq!((s.status, s.dimension), (Status::Ok, 24), "{file}");
@@ -679,7 +683,7 @@ fn cats_at_alpha_one_and_near_it_hold_the_task_on_their_face() {
         thinning: 20,
         burn_in: 20_000,
         seed: 1,
-        walk: Walk::HitAndRun,
+        walk: DEFAULT_WALK,
     };
     for file in CATS {
         let model = load_model(file);
@@ -739,6 +743,84 @@ fn cats_at_alpha_one_and_near_it_hold_the_task_on_their_face() {
     }
 }
 
+/// What a cat's alpha = 1 set is: the face of the activation box where c(d) is
+/// attained, whose dimension (free muscles minus the rank of R F over them)
+/// depends on the direction. Over 60 Fibonacci directions per cat and the
+/// axes, each set's samples span exactly the stated dimension; printed: the
+/// (dimension, fixed muscles) pairs met (measured: cat-birdy 0-D with 31
+/// fixed, 6-D with 23, 14-D with 12, the last at d = (-1, 0, 0); cat-nikey
+/// also 3-D with 26).
+#[test]
+fn alpha_one_faces_have_the_dimension_their_samples_span() {
+    let spec = SamplerSpec {
+        samples: 400,
+        chains: 2,
+        thinning: 10,
+        burn_in: 1_000,
+        seed: 1,
+        walk: DEFAULT_WALK,
+    };
+    let mut directions = musclefeas::sphere::Directions::fibonacci(60).0;
+    directions.extend([-Vector3::x(), Vector3::x(), Vector3::y(), -Vector3::y()]);
+    for file in CATS {
+        let p = ForceProblem::new(&load_model(file), &ActivationLimits::default()).unwrap();
+        let mut met = std::collections::BTreeMap::new();
+        let mut worst = (0.0, Vector3::zeros());
+        let mut empty = 0;
+        for d in &directions {
+            let s = sample_task(&p, 0, d, 1.0, &spec, &Control::new()).unwrap();
+            let fixed = s.fixed.iter().filter(|&&f| f).count();
+            match s.status {
+                Status::Ok => {
+                    assert_eq!(sample_rank(&s.samples, 31), s.dimension, "{file} {d:?}");
+                    let r = max_residual(&p, &s);
+                    if r > worst.0 {
+                        worst = (r, *d);
+                    }
+                }
+                Status::Point => assert_eq!(s.dimension, 0, "{file} {d:?}: {:?}", s.reason),
+                // A face so thin that round-off in c(d) leaves no activation at
+                // alpha = 1 for the LPs: reported with the reason, not sampled.
+                Status::Empty => {
+                    let why = s.reason.clone().unwrap_or_default();
+                    eprintln!("{file} {d:?}: empty at alpha = 1: {why}");
+                    assert!(!why.is_empty() && s.n_samples() == 0);
+                    empty += 1;
+                    continue;
+                }
+                Status::Unbounded => panic!("{file} {d:?}: unbounded"),
+            }
+            *met.entry((s.dimension, fixed)).or_insert(0) += 1;
+            if *d == -Vector3::x() {
+                eprintln!(
+                    "{file} d = (-1, 0, 0): dimension {}, {fixed} fixed",
+                    s.dimension
+                );
+            }
+        }
+        eprintln!(
+            "{file} at alpha = 1, (dimension, fixed muscles): count {met:?}; largest torque residual {:.2e} N m at d {:?}",
+            worst.0,
+            worst.1.as_slice()
+        );
+        assert!(met.len() > 1, "{file}: one kind of face only: {met:?}");
+        assert!(
+            empty <= 3,
+            "{file}: {empty} of {} directions empty",
+            directions.len()
+        );
+        // Muscles held at a limit their range is within FIXED_WIDTH (1e-6) of
+        // leave the others' equation inconsistent by up to that width times
+        // their moment (|R F| < 50 N m here): far below it.
+        assert!(
+            worst.0 <= 1e-6,
+            "{file}: residual {:.2e} at {:?}",
+            worst.0,
+            worst.1
+        );
+    }
+}
+
 #[test]
 fn convergence_at_the_defaults_is_reached_or_flagged_over_a_grid_of_tasks() {
     use musclefeas::jobs::kinds::activation_samples::{DEFAULT_BURN_IN, DEFAULT_THINNING};
@@ -749,19 +831,19 @@ fn convergence_at_the_defaults_is_reached_or_flagged_over_a_grid_of_tasks() {
         thinning: DEFAULT_THINNING,
         burn_in: DEFAULT_BURN_IN,
         seed: 1,
-        walk: Walk::HitAndRun,
+        walk: DEFAULT_WALK,
     };
     let directions = [
         Vector3::new(0.3, -0.2, -1.0),
         Vector3::new(1.0, 0.0, -0.5),
         Vector3::new(-0.4, 1.0, 0.2),
     ];
-    let (mut flagged, mut total) = (vec![], 0);
+    let (mut flagged, mut low, mut total) = (vec![], vec![], 0);
     for file in CATS {
         let model = load_model(file);
         let p = ForceProblem::new(&model, &ActivationLimits::default()).unwrap();
         for d in &directions {
-            for alpha in [0.5, 0.9, 0.99] {
+            for alpha in [0.3, 0.5, 0.9, 0.99, 0.999] {
                 let s = sample_task(&p, 0, &d.normalize(), alpha, &spec, &Control::new()).unwrap();
                 assert_eq!(s.status, Status::Ok, "{file} {alpha}");
                 let r = musclefeas::sampling::report::task_json(&p, &s, 40);
@@ -801,13 +883,18 @@ fn convergence_at_the_defaults_is_reached_or_flagged_over_a_grid_of_tasks() {
                 if !bad.is_empty() {
                     flagged.push(format!("{file} {:?} {alpha}: {text}", d.as_slice()));
                 }
+                if min_ess < 2_000.0 {
+                    low.push(format!("{file} {:?} {alpha}: {min_ess:.0}", d.as_slice()));
+                }
             }
         }
     }
     eprintln!("{} of {total} tasks flagged: {flagged:#?}", flagged.len());
-    // The defaults are chosen so that the grid converges; a flagged task is
-    // honest, but more than one in the grid means the defaults need raising.
-    assert!(flagged.len() <= 1, "{flagged:#?}");
+    // The defaults are chosen so that every task converges with ESS >= 2,000
+    // per free muscle (issue #37's goal; the old defaults gave 889 on
+    // cat-birdy at d = (0, 1, 0), alpha 0.95).
+    assert!(flagged.is_empty(), "{flagged:#?}");
+    assert!(low.is_empty(), "min ESS below 2,000: {low:#?}");
 }
 
 #[test]
@@ -821,7 +908,7 @@ fn too_short_chains_are_flagged_not_silently_reported() {
         thinning: 1,
         burn_in: 0,
         seed: 1,
-        walk: Walk::HitAndRun,
+        walk: DEFAULT_WALK,
     };
     let s = sample_task(&p, 0, &d, 0.9, &short, &Control::new()).unwrap();
     let r = musclefeas::sampling::report::task_json(&p, &s, 40);
@@ -910,6 +997,141 @@ fn same_seed_gives_the_same_bits_on_one_or_two_threads() {
     )
     .unwrap();
     assert_ne!(one.samples[..31], other.samples[..31]);
+}
+
+/// gait2392's right leg (7 dofs, 43 muscles, endpoint calcn_r) converted by
+/// `musclefeas-opensim model` from the shared OpenSim file, once per test run.
+fn gait2392_leg() -> ForceProblem {
+    static LEG: std::sync::OnceLock<Vec<u8>> = std::sync::OnceLock::new();
+    let bytes = LEG.get_or_init(|| {
+        let out = std::env::temp_dir().join(format!("musclefeas-leg-{}.json", std::process::id()));
+        let (ok, log) = python::run_python(
+            &python::repo(),
+            &[
+                "-m",
+                "musclefeas.convert.cli",
+                "model",
+                python::opensim_dir()
+                    .join("gait2392_thelen2003muscle.osim")
+                    .to_str()
+                    .unwrap(),
+                "--dofs",
+                "hip_flexion_r,hip_adduction_r,hip_rotation_r,knee_angle_r,ankle_angle_r,subtalar_angle_r,mtp_angle_r",
+                "--endpoint",
+                "calcn_r",
+                "-o",
+                out.to_str().unwrap(),
+            ],
+            &[],
+        );
+        assert!(ok, "{log}");
+        let bytes = std::fs::read(&out).unwrap();
+        std::fs::remove_file(&out).ok();
+        bytes
+    });
+    let model = musclefeas::model::LimbModel::from_json_bytes(bytes).unwrap();
+    ForceProblem::new(&model, &ActivationLimits::default()).unwrap()
+}
+
+fn default_spec(seed: u64) -> SamplerSpec {
+    use musclefeas::jobs::kinds::activation_samples as k;
+    SamplerSpec {
+        samples: k::DEFAULT_SAMPLES,
+        chains: k::DEFAULT_CHAINS,
+        thinning: k::DEFAULT_THINNING,
+        burn_in: k::DEFAULT_BURN_IN,
+        seed,
+        walk: DEFAULT_WALK,
+    }
+}
+
+/// The smallest ESS over the free muscles, and whether the task converged.
+fn min_ess(p: &ForceProblem, s: &musclefeas::sampling::TaskSamples) -> (f64, bool) {
+    let r = musclefeas::sampling::report::task_json(p, s, 40);
+    let e = floats(&r["ess"]).into_iter().filter(|x| !x.is_nan());
+    (e.fold(f64::INFINITY, f64::min), r["converged"] == true)
+}
+
+#[test]
+fn defaults_converge_on_the_converted_gait2392_leg() {
+    // The issue's 43-muscle leg, which the old defaults left at min ESS 326
+    // (`converged: false`): a 36-D set.
+    let p = gait2392_leg();
+    for (d, alpha) in [
+        (Vector3::new(0.0, 1.0, 0.3), 0.5),
+        (Vector3::new(0.3, 0.0, -1.0), 0.95),
+    ] {
+        let s = sample_task(
+            &p,
+            0,
+            &d.normalize(),
+            alpha,
+            &default_spec(1),
+            &Control::new(),
+        )
+        .unwrap();
+        assert_eq!((s.status, s.dimension), (Status::Ok, 36));
+        let residual = max_residual(&p, &s);
+        assert!(residual <= 1e-9, "residual {residual:e}");
+        let (ess, converged) = min_ess(&p, &s);
+        eprintln!("gait2392 leg d {d:?} alpha {alpha}: min ESS {ess:.0}, converged {converged}");
+        assert!(converged && ess >= 2_000.0, "min ESS {ess}");
+    }
+}
+
+/// The reported ESS is honest: over 20 seeds, each muscle's spread of the mean,
+/// Var(mean), is sd^2 / ESS. Averaged over the free muscles (31 or 43 noisy
+/// ratios: one seed-variance on 19 degrees of freedom has a relative SE of 32 %)
+/// the ratio Var(mean) / mean(sd^2 / ESS) is within 20 % of 1. About 20 s.
+#[test]
+#[ignore]
+fn spread_of_means_over_twenty_seeds_matches_the_reported_ess() {
+    let cat =
+        ForceProblem::new(&load_model("cat-birdy.json"), &ActivationLimits::default()).unwrap();
+    let leg = gait2392_leg();
+    let tasks = [
+        (&cat, Vector3::new(0.0, 1.0, 0.0), 0.95),
+        (&cat, Vector3::new(0.3, -0.2, -1.0), 0.8),
+        (&cat, Vector3::new(-1.0, 0.0, 0.0), 0.999),
+        (&leg, Vector3::new(0.3, 0.0, -1.0), 0.95),
+    ];
+    for (p, d, alpha) in tasks {
+        let n = p.n_muscles();
+        let (mut means, mut predicted) = (vec![vec![]; n], vec![0.0; n]);
+        let mut fixed = vec![];
+        for seed in 1..=20 {
+            let s = sample_task(
+                p,
+                0,
+                &d.normalize(),
+                alpha,
+                &default_spec(seed),
+                &Control::new(),
+            )
+            .unwrap();
+            let r = musclefeas::sampling::report::task_json(p, &s, 40);
+            let (mean, sd, ess) = (floats(&r["mean"]), floats(&r["sd"]), floats(&r["ess"]));
+            for j in 0..n {
+                means[j].push(mean[j]);
+                predicted[j] += sd[j] * sd[j] / ess[j] / 20.0;
+            }
+            fixed = s.fixed.clone();
+        }
+        let ratios: Vec<f64> = (0..n)
+            .filter(|&j| !fixed[j])
+            .map(|j| {
+                let m = means[j].iter().sum::<f64>() / 20.0;
+                let var = means[j].iter().map(|x| (x - m).powi(2)).sum::<f64>() / 19.0;
+                var / predicted[j]
+            })
+            .collect();
+        let mean_ratio = ratios.iter().sum::<f64>() / ratios.len() as f64;
+        eprintln!(
+            "d {d:?} alpha {alpha}: Var(mean) / (sd^2 / ESS) over 20 seeds, mean over {} muscles {mean_ratio:.3}; per muscle {ratios:.2?}",
+            ratios.len()
+        );
+        assert!((mean_ratio - 1.0).abs() <= 0.2, "{mean_ratio}");
+    }
 }
 
 /// min sum a_j^2 s.t. A a = b, 0 <= a <= 1 for the small limb, by clarabel set
@@ -1056,24 +1278,25 @@ async fn samples_job_over_http(backend: Backend) {
         r["costs"]["sum_sq"]["min"].as_f64().unwrap()
             >= r["costs"]["optimum_sum_sq"].as_f64().unwrap() - 1e-9
     );
-    assert_eq!(r["provenance"]["params"]["walk"], "hit_and_run");
+    assert_eq!(r["provenance"]["params"]["walk"], "coordinate_hit_and_run");
+    assert_eq!(r["provenance"]["params"]["burn_in"], 5000);
     // The provenance names both roundings with their settings; this task used the first.
     let rounding = &r["provenance"]["sampler"]["rounding"];
     assert!(
         rounding[0]["method"]
             .as_str()
             .unwrap()
-            .starts_with("Dikin ellipsoid")
+            .starts_with("maximum-volume inscribed ellipsoid")
     );
-    assert_eq!(rounding[0]["newton_tolerance"], 1e-12);
+    assert_eq!(rounding[0]["tolerance"], 1e-8);
     assert!(
         rounding[1]["method"]
             .as_str()
             .unwrap()
-            .starts_with("covariance")
+            .starts_with("Dikin ellipsoid")
     );
-    assert_eq!(rounding[1]["rounds"], 4);
-    assert_eq!(r["dikin_rounding"], true);
+    assert_eq!(rounding[1]["newton_tolerance"], 1e-12);
+    assert_eq!(r["rounding"], "max_volume_ellipsoid");
     // The samples as NPY: 4000 x 5 float64, chains in order; their means are the result's.
     let resp = c
         .get(s.url(&format!("/v1/jobs/{id}/result?format=npy")))
