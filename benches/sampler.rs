@@ -1,8 +1,9 @@
 //! The activation sampler beside hopsy (HOPS's Python interface: PolyRound
 //! rounding, then uniform coordinate hit-and-run, several chains) on a fixed set
-//! of tasks, both single-process and in the same run, each on one core (hopsy
-//! is given each set without its equality, as {z : G z <= h} in the service's
-//! null-space coordinates, see `python/benchmarks/sampler_hopsy.py`):
+//! of tasks, both single-process and in the same run, each on one core (where
+//! hopsy's own elimination of the torque equation fails, it is given the set
+//! as {z : G z <= h} in the service's null-space coordinates, see
+//! `python/benchmarks/sampler_hopsy.py`):
 //! effective samples per CPU-second of the slowest muscle, rounding and burn-in
 //! included on both sides, ESS from the same estimator
 //! (`sampling::diagnostics::ess`, over the chains) for both.
@@ -15,13 +16,14 @@
 //! with the project's Python environment when missing), `SAMPLER_BENCH_HOPSY`
 //! (hopsy's python, default `target/hopsy-venv/bin/python`, made with
 //! `pip install hopsy` when missing; `none` skips hopsy), `SAMPLER_BENCH_HOPSY_SAMPLES`
-//! (default 100,000), `SAMPLER_BENCH_HOPSY_THINNING` (default twice the set's
-//! dimension, the best of those measured: see the README),
-//! `SAMPLER_BENCH_HOPSY_TIMEOUT` (seconds, default 300: past it the rounding is
-//! reported unfinished and hopsy runs unrounded), `SAMPLER_BENCH_TASKS` (names to
-//! run, comma-separated), `SAMPLER_BENCH_SEEDS` (service seeds per task, default
-//! 1) and, to explore other settings than the defaults, `SAMPLER_BENCH_WALK`,
-//! `SAMPLER_BENCH_SAMPLES`, `SAMPLER_BENCH_THINNING`, `SAMPLER_BENCH_BURN_IN`.
+//! (default 100,000), `SAMPLER_BENCH_HOPSY_THINNING` (thinnings to run hopsy at,
+//! as multiples of the set's dimension, default `2,8`: it is compared at the
+//! best of them), `SAMPLER_BENCH_HOPSY_TIMEOUT` (seconds, default 300: past it
+//! the run is reported unfinished and hopsy runs again unrounded),
+//! `SAMPLER_BENCH_TASKS` (names to run, comma-separated), `SAMPLER_BENCH_SEEDS`
+//! (service seeds per task, default one) and, to explore other settings than
+//! the defaults, `SAMPLER_BENCH_WALK`, `SAMPLER_BENCH_SAMPLES`,
+//! `SAMPLER_BENCH_THINNING`, `SAMPLER_BENCH_BURN_IN`.
 
 use std::path::{Path, PathBuf};
 use std::process::Command;
@@ -194,7 +196,14 @@ fn service(
 }
 
 /// hopsy on the task's set: its report (CPU seconds) and per-muscle ESS, or why not.
-fn hopsy(python: &Path, name: &str, p: &ForceProblem, s: &TaskSamples, rounding: &str) -> Value {
+fn hopsy(
+    python: &Path,
+    name: &str,
+    p: &ForceProblem,
+    s: &TaskSamples,
+    rounding: &str,
+    thinning: u64,
+) -> Value {
     let dir = root().join("target/sampler-bench");
     std::fs::create_dir_all(&dir).unwrap();
     let (task, out) = (
@@ -209,9 +218,12 @@ fn hopsy(python: &Path, name: &str, p: &ForceProblem, s: &TaskSamples, rounding:
     let rows: Vec<Vec<f64>> = (0..g.nrows())
         .map(|i| g.row(i).iter().copied().collect())
         .collect();
-    std::fs::write(&task, json!({"G": rows, "h": h.as_slice()}).to_string()).unwrap();
+    let a: Vec<Vec<f64>> = (0..p.a.nrows())
+        .map(|i| p.a.row(i).iter().copied().collect())
+        .collect();
+    let doc = json!({"A": a, "b": b, "lo": p.lower, "hi": p.upper, "G": rows, "h": h.as_slice()});
+    std::fs::write(&task, doc.to_string()).unwrap();
     let samples: usize = env("SAMPLER_BENCH_HOPSY_SAMPLES").unwrap_or(100_000);
-    let thinning: u64 = env("SAMPLER_BENCH_HOPSY_THINNING").unwrap_or(2 * s.dimension as u64);
     let timeout = Duration::from_secs(env("SAMPLER_BENCH_HOPSY_TIMEOUT").unwrap_or(300));
     let chains = 4;
     let mut child = Command::new(python)
@@ -242,10 +254,13 @@ fn hopsy(python: &Path, name: &str, p: &ForceProblem, s: &TaskSamples, rounding:
         .chunks_exact(8)
         .map(|c| f64::from_le_bytes(c.try_into().unwrap()))
         .collect();
-    let rows: Vec<f64> = z
-        .chunks_exact(geometry.dim())
-        .flat_map(|z| geometry.point(z))
-        .collect();
+    let rows: Vec<f64> = if report["form"] == "z" {
+        z.chunks_exact(geometry.dim())
+            .flat_map(|z| geometry.point(z))
+            .collect()
+    } else {
+        z
+    };
     let e = muscle_ess(&rows, p.n_muscles(), chains);
     let cpu = report["round_cpu_s"].as_f64().unwrap() + report["sample_cpu_s"].as_f64().unwrap();
     let min_ess = min(e.iter().copied().filter(|x| !x.is_nan()));
@@ -331,16 +346,29 @@ fn main() {
             "dimension": s.dimension, "fixed": s.fixed.iter().filter(|&&f| f).count(),
             "chebyshev_radius": s.radius, "service": runs});
         if let Some(python) = &python {
-            let mut h = hopsy(python, name, &p, &s, "round");
-            if h.get("unfinished_after_s").is_some() {
-                h = json!({"round": h, "unrounded": hopsy(python, name, &p, &s, "none")});
-                h["min_ess_per_cpu_s"] = h["unrounded"]["min_ess_per_cpu_s"].clone();
-            }
-            if let Some(hp) = h["min_ess_per_cpu_s"].as_f64() {
+            // hopsy at each thinning (multiples of the dimension), compared at its best.
+            let multiples = std::env::var("SAMPLER_BENCH_HOPSY_THINNING").unwrap_or("2,8".into());
+            let hopsy_runs: Vec<Value> = multiples
+                .split(',')
+                .map(|m| {
+                    let thinning = m.trim().parse::<u64>().unwrap() * s.dimension as u64;
+                    let h = hopsy(python, name, &p, &s, "round", thinning);
+                    if h.get("unfinished_after_s").is_none() {
+                        return h;
+                    }
+                    json!({"round": h, "unrounded": hopsy(python, name, &p, &s, "none", thinning)})
+                })
+                .collect();
+            let best = |r: &Value| {
+                r["min_ess_per_cpu_s"]
+                    .as_f64()
+                    .or(r["unrounded"]["min_ess_per_cpu_s"].as_f64())
+            };
+            if let Some(hp) = hopsy_runs.iter().filter_map(best).reduce(f64::max) {
                 line["service_over_hopsy"] = json!(per_cpu / hp);
                 ratios.push((name, per_cpu / hp));
             }
-            line["hopsy"] = h;
+            line["hopsy"] = json!(hopsy_runs);
         }
         println!("{line}");
     }

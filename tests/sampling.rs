@@ -5,6 +5,10 @@
 
 use crate::common;
 
+// The same helpers as tests/opensim.rs's (a second copy of its setup lock: the
+// environment it guards is made once, before the tests in CI, and
+// python/test-venv.sh returns at once when it is ready).
+#[allow(clippy::duplicate_mod)]
 #[path = "common/python.rs"]
 mod python;
 

@@ -41,7 +41,7 @@ pub struct Ellipsoid {
 fn solve(a: &DMatrix<f64>, b: &DVector<f64>, x0: &DVector<f64>) -> Option<Ellipsoid> {
     let (m, k) = a.shape();
     let slack0 = b - a * x0;
-    if slack0.iter().any(|&s| !(s > 0.0)) {
+    if slack0.iter().any(|&s| s.is_nan() || s <= 0.0) {
         return None;
     }
     // Rows scaled so that b - A x0 = 1, x measured from x0.
