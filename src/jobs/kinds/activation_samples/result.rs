@@ -248,12 +248,12 @@ pub struct SampledTask {
     pub dimension: Option<u64>,
     /// Radius of the largest ball inside the set (the chains' start).
     pub chebyshev_radius: Option<f64>,
-    /// The chains' start: the set's Chebyshev centre, (m).
+    /// The chains' start: the centre of the rounding ellipsoid, (m).
     pub start: Option<Vec<f64>>,
-    /// Whether the set was rounded by its Dikin ellipsoid at the start before
-    /// the chains' covariance rounding (false when the barrier's Hessian is
-    /// singular).
-    pub dikin_rounding: Option<bool>,
+    /// The ellipsoid the chains' directions are rounded by: the set's
+    /// maximum-volume inscribed ellipsoid, the Dikin ellipsoid where that
+    /// solve fails, or none (the orthonormal null-space basis).
+    pub rounding: Option<RoundingName>,
     /// With `"status": "point"`: the set's only activation, (m).
     pub point: Option<Vec<f64>>,
     /// Per muscle, over all samples, (m).
@@ -292,6 +292,15 @@ pub struct SampledTask {
     pub max_residual: Option<f64>,
     /// On a one-task result only (not inside `tasks`).
     pub provenance: Option<crate::jobs::kinds::results::Provenance>,
+}
+
+/// The rounding of a task's set.
+#[derive(ToSchema)]
+#[serde(rename_all = "snake_case")]
+pub enum RoundingName {
+    MaxVolumeEllipsoid,
+    Dikin,
+    None,
 }
 
 /// What the sampler found for a task.
