@@ -1,8 +1,10 @@
 #!/usr/bin/env python3
 """Checks that the file-level import graph of src/ has no cycle.
 
-Nodes are the source files of the library (src/main.rs, the binary, is left
-out); an edge a -> b means file a names an item of file b, by a `use` line or
+Nodes are the source files of the library as it builds for use (src/main.rs,
+the binary, is left out, and so is code compiled only for tests: an item
+under `#[cfg(test)]` and the files of such modules, as `cargo modules`
+leaves them out by default); an edge a -> b means file a names an item of file b, by a `use` line or
 an inline path (`crate::x::y`, `super::z`, `self::w`, or a path through a
 module name that a `use` line brought into scope). A `mod x;` declaration is
 not an edge: a parent declaring its children does not use them. A path
@@ -45,6 +47,40 @@ def strip(text):
     text = re.sub(r'r#*"(?:.|\n)*?"#*', '""', text)
     text = re.sub(r'"(?:\\.|[^"\\])*"', '""', text)
     return text
+
+
+def without_tests(text):
+    """`text` without the items under `#[cfg(test)]`, and the names of the
+    modules it declares only for tests."""
+    out, test_mods, i = [], [], 0
+    while True:
+        j = text.find("#[cfg(test)]", i)
+        if j < 0:
+            out.append(text[i:])
+            return "".join(out), test_mods
+        out.append(text[i:j])
+        k = j + len("#[cfg(test)]")
+        m = re.match(r"\s*(?:pub(?:\([^)]*\))?\s+)?mod\s+(\w+)\s*;", text[k:])
+        if m:
+            test_mods.append(m.group(1))
+            i = k + m.end()
+            continue
+        # The item: through its matching brace, or its `;` / `,` if it has none.
+        depth, q = 0, k
+        while q < len(text):
+            c = text[q]
+            if c == "{":
+                depth += 1
+            elif c == "}":
+                depth -= 1
+                if depth == 0:
+                    q += 1
+                    break
+            elif c in ";," and depth == 0:
+                q += 1
+                break
+            q += 1
+        i = q
 
 
 def expand(tree):
@@ -113,7 +149,7 @@ def deepest(abs_path):
 
 def edges_of(path, top):
     module = module_of(path)
-    text = strip(open(path, encoding="utf-8").read())
+    text, _ = without_tests(strip(open(path, encoding="utf-8").read()))
     out = set()
     aliases = {}
     for m in re.finditer(r"\buse\s+([^;]+);", text):
@@ -180,8 +216,18 @@ def main():
         for n in names:
             if n.endswith(".rs") and not (d == ROOT and n == "main.rs"):
                 files.append(os.path.join(d, n))
+    # Files of modules declared only for tests (and their children) are left out.
+    test_only = set()
+    for f in files:
+        _, mods = without_tests(strip(open(f, encoding="utf-8").read()))
+        for name in mods:
+            t = file_of(module_of(f) + [name])
+            if t:
+                test_only.add(os.path.dirname(t) if t.endswith("mod.rs") else t[:-3])
+                test_only.add(t)
+    files = [f for f in files if f not in test_only and not any(f.startswith(d + os.sep) for d in test_only)]
     top = {module_of(f)[0] for f in files if module_of(f)}
-    graph = {f: edges_of(f, top) for f in files}
+    graph = {f: {g for g in edges_of(f, top) if g in files} for f in files}
     rel = lambda f: os.path.relpath(f, os.path.join(ROOT, ".."))
     cycles = [c for c in sccs(graph) if len(c) > 1]
     for c in sorted(cycles, key=len, reverse=True):

@@ -2,14 +2,14 @@
 // schemas of /openapi.json): which kinds it runs and the defaults of their
 // fields, so the forms offer exactly those with the server's own defaults.
 
-import { api } from './api.js';
+import { api } from "./api.js";
 
 let kinds = [];
 let schemas = {};
 
 /** Loads the kinds and their request schemas (again after a new token). */
 export async function loadKinds() {
-  const [list, spec] = await Promise.all([api('/v1/kinds'), api('/openapi.json')]);
+  const [list, spec] = await Promise.all([api("/v1/kinds"), api("/openapi.json")]);
   kinds = list.kinds;
   schemas = (spec.components && spec.components.schemas) || {};
 }
@@ -19,9 +19,9 @@ export const kindNames = () => kinds.map((k) => k.name);
 
 /** A schema with references and nullable wrappers (`oneOf` [T, null]) resolved. */
 function resolve(s) {
-  while (s && s.$ref) s = schemas[s.$ref.split('/').pop()];
+  while (s && s.$ref) s = schemas[s.$ref.split("/").pop()];
   if (s && s.oneOf) {
-    const others = s.oneOf.filter((o) => o.type !== 'null');
+    const others = s.oneOf.filter((o) => o.type !== "null");
     if (others.length === 1) return resolve(others[0]);
   }
   return s;
@@ -32,11 +32,12 @@ function resolve(s) {
  *  is left out of the request, so the server's default applies). */
 export function defaultOf(kind, path) {
   const k = kinds.find((x) => x.name === kind);
-  if (!k) return '';
-  const keys = path.split('/').filter(Boolean);
+  if (!k) return "";
+  const keys = path.split("/").filter(Boolean);
   const top = k.defaults[keys[0]];
-  if (keys.length === 1 && top !== undefined && top !== null) return Array.isArray(top) ? top.join(',') : top;
+  if (keys.length === 1 && top !== undefined && top !== null)
+    return Array.isArray(top) ? top.join(",") : top;
   let s = resolve(k.request);
   for (const key of keys) s = resolve(s && s.properties ? s.properties[key] : undefined);
-  return s && s.default !== undefined && s.default !== null ? s.default : '';
+  return s && s.default !== undefined && s.default !== null ? s.default : "";
 }

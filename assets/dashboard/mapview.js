@@ -4,15 +4,28 @@
 // a tap), the picked direction marked, and a text alternative for screen
 // readers. Maps of one view share a `MapState` (projection, centre, pick).
 
-import { css, tickLabel, ticks } from './scale.js';
-import { cellAt, colourRaster, drawMap, inverse, latLon, makeGlobe, mapPixel, ring, unit } from './sphere.js';
+import { css, tickLabel, ticks } from "./scale.js";
+import {
+  cellAt,
+  colourRaster,
+  drawMap,
+  inverse,
+  latLon,
+  makeGlobe,
+  mapPixel,
+  ring,
+  unit,
+} from "./sphere.js";
 
 const DEG = Math.PI / 180;
-const fmt = (v, unitLabel) => (v == null || !Number.isFinite(v) ? 'no value' : `${Math.abs(v) >= 100 ? v.toFixed(1) : v.toPrecision(3)} ${unitLabel}`);
+const fmt = (v, unitLabel) =>
+  v == null || !Number.isFinite(v)
+    ? "no value"
+    : `${Math.abs(v) >= 100 ? v.toFixed(1) : v.toPrecision(3)} ${unitLabel}`;
 
 /** HTML of a map figure: canvas `id`, its readout, its colour bar and caption. */
 export function mapFigure(id, caption, { wide = false } = {}) {
-  return `<figure class="map${wide ? ' wide' : ''}"><div class="canvas-box"><canvas id="${id}" class="map2d pickable" tabindex="0" role="img" aria-label="${caption}"></canvas></div>
+  return `<figure class="map${wide ? " wide" : ""}"><div class="canvas-box"><canvas id="${id}" class="map2d pickable" tabindex="0" role="img" aria-label="${caption}"></canvas></div>
     <canvas id="${id}-bar" class="bar" aria-hidden="true"></canvas>
     <figcaption id="${id}-caption">${caption}</figcaption><output id="${id}-readout" class="readout" aria-live="polite"></output></figure>`;
 }
@@ -26,30 +39,61 @@ export function globeFigure(id, caption) {
 
 /** Shared state of a view's maps: projection, centre longitude, picked direction. */
 export class MapState {
-  constructor() { this.projection = 'mollweide'; this.centre = 0; this.picked = null; this.maps = []; this.onPick = null; }
-  add(m) { this.maps.push(m); return m; }
-  redraw() { for (const m of this.maps) m.draw(); }
-  pick(d) { this.picked = d; this.redraw(); if (this.onPick) this.onPick(d); }
+  constructor() {
+    this.projection = "mollweide";
+    this.centre = 0;
+    this.picked = null;
+    this.maps = [];
+    this.onPick = null;
+  }
+  add(m) {
+    this.maps.push(m);
+    return m;
+  }
+  redraw() {
+    for (const m of this.maps) m.draw();
+  }
+  pick(d) {
+    this.picked = d;
+    this.redraw();
+    if (this.onPick) this.onPick(d);
+  }
 }
 
 /** The direction index shown at a point: the raster's nearest direction. */
-const indexAt = (raster, d) => { const [lat, lon] = latLon(d); return raster[cellAt(lat, lon)]; };
+const indexAt = (raster, d) => {
+  const [lat, lon] = latLon(d);
+  return raster[cellAt(lat, lon)];
+};
 
 /** Readout text of direction `i`. */
 function readoutText(dirs, i, value, unitLabel) {
   const d = dirs[i];
   const [lat, lon] = latLon(d);
-  return `(${d.map((x) => x.toFixed(2)).join(', ')}), lat ${lat.toFixed(1)}°, lon ${lon.toFixed(1)}°: ${fmt(value, unitLabel)}`;
+  return `(${d.map((x) => x.toFixed(2)).join(", ")}), lat ${lat.toFixed(1)}°, lon ${lon.toFixed(1)}°: ${fmt(value, unitLabel)}`;
 }
 
 /** Pointer and tap handling shared by the 2-D maps and the globe. */
 function attachPointer(el, state, locate, show) {
-  const at = (ev) => { const r = el.getBoundingClientRect(); return locate(ev.clientX - r.left, ev.clientY - r.top, r); };
-  el.addEventListener('pointermove', (ev) => { const d = at(ev); if (d) show(d); });
-  el.addEventListener('pointerdown', (ev) => { if (ev.pointerType !== 'mouse') { const d = at(ev); if (d) show(d); } });
+  const at = (ev) => {
+    const r = el.getBoundingClientRect();
+    return locate(ev.clientX - r.left, ev.clientY - r.top, r);
+  };
+  el.addEventListener("pointermove", (ev) => {
+    const d = at(ev);
+    if (d) show(d);
+  });
+  el.addEventListener("pointerdown", (ev) => {
+    if (ev.pointerType !== "mouse") {
+      const d = at(ev);
+      if (d) show(d);
+    }
+  });
   let down = null;
-  el.addEventListener('pointerdown', (ev) => { down = [ev.clientX, ev.clientY]; });
-  el.addEventListener('click', (ev) => {
+  el.addEventListener("pointerdown", (ev) => {
+    down = [ev.clientX, ev.clientY];
+  });
+  el.addEventListener("click", (ev) => {
     // A drag (globe rotation) is not a pick.
     if (down && Math.hypot(ev.clientX - down[0], ev.clientY - down[1]) > 4) return;
     const d = at(ev);
@@ -67,10 +111,20 @@ export class SphereMap {
     this.state = state;
     this.data = null;
     state.add(this);
-    attachPointer(this.canvas, state, (x, y, r) => {
-      const ll = inverse(state.projection, (x / r.width) * 2 - 1, 1 - (y / r.height) * 2, state.centre);
-      return ll && unit(ll[0] * DEG, ll[1] * DEG);
-    }, (d) => this.show(d));
+    attachPointer(
+      this.canvas,
+      state,
+      (x, y, r) => {
+        const ll = inverse(
+          state.projection,
+          (x / r.width) * 2 - 1,
+          1 - (y / r.height) * 2,
+          state.centre,
+        );
+        return ll && unit(ll[0] * DEG, ll[1] * DEG);
+      },
+      (d) => this.show(d),
+    );
     new ResizeObserver(() => this.schedule()).observe(this.canvas.parentElement);
   }
 
@@ -81,7 +135,13 @@ export class SphereMap {
     this.draw();
   }
 
-  schedule() { if (!this.pending) this.pending = requestAnimationFrame(() => { this.pending = 0; this.draw(); }); }
+  schedule() {
+    if (!this.pending)
+      this.pending = requestAnimationFrame(() => {
+        this.pending = 0;
+        this.draw();
+      });
+  }
 
   /** Shows the value under direction `d` in the readout. */
   show(d) {
@@ -98,28 +158,41 @@ export class SphereMap {
     const { canvas, state } = this;
     const dpr = window.devicePixelRatio || 1;
     const w = Math.max(120, Math.round(canvas.parentElement.clientWidth * dpr));
-    if (canvas.width !== w) { canvas.width = w; canvas.height = Math.round(w / 2); }
+    if (canvas.width !== w) {
+      canvas.width = w;
+      canvas.height = Math.round(w / 2);
+    }
     drawMap(canvas, this.rgba, state.projection, state.centre, this.data.hatch);
     if (state.picked) {
       const [x, y] = mapPixel(canvas, state.projection, state.centre, state.picked);
-      ring(canvas.getContext('2d'), x, y, dpr * Math.max(1, w / dpr / 500));
+      ring(canvas.getContext("2d"), x, y, dpr * Math.max(1, w / dpr / 500));
     }
-    Object.assign(canvas.dataset, { projection: state.projection, centre: state.centre, lo: this.data.scale.lo, hi: this.data.scale.hi, scale: this.data.scale.kind });
-    canvas.setAttribute('aria-label', describe(this.data));
+    Object.assign(canvas.dataset, {
+      projection: state.projection,
+      centre: state.centre,
+      lo: this.data.scale.lo,
+      hi: this.data.scale.hi,
+      scale: this.data.scale.kind,
+    });
+    canvas.setAttribute("aria-label", describe(this.data));
     drawBar(this.bar, this.data.scale, this.data.unit);
   }
 }
 
 /** A text alternative: what is mapped, its range and where its extremes are. */
 export function describe({ label, dirs, values, unit: u }) {
-  let lo = -1; let hi = -1;
+  let lo = -1;
+  let hi = -1;
   values.forEach((v, i) => {
     if (!Number.isFinite(v)) return;
     if (lo < 0 || v < values[lo]) lo = i;
     if (hi < 0 || v > values[hi]) hi = i;
   });
   if (hi < 0) return `${label}: no values`;
-  const at = (i) => { const [a, b] = latLon(dirs[i]); return `lat ${a.toFixed(0)}°, lon ${b.toFixed(0)}°`; };
+  const at = (i) => {
+    const [a, b] = latLon(dirs[i]);
+    return `lat ${a.toFixed(0)}°, lon ${b.toFixed(0)}°`;
+  };
   return `${label} over ${dirs.length} directions: from ${fmt(values[lo], u)} at ${at(lo)} to ${fmt(values[hi], u)} at ${at(hi)}`;
 }
 
@@ -127,24 +200,32 @@ export function describe({ label, dirs, values, unit: u }) {
 export function drawBar(canvas, sc, label) {
   const dpr = window.devicePixelRatio || 1;
   const cssW = Math.max(120, canvas.parentElement.clientWidth);
-  canvas.width = Math.round(cssW * dpr); canvas.height = Math.round(40 * dpr);
-  canvas.style.width = `${cssW}px`; canvas.style.height = '40px';
-  const ctx = canvas.getContext('2d');
+  canvas.width = Math.round(cssW * dpr);
+  canvas.height = Math.round(40 * dpr);
+  canvas.style.width = `${cssW}px`;
+  canvas.style.height = "40px";
+  const ctx = canvas.getContext("2d");
   ctx.scale(dpr, dpr);
-  const l = 10; const r = cssW - 10; const bw = r - l;
+  const l = 10;
+  const r = cssW - 10;
+  const bw = r - l;
   for (let x = 0; x < bw; x++) {
     ctx.fillStyle = css(sc.colour(sc.lo + ((sc.hi - sc.lo) * (x + 0.5)) / bw));
     ctx.fillRect(l + x, 2, 1.5, 12);
   }
-  ctx.strokeStyle = '#444'; ctx.strokeRect(l, 2, bw, 12);
-  ctx.fillStyle = '#222'; ctx.font = '11px sans-serif'; ctx.textAlign = 'center';
+  ctx.strokeStyle = "#444";
+  ctx.strokeRect(l, 2, bw, 12);
+  ctx.fillStyle = "#222";
+  ctx.font = "11px sans-serif";
+  ctx.textAlign = "center";
   const ts = ticks(sc.lo, sc.hi, Math.max(2, Math.min(6, Math.floor(bw / 70))));
   for (const t of ts) {
     const x = l + ((t - sc.lo) / (sc.hi - sc.lo || 1)) * bw;
     ctx.fillRect(x - 0.5, 14, 1, 4);
     ctx.fillText(tickLabel(t, ts), x, 28);
   }
-  ctx.textAlign = 'right'; ctx.fillText(label, r, 39);
+  ctx.textAlign = "right";
+  ctx.fillText(label, r, 39);
 }
 
 /** The globe of a view: shows `set()` data like a SphereMap, rotates, picks. */
@@ -157,7 +238,12 @@ export class GlobeMap {
     this.globe = makeGlobe(this.canvas, this.overlay);
     if (!this.globe) return;
     state.add(this);
-    attachPointer(this.overlay, state, (x, y, r) => this.globe.directionAt(x, y, r.width), (d) => this.show(d));
+    attachPointer(
+      this.overlay,
+      state,
+      (x, y, r) => this.globe.directionAt(x, y, r.width),
+      (d) => this.show(d),
+    );
     new ResizeObserver(() => this.resize()).observe(this.overlay.parentElement);
     this.resize();
   }
@@ -171,7 +257,10 @@ export class GlobeMap {
   set(data) {
     this.data = data;
     if (!this.globe) return;
-    if (this.faced !== this.state.centre) { this.faced = this.state.centre; this.globe.face(this.state.centre); }
+    if (this.faced !== this.state.centre) {
+      this.faced = this.state.centre;
+      this.globe.face(this.state.centre);
+    }
     this.globe.setTexture(colourRaster(data.raster, data.values, data.scale));
     this.draw();
   }
@@ -179,8 +268,18 @@ export class GlobeMap {
   show(d) {
     if (!this.data) return;
     const i = indexAt(this.data.raster, d);
-    if (i >= 0) this.readout.textContent = readoutText(this.data.dirs, i, this.data.values[i], this.data.unit);
+    if (i >= 0)
+      this.readout.textContent = readoutText(
+        this.data.dirs,
+        i,
+        this.data.values[i],
+        this.data.unit,
+      );
   }
 
-  draw() { if (this.globe) this.globe.mark(this.state.picked); if (this.data) this.overlay.setAttribute('aria-label', `${describe(this.data)}; globe, arrow keys rotate`); }
+  draw() {
+    if (this.globe) this.globe.mark(this.state.picked);
+    if (this.data)
+      this.overlay.setAttribute("aria-label", `${describe(this.data)}; globe, arrow keys rotate`);
+  }
 }

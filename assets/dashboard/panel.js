@@ -3,33 +3,35 @@
 // files, and client-side exports of exactly what is on screen (PNG with its
 // colour bar and caption, CSV of the mapped field).
 
-import { downloadLink } from './api.js';
-import { inputs } from './inputs.js';
-import { jobParameters } from './jobs.js';
-import { latLon } from './sphere.js';
+import { downloadLink } from "./api.js";
+import { inputs } from "./inputs.js";
+import { jobParameters } from "./jobs.js";
+import { latLon } from "./sphere.js";
 
 export const $ = (id) => document.getElementById(id);
-export const figurePath = (id, name, query = '') => `/v1/jobs/${id}/figures/${name}${query}`;
-export const resultPath = (id, query = '') => `/v1/jobs/${id}/result${query}`;
+export const figurePath = (id, name, query = "") => `/v1/jobs/${id}/figures/${name}${query}`;
+export const resultPath = (id, query = "") => `/v1/jobs/${id}/result${query}`;
 
 /** Counts finished renders (the browser test waits on it). */
-export function rendered(counter = 'renders') {
+export function rendered(counter = "renders") {
   document.body.dataset[counter] = String(+(document.body.dataset[counter] || 0) + 1);
 }
 
 /** Marks `el` busy while `work` runs (a spinner line, aria-busy). */
-export async function loading(el, work, text = 'loading…') {
-  el.setAttribute('aria-busy', 'true');
-  el.classList.add('loading');
-  const note = document.createElement('p');
-  note.className = 'loading-note';
-  note.setAttribute('role', 'status');
+export async function loading(el, work, text = "loading…") {
+  el.setAttribute("aria-busy", "true");
+  el.classList.add("loading");
+  const note = document.createElement("p");
+  note.className = "loading-note";
+  note.setAttribute("role", "status");
   note.textContent = text;
   el.prepend(note);
-  try { return await work(); } finally {
+  try {
+    return await work();
+  } finally {
     note.remove();
-    el.classList.remove('loading');
-    el.removeAttribute('aria-busy');
+    el.classList.remove("loading");
+    el.removeAttribute("aria-busy");
   }
 }
 
@@ -38,33 +40,39 @@ export const modelName = (id) => (inputs.models.find((m) => m.id === id) || {}).
 
 /** The caption every figure of a job carries: model, job (short id), N and the
  *  key parameters (as the job list shows them). */
-export function caption(job, n, what = 'directions') {
-  const models = job.params.models ? job.params.models.map(modelName).join(' + ') : modelName(job.params.model);
+export function caption(job, n, what = "directions") {
+  const models = job.params.models
+    ? job.params.models.map(modelName).join(" + ")
+    : modelName(job.params.model);
   const rest = jobParameters(job).filter((x) => x !== `${n} ${what}`);
-  return [models, `job ${job.id.slice(0, 12)}`, `N = ${n} ${what}`, ...rest].join(' · ');
+  return [models, `job ${job.id.slice(0, 12)}`, `N = ${n} ${what}`, ...rest].join(" · ");
 }
 
 /** Replaces the contents of element `id` with download links: [text, path, filename]
  *  for server files, or [text, () => Blob, filename] for client exports. */
 export function downloads(id, links) {
   const box = $(id);
-  box.replaceChildren(document.createTextNode('download: '));
+  box.replaceChildren(document.createTextNode("download: "));
   links.forEach(([text, what, file], i) => {
-    if (i) box.append(' · ');
-    box.append(typeof what === 'function' ? blobLink(text, what, file) : downloadLink(text, what, file));
+    if (i) box.append(" · ");
+    box.append(
+      typeof what === "function" ? blobLink(text, what, file) : downloadLink(text, what, file),
+    );
   });
 }
 
 function blobLink(text, make, filename) {
-  const a = document.createElement('a');
+  const a = document.createElement("a");
   a.textContent = text;
-  a.href = '#';
-  a.className = 'download';
+  a.href = "#";
+  a.className = "download";
   a.onclick = async (ev) => {
     ev.preventDefault();
     const url = URL.createObjectURL(await make());
-    const tmp = document.createElement('a');
-    tmp.href = url; tmp.download = filename; tmp.click();
+    const tmp = document.createElement("a");
+    tmp.href = url;
+    tmp.download = filename;
+    tmp.click();
     setTimeout(() => URL.revokeObjectURL(url), 10000);
   };
   return a;
@@ -72,28 +80,36 @@ function blobLink(text, make, filename) {
 
 /** A PNG of a drawn map with its colour bar and a caption line under it. */
 export function mapPng(canvasId, text) {
-  return () => new Promise((ok) => {
-    const map = $(canvasId); const bar = $(`${canvasId}-bar`);
-    const out = document.createElement('canvas');
-    const pad = 8; const lines = [text, $(`${canvasId}-caption`)?.textContent || ''];
-    out.width = Math.max(map.width, bar.width) + 2 * pad;
-    out.height = map.height + bar.height + 44 + 2 * pad;
-    const ctx = out.getContext('2d');
-    ctx.fillStyle = '#fff'; ctx.fillRect(0, 0, out.width, out.height);
-    ctx.drawImage(map, pad, pad);
-    ctx.drawImage(bar, pad, pad + map.height);
-    ctx.fillStyle = '#222'; ctx.font = '14px sans-serif';
-    lines.forEach((l, i) => ctx.fillText(l, pad, pad + map.height + bar.height + 18 + 18 * i));
-    out.toBlob(ok, 'image/png');
-  });
+  return () =>
+    new Promise((ok) => {
+      const map = $(canvasId);
+      const bar = $(`${canvasId}-bar`);
+      const out = document.createElement("canvas");
+      const pad = 8;
+      const lines = [text, $(`${canvasId}-caption`)?.textContent || ""];
+      out.width = Math.max(map.width, bar.width) + 2 * pad;
+      out.height = map.height + bar.height + 44 + 2 * pad;
+      const ctx = out.getContext("2d");
+      ctx.fillStyle = "#fff";
+      ctx.fillRect(0, 0, out.width, out.height);
+      ctx.drawImage(map, pad, pad);
+      ctx.drawImage(bar, pad, pad + map.height);
+      ctx.fillStyle = "#222";
+      ctx.font = "14px sans-serif";
+      lines.forEach((l, i) => ctx.fillText(l, pad, pad + map.height + bar.height + 18 + 18 * i));
+      out.toBlob(ok, "image/png");
+    });
 }
 
 /** A CSV of one mapped field: direction, latitude, longitude, value. */
-export function fieldCsv(dirs, values, column, header = '') {
+export function fieldCsv(dirs, values, column, header = "") {
   return () => {
-    const rows = dirs.map((d, i) => { const [lat, lon] = latLon(d); return `${d.join(',')},${lat.toFixed(4)},${lon.toFixed(4)},${values[i] ?? ''}`; });
-    const text = `${header ? `# ${header}\n` : ''}x,y,z,lat_deg,lon_deg,${column}\n${rows.join('\n')}\n`;
-    return new Blob([text], { type: 'text/csv' });
+    const rows = dirs.map((d, i) => {
+      const [lat, lon] = latLon(d);
+      return `${d.join(",")},${lat.toFixed(4)},${lon.toFixed(4)},${values[i] ?? ""}`;
+    });
+    const text = `${header ? `# ${header}\n` : ""}x,y,z,lat_deg,lon_deg,${column}\n${rows.join("\n")}\n`;
+    return new Blob([text], { type: "text/csv" });
   };
 }
 
@@ -101,18 +117,33 @@ export function fieldCsv(dirs, values, column, header = '') {
  *  is not split across the ±180° edge. */
 export function peakLongitude(dirs, values) {
   let best = -1;
-  values.forEach((v, i) => { if (Number.isFinite(v) && (best < 0 || v > values[best])) best = i; });
+  values.forEach((v, i) => {
+    if (Number.isFinite(v) && (best < 0 || v > values[best])) best = i;
+  });
   return best < 0 ? 0 : Math.round(latLon(dirs[best])[1]);
 }
 
 /** HTML of the projection and centre controls shared by the map views. */
-export const mapControls = (prefix) => `<label>Projection <select id="${prefix}-projection"><option>mollweide</option><option>equirectangular</option></select></label>
+export const mapControls = (
+  prefix,
+) => `<label>Projection <select id="${prefix}-projection"><option>mollweide</option><option>equirectangular</option></select></label>
   <label>Centre longitude <select id="${prefix}-centre"><option value="peak">peak</option><option value="0">0° (+x)</option><option value="90">90° (+y)</option><option value="180">180° (−x)</option><option value="-90">−90° (−y)</option></select></label>`;
 
 /** Wires the projection and centre controls to a MapState (`peak`: its longitude). */
 export function wireMapControls(prefix, state, peak) {
-  const centre = () => { const v = $(`${prefix}-centre`).value; state.centre = v === 'peak' ? peak() : +v; };
+  const centre = () => {
+    const v = $(`${prefix}-centre`).value;
+    state.centre = v === "peak" ? peak() : +v;
+  };
   centre();
-  $(`${prefix}-projection`).onchange = () => { state.projection = $(`${prefix}-projection`).value; state.redraw(); rendered(); };
-  $(`${prefix}-centre`).onchange = () => { centre(); state.redraw(); rendered(); };
+  $(`${prefix}-projection`).onchange = () => {
+    state.projection = $(`${prefix}-projection`).value;
+    state.redraw();
+    rendered();
+  };
+  $(`${prefix}-centre`).onchange = () => {
+    centre();
+    state.redraw();
+    rendered();
+  };
 }

@@ -2,8 +2,26 @@
 // magnitudes, a blue-white-red diverging scale for differences, ticks at round
 // numbers, and a text colour readable on any fill.
 
-const VIRIDIS = [[68, 1, 84], [72, 40, 120], [62, 73, 137], [49, 104, 142], [38, 130, 142], [31, 158, 137], [53, 183, 121], [110, 206, 88], [253, 231, 37]];
-const RDBU = [[33, 102, 172], [103, 169, 207], [209, 229, 240], [247, 247, 247], [253, 219, 199], [239, 138, 98], [178, 24, 43]];
+const VIRIDIS = [
+  [68, 1, 84],
+  [72, 40, 120],
+  [62, 73, 137],
+  [49, 104, 142],
+  [38, 130, 142],
+  [31, 158, 137],
+  [53, 183, 121],
+  [110, 206, 88],
+  [253, 231, 37],
+];
+const RDBU = [
+  [33, 102, 172],
+  [103, 169, 207],
+  [209, 229, 240],
+  [247, 247, 247],
+  [253, 219, 199],
+  [239, 138, 98],
+  [178, 24, 43],
+];
 export const MISSING = [187, 187, 187];
 
 /** Piecewise-linear interpolation of a colour table at t in [0, 1]. */
@@ -20,10 +38,15 @@ export function viridis(t) {
 }
 
 /** A colour scale over [lo, hi]: `colour(v)` is RGB, `kind` names the table. */
-export function scale(lo, hi, kind = 'viridis') {
+export function scale(lo, hi, kind = "viridis") {
   const span = hi - lo || 1;
-  const table = kind === 'diverging' ? RDBU : VIRIDIS;
-  return { lo, hi, kind, colour: (v) => (v == null || !Number.isFinite(v) ? MISSING : lerp(table, (v - lo) / span)) };
+  const table = kind === "diverging" ? RDBU : VIRIDIS;
+  return {
+    lo,
+    hi,
+    kind,
+    colour: (v) => (v == null || !Number.isFinite(v) ? MISSING : lerp(table, (v - lo) / span)),
+  };
 }
 
 /** A scale from 0 to the largest finite value (1 when there is none). */
@@ -37,7 +60,7 @@ export function magnitudeScale(...series) {
 export function differenceScale(...series) {
   let m = 0;
   for (const s of series) for (const v of s) if (Number.isFinite(v)) m = Math.max(m, Math.abs(v));
-  return scale(-(m || 1), m || 1, 'diverging');
+  return scale(-(m || 1), m || 1, "diverging");
 }
 
 /** About `n` ticks in [lo, hi] at 1, 2 or 5 times a power of ten. */
@@ -47,7 +70,8 @@ export function ticks(lo, hi, n = 5) {
   const mag = 10 ** Math.floor(Math.log10(raw));
   const step = [1, 2, 5, 10].map((k) => k * mag).find((s) => s >= raw * 0.999);
   const out = [];
-  for (let k = Math.ceil(lo / step - 1e-9); k * step <= hi + 1e-9 * step; k++) out.push(+(k * step).toPrecision(12));
+  for (let k = Math.ceil(lo / step - 1e-9); k * step <= hi + 1e-9 * step; k++)
+    out.push(+(k * step).toPrecision(12));
   return out;
 }
 
@@ -60,14 +84,17 @@ export function tickLabel(v, ts) {
 
 /** WCAG relative luminance of an sRGB colour. */
 function luminance([r, g, b]) {
-  const c = (x) => { const s = x / 255; return s <= 0.03928 ? s / 12.92 : ((s + 0.055) / 1.055) ** 2.4; };
+  const c = (x) => {
+    const s = x / 255;
+    return s <= 0.03928 ? s / 12.92 : ((s + 0.055) / 1.055) ** 2.4;
+  };
   return 0.2126 * c(r) + 0.7152 * c(g) + 0.0722 * c(b);
 }
 
 /** Black or white, whichever contrasts more with `rgb` (WCAG contrast ratio). */
 export function textOn(rgb) {
   const l = luminance(rgb);
-  return (l + 0.05) / 0.05 > 1.05 / (l + 0.05) ? '#000' : '#fff';
+  return (l + 0.05) / 0.05 > 1.05 / (l + 0.05) ? "#000" : "#fff";
 }
 
 /** CSS colour of an RGB triple. */

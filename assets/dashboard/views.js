@@ -2,42 +2,53 @@
 // state while it fetches and draws, scrolls it into sight, and keeps the URL
 // (#job=…&muscle=…) in step so a reload reopens the same view.
 
-import { say } from './api.js';
-import { monteCarloView } from './montecarlo.js';
-import { optimumView } from './optimum.js';
-import { $, loading } from './panel.js';
-import { polytopeView } from './polytope.js';
-import { samplesView } from './samples.js';
-import { compareView, statsView } from './stats.js';
-import { velocityView } from './velocity.js';
-import { vectormapView } from './vectormap.js';
+import { say } from "./api.js";
+import { monteCarloView } from "./montecarlo.js";
+import { optimumView } from "./optimum.js";
+import { $, loading } from "./panel.js";
+import { polytopeView } from "./polytope.js";
+import { samplesView } from "./samples.js";
+import { compareView, statsView } from "./stats.js";
+import { velocityView } from "./velocity.js";
+import { vectormapView } from "./vectormap.js";
 
-const VIEWS = { vectormap: vectormapView, vectormap_stats: statsView, polytope: polytopeView, fiber_velocity: velocityView,
-  force_monte_carlo: monteCarloView, optimum: optimumView, activation_samples: samplesView };
+const VIEWS = {
+  vectormap: vectormapView,
+  vectormap_stats: statsView,
+  polytope: polytopeView,
+  fiber_velocity: velocityView,
+  force_monte_carlo: monteCarloView,
+  optimum: optimumView,
+  activation_samples: samplesView,
+};
 
 /** Called when the dashboard submits a job of its own (app.js refreshes the list). */
 let jobsChanged = () => {};
-export function onJobsChanged(f) { jobsChanged = f; }
+export function onJobsChanged(f) {
+  jobsChanged = f;
+}
 
 /** The view state in the URL's fragment. */
 export const readHash = () => Object.fromEntries(new URLSearchParams(location.hash.slice(1)));
 function setHash(state) {
-  const h = new URLSearchParams(Object.entries(state).filter(([, v]) => v !== undefined && v !== null && v !== '')).toString();
-  if (location.hash.slice(1) !== h) history.replaceState(null, '', `#${h}`);
+  const h = new URLSearchParams(
+    Object.entries(state).filter(([, v]) => v !== undefined && v !== null && v !== ""),
+  ).toString();
+  if (location.hash.slice(1) !== h) history.replaceState(null, "", `#${h}`);
 }
 
 /** Runs `work(body)` in the view panel with a loading state; `title` heads it. */
 async function open(title, work) {
-  $('view').hidden = false;
-  $('view-title').textContent = title;
-  const body = $('view-body');
-  body.innerHTML = '';
-  delete $('view').dataset.renderMs;
-  $('view').scrollIntoView({ block: 'start', behavior: 'instant' });
+  $("view").hidden = false;
+  $("view-title").textContent = title;
+  const body = $("view-body");
+  body.innerHTML = "";
+  delete $("view").dataset.renderMs;
+  $("view").scrollIntoView({ block: "start", behavior: "instant" });
   const t0 = performance.now();
   try {
-    await loading($('view'), () => work(body));
-    $('view').dataset.renderMs = String(Math.round(performance.now() - t0));
+    await loading($("view"), () => work(body));
+    $("view").dataset.renderMs = String(Math.round(performance.now() - t0));
   } catch (e) {
     say(`cannot show the result: ${e.message}`, true);
   }
@@ -46,7 +57,10 @@ async function open(title, work) {
 /** Shows a succeeded job (`hash`: view state to restore, e.g. after a reload). */
 export function showJob(job, hash = {}) {
   const view = VIEWS[job.kind];
-  if (!view) { say(`no view for ${job.kind} yet`, true); return Promise.resolve(); }
+  if (!view) {
+    say(`no view for ${job.kind} yet`, true);
+    return Promise.resolve();
+  }
   setHash({ job: job.id });
   return open(`${job.kind} ${job.id}`, (body) => view(job, body, hash, setHash, jobsChanged));
 }

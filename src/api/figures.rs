@@ -9,7 +9,8 @@ use axum::response::{IntoResponse, Response};
 
 use super::reads::find_succeeded;
 use super::{ApiError, ApiPath, ApiQuery, AppState};
-use crate::figures::{self, FigureError, Format};
+use crate::figures::error::FigureError;
+use crate::figures::{self, Format};
 use crate::jobs::kinds::{self, figure::FigureContext, figure::FigureQuery};
 use crate::model::fields::Invalid;
 use crate::result::json::strings;

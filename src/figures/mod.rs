@@ -5,6 +5,7 @@
 pub mod caption;
 pub mod colour;
 pub mod curves;
+pub mod error;
 pub mod polytope;
 pub mod samples;
 pub mod sphere;
@@ -13,22 +14,13 @@ pub mod velocity;
 
 use crate::model::fields::Invalid;
 use colour::Scale;
+use error::FigureError;
 use sphere::{MapPanel, NearestIndex, Projection};
 use svg::{Heading, Svg};
 
 /// Smallest and largest accepted figure side in pixels.
 pub const MIN_SIDE: u32 = 100;
 pub const MAX_SIDE: u32 = 4000;
-
-#[derive(Debug, thiserror::Error)]
-pub enum FigureError {
-    /// A query parameter (size, muscle, alpha, ...) is invalid: 422.
-    #[error(transparent)]
-    Invalid(#[from] Invalid),
-    /// The rasteriser refused the SVG: a bug here, so 500.
-    #[error("could not rasterise the figure: {0}")]
-    Raster(String),
-}
 
 /// The image format of a figure.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]

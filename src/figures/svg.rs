@@ -5,8 +5,8 @@
 use std::fmt::Write;
 use std::sync::{Arc, OnceLock};
 
-use super::FigureError;
 use super::colour::{Scale, nice_ticks, tick_label};
+use super::error::FigureError;
 
 /// DejaVu Sans (Bitstream Vera licence, see assets/fonts/DejaVu-LICENSE.txt):
 /// compiled in so PNGs look the same on every machine and need no system fonts.

@@ -202,7 +202,7 @@ impl Part {
     }
 }
 
-/// The chunks covering `0..n` ([`in_order`]), opened (in parallel: a
+/// The chunks covering `0..n` (in order), opened (in parallel: a
 /// sweep's parts are large).
 pub fn open_parts(
     chunks: Vec<(ChunkRecord, Option<Vec<u8>>)>,

@@ -13,7 +13,7 @@ use super::codec::{CodecError, FRAME_VALUES, StoredResult};
 use super::error::RenderError;
 use super::layout::Field;
 use super::narrowing::Narrowing;
-use super::table::BLOCK_VALUES;
+use super::table::{BLOCK_VALUES, blocks};
 use crate::model::fields::Invalid;
 
 /// A JSON object written member by member to `w`.
@@ -66,19 +66,6 @@ pub fn write_f64(buf: &mut Vec<u8>, x: f64) {
 /// Bytes of the JSON of one frame of numbers, reserved ahead (ryu writes at
 /// most 24 bytes per f64, and a comma).
 pub const FRAME_JSON_BYTES: usize = FRAME_VALUES * 25;
-
-/// Blocks of at most `block` positions covering `range`, aligned to `block`.
-pub fn blocks(range: Range<usize>, block: usize) -> impl Iterator<Item = Range<usize>> {
-    let mut k = range.start;
-    std::iter::from_fn(move || {
-        (k < range.end).then(|| {
-            let e = ((k / block + 1) * block).min(range.end);
-            let r = k..e;
-            k = e;
-            r
-        })
-    })
-}
 
 /// The values `range` of an array as a JSON array, `each` writing one value.
 pub fn series(

@@ -7,12 +7,24 @@ use std::ops::Range;
 
 use super::codec::{CodecError, FRAME_VALUES, StoredResult};
 use super::error::RenderError;
-use super::json::blocks;
 use super::layout::Field;
 
 /// Most decoded values a render holds at once (a table's block of rows, or
 /// the activation columns of a block of directions).
 pub const BLOCK_VALUES: usize = 1 << 20;
+
+/// Blocks of at most `block` positions covering `range`, aligned to `block`.
+pub fn blocks(range: Range<usize>, block: usize) -> impl Iterator<Item = Range<usize>> {
+    let mut k = range.start;
+    std::iter::from_fn(move || {
+        (k < range.end).then(|| {
+            let e = ((k / block + 1) * block).min(range.end);
+            let r = k..e;
+            k = e;
+            r
+        })
+    })
+}
 
 /// Where a table column's values come from.
 #[derive(Debug, Clone)]

@@ -38,20 +38,36 @@
 //
 // A fresh profile (--user-data-dir) per run, removed afterwards.
 // usage: node dashboard.mjs BASE_URL MODELS_DIR SHOT_DIR
-import { chromium } from 'playwright-core';
-import { mkdtempSync, readFileSync, rmSync } from 'node:fs';
-import { inflateSync } from 'node:zlib';
-import { createRequire } from 'node:module';
-import { tmpdir } from 'node:os';
-import { join } from 'node:path';
+import { chromium } from "playwright-core";
+import { mkdtempSync, readFileSync, rmSync } from "node:fs";
+import { inflateSync } from "node:zlib";
+import { createRequire } from "node:module";
+import { tmpdir } from "node:os";
+import { join } from "node:path";
 
 const [base, modelsDir, shotDir] = process.argv.slice(2);
-const axeSource = readFileSync(createRequire(import.meta.url).resolve('axe-core/axe.min.js'), 'utf8');
-const profile = mkdtempSync(join(tmpdir(), 'musclefeas-chromium-'));
-const args = ['--headless', '--no-sandbox', '--disable-gpu', '--enable-unsafe-swiftshader', '--disable-quic', '--no-first-run',
-  '--disable-background-networking', '--disable-component-update', '--disable-sync'];
+const axeSource = readFileSync(
+  createRequire(import.meta.url).resolve("axe-core/axe.min.js"),
+  "utf8",
+);
+const profile = mkdtempSync(join(tmpdir(), "musclefeas-chromium-"));
+const args = [
+  "--headless",
+  "--no-sandbox",
+  "--disable-gpu",
+  "--enable-unsafe-swiftshader",
+  "--disable-quic",
+  "--no-first-run",
+  "--disable-background-networking",
+  "--disable-component-update",
+  "--disable-sync",
+];
 const browser = await chromium.launchPersistentContext(profile, {
-  headless: true, viewport: { width: 1440, height: 900 }, executablePath: process.env.CHROMIUM || '/usr/bin/chromium', args, timeout: 20000,
+  headless: true,
+  viewport: { width: 1440, height: 900 },
+  executablePath: process.env.CHROMIUM || "/usr/bin/chromium",
+  args,
+  timeout: 20000,
 });
 const errors = [];
 const step = (s) => console.log(`[dashboard] ${s}`);
@@ -62,8 +78,26 @@ const JOB_WAIT = 180000;
 // The colour tables, as published (viridis at 9 stops; RdBu at 7), and the
 // inverse projections, written here independently of the dashboard's code.
 const TABLES = {
-  viridis: [[68, 1, 84], [72, 40, 120], [62, 73, 137], [49, 104, 142], [38, 130, 142], [31, 158, 137], [53, 183, 121], [110, 206, 88], [253, 231, 37]],
-  diverging: [[33, 102, 172], [103, 169, 207], [209, 229, 240], [247, 247, 247], [253, 219, 199], [239, 138, 98], [178, 24, 43]],
+  viridis: [
+    [68, 1, 84],
+    [72, 40, 120],
+    [62, 73, 137],
+    [49, 104, 142],
+    [38, 130, 142],
+    [31, 158, 137],
+    [53, 183, 121],
+    [110, 206, 88],
+    [253, 231, 37],
+  ],
+  diverging: [
+    [33, 102, 172],
+    [103, 169, 207],
+    [209, 229, 240],
+    [247, 247, 247],
+    [253, 219, 199],
+    [239, 138, 98],
+    [178, 24, 43],
+  ],
 };
 function expectedColour(kind, lo, hi, v) {
   if (v == null || !Number.isFinite(v)) return [187, 187, 187];
@@ -75,8 +109,12 @@ function expectedColour(kind, lo, hi, v) {
 /** Map (u, v) in [-1, 1]^2 to a unit direction, or null off the map. Mollweide:
  *  v = sin(theta), sin(lat) = (2 theta + sin 2 theta) / pi, lon = pi u / cos(theta). */
 function mapDirection(projection, u, v, centreDeg) {
-  let lat; let lon;
-  if (projection === 'equirectangular') { lat = (v * Math.PI) / 2; lon = u * Math.PI; } else {
+  let lat;
+  let lon;
+  if (projection === "equirectangular") {
+    lat = (v * Math.PI) / 2;
+    lon = u * Math.PI;
+  } else {
     if (Math.abs(v) >= 1) return null;
     const th = Math.asin(v);
     lat = Math.asin((2 * th + Math.sin(2 * th)) / Math.PI);
@@ -89,41 +127,68 @@ function mapDirection(projection, u, v, centreDeg) {
 /** Indices of the directions within 1.5 degrees of the nearest one to `p` (the
  *  dashboard colours 1-degree cells by their centre's nearest direction). */
 function nearest(dirs, p) {
-  const ang = dirs.map((d) => Math.acos(Math.max(-1, Math.min(1, (d[0] * p[0] + d[1] * p[1] + d[2] * p[2]) / Math.hypot(...d)))));
+  const ang = dirs.map((d) =>
+    Math.acos(
+      Math.max(-1, Math.min(1, (d[0] * p[0] + d[1] * p[1] + d[2] * p[2]) / Math.hypot(...d))),
+    ),
+  );
   const best = Math.min(...ang);
-  return ang.map((a, i) => [a, i]).filter(([a]) => a <= best + (1.5 * Math.PI) / 180).map(([, i]) => i);
+  return ang
+    .map((a, i) => [a, i])
+    .filter(([a]) => a <= best + (1.5 * Math.PI) / 180)
+    .map(([, i]) => i);
 }
 
 /** Decodes an 8-bit, non-interlaced RGB or RGBA PNG (what canvas.toBlob
  *  writes) to { width, height, rgba }: chunks, zlib inflate of the IDAT data,
  *  then the five scanline filters of the PNG specification. */
 function decodePng(buf) {
-  if (buf.readUInt32BE(0) !== 0x89504e47) throw new Error('not a PNG');
-  let at = 8; let ihdr = null; const idat = [];
+  if (buf.readUInt32BE(0) !== 0x89504e47) throw new Error("not a PNG");
+  let at = 8;
+  let ihdr = null;
+  const idat = [];
   while (at < buf.length) {
-    const len = buf.readUInt32BE(at); const type = buf.toString('latin1', at + 4, at + 8); const data = buf.subarray(at + 8, at + 8 + len);
-    if (type === 'IHDR') ihdr = { width: data.readUInt32BE(0), height: data.readUInt32BE(4), depth: data[8], colour: data[9], interlace: data[12] };
-    if (type === 'IDAT') idat.push(data);
-    if (type === 'IEND') break;
+    const len = buf.readUInt32BE(at);
+    const type = buf.toString("latin1", at + 4, at + 8);
+    const data = buf.subarray(at + 8, at + 8 + len);
+    if (type === "IHDR")
+      ihdr = {
+        width: data.readUInt32BE(0),
+        height: data.readUInt32BE(4),
+        depth: data[8],
+        colour: data[9],
+        interlace: data[12],
+      };
+    if (type === "IDAT") idat.push(data);
+    if (type === "IEND") break;
     at += 12 + len;
   }
   const { width, height, depth, colour, interlace } = ihdr;
-  if (depth !== 8 || interlace !== 0 || (colour !== 6 && colour !== 2)) throw new Error(`PNG depth ${depth}, colour type ${colour}, interlace ${interlace}: not decoded here`);
-  const bpp = colour === 6 ? 4 : 3; const stride = width * bpp;
+  if (depth !== 8 || interlace !== 0 || (colour !== 6 && colour !== 2))
+    throw new Error(
+      `PNG depth ${depth}, colour type ${colour}, interlace ${interlace}: not decoded here`,
+    );
+  const bpp = colour === 6 ? 4 : 3;
+  const stride = width * bpp;
   const raw = inflateSync(Buffer.concat(idat));
   const px = new Uint8Array(height * stride);
   for (let y = 0; y < height; y++) {
-    const filter = raw[y * (stride + 1)]; const line = raw.subarray(y * (stride + 1) + 1, (y + 1) * (stride + 1));
+    const filter = raw[y * (stride + 1)];
+    const line = raw.subarray(y * (stride + 1) + 1, (y + 1) * (stride + 1));
     for (let i = 0; i < stride; i++) {
-      const a = i >= bpp ? px[y * stride + i - bpp] : 0; const b = y ? px[(y - 1) * stride + i] : 0; const c = i >= bpp && y ? px[(y - 1) * stride + i - bpp] : 0;
-      const p = a + b - c; const [pa, pb, pc] = [Math.abs(p - a), Math.abs(p - b), Math.abs(p - c)];
+      const a = i >= bpp ? px[y * stride + i - bpp] : 0;
+      const b = y ? px[(y - 1) * stride + i] : 0;
+      const c = i >= bpp && y ? px[(y - 1) * stride + i - bpp] : 0;
+      const p = a + b - c;
+      const [pa, pb, pc] = [Math.abs(p - a), Math.abs(p - b), Math.abs(p - c)];
       const pred = [0, a, b, (a + b) >> 1, pa <= pb && pa <= pc ? a : pb <= pc ? b : c][filter];
       if (pred === undefined) throw new Error(`PNG filter ${filter}`);
       px[y * stride + i] = (line[i] + pred) & 255;
     }
   }
   const rgba = new Uint8Array(width * height * 4);
-  for (let k = 0; k < width * height; k++) for (let ch = 0; ch < 4; ch++) rgba[4 * k + ch] = ch < bpp ? px[bpp * k + ch] : 255;
+  for (let k = 0; k < width * height; k++)
+    for (let ch = 0; ch < 4; ch++) rgba[4 * k + ch] = ch < bpp ? px[bpp * k + ch] : 255;
   return { width, height, rgba };
 }
 
@@ -131,29 +196,46 @@ function decodePng(buf) {
 async function colourCheck(page, id, dirs, values, what) {
   const probe = await page.evaluate((id) => {
     const c = document.getElementById(id);
-    const ctx = c.getContext('2d');
+    const ctx = c.getContext("2d");
     const pts = [];
     let s = 12345;
-    const rnd = () => { s = (s * 1103515245 + 12345) % 2147483648; return s / 2147483648; };
+    const rnd = () => {
+      s = (s * 1103515245 + 12345) % 2147483648;
+      return s / 2147483648;
+    };
     for (let k = 0; k < 160; k++) {
-      const x = Math.floor(rnd() * c.width); const y = Math.floor(rnd() * c.height);
+      const x = Math.floor(rnd() * c.width);
+      const y = Math.floor(rnd() * c.height);
       const d = ctx.getImageData(x, y, 1, 1).data;
       pts.push([x, y, d[0], d[1], d[2]]);
     }
     return { w: c.width, h: c.height, ds: { ...c.dataset }, pts };
   }, id);
   const { projection, centre, lo, hi, scale } = probe.ds;
-  let tested = 0; let ok = 0;
+  let tested = 0;
+  let ok = 0;
   for (const [x, y, r, g, b] of probe.pts) {
-    const p = mapDirection(projection, ((x + 0.5) / probe.w) * 2 - 1, 1 - ((y + 0.5) / probe.h) * 2, +centre);
+    const p = mapDirection(
+      projection,
+      ((x + 0.5) / probe.w) * 2 - 1,
+      1 - ((y + 0.5) / probe.h) * 2,
+      +centre,
+    );
     if (!p) continue;
     tested++;
-    const match = nearest(dirs, p).some((i) => expectedColour(scale, +lo, +hi, values[i]).every((c, k) => Math.abs(c - [r, g, b][k]) <= 2));
+    const match = nearest(dirs, p).some((i) =>
+      expectedColour(scale, +lo, +hi, values[i]).every((c, k) => Math.abs(c - [r, g, b][k]) <= 2),
+    );
     if (match) ok++;
   }
   // Axis labels and the picked-direction ring cover a few pixels.
-  if (tested < 40 || ok < 0.9 * tested) throw new Error(`#${id} (${what}): ${ok} of ${tested} sampled pixels show the served value's colour`);
-  step(`#${id} colour check (${what}): ${ok}/${tested} pixels match the served values through the ${scale} scale [${(+lo).toPrecision(4)}, ${(+hi).toPrecision(4)}]`);
+  if (tested < 40 || ok < 0.9 * tested)
+    throw new Error(
+      `#${id} (${what}): ${ok} of ${tested} sampled pixels show the served value's colour`,
+    );
+  step(
+    `#${id} colour check (${what}): ${ok}/${tested} pixels match the served values through the ${scale} scale [${(+lo).toPrecision(4)}, ${(+hi).toPrecision(4)}]`,
+  );
   return probe.ds;
 }
 
@@ -164,28 +246,45 @@ async function readoutCheck(page, id, dirs, values, tap = false) {
   const [fx, fy] = [0.5, 0.42];
   if (tap) await page.touchscreen.tap(box.x + box.width * fx, box.y + box.height * fy);
   else await page.mouse.move(box.x + box.width * fx, box.y + box.height * fy);
-  await page.waitForFunction((id) => document.getElementById(`${id}-readout`).textContent.includes(':'), id);
+  await page.waitForFunction(
+    (id) => document.getElementById(`${id}-readout`).textContent.includes(":"),
+    id,
+  );
   const ds = await page.evaluate((id) => document.getElementById(id).dataset, id);
   const text = await page.textContent(`#${id}-readout`);
   const p = mapDirection(ds.projection, fx * 2 - 1, 1 - fy * 2, +ds.centre);
   const cands = nearest(dirs, p);
   const shown = Number(/: (-?[\d.]+(?:e-?\d+)?)/.exec(text)[1]);
-  if (!cands.some((i) => Math.abs(values[i] - shown) <= 0.006 * Math.max(1, Math.abs(values[i])))) throw new Error(`#${id} readout "${text}" is not a served value near the pointer`);
+  if (!cands.some((i) => Math.abs(values[i] - shown) <= 0.006 * Math.max(1, Math.abs(values[i]))))
+    throw new Error(`#${id} readout "${text}" is not a served value near the pointer`);
   step(`#${id} readout: ${text}`);
 }
 
 /** axe-core on the page as it is: no serious or critical violation. */
 async function axeCheck(page, what) {
-  if (!(await page.evaluate(() => typeof window.axe !== 'undefined'))) await page.evaluate(axeSource); // through the debugger: the page's CSP (script-src 'self') stays on
-  const found = await page.evaluate(async () => (await window.axe.run(document, { resultTypes: ['violations'] })).violations
-    .filter((v) => v.impact === 'serious' || v.impact === 'critical').map((v) => `${v.id} (${v.impact}): ${v.nodes.slice(0, 3).map((n) => n.target.join(' ')).join(', ')}`));
-  if (found.length) throw new Error(`axe on ${what}: ${found.join('; ')}`);
+  if (!(await page.evaluate(() => typeof window.axe !== "undefined")))
+    await page.evaluate(axeSource); // through the debugger: the page's CSP (script-src 'self') stays on
+  const found = await page.evaluate(async () =>
+    (await window.axe.run(document, { resultTypes: ["violations"] })).violations
+      .filter((v) => v.impact === "serious" || v.impact === "critical")
+      .map(
+        (v) =>
+          `${v.id} (${v.impact}): ${v.nodes
+            .slice(0, 3)
+            .map((n) => n.target.join(" "))
+            .join(", ")}`,
+      ),
+  );
+  if (found.length) throw new Error(`axe on ${what}: ${found.join("; ")}`);
   step(`axe: no serious or critical violation on ${what}`);
 }
 
 /** No horizontal scrolling at the current viewport width. */
 async function overflowCheck(page, what) {
-  const [sw, w] = await page.evaluate(() => [document.documentElement.scrollWidth, window.innerWidth]);
+  const [sw, w] = await page.evaluate(() => [
+    document.documentElement.scrollWidth,
+    window.innerWidth,
+  ]);
   if (sw > w) throw new Error(`${what}: the page is ${sw} px wide at a ${w} px viewport`);
 }
 
@@ -198,175 +297,272 @@ try {
   // step provokes on purpose are let through, while that step runs.
   let expectedStatus = [];
   const watchConsole = (p) => {
-    p.on('console', (m) => {
-      if (m.type() !== 'error') return;
+    p.on("console", (m) => {
+      if (m.type() !== "error") return;
       const status = /the server responded with a status of (\d+)/.exec(m.text());
       if (status && expectedStatus.includes(+status[1])) return;
       errors.push(`console: ${m.text()}`);
     });
-    p.on('pageerror', (e) => errors.push(`page: ${e.message}`));
-    p.on('requestfailed', (r) => { if (!r.url().startsWith('blob:')) errors.push(`request failed: ${r.url()}`); });
+    p.on("pageerror", (e) => errors.push(`page: ${e.message}`));
+    p.on("requestfailed", (r) => {
+      if (!r.url().startsWith("blob:")) errors.push(`request failed: ${r.url()}`);
+    });
   };
   watchConsole(page);
   // Nothing may leave loopback.
-  await page.route('**/*', (route) => (route.request().url().startsWith(base) || route.request().url().startsWith('data:')
-    ? route.continue() : (errors.push(`external request: ${route.request().url()}`), route.abort())));
+  await page.route("**/*", (route) =>
+    route.request().url().startsWith(base) || route.request().url().startsWith("data:")
+      ? route.continue()
+      : (errors.push(`external request: ${route.request().url()}`), route.abort()),
+  );
 
   /** Submits the job form; returns the new job's id (from the status line). */
   const submit = async () => {
-    const before = await page.textContent('#message');
-    await page.click('#job-submit');
+    const before = await page.textContent("#message");
+    await page.click("#job-submit");
     await page.waitForFunction((prev) => {
-      const t = document.getElementById('message').textContent;
+      const t = document.getElementById("message").textContent;
       return t !== prev && /^(submitted|job) j_/.test(t);
     }, before);
-    return /j_\w+/.exec(await page.textContent('#message'))[0];
+    return /j_\w+/.exec(await page.textContent("#message"))[0];
   };
   /** Waits for job `id`'s view to open by itself and finish drawing; records its render time. */
   const opened = async (id, kind) => {
-    await page.waitForFunction((id) => document.getElementById('view-title').textContent.endsWith(id) && document.getElementById('view').dataset.renderMs,
-      id, { timeout: JOB_WAIT });
-    const ms = +(await page.evaluate(() => document.getElementById('view').dataset.renderMs));
+    await page.waitForFunction(
+      (id) =>
+        document.getElementById("view-title").textContent.endsWith(id) &&
+        document.getElementById("view").dataset.renderMs,
+      id,
+      { timeout: JOB_WAIT },
+    );
+    const ms = +(await page.evaluate(() => document.getElementById("view").dataset.renderMs));
     renderTimes.push(`${kind} ${ms} ms`);
     step(`${kind} job ${id} succeeded; its view opened by itself and drew in ${ms} ms`);
   };
   const shot = (name) => page.screenshot({ path: join(shotDir, `${name}.png`), fullPage: true });
 
-  await page.goto(base + '/');
+  await page.goto(base + "/");
   await page.waitForSelector('#message:text("ready")');
-  step('loaded');
+  step("loaded");
   const upload = async (file, selector) => {
-    await page.setInputFiles('#input-file', join(modelsDir, file));
+    await page.setInputFiles("#input-file", join(modelsDir, file));
     await page.waitForSelector(selector);
   };
-  for (const f of ['human-arm-17', 'cat-nikey', 'cat-russl', 'cat-birdy']) await upload(`${f}.json`, `#model-list button:has-text("${f}")`);
-  await upload('disc-throw.json', '#motion-list button:has-text("disc-throw")');
-  const cat = JSON.parse(readFileSync(join(modelsDir, 'cat-birdy.json'), 'utf8'));
+  for (const f of ["human-arm-17", "cat-nikey", "cat-russl", "cat-birdy"])
+    await upload(`${f}.json`, `#model-list button:has-text("${f}")`);
+  await upload("disc-throw.json", '#motion-list button:has-text("disc-throw")');
+  const cat = JSON.parse(readFileSync(join(modelsDir, "cat-birdy.json"), "utf8"));
   await page.click('#model-list button:has-text("cat-birdy")');
-  await page.waitForFunction(() => document.querySelector('#inspect h3')?.textContent.startsWith('cat-birdy'));
-  const cells = await page.locator('#moment-arms rect').count();
-  if (cells !== cat.dofs.length * cat.muscles.length) throw new Error(`moment-arm heatmap has ${cells} cells`);
-  const heatW = await page.evaluate(() => document.getElementById('moment-arms').getBoundingClientRect().width);
-  step(`cat-birdy inspected: moment-arm heatmap ${cat.dofs.length} x ${cat.muscles.length} cells, ${Math.round(heatW)} px wide`);
-  await page.keyboard.press('Tab');
-  const modelId = await page.evaluate(() => [...document.querySelectorAll('#model-list li')].find((li) => li.textContent.includes('cat-birdy')).firstChild.title);
+  await page.waitForFunction(() =>
+    document.querySelector("#inspect h3")?.textContent.startsWith("cat-birdy"),
+  );
+  const cells = await page.locator("#moment-arms rect").count();
+  if (cells !== cat.dofs.length * cat.muscles.length)
+    throw new Error(`moment-arm heatmap has ${cells} cells`);
+  const heatW = await page.evaluate(
+    () => document.getElementById("moment-arms").getBoundingClientRect().width,
+  );
+  step(
+    `cat-birdy inspected: moment-arm heatmap ${cat.dofs.length} x ${cat.muscles.length} cells, ${Math.round(heatW)} px wide`,
+  );
+  await page.keyboard.press("Tab");
+  const modelId = await page.evaluate(
+    () =>
+      [...document.querySelectorAll("#model-list li")].find((li) =>
+        li.textContent.includes("cat-birdy"),
+      ).firstChild.title,
+  );
 
   // The vectormap: 3000 directions of a 31-muscle model.
-  await page.selectOption('#job-kind', 'vectormap');
-  await page.selectOption('select[name=model]', modelId);
-  await page.fill('input[name=dir_count]', '3000');
-  await page.fill('input[name=alphas]', '0.5,0.9,1.0');
+  await page.selectOption("#job-kind", "vectormap");
+  await page.selectOption("select[name=model]", modelId);
+  await page.fill("input[name=dir_count]", "3000");
+  await page.fill("input[name=alphas]", "0.5,0.9,1.0");
   const vm = await submit();
-  await opened(vm, 'vectormap');
-  const m0 = await page.inputValue('#muscle');
+  await opened(vm, "vectormap");
+  const m0 = await page.inputValue("#muscle");
   let served = await inPage(page, `/v1/jobs/${vm}/result?muscles=${m0}`);
   const dirs = served.directions;
-  let ds = await colourCheck(page, 'map2d', dirs, served.max_force, 'max force');
+  let ds = await colourCheck(page, "map2d", dirs, served.max_force, "max force");
   const peak = served.max_force.indexOf(Math.max(...served.max_force));
   const peakLon = Math.round((Math.atan2(dirs[peak][1], dirs[peak][0]) * 180) / Math.PI);
-  if (+ds.centre !== peakLon || +ds.hi !== Math.max(...served.max_force)) throw new Error(`map centre ${ds.centre} (peak at ${peakLon}), top ${ds.hi}`);
+  if (+ds.centre !== peakLon || +ds.hi !== Math.max(...served.max_force))
+    throw new Error(`map centre ${ds.centre} (peak at ${peakLon}), top ${ds.hi}`);
   step(`map centred on the peak's longitude ${peakLon}°, scale up to the largest served force`);
-  await readoutCheck(page, 'map2d', dirs, served.max_force);
-  const k = +(await page.inputValue('#alpha'));
-  await colourCheck(page, 'lower', dirs, served.bounds[m0].lower[k], `lower bound of ${m0} at α ${served.alphas[k]}`);
-  await colourCheck(page, 'upper', dirs, served.bounds[m0].upper[k], `upper bound of ${m0} at α ${served.alphas[k]}`);
-  const g0 = await page.evaluate(() => document.getElementById('globe').toDataURL());
-  await page.focus('#globe-overlay');
-  await page.keyboard.press('ArrowRight');
-  await page.locator('#globe-overlay').scrollIntoViewIfNeeded();
-  const b = await page.locator('#globe-overlay').boundingBox();
+  await readoutCheck(page, "map2d", dirs, served.max_force);
+  const k = +(await page.inputValue("#alpha"));
+  await colourCheck(
+    page,
+    "lower",
+    dirs,
+    served.bounds[m0].lower[k],
+    `lower bound of ${m0} at α ${served.alphas[k]}`,
+  );
+  await colourCheck(
+    page,
+    "upper",
+    dirs,
+    served.bounds[m0].upper[k],
+    `upper bound of ${m0} at α ${served.alphas[k]}`,
+  );
+  const g0 = await page.evaluate(() => document.getElementById("globe").toDataURL());
+  await page.focus("#globe-overlay");
+  await page.keyboard.press("ArrowRight");
+  await page.locator("#globe-overlay").scrollIntoViewIfNeeded();
+  const b = await page.locator("#globe-overlay").boundingBox();
   await page.mouse.move(b.x + b.width / 2, b.y + b.height / 2);
   await page.mouse.down();
   await page.mouse.move(b.x + b.width / 2 + 60, b.y + b.height / 2 + 20, { steps: 5 });
   await page.mouse.up();
-  if (g0 === (await page.evaluate(() => document.getElementById('globe').toDataURL()))) throw new Error('globe did not rotate');
-  step('globe rotates by key and drag');
+  if (g0 === (await page.evaluate(() => document.getElementById("globe").toDataURL())))
+    throw new Error("globe did not rotate");
+  step("globe rotates by key and drag");
   // The globe's readout at a pixel: the direction there by this script's own
   // inverse of the globe's view (yaw about screen-up, then pitch about
   // screen-right; radius 0.8 of the half-width), and the served value there.
   {
     const [fx, fy] = [0.58, 0.4];
     await page.mouse.move(b.x + b.width * fx, b.y + b.height * fy);
-    await page.waitForFunction(() => document.getElementById('globe-readout').textContent.includes(':'));
-    const { yaw, pitch } = await page.evaluate(() => ({ ...document.getElementById('globe').dataset }));
-    const qx = (2 * fx - 1) / 0.8; const qy = (1 - 2 * fy) / 0.8; const q = [qx, qy, Math.sqrt(1 - qx * qx - qy * qy)];
+    await page.waitForFunction(() =>
+      document.getElementById("globe-readout").textContent.includes(":"),
+    );
+    const { yaw, pitch } = await page.evaluate(() => ({
+      ...document.getElementById("globe").dataset,
+    }));
+    const qx = (2 * fx - 1) / 0.8;
+    const qy = (1 - 2 * fy) / 0.8;
+    const q = [qx, qy, Math.sqrt(1 - qx * qx - qy * qy)];
     // q = Rp(pitch) Ry(yaw) (d_y, d_z, d_x): undo the pitch, then the yaw.
     const [cp, sp, cy, sy] = [Math.cos(+pitch), Math.sin(+pitch), Math.cos(+yaw), Math.sin(+yaw)];
     const r1 = [q[0], cp * q[1] + sp * q[2], -sp * q[1] + cp * q[2]];
     const p = [cy * r1[0] - sy * r1[2], r1[1], sy * r1[0] + cy * r1[2]];
     const d = [p[2], p[0], p[1]];
-    const text = await page.textContent('#globe-readout');
-    const [, sx, sy2, sz, sv] = /^\((-?[\d.]+), (-?[\d.]+), (-?[\d.]+)\).*: (-?[\d.]+(?:e-?\d+)?)/.exec(text);
-    const ok = nearest(dirs, d).some((i) => dirs[i].every((x, k) => Math.abs(x - [+sx, +sy2, +sz][k]) <= 0.006) && Math.abs(served.max_force[i] - +sv) <= 0.006 * Math.max(1, served.max_force[i]));
-    if (!ok) throw new Error(`globe readout "${text}" is not the served direction and value near (${d.map((x) => x.toFixed(3))})`);
-    step(`globe readout at (${d.map((x) => x.toFixed(2)).join(', ')}): ${text}`);
+    const text = await page.textContent("#globe-readout");
+    const [, sx, sy2, sz, sv] =
+      /^\((-?[\d.]+), (-?[\d.]+), (-?[\d.]+)\).*: (-?[\d.]+(?:e-?\d+)?)/.exec(text);
+    const ok = nearest(dirs, d).some(
+      (i) =>
+        dirs[i].every((x, k) => Math.abs(x - [+sx, +sy2, +sz][k]) <= 0.006) &&
+        Math.abs(served.max_force[i] - +sv) <= 0.006 * Math.max(1, served.max_force[i]),
+    );
+    if (!ok)
+      throw new Error(
+        `globe readout "${text}" is not the served direction and value near (${d.map((x) => x.toFixed(3))})`,
+      );
+    step(`globe readout at (${d.map((x) => x.toFixed(2)).join(", ")}): ${text}`);
   }
   // Where the maximising activation is not unique: hatched, and the share told.
   let renders = await page.evaluate(() => +document.body.dataset.renders);
-  await page.selectOption('#field', 'activation_at_max');
+  await page.selectOption("#field", "activation_at_max");
   await page.waitForFunction((n) => +document.body.dataset.renders > n, renders);
   const k1 = served.alphas.indexOf(1);
-  const share = served.bounds[m0].upper[k1].filter((u, i) => u - served.bounds[m0].lower[k1][i] > 0.05).length / dirs.length;
-  const cap = await page.textContent('#map2d-caption');
-  if (!cap.includes(`one maximising activation of ${m0}`) || !cap.includes(`(${(100 * share).toFixed(0)} % of directions)`)) throw new Error(`caption "${cap}", expected ${(100 * share).toFixed(0)} %`);
+  const share =
+    served.bounds[m0].upper[k1].filter((u, i) => u - served.bounds[m0].lower[k1][i] > 0.05).length /
+    dirs.length;
+  const cap = await page.textContent("#map2d-caption");
+  if (
+    !cap.includes(`one maximising activation of ${m0}`) ||
+    !cap.includes(`(${(100 * share).toFixed(0)} % of directions)`)
+  )
+    throw new Error(`caption "${cap}", expected ${(100 * share).toFixed(0)} %`);
   step(`hatching: ${cap}`);
-  await shot('desktop-vectormap');
-  await axeCheck(page, 'the vectormap view');
-  await page.selectOption('#field', 'max_force');
+  await shot("desktop-vectormap");
+  await axeCheck(page, "the vectormap view");
+  await page.selectOption("#field", "max_force");
 
   // Muscle and alpha switches redraw; the CSV link follows them.
-  const snapshot = () => page.evaluate(() => document.getElementById('upper').toDataURL());
+  const snapshot = () => page.evaluate(() => document.getElementById("upper").toDataURL());
   const before = await snapshot();
   renders = await page.evaluate(() => +document.body.dataset.renders);
-  await page.selectOption('#muscle', { index: 1 });
+  await page.selectOption("#muscle", { index: 1 });
   await page.waitForFunction((n) => +document.body.dataset.renders > n, renders);
-  const m1 = await page.inputValue('#muscle');
+  const m1 = await page.inputValue("#muscle");
   const afterMuscle = await snapshot();
   renders = await page.evaluate(() => +document.body.dataset.renders);
-  await page.locator('#alpha').fill('0');
+  await page.locator("#alpha").fill("0");
   await page.waitForFunction((n) => +document.body.dataset.renders > n, renders);
-  if ((await page.textContent('#alpha-label')) !== '0.5') throw new Error('alpha label');
-  if (before === afterMuscle || afterMuscle === (await snapshot())) throw new Error('bound maps did not change with muscle and alpha');
-  const csv = await page.getAttribute('#bounds-downloads a:has-text("bounds CSV")', 'href');
+  if ((await page.textContent("#alpha-label")) !== "0.5") throw new Error("alpha label");
+  if (before === afterMuscle || afterMuscle === (await snapshot()))
+    throw new Error("bound maps did not change with muscle and alpha");
+  const csv = await page.getAttribute('#bounds-downloads a:has-text("bounds CSV")', "href");
   void csv;
-  if (!(await page.textContent('#bounds-title')).includes(m1)) throw new Error('bounds title does not follow the muscle');
+  if (!(await page.textContent("#bounds-title")).includes(m1))
+    throw new Error("bounds title does not follow the muscle");
   served = await inPage(page, `/v1/jobs/${vm}/result?muscles=${m1}`);
-  await colourCheck(page, 'upper', dirs, served.bounds[m1].upper[0], `upper bound of ${m1} at α 0.5`);
-  step('muscle and alpha switched, maps redrawn');
+  await colourCheck(
+    page,
+    "upper",
+    dirs,
+    served.bounds[m1].upper[0],
+    `upper bound of ${m1} at α 0.5`,
+  );
+  step("muscle and alpha switched, maps redrawn");
   // The exports follow the screen: the upper-bound CSV names the muscle and
   // alpha shown and holds the served numbers; the PNG is the map with its bar.
   const fetchDownload = async (text) => {
-    const [dl] = await Promise.all([page.waitForEvent('download'), page.click(`#bounds-downloads a:text-is("${text}")`)]);
+    const [dl] = await Promise.all([
+      page.waitForEvent("download"),
+      page.click(`#bounds-downloads a:text-is("${text}")`),
+    ]);
     return { name: dl.suggestedFilename(), body: readFileSync(await dl.path()) };
   };
-  const up = await fetchDownload('upper CSV');
-  const csvLines = up.body.toString('utf8').trim().split('\n');
+  const up = await fetchDownload("upper CSV");
+  const csvLines = up.body.toString("utf8").trim().split("\n");
   const col = `upper_${m1}_alpha_${served.alphas[0]}`;
-  if (!csvLines[0].includes(`job ${vm.slice(0, 12)}`) || !csvLines[0].includes('N = 3000 directions') || !csvLines[0].includes(`upper bound of ${m1} at α = ${served.alphas[0]}`) || !csvLines[0].includes('cat-birdy')) throw new Error(`CSV header "${csvLines[0]}"`);
-  if (csvLines[1] !== `x,y,z,lat_deg,lon_deg,${col}` || csvLines.length !== dirs.length + 2) throw new Error(`CSV columns "${csvLines[1]}", ${csvLines.length} lines`);
+  if (
+    !csvLines[0].includes(`job ${vm.slice(0, 12)}`) ||
+    !csvLines[0].includes("N = 3000 directions") ||
+    !csvLines[0].includes(`upper bound of ${m1} at α = ${served.alphas[0]}`) ||
+    !csvLines[0].includes("cat-birdy")
+  )
+    throw new Error(`CSV header "${csvLines[0]}"`);
+  if (csvLines[1] !== `x,y,z,lat_deg,lon_deg,${col}` || csvLines.length !== dirs.length + 2)
+    throw new Error(`CSV columns "${csvLines[1]}", ${csvLines.length} lines`);
   csvLines.slice(2).forEach((l, i) => {
-    const c = l.split(',').map(Number);
-    if (c.slice(0, 3).some((x, k) => x !== dirs[i][k]) || c[5] !== served.bounds[m1].upper[0][i]) throw new Error(`CSV row ${i} "${l}" is not the served direction and upper bound`);
+    const c = l.split(",").map(Number);
+    if (c.slice(0, 3).some((x, k) => x !== dirs[i][k]) || c[5] !== served.bounds[m1].upper[0][i])
+      throw new Error(`CSV row ${i} "${l}" is not the served direction and upper bound`);
   });
-  const png = await fetchDownload('upper PNG');
+  const png = await fetchDownload("upper PNG");
   const [pw, ph] = [png.body.readUInt32BE(16), png.body.readUInt32BE(20)];
-  const [cw, chh] = await page.evaluate(() => { const m = document.getElementById('upper'); const b = document.getElementById('upper-bar'); return [Math.max(m.width, b.width) + 16, m.height + b.height + 60]; });
-  if (png.body.subarray(1, 4).toString() !== 'PNG' || pw !== cw || ph !== chh) throw new Error(`PNG ${pw}x${ph}, the map with bar and caption is ${cw}x${chh}`);
+  const [cw, chh] = await page.evaluate(() => {
+    const m = document.getElementById("upper");
+    const b = document.getElementById("upper-bar");
+    return [Math.max(m.width, b.width) + 16, m.height + b.height + 60];
+  });
+  if (png.body.subarray(1, 4).toString() !== "PNG" || pw !== cw || ph !== chh)
+    throw new Error(`PNG ${pw}x${ph}, the map with bar and caption is ${cw}x${chh}`);
   // Its pixels, decoded here: the map at (8, 8) and the bar under it are the
   // on-screen canvases' pixels (composited on white), and the map's pixels
   // show the served upper bounds through the colour table, as on screen.
   {
     const img = decodePng(png.body);
-    const at = (x, y) => Array.from(img.rgba.subarray(4 * (y * img.width + x), 4 * (y * img.width + x) + 3));
+    const at = (x, y) =>
+      Array.from(img.rgba.subarray(4 * (y * img.width + x), 4 * (y * img.width + x) + 3));
     const screen = await page.evaluate(() => {
-      const read = (id) => { const c = document.getElementById(id); return { w: c.width, h: c.height, px: Array.from(c.getContext('2d').getImageData(0, 0, c.width, c.height).data), ds: { ...c.dataset } }; };
-      return { map: read('upper'), bar: read('upper-bar') };
+      const read = (id) => {
+        const c = document.getElementById(id);
+        return {
+          w: c.width,
+          h: c.height,
+          px: Array.from(c.getContext("2d").getImageData(0, 0, c.width, c.height).data),
+          ds: { ...c.dataset },
+        };
+      };
+      return { map: read("upper"), bar: read("upper-bar") };
     });
-    const pad = 8; let compared = 0; let differ = 0; let coloured = 0;
-    for (const [canvas, y0] of [[screen.map, pad], [screen.bar, pad + screen.map.h]]) {
+    const pad = 8;
+    let compared = 0;
+    let differ = 0;
+    let coloured = 0;
+    for (const [canvas, y0] of [
+      [screen.map, pad],
+      [screen.bar, pad + screen.map.h],
+    ]) {
       for (let y = 0; y < canvas.h; y += 3) {
         for (let x = 0; x < canvas.w; x += 3) {
-          const k = 4 * (y * canvas.w + x); const alpha = canvas.px[k + 3] / 255;
+          const k = 4 * (y * canvas.w + x);
+          const alpha = canvas.px[k + 3] / 255;
           const want = [0, 1, 2].map((ch) => canvas.px[k + ch] * alpha + 255 * (1 - alpha));
           const got = at(pad + x, y0 + y);
           compared++;
@@ -376,359 +572,693 @@ try {
       }
     }
     const mapSamples = Math.ceil(screen.map.w / 3) * Math.ceil(screen.map.h / 3);
-    if (differ || coloured < 0.5 * mapSamples) throw new Error(`PNG pixels: ${differ} of ${compared} differ from the canvases on screen; ${coloured} of ${mapSamples} map samples coloured`);
+    if (differ || coloured < 0.5 * mapSamples)
+      throw new Error(
+        `PNG pixels: ${differ} of ${compared} differ from the canvases on screen; ${coloured} of ${mapSamples} map samples coloured`,
+      );
     const { projection, centre, lo, hi, scale } = screen.map.ds;
     const values = served.bounds[m1].upper[0];
-    let tested = 0; let ok = 0; let seed = 777;
-    const rnd = () => { seed = (seed * 1103515245 + 12345) % 2147483648; return seed / 2147483648; };
+    let tested = 0;
+    let ok = 0;
+    let seed = 777;
+    const rnd = () => {
+      seed = (seed * 1103515245 + 12345) % 2147483648;
+      return seed / 2147483648;
+    };
     for (let k = 0; k < 400; k++) {
       const [x, y] = [Math.floor(rnd() * screen.map.w), Math.floor(rnd() * screen.map.h)];
-      const dir = mapDirection(projection, ((x + 0.5) / screen.map.w) * 2 - 1, 1 - ((y + 0.5) / screen.map.h) * 2, +centre);
+      const dir = mapDirection(
+        projection,
+        ((x + 0.5) / screen.map.w) * 2 - 1,
+        1 - ((y + 0.5) / screen.map.h) * 2,
+        +centre,
+      );
       if (!dir) continue;
       tested++;
       const rgb = at(pad + x, pad + y);
-      if (nearest(dirs, dir).some((i) => expectedColour(scale, +lo, +hi, values[i]).every((c, ch) => Math.abs(c - rgb[ch]) <= 2))) ok++;
+      if (
+        nearest(dirs, dir).some((i) =>
+          expectedColour(scale, +lo, +hi, values[i]).every((c, ch) => Math.abs(c - rgb[ch]) <= 2),
+        )
+      )
+        ok++;
     }
-    if (tested < 100 || ok < 0.9 * tested) throw new Error(`PNG map: ${ok} of ${tested} pixels show the served value's colour`);
-    step(`exports: ${png.name} decoded: ${compared} sampled pixels equal the on-screen map and bar, ${coloured} of ${mapSamples} map samples coloured; ${ok}/${tested} map pixels show the served upper bound of ${m1}`);
+    if (tested < 100 || ok < 0.9 * tested)
+      throw new Error(`PNG map: ${ok} of ${tested} pixels show the served value's colour`);
+    step(
+      `exports: ${png.name} decoded: ${compared} sampled pixels equal the on-screen map and bar, ${coloured} of ${mapSamples} map samples coloured; ${ok}/${tested} map pixels show the served upper bound of ${m1}`,
+    );
   }
-  step(`exports: ${up.name} names ${col} and holds the ${dirs.length} served values; ${png.name} is the map with its bar and caption (${pw}x${ph})`);
+  step(
+    `exports: ${up.name} names ${col} and holds the ${dirs.length} served values; ${png.name} is the map with its bar and caption (${pw}x${ph})`,
+  );
 
   // Pick a direction on the 2-D map: a one-direction exact job, then its curves.
-  await page.locator('#map2d').click({ position: { x: 330, y: 150 } });
-  await page.waitForFunction(() => +(document.body.dataset.curves || 0) >= 1, null, { timeout: 60000 });
-  const plot = () => page.evaluate(() => {
-    const svg = document.querySelector('#curves-plot svg');
-    const n = (sel) => (svg.querySelector(sel)?.getAttribute('points') || '').trim().split(/\s+/).filter(Boolean).length;
-    return { lower: n('polyline.lower'), upper: n('polyline.upper'), band: n('polygon.band'), title: svg.querySelector('title').textContent };
+  await page.locator("#map2d").click({ position: { x: 330, y: 150 } });
+  await page.waitForFunction(() => +(document.body.dataset.curves || 0) >= 1, null, {
+    timeout: 60000,
   });
+  const plot = () =>
+    page.evaluate(() => {
+      const svg = document.querySelector("#curves-plot svg");
+      const n = (sel) =>
+        (svg.querySelector(sel)?.getAttribute("points") || "").trim().split(/\s+/).filter(Boolean)
+          .length;
+      return {
+        lower: n("polyline.lower"),
+        upper: n("polyline.upper"),
+        band: n("polygon.band"),
+        title: svg.querySelector("title").textContent,
+      };
+    });
   const p = await plot();
-  if (p.lower < 2 || p.upper < 2 || p.band < 4 || !p.title.startsWith(`${m1}:`)) throw new Error(`exact curves not drawn: ${JSON.stringify(p)}`);
+  if (p.lower < 2 || p.upper < 2 || p.band < 4 || !p.title.startsWith(`${m1}:`))
+    throw new Error(`exact curves not drawn: ${JSON.stringify(p)}`);
   const exact = await page.evaluate(async (m) => {
-    const el = document.getElementById('curves-plot');
+    const el = document.getElementById("curves-plot");
     const r = await (await fetch(`/v1/jobs/${el.dataset.job}/result?muscles=${m}`)).json();
     return { lower: r.bounds[m].lower_curve[0].length, upper: r.bounds[m].upper_curve[0].length };
   }, m1);
-  if (exact.lower !== p.lower || exact.upper !== p.upper) throw new Error(`plotted ${JSON.stringify(p)}, served ${JSON.stringify(exact)}`);
+  if (exact.lower !== p.lower || exact.upper !== p.upper)
+    throw new Error(`plotted ${JSON.stringify(p)}, served ${JSON.stringify(exact)}`);
   step(`exact curves of ${m1}: ${p.lower} lower and ${p.upper} upper breakpoints, as served`);
   // The helper job is listed under the vectormap job it serves, folded.
-  const helper = await page.getAttribute('#curves-plot', 'data-job');
+  const helper = await page.getAttribute("#curves-plot", "data-job");
   const helperRow = `#job-table tbody tr[data-job="${helper}"]`;
-  await page.waitForSelector(helperRow, { state: 'attached' });
-  const placed = await page.evaluate(([h, p]) => {
-    const row = document.querySelector(`#job-table tbody tr[data-job="${h}"]`);
-    let prev = row.previousElementSibling;
-    while (prev && prev.classList.contains('helper-row')) prev = prev.previousElementSibling;
-    return { parent: row.dataset.parent, above: prev?.dataset.job, hidden: row.hidden, p };
-  }, [helper, vm]);
-  if (placed.parent !== vm || placed.above !== vm || !placed.hidden) throw new Error(`helper row ${JSON.stringify(placed)}: expected folded under ${vm}`);
+  await page.waitForSelector(helperRow, { state: "attached" });
+  const placed = await page.evaluate(
+    ([h, p]) => {
+      const row = document.querySelector(`#job-table tbody tr[data-job="${h}"]`);
+      let prev = row.previousElementSibling;
+      while (prev && prev.classList.contains("helper-row")) prev = prev.previousElementSibling;
+      return { parent: row.dataset.parent, above: prev?.dataset.job, hidden: row.hidden, p };
+    },
+    [helper, vm],
+  );
+  if (placed.parent !== vm || placed.above !== vm || !placed.hidden)
+    throw new Error(`helper row ${JSON.stringify(placed)}: expected folded under ${vm}`);
   const toggle = page.locator(`#job-table tbody tr[data-job="${vm}"] button.helpers-toggle`);
   await toggle.click();
   await page.waitForSelector(`${helperRow}:visible`);
-  if ((await page.getAttribute(`#job-table tbody tr[data-job="${vm}"] button.helpers-toggle`, 'aria-expanded')) !== 'true') throw new Error('toggle not expanded');
+  if (
+    (await page.getAttribute(
+      `#job-table tbody tr[data-job="${vm}"] button.helpers-toggle`,
+      "aria-expanded",
+    )) !== "true"
+  )
+    throw new Error("toggle not expanded");
   await page.locator(`#job-table tbody tr[data-job="${vm}"] button.helpers-toggle`).click();
-  await page.waitForSelector(helperRow, { state: 'hidden' });
-  step(`the exact-curve helper job ${helper.slice(0, 12)} is grouped under ${vm.slice(0, 12)}: folded, expands and folds`);
+  await page.waitForSelector(helperRow, { state: "hidden" });
+  step(
+    `the exact-curve helper job ${helper.slice(0, 12)} is grouped under ${vm.slice(0, 12)}: folded, expands and folds`,
+  );
 
   // Stats over the three cats; the view fetches narrowed results only.
   const resultBytes = [];
-  const onResponse = async (r) => { if (r.url().includes('/result')) resultBytes.push((await r.body().catch(() => Buffer.alloc(0))).length); };
-  await page.selectOption('#job-kind', 'vectormap_stats');
-  const cats = await page.evaluate(() => [...document.querySelectorAll('select[name=models] option')].filter((o) => o.textContent.startsWith('cat-')).map((o) => o.value));
-  await page.selectOption('select[name=models]', cats);
-  await page.fill('input[name=dir_count]', '3000');
-  await page.fill('input[name=alphas]', '1.0');
-  page.on('response', onResponse);
+  const onResponse = async (r) => {
+    if (r.url().includes("/result"))
+      resultBytes.push((await r.body().catch(() => Buffer.alloc(0))).length);
+  };
+  await page.selectOption("#job-kind", "vectormap_stats");
+  const cats = await page.evaluate(() =>
+    [...document.querySelectorAll("select[name=models] option")]
+      .filter((o) => o.textContent.startsWith("cat-"))
+      .map((o) => o.value),
+  );
+  await page.selectOption("select[name=models]", cats);
+  await page.fill("input[name=dir_count]", "3000");
+  await page.fill("input[name=alphas]", "1.0");
+  page.on("response", onResponse);
   const st = await submit();
-  await opened(st, 'vectormap_stats');
-  await page.waitForFunction(() => document.getElementById('mean-upper')?.dataset.hi);
-  page.off('response', onResponse);
+  await opened(st, "vectormap_stats");
+  await page.waitForFunction(() => document.getElementById("mean-upper")?.dataset.hi);
+  page.off("response", onResponse);
   const mb = resultBytes.reduce((a, x) => a + x, 0) / 1e6;
-  const full = (await page.evaluate(async (id) => (await (await fetch(`/v1/jobs/${id}/result`)).arrayBuffer()).byteLength, st)) / 1e6;
-  if (mb > full / 3) throw new Error(`the stats view fetched ${mb.toFixed(2)} MB of a ${full.toFixed(2)} MB result`);
+  const full =
+    (await page.evaluate(
+      async (id) => (await (await fetch(`/v1/jobs/${id}/result`)).arrayBuffer()).byteLength,
+      st,
+    )) / 1e6;
+  if (mb > full / 3)
+    throw new Error(`the stats view fetched ${mb.toFixed(2)} MB of a ${full.toFixed(2)} MB result`);
   step(`stats view fetched ${mb.toFixed(2)} MB (the whole result is ${full.toFixed(2)} MB)`);
   const stats = await inPage(page, `/v1/jobs/${st}/result?muscles=`);
-  ds = await colourCheck(page, 'per-0', stats.directions, stats.per_model[0].max_force, 'first cat, shared scale');
+  ds = await colourCheck(
+    page,
+    "per-0",
+    stats.directions,
+    stats.per_model[0].max_force,
+    "first cat, shared scale",
+  );
   const top = Math.max(...stats.per_model.flatMap((x) => x.max_force));
-  if (+ds.hi !== top) throw new Error(`per-model scale tops at ${ds.hi}, not the largest force ${top}`);
-  await colourCheck(page, 'sd', stats.directions, stats.sd_max_force, 'SD, own scale');
+  if (+ds.hi !== top)
+    throw new Error(`per-model scale tops at ${ds.hi}, not the largest force ${top}`);
+  await colourCheck(page, "sd", stats.directions, stats.sd_max_force, "SD, own scale");
   const diff = stats.per_model[0].max_force.map((v, i) => v - stats.per_model[1].max_force[i]);
-  await colourCheck(page, 'diff', stats.directions, diff, 'cat 1 − cat 2');
+  await colourCheck(page, "diff", stats.directions, diff, "cat 1 − cat 2");
   renders = await page.evaluate(() => +document.body.dataset.renders);
-  await page.selectOption('#stats-muscle', { index: 2 });
+  await page.selectOption("#stats-muscle", { index: 2 });
   await page.waitForFunction((n) => +document.body.dataset.renders > n, renders);
-  const sm = await page.inputValue('#stats-muscle');
-  const link = await page.textContent('#bounds-downloads a');
-  if (!link.includes(sm)) throw new Error(`mean-bounds link "${link}" does not follow the muscle ${sm}`);
+  const sm = await page.inputValue("#stats-muscle");
+  const link = await page.textContent("#bounds-downloads a");
+  if (!link.includes(sm))
+    throw new Error(`mean-bounds link "${link}" does not follow the muscle ${sm}`);
   const sb = await inPage(page, `/v1/jobs/${st}/result?muscles=${sm}&alphas=1`);
-  await colourCheck(page, 'mean-upper', stats.directions, sb.bounds[sm].mean_upper[0], `mean upper bound of ${sm}`);
-  await shot('desktop-stats');
-  await axeCheck(page, 'the stats view');
+  await colourCheck(
+    page,
+    "mean-upper",
+    stats.directions,
+    sb.bounds[sm].mean_upper[0],
+    `mean upper bound of ${sm}`,
+  );
+  await shot("desktop-stats");
+  await axeCheck(page, "the stats view");
 
   // Compare intact with a lost muscle: a second model, the cat with its
   // strongest muscle's strength cut to 1 mN (the format needs a force > 0).
-  const lost = cat.muscles.reduce((a, x) => (x.max_isometric_force > a.max_isometric_force ? x : a)).name;
+  const lost = cat.muscles.reduce((a, x) =>
+    x.max_isometric_force > a.max_isometric_force ? x : a,
+  ).name;
   const lostName = `cat-birdy-without-${lost}`;
-  const lostCat = { ...cat, name: lostName, muscles: cat.muscles.map((x) => (x.name === lost ? { ...x, max_isometric_force: 0.001 } : x)) };
-  await page.setInputFiles('#input-file', { name: `${lostName}.json`, mimeType: 'application/json', buffer: Buffer.from(JSON.stringify(lostCat)) });
+  const lostCat = {
+    ...cat,
+    name: lostName,
+    muscles: cat.muscles.map((x) => (x.name === lost ? { ...x, max_isometric_force: 0.001 } : x)),
+  };
+  await page.setInputFiles("#input-file", {
+    name: `${lostName}.json`,
+    mimeType: "application/json",
+    buffer: Buffer.from(JSON.stringify(lostCat)),
+  });
   await page.waitForSelector(`#model-list button:has-text("${lostName}")`);
-  const lostId = await page.evaluate((n) => [...document.querySelectorAll('#model-list li')].find((li) => li.textContent.includes(n)).firstChild.title, lostName);
-  await page.selectOption('#job-kind', 'vectormap');
-  await page.selectOption('select[name=model]', lostId);
-  await page.fill('input[name=dir_count]', '3000');
-  await page.fill('input[name=alphas]', '1.0');
+  const lostId = await page.evaluate(
+    (n) =>
+      [...document.querySelectorAll("#model-list li")].find((li) => li.textContent.includes(n))
+        .firstChild.title,
+    lostName,
+  );
+  await page.selectOption("#job-kind", "vectormap");
+  await page.selectOption("select[name=model]", lostId);
+  await page.fill("input[name=dir_count]", "3000");
+  await page.fill("input[name=alphas]", "1.0");
   const vmLost = await submit();
-  await opened(vmLost, 'vectormap');
-  await page.selectOption('#compare-a', vm);
-  await page.selectOption('#compare-b', vmLost);
+  await opened(vmLost, "vectormap");
+  await page.selectOption("#compare-a", vm);
+  await page.selectOption("#compare-b", vmLost);
   renders = await page.evaluate(() => +document.body.dataset.renders);
-  await page.click('#compare-go');
-  await page.waitForFunction((n) => +document.body.dataset.renders > n && document.getElementById('cmp-diff')?.dataset.hi, renders);
+  await page.click("#compare-go");
+  await page.waitForFunction(
+    (n) => +document.body.dataset.renders > n && document.getElementById("cmp-diff")?.dataset.hi,
+    renders,
+  );
   const lostRes = await inPage(page, `/v1/jobs/${vmLost}/result?muscles=`);
   const intact = await inPage(page, `/v1/jobs/${vm}/result?muscles=`);
-  await colourCheck(page, 'cmp-diff', dirs, intact.max_force.map((v, i) => v - lostRes.max_force[i]), `intact − without ${lost}`);
-  await colourCheck(page, 'cmp-b', dirs, lostRes.max_force, `without ${lost}, shared scale`);
+  await colourCheck(
+    page,
+    "cmp-diff",
+    dirs,
+    intact.max_force.map((v, i) => v - lostRes.max_force[i]),
+    `intact − without ${lost}`,
+  );
+  await colourCheck(page, "cmp-b", dirs, lostRes.max_force, `without ${lost}, shared scale`);
   // Bounds and the activation at max of a muscle in both, the differences on one symmetric scale.
-  await page.waitForFunction(() => document.getElementById('cmp-dact')?.dataset.hi);
-  const cm = await page.inputValue('#cmp-muscle'); const ca = await page.inputValue('#cmp-alpha');
-  const [ba, bb] = await Promise.all([vm, vmLost].map((j) => inPage(page, `/v1/jobs/${j}/result?muscles=${cm}&alphas=${ca}`)));
+  await page.waitForFunction(() => document.getElementById("cmp-dact")?.dataset.hi);
+  const cm = await page.inputValue("#cmp-muscle");
+  const ca = await page.inputValue("#cmp-alpha");
+  const [ba, bb] = await Promise.all(
+    [vm, vmLost].map((j) => inPage(page, `/v1/jobs/${j}/result?muscles=${cm}&alphas=${ca}`)),
+  );
   const actOf = (r) => r.activation_at_max.map((row) => row[r.activation_muscles.indexOf(cm)]);
   const dl = ba.bounds[cm].lower[0].map((v, i) => v - bb.bounds[cm].lower[0][i]);
   const du = ba.bounds[cm].upper[0].map((v, i) => v - bb.bounds[cm].upper[0][i]);
   const [actA, actB] = [actOf(ba), actOf(bb)];
-  if (actA.filter(Number.isFinite).length < 0.9 * dirs.length || actB.filter(Number.isFinite).length < 0.9 * dirs.length) throw new Error(`activation at max of ${cm} is missing in the served results`);
+  if (
+    actA.filter(Number.isFinite).length < 0.9 * dirs.length ||
+    actB.filter(Number.isFinite).length < 0.9 * dirs.length
+  )
+    throw new Error(`activation at max of ${cm} is missing in the served results`);
   const dact = actA.map((v, i) => v - actB[i]);
   const dmax = Math.max(...[...dl, ...du, ...dact].filter(Number.isFinite).map(Math.abs));
-  for (const [id, values, what] of [['cmp-dlower', dl, 'lower'], ['cmp-dupper', du, 'upper'], ['cmp-dact', dact, 'activation at max']]) {
-    const d = await colourCheck(page, id, dirs, values, `intact − without ${lost}: ${what} of ${cm} at α ${ca}`);
-    if (Math.abs(+d.hi - dmax) > 1e-12 || Math.abs(+d.lo + dmax) > 1e-12 || d.scale !== 'diverging') throw new Error(`#${id} scale [${d.lo}, ${d.hi}] ${d.scale}, expected ±${dmax} diverging`);
+  for (const [id, values, what] of [
+    ["cmp-dlower", dl, "lower"],
+    ["cmp-dupper", du, "upper"],
+    ["cmp-dact", dact, "activation at max"],
+  ]) {
+    const d = await colourCheck(
+      page,
+      id,
+      dirs,
+      values,
+      `intact − without ${lost}: ${what} of ${cm} at α ${ca}`,
+    );
+    if (Math.abs(+d.hi - dmax) > 1e-12 || Math.abs(+d.lo + dmax) > 1e-12 || d.scale !== "diverging")
+      throw new Error(`#${id} scale [${d.lo}, ${d.hi}] ${d.scale}, expected ±${dmax} diverging`);
   }
-  await colourCheck(page, 'cmp-bupper', dirs, bb.bounds[cm].upper[0], `without ${lost}: upper of ${cm}`);
-  step(`compare: lower, upper and activation-at-max differences of ${cm} at α ${ca} on one diverging scale ±${dmax.toFixed(3)}`);
-  await shot('desktop-compare');
-  await axeCheck(page, 'the comparison view');
+  await colourCheck(
+    page,
+    "cmp-bupper",
+    dirs,
+    bb.bounds[cm].upper[0],
+    `without ${lost}: upper of ${cm}`,
+  );
+  step(
+    `compare: lower, upper and activation-at-max differences of ${cm} at α ${ca} on one diverging scale ±${dmax.toFixed(3)}`,
+  );
+  await shot("desktop-compare");
+  await axeCheck(page, "the comparison view");
 
   // Force Monte Carlo: the SD on its own scale.
-  await page.selectOption('#job-kind', 'force_monte_carlo');
-  await page.selectOption('select[name=model]', modelId);
-  await page.fill('input[name=dir_count]', '1000');
-  await page.fill('input[name=iterations]', '30');
+  await page.selectOption("#job-kind", "force_monte_carlo");
+  await page.selectOption("select[name=model]", modelId);
+  await page.fill("input[name=dir_count]", "1000");
+  await page.fill("input[name=iterations]", "30");
   const mc = await submit();
-  await opened(mc, 'force_monte_carlo');
+  await opened(mc, "force_monte_carlo");
   const mcr = await inPage(page, `/v1/jobs/${mc}/result`);
-  ds = await colourCheck(page, 'mc-sd', mcr.directions, mcr.sd, 'SD');
-  if (+ds.hi !== Math.max(...mcr.sd.filter(Number.isFinite))) throw new Error(`SD scale tops at ${ds.hi}`);
-  await colourCheck(page, 'mc-p05', mcr.directions, mcr.p05, 'p05');
-  if (!(await page.locator('#mc-convergence polyline.series').count())) throw new Error('no convergence curve');
-  await shot('desktop-force-monte-carlo');
-  await axeCheck(page, 'the force Monte Carlo view');
+  ds = await colourCheck(page, "mc-sd", mcr.directions, mcr.sd, "SD");
+  if (+ds.hi !== Math.max(...mcr.sd.filter(Number.isFinite)))
+    throw new Error(`SD scale tops at ${ds.hi}`);
+  await colourCheck(page, "mc-p05", mcr.directions, mcr.p05, "p05");
+  if (!(await page.locator("#mc-convergence polyline.series").count()))
+    throw new Error("no convergence curve");
+  await shot("desktop-force-monte-carlo");
+  await axeCheck(page, "the force Monte Carlo view");
 
   // The polytope: rotatable, coloured; its slice with the direction ring.
-  await page.selectOption('#job-kind', 'polytope');
-  await page.selectOption('select[name=model]', modelId);
+  await page.selectOption("#job-kind", "polytope");
+  await page.selectOption("select[name=model]", modelId);
   const polyLimits = { sol: [0.2, 0.6], vl: [0, 0.4], mg: [0.1, 1] };
-  await page.fill('input[name=limits]', JSON.stringify(polyLimits));
+  await page.fill("input[name=limits]", JSON.stringify(polyLimits));
   const po = await submit();
-  await opened(po, 'polytope');
-  const p0 = await page.evaluate(() => document.getElementById('poly3d').toDataURL());
-  await page.focus('#poly3d');
-  await page.keyboard.press('ArrowLeft');
-  if (p0 === (await page.evaluate(() => document.getElementById('poly3d').toDataURL()))) throw new Error('polytope did not rotate');
-  if ((await page.locator('#slice-plot polygon.ring').count()) !== 72) throw new Error('slice ring missing');
+  await opened(po, "polytope");
+  const p0 = await page.evaluate(() => document.getElementById("poly3d").toDataURL());
+  await page.focus("#poly3d");
+  await page.keyboard.press("ArrowLeft");
+  if (p0 === (await page.evaluate(() => document.getElementById("poly3d").toDataURL())))
+    throw new Error("polytope did not rotate");
+  if ((await page.locator("#slice-plot polygon.ring").count()) !== 72)
+    throw new Error("slice ring missing");
   // Lines of action: each muscle's least-squares endpoint force at full
   // activation, J_v^T f = R_j F_j, solved here by Gram-Schmidt QR of J_v^T
   // (R x = Q^T tau), projected on the served slice axes; drawn from lo f to
   // hi f with [lo, hi] the limits this test submitted (0-1 for the others), at
   // the scale and centre that map the served slice vertices onto the drawn polygon.
   const por = await inPage(page, `/v1/jobs/${po}/result`);
-  const Jt = cat.endpoint_jacobian[0].map((_, i) => [0, 1, 2].map((k) => cat.endpoint_jacobian[k][i]));
-  const Q = []; const Rq = [[0, 0, 0], [0, 0, 0], [0, 0, 0]];
+  const Jt = cat.endpoint_jacobian[0].map((_, i) =>
+    [0, 1, 2].map((k) => cat.endpoint_jacobian[k][i]),
+  );
+  const Q = [];
+  const Rq = [
+    [0, 0, 0],
+    [0, 0, 0],
+    [0, 0, 0],
+  ];
   for (let k = 0; k < 3; k++) {
     let v = Jt.map((row) => row[k]);
-    for (let i = 0; i < k; i++) { Rq[i][k] = Q[i].reduce((a, q, r) => a + q * v[r], 0); v = v.map((x, r) => x - Rq[i][k] * Q[i][r]); }
-    Rq[k][k] = Math.hypot(...v); Q.push(v.map((x) => x / Rq[k][k]));
+    for (let i = 0; i < k; i++) {
+      Rq[i][k] = Q[i].reduce((a, q, r) => a + q * v[r], 0);
+      v = v.map((x, r) => x - Rq[i][k] * Q[i][r]);
+    }
+    Rq[k][k] = Math.hypot(...v);
+    Q.push(v.map((x) => x / Rq[k][k]));
   }
-  const lines = await page.evaluate(() => [...document.querySelectorAll('#slice-plot line.action')].map((l) => ({ m: l.dataset.muscle, fu: +l.dataset.fu, fv: +l.dataset.fv,
-    x1: +l.getAttribute('x1'), y1: +l.getAttribute('y1'), x2: +l.getAttribute('x2'), y2: +l.getAttribute('y2'),
-    a: Math.atan2(+l.getAttribute('y1') - +l.getAttribute('y2'), +l.getAttribute('x2') - +l.getAttribute('x1')) })));
+  const lines = await page.evaluate(() =>
+    [...document.querySelectorAll("#slice-plot line.action")].map((l) => ({
+      m: l.dataset.muscle,
+      fu: +l.dataset.fu,
+      fv: +l.dataset.fv,
+      x1: +l.getAttribute("x1"),
+      y1: +l.getAttribute("y1"),
+      x2: +l.getAttribute("x2"),
+      y2: +l.getAttribute("y2"),
+      a: Math.atan2(
+        +l.getAttribute("y1") - +l.getAttribute("y2"),
+        +l.getAttribute("x2") - +l.getAttribute("x1"),
+      ),
+    })),
+  );
   const { drawn, rMax } = await page.evaluate(() => ({
-    drawn: document.querySelector('#slice-plot polygon.slice-polygon').getAttribute('points').trim().split(/\s+/).map((p) => p.split(',').map(Number)),
-    rMax: +document.querySelector('#slice-plot g.lines-of-action').dataset.rMax,
+    drawn: document
+      .querySelector("#slice-plot polygon.slice-polygon")
+      .getAttribute("points")
+      .trim()
+      .split(/\s+/)
+      .map((p) => p.split(",").map(Number)),
+    rMax: +document.querySelector("#slice-plot g.lines-of-action").dataset.rMax,
   }));
   const planar = por.slice.planar;
-  const [ia, ib] = [0, planar.findIndex((p) => Math.abs(p[0] - planar[0][0]) > 1e-6 * Math.abs(planar[0][0]) + 1e-9)];
+  const [ia, ib] = [
+    0,
+    planar.findIndex((p) => Math.abs(p[0] - planar[0][0]) > 1e-6 * Math.abs(planar[0][0]) + 1e-9),
+  ];
   const sPx = (drawn[ia][0] - drawn[ib][0]) / (planar[ia][0] - planar[ib][0]);
   const [cx, cy] = [drawn[ia][0] - sPx * planar[ia][0], drawn[ia][1] + sPx * planar[ia][1]];
   planar.forEach((p, i) => {
-    if (Math.abs(cx + sPx * p[0] - drawn[i][0]) > 0.01 || Math.abs(cy - sPx * p[1] - drawn[i][1]) > 0.01) throw new Error(`slice vertex ${i} drawn at ${drawn[i]}, not at scale ${sPx} about (${cx}, ${cy})`);
+    if (
+      Math.abs(cx + sPx * p[0] - drawn[i][0]) > 0.01 ||
+      Math.abs(cy - sPx * p[1] - drawn[i][1]) > 0.01
+    )
+      throw new Error(
+        `slice vertex ${i} drawn at ${drawn[i]}, not at scale ${sPx} about (${cx}, ${cy})`,
+      );
   });
   let worstEnd = 0;
-  if (lines.length !== cat.muscles.length) throw new Error(`${lines.length} lines of action for ${cat.muscles.length} muscles`);
+  if (lines.length !== cat.muscles.length)
+    throw new Error(`${lines.length} lines of action for ${cat.muscles.length} muscles`);
   let worstAngle = 0;
   for (const [j, mu] of cat.muscles.entries()) {
-    const tau = cat.moment_arms.map((row) => row[j] * mu.max_isometric_force * (mu.force_scale ?? 1));
+    const tau = cat.moment_arms.map(
+      (row) => row[j] * mu.max_isometric_force * (mu.force_scale ?? 1),
+    );
     const qt = Q.map((q) => q.reduce((a, x, r) => a + x * tau[r], 0));
     const f = [0, 0, 0];
-    for (let k = 2; k >= 0; k--) f[k] = (qt[k] - Rq[k].slice(k + 1).reduce((a, x, i) => a + x * f[k + 1 + i], 0)) / Rq[k][k];
+    for (let k = 2; k >= 0; k--)
+      f[k] = (qt[k] - Rq[k].slice(k + 1).reduce((a, x, i) => a + x * f[k + 1 + i], 0)) / Rq[k][k];
     const [fu, fv] = [por.slice.u, por.slice.v].map((e) => e.reduce((a, x, k) => a + x * f[k], 0));
     const l = lines.find((x) => x.m === mu.name);
     const tol = 1e-6 * Math.max(1, Math.hypot(...f));
-    if (!l || Math.abs(l.fu - fu) > tol || Math.abs(l.fv - fv) > tol) throw new Error(`${mu.name}: line of action ${JSON.stringify(l)}, expected (${fu}, ${fv})`);
-    if (Math.hypot(fu, fv) > 1e-9 && l.x1 !== l.x2) worstAngle = Math.max(worstAngle, Math.abs(Math.atan2(Math.sin(l.a - Math.atan2(fv, fu)), Math.cos(l.a - Math.atan2(fv, fu)))));
+    if (!l || Math.abs(l.fu - fu) > tol || Math.abs(l.fv - fv) > tol)
+      throw new Error(`${mu.name}: line of action ${JSON.stringify(l)}, expected (${fu}, ${fv})`);
+    if (Math.hypot(fu, fv) > 1e-9 && l.x1 !== l.x2)
+      worstAngle = Math.max(
+        worstAngle,
+        Math.abs(
+          Math.atan2(Math.sin(l.a - Math.atan2(fv, fu)), Math.cos(l.a - Math.atan2(fv, fu))),
+        ),
+      );
     const [lo, hi] = polyLimits[mu.name] ?? [0, 1];
     const len = Math.hypot(fu, fv);
-    for (const [t, x, y] of [[lo, l.x1, l.y1], [hi, l.x2, l.y2]]) {
+    for (const [t, x, y] of [
+      [lo, l.x1, l.y1],
+      [hi, l.x2, l.y2],
+    ]) {
       const r = Math.min(t * len * sPx, rMax);
       const [ex, ey] = len > 0 ? [cx + (r * fu) / len, cy - (r * fv) / len] : [cx, cy];
       worstEnd = Math.max(worstEnd, Math.hypot(x - ex, y - ey));
-      if (Math.hypot(x - ex, y - ey) > 0.01) throw new Error(`${mu.name}: line of action ends at (${x}, ${y}), expected ${t} f at (${ex}, ${ey})`);
+      if (Math.hypot(x - ex, y - ey) > 0.01)
+        throw new Error(
+          `${mu.name}: line of action ends at (${x}, ${y}), expected ${t} f at (${ex}, ${ey})`,
+        );
     }
   }
-  if (worstAngle > 0.01) throw new Error(`a line of action is drawn ${worstAngle} rad off its force`);
-  const labelled = await page.locator('#slice-plot text.action-label').count();
-  step(`slice: ${lines.length} lines of action equal (J_vᵀ)⁺ R_j F_j projected (QR here, 1e-6 N), drawn within ${(worstAngle * 180 / Math.PI).toFixed(2)}°, from lo f to hi f within the limits ${JSON.stringify(polyLimits)} (ends within ${worstEnd.toExponential(1)} px); ${labelled} labelled`);
-  await shot('desktop-polytope');
-  await axeCheck(page, 'the polytope view');
+  if (worstAngle > 0.01)
+    throw new Error(`a line of action is drawn ${worstAngle} rad off its force`);
+  const labelled = await page.locator("#slice-plot text.action-label").count();
+  step(
+    `slice: ${lines.length} lines of action equal (J_vᵀ)⁺ R_j F_j projected (QR here, 1e-6 N), drawn within ${((worstAngle * 180) / Math.PI).toFixed(2)}°, from lo f to hi f within the limits ${JSON.stringify(polyLimits)} (ends within ${worstEnd.toExponential(1)} px); ${labelled} labelled`,
+  );
+  await shot("desktop-polytope");
+  await axeCheck(page, "the polytope view");
 
   // The optimum form: the server's validation message next to its field, then a valid job.
-  await page.selectOption('#job-kind', 'optimum');
-  await page.selectOption('select[name=model]', modelId);
-  await page.fill('input[name=alpha]', '1.5');
+  await page.selectOption("#job-kind", "optimum");
+  await page.selectOption("select[name=model]", modelId);
+  await page.fill("input[name=alpha]", "1.5");
   expectedStatus = [422];
-  await page.click('#job-submit');
-  await page.waitForFunction(() => document.querySelector('label[data-path="/alpha"] .field-error').textContent !== '');
+  await page.click("#job-submit");
+  await page.waitForFunction(
+    () => document.querySelector('label[data-path="/alpha"] .field-error').textContent !== "",
+  );
   expectedStatus = [];
   const text = await page.textContent('label[data-path="/alpha"] .field-error');
   if (!/\[0, 1\]/.test(text)) throw new Error(`alpha message: ${text}`);
   step(`optimum form shows the server's message: ${text}`);
-  await page.fill('input[name=alpha]', '0.9');
+  await page.fill("input[name=alpha]", "0.9");
   const op = await submit();
-  await opened(op, 'optimum');
-  if ((await page.locator('#optimum-table tr').count()) !== cat.muscles.length + 1) throw new Error('optimum table is not one row per muscle');
-  await axeCheck(page, 'the optimum view');
+  await opened(op, "optimum");
+  if ((await page.locator("#optimum-table tr").count()) !== cat.muscles.length + 1)
+    throw new Error("optimum table is not one row per muscle");
+  await axeCheck(page, "the optimum view");
 
   // Activation samples at one direction: per muscle the marginal drawn inside
   // its served [lower, upper] at the served median, the correlation heatmap,
   // the cost histograms with the optimum marked at its served value.
-  await page.selectOption('#job-kind', 'activation_samples');
-  await page.selectOption('select[name=model]', modelId);
-  await page.fill('input[name=direction]', '-1,0,0');
-  await page.fill('input[name=alpha]', '0.7');
-  await page.fill('input[name=samples]', '2000');
+  await page.selectOption("#job-kind", "activation_samples");
+  await page.selectOption("select[name=model]", modelId);
+  await page.fill("input[name=direction]", "-1,0,0");
+  await page.fill("input[name=alpha]", "0.7");
+  await page.fill("input[name=samples]", "2000");
   const sa = await submit();
-  await opened(sa, 'activation_samples');
+  await opened(sa, "activation_samples");
   const sar = await inPage(page, `/v1/jobs/${sa}/result`);
-  if (sar.status !== 'ok') throw new Error(`activation_samples status ${sar.status}`);
-  const marg = await page.evaluate(() => [...document.querySelectorAll('#sa-table td.marginal-cell svg.marginal')].map((g) => {
-    const bar = g.querySelector('rect.feasible');
-    return { median: +g.querySelector('line.median').getAttribute('x1'), x: +bar.getAttribute('x'), w: +bar.getAttribute('width'), width: g.viewBox.baseVal.width };
-  }));
-  if (marg.length !== sar.muscles.length) throw new Error(`${marg.length} marginals drawn for ${sar.muscles.length} muscles`);
+  if (sar.status !== "ok") throw new Error(`activation_samples status ${sar.status}`);
+  const marg = await page.evaluate(() =>
+    [...document.querySelectorAll("#sa-table td.marginal-cell svg.marginal")].map((g) => {
+      const bar = g.querySelector("rect.feasible");
+      return {
+        median: +g.querySelector("line.median").getAttribute("x1"),
+        x: +bar.getAttribute("x"),
+        w: +bar.getAttribute("width"),
+        width: g.viewBox.baseVal.width,
+      };
+    }),
+  );
+  if (marg.length !== sar.muscles.length)
+    throw new Error(`${marg.length} marginals drawn for ${sar.muscles.length} muscles`);
   marg.forEach((g, i) => {
     const at = (v) => 4 + v * (g.width - 8); // the marginal's activation axis, [0, 1] inside a 4 px margin
     const m = sar.muscles[i];
-    if (Math.abs(g.median - at(sar.quantiles.p50[i])) > 0.01) throw new Error(`${m}: median drawn at ${g.median}, served p50 ${sar.quantiles.p50[i]}`);
-    if (Math.abs(g.x - at(sar.lower[i])) > 0.01 || g.median < g.x - 0.01 || g.median > g.x + g.w + 0.01) throw new Error(`${m}: median outside its bar [${sar.lower[i]}, ${sar.upper[i]}]`);
+    if (Math.abs(g.median - at(sar.quantiles.p50[i])) > 0.01)
+      throw new Error(`${m}: median drawn at ${g.median}, served p50 ${sar.quantiles.p50[i]}`);
+    if (
+      Math.abs(g.x - at(sar.lower[i])) > 0.01 ||
+      g.median < g.x - 0.01 ||
+      g.median > g.x + g.w + 0.01
+    )
+      throw new Error(`${m}: median outside its bar [${sar.lower[i]}, ${sar.upper[i]}]`);
   });
-  const corr = await page.locator('#sa-corr svg.heatmap > rect').count();
+  const corr = await page.locator("#sa-corr svg.heatmap > rect").count();
   if (corr !== sar.muscles.length ** 2) throw new Error(`correlation heatmap has ${corr} cells`);
-  const costs = await page.evaluate(() => [...document.querySelectorAll('#sa-costs svg[data-cost]')].map((g) => ({ name: g.dataset.cost, bins: g.querySelectorAll('rect.bin').length, marker: g.querySelector('line.marker + text')?.textContent || '' })));
-  for (const name of ['sum', 'sum_sq', 'sum_cube', 'max']) {
-    const c = costs.find((x) => x.name === name); const served = sar.costs[name];
-    if (!c || c.bins !== served.histogram.counts.length || !c.marker.includes(served.at_optimum.toPrecision(3)) || !c.marker.includes(`${served.optimum_percentile.toFixed(1)} %ile`)) throw new Error(`cost ${name}: ${JSON.stringify(c)}, served optimum ${served.at_optimum} at ${served.optimum_percentile} %`);
+  const costs = await page.evaluate(() =>
+    [...document.querySelectorAll("#sa-costs svg[data-cost]")].map((g) => ({
+      name: g.dataset.cost,
+      bins: g.querySelectorAll("rect.bin").length,
+      marker: g.querySelector("line.marker + text")?.textContent || "",
+    })),
+  );
+  for (const name of ["sum", "sum_sq", "sum_cube", "max"]) {
+    const c = costs.find((x) => x.name === name);
+    const served = sar.costs[name];
+    if (
+      !c ||
+      c.bins !== served.histogram.counts.length ||
+      !c.marker.includes(served.at_optimum.toPrecision(3)) ||
+      !c.marker.includes(`${served.optimum_percentile.toFixed(1)} %ile`)
+    )
+      throw new Error(
+        `cost ${name}: ${JSON.stringify(c)}, served optimum ${served.at_optimum} at ${served.optimum_percentile} %`,
+      );
   }
-  const optText = await page.textContent('#sa-optimum');
-  if (!optText.includes(`percentile ${sar.costs.optimum_percentile.toFixed(1)} `)) throw new Error(`optimum line "${optText}", served percentile ${sar.costs.optimum_percentile}`);
-  step(`activation samples: ${marg.length} marginals at their served medians inside [lower, upper], ${corr} correlation cells, 4 cost histograms; optimum at percentile ${sar.costs.optimum_percentile.toFixed(1)} of Σ a²`);
-  await shot('desktop-activation-samples');
-  await axeCheck(page, 'the activation-samples view');
+  const optText = await page.textContent("#sa-optimum");
+  if (!optText.includes(`percentile ${sar.costs.optimum_percentile.toFixed(1)} `))
+    throw new Error(`optimum line "${optText}", served percentile ${sar.costs.optimum_percentile}`);
+  step(
+    `activation samples: ${marg.length} marginals at their served medians inside [lower, upper], ${corr} correlation cells, 4 cost histograms; optimum at percentile ${sar.costs.optimum_percentile.toFixed(1)} of Σ a²`,
+  );
+  await shot("desktop-activation-samples");
+  await axeCheck(page, "the activation-samples view");
   // Two tasks, the first at alpha 1 where muscles are fixed: the task picker,
   // the fixed muscles named, each task's medians as served.
-  const saMulti = await page.evaluate(async (model) => (await (await fetch('/v1/jobs', { method: 'POST', headers: { 'content-type': 'application/json' },
-    body: JSON.stringify({ kind: 'activation_samples', model, samples: 1000, tasks: [{ direction: [-1, 0, 0], alpha: 1 }, { direction: [0, 0, -1], alpha: 0.7 }] }) })).json()).id, modelId);
+  const saMulti = await page.evaluate(
+    async (model) =>
+      (
+        await (
+          await fetch("/v1/jobs", {
+            method: "POST",
+            headers: { "content-type": "application/json" },
+            body: JSON.stringify({
+              kind: "activation_samples",
+              model,
+              samples: 1000,
+              tasks: [
+                { direction: [-1, 0, 0], alpha: 1 },
+                { direction: [0, 0, -1], alpha: 0.7 },
+              ],
+            }),
+          })
+        ).json()
+      ).id,
+    modelId,
+  );
   for (const t0 = Date.now(); ; await page.waitForTimeout(300)) {
     const j = await inPage(page, `/v1/jobs/${saMulti}`);
-    if (j.status === 'succeeded') break;
-    if (!['queued', 'running'].includes(j.status) || Date.now() - t0 > JOB_WAIT) throw new Error(`multi-task job ${saMulti}: ${j.status} ${j.error || ''}`);
+    if (j.status === "succeeded") break;
+    if (!["queued", "running"].includes(j.status) || Date.now() - t0 > JOB_WAIT)
+      throw new Error(`multi-task job ${saMulti}: ${j.status} ${j.error || ""}`);
   }
-  await page.evaluate((id) => { location.hash = `job=${id}`; }, saMulti);
-  await page.waitForFunction((id) => document.getElementById('view-title').textContent.endsWith(id) && document.getElementById('view').dataset.renderMs && document.getElementById('sa-task'), saMulti);
+  await page.evaluate((id) => {
+    location.hash = `job=${id}`;
+  }, saMulti);
+  await page.waitForFunction(
+    (id) =>
+      document.getElementById("view-title").textContent.endsWith(id) &&
+      document.getElementById("view").dataset.renderMs &&
+      document.getElementById("sa-task"),
+    saMulti,
+  );
   const multi = (await inPage(page, `/v1/jobs/${saMulti}/result`)).tasks;
-  if ((await page.locator('#sa-task option').count()) !== 2) throw new Error('task picker missing');
-  const medians = () => page.evaluate(() => [...document.querySelectorAll('#sa-table tr[data-muscle]')].map((tr) => ({ m: tr.dataset.muscle, fixed: tr.querySelector('th').textContent.endsWith('(fixed)'), median: +tr.querySelector('line.median').getAttribute('x1') })));
+  if ((await page.locator("#sa-task option").count()) !== 2) throw new Error("task picker missing");
+  const medians = () =>
+    page.evaluate(() =>
+      [...document.querySelectorAll("#sa-table tr[data-muscle]")].map((tr) => ({
+        m: tr.dataset.muscle,
+        fixed: tr.querySelector("th").textContent.endsWith("(fixed)"),
+        median: +tr.querySelector("line.median").getAttribute("x1"),
+      })),
+    );
   for (const k of [0, 1]) {
-    if (k) { renders = await page.evaluate(() => +document.body.dataset.renders); await page.selectOption('#sa-task', '1'); await page.waitForFunction((n) => +document.body.dataset.renders > n, renders); }
+    if (k) {
+      renders = await page.evaluate(() => +document.body.dataset.renders);
+      await page.selectOption("#sa-task", "1");
+      await page.waitForFunction((n) => +document.body.dataset.renders > n, renders);
+    }
     const tk = multi[k];
-    if (tk.status !== 'ok') throw new Error(`task ${k} status ${tk.status}`);
+    if (tk.status !== "ok") throw new Error(`task ${k} status ${tk.status}`);
     const rowsK = await medians();
-    const fixedShown = rowsK.filter((x) => x.fixed).map((x) => x.m).sort();
-    if (JSON.stringify(fixedShown) !== JSON.stringify([...(tk.fixed_muscles || [])].sort())) throw new Error(`task ${k}: fixed shown ${fixedShown}, served ${tk.fixed_muscles}`);
-    rowsK.forEach((x, i) => { if (Math.abs(x.median - (4 + tk.quantiles.p50[i] * 352)) > 0.01) throw new Error(`task ${k} ${x.m}: median at ${x.median}, served ${tk.quantiles.p50[i]}`); });
-    step(`activation samples task ${k} (α ${tk.alpha}): ${fixedShown.length} fixed muscles named as served, ${rowsK.length} medians as served`);
+    const fixedShown = rowsK
+      .filter((x) => x.fixed)
+      .map((x) => x.m)
+      .sort();
+    if (JSON.stringify(fixedShown) !== JSON.stringify([...(tk.fixed_muscles || [])].sort()))
+      throw new Error(`task ${k}: fixed shown ${fixedShown}, served ${tk.fixed_muscles}`);
+    rowsK.forEach((x, i) => {
+      if (Math.abs(x.median - (4 + tk.quantiles.p50[i] * 352)) > 0.01)
+        throw new Error(`task ${k} ${x.m}: median at ${x.median}, served ${tk.quantiles.p50[i]}`);
+    });
+    step(
+      `activation samples task ${k} (α ${tk.alpha}): ${fixedShown.length} fixed muscles named as served, ${rowsK.length} medians as served`,
+    );
   }
-  if (!(multi[0].fixed_muscles || []).length) throw new Error('the cat at α = 1 has no fixed muscle');
-  await axeCheck(page, 'the multi-task activation-samples view');
+  if (!(multi[0].fixed_muscles || []).length)
+    throw new Error("the cat at α = 1 has no fixed muscle");
+  await axeCheck(page, "the multi-task activation-samples view");
 
   // Fibre velocity of the arm over the throw, with a Monte Carlo.
-  await page.selectOption('#job-kind', 'fiber_velocity');
-  const arm = await page.evaluate(() => [...document.querySelectorAll('select[name=model] option')].find((o) => o.textContent.startsWith('human-arm')).value);
-  await page.selectOption('select[name=model]', arm);
-  await page.fill('input[name=iterations]', '500');
+  await page.selectOption("#job-kind", "fiber_velocity");
+  const arm = await page.evaluate(
+    () =>
+      [...document.querySelectorAll("select[name=model] option")].find((o) =>
+        o.textContent.startsWith("human-arm"),
+      ).value,
+  );
+  await page.selectOption("select[name=model]", arm);
+  await page.fill("input[name=iterations]", "500");
   const fv = await submit();
-  await opened(fv, 'fiber_velocity');
+  await opened(fv, "fiber_velocity");
   const fvr = await inPage(page, `/v1/jobs/${fv}/result`);
-  const rows = await page.locator('#exceed-table tr').count();
+  const rows = await page.locator("#exceed-table tr").count();
   if (rows !== fvr.muscles.length + 1) throw new Error(`exceed table has ${rows - 1} muscles`);
-  const firstRow = await page.locator('#exceed-table tr').nth(1).textContent();
-  const worst = [...fvr.muscles].sort((a, c) => fvr.monte_carlo[c].exceed_fraction - fvr.monte_carlo[a].exceed_fraction)[0];
-  if (!firstRow.includes(worst) || !firstRow.includes(`${(100 * fvr.monte_carlo[worst].exceed_fraction).toFixed(1)} %`)) throw new Error(`first row "${firstRow}", worst ${worst}`);
-  const checked = await page.locator('.trace-pick:checked').count();
-  if ((await page.locator('#vel-traces polyline.series').count()) !== checked || !(await page.locator('#vel-traces line.marker').count())) throw new Error('traces not drawn');
-  if ((await page.locator('#vel-angles polyline.series').count()) !== 5 || !(await page.locator('#vel-convergence polyline.series').count())) throw new Error('joint angles or convergence missing');
+  const firstRow = await page.locator("#exceed-table tr").nth(1).textContent();
+  const worst = [...fvr.muscles].sort(
+    (a, c) => fvr.monte_carlo[c].exceed_fraction - fvr.monte_carlo[a].exceed_fraction,
+  )[0];
+  if (
+    !firstRow.includes(worst) ||
+    !firstRow.includes(`${(100 * fvr.monte_carlo[worst].exceed_fraction).toFixed(1)} %`)
+  )
+    throw new Error(`first row "${firstRow}", worst ${worst}`);
+  const checked = await page.locator(".trace-pick:checked").count();
+  if (
+    (await page.locator("#vel-traces polyline.series").count()) !== checked ||
+    !(await page.locator("#vel-traces line.marker").count())
+  )
+    throw new Error("traces not drawn");
+  if (
+    (await page.locator("#vel-angles polyline.series").count()) !== 5 ||
+    !(await page.locator("#vel-convergence polyline.series").count())
+  )
+    throw new Error("joint angles or convergence missing");
   // The marked instant: the largest |v| of the shown traces, as served (the
   // motion names no release event); the cursor reads every trace there.
-  const shownM = await page.evaluate(() => [...document.querySelectorAll('.trace-pick:checked')].map((c) => c.value));
-  let atK = 0; let topV = -1;
-  for (const m of shownM) fvr.nominal[m].forEach((v, i) => { if (Math.abs(v) > topV) { topV = Math.abs(v); atK = i; } });
-  const mark = await page.textContent('#vel-traces line.marker + text');
-  if (!mark.includes(`largest |v| of the shown traces: ${topV.toFixed(1)} at t = ${fvr.time_s[atK].toFixed(3)} s`)) throw new Error(`peak marker "${mark}", served ${topV} at ${fvr.time_s[atK]}`);
-  await page.locator('#vel-traces svg').scrollIntoViewIfNeeded();
-  const tb = await page.locator('#vel-traces svg').boundingBox();
+  const shownM = await page.evaluate(() =>
+    [...document.querySelectorAll(".trace-pick:checked")].map((c) => c.value),
+  );
+  let atK = 0;
+  let topV = -1;
+  for (const m of shownM)
+    fvr.nominal[m].forEach((v, i) => {
+      if (Math.abs(v) > topV) {
+        topV = Math.abs(v);
+        atK = i;
+      }
+    });
+  const mark = await page.textContent("#vel-traces line.marker + text");
+  if (
+    !mark.includes(
+      `largest |v| of the shown traces: ${topV.toFixed(1)} at t = ${fvr.time_s[atK].toFixed(3)} s`,
+    )
+  )
+    throw new Error(`peak marker "${mark}", served ${topV} at ${fvr.time_s[atK]}`);
+  await page.locator("#vel-traces svg").scrollIntoViewIfNeeded();
+  const tb = await page.locator("#vel-traces svg").boundingBox();
   await page.mouse.move(tb.x + tb.width * 0.45, tb.y + tb.height * 0.5);
-  await page.waitForFunction(() => document.getElementById('vel-cursor').dataset.index);
-  const ck = +(await page.getAttribute('#vel-cursor', 'data-index'));
-  const read = await page.textContent('#vel-cursor');
+  await page.waitForFunction(() => document.getElementById("vel-cursor").dataset.index);
+  const ck = +(await page.getAttribute("#vel-cursor", "data-index"));
+  const read = await page.textContent("#vel-cursor");
   for (const m of shownM) {
     const v = fvr.nominal[m][ck];
-    const want = `${m.replace(/[.*+?^${}()|[\]\\]/g, '\\$&')} \\([^)]*\\) ${Number.isFinite(v) ? v.toFixed(2) : 'n/a'}(,|$| )`;
-    if (!new RegExp(want).test(read)) throw new Error(`cursor "${read}" lacks ${m} = ${v} at interval ${ck}`);
+    const want = `${m.replace(/[.*+?^${}()|[\]\\]/g, "\\$&")} \\([^)]*\\) ${Number.isFinite(v) ? v.toFixed(2) : "n/a"}(,|$| )`;
+    if (!new RegExp(want).test(read))
+      throw new Error(`cursor "${read}" lacks ${m} = ${v} at interval ${ck}`);
   }
-  if (!read.startsWith(`t = ${fvr.time_s[ck].toFixed(3)} s`)) throw new Error(`cursor time "${read}" at interval ${ck}`);
-  await page.focus('#vel-traces svg');
-  await page.keyboard.press('ArrowRight');
-  if (+(await page.getAttribute('#vel-cursor', 'data-index')) !== Math.min(ck + 1, fvr.time_s.length - 1)) throw new Error('cursor did not step by key');
-  step(`velocity cursor at t = ${fvr.time_s[ck].toFixed(3)} s reads ${shownM.length} served traces; marked: ${mark}`);
-  step(`velocity: ${worst} beyond the threshold in ${(100 * fvr.monte_carlo[worst].exceed_fraction).toFixed(1)} % of iterations; ${checked} traces, joint angles, convergence`);
-  await page.waitForSelector('img[data-figure=velocity_heatmap]');
-  await shot('desktop-velocity');
-  await axeCheck(page, 'the fibre-velocity view');
+  if (!read.startsWith(`t = ${fvr.time_s[ck].toFixed(3)} s`))
+    throw new Error(`cursor time "${read}" at interval ${ck}`);
+  await page.focus("#vel-traces svg");
+  await page.keyboard.press("ArrowRight");
+  if (
+    +(await page.getAttribute("#vel-cursor", "data-index")) !==
+    Math.min(ck + 1, fvr.time_s.length - 1)
+  )
+    throw new Error("cursor did not step by key");
+  step(
+    `velocity cursor at t = ${fvr.time_s[ck].toFixed(3)} s reads ${shownM.length} served traces; marked: ${mark}`,
+  );
+  step(
+    `velocity: ${worst} beyond the threshold in ${(100 * fvr.monte_carlo[worst].exceed_fraction).toFixed(1)} % of iterations; ${checked} traces, joint angles, convergence`,
+  );
+  await page.waitForSelector("img[data-figure=velocity_heatmap]");
+  await shot("desktop-velocity");
+  await axeCheck(page, "the fibre-velocity view");
 
   // A phone: reopen each view from its URL, tap for readouts, no sideways scroll.
-  phoneBrowser = await chromium.launch({ executablePath: process.env.CHROMIUM || '/usr/bin/chromium', args, timeout: 20000 });
-  const phone = await phoneBrowser.newContext({ viewport: { width: 390, height: 844 }, deviceScaleFactor: 3, isMobile: true, hasTouch: true });
+  phoneBrowser = await chromium.launch({
+    executablePath: process.env.CHROMIUM || "/usr/bin/chromium",
+    args,
+    timeout: 20000,
+  });
+  const phone = await phoneBrowser.newContext({
+    viewport: { width: 390, height: 844 },
+    deviceScaleFactor: 3,
+    isMobile: true,
+    hasTouch: true,
+  });
   const mobile = await phone.newPage();
   watchConsole(mobile);
   mobile.setDefaultTimeout(30000);
-  for (const [id, kind, hash] of [[vm, 'vectormap'], [st, 'vectormap_stats'], [vmLost, 'comparison', `compare=${vm},${vmLost}`], [mc, 'force_monte_carlo'], [po, 'polytope'],
-    [fv, 'fiber_velocity'], [op, 'optimum'], [sa, 'activation_samples'], [saMulti, 'activation_samples-tasks']]) {
+  for (const [id, kind, hash] of [
+    [vm, "vectormap"],
+    [st, "vectormap_stats"],
+    [vmLost, "comparison", `compare=${vm},${vmLost}`],
+    [mc, "force_monte_carlo"],
+    [po, "polytope"],
+    [fv, "fiber_velocity"],
+    [op, "optimum"],
+    [sa, "activation_samples"],
+    [saMulti, "activation_samples-tasks"],
+  ]) {
     await mobile.setViewportSize({ width: 390, height: 844 });
     await mobile.goto(`${base}/#${hash || `job=${id}`}`);
-    await mobile.waitForFunction((id) => document.getElementById('view-title').textContent.endsWith(id) && document.getElementById('view').dataset.renderMs, id);
+    await mobile.waitForFunction(
+      (id) =>
+        document.getElementById("view-title").textContent.endsWith(id) &&
+        document.getElementById("view").dataset.renderMs,
+      id,
+    );
     await overflowCheck(mobile, `${kind} at 390 px`);
-    if (kind === 'vectormap') {
+    if (kind === "vectormap") {
       const r = await inPage(mobile, `/v1/jobs/${vm}/result?muscles=`);
-      await colourCheck(mobile, 'map2d', r.directions, r.max_force, 'max force on the phone');
-      await readoutCheck(mobile, 'map2d', r.directions, r.max_force, true);
+      await colourCheck(mobile, "map2d", r.directions, r.max_force, "max force on the phone");
+      await readoutCheck(mobile, "map2d", r.directions, r.max_force, true);
     }
     await mobile.screenshot({ path: join(shotDir, `phone-${kind}.png`), fullPage: true });
     await axeCheck(mobile, `the ${kind} view on the phone`);
@@ -736,7 +1266,7 @@ try {
     await mobile.waitForTimeout(200);
     await overflowCheck(mobile, `${kind} at 360 px`);
   }
-  step('every view reopened from its URL at 390 and 360 px: no horizontal overflow');
+  step("every view reopened from its URL at 390 and 360 px: no horizontal overflow");
   await phoneBrowser.close();
   phoneBrowser = null;
 
@@ -746,12 +1276,23 @@ try {
   await page.route(`${base}/**`, (route) => {
     const req = route.request();
     const path = new URL(req.url()).pathname;
-    if (!path.startsWith('/v1/') && path !== '/openapi.json') return route.continue();
+    if (!path.startsWith("/v1/") && path !== "/openapi.json") return route.continue();
     const auth = req.headers().authorization;
     seen.push([path, auth]);
-    if (auth !== 'Bearer lab-token') {
-      return route.fulfill({ status: 401, headers: { 'content-type': 'application/problem+json', 'www-authenticate': 'Bearer realm="musclefeas"' },
-        body: JSON.stringify({ type: '/problems/unauthorized', title: 'Unauthorized', status: 401, detail: 'a bearer token is required' }) });
+    if (auth !== "Bearer lab-token") {
+      return route.fulfill({
+        status: 401,
+        headers: {
+          "content-type": "application/problem+json",
+          "www-authenticate": 'Bearer realm="musclefeas"',
+        },
+        body: JSON.stringify({
+          type: "/problems/unauthorized",
+          title: "Unauthorized",
+          status: 401,
+          detail: "a bearer token is required",
+        }),
+      });
     }
     const headers = { ...req.headers() };
     delete headers.authorization;
@@ -759,24 +1300,26 @@ try {
   });
   expectedStatus = [401];
   await page.goto(`${base}/`);
-  await page.waitForSelector('#auth-prompt:visible');
-  const prompt = await page.textContent('#auth-prompt');
-  if (!prompt.startsWith('Token needed')) throw new Error(`auth prompt: ${prompt}`);
+  await page.waitForSelector("#auth-prompt:visible");
+  const prompt = await page.textContent("#auth-prompt");
+  if (!prompt.startsWith("Token needed")) throw new Error(`auth prompt: ${prompt}`);
   step(`401 prompts: ${prompt}`);
   expectedStatus = [];
-  await page.fill('#token', 'lab-token');
-  await page.click('#token-form button');
+  await page.fill("#token", "lab-token");
+  await page.click("#token-form button");
   await page.waitForSelector('#message:text("ready")');
-  if (await page.isVisible('#auth-prompt')) throw new Error('auth prompt still shown with a good token');
+  if (await page.isVisible("#auth-prompt"))
+    throw new Error("auth prompt still shown with a good token");
   const from = seen.length;
   await page.locator(`#job-table tbody tr[data-job="${fv}"] button:text("view")`).click();
   await page.waitForFunction(() => {
-    const img = document.querySelector('img[data-figure=velocity_heatmap]');
+    const img = document.querySelector("img[data-figure=velocity_heatmap]");
     return img && img.complete && img.naturalWidth > 0;
   });
   const after = seen.slice(from);
-  if (!after.some(([path]) => path.includes('/figures/'))) throw new Error('figure not fetched through fetch()');
-  const bare = after.filter(([, auth]) => auth !== 'Bearer lab-token');
+  if (!after.some(([path]) => path.includes("/figures/")))
+    throw new Error("figure not fetched through fetch()");
+  const bare = after.filter(([, auth]) => auth !== "Bearer lab-token");
   if (bare.length) throw new Error(`requests without the token: ${JSON.stringify(bare)}`);
   step(`token sent on ${after.length} requests, figure included`);
   await page.unroute(`${base}/**`);
@@ -787,9 +1330,11 @@ try {
   await browser.close();
   rmSync(profile, { recursive: true, force: true });
 }
-console.log(`[dashboard] render times after each job succeeded (headless chromium, software GL): ${renderTimes.join(', ')}`);
+console.log(
+  `[dashboard] render times after each job succeeded (headless chromium, software GL): ${renderTimes.join(", ")}`,
+);
 if (errors.length) {
-  console.error(errors.join('\n'));
+  console.error(errors.join("\n"));
   process.exit(1);
 }
-console.log('[dashboard] ok');
+console.log("[dashboard] ok");

@@ -332,7 +332,7 @@ impl JobKind for Kind {
         n: &Narrowing,
         w: &mut dyn Write,
     ) -> Result<(), RenderError> {
-        result::write_json(r, n, w)
+        result::write_json(KIND, r, n, w)
     }
 
     fn table(&self) -> Option<TableForm> {

@@ -7,7 +7,6 @@ use std::io::Write;
 use serde_json::Value;
 use utoipa::ToSchema;
 
-use super::KIND;
 use crate::figures::caption::{list, num};
 use crate::figures::samples::{self, SampleData};
 use crate::figures::svg::{Rect, Svg};
@@ -22,6 +21,7 @@ use crate::result::table::Table;
 
 /// The result as JSON: the task object (or `{"tasks": [...]}`) with provenance.
 pub(super) fn write_json(
+    kind: &str,
     r: &StoredResult,
     n: &Narrowing,
     w: &mut dyn Write,
@@ -32,9 +32,9 @@ pub(super) fn write_json(
         } else {
             "?muscles"
         };
-        return Err(Invalid::one(key, format!("{KIND} JSON results are not narrowed; ?muscles= selects columns of format=csv or npy")).into());
+        return Err(Invalid::one(key, format!("{kind} JSON results are not narrowed; ?muscles= selects columns of format=csv or npy")).into());
     }
-    write_whole(KIND, r, n, None, w)
+    write_whole(kind, r, n, None, w)
 }
 
 /// The samples as a table: one column per (selected) muscle, one row per sample,
@@ -66,7 +66,7 @@ pub(super) fn table(r: &StoredResult, n: &Narrowing) -> Result<Table, RenderErro
         }
     };
     if n.alphas.is_some() {
-        return Err(Invalid::one("?alphas", format!("{KIND} results have no alphas")).into());
+        return Err(Invalid::one("?alphas", "sampled activations have no alphas").into());
     }
     let mut cols: Vec<(String, Vec<f64>)> = selected
         .iter()

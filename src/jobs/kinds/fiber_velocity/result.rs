@@ -198,7 +198,7 @@ pub struct AnalysisParams {
     pub convergence_quantity: String,
     /// The Monte Carlo's settings; null without one.
     #[schema(required = true)]
-    pub monte_carlo: Option<super::MonteCarloRequest>,
+    pub monte_carlo: Option<super::request::MonteCarloRequest>,
 }
 
 /// One muscle's nominal |vbar| above the threshold.

@@ -11,11 +11,11 @@ use crate::jobs::kinds::sweep::result::{direction_count, per_alpha};
 use crate::result::codec::{CodecError, StoredResult};
 use crate::result::error::RenderError;
 use crate::result::json::{
-    JsonObject, blocks, column_rows, directions, floats, numbers, provenance, statuses, strings,
-    write_row,
+    JsonObject, column_rows, directions, floats, numbers, provenance, statuses, strings, write_row,
 };
 use crate::result::layout::{Bound, Field};
 use crate::result::narrowing::Narrowing;
+use crate::result::table::blocks;
 
 pub fn write_json(r: &StoredResult, n: &Narrowing, w: &mut dyn Write) -> Result<(), RenderError> {
     let muscles = strings(&r.meta["muscles"]);
