@@ -147,9 +147,36 @@ def deepest(abs_path):
     return None
 
 
+def inline_modules(module, text):
+    """(module path, text) of the file's top level and of each inline
+    `mod name { ... }` in it, the nested text cut out of its parent's, so a
+    `super::` inside an inline module resolves from that module."""
+    m = re.search(r"\bmod\s+(\w+)\s*\{", text)
+    if not m:
+        return [(module, text)]
+    depth, q = 0, m.end() - 1
+    while q < len(text):
+        if text[q] == "{":
+            depth += 1
+        elif text[q] == "}":
+            depth -= 1
+            if depth == 0:
+                break
+        q += 1
+    inner = inline_modules(module + [m.group(1)], text[m.end() : q])
+    return inline_modules(module, text[: m.start()] + text[q + 1 :]) + inner
+
+
 def edges_of(path, top):
-    module = module_of(path)
     text, _ = without_tests(strip(open(path, encoding="utf-8").read()))
+    out = set()
+    for module, part in inline_modules(module_of(path), text):
+        out |= edges_in(module, part, top)
+    out.discard(path)
+    return out
+
+
+def edges_in(module, text, top):
     out = set()
     aliases = {}
     for m in re.finditer(r"\buse\s+([^;]+);", text):
@@ -166,7 +193,11 @@ def edges_of(path, top):
     for m in re.finditer(r"\b((?:crate|super|self|musclefeas|[a-z_][a-z0-9_]*)(?:::[A-Za-z_][A-Za-z0-9_]*)+)", text):
         p = m.group(1)
         first = p.split("::")[0]
-        if first not in ("crate", "super", "self", "musclefeas") and first not in aliases:
+        if (
+            first not in ("crate", "super", "self", "musclefeas")
+            and first not in aliases
+            and not file_of(module + [first])
+        ):
             continue
         abs_path = resolve(module, p, aliases, top)
         if abs_path is None:
@@ -174,7 +205,6 @@ def edges_of(path, top):
         f = deepest(abs_path)
         if f:
             out.add(f)
-    out.discard(path)
     return out
 
 

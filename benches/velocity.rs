@@ -9,8 +9,7 @@ use std::time::Instant;
 
 use musclefeas::control::Control;
 use musclefeas::model::{LimbModel, Motion};
-use musclefeas::velocity::{self, VelocityParams};
-use serde_json::json;
+use musclefeas::velocity::{self, MonteCarloParams, VelocityParams};
 
 /// User + system CPU time of this process (Linux `/proc/self/stat`, 100 ticks/s):
 /// on a shared machine it measures our work where wall time does not.
@@ -40,12 +39,15 @@ fn main() {
         .filter_map(|t| t.trim().parse().ok())
         .collect();
     for (label, fiber) in [("moment arms", 0.0), ("moment arms + fibre lengths", 0.25)] {
-        let params = VelocityParams::from_value(
-            &json!({"monte_carlo": {"iterations": iterations, "moment_arm_spread": 0.25,
-                                    "fiber_length_spread": fiber, "seed": 1}}),
-            "",
-        )
-        .unwrap();
+        let params = VelocityParams {
+            monte_carlo: Some(MonteCarloParams {
+                iterations,
+                moment_arm_spread: 0.25,
+                fiber_length_spread: fiber,
+                seed: 1,
+            }),
+            ..VelocityParams::default()
+        };
         for &threads in &thread_counts {
             let pool = rayon::ThreadPoolBuilder::new()
                 .num_threads(threads)

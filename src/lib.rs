@@ -13,6 +13,7 @@ pub mod figures;
 pub mod jobs;
 pub mod lp;
 pub mod model;
+pub mod numerics;
 pub mod result;
 pub mod sampling;
 pub mod sphere;

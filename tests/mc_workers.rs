@@ -247,10 +247,12 @@ async fn activation_sample_chains_over_three_workers_with_one_killed_match_one_p
         json!({"kind": "activation_samples", "model": model,
                "tasks": [{"direction": [1.0, 0.0, 0.0], "alpha": 0.5},
                          {"direction": [0.0, 0.6, 0.8], "alpha": 0.3}],
-               "samples": 8000, "chains": 4, "thinning": 2000, "burn_in": 10000, "seed": 9})
+               "samples": 12000, "chains": 4, "thinning": 8000, "burn_in": 10000, "seed": 9})
     };
+    // About 3 s of walking on one core (the coordinate walk does some 60 M
+    // steps/s here), so all three workers hold chunks before the kill.
     let (split, done) = split_with_a_kill(request, 1000).await;
-    assert_eq!(done["progress"]["total"], 2 * (4 * 10_000 + 8000 * 2000));
+    assert_eq!(done["progress"]["total"], 2 * (4 * 10_000 + 12000 * 8000));
     let whole = unsplit(&request).await;
     for t in 0..2 {
         assert_eq!(whole["tasks"][t]["status"], "ok", "{}", whole["tasks"][t]);

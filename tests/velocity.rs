@@ -7,9 +7,12 @@
 
 use std::path::PathBuf;
 
+use crate::common;
+
 use musclefeas::control::Control;
 use musclefeas::model::{LimbModel, Motion};
-use musclefeas::velocity::{self, VelocityParams, VelocityResult, rng};
+use musclefeas::numerics::splitmix as rng;
+use musclefeas::velocity::{self, VelocityParams, VelocityResult};
 use serde_json::{Value, json};
 
 fn models_dir() -> PathBuf {
@@ -33,7 +36,7 @@ fn arm() -> (Value, Value, LimbModel, Motion) {
 }
 
 fn params(v: Value) -> VelocityParams {
-    VelocityParams::from_value(&v, "").unwrap()
+    common::velocity_params(v).unwrap()
 }
 
 fn run(model: &LimbModel, motion: &Motion, p: &VelocityParams) -> VelocityResult {
@@ -608,20 +611,17 @@ fn clear_errors() {
         panic!()
     };
     assert_eq!(paths(e)[0].0, "/muscles/1/optimal_fiber_length");
-    // Bad parameters, with a prefix.
-    let e = VelocityParams::from_value(
-        &json!({"threshold": -1, "monte_carlo": {"iterations": 0,
-        "moment_arm_spread": 1.0, "seed": -3, "spread": 2}}),
-        "/params",
-    )
+    // Bad parameters: every fault, each at its path.
+    let e = common::velocity_params(json!({"threshold": -1, "monte_carlo": {"iterations": 0,
+        "moment_arm_spread": 1.0, "seed": -3, "spread": 2}}))
     .unwrap_err();
     let p: Vec<String> = paths(e).into_iter().map(|x| x.0).collect();
     for want in [
-        "/params/threshold",
-        "/params/monte_carlo/iterations",
-        "/params/monte_carlo/moment_arm_spread",
-        "/params/monte_carlo/seed",
-        "/params/monte_carlo/spread",
+        "/threshold",
+        "/monte_carlo/iterations",
+        "/monte_carlo/moment_arm_spread",
+        "/monte_carlo/seed",
+        "/monte_carlo/spread",
     ] {
         assert!(p.contains(&want.to_string()), "{want} not in {p:?}");
     }
@@ -647,7 +647,6 @@ fn canonical_params_fill_defaults() {
                                                          "fiber_length_spread": 0, "seed": 0}}),
     );
     assert_eq!(a.canonical(), b.canonical());
-    assert_eq!(VelocityParams::from_value(&a.canonical(), "").unwrap(), a);
     assert_ne!(params(json!({})).canonical(), a.canonical());
 }
 

@@ -104,9 +104,8 @@ fn monte_carlo_perturbs_the_moment_arm_part_only() {
     let raw = without_b_lengths(motion());
     let motion = Motion::from_value(&raw).unwrap();
     let s = 0.25;
-    let p = VelocityParams::from_value(
-        &json!({"monte_carlo": {"iterations": 2000, "moment_arm_spread": s, "seed": 3}}),
-        "",
+    let p = common::velocity_params(
+        json!({"monte_carlo": {"iterations": 2000, "moment_arm_spread": s, "seed": 3}}),
     )
     .unwrap();
     let res = velocity::analyse(&model, &motion, &p, &Control::new()).unwrap();
@@ -134,11 +133,9 @@ fn monte_carlo_perturbs_the_moment_arm_part_only() {
         assert!((mc.mean[k] - res.nominal[0][k]).abs() < 5.0 * sd, "{k}");
     }
     // No spread: every iteration is the nominal.
-    let p0 = VelocityParams::from_value(
-        &json!({"monte_carlo": {"iterations": 10, "moment_arm_spread": 0}}),
-        "",
-    )
-    .unwrap();
+    let p0 =
+        common::velocity_params(json!({"monte_carlo": {"iterations": 10, "moment_arm_spread": 0}}))
+            .unwrap();
     let res0 = velocity::analyse(&model, &motion, &p0, &Control::new()).unwrap();
     let mc0 = res0.monte_carlo.as_ref().unwrap();
     for k in 0..kk {

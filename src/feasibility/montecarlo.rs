@@ -28,52 +28,13 @@ use crate::control::{Cancelled, Control};
 use crate::lp::LpSolver;
 use crate::model::LimbModel;
 use crate::model::fields::Invalid;
+use crate::numerics::splitmix::SplitMix64;
 use crate::sphere::Directions;
 
 /// Largest iterations x directions kept in memory.
 pub const MAX_CELLS: usize = 20_000_000;
 /// Largest number of iterations.
 pub const MAX_ITERATIONS: usize = 100_000;
-
-/// SplitMix64 (Steele, Lea, Flood 2014): state += 0x9E3779B97F4A7C15, output the
-/// state through the mixer z = (z ^ z>>30) * 0xBF58476D1CE4E5B9,
-/// z = (z ^ z>>27) * 0x94D049BB133111EB, z ^ z>>31.
-#[derive(Debug, Clone)]
-pub struct SplitMix64(u64);
-
-fn mix64(mut z: u64) -> u64 {
-    z = (z ^ (z >> 30)).wrapping_mul(0xBF58_476D_1CE4_E5B9);
-    z = (z ^ (z >> 27)).wrapping_mul(0x94D0_49BB_1331_11EB);
-    z ^ (z >> 31)
-}
-
-impl SplitMix64 {
-    pub fn new(state: u64) -> Self {
-        SplitMix64(state)
-    }
-
-    /// The independent stream of `iteration` under `seed`: initial state
-    /// mix64(seed) ^ mix64(iteration + golden), so nearby seeds and iterations
-    /// give unrelated streams.
-    pub fn stream(seed: u64, iteration: u64) -> Self {
-        SplitMix64(mix64(seed) ^ mix64(iteration.wrapping_add(0x9E37_79B9_7F4A_7C15)))
-    }
-
-    pub fn next_u64(&mut self) -> u64 {
-        self.0 = self.0.wrapping_add(0x9E37_79B9_7F4A_7C15);
-        mix64(self.0)
-    }
-
-    /// Uniform in [0, 1) with 53 random bits.
-    pub fn next_f64(&mut self) -> f64 {
-        (self.next_u64() >> 11) as f64 * (1.0 / (1u64 << 53) as f64)
-    }
-
-    /// Uniform factor in [1 - spread, 1 + spread).
-    pub fn factor(&mut self, spread: f64) -> f64 {
-        1.0 - spread + 2.0 * spread * self.next_f64()
-    }
-}
 
 /// What to sample.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -346,14 +307,6 @@ pub struct ForceMonteCarloParams {
 #[cfg(test)]
 mod tests {
     use super::*;
-
-    #[test]
-    fn splitmix_reference_values() {
-        // First outputs of SplitMix64 seeded with 0 (reference implementation).
-        let mut r = SplitMix64::new(0);
-        assert_eq!(r.next_u64(), 0xE220_A839_7B1D_CDAF);
-        assert_eq!(r.next_u64(), 0x6E78_9E6A_A1B9_65F4);
-    }
 
     #[test]
     fn quantile_interpolates() {

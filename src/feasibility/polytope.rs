@@ -22,10 +22,10 @@ use rayon::prelude::*;
 use serde_json::{Value, json};
 
 use super::hull::{Hull, HullError, convex_hull_checked};
-use super::montecarlo::SplitMix64;
 use super::problem::{ActivationLimits, ForceProblem};
 use crate::control::{Cancelled, Control};
 use crate::lp::{BoxLp, LpError, LpSolver, LpStatus};
+use crate::numerics::splitmix::SplitMix64;
 use crate::sphere::{Directions, plane_basis};
 
 /// Default relative refinement tolerance (of the largest support value).

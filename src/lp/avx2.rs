@@ -6,6 +6,8 @@
 //! on its own), so both give the same bits. The sweep's results digest
 //! (`cargo bench --bench lp -- sweep`) is the check.
 
+use crate::numerics::isa::Isa;
+
 /// A kernel for [`run`]: its `run` is `#[inline(always)]` (and calls only
 /// `#[inline(always)]` functions), so the whole kernel is compiled into the
 /// AVX2 copy. A closure would not do: its body is inlined at the compiler's
@@ -19,7 +21,7 @@ pub(crate) trait Kernel {
 #[inline(always)]
 pub(crate) fn run<K: Kernel>(kernel: K) -> K::Out {
     #[cfg(target_arch = "x86_64")]
-    if std::arch::is_x86_feature_detected!("avx2") {
+    if Isa::detect() >= Isa::Avx2 {
         #[target_feature(enable = "avx2")]
         fn wide<K: Kernel>(kernel: K) -> K::Out {
             kernel.run()

@@ -30,7 +30,7 @@
 use serde_json::{Map, Value};
 
 use super::fields::{Reader, child};
-use super::motion::MAX_POSTURES;
+use super::limits::MAX_POSTURES;
 
 /// Members of a model's `conversion`.
 pub const MODEL_CONVERSION_FIELDS: [&str; 9] = [

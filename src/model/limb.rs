@@ -6,11 +6,7 @@ use serde_json::{Value, json};
 
 use super::conversion;
 use super::fields::{Invalid, Reader, check_unique, child, parse_json};
-
-/// Largest accepted number of muscles (n).
-pub const MAX_MUSCLES: usize = 2000;
-/// Largest accepted number of degrees of freedom (m).
-pub const MAX_DOFS: usize = 100;
+use super::limits::{MAX_DOFS, MAX_MUSCLES};
 
 /// Kind of a degree of freedom (the model-format extension `dof_kinds`, after
 /// OpenSim's coordinate motion types). It fixes the units of the dof's

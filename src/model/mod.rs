@@ -3,11 +3,14 @@
 pub mod conversion;
 pub mod fields;
 pub mod limb;
+pub mod limits;
 pub mod motion;
+pub mod storage;
 pub mod task;
 
 pub use fields::{FieldError, Invalid};
-pub use limb::{DofKind, LimbModel, MAX_DOFS, MAX_MUSCLES, Muscle};
+pub use limb::{DofKind, LimbModel, Muscle};
+pub use limits::{MAX_DOFS, MAX_MUSCLES};
 pub use motion::Motion;
 pub use task::Task;
 

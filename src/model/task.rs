@@ -29,10 +29,11 @@
 use nalgebra::DVector;
 use serde_json::{Map, Value, json};
 
+use super::fields::check_increasing;
 use super::fields::{Invalid, Reader, check_unique, child, parse_json};
-use super::limb::{DofKind, LimbModel, MAX_DOFS, read_dof_kinds};
-use super::motion::check_increasing;
-use super::motion::opensim::{Spec, read_table, text_of};
+use super::limb::{DofKind, LimbModel, read_dof_kinds};
+use super::limits::MAX_DOFS;
+use super::storage::{Spec, read_table, text_of};
 
 /// Most frames (times) of one task.
 pub const MAX_TASK_FRAMES: usize = 100_000;

@@ -1,11 +1,11 @@
-//! Standard normal draws on the counter-based streams of `velocity::rng`, by the
+//! Standard normal draws on the counter-based streams of `numerics::splitmix`, by the
 //! ziggurat method (Marsaglia & Tsang 2000, 128 layers): most draws cost one
 //! 64-bit random word, a multiply and a compare, which keeps the k normals of a
 //! hit-and-run direction cheaper than the chord computation.
 
 use std::sync::LazyLock;
 
-use crate::velocity::rng::{GAMMA, mix64};
+use crate::numerics::splitmix::{GAMMA, mix64};
 
 /// Layers of the ziggurat.
 const LAYERS: usize = 128;
@@ -42,7 +42,7 @@ static TABLES: LazyLock<Tables> = LazyLock::new(|| {
 });
 
 /// One chain's random stream: draw `d` is output `d` of SplitMix64 seeded with `key`
-/// (the same generator as `velocity::rng::uniform`), drawn in order.
+/// (the same generator as `numerics::splitmix::uniform`), drawn in order.
 #[derive(Debug, Clone)]
 pub struct Stream {
     key: u64,

@@ -17,7 +17,7 @@ use crate::feasibility::ForceProblem;
 use crate::feasibility::optimum::{Optimum, OptimumError, optimum};
 use crate::lp::LpError;
 use crate::lp::clarabel::Clarabel;
-use crate::velocity::rng::iteration_key;
+use crate::numerics::splitmix::iteration_key;
 
 /// A muscle whose feasible range is narrower than this is held fixed: the set
 /// lies in that muscle's limit face (alpha = 1 typically), and the walk moves the

@@ -18,199 +18,20 @@
 
 pub mod monte_carlo;
 pub mod nominal;
+pub mod params;
 pub mod result;
-pub mod rng;
-
-use serde_json::{Value, json};
 
 use crate::control::{Cancelled, Control};
-use crate::model::fields::{Reader, child};
 use crate::model::{Invalid, LimbModel, Motion};
 
 pub use monte_carlo::{ConvergenceQuantity, McConfig, MonteCarloStats};
 pub use nominal::Kinematics;
+pub use params::{
+    DEFAULT_ITERATIONS, DEFAULT_MOMENT_ARM_SPREAD, DEFAULT_THRESHOLD, MAX_FIBER_LENGTH_SPREAD,
+    MAX_ITERATIONS, MAX_RESULT_CELLS, MAX_SEED, MAX_TERMS, MAX_WORK, MonteCarloParams,
+    PATH_SWITCH_TOLERANCE, VelocityParams,
+};
 pub use result::{Exceedance, LengthChanges, UnknownMuscles, VelocityResult, narrow_json};
-
-/// Most Monte Carlo iterations accepted.
-pub const MAX_ITERATIONS: u64 = 10_000_000;
-/// Iterations when `monte_carlo` is given without `iterations`.
-pub const DEFAULT_ITERATIONS: u64 = 1000;
-/// Moment-arm spread when not given (the paper's +-25%).
-pub const DEFAULT_MOMENT_ARM_SPREAD: f64 = 0.25;
-/// Largest accepted fibre-length spread (l_o scaled by down to 0.1).
-pub const MAX_FIBER_LENGTH_SPREAD: f64 = 0.9;
-/// Default threshold on |vbar|, fibre lengths per second (the paper's 5).
-pub const DEFAULT_THRESHOLD: f64 = 5.0;
-/// Largest accepted seed: 2^53 - 1, so that every seed is exact as a JSON
-/// number in any client and in content-derived ids.
-pub const MAX_SEED: u64 = (1 << 53) - 1;
-/// Most Monte Carlo work accepted: iterations x (non-zero moment-arm series x
-/// intervals + muscles x intervals), about a few minutes of one core.
-pub const MAX_WORK: u64 = 200_000_000_000;
-
-/// Most muscles x intervals of one analysis (the nominal series and result
-/// size): 5,000,000.
-pub const MAX_RESULT_CELLS: usize = 5_000_000;
-/// Most (moving dof, muscle, interval) terms of one analysis (the memory of
-/// base_ijk, 8 bytes each): 20,000,000.
-pub const MAX_TERMS: usize = 20_000_000;
-/// |L_j,k+1 - L_jk - (-sum_i r_ij dtheta_ik)| (m) above which an interval of a
-/// muscle whose motion carries lengths and per-posture moment arms is named
-/// as a path switch: a jump in length the moment arms do not explain (a
-/// conditional path point switching, a wrapping surface engaging). 0.1 mm: the
-/// trapezoid rule's own error stays below 0.03 mm on a 60 Hz walk.
-pub const PATH_SWITCH_TOLERANCE: f64 = 1e-4;
-
-/// `monte_carlo` parameters.
-#[derive(Debug, Clone, PartialEq)]
-pub struct MonteCarloParams {
-    pub iterations: u64,
-    /// Each non-zero moment arm is scaled by an independent U[1 - s, 1 + s) factor.
-    pub moment_arm_spread: f64,
-    /// Each l_o is scaled by an independent U[1 - s, 1 + s) factor (0: off).
-    pub fiber_length_spread: f64,
-    pub seed: u64,
-}
-
-/// Parameters of a fibre-velocity analysis.
-#[derive(Debug, Clone, PartialEq)]
-pub struct VelocityParams {
-    /// None: nominal velocities only.
-    pub monte_carlo: Option<MonteCarloParams>,
-    /// Threshold on |vbar| (fibre lengths / s), > 0.
-    pub threshold: f64,
-    /// Muscle for the convergence test (default: the muscle with the largest
-    /// nominal value of `convergence_quantity`).
-    pub convergence_muscle: Option<String>,
-    /// Per-iteration quantity averaged by the convergence test (default: peak
-    /// lengthening). `peak_shortening` reproduces the paper's choice under its
-    /// reversed label (its "lengthening" infraspinatus is physically shortening).
-    pub convergence_quantity: ConvergenceQuantity,
-}
-
-impl Default for VelocityParams {
-    fn default() -> Self {
-        VelocityParams {
-            monte_carlo: None,
-            threshold: DEFAULT_THRESHOLD,
-            convergence_muscle: None,
-            convergence_quantity: ConvergenceQuantity::PeakLengthening,
-        }
-    }
-}
-
-impl VelocityParams {
-    /// Reads `monte_carlo` ({iterations 1..=10^7 (default 1000), moment_arm_spread
-    /// in [0, 1) (default 0.25), fiber_length_spread in [0, 0.9] (default 0),
-    /// seed 0..=2^53-1 (default 0)}; null or absent: no Monte Carlo), `threshold`
-    /// (> 0, default 5), `convergence_muscle` (a name) and `convergence_quantity`
-    /// (`peak_lengthening` (default), `peak_shortening`, `peak_magnitude`) from `v`;
-    /// other members of `v` are ignored (it may be a whole job request). Error
-    /// paths are `path_prefix` + the member's pointer, e.g. `/monte_carlo/seed`.
-    pub fn from_value(v: &Value, path_prefix: &str) -> Result<Self, Invalid> {
-        let mut r = Reader::new();
-        let Some(obj) = r.object(v, path_prefix) else {
-            return Err(r.finish(()).unwrap_err());
-        };
-        let mut out = VelocityParams::default();
-        if let Some(t) = obj.get("threshold").filter(|v| !v.is_null()) {
-            let p = child(path_prefix, "threshold");
-            if let Some(t) = r.number_where(t, &p, "> 0 (fibre lengths per second)", |x| x > 0.0) {
-                out.threshold = t;
-            }
-        }
-        if let Some(c) = obj.get("convergence_muscle").filter(|v| !v.is_null()) {
-            out.convergence_muscle = r.name(c, &child(path_prefix, "convergence_muscle"));
-        }
-        if let Some(q) = obj.get("convergence_quantity").filter(|v| !v.is_null()) {
-            let p = child(path_prefix, "convergence_quantity");
-            if let Some(name) = r.string(q, &p) {
-                match ConvergenceQuantity::parse(&name) {
-                    Some(q) => out.convergence_quantity = q,
-                    None => r.error(
-                        p,
-                        format!(
-                            "expected one of {}, found {name:?}",
-                            ConvergenceQuantity::NAMES.join(", ")
-                        ),
-                    ),
-                }
-            }
-        }
-        if let Some(mc) = obj.get("monte_carlo").filter(|v| !v.is_null()) {
-            let path = child(path_prefix, "monte_carlo");
-            if let Some(m) = r.object(mc, &path) {
-                for k in m.keys() {
-                    if ![
-                        "iterations",
-                        "moment_arm_spread",
-                        "fiber_length_spread",
-                        "seed",
-                    ]
-                    .contains(&k.as_str())
-                    {
-                        r.error(
-                            child(&path, k),
-                            "unknown member; expected iterations, moment_arm_spread, fiber_length_spread or seed",
-                        );
-                    }
-                }
-                let get = |k: &str| m.get(k).filter(|v| !v.is_null());
-                let mut p = MonteCarloParams {
-                    iterations: DEFAULT_ITERATIONS,
-                    moment_arm_spread: DEFAULT_MOMENT_ARM_SPREAD,
-                    fiber_length_spread: 0.0,
-                    seed: 0,
-                };
-                if let Some(x) = get("iterations")
-                    && let Some(n) = r.count(x, &child(&path, "iterations"), 1, MAX_ITERATIONS)
-                {
-                    p.iterations = n as u64;
-                }
-                if let Some(x) = get("moment_arm_spread")
-                    && let Some(s) =
-                        r.number_where(x, &child(&path, "moment_arm_spread"), "in [0, 1)", |s| {
-                            (0.0..1.0).contains(&s)
-                        })
-                {
-                    p.moment_arm_spread = s;
-                }
-                if let Some(x) = get("fiber_length_spread")
-                    && let Some(s) = r.number_where(
-                        x,
-                        &child(&path, "fiber_length_spread"),
-                        &format!("in [0, {MAX_FIBER_LENGTH_SPREAD}]"),
-                        |s| (0.0..=MAX_FIBER_LENGTH_SPREAD).contains(&s),
-                    )
-                {
-                    p.fiber_length_spread = s;
-                }
-                if let Some(x) = get("seed")
-                    && let Some(s) = r.count(x, &child(&path, "seed"), 0, MAX_SEED)
-                {
-                    p.seed = s as u64;
-                }
-                out.monte_carlo = Some(p);
-            }
-        }
-        r.finish(out)
-    }
-
-    /// All parameters with defaults filled in, for content-derived job ids.
-    pub fn canonical(&self) -> Value {
-        json!({
-            "threshold": self.threshold,
-            "convergence_muscle": self.convergence_muscle,
-            "convergence_quantity": self.convergence_quantity.name(),
-            "monte_carlo": self.monte_carlo.as_ref().map(|m| json!({
-                "iterations": m.iterations,
-                "moment_arm_spread": m.moment_arm_spread,
-                "fiber_length_spread": m.fiber_length_spread,
-                "seed": m.seed,
-            })),
-        })
-    }
-}
 
 /// Why an analysis did not produce a result.
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
@@ -253,7 +74,7 @@ pub struct Setup {
     pub kin: Kinematics,
     pub monte_carlo: Option<McConfig>,
     nominal: Vec<Vec<f64>>,
-    columns: crate::model::motion::ColumnUse,
+    columns: crate::model::motion::bind::ColumnUse,
     length_changes: Option<LengthChanges>,
 }
 
@@ -322,7 +143,7 @@ impl Setup {
 /// intervals where their length change departs from the moment arms' by more
 /// than [`PATH_SWITCH_TOLERANCE`] (for muscles with per-posture moment arms
 /// too). None when the motion has no lengths for any model muscle.
-fn length_changes(bound: &crate::model::motion::BoundMotion) -> Option<LengthChanges> {
+fn length_changes(bound: &crate::model::motion::bind::BoundMotion) -> Option<LengthChanges> {
     let n = bound.model.n_muscles();
     let muscles: Vec<usize> = (0..n).filter(|&j| bound.has_lengths(j)).collect();
     if muscles.is_empty() {

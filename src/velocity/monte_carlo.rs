@@ -11,7 +11,7 @@
 //! (f = 1): the uncertainty is in the moment arms, not in the path's length.
 //!
 //! (the same factor over the whole motion: a subject's moment arm is uncertain,
-//! not noisy). Random numbers come from [`super::rng`]: draw `j m + i` of the
+//! not noisy). Random numbers come from [`crate::numerics::splitmix`]: draw `j m + i` of the
 //! iteration's stream is f_ij, draw `m n + j` is g_j.
 //!
 //! # Statistics and their memory
@@ -60,8 +60,9 @@
 use rayon::prelude::*;
 
 use super::nominal::{Kinematics, LENGTH_RESIDUAL};
-use super::rng::{iteration_key, uniform};
 use crate::control::{Cancelled, Control};
+use crate::numerics::isa::Isa;
+use crate::numerics::splitmix::{iteration_key, uniform};
 
 mod partial;
 
@@ -262,46 +263,6 @@ pub fn analytic_range(kin: &Kinematics, s_r: f64, s_l: f64) -> (Vec<f64>, Vec<f6
         }
     }
     (lo, hi)
-}
-
-/// Instruction sets the kernels are compiled for (chosen at run time, so the
-/// binary needs no `-C target-cpu`). Each performs the same IEEE operations in
-/// the same order per lane (no fused multiply-add), so all give identical bits.
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
-enum Isa {
-    Scalar,
-    /// 8 lanes in two 256-bit registers.
-    #[cfg(target_arch = "x86_64")]
-    Avx2,
-    /// 16 lanes in two 512-bit registers; AVX-512DQ vectorises the 64-bit
-    /// multiplies of the random-number generator.
-    #[cfg(target_arch = "x86_64")]
-    Avx512,
-}
-
-impl Isa {
-    /// The widest instruction set this CPU has.
-    fn detect() -> Isa {
-        *Isa::available().last().expect("scalar is always available")
-    }
-
-    /// Every instruction set this CPU has, narrowest first.
-    fn available() -> Vec<Isa> {
-        #[allow(unused_mut)]
-        let mut v = vec![Isa::Scalar];
-        #[cfg(target_arch = "x86_64")]
-        {
-            if std::arch::is_x86_feature_detected!("avx2") {
-                v.push(Isa::Avx2);
-            }
-            if std::arch::is_x86_feature_detected!("avx512f")
-                && std::arch::is_x86_feature_detected!("avx512dq")
-            {
-                v.push(Isa::Avx512);
-            }
-        }
-        v
-    }
 }
 
 /// Everything the hot loop reads, precomputed.

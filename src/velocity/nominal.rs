@@ -1,6 +1,6 @@
 //! Nominal normalised fibre velocities from joint kinematics (the paper's Eqs. 2-4).
 
-use crate::model::motion::BoundMotion;
+use crate::model::motion::bind::BoundMotion;
 use crate::model::{FieldError, Invalid};
 
 /// Largest accepted |velocity| bound, fibre lengths per second. Anything beyond

@@ -2,9 +2,10 @@
 
 use serde_json::{Map, Value, json};
 
-use super::VelocityParams;
+use super::monte_carlo::ConvergenceQuantity;
 use super::monte_carlo::{MonteCarloStats, PeakStats};
-use crate::model::motion::ColumnUse;
+use super::params::{PATH_SWITCH_TOLERANCE, VelocityParams};
+use crate::model::motion::bind::ColumnUse;
 
 /// The note every result carries about the sign.
 pub const SIGN_CONVENTION: &str = "Physical sign: positive = lengthening (eccentric), negative = shortening (concentric); vbar = -R^T dtheta / (dt l_o). Valero-Cuevas et al. 2015 write the same equation but label negative values 'eccentric'; under their own moment-arm convention (positive when pulling the tendon rotates the joint counter-clockwise) that label is reversed, so this service reports the physical sign.";
@@ -197,9 +198,9 @@ impl VelocityResult {
                     "muscle": self.muscles[c.muscle],
                     "quantity": c.quantity.name(),
                     "quantity_description": match c.quantity {
-                        super::ConvergenceQuantity::PeakLengthening => "running mean of the per-iteration peak lengthening velocity (max over intervals of vbar)",
-                        super::ConvergenceQuantity::PeakShortening => "running mean of the per-iteration peak shortening velocity (min over intervals of vbar)",
-                        super::ConvergenceQuantity::PeakMagnitude => "running mean of the per-iteration peak |vbar| (max over intervals)",
+                        ConvergenceQuantity::PeakLengthening => "running mean of the per-iteration peak lengthening velocity (max over intervals of vbar)",
+                        ConvergenceQuantity::PeakShortening => "running mean of the per-iteration peak shortening velocity (min over intervals of vbar)",
+                        ConvergenceQuantity::PeakMagnitude => "running mean of the per-iteration peak |vbar| (max over intervals)",
                     },
                     "tolerance": c.tolerance,
                     "final_mean": c.final_mean,
@@ -229,7 +230,7 @@ impl VelocityResult {
             "length_changes": self.length_changes.as_ref().map(|l| json!({
                 "muscles": l.muscles.iter().map(|&j| &self.muscles[j]).collect::<Vec<_>>(),
                 "method": LENGTH_METHOD,
-                "tolerance_m": super::PATH_SWITCH_TOLERANCE,
+                "tolerance_m": PATH_SWITCH_TOLERANCE,
                 "path_switches": l.switches.iter()
                     .map(|(j, ks)| (self.muscles[*j].clone(), json!(ks)))
                     .collect::<Map<String, Value>>(),

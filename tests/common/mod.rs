@@ -633,3 +633,16 @@ pub fn median(mut v: Vec<f64>) -> f64 {
     v.sort_by(f64::total_cmp);
     v[v.len() / 2]
 }
+
+/// The velocity engine's parameters of a `fiber_velocity` request's parameter
+/// members (`model` and `motion` filled in), read and checked as `POST
+/// /v1/jobs` reads them; faults carry the request's JSON paths.
+pub fn velocity_params(
+    members: serde_json::Value,
+) -> Result<musclefeas::velocity::VelocityParams, musclefeas::model::Invalid> {
+    use musclefeas::jobs::kinds::{fiber_velocity, request::read_request};
+    let mut body = members.as_object().expect("an object").clone();
+    body.insert("model".into(), "m".into());
+    body.insert("motion".into(), "t".into());
+    read_request::<fiber_velocity::Request>(&body).map(|r| fiber_velocity::velocity_params(&r))
+}

@@ -23,7 +23,7 @@ pub use result::FiberVelocityResult;
 pub struct Kind;
 
 /// The engine's parameters of a checked request, defaults filled in.
-fn velocity_params(req: &Request) -> VelocityParams {
+pub fn velocity_params(req: &Request) -> VelocityParams {
     VelocityParams {
         monte_carlo: req.monte_carlo.as_ref().map(|m| MonteCarloParams {
             iterations: m.iterations.unwrap_or(DEFAULT_ITERATIONS),

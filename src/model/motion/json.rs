@@ -5,12 +5,11 @@ use nalgebra::DMatrix;
 use serde_json::{Map, Value};
 
 use super::super::conversion;
-use super::super::fields::{Reader, check_unique, child};
-use super::super::limb::{MAX_DOFS, MAX_MUSCLES};
-use super::{
-    AngleUnit, MAX_MOMENT_ARM_VALUES, MAX_POSTURES, MAX_SERIES_VALUES, MOTION_FIELDS, Motion,
-    MuscleColumns, Series, Timing, check_increasing,
+use super::super::fields::{Reader, check_increasing, check_unique, child};
+use super::super::limits::{
+    MAX_DOFS, MAX_MOMENT_ARM_VALUES, MAX_MUSCLES, MAX_POSTURES, MAX_SERIES_VALUES,
 };
+use super::{AngleUnit, MOTION_FIELDS, Motion, MuscleColumns, Series, Timing};
 use crate::model::Invalid;
 
 impl Motion {

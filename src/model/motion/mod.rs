@@ -43,29 +43,16 @@
 //! translational dofs are metres, whatever the angle unit (as in OpenSim `.mot`
 //! files).
 
-mod bind;
+pub mod bind;
 mod json;
 pub(crate) mod opensim;
 
 use nalgebra::DMatrix;
 use serde_json::{Map, Value, json};
 
-use super::fields::{Invalid, Reader, parse_json};
+use super::fields::{Invalid, Reader, check_increasing, parse_json};
 use super::limb::matrix_rows;
-
-pub use bind::{BoundMotion, ColumnUse, MomentArmUse, SeriesUse};
-
-/// Most postures accepted in one motion (100,000: 1000 s at 100 Hz).
-pub const MAX_POSTURES: usize = 100_000;
-/// Most numbers accepted in the optional per-posture moment arms
-/// (postures x dofs x muscles), 10,000,000 (80 MB as f64); the same limit
-/// holds for the endpoint Jacobians (postures x 6 x dofs).
-pub const MAX_MOMENT_ARM_VALUES: usize = 10_000_000;
-/// Most numbers accepted in each per-posture muscle series (`lengths`,
-/// `force_scales`, `passive_forces`: postures x muscles), 10,000,000.
-pub const MAX_SERIES_VALUES: usize = 10_000_000;
-/// Longest accepted OpenSim motion file, in bytes (256 MiB).
-pub const MAX_OPENSIM_BYTES: usize = 256 << 20;
+use super::limits::MAX_POSTURES;
 
 /// Fields of the JSON form; any other is refused (a misspelt optional field is
 /// not silently dropped). `id`, as `GET /v1/motions/{id}` returns it, is ignored.
@@ -205,7 +192,7 @@ impl Motion {
         if first == Some(&b'{') {
             return Self::from_json_bytes(bytes);
         }
-        Self::from_opensim(opensim::text_of(bytes)?)
+        Self::from_opensim(crate::model::storage::text_of(bytes)?)
     }
 
     /// Parses and validates the JSON form, reporting every faulty field.
@@ -397,24 +384,6 @@ fn check_matrices(
             );
         }
     }
-}
-
-/// Requires `t` strictly increasing; reports the first offending index.
-pub(crate) fn check_increasing(r: &mut Reader, t: &[f64], path: impl Fn(usize) -> String) -> bool {
-    for k in 1..t.len() {
-        if t[k] <= t[k - 1] || t[k].is_nan() {
-            r.error(
-                path(k),
-                format!(
-                    "times must be strictly increasing: {} does not exceed the previous time {}",
-                    t[k],
-                    t[k - 1]
-                ),
-            );
-            return false;
-        }
-    }
-    true
 }
 
 #[cfg(test)]
