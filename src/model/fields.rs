@@ -402,6 +402,24 @@ pub fn parse_json(text: &[u8]) -> Result<Value, Malformed> {
     })
 }
 
+/// Requires `t` strictly increasing; reports the first offending index.
+pub(crate) fn check_increasing(r: &mut Reader, t: &[f64], path: impl Fn(usize) -> String) -> bool {
+    for k in 1..t.len() {
+        if t[k] <= t[k - 1] || t[k].is_nan() {
+            r.error(
+                path(k),
+                format!(
+                    "times must be strictly increasing: {} does not exceed the previous time {}",
+                    t[k],
+                    t[k - 1]
+                ),
+            );
+            return false;
+        }
+    }
+    true
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -491,22 +509,4 @@ mod tests {
         let paths: Vec<_> = errs.iter().map(|e| e.path.as_str()).collect();
         assert_eq!(paths, ["/m/0/1", "/m/1"]);
     }
-}
-
-/// Requires `t` strictly increasing; reports the first offending index.
-pub(crate) fn check_increasing(r: &mut Reader, t: &[f64], path: impl Fn(usize) -> String) -> bool {
-    for k in 1..t.len() {
-        if t[k] <= t[k - 1] || t[k].is_nan() {
-            r.error(
-                path(k),
-                format!(
-                    "times must be strictly increasing: {} does not exceed the previous time {}",
-                    t[k],
-                    t[k - 1]
-                ),
-            );
-            return false;
-        }
-    }
-    true
 }
