@@ -1,6 +1,6 @@
 //! OpenSim storage files (`.mot`/`.sto`): a header up to `endheader`, a line
 //! of column labels containing `time`, one row of numbers per frame. Read
-//! here as tables ([`read_table`]) for motions, MuscleAnalysis moment-arm
+//! here as tables (`read_table`) for motions, MuscleAnalysis moment-arm
 //! files and inverse-dynamics tasks. Errors name the line and column (path
 //! `line L` or `line L, column NAME`, lines counted from 1).
 

@@ -33,9 +33,8 @@
 //! - optional `conversion` (extension, [`super::conversion`]).
 //!
 //! OpenSim `.mot`/`.sto` files: [`Motion::from_opensim`]; [`Motion::from_bytes`]
-//! accepts either form. Limits: [`MAX_POSTURES`], [`MAX_MOMENT_ARM_VALUES`],
-//! [`MAX_SERIES_VALUES`], [`MAX_OPENSIM_BYTES`], and the model limits on dofs
-//! and muscles.
+//! accepts either form. Limits: [`crate::model::limits`] (postures, per-posture
+//! values, file size, and the model limits on dofs and muscles).
 //!
 //! Binding a motion to a model ([`Motion::bind`], `bind.rs`) matches dofs by
 //! name in any order: motion columns the model lacks are ignored, model dofs the
