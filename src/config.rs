@@ -1,4 +1,4 @@
-//! Command-line and environment configuration (API.md: listen, database, workers).
+//! Command-line and environment configuration (docs/api.md: listen, database, workers).
 //! Every flag has an environment variable, for containers.
 
 use clap::{Args, Parser, Subcommand};

@@ -11,6 +11,7 @@ mod access;
 mod api;
 mod cli;
 mod dashboard;
+mod docs;
 mod durability;
 mod edge;
 mod errors;

@@ -1,5 +1,6 @@
 //! The job kinds as the service describes them (`GET /v1/kinds`) and as the
-//! README shows them: every README job example is accepted by a real server
+//! documentation shows them: every job example of README.md and docs/guide.md
+//! is accepted by a real server
 //! (202), each kind's served defaults are what the server fills into the
 //! canonical parameters, and the spec's POST body names every served kind.
 
@@ -8,13 +9,23 @@ use crate::common;
 use common::*;
 use serde_json::{Value, json};
 
-/// The JSON job bodies of README.md: the shell examples' `-d '{...}'` bodies
+/// The documents whose job examples must be accepted (docs/api.md shows
+/// refused ones on purpose).
+const JOB_EXAMPLES: [&str; 2] = ["README.md", "docs/guide.md"];
+
+/// The JSON job bodies of [`JOB_EXAMPLES`]: the shell examples' `-d '{...}'` bodies
 /// (with `'"$VAR"'` splices replaced by `vars`) and the inline `{"kind": ...}`
 /// examples (with `"m_…"` replaced by the model id and `{...}` by a direction
 /// set).
 fn readme_jobs(vars: &[(&str, String)], model: &str) -> Vec<Value> {
-    let text = std::fs::read_to_string(concat!(env!("CARGO_MANIFEST_DIR"), "/README.md"))
-        .expect("README.md");
+    let text: String = JOB_EXAMPLES
+        .iter()
+        .map(|doc| {
+            std::fs::read_to_string(std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join(doc))
+                .unwrap_or_else(|e| panic!("{doc}: {e}"))
+        })
+        .collect::<Vec<_>>()
+        .join("\n");
     let fill = |s: &str| {
         let mut s = s.replace("\"m_…\"", &format!("{model:?}"));
         for (name, value) in vars {
@@ -40,7 +51,7 @@ fn readme_jobs(vars: &[(&str, String)], model: &str) -> Vec<Value> {
         rest = &body[end..];
     }
     out.into_iter()
-        .map(|s| serde_json::from_str(&s).unwrap_or_else(|e| panic!("README job {s}: {e}")))
+        .map(|s| serde_json::from_str(&s).unwrap_or_else(|e| panic!("documented job {s}: {e}")))
         .collect()
 }
 
@@ -65,7 +76,7 @@ async fn post_motion(c: &reqwest::Client, s: &Server) -> String {
 }
 
 #[tokio::test]
-async fn every_readme_job_example_is_accepted() {
+async fn every_documented_job_example_is_accepted() {
     // No workers: the jobs are validated and queued, not run.
     let s = Server::start(&["--workers", "0"]);
     let c = client();
@@ -90,12 +101,12 @@ async fn every_readme_job_example_is_accepted() {
         .iter()
         .map(|k| k["name"].as_str().unwrap())
         .collect();
-    assert_eq!(kinds, all, "the README shows every kind");
+    assert_eq!(kinds, all, "the documentation shows every kind");
     for body in &jobs {
         let r = send_job(&c, &s, body).await;
         let status = r.status();
         let v: Value = r.json().await.unwrap();
-        assert_eq!(status, 202, "README job {body}: {v}");
+        assert_eq!(status, 202, "documented job {body}: {v}");
         assert_eq!(v["kind"], body["kind"]);
     }
 }

@@ -5,7 +5,7 @@
 
 use crate::common;
 #[path = "common/python.rs"]
-mod python;
+pub(crate) mod python;
 
 use common::{Backend, Server, client, post_job, post_model, wait_job};
 use python::{opensim_dir, repo, run_python};

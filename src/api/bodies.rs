@@ -34,7 +34,7 @@ pub struct JobLinks {
     pub result: String,
 }
 
-/// A job as clients see it (API.md).
+/// A job as clients see it (docs/api.md).
 #[derive(Debug, Serialize, ToSchema)]
 pub struct Job {
     /// Derived from the kind and the canonical parameters.

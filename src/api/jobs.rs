@@ -25,7 +25,7 @@ use crate::store::{JobRecord, JobStatus, Scope, SubmitLimits, Submitted};
 /// Seconds a client is asked to wait when the queue is full.
 const RETRY_AFTER_S: u64 = 5;
 
-/// The job as clients see it (API.md), with live progress when it runs here.
+/// The job as clients see it (docs/api.md), with live progress when it runs here.
 fn job_view(state: &AppState, job: &JobRecord) -> Job {
     let (done, total) = match job.status {
         JobStatus::Running => state

@@ -1,5 +1,5 @@
 //! Fibre-velocity figures (the paper's Figure 7) from a `fiber_velocity` result
-//! (API.md): the muscles x intervals heatmap with the cells beyond the
+//! (docs/api.md): the muscles x intervals heatmap with the cells beyond the
 //! threshold outlined, and per-muscle traces with the Monte Carlo 5-95 % band
 //! and dashed threshold lines.
 
@@ -9,7 +9,7 @@ use super::colour::{Scale, finite_max, tick_label};
 use super::svg::{Anchor, Rect, Svg};
 use crate::model::fields::Invalid;
 
-/// Default threshold in fibre lengths per second (API.md).
+/// Default threshold in fibre lengths per second (docs/api.md).
 pub const DEFAULT_THRESHOLD: f64 = 5.0;
 
 /// The Monte Carlo summary of one muscle (5th and 95th percentiles).

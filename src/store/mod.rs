@@ -52,7 +52,7 @@ pub struct Document {
     pub created_at: String,
 }
 
-/// Job states (API.md).
+/// Job states (docs/api.md).
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, utoipa::ToSchema)]
 #[serde(rename_all = "snake_case")]
 pub enum JobStatus {

@@ -1,4 +1,4 @@
-//! The `fiber_velocity` result and its JSON form (../shared/API.md).
+//! The `fiber_velocity` result and its JSON form (docs/api.md).
 
 use serde_json::{Map, Value, json};
 
@@ -120,7 +120,7 @@ fn peak_json(p: &PeakStats) -> Value {
 }
 
 impl VelocityResult {
-    /// API.md's `fiber_velocity` result: `muscles`, `time_s`, `nominal`,
+    /// docs/api.md's `fiber_velocity` result: `muscles`, `time_s`, `nominal`,
     /// `monte_carlo` (per muscle min/max/mean/p05/p95 per interval, plus
     /// percentile_error_bound, analytic_min/max, peak histograms, exceed
     /// fractions; `{}` without a Monte Carlo), `exceeding`, plus `sign_convention`,

@@ -1,4 +1,4 @@
-"""A small client of the musclefeas HTTP service (../shared/API.md).
+"""A small client of the musclefeas HTTP service (docs/api.md).
 
 >>> c = Client("http://127.0.0.1:8080")
 >>> model = c.post_model("leg.json")                  # or a dict
@@ -143,7 +143,7 @@ class Client:
     # Jobs ------------------------------------------------------------------
 
     def submit(self, kind, **params):
-        """Submits a job of ``kind`` with ``params`` (API.md); returns the job."""
+        """Submits a job of ``kind`` with ``params`` (docs/api.md); returns the job."""
         return self._json("POST", "/v1/jobs", {"kind": kind, **params})
 
     def job(self, job, wait=None):
