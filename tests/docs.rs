@@ -257,3 +257,24 @@ fn format() {
 fn opensim() {
     run_document("docs/opensim.md");
 }
+
+/// The Python package is the service's: `musclefeas.__version__` (which its
+/// pyproject.toml reads as the package version) is Cargo.toml's version.
+#[test]
+fn python_package_version_is_the_services() {
+    let init = std::fs::read_to_string(repo().join("python/src/musclefeas/__init__.py"))
+        .expect("python/src/musclefeas/__init__.py");
+    let version = init
+        .lines()
+        .find_map(|l| l.strip_prefix("__version__ = \""))
+        .and_then(|v| v.strip_suffix('"'))
+        .expect("a __version__ = \"...\" line");
+    assert_eq!(version, env!("CARGO_PKG_VERSION"));
+    let pyproject = std::fs::read_to_string(repo().join("python/pyproject.toml")).expect("pyproject");
+    assert!(
+        pyproject.contains("version = { attr = \"musclefeas.__version__\" }")
+            && pyproject.contains("dynamic = [\"version\"]"),
+        "python/pyproject.toml must take its version from musclefeas.__version__"
+    );
+    assert!(repo().join("python/src/musclefeas/py.typed").exists());
+}

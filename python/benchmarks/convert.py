@@ -15,8 +15,15 @@ from musclefeas.convert import convert_model, convert_motion, load
 DIR = os.environ.get("MUSCLEFEAS_OPENSIM", os.path.join(os.path.dirname(__file__), "../../../shared/opensim"))
 GAIT = os.path.join(DIR, "gait2392_thelen2003muscle.osim")
 WALK = os.path.join(DIR, "subject01_walk1_ik.mot")
-LEG = ["hip_flexion_r", "hip_adduction_r", "hip_rotation_r", "knee_angle_r",
-       "ankle_angle_r", "subtalar_angle_r", "mtp_angle_r"]
+LEG = [
+    "hip_flexion_r",
+    "hip_adduction_r",
+    "hip_rotation_r",
+    "knee_angle_r",
+    "ankle_angle_r",
+    "subtalar_angle_r",
+    "mtp_angle_r",
+]
 
 
 def timed(f, runs):
@@ -47,14 +54,20 @@ def main():
     print(f"load gait2392_thelen2003muscle.osim: median wall {w:.3f} s, CPU {c:.3f} s (3 runs)")
     posture = {"hip_flexion_r": 20, "knee_angle_r": -30, "ankle_angle_r": 10}
     m, w, c = timed(lambda: convert_model(om, LEG, "calcn_r", posture=posture), 5)
-    print(f"model: right leg at one posture, {len(m['dofs'])} dofs x {len(m['muscles'])} muscles "
-          f"(auto of 92): median wall {w:.3f} s, CPU {c:.3f} s (5 runs; target 1 s)")
+    print(
+        f"model: right leg at one posture, {len(m['dofs'])} dofs x {len(m['muscles'])} muscles "
+        f"(auto of 92): median wall {w:.3f} s, CPU {c:.3f} s (5 runs; target 1 s)"
+    )
     t, w, c = timed(lambda: convert_motion(om, WALK, LEG), 3)
-    print(f"motion: walk, {len(t['times'])} frames x {len(t['dofs'])} dofs x {len(t['muscles'])} muscles "
-          f"per-frame moment arms and lengths: median wall {w:.3f} s, CPU {c:.3f} s (3 runs; target 10 s)")
+    print(
+        f"motion: walk, {len(t['times'])} frames x {len(t['dofs'])} dofs x {len(t['muscles'])} muscles "
+        f"per-frame moment arms and lengths: median wall {w:.3f} s, CPU {c:.3f} s (3 runs; target 10 s)"
+    )
     t, w, c = timed(lambda: convert_motion(om, WALK, LEG, endpoint="calcn_r", strengths="physiology"), 3)
-    print(f"motion: the same with per-frame endpoint Jacobians, force scales and passive forces: "
-          f"median wall {w:.3f} s, CPU {c:.3f} s (3 runs)")
+    print(
+        f"motion: the same with per-frame endpoint Jacobians, force scales and passive forces: "
+        f"median wall {w:.3f} s, CPU {c:.3f} s (3 runs)"
+    )
     return 0
 
 

@@ -27,8 +27,8 @@ import time
 for var in ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS"):
     os.environ.setdefault(var, "1")
 
-import numpy as np  # noqa: E402
 import hopsy  # noqa: E402
+import numpy as np  # noqa: E402
 
 
 def main():
@@ -66,11 +66,20 @@ def main():
         violation = float(np.abs(states.reshape(-1, n) @ a_eq.T - b_eq).max())
     else:
         violation = float((states.reshape(-1, g.shape[1]) @ g.T - h).max())
-    print(json.dumps({
-        "hopsy": hopsy.__version__, "rounding": rounding, "dimension": int(problem.A.shape[1]),
-        "round_cpu_s": c1 - c0, "sample_cpu_s": c2 - c1, "shape": list(states.shape),
-        "form": form, "max_violation": violation,
-    }))
+    print(
+        json.dumps(
+            {
+                "hopsy": hopsy.__version__,
+                "rounding": rounding,
+                "dimension": int(problem.A.shape[1]),
+                "round_cpu_s": c1 - c0,
+                "sample_cpu_s": c2 - c1,
+                "shape": list(states.shape),
+                "form": form,
+                "max_violation": violation,
+            }
+        )
+    )
 
 
 if __name__ == "__main__":

@@ -28,8 +28,9 @@ def in_block(text, tag, name, old, new):
 
 
 def disable(text, muscle):
-    return in_block(text, "Thelen2003Muscle", muscle, "<appliesForce>true</appliesForce>",
-                    "<appliesForce>false</appliesForce>")
+    return in_block(
+        text, "Thelen2003Muscle", muscle, "<appliesForce>true</appliesForce>", "<appliesForce>false</appliesForce>"
+    )
 
 
 def set_clamped(text, coordinate, clamped):
@@ -45,8 +46,10 @@ def add_forces(text, xml):
 
 
 def coordinate_actuator(name, coordinate):
-    return (f'<CoordinateActuator name="{name}"><coordinate>{coordinate}</coordinate>'
-            f"<optimal_force>100</optimal_force></CoordinateActuator>")
+    return (
+        f'<CoordinateActuator name="{name}"><coordinate>{coordinate}</coordinate>'
+        f"<optimal_force>100</optimal_force></CoordinateActuator>"
+    )
 
 
 def path_actuator(name, first, second):
@@ -56,8 +59,10 @@ def path_actuator(name, first, second):
         f"<location>{loc}</location></PathPoint>"
         for i, (f, loc) in enumerate((first, second), 1)
     )
-    return (f'<PathActuator name="{name}"><GeometryPath name="path"><PathPointSet><objects>{pts}'
-            f"</objects></PathPointSet></GeometryPath><optimal_force>100</optimal_force></PathActuator>")
+    return (
+        f'<PathActuator name="{name}"><GeometryPath name="path"><PathPointSet><objects>{pts}'
+        f"</objects></PathPointSet></GeometryPath><optimal_force>100</optimal_force></PathActuator>"
+    )
 
 
 def variant(text, muscle, new_name, point, location):
@@ -80,8 +85,15 @@ def write(tmp_path, text, name):
 
 def mot(tmp_path, name, labels, rows, in_degrees=True):
     """An OpenSim .mot file with columns ``time`` + labels."""
-    head = [name, "version=1", f"nRows={len(rows)}", f"nColumns={len(labels) + 1}",
-            f"inDegrees={'yes' if in_degrees else 'no'}", "endheader", "\t".join(["time", *labels])]
+    head = [
+        name,
+        "version=1",
+        f"nRows={len(rows)}",
+        f"nColumns={len(labels) + 1}",
+        f"inDegrees={'yes' if in_degrees else 'no'}",
+        "endheader",
+        "\t".join(["time", *labels]),
+    ]
     body = ["\t".join(f"{x:.10g}" for x in row) for row in rows]
     path = pathlib.Path(tmp_path) / f"{name}.mot"
     path.write_text("\n".join(head + body) + "\n")
@@ -95,8 +107,9 @@ def pendulum(tmp_path, mass=2.0, length=0.5, inertia=0.01):
     model.setName("pendulum")
     model.setGravity(opensim.Vec3(0, -9.80665, 0))
     body = opensim.Body("bob", mass, opensim.Vec3(0, -length, 0), opensim.Inertia(inertia, inertia, inertia))
-    joint = opensim.PinJoint("pin", model.getGround(), opensim.Vec3(0), opensim.Vec3(0),
-                             body, opensim.Vec3(0), opensim.Vec3(0))
+    joint = opensim.PinJoint(
+        "pin", model.getGround(), opensim.Vec3(0), opensim.Vec3(0), body, opensim.Vec3(0), opensim.Vec3(0)
+    )
     joint.updCoordinate().setName("swing")
     model.addBody(body)
     model.addJoint(joint)

@@ -38,4 +38,3 @@ class Reference:
 
     def moment_arm(self, muscle, coord):
         return self.model.getMuscles().get(muscle).computeMomentArm(self.state, self.cs.get(coord))
-

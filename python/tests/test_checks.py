@@ -8,14 +8,20 @@ motion, and coordinates beyond their range."""
 import math
 import xml.etree.ElementTree as ET
 
+import edits
 import numpy as np
 import pytest
-
-import edits
 from conftest import ARM26, GAIT, LEG6
 from reference import Reference
-from musclefeas.convert import (MOMENT_ARM_TOLERANCE, PATH_SWITCH_TOLERANCE, ConversionError,
-                                convert_model, convert_motion, load)
+
+from musclefeas.convert import (
+    MOMENT_ARM_TOLERANCE,
+    PATH_SWITCH_TOLERANCE,
+    ConversionError,
+    convert_model,
+    convert_motion,
+    load,
+)
 
 ARM = ["r_shoulder_elev", "r_elbow_flex"]
 LEG6_DOFS = ["hip_flexion_r", "knee_angle_r", "ankle_angle_r"]
@@ -89,8 +95,11 @@ def leg6_edited(tmp_path_factory):
     PathActuator added, and a variant of med_gas_r (its origin moved 5 mm)."""
     text = open(LEG6).read()
     text = edits.disable(text, "soleus_r")
-    text = edits.add_forces(text, edits.coordinate_actuator("reserve_knee", "knee_angle_r")
-                            + edits.path_actuator("cable", ("femur_r", "0 -0.2 0.02"), ("tibia_r", "0 -0.1 0.02")))
+    text = edits.add_forces(
+        text,
+        edits.coordinate_actuator("reserve_knee", "knee_angle_r")
+        + edits.path_actuator("cable", ("femur_r", "0 -0.2 0.02"), ("tibia_r", "0 -0.1 0.02")),
+    )
     text = edits.variant(text, "med_gas_r", "med_gas_r_post-surgery", "P1", "-0.024 -0.3929 -0.0235")
     return edits.write(tmp_path_factory.mktemp("leg6"), text, "leg6-edited.osim")
 
@@ -110,18 +119,22 @@ def test_switched_off_muscles_and_other_actuators_are_left_out(leg6_edited, spec
     # The variant of med_gas_r: same end bodies and stem, 2 of 3 points shared.
     assert "med_gas_r" in names and "med_gas_r_post-surgery" not in names
     assert excluded["med_gas_r_post-surgery"].startswith("a variant of med_gas_r")
-    assert out["conversion"]["variants"] == [{"muscles": ["med_gas_r", "med_gas_r_post-surgery"],
-                                             "kept": ["med_gas_r"]}]
+    assert out["conversion"]["variants"] == [
+        {"muscles": ["med_gas_r", "med_gas_r_post-surgery"], "kept": ["med_gas_r"]}
+    ]
     # Every other enabled muscle is kept (auto: all of them act on these dofs).
     enabled = [m for m in om.muscle if ref.model.getForceSet().get(m).get_appliesForce()]
     assert names == [m for m in enabled if m != "med_gas_r_post-surgery"]
 
 
-@pytest.mark.parametrize("name,message", [
-    ("soleus_r", "muscle 'soleus_r' is disabled in the model (appliesForce is false)"),
-    ("reserve_knee", "'reserve_knee' is a CoordinateActuator, not a muscle"),
-    ("cable", "'cable' is a PathActuator, not a muscle"),
-])
+@pytest.mark.parametrize(
+    "name,message",
+    [
+        ("soleus_r", "muscle 'soleus_r' is disabled in the model (appliesForce is false)"),
+        ("reserve_knee", "'reserve_knee' is a CoordinateActuator, not a muscle"),
+        ("cable", "'cable' is a PathActuator, not a muscle"),
+    ],
+)
 def test_naming_a_switched_off_muscle_or_an_actuator_is_an_error(leg6_edited, name, message):
     om = load(leg6_edited)
     with pytest.raises(ConversionError) as e:
@@ -153,10 +166,12 @@ def test_pennation_force_scale_does_not_depend_on_the_order_of_dofs(gait):
     used to leave the last one moving at 1 rad/s)."""
     mus = ["soleus_r", "med_gas_r", "tib_ant_r"]
     posture = {"knee_angle_r": -20, "ankle_angle_r": 10}
-    a = convert_model(gait, ["knee_angle_r", "ankle_angle_r"], "calcn_r", posture=posture, muscles=mus,
-                      force_scale="pennation")
-    b = convert_model(gait, ["ankle_angle_r", "knee_angle_r"], "calcn_r", posture=posture, muscles=mus,
-                      force_scale="pennation")
+    a = convert_model(
+        gait, ["knee_angle_r", "ankle_angle_r"], "calcn_r", posture=posture, muscles=mus, force_scale="pennation"
+    )
+    b = convert_model(
+        gait, ["ankle_angle_r", "knee_angle_r"], "calcn_r", posture=posture, muscles=mus, force_scale="pennation"
+    )
     ref = Reference(GAIT)
     ref.pose({k: math.radians(v) for k, v in posture.items()})
     ref.model.equilibrateMuscles(ref.state)
@@ -176,8 +191,11 @@ def test_coordinates_crossed_but_not_dofs_are_listed(gait):
     ref = Reference(GAIT)
     ref.pose({})
     cs = ref.model.getCoordinateSet()
-    free = [cs.get(i).getName() for i in range(cs.getSize())
-            if not cs.get(i).getLocked(ref.state) and cs.get(i).getName() not in dofs]
+    free = [
+        cs.get(i).getName()
+        for i in range(cs.getSize())
+        if not cs.get(i).getLocked(ref.state) and cs.get(i).getName() not in dofs
+    ]
     want = {}
     for m in (x["name"] for x in out["muscles"]):
         crossed = [c for c in free if abs(ref.moment_arm(m, c)) > 1e-5]
@@ -192,8 +210,11 @@ def test_variable_path_points_are_those_of_the_model_file(gait):
     out = convert_model(gait, ["knee_angle_r", "ankle_angle_r"], "calcn_r", muscles="all")
     want = {}
     for el in ET.parse(GAIT).getroot().iter("Thelen2003Muscle"):
-        pts = [{"point": p.get("name"), "kind": p.tag.replace("PathPoint", "").lower()}
-               for p in el.iter() if p.tag in ("ConditionalPathPoint", "MovingPathPoint")]
+        pts = [
+            {"point": p.get("name"), "kind": p.tag.replace("PathPoint", "").lower()}
+            for p in el.iter()
+            if p.tag in ("ConditionalPathPoint", "MovingPathPoint")
+        ]
         if pts:
             want[el.get("name")] = pts
     assert out["conversion"]["variable_path_points"] == want and len(want) == 22
@@ -213,8 +234,7 @@ def test_path_switches_are_the_length_jumps(tmp_path):
     out = convert_motion(om, path, LEG6_DOFS, muscles=["psoas_r", "glut_max2_r", "rect_fem_r"])
     lengths, active = [], []
     for _, h, k, a in rows:
-        ref.pose({"hip_flexion_r": math.radians(h), "knee_angle_r": math.radians(k),
-                  "ankle_angle_r": math.radians(a)})
+        ref.pose({"hip_flexion_r": math.radians(h), "knee_angle_r": math.radians(k), "ankle_angle_r": math.radians(a)})
         lengths.append(ref.length("psoas_r"))
         p = ref.model.getMuscles().get("psoas_r").getGeometryPath().getCurrentPath(ref.state)
         active.append(p.getSize())
@@ -236,17 +256,17 @@ def test_the_service_names_the_switch_and_uses_the_lengths(tmp_path, client):
     path, rows = hip_sweep(tmp_path)
     om, ref = load(LEG6), Reference(LEG6)
     muscles = ["psoas_r", "glut_max2_r"]
-    model = convert_model(om, LEG6_DOFS, "calcn_r", posture={"hip_flexion_r": 45, "knee_angle_r": -30},
-                          muscles=muscles)
+    model = convert_model(om, LEG6_DOFS, "calcn_r", posture={"hip_flexion_r": 45, "knee_angle_r": -30}, muscles=muscles)
     motion = convert_motion(om, path, LEG6_DOFS, muscles=muscles)
-    res = client.run("fiber_velocity", model=client.post_model(model)["id"],
-                     motion=client.post_motion(motion)["id"], progress=False)
+    res = client.run(
+        "fiber_velocity", model=client.post_model(model)["id"], motion=client.post_motion(motion)["id"], progress=False
+    )
     lc = res["length_changes"]
     switched = [e["interval"] for e in motion["conversion"]["path_switches"]]
     assert list(lc["muscles"]) == muscles and len(switched) == 1
     assert {m: list(ks) for m, ks in lc["path_switches"].items()} == {"psoas_r": switched}
     assert list(res["motion_columns"]["lengths"]["given"]) == muscles
-    for j, m in enumerate(muscles):
+    for m in muscles:
         lo = om.muscle[m].getOptimalFiberLength()
         want = []
         for k in range(len(rows) - 1):
@@ -283,5 +303,10 @@ def test_clamped_coordinates_beyond_their_range_are_refused(tmp_path):
     assert out["posture_deg"][1] == pytest.approx(20)
     motion = convert_motion(load(unclamped), edits.mot(tmp_path, "over2", LEG6_DOFS, rows), LEG6_DOFS)
     assert motion["conversion"]["out_of_range"] == [
-        {"coordinate": "knee_angle_r", "range": pytest.approx([-120, 10], abs=1e-6), "frames": [1, 2],
-         "value": pytest.approx([15, 20])}]
+        {
+            "coordinate": "knee_angle_r",
+            "range": pytest.approx([-120, 10], abs=1e-6),
+            "frames": [1, 2],
+            "value": pytest.approx([15, 20]),
+        }
+    ]

@@ -6,8 +6,8 @@ import json
 
 import numpy as np
 import pytest
-
 from conftest import ARM26_MOT
+
 from musclefeas import JobFailed, ProblemError
 
 
@@ -18,8 +18,9 @@ def test_inputs_jobs_and_results(client, gait_leg_model, tmp_path):
     b = client.post_model(str(path))
     assert a["id"] == b["id"] and a["n_dofs"] == 7 and a["n_muscles"] == 43
 
-    job = client.submit("vectormap", model=a["id"], directions={"fibonacci": 64}, alphas=[0.5, 1.0],
-                        muscles=["soleus_r"])
+    job = client.submit(
+        "vectormap", model=a["id"], directions={"fibonacci": 64}, alphas=[0.5, 1.0], muscles=["soleus_r"]
+    )
     done = client.wait(job, progress=True)
     assert done["status"] == "succeeded" and done["progress"]["done"] == done["progress"]["total"]
     res = client.result(done)

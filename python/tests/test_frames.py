@@ -10,13 +10,13 @@ import os
 import subprocess
 import sys
 
+import edits
 import numpy as np
 import opensim
 import pytest
-
-import edits
 from conftest import GAIT
 from reference import Reference
+
 from musclefeas.convert import convert_motion
 
 DOFS = ["hip_flexion_r", "knee_angle_r", "ankle_angle_r"]
@@ -29,8 +29,9 @@ ROWS = [[0.0, 0, 0, 0], [0.05, 10, -2, 25], [0.1, 60, -100, -30]]
 @pytest.fixture(scope="module")
 def frames(tmp_path_factory, gait):
     path = edits.mot(tmp_path_factory.mktemp("frames"), "three", DOFS, ROWS)
-    return convert_motion(gait, path, DOFS, muscles=MUSCLES, endpoint="calcn_r", station=(0.05, 0.0, 0.01),
-                          strengths="physiology")
+    return convert_motion(
+        gait, path, DOFS, muscles=MUSCLES, endpoint="calcn_r", station=(0.05, 0.0, 0.01), strengths="physiology"
+    )
 
 
 def posture(row):
@@ -125,7 +126,7 @@ def test_torques_are_opensims_inverse_dynamics(tmp_path):
     got = table.getMatrix().to_numpy().ravel()
     qq = 0.6 * np.sin(2 * np.pi * got_t)
     qdd = -0.6 * (2 * np.pi) ** 2 * np.sin(2 * np.pi * got_t)
-    want = (inertia + m * length ** 2) * qdd + m * 9.80665 * length * np.sin(qq)
+    want = (inertia + m * length**2) * qdd + m * 9.80665 * length * np.sin(qq)
     inner = (got_t > 0.05) & (got_t < 0.95)
     err = np.abs(got - want)[inner]
     assert err.max() <= 0.005 * np.abs(want).max(), err.max()

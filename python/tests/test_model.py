@@ -9,28 +9,57 @@ import xml.etree.ElementTree as ET
 
 import numpy as np
 import pytest
-
 from conftest import ARM26, GAIT, LEG6, RIGHT_LEG
 from reference import Reference
+
 from musclefeas.convert import AUTO_THRESHOLD, convert_model, load
 
 # (file, dofs, endpoint, station, postures in degrees / metres)
 CASES = [
-    (ARM26, ["r_shoulder_elev", "r_elbow_flex"], "r_ulna_radius_hand", (0.0, -0.2, 0.0),
-     [{}, {"r_shoulder_elev": 30, "r_elbow_flex": 90}, {"r_shoulder_elev": -10, "r_elbow_flex": 140}]),
+    (
+        ARM26,
+        ["r_shoulder_elev", "r_elbow_flex"],
+        "r_ulna_radius_hand",
+        (0.0, -0.2, 0.0),
+        [{}, {"r_shoulder_elev": 30, "r_elbow_flex": 90}, {"r_shoulder_elev": -10, "r_elbow_flex": 140}],
+    ),
     # pelvis_tx is translational; knee_angle_r drives the coupled knee_angle_pat_r.
-    (LEG6, ["pelvis_tx", "hip_flexion_r", "knee_angle_r", "ankle_angle_r"], "calcn_r", (0.1, 0.0, 0.0),
-     [{}, {"pelvis_tx": 0.3, "hip_flexion_r": 40, "knee_angle_r": -60, "ankle_angle_r": -10},
-      {"hip_flexion_r": -10, "knee_angle_r": -100, "ankle_angle_r": 20}]),
-    (GAIT, RIGHT_LEG, "calcn_r", (0.0, 0.0, 0.0),
-     [{}, {"hip_flexion_r": 20, "knee_angle_r": -30, "ankle_angle_r": 10},
-      {"hip_flexion_r": 50, "hip_adduction_r": -10, "hip_rotation_r": 15, "knee_angle_r": -90,
-       "ankle_angle_r": -20, "subtalar_angle_r": 10, "mtp_angle_r": 20, "pelvis_tilt": 10}]),
+    (
+        LEG6,
+        ["pelvis_tx", "hip_flexion_r", "knee_angle_r", "ankle_angle_r"],
+        "calcn_r",
+        (0.1, 0.0, 0.0),
+        [
+            {},
+            {"pelvis_tx": 0.3, "hip_flexion_r": 40, "knee_angle_r": -60, "ankle_angle_r": -10},
+            {"hip_flexion_r": -10, "knee_angle_r": -100, "ankle_angle_r": 20},
+        ],
+    ),
+    (
+        GAIT,
+        RIGHT_LEG,
+        "calcn_r",
+        (0.0, 0.0, 0.0),
+        [
+            {},
+            {"hip_flexion_r": 20, "knee_angle_r": -30, "ankle_angle_r": 10},
+            {
+                "hip_flexion_r": 50,
+                "hip_adduction_r": -10,
+                "hip_rotation_r": 15,
+                "knee_angle_r": -90,
+                "ankle_angle_r": -20,
+                "subtalar_angle_r": 10,
+                "mtp_angle_r": 20,
+                "pelvis_tilt": 10,
+            },
+        ],
+    ),
 ]
 # Muscles whose paths wrap over a surface at these postures.
 WRAPPED = {ARM26: {"BIClong", "BRA", "TRIlong", "TRIlat", "TRImed"}}
 PARAMS = [(f, d, e, s, p) for f, d, e, s, ps in CASES for p in ps]
-IDS = [f"{f.rsplit('/', 1)[-1].split('.')[0]}-{i % 3}" for i, (f, *_ ) in enumerate(PARAMS)]
+IDS = [f"{f.rsplit('/', 1)[-1].split('.')[0]}-{i % 3}" for i, (f, *_) in enumerate(PARAMS)]
 
 _loaded = {}
 
@@ -90,8 +119,7 @@ def test_moment_arms_and_jacobian(path, dofs, endpoint, station, posture):
             rot.append(ref.rotation(endpoint))
         v = (pos[0] - pos[1]) / (2 * h)
         w_skew = (rot[0] - rot[1]) / (2 * h) @ rot0.T
-        w = np.array([w_skew[2, 1] - w_skew[1, 2], w_skew[0, 2] - w_skew[2, 0],
-                      w_skew[1, 0] - w_skew[0, 1]]) / 2
+        w = np.array([w_skew[2, 1] - w_skew[1, 2], w_skew[0, 2] - w_skew[2, 0], w_skew[1, 0] - w_skew[0, 1]]) / 2
         np.testing.assert_allclose(jac[:3, i], v, rtol=0, atol=1e-6, err_msg=f"v per {d}")
         np.testing.assert_allclose(jac[3:, i], w, rtol=0, atol=1e-6, err_msg=f"w per {d}")
     # 4. Posture and kinds as the user gave them.
@@ -131,13 +159,19 @@ def test_auto_keeps_exactly_the_muscles_acting_on_a_dof(gait):
 def test_pennation_force_scale_is_the_fibre_geometry(gait):
     """cos(alpha) with the constant-thickness pennation model of Thelen 2003:
     sin(alpha) = l_o sin(alpha_o) / l_f, l_f the equilibrium fibre length."""
-    out = convert_model(gait, ["ankle_angle_r"], "calcn_r", posture={"ankle_angle_r": 10},
-                        muscles=["soleus_r", "med_gas_r", "tib_ant_r"], force_scale="pennation")
+    out = convert_model(
+        gait,
+        ["ankle_angle_r"],
+        "calcn_r",
+        posture={"ankle_angle_r": 10},
+        muscles=["soleus_r", "med_gas_r", "tib_ant_r"],
+        force_scale="pennation",
+    )
     for m in out["muscles"]:
         mus = gait.muscle[m["name"]]
         lf = mus.getFiberLength(gait.state)
         sin_a = mus.getOptimalFiberLength() * math.sin(mus.getPennationAngleAtOptimalFiberLength()) / lf
-        assert m["force_scale"] == pytest.approx(math.sqrt(1 - sin_a ** 2), abs=1e-12)
+        assert m["force_scale"] == pytest.approx(math.sqrt(1 - sin_a**2), abs=1e-12)
         assert 0 < m["force_scale"] <= 1
 
 

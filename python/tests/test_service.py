@@ -5,10 +5,10 @@ independent computation."""
 import numpy as np
 import opensim
 import pytest
-from scipy.optimize import linprog
-
 from conftest import GAIT, RIGHT_LEG, WALK
 from reference import Reference
+from scipy.optimize import linprog
+
 from musclefeas.convert import convert_motion
 
 
@@ -55,8 +55,7 @@ def walk_velocities(client, gait, gait_leg_model, motion_json):
     lo = np.array([gait.muscle[m].getOptimalFiberLength() for m in names])
     want = np.diff(lengths, axis=0) / np.diff(times)[:, None] / lo  # intervals x muscles
     got = np.array([res["nominal"][m] for m in names]).T
-    switch = np.array([[active[k][j] != active[k + 1][j] for j in range(len(names))]
-                       for k in range(len(times) - 1)])
+    switch = np.array([[active[k][j] != active[k + 1][j] for j in range(len(names))] for k in range(len(times) - 1)])
     assert np.abs(want).max() > 1.0  # the comparison is not of near-zero series
     return res, got, want, switch
 
@@ -75,8 +74,9 @@ def test_walk_velocities_are_opensims_path_length_rates(client, gait, gait_leg_m
         named.setdefault(e["muscle"], []).append(e["interval"])
     assert {m: list(ks) for m, ks in res["length_changes"]["path_switches"].items()} == named
     # med_gas_r's conditional point at knee -45 deg (0.38 mm) in the push-off.
-    assert 53 in named["med_gas_r"] and all(switch[k, walk_json["muscles"].index(m)]
-                                            for m, ks in named.items() for k in ks)
+    assert 53 in named["med_gas_r"] and all(
+        switch[k, walk_json["muscles"].index(m)] for m, ks in named.items() for k in ks
+    )
 
 
 def test_walk_velocities_from_moment_arms_match_opensim_path_lengths(client, gait, gait_leg_model, walk_json):
@@ -94,8 +94,10 @@ def test_walk_velocities_from_moment_arms_match_opensim_path_lengths(client, gai
     assert res["length_changes"] is None
     err = np.abs(got - want)
     smooth = err[~switch]
-    print(f"max |vbar - OpenSim path-length rate| = {smooth.max():.3g} fibre lengths/s "
-          f"({err[switch].max(initial=0):.3g} in {switch.sum()} switching cells), max |vbar| = {np.abs(want).max():.3g}")
+    print(
+        f"max |vbar - OpenSim path-length rate| = {smooth.max():.3g} fibre lengths/s "
+        f"({err[switch].max(initial=0):.3g} in {switch.sum()} switching cells), max |vbar| = {np.abs(want).max():.3g}"
+    )
     assert smooth.max() <= 0.05, f"max |error| {smooth.max()} fibre lengths/s"
     assert err[switch].max(initial=0) <= 0.5 and switch.sum() < 0.01 * switch.size
 
@@ -112,7 +114,7 @@ def test_raw_full_body_mot_is_used_with_a_leg_model(client, gait_leg_model):
     lines = open(WALK).read().splitlines()
     head = lines.index("endheader") + 1
     labels = lines[head].split("\t")
-    data = np.array([[float(x) for x in ln.split()] for ln in lines[head + 1:] if ln.strip()])
+    data = np.array([[float(x) for x in ln.split()] for ln in lines[head + 1 :] if ln.strip()])
     assert cols["used"] == RIGHT_LEG
     assert cols["ignored"] == [x for x in labels[1:] if x not in RIGHT_LEG]
     assert len(cols["ignored"]) == 16 and cols["missing"] == []
@@ -129,8 +131,16 @@ def test_leg_vectormap_matches_highs(client, gait_leg_model):
     scipy's HiGHS on the LP written out here: max c s.t. R diag(F) a = J_v^T c d,
     0 <= a <= 1 (zero endpoint moments). 1e-6 relative (force), 1e-6 (activation)."""
     model = client.post_model(gait_leg_model)
-    job = client.wait(client.submit("vectormap", model=model["id"], directions={"fibonacci": 24},
-                                    alphas=[0.9], muscles=["soleus_r", "vas_int_r"]), progress=False)
+    job = client.wait(
+        client.submit(
+            "vectormap",
+            model=model["id"],
+            directions={"fibonacci": 24},
+            alphas=[0.9],
+            muscles=["soleus_r", "vas_int_r"],
+        ),
+        progress=False,
+    )
     res = client.result(job)
     r = np.array(gait_leg_model["moment_arms"])
     f = np.array([m["max_isometric_force"] * m["force_scale"] for m in gait_leg_model["muscles"]])
@@ -140,8 +150,9 @@ def test_leg_vectormap_matches_highs(client, gait_leg_model):
     n = len(f)
     for k, d in enumerate(res["directions"]):
         aeq = np.hstack([a_mat, -(jv.T @ d)[:, None]])
-        lp = linprog(np.r_[np.zeros(n), -1.0], A_eq=aeq, b_eq=np.zeros(len(r)),
-                     bounds=[(0, 1)] * n + [(0, None)], method="highs")
+        lp = linprog(
+            np.r_[np.zeros(n), -1.0], A_eq=aeq, b_eq=np.zeros(len(r)), bounds=[(0, 1)] * n + [(0, None)], method="highs"
+        )
         assert lp.status == 0
         cmax = -lp.fun
         assert res["max_force"][k] == pytest.approx(cmax, rel=1e-6, abs=1e-6)

@@ -2,8 +2,9 @@
 (:class:`Client`) and, with the ``opensim`` extra, a converter of OpenSim
 models and motions (:mod:`musclefeas.convert`, ``musclefeas-opensim``)."""
 
-__version__ = "0.1.0"
+from .client import Client, JobFailed, ProblemError
 
-from .client import Client, JobFailed, ProblemError  # noqa: E402
+#: The version of the service this package belongs to (Cargo.toml's).
+__version__ = "0.1.0"
 
 __all__ = ["Client", "JobFailed", "ProblemError", "__version__"]

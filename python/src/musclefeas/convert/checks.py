@@ -32,9 +32,7 @@ class Report:
 
     def __init__(self, moment_arms, tolerance):
         if moment_arms not in MOMENT_ARM_SOURCES:
-            raise ConversionError(
-                f"--moment-arms must be one of {', '.join(MOMENT_ARM_SOURCES)}, not {moment_arms!r}"
-            )
+            raise ConversionError(f"--moment-arms must be one of {', '.join(MOMENT_ARM_SOURCES)}, not {moment_arms!r}")
         if not (math.isfinite(tolerance) and tolerance > 0):
             raise ConversionError(f"--moment-arm-tolerance must be a number > 0 (m), not {tolerance}")
         self.moment_arms = moment_arms
@@ -113,8 +111,11 @@ def select(om, spec, report):
             report.warn(f"variants of one muscle: {names_list(group)}; kept {group[0]} only")
         else:
             kept = list(group)
-            why = "variants of one muscle (same end bodies, name stem, most path points)" if same_stem \
+            why = (
+                "variants of one muscle (same end bodies, name stem, most path points)"
+                if same_stem
                 else "paths alike (same end bodies, most path points shared)"
+            )
             report.warn(f"{why}: {names_list(group)}; all kept, so they may count twice")
         report.variants.append({"muscles": group, "kept": kept})
     dropped = {m for m in report.excluded}
@@ -201,8 +202,7 @@ def check_ranges(om, values, report, frames=None):
 def disagreements(dofs, muscles, cma, path, tolerance):
     """(dof index, muscle index) of the pairs where computeMomentArm ``cma`` and
     -dL/dq ``path`` (len(dofs) x len(muscles)) differ by more than ``tolerance``."""
-    return [(i, j) for i in range(len(dofs)) for j in range(len(muscles))
-            if abs(cma[i][j] - path[i][j]) > tolerance]
+    return [(i, j) for i in range(len(dofs)) for j in range(len(muscles)) if abs(cma[i][j] - path[i][j]) > tolerance]
 
 
 def record_model_disagreements(dofs, muscles, cma, path, report):
@@ -219,8 +219,10 @@ def record_motion_disagreements(dofs, muscles, cma, path, report):
     found = {}
     for k, (c, p) in enumerate(zip(cma, path)):
         for i, j in disagreements(dofs, muscles, c, p, report.tolerance):
-            e = found.setdefault((i, j), {"muscle": muscles[j], "dof": dofs[i], "frames": [],
-                                          "compute_moment_arm": [], "path_derivative": []})
+            e = found.setdefault(
+                (i, j),
+                {"muscle": muscles[j], "dof": dofs[i], "frames": [], "compute_moment_arm": [], "path_derivative": []},
+            )
             e["frames"].append(k)
             e["compute_moment_arm"].append(c[i][j])
             e["path_derivative"].append(p[i][j])
@@ -264,8 +266,9 @@ def path_switches(muscles, times, dq, lengths, path, report):
         by = {}
         for e in found:
             by.setdefault(e["muscle"], []).append(e["interval"])
-        shown = "; ".join(f"{m} at {names_list(f'{times[k]:.4g}-{times[k + 1]:.4g} s' for k in ks)}"
-                          for m, ks in list(by.items())[:6])
+        shown = "; ".join(
+            f"{m} at {names_list(f'{times[k]:.4g}-{times[k + 1]:.4g} s' for k in ks)}" for m, ks in list(by.items())[:6]
+        )
         report.warn(
             f"lengths change by more than the moment arms explain (> {PATH_SWITCH_TOLERANCE * 1000:g} mm: "
             f"a path point switching, a wrap surface engaging, or a coordinate that is not a dof "

@@ -63,12 +63,20 @@ def positive(text):
 
 def moment_arm_options(p):
     """--moment-arms and --moment-arm-tolerance (model and motion)."""
-    p.add_argument("--moment-arms", default="opensim", choices=["opensim", "path"],
-                   help="opensim: Muscle.computeMomentArm (the generalised force a unit tension applies, "
-                   "as in OpenSim's simulations); path: -dL/dq of the path length (what fibre velocities "
-                   "integrate)")
-    p.add_argument("--moment-arm-tolerance", type=positive, default=1e-4,
-                   help="m: report muscle-dof pairs whose two moment arms differ by more (default 1e-4)")
+    p.add_argument(
+        "--moment-arms",
+        default="opensim",
+        choices=["opensim", "path"],
+        help="opensim: Muscle.computeMomentArm (the generalised force a unit tension applies, "
+        "as in OpenSim's simulations); path: -dL/dq of the path length (what fibre velocities "
+        "integrate)",
+    )
+    p.add_argument(
+        "--moment-arm-tolerance",
+        type=positive,
+        default=1e-4,
+        help="m: report muscle-dof pairs whose two moment arms differ by more (default 1e-4)",
+    )
 
 
 def parser():
@@ -82,15 +90,28 @@ def parser():
     m.add_argument("osim")
     m.add_argument("--dofs", type=names, required=True, help="coordinates, in order: c1,c2,...")
     m.add_argument("--endpoint", required=True, help="body carrying the endpoint")
-    m.add_argument("--station", type=numbers, default=[0.0, 0.0, 0.0],
-                   help="endpoint point in the body's frame, m (default: the body's origin)")
-    m.add_argument("--posture", type=posture, default={},
-                   help="c1=v1,...: degrees (rotational) or metres (translational); "
-                   "coordinates not named keep the model's defaults")
-    m.add_argument("--muscles", type=muscles, default="auto",
-                   help="auto (|moment arm| > 1e-5 m about a dof), all, or m1,m2,...")
-    m.add_argument("--force-scale", default="one", choices=["one", "pennation"],
-                   help="one: 1; pennation: cos of the pennation angle at the posture")
+    m.add_argument(
+        "--station",
+        type=numbers,
+        default=[0.0, 0.0, 0.0],
+        help="endpoint point in the body's frame, m (default: the body's origin)",
+    )
+    m.add_argument(
+        "--posture",
+        type=posture,
+        default={},
+        help="c1=v1,...: degrees (rotational) or metres (translational); "
+        "coordinates not named keep the model's defaults",
+    )
+    m.add_argument(
+        "--muscles", type=muscles, default="auto", help="auto (|moment arm| > 1e-5 m about a dof), all, or m1,m2,..."
+    )
+    m.add_argument(
+        "--force-scale",
+        default="one",
+        choices=["one", "pennation"],
+        help="one: 1; pennation: cos of the pennation angle at the posture",
+    )
     moment_arm_options(m)
     m.add_argument("--name")
     m.add_argument("-o", "--output", help="write here instead of stdout")
@@ -98,14 +119,26 @@ def parser():
     t.add_argument("osim")
     t.add_argument("mot")
     t.add_argument("--dofs", type=names, required=True)
-    t.add_argument("--muscles", type=muscles, default="auto",
-                   help="auto (|moment arm| > 1e-5 m about a dof at some frame), all, or m1,m2,...")
+    t.add_argument(
+        "--muscles",
+        type=muscles,
+        default="auto",
+        help="auto (|moment arm| > 1e-5 m about a dof at some frame), all, or m1,m2,...",
+    )
     t.add_argument("--endpoint", help="body carrying the endpoint: write each frame's endpoint Jacobian")
-    t.add_argument("--station", type=numbers, default=[0.0, 0.0, 0.0],
-                   help="endpoint point in the body's frame, m (default: the body's origin)")
-    t.add_argument("--strengths", default="isometric", choices=["isometric", "physiology"],
-                   help="isometric: the model's constant strengths; physiology: per frame, each muscle's "
-                   "force scale and passive force at fibre-tendon equilibrium (activation 1, speeds zero)")
+    t.add_argument(
+        "--station",
+        type=numbers,
+        default=[0.0, 0.0, 0.0],
+        help="endpoint point in the body's frame, m (default: the body's origin)",
+    )
+    t.add_argument(
+        "--strengths",
+        default="isometric",
+        choices=["isometric", "physiology"],
+        help="isometric: the model's constant strengths; physiology: per frame, each muscle's "
+        "force scale and passive force at fibre-tendon equilibrium (activation 1, speeds zero)",
+    )
     moment_arm_options(t)
     t.add_argument("--name")
     t.add_argument("-o", "--output")
@@ -113,8 +146,9 @@ def parser():
     d.add_argument("osim")
     d.add_argument("mot")
     d.add_argument("--external-loads", help="an OpenSim ExternalLoads XML file (e.g. ground reactions)")
-    d.add_argument("--lowpass-hz", type=positive,
-                   help="low-pass filter the coordinates at this frequency (default: not filtered)")
+    d.add_argument(
+        "--lowpass-hz", type=positive, help="low-pass filter the coordinates at this frequency (default: not filtered)"
+    )
     d.add_argument("-o", "--output")
     return p
 
@@ -127,12 +161,31 @@ def run(args):
 
     om = load(args.osim)
     if args.command == "model":
-        return convert_model(om, args.dofs, args.endpoint, args.station, args.posture,
-                             args.muscles, args.name, args.force_scale, args.moment_arms,
-                             args.moment_arm_tolerance)
+        return convert_model(
+            om,
+            args.dofs,
+            args.endpoint,
+            args.station,
+            args.posture,
+            args.muscles,
+            args.name,
+            args.force_scale,
+            args.moment_arms,
+            args.moment_arm_tolerance,
+        )
     if args.command == "motion":
-        return convert_motion(om, args.mot, args.dofs, args.muscles, args.name, args.endpoint,
-                              args.station, args.strengths, args.moment_arms, args.moment_arm_tolerance)
+        return convert_motion(
+            om,
+            args.mot,
+            args.dofs,
+            args.muscles,
+            args.name,
+            args.endpoint,
+            args.station,
+            args.strengths,
+            args.moment_arms,
+            args.moment_arm_tolerance,
+        )
     return inverse_dynamics(om, args.mot, args.external_loads, args.lowpass_hz)
 
 
@@ -168,8 +221,7 @@ def main(argv=None):
         print(f"musclefeas-opensim: error: OpenSim: {e}", file=sys.stderr)
         return 2
     except ImportError as e:
-        print(f"musclefeas-opensim: error: {e} (install the extra: pip install 'musclefeas[opensim]')",
-              file=sys.stderr)
+        print(f"musclefeas-opensim: error: {e} (install the extra: pip install 'musclefeas[opensim]')", file=sys.stderr)
         return 2
     finally:
         sys.stdout.flush()

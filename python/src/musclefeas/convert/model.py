@@ -67,6 +67,7 @@ def user_value(om, name, v):
 
 def credits_text(om):
     """The model's credits and publications, whitespace collapsed."""
+
     def clean(s):
         return " ".join(s.split())
 
@@ -79,9 +80,18 @@ def moment_arm_pair(om, dofs, muscles, q):
     return cma, om.path_derivatives(dofs, muscles, q)
 
 
-def convert_model(om, dofs, endpoint, station=(0.0, 0.0, 0.0), posture=None,
-                  muscles="auto", name=None, force_scale="one", moment_arms="opensim",
-                  moment_arm_tolerance=MOMENT_ARM_TOLERANCE):
+def convert_model(
+    om,
+    dofs,
+    endpoint,
+    station=(0.0, 0.0, 0.0),
+    posture=None,
+    muscles="auto",
+    name=None,
+    force_scale="one",
+    moment_arms="opensim",
+    moment_arm_tolerance=MOMENT_ARM_TOLERANCE,
+):
     """The model-format JSON (a dict) of ``om`` at ``posture``, with its
     ``conversion`` report (checks.py).
 
@@ -131,16 +141,21 @@ def convert_model(om, dofs, endpoint, station=(0.0, 0.0, 0.0), posture=None,
     mus = []
     for m, fs in zip(chosen, scales):
         osm = om.muscle[m]
-        mus.append({
-            "name": m,
-            "max_isometric_force": osm.getMaxIsometricForce(),
-            "force_scale": fs,
-            "optimal_fiber_length": osm.getOptimalFiberLength(),
-        })
+        mus.append(
+            {
+                "name": m,
+                "max_isometric_force": osm.getMaxIsometricForce(),
+                "force_scale": fs,
+                "optimal_fiber_length": osm.getOptimalFiberLength(),
+            }
+        )
     named = ", ".join(f"{k}={v:g}" for k, v in (posture or {}).items()) or "none"
     file = os.path.basename(om.path)
-    arms_text = ("OpenSim Muscle.computeMomentArm" if moment_arms == "opensim"
-                 else "-dL/dq of OpenSim's path length (central differences)")
+    arms_text = (
+        "OpenSim Muscle.computeMomentArm"
+        if moment_arms == "opensim"
+        else "-dL/dq of OpenSim's path length (central differences)"
+    )
     return {
         "name": name or om.model.getName(),
         "description": (

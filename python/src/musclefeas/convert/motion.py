@@ -70,15 +70,21 @@ class MotionTable:
             if label in om.coordinate and om.free(label):
                 deg = self.in_degrees and om.kind(label) == ROTATIONAL
                 cols.append((label, c, deg))
-        return [
-            {label: (math.radians(row[c]) if deg else row[c]) for label, c, deg in cols}
-            for row in self.values
-        ]
+        return [{label: (math.radians(row[c]) if deg else row[c]) for label, c, deg in cols} for row in self.values]
 
 
-def convert_motion(om, mot_path, dofs, muscles="auto", name=None, endpoint=None,
-                   station=(0.0, 0.0, 0.0), strengths="isometric", moment_arms="opensim",
-                   moment_arm_tolerance=MOMENT_ARM_TOLERANCE):
+def convert_motion(
+    om,
+    mot_path,
+    dofs,
+    muscles="auto",
+    name=None,
+    endpoint=None,
+    station=(0.0, 0.0, 0.0),
+    strengths="isometric",
+    moment_arms="opensim",
+    moment_arm_tolerance=MOMENT_ARM_TOLERANCE,
+):
     """The motion-format JSON (a dict) of the motion file at ``mot_path`` for
     model ``om``: the frames' times, the dofs' values (degrees for rotational
     dofs, metres for translational ones) and, at every frame, the muscles'
@@ -117,8 +123,7 @@ def convert_motion(om, mot_path, dofs, muscles="auto", name=None, endpoint=None,
             candidates |= screen(om, dofs, chosen)
         chosen = [m for m in chosen if m in candidates]
     sampled = set(np.linspace(0, len(postures) - 1, min(len(postures), CROSSING_FRAMES)).round().astype(int))
-    frames = [frame(om, q, dofs, chosen, endpoint, station, strengths, k in sampled)
-              for k, q in enumerate(postures)]
+    frames = [frame(om, q, dofs, chosen, endpoint, station, strengths, k in sampled) for k, q in enumerate(postures)]
     if muscles == "auto":
         a = np.abs(np.asarray([f["cma"] for f in frames]))  # frames x dofs x muscles
         keep = [j for j in range(len(chosen)) if a[:, :, j].max(initial=0.0) > AUTO_THRESHOLD]
@@ -148,8 +153,11 @@ def convert_motion(om, mot_path, dofs, muscles="auto", name=None, endpoint=None,
     checks.record_uncovered(om, chosen, crossed, report)
     checks.path_switches(chosen, table.times.tolist(), np.diff(internal, axis=0).tolist(), lengths, path, report)
     file, model_file = os.path.basename(mot_path), os.path.basename(om.path)
-    arms_text = ("OpenSim Muscle.computeMomentArm" if moment_arms == "opensim"
-                 else "-dL/dq of OpenSim's path length (central differences)")
+    arms_text = (
+        "OpenSim Muscle.computeMomentArm"
+        if moment_arms == "opensim"
+        else "-dL/dq of OpenSim's path length (central differences)"
+    )
     extra = ""
     doc = {
         "name": name or os.path.splitext(file)[0],
@@ -162,15 +170,19 @@ def convert_motion(om, mot_path, dofs, muscles="auto", name=None, endpoint=None,
     }
     if endpoint is not None:
         doc["endpoint_jacobians"] = [f["jacobian"] for f in frames]
-        extra += (f" endpoint_jacobians: station [{', '.join(f'{x:g}' for x in station)}] m of body "
-                  f"{endpoint}, OpenSim station and angular velocities in ground.")
+        extra += (
+            f" endpoint_jacobians: station [{', '.join(f'{x:g}' for x in station)}] m of body "
+            f"{endpoint}, OpenSim station and angular velocities in ground."
+        )
     if strengths == "physiology":
         doc["force_scales"] = [[s for s, _, _ in f["physiology"]] for f in frames]
         doc["passive_forces"] = [[p for _, p, _ in f["physiology"]] for f in frames]
-        extra += (" force_scales: OpenSim's active fibre force along the tendon per unit maximal isometric "
-                  "force (active force-length multiplier times cos(pennation)), passive_forces: the passive "
-                  "fibre force along the tendon (N), both at fibre-tendon equilibrium with activation 1 and "
-                  "all speeds zero.")
+        extra += (
+            " force_scales: OpenSim's active fibre force along the tendon per unit maximal isometric "
+            "force (active force-length multiplier times cos(pennation)), passive_forces: the passive "
+            "fibre force along the tendon (N), both at fibre-tendon equilibrium with activation 1 and "
+            "all speeds zero."
+        )
         shortest = {}
         for k, f in enumerate(frames):
             for m, (_, _, at_min) in zip(chosen, f["physiology"]):

@@ -135,9 +135,7 @@ class OsimModel:
             raise unknown("coordinate", name, self.coordinate)
         c = self.coordinate[name]
         if c.getLocked(self.state):
-            raise ConversionError(
-                f"coordinate {name!r} is locked in the model: it cannot move, so it cannot be a dof"
-            )
+            raise ConversionError(f"coordinate {name!r} is locked in the model: it cannot move, so it cannot be a dof")
         if name in self.driven_by:
             cp = self.driven_by[name]
             raise ConversionError(
@@ -267,8 +265,7 @@ class OsimModel:
         coords = [self.coordinate[d] for d in dofs]
         mus = [self.muscle[m] for m in muscles]
         return [
-            [m.computeMomentArm(self.state, c) if abs(rate) > STILL else -rate + 0.0
-             for m, rate in zip(mus, row)]
+            [m.computeMomentArm(self.state, c) if abs(rate) > STILL else -rate + 0.0 for m, rate in zip(mus, row)]
             for c, row in zip(coords, rates)
         ]
 
@@ -290,8 +287,9 @@ class OsimModel:
                 self.set_posture({**at, d: at[d] + sgn * FD_STEP})
                 side[sgn] = self.lengths(muscles)
             row = [-(u - w) / (2 * FD_STEP) for u, w in zip(side[1], side[-1])]
-            kinked = [j for j in range(len(muscles))
-                      if abs((side[1][j] - mid[j]) - (mid[j] - side[-1][j])) > KINK * FD_STEP]
+            kinked = [
+                j for j in range(len(muscles)) if abs((side[1][j] - mid[j]) - (mid[j] - side[-1][j])) > KINK * FD_STEP
+            ]
             if kinked:
                 names = [muscles[j] for j in kinked]
                 paths = {}
@@ -369,8 +367,7 @@ class OsimModel:
                     passive = m.getPassiveFiberForceAlongTendon(s)
                 except RuntimeError as e:
                     raise ConversionError(
-                        f"OpenSim gives no fibre forces of muscle {m.getName()!r} "
-                        f"({m.getConcreteClassName()}): {e}"
+                        f"OpenSim gives no fibre forces of muscle {m.getName()!r} ({m.getConcreteClassName()}): {e}"
                     ) from None
                 out.append((scale, passive, abs(scale - curve) > 1e-6))
             return out

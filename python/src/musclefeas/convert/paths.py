@@ -59,10 +59,7 @@ def stem(name):
 def shared_points(a, b):
     """How many points of path ``a`` coincide with a point of path ``b`` (same
     frame, within SAME_POINT)."""
-    return sum(
-        any(fa == fb and math.dist(pa, pb) <= SAME_POINT for fb, pb, _ in b)
-        for fa, pa, _ in a
-    )
+    return sum(any(fa == fb and math.dist(pa, pb) <= SAME_POINT for fb, pb, _ in b) for fa, pa, _ in a)
 
 
 def alike(a, b):
@@ -83,7 +80,7 @@ def variant_groups(om, muscles):
     for i, a in enumerate(muscles):
         if a in placed:
             continue
-        group = [a] + [b for b in muscles[i + 1:] if b not in placed and alike(paths[a], paths[b])]
+        group = [a] + [b for b in muscles[i + 1 :] if b not in placed and alike(paths[a], paths[b])]
         if len(group) > 1:
             placed.update(group)
             groups.append((group, len({stem(m) for m in group}) == 1))
