@@ -60,7 +60,9 @@ fn blocks(text: &str) -> Vec<Block> {
         if lang.trim() == "text"
             && let Some(last) = out.last_mut()
             && last.output.is_none()
-            && lines[last.end + 1..start].iter().all(|l| l.trim().is_empty())
+            && lines[last.end + 1..start]
+                .iter()
+                .all(|l| l.trim().is_empty())
         {
             last.output = Some(text);
             continue;
@@ -120,9 +122,16 @@ fn run_document(doc: &str) {
     let runnable = ["sh", "bash", "python"];
     for b in &blocks {
         if let Some(reason) = &b.not_run {
-            assert!(!reason.is_empty(), "{doc}:{}: not run without a reason", b.line);
+            assert!(
+                !reason.is_empty(),
+                "{doc}:{}: not run without a reason",
+                b.line
+            );
         } else if !runnable.contains(&b.lang.as_str()) && b.output.is_some() {
-            panic!("{doc}:{}: an output shown after a ```{} block", b.line, b.lang);
+            panic!(
+                "{doc}:{}: an output shown after a ```{} block",
+                b.line, b.lang
+            );
         }
     }
     let run: Vec<&Block> = blocks
@@ -156,10 +165,21 @@ fn run_document(doc: &str) {
     cmd.args(["600", "bash", "-c", &script])
         .current_dir(repo())
         .env("BASE", &s.base)
-        .env("PATH", path)
+        .env("PATH", &path)
         .env("MUSCLEFEAS_DATABASE", &s.database);
-    if run.iter().any(|b| b.lang == "python") {
-        cmd.env("DOCS_PYTHON", crate::opensim::python::python());
+    // Python blocks, and shell blocks that run the Python package, use the
+    // tests' virtual environment (python/test-venv.sh), whose bin/ comes
+    // first on PATH after the binary's.
+    let python = run
+        .iter()
+        .any(|b| b.lang == "python" || b.text.contains("python -m musclefeas"));
+    if python {
+        let py = crate::opensim::python::python();
+        cmd.env(
+            "PATH",
+            format!("{}:{}", py.parent().unwrap().display(), path),
+        );
+        cmd.env("DOCS_PYTHON", py);
     }
     let started = std::time::Instant::now();
     let done = cmd.output().expect("run bash");
@@ -270,7 +290,8 @@ fn python_package_version_is_the_services() {
         .and_then(|v| v.strip_suffix('"'))
         .expect("a __version__ = \"...\" line");
     assert_eq!(version, env!("CARGO_PKG_VERSION"));
-    let pyproject = std::fs::read_to_string(repo().join("python/pyproject.toml")).expect("pyproject");
+    let pyproject =
+        std::fs::read_to_string(repo().join("python/pyproject.toml")).expect("pyproject");
     assert!(
         pyproject.contains("version = { attr = \"musclefeas.__version__\" }")
             && pyproject.contains("dynamic = [\"version\"]"),
