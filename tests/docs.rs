@@ -3,10 +3,11 @@
 //! `set -euo pipefail` against a real server of its own (started here on a
 //! loopback port with a fresh SQLite database; `BASE` is its URL, `musclefeas`
 //! the binary under test on `PATH`, the repository's root the working
-//! directory). A block shown with its output (a ```text block right after it)
-//! must print exactly that, where a line `...` stands for any lines. A block
-//! that cannot run here is marked `<!-- not run: REASON -->` on the line
-//! before its fence, and the reason must be given.
+//! directory, `mktemp` under a directory removed afterwards). A block shown
+//! with its output (a ```text block right after it) must print exactly that,
+//! where a line `...` stands for any lines. A block that cannot run here is
+//! marked `<!-- not run: REASON -->` on the line before its fence, and the
+//! reason must be given.
 
 use crate::common;
 
@@ -166,6 +167,8 @@ fn run_document(doc: &str) {
         .current_dir(repo())
         .env("BASE", &s.base)
         .env("PATH", &path)
+        // The blocks' `mktemp -d` directories go, and are removed, with ours.
+        .env("TMPDIR", work.path())
         .env("MUSCLEFEAS_DATABASE", &s.database);
     // Python blocks, and shell blocks that run the Python package, use the
     // tests' virtual environment (python/test-venv.sh), whose bin/ comes
