@@ -34,6 +34,7 @@ rm -rf "$tmp/src/build" "$tmp/src/src/"*.egg-info
 version=$(sed -n 's/^version = "\(.*\)"/\1/p' Cargo.toml | head -1)
 wheel=$(ls "$tmp/dist/musclefeas-$version-py3-none-any.whl") ||
   { echo "error: no wheel musclefeas-$version (Cargo.toml's version) in: $(ls "$tmp/dist")" >&2; exit 1; }
-"$VENV/bin/python" -m zipfile -l "$wheel" | grep -q 'musclefeas/py.typed' ||
+listing=$("$VENV/bin/python" -m zipfile -l "$wheel")
+grep -q 'musclefeas/py.typed' <<<"$listing" ||
   { echo "error: $wheel lacks musclefeas/py.typed" >&2; exit 1; }
 echo "== python/: ruff clean; built $(basename "$wheel")"
