@@ -472,7 +472,7 @@ export function jobParameters(j) {
         `${p.samples} samples`,
         limits,
       ],
-      polytope: () => [p.slice_normal ? `slice ⟂ (${p.slice_normal.join(", ")})` : "", limits],
+      polytope: () => [p.slice_normal ? `slice ⊥ (${p.slice_normal.join(", ")})` : "", limits],
     }[j.kind] || (() => [])
   )();
   return parts.filter(Boolean);
@@ -489,12 +489,12 @@ export function describeJob(j) {
 const watched = new Set();
 export const watch = (id) => watched.add(id);
 
-/** Reloads the job list, polling while any job is queued or running. */
+/** Reloads the job list, polling while any job is queued or running. Rows are
+ *  kept and updated in place (see `jobRow`), so focus and scroll survive polls. */
 export async function refreshJobs(onView, onCompare) {
   clearTimeout(timer);
   const { jobs } = await api("/v1/jobs?limit=100");
   const tbody = document.querySelector("#job-table tbody");
-  tbody.innerHTML = "";
   const names = labels();
   // Helpers are listed under the job they serve, folded until expanded.
   const served = new Map();
@@ -506,80 +506,118 @@ export async function refreshJobs(onView, onCompare) {
   const rows = jobs
     .filter((j) => !grouped.has(j.id))
     .flatMap((j) => [[j, null], ...(served.get(j.id) || []).map((h) => [h, j])]);
+  const reload = () => refreshJobs(onView, onCompare).catch((e) => say(e.message, true));
+  const ctx = { names, served, onView, reload };
+  // A button rebuilt with its row (its job's status changed) gets the focus back.
+  const focused = document.activeElement;
+  const refocus = tbody.contains(focused) &&
+    focused.dataset.action && [focused.closest("tr").dataset.job, focused.dataset.action];
+  const old = new Map([...tbody.children].map((tr) => [tr.dataset.job, tr]));
+  let at = tbody.firstElementChild;
   for (const [j, parent] of rows) {
-    const tr = document.createElement("tr");
-    tr.dataset.job = j.id;
-    if (parent) {
-      tr.className = "helper-row";
-      tr.dataset.parent = parent.id;
-      tr.hidden = !expanded.has(parent.id);
-    }
-    const { done, total } = j.progress;
-    // After the solving a running job merges its chunks (split sweeps) and stores its result.
-    const after = { merging: "merging chunks…", storing: "storing results…" }[
-      j.status === "running" && j.phase
-    ];
-    // No total yet (polytope, velocity before their first pass): an indeterminate bar.
-    const bar =
-      total > 0 || !live(j)
-        ? `<progress max="${total || 1}" value="${total ? done : +(j.status === "succeeded")}" aria-label="progress of ${esc(j.id)}"></progress>`
-        : `<progress aria-label="progress of ${esc(j.id)}"></progress>`;
-    tr.innerHTML = `<td>${parent ? '<span aria-hidden="true">└ </span>' : ""}<span class="job-label">${esc(names[j.id] || "")}</span> <span class="mono" title="${esc(j.id)}">${esc(j.id.slice(0, 12))}</span></td><td>${esc(j.kind)}${isHelper(j) ? ` (curve helper${parent ? ` of ${esc(parent.id.slice(0, 12))}` : ""})` : ""}</td>
-      <td class="context">${esc(describeJob(j))}</td>
-      <td class="status status-${esc(j.status)}" title="${esc(j.error || "")}">${esc(after || j.status)}</td>
-      <td>${bar} <span class="mono">${done}/${total}</span></td><td class="actions"></td>`;
-    const cell = tr.lastElementChild;
-    if (live(j)) {
-      cell.appendChild(
-        button("cancel", "secondary", `cancel job ${j.id}`, async () => {
-          try {
-            await api(`/v1/jobs/${j.id}`, { method: "DELETE" });
-          } catch (e) {
-            say(`cancel: ${e.message}`, true);
-          }
-          refreshJobs(onView, onCompare).catch((e) => say(e.message, true));
-        }),
-      );
-    }
-    if (j.status === "succeeded")
-      cell.appendChild(button("view", "", `view job ${j.id}`, () => onView(j)));
-    const mine = served.get(j.id);
-    if (mine) {
-      const open = expanded.has(j.id);
-      const text = `${open ? "hide" : "show"} curves (${mine.length})`;
-      const t = button(text, "secondary helpers-toggle", `${text} of job ${j.id}`, () => {
-        if (expanded.has(j.id)) expanded.delete(j.id);
-        else expanded.add(j.id);
-        refreshJobs(onView, onCompare).catch((e) => say(e.message, true));
-      });
-      t.setAttribute("aria-expanded", String(open));
-      cell.appendChild(t);
-    }
-    cell.appendChild(
-      button("label", "secondary", `label job ${j.id}`, () => {
-        const t = prompt(`Label for ${j.id}`, names[j.id] || "");
-        if (t !== null) {
-          setLabel(j.id, t.trim());
-          refreshJobs(onView, onCompare).catch((e) => say(e.message, true));
-        }
-      }),
-    );
-    if (j.status === "failed" && j.error)
-      cell.insertAdjacentHTML("beforeend", `<span class="error-text">${esc(j.error)}</span>`);
-    tbody.appendChild(tr);
+    const tr = jobRow(old.get(j.id), j, parent, ctx);
+    old.delete(j.id);
+    if (tr === at) at = at.nextElementSibling;
+    else tbody.insertBefore(tr, at);
     if (j.status === "succeeded" && watched.delete(j.id)) onView(j);
     if (j.status !== "succeeded" && !live(j)) watched.delete(j.id);
   }
+  for (const tr of old.values()) tr.remove();
+  if (refocus && !tbody.contains(document.activeElement))
+    tbody
+      .querySelector(`tr[data-job="${CSS.escape(refocus[0])}"] button[data-action="${refocus[1]}"]`)
+      ?.focus();
   fillCompare(
     jobs.filter((j) => j.kind === "vectormap" && j.status === "succeeded" && !isHelper(j)),
     names,
     onCompare,
   );
-  if (jobs.some(live))
-    timer = setTimeout(
-      () => refreshJobs(onView, onCompare).catch((e) => say(e.message, true)),
-      400,
-    );
+  if (jobs.some(live)) timer = setTimeout(reload, 400);
+}
+
+/** Job `j`'s row (`tr`, or a new one when null): its cells and buttons are
+ *  rebuilt only when what they show changes (status, label, helpers, error);
+ *  status text and progress are updated in place on every poll. */
+function jobRow(tr, j, parent, { names, served, onView, reload }) {
+  if (!tr) {
+    tr = document.createElement("tr");
+    tr.dataset.job = j.id;
+  }
+  const mine = served.get(j.id);
+  const key = JSON.stringify([
+    j.status,
+    names[j.id] || "",
+    parent?.id || "",
+    mine?.length || 0,
+    expanded.has(j.id),
+    j.error || "",
+    describeJob(j),
+  ]);
+  if (tr.dataset.key !== key) {
+    tr.dataset.key = key;
+    buildRow(tr, j, parent, mine, { names, onView, reload });
+  }
+  if (parent) tr.hidden = !expanded.has(parent.id);
+  const { done, total } = j.progress;
+  // After the solving a running job merges its chunks (split sweeps) and stores its result.
+  const after = { merging: "merging chunks…", storing: "storing results…" }[
+    j.status === "running" && j.phase
+  ];
+  tr.querySelector("td.status").textContent = after || j.status;
+  // No total yet (polytope, velocity before their first pass): an indeterminate bar.
+  const bar = tr.querySelector("progress");
+  if (total > 0 || !live(j)) {
+    bar.max = total || 1;
+    bar.value = total ? done : +(j.status === "succeeded");
+  } else bar.removeAttribute("value");
+  tr.querySelector(".count").textContent = `${done}/${total}`;
+  return tr;
+}
+
+/** The cells and buttons of job `j`'s row (`mine`: its helper jobs, if any). */
+function buildRow(tr, j, parent, mine, { names, onView, reload }) {
+  tr.className = parent ? "helper-row" : "";
+  if (parent) tr.dataset.parent = parent.id;
+  tr.innerHTML = `<td>${parent ? '<span aria-hidden="true">└ </span>' : ""}<span class="job-label">${esc(names[j.id] || "")}</span> <span class="mono" title="${esc(j.id)}">${esc(j.id.slice(0, 12))}</span></td><td>${esc(j.kind)}${isHelper(j) ? ` (curve helper${parent ? ` of ${esc(parent.id.slice(0, 12))}` : ""})` : ""}</td>
+      <td class="context">${esc(describeJob(j))}</td>
+      <td class="status status-${esc(j.status)}" title="${esc(j.error || "")}"></td>
+      <td><progress aria-label="progress of ${esc(j.id)}"></progress> <span class="mono count"></span></td><td class="actions"></td>`;
+  const cell = tr.lastElementChild;
+  const add = (action, text, cls, label, onclick) => {
+    const b = button(text, cls, label, onclick);
+    b.dataset.action = action;
+    cell.appendChild(b);
+    return b;
+  };
+  if (live(j))
+    add("cancel", "cancel", "secondary", `cancel job ${j.id}`, async () => {
+      try {
+        await api(`/v1/jobs/${j.id}`, { method: "DELETE" });
+      } catch (e) {
+        say(`cancel: ${e.message}`, true);
+      }
+      reload();
+    });
+  if (j.status === "succeeded") add("view", "view", "", `view job ${j.id}`, () => onView(j));
+  if (mine) {
+    const open = expanded.has(j.id);
+    const text = `${open ? "hide" : "show"} curves (${mine.length})`;
+    const t = add("helpers", text, "secondary helpers-toggle", `${text} of job ${j.id}`, () => {
+      if (expanded.has(j.id)) expanded.delete(j.id);
+      else expanded.add(j.id);
+      reload();
+    });
+    t.setAttribute("aria-expanded", String(open));
+  }
+  add("label", "label", "secondary", `label job ${j.id}`, () => {
+    const t = prompt(`Label for ${j.id}`, names[j.id] || "");
+    if (t !== null) {
+      setLabel(j.id, t.trim());
+      reload();
+    }
+  });
+  if (j.status === "failed" && j.error)
+    cell.insertAdjacentHTML("beforeend", `<span class="error-text">${esc(j.error)}</span>`);
 }
 
 /** The "compare two vectormap jobs" selectors. */

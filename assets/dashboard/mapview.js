@@ -6,7 +6,6 @@
 
 import { css, tickLabel, ticks } from "./scale.js";
 import {
-  cellAt,
   colourRaster,
   drawMap,
   inverse,
@@ -18,10 +17,17 @@ import {
 } from "./sphere.js";
 
 const DEG = Math.PI / 180;
-const fmt = (v, unitLabel) =>
-  v == null || !Number.isFinite(v)
-    ? "no value"
-    : `${Math.abs(v) >= 100 ? v.toFixed(1) : v.toPrecision(3)} ${unitLabel}`;
+
+/** A value to the resolution of its colour scale: decimals = ceil(-log10(span / 1000)),
+ *  so solver noise (2e-10 on an activation scale of span 1) prints as 0.000. */
+export function fmt(v, unitLabel, sc) {
+  if (v == null || !Number.isFinite(v)) return "no value";
+  const span = sc ? Math.abs(sc.hi - sc.lo) : Math.abs(v);
+  const decimals = span > 0 ? Math.min(6, Math.max(0, Math.ceil(-Math.log10(span / 1000)))) : 3;
+  const text = v.toFixed(decimals);
+  // No "-0.000": a value that rounds to zero is printed as zero.
+  return `${Number(text) === 0 ? (0).toFixed(decimals) : text} ${unitLabel}`.trim();
+}
 
 /** HTML of a map figure: canvas `id`, its readout, its colour bar and caption. */
 export function mapFigure(id, caption, { wide = false } = {}) {
@@ -45,6 +51,7 @@ export class MapState {
     this.picked = null;
     this.maps = [];
     this.onPick = null;
+    this.onChoose = null;
   }
   add(m) {
     this.maps.push(m);
@@ -53,6 +60,13 @@ export class MapState {
   redraw() {
     for (const m of this.maps) m.draw();
   }
+  /** Marks direction `d` (a click or tap): `onChoose` may offer work for it. */
+  choose(d) {
+    this.picked = d;
+    this.redraw();
+    if (this.onChoose) this.onChoose(d);
+  }
+  /** Marks direction `d` and runs `onPick` on it (an explicit request). */
   pick(d) {
     this.picked = d;
     this.redraw();
@@ -60,20 +74,45 @@ export class MapState {
   }
 }
 
-/** The direction index shown at a point: the raster's nearest direction. */
-const indexAt = (raster, d) => {
-  const [lat, lon] = latLon(d);
-  return raster[cellAt(lat, lon)];
-};
-
-/** Readout text of direction `i`. */
-function readoutText(dirs, i, value, unitLabel) {
-  const d = dirs[i];
-  const [lat, lon] = latLon(d);
-  return `(${d.map((x) => x.toFixed(2)).join(", ")}), lat ${lat.toFixed(1)}°, lon ${lon.toFixed(1)}°: ${fmt(value, unitLabel)}`;
+/** The served direction nearest to unit vector `d` (largest d · d_i / |d_i|),
+ *  not the raster cell's: with dense sets the readout names the closest one. */
+export function nearestIndex(dirs, d) {
+  let best = -1;
+  let bd = -Infinity;
+  for (let i = 0; i < dirs.length; i++) {
+    const [x, y, z] = dirs[i];
+    const s = (x * d[0] + y * d[1] + z * d[2]) / (Math.hypot(x, y, z) || 1);
+    if (s > bd) {
+      bd = s;
+      best = i;
+    }
+  }
+  return best;
 }
 
-/** Pointer and tap handling shared by the 2-D maps and the globe. */
+/** Readout text of direction `i` of what a map shows (`data` as given to `set`). */
+function readoutText(data, i) {
+  const d = data.dirs[i];
+  const [lat, lon] = latLon(d);
+  return `(${d.map((x) => x.toFixed(2)).join(", ")}), lat ${lat.toFixed(1)}°, lon ${lon.toFixed(1)}°: ${fmt(data.values[i], data.unit, data.scale)}`;
+}
+
+/** Writes the readout of the direction `d` read last (null: cleared), from
+ *  what the map shows now, so no number outlives the figure it was read from. */
+function writeReadout(el, data, d) {
+  const i = d && data ? nearestIndex(data.dirs, d) : -1;
+  if (i < 0) {
+    el.textContent = "";
+    delete el.dataset.index;
+    return;
+  }
+  el.textContent = readoutText(data, i);
+  el.dataset.index = i;
+}
+
+/** Pointer and tap handling shared by the 2-D maps and the globe: hovering or
+ *  tapping reads (`show(d)`; a mouse leaving clears), a click or tap also
+ *  chooses the direction (`state.choose`), which starts nothing by itself. */
 function attachPointer(el, state, locate, show) {
   const at = (ev) => {
     const r = el.getBoundingClientRect();
@@ -97,7 +136,10 @@ function attachPointer(el, state, locate, show) {
     // A drag (globe rotation) is not a pick.
     if (down && Math.hypot(ev.clientX - down[0], ev.clientY - down[1]) > 4) return;
     const d = at(ev);
-    if (d) state.pick(d);
+    if (d) state.choose(d);
+  });
+  el.addEventListener("pointerleave", (ev) => {
+    if (ev.pointerType === "mouse") show(null);
   });
 }
 
@@ -110,6 +152,7 @@ export class SphereMap {
     this.readout = document.getElementById(`${id}-readout`);
     this.state = state;
     this.data = null;
+    this.read = null;
     state.add(this);
     attachPointer(
       this.canvas,
@@ -133,6 +176,7 @@ export class SphereMap {
     this.data = data;
     this.rgba = colourRaster(data.raster, data.values, data.scale);
     this.draw();
+    writeReadout(this.readout, this.data, this.read);
   }
 
   schedule() {
@@ -143,13 +187,10 @@ export class SphereMap {
       });
   }
 
-  /** Shows the value under direction `d` in the readout. */
+  /** Shows the value at direction `d` in the readout (null clears it). */
   show(d) {
-    if (!this.data) return;
-    const i = indexAt(this.data.raster, d);
-    if (i < 0) return;
-    this.readout.textContent = readoutText(this.data.dirs, i, this.data.values[i], this.data.unit);
-    this.readout.dataset.index = i;
+    this.read = d;
+    writeReadout(this.readout, this.data, d);
   }
 
   draw() {
@@ -175,12 +216,12 @@ export class SphereMap {
       scale: this.data.scale.kind,
     });
     canvas.setAttribute("aria-label", describe(this.data));
-    drawBar(this.bar, this.data.scale, this.data.unit);
+    drawBar(this.bar, this.data.scale, this.data.barLabel || this.data.unit);
   }
 }
 
 /** A text alternative: what is mapped, its range and where its extremes are. */
-export function describe({ label, dirs, values, unit: u }) {
+export function describe({ label, dirs, values, unit: u, scale: sc }) {
   let lo = -1;
   let hi = -1;
   values.forEach((v, i) => {
@@ -193,7 +234,7 @@ export function describe({ label, dirs, values, unit: u }) {
     const [a, b] = latLon(dirs[i]);
     return `lat ${a.toFixed(0)}°, lon ${b.toFixed(0)}°`;
   };
-  return `${label} over ${dirs.length} directions: from ${fmt(values[lo], u)} at ${at(lo)} to ${fmt(values[hi], u)} at ${at(hi)}`;
+  return `${label} over ${dirs.length} directions: from ${fmt(values[lo], u, sc)} at ${at(lo)} to ${fmt(values[hi], u, sc)} at ${at(hi)}`;
 }
 
 /** A horizontal colour bar (full width of its box) with ticks at round numbers. */
@@ -226,6 +267,7 @@ export function drawBar(canvas, sc, label) {
   }
   ctx.textAlign = "right";
   ctx.fillText(label, r, 39);
+  canvas.dataset.label = label;
 }
 
 /** The globe of a view: shows `set()` data like a SphereMap, rotates, picks. */
@@ -235,6 +277,7 @@ export class GlobeMap {
     this.overlay = document.getElementById(`${id}-overlay`);
     this.readout = document.getElementById(`${id}-readout`);
     this.state = state;
+    this.read = null;
     this.globe = makeGlobe(this.canvas, this.overlay);
     if (!this.globe) return;
     state.add(this);
@@ -263,18 +306,12 @@ export class GlobeMap {
     }
     this.globe.setTexture(colourRaster(data.raster, data.values, data.scale));
     this.draw();
+    writeReadout(this.readout, this.data, this.read);
   }
 
   show(d) {
-    if (!this.data) return;
-    const i = indexAt(this.data.raster, d);
-    if (i >= 0)
-      this.readout.textContent = readoutText(
-        this.data.dirs,
-        i,
-        this.data.values[i],
-        this.data.unit,
-      );
+    this.read = d;
+    writeReadout(this.readout, this.data, d);
   }
 
   draw() {

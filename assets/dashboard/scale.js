@@ -63,6 +63,15 @@ export function differenceScale(...series) {
   return scale(-(m || 1), m || 1, "diverging");
 }
 
+/** A diverging scale centred on 1 for ratios: [1 - m, 1 + m] with m the largest
+ *  finite |r - 1|, so 1 (no change) is the neutral middle colour. */
+export function ratioScale(...series) {
+  let m = 0;
+  for (const s of series)
+    for (const v of s) if (Number.isFinite(v)) m = Math.max(m, Math.abs(v - 1));
+  return scale(1 - (m || 1), 1 + (m || 1), "diverging");
+}
+
 /** About `n` ticks in [lo, hi] at 1, 2 or 5 times a power of ten. */
 export function ticks(lo, hi, n = 5) {
   if (!(hi > lo)) return [lo];

@@ -21,7 +21,7 @@ import {
   resultPath,
   wireMapControls,
 } from "./panel.js";
-import { differenceScale, magnitudeScale, scale } from "./scale.js";
+import { differenceScale, magnitudeScale, ratioScale, scale } from "./scale.js";
 import { nearestRaster } from "./sphere.js";
 
 export async function statsView(job, body) {
@@ -178,7 +178,7 @@ export async function compareView(a, b, body) {
   body.innerHTML = `<p class="caption">A: ${esc(label(a))} · B: ${esc(label(b))} · N = ${ra.directions.length} directions</p>
     <div class="controls">${mapControls("cmp")}</div>
     <div class="maps">${mapFigure("cmp-a", "A: max force (N)")}${mapFigure("cmp-b", "B: max force (N)")}</div>
-    <div class="maps">${mapFigure("cmp-diff", "A − B max force (N)")}${mapFigure("cmp-ratio", "B / A (fraction of A kept)")}</div>
+    <div class="maps">${mapFigure("cmp-diff", "A − B max force (N)")}${mapFigure("cmp-ratio", "B / A max force: 1 where equal, blue where B is weaker, red where stronger")}</div>
     <p class="downloads" id="downloads"></p>
     <section id="cmp-bounds"></section>`;
   const state = new MapState();
@@ -215,8 +215,9 @@ export async function compareView(a, b, body) {
     dirs,
     raster,
     values: ratio,
-    scale: magnitudeScale(ratio),
-    unit: "",
+    scale: ratioScale(ratio),
+    unit: "× A",
+    barLabel: "ratio B / A (1: equal)",
     label: "B / A max force",
   });
   wireMapControls("cmp", state, () => peakLongitude(dirs, ra.max_force));

@@ -53,12 +53,13 @@ export async function vectormapView(job, body, hash, setHash, jobsChanged) {
     <section id="bounds-section"><h3 id="bounds-title"></h3>
     <div class="maps">${mapFigure("lower", "lower bound")}${mapFigure("upper", "upper bound")}</div>
     <p class="downloads" id="bounds-downloads"></p></section>
-    <section id="curves-panel"><h3>Exact bound curves over α for one direction (click or tap a map)</h3>
+    <section id="curves-panel"><h3>Exact bound curves over α for one direction</h3>
+      <p class="muted" id="pick-hint">Click or tap a map to read a value there and choose its direction; then "exact curves here" computes its curves (a small job).</p>
       <div class="controls">
         <label>Latitude (°) <input id="pick-lat" type="number" step="any" value="0" size="6"></label>
         <label>Longitude (°) <input id="pick-lon" type="number" step="any" value="180" size="6"></label>
         <label>From α <input id="pick-alpha-min" type="number" step="any" value="0.5" min="0.01" max="0.99"></label>
-        <button type="button" id="pick-go">compute exact curves</button>
+        <button type="button" id="pick-go">exact curves here</button>
         <span id="curves-status" class="mono" role="status"></span><span id="curves-downloads"></span>
       </div>
       <div id="curves-plot"></div></section>`;
@@ -295,6 +296,14 @@ export async function vectormapView(job, body, hash, setHash, jobsChanged) {
     say(`exact curves: ${e.message}`, true);
   };
   state.onPick = (d) => pick(d).catch(fail);
+  // Choosing (a click or tap) only fills the direction: the button computes.
+  state.onChoose = (d) => {
+    const [lat, lon] = latLon(d);
+    $("pick-lat").value = lat.toFixed(2);
+    $("pick-lon").value = lon.toFixed(2);
+    $("curves-status").textContent =
+      `chosen: lat ${lat.toFixed(1)}°, lon ${lon.toFixed(1)}°; "exact curves here" computes them`;
+  };
   $("pick-go").onclick = () => {
     const lat = (Number($("pick-lat").value) * Math.PI) / 180;
     const lon = (Number($("pick-lon").value) * Math.PI) / 180;

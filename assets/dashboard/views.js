@@ -37,7 +37,8 @@ function setHash(state) {
   if (location.hash.slice(1) !== h) history.replaceState(null, "", `#${h}`);
 }
 
-/** Runs `work(body)` in the view panel with a loading state; `title` heads it. */
+/** Runs `work(body)` in the view panel with a loading state; `title` heads it
+ *  and is told in the status line once drawn. */
 async function open(title, work) {
   $("view").hidden = false;
   $("view-title").textContent = title;
@@ -48,6 +49,10 @@ async function open(title, work) {
   const t0 = performance.now();
   try {
     await loading($("view"), () => work(body));
+    // Drawing the view (and the job list above it) moves it: bring its top
+    // into sight again once drawn, and say so in the status line.
+    $("view").scrollIntoView({ block: "start", behavior: "instant" });
+    say(`${title}: view opened`);
     $("view").dataset.renderMs = String(Math.round(performance.now() - t0));
   } catch (e) {
     say(`cannot show the result: ${e.message}`, true);

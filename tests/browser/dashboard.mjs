@@ -12,7 +12,18 @@
 //   their served values through the colour table (each channel within 2);
 // - readouts: hovering (tapping on the phone) a map, and hovering the globe
 //   (its pixel turned into a direction by this script's own inverse of the
-//   globe's view), show the served direction and value;
+//   globe's view), show the served direction and value; across a map they
+//   name the served direction nearest the pointer (brute force here) and its
+//   value to the colour scale's resolution (span / 1000); they are redrawn
+//   when the field or alpha changes under the pointer and cleared when it
+//   leaves;
+// - clicks and taps on a map choose a direction and submit no job; the
+//   "exact curves here" button submits one;
+// - a view that opens has its top in the window and is announced in the
+//   status line; a focused button of the job list keeps its focus while the
+//   list is polled;
+// - the comparison's ratio B / A on a diverging scale centred on 1, its bar
+//   labelled; the polytope canvas takes touch gestures (touch-action: none);
 // - exports: the bounds CSV names the muscle and alpha shown and holds the
 //   served numbers; the PNG is the map with its bar and caption: decoded
 //   here, its pixels equal the on-screen canvases' and show the served values;
@@ -260,6 +271,48 @@ async function readoutCheck(page, id, dirs, values, tap = false) {
   step(`#${id} readout: ${text}`);
 }
 
+/** The readout of map `id` as it is now: empty, or the value the map shows at
+ *  its direction (`values`, in `unit`) to the resolution of the map's colour
+ *  scale (span / 1000, so 3 decimals on an activation scale of span 1: solver
+ *  noise such as 2e-10 prints as 0.000). Returns { text, index, shown }. */
+async function readoutIs(page, id, values, unit, what, scaleOf = id) {
+  const r = await page.evaluate(
+    ([id, of]) => {
+      const el = document.getElementById(`${id}-readout`);
+      const c = document.getElementById(of);
+      return { text: el.textContent, index: el.dataset.index, lo: c.dataset.lo, hi: c.dataset.hi };
+    },
+    [id, scaleOf],
+  );
+  if (r.text === "") return r;
+  const m = /: (-?\d+(?:\.(\d+))?) (.+)$/.exec(r.text);
+  const decimals = Math.max(0, Math.ceil(-Math.log10(Math.abs(r.hi - r.lo) / 1000)));
+  if (!m || m[3] !== unit || r.index == null)
+    throw new Error(`#${id} readout "${r.text}" after ${what}: not a value in ${unit}`);
+  const v = values[+r.index];
+  if (
+    (m[2] || "").length !== Math.min(6, decimals) ||
+    Math.abs(+m[1] - v) > 0.5 * 10 ** -decimals + 1e-9
+  )
+    throw new Error(
+      `#${id} readout "${r.text}" after ${what}: the map shows ${v} there (${decimals} decimals on its scale)`,
+    );
+  return { ...r, shown: +m[1] };
+}
+
+/** The view panel's top is in the window and the status line announces it. */
+async function viewInSight(page, id, what) {
+  const v = await page.evaluate(() => ({
+    top: document.getElementById("view").getBoundingClientRect().top,
+    h: window.innerHeight,
+    msg: document.getElementById("message").textContent,
+  }));
+  if (v.top < -1 || v.top > v.h / 2)
+    throw new Error(`${what}: the view's top is at ${Math.round(v.top)} px in a ${v.h} px window`);
+  if (!v.msg.includes(id) || !v.msg.includes("view opened"))
+    throw new Error(`${what}: the status line says "${v.msg}", not that ${id}'s view opened`);
+}
+
 /** axe-core on the page as it is: no serious or critical violation. */
 async function axeCheck(page, what) {
   if (!(await page.evaluate(() => typeof window.axe !== "undefined")))
@@ -336,6 +389,7 @@ try {
       { timeout: JOB_WAIT },
     );
     const ms = +(await page.evaluate(() => document.getElementById("view").dataset.renderMs));
+    await viewInSight(page, id, `${kind} job ${id}`);
     renderTimes.push(`${kind} ${ms} ms`);
     step(`${kind} job ${id} succeeded; its view opened by itself and drew in ${ms} ms`);
   };
@@ -459,6 +513,51 @@ try {
   const share =
     served.bounds[m0].upper[k1].filter((u, i) => u - served.bounds[m0].lower[k1][i] > 0.05).length /
     dirs.length;
+  // Every readout is redrawn or cleared with its map: the globe's, under the
+  // pointer, now reads the activation there; the 2-D map's, which the pointer
+  // left, is empty.
+  {
+    const col = served.activation_muscles.indexOf(m0);
+    const act = served.activation_at_max.map((row) => row[col]);
+    const g = await readoutIs(page, "globe", act, "activation", "the field switch", "map2d");
+    if (g.text === "") throw new Error("the globe's readout was cleared under the pointer");
+    const left = await page.textContent("#map2d-readout");
+    if (left !== "")
+      throw new Error(`#map2d readout "${left}" stays after the pointer left the map`);
+    // Across the map: the served direction nearest the pointer (not a raster
+    // cell's), its value to the scale's resolution.
+    await page.locator("#map2d").scrollIntoViewIfNeeded();
+    const mb = await page.locator("#map2d").boundingBox();
+    const mds = await page.evaluate(() => ({ ...document.getElementById("map2d").dataset }));
+    const angle = (d, p) =>
+      Math.acos(
+        Math.max(-1, Math.min(1, (d[0] * p[0] + d[1] * p[1] + d[2] * p[2]) / Math.hypot(...d))),
+      );
+    let worst = 0;
+    let read = 0;
+    const values = new Set();
+    for (const fx of [0.3, 0.4, 0.5, 0.6, 0.7])
+      for (const fy of [0.3, 0.5, 0.7]) {
+        const p = mapDirection(mds.projection, fx * 2 - 1, 1 - fy * 2, +mds.centre);
+        await page.mouse.move(mb.x + mb.width * fx, mb.y + mb.height * fy);
+        const r = await readoutIs(page, "map2d", act, "activation", `pointer at (${fx}, ${fy})`);
+        if (!p || r.text === "") continue;
+        const best = Math.min(...dirs.map((d) => angle(d, p)));
+        worst = Math.max(worst, angle(dirs[+r.index], p) - best);
+        values.add(r.shown);
+        read++;
+      }
+    if (read < 12 || worst > (0.5 * Math.PI) / 180)
+      throw new Error(
+        `${read} map readouts; one names a direction ${((worst * 180) / Math.PI).toFixed(2)}° farther than the nearest`,
+      );
+    await page.mouse.move(2, 2);
+    if ((await page.textContent("#map2d-readout")) !== "")
+      throw new Error("#map2d readout stays after the pointer left the map");
+    step(
+      `readouts follow the field (globe redrawn, 2-D map cleared); ${read} readouts across the map name the nearest served direction (within ${((worst * 180) / Math.PI).toFixed(2)}°) and its activation to 3 decimals (${[...values].join(", ")})`,
+    );
+  }
   const cap = await page.textContent("#map2d-caption");
   if (
     !cap.includes(`one maximising activation of ${m0}`) ||
@@ -496,6 +595,35 @@ try {
     served.bounds[m1].upper[0],
     `upper bound of ${m1} at α 0.5`,
   );
+  // A readout under the pointer follows α: the upper bound there at the new α.
+  {
+    await page.locator("#upper").scrollIntoViewIfNeeded();
+    const ub = await page.locator("#upper").boundingBox();
+    await page.mouse.move(ub.x + ub.width * 0.45, ub.y + ub.height * 0.45);
+    const setAlpha = async (k) => {
+      const n = await page.evaluate(() => +document.body.dataset.renders);
+      await page.evaluate((k) => {
+        const a = document.getElementById("alpha");
+        a.value = String(k);
+        a.dispatchEvent(new Event("input"));
+      }, k);
+      await page.waitForFunction((n) => +document.body.dataset.renders > n, n);
+    };
+    const top = served.alphas.length - 1;
+    await setAlpha(top);
+    const r = await readoutIs(
+      page,
+      "upper",
+      served.bounds[m1].upper[top],
+      "activation",
+      `the α switch to ${served.alphas[top]}`,
+    );
+    if (r.text === "") throw new Error("the upper map's readout was cleared under the pointer");
+    await setAlpha(0);
+    await readoutIs(page, "upper", served.bounds[m1].upper[0], "activation", "the α switch back");
+    await page.mouse.move(2, 2);
+    step(`the upper map's readout follows α: ${r.text}`);
+  }
   step("muscle and alpha switched, maps redrawn");
   // The exports follow the screen: the upper-bound CSV names the muscle and
   // alpha shown and holds the served numbers; the PNG is the map with its bar.
@@ -613,11 +741,41 @@ try {
     `exports: ${up.name} names ${col} and holds the ${dirs.length} served values; ${png.name} is the map with its bar and caption (${pw}x${ph})`,
   );
 
-  // Pick a direction on the 2-D map: a one-direction exact job, then its curves.
-  await page.locator("#map2d").click({ position: { x: 330, y: 150 } });
+  // Clicks on the 2-D map read and choose a direction but submit nothing; the
+  // button then runs one one-direction exact job, and its curves are drawn.
+  const jobPosts = [];
+  const onPost = (r) => {
+    if (r.method() === "POST" && new URL(r.url()).pathname === "/v1/jobs") jobPosts.push(r.url());
+  };
+  page.on("request", onPost);
+  await page.locator("#map2d").scrollIntoViewIfNeeded();
+  for (const x of [250, 290, 330]) await page.locator("#map2d").click({ position: { x, y: 150 } });
+  await page.waitForTimeout(500);
+  if (jobPosts.length) throw new Error(`${jobPosts.length} jobs submitted by clicks on the map`);
+  {
+    const mb = await page.locator("#map2d").boundingBox();
+    const mds = await page.evaluate(() => ({ ...document.getElementById("map2d").dataset }));
+    const d = mapDirection(
+      mds.projection,
+      (330 / mb.width) * 2 - 1,
+      1 - (150 / mb.height) * 2,
+      +mds.centre,
+    );
+    const [lat, lon] = [Math.asin(d[2]), Math.atan2(d[1], d[0])].map((x) => (x * 180) / Math.PI);
+    const [plat, plon] = [
+      +(await page.inputValue("#pick-lat")),
+      +(await page.inputValue("#pick-lon")),
+    ];
+    if (Math.abs(plat - lat) > 0.5 || Math.abs(((plon - lon + 540) % 360) - 180) > 0.5)
+      throw new Error(`chosen lat ${plat}, lon ${plon}; the last click was at ${lat}, ${lon}`);
+  }
+  await page.click("#pick-go");
   await page.waitForFunction(() => +(document.body.dataset.curves || 0) >= 1, null, {
     timeout: 60000,
   });
+  page.off("request", onPost);
+  if (jobPosts.length !== 1) throw new Error(`${jobPosts.length} jobs for one "exact curves here"`);
+  step("3 clicks on the map chose a direction and submitted nothing; the button submitted one job");
   const plot = () =>
     page.evaluate(() => {
       const svg = document.querySelector("#curves-plot svg");
@@ -672,6 +830,45 @@ try {
   step(
     `the exact-curve helper job ${helper.slice(0, 12)} is grouped under ${vm.slice(0, 12)}: folded, expands and folds`,
   );
+
+  // A long job (cancelled here) keeps the job list polled: a focused button in
+  // the list keeps its focus over the polls; the row's cancel button then works.
+  {
+    await page.selectOption("#job-kind", "force_monte_carlo");
+    await page.selectOption("select[name=model]", modelId);
+    await page.fill("input[name=dir_count]", "3000");
+    await page.fill("input[name=iterations]", "2000");
+    const long = await submit();
+    let polls = 0;
+    const onList = (r) => {
+      if (new URL(r.url()).pathname === "/v1/jobs" && r.method() === "GET") polls++;
+    };
+    await page.focus(`#job-table tbody tr[data-job="${vm}"] button:text-is("view")`);
+    await page.evaluate(() => {
+      document.activeElement.dataset.probe = "focused";
+    });
+    page.on("request", onList);
+    for (const t0 = Date.now(); polls < 4 && Date.now() - t0 < 15000;)
+      await page.waitForTimeout(50);
+    await page.waitForTimeout(100);
+    page.off("request", onList);
+    const kept = await page.evaluate(() => document.activeElement?.dataset?.probe === "focused");
+    const state = (await inPage(page, `/v1/jobs/${long}`)).status;
+    if (polls < 4 || state !== "running")
+      throw new Error(`${polls} job-list polls while ${long} is ${state}`);
+    if (!kept)
+      throw new Error(`the focused "view" button lost its focus over ${polls} job-list polls`);
+    await page.click(`#job-table tbody tr[data-job="${long}"] button:text-is("cancel")`);
+    await page.waitForSelector(
+      `#job-table tbody tr[data-job="${long}"] td.status:text-is("cancelled")`,
+      {
+        timeout: JOB_WAIT,
+      },
+    );
+    step(
+      `the focused "view" button kept its focus over ${polls} job-list polls; the running job was cancelled from its row`,
+    );
+  }
 
   // Stats over the three cats; the view fetches narrowed results only.
   const resultBytes = [];
@@ -781,6 +978,24 @@ try {
     `intact − without ${lost}`,
   );
   await colourCheck(page, "cmp-b", dirs, lostRes.max_force, `without ${lost}, shared scale`);
+  // The ratio B / A on a diverging scale centred on 1, its bar labelled.
+  {
+    const ratio = intact.max_force.map((v, i) => (v > 0 ? lostRes.max_force[i] / v : NaN));
+    const rd = await colourCheck(page, "cmp-ratio", dirs, ratio, "B / A");
+    const m = Math.max(...ratio.filter(Number.isFinite).map((r) => Math.abs(r - 1)));
+    if (
+      rd.scale !== "diverging" ||
+      Math.abs(+rd.lo - (1 - m)) > 1e-12 ||
+      Math.abs(+rd.hi - (1 + m)) > 1e-12
+    )
+      throw new Error(
+        `#cmp-ratio scale [${rd.lo}, ${rd.hi}] ${rd.scale}, expected 1 ± ${m} diverging`,
+      );
+    const barLabel = await page.getAttribute("#cmp-ratio-bar", "data-label");
+    if (!/ratio B \/ A/.test(barLabel || ""))
+      throw new Error(`#cmp-ratio bar labelled "${barLabel}"`);
+    step(`compare: B / A on a diverging scale 1 ± ${m.toFixed(3)}, bar "${barLabel}"`);
+  }
   // Bounds and the activation at max of a muscle in both, the differences on one symmetric scale.
   await page.waitForFunction(() => document.getElementById("cmp-dact")?.dataset.hi);
   const cm = await page.inputValue("#cmp-muscle");
@@ -1254,11 +1469,36 @@ try {
         document.getElementById("view").dataset.renderMs,
       id,
     );
+    await viewInSight(mobile, id, `${kind} reopened on the phone`);
     await overflowCheck(mobile, `${kind} at 390 px`);
     if (kind === "vectormap") {
       const r = await inPage(mobile, `/v1/jobs/${vm}/result?muscles=`);
       await colourCheck(mobile, "map2d", r.directions, r.max_force, "max force on the phone");
       await readoutCheck(mobile, "map2d", r.directions, r.max_force, true);
+      // Taps read (and choose) only: no job.
+      const posts = [];
+      const onPost = (q) => {
+        if (q.method() === "POST" && new URL(q.url()).pathname === "/v1/jobs") posts.push(q.url());
+      };
+      mobile.on("request", onPost);
+      const box = await mobile.locator("#map2d").boundingBox();
+      let last = "";
+      for (const fx of [0.3, 0.45, 0.6, 0.75]) {
+        await mobile.touchscreen.tap(box.x + box.width * fx, box.y + box.height * 0.5);
+        const t = await mobile.textContent("#map2d-readout");
+        if (!t.includes(":") || t === last) throw new Error(`tap at ${fx}: readout "${t}"`);
+        last = t;
+      }
+      await mobile.waitForTimeout(500);
+      mobile.off("request", onPost);
+      if (posts.length) throw new Error(`${posts.length} jobs submitted by 4 taps on the map`);
+      step("phone: 4 taps on the map read 4 values and submitted no job");
+    }
+    if (kind === "polytope") {
+      const ta = await mobile.evaluate(
+        () => getComputedStyle(document.getElementById("poly3d")).touchAction,
+      );
+      if (ta !== "none") throw new Error(`the polytope canvas has touch-action ${ta}`);
     }
     await mobile.screenshot({ path: join(shotDir, `phone-${kind}.png`), fullPage: true });
     await axeCheck(mobile, `the ${kind} view on the phone`);
