@@ -1,7 +1,7 @@
 // Models and motions: list, upload, inspect (dofs, muscles, moment-arm matrix).
 
 import { api, esc, hasRoute, say } from "./api.js";
-import { heatmap } from "./plot.js";
+import { heatmap, legible } from "./plot.js";
 import { scale } from "./scale.js";
 
 /** The stored inputs; `selected`: the model or motion last uploaded or clicked (the forms' default). */
@@ -123,6 +123,7 @@ async function inspectModel(id) {
     <details><summary>as a table</summary><div class="table-box" tabindex="0"><table class="ma"><tr><th></th>${m.muscles.map((x) => `<th scope="col">${esc(x.name)}</th>`).join("")}</tr>
     ${(m.moment_arms || []).map((row, i) => `<tr><th scope="row">${esc(m.dofs[i])}</th>${row.map((v) => `<td>${(v * 100).toFixed(2)}</td>`).join("")}</tr>`).join("")}</table></div></details>`;
   document.querySelector("#inspect .heatmap-box").appendChild(armsHeatmap(m));
+  legible(document.getElementById("inspect"));
 }
 
 async function inspectMotion(id) {

@@ -578,10 +578,11 @@ function jobRow(tr, j, parent, { names, served, onView, reload }) {
 function buildRow(tr, j, parent, mine, { names, onView, reload }) {
   tr.className = parent ? "helper-row" : "";
   if (parent) tr.dataset.parent = parent.id;
-  tr.innerHTML = `<td>${parent ? '<span aria-hidden="true">└ </span>' : ""}<span class="job-label">${esc(names[j.id] || "")}</span> <span class="mono" title="${esc(j.id)}">${esc(j.id.slice(0, 12))}</span></td><td>${esc(j.kind)}${isHelper(j) ? ` (curve helper${parent ? ` of ${esc(parent.id.slice(0, 12))}` : ""})` : ""}</td>
+  // data-label names each cell where the phone layout shows rows as cards.
+  tr.innerHTML = `<td data-label="job">${parent ? '<span aria-hidden="true">└ </span>' : ""}<span class="job-label">${esc(names[j.id] || "")}</span> <span class="mono" title="${esc(j.id)}">${esc(j.id.slice(0, 12))}</span></td><td data-label="kind">${esc(j.kind)}${isHelper(j) ? ` (curve helper${parent ? ` of ${esc(parent.id.slice(0, 12))}` : ""})` : ""}</td>
       <td class="context">${esc(describeJob(j))}</td>
-      <td class="status status-${esc(j.status)}" title="${esc(j.error || "")}"></td>
-      <td><progress aria-label="progress of ${esc(j.id)}"></progress> <span class="mono count"></span></td><td class="actions"></td>`;
+      <td class="status status-${esc(j.status)}" data-label="status" title="${esc(j.error || "")}"></td>
+      <td data-label="progress"><progress aria-label="progress of ${esc(j.id)}"></progress> <span class="mono count"></span></td><td class="actions"></td>`;
   const cell = tr.lastElementChild;
   const add = (action, text, cls, label, onclick) => {
     const b = button(text, cls, label, onclick);

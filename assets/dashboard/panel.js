@@ -6,6 +6,7 @@
 import { downloadLink } from "./api.js";
 import { inputs } from "./inputs.js";
 import { jobParameters } from "./jobs.js";
+import { legible } from "./plot.js";
 import { latLon } from "./sphere.js";
 
 export const $ = (id) => document.getElementById(id);
@@ -14,6 +15,7 @@ export const resultPath = (id, query = "") => `/v1/jobs/${id}/result${query}`;
 
 /** Counts finished renders (the browser test waits on it). */
 export function rendered(counter = "renders") {
+  legible($("view-body"));
   document.body.dataset[counter] = String(+(document.body.dataset[counter] || 0) + 1);
 }
 

@@ -13,6 +13,35 @@ export function el(name, attrs = {}, text = "") {
   return e;
 }
 
+/** Smallest text size on screen, in CSS px, at any width. */
+export const MIN_TEXT_PX = 10;
+
+/** Keeps the text of every SVG figure under `root` at least MIN_TEXT_PX on
+ *  screen: an SVG scales with its box, so its CSS min-width is its viewBox
+ *  width times MIN_TEXT_PX / (its smallest font size); where the box is
+ *  narrower (a phone) the figure scrolls sideways in its own focusable box
+ *  rather than shrinking its text. */
+export function legible(root) {
+  if (!root) return;
+  for (const svg of root.querySelectorAll("svg[viewBox]")) {
+    const vb = svg.viewBox.baseVal.width;
+    let small = Infinity;
+    for (const t of svg.querySelectorAll("text"))
+      small = Math.min(small, parseFloat(getComputedStyle(t).fontSize) || Infinity);
+    if (!(vb > 0) || !Number.isFinite(small)) continue;
+    svg.style.minWidth = `${Math.ceil((vb * MIN_TEXT_PX) / small)}px`;
+    // A height cap would shrink the drawing inside its wider box again.
+    svg.style.maxHeight = "none";
+    let box = svg.closest(".table-box, .heatmap-box, .svg-scroll");
+    if (!box) {
+      box = svg.parentElement;
+      box.classList.add("svg-scroll");
+    }
+    // A box that may scroll is reachable by keyboard.
+    if (!box.hasAttribute("tabindex")) box.tabIndex = 0;
+  }
+}
+
 const finite = (xs) => xs.filter((v) => v != null && Number.isFinite(v));
 
 /** The frame of a plot: axes with ticks and labels; returns the svg and the x, y maps. */

@@ -4,7 +4,9 @@
 // polytope, optimum, activation samples, fibre velocity) at a desktop
 // (1440x900) and a phone (390x844, touch, 3x pixels) viewport, then 360 px
 // wide. Checks:
-// - no horizontal overflow at 390 and 360 px, no console errors;
+// - no horizontal overflow at 390 and 360 px, no console errors; at 360 px
+//   every job's status, progress and buttons inside the window (cards); on
+//   the phone no SVG text of any view under 10 CSS px;
 // - axe-core: no serious or critical violation on any view;
 // - per map, a colour check: canvas pixels sampled on the map are converted
 //   back to a direction by this script's own inverse projection, the nearest
@@ -298,6 +300,30 @@ async function readoutIs(page, id, values, unit, what, scaleOf = id) {
       `#${id} readout "${r.text}" after ${what}: the map shows ${v} there (${decimals} decimals on its scale)`,
     );
   return { ...r, shown: +m[1] };
+}
+
+/** Every SVG text of the view is at least 10 CSS px on screen: its font size
+ *  times the SVG's scale (rendered box over viewBox, the smaller of the two
+ *  axes, as preserveAspectRatio "meet" draws it). */
+async function textSizeCheck(page, what) {
+  const small = await page.evaluate(() => {
+    const out = [];
+    for (const svg of document.querySelectorAll("#view-body svg[viewBox]")) {
+      const r = svg.getBoundingClientRect();
+      const vb = svg.viewBox.baseVal;
+      if (!r.width || !vb.width) continue;
+      const k = Math.min(r.width / vb.width, r.height / vb.height);
+      for (const t of svg.querySelectorAll("text")) {
+        const px = parseFloat(getComputedStyle(t).fontSize) * k;
+        if (px < 9.99) out.push(`"${t.textContent.slice(0, 24)}" ${px.toFixed(1)} px`);
+      }
+    }
+    return out;
+  });
+  if (small.length)
+    throw new Error(
+      `${what}: ${small.length} SVG texts under 10 CSS px (${small.slice(0, 3).join(", ")})`,
+    );
 }
 
 /** The view panel's top is in the window and the status line announces it. */
@@ -1470,6 +1496,7 @@ try {
       id,
     );
     await viewInSight(mobile, id, `${kind} reopened on the phone`);
+    await textSizeCheck(mobile, `${kind} at 390 px`);
     await overflowCheck(mobile, `${kind} at 390 px`);
     if (kind === "vectormap") {
       const r = await inPage(mobile, `/v1/jobs/${vm}/result?muscles=`);
@@ -1505,6 +1532,32 @@ try {
     await mobile.setViewportSize({ width: 360, height: 740 });
     await mobile.waitForTimeout(200);
     await overflowCheck(mobile, `${kind} at 360 px`);
+    await textSizeCheck(mobile, `${kind} at 360 px`);
+    if (kind === "vectormap") {
+      // The job list at 360 px: every shown job's status, progress and
+      // buttons inside the window, no sideways-scrolling box.
+      const list = await mobile.evaluate(() => {
+        const box = document.querySelector("#job-table").closest(".table-box");
+        const out = [];
+        for (const tr of document.querySelectorAll("#job-table tbody tr:not([hidden])"))
+          for (const e of tr.querySelectorAll("td.status, progress, button")) {
+            const r = e.getBoundingClientRect();
+            out.push({ what: e.textContent || e.tagName, left: r.left, right: r.right });
+          }
+        return { cut: box.scrollWidth - box.clientWidth, w: window.innerWidth, out };
+      });
+      const outside = list.out.filter((e) => e.left < 0 || e.right > list.w + 0.5);
+      if (list.cut > 1 || outside.length || !list.out.length)
+        throw new Error(
+          `job list at 360 px: ${list.cut} px scrolled sideways; ${outside.length} of ${list.out.length} status, progress and button elements outside the window (${outside
+            .slice(0, 3)
+            .map((e) => `${e.what} at ${Math.round(e.left)}-${Math.round(e.right)}`)
+            .join(", ")})`,
+        );
+      step(
+        `phone: the job list at 360 px shows ${list.out.length} status, progress and button elements inside the window`,
+      );
+    }
   }
   step("every view reopened from its URL at 390 and 360 px: no horizontal overflow");
   await phoneBrowser.close();
