@@ -20,7 +20,7 @@ const DEG = Math.PI / 180;
 
 /** A value to the resolution of its colour scale: decimals = ceil(-log10(span / 1000)),
  *  so solver noise (2e-10 on an activation scale of span 1) prints as 0.000. */
-export function fmt(v, unitLabel, sc) {
+function fmt(v, unitLabel, sc) {
   if (v == null || !Number.isFinite(v)) return "no value";
   const span = sc ? Math.abs(sc.hi - sc.lo) : Math.abs(v);
   const decimals = span > 0 ? Math.min(6, Math.max(0, Math.ceil(-Math.log10(span / 1000)))) : 3;
@@ -76,7 +76,7 @@ export class MapState {
 
 /** The served direction nearest to unit vector `d` (largest d · d_i / |d_i|),
  *  not the raster cell's: with dense sets the readout names the closest one. */
-export function nearestIndex(dirs, d) {
+function nearestIndex(dirs, d) {
   let best = -1;
   let bd = -Infinity;
   for (let i = 0; i < dirs.length; i++) {
