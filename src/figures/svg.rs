@@ -409,9 +409,31 @@ pub fn to_png(svg: &str) -> Result<Vec<u8>, FigureError> {
         .map_err(|e| FigureError::Raster(e.to_string()))
 }
 
+/// The characters of `text` the embedded font has no glyph for (PNG figures
+/// would draw its missing-glyph box there).
+#[cfg(test)]
+pub(crate) fn missing_glyphs(text: &str) -> Vec<char> {
+    let face = ttf_parser::Face::parse(FONT, 0).expect("the embedded font parses");
+    let mut missing: Vec<char> = text
+        .chars()
+        .filter(|&c| !c.is_control() && face.glyph_index(c).is_none())
+        .collect();
+    missing.dedup();
+    missing
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn missing_glyphs_names_characters_the_font_lacks() {
+        assert_eq!(
+            missing_glyphs("α ≤ 1 · Σ a² ⊥ (0, 0, 1)"),
+            Vec::<char>::new()
+        );
+        assert_eq!(missing_glyphs("slice ⟂ n"), vec!['⟂']);
+    }
 
     #[test]
     fn text_is_escaped_and_numbers_are_short() {

@@ -164,9 +164,14 @@ mod tests {
     fn captions_name_inputs_job_n_and_key_parameters() {
         use crate::figures::caption::caption;
         let names = |id: &str| (id == "m_cat").then(|| "cat-birdy".to_string());
+        // Each caption is also drawn in PNG figures: every character needs a
+        // glyph in the embedded font (no missing-glyph box).
         let of = |id: &str, p: &Value, count: Option<String>| {
             let kind = find(p["kind"].as_str().unwrap()).unwrap();
-            caption(id, p, &names, &kind.caption(p), count)
+            let c = caption(id, p, &names, &kind.caption(p), count);
+            let missing = crate::figures::svg::missing_glyphs(&c);
+            assert!(missing.is_empty(), "{c:?}: no glyph for {missing:?}");
+            c
         };
         let p = json!({"kind": "vectormap", "model": "m_cat", "directions": {"fibonacci": 3000},
             "alphas": [0.5, 1.0], "solver": "fast", "activation_limits": {"sol": [0, 0.5]}});
@@ -188,7 +193,7 @@ mod tests {
         let p = json!({"kind": "polytope", "model": "m_cat", "tolerance": 1e-9, "slice_normal": [0, 0, 1]});
         assert!(
             of("j_3", &p, Some("N = 561 vertices".into()))
-                .ends_with("slice ⟂ (0, 0, 1) · tolerance 1e-9 · N = 561 vertices")
+                .ends_with("slice ⊥ (0, 0, 1) · tolerance 1e-9 · N = 561 vertices")
         );
     }
 

@@ -76,7 +76,7 @@ impl JobKind for Kind {
     fn caption(&self, params: &Value) -> Vec<String> {
         let mut parts = vec![];
         if let Some(n) = params["slice_normal"].as_array() {
-            parts.push(format!("slice ⟂ ({})", list(n)));
+            parts.push(format!("slice ⊥ ({})", list(n)));
         }
         parts.push(format!("tolerance {}", num(&params["tolerance"])));
         parts
