@@ -20,6 +20,7 @@ mod flood;
 mod floors;
 mod kinds;
 mod mc_workers;
+mod motion_feasibility;
 mod opensim;
 mod properties;
 mod results;

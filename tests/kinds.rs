@@ -64,6 +64,26 @@ async fn post_motion(c: &reqwest::Client, s: &Server) -> String {
         .to_string()
 }
 
+async fn post_task(c: &reqwest::Client, s: &Server) -> String {
+    let task = std::fs::read(concat!(
+        env!("CARGO_MANIFEST_DIR"),
+        "/examples/demo-task.json"
+    ))
+    .expect("demo task");
+    let r = c
+        .post(s.url("/v1/tasks"))
+        .header("content-type", "application/json")
+        .body(task)
+        .send()
+        .await
+        .expect("post task");
+    assert!(r.status().is_success());
+    r.json::<Value>().await.unwrap()["id"]
+        .as_str()
+        .unwrap()
+        .to_string()
+}
+
 #[tokio::test]
 async fn every_readme_job_example_is_accepted() {
     // No workers: the jobs are validated and queued, not run.
@@ -75,9 +95,11 @@ async fn every_readme_job_example_is_accepted() {
     for cat in CATS {
         cats.push(post_model(&c, &s, model_bytes(cat)).await);
     }
+    let task = post_task(&c, &s).await;
     let vars = [
         ("MODEL", model.clone()),
         ("MOTION", motion),
+        ("TASK", task),
         ("CATS", json!(cats).to_string()),
     ];
     let jobs = readme_jobs(&vars, &model);
@@ -110,6 +132,7 @@ async fn served_defaults_are_the_canonical_parameters_defaults() {
     let model = post_model(&c, &s, demo_model()).await;
     let motion = post_motion(&c, &s).await;
     let other = post_model(&c, &s, model_bytes(CATS[0])).await;
+    let task = post_task(&c, &s).await;
     let minimal = |kind: &str| -> Value {
         match kind {
             "vectormap" => json!({"model": model, "directions": {"fibonacci": 10}}),
@@ -122,6 +145,7 @@ async fn served_defaults_are_the_canonical_parameters_defaults() {
                                           "iterations": 5, "moment_arm_spread": 0.25}),
             "optimum" => json!({"model": model, "direction": [-1, 0, 0]}),
             "activation_samples" => json!({"model": model, "direction": [-1, 0, 0], "alpha": 0.5}),
+            "motion_feasibility" => json!({"model": model, "motion": motion, "task": task}),
             other => panic!("no minimal request for the new kind {other}: add one here"),
         }
     };
@@ -236,6 +260,7 @@ async fn served_results_of_every_kind_match_their_schema() {
     let motion = post_motion(&c, &s).await;
     let cat1 = post_model(&c, &s, model_bytes(CATS[0])).await;
     let cat2 = post_model(&c, &s, model_bytes(CATS[1])).await;
+    let task = post_task(&c, &s).await;
     let few = json!({"fibonacci": 6});
     let sampled = json!({"samples": 40, "chains": 2, "burn_in": 50, "thinning": 2});
     let mut jobs = vec![
@@ -284,6 +309,11 @@ async fn served_results_of_every_kind_match_their_schema() {
         ),
         (
             json!({"kind": "activation_samples", "model": model, "direction": [-1, 0, 0], "alpha": 0.7}),
+            vec![""],
+        ),
+        (
+            json!({"kind": "motion_feasibility", "model": model, "motion": motion, "task": task,
+                "frames": {"every": 5}}),
             vec![""],
         ),
         (

@@ -242,6 +242,65 @@ pub struct MotionList {
     pub motions: Vec<MotionSummary>,
 }
 
+/// A stored task in canonical JSON form, with its id: the generalized forces
+/// (or endpoint force) to be produced at each time (`model::task`).
+#[derive(Debug, Serialize, Deserialize, ToSchema)]
+pub struct Task {
+    #[serde(default)]
+    pub id: String,
+    pub name: String,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub source: Option<String>,
+    /// Strictly increasing times, s.
+    pub times: Vec<f64>,
+    /// The dofs of `generalized_forces`' columns.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub dofs: Option<Vec<String>>,
+    /// `rotational` or `translational`, one per dof, when known.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub dof_kinds: Option<Vec<String>>,
+    /// One row per time, one value per dof: N m (rotational), N (translational).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub generalized_forces: Option<Vec<Vec<f64>>>,
+    /// One `[fx, fy, fz]` or `[fx, fy, fz, mx, my, mz]` per time, in ground.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub endpoint_force: Option<Vec<Vec<f64>>>,
+    /// Columns of an OpenSim file that are not generalized forces.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub ignored_columns: Option<Vec<String>>,
+}
+
+/// A stored task as listed.
+#[derive(Debug, Serialize, Deserialize, ToSchema)]
+pub struct TaskSummary {
+    pub id: String,
+    pub name: String,
+    pub n_frames: usize,
+    /// Generalized-force columns (0 for an endpoint-force task).
+    pub n_dofs: usize,
+    /// First and last time, s.
+    pub time_range: [f64; 2],
+    /// `generalized_forces` or `endpoint_force`.
+    pub load: String,
+}
+
+/// `POST /v1/tasks`.
+#[derive(Debug, Serialize, ToSchema)]
+pub struct TaskStored {
+    #[serde(flatten)]
+    pub summary: TaskSummary,
+    pub dofs: Vec<String>,
+    /// Columns of an OpenSim file that were not generalized forces (ignored).
+    pub ignored_columns: Vec<String>,
+}
+
+/// `GET /v1/tasks`.
+#[derive(Debug, Serialize, ToSchema)]
+pub struct TaskList {
+    /// Oldest first.
+    pub tasks: Vec<TaskSummary>,
+}
+
 /// The body of `POST /v1/tokens` (read field by field, so that every wrong
 /// field is named).
 #[derive(Debug, ToSchema)]

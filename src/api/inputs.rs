@@ -1,4 +1,4 @@
-//! Models and motions: content-addressed input documents.
+//! Models, motions and tasks: content-addressed input documents.
 
 use axum::Json;
 use axum::extract::State;
@@ -10,12 +10,13 @@ use serde_json::Value;
 use super::auth::Caller;
 use super::bodies::{
     Model, ModelList, ModelStored, ModelSummary, Motion as MotionBody, MotionList, MotionStored,
-    MotionSummary,
+    MotionSummary, Task as TaskBody, TaskList, TaskStored, TaskSummary,
 };
 use super::error::Problem;
 use super::{ApiError, ApiPath, AppState, Body};
 use crate::access::Role;
-use crate::model::{LimbModel, Motion, content_id};
+use crate::model::task::Load;
+use crate::model::{LimbModel, Motion, Task, content_id};
 use crate::store::{DocKind, Document, now_rfc3339};
 
 /// A parsed input ready to be stored: its canonical JSON, and its POST answer
@@ -220,14 +221,9 @@ pub async fn post_motion(
     body: Body,
 ) -> Result<(StatusCode, Json<MotionStored>), ApiError> {
     caller.require(Role::Submit)?;
-    let motion = match body.content_type.as_str() {
-        "text/plain" | "text/tab-separated-values" | "application/octet-stream" => {
-            let text = std::str::from_utf8(&body.bytes).map_err(|_| {
-                ApiError::BadRequest("an OpenSim motion file must be UTF-8 text".into(), vec![])
-            })?;
-            Motion::from_opensim(text)?
-        }
-        _ => Motion::from_value(&body.json()?)?,
+    let motion = match opensim_text(&body, "motion")? {
+        Some(text) => Motion::from_opensim(text)?,
+        None => Motion::from_value(&body.json()?)?,
     };
     store_document(
         &state,
@@ -264,6 +260,112 @@ pub async fn get_motion(
     ApiPath(id): ApiPath<String>,
 ) -> Result<Json<MotionBody>, ApiError> {
     get_document(&state, &caller, DocKind::Motion, &id).await
+}
+
+/// The body as the text of an OpenSim file (of a `what`) when its content
+/// type is `text/plain`, `text/tab-separated-values` or
+/// `application/octet-stream`; None for JSON.
+fn opensim_text<'a>(body: &'a Body, what: &str) -> Result<Option<&'a str>, ApiError> {
+    match body.content_type.as_str() {
+        "text/plain" | "text/tab-separated-values" | "application/octet-stream" => {
+            std::str::from_utf8(&body.bytes).map(Some).map_err(|_| {
+                ApiError::BadRequest(format!("an OpenSim {what} file must be UTF-8 text"), vec![])
+            })
+        }
+        _ => Ok(None),
+    }
+}
+
+pub fn task_document(t: &Task, id: String) -> TaskStored {
+    let (dofs, load) = match &t.load {
+        Load::GeneralizedForces { dofs, .. } => (dofs.clone(), "generalized_forces"),
+        Load::EndpointForce { .. } => (vec![], "endpoint_force"),
+    };
+    TaskStored {
+        summary: TaskSummary {
+            id,
+            name: t.name.clone(),
+            n_frames: t.n_frames(),
+            n_dofs: dofs.len(),
+            time_range: [t.times[0], t.times[t.times.len() - 1]],
+            load: load.into(),
+        },
+        dofs,
+        ignored_columns: t.ignored_columns.clone(),
+    }
+}
+
+/// Upload a task, the loads a motion analysis asks the muscles to produce:
+/// JSON (`application/json`: `times` with `dofs` and `generalized_forces`, or
+/// `endpoint_force`) or OpenSim inverse-dynamics output as it comes (`.sto`
+/// text: `<coordinate>_moment` and `<coordinate>_force` columns; others are
+/// ignored and listed). Every value must be finite. The id is derived from the
+/// task's content.
+#[utoipa::path(post, path = "/v1/tasks", tag = "tasks",
+    request_body(description = "A task: JSON or OpenSim inverse-dynamics .sto text", content(
+        (TaskBody = "application/json", example = json!(demo_task())),
+        (String = "text/plain"))),
+    responses(
+        (status = 201, description = "Stored", body = TaskStored, links(
+            ("task" = (operation_id = "get_task", parameters(("id" = "$response.body#/id")))))),
+        (status = 200, description = "An identical task was already stored", body = TaskStored, links(
+            ("task" = (operation_id = "get_task", parameters(("id" = "$response.body#/id")))))),
+        (status = 400, description = "Malformed JSON", body = Problem, content_type = "application/problem+json"),
+        (status = 413, description = "Body too large", body = Problem, content_type = "application/problem+json"),
+        (status = 415, description = "Unsupported content type", body = Problem, content_type = "application/problem+json"),
+        (status = 422, description = "Invalid fields", body = Problem, content_type = "application/problem+json")))]
+pub async fn post_task(
+    State(state): State<AppState>,
+    caller: Caller,
+    body: Body,
+) -> Result<(StatusCode, Json<TaskStored>), ApiError> {
+    caller.require(Role::Submit)?;
+    let task = match opensim_text(&body, "inverse-dynamics")? {
+        Some(text) => Task::from_opensim(text)?,
+        None => Task::from_value(&body.json()?)?,
+    };
+    store_document(
+        &state,
+        &caller,
+        DocKind::Task,
+        ("t_", task.to_canonical_json(), task.name.clone()),
+        |id| task_document(&task, id),
+        |s| &s.summary,
+    )
+    .await
+}
+
+/// List stored tasks.
+#[utoipa::path(get, path = "/v1/tasks", tag = "tasks",
+    responses((status = 200, description = "The tasks", body = TaskList, links(
+        ("first" = (operation_id = "get_task", parameters(("id" = "$response.body#/tasks/0/id"))))))))]
+pub async fn list_tasks(
+    State(state): State<AppState>,
+    caller: Caller,
+) -> Result<Json<TaskList>, ApiError> {
+    Ok(Json(TaskList {
+        tasks: list_documents(&state, &caller, DocKind::Task).await?,
+    }))
+}
+
+/// A stored task (canonical JSON form, with its id).
+#[utoipa::path(get, path = "/v1/tasks/{id}", tag = "tasks",
+    params(("id" = String, Path, description = "Task id")),
+    responses((status = 200, description = "The task", body = TaskBody),
+              (status = 404, description = "Unknown id", body = Problem, content_type = "application/problem+json")))]
+pub async fn get_task(
+    State(state): State<AppState>,
+    caller: Caller,
+    ApiPath(id): ApiPath<String>,
+) -> Result<Json<TaskBody>, ApiError> {
+    get_document(&state, &caller, DocKind::Task, &id).await
+}
+
+/// The spec's example task (examples/demo-task.json): moments at the demo
+/// leg's dofs over the demo kick.
+fn demo_task() -> Value {
+    serde_json::from_str(include_str!("../../examples/demo-task.json"))
+        .expect("the demo task is JSON")
 }
 
 /// The demo leg (examples/demo-leg.json), the spec's example model.

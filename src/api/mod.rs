@@ -112,6 +112,8 @@ fn routes() -> (Router<AppState>, utoipa::openapi::OpenApi) {
         .routes(routes!(inputs::get_model))
         .routes(routes!(inputs::post_motion, inputs::list_motions))
         .routes(routes!(inputs::get_motion))
+        .routes(routes!(inputs::post_task, inputs::list_tasks))
+        .routes(routes!(inputs::get_task))
         .routes(routes!(kinds::list_kinds))
         .routes(routes!(jobs::post_job, jobs::list_jobs))
         .routes(routes!(jobs::get_job, jobs::delete_job))

@@ -7,6 +7,7 @@ pub mod curves;
 pub mod face;
 pub mod hull;
 pub mod montecarlo;
+pub mod motion;
 pub mod optimum;
 pub mod polytope;
 pub mod problem;

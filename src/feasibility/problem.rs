@@ -38,6 +38,24 @@ impl ActivationLimits {
         }
         Some(ActivationLimits(out))
     }
+
+    /// The lower and upper limit of each of `model`'s muscles, in its order
+    /// ([0, 1] where not given); a name the model lacks is refused.
+    pub fn bounds(&self, model: &LimbModel) -> Result<(Vec<f64>, Vec<f64>), Invalid> {
+        let n = model.n_muscles();
+        let (mut lower, mut upper) = (vec![0.0; n], vec![1.0; n]);
+        for (name, &(lo, hi)) in &self.0 {
+            let i = model.muscle_index(name).ok_or_else(|| {
+                Invalid::one(
+                    child("/activation_limits", name),
+                    format!("unknown muscle {name:?}"),
+                )
+            })?;
+            lower[i] = lo;
+            upper[i] = hi;
+        }
+        Ok((lower, upper))
+    }
 }
 
 /// A limb prepared for force analyses.
@@ -55,18 +73,7 @@ pub struct ForceProblem {
 impl ForceProblem {
     pub fn new(model: &LimbModel, limits: &ActivationLimits) -> Result<Self, Invalid> {
         let j = model.require_jacobian()?;
-        let n = model.n_muscles();
-        let (mut lower, mut upper) = (vec![0.0; n], vec![1.0; n]);
-        for (name, &(lo, hi)) in &limits.0 {
-            let i = model.muscle_index(name).ok_or_else(|| {
-                Invalid::one(
-                    child("/activation_limits", name),
-                    format!("unknown muscle {name:?}"),
-                )
-            })?;
-            lower[i] = lo;
-            upper[i] = hi;
-        }
+        let (lower, upper) = limits.bounds(model)?;
         Ok(ForceProblem {
             a: model.torque_matrix(),
             jv_t: j.rows(0, 3).transpose(),
@@ -74,6 +81,24 @@ impl ForceProblem {
             upper,
             muscles: model.muscle_names(),
         })
+    }
+
+    /// A joint-torque task without an endpoint (A a = tau for a given tau, as
+    /// in a motion's frames): `a` = A, J_v^T zero.
+    pub fn of_torques(
+        a: DMatrix<f64>,
+        lower: Vec<f64>,
+        upper: Vec<f64>,
+        muscles: Vec<String>,
+    ) -> Self {
+        let m = a.nrows();
+        ForceProblem {
+            a,
+            jv_t: DMatrix::zeros(m, 3),
+            lower,
+            upper,
+            muscles,
+        }
     }
 
     pub fn n_dofs(&self) -> usize {

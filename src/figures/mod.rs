@@ -6,6 +6,7 @@ pub mod caption;
 pub mod colour;
 pub mod curves;
 pub mod error;
+pub mod motion;
 pub mod polytope;
 pub mod samples;
 pub mod sphere;
@@ -115,6 +116,22 @@ pub fn velocity_traces(heading: &Heading, v: &velocity::Velocities, (w, h): (u32
     let mut svg = Svg::new(w, h);
     let area = svg.heading(heading);
     velocity::traces(&mut svg, area, v);
+    svg.finish()
+}
+
+/// A draw of a [`motion::Redundancy`] into the heading's area.
+pub type DrawRedundancy = fn(&mut Svg, svg::Rect, &motion::Redundancy);
+
+/// A `motion_feasibility` figure: `draw` (ranges or capacity) under the heading.
+pub fn redundancy_figure(
+    heading: &Heading,
+    d: &motion::Redundancy,
+    draw: DrawRedundancy,
+    (w, h): (u32, u32),
+) -> String {
+    let mut svg = Svg::new(w, h);
+    let area = svg.heading(heading);
+    draw(&mut svg, area, d);
     svg.finish()
 }
 

@@ -1,8 +1,8 @@
 //! Where job requests find their input documents (the store, or files on the
-//! command line), and the loading of a stored model or motion by id.
+//! command line), and the loading of a stored model, motion or task by id.
 
 use crate::model::fields::Invalid;
-use crate::model::{LimbModel, Motion};
+use crate::model::{LimbModel, Motion, Task};
 use crate::store::{DocKind, Scope, Store, StoreError};
 
 /// Where job specs find their input documents (the store, or files on the command line).
@@ -66,4 +66,10 @@ pub async fn load_motion(id: &str, path: &str, store: &dyn Inputs) -> Result<Mot
     let body = load_document(DocKind::Motion, id, path, store).await?;
     Motion::from_json_bytes(&body)
         .map_err(|e| Invalid::one(path, format!("stored motion is invalid: {e}")))
+}
+
+/// Loads a stored task by id (the field at `path`).
+pub async fn load_task(id: &str, path: &str, store: &dyn Inputs) -> Result<Task, Invalid> {
+    let body = load_document(DocKind::Task, id, path, store).await?;
+    Task::from_bytes(&body).map_err(|e| Invalid::one(path, format!("stored task is invalid: {e}")))
 }

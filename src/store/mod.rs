@@ -1,4 +1,4 @@
-//! Storage: inputs (models, motions), the durable job queue and results, behind one
+//! Storage: inputs (models, motions, tasks), the durable job queue and results, behind one
 //! interface (`Store`, the sum of the capabilities `Documents`, `Queue`,
 //! `Workers` and `Tokens`) with two backends: embedded SQLite (one machine) and
 //! PostgreSQL (many API and worker processes on many hosts). Both run the same
@@ -28,6 +28,7 @@ pub use crate::access::Scope;
 pub enum DocKind {
     Model,
     Motion,
+    Task,
 }
 
 impl DocKind {
@@ -35,11 +36,12 @@ impl DocKind {
         match self {
             DocKind::Model => "model",
             DocKind::Motion => "motion",
+            DocKind::Task => "task",
         }
     }
 }
 
-/// A stored model or motion.
+/// A stored model, motion or task.
 #[derive(Debug, Clone)]
 pub struct Document {
     pub id: String,
@@ -259,7 +261,7 @@ pub async fn open(url: &str, max_connections: u32) -> Result<Arc<dyn Store>, Sto
     }
 }
 
-/// Input documents (models, motions), content-addressed, and who posted them.
+/// Input documents (models, motions, tasks), content-addressed, and who posted them.
 #[async_trait]
 pub trait Documents: Send + Sync + 'static {
     /// Inserts a document unless one with its id exists, and records that

@@ -4,8 +4,8 @@
 
 use std::io::Write;
 
+use super::fields::label_fit_errors;
 use super::prelude::*;
-use crate::model::fields::FieldError;
 use crate::model::{LimbModel, Motion};
 use crate::result::json::write_whole;
 use crate::velocity::{
@@ -35,42 +35,6 @@ fn velocity_params(req: &Request) -> VelocityParams {
         convergence_muscle: req.convergence_muscle.clone(),
         convergence_quantity: req.convergence_quantity.unwrap_or_default(),
     }
-}
-
-/// Motion members an error found while fitting may point into.
-const MOTION_PATHS: [&str; 9] = [
-    "/dofs",
-    "/angles",
-    "/times",
-    "/dt",
-    "/moment_arms",
-    "/lengths",
-    "/force_scales",
-    "/passive_forces",
-    "/endpoint_jacobians",
-];
-
-/// Moves the paths of errors found while fitting a motion to a model to the
-/// request field they come from (`/model` or `/motion`), keeping the document
-/// path in the message.
-fn label_fit_errors(e: Invalid) -> Invalid {
-    Invalid(
-        e.0.into_iter()
-            .map(|f| {
-                let field = if f.path.starts_with("/muscles") {
-                    "/model"
-                } else if MOTION_PATHS.iter().any(|p| f.path.starts_with(p)) {
-                    "/motion"
-                } else {
-                    return f;
-                };
-                FieldError::new(
-                    field,
-                    format!("{} at {}: {}", &field[1..], f.path, f.message),
-                )
-            })
-            .collect(),
-    )
 }
 
 #[derive(Debug)]

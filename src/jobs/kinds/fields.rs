@@ -11,7 +11,7 @@ use utoipa::openapi::schema::{ArrayBuilder, ObjectBuilder, Schema, Type};
 use utoipa::{PartialSchema, ToSchema};
 
 use crate::feasibility::ActivationLimits;
-use crate::model::fields::{Reader, child, name_problem};
+use crate::model::fields::{FieldError, Invalid, Reader, child, name_problem};
 use crate::sphere::Directions;
 
 /// A 3-vector `[x, y, z]` of finite numbers; directions and normals are
@@ -215,4 +215,40 @@ impl LimitsRequest {
             }
         }
     }
+}
+
+/// Motion members an error found while fitting may point into.
+const MOTION_PATHS: [&str; 9] = [
+    "/dofs",
+    "/angles",
+    "/times",
+    "/dt",
+    "/moment_arms",
+    "/lengths",
+    "/force_scales",
+    "/passive_forces",
+    "/endpoint_jacobians",
+];
+
+/// Moves the paths of errors found while fitting a motion to a model to the
+/// request field they come from (`/model` or `/motion`), keeping the document
+/// path in the message.
+pub fn label_fit_errors(e: Invalid) -> Invalid {
+    Invalid(
+        e.0.into_iter()
+            .map(|f| {
+                let field = if f.path.starts_with("/muscles") {
+                    "/model"
+                } else if MOTION_PATHS.iter().any(|p| f.path.starts_with(p)) {
+                    "/motion"
+                } else {
+                    return f;
+                };
+                FieldError::new(
+                    field,
+                    format!("{} at {}: {}", &field[1..], f.path, f.message),
+                )
+            })
+            .collect(),
+    )
 }

@@ -20,6 +20,7 @@ pub mod fields;
 pub mod figure;
 pub mod force_monte_carlo;
 pub mod kind;
+pub mod motion_feasibility;
 pub mod optimum;
 pub mod polytope;
 pub mod prelude;
@@ -42,6 +43,7 @@ pub static KINDS: &[&dyn JobKind] = &[
     &force_monte_carlo::Kind,
     &optimum::Kind,
     &activation_samples::Kind,
+    &motion_feasibility::Kind,
     #[cfg(test)]
     &throwaway::Kind,
 ];

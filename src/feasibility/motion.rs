@@ -1,0 +1,305 @@
+//! Muscle redundancy along a motion, frame by frame. At frame k, with
+//! A_k = R_k diag(F_k) (dofs x muscles) and the net task tau_k (the task's
+//! generalized forces less the passive fibre forces' moments R_k f_k):
+//!
+//! - capacity: c_k = max s  s.t.  A_k a = s tau_k, lo <= a <= hi, s >= 0 (an
+//!   LP; the paper's c(d) for the task's own direction in joint space); the
+//!   frame is feasible when c_k >= 1 - [`CAPACITY_TOLERANCE`];
+//! - where feasible, each selected muscle's range
+//!   [min a_j, max a_j] over {a : A_k a = tau_k, lo <= a <= hi} (2 LPs each),
+//!   and the static-optimization pattern
+//!   argmin sum_j a_j^2 over the same set (a diagonal QP, clarabel);
+//! - where not, the closest achievable moments in the least-squares sense,
+//!   A_k a* with a* = argmin |A_k a - tau_k|^2 over the limits (a QP), the
+//!   shortfall r_k = A_k a* - tau_k and the dofs where |r_ik| exceeds
+//!   [`SHORTFALL_TOLERANCE`] (1 + |tau_ik|).
+//!
+//! Frames are independent and solved in parallel. Pure computation: no I/O.
+
+use nalgebra::{DMatrix, DVector};
+use rayon::prelude::*;
+
+use super::problem::ForceProblem;
+use super::vectormap::{MaxForce, Workspace, bound_at, max_force};
+use crate::control::{Cancelled, Control};
+use crate::lp::choice::{SolverChoice, make_solver};
+use crate::lp::clarabel::Clarabel;
+use crate::lp::{BoxLp, LpError, LpSolver, LpStatus};
+
+/// A frame is feasible when its capacity is at least 1 - 1e-9: an exactly
+/// producible task at the edge of the set may come out a rounding short of 1.
+pub const CAPACITY_TOLERANCE: f64 = 1e-9;
+/// A dof falls short when |shortfall| > 1e-6 (1 + |tau|) (N m or N).
+pub const SHORTFALL_TOLERANCE: f64 = 1e-6;
+
+/// One frame's problem.
+#[derive(Debug, Clone)]
+pub struct Frame {
+    /// A_k and the activation limits.
+    pub problem: ForceProblem,
+    /// tau_k: the task less the passive moments, one per dof.
+    pub tau: DVector<f64>,
+    /// F_k (N), one per muscle.
+    pub strengths: Vec<f64>,
+    /// f_k, the passive fibre forces along the tendons (N), one per muscle.
+    pub passive: Vec<f64>,
+}
+
+/// How a frame ended.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, serde::Serialize, utoipa::ToSchema)]
+#[serde(rename_all = "snake_case")]
+pub enum FrameStatus {
+    /// The task is produced within the limits; ranges and optimum are given.
+    Feasible,
+    /// It is not (capacity below 1): the shortfall is given.
+    Infeasible,
+    /// Capacity reached 1 but the set is so thin that a range LP or the QP
+    /// found it empty (solver round-off): no ranges or optimum.
+    Unresolved,
+}
+
+/// What one frame gives.
+#[derive(Debug, Clone, PartialEq)]
+pub struct FrameResult {
+    pub status: FrameStatus,
+    /// c_k; None when unbounded (every multiple of tau_k is producible, as
+    /// for tau_k = 0).
+    pub capacity: Option<f64>,
+    /// Per selected muscle, where feasible.
+    pub lower: Option<Vec<f64>>,
+    pub upper: Option<Vec<f64>>,
+    /// The min sum-of-squares activation of every muscle, where feasible.
+    pub optimum: Option<Vec<f64>>,
+    /// A_k a* - tau_k (zero where feasible), one per dof.
+    pub shortfall: Vec<f64>,
+    /// LPs and QPs solved.
+    pub solves: u64,
+}
+
+/// Why a frame could not be analysed.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+pub enum MotionError {
+    #[error(transparent)]
+    Cancelled(#[from] Cancelled),
+    #[error("frame {frame}: {error}")]
+    Solver { frame: usize, error: LpError },
+}
+
+/// Every frame, in parallel (one LP solver of `choice` and one clarabel per
+/// thread); `selected` are the muscles whose ranges are computed. Progress:
+/// one unit per frame.
+pub fn analyse(
+    frames: &[Frame],
+    selected: &[usize],
+    choice: SolverChoice,
+    control: &Control,
+) -> Result<Vec<FrameResult>, MotionError> {
+    frames
+        .par_iter()
+        .enumerate()
+        .map_init(
+            || (make_solver(choice), Clarabel::new()),
+            |(lp, qp), (k, f)| {
+                control.check()?;
+                let r = analyse_frame(f, selected, lp.as_mut(), qp)
+                    .map_err(|error| MotionError::Solver { frame: k, error })?;
+                control.advance(1);
+                Ok(r)
+            },
+        )
+        .collect()
+}
+
+/// One frame (see the module's equations).
+pub fn analyse_frame(
+    f: &Frame,
+    selected: &[usize],
+    lp: &mut dyn LpSolver,
+    qp: &mut Clarabel,
+) -> Result<FrameResult, LpError> {
+    let p = &f.problem;
+    let mut ws = Workspace::new(p);
+    let capacity = match max_force(p, &f.tau, lp, &mut ws)? {
+        MaxForce::Ok { force, .. } => Some(force),
+        MaxForce::Infeasible => Some(0.0),
+        MaxForce::Unbounded => None,
+    };
+    let mut out = FrameResult {
+        status: FrameStatus::Infeasible,
+        capacity,
+        lower: None,
+        upper: None,
+        optimum: None,
+        shortfall: vec![0.0; p.n_dofs()],
+        solves: 1,
+    };
+    if capacity.is_some_and(|c| c < 1.0 - CAPACITY_TOLERANCE) {
+        out.shortfall = least_squares_shortfall(p, &f.tau, qp)?;
+        out.solves += 1;
+        return Ok(out);
+    }
+    out.status = FrameStatus::Unresolved;
+    let Some(a) = min_squares(p, &f.tau, qp)? else {
+        return Ok(out);
+    };
+    let (mut lower, mut upper) = (vec![], vec![]);
+    for (s, &j) in selected.iter().enumerate() {
+        for (up, bounds) in [(false, &mut lower), (true, &mut upper)] {
+            out.solves += 1;
+            match bound_at(
+                p,
+                &f.tau,
+                1.0,
+                j,
+                up,
+                1 + 2 * s + usize::from(up),
+                lp,
+                &mut ws,
+            ) {
+                Ok(Some(v)) => bounds.push(v),
+                Ok(None) | Err(LpError::NotConverged(_)) => return Ok(out),
+                Err(e) => return Err(e),
+            }
+        }
+    }
+    out.status = FrameStatus::Feasible;
+    out.lower = Some(lower);
+    out.upper = Some(upper);
+    out.optimum = Some(a);
+    out.solves += 1;
+    Ok(out)
+}
+
+/// argmin sum_j a_j^2 s.t. A a = tau, lo <= a <= hi (clamped onto the
+/// limits); None when the solver finds the set empty.
+fn min_squares(
+    p: &ForceProblem,
+    tau: &DVector<f64>,
+    qp: &mut Clarabel,
+) -> Result<Option<Vec<f64>>, LpError> {
+    let n = p.n_muscles();
+    let lp = BoxLp {
+        a: &p.a,
+        b: tau.as_slice(),
+        cost: &vec![0.0; n],
+        lower: &p.lower,
+        upper: &p.upper,
+    };
+    let mut a = vec![0.0; n];
+    match qp.solve_qp(Some(&vec![2.0; n]), &lp, &mut a) {
+        Ok(LpStatus::Optimal { .. }) => {}
+        Ok(_) | Err(LpError::NotConverged(_)) => return Ok(None),
+        Err(e) => return Err(e),
+    }
+    for (x, (lo, hi)) in a.iter_mut().zip(p.lower.iter().zip(&p.upper)) {
+        *x = x.clamp(*lo, *hi);
+    }
+    Ok(Some(a))
+}
+
+/// r = A a* - tau with a* = argmin |A a - tau|^2 over the limits, as the QP
+/// min sum_i r_i^2 s.t. [A, -I] [a; r] = tau, lo <= a <= hi, r free.
+fn least_squares_shortfall(
+    p: &ForceProblem,
+    tau: &DVector<f64>,
+    qp: &mut Clarabel,
+) -> Result<Vec<f64>, LpError> {
+    let (m, n) = p.a.shape();
+    let mut aug = DMatrix::zeros(m, n + m);
+    aug.columns_mut(0, n).copy_from(&p.a);
+    aug.columns_mut(n, m).fill_with_identity();
+    aug.columns_mut(n, m).neg_mut();
+    let lower: Vec<f64> = (p.lower.iter().copied())
+        .chain(std::iter::repeat_n(f64::NEG_INFINITY, m))
+        .collect();
+    let upper: Vec<f64> = (p.upper.iter().copied())
+        .chain(std::iter::repeat_n(f64::INFINITY, m))
+        .collect();
+    let diag: Vec<f64> = std::iter::repeat_n(0.0, n)
+        .chain(std::iter::repeat_n(2.0, m))
+        .collect();
+    let lp = BoxLp {
+        a: &aug,
+        b: tau.as_slice(),
+        cost: &vec![0.0; n + m],
+        lower: &lower,
+        upper: &upper,
+    };
+    let mut x = vec![0.0; n + m];
+    match qp.solve_qp(Some(&diag), &lp, &mut x)? {
+        LpStatus::Optimal { .. } => {}
+        other => {
+            return Err(LpError::NotConverged(format!(
+                "least-squares QP ended {other:?}"
+            )));
+        }
+    }
+    let a = DVector::from_iterator(
+        n,
+        (x[..n].iter().zip(p.lower.iter().zip(&p.upper))).map(|(x, (lo, hi))| x.clamp(*lo, *hi)),
+    );
+    Ok((&p.a * a - tau).iter().copied().collect())
+}
+
+/// Whether dof i's shortfall `r` on the task `tau` counts.
+pub fn falls_short(r: f64, tau: f64) -> bool {
+    r.abs() > SHORTFALL_TOLERANCE * (1.0 + tau.abs())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// Two muscles on one dof, r = [1, -1], F = [10, 10]: A = [10, -10].
+    fn frame(tau: f64, lower: [f64; 2]) -> Frame {
+        Frame {
+            problem: ForceProblem::of_torques(
+                DMatrix::from_row_slice(1, 2, &[10.0, -10.0]),
+                lower.to_vec(),
+                vec![1.0, 1.0],
+                vec!["f".into(), "e".into()],
+            ),
+            tau: DVector::from_element(1, tau),
+            strengths: vec![10.0, 10.0],
+            passive: vec![0.0, 0.0],
+        }
+    }
+
+    fn run(f: &Frame) -> FrameResult {
+        let mut lp = make_solver(SolverChoice::Fast);
+        analyse_frame(f, &[0, 1], lp.as_mut(), &mut Clarabel::new()).unwrap()
+    }
+
+    /// tau = 4: 10 a_f - 10 a_e = 4, so a_f in [0.4, 1], a_e in [0, 0.6];
+    /// capacity 10 / 4; the min sum of squares is a = (0.2, -0.2) clamped to
+    /// the set: a_e >= 0 binds, a = (0.4, 0).
+    #[test]
+    fn closed_form_ranges_capacity_and_optimum() {
+        let r = run(&frame(4.0, [0.0, 0.0]));
+        assert_eq!(r.status, FrameStatus::Feasible);
+        assert!((r.capacity.unwrap() - 2.5).abs() < 1e-9);
+        let (lo, up, a) = (r.lower.unwrap(), r.upper.unwrap(), r.optimum.unwrap());
+        for (got, want) in lo.iter().zip([0.4, 0.0]).chain(up.iter().zip([1.0, 0.6])) {
+            assert!((got - want).abs() < 1e-9, "{got} vs {want}");
+        }
+        assert!((a[0] - 0.4).abs() < 1e-6 && a[1].abs() < 1e-6, "{a:?}");
+    }
+
+    /// tau = 12 exceeds 10 a_f <= 10: capacity 10/12, shortfall -2 (the best
+    /// is 10); tau = 0 is unbounded and feasible with a = 0.
+    #[test]
+    fn infeasible_frames_report_the_shortfall_and_zero_is_unbounded() {
+        let r = run(&frame(12.0, [0.0, 0.0]));
+        assert_eq!(r.status, FrameStatus::Infeasible);
+        assert!((r.capacity.unwrap() - 10.0 / 12.0).abs() < 1e-9);
+        assert!((r.shortfall[0] + 2.0).abs() < 1e-6, "{:?}", r.shortfall);
+        assert!(falls_short(r.shortfall[0], 12.0));
+        assert!(r.lower.is_none() && r.optimum.is_none());
+        let r = run(&frame(0.0, [0.0, 0.0]));
+        assert_eq!((r.status, r.capacity), (FrameStatus::Feasible, None));
+        // A floor a_e >= 0.5 makes tau = 6 need a_f >= 1.1: infeasible.
+        let r = run(&frame(6.0, [0.0, 0.5]));
+        assert_eq!(r.status, FrameStatus::Infeasible);
+        assert!((r.capacity.unwrap() - 5.0 / 6.0).abs() < 1e-9);
+    }
+}

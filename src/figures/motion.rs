@@ -1,0 +1,241 @@
+//! Figures of a `motion_feasibility` result: each muscle's feasible
+//! activation range over time as a band with the static optimum as a line
+//! (one small panel per muscle), and the task's capacity over time with the
+//! line at 1 (frames below it are infeasible).
+
+use serde_json::Value;
+
+use super::colour::{finite_max, tick_label};
+use super::svg::{Anchor, Rect, Svg};
+use crate::model::fields::Invalid;
+
+/// The parts of a `motion_feasibility` result the figures draw.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Redundancy {
+    pub time_s: Vec<f64>,
+    /// Per frame; NaN where unbounded.
+    pub capacity: Vec<f64>,
+    /// (muscle, lower, upper, optimum), NaN where null.
+    pub muscles: Vec<(String, Vec<f64>, Vec<f64>, Vec<f64>)>,
+}
+
+/// Numbers, NaN for null.
+fn floats(v: &Value) -> Vec<f64> {
+    (v.as_array().into_iter().flatten())
+        .map(|x| x.as_f64().unwrap_or(f64::NAN))
+        .collect()
+}
+
+impl Redundancy {
+    /// Reads a result; `muscles` narrows to those (an unknown one is a 422 on
+    /// `?muscles`).
+    pub fn from_json(result: &Value, muscles: Option<&[String]>) -> Result<Redundancy, Invalid> {
+        let all: Vec<String> = (result["muscles"].as_array().into_iter().flatten())
+            .filter_map(|m| m.as_str().map(String::from))
+            .collect();
+        let picked = match muscles {
+            None => all.clone(),
+            Some(want) => {
+                if let Some(bad) = want.iter().find(|m| !all.contains(m)) {
+                    return Err(Invalid::one(
+                        "?muscles",
+                        format!("no muscle {bad:?} in this result; it has {}", all.join(",")),
+                    ));
+                }
+                want.to_vec()
+            }
+        };
+        let muscles = picked
+            .into_iter()
+            .map(|m| {
+                let s = all.iter().position(|x| *x == m).expect("picked from all");
+                (
+                    m,
+                    floats(&result["lower"][s]),
+                    floats(&result["upper"][s]),
+                    floats(&result["optimum"][s]),
+                )
+            })
+            .collect();
+        Ok(Redundancy {
+            time_s: floats(&result["time_s"]),
+            capacity: floats(&result["capacity"]),
+            muscles,
+        })
+    }
+
+    /// x of frame k in `plot`: by time, from the first frame to the last.
+    fn x(&self, plot: Rect, k: usize) -> f64 {
+        let (t0, t1) = (self.time_s[0], self.time_s[self.time_s.len() - 1]);
+        let span = (t1 - t0).max(f64::MIN_POSITIVE);
+        plot.x + plot.w * (self.time_s[k] - t0) / span
+    }
+
+    fn time_label(&self) -> String {
+        match (self.time_s.first(), self.time_s.last()) {
+            (Some(a), Some(b)) => format!("x: time {}–{} s", tick_label(*a), tick_label(*b)),
+            _ => "x: time".into(),
+        }
+    }
+}
+
+/// The runs of consecutive frames where every value of `ys` is finite.
+fn runs<'a>(n: usize, ys: &'a [&'a [f64]]) -> impl Iterator<Item = std::ops::Range<usize>> + 'a {
+    let ok = move |k: usize| ys.iter().all(|y| y.get(k).is_some_and(|v| v.is_finite()));
+    let mut k = 0;
+    std::iter::from_fn(move || {
+        while k < n && !ok(k) {
+            k += 1;
+        }
+        (k < n).then(|| {
+            let start = k;
+            while k < n && ok(k) {
+                k += 1;
+            }
+            start..k
+        })
+    })
+}
+
+/// One panel per muscle: the band [lower, upper] (light) over time and the
+/// optimum (dark line), activation 0 to 1; gaps where a frame is infeasible.
+pub fn ranges(svg: &mut Svg, area: Rect, d: &Redundancy) {
+    let fs = svg.font_size();
+    let n = d.muscles.len().max(1);
+    let cols = ((n as f64 * area.w / area.h.max(1.0) / 2.0).sqrt().ceil() as usize).clamp(1, n);
+    let rows = n.div_ceil(cols);
+    let grid = area.inset(fs * 2.5, 0.0, fs * 0.5, fs * 2.0);
+    let frames = d.time_s.len();
+    for (i, (name, lower, upper, optimum)) in d.muscles.iter().enumerate() {
+        let cell = grid.cell(rows, cols, i / cols, i % cols);
+        let tfs = fs.min(cell.h / 6.0).max(6.0);
+        let plot = cell.inset(fs * 0.4, tfs * 1.4, fs * 0.4, fs * 0.4);
+        let px = |k: usize, y: f64| (d.x(plot, k), plot.y + plot.h * (1.0 - y.clamp(0.0, 1.0)));
+        svg.rect(plot, "#fafafa", Some(("#999999", 0.6)));
+        for r in runs(frames, &[lower, upper]) {
+            let mut poly: Vec<_> = r.clone().map(|k| px(k, upper[k])).collect();
+            poly.extend(r.rev().map(|k| px(k, lower[k])));
+            if poly.len() == 2 {
+                svg.line(&poly, "#9ecae1", 2.0, None);
+            } else {
+                svg.path(&poly, true, "#9ecae1", None, None);
+            }
+        }
+        for r in runs(frames, &[optimum]) {
+            let line: Vec<_> = r.map(|k| px(k, optimum[k])).collect();
+            svg.line(&line, "#08519c", 1.4, None);
+        }
+        svg.text(
+            plot.x + fs * 0.3,
+            cell.y + tfs * 1.05,
+            tfs,
+            Anchor::Start,
+            name,
+        );
+        if i % cols == 0 {
+            for y in [0.0, 1.0] {
+                let (_, py) = px(0, y);
+                let label = tick_label(y);
+                svg.text(
+                    plot.x - fs * 0.2,
+                    py + fs * 0.3,
+                    fs * 0.75,
+                    Anchor::End,
+                    &label,
+                );
+            }
+        }
+    }
+    let legend = format!(
+        "feasible activation range (band), static optimum min Σa² (line); y: activation 0–1; {}",
+        d.time_label()
+    );
+    let (x, y) = (area.x + area.w / 2.0, area.y + area.h - fs * 0.5);
+    svg.text(x, y, fs * 0.85, Anchor::Middle, &legend);
+}
+
+/// The capacity over time (line and dots; unbounded frames left out) with
+/// the dashed line at 1: below it the muscles cannot produce the task.
+pub fn capacity(svg: &mut Svg, area: Rect, d: &Redundancy) {
+    let fs = svg.font_size();
+    let plot = area.inset(fs * 3.5, fs, fs, fs * 3.0);
+    let ymax = finite_max(d.capacity.iter().copied())
+        .unwrap_or(1.0)
+        .max(1.0)
+        * 1.1;
+    let px = |k: usize, y: f64| {
+        (
+            d.x(plot, k),
+            plot.y + plot.h * (1.0 - y.clamp(0.0, ymax) / ymax),
+        )
+    };
+    svg.rect(plot, "#fafafa", Some(("#999999", 0.6)));
+    let one = [(plot.x, px(0, 1.0).1), (plot.x + plot.w, px(0, 1.0).1)];
+    svg.line(&one, "#d55e00", 1.0, Some("5 3"));
+    for r in runs(d.time_s.len(), &[&d.capacity]) {
+        let line: Vec<_> = r.clone().map(|k| px(k, d.capacity[k])).collect();
+        svg.line(&line, "#08519c", 1.4, None);
+        for k in r {
+            let fill = if d.capacity[k] >= 1.0 {
+                "#08519c"
+            } else {
+                "#d55e00"
+            };
+            svg.circle(px(k, d.capacity[k]), (fs * 0.25).max(1.5), fill, None);
+        }
+    }
+    for y in [0.0, 1.0, ymax / 1.1] {
+        let (_, py) = px(0, y);
+        svg.text(
+            plot.x - fs * 0.3,
+            py + fs * 0.3,
+            fs * 0.8,
+            Anchor::End,
+            &tick_label(y),
+        );
+    }
+    let legend = format!(
+        "capacity: largest multiple of the task the muscles produce (dots below the dashed 1: infeasible frames); {}",
+        d.time_label()
+    );
+    let (x, y) = (area.x + area.w / 2.0, area.y + area.h - fs * 0.8);
+    svg.text(x, y, fs * 0.85, Anchor::Middle, &legend);
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use serde_json::json;
+
+    fn sample() -> Value {
+        json!({"time_s": [0.0, 0.1, 0.2], "capacity": [2.0, null, 0.5], "muscles": ["a", "b"],
+               "lower": [[0.1, 0.0, null], [0.0, 0.0, null]],
+               "upper": [[0.9, 1.0, null], [0.5, 1.0, null]],
+               "optimum": [[0.3, 0.0, null], [0.2, 0.0, null]]})
+    }
+
+    #[test]
+    fn reads_nulls_as_gaps_and_refuses_unknown_muscles() {
+        let d = Redundancy::from_json(&sample(), None).unwrap();
+        assert_eq!(d.muscles.len(), 2);
+        assert!(d.capacity[1].is_nan() && d.muscles[0].1[2].is_nan());
+        let runs: Vec<_> = runs(3, &[&d.muscles[0].1]).collect();
+        assert_eq!(runs, vec![0..2]);
+        let one = Redundancy::from_json(&sample(), Some(&["b".to_string()])).unwrap();
+        assert_eq!(one.muscles[0].0, "b");
+        let e = Redundancy::from_json(&sample(), Some(&["z".to_string()])).unwrap_err();
+        assert_eq!(e.0[0].path, "?muscles");
+    }
+
+    #[test]
+    fn draws_bands_and_the_capacity_line() {
+        let d = Redundancy::from_json(&sample(), None).unwrap();
+        for draw in [ranges, capacity] {
+            let mut svg = Svg::new(800, 500);
+            let area = svg.full();
+            draw(&mut svg, area, &d);
+            let out = svg.finish();
+            assert!(out.contains("<path") || out.contains("<polyline"), "{out}");
+        }
+    }
+}

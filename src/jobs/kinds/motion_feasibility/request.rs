@@ -1,0 +1,88 @@
+//! The `motion_feasibility` request: the typed request with its schema, and
+//! what the schema cannot say.
+
+use serde::{Deserialize, Serialize};
+use utoipa::ToSchema;
+
+use crate::jobs::kinds::fields::{LimitsRequest, check_name};
+use crate::jobs::kinds::request::Validate;
+use crate::lp::choice::SolverChoice;
+use crate::model::fields::{Reader, child};
+
+/// Most frames one job analyses (after `frames` picks them).
+pub const MAX_FRAMES: usize = 20_000;
+
+/// A `motion_feasibility` job: per frame of the motion, whether the model's
+/// muscles can produce the task, each muscle's activation range and the
+/// static-optimization pattern.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize, ToSchema)]
+#[serde(deny_unknown_fields)]
+#[schema(as = MotionFeasibilityRequest)]
+pub struct Request {
+    /// Model id.
+    pub model: String,
+    /// Motion id: its frames are the postures analysed (with per-frame
+    /// moment arms, strengths and passive forces where it has them).
+    pub motion: String,
+    /// Task id (`POST /v1/tasks`): the generalized forces (or endpoint force)
+    /// to produce, interpolated to each frame's time.
+    pub task: String,
+    /// Muscles whose ranges and optimum are reported, in the model's order
+    /// (default: every muscle; all muscles act either way).
+    #[schema(min_items = 1)]
+    pub muscles: Option<Vec<String>>,
+    pub activation_limits: Option<LimitsRequest>,
+    /// Which frames (default: every frame of the motion).
+    pub frames: Option<FramesRequest>,
+    /// LP solver of the capacity and range LPs (default `fast`); the
+    /// quadratic programs are solved by clarabel.
+    pub solver: Option<SolverChoice>,
+}
+
+/// The frames analysed: the motion's postures whose times lie in
+/// [`from`, `to`] (s; default its first and last), every `every`-th of them
+/// from the first (default 1). At most 20,000 frames.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize, ToSchema)]
+#[serde(deny_unknown_fields)]
+pub struct FramesRequest {
+    /// First time, s.
+    pub from: Option<f64>,
+    /// Last time, s.
+    pub to: Option<f64>,
+    /// Take every k-th frame, 1 to 100,000 (default 1).
+    #[schema(minimum = 1, maximum = 100_000, default = 1)]
+    pub every: Option<u64>,
+}
+
+/// What the schema cannot say: ids and muscle names without control
+/// characters, distinct muscles, a range with `from <= to`.
+impl Validate for Request {
+    fn validate(&self, r: &mut Reader) {
+        check_name(r, &self.model, "/model");
+        check_name(r, &self.motion, "/motion");
+        check_name(r, &self.task, "/task");
+        if let Some(m) = &self.muscles {
+            for (i, name) in m.iter().enumerate() {
+                check_name(r, name, &child("/muscles", i));
+                if m[..i].contains(name) {
+                    r.error(child("/muscles", i), format!("{name:?} is listed twice"));
+                }
+            }
+        }
+        if let Some(l) = &self.activation_limits {
+            l.check(r, "/activation_limits");
+        }
+        if let Some(FramesRequest {
+            from: Some(a),
+            to: Some(b),
+            ..
+        }) = &self.frames
+            && a > b
+        {
+            r.error(
+                "/frames/to",
+                format!("expected to >= from, found from {a} and to {b}"),
+            );
+        }
+    }
+}

@@ -1,0 +1,456 @@
+//! Tasks (`/v1/tasks`) and the `motion_feasibility` kind over real HTTP, on
+//! the demo leg with a synthetic motion that carries per-frame moment arms,
+//! force scales and passive forces. Each frame's capacity and ranges are
+//! recomputed here with clarabel LPs formulated independently (the service
+//! solves them with the fast simplex), and the static optimum with a dual
+//! Newton method (the service uses clarabel's QP).
+
+use crate::common;
+
+use common::*;
+use musclefeas::lp::clarabel::Clarabel;
+use musclefeas::lp::{BoxLp, LpSolver, LpStatus};
+use nalgebra::{DMatrix, DVector};
+use serde_json::{Value, json};
+
+const DT: f64 = 0.05;
+const POSTURES: usize = 11;
+
+/// The demo leg's moment arms, strengths and dofs.
+fn leg() -> (DMatrix<f64>, Vec<f64>, Vec<String>, Vec<String>) {
+    let m: Value = serde_json::from_slice(&demo_model()).unwrap();
+    let rows: Vec<Vec<f64>> = serde_json::from_value(m["moment_arms"].clone()).unwrap();
+    let r = DMatrix::from_fn(rows.len(), rows[0].len(), |i, j| rows[i][j]);
+    let f = (m["muscles"].as_array().unwrap().iter())
+        .map(|x| {
+            x["max_isometric_force"].as_f64().unwrap() * x["force_scale"].as_f64().unwrap_or(1.0)
+        })
+        .collect();
+    let names = (m["muscles"].as_array().unwrap().iter())
+        .map(|x| x["name"].as_str().unwrap().to_string())
+        .collect();
+    (
+        r,
+        f,
+        serde_json::from_value(m["dofs"].clone()).unwrap(),
+        names,
+    )
+}
+
+/// Per-frame R_k, force scale s_k and passive force f_k (N) of the synthetic motion.
+fn posture(k: usize, r0: &DMatrix<f64>) -> (DMatrix<f64>, Vec<f64>, Vec<f64>) {
+    let r = DMatrix::from_fn(r0.nrows(), r0.ncols(), |i, j| {
+        r0[(i, j)] * (1.0 + 0.2 * ((k + 2 * i + 3 * j) as f64).sin())
+    });
+    let n = r0.ncols();
+    let scale = (0..n).map(|j| 0.8 + 0.2 * ((k + j) as f64).cos()).collect();
+    let passive = (0..n).map(|j| 0.5 * j as f64 + 0.1 * k as f64).collect();
+    (r, scale, passive)
+}
+
+fn synthetic_motion() -> Value {
+    let (r0, _, dofs, muscles) = leg();
+    let (mut arms, mut scales, mut passive, mut angles) = (vec![], vec![], vec![], vec![]);
+    for k in 0..POSTURES {
+        let (r, s, p) = posture(k, &r0);
+        arms.push(
+            (0..r.nrows())
+                .map(|i| r.row(i).iter().copied().collect::<Vec<_>>())
+                .collect::<Vec<_>>(),
+        );
+        scales.push(s);
+        passive.push(p);
+        angles.push(vec![k as f64; dofs.len()]);
+    }
+    json!({"name": "synthetic-frames", "dofs": dofs, "dt": DT, "angles_deg": angles,
+           "muscles": muscles, "moment_arms": arms, "force_scales": scales, "passive_forces": passive})
+}
+
+/// Task rows at 0, 0.1, ..., 0.5 s: the nominal A times activations growing
+/// from 0.1 to 1.1 (the last frames beyond what the muscles can do).
+fn task() -> Value {
+    let (r0, f, dofs, _) = leg();
+    let a0 = r0 * DMatrix::from_diagonal(&DVector::from_vec(f));
+    let rows: Vec<Vec<f64>> = (0..6)
+        .map(|k| {
+            let a = DVector::from_fn(a0.ncols(), |j, _| {
+                (0.1 + 0.2 * k as f64) * (1.0 + 0.1 * j as f64)
+            });
+            (a0.clone() * a).iter().copied().collect()
+        })
+        .collect();
+    json!({"name": "growing", "times": [0.0, 0.1, 0.2, 0.3, 0.4, 0.5], "dofs": dofs,
+           "generalized_forces": rows})
+}
+
+/// The task at time t, linearly interpolated.
+fn task_at(task: &Value, t: f64) -> DVector<f64> {
+    let times: Vec<f64> = serde_json::from_value(task["times"].clone()).unwrap();
+    let rows: Vec<Vec<f64>> = serde_json::from_value(task["generalized_forces"].clone()).unwrap();
+    let k = times
+        .iter()
+        .rposition(|&x| x <= t + 1e-12)
+        .unwrap()
+        .min(times.len() - 2);
+    let w = (t - times[k]) / (times[k + 1] - times[k]);
+    DVector::from_fn(rows[0].len(), |i, _| {
+        rows[k][i] + w * (rows[k + 1][i] - rows[k][i])
+    })
+}
+
+async fn post_doc(c: &reqwest::Client, s: &Server, path: &str, body: &Value) -> String {
+    let r = c.post(s.url(path)).json(body).send().await.unwrap();
+    let status = r.status();
+    let v: Value = r.json().await.unwrap();
+    assert!(status.is_success(), "{path}: {v}");
+    v["id"].as_str().unwrap().to_string()
+}
+
+/// min / max of `cost` . x over A x = b, lo <= x <= hi, with clarabel.
+fn lp(a: &DMatrix<f64>, b: &[f64], cost: &[f64], lo: &[f64], hi: &[f64]) -> Option<Vec<f64>> {
+    let mut x = vec![0.0; a.ncols()];
+    let lp = BoxLp {
+        a,
+        b,
+        cost,
+        lower: lo,
+        upper: hi,
+    };
+    match Clarabel::new().solve(0, &lp, &mut x).unwrap() {
+        LpStatus::Optimal { .. } => Some(x),
+        _ => None,
+    }
+}
+
+/// argmin |a|^2 s.t. A a = tau, 0 <= a <= 1, by Newton's method on the dual:
+/// a(l) = clamp(A^T l / 2, 0, 1) and A a(l) = tau, whose Jacobian is
+/// A D A^T / 2 with D the free muscles.
+fn min_squares(a: &DMatrix<f64>, tau: &DVector<f64>) -> DVector<f64> {
+    let (m, n) = a.shape();
+    let mut l = DVector::zeros(m);
+    let at = |l: &DVector<f64>| (a.transpose() * l / 2.0).map(|x| x.clamp(0.0, 1.0));
+    for _ in 0..200 {
+        let x = at(&l);
+        let r = a * &x - tau;
+        if r.amax() < 1e-12 {
+            break;
+        }
+        let free = DVector::from_fn(n, |j, _| {
+            let v = (a.transpose() * &l)[j] / 2.0;
+            if (0.0..1.0).contains(&v) { 0.5 } else { 0.0 }
+        });
+        let jac =
+            a * DMatrix::from_diagonal(&free) * a.transpose() + DMatrix::identity(m, m) * 1e-12;
+        let step = jac.lu().solve(&r).unwrap();
+        // Backtracking on |r|.
+        let mut t = 1.0;
+        while t > 1e-8 && (a * at(&(&l - &step * t)) - tau).norm() >= r.norm() {
+            t /= 2.0;
+        }
+        l -= step * t;
+    }
+    at(&l)
+}
+
+fn num(v: &Value) -> f64 {
+    v.as_f64().unwrap_or_else(|| panic!("not a number: {v}"))
+}
+
+#[tokio::test]
+async fn tasks_are_stored_listed_and_read_back_in_both_forms() {
+    let s = Server::start(&["--workers", "0"]);
+    let c = client();
+    let t = task();
+    let r = c.post(s.url("/v1/tasks")).json(&t).send().await.unwrap();
+    assert_eq!(r.status(), 201);
+    let stored: Value = r.json().await.unwrap();
+    assert_eq!(stored["n_frames"], 6);
+    assert_eq!(stored["n_dofs"], 4);
+    assert_eq!(stored["time_range"], json!([0.0, 0.5]));
+    let id = stored["id"].as_str().unwrap();
+    assert!(id.starts_with("t_"));
+    let again = c.post(s.url("/v1/tasks")).json(&t).send().await.unwrap();
+    assert_eq!(again.status(), 200);
+    let back = get_json(&c, s.url(&format!("/v1/tasks/{id}"))).await;
+    assert_eq!(back["generalized_forces"], t["generalized_forces"]);
+    let sto = "id\nversion=1\nnRows=2\nnColumns=4\ninDegrees=no\nendheader\n\
+               time\thip_flex_moment\tpelvis_tx_force\tjunk\n0\t1.5\t2\t9\n0.1\t2.5\t3\t9\n";
+    let r = c
+        .post(s.url("/v1/tasks"))
+        .header("content-type", "text/plain")
+        .body(sto)
+        .send()
+        .await
+        .unwrap();
+    assert_eq!(r.status(), 201);
+    let v: Value = r.json().await.unwrap();
+    assert_eq!(v["dofs"], json!(["hip_flex", "pelvis_tx"]));
+    assert_eq!(v["ignored_columns"], json!(["junk"]));
+    let list = get_json(&c, s.url("/v1/tasks")).await;
+    assert_eq!(list["tasks"].as_array().unwrap().len(), 2);
+    // Bad input: 4xx naming the field, nothing stored.
+    let bad = [
+        (
+            json!({"name": "x", "times": [], "dofs": ["a"], "generalized_forces": []}),
+            "/times",
+        ),
+        (
+            json!({"name": "x", "times": [0, 1], "dofs": ["a", "a"], "generalized_forces": [[1, 1], [1, 1]]}),
+            "/dofs/1",
+        ),
+        (
+            json!({"name": "x", "times": [0, 1], "dofs": ["a"], "generalized_forces": [[1], ["nan"]]}),
+            "/generalized_forces/1",
+        ),
+        (
+            json!({"name": "x", "times": [1, 0], "dofs": ["a"], "generalized_forces": [[1], [1]]}),
+            "/times/1",
+        ),
+    ];
+    for (body, path) in bad {
+        let r = c.post(s.url("/v1/tasks")).json(&body).send().await.unwrap();
+        let p = problem(r, 422).await;
+        assert!(paths(&p).iter().any(|x| x.starts_with(path)), "{body}: {p}");
+    }
+    let inf = sto.replace("2.5", "inf");
+    let r = c
+        .post(s.url("/v1/tasks"))
+        .header("content-type", "text/plain")
+        .body(inf)
+        .send()
+        .await
+        .unwrap();
+    let p = problem(r, 422).await;
+    assert!(p.to_string().contains("line"), "{p}");
+    let list = get_json(&c, s.url("/v1/tasks")).await;
+    assert_eq!(list["tasks"].as_array().unwrap().len(), 2);
+    let r = c.get(s.url("/v1/tasks/t_nope")).send().await.unwrap();
+    problem(r, 404).await;
+}
+
+/// Every frame's capacity, ranges and optimum against the independent
+/// computations: capacity 1e-6 relative, ranges and optimum 1e-6; every
+/// optimum inside its range; infeasible frames have no range and name the
+/// dofs that fall short.
+#[tokio::test]
+async fn frames_match_independent_lps_and_qp() {
+    let s = Server::start(&["--workers", "1"]);
+    let c = client();
+    let model = post_model(&c, &s, demo_model()).await;
+    let motion = post_doc(&c, &s, "/v1/motions", &synthetic_motion()).await;
+    let t = task();
+    let task_id = post_doc(&c, &s, "/v1/tasks", &t).await;
+    let id = submit(
+        &c,
+        &s,
+        &json!({"kind": "motion_feasibility", "model": model,
+        "motion": motion, "task": task_id, "frames": {"every": 1}}),
+    )
+    .await;
+    let job = wait_job(&c, &s, &id, 120).await;
+    assert_eq!(job["status"], "succeeded", "{job}");
+    let res = get_json(&c, s.url(&format!("/v1/jobs/{id}/result"))).await;
+    let (r0, f0, _, muscles) = leg();
+    let n = muscles.len();
+    assert_eq!(res["muscles"], json!(muscles));
+    assert_eq!(res["frames"].as_array().unwrap().len(), POSTURES);
+    let (mut feasible, mut infeasible) = (0, 0);
+    for k in 0..POSTURES {
+        let (r, scale, passive) = posture(k, &r0);
+        let strengths: Vec<f64> = (0..n).map(|j| f0[j] * scale[j]).collect();
+        let a = &r * DMatrix::from_diagonal(&DVector::from_vec(strengths.clone()));
+        let tau = task_at(&t, k as f64 * DT) - &r * DVector::from_vec(passive.clone());
+        for (i, x) in tau.iter().enumerate() {
+            assert!((num(&res["tau"][i][k]) - x).abs() < 1e-9 * (1.0 + x.abs()));
+        }
+        // Capacity: max s over [A, -tau] [a; s] = 0.
+        let m = a.nrows();
+        let mut aug = DMatrix::zeros(m, n + 1);
+        aug.columns_mut(0, n).copy_from(&a);
+        aug.column_mut(n).copy_from(&(-&tau));
+        let mut cost = vec![0.0; n + 1];
+        cost[n] = -1.0;
+        let (mut lo, mut hi) = (vec![0.0; n + 1], vec![1.0; n + 1]);
+        lo[n] = 0.0;
+        hi[n] = 1e6;
+        let cap = lp(&aug, &vec![0.0; m], &cost, &lo, &hi).unwrap()[n];
+        let got = num(&res["capacity"][k]);
+        assert!(
+            (got - cap).abs() <= 1e-6 * cap.max(1.0),
+            "frame {k}: capacity {got} vs {cap}"
+        );
+        let ok = cap >= 1.0;
+        assert_eq!(res["feasible"][k], json!(ok), "frame {k}");
+        if !ok {
+            infeasible += 1;
+            assert_eq!(res["status"][k], "infeasible");
+            assert!(res["lower"][0][k].is_null() && res["optimum"][0][k].is_null());
+            assert!(
+                !res["short_dofs"][k].as_array().unwrap().is_empty(),
+                "frame {k}"
+            );
+            continue;
+        }
+        feasible += 1;
+        assert_eq!(res["status"][k], "feasible");
+        let (lo, hi) = (vec![0.0; n], vec![1.0; n]);
+        let opt = min_squares(&a, &tau);
+        assert!(
+            (&a * &opt - &tau).amax() < 1e-8,
+            "dual Newton did not converge at frame {k}"
+        );
+        for j in 0..n {
+            let mut cost = vec![0.0; n];
+            cost[j] = 1.0;
+            let min = lp(&a, tau.as_slice(), &cost, &lo, &hi).unwrap()[j];
+            cost[j] = -1.0;
+            let max = lp(&a, tau.as_slice(), &cost, &lo, &hi).unwrap()[j];
+            let (l, u, o) = (
+                num(&res["lower"][j][k]),
+                num(&res["upper"][j][k]),
+                num(&res["optimum"][j][k]),
+            );
+            assert!(
+                (l - min).abs() < 1e-6,
+                "frame {k} muscle {j}: lower {l} vs {min}"
+            );
+            assert!(
+                (u - max).abs() < 1e-6,
+                "frame {k} muscle {j}: upper {u} vs {max}"
+            );
+            assert!(
+                (o - opt[j]).abs() < 1e-6,
+                "frame {k} muscle {j}: optimum {o} vs {}",
+                opt[j]
+            );
+            assert!(
+                l - 1e-9 <= o && o <= u + 1e-9,
+                "frame {k} muscle {j}: {o} outside [{l}, {u}]"
+            );
+            let force = num(&res["optimum_force"][j][k]);
+            assert!((force - (strengths[j] * o + passive[j])).abs() < 1e-6 * (1.0 + force.abs()));
+        }
+    }
+    assert!(
+        feasible >= 3 && infeasible >= 2,
+        "feasible {feasible}, infeasible {infeasible}"
+    );
+    // The table form has one row per frame.
+    let csv = c
+        .get(s.url(&format!("/v1/jobs/{id}/result?format=csv")))
+        .send()
+        .await
+        .unwrap();
+    assert_eq!(csv.status(), 200);
+    let text = csv.text().await.unwrap();
+    assert_eq!(text.lines().count(), POSTURES + 1);
+    assert!(text.lines().next().unwrap().contains("optimum_flexor"));
+    // The figures: bands with the optimum, and the capacity with its line at 1.
+    for fig in [
+        "activation_ranges.svg?muscles=flexor",
+        "activation_ranges.png",
+        "capacity.svg",
+    ] {
+        let r = c
+            .get(s.url(&format!("/v1/jobs/{id}/figures/{fig}")))
+            .send()
+            .await
+            .unwrap();
+        assert_eq!(r.status(), 200, "{fig}");
+        let body = r.bytes().await.unwrap();
+        assert!(body.len() > 1000, "{fig}");
+    }
+    let r = c
+        .get(s.url(&format!(
+            "/v1/jobs/{id}/figures/activation_ranges.svg?muscles=nope"
+        )))
+        .send()
+        .await
+        .unwrap();
+    problem(r, 422).await;
+}
+
+/// Refusals name the field: model dofs the task lacks, frames outside the
+/// task's times, a posture-dependent model with a motion without per-frame
+/// moment arms, an unknown muscle; nothing is queued.
+#[tokio::test]
+async fn bad_requests_name_the_field() {
+    let s = Server::start(&["--workers", "0"]);
+    let c = client();
+    let model = post_model(&c, &s, demo_model()).await;
+    let motion = post_doc(&c, &s, "/v1/motions", &synthetic_motion()).await;
+    let task_id = post_doc(&c, &s, "/v1/tasks", &task()).await;
+    let mut short = task();
+    short["times"] = json!([0.0, 0.1, 0.2, 0.3, 0.4, 0.45]);
+    let short = post_doc(&c, &s, "/v1/tasks", &short).await;
+    let mut few = task();
+    few["dofs"] = json!(["hip_flex", "hip_add", "knee_ext", "toe"]);
+    let few = post_doc(&c, &s, "/v1/tasks", &few).await;
+    let mut osim: Value = serde_json::from_slice(&demo_model()).unwrap();
+    osim["conversion"] = json!({"moment_arms": "opensim"});
+    let osim = post_model(&c, &s, serde_json::to_vec(&osim).unwrap()).await;
+    let mut still = synthetic_motion();
+    for k in ["muscles", "moment_arms", "force_scales", "passive_forces"] {
+        still.as_object_mut().unwrap().remove(k);
+    }
+    let still = post_doc(&c, &s, "/v1/motions", &still).await;
+    let base =
+        json!({"kind": "motion_feasibility", "model": model, "motion": motion, "task": task_id});
+    let with = |k: &str, v: Value| {
+        let mut b = base.clone();
+        b[k] = v;
+        b
+    };
+    let cases = [
+        (with("task", json!(few)), "/task", "ankle_ext"),
+        (with("task", json!(short)), "/task", "0.5"),
+        (
+            json!({"kind": "motion_feasibility", "model": model, "motion": motion, "task": short,
+            "frames": {"from": 0.3}}),
+            "/frames",
+            "0.5",
+        ),
+        (
+            with("frames", json!({"from": 0.3, "to": 0.1})),
+            "/frames/to",
+            "from",
+        ),
+        (with("frames", json!({"from": 2})), "/frames", "no frame"),
+        (
+            with("muscles", json!(["flexor", "nope"])),
+            "/muscles/1",
+            "nope",
+        ),
+        (with("task", json!("t_missing")), "/task", "POST"),
+        (
+            with("activation_limits", json!({"nope": [0, 1]})),
+            "/activation_limits/nope",
+            "nope",
+        ),
+        (
+            json!({"kind": "motion_feasibility", "model": osim, "motion": still, "task": task_id}),
+            "/motion",
+            "per-frame moment arms",
+        ),
+    ];
+    for (body, path, says) in cases {
+        let r = send_job(&c, &s, &body).await;
+        let p = problem(r, 422).await;
+        let hit = (p["errors"].as_array().unwrap().iter())
+            .find(|e| e["path"] == path)
+            .unwrap_or_else(|| panic!("{body}: no error at {path}: {p}"));
+        assert!(
+            hit["message"].as_str().unwrap().contains(says),
+            "{body}: {p}"
+        );
+    }
+    // The same model with a motion that carries the moment arms is accepted.
+    post_job(
+        &c,
+        &s,
+        &json!({"kind": "motion_feasibility", "model": osim, "motion": motion, "task": task_id}),
+    )
+    .await;
+    let jobs = get_json(&c, s.url("/v1/jobs")).await;
+    assert_eq!(jobs["jobs"].as_array().unwrap().len(), 1);
+}
