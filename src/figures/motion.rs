@@ -15,8 +15,16 @@ pub struct Redundancy {
     pub time_s: Vec<f64>,
     /// Per frame; NaN where unbounded.
     pub capacity: Vec<f64>,
-    /// (muscle, lower, upper, optimum), NaN where null.
-    pub muscles: Vec<(String, Vec<f64>, Vec<f64>, Vec<f64>)>,
+    pub muscles: Vec<MuscleSeries>,
+}
+
+/// One muscle's range and optimum per frame, NaN where null.
+#[derive(Debug, Clone, PartialEq)]
+pub struct MuscleSeries {
+    pub name: String,
+    pub lower: Vec<f64>,
+    pub upper: Vec<f64>,
+    pub optimum: Vec<f64>,
 }
 
 /// Numbers, NaN for null.
@@ -49,12 +57,12 @@ impl Redundancy {
             .into_iter()
             .map(|m| {
                 let s = all.iter().position(|x| *x == m).expect("picked from all");
-                (
-                    m,
-                    floats(&result["lower"][s]),
-                    floats(&result["upper"][s]),
-                    floats(&result["optimum"][s]),
-                )
+                MuscleSeries {
+                    name: m,
+                    lower: floats(&result["lower"][s]),
+                    upper: floats(&result["upper"][s]),
+                    optimum: floats(&result["optimum"][s]),
+                }
             })
             .collect();
         Ok(Redundancy {
@@ -106,7 +114,8 @@ pub fn ranges(svg: &mut Svg, area: Rect, d: &Redundancy) {
     let rows = n.div_ceil(cols);
     let grid = area.inset(fs * 2.5, 0.0, fs * 0.5, fs * 2.0);
     let frames = d.time_s.len();
-    for (i, (name, lower, upper, optimum)) in d.muscles.iter().enumerate() {
+    for (i, m) in d.muscles.iter().enumerate() {
+        let (lower, upper, optimum) = (&m.lower, &m.upper, &m.optimum);
         let cell = grid.cell(rows, cols, i / cols, i % cols);
         let tfs = fs.min(cell.h / 6.0).max(6.0);
         let plot = cell.inset(fs * 0.4, tfs * 1.4, fs * 0.4, fs * 0.4);
@@ -130,7 +139,7 @@ pub fn ranges(svg: &mut Svg, area: Rect, d: &Redundancy) {
             cell.y + tfs * 1.05,
             tfs,
             Anchor::Start,
-            name,
+            &m.name,
         );
         if i % cols == 0 {
             for y in [0.0, 1.0] {
@@ -218,11 +227,11 @@ mod tests {
     fn reads_nulls_as_gaps_and_refuses_unknown_muscles() {
         let d = Redundancy::from_json(&sample(), None).unwrap();
         assert_eq!(d.muscles.len(), 2);
-        assert!(d.capacity[1].is_nan() && d.muscles[0].1[2].is_nan());
-        let runs: Vec<_> = runs(3, &[&d.muscles[0].1]).collect();
+        assert!(d.capacity[1].is_nan() && d.muscles[0].lower[2].is_nan());
+        let runs: Vec<_> = runs(3, &[&d.muscles[0].lower]).collect();
         assert_eq!(runs, vec![0..2]);
         let one = Redundancy::from_json(&sample(), Some(&["b".to_string()])).unwrap();
-        assert_eq!(one.muscles[0].0, "b");
+        assert_eq!(one.muscles[0].name, "b");
         let e = Redundancy::from_json(&sample(), Some(&["z".to_string()])).unwrap_err();
         assert_eq!(e.0[0].path, "?muscles");
     }

@@ -4,7 +4,7 @@
 //! static-optimization pattern inside that range (engine:
 //! [`crate::feasibility::motion`]).
 
-use super::fields::{LimitsRequest, limits};
+use super::fields::limits;
 use super::prelude::*;
 use crate::feasibility::motion::{Frame, analyse};
 use crate::jobs::inputs::load_task;
@@ -109,7 +109,7 @@ impl JobKind for Kind {
             motion: req.motion,
             task: req.task,
             muscles: Some(names.clone()),
-            activation_limits: Some(req.activation_limits.unwrap_or_else(LimitsRequest::default)),
+            activation_limits: Some(req.activation_limits.unwrap_or_default()),
             frames: Some(frames.canonical.clone()),
             solver: Some(solver),
         };
