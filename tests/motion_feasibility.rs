@@ -454,3 +454,79 @@ async fn bad_requests_name_the_field() {
     let jobs = get_json(&c, s.url("/v1/jobs")).await;
     assert_eq!(jobs["jobs"].as_array().unwrap().len(), 1);
 }
+
+/// An endpoint-force task is the generalized-force task J^T [f; 0] (the
+/// model's own J, its moment arms not depending on posture): the two give
+/// the same tau, capacity and ranges at every frame (1e-9).
+#[tokio::test]
+async fn endpoint_force_tasks_are_mapped_with_the_jacobian() {
+    let s = Server::start(&["--workers", "1"]);
+    let c = client();
+    let model = post_model(&c, &s, demo_model()).await;
+    let motion = post_doc(&c, &s, "/v1/motions", &synthetic_motion()).await;
+    let m: Value = serde_json::from_slice(&demo_model()).unwrap();
+    let j: Vec<Vec<f64>> = serde_json::from_value(m["endpoint_jacobian"].clone()).unwrap();
+    let (_, _, dofs, _) = leg();
+    let f = [[-4.0, 1.0, 2.0], [3.0, -2.0, 1.0]];
+    let tau: Vec<Vec<f64>> = f
+        .iter()
+        .map(|w| {
+            (0..dofs.len())
+                .map(|i| (0..3).map(|r| j[r][i] * w[r]).sum())
+                .collect()
+        })
+        .collect();
+    let push = post_doc(
+        &c,
+        &s,
+        "/v1/tasks",
+        &json!({"name": "push", "times": [0, 0.5], "endpoint_force": f}),
+    )
+    .await;
+    let same = post_doc(
+        &c,
+        &s,
+        "/v1/tasks",
+        &json!({"name": "push-tau", "times": [0, 0.5], "dofs": dofs,
+        "generalized_forces": tau}),
+    )
+    .await;
+    let mut results = vec![];
+    for task in [push, same] {
+        let id = submit(
+            &c,
+            &s,
+            &json!({"kind": "motion_feasibility", "model": model, "motion": motion,
+            "task": task}),
+        )
+        .await;
+        let job = wait_job(&c, &s, &id, 120).await;
+        assert_eq!(job["status"], "succeeded", "{job}");
+        results.push(get_json(&c, s.url(&format!("/v1/jobs/{id}/result"))).await);
+    }
+    assert_eq!(results[0]["task_columns"]["load"], "endpoint_force");
+    let close = |a: &Value, b: &Value| match (a.as_f64(), b.as_f64()) {
+        (Some(x), Some(y)) => (x - y).abs() <= 1e-9 * (1.0 + x.abs()),
+        _ => a == b,
+    };
+    for key in ["tau", "lower", "upper"] {
+        for (ra, rb) in results[0][key]
+            .as_array()
+            .unwrap()
+            .iter()
+            .zip(results[1][key].as_array().unwrap())
+        {
+            for (a, b) in ra.as_array().unwrap().iter().zip(rb.as_array().unwrap()) {
+                assert!(close(a, b), "{key}: {a} vs {b}");
+            }
+        }
+    }
+    for (a, b) in results[0]["capacity"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .zip(results[1]["capacity"].as_array().unwrap())
+    {
+        assert!(close(a, b), "capacity {a} vs {b}");
+    }
+}
