@@ -21,6 +21,7 @@ mod flood;
 mod floors;
 mod kinds;
 mod mc_workers;
+mod motion_feasibility;
 mod opensim;
 mod properties;
 mod results;
