@@ -2,6 +2,7 @@
 //! observers (the job runner, the HTTP status route). Engines call `advance` as
 //! units of work finish and `check` between them; both are lock-free.
 
+use std::sync::Arc;
 use std::sync::atomic::{AtomicBool, AtomicU8, AtomicU64, Ordering};
 
 /// What a running job does: its progress counts the solving; merging a split
@@ -34,7 +35,8 @@ pub struct Cancelled;
 pub struct Control {
     done: AtomicU64,
     total: AtomicU64,
-    cancelled: AtomicBool,
+    /// Shared with solvers that poll it from callbacks ([`Control::flag`]).
+    cancelled: Arc<AtomicBool>,
     phase: AtomicU8,
 }
 
@@ -71,6 +73,12 @@ impl Control {
 
     pub fn cancel(&self) {
         self.cancelled.store(true, Ordering::Relaxed);
+    }
+
+    /// The cancellation flag itself, for a solver's own stopping callback
+    /// (true once cancelled), which must own what it reads.
+    pub fn flag(&self) -> Arc<AtomicBool> {
+        self.cancelled.clone()
     }
 
     /// `Err(Cancelled)` once `cancel` was called.

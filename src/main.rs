@@ -100,11 +100,34 @@ fn main() -> ExitCode {
     }
 }
 
-/// The database URL with any password hidden, for logs.
-fn redacted(url: &str) -> String {
-    match (url.find("://"), url.rfind('@')) {
-        (Some(s), Some(at)) if at > s => format!("{}://***{}", &url[..s], &url[at..]),
-        _ => url.to_string(),
+/// The lock on `<database>.lock` of the SQLite file this process serves, held
+/// until it exits (the OS releases it then, even after kill -9).
+static SQLITE_LOCK: std::sync::OnceLock<std::fs::File> = std::sync::OnceLock::new();
+
+/// Refuses to serve a SQLite file another process serves: its start-up would
+/// re-queue that process's running work as stale. PostgreSQL is shared by
+/// design (leases tell live workers from dead ones).
+fn lock_sqlite(database: &str) -> Result<(), String> {
+    if database.starts_with("postgres://") || database.starts_with("postgresql://") {
+        return Ok(());
+    }
+    let path = format!("{database}.lock");
+    let file = std::fs::OpenOptions::new()
+        .create(true)
+        .truncate(false)
+        .write(true)
+        .open(&path)
+        .map_err(|e| format!("opening the lock file {path}: {e}"))?;
+    match file.try_lock() {
+        Ok(()) => {
+            let _ = SQLITE_LOCK.set(file);
+            Ok(())
+        }
+        Err(std::fs::TryLockError::WouldBlock) => Err(format!(
+            "{database} is served by another musclefeas process (it holds {path}); \
+             stop it first, or use PostgreSQL to share a database"
+        )),
+        Err(std::fs::TryLockError::Error(e)) => Err(format!("locking {path}: {e}")),
     }
 }
 
@@ -149,9 +172,10 @@ async fn start_work(
             args.poll_s
         ));
     }
+    lock_sqlite(&args.database)?;
     let store = store::open(&args.database, args.db_max_connections)
         .await
-        .map_err(|e| format!("opening {}: {e}", redacted(&args.database)))?;
+        .map_err(|e| format!("opening {}: {e}", store::redacted(&args.database)))?;
     let recovered = store.recover_running().await.map_err(|e| e.to_string())?;
     if recovered > 0 {
         tracing::info!(
@@ -217,15 +241,48 @@ async fn serve(args: ServeArgs) -> Result<(), String> {
         submissions: api::submissions::Submissions::new(SUBMISSIONS_AT_ONCE),
         reads: api::reads::Reads::new(args.max_result_reads as usize),
     })));
-    tracing::info!(%addr, database = %redacted(&args.work.database), workers, worker_id = runner.worker_id(), "musclefeas ready");
-    axum::serve(listener, app)
-        .with_graceful_shutdown(shutdown_signal())
-        .await
-        .map_err(|e| e.to_string())?;
-    // Running work is cancelled and released, not lost.
-    runner.stop(tasks).await;
+    tracing::info!(%addr, database = %store::redacted(&args.work.database), workers, worker_id = runner.worker_id(), "musclefeas ready");
+    // SIGTERM drains while requests are still answered (/healthz, status):
+    // running work is cancelled and released, not lost; then the listener
+    // closes and open connections get CLOSE_LIMIT to finish.
+    let drained = Arc::new(tokio::sync::Notify::new());
+    let drain = {
+        let (runner, drained) = (runner.clone(), drained.clone());
+        async move {
+            shutdown_signal().await;
+            drain(&runner, tasks).await;
+            drained.notify_one();
+        }
+    };
+    let served = axum::serve(listener, app).with_graceful_shutdown(drain);
+    tokio::select! {
+        r = served => r.map_err(|e| e.to_string())?,
+        _ = async { drained.notified().await; tokio::time::sleep(CLOSE_LIMIT).await } => {
+            tracing::warn!("connections still open {} s after the drain: closed", CLOSE_LIMIT.as_secs());
+        }
+    }
     tracing::info!("musclefeas stopped");
     Ok(())
+}
+
+/// Longest drain: cancelled computations stop within about a second (they check
+/// their job's control inside every long loop and solve); one that does not is
+/// left behind, its work recovered at the next start or when its lease ends.
+const DRAIN_LIMIT: Duration = Duration::from_secs(8);
+/// How long open connections (a download) may run on after the drain.
+const CLOSE_LIMIT: Duration = Duration::from_secs(2);
+
+/// Stops the runner's workers within [`DRAIN_LIMIT`].
+async fn drain(runner: &Runner, tasks: Vec<tokio::task::JoinHandle<()>>) {
+    tracing::info!("draining: no new work is claimed, running work is cancelled and released");
+    let t = std::time::Instant::now();
+    match tokio::time::timeout(DRAIN_LIMIT, runner.stop(tasks)).await {
+        Ok(()) => tracing::info!(drain_s = t.elapsed().as_secs_f64(), "drained"),
+        Err(_) => tracing::warn!(
+            limit_s = DRAIN_LIMIT.as_secs(),
+            "drain unfinished at its limit; the rest is recovered later"
+        ),
+    }
 }
 
 /// Workers only: claims work from a shared PostgreSQL database until SIGTERM.
@@ -237,9 +294,9 @@ async fn worker(args: WorkArgs) -> Result<(), String> {
         return Err("--workers: a worker process needs at least 1".into());
     }
     let (_store, runner, tasks, workers) = start_work(&args).await?;
-    tracing::info!(database = %redacted(&args.database), workers, worker_id = runner.worker_id(), "musclefeas worker ready");
+    tracing::info!(database = %store::redacted(&args.database), workers, worker_id = runner.worker_id(), "musclefeas worker ready");
     shutdown_signal().await;
-    runner.stop(tasks).await;
+    drain(&runner, tasks).await;
     tracing::info!("musclefeas worker stopped");
     Ok(())
 }
@@ -248,7 +305,7 @@ async fn worker(args: WorkArgs) -> Result<(), String> {
 async fn token(args: TokenArgs) -> Result<(), String> {
     let store = store::open(&args.database, 1)
         .await
-        .map_err(|e| format!("opening {}: {e}", redacted(&args.database)))?;
+        .map_err(|e| format!("opening {}: {e}", store::redacted(&args.database)))?;
     let api_error = |e: api::ApiError| match e {
         api::ApiError::Invalid(f) => f
             .iter()

@@ -93,6 +93,9 @@ pub fn bound_curves(
                     (Vec::with_capacity(n_m), Vec::with_capacity(n_m), 0);
                 for (mi, &j) in muscles.iter().enumerate() {
                     for sign in [1.0, -1.0] {
+                        // One curve is many pivots on a large model: a cancel
+                        // must not wait for the direction's 2 x muscles curves.
+                        control.check()?;
                         cost.fill(0.0);
                         cost[j] = sign;
                         let lp = BoxLp {

@@ -477,7 +477,13 @@ struct BoundPlan {
 impl BoundPlan {
     /// Solves the 2 n_sel LPs at zero force (b = 0) with `solver`, without warm
     /// starts. A failed or infeasible LP only disables the shortcut for its bound.
-    fn new(p: &ForceProblem, spec: &SweepSpec, solver: &mut dyn LpSolver) -> Self {
+    /// Checks `control` before each.
+    fn new(
+        p: &ForceProblem,
+        spec: &SweepSpec,
+        solver: &mut dyn LpSolver,
+        control: &Control,
+    ) -> Result<Self, Cancelled> {
         let mut descending: Vec<usize> = (0..spec.alphas.len()).collect();
         descending.sort_by(|&a, &b| spec.alphas[b].total_cmp(&spec.alphas[a]));
         let mut ws = Workspace::new(p);
@@ -487,6 +493,7 @@ impl BoundPlan {
         let zero_feasible = zero_force_feasible(p, solver).unwrap_or(false);
         for &j in &spec.muscles {
             for upper in [false, true] {
+                control.check()?;
                 let limit = if upper { p.upper[j] } else { p.lower[j] };
                 let bound =
                     activation_bound(p, &zero, 0.0, 0.0, j, upper, usize::MAX, solver, &mut ws);
@@ -494,11 +501,11 @@ impl BoundPlan {
                 at_rest[j / WORD].insert(j % WORD, at && !upper, at && upper);
             }
         }
-        BoundPlan {
+        Ok(BoundPlan {
             descending,
             zero_feasible,
             at_rest,
-        }
+        })
     }
 }
 
@@ -520,9 +527,12 @@ impl BoundPlan {
 /// Writes tau_d to `tau`, the activation (n) to its slice and bound i to
 /// `bounds[i * stride]` (left as they are where not computed) and alpha ai's status
 /// to `alpha_status[ai * stride]`; returns (status, c(d), c_min(d), LPs solved,
-/// bounds implied).
+/// bounds implied). Checks `control` before every bound LP: on a large model one
+/// direction's 2 x alphas x muscles LPs take minutes, and a cancel must not wait
+/// for them.
 #[allow(clippy::too_many_arguments)]
 fn solve_direction(
+    control: &Control,
     p: &ForceProblem,
     d: &Vector3<f64>,
     spec: &SweepSpec,
@@ -534,7 +544,7 @@ fn solve_direction(
     bounds: &mut [f64],
     alpha_status: &mut [DirectionStatus],
     stride: usize,
-) -> (DirectionStatus, f64, f64, u64, u64) {
+) -> Result<(DirectionStatus, f64, f64, u64, u64), Cancelled> {
     let n = p.n_muscles();
     let n_sel = spec.muscles.len();
     activation.fill(f64::NAN);
@@ -548,15 +558,15 @@ fn solve_direction(
         Ok(Peak::Ok { force, face_set }) => (force, face_set),
         Ok(Peak::Infeasible) => {
             mark_alphas(DirectionStatus::Infeasible);
-            return (DirectionStatus::Infeasible, f64::NAN, f64::NAN, 1, 0);
+            return Ok((DirectionStatus::Infeasible, f64::NAN, f64::NAN, 1, 0));
         }
         Ok(Peak::Unbounded) => {
             mark_alphas(DirectionStatus::Unbounded);
-            return (DirectionStatus::Unbounded, f64::NAN, f64::NAN, 1, 0);
+            return Ok((DirectionStatus::Unbounded, f64::NAN, f64::NAN, 1, 0));
         }
         Err(_) => {
             mark_alphas(DirectionStatus::Failed);
-            return (DirectionStatus::Failed, f64::NAN, f64::NAN, 1, 0);
+            return Ok((DirectionStatus::Failed, f64::NAN, f64::NAN, 1, 0));
         }
     };
     activation.copy_from_slice(&ws.x_aug[..n]);
@@ -569,7 +579,7 @@ fn solve_direction(
     };
     let Ok(least) = least else {
         mark_alphas(DirectionStatus::Failed);
-        return (DirectionStatus::Failed, force, f64::NAN, lps, 0);
+        return Ok((DirectionStatus::Failed, force, f64::NAN, lps, 0));
     };
     mark_alphas(DirectionStatus::Ok);
     let mut status = DirectionStatus::Ok;
@@ -628,6 +638,7 @@ fn solve_direction(
                     implied += 1;
                     continue;
                 }
+                control.check()?;
                 ws.cost[j] = if upper { -1.0 } else { 1.0 };
                 let lp = BoxLp {
                     a: &p.a,
@@ -662,7 +673,7 @@ fn solve_direction(
         }
         larger = Some(ai);
     }
-    (status, force, least, lps, implied)
+    Ok((status, force, least, lps, implied))
 }
 
 /// Adds to `known` the muscles at a limit in a solved bound LP's point x: as the
@@ -775,7 +786,7 @@ pub fn vectormap_in_order(
         "visiting order is not a permutation of the directions"
     );
     let chunks = order_chunks(order);
-    let plan = BoundPlan::new(p, spec, make_solver().as_mut());
+    let plan = BoundPlan::new(p, spec, make_solver().as_mut(), control)?;
     let outputs: Vec<ChunkOut> = chunks
         .par_iter()
         .map(|chunk| {
@@ -797,6 +808,7 @@ pub fn vectormap_in_order(
             for (pos, &k) in chunk.iter().enumerate() {
                 control.check()?;
                 let (st, force, least, lps, implied) = solve_direction(
+                    control,
                     p,
                     &dirs.0[k],
                     spec,
@@ -809,7 +821,7 @@ pub fn vectormap_in_order(
                     out.bounds.get_mut(pos..).unwrap_or_default(),
                     out.alpha_status.get_mut(pos..).unwrap_or_default(),
                     len,
-                );
+                )?;
                 (out.status[pos], out.force[pos], out.min_force[pos]) = (st, force, least);
                 (out.lps, out.implied) = (out.lps + lps, out.implied + implied);
                 control.advance(1);

@@ -14,6 +14,8 @@ use clarabel::solver::{
     DefaultSettings, DefaultSettingsBuilder, DefaultSolver, IPSolver, SolverStatus, SupportedConeT,
 };
 use serde_json::json;
+use std::sync::Arc;
+use std::sync::atomic::{AtomicBool, Ordering};
 
 use super::{BoxLp, LpError, LpSolver, LpStatus};
 
@@ -30,6 +32,10 @@ pub const ACCEPT: f64 = 1e-8;
 pub struct Clarabel {
     settings: DefaultSettings<f64>,
     cached: Option<Cached>,
+    /// When set, every interior-point iteration reads it and a solve stops
+    /// (`LpError::NotConverged`) once it is true: one iteration on a large QP
+    /// takes a second, a whole solve many minutes.
+    stop: Option<Arc<AtomicBool>>,
 }
 
 struct Cached {
@@ -71,6 +77,17 @@ impl Clarabel {
         Clarabel {
             settings,
             cached: None,
+            stop: None,
+        }
+    }
+
+    /// A solver whose solves stop once `stop` is true (e.g. [`Control::flag`]).
+    ///
+    /// [`Control::flag`]: crate::control::Control::flag
+    pub fn stopping_on(stop: Arc<AtomicBool>) -> Self {
+        Clarabel {
+            stop: Some(stop),
+            ..Self::new()
         }
     }
 
@@ -108,8 +125,13 @@ impl Clarabel {
                 Some(d) => diagonal(d),
                 None => CscMatrix::zeros((n, n)),
             };
-            let solver = DefaultSolver::new(&p, lp.cost, &a_c, &b_c, &cones, self.settings.clone())
-                .map_err(|e| LpError::Dimensions(e.to_string()))?;
+            let mut solver =
+                DefaultSolver::new(&p, lp.cost, &a_c, &b_c, &cones, self.settings.clone())
+                    .map_err(|e| LpError::Dimensions(e.to_string()))?;
+            if let Some(stop) = &self.stop {
+                let stop = stop.clone();
+                solver.set_termination_callback(move |_| stop.load(Ordering::Relaxed));
+            }
             self.cached = Some(Cached { key, solver });
         }
         let solver = &mut self.cached.as_mut().expect("set above").solver;

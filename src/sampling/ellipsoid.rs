@@ -18,6 +18,8 @@
 
 use nalgebra::{DMatrix, DVector};
 
+use crate::control::Control;
+
 /// Interior-point iterations per solve.
 pub const ITERATIONS: usize = 100;
 /// Converged when every residual is below this (rows scaled to b = 1).
@@ -37,8 +39,14 @@ pub struct Ellipsoid {
 }
 
 /// One interior-point solve from the interior point `x0` (A x0 < b); None if
-/// x0 is not interior, a system is singular, or it does not converge.
-fn solve(a: &DMatrix<f64>, b: &DVector<f64>, x0: &DVector<f64>) -> Option<Ellipsoid> {
+/// x0 is not interior, a system is singular, it does not converge, or `control`
+/// is cancelled (checked every iteration: one costs O(m k^2)).
+fn solve(
+    a: &DMatrix<f64>,
+    b: &DVector<f64>,
+    x0: &DVector<f64>,
+    control: &Control,
+) -> Option<Ellipsoid> {
     let (m, k) = a.shape();
     let slack0 = b - a * x0;
     if slack0.iter().any(|&s| s.is_nan() || s <= 0.0) {
@@ -54,6 +62,7 @@ fn solve(a: &DMatrix<f64>, b: &DVector<f64>, x0: &DVector<f64>) -> Option<Ellips
     let mut slack = DVector::<f64>::from_element(m, 1.0);
     let mut z = DVector::<f64>::zeros(m);
     for iter in 0..ITERATIONS {
+        control.check().ok()?;
         let mut aya = DMatrix::<f64>::zeros(k, k);
         for i in 0..m {
             let row = a.row(i).transpose();
@@ -132,17 +141,18 @@ fn solve(a: &DMatrix<f64>, b: &DVector<f64>, x0: &DVector<f64>) -> Option<Ellips
 /// The maximum-volume ellipsoid inside {x : A x <= b}, from the interior point
 /// `x0`, in up to PASSES rounds: each solves in the coordinates w of the last
 /// ellipsoid (x = c + L w) and composes, until that round's ellipsoid is within
-/// ROUND_RATIO of a ball. None if the first solve fails.
+/// ROUND_RATIO of a ball. None if the first solve fails or `control` is cancelled.
 pub fn max_volume_ellipsoid(
     a: &DMatrix<f64>,
     b: &DVector<f64>,
     x0: &DVector<f64>,
+    control: &Control,
 ) -> Option<Ellipsoid> {
-    let mut e = solve(a, b, x0)?;
+    let mut e = solve(a, b, x0, control)?;
     for _ in 1..PASSES {
         let aw = a * &e.factor;
         let bw = b - a * &e.centre;
-        let Some(next) = solve(&aw, &bw, &DVector::zeros(e.centre.len())) else {
+        let Some(next) = solve(&aw, &bw, &DVector::zeros(e.centre.len()), control) else {
             break;
         };
         let sv = next.factor.clone().svd(false, false).singular_values;
@@ -176,7 +186,13 @@ mod tests {
         // 0 <= x <= 1, 0 <= y <= 0.01: centre (0.5, 0.005), semi-axes 0.5 and 0.005.
         let a = DMatrix::from_row_slice(4, 2, &[1.0, 0.0, -1.0, 0.0, 0.0, 1.0, 0.0, -1.0]);
         let b = DVector::from_column_slice(&[1.0, 0.0, 0.01, 0.0]);
-        let e = max_volume_ellipsoid(&a, &b, &DVector::from_column_slice(&[0.1, 0.001])).unwrap();
+        let e = max_volume_ellipsoid(
+            &a,
+            &b,
+            &DVector::from_column_slice(&[0.1, 0.001]),
+            &Control::new(),
+        )
+        .unwrap();
         assert!((e.centre[0] - 0.5).abs() < 1e-6 && (e.centre[1] - 0.005).abs() < 1e-8);
         let e2 = &e.factor * e.factor.transpose();
         let expect = DMatrix::from_row_slice(2, 2, &[0.25, 0.0, 0.0, 2.5e-5]);
@@ -192,7 +208,13 @@ mod tests {
         // det E = 1 / (6 sqrt 3).
         let a = DMatrix::from_row_slice(3, 2, &[-1.0, 0.0, 0.0, -1.0, 1.0, 1.0]);
         let b = DVector::from_column_slice(&[0.0, 0.0, 1.0]);
-        let e = max_volume_ellipsoid(&a, &b, &DVector::from_column_slice(&[0.1, 0.2])).unwrap();
+        let e = max_volume_ellipsoid(
+            &a,
+            &b,
+            &DVector::from_column_slice(&[0.1, 0.2]),
+            &Control::new(),
+        )
+        .unwrap();
         assert!((e.centre[0] - 1.0 / 3.0).abs() < 1e-6, "{}", e.centre);
         assert!((e.centre[1] - 1.0 / 3.0).abs() < 1e-6, "{}", e.centre);
         let det = e.factor.determinant().abs();
@@ -205,6 +227,9 @@ mod tests {
     fn a_start_outside_is_refused() {
         let a = DMatrix::from_row_slice(2, 1, &[1.0, -1.0]);
         let b = DVector::from_column_slice(&[1.0, 0.0]);
-        assert!(max_volume_ellipsoid(&a, &b, &DVector::from_column_slice(&[2.0])).is_none());
+        assert!(
+            max_volume_ellipsoid(&a, &b, &DVector::from_column_slice(&[2.0]), &Control::new())
+                .is_none()
+        );
     }
 }

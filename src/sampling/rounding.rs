@@ -21,6 +21,7 @@ use nalgebra::{DMatrix, DVector};
 
 use super::ellipsoid::max_volume_ellipsoid;
 use super::geometry::Geometry;
+use crate::control::{Cancelled, Control};
 
 /// Newton stops when half the squared Newton decrement falls below this.
 pub const NEWTON_TOLERANCE: f64 = 1e-12;
@@ -57,12 +58,14 @@ fn barrier(
 
 /// The analytic centre and Dikin factor of `g`, by damped Newton from the
 /// interior point `start` (walking coordinates); None if `start` is not interior
-/// or the Hessian is singular.
-pub fn dikin(g: &Geometry, start: &[f64]) -> Option<Dikin> {
+/// or the Hessian is singular, or when `control` is cancelled (checked every
+/// Newton step: one costs O(n_free k^2)).
+pub fn dikin(g: &Geometry, start: &[f64], control: &Control) -> Option<Dikin> {
     let x0 = g.x0_free();
     let mut z = DVector::from_column_slice(start);
     let (mut phi, mut grad, mut hess) = barrier(g, &x0, &z)?;
     for _ in 0..NEWTON_ITERATIONS {
+        control.check().ok()?;
         let chol = hess.clone().cholesky()?;
         let step = -chol.solve(&grad);
         let decrement = -grad.dot(&step);
@@ -147,17 +150,21 @@ pub fn inequalities(g: &Geometry) -> (DMatrix<f64>, DVector<f64>) {
 
 /// The rounding of `g` from the interior point `start` (walking coordinates):
 /// the maximum-volume ellipsoid, else the Dikin ellipsoid, else none (the
-/// chains then start at `start`).
-pub fn round(g: &Geometry, start: &[f64]) -> Rounding {
+/// chains then start at `start`). Stops when `control` is cancelled.
+pub fn round(g: &Geometry, start: &[f64], control: &Control) -> Result<Rounding, Cancelled> {
     let (a, b) = inequalities(g);
-    if let Some(e) = max_volume_ellipsoid(&a, &b, &DVector::from_column_slice(start)) {
-        return Rounding {
+    let e = max_volume_ellipsoid(&a, &b, &DVector::from_column_slice(start), control);
+    control.check()?;
+    if let Some(e) = e {
+        return Ok(Rounding {
             method: Method::MaxVolumeEllipsoid,
             centre: e.centre.as_slice().to_vec(),
             factor: Some(e.factor),
-        };
+        });
     }
-    match dikin(g, start) {
+    let d = dikin(g, start, control);
+    control.check()?;
+    Ok(match d {
         Some(d) => Rounding {
             method: Method::Dikin,
             centre: d.centre,
@@ -168,7 +175,7 @@ pub fn round(g: &Geometry, start: &[f64]) -> Rounding {
             centre: start.to_vec(),
             factor: None,
         },
-    }
+    })
 }
 
 #[cfg(test)]
@@ -183,7 +190,7 @@ mod tests {
         let a = DMatrix::zeros(0, 2);
         let g = Geometry::new(&a, &[], &[0.0; 2], &[1.0, 0.01], &[None; 2]);
         let start = vec![0.1 - g.x0[0], 0.001 - g.x0[1]];
-        let d = dikin(&g, &start).unwrap();
+        let d = dikin(&g, &start, &Control::new()).unwrap();
         let p = g.point(&d.centre);
         assert!(
             (p[0] - 0.5).abs() < 1e-9 && (p[1] - 0.005).abs() < 1e-9,

@@ -263,8 +263,12 @@ pub fn sample_chains(
         out.reason = Some(reason);
         control.advance(spec.chain_steps(chains.clone()));
     };
-    let mut solver = Clarabel::new();
-    let lp = match optimum(p, direction, alpha, &mut solver) {
+    // Stops inside its solves on a cancel: on a large model one Chebyshev-centre
+    // solve takes many minutes.
+    let mut solver = Clarabel::stopping_on(control.flag());
+    let lp = optimum(p, direction, alpha, &mut solver);
+    control.check()?;
+    let lp = match lp {
         Ok(o) => o,
         Err(OptimumError::Solver(e)) => return Err(e.into()),
         Err(e @ OptimumError::Unbounded) => {
@@ -296,7 +300,9 @@ pub fn sample_chains(
         );
         return Ok(out);
     }
-    let Some(centre) = chebyshev_centre(&g, &mut solver)? else {
+    let centre = chebyshev_centre(&g, &mut solver);
+    control.check()?;
+    let Some(centre) = centre? else {
         skip(
             &mut out,
             Status::Empty,
@@ -317,8 +323,7 @@ pub fn sample_chains(
         );
         return Ok(out);
     }
-    control.check()?;
-    let rounding = round(&g, &centre.z);
+    let rounding = round(&g, &centre.z, control)?;
     out.rounding = rounding.method;
     out.start = g.point(&rounding.centre);
     let rows: Vec<Vec<f64>> = chains

@@ -259,6 +259,32 @@ pub async fn open(url: &str, max_connections: u32) -> Result<Arc<dyn Store>, Sto
     }
 }
 
+/// The database URL for logs: the user-info part (`user:password@`) and the
+/// value of every query parameter whose name ends in `password`
+/// (`?password=`, `sslpassword=`) replaced by `***`.
+pub fn redacted(url: &str) -> String {
+    let (base, query) = match url.split_once('?') {
+        Some((b, q)) => (b, Some(q)),
+        None => (url, None),
+    };
+    let mut out = match (base.find("://"), base.rfind('@')) {
+        (Some(s), Some(at)) if at > s => format!("{}://***{}", &base[..s], &base[at..]),
+        _ => base.to_string(),
+    };
+    if let Some(q) = query {
+        let params: Vec<String> = q
+            .split('&')
+            .map(|p| match p.split_once('=') {
+                Some((k, _)) if k.to_ascii_lowercase().ends_with("password") => format!("{k}=***"),
+                _ => p.to_string(),
+            })
+            .collect();
+        out.push('?');
+        out.push_str(&params.join("&"));
+    }
+    out
+}
+
 /// Input documents (models, motions), content-addressed, and who posted them.
 #[async_trait]
 pub trait Documents: Send + Sync + 'static {
@@ -472,6 +498,22 @@ fn civil_from_days(z: i64) -> (i64, u32, u32) {
 
 #[cfg(test)]
 mod tests {
+    #[test]
+    fn passwords_in_database_urls_are_redacted() {
+        use super::redacted;
+        assert_eq!(
+            redacted(
+                "postgres://u:secret@db:5432/mf?sslmode=require&password=hunter2&SSLPassword=x"
+            ),
+            "postgres://***@db:5432/mf?sslmode=require&password=***&SSLPassword=***"
+        );
+        assert_eq!(redacted("/var/lib/mf.sqlite"), "/var/lib/mf.sqlite");
+        assert_eq!(
+            redacted("postgres://db/mf?user=u&password=p@ss"),
+            "postgres://db/mf?user=u&password=***"
+        );
+    }
+
     #[test]
     fn civil_dates() {
         assert_eq!(super::civil_from_days(0), (1970, 1, 1));
