@@ -11,7 +11,9 @@ pub struct Narrowing {
 }
 
 impl Narrowing {
-    /// Parses the query values (`sol,vl` and `0.9,1`).
+    /// Parses the query values (`sol,vl` and `0.9,1`). A value named twice is
+    /// refused: a repeat would serve the same series again, so a short query
+    /// could multiply a result's size by the number of repeats.
     pub fn parse(muscles: Option<&str>, alphas: Option<&str>) -> Result<Self, Invalid> {
         let split = |s: &str| -> Vec<String> {
             s.split(',')
@@ -35,10 +37,25 @@ impl Narrowing {
                     })?,
             ),
         };
-        Ok(Narrowing {
-            muscles: muscles.map(split),
-            alphas,
-        })
+        let muscles = muscles.map(split);
+        if let Some(m) = &muscles
+            && let Some((i, _)) = (m.iter().enumerate()).find(|(i, a)| m[..*i].contains(a))
+        {
+            return Err(Invalid::one(
+                "?muscles",
+                format!("muscle {:?} is named more than once", m[i]),
+            ));
+        }
+        if let Some(a) = &alphas
+            && let Some((i, _)) =
+                (a.iter().enumerate()).find(|(i, x)| a[..*i].iter().any(|y| (*x - y).abs() < 1e-9))
+        {
+            return Err(Invalid::one(
+                "?alphas",
+                format!("alpha {} is named more than once", a[i]),
+            ));
+        }
+        Ok(Narrowing { muscles, alphas })
     }
 
     /// Indices of the selected muscles among `available` (all when not narrowed).
@@ -88,5 +105,27 @@ impl Narrowing {
                     })
             })
             .collect()
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn refused(muscles: Option<&str>, alphas: Option<&str>) -> String {
+        let e = Narrowing::parse(muscles, alphas).expect_err("a repeat is refused");
+        assert_eq!(e.0.len(), 1);
+        e.0[0].path.clone()
+    }
+
+    #[test]
+    fn repeated_values_are_refused_naming_the_parameter() {
+        assert_eq!(refused(Some("sol,vl,sol"), None), "?muscles");
+        assert_eq!(refused(None, Some("0.9,1,0.9")), "?alphas");
+        // Equal within the 1e-9 the alphas are matched to.
+        assert_eq!(refused(None, Some("0.9,0.9000000000001")), "?alphas");
+        let n = Narrowing::parse(Some("sol, vl"), Some("0.9,1")).unwrap();
+        assert_eq!(n.muscles.unwrap(), ["sol", "vl"]);
+        assert_eq!(n.alphas.unwrap(), [0.9, 1.0]);
     }
 }
