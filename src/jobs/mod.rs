@@ -4,6 +4,7 @@
 //! `part_cache` keeps the parts a process stored for the merge), why a job
 //! fails (`error`), and the worker pool (`runner`).
 
+pub mod cost;
 pub mod error;
 pub mod inputs;
 pub mod kinds;

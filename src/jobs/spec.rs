@@ -52,6 +52,7 @@ pub async fn prepare(body: &Value, store: &dyn Inputs) -> Result<Prepared, Inval
         ));
     };
     let (mut params, spec) = k.prepare(&fields, store).await?;
+    spec.cost().check()?;
     // The kind is part of the stored parameters, so they are a complete request.
     params["kind"] = json!(k.name());
     let id = content_id("j_", &json!({"params": params, "engine": ENGINE_REVISION}));

@@ -378,6 +378,20 @@ impl Job for Samples {
         }
     }
 
+    /// Each task's set-up on its muscles, its walk, and the samples stored
+    /// (samples x muscles).
+    fn cost(&self) -> crate::jobs::cost::Cost {
+        use crate::jobs::cost::mul;
+        let n = self.problem.n_muscles() as u64;
+        let tasks = self.params.tasks.len() as u64;
+        crate::jobs::cost::Cost {
+            setup_work: (mul(&[tasks, n, n, n]), "/model"),
+            walk_work: (mul(&[self.params.steps(), n]), "/samples"),
+            result_values: (mul(&[self.params.total_samples(), n]), "/samples"),
+            ..Default::default()
+        }
+    }
+
     fn total_work(&self) -> u64 {
         self.params.steps()
     }

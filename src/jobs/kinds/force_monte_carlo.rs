@@ -142,6 +142,19 @@ impl Job for ForceMonteCarlo {
         }
     }
 
+    /// One max-force LP per iteration and direction (and the nominal model's);
+    /// the forces are held until their quantiles are taken.
+    fn cost(&self) -> crate::jobs::cost::Cost {
+        use crate::jobs::cost::mul;
+        let lps = self.total_work();
+        let (n, k) = (self.model.n_muscles() as u64, self.model.n_dofs() as u64);
+        crate::jobs::cost::Cost {
+            lp_work: (mul(&[lps, n, k]), "/iterations"),
+            result_values: (lps, "/iterations"),
+            ..Default::default()
+        }
+    }
+
     fn total_work(&self) -> u64 {
         (self.params.spec.iterations as u64 + 1) * self.params.directions.len() as u64
     }

@@ -146,6 +146,12 @@ pub trait Job: Send + Sync + std::fmt::Debug {
     fn kind(&self) -> &'static str;
     /// Its size for per-user limits.
     fn size(&self) -> JobSize;
+    /// Its estimated cost, refused at admission over the limits
+    /// ([`crate::jobs::cost`]); nothing for kinds whose cost the other limits
+    /// already bound.
+    fn cost(&self) -> crate::jobs::cost::Cost {
+        crate::jobs::cost::Cost::default()
+    }
     /// Units of progress of a whole run (0 when only the engine knows).
     fn total_work(&self) -> u64;
     /// Computes the result, without provenance (`jobs::run` adds it).

@@ -264,6 +264,23 @@ impl Job for VectormapJob {
         }
     }
 
+    fn cost(&self) -> crate::jobs::cost::Cost {
+        let p = &self.problem;
+        let (work, values) = crate::jobs::cost::sweep(
+            self.directions.len(),
+            self.sweep.alphas.len(),
+            self.sweep.muscles.len(),
+            p.n_muscles(),
+            p.n_dofs(),
+            self.exact.is_some(),
+        );
+        crate::jobs::cost::Cost {
+            lp_work: (work, "/directions"),
+            result_values: (values, "/directions"),
+            ..Default::default()
+        }
+    }
+
     /// Directions, twice with exact curves.
     fn total_work(&self) -> u64 {
         self.directions.len() as u64 * if self.exact.is_some() { 2 } else { 1 }

@@ -165,6 +165,30 @@ impl Job for StatsJob {
         }
     }
 
+    /// Every model's sweep, held together until they are combined.
+    fn cost(&self) -> crate::jobs::cost::Cost {
+        let sweep = self.sweep();
+        let (work, values) = (sweep.problems.iter().zip(&sweep.specs))
+            .map(|(p, s)| {
+                crate::jobs::cost::sweep(
+                    self.directions.len(),
+                    s.alphas.len(),
+                    s.muscles.len(),
+                    p.n_muscles(),
+                    p.n_dofs(),
+                    false,
+                )
+            })
+            .fold((0u64, 0u64), |(w, v), (a, b)| {
+                (w.saturating_add(a), v.saturating_add(b))
+            });
+        crate::jobs::cost::Cost {
+            lp_work: (work, "/directions"),
+            result_values: (values, "/directions"),
+            ..Default::default()
+        }
+    }
+
     /// Directions summed over models.
     fn total_work(&self) -> u64 {
         (self.directions.len() * self.problems.len()) as u64
