@@ -4,7 +4,12 @@
 //! (`?muscles=sol`) decompresses only the arrays it needs and a streamed read
 //! holds one frame of an array at a time.
 //!
-//! Layout: b"MFR1" | u32 LE header length | header JSON | frames.
+//! Layout: b"MFR2" | u32 LE header length | u32 LE CRC-32 (IEEE) of the header
+//! length and of everything after these 12 bytes | header JSON | frames. The checksum is verified on
+//! every open, so a stored result damaged on disk (one flipped bit changes a
+//! number silently inside a zstd literal) is refused, never served. Results
+//! written before the checksum (b"MFR1" | u32 LE header length | header JSON |
+//! frames) still open, unchecked.
 //! Header: {"meta": ..., "arrays": [{"name", "shape", "offset", "len", "frames"}]},
 //! offsets relative to the first frame; `frames` lists the compressed lengths of
 //! an array's consecutive frames when it has more than one (an array's bytes are
@@ -22,7 +27,9 @@ use crate::result::layout::Field;
 
 /// zstd level: 1 compresses the all-0/all-1 bound maps well at ~500 MB/s.
 const LEVEL: i32 = 1;
-const MAGIC: &[u8; 4] = b"MFR1";
+const MAGIC: &[u8; 4] = b"MFR2";
+/// The layout without a checksum.
+const MAGIC_UNCHECKED: &[u8; 4] = b"MFR1";
 /// Values per frame: 64 KiB decoded, small enough to hold one per column of a
 /// streamed table, large enough to compress the bound maps well.
 pub const FRAME_VALUES: usize = 8192;
@@ -247,15 +254,27 @@ impl ResultDoc {
             arrays: entries,
         })
         .expect("header serialises");
-        let mut out = Vec::with_capacity(8 + header.len() + offset);
+        let mut out = Vec::with_capacity(12 + header.len() + offset);
         out.extend_from_slice(MAGIC);
         out.extend_from_slice(&(header.len() as u32).to_le_bytes());
+        out.extend_from_slice(&[0; 4]);
         out.extend_from_slice(&header);
         for f in frames.iter().flatten() {
             out.extend_from_slice(f);
         }
+        let crc = checksum(&out);
+        out[8..12].copy_from_slice(&crc.to_le_bytes());
         out
     }
+}
+
+/// The CRC-32 of an encoded result's header length and of all it holds after
+/// the checksum (`bytes` at least 12 long).
+fn checksum(bytes: &[u8]) -> u32 {
+    let mut h = crc32fast::Hasher::new();
+    h.update(&bytes[4..8]);
+    h.update(&bytes[12..]);
+    h.finalize()
 }
 
 /// The little-endian bytes of `values`: borrowed where that is the native order.
@@ -307,13 +326,28 @@ struct Memo {
 impl StoredResult {
     pub fn open(bytes: Vec<u8>) -> Result<Self, CodecError> {
         let bad = |m: &str| CodecError::Corrupt(m.to_string());
-        if bytes.len() < 8 || &bytes[..4] != MAGIC {
-            return Err(bad("bad magic"));
-        }
+        let start = match bytes.get(..4) {
+            Some(m) if m == MAGIC && bytes.len() >= 12 => {
+                let stored = u32::from_le_bytes(bytes[8..12].try_into().expect("4 bytes"));
+                let actual = checksum(&bytes);
+                if stored != actual {
+                    return Err(CodecError::Corrupt(format!(
+                        "checksum mismatch (stored {stored:08x}, computed {actual:08x} over {} bytes)",
+                        bytes.len() - 12
+                    )));
+                }
+                12
+            }
+            Some(m) if m == MAGIC_UNCHECKED && bytes.len() >= 8 => 8,
+            _ => return Err(bad("bad magic")),
+        };
         let hlen = u32::from_le_bytes(bytes[4..8].try_into().expect("4 bytes")) as usize;
-        let header: Header =
-            serde_json::from_slice(bytes.get(8..8 + hlen).ok_or_else(|| bad("short header"))?)
-                .map_err(|e| CodecError::Corrupt(e.to_string()))?;
+        let header: Header = serde_json::from_slice(
+            bytes
+                .get(start..start + hlen)
+                .ok_or_else(|| bad("short header"))?,
+        )
+        .map_err(|e| CodecError::Corrupt(e.to_string()))?;
         let entries = header
             .arrays
             .into_iter()
@@ -326,7 +360,7 @@ impl StoredResult {
             meta: header.meta,
             entries,
             bytes,
-            base: 8 + hlen,
+            base: start + hlen,
             memo: Mutex::new(Memo::default()),
         })
     }
@@ -457,6 +491,37 @@ impl StoredResult {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn any_flipped_bit_is_refused_and_unchecked_results_still_open() {
+        let mut doc = ResultDoc::new(serde_json::json!({"k": 0.5452986873}));
+        let values: Vec<f64> = (0..3 * FRAME_VALUES).map(|i| (i as f64).sin()).collect();
+        doc.push(Field::MaxForce, vec![values.len()], values.clone());
+        let bytes = doc.encode();
+        assert!(StoredResult::open(bytes.clone()).is_ok());
+        // Every byte of a smaller result, one bit each; a stride through this one.
+        let mut small = ResultDoc::new(serde_json::json!({"k": 1}));
+        small.push(Field::MaxForce, vec![3], vec![1.0, 2.0, 3.0]);
+        let small = small.encode();
+        for (b, step) in [(&small, 1), (&bytes, 97)] {
+            for i in (0..b.len()).step_by(step) {
+                let mut bad = b.clone();
+                bad[i] ^= 1 << (i % 8);
+                assert!(
+                    matches!(StoredResult::open(bad), Err(CodecError::Corrupt(_))),
+                    "byte {i} of {} flipped was accepted",
+                    b.len()
+                );
+            }
+        }
+        // The unchecked layout: the same without the 4 checksum bytes.
+        let mut old = bytes[..8].to_vec();
+        old[..4].copy_from_slice(MAGIC_UNCHECKED);
+        old.extend_from_slice(&bytes[12..]);
+        let r = StoredResult::open(old).unwrap();
+        assert_eq!(r.array(&Field::MaxForce).unwrap(), values);
+        assert_eq!(r.meta["k"], 0.5452986873);
+    }
 
     #[test]
     fn round_trips_bits_including_nan() {
