@@ -39,6 +39,8 @@ use crate::store::{
 
 /// Longest gap between heartbeats (bounds how long a cancel takes to arrive).
 const MAX_HEARTBEAT: Duration = Duration::from_secs(1);
+/// Claims of a job after which a result that cannot be stored fails it.
+pub const MAX_STORE_ATTEMPTS: u32 = 3;
 /// Default lease on claimed work.
 pub const DEFAULT_LEASE: Duration = Duration::from_secs(10);
 
@@ -520,7 +522,7 @@ impl Runner {
                 Ok(bytes)
             })
             .await;
-        self.settle(&id, None, outcome).await;
+        self.settle(&id, None, job.attempts, outcome).await;
     }
 
     /// The chunks `job` is split into, or None to run it whole ([`Splitting`]).
@@ -574,7 +576,11 @@ impl Runner {
             .await;
         let bytes = match outcome {
             Ok(bytes) => bytes,
-            Err(e) => return self.settle(&id, Some(chunk.index), Err(e)).await,
+            Err(e) => {
+                return self
+                    .settle(&id, Some(chunk.index), job.attempts, Err(e))
+                    .await;
+            }
         };
         let finished = self
             .persist("storing a chunk", || {
@@ -644,12 +650,22 @@ impl Runner {
                 Ok(bytes)
             })
             .await;
-        self.settle(&id, None, outcome).await;
+        self.settle(&id, None, job.attempts, outcome).await;
     }
 
     /// Records how a job (chunk None) or chunk computation ended; a job's result
-    /// is stored only if this process still holds the job.
-    async fn settle(&self, id: &str, chunk: Option<u32>, outcome: Result<Vec<u8>, RunError>) {
+    /// is stored only if this process still holds the job. A result that cannot
+    /// be stored (after retrying for one lease) runs again on the next claim,
+    /// unless this was attempt [`MAX_STORE_ATTEMPTS`]: then the job fails with
+    /// the store's error, rather than being recomputed forever (a result the
+    /// database refuses, such as one over its value size limit).
+    async fn settle(
+        &self,
+        id: &str,
+        chunk: Option<u32>,
+        attempts: u32,
+        outcome: Result<Vec<u8>, RunError>,
+    ) {
         match outcome {
             Ok(bytes) => match self
                 .persist("storing a result", || {
@@ -665,7 +681,20 @@ impl Runner {
                     }
                 }
                 Ok(false) => tracing::info!(job = %id, "result discarded: cancelled or lease lost"),
-                Err(e) => tracing::error!(job = %id, error = %e, "storing a result failed"),
+                Err(e) if attempts >= MAX_STORE_ATTEMPTS => {
+                    tracing::error!(job = %id, error = %e, attempts, "storing a result failed: the job fails");
+                    self.fail(
+                        id,
+                        &format!(
+                            "its result ({} bytes) could not be stored on attempt {attempts}, the last allowed (the database's error is in the server log)",
+                            bytes.len()
+                        ),
+                    )
+                    .await
+                }
+                Err(e) => {
+                    tracing::error!(job = %id, error = %e, attempts, "storing a result failed; it runs again")
+                }
             },
             Err(RunError::Failed(e)) => self.fail(id, &e).await,
             Err(RunError::Cancelled(_)) if self.shutdown.is_cancelled() => {
