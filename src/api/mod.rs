@@ -246,7 +246,8 @@ pub fn router(state: AppState) -> Router {
                 .on_response(log_response)
                 .on_failure(()),
         )
-        .layer(SetRequestIdLayer::new(x_request_id, Counter::default()));
+        .layer(SetRequestIdLayer::new(x_request_id, Counter::default()))
+        .layer(axum::middleware::map_request(drop_foreign_request_id));
     security_headers(app)
 }
 
@@ -318,6 +319,27 @@ async fn deadline(
         Ok(res) => res,
         Err(_) => ApiError::Timeout(limit).into_response(),
     }
+}
+
+/// Whether a client's `X-Request-Id` is kept: 1 to 64 of `[A-Za-z0-9._-]`.
+/// Anything else (spaces, line breaks, quotes: text that could forge or garble
+/// a log line) is replaced by one of ours.
+pub fn acceptable_request_id(id: &[u8]) -> bool {
+    (1..=64).contains(&id.len())
+        && id
+            .iter()
+            .all(|b| b.is_ascii_alphanumeric() || matches!(b, b'.' | b'_' | b'-'))
+}
+
+/// Removes an unacceptable `X-Request-Id` (all of them, when repeated) so that
+/// `SetRequestIdLayer` gives the request one of ours.
+async fn drop_foreign_request_id(mut req: Request) -> Request {
+    let headers = req.headers_mut();
+    let values: Vec<_> = headers.get_all("x-request-id").iter().collect();
+    if values.len() > 1 || values.iter().any(|v| !acceptable_request_id(v.as_bytes())) {
+        headers.remove("x-request-id");
+    }
+    req
 }
 
 /// Request ids: process-unique, monotonically increasing.

@@ -135,6 +135,20 @@ impl Reader {
         }
     }
 
+    /// A muscle or dof name: a [`name`](Self::name) without commas and without
+    /// leading or trailing white space, since it also names a series in
+    /// `?muscles=a,b` and in CSV headers (see [`series_name_problem`]).
+    pub fn series_name(&mut self, v: &Value, path: &str) -> Option<String> {
+        let s = self.name(v, path)?;
+        match series_name_problem(&s) {
+            Some(problem) => {
+                self.error(path, problem);
+                None
+            }
+            None => Some(s),
+        }
+    }
+
     /// Free text (a description, a citation): any length, line breaks and tabs
     /// allowed, no other control characters (see [`text_problem`]).
     pub fn text(&mut self, v: &Value, path: &str) -> Option<String> {
@@ -292,6 +306,18 @@ pub fn name_problem(s: &str) -> Option<String> {
         Some(format!("name longer than {MAX_NAME_LEN} characters"))
     } else {
         control_problem(s, |_| false)
+    }
+}
+
+/// Why a valid name cannot name a muscle or dof: a comma (the separator of
+/// `?muscles=` and CSV) or white space at either end (trimmed in queries).
+pub fn series_name_problem(s: &str) -> Option<String> {
+    if s.contains(',') {
+        Some("a muscle or dof name cannot contain a comma".into())
+    } else if s.trim() != s {
+        Some("a muscle or dof name cannot begin or end with white space".into())
+    } else {
+        None
     }
 }
 

@@ -125,7 +125,7 @@ impl LimbModel {
         let source = optional_string(&mut r, obj, "source");
 
         // Entries that failed are None; the counts still fix the matrix shapes.
-        let dofs = names_list(&mut r, obj, "dofs", MAX_DOFS, |r, v, p| r.name(v, p));
+        let dofs = names_list(&mut r, obj, "dofs", MAX_DOFS, |r, v, p| r.series_name(v, p));
         let muscles = names_list(&mut r, obj, "muscles", MAX_MUSCLES, read_muscle);
         if let Some(ds) = &dofs {
             let named: Vec<_> = (ds.iter().enumerate())
@@ -377,17 +377,33 @@ pub(crate) fn read_dof_kinds(
     kinds.into_iter().collect()
 }
 
+/// Largest accepted `max_isometric_force` (N): above any muscle's (the
+/// strongest are a few kN), and small enough that forces, their products and
+/// the solvers' tolerances stay meaningful in f64.
+pub const MAX_ISOMETRIC_FORCE: f64 = 1e6;
+/// Largest accepted `force_scale`.
+pub const MAX_FORCE_SCALE: f64 = 100.0;
+const MAX_FORCE_RANGE: &str = "> 0 and <= 1e6 (N)";
+const FORCE_SCALE_RANGE: &str = ">= 0 and <= 100";
+
 fn read_muscle(r: &mut Reader, v: &Value, path: &str) -> Option<Muscle> {
     let obj = r.object(v, path)?;
     r.reject_unknown(obj, path, &MUSCLE_FIELDS);
     let name = r
         .required(obj, "name", path)
-        .and_then(|v| r.name(v, &child(path, "name")));
-    let max_isometric_force = r
-        .required(obj, "max_isometric_force", path)
-        .and_then(|v| r.number_where(v, &child(path, "max_isometric_force"), "> 0", |x| x > 0.0));
+        .and_then(|v| r.series_name(v, &child(path, "name")));
+    let max_isometric_force = r.required(obj, "max_isometric_force", path).and_then(|v| {
+        r.number_where(
+            v,
+            &child(path, "max_isometric_force"),
+            MAX_FORCE_RANGE,
+            |x| x > 0.0 && x <= MAX_ISOMETRIC_FORCE,
+        )
+    });
     let force_scale = match obj.get("force_scale").filter(|v| !v.is_null()) {
-        Some(v) => r.number_where(v, &child(path, "force_scale"), ">= 0", |x| x >= 0.0),
+        Some(v) => r.number_where(v, &child(path, "force_scale"), FORCE_SCALE_RANGE, |x| {
+            (0.0..=MAX_FORCE_SCALE).contains(&x)
+        }),
         None => Some(1.0),
     };
     let optimal_fiber_length = match obj.get("optimal_fiber_length").filter(|v| !v.is_null()) {
@@ -424,6 +440,35 @@ mod tests {
         assert_eq!(m.strengths().as_slice(), &[10.0, 10.0]);
         let a = m.torque_matrix();
         assert_eq!(a[(0, 1)], -0.2);
+    }
+
+    #[test]
+    fn series_names_and_force_magnitudes_are_bounded() {
+        let mut v = tiny();
+        v["muscles"][0]["name"] = json!("sol,vl");
+        v["muscles"][1]["name"] = json!(" b");
+        v["dofs"][0] = json!("q1 ");
+        let Invalid(errs) = LimbModel::from_value(&v).unwrap_err();
+        let paths: Vec<_> = errs.iter().map(|e| e.path.as_str()).collect();
+        assert_eq!(paths, ["/dofs/0", "/muscles/0/name", "/muscles/1/name"]);
+
+        let mut v = tiny();
+        v["muscles"][0]["max_isometric_force"] = json!(1e308);
+        v["muscles"][1]["force_scale"] = json!(1e300);
+        let Invalid(errs) = LimbModel::from_value(&v).unwrap_err();
+        let paths: Vec<_> = errs.iter().map(|e| e.path.as_str()).collect();
+        assert_eq!(
+            paths,
+            ["/muscles/0/max_isometric_force", "/muscles/1/force_scale"]
+        );
+        assert!(errs[0].message.contains("1e6"), "{}", errs[0].message);
+
+        // The limits themselves are accepted.
+        let mut v = tiny();
+        v["muscles"][0]["max_isometric_force"] = json!(MAX_ISOMETRIC_FORCE);
+        v["muscles"][1]["force_scale"] = json!(MAX_FORCE_SCALE);
+        v["muscles"][1]["name"] = json!("b c");
+        LimbModel::from_value(&v).unwrap();
     }
 
     #[test]
