@@ -18,6 +18,7 @@ mod feasibility;
 mod figures;
 mod flood;
 mod floors;
+mod hardening;
 mod kinds;
 mod mc_workers;
 mod opensim;

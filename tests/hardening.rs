@@ -1,0 +1,471 @@
+//! A shared server one user cannot take down (issue #38): narrowing that
+//! cannot multiply a result, names and magnitudes refused at upload, one
+//! `serve` per SQLite file, request ids that cannot forge log lines.
+
+use crate::common;
+
+use common::*;
+use serde_json::{Value, json};
+
+/// A finished vectormap of the demo model with bounds of two muscles at two alphas.
+async fn bounded_job(c: &reqwest::Client, s: &Server) -> String {
+    let model = post_model(c, s, demo_model()).await;
+    let job = post_job(
+        c,
+        s,
+        &json!({"kind": "vectormap", "model": model, "directions": {"fibonacci": 8},
+                "alphas": [0.5, 1.0], "muscles": ["flexor", "extensor"]}),
+    )
+    .await;
+    let id = job["id"].as_str().unwrap().to_string();
+    assert_eq!(wait_job(c, s, &id, 60).await["status"], "succeeded");
+    id
+}
+
+#[tokio::test]
+async fn repeated_narrowing_values_are_refused_naming_the_parameter() {
+    let s = Server::start(&[]);
+    let c = client();
+    let id = bounded_job(&c, &s).await;
+    for (query, named) in [
+        ("muscles=flexor,extensor,flexor", "?muscles"),
+        ("alphas=0.5,1,0.5", "?alphas"),
+        ("format=csv&muscles=flexor,flexor", "?muscles"),
+    ] {
+        let r = c
+            .get(s.url(&format!("/v1/jobs/{id}/result?{query}")))
+            .send()
+            .await
+            .unwrap();
+        let p = problem(r, 422).await;
+        assert_eq!(paths(&p), [named], "{query}: {p}");
+    }
+    // Each value once is served, narrowed.
+    let r: Value = get_json(
+        &c,
+        s.url(&format!("/v1/jobs/{id}/result?muscles=extensor&alphas=1")),
+    )
+    .await;
+    let bounds = r["bounds"].as_object().expect("bounds");
+    assert_eq!(bounds.keys().collect::<Vec<_>>(), ["extensor"], "{r}");
+}
+
+#[tokio::test]
+async fn names_with_commas_or_edge_spaces_and_huge_forces_are_refused_at_upload() {
+    let s = Server::start(&[]);
+    let c = client();
+    let demo: Value = serde_json::from_slice(&demo_model()).unwrap();
+    type Edit = fn(&mut Value);
+    let cases: [(&str, Edit); 5] = [
+        ("/muscles/0/name", |m| {
+            m["muscles"][0]["name"] = json!("sol,vl")
+        }),
+        ("/muscles/1/name", |m| {
+            m["muscles"][1]["name"] = json!("extensor ")
+        }),
+        ("/dofs/2", |m| m["dofs"][2] = json!(" knee_ext")),
+        ("/muscles/0/max_isometric_force", |m| {
+            m["muscles"][0]["max_isometric_force"] = json!(1e308)
+        }),
+        ("/muscles/3/force_scale", |m| {
+            m["muscles"][3]["force_scale"] = json!(1e9)
+        }),
+    ];
+    for (path, edit) in cases {
+        let mut m = demo.clone();
+        edit(&mut m);
+        let r = send_model(&c, &s, serde_json::to_vec(&m).unwrap()).await;
+        let p = problem(r, 422).await;
+        assert_eq!(paths(&p), [path], "{p}");
+    }
+}
+
+#[tokio::test]
+async fn a_second_serve_on_the_same_sqlite_file_is_refused() {
+    let s = Server::start(&[]);
+    let out = std::process::Command::new(env!("CARGO_BIN_EXE_musclefeas"))
+        .args([
+            "serve",
+            "--listen",
+            "127.0.0.1:0",
+            "--database",
+            &s.database,
+        ])
+        .output()
+        .expect("run a second serve");
+    assert!(!out.status.success(), "the second serve started");
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(
+        err.contains("served by another musclefeas process"),
+        "{err}"
+    );
+    // The first still answers.
+    assert_eq!(get_json(&client(), s.url("/healthz")).await["status"], "ok");
+}
+
+#[tokio::test]
+async fn request_ids_outside_the_safe_alphabet_are_replaced() {
+    let s = Server::start(&[]);
+    let c = client();
+    let id_of = |r: &reqwest::Response| r.headers()["x-request-id"].to_str().unwrap().to_string();
+    let kept = c
+        .get(s.url("/healthz"))
+        .header("x-request-id", "trace-1.A_b")
+        .send()
+        .await
+        .unwrap();
+    assert_eq!(id_of(&kept), "trace-1.A_b");
+    let long = "a".repeat(65);
+    for bad in ["forged\" status=200", "a b", long.as_str(), "é"] {
+        let r = c
+            .get(s.url("/healthz"))
+            .header(
+                "x-request-id",
+                reqwest::header::HeaderValue::from_bytes(bad.as_bytes()).unwrap(),
+            )
+            .send()
+            .await
+            .unwrap();
+        let id = id_of(&r);
+        assert!(
+            id.len() == 9 && id.starts_with('r') && id[1..].chars().all(|c| c.is_ascii_hexdigit()),
+            "{bad:?} answered with request id {id:?}"
+        );
+    }
+    let log = s.log.lock().unwrap().clone();
+    assert!(
+        !log.contains("forged"),
+        "a foreign request id reached the log"
+    );
+}
+
+/// The issue's synthetic model: `n` muscles with forces uniform in [50, 1000] N,
+/// moment arms uniform in [-0.05, 0.05] m over 3 dofs, a 6 x 3 Jacobian uniform
+/// in [-0.5, 0.5] (a fixed linear congruential sequence, so every run is alike).
+fn synthetic_model(n: usize) -> Vec<u8> {
+    let mut state: u64 = 0x2545_f491_4f6c_dd1d;
+    let mut uniform = |lo: f64, hi: f64| {
+        state = state
+            .wrapping_mul(6_364_136_223_846_793_005)
+            .wrapping_add(1_442_695_040_888_963_407);
+        lo + (hi - lo) * ((state >> 11) as f64 / (1u64 << 53) as f64)
+    };
+    let muscles: Vec<Value> = (0..n)
+        .map(|j| json!({"name": format!("m{j}"), "max_isometric_force": uniform(50.0, 1000.0)}))
+        .collect();
+    let arms: Vec<Vec<f64>> = (0..3)
+        .map(|_| (0..n).map(|_| uniform(-0.05, 0.05)).collect())
+        .collect();
+    let jac: Vec<Vec<f64>> = (0..6)
+        .map(|_| (0..3).map(|_| uniform(-0.5, 0.5)).collect())
+        .collect();
+    serde_json::to_vec(&json!({
+        "name": format!("synthetic-{n}"), "dofs": ["q1", "q2", "q3"], "muscles": muscles,
+        "moment_arms": arms, "endpoint_jacobian": jac,
+    }))
+    .unwrap()
+}
+
+/// Waits until job `id` runs (progress not required: a sampler's set-up reports none).
+async fn wait_started(c: &reqwest::Client, s: &Server, id: &str) {
+    poll_job(c, s, id, 60, |v| v["status"] == "running")
+        .await
+        .unwrap_or_else(|| panic!("job {id} never ran"));
+}
+
+/// Cancels `id` and returns the seconds until a quick job submitted then has
+/// finished: the cancelled computation has given the workers back.
+async fn cancel_then_quick_job(c: &reqwest::Client, s: &Server, id: &str) -> f64 {
+    let demo = post_model(c, s, demo_model()).await;
+    let t = std::time::Instant::now();
+    let r: Value = c
+        .delete(s.url(&format!("/v1/jobs/{id}")))
+        .send()
+        .await
+        .unwrap()
+        .json()
+        .await
+        .unwrap();
+    assert_eq!(r["status"], "cancelled");
+    let quick = post_job(
+        c,
+        s,
+        &json!({"kind": "vectormap", "model": demo, "directions": {"fibonacci": 5}, "alphas": [1]}),
+    )
+    .await;
+    let done = wait_job(c, s, quick["id"].as_str().unwrap(), 120).await;
+    assert_eq!(done["status"], "succeeded");
+    t.elapsed().as_secs_f64()
+}
+
+/// One worker; a sampler whose Chebyshev-centre solve alone takes far longer than
+/// the test (the issue: 26.7 min on 2,000 muscles) is cancelled during it, and
+/// a fresh job gets the worker within a few seconds (the cancel reaches the
+/// solver through its per-iteration callback).
+#[tokio::test]
+async fn a_cancelled_samplers_set_up_frees_the_worker_at_once() {
+    let s = Server::start(&["--workers", "1"]);
+    let c = client();
+    let model = post_model(&c, &s, synthetic_model(1000)).await;
+    let job = post_job(
+        &c,
+        &s,
+        &json!({"kind": "activation_samples", "model": model, "direction": [1, 0, 0],
+                "alpha": 0.5, "samples": 2, "chains": 1}),
+    )
+    .await;
+    let id = job["id"].as_str().unwrap();
+    wait_started(&c, &s, id).await;
+    tokio::time::sleep(std::time::Duration::from_secs(3)).await;
+    assert_eq!(
+        get_json(&c, s.url(&format!("/v1/jobs/{id}"))).await["status"],
+        "running"
+    );
+    let secs = cancel_then_quick_job(&c, &s, id).await;
+    println!("sampler set-up: cancel to next job done {secs:.2} s");
+    assert!(
+        secs < 5.0,
+        "the worker was busy {secs:.1} s after the cancel"
+    );
+}
+
+/// One worker; a vectormap bounding every muscle of a large model (thousands of
+/// bound LPs in each direction) is cancelled inside its first direction.
+#[tokio::test]
+async fn a_cancelled_sweep_stops_inside_a_direction() {
+    let s = Server::start(&["--workers", "1"]);
+    let c = client();
+    let model = post_model(&c, &s, synthetic_model(1500)).await;
+    let muscles: Vec<String> = (0..1500).map(|j| format!("m{j}")).collect();
+    let job = post_job(
+        &c,
+        &s,
+        &json!({"kind": "vectormap", "model": model, "directions": {"fibonacci": 8},
+                "alphas": [0.5], "muscles": muscles}),
+    )
+    .await;
+    let id = job["id"].as_str().unwrap();
+    wait_started(&c, &s, id).await;
+    tokio::time::sleep(std::time::Duration::from_secs(3)).await;
+    let v = get_json(&c, s.url(&format!("/v1/jobs/{id}"))).await;
+    assert_eq!(v["status"], "running", "{v}");
+    let secs = cancel_then_quick_job(&c, &s, id).await;
+    println!("sweep: cancel to next job done {secs:.2} s");
+    assert!(
+        secs < 5.0,
+        "the worker was busy {secs:.1} s after the cancel"
+    );
+}
+
+/// SIGTERM during a long set-up: the server drains (the computation stops and
+/// its job goes back to the queue) before it stops listening, and exits within
+/// a few seconds.
+#[tokio::test]
+async fn sigterm_drains_a_long_computation_promptly() {
+    let mut s = Server::start(&["--workers", "1"]);
+    let c = client();
+    let model = post_model(&c, &s, synthetic_model(1000)).await;
+    let job = post_job(
+        &c,
+        &s,
+        &json!({"kind": "activation_samples", "model": model, "direction": [0, 1, 0],
+                "alpha": 0.5, "samples": 2, "chains": 1}),
+    )
+    .await;
+    let id = job["id"].as_str().unwrap().to_string();
+    wait_started(&c, &s, &id).await;
+    tokio::time::sleep(std::time::Duration::from_secs(2)).await;
+    let t = std::time::Instant::now();
+    s.process.sigterm();
+    let status = s.process.wait();
+    let secs = t.elapsed().as_secs_f64();
+    println!("SIGTERM to exit: {secs:.2} s");
+    assert!(status.success(), "{status:?}");
+    assert!(secs < 5.0, "the drain took {secs:.1} s");
+    let log = s.log.lock().unwrap().clone();
+    assert!(log.contains("work released at shutdown"), "{log}");
+    // The listener closed only after the drain (too short to catch a request in).
+    let (drain, drained) = (log.find("draining:"), log.find("drained"));
+    assert!(drain.is_some() && drained > drain, "{log}");
+}
+
+/// Flips one bit in the middle of the frames of every stored result found in
+/// the SQLite files under `dir` (database and WAL), offline; returns how many.
+/// A result is found by its layout: b"MFR" and a version digit, the header
+/// length, the checksum, a JSON header whose arrays give the frames' length.
+fn flip_a_bit_in_stored_results(dir: &std::path::Path) -> usize {
+    let mut flipped = 0;
+    for entry in std::fs::read_dir(dir).unwrap() {
+        let path = entry.unwrap().path();
+        let name = path.file_name().unwrap().to_string_lossy().into_owned();
+        if !name.starts_with("test.db") || name.ends_with(".lock") {
+            continue;
+        }
+        let mut raw = std::fs::read(&path).unwrap();
+        let mut at = 0;
+        while let Some(i) = raw[at..].windows(4).position(|w| w == b"MFR2") {
+            let start = at + i;
+            at = start + 4;
+            let Some(h) = raw.get(start + 4..start + 8) else {
+                break;
+            };
+            let hlen = u32::from_le_bytes(h.try_into().unwrap()) as usize;
+            let Some(header) = raw.get(start + 12..start + 12 + hlen) else {
+                continue;
+            };
+            let Ok(header) = serde_json::from_slice::<Value>(header) else {
+                continue;
+            };
+            let frames: u64 = header["arrays"]
+                .as_array()
+                .map(|a| a.iter().map(|e| e["len"].as_u64().unwrap_or(0)).sum())
+                .unwrap_or(0);
+            if frames == 0 {
+                continue;
+            }
+            raw[start + 12 + hlen + frames as usize / 2] ^= 0x10;
+            flipped += 1;
+        }
+        std::fs::write(&path, raw).unwrap();
+    }
+    flipped
+}
+
+/// A stored result damaged on disk is refused with a 500 problem naming the
+/// request id, and the damage is logged; the same job's status still answers.
+#[tokio::test]
+async fn a_result_corrupted_on_disk_is_refused_and_logged_never_served() {
+    let mut s = Server::start(&[]);
+    let c = client();
+    let id = bounded_job(&c, &s).await;
+    let good: Value = get_json(&c, s.url(&format!("/v1/jobs/{id}/result"))).await;
+    assert!(good["max_force"].is_array(), "{good}");
+    assert!(s.terminate().success());
+    let flipped = flip_a_bit_in_stored_results(s.dir.path());
+    assert!(flipped >= 1, "no stored result found in the database files");
+    let s = s.restart();
+    for format in ["", "?format=csv", "?muscles=flexor"] {
+        let r = c
+            .get(s.url(&format!("/v1/jobs/{id}/result{format}")))
+            .send()
+            .await
+            .unwrap();
+        let p = problem(r, 500).await;
+        assert!(p["request_id"].is_string(), "{p}");
+    }
+    let figure = c
+        .get(s.url(&format!("/v1/jobs/{id}/figures/max_force.png")))
+        .send()
+        .await
+        .unwrap();
+    assert_eq!(figure.status(), 500);
+    let log = s.log.lock().unwrap().clone();
+    assert!(
+        log.contains("stored result is corrupt: checksum mismatch"),
+        "{log}"
+    );
+    assert_eq!(
+        get_json(&c, s.url(&format!("/v1/jobs/{id}"))).await["status"],
+        "succeeded"
+    );
+}
+
+/// A result the database refuses every time (a trigger stands in for SQLite's
+/// "string or blob too big") fails its job on the third attempt with a clear
+/// reason, instead of being recomputed forever.
+#[tokio::test]
+async fn a_result_that_cannot_be_stored_fails_its_job_after_three_attempts() {
+    let s = Server::start(&["--lease-s", "1", "--poll-s", "0.2"]);
+    let c = client();
+    let db = sqlx::sqlite::SqlitePoolOptions::new()
+        .max_connections(1)
+        .connect(&format!("sqlite://{}", s.database))
+        .await
+        .unwrap();
+    sqlx::query(
+        "CREATE TRIGGER refuse_results BEFORE INSERT ON results \
+         BEGIN SELECT RAISE(ABORT, 'string or blob too big'); END",
+    )
+    .execute(&db)
+    .await
+    .unwrap();
+    db.close().await;
+    let model = post_model(&c, &s, demo_model()).await;
+    let job = post_job(
+        &c,
+        &s,
+        &json!({"kind": "vectormap", "model": model, "directions": {"fibonacci": 4}, "alphas": [1]}),
+    )
+    .await;
+    let id = job["id"].as_str().unwrap();
+    let v = wait_job(&c, &s, id, 90).await;
+    assert_eq!(v["status"], "failed", "{v}");
+    let error = v["error"].as_str().unwrap_or_default();
+    assert!(error.contains("could not be stored on attempt 3"), "{v}");
+    assert!(
+        !error.contains("blob"),
+        "database text reached the client: {error}"
+    );
+    let log = s.log.lock().unwrap().clone();
+    assert_eq!(
+        log.matches("storing a result failed; it runs again")
+            .count(),
+        2,
+        "{log}"
+    );
+}
+
+/// The issue's costly requests on a 2,000-muscle, 3-dof model and a 700-muscle
+/// one, each within the older limits (LPs, walk steps, samples): refused at
+/// submission with 422 naming the field that scales the cost and the limit.
+#[tokio::test]
+async fn costly_jobs_are_refused_naming_the_field_and_the_limit() {
+    let s = Server::start(&[]);
+    let c = client();
+    let big = post_model(&c, &s, synthetic_model(2000)).await;
+    let mid = post_model(&c, &s, synthetic_model(700)).await;
+    for (body, field, limit) in [
+        // A max-force map: 100,000 activations of 2,000 muscles (3.1 GB RSS).
+        (
+            json!({"kind": "vectormap", "model": big, "directions": {"fibonacci": 100000}, "alphas": []}),
+            "/directions",
+            "6.711e7",
+        ),
+        // Exact bound curves of every muscle in 2,000 directions.
+        (
+            json!({"kind": "vectormap", "model": big, "directions": {"fibonacci": 2000}, "alphas": "exact"}),
+            "/directions",
+            "2.000e10",
+        ),
+        // The Chebyshev centre of 2,000 muscles (27 minutes).
+        (
+            json!({"kind": "activation_samples", "model": big, "direction": [1, 0, 0], "alpha": 0.5, "samples": 2, "chains": 1}),
+            "/model",
+            "1.000e9",
+        ),
+        // 2 x 100,000 samples of 700 muscles: a 1.07 GB result.
+        (
+            json!({"kind": "activation_samples", "model": mid, "samples": 100000, "thinning": 1,
+                   "tasks": [{"direction": [1, 0, 0], "alpha": 0.5}, {"direction": [0, 1, 0], "alpha": 0.5}]}),
+            "/samples",
+            "6.711e7",
+        ),
+    ] {
+        let p = problem(send_job(&c, &s, &body).await, 422).await;
+        let errors = p["errors"].as_array().expect("field errors");
+        let e = errors
+            .iter()
+            .find(|e| e["path"] == field)
+            .unwrap_or_else(|| panic!("{body}: no error on {field}: {p}"));
+        let message = e["message"].as_str().unwrap();
+        assert!(message.contains(limit), "{body}: {message}");
+    }
+    // A job within every limit on the large model is accepted.
+    let ok = send_job(
+        &c,
+        &s,
+        &json!({"kind": "vectormap", "model": big, "directions": {"fibonacci": 100}, "alphas": []}),
+    )
+    .await;
+    assert_eq!(ok.status(), 202);
+}
