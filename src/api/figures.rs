@@ -46,7 +46,7 @@ pub async fn get_figure(
     if !names.contains(&name) {
         return Err(unknown());
     }
-    let _slot = state.reads.slot()?;
+    let _slot = state.reads.slot(&caller)?;
     let (job, stored) = find_succeeded(&state, &id, caller.scope()).await?;
     let kind = kinds::find(&job.kind).ok_or_else(|| {
         ApiError::Internal(format!("job {id} is of no known kind {:?}", job.kind))

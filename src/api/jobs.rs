@@ -308,7 +308,7 @@ pub async fn get_result(
     ApiPath(id): ApiPath<String>,
     ApiQuery(q): ApiQuery<ResultQuery>,
 ) -> Result<Response, ApiError> {
-    let slot = state.reads.slot()?;
+    let slot = state.reads.slot(&caller)?;
     let (job, stored) = find_succeeded(&state, &id, caller.scope()).await?;
     let narrowing = Narrowing::parse(q.muscles.as_deref(), q.alphas.as_deref())?;
     let format = q.format.unwrap_or_else(|| "json".into());

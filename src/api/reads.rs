@@ -1,5 +1,8 @@
 //! Reading stored results for responses: the job and its result
-//! ([`find_succeeded`]), a limit on reads in flight, one copy of
+//! ([`find_succeeded`]), a limit on reads in flight (the server's, and a
+//! quarter of them per user who is not an administrator, so one user's
+//! downloads cannot take every slot), a deadline on each chunk the socket
+//! takes ([`SEND_DEADLINE`]: a client that stops reading loses its slot), one copy of
 //! a stored result shared by its concurrent readers (and the recently read ones
 //! kept, up to [`KEPT_BYTES`], so a dashboard's narrowed reads skip the
 //! database), and bodies streamed to the socket as they are rendered.
@@ -15,14 +18,17 @@
 use std::collections::{HashMap, VecDeque};
 use std::io::{self, Write};
 use std::pin::Pin;
+use std::sync::atomic::{AtomicBool, Ordering};
 use std::sync::{Arc, Mutex, Weak};
 use std::task::{Context, Poll};
+use std::time::Duration;
 
 use axum::body::{Body, Bytes, HttpBody};
 use http_body::Frame;
 use tokio::sync::{OwnedSemaphorePermit, Semaphore, mpsc};
 
 use super::{ApiError, AppState};
+use crate::access::{Principal, Role};
 use crate::result::codec::StoredResult;
 use crate::result::error::RenderError;
 use crate::store::{JobRecord, JobStatus, Scope};
@@ -33,6 +39,9 @@ pub const CHUNK_BYTES: usize = 256 * 1024;
 pub const CHUNKS_IN_FLIGHT: usize = 4;
 /// Seconds a client is asked to wait when every read slot is taken.
 const RETRY_AFTER_S: u64 = 1;
+/// Longest wait for the socket to take one chunk ([`CHUNK_BYTES`]): a read
+/// slower than 256 KiB in 30 s (8.7 kB/s) is ended and its slot freed.
+pub const SEND_DEADLINE: Duration = Duration::from_secs(30);
 /// Compressed bytes of recently read results kept open after their reads end.
 pub const KEPT_BYTES: usize = 64 << 20;
 
@@ -40,6 +49,9 @@ pub const KEPT_BYTES: usize = 64 << 20;
 pub struct Reads {
     slots: Arc<Semaphore>,
     max: usize,
+    /// Slots of each user who is not an administrator, by user.
+    users: Mutex<HashMap<String, Arc<Semaphore>>>,
+    per_user: usize,
     open: Mutex<Open>,
     /// Held while a result is fetched, so concurrent first reads fetch it once.
     fetching: tokio::sync::Mutex<()>,
@@ -54,19 +66,45 @@ struct Open {
 }
 
 impl Reads {
-    /// At most `max` result and figure reads at a time.
+    /// At most `max` result and figure reads at a time, and a quarter of them
+    /// (at least one) per user who is not an administrator.
     pub fn new(max: usize) -> Self {
         Reads {
             slots: Arc::new(Semaphore::new(max)),
             max,
+            users: Mutex::new(HashMap::new()),
+            per_user: (max / 4).max(1),
             open: Mutex::new(Open::default()),
             fetching: tokio::sync::Mutex::new(()),
         }
     }
 
-    /// A read slot, or 429 with Retry-After when all `max` are taken.
-    pub fn slot(&self) -> Result<OwnedSemaphorePermit, ApiError> {
-        self.slots.clone().try_acquire_owned().map_err(|_| {
+    /// A read slot for `caller`, or 429 with Retry-After when the caller's
+    /// (not for administrators) or all `max` are taken.
+    pub fn slot(&self, caller: &Principal) -> Result<Slot, ApiError> {
+        let user = if caller.role == Role::Admin {
+            None
+        } else {
+            let mine = {
+                let mut users = self.users.lock().expect("reads lock");
+                users.retain(|_, s| s.available_permits() < self.per_user);
+                users
+                    .entry(caller.user.clone())
+                    .or_insert_with(|| Arc::new(Semaphore::new(self.per_user)))
+                    .clone()
+            };
+            Some(mine.try_acquire_owned().map_err(|_| {
+                ApiError::TooManyRequests(
+                    format!(
+                        "user {:?} has {} result reads in flight, the most one user is served at once; try again when one ends",
+                        caller.user, self.per_user
+                    ),
+                    RETRY_AFTER_S,
+                    vec![],
+                )
+            })?)
+        };
+        let all = self.slots.clone().try_acquire_owned().map_err(|_| {
             ApiError::TooManyRequests(
                 format!(
                     "{} result reads are in flight, the most this server serves at once; try again shortly",
@@ -75,6 +113,10 @@ impl Reads {
                 RETRY_AFTER_S,
                 vec![],
             )
+        })?;
+        Ok(Slot {
+            _all: all,
+            _user: user,
         })
     }
 
@@ -119,10 +161,20 @@ impl Reads {
     }
 }
 
+/// A read's slots: the server's and, for a user who is not an administrator,
+/// the user's; both are freed when it is dropped.
+pub struct Slot {
+    _all: OwnedSemaphorePermit,
+    _user: Option<OwnedSemaphorePermit>,
+}
+
 /// Bytes written to it are sent as chunks of [`CHUNK_BYTES`] to a response body.
 struct ChunkWriter {
     buf: Vec<u8>,
     tx: mpsc::Sender<Result<Bytes, RenderError>>,
+    runtime: tokio::runtime::Handle,
+    /// Set when the socket took no chunk within [`SEND_DEADLINE`].
+    stalled: Arc<AtomicBool>,
 }
 
 impl ChunkWriter {
@@ -131,9 +183,24 @@ impl ChunkWriter {
             return Ok(());
         }
         let chunk = std::mem::replace(&mut self.buf, Vec::with_capacity(CHUNK_BYTES));
-        self.tx
-            .blocking_send(Ok(Bytes::from(chunk)))
-            .map_err(|_| io::Error::new(io::ErrorKind::BrokenPipe, "the client went away"))
+        let sent = self.runtime.block_on(tokio::time::timeout(
+            SEND_DEADLINE,
+            self.tx.send(Ok(Bytes::from(chunk))),
+        ));
+        match sent {
+            Ok(Ok(())) => Ok(()),
+            Ok(Err(_)) => Err(io::Error::new(
+                io::ErrorKind::BrokenPipe,
+                "the client went away",
+            )),
+            Err(_) => {
+                self.stalled.store(true, Ordering::Relaxed);
+                Err(io::Error::new(
+                    io::ErrorKind::TimedOut,
+                    "the client read no chunk within the send deadline",
+                ))
+            }
+        }
     }
 }
 
@@ -155,21 +222,30 @@ impl Write for ChunkWriter {
 /// takes it, at most [`CHUNKS_IN_FLIGHT`] chunks ahead. An error before the
 /// first chunk is returned as the error response (invalid narrowing is found
 /// before anything is written); one after it aborts the body. `slot` is held
-/// until the body is rendered or the client goes away.
-pub async fn stream<F>(slot: OwnedSemaphorePermit, render: F) -> Result<Body, ApiError>
+/// until the body is rendered, the client goes away or it stalls (no chunk
+/// taken within [`SEND_DEADLINE`]: the body then ends in an error, so the
+/// response is cut, never seen as complete).
+pub async fn stream<F>(slot: Slot, render: F) -> Result<Body, ApiError>
 where
     F: FnOnce(&mut dyn Write) -> Result<(), RenderError> + Send + 'static,
 {
     let (tx, mut rx) = mpsc::channel(CHUNKS_IN_FLIGHT);
+    let stalled = Arc::new(AtomicBool::new(false));
+    let runtime = tokio::runtime::Handle::current();
+    let flag = stalled.clone();
     tokio::task::spawn_blocking(move || {
         let _slot = slot;
         let mut w = ChunkWriter {
             buf: Vec::with_capacity(CHUNK_BYTES),
             tx: tx.clone(),
+            runtime,
+            stalled: flag,
         };
         let outcome = render(&mut w).and_then(|()| Ok(w.flush()?));
         if let Err(e) = outcome {
-            let _ = tx.blocking_send(Err(e));
+            // Never waits: a stalled client's channel is full, and its body
+            // ends in an error through `stalled` instead.
+            let _ = tx.try_send(Err(e));
         }
     });
     let first = match rx.recv().await {
@@ -180,6 +256,7 @@ where
     Ok(Body::new(Chunks {
         first: Some(first),
         rx,
+        stalled,
     }))
 }
 
@@ -187,6 +264,7 @@ where
 struct Chunks {
     first: Option<Bytes>,
     rx: mpsc::Receiver<Result<Bytes, RenderError>>,
+    stalled: Arc<AtomicBool>,
 }
 
 impl HttpBody for Chunks {
@@ -197,6 +275,12 @@ impl HttpBody for Chunks {
         mut self: Pin<&mut Self>,
         cx: &mut Context<'_>,
     ) -> Poll<Option<Result<Frame<Bytes>, io::Error>>> {
+        if self.stalled.load(Ordering::Relaxed) {
+            return Poll::Ready(Some(Err(io::Error::new(
+                io::ErrorKind::TimedOut,
+                "the client read too slowly",
+            ))));
+        }
         if let Some(first) = self.first.take() {
             return Poll::Ready(Some(Ok(Frame::data(first))));
         }
