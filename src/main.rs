@@ -91,6 +91,9 @@ fn main() -> ExitCode {
             }
         }
     });
+    // A computation still running after the drain's limit must not hold the
+    // exit (dropping the runtime would wait for its blocking thread).
+    runtime.shutdown_timeout(Duration::from_secs(1));
     match outcome {
         Ok(()) => ExitCode::SUCCESS,
         Err(e) => {

@@ -198,15 +198,15 @@ async fn cancel_then_quick_job(c: &reqwest::Client, s: &Server, id: &str) -> f64
     t.elapsed().as_secs_f64()
 }
 
-/// One worker; a sampler whose Chebyshev-centre solve alone takes far longer than
-/// the test (the issue: 26.7 min on 2,000 muscles) is cancelled during it, and
+/// One worker; a sampler on 300 muscles (the most admitted) is cancelled during
+/// its set-up (the Chebyshev centre and the rounding ellipsoid, many seconds), and
 /// a fresh job gets the worker within a few seconds (the cancel reaches the
 /// solver through its per-iteration callback).
 #[tokio::test]
 async fn a_cancelled_samplers_set_up_frees_the_worker_at_once() {
     let s = Server::start(&["--workers", "1"]);
     let c = client();
-    let model = post_model(&c, &s, synthetic_model(1000)).await;
+    let model = post_model(&c, &s, synthetic_model(300)).await;
     let job = post_job(
         &c,
         &s,
@@ -216,7 +216,7 @@ async fn a_cancelled_samplers_set_up_frees_the_worker_at_once() {
     .await;
     let id = job["id"].as_str().unwrap();
     wait_started(&c, &s, id).await;
-    tokio::time::sleep(std::time::Duration::from_secs(3)).await;
+    tokio::time::sleep(std::time::Duration::from_millis(1500)).await;
     assert_eq!(
         get_json(&c, s.url(&format!("/v1/jobs/{id}"))).await["status"],
         "running"
@@ -264,7 +264,7 @@ async fn a_cancelled_sweep_stops_inside_a_direction() {
 async fn sigterm_drains_a_long_computation_promptly() {
     let mut s = Server::start(&["--workers", "1"]);
     let c = client();
-    let model = post_model(&c, &s, synthetic_model(1000)).await;
+    let model = post_model(&c, &s, synthetic_model(300)).await;
     let job = post_job(
         &c,
         &s,
@@ -441,7 +441,7 @@ async fn costly_jobs_are_refused_naming_the_field_and_the_limit() {
         (
             json!({"kind": "activation_samples", "model": big, "direction": [1, 0, 0], "alpha": 0.5, "samples": 2, "chains": 1}),
             "/model",
-            "1.000e9",
+            "2.700e7",
         ),
         // 2 x 100,000 samples of 700 muscles: a 1.07 GB result.
         (
@@ -468,4 +468,73 @@ async fn costly_jobs_are_refused_naming_the_field_and_the_limit() {
     )
     .await;
     assert_eq!(ok.status(), 202);
+}
+
+/// Opens a connection with a 4 kB receive buffer, asks for `path` with `token`
+/// and never reads: the server's buffers fill and the read stalls.
+async fn stalled_read(s: &Server, path: &str, token: &str) -> tokio::net::TcpStream {
+    use tokio::io::AsyncWriteExt;
+    let addr: std::net::SocketAddr = s.base.trim_start_matches("http://").parse().unwrap();
+    let socket = tokio::net::TcpSocket::new_v4().unwrap();
+    socket.set_recv_buffer_size(4096).unwrap();
+    let mut stream = socket.connect(addr).await.unwrap();
+    let request =
+        format!("GET {path} HTTP/1.1\r\nHost: {addr}\r\nAuthorization: Bearer {token}\r\n\r\n");
+    stream.write_all(request.as_bytes()).await.unwrap();
+    stream
+}
+
+/// `--max-result-reads 4`: one user (not an administrator) gets a quarter of
+/// the slots. ann's stalled download holds her one slot (her next read: 429)
+/// but not carl's; after the send deadline (30 s without the socket taking a
+/// chunk) her slot is free again.
+#[tokio::test]
+async fn a_stalled_download_holds_only_its_users_slot_and_only_until_the_deadline() {
+    let s = Server::start(&["--max-result-reads", "4"]);
+    let ann_secret = create_token(&s, "ann", "submit");
+    let ann = client_with_token(&ann_secret);
+    let carl = client_with_token(&create_token(&s, "carl", "submit"));
+    // 20,000 directions, 8 muscles at 6 alphas: a JSON result of tens of MB.
+    let mut ids = vec![];
+    for c in [&ann, &carl] {
+        let model = post_model(c, &s, demo_model()).await;
+        let job = post_job(
+            c,
+            &s,
+            &json!({"kind": "vectormap", "model": model, "directions": {"fibonacci": 20000}}),
+        )
+        .await;
+        let id = job["id"].as_str().unwrap().to_string();
+        assert_eq!(wait_job(c, &s, &id, 300).await["status"], "succeeded");
+        ids.push(id);
+    }
+    let path = format!("/v1/jobs/{}/result", ids[0]);
+    let _stalled = stalled_read(&s, &path, &ann_secret).await;
+    tokio::time::sleep(std::time::Duration::from_secs(2)).await;
+    let t = std::time::Instant::now();
+    let r = ann.get(s.url(&path)).send().await.unwrap();
+    let p = problem(r, 429).await;
+    assert!(p["detail"].as_str().unwrap().contains("\"ann\""), "{p}");
+    let r = carl
+        .get(s.url(&format!("/v1/jobs/{}/result?muscles=flexor", ids[1])))
+        .send()
+        .await
+        .unwrap();
+    assert_eq!(r.status(), 200);
+    r.bytes().await.unwrap();
+    // The stalled read ends at its deadline and frees ann's slot.
+    let freed = loop {
+        let r = ann
+            .get(s.url(&format!("{path}?muscles=flexor")))
+            .send()
+            .await
+            .unwrap();
+        if r.status() == 200 {
+            break t.elapsed().as_secs_f64();
+        }
+        assert_eq!(r.status(), 429);
+        assert!(t.elapsed().as_secs() < 60, "ann's slot is still held");
+        tokio::time::sleep(std::time::Duration::from_secs(1)).await;
+    };
+    println!("stalled read's slot freed after {freed:.1} s");
 }

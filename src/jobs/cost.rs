@@ -20,9 +20,13 @@ use crate::model::fields::{FieldError, Invalid};
 /// Most LP work per job: the 50-million-LP job on the 31-muscle, 7-dof cat
 /// model is 1.1e10.
 pub const MAX_LP_WORK: u64 = 20_000_000_000;
-/// Most sampler set-up work per job: one task on 1,000 muscles (about three
-/// minutes of one core; 2,000 muscles took 27 minutes).
-pub const MAX_SETUP_WORK: u64 = 1_000_000_000;
+/// Most sampler set-up work per job: one task on 300 muscles. The Chebyshev
+/// centre's interior-point solve stops on a cancel between iterations only,
+/// and one iteration's sparse factorisation grows as muscles^3: minutes at
+/// 1,000 muscles and about 7 s at 500 (measured on 2 cores shared with
+/// several builds), so about a second at 300; the whole solve took 27 minutes
+/// at 2,000 (issue #38).
+pub const MAX_SETUP_WORK: u64 = 27_000_000;
 /// Most walk work per job: 200 million steps (the walk-step limit) on 50 muscles.
 pub const MAX_WALK_WORK: u64 = 10_000_000_000;
 /// Most values in one result: 512 MiB of f64, half the 1 GB that SQLite and
