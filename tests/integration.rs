@@ -19,6 +19,7 @@ mod feasibility;
 mod figures;
 mod flood;
 mod floors;
+mod hardening;
 mod kinds;
 mod mc_workers;
 mod motion_feasibility;
