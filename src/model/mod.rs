@@ -4,6 +4,7 @@ pub mod conversion;
 pub mod fields;
 pub mod limb;
 pub mod motion;
+pub mod synthetic;
 pub mod task;
 
 pub use fields::{FieldError, Invalid};

@@ -2,6 +2,7 @@
 //! certification.
 
 use super::bound_state::BoundState::{self, AtLower, AtUpper, AtZero, Basic};
+use super::dual::LONG_STEP_COLUMNS;
 use super::settings::{REFACTOR_EVERY, not_converged};
 use super::slots::SlotState;
 use super::work::Work;
@@ -123,12 +124,26 @@ impl Core<'_> {
         s.updates = 0;
     }
 
-    /// From the current basis: optimal, dual simplex, primal simplex, or (cold) two phases.
+    /// From the current basis: optimal, dual simplex, primal simplex, or (cold) two
+    /// phases.
     pub(super) fn run(&mut self, cold: bool) -> Result<End, LpError> {
         let (pinf, dinf) = self.evaluate();
         match (pinf, dinf) {
             (false, false) => Ok(End::Optimal),
             (true, false) => self.dual(),
+            // Wide LPs: the long-step dual simplex from the bounds the reduced
+            // costs prefer takes far fewer iterations than the primal's pivots.
+            (false, true) if self.n >= LONG_STEP_COLUMNS => {
+                if self.make_dual_feasible() {
+                    self.set_nonbasic_values();
+                    self.compute_xb();
+                    self.dual()
+                } else if cold {
+                    self.two_phase()
+                } else {
+                    Ok(End::NeedCold)
+                }
+            }
             (false, true) => self.primal(),
             (true, true) => {
                 if self.make_dual_feasible() {

@@ -1,12 +1,19 @@
 //! The dual simplex: leaving row by largest violation, Harris two-pass ratio test on
-//! the reduced costs, and the move to dual feasibility it starts from.
+//! the reduced costs (the long-step test on wide LPs), and the move to dual
+//! feasibility it starts from.
 
 use super::bound_state::BoundState::{AtLower, AtUpper, AtZero, Basic};
 use super::core::{Core, End, NONE};
+use super::long_step::LongStep;
 use super::settings::{AMBIGUOUS_TOL, DEGENERATE_LIMIT, PIVOT_TOL, not_converged, ptol};
 use super::work::Work;
 use crate::lp::LpError;
 use crate::lp::avx2::{self, Kernel};
+
+/// LPs with at least this many columns take the long-step ratio test
+/// (`long_step`); on narrower ones the textbook test's vectorised passes are
+/// cheaper than its selection and few flips are to be had.
+pub const LONG_STEP_COLUMNS: usize = 64;
 
 /// Lanes of the dual ratio test's reductions.
 pub(super) const RATIO_LANES: usize = 4;
@@ -178,7 +185,9 @@ impl Core<'_> {
     }
 
     /// Moves dual-infeasible non-basic variables to the bound their reduced cost
-    /// prefers; false if some variable has no such bound.
+    /// prefers, where that bound is infinite first giving it the bound its rows
+    /// imply (`implied_bound`, e.g. the force multiplier c of a max-force LP);
+    /// false if some variable has no such bound.
     pub(super) fn make_dual_feasible(&mut self) -> bool {
         let mut all = true;
         for j in 0..self.n + self.m {
@@ -187,11 +196,19 @@ impl Core<'_> {
             }
             let (d, lo, up) = (self.w.d[j], self.w.lo[j], self.w.up[j]);
             let want = if d > 0.0 { AtLower } else { AtUpper };
-            let exists = if want == AtLower {
+            let mut exists = if want == AtLower {
                 lo.is_finite()
             } else {
                 up.is_finite()
             };
+            if !exists && let Some(v) = self.implied_bound(j, want == AtUpper) {
+                if want == AtLower {
+                    self.w.lo[j] = v;
+                } else {
+                    self.w.up[j] = v;
+                }
+                exists = true;
+            }
             if exists {
                 self.s.status[j] = want;
             } else {
@@ -201,9 +218,63 @@ impl Core<'_> {
         all
     }
 
-    /// Dual simplex from a dual feasible basis (largest violation leaves, Harris
-    /// ratio test on the reduced costs).
-    pub(super) fn dual(&mut self) -> Result<End, LpError> {
+    /// A finite bound on structural x_k (its upper if `upper`, else its lower)
+    /// implied by one row and the other variables' finite bounds:
+    /// A_ik x_k = b_i - sum_{j != k} A_ij x_j, whose right side lies in
+    /// [b_i - smax, b_i - smin] with smin, smax the sum's extremes over the box;
+    /// the tightest over the rows, widened by 1e-9 of the row's scale for
+    /// round-off. The bound is redundant (every feasible x satisfies it), so the
+    /// LP and its optimum are unchanged; it only gives the dual simplex a
+    /// dual-feasible place for x_k. None if no row bounds x_k.
+    pub(super) fn implied_bound(&self, k: usize, upper: bool) -> Option<f64> {
+        let (m, n, w) = (self.m, self.n, &*self.w);
+        if k >= n {
+            return None;
+        }
+        let mut best: Option<f64> = None;
+        for i in 0..m {
+            let aik = self.a[k * m + i];
+            if aik == 0.0 || !aik.is_finite() {
+                continue;
+            }
+            let row = &self.at[i * n..(i + 1) * n];
+            let (mut smin, mut smax, mut scale) = (0.0f64, 0.0f64, self.b[i].abs());
+            for (j, &aij) in row.iter().enumerate() {
+                if j == k || aij == 0.0 {
+                    continue;
+                }
+                let (lo, up) = (w.lo[j], w.up[j]);
+                let (at_min, at_max) = if aij > 0.0 { (lo, up) } else { (up, lo) };
+                smin += aij * at_min;
+                smax += aij * at_max;
+                scale += aij.abs() * lo.abs().max(up.abs());
+            }
+            if !smin.is_finite() || !smax.is_finite() {
+                continue;
+            }
+            let (r_lo, r_hi) = (self.b[i] - smax, self.b[i] - smin);
+            let (x_lo, x_hi) = if aik > 0.0 {
+                (r_lo / aik, r_hi / aik)
+            } else {
+                (r_hi / aik, r_lo / aik)
+            };
+            let slack = 1e-9 * (1.0 + scale / aik.abs());
+            let v = if upper { x_hi + slack } else { x_lo - slack };
+            if !v.is_finite() {
+                continue;
+            }
+            best = Some(match best {
+                Some(b) if upper => b.min(v),
+                Some(b) => b.max(v),
+                None => v,
+            });
+        }
+        best
+    }
+
+    /// Dual simplex iterations from a dual feasible basis (largest violation
+    /// leaves; Harris or long-step ratio test on the reduced costs); see `dual`.
+    pub(super) fn dual_iterations(&mut self) -> Result<End, LpError> {
         let (m, n) = (self.m, self.n);
         let nt = n + m;
         let mut degenerate = 0usize;
@@ -251,16 +322,31 @@ impl Core<'_> {
                     w.alpha_row[n + k] = r * sign;
                 }
             }
-            let (q, theta) = match self.w.dual_ratio(nt, below, self.dtol, bland) {
-                DualRatio::Enter { q, step } => (q, step),
-                DualRatio::NoneEligible => {
+            // The long step for wide LPs (Bland's rule keeps the textbook test).
+            let long = !bland && n >= LONG_STEP_COLUMNS;
+            let ratio = if long {
+                match self.w.long_step_ratio(nt, below, self.dtol, viol) {
+                    LongStep::Enter { q, step, flips } => Ok((q, step, flips)),
+                    LongStep::Infeasible { left } => Err(left),
+                }
+            } else {
+                match self.w.dual_ratio(nt, below, self.dtol, bland) {
+                    DualRatio::Enter { q, step } => Ok((q, step, 0)),
+                    DualRatio::NoneEligible => Err(viol),
+                    DualRatio::NoPivot => {
+                        return Err(not_converged("dual ratio test found no pivot"));
+                    }
+                }
+            };
+            let (q, theta, flips) = match ratio {
+                Ok(found) => found,
+                Err(left) => {
                     let bound = if below { self.w.lo[jp] } else { self.w.up[jp] };
-                    if viol <= AMBIGUOUS_TOL * (1.0 + bound.abs()) {
+                    if left <= AMBIGUOUS_TOL * (1.0 + bound.abs()) {
                         return Err(not_converged("infeasibility within a hair of feasibility"));
                     }
                     return Ok(End::Infeasible);
                 }
-                DualRatio::NoPivot => return Err(not_converged("dual ratio test found no pivot")),
             };
             let alpha_q = self.w.alpha_row[q];
             self.ftran(q);
@@ -273,6 +359,9 @@ impl Core<'_> {
                 self.compute_xb();
                 self.compute_duals();
                 continue;
+            }
+            if flips > 0 {
+                self.flip_bounds(flips);
             }
             {
                 let (s, w) = (&mut *self.s, &mut *self.w);

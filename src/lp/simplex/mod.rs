@@ -19,14 +19,20 @@
 //! * **Warm start** (a slot seen before): the slot's basis and bound states are reused.
 //!   If the basis is dual feasible (d_j >= 0 at lower, <= 0 at upper) but x_B violates a
 //!   bound, as when only b changed, the **dual simplex** runs (leaving row: largest
-//!   bound violation; entering column: Harris two-pass ratio test on d_j / alpha_rj).
+//!   bound violation; entering column: Harris two-pass ratio test on d_j / alpha_rj,
+//!   or on LPs of at least [`LONG_STEP_COLUMNS`] columns the long-step ratio test,
+//!   which flips boxed columns to their other bound past their breakpoints while the
+//!   leaving variable stays infeasible, so an LP needs about m iterations, not about
+//!   n, on costs perturbed by [`PERTURBATION`] against dual degeneracy and restored
+//!   at the end; see `long_step`).
 //!   If x_B is feasible but some d_j has the wrong sign, the **primal simplex** runs
 //!   (Dantzig pricing, Harris ratio test, bound flips). If neither holds, boxed
 //!   variables are moved to the bound their reduced cost prefers (which makes them dual
 //!   feasible) and the dual simplex runs; failing that, the LP is cold started.
 //! * **Cold start**: basis = the artificials, fixed to [0, 0]; the same dual route is
 //!   tried first (it applies whenever every variable a reduced cost pushes to infinity
-//!   has a finite bound that way). Otherwise **two phases**: artificials get bounds
+//!   has a finite bound that way, or one implied by a row and the other variables'
+//!   bounds, such as a max-force LP's multiplier c). Otherwise **two phases**: artificials get bounds
 //!   [0, inf) and signs s_i = sign(b - N x_N)_i, phase 1 minimises their sum with the
 //!   primal simplex (a positive optimum means infeasible), phase 2 fixes them to [0, 0]
 //!   and minimises cost^T x. Artificials that stay basic at zero are harmless and are
@@ -64,6 +70,7 @@ mod dual;
 mod evaluate;
 mod fast_path;
 mod kernels;
+mod long_step;
 mod matrices;
 mod primal;
 mod settings;
@@ -71,6 +78,8 @@ mod slots;
 #[cfg(test)]
 mod tests;
 mod warm;
+#[cfg(test)]
+mod wide_tests;
 mod work;
 
 use serde_json::json;
@@ -78,6 +87,8 @@ use serde_json::json;
 use super::at_bounds::WORD;
 use super::{AtBounds, BoxLp, LpError, LpSolver, LpStatus};
 use core::Core;
+pub use dual::LONG_STEP_COLUMNS;
+pub use long_step::PERTURBATION;
 use matrices::CachedA;
 use settings::SINGULAR_TOL;
 pub use settings::{
@@ -172,12 +183,21 @@ impl Simplex {
         }
         w.xn.clear();
         w.xn.resize(n, 0.0);
-        for v in [&mut w.y, &mut w.col, &mut w.rhs, &mut w.nx, &mut w.nabs] {
+        for v in [
+            &mut w.y,
+            &mut w.col,
+            &mut w.rhs,
+            &mut w.nx,
+            &mut w.nabs,
+            &mut w.dx,
+        ] {
             v.clear();
             v.resize(m, 0.0);
         }
         w.bmat.clear();
         w.bmat.resize(m * m, 0.0);
+        w.cand.clear();
+        w.cand.reserve(nt);
     }
 
     /// The full solve; `try_fast` = false when the caller has just tried (and
@@ -336,7 +356,10 @@ impl LpSolver for Simplex {
             "method": "dense bounded-variable revised simplex, explicit basis inverse, \
                        per-slot warm start (no-pivot fast path when only b changed, dual \
                        simplex when the basis stays dual feasible, primal otherwise), \
+                       long-step (bound-flipping) dual ratio test on wide LPs, \
                        two-phase cold start, Bland's rule after degenerate stalls",
+            "long_step_columns": LONG_STEP_COLUMNS,
+            "cost_perturbation": PERTURBATION,
             "primal_tol": PRIMAL_TOL,
             "dual_tol": DUAL_TOL,
             "pivot_tol": PIVOT_TOL,

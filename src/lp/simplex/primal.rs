@@ -89,9 +89,14 @@ impl Core<'_> {
         let mut degenerate = 0usize;
         let mut bland = false;
         self.rhs_fresh = false;
+        // A bound flip keeps the basis, and so y and d: only pivots recompute them.
+        let mut duals_fresh = false;
         loop {
             self.tick()?;
-            self.compute_duals();
+            if !duals_fresh {
+                self.compute_duals();
+                duals_fresh = true;
+            }
             // Pricing: entering q and its direction (+1 increase, -1 decrease).
             let (mut q, mut best, mut dir) = (NONE, 0.0, 0.0);
             {
@@ -209,6 +214,7 @@ impl Core<'_> {
                 }
             }
             self.pivot(r, q)?;
+            duals_fresh = false;
             if t * best <= 1e-14 {
                 degenerate += 1;
                 if degenerate > DEGENERATE_LIMIT {

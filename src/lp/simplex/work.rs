@@ -1,5 +1,6 @@
 //! Work arrays shared by all slots of one solver.
 
+use super::long_step::Breakpoint;
 use crate::lp::AtBounds;
 
 /// Work arrays shared by all slots (sized n + m or m).
@@ -25,6 +26,10 @@ pub(super) struct Work {
     pub(super) nx: Vec<f64>,
     pub(super) nabs: Vec<f64>,
     pub(super) bmat: Vec<f64>,
+    /// The long-step ratio test's eligible columns (`long_step`), and the
+    /// change of N x_N its flips make (m).
+    pub(super) cand: Vec<Breakpoint>,
+    pub(super) dx: Vec<f64>,
     /// The entries of the last certified x at their bounds (`LpSolver::at_bounds`;
     /// n <= `at_bounds::WORD` only).
     pub(super) at: AtBounds,
