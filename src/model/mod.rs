@@ -6,6 +6,7 @@ pub mod limb;
 pub mod limits;
 pub mod motion;
 pub mod storage;
+pub mod synthetic;
 pub mod task;
 
 pub use fields::{FieldError, Invalid};

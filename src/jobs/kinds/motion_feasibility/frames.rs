@@ -11,7 +11,7 @@ use crate::feasibility::ForceProblem;
 use crate::feasibility::motion::Frame;
 use crate::jobs::kinds::fields::label_fit_errors;
 use crate::model::fields::{FieldError, Invalid, child};
-use crate::model::motion::BoundMotion;
+use crate::model::motion::bind::BoundMotion;
 use crate::model::task::Load;
 use crate::model::{LimbModel, Motion, Task};
 
@@ -30,7 +30,7 @@ pub struct Frames {
     pub passive_moments: Vec<DVector<f64>>,
     /// The canonical `frames` (its defaults filled in).
     pub canonical: FramesRequest,
-    /// The motion's columns as used ([`crate::model::motion::ColumnUse`]).
+    /// The motion's columns as used ([`crate::model::motion::bind::ColumnUse`]).
     pub motion_columns: Value,
     /// `{load, used, ignored}`: the task's columns the frames read.
     pub task_columns: Value,
