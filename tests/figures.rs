@@ -175,7 +175,7 @@ async fn figures_render_at_the_requested_size_and_reject_bad_queries() {
             )
         } else {
             format!(
-                "{demo} · job {} · slice ⟂ (0, 0, 1) · tolerance 1e-9 · N = {vertices} vertices",
+                "{demo} · job {} · slice ⊥ (0, 0, 1) · tolerance 1e-9 · N = {vertices} vertices",
                 short(job)
             )
         }

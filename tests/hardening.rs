@@ -6,6 +6,7 @@ use crate::common;
 
 use common::*;
 use serde_json::{Value, json};
+use sqlx::Connection;
 
 /// A finished vectormap of the demo model with bounds of two muscles at two alphas.
 async fn bounded_job(c: &reqwest::Client, s: &Server) -> String {
@@ -229,8 +230,9 @@ async fn a_cancelled_samplers_set_up_frees_the_worker_at_once() {
     );
 }
 
-/// One worker; a vectormap bounding every muscle of a large model (thousands of
-/// bound LPs in each direction) is cancelled inside its first direction.
+/// One worker; a vectormap bounding every muscle of a large model (3,001 LPs
+/// per direction, 128 directions in one chunk: tens of seconds) is cancelled
+/// mid-chunk.
 #[tokio::test]
 async fn a_cancelled_sweep_stops_inside_a_direction() {
     let s = Server::start(&["--workers", "1"]);
@@ -240,7 +242,7 @@ async fn a_cancelled_sweep_stops_inside_a_direction() {
     let job = post_job(
         &c,
         &s,
-        &json!({"kind": "vectormap", "model": model, "directions": {"fibonacci": 8},
+        &json!({"kind": "vectormap", "model": model, "directions": {"fibonacci": 128},
                 "alphas": [0.5], "muscles": muscles}),
     )
     .await;
@@ -290,7 +292,10 @@ async fn sigterm_drains_a_long_computation_promptly() {
 }
 
 /// Flips one bit in the middle of the frames of every stored result found in
-/// the SQLite files under `dir` (database and WAL), offline; returns how many.
+/// the SQLite database file under `dir`, offline; returns how many. (Not in the
+/// WAL: SQLite's own frame checksums would drop the damaged frame and every
+/// later one, rolling the job back rather than damaging its result; the test
+/// checkpoints the WAL into the file first.)
 /// A result is found by its layout: b"MFR" and a version digit, the header
 /// length, the checksum, a JSON header whose arrays give the frames' length.
 fn flip_a_bit_in_stored_results(dir: &std::path::Path) -> usize {
@@ -298,7 +303,7 @@ fn flip_a_bit_in_stored_results(dir: &std::path::Path) -> usize {
     for entry in std::fs::read_dir(dir).unwrap() {
         let path = entry.unwrap().path();
         let name = path.file_name().unwrap().to_string_lossy().into_owned();
-        if !name.starts_with("test.db") || name.ends_with(".lock") {
+        if name != "test.db" {
             continue;
         }
         let mut raw = std::fs::read(&path).unwrap();
@@ -341,6 +346,14 @@ async fn a_result_corrupted_on_disk_is_refused_and_logged_never_served() {
     let good: Value = get_json(&c, s.url(&format!("/v1/jobs/{id}/result"))).await;
     assert!(good["max_force"].is_array(), "{good}");
     assert!(s.terminate().success());
+    let mut db = sqlx::SqliteConnection::connect(&format!("sqlite://{}", s.database))
+        .await
+        .unwrap();
+    sqlx::query("PRAGMA wal_checkpoint(TRUNCATE)")
+        .execute(&mut db)
+        .await
+        .unwrap();
+    db.close().await.unwrap();
     let flipped = flip_a_bit_in_stored_results(s.dir.path());
     assert!(flipped >= 1, "no stored result found in the database files");
     let s = s.restart();

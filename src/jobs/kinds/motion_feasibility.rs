@@ -32,7 +32,7 @@ struct MotionFeasibilityJob {
 }
 
 impl Definition for Kind {
-    const NAME: &'static str = "motion_feasibility";
+    const NAME: &'static str = result::KIND;
     const SUMMARY: &'static str = "Frame by frame along a motion: whether the muscles can produce a task's joint moments, each muscle's activation range, and the static-optimization pattern";
     type Request = Request;
     type Result = super::results::WithProvenance<MotionFeasibility>;

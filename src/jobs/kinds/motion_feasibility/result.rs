@@ -10,7 +10,6 @@ use crate::feasibility::motion::{FrameResult, FrameStatus, falls_short};
 use crate::figures::motion::{Redundancy, capacity, ranges};
 use crate::figures::redundancy_figure;
 use crate::jobs::kinds::figure::{Figure, FigureQuery};
-use crate::jobs::kinds::kind::Definition;
 use crate::model::fields::Invalid;
 use crate::result::codec::StoredResult;
 use crate::result::error::RenderError;
@@ -142,12 +141,15 @@ impl MotionFeasibility {
     }
 }
 
+/// The kind's name, as results and errors carry it.
+pub(super) const KIND: &str = "motion_feasibility";
+
 /// The result as a table, one row per frame: `frame`, `time_s`,
 /// `capacity`, `feasible` (1 or 0), then `tau_<dof>` and `shortfall_<dof>`
 /// per dof and `lower_<muscle>`, `upper_<muscle>`, `optimum_<muscle>` per
 /// muscle (NaN where null).
 pub(super) fn table(r: &StoredResult, n: &Narrowing) -> Result<Table, RenderError> {
-    let result = whole(super::Kind::NAME, r, n, None)?;
+    let result = whole(KIND, r, n, None)?;
     let nullable = |v: &Value| -> Vec<f64> {
         (v.as_array().into_iter().flatten())
             .map(|x| x.as_f64().unwrap_or(f64::NAN))
