@@ -11,6 +11,7 @@
 //! says so: `alpha_used` and `force` are always the target actually solved for.
 
 use nalgebra::{DVector, Vector3};
+use rayon::prelude::*;
 
 use super::problem::{ActivationLimits, ForceProblem};
 use super::vectormap::{ALPHA_BACKOFF, MaxForce, Workspace, bound_at, max_force};
@@ -92,16 +93,14 @@ pub fn optimum(
         MaxForce::Infeasible => return Err(OptimumError::Infeasible),
         MaxForce::Unbounded => return Err(OptimumError::Unbounded),
     };
-    let (alpha_used, AtTarget { a, lower, upper }) =
-        match solve_at(p, &tau, alpha * c, solver, &mut ws)? {
-            Some(at) => (alpha, at),
-            None => {
-                let backed_off = alpha * (1.0 - ALPHA_BACKOFF);
-                let at = solve_at(p, &tau, backed_off * c, solver, &mut ws)?
-                    .ok_or(OptimumError::EmptyBounds)?;
-                (backed_off, at)
-            }
-        };
+    let (alpha_used, AtTarget { a, lower, upper }) = match solve_at(p, &tau, alpha * c, solver)? {
+        Some(at) => (alpha, at),
+        None => {
+            let backed_off = alpha * (1.0 - ALPHA_BACKOFF);
+            let at = solve_at(p, &tau, backed_off * c, solver)?.ok_or(OptimumError::EmptyBounds)?;
+            (backed_off, at)
+        }
+    };
     let target: Vec<f64> = tau.iter().map(|t| alpha_used * c * t).collect();
     let r = &p.a * DVector::from_column_slice(&a) - DVector::from_column_slice(&target);
     let position = (0..n)
@@ -141,7 +140,6 @@ fn solve_at(
     tau: &DVector<f64>,
     target: f64,
     solver: &mut Clarabel,
-    ws: &mut Workspace,
 ) -> Result<Option<AtTarget>, OptimumError> {
     let n = p.n_muscles();
     let b: Vec<f64> = tau.iter().map(|t| target * t).collect();
@@ -163,14 +161,25 @@ fn solve_at(
     for (x, (lo, hi)) in a.iter_mut().zip(p.lower.iter().zip(&p.upper)) {
         *x = x.clamp(*lo, *hi);
     }
+    // Each muscle's two bound LPs on a backend of its own, in parallel: the
+    // answers do not depend on the threads (a backend's cached solver keeps the
+    // scaling of the first problem it saw).
+    let sibling = solver.sibling();
+    let ranges: Vec<Result<Option<(f64, f64)>, LpError>> = (0..n)
+        .into_par_iter()
+        .map(|j| {
+            let (mut s, mut ws) = (sibling.make(), Workspace::new(p));
+            let lo = bound_at(p, tau, target, j, false, 1, &mut s, &mut ws)?;
+            let hi = bound_at(p, tau, target, j, true, 1, &mut s, &mut ws)?;
+            Ok(lo.zip(hi))
+        })
+        .collect();
     let (mut lower, mut upper) = (vec![0.0; n], vec![0.0; n]);
-    for j in 0..n {
-        for (up, out) in [(false, &mut lower), (true, &mut upper)] {
-            match bound_at(p, tau, target, j, up, 1, solver, ws) {
-                Ok(Some(v)) => out[j] = v,
-                Ok(None) | Err(LpError::NotConverged(_)) => return Ok(None),
-                Err(e) => return Err(e.into()),
-            }
+    for (j, r) in ranges.into_iter().enumerate() {
+        match r {
+            Ok(Some((lo, hi))) => (lower[j], upper[j]) = (lo, hi),
+            Ok(None) | Err(LpError::NotConverged(_)) => return Ok(None),
+            Err(e) => return Err(e.into()),
         }
     }
     Ok(Some(AtTarget { a, lower, upper }))

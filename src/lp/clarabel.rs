@@ -28,6 +28,20 @@ pub const TOLERANCE: f64 = 1e-10;
 /// still accepted.
 pub const ACCEPT: f64 = 1e-8;
 
+/// What [`Clarabel::sibling`] makes new backends from (the stop flag), to be
+/// shared across threads.
+#[derive(Clone)]
+pub struct Sibling(Option<Arc<AtomicBool>>);
+
+impl Sibling {
+    pub fn make(&self) -> Clarabel {
+        Clarabel {
+            stop: self.0.clone(),
+            ..Clarabel::new()
+        }
+    }
+}
+
 /// The clarabel backend; keeps one solver for the last problem shape.
 pub struct Clarabel {
     settings: DefaultSettings<f64>,
@@ -89,6 +103,12 @@ impl Clarabel {
             stop: Some(stop),
             ..Self::new()
         }
+    }
+
+    /// A new backend with this one's settings and stop flag and no cached
+    /// solver: its answers do not depend on what this one solved before.
+    pub fn sibling(&self) -> Sibling {
+        Sibling(self.stop.clone())
     }
 
     /// Solves min 1/2 x^T diag(p) x + cost^T x under the same constraints as `lp`
