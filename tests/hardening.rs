@@ -551,3 +551,39 @@ async fn a_stalled_download_holds_only_its_users_slot_and_only_until_the_deadlin
     };
     println!("stalled read's slot freed after {freed:.1} s");
 }
+
+/// Two API processes on one PostgreSQL database, no workers, at most 3 queued
+/// jobs: 24 distinct submissions at once, spread over both, admit exactly 3
+/// (the count and the insert of one submit are not interleaved with another's,
+/// in either process).
+#[tokio::test]
+async fn the_queue_limit_holds_across_two_api_processes_on_postgres() {
+    let db = PgDb::create();
+    let opts = ["--workers", "0", "--max-queued-jobs", "3"];
+    let (a, b) = (Server::start_pg(&db, &opts), Server::start_pg(&db, &opts));
+    let c = client();
+    let model = post_model(&c, &a, demo_model()).await;
+    let mut sends = tokio::task::JoinSet::new();
+    for k in 0..24 {
+        let url = if k % 2 == 0 { &a } else { &b }.url("/v1/jobs");
+        let body = json!({"kind": "vectormap", "model": model,
+                          "directions": {"fibonacci": 10 + k}, "alphas": []});
+        let c = c.clone();
+        sends.spawn(async move {
+            c.post(url)
+                .json(&body)
+                .send()
+                .await
+                .expect("post job")
+                .status()
+                .as_u16()
+        });
+    }
+    let statuses = sends.join_all().await;
+    let accepted = statuses.iter().filter(|&&s| s == 202).count();
+    assert_eq!(accepted, 3, "{statuses:?}");
+    assert!(
+        statuses.iter().all(|&s| s == 202 || s == 429),
+        "{statuses:?}"
+    );
+}

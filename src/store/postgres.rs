@@ -25,6 +25,8 @@ const DIALECT: Dialect = Dialect {
     skip_locked: " FOR UPDATE SKIP LOCKED",
     for_update: " FOR UPDATE",
     begin: "BEGIN",
+    // The key is "mfsubmit" in ASCII; held until the submit commits.
+    submit_lock: Some("SELECT pg_advisory_xact_lock(7883115145758337396)"),
     empty_blob: "''::bytea",
     next_seq: "nextval(pg_get_serial_sequence('jobs', 'seq'))",
     single_process: false,

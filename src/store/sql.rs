@@ -25,6 +25,12 @@ pub(super) struct Dialect {
     pub for_update: &'static str,
     /// Starts a transaction that writes after reading.
     pub begin: &'static str,
+    /// Run first in a submit's transaction so that no two submits, in any
+    /// process, count the queue and insert interleaved: on PostgreSQL a
+    /// transaction-level advisory lock (`BEGIN` alone lets two processes both
+    /// count below a limit and both insert); on SQLite nothing (`BEGIN
+    /// IMMEDIATE` already holds the one write lock).
+    pub submit_lock: Option<&'static str>,
     /// An empty byte string literal.
     pub empty_blob: &'static str,
     /// The next FIFO position of a job.
@@ -329,9 +335,11 @@ macro_rules! sql_store {
                 limits: SubmitLimits,
             ) -> Result<Submitted, StoreError> {
                 // The check-then-insert must not interleave with another submit
-                // (BEGIN IMMEDIATE on SQLite; the row lock and the unique id on
-                // PostgreSQL).
+                // (BEGIN IMMEDIATE on SQLite; the advisory lock on PostgreSQL).
                 let mut tx = self.pool.begin_with($d.begin).await?;
+                if let Some(lock) = $d.submit_lock {
+                    sqlx::query(lock).execute(&mut *tx).await?;
+                }
                 let existing = sqlx::query($d.sql("SELECT {jobs} FROM jobs WHERE id = $1{for_update}"))
                     .bind(id)
                     .fetch_optional(&mut *tx)

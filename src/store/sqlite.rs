@@ -49,6 +49,7 @@ const DIALECT: Dialect = Dialect {
     skip_locked: "",
     for_update: "",
     begin: "BEGIN IMMEDIATE",
+    submit_lock: None,
     empty_blob: "X''",
     next_seq: "(SELECT MAX(seq) + 1 FROM jobs)",
     single_process: true,
