@@ -71,7 +71,7 @@ impl Projection {
     }
 }
 
-/// The unit vector at a latitude and longitude (radians), in the README's
+/// The unit vector at a latitude and longitude (radians), in the guide's (docs/guide.md)
 /// convention: latitude from the x-y plane towards +z, longitude from +x to +y.
 pub fn unit(lat: f64, lon: f64) -> [f64; 3] {
     [lat.cos() * lon.cos(), lat.cos() * lon.sin(), lat.sin()]

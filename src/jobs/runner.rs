@@ -71,7 +71,7 @@ pub enum Splitting {
     /// the job has chunks already ([`SplitState`]). The workers of one process
     /// share its thread pool, which a job run whole already fills, so a split
     /// within one process only adds encoding, storing and merging the parts
-    /// (the README's benchmark table has the cost for a 100,000-direction sweep).
+    /// (docs/performance.md has the cost of a 100,000-direction sweep).
     Shared,
 }
 

@@ -1,5 +1,5 @@
 //! Size limits of the model documents: models, motions and their per-posture
-//! series. The request schemas and the README's limits table quote these.
+//! series. The request schemas and the limits table of docs/operations.md quote these.
 
 /// Largest accepted number of muscles (n).
 pub const MAX_MUSCLES: usize = 2000;

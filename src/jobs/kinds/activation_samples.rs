@@ -42,7 +42,7 @@ pub const MAX_CHAINS: usize = 16;
 /// Default steps between kept samples: the default walk needs 300-700 steps
 /// per effective sample of its slowest muscle on the benchmark's tasks (cats
 /// 24-D, the gait2392 leg 36-D), so 10,000 samples 200 steps apart give a
-/// min-muscle ESS of 2,800-6,300 there (`benches/sampler.rs`, README).
+/// min-muscle ESS of 2,800-6,300 there (`benches/sampler.rs`, docs/performance.md).
 pub const DEFAULT_THINNING: u64 = 200;
 pub const MAX_THINNING: u64 = 10_000;
 /// Default burn-in per chain, in steps: the chains start at the centre of the
@@ -54,7 +54,7 @@ pub const MAX_BURN_IN: u64 = 10_000_000;
 /// two minutes of one core.
 pub const MAX_STEPS: u64 = 200_000_000;
 /// Default walk: coordinate hit-and-run gave 1.3-2.5x the min-muscle ESS per
-/// CPU-second of hit-and-run over the benchmark's tasks (README).
+/// CPU-second of hit-and-run over the benchmark's tasks (docs/performance.md).
 pub const DEFAULT_WALK: Walk = Walk::Coordinate;
 pub const DEFAULT_BINS: usize = 40;
 pub const MAX_BINS: usize = 200;
