@@ -8,9 +8,7 @@ use serde_json::Value;
 use super::colour::{Scale, finite_max, tick_label};
 use super::svg::{Anchor, Rect, Svg};
 use crate::model::fields::Invalid;
-
-/// Default threshold in fibre lengths per second (docs/api.md).
-pub const DEFAULT_THRESHOLD: f64 = 5.0;
+use crate::velocity::DEFAULT_THRESHOLD;
 
 /// The Monte Carlo summary of one muscle (5th and 95th percentiles).
 #[derive(Debug, Clone, PartialEq)]
