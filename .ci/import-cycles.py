@@ -46,6 +46,8 @@ def strip(text):
     text = re.sub(r"/\*.*?\*/", "", text, flags=re.S)
     text = re.sub(r'r#*"(?:.|\n)*?"#*', '""', text)
     text = re.sub(r'"(?:\\.|[^"\\])*"', '""', text)
+    # A visibility path (`pub(in crate::a::b)`) names who may see an item, not what it uses.
+    text = re.sub(r"pub\s*\(\s*in\s+[^)]*\)", "pub", text)
     return text
 
 
