@@ -2,7 +2,7 @@
 //! certification.
 
 use super::bound_state::BoundState::{self, AtLower, AtUpper, AtZero, Basic};
-use super::dual::LONG_STEP_COLUMNS;
+use super::settings::LONG_STEP_COLUMNS;
 use super::settings::{REFACTOR_EVERY, not_converged};
 use super::slots::SlotState;
 use super::work::Work;

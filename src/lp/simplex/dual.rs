@@ -5,15 +5,12 @@
 use super::bound_state::BoundState::{AtLower, AtUpper, AtZero, Basic};
 use super::core::{Core, End, NONE};
 use super::long_step::LongStep;
-use super::settings::{AMBIGUOUS_TOL, DEGENERATE_LIMIT, PIVOT_TOL, not_converged, ptol};
+use super::settings::{
+    AMBIGUOUS_TOL, DEGENERATE_LIMIT, LONG_STEP_COLUMNS, PIVOT_TOL, not_converged, ptol,
+};
 use super::work::Work;
 use crate::lp::LpError;
 use crate::lp::avx2::{self, Kernel};
-
-/// LPs with at least this many columns take the long-step ratio test
-/// (`long_step`); on narrower ones the textbook test's vectorised passes are
-/// cheaper than its selection and few flips are to be had.
-pub const LONG_STEP_COLUMNS: usize = 64;
 
 /// Lanes of the dual ratio test's reductions.
 pub(super) const RATIO_LANES: usize = 4;

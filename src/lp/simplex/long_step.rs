@@ -16,24 +16,12 @@
 
 use super::bound_state::BoundState::{AtLower, AtUpper};
 use super::core::{Core, End};
-use super::dual::LONG_STEP_COLUMNS;
-use super::work::Work;
+use super::settings::LONG_STEP_COLUMNS;
+use super::work::{Breakpoint, Work};
 use crate::lp::LpError;
 
 /// Below this many candidates in the active range the selection sorts them.
 const SORT_BELOW: usize = 24;
-
-/// One eligible column of the ratio test: its breakpoint t = num / key, the slope
-/// it takes away when flipped (`weight` = key (u - l), infinite when it cannot
-/// flip), its index and `num`, `key` as in `Work::dual_ratio`.
-#[derive(Debug, Clone, Copy, Default)]
-pub(super) struct Breakpoint {
-    pub(super) t: f64,
-    pub(super) weight: f64,
-    pub(super) num: f64,
-    pub(super) key: f64,
-    pub(super) j: usize,
-}
 
 /// The outcome of the long-step ratio test.
 #[derive(Debug, Clone, Copy, PartialEq)]

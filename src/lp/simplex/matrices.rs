@@ -1,7 +1,6 @@
 //! The solver's copies of the last two distinct constraint matrices, recognised
 //! bitwise, so slots stay warm while a sweep alternates between two matrices.
 
-use super::Simplex;
 use super::kernels::same_bits;
 use crate::lp::LpError;
 
@@ -23,13 +22,29 @@ pub(super) struct CachedA {
     pub(super) changed: Vec<usize>,
 }
 
-impl Simplex {
+/// The last two distinct matrices seen (a sweep alternates between the
+/// max-force matrix and the bound LPs' fixed one), each with a generation
+/// number; a slot's B^-1 is reused only if it was built for the same generation.
+#[derive(Debug, Default)]
+pub(super) struct Matrices {
+    pub(super) entries: [CachedA; 2],
+    /// Index into `entries` of the most recently used one.
+    recent: usize,
+    generation: u64,
+}
+
+impl Matrices {
+    /// The most recently used matrix.
+    pub(super) fn recent(&self) -> &CachedA {
+        &self.entries[self.recent]
+    }
+
     /// The generation of `a` (m x n, column-major), caching a copy if it is new.
     pub(super) fn generation_of(&mut self, a: &[f64], m: usize, n: usize) -> Result<u64, LpError> {
-        for k in [self.a_recent, 1 - self.a_recent] {
-            let e = &self.a_cache[k];
+        for k in [self.recent, 1 - self.recent] {
+            let e = &self.entries[k];
             if e.generation != 0 && e.m == m && e.n == n && same_bits(&e.a, a) {
-                self.a_recent = k;
+                self.recent = k;
                 return Ok(e.generation);
             }
         }
@@ -41,24 +56,24 @@ impl Simplex {
         // The base for column updates: the cached matrix of the same shape, the most
         // recent first (a sweep's max-force matrices differ from one direction to the
         // next in their last column only).
-        let k = 1 - self.a_recent;
-        let (mut changed, mut base) = (std::mem::take(&mut self.a_cache[k].changed), 0);
+        let k = 1 - self.recent;
+        let (mut changed, mut base) = (std::mem::take(&mut self.entries[k].changed), 0);
         changed.clear();
-        let same_shape = [self.a_recent, k].into_iter().find(|&c| {
-            let e = &self.a_cache[c];
+        let same_shape = [self.recent, k].into_iter().find(|&c| {
+            let e = &self.entries[c];
             e.generation != 0 && (e.m, e.n) == (m, n)
         });
         if let Some(b) = same_shape {
-            let old = &self.a_cache[b].a;
+            let old = &self.entries[b].a;
             for j in 0..n {
                 if !same_bits(&old[j * m..(j + 1) * m], &a[j * m..(j + 1) * m]) {
                     changed.push(j);
                 }
             }
-            base = self.a_cache[b].generation;
+            base = self.entries[b].generation;
         }
-        self.a_generation += 1;
-        let e = &mut self.a_cache[k];
+        self.generation += 1;
+        let e = &mut self.entries[k];
         (e.changed, e.base) = (changed, base);
         e.a.clear();
         e.a.extend_from_slice(a);
@@ -69,8 +84,8 @@ impl Simplex {
                 e.at[i * n + j] = a[j * m + i];
             }
         }
-        (e.m, e.n, e.generation) = (m, n, self.a_generation);
-        self.a_recent = k;
-        Ok(self.a_generation)
+        (e.m, e.n, e.generation) = (m, n, self.generation);
+        self.recent = k;
+        Ok(self.generation)
     }
 }

@@ -87,9 +87,9 @@ use serde_json::json;
 use super::at_bounds::WORD;
 use super::{AtBounds, BoxLp, LpError, LpSolver, LpStatus};
 use core::Core;
-pub use dual::LONG_STEP_COLUMNS;
 pub use long_step::PERTURBATION;
-use matrices::CachedA;
+use matrices::Matrices;
+pub use settings::LONG_STEP_COLUMNS;
 use settings::SINGULAR_TOL;
 pub use settings::{
     AMBIGUOUS_TOL, CHECK_TOL, DEGENERATE_LIMIT, DUAL_TOL, MAX_SLOTS, PIVOT_TOL, PRIMAL_TOL,
@@ -124,13 +124,8 @@ pub struct SimplexStats {
 pub struct Simplex {
     m: usize,
     n: usize,
-    /// The last two distinct A matrices seen (a sweep alternates between the
-    /// max-force matrix and the bound LPs' fixed one), each with a generation number;
-    /// a slot's B^-1 is reused only if it was built for the same generation.
-    a_cache: [CachedA; 2],
-    /// Index into `a_cache` of the most recently used entry.
-    a_recent: usize,
-    a_generation: u64,
+    /// The last two distinct A matrices seen.
+    a_cache: Matrices,
     slots: Vec<SlotState>,
     scratch: SlotState,
     w: Work,
@@ -219,7 +214,7 @@ impl Simplex {
         }
         self.set_shape(m, n);
         let a = lp.a.as_slice();
-        let generation = self.generation_of(a, m, n)?;
+        let generation = self.a_cache.generation_of(a, m, n)?;
         if try_fast
             && slot < MAX_SLOTS
             && slot < self.slots.len()
@@ -271,7 +266,7 @@ impl Simplex {
             m,
             n,
             a,
-            at: &self.a_cache[self.a_recent].at,
+            at: &self.a_cache.recent().at,
             b: lp.b,
             cost_lp: lp.cost,
             s,
@@ -283,7 +278,7 @@ impl Simplex {
             refactors: 0,
             rhs_fresh: false,
         };
-        let e = &self.a_cache[self.a_recent];
+        let e = self.a_cache.recent();
         let result = core.run_all(generation, (e.base, &e.changed), x_out);
         let (pivots, refactors, dtol) = (core.pivots, core.refactors, core.dtol);
         self.count(pivots, refactors);

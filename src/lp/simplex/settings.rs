@@ -32,3 +32,8 @@ pub(super) fn ptol(bound: f64) -> f64 {
 pub(super) fn not_converged(msg: &str) -> LpError {
     LpError::NotConverged(format!("simplex: {msg}"))
 }
+
+/// LPs with at least this many columns take the long-step ratio test
+/// (`long_step`); on narrower ones the textbook test's vectorised passes are
+/// cheaper than its selection and few flips are to be had.
+pub const LONG_STEP_COLUMNS: usize = 64;

@@ -116,6 +116,7 @@ impl Simplex {
         let s = &mut self.slots[slot];
         let e = self
             .a_cache
+            .entries
             .iter()
             .find(|e| e.generation == s.generation && e.m == m && e.n == n)?;
         let w = &mut self.w;
@@ -199,6 +200,7 @@ impl Simplex {
     pub(super) fn same_data(&self, slot: usize, lp: &BoxLp<'_>) -> bool {
         let s = &self.slots[slot];
         self.a_cache
+            .entries
             .iter()
             .any(|e| e.generation == s.generation && same_bits(&e.a, lp.a.as_slice()))
             && same_bits(&s.c_cost, lp.cost)

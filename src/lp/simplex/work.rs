@@ -1,6 +1,5 @@
 //! Work arrays shared by all slots of one solver.
 
-use super::long_step::Breakpoint;
 use crate::lp::AtBounds;
 
 /// Work arrays shared by all slots (sized n + m or m).
@@ -33,4 +32,17 @@ pub(super) struct Work {
     /// The entries of the last certified x at their bounds (`LpSolver::at_bounds`;
     /// n <= `at_bounds::WORD` only).
     pub(super) at: AtBounds,
+}
+
+/// One eligible column of the ratio test: its breakpoint t = num / key, the slope
+/// it takes away when flipped (`weight` = key (u - l), infinite when it cannot
+/// flip), its index and `num`, `key` as in `Work::dual_ratio`
+/// (the long-step ratio test, `long_step`).
+#[derive(Debug, Clone, Copy, Default)]
+pub(super) struct Breakpoint {
+    pub(super) t: f64,
+    pub(super) weight: f64,
+    pub(super) num: f64,
+    pub(super) key: f64,
+    pub(super) j: usize,
 }
