@@ -122,6 +122,14 @@ pub struct ServeArgs {
     /// Seconds before a request is answered 408.
     #[arg(long, env = "MUSCLEFEAS_REQUEST_TIMEOUT_S", default_value_t = 60)]
     pub request_timeout_s: u64,
+    /// Seconds a connection has to send a request's head, from connecting or
+    /// from its previous response (bounds trickled headers and idle keep-alives).
+    #[arg(long, env = "MUSCLEFEAS_HEADER_READ_TIMEOUT_S", default_value_t = 10.0)]
+    pub header_read_timeout_s: f64,
+    /// Most open connections (default: the descriptor limit less 128, at most
+    /// 16,384). At the limit the longest-idle connection is closed for a new one.
+    #[arg(long, env = "MUSCLEFEAS_MAX_CONNECTIONS")]
+    pub max_connections: Option<usize>,
     /// Comma-separated origins allowed by CORS (e.g. the dashboard's).
     #[arg(long, env = "MUSCLEFEAS_CORS_ORIGINS", value_delimiter = ',')]
     pub cors_origins: Vec<String>,

@@ -7,6 +7,7 @@
 pub mod access;
 pub mod api;
 pub mod config;
+pub mod connections;
 pub mod control;
 pub mod feasibility;
 pub mod figures;

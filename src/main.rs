@@ -13,6 +13,7 @@ use musclefeas::api::{self, ApiConfig, App, AppState};
 use musclefeas::config::{
     Cli, Command, DEFAULT_FIBONACCI, DirectionArgs, ServeArgs, TokenAction, TokenArgs, WorkArgs,
 };
+use musclefeas::connections;
 use musclefeas::control::Control;
 use musclefeas::jobs::inputs::MemoryInputs;
 use musclefeas::jobs::kinds;
@@ -209,6 +210,20 @@ async fn start_work(
 const SUBMISSIONS_AT_ONCE: usize = 2;
 
 async fn serve(args: ServeArgs) -> Result<(), String> {
+    if !(args.header_read_timeout_s.is_finite()
+        && (0.1..=3600.0).contains(&args.header_read_timeout_s))
+    {
+        return Err(format!(
+            "--header-read-timeout-s: expected 0.1 to 3600 seconds, found {}",
+            args.header_read_timeout_s
+        ));
+    }
+    let descriptors = connections::raise_descriptor_limit()
+        .map_err(|e| format!("reading the descriptor limit: {e}"))?;
+    let limits = connections::Limits {
+        header_read: Duration::from_secs_f64(args.header_read_timeout_s),
+        max_connections: connections::connection_limit(descriptors, args.max_connections)?,
+    };
     let (store, runner, tasks, workers) = start_work(&args.work).await?;
     let listener = tokio::net::TcpListener::bind(&args.listen)
         .await
@@ -244,7 +259,7 @@ async fn serve(args: ServeArgs) -> Result<(), String> {
         submissions: api::submissions::Submissions::new(SUBMISSIONS_AT_ONCE),
         reads: api::reads::Reads::new(args.max_result_reads as usize),
     })));
-    tracing::info!(%addr, database = %store::redacted(&args.work.database), workers, worker_id = runner.worker_id(), "musclefeas ready");
+    tracing::info!(%addr, database = %store::redacted(&args.work.database), workers, worker_id = runner.worker_id(), max_connections = limits.max_connections, "musclefeas ready");
     // SIGTERM drains while requests are still answered (/healthz, status):
     // running work is cancelled and released, not lost; then the listener
     // closes and open connections get CLOSE_LIMIT to finish.
@@ -257,9 +272,9 @@ async fn serve(args: ServeArgs) -> Result<(), String> {
             drained.notify_one();
         }
     };
-    let served = axum::serve(listener, app).with_graceful_shutdown(drain);
+    let served = connections::serve(listener, app, limits, drain);
     tokio::select! {
-        r = served => r.map_err(|e| e.to_string())?,
+        () = served => {}
         _ = async { drained.notified().await; tokio::time::sleep(CLOSE_LIMIT).await } => {
             tracing::warn!("connections still open {} s after the drain: closed", CLOSE_LIMIT.as_secs());
         }

@@ -552,20 +552,13 @@ async fn a_stalled_download_holds_only_its_users_slot_and_only_until_the_deadlin
     println!("stalled read's slot freed after {freed:.1} s");
 }
 
-/// Two API processes on one PostgreSQL database, no workers, at most 3 queued
-/// jobs: 24 distinct submissions at once, spread over both, admit exactly 3
-/// (the count and the insert of one submit are not interleaved with another's,
-/// in either process).
-#[tokio::test]
-async fn the_queue_limit_holds_across_two_api_processes_on_postgres() {
-    let db = PgDb::create();
-    let opts = ["--workers", "0", "--max-queued-jobs", "3"];
-    let (a, b) = (Server::start_pg(&db, &opts), Server::start_pg(&db, &opts));
-    let c = client();
-    let model = post_model(&c, &a, demo_model()).await;
+/// 24 distinct submissions at once by `c`, alternating between two API
+/// processes: the statuses.
+async fn submit_24_over_two(c: &reqwest::Client, a: &Server, b: &Server) -> Vec<u16> {
+    let model = post_model(c, a, demo_model()).await;
     let mut sends = tokio::task::JoinSet::new();
     for k in 0..24 {
-        let url = if k % 2 == 0 { &a } else { &b }.url("/v1/jobs");
+        let url = if k % 2 == 0 { a } else { b }.url("/v1/jobs");
         let body = json!({"kind": "vectormap", "model": model,
                           "directions": {"fibonacci": 10 + k}, "alphas": []});
         let c = c.clone();
@@ -579,7 +572,10 @@ async fn the_queue_limit_holds_across_two_api_processes_on_postgres() {
                 .as_u16()
         });
     }
-    let statuses = sends.join_all().await;
+    sends.join_all().await
+}
+
+fn exactly_3_accepted(statuses: &[u16]) {
     let accepted = statuses.iter().filter(|&&s| s == 202).count();
     assert_eq!(accepted, 3, "{statuses:?}");
     assert!(
@@ -587,3 +583,66 @@ async fn the_queue_limit_holds_across_two_api_processes_on_postgres() {
         "{statuses:?}"
     );
 }
+
+/// Two API processes on one PostgreSQL database, no workers, at most 3 queued
+/// jobs (then: at most 3 active jobs per user): 24 distinct submissions at
+/// once, spread over both, admit exactly 3 (the count and the insert of one
+/// submit are not interleaved with another's, in either process).
+#[tokio::test]
+async fn the_queue_and_per_user_limits_hold_across_two_api_processes_on_postgres() {
+    let db = PgDb::create();
+    let opts = ["--workers", "0", "--max-queued-jobs", "3"];
+    let (a, b) = (Server::start_pg(&db, &opts), Server::start_pg(&db, &opts));
+    exactly_3_accepted(&submit_24_over_two(&client(), &a, &b).await);
+
+    let db = PgDb::create();
+    let opts = ["--workers", "0", "--user-max-active-jobs", "3"];
+    let (a, b) = (Server::start_pg(&db, &opts), Server::start_pg(&db, &opts));
+    let ann = client_with_token(&create_token(&a, "ann", "submit"));
+    exactly_3_accepted(&submit_24_over_two(&ann, &a, &b).await);
+}
+
+/// A job's memory is bounded by its result (docs/operations.md, "Limits"): the
+/// paper's sweep at 100,000 directions (all 31 muscles' bounds at 6 alphas:
+/// 40.3 million values, 322 MB as f64, about 60 % of the 64 Mi-value cap) on
+/// one worker raises the server's peak resident memory by at most
+/// `JOB_MEMORY_PER_RESULT_BYTE` times the result's f64 bytes.
+#[tokio::test]
+async fn a_jobs_peak_memory_is_bounded_by_its_result_size() {
+    let s = Server::start(&["--workers", "1"]);
+    let c = client();
+    let model = post_model(&c, &s, model_bytes("cat-birdy.json")).await;
+    let before = rss(s.pid());
+    let id = submit(
+        &c,
+        &s,
+        &json!({"kind": "vectormap", "model": model, "directions": {"fibonacci": 100_000},
+                "alphas": [0.1, 0.25, 0.5, 0.75, 0.9, 1.0]}),
+    )
+    .await;
+    let job = wait_job(&c, &s, &id, 600).await;
+    assert_eq!(job["status"], "succeeded", "{job}");
+    let peak = memory(s.pid(), "VmHWM");
+    let values = 100_000u64 * (31 + 2 * 6 * 31);
+    let f64_bytes = values * 8;
+    let growth = peak.saturating_sub(before);
+    eprintln!(
+        "100,000-direction sweep: {values} values ({} MB as f64); RSS {} MB before, peak {} MB (+{} MB, {:.2}x the f64 bytes)",
+        f64_bytes >> 20,
+        before >> 20,
+        peak >> 20,
+        growth >> 20,
+        growth as f64 / f64_bytes as f64
+    );
+    assert!(
+        (growth as f64) <= JOB_MEMORY_PER_RESULT_BYTE * f64_bytes as f64,
+        "peak grew by {} MB for a {} MB result",
+        growth >> 20,
+        f64_bytes >> 20
+    );
+}
+
+/// The bound stated in docs/operations.md: a job's peak memory is at most this
+/// many times its result's size as f64 (measured: 2.35, on this sweep: the
+/// chunks' outputs, the merged columns and their compressed encoding).
+const JOB_MEMORY_PER_RESULT_BYTE: f64 = 3.0;

@@ -10,6 +10,7 @@ mod common;
 mod access;
 mod api;
 mod cli;
+mod connections;
 mod dashboard;
 mod docs;
 mod durability;

@@ -241,17 +241,6 @@ async fn each_content_encoding_decodes_to_the_same_json() {
     }
 }
 
-/// Resident memory of a process, in bytes.
-fn rss(pid: u32) -> u64 {
-    let status = std::fs::read_to_string(format!("/proc/{pid}/status")).unwrap();
-    let kb: u64 = status
-        .lines()
-        .find_map(|l| l.strip_prefix("VmRSS:"))
-        .and_then(|v| v.split_whitespace().next()?.parse().ok())
-        .unwrap();
-    kb * 1024
-}
-
 #[tokio::test]
 async fn sixteen_concurrent_full_reads_of_a_100k_direction_map_stay_under_300_mb() {
     let s = Server::start(&[]);

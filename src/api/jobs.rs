@@ -14,6 +14,7 @@ use super::error::Problem;
 use super::reads::{find_job, find_succeeded};
 use super::{ApiError, ApiPath, ApiQuery, AppState, Body};
 use crate::access::{Role, UserLimits};
+use crate::control::Phase;
 use crate::jobs::kinds;
 use crate::jobs::kinds::kind::JobSize;
 use crate::model::FieldError;
@@ -35,10 +36,15 @@ fn job_view(state: &AppState, job: &JobRecord) -> Job {
         _ => (job.done, job.total),
     };
     // Progress counts the solving; a running job then merges (split jobs) and
-    // stores its result before it succeeds.
+    // stores its result before it succeeds. Computed by another process, the
+    // phase follows from the progress: solved, a split job is merging.
     let phase = match job.status {
         JobStatus::Queued => "queued",
-        JobStatus::Running => state.runner.phase(&job.id).map_or("solving", |p| p.name()),
+        JobStatus::Running => state
+            .runner
+            .phase(&job.id)
+            .unwrap_or_else(|| remote_phase(done, total, job.split))
+            .name(),
         _ => "done",
     };
     Job::new(job, Progress { done, total }, phase)
@@ -120,6 +126,16 @@ pub async fn post_job(
     let mut out = job_view(&state, &job);
     out.cached = Some(job.status == JobStatus::Succeeded);
     Ok((StatusCode::ACCEPTED, Json(out)))
+}
+
+/// The phase of a job another process runs, from its stored progress: solved,
+/// a split job is merging its chunks and a whole one storing its result.
+fn remote_phase(done: u64, total: u64, split: bool) -> Phase {
+    match (total > 0 && done >= total, split) {
+        (false, _) => Phase::Solving,
+        (true, true) => Phase::Merging,
+        (true, false) => Phase::Storing,
+    }
 }
 
 /// 429 naming the field when a job is larger than one user may submit.
@@ -350,4 +366,17 @@ pub async fn get_result(
     resp.headers_mut()
         .insert(header::CONTENT_TYPE, HeaderValue::from_static(content_type));
     Ok(resp)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn a_solved_remote_job_is_merging_when_split_and_storing_when_whole() {
+        assert_eq!(remote_phase(3, 8, true), Phase::Solving);
+        assert_eq!(remote_phase(0, 0, true), Phase::Solving);
+        assert_eq!(remote_phase(8, 8, true), Phase::Merging);
+        assert_eq!(remote_phase(8, 8, false), Phase::Storing);
+    }
 }

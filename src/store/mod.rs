@@ -112,6 +112,8 @@ pub struct JobRecord {
     pub created_at: String,
     pub started_at: Option<String>,
     pub finished_at: Option<String>,
+    /// Split into chunks (computed by several workers, then merged).
+    pub split: bool,
 }
 
 /// What a process sees when it decides whether to split a job.

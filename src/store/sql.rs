@@ -40,8 +40,7 @@ pub(super) struct Dialect {
 }
 
 /// The job columns, in `JobRecord` order.
-pub(super) const JOB_COLUMNS: &str =
-    "id, kind, params, status, done, total, error, attempts, created_at, started_at, finished_at";
+pub(super) const JOB_COLUMNS: &str = "id, kind, params, status, done, total, error, attempts, created_at, started_at, finished_at, n_chunks";
 
 /// Visibility of a document row (`documents`) to the owner bound at `{owner}`
 /// (NULL: everyone's).
@@ -139,6 +138,7 @@ macro_rules! sql_store {
                     created_at: row.try_get("created_at")?,
                     started_at: row.try_get("started_at")?,
                     finished_at: row.try_get("finished_at")?,
+                    split: row.try_get::<i64, _>("n_chunks")? > 0,
                 })
             }
 

@@ -156,8 +156,25 @@ fn spawn_ready(
     ready: &'static str,
     tag: String,
 ) -> (std::process::Child, String, Log) {
+    spawn_ready_with(
+        std::process::Command::new(env!("CARGO_BIN_EXE_musclefeas")),
+        args,
+        rust_log,
+        ready,
+        tag,
+    )
+}
+
+/// [`spawn_ready`] of a prepared command (e.g. with resource limits).
+fn spawn_ready_with(
+    mut command: std::process::Command,
+    args: &[String],
+    rust_log: &str,
+    ready: &'static str,
+    tag: String,
+) -> (std::process::Child, String, Log) {
     use std::io::BufRead;
-    let mut child = std::process::Command::new(env!("CARGO_BIN_EXE_musclefeas"))
+    let mut child = command
         .args(args)
         .env("RUST_LOG", rust_log)
         .stderr(std::process::Stdio::piped())
@@ -305,7 +322,43 @@ impl Server {
         Self::launch(dir, database, pg, extra, "info")
     }
 
+    /// Starts a server on a fresh SQLite database in a process whose
+    /// descriptor limit (soft and hard) is `descriptors`.
+    pub fn start_with_descriptor_limit(descriptors: u64, extra: &[&str]) -> Server {
+        use std::os::unix::process::CommandExt;
+        let mut command = std::process::Command::new(env!("CARGO_BIN_EXE_musclefeas"));
+        // SAFETY: setrlimit is async-signal-safe and touches no parent state.
+        unsafe {
+            command.pre_exec(move || {
+                let r = libc::rlimit {
+                    rlim_cur: descriptors,
+                    rlim_max: descriptors,
+                };
+                if libc::setrlimit(libc::RLIMIT_NOFILE, &r) == 0 {
+                    Ok(())
+                } else {
+                    Err(std::io::Error::last_os_error())
+                }
+            });
+        }
+        let dir = std::sync::Arc::new(tempfile::tempdir().expect("tempdir"));
+        let db = dir.path().join("test.db").to_string_lossy().into_owned();
+        Self::launch_with(command, dir, db, None, extra, "info")
+    }
+
     fn launch(
+        dir: std::sync::Arc<tempfile::TempDir>,
+        database: String,
+        pg: Option<std::sync::Arc<PgDb>>,
+        extra: &[&str],
+        rust_log: &str,
+    ) -> Server {
+        let command = std::process::Command::new(env!("CARGO_BIN_EXE_musclefeas"));
+        Self::launch_with(command, dir, database, pg, extra, rust_log)
+    }
+
+    fn launch_with(
+        command: std::process::Command,
         dir: std::sync::Arc<tempfile::TempDir>,
         database: String,
         pg: Option<std::sync::Arc<PgDb>>,
@@ -317,7 +370,13 @@ impl Server {
             .map(|s| s.to_string())
             .collect();
         args.extend(extra.iter().map(|s| s.to_string()));
-        let (child, addr, log) = spawn_ready(&args, rust_log, "musclefeas ready", "server".into());
+        let (child, addr, log) = spawn_ready_with(
+            command,
+            &args,
+            rust_log,
+            "musclefeas ready",
+            "server".into(),
+        );
         Server {
             process: Proc(Some(child)),
             base: format!("http://{addr}"),
@@ -645,4 +704,21 @@ pub fn velocity_params(
     body.insert("model".into(), "m".into());
     body.insert("motion".into(), "t".into());
     read_request::<fiber_velocity::Request>(&body).map(|r| fiber_velocity::velocity_params(&r))
+}
+
+/// A memory figure of a process from /proc/PID/status (`VmRSS`: resident now;
+/// `VmHWM`: the peak resident so far), in bytes.
+pub fn memory(pid: u32, field: &str) -> u64 {
+    let status = std::fs::read_to_string(format!("/proc/{pid}/status")).unwrap();
+    let kb: u64 = status
+        .lines()
+        .find_map(|l| l.strip_prefix(field)?.strip_prefix(':'))
+        .and_then(|v| v.split_whitespace().next()?.parse().ok())
+        .unwrap_or_else(|| panic!("no {field} in /proc/{pid}/status"));
+    kb * 1024
+}
+
+/// Resident memory of a process, in bytes.
+pub fn rss(pid: u32) -> u64 {
+    memory(pid, "VmRSS")
 }
