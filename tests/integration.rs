@@ -23,6 +23,7 @@ mod hardening;
 mod kinds;
 mod mc_workers;
 mod motion_feasibility;
+mod motion_vectormap;
 mod opensim;
 mod properties;
 mod results;

@@ -14,10 +14,10 @@ use nalgebra::{DMatrix, DVector};
 use serde_json::{Value, json};
 
 const DT: f64 = 0.05;
-const POSTURES: usize = 11;
+pub(crate) const POSTURES: usize = 11;
 
 /// The demo leg's moment arms, strengths and dofs.
-fn leg() -> (DMatrix<f64>, Vec<f64>, Vec<String>, Vec<String>) {
+pub(crate) fn leg() -> (DMatrix<f64>, Vec<f64>, Vec<String>, Vec<String>) {
     let m: Value = serde_json::from_slice(&demo_model()).unwrap();
     let rows: Vec<Vec<f64>> = serde_json::from_value(m["moment_arms"].clone()).unwrap();
     let r = DMatrix::from_fn(rows.len(), rows[0].len(), |i, j| rows[i][j]);
@@ -38,7 +38,7 @@ fn leg() -> (DMatrix<f64>, Vec<f64>, Vec<String>, Vec<String>) {
 }
 
 /// Per-frame R_k, force scale s_k and passive force f_k (N) of the synthetic motion.
-fn posture(k: usize, r0: &DMatrix<f64>) -> (DMatrix<f64>, Vec<f64>, Vec<f64>) {
+pub(crate) fn posture(k: usize, r0: &DMatrix<f64>) -> (DMatrix<f64>, Vec<f64>, Vec<f64>) {
     let r = DMatrix::from_fn(r0.nrows(), r0.ncols(), |i, j| {
         r0[(i, j)] * (1.0 + 0.2 * ((k + 2 * i + 3 * j) as f64).sin())
     });
@@ -48,7 +48,7 @@ fn posture(k: usize, r0: &DMatrix<f64>) -> (DMatrix<f64>, Vec<f64>, Vec<f64>) {
     (r, scale, passive)
 }
 
-fn synthetic_motion() -> Value {
+pub(crate) fn synthetic_motion() -> Value {
     let (r0, _, dofs, muscles) = leg();
     let (mut arms, mut scales, mut passive, mut angles) = (vec![], vec![], vec![], vec![]);
     for k in 0..POSTURES {
@@ -98,7 +98,7 @@ fn task_at(task: &Value, t: f64) -> DVector<f64> {
     })
 }
 
-async fn post_doc(c: &reqwest::Client, s: &Server, path: &str, body: &Value) -> String {
+pub(crate) async fn post_doc(c: &reqwest::Client, s: &Server, path: &str, body: &Value) -> String {
     let r = c.post(s.url(path)).json(body).send().await.unwrap();
     let status = r.status();
     let v: Value = r.json().await.unwrap();
@@ -107,7 +107,13 @@ async fn post_doc(c: &reqwest::Client, s: &Server, path: &str, body: &Value) -> 
 }
 
 /// min / max of `cost` . x over A x = b, lo <= x <= hi, with clarabel.
-fn lp(a: &DMatrix<f64>, b: &[f64], cost: &[f64], lo: &[f64], hi: &[f64]) -> Option<Vec<f64>> {
+pub(crate) fn lp(
+    a: &DMatrix<f64>,
+    b: &[f64],
+    cost: &[f64],
+    lo: &[f64],
+    hi: &[f64],
+) -> Option<Vec<f64>> {
     let mut x = vec![0.0; a.ncols()];
     let lp = BoxLp {
         a,

@@ -8,6 +8,7 @@ pub mod face;
 pub mod hull;
 pub mod montecarlo;
 pub mod motion;
+pub mod motion_map;
 pub mod optimum;
 pub mod polytope;
 pub mod problem;

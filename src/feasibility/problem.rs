@@ -74,13 +74,31 @@ impl ForceProblem {
     pub fn new(model: &LimbModel, limits: &ActivationLimits) -> Result<Self, Invalid> {
         let j = model.require_jacobian()?;
         let (lower, upper) = limits.bounds(model)?;
-        Ok(ForceProblem {
-            a: model.torque_matrix(),
+        Ok(Self::at_posture(
+            model.torque_matrix(),
+            j,
+            lower,
+            upper,
+            model.muscle_names(),
+        ))
+    }
+
+    /// The limb at one posture of a motion: A = R_k diag(F_k) and the
+    /// endpoint Jacobian J_k (6 x m; its linear rows 0..3 give J_v).
+    pub fn at_posture(
+        a: DMatrix<f64>,
+        j: &DMatrix<f64>,
+        lower: Vec<f64>,
+        upper: Vec<f64>,
+        muscles: Vec<String>,
+    ) -> Self {
+        ForceProblem {
+            a,
             jv_t: j.rows(0, 3).transpose(),
             lower,
             upper,
-            muscles: model.muscle_names(),
-        })
+            muscles,
+        }
     }
 
     /// A joint-torque task without an endpoint (A a = tau for a given tau, as

@@ -6,6 +6,7 @@ pub mod caption;
 pub mod colour;
 pub mod curves;
 pub mod error;
+pub mod force_series;
 pub mod motion;
 pub mod polytope;
 pub mod samples;

@@ -88,7 +88,10 @@ impl Redundancy {
 }
 
 /// The runs of consecutive frames where every value of `ys` is finite.
-fn runs<'a>(n: usize, ys: &'a [&'a [f64]]) -> impl Iterator<Item = std::ops::Range<usize>> + 'a {
+pub(super) fn runs<'a>(
+    n: usize,
+    ys: &'a [&'a [f64]],
+) -> impl Iterator<Item = std::ops::Range<usize>> + 'a {
     let ok = move |k: usize| ys.iter().all(|y| y.get(k).is_some_and(|v| v.is_finite()));
     let mut k = 0;
     std::iter::from_fn(move || {

@@ -34,10 +34,19 @@ pub const MAX_WALK_WORK: u64 = 10_000_000_000;
 /// holds its result once or twice while encoding it).
 pub const MAX_RESULT_VALUES: u64 = 64 << 20;
 
+/// Most LP work of a `motion_vectormap` job: its frames are independent
+/// sweeps that split over workers a few frames at a time, so no worker holds
+/// more than a chunk; the 211-frame walk (43 muscles, 7 dofs) with
+/// 2,000 directions and all 43 muscles' bounds at 6 alphas (218 M LPs) is
+/// 6.6e10.
+pub const MAX_MOTION_LP_WORK: u64 = 80_000_000_000;
+
 /// A job's estimated cost, each with the request field that scales it.
 #[derive(Debug, Clone, Copy, Default, PartialEq, Eq)]
 pub struct Cost {
     pub lp_work: (u64, &'static str),
+    /// The LP work limit when not [`MAX_LP_WORK`].
+    pub lp_limit: Option<u64>,
     pub setup_work: (u64, &'static str),
     pub walk_work: (u64, &'static str),
     pub result_values: (u64, &'static str),
@@ -77,12 +86,37 @@ pub fn sweep(
     (work, values)
 }
 
+/// LP work and result values of a `motion_vectormap` job: [`sweep`] at each
+/// of `frames` frames (without the activations per direction, which it does
+/// not keep), and per frame its peak, counts and the range of each bound over
+/// directions (4 values per muscle and alpha).
+pub fn motion_sweep(
+    frames: usize,
+    directions: usize,
+    alphas: usize,
+    selected: usize,
+    (muscles, dofs): (usize, usize),
+) -> (u64, u64) {
+    let (work, _) = sweep(directions, alphas, selected, muscles, dofs, false);
+    let per_frame = mul(&[4, alphas as u64, selected as u64])
+        .saturating_add(directions as u64)
+        .saturating_add(8);
+    (
+        mul(&[work, frames as u64]),
+        mul(&[per_frame, frames as u64]),
+    )
+}
+
 impl Cost {
     /// Every estimate over its limit, as a field error naming the field that
     /// scales it, the estimate and the limit.
     pub fn check(&self) -> Result<(), Invalid> {
         let errors: Vec<FieldError> = [
-            (self.lp_work, MAX_LP_WORK, "LP work (LPs x muscles x dofs)"),
+            (
+                self.lp_work,
+                self.lp_limit.unwrap_or(MAX_LP_WORK),
+                "LP work (LPs x muscles x dofs)",
+            ),
             (self.setup_work, MAX_SETUP_WORK, "sampler set-up work (tasks x muscles^3)"),
             (self.walk_work, MAX_WALK_WORK, "walk work (walk steps x muscles)"),
             (self.result_values, MAX_RESULT_VALUES, "result size in values"),
@@ -117,6 +151,7 @@ mod tests {
     fn each_estimate_over_its_limit_names_its_field() {
         let ok = Cost {
             lp_work: (MAX_LP_WORK, "/directions"),
+            lp_limit: None,
             setup_work: (MAX_SETUP_WORK, "/model"),
             walk_work: (MAX_WALK_WORK, "/samples"),
             result_values: (MAX_RESULT_VALUES, "/samples"),

@@ -21,6 +21,8 @@ pub mod figure;
 pub mod force_monte_carlo;
 pub mod kind;
 pub mod motion_feasibility;
+pub mod motion_frames;
+pub mod motion_vectormap;
 pub mod optimum;
 pub mod polytope;
 pub mod prelude;
@@ -44,6 +46,7 @@ pub static KINDS: &[&dyn JobKind] = &[
     &optimum::Kind,
     &activation_samples::Kind,
     &motion_feasibility::Kind,
+    &motion_vectormap::Kind,
     #[cfg(test)]
     &throwaway::Kind,
 ];

@@ -3,21 +3,20 @@
 //! task tau_k = task(t_k) - R_k f_k (task(t_k) = J_k^T w(t_k) for an
 //! endpoint-force task), or the request field that makes one impossible.
 
-use nalgebra::{DMatrix, DVector};
+use nalgebra::DVector;
 use serde_json::{Value, json};
 
-use super::request::{FramesRequest, MAX_FRAMES, Request};
+use super::request::Request;
 use crate::feasibility::ForceProblem;
 use crate::feasibility::motion::Frame;
 use crate::jobs::kinds::fields::label_fit_errors;
-use crate::model::fields::{FieldError, Invalid, child};
+use crate::jobs::kinds::motion_frames::{
+    FramesRequest, has_jacobians, jacobian_at, list, pick, require_moment_arms,
+};
+use crate::model::fields::{FieldError, Invalid};
 use crate::model::motion::bind::BoundMotion;
 use crate::model::task::Load;
 use crate::model::{LimbModel, Motion, Task};
-
-/// Slack on the frame range [from, to]: 1e-9 s relative (at least 1e-9 s),
-/// so a bound written from a frame's printed time keeps that frame.
-const RANGE_SLACK: f64 = 1e-9;
 
 /// The frames of a job, ready for the engine.
 #[derive(Debug, Clone)]
@@ -36,15 +35,6 @@ pub struct Frames {
     pub task_columns: Value,
 }
 
-/// Whether `model`'s moment arms hold at one posture only: it was converted
-/// from OpenSim (its `conversion` says where its moment arms come from).
-pub fn posture_dependent(model: &LimbModel) -> bool {
-    model
-        .conversion
-        .as_ref()
-        .is_some_and(|c| c.get("moment_arms").is_some())
-}
-
 /// The frames of `req` on `model`, `motion` and `task`, with the activation
 /// limits `lower`, `upper` of every model muscle.
 pub fn frames(
@@ -53,26 +43,7 @@ pub fn frames(
     (lower, upper): (&[f64], &[f64]),
 ) -> Result<Frames, Invalid> {
     let bound = motion.bind(model).map_err(label_fit_errors)?;
-    if posture_dependent(model) {
-        let constant = match &bound.columns.moment_arms {
-            None => model.muscle_names(),
-            Some(u) => u.constant().to_vec(),
-        };
-        if !constant.is_empty() {
-            return Err(Invalid::one(
-                "/motion",
-                format!(
-                    "model {:?} was converted from OpenSim, so its moment arms hold at one posture only, \
-                     but motion {:?} has no per-frame moment arms for {} of its muscles ({}); \
-                     convert the motion with `musclefeas-opensim motion` to carry them",
-                    model.name,
-                    motion.name,
-                    constant.len(),
-                    list(&constant)
-                ),
-            ));
-        }
-    }
+    require_moment_arms(model, &bound)?;
     let (canonical, postures) = pick(req.frames.as_ref(), motion)?;
     let times: Vec<f64> = postures.iter().map(|&k| motion.time(k)).collect();
     let outside: Vec<f64> = (times.iter().copied())
@@ -161,10 +132,7 @@ fn task_map<'a>(
             Ok((Box::new(at), columns))
         }
         Load::EndpointForce { .. } => {
-            let constant = (!posture_dependent(model))
-                .then_some(model.endpoint_jacobian.as_ref())
-                .flatten();
-            if bound.motion.endpoint_jacobians.is_none() && constant.is_none() {
+            if !has_jacobians(model, bound) {
                 return Err(Invalid::one(
                     "/task",
                     format!(
@@ -177,18 +145,7 @@ fn task_map<'a>(
             }
             let columns = json!({"load": "endpoint_force", "used": [], "ignored": []});
             let at = move |k: usize, t: f64| -> Result<DVector<f64>, Invalid> {
-                let j: DMatrix<f64> = match bound.jacobian_at(k) {
-                    Some(j) => j,
-                    None => constant.cloned().ok_or_else(|| {
-                        Invalid::one(
-                            "/motion",
-                            format!(
-                                "the motion's Jacobians lack a column for model dofs {}",
-                                list(&bound.columns.missing)
-                            ),
-                        )
-                    })?,
-                };
+                let j = jacobian_at(model, bound, k)?;
                 let w = task
                     .wrench_at(t)
                     .expect("an endpoint task")
@@ -197,58 +154,5 @@ fn task_map<'a>(
             };
             Ok((Box::new(at), columns))
         }
-    }
-}
-
-/// The postures `frames` picks, and `frames` with its defaults filled in.
-fn pick(
-    req: Option<&FramesRequest>,
-    motion: &Motion,
-) -> Result<(FramesRequest, Vec<usize>), Invalid> {
-    let n = motion.n_postures();
-    let (first, last) = (motion.time(0), motion.time(n - 1));
-    let from = req.and_then(|f| f.from).unwrap_or(first);
-    let to = req.and_then(|f| f.to).unwrap_or(last);
-    let every = req.and_then(|f| f.every).unwrap_or(1).max(1);
-    let slack = |x: f64| RANGE_SLACK * x.abs().max(1.0);
-    let postures: Vec<usize> = (0..n)
-        .filter(|&k| {
-            let t = motion.time(k);
-            t >= from - slack(from) && t <= to + slack(to)
-        })
-        .step_by(every as usize)
-        .collect();
-    if postures.is_empty() {
-        return Err(Invalid::one(
-            "/frames",
-            format!(
-                "no frame of motion {:?} (times [{first}, {last}] s) lies in [{from}, {to}] s",
-                motion.name
-            ),
-        ));
-    }
-    if postures.len() > MAX_FRAMES {
-        return Err(Invalid::one(
-            child("/frames", "every"),
-            format!(
-                "{} frames picked, at most {MAX_FRAMES} are analysed per job: raise frames.every or narrow frames.from/to",
-                postures.len()
-            ),
-        ));
-    }
-    let canonical = FramesRequest {
-        from: Some(from),
-        to: Some(to),
-        every: Some(every),
-    };
-    Ok((canonical, postures))
-}
-
-/// The first 10 items, comma-separated, and how many more.
-fn list<T: std::fmt::Display>(items: &[T]) -> String {
-    let shown: Vec<String> = items.iter().take(10).map(|x| x.to_string()).collect();
-    match items.len().saturating_sub(10) {
-        0 => shown.join(", "),
-        more => format!("{} and {more} more", shown.join(", ")),
     }
 }

@@ -5,12 +5,10 @@ use serde::{Deserialize, Serialize};
 use utoipa::ToSchema;
 
 use crate::jobs::kinds::fields::{LimitsRequest, check_name};
+pub use crate::jobs::kinds::motion_frames::{FramesRequest, MAX_FRAMES};
 use crate::jobs::kinds::request::Validate;
 use crate::lp::choice::SolverChoice;
 use crate::model::fields::{Reader, child};
-
-/// Most frames one job analyses (after `frames` picks them).
-pub const MAX_FRAMES: usize = 20_000;
 
 /// A `motion_feasibility` job: per frame of the motion, whether the model's
 /// muscles can produce the task, each muscle's activation range and the
@@ -39,21 +37,6 @@ pub struct Request {
     pub solver: Option<SolverChoice>,
 }
 
-/// The frames analysed: the motion's postures whose times lie in
-/// [`from`, `to`] (s; default its first and last), every `every`-th of them
-/// from the first (default 1). At most 20,000 frames.
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize, ToSchema)]
-#[serde(deny_unknown_fields)]
-pub struct FramesRequest {
-    /// First time, s.
-    pub from: Option<f64>,
-    /// Last time, s.
-    pub to: Option<f64>,
-    /// Take every k-th frame, 1 to 100,000 (default 1).
-    #[schema(minimum = 1, maximum = 100_000, default = 1)]
-    pub every: Option<u64>,
-}
-
 /// What the schema cannot say: ids and muscle names without control
 /// characters, distinct muscles, a range with `from <= to`.
 impl Validate for Request {
@@ -72,17 +55,8 @@ impl Validate for Request {
         if let Some(l) = &self.activation_limits {
             l.check(r, "/activation_limits");
         }
-        if let Some(FramesRequest {
-            from: Some(a),
-            to: Some(b),
-            ..
-        }) = &self.frames
-            && a > b
-        {
-            r.error(
-                "/frames/to",
-                format!("expected to >= from, found from {a} and to {b}"),
-            );
+        if let Some(f) = &self.frames {
+            f.check(r, "/frames");
         }
     }
 }

@@ -90,7 +90,7 @@ impl Validate for Request {
 }
 
 /// The indices of the named muscles in model order, each once (default all).
-fn muscle_indices(
+pub(super) fn muscle_indices(
     names: Option<&[String]>,
     problem_model: &crate::model::LimbModel,
 ) -> Result<Vec<usize>, Invalid> {
