@@ -213,7 +213,7 @@ async fn per_frame_max_force_equals_independent_lps_and_the_one_posture_vectorma
     // The table: one row per frame and direction.
     let id = submit(&c, &s, &request(&model, &motion)).await;
     let csv = c
-        .get(s.url(&format!("/v1/jobs/{id}/result.csv")))
+        .get(s.url(&format!("/v1/jobs/{id}/result?format=csv")))
         .send()
         .await
         .unwrap();
