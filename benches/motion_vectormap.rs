@@ -97,7 +97,8 @@ async fn main() {
     );
     let mut bounds = vec![];
     let mut last = String::new();
-    for i in 0..2 {
+    // One run: about 218 M LPs (most bounds implied without an LP).
+    for i in 0..1 {
         let (id, t) = time_job(
             &c,
             &s,

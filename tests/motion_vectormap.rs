@@ -332,6 +332,18 @@ async fn bad_requests_name_the_field() {
             "no frame",
         ),
         (with("motion", json!("mo_missing")), "/motion", ""),
+        // 11 frames x 200,000 directions x (2 + 2 x 101 alphas x 8 muscles) LPs of
+        // 8 muscles x 4 dofs: 1.1e11, over the motion kind's LP-work limit.
+        (
+            {
+                let mut b = with("directions", json!({"fibonacci": 200_000}));
+                b["muscles"] = json!(leg().3);
+                b["alphas"] = (1..=101).map(|i| i as f64 / 101.0).collect();
+                b
+            },
+            "/directions",
+            "8.000e10",
+        ),
     ] {
         let p = problem(send_job(&c, &s, &body).await, 422).await;
         let errors = p["errors"]

@@ -58,14 +58,8 @@ impl JobKind for Kind {
     }
 
     fn caption(&self, params: &Value) -> Vec<String> {
-        let f = &params["frames"];
-        vec![format!(
-            "task {} · frames {}–{} s every {}",
-            params["task"].as_str().unwrap_or("?"),
-            f["from"],
-            f["to"],
-            f["every"]
-        )]
+        let task = format!("task {}", params["task"].as_str().unwrap_or("?"));
+        vec![super::motion_frames::caption(task, params)]
     }
 
     async fn prepare(

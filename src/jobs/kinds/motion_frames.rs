@@ -48,6 +48,26 @@ impl FramesRequest {
     }
 }
 
+/// Muscle names at `/muscles/i` without control characters, each listed once.
+pub fn check_muscles(r: &mut Reader, muscles: Option<&[String]>) {
+    for (i, name) in muscles.into_iter().flatten().enumerate() {
+        super::fields::check_name(r, name, &child("/muscles", i));
+        if muscles.is_some_and(|m| m[..i].contains(name)) {
+            r.error(child("/muscles", i), format!("{name:?} is listed twice"));
+        }
+    }
+}
+
+/// A motion job's caption: `subject` and the frames of its canonical
+/// parameters.
+pub fn caption(subject: String, params: &serde_json::Value) -> String {
+    let f = &params["frames"];
+    format!(
+        "{subject} · frames {}–{} s every {}",
+        f["from"], f["to"], f["every"]
+    )
+}
+
 /// Whether `model`'s moment arms hold at one posture only: it was converted
 /// from OpenSim (its `conversion` says where its moment arms come from).
 pub fn posture_dependent(model: &LimbModel) -> bool {

@@ -69,14 +69,8 @@ impl JobKind for Kind {
     }
 
     fn caption(&self, params: &Value) -> Vec<String> {
-        let f = &params["frames"];
-        vec![format!(
-            "motion {} · frames {}–{} s every {}",
-            params["motion"].as_str().unwrap_or("?"),
-            f["from"],
-            f["to"],
-            f["every"]
-        )]
+        let motion = format!("motion {}", params["motion"].as_str().unwrap_or("?"));
+        vec![super::motion_frames::caption(motion, params)]
     }
 
     fn chunked(&self) -> bool {

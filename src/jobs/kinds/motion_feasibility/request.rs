@@ -5,10 +5,11 @@ use serde::{Deserialize, Serialize};
 use utoipa::ToSchema;
 
 use crate::jobs::kinds::fields::{LimitsRequest, check_name};
+use crate::jobs::kinds::motion_frames::check_muscles;
 pub use crate::jobs::kinds::motion_frames::{FramesRequest, MAX_FRAMES};
 use crate::jobs::kinds::request::Validate;
 use crate::lp::choice::SolverChoice;
-use crate::model::fields::{Reader, child};
+use crate::model::fields::Reader;
 
 /// A `motion_feasibility` job: per frame of the motion, whether the model's
 /// muscles can produce the task, each muscle's activation range and the
@@ -44,14 +45,7 @@ impl Validate for Request {
         check_name(r, &self.model, "/model");
         check_name(r, &self.motion, "/motion");
         check_name(r, &self.task, "/task");
-        if let Some(m) = &self.muscles {
-            for (i, name) in m.iter().enumerate() {
-                check_name(r, name, &child("/muscles", i));
-                if m[..i].contains(name) {
-                    r.error(child("/muscles", i), format!("{name:?} is listed twice"));
-                }
-            }
-        }
+        check_muscles(r, self.muscles.as_deref());
         if let Some(l) = &self.activation_limits {
             l.check(r, "/activation_limits");
         }

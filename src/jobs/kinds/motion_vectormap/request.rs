@@ -5,11 +5,11 @@ use serde::{Deserialize, Serialize};
 use utoipa::ToSchema;
 
 use crate::jobs::kinds::fields::{DirectionsRequest, LimitsRequest, check_name};
-use crate::jobs::kinds::motion_frames::FramesRequest;
+use crate::jobs::kinds::motion_frames::{FramesRequest, check_muscles};
 use crate::jobs::kinds::request::Validate;
 use crate::jobs::kinds::sweep::request::AlphaList;
 use crate::lp::choice::SolverChoice;
-use crate::model::fields::{Reader, child};
+use crate::model::fields::Reader;
 
 /// A `motion_vectormap` job: per frame of the motion, the maximum endpoint
 /// force in each direction from the frame's moment arms, strengths and
@@ -50,14 +50,7 @@ impl Validate for Request {
         check_name(r, &self.model, "/model");
         check_name(r, &self.motion, "/motion");
         self.directions.check(r, "/directions");
-        if let Some(m) = &self.muscles {
-            for (i, name) in m.iter().enumerate() {
-                check_name(r, name, &child("/muscles", i));
-                if m[..i].contains(name) {
-                    r.error(child("/muscles", i), format!("{name:?} is listed twice"));
-                }
-            }
-        }
+        check_muscles(r, self.muscles.as_deref());
         if let Some(l) = &self.activation_limits {
             l.check(r, "/activation_limits");
         }
