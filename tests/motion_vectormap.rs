@@ -122,6 +122,16 @@ async fn per_frame_max_force_equals_independent_lps_and_the_one_posture_vectorma
     assert_eq!(r["time_s"].as_array().unwrap().len(), POSTURES);
     assert_eq!(r["muscles"], json!(MUSCLES));
     let names: Vec<String> = leg().3;
+    // Frames 0, 5 and 10 again, with their force polytopes' volumes.
+    let mut with_volume = request(&model, &motion);
+    with_volume["frames"] = json!({"every": 5});
+    with_volume["volume"] = json!(true);
+    let vol = result(&c, &s, &with_volume).await;
+    assert_eq!(vol["frames"], json!([0, 5, 10]));
+    assert!(
+        r.get("volume").is_none_or(Value::is_null),
+        "no volume unless asked"
+    );
     let mut worst = (0.0f64, 0.0f64);
     for k in 0..POSTURES {
         let (a, j) = frame(k);
@@ -204,6 +214,15 @@ async fn per_frame_max_force_equals_independent_lps_and_the_one_posture_vectorma
             for (x, y) in service.iter().zip(vm["max_force"].as_array().unwrap()) {
                 assert!(rel(*x, num(y)) <= 1e-9, "frame {k}: {x} vs vectormap {y}");
             }
+            // The frame picked among others has the same numbers, and the
+            // volume of the `polytope` job on the frame's matrices.
+            assert_eq!(vol["max_force"][k / 5], r["max_force"][k]);
+            let poly = result(&c, &s, &json!({"kind": "polytope", "model": id})).await;
+            let (v, want) = (num(&vol["volume"][k / 5]), num(&poly["volume"]));
+            assert!(
+                v > 0.0 && rel(v, want) <= 1e-9,
+                "frame {k}: volume {v} vs polytope {want}"
+            );
         }
     }
     eprintln!(
