@@ -10,7 +10,6 @@
 //!     MUSCLEFEAS_BENCH_SERVER_ARGS="--threads 1" cargo bench --bench motion_vectormap
 
 #[path = "../tests/common/mod.rs"]
-#[allow(dead_code)]
 mod common;
 #[path = "../tests/common/python.rs"]
 #[allow(dead_code)]
