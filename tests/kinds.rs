@@ -157,6 +157,9 @@ async fn served_defaults_are_the_canonical_parameters_defaults() {
             "optimum" => json!({"model": model, "direction": [-1, 0, 0]}),
             "activation_samples" => json!({"model": model, "direction": [-1, 0, 0], "alpha": 0.5}),
             "motion_feasibility" => json!({"model": model, "motion": motion, "task": task}),
+            "motion_vectormap" => {
+                json!({"model": model, "motion": motion, "directions": {"fibonacci": 10}})
+            }
             other => panic!("no minimal request for the new kind {other}: add one here"),
         }
     };
@@ -330,6 +333,11 @@ async fn served_results_of_every_kind_match_their_schema() {
         (
             json!({"kind": "activation_samples", "model": model,
                 "tasks": [{"direction": [-1, 0, 0], "alpha": 0.7}, {"direction": [0, 0, 1], "alpha": 1}]}),
+            vec![""],
+        ),
+        (
+            json!({"kind": "motion_vectormap", "model": model, "motion": motion, "directions": few,
+                "frames": {"every": 5}, "muscles": ["flexor"], "alphas": [0.5, 1], "volume": true}),
             vec![""],
         ),
     ];
