@@ -1,16 +1,23 @@
-// Models and motions: list, upload, inspect (dofs, muscles, moment-arm matrix).
+// Models, motions and tasks: list, upload, inspect (dofs, muscles, moment-arm
+// matrix; a task's loads).
 
 import { api, esc, hasRoute, say } from "./api.js";
 import { heatmap, legible } from "./plot.js";
 import { scale } from "./scale.js";
 
 /** The stored inputs; `selected`: the model or motion last uploaded or clicked (the forms' default). */
-export const inputs = { models: [], motions: [], selected: { model: null, motion: null } };
+export const inputs = {
+  models: [],
+  motions: [],
+  tasks: [],
+  selected: { model: null, motion: null, task: null },
+};
 
 /** Reloads both lists; calls `changed` so the job form can refresh its selects. */
 export async function refreshInputs(changed) {
   inputs.models = (await api("/v1/models")).models || [];
   inputs.motions = (await hasRoute("/v1/motions")) ? (await api("/v1/motions")).motions || [] : [];
+  inputs.tasks = (await hasRoute("/v1/tasks")) ? (await api("/v1/tasks")).tasks || [] : [];
   fill(
     "model-list",
     inputs.models,
@@ -22,6 +29,13 @@ export async function refreshInputs(changed) {
     inputs.motions,
     (m) => esc(m.name || m.id),
     (m) => inspectMotion(m.id),
+  );
+  fill(
+    "task-list",
+    inputs.tasks,
+    (t) =>
+      `${esc(t.name || t.id)} <span class="mono">${t.n_frames} times, ${t.time_range.map((v) => +v.toFixed(3)).join("–")} s</span>`,
+    (t) => inspectTask(t.id),
   );
   changed();
 }
@@ -47,9 +61,9 @@ function fill(id, items, label, onClick) {
       }
       li.classList.add("selected");
       b.setAttribute("aria-pressed", "true");
-      inputs.selected[id === "model-list" ? "model" : "motion"] = it.id;
+      inputs.selected[id.replace("-list", "")] = it.id;
       for (const s of document.querySelectorAll(
-        "#job-form select[name=model], #job-form select[name=motion]",
+        "#job-form select[name=model], #job-form select[name=motion], #job-form select[name=task]",
       )) {
         if ([...s.options].some((o) => o.value === it.id)) s.value = it.id;
       }
@@ -59,8 +73,20 @@ function fill(id, items, label, onClick) {
   }
 }
 
-/** Posts the chosen file: JSON with muscles as a model, other JSON as a motion,
- *  anything else (OpenSim .mot/.sto) as a text/plain motion. */
+/** What an uploaded file is: JSON with muscles a model, JSON with
+ *  generalized forces or an endpoint force a task, other JSON a motion; text
+ *  (OpenSim .mot/.sto) a task when its columns are inverse-dynamics
+ *  `<coordinate>_moment` / `_force` ones, else a motion. */
+function kindOf(doc, text) {
+  if (doc)
+    return doc.muscles ? "model" : doc.generalized_forces || doc.endpoint_force ? "task" : "motion";
+  const header = text
+    .split(/\r?\n/)
+    .find((l, i, all) => i > 0 && /^endheader/i.test(all[i - 1].trim()));
+  return header && /(^|\s)\S+_(moment|force)(\s|$)/.test(header) ? "task" : "motion";
+}
+
+/** Posts the chosen file to the list `kindOf` names. */
 export async function upload(file, changed) {
   const text = await file.text();
   let doc = null;
@@ -69,23 +95,21 @@ export async function upload(file, changed) {
   } catch {
     doc = null;
   }
-  const motion = !(doc && doc.muscles) && (await hasRoute("/v1/motions"));
-  if (!doc && !motion) {
+  const kind = kindOf(doc, text);
+  if (!doc && !(await hasRoute(`/v1/${kind}s`))) {
     say(`${file.name} is not JSON`, true);
     return;
   }
-  const path = motion ? "/v1/motions" : "/v1/models";
   try {
-    const r = await api(path, {
+    const r = await api(`/v1/${kind}s`, {
       method: "POST",
       body: text,
       headers: { "content-type": doc ? "application/json" : "text/plain" },
     });
-    say(`stored ${motion ? "motion" : "model"} ${r.name || ""} (${r.id})`);
-    inputs.selected[motion ? "motion" : "model"] = r.id;
+    say(`stored ${kind} ${r.name || ""} (${r.id})`);
+    inputs.selected[kind] = r.id;
     await refreshInputs(changed);
-    if (motion) inspectMotion(r.id);
-    else inspectModel(r.id);
+    ({ model: inspectModel, motion: inspectMotion, task: inspectTask })[kind](r.id);
   } catch (e) {
     say(`${file.name}: ${e.message}`, true);
   }
@@ -134,4 +158,14 @@ async function inspectMotion(id) {
     <p>${esc(m.source || "")}</p>
     <p><b>dofs</b> ${(m.dofs || []).map(esc).join(", ")}<br><b>postures</b> ${rows.length}${m.dt ? `, dt ${m.dt} s (${((rows.length - 1) * m.dt).toFixed(3)} s)` : ""}</p>
     <details><summary>JSON</summary><pre class="mono">${esc(JSON.stringify(m, null, 1).slice(0, 4000))}</pre></details>`;
+}
+
+async function inspectTask(id) {
+  const t = await api(`/v1/tasks/${id}`);
+  const cols = t.dofs || [];
+  document.getElementById("inspect").innerHTML =
+    `<h3>${esc(t.name || id)} <span class="mono">${esc(id)}</span></h3>
+    <p>${esc(t.source || "")}</p>
+    <p><b>load</b> ${t.endpoint_force ? "endpoint force (N, ground)" : `generalized forces at ${cols.map(esc).join(", ")} (N m, N for translations)`}<br><b>times</b> ${t.times.length}, ${t.times[0]}–${t.times[t.times.length - 1]} s</p>
+    <details><summary>JSON</summary><pre class="mono">${esc(JSON.stringify(t, null, 1).slice(0, 4000))}</pre></details>`;
 }

@@ -5,95 +5,29 @@
 import { ApiError, api, esc, say } from "./api.js";
 import { inputs } from "./inputs.js";
 import { defaultOf, kindNames } from "./kinds.js";
+import {
+  FormError,
+  clean,
+  directions,
+  field,
+  json,
+  limits,
+  list,
+  model,
+  motion,
+  num,
+  number,
+  numberOf,
+  opts,
+  raw,
+  readDirections,
+  select,
+  solver,
+  text,
+  vector,
+} from "./form.js";
 
-const opts = (items) =>
-  items
-    .map(
-      (m) =>
-        `<option value="${esc(m.id)}"${Object.values(inputs.selected).includes(m.id) ? " selected" : ""}>${esc(m.name || m.id)} (${esc(m.id.slice(0, 10))})</option>`,
-    )
-    .join("");
-
-// Field builders: each is a <label> carrying the request path its errors come back under.
-const field = (path, label, control, cls = "") =>
-  `<label data-path="${path}" class="${cls}">${label} ${control}<span class="field-error"></span></label>`;
-const num = (name, path, label, value, step = "any") =>
-  field(path, label, `<input name="${name}" type="number" step="${step}" value="${value}">`);
-const text = (name, path, label, value = "", size = 16, ph = "") =>
-  field(
-    path,
-    label,
-    `<input name="${name}" value="${esc(value)}" size="${size}" placeholder="${esc(ph)}">`,
-  );
-const select = (name, path, label, choices, value) =>
-  field(
-    path,
-    label,
-    `<select name="${name}">${choices.map((c) => `<option${c === value ? " selected" : ""}>${c}</option>`).join("")}</select>`,
-  );
-const model = () =>
-  field("/model", "Model", `<select name="model">${opts(inputs.models)}</select>`);
-const limits = () =>
-  text(
-    "limits",
-    "/activation_limits",
-    "Activation limits (JSON, blank: none)",
-    "",
-    20,
-    '{"sol": [0, 0.5]}',
-  );
-const solver = (kind) =>
-  select("solver", "/solver", "LP solver", ["fast", "reference"], defaultOf(kind, "/solver"));
-/** A direction set: Fibonacci count, a great circle (count and normal) or listed points. */
-const directions = (n) => `<fieldset class="dirs"><legend>Directions</legend>
-  ${select("dir_kind", "/directions", "Set", ["fibonacci", "circle", "points"], "fibonacci")}
-  <span data-when="fibonacci circle">${num("dir_count", "/directions/fibonacci", "Count", n, 1)}</span>
-  <span data-when="circle">${text("dir_normal", "/directions/circle/normal", "Plane normal x,y,z", "0,1,0", 10)}</span>
-  <span data-when="points">${field("/directions/points", "Points (x,y,z per line)", '<textarea name="dir_points" rows="2" cols="18">-1,0,0</textarea>')}</span>
-</fieldset>`;
-
-// Reading values: blank fields are left out (the server's default applies);
-// text that is not a number is sent as is, so the server's message names it.
-const raw = (f, name) => (f[name] ? f[name].value.trim() : "");
-const number = (s) => (s === "" ? undefined : Number.isFinite(Number(s)) ? Number(s) : s);
-const numberOf = (f, name) => number(raw(f, name));
-const list = (s) =>
-  s
-    .split(",")
-    .map((t) => t.trim())
-    .filter(Boolean);
-const vector = (s) => (s === "" ? undefined : list(s).map(number));
-/** Client-side error (JSON the server never saw), shown like the server's. */
-class FormError extends Error {
-  constructor(path, message) {
-    super(message);
-    this.path = path;
-  }
-}
-function json(f, name, path) {
-  const s = raw(f, name);
-  if (!s) return undefined;
-  try {
-    return JSON.parse(s);
-  } catch (e) {
-    throw new FormError(path, `not JSON: ${e.message}`);
-  }
-}
-function readDirections(f) {
-  const kind = f.dir_kind.value;
-  if (kind === "fibonacci") return { fibonacci: numberOf(f, "dir_count") };
-  if (kind === "circle")
-    return { circle: { count: numberOf(f, "dir_count"), normal: vector(raw(f, "dir_normal")) } };
-  return {
-    points: raw(f, "dir_points")
-      .split("\n")
-      .map((l) => l.trim())
-      .filter(Boolean)
-      .map(vector),
-  };
-}
-/** Leaves out undefined members (JSON.stringify would too; this keeps bodies readable in tests). */
-const clean = (o) => Object.fromEntries(Object.entries(o).filter(([, v]) => v !== undefined));
+import { MOTION_KINDS, motionParameters } from "./motionform.js";
 
 /** Form fields of each kind; `read` turns the form into the request body. */
 export const KINDS = {
@@ -154,7 +88,7 @@ export const KINDS = {
   fiber_velocity: {
     fields: () =>
       model() +
-      field("/motion", "Motion", `<select name="motion">${opts(inputs.motions)}</select>`) +
+      motion() +
       num(
         "threshold",
         "/threshold",
@@ -279,6 +213,7 @@ export const KINDS = {
         activation_limits: json(f, "limits", "/activation_limits"),
       }),
   },
+  ...MOTION_KINDS,
 };
 
 /** Shows each error next to the field whose path is its longest prefix; the rest under the form. */
@@ -426,8 +361,12 @@ function parentOf(h, jobs) {
 const expanded = new Set();
 
 const nameOf = (id) =>
-  (inputs.models.find((m) => m.id === id) || inputs.motions.find((m) => m.id === id) || {}).name ||
-  (id ? id.slice(0, 10) : "");
+  (
+    inputs.models.find((m) => m.id === id) ||
+    inputs.motions.find((m) => m.id === id) ||
+    (inputs.tasks || []).find((m) => m.id === id) ||
+    {}
+  ).name || (id ? id.slice(0, 10) : "");
 function dirs(d) {
   if (!d) return "";
   if (d.fibonacci) return `${d.fibonacci} directions`;
@@ -473,6 +412,7 @@ export function jobParameters(j) {
         limits,
       ],
       polytope: () => [p.slice_normal ? `slice ⊥ (${p.slice_normal.join(", ")})` : "", limits],
+      ...motionParameters(p, { nameOf, dirs, limits }),
     }[j.kind] || (() => [])
   )();
   return parts.filter(Boolean);

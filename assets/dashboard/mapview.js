@@ -4,7 +4,7 @@
 // a tap), the picked direction marked, and a text alternative for screen
 // readers. Maps of one view share a `MapState` (projection, centre, pick).
 
-import { css, tickLabel, ticks } from "./scale.js";
+import { css, tickLabel, ticks, valueText as fmt } from "./scale.js";
 import {
   colourRaster,
   drawMap,
@@ -17,17 +17,6 @@ import {
 } from "./sphere.js";
 
 const DEG = Math.PI / 180;
-
-/** A value to the resolution of its colour scale: decimals = ceil(-log10(span / 1000)),
- *  so solver noise (2e-10 on an activation scale of span 1) prints as 0.000. */
-function fmt(v, unitLabel, sc) {
-  if (v == null || !Number.isFinite(v)) return "no value";
-  const span = sc ? Math.abs(sc.hi - sc.lo) : Math.abs(v);
-  const decimals = span > 0 ? Math.min(6, Math.max(0, Math.ceil(-Math.log10(span / 1000)))) : 3;
-  const text = v.toFixed(decimals);
-  // No "-0.000": a value that rounds to zero is printed as zero.
-  return `${Number(text) === 0 ? (0).toFixed(decimals) : text} ${unitLabel}`.trim();
-}
 
 /** HTML of a map figure: canvas `id`, its readout, its colour bar and caption. */
 export function mapFigure(id, caption, { wide = false } = {}) {

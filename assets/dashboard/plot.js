@@ -123,8 +123,9 @@ export function frame({
   return { svg, x, y, m, pw, ph };
 }
 
-/** A line plot. `series`: [{name, xs, ys, colour, band: [lo[], hi[]], dash}];
- *  `markers`: [{x, label}] vertical lines; `hlines`: [{y, label}]. */
+/** A line plot. `series`: [{name, xs, ys, colour, band: [lo[], hi[]], dash}]
+ *  (non-finite values break the line and band); `markers`: [{x, label}]
+ *  vertical lines; `hlines`: [{y, label}]; `shade`: [[x0, x1]] grey spans. */
 export function linePlot({
   title,
   xLabel,
@@ -135,6 +136,7 @@ export function linePlot({
   width,
   height,
   legend = true,
+  shade = [],
 }) {
   const xs = series.flatMap((s) => finite(s.xs));
   const ys = series
@@ -167,26 +169,58 @@ export function linePlot({
     top: m.t,
     height: ph,
   });
-  const pts = (a, b) =>
-    a
-      .map((v, i) => (Number.isFinite(b[i]) ? `${x(v).toFixed(1)},${y(b[i]).toFixed(1)}` : ""))
-      .filter(Boolean)
-      .join(" ");
+  // Runs of consecutive points where every series `b` is finite: nulls
+  // (e.g. infeasible frames) break lines and bands instead of bridging them.
+  const runs = (n, ...bs) => {
+    const out = [];
+    let run = [];
+    for (let i = 0; i < n; i++) {
+      if (bs.every((b) => Number.isFinite(b[i]))) run.push(i);
+      else if (run.length) {
+        out.push(run);
+        run = [];
+      }
+    }
+    if (run.length) out.push(run);
+    return out;
+  };
+  const xy = (xv, yv) => `${x(xv).toFixed(1)},${y(yv).toFixed(1)}`;
+  for (const [x0, x1] of shade)
+    svg.appendChild(
+      el("rect", {
+        x: x(x0),
+        y: m.t,
+        width: Math.max(1, x(x1) - x(x0)),
+        height: ph,
+        fill: "#d0d0d0",
+        "fill-opacity": 0.6,
+        class: "shade",
+      }),
+    );
   for (const s of series) {
-    if (s.band)
+    if (!s.band) continue;
+    const [lo, hi] = s.band;
+    for (const r of runs(s.xs.length, lo, hi))
       svg.appendChild(
         el("polygon", {
-          points: `${pts(s.xs, s.band[1])} ${pts([...s.xs].reverse(), [...s.band[0]].reverse())}`,
+          points: [
+            ...r.map((i) => xy(s.xs[i], hi[i])),
+            ...[...r].reverse().map((i) => xy(s.xs[i], lo[i])),
+          ].join(" "),
           fill: s.colour,
-          "fill-opacity": 0.18,
+          "fill-opacity": s.bandOpacity ?? 0.18,
           stroke: "none",
           class: "band",
+          "data-name": s.name,
         }),
       );
   }
   for (const s of series) {
-    const line = el("polyline", {
-      points: pts(s.xs, s.ys),
+    const d = runs(s.xs.length, s.ys)
+      .map((r) => `M${r.map((i) => xy(s.xs[i], s.ys[i])).join("L")}`)
+      .join("");
+    const line = el("path", {
+      d,
       fill: "none",
       stroke: s.colour,
       "stroke-width": s.width || 1.6,
@@ -366,4 +400,71 @@ export function heatmap({
     svg.appendChild(el("text", { x, y, "font-size": 11, transform: `rotate(-60 ${x} ${y})` }, c));
   });
   return svg;
+}
+
+/** A vertical time cursor on line plot `svg` (from linePlot) over times `t`:
+ *  the pointer, a tap or the arrow keys move it to the nearest time, and the
+ *  readout `out` shows `text(k)` there; `at` (an index, or -1) is shown at
+ *  once, so a redrawn figure's readout belongs to it; `onPick(k)` runs on a
+ *  click or tap. With no `svg` the readout is cleared. Returns `{index}`, a
+ *  live view of the cursor's index. */
+export function timeCursor(svg, t, out, text, { at = -1, onPick = null } = {}) {
+  const state = { index: -1 };
+  if (!svg) {
+    out.textContent = "";
+    delete out.dataset.index;
+    return state;
+  }
+  const { x0, x1, left, width, top, height } = Object.fromEntries(
+    Object.entries(svg.dataset).map(([k, v]) => [k, +v]),
+  );
+  const xOf = (time) => left + ((time - x0) / (x1 - x0 || 1)) * width;
+  const line = svg.appendChild(
+    el("line", {
+      y1: top,
+      y2: top + height,
+      stroke: "#555",
+      "stroke-width": 1,
+      class: "cursor",
+      visibility: "hidden",
+    }),
+  );
+  svg.setAttribute("tabindex", "0");
+  if (out.id) svg.setAttribute("aria-describedby", out.id);
+  const show = (i) => {
+    const k = Math.max(0, Math.min(t.length - 1, i));
+    state.index = k;
+    line.setAttribute("x1", xOf(t[k]));
+    line.setAttribute("x2", xOf(t[k]));
+    line.setAttribute("visibility", "visible");
+    out.dataset.index = k;
+    out.textContent = text(k);
+  };
+  const nearest = (e) => {
+    const p = new DOMPoint(e.clientX, e.clientY).matrixTransform(svg.getScreenCTM().inverse());
+    const time = x0 + ((p.x - left) / width) * (x1 - x0);
+    let best = 0;
+    t.forEach((v, i) => {
+      if (Math.abs(v - time) < Math.abs(t[best] - time)) best = i;
+    });
+    return best;
+  };
+  svg.addEventListener("pointermove", (e) => show(nearest(e)));
+  // A tap (no hover on touch screens) reads too.
+  svg.addEventListener("pointerdown", (e) => show(nearest(e)));
+  if (onPick) svg.addEventListener("click", (e) => onPick(nearest(e)));
+  svg.addEventListener("keydown", (e) => {
+    const step = { ArrowLeft: -1, ArrowRight: 1 }[e.key];
+    if (step) {
+      e.preventDefault();
+      show(state.index < 0 ? 0 : state.index + step);
+      if (onPick) onPick(state.index);
+    }
+  });
+  if (at >= 0) show(at);
+  else {
+    out.textContent = out.dataset.hint || "";
+    delete out.dataset.index;
+  }
+  return state;
 }

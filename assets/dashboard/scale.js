@@ -91,6 +91,17 @@ export function tickLabel(v, ts) {
   return v.toFixed(Math.min(6, digits));
 }
 
+/** A value to the resolution of its colour scale: decimals = ceil(-log10(span / 1000)),
+ *  so solver noise (2e-10 on an activation scale of span 1) prints as 0.000. */
+export function valueText(v, unitLabel, sc) {
+  if (v == null || !Number.isFinite(v)) return "no value";
+  const span = sc ? Math.abs(sc.hi - sc.lo) : Math.abs(v);
+  const decimals = span > 0 ? Math.min(6, Math.max(0, Math.ceil(-Math.log10(span / 1000)))) : 3;
+  const text = v.toFixed(decimals);
+  // No "-0.000": a value that rounds to zero is printed as zero.
+  return `${Number(text) === 0 ? (0).toFixed(decimals) : text} ${unitLabel}`.trim();
+}
+
 /** WCAG relative luminance of an sRGB colour. */
 function luminance([r, g, b]) {
   const c = (x) => {

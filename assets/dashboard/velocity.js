@@ -8,7 +8,7 @@
 
 import { api, esc, showFigure } from "./api.js";
 import { $, caption, downloads, figurePath, loading, rendered, resultPath } from "./panel.js";
-import { el, linePlot } from "./plot.js";
+import { linePlot, timeCursor } from "./plot.js";
 
 /** Categorical colours per joint (Okabe-Ito, readable on white). */
 const JOINT = [
@@ -62,10 +62,11 @@ export async function velocityView(job, body) {
       )
       .join("")}</table></div>
     <div id="vel-traces" class="plot-box"></div>
-    <p class="readout-line"><output id="vel-cursor" class="readout mono" aria-live="polite">move over the traces (or focus them and use ← →) to read every trace at one instant</output></p>
+    <p class="readout-line"><output id="vel-cursor" class="readout mono" aria-live="polite" data-hint="move over the traces (or focus them and use ← →) to read every trace at one instant">move over the traces (or focus them and use ← →) to read every trace at one instant</output></p>
     <div class="plots"><div id="vel-convergence" class="plot-box"></div><div id="vel-angles" class="plot-box"></div></div>
     <p class="downloads" id="downloads"></p>
     <p><img class="figure" data-figure="velocity_heatmap" alt="Heatmap of every muscle's fibre velocity over the motion (server figure)"></p>`;
+  let cur = { index: -1 };
   const drawTraces = () => {
     const chosen = [...body.querySelectorAll(".trace-pick:checked")].map((c) => c.value);
     const perJoint = {};
@@ -81,13 +82,13 @@ export async function velocityView(job, body) {
         band: mc[m] ? [mc[m].p05, mc[m].p95] : null,
       };
     });
-    let at = 0;
+    let peakAt = 0;
     let top = -1;
     for (const m of chosen)
       r.nominal[m].forEach((v, i) => {
         if (Math.abs(v) > top) {
           top = Math.abs(v);
-          at = i;
+          peakAt = i;
         }
       });
     $("vel-traces").replaceChildren(
@@ -104,8 +105,8 @@ export async function velocityView(job, body) {
             ],
             markers: [
               {
-                x: t[at],
-                label: `largest |v| of the shown traces: ${top.toFixed(1)} at t = ${t[at].toFixed(3)} s`,
+                x: t[peakAt],
+                label: `largest |v| of the shown traces: ${top.toFixed(1)} at t = ${t[peakAt].toFixed(3)} s`,
               },
             ],
             height: 360,
@@ -113,7 +114,10 @@ export async function velocityView(job, body) {
         : document.createTextNode("choose muscles in the table"),
     );
     const svg = $("vel-traces").querySelector("svg");
-    if (svg) cursor(svg, t, series);
+    // The cursor's readout is rewritten from the traces now shown (or cleared).
+    const read = (k) =>
+      `t = ${t[k].toFixed(3)} s: ${series.map((s) => `${s.name} ${Number.isFinite(s.ys[k]) ? s.ys[k].toFixed(2) : "n/a"}`).join(", ")} (l_o/s)`;
+    cur = timeCursor(svg, t, $("vel-cursor"), read, { at: cur.index });
     rendered();
   };
   body.querySelectorAll(".trace-pick").forEach((c) => {
@@ -189,51 +193,4 @@ export async function velocityView(job, body) {
     "loading the heatmap…",
   );
   rendered();
-}
-
-/** A vertical time cursor on trace plot `svg` (pointer or arrow keys), snapped
- *  to the nearest interval, whose readout lists every trace's value there. */
-function cursor(svg, t, series) {
-  const { x0, x1, left, width, top, height } = Object.fromEntries(
-    Object.entries(svg.dataset).map(([k, v]) => [k, +v]),
-  );
-  const xOf = (time) => left + ((time - x0) / (x1 - x0 || 1)) * width;
-  const line = svg.appendChild(
-    el("line", {
-      y1: top,
-      y2: top + height,
-      stroke: "#555",
-      "stroke-width": 1,
-      class: "cursor",
-      visibility: "hidden",
-    }),
-  );
-  svg.setAttribute("tabindex", "0");
-  svg.setAttribute("aria-describedby", "vel-cursor");
-  let k = -1;
-  const show = (i) => {
-    k = Math.max(0, Math.min(t.length - 1, i));
-    line.setAttribute("x1", xOf(t[k]));
-    line.setAttribute("x2", xOf(t[k]));
-    line.setAttribute("visibility", "visible");
-    $("vel-cursor").dataset.index = k;
-    $("vel-cursor").textContent =
-      `t = ${t[k].toFixed(3)} s: ${series.map((s) => `${s.name} ${Number.isFinite(s.ys[k]) ? s.ys[k].toFixed(2) : "n/a"}`).join(", ")} (l_o/s)`;
-  };
-  svg.addEventListener("pointermove", (e) => {
-    const p = new DOMPoint(e.clientX, e.clientY).matrixTransform(svg.getScreenCTM().inverse());
-    const time = x0 + ((p.x - left) / width) * (x1 - x0);
-    let best = 0;
-    t.forEach((v, i) => {
-      if (Math.abs(v - time) < Math.abs(t[best] - time)) best = i;
-    });
-    show(best);
-  });
-  svg.addEventListener("keydown", (e) => {
-    const step = { ArrowLeft: -1, ArrowRight: 1 }[e.key];
-    if (step) {
-      e.preventDefault();
-      show(k < 0 ? 0 : k + step);
-    }
-  });
 }

@@ -4,6 +4,8 @@
 
 import { say } from "./api.js";
 import { monteCarloView } from "./montecarlo.js";
+import { motionFeasibilityView } from "./motion.js";
+import { motionVectormapView } from "./motionmap.js";
 import { optimumView } from "./optimum.js";
 import { $, loading } from "./panel.js";
 import { polytopeView } from "./polytope.js";
@@ -20,6 +22,8 @@ const VIEWS = {
   force_monte_carlo: monteCarloView,
   optimum: optimumView,
   activation_samples: samplesView,
+  motion_feasibility: motionFeasibilityView,
+  motion_vectormap: motionVectormapView,
 };
 
 /** Called when the dashboard submits a job of its own (app.js refreshes the list). */

@@ -38,7 +38,7 @@ macro_rules! asset {
 
 const JS: &str = "text/javascript; charset=utf-8";
 
-static ASSETS: [Asset; 21] = [
+static ASSETS: [Asset; 25] = [
     asset!("index.html", "text/html; charset=utf-8"),
     asset!("style.css", "text/css; charset=utf-8"),
     asset!("app.js", JS),
@@ -60,6 +60,10 @@ static ASSETS: [Asset; 21] = [
     asset!("polytope.js", JS),
     asset!("optimum.js", JS),
     asset!("samples.js", JS),
+    asset!("form.js", JS),
+    asset!("motionform.js", JS),
+    asset!("motion.js", JS),
+    asset!("motionmap.js", JS),
 ];
 
 /// Strong ETags of the assets, computed once.

@@ -56,7 +56,8 @@ import { mkdtempSync, readFileSync, rmSync } from "node:fs";
 import { inflateSync } from "node:zlib";
 import { createRequire } from "node:module";
 import { tmpdir } from "node:os";
-import { join } from "node:path";
+import { dirname, join } from "node:path";
+import { fileURLToPath } from "node:url";
 
 const [base, modelsDir, shotDir] = process.argv.slice(2);
 const axeSource = readFileSync(
@@ -365,6 +366,29 @@ async function overflowCheck(page, what) {
     window.innerWidth,
   ]);
   if (sw > w) throw new Error(`${what}: the page is ${sw} px wide at a ${w} px viewport`);
+}
+
+const examplesDir = join(dirname(fileURLToPath(import.meta.url)), "..", "..", "examples");
+/** An activation as the motion views print it: 3 decimals, no "-0.000". */
+const act3 = (v) => (Math.abs(v) < 5e-4 ? "0.000" : v.toFixed(3));
+
+/** Moves the pointer over line plot `sel svg` (from linePlot, drawn with
+ *  preserveAspectRatio meet) at time `time`, half-way up its axes. */
+async function pointAt(page, sel, time, click = false) {
+  const svgSel = `${sel} svg`;
+  await page.locator(svgSel).scrollIntoViewIfNeeded();
+  const b = await page.locator(svgSel).boundingBox();
+  const d = await page.evaluate((q) => {
+    const e = document.querySelector(q);
+    return { ...e.dataset, vw: e.viewBox.baseVal.width, vh: e.viewBox.baseVal.height };
+  }, svgSel);
+  const k = Math.min(b.width / d.vw, b.height / d.vh);
+  const ox = b.x + (b.width - d.vw * k) / 2;
+  const oy = b.y + (b.height - d.vh * k) / 2;
+  const x = ox + (+d.left + ((time - d.x0) / (d.x1 - d.x0)) * d.width) * k;
+  const y = oy + (+d.top + d.height / 2) * k;
+  if (click) await page.mouse.click(x, y);
+  else await page.mouse.move(x, y);
 }
 
 const inPage = (page, path) => page.evaluate(async (p) => (await fetch(p)).json(), path);
@@ -1080,7 +1104,7 @@ try {
   if (+ds.hi !== Math.max(...mcr.sd.filter(Number.isFinite)))
     throw new Error(`SD scale tops at ${ds.hi}`);
   await colourCheck(page, "mc-p05", mcr.directions, mcr.p05, "p05");
-  if (!(await page.locator("#mc-convergence polyline.series").count()))
+  if (!(await page.locator("#mc-convergence path.series").count()))
     throw new Error("no convergence curve");
   await shot("desktop-force-monte-carlo");
   await axeCheck(page, "the force Monte Carlo view");
@@ -1400,13 +1424,13 @@ try {
     throw new Error(`first row "${firstRow}", worst ${worst}`);
   const checked = await page.locator(".trace-pick:checked").count();
   if (
-    (await page.locator("#vel-traces polyline.series").count()) !== checked ||
+    (await page.locator("#vel-traces path.series").count()) !== checked ||
     !(await page.locator("#vel-traces line.marker").count())
   )
     throw new Error("traces not drawn");
   if (
-    (await page.locator("#vel-angles polyline.series").count()) !== 5 ||
-    !(await page.locator("#vel-convergence polyline.series").count())
+    (await page.locator("#vel-angles path.series").count()) !== 5 ||
+    !(await page.locator("#vel-convergence path.series").count())
   )
     throw new Error("joint angles or convergence missing");
   // The marked instant: the largest |v| of the shown traces, as served (the
@@ -1461,6 +1485,289 @@ try {
   await shot("desktop-velocity");
   await axeCheck(page, "the fibre-velocity view");
 
+  // Muscle redundancy along the demo kick: the demo leg, its kick (.mot) and
+  // a task (JSON, uploaded through the same file input) whose moments grow
+  // to 40 times the demo task's by the end, so the last frames are infeasible.
+  const demo = JSON.parse(readFileSync(join(examplesDir, "demo-task.json"), "utf8"));
+  await page.setInputFiles("#input-file", join(examplesDir, "demo-leg.json"));
+  await page.waitForSelector('#model-list button:has-text("demo-leg")');
+  await page.setInputFiles("#input-file", join(examplesDir, "demo-kick.mot"));
+  await page.waitForSelector('#motion-list button:has-text("demo-kick")');
+  const heavy = {
+    name: "demo-kick-heavy",
+    times: demo.times,
+    dofs: demo.dofs,
+    generalized_forces: demo.generalized_forces.map((row, i) =>
+      row.map((v) => v * (1 + (39 * i * i) / 4)),
+    ),
+  };
+  await page.setInputFiles("#input-file", {
+    name: "demo-kick-heavy.json",
+    mimeType: "application/json",
+    buffer: Buffer.from(JSON.stringify(heavy)),
+  });
+  await page.waitForSelector('#task-list button:has-text("demo-kick-heavy")');
+  step("the demo leg, its kick and a task uploaded through the file input");
+  const optionOf = (select, name) =>
+    page.evaluate(
+      ([sel, name]) =>
+        [...document.querySelectorAll(`${sel} option`)].find((o) => o.textContent.startsWith(name))
+          .value,
+      [select, name],
+    );
+  await page.selectOption("#job-kind", "motion_feasibility");
+  const leg = await optionOf("select[name=model]", "demo-leg");
+  await page.selectOption("select[name=model]", leg);
+  await page.selectOption(
+    "select[name=motion]",
+    await optionOf("select[name=motion]", "demo-kick"),
+  );
+  await page.selectOption(
+    "select[name=task]",
+    await optionOf("select[name=task]", "demo-kick-heavy"),
+  );
+  const mf = await submit();
+  await opened(mf, "motion_feasibility");
+  const mfr = await inPage(page, `/v1/jobs/${mf}/result`);
+  const K = mfr.time_s.length;
+  const feasibleK = mfr.feasible.map((f, k) => (f ? k : -1)).filter((k) => k >= 0);
+  const infeasibleK = mfr.feasible.map((f, k) => (f ? -1 : k)).filter((k) => k >= 0);
+  if (!feasibleK.length || !infeasibleK.length)
+    throw new Error(
+      `the heavy task: ${feasibleK.length} feasible, ${infeasibleK.length} infeasible frames`,
+    );
+  const runsOf = (ks) => ks.filter((k, i) => i === 0 || ks[i - 1] !== k - 1).length;
+  const picked = await page.evaluate(() =>
+    [...document.querySelectorAll(".range-pick:checked")].map((c) => c.value),
+  );
+  const counts = await page.evaluate(() => ({
+    series: document.querySelectorAll("#mf-ranges path.series").length,
+    bands: document.querySelectorAll("#mf-ranges polygon.band").length,
+    shade: document.querySelectorAll("#mf-ranges rect.shade").length,
+    capShade: document.querySelectorAll("#mf-capacity rect.shade").length,
+    capLine: document.querySelectorAll("#mf-capacity path.series").length,
+  }));
+  if (
+    counts.series !== picked.length ||
+    counts.bands < picked.length ||
+    counts.shade !== runsOf(infeasibleK) ||
+    counts.capShade !== runsOf(infeasibleK) ||
+    counts.capLine !== 1
+  )
+    throw new Error(
+      `motion ranges: ${JSON.stringify(counts)} for ${picked.length} muscles, infeasible ${infeasibleK}`,
+    );
+  // The readouts at a pointed feasible and infeasible frame: as served.
+  const colOf = (m) => mfr.muscles.indexOf(m);
+  for (const k of [
+    feasibleK[Math.floor(feasibleK.length / 2)],
+    infeasibleK[infeasibleK.length - 1],
+  ]) {
+    await pointAt(page, "#mf-ranges", mfr.time_s[k]);
+    await page.waitForFunction(
+      (k) => document.getElementById("mf-ranges-readout").dataset.index === String(k),
+      k,
+    );
+    const text = await page.textContent("#mf-ranges-readout");
+    const want = mfr.feasible[k]
+      ? picked.map(
+          (m) =>
+            `${m} [${act3(mfr.lower[colOf(m)][k])}, ${act3(mfr.upper[colOf(m)][k])}] optimum ${act3(mfr.optimum[colOf(m)][k])}`,
+        )
+      : [`infeasible (capacity ${mfr.capacity[k].toFixed(3)} ×): no range`];
+    if (
+      !text.startsWith(`t = ${mfr.time_s[k].toFixed(3)} s`) ||
+      want.some((w) => !text.includes(w))
+    )
+      throw new Error(`ranges readout at frame ${k}: "${text}", served ${want.join("; ")}`);
+    step(`motion ranges readout at frame ${k}: ${text}`);
+  }
+  // Unchecking a muscle redraws the plot and its readout, at the same frame.
+  {
+    const k = +(await page.getAttribute("#mf-ranges-readout", "data-index"));
+    await pointAt(page, "#mf-ranges", mfr.time_s[feasibleK[0]]);
+    const gone = picked[0];
+    await page.uncheck(`.range-pick[value="${gone}"]`);
+    const text = await page.textContent("#mf-ranges-readout");
+    if (
+      text.includes(`${gone} [`) ||
+      (await page.locator("#mf-ranges path.series").count()) !== picked.length - 1
+    )
+      throw new Error(`after unchecking ${gone} (frame ${k}): "${text}"`);
+    step(`unchecking ${gone} redraws the range plot and its readout: ${text}`);
+  }
+  for (const k of [feasibleK[0], infeasibleK[0]]) {
+    await pointAt(page, "#mf-capacity", mfr.time_s[k]);
+    await page.waitForFunction(
+      (k) => document.getElementById("mf-capacity-readout").dataset.index === String(k),
+      k,
+    );
+    const text = await page.textContent("#mf-capacity-readout");
+    const want = `capacity ${mfr.capacity[k].toFixed(3)} × (${mfr.feasible[k] ? "feasible" : mfr.status[k]}`;
+    if (!text.includes(want)) throw new Error(`capacity readout "${text}", served ${want}`);
+    step(`capacity readout at frame ${k}: ${text}`);
+  }
+  // The needed map: every cell's colour from the served lower bound, through
+  // viridis over [0, 1] (white: not needed; grey: infeasible frame).
+  const fills = await page.evaluate(() =>
+    [...document.querySelectorAll("#mf-needed g.cells rect")].map((r) => [
+      +r.dataset.s,
+      +r.dataset.k,
+      r.getAttribute("fill"),
+    ]),
+  );
+  if (fills.length !== K * mfr.muscles.length)
+    throw new Error(`needed map has ${fills.length} cells`);
+  let neededCells = 0;
+  for (const [s, k, fill] of fills) {
+    const v = mfr.lower[s][k];
+    const want =
+      !mfr.feasible[k] || v == null
+        ? "rgb(187,187,187)"
+        : v > 1e-6
+          ? `rgb(${expectedColour("viridis", 0, 1, v).join(",")})`
+          : "#ffffff";
+    if (want !== fill)
+      throw new Error(`needed map cell ${mfr.muscles[s]} frame ${k}: ${fill}, served lower ${v}`);
+    if (v > 1e-6) neededCells++;
+  }
+  {
+    const s = mfr.lower.findIndex((row) => row.some((v, k) => mfr.feasible[k] && v > 1e-6));
+    const k = mfr.lower[s].findIndex((v, k) => mfr.feasible[k] && v > 1e-6);
+    const box = await page.locator(`#mf-needed rect[data-s="${s}"][data-k="${k}"]`).boundingBox();
+    await page.mouse.move(box.x + box.width / 2, box.y + box.height / 2);
+    const text = await page.textContent("#mf-needed-readout");
+    if (
+      !text.startsWith(`${mfr.muscles[s]} at t = ${mfr.time_s[k].toFixed(3)} s`) ||
+      !text.includes(`needed, lower bound ${act3(mfr.lower[s][k])} activation`)
+    )
+      throw new Error(`needed readout "${text}", served ${mfr.lower[s][k]}`);
+    step(`needed map: ${fills.length} cells as served (${neededCells} needed); readout ${text}`);
+  }
+  await shot("desktop-motion-feasibility");
+  await axeCheck(page, "the motion_feasibility view");
+
+  // The force set along a motion: the demo push with per-frame endpoint
+  // Jacobians (the demo leg's, each entry scaled by 1 + 0.3 sin(k / 3 + r +
+  // 2 i) at frame k), uploaded as JSON.
+  const push = JSON.parse(readFileSync(join(examplesDir, "demo-motion.json"), "utf8"));
+  const legModel = JSON.parse(readFileSync(join(examplesDir, "demo-leg.json"), "utf8"));
+  push.name = "demo-push-jacobians";
+  push.endpoint_jacobians = push.angles_deg.map((_, k) =>
+    legModel.endpoint_jacobian.map((row, r) =>
+      row.map((v, i) => v * (1 + 0.3 * Math.sin(k / 3 + r + 2 * i))),
+    ),
+  );
+  await page.setInputFiles("#input-file", {
+    name: "demo-push-jacobians.json",
+    mimeType: "application/json",
+    buffer: Buffer.from(JSON.stringify(push)),
+  });
+  await page.waitForSelector('#motion-list button:has-text("demo-push-jacobians")');
+  await page.selectOption("#job-kind", "motion_vectormap");
+  await page.selectOption("select[name=model]", leg);
+  await page.selectOption(
+    "select[name=motion]",
+    await optionOf("select[name=motion]", "demo-push-jacobians"),
+  );
+  await page.fill("input[name=dir_count]", "400");
+  await page.fill("input[name=muscles]", "flexor,knee_extensor");
+  await page.fill("input[name=alphas]", "0.5,1");
+  const mv = await submit();
+  await opened(mv, "motion_vectormap");
+  const mvr = await inPage(page, `/v1/jobs/${mv}/result`);
+  const KV = mvr.time_s.length;
+  const vdirs = mvr.directions;
+  await colourCheck(page, "mvm-map", vdirs, mvr.max_force[0], "max force at frame 0");
+  const map0 = await page.evaluate(() => document.getElementById("mvm-map").toDataURL());
+  await page.fill("#mvm-frame", String(KV - 1));
+  await page.waitForFunction(
+    (f) => document.getElementById("mvm-frame-label").textContent.includes(`(frame ${f})`),
+    mvr.frames[KV - 1],
+  );
+  if (map0 === (await page.evaluate(() => document.getElementById("mvm-map").toDataURL())))
+    throw new Error("the frame slider did not redraw the map");
+  await colourCheck(page, "mvm-map", vdirs, mvr.max_force[KV - 1], `max force at frame ${KV - 1}`);
+  await readoutCheck(page, "mvm-map", vdirs, mvr.max_force[KV - 1]);
+  // The slider moved under the pointer: the readout is the new frame's.
+  await page.evaluate(() => {
+    const s = document.getElementById("mvm-frame");
+    s.value = "0";
+    s.dispatchEvent(new Event("input"));
+  });
+  const after0 = await readoutIs(
+    page,
+    "mvm-map",
+    mvr.max_force[0],
+    "N",
+    "the slider moved to frame 0",
+  );
+  if (after0.text === "") throw new Error("the map readout was cleared by the slider");
+  step(
+    `frame slider redraws the map (colours as served at frames 0 and ${KV - 1}); readout follows it: ${after0.text}`,
+  );
+  // Max force over time in the directions nearest +-x, +-y, +-z (found here by brute force).
+  const axes = [];
+  for (const axis of [0, 1, 2])
+    for (const sign of [1, -1]) {
+      const best = vdirs.reduce((b, d, i) => (sign * d[axis] > sign * vdirs[b][axis] ? i : b), 0);
+      if (!axes.includes(best)) axes.push(best);
+    }
+  const shownDirs = (await page.getAttribute("#mvm-time", "data-directions"))
+    .split(",")
+    .map(Number);
+  if (
+    shownDirs.join() !== axes.join() ||
+    (await page.locator("#mvm-time path.series").count()) !== axes.length + 1
+  )
+    throw new Error(`over-time plot directions ${shownDirs}, nearest the axes ${axes}`);
+  const topForce = Math.max(...mvr.max_force.flat().filter(Number.isFinite));
+  const dec = Math.max(0, Math.ceil(-Math.log10(topForce / 1000)));
+  {
+    const k = Math.floor(KV / 2);
+    await pointAt(page, "#mvm-time", mvr.time_s[k]);
+    await page.waitForFunction(
+      (k) => document.getElementById("mvm-time-readout").dataset.index === String(k),
+      k,
+    );
+    const text = await page.textContent("#mvm-time-readout");
+    const want = [
+      ...axes.map((i) => `d${i} ${mvr.max_force[k][i].toFixed(dec)}`),
+      `peak ${mvr.peak_force[k].toFixed(dec)}`,
+    ];
+    if (want.some((w) => !text.includes(w)))
+      throw new Error(`over-time readout "${text}", served ${want}`);
+    await pointAt(page, "#mvm-time", mvr.time_s[k], true);
+    if (+(await page.inputValue("#mvm-frame")) !== k)
+      throw new Error("a click on the plot did not move the slider");
+    step(
+      `max force over time: ${axes.length} directions and the peak; readout ${text}; a click moved the slider to frame ${k}`,
+    );
+  }
+  {
+    const box = await page.locator("#mvm-map").boundingBox();
+    await page.mouse.click(box.x + box.width * 0.3, box.y + box.height * 0.6);
+    const now = (await page.getAttribute("#mvm-time", "data-directions")).split(",");
+    if (now.length !== axes.length + 1) throw new Error(`a click on the map: directions ${now}`);
+    const k = 2;
+    await pointAt(page, "#mvm-bounds-plot", mvr.time_s[k]);
+    await page.waitForFunction(
+      (k) => document.getElementById("mvm-bounds-readout").dataset.index === String(k),
+      k,
+    );
+    const text = await page.textContent("#mvm-bounds-readout");
+    const b = mvr.bounds.flexor;
+    if (
+      !text.includes(
+        `lower bound ${act3(b.lower_min[0][k])} to ${act3(b.lower_max[0][k])}, upper bound ${act3(b.upper_min[0][k])} to ${act3(b.upper_max[0][k])}`,
+      )
+    )
+      throw new Error(`bounds readout "${text}"`);
+    step(`a click on the map adds its direction; bounds readout: ${text}`);
+  }
+  await shot("desktop-motion-vectormap");
+  await axeCheck(page, "the motion_vectormap view");
+
   // A phone: reopen each view from its URL, tap for readouts, no sideways scroll.
   phoneBrowser = await chromium.launch({
     executablePath: process.env.CHROMIUM || "/usr/bin/chromium",
@@ -1486,6 +1793,8 @@ try {
     [op, "optimum"],
     [sa, "activation_samples"],
     [saMulti, "activation_samples-tasks"],
+    [mf, "motion_feasibility"],
+    [mv, "motion_vectormap"],
   ]) {
     await mobile.setViewportSize({ width: 390, height: 844 });
     await mobile.goto(`${base}/#${hash || `job=${id}`}`);
