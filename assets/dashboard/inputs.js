@@ -130,6 +130,8 @@ function armsHeatmap(m) {
     sc,
     cell: 22,
     label: 96,
+    barLabel: "moment arm (cm)",
+    out: document.getElementById("arm-readout"),
   });
   svg.id = "moment-arms";
   return svg;
@@ -143,7 +145,8 @@ async function inspectModel(id) {
     <p><b>dofs</b> ${m.dofs.map(esc).join(", ")}<br><b>muscles</b> ${m.muscles
       .map((x) => `${esc(x.name)} (${x.max_isometric_force} N)`)
       .join(", ")}</p>
-    <p>Moment arms (cm), red positive, blue negative (hover a cell for its value):</p><div class="heatmap-box" tabindex="0"></div>
+    <p>Moment arms (cm), red positive, blue negative (point at or tap a cell for its value):</p><div class="heatmap-box" tabindex="0"></div>
+    <p><output id="arm-readout" class="readout mono" aria-live="polite"></output></p>
     <details><summary>as a table</summary><div class="table-box" tabindex="0"><table class="ma"><tr><th></th>${m.muscles.map((x) => `<th scope="col">${esc(x.name)}</th>`).join("")}</tr>
     ${(m.moment_arms || []).map((row, i) => `<tr><th scope="row">${esc(m.dofs[i])}</th>${row.map((v) => `<td>${(v * 100).toFixed(2)}</td>`).join("")}</tr>`).join("")}</table></div></details>`;
   document.querySelector("#inspect .heatmap-box").appendChild(armsHeatmap(m));

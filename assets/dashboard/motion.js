@@ -8,7 +8,7 @@
 
 import { api, esc } from "./api.js";
 import { $, caption, downloads, figurePath, rendered, resultPath } from "./panel.js";
-import { el, linePlot, timeCursor } from "./plot.js";
+import { colourBar, el, linePlot, timeCursor } from "./plot.js";
 import { MISSING, css, scale, tickLabel, ticks, valueText } from "./scale.js";
 
 /** Categorical colours (Okabe-Ito), one per chosen muscle. */
@@ -35,7 +35,7 @@ export function spans(t, bad) {
     if (!bad(k)) continue;
     let e = k;
     while (e + 1 < t.length && bad(e + 1)) e++;
-    out.push([t[k] - half(k), t[e] + half(e)]);
+    out.push([Math.max(t[0], t[k] - half(k)), Math.min(t[t.length - 1], t[e] + half(e))]);
     k = e;
   }
   return out;
@@ -246,38 +246,7 @@ export function neededMap(r, out) {
   // The colour bar and the two keys.
   const barY = yAxis + 40;
   const barW = Math.min(300, K * cw);
-  for (let i = 0; i < 60; i++)
-    svg.appendChild(
-      el("rect", {
-        x: label + (i * barW) / 60,
-        y: barY,
-        width: barW / 60 + 0.5,
-        height: 10,
-        fill: css(sc.colour((i + 0.5) / 60)),
-      }),
-    );
-  svg.appendChild(
-    el("rect", {
-      x: label,
-      y: barY,
-      width: barW,
-      height: 10,
-      fill: "none",
-      stroke: "#444",
-      class: "bar",
-    }),
-  );
-  for (const v of [0, 0.5, 1])
-    svg.appendChild(
-      el(
-        "text",
-        { x: label + v * barW, y: barY + 22, "text-anchor": "middle", "font-size": 11 },
-        String(v),
-      ),
-    );
-  svg.appendChild(
-    el("text", { x: label + barW + 8, y: barY + 9, "font-size": 11 }, "lower bound (activation)"),
-  );
+  colourBar(svg, { x: label, y: barY, width: barW, sc, label: "lower bound (activation)" });
   const keyX = label + barW + 150;
   svg.appendChild(
     el("rect", { x: keyX, y: barY, width: 10, height: 10, fill: "#fff", stroke: "#444" }),

@@ -140,7 +140,7 @@ export async function motionVectormapView(job, body, hash, setHash) {
   const drawTime = () => {
     const series = chosen.map((i, c) => ({
       short: `d${i}`,
-      name: `d${i} ${dirName(dirs[i])}`,
+      name: `d${i} (${dirs[i].map((v) => v.toFixed(2)).join(", ")})`,
       xs: t,
       ys: forces.map((row) => row[i]),
       colour: PALETTE[c % PALETTE.length],

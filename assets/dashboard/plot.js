@@ -357,8 +357,38 @@ export function histogram({
   return f.svg;
 }
 
+/** A horizontal colour bar of scale `sc` in `svg` at (x, y), `width` wide,
+ *  with ticks at round numbers and `label` (with its unit) to its right. */
+export function colourBar(svg, { x, y, width, sc, label }) {
+  const steps = 60;
+  for (let i = 0; i < steps; i++)
+    svg.appendChild(
+      el("rect", {
+        x: x + (i * width) / steps,
+        y,
+        width: width / steps + 0.5,
+        height: 10,
+        fill: css(sc.colour(sc.lo + ((sc.hi - sc.lo) * (i + 0.5)) / steps)),
+      }),
+    );
+  svg.appendChild(
+    el("rect", { x, y, width, height: 10, fill: "none", stroke: "#444", class: "bar" }),
+  );
+  const ts = ticks(sc.lo, sc.hi, 4);
+  for (const v of ts) {
+    const tx = x + ((v - sc.lo) / (sc.hi - sc.lo || 1)) * width;
+    svg.appendChild(el("line", { x1: tx, x2: tx, y1: y + 10, y2: y + 13, stroke: "#444" }));
+    svg.appendChild(
+      el("text", { x: tx, y: y + 24, "text-anchor": "middle", "font-size": 11 }, tickLabel(v, ts)),
+    );
+  }
+  svg.appendChild(el("text", { x: x + width + 8, y: y + 9, "font-size": 11 }, label));
+}
+
 /** A matrix heatmap (rows x cols) with labels; each cell has a tooltip title.
- *  `sc`: a scale (scale.js); `fmt`: a cell's value as text. */
+ *  `sc`: a scale (scale.js); `fmt`: a cell's value as text; `barLabel`: a
+ *  colour bar under the cells with that label; `out`: an <output> that reads
+ *  the cell under the pointer (or a tap, or the arrow keys once focused). */
 export function heatmap({
   title,
   rows,
@@ -368,11 +398,15 @@ export function heatmap({
   fmt = (v) => v.toFixed(2),
   cell = 24,
   label = 110,
+  barLabel = null,
+  out = null,
 }) {
-  const width = label + cols.length * cell + 10;
-  const height = label + rows.length * cell + 10;
+  const width = Math.max(label + cols.length * cell + 10, barLabel ? label + 360 : 0);
+  const height = label + rows.length * cell + 10 + (barLabel ? 36 : 0);
   const svg = el("svg", { viewBox: `0 0 ${width} ${height}`, class: "heatmap", role: "img" });
   svg.appendChild(el("title", {}, title));
+  const text = (i, j) =>
+    `${rows[i]} / ${cols[j]}: ${Number.isFinite(values[i][j]) ? fmt(values[i][j]) : "n/a"}`;
   rows.forEach((r, i) => {
     svg.appendChild(
       el(
@@ -382,15 +416,17 @@ export function heatmap({
       ),
     );
     cols.forEach((c, j) => {
-      const v = values[i][j];
       const rect = el("rect", {
         x: label + j * cell,
         y: label + i * cell,
         width: cell - 1,
         height: cell - 1,
-        fill: css(sc.colour(v)),
+        fill: css(sc.colour(values[i][j])),
+        class: "cell",
+        "data-i": i,
+        "data-j": j,
       });
-      rect.appendChild(el("title", {}, `${r} / ${c}: ${Number.isFinite(v) ? fmt(v) : "n/a"}`));
+      rect.appendChild(el("title", {}, text(i, j)));
       svg.appendChild(rect);
     });
   });
@@ -399,6 +435,37 @@ export function heatmap({
     const y = label - 4;
     svg.appendChild(el("text", { x, y, "font-size": 11, transform: `rotate(-60 ${x} ${y})` }, c));
   });
+  if (barLabel)
+    colourBar(svg, {
+      x: label,
+      y: label + rows.length * cell + 8,
+      width: Math.min(300, Math.max(120, cols.length * cell)),
+      sc,
+      label: barLabel,
+    });
+  if (out) {
+    let at = [0, 0];
+    const show = (i, j) => {
+      at = [Math.max(0, Math.min(rows.length - 1, i)), Math.max(0, Math.min(cols.length - 1, j))];
+      out.textContent = text(...at);
+      out.dataset.row = at[0];
+      out.dataset.col = at[1];
+    };
+    for (const ev of ["pointermove", "pointerdown"])
+      svg.addEventListener(ev, (e) => {
+        const c = e.target.closest && e.target.closest("rect.cell");
+        if (c) show(+c.dataset.i, +c.dataset.j);
+      });
+    svg.setAttribute("tabindex", "0");
+    svg.addEventListener("keydown", (e) => {
+      const d = { ArrowLeft: [0, -1], ArrowRight: [0, 1], ArrowUp: [-1, 0], ArrowDown: [1, 0] }[
+        e.key
+      ];
+      if (!d) return;
+      e.preventDefault();
+      show(at[0] + d[0], at[1] + d[1]);
+    });
+  }
   return svg;
 }
 

@@ -5,7 +5,7 @@
 // minimum-sum-of-squares optimum marked.
 
 import { api, esc } from "./api.js";
-import { $, caption, downloads, rendered, resultPath } from "./panel.js";
+import { $, caption, downloads, figurePath, rendered, resultPath } from "./panel.js";
 import { el, heatmap, histogram } from "./plot.js";
 import { css, scale, viridis } from "./scale.js";
 
@@ -189,6 +189,7 @@ export async function samplesView(job, body) {
       <h3>Correlation of the sampled activations</h3>
       <p class="caption">Pearson correlation over all samples: blue −1, white 0, red +1; grey: a fixed muscle.</p>
       <div id="sa-corr" class="heatmap-box"></div>
+      <p><output id="sa-corr-readout" class="readout mono" aria-live="polite"></output></p>
       <h3>Costs over the samples (red: the min-sum-of-squares optimum)</h3>
       <p id="sa-optimum"></p>
       <div id="sa-costs" class="plots"></div>`;
@@ -201,6 +202,8 @@ export async function samplesView(job, body) {
         cols: t.muscles,
         values: t.correlation.map((row) => row.map((v) => (v == null ? NaN : v))),
         sc: scale(-1, 1, "diverging"),
+        barLabel: "Pearson correlation",
+        out: $("sa-corr-readout"),
         label: 60,
         cell: Math.max(10, Math.min(24, Math.floor(560 / t.muscles.length))),
       }),
@@ -213,7 +216,18 @@ export async function samplesView(job, body) {
       $("sa-optimum").textContent =
         `The min-sum-of-squares optimum (Σ a² = ${Number(costs.optimum_sum_sq).toPrecision(4)}) lies at percentile ${Number(costs.optimum_percentile).toFixed(1)} of the sampled sums of squares.`;
     }
-    downloads("downloads", [["JSON", resultPath(job.id), `${job.id}.json`]]);
+    // The samples table and the server's figures of this task, beside the JSON.
+    const q = `?task=${k}`;
+    downloads("downloads", [
+      ...["sample_marginals", "sample_correlation", "sample_costs"].map((f) => [
+        `${f.slice(7)} SVG`,
+        figurePath(job.id, `${f}.svg`, q),
+        `${f}-task-${k}.svg`,
+      ]),
+      ["samples CSV", resultPath(job.id, "?format=csv"), `${job.id}.csv`],
+      ["samples NPZ", resultPath(job.id, "?format=npz"), `${job.id}.npz`],
+      ["JSON", resultPath(job.id), `${job.id}.json`],
+    ]);
     rendered();
   };
   if ($("sa-task")) $("sa-task").onchange = (e) => show(+e.target.value);

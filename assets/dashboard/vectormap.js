@@ -147,6 +147,7 @@ export async function vectormapView(job, body, hash, setHash, jobsChanged) {
       ["map PNG", mapPng("map2d", cap), `${file}.png`],
       ...(serverFig ? [["map SVG", serverFig, `${file}.svg`]] : []),
       ["map CSV", fieldCsv(dirs, values, file, `${cap} · ${label}`), `${file}.csv`],
+      ["all results NPZ", resultPath(job.id, "?format=npz"), `${job.id}.npz`],
       ["all results JSON", resultPath(job.id), `${job.id}.json`],
     ]);
     if (b && data.alphas.length) {

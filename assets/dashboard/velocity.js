@@ -118,6 +118,16 @@ export async function velocityView(job, body) {
     const read = (k) =>
       `t = ${t[k].toFixed(3)} s: ${series.map((s) => `${s.name} ${Number.isFinite(s.ys[k]) ? s.ys[k].toFixed(2) : "n/a"}`).join(", ")} (l_o/s)`;
     cur = timeCursor(svg, t, $("vel-cursor"), read, { at: cur.index });
+    // The traces export holds the muscles shown, not every muscle.
+    const q = chosen.length ? `?muscles=${chosen.map(encodeURIComponent).join(",")}` : "";
+    downloads("downloads", [
+      ["traces SVG", figurePath(job.id, "velocity_traces.svg", q), "velocity_traces.svg"],
+      ["traces PNG", figurePath(job.id, "velocity_traces.png", q), "velocity_traces.png"],
+      ["heatmap PNG", figurePath(job.id, "velocity_heatmap.png"), "velocity_heatmap.png"],
+      ["CSV", resultPath(job.id, "?format=csv"), `${job.id}.csv`],
+      ["NPZ", resultPath(job.id, "?format=npz"), `${job.id}.npz`],
+      ["JSON", resultPath(job.id), `${job.id}.json`],
+    ]);
     rendered();
   };
   body.querySelectorAll(".trace-pick").forEach((c) => {
@@ -156,13 +166,17 @@ export async function velocityView(job, body) {
       }),
     );
   }
-  const angles = motion.angles_deg || [];
+  // Degrees either way; time from `times` (an OpenSim .mot) or `dt`.
+  const angles =
+    motion.angles_deg ||
+    (motion.angles_rad || []).map((row) => row.map((v) => (v * 180) / Math.PI));
+  const timed = Boolean(motion.times || motion.dt);
   if (angles.length) {
-    const time = angles.map((_, k) => k * (motion.dt || 1));
+    const time = angles.map((_, k) => (motion.times ? motion.times[k] : k * (motion.dt || 1)));
     $("vel-angles").replaceChildren(
       linePlot({
         title: `Joint angles of ${motion.name || motion.id}`,
-        xLabel: motion.dt ? "time (s)" : "posture",
+        xLabel: timed ? "time (s)" : "posture",
         yLabel: "angle (°)",
         height: 260,
         series: motion.dofs.map((d, i) => ({
@@ -177,12 +191,6 @@ export async function velocityView(job, body) {
       }),
     );
   }
-  downloads("downloads", [
-    ["traces SVG", figurePath(job.id, "velocity_traces.svg"), "velocity_traces.svg"],
-    ["heatmap PNG", figurePath(job.id, "velocity_heatmap.png"), "velocity_heatmap.png"],
-    ["CSV", resultPath(job.id, "?format=csv"), `${job.id}.csv`],
-    ["JSON", resultPath(job.id), `${job.id}.json`],
-  ]);
   await loading(
     body,
     () =>

@@ -460,9 +460,26 @@ try {
   await page.waitForFunction(() =>
     document.querySelector("#inspect h3")?.textContent.startsWith("cat-birdy"),
   );
-  const cells = await page.locator("#moment-arms rect").count();
+  const cells = await page.locator("#moment-arms rect.cell").count();
   if (cells !== cat.dofs.length * cat.muscles.length)
     throw new Error(`moment-arm heatmap has ${cells} cells`);
+  // Its readout (pointer or tap: the <title> tooltips are out of a touch
+  // screen's reach) names the cell's dof and muscle and its moment arm in cm,
+  // and a colour bar labels the scale.
+  {
+    const [i, j] = [1, 3];
+    const box = await page
+      .locator(`#moment-arms rect.cell[data-i="${i}"][data-j="${j}"]`)
+      .boundingBox();
+    await page.mouse.move(box.x + box.width / 2, box.y + box.height / 2);
+    const text = await page.textContent("#arm-readout");
+    const want = `${cat.dofs[i]} / ${cat.muscles[j].name}: ${(cat.moment_arms[i][j] * 100).toFixed(2)}`;
+    if (text !== want) throw new Error(`moment-arm readout "${text}", served ${want}`);
+    const bar = await page.textContent("#moment-arms");
+    if (!bar.includes("moment arm (cm)"))
+      throw new Error("the moment-arm heatmap has no colour bar");
+    step(`moment-arm heatmap readout: ${text} (cm), colour bar labelled`);
+  }
   const heatW = await page.evaluate(
     () => document.getElementById("moment-arms").getBoundingClientRect().width,
   );
@@ -1292,7 +1309,7 @@ try {
     )
       throw new Error(`${m}: median outside its bar [${sar.lower[i]}, ${sar.upper[i]}]`);
   });
-  const corr = await page.locator("#sa-corr svg.heatmap > rect").count();
+  const corr = await page.locator("#sa-corr svg.heatmap > rect.cell").count();
   if (corr !== sar.muscles.length ** 2) throw new Error(`correlation heatmap has ${corr} cells`);
   const costs = await page.evaluate(() =>
     [...document.querySelectorAll("#sa-costs svg[data-cost]")].map((g) => ({
@@ -1481,6 +1498,22 @@ try {
   step(
     `velocity: ${worst} beyond the threshold in ${(100 * fvr.monte_carlo[worst].exceed_fraction).toFixed(1)} % of iterations; ${checked} traces, joint angles, convergence`,
   );
+  // The traces export is the traces shown: the server figure of the checked muscles only.
+  {
+    const href = await page.getAttribute('#downloads a:text-is("traces SVG")', "href");
+    const svg = await page.evaluate(async (p) => (await fetch(p)).text(), href);
+    const unshown = fvr.muscles.filter((m) => !shownM.includes(m));
+    const missing = shownM.filter((m) => !svg.includes(m));
+    const extra = unshown.filter((m) => new RegExp(`>${m}[ <(]`).test(svg));
+    if (missing.length || extra.length)
+      throw new Error(`traces SVG ${href}: lacks ${missing}, has the unshown ${extra}`);
+    const npz = await page.evaluate(
+      async (p) => [...new Uint8Array(await (await fetch(p)).arrayBuffer()).slice(0, 2)],
+      await page.getAttribute('#downloads a:text-is("NPZ")', "href"),
+    );
+    if (String.fromCharCode(...npz) !== "PK") throw new Error("the velocity NPZ is not a zip");
+    step(`velocity exports: traces SVG of the ${shownM.length} shown muscles only; NPZ offered`);
+  }
   await page.waitForSelector("img[data-figure=velocity_heatmap]");
   await shot("desktop-velocity");
   await axeCheck(page, "the fibre-velocity view");
