@@ -1559,6 +1559,22 @@ try {
     "select[name=task]",
     await optionOf("select[name=task]", "demo-kick-heavy"),
   );
+  // The frames fields: the server's message on a reversed range next to its field.
+  await page.fill("input[name=frames_from]", "0.4");
+  await page.fill("input[name=frames_to]", "0.1");
+  expectedStatus = [422];
+  await page.click("#job-submit");
+  await page.waitForFunction(
+    () => document.querySelector('label[data-path="/frames/to"] .field-error').textContent !== "",
+  );
+  expectedStatus = [];
+  {
+    const text = await page.textContent('label[data-path="/frames/to"] .field-error');
+    if (!/to >= from/.test(text)) throw new Error(`frames message: ${text}`);
+    step(`motion_feasibility form shows the server's message on /frames/to: ${text}`);
+  }
+  await page.fill("input[name=frames_from]", "");
+  await page.fill("input[name=frames_to]", "");
   const mf = await submit();
   await opened(mf, "motion_feasibility");
   const mfr = await inPage(page, `/v1/jobs/${mf}/result`);
