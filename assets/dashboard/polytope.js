@@ -234,32 +234,6 @@ function sliceSvg(slice, forces) {
     seg.appendChild(el("title", {}, `${k * 5}°: ${Number.isFinite(t) ? t.toFixed(1) : "n/a"} N`));
     svg.appendChild(seg);
   });
-  for (const [a, name] of [
-    [0, `u (${u})`],
-    [Math.PI / 2, `v (${v})`],
-  ]) {
-    svg.appendChild(
-      el("line", {
-        x1: c,
-        y1: c,
-        x2: c + 0.4 * size * Math.cos(a),
-        y2: c - 0.4 * size * Math.sin(a),
-        stroke: "#888",
-        "stroke-dasharray": "3 3",
-      }),
-    );
-    svg.appendChild(
-      el(
-        "text",
-        {
-          x: c + 0.2 * size * Math.cos(a) + 4,
-          y: c - 0.2 * size * Math.sin(a) - 4,
-          "font-size": 11,
-        },
-        name,
-      ),
-    );
-  }
   svg.appendChild(
     el("polygon", {
       points: pts.map((p) => `${c + p[0] * s},${c - p[1] * s}`).join(" "),
@@ -270,7 +244,15 @@ function sliceSvg(slice, forces) {
       class: "slice-polygon",
     }),
   );
+  sliceAxes(svg, c, s, 0.38 * size);
   svg.appendChild(actionLines(slice, forces, c, s, 0.4 * size));
+  svg.appendChild(
+    el(
+      "text",
+      { x: 10, y: size + 12, "font-size": 11 },
+      `axes: u = (${u}), v = (${v}) in ground, N`,
+    ),
+  );
   const ts = ticks(sc.lo, sc.hi, 4);
   svg.appendChild(
     el(
@@ -280,6 +262,40 @@ function sliceSvg(slice, forces) {
     ),
   );
   return svg;
+}
+
+/** The slice plane's force axes through the centre (c, c): u across, v up,
+ *  `half` px each way at `s` px per N, ticks at round forces labelled in N. */
+function sliceAxes(svg, c, s, half) {
+  const ts = ticks(-half / s, half / s, 4);
+  const axis = (x1, y1, x2, y2) =>
+    svg.appendChild(el("line", { x1, y1, x2, y2, stroke: "#555", class: "slice-axis" }));
+  axis(c - half, c, c + half, c);
+  axis(c, c + half, c, c - half);
+  for (const t of ts) {
+    const label = tickLabel(t, ts);
+    svg.appendChild(el("line", { x1: c + t * s, x2: c + t * s, y1: c, y2: c + 4, stroke: "#555" }));
+    svg.appendChild(
+      el(
+        "text",
+        { x: c + t * s, y: c + 15, "text-anchor": "middle", "font-size": 11, class: "axis-tick" },
+        label,
+      ),
+    );
+    if (t === 0) continue;
+    svg.appendChild(el("line", { x1: c - 4, x2: c, y1: c - t * s, y2: c - t * s, stroke: "#555" }));
+    svg.appendChild(
+      el(
+        "text",
+        { x: c - 6, y: c - t * s + 4, "text-anchor": "end", "font-size": 11, class: "axis-tick" },
+        label,
+      ),
+    );
+  }
+  svg.appendChild(
+    el("text", { x: c + half, y: c - 5, "text-anchor": "end", "font-size": 11 }, "u (N)"),
+  );
+  svg.appendChild(el("text", { x: c + 5, y: c - half + 10, "font-size": 11 }, "v (N)"));
 }
 
 /** Lines of action in the slice: each muscle's full-activation force f

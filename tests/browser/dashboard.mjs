@@ -1204,6 +1204,33 @@ try {
         `slice vertex ${i} drawn at ${drawn[i]}, not at scale ${sPx} about (${cx}, ${cy})`,
       );
   });
+  // The slice's force axes: each tick labelled with the force (N) at its
+  // place on the scale the polygon is drawn at (u across, v up).
+  {
+    const tickTexts = await page.evaluate(() =>
+      [...document.querySelectorAll("#slice-plot text.axis-tick")].map((e) => [
+        +e.getAttribute("x"),
+        +e.getAttribute("y"),
+        e.getAttribute("text-anchor"),
+        e.textContent,
+      ]),
+    );
+    const onU = tickTexts.filter(([, , a]) => a === "middle");
+    const onV = tickTexts.filter(([, , a]) => a === "end");
+    if (onU.length < 3 || onV.length < 2)
+      throw new Error(`slice axes: ticks ${JSON.stringify(tickTexts)}`);
+    for (const [x, , , label] of onU)
+      if (Math.abs(cx + sPx * Number(label) - x) > 0.01)
+        throw new Error(
+          `u tick "${label}" N at x ${x}, the polygon's scale puts it at ${cx + sPx * Number(label)}`,
+        );
+    for (const [, y, , label] of onV)
+      if (Math.abs(cy - sPx * Number(label) + 4 - y) > 0.01)
+        throw new Error(
+          `v tick "${label}" N at y ${y}, the polygon's scale puts it at ${cy - sPx * Number(label)}`,
+        );
+    step(`slice axes: ${onU.length} u and ${onV.length} v ticks in N on the polygon's scale`);
+  }
   let worstEnd = 0;
   if (lines.length !== cat.muscles.length)
     throw new Error(`${lines.length} lines of action for ${cat.muscles.length} muscles`);
