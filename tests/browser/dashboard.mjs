@@ -468,9 +468,9 @@ try {
   // and a colour bar labels the scale.
   {
     const [i, j] = [1, 3];
-    const box = await page
-      .locator(`#moment-arms rect.cell[data-i="${i}"][data-j="${j}"]`)
-      .boundingBox();
+    const cellAt = page.locator(`#moment-arms rect.cell[data-i="${i}"][data-j="${j}"]`);
+    await cellAt.scrollIntoViewIfNeeded();
+    const box = await cellAt.boundingBox();
     await page.mouse.move(box.x + box.width / 2, box.y + box.height / 2);
     const text = await page.textContent("#arm-readout");
     const want = `${cat.dofs[i]} / ${cat.muscles[j].name}: ${(cat.moment_arms[i][j] * 100).toFixed(2)}`;
