@@ -1527,17 +1527,20 @@ try {
   );
   // The traces export is the traces shown: the server figure of the checked muscles only.
   {
-    const href = await page.getAttribute('#downloads a:text-is("traces SVG")', "href");
-    const svg = await page.evaluate(async (p) => (await fetch(p)).text(), href);
+    const download = async (text) => {
+      const [dl] = await Promise.all([
+        page.waitForEvent("download"),
+        page.click(`#downloads a:text-is("${text}")`),
+      ]);
+      return readFileSync(await dl.path());
+    };
+    const svg = (await download("traces SVG")).toString("utf8");
     const unshown = fvr.muscles.filter((m) => !shownM.includes(m));
-    const missing = shownM.filter((m) => !svg.includes(m));
-    const extra = unshown.filter((m) => new RegExp(`>${m}[ <(]`).test(svg));
+    const missing = shownM.filter((m) => !svg.includes(`>${m}<`));
+    const extra = unshown.filter((m) => svg.includes(`>${m}<`));
     if (missing.length || extra.length)
-      throw new Error(`traces SVG ${href}: lacks ${missing}, has the unshown ${extra}`);
-    const npz = await page.evaluate(
-      async (p) => [...new Uint8Array(await (await fetch(p)).arrayBuffer()).slice(0, 2)],
-      await page.getAttribute('#downloads a:text-is("NPZ")', "href"),
-    );
+      throw new Error(`traces SVG: lacks ${missing}, has the unshown ${extra}`);
+    const npz = [...(await download("NPZ")).subarray(0, 2)];
     if (String.fromCharCode(...npz) !== "PK") throw new Error("the velocity NPZ is not a zip");
     step(`velocity exports: traces SVG of the ${shownM.length} shown muscles only; NPZ offered`);
   }
