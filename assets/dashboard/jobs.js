@@ -373,6 +373,8 @@ function dirs(d) {
   if (d.circle) return `circle of ${d.circle.count}`;
   return `${(d.points || []).length} direction${(d.points || []).length === 1 ? "" : "s"}`;
 }
+/** A direction to 3 decimals (the server keeps it normalised to 16 digits). */
+const dir3 = (d) => (d || []).map((v) => +Number(v).toFixed(3)).join(", ");
 /** The parameters that tell jobs of a kind apart (inputs' names left out). */
 export function jobParameters(j) {
   const p = j.params || {};
@@ -405,9 +407,9 @@ export function jobParameters(j) {
         `spread ${p.moment_arm_spread}`,
         limits,
       ],
-      optimum: () => [`d (${(p.direction || []).join(", ")})`, `α ${p.alpha}`, limits],
+      optimum: () => [`d (${dir3(p.direction)})`, `α ${p.alpha}`, limits],
       activation_samples: () => [
-        p.tasks ? `${p.tasks.length} tasks` : `d (${(p.direction || []).join(", ")}) α ${p.alpha}`,
+        p.tasks ? `${p.tasks.length} tasks` : `d (${dir3(p.direction)}) α ${p.alpha}`,
         `${p.samples} samples`,
         limits,
       ],

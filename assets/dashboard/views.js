@@ -3,6 +3,7 @@
 // (#job=…&muscle=…) in step so a reload reopens the same view.
 
 import { say } from "./api.js";
+import { describeJob } from "./jobs.js";
 import { monteCarloView } from "./montecarlo.js";
 import { motionFeasibilityView } from "./motion.js";
 import { motionVectormapView } from "./motionmap.js";
@@ -71,7 +72,11 @@ export function showJob(job, hash = {}) {
     return Promise.resolve();
   }
   setHash({ job: job.id });
-  return open(`${job.kind} ${job.id}`, (body) => view(job, body, hash, setHash, jobsChanged));
+  // Titled by what the job computed; the id last (a job list row's key).
+  const what = describeJob(job);
+  return open(`${job.kind}${what ? `: ${what}` : ""} · ${job.id}`, (body) =>
+    view(job, body, hash, setHash, jobsChanged),
+  );
 }
 
 /** Compares two vectormap jobs. */

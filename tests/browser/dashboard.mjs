@@ -1608,6 +1608,14 @@ try {
   const mf = await submit();
   await opened(mf, "motion_feasibility");
   const mfr = await inPage(page, `/v1/jobs/${mf}/result`);
+  {
+    // The view is titled by what the job computed, not only its id.
+    const title = await page.textContent("#view-title");
+    if (!title.startsWith("motion_feasibility: ") || !title.includes("task demo-kick-heavy"))
+      throw new Error(`view title "${title}"`);
+    step(`view title: ${title}`);
+  }
+
   const K = mfr.time_s.length;
   const feasibleK = mfr.feasible.map((f, k) => (f ? k : -1)).filter((k) => k >= 0);
   const infeasibleK = mfr.feasible.map((f, k) => (f ? -1 : k)).filter((k) => k >= 0);
