@@ -3,7 +3,10 @@
 // (#job=…&muscle=…) in step so a reload reopens the same view.
 
 import { say } from "./api.js";
+import { describeJob } from "./jobs.js";
 import { monteCarloView } from "./montecarlo.js";
+import { motionFeasibilityView } from "./motion.js";
+import { motionVectormapView } from "./motionmap.js";
 import { optimumView } from "./optimum.js";
 import { $, loading } from "./panel.js";
 import { polytopeView } from "./polytope.js";
@@ -20,6 +23,8 @@ const VIEWS = {
   force_monte_carlo: monteCarloView,
   optimum: optimumView,
   activation_samples: samplesView,
+  motion_feasibility: motionFeasibilityView,
+  motion_vectormap: motionVectormapView,
 };
 
 /** Called when the dashboard submits a job of its own (app.js refreshes the list). */
@@ -67,7 +72,11 @@ export function showJob(job, hash = {}) {
     return Promise.resolve();
   }
   setHash({ job: job.id });
-  return open(`${job.kind} ${job.id}`, (body) => view(job, body, hash, setHash, jobsChanged));
+  // Titled by what the job computed; the id last (a job list row's key).
+  const what = describeJob(job);
+  return open(`${job.kind}${what ? `: ${what}` : ""} · ${job.id}`, (body) =>
+    view(job, body, hash, setHash, jobsChanged),
+  );
 }
 
 /** Compares two vectormap jobs. */
