@@ -34,6 +34,32 @@ pub enum Command {
     Polytope(PolytopeArgs),
     /// Manage bearer tokens: once one exists, every API request needs one.
     Token(TokenArgs),
+    /// Back the database up while the server runs (SQLite: VACUUM INTO; PostgreSQL: pg_dump).
+    Backup(BackupArgs),
+    /// Restore a backup into a new SQLite path or an empty PostgreSQL database.
+    Restore(RestoreArgs),
+}
+
+#[derive(Debug, Args)]
+pub struct BackupArgs {
+    /// The database to back up (as for `serve`).
+    #[arg(long, env = "MUSCLEFEAS_DATABASE", default_value = "./musclefeas.db")]
+    pub database: String,
+    /// The backup file to write (must not exist): a SQLite database, or a
+    /// `pg_dump --format=custom` archive.
+    #[arg(long)]
+    pub to: std::path::PathBuf,
+}
+
+#[derive(Debug, Args)]
+pub struct RestoreArgs {
+    /// The backup file (from `musclefeas backup`).
+    #[arg(long)]
+    pub from: std::path::PathBuf,
+    /// Where to restore: a SQLite path that does not exist yet, or an empty
+    /// PostgreSQL database.
+    #[arg(long)]
+    pub database: String,
 }
 
 #[derive(Debug, Args)]
@@ -136,6 +162,41 @@ pub struct ServeArgs {
     pub allow_anonymous: bool,
     #[command(flatten)]
     pub limits: UserLimitArgs,
+    #[command(flatten)]
+    pub retention: RetentionArgs,
+}
+
+/// How much the database keeps (docs/operations.md, retention and quotas).
+#[derive(Debug, Args)]
+pub struct RetentionArgs {
+    /// Bytes of models, motions, tasks and results each user may hold (read and
+    /// submit tokens; administrators are exempt); uploads and submissions of a
+    /// user at or over it are refused with 413. 0: no quota.
+    #[arg(long, env = "MUSCLEFEAS_MAX_USER_BYTES", default_value_t = 0)]
+    pub max_user_bytes: u64,
+    /// Results older than this (e.g. `30d`, `12h`, `90m`, `45s`) are deleted by a
+    /// periodic sweep; their jobs become `expired` and are recomputed when
+    /// submitted again. Default: kept for ever.
+    #[arg(long, env = "MUSCLEFEAS_RESULT_TTL", value_parser = duration)]
+    pub result_ttl: Option<std::time::Duration>,
+}
+
+/// Parses a duration: a positive whole number with a unit, `s`, `m`, `h` or `d`.
+pub fn duration(s: &str) -> Result<std::time::Duration, String> {
+    let expected = || format!("expected a number with a unit s, m, h or d (e.g. 30d), found {s:?}");
+    let unit = s.chars().last().ok_or_else(expected)?;
+    let factor = match unit {
+        's' => 1,
+        'm' => 60,
+        'h' => 3600,
+        'd' => 86_400,
+        _ => return Err(expected()),
+    };
+    let n: u64 = s[..s.len() - 1].parse().map_err(|_| expected())?;
+    match n.checked_mul(factor) {
+        Some(secs) if secs > 0 => Ok(std::time::Duration::from_secs(secs)),
+        _ => Err(expected()),
+    }
 }
 
 /// Per-user limits (read and submit tokens; administrators are exempt). Each
@@ -292,4 +353,28 @@ pub struct StatsArgs {
     /// Comma-separated alphas for bound statistics (default: max force only).
     #[arg(long, value_delimiter = ',')]
     pub alphas: Option<Vec<f64>>,
+}
+
+#[cfg(test)]
+mod tests {
+    #[test]
+    fn durations_with_units() {
+        use std::time::Duration;
+        assert_eq!(super::duration("30d"), Ok(Duration::from_secs(30 * 86_400)));
+        assert_eq!(super::duration("12h"), Ok(Duration::from_secs(43_200)));
+        assert_eq!(super::duration("90m"), Ok(Duration::from_secs(5400)));
+        assert_eq!(super::duration("45s"), Ok(Duration::from_secs(45)));
+        for bad in [
+            "",
+            "d",
+            "0d",
+            "30",
+            "1.5h",
+            "-1d",
+            "30 d",
+            "99999999999999999d",
+        ] {
+            assert!(super::duration(bad).is_err(), "{bad}");
+        }
+    }
 }

@@ -41,6 +41,28 @@ fn main() -> ExitCode {
             Command::Serve(args) => serve(args).await,
             Command::Worker(args) => worker(args).await,
             Command::Token(args) => token(args).await,
+            Command::Backup(a) => {
+                let t = std::time::Instant::now();
+                let bytes = store::backup::backup(&a.database, &a.to).await?;
+                eprintln!(
+                    "backed up {} to {} ({bytes} bytes) in {:.2} s",
+                    store::redacted(&a.database),
+                    a.to.display(),
+                    t.elapsed().as_secs_f64()
+                );
+                Ok(())
+            }
+            Command::Restore(a) => {
+                let t = std::time::Instant::now();
+                let bytes = store::backup::restore(&a.from, &a.database).await?;
+                eprintln!(
+                    "restored {} ({bytes} bytes) into {} in {:.2} s",
+                    a.from.display(),
+                    store::redacted(&a.database),
+                    t.elapsed().as_secs_f64()
+                );
+                Ok(())
+            }
             Command::Vectormap(a) => {
                 let (inputs, id) = load_inputs(std::slice::from_ref(&a.model))?;
                 let mut req = json!({"kind": "vectormap", "model": id[0], "directions": directions(&a.directions)?,
@@ -221,6 +243,7 @@ async fn serve(args: ServeArgs) -> Result<(), String> {
         cors_origins: args.cors_origins,
         allowed_hosts: api::HostPolicy::new(&args.allowed_hosts, addr),
         worker_lease: Duration::from_secs_f64(args.work.lease_s),
+        max_user_bytes: args.retention.max_user_bytes,
     };
     let has_tokens = store.has_tokens().await.map_err(|e| e.to_string())?;
     if !addr.ip().is_loopback() && !has_tokens && !args.allow_anonymous {
@@ -236,6 +259,10 @@ async fn serve(args: ServeArgs) -> Result<(), String> {
             "no tokens in the database: anonymous mode, every caller is an administrator"
         );
     }
+    let sweep = args
+        .retention
+        .result_ttl
+        .map(|ttl| tokio::spawn(store::expire_loop(store.clone(), ttl)));
     let app = api::router(AppState(Arc::new(App {
         store,
         runner: runner.clone(),
@@ -263,6 +290,9 @@ async fn serve(args: ServeArgs) -> Result<(), String> {
         _ = async { drained.notified().await; tokio::time::sleep(CLOSE_LIMIT).await } => {
             tracing::warn!("connections still open {} s after the drain: closed", CLOSE_LIMIT.as_secs());
         }
+    }
+    if let Some(sweep) = sweep {
+        sweep.abort();
     }
     tracing::info!("musclefeas stopped");
     Ok(())

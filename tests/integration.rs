@@ -20,6 +20,7 @@ mod figures;
 mod flood;
 mod floors;
 mod hardening;
+mod keep;
 mod kinds;
 mod mc_workers;
 mod motion_feasibility;

@@ -184,13 +184,14 @@ pub async fn create_token(
     Ok((record, new.secret))
 }
 
-/// Who the caller is: user, role and token id (none in anonymous mode), and
-/// the per-user limits that apply to them.
+/// Who the caller is: user, role and token id (none in anonymous mode), the
+/// per-user limits that apply to them, and the storage they hold.
 #[utoipa::path(get, path = "/v1/me", tag = "tokens",
     responses((status = 200, description = "The caller", body = Me)))]
-pub async fn me(State(state): State<AppState>, caller: Caller) -> Json<Me> {
+pub async fn me(State(state): State<AppState>, caller: Caller) -> Result<Json<Me>, ApiError> {
     let l = &state.access.limits;
-    Json(Me {
+    let storage = super::keep::my_storage(&state, &caller).await?;
+    Ok(Json(Me {
         user: caller.user.clone(),
         role: caller.role,
         token: caller.token_id.clone(),
@@ -202,7 +203,8 @@ pub async fn me(State(state): State<AppState>, caller: Caller) -> Json<Me> {
             requests_per_second: l.requests_per_second,
             burst: l.burst,
         }),
-    })
+        storage,
+    }))
 }
 
 /// Create a token (administrators). The secret is in the response only.

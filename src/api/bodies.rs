@@ -51,7 +51,7 @@ pub struct Job {
     pub created_at: String,
     pub started_at: Option<String>,
     pub finished_at: Option<String>,
-    /// Why it failed (`failed` only).
+    /// Why it failed (`failed`), or why its result is gone (`expired`).
     pub error: Option<String>,
     /// Times it was started (takeovers after a lost lease count).
     pub attempts: u32,
@@ -371,6 +371,8 @@ pub struct Me {
     pub anonymous: bool,
     /// The limits that apply (none for administrators).
     pub limits: Option<Limits>,
+    /// The bytes of models, motions, tasks and results they hold, and their quota.
+    pub storage: super::keep::Storage,
 }
 
 /// A piece of work a worker holds.

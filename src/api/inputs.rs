@@ -59,6 +59,8 @@ pub async fn store_document<S: Serialize, T: Serialize>(
     let id = content_id(prefix, &canonical);
     let out = stored(id.clone());
     let summary = serde_json::to_value(summary(&out)).expect("a summary serialises");
+    let body = serde_json::to_vec(&canonical).expect("value serialises");
+    super::keep::check_upload(state, caller, kind, &id, body.len() as u64).await?;
     let new = state
         .store
         .put_document(
@@ -67,7 +69,7 @@ pub async fn store_document<S: Serialize, T: Serialize>(
                 kind,
                 name,
                 summary,
-                body: serde_json::to_vec(&canonical).expect("value serialises"),
+                body,
                 created_at: now_rfc3339(),
             },
             &caller.user,

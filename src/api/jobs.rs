@@ -76,6 +76,7 @@ pub async fn post_job(
     if caller.is_limited() {
         check_size(prepared.size, limits)?;
     }
+    super::keep::check_quota(&state, &caller, 0).await?;
     let submitted = state
         .store
         .submit_job(

@@ -10,6 +10,7 @@ pub mod figures;
 pub mod guard;
 pub mod inputs;
 pub mod jobs;
+pub mod keep;
 pub mod kinds;
 pub mod reads;
 pub mod results;
@@ -58,6 +59,8 @@ pub struct ApiConfig {
     /// A worker whose last heartbeat is older than this is reported dead (the
     /// deployment's lease: after it, its work goes to others).
     pub worker_lease: Duration,
+    /// Bytes a limited user may hold (`store::Usage`); 0: no quota.
+    pub max_user_bytes: u64,
 }
 
 impl Default for ApiConfig {
@@ -69,6 +72,7 @@ impl Default for ApiConfig {
             cors_origins: vec![],
             allowed_hosts: HostPolicy::Any,
             worker_lease: Duration::from_secs(10),
+            max_user_bytes: 0,
         }
     }
 }
@@ -109,11 +113,12 @@ fn routes() -> (Router<AppState>, utoipa::openapi::OpenApi) {
     let (router, mut spec) = OpenApiRouter::with_openapi(ApiDoc::openapi())
         .routes(routes!(healthz))
         .routes(routes!(inputs::post_model, inputs::list_models))
-        .routes(routes!(inputs::get_model))
+        .routes(routes!(inputs::get_model, keep::delete_model))
         .routes(routes!(inputs::post_motion, inputs::list_motions))
-        .routes(routes!(inputs::get_motion))
+        .routes(routes!(inputs::get_motion, keep::delete_motion))
         .routes(routes!(inputs::post_task, inputs::list_tasks))
-        .routes(routes!(inputs::get_task))
+        .routes(routes!(inputs::get_task, keep::delete_task))
+        .routes(routes!(keep::list_usage))
         .routes(routes!(kinds::list_kinds))
         .routes(routes!(jobs::post_job, jobs::list_jobs))
         .routes(routes!(jobs::get_job, jobs::delete_job))

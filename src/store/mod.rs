@@ -9,6 +9,8 @@
 //! lost) loses the lease and any other worker takes the work over; only the
 //! lease holder's finish counts, so a result is stored once.
 
+pub mod backup;
+mod keep;
 pub mod postgres;
 mod sql;
 pub mod sqlite;
@@ -63,6 +65,9 @@ pub enum JobStatus {
     Succeeded,
     Failed,
     Cancelled,
+    /// Succeeded, and its result was deleted by the result TTL (`--result-ttl`):
+    /// submitting the same request again recomputes it.
+    Expired,
 }
 
 impl JobStatus {
@@ -73,6 +78,7 @@ impl JobStatus {
             JobStatus::Succeeded => "succeeded",
             JobStatus::Failed => "failed",
             JobStatus::Cancelled => "cancelled",
+            JobStatus::Expired => "expired",
         }
     }
 
@@ -83,6 +89,7 @@ impl JobStatus {
             "succeeded" => JobStatus::Succeeded,
             "failed" => JobStatus::Failed,
             "cancelled" => JobStatus::Cancelled,
+            "expired" => JobStatus::Expired,
             _ => return None,
         })
     }
@@ -90,7 +97,7 @@ impl JobStatus {
     pub fn is_finished(self) -> bool {
         matches!(
             self,
-            JobStatus::Succeeded | JobStatus::Failed | JobStatus::Cancelled
+            JobStatus::Succeeded | JobStatus::Failed | JobStatus::Cancelled | JobStatus::Expired
         )
     }
 }
@@ -312,7 +319,7 @@ pub trait Documents: Send + Sync + 'static {
 #[async_trait]
 pub trait Queue: Send + Sync + 'static {
     /// Queues a job unless an identical one is queued, running or succeeded;
-    /// a failed or cancelled one is queued again. Either way `owner` owns it
+    /// a failed, cancelled or expired one is queued again. Either way `owner` owns it
     /// afterwards (and a cancel of theirs is undone). New work is refused when
     /// `limits` are reached; joining existing work never is.
     async fn submit_job(
@@ -454,9 +461,11 @@ pub trait Tokens: Send + Sync + 'static {
 
 /// The whole storage interface: every capability. Callers that need only some
 /// take `&dyn Documents`, `&dyn Queue`, `&dyn Workers` or `&dyn Tokens`.
-pub trait Store: Documents + Queue + Workers + Tokens {}
+pub trait Store: Documents + Queue + Workers + Tokens + Keeping {}
 
-impl<T: Documents + Queue + Workers + Tokens + ?Sized> Store for T {}
+impl<T: Documents + Queue + Workers + Tokens + Keeping + ?Sized> Store for T {}
+
+pub use keep::{DocDeleted, Holding, Keeping, Usage, expire_loop};
 
 /// Current Unix time in milliseconds.
 pub fn now_ms() -> i64 {

@@ -12,6 +12,7 @@ use std::time::Duration;
 use sqlx::postgres::{PgConnectOptions, PgConnection, PgPoolOptions};
 use sqlx::{Connection, PgPool};
 
+use super::keep::keep_store;
 use super::sql::{Dialect, sql_store};
 
 pub struct PgStore {
@@ -79,3 +80,5 @@ impl PgStore {
 }
 
 sql_store!(PgStore, sqlx::Postgres, sqlx::postgres::PgRow, DIALECT);
+// Autovacuum makes deleted rows' space reusable (docs/operations.md).
+keep_store!(PgStore, DIALECT, None);

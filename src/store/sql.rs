@@ -347,7 +347,10 @@ macro_rules! sql_store {
                     .map(|r| Self::job_from_row(&r))
                     .transpose()?;
                 if let Some(job) = &existing
-                    && !matches!(job.status, JobStatus::Failed | JobStatus::Cancelled)
+                    && !matches!(
+                        job.status,
+                        JobStatus::Failed | JobStatus::Cancelled | JobStatus::Expired
+                    )
                 {
                     Self::own_job(&mut *tx, id, owner).await?;
                     tx.commit().await?;

@@ -17,6 +17,7 @@ use std::time::Duration;
 use sqlx::SqlitePool;
 use sqlx::sqlite::{SqliteConnectOptions, SqliteJournalMode, SqlitePoolOptions, SqliteSynchronous};
 
+use super::keep::keep_store;
 use super::sql::{Dialect, sql_store};
 
 /// Page size of a new database file (an existing one keeps its own). Results
@@ -96,3 +97,4 @@ async fn checkpoint_loop(pool: SqlitePool) {
 }
 
 sql_store!(SqliteStore, sqlx::Sqlite, sqlx::sqlite::SqliteRow, DIALECT);
+keep_store!(SqliteStore, DIALECT, Some("PRAGMA incremental_vacuum"));

@@ -283,6 +283,15 @@ impl Server {
         Self::start_on(dir, db, None, extra)
     }
 
+    /// Starts a server on the SQLite file `database` (e.g. a restored backup) in `dir`.
+    pub fn on_sqlite_file(
+        dir: std::sync::Arc<tempfile::TempDir>,
+        database: String,
+        extra: &[&str],
+    ) -> Server {
+        Self::start_on(dir, database, None, extra)
+    }
+
     /// Starts a server on a fresh SQLite database logging everything (RUST_LOG=trace).
     pub fn start_traced(extra: &[&str]) -> Server {
         let dir = std::sync::Arc::new(tempfile::tempdir().expect("tempdir"));
