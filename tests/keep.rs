@@ -112,13 +112,15 @@ async fn run_all(c: &reqwest::Client, s: &Server, requests: &[Value]) -> Vec<Str
     ids
 }
 
-/// Every job's stored result on `a` and `b` is the same bytes.
-async fn same_results(c: &reqwest::Client, a: &Server, b: &Server, ids: &[String]) {
+/// Every job's result on `a` and `b` is the same bytes, read with `query`:
+/// none for a stored result; `?format=csv` (its numbers, without the
+/// provenance's compute time) for one each server computed.
+async fn same_results(c: &reqwest::Client, a: &Server, b: &Server, ids: &[String], query: &str) {
     for id in ids {
-        let (sa, ra) = get_bytes(c, a.url(&format!("/v1/jobs/{id}/result"))).await;
-        let (sb, rb) = get_bytes(c, b.url(&format!("/v1/jobs/{id}/result"))).await;
+        let (sa, ra) = get_bytes(c, a.url(&format!("/v1/jobs/{id}/result{query}"))).await;
+        let (sb, rb) = get_bytes(c, b.url(&format!("/v1/jobs/{id}/result{query}"))).await;
         assert_eq!((sa, sb), (200, 200), "{id}");
-        assert!(ra == rb, "result of {id} differs after the restore");
+        assert!(ra == rb, "result of {id} differs on the restored database");
     }
 }
 
@@ -131,7 +133,7 @@ async fn sqlite_backup_while_a_job_runs_restores_every_result() {
     let c = client();
     let inputs = stored_inputs(&c, &s).await;
     let done = run_all(&c, &s, &finished_jobs(&inputs)).await;
-    let long = submit(&c, &s, &sweep(&inputs.cat, 60_000)).await;
+    let long = submit(&c, &s, &sweep(&inputs.cat, 40_000)).await;
     let queued = submit(&c, &s, &sweep(&inputs.cat, 3000)).await;
     poll_job(&c, &s, &long, 60, |v| v["status"] == "running")
         .await
@@ -178,8 +180,10 @@ async fn sqlite_backup_while_a_job_runs_restores_every_result() {
     assert!(!ok && log.contains("not a musclefeas backup"), "{log}");
     assert!(!Path::new(&other).exists());
 
-    let r = Server::on_sqlite_file(dir.clone(), fresh, &["--workers", "1"]);
-    same_results(&c, &s, &r, &done).await;
+    // The same threads as `s`: a sweep's provenance (LPs solved, bounds found
+    // without one) depends on how its directions are shared among threads.
+    let r = Server::on_sqlite_file(dir.clone(), fresh, &["--workers", "1", "--threads", "1"]);
+    same_results(&c, &s, &r, &done, "").await;
     for (kind, route) in [
         ("models", "/v1/models"),
         ("motions", "/v1/motions"),
@@ -195,7 +199,7 @@ async fn sqlite_backup_while_a_job_runs_restores_every_result() {
         let v = wait_job(&c, &s, id, 300).await;
         assert_eq!(v["status"], "succeeded", "{v}");
     }
-    same_results(&c, &s, &r, &[long, queued]).await;
+    same_results(&c, &s, &r, &[long, queued], "?format=csv").await;
 }
 
 /// PostgreSQL: `musclefeas backup` runs pg_dump and `restore` pg_restore into
@@ -218,7 +222,7 @@ async fn postgres_backup_restores_every_result() {
     let (ok, log) = musclefeas(&["restore", "--from", &file_s, "--database", &fresh.url]);
     assert!(ok, "{log}");
     let r = Server::start_pg(&fresh, &[]);
-    same_results(&c, &s, &r, &done).await;
+    same_results(&c, &s, &r, &done, "").await;
     let v = wait_job(&c, &r, &queued, 300).await;
     assert_eq!(v["status"], "succeeded", "{v}");
     let cli = cli_vectormap("cat-birdy.json", &["--fibonacci", "2000"]);
@@ -393,8 +397,10 @@ async fn results_expire_after_the_ttl_and_are_recomputed() {
     let cat = post_model(&c, &s, model_bytes("cat-birdy.json")).await;
     let id = submit(&c, &s, &sweep(&cat, 10_000)).await;
     assert_eq!(wait_job(&c, &s, &id, 120).await["status"], "succeeded");
-    let (status, first) = get_bytes(&c, s.url(&format!("/v1/jobs/{id}/result"))).await;
+    let csv = s.url(&format!("/v1/jobs/{id}/result?format=csv"));
+    let (status, first) = get_bytes(&c, csv.clone()).await;
     assert_eq!(status, 200);
+    let computed = get_json(&c, s.url(&format!("/v1/jobs/{id}/result?muscles=adf"))).await;
     let stored = get_json(&c, s.url("/v1/me")).await["storage"]["results"]["bytes"]
         .as_u64()
         .unwrap();
@@ -432,9 +438,15 @@ async fn results_expire_after_the_ttl_and_are_recomputed() {
     assert_eq!(again["id"], id.as_str());
     assert_eq!(again["status"], "queued");
     assert_eq!(wait_job(&c, &s, &id, 120).await["status"], "succeeded");
-    let (status, second) = get_bytes(&c, s.url(&format!("/v1/jobs/{id}/result"))).await;
+    let (status, second) = get_bytes(&c, csv).await;
     assert_eq!(status, 200);
     assert!(first == second, "recomputed result differs");
+    // A new computation, not a copy of the first kept by the server.
+    let again = get_json(&c, s.url(&format!("/v1/jobs/{id}/result?muscles=adf"))).await;
+    assert_ne!(
+        computed["provenance"]["timings"], again["provenance"]["timings"],
+        "the expired result was served again"
+    );
 }
 
 /// Backup and restore times of a SQLite database holding the paper's sweep

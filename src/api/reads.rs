@@ -331,5 +331,8 @@ pub async fn find_succeeded(
         })?;
         Ok(bytes)
     };
-    Ok((job, state.reads.get(id, fetch).await?))
+    // Keyed by when it finished too: a result recomputed after it expired
+    // (`--result-ttl`) is a new one, not the copy read before.
+    let key = format!("{id}@{}", job.finished_at.as_deref().unwrap_or_default());
+    Ok((job, state.reads.get(&key, fetch).await?))
 }
