@@ -449,44 +449,67 @@ async fn results_expire_after_the_ttl_and_are_recomputed() {
     );
 }
 
-/// Backup and restore times of a SQLite database holding the paper's sweep
+/// Backup and restore times of a database holding the paper's sweep
 /// (cat-birdy, 10,000 directions, every muscle, six alphas), then also a
-/// 100,000-direction sweep (docs/operations.md "Backups"). A measurement:
-/// `cargo test --release --test integration keep::backup_and_restore_times -- --ignored --nocapture`.
-#[tokio::test]
-#[ignore = "a measurement; run by hand"]
-async fn backup_and_restore_times() {
-    let s = Server::start(&[]);
+/// 100,000-direction sweep, on SQLite and on PostgreSQL (docs/operations.md
+/// "Backups"). A measurement: `cargo test --release --test integration
+/// keep::backup_and_restore_times -- --ignored --nocapture --test-threads 1`.
+async fn backup_and_restore_times(backend: Backend) {
+    let s = Server::on(backend, &[]);
     let c = client();
     let cat = post_model(&c, &s, model_bytes("cat-birdy.json")).await;
     for dirs in [10_000, 100_000] {
         run_all(&c, &s, &[sweep(&cat, dirs)]).await;
         tokio::time::sleep(Duration::from_secs(1)).await; // checkpointed
         let (mut backups, mut restores) = (vec![], vec![]);
+        let mut sizes = (0, 0);
         for k in 0..3 {
-            let to = s.dir.path().join(format!("b{dirs}-{k}.db"));
+            let to = s.dir.path().join(format!("b{dirs}-{k}.backup"));
             let to = to.to_string_lossy().into_owned();
             let t = Instant::now();
             let (ok, log) = musclefeas(&["backup", "--database", &s.database, "--to", &to]);
             assert!(ok, "{log}");
             backups.push(t.elapsed().as_secs_f64());
-            let back = format!("{to}.restored");
+            let fresh = (backend == Backend::Postgres).then(PgDb::create);
+            let back = match &fresh {
+                Some(db) => db.url.clone(),
+                None => format!("{to}.restored"),
+            };
             let t = Instant::now();
             let (ok, log) = musclefeas(&["restore", "--from", &to, "--database", &back]);
             assert!(ok, "{log}");
             restores.push(t.elapsed().as_secs_f64());
-            if k == 2 {
-                eprintln!(
-                    "database {} bytes, backup {} bytes after the {dirs}-direction sweep: \
-                     backup {:?} s (median {:.3}), restore {:?} s (median {:.3})",
-                    file_size(&s.database),
-                    file_size(&to),
-                    backups,
-                    median(backups.clone()),
-                    restores,
-                    median(restores.clone())
-                );
-            }
+            sizes = (
+                match &s.pg {
+                    Some(db) => {
+                        db.scalar("SELECT pg_database_size(current_database())")
+                            .await as u64
+                    }
+                    None => file_size(&s.database),
+                },
+                file_size(&to),
+            );
         }
+        eprintln!(
+            "{backend:?}: database {} bytes, backup {} bytes after the {dirs}-direction sweep: \
+             backup {backups:?} s (median {:.3}), restore {restores:?} s (median {:.3})",
+            sizes.0,
+            sizes.1,
+            median(backups.clone()),
+            median(restores.clone())
+        );
+    }
+}
+
+mod backup_and_restore_times {
+    #[tokio::test]
+    #[ignore = "a measurement; run by hand"]
+    async fn sqlite() {
+        super::backup_and_restore_times(crate::common::Backend::Sqlite).await
+    }
+    #[tokio::test]
+    #[ignore = "a measurement; run by hand"]
+    async fn postgres() {
+        super::backup_and_restore_times(crate::common::Backend::Postgres).await
     }
 }

@@ -8,8 +8,8 @@
 //! copies it to a database path that does not exist yet; the next `serve`
 //! migrates it forward.
 //!
-//! PostgreSQL: `pg_dump --format=custom` (a consistent snapshot, online) and
-//! `pg_restore` into an empty database, the PostgreSQL client tools' own.
+//! PostgreSQL: `pg_dump --format=custom --compress=0` (a consistent snapshot,
+//! online) and `pg_restore` into an empty database, the client tools' own.
 
 use std::path::{Path, PathBuf};
 use std::str::FromStr;
@@ -34,6 +34,10 @@ pub async fn backup(database: &str, to: &Path) -> Result<u64, String> {
             "pg_dump",
             &[
                 "--format=custom",
+                // Results are zstd frames already: zlib (the default, level 6)
+                // only wins back bytea's hex text, at 5x the time (a 100,000-
+                // direction sweep: 21 s for 97 MB against 4.0 s for 173 MB).
+                "--compress=0",
                 "--no-owner",
                 &format!("--file={}", partial.display()),
                 &format!("--dbname={database}"),
