@@ -203,6 +203,7 @@ mod tests {
                 cors_origins: vec![],
                 allowed_hosts: api::HostPolicy::new(&[], addr),
                 worker_lease: Duration::from_secs(10),
+                max_user_bytes: 0,
             },
             access: api::auth::Access::new(Default::default()),
             submissions: api::submissions::Submissions::new(1),
