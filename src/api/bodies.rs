@@ -9,10 +9,11 @@ use utoipa::ToSchema;
 use crate::access::Role;
 use crate::store::{JobRecord, JobStatus, TokenRecord};
 
-/// `GET /healthz`.
+/// `GET /healthz` and `GET /readyz`.
 #[derive(Debug, Serialize, ToSchema)]
 pub struct Health {
-    /// Always `ok` (the database answered).
+    /// `ok` (`/healthz`: the process serves) or `ready` (`/readyz`: and the
+    /// database answers with every migration applied).
     #[schema(example = "ok")]
     pub status: String,
 }

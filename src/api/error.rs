@@ -9,6 +9,8 @@ use axum::http::{HeaderValue, StatusCode, header};
 use axum::response::{IntoResponse, Response};
 use serde::Serialize;
 
+use crate::jobs::error::PrepareError;
+use crate::jobs::inputs::StoreFailure;
 use crate::model::fields::{FieldError, Invalid, Malformed};
 use crate::result::error::RenderError;
 use crate::store::StoreError;
@@ -44,10 +46,22 @@ pub enum ApiError {
     /// 408: no answer within the request timeout.
     #[error("no answer within {} s; the request was abandoned", .0.as_secs_f64())]
     Timeout(std::time::Duration),
+    /// 503 with Retry-After seconds: the database is unreachable or restarting
+    /// (a store failure that passes); the detail is logged, never sent.
+    #[error("{0}")]
+    Unavailable(String, u64),
     /// 500: the detail is logged, never sent.
     #[error("{0}")]
     Internal(String),
 }
+
+/// Retry-After of a 503 while the database is unreachable: about the time
+/// PostgreSQL takes to restart.
+pub const UNAVAILABLE_RETRY_S: u64 = 5;
+
+/// The detail a client gets while the database is unreachable.
+const UNAVAILABLE_DETAIL: &str =
+    "the database is unreachable, restarting or not yet migrated; retry after Retry-After seconds";
 
 /// The detail a client gets for any internal error.
 const INTERNAL_DETAIL: &str =
@@ -85,6 +99,7 @@ impl ApiError {
             ApiError::Forbidden(_) => StatusCode::FORBIDDEN,
             ApiError::MethodNotAllowed => StatusCode::METHOD_NOT_ALLOWED,
             ApiError::Timeout(_) => StatusCode::REQUEST_TIMEOUT,
+            ApiError::Unavailable(..) => StatusCode::SERVICE_UNAVAILABLE,
             ApiError::Internal(_) => StatusCode::INTERNAL_SERVER_ERROR,
         }
     }
@@ -102,6 +117,7 @@ impl ApiError {
             ApiError::Forbidden(_) => "forbidden",
             ApiError::MethodNotAllowed => "method-not-allowed",
             ApiError::Timeout(_) => "timeout",
+            ApiError::Unavailable(..) => "unavailable",
             ApiError::Internal(_) => "internal",
         }
     }
@@ -128,6 +144,7 @@ impl ApiError {
                 (d.clone(), errors.clone())
             }
             ApiError::Internal(_) => (INTERNAL_DETAIL.to_string(), vec![]),
+            ApiError::Unavailable(..) => (UNAVAILABLE_DETAIL.to_string(), vec![]),
             other => (other.to_string(), vec![]),
         };
         Problem {
@@ -181,8 +198,10 @@ pub fn panic_response(payload: Box<dyn std::any::Any + Send + 'static>) -> Respo
 
 impl IntoResponse for ApiError {
     fn into_response(self) -> Response {
-        if let ApiError::Internal(e) = &self {
-            tracing::error!(error = %e, "internal error");
+        match &self {
+            ApiError::Internal(e) => tracing::error!(error = %e, "internal error"),
+            ApiError::Unavailable(e, _) => tracing::warn!(error = %e, "database unavailable"),
+            _ => {}
         }
         let mut resp = (self.status(), axum::Json(self.problem())).into_response();
         resp.headers_mut().insert(
@@ -190,7 +209,7 @@ impl IntoResponse for ApiError {
             HeaderValue::from_static("application/problem+json"),
         );
         match self {
-            ApiError::TooManyRequests(_, secs, _) => {
+            ApiError::TooManyRequests(_, secs, _) | ApiError::Unavailable(_, secs) => {
                 resp.headers_mut()
                     .insert(header::RETRY_AFTER, HeaderValue::from(secs));
             }
@@ -222,9 +241,30 @@ impl From<Malformed> for ApiError {
     }
 }
 
+/// A store failure that passes (the database unreachable or restarting) is a
+/// 503 with Retry-After; any other is internal.
 impl From<StoreError> for ApiError {
     fn from(e: StoreError) -> Self {
-        ApiError::Internal(e.to_string())
+        StoreFailure::of(&e).into()
+    }
+}
+
+impl From<StoreFailure> for ApiError {
+    fn from(f: StoreFailure) -> Self {
+        if f.transient {
+            ApiError::Unavailable(f.message, UNAVAILABLE_RETRY_S)
+        } else {
+            ApiError::Internal(f.message)
+        }
+    }
+}
+
+impl From<PrepareError> for ApiError {
+    fn from(e: PrepareError) -> Self {
+        match e {
+            PrepareError::Invalid(i) => i.into(),
+            PrepareError::Store(f) => f.into(),
+        }
     }
 }
 

@@ -8,6 +8,7 @@ pub mod error;
 pub mod extract;
 pub mod figures;
 pub mod guard;
+pub mod health;
 pub mod inputs;
 pub mod jobs;
 pub mod kinds;
@@ -107,7 +108,8 @@ struct ApiDoc;
 /// The routes and their OpenAPI description, from the same `routes!` lines.
 fn routes() -> (Router<AppState>, utoipa::openapi::OpenApi) {
     let (router, mut spec) = OpenApiRouter::with_openapi(ApiDoc::openapi())
-        .routes(routes!(healthz))
+        .routes(routes!(health::healthz))
+        .routes(routes!(health::readyz))
         .routes(routes!(inputs::post_model, inputs::list_models))
         .routes(routes!(inputs::get_model))
         .routes(routes!(inputs::post_motion, inputs::list_motions))
@@ -355,18 +357,4 @@ impl MakeRequestId for Counter {
             .ok()
             .map(RequestId::new)
     }
-}
-
-/// Service health.
-#[utoipa::path(get, path = "/healthz", tag = "health",
-    responses((status = 200, description = "The database is open", body = bodies::Health),
-        (status = 500, description = "The database does not answer", body = error::Problem, content_type = "application/problem+json")))]
-async fn healthz(state: axum::extract::State<AppState>) -> Result<Json<bodies::Health>, ApiError> {
-    state
-        .store
-        .count_jobs(crate::store::JobStatus::Queued)
-        .await?;
-    Ok(Json(bodies::Health {
-        status: "ok".into(),
-    }))
 }

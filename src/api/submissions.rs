@@ -17,9 +17,8 @@ use tokio::sync::{OnceCell, Semaphore, SemaphorePermit};
 
 use super::ApiError;
 use crate::access::Principal;
-use crate::jobs::inputs::StoreInputs;
 use crate::jobs::kinds::kind::JobSize;
-use crate::jobs::spec::prepare;
+use crate::jobs::spec::prepare_stored;
 use crate::store::Store;
 
 /// Most distinct requests remembered; the memory is cleared when full.
@@ -79,10 +78,8 @@ impl Submissions {
             let runtime = tokio::runtime::Handle::current();
             tokio::task::spawn_blocking(move || {
                 let request = crate::model::fields::parse_json(&body)?;
-                let p = runtime.block_on(prepare(
-                    &request,
-                    &StoreInputs(store.as_ref(), caller.scope()),
-                ))?;
+                let p =
+                    runtime.block_on(prepare_stored(&request, store.as_ref(), caller.scope()))?;
                 Ok::<_, ApiError>(Ready {
                     size: p.spec.size(),
                     id: p.id,

@@ -14,12 +14,64 @@ pub trait Inputs: Send + Sync {
 
 /// The store as a source of inputs: the documents within a scope (a user's own,
 /// so nobody computes on another's unpublished model by guessing its id).
-pub struct StoreInputs<'a>(pub &'a dyn Store, pub Scope<'a>);
+///
+/// The kinds report an input they cannot read as a field error (`load_document`);
+/// a store failure is no fault of the request, so the first one is also kept
+/// here, for `spec::prepare_stored` to report as what it is.
+pub struct StoreInputs<'a> {
+    store: &'a dyn Store,
+    scope: Scope<'a>,
+    failure: std::sync::Mutex<Option<StoreFailure>>,
+}
+
+impl<'a> StoreInputs<'a> {
+    pub fn new(store: &'a dyn Store, scope: Scope<'a>) -> Self {
+        StoreInputs {
+            store,
+            scope,
+            failure: std::sync::Mutex::new(None),
+        }
+    }
+
+    /// The first store failure met while reading inputs, if any.
+    pub fn take_failure(&self) -> Option<StoreFailure> {
+        self.failure
+            .lock()
+            .unwrap_or_else(|e| e.into_inner())
+            .take()
+    }
+}
 
 #[async_trait::async_trait]
 impl Inputs for StoreInputs<'_> {
     async fn document(&self, kind: DocKind, id: &str) -> Result<Option<Vec<u8>>, StoreError> {
-        Ok(self.0.get_document(kind, id, self.1).await?.map(|d| d.body))
+        match self.store.get_document(kind, id, self.scope).await {
+            Ok(doc) => Ok(doc.map(|d| d.body)),
+            Err(e) => {
+                let mut failure = self.failure.lock().unwrap_or_else(|e| e.into_inner());
+                failure.get_or_insert_with(|| StoreFailure::of(&e));
+                Err(e)
+            }
+        }
+    }
+}
+
+/// A store failure, as far as its caller needs it: whether it may pass, and
+/// its text (for the log, or the reason a job failed).
+#[derive(Debug, Clone, PartialEq, Eq, thiserror::Error)]
+#[error("{message}")]
+pub struct StoreFailure {
+    /// `StoreError::is_transient`: the database unreachable, restarting or busy.
+    pub transient: bool,
+    pub message: String,
+}
+
+impl StoreFailure {
+    pub fn of(e: &StoreError) -> Self {
+        StoreFailure {
+            transient: e.is_transient(),
+            message: e.to_string(),
+        }
     }
 }
 

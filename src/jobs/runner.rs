@@ -25,16 +25,15 @@ use std::time::Duration;
 use tokio::sync::Notify;
 use tokio_util::sync::CancellationToken;
 
-use super::error::RunError;
-use super::inputs::StoreInputs;
+use super::error::{PrepareError, RunError};
 use super::part_cache::PartCache;
 use super::run::{self, run};
-use super::spec::{Prepared, prepare};
+use super::spec::{Prepared, prepare_stored};
 use super::split::ChunkSize;
 use crate::control::{Control, Phase};
 use crate::store::{
-    ChunkFinished, ChunkPlan, ChunkRecord, Held, JobRecord, Scope, SplitState, Store, Work,
-    WorkerInfo,
+    ChunkFinished, ChunkPlan, ChunkRecord, Held, JobRecord, Scope, SplitState, Store, StoreError,
+    Work, WorkerInfo,
 };
 
 /// Longest gap between heartbeats (bounds how long a cancel takes to arrive).
@@ -43,6 +42,9 @@ const MAX_HEARTBEAT: Duration = Duration::from_secs(1);
 pub const MAX_STORE_ATTEMPTS: u32 = 3;
 /// Default lease on claimed work.
 pub const DEFAULT_LEASE: Duration = Duration::from_secs(10);
+/// How long a store failure that passes (`StoreError::is_transient`) is retried
+/// before the piece is given up to its lease (docs/operations.md, "Database outages").
+pub const OUTAGE_RETRY: Duration = Duration::from_secs(60);
 
 /// How a process's workers run.
 #[derive(Debug, Clone)]
@@ -380,14 +382,28 @@ impl Runner {
         }
     }
 
-    /// The job's spec from its stored parameters; fails the job when they no
-    /// longer validate (e.g. a model was removed).
+    /// The job's spec from its stored parameters. Parameters that no longer
+    /// validate (e.g. a model was removed) and a store failure that does not
+    /// pass fail the job with their reason; one that passes (the database
+    /// restarting) is retried for up to [`OUTAGE_RETRY`], then the piece is left
+    /// to its lease, to be claimed again (here or elsewhere) once the database is back.
     async fn prepare(&self, job: &JobRecord) -> Option<Prepared> {
-        match prepare(&job.params, &StoreInputs(self.store.as_ref(), Scope::All)).await {
+        let outcome = self
+            .retrying(
+                "reading the job's inputs",
+                OUTAGE_RETRY,
+                |e| matches!(e, PrepareError::Store(f) if f.transient),
+                || prepare_stored(&job.params, self.store.as_ref(), Scope::All),
+            )
+            .await;
+        match outcome {
             Ok(p) => Some(p),
+            Err(PrepareError::Store(f)) if f.transient => {
+                tracing::error!(job = %job.id, error = %f, "the database stayed unreachable; the job is left to its lease");
+                None
+            }
             Err(e) => {
-                self.fail(&job.id, &format!("invalid parameters: {e}"))
-                    .await;
+                self.fail(&job.id, &e.to_string()).await;
                 None
             }
         }
@@ -464,24 +480,43 @@ impl Runner {
         })
     }
 
-    /// Retries a store write until it succeeds or one lease has passed: a row
-    /// another session holds (`lock_timeout`), a connection the server ended,
-    /// a database restarting. The piece's lease is extended meanwhile.
-    async fn persist<T, Fut>(
+    /// Retries a store write while its failure passes ([`StoreError::is_transient`]:
+    /// a row another session holds (`lock_timeout`), a connection the server
+    /// ended, a database restarting), for up to [`OUTAGE_RETRY`]. The piece's
+    /// lease is extended meanwhile whenever the database answers.
+    async fn persist<T, Fut>(&self, what: &str, write: impl FnMut() -> Fut) -> Result<T, StoreError>
+    where
+        Fut: std::future::Future<Output = Result<T, StoreError>>,
+    {
+        self.retrying(what, OUTAGE_RETRY, StoreError::is_transient, write)
+            .await
+    }
+
+    /// Runs `attempt` until it succeeds, fails in a way `passes` rejects, `limit`
+    /// has passed or the process drains; waits 50 ms after the first failure,
+    /// doubling up to [`MAX_HEARTBEAT`] (so a database back from a restart is
+    /// used within about a second).
+    async fn retrying<T, E: std::fmt::Display, Fut>(
         &self,
         what: &str,
-        mut write: impl FnMut() -> Fut,
-    ) -> Result<T, crate::store::StoreError>
+        limit: Duration,
+        passes: impl Fn(&E) -> bool,
+        mut attempt: impl FnMut() -> Fut,
+    ) -> Result<T, E>
     where
-        Fut: std::future::Future<Output = Result<T, crate::store::StoreError>>,
+        Fut: std::future::Future<Output = Result<T, E>>,
     {
         let start = std::time::Instant::now();
         let mut wait = Duration::from_millis(50);
         loop {
-            match write().await {
+            match attempt().await {
                 Ok(v) => return Ok(v),
-                Err(e) if start.elapsed() + wait < self.config.lease => {
-                    tracing::warn!(error = %e, what, "store write failed; retrying");
+                Err(e)
+                    if passes(&e)
+                        && start.elapsed() + wait < limit
+                        && !self.shutdown.is_cancelled() =>
+                {
+                    tracing::warn!(error = %e, what, "store failure; retrying");
                     tokio::time::sleep(wait).await;
                     wait = (wait * 2).min(MAX_HEARTBEAT);
                 }
@@ -619,7 +654,10 @@ impl Runner {
         let t = std::time::Instant::now();
         let mut mine = self.parts.take_job(&id);
         let held: Vec<_> = mine.iter().map(|(k, _)| *k).collect();
-        let mut parts = match self.store.chunk_results(&id, &held).await {
+        let read_parts = self.persist("reading chunk results", || {
+            self.store.chunk_results(&id, &held)
+        });
+        let mut parts = match read_parts.await {
             Ok(p) => p,
             Err(e) => {
                 tracing::error!(job = %id, error = %e, "reading chunk results failed");
@@ -655,10 +693,11 @@ impl Runner {
 
     /// Records how a job (chunk None) or chunk computation ended; a job's result
     /// is stored only if this process still holds the job. A result that cannot
-    /// be stored (after retrying for one lease) runs again on the next claim,
-    /// unless this was attempt [`MAX_STORE_ATTEMPTS`]: then the job fails with
-    /// the store's error, rather than being recomputed forever (a result the
-    /// database refuses, such as one over its value size limit).
+    /// be stored (`persist`) runs again on the next claim, unless this was
+    /// attempt [`MAX_STORE_ATTEMPTS`] and the failure does not pass: then the job
+    /// fails with the store's error, rather than being recomputed forever (a
+    /// result the database refuses, such as one over its value size limit). A
+    /// database outage never fails a job.
     async fn settle(
         &self,
         id: &str,
@@ -681,7 +720,7 @@ impl Runner {
                     }
                 }
                 Ok(false) => tracing::info!(job = %id, "result discarded: cancelled or lease lost"),
-                Err(e) if attempts >= MAX_STORE_ATTEMPTS => {
+                Err(e) if attempts >= MAX_STORE_ATTEMPTS && !e.is_transient() => {
                     tracing::error!(job = %id, error = %e, attempts, "storing a result failed: the job fails");
                     self.fail(
                         id,

@@ -9,10 +9,12 @@
 
 use serde_json::{Value, json};
 
-use super::inputs::Inputs;
+use super::error::PrepareError;
+use super::inputs::{Inputs, StoreInputs};
 use super::kinds::{self, kind::Job};
 use crate::model::content_id;
 use crate::model::fields::{Invalid, Reader};
+use crate::store::{Scope, Store};
 
 /// Bumped when an engine change alters numbers, so cached results are not reused.
 pub const ENGINE_REVISION: u32 = 2;
@@ -62,4 +64,20 @@ pub async fn prepare(body: &Value, store: &dyn Inputs) -> Result<Prepared, Inval
         params,
         spec,
     })
+}
+
+/// [`prepare`] with the inputs read from `store` within `scope`, telling an
+/// invalid request from a store that failed while reading its inputs.
+pub async fn prepare_stored(
+    body: &Value,
+    store: &dyn Store,
+    scope: Scope<'_>,
+) -> Result<Prepared, PrepareError> {
+    let inputs = StoreInputs::new(store, scope);
+    prepare(body, &inputs)
+        .await
+        .map_err(|invalid| match inputs.take_failure() {
+            Some(e) => PrepareError::Store(e),
+            None => PrepareError::Invalid(invalid),
+        })
 }

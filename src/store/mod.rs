@@ -9,6 +9,7 @@
 //! lost) loses the lease and any other worker takes the work over; only the
 //! lease holder's finish counts, so a result is stored once.
 
+pub mod health;
 pub mod postgres;
 mod sql;
 pub mod sqlite;
@@ -22,6 +23,7 @@ use serde_json::Value;
 
 use crate::access::Role;
 pub use crate::access::Scope;
+pub use health::{Health, PoolUse, Readiness};
 
 /// Kind of stored input document.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -453,10 +455,10 @@ pub trait Tokens: Send + Sync + 'static {
 }
 
 /// The whole storage interface: every capability. Callers that need only some
-/// take `&dyn Documents`, `&dyn Queue`, `&dyn Workers` or `&dyn Tokens`.
-pub trait Store: Documents + Queue + Workers + Tokens {}
+/// take `&dyn Documents`, `&dyn Queue`, `&dyn Workers`, `&dyn Tokens` or `&dyn Health`.
+pub trait Store: Documents + Queue + Workers + Tokens + Health {}
 
-impl<T: Documents + Queue + Workers + Tokens + ?Sized> Store for T {}
+impl<T: Documents + Queue + Workers + Tokens + Health + ?Sized> Store for T {}
 
 /// Current Unix time in milliseconds.
 pub fn now_ms() -> i64 {

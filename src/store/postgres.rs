@@ -12,7 +12,11 @@ use std::time::Duration;
 use sqlx::postgres::{PgConnectOptions, PgConnection, PgPoolOptions};
 use sqlx::{Connection, PgPool};
 
+use super::health::health;
 use super::sql::{Dialect, sql_store};
+
+/// This build's migrations (applied at open, checked by `/readyz`).
+static MIGRATOR: sqlx::migrate::Migrator = sqlx::migrate!("./migrations/postgres");
 
 pub struct PgStore {
     pool: PgPool,
@@ -57,6 +61,10 @@ pub const SESSION_BOUNDS: [(&str, &str); 6] = [
     ("tcp_keepalives_count", "3"),
 ];
 
+/// Longest wait for a pooled connection: a request that needs the database
+/// while it is unreachable answers 503 after this (`StoreError::is_transient`).
+pub const ACQUIRE_TIMEOUT: Duration = Duration::from_secs(5);
+
 impl PgStore {
     /// Connects to `url` with at most `max_connections` pooled connections (each
     /// under [`SESSION_BOUNDS`]) and migrates the database first, on a connection
@@ -65,13 +73,15 @@ impl PgStore {
     pub async fn open(url: &str, max_connections: u32) -> Result<Self, super::StoreError> {
         let options: PgConnectOptions = url.parse()?;
         let mut migrating = PgConnection::connect_with(&options).await?;
-        sqlx::migrate!("./migrations/postgres")
-            .run(&mut migrating)
-            .await?;
+        MIGRATOR.run(&mut migrating).await?;
         migrating.close().await?;
+        // A pooled connection is pinged before use (test_before_acquire), so
+        // one the server closed (a restart, an idle timeout) is replaced by a
+        // fresh connection instead of failing its first statement.
         let pool = PgPoolOptions::new()
             .max_connections(max_connections.max(1))
-            .acquire_timeout(Duration::from_secs(30))
+            .acquire_timeout(ACQUIRE_TIMEOUT)
+            .test_before_acquire(true)
             .connect_with(options.options(SESSION_BOUNDS))
             .await?;
         Ok(PgStore { pool })
@@ -79,3 +89,4 @@ impl PgStore {
 }
 
 sql_store!(PgStore, sqlx::Postgres, sqlx::postgres::PgRow, DIALECT);
+health!(PgStore, MIGRATOR);

@@ -17,7 +17,11 @@ use std::time::Duration;
 use sqlx::SqlitePool;
 use sqlx::sqlite::{SqliteConnectOptions, SqliteJournalMode, SqlitePoolOptions, SqliteSynchronous};
 
+use super::health::health;
 use super::sql::{Dialect, sql_store};
+
+/// This build's migrations (applied at open, checked by `/readyz`).
+static MIGRATOR: sqlx::migrate::Migrator = sqlx::migrate!("./migrations/sqlite");
 
 /// Page size of a new database file (an existing one keeps its own). Results
 /// are blobs of up to ~100 MB, stored as chains of overflow pages: writing an
@@ -72,7 +76,7 @@ impl SqliteStore {
             .max_connections(max_connections.max(1))
             .connect_with(opts)
             .await?;
-        sqlx::migrate!("./migrations/sqlite").run(&pool).await?;
+        MIGRATOR.run(&pool).await?;
         let checkpointer = tokio::spawn(checkpoint_loop(pool.clone()));
         Ok(SqliteStore { pool, checkpointer })
     }
@@ -96,3 +100,4 @@ async fn checkpoint_loop(pool: SqlitePool) {
 }
 
 sql_store!(SqliteStore, sqlx::Sqlite, sqlx::sqlite::SqliteRow, DIALECT);
+health!(SqliteStore, MIGRATOR);
