@@ -12,6 +12,17 @@ use clap::{Args, Parser, Subcommand};
 pub struct Cli {
     #[command(subcommand)]
     pub command: Command,
+    /// Log lines as `text` (human-readable) or `json` (one object per line:
+    /// timestamp, level, fields, target and span, for log collectors).
+    #[arg(long, env = "MUSCLEFEAS_LOG_FORMAT", value_enum, default_value_t = LogFormat::Text, global = true)]
+    pub log_format: LogFormat,
+}
+
+/// How log lines are written (`--log-format`).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
+pub enum LogFormat {
+    Text,
+    Json,
 }
 
 #[derive(Debug, Subcommand)]
@@ -233,6 +244,11 @@ pub struct WorkArgs {
     /// pool against one claim query per interval per worker.
     #[arg(long, env = "MUSCLEFEAS_POLL_S", default_value_t = 1.0)]
     pub poll_s: f64,
+    /// Also serve `GET /metrics` (Prometheus text) on this address, without
+    /// tokens: bind it where only the monitoring system reaches (a worker
+    /// process's only way to show its counters).
+    #[arg(long, env = "MUSCLEFEAS_METRICS_LISTEN")]
+    pub metrics_listen: Option<String>,
 }
 
 /// Directions when neither `--fibonacci` nor `--points` is given.

@@ -18,4 +18,5 @@ pub mod result;
 pub mod sampling;
 pub mod sphere;
 pub mod store;
+pub mod telemetry;
 pub mod velocity;

@@ -11,7 +11,8 @@ use serde_json::{Value, json};
 use musclefeas::access::Role;
 use musclefeas::api::{self, ApiConfig, App, AppState};
 use musclefeas::config::{
-    Cli, Command, DEFAULT_FIBONACCI, DirectionArgs, ServeArgs, TokenAction, TokenArgs, WorkArgs,
+    Cli, Command, DEFAULT_FIBONACCI, DirectionArgs, LogFormat, ServeArgs, TokenAction, TokenArgs,
+    WorkArgs,
 };
 use musclefeas::control::Control;
 use musclefeas::jobs::inputs::MemoryInputs;
@@ -27,14 +28,18 @@ use musclefeas::store::{self, Store};
 
 fn main() -> ExitCode {
     let cli = Cli::parse();
-    tracing_subscriber::fmt()
+    let logs = tracing_subscriber::fmt()
         .with_env_filter(
             tracing_subscriber::EnvFilter::try_from_default_env()
                 .unwrap_or_else(|_| "info,sqlx=warn,tower_http=info".into()),
         )
-        .with_writer(std::io::stderr)
-        .with_ansi(std::io::IsTerminal::is_terminal(&std::io::stderr()))
-        .init();
+        .with_writer(std::io::stderr);
+    match cli.log_format {
+        LogFormat::Text => logs
+            .with_ansi(std::io::IsTerminal::is_terminal(&std::io::stderr()))
+            .init(),
+        LogFormat::Json => logs.json().with_current_span(true).init(),
+    }
     let runtime = tokio::runtime::Runtime::new().expect("tokio runtime");
     let outcome = runtime.block_on(async {
         match cli.command {
@@ -176,9 +181,15 @@ async fn start_work(
         ));
     }
     lock_sqlite(&args.database)?;
+    // Counting starts before any work does.
+    musclefeas::telemetry::handle();
     let store = store::open(&args.database, args.db_max_connections)
         .await
         .map_err(|e| format!("opening {}: {e}", store::redacted(&args.database)))?;
+    if let Some(addr) = &args.metrics_listen {
+        let lease = Duration::from_secs_f64(args.lease_s);
+        serve_metrics(addr, api::metrics::listener_router(store.clone(), lease)).await?;
+    }
     let recovered = store.recover_running().await.map_err(|e| e.to_string())?;
     if recovered > 0 {
         tracing::info!(
@@ -201,6 +212,21 @@ async fn start_work(
     let n = args.workers.unwrap_or(cpus);
     let tasks = runner.start(n);
     Ok((store, runner, tasks, n))
+}
+
+/// Serves `/metrics` alone on `addr` (`--metrics-listen`) until the process exits.
+async fn serve_metrics(addr: &str, router: axum::Router) -> Result<(), String> {
+    let listener = tokio::net::TcpListener::bind(addr)
+        .await
+        .map_err(|e| format!("--metrics-listen: binding {addr}: {e}"))?;
+    let bound = listener.local_addr().map_err(|e| e.to_string())?;
+    tracing::info!(addr = %bound, "metrics listening");
+    tokio::spawn(async move {
+        if let Err(e) = axum::serve(listener, router).await {
+            tracing::error!(error = %e, "the metrics listener stopped");
+        }
+    });
+    Ok(())
 }
 
 /// Submissions validated and stored at once by one API process: enough to keep

@@ -9,36 +9,8 @@ use crate::common;
 use std::time::{Duration, Instant};
 
 use common::*;
-use serde_json::{Value, json};
+use serde_json::json;
 use sqlx::Connection;
-
-/// A cat-birdy sweep: max force and adf's bounds at alpha 1, `solver` fast or reference.
-fn sweep(model: &str, dirs: usize, solver: &str) -> Value {
-    json!({"kind": "vectormap", "model": model, "directions": {"fibonacci": dirs},
-           "alphas": [1.0], "muscles": ["adf"], "solver": solver})
-}
-
-fn numbers(r: &Value) -> Value {
-    json!({"max_force": r["max_force"], "bounds": r["bounds"],
-           "activation_at_max": r["activation_at_max"], "status": r["status"]})
-}
-
-/// The same sweep by the command line: no database, no chunks, nobody paused.
-fn undisturbed(dirs: usize, solver: &str) -> Value {
-    cli_vectormap(
-        "cat-birdy.json",
-        &[
-            "--fibonacci",
-            &dirs.to_string(),
-            "--alphas",
-            "1",
-            "--muscles",
-            "adf",
-            "--solver",
-            solver,
-        ],
-    )
-}
 
 fn signal(pid: u32, sig: &str) {
     let ok = std::process::Command::new("kill")

@@ -111,10 +111,11 @@ impl<S: Send + Sync> FromRequestParts<S> for Caller {
     }
 }
 
-/// Middleware: resolves the caller of every `/v1` request and applies the
-/// per-user request rate (administrators are exempt).
+/// Middleware: resolves the caller of every `/v1` request and of `/metrics`,
+/// and applies the per-user request rate (administrators are exempt).
 pub async fn authenticate(State(state): State<AppState>, mut req: Request, next: Next) -> Response {
-    if !req.uri().path().starts_with("/v1/") {
+    let path = req.uri().path();
+    if !path.starts_with("/v1/") && path != "/metrics" {
         return next.run(req).await;
     }
     let principal = match resolve(&state, req.headers()).await {

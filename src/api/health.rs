@@ -12,9 +12,10 @@ use super::bodies::Health;
 use super::error::{ApiError, Problem, UNAVAILABLE_RETRY_S};
 use crate::store::Readiness;
 
-/// Longest wait for the database's answer to a readiness probe (probes
-/// usually time out after 1 to 5 s).
-pub const READY_TIMEOUT: Duration = Duration::from_secs(2);
+/// Longest wait for the database's answer to a readiness probe: short, so a
+/// restarting database is reported as such (probes usually time out after 1
+/// to 5 s) rather than waited out like a request waits for a connection.
+pub const READY_TIMEOUT: Duration = Duration::from_secs(1);
 
 /// Liveness: the process serves requests (it opened its database at start).
 #[utoipa::path(get, path = "/healthz", tag = "health",
@@ -25,7 +26,7 @@ pub async fn healthz() -> Json<Health> {
     })
 }
 
-/// Readiness: the database answers within 2 s and has every migration of this
+/// Readiness: the database answers within 1 s and has every migration of this
 /// build applied.
 #[utoipa::path(get, path = "/readyz", tag = "health",
     responses((status = 200, description = "Ready for traffic", body = Health),

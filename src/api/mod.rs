@@ -12,6 +12,7 @@ pub mod health;
 pub mod inputs;
 pub mod jobs;
 pub mod kinds;
+pub mod metrics;
 pub mod reads;
 pub mod results;
 pub mod submissions;
@@ -122,6 +123,7 @@ fn routes() -> (Router<AppState>, utoipa::openapi::OpenApi) {
         .routes(routes!(jobs::get_result))
         .routes(routes!(figures::get_figure))
         .routes(routes!(workers::list_workers))
+        .routes(routes!(metrics::metrics))
         .routes(routes!(auth::post_token, auth::list_tokens))
         .routes(routes!(auth::delete_token))
         .routes(routes!(auth::me))
@@ -233,7 +235,8 @@ pub fn router(state: AppState) -> Router {
         .layer(CompressionLayer::new().quality(CompressionLevel::Fastest))
         .layer(cors)
         .layer(axum::middleware::from_fn_with_state(state, guard::guard))
-        .layer(axum::middleware::from_fn_with_state(config.request_timeout, deadline)),
+        .layer(axum::middleware::from_fn_with_state(config.request_timeout, deadline))
+        .layer(axum::middleware::from_fn(count_request)),
     )
     .layer(PropagateRequestIdLayer::new(x_request_id.clone()))
         .layer(
@@ -310,6 +313,22 @@ fn log_response(res: &axum::response::Response, latency: Duration, _: &tracing::
     } else {
         tracing::info!(status, ms, "request");
     }
+}
+
+/// Middleware: counts each request by method, matched route (`/v1/jobs/{id}`,
+/// never the raw URL; `unmatched` for the 404 fallback) and status, with its
+/// time to the response head (`telemetry::request`).
+async fn count_request(req: Request, next: axum::middleware::Next) -> axum::response::Response {
+    let route = req
+        .extensions()
+        .get::<axum::extract::MatchedPath>()
+        .map_or("unmatched", |p| p.as_str())
+        .to_string();
+    let method = req.method().clone();
+    let t = std::time::Instant::now();
+    let res = next.run(req).await;
+    crate::telemetry::request(method.as_str(), &route, res.status().as_u16(), t.elapsed());
+    res
 }
 
 /// Middleware: a request still unanswered after `limit` gets 408 problem+json

@@ -83,6 +83,23 @@ impl RunnerConfig {
     }
 }
 
+/// What a computed piece counts as (`telemetry::computed`): its job's kind
+/// and the worth of its units.
+#[derive(Debug, Clone, Copy)]
+struct Meter {
+    kind: &'static str,
+    per: crate::telemetry::PerUnit,
+}
+
+impl Meter {
+    fn of(prepared: &Prepared) -> Self {
+        Meter {
+            kind: prepared.kind,
+            per: prepared.spec.per_unit(),
+        }
+    }
+}
+
 /// A piece of work held by this process: (job id, chunk index; None for the job).
 type Key = (String, Option<u32>);
 
@@ -427,25 +444,25 @@ impl Runner {
     /// Runs `f` on the compute pool while holding `key` (heartbeat, cancel). The
     /// piece stays held, its lease extended, until the returned [`Holding`] is
     /// dropped: after its result is stored.
+    /// The piece reports its progress, and is counted when computed (`meter`).
     async fn compute<T: Send + 'static>(
         &self,
         key: Key,
-        reports_progress: bool,
+        meter: Meter,
         f: impl FnOnce(&Control) -> Result<T, RunError> + Send + 'static,
     ) -> (Result<T, RunError>, Holding<'_>) {
-        let (control, holding) = self.hold(key, reports_progress);
-        let outcome = self
-            .compute_held(&holding, control, reports_progress, f)
-            .await;
+        let (control, holding) = self.hold(key, true);
+        let outcome = self.compute_held(&holding, control, Some(meter), f).await;
         (outcome, holding)
     }
 
-    /// Runs `f` on the compute pool with the control of a piece already held.
+    /// Runs `f` on the compute pool with the control of a piece already held;
+    /// with a `meter`, the piece reports its progress and is counted when computed.
     async fn compute_held<T: Send + 'static>(
         &self,
         holding: &Holding<'_>,
         control: Arc<Control>,
-        reports_progress: bool,
+        meter: Option<Meter>,
         f: impl FnOnce(&Control) -> Result<T, RunError> + Send + 'static,
     ) -> Result<T, RunError> {
         let key = &holding.key;
@@ -455,11 +472,14 @@ impl Runner {
         if let Some(e) = self.held().get_mut(key) {
             e.computing = false;
         }
-        if reports_progress && matches!(outcome, Ok(Ok(_))) {
+        if let Some(meter) = meter
+            && matches!(outcome, Ok(Ok(_)))
+        {
             // A piece faster than the heartbeat never wrote its progress; record the
             // final count (engines with an unknown total count up to it).
             let (done, total) = control.progress();
             let end = done.max(total);
+            crate::telemetry::computed(meter.kind, end, meter.per);
             let last = Held {
                 job_id: key.0.clone(),
                 chunk: key.1,
@@ -543,10 +563,11 @@ impl Runner {
             }
             return;
         }
+        let meter = Meter::of(&prepared);
         let Prepared { spec, params, .. } = prepared;
         let jid = id.clone();
         let (outcome, _holding) = self
-            .compute((id.clone(), None), true, move |ctl| {
+            .compute((id.clone(), None), meter, move |ctl| {
                 let t = std::time::Instant::now();
                 let doc = run(&spec, &jid, &params, ctl)?;
                 ctl.set_phase(Phase::Storing);
@@ -604,8 +625,9 @@ impl Runner {
             return;
         };
         let c = chunk.clone();
+        let meter = Meter::of(&prepared);
         let (outcome, holding) = self
-            .compute((id.clone(), Some(chunk.index)), true, move |ctl| {
+            .compute((id.clone(), Some(chunk.index)), meter, move |ctl| {
                 run::run_chunk(&prepared.spec, &c, ctl)
             })
             .await;
@@ -676,7 +698,7 @@ impl Runner {
         let read_s = t.elapsed().as_secs_f64();
         let jid = id.clone();
         let outcome = self
-            .compute_held(&holding, control, false, move |ctl| {
+            .compute_held(&holding, control, None, move |ctl| {
                 let Prepared { spec, params, .. } = prepared;
                 let t = std::time::Instant::now();
                 let doc = run::merge(&spec, &jid, &params, parts)?;

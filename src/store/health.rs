@@ -30,10 +30,16 @@ pub struct PoolUse {
 /// The database's health, as seen by this process.
 #[async_trait]
 pub trait Health: Send + Sync + 'static {
-    /// One round trip: the applied migrations against this build's.
+    /// On a connection of its own, opened for the check (so a database that is
+    /// restarting fails it at once rather than after the pool's retries): the
+    /// applied migrations against this build's.
     async fn readiness(&self) -> Result<Readiness, StoreError>;
     /// The connection pool right now (no I/O).
     fn pool_use(&self) -> PoolUse;
+    /// Jobs by kind and status: (kind, status, count).
+    async fn job_counts(&self) -> Result<Vec<(String, String, u64)>, StoreError>;
+    /// When the job queued longest ago was created (RFC 3339), if any is queued.
+    async fn oldest_queued(&self) -> Result<Option<String>, StoreError>;
 }
 
 /// Implements [`Health`] for a store with a `pool` field, whose migrations are
@@ -45,10 +51,13 @@ macro_rules! health {
             async fn readiness(
                 &self,
             ) -> Result<$crate::store::health::Readiness, $crate::store::StoreError> {
+                use sqlx::{ConnectOptions, Connection};
+                let mut conn = self.pool.connect_options().connect().await?;
                 let applied: Vec<i64> =
                     sqlx::query_scalar("SELECT version FROM _sqlx_migrations WHERE success")
-                        .fetch_all(&self.pool)
+                        .fetch_all(&mut conn)
                         .await?;
+                conn.close().await?;
                 let expected: Vec<i64> = $migrator
                     .iter()
                     .filter(|m| m.migration_type.is_up_migration())
@@ -63,6 +72,26 @@ macro_rules! health {
                         expected: expected.len() as u64,
                     }
                 })
+            }
+
+            async fn job_counts(
+                &self,
+            ) -> Result<Vec<(String, String, u64)>, $crate::store::StoreError> {
+                let rows: Vec<(String, String, i64)> = sqlx::query_as(
+                    "SELECT kind, status, COUNT(*) FROM jobs GROUP BY kind, status ORDER BY kind, status",
+                )
+                .fetch_all(&self.pool)
+                .await?;
+                Ok(rows.into_iter().map(|(k, s, n)| (k, s, n.max(0) as u64)).collect())
+            }
+
+            async fn oldest_queued(&self) -> Result<Option<String>, $crate::store::StoreError> {
+                // First in queue order (the index on status, seq).
+                Ok(sqlx::query_scalar(
+                    "SELECT created_at FROM jobs WHERE status = 'queued' ORDER BY seq LIMIT 1",
+                )
+                .fetch_optional(&self.pool)
+                .await?)
             }
 
             fn pool_use(&self) -> $crate::store::health::PoolUse {

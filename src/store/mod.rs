@@ -500,8 +500,43 @@ fn civil_from_days(z: i64) -> (i64, u32, u32) {
     (yoe + era * 400 + i64::from(m <= 2), m, d)
 }
 
+/// Unix milliseconds of a UTC RFC 3339 time as [`rfc3339_from_ms`] writes it
+/// (`YYYY-MM-DDTHH:MM:SS.mmmZ`); None for any other text.
+pub fn ms_from_rfc3339(t: &str) -> Option<i64> {
+    let b = t.as_bytes();
+    if b.len() != 24
+        || b[4] != b'-'
+        || b[7] != b'-'
+        || b[10] != b'T'
+        || b[19] != b'.'
+        || b[23] != b'Z'
+    {
+        return None;
+    }
+    let num = |r: std::ops::Range<usize>| t.get(r)?.parse::<i64>().ok();
+    let (y, m, d) = (num(0..4)?, num(5..7)?, num(8..10)?);
+    let (h, mi, s, ms) = (num(11..13)?, num(14..16)?, num(17..19)?, num(20..23)?);
+    // Days from civil (H. Hinnant), the inverse of `civil_from_days`.
+    let y = if m <= 2 { y - 1 } else { y };
+    let era = y.div_euclid(400);
+    let yoe = y.rem_euclid(400);
+    let doy = (153 * (if m > 2 { m - 3 } else { m + 9 }) + 2) / 5 + d - 1;
+    let doe = yoe * 365 + yoe / 4 - yoe / 100 + doy;
+    let days = era * 146_097 + doe - 719_468;
+    Some(((days * 24 + h) * 60 + mi) * 60_000 + s * 1000 + ms)
+}
+
 #[cfg(test)]
 mod tests {
+    #[test]
+    fn rfc3339_times_read_back_to_their_milliseconds() {
+        for ms in [0, 951_782_400_123, 1_798_934_400_999, 1_703_462_399_000] {
+            let t = super::rfc3339_from_ms(ms);
+            assert_eq!(super::ms_from_rfc3339(&t), Some(ms), "{t}");
+        }
+        assert_eq!(super::ms_from_rfc3339("2026-12-24"), None);
+    }
+
     #[test]
     fn passwords_in_database_urls_are_redacted() {
         use super::redacted;

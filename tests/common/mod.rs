@@ -4,7 +4,7 @@
 //! ([`postgres`]: MUSCLEFEAS_TEST_POSTGRES, or a throw-away cluster).
 #![allow(dead_code)]
 
-mod postgres;
+pub mod postgres;
 
 use std::path::PathBuf;
 
@@ -60,10 +60,10 @@ pub fn postgres_url() -> String {
     postgres::admin_url()
 }
 
-/// Runs one statement on the test server's admin database (on its own thread
-/// and runtime, so it also works from Drop and inside async tests).
-fn admin_sql(sql: String) {
-    let url = postgres_url();
+/// Runs one statement on the admin database `url` (on its own thread and
+/// runtime, so it also works from Drop and inside async tests).
+fn admin_sql(url: &str, sql: String) {
+    let url = url.to_string();
     std::thread::spawn(move || {
         let rt = tokio::runtime::Builder::new_current_thread()
             .enable_all()
@@ -88,21 +88,38 @@ fn admin_sql(sql: String) {
 pub struct PgDb {
     pub url: String,
     name: String,
+    /// The admin database URL of its server, where it is dropped at the end
+    /// (None: on a test's own cluster, deleted whole).
+    admin: Option<String>,
 }
 
 impl PgDb {
+    /// On the tests' shared server.
     pub fn create() -> std::sync::Arc<PgDb> {
+        let admin = postgres_url();
+        let mut db = Self::named_on(&admin);
+        db.admin = Some(admin);
+        std::sync::Arc::new(db)
+    }
+
+    /// On a test's own cluster ([`postgres::OwnCluster`]), which may be down
+    /// when this is dropped: deleted with the cluster, not dropped.
+    pub fn create_on(cluster: &postgres::OwnCluster) -> std::sync::Arc<PgDb> {
+        std::sync::Arc::new(Self::named_on(&cluster.url))
+    }
+
+    fn named_on(admin: &str) -> PgDb {
         use std::hash::{BuildHasher, Hasher};
         let mut h = std::collections::hash_map::RandomState::new().build_hasher();
         h.write_u32(std::process::id());
         let name = format!("mf_{:016x}", h.finish());
-        admin_sql(format!("CREATE DATABASE {name}"));
-        let base = postgres_url();
-        let (server, _) = base.rsplit_once('/').expect("a database URL");
-        std::sync::Arc::new(PgDb {
+        admin_sql(admin, format!("CREATE DATABASE {name}"));
+        let (server, _) = admin.rsplit_once('/').expect("a database URL");
+        PgDb {
             url: format!("{server}/{name}"),
             name,
-        })
+            admin: None,
+        }
     }
 
     /// Runs a query on this database (e.g. to count rows).
@@ -120,10 +137,12 @@ impl PgDb {
 
 impl Drop for PgDb {
     fn drop(&mut self) {
-        admin_sql(format!(
-            "DROP DATABASE IF EXISTS {} WITH (FORCE)",
-            self.name
-        ));
+        if let Some(admin) = &self.admin {
+            admin_sql(
+                admin,
+                format!("DROP DATABASE IF EXISTS {} WITH (FORCE)", self.name),
+            );
+        }
     }
 }
 
@@ -645,4 +664,33 @@ pub fn velocity_params(
     body.insert("model".into(), "m".into());
     body.insert("motion".into(), "t".into());
     read_request::<fiber_velocity::Request>(&body).map(|r| fiber_velocity::velocity_params(&r))
+}
+
+/// A cat-birdy sweep: max force and adf's bounds at alpha 1, `solver` fast or reference.
+pub fn sweep(model: &str, dirs: usize, solver: &str) -> serde_json::Value {
+    serde_json::json!({"kind": "vectormap", "model": model, "directions": {"fibonacci": dirs},
+           "alphas": [1.0], "muscles": ["adf"], "solver": solver})
+}
+
+/// The numbers of a [`sweep`]'s result (or of [`undisturbed`]'s), to compare.
+pub fn numbers(r: &serde_json::Value) -> serde_json::Value {
+    serde_json::json!({"max_force": r["max_force"], "bounds": r["bounds"],
+           "activation_at_max": r["activation_at_max"], "status": r["status"]})
+}
+
+/// The same sweep by the command line: no database, no chunks, nobody paused.
+pub fn undisturbed(dirs: usize, solver: &str) -> serde_json::Value {
+    cli_vectormap(
+        "cat-birdy.json",
+        &[
+            "--fibonacci",
+            &dirs.to_string(),
+            "--alphas",
+            "1",
+            "--muscles",
+            "adf",
+            "--solver",
+            solver,
+        ],
+    )
 }

@@ -154,6 +154,126 @@ exit "$status"
     }
 }
 
+/// A throw-away cluster of one test's own, run by `pg_ctl` so the test can stop,
+/// start and restart it (the shared one of [`admin_url`] must stay up). A guard
+/// like the shared cluster's stops it (immediate) and deletes its directory
+/// when this process exits, however it exits; `Drop` does the same sooner.
+pub struct OwnCluster {
+    /// Its admin database URL.
+    pub url: String,
+    bin: PathBuf,
+    user: Option<(u32, u32)>,
+    dir: PathBuf,
+    port: u16,
+    guard: Option<Child>,
+}
+
+impl OwnCluster {
+    /// `initdb` and `pg_ctl start` on a free loopback port.
+    pub fn start() -> OwnCluster {
+        let bin = server_bin_dir().expect("PostgreSQL's initdb and postgres");
+        let user = run_as().expect("a user to run PostgreSQL as");
+        let dir = Cluster::init(&bin, user).expect("initdb");
+        let port = free_port().expect("a free port");
+        // $1 pg_ctl, $2 cluster dir: waits for the end of stdin (this process
+        // exiting), then stops the server at once and deletes the directory.
+        let script = r#"
+trap '' INT TERM HUP
+cat >/dev/null
+"$1" -D "$2/data" -m immediate stop >/dev/null 2>&1
+rm -rf "$2"
+"#;
+        let guard = command(Path::new("sh"), user, &dir)
+            .arg("-c")
+            .arg(script)
+            .arg("musclefeas-test-pg-guard")
+            .arg(bin.join("pg_ctl"))
+            .arg(&dir)
+            .stdin(Stdio::piped())
+            .stdout(Stdio::null())
+            .stderr(Stdio::null())
+            .spawn()
+            .expect("the cluster's guard (sh)");
+        let c = OwnCluster {
+            url: format!("postgres://postgres@127.0.0.1:{port}/postgres"),
+            bin,
+            user,
+            dir,
+            port,
+            guard: Some(guard),
+        };
+        c.start_server();
+        c
+    }
+
+    /// `pg_ctl ARGS -D <data>`, waiting for it (`-w`); panics on failure.
+    fn pg_ctl(&self, args: &[&str]) {
+        let out = command(&self.bin.join("pg_ctl"), self.user, &self.dir)
+            .args(args)
+            .arg("-w")
+            .arg("-D")
+            .arg(self.dir.join("data"))
+            .output()
+            .expect("running pg_ctl");
+        assert!(
+            out.status.success(),
+            "pg_ctl {args:?}: {}{}",
+            String::from_utf8_lossy(&out.stdout),
+            String::from_utf8_lossy(&out.stderr)
+        );
+    }
+
+    /// The server's log file (pg_ctl's `-l`: the server must not inherit
+    /// pg_ctl's output pipes, which `output()` reads to their end).
+    fn log(&self) -> String {
+        self.dir.join("server.log").to_string_lossy().into_owned()
+    }
+
+    /// The server's options, as for the shared cluster.
+    fn options(&self) -> String {
+        format!(
+            "-p {} -k {} -c listen_addresses=127.0.0.1 -c fsync=off -c synchronous_commit=off \
+             -c full_page_writes=off -c max_connections=100 -c shared_buffers=32MB",
+            self.port,
+            self.dir.display()
+        )
+    }
+
+    /// Starts the (stopped) server and waits until it accepts connections.
+    pub fn start_server(&self) {
+        let (o, l) = (self.options(), self.log());
+        self.pg_ctl(&["start", "-o", &o, "-l", &l]);
+        assert!(
+            accepts(self.port),
+            "the cluster does not accept connections"
+        );
+    }
+
+    /// `pg_ctl -m fast stop`: sessions are ended (57P01), the server exits.
+    pub fn stop_server(&self) {
+        self.pg_ctl(&["stop", "-m", "fast"]);
+    }
+
+    /// `pg_ctl -m fast restart`, returning once it accepts connections again.
+    pub fn restart_server(&self) {
+        let (o, l) = (self.options(), self.log());
+        self.pg_ctl(&["restart", "-m", "fast", "-o", &o, "-l", &l]);
+        let deadline = Instant::now() + Duration::from_secs(30);
+        while !accepts(self.port) && Instant::now() < deadline {
+            std::thread::sleep(Duration::from_millis(10));
+        }
+    }
+}
+
+impl Drop for OwnCluster {
+    fn drop(&mut self) {
+        if let Some(mut guard) = self.guard.take() {
+            drop(guard.stdin.take());
+            let _ = guard.wait();
+        }
+    }
+}
+
 /// `program` run in `dir`, as `user` when given.
 fn command(program: &Path, user: Option<(u32, u32)>, dir: &Path) -> Command {
     use std::os::unix::process::CommandExt;

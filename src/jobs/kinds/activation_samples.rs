@@ -396,6 +396,14 @@ impl Job for Samples {
         self.params.steps()
     }
 
+    /// A unit is a walk step; the samples are a fixed share of them.
+    fn per_unit(&self) -> crate::telemetry::PerUnit {
+        crate::telemetry::PerUnit {
+            lps: 0.0,
+            samples: self.params.total_samples() as f64 / self.params.steps().max(1) as f64,
+        }
+    }
+
     fn run(&self, control: &Control) -> Result<ResultDoc, RunError> {
         run(&self.problem, &self.params, control)
     }

@@ -159,6 +159,14 @@ impl Job for ForceMonteCarlo {
         (self.params.spec.iterations as u64 + 1) * self.params.directions.len() as u64
     }
 
+    /// A unit is one max-force LP (an iteration's sample, in one direction).
+    fn per_unit(&self) -> crate::telemetry::PerUnit {
+        crate::telemetry::PerUnit {
+            lps: 1.0,
+            samples: 1.0 / self.params.directions.len().max(1) as f64,
+        }
+    }
+
     fn run(&self, control: &Control) -> Result<ResultDoc, RunError> {
         let make = || make_solver(SolverChoice::Fast);
         let p = &self.params;

@@ -154,6 +154,11 @@ pub trait Job: Send + Sync + std::fmt::Debug {
     }
     /// Units of progress of a whole run (0 when only the engine knows).
     fn total_work(&self) -> u64;
+    /// What one unit of progress is worth in LP solves and samples, for the
+    /// throughput counters of `/metrics` (none by default).
+    fn per_unit(&self) -> crate::telemetry::PerUnit {
+        crate::telemetry::PerUnit::default()
+    }
     /// Computes the result, without provenance (`jobs::run` adds it).
     fn run(&self, control: &Control) -> Result<ResultDoc, RunError>;
     /// The job as ranges of its own (directions, iterations, chains) to split

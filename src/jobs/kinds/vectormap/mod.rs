@@ -286,6 +286,15 @@ impl Job for VectormapJob {
         self.directions.len() as u64 * if self.exact.is_some() { 2 } else { 1 }
     }
 
+    /// The sweep's LPs per direction (spread over both passes with exact curves).
+    fn per_unit(&self) -> crate::telemetry::PerUnit {
+        let passes = if self.exact.is_some() { 2.0 } else { 1.0 };
+        crate::telemetry::PerUnit {
+            lps: self.sweep().lps_per_direction() as f64 / passes,
+            samples: 0.0,
+        }
+    }
+
     fn run(&self, control: &Control) -> Result<ResultDoc, RunError> {
         let choice = self.solver;
         let (p, dirs, sweep) = (&self.problem, &self.directions, &self.sweep);

@@ -194,6 +194,14 @@ impl Job for StatsJob {
         (self.directions.len() * self.problems.len()) as u64
     }
 
+    /// A unit is one direction of one model: its sweep's LPs.
+    fn per_unit(&self) -> crate::telemetry::PerUnit {
+        crate::telemetry::PerUnit {
+            lps: self.sweep().lps_per_direction() as f64 / self.problems.len().max(1) as f64,
+            samples: 0.0,
+        }
+    }
+
     fn run(&self, control: &Control) -> Result<ResultDoc, RunError> {
         let choice = self.solver;
         let st = vectormap_stats(
