@@ -24,7 +24,7 @@ async fn a_database_error_reaches_the_log_not_the_client() {
         .execute(&mut db)
         .await
         .unwrap();
-    for path in ["/v1/jobs", "/healthz"] {
+    for path in ["/v1/jobs", "/v1/jobs/j_nope"] {
         let r = c.get(s.url(path)).send().await.unwrap();
         let id = r.headers()["x-request-id"].to_str().unwrap().to_string();
         let p = problem(r, 500).await;
@@ -46,6 +46,9 @@ async fn a_database_error_reaches_the_log_not_the_client() {
             s.log.lock().unwrap()
         );
     }
+    // Liveness does not read the database.
+    let health = c.get(s.url("/healthz")).send().await.unwrap();
+    assert_eq!(health.status(), 200);
 }
 
 /// 400 for text that is not JSON, 422 for JSON with a wrong field, even when
