@@ -31,23 +31,6 @@ fn numbers(r: &Value) -> Value {
            "activation_at_max": r["activation_at_max"], "status": r["status"], "lp_count": r["lp_count"]})
 }
 
-/// The same sweep on one machine: the command line, no database.
-fn single_machine(dirs: usize) -> Value {
-    cli_vectormap(
-        "cat-birdy.json",
-        &[
-            "--fibonacci",
-            &dirs.to_string(),
-            "--alphas",
-            "1",
-            "--muscles",
-            "adf",
-            "--solver",
-            "reference",
-        ],
-    )
-}
-
 /// One API process (no workers) and three worker processes; one worker is
 /// killed -9 while it computes a chunk. Another worker takes the chunk over when
 /// the lease (3 s here) expires, and the job completes with the numbers of a
@@ -112,7 +95,7 @@ async fn a_worker_killed_mid_sweep_loses_its_chunk_and_the_job_still_matches() {
     );
     let r = get(&c, &api, &format!("/v1/jobs/{id}/result")).await;
     assert_eq!(r["directions"].as_array().unwrap().len(), DIRS);
-    assert_eq!(numbers(&r), numbers(&single_machine(DIRS)));
+    assert_eq!(numbers(&r), numbers(&undisturbed(DIRS, "reference")));
     assert_eq!(
         db.scalar("SELECT COUNT(*) FROM results").await,
         1,

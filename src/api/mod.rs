@@ -134,7 +134,7 @@ fn routes() -> (Router<AppState>, utoipa::openapi::OpenApi) {
 }
 
 /// The access rules in the spec: an optional bearer token (required once the
-/// service has tokens), and the 401, 403 and 429 answers every `/v1` route can give.
+/// service has tokens), and the 401, 403, 429 and 503 answers every `/v1` route can give.
 fn document_access(spec: &mut utoipa::openapi::OpenApi) {
     use utoipa::openapi::security::{
         HttpAuthScheme, HttpBuilder, SecurityRequirement, SecurityScheme,
@@ -193,6 +193,11 @@ fn document_access(spec: &mut utoipa::openapi::OpenApi) {
                 .or_insert_with(|| problem("The token's role does not allow this"));
             r.entry("429".into()).or_insert_with(|| {
                 problem("A per-user limit (requests per second, active jobs, job size) or the queue is full; see Retry-After")
+            });
+            r.entry("503".into()).or_insert_with(|| {
+                problem(
+                    "The database is unreachable, restarting or not yet migrated; see Retry-After",
+                )
             });
         }
     }
