@@ -512,8 +512,8 @@ impl Runner {
             .await
     }
 
-    /// Runs `attempt` until it succeeds, fails in a way `passes` rejects, `limit`
-    /// has passed or the process drains; waits 50 ms after the first failure,
+    /// Runs `attempt` until it succeeds, fails in a way `passes` rejects, or
+    /// `limit` has passed (a drain cuts it at its own limit); waits 50 ms after the first failure,
     /// doubling up to [`MAX_HEARTBEAT`] (so a database back from a restart is
     /// used within about a second).
     async fn retrying<T, E: std::fmt::Display, Fut>(
@@ -531,11 +531,7 @@ impl Runner {
         loop {
             match attempt().await {
                 Ok(v) => return Ok(v),
-                Err(e)
-                    if passes(&e)
-                        && start.elapsed() + wait < limit
-                        && !self.shutdown.is_cancelled() =>
-                {
+                Err(e) if passes(&e) && start.elapsed() + wait < limit => {
                     tracing::warn!(error = %e, what, "store failure; retrying");
                     tokio::time::sleep(wait).await;
                     wait = (wait * 2).min(MAX_HEARTBEAT);
