@@ -138,10 +138,13 @@ fn transient_sqlx(e: &sqlx::Error) -> bool {
     }
 }
 
-/// A PostgreSQL SQLSTATE (five characters) or an SQLite result code (a number:
-/// SQLITE_BUSY 5 and SQLITE_LOCKED 6, with their extended codes) that passes.
+/// A PostgreSQL SQLSTATE (five characters, often all digits: 08006, 40001) or
+/// an SQLite result code (a number of at most four digits: SQLITE_BUSY 5 and
+/// SQLITE_LOCKED 6, with their extended codes) that passes.
 fn transient_code(code: &str) -> bool {
-    if let Ok(n) = code.parse::<u32>() {
+    if code.len() < 5
+        && let Ok(n) = code.parse::<u32>()
+    {
         return matches!(n & 0xff, 5 | 6);
     }
     code.starts_with("08") || code == "55P03" || TRANSIENT_SQLSTATES.contains(&code)
