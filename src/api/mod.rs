@@ -8,10 +8,12 @@ pub mod error;
 pub mod extract;
 pub mod figures;
 pub mod guard;
+pub mod health;
 pub mod inputs;
 pub mod jobs;
 pub mod keep;
 pub mod kinds;
+pub mod metrics;
 pub mod reads;
 pub mod results;
 pub mod submissions;
@@ -111,7 +113,8 @@ struct ApiDoc;
 /// The routes and their OpenAPI description, from the same `routes!` lines.
 fn routes() -> (Router<AppState>, utoipa::openapi::OpenApi) {
     let (router, mut spec) = OpenApiRouter::with_openapi(ApiDoc::openapi())
-        .routes(routes!(healthz))
+        .routes(routes!(health::healthz))
+        .routes(routes!(health::readyz))
         .routes(routes!(inputs::post_model, inputs::list_models))
         .routes(routes!(inputs::get_model, keep::delete_model))
         .routes(routes!(inputs::post_motion, inputs::list_motions))
@@ -125,6 +128,7 @@ fn routes() -> (Router<AppState>, utoipa::openapi::OpenApi) {
         .routes(routes!(jobs::get_result))
         .routes(routes!(figures::get_figure))
         .routes(routes!(workers::list_workers))
+        .routes(routes!(metrics::metrics))
         .routes(routes!(auth::post_token, auth::list_tokens))
         .routes(routes!(auth::delete_token))
         .routes(routes!(auth::me))
@@ -135,7 +139,7 @@ fn routes() -> (Router<AppState>, utoipa::openapi::OpenApi) {
 }
 
 /// The access rules in the spec: an optional bearer token (required once the
-/// service has tokens), and the 401, 403 and 429 answers every `/v1` route can give.
+/// service has tokens), and the 401, 403, 429 and 503 answers every `/v1` route can give.
 fn document_access(spec: &mut utoipa::openapi::OpenApi) {
     use utoipa::openapi::security::{
         HttpAuthScheme, HttpBuilder, SecurityRequirement, SecurityScheme,
@@ -195,6 +199,11 @@ fn document_access(spec: &mut utoipa::openapi::OpenApi) {
             r.entry("429".into()).or_insert_with(|| {
                 problem("A per-user limit (requests per second, active jobs, job size) or the queue is full; see Retry-After")
             });
+            r.entry("503".into()).or_insert_with(|| {
+                problem(
+                    "The database is unreachable, restarting or not yet migrated; see Retry-After",
+                )
+            });
         }
     }
 }
@@ -236,7 +245,8 @@ pub fn router(state: AppState) -> Router {
         .layer(CompressionLayer::new().quality(CompressionLevel::Fastest))
         .layer(cors)
         .layer(axum::middleware::from_fn_with_state(state, guard::guard))
-        .layer(axum::middleware::from_fn_with_state(config.request_timeout, deadline)),
+        .layer(axum::middleware::from_fn_with_state(config.request_timeout, deadline))
+        .layer(axum::middleware::from_fn(count_request)),
     )
     .layer(PropagateRequestIdLayer::new(x_request_id.clone()))
         .layer(
@@ -315,6 +325,22 @@ fn log_response(res: &axum::response::Response, latency: Duration, _: &tracing::
     }
 }
 
+/// Middleware: counts each request by method, matched route (`/v1/jobs/{id}`,
+/// never the raw URL; `unmatched` for the 404 fallback) and status, with its
+/// time to the response head (`telemetry::request`).
+async fn count_request(req: Request, next: axum::middleware::Next) -> axum::response::Response {
+    let route = req
+        .extensions()
+        .get::<axum::extract::MatchedPath>()
+        .map_or("unmatched", |p| p.as_str())
+        .to_string();
+    let method = req.method().clone();
+    let t = std::time::Instant::now();
+    let res = next.run(req).await;
+    crate::telemetry::request(method.as_str(), &route, res.status().as_u16(), t.elapsed());
+    res
+}
+
 /// Middleware: a request still unanswered after `limit` gets 408 problem+json
 /// (its handler is dropped).
 async fn deadline(
@@ -360,18 +386,4 @@ impl MakeRequestId for Counter {
             .ok()
             .map(RequestId::new)
     }
-}
-
-/// Service health.
-#[utoipa::path(get, path = "/healthz", tag = "health",
-    responses((status = 200, description = "The database is open", body = bodies::Health),
-        (status = 500, description = "The database does not answer", body = error::Problem, content_type = "application/problem+json")))]
-async fn healthz(state: axum::extract::State<AppState>) -> Result<Json<bodies::Health>, ApiError> {
-    state
-        .store
-        .count_jobs(crate::store::JobStatus::Queued)
-        .await?;
-    Ok(Json(bodies::Health {
-        status: "ok".into(),
-    }))
 }

@@ -25,16 +25,15 @@ use std::time::Duration;
 use tokio::sync::Notify;
 use tokio_util::sync::CancellationToken;
 
-use super::error::RunError;
-use super::inputs::StoreInputs;
+use super::error::{PrepareError, RunError};
 use super::part_cache::PartCache;
 use super::run::{self, run};
-use super::spec::{Prepared, prepare};
+use super::spec::{Prepared, prepare_stored};
 use super::split::ChunkSize;
 use crate::control::{Control, Phase};
 use crate::store::{
-    ChunkFinished, ChunkPlan, ChunkRecord, Held, JobRecord, Scope, SplitState, Store, Work,
-    WorkerInfo,
+    ChunkFinished, ChunkPlan, ChunkRecord, Held, JobRecord, Scope, SplitState, Store, StoreError,
+    Work, WorkerInfo,
 };
 
 /// Longest gap between heartbeats (bounds how long a cancel takes to arrive).
@@ -43,6 +42,9 @@ const MAX_HEARTBEAT: Duration = Duration::from_secs(1);
 pub const MAX_STORE_ATTEMPTS: u32 = 3;
 /// Default lease on claimed work.
 pub const DEFAULT_LEASE: Duration = Duration::from_secs(10);
+/// How long a store failure that passes (`StoreError::is_transient`) is retried
+/// before the piece is given up to its lease (docs/operations.md, "Database outages").
+pub const OUTAGE_RETRY: Duration = Duration::from_secs(60);
 
 /// How a process's workers run.
 #[derive(Debug, Clone)]
@@ -78,6 +80,23 @@ pub enum Splitting {
 impl RunnerConfig {
     fn heartbeat(&self) -> Duration {
         (self.lease / 10).clamp(Duration::from_millis(50), MAX_HEARTBEAT)
+    }
+}
+
+/// What a computed piece counts as (`telemetry::computed`): its job's kind
+/// and the worth of its units.
+#[derive(Debug, Clone, Copy)]
+struct Meter {
+    kind: &'static str,
+    per: crate::telemetry::PerUnit,
+}
+
+impl Meter {
+    fn of(prepared: &Prepared) -> Self {
+        Meter {
+            kind: prepared.kind,
+            per: prepared.spec.per_unit(),
+        }
     }
 }
 
@@ -380,14 +399,28 @@ impl Runner {
         }
     }
 
-    /// The job's spec from its stored parameters; fails the job when they no
-    /// longer validate (e.g. a model was removed).
+    /// The job's spec from its stored parameters. Parameters that no longer
+    /// validate (e.g. a model was removed) and a store failure that does not
+    /// pass fail the job with their reason; one that passes (the database
+    /// restarting) is retried for up to [`OUTAGE_RETRY`], then the piece is left
+    /// to its lease, to be claimed again (here or elsewhere) once the database is back.
     async fn prepare(&self, job: &JobRecord) -> Option<Prepared> {
-        match prepare(&job.params, &StoreInputs(self.store.as_ref(), Scope::All)).await {
+        let outcome = self
+            .retrying(
+                "reading the job's inputs",
+                OUTAGE_RETRY,
+                |e| matches!(e, PrepareError::Store(f) if f.transient),
+                || prepare_stored(&job.params, self.store.as_ref(), Scope::All),
+            )
+            .await;
+        match outcome {
             Ok(p) => Some(p),
+            Err(PrepareError::Store(f)) if f.transient => {
+                tracing::error!(job = %job.id, error = %f, "the database stayed unreachable; the job is left to its lease");
+                None
+            }
             Err(e) => {
-                self.fail(&job.id, &format!("invalid parameters: {e}"))
-                    .await;
+                self.fail(&job.id, &e.to_string()).await;
                 None
             }
         }
@@ -411,25 +444,25 @@ impl Runner {
     /// Runs `f` on the compute pool while holding `key` (heartbeat, cancel). The
     /// piece stays held, its lease extended, until the returned [`Holding`] is
     /// dropped: after its result is stored.
+    /// The piece reports its progress, and is counted when computed (`meter`).
     async fn compute<T: Send + 'static>(
         &self,
         key: Key,
-        reports_progress: bool,
+        meter: Meter,
         f: impl FnOnce(&Control) -> Result<T, RunError> + Send + 'static,
     ) -> (Result<T, RunError>, Holding<'_>) {
-        let (control, holding) = self.hold(key, reports_progress);
-        let outcome = self
-            .compute_held(&holding, control, reports_progress, f)
-            .await;
+        let (control, holding) = self.hold(key, true);
+        let outcome = self.compute_held(&holding, control, Some(meter), f).await;
         (outcome, holding)
     }
 
-    /// Runs `f` on the compute pool with the control of a piece already held.
+    /// Runs `f` on the compute pool with the control of a piece already held;
+    /// with a `meter`, the piece reports its progress and is counted when computed.
     async fn compute_held<T: Send + 'static>(
         &self,
         holding: &Holding<'_>,
         control: Arc<Control>,
-        reports_progress: bool,
+        meter: Option<Meter>,
         f: impl FnOnce(&Control) -> Result<T, RunError> + Send + 'static,
     ) -> Result<T, RunError> {
         let key = &holding.key;
@@ -439,11 +472,14 @@ impl Runner {
         if let Some(e) = self.held().get_mut(key) {
             e.computing = false;
         }
-        if reports_progress && matches!(outcome, Ok(Ok(_))) {
+        if let Some(meter) = meter
+            && matches!(outcome, Ok(Ok(_)))
+        {
             // A piece faster than the heartbeat never wrote its progress; record the
             // final count (engines with an unknown total count up to it).
             let (done, total) = control.progress();
             let end = done.max(total);
+            crate::telemetry::computed(meter.kind, end, meter.per);
             let last = Held {
                 job_id: key.0.clone(),
                 chunk: key.1,
@@ -464,24 +500,39 @@ impl Runner {
         })
     }
 
-    /// Retries a store write until it succeeds or one lease has passed: a row
-    /// another session holds (`lock_timeout`), a connection the server ended,
-    /// a database restarting. The piece's lease is extended meanwhile.
-    async fn persist<T, Fut>(
+    /// Retries a store write while its failure passes ([`StoreError::is_transient`]:
+    /// a row another session holds (`lock_timeout`), a connection the server
+    /// ended, a database restarting), for up to [`OUTAGE_RETRY`]. The piece's
+    /// lease is extended meanwhile whenever the database answers.
+    async fn persist<T, Fut>(&self, what: &str, write: impl FnMut() -> Fut) -> Result<T, StoreError>
+    where
+        Fut: std::future::Future<Output = Result<T, StoreError>>,
+    {
+        self.retrying(what, OUTAGE_RETRY, StoreError::is_transient, write)
+            .await
+    }
+
+    /// Runs `attempt` until it succeeds, fails in a way `passes` rejects, or
+    /// `limit` has passed (a drain cuts it at its own limit); waits 50 ms after the first failure,
+    /// doubling up to [`MAX_HEARTBEAT`] (so a database back from a restart is
+    /// used within about a second).
+    async fn retrying<T, E: std::fmt::Display, Fut>(
         &self,
         what: &str,
-        mut write: impl FnMut() -> Fut,
-    ) -> Result<T, crate::store::StoreError>
+        limit: Duration,
+        passes: impl Fn(&E) -> bool,
+        mut attempt: impl FnMut() -> Fut,
+    ) -> Result<T, E>
     where
-        Fut: std::future::Future<Output = Result<T, crate::store::StoreError>>,
+        Fut: std::future::Future<Output = Result<T, E>>,
     {
         let start = std::time::Instant::now();
         let mut wait = Duration::from_millis(50);
         loop {
-            match write().await {
+            match attempt().await {
                 Ok(v) => return Ok(v),
-                Err(e) if start.elapsed() + wait < self.config.lease => {
-                    tracing::warn!(error = %e, what, "store write failed; retrying");
+                Err(e) if passes(&e) && start.elapsed() + wait < limit => {
+                    tracing::warn!(error = %e, what, "store failure; retrying");
                     tokio::time::sleep(wait).await;
                     wait = (wait * 2).min(MAX_HEARTBEAT);
                 }
@@ -508,10 +559,11 @@ impl Runner {
             }
             return;
         }
+        let meter = Meter::of(&prepared);
         let Prepared { spec, params, .. } = prepared;
         let jid = id.clone();
         let (outcome, _holding) = self
-            .compute((id.clone(), None), true, move |ctl| {
+            .compute((id.clone(), None), meter, move |ctl| {
                 let t = std::time::Instant::now();
                 let doc = run(&spec, &jid, &params, ctl)?;
                 ctl.set_phase(Phase::Storing);
@@ -569,8 +621,9 @@ impl Runner {
             return;
         };
         let c = chunk.clone();
+        let meter = Meter::of(&prepared);
         let (outcome, holding) = self
-            .compute((id.clone(), Some(chunk.index)), true, move |ctl| {
+            .compute((id.clone(), Some(chunk.index)), meter, move |ctl| {
                 run::run_chunk(&prepared.spec, &c, ctl)
             })
             .await;
@@ -619,7 +672,10 @@ impl Runner {
         let t = std::time::Instant::now();
         let mut mine = self.parts.take_job(&id);
         let held: Vec<_> = mine.iter().map(|(k, _)| *k).collect();
-        let mut parts = match self.store.chunk_results(&id, &held).await {
+        let read_parts = self.persist("reading chunk results", || {
+            self.store.chunk_results(&id, &held)
+        });
+        let mut parts = match read_parts.await {
             Ok(p) => p,
             Err(e) => {
                 tracing::error!(job = %id, error = %e, "reading chunk results failed");
@@ -638,7 +694,7 @@ impl Runner {
         let read_s = t.elapsed().as_secs_f64();
         let jid = id.clone();
         let outcome = self
-            .compute_held(&holding, control, false, move |ctl| {
+            .compute_held(&holding, control, None, move |ctl| {
                 let Prepared { spec, params, .. } = prepared;
                 let t = std::time::Instant::now();
                 let doc = run::merge(&spec, &jid, &params, parts)?;
@@ -655,10 +711,11 @@ impl Runner {
 
     /// Records how a job (chunk None) or chunk computation ended; a job's result
     /// is stored only if this process still holds the job. A result that cannot
-    /// be stored (after retrying for one lease) runs again on the next claim,
-    /// unless this was attempt [`MAX_STORE_ATTEMPTS`]: then the job fails with
-    /// the store's error, rather than being recomputed forever (a result the
-    /// database refuses, such as one over its value size limit).
+    /// be stored (`persist`) runs again on the next claim, unless this was
+    /// attempt [`MAX_STORE_ATTEMPTS`] and the failure does not pass: then the job
+    /// fails with the store's error, rather than being recomputed forever (a
+    /// result the database refuses, such as one over its value size limit). A
+    /// database outage never fails a job.
     async fn settle(
         &self,
         id: &str,
@@ -681,7 +738,7 @@ impl Runner {
                     }
                 }
                 Ok(false) => tracing::info!(job = %id, "result discarded: cancelled or lease lost"),
-                Err(e) if attempts >= MAX_STORE_ATTEMPTS => {
+                Err(e) if attempts >= MAX_STORE_ATTEMPTS && !e.is_transient() => {
                     tracing::error!(job = %id, error = %e, attempts, "storing a result failed: the job fails");
                     self.fail(
                         id,
