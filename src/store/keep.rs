@@ -268,7 +268,7 @@ pub fn sweep_interval(ttl: std::time::Duration) -> std::time::Duration {
     )
 }
 
-/// Expires the results older than `ttl` every [`sweep_interval`], for ever.
+/// Expires the results older than `ttl` every ttl / 4 (1 s to 1 h), for ever.
 pub async fn expire_loop(store: std::sync::Arc<dyn super::Store>, ttl: std::time::Duration) {
     let ttl_ms = i64::try_from(ttl.as_millis()).unwrap_or(i64::MAX);
     let reason = format!(

@@ -6,7 +6,8 @@
 //!
 //! vbar_jk = (1 / g_j) sum_i f_ij base_ijk,   base_ijk = -r_ijk dtheta_ik / (dt_k l_o,j)
 //!
-//! where a muscle's length-residual entry (dof [`LENGTH_RESIDUAL`], when the
+//! where a muscle's length-residual entry (dof
+//! [`LENGTH_RESIDUAL`](super::nominal::LENGTH_RESIDUAL), when the
 //! motion carries its lengths: see [`Kinematics`]) takes no moment-arm factor
 //! (f = 1): the uncertainty is in the moment arms, not in the path's length.
 //!
