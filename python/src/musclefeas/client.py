@@ -164,13 +164,23 @@ class Client:
     def post_motion(self, motion: Document) -> dict[str, Any]:
         """Stores a motion: a dict, a JSON file, or an OpenSim ``.mot``/``.sto``
         file (sent as text); returns the service's answer ({"id", ...})."""
-        if isinstance(motion, (str, os.PathLike)):
-            with open(motion, "rb") as f:
+        return self._post_document("/v1/motions", motion)
+
+    def post_task(self, task: Document) -> dict[str, Any]:
+        """Stores a task (the generalized forces a motion must produce): a dict,
+        a JSON file, or OpenSim's inverse-dynamics ``.sto`` (sent as text);
+        returns the service's answer ({"id", ...})."""
+        return self._post_document("/v1/tasks", task)
+
+    def _post_document(self, path: str, doc: Document) -> dict[str, Any]:
+        """POSTs a dict as JSON, or a file: ``.mot``/``.sto`` as text, else JSON."""
+        if isinstance(doc, (str, os.PathLike)):
+            with open(doc, "rb") as f:
                 data = f.read()
-            opensim_text = str(motion).lower().endswith((".mot", ".sto"))
+            opensim_text = str(doc).lower().endswith((".mot", ".sto"))
             ctype = "text/plain" if opensim_text else "application/json"
-            return json.loads(self._request("POST", "/v1/motions", data, ctype)[2])
-        return self._json("POST", "/v1/motions", motion)
+            return json.loads(self._request("POST", path, data, ctype)[2])
+        return self._json("POST", path, doc)
 
     # Jobs ------------------------------------------------------------------
 
