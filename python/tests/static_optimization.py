@@ -69,12 +69,14 @@ def trim(mot, out, t0, t1):
     return out
 
 
-def swing(osim, mot, side="r", clearance=0.01):
+def swing(osim, mot, side="r", clearance=0.015):
     """(first, last) time of the longest run of frames of ``mot`` in which
-    both the calcaneus and the toes of leg ``side`` are more than
+    both the calcaneus's and the toes' origins of leg ``side`` are more than
     ``clearance`` m above their lowest heights in the motion: the swing, where
     the foot carries no ground reaction and inverse dynamics without measured
-    forces is right for that leg."""
+    forces is right for that leg. (At heel strike, the foot dorsiflexed, the
+    calcaneus's origin is about 1.2 cm above its height with the foot flat:
+    1.5 cm leaves the contact out.)"""
     model = opensim.Model(osim)
     s = model.initSystem()
     labels, times, values = read_sto(mot)
