@@ -2,8 +2,8 @@
 //! the demo leg with a synthetic motion that carries per-frame moment arms,
 //! force scales and passive forces. Each frame's capacity and ranges are
 //! recomputed here with clarabel LPs formulated independently (the service
-//! solves them with the fast simplex), and the static optimum with a dual
-//! Newton method (the service uses clarabel's QP).
+//! solves them with the fast simplex), and the static optimum with clarabel's
+//! QP (the service uses Newton's method on the QP's dual).
 
 use crate::common;
 
@@ -122,34 +122,21 @@ fn lp(a: &DMatrix<f64>, b: &[f64], cost: &[f64], lo: &[f64], hi: &[f64]) -> Opti
     }
 }
 
-/// argmin |a|^2 s.t. A a = tau, 0 <= a <= 1, by Newton's method on the dual:
-/// a(l) = clamp(A^T l / 2, 0, 1) and A a(l) = tau, whose Jacobian is
-/// A D A^T / 2 with D the free muscles.
+/// argmin |a|^2 s.t. A a = tau, 0 <= a <= 1, by clarabel's interior-point
+/// QP (the service solves it by Newton's method on the dual).
 fn min_squares(a: &DMatrix<f64>, tau: &DVector<f64>) -> DVector<f64> {
-    let (m, n) = a.shape();
-    let mut l = DVector::zeros(m);
-    let at = |l: &DVector<f64>| (a.transpose() * l / 2.0).map(|x| x.clamp(0.0, 1.0));
-    for _ in 0..200 {
-        let x = at(&l);
-        let r = a * &x - tau;
-        if r.amax() < 1e-12 {
-            break;
-        }
-        let free = DVector::from_fn(n, |j, _| {
-            let v = (a.transpose() * &l)[j] / 2.0;
-            if (0.0..1.0).contains(&v) { 0.5 } else { 0.0 }
-        });
-        let jac =
-            a * DMatrix::from_diagonal(&free) * a.transpose() + DMatrix::identity(m, m) * 1e-12;
-        let step = jac.lu().solve(&r).unwrap();
-        // Backtracking on |r|.
-        let mut t = 1.0;
-        while t > 1e-8 && (a * at(&(&l - &step * t)) - tau).norm() >= r.norm() {
-            t /= 2.0;
-        }
-        l -= step * t;
-    }
-    at(&l)
+    let n = a.ncols();
+    let lp = BoxLp {
+        a,
+        b: tau.as_slice(),
+        cost: &vec![0.0; n],
+        lower: &vec![0.0; n],
+        upper: &vec![1.0; n],
+    };
+    let mut x = vec![0.0; n];
+    let status = Clarabel::new().solve_qp(Some(&vec![2.0; n]), &lp, &mut x);
+    assert!(matches!(status, Ok(LpStatus::Optimal { .. })), "{status:?}");
+    DVector::from_vec(x)
 }
 
 fn num(v: &Value) -> f64 {
@@ -297,7 +284,7 @@ async fn frames_match_independent_lps_and_qp() {
         let opt = min_squares(&a, &tau);
         assert!(
             (&a * &opt - &tau).amax() < 1e-8,
-            "dual Newton did not converge at frame {k}"
+            "clarabel's optimum misses the task at frame {k}"
         );
         for j in 0..n {
             let mut cost = vec![0.0; n];

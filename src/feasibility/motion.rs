@@ -8,7 +8,9 @@
 //! - where feasible, each selected muscle's range
 //!   [min a_j, max a_j] over {a : A_k a = tau_k, lo <= a <= hi} (2 LPs each),
 //!   and the static-optimization pattern
-//!   argmin sum_j a_j^2 over the same set (a diagonal QP, clarabel);
+//!   argmin sum_j a_j^2 over the same set (a diagonal QP: by Newton's method
+//!   on its dual, [`min_squares_dual`], clarabel where that does not
+//!   converge);
 //! - where not, the closest achievable moments in the least-squares sense,
 //!   A_k a* with a* = argmin |A_k a - tau_k|^2 over the limits (a QP), the
 //!   shortfall r_k = A_k a* - tau_k and the dofs where |r_ik| exceeds
@@ -171,12 +173,16 @@ pub fn analyse_frame(
 }
 
 /// argmin sum_j a_j^2 s.t. A a = tau, lo <= a <= hi (clamped onto the
-/// limits); None when the solver finds the set empty.
+/// limits): [`min_squares_dual`], else clarabel's QP; None when clarabel
+/// finds the set empty.
 fn min_squares(
     p: &ForceProblem,
     tau: &DVector<f64>,
     qp: &mut Clarabel,
 ) -> Result<Option<Vec<f64>>, LpError> {
+    if let Some(a) = min_squares_dual(p, tau) {
+        return Ok(Some(a));
+    }
     let n = p.n_muscles();
     let lp = BoxLp {
         a: &p.a,
@@ -195,6 +201,74 @@ fn min_squares(
         *x = x.clamp(*lo, *hi);
     }
     Ok(Some(a))
+}
+
+/// Newton iterations of [`min_squares_dual`] before it gives up.
+const DUAL_ITERATIONS: usize = 60;
+/// [`min_squares_dual`] has converged when |A a - tau|_inf <= 1e-10 (1 + |tau|_inf).
+const DUAL_TOLERANCE: f64 = 1e-10;
+
+/// The static-optimization QP min 1/2 |a|^2 s.t. A a = tau, lo <= a <= hi
+/// through its dual (m unknowns instead of n): for multipliers lambda the
+/// inner minimum over the box is a(lambda) = clamp(A^T lambda, lo, hi), and
+/// d(lambda) = lambda^T tau + sum_j (a_j^2 / 2 - a_j z_j), z = A^T lambda, is
+/// concave with gradient tau - A a(lambda) and generalized Hessian
+/// -A D A^T (D: the muscles strictly inside their limits). Damped Newton
+/// steps (A D A^T + mu I) dl = tau - A a (Armijo backtracking on d) from the
+/// unconstrained minimum-norm solution; once the gradient vanishes, a is
+/// feasible and satisfies the KKT conditions (stationarity holds by
+/// construction), so it is the optimum. None when it has not converged in
+/// [`DUAL_ITERATIONS`] (an empty or very thin set: the caller falls back to
+/// clarabel).
+fn min_squares_dual(p: &ForceProblem, tau: &DVector<f64>) -> Option<Vec<f64>> {
+    let (a, lo, hi) = (&p.a, &p.lower, &p.upper);
+    let m = a.nrows();
+    let tol = DUAL_TOLERANCE * (1.0 + tau.amax());
+    let at_lambda = |l: &DVector<f64>| -> (DVector<f64>, f64) {
+        let z = a.tr_mul(l);
+        let x = DVector::from_iterator(
+            z.len(),
+            z.iter()
+                .zip(lo.iter().zip(hi))
+                .map(|(z, (lo, hi))| z.clamp(*lo, *hi)),
+        );
+        let d = l.dot(tau)
+            + x.iter()
+                .zip(&z)
+                .map(|(x, z)| 0.5 * x * x - x * z)
+                .sum::<f64>();
+        (x, d)
+    };
+    // mu: a relative floor under A D A^T's eigenvalues where few muscles are free.
+    let mu = 1e-13 * (a.norm_squared() / m as f64).max(f64::MIN_POSITIVE);
+    let regularized = |h: DMatrix<f64>| h + DMatrix::identity(m, m) * mu;
+    let mut lambda = regularized(a * a.transpose()).cholesky()?.solve(tau);
+    let (mut x, mut d) = at_lambda(&lambda);
+    for _ in 0..DUAL_ITERATIONS {
+        let g = tau - a * &x;
+        if g.amax() <= tol {
+            return Some(x.iter().copied().collect());
+        }
+        let mut ad = a.clone();
+        for (j, mut col) in ad.column_iter_mut().enumerate() {
+            if !(lo[j] < x[j] && x[j] < hi[j]) {
+                col.fill(0.0);
+            }
+        }
+        let step = regularized(&ad * a.transpose()).cholesky()?.solve(&g);
+        let slope = g.dot(&step);
+        let mut s = 1.0;
+        loop {
+            let trial = &lambda + &step * s;
+            let (tx, td) = at_lambda(&trial);
+            if td >= d + 1e-4 * s * slope || s < 1e-12 {
+                (lambda, x, d) = (trial, tx, td);
+                break;
+            }
+            s *= 0.5;
+        }
+    }
+    None
 }
 
 /// r = A a* - tau with a* = argmin |A a - tau|^2 over the limits, as the QP
@@ -301,5 +375,52 @@ mod tests {
         let r = run(&frame(6.0, [0.0, 0.5]));
         assert_eq!(r.status, FrameStatus::Infeasible);
         assert!((r.capacity.unwrap() - 5.0 / 6.0).abs() < 1e-9);
+    }
+
+    /// The dual Newton optimum equals clarabel's QP on leg-sized problems (7
+    /// dofs, 43 muscles, moment arms of both signs, a floor of 0.01) whose
+    /// tasks put between none and most muscles on a limit: a known feasible
+    /// a0 scaled from 0.05 to 0.95 of the limits.
+    #[test]
+    fn dual_newton_equals_clarabel() {
+        let (m, n) = (7, 43);
+        let mut seed = 0x2545_f491_4f6c_dd1du64;
+        let mut next = || {
+            seed ^= seed << 13;
+            seed ^= seed >> 7;
+            seed ^= seed << 17;
+            (seed >> 11) as f64 / (1u64 << 53) as f64
+        };
+        for case in 0..40 {
+            let a = DMatrix::from_fn(m, n, |_, _| (next() - 0.5) * 100.0);
+            let p = ForceProblem::of_torques(
+                a.clone(),
+                vec![0.01; n],
+                vec![1.0; n],
+                (0..n).map(|j| format!("m{j}")).collect(),
+            );
+            let level = 0.05 + 0.9 * (case as f64 / 39.0);
+            let a0 = DVector::from_fn(n, |_, _| 0.01 + level * next());
+            let tau = &a * a0;
+            let got = min_squares_dual(&p, &tau).expect("converges");
+            let lp = BoxLp {
+                a: &p.a,
+                b: tau.as_slice(),
+                cost: &vec![0.0; n],
+                lower: &p.lower,
+                upper: &p.upper,
+            };
+            let mut want = vec![0.0; n];
+            let status = Clarabel::new().solve_qp(Some(&vec![2.0; n]), &lp, &mut want);
+            assert!(matches!(status, Ok(LpStatus::Optimal { .. })), "{status:?}");
+            for (g, w) in got.iter().zip(&want) {
+                assert!((g - w).abs() < 1e-6, "case {case}: {g} vs {w}");
+            }
+            let at_limit = got.iter().filter(|x| **x <= 0.01 || **x >= 1.0).count();
+            assert!(
+                case > 0 || at_limit > 0,
+                "the first case has muscles at a limit"
+            );
+        }
     }
 }
