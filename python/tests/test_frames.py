@@ -14,7 +14,7 @@ import edits
 import numpy as np
 import opensim
 import pytest
-from conftest import GAIT
+from conftest import GAIT, WALK
 from reference import Reference
 
 from musclefeas.convert import convert_motion
@@ -131,3 +131,17 @@ def test_torques_are_opensims_inverse_dynamics(tmp_path):
     err = np.abs(got - want)[inner]
     assert err.max() <= 0.005 * np.abs(want).max(), err.max()
     np.testing.assert_allclose(got_t, t, atol=1e-9)
+
+
+def test_inverse_dynamics_leaves_the_model_as_it_was(tmp_path):
+    """OpenSim's InverseDynamicsTool switches the muscles off in the model it
+    runs on: the converter gives it a copy, so the same loaded model still
+    converts motions with its muscles afterwards."""
+    from musclefeas.convert import load
+    from musclefeas.convert.dynamics import inverse_dynamics
+
+    om = load(GAIT)
+    assert "knee_angle_r_moment" in inverse_dynamics(om, WALK)
+    assert all(om.applies_force(m) for m in MUSCLES)
+    mot = edits.mot(tmp_path, "three", DOFS, ROWS)
+    assert convert_motion(om, mot, DOFS)["muscles"][:1] != []

@@ -26,7 +26,11 @@ def inverse_dynamics(om, mot_path, external_loads=None, lowpass_hz=None):
         raise ConversionError(f"--lowpass-hz must be > 0, not {lowpass_hz}")
     with tempfile.TemporaryDirectory(prefix="musclefeas-id-") as tmp:
         tool = opensim.InverseDynamicsTool()
-        tool.setModel(om.model)
+        # A copy (kept alive while the tool runs): the tool switches the
+        # muscles off in the model it is given, and om stays as it was.
+        model = opensim.Model(om.model)
+        model.initSystem()
+        tool.setModel(model)
         tool.setCoordinatesFileName(os.path.abspath(mot_path))
         tool.setStartTime(float(table.times[0]))
         tool.setEndTime(float(table.times[-1]))
