@@ -180,9 +180,19 @@ fn min_squares(
     tau: &DVector<f64>,
     qp: &mut Clarabel,
 ) -> Result<Option<Vec<f64>>, LpError> {
-    if let Some(a) = min_squares_dual(p, tau) {
-        return Ok(Some(a));
+    match min_squares_dual(p, tau) {
+        Some(a) => Ok(Some(a)),
+        None => min_squares_clarabel(p, tau, qp),
     }
+}
+
+/// The same QP by clarabel's interior point, clamped onto the limits; None
+/// when it finds the set empty.
+fn min_squares_clarabel(
+    p: &ForceProblem,
+    tau: &DVector<f64>,
+    qp: &mut Clarabel,
+) -> Result<Option<Vec<f64>>, LpError> {
     let n = p.n_muscles();
     let lp = BoxLp {
         a: &p.a,
@@ -403,16 +413,9 @@ mod tests {
             let a0 = DVector::from_fn(n, |_, _| 0.01 + level * next());
             let tau = &a * a0;
             let got = min_squares_dual(&p, &tau).expect("converges");
-            let lp = BoxLp {
-                a: &p.a,
-                b: tau.as_slice(),
-                cost: &vec![0.0; n],
-                lower: &p.lower,
-                upper: &p.upper,
-            };
-            let mut want = vec![0.0; n];
-            let status = Clarabel::new().solve_qp(Some(&vec![2.0; n]), &lp, &mut want);
-            assert!(matches!(status, Ok(LpStatus::Optimal { .. })), "{status:?}");
+            let want = min_squares_clarabel(&p, &tau, &mut Clarabel::new())
+                .unwrap()
+                .expect("clarabel finds the set");
             for (g, w) in got.iter().zip(&want) {
                 assert!((g - w).abs() < 1e-6, "case {case}: {g} vs {w}");
             }
