@@ -343,6 +343,8 @@ async fn frames_match_independent_lps_and_qp() {
         "activation_ranges.svg?muscles=flexor",
         "activation_ranges.png",
         "capacity.svg",
+        "needed.svg?muscles=flexor,extensor",
+        "needed.png",
     ] {
         let r = c
             .get(s.url(&format!("/v1/jobs/{id}/figures/{fig}")))
@@ -353,6 +355,28 @@ async fn frames_match_independent_lps_and_qp() {
         let body = r.bytes().await.unwrap();
         assert!(body.len() > 1000, "{fig}");
     }
+    // `needed` has one dark cell per (muscle, frame) whose lower bound is
+    // above the muscle's floor (0 here).
+    let want = (0..n)
+        .flat_map(|j| (0..POSTURES).map(move |k| (j, k)))
+        .filter(|&(j, k)| res["lower"][j][k].as_f64().is_some_and(|l| l > 1e-6))
+        .count();
+    assert!(
+        want > 0,
+        "no muscle is needed anywhere: the map is not tested"
+    );
+    let svg = c
+        .get(s.url(&format!("/v1/jobs/{id}/figures/needed.svg")))
+        .send()
+        .await
+        .unwrap()
+        .text()
+        .await
+        .unwrap();
+    let dark = format!("fill=\"{}\"", musclefeas::figures::motion::NEEDED_FILL);
+    assert_eq!(svg.matches(&dark).count(), want);
+    assert_eq!(res["activation_floor"], json!(vec![0.0; n]));
+    assert_eq!(res["exponent"], json!(2.0));
     let r = c
         .get(s.url(&format!(
             "/v1/jobs/{id}/figures/activation_ranges.svg?muscles=nope"
@@ -361,6 +385,95 @@ async fn frames_match_independent_lps_and_qp() {
         .await
         .unwrap();
     problem(r, 422).await;
+}
+
+/// With `"exponent": 3` each feasible frame's optimum is certified by the
+/// KKT conditions of min (1/3) sum a_j^3 s.t. A a = tau, 0 <= a <= 1,
+/// checked here: A a = tau (1e-8); multipliers lambda fitted by least
+/// squares to a_j^2 = (A^T lambda)_j on the muscles strictly inside their
+/// limits (A over them of full row rank) leave a residual <= 1e-7, and
+/// a_j^2 - (A^T lambda)_j >= 0 where a_j = 0, <= 0 where a_j = 1 (1e-7).
+/// Its sum of cubes is no larger than that of the exponent-2 optimum of the
+/// same frame, and differs from it.
+#[tokio::test]
+async fn exponent_three_optimum_satisfies_its_optimality_conditions() {
+    let s = Server::start(&["--workers", "1"]);
+    let c = client();
+    let model = post_model(&c, &s, demo_model()).await;
+    let motion = post_doc(&c, &s, "/v1/motions", &synthetic_motion()).await;
+    let t = task();
+    let task_id = post_doc(&c, &s, "/v1/tasks", &t).await;
+    let mut results = vec![];
+    for exponent in [3.0, 2.0] {
+        let body = json!({"kind": "motion_feasibility", "model": model, "motion": motion,
+                          "task": task_id, "exponent": exponent});
+        let id = submit(&c, &s, &body).await;
+        let job = wait_job(&c, &s, &id, 120).await;
+        assert_eq!(job["status"], "succeeded", "{job}");
+        assert_eq!(job["params"]["exponent"], json!(exponent), "{job}");
+        results.push(get_json(&c, s.url(&format!("/v1/jobs/{id}/result"))).await);
+    }
+    let (cubes, squares) = (&results[0], &results[1]);
+    let (r0, f0, _, muscles) = leg();
+    let n = muscles.len();
+    let (mut certified, mut at_limit, mut apart) = (0, 0, 0.0f64);
+    for k in 0..POSTURES {
+        if cubes["status"][k] != "feasible" {
+            continue;
+        }
+        let (r, scale, passive) = posture(k, &r0);
+        let a = &r * DMatrix::from_fn(n, n, |i, j| if i == j { f0[j] * scale[j] } else { 0.0 });
+        let tau = task_at(&t, k as f64 * DT) - &r * DVector::from_vec(passive);
+        let x = DVector::from_fn(n, |j, _| num(&cubes["optimum"][j][k]));
+        let x2 = DVector::from_fn(n, |j, _| num(&squares["optimum"][j][k]));
+        assert!(
+            (&a * &x - &tau).amax() <= 1e-8 * (1.0 + tau.amax()),
+            "frame {k}"
+        );
+        let cost = |v: &DVector<f64>| v.iter().map(|a| a.powi(3)).sum::<f64>();
+        assert!(cost(&x) <= cost(&x2) + 1e-9, "frame {k}");
+        apart = apart.max((&x - &x2).amax());
+        let free: Vec<usize> = (0..n).filter(|&j| 0.0 < x[j] && x[j] < 1.0).collect();
+        let af = DMatrix::from_fn(a.nrows(), free.len(), |i, c| a[(i, free[c])]);
+        if af.rank(1e-9 * af.amax()) < a.nrows() {
+            continue;
+        }
+        let target = DVector::from_fn(free.len(), |c, _| x[free[c]].powi(2));
+        let lambda = af
+            .transpose()
+            .svd(true, true)
+            .solve(&target, 1e-12)
+            .unwrap();
+        let z = a.transpose() * &lambda;
+        let scale = 1.0 + target.amax();
+        for j in 0..n {
+            let g = x[j].powi(2) - z[j];
+            if free.contains(&j) {
+                assert!(
+                    g.abs() <= 1e-7 * scale,
+                    "frame {k} muscle {j}: residual {g}"
+                );
+            } else {
+                at_limit += 1;
+                let sign = if x[j] == 0.0 { 1.0 } else { -1.0 };
+                assert!(
+                    sign * g >= -1e-7 * scale,
+                    "frame {k} muscle {j}: {g} at {}",
+                    x[j]
+                );
+            }
+        }
+        certified += 1;
+    }
+    assert!(certified >= 3, "{certified} frames certified");
+    assert!(
+        at_limit > 0,
+        "no muscle at a limit: the sign conditions were not tested"
+    );
+    assert!(
+        apart > 1e-3,
+        "exponents 2 and 3 give the same optimum ({apart})"
+    );
 }
 
 /// Refusals name the field: model dofs the task lacks, frames outside the
@@ -415,6 +528,8 @@ async fn bad_requests_name_the_field() {
             "nope",
         ),
         (with("task", json!("t_missing")), "/task", "POST"),
+        (with("exponent", json!(1.0)), "/exponent", "1.5"),
+        (with("exponent", json!(5)), "/exponent", "3"),
         (
             with("activation_limits", json!({"nope": [0, 1]})),
             "/activation_limits/nope",

@@ -111,14 +111,14 @@ def swing(osim, mot, side="r", clearance=0.015):
 
 class StaticOptimization:
     """OpenSim's StaticOptimization (AnalyzeTool) on the motion ``mot`` from
-    t0 to t1 with model ``osim``: min sum of squared activations (exponent 2)
-    with the model's control bounds, ``physiology`` its
+    t0 to t1 with model ``osim``: min sum of activations to the power
+    ``exponent`` (2: squares) with the model's control bounds, ``physiology`` its
     use_muscle_physiology, ``tolerance`` its convergence criterion, the
     coordinates not in ``dofs`` carrying reserve actuators. After it has
     run: ``times``, ``activations`` and ``forces`` (frames x ``muscles``, N)
     and ``wall_s`` (the tool's run, model loading included)."""
 
-    def __init__(self, osim, mot, t0, t1, dofs, muscles, physiology=False, tolerance=1e-10):
+    def __init__(self, osim, mot, t0, t1, dofs, muscles, physiology=False, tolerance=1e-10, exponent=2.0):
         model = opensim.Model(osim)
         cs = model.getCoordinateSet()
         for i in range(cs.getSize()):
@@ -147,7 +147,7 @@ class StaticOptimization:
             so.setStartTime(t0)
             so.setEndTime(t1)
             so.setUseMusclePhysiology(physiology)
-            so.setActivationExponent(2.0)
+            so.setActivationExponent(exponent)
             so.setConvergenceCriterion(tolerance)
             so.setMaxIterations(10000)
             tool.updAnalysisSet().cloneAndAppend(so)

@@ -107,9 +107,10 @@ def id_torques(walk, times):
     return np.array([[np.interp(x, t, v[:, labels.index(f"{d}_moment")]) for d in RIGHT_LEG] for x in times])
 
 
-def run(client, walk, motion, task):
+def run(client, walk, motion, task, exponent=2.0):
     """The service's result for ``motion`` (a document) and ``task`` (a dict or
-    .sto path), with SO's activation limits for every muscle."""
+    .sto path), with SO's activation limits for every muscle and the
+    optimum's ``exponent``."""
     model = client.post_model(walk["model"])
     mo = client.post_motion(motion)
     t = client.post_task(task)
@@ -122,6 +123,7 @@ def run(client, walk, motion, task):
         task=t["id"],
         activation_limits=limits,
         frames={"from": walk["t0"], "to": walk["t1"]},
+        exponent=exponent,
     )
     assert res["muscles"] == motion["muscles"] and len(res["time_s"]) == FRAMES
     assert res["status"] == ["feasible"] * FRAMES, res["status"]
@@ -156,6 +158,21 @@ def check_optimal(res, so):
     assert (got <= so_cost + 1e-9).all()
 
 
+def so_task_motion(walk, so, name):
+    """The isometric motion with SO's strengths and no passive force, and the
+    torques SO's muscles produced (R_k F_k a_SO,k), as a task."""
+    muscles = walk["motions"]["isometric"]["muscles"]
+    f0 = np.array([walk["om"].muscle[m].getMaxIsometricForce() for m in muscles])
+    strengths = so.strengths()
+    arms = opensim_arms(walk["mot"], walk["t0"], walk["t1"], muscles)
+    tau_so = np.einsum("kdm,km->kd", arms, so.forces)
+    motion = json.loads(json.dumps(walk["motions"]["isometric"]))
+    motion["name"] = name
+    motion["force_scales"] = (strengths / f0).tolist()
+    motion["passive_forces"] = np.zeros_like(strengths).tolist()
+    return motion, task_doc(f"{name}-torques", so.times, tau_so), arms * strengths[:, None, :], tau_so
+
+
 @pytest.mark.parametrize("physiology", [False, True])
 def test_optimum_is_opensims_static_optimization(client, walk, physiology):
     """SO (use_muscle_physiology as given) against the service given the
@@ -172,13 +189,8 @@ def test_optimum_is_opensims_static_optimization(client, walk, physiology):
     strengths = so.strengths()
     if not physiology:
         np.testing.assert_allclose(strengths, np.broadcast_to(f0, strengths.shape), rtol=1e-6)
-    arms = opensim_arms(walk["mot"], walk["t0"], walk["t1"], muscles)
-    tau_so = np.einsum("kdm,km->kd", arms, so.forces)
-    motion = json.loads(json.dumps(walk["motions"]["isometric"]))
-    motion["name"] = f"swing-so-strengths-{physiology}"
-    motion["force_scales"] = (strengths / f0).tolist()
-    motion["passive_forces"] = np.zeros_like(strengths).tolist()
-    res = run(client, walk, motion, task_doc("so-torques", so.times, tau_so))
+    motion, task, _, tau_so = so_task_motion(walk, so, f"swing-so-strengths-{physiology}")
+    res = run(client, walk, motion, task)
     np.testing.assert_allclose(res["time_s"], so.times, rtol=0, atol=1e-9)
     check_against_so(res, so, SAME_TASK)
     check_optimal(res, so)
@@ -194,6 +206,53 @@ def test_optimum_is_opensims_static_optimization(client, walk, physiology):
     assert np.abs(tau_id - tau_so).max() <= TASK_GAP
     res = run(client, walk, walk["motions"]["isometric"], walk["id"])
     check_against_so(res, so, ID_TASK)
+
+
+def cvxopt_power(a, tau, lo, hi, p):
+    """argmin sum |a_j|^p s.t. A a = tau, lo <= a <= hi by cvxopt's convex
+    solver (smooth on all of R for p > 1), from the box's middle."""
+    n = a.shape[1]
+
+    def f(x=None, z=None):
+        if x is None:
+            return 0, matrix((lo + hi) / 2)
+        v = np.array(x).ravel()
+        val = matrix(np.sum(np.abs(v) ** p))
+        grad = matrix(p * np.sign(v) * np.abs(v) ** (p - 1), (1, n))
+        if z is None:
+            return val, grad
+        return val, grad, matrix(np.diag(z[0] * p * (p - 1) * np.abs(v) ** (p - 2)))
+
+    g = np.vstack([np.eye(n), -np.eye(n)])
+    r = solvers.cp(f, G=matrix(g), h=matrix(np.r_[hi, -lo]), A=matrix(a), b=matrix(tau))
+    assert r["status"] == "optimal"
+    return np.array(r["x"]).ravel()
+
+
+def test_exponent_three_is_opensims_and_cvxopts(client, walk):
+    """With ``exponent`` 3 (OpenSim SO's activation_exponent 3, isometric
+    strengths), given the torques SO's muscles produced: the optimum equals
+    SO's activations to sqrt(eps), its sum of cubes is no larger than SO's,
+    and at every frame it equals cvxopt's convex solver on the same matrices
+    to 1e-6; exponent 2 gives a different pattern (the check is not
+    vacuous)."""
+    muscles = walk["motions"]["isometric"]["muscles"]
+    so = StaticOptimization(
+        GAIT, walk["mot"], walk["t0"], walk["t1"], RIGHT_LEG, muscles, False, SO_TOLERANCE, exponent=3.0
+    )
+    motion, task, a_k, tau = so_task_motion(walk, so, "swing-so-cubes")
+    res = run(client, walk, motion, task, exponent=3.0)
+    check_against_so(res, so, SAME_TASK)
+    opt = by_frame(res, "optimum")
+    print(f"SO's sum of cubes above the service's by at most {np.max((so.activations**3 - opt**3).sum(axis=1)):.1e}")
+    assert ((opt**3).sum(axis=1) <= (so.activations**3).sum(axis=1) + 1e-9).all()
+    n = len(muscles)
+    lo, hi = np.full(n, SO_LIMITS[0]), np.full(n, SO_LIMITS[1])
+    gap = max(np.abs(opt[k] - cvxopt_power(a_k[k], tau[k], lo, hi, 3.0)).max() for k in range(FRAMES))
+    print(f"exponent 3: worst |optimum - cvxopt| {gap:.1e}")
+    assert gap <= TOL
+    squares = by_frame(run(client, walk, motion, task), "optimum")
+    assert np.abs(squares - opt).max() > 1e-2
 
 
 def highs(c, a_eq, b_eq, lo, hi):

@@ -8,9 +8,10 @@
 //! - where feasible, each selected muscle's range
 //!   [min a_j, max a_j] over {a : A_k a = tau_k, lo <= a <= hi} (2 LPs each),
 //!   and the static-optimization pattern
-//!   argmin sum_j a_j^2 over the same set (a diagonal QP: by Newton's method
-//!   on its dual, [`min_squares_dual`], clarabel where that does not
-//!   converge);
+//!   argmin sum_j a_j^p over the same set (OpenSim's activation exponent p,
+//!   2 by default, in [[`MIN_EXPONENT`], [`MAX_EXPONENT`]]; separable and
+//!   strictly convex: by Newton's method on its dual, [`min_power_dual`];
+//!   for p = 2 a diagonal QP, by clarabel where Newton does not converge);
 //! - where not, the closest achievable moments in the least-squares sense,
 //!   A_k a* with a* = argmin |A_k a - tau_k|^2 over the limits (a QP), the
 //!   shortfall r_k = A_k a* - tau_k and the dofs where |r_ik| exceeds
@@ -33,6 +34,15 @@ use crate::lp::{BoxLp, LpError, LpSolver, LpStatus};
 pub const CAPACITY_TOLERANCE: f64 = 1e-9;
 /// A dof falls short when |shortfall| > 1e-6 (1 + |tau|) (N m or N).
 pub const SHORTFALL_TOLERANCE: f64 = 1e-6;
+/// The range of the activation exponent p: below 1.5 the optimum tends to
+/// the LP's vertices (p = 1 has no unique one) and the dual's curvature
+/// (a^(2-p)) vanishes; above 3, a(z) = z^(1/(p-1)) amplifies rounding in
+/// the multipliers by da/dz = a^(2-p)/(p-1) (2.5e5 at a = 0.01, p = 5),
+/// beyond what double precision resolves at [`DUAL_TOLERANCE`]: Newton
+/// stalls there (measured on leg-sized problems). OpenSim's SO uses 2 by
+/// default; 3 is the other exponent in common use.
+pub const MIN_EXPONENT: f64 = 1.5;
+pub const MAX_EXPONENT: f64 = 3.0;
 
 /// One frame's problem.
 #[derive(Debug, Clone)]
@@ -70,7 +80,7 @@ pub struct FrameResult {
     /// Per selected muscle, where feasible.
     pub lower: Option<Vec<f64>>,
     pub upper: Option<Vec<f64>>,
-    /// The min sum-of-squares activation of every muscle, where feasible.
+    /// The min sum a_j^p activation of every muscle, where feasible.
     pub optimum: Option<Vec<f64>>,
     /// A_k a* - tau_k (zero where feasible), one per dof.
     pub shortfall: Vec<f64>,
@@ -88,11 +98,12 @@ pub enum MotionError {
 }
 
 /// Every frame, in parallel (one LP solver of `choice` and one clarabel per
-/// thread); `selected` are the muscles whose ranges are computed. Progress:
-/// one unit per frame.
+/// thread); `selected` are the muscles whose ranges are computed, `exponent`
+/// the optimum's p. Progress: one unit per frame.
 pub fn analyse(
     frames: &[Frame],
     selected: &[usize],
+    exponent: f64,
     choice: SolverChoice,
     control: &Control,
 ) -> Result<Vec<FrameResult>, MotionError> {
@@ -103,7 +114,7 @@ pub fn analyse(
             || (make_solver(choice), Clarabel::new()),
             |(lp, qp), (k, f)| {
                 control.check()?;
-                let r = analyse_frame(f, selected, lp.as_mut(), qp)
+                let r = analyse_frame(f, selected, exponent, lp.as_mut(), qp)
                     .map_err(|error| MotionError::Solver { frame: k, error })?;
                 control.advance(1);
                 Ok(r)
@@ -116,6 +127,7 @@ pub fn analyse(
 pub fn analyse_frame(
     f: &Frame,
     selected: &[usize],
+    exponent: f64,
     lp: &mut dyn LpSolver,
     qp: &mut Clarabel,
 ) -> Result<FrameResult, LpError> {
@@ -141,7 +153,7 @@ pub fn analyse_frame(
         return Ok(out);
     }
     out.status = FrameStatus::Unresolved;
-    let Some(a) = min_squares(p, &f.tau, qp)? else {
+    let Some(a) = static_optimum(p, &f.tau, exponent, qp)? else {
         return Ok(out);
     };
     let (mut lower, mut upper) = (vec![], vec![]);
@@ -172,17 +184,19 @@ pub fn analyse_frame(
     Ok(out)
 }
 
-/// argmin sum_j a_j^2 s.t. A a = tau, lo <= a <= hi (clamped onto the
-/// limits): [`min_squares_dual`], else clarabel's QP; None when clarabel
-/// finds the set empty.
-fn min_squares(
+/// argmin sum_j a_j^p s.t. A a = tau, lo <= a <= hi (clamped onto the
+/// limits): [`min_power_dual`], else for p = 2 clarabel's QP; None when
+/// clarabel finds the set empty, or Newton does not converge for p != 2.
+fn static_optimum(
     p: &ForceProblem,
     tau: &DVector<f64>,
+    exponent: f64,
     qp: &mut Clarabel,
 ) -> Result<Option<Vec<f64>>, LpError> {
-    match min_squares_dual(p, tau) {
+    match min_power_dual(p, tau, exponent) {
         Some(a) => Ok(Some(a)),
-        None => min_squares_clarabel(p, tau, qp),
+        None if exponent == 2.0 => min_squares_clarabel(p, tau, qp),
+        None => Ok(None),
     }
 }
 
@@ -213,39 +227,39 @@ fn min_squares_clarabel(
     Ok(Some(a))
 }
 
-/// Newton iterations of [`min_squares_dual`] before it gives up.
-const DUAL_ITERATIONS: usize = 60;
-/// [`min_squares_dual`] has converged when |A a - tau|_inf <= 1e-10 (1 + |tau|_inf).
+/// Newton iterations of [`min_power_dual`] before it gives up.
+const DUAL_ITERATIONS: usize = 80;
+/// [`min_power_dual`] has converged when |A a - tau|_inf <= 1e-10 (1 + |tau|_inf).
 const DUAL_TOLERANCE: f64 = 1e-10;
 
-/// The static-optimization QP min 1/2 |a|^2 s.t. A a = tau, lo <= a <= hi
-/// through its dual (m unknowns instead of n): for multipliers lambda the
-/// inner minimum over the box is a(lambda) = clamp(A^T lambda, lo, hi), and
-/// d(lambda) = lambda^T tau + sum_j (a_j^2 / 2 - a_j z_j), z = A^T lambda, is
-/// concave with gradient tau - A a(lambda) and generalized Hessian
-/// -A D A^T (D: the muscles strictly inside their limits). Damped Newton
+/// The static-optimization problem min (1/p) sum_j a_j^p s.t. A a = tau,
+/// lo <= a <= hi (0 <= lo) through its dual (m unknowns instead of n): for
+/// multipliers lambda the inner minimum over the box is separable,
+/// a_j(lambda) = clamp(max(z_j, 0)^(1/(p-1)), lo_j, hi_j) with z = A^T lambda,
+/// and d(lambda) = lambda^T tau + sum_j (a_j^p / p - a_j z_j) is concave with
+/// gradient tau - A a(lambda) and generalized Hessian -A D A^T, D_jj =
+/// da_j/dz_j = a_j^(2-p) / (p-1) for the muscles strictly inside their
+/// limits and 0 for the others (p = 2: a = clamp(z), D = 1). Damped Newton
 /// steps (A D A^T + mu I) dl = tau - A a (Armijo backtracking on d) from the
-/// unconstrained minimum-norm solution; once the gradient vanishes, a is
+/// unconstrained minimum-norm multipliers; once the gradient vanishes, a is
 /// feasible and satisfies the KKT conditions (stationarity holds by
 /// construction), so it is the optimum. None when it has not converged in
-/// [`DUAL_ITERATIONS`] (an empty or very thin set: the caller falls back to
-/// clarabel).
-fn min_squares_dual(p: &ForceProblem, tau: &DVector<f64>) -> Option<Vec<f64>> {
+/// [`DUAL_ITERATIONS`] (an empty or very thin set).
+fn min_power_dual(p: &ForceProblem, tau: &DVector<f64>, exponent: f64) -> Option<Vec<f64>> {
     let (a, lo, hi) = (&p.a, &p.lower, &p.upper);
     let m = a.nrows();
     let tol = DUAL_TOLERANCE * (1.0 + tau.amax());
+    let root = 1.0 / (exponent - 1.0);
     let at_lambda = |l: &DVector<f64>| -> (DVector<f64>, f64) {
         let z = a.tr_mul(l);
         let x = DVector::from_iterator(
             z.len(),
-            z.iter()
-                .zip(lo.iter().zip(hi))
-                .map(|(z, (lo, hi))| z.clamp(*lo, *hi)),
+            (z.iter().zip(lo.iter().zip(hi)))
+                .map(|(z, (lo, hi))| z.max(0.0).powf(root).clamp(*lo, *hi)),
         );
         let d = l.dot(tau)
-            + x.iter()
-                .zip(&z)
-                .map(|(x, z)| 0.5 * x * x - x * z)
+            + (x.iter().zip(&z))
+                .map(|(x, z)| x.powf(exponent) / exponent - x * z)
                 .sum::<f64>();
         (x, d)
     };
@@ -261,7 +275,9 @@ fn min_squares_dual(p: &ForceProblem, tau: &DVector<f64>) -> Option<Vec<f64>> {
         }
         let mut ad = a.clone();
         for (j, mut col) in ad.column_iter_mut().enumerate() {
-            if !(lo[j] < x[j] && x[j] < hi[j]) {
+            if lo[j] < x[j] && x[j] < hi[j] {
+                col *= x[j].powf(2.0 - exponent) * root;
+            } else {
                 col.fill(0.0);
             }
         }
@@ -351,7 +367,7 @@ mod tests {
 
     fn run(f: &Frame) -> FrameResult {
         let mut lp = make_solver(SolverChoice::Fast);
-        analyse_frame(f, &[0, 1], lp.as_mut(), &mut Clarabel::new()).unwrap()
+        analyse_frame(f, &[0, 1], 2.0, lp.as_mut(), &mut Clarabel::new()).unwrap()
     }
 
     /// tau = 4: 10 a_f - 10 a_e = 4, so a_f in [0.4, 1], a_e in [0, 0.6];
@@ -387,33 +403,39 @@ mod tests {
         assert!((r.capacity.unwrap() - 5.0 / 6.0).abs() < 1e-9);
     }
 
-    /// The dual Newton optimum equals clarabel's QP on leg-sized problems (7
-    /// dofs, 43 muscles, moment arms of both signs, a floor of 0.01) whose
-    /// tasks put between none and most muscles on a limit: a known feasible
-    /// a0 scaled from 0.05 to 0.95 of the limits.
-    #[test]
-    fn dual_newton_equals_clarabel() {
+    /// xorshift in [0, 1).
+    fn uniform(seed: &mut u64) -> f64 {
+        *seed ^= *seed << 13;
+        *seed ^= *seed >> 7;
+        *seed ^= *seed << 17;
+        (*seed >> 11) as f64 / (1u64 << 53) as f64
+    }
+
+    /// Leg-sized problems (7 dofs, 43 muscles, moment arms of both signs, a
+    /// floor of `floor`) whose tasks put between none and most muscles on a
+    /// limit: a known feasible a0 scaled from 0.05 to 0.95 of the limits.
+    fn leg_cases(floor: f64, count: usize) -> Vec<(ForceProblem, DVector<f64>)> {
         let (m, n) = (7, 43);
         let mut seed = 0x2545_f491_4f6c_dd1du64;
-        let mut next = || {
-            seed ^= seed << 13;
-            seed ^= seed >> 7;
-            seed ^= seed << 17;
-            (seed >> 11) as f64 / (1u64 << 53) as f64
-        };
-        for case in 0..40 {
-            let a = DMatrix::from_fn(m, n, |_, _| (next() - 0.5) * 100.0);
-            let p = ForceProblem::of_torques(
-                a.clone(),
-                vec![0.01; n],
-                vec![1.0; n],
-                (0..n).map(|j| format!("m{j}")).collect(),
-            );
-            let level = 0.05 + 0.9 * (case as f64 / 39.0);
-            let a0 = DVector::from_fn(n, |_, _| 0.01 + level * next());
-            let tau = &a * a0;
-            let got = min_squares_dual(&p, &tau).expect("converges");
-            let want = min_squares_clarabel(&p, &tau, &mut Clarabel::new())
+        (0..count)
+            .map(|case| {
+                let a = DMatrix::from_fn(m, n, |_, _| (uniform(&mut seed) - 0.5) * 100.0);
+                let level = 0.05 + 0.9 * (case as f64 / (count - 1) as f64);
+                let a0 = DVector::from_fn(n, |_, _| floor + level * uniform(&mut seed));
+                let tau = &a * a0;
+                let names = (0..n).map(|j| format!("m{j}")).collect();
+                let p = ForceProblem::of_torques(a, vec![floor; n], vec![1.0; n], names);
+                (p, tau)
+            })
+            .collect()
+    }
+
+    /// The dual Newton optimum (p = 2) equals clarabel's QP on leg-sized problems.
+    #[test]
+    fn dual_newton_equals_clarabel() {
+        for (case, (p, tau)) in leg_cases(0.01, 40).iter().enumerate() {
+            let got = min_power_dual(p, tau, 2.0).expect("converges");
+            let want = min_squares_clarabel(p, tau, &mut Clarabel::new())
                 .unwrap()
                 .expect("clarabel finds the set");
             for (g, w) in got.iter().zip(&want) {
@@ -424,6 +446,124 @@ mod tests {
                 case > 0 || at_limit > 0,
                 "the first case has muscles at a limit"
             );
+        }
+    }
+
+    /// min sum a_j^p s.t. A a = tau, lo <= a <= hi written independently as
+    /// a conic program for clarabel's interior point: variables (a, t),
+    /// min sum t_j with (t_j, 1, a_j) in the power cone t^(1/p) 1^(1-1/p) >=
+    /// |a_j|, i.e. t_j >= a_j^p.
+    fn min_power_conic(p: &ForceProblem, tau: &DVector<f64>, exponent: f64) -> Vec<f64> {
+        use clarabel::algebra::CscMatrix;
+        use clarabel::solver::{
+            DefaultSettingsBuilder, DefaultSolver, IPSolver, SolverStatus, SupportedConeT,
+        };
+        let (m, n) = p.a.shape();
+        // Rows: m equalities, n upper, n lower, then 3 per power cone.
+        let rows = m + 2 * n + 3 * n;
+        let mut dense = DMatrix::<f64>::zeros(rows, 2 * n);
+        let mut b = vec![0.0; rows];
+        dense.view_mut((0, 0), (m, n)).copy_from(&p.a);
+        b[..m].copy_from_slice(tau.as_slice());
+        for j in 0..n {
+            (dense[(m + j, j)], b[m + j]) = (1.0, p.upper[j]);
+            (dense[(m + n + j, j)], b[m + n + j]) = (-1.0, -p.lower[j]);
+            let c = m + 2 * n + 3 * j;
+            dense[(c, n + j)] = -1.0;
+            b[c + 1] = 1.0;
+            dense[(c + 2, j)] = -1.0;
+        }
+        let (mut colptr, mut rowval, mut nzval) = (vec![0], vec![], vec![]);
+        for col in dense.column_iter() {
+            for (r, v) in col.iter().enumerate().filter(|(_, v)| **v != 0.0) {
+                rowval.push(r);
+                nzval.push(*v);
+            }
+            colptr.push(rowval.len());
+        }
+        let a_c = CscMatrix::new(rows, 2 * n, colptr, rowval, nzval);
+        let mut cones = vec![
+            SupportedConeT::ZeroConeT(m),
+            SupportedConeT::NonnegativeConeT(2 * n),
+        ];
+        cones.extend((0..n).map(|_| SupportedConeT::PowerConeT(1.0 / exponent)));
+        let cost: Vec<f64> = (0..2 * n).map(|i| f64::from(u8::from(i >= n))).collect();
+        let settings = DefaultSettingsBuilder::default()
+            .verbose(false)
+            .tol_gap_abs(1e-12)
+            .tol_gap_rel(1e-12)
+            .tol_feas(1e-12)
+            .max_iter(400)
+            .build()
+            .unwrap();
+        let zero = CscMatrix::zeros((2 * n, 2 * n));
+        let mut solver = DefaultSolver::new(&zero, &cost, &a_c, &b, &cones, settings).unwrap();
+        solver.solve();
+        assert!(
+            matches!(
+                solver.solution.status,
+                SolverStatus::Solved | SolverStatus::AlmostSolved
+            ),
+            "{:?}",
+            solver.solution.status
+        );
+        solver.solution.x[..n].to_vec()
+    }
+
+    /// For exponents across the range (OpenSim's 3 among them), with floors
+    /// of 0 and 0.01: wherever the dual Newton converges its optimum is
+    /// feasible (1e-9), its sum a^p is no larger than the conic program's
+    /// (relative 1e-9: the conic point is feasible only to its tolerance),
+    /// and the activations agree to 1e-6. With a floor of 0.01 it converges
+    /// on every case; with a floor of 0 and p != 2, a(z) = z^(1/(p-1)) is not
+    /// smooth at z = 0 and Newton may stall (such frames are `unresolved`):
+    /// the test prints how often and requires most cases to converge.
+    #[test]
+    fn dual_newton_equals_a_power_cone_program() {
+        for floor in [0.0, 0.01] {
+            for exponent in [MIN_EXPONENT, 2.0, 2.5, MAX_EXPONENT] {
+                let (mut worst, mut stalled) = (0.0f64, 0);
+                let cases = leg_cases(floor, 8);
+                for (case, (p, tau)) in cases.iter().enumerate() {
+                    let at = format!("floor {floor}, case {case}, p {exponent}");
+                    let Some(got) = min_power_dual(p, tau, exponent) else {
+                        stalled += 1;
+                        continue;
+                    };
+                    let want = min_power_conic(p, tau, exponent);
+                    let (gv, wv) = (
+                        DVector::from_column_slice(&got),
+                        DVector::from_column_slice(&want),
+                    );
+                    assert!(
+                        (&p.a * &gv - tau).amax() <= 1e-9 * (1.0 + tau.amax()),
+                        "{at}"
+                    );
+                    let cost = |v: &[f64]| v.iter().map(|a| a.abs().powf(exponent)).sum::<f64>();
+                    assert!(
+                        cost(&got) <= cost(&want) * (1.0 + 1e-9),
+                        "{at}: {} > {}",
+                        cost(&got),
+                        cost(&want)
+                    );
+                    worst = worst.max((&gv - &wv).amax());
+                }
+                println!(
+                    "floor {floor}, p {exponent}: worst |newton - conic| {worst:.1e}, \
+                     {stalled} of {} stalled",
+                    cases.len()
+                );
+                assert!(worst <= 1e-6, "floor {floor}, p {exponent}: {worst}");
+                let allowed = if floor > 0.0 || exponent == 2.0 {
+                    0
+                } else {
+                    cases.len() / 4
+                };
+                assert!(
+                    stalled <= allowed,
+                    "floor {floor}, p {exponent}: {stalled} stalled"
+                );
+            }
         }
     }
 }

@@ -1,7 +1,8 @@
 //! Figures of a `motion_feasibility` result: each muscle's feasible
 //! activation range over time as a band with the static optimum as a line
-//! (one small panel per muscle), and the task's capacity over time with the
-//! line at 1 (frames below it are infeasible).
+//! (one small panel per muscle), the task's capacity over time with the
+//! line at 1 (frames below it are infeasible), and the frames x muscles map
+//! of the muscles each frame needs (lower bound above the muscle's floor).
 
 use serde_json::Value;
 
@@ -15,6 +16,8 @@ pub struct Redundancy {
     pub time_s: Vec<f64>,
     /// Per frame; NaN where unbounded.
     pub capacity: Vec<f64>,
+    /// The optimum's p (sum a^p).
+    pub exponent: f64,
     pub muscles: Vec<MuscleSeries>,
 }
 
@@ -22,6 +25,8 @@ pub struct Redundancy {
 #[derive(Debug, Clone, PartialEq)]
 pub struct MuscleSeries {
     pub name: String,
+    /// Its lower activation limit.
+    pub floor: f64,
     pub lower: Vec<f64>,
     pub upper: Vec<f64>,
     pub optimum: Vec<f64>,
@@ -59,6 +64,7 @@ impl Redundancy {
                 let s = all.iter().position(|x| *x == m).expect("picked from all");
                 MuscleSeries {
                     name: m,
+                    floor: result["activation_floor"][s].as_f64().unwrap_or(0.0),
                     lower: floats(&result["lower"][s]),
                     upper: floats(&result["upper"][s]),
                     optimum: floats(&result["optimum"][s]),
@@ -68,6 +74,7 @@ impl Redundancy {
         Ok(Redundancy {
             time_s: floats(&result["time_s"]),
             capacity: floats(&result["capacity"]),
+            exponent: result["exponent"].as_f64().unwrap_or(2.0),
             muscles,
         })
     }
@@ -159,7 +166,8 @@ pub fn ranges(svg: &mut Svg, area: Rect, d: &Redundancy) {
         }
     }
     let legend = format!(
-        "feasible activation range (band), static optimum min Σa² (line); y: activation 0–1; {}",
+        "feasible activation range (band), static optimum min Σa^{} (line); y: activation 0–1; {}",
+        tick_label(d.exponent),
         d.time_label()
     );
     let (x, y) = (area.x + area.w / 2.0, area.y + area.h - fs * 0.5);
@@ -214,6 +222,59 @@ pub fn capacity(svg: &mut Svg, area: Rect, d: &Redundancy) {
     svg.text(x, y, fs * 0.85, Anchor::Middle, &legend);
 }
 
+/// A muscle is needed at a frame when its lower bound exceeds its floor by
+/// more than this: no pattern that produces the task leaves it at its minimum.
+pub const NEEDED_MARGIN: f64 = 1e-6;
+
+/// Fill of a needed cell, of one that is not, and of a frame without ranges.
+pub const NEEDED_FILL: &str = "#08519c";
+const SPARE_FILL: &str = "#f4f4f4";
+const NO_RANGE_FILL: &str = "#bbbbbb";
+
+/// Whether `m` is needed at frame k: Some(lower_k > floor + [`NEEDED_MARGIN`]),
+/// None where the frame has no range.
+pub fn needed_at(m: &MuscleSeries, k: usize) -> Option<bool> {
+    let l = m.lower[k];
+    l.is_finite().then(|| l > m.floor + NEEDED_MARGIN)
+}
+
+/// One row per muscle, one column per frame: dark where the muscle is
+/// needed, light where some pattern leaves it at its floor, grey where the
+/// frame is not feasible (no ranges).
+pub fn needed(svg: &mut Svg, area: Rect, d: &Redundancy) {
+    let fs = svg.font_size();
+    let longest = (d.muscles.iter().map(|m| m.name.chars().count()))
+        .max()
+        .unwrap_or(4);
+    let left = (longest as f64 * fs * 0.62 + fs).min(area.w * 0.3);
+    let plot = area.inset(left, fs * 0.3, fs, fs * 3.2);
+    let (rows, cols) = (d.muscles.len().max(1), d.time_s.len().max(1));
+    let mut cells = Vec::new();
+    for (r, m) in d.muscles.iter().enumerate() {
+        let row = plot.cell(rows, 1, r, 0);
+        let label = fs.min(row.h);
+        let y = row.y + row.h / 2.0 + label * 0.35;
+        svg.text(plot.x - fs * 0.4, y, label, Anchor::End, &m.name);
+        for k in 0..d.time_s.len() {
+            let fill = match needed_at(m, k) {
+                Some(true) => NEEDED_FILL,
+                Some(false) => SPARE_FILL,
+                None => NO_RANGE_FILL,
+            };
+            cells.push((plot.cell(rows, cols, r, k), fill.to_string()));
+        }
+    }
+    svg.cells(&cells);
+    svg.rect(plot, "none", Some(("#333333", 0.8)));
+    let legend = format!(
+        "dark: needed (lower bound above the muscle's floor: every pattern producing the task uses it); \
+         light: not needed; grey: infeasible frame; {}",
+        d.time_label()
+    );
+    let (x, y) = (area.x + area.w / 2.0, area.y + area.h - fs * 0.8);
+    svg.text(x, y, fs * 0.85, Anchor::Middle, &legend);
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -223,7 +284,32 @@ mod tests {
         json!({"time_s": [0.0, 0.1, 0.2], "capacity": [2.0, null, 0.5], "muscles": ["a", "b"],
                "lower": [[0.1, 0.0, null], [0.0, 0.0, null]],
                "upper": [[0.9, 1.0, null], [0.5, 1.0, null]],
-               "optimum": [[0.3, 0.0, null], [0.2, 0.0, null]]})
+               "optimum": [[0.3, 0.0, null], [0.2, 0.0, null]],
+               "activation_floor": [0.1, 0.0], "exponent": 3.0})
+    }
+
+    /// Muscle a sits on its floor 0.1 at frame 0 (not needed) and b above
+    /// its floor 0 nowhere; frame 2 has no ranges: no needed cell, four
+    /// spare, two grey. Raising b's lower bound at frame 0 makes one needed.
+    #[test]
+    fn needed_marks_lower_bounds_above_the_floor() {
+        let count = |v: &Value| {
+            let d = Redundancy::from_json(v, None).unwrap();
+            let mut svg = Svg::new(600, 300);
+            let area = svg.full();
+            needed(&mut svg, area, &d);
+            let out = svg.finish();
+            [NEEDED_FILL, SPARE_FILL, NO_RANGE_FILL]
+                .map(|f| out.matches(&format!("fill=\"{f}\"")).count())
+        };
+        assert_eq!(count(&sample()), [0, 4, 2]);
+        let mut v = sample();
+        v["lower"][1][0] = json!(0.25);
+        assert_eq!(count(&v), [1, 3, 2]);
+        let d = Redundancy::from_json(&v, None).unwrap();
+        assert_eq!(d.exponent, 3.0);
+        assert_eq!(needed_at(&d.muscles[1], 0), Some(true));
+        assert_eq!(needed_at(&d.muscles[1], 2), None);
     }
 
     #[test]
@@ -242,7 +328,7 @@ mod tests {
     #[test]
     fn draws_bands_and_the_capacity_line() {
         let d = Redundancy::from_json(&sample(), None).unwrap();
-        for draw in [ranges, capacity] {
+        for draw in [ranges, capacity, needed] {
             let mut svg = Svg::new(800, 500);
             let area = svg.full();
             draw(&mut svg, area, &d);

@@ -27,7 +27,7 @@ pub struct FigureQuery {
     pub muscle: Option<String>,
     /// `bounds`: one alpha of the job (default: every alpha, as in the paper's Figure 4).
     pub alpha: Option<String>,
-    /// `velocity_traces`, `velocity_heatmap`, `activation_ranges`: comma-separated
+    /// `velocity_traces`, `velocity_heatmap`, `activation_ranges`, `needed`: comma-separated
     /// muscles (default all).
     pub muscles: Option<String>,
     /// `bound_curves`: index of the direction in the job's result (default 0).

@@ -28,6 +28,10 @@ struct MotionFeasibilityJob {
     /// Model indices of the reported muscles, and their names.
     selected: Vec<usize>,
     names: Vec<String>,
+    /// The reported muscles' lower activation limits.
+    floor: Vec<f64>,
+    /// The static optimum's p.
+    exponent: f64,
     solver: SolverChoice,
 }
 
@@ -46,7 +50,7 @@ impl JobKind for Kind {
     }
 
     fn defaults(&self) -> Value {
-        json!({"activation_limits": {}, "solver": SolverChoice::Fast})
+        json!({"activation_limits": {}, "exponent": 2.0, "solver": SolverChoice::Fast})
     }
 
     fn table(&self) -> Option<TableForm> {
@@ -97,7 +101,9 @@ impl JobKind for Kind {
             .map(|&j| model.muscles[j].name.clone())
             .collect();
         let frames = frames::frames(&req, (&model, &motion, &task), (&lower, &upper))?;
+        let selected_floor = selected.iter().map(|&j| lower[j]).collect();
         let solver = req.solver.unwrap_or_default();
+        let exponent = req.exponent.unwrap_or(2.0);
         let canonical = Request {
             model: req.model,
             motion: req.motion,
@@ -105,6 +111,7 @@ impl JobKind for Kind {
             muscles: Some(names.clone()),
             activation_limits: Some(req.activation_limits.unwrap_or_default()),
             frames: Some(frames.canonical.clone()),
+            exponent: Some(exponent),
             solver: Some(solver),
         };
         let job = MotionFeasibilityJob {
@@ -112,6 +119,8 @@ impl JobKind for Kind {
             dofs: model.dofs.clone(),
             selected,
             names,
+            floor: selected_floor,
+            exponent,
             solver,
         };
         Ok((json!(canonical), Box::new(job)))
@@ -134,15 +143,17 @@ impl Job for MotionFeasibilityJob {
 
     fn run(&self, control: &Control) -> Result<ResultDoc, RunError> {
         let frames: &[Frame] = &self.frames.frames;
-        let results = analyse(frames, &self.selected, self.solver, control).map_err(|e| {
-            let cancelled = matches!(e, crate::feasibility::motion::MotionError::Cancelled(_));
-            engine_error(e, cancelled)
-        })?;
+        let results = analyse(frames, &self.selected, self.exponent, self.solver, control)
+            .map_err(|e| {
+                let cancelled = matches!(e, crate::feasibility::motion::MotionError::Cancelled(_));
+                engine_error(e, cancelled)
+            })?;
         let out = MotionFeasibility::new(
             &self.frames,
             &results,
             &self.dofs,
-            (&self.selected, self.names.clone()),
+            (&self.selected, self.names.clone(), &self.floor),
+            self.exponent,
         );
         // The LP solver's settings; the QPs are clarabel's (request `solver`).
         let solver = crate::lp::choice::make_solver(self.solver).describe();

@@ -4,6 +4,7 @@
 use serde::{Deserialize, Serialize};
 use utoipa::ToSchema;
 
+use crate::feasibility::motion::{MAX_EXPONENT, MIN_EXPONENT};
 use crate::jobs::kinds::fields::{LimitsRequest, check_name};
 use crate::jobs::kinds::motion_frames::check_muscles;
 pub use crate::jobs::kinds::motion_frames::{FramesRequest, MAX_FRAMES};
@@ -33,13 +34,19 @@ pub struct Request {
     pub activation_limits: Option<LimitsRequest>,
     /// Which frames (default: every frame of the motion).
     pub frames: Option<FramesRequest>,
+    /// The static optimum's activation exponent p: it minimises sum_j a_j^p
+    /// (OpenSim StaticOptimization's `activation_exponent`), 1.5 <= p <= 3
+    /// (default 2).
+    #[schema(minimum = 1.5, maximum = 3.0)]
+    pub exponent: Option<f64>,
     /// LP solver of the capacity and range LPs (default `fast`); the
     /// quadratic programs are solved by clarabel.
     pub solver: Option<SolverChoice>,
 }
 
 /// What the schema cannot say: ids and muscle names without control
-/// characters, distinct muscles, a range with `from <= to`.
+/// characters, distinct muscles, a range with `from <= to`, an exponent in
+/// [1.5, 3].
 impl Validate for Request {
     fn validate(&self, r: &mut Reader) {
         check_name(r, &self.model, "/model");
@@ -48,6 +55,14 @@ impl Validate for Request {
         check_muscles(r, self.muscles.as_deref());
         if let Some(l) = &self.activation_limits {
             l.check(r, "/activation_limits");
+        }
+        if let Some(p) = self.exponent
+            && !(MIN_EXPONENT..=MAX_EXPONENT).contains(&p)
+        {
+            r.error(
+                "/exponent",
+                format!("expected {MIN_EXPONENT} <= exponent <= {MAX_EXPONENT}, found {p}"),
+            );
         }
         if let Some(f) = &self.frames {
             f.check(r, "/frames");

@@ -7,7 +7,7 @@ use utoipa::ToSchema;
 
 use super::frames::Frames;
 use crate::feasibility::motion::{FrameResult, FrameStatus, falls_short};
-use crate::figures::motion::{Redundancy, capacity, ranges};
+use crate::figures::motion::{Redundancy, capacity, needed, ranges};
 use crate::figures::redundancy_figure;
 use crate::jobs::kinds::figure::{Figure, FigureQuery};
 use crate::model::fields::Invalid;
@@ -55,7 +55,12 @@ pub struct MotionFeasibility {
     pub lower: Vec<Vec<Option<f64>>>,
     /// max a_j over the same set, (s x K).
     pub upper: Vec<Vec<Option<f64>>>,
-    /// argmin sum_j a_j^2 over the same set (static optimization), (s x K).
+    /// Each selected muscle's lower activation limit, (s): a muscle is
+    /// needed at a frame when its `lower` exceeds this (figure `needed`).
+    pub activation_floor: Vec<f64>,
+    /// p of the optimum's objective sum_j a_j^p (the request's `exponent`).
+    pub exponent: f64,
+    /// argmin sum_j a_j^p over the same set (static optimization), (s x K).
     pub optimum: Vec<Vec<Option<f64>>>,
     /// The optimum's tendon forces F_jk a_jk + f_jk (active plus passive),
     /// N, (s x K).
@@ -78,12 +83,13 @@ pub struct MotionFeasibility {
 impl MotionFeasibility {
     /// The result of `frames` analysed into `results` (one per frame), for
     /// the model `dofs` and the `selected` muscles (model indices; `names`
-    /// their names).
+    /// their names, `floor` their lower limits), the optimum's `exponent`.
     pub fn new(
         f: &Frames,
         results: &[FrameResult],
         dofs: &[String],
-        (selected, names): (&[usize], Vec<String>),
+        (selected, names, floor): (&[usize], Vec<String>, &[f64]),
+        exponent: f64,
     ) -> Self {
         let k_count = results.len();
         let per_dof = |v: &dyn Fn(usize, usize) -> f64| -> Vec<Vec<f64>> {
@@ -124,6 +130,8 @@ impl MotionFeasibility {
             muscles: names,
             lower: per_muscle(&|s, _, r| r.lower.as_ref().map(|l| l[s])),
             upper: per_muscle(&|s, _, r| r.upper.as_ref().map(|u| u[s])),
+            activation_floor: floor.to_vec(),
+            exponent,
             optimum: per_muscle(&|s, _, r| r.optimum.as_ref().map(|a| a[selected[s]])),
             optimum_force: per_muscle(&|s, k, r| {
                 let (j, fr) = (selected[s], &f.frames[k]);
@@ -190,7 +198,7 @@ fn redundancy(r: &StoredResult, q: &FigureQuery) -> Result<Redundancy, Invalid> 
     Redundancy::from_json(&r.meta["result"], muscles.as_deref())
 }
 
-pub(super) static FIGURES: [Figure; 2] = [
+pub(super) static FIGURES: [Figure; 3] = [
     Figure {
         name: "activation_ranges",
         default_size: |_, _| (1000, 700),
@@ -210,6 +218,18 @@ pub(super) static FIGURES: [Figure; 2] = [
             let d = redundancy(r, q)?;
             let heading = ctx.heading("Capacity for the task along the motion", None);
             Ok(redundancy_figure(&heading, &d, capacity, size))
+        },
+    },
+    Figure {
+        name: "needed",
+        default_size: |_, _| (1000, 700),
+        draw: |ctx, r, q, size| {
+            let d = redundancy(r, q)?;
+            let heading = ctx.heading(
+                "Muscles every pattern producing the task needs, frame by frame",
+                None,
+            );
+            Ok(redundancy_figure(&heading, &d, needed, size))
         },
     },
 ];
