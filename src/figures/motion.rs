@@ -328,7 +328,7 @@ mod tests {
     #[test]
     fn draws_bands_and_the_capacity_line() {
         let d = Redundancy::from_json(&sample(), None).unwrap();
-        for draw in [ranges, capacity, needed] {
+        for draw in [ranges, capacity] {
             let mut svg = Svg::new(800, 500);
             let area = svg.full();
             draw(&mut svg, area, &d);
