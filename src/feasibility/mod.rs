@@ -11,6 +11,7 @@ pub mod motion;
 pub mod motion_map;
 pub mod optimum;
 pub mod polytope;
+pub mod power_cone;
 pub mod problem;
 pub mod stats;
 pub mod vectormap;

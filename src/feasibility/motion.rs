@@ -11,7 +11,8 @@
 //!   argmin sum_j a_j^p over the same set (OpenSim's activation exponent p,
 //!   2 by default, in [[`MIN_EXPONENT`], [`MAX_EXPONENT`]]; separable and
 //!   strictly convex: by Newton's method on its dual, [`min_power_dual`];
-//!   for p = 2 a diagonal QP, by clarabel where Newton does not converge);
+//!   clarabel where Newton does not converge: for p = 2 its QP, otherwise
+//!   the power-cone program of [`super::power_cone`]);
 //! - where not, the closest achievable moments in the least-squares sense,
 //!   A_k a* with a* = argmin |A_k a - tau_k|^2 over the limits (a QP), the
 //!   shortfall r_k = A_k a* - tau_k and the dofs where |r_ik| exceeds
@@ -22,6 +23,7 @@
 use nalgebra::{DMatrix, DVector};
 use rayon::prelude::*;
 
+use super::power_cone::min_power_conic;
 use super::problem::ForceProblem;
 use super::vectormap::{MaxForce, Workspace, bound_at, max_force};
 use crate::control::{Cancelled, Control};
@@ -185,8 +187,9 @@ pub fn analyse_frame(
 }
 
 /// argmin sum_j a_j^p s.t. A a = tau, lo <= a <= hi (clamped onto the
-/// limits): [`min_power_dual`], else for p = 2 clarabel's QP; None when
-/// clarabel finds the set empty, or Newton does not converge for p != 2.
+/// limits): [`min_power_dual`], else clarabel (for p = 2 its QP, otherwise
+/// the power-cone program [`min_power_conic`]); None when clarabel finds the
+/// set empty.
 fn static_optimum(
     p: &ForceProblem,
     tau: &DVector<f64>,
@@ -196,7 +199,7 @@ fn static_optimum(
     match min_power_dual(p, tau, exponent) {
         Some(a) => Ok(Some(a)),
         None if exponent == 2.0 => min_squares_clarabel(p, tau, qp),
-        None => Ok(None),
+        None => Ok(min_power_conic(p, tau, exponent)),
     }
 }
 
@@ -449,67 +452,6 @@ mod tests {
         }
     }
 
-    /// min sum a_j^p s.t. A a = tau, lo <= a <= hi written independently as
-    /// a conic program for clarabel's interior point: variables (a, t),
-    /// min sum t_j with (t_j, 1, a_j) in the power cone t^(1/p) 1^(1-1/p) >=
-    /// |a_j|, i.e. t_j >= a_j^p.
-    fn min_power_conic(p: &ForceProblem, tau: &DVector<f64>, exponent: f64) -> Vec<f64> {
-        use clarabel::algebra::CscMatrix;
-        use clarabel::solver::{
-            DefaultSettingsBuilder, DefaultSolver, IPSolver, SolverStatus, SupportedConeT,
-        };
-        let (m, n) = p.a.shape();
-        // Rows: m equalities, n upper, n lower, then 3 per power cone.
-        let rows = m + 2 * n + 3 * n;
-        let mut dense = DMatrix::<f64>::zeros(rows, 2 * n);
-        let mut b = vec![0.0; rows];
-        dense.view_mut((0, 0), (m, n)).copy_from(&p.a);
-        b[..m].copy_from_slice(tau.as_slice());
-        for j in 0..n {
-            (dense[(m + j, j)], b[m + j]) = (1.0, p.upper[j]);
-            (dense[(m + n + j, j)], b[m + n + j]) = (-1.0, -p.lower[j]);
-            let c = m + 2 * n + 3 * j;
-            dense[(c, n + j)] = -1.0;
-            b[c + 1] = 1.0;
-            dense[(c + 2, j)] = -1.0;
-        }
-        let (mut colptr, mut rowval, mut nzval) = (vec![0], vec![], vec![]);
-        for col in dense.column_iter() {
-            for (r, v) in col.iter().enumerate().filter(|(_, v)| **v != 0.0) {
-                rowval.push(r);
-                nzval.push(*v);
-            }
-            colptr.push(rowval.len());
-        }
-        let a_c = CscMatrix::new(rows, 2 * n, colptr, rowval, nzval);
-        let mut cones = vec![
-            SupportedConeT::ZeroConeT(m),
-            SupportedConeT::NonnegativeConeT(2 * n),
-        ];
-        cones.extend((0..n).map(|_| SupportedConeT::PowerConeT(1.0 / exponent)));
-        let cost: Vec<f64> = (0..2 * n).map(|i| f64::from(u8::from(i >= n))).collect();
-        let settings = DefaultSettingsBuilder::default()
-            .verbose(false)
-            .tol_gap_abs(1e-12)
-            .tol_gap_rel(1e-12)
-            .tol_feas(1e-12)
-            .max_iter(400)
-            .build()
-            .unwrap();
-        let zero = CscMatrix::zeros((2 * n, 2 * n));
-        let mut solver = DefaultSolver::new(&zero, &cost, &a_c, &b, &cones, settings).unwrap();
-        solver.solve();
-        assert!(
-            matches!(
-                solver.solution.status,
-                SolverStatus::Solved | SolverStatus::AlmostSolved
-            ),
-            "{:?}",
-            solver.solution.status
-        );
-        solver.solution.x[..n].to_vec()
-    }
-
     /// For exponents across the range (OpenSim's 3 among them), with floors
     /// of 0 and 0.01: wherever the dual Newton converges its optimum is
     /// feasible (1e-9), its sum a^p is no larger than the conic program's
@@ -517,7 +459,7 @@ mod tests {
     /// and the activations agree to 1e-6. For p = 2 it converges on every
     /// case; for p != 2 a(z) = z^(1/(p-1)) is not smooth at z = 0 and
     /// amplifies rounding in lambda, and Newton stalled on 1 of 8 cases at
-    /// (floor 0, p 2.5) and (floor 0.01, p 3) (such frames are `unresolved`):
+    /// (floor 0, p 2.5) and (floor 0.01, p 3) (such frames fall back to it):
     /// the test prints how often and allows a quarter of the cases.
     #[test]
     fn dual_newton_equals_a_power_cone_program() {
@@ -531,7 +473,7 @@ mod tests {
                         stalled += 1;
                         continue;
                     };
-                    let want = min_power_conic(p, tau, exponent);
+                    let want = min_power_conic(p, tau, exponent).expect("the conic program solves");
                     let (gv, wv) = (
                         DVector::from_column_slice(&got),
                         DVector::from_column_slice(&want),
