@@ -232,7 +232,10 @@ def cvxopt_power(a, tau, lo, hi, p):
 def test_exponent_three_is_opensims_and_cvxopts(client, walk):
     """With ``exponent`` 3 (OpenSim SO's activation_exponent 3, isometric
     strengths), given the torques SO's muscles produced: the optimum equals
-    SO's activations to sqrt(eps), its sum of cubes is no larger than SO's,
+    SO's activations to 3 sqrt(eps) (IPOPT's cost within eps of the optimum
+    leaves an activation within about sqrt(eps / (3 a)) for a sum of cubes,
+    whose curvature 6 a is below the squares' 2 at a < 1/3: measured
+    1.4e-4 at eps 1e-8), its sum of cubes is no larger than SO's,
     and at every frame it equals cvxopt's convex solver on the same matrices
     to 1e-6; exponent 2 gives a different pattern (the check is not
     vacuous)."""
@@ -242,7 +245,7 @@ def test_exponent_three_is_opensims_and_cvxopts(client, walk):
     )
     motion, task, a_k, tau = so_task_motion(walk, so, "swing-so-cubes")
     res = run(client, walk, motion, task, exponent=3.0)
-    check_against_so(res, so, SAME_TASK)
+    check_against_so(res, so, 3 * SAME_TASK)
     opt = by_frame(res, "optimum")
     print(f"SO's sum of cubes above the service's by at most {np.max((so.activations**3 - opt**3).sum(axis=1)):.1e}")
     assert ((opt**3).sum(axis=1) <= (so.activations**3).sum(axis=1) + 1e-9).all()
