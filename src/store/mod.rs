@@ -10,8 +10,8 @@
 //! lease holder's finish counts, so a result is stored once.
 
 pub mod backup;
-mod keep;
 pub mod health;
+mod keep;
 pub mod postgres;
 mod sql;
 pub mod sqlite;

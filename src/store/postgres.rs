@@ -12,8 +12,8 @@ use std::time::Duration;
 use sqlx::postgres::{PgConnectOptions, PgConnection, PgPoolOptions};
 use sqlx::{Connection, PgPool};
 
-use super::keep::keep_store;
 use super::health::health;
+use super::keep::keep_store;
 use super::sql::{Dialect, sql_store};
 
 /// This build's migrations (applied at open, checked by `/readyz`).

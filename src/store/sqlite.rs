@@ -17,8 +17,8 @@ use std::time::Duration;
 use sqlx::SqlitePool;
 use sqlx::sqlite::{SqliteConnectOptions, SqliteJournalMode, SqlitePoolOptions, SqliteSynchronous};
 
-use super::keep::keep_store;
 use super::health::health;
+use super::keep::keep_store;
 use super::sql::{Dialect, sql_store};
 
 /// This build's migrations (applied at open, checked by `/readyz`).
