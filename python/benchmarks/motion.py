@@ -128,7 +128,8 @@ def main():
         t0, t1 = float(res["time_s"][0]), float(res["time_s"][-1])
         so = StaticOptimization(GAIT, mot, t0, t1, LEG, muscles, physiology=False, tolerance=1e-4)
         print(
-            f"OpenSim StaticOptimization (AnalyzeTool, convergence 1e-4, the whole model: 92 muscles, reserves on the 16 other coordinates) on the same "
+            "OpenSim StaticOptimization (AnalyzeTool, convergence 1e-4, the whole model: "
+            "92 muscles, reserves on the 16 other coordinates) on the same "
             f"{len(so.times)} frames: {so.wall_s:.2f} s, {so.wall_s / service:.0f}x the service's time"
         )
         f0 = np.array([om.muscle[m].getMaxIsometricForce() for m in muscles])
