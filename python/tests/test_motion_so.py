@@ -181,9 +181,7 @@ def test_optimum_is_opensims_static_optimization(client, walk, physiology):
     the motion's speeds with it, no passive force); then, without physiology,
     given OpenSim's inverse dynamics."""
     muscles = walk["motions"]["isometric"]["muscles"]
-    so = StaticOptimization(
-        GAIT, walk["mot"], walk["t0"], walk["t1"], RIGHT_LEG, muscles, physiology, SO_TOLERANCE
-    )
+    so = StaticOptimization(GAIT, walk["mot"], walk["t0"], walk["t1"], RIGHT_LEG, muscles, physiology, SO_TOLERANCE)
     assert len(so.times) == FRAMES
     f0 = np.array([walk["om"].muscle[m].getMaxIsometricForce() for m in muscles])
     strengths = so.strengths()
