@@ -229,7 +229,9 @@ async fn metrics_show_the_queue_and_scrape_fast_under_load() {
     let s = Server::start(&["--workers", "1"]);
     let c = client();
     let model = post_model(&c, &s, model_bytes("cat-birdy.json")).await;
-    let running = submit(&c, &s, &sweep(&model, 200_000, "fast")).await;
+    // By clarabel: about half a minute of both cores, so it still runs when
+    // the scrapes are done (then it is cancelled).
+    let running = submit(&c, &s, &sweep(&model, 200_000, "reference")).await;
     poll_job(&c, &s, &running, 60, |v| v["status"] == "running")
         .await
         .expect("running");
