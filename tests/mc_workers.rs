@@ -157,16 +157,17 @@ async fn split_with_a_kill(request: impl Fn(&str, &str) -> Value, chunk: u64) ->
 
 #[tokio::test]
 async fn a_fibre_velocity_monte_carlo_over_three_workers_with_one_killed_matches_the_cli() {
-    // 8 chunks of 1.2 M iterations (about a second each on a quiet machine), so
-    // a chunk outlasts several heartbeats and `/v1/workers` shows all three
-    // holders at once.
+    // 4 chunks of 2.4 M iterations (0.8-1 s each on a quiet 2-core machine:
+    // with 8 the whole job took 1.4 s and three holders were not always seen
+    // at once), so a chunk outlasts several heartbeats and `/v1/workers` shows
+    // all three holders at once.
     const ITERATIONS: u64 = 9_600_000;
     let (split, _) = split_with_a_kill(
         |model, motion| {
             json!({"kind": "fiber_velocity", "model": model, "motion": motion, "threshold": 5.0,
                    "monte_carlo": {"iterations": ITERATIONS, "moment_arm_spread": 0.25, "seed": 11}})
         },
-        ITERATIONS / 8,
+        ITERATIONS / 4,
     )
     .await;
     let cli = cli_velocity(ITERATIONS, 11);
