@@ -372,11 +372,13 @@ async fn a_result_corrupted_on_disk_is_refused_and_logged_never_served() {
         .await
         .unwrap();
     assert_eq!(figure.status(), 500);
-    let log = s.log.lock().unwrap().clone();
-    assert!(
-        log.contains("stored result is corrupt: checksum mismatch"),
-        "{log}"
-    );
+    // The server's stderr is read by another thread: the line may follow
+    // the response by a moment.
+    let logged = wait_log(&s.log, 10, |l| {
+        l.contains("stored result is corrupt: checksum mismatch")
+    })
+    .await;
+    assert!(logged.is_some(), "{}", s.log.lock().unwrap());
     assert_eq!(
         get_json(&c, s.url(&format!("/v1/jobs/{id}"))).await["status"],
         "succeeded"
