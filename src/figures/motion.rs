@@ -235,7 +235,7 @@ const NO_RANGE_FILL: &str = "#bbbbbb";
 /// None where the frame has no range.
 pub fn needed_at(m: &MuscleSeries, k: usize) -> Option<bool> {
     let l = m.lower[k];
-    l.is_finite().then(|| l > m.floor + NEEDED_MARGIN)
+    l.is_finite().then_some(l > m.floor + NEEDED_MARGIN)
 }
 
 /// One row per muscle, one column per frame: dark where the muscle is
