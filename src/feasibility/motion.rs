@@ -10,7 +10,7 @@
 //!   and the static-optimization pattern
 //!   argmin sum_j a_j^p over the same set (OpenSim's activation exponent p,
 //!   2 by default, in [[`MIN_EXPONENT`], [`MAX_EXPONENT`]]; separable and
-//!   strictly convex: by Newton's method on its dual, [`min_power_dual`];
+//!   strictly convex: by Newton's method on its dual, `min_power_dual`;
 //!   clarabel where Newton does not converge: for p = 2 its QP, otherwise
 //!   the power-cone program of [`super::power_cone`]);
 //! - where not, the closest achievable moments in the least-squares sense,
@@ -40,7 +40,7 @@ pub const SHORTFALL_TOLERANCE: f64 = 1e-6;
 /// the LP's vertices (p = 1 has no unique one) and the dual's curvature
 /// (a^(2-p)) vanishes; above 3, a(z) = z^(1/(p-1)) amplifies rounding in
 /// the multipliers by da/dz = a^(2-p)/(p-1) (2.5e5 at a = 0.01, p = 5),
-/// beyond what double precision resolves at [`DUAL_TOLERANCE`]: Newton
+/// beyond what double precision resolves at `DUAL_TOLERANCE`: Newton
 /// stalls there (measured on leg-sized problems). OpenSim's SO uses 2 by
 /// default; 3 is the other exponent in common use.
 pub const MIN_EXPONENT: f64 = 1.5;
