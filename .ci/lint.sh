@@ -7,9 +7,12 @@
 #   line length in python/pyproject.toml), and its wheel, built with
 #   `python -m build` from a copy of python/ (so no build/ is left in the tree)
 #   and checked to hold py.typed and the service's version (Cargo.toml's).
-#   ruff and build are pinned and installed from PyPI into target/lint-venv.
+#   ruff and build are pinned and installed from PyPI into target/lint-venv;
+# - the Rust library's layering: no import cycle between the files of src/
+#   (.ci/import-cycles.py).
 set -euo pipefail
 cd "$(dirname "$0")/.."
+python3 .ci/import-cycles.py
 bin=tests/browser/node_modules/.bin
 [ -x "$bin/eslint" ] || (cd tests/browser && npm ci --no-audit --no-fund)
 js=(assets/dashboard tests/browser/dashboard.mjs tests/browser/eslint.config.js)

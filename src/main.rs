@@ -308,7 +308,7 @@ async fn serve(args: ServeArgs) -> Result<(), String> {
         store,
         runner: runner.clone(),
         config,
-        access: api::auth::Access::new(args.limits.limits()),
+        access: Arc::new(api::auth::Access::new(args.limits.limits())),
         submissions: api::submissions::Submissions::new(SUBMISSIONS_AT_ONCE),
         reads: api::reads::Reads::new(args.max_result_reads as usize),
     })));
@@ -391,7 +391,7 @@ async fn token(args: TokenArgs) -> Result<(), String> {
     match args.action {
         TokenAction::Create { name, role } => {
             let role = Role::parse(&role).ok_or("--role: expected read, submit or admin")?;
-            let (t, secret) = api::auth::create_token(store.as_ref(), &name, role)
+            let (t, secret) = api::tokens::create_token(store.as_ref(), &name, role)
                 .await
                 .map_err(api_error)?;
             println!("{secret}");

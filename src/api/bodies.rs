@@ -7,7 +7,7 @@ use serde_json::Value;
 use utoipa::ToSchema;
 
 use crate::access::Role;
-use crate::store::{JobRecord, JobStatus, TokenRecord};
+use crate::store::{JobRecord, JobStatus, TokenRecord, Usage};
 
 /// `GET /healthz` and `GET /readyz`.
 #[derive(Debug, Serialize, ToSchema)]
@@ -373,7 +373,7 @@ pub struct Me {
     /// The limits that apply (none for administrators).
     pub limits: Option<Limits>,
     /// The bytes of models, motions, tasks and results they hold, and their quota.
-    pub storage: super::keep::Storage,
+    pub storage: Storage,
 }
 
 /// A piece of work a worker holds.
@@ -402,4 +402,15 @@ pub struct Worker {
 #[derive(Debug, Serialize, ToSchema)]
 pub struct WorkerList {
     pub workers: Vec<Worker>,
+}
+
+/// The storage a user holds and their quota.
+#[derive(Debug, Serialize, utoipa::ToSchema)]
+pub struct Storage {
+    #[serde(flatten)]
+    pub usage: Usage,
+    /// Bytes in all: models + motions + tasks + results.
+    pub bytes: u64,
+    /// Their quota (`--max-user-bytes`); none for administrators or without one.
+    pub max_bytes: Option<u64>,
 }

@@ -9,7 +9,7 @@
 
 use std::sync::OnceLock;
 
-use super::ApiPath;
+use super::extract::ApiPath;
 use axum::Router;
 use axum::body::Bytes;
 use axum::http::{HeaderMap, HeaderValue, StatusCode, header};
@@ -17,7 +17,8 @@ use axum::response::{IntoResponse, Response};
 use axum::routing::get;
 use sha2::{Digest, Sha256};
 
-use super::{ApiError, AppState};
+use super::error::ApiError;
+use super::state::AppState;
 
 /// One embedded file.
 struct Asset {

@@ -11,7 +11,8 @@ use axum::http::{StatusCode, header};
 use serde::de::DeserializeOwned;
 use serde_json::Value;
 
-use super::{ApiError, AppState};
+use super::error::ApiError;
+use super::state::AppState;
 use crate::model::FieldError;
 
 /// Query parameters. A malformed query string is a 422 naming the parameter:

@@ -7,8 +7,10 @@ use axum::extract::State;
 use axum::http::{HeaderValue, StatusCode, header};
 use axum::response::{IntoResponse, Response};
 
-use super::reads::find_succeeded;
-use super::{ApiError, ApiPath, ApiQuery, AppState};
+use super::error::ApiError;
+use super::extract::{ApiPath, ApiQuery};
+use super::lookup::find_succeeded;
+use super::state::AppState;
 use crate::figures::error::FigureError;
 use crate::figures::{self, Format};
 use crate::jobs::kinds::{self, figure::FigureContext, figure::FigureQuery};

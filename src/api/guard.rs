@@ -10,12 +10,14 @@
 //!   are refused unless CORS allows that origin. Clients that are not browsers
 //!   send neither header and are unaffected.
 
+use std::sync::Arc;
+
 use axum::extract::{Request, State};
 use axum::http::{HeaderMap, Method, header};
 use axum::middleware::Next;
 use axum::response::{IntoResponse, Response};
 
-use super::{ApiError, AppState};
+use super::error::ApiError;
 
 /// Which `Host` names the service answers to.
 #[derive(Debug, Clone, PartialEq, Eq)]
@@ -140,15 +142,16 @@ fn refusal(
     None
 }
 
+/// What [`guard`] allows: the `Host` names and the origins CORS allows.
+pub struct Guard {
+    pub hosts: HostPolicy,
+    pub cors_origins: Vec<String>,
+}
+
 /// Middleware: 403 problem+json for a foreign `Host`, or for a state-changing
 /// request from a foreign origin.
-pub async fn guard(State(state): State<AppState>, req: Request, next: Next) -> Response {
-    match refusal(
-        req.method(),
-        req.headers(),
-        &state.config.allowed_hosts,
-        &state.config.cors_origins,
-    ) {
+pub async fn guard(State(g): State<Arc<Guard>>, req: Request, next: Next) -> Response {
+    match refusal(req.method(), req.headers(), &g.hosts, &g.cors_origins) {
         Some(why) => ApiError::Forbidden(why).into_response(),
         None => next.run(req).await,
     }

@@ -7,9 +7,9 @@ use std::time::Duration;
 use axum::Json;
 use axum::extract::State;
 
-use super::AppState;
 use super::bodies::Health;
 use super::error::{ApiError, Problem, UNAVAILABLE_RETRY_S};
+use super::state::AppState;
 use crate::store::Readiness;
 
 /// Longest wait for the database's answer to a readiness probe: short, so a

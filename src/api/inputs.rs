@@ -12,8 +12,9 @@ use super::bodies::{
     Model, ModelList, ModelStored, ModelSummary, Motion as MotionBody, MotionList, MotionStored,
     MotionSummary, Task as TaskBody, TaskList, TaskStored, TaskSummary,
 };
-use super::error::Problem;
-use super::{ApiError, ApiPath, AppState, Body};
+use super::error::{ApiError, Problem};
+use super::extract::{ApiPath, Body};
+use super::state::AppState;
 use crate::access::Role;
 use crate::model::task::Load;
 use crate::model::{LimbModel, Motion, Task, content_id};

@@ -10,9 +10,10 @@ use serde::Deserialize;
 
 use super::auth::Caller;
 use super::bodies::{Job, JobList, Progress};
-use super::error::Problem;
-use super::reads::{find_job, find_succeeded};
-use super::{ApiError, ApiPath, ApiQuery, AppState, Body};
+use super::error::{ApiError, Problem};
+use super::extract::{ApiPath, ApiQuery, Body};
+use super::lookup::{find_job, find_succeeded};
+use super::state::AppState;
 use crate::access::{Role, UserLimits};
 use crate::control::Phase;
 use crate::jobs::kinds;

@@ -7,21 +7,12 @@ use axum::http::StatusCode;
 use serde::Serialize;
 
 use super::auth::Caller;
-use super::error::Problem;
-use super::{ApiError, ApiPath, AppState};
+use super::bodies::Storage;
+use super::error::{ApiError, Problem};
+use super::extract::ApiPath;
+use super::state::AppState;
 use crate::access::Role;
 use crate::store::{DocDeleted, DocKind, Usage};
-
-/// The storage a user holds and their quota.
-#[derive(Debug, Serialize, utoipa::ToSchema)]
-pub struct Storage {
-    #[serde(flatten)]
-    pub usage: Usage,
-    /// Bytes in all: models + motions + tasks + results.
-    pub bytes: u64,
-    /// Their quota (`--max-user-bytes`); none for administrators or without one.
-    pub max_bytes: Option<u64>,
-}
 
 /// [`check_quota`] for an upload of a document of `bytes`, unless the caller
 /// holds it already (posting it again adds nothing).

@@ -15,8 +15,9 @@ use axum::http::header;
 use axum::response::{IntoResponse, Response};
 
 use super::auth::Caller;
+use super::error::ApiError;
 use super::health::READY_TIMEOUT;
-use super::{ApiError, AppState};
+use super::state::AppState;
 use crate::access::Role;
 use crate::store::{Store, StoreError, ms_from_rfc3339, now_ms};
 

@@ -13,10 +13,13 @@ pub mod inputs;
 pub mod jobs;
 pub mod keep;
 pub mod kinds;
+pub mod lookup;
 pub mod metrics;
 pub mod reads;
 pub mod results;
+pub mod state;
 pub mod submissions;
+pub mod tokens;
 pub mod workers;
 
 use std::sync::Arc;
@@ -41,63 +44,7 @@ use utoipa_axum::routes;
 pub use error::ApiError;
 pub use extract::{ApiPath, ApiQuery, Body};
 pub use guard::HostPolicy;
-
-use crate::jobs::runner::Runner;
-use crate::store::Store;
-
-/// Limits and options of the HTTP edge.
-#[derive(Debug, Clone)]
-pub struct ApiConfig {
-    /// Largest accepted request body (bytes).
-    pub max_body_bytes: usize,
-    /// Requests slower than this are answered 408.
-    pub request_timeout: Duration,
-    /// Most queued jobs before submissions get 429.
-    pub max_queued_jobs: u64,
-    /// Origins allowed by CORS (the dashboard's); empty: no CORS headers.
-    pub cors_origins: Vec<String>,
-    /// The `Host` names requests may carry (`guard`).
-    pub allowed_hosts: HostPolicy,
-    /// A worker whose last heartbeat is older than this is reported dead (the
-    /// deployment's lease: after it, its work goes to others).
-    pub worker_lease: Duration,
-    /// Bytes a limited user may hold (`store::Usage`); 0: no quota.
-    pub max_user_bytes: u64,
-}
-
-impl Default for ApiConfig {
-    fn default() -> Self {
-        ApiConfig {
-            max_body_bytes: 16 * 1024 * 1024,
-            request_timeout: Duration::from_secs(60),
-            max_queued_jobs: 1000,
-            cors_origins: vec![],
-            allowed_hosts: HostPolicy::Any,
-            worker_lease: Duration::from_secs(10),
-            max_user_bytes: 0,
-        }
-    }
-}
-
-/// Shared state of every handler.
-#[derive(Clone)]
-pub struct AppState(pub Arc<App>);
-
-pub struct App {
-    pub store: Arc<dyn Store>,
-    pub runner: Arc<Runner>,
-    pub config: ApiConfig,
-    pub access: auth::Access,
-    pub submissions: submissions::Submissions,
-    pub reads: reads::Reads,
-}
-
-impl std::ops::Deref for AppState {
-    type Target = App;
-    fn deref(&self) -> &App {
-        &self.0
-    }
-}
+pub use state::{ApiConfig, App, AppState};
 
 #[derive(OpenApi)]
 #[openapi(
@@ -129,9 +76,9 @@ fn routes() -> (Router<AppState>, utoipa::openapi::OpenApi) {
         .routes(routes!(figures::get_figure))
         .routes(routes!(workers::list_workers))
         .routes(routes!(metrics::metrics))
-        .routes(routes!(auth::post_token, auth::list_tokens))
-        .routes(routes!(auth::delete_token))
-        .routes(routes!(auth::me))
+        .routes(routes!(tokens::post_token, tokens::list_tokens))
+        .routes(routes!(tokens::delete_token))
+        .routes(routes!(tokens::me))
         .split_for_parts();
     document_access(&mut spec);
     kinds::document_kinds(&mut spec);
@@ -238,13 +185,19 @@ pub fn router(state: AppState) -> Router {
         .fallback(|| async { ApiError::NotFound("no such route".into()) })
         .method_not_allowed_fallback(|| async { ApiError::MethodNotAllowed })
         .with_state(state.clone())
-        .layer(axum::middleware::from_fn_with_state(state.clone(), auth::authenticate))
+        .layer(axum::middleware::from_fn_with_state(
+            auth::Authenticator { store: state.store.clone(), access: state.access.clone() },
+            auth::authenticate,
+        ))
         .layer(DefaultBodyLimit::max(config.max_body_bytes))
         // Fastest levels (gzip 1, brotli 0, zstd 1): compressing the paper
         // sweep's 38 MB costs less than computing it (benches/results.rs).
         .layer(CompressionLayer::new().quality(CompressionLevel::Fastest))
         .layer(cors)
-        .layer(axum::middleware::from_fn_with_state(state, guard::guard))
+        .layer(axum::middleware::from_fn_with_state(
+            Arc::new(guard::Guard { hosts: config.allowed_hosts.clone(), cors_origins: config.cors_origins.clone() }),
+            guard::guard,
+        ))
         .layer(axum::middleware::from_fn_with_state(config.request_timeout, deadline))
         .layer(axum::middleware::from_fn(count_request)),
     )

@@ -15,7 +15,7 @@ use serde_json::Value;
 use sha2::{Digest, Sha256};
 use tokio::sync::{OnceCell, Semaphore, SemaphorePermit};
 
-use super::ApiError;
+use super::error::ApiError;
 use crate::access::Principal;
 use crate::jobs::kinds::kind::JobSize;
 use crate::jobs::spec::prepare_stored;

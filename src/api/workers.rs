@@ -2,7 +2,8 @@
 
 use super::auth::Caller;
 use super::bodies::{HeldPiece, Worker, WorkerList};
-use super::{ApiError, AppState};
+use super::error::ApiError;
+use super::state::AppState;
 use crate::access::Scope;
 use crate::store::rfc3339_from_ms;
 use axum::Json;

@@ -4,7 +4,7 @@
 
 use async_trait::async_trait;
 
-use super::StoreError;
+use super::error::StoreError;
 
 /// Whether the database can serve this build.
 #[derive(Debug, Clone, PartialEq, Eq)]
@@ -50,7 +50,7 @@ macro_rules! health {
         impl $crate::store::health::Health for $store {
             async fn readiness(
                 &self,
-            ) -> Result<$crate::store::health::Readiness, $crate::store::StoreError> {
+            ) -> Result<$crate::store::health::Readiness, $crate::store::error::StoreError> {
                 use sqlx::{ConnectOptions, Connection};
                 let mut conn = self.pool.connect_options().connect().await?;
                 let applied: Vec<i64> =
@@ -76,7 +76,7 @@ macro_rules! health {
 
             async fn job_counts(
                 &self,
-            ) -> Result<Vec<(String, String, u64)>, $crate::store::StoreError> {
+            ) -> Result<Vec<(String, String, u64)>, $crate::store::error::StoreError> {
                 let rows: Vec<(String, String, i64)> = sqlx::query_as(
                     "SELECT kind, status, COUNT(*) FROM jobs GROUP BY kind, status ORDER BY kind, status",
                 )
@@ -85,7 +85,7 @@ macro_rules! health {
                 Ok(rows.into_iter().map(|(k, s, n)| (k, s, n.max(0) as u64)).collect())
             }
 
-            async fn oldest_queued(&self) -> Result<Option<String>, $crate::store::StoreError> {
+            async fn oldest_queued(&self) -> Result<Option<String>, $crate::store::error::StoreError> {
                 // First in queue order (the index on status, seq).
                 Ok(sqlx::query_scalar(
                     "SELECT created_at FROM jobs WHERE status = 'queued' ORDER BY seq LIMIT 1",

@@ -10,6 +10,7 @@
 //! lease holder's finish counts, so a result is stored once.
 
 pub mod backup;
+pub mod error;
 pub mod health;
 mod keep;
 pub mod postgres;
@@ -25,6 +26,7 @@ use serde_json::Value;
 
 use crate::access::Role;
 pub use crate::access::Scope;
+pub use error::StoreError;
 pub use health::{Health, PoolUse, Readiness};
 
 /// Kind of stored input document.
@@ -167,23 +169,6 @@ pub struct TokenRecord {
     pub role: Role,
     pub created_at: String,
     pub revoked_at: Option<String>,
-}
-
-/// A storage failure. The database's own error is kept as the source, and its
-/// text is in the message for the log and the command line; the HTTP edge never
-/// sends it to a client (`api::error`).
-#[derive(Debug, thiserror::Error)]
-pub enum StoreError {
-    #[error("database error: {0}")]
-    Database(#[from] sqlx::Error),
-    #[error("database migration failed: {0}")]
-    Migration(#[from] sqlx::migrate::MigrateError),
-    /// Stored JSON that does not parse.
-    #[error("stored JSON is corrupt: {0}")]
-    CorruptJson(#[source] serde_json::Error),
-    /// A stored value outside its domain (a status or role name).
-    #[error("stored data is corrupt: {0}")]
-    Corrupt(String),
 }
 
 /// One chunk of a split job: directions `start..end` (whole sweep chunks).

@@ -205,7 +205,7 @@ mod tests {
                 worker_lease: Duration::from_secs(10),
                 max_user_bytes: 0,
             },
-            access: api::auth::Access::new(Default::default()),
+            access: Arc::new(api::auth::Access::new(Default::default())),
             submissions: api::submissions::Submissions::new(1),
             reads: api::reads::Reads::new(4),
         })));
