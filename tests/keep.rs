@@ -513,3 +513,83 @@ mod backup_and_restore_times {
         super::backup_and_restore_times(crate::common::Backend::Postgres).await
     }
 }
+
+/// The demo leg under `n` names of one length: distinct documents of one
+/// stored size.
+fn equal_models(n: usize) -> (Vec<Vec<u8>>, u64) {
+    let docs: Vec<Vec<u8>> = (0..n)
+        .map(|k| {
+            let mut v: Value = serde_json::from_slice(&demo_model()).unwrap();
+            v["name"] = json!(format!("quota-{k:03}"));
+            serde_json::to_vec(&v).unwrap()
+        })
+        .collect();
+    let stored = |d: &[u8]| {
+        let m = musclefeas::model::LimbModel::from_json_bytes(d).unwrap();
+        serde_json::to_vec(&m.to_canonical_json()).unwrap().len() as u64
+    };
+    let size = stored(&docs[0]);
+    assert!(docs.iter().all(|d| stored(d) == size));
+    (docs, size)
+}
+
+/// Posts every model of `docs` at once, spread over `servers`, as `c`; the
+/// statuses.
+async fn upload_at_once(c: &reqwest::Client, servers: &[&Server], docs: Vec<Vec<u8>>) -> Vec<u16> {
+    let mut sends = tokio::task::JoinSet::new();
+    for (k, doc) in docs.into_iter().enumerate() {
+        let url = servers[k % servers.len()].url("/v1/models");
+        let c = c.clone();
+        sends.spawn(async move {
+            let r = c
+                .post(url)
+                .header("content-type", "application/json")
+                .body(doc);
+            r.send().await.expect("post model").status().as_u16()
+        });
+    }
+    sends.join_all().await
+}
+
+/// The storage quota holds under concurrent uploads, in one SQLite process and
+/// over two API processes on one PostgreSQL database: 24 distinct models of
+/// one size posted at once by a user whose quota fits 3 admit exactly 3 (201;
+/// the others 413), and she then holds exactly those 3 (the check and the
+/// insert of one upload are not interleaved with another's in any process).
+#[tokio::test]
+async fn the_storage_quota_holds_under_concurrent_uploads() {
+    let (docs, size) = equal_models(24);
+    let quota = (3 * size + size / 2).to_string();
+    let check = |statuses: &[u16]| {
+        assert_eq!(
+            statuses.iter().filter(|&&s| s == 201).count(),
+            3,
+            "{statuses:?}"
+        );
+        assert!(
+            statuses.iter().all(|&s| s == 201 || s == 413),
+            "{statuses:?}"
+        );
+    };
+    let s = Server::start(&["--workers", "0", "--max-user-bytes", &quota]);
+    let ann = client_with_token(&create_token(&s, "ann", "submit"));
+    check(&upload_at_once(&ann, &[&s], docs.clone()).await);
+    let me = get_json(&ann, s.url("/v1/me")).await;
+    assert_eq!(
+        me["storage"]["models"],
+        json!({"count": 3, "bytes": 3 * size}),
+        "{me}"
+    );
+
+    let db = PgDb::create();
+    let opts = ["--workers", "0", "--max-user-bytes", &quota];
+    let (a, b) = (Server::start_pg(&db, &opts), Server::start_pg(&db, &opts));
+    let bob = client_with_token(&create_token(&a, "bob", "submit"));
+    check(&upload_at_once(&bob, &[&a, &b], docs).await);
+    let me = get_json(&bob, b.url("/v1/me")).await;
+    assert_eq!(
+        me["storage"]["models"],
+        json!({"count": 3, "bytes": 3 * size}),
+        "{me}"
+    );
+}

@@ -18,7 +18,7 @@ use super::state::AppState;
 use crate::access::Role;
 use crate::model::task::Load;
 use crate::model::{LimbModel, Motion, Task, content_id};
-use crate::store::{DocKind, Document, now_rfc3339};
+use crate::store::{DocKind, Document, Put, now_rfc3339};
 
 /// A parsed input ready to be stored: its canonical JSON, and its POST answer
 /// (`S`, with its list summary inside) made from the content id.
@@ -61,8 +61,9 @@ pub async fn store_document<S: Serialize, T: Serialize>(
     let out = stored(id.clone());
     let summary = serde_json::to_value(summary(&out)).expect("a summary serialises");
     let body = serde_json::to_vec(&canonical).expect("value serialises");
-    super::keep::check_upload(state, caller, kind, &id, body.len() as u64).await?;
-    let new = state
+    let quota = super::keep::quota(state, caller);
+    let bytes = body.len() as u64;
+    let put = state
         .store
         .put_document(
             &Document {
@@ -74,16 +75,19 @@ pub async fn store_document<S: Serialize, T: Serialize>(
                 created_at: now_rfc3339(),
             },
             &caller.user,
+            quota,
         )
         .await?;
-    Ok((
-        if new {
-            StatusCode::CREATED
-        } else {
-            StatusCode::OK
-        },
-        Json(out),
-    ))
+    match (put, quota) {
+        (Put::Added, _) => Ok((StatusCode::CREATED, Json(out))),
+        (Put::Held, _) => Ok((StatusCode::OK, Json(out))),
+        (Put::OverQuota(held), max) => Err(super::keep::over_quota(
+            caller,
+            held,
+            max.unwrap_or_default(),
+            bytes,
+        )),
+    }
 }
 
 /// The stored summaries of the documents of `kind` the caller may see.

@@ -83,7 +83,7 @@ pub async fn post_job(
     if caller.is_limited() {
         check_size(prepared.size, limits)?;
     }
-    super::keep::check_quota(&state, &caller, 0).await?;
+    let quota = super::keep::quota(&state, &caller);
     let submitted = state
         .store
         .submit_job(
@@ -95,6 +95,7 @@ pub async fn post_job(
                 max_queued: state.config.max_queued_jobs,
                 max_active_per_owner: (caller.is_limited() && limits.active_jobs > 0)
                     .then_some(limits.active_jobs),
+                max_owner_bytes: quota,
             },
         )
         .await?;
@@ -112,6 +113,14 @@ pub async fn post_job(
                 ),
                 RETRY_AFTER_S,
                 vec![],
+            ));
+        }
+        Submitted::OverQuota(held) => {
+            return Err(super::keep::over_quota(
+                &caller,
+                held,
+                quota.unwrap_or_default(),
+                0,
             ));
         }
         Submitted::OwnerBusy(n) => {

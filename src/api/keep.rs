@@ -14,27 +14,6 @@ use super::state::AppState;
 use crate::access::Role;
 use crate::store::{DocDeleted, DocKind, Usage};
 
-/// [`check_quota`] for an upload of a document of `bytes`, unless the caller
-/// holds it already (posting it again adds nothing).
-pub async fn check_upload(
-    state: &AppState,
-    caller: &Caller,
-    kind: DocKind,
-    id: &str,
-    bytes: u64,
-) -> Result<(), ApiError> {
-    if quota(state, caller).is_none()
-        || state
-            .store
-            .get_document(kind, id, caller.scope())
-            .await?
-            .is_some()
-    {
-        return Ok(());
-    }
-    check_quota(state, caller, bytes).await
-}
-
 /// Every user's storage (administrators).
 #[derive(Debug, Serialize, utoipa::ToSchema)]
 pub struct UsageList {
@@ -42,7 +21,7 @@ pub struct UsageList {
 }
 
 /// The quota that applies to `caller`, if any.
-fn quota(state: &AppState, caller: &Caller) -> Option<u64> {
+pub fn quota(state: &AppState, caller: &Caller) -> Option<u64> {
     let max = state.config.max_user_bytes;
     (caller.is_limited() && max > 0).then_some(max)
 }
@@ -66,33 +45,21 @@ pub async fn my_storage(state: &AppState, caller: &Caller) -> Result<Storage, Ap
     Ok(storage(state, Some(caller), usage))
 }
 
-/// 413 when storing `adding` more bytes would take the caller over their
-/// quota; with `adding` 0 (a job, whose result's size is not known before it
-/// runs), when they are at or over it already. Results count once stored, so
-/// a job may take its owner over: their next upload or submit is refused.
-pub async fn check_quota(state: &AppState, caller: &Caller, adding: u64) -> Result<(), ApiError> {
-    let Some(max) = quota(state, caller) else {
-        return Ok(());
-    };
-    let held = my_storage(state, caller).await?.bytes;
-    let over = if adding == 0 {
-        held >= max
-    } else {
-        held.saturating_add(adding) > max
-    };
-    if over {
-        return Err(ApiError::OverQuota(format!(
-            "user {:?} holds {held} bytes of their {max}-byte storage quota{}; delete models, \
-             motions or tasks they no longer need (DELETE /v1/models/{{id}}, ...) and see GET /v1/me",
-            caller.user,
-            if adding == 0 {
-                String::new()
-            } else {
-                format!(" and this would add {adding}")
-            }
-        )));
-    }
-    Ok(())
+/// The 413 for a caller who holds `held` bytes of their `max`-byte quota,
+/// refused an upload of `adding` bytes (or, with 0, a job: a result's size is
+/// not known before it runs, so a job is refused once they are at or over
+/// their quota, and results count once stored).
+pub fn over_quota(caller: &Caller, held: u64, max: u64, adding: u64) -> ApiError {
+    ApiError::OverQuota(format!(
+        "user {:?} holds {held} bytes of their {max}-byte storage quota{}; delete models, \
+         motions or tasks they no longer need (DELETE /v1/models/{{id}}, ...) and see GET /v1/me",
+        caller.user,
+        if adding == 0 {
+            String::new()
+        } else {
+            format!(" and this would add {adding}")
+        }
+    ))
 }
 
 /// Every user's storage (administrators): models, motions, tasks and results,

@@ -268,6 +268,15 @@ pub fn sweep_interval(ttl: std::time::Duration) -> std::time::Duration {
     )
 }
 
+/// The bytes one user (`$1`) holds: the bodies of the documents they posted
+/// and of the results of the jobs they own (what `usage` sums per kind).
+pub(super) const HELD_BYTES_SQL: &str = "SELECT CAST(\
+     (SELECT COALESCE(SUM(LENGTH(d.body)), 0) FROM document_owners o \
+      JOIN documents d ON d.id = o.doc_id WHERE o.owner = $1) + \
+     (SELECT COALESCE(SUM(LENGTH(r.body)), 0) FROM job_owners o \
+      JOIN results r ON r.job_id = o.job_id WHERE o.cancelled_at IS NULL AND o.owner = $1) \
+     AS BIGINT)";
+
 /// Expires the results older than `ttl` every ttl / 4 (1 s to 1 h), for ever.
 pub async fn expire_loop(store: std::sync::Arc<dyn super::Store>, ttl: std::time::Duration) {
     let ttl_ms = i64::try_from(ttl.as_millis()).unwrap_or(i64::MAX);

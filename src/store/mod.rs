@@ -149,6 +149,21 @@ pub enum Submitted {
     QueueFull,
     /// Refused: the submitter already has this many queued or running jobs.
     OwnerBusy(u64),
+    /// Refused: the submitter holds this many bytes, at or over
+    /// `SubmitLimits::max_owner_bytes`.
+    OverQuota(u64),
+}
+
+/// What `put_document` did.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Put {
+    /// The document is new to its poster (and maybe to the database).
+    Added,
+    /// The poster had posted it before: nothing changed.
+    Held,
+    /// Refused: the poster holds this many bytes, and the document would take
+    /// them over their quota.
+    OverQuota(u64),
 }
 
 /// Limits `submit_job` enforces atomically with the insert.
@@ -158,6 +173,9 @@ pub struct SubmitLimits {
     pub max_queued: u64,
     /// Most queued plus running jobs of the submitter (None: no limit).
     pub max_active_per_owner: Option<u64>,
+    /// The submitter's storage quota: no new job (nor a share of an existing
+    /// one) once they hold this many bytes (None: no quota).
+    pub max_owner_bytes: Option<u64>,
 }
 
 /// A bearer token as stored (never its secret).
@@ -287,8 +305,16 @@ pub fn redacted(url: &str) -> String {
 #[async_trait]
 pub trait Documents: Send + Sync + 'static {
     /// Inserts a document unless one with its id exists, and records that
-    /// `owner` posted it; true when it is new to `owner`.
-    async fn put_document(&self, doc: &Document, owner: &str) -> Result<bool, StoreError>;
+    /// `owner` posted it. With `max_owner_bytes`, a document new to `owner`
+    /// that would take what they hold (`Usage::bytes`) over it is refused,
+    /// checked and inserted in one transaction that no other upload or submit,
+    /// in any process, interleaves with.
+    async fn put_document(
+        &self,
+        doc: &Document,
+        owner: &str,
+        max_owner_bytes: Option<u64>,
+    ) -> Result<Put, StoreError>;
     /// A document, if it exists within `scope`.
     async fn get_document(
         &self,

@@ -117,7 +117,7 @@ macro_rules! sql_store {
         use $crate::store::sql::{json, lease_ms};
         use $crate::store::{
             ChunkFinished, ChunkPlan, ChunkRecord, DocKind, Document, Documents, Held, JobRecord,
-            JobStatus, Queue, Scope, SplitState, StoreError, SubmitLimits, Submitted, TokenRecord,
+            JobStatus, Put, Queue, Scope, SplitState, StoreError, SubmitLimits, Submitted, TokenRecord,
             Tokens, Work, WorkerInfo, WorkerRecord, Workers, now_rfc3339,
         };
 
@@ -152,6 +152,19 @@ macro_rules! sql_store {
                     job.error = None;
                 }
                 Ok(job)
+            }
+
+            /// The bytes `owner` holds: documents they posted and results of jobs
+            /// they own (`Usage::bytes`).
+            async fn held_bytes<'c, E: sqlx::Executor<'c, Database = $db>>(
+                ex: E,
+                owner: &str,
+            ) -> Result<u64, StoreError> {
+                let held: i64 = sqlx::query_scalar($crate::store::keep::HELD_BYTES_SQL)
+                    .bind(owner)
+                    .fetch_one(ex)
+                    .await?;
+                Ok(held as u64)
             }
 
             /// Records that `owner` wants job `id` (again, if they had cancelled).
@@ -258,8 +271,32 @@ macro_rules! sql_store {
 
         #[async_trait::async_trait]
         impl Documents for $store {
-            async fn put_document(&self, doc: &Document, owner: &str) -> Result<bool, StoreError> {
+            async fn put_document(
+                &self,
+                doc: &Document,
+                owner: &str,
+                max_owner_bytes: Option<u64>,
+            ) -> Result<Put, StoreError> {
                 let mut tx = self.pool.begin_with($d.begin).await?;
+                if let Some(max) = max_owner_bytes {
+                    if let Some(lock) = $d.submit_lock {
+                        sqlx::query(lock).execute(&mut *tx).await?;
+                    }
+                    let posted: bool = sqlx::query_scalar(
+                        "SELECT COUNT(*) > 0 FROM document_owners WHERE owner = $1 AND doc_id = $2",
+                    )
+                    .bind(owner)
+                    .bind(&doc.id)
+                    .fetch_one(&mut *tx)
+                    .await?;
+                    if posted {
+                        return Ok(Put::Held);
+                    }
+                    let held = Self::held_bytes(&mut *tx, owner).await?;
+                    if held.saturating_add(doc.body.len() as u64) > max {
+                        return Ok(Put::OverQuota(held));
+                    }
+                }
                 sqlx::query(
                     "INSERT INTO documents (id, kind, name, summary, body, created_at) \
                      VALUES ($1, $2, $3, $4, $5, $6) ON CONFLICT (id) DO NOTHING",
@@ -282,7 +319,7 @@ macro_rules! sql_store {
                 .execute(&mut *tx)
                 .await?;
                 tx.commit().await?;
-                Ok(r.rows_affected() == 1)
+                Ok(if r.rows_affected() == 1 { Put::Added } else { Put::Held })
             }
 
             async fn get_document(
@@ -339,6 +376,12 @@ macro_rules! sql_store {
                 let mut tx = self.pool.begin_with($d.begin).await?;
                 if let Some(lock) = $d.submit_lock {
                     sqlx::query(lock).execute(&mut *tx).await?;
+                }
+                if let Some(max) = limits.max_owner_bytes {
+                    let held = Self::held_bytes(&mut *tx, owner).await?;
+                    if held >= max {
+                        return Ok(Submitted::OverQuota(held));
+                    }
                 }
                 let existing = sqlx::query($d.sql("SELECT {jobs} FROM jobs WHERE id = $1{for_update}"))
                     .bind(id)
