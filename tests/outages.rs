@@ -216,3 +216,41 @@ async fn a_postgres_stop_of_seconds_fails_nothing() {
     drop((api, workers));
     drop(cluster);
 }
+
+/// An idle worker polling every 0.05 s while PostgreSQL is stopped: once its
+/// first claim has failed (each waits up to the pool's 5 s acquire timeout),
+/// 11 s more of outage log nothing more (claims back off, doubling up to 2 s,
+/// and the failure is logged once per 30 s), and claiming works again within
+/// seconds of the restart, logged once.
+#[tokio::test]
+async fn an_idle_worker_logs_an_outage_once() {
+    let cluster = Arc::new(OwnCluster::start());
+    let db = PgDb::create_on(&cluster);
+    let worker = Worker::single(&db, &["--poll-s", "0.05"]);
+    let wait_for = async |text: &str| {
+        let t = Instant::now();
+        while !worker.log.lock().unwrap().contains(text) {
+            assert!(
+                t.elapsed() < Duration::from_secs(30),
+                "no {text:?}: {}",
+                worker.log.lock().unwrap()
+            );
+            tokio::time::sleep(Duration::from_millis(50)).await;
+        }
+    };
+    wait_for("worker ready").await;
+    let c = cluster.clone();
+    tokio::task::spawn_blocking(move || c.stop_server())
+        .await
+        .unwrap();
+    wait_for("claiming work failed").await;
+    tokio::time::sleep(Duration::from_secs(11)).await;
+    let c = cluster.clone();
+    tokio::task::spawn_blocking(move || c.start_server())
+        .await
+        .unwrap();
+    wait_for("claiming work again").await;
+    let log = worker.log.lock().unwrap().clone();
+    assert_eq!(log.matches("claiming work failed").count(), 1, "{log}");
+    assert!(!log.contains("claiming work still fails"), "{log}");
+}

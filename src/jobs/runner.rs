@@ -20,7 +20,7 @@
 
 use std::collections::{HashMap, HashSet};
 use std::sync::{Arc, Mutex};
-use std::time::Duration;
+use std::time::{Duration, Instant};
 
 use tokio::sync::Notify;
 use tokio_util::sync::CancellationToken;
@@ -45,6 +45,11 @@ pub const DEFAULT_LEASE: Duration = Duration::from_secs(10);
 /// How long a store failure that passes (`StoreError::is_transient`) is retried
 /// before the piece is given up to its lease (docs/operations.md, "Database outages").
 pub const OUTAGE_RETRY: Duration = Duration::from_secs(60);
+/// The longest wait between two claims while claiming fails (so a worker
+/// finds work within this of the database coming back).
+const CLAIM_BACKOFF_MAX: Duration = Duration::from_secs(2);
+/// While claiming fails, the failure is logged once per this.
+const OUTAGE_LOG_EVERY: Duration = Duration::from_secs(30);
 
 /// How a process's workers run.
 #[derive(Debug, Clone)]
@@ -372,9 +377,24 @@ impl Runner {
         }
     }
 
+    /// Claims and runs work until shutdown. While claims fail (the database
+    /// is down), the next try waits twice as long each time, from the poll
+    /// interval up to [`CLAIM_BACKOFF_MAX`], and the failure is logged once
+    /// and then once per [`OUTAGE_LOG_EVERY`], not at every try.
     async fn work_loop(self: Arc<Self>) {
+        let mut outage: Option<(Instant, u32, Instant)> = None;
         while !self.shutdown.is_cancelled() {
-            match self.store.claim(&self.info.id, self.config.lease).await {
+            let claimed = self.store.claim(&self.info.id, self.config.lease).await;
+            if claimed.is_ok()
+                && let Some((since, tries, _)) = outage.take()
+            {
+                tracing::info!(
+                    tries,
+                    seconds = since.elapsed().as_secs_f64(),
+                    "claiming work again"
+                );
+            }
+            match claimed {
                 Ok(Some(work)) => self.handle(work).await,
                 Ok(None) => {
                     tokio::select! {
@@ -384,8 +404,25 @@ impl Runner {
                     }
                 }
                 Err(e) => {
-                    tracing::error!(error = %e, "claiming work failed");
-                    tokio::time::sleep(self.config.poll).await;
+                    let now = Instant::now();
+                    let (since, tries, logged) = outage.get_or_insert((now, 0, now));
+                    if *tries == 0 {
+                        tracing::error!(error = %e, "claiming work failed");
+                    } else if now.duration_since(*logged) >= OUTAGE_LOG_EVERY {
+                        *logged = now;
+                        tracing::error!(error = %e, tries = *tries + 1,
+                            seconds = since.elapsed().as_secs_f64(), "claiming work still fails");
+                    }
+                    let wait = self
+                        .config
+                        .poll
+                        .saturating_mul(1 << (*tries).min(16))
+                        .min(CLAIM_BACKOFF_MAX);
+                    *tries += 1;
+                    tokio::select! {
+                        _ = tokio::time::sleep(wait) => {}
+                        _ = self.shutdown.cancelled() => {}
+                    }
                 }
             }
         }
