@@ -31,6 +31,10 @@ pub(super) struct Matrices {
     /// Index into `entries` of the most recently used one.
     recent: usize,
     generation: u64,
+    /// Scratch: the columns in which the matrix asked about differs from the
+    /// recent entry and from the older one.
+    from_recent: Vec<usize>,
+    from_older: Vec<usize>,
 }
 
 impl Matrices {
@@ -40,52 +44,81 @@ impl Matrices {
     }
 
     /// The generation of `a` (m x n, column-major), caching a copy if it is new.
+    /// One pass per cached matrix of a's shape finds the columns where it
+    /// differs; a new matrix is checked for non-finite values in those columns
+    /// only (the rest equal an accepted matrix's) and written over the older
+    /// entry column by column where that holds a's shape (a sweep's max-force
+    /// matrices differ in their last column only).
     pub(super) fn generation_of(&mut self, a: &[f64], m: usize, n: usize) -> Result<u64, LpError> {
-        for k in [self.recent, 1 - self.recent] {
-            let e = &self.entries[k];
-            if e.generation != 0 && e.m == m && e.n == n && same_bits(&e.a, a) {
-                self.recent = k;
-                return Ok(e.generation);
+        let (r, k) = (self.recent, 1 - self.recent);
+        let fits = |e: &CachedA| e.generation != 0 && (e.m, e.n) == (m, n) && e.a.len() == a.len();
+        let (recent_fits, older_fits) = (fits(&self.entries[r]), fits(&self.entries[k]));
+        if recent_fits {
+            differing_columns(&self.entries[r].a, a, m, &mut self.from_recent);
+            if self.from_recent.is_empty() {
+                return Ok(self.entries[r].generation);
             }
         }
-        if a.iter().any(|v| !v.is_finite()) {
+        if older_fits {
+            differing_columns(&self.entries[k].a, a, m, &mut self.from_older);
+            if self.from_older.is_empty() {
+                self.recent = k;
+                return Ok(self.entries[k].generation);
+            }
+        }
+        // The base for column updates: the cached matrix of the same shape, the
+        // most recent first, and the columns in which a differs from it.
+        let (base, changed) = match (recent_fits, older_fits) {
+            (true, _) => (self.entries[r].generation, &self.from_recent),
+            (false, true) => (self.entries[k].generation, &self.from_older),
+            (false, false) => (0, &self.from_recent),
+        };
+        let finite = |j: usize| a[j * m..(j + 1) * m].iter().all(|v| v.is_finite());
+        let all_finite = if base == 0 {
+            (0..n).all(finite)
+        } else {
+            changed.iter().all(|&j| finite(j))
+        };
+        if !all_finite {
             return Err(LpError::NotConverged(
                 "A contains a non-finite value".into(),
             ));
         }
-        // The base for column updates: the cached matrix of the same shape, the most
-        // recent first (a sweep's max-force matrices differ from one direction to the
-        // next in their last column only).
-        let k = 1 - self.recent;
-        let (mut changed, mut base) = (std::mem::take(&mut self.entries[k].changed), 0);
-        changed.clear();
-        let same_shape = [self.recent, k].into_iter().find(|&c| {
-            let e = &self.entries[c];
-            e.generation != 0 && (e.m, e.n) == (m, n)
-        });
-        if let Some(b) = same_shape {
-            let old = &self.entries[b].a;
-            for j in 0..n {
-                if !same_bits(&old[j * m..(j + 1) * m], &a[j * m..(j + 1) * m]) {
-                    changed.push(j);
-                }
-            }
-            base = self.entries[b].generation;
+        let mut kept = std::mem::take(&mut self.entries[k].changed);
+        kept.clear();
+        if base != 0 {
+            kept.extend_from_slice(changed);
         }
         self.generation += 1;
         let e = &mut self.entries[k];
-        (e.changed, e.base) = (changed, base);
-        e.a.clear();
-        e.a.extend_from_slice(a);
-        e.at.clear();
-        e.at.resize(m * n, 0.0);
-        for j in 0..n {
-            for i in 0..m {
-                e.at[i * n + j] = a[j * m + i];
+        (e.changed, e.base) = (kept, base);
+        if older_fits {
+            for &j in &self.from_older {
+                e.a[j * m..(j + 1) * m].copy_from_slice(&a[j * m..(j + 1) * m]);
+                for i in 0..m {
+                    e.at[i * n + j] = a[j * m + i];
+                }
+            }
+        } else {
+            e.a.clear();
+            e.a.extend_from_slice(a);
+            e.at.clear();
+            e.at.resize(m * n, 0.0);
+            for j in 0..n {
+                for i in 0..m {
+                    e.at[i * n + j] = a[j * m + i];
+                }
             }
         }
         (e.m, e.n, e.generation) = (m, n, self.generation);
         self.recent = k;
         Ok(self.generation)
     }
+}
+
+/// The columns (m values each) in which `old` and `new` differ bitwise, into `out`.
+fn differing_columns(old: &[f64], new: &[f64], m: usize, out: &mut Vec<usize>) {
+    out.clear();
+    let columns = old.chunks_exact(m.max(1)).zip(new.chunks_exact(m.max(1)));
+    out.extend((columns.enumerate()).filter_map(|(j, (o, c))| (!same_bits(o, c)).then_some(j)));
 }
