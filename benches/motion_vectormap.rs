@@ -6,6 +6,11 @@
 //! (issue #36's goal: <= 1 s) and the same with the bounds of all 43 muscles
 //! at 6 alphas (about 218 M LPs; goal: <= 8 s on 2 cores).
 //!
+//! Beside each wall time, the server process's CPU seconds over the job
+//! (user + system, from /proc: the figure to compare on a loaded machine,
+//! where the compute threads at nice 10 wait for others) and the load
+//! average before and after.
+//!
 //!     cargo bench --bench motion_vectormap
 //!     MUSCLEFEAS_BENCH_SERVER_ARGS="--threads 1" cargo bench --bench motion_vectormap
 
@@ -77,8 +82,10 @@ async fn main() {
     let c = client();
     let model = post_model(&c, &s, std::fs::read(&leg).unwrap()).await;
     let motion = post_motion(&c, &s, &walk).await;
-    let mut maps = vec![];
+    println!("load average before: {}", load_average());
+    let (mut maps, mut cpu) = (vec![], vec![]);
     for i in 0..3 {
+        let cpu0 = cpu_s(s.pid());
         // A distinct direction count each time, so the cache does not answer.
         let (_, t) = time_job(
             &c,
@@ -88,16 +95,20 @@ async fn main() {
         )
         .await;
         maps.push(t);
+        cpu.push(cpu_s(s.pid()) - cpu0);
     }
     println!(
-        "211 frames x 2,000 directions of max force, POST -> succeeded: median {:.3} s of {:?}",
+        "211 frames x 2,000 directions of max force, POST -> succeeded: median {:.3} s of {:?}; \
+         server CPU {:?} s",
         median(maps.clone()),
-        maps
+        maps,
+        cpu
     );
-    let mut bounds = vec![];
+    let (mut bounds, mut cpu) = (vec![], vec![]);
     let mut last = String::new();
     // One run: about 218 M LPs (most bounds implied without an LP).
     for i in 0..1 {
+        let cpu0 = cpu_s(s.pid());
         let (id, t) = time_job(
             &c,
             &s,
@@ -107,17 +118,35 @@ async fn main() {
         )
         .await;
         bounds.push(t);
+        cpu.push(cpu_s(s.pid()) - cpu0);
         last = id;
     }
     let r = get_json(&c, s.url(&format!("/v1/jobs/{last}/result"))).await;
     println!(
         "211 frames x 2,000 directions with 43 muscles' bounds at 6 alphas ({} LPs solved, {} bounds implied), \
-         POST -> succeeded: median {:.3} s of {:?}",
+         POST -> succeeded: median {:.3} s of {:?}; server CPU {:?} s",
         r["lp_count"],
         r["implied_bounds"],
         median(bounds.clone()),
-        bounds
+        bounds,
+        cpu
     );
+    println!("load average after: {}", load_average());
+}
+
+/// User + system CPU seconds of process `pid` so far (/proc/PID/stat, in
+/// clock ticks of 1/100 s).
+fn cpu_s(pid: u32) -> f64 {
+    let stat = std::fs::read_to_string(format!("/proc/{pid}/stat")).unwrap();
+    let after = &stat[stat.rfind(')').unwrap() + 2..];
+    let f: Vec<&str> = after.split_whitespace().collect();
+    (f[11].parse::<f64>().unwrap() + f[12].parse::<f64>().unwrap()) / 100.0
+}
+
+/// The 1, 5 and 15 minute load averages.
+fn load_average() -> String {
+    let s = std::fs::read_to_string("/proc/loadavg").unwrap();
+    s.split_whitespace().take(3).collect::<Vec<_>>().join(" ")
 }
 
 /// The model file's muscle names.
