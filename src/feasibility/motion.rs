@@ -99,9 +99,12 @@ pub enum MotionError {
     Solver { frame: usize, error: LpError },
 }
 
-/// Every frame, in parallel (one LP solver of `choice` and one clarabel per
-/// thread); `selected` are the muscles whose ranges are computed, `exponent`
-/// the optimum's p. Progress: one unit per frame.
+/// Every frame, in parallel, each with a fresh LP solver of `choice` and a
+/// fresh clarabel: a solver starts from the basis of its last solve, so one
+/// shared by the frames a thread happens to take would make a frame's last
+/// bits depend on the thread count and the scheduling. `selected` are the
+/// muscles whose ranges are computed, `exponent` the optimum's p. Progress:
+/// one unit per frame.
 pub fn analyse(
     frames: &[Frame],
     selected: &[usize],
@@ -112,16 +115,14 @@ pub fn analyse(
     frames
         .par_iter()
         .enumerate()
-        .map_init(
-            || (make_solver(choice), Clarabel::new()),
-            |(lp, qp), (k, f)| {
-                control.check()?;
-                let r = analyse_frame(f, selected, exponent, lp.as_mut(), qp)
-                    .map_err(|error| MotionError::Solver { frame: k, error })?;
-                control.advance(1);
-                Ok(r)
-            },
-        )
+        .map(|(k, f)| {
+            control.check()?;
+            let (mut lp, mut qp) = (make_solver(choice), Clarabel::new());
+            let r = analyse_frame(f, selected, exponent, lp.as_mut(), &mut qp)
+                .map_err(|error| MotionError::Solver { frame: k, error })?;
+            control.advance(1);
+            Ok(r)
+        })
         .collect()
 }
 
@@ -431,6 +432,42 @@ mod tests {
                 (p, tau)
             })
             .collect()
+    }
+
+    /// `analyse` gives each frame the bits of that frame analysed alone,
+    /// whatever the thread count: on 1 thread (every frame after another on
+    /// one solver, before the fix) and on 3, leg-sized frames in an order
+    /// that makes a solver's last basis differ from frame to frame.
+    #[test]
+    fn frames_do_not_depend_on_the_threads_that_ran_them() {
+        let frames: Vec<Frame> = leg_cases(0.01, 12)
+            .into_iter()
+            .map(|(problem, tau)| Frame {
+                strengths: vec![1.0; problem.n_muscles()],
+                passive: vec![0.0; problem.n_muscles()],
+                problem,
+                tau,
+            })
+            .collect();
+        let selected: Vec<usize> = (0..43).step_by(6).collect();
+        let alone: Vec<FrameResult> = frames
+            .iter()
+            .map(|f| {
+                let mut lp = make_solver(SolverChoice::Fast);
+                analyse_frame(f, &selected, 2.0, lp.as_mut(), &mut Clarabel::new()).unwrap()
+            })
+            .collect();
+        for threads in [1, 3] {
+            let pool = rayon::ThreadPoolBuilder::new()
+                .num_threads(threads)
+                .build()
+                .unwrap();
+            let control = Control::default();
+            let got = pool
+                .install(|| analyse(&frames, &selected, 2.0, SolverChoice::Fast, &control))
+                .unwrap();
+            assert!(got == alone, "{threads} threads");
+        }
     }
 
     /// The dual Newton optimum (p = 2) equals clarabel's QP on leg-sized problems.
