@@ -12,15 +12,6 @@ use common::*;
 use serde_json::json;
 use sqlx::Connection;
 
-fn signal(pid: u32, sig: &str) {
-    let ok = std::process::Command::new("kill")
-        .args([sig, &pid.to_string()])
-        .status()
-        .expect("kill")
-        .success();
-    assert!(ok, "kill {sig} {pid}");
-}
-
 /// The process (among `pids`) owning the local TCP port `port`: the socket
 /// inode from /proc/net/tcp{,6}, then the process whose fds include it.
 fn owner_of_port(port: u16, pids: &[u32]) -> Option<u32> {

@@ -9,6 +9,7 @@ mod common;
 
 mod access;
 mod api;
+mod chaos;
 mod cli;
 mod connections;
 mod dashboard;

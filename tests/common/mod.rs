@@ -482,6 +482,16 @@ impl Worker {
     }
 }
 
+/// Sends the signal `sig` (`-STOP`, `-CONT`, ...) to a process; panics if `kill` fails.
+pub fn signal(pid: u32, sig: &str) {
+    let ok = std::process::Command::new("kill")
+        .args([sig, &pid.to_string()])
+        .status()
+        .expect("kill")
+        .success();
+    assert!(ok, "kill {sig} {pid}");
+}
+
 fn unsafe_sigterm(pid: u32) {
     let _ = std::process::Command::new("kill")
         .args(["-TERM", &pid.to_string()])
@@ -625,13 +635,18 @@ pub fn create_token(s: &Server, name: &str, role: &str) -> String {
 
 /// A client that sends `Authorization: Bearer <token>` on every request.
 pub fn client_with_token(token: &str) -> reqwest::Client {
+    client_with_token_timeout(token, std::time::Duration::from_secs(120))
+}
+
+/// [`client_with_token`] giving up on a request after `timeout`.
+pub fn client_with_token_timeout(token: &str, timeout: std::time::Duration) -> reqwest::Client {
     let mut headers = reqwest::header::HeaderMap::new();
     headers.insert(
         reqwest::header::AUTHORIZATION,
         reqwest::header::HeaderValue::from_str(&format!("Bearer {token}")).expect("header"),
     );
     reqwest::Client::builder()
-        .timeout(std::time::Duration::from_secs(120))
+        .timeout(timeout)
         .default_headers(headers)
         .build()
         .expect("client")
