@@ -36,6 +36,7 @@ mod scale;
 mod security;
 mod simplex;
 mod streaming;
+mod upgrade;
 mod validation;
 mod velocity;
 mod velocity_motions;

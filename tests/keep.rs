@@ -33,28 +33,6 @@ fn example(file: &str) -> Vec<u8> {
     .expect("example file")
 }
 
-/// POSTs `bytes` to `route` with `content_type`; returns the stored id.
-async fn post_input(
-    c: &reqwest::Client,
-    s: &Server,
-    route: &str,
-    content_type: &str,
-    bytes: Vec<u8>,
-) -> String {
-    let r = c
-        .post(s.url(route))
-        .header("content-type", content_type)
-        .body(bytes)
-        .send()
-        .await
-        .expect("POST input");
-    assert!(r.status().is_success(), "{route}: {}", r.status());
-    r.json::<Value>().await.unwrap()["id"]
-        .as_str()
-        .unwrap()
-        .to_string()
-}
-
 /// The demo leg, cat-birdy, the demo kick and the demo task.
 async fn stored_inputs(c: &reqwest::Client, s: &Server) -> Inputs {
     Inputs {
@@ -80,24 +58,6 @@ fn finished_jobs(i: &Inputs) -> Vec<Value> {
         json!({"kind": "motion_feasibility", "model": i.leg, "motion": i.motion, "task": i.task,
                "frames": {"from": 0, "to": 0.5, "every": 1}}),
     ]
-}
-
-/// Status and body bytes of a GET.
-async fn get_bytes(c: &reqwest::Client, url: String) -> (u16, Vec<u8>) {
-    let r = c.get(url).send().await.expect("GET");
-    (r.status().as_u16(), r.bytes().await.expect("body").to_vec())
-}
-
-/// Runs `musclefeas <args>`; returns (success, stderr).
-fn musclefeas(args: &[&str]) -> (bool, String) {
-    let out = std::process::Command::new(env!("CARGO_BIN_EXE_musclefeas"))
-        .args(args)
-        .output()
-        .expect("run musclefeas");
-    (
-        out.status.success(),
-        String::from_utf8_lossy(&out.stderr).into_owned(),
-    )
 }
 
 /// Submits every request and waits until each succeeded; returns their ids.

@@ -15,8 +15,8 @@ use super::reads::{find_job, find_succeeded};
 use super::{ApiError, ApiPath, ApiQuery, AppState, Body};
 use crate::access::{Role, UserLimits};
 use crate::control::Phase;
-use crate::jobs::kinds;
 use crate::jobs::kinds::kind::JobSize;
+use crate::jobs::{kinds, spec};
 use crate::model::FieldError;
 use crate::result::narrowing::Narrowing;
 use crate::result::npz::write_npz;
@@ -310,7 +310,10 @@ pub struct ResultQuery {
 #[utoipa::path(get, path = "/v1/jobs/{id}/result", tag = "jobs",
     params(("id" = String, Path, description = "Job id"), ResultQuery),
     responses(
-        (status = 200, description = "The result (JSON, CSV, NPY or NPZ)", content(
+        (status = 200, description = "The result (JSON, CSV, NPY or NPZ)", headers(
+            ("Engine-Revision" = u32, description = "The engine revision that computed this result (its `provenance.engine_revision`); served as stored, also when older than this server's"),
+            ("Engine-Revision-Current" = u32, description = "This server's engine revision: submitting the same request again computes it anew when it is greater than `Engine-Revision`")),
+         content(
             (super::results::JobResult = "application/json"),
             (String = "text/csv"),
             (Vec<u8> = "application/octet-stream"),
@@ -344,6 +347,7 @@ pub async fn get_result(
     let kind = kinds::find(&job.kind).ok_or_else(|| {
         ApiError::Internal(format!("job {id} is of no known kind {:?}", job.kind))
     })?;
+    let computed_by = engine_revision_of(&stored.meta);
     // Decoding and rendering are CPU work, streamed from a blocking thread.
     let body = super::reads::stream(slot, move |w| {
         let r = stored.as_ref();
@@ -364,9 +368,31 @@ pub async fn get_result(
     })
     .await?;
     let mut resp = (StatusCode::OK, body).into_response();
-    resp.headers_mut()
-        .insert(header::CONTENT_TYPE, HeaderValue::from_static(content_type));
+    let headers = resp.headers_mut();
+    headers.insert(header::CONTENT_TYPE, HeaderValue::from_static(content_type));
+    if let Some(revision) = computed_by {
+        headers.insert(ENGINE_REVISION, HeaderValue::from(revision));
+    }
+    headers.insert(
+        ENGINE_REVISION_CURRENT,
+        HeaderValue::from(spec::ENGINE_REVISION),
+    );
     Ok(resp)
+}
+
+/// The label of a result's engine (docs/operations.md, "Upgrades"): results
+/// are kept and served as they were computed, by whichever revision did so.
+const ENGINE_REVISION: header::HeaderName = header::HeaderName::from_static("engine-revision");
+/// This server's engine revision, beside the result's own.
+const ENGINE_REVISION_CURRENT: header::HeaderName =
+    header::HeaderName::from_static("engine-revision-current");
+
+/// The engine revision recorded in a stored result's provenance (every
+/// result has one, `jobs::run::with_provenance`).
+fn engine_revision_of(meta: &serde_json::Value) -> Option<u32> {
+    meta["provenance"]["engine_revision"]
+        .as_u64()
+        .and_then(|r| u32::try_from(r).ok())
 }
 
 #[cfg(test)]

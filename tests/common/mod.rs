@@ -529,6 +529,46 @@ pub async fn send_job(
         .expect("post job")
 }
 
+/// POSTs `bytes` to `route` with `content_type`; returns the stored id.
+pub async fn post_input(
+    c: &reqwest::Client,
+    s: &Server,
+    route: &str,
+    content_type: &str,
+    bytes: Vec<u8>,
+) -> String {
+    let r = c
+        .post(s.url(route))
+        .header("content-type", content_type)
+        .body(bytes)
+        .send()
+        .await
+        .expect("POST input");
+    assert!(r.status().is_success(), "{route}: {}", r.status());
+    r.json::<serde_json::Value>().await.unwrap()["id"]
+        .as_str()
+        .unwrap()
+        .to_string()
+}
+
+/// Status and body bytes of a GET.
+pub async fn get_bytes(c: &reqwest::Client, url: String) -> (u16, Vec<u8>) {
+    let r = c.get(url).send().await.expect("GET");
+    (r.status().as_u16(), r.bytes().await.expect("body").to_vec())
+}
+
+/// Runs `musclefeas <args>`; returns (success, stderr).
+pub fn musclefeas(args: &[&str]) -> (bool, String) {
+    let out = std::process::Command::new(env!("CARGO_BIN_EXE_musclefeas"))
+        .args(args)
+        .output()
+        .expect("run musclefeas");
+    (
+        out.status.success(),
+        String::from_utf8_lossy(&out.stderr).into_owned(),
+    )
+}
+
 /// POSTs a model file's bytes; returns its id.
 pub async fn post_model(c: &reqwest::Client, s: &Server, bytes: Vec<u8>) -> String {
     let r = send_model(c, s, bytes).await;
