@@ -111,9 +111,9 @@ async fn stored_results(db: &Db) -> BTreeMap<String, String> {
     stored.into_iter().map(|(id, b)| (id, sha256(&b))).collect()
 }
 
-/// The versions of this build's migrations of `backend` (the files' numbers).
-fn migration_files(backend: &str) -> Vec<i64> {
-    let mut v: Vec<i64> = std::fs::read_dir(repo().join("migrations").join(backend))
+/// This build's migrations of `backend`: (version, file name), in order.
+fn migration_files(backend: &str) -> Vec<(i64, String)> {
+    let mut v: Vec<(i64, String)> = std::fs::read_dir(repo().join("migrations").join(backend))
         .expect("migrations")
         .map(|e| e.expect("entry").file_name().into_string().expect("UTF-8"))
         .map(|f| {
@@ -121,15 +121,46 @@ fn migration_files(backend: &str) -> Vec<i64> {
                 !f.contains(".down.") && !f.contains(".up."),
                 "{backend}/{f}: migrations are forward-only (no down migrations)"
             );
-            f.split('_')
-                .next()
-                .expect("number")
-                .parse()
-                .expect("numbered")
+            let n = f.split('_').next().expect("number");
+            (n.parse().expect("numbered"), f)
         })
         .collect();
     v.sort();
     v
+}
+
+/// Every migration a fixture release recorded as applied is one of this
+/// build's files, unchanged (sqlx records the SHA-384 of the file and refuses
+/// to start when they differ): names a released migration edited in place or
+/// deleted without starting a server.
+#[test]
+fn released_migrations_are_unchanged() {
+    for (_, m) in releases() {
+        for backend in ["sqlite", "postgres"] {
+            let files = migration_files(backend);
+            for applied in m["backends"][backend]["migrations"].as_array().unwrap() {
+                let version = applied[0].as_i64().unwrap();
+                let (_, file) = files
+                    .iter()
+                    .find(|(v, _)| *v == version)
+                    .unwrap_or_else(|| {
+                        panic!(
+                            "{backend} migration {version} of release {} was deleted",
+                            m["release"]
+                        )
+                    });
+                let text =
+                    std::fs::read(repo().join("migrations").join(backend).join(file)).unwrap();
+                assert_eq!(
+                    hex::encode(sha2::Sha384::digest(&text)),
+                    applied[1].as_str().unwrap(),
+                    "migrations/{backend}/{file} was applied by release {} and edited since: \
+                     put the change in a new migration",
+                    m["release"]
+                );
+            }
+        }
+    }
 }
 
 /// The client of a job's or input's first owner.
@@ -187,7 +218,8 @@ async fn check(dir: &Path, m: &Value, backend: &str, s: &Server, db: &Db, before
         "{what}: applied migrations changed"
     );
     let versions: Vec<i64> = after.iter().map(|v| v[0].as_i64().unwrap()).collect();
-    assert_eq!(versions, migration_files(backend), "{what}");
+    let files: Vec<i64> = migration_files(backend).iter().map(|(v, _)| *v).collect();
+    assert_eq!(versions, files, "{what}");
     let c = client();
     assert_eq!(
         c.get(s.url("/readyz")).send().await.unwrap().status(),
