@@ -37,7 +37,7 @@ use musclefeas::sampling::diagnostics::ess;
 use musclefeas::sampling::geometry::Geometry;
 use musclefeas::sampling::report::task_json;
 use musclefeas::sampling::rounding::inequalities;
-use musclefeas::sampling::task::fixed_values;
+use musclefeas::sampling::set::fixed_values;
 use musclefeas::sampling::{SamplerSpec, Status, TaskSamples, Walk, sample_task};
 use nalgebra::Vector3;
 use serde_json::{Value, json};
@@ -212,7 +212,7 @@ fn hopsy(
     );
     // The set as G z <= h in the null-space coordinates the service walks.
     let b = s.target(p).unwrap();
-    let fixed = fixed_values(p, s.lp.as_ref().unwrap());
+    let fixed = fixed_values(&s.set(p, &b).unwrap());
     let geometry = Geometry::new(&p.a, &b, &p.lower, &p.upper, &fixed);
     let (g, h) = inequalities(&geometry);
     let rows: Vec<Vec<f64>> = (0..g.nrows())

@@ -1,31 +1,21 @@
 //! Sampling the feasible activation set of one task (direction d, level alpha):
 //! the LP answer first (max force c(d), each muscle's bounds, the
-//! min-sum-of-squares optimum, all from `feasibility::optimum`), then the set's
-//! affine hull and Chebyshev centre, then independent chains started there.
+//! min-sum-of-squares optimum, all from `feasibility::optimum`), then the set
+//! {a in [lo, hi] : R F a = b} walked by [`super::set::walk_set`].
 
 use nalgebra::Vector3;
-use rayon::prelude::*;
 use serde_json::{Value, json};
 
-use super::centre::chebyshev_centre;
 use super::ellipsoid;
-use super::geometry::Geometry;
-use super::rounding::{self, Method, round};
-use super::walk::{self, Chain, Walk};
+use super::rounding::{self, Method};
+use super::set::{FIXED_WIDTH, Set, SetSamples, walk_set};
+use super::walk::{self, Walk};
 use crate::control::{Cancelled, Control};
 use crate::feasibility::ForceProblem;
 use crate::feasibility::optimum::{Optimum, OptimumError, optimum};
 use crate::lp::LpError;
 use crate::lp::clarabel::Clarabel;
 use crate::numerics::splitmix::iteration_key;
-
-/// A muscle whose feasible range is narrower than this is held fixed: the set
-/// lies in that muscle's limit face (alpha = 1 typically), and the walk moves the
-/// others.
-pub const FIXED_WIDTH: f64 = 1e-6;
-/// A set whose largest inscribed ball (in the free muscles' hull) is smaller
-/// than this is reported as a point.
-pub const MIN_RADIUS: f64 = 1e-9;
 
 /// How a chain walks and how much it keeps.
 #[derive(Debug, Clone, PartialEq)]
@@ -173,39 +163,28 @@ impl TaskSamples {
     /// bounds and the optimum were solved for (alpha, or alpha (1 - ALPHA_BACKOFF)
     /// where round-off emptied the set at alpha).
     pub fn target(&self, p: &ForceProblem) -> Option<Vec<f64>> {
+        Some(target(p, &self.direction, self.lp.as_ref()?))
+    }
+
+    /// The set the chains walk, {a in [lo, hi] : A a = b} with the LP
+    /// answer's ranges and optimum, for b = [`Self::target`].
+    pub fn set<'a>(&'a self, p: &'a ForceProblem, b: &'a [f64]) -> Option<Set<'a>> {
         let lp = self.lp.as_ref()?;
-        Some(
-            p.tau(&self.direction)
-                .iter()
-                .map(|t| lp.force * t)
-                .collect(),
-        )
+        Some(Set {
+            a: &p.a,
+            b,
+            lo: &p.lower,
+            hi: &p.upper,
+            lower: &lp.lower,
+            upper: &lp.upper,
+            point: &lp.activation,
+        })
     }
 }
 
-/// The value each muscle narrower than FIXED_WIDTH is held at, None for the
-/// others. Such a muscle lies in a limit face on the whole set (an inequality
-/// tight on a face of {A a = b, box} is a limit), so it is held exactly at the
-/// limit its range touches; the rare one touching neither takes the
-/// min-sum-of-squares optimum's value (which holds A a = b). Mid-range values
-/// would leave A_free a_free = b - A_fixed a_fixed inconsistent by the range's
-/// width (5.8e-9 N m on the cats at alpha = 1).
-pub fn fixed_values(p: &ForceProblem, lp: &Optimum) -> Vec<Option<f64>> {
-    (0..p.n_muscles())
-        .map(|j| {
-            // The LPs may cross their bounds by round-off (hi < lo by ~1e-12).
-            let (lo, hi) = (lp.lower[j].min(lp.upper[j]), lp.upper[j].max(lp.lower[j]));
-            (hi - lo < FIXED_WIDTH).then(|| {
-                if lo - p.lower[j] < FIXED_WIDTH {
-                    p.lower[j]
-                } else if p.upper[j] - hi < FIXED_WIDTH {
-                    p.upper[j]
-                } else {
-                    lp.activation[j].clamp(lo, hi)
-                }
-            })
-        })
-        .collect()
+/// b = force J_v^T d for the LP answer's force along `direction`.
+fn target(p: &ForceProblem, direction: &Vector3<f64>, lp: &Optimum) -> Vec<f64> {
+    p.tau(direction).iter().map(|t| lp.force * t).collect()
 }
 
 /// Why a task could not be answered.
@@ -280,66 +259,30 @@ pub fn sample_chains(
             return Ok(out);
         }
     };
-    let fixed = fixed_values(p, &lp);
-    out.fixed = fixed.iter().map(Option::is_some).collect();
+    let b = target(p, direction, &lp);
     out.lp = Some(lp);
-    let b = out.target(p).expect("lp is set");
-    let g = Geometry::new(&p.a, &b, &p.lower, &p.upper, &fixed);
-    out.dimension = g.dim();
-    let point = |out: &mut TaskSamples, why: String| {
-        out.start = out.lp.as_ref().expect("set").activation.clone();
-        skip(out, Status::Point, why);
-    };
-    if g.dim() == 0 {
-        let held = out.fixed.iter().filter(|&&f| f).count();
-        point(
-            &mut out,
-            format!(
-                "{held} of {n} muscles have a feasible range narrower than {FIXED_WIDTH} and the torque equation fixes the others: the set is one activation"
-            ),
-        );
-        return Ok(out);
-    }
-    let centre = chebyshev_centre(&g, &mut solver);
-    control.check()?;
-    let Some(centre) = centre? else {
-        skip(
-            &mut out,
-            Status::Empty,
-            "the Chebyshev centre LP found the set empty (the bound LPs did not: solver round-off)"
-                .into(),
-        );
-        return Ok(out);
-    };
-    out.radius = centre.radius;
-    out.start = g.point(&centre.z);
-    if centre.radius < MIN_RADIUS {
-        point(
-            &mut out,
-            format!(
-                "the largest ball inside the set has radius {:.3e} < {MIN_RADIUS}",
-                centre.radius
-            ),
-        );
-        return Ok(out);
-    }
-    let rounding = round(&g, &centre.z, control)?;
-    out.rounding = rounding.method;
-    out.start = g.point(&rounding.centre);
-    let rows: Vec<Vec<f64>> = chains
-        .clone()
-        .into_par_iter()
-        .map(|c| {
-            let mut chain = Chain::new(&g, &rounding.centre, spec.walk, spec.key(t, c));
-            if let Some(l) = &rounding.factor {
-                chain.round_with(l);
-            }
-            let mut rows = vec![0.0; spec.chain_len(c) * n];
-            chain.run(spec.burn_in, spec.thinning, &mut rows, control)?;
-            Ok(rows)
-        })
-        .collect::<Result<_, Cancelled>>()?;
-    out.chain_lengths = chains.map(|c| spec.chain_len(c)).collect();
-    out.samples = rows.concat();
-    Ok(out)
+    let set = out.set(p, &b).expect("lp is set");
+    let SetSamples {
+        status,
+        reason,
+        fixed,
+        dimension,
+        radius,
+        start,
+        rounding,
+        samples,
+        chain_lengths,
+    } = walk_set(&set, t, spec, chains, &mut solver, control)?;
+    Ok(TaskSamples {
+        status,
+        reason,
+        fixed,
+        dimension,
+        radius,
+        start,
+        rounding,
+        samples,
+        chain_lengths,
+        ..out
+    })
 }
