@@ -26,6 +26,7 @@ mod kinds;
 mod mc_workers;
 mod metrics;
 mod motion_feasibility;
+mod motion_samples;
 mod motion_vectormap;
 mod opensim;
 mod outages;

@@ -68,7 +68,7 @@ pub(crate) fn synthetic_motion() -> Value {
 
 /// Task rows at 0, 0.1, ..., 0.5 s: the nominal A times activations growing
 /// from 0.1 to 1.1 (the last frames beyond what the muscles can do).
-fn task() -> Value {
+pub(crate) fn task() -> Value {
     let (r0, f, dofs, _) = leg();
     let a0 = r0 * DMatrix::from_diagonal(&DVector::from_vec(f));
     let rows: Vec<Vec<f64>> = (0..6)

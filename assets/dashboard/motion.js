@@ -70,18 +70,34 @@ export async function motionFeasibilityView(job, body, hash, setHash) {
   const drawRanges = () => {
     const chosen = [...body.querySelectorAll(".range-pick:checked")].map((c) => c.value);
     const idx = chosen.map((m) => r.muscles.indexOf(m));
-    const series = idx.map((s, i) => ({
-      name: r.muscles[s],
-      xs: t,
-      ys: r.optimum[s],
-      band: [r.lower[s], r.upper[s]],
-      colour: PALETTE[i % PALETTE.length],
-      bandOpacity: 0.22,
-    }));
+    const sm = r.samples;
+    const series = idx.flatMap((s, i) => {
+      const colour = PALETTE[i % PALETTE.length];
+      const range = {
+        name: r.muscles[s],
+        xs: t,
+        ys: r.optimum[s],
+        band: [r.lower[s], r.upper[s]],
+        colour,
+        bandOpacity: 0.22,
+      };
+      // With samples: their median (dashed) and 5-95 % band inside the range.
+      const sampled = sm && {
+        name: `${r.muscles[s]} samples median`,
+        xs: t,
+        ys: sm.p50[s].map((v) => v ?? NaN),
+        band: [sm.p05[s].map((v) => v ?? NaN), sm.p95[s].map((v) => v ?? NaN)],
+        colour,
+        dash: "4 2",
+        bandOpacity: 0.3,
+      };
+      return sampled ? [range, sampled] : [range];
+    });
     const svg = series.length
       ? linePlot({
           title:
-            "Activation range over every pattern producing the task (band), static optimum (line)",
+            "Activation range over every pattern producing the task (band), static optimum (line)" +
+            (sm ? ", uniform samples' median (dashed) and 5–95 % (darker band)" : ""),
           width: 900,
           height: 340,
           xLabel: "time (s)",
@@ -97,7 +113,11 @@ export async function motionFeasibilityView(job, body, hash, setHash) {
           ? idx
               .map(
                 (s) =>
-                  `${r.muscles[s]} [${act(r.lower[s][k])}, ${act(r.upper[s][k])}] optimum ${act(r.optimum[s][k])}`,
+                  `${r.muscles[s]} [${act(r.lower[s][k])}, ${act(r.upper[s][k])}] optimum ${act(r.optimum[s][k])}${
+                    sm && sm.p50[s][k] != null
+                      ? ` samples median ${act(sm.p50[s][k])} (5–95 % ${act(sm.p05[s][k])}–${act(sm.p95[s][k])})`
+                      : ""
+                  }`,
               )
               .join("; ") + " (activation)"
           : `infeasible (capacity ${capacityText(r.capacity[k])}): no range`

@@ -9,6 +9,7 @@ pub mod hull;
 pub mod montecarlo;
 pub mod motion;
 pub mod motion_map;
+pub mod motion_samples;
 pub mod optimum;
 pub mod polytope;
 pub mod power_cone;

@@ -30,6 +30,11 @@ pub struct MuscleSeries {
     pub lower: Vec<f64>,
     pub upper: Vec<f64>,
     pub optimum: Vec<f64>,
+    /// The uniform samples' 5th, 50th and 95th percentiles per frame (empty
+    /// without samples).
+    pub p05: Vec<f64>,
+    pub p50: Vec<f64>,
+    pub p95: Vec<f64>,
 }
 
 /// Numbers, NaN for null.
@@ -68,6 +73,9 @@ impl Redundancy {
                     lower: floats(&result["lower"][s]),
                     upper: floats(&result["upper"][s]),
                     optimum: floats(&result["optimum"][s]),
+                    p05: floats(&result["samples"]["p05"][s]),
+                    p50: floats(&result["samples"]["p50"][s]),
+                    p95: floats(&result["samples"]["p95"][s]),
                 }
             })
             .collect();
@@ -117,6 +125,8 @@ pub(super) fn runs<'a>(
 
 /// One panel per muscle: the band [lower, upper] (light) over time and the
 /// optimum (dark line), activation 0 to 1; gaps where a frame is infeasible.
+/// With samples, their 5-95 % band (mid tone) inside the range and their
+/// median (dashed orange).
 pub fn ranges(svg: &mut Svg, area: Rect, d: &Redundancy) {
     let fs = svg.font_size();
     let n = d.muscles.len().max(1);
@@ -131,14 +141,11 @@ pub fn ranges(svg: &mut Svg, area: Rect, d: &Redundancy) {
         let plot = cell.inset(fs * 0.4, tfs * 1.4, fs * 0.4, fs * 0.4);
         let px = |k: usize, y: f64| (d.x(plot, k), plot.y + plot.h * (1.0 - y.clamp(0.0, 1.0)));
         svg.rect(plot, "#fafafa", Some(("#999999", 0.6)));
-        for r in runs(frames, &[lower, upper]) {
-            let mut poly: Vec<_> = r.clone().map(|k| px(k, upper[k])).collect();
-            poly.extend(r.rev().map(|k| px(k, lower[k])));
-            if poly.len() == 2 {
-                svg.line(&poly, "#9ecae1", 2.0, None);
-            } else {
-                svg.path(&poly, true, "#9ecae1", None, None);
-            }
+        band(svg, frames, (lower, upper), "#9ecae1", &px);
+        band(svg, frames, (&m.p05, &m.p95), "#6baed6", &px);
+        for r in runs(frames, &[&m.p50]) {
+            let line: Vec<_> = r.map(|k| px(k, m.p50[k])).collect();
+            svg.line(&line, "#d55e00", 1.2, Some("4 2"));
         }
         for r in runs(frames, &[optimum]) {
             let line: Vec<_> = r.map(|k| px(k, optimum[k])).collect();
@@ -165,13 +172,42 @@ pub fn ranges(svg: &mut Svg, area: Rect, d: &Redundancy) {
             }
         }
     }
+    let sampled = d
+        .muscles
+        .iter()
+        .any(|m| m.p50.iter().any(|v| v.is_finite()));
     let legend = format!(
-        "feasible activation range (band), static optimum min Σa^{} (line); y: activation 0–1; {}",
+        "feasible activation range (band), {}static optimum min Σa^{} (line); y: activation 0–1; {}",
+        if sampled {
+            "uniform samples' 5–95 % (darker band) and median (dashed), "
+        } else {
+            ""
+        },
         tick_label(d.exponent),
         d.time_label()
     );
     let (x, y) = (area.x + area.w / 2.0, area.y + area.h - fs * 0.5);
     svg.text(x, y, fs * 0.85, Anchor::Middle, &legend);
+}
+
+/// The band between `lo` and `hi` over the runs of frames where both are
+/// finite (a line where a run is one frame).
+fn band(
+    svg: &mut Svg,
+    frames: usize,
+    (lo, hi): (&[f64], &[f64]),
+    fill: &str,
+    px: &dyn Fn(usize, f64) -> (f64, f64),
+) {
+    for r in runs(frames, &[lo, hi]) {
+        let mut poly: Vec<_> = r.clone().map(|k| px(k, hi[k])).collect();
+        poly.extend(r.rev().map(|k| px(k, lo[k])));
+        if poly.len() == 2 {
+            svg.line(&poly, fill, 2.0, None);
+        } else {
+            svg.path(&poly, true, fill, None, None);
+        }
+    }
 }
 
 /// The capacity over time (line and dots; unbounded frames left out) with

@@ -96,6 +96,40 @@ fn cost_json(values: &[f64], at_optimum: f64, bins: usize) -> Value {
     })
 }
 
+/// One muscle's marginal over all chains and its chain diagnostics.
+#[derive(Debug, Clone)]
+pub struct MuscleChains {
+    pub marginal: Marginal,
+    /// Effective sample size and split-R-hat (NaN for a fixed muscle).
+    pub ess: f64,
+    pub rhat: f64,
+}
+
+/// Each muscle's [`MuscleChains`] from the chains' rows (n columns each).
+pub fn muscle_chains(chains: &[&[f64]], fixed: &[bool]) -> Vec<MuscleChains> {
+    let n = fixed.len();
+    (0..n)
+        .into_par_iter()
+        .map(|j| {
+            let per_chain: Vec<Vec<f64>> = chains
+                .iter()
+                .map(|c| c.iter().skip(j).step_by(n).copied().collect())
+                .collect();
+            let refs: Vec<&[f64]> = per_chain.iter().map(Vec::as_slice).collect();
+            let (ess, rhat) = if fixed[j] {
+                (f64::NAN, f64::NAN)
+            } else {
+                (ess(&refs), split_rhat(&refs))
+            };
+            MuscleChains {
+                marginal: Marginal::of(&per_chain.concat()),
+                ess,
+                rhat,
+            }
+        })
+        .collect()
+}
+
 /// One muscle's summaries.
 struct MuscleSummary {
     marginal: Marginal,
@@ -154,32 +188,21 @@ pub fn task_json(p: &ForceProblem, t: &TaskSamples, bins: usize) -> Value {
         return o;
     }
     let n = t.muscles.len();
-    let chains = t.chains();
     let columns: Vec<Vec<f64>> = (0..n)
         .into_par_iter()
         .map(|j| t.samples.iter().skip(j).step_by(n).copied().collect())
         .collect();
-    let per_muscle: Vec<MuscleSummary> = (0..n)
-        .into_par_iter()
-        .map(|j| {
-            let col = &columns[j];
+    let per_muscle: Vec<MuscleSummary> = (muscle_chains(&t.chains(), &t.fixed).into_iter())
+        .zip(&columns)
+        .enumerate()
+        .map(|(j, (c, col))| {
             let (edges, counts) = histogram(col.iter().copied(), lp.lower[j], lp.upper[j], bins);
-            let per_chain: Vec<Vec<f64>> = chains
-                .iter()
-                .map(|c| c.iter().skip(j).step_by(n).copied().collect())
-                .collect();
-            let refs: Vec<&[f64]> = per_chain.iter().map(Vec::as_slice).collect();
-            let (ess, rhat) = if t.fixed[j] {
-                (f64::NAN, f64::NAN)
-            } else {
-                (ess(&refs), split_rhat(&refs))
-            };
             MuscleSummary {
-                marginal: Marginal::of(col),
+                marginal: c.marginal,
                 edges,
                 counts,
-                ess,
-                rhat,
+                ess: c.ess,
+                rhat: c.rhat,
                 optimum_percentile: percentile_of(col, lp.activation[j]),
             }
         })

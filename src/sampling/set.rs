@@ -69,6 +69,26 @@ pub struct SetSamples {
     pub chain_lengths: Vec<usize>,
 }
 
+impl SetSamples {
+    /// Each chain's rows.
+    pub fn chains(&self) -> Vec<&[f64]> {
+        chain_rows(&self.samples, &self.chain_lengths, self.fixed.len())
+    }
+}
+
+/// The rows of each chain in row-major `samples` (n columns), chains of
+/// `lengths` rows one after another.
+pub fn chain_rows<'s>(samples: &'s [f64], lengths: &[usize], n: usize) -> Vec<&'s [f64]> {
+    let mut at = 0;
+    (lengths.iter())
+        .map(|&len| {
+            let rows = &samples[at * n..(at + len) * n];
+            at += len;
+            rows
+        })
+        .collect()
+}
+
 /// The value each muscle narrower than FIXED_WIDTH is held at, None for the
 /// others. Such a muscle lies in a limit face on the whole set (an inequality
 /// tight on a face of {A a = b, box} is a limit), so it is held exactly at the

@@ -8,7 +8,7 @@ use serde_json::{Value, json};
 
 use super::ellipsoid;
 use super::rounding::{self, Method};
-use super::set::{FIXED_WIDTH, Set, SetSamples, walk_set};
+use super::set::{FIXED_WIDTH, Set, SetSamples, chain_rows, walk_set};
 use super::walk::{self, Walk};
 use crate::control::{Cancelled, Control};
 use crate::feasibility::ForceProblem;
@@ -149,14 +149,7 @@ impl TaskSamples {
 
     /// Each chain's rows.
     pub fn chains(&self) -> Vec<&[f64]> {
-        let n = self.muscles.len();
-        let mut out = vec![];
-        let mut at = 0;
-        for &len in &self.chain_lengths {
-            out.push(&self.samples[at * n..(at + len) * n]);
-            at += len;
-        }
-        out
+        chain_rows(&self.samples, &self.chain_lengths, self.muscles.len())
     }
 
     /// The torque target b = alpha_used c(d) J_v^T d of the set: the force the LP

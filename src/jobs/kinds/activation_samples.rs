@@ -22,7 +22,12 @@ use crate::lp::LpSolver;
 use crate::lp::clarabel::Clarabel;
 use crate::sampling::report::task_json;
 use crate::sampling::task::sample_chains;
-use crate::sampling::{SampleError, SamplerSpec, TaskSamples, Walk};
+use crate::sampling::{SampleError, SamplerSpec, TaskSamples};
+
+pub use super::sampler::{
+    DEFAULT_BURN_IN, DEFAULT_CHAINS, DEFAULT_SEED, DEFAULT_THINNING, DEFAULT_WALK, MAX_BURN_IN,
+    MAX_CHAINS, MAX_THINNING, SamplesRequest, WalkName,
+};
 
 pub const KIND: &str = "activation_samples";
 
@@ -37,25 +42,9 @@ pub const MAX_SAMPLES: usize = 100_000;
 pub const MAX_TOTAL_SAMPLES: usize = 200_000;
 /// Most tasks in one job.
 pub const MAX_TASKS: usize = 10;
-pub const DEFAULT_CHAINS: usize = 4;
-pub const MAX_CHAINS: usize = 16;
-/// Default steps between kept samples: the default walk needs 300-700 steps
-/// per effective sample of its slowest muscle on the benchmark's tasks (cats
-/// 24-D, the gait2392 leg 36-D), so 10,000 samples 200 steps apart give a
-/// min-muscle ESS of 2,800-6,300 there (`benches/sampler.rs`, docs/performance.md).
-pub const DEFAULT_THINNING: u64 = 200;
-pub const MAX_THINNING: u64 = 10_000;
-/// Default burn-in per chain, in steps: the chains start at the centre of the
-/// set's maximum-volume inscribed ellipsoid, and this is 7 or more of the
-/// slowest muscle's autocorrelation times on the benchmark's tasks.
-pub const DEFAULT_BURN_IN: u64 = 5_000;
-pub const MAX_BURN_IN: u64 = 10_000_000;
 /// Most walk steps in one job (burn-in and kept, all chains and tasks): about
 /// two minutes of one core.
 pub const MAX_STEPS: u64 = 200_000_000;
-/// Default walk: coordinate hit-and-run gave 1.3-2.5x the min-muscle ESS per
-/// CPU-second of hit-and-run over the benchmark's tasks (docs/performance.md).
-pub const DEFAULT_WALK: Walk = Walk::Coordinate;
 pub const DEFAULT_BINS: usize = 40;
 pub const MAX_BINS: usize = 200;
 
@@ -86,32 +75,6 @@ pub struct TaskRequest {
     /// Fraction of the maximum force in `direction`, in (0, 1].
     #[schema(exclusive_minimum = 0, maximum = 1)]
     pub alpha: f64,
-}
-
-/// The random walk.
-#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize, ToSchema)]
-#[serde(rename_all = "snake_case")]
-pub enum WalkName {
-    HitAndRun,
-    CoordinateHitAndRun,
-}
-
-impl From<WalkName> for Walk {
-    fn from(w: WalkName) -> Walk {
-        match w {
-            WalkName::HitAndRun => Walk::HitAndRun,
-            WalkName::CoordinateHitAndRun => Walk::Coordinate,
-        }
-    }
-}
-
-impl From<Walk> for WalkName {
-    fn from(w: Walk) -> WalkName {
-        match w {
-            Walk::HitAndRun => WalkName::HitAndRun,
-            Walk::Coordinate => WalkName::CoordinateHitAndRun,
-        }
-    }
 }
 
 /// An `activation_samples` job: uniform samples of the activations producing
@@ -192,16 +155,20 @@ impl Validate for Request {
         if let Some(l) = &self.activation_limits {
             l.check(r, "/activation_limits");
         }
-        let samples = self.samples.unwrap_or(DEFAULT_SAMPLES);
-        let chains = self.chains.unwrap_or(DEFAULT_CHAINS);
-        if samples < 2 * chains {
-            r.error(
-                "/samples",
-                format!(
-                    "expected at least 2 samples per chain ({} for {chains} chains), found {samples}",
-                    2 * chains
-                ),
-            );
+        self.sampler().check(r, "/samples", DEFAULT_SAMPLES);
+    }
+}
+
+impl Request {
+    /// The sampler's options of the request.
+    fn sampler(&self) -> SamplesRequest {
+        SamplesRequest {
+            samples: self.samples,
+            chains: self.chains,
+            thinning: self.thinning,
+            burn_in: self.burn_in,
+            seed: self.seed,
+            walk: self.walk,
         }
     }
 }
@@ -224,14 +191,7 @@ impl SamplesParams {
             tasks,
             listed,
             activation_limits: limits(&req.activation_limits),
-            sampler: SamplerSpec {
-                samples: req.samples.unwrap_or(DEFAULT_SAMPLES),
-                chains: req.chains.unwrap_or(DEFAULT_CHAINS),
-                thinning: req.thinning.unwrap_or(DEFAULT_THINNING),
-                burn_in: req.burn_in.unwrap_or(DEFAULT_BURN_IN),
-                seed: req.seed.unwrap_or(1),
-                walk: req.walk.map_or(DEFAULT_WALK, Walk::from),
-            },
+            sampler: req.sampler().spec(DEFAULT_SAMPLES),
             bins: req.bins.unwrap_or(DEFAULT_BINS),
         };
         let total = out.tasks.len() * out.sampler.samples;
@@ -320,7 +280,7 @@ impl JobKind for Kind {
             "chains": DEFAULT_CHAINS,
             "thinning": DEFAULT_THINNING,
             "burn_in": DEFAULT_BURN_IN,
-            "seed": 1,
+            "seed": DEFAULT_SEED,
             "walk": WalkName::from(DEFAULT_WALK),
             "bins": DEFAULT_BINS,
         })

@@ -28,6 +28,7 @@ pub mod polytope;
 pub mod prelude;
 pub mod request;
 pub mod results;
+pub mod sampler;
 pub mod sweep;
 #[cfg(test)]
 pub mod throwaway;
@@ -314,6 +315,23 @@ mod tests {
             (
                 at("ActivationSamplesRequest", "bins", "default"),
                 activation_samples::DEFAULT_BINS as f64,
+            ),
+            (at("FrameSamplesRequest", "samples", "maximum"), samples),
+            (
+                at("FrameSamplesRequest", "samples", "default"),
+                motion_feasibility::DEFAULT_SAMPLES as f64,
+            ),
+            (
+                at("FrameSamplesRequest", "chains", "maximum"),
+                sampler::MAX_CHAINS as f64,
+            ),
+            (
+                at("FrameSamplesRequest", "thinning", "default"),
+                sampler::DEFAULT_THINNING as f64,
+            ),
+            (
+                at("FrameSamplesRequest", "burn_in", "default"),
+                sampler::DEFAULT_BURN_IN as f64,
             ),
         ] {
             assert_eq!(got, want);

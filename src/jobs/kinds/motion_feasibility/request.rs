@@ -9,6 +9,7 @@ use crate::jobs::kinds::fields::{LimitsRequest, check_name};
 use crate::jobs::kinds::motion_frames::check_muscles;
 pub use crate::jobs::kinds::motion_frames::{FramesRequest, MAX_FRAMES};
 use crate::jobs::kinds::request::Validate;
+use crate::jobs::kinds::sampler::SamplesRequest;
 use crate::lp::choice::SolverChoice;
 use crate::model::fields::Reader;
 
@@ -42,11 +43,18 @@ pub struct Request {
     /// LP solver of the capacity and range LPs (default `fast`); the
     /// quadratic programs are solved by clarabel.
     pub solver: Option<SolverChoice>,
+    /// Uniform samples of each feasible frame's activation set, summarised
+    /// per frame and muscle (mean, p05, p50, p95, split-R-hat, ESS): the
+    /// result's `samples`. Absent: no sampling.
+    pub samples: Option<SamplesRequest>,
 }
+
+/// Default samples per frame (over all chains).
+pub const DEFAULT_SAMPLES: usize = 1_000;
 
 /// What the schema cannot say: ids and muscle names without control
 /// characters, distinct muscles, a range with `from <= to`, an exponent in
-/// [1.5, 3].
+/// [1.5, 3], at least 2 samples per chain.
 impl Validate for Request {
     fn validate(&self, r: &mut Reader) {
         check_name(r, &self.model, "/model");
@@ -66,6 +74,9 @@ impl Validate for Request {
         }
         if let Some(f) = &self.frames {
             f.check(r, "/frames");
+        }
+        if let Some(s) = &self.samples {
+            s.check(r, "/samples/samples", DEFAULT_SAMPLES);
         }
     }
 }

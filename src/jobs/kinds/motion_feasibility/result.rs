@@ -6,7 +6,9 @@ use serde_json::Value;
 use utoipa::ToSchema;
 
 use super::frames::Frames;
+use super::samples::MotionSamples;
 use crate::feasibility::motion::{FrameResult, FrameStatus, falls_short};
+use crate::feasibility::motion_samples::FrameSamples;
 use crate::figures::motion::{Redundancy, capacity, needed, ranges};
 use crate::figures::redundancy_figure;
 use crate::jobs::kinds::figure::{Figure, FigureQuery};
@@ -16,6 +18,7 @@ use crate::result::error::RenderError;
 use crate::result::json::{floats, strings, whole};
 use crate::result::narrowing::Narrowing;
 use crate::result::table::Table;
+use crate::sampling::SamplerSpec;
 
 /// Frame by frame along the motion: the task's capacity, each selected
 /// muscle's activation range over the patterns that produce the task, and
@@ -78,19 +81,26 @@ pub struct MotionFeasibility {
     /// the motion has them, its per-frame moment arms and muscle series.
     #[schema(value_type = Object)]
     pub motion_columns: Value,
+    /// With the request's `samples`: the uniform samples' summaries per
+    /// frame and selected muscle.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub samples: Option<MotionSamples>,
 }
 
 impl MotionFeasibility {
     /// The result of `frames` analysed into `results` (one per frame), for
     /// the model `dofs` and the `selected` muscles (model indices; `names`
-    /// their names, `floor` their lower limits), the optimum's `exponent`.
+    /// their names, `floor` their lower limits), the optimum's `exponent`,
+    /// and the sampler with each frame's samples where asked for.
     pub fn new(
         f: &Frames,
         results: &[FrameResult],
         dofs: &[String],
         (selected, names, floor): (&[usize], Vec<String>, &[f64]),
         exponent: f64,
+        samples: Option<(&SamplerSpec, &[Option<FrameSamples>])>,
     ) -> Self {
+        let model_muscles = (f.frames.first()).map_or(&[][..], |fr| fr.problem.muscles.as_slice());
         let k_count = results.len();
         let per_dof = |v: &dyn Fn(usize, usize) -> f64| -> Vec<Vec<f64>> {
             (0..dofs.len())
@@ -145,6 +155,7 @@ impl MotionFeasibility {
             solves: results.iter().map(|r| r.solves).sum(),
             task_columns: f.task_columns.clone(),
             motion_columns: f.motion_columns.clone(),
+            samples: samples.map(|(spec, s)| MotionSamples::new(spec, s, selected, model_muscles)),
         }
     }
 }
@@ -155,7 +166,8 @@ pub(super) const KIND: &str = "motion_feasibility";
 /// The result as a table, one row per frame: `frame`, `time_s`,
 /// `capacity`, `feasible` (1 or 0), then `tau_<dof>` and `shortfall_<dof>`
 /// per dof and `lower_<muscle>`, `upper_<muscle>`, `optimum_<muscle>` per
-/// muscle (NaN where null).
+/// muscle, and with samples `samples_<stat>_<muscle>` per muscle for the
+/// stats [`SAMPLE_COLUMNS`] (NaN where null).
 pub(super) fn table(r: &StoredResult, n: &Narrowing) -> Result<Table, RenderError> {
     let result = whole(KIND, r, n, None)?;
     let nullable = |v: &Value| -> Vec<f64> {
@@ -179,13 +191,22 @@ pub(super) fn table(r: &StoredResult, n: &Narrowing) -> Result<Table, RenderErro
             cols.push((format!("{key}_{d}"), floats(&result[key][i])));
         }
     }
+    let sampled = &result["samples"];
     for (s, m) in strings(&result["muscles"]).iter().enumerate() {
         for key in ["lower", "upper", "optimum"] {
             cols.push((format!("{key}_{m}"), nullable(&result[key][s])));
         }
+        if sampled.is_object() {
+            for key in SAMPLE_COLUMNS {
+                cols.push((format!("samples_{key}_{m}"), nullable(&sampled[key][s])));
+            }
+        }
     }
     Ok(Table::from_columns(cols))
 }
+
+/// The per-muscle sample summaries the table carries.
+pub(super) const SAMPLE_COLUMNS: [&str; 6] = ["mean", "p05", "p50", "p95", "rhat", "ess"];
 
 /// `?muscles=`, comma-separated (default all).
 fn redundancy(r: &StoredResult, q: &FigureQuery) -> Result<Redundancy, Invalid> {
