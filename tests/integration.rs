@@ -23,6 +23,7 @@ mod floors;
 mod hardening;
 mod keep;
 mod kinds;
+mod map_figures;
 mod mc_workers;
 mod metrics;
 mod motion_feasibility;

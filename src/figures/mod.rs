@@ -17,7 +17,7 @@ pub mod velocity;
 use crate::model::fields::Invalid;
 use colour::Scale;
 use error::FigureError;
-use sphere::{MapPanel, NearestIndex, Projection};
+use sphere::{MapPanel, NearestIndex, View};
 use svg::{Heading, Svg};
 
 /// Smallest and largest accepted figure side in pixels.
@@ -94,13 +94,13 @@ pub fn vector_maps(
     panels: &[MapPanel],
     cols: usize,
     scale: &Scale,
-    projection: Projection,
+    view: View,
     (w, h): (u32, u32),
 ) -> String {
     let mut svg = Svg::new(w, h);
     let area = svg.heading(heading);
     let index = NearestIndex::new(dirs);
-    sphere::maps_figure(&mut svg, area, &index, panels, cols, scale, projection);
+    sphere::maps_figure(&mut svg, area, &index, panels, cols, scale, view);
     svg.finish()
 }
 
@@ -168,6 +168,7 @@ pub fn sample_figure(
 #[cfg(test)]
 mod tests {
     use super::*;
+    use sphere::Projection;
 
     #[test]
     fn sizes_are_bounded_and_keep_the_aspect() {
@@ -197,11 +198,12 @@ mod tests {
             .collect();
         let values: Vec<f64> = dirs.iter().map(|d| 10.0 + 50.0 * d[0]).collect();
         let scale = Scale::from_zero(&values, "max force (N)");
-        let panels = [MapPanel {
-            title: "max".into(),
-            values: &values,
-        }];
-        for p in [Projection::Mollweide, Projection::Equirectangular] {
+        let panels = [MapPanel::plain("max", &values)];
+        for projection in [Projection::Mollweide, Projection::Equirectangular] {
+            let p = View {
+                projection,
+                centre_deg: 0.0,
+            };
             let heading = Heading {
                 title: "t".into(),
                 caption: "cat · job j_1 · N = 50 directions".into(),

@@ -146,25 +146,74 @@ impl NearestIndex {
     }
 }
 
-/// One map of a figure: a title and one value per direction.
+/// One map of a figure: a title, one value per direction and, optionally,
+/// directions to hatch with the legend line that says what hatching means.
 pub struct MapPanel<'a> {
     pub title: String,
     pub values: &'a [f64],
+    pub hatch: Option<Hatch<'a>>,
+}
+
+impl<'a> MapPanel<'a> {
+    /// A panel without hatching.
+    pub fn plain(title: impl Into<String>, values: &'a [f64]) -> MapPanel<'a> {
+        MapPanel {
+            title: title.into(),
+            values,
+            hatch: None,
+        }
+    }
+}
+
+/// Hatching of a map: per direction whether it is hatched (`flags`, none when
+/// unknown) and the legend line under the map.
+pub struct Hatch<'a> {
+    pub flags: Option<&'a [bool]>,
+    pub legend: String,
+}
+
+/// How a map is laid out: its projection and the longitude (degrees) drawn in
+/// its middle, so a band of high values need not be cut at the edge.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct View {
+    pub projection: Projection,
+    pub centre_deg: f64,
+}
+
+/// `x` degrees wrapped into [-180, 180).
+pub fn wrap_deg(x: f64) -> f64 {
+    (x + 180.0).rem_euclid(360.0) - 180.0
 }
 
 /// Largest raster: ample for the spacing of any direction set up to 200,000.
 const MAX_COLS: usize = 480;
 
+/// Runs of equal consecutive `Some` items of a raster row: (start, end, item).
+fn runs<T: PartialEq + Clone>(row: &[Option<T>]) -> Vec<(usize, usize, T)> {
+    let mut out: Vec<(usize, usize, T)> = Vec::new();
+    for (col, item) in row.iter().enumerate() {
+        match (item, out.last_mut()) {
+            (Some(x), Some((_, end, cur))) if *end == col && cur == x => *end = col + 1,
+            (Some(x), _) => out.push((col, col + 1, x.clone())),
+            (None, _) => {}
+        }
+    }
+    out
+}
+
 /// Draws `values` (one per direction of `index`) as a projected map filling the
-/// largest 2:1 area inside `area`, with outline, graticule and axis labels.
+/// largest 2:1 area inside `area`, with outline, graticule and axis labels;
+/// the cells of directions flagged in `hatch` are overlaid with white stripes
+/// (as the dashboard draws them). Returns the map's rectangle.
 pub fn draw_map(
     svg: &mut Svg,
     area: Rect,
     index: &NearestIndex,
     values: &[f64],
+    hatch: Option<&[bool]>,
     scale: &Scale,
-    projection: Projection,
-) {
+    view: View,
+) -> Rect {
     let w = area.w.min(area.h * 2.0);
     let h = w / 2.0;
     let map = Rect::new(
@@ -176,49 +225,64 @@ pub fn draw_map(
     let cols = (w.round() as usize).clamp(8, MAX_COLS);
     let rows = (cols / 2).max(4);
     let (cw, ch) = (map.w / cols as f64, map.h / rows as f64);
-    let mut cells = Vec::new();
+    let centre = view.centre_deg.to_radians();
+    let (mut cells, mut hatched) = (Vec::new(), Vec::new());
     for row in 0..rows {
         let v = 1.0 - (row as f64 + 0.5) / rows as f64 * 2.0;
-        let mut run: Option<(usize, String)> = None;
-        let mut flush = |run: &mut Option<(usize, String)>, end: usize| {
-            if let Some((start, fill)) = run.take() {
-                // A hair of overlap hides seams between cells.
-                let r = Rect::new(
-                    map.x + start as f64 * cw,
-                    map.y + row as f64 * ch,
-                    (end - start) as f64 * cw + 0.4,
-                    ch + 0.4,
-                );
-                cells.push((r, fill));
-            }
+        let nearest: Vec<Option<Option<usize>>> = (0..cols)
+            .map(|col| {
+                let u = (col as f64 + 0.5) / cols as f64 * 2.0 - 1.0;
+                let (lat, lon) = view.projection.inverse(u, v)?;
+                Some(index.nearest(&unit(lat, lon + centre)))
+            })
+            .collect();
+        let fills: Vec<Option<String>> = nearest
+            .iter()
+            .map(|n| {
+                n.map(|i| {
+                    i.and_then(|i| values.get(i).copied())
+                        .map_or(MISSING, |x| scale.colour(x))
+                        .hex()
+                })
+            })
+            .collect();
+        let flags: Vec<Option<()>> = nearest
+            .iter()
+            .map(|n| {
+                let i = (*n)??;
+                hatch
+                    .and_then(|h| h.get(i).copied())
+                    .unwrap_or(false)
+                    .then_some(())
+            })
+            .collect();
+        // A hair of overlap hides seams between cells.
+        let rect = |start: usize, end: usize| {
+            Rect::new(
+                map.x + start as f64 * cw,
+                map.y + row as f64 * ch,
+                (end - start) as f64 * cw + 0.4,
+                ch + 0.4,
+            )
         };
-        for col in 0..cols {
-            let u = (col as f64 + 0.5) / cols as f64 * 2.0 - 1.0;
-            let fill = projection.inverse(u, v).map(|(lat, lon)| {
-                index
-                    .nearest(&unit(lat, lon))
-                    .and_then(|i| values.get(i).copied())
-                    .map_or(MISSING, |x| scale.colour(x))
-                    .hex()
-            });
-            match (fill, &run) {
-                (Some(f), Some((_, cur))) if *cur == f => {}
-                (Some(f), _) => {
-                    flush(&mut run, col);
-                    run = Some((col, f));
-                }
-                (None, _) => flush(&mut run, col),
-            }
-        }
-        flush(&mut run, cols);
+        cells.extend(runs(&fills).into_iter().map(|(a, b, f)| (rect(a, b), f)));
+        hatched.extend(runs(&flags).into_iter().map(|(a, b, _)| rect(a, b)));
     }
     svg.cells(&cells);
-    graticule(svg, map, projection);
+    if !hatched.is_empty() {
+        let fill = svg.stripes((w / 90.0).max(6.0));
+        let runs: Vec<(Rect, String)> = hatched.into_iter().map(|r| (r, fill.clone())).collect();
+        svg.cells(&runs);
+    }
+    graticule(svg, map, view);
+    map
 }
 
 /// Outline, parallels every 30 degrees and meridians every 60, and the labels
-/// of the endpoint axes where they pierce the sphere.
-fn graticule(svg: &mut Svg, map: Rect, projection: Projection) {
+/// of the endpoint axes where they pierce the sphere (none within 10 degrees
+/// of the edge, where they would be cut).
+fn graticule(svg: &mut Svg, map: Rect, view: View) {
+    let projection = view.projection;
     let to_px = |(u, v): (f64, f64)| {
         (
             map.x + (u + 1.0) / 2.0 * map.w,
@@ -234,10 +298,14 @@ fn graticule(svg: &mut Svg, map: Rect, projection: Projection) {
             .collect();
         svg.line(&pts, grid, 0.5, Some("2 3"));
     }
-    for lon in (-120..=120).step_by(60) {
+    for lon in (-180..180).step_by(60) {
+        let rel = wrap_deg(lon as f64 - view.centre_deg);
+        if rel.abs() > 179.0 {
+            continue;
+        }
         let pts: Vec<_> = (-90..=90)
             .step_by(5)
-            .map(|lat| to_px(projection.forward(lat as f64 * deg, lon as f64 * deg)))
+            .map(|lat| to_px(projection.forward(lat as f64 * deg, rel * deg)))
             .collect();
         svg.line(&pts, grid, 0.5, Some("2 3"));
     }
@@ -253,12 +321,21 @@ fn graticule(svg: &mut Svg, map: Rect, projection: Projection) {
     let fs = (map.h / 14.0).clamp(6.0, 18.0);
     for (label, lat, lon) in [
         ("+x", 0.0, 0.0),
+        ("−x", 0.0, 180.0),
         ("+y", 0.0, 90.0),
         ("−y", 0.0, -90.0),
         ("+z", 88.0, 0.0),
         ("−z", -88.0, 0.0),
     ] {
-        let (x, y) = to_px(projection.forward(lat * deg, lon * deg));
+        let rel = if lat == 0.0 {
+            wrap_deg(lon - view.centre_deg)
+        } else {
+            0.0
+        };
+        if rel.abs() > 170.0 {
+            continue;
+        }
+        let (x, y) = to_px(projection.forward(lat * deg, rel * deg));
         let dy = if lat > 0.0 {
             fs * 1.1
         } else if lat < 0.0 {
@@ -272,6 +349,7 @@ fn graticule(svg: &mut Svg, map: Rect, projection: Projection) {
 
 /// Map panels in a grid of `cols` columns sharing one colour scale, with the
 /// colour bar on the right: the layout of the paper's Figures 2 (right), 3 and 4.
+/// A hatched panel has its legend (a hatched swatch and its line) under the map.
 pub fn maps_figure(
     svg: &mut Svg,
     area: Rect,
@@ -279,7 +357,7 @@ pub fn maps_figure(
     panels: &[MapPanel],
     cols: usize,
     scale: &Scale,
-    projection: Projection,
+    view: View,
 ) {
     let fs = svg.font_size();
     let bar_w = fs * 5.5;
@@ -296,8 +374,13 @@ pub fn maps_figure(
             Anchor::Middle,
             &p.title,
         );
-        let body = cell.inset(fs * 0.3, tfs * 1.5, fs * 0.3, fs * 0.2);
-        draw_map(svg, body, index, p.values, scale, projection);
+        let legend = if p.hatch.is_some() { tfs * 1.8 } else { 0.0 };
+        let body = cell.inset(fs * 0.3, tfs * 1.5, fs * 0.3, fs * 0.2 + legend);
+        let flags = p.hatch.as_ref().and_then(|h| h.flags);
+        let map = draw_map(svg, body, index, p.values, flags, scale, view);
+        if let Some(h) = &p.hatch {
+            hatch_legend(svg, map, cell, tfs, h);
+        }
     }
     let bar = Rect::new(
         area.x + area.w - bar_w,
@@ -306,6 +389,27 @@ pub fn maps_figure(
         grid.h * 0.8,
     );
     svg.colour_bar(bar, scale);
+}
+
+/// The legend line under a hatched map: a grey swatch hatched as the map is
+/// (when the flags are known) and the legend text, shrunk to the cell's width.
+fn hatch_legend(svg: &mut Svg, map: Rect, cell: Rect, tfs: f64, h: &Hatch) {
+    let y = map.y + map.h + tfs * 1.5;
+    // DejaVu Sans averages about 0.56 em per character.
+    let chars = h.legend.chars().count() as f64 + 4.0;
+    let lfs = tfs.min(cell.w / (0.56 * chars)).max(6.0);
+    let swatch = lfs * 1.6;
+    let width = swatch + lfs * 0.5 + 0.56 * lfs * (chars - 4.0);
+    let x = cell.x + ((cell.w - width) / 2.0).max(0.0);
+    let mut tx = x;
+    if h.flags.is_some() {
+        let r = Rect::new(x, y - lfs * 0.85, swatch, lfs);
+        svg.rect(r, "#888888", None);
+        let fill = svg.stripes(6.0);
+        svg.rect(r, &fill, Some(("#444444", 0.6)));
+        tx += swatch + lfs * 0.5;
+    }
+    svg.text(tx, y, lfs, Anchor::Start, &h.legend);
 }
 
 #[cfg(test)]

@@ -276,6 +276,24 @@ impl Svg {
         format!("url(#{id})")
     }
 
+    /// Diagonal white stripes (lines x + y = const, `period` pixels apart along
+    /// x, a fifth of it wide: the dashboard's hatching), returning their fill
+    /// reference.
+    pub fn stripes(&mut self, period: f64) -> String {
+        self.ids += 1;
+        let id = format!("h{}", self.ids);
+        let step = period * std::f64::consts::FRAC_1_SQRT_2;
+        let _ = write!(
+            self.defs,
+            r##"<pattern id="{id}" class="hatch" width="{}" height="{}" patternUnits="userSpaceOnUse" patternTransform="rotate(45)"><rect width="{}" height="{}" fill="#ffffff"/></pattern>"##,
+            n(step),
+            n(step),
+            n((step / 5.0).max(1.0)),
+            n(step)
+        );
+        format!("url(#{id})")
+    }
+
     /// A colour bar with ticks and its label (unit) in `area`.
     pub fn colour_bar(&mut self, area: Rect, scale: &Scale) {
         let fs = self.font_size() * 0.85;

@@ -23,6 +23,12 @@ pub struct FigureQuery {
     pub height: Option<String>,
     /// Sphere maps: `mollweide` (default, equal-area) or `equirectangular`.
     pub projection: Option<String>,
+    /// Sphere maps: the longitude in degrees (-180..=180) drawn in the middle, or
+    /// `peak` (default): that of the largest c(d), as the dashboard centres them.
+    pub centre: Option<String>,
+    /// `activation_at_max`: directions where the muscle's alpha = 1 range exceeds
+    /// this (0..=1, default 0.05) are hatched as not unique.
+    pub hatch_tol: Option<String>,
     /// `bounds`, `activation_at_max`, `bound_curves`: the muscle (required).
     pub muscle: Option<String>,
     /// `bounds`: one alpha of the job (default: every alpha, as in the paper's Figure 4).

@@ -5,7 +5,7 @@
 
 use super::result::Sweeps;
 use crate::figures::colour::Scale;
-use crate::figures::sphere::{MapPanel, Projection};
+use crate::figures::sphere::{MapPanel, Projection, View, wrap_deg};
 use crate::figures::vector_maps;
 use crate::jobs::kinds::figure::{FigureContext, FigureQuery};
 use crate::model::fields::Invalid;
@@ -67,6 +67,55 @@ pub fn projection(q: &FigureQuery) -> Result<Projection, Invalid> {
     })
 }
 
+/// The map's view: `?projection` and `?centre`, the longitude in degrees
+/// (-180..=180) drawn in the middle, or `peak` (the default): the whole degree
+/// nearest the longitude of the largest c(d) (for statistics, of the mean), as
+/// the dashboard centres its maps.
+pub fn view(q: &FigureQuery, r: &StoredResult) -> Result<View, RenderError> {
+    let projection = projection(q)?;
+    let centre_deg = match q.centre.as_deref().map(str::trim) {
+        None | Some("peak") => peak_longitude(r)?,
+        Some(s) => s
+            .parse::<f64>()
+            .ok()
+            .filter(|c| (-180.0..=180.0).contains(c))
+            .ok_or_else(|| {
+                Invalid::one(
+                    "?centre",
+                    format!(
+                        "expected a longitude in degrees from -180 to 180 or \"peak\", found {s:?}"
+                    ),
+                )
+            })?,
+    };
+    Ok(View {
+        projection,
+        centre_deg,
+    })
+}
+
+/// The whole degree nearest the longitude of the largest finite c(d) (the
+/// mean across models for statistics); 0 when there is none.
+fn peak_longitude(r: &StoredResult) -> Result<f64, CodecError> {
+    let field = if r.has(&Field::MaxForce) {
+        Field::MaxForce
+    } else {
+        Field::StatMaxForce(Stat::Mean)
+    };
+    let force = r.array(&field)?;
+    let peak = force
+        .iter()
+        .enumerate()
+        .filter(|(_, v)| v.is_finite())
+        .fold(None, |best: Option<(usize, f64)>, (i, &v)| match best {
+            Some((_, b)) if b >= v => best,
+            _ => Some((i, v)),
+        });
+    let Some((i, _)) = peak else { return Ok(0.0) };
+    let d = r.range(&Field::Directions, 3 * i..3 * i + 3)?;
+    Ok(wrap_deg(d[1].atan2(d[0]).to_degrees().round()))
+}
+
 /// The result's unit directions.
 fn directions(r: &StoredResult) -> Result<Vec<[f64; 3]>, CodecError> {
     Ok(r.array(&Field::Directions)?
@@ -75,28 +124,24 @@ fn directions(r: &StoredResult) -> Result<Vec<[f64; 3]>, CodecError> {
         .collect())
 }
 
-/// One map of `values` over the result's directions.
+/// One map (`panel`) over the result's directions.
 pub fn single_map(
     ctx: &FigureContext,
     r: &StoredResult,
     q: &FigureQuery,
     size: (u32, u32),
     title: &str,
-    values: Vec<f64>,
+    panel: MapPanel,
     scale: Scale,
 ) -> Result<String, RenderError> {
     let dirs = directions(r)?;
-    let panels = [MapPanel {
-        title: String::new(),
-        values: &values,
-    }];
     Ok(vector_maps(
         &ctx.heading(title, None),
         &dirs,
-        &panels,
+        &[panel],
         1,
         &scale,
-        projection(q)?,
+        view(q, r)?,
         size,
     ))
 }
@@ -113,7 +158,7 @@ pub fn force_map(
 ) -> Result<String, RenderError> {
     let v = r.array(&field)?;
     let scale = Scale::from_zero(&v, label);
-    single_map(ctx, r, q, size, title, v, scale)
+    single_map(ctx, r, q, size, title, MapPanel::plain("", &v), scale)
 }
 
 /// The muscles with bounds and the alphas of a sweep result.
@@ -177,10 +222,10 @@ pub fn bounds(
     let mut panels = Vec::new();
     for (label, data) in [("lower", &lower), ("upper", &upper)] {
         for (k, &a) in ai.iter().enumerate() {
-            panels.push(MapPanel {
-                title: format!("{label}, α = {}", alphas[a]),
-                values: &data[k],
-            });
+            panels.push(MapPanel::plain(
+                format!("{label}, α = {}", alphas[a]),
+                &data[k],
+            ));
         }
     }
     let mean = if of == Sweeps::Stats { "mean " } else { "" };
@@ -194,7 +239,7 @@ pub fn bounds(
         &panels,
         ai.len(),
         &Scale::activation("activation"),
-        projection(q)?,
+        view(q, r)?,
         size,
     ))
 }

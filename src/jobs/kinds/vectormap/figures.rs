@@ -6,15 +6,16 @@ use super::result::curves;
 use crate::figures::bound_curves as draw_curves;
 use crate::figures::colour::Scale;
 use crate::figures::curves::BoundCurves;
+use crate::figures::sphere::{Hatch, MapPanel};
 use crate::jobs::kinds::figure::{Figure, FigureContext, FigureQuery};
 use crate::jobs::kinds::sweep::figures::{
     MAP_SIZE, bounds, bounds_size, force_map, pick_muscle, single_map,
 };
-use crate::jobs::kinds::sweep::result::Sweeps;
+use crate::jobs::kinds::sweep::result::{Sweeps, direction_count};
 use crate::model::fields::Invalid;
 use crate::result::codec::StoredResult;
 use crate::result::error::RenderError;
-use crate::result::json::strings;
+use crate::result::json::{floats, strings};
 use crate::result::layout::{Bound, Field};
 
 pub static FIGURES: [Figure; 5] = [
@@ -43,13 +44,14 @@ pub static FIGURES: [Figure; 5] = [
         default_size: |_, _| MAP_SIZE,
         draw: |ctx, r, q, size| {
             let v = r.array(&Field::WidthAtMax)?;
+            let muscles = strings(&r.meta["muscles"]).join(", ");
             single_map(
                 ctx,
                 r,
                 q,
                 size,
-                "Widest activation range at maximal force",
-                v,
+                &format!("Widest α = 1 activation range at maximal force over {muscles}"),
+                MapPanel::plain("", &v),
                 Scale::activation("activation range"),
             )
         },
@@ -66,7 +68,12 @@ pub static FIGURES: [Figure; 5] = [
     },
 ];
 
-/// `?muscle`'s activation in the pattern found at maximal force.
+/// Hatching tolerance when `?hatch_tol` is absent (the dashboard's default).
+const HATCH_TOL: f64 = 0.05;
+
+/// `?muscle`'s activation in the pattern found at maximal force, hatched where
+/// it is not unique: where the muscle's alpha = 1 range, upper - lower, exceeds
+/// `?hatch_tol` (as the dashboard hatches it), with the hatched share.
 fn activation_at_max(
     ctx: &FigureContext,
     r: &StoredResult,
@@ -75,18 +82,78 @@ fn activation_at_max(
 ) -> Result<String, RenderError> {
     let muscles = strings(&r.meta["activation_muscles"]);
     let m = pick_muscle(q, &muscles)?;
+    let name = &muscles[m];
+    let tol = hatch_tol(q)?;
     let v = r.array(&Field::Activation {
-        muscle: muscles[m].clone(),
+        muscle: name.clone(),
     })?;
+    let flags = not_unique(r, name, tol)?;
+    let legend = match &flags {
+        Some(f) => {
+            let k = f.iter().filter(|&&x| x).count();
+            format!(
+                "hatched where its α = 1 range exceeds {tol}: not unique ({:.0} %, {k} of {} directions)",
+                100.0 * k as f64 / f.len().max(1) as f64,
+                f.len()
+            )
+        }
+        None => format!("uniqueness unknown: the job has no α = 1 bounds of {name}"),
+    };
+    let panel = MapPanel {
+        title: String::new(),
+        values: &v,
+        hatch: Some(Hatch {
+            flags: flags.as_deref(),
+            legend,
+        }),
+    };
     single_map(
         ctx,
         r,
         q,
         size,
-        &format!("Activation of {} at maximal force", muscles[m]),
-        v,
+        &format!("One maximising activation of {name} at maximal force"),
+        panel,
         Scale::activation("activation"),
     )
+}
+
+/// `?hatch_tol`, in 0..=1.
+fn hatch_tol(q: &FigureQuery) -> Result<f64, Invalid> {
+    let Some(s) = q.hatch_tol.as_deref() else {
+        return Ok(HATCH_TOL);
+    };
+    s.trim()
+        .parse::<f64>()
+        .ok()
+        .filter(|t| (0.0..=1.0).contains(t))
+        .ok_or_else(|| {
+            Invalid::one(
+                "?hatch_tol",
+                format!("expected an activation range from 0 to 1, found {s:?}"),
+            )
+        })
+}
+
+/// Per direction, whether `muscle`'s alpha = 1 range (upper - lower) exceeds
+/// `tol`; `None` when the job has no alpha = 1 bounds of it.
+fn not_unique(r: &StoredResult, muscle: &str, tol: f64) -> Result<Option<Vec<bool>>, RenderError> {
+    let alphas = floats(&r.meta["alphas"]);
+    let Some(k) = alphas.iter().position(|a| (a - 1.0).abs() < 1e-9) else {
+        return Ok(None);
+    };
+    if !strings(&r.meta["muscles"]).iter().any(|m| m == muscle) {
+        return Ok(None);
+    }
+    let nd = direction_count(r);
+    let at_one = |bound: Bound| {
+        let muscle = muscle.to_string();
+        r.range(&Field::Bound { bound, muscle }, k * nd..(k + 1) * nd)
+    };
+    let (lower, upper) = (at_one(Bound::Lower)?, at_one(Bound::Upper)?);
+    Ok(Some(
+        lower.iter().zip(&upper).map(|(l, u)| u - l > tol).collect(),
+    ))
 }
 
 /// One direction's (`?direction`) exact bound curves of `?muscle` over alpha.
