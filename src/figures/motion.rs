@@ -175,10 +175,11 @@ pub fn ranges(svg: &mut Svg, area: Rect, d: &Redundancy) {
 }
 
 /// The capacity over time (line and dots; unbounded frames left out) with
-/// the dashed line at 1: below it the muscles cannot produce the task.
+/// the dashed line at 1: below it the muscles cannot produce the task. The
+/// y label, the time axis and the legend are sized to stay inside the figure.
 pub fn capacity(svg: &mut Svg, area: Rect, d: &Redundancy) {
     let fs = svg.font_size();
-    let plot = area.inset(fs * 3.5, fs, fs, fs * 3.0);
+    let plot = area.inset(fs * 4.5, fs, fs, fs * 4.6);
     let ymax = finite_max(d.capacity.iter().copied())
         .unwrap_or(1.0)
         .max(1.0)
@@ -214,12 +215,23 @@ pub fn capacity(svg: &mut Svg, area: Rect, d: &Redundancy) {
             &tick_label(y),
         );
     }
-    let legend = format!(
-        "capacity: largest multiple of the task the muscles produce (dots below the dashed 1: infeasible frames); {}",
-        d.time_label()
-    );
-    let (x, y) = (area.x + area.w / 2.0, area.y + area.h - fs * 0.8);
-    svg.text(x, y, fs * 0.85, Anchor::Middle, &legend);
+    let ylabel = "capacity (× task)";
+    let yfs = fitted(fs * 0.9, plot.h, ylabel);
+    let (yx, yy) = (area.x + yfs * 1.1, plot.y + plot.h / 2.0);
+    svg.text_styled(yx, yy, yfs, Anchor::Middle, "#222222", -90.0, ylabel);
+    if let (Some(&t0), Some(&t1)) = (d.time_s.first(), d.time_s.last()) {
+        svg.x_axis(plot, (t0, t1), 6, "time (s)");
+    }
+    let legend = "dots below the dashed 1: frames where the muscles cannot produce the task";
+    let lfs = fitted(fs * 0.8, area.w - fs, legend);
+    let (x, y) = (area.x + area.w / 2.0, area.y + area.h - lfs * 0.4);
+    svg.text(x, y, lfs, Anchor::Middle, legend);
+}
+
+/// The font size, at most `size`, at which `text` spans at most `length`
+/// pixels (DejaVu Sans averages about 0.56 em per character).
+fn fitted(size: f64, length: f64, text: &str) -> f64 {
+    size.min(length / (0.56 * text.chars().count() as f64))
 }
 
 /// A muscle is needed at a frame when its lower bound exceeds its floor by
@@ -323,6 +335,31 @@ mod tests {
         assert_eq!(one.muscles[0].name, "b");
         let e = Redundancy::from_json(&sample(), Some(&["z".to_string()])).unwrap_err();
         assert_eq!(e.0[0].path, "?muscles");
+    }
+
+    /// Every label of the capacity figure, its y label and time axis among
+    /// them, lies inside the figure (measured as laid out with the embedded
+    /// font) at its default size, small, wide and tall ones.
+    #[test]
+    fn capacity_labels_lie_inside_the_figure() {
+        let d = Redundancy::from_json(&sample(), None).unwrap();
+        let heading = crate::figures::svg::Heading {
+            title: "Capacity for the task along the motion".into(),
+            caption: "demo · job j_0123456789 · 3 frames".into(),
+        };
+        for (w, h) in [(1000, 450), (360, 200), (2400, 300), (300, 600)] {
+            let out = crate::figures::redundancy_figure(&heading, &d, capacity, (w, h));
+            let boxes = crate::figures::svg::text_boxes(&out);
+            for want in ["capacity (× task)", "time (s)"] {
+                assert!(boxes.iter().any(|b| b.0 == want), "{w}x{h}: no {want:?}");
+            }
+            for (t, [x0, y0, x1, y1]) in boxes {
+                assert!(
+                    x0 >= 0.0 && y0 >= 0.0 && x1 <= w as f32 && y1 <= h as f32,
+                    "{w}x{h}: {t:?} spans ({x0:.1}, {y0:.1})-({x1:.1}, {y1:.1})"
+                );
+            }
+        }
     }
 
     #[test]

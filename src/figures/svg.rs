@@ -405,6 +405,36 @@ fn fonts() -> Arc<resvg::usvg::fontdb::Database> {
     .clone()
 }
 
+/// Every text of an SVG produced by this module with its box in figure pixels
+/// (x0, y0, x1, y1), laid out with the embedded font as the PNG draws it: for
+/// tests that labels lie inside the figure.
+#[cfg(test)]
+pub fn text_boxes(svg: &str) -> Vec<(String, [f32; 4])> {
+    use resvg::usvg::{Group, Node, Options, Tree};
+    fn walk(g: &Group, out: &mut Vec<(String, [f32; 4])>) {
+        for node in g.children() {
+            match node {
+                Node::Group(g) => walk(g, out),
+                Node::Text(t) => {
+                    let text = t.chunks().iter().map(|c| c.text()).collect();
+                    let b = t.abs_bounding_box();
+                    out.push((text, [b.left(), b.top(), b.right(), b.bottom()]));
+                }
+                _ => {}
+            }
+        }
+    }
+    let options = Options {
+        fontdb: fonts(),
+        font_family: FONT_FAMILY.into(),
+        ..Default::default()
+    };
+    let tree = Tree::from_str(svg, &options).expect("a valid SVG");
+    let mut out = vec![];
+    walk(tree.root(), &mut out);
+    out
+}
+
 /// Rasterises an SVG produced by this module to a PNG of its own pixel size.
 pub fn to_png(svg: &str) -> Result<Vec<u8>, FigureError> {
     let options = resvg::usvg::Options {
