@@ -264,8 +264,8 @@ async fn figures_render_at_the_requested_size_and_reject_bad_queries() {
             (cx - x).abs() < 0.05 && (cy - y).abs() < 0.05,
             "{muscle}: marker at ({cx}, {cy}), peak {peak} at interval {k} maps to ({x}, {y})"
         );
-        let t_ms = served["time_s"][k].as_f64().unwrap() * 1000.0;
-        let label = format!(">peak {peak:.2} at {} ms</text>", round4(t_ms));
+        let t = served["time_s"][k].as_f64().unwrap();
+        let label = format!(">peak {peak:.2} at {} s</text>", round4(t));
         assert!(panel.contains(&label), "{muscle}: no {label:?}");
     }
 

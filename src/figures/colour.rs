@@ -1,6 +1,7 @@
 //! Colour maps: viridis (perceptually uniform, for forces and activations) and a
-//! red-white-blue diverging map (for signed fibre velocities, red = shortening as
-//! in the paper's Figure 7), plus "nice" axis ticks shared by colour bars and axes.
+//! blue-white-red diverging map (for signed values: red = positive, as in the
+//! dashboard's diverging scales, so a fibre lengthening is red in every view),
+//! plus "nice" axis ticks shared by colour bars and axes.
 
 /// An RGB colour.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -29,26 +30,27 @@ const VIRIDIS: [Rgb; 9] = [
     Rgb(0xfd, 0xe7, 0x25),
 ];
 
-/// ColorBrewer RdBu (11 classes): dark red at 0, white in the middle, dark blue at 1.
+/// ColorBrewer RdBu (11 classes) reversed: dark blue at 0, white in the
+/// middle, dark red at 1.
 const RDBU: [Rgb; 11] = [
-    Rgb(0x67, 0x00, 0x1f),
-    Rgb(0xb2, 0x18, 0x2b),
-    Rgb(0xd6, 0x60, 0x4d),
-    Rgb(0xf4, 0xa5, 0x82),
-    Rgb(0xfd, 0xdb, 0xc7),
-    Rgb(0xf7, 0xf7, 0xf7),
-    Rgb(0xd1, 0xe5, 0xf0),
-    Rgb(0x92, 0xc5, 0xde),
-    Rgb(0x43, 0x93, 0xc3),
-    Rgb(0x21, 0x66, 0xac),
     Rgb(0x05, 0x30, 0x61),
+    Rgb(0x21, 0x66, 0xac),
+    Rgb(0x43, 0x93, 0xc3),
+    Rgb(0x92, 0xc5, 0xde),
+    Rgb(0xd1, 0xe5, 0xf0),
+    Rgb(0xf7, 0xf7, 0xf7),
+    Rgb(0xfd, 0xdb, 0xc7),
+    Rgb(0xf4, 0xa5, 0x82),
+    Rgb(0xd6, 0x60, 0x4d),
+    Rgb(0xb2, 0x18, 0x2b),
+    Rgb(0x67, 0x00, 0x1f),
 ];
 
 /// A colour map: t in [0, 1] to a colour.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub enum ColourMap {
     Viridis,
-    /// Red (t = 0) through white to blue (t = 1).
+    /// Blue (t = 0) through white to red (t = 1).
     RedBlue,
 }
 
@@ -182,6 +184,31 @@ mod tests {
         let s = Scale::symmetric(5.0, "v");
         assert_eq!(s.colour(-5.0), RDBU[0]);
         assert_eq!(s.colour(f64::INFINITY), MISSING);
+    }
+
+    /// Positive is red and negative blue, at both ends, here and in the
+    /// dashboard's diverging table (assets/dashboard/scale.js), so a signed
+    /// quantity reads the same in a server figure and on screen.
+    #[test]
+    fn diverging_scales_agree_with_the_dashboard() {
+        let js = include_str!("../../assets/dashboard/scale.js");
+        let table = &js[js.find("const RDBU = [").unwrap()..];
+        let table = &table[..table.find("];").unwrap()];
+        let rows: Vec<Vec<u8>> = table
+            .split('[')
+            .skip(2)
+            .map(|r| {
+                r[..r.find(']').unwrap()]
+                    .split(',')
+                    .map(|v| v.trim().parse().unwrap())
+                    .collect()
+            })
+            .collect();
+        let (neg, pos) = (&rows[0], &rows[rows.len() - 1]);
+        assert!(neg[2] > neg[0] && pos[0] > pos[2], "dashboard: {rows:?}");
+        let s = Scale::symmetric(2.0, "v");
+        let (n, p) = (s.colour(-2.0), s.colour(2.0));
+        assert!(n.2 > n.0 && p.0 > p.2, "server: {n:?} at -2, {p:?} at +2");
     }
 
     #[test]

@@ -117,16 +117,18 @@ impl Velocities {
             .unwrap_or(0)
     }
 
-    /// Time of interval `k` in ms (its index when the result has no time axis).
-    fn time_ms(&self, k: usize) -> f64 {
-        self.time_s.get(k).map_or(k as f64, |t| t * 1000.0)
+    /// Time of interval `k` in s, as the dashboard's plots give it (its index
+    /// when the result has no time axis).
+    fn time_at(&self, k: usize) -> f64 {
+        self.time_s.get(k).copied().unwrap_or(k as f64)
     }
 }
 
 const UNIT: &str = "fibre lengths/s";
 
 /// The heatmap of the paper's Figure 7 (top): one row per muscle, one column per
-/// interval, red shortening / blue lengthening, cells beyond +-threshold outlined.
+/// interval, red lengthening (v > 0) / blue shortening as in every diverging
+/// scale of the service and dashboard, cells beyond +-threshold outlined.
 pub fn heatmap(svg: &mut Svg, area: Rect, v: &Velocities) {
     let fs = svg.font_size();
     let longest = v
@@ -182,11 +184,11 @@ pub fn heatmap(svg: &mut Svg, area: Rect, v: &Velocities) {
     svg.colour_bar(bar, &scale);
 }
 
-/// A time axis (ms) under `plot`, whose columns are the intervals: the ticks
+/// A time axis (s) under `plot`, whose columns are the intervals: the ticks
 /// run from the centre of the first column to the centre of the last.
 fn time_axis(svg: &mut Svg, plot: Rect, v: &Velocities) {
     let n = v.intervals().max(1) as f64;
-    let (t0, t1) = (v.time_ms(0), v.time_ms(v.intervals().saturating_sub(1)));
+    let (t0, t1) = (v.time_at(0), v.time_at(v.intervals().saturating_sub(1)));
     let centres = Rect::new(
         plot.x + plot.w * 0.5 / n,
         plot.y,
@@ -196,7 +198,7 @@ fn time_axis(svg: &mut Svg, plot: Rect, v: &Velocities) {
     let label = if v.time_s.is_empty() {
         "interval"
     } else {
-        "time (ms)"
+        "time (s)"
     };
     svg.x_axis(centres, (t0, t1), 6, label);
 }
@@ -277,7 +279,7 @@ pub fn traces(svg: &mut Svg, area: Rect, v: &Velocities) {
                 Anchor::End,
                 PEAK_COLOUR,
                 0.0,
-                &format!("peak {peak:.2} at {} ms", tick_label(v.time_ms(k))),
+                &format!("peak {peak:.2} at {} s", tick_label(v.time_at(k))),
             );
         }
         svg.text(
@@ -307,9 +309,9 @@ pub fn traces(svg: &mut Svg, area: Rect, v: &Velocities) {
             "interval".to_string()
         } else {
             format!(
-                "{}–{} ms",
-                tick_label(v.time_ms(0)),
-                tick_label(v.time_ms(steps))
+                "{}–{} s",
+                tick_label(v.time_at(0)),
+                tick_label(v.time_at(steps))
             )
         }
     );
@@ -366,7 +368,7 @@ mod tests {
             2,
             "-6 and 7.5"
         );
-        assert!(doc.contains(">delt</text>") && doc.contains(">time (ms)</text>"));
+        assert!(doc.contains(">delt</text>") && doc.contains(">time (s)</text>"));
         let mut svg = Svg::new(600, 300);
         traces(&mut svg, area, &v);
         let doc = svg.finish();
@@ -376,13 +378,13 @@ mod tests {
             "two lines per panel"
         );
         assert_eq!(doc.matches(r##"fill="#9ecae1""##).count(), 1, "one band");
-        // One peak marker per panel: delt's -6 at 15 ms, bic's 7.5 at 5 ms.
+        // One peak marker per panel: delt's -6 at 15 ms, bic's 7.5 at 5 ms (in s).
         assert_eq!(v.series[0].peak(), Some((1, -6.0)));
         assert_eq!(v.series[1].peak(), Some((0, 7.5)));
         assert_eq!(doc.matches("<circle ").count(), 2);
         assert!(
-            doc.contains(">peak -6.00 at 15 ms</text>")
-                && doc.contains(">peak 7.50 at 5 ms</text>")
+            doc.contains(">peak -6.00 at 0.015 s</text>")
+                && doc.contains(">peak 7.50 at 0.005 s</text>")
         );
         let mut svg = Svg::new(200, 100);
         traces(
