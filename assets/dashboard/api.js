@@ -121,6 +121,8 @@ export function downloadLink(text, path, filename) {
   a.textContent = text;
   a.href = "#";
   a.className = "download";
+  // The server path, readable for what the link exports.
+  a.dataset.path = path;
   a.onclick = async (ev) => {
     ev.preventDefault();
     try {

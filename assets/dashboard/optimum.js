@@ -21,6 +21,21 @@ export async function optimumView(job, body) {
       )
       .join("")}</table></div>
     <p class="downloads" id="downloads"></p>`;
-  downloads("downloads", [["JSON", resultPath(job.id), `${job.id}.json`]]);
+  downloads("downloads", [
+    ["table CSV", optimumCsv(r, caption(job, 1, "direction")), `optimum-${job.id}.csv`],
+    ["JSON", resultPath(job.id), `${job.id}.json`],
+  ]);
   rendered();
+}
+
+/** The table shown as CSV: per muscle its feasible range and the optimum, under
+ *  a comment line with the caption, direction, alpha and forces. */
+function optimumCsv(r, cap) {
+  return () => {
+    const head = `# ${cap} · direction (${r.direction.join(", ")}) · α = ${r.alpha} · force ${r.force} N of ${r.max_force} N`;
+    const rows = r.muscles.map((m, i) => `${m},${r.lower[i]},${r.activation[i]},${r.upper[i]}`);
+    return new Blob([`${head}\nmuscle,lower,optimum,upper\n${rows.join("\n")}\n`], {
+      type: "text/csv",
+    });
+  };
 }

@@ -131,21 +131,29 @@ export const mapControls = (
 ) => `<label>Projection <select id="${prefix}-projection"><option>mollweide</option><option>equirectangular</option></select></label>
   <label>Centre longitude <select id="${prefix}-centre"><option value="peak">peak</option><option value="0">0° (+x)</option><option value="90">90° (+y)</option><option value="180">180° (−x)</option><option value="-90">−90° (−y)</option></select></label>`;
 
-/** Wires the projection and centre controls to a MapState (`peak`: its longitude). */
-export function wireMapControls(prefix, state, peak) {
+/** Wires the projection and centre controls to a MapState (`peak`: its longitude).
+ *  Each change redraws the maps, or runs `redraw` when given (a view whose
+ *  download links follow the projection and centre redraws them too). */
+export function wireMapControls(prefix, state, peak, redraw = null) {
   const centre = () => {
     const v = $(`${prefix}-centre`).value;
     state.centre = v === "peak" ? peak() : +v;
   };
   centre();
-  $(`${prefix}-projection`).onchange = () => {
-    state.projection = $(`${prefix}-projection`).value;
+  const changed = () => {
+    if (redraw) return redraw();
     state.redraw();
     rendered();
+  };
+  $(`${prefix}-projection`).onchange = () => {
+    state.projection = $(`${prefix}-projection`).value;
+    changed();
   };
   $(`${prefix}-centre`).onchange = () => {
     centre();
-    state.redraw();
-    rendered();
+    changed();
   };
 }
+
+/** The query of a server map figure drawn as `state` shows it: projection and centre. */
+export const mapQuery = (state) => `projection=${state.projection}&centre=${state.centre}`;

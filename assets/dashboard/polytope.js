@@ -10,7 +10,7 @@
 
 import { api, esc } from "./api.js";
 import { drawBar } from "./mapview.js";
-import { $, caption, downloads, figurePath, rendered, resultPath } from "./panel.js";
+import { $, caption, downloads, figurePath, mapPng, rendered, resultPath } from "./panel.js";
 import { el } from "./plot.js";
 import { css, magnitudeScale, tickLabel, ticks } from "./scale.js";
 
@@ -193,6 +193,8 @@ export async function polytopeView(job, body) {
       sliceSvg(r.slice, muscleForces(model, job.params.activation_limits || {})),
     );
   downloads("downloads", [
+    // The solid as rotated on screen, coloured by |f|, with its bar and caption.
+    ["view PNG", mapPng("poly3d", cap), "polytope-view.png"],
     ["polytope SVG", figurePath(job.id, "polytope.svg"), "polytope.svg"],
     ["polytope PNG", figurePath(job.id, "polytope.png"), "polytope.png"],
     ["JSON", resultPath(job.id), `${job.id}.json`],

@@ -15,6 +15,7 @@ import {
   loading,
   mapControls,
   mapPng,
+  mapQuery,
   modelName,
   peakLongitude,
   rendered,
@@ -91,32 +92,62 @@ export async function statsView(job, body) {
   };
   $("diff-a").onchange = drawDiff;
   $("diff-b").onchange = drawDiff;
-  wireMapControls("st", state, () => peakLongitude(dirs, data.mean_max_force));
+  // The server's figures as the screen shows them (projection and centre).
+  const links = () =>
+    downloads("downloads", [
+      ["mean PNG", mapPng("mean", cap), "mean_max_force.png"],
+      [
+        "mean SVG",
+        figurePath(job.id, "mean_max_force.svg", `?${mapQuery(state)}`),
+        "mean_max_force.svg",
+      ],
+      [
+        "mean CSV",
+        fieldCsv(dirs, data.mean_max_force, "mean_max_force", cap),
+        "mean_max_force.csv",
+      ],
+      ["SD PNG", mapPng("sd", cap), "sd_max_force.png"],
+      ["SD SVG", figurePath(job.id, "sd_max_force.svg", `?${mapQuery(state)}`), "sd_max_force.svg"],
+      ["SD CSV", fieldCsv(dirs, data.sd_max_force, "sd_max_force", cap), "sd_max_force.csv"],
+    ]);
+  let boundLinks = () => {};
+  wireMapControls(
+    "st",
+    state,
+    () => peakLongitude(dirs, data.mean_max_force),
+    () => {
+      state.redraw();
+      links();
+      boundLinks();
+      rendered();
+    },
+  );
   state.redraw();
   drawDiff();
-  downloads("downloads", [
-    ["mean PNG", mapPng("mean", cap), "mean_max_force.png"],
-    ["mean SVG", figurePath(job.id, "mean_max_force.svg"), "mean_max_force.svg"],
-    ["mean CSV", fieldCsv(dirs, data.mean_max_force, "mean_max_force", cap), "mean_max_force.csv"],
-    ["SD PNG", mapPng("sd", cap), "sd_max_force.png"],
-    ["SD CSV", fieldCsv(dirs, data.sd_max_force, "sd_max_force", cap), "sd_max_force.csv"],
-  ]);
+  links();
   if (data.alphas.length && (data.shared_muscles || []).length)
-    await meanBounds(job, data, state, raster, cap);
+    boundLinks = await meanBounds(job, data, state, raster, cap);
   rendered();
 }
 
-/** The mean bounds of one shared muscle at one alpha, fetched narrowed to them. */
+/** The mean and SD across models of one shared muscle's bounds at one alpha,
+ *  fetched narrowed to them; returns the redraw of their download links. */
 async function meanBounds(job, data, state, raster, cap) {
   const box = $("stats-bounds");
-  box.innerHTML = `<h3>Mean feasible activation of a muscle across models</h3>
+  box.innerHTML = `<h3>Feasible activation of a muscle across models: mean and SD</h3>
     <div class="controls"><label>Muscle <select id="stats-muscle">${data.shared_muscles.map((m) => `<option>${esc(m)}</option>`).join("")}</select></label>
     <label>α <select id="stats-alpha">${data.alphas.map((a) => `<option>${a}</option>`).join("")}</select></label></div>
     <div class="maps">${mapFigure("mean-lower", "mean lower bound")}${mapFigure("mean-upper", "mean upper bound")}</div>
+    <div class="maps">${mapFigure("sd-lower", "SD of the lower bound, own scale")}${mapFigure("sd-upper", "SD of the upper bound, own scale")}</div>
     <p class="downloads" id="bounds-downloads"></p>`;
-  const lower = new SphereMap("mean-lower", state);
-  const upper = new SphereMap("mean-upper", state);
+  const maps = Object.fromEntries(
+    ["mean-lower", "mean-upper", "sd-lower", "sd-upper"].map((id) => [
+      id,
+      new SphereMap(id, state),
+    ]),
+  );
   const dirs = data.directions;
+  let links = () => {};
   const draw = async () => {
     const m = $("stats-muscle").value;
     const a = $("stats-alpha").value;
@@ -126,40 +157,49 @@ async function meanBounds(job, data, state, raster, cap) {
       `loading ${m} at α = ${a}…`,
     );
     const b = r.bounds[m];
-    lower.set({
-      dirs,
-      raster,
-      values: b.mean_lower[0],
-      scale: scale(0, 1),
-      unit: "activation",
-      label: `mean lower bound of ${m} at α = ${a}`,
-    });
-    upper.set({
-      dirs,
-      raster,
-      values: b.mean_upper[0],
-      scale: scale(0, 1),
-      unit: "activation",
-      label: `mean upper bound of ${m} at α = ${a}`,
-    });
-    downloads("bounds-downloads", [
-      [
-        `mean bounds of ${m} at α = ${a} PNG`,
-        figurePath(job.id, "bounds.png", `?muscle=${encodeURIComponent(m)}&alpha=${a}`),
-        `bounds-${m}-${a}.png`,
-      ],
-      [
-        "CSV",
-        resultPath(job.id, `?format=csv&muscles=${encodeURIComponent(m)}&alphas=${a}`),
-        `bounds-${m}-${a}.csv`,
-      ],
-      ["lower PNG", mapPng("mean-lower", cap), `mean-lower-${m}-${a}.png`],
-    ]);
+    for (const stat of ["mean", "sd"])
+      for (const bound of ["lower", "upper"]) {
+        const values = b[`${stat}_${bound}`][0];
+        maps[`${stat}-${bound}`].set({
+          dirs,
+          raster,
+          values,
+          scale: stat === "mean" ? scale(0, 1) : magnitudeScale(values),
+          unit: "activation",
+          label: `${stat === "mean" ? "mean" : "sample SD of the"} ${bound} bound of ${m} at α = ${a}`,
+        });
+      }
+    const q = `?muscle=${encodeURIComponent(m)}&alpha=${a}`;
+    links = () =>
+      downloads("bounds-downloads", [
+        [
+          `mean bounds of ${m} at α = ${a} SVG`,
+          figurePath(job.id, "bounds.svg", `${q}&${mapQuery(state)}`),
+          `bounds-${m}-${a}.svg`,
+        ],
+        [
+          "PNG",
+          figurePath(job.id, "bounds.png", `${q}&${mapQuery(state)}`),
+          `bounds-${m}-${a}.png`,
+        ],
+        [
+          "CSV",
+          resultPath(job.id, `?format=csv&muscles=${encodeURIComponent(m)}&alphas=${a}`),
+          `bounds-${m}-${a}.csv`,
+        ],
+        ...Object.keys(maps).map((id) => [
+          `${id.replace("-", " ")} PNG`,
+          mapPng(id, cap),
+          `${id}-${m}-${a}.png`,
+        ]),
+      ]);
+    links();
     rendered();
   };
   $("stats-muscle").onchange = draw;
   $("stats-alpha").onchange = draw;
   await draw();
+  return () => links();
 }
 
 /** Two vectormap jobs on the same directions side by side on one scale, and A − B. */

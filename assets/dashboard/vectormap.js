@@ -16,6 +16,7 @@ import {
   loading,
   mapControls,
   mapPng,
+  mapQuery,
   peakLongitude,
   rendered,
   resultPath,
@@ -127,21 +128,21 @@ export async function vectormapView(job, body, hash, setHash, jobsChanged) {
       sc = scale(0, 1);
       const flags = notUnique(b, data.alphas, tol);
       hatch = cellFlags(raster, flags);
-      const share = flags ? flags.reduce((s, f) => s + f, 0) / n : null;
-      label = `one maximising activation of ${m}: ${flags ? `hatched where its α = 1 range exceeds ${tol} (${(100 * share).toFixed(0)} % of directions), i.e. not unique` : "uniqueness unknown (the job has no α = 1)"}`;
+      const count = flags ? flags.reduce((s, f) => s + f, 0) : 0;
+      label = `one maximising activation of ${m}: ${flags ? `hatched where its α = 1 range exceeds ${tol}: not unique (${((100 * count) / n).toFixed(0)} %, ${count} of ${n} directions)` : "uniqueness unknown (the job has no α = 1)"}`;
       file = `activation_at_max-${m}`;
     }
     const shown = { dirs, raster, values, scale: sc, unit: unitLabel, label, hatch };
     globe.set(shown);
     main.set(shown);
     $("map2d-caption").textContent = label;
-    const proj = state.projection;
-    const q = `?muscle=${encodeURIComponent(m)}&projection=${proj}`;
+    // The server's figure as the screen shows it: projection, centre, muscle, hatching.
+    const q = `?muscle=${encodeURIComponent(m)}&${mapQuery(state)}`;
     const serverFig =
       field === "max_force" || field === "width_at_max"
-        ? figurePath(job.id, `${file}.svg`, `?projection=${proj}`)
+        ? figurePath(job.id, `${file}.svg`, `?${mapQuery(state)}`)
         : field === "activation_at_max"
-          ? figurePath(job.id, "activation_at_max.svg", q)
+          ? figurePath(job.id, "activation_at_max.svg", `${q}&hatch_tol=${tol}`)
           : null;
     downloads("downloads", [
       ["map PNG", mapPng("map2d", cap), `${file}.png`],
@@ -315,7 +316,12 @@ export async function vectormapView(job, body, hash, setHash, jobsChanged) {
     state.pick([Math.cos(lat) * Math.cos(lon), Math.cos(lat) * Math.sin(lon), Math.sin(lat)]);
   };
   await load();
-  wireMapControls("vm", state, () => peakLongitude(data.directions, data.max_force));
+  wireMapControls(
+    "vm",
+    state,
+    () => peakLongitude(data.directions, data.max_force),
+    () => draw(),
+  );
   draw();
   $("muscle").onchange = async () => {
     await loading(body, load, `loading ${$("muscle").value}…`);

@@ -626,12 +626,54 @@ try {
     );
   }
   const cap = await page.textContent("#map2d-caption");
-  if (
-    !cap.includes(`one maximising activation of ${m0}`) ||
-    !cap.includes(`(${(100 * share).toFixed(0)} % of directions)`)
-  )
-    throw new Error(`caption "${cap}", expected ${(100 * share).toFixed(0)} %`);
+  const hatchedCount = Math.round(share * dirs.length);
+  const shareText = `not unique (${(100 * share).toFixed(0)} %, ${hatchedCount} of ${dirs.length} directions)`;
+  if (!cap.includes(`one maximising activation of ${m0}`) || !cap.includes(shareText))
+    throw new Error(`caption "${cap}", expected "${shareText}"`);
   step(`hatching: ${cap}`);
+  // The map SVG export is the screen's map: its link carries the shown
+  // projection, centre, muscle and tolerance, the server's figure is hatched
+  // and states the same share, and the link follows the centre control.
+  {
+    const mapLink = async () => {
+      const path = await page.getAttribute('#downloads a:has-text("map SVG")', "data-path");
+      return new URL(path, page.url());
+    };
+    const shown = await page.evaluate(() => ({ ...document.getElementById("map2d").dataset }));
+    const u = await mapLink();
+    const q = Object.fromEntries(u.searchParams);
+    const want = {
+      muscle: m0,
+      projection: shown.projection,
+      centre: shown.centre,
+      hatch_tol: "0.05",
+    };
+    for (const [k, v] of Object.entries(want))
+      if (q[k] !== v) throw new Error(`map SVG link ${u.search}: ${k} is ${q[k]}, the screen ${v}`);
+    if (+shown.centre === 0) throw new Error("the peak-centred map is centred on 0°");
+    const [dl] = await Promise.all([
+      page.waitForEvent("download"),
+      page.click('#downloads a:has-text("map SVG")'),
+    ]);
+    const svg = readFileSync(await dl.path()).toString("utf8");
+    if (!svg.includes(`>One maximising activation of ${m0} at maximal force<`))
+      throw new Error("map SVG title does not name the maximising activation");
+    if (!svg.includes(`: ${shareText}</text>`))
+      throw new Error(`map SVG legend does not say "${shareText}"`);
+    if (hatchedCount > 0 && !svg.includes('class="hatch"'))
+      throw new Error("map SVG is not hatched");
+    renders = await page.evaluate(() => +document.body.dataset.renders);
+    await page.selectOption("#vm-centre", "90");
+    await page.waitForFunction((n) => +document.body.dataset.renders > n, renders);
+    const moved = (await mapLink()).searchParams.get("centre");
+    if (moved !== "90") throw new Error(`map SVG link centre ${moved} after choosing 90°`);
+    renders = await page.evaluate(() => +document.body.dataset.renders);
+    await page.selectOption("#vm-centre", "peak");
+    await page.waitForFunction((n) => +document.body.dataset.renders > n, renders);
+    step(
+      `map SVG export: ${u.search} (centre ${shown.centre}°, follows the centre control), legend "${shareText}"`,
+    );
+  }
   await shot("desktop-vectormap");
   await axeCheck(page, "the vectormap view");
   await page.selectOption("#field", "max_force");
@@ -995,6 +1037,33 @@ try {
     sb.bounds[sm].mean_upper[0],
     `mean upper bound of ${sm}`,
   );
+  // The SD of the bounds the view receives is mapped too, each on its own
+  // scale, and every bound map has its PNG; server figures follow the centre.
+  for (const bound of ["lower", "upper"])
+    await colourCheck(
+      page,
+      `sd-${bound}`,
+      stats.directions,
+      sb.bounds[sm][`sd_${bound}`][0],
+      `SD of the ${bound} bound of ${sm}`,
+    );
+  {
+    const texts = await page.$$eval("#bounds-downloads a", (as) => as.map((a) => a.textContent));
+    for (const want of ["mean lower PNG", "mean upper PNG", "sd lower PNG", "sd upper PNG"])
+      if (!texts.includes(want)) throw new Error(`stats bounds downloads ${texts}: no "${want}"`);
+    const centre = await page.evaluate(() => document.getElementById("mean").dataset.centre);
+    for (const [sel, what] of [
+      ['#downloads a:has-text("mean SVG")', "mean SVG"],
+      ['#bounds-downloads a:has-text("SVG")', "bounds SVG"],
+    ]) {
+      const path = await page.getAttribute(sel, "data-path");
+      if (new URL(path, page.url()).searchParams.get("centre") !== centre)
+        throw new Error(`stats ${what} link ${path} is not centred on the screen's ${centre}°`);
+    }
+    step(
+      `stats: SD of ${sm}'s bounds mapped; downloads ${texts.join(", ")}; SVGs centred on ${centre}°`,
+    );
+  }
   await shot("desktop-stats");
   await axeCheck(page, "the stats view");
 
@@ -1276,6 +1345,35 @@ try {
   step(
     `slice: ${lines.length} lines of action equal (J_vᵀ)⁺ R_j F_j projected (QR here, 1e-6 N), drawn within ${((worstAngle * 180) / Math.PI).toFixed(2)}°, from lo f to hi f within the limits ${JSON.stringify(polyLimits)} (ends within ${worstEnd.toExponential(1)} px); ${labelled} labelled`,
   );
+  // The view PNG is the solid as rotated on screen: the canvas's pixels at its top left.
+  {
+    const [dl] = await Promise.all([
+      page.waitForEvent("download"),
+      page.click('#downloads a:text-is("view PNG")'),
+    ]);
+    const png = readFileSync(await dl.path());
+    const same = await page.evaluate(async (b64) => {
+      const img = new Image();
+      img.src = `data:image/png;base64,${b64}`;
+      await img.decode();
+      const c = document.getElementById("poly3d");
+      const out = document.createElement("canvas");
+      out.width = c.width;
+      out.height = c.height;
+      const ctx = out.getContext("2d");
+      ctx.drawImage(img, -8, -8);
+      const a = ctx.getImageData(0, 0, c.width, c.height).data;
+      const b = c.getContext("2d").getImageData(0, 0, c.width, c.height).data;
+      let diff = 0;
+      for (let i = 0; i < a.length; i++) diff = Math.max(diff, Math.abs(a[i] - b[i]));
+      return { diff, w: img.width, cw: c.width };
+    }, png.toString("base64"));
+    if (same.diff > 2 || same.w < same.cw)
+      throw new Error(`polytope view PNG is not the rotated canvas: ${JSON.stringify(same)}`);
+    step(
+      `polytope view PNG: the rotated solid as on screen (${same.w} px wide, max pixel difference ${same.diff})`,
+    );
+  }
   await shot("desktop-polytope");
   await axeCheck(page, "the polytope view");
 
@@ -1297,6 +1395,26 @@ try {
   await opened(op, "optimum");
   if ((await page.locator("#optimum-table tr").count()) !== cat.muscles.length + 1)
     throw new Error("optimum table is not one row per muscle");
+  // The table's CSV holds the served numbers, one row per muscle.
+  {
+    const opr = await inPage(page, `/v1/jobs/${op}/result`);
+    const [dl] = await Promise.all([
+      page.waitForEvent("download"),
+      page.click('#downloads a:text-is("table CSV")'),
+    ]);
+    const lines = readFileSync(await dl.path())
+      .toString("utf8")
+      .trim()
+      .split("\n");
+    if (!lines[0].includes(`job ${op.slice(0, 12)}`) || lines[1] !== "muscle,lower,optimum,upper")
+      throw new Error(`optimum CSV header ${lines.slice(0, 2)}`);
+    const want = opr.muscles.map(
+      (m, i) => `${m},${opr.lower[i]},${opr.activation[i]},${opr.upper[i]}`,
+    );
+    if (lines.slice(2).join("\n") !== want.join("\n"))
+      throw new Error("optimum CSV rows are not the served numbers");
+    step(`optimum: table CSV of ${want.length} muscles offered besides JSON`);
+  }
   await axeCheck(page, "the optimum view");
 
   // Activation samples at one direction: per muscle the marginal drawn inside
