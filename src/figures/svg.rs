@@ -276,6 +276,24 @@ impl Svg {
         format!("url(#{id})")
     }
 
+    /// Diagonal white stripes (lines x + y = const, `period` pixels apart along
+    /// x, a fifth of it wide: the dashboard's hatching), returning their fill
+    /// reference.
+    pub fn stripes(&mut self, period: f64) -> String {
+        self.ids += 1;
+        let id = format!("h{}", self.ids);
+        let step = period * std::f64::consts::FRAC_1_SQRT_2;
+        let _ = write!(
+            self.defs,
+            r##"<pattern id="{id}" class="hatch" width="{}" height="{}" patternUnits="userSpaceOnUse" patternTransform="rotate(45)"><rect width="{}" height="{}" fill="#ffffff"/></pattern>"##,
+            n(step),
+            n(step),
+            n((step / 5.0).max(1.0)),
+            n(step)
+        );
+        format!("url(#{id})")
+    }
+
     /// A colour bar with ticks and its label (unit) in `area`.
     pub fn colour_bar(&mut self, area: Rect, scale: &Scale) {
         let fs = self.font_size() * 0.85;
@@ -385,6 +403,36 @@ fn fonts() -> Arc<resvg::usvg::fontdb::Database> {
         Arc::new(db)
     })
     .clone()
+}
+
+/// Every text of an SVG produced by this module with its box in figure pixels
+/// (x0, y0, x1, y1), laid out with the embedded font as the PNG draws it: for
+/// tests that labels lie inside the figure.
+#[cfg(test)]
+pub fn text_boxes(svg: &str) -> Vec<(String, [f32; 4])> {
+    use resvg::usvg::{Group, Node, Options, Tree};
+    fn walk(g: &Group, out: &mut Vec<(String, [f32; 4])>) {
+        for node in g.children() {
+            match node {
+                Node::Group(g) => walk(g, out),
+                Node::Text(t) => {
+                    let text = t.chunks().iter().map(|c| c.text()).collect();
+                    let b = t.abs_bounding_box();
+                    out.push((text, [b.left(), b.top(), b.right(), b.bottom()]));
+                }
+                _ => {}
+            }
+        }
+    }
+    let options = Options {
+        fontdb: fonts(),
+        font_family: FONT_FAMILY.into(),
+        ..Default::default()
+    };
+    let tree = Tree::from_str(svg, &options).expect("a valid SVG");
+    let mut out = vec![];
+    walk(tree.root(), &mut out);
+    out
 }
 
 /// Rasterises an SVG produced by this module to a PNG of its own pixel size.
