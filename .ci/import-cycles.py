@@ -44,8 +44,10 @@ def strip(text):
     """Source without comments and string literals (so paths in docs are not edges)."""
     text = re.sub(r"//[^\n]*", "", text)
     text = re.sub(r"/\*.*?\*/", "", text, flags=re.S)
-    text = re.sub(r'r#*"(?:.|\n)*?"#*', '""', text)
-    text = re.sub(r'"(?:\\.|[^"\\])*"', '""', text)
+    # A raw string starts at an `r` that ends no identifier (`"lower"` holds `r"`).
+    text = re.sub(r'(?<![\w])b?r(#*)"(?:.|\n)*?"\1', '""', text)
+    # (a backslash may escape the line break of a continued string)
+    text = re.sub(r'"(?:\\[\s\S]|[^"\\])*"', '""', text)
     # A visibility path (`pub(in crate::a::b)`) names who may see an item, not what it uses.
     text = re.sub(r"pub\s*\(\s*in\s+[^)]*\)", "pub", text)
     return text

@@ -19,9 +19,11 @@ pub mod normal;
 pub mod report;
 pub mod rounding;
 pub mod set;
+pub mod spec;
 pub mod summary;
 pub mod task;
 pub mod walk;
 
-pub use task::{SampleError, SamplerSpec, Status, TaskSamples, sample_task};
+pub use spec::{SampleError, SamplerSpec, Status};
+pub use task::{TaskSamples, sample_task};
 pub use walk::Walk;

@@ -8,8 +8,9 @@ use rayon::prelude::*;
 use serde_json::{Map, Value, json};
 
 use super::diagnostics::{ess, split_rhat};
+use super::spec::Status;
 use super::summary::{Marginal, QUANTILES, correlation, histogram, percentile_of};
-use super::task::{Status, TaskSamples};
+use super::task::TaskSamples;
 use crate::feasibility::ForceProblem;
 
 /// Split-R-hat above this marks a muscle's chains as disagreeing (the threshold

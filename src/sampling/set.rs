@@ -15,20 +15,12 @@ use rayon::prelude::*;
 
 use super::centre::chebyshev_centre;
 use super::rounding::{Method, round};
-use super::task::{SampleError, SamplerSpec, Status};
+use super::spec::{FIXED_WIDTH, MIN_RADIUS, SampleError, SamplerSpec, Status};
 use super::walk::Chain;
 use crate::control::{Cancelled, Control};
 use crate::lp::clarabel::Clarabel;
 
 use super::geometry::Geometry;
-
-/// A muscle whose feasible range is narrower than this is held fixed: the set
-/// lies in that muscle's limit face (alpha = 1 typically), and the walk moves the
-/// others.
-pub const FIXED_WIDTH: f64 = 1e-6;
-/// A set whose largest inscribed ball (in the free muscles' hull) is smaller
-/// than this is reported as a point.
-pub const MIN_RADIUS: f64 = 1e-9;
 
 /// P = {a in [lo, hi] : A a = b} with every muscle's range over it and a
 /// point of it (all of length n, A m x n).
