@@ -318,7 +318,7 @@ fn main() {
                 ..spec.clone()
             };
             let (s, cpu, wall) = service(&p, &d, alpha, &spec, 1);
-            assert_eq!(s.status, Status::Ok, "{name}: {:?}", s.reason);
+            assert_eq!(s.walk.status, Status::Ok, "{name}: {:?}", s.walk.reason);
             let r = task_json(&p, &s, 40);
             let e: Vec<f64> = r["ess"]
                 .as_array()
@@ -343,15 +343,15 @@ fn main() {
             .iter()
             .map(|r| r["min_ess_per_cpu_s"].as_f64().unwrap()));
         let mut line = json!({"task": name, "model": model.name, "direction": [d.x, d.y, d.z], "alpha": alpha,
-            "dimension": s.dimension, "fixed": s.fixed.iter().filter(|&&f| f).count(),
-            "chebyshev_radius": s.radius, "service": runs});
+            "dimension": s.walk.dimension, "fixed": s.walk.fixed.iter().filter(|&&f| f).count(),
+            "chebyshev_radius": s.walk.radius, "service": runs});
         if let Some(python) = &python {
             // hopsy at each thinning (multiples of the dimension), compared at its best.
             let multiples = std::env::var("SAMPLER_BENCH_HOPSY_THINNING").unwrap_or("2,8".into());
             let hopsy_runs: Vec<Value> = multiples
                 .split(',')
                 .map(|m| {
-                    let thinning = m.trim().parse::<u64>().unwrap() * s.dimension as u64;
+                    let thinning = m.trim().parse::<u64>().unwrap() * s.walk.dimension as u64;
                     let h = hopsy(python, name, &p, &s, "round", thinning);
                     if h.get("unfinished_after_s").is_none() {
                         return h;

@@ -419,13 +419,13 @@ fn small_set_marginals_and_correlations_match_rejection_sampling() {
             &Control::new(),
         )
         .unwrap();
-        assert_eq!((s.status, s.dimension), (Status::Ok, 3));
+        assert_eq!((s.walk.status, s.walk.dimension), (Status::Ok, 3));
         let b = s.target(&p).unwrap();
         let reference = rejection_reference(&p, &b, 1_000_000);
         let m = reference.len() as f64;
         let summary = musclefeas::sampling::report::task_json(&p, &s, 40);
         for j in 0..5 {
-            let mine: Vec<f64> = s.samples.iter().skip(j).step_by(5).copied().collect();
+            let mine: Vec<f64> = s.walk.samples.iter().skip(j).step_by(5).copied().collect();
             let mut theirs: Vec<f64> = reference.iter().map(|r| r[j]).collect();
             theirs.sort_by(f64::total_cmp);
             let ess = summary["ess"][j].as_f64().unwrap();
@@ -470,7 +470,7 @@ fn small_set_marginals_and_correlations_match_rejection_sampling() {
             // within 4 combined SEs, (1 - r^2) sqrt(1/n_eff + 1/m) (about 0.03
             // at r = 0).
             for k in 0..j {
-                let other: Vec<f64> = s.samples.iter().skip(k).step_by(5).copied().collect();
+                let other: Vec<f64> = s.walk.samples.iter().skip(k).step_by(5).copied().collect();
                 let r_ref = pearson(
                     &reference.iter().map(|r| r[j]).collect::<Vec<_>>(),
                     &reference.iter().map(|r| r[k]).collect::<Vec<_>>(),
@@ -495,20 +495,23 @@ fn empty_point_and_unbounded_tasks_are_reported_not_sampled() {
     let d = Vector3::new(1.0, 0.5, 0.0).normalize();
     // alpha = 1: the max-force face of this generic model is one vertex.
     let s = sample_task(&p, 0, &d, 1.0, &spec(100, 1), &Control::new()).unwrap();
-    assert_eq!(s.status, Status::Point, "{:?}", s.reason);
+    assert_eq!(s.walk.status, Status::Point, "{:?}", s.walk.reason);
     assert_eq!(s.n_samples(), 0);
     let lp = s.lp.as_ref().unwrap();
     for j in 0..5 {
-        assert!((s.start[j] - lp.lower[j]).abs() < 1e-6 && (s.start[j] - lp.upper[j]).abs() < 1e-6);
+        assert!(
+            (s.walk.start[j] - lp.lower[j]).abs() < 1e-6
+                && (s.walk.start[j] - lp.upper[j]).abs() < 1e-6
+        );
     }
     // J_v^T d = 0.
     let s = sample_task(&p, 0, &Vector3::z(), 0.5, &spec(100, 1), &Control::new()).unwrap();
-    assert_eq!(s.status, Status::Unbounded);
+    assert_eq!(s.walk.status, Status::Unbounded);
     // Floors of 0.9 make even zero force impossible (row 1 of A a is at least 0.57).
     p.lower = vec![0.9; 5];
     let s = sample_task(&p, 0, &d, 0.5, &spec(100, 1), &Control::new()).unwrap();
-    assert_eq!(s.status, Status::Empty);
-    assert!(s.reason.unwrap().contains("zero force"));
+    assert_eq!(s.walk.status, Status::Empty);
+    assert!(s.walk.reason.unwrap().contains("zero force"));
 }
 
 /// The small limb with a sixth muscle that alone crosses a third dof
@@ -534,8 +537,13 @@ fn a_muscle_fixed_inside_its_limits_is_held_at_the_optimum_and_the_rest_sampled(
     let p = small_problem_with_a_held_muscle();
     let d = Vector3::new(1.0, 0.5, 0.1).normalize();
     let s = sample_task(&p, 0, &d, 0.6, &spec(8_000, 20), &Control::new()).unwrap();
-    assert_eq!((s.status, s.dimension), (Status::Ok, 3), "{:?}", s.reason);
-    assert_eq!(s.fixed, [false, false, false, false, false, true]);
+    assert_eq!(
+        (s.walk.status, s.walk.dimension),
+        (Status::Ok, 3),
+        "{:?}",
+        s.walk.reason
+    );
+    assert_eq!(s.walk.fixed, [false, false, false, false, false, true]);
     let lp = s.lp.as_ref().unwrap();
     let b = s.target(&p).unwrap();
     // Independently of the LPs: the third equation alone gives a6 = b_3 / A_36.
@@ -552,14 +560,14 @@ fn a_muscle_fixed_inside_its_limits_is_held_at_the_optimum_and_the_rest_sampled(
     );
     // Held at the optimum's value (brought into the LP range, which it may
     // cross by round-off), the same in every sample.
-    let a6 = s.samples[5];
+    let a6 = s.walk.samples[5];
     assert!(
         (a6 - lp.activation[5]).abs() <= lp.upper[5] - lp.lower[5] + 1e-12,
         "a6 = {a6}, optimum {}",
         lp.activation[5]
     );
     assert!((a6 - held).abs() < 1e-9, "a6 = {a6} vs {held}");
-    for row in s.samples.chunks_exact(6) {
+    for row in s.walk.samples.chunks_exact(6) {
         assert_eq!(row[5].to_bits(), a6.to_bits(), "a6 is held");
         for (j, &x) in row.iter().enumerate() {
             assert!((0.0..=1.0).contains(&x));
@@ -577,7 +585,7 @@ fn a_muscle_fixed_inside_its_limits_is_held_at_the_optimum_and_the_rest_sampled(
     assert_eq!(summary["fixed_muscles"], json!(["m6"]));
     assert!(summary["max_residual"].as_f64().unwrap() <= 1e-9);
     for j in 0..5 {
-        let mine: Vec<f64> = s.samples.iter().skip(j).step_by(6).copied().collect();
+        let mine: Vec<f64> = s.walk.samples.iter().skip(j).step_by(6).copied().collect();
         let mut theirs: Vec<f64> = reference.iter().map(|r| r[j]).collect();
         theirs.sort_by(f64::total_cmp);
         let by_chain: Vec<Vec<f64>> = s
@@ -620,11 +628,15 @@ fn cat_samples_hold_the_task_stay_within_the_lp_bounds_and_converge() {
             walk: DEFAULT_WALK,
         };
         let s = sample_task(&p, 0, &d, 0.7, &spec, &Control::new()).unwrap();
-        assert_eq!((s.status, s.dimension), (Status::Ok, 24), "{file}");
+        assert_eq!(
+            (s.walk.status, s.walk.dimension),
+            (Status::Ok, 24),
+            "{file}"
+        );
         let residual = max_residual(&p, &s);
         assert!(residual <= 1e-9, "{file}: torque residual {residual:e}");
         let lp = s.lp.as_ref().unwrap();
-        for row in s.samples.chunks_exact(31) {
+        for row in s.walk.samples.chunks_exact(31) {
             for (j, &x) in row.iter().enumerate() {
                 assert!(x >= p.lower[j] && x <= p.upper[j]);
                 // The LP bounds (clarabel, 1e-10) hold every sample, to the LPs' accuracy.
@@ -698,7 +710,7 @@ fn cats_at_alpha_one_and_near_it_hold_the_task_on_their_face() {
                 let s = sample_task(&p, 0, &d, alpha, &spec, &Control::new()).unwrap();
                 let lp = s.lp.as_ref().unwrap();
                 let b = s.target(&p).unwrap();
-                let fixed = s.fixed.iter().filter(|&&f| f).count();
+                let fixed = s.walk.fixed.iter().filter(|&&f| f).count();
                 let at = |a: &[f64]| {
                     (&p.a * nalgebra::DVector::from_column_slice(a)
                         - nalgebra::DVector::from_column_slice(&b))
@@ -707,14 +719,14 @@ fn cats_at_alpha_one_and_near_it_hold_the_task_on_their_face() {
                 eprintln!(
                     "{file} d {:.2?} alpha {alpha}: {:?}, {fixed} muscles fixed, dimension {}, radius {:.2e}",
                     d.as_slice(),
-                    s.status,
-                    s.dimension,
-                    s.radius
+                    s.walk.status,
+                    s.walk.dimension,
+                    s.walk.radius
                 );
-                let rows: Vec<&[f64]> = match s.status {
-                    Status::Ok => s.samples.chunks_exact(31).collect(),
-                    Status::Point => vec![&s.start[..]],
-                    other => panic!("{file} alpha {alpha}: {other:?} {:?}", s.reason),
+                let rows: Vec<&[f64]> = match s.walk.status {
+                    Status::Ok => s.walk.samples.chunks_exact(31).collect(),
+                    Status::Point => vec![&s.walk.start[..]],
+                    other => panic!("{file} alpha {alpha}: {other:?} {:?}", s.walk.reason),
                 };
                 for a in &rows {
                     let r = at(a);
@@ -730,17 +742,28 @@ fn cats_at_alpha_one_and_near_it_hold_the_task_on_their_face() {
                         );
                     }
                 }
-                if s.status == Status::Ok {
+                if s.walk.status == Status::Ok {
                     // The walk moves exactly the free muscles, in a set of the stated
                     // dimension: the samples' own spread has that rank.
-                    assert_eq!(sample_rank(&s.samples, 31), s.dimension, "{file} {alpha}");
-                    for (j, _) in s.fixed.iter().enumerate().filter(|(_, f)| **f) {
-                        let first = s.samples[j];
-                        assert!(s.samples.iter().skip(j).step_by(31).all(|&x| x == first));
+                    assert_eq!(
+                        sample_rank(&s.walk.samples, 31),
+                        s.walk.dimension,
+                        "{file} {alpha}"
+                    );
+                    for (j, _) in s.walk.fixed.iter().enumerate().filter(|(_, f)| **f) {
+                        let first = s.walk.samples[j];
+                        assert!(
+                            s.walk
+                                .samples
+                                .iter()
+                                .skip(j)
+                                .step_by(31)
+                                .all(|&x| x == first)
+                        );
                     }
                 }
                 if alpha < 1.0 {
-                    assert_eq!(s.status, Status::Ok, "{file} {alpha}");
+                    assert_eq!(s.walk.status, Status::Ok, "{file} {alpha}");
                 }
             }
         }
@@ -773,20 +796,26 @@ fn alpha_one_faces_have_the_dimension_their_samples_span() {
         let mut empty = 0;
         for d in &directions {
             let s = sample_task(&p, 0, d, 1.0, &spec, &Control::new()).unwrap();
-            let fixed = s.fixed.iter().filter(|&&f| f).count();
-            match s.status {
+            let fixed = s.walk.fixed.iter().filter(|&&f| f).count();
+            match s.walk.status {
                 Status::Ok => {
-                    assert_eq!(sample_rank(&s.samples, 31), s.dimension, "{file} {d:?}");
+                    assert_eq!(
+                        sample_rank(&s.walk.samples, 31),
+                        s.walk.dimension,
+                        "{file} {d:?}"
+                    );
                     let r = max_residual(&p, &s);
                     if r > worst.0 {
                         worst = (r, *d);
                     }
                 }
-                Status::Point => assert_eq!(s.dimension, 0, "{file} {d:?}: {:?}", s.reason),
+                Status::Point => {
+                    assert_eq!(s.walk.dimension, 0, "{file} {d:?}: {:?}", s.walk.reason)
+                }
                 // A face so thin that round-off in c(d) leaves no activation at
                 // alpha = 1 for the LPs: reported with the reason, not sampled.
                 Status::Empty => {
-                    let why = s.reason.clone().unwrap_or_default();
+                    let why = s.walk.reason.clone().unwrap_or_default();
                     eprintln!("{file} {d:?}: empty at alpha = 1: {why}");
                     assert!(!why.is_empty() && s.n_samples() == 0);
                     empty += 1;
@@ -794,11 +823,11 @@ fn alpha_one_faces_have_the_dimension_their_samples_span() {
                 }
                 Status::Unbounded => panic!("{file} {d:?}: unbounded"),
             }
-            *met.entry((s.dimension, fixed)).or_insert(0) += 1;
+            *met.entry((s.walk.dimension, fixed)).or_insert(0) += 1;
             if *d == -Vector3::x() {
                 eprintln!(
                     "{file} d = (-1, 0, 0): dimension {}, {fixed} fixed",
-                    s.dimension
+                    s.walk.dimension
                 );
             }
         }
@@ -849,12 +878,12 @@ fn convergence_at_the_defaults_is_reached_or_flagged_over_a_grid_of_tasks() {
         for d in &directions {
             for alpha in [0.3, 0.5, 0.9, 0.99, 0.999] {
                 let s = sample_task(&p, 0, &d.normalize(), alpha, &spec, &Control::new()).unwrap();
-                assert_eq!(s.status, Status::Ok, "{file} {alpha}");
+                assert_eq!(s.walk.status, Status::Ok, "{file} {alpha}");
                 let r = musclefeas::sampling::report::task_json(&p, &s, 40);
                 let (rhat, ess) = (floats(&r["rhat"]), floats(&r["ess"]));
                 // Recomputed here: which free muscles fail either criterion.
                 let bad: Vec<&str> = (0..31)
-                    .filter(|&j| !(s.fixed[j] || (rhat[j] <= RHAT_MAX && ess[j] >= ESS_MIN)))
+                    .filter(|&j| !(s.walk.fixed[j] || (rhat[j] <= RHAT_MAX && ess[j] >= ESS_MIN)))
                     .map(|j| s.muscles[j].as_str())
                     .collect();
                 let worst = rhat
@@ -980,11 +1009,12 @@ fn same_seed_gives_the_same_bits_on_one_or_two_threads() {
         pool.install(|| sample_task(&p, 0, &d, 0.8, &spec(2_000, 5), &Control::new()).unwrap())
     };
     let (one, two) = (run(1), run(2));
-    assert_eq!(one.samples.len(), 2_000 * 31);
+    assert_eq!(one.walk.samples.len(), 2_000 * 31);
     assert!(
-        one.samples
+        one.walk
+            .samples
             .iter()
-            .zip(&two.samples)
+            .zip(&two.walk.samples)
             .all(|(a, b)| a.to_bits() == b.to_bits())
     );
     // Another seed gives other samples.
@@ -1000,7 +1030,7 @@ fn same_seed_gives_the_same_bits_on_one_or_two_threads() {
         &Control::new(),
     )
     .unwrap();
-    assert_ne!(one.samples[..31], other.samples[..31]);
+    assert_ne!(one.walk.samples[..31], other.walk.samples[..31]);
 }
 
 /// gait2392's right leg (7 dofs, 43 muscles, endpoint calcn_r) converted by
@@ -1074,7 +1104,7 @@ fn defaults_converge_on_the_converted_gait2392_leg() {
             &Control::new(),
         )
         .unwrap();
-        assert_eq!((s.status, s.dimension), (Status::Ok, 36));
+        assert_eq!((s.walk.status, s.walk.dimension), (Status::Ok, 36));
         let residual = max_residual(&p, &s);
         assert!(residual <= 1e-9, "residual {residual:e}");
         let (ess, converged) = min_ess(&p, &s);
@@ -1119,7 +1149,7 @@ fn spread_of_means_over_twenty_seeds_matches_the_reported_ess() {
                 means[j].push(mean[j]);
                 predicted[j] += sd[j] * sd[j] / ess[j] / 20.0;
             }
-            fixed = s.fixed.clone();
+            fixed = s.walk.fixed.clone();
         }
         let ratios: Vec<f64> = (0..n)
             .filter(|&j| !fixed[j])

@@ -148,7 +148,8 @@ pub fn max_residual(p: &ForceProblem, t: &TaskSamples) -> f64 {
         return f64::NAN;
     };
     let b = DVector::from_column_slice(&b);
-    t.samples
+    t.walk
+        .samples
         .par_chunks_exact(t.muscles.len())
         .map(|a| (&p.a * DVector::from_column_slice(a) - &b).amax())
         .reduce(|| 0.0, f64::max)
@@ -161,10 +162,10 @@ pub fn task_json(p: &ForceProblem, t: &TaskSamples, bins: usize) -> Value {
         "muscles": t.muscles,
         "direction": [d.x, d.y, d.z],
         "alpha": t.alpha,
-        "status": t.status.name(),
+        "status": t.walk.status.name(),
         "n_samples": t.n_samples(),
     });
-    if let Some(reason) = &t.reason {
+    if let Some(reason) = &t.walk.reason {
         o["reason"] = json!(reason);
     }
     let Some(lp) = &t.lp else { return o };
@@ -174,26 +175,26 @@ pub fn task_json(p: &ForceProblem, t: &TaskSamples, bins: usize) -> Value {
     o["upper"] = json!(lp.upper);
     o["fixed_muscles"] = json!(
         (0..t.muscles.len())
-            .filter(|&j| t.fixed[j])
+            .filter(|&j| t.walk.fixed[j])
             .map(|j| &t.muscles[j])
             .collect::<Vec<_>>()
     );
-    o["dimension"] = json!(t.dimension);
-    o["chebyshev_radius"] = json!(t.radius);
-    o["start"] = json!(t.start);
-    o["rounding"] = json!(t.rounding.name());
-    if t.status == Status::Point {
-        o["point"] = json!(t.start);
+    o["dimension"] = json!(t.walk.dimension);
+    o["chebyshev_radius"] = json!(t.walk.radius);
+    o["start"] = json!(t.walk.start);
+    o["rounding"] = json!(t.walk.rounding.name());
+    if t.walk.status == Status::Point {
+        o["point"] = json!(t.walk.start);
     }
-    if t.status != Status::Ok {
+    if t.walk.status != Status::Ok {
         return o;
     }
     let n = t.muscles.len();
     let columns: Vec<Vec<f64>> = (0..n)
         .into_par_iter()
-        .map(|j| t.samples.iter().skip(j).step_by(n).copied().collect())
+        .map(|j| t.walk.samples.iter().skip(j).step_by(n).copied().collect())
         .collect();
-    let per_muscle: Vec<MuscleSummary> = (muscle_chains(&t.chains(), &t.fixed).into_iter())
+    let per_muscle: Vec<MuscleSummary> = (muscle_chains(&t.chains(), &t.walk.fixed).into_iter())
         .zip(&columns)
         .enumerate()
         .map(|(j, (c, col))| {
@@ -227,7 +228,7 @@ pub fn task_json(p: &ForceProblem, t: &TaskSamples, bins: usize) -> Value {
         (0..n)
             .map(|j| {
                 let w = lp.upper[j] - lp.lower[j];
-                if t.fixed[j] || w <= 0.0 {
+                if t.walk.fixed[j] || w <= 0.0 {
                     f64::NAN
                 } else {
                     (per_muscle[j].marginal.max - per_muscle[j].marginal.min) / w
@@ -235,17 +236,17 @@ pub fn task_json(p: &ForceProblem, t: &TaskSamples, bins: usize) -> Value {
             })
             .collect::<Vec<_>>()
     );
-    o["correlation"] = json!(correlation(&t.samples, n));
+    o["correlation"] = json!(correlation(&t.walk.samples, n));
     o["ess"] = json!(pick(&|x| json!(x.ess)));
     o["rhat"] = json!(pick(&|x| json!(x.rhat)));
     let ess: Vec<f64> = per_muscle.iter().map(|x| x.ess).collect();
     let rhat: Vec<f64> = per_muscle.iter().map(|x| x.rhat).collect();
-    let (converged, warnings) = convergence(&t.muscles, &t.fixed, &ess, &rhat);
+    let (converged, warnings) = convergence(&t.muscles, &t.walk.fixed, &ess, &rhat);
     o["converged"] = json!(converged);
     o["warnings"] = json!(warnings);
     let mut costs = Map::new();
     for (key, cost) in COSTS {
-        let values: Vec<f64> = t.samples.par_chunks_exact(n).map(cost).collect();
+        let values: Vec<f64> = t.walk.samples.par_chunks_exact(n).map(cost).collect();
         costs.insert(key.into(), cost_json(&values, cost(&lp.activation), bins));
     }
     costs.insert("optimum_sum_sq".into(), json!(lp.sum_squares));
@@ -260,8 +261,8 @@ pub fn task_json(p: &ForceProblem, t: &TaskSamples, bins: usize) -> Value {
         // Per muscle: where the optimum's activation falls in the sampled marginal (percent).
         "marginal_percentile": pick(&|x| json!(x.optimum_percentile)),
     });
-    o["chains"] = json!(t.chain_lengths.len());
-    o["chain_lengths"] = json!(t.chain_lengths);
+    o["chains"] = json!(t.walk.chain_lengths.len());
+    o["chain_lengths"] = json!(t.walk.chain_lengths);
     o["max_residual"] = json!(max_residual(p, t));
     o
 }

@@ -62,6 +62,21 @@ pub struct SetSamples {
 }
 
 impl SetSamples {
+    /// A set of `n` muscles not (yet) walked: no fixed muscle, no samples.
+    pub fn not_walked(n: usize, status: Status, reason: Option<String>) -> SetSamples {
+        SetSamples {
+            status,
+            reason,
+            fixed: vec![false; n],
+            dimension: 0,
+            radius: 0.0,
+            start: vec![],
+            rounding: Method::None,
+            samples: vec![],
+            chain_lengths: vec![],
+        }
+    }
+
     /// Each chain's rows.
     pub fn chains(&self) -> Vec<&[f64]> {
         chain_rows(&self.samples, &self.chain_lengths, self.fixed.len())
@@ -122,15 +137,8 @@ pub fn walk_set(
     let n = s.lo.len();
     let fixed = fixed_values(s);
     let mut out = SetSamples {
-        status: Status::Ok,
-        reason: None,
         fixed: fixed.iter().map(Option::is_some).collect(),
-        dimension: 0,
-        radius: 0.0,
-        start: vec![],
-        rounding: Method::None,
-        samples: vec![],
-        chain_lengths: vec![],
+        ..SetSamples::not_walked(n, Status::Ok, None)
     };
     let skip = |mut out: SetSamples, status: Status, reason: String| {
         out.status = status;

@@ -5,8 +5,7 @@
 
 use nalgebra::Vector3;
 
-use super::rounding::Method;
-use super::set::{Set, SetSamples, chain_rows, walk_set};
+use super::set::{Set, SetSamples, walk_set};
 use super::spec::{SampleError, SamplerSpec, Status};
 use crate::control::Control;
 use crate::feasibility::ForceProblem;
@@ -18,35 +17,21 @@ use crate::lp::clarabel::Clarabel;
 pub struct TaskSamples {
     pub direction: Vector3<f64>,
     pub alpha: f64,
-    pub status: Status,
-    /// Why the task was not sampled (empty, point, unbounded).
-    pub reason: Option<String>,
     pub muscles: Vec<String>,
     /// The LP answer: optimum, max force and bounds (None when empty or unbounded).
     pub lp: Option<Optimum>,
-    /// Muscles held fixed (range narrower than FIXED_WIDTH).
-    pub fixed: Vec<bool>,
-    /// Dimension of the set (null space of A over the free muscles).
-    pub dimension: usize,
-    /// Radius of the Chebyshev ball the chains start from.
-    pub radius: f64,
-    /// The chains' start (the rounding ellipsoid's centre).
-    pub start: Vec<f64>,
-    /// The ellipsoid whose factor the chains walk along.
-    pub rounding: Method,
-    /// Samples, row-major (rows x n), chain 0's rows first.
-    pub samples: Vec<f64>,
-    pub chain_lengths: Vec<usize>,
+    /// The walk of the task's set: status, fixed muscles, rounding, samples.
+    pub walk: SetSamples,
 }
 
 impl TaskSamples {
     pub fn n_samples(&self) -> usize {
-        self.chain_lengths.iter().sum()
+        self.walk.chain_lengths.iter().sum()
     }
 
     /// Each chain's rows.
     pub fn chains(&self) -> Vec<&[f64]> {
-        chain_rows(&self.samples, &self.chain_lengths, self.muscles.len())
+        self.walk.chains()
     }
 
     /// The torque target b = alpha_used c(d) J_v^T d of the set: the force the LP
@@ -106,21 +91,12 @@ pub fn sample_chains(
     let mut out = TaskSamples {
         direction: *direction,
         alpha,
-        status: Status::Ok,
-        reason: None,
         muscles: p.muscles.clone(),
         lp: None,
-        fixed: vec![false; n],
-        dimension: 0,
-        radius: 0.0,
-        start: vec![],
-        rounding: Method::None,
-        samples: vec![],
-        chain_lengths: vec![],
+        walk: SetSamples::not_walked(n, Status::Ok, None),
     };
     let skip = |out: &mut TaskSamples, status: Status, reason: String| {
-        out.status = status;
-        out.reason = Some(reason);
+        out.walk = SetSamples::not_walked(n, status, Some(reason));
         control.advance(spec.chain_steps(chains.clone()));
     };
     // Stops inside its solves on a cancel: on a large model one Chebyshev-centre
@@ -143,27 +119,7 @@ pub fn sample_chains(
     let b = target(p, direction, &lp);
     out.lp = Some(lp);
     let set = out.set(p, &b).expect("lp is set");
-    let SetSamples {
-        status,
-        reason,
-        fixed,
-        dimension,
-        radius,
-        start,
-        rounding,
-        samples,
-        chain_lengths,
-    } = walk_set(&set, t, spec, chains, &mut solver, control)?;
-    Ok(TaskSamples {
-        status,
-        reason,
-        fixed,
-        dimension,
-        radius,
-        start,
-        rounding,
-        samples,
-        chain_lengths,
-        ..out
-    })
+    let walk = walk_set(&set, t, spec, chains, &mut solver, control)?;
+    out.walk = walk;
+    Ok(out)
 }

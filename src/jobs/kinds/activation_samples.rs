@@ -422,7 +422,7 @@ fn result_doc(
     let mut arrays = vec![];
     for s in samples {
         tasks.push(task_json(problem, &s, params.bins));
-        arrays.push((s.n_samples(), s.samples));
+        arrays.push((s.n_samples(), s.walk.samples));
     }
     let result = if params.listed {
         json!({"tasks": tasks})
@@ -487,7 +487,7 @@ impl Split for Samples {
         let n = problem.n_muscles();
         for t in 0..params.tasks.len() {
             let s = sample(problem, params, t, chains.clone(), control)?;
-            doc.push(Field::Samples(t), vec![s.n_samples(), n], s.samples);
+            doc.push(Field::Samples(t), vec![s.n_samples(), n], s.walk.samples);
         }
         Ok(encode_part(doc, t0))
     }
@@ -502,14 +502,15 @@ impl Split for Samples {
             .collect::<Result<Vec<_>, _>>()?;
         for part in parts {
             for (t, task) in tasks.iter_mut().enumerate() {
-                task.samples.extend(part.array(&Field::Samples(t))?);
+                task.walk.samples.extend(part.array(&Field::Samples(t))?);
             }
         }
         for task in &mut tasks {
-            if task.status == crate::sampling::Status::Ok {
-                task.chain_lengths = (0..spec.chains).map(|c| spec.chain_len(c)).collect();
+            if task.walk.status == crate::sampling::Status::Ok {
+                task.walk.chain_lengths = (0..spec.chains).map(|c| spec.chain_len(c)).collect();
             }
-            if task.samples.len() != task.chain_lengths.iter().sum::<usize>() * problem.n_muscles()
+            if task.walk.samples.len()
+                != task.walk.chain_lengths.iter().sum::<usize>() * problem.n_muscles()
             {
                 return Err(RunError::Failed(
                     "chunks' samples do not fit the chains".into(),
