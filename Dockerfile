@@ -1,12 +1,14 @@
 # Multi-stage build: compile with the Rust toolchain, run on a slim Debian.
 # The build stage copies exactly what `cargo build` needs: the manifest and lock
-# file, the sources, the migrations and assets compiled into the binary, and the
-# benches and examples the manifest declares or the image ships.
+# file, the sources (the service's in src/, its engines crate in crates/), the
+# migrations and assets compiled into the binary, and the benches and examples
+# the manifest declares or the image ships.
 # .ci/docker-context builds this same tree without Docker.
 FROM rust:1-slim-bookworm AS build
 WORKDIR /src
 COPY Cargo.toml Cargo.lock ./
 COPY src src
+COPY crates crates
 COPY migrations migrations
 COPY assets assets
 COPY benches benches

@@ -2,11 +2,12 @@
 # Bounded coverage-guided fuzzing of the parsers (libFuzzer, via libfuzzer-sys,
 # on the stable toolchain). The fuzz workspace (fuzz/) builds into this
 # repository's target directory with .ci/fuzz-rustc as the compiler wrapper: the
-# service's library and the targets get libFuzzer's coverage instrumentation and
-# debug assertions (fuzz/Cargo.toml's profile override), while every dependency
-# compiles exactly as in `cargo test --release` and is reused from it. That is
-# what cargo-fuzz's `--sanitizer none` mode builds, minus installing cargo-fuzz
-# and building all dependencies a second time; safe Rust needs no sanitizer.
+# service's library, its engines crate and the targets get libFuzzer's coverage
+# instrumentation and debug assertions (fuzz/Cargo.toml's profile overrides),
+# while every dependency compiles exactly as in `cargo test --release` and is
+# reused from it. That is what cargo-fuzz's `--sanitizer none` mode builds,
+# minus installing cargo-fuzz and building all dependencies a second time; safe
+# Rust needs no sanitizer.
 # Each target runs FUZZ_SECONDS (default 20; the three at once) from the kept
 # seed corpus in fuzz/corpus/<target> (new inputs go to a scratch folder, not
 # the repo), with a per-input timeout (-timeout=10 s) and a memory limit
@@ -39,7 +40,7 @@ import sys, tomllib
 def overrides(path):
     with open(path, "rb") as f:
         packages = tomllib.load(f).get("profile", {}).get("release", {}).get("package", {})
-    return {k: v for k, v in packages.items() if k not in ("musclefeas", "musclefeas-fuzz")}
+    return {k: v for k, v in packages.items() if k not in ("musclefeas", "musclefeas-engines", "musclefeas-fuzz")}
 service, fuzz = (overrides(p) for p in sys.argv[1:])
 if service != fuzz:
     sys.exit(f"error: [profile.release.package.*] differ: Cargo.toml {service}, fuzz/Cargo.toml {fuzz}")

@@ -1,5 +1,7 @@
 #!/usr/bin/env python3
-"""Checks that the file-level import graph of src/ has no cycle.
+"""Checks that the file-level import graph of each crate of the workspace has
+no cycle: the service's src/ and the engines' crates/engines/src/ (the engines
+cannot name the service's items, so no cycle can pass between the two).
 
 Nodes are the source files of the library as it builds for use (src/main.rs,
 the binary, is left out, and so is code compiled only for tests: an item
@@ -18,7 +20,15 @@ import os
 import re
 import sys
 
-ROOT = os.path.join(os.path.dirname(os.path.abspath(__file__)), "..", "src")
+REPO = os.path.join(os.path.dirname(os.path.abspath(__file__)), "..")
+# Each crate's source folder and the names its own paths start with.
+CRATES = [
+    ("src", ("crate", "musclefeas")),
+    (os.path.join("crates", "engines", "src"), ("crate", "musclefeas_engines")),
+]
+# The crate under analysis (set by main for each of CRATES).
+ROOT = os.path.join(REPO, "src")
+SELF = CRATES[0][1]
 
 
 def module_of(path):
@@ -123,7 +133,7 @@ def resolve(module, path, aliases, top):
     segs = [s for s in path.split("::") if s]
     if not segs:
         return None
-    if segs[0] in ("crate", "musclefeas"):
+    if segs[0] in SELF:
         return segs[1:]
     if segs[0] == "self":
         return module + segs[1:]
@@ -198,7 +208,7 @@ def edges_in(module, text, top):
         p = m.group(1)
         first = p.split("::")[0]
         if (
-            first not in ("crate", "super", "self", "musclefeas")
+            first not in ("super", "self") + SELF
             and first not in aliases
             and not file_of(module + [first])
         ):
@@ -245,6 +255,16 @@ def sccs(graph):
 
 
 def main():
+    global ROOT, SELF
+    status = 0
+    for folder, names in CRATES:
+        ROOT, SELF = os.path.join(REPO, folder), names
+        status |= check_crate()
+    return status
+
+
+def check_crate():
+    """Prints the cycles of the crate at ROOT (and its sizes); 1 if it has any."""
     files = []
     for d, _, names in os.walk(ROOT):
         for n in names:
@@ -262,7 +282,7 @@ def main():
     files = [f for f in files if f not in test_only and not any(f.startswith(d + os.sep) for d in test_only)]
     top = {module_of(f)[0] for f in files if module_of(f)}
     graph = {f: {g for g in edges_of(f, top) if g in files} for f in files}
-    rel = lambda f: os.path.relpath(f, os.path.join(ROOT, ".."))
+    rel = lambda f: os.path.relpath(f, REPO)
     cycles = [c for c in sccs(graph) if len(c) > 1]
     for c in sorted(cycles, key=len, reverse=True):
         print(f"cycle of {len(c)} files:")
@@ -273,7 +293,7 @@ def main():
         sizes = sorted(((sum(1 for _ in open(f)), rel(f)) for f in files), reverse=True)
         for n, f in sizes[:10]:
             print(f"{n:6} {f}")
-    print(f"{len(files)} files, {sum(len(v) for v in graph.values())} edges, {len(cycles)} cycles")
+    print(f"{rel(ROOT)}: {len(files)} files, {sum(len(v) for v in graph.values())} edges, {len(cycles)} cycles")
     return 1 if cycles else 0
 
 

@@ -200,14 +200,11 @@ async fn results_narrow_and_download_as_csv_and_npy(backend: Backend) {
     .await;
     assert_eq!(paths(&p), ["?alphas"]);
 
-    let csv = c
-        .get(s.url(&format!("/v1/jobs/{id}/result?format=csv&muscles=flexor")))
-        .send()
-        .await
-        .unwrap()
-        .text()
-        .await
-        .unwrap();
+    let csv = get_text(
+        &c,
+        s.url(&format!("/v1/jobs/{id}/result?format=csv&muscles=flexor")),
+    )
+    .await;
     let lines: Vec<&str> = csv.lines().collect();
     assert_eq!(lines.len(), 41);
     assert!(
@@ -554,7 +551,18 @@ async fn many_clients_submit_and_poll_concurrently(backend: Backend) {
             let id = job["id"].as_str().unwrap().to_string();
             let done = wait_job(&c, &s, &id, 120).await;
             assert_eq!(done["status"], "succeeded");
-            let r = c.get(s.url(&format!("/v1/jobs/{id}/result"))).send().await.unwrap();
+            // All 24 read at once while the server serves 16 (--max-result-reads):
+            // a refused read is a 429 with Retry-After, which a client honours.
+            let url = s.url(&format!("/v1/jobs/{id}/result"));
+            let mut r = c.get(url.clone()).send().await.unwrap();
+            for _ in 0..30 {
+                if r.status() != 429 {
+                    break;
+                }
+                let wait: u64 = r.headers()["retry-after"].to_str().unwrap().parse().unwrap();
+                tokio::time::sleep(std::time::Duration::from_secs(wait)).await;
+                r = c.get(url.clone()).send().await.unwrap();
+            }
             assert_eq!(r.status(), 200);
             id
         }));

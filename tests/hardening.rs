@@ -439,7 +439,7 @@ async fn costly_jobs_are_refused_naming_the_field_and_the_limit() {
     let c = client();
     let big = post_model(&c, &s, synthetic_model(2000)).await;
     let mid = post_model(&c, &s, synthetic_model(700)).await;
-    for (body, field, limit) in [
+    let cases = [
         // A max-force map: 100,000 activations of 2,000 muscles (3.1 GB RSS).
         (
             json!({"kind": "vectormap", "model": big, "directions": {"fibonacci": 100000}, "alphas": []}),
@@ -465,16 +465,8 @@ async fn costly_jobs_are_refused_naming_the_field_and_the_limit() {
             "/samples",
             "6.711e7",
         ),
-    ] {
-        let p = problem(send_job(&c, &s, &body).await, 422).await;
-        let errors = p["errors"].as_array().expect("field errors");
-        let e = errors
-            .iter()
-            .find(|e| e["path"] == field)
-            .unwrap_or_else(|| panic!("{body}: no error on {field}: {p}"));
-        let message = e["message"].as_str().unwrap();
-        assert!(message.contains(limit), "{body}: {message}");
-    }
+    ];
+    assert_rejected(&c, &s, &cases).await;
     // A job within every limit on the large model is accepted.
     let ok = send_job(
         &c,

@@ -44,6 +44,7 @@ mod validation;
 mod velocity;
 mod velocity_motions;
 mod velocity_table;
+mod whole_tables;
 
 /// Every file of tests/ is declared above: with `autotests = false`, a file
 /// that is not would compile into nothing and its tests would never run.

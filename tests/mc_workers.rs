@@ -21,11 +21,6 @@ fn examples(file: &str) -> std::path::PathBuf {
 }
 
 /// The result without its provenance (job id, timings, threads differ).
-fn numbers(mut r: Value) -> Value {
-    r.as_object_mut().unwrap().remove("provenance");
-    r
-}
-
 /// The CLI's `musclefeas velocity` result on the demo leg and kick (one process).
 fn cli_velocity(iterations: u64, seed: u64) -> Value {
     let out = std::process::Command::new(env!("CARGO_BIN_EXE_musclefeas"))
@@ -180,7 +175,7 @@ async fn a_fibre_velocity_monte_carlo_over_three_workers_with_one_killed_matches
         "{}",
         cli["monte_carlo_info"]
     );
-    assert_eq!(numbers(split), numbers(cli));
+    assert_eq!(without_provenance(split), without_provenance(cli));
 }
 
 #[tokio::test]
@@ -196,7 +191,7 @@ async fn a_force_monte_carlo_over_three_workers_with_one_killed_matches_one_proc
     assert_eq!(done["progress"]["total"], 1801 * 2000);
     let whole = unsplit(&request).await;
     assert_eq!(whole["mean"].as_array().unwrap().len(), 2000);
-    assert_eq!(numbers(split), numbers(whole));
+    assert_eq!(without_provenance(split), without_provenance(whole));
 }
 
 /// The scaling of a force Monte Carlo (cat-birdy, 2,000 directions x 600
@@ -258,7 +253,7 @@ async fn activation_sample_chains_over_three_workers_with_one_killed_match_one_p
     for t in 0..2 {
         assert_eq!(whole["tasks"][t]["status"], "ok", "{}", whole["tasks"][t]);
     }
-    assert_eq!(numbers(split), numbers(whole));
+    assert_eq!(without_provenance(split), without_provenance(whole));
 }
 
 /// With the default chunk sizes a job is split only when another worker
@@ -307,7 +302,10 @@ async fn jobs_are_split_by_default_only_when_another_worker_process_is_live() {
         log.contains("job computed") && !log.contains("split into chunks"),
         "{log}"
     );
-    assert_eq!(numbers(alone.clone()), numbers(unsplit(&request(5)).await));
+    assert_eq!(
+        without_provenance(alone.clone()),
+        without_provenance(unsplit(&request(5)).await)
+    );
 
     let db = PgDb::create();
     let api = Server::start_pg(&db, &["--workers", "0"]);
@@ -322,7 +320,7 @@ async fn jobs_are_split_by_default_only_when_another_worker_process_is_live() {
         "{}",
         first.log.lock().unwrap()
     );
-    assert_eq!(numbers(on_pg), numbers(alone));
+    assert_eq!(without_provenance(on_pg), without_provenance(alone));
 
     let mut second = Worker::single(&db, &lease);
     let t = Instant::now();
@@ -349,7 +347,10 @@ async fn jobs_are_split_by_default_only_when_another_worker_process_is_live() {
         2,
         "the job was split in two"
     );
-    assert_eq!(numbers(split), numbers(unsplit(&request(6)).await));
+    assert_eq!(
+        without_provenance(split),
+        without_provenance(unsplit(&request(6)).await)
+    );
 
     // Killed -9, the second worker leaves its row; after a lease it no longer counts.
     second.process.kill();
@@ -430,5 +431,8 @@ async fn a_split_job_resumed_by_a_lone_worker_keeps_its_finished_chunks() {
         "finished chunks were recomputed: {started} started, {finished} were done"
     );
     let r = get_json(&c, api.url(&format!("/v1/jobs/{id}/result"))).await;
-    assert_eq!(numbers(r), numbers(unsplit(&request).await));
+    assert_eq!(
+        without_provenance(r),
+        without_provenance(unsplit(&request).await)
+    );
 }

@@ -145,10 +145,6 @@ fn min_squares(a: &DMatrix<f64>, tau: &DVector<f64>) -> DVector<f64> {
     DVector::from_vec(x)
 }
 
-fn num(v: &Value) -> f64 {
-    v.as_f64().unwrap_or_else(|| panic!("not a number: {v}"))
-}
-
 #[tokio::test]
 async fn tasks_are_stored_listed_and_read_back_in_both_forms() {
     let s = Server::start(&["--workers", "0"]);
@@ -365,14 +361,7 @@ async fn frames_match_independent_lps_and_qp() {
         want > 0,
         "no muscle is needed anywhere: the map is not tested"
     );
-    let svg = c
-        .get(s.url(&format!("/v1/jobs/{id}/figures/needed.svg")))
-        .send()
-        .await
-        .unwrap()
-        .text()
-        .await
-        .unwrap();
+    let svg = get_text(&c, s.url(&format!("/v1/jobs/{id}/figures/needed.svg"))).await;
     let dark = format!("fill=\"{}\"", musclefeas::figures::motion::NEEDED_FILL);
     assert_eq!(svg.matches(&dark).count(), want);
     assert_eq!(res["activation_floor"], json!(vec![0.0; n]));
@@ -539,17 +528,7 @@ async fn bad_requests_name_the_field() {
             "per-frame moment arms",
         ),
     ];
-    for (body, path, says) in cases {
-        let r = send_job(&c, &s, &body).await;
-        let p = problem(r, 422).await;
-        let hit = (p["errors"].as_array().unwrap().iter())
-            .find(|e| e["path"] == path)
-            .unwrap_or_else(|| panic!("{body}: no error at {path}: {p}"));
-        assert!(
-            hit["message"].as_str().unwrap().contains(says),
-            "{body}: {p}"
-        );
-    }
+    assert_rejected(&c, &s, &cases).await;
     // The same model with a motion that carries the moment arms is accepted.
     post_job(
         &c,

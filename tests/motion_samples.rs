@@ -13,10 +13,6 @@ use common::*;
 use nalgebra::{DMatrix, DVector};
 use serde_json::{Value, json};
 
-fn num(v: &Value) -> f64 {
-    v.as_f64().unwrap_or_else(|| panic!("not a number: {v}"))
-}
-
 /// One dof, three muscles of 1,000 N with moment arms 0.01, -0.01 and 0 m:
 /// A = [10, -10, 0] N m. For tau = 10 c (0 <= c <= 1) the set is the
 /// rectangle a1 - a2 = c, a1 in [c, 1], a3 in [0, 1], whose uniform law has
@@ -191,14 +187,7 @@ async fn leg_frames_satisfy_their_equations_and_ranges_and_reproduce() {
     let (_, other) = run(&c, &s, job(&ids[0], json!({"every": 1}), 4)).await;
     assert_ne!(other["samples"]["mean"], sm["mean"]);
     // The table: the summaries per muscle, NaN where not sampled.
-    let text = c
-        .get(s.url(&format!("/v1/jobs/{id}/result?format=csv")))
-        .send()
-        .await
-        .unwrap()
-        .text()
-        .await
-        .unwrap();
+    let text = get_text(&c, s.url(&format!("/v1/jobs/{id}/result?format=csv"))).await;
     let header: Vec<&str> = text.lines().next().unwrap().split(',').collect();
     let col = header
         .iter()
@@ -217,16 +206,13 @@ async fn leg_frames_satisfy_their_equations_and_ranges_and_reproduce() {
         }
     }
     // The band figure draws the samples' band and median.
-    let svg = c
-        .get(s.url(&format!(
+    let svg = get_text(
+        &c,
+        s.url(&format!(
             "/v1/jobs/{id}/figures/activation_ranges.svg?muscles=flexor"
-        )))
-        .send()
-        .await
-        .unwrap()
-        .text()
-        .await
-        .unwrap();
+        )),
+    )
+    .await;
     assert!(svg.contains("#6baed6") && svg.contains("median"), "{svg}");
 }
 
@@ -282,17 +268,7 @@ async fn bad_samples_name_the_field() {
             "steps",
         ),
     ];
-    for (body, path, says) in cases {
-        let r = send_job(&c, &s, &body).await;
-        let p = problem(r, 422).await;
-        let hit = (p["errors"].as_array().unwrap().iter())
-            .find(|e| e["path"] == path)
-            .unwrap_or_else(|| panic!("{body}: no error at {path}: {p}"));
-        assert!(
-            hit["message"].as_str().unwrap().contains(says),
-            "{body}: {p}"
-        );
-    }
+    assert_rejected(&c, &s, &cases).await;
     let jobs = get_json(&c, s.url("/v1/jobs")).await;
     assert_eq!(jobs["jobs"].as_array().unwrap().len(), 0);
 }

@@ -79,20 +79,11 @@ fn dirs(r: &Value) -> Vec<Vector3<f64>> {
         .collect()
 }
 
-fn num(v: &Value) -> f64 {
-    v.as_f64().unwrap_or_else(|| panic!("not a number: {v}"))
-}
-
 fn rel(a: f64, b: f64) -> f64 {
     (a - b).abs() / b.abs().max(1.0)
 }
 
 /// The result without its provenance (job id, timings, threads differ).
-fn numbers(mut r: Value) -> Value {
-    r.as_object_mut().unwrap().remove("provenance");
-    r
-}
-
 fn request(model: &str, motion: &str) -> Value {
     json!({"kind": "motion_vectormap", "model": model, "motion": motion,
            "directions": {"fibonacci": DIRECTIONS}, "muscles": MUSCLES, "alphas": ALPHAS})
@@ -273,7 +264,7 @@ async fn split_over_two_workers_gives_the_numbers_of_one_process() {
         let c = client();
         let model = post_model(&c, &s, demo_model()).await;
         let motion = post_doc(&c, &s, "/v1/motions", &motion()).await;
-        numbers(result(&c, &s, &request(&model, &motion)).await)
+        without_provenance(result(&c, &s, &request(&model, &motion)).await)
     };
     // 40 directions x (1 + 2 x 2 alphas x 2 muscles) = 360 LPs a frame: 2 frames a chunk.
     let db = PgDb::create();
@@ -285,7 +276,7 @@ async fn split_over_two_workers_gives_the_numbers_of_one_process() {
     let motion = post_doc(&c, &api, "/v1/motions", &motion()).await;
     let id = submit(&c, &api, &request(&model, &motion)).await;
     assert_eq!(wait_job(&c, &api, &id, 300).await["status"], "succeeded");
-    let split = numbers(get_json(&c, api.url(&format!("/v1/jobs/{id}/result"))).await);
+    let split = without_provenance(get_json(&c, api.url(&format!("/v1/jobs/{id}/result"))).await);
     assert_eq!(split.to_string(), whole.to_string());
     let stored = format!("chunk stored job={id}");
     let storing = (workers.iter())
@@ -312,7 +303,7 @@ async fn bad_requests_name_the_field() {
         b[k] = v;
         b
     };
-    for (body, path, says) in [
+    let cases = [
         (
             request(&no_j, &plain),
             "/motion",
@@ -363,20 +354,8 @@ async fn bad_requests_name_the_field() {
             "/directions",
             "8.000e10",
         ),
-    ] {
-        let p = problem(send_job(&c, &s, &body).await, 422).await;
-        let errors = p["errors"]
-            .as_array()
-            .unwrap_or_else(|| panic!("{body}: {p}"));
-        let hit = errors
-            .iter()
-            .find(|e| e["path"] == path)
-            .unwrap_or_else(|| panic!("{body}: no error at {path}: {p}"));
-        assert!(
-            hit["message"].as_str().unwrap().contains(says),
-            "{body}: {p}"
-        );
-    }
+    ];
+    assert_rejected(&c, &s, &cases).await;
     let jobs = get_json(&c, s.url("/v1/jobs")).await;
     assert_eq!(jobs["jobs"].as_array().unwrap().len(), 0);
 }

@@ -53,11 +53,6 @@ async fn max_force_map(c: &reqwest::Client, s: &Server, dirs: usize) -> String {
 }
 
 /// Without the provenance (job id and timings differ between runs).
-fn numbers(mut v: Value) -> Value {
-    v.as_object_mut().unwrap().remove("provenance");
-    v
-}
-
 /// An NPY v1.0 float64 table: its shape and values (row-major).
 fn read_npy(b: &[u8]) -> ((usize, usize), Vec<f64>) {
     assert_eq!(&b[..8], b"\x93NUMPY\x01\x00");
@@ -105,7 +100,10 @@ async fn streamed_results_equal_the_in_memory_rendering_and_tables_their_numbers
             "sol,adf",
         ],
     );
-    assert_eq!(numbers(streamed.clone()), numbers(cli));
+    assert_eq!(
+        without_provenance(streamed.clone()),
+        without_provenance(cli)
+    );
 
     // Narrowed: the same numbers as the matching parts of the whole.
     let narrow_bytes = get_bytes(&c, url("?muscles=sol&alphas=0.9")).await;

@@ -57,26 +57,6 @@ fn hand_nominal(model: &Value, mot: &str) -> Vec<Vec<f64>> {
         .collect()
 }
 
-/// CSV text as (header, rows of cells; an empty cell is NaN).
-fn parse_csv(text: &str) -> (Vec<String>, Vec<Vec<f64>>) {
-    let mut lines = text.lines();
-    let header = lines.next().unwrap().split(',').map(String::from).collect();
-    let rows = lines
-        .map(|l| {
-            l.split(',')
-                .map(|c| {
-                    if c.is_empty() {
-                        f64::NAN
-                    } else {
-                        c.parse().unwrap()
-                    }
-                })
-                .collect()
-        })
-        .collect();
-    (header, rows)
-}
-
 fn floats(v: &Value) -> Vec<f64> {
     v.as_array()
         .unwrap_or_else(|| panic!("not an array: {v}"))

@@ -65,7 +65,7 @@ impl Access {
     }
 
     /// Marks tokens as existing (this process just created one).
-    pub fn token_created(&self) {
+    pub(crate) fn token_created(&self) {
         self.tokens_exist.store(true, Ordering::Relaxed);
     }
 }
@@ -82,7 +82,7 @@ impl std::ops::Deref for Caller {
 
 impl Caller {
     /// 403 unless the caller's role is at least `role`.
-    pub fn require(&self, role: Role) -> Result<(), ApiError> {
+    pub(crate) fn require(&self, role: Role) -> Result<(), ApiError> {
         if self.role >= role {
             Ok(())
         } else {

@@ -27,7 +27,7 @@ pub struct Progress {
 
 /// Where to read a job and its outputs.
 #[derive(Debug, Serialize, ToSchema)]
-pub struct JobLinks {
+pub(crate) struct JobLinks {
     /// `/v1/jobs/{id}`.
     #[serde(rename = "self")]
     pub this: String,
@@ -51,7 +51,7 @@ pub struct Job {
     /// RFC 3339, UTC.
     pub created_at: String,
     pub started_at: Option<String>,
-    pub finished_at: Option<String>,
+    pub(crate) finished_at: Option<String>,
     /// Why it failed (`failed`), or why its result is gone (`expired`).
     pub error: Option<String>,
     /// Times it was started (takeovers after a lost lease count).
@@ -59,7 +59,7 @@ pub struct Job {
     /// The canonical parameters (defaults filled in).
     #[schema(value_type = Object)]
     pub params: Value,
-    pub links: JobLinks,
+    pub(crate) links: JobLinks,
     /// Figure files drawn for this kind: `GET /v1/jobs/{id}/figures/{file}`.
     pub figures: Vec<String>,
     /// `POST /v1/jobs` only: true when the job had already succeeded (cache hit).
@@ -98,7 +98,7 @@ impl Job {
 
 /// `GET /v1/jobs`.
 #[derive(Debug, Serialize, ToSchema)]
-pub struct JobList {
+pub(crate) struct JobList {
     /// Newest first.
     pub jobs: Vec<Job>,
 }
@@ -162,14 +162,14 @@ pub struct ModelStored {
     /// Muscle names, in column order.
     pub muscles: Vec<String>,
     /// Force analyses need it.
-    pub has_endpoint_jacobian: bool,
+    pub(crate) has_endpoint_jacobian: bool,
     /// Velocity analyses need every muscle's.
-    pub has_fiber_lengths: bool,
+    pub(crate) has_fiber_lengths: bool,
 }
 
 /// `GET /v1/models`.
 #[derive(Debug, Serialize, ToSchema)]
-pub struct ModelList {
+pub(crate) struct ModelList {
     /// Oldest first.
     pub models: Vec<ModelSummary>,
 }
@@ -193,7 +193,7 @@ pub struct Motion {
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub angles_deg: Option<Vec<Vec<f64>>>,
     #[serde(default, skip_serializing_if = "Option::is_none")]
-    pub angles_rad: Option<Vec<Vec<f64>>>,
+    pub(crate) angles_rad: Option<Vec<Vec<f64>>>,
     /// Muscles of the per-posture moment arms.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub muscles: Option<Vec<String>>,
@@ -223,7 +223,7 @@ pub struct MotionSummary {
     pub id: String,
     pub name: String,
     pub n_dofs: usize,
-    pub n_postures: usize,
+    pub(crate) n_postures: usize,
     pub n_intervals: usize,
 }
 
@@ -233,12 +233,12 @@ pub struct MotionStored {
     #[serde(flatten)]
     pub summary: MotionSummary,
     pub dofs: Vec<String>,
-    pub posture_dependent_moment_arms: bool,
+    pub(crate) posture_dependent_moment_arms: bool,
 }
 
 /// `GET /v1/motions`.
 #[derive(Debug, Serialize, ToSchema)]
-pub struct MotionList {
+pub(crate) struct MotionList {
     /// Oldest first.
     pub motions: Vec<MotionSummary>,
 }
@@ -297,7 +297,7 @@ pub struct TaskStored {
 
 /// `GET /v1/tasks`.
 #[derive(Debug, Serialize, ToSchema)]
-pub struct TaskList {
+pub(crate) struct TaskList {
     /// Oldest first.
     pub tasks: Vec<TaskSummary>,
 }
@@ -338,7 +338,7 @@ impl From<&TokenRecord> for Token {
 
 /// A token just created, with its secret (shown once).
 #[derive(Debug, Serialize, ToSchema)]
-pub struct TokenCreated {
+pub(crate) struct TokenCreated {
     #[serde(flatten)]
     pub record: Token,
     /// The secret to send as `Authorization: Bearer <token>`.
@@ -356,9 +356,9 @@ pub struct TokenList {
 #[derive(Debug, Serialize, ToSchema)]
 pub struct Limits {
     pub active_jobs: u64,
-    pub directions_per_job: u64,
-    pub iterations_per_job: u64,
-    pub requests_per_second: f64,
+    pub(crate) directions_per_job: u64,
+    pub(crate) iterations_per_job: u64,
+    pub(crate) requests_per_second: f64,
     pub burst: f64,
 }
 
@@ -391,8 +391,8 @@ pub struct Worker {
     pub host: String,
     pub pid: u32,
     pub started_at: String,
-    pub last_heartbeat: String,
-    pub heartbeat_age_s: f64,
+    pub(crate) last_heartbeat: String,
+    pub(crate) heartbeat_age_s: f64,
     /// Heartbeat younger than the lease.
     pub alive: bool,
     pub current: Vec<HeldPiece>,
@@ -400,7 +400,7 @@ pub struct Worker {
 
 /// `GET /v1/workers`.
 #[derive(Debug, Serialize, ToSchema)]
-pub struct WorkerList {
+pub(crate) struct WorkerList {
     pub workers: Vec<Worker>,
 }
 

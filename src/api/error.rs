@@ -60,7 +60,7 @@ pub enum ApiError {
 
 /// Retry-After of a 503 while the database is unreachable: about the time
 /// PostgreSQL takes to restart.
-pub const UNAVAILABLE_RETRY_S: u64 = 5;
+pub(crate) const UNAVAILABLE_RETRY_S: u64 = 5;
 
 /// The detail a client gets while the database is unreachable.
 const UNAVAILABLE_DETAIL: &str =
@@ -168,7 +168,7 @@ struct InternalMarker;
 
 /// Middleware (inside the layer that sets `X-Request-Id`): puts the request id
 /// into the body of every internal error's response.
-pub async fn stamp_request_id(
+pub(crate) async fn stamp_request_id(
     req: axum::extract::Request,
     next: axum::middleware::Next,
 ) -> Response {
@@ -191,7 +191,7 @@ pub async fn stamp_request_id(
 
 /// The answer to a panic in a handler: the payload is logged (in the request's
 /// span), the client gets the generic internal error.
-pub fn panic_response(payload: Box<dyn std::any::Any + Send + 'static>) -> Response {
+pub(crate) fn panic_response(payload: Box<dyn std::any::Any + Send + 'static>) -> Response {
     let message = payload
         .downcast_ref::<&str>()
         .map(|s| s.to_string())
@@ -285,7 +285,7 @@ impl From<RenderError> for ApiError {
 /// The layers that answer a panic or an internal error with the generic 500
 /// naming the request id; `router` must already sit inside the layer that sets
 /// `X-Request-Id` once this is applied.
-pub fn catch_internal(router: axum::Router) -> axum::Router {
+pub(crate) fn catch_internal(router: axum::Router) -> axum::Router {
     router
         .layer(tower_http::catch_panic::CatchPanicLayer::custom(
             panic_response,

@@ -17,7 +17,7 @@ use crate::model::FieldError;
 
 /// Query parameters. A malformed query string is a 422 naming the parameter:
 /// `?limit=-1` names `?limit`, `?width=1&width=2` names `?width`.
-pub struct ApiQuery<T>(pub T);
+pub(crate) struct ApiQuery<T>(pub T);
 
 impl<T: DeserializeOwned, S: Send + Sync> FromRequestParts<S> for ApiQuery<T> {
     type Rejection = ApiError;
@@ -57,7 +57,7 @@ fn quoted_name(message: &str) -> Option<String> {
 
 /// Path segments. A segment that does not decode (e.g. `%FF`, not UTF-8) is a
 /// 422 naming it as `{name}`.
-pub struct ApiPath<T>(pub T);
+pub(crate) struct ApiPath<T>(pub T);
 
 impl<T: DeserializeOwned + Send, S: Send + Sync> FromRequestParts<S> for ApiPath<T> {
     type Rejection = ApiError;
@@ -131,7 +131,7 @@ impl FromRequest<AppState> for Body {
 
 impl Body {
     /// Requires `application/json` (or `+json`).
-    pub fn require_json(&self) -> Result<(), ApiError> {
+    pub(crate) fn require_json(&self) -> Result<(), ApiError> {
         if self.content_type == "application/json" || self.content_type.ends_with("+json") {
             Ok(())
         } else {

@@ -30,7 +30,7 @@ use crate::store::{DocKind, JobRecord};
         (status = 404, description = "Unknown job or figure name", body = super::error::Problem, content_type = "application/problem+json"),
         (status = 409, description = "The job has not succeeded", body = super::error::Problem, content_type = "application/problem+json"),
         (status = 422, description = "Unknown muscle, alpha or direction, bad size or projection, bound_curves of a job without exact curves, or a figure another kind of job draws", body = super::error::Problem, content_type = "application/problem+json")))]
-pub async fn get_figure(
+pub(crate) async fn get_figure(
     State(state): State<AppState>,
     caller: super::auth::Caller,
     ApiPath((id, file)): ApiPath<(String, String)>,

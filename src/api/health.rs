@@ -15,7 +15,7 @@ use crate::store::Readiness;
 /// Longest wait for the database's answer to a readiness probe: short, so a
 /// restarting database is reported as such (probes usually time out after 1
 /// to 5 s) rather than waited out like a request waits for a connection.
-pub const READY_TIMEOUT: Duration = Duration::from_secs(1);
+pub(crate) const READY_TIMEOUT: Duration = Duration::from_secs(1);
 
 /// Liveness: the process serves requests (it opened its database at start).
 #[utoipa::path(get, path = "/healthz", tag = "health",

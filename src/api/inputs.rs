@@ -20,18 +20,7 @@ use crate::model::task::Load;
 use crate::model::{LimbModel, Motion, Task, content_id};
 use crate::store::{DocKind, Document, Put, now_rfc3339};
 
-/// A parsed input ready to be stored: its canonical JSON, and its POST answer
-/// (`S`, with its list summary inside) made from the content id.
-pub struct NewDocument<S> {
-    pub canonical: Value,
-    pub name: String,
-    /// List-route summary, stored with the document.
-    pub summary: Value,
-    /// The POST answer.
-    pub stored: S,
-}
-
-pub fn model_document(m: &LimbModel, id: String) -> ModelStored {
+pub(crate) fn model_document(m: &LimbModel, id: String) -> ModelStored {
     ModelStored {
         summary: ModelSummary {
             id,
@@ -49,7 +38,7 @@ pub fn model_document(m: &LimbModel, id: String) -> ModelStored {
 /// Stores a document of `canonical` JSON under its content id, with the list
 /// summary `summary` picks out of its POST answer `stored(id)`: 201 when new,
 /// 200 when already stored.
-pub async fn store_document<S: Serialize, T: Serialize>(
+pub(crate) async fn store_document<S: Serialize, T: Serialize>(
     state: &AppState,
     caller: &Caller,
     kind: DocKind,
@@ -91,7 +80,7 @@ pub async fn store_document<S: Serialize, T: Serialize>(
 }
 
 /// The stored summaries of the documents of `kind` the caller may see.
-pub async fn list_documents<T: DeserializeOwned>(
+pub(crate) async fn list_documents<T: DeserializeOwned>(
     state: &AppState,
     caller: &Caller,
     kind: DocKind,
@@ -106,7 +95,7 @@ pub async fn list_documents<T: DeserializeOwned>(
 }
 
 /// A stored document in canonical form, with its id.
-pub async fn get_document<T: DeserializeOwned>(
+pub(crate) async fn get_document<T: DeserializeOwned>(
     state: &AppState,
     caller: &Caller,
     kind: DocKind,
@@ -170,7 +159,7 @@ pub async fn post_model(
 #[utoipa::path(get, path = "/v1/models", tag = "models",
     responses((status = 200, description = "The models", body = ModelList, links(
         ("first" = (operation_id = "get_model", parameters(("id" = "$response.body#/models/0/id"))))))))]
-pub async fn list_models(
+pub(crate) async fn list_models(
     State(state): State<AppState>,
     caller: Caller,
 ) -> Result<Json<ModelList>, ApiError> {
@@ -184,7 +173,7 @@ pub async fn list_models(
     params(("id" = String, Path, description = "Model id")),
     responses((status = 200, description = "The model", body = Model),
               (status = 404, description = "Unknown id", body = Problem, content_type = "application/problem+json")))]
-pub async fn get_model(
+pub(crate) async fn get_model(
     State(state): State<AppState>,
     caller: Caller,
     ApiPath(id): ApiPath<String>,
@@ -192,7 +181,7 @@ pub async fn get_model(
     get_document(&state, &caller, DocKind::Model, &id).await
 }
 
-pub fn motion_document(m: &Motion, id: String) -> MotionStored {
+pub(crate) fn motion_document(m: &Motion, id: String) -> MotionStored {
     MotionStored {
         summary: MotionSummary {
             id,
@@ -247,7 +236,7 @@ pub async fn post_motion(
 #[utoipa::path(get, path = "/v1/motions", tag = "motions",
     responses((status = 200, description = "The motions", body = MotionList, links(
         ("first" = (operation_id = "get_motion", parameters(("id" = "$response.body#/motions/0/id"))))))))]
-pub async fn list_motions(
+pub(crate) async fn list_motions(
     State(state): State<AppState>,
     caller: Caller,
 ) -> Result<Json<MotionList>, ApiError> {
@@ -261,7 +250,7 @@ pub async fn list_motions(
     params(("id" = String, Path, description = "Motion id")),
     responses((status = 200, description = "The motion", body = MotionBody),
               (status = 404, description = "Unknown id", body = Problem, content_type = "application/problem+json")))]
-pub async fn get_motion(
+pub(crate) async fn get_motion(
     State(state): State<AppState>,
     caller: Caller,
     ApiPath(id): ApiPath<String>,
@@ -283,7 +272,7 @@ fn opensim_text<'a>(body: &'a Body, what: &str) -> Result<Option<&'a str>, ApiEr
     }
 }
 
-pub fn task_document(t: &Task, id: String) -> TaskStored {
+pub(crate) fn task_document(t: &Task, id: String) -> TaskStored {
     let (dofs, load) = match &t.load {
         Load::GeneralizedForces { dofs, .. } => (dofs.clone(), "generalized_forces"),
         Load::EndpointForce { .. } => (vec![], "endpoint_force"),
@@ -346,7 +335,7 @@ pub async fn post_task(
 #[utoipa::path(get, path = "/v1/tasks", tag = "tasks",
     responses((status = 200, description = "The tasks", body = TaskList, links(
         ("first" = (operation_id = "get_task", parameters(("id" = "$response.body#/tasks/0/id"))))))))]
-pub async fn list_tasks(
+pub(crate) async fn list_tasks(
     State(state): State<AppState>,
     caller: Caller,
 ) -> Result<Json<TaskList>, ApiError> {
@@ -360,7 +349,7 @@ pub async fn list_tasks(
     params(("id" = String, Path, description = "Task id")),
     responses((status = 200, description = "The task", body = TaskBody),
               (status = 404, description = "Unknown id", body = Problem, content_type = "application/problem+json")))]
-pub async fn get_task(
+pub(crate) async fn get_task(
     State(state): State<AppState>,
     caller: Caller,
     ApiPath(id): ApiPath<String>,

@@ -175,7 +175,7 @@ fn check_size(size: JobSize, limits: &UserLimits) -> Result<(), ApiError> {
 
 #[derive(Deserialize, utoipa::IntoParams)]
 #[into_params(parameter_in = Query)]
-pub struct ListQuery {
+pub(crate) struct ListQuery {
     /// Only jobs in this state.
     #[param(value_type = Option<JobStatus>)]
     status: Option<String>,
@@ -188,7 +188,7 @@ pub struct ListQuery {
 #[utoipa::path(get, path = "/v1/jobs", tag = "jobs", params(ListQuery),
     responses((status = 200, description = "The jobs", body = JobList),
               (status = 422, description = "Unknown status, or a malformed query string", body = Problem, content_type = "application/problem+json")))]
-pub async fn list_jobs(
+pub(crate) async fn list_jobs(
     State(state): State<AppState>,
     caller: Caller,
     ApiQuery(q): ApiQuery<ListQuery>,
@@ -216,7 +216,7 @@ pub async fn list_jobs(
 }
 
 /// Longest `?wait` of `GET /v1/jobs/{id}`, seconds.
-pub const MAX_WAIT_S: f64 = 30.0;
+pub(crate) const MAX_WAIT_S: f64 = 30.0;
 
 /// How often a waiting `GET /v1/jobs/{id}` rereads a job that another process
 /// may finish (this process's own finishes end the wait at once).
@@ -224,7 +224,7 @@ const WAIT_RECHECK: Duration = Duration::from_millis(250);
 
 #[derive(Deserialize, utoipa::IntoParams)]
 #[into_params(parameter_in = Query)]
-pub struct JobQuery {
+pub(crate) struct JobQuery {
     /// Seconds to wait for the job to finish (succeeded, failed or cancelled),
     /// 0 to 30 (default 0: answer at once). The answer comes as soon as it
     /// finishes, else with its state when the wait ends (and at the latest a
@@ -239,7 +239,7 @@ pub struct JobQuery {
     responses((status = 200, description = "The job", body = Job),
               (status = 404, description = "Unknown id", body = Problem, content_type = "application/problem+json"),
               (status = 422, description = "A wait outside [0, 30] s, or a malformed query string", body = Problem, content_type = "application/problem+json")))]
-pub async fn get_job(
+pub(crate) async fn get_job(
     State(state): State<AppState>,
     caller: Caller,
     ApiPath(id): ApiPath<String>,
@@ -280,7 +280,7 @@ pub async fn get_job(
 #[utoipa::path(delete, path = "/v1/jobs/{id}", tag = "jobs", params(("id" = String, Path, description = "Job id")),
     responses((status = 200, description = "The job after cancelling (finished jobs are returned unchanged)", body = Job),
               (status = 404, description = "Unknown id", body = Problem, content_type = "application/problem+json")))]
-pub async fn delete_job(
+pub(crate) async fn delete_job(
     State(state): State<AppState>,
     caller: Caller,
     ApiPath(id): ApiPath<String>,
@@ -306,7 +306,7 @@ pub async fn delete_job(
 
 #[derive(Deserialize, utoipa::IntoParams)]
 #[into_params(parameter_in = Query)]
-pub struct ResultQuery {
+pub(crate) struct ResultQuery {
     /// Comma-separated muscle names: bounds (and activation columns) of these only.
     muscles: Option<String>,
     /// Comma-separated alphas: bounds at these only.
@@ -332,7 +332,7 @@ pub struct ResultQuery {
         (status = 409, description = "Not finished, failed or cancelled", body = Problem, content_type = "application/problem+json"),
         (status = 422, description = "Unknown muscle or alpha, or a malformed query string", body = Problem, content_type = "application/problem+json"),
         (status = 429, description = "As many result and figure reads as the server serves at once (`--max-result-reads`) are in flight; see Retry-After", body = Problem, content_type = "application/problem+json")))]
-pub async fn get_result(
+pub(crate) async fn get_result(
     State(state): State<AppState>,
     caller: Caller,
     ApiPath(id): ApiPath<String>,

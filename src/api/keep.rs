@@ -16,7 +16,7 @@ use crate::store::{DocDeleted, DocKind, Usage};
 
 /// Every user's storage (administrators).
 #[derive(Debug, Serialize, utoipa::ToSchema)]
-pub struct UsageList {
+pub(crate) struct UsageList {
     pub users: Vec<Storage>,
 }
 
@@ -39,7 +39,7 @@ fn storage(state: &AppState, caller: Option<&Caller>, usage: Usage) -> Storage {
 }
 
 /// The caller's storage (for `/v1/me`).
-pub async fn my_storage(state: &AppState, caller: &Caller) -> Result<Storage, ApiError> {
+pub(crate) async fn my_storage(state: &AppState, caller: &Caller) -> Result<Storage, ApiError> {
     let usage = state.store.usage(Some(&caller.user)).await?;
     let usage = usage.into_iter().next().unwrap_or_default();
     Ok(storage(state, Some(caller), usage))
@@ -49,7 +49,7 @@ pub async fn my_storage(state: &AppState, caller: &Caller) -> Result<Storage, Ap
 /// refused an upload of `adding` bytes (or, with 0, a job: a result's size is
 /// not known before it runs, so a job is refused once they are at or over
 /// their quota, and results count once stored).
-pub fn over_quota(caller: &Caller, held: u64, max: u64, adding: u64) -> ApiError {
+pub(crate) fn over_quota(caller: &Caller, held: u64, max: u64, adding: u64) -> ApiError {
     ApiError::OverQuota(format!(
         "user {:?} holds {held} bytes of their {max}-byte storage quota{}; delete models, \
          motions or tasks they no longer need (DELETE /v1/models/{{id}}, ...) and see GET /v1/me",
@@ -66,7 +66,7 @@ pub fn over_quota(caller: &Caller, held: u64, max: u64, adding: u64) -> ApiError
 /// by user name.
 #[utoipa::path(get, path = "/v1/usage", tag = "tokens",
     responses((status = 200, description = "Each user holding anything", body = UsageList)))]
-pub async fn list_usage(
+pub(crate) async fn list_usage(
     State(state): State<AppState>,
     caller: Caller,
 ) -> Result<Json<UsageList>, ApiError> {
@@ -126,7 +126,7 @@ async fn delete_document(
     responses((status = 204, description = "Deleted"),
               (status = 404, description = "Unknown id", body = Problem, content_type = "application/problem+json"),
               (status = 409, description = "Queued or running jobs use it (named)", body = Problem, content_type = "application/problem+json")))]
-pub async fn delete_model(
+pub(crate) async fn delete_model(
     State(state): State<AppState>,
     caller: Caller,
     ApiPath(id): ApiPath<String>,
@@ -140,7 +140,7 @@ pub async fn delete_model(
     responses((status = 204, description = "Deleted"),
               (status = 404, description = "Unknown id", body = Problem, content_type = "application/problem+json"),
               (status = 409, description = "Queued or running jobs use it (named)", body = Problem, content_type = "application/problem+json")))]
-pub async fn delete_motion(
+pub(crate) async fn delete_motion(
     State(state): State<AppState>,
     caller: Caller,
     ApiPath(id): ApiPath<String>,
@@ -154,7 +154,7 @@ pub async fn delete_motion(
     responses((status = 204, description = "Deleted"),
               (status = 404, description = "Unknown id", body = Problem, content_type = "application/problem+json"),
               (status = 409, description = "Queued or running jobs use it (named)", body = Problem, content_type = "application/problem+json")))]
-pub async fn delete_task(
+pub(crate) async fn delete_task(
     State(state): State<AppState>,
     caller: Caller,
     ApiPath(id): ApiPath<String>,

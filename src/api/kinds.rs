@@ -15,7 +15,7 @@ use crate::jobs::kinds::kind::{JobKind, NamedSchema, TABLE_FORMATS};
 
 /// One job kind: what to send and what comes back.
 #[derive(Debug, Serialize, ToSchema)]
-pub struct KindInfo {
+pub(crate) struct KindInfo {
     /// The request's `kind`.
     pub name: &'static str,
     pub summary: &'static str,
@@ -38,12 +38,12 @@ pub struct KindInfo {
     /// Table forms of its results besides JSON (`?format=`).
     pub tables: Vec<&'static str>,
     /// Whether large jobs are split into chunks that workers share.
-    pub chunked: bool,
+    pub(crate) chunked: bool,
 }
 
 /// Every job kind.
 #[derive(Debug, Serialize, ToSchema)]
-pub struct KindList {
+pub(crate) struct KindList {
     pub kinds: Vec<KindInfo>,
 }
 
@@ -62,7 +62,7 @@ fn job_schema(kind: &dyn JobKind) -> NamedSchema {
     s
 }
 
-pub fn kind_info(kind: &dyn JobKind) -> KindInfo {
+pub(crate) fn kind_info(kind: &dyn JobKind) -> KindInfo {
     let s = job_schema(kind);
     KindInfo {
         name: kind.name(),
@@ -84,7 +84,7 @@ pub fn kind_info(kind: &dyn JobKind) -> KindInfo {
 /// The job kinds: each one's request schema, defaults, figures and table forms.
 #[utoipa::path(get, path = "/v1/kinds", tag = "jobs",
     responses((status = 200, description = "Every job kind", body = KindList)))]
-pub async fn list_kinds(_caller: Caller) -> Json<KindList> {
+pub(crate) async fn list_kinds(_caller: Caller) -> Json<KindList> {
     Json(KindList {
         kinds: KINDS.iter().map(|k| kind_info(*k)).collect(),
     })
@@ -93,7 +93,7 @@ pub async fn list_kinds(_caller: Caller) -> Json<KindList> {
 /// Puts every kind's request schema in `components.schemas` and makes the
 /// `POST /v1/jobs` body a `oneOf` of them, discriminated by `kind`, with a
 /// description listing the kinds.
-pub fn document_kinds(spec: &mut OpenApi) {
+pub(crate) fn document_kinds(spec: &mut OpenApi) {
     let components = spec.components.get_or_insert_with(Default::default);
     let mut one_of = OneOfBuilder::new();
     let mut discriminator = Discriminator::new("kind");

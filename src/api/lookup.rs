@@ -9,7 +9,11 @@ use crate::result::codec::StoredResult;
 use crate::store::{JobRecord, JobStatus, Scope};
 
 /// The job `id` within `scope`: 404 when unknown (or another user's).
-pub async fn find_job(state: &AppState, id: &str, scope: Scope<'_>) -> Result<JobRecord, ApiError> {
+pub(crate) async fn find_job(
+    state: &AppState,
+    id: &str,
+    scope: Scope<'_>,
+) -> Result<JobRecord, ApiError> {
     // No id holds a control character: such text is not sent to the database.
     if crate::model::fields::name_problem(id).is_some() {
         return Err(ApiError::NotFound(format!("no job with id {id:?}")));
@@ -24,7 +28,7 @@ pub async fn find_job(state: &AppState, id: &str, scope: Scope<'_>) -> Result<Jo
 /// A succeeded job and its stored result, opened (or shared with its readers in
 /// flight): 404 for an unknown id, 409 while it is not finished or when it
 /// failed or was cancelled.
-pub async fn find_succeeded(
+pub(crate) async fn find_succeeded(
     state: &AppState,
     id: &str,
     scope: Scope<'_>,

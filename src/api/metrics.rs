@@ -22,7 +22,7 @@ use crate::access::Role;
 use crate::store::{Store, StoreError, ms_from_rfc3339, now_ms};
 
 /// The exposition's media type.
-pub const CONTENT_TYPE: &str = "text/plain; version=0.0.4; charset=utf-8";
+pub(crate) const CONTENT_TYPE: &str = "text/plain; version=0.0.4; charset=utf-8";
 
 /// Prometheus metrics of this process and of the database's jobs and workers.
 #[utoipa::path(get, path = "/metrics", tag = "operations",

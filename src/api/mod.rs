@@ -5,7 +5,7 @@ pub mod auth;
 pub mod bodies;
 pub mod dashboard;
 pub mod error;
-pub mod extract;
+pub(crate) mod extract;
 pub mod figures;
 pub mod guard;
 pub mod health;
@@ -13,7 +13,7 @@ pub mod inputs;
 pub mod jobs;
 pub mod keep;
 pub mod kinds;
-pub mod lookup;
+pub(crate) mod lookup;
 pub mod metrics;
 pub mod reads;
 pub mod results;
@@ -42,7 +42,6 @@ use utoipa_axum::router::OpenApiRouter;
 use utoipa_axum::routes;
 
 pub use error::ApiError;
-pub use extract::{ApiPath, ApiQuery, Body};
 pub use guard::HostPolicy;
 pub use state::{ApiConfig, App, AppState};
 
@@ -227,7 +226,7 @@ pub fn router(state: AppState) -> Router {
 /// a dashboard served by this service itself. Inline *style attributes* are
 /// allowed (the dashboard sizes bars and colour cells with them; styles cannot
 /// run code); inline scripts are not.
-pub const CONTENT_SECURITY_POLICY: &str = "default-src 'none'; script-src 'self'; \
+pub(crate) const CONTENT_SECURITY_POLICY: &str = "default-src 'none'; script-src 'self'; \
 style-src 'self' 'unsafe-inline'; img-src 'self' data: blob:; font-src 'self'; connect-src 'self'; \
 manifest-src 'self'; base-uri 'none'; form-action 'self'; frame-ancestors 'none'; \
 object-src 'none'";
@@ -310,7 +309,7 @@ async fn deadline(
 /// Whether a client's `X-Request-Id` is kept: 1 to 64 of `[A-Za-z0-9._-]`.
 /// Anything else (spaces, line breaks, quotes: text that could forge or garble
 /// a log line) is replaced by one of ours.
-pub fn acceptable_request_id(id: &[u8]) -> bool {
+pub(crate) fn acceptable_request_id(id: &[u8]) -> bool {
     (1..=64).contains(&id.len())
         && id
             .iter()

@@ -2,18 +2,18 @@
 //! `lookup::find_succeeded`): a limit on reads in flight (the server's, and a
 //! quarter of them per user who is not an administrator, so one user's
 //! downloads cannot take every slot), a deadline on each chunk the socket
-//! takes ([`SEND_DEADLINE`]: a client that stops reading loses its slot), one copy of
+//! takes (`SEND_DEADLINE`: a client that stops reading loses its slot), one copy of
 //! a stored result shared by its concurrent readers (and the recently read ones
-//! kept, up to [`KEPT_BYTES`], so a dashboard's narrowed reads skip the
+//! kept, up to `KEPT_BYTES`, so a dashboard's narrowed reads skip the
 //! database), and bodies streamed to the socket as they are rendered.
 //!
 //! Memory per read in flight: at most `result::table::BLOCK_VALUES` decoded values
-//! (8 MiB) plus [`CHUNK_BYTES`] x ([`CHUNKS_IN_FLIGHT`] + 1) of rendered bytes
+//! (8 MiB) plus `CHUNK_BYTES` x (`CHUNKS_IN_FLIGHT` + 1) of rendered bytes
 //! (1.25 MiB) and one JSON fragment being memoised
 //! (`result::json::MEMO_FRAGMENT_BYTES`, 4 MiB), whatever the result's size; a
 //! compressed stored result is held once however many read it at a time, with
 //! at most `codec::MEMO_BYTES` (16 MiB) of its memoised fragments, counted in
-//! [`KEPT_BYTES`].
+//! `KEPT_BYTES`.
 
 use std::collections::{HashMap, VecDeque};
 use std::io::{self, Write};
@@ -33,16 +33,16 @@ use crate::result::codec::StoredResult;
 use crate::result::error::RenderError;
 
 /// Rendered bytes sent to the socket at a time.
-pub const CHUNK_BYTES: usize = 256 * 1024;
+pub(crate) const CHUNK_BYTES: usize = 256 * 1024;
 /// Chunks rendered ahead of the socket.
-pub const CHUNKS_IN_FLIGHT: usize = 4;
+pub(crate) const CHUNKS_IN_FLIGHT: usize = 4;
 /// Seconds a client is asked to wait when every read slot is taken.
 const RETRY_AFTER_S: u64 = 1;
 /// Longest wait for the socket to take one chunk ([`CHUNK_BYTES`]): a read
 /// slower than 256 KiB in 30 s (8.7 kB/s) is ended and its slot freed.
-pub const SEND_DEADLINE: Duration = Duration::from_secs(30);
+pub(crate) const SEND_DEADLINE: Duration = Duration::from_secs(30);
 /// Compressed bytes of recently read results kept open after their reads end.
-pub const KEPT_BYTES: usize = 64 << 20;
+pub(crate) const KEPT_BYTES: usize = 64 << 20;
 
 /// Result reads in flight and the stored results they share.
 pub struct Reads {
@@ -218,11 +218,11 @@ impl Write for ChunkWriter {
 }
 
 /// A response body rendered by `render` on a blocking thread while the socket
-/// takes it, at most [`CHUNKS_IN_FLIGHT`] chunks ahead. An error before the
+/// takes it, at most `CHUNKS_IN_FLIGHT` chunks ahead. An error before the
 /// first chunk is returned as the error response (invalid narrowing is found
 /// before anything is written); one after it aborts the body. `slot` is held
 /// until the body is rendered, the client goes away or it stalls (no chunk
-/// taken within [`SEND_DEADLINE`]: the body then ends in an error, so the
+/// taken within `SEND_DEADLINE`: the body then ends in an error, so the
 /// response is cut, never seen as complete).
 pub async fn stream<F>(slot: Slot, render: F) -> Result<Body, ApiError>
 where

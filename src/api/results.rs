@@ -1,5 +1,5 @@
 //! The schema of a job's JSON result: one of the registered kinds' result
-//! schemas ([`crate::jobs::kinds::kind::Definition::Result`]), which the spec
+//! schemas (`crate::jobs::kinds::kind::Definition::Result`), which the spec
 //! publishes in `components.schemas`. A result does not carry its kind at the
 //! top level, so the `oneOf` has no discriminator: the job's `kind` (and the
 //! result's `provenance.kind`) names the schema.

@@ -68,7 +68,7 @@ pub async fn me(State(state): State<AppState>, caller: Caller) -> Result<Json<Me
         (status = 413, description = "Body too large", body = Problem, content_type = "application/problem+json"),
         (status = 415, description = "Not JSON", body = Problem, content_type = "application/problem+json"),
         (status = 422, description = "Invalid name or role", body = Problem, content_type = "application/problem+json")))]
-pub async fn post_token(
+pub(crate) async fn post_token(
     State(state): State<AppState>,
     caller: Caller,
     body: Body,
@@ -123,7 +123,7 @@ pub async fn list_tokens(
     params(("id" = String, Path, description = "Token id (tok_...)")),
     responses((status = 200, description = "The revoked token", body = Token),
               (status = 404, description = "Unknown id", body = Problem, content_type = "application/problem+json")))]
-pub async fn delete_token(
+pub(crate) async fn delete_token(
     State(state): State<AppState>,
     caller: Caller,
     ApiPath(id): ApiPath<String>,

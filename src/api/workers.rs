@@ -15,7 +15,7 @@ use axum::extract::State;
 /// only the caller's own unless they are an administrator).
 #[utoipa::path(get, path = "/v1/workers", tag = "operations",
     responses((status = 200, description = "The workers", body = WorkerList)))]
-pub async fn list_workers(
+pub(crate) async fn list_workers(
     State(state): State<AppState>,
     caller: Caller,
 ) -> Result<Json<WorkerList>, ApiError> {

@@ -19,41 +19,41 @@ use crate::model::fields::{FieldError, Invalid};
 
 /// Most LP work per job: the 50-million-LP job on the 31-muscle, 7-dof cat
 /// model is 1.1e10.
-pub const MAX_LP_WORK: u64 = 20_000_000_000;
+pub(crate) const MAX_LP_WORK: u64 = 20_000_000_000;
 /// Most sampler set-up work per job: one task on 300 muscles. The Chebyshev
 /// centre's interior-point solve stops on a cancel between iterations only,
 /// and one iteration's sparse factorisation grows as muscles^3: minutes at
 /// 1,000 muscles and about 7 s at 500 (measured on 2 cores shared with
 /// several builds), so about a second at 300; the whole solve took 27 minutes
 /// at 2,000 (issue #38).
-pub const MAX_SETUP_WORK: u64 = 27_000_000;
+pub(crate) const MAX_SETUP_WORK: u64 = 27_000_000;
 /// Most walk work per job: 200 million steps (the walk-step limit) on 50 muscles.
-pub const MAX_WALK_WORK: u64 = 10_000_000_000;
+pub(crate) const MAX_WALK_WORK: u64 = 10_000_000_000;
 /// Most values in one result: 512 MiB of f64, half the 1 GB that SQLite and
 /// PostgreSQL store in one value (results are stored compressed, and a run
 /// holds its result once or twice while encoding it).
-pub const MAX_RESULT_VALUES: u64 = 64 << 20;
+pub(crate) const MAX_RESULT_VALUES: u64 = 64 << 20;
 
 /// Most LP work of a `motion_vectormap` job: its frames are independent
 /// sweeps that split over workers a few frames at a time, so no worker holds
 /// more than a chunk; the issue's 211-frame walk (43 muscles, 7 dofs) with
 /// 2,000 directions and all 43 muscles' bounds at 6 alphas (218 M LPs) is
 /// 6.6e10.
-pub const MAX_MOTION_LP_WORK: u64 = 80_000_000_000;
+pub(crate) const MAX_MOTION_LP_WORK: u64 = 80_000_000_000;
 
 /// A job's estimated cost, each with the request field that scales it.
 #[derive(Debug, Clone, Copy, Default, PartialEq, Eq)]
 pub struct Cost {
-    pub lp_work: (u64, &'static str),
+    pub(crate) lp_work: (u64, &'static str),
     /// The LP work limit when not [`MAX_LP_WORK`].
-    pub lp_limit: Option<u64>,
-    pub setup_work: (u64, &'static str),
-    pub walk_work: (u64, &'static str),
-    pub result_values: (u64, &'static str),
+    pub(crate) lp_limit: Option<u64>,
+    pub(crate) setup_work: (u64, &'static str),
+    pub(crate) walk_work: (u64, &'static str),
+    pub(crate) result_values: (u64, &'static str),
 }
 
 /// `a * b`, saturating: an estimate past u64 is past every limit.
-pub fn mul(factors: &[u64]) -> u64 {
+pub(crate) fn mul(factors: &[u64]) -> u64 {
     factors.iter().fold(1u64, |acc, &f| acc.saturating_mul(f))
 }
 
@@ -90,7 +90,7 @@ pub fn sweep(
 /// of `frames` frames (without the activations per direction, which it does
 /// not keep), and per frame its peak, counts and the range of each bound over
 /// directions (4 values per muscle and alpha).
-pub fn motion_sweep(
+pub(crate) fn motion_sweep(
     frames: usize,
     directions: usize,
     alphas: usize,

@@ -15,7 +15,7 @@ pub enum RunError {
 }
 
 /// Maps an engine error to a job failure (cancellation stays cancellation).
-pub fn engine_error(e: impl std::fmt::Display, cancelled: bool) -> RunError {
+pub(crate) fn engine_error(e: impl std::fmt::Display, cancelled: bool) -> RunError {
     if cancelled {
         RunError::Cancelled(Cancelled)
     } else {
@@ -25,7 +25,7 @@ pub fn engine_error(e: impl std::fmt::Display, cancelled: bool) -> RunError {
 
 /// Why a request (or a job's stored parameters) could not be prepared.
 #[derive(Debug, thiserror::Error)]
-pub enum PrepareError {
+pub(crate) enum PrepareError {
     /// The request is invalid: each field named.
     #[error("invalid parameters: {0}")]
     Invalid(#[from] Invalid),

@@ -18,7 +18,7 @@ pub trait Inputs: Send + Sync {
 /// The kinds report an input they cannot read as a field error (`load_document`);
 /// a store failure is no fault of the request, so the first one is also kept
 /// here, for `spec::prepare_stored` to report as what it is.
-pub struct StoreInputs<'a> {
+pub(crate) struct StoreInputs<'a> {
     store: &'a dyn Store,
     scope: Scope<'a>,
     failure: std::sync::Mutex<Option<StoreFailure>>,
@@ -34,7 +34,7 @@ impl<'a> StoreInputs<'a> {
     }
 
     /// The first store failure met while reading inputs, if any.
-    pub fn take_failure(&self) -> Option<StoreFailure> {
+    pub(crate) fn take_failure(&self) -> Option<StoreFailure> {
         self.failure
             .lock()
             .unwrap_or_else(|e| e.into_inner())
@@ -60,9 +60,9 @@ impl Inputs for StoreInputs<'_> {
 /// its text (for the log, or the reason a job failed).
 #[derive(Debug, Clone, PartialEq, Eq, thiserror::Error)]
 #[error("{message}")]
-pub struct StoreFailure {
+pub(crate) struct StoreFailure {
     /// `StoreError::is_transient`: the database unreachable, restarting or busy.
-    pub transient: bool,
+    pub(crate) transient: bool,
     pub message: String,
 }
 
@@ -87,7 +87,7 @@ impl Inputs for MemoryInputs {
 }
 
 /// Loads a stored document's canonical JSON by id (the field at `path`).
-pub async fn load_document(
+pub(crate) async fn load_document(
     kind: DocKind,
     id: &str,
     path: &str,
@@ -114,14 +114,18 @@ pub async fn load_model(id: &str, path: &str, store: &dyn Inputs) -> Result<Limb
 }
 
 /// Loads a stored motion by id (the field at `path`).
-pub async fn load_motion(id: &str, path: &str, store: &dyn Inputs) -> Result<Motion, Invalid> {
+pub(crate) async fn load_motion(
+    id: &str,
+    path: &str,
+    store: &dyn Inputs,
+) -> Result<Motion, Invalid> {
     let body = load_document(DocKind::Motion, id, path, store).await?;
     Motion::from_json_bytes(&body)
         .map_err(|e| Invalid::one(path, format!("stored motion is invalid: {e}")))
 }
 
 /// Loads a stored task by id (the field at `path`).
-pub async fn load_task(id: &str, path: &str, store: &dyn Inputs) -> Result<Task, Invalid> {
+pub(crate) async fn load_task(id: &str, path: &str, store: &dyn Inputs) -> Result<Task, Invalid> {
     let body = load_document(DocKind::Task, id, path, store).await?;
     Task::from_bytes(&body).map_err(|e| Invalid::one(path, format!("stored task is invalid: {e}")))
 }

@@ -8,7 +8,7 @@ pub mod cost;
 pub mod error;
 pub mod inputs;
 pub mod kinds;
-pub mod part_cache;
+pub(crate) mod part_cache;
 pub mod run;
 pub mod runner;
 pub mod spec;

@@ -12,14 +12,14 @@ use crate::store::ChunkRecord;
 
 /// Most bytes kept: three 100,000-direction paper sweeps' parts. Beyond it the
 /// oldest go first (their job's merge reads them from the database).
-pub const PART_CACHE_BYTES: usize = 256 << 20;
+pub(crate) const PART_CACHE_BYTES: usize = 256 << 20;
 /// Parts kept longer are dropped, at an insert or at the runner's next
 /// heartbeat (`drop_expired`). The runner frees the parts of a job that has
 /// ended (another process merged it, or it failed or was cancelled) sooner.
 pub const PART_CACHE_AGE: Duration = Duration::from_secs(600);
 
 #[derive(Default)]
-pub struct PartCache {
+pub(crate) struct PartCache {
     parts: Mutex<Parts>,
 }
 
@@ -56,7 +56,7 @@ impl PartCache {
     }
 
     /// Drops the parts kept longer than `PART_CACHE_AGE`.
-    pub fn drop_expired(&self) {
+    pub(crate) fn drop_expired(&self) {
         self.lock().shrink(PART_CACHE_AGE);
     }
 
@@ -76,7 +76,7 @@ impl PartCache {
     /// Removes and returns every kept part of `job`: ((index, start, end), bytes).
     /// Taken at once, so no insert can evict one between the caller's look and
     /// its use.
-    pub fn take_job(&self, job: &str) -> Vec<((u32, u64, u64), Vec<u8>)> {
+    pub(crate) fn take_job(&self, job: &str) -> Vec<((u32, u64, u64), Vec<u8>)> {
         let mut p = self.lock();
         let (mine, rest): (VecDeque<_>, VecDeque<_>) =
             p.entries.drain(..).partition(|(k, _, _)| k.0 == job);
@@ -89,12 +89,13 @@ impl PartCache {
 
     /// Forgets every kept part of `job` (it ended, here or elsewhere); returns
     /// the bytes freed.
-    pub fn forget(&self, job: &str) -> usize {
+    pub(crate) fn forget(&self, job: &str) -> usize {
         self.take_job(job).iter().map(|(_, b)| b.len()).sum()
     }
 
     /// Bytes kept.
-    pub fn bytes(&self) -> usize {
+    #[cfg(test)]
+    fn bytes(&self) -> usize {
         self.lock().bytes
     }
 }

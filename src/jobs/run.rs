@@ -29,7 +29,7 @@ pub fn run(
 }
 
 /// Adds the provenance (job, parameters, versions, timings) to a result's metadata.
-pub fn with_provenance(
+pub(crate) fn with_provenance(
     doc: &mut ResultDoc,
     spec: &JobSpec,
     id: &str,
@@ -53,12 +53,12 @@ pub fn with_provenance(
 
 /// The chunks of a job, in order; None when it runs whole (its kind does
 /// not split, or it fits one chunk).
-pub fn plan(spec: &JobSpec, size: ChunkSize) -> Option<Vec<ChunkPlan>> {
+pub(crate) fn plan(spec: &JobSpec, size: ChunkSize) -> Option<Vec<ChunkPlan>> {
     spec.split()?.plan(size)
 }
 
 /// Computes one chunk of a split job: its partial result, encoded.
-pub fn run_chunk(
+pub(crate) fn run_chunk(
     spec: &JobSpec,
     chunk: &ChunkRecord,
     control: &Control,

@@ -20,7 +20,7 @@ use crate::store::{Scope, Store};
 pub const ENGINE_REVISION: u32 = 2;
 
 /// A validated job, ready to run (its kind's [`Job`]).
-pub type JobSpec = Box<dyn Job>;
+pub(crate) type JobSpec = Box<dyn Job>;
 
 /// A request after validation.
 #[derive(Debug)]
@@ -68,7 +68,7 @@ pub async fn prepare(body: &Value, store: &dyn Inputs) -> Result<Prepared, Inval
 
 /// [`prepare`] with the inputs read from `store` within `scope`, telling an
 /// invalid request from a store that failed while reading its inputs.
-pub async fn prepare_stored(
+pub(crate) async fn prepare_stored(
     body: &Value,
     store: &dyn Store,
     scope: Scope<'_>,

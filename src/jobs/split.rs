@@ -3,7 +3,7 @@
 //! of a sweep, Monte Carlo iterations, sampler chains), plans the chunks,
 //! computes one, and merges all their partial results into the result of the
 //! job run whole ([`Split`]). `jobs::run` dispatches through the trait; a
-//! chunk's partial result is a stored result of its own ([`encode_part`]).
+//! chunk's partial result is a stored result of its own (`encode_part`).
 
 use std::time::Instant;
 
@@ -18,7 +18,7 @@ use crate::store::{ChunkPlan, ChunkRecord};
 
 /// LP solves per direction of the paper's sweep: the max-force LP and the
 /// lower and upper bounds of 31 muscles at 6 alphas, 1 + 2 * 31 * 6.
-pub const PAPER_LPS_PER_DIRECTION: u64 = 373;
+pub(crate) const PAPER_LPS_PER_DIRECTION: u64 = 373;
 
 /// LP solves per chunk of a sweep unless configured: 32,768 directions of the
 /// paper's sweep, about a second on 2 cores, so a lost worker costs little
@@ -31,7 +31,7 @@ pub const DEFAULT_CHUNK_ITERATIONS: u64 = 1000;
 
 /// Most chunks of one Monte Carlo job (chunks grow to fit): bounds the partial
 /// results stored at once (a fibre-velocity chunk keeps its histograms).
-pub const MAX_MC_CHUNKS: u64 = 32;
+pub(crate) const MAX_MC_CHUNKS: u64 = 32;
 
 /// Why chunks could not be planned or merged.
 #[derive(Debug, Clone, PartialEq, Eq, thiserror::Error)]
@@ -112,7 +112,7 @@ impl Default for ChunkSize {
 /// Cuts iterations 0..n into chunks of `per` (a multiple of `step`) or more,
 /// at most [`MAX_MC_CHUNKS`] of them; None when one chunk holds them all.
 /// Chunk units are `units(range)`.
-pub fn iteration_ranges(
+pub(crate) fn iteration_ranges(
     n: u64,
     per: u64,
     step: u64,
@@ -148,7 +148,7 @@ pub trait Split {
     fn plan(&self, size: ChunkSize) -> Option<Vec<ChunkPlan>>;
     /// The end of the range the chunks cover.
     fn extent(&self) -> u64;
-    /// One chunk's partial result, encoded ([`encode_part`]).
+    /// One chunk's partial result, encoded (`encode_part`).
     fn run_chunk(&self, chunk: &ChunkRecord, control: &Control) -> Result<Vec<u8>, RunError>;
     /// The job's result, without provenance, from the parts of all chunks in
     /// order (checked to cover `0..extent()`).
@@ -204,7 +204,7 @@ impl Part {
 
 /// The chunks covering `0..n` (in order), opened (in parallel: a
 /// sweep's parts are large).
-pub fn open_parts(
+pub(crate) fn open_parts(
     chunks: Vec<(ChunkRecord, Option<Vec<u8>>)>,
     n: u64,
 ) -> Result<Vec<Part>, ChunkError> {
@@ -225,7 +225,7 @@ pub fn open_parts(
 }
 
 /// Encodes a chunk's partial result with its compute time since `t0`.
-pub fn encode_part(mut doc: ResultDoc, t0: Instant) -> Vec<u8> {
+pub(crate) fn encode_part(mut doc: ResultDoc, t0: Instant) -> Vec<u8> {
     doc.meta = json!({"compute_s": t0.elapsed().as_secs_f64()});
     doc.encode()
 }

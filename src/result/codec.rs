@@ -1,6 +1,6 @@
 //! Compact result encoding: a JSON header (metadata, provenance, small fields) and
 //! named f64 arrays (their names are `result::layout::Field` keys), each compressed
-//! as zstd frames of at most [`FRAME_VALUES`] values, so a narrowed read
+//! as zstd frames of at most `FRAME_VALUES` values, so a narrowed read
 //! (`?muscles=sol`) decompresses only the arrays it needs and a streamed read
 //! holds one frame of an array at a time.
 //!
@@ -32,7 +32,7 @@ const MAGIC: &[u8; 4] = b"MFR2";
 const MAGIC_UNCHECKED: &[u8; 4] = b"MFR1";
 /// Values per frame: 64 KiB decoded, small enough to hold one per column of a
 /// streamed table, large enough to compress the bound maps well.
-pub const FRAME_VALUES: usize = 8192;
+pub(crate) const FRAME_VALUES: usize = 8192;
 
 #[derive(Debug, thiserror::Error)]
 pub enum CodecError {
@@ -69,7 +69,7 @@ enum Values {
     Frames(Frames),
 }
 
-/// An array's values compressed into frames of [`FRAME_VALUES`] ([`FrameCoder`]).
+/// An array's values compressed into frames of `FRAME_VALUES` (`FrameCoder`).
 #[derive(Debug, Clone)]
 pub struct Frames {
     len: usize,
@@ -79,7 +79,7 @@ pub struct Frames {
 /// Compresses arrays into frames; one per thread, reused for its frames
 /// (creating a zstd context per 64 KiB frame cost about as much as
 /// compressing it).
-pub struct FrameCoder(zstd::bulk::Compressor<'static>);
+pub(crate) struct FrameCoder(zstd::bulk::Compressor<'static>);
 
 impl FrameCoder {
     pub fn new() -> Self {
@@ -172,7 +172,7 @@ impl ResultDoc {
     }
 
     /// An array whose values are `buffer[range]`, without copying them.
-    pub fn push_shared(
+    pub(crate) fn push_shared(
         &mut self,
         field: Field,
         shape: Vec<usize>,
@@ -190,7 +190,7 @@ impl ResultDoc {
     }
 
     /// An array already compressed into its frames.
-    pub fn push_frames(&mut self, field: Field, shape: Vec<usize>, frames: Frames) {
+    pub(crate) fn push_frames(&mut self, field: Field, shape: Vec<usize>, frames: Frames) {
         debug_assert_eq!(shape.iter().product::<usize>(), frames.len);
         self.arrays.push(Array {
             field,
@@ -303,7 +303,7 @@ fn decompress(bytes: &[u8], out: &mut [f64]) -> Result<(), String> {
 }
 
 /// Most bytes of rendered fragments one opened result keeps ([`StoredResult::memo`]).
-pub const MEMO_BYTES: usize = 16 << 20;
+pub(crate) const MEMO_BYTES: usize = 16 << 20;
 
 /// A stored result opened for reading; arrays are decoded on demand, each from
 /// its own frame, so a narrowed read decompresses only what it renders.
@@ -367,7 +367,7 @@ impl StoredResult {
 
     /// Bytes this opened result holds: the stored (compressed) result and its
     /// memoised fragments.
-    pub fn stored_bytes(&self) -> usize {
+    pub(crate) fn stored_bytes(&self) -> usize {
         self.bytes.len() + self.memo_lock().bytes
     }
 
@@ -377,7 +377,7 @@ impl StoredResult {
     }
 
     /// The fragment `key` rendered by `render`, kept for later reads of this
-    /// result while the kept fragments total at most [`MEMO_BYTES`] (beyond
+    /// result while the kept fragments total at most `MEMO_BYTES` (beyond
     /// that it is rendered each time). For the parts of a rendering that do
     /// not depend on the narrowing, so each read renders only what it selects.
     pub fn memo<E>(
@@ -457,7 +457,7 @@ impl StoredResult {
 
     /// `range`, decoded into `buf` (reused across calls): the values are the
     /// returned slice of it.
-    pub fn range_into<'b>(
+    pub(crate) fn range_into<'b>(
         &self,
         field: &Field,
         range: Range<usize>,

@@ -17,7 +17,7 @@ use super::table::{BLOCK_VALUES, blocks};
 use crate::model::fields::Invalid;
 
 /// A JSON object written member by member to `w`.
-pub struct JsonObject<'w> {
+pub(crate) struct JsonObject<'w> {
     w: &'w mut dyn Write,
     empty: bool,
 }
@@ -53,7 +53,7 @@ impl<'w> JsonObject<'w> {
 /// A number as serde_json writes it (`null` when not finite), appended to a
 /// buffer: the JSON of a block of values is built in memory and written at
 /// once, rather than through two dynamic `write` calls per number.
-pub fn write_f64(buf: &mut Vec<u8>, x: f64) {
+pub(crate) fn write_f64(buf: &mut Vec<u8>, x: f64) {
     if x.is_finite() {
         CompactFormatter
             .write_f64(buf, x)
@@ -65,7 +65,7 @@ pub fn write_f64(buf: &mut Vec<u8>, x: f64) {
 
 /// Bytes of the JSON of one frame of numbers, reserved ahead (ryu writes at
 /// most 24 bytes per f64, and a comma).
-pub const FRAME_JSON_BYTES: usize = FRAME_VALUES * 25;
+pub(crate) const FRAME_JSON_BYTES: usize = FRAME_VALUES * 25;
 
 /// The values `range` of an array as a JSON array, `each` writing one value.
 pub fn series(
@@ -95,14 +95,14 @@ pub fn series(
 
 /// Largest fragment rendered in memory to be memoised (about 170,000 numbers);
 /// larger ones are streamed each time, so a read's memory stays bounded.
-pub const MEMO_FRAGMENT_BYTES: usize = 4 << 20;
+pub(crate) const MEMO_FRAGMENT_BYTES: usize = 4 << 20;
 
 /// Writes the JSON that `render` writes for `values` values, memoised in the
 /// opened result under `key` ([`StoredResult::memo`]) when it is small enough.
 /// For the parts of a result that every read serves whatever its narrowing
 /// (directions, max force, statuses), so repeated narrowed reads render only
 /// the muscles and alphas they select.
-pub fn memoised(
+pub(crate) fn memoised(
     w: &mut dyn Write,
     r: &StoredResult,
     key: &str,
@@ -151,7 +151,7 @@ fn write_status(buf: &mut Vec<u8>, code: f64) {
 }
 
 /// A (rows, width) array as a JSON array of rows.
-pub fn matrix_rows(
+pub(crate) fn matrix_rows(
     w: &mut dyn Write,
     r: &StoredResult,
     field: &Field,
@@ -186,7 +186,7 @@ pub fn directions(w: &mut dyn Write, r: &StoredResult) -> Result<(), RenderError
     memoised(w, r, "json:directions", n, |w| matrix_rows(w, r, &field, 3))
 }
 
-pub fn write_row(buf: &mut Vec<u8>, row: &[f64]) {
+pub(crate) fn write_row(buf: &mut Vec<u8>, row: &[f64]) {
     buf.push(b'[');
     for (j, &x) in row.iter().enumerate() {
         if j > 0 {
@@ -199,7 +199,7 @@ pub fn write_row(buf: &mut Vec<u8>, row: &[f64]) {
 
 /// Rows `0..rows` of columns stored as separate arrays, as a JSON array of
 /// rows, a block of rows at a time.
-pub fn column_rows(
+pub(crate) fn column_rows(
     w: &mut dyn Write,
     r: &StoredResult,
     columns: &[Field],
@@ -265,7 +265,7 @@ pub fn provenance(r: &StoredResult) -> Value {
     p
 }
 
-pub fn status_name(code: f64) -> &'static str {
+pub(crate) fn status_name(code: f64) -> &'static str {
     match code as u8 {
         0 => "ok",
         1 => "infeasible",
@@ -276,7 +276,7 @@ pub fn status_name(code: f64) -> &'static str {
 
 /// How a kind narrows its result stored whole by `?muscles=`: the result
 /// restricted to the named muscles (or an error naming the fault).
-pub type NarrowMuscles = fn(&Value, &[String]) -> Result<Value, Invalid>;
+pub(crate) type NarrowMuscles = fn(&Value, &[String]) -> Result<Value, Invalid>;
 
 /// A result stored whole in the header (small kinds) with its provenance,
 /// like every other result. `by_muscle` narrows it by `?muscles=` where the
@@ -309,7 +309,7 @@ pub fn whole(
 }
 
 /// Writes [`whole`] to `w`.
-pub fn write_whole(
+pub(crate) fn write_whole(
     kind: &str,
     r: &StoredResult,
     n: &Narrowing,

@@ -15,7 +15,7 @@ pub enum Bound {
 }
 
 impl Bound {
-    pub const BOTH: [Bound; 2] = [Bound::Lower, Bound::Upper];
+    pub(crate) const BOTH: [Bound; 2] = [Bound::Lower, Bound::Upper];
 
     pub fn name(self) -> &'static str {
         match self {
@@ -37,7 +37,7 @@ pub enum Stat {
 }
 
 impl Stat {
-    pub const BOTH: [Stat; 2] = [Stat::Mean, Stat::Sd];
+    pub(crate) const BOTH: [Stat; 2] = [Stat::Mean, Stat::Sd];
 
     pub fn name(self) -> &'static str {
         match self {
@@ -177,7 +177,7 @@ pub enum Field {
 
 impl Field {
     /// The fields without parameters.
-    pub const UNIT: [Field; 14] = [
+    pub(crate) const UNIT: [Field; 14] = [
         Field::Directions,
         Field::LatDeg,
         Field::LonDeg,

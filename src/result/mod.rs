@@ -6,7 +6,7 @@
 //! as CSV, NPY (`table`) and NPZ (`npz`).
 //!
 //! Everything is written to an `io::Write` as the stored frames are decoded: a
-//! render holds at most [`table::BLOCK_VALUES`] decoded values (8 MiB) at a
+//! render holds at most `table::BLOCK_VALUES` decoded values (8 MiB) at a
 //! time, plus the results stored whole as JSON (small kinds), whatever the
 //! result's size. Invalid narrowing is reported before the first byte is
 //! written. What a kind's JSON and table hold is the kind's own

@@ -59,7 +59,7 @@ impl Narrowing {
     }
 
     /// Indices of the selected muscles among `available` (all when not narrowed).
-    pub fn muscle_indices(&self, available: &[String]) -> Result<Vec<usize>, Invalid> {
+    pub(crate) fn muscle_indices(&self, available: &[String]) -> Result<Vec<usize>, Invalid> {
         let Some(want) = &self.muscles else {
             return Ok((0..available.len()).collect());
         };
@@ -88,7 +88,7 @@ impl Narrowing {
     }
 
     /// Indices of the selected alphas among `available` (matched to 1e-9).
-    pub fn alpha_indices(&self, available: &[f64]) -> Result<Vec<usize>, Invalid> {
+    pub(crate) fn alpha_indices(&self, available: &[f64]) -> Result<Vec<usize>, Invalid> {
         let Some(want) = &self.alphas else {
             return Ok((0..available.len()).collect());
         };

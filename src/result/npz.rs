@@ -55,7 +55,7 @@ impl Write for Crc {
 /// and `columns.npy`, its column names, so the names travel in the body. The
 /// table is rendered twice, first for its CRC-32 (the local header precedes
 /// the data), so the archive is streamed in bounded memory.
-pub fn write_npz(t: &Table, r: &StoredResult, w: &mut dyn Write) -> Result<(), RenderError> {
+pub(crate) fn write_npz(t: &Table, r: &StoredResult, w: &mut dyn Write) -> Result<(), RenderError> {
     let data_len = table_npy_header(t).len() + t.rows() * t.names().len() * 8;
     let names = names_npy(t.names());
     let size = [("data.npy", data_len), ("columns.npy", names.len())]

@@ -11,7 +11,7 @@ use super::layout::Field;
 
 /// Most decoded values a render holds at once (a table's block of rows, or
 /// the activation columns of a block of directions).
-pub const BLOCK_VALUES: usize = 1 << 20;
+pub(crate) const BLOCK_VALUES: usize = 1 << 20;
 
 /// Blocks of at most `block` positions covering `range`, aligned to `block`.
 pub fn blocks(range: Range<usize>, block: usize) -> impl Iterator<Item = Range<usize>> {
@@ -132,7 +132,7 @@ impl Table {
 }
 
 /// CSV with a header row; NaN as an empty cell.
-pub fn write_csv(t: &Table, r: &StoredResult, w: &mut dyn Write) -> Result<(), RenderError> {
+pub(crate) fn write_csv(t: &Table, r: &StoredResult, w: &mut dyn Write) -> Result<(), RenderError> {
     writeln!(w, "{}", t.names.join(","))?;
     t.for_each_row(r, |row| {
         for (i, &x) in row.iter().enumerate() {
@@ -149,12 +149,12 @@ pub fn write_csv(t: &Table, r: &StoredResult, w: &mut dyn Write) -> Result<(), R
 }
 
 /// The NPY v1.0 header of the float64 table (rows, columns).
-pub fn table_npy_header(t: &Table) -> Vec<u8> {
+pub(crate) fn table_npy_header(t: &Table) -> Vec<u8> {
     npy_header("<f8", &format!("({}, {})", t.rows, t.names.len()))
 }
 
 /// NPY v1.0: a C-order float64 array of shape (rows, columns).
-pub fn write_npy(t: &Table, r: &StoredResult, w: &mut dyn Write) -> Result<(), RenderError> {
+pub(crate) fn write_npy(t: &Table, r: &StoredResult, w: &mut dyn Write) -> Result<(), RenderError> {
     w.write_all(&table_npy_header(t))?;
     let mut buf = Vec::with_capacity(t.names.len() * 8);
     t.for_each_row(r, |row| {
@@ -168,7 +168,7 @@ pub fn write_npy(t: &Table, r: &StoredResult, w: &mut dyn Write) -> Result<(), R
 
 /// An NPY v1.0 header: magic, header dict (`descr`, C order, `shape`) padded
 /// with spaces to a multiple of 64 bytes and ending in a newline; the data follows.
-pub fn npy_header(descr: &str, shape: &str) -> Vec<u8> {
+pub(crate) fn npy_header(descr: &str, shape: &str) -> Vec<u8> {
     let mut header = format!("{{'descr': '{descr}', 'fortran_order': False, 'shape': {shape}, }}");
     let total = 10 + header.len() + 1;
     header.push_str(&" ".repeat((64 - total % 64) % 64));

@@ -42,70 +42,6 @@ pub trait Health: Send + Sync + 'static {
     async fn oldest_queued(&self) -> Result<Option<String>, StoreError>;
 }
 
-/// Implements [`Health`] for a store with a `pool` field, whose migrations are
-/// `$migrator` (a `sqlx::migrate::Migrator`).
-macro_rules! health {
-    ($store:ty, $migrator:expr) => {
-        #[async_trait::async_trait]
-        impl $crate::store::health::Health for $store {
-            async fn readiness(
-                &self,
-            ) -> Result<$crate::store::health::Readiness, $crate::store::error::StoreError> {
-                use sqlx::{ConnectOptions, Connection};
-                let mut conn = self.pool.connect_options().connect().await?;
-                let applied: Vec<i64> =
-                    sqlx::query_scalar("SELECT version FROM _sqlx_migrations WHERE success")
-                        .fetch_all(&mut conn)
-                        .await?;
-                conn.close().await?;
-                let expected: Vec<i64> = $migrator
-                    .iter()
-                    .filter(|m| m.migration_type.is_up_migration())
-                    .map(|m| m.version)
-                    .collect();
-                let present = expected.iter().filter(|v| applied.contains(v)).count();
-                Ok(if present == expected.len() {
-                    $crate::store::health::Readiness::Ready
-                } else {
-                    $crate::store::health::Readiness::Migrating {
-                        applied: present as u64,
-                        expected: expected.len() as u64,
-                    }
-                })
-            }
-
-            async fn job_counts(
-                &self,
-            ) -> Result<Vec<(String, String, u64)>, $crate::store::error::StoreError> {
-                let rows: Vec<(String, String, i64)> = sqlx::query_as(
-                    "SELECT kind, status, COUNT(*) FROM jobs GROUP BY kind, status ORDER BY kind, status",
-                )
-                .fetch_all(&self.pool)
-                .await?;
-                Ok(rows.into_iter().map(|(k, s, n)| (k, s, n.max(0) as u64)).collect())
-            }
-
-            async fn oldest_queued(&self) -> Result<Option<String>, $crate::store::error::StoreError> {
-                // First in queue order (the index on status, seq).
-                Ok(sqlx::query_scalar(
-                    "SELECT created_at FROM jobs WHERE status = 'queued' ORDER BY seq LIMIT 1",
-                )
-                .fetch_optional(&self.pool)
-                .await?)
-            }
-
-            fn pool_use(&self) -> $crate::store::health::PoolUse {
-                $crate::store::health::PoolUse {
-                    open: self.pool.size(),
-                    idle: self.pool.num_idle() as u32,
-                    max: self.pool.options().get_max_connections(),
-                }
-            }
-        }
-    };
-}
-pub(super) use health;
-
 /// SQLSTATE classes and codes of PostgreSQL errors that pass: the connection
 /// was lost (class 08), the server is shutting down or starting (57P01 admin
 /// shutdown, 57P02 crash shutdown, 57P03 cannot connect now), too many
@@ -120,7 +56,7 @@ impl StoreError {
     /// True for failures that a retry after a pause can cure: the database
     /// unreachable, restarting or busy. False for everything else (a constraint,
     /// corrupt data, a value the database refuses), which retrying would repeat.
-    pub fn is_transient(&self) -> bool {
+    pub(crate) fn is_transient(&self) -> bool {
         match self {
             StoreError::Database(e) => transient_sqlx(e),
             StoreError::Migration(sqlx::migrate::MigrateError::Execute(e)) => transient_sqlx(e),

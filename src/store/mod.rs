@@ -2,7 +2,8 @@
 //! interface (`Store`, the sum of the capabilities `Documents`, `Queue`,
 //! `Workers` and `Tokens`) with two backends: embedded SQLite (one machine) and
 //! PostgreSQL (many API and worker processes on many hosts). Both run the same
-//! SQL (`sql::sql_store!`), so the same job code and leases work on both.
+//! SQL (`sql`, over each backend's `sql::Backend`), so the same job code and
+//! leases work on both.
 //!
 //! Work is claimed under a lease: the claimer's `worker_id` and a `lease_until`
 //! that its heartbeat extends. A worker that stops heartbeating (kill -9, host
@@ -27,7 +28,8 @@ use serde_json::Value;
 use crate::access::Role;
 pub use crate::access::Scope;
 pub use error::StoreError;
-pub use health::{Health, PoolUse, Readiness};
+pub use health::Health;
+pub use health::{PoolUse, Readiness};
 
 /// Kind of stored input document.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -98,7 +100,7 @@ impl JobStatus {
         })
     }
 
-    pub fn is_finished(self) -> bool {
+    pub(crate) fn is_finished(self) -> bool {
         matches!(
             self,
             JobStatus::Succeeded | JobStatus::Failed | JobStatus::Cancelled | JobStatus::Expired
@@ -122,7 +124,7 @@ pub struct JobRecord {
     pub attempts: u32,
     pub created_at: String,
     pub started_at: Option<String>,
-    pub finished_at: Option<String>,
+    pub(crate) finished_at: Option<String>,
     /// Split into chunks (computed by several workers, then merged).
     pub split: bool,
 }
@@ -131,10 +133,10 @@ pub struct JobRecord {
 #[derive(Debug, Clone, Copy, Default, PartialEq, Eq)]
 pub struct SplitState {
     /// A worker process other than the asking one heartbeated within the window.
-    pub others_live: bool,
+    pub(crate) others_live: bool,
     /// The job has chunks: it was split before it was queued again (splitting it
     /// again keeps their finished parts, `plan_chunks`).
-    pub has_chunks: bool,
+    pub(crate) has_chunks: bool,
 }
 
 /// What `submit_job` did.
@@ -170,12 +172,12 @@ pub enum Put {
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub struct SubmitLimits {
     /// Most queued jobs in all.
-    pub max_queued: u64,
+    pub(crate) max_queued: u64,
     /// Most queued plus running jobs of the submitter (None: no limit).
-    pub max_active_per_owner: Option<u64>,
+    pub(crate) max_active_per_owner: Option<u64>,
     /// The submitter's storage quota: no new job (nor a share of an existing
     /// one) once they hold this many bytes (None: no quota).
-    pub max_owner_bytes: Option<u64>,
+    pub(crate) max_owner_bytes: Option<u64>,
 }
 
 /// A bearer token as stored (never its secret).
@@ -245,7 +247,7 @@ pub struct WorkerInfo {
     pub host: String,
     pub pid: u32,
     /// Unix milliseconds.
-    pub started_at_ms: i64,
+    pub(crate) started_at_ms: i64,
 }
 
 /// A worker as stored, for `GET /v1/workers`.
@@ -253,9 +255,9 @@ pub struct WorkerInfo {
 pub struct WorkerRecord {
     pub info: WorkerInfo,
     /// Unix milliseconds of the last heartbeat.
-    pub last_heartbeat_ms: i64,
+    pub(crate) last_heartbeat_ms: i64,
     /// Milliseconds since the last heartbeat, by the database's clock.
-    pub heartbeat_age_ms: i64,
+    pub(crate) heartbeat_age_ms: i64,
     /// What it holds: [{"job": id, "chunk": index or null}].
     pub current: Value,
 }
@@ -481,22 +483,23 @@ pub trait Store: Documents + Queue + Workers + Tokens + Keeping + Health {}
 
 impl<T: Documents + Queue + Workers + Tokens + Keeping + Health + ?Sized> Store for T {}
 
-pub use keep::{DocDeleted, Holding, Keeping, Usage, expire_loop};
+pub use keep::{DocDeleted, Usage};
+pub use keep::{Keeping, expire_loop};
 
 /// Current Unix time in milliseconds.
-pub fn now_ms() -> i64 {
+pub(crate) fn now_ms() -> i64 {
     std::time::SystemTime::now()
         .duration_since(std::time::UNIX_EPOCH)
         .map_or(0, |d| d.as_millis() as i64)
 }
 
 /// Current UTC time in RFC 3339 with milliseconds.
-pub fn now_rfc3339() -> String {
+pub(crate) fn now_rfc3339() -> String {
     rfc3339_from_ms(now_ms())
 }
 
 /// Unix milliseconds as UTC RFC 3339 with milliseconds.
-pub fn rfc3339_from_ms(unix_ms: i64) -> String {
+pub(crate) fn rfc3339_from_ms(unix_ms: i64) -> String {
     let secs = unix_ms.div_euclid(1000);
     let ms = unix_ms.rem_euclid(1000);
     let (days, rem) = (secs.div_euclid(86_400), secs.rem_euclid(86_400));
@@ -525,7 +528,7 @@ fn civil_from_days(z: i64) -> (i64, u32, u32) {
 
 /// Unix milliseconds of a UTC RFC 3339 time as [`rfc3339_from_ms`] writes it
 /// (`YYYY-MM-DDTHH:MM:SS.mmmZ`); None for any other text.
-pub fn ms_from_rfc3339(t: &str) -> Option<i64> {
+pub(crate) fn ms_from_rfc3339(t: &str) -> Option<i64> {
     let b = t.as_bytes();
     if b.len() != 24
         || b[4] != b'-'

@@ -12,30 +12,39 @@ use std::time::Duration;
 use sqlx::postgres::{PgConnectOptions, PgConnection, PgPoolOptions};
 use sqlx::{Connection, PgPool};
 
-use super::health::health;
-use super::keep::keep_store;
-use super::sql::{Dialect, sql_store};
+use super::sql::{Backend, Dialect};
 
 /// This build's migrations (applied at open, checked by `/readyz`).
 static MIGRATOR: sqlx::migrate::Migrator = sqlx::migrate!("./migrations/postgres");
 
-pub struct PgStore {
+pub(crate) struct PgStore {
     pool: PgPool,
 }
 
-/// PostgreSQL's spelling: claims lock their row with SKIP LOCKED (see `sql`),
-/// leases run on the database's clock (`mf_now_ms`, migrations/postgres).
-const DIALECT: Dialect = Dialect {
-    now: "mf_now_ms()",
-    skip_locked: " FOR UPDATE SKIP LOCKED",
-    for_update: " FOR UPDATE",
-    begin: "BEGIN",
-    // The key is "mfsubmit" in ASCII; held until the submit commits.
-    submit_lock: Some("SELECT pg_advisory_xact_lock(7883115145758337396)"),
-    empty_blob: "''::bytea",
-    next_seq: "nextval(pg_get_serial_sequence('jobs', 'seq'))",
-    single_process: false,
-};
+impl Backend for PgStore {
+    type Db = sqlx::Postgres;
+    /// PostgreSQL's spelling: claims lock their row with SKIP LOCKED (see `sql`),
+    /// leases run on the database's clock (`mf_now_ms`, migrations/postgres).
+    const DIALECT: Dialect = Dialect {
+        now: "mf_now_ms()",
+        skip_locked: " FOR UPDATE SKIP LOCKED",
+        for_update: " FOR UPDATE",
+        begin: "BEGIN",
+        // The key is "mfsubmit" in ASCII; held until the submit commits.
+        submit_lock: Some("SELECT pg_advisory_xact_lock(7883115145758337396)"),
+        empty_blob: "''::bytea",
+        next_seq: "nextval(pg_get_serial_sequence('jobs', 'seq'))",
+        single_process: false,
+        // Autovacuum makes deleted rows' space reusable (docs/operations.md).
+        reclaim: None,
+    };
+    fn pool(&self) -> &PgPool {
+        &self.pool
+    }
+    fn migrator() -> &'static sqlx::migrate::Migrator {
+        &MIGRATOR
+    }
+}
 
 /// Bounds on every session of this process, so that no process can hold rows
 /// for long, whatever happens to it (SIGSTOP, a VM pause, a swap storm, a
@@ -53,7 +62,7 @@ const DIALECT: Dialect = Dialect {
 ///
 /// With the default 10 s lease, a job whose worker hangs inside a transaction
 /// continues on another worker within about max(lease, 5 s) + one poll.
-pub const SESSION_BOUNDS: [(&str, &str); 6] = [
+pub(crate) const SESSION_BOUNDS: [(&str, &str); 6] = [
     ("idle_in_transaction_session_timeout", "5s"),
     ("lock_timeout", "2s"),
     ("statement_timeout", "60s"),
@@ -64,7 +73,7 @@ pub const SESSION_BOUNDS: [(&str, &str); 6] = [
 
 /// Longest wait for a pooled connection: a request that needs the database
 /// while it is unreachable answers 503 after this (`StoreError::is_transient`).
-pub const ACQUIRE_TIMEOUT: Duration = Duration::from_secs(5);
+pub(crate) const ACQUIRE_TIMEOUT: Duration = Duration::from_secs(5);
 
 impl PgStore {
     /// Connects to `url` with at most `max_connections` pooled connections (each
@@ -88,8 +97,3 @@ impl PgStore {
         Ok(PgStore { pool })
     }
 }
-
-sql_store!(PgStore, sqlx::Postgres, sqlx::postgres::PgRow, DIALECT);
-// Autovacuum makes deleted rows' space reusable (docs/operations.md).
-keep_store!(PgStore, DIALECT, None);
-health!(PgStore, MIGRATOR);

@@ -17,9 +17,7 @@ use std::time::Duration;
 use sqlx::SqlitePool;
 use sqlx::sqlite::{SqliteConnectOptions, SqliteJournalMode, SqlitePoolOptions, SqliteSynchronous};
 
-use super::health::health;
-use super::keep::keep_store;
-use super::sql::{Dialect, sql_store};
+use super::sql::{Backend, Dialect};
 
 /// This build's migrations (applied at open, checked by `/readyz`).
 static MIGRATOR: sqlx::migrate::Migrator = sqlx::migrate!("./migrations/sqlite");
@@ -36,7 +34,7 @@ const CHECKPOINT_EVERY: Duration = Duration::from_millis(500);
 /// The WAL file is truncated to at most this size after a checkpoint resets it.
 const WAL_KEEP_BYTES: u64 = 64 << 20;
 
-pub struct SqliteStore {
+pub(crate) struct SqliteStore {
     pool: SqlitePool,
     checkpointer: tokio::task::JoinHandle<()>,
 }
@@ -47,18 +45,28 @@ impl Drop for SqliteStore {
     }
 }
 
-/// SQLite's spelling. One writer at a time (`BEGIN IMMEDIATE`), so claims need no
-/// row locks; one process owns the file, so leases left at start are stale.
-const DIALECT: Dialect = Dialect {
-    now: "CAST(unixepoch('subsec') * 1000 AS INTEGER)",
-    skip_locked: "",
-    for_update: "",
-    begin: "BEGIN IMMEDIATE",
-    submit_lock: None,
-    empty_blob: "X''",
-    next_seq: "(SELECT MAX(seq) + 1 FROM jobs)",
-    single_process: true,
-};
+impl Backend for SqliteStore {
+    type Db = sqlx::Sqlite;
+    /// SQLite's spelling. One writer at a time (`BEGIN IMMEDIATE`), so claims need no
+    /// row locks; one process owns the file, so leases left at start are stale.
+    const DIALECT: Dialect = Dialect {
+        now: "CAST(unixepoch('subsec') * 1000 AS INTEGER)",
+        skip_locked: "",
+        for_update: "",
+        begin: "BEGIN IMMEDIATE",
+        submit_lock: None,
+        empty_blob: "X''",
+        next_seq: "(SELECT MAX(seq) + 1 FROM jobs)",
+        single_process: true,
+        reclaim: Some("PRAGMA incremental_vacuum"),
+    };
+    fn pool(&self) -> &SqlitePool {
+        &self.pool
+    }
+    fn migrator() -> &'static sqlx::migrate::Migrator {
+        &MIGRATOR
+    }
+}
 
 impl SqliteStore {
     /// Opens (creating if needed) the database file at `path` and migrates it;
@@ -99,7 +107,3 @@ async fn checkpoint_loop(pool: SqlitePool) {
         }
     }
 }
-
-sql_store!(SqliteStore, sqlx::Sqlite, sqlx::sqlite::SqliteRow, DIALECT);
-keep_store!(SqliteStore, DIALECT, Some("PRAGMA incremental_vacuum"));
-health!(SqliteStore, MIGRATOR);

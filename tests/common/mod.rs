@@ -516,6 +516,17 @@ pub async fn get_json(c: &reqwest::Client, url: String) -> serde_json::Value {
         .expect("JSON body")
 }
 
+/// GETs `url` and returns the body as text.
+pub async fn get_text(c: &reqwest::Client, url: String) -> String {
+    c.get(url)
+        .send()
+        .await
+        .expect("GET")
+        .text()
+        .await
+        .expect("text body")
+}
+
 /// POSTs a model file's bytes as JSON; returns the response, whatever it is.
 pub async fn send_model(c: &reqwest::Client, s: &Server, bytes: Vec<u8>) -> reqwest::Response {
     c.post(s.url("/v1/models"))
@@ -718,6 +729,42 @@ pub fn paths(p: &serde_json::Value) -> Vec<String> {
         .unwrap_or_default()
 }
 
+/// The field error at `path` of a problem; panics naming `what` when it has none.
+pub fn fault_at<'a>(p: &'a serde_json::Value, path: &str, what: &str) -> &'a str {
+    p["errors"]
+        .as_array()
+        .unwrap_or_else(|| panic!("{what}: no field errors: {p}"))
+        .iter()
+        .find(|e| e["path"] == path)
+        .and_then(|e| e["message"].as_str())
+        .unwrap_or_else(|| panic!("{what}: no error at {path}: {p}"))
+}
+
+/// Submits each `(body, path, says)` and asserts a 422 whose field error at
+/// `path` contains `says`.
+pub async fn assert_rejected(
+    c: &reqwest::Client,
+    s: &Server,
+    cases: &[(serde_json::Value, &str, &str)],
+) {
+    for (body, path, says) in cases {
+        let p = problem(send_job(c, s, body).await, 422).await;
+        let message = fault_at(&p, path, &body.to_string());
+        assert!(message.contains(says), "{body}: {message}");
+    }
+}
+
+/// A JSON number as f64; panics on anything else.
+pub fn num(v: &serde_json::Value) -> f64 {
+    v.as_f64().unwrap_or_else(|| panic!("not a number: {v}"))
+}
+
+/// A result without its `provenance` (timings, hosts), to compare numbers.
+pub fn without_provenance(mut r: serde_json::Value) -> serde_json::Value {
+    r.as_object_mut().expect("an object").remove("provenance");
+    r
+}
+
 /// User + system CPU seconds of a running process (Linux /proc; 100 ticks/s).
 pub fn cpu_seconds(pid: u32) -> f64 {
     let stat = std::fs::read_to_string(format!("/proc/{pid}/stat")).unwrap_or_default();
@@ -833,4 +880,24 @@ pub fn undisturbed(dirs: usize, solver: &str) -> serde_json::Value {
             solver,
         ],
     )
+}
+
+/// CSV text as (header, rows of cells; an empty cell is NaN).
+pub fn parse_csv(text: &str) -> (Vec<String>, Vec<Vec<f64>>) {
+    let mut lines = text.lines();
+    let header = lines.next().unwrap().split(',').map(String::from).collect();
+    let rows = lines
+        .map(|l| {
+            l.split(',')
+                .map(|c| {
+                    if c.is_empty() {
+                        f64::NAN
+                    } else {
+                        c.parse().unwrap()
+                    }
+                })
+                .collect()
+        })
+        .collect();
+    (header, rows)
 }

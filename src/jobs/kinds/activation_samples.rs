@@ -7,7 +7,7 @@
 
 mod result;
 
-pub use result::{ActivationSamplesResult, task_result};
+pub use result::ActivationSamplesResult;
 
 use std::io::Write;
 
@@ -24,14 +24,13 @@ use crate::sampling::report::task_json;
 use crate::sampling::task::sample_chains;
 use crate::sampling::{SampleError, SamplerSpec, TaskSamples};
 
-pub use super::sampler::{
-    DEFAULT_BURN_IN, DEFAULT_CHAINS, DEFAULT_SEED, DEFAULT_THINNING, DEFAULT_WALK, MAX_BURN_IN,
-    MAX_CHAINS, MAX_THINNING, SamplesRequest, WalkName,
-};
+pub(crate) use super::sampler::DEFAULT_SEED;
+pub use super::sampler::{DEFAULT_BURN_IN, DEFAULT_CHAINS, DEFAULT_THINNING, DEFAULT_WALK};
+pub use super::sampler::{MAX_BURN_IN, MAX_CHAINS, MAX_THINNING, SamplesRequest, WalkName};
 
-pub const KIND: &str = "activation_samples";
+pub(crate) const KIND: &str = "activation_samples";
 
-pub struct Kind;
+pub(crate) struct Kind;
 
 /// Default samples per task (over all chains).
 pub const DEFAULT_SAMPLES: usize = 10_000;
@@ -39,13 +38,13 @@ pub const DEFAULT_SAMPLES: usize = 10_000;
 pub const MAX_SAMPLES: usize = 100_000;
 /// Most samples per job, over its tasks (the stored samples: 200,000 x 31 muscles
 /// x 8 bytes is 50 MB).
-pub const MAX_TOTAL_SAMPLES: usize = 200_000;
+pub(crate) const MAX_TOTAL_SAMPLES: usize = 200_000;
 /// Most tasks in one job.
 pub const MAX_TASKS: usize = 10;
 /// Most walk steps in one job (burn-in and kept, all chains and tasks): about
 /// two minutes of one core.
-pub const MAX_STEPS: u64 = 200_000_000;
-pub const DEFAULT_BINS: usize = 40;
+pub(crate) const MAX_STEPS: u64 = 200_000_000;
+pub(crate) const DEFAULT_BINS: usize = 40;
 pub const MAX_BINS: usize = 200;
 
 /// One task: a unit direction and a level.
@@ -219,7 +218,7 @@ impl SamplesParams {
     }
 
     /// Samples of the whole job (its Monte Carlo iterations, for per-user limits).
-    pub fn total_samples(&self) -> u64 {
+    pub(crate) fn total_samples(&self) -> u64 {
         (self.tasks.len() * self.sampler.samples) as u64
     }
 
@@ -443,7 +442,7 @@ fn result_doc(
 }
 
 /// Walk steps below which a job runs whole (about a second of one core).
-pub const SPLIT_STEPS: u64 = 2_000_000;
+pub(crate) const SPLIT_STEPS: u64 = 2_000_000;
 
 /// Split into one chunk per chain (each over every task), for jobs of two or
 /// more chains and at least [`SPLIT_STEPS`] steps; units are walk steps.

@@ -20,7 +20,7 @@ mod result;
 pub use request::{MonteCarloRequest, Request};
 pub use result::FiberVelocityResult;
 
-pub struct Kind;
+pub(crate) struct Kind;
 
 /// The engine's parameters of a checked request, defaults filled in.
 pub fn velocity_params(req: &Request) -> VelocityParams {

@@ -153,14 +153,14 @@ impl DirectionsRequest {
 
 /// A name or identifier (a model id, a muscle) without control characters
 /// ([`name_problem`]), at `path`.
-pub fn check_name(r: &mut Reader, name: &str, path: &str) {
+pub(crate) fn check_name(r: &mut Reader, name: &str, path: &str) {
     if let Some(problem) = name_problem(name) {
         r.error(path, problem);
     }
 }
 
 /// A vector whose direction is what counts: finite and non-zero, at `path`.
-pub fn check_direction(r: &mut Reader, v: &Vec3, path: &str) {
+pub(crate) fn check_direction(r: &mut Reader, v: &Vec3, path: &str) {
     let [x, y, z] = v.0;
     let norm = Vector3::new(x, y, z).norm();
     if !(norm.is_finite() && norm > 1e-12) {
@@ -233,7 +233,7 @@ const MOTION_PATHS: [&str; 9] = [
 /// Moves the paths of errors found while fitting a motion to a model to the
 /// request field they come from (`/model` or `/motion`), keeping the document
 /// path in the message.
-pub fn label_fit_errors(e: Invalid) -> Invalid {
+pub(crate) fn label_fit_errors(e: Invalid) -> Invalid {
     Invalid(
         e.0.into_iter()
             .map(|f| {

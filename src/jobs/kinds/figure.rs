@@ -59,13 +59,13 @@ pub struct FigureContext {
     /// The body of the job's `model`, when it has one and it is still stored.
     pub model: Option<Vec<u8>>,
     /// [`super::kind::JobKind::caption`] of the job's parameters.
-    pub kind_caption: Vec<String>,
+    pub(crate) kind_caption: Vec<String>,
 }
 
 impl FigureContext {
     /// `title` over the caption line; `count` is the figure's N when the
     /// job's parameters hold none.
-    pub fn heading(&self, title: impl Into<String>, count: Option<String>) -> Heading {
+    pub(crate) fn heading(&self, title: impl Into<String>, count: Option<String>) -> Heading {
         let name_of = |id: &str| {
             self.names
                 .iter()
@@ -86,7 +86,7 @@ impl FigureContext {
 }
 
 /// Draws a figure of size (width, height) pixels as SVG.
-pub type Draw =
+pub(crate) type Draw =
     fn(&FigureContext, &StoredResult, &FigureQuery, (u32, u32)) -> Result<String, RenderError>;
 
 /// One figure of a kind.
@@ -95,7 +95,7 @@ pub struct Figure {
     pub name: &'static str,
     /// Its size in pixels when the query gives none (it may depend on the
     /// result, e.g. one row per muscle, and on the query).
-    pub default_size: fn(&StoredResult, &FigureQuery) -> (u32, u32),
+    pub(crate) default_size: fn(&StoredResult, &FigureQuery) -> (u32, u32),
     pub draw: Draw,
 }
 

@@ -5,6 +5,7 @@ use super::fields::{DirectionsRequest, LimitsRequest, check_name, limits};
 use super::prelude::*;
 use super::request::Validate;
 use super::results::WithProvenance;
+use super::whole_table::{self, not_narrowed, vector_columns};
 use crate::feasibility::ForceMonteCarlo as Distribution;
 use crate::feasibility::montecarlo::MAX_CELLS;
 use crate::feasibility::{ForceMonteCarloParams, ForceProblem, MonteCarloSpec, force_monte_carlo};
@@ -13,10 +14,10 @@ use crate::model::LimbModel;
 
 mod chunks;
 
-pub struct Kind;
+pub(crate) struct Kind;
 
 /// Default seed of the random factors.
-pub const DEFAULT_SEED: u64 = 1;
+pub(crate) const DEFAULT_SEED: u64 = 1;
 
 /// A `force_monte_carlo` job: `iterations` perturbed models, each moment arm
 /// scaled by U[1 - s, 1 + s) with s = `moment_arm_spread` (and each maximum
@@ -86,6 +87,10 @@ impl JobKind for Kind {
 
     fn defaults(&self) -> Value {
         json!({"max_force_spread": 0.0, "seed": DEFAULT_SEED, "activation_limits": {}})
+    }
+
+    fn table(&self) -> Option<TableForm> {
+        Some(table)
     }
 
     /// In chunks of iterations (`chunks.rs` next to this file).
@@ -212,7 +217,7 @@ mod tests {
 #[derive(Serialize, ToSchema)]
 #[serde(deny_unknown_fields)]
 #[schema(as = ForceMonteCarlo)]
-pub struct Report {
+pub(crate) struct Report {
     /// Unit directions d, (n, 3).
     #[schema(value_type = Vec<super::fields::Vec3>)]
     pub directions: Vec<[f64; 3]>,
@@ -248,7 +253,7 @@ pub struct Report {
     /// max |M_k - M_last| / M_last over the last 10 iterations' running means
     /// (the paper's convergence criterion); null with 10 iterations or fewer.
     #[schema(required = true)]
-    pub convergence_last_10: Option<f64>,
+    pub(crate) convergence_last_10: Option<f64>,
     /// `"N"`.
     pub units: &'static str,
 }
@@ -287,6 +292,26 @@ impl From<&Distribution> for Report {
             units: "N",
         }
     }
+}
+
+/// The per-direction columns of the table, as named in the JSON result.
+const TABLE_COLUMNS: [&str; 10] = [
+    "lat_deg", "lon_deg", "nominal", "mean", "sd", "p05", "p95", "min", "max", "failures",
+];
+
+/// The result as a table, one row per direction: `x, y, z`, then
+/// [`TABLE_COLUMNS`] (forces in N; NaN where no iteration had a number). The
+/// per-iteration `peak` and its running mean are in the JSON only.
+fn table(r: &StoredResult, n: &Narrowing) -> Result<Table, RenderError> {
+    not_narrowed(Kind::NAME, n)?;
+    let res = &r.meta["result"];
+    let mut cols = vector_columns(&res["directions"], &["x", "y", "z"]);
+    cols.extend(
+        TABLE_COLUMNS
+            .iter()
+            .map(|c| (c.to_string(), whole_table::numbers(&res[*c]))),
+    );
+    Ok(Table::from_columns(cols))
 }
 
 /// The result document of a force Monte Carlo (whole or merged from chunks).

@@ -1,4 +1,4 @@
-//! What a job kind is: its [`Definition`] (name, summary, request and result
+//! What a job kind is: its `Definition` (name, summary, request and result
 //! types), the [`JobKind`] the registry calls (validation, result forms,
 //! figures, caption), and the validated [`Job`] it prepares (its size, work,
 //! run, and split into chunks where it has one).
@@ -21,7 +21,7 @@ use crate::result::narrowing::Narrowing;
 use crate::result::table::Table;
 
 /// Table forms of a result (`GET /v1/jobs/{id}/result?format=`), besides JSON.
-pub const TABLE_FORMATS: [&str; 3] = ["csv", "npy", "npz"];
+pub(crate) const TABLE_FORMATS: [&str; 3] = ["csv", "npy", "npz"];
 
 /// A request's or result's JSON schema: its name in `components.schemas`, the
 /// schema, and the schemas it refers to.
@@ -45,7 +45,7 @@ impl NamedSchema {
 
 /// What a kind is, statically: its name and summary, and the types of its
 /// request and of its JSON result, whose schemas the spec publishes.
-pub trait Definition {
+pub(crate) trait Definition {
     /// The request's `kind`.
     const NAME: &'static str;
     /// One line for the API's list of kinds.
@@ -56,15 +56,15 @@ pub trait Definition {
     type Result: utoipa::ToSchema;
 }
 
-/// A kind's [`Definition`] as methods the registry can call (on `dyn JobKind`).
+/// A kind's `Definition` as methods the registry can call (on `dyn JobKind`).
 pub trait Described {
-    /// [`Definition::NAME`].
+    /// `Definition::NAME`.
     fn name(&self) -> &'static str;
-    /// [`Definition::SUMMARY`].
+    /// `Definition::SUMMARY`.
     fn summary(&self) -> &'static str;
-    /// The schema of [`Definition::Request`].
+    /// The schema of `Definition::Request`.
     fn request_schema(&self) -> NamedSchema;
-    /// The schema of [`Definition::Result`].
+    /// The schema of `Definition::Result`.
     fn result_schema(&self) -> NamedSchema;
 }
 
@@ -84,7 +84,7 @@ impl<K: Definition> Described for K {
 }
 
 /// A kind's result as a table ([`TABLE_FORMATS`]), narrowed.
-pub type TableForm = fn(&StoredResult, &Narrowing) -> Result<Table, RenderError>;
+pub(crate) type TableForm = fn(&StoredResult, &Narrowing) -> Result<Table, RenderError>;
 
 /// One job kind: what `POST /v1/jobs` accepts for it and how its results are
 /// served. The framework (routes, command line, workers) only calls these; it

@@ -2,7 +2,7 @@
 //! (its name, request type and validation, result forms, figures and
 //! caption) and producing a validated [`kind::Job`] (its size, total work,
 //! run, and its split into chunks where it has one, [`crate::jobs::split`]).
-//! [`KINDS`] registers them; adding a kind is one module and one line there,
+//! `KINDS` registers them; adding a kind is one module and one line there,
 //! and the tests below fail when a registered kind lacks a piece. The
 //! framework (routes, command line, workers) calls kinds only through the
 //! trait: it never matches on a kind's name.
@@ -21,7 +21,7 @@ pub mod figure;
 pub mod force_monte_carlo;
 pub mod kind;
 pub mod motion_feasibility;
-pub mod motion_frames;
+pub(crate) mod motion_frames;
 pub mod motion_vectormap;
 pub mod optimum;
 pub mod polytope;
@@ -31,14 +31,15 @@ pub mod results;
 pub mod sampler;
 pub mod sweep;
 #[cfg(test)]
-pub mod throwaway;
+pub(crate) mod throwaway;
 pub mod vectormap;
 pub mod vectormap_stats;
+pub(crate) mod whole_table;
 
 use kind::JobKind;
 
 /// Every job kind the service runs, in the order the API lists them.
-pub static KINDS: &[&dyn JobKind] = &[
+pub(crate) static KINDS: &[&dyn JobKind] = &[
     &vectormap::Kind,
     &vectormap_stats::Kind,
     &fiber_velocity::Kind,
@@ -67,7 +68,7 @@ pub fn names() -> String {
 }
 
 /// Every figure name some kind draws, each once, in registry order.
-pub fn figure_names() -> Vec<&'static str> {
+pub(crate) fn figure_names() -> Vec<&'static str> {
     let mut all: Vec<&'static str> = vec![];
     for f in KINDS.iter().flat_map(|k| k.figures()) {
         if !all.contains(&f.name) {

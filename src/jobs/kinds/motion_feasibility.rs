@@ -21,10 +21,10 @@ mod request;
 mod result;
 mod samples;
 
-pub use request::{DEFAULT_SAMPLES, FramesRequest, MAX_FRAMES, Request};
-pub use result::MotionFeasibility;
+pub use request::{DEFAULT_SAMPLES, Request};
+pub(crate) use result::MotionFeasibility;
 
-pub struct Kind;
+pub(crate) struct Kind;
 
 /// A validated job: its frames, the muscles reported and how it is solved.
 #[derive(Debug)]

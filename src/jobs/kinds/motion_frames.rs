@@ -13,7 +13,7 @@ use crate::model::motion::bind::BoundMotion;
 use crate::model::{LimbModel, Motion};
 
 /// Most frames one job analyses (after `frames` picks them).
-pub const MAX_FRAMES: usize = 20_000;
+pub(crate) const MAX_FRAMES: usize = 20_000;
 
 /// Slack on the frame range [from, to]: 1e-9 s relative (at least 1e-9 s),
 /// so a bound written from a frame's printed time keeps that frame.
@@ -49,7 +49,7 @@ impl FramesRequest {
 }
 
 /// Muscle names at `/muscles/i` without control characters, each listed once.
-pub fn check_muscles(r: &mut Reader, muscles: Option<&[String]>) {
+pub(crate) fn check_muscles(r: &mut Reader, muscles: Option<&[String]>) {
     for (i, name) in muscles.into_iter().flatten().enumerate() {
         super::fields::check_name(r, name, &child("/muscles", i));
         if muscles.is_some_and(|m| m[..i].contains(name)) {
@@ -80,7 +80,10 @@ pub fn posture_dependent(model: &LimbModel) -> bool {
 /// Refuses (on `/motion`) a posture-dependent model with a motion that lacks
 /// per-frame moment arms for some of its muscles: the model's own moment arms
 /// would be used at every frame, silently wrong.
-pub fn require_moment_arms(model: &LimbModel, bound: &BoundMotion<'_>) -> Result<(), Invalid> {
+pub(crate) fn require_moment_arms(
+    model: &LimbModel,
+    bound: &BoundMotion<'_>,
+) -> Result<(), Invalid> {
     if !posture_dependent(model) {
         return Ok(());
     }
@@ -160,7 +163,7 @@ pub fn list<T: std::fmt::Display>(items: &[T]) -> String {
 
 /// Whether the frames have endpoint Jacobians: the motion's per-frame ones,
 /// or the model's own when its moment arms do not depend on posture.
-pub fn has_jacobians(model: &LimbModel, bound: &BoundMotion<'_>) -> bool {
+pub(crate) fn has_jacobians(model: &LimbModel, bound: &BoundMotion<'_>) -> bool {
     bound.motion.endpoint_jacobians.is_some()
         || (!posture_dependent(model) && model.endpoint_jacobian.is_some())
 }
@@ -168,7 +171,7 @@ pub fn has_jacobians(model: &LimbModel, bound: &BoundMotion<'_>) -> bool {
 /// J_k (6 x model dofs) at posture k, from the motion's per-frame Jacobians
 /// or else the model's posture-independent one (see [`has_jacobians`]);
 /// an error on `/motion` when the motion's Jacobians lack a model dof.
-pub fn jacobian_at(
+pub(crate) fn jacobian_at(
     model: &LimbModel,
     bound: &BoundMotion<'_>,
     k: usize,

@@ -22,9 +22,9 @@ mod request;
 mod result;
 
 pub use request::Request;
-pub use result::MotionVectormap;
+pub(crate) use result::MotionVectormap;
 
-pub struct Kind;
+pub(crate) struct Kind;
 
 /// A validated job: one force problem per frame and what each computes.
 #[derive(Debug)]

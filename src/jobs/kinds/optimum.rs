@@ -5,14 +5,15 @@ use super::fields::{LimitsRequest, Vec3, array, check_direction, check_name, lim
 use super::prelude::*;
 use super::request::Validate;
 use super::results::WithProvenance;
+use super::whole_table::numbers;
 use crate::feasibility::{ForceProblem, OptimumParams, optimum};
 use crate::lp::LpSolver;
 use crate::lp::clarabel::Clarabel;
 
-pub struct Kind;
+pub(crate) struct Kind;
 
 /// Default level: the maximum force itself.
-pub const DEFAULT_ALPHA: f64 = 1.0;
+pub(crate) const DEFAULT_ALPHA: f64 = 1.0;
 
 /// An `optimum` job: the optimal activation for a force of `alpha` times the
 /// maximum in `direction`.
@@ -66,6 +67,10 @@ impl JobKind for Kind {
         json!({"alpha": DEFAULT_ALPHA, "activation_limits": {}})
     }
 
+    fn table(&self) -> Option<TableForm> {
+        Some(table)
+    }
+
     async fn prepare(
         &self,
         body: &Map<String, Value>,
@@ -111,4 +116,29 @@ impl Job for Optimum {
         control.advance(1);
         Ok(ResultDoc::whole(json!(o), solver.describe()))
     }
+}
+
+/// The rows of the table, as named in the JSON result.
+const TABLE_ROWS: [&str; 4] = ["lower", "activation", "upper", "position"];
+
+/// The result as a table: one column per (`?muscles=`-selected) muscle, four
+/// rows ([`TABLE_ROWS`]): its least feasible activation, the optimum, its
+/// greatest feasible activation and the optimum's position in that range.
+fn table(r: &StoredResult, n: &Narrowing) -> Result<Table, RenderError> {
+    if n.alphas.is_some() {
+        return Err(Invalid::one(
+            "?alphas",
+            "an optimum is at one alpha; its table has no alphas",
+        )
+        .into());
+    }
+    let res = &r.meta["result"];
+    let muscles: Vec<String> = serde_json::from_value(res["muscles"].clone()).unwrap_or_default();
+    let rows: Vec<Vec<f64>> = TABLE_ROWS.iter().map(|k| numbers(&res[*k])).collect();
+    let cols = n
+        .muscle_indices(&muscles)?
+        .into_iter()
+        .map(|j| (muscles[j].clone(), rows.iter().map(|row| row[j]).collect()))
+        .collect();
+    Ok(Table::from_columns(cols))
 }

@@ -5,6 +5,7 @@ use super::fields::{LimitsRequest, Vec3, array, check_direction, check_name, lim
 use super::prelude::*;
 use super::request::Validate;
 use super::results::{Triangle, Vec2};
+use super::whole_table::{not_narrowed, vector_columns};
 use crate::feasibility::polytope::{DEFAULT_TOLERANCE, polytope_result};
 use crate::feasibility::{ForceProblem, PolytopeParams, feasible_force_polytope};
 use crate::figures::caption::{list, num};
@@ -12,7 +13,7 @@ use crate::figures::polytope::{LineOfAction, PolytopeData};
 use crate::lp::choice::{SolverChoice, make_solver};
 use crate::model::LimbModel;
 
-pub struct Kind;
+pub(crate) struct Kind;
 
 /// A `polytope` job: the feasible force polytope of `model`.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize, ToSchema)]
@@ -70,6 +71,10 @@ impl JobKind for Kind {
 
     fn figures(&self) -> &'static [Figure] {
         &FIGURES
+    }
+
+    fn table(&self) -> Option<TableForm> {
+        Some(table)
     }
 
     /// The slice plane (when any) and the tolerance.
@@ -130,6 +135,14 @@ impl Job for Polytope {
             make().describe(),
         ))
     }
+}
+
+/// The result as a table: its vertices, one row per vertex, `fx, fy, fz` in N
+/// (the facets, normals and slice are in the JSON only).
+fn table(r: &StoredResult, n: &Narrowing) -> Result<Table, RenderError> {
+    not_narrowed(Kind::NAME, n)?;
+    let cols = vector_columns(&r.meta["result"]["vertices"], &["fx", "fy", "fz"]);
+    Ok(Table::from_columns(cols))
 }
 
 static FIGURES: [Figure; 1] = [Figure {

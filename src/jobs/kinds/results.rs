@@ -20,7 +20,7 @@ use utoipa::{PartialSchema, ToSchema};
 /// `T`'s object schema with the `provenance` member added, named
 /// `{T}Result`. The writer and the schema share `T`, so one type describes
 /// both.
-pub struct WithProvenance<T>(PhantomData<T>);
+pub(crate) struct WithProvenance<T>(PhantomData<T>);
 
 impl<T: ToSchema> PartialSchema for WithProvenance<T> {
     fn schema() -> RefOr<Schema> {
@@ -51,7 +51,7 @@ impl<T: ToSchema> ToSchema for WithProvenance<T> {
 
 /// A pair of numbers: a point `[u, v]` in a plane's coordinates, or a
 /// breakpoint `[alpha, activation]` (schema only).
-pub struct Vec2;
+pub(crate) struct Vec2;
 
 impl PartialSchema for Vec2 {
     fn schema() -> RefOr<Schema> {
@@ -62,7 +62,7 @@ impl PartialSchema for Vec2 {
 impl ToSchema for Vec2 {}
 
 /// Three vertex indices `[i, j, k]` of a triangle (schema only).
-pub struct Triangle;
+pub(crate) struct Triangle;
 
 impl PartialSchema for Triangle {
     fn schema() -> RefOr<Schema> {

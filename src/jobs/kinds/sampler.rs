@@ -26,7 +26,7 @@ pub const MAX_BURN_IN: u64 = 10_000_000;
 /// CPU-second of hit-and-run over the benchmark's tasks (docs/performance.md).
 pub const DEFAULT_WALK: Walk = Walk::Coordinate;
 /// Default seed of the chains' streams.
-pub const DEFAULT_SEED: u64 = 1;
+pub(crate) const DEFAULT_SEED: u64 = 1;
 
 /// The random walk.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize, ToSchema)]

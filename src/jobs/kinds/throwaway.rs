@@ -14,7 +14,7 @@ use crate::figures::svg::{Anchor, Svg};
 use crate::model::LimbModel;
 use crate::result::json::{JsonObject, numbers, provenance, strings};
 
-pub struct Kind;
+pub(crate) struct Kind;
 
 /// Name of the kind and of its arrays' namespace.
 const NAME: &str = "strengths";
@@ -33,6 +33,10 @@ pub struct Request {
 /// Each muscle's scaled strength.
 #[derive(ToSchema)]
 #[serde(deny_unknown_fields)]
+#[expect(
+    dead_code,
+    reason = "the result's schema only: the job writes its JSON"
+)]
 pub struct StrengthsResult {
     pub muscles: Vec<String>,
     /// N, one per muscle.

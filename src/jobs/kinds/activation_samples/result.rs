@@ -86,7 +86,10 @@ pub(super) fn table(r: &StoredResult, n: &Narrowing) -> Result<Table, RenderErro
 }
 
 /// The stored task object `?task=` (index, default 0) of a result, for figures.
-pub fn task_result<'a>(r: &'a StoredResult, task: Option<&str>) -> Result<&'a Value, Invalid> {
+pub(crate) fn task_result<'a>(
+    r: &'a StoredResult,
+    task: Option<&str>,
+) -> Result<&'a Value, Invalid> {
     let result = &r.meta["result"];
     let list = result["tasks"].as_array();
     let count = list.map_or(1, Vec::len);

@@ -26,7 +26,7 @@ pub struct Frames {
     pub postures: Vec<usize>,
     pub times: Vec<f64>,
     /// R_k f_k per frame.
-    pub passive_moments: Vec<DVector<f64>>,
+    pub(crate) passive_moments: Vec<DVector<f64>>,
     /// The canonical `frames` (its defaults filled in).
     pub canonical: FramesRequest,
     /// The motion's columns as used ([`crate::model::motion::bind::ColumnUse`]).

@@ -6,8 +6,8 @@ use utoipa::ToSchema;
 
 use crate::feasibility::motion::{MAX_EXPONENT, MIN_EXPONENT};
 use crate::jobs::kinds::fields::{LimitsRequest, check_name};
+pub use crate::jobs::kinds::motion_frames::FramesRequest;
 use crate::jobs::kinds::motion_frames::check_muscles;
-pub use crate::jobs::kinds::motion_frames::{FramesRequest, MAX_FRAMES};
 use crate::jobs::kinds::request::Validate;
 use crate::jobs::kinds::sampler::SamplesRequest;
 use crate::lp::choice::SolverChoice;

@@ -27,7 +27,7 @@ use crate::sampling::SamplerSpec;
 /// feasible, the capacity of an unbounded frame).
 #[derive(Debug, Clone, Serialize, ToSchema)]
 #[serde(deny_unknown_fields)]
-pub struct MotionFeasibility {
+pub(crate) struct MotionFeasibility {
     /// Each frame's time, s, (K).
     pub time_s: Vec<f64>,
     /// Each frame's posture index in the motion, (K).
@@ -45,10 +45,10 @@ pub struct MotionFeasibility {
     /// produce, N m or N, (m x K).
     pub tau: Vec<Vec<f64>>,
     /// R_k f_k, the passive fibre forces' moments, (m x K).
-    pub passive_moments: Vec<Vec<f64>>,
+    pub(crate) passive_moments: Vec<Vec<f64>>,
     /// A_k a* - tau_k for the least-squares closest activation a* (0 where
     /// feasible), (m x K).
-    pub shortfall: Vec<Vec<f64>>,
+    pub(crate) shortfall: Vec<Vec<f64>>,
     /// Per frame, the dofs whose |shortfall| exceeds 1e-6 (1 + |tau|).
     pub short_dofs: Vec<Vec<String>>,
     /// The selected muscles: the rows of `lower`, `upper`, `optimum`,

@@ -17,7 +17,7 @@ use crate::sampling::summary::QUANTILES;
 /// null for a muscle held fixed and at a point.
 #[derive(Debug, Clone, Serialize, ToSchema)]
 #[serde(deny_unknown_fields)]
-pub struct MotionSamples {
+pub(crate) struct MotionSamples {
     /// `ok` (sampled), `point` (the set is one activation: the summaries
     /// are its values), `empty` (no interior found), or null where the frame
     /// is not feasible, (K).

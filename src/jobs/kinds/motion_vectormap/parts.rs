@@ -23,7 +23,7 @@ fn field(name: &str) -> Field {
 
 /// The row lengths a job's parts have.
 #[derive(Debug, Clone, Copy)]
-pub struct Shape {
+pub(crate) struct Shape {
     pub directions: usize,
     /// Selected muscles times alphas.
     pub ranges: usize,

@@ -27,7 +27,7 @@ pub(super) const KIND: &str = "motion_vectormap";
 /// direction whose status is not `ok`, a bound with no `ok` direction).
 #[derive(Debug, Clone, Serialize, ToSchema)]
 #[serde(deny_unknown_fields)]
-pub struct MotionVectormap {
+pub(crate) struct MotionVectormap {
     /// Model id.
     pub model: String,
     /// Motion id.
@@ -81,7 +81,7 @@ pub struct MotionVectormap {
 /// the least or greatest of them over the directions where alpha is `ok`.
 #[derive(Debug, Clone, Serialize, ToSchema)]
 #[serde(deny_unknown_fields)]
-pub struct BoundRanges {
+pub(crate) struct BoundRanges {
     /// min_d lower_k(d, alpha): the least activation the muscle needs in any
     /// direction.
     pub lower_min: Vec<Vec<Option<f64>>>,

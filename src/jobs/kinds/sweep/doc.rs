@@ -18,7 +18,7 @@ use crate::sphere::Directions;
 
 /// The stored result of a `vectormap` job; `encoded` holds its bound series
 /// when a merge has compressed them (`vm`'s own are then empty).
-pub fn vectormap_doc(
+pub(crate) fn vectormap_doc(
     model_id: &str,
     problem: &ForceProblem,
     choice: SolverChoice,
@@ -39,7 +39,11 @@ pub fn vectormap_doc(
 }
 
 /// The stored result of a `vectormap_stats` job.
-pub fn stats_doc(model_ids: &[String], choice: SolverChoice, st: &VectormapStats) -> ResultDoc {
+pub(crate) fn stats_doc(
+    model_ids: &[String],
+    choice: SolverChoice,
+    st: &VectormapStats,
+) -> ResultDoc {
     let directions = &st.directions;
     let mut doc = ResultDoc::new(json!({
         "models": model_ids,
@@ -74,11 +78,21 @@ pub fn stats_doc(model_ids: &[String], choice: SolverChoice, st: &VectormapStats
     for (i, vm) in st.per_model.iter().enumerate() {
         doc.push(Field::ModelMaxForce(i), vec![n], vm.max_force.clone());
         doc.push(Field::ModelStatus(i), vec![n], status_codes(&vm.status));
+        // Each individual's bounds of the shared muscles, in the layout of the means.
+        for (bound, data) in [(Bound::Lower, &vm.lower), (Bound::Upper, &vm.upper)] {
+            doc.push(model_bound(i, bound), shape.clone(), data.clone());
+        }
     }
     doc
 }
 
-pub fn push_directions(doc: &mut ResultDoc, dirs: &Directions) {
+/// Model `i`'s bounds in a stats result, (m, a, n) over the shared muscles
+/// (results stored before they were kept have none).
+pub(crate) fn model_bound(i: usize, bound: Bound) -> Field {
+    Field::own("vectormap_stats", format!("model{i}_{}", bound.name()))
+}
+
+pub(crate) fn push_directions(doc: &mut ResultDoc, dirs: &Directions) {
     let n = dirs.len();
     let xyz: Vec<f64> = dirs.0.iter().flat_map(|d| [d.x, d.y, d.z]).collect();
     let (lat, lon) = dirs.lat_lon_deg();
@@ -88,14 +102,14 @@ pub fn push_directions(doc: &mut ResultDoc, dirs: &Directions) {
 }
 
 /// Statuses as numbers: 0 ok, 1 infeasible, 2 unbounded, 3 failed.
-pub fn status_codes(status: &[DirectionStatus]) -> Vec<f64> {
+pub(crate) fn status_codes(status: &[DirectionStatus]) -> Vec<f64> {
     status.iter().map(|s| s.code()).collect()
 }
 
 /// Stores exact bound curves: per muscle and bound, the breakpoints of all
 /// directions flattened as [alpha, value, alpha, value, ...] with per-direction offsets
 /// (in breakpoints) so a direction's curve is `points[off[k]..off[k+1]]`.
-pub fn push_curves(doc: &mut ResultDoc, names: &[String], c: &BoundCurves) {
+pub(crate) fn push_curves(doc: &mut ResultDoc, names: &[String], c: &BoundCurves) {
     let meta = doc.meta.as_object_mut().expect("object");
     meta.insert("alpha_min".into(), json!(c.alpha_min));
     meta.insert("curve_failures".into(), json!(c.failures));

@@ -15,10 +15,10 @@ use crate::result::json::{floats, strings};
 use crate::result::layout::{Bound, Field, Stat};
 
 /// Default size of a single map.
-pub const MAP_SIZE: (u32, u32) = (1000, 560);
+pub(crate) const MAP_SIZE: (u32, u32) = (1000, 560);
 
 /// `?muscle`, required, among `available`.
-pub fn pick_muscle(q: &FigureQuery, available: &[String]) -> Result<usize, Invalid> {
+pub(crate) fn pick_muscle(q: &FigureQuery, available: &[String]) -> Result<usize, Invalid> {
     let list = available.join(",");
     let Some(m) = q.muscle.as_deref() else {
         return Err(Invalid::one(
@@ -35,7 +35,7 @@ pub fn pick_muscle(q: &FigureQuery, available: &[String]) -> Result<usize, Inval
 }
 
 /// `?alpha` among `available` (matched to 1e-9), or every alpha when absent.
-pub fn pick_alphas(q: &FigureQuery, available: &[f64]) -> Result<Vec<usize>, Invalid> {
+pub(crate) fn pick_alphas(q: &FigureQuery, available: &[f64]) -> Result<Vec<usize>, Invalid> {
     if available.is_empty() {
         return Err(Invalid::one(
             "?alpha",
@@ -125,7 +125,7 @@ fn directions(r: &StoredResult) -> Result<Vec<[f64; 3]>, CodecError> {
 }
 
 /// One map (`panel`) over the result's directions.
-pub fn single_map(
+pub(crate) fn single_map(
     ctx: &FigureContext,
     r: &StoredResult,
     q: &FigureQuery,
@@ -147,7 +147,7 @@ pub fn single_map(
 }
 
 /// A map of forces (N) stored in `field`, its scale from zero.
-pub fn force_map(
+pub(crate) fn force_map(
     ctx: &FigureContext,
     r: &StoredResult,
     q: &FigureQuery,
@@ -171,7 +171,7 @@ fn bound_axes(r: &StoredResult, of: Sweeps) -> (Vec<String>, Vec<f64>) {
 }
 
 /// The default size of the bounds figure: one column per selected alpha.
-pub fn bounds_size(r: &StoredResult, q: &FigureQuery, of: Sweeps) -> (u32, u32) {
+pub(crate) fn bounds_size(r: &StoredResult, q: &FigureQuery, of: Sweeps) -> (u32, u32) {
     let (_, alphas) = bound_axes(r, of);
     let cols = pick_alphas(q, &alphas).map_or(alphas.len(), |a| a.len());
     if cols == 1 {

@@ -16,7 +16,7 @@ use crate::sphere::Directions;
 /// at a time, so the merge does not hold the parts' bounds whole (~320 MB at
 /// 100,000 directions of the paper's sweep).
 pub(super) struct PartBounds<'a> {
-    pub heads: &'a [Vectormap],
+    pub(crate) heads: &'a [Vectormap],
     pub parts: &'a [&'a StoredResult],
     pub model: usize,
 }
@@ -93,17 +93,17 @@ pub fn merge_vectormaps(parts: &[Vectormap], order: &[usize]) -> Result<Vectorma
 }
 
 /// A merged vectormap, its bound series either in the map or compressed.
-pub struct Merged {
+pub(crate) struct Merged {
     /// With `encoded`, its `lower` and `upper` are empty.
     pub map: Vectormap,
-    pub encoded: Option<EncodedBounds>,
+    pub(crate) encoded: Option<EncodedBounds>,
 }
 
 /// A merged vectormap's bound series compressed as the merge gathers them
 /// from the parts, a muscle at a time: the merge then skips writing the
 /// whole map's (~300 MB at 100,000 directions of the paper's sweep) for
 /// encoding to read again.
-pub struct EncodedBounds {
+pub(crate) struct EncodedBounds {
     /// Per muscle, its lower and upper bounds, [alphas x n] each (the rows
     /// `Vectormap::lower` and `upper` would hold).
     pub arrays: Vec<[Frames; 2]>,

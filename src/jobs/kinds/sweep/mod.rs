@@ -3,7 +3,7 @@
 //! sweep chunks (`SWEEP_CHUNK` directions, starting at a multiple of it) that
 //! any worker computes with a fresh solver in direction order, so the merged
 //! result of a split job equals the same job run whole, bit for bit
-//! ([`Sweep::plan`], [`Sweep::run_chunk`], [`Sweep::merge`]); the stored
+//! (`Sweep::plan`, `Sweep::run_chunk`, `Sweep::merge`); the stored
 //! documents (`doc`), the merge of partial vectormaps (`merge`), the request
 //! checks (`request`), the JSON pieces and table (`result`) and the sphere
 //! figures (`figures`) both kinds serve.
@@ -33,9 +33,9 @@ use crate::sphere::Directions;
 use crate::store::{ChunkPlan, ChunkRecord};
 
 /// What a sweep job computes: one vectormap per problem on the directions.
-pub struct Sweep<'a> {
+pub(crate) struct Sweep<'a> {
     pub problems: Vec<&'a ForceProblem>,
-    pub specs: Vec<SweepSpec>,
+    pub(crate) specs: Vec<SweepSpec>,
     pub directions: &'a Directions,
     pub solver: SolverChoice,
 }
@@ -44,7 +44,7 @@ impl Sweep<'_> {
     /// LP solves per direction, over all problems: the max-force LP and two
     /// per muscle and alpha, sum of 1 + 2 * alphas * muscles (an estimate:
     /// bounds implied at the optimum are not solved).
-    pub fn lps_per_direction(&self) -> u64 {
+    pub(crate) fn lps_per_direction(&self) -> u64 {
         self.specs
             .iter()
             .map(|s| 1 + 2 * (s.alphas.len() * s.muscles.len()) as u64)
@@ -56,7 +56,7 @@ impl Sweep<'_> {
     /// ([`ChunkSize::directions`]), so a light sweep is cut into fewer,
     /// longer chunks than a heavy one. Units are the job's progress units
     /// (directions times models), so they sum to `Job::total_work`.
-    pub fn plan(&self, size: ChunkSize) -> Option<Vec<ChunkPlan>> {
+    pub(crate) fn plan(&self, size: ChunkSize) -> Option<Vec<ChunkPlan>> {
         let n = self.directions.len();
         let per = size.directions(self.lps_per_direction());
         if n <= per {
@@ -98,7 +98,11 @@ impl Sweep<'_> {
     /// arrays `i/max_force`, `i/min_force`, `i/status`, `i/alpha_status`,
     /// `i/activation`, `i/lower`, `i/upper` in `Vectormap` layout; meta
     /// `lp_count`, `implied_bounds`, `fallbacks`, `compute_s`).
-    pub fn run_chunk(&self, chunk: &ChunkRecord, control: &Control) -> Result<Vec<u8>, RunError> {
+    pub(crate) fn run_chunk(
+        &self,
+        chunk: &ChunkRecord,
+        control: &Control,
+    ) -> Result<Vec<u8>, RunError> {
         let t0 = Instant::now();
         let dirs = self.chunk_directions(chunk.start, chunk.end)?;
         control.set_total((dirs.len() * self.problems.len()) as u64);

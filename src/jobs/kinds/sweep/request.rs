@@ -9,13 +9,13 @@ use utoipa::{PartialSchema, ToSchema};
 use crate::model::fields::Invalid;
 
 /// Most alphas in one request.
-pub const MAX_ALPHAS: usize = 101;
+pub(crate) const MAX_ALPHAS: usize = 101;
 /// Most LPs one job may need (directions x (1 + 2 x alphas x muscles)); 100,000
 /// directions with all 31 cat muscles at 6 alphas is 37.3 million.
-pub const MAX_LPS_PER_JOB: u64 = 50_000_000;
+pub(crate) const MAX_LPS_PER_JOB: u64 = 50_000_000;
 
 /// Listed alphas: fractions of the maximal force, each in (0, 1], at most
-/// [`MAX_ALPHAS`] (repeats and order do not matter: [`AlphaList::sorted`]).
+/// `MAX_ALPHAS` (repeats and order do not matter: [`AlphaList::sorted`]).
 #[derive(Debug, Clone, Default, PartialEq, Serialize, Deserialize)]
 #[serde(transparent)]
 pub struct AlphaList(pub Vec<f64>);
@@ -49,7 +49,7 @@ impl PartialSchema for AlphaList {
 impl ToSchema for AlphaList {}
 
 /// The LPs of a sweep within `MAX_LPS_PER_JOB`.
-pub fn check_size(
+pub(crate) fn check_size(
     dirs: usize,
     alphas: usize,
     muscles: usize,

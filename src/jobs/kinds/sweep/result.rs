@@ -15,12 +15,12 @@ use crate::result::narrowing::Narrowing;
 use crate::result::table::Table;
 
 /// Number of directions of a sweep result.
-pub fn direction_count(r: &StoredResult) -> usize {
+pub(crate) fn direction_count(r: &StoredResult) -> usize {
     r.shape(&Field::LatDeg).map_or(0, |s| s[0])
 }
 
 /// The series of alphas `ai` of an array laid out `[(base + alpha) * nd + k]`.
-pub fn per_alpha(
+pub(crate) fn per_alpha(
     w: &mut dyn Write,
     r: &StoredResult,
     field: &Field,

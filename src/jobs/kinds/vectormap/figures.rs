@@ -18,7 +18,7 @@ use crate::result::error::RenderError;
 use crate::result::json::{floats, strings};
 use crate::result::layout::{Bound, Field};
 
-pub static FIGURES: [Figure; 5] = [
+pub(crate) static FIGURES: [Figure; 5] = [
     Figure {
         name: "max_force",
         default_size: |_, _| MAP_SIZE,

@@ -5,7 +5,8 @@
 mod figures;
 mod result;
 
-pub use result::{MuscleBounds, VectormapResult, curves};
+pub use result::VectormapResult;
+pub use result::curves;
 
 use std::io::Write;
 
@@ -22,14 +23,14 @@ use crate::feasibility::{ForceProblem, SweepSpec, vectormap};
 use crate::lp::choice::{SolverChoice, make_solver};
 use crate::sphere::Directions;
 
-pub struct Kind;
+pub(crate) struct Kind;
 
 /// Alphas used when a request names none (the paper's 10% steps from 50%).
-pub const DEFAULT_ALPHAS: [f64; 6] = [0.5, 0.6, 0.7, 0.8, 0.9, 1.0];
+pub(crate) const DEFAULT_ALPHAS: [f64; 6] = [0.5, 0.6, 0.7, 0.8, 0.9, 1.0];
 /// Lower end of exact bound curves unless `alpha_min` says otherwise.
-pub const DEFAULT_ALPHA_MIN: f64 = 0.5;
+pub(crate) const DEFAULT_ALPHA_MIN: f64 = 0.5;
 /// Most directions of a job with exact bound curves.
-pub const MAX_EXACT_DIRECTIONS: usize = 20_000;
+pub(crate) const MAX_EXACT_DIRECTIONS: usize = 20_000;
 
 /// A `vectormap` job: per direction the maximum force, and the activation
 /// bounds of the listed muscles at each alpha (fractions of that force).
@@ -118,7 +119,7 @@ pub(super) fn muscle_indices(
 
 /// A validated `vectormap` job.
 #[derive(Debug)]
-pub struct VectormapJob {
+pub(crate) struct VectormapJob {
     model_id: String,
     problem: ForceProblem,
     directions: Directions,

@@ -4,7 +4,7 @@
 
 mod result;
 
-pub use result::{ModelMaxForce, StatBounds, VectormapStatsResult};
+pub use result::VectormapStatsResult;
 
 use std::io::Write;
 
@@ -22,7 +22,7 @@ use crate::lp::choice::{SolverChoice, make_solver};
 use crate::result::layout::Stat;
 use crate::sphere::Directions;
 
-pub struct Kind;
+pub(crate) struct Kind;
 
 /// Most models in one `vectormap_stats` job.
 pub const MAX_MODELS_PER_STATS: usize = 20;
@@ -66,7 +66,7 @@ impl Validate for Request {
 
 /// A validated `vectormap_stats` job.
 #[derive(Debug)]
-pub struct StatsJob {
+pub(crate) struct StatsJob {
     model_ids: Vec<String>,
     problems: Vec<ForceProblem>,
     directions: Directions,
@@ -165,9 +165,16 @@ impl Job for StatsJob {
         }
     }
 
-    /// Every model's sweep, held together until they are combined.
+    /// Every model's sweep, held together until they are combined, and the
+    /// statistics taken over them: the stored result holds each model's bounds
+    /// (`model_bounds`) beside their means and SDs.
     fn cost(&self) -> crate::jobs::cost::Cost {
         let sweep = self.sweep();
+        let shared = sweep.specs.first().map_or(0, |s| s.muscles.len());
+        let stats = crate::jobs::cost::mul(&[
+            self.directions.len() as u64,
+            crate::jobs::cost::mul(&[4, self.alphas.len() as u64, shared as u64]).saturating_add(2),
+        ]);
         let (work, values) = (sweep.problems.iter().zip(&sweep.specs))
             .map(|(p, s)| {
                 crate::jobs::cost::sweep(
@@ -184,7 +191,7 @@ impl Job for StatsJob {
             });
         crate::jobs::cost::Cost {
             lp_work: (work, "/directions"),
-            result_values: (values, "/directions"),
+            result_values: (values.saturating_add(stats), "/directions"),
             ..Default::default()
         }
     }

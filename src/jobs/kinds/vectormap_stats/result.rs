@@ -6,6 +6,7 @@ use std::io::Write;
 
 use utoipa::ToSchema;
 
+use crate::jobs::kinds::sweep::doc::model_bound;
 use crate::jobs::kinds::sweep::result::{direction_count, per_alpha};
 use crate::result::codec::StoredResult;
 use crate::result::error::RenderError;
@@ -59,6 +60,33 @@ pub fn write_json(r: &StoredResult, n: &Narrowing, w: &mut dyn Write) -> Result<
         b.finish()?;
     }
     bounds.finish()?;
+    // Each individual's bounds, narrowed alike (none in results stored without them).
+    if r.has(&model_bound(0, Bound::Lower)) {
+        let mut each = JsonObject::new(o.key("model_bounds")?)?;
+        for &m in &mi {
+            let mut b = JsonObject::new(each.key(&muscles[m])?)?;
+            for bound in Bound::BOTH {
+                let w = b.key(bound.name())?;
+                w.write_all(b"[")?;
+                for i in 0..models.len() {
+                    if i > 0 {
+                        w.write_all(b",")?;
+                    }
+                    per_alpha(
+                        &mut *w,
+                        r,
+                        &model_bound(i, bound),
+                        &ai,
+                        m * alphas.len(),
+                        nd,
+                    )?;
+                }
+                w.write_all(b"]")?;
+            }
+            b.finish()?;
+        }
+        each.finish()?;
+    }
     o.field("provenance", &provenance(r))?;
     o.finish()?;
     Ok(())
@@ -92,6 +120,10 @@ pub struct VectormapStatsResult {
     pub alphas: Vec<f64>,
     /// Per shared muscle, mean and SD over the models of its bounds.
     pub bounds: std::collections::BTreeMap<String, StatBounds>,
+    /// Per shared muscle (narrowed as `bounds`), each model's bounds, the
+    /// values the means and SDs are taken over; absent from results stored
+    /// before they were kept.
+    pub model_bounds: Option<std::collections::BTreeMap<String, ModelBounds>>,
     pub provenance: crate::jobs::kinds::results::Provenance,
 }
 
@@ -105,6 +137,15 @@ pub struct ModelMaxForce {
     pub max_force: Vec<Option<f64>>,
     /// Each direction's status, (n).
     pub status: Vec<crate::feasibility::vectormap::DirectionStatus>,
+}
+
+/// Each model's bounds of one muscle, each (k, a, n); null where a model has
+/// no bound there.
+#[derive(ToSchema)]
+#[serde(deny_unknown_fields)]
+pub struct ModelBounds {
+    pub lower: Vec<Vec<Vec<Option<f64>>>>,
+    pub upper: Vec<Vec<Vec<Option<f64>>>>,
 }
 
 /// Mean and SD over the models of one muscle's bounds, each (a, n); null where

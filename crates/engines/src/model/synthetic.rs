@@ -6,39 +6,24 @@
 use nalgebra::DMatrix;
 
 use super::{DofKind, LimbModel, Muscle};
-
-/// SplitMix64 (Steele, Lea, Flood 2014): a tiny, well-mixed 64-bit stream.
-struct SplitMix(u64);
-
-impl SplitMix {
-    fn next_u64(&mut self) -> u64 {
-        self.0 = self.0.wrapping_add(0x9e37_79b9_7f4a_7c15);
-        let mut z = self.0;
-        z = (z ^ (z >> 30)).wrapping_mul(0xbf58_476d_1ce4_e5b9);
-        z = (z ^ (z >> 27)).wrapping_mul(0x94d0_49bb_1331_11eb);
-        z ^ (z >> 31)
-    }
-
-    /// Uniform in [lo, hi) from the top 53 bits.
-    fn uniform(&mut self, lo: f64, hi: f64) -> f64 {
-        lo + (hi - lo) * ((self.next_u64() >> 11) as f64 / (1u64 << 53) as f64)
-    }
-}
+use crate::numerics::splitmix::SplitMix64;
 
 /// A limb with `dofs` rotational dofs and `muscles` muscles drawn from `seed`
 /// (see the module docs for the distributions).
 pub fn synthetic_limb(seed: u64, dofs: usize, muscles: usize) -> LimbModel {
-    let mut rng = SplitMix(seed);
+    let mut rng = SplitMix64::new(seed);
+    // Uniform in [lo, hi) from the stream's next 53 bits.
+    let mut uniform = |lo: f64, hi: f64| lo + (hi - lo) * rng.next_f64();
     let list = (0..muscles)
         .map(|j| Muscle {
             name: format!("m{j}"),
-            max_isometric_force: rng.uniform(50.0, 1000.0),
+            max_isometric_force: uniform(50.0, 1000.0),
             force_scale: 1.0,
             optimal_fiber_length: None,
         })
         .collect();
-    let moment_arms = DMatrix::from_fn(dofs, muscles, |_, _| rng.uniform(-0.05, 0.05));
-    let jacobian = DMatrix::from_fn(6, dofs, |_, _| rng.uniform(-0.5, 0.5));
+    let moment_arms = DMatrix::from_fn(dofs, muscles, |_, _| uniform(-0.05, 0.05));
+    let jacobian = DMatrix::from_fn(6, dofs, |_, _| uniform(-0.5, 0.5));
     LimbModel {
         name: format!("synthetic-{dofs}x{muscles}-{seed}"),
         description: None,

@@ -112,7 +112,7 @@ pub fn percentile_from_histogram(
 /// of the statistics pass (the convergence pass after it reruns one muscle and
 /// is not counted); cancellation is checked before every block. The kernels use the widest
 /// instruction set the CPU has ([`Isa::detect`]); the results do not depend on it.
-pub(crate) fn run(
+pub fn run(
     kin: &Kinematics,
     cfg: &McConfig,
     control: &Control,
@@ -147,7 +147,7 @@ pub fn block_iterations(kin: &Kinematics, cfg: &McConfig) -> u64 {
 
 /// Pass 1 over the iterations `iterations` (from and to multiples of
 /// [`block_iterations`], or to N), one progress unit per iteration.
-pub(crate) fn partial(
+pub fn partial(
     kin: &Kinematics,
     cfg: &McConfig,
     iterations: std::ops::Range<u64>,
@@ -168,7 +168,7 @@ impl Partial {
 
 /// The statistics from the combined partial of every block: pass 2 (the
 /// convergence muscle's running mean) and the summaries.
-pub(crate) fn finish(
+pub fn finish(
     kin: &Kinematics,
     cfg: &McConfig,
     all: Partial,
