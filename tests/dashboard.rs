@@ -6,7 +6,8 @@
 //! 360 px, accessibility, the URL state, narrowed fetches, exact curves, forms,
 //! tokens). Screenshots go to target/dashboard/. And the small server addition
 //! the stats view relies on: `?muscles=` (none) returns the maps, the alphas and
-//! `shared_muscles` without any bounds, on both backends.
+//! `shared_muscles` without any bounds, on both backends, and each
+//! individual's bounds (`model_bounds`), narrowed alike.
 
 use crate::common;
 
@@ -143,6 +144,58 @@ async fn stats_result_narrows_to_no_bounds(backend: Backend) {
         one["bounds"][m]["sd_lower"][0],
         whole["bounds"][m]["sd_lower"][1]
     );
+    // Each individual's bounds, narrowed alike: the means and sample SDs
+    // (n - 1) of the served per-model values, taken here, are the served
+    // statistics (1e-12).
+    assert_eq!(none["model_bounds"], json!({}));
+    for (k, name) in names.iter().enumerate() {
+        for bound in ["lower", "upper"] {
+            let each = whole["model_bounds"][name][bound].as_array().unwrap();
+            assert_eq!(each.len(), 2, "{name} {bound}: one series per model");
+            for a in 0..2 {
+                let mean = &whole["bounds"][name][format!("mean_{bound}")][a];
+                let sd = &whole["bounds"][name][format!("sd_{bound}")][a];
+                for d in 0..64 {
+                    let v: Vec<Option<f64>> = each.iter().map(|s| s[a][d].as_f64()).collect();
+                    let (Some(x), Some(y)) = (v[0], v[1]) else {
+                        assert!(mean[d].is_null(), "{name} {bound} α{a} d{d}: {v:?}");
+                        continue;
+                    };
+                    let (m0, s0) = ((x + y) / 2.0, (x - y).abs() / 2f64.sqrt());
+                    assert!(
+                        (mean[d].as_f64().unwrap() - m0).abs() < 1e-12,
+                        "{name} mean"
+                    );
+                    assert!((sd[d].as_f64().unwrap() - s0).abs() < 1e-12, "{name} sd");
+                }
+            }
+            if k == 3 {
+                let narrowed = one["model_bounds"][name][bound].as_array().unwrap();
+                for i in 0..2 {
+                    assert_eq!(narrowed[i][0], each[i][1], "{name} {bound} model {i}");
+                }
+            }
+        }
+    }
 }
 
 on_both_backends!(stats_result_narrows_to_no_bounds);
+
+/// The stored result holds each model's bounds beside their means and SDs, so
+/// admission counts both: two cats (31 shared muscles) at 101 alphas and 3,000
+/// directions are 3.8e7 values of sweeps (under the 6.7e7 limit, so admitted
+/// before each model's bounds were stored) and 3.8e7 of statistics and stored
+/// bounds, 7.5e7 in all: refused at `/directions`, before any LP runs.
+#[tokio::test]
+async fn stats_admission_counts_the_stored_bounds_of_each_model() {
+    let s = Server::start(&[]);
+    let c = client();
+    let mut models = vec![];
+    for f in ["cat-birdy.json", "cat-nikey.json"] {
+        models.push(post_model(&c, &s, model_bytes(f)).await);
+    }
+    let alphas: Vec<f64> = (1..=101).map(|i| i as f64 / 101.0).collect();
+    let body = json!({"kind": "vectormap_stats", "models": models,
+        "directions": {"fibonacci": 3000}, "alphas": alphas});
+    assert_rejected(&c, &s, &[(body, "/directions", "result size in values")]).await;
+}

@@ -86,6 +86,17 @@ function kindOf(doc, text) {
   return header && /(^|\s)\S+_(moment|force)(\s|$)/.test(header) ? "task" : "motion";
 }
 
+/** OpenSim text named by its file: the server names a .mot/.sto by its first
+ *  header line, which OpenSim writes as a generic word ("Coordinates" for every
+ *  IK result), so that line becomes the file's name without its extension. */
+export function namedOpenSim(text, fileName) {
+  const name = fileName.replace(/\.[^.]*$/, "").trim();
+  const nl = text.indexOf("\n");
+  const first = nl < 0 ? text : text.slice(0, nl);
+  if (!name || first.includes("=") || /^endheader/i.test(first.trim())) return text;
+  return name + (nl < 0 ? "" : text.slice(nl));
+}
+
 /** Posts the chosen file to the list `kindOf` names. */
 export async function upload(file, changed) {
   const text = await file.text();
@@ -103,7 +114,7 @@ export async function upload(file, changed) {
   try {
     const r = await api(`/v1/${kind}s`, {
       method: "POST",
-      body: text,
+      body: doc ? text : namedOpenSim(text, file.name),
       headers: { "content-type": doc ? "application/json" : "text/plain" },
     });
     say(`stored ${kind} ${r.name || ""} (${r.id})`);

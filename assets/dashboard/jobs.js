@@ -413,7 +413,7 @@ export function jobParameters(j) {
         `${p.samples} samples`,
         limits,
       ],
-      polytope: () => [p.slice_normal ? `slice ⊥ (${p.slice_normal.join(", ")})` : "", limits],
+      polytope: () => [p.slice_normal ? `slice ⊥ (${dir3(p.slice_normal)})` : "", limits],
       ...motionParameters(p, { nameOf, dirs, limits }),
     }[j.kind] || (() => [])
   )();

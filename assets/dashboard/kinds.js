@@ -17,6 +17,10 @@ export async function loadKinds() {
 /** The names of the kinds the server runs, in its order (empty until loaded). */
 export const kindNames = () => kinds.map((k) => k.name);
 
+/** The table formats (`?format=`) the server serves for results of `kind`, e.g.
+ *  ["csv", "npy", "npz"]; none for a kind without a table form. */
+export const tableForms = (kind) => (kinds.find((k) => k.name === kind) || {}).tables || [];
+
 /** A schema with references and nullable wrappers (`oneOf` [T, null]) resolved. */
 function resolve(s) {
   while (s && s.$ref) s = schemas[s.$ref.split("/").pop()];

@@ -188,15 +188,9 @@ export class SphereMap {
     const { canvas, state } = this;
     const dpr = window.devicePixelRatio || 1;
     const w = Math.max(120, Math.round(canvas.parentElement.clientWidth * dpr));
-    if (canvas.width !== w) {
-      canvas.width = w;
-      canvas.height = Math.round(w / 2);
-    }
-    drawMap(canvas, this.rgba, state.projection, state.centre, this.data.hatch);
-    if (state.picked) {
-      const [x, y] = mapPixel(canvas, state.projection, state.centre, state.picked);
-      ring(canvas.getContext("2d"), x, y, dpr * Math.max(1, w / dpr / 500));
-    }
+    // The picked direction's ring: 1 CSS px wide up to 500 px, then wider.
+    this.ringCss = Math.max(1, w / dpr / 500);
+    this.paint(canvas, w, dpr);
     Object.assign(canvas.dataset, {
       projection: state.projection,
       centre: state.centre,
@@ -206,6 +200,22 @@ export class SphereMap {
     });
     canvas.setAttribute("aria-label", describe(this.data));
     drawBar(this.bar, this.data.scale, this.data.barLabel || this.data.unit);
+    // Exports draw the same map at k times its pixels (panel.js, mapPng).
+    canvas.paintAt = (target, k) => this.paint(target, Math.round(w * k), dpr * k);
+  }
+
+  /** Draws the map on `target`, `w` pixels wide (2:1), at `px` pixels per CSS pixel. */
+  paint(target, w, px) {
+    const { state } = this;
+    if (target.width !== w) {
+      target.width = w;
+      target.height = Math.round(w / 2);
+    }
+    drawMap(target, this.rgba, state.projection, state.centre, this.data.hatch);
+    if (state.picked) {
+      const [x, y] = mapPixel(target, state.projection, state.centre, state.picked);
+      ring(target.getContext("2d"), x, y, px * this.ringCss);
+    }
   }
 }
 
@@ -226,16 +236,24 @@ export function describe({ label, dirs, values, unit: u, scale: sc }) {
   return `${label} over ${dirs.length} directions: from ${fmt(values[lo], u, sc)} at ${at(lo)} to ${fmt(values[hi], u, sc)} at ${at(hi)}`;
 }
 
-/** A horizontal colour bar (full width of its box) with ticks at round numbers. */
+/** A horizontal colour bar (full width of its box) with ticks at round numbers;
+ *  `canvas.paintAt(target, k)` draws it again at k times its pixels (exports). */
 export function drawBar(canvas, sc, label) {
   const dpr = window.devicePixelRatio || 1;
   const cssW = Math.max(120, canvas.parentElement.clientWidth);
-  canvas.width = Math.round(cssW * dpr);
-  canvas.height = Math.round(40 * dpr);
   canvas.style.width = `${cssW}px`;
   canvas.style.height = "40px";
+  paintBar(canvas, sc, label, cssW, dpr);
+  canvas.dataset.label = label;
+  canvas.paintAt = (target, k) => paintBar(target, sc, label, cssW, dpr * k);
+}
+
+/** Draws a colour bar `cssW` CSS pixels wide and 40 high at `px` pixels per CSS pixel. */
+function paintBar(canvas, sc, label, cssW, px) {
+  canvas.width = Math.round(cssW * px);
+  canvas.height = Math.round(40 * px);
   const ctx = canvas.getContext("2d");
-  ctx.scale(dpr, dpr);
+  ctx.scale(px, px);
   const l = 10;
   const r = cssW - 10;
   const bw = r - l;
@@ -256,7 +274,6 @@ export function drawBar(canvas, sc, label) {
   }
   ctx.textAlign = "right";
   ctx.fillText(label, r, 39);
-  canvas.dataset.label = label;
 }
 
 /** The globe of a view: shows `set()` data like a SphereMap, rotates, picks. */

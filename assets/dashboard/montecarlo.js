@@ -14,6 +14,7 @@ import {
   peakLongitude,
   rendered,
   resultPath,
+  tableLinks,
   wireMapControls,
 } from "./panel.js";
 import { linePlot } from "./plot.js";
@@ -27,7 +28,7 @@ export async function monteCarloView(job, body) {
   const failures = [].concat(r.failures ?? []).reduce((a, b) => a + (+b || 0), 0);
   const dirs = r.directions;
   const cap = caption(job, dirs.length);
-  body.innerHTML = `<p class="caption">${cap} · ${r.iterations} iterations, moment arms scaled by U[1 − ${r.moment_arm_spread}, 1 + ${r.moment_arm_spread}), seed ${r.seed}; ${failures} failed LPs.</p>
+  body.innerHTML = `<p class="caption">${cap} (moment arms scaled by U[1 − ${r.moment_arm_spread}, 1 + ${r.moment_arm_spread})), seed ${r.seed}; ${failures} failed LPs.</p>
     <div class="controls">${mapControls("mc")}</div>
     <div class="maps">${mapFigure("mc-mean", "Monte Carlo mean max force (N)")}${mapFigure("mc-sd", "SD of max force (N), own scale")}</div>
     <div class="maps">${mapFigure("mc-p05", "p05 of max force (N), mean scale")}${mapFigure("mc-p95", "p95 of max force (N), mean scale")}</div>
@@ -85,7 +86,11 @@ export async function monteCarloView(job, body) {
       fieldCsv(dirs, values, id.slice(3), cap),
       `${id}.csv`,
     ]),
+    ["mean PNG", mapPng("mc-mean", cap), "mc-mean.png"],
     ["SD PNG", mapPng("mc-sd", cap), "mc-sd.png"],
+    ["p05 PNG", mapPng("mc-p05", cap), "mc-p05.png"],
+    ["p95 PNG", mapPng("mc-p95", cap), "mc-p95.png"],
+    ...tableLinks(job, "table "),
     ["JSON", resultPath(job.id), `${job.id}.json`],
   ]);
   rendered();

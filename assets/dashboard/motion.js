@@ -7,7 +7,7 @@
 // whenever the figure is redrawn.
 
 import { api, esc } from "./api.js";
-import { $, caption, downloads, figurePath, rendered, resultPath } from "./panel.js";
+import { $, caption, downloads, figurePath, rendered, resultPath, tableLinks } from "./panel.js";
 import { colourBar, el, linePlot, timeCursor } from "./plot.js";
 import { MISSING, css, scale, tickLabel, ticks, valueText } from "./scale.js";
 
@@ -133,8 +133,7 @@ export async function motionFeasibilityView(job, body, hash, setHash) {
       ["ranges SVG", figurePath(job.id, "activation_ranges.svg", q), "activation_ranges.svg"],
       ["ranges PNG", figurePath(job.id, "activation_ranges.png", q), "activation_ranges.png"],
       ["capacity SVG", figurePath(job.id, "capacity.svg"), "capacity.svg"],
-      ["CSV", resultPath(job.id, "?format=csv"), `${job.id}.csv`],
-      ["NPZ", resultPath(job.id, "?format=npz"), `${job.id}.npz`],
+      ...tableLinks(job),
       ["JSON", resultPath(job.id), `${job.id}.json`],
     ]);
   };

@@ -20,6 +20,7 @@ import {
   peakLongitude,
   rendered,
   resultPath,
+  tableLinks,
   wireMapControls,
 } from "./panel.js";
 import { el, linePlot, timeCursor } from "./plot.js";
@@ -56,7 +57,7 @@ export async function motionVectormapView(job, body, hash, setHash) {
   const forces = r.max_force.map((row) => row.map(num));
   const allScale = magnitudeScale(...forces);
   const muscles = r.muscles || [];
-  body.innerHTML = `<p class="caption">${esc(caption(job, K, "frames"))} · ${dirs.length} directions at every frame</p>
+  body.innerHTML = `<p class="caption">${esc(caption(job, K, "frames"))}, the same directions at every frame</p>
     <div class="controls">
       <label>Frame <input id="mvm-frame" type="range" min="0" max="${K - 1}" step="1" value="0"></label>
       <output id="mvm-frame-label" class="mono" for="mvm-frame"></output>
@@ -104,8 +105,7 @@ export async function motionVectormapView(job, body, hash, setHash) {
         fieldCsv(dirs, values, "max_force", `${cap} · ${label}`),
         `max_force-frame-${r.frames[k]}.csv`,
       ],
-      ["table CSV", resultPath(job.id, "?format=csv"), `${job.id}.csv`],
-      ["table NPZ", resultPath(job.id, "?format=npz"), `${job.id}.npz`],
+      ...tableLinks(job, "table "),
       ["JSON", resultPath(job.id), `${job.id}.json`],
     ]);
     setHash({ job: job.id, frame: k, scale: $("mvm-scale").value });

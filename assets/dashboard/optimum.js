@@ -2,12 +2,12 @@
 // its feasible range at one direction and alpha.
 
 import { api, esc } from "./api.js";
-import { caption, downloads, rendered, resultPath } from "./panel.js";
+import { caption, downloads, rendered, resultPath, tableLinks } from "./panel.js";
 
 export async function optimumView(job, body) {
   const r = await api(resultPath(job.id));
   body.innerHTML = `<p class="caption">${esc(caption(job, 1, "direction"))}</p>
-    <p>Direction (${r.direction.map((v) => v.toFixed(3)).join(", ")}), α = ${r.alpha}: force ${Number(r.force).toFixed(1)} N of
+    <p>Force ${Number(r.force).toFixed(1)} N of
     ${Number(r.max_force).toFixed(1)} N; sum of squares ${Number(r.sum_squares).toFixed(4)}. Bars: the feasible activation range; dot: the optimum.</p>
     <div class="table-box" tabindex="0"><table id="optimum-table" class="optimum"><tr><th scope="col">muscle</th><th scope="col">activation range and optimum</th><th scope="col">lower</th><th scope="col">optimum</th><th scope="col">upper</th></tr>
     ${r.muscles
@@ -23,6 +23,8 @@ export async function optimumView(job, body) {
     <p class="downloads" id="downloads"></p>`;
   downloads("downloads", [
     ["table CSV", optimumCsv(r, caption(job, 1, "direction")), `optimum-${job.id}.csv`],
+    // The server's table: a column per muscle; rows lower, optimum, upper, position.
+    ...tableLinks(job, "by muscle "),
     ["JSON", resultPath(job.id), `${job.id}.json`],
   ]);
   rendered();

@@ -6,6 +6,7 @@
 import { downloadLink } from "./api.js";
 import { inputs } from "./inputs.js";
 import { jobParameters } from "./jobs.js";
+import { tableForms } from "./kinds.js";
 import { legible } from "./plot.js";
 import { latLon } from "./sphere.js";
 
@@ -41,12 +42,13 @@ export async function loading(el, work, text = "loading…") {
 export const modelName = (id) => (inputs.models.find((m) => m.id === id) || {}).name || id;
 
 /** The caption every figure of a job carries: model, job (short id), N and the
- *  key parameters (as the job list shows them). */
+ *  key parameters (as the job list shows them; the requested count of what N
+ *  counts is left out, N says it). */
 export function caption(job, n, what = "directions") {
   const models = job.params.models
     ? job.params.models.map(modelName).join(" + ")
     : modelName(job.params.model);
-  const rest = jobParameters(job).filter((x) => x !== `${n} ${what}`);
+  const rest = jobParameters(job).filter((x) => !x.endsWith(` ${what}`));
   return [models, `job ${job.id.slice(0, 12)}`, `N = ${n} ${what}`, ...rest].join(" · ");
 }
 
@@ -61,6 +63,16 @@ export function downloads(id, links) {
       typeof what === "function" ? blobLink(text, what, file) : downloadLink(text, what, file),
     );
   });
+}
+
+/** Download links of a job's result table in each format the server offers for
+ *  its kind (`label` + CSV, NPY, NPZ), narrowed by `query` (e.g. `muscles=sol`). */
+export function tableLinks(job, label = "", query = "") {
+  return tableForms(job.kind).map((f) => [
+    `${label}${f.toUpperCase()}`,
+    resultPath(job.id, `?format=${f}${query ? `&${query}` : ""}`),
+    `${job.id}${query ? `-${query.replace(/[^\w.-]+/g, "_")}` : ""}.${f}`,
+  ]);
 }
 
 function blobLink(text, make, filename) {
@@ -80,25 +92,47 @@ function blobLink(text, make, filename) {
   return a;
 }
 
-/** A PNG of a drawn map with its colour bar and a caption line under it. */
+/** The factor by which a client PNG `screenW` pixels wide on screen is drawn,
+ *  from the view's "PNG downloads" choice: `xK` K times the screen's pixels,
+ *  `wN` N pixels wide (a print width at 300 dpi). */
+export function pngFactor(screenW) {
+  const v = $("png-size")?.value || "x1";
+  return v[0] === "w" ? +v.slice(1) / screenW : +v.slice(1);
+}
+
+/** A PNG of a drawn map (or the polytope) with its colour bar and a caption
+ *  line under it, at the size chosen for PNG downloads: at the screen's size
+ *  the canvases as shown; larger, both drawn again at that size
+ *  (`canvas.paintAt`, mapview.js), not magnified. */
 export function mapPng(canvasId, text) {
   return () =>
     new Promise((ok) => {
-      const map = $(canvasId);
-      const bar = $(`${canvasId}-bar`);
-      const out = document.createElement("canvas");
+      const shown = [$(canvasId), $(`${canvasId}-bar`)];
       const pad = 8;
+      const screenW = Math.max(shown[0].width, shown[1].width) + 2 * pad;
+      const k = pngFactor(screenW);
+      const [map, bar] =
+        k === 1
+          ? shown
+          : shown.map((c) => {
+              const t = document.createElement("canvas");
+              c.paintAt(t, k);
+              return t;
+            });
+      const out = document.createElement("canvas");
       const lines = [text, $(`${canvasId}-caption`)?.textContent || ""];
-      out.width = Math.max(map.width, bar.width) + 2 * pad;
-      out.height = map.height + bar.height + 44 + 2 * pad;
+      out.width = Math.round(screenW * k);
+      out.height = map.height + bar.height + Math.round((44 + 2 * pad) * k);
       const ctx = out.getContext("2d");
       ctx.fillStyle = "#fff";
       ctx.fillRect(0, 0, out.width, out.height);
-      ctx.drawImage(map, pad, pad);
-      ctx.drawImage(bar, pad, pad + map.height);
+      ctx.drawImage(map, pad * k, pad * k);
+      ctx.drawImage(bar, pad * k, pad * k + map.height);
       ctx.fillStyle = "#222";
-      ctx.font = "14px sans-serif";
-      lines.forEach((l, i) => ctx.fillText(l, pad, pad + map.height + bar.height + 18 + 18 * i));
+      ctx.font = `${14 * k}px sans-serif`;
+      lines.forEach((l, i) =>
+        ctx.fillText(l, pad * k, pad * k + map.height + bar.height + (18 + 18 * i) * k),
+      );
       out.toBlob(ok, "image/png");
     });
 }

@@ -10,7 +10,16 @@
 
 import { api, esc } from "./api.js";
 import { drawBar } from "./mapview.js";
-import { $, caption, downloads, figurePath, mapPng, rendered, resultPath } from "./panel.js";
+import {
+  $,
+  caption,
+  downloads,
+  figurePath,
+  mapPng,
+  rendered,
+  resultPath,
+  tableLinks,
+} from "./panel.js";
 import { el } from "./plot.js";
 import { css, magnitudeScale, tickLabel, ticks } from "./scale.js";
 
@@ -75,7 +84,7 @@ export async function polytopeView(job, body) {
     api(`/v1/models/${job.params.model}`),
   ]);
   const cap = caption(job, r.n_vertices, "vertices");
-  body.innerHTML = `<p class="caption">${esc(cap)} · ${r.n_facets} facets, volume ${Number(r.volume).toExponential(3)} N³${r.slice ? `; slice normal to (${r.slice.normal.map((v) => v.toFixed(2)).join(", ")}): area ${Number(r.slice.area).toExponential(3)} N²` : ""}</p>
+  body.innerHTML = `<p class="caption">${esc(cap)} · ${r.n_facets} facets, volume ${Number(r.volume).toExponential(3)} N³${r.slice ? `, area of the cut ${Number(r.slice.area).toExponential(3)} N²` : ""}</p>
     <div class="maps"><figure class="map"><div class="canvas-box square"><canvas id="poly3d" tabindex="0" role="img" aria-label="Feasible force polytope, ${r.n_vertices} vertices; arrow keys rotate"></canvas></div>
       <canvas id="poly3d-bar" class="bar" aria-hidden="true"></canvas><figcaption id="poly3d-caption">feasible force set, coloured by |f| at each facet's centre: drag or arrow keys to rotate</figcaption></figure>
       <figure class="map"><div id="slice-plot"></div><figcaption>planar slice with the ring of directions coloured by the largest force in each, and each muscle's line of action (the endpoint forces it produces alone over its activation range${Object.keys(job.params.activation_limits || {}).length ? ", within the job's activation limits" : ", 0 to full activation"}, projected; the longest labelled)</figcaption></figure></div>
@@ -91,15 +100,13 @@ export async function polytopeView(job, body) {
   let yaw = 0.6;
   let pitch = -0.4;
   const canvas = $("poly3d");
-  const draw = () => {
-    if (!canvas.isConnected) return;
-    const dpr = window.devicePixelRatio || 1;
-    const w = Math.round(canvas.parentElement.clientWidth * dpr);
-    if (canvas.width !== w) {
-      canvas.width = w;
-      canvas.height = w;
+  /** Draws the solid on `target`, `w` pixels square, at `dpr` pixels per CSS pixel. */
+  const paint = (target, w, dpr) => {
+    if (target.width !== w) {
+      target.width = w;
+      target.height = w;
     }
-    const ctx = canvas.getContext("2d");
+    const ctx = target.getContext("2d");
     ctx.fillStyle = "#fff";
     ctx.fillRect(0, 0, w, w);
     const cy = Math.cos(yaw);
@@ -155,7 +162,15 @@ export async function polytopeView(job, body) {
       ctx.fillStyle = colour;
       ctx.fillText(name, x1 + 4, y1);
     }
+  };
+  const draw = () => {
+    if (!canvas.isConnected) return;
+    const dpr = window.devicePixelRatio || 1;
+    const w = Math.round(canvas.parentElement.clientWidth * dpr);
+    paint(canvas, w, dpr);
     drawBar($("poly3d-bar"), sc, "|f| (N)");
+    // Exports draw the solid as rotated now at k times its pixels (panel.js, mapPng).
+    canvas.paintAt = (target, k) => paint(target, Math.round(w * k), dpr * k);
   };
   let drag = null;
   canvas.onpointerdown = (e) => {
@@ -197,6 +212,7 @@ export async function polytopeView(job, body) {
     ["view PNG", mapPng("poly3d", cap), "polytope-view.png"],
     ["polytope SVG", figurePath(job.id, "polytope.svg"), "polytope.svg"],
     ["polytope PNG", figurePath(job.id, "polytope.png"), "polytope.png"],
+    ...tableLinks(job, "vertices "),
     ["JSON", resultPath(job.id), `${job.id}.json`],
   ]);
   rendered();

@@ -5,7 +5,7 @@
 // minimum-sum-of-squares optimum marked.
 
 import { api, esc } from "./api.js";
-import { $, caption, downloads, figurePath, rendered, resultPath } from "./panel.js";
+import { $, caption, downloads, figurePath, rendered, resultPath, tableLinks } from "./panel.js";
 import { el, heatmap, histogram } from "./plot.js";
 import { css, scale, viridis } from "./scale.js";
 
@@ -157,7 +157,8 @@ export async function samplesView(job, body) {
   const show = (k) => {
     const t = tasks[k];
     $("sa-caption").textContent =
-      `${caption(job, t.n_samples, "samples")} · direction (${t.direction.map((v) => v.toFixed(3)).join(", ")}), α = ${t.alpha}, status ${t.status}` +
+      // One task's direction and α are in the caption already; a task of several is named here.
+      `${caption(job, t.n_samples, "samples")}${tasks.length > 1 ? ` · task ${k}: d (${t.direction.map((v) => +v.toFixed(3)).join(", ")}), α ${t.alpha}` : ""} · status ${t.status}` +
       (t.status === "ok" ? ` · ${t.chains} chains · set dimension ${t.dimension}` : "");
     const box = $("sa-body");
     if (t.status !== "ok") {
@@ -224,8 +225,7 @@ export async function samplesView(job, body) {
         figurePath(job.id, `${f}.svg`, q),
         `${f}-task-${k}.svg`,
       ]),
-      ["samples CSV", resultPath(job.id, "?format=csv"), `${job.id}.csv`],
-      ["samples NPZ", resultPath(job.id, "?format=npz"), `${job.id}.npz`],
+      ...tableLinks(job, "samples "),
       ["JSON", resultPath(job.id), `${job.id}.json`],
     ]);
     rendered();

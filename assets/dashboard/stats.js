@@ -139,7 +139,8 @@ async function meanBounds(job, data, state, raster, cap) {
     <label>α <select id="stats-alpha">${data.alphas.map((a) => `<option>${a}</option>`).join("")}</select></label></div>
     <div class="maps">${mapFigure("mean-lower", "mean lower bound")}${mapFigure("mean-upper", "mean upper bound")}</div>
     <div class="maps">${mapFigure("sd-lower", "SD of the lower bound, own scale")}${mapFigure("sd-upper", "SD of the upper bound, own scale")}</div>
-    <p class="downloads" id="bounds-downloads"></p>`;
+    <p class="downloads" id="bounds-downloads"></p>
+    <div id="each-bounds"></div>`;
   const maps = Object.fromEntries(
     ["mean-lower", "mean-upper", "sd-lower", "sd-upper"].map((id) => [
       id,
@@ -193,6 +194,7 @@ async function meanBounds(job, data, state, raster, cap) {
           `${id}-${m}-${a}.png`,
         ]),
       ]);
+    eachBounds(r.model_bounds?.[m], data, state, raster, `${m} at α = ${a}`);
     links();
     rendered();
   };
@@ -200,6 +202,33 @@ async function meanBounds(job, data, state, raster, cap) {
   $("stats-alpha").onchange = draw;
   await draw();
   return () => links();
+}
+
+/** Each individual's lower and upper bound of one muscle at one alpha
+ *  (`each`: {lower, upper}, per model one alpha's series), on the bounds'
+ *  scale 0-1; nothing from a result stored without them. */
+function eachBounds(each, data, state, raster, what) {
+  const box = $("each-bounds");
+  if (!each) {
+    box.replaceChildren();
+    return;
+  }
+  const names = data.models.map(modelName);
+  box.innerHTML = `<h3>Each individual's bounds of ${esc(what)}</h3>
+    ${names.map((n, i) => `<div class="maps">${["lower", "upper"].map((b) => mapFigure(`each-${b}-${i}`, `${esc(n)}: ${b} bound`)).join("")}</div>`).join("")}`;
+  // Maps of an earlier muscle or alpha leave the view's state with their canvases.
+  state.maps = state.maps.filter((m) => m.canvas.isConnected);
+  names.forEach((n, i) => {
+    for (const b of ["lower", "upper"])
+      new SphereMap(`each-${b}-${i}`, state).set({
+        dirs: data.directions,
+        raster,
+        values: each[b][i][0],
+        scale: scale(0, 1),
+        unit: "activation",
+        label: `${b} bound of ${what} for ${n}`,
+      });
+  });
 }
 
 /** Two vectormap jobs on the same directions side by side on one scale, and A − B. */

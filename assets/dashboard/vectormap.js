@@ -20,6 +20,7 @@ import {
   peakLongitude,
   rendered,
   resultPath,
+  tableLinks,
   wireMapControls,
 } from "./panel.js";
 import { magnitudeScale, scale } from "./scale.js";
@@ -148,7 +149,7 @@ export async function vectormapView(job, body, hash, setHash, jobsChanged) {
       ["map PNG", mapPng("map2d", cap), `${file}.png`],
       ...(serverFig ? [["map SVG", serverFig, `${file}.svg`]] : []),
       ["map CSV", fieldCsv(dirs, values, file, `${cap} · ${label}`), `${file}.csv`],
-      ["all results NPZ", resultPath(job.id, "?format=npz"), `${job.id}.npz`],
+      ...tableLinks(job, "all results "),
       ["all results JSON", resultPath(job.id), `${job.id}.json`],
     ]);
     if (b && data.alphas.length) {

@@ -7,7 +7,16 @@
 // server's heatmap.
 
 import { api, esc, showFigure } from "./api.js";
-import { $, caption, downloads, figurePath, loading, rendered, resultPath } from "./panel.js";
+import {
+  $,
+  caption,
+  downloads,
+  figurePath,
+  loading,
+  rendered,
+  resultPath,
+  tableLinks,
+} from "./panel.js";
 import { linePlot, timeCursor } from "./plot.js";
 
 /** Categorical colours per joint (Okabe-Ito, readable on white). */
@@ -49,7 +58,7 @@ export async function velocityView(job, body) {
   const byRisk = [...r.muscles].sort((a, b) => frac(b) - frac(a) || peak(b) - peak(a));
   const defaults = new Set(byRisk.slice(0, 6));
   const cap = caption(job, t.length, "intervals");
-  body.innerHTML = `<p class="caption">${esc(cap)} · threshold ±${r.threshold} fibre lengths/s${r.monte_carlo_info ? ` · Monte Carlo: ${r.monte_carlo_info.iterations} iterations, moment-arm spread ${r.monte_carlo_info.moment_arm_spread}` : ""}. ${esc(r.sign_convention || "")}</p>
+  body.innerHTML = `<p class="caption">${esc(cap)} · threshold ±${r.threshold} fibre lengths/s${r.monte_carlo_info ? ` · Monte Carlo moment-arm spread ${r.monte_carlo_info.moment_arm_spread}` : ""}. ${esc(r.sign_convention || "")}</p>
     <h3>Fraction of iterations beyond the threshold</h3>
     <div class="table-box" tabindex="0"><table id="exceed-table"><tr><th scope="col">muscle</th><th scope="col">joint</th><th scope="col">nominal peak |v|</th><th scope="col">fraction of iterations beyond ±${r.threshold}</th></tr>
     ${byRisk
@@ -124,8 +133,7 @@ export async function velocityView(job, body) {
       ["traces SVG", figurePath(job.id, "velocity_traces.svg", q), "velocity_traces.svg"],
       ["traces PNG", figurePath(job.id, "velocity_traces.png", q), "velocity_traces.png"],
       ["heatmap PNG", figurePath(job.id, "velocity_heatmap.png"), "velocity_heatmap.png"],
-      ["CSV", resultPath(job.id, "?format=csv"), `${job.id}.csv`],
-      ["NPZ", resultPath(job.id, "?format=npz"), `${job.id}.npz`],
+      ...tableLinks(job),
       ["JSON", resultPath(job.id), `${job.id}.json`],
     ]);
     rendered();

@@ -82,5 +82,9 @@ export function showJob(job, hash = {}) {
 /** Compares two vectormap jobs. */
 export function showComparison(a, b) {
   setHash({ compare: `${a.id},${b.id}` });
-  return open(`compare ${a.id} with ${b.id}`, (body) => compareView(a, b, body));
+  // Titled by what the two jobs computed; their ids last (B's: the list row's key).
+  return open(
+    `compare A: ${describeJob(a)} with B: ${describeJob(b)} · ${a.id} vs ${b.id}`,
+    (body) => compareView(a, b, body),
+  );
 }

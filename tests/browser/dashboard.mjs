@@ -11,7 +11,8 @@
 // - per map, a colour check: canvas pixels sampled on the map are converted
 //   back to a direction by this script's own inverse projection, the nearest
 //   server directions found by brute force, and the pixel must show one of
-//   their served values through the colour table (each channel within 2);
+//   their served values through the colour table (each channel within 2),
+//   among them each individual's bounds on the stats view;
 // - readouts: hovering (tapping on the phone) a map, and hovering the globe
 //   (its pixel turned into a direction by this script's own inverse of the
 //   globe's view), show the served direction and value; across a map they
@@ -29,6 +30,14 @@
 // - exports: the bounds CSV names the muscle and alpha shown and holds the
 //   served numbers; the PNG is the map with its bar and caption: decoded
 //   here, its pixels equal the on-screen canvases' and show the served values;
+//   at 2 x the screen and at 2100 px (7 in at 300 dpi) it is that wide, the
+//   map drawn again at that size (its pixels show the served values);
+// - tables: force Monte Carlo, polytope (vertices), optimum (by muscle) and
+//   samples offer CSV, NPY and NPZ; the NPY shapes, the Monte Carlo CSV and
+//   the optimum NPY hold the served numbers;
+// - wording on every view: the title names the model, not only job ids; no
+//   caption states a parameter twice; no number printed with 7+ decimals; an
+//   OpenSim IK file ("Coordinates" in its header) is listed by its file name;
 // - the polytope's slice (a job with activation limits): one line of action
 //   per muscle along the least-squares endpoint force f = (J_v^T)^+ R_j F_j
 //   (QR here) projected, from lo f to hi f of its limits;
@@ -46,7 +55,8 @@
 // - exact bound curves for a picked direction, its helper job grouped under
 //   the vectormap job (folded, expandable), the form's validation message,
 //   the bearer-token prompt and header.
-// Prints the render time of each view (job succeeded -> view drawn). Saves
+// Prints the render time of each view (desktop: job succeeded -> view drawn;
+// phone: reopened from its URL -> view drawn). Saves
 // screenshots in SHOT_DIR.
 //
 // A fresh profile (--user-data-dir) per run, removed afterwards.
@@ -206,8 +216,42 @@ function decodePng(buf) {
   return { width, height, rgba };
 }
 
+/** Samples 400 pixels of the map drawn in decoded PNG `img` at `box` ([x0, y0,
+ *  w, h]) with the projection, centre and scale of `ds` (the canvas's data
+ *  set): at least 90 % must show the served value of a direction nearest their
+ *  own (each channel within 2). Returns [matching, tested]. */
+function pngMapColours(img, [x0, y0, w, h], ds, dirs, values) {
+  const { projection, centre, lo, hi, scale } = ds;
+  let tested = 0;
+  let ok = 0;
+  let seed = 777;
+  const rnd = () => {
+    seed = (seed * 1103515245 + 12345) % 2147483648;
+    return seed / 2147483648;
+  };
+  for (let k = 0; k < 400; k++) {
+    const [x, y] = [Math.floor(rnd() * w), Math.floor(rnd() * h)];
+    const dir = mapDirection(projection, ((x + 0.5) / w) * 2 - 1, 1 - ((y + 0.5) / h) * 2, +centre);
+    if (!dir) continue;
+    tested++;
+    const p = 4 * (Math.round(y0 + y) * img.width + Math.round(x0 + x));
+    const rgb = Array.from(img.rgba.subarray(p, p + 3));
+    if (
+      nearest(dirs, dir).some((i) =>
+        expectedColour(scale, +lo, +hi, values[i]).every((c, ch) => Math.abs(c - rgb[ch]) <= 2),
+      )
+    )
+      ok++;
+  }
+  if (tested < 100 || ok < 0.9 * tested)
+    throw new Error(`PNG map: ${ok} of ${tested} pixels show the served value's colour`);
+  return [ok, tested];
+}
+
 /** Samples pixels of map canvas `id` and checks each against the served values. */
 async function colourCheck(page, id, dirs, values, what) {
+  if (!(await page.locator(`#${id}`).count()))
+    throw new Error(`${what}: no map #${id} on the view`);
   const probe = await page.evaluate((id) => {
     const c = document.getElementById(id);
     const ctx = c.getContext("2d");
@@ -327,6 +371,38 @@ async function textSizeCheck(page, what) {
     );
 }
 
+/** The view's words: its title names what the job computed (a model), not
+ *  only job ids; no caption states a parameter twice (or a part twice); no
+ *  number is printed with more than 6 decimals (directions to 16 digits). */
+async function wordingCheck(page, what) {
+  const { title, captions, text } = await page.evaluate(() => ({
+    title: document.getElementById("view-title").textContent,
+    captions: [...document.querySelectorAll("#view-body .caption")].map((p) => p.textContent),
+    text: document.getElementById("view").innerText,
+  }));
+  if (!/cat-|human-arm|demo-leg/.test(title.replace(/j_\w+/g, "")))
+    throw new Error(`${what}: view title "${title}" names no model`);
+  const facts = {
+    iterations: /\biterations\b/g,
+    slice: /\bslice\b/g,
+    direction: /\bd \(|\bdirection \(/g,
+    alpha: /α/g,
+    "N samples": /\d samples\b/g,
+    "N directions": /\d directions\b/g,
+  };
+  for (const c of captions) {
+    for (const [fact, re] of Object.entries(facts))
+      if ((c.match(re) || []).length > 1)
+        throw new Error(`${what}: caption "${c}" states ${fact} twice`);
+    const parts = c.split(" · ");
+    if (new Set(parts).size !== parts.length)
+      throw new Error(`${what}: caption "${c}" repeats a part`);
+  }
+  const long = /-?\d+\.\d{7,}/.exec(text);
+  if (long)
+    throw new Error(`${what}: "${long[0]}" printed with ${long[0].split(".")[1].length} decimals`);
+}
+
 /** The view panel's top is in the window and the status line announces it. */
 async function viewInSight(page, id, what) {
   const v = await page.evaluate(() => ({
@@ -392,6 +468,53 @@ async function pointAt(page, sel, time, click = false) {
 }
 
 const inPage = (page, path) => page.evaluate(async (p) => (await fetch(p)).json(), path);
+
+/** Clicks the download link `text` of `box` and returns the file's bytes. */
+async function downloaded(page, text, box = "#downloads") {
+  const [dl] = await Promise.all([
+    page.waitForEvent("download"),
+    page.click(`${box} a:text-is("${text}")`),
+  ]);
+  return readFileSync(await dl.path());
+}
+
+/** The view offers its result's table as `label` + CSV, NPY and NPZ (in `box`);
+ *  the NPY decoded here is a float64 table of `rows` rows and `cols` columns. */
+async function tableOffered(page, label, rows, cols, box = "#downloads") {
+  const texts = await page.$$eval(`${box} a`, (as) => as.map((a) => a.textContent));
+  for (const f of ["CSV", "NPY", "NPZ"])
+    if (!texts.includes(`${label}${f}`))
+      throw new Error(`downloads ${texts.join(", ")}: no "${label}${f}"`);
+  const npy = await downloaded(page, `${label}NPY`, box);
+  const head = npy.toString("latin1", 10, 10 + npy.readUInt16LE(8));
+  if (!head.includes("'<f8'") || !head.includes(`'shape': (${rows}, ${cols})`))
+    throw new Error(`${label}NPY header ${head}, expected (${rows}, ${cols}) float64`);
+  const npz = await downloaded(page, `${label}NPZ`, box);
+  if (npz.toString("latin1", 0, 2) !== "PK") throw new Error(`${label}NPZ is not a zip`);
+  return texts;
+}
+
+/** The view's table `label` + CSV, NPY and NPZ (in `box`) are one table of
+ *  `rows` rows: the NPY has the CSV's shape, and its first and last rows are the
+ *  CSV's numbers (NaN where the CSV has none). Returns the column count. */
+async function tableAsCsv(page, label, rows, box = "#downloads") {
+  const csv = (await downloaded(page, `${label}CSV`, box)).toString("utf8").trim().split("\n");
+  const cols = csv[0].split(",").length;
+  if (csv.length - 1 !== rows)
+    throw new Error(`${label}CSV has ${csv.length - 1} rows, expected ${rows}`);
+  await tableOffered(page, label, rows, cols, box);
+  const npy = await downloaded(page, `${label}NPY`, box);
+  const body = npy.subarray(10 + npy.readUInt16LE(8));
+  for (const r of [0, rows - 1]) {
+    const text = csv[r + 1].split(",");
+    for (let j = 0; j < cols; j++) {
+      const [x, t] = [body.readDoubleLE(8 * (r * cols + j)), text[j]];
+      const same = Number.isNaN(x) ? t === "" || t === "NaN" : Number(t) === x;
+      if (!same) throw new Error(`${label}NPY row ${r} column ${j} is ${x}, its CSV ${t}`);
+    }
+  }
+  return cols;
+}
 
 try {
   const page = browser.pages()[0] || (await browser.newPage());
@@ -503,6 +626,12 @@ try {
   await opened(vm, "vectormap");
   const m0 = await page.inputValue("#muscle");
   let served = await inPage(page, `/v1/jobs/${vm}/result?muscles=${m0}`);
+  {
+    const cols = await tableAsCsv(page, "all results ", served.directions.length);
+    step(
+      `vectormap: all results CSV, NPY and NPZ offered, one table of ${served.directions.length} directions x ${cols} columns`,
+    );
+  }
   const dirs = served.directions;
   let ds = await colourCheck(page, "map2d", dirs, served.max_force, "max force");
   const peak = served.max_force.indexOf(Math.max(...served.max_force));
@@ -813,38 +942,47 @@ try {
       throw new Error(
         `PNG pixels: ${differ} of ${compared} differ from the canvases on screen; ${coloured} of ${mapSamples} map samples coloured`,
       );
-    const { projection, centre, lo, hi, scale } = screen.map.ds;
     const values = served.bounds[m1].upper[0];
-    let tested = 0;
-    let ok = 0;
-    let seed = 777;
-    const rnd = () => {
-      seed = (seed * 1103515245 + 12345) % 2147483648;
-      return seed / 2147483648;
-    };
-    for (let k = 0; k < 400; k++) {
-      const [x, y] = [Math.floor(rnd() * screen.map.w), Math.floor(rnd() * screen.map.h)];
-      const dir = mapDirection(
-        projection,
-        ((x + 0.5) / screen.map.w) * 2 - 1,
-        1 - ((y + 0.5) / screen.map.h) * 2,
-        +centre,
-      );
-      if (!dir) continue;
-      tested++;
-      const rgb = at(pad + x, pad + y);
-      if (
-        nearest(dirs, dir).some((i) =>
-          expectedColour(scale, +lo, +hi, values[i]).every((c, ch) => Math.abs(c - rgb[ch]) <= 2),
-        )
-      )
-        ok++;
-    }
-    if (tested < 100 || ok < 0.9 * tested)
-      throw new Error(`PNG map: ${ok} of ${tested} pixels show the served value's colour`);
+    const [ok, tested] = pngMapColours(
+      img,
+      [pad, pad, screen.map.w, screen.map.h],
+      screen.map.ds,
+      dirs,
+      values,
+    );
     step(
       `exports: ${png.name} decoded: ${compared} sampled pixels equal the on-screen map and bar, ${coloured} of ${mapSamples} map samples coloured; ${ok}/${tested} map pixels show the served upper bound of ${m1}`,
     );
+    // Publication sizes: the PNG follows the "PNG downloads" choice (2 x the
+    // screen's pixels, or 2100 px: 7 in at 300 dpi), the map drawn again at
+    // that size (its pixels still show the served values), the layout scaled.
+    for (const [choice, width] of [
+      ["x2", 2 * pw],
+      ["x4", 4 * pw],
+      ["w1050", 1050],
+      ["w2100", 2100],
+    ]) {
+      await page.selectOption("#png-size", choice);
+      const big = await fetchDownload("upper PNG");
+      const k = width / pw;
+      const [bw, bh] = [big.body.readUInt32BE(16), big.body.readUInt32BE(20)];
+      const mapW = Math.round(screen.map.w * k);
+      const mapH = Math.round(mapW / 2);
+      const wantH = mapH + Math.round(screen.bar.h * k) + Math.round(60 * k);
+      if (bw !== width || Math.abs(bh - wantH) > 1)
+        throw new Error(`PNG at ${choice}: ${bw}x${bh}, expected ${width}x${wantH}`);
+      const [good, all] = pngMapColours(
+        decodePng(big.body),
+        [8 * k, 8 * k, mapW, mapH],
+        screen.map.ds,
+        dirs,
+        values,
+      );
+      step(
+        `PNG at ${choice}: ${bw}x${bh} (the screen's ${pw}x${ph} scaled ${k.toFixed(3)}); ${good}/${all} map pixels show the served upper bound`,
+      );
+    }
+    await page.selectOption("#png-size", "x1");
   }
   step(
     `exports: ${up.name} names ${col} and holds the ${dirs.length} served values; ${png.name} is the map with its bar and caption (${pw}x${ph})`,
@@ -1047,6 +1185,18 @@ try {
       sb.bounds[sm][`sd_${bound}`][0],
       `SD of the ${bound} bound of ${sm}`,
     );
+  // Each individual's bounds of that muscle, as served per model.
+  for (const [i, bound] of [
+    [0, "lower"],
+    [stats.models.length - 1, "upper"],
+  ])
+    await colourCheck(
+      page,
+      `each-${bound}-${i}`,
+      stats.directions,
+      sb.model_bounds[sm][bound][i][0],
+      `${bound} bound of ${sm} for model ${i}`,
+    );
   {
     const texts = await page.$$eval("#bounds-downloads a", (as) => as.map((a) => a.textContent));
     for (const want of ["mean lower PNG", "mean upper PNG", "sd lower PNG", "sd upper PNG"])
@@ -1190,6 +1340,25 @@ try {
   if (+ds.hi !== Math.max(...mcr.sd.filter(Number.isFinite)))
     throw new Error(`SD scale tops at ${ds.hi}`);
   await colourCheck(page, "mc-p05", mcr.directions, mcr.p05, "p05");
+  // Its table: one row per direction, the served numbers (NaN where null).
+  {
+    await tableOffered(page, "table ", mcr.directions.length, 13);
+    const lines = (await downloaded(page, "table CSV")).toString("utf8").trim().split("\n");
+    const head = lines[0].split(",");
+    const [im, isd] = [head.indexOf("mean"), head.indexOf("sd")];
+    const bad = lines
+      .slice(1)
+      .map((l) => l.split(","))
+      .filter((c, i) =>
+        [
+          [c[im], mcr.mean[i]],
+          [c[isd], mcr.sd[i]],
+        ].some(([cell, v]) => (cell === "" ? null : +cell) !== v),
+      );
+    if (lines.length !== mcr.directions.length + 1 || im < 0 || bad.length)
+      throw new Error(`force Monte Carlo table CSV: ${head}, ${bad.length} rows unlike the served`);
+    step(`force Monte Carlo table CSV, NPY and NPZ: ${lines.length - 1} directions as served`);
+  }
   if (!(await page.locator("#mc-convergence path.series").count()))
     throw new Error("no convergence curve");
   await shot("desktop-force-monte-carlo");
@@ -1199,6 +1368,8 @@ try {
   await page.selectOption("#job-kind", "polytope");
   await page.selectOption("select[name=model]", modelId);
   const polyLimits = { sol: [0.2, 0.6], vl: [0, 0.4], mg: [0.1, 1] };
+  // An oblique plane: its normal is stored normalised, to 16 digits.
+  await page.fill("input[name=slice_normal]", "0,1,1");
   await page.fill("input[name=limits]", JSON.stringify(polyLimits));
   const po = await submit();
   await opened(po, "polytope");
@@ -1374,6 +1545,8 @@ try {
       `polytope view PNG: the rotated solid as on screen (${same.w} px wide, max pixel difference ${same.diff})`,
     );
   }
+  await tableOffered(page, "vertices ", por.n_vertices, 3);
+  step(`polytope: vertices CSV, NPY (${por.n_vertices} x 3) and NPZ offered`);
   await shot("desktop-polytope");
   await axeCheck(page, "the polytope view");
 
@@ -1414,6 +1587,21 @@ try {
     if (lines.slice(2).join("\n") !== want.join("\n"))
       throw new Error("optimum CSV rows are not the served numbers");
     step(`optimum: table CSV of ${want.length} muscles offered besides JSON`);
+    // And the server's table, a column per muscle, in each of its forms.
+    await tableOffered(page, "by muscle ", 4, opr.muscles.length);
+    const npy = await downloaded(page, "by muscle NPY");
+    const head = npy.toString("latin1", 10, 10 + npy.readUInt16LE(8));
+    const body = npy.subarray(10 + npy.readUInt16LE(8));
+    const m = opr.muscles.length;
+    const row = (r) => Array.from({ length: m }, (_, j) => body.readDoubleLE(8 * (r * m + j)));
+    if (
+      !head.includes(`'shape': (4, ${m})`) ||
+      [opr.lower, opr.activation, opr.upper].some((v, r) => row(r).some((x, j) => x !== v[j]))
+    )
+      throw new Error(`optimum NPY ${head} is not lower, activation, upper per muscle as served`);
+    step(
+      `optimum: by muscle CSV, NPY and NPZ offered; the NPY (4 x ${m}) holds the served lower, optimum and upper`,
+    );
   }
   await axeCheck(page, "the optimum view");
 
@@ -1481,6 +1669,10 @@ try {
     throw new Error(`optimum line "${optText}", served percentile ${sar.costs.optimum_percentile}`);
   step(
     `activation samples: ${marg.length} marginals at their served medians inside [lower, upper], ${corr} correlation cells, 4 cost histograms; optimum at percentile ${sar.costs.optimum_percentile.toFixed(1)} of Σ a²`,
+  );
+  await tableOffered(page, "samples ", sar.n_samples, sar.muscles.length);
+  step(
+    `activation samples: samples CSV, NPY (${sar.n_samples} x ${sar.muscles.length}) and NPZ offered`,
   );
   await shot("desktop-activation-samples");
   await axeCheck(page, "the activation-samples view");
@@ -1573,6 +1765,12 @@ try {
   const fv = await submit();
   await opened(fv, "fiber_velocity");
   const fvr = await inPage(page, `/v1/jobs/${fv}/result`);
+  {
+    const cols = await tableAsCsv(page, "", fvr.time_s.length);
+    step(
+      `fiber_velocity: CSV, NPY and NPZ offered, one table of ${fvr.time_s.length} intervals x ${cols} columns`,
+    );
+  }
   const rows = await page.locator("#exceed-table tr").count();
   if (rows !== fvr.muscles.length + 1) throw new Error(`exceed table has ${rows - 1} muscles`);
   const firstRow = await page.locator("#exceed-table tr").nth(1).textContent();
@@ -1674,6 +1872,30 @@ try {
   await page.waitForSelector('#model-list button:has-text("demo-leg")');
   await page.setInputFiles("#input-file", join(examplesDir, "demo-kick.mot"));
   await page.waitForSelector('#motion-list button:has-text("demo-kick")');
+  // An OpenSim IK result: its first header line is "Coordinates", whatever the
+  // trial; it is listed by its file name.
+  {
+    const mot = readFileSync(join(examplesDir, "demo-kick.mot"), "utf8");
+    const before = await page.locator("#motion-list button").count();
+    await page.setInputFiles("#input-file", {
+      name: "kick-trial-3_ik.mot",
+      mimeType: "text/plain",
+      buffer: Buffer.from(`Coordinates${mot.slice(mot.indexOf("\n"))}`),
+    });
+    await page.waitForFunction(
+      (n) => document.querySelectorAll("#motion-list button").length > n,
+      before,
+    );
+    const listed = await page.$$eval("#motion-list button", (bs) => bs.map((b) => b.textContent));
+    if (
+      listed.some((t) => t.includes("Coordinates")) ||
+      !listed.some((t) => t.includes("kick-trial-3_ik"))
+    )
+      throw new Error(
+        `motions listed as ${listed.join(", ")}, not by the file name kick-trial-3_ik`,
+      );
+    step(`an OpenSim IK file is listed by its file name: ${listed.join(", ")}`);
+  }
   const heavy = {
     name: "demo-kick-heavy",
     times: demo.times,
@@ -1726,6 +1948,12 @@ try {
   const mf = await submit();
   await opened(mf, "motion_feasibility");
   const mfr = await inPage(page, `/v1/jobs/${mf}/result`);
+  {
+    const cols = await tableAsCsv(page, "", mfr.time_s.length, "#mf-downloads");
+    step(
+      `motion_feasibility: CSV, NPY and NPZ offered, one table of ${mfr.time_s.length} frames x ${cols} columns`,
+    );
+  }
   {
     // The view is titled by what the job computed, not only its id.
     const title = await page.textContent("#view-title");
@@ -1839,7 +2067,9 @@ try {
   {
     const s = mfr.lower.findIndex((row) => row.some((v, k) => mfr.feasible[k] && v > 1e-6));
     const k = mfr.lower[s].findIndex((v, k) => mfr.feasible[k] && v > 1e-6);
-    const box = await page.locator(`#mf-needed rect[data-s="${s}"][data-k="${k}"]`).boundingBox();
+    const cell = page.locator(`#mf-needed rect[data-s="${s}"][data-k="${k}"]`);
+    await cell.scrollIntoViewIfNeeded();
+    const box = await cell.boundingBox();
     await page.mouse.move(box.x + box.width / 2, box.y + box.height / 2);
     const text = await page.textContent("#mf-needed-readout");
     if (
@@ -1881,6 +2111,13 @@ try {
   const mv = await submit();
   await opened(mv, "motion_vectormap");
   const mvr = await inPage(page, `/v1/jobs/${mv}/result`);
+  {
+    const n = mvr.time_s.length * mvr.directions.length;
+    const cols = await tableAsCsv(page, "table ", n, "#mvm-downloads");
+    step(
+      `motion_vectormap: table CSV, NPY and NPZ offered, one table of ${n} frame-directions x ${cols} columns`,
+    );
+  }
   const KV = mvr.time_s.length;
   const vdirs = mvr.directions;
   await colourCheck(page, "mvm-map", vdirs, mvr.max_force[0], "max force at frame 0");
@@ -1950,6 +2187,7 @@ try {
     );
   }
   {
+    await page.locator("#mvm-map").scrollIntoViewIfNeeded();
     const box = await page.locator("#mvm-map").boundingBox();
     await page.mouse.click(box.x + box.width * 0.3, box.y + box.height * 0.6);
     const now = (await page.getAttribute("#mvm-time", "data-directions")).split(",");
@@ -2010,6 +2248,10 @@ try {
       id,
     );
     await viewInSight(mobile, id, `${kind} reopened on the phone`);
+    renderTimes.push(
+      `phone ${kind} ${await mobile.evaluate(() => document.getElementById("view").dataset.renderMs)} ms`,
+    );
+    await wordingCheck(mobile, kind);
     await textSizeCheck(mobile, `${kind} at 390 px`);
     await overflowCheck(mobile, `${kind} at 390 px`);
     if (kind === "vectormap") {
@@ -2138,7 +2380,7 @@ try {
   rmSync(profile, { recursive: true, force: true });
 }
 console.log(
-  `[dashboard] render times after each job succeeded (headless chromium, software GL): ${renderTimes.join(", ")}`,
+  `[dashboard] render times (headless chromium, software GL; desktop: job succeeded -> view drawn, phone: reopened from its URL -> view drawn): ${renderTimes.join(", ")}`,
 );
 if (errors.length) {
   console.error(errors.join("\n"));
