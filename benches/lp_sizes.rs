@@ -4,8 +4,8 @@
 //! directions, the bounds of 4 muscles at alpha 0.9, through the service's own
 //! `vectormap()` with the default solver (simplex, clarabel fallback) and with
 //! clarabel alone, and the same LPs one `linprog` call each through scipy's HiGHS
-//! (benches/highs_sizes.py) in the same run. Per LP: process CPU time over the LPs
-//! solved. Also: each solver's pivots per LP on the same LPs solved cold, the time
+//! (benches/highs_sizes.py, one BLAS thread) in the same run. Per LP: process CPU
+//! time over the LPs solved, the fastest of 5 rounds (HiGHS: of 3). Also: each solver's pivots per LP on the same LPs solved cold, the time
 //! per pivot, the growth exponent of the time per LP in n (least squares of log t on
 //! log n over the 7-dof sizes), and (`sweep300`) the paper-style sweep (10,000
 //! directions, all muscles, 6 alphas) on the 300-muscle limb, extrapolated from its
@@ -80,6 +80,7 @@ impl Drop for Counted {
         let mut t = self.sink.lock().unwrap_or_else(|e| e.into_inner());
         t.solves += s.solves;
         t.pivots += s.pivots;
+        t.cleanup_pivots += s.cleanup_pivots;
         t.no_pivot += s.no_pivot;
         t.cold_starts += s.cold_starts;
         t.refactors += s.refactors;
@@ -109,8 +110,9 @@ fn random_directions(seed: u64, count: usize) -> Directions {
     )
 }
 
-/// Runs `vectormap` with `make` on one thread until at least 0.3 s of CPU have
-/// passed (at least once); returns the last map and the CPU seconds per run.
+/// Runs `vectormap` with `make` on one thread in 5 rounds, each until at least
+/// 0.1 s of CPU have passed (at least once); returns the last map and the CPU
+/// seconds per run of the fastest round (other work on the machine only adds).
 fn timed_map(
     p: &ForceProblem,
     dirs: &Directions,
@@ -121,29 +123,36 @@ fn timed_map(
         .num_threads(1)
         .build()
         .expect("pool");
-    let (t0, mut runs) = (cpu_seconds(), 0);
-    loop {
-        let vm = pool
-            .install(|| vectormap(p, dirs, spec, make, &Control::new()))
-            .expect("not cancelled");
-        runs += 1;
-        let spent = cpu_seconds() - t0;
-        if spent >= 0.3 || runs >= 50 {
-            return (vm, spent / runs as f64);
+    let mut best = f64::INFINITY;
+    let mut last = None;
+    for _ in 0..5 {
+        let (t0, mut runs) = (cpu_seconds(), 0);
+        loop {
+            let vm = pool
+                .install(|| vectormap(p, dirs, spec, make, &Control::new()))
+                .expect("not cancelled");
+            runs += 1;
+            last = Some(vm);
+            let spent = cpu_seconds() - t0;
+            if spent >= 0.1 || runs >= 50 {
+                best = best.min(spent / runs as f64);
+                break;
+            }
         }
     }
+    (last.expect("five rounds"), best)
 }
 
-/// The LPs of the map, each solved cold by `solver` (slot usize::MAX keeps no
+/// The LPs of the map, each solved cold by `s` (slot usize::MAX keeps no
 /// state): max force per direction, then the bounds. Returns CPU s per LP and
-/// counts the LPs not solved in `failed`.
+/// the pivots per max-force LP, and counts the LPs not solved in `failed`.
 fn cold_lps(
     p: &ForceProblem,
     dirs: &Directions,
     spec: &SweepSpec,
-    s: &mut dyn LpSolver,
+    s: &mut Simplex,
     failed: &mut u64,
-) -> f64 {
+) -> (f64, f64) {
     let (m, n) = p.a.shape();
     let mut mf = DMatrix::zeros(m, n + 1);
     mf.columns_mut(0, n).copy_from(&p.a);
@@ -153,7 +162,7 @@ fn cold_lps(
     up[n] = f64::INFINITY;
     let (zero, mut x) = (vec![0.0; m], vec![0.0; n + 1]);
     let t0 = cpu_seconds();
-    let mut lps = 0;
+    let (mut lps, mut max_force_pivots) = (0, 0);
     for d in &dirs.0 {
         let tau = &p.jv_t * d;
         for i in 0..m {
@@ -166,6 +175,7 @@ fn cold_lps(
             lower: &lo,
             upper: &up,
         };
+        let before = s.stats().pivots;
         let c = match s.solve(usize::MAX, &lp, &mut x) {
             Ok(LpStatus::Optimal { objective }) => -objective,
             _ => {
@@ -173,6 +183,7 @@ fn cold_lps(
                 0.0
             }
         };
+        max_force_pivots += s.stats().pivots - before;
         lps += 1;
         let b: Vec<f64> = tau.iter().map(|t| spec.alphas[0] * c * t).collect();
         for &j in &spec.muscles {
@@ -193,7 +204,11 @@ fn cold_lps(
             }
         }
     }
-    (cpu_seconds() - t0) / lps as f64
+    let spent = cpu_seconds() - t0;
+    (
+        spent / lps as f64,
+        max_force_pivots as f64 / dirs.0.len() as f64,
+    )
 }
 
 /// scipy HiGHS on the same LPs (benches/highs_sizes.py); (us per LP, values in the
@@ -215,7 +230,13 @@ fn highs(p: &ForceProblem, dirs: &Directions, spec: &SweepSpec) -> Option<(f64, 
     let path = std::env::temp_dir().join(format!("lp_sizes_{}_{m}x{n}.json", std::process::id()));
     std::fs::write(&path, spec_json.to_string()).ok()?;
     let script = concat!(env!("CARGO_MANIFEST_DIR"), "/benches/highs_sizes.py");
-    let out = Command::new("python3").arg(script).arg(&path).output().ok();
+    let out = Command::new("python3")
+        .arg(script)
+        .arg(&path)
+        .env("OPENBLAS_NUM_THREADS", "1")
+        .env("OMP_NUM_THREADS", "1")
+        .output()
+        .ok();
     let _ = std::fs::remove_file(&path);
     let out = out?;
     if !out.status.success() {
@@ -252,8 +273,9 @@ fn max_diff(a: &[f64], b: &[f64], scale: &[f64]) -> f64 {
         .fold(0.0, f64::max)
 }
 
-/// One size: returns (n, fast us per LP).
-fn size(dofs: usize, n: usize) -> (usize, f64) {
+/// The benchmark's LPs at one size: the synthetic limb, 4 random directions,
+/// the bounds of 4 muscles at alpha 0.9.
+fn bench_problem(dofs: usize, n: usize) -> (ForceProblem, Directions, SweepSpec) {
     let model = synthetic_limb(SEED + n as u64, dofs, n);
     let p = ForceProblem::new(&model, &ActivationLimits::default()).expect("problem");
     let dirs = random_directions(SEED, 4);
@@ -261,6 +283,29 @@ fn size(dofs: usize, n: usize) -> (usize, f64) {
         alphas: vec![0.9],
         muscles: (0..4).map(|k| k * n / 4).collect(),
     };
+    (p, dirs, spec)
+}
+
+/// One size's per-LP figures (us): the default solver, clarabel, HiGHS.
+struct Measured {
+    dofs: usize,
+    n: usize,
+    fast_us: f64,
+    ref_us: f64,
+    highs_us: Option<f64>,
+}
+
+/// The default solver's us per LP at one size (`timed_map`).
+fn fast_us(dofs: usize, n: usize) -> f64 {
+    let (p, dirs, spec) = bench_problem(dofs, n);
+    let make = || -> Box<dyn LpSolver> { Box::new(Fallback::new(Simplex::new())) };
+    let (vm, s) = timed_map(&p, &dirs, &spec, &make);
+    s * 1e6 / vm.lp_count as f64
+}
+
+/// One size, every solver, printed.
+fn size(dofs: usize, n: usize) -> Measured {
+    let (p, dirs, spec) = bench_problem(dofs, n);
     let sink = Arc::new(Mutex::new(SimplexStats::default()));
     let make_fast = || -> Box<dyn LpSolver> {
         Box::new(Counted {
@@ -277,9 +322,11 @@ fn size(dofs: usize, n: usize) -> (usize, f64) {
     let ref_us = ref_s * 1e6 / reference.lp_count as f64;
     let mut cold = Simplex::new();
     let mut cold_failed = 0;
-    let cold_us = cold_lps(&p, &dirs, &spec, &mut cold, &mut cold_failed) * 1e6;
+    let (cold_s, max_force_piv) = cold_lps(&p, &dirs, &spec, &mut cold, &mut cold_failed);
+    let cold_us = cold_s * 1e6;
     let cs = cold.stats();
     let cold_piv = cs.pivots as f64 / cs.solves as f64;
+    let cold_cleanup = cs.cleanup_pivots as f64 / cs.solves as f64;
     let vf = map_values(&fast, spec.muscles.len());
     let vr = map_values(&reference, spec.muscles.len());
     // Max forces relative to their size, activations absolute.
@@ -298,7 +345,8 @@ fn size(dofs: usize, n: usize) -> (usize, f64) {
     println!(
         "{dofs} dofs x {n:>4} muscles: fast {fast_us:9.2} us/LP ({:.2} pivots/LP, {} fallbacks) | \
          clarabel {ref_us:8.1} us/LP | simplex cold {cold_us:9.2} us/LP, {cold_piv:.1} \
-         pivots/LP, {:.3} us/pivot, {cold_failed} not solved | {} | |fast - clarabel| {:.1e}{}",
+         pivots/LP ({max_force_piv:.1} per max-force LP, {cold_cleanup:.1} cleaning up), \
+         {:.3} us/pivot, {cold_failed} not solved | {} | |fast - clarabel| {:.1e}{}",
         st.pivots as f64 / st.solves.max(1) as f64,
         fast.fallbacks,
         cold_us / cold_piv.max(1.0),
@@ -317,7 +365,13 @@ fn size(dofs: usize, n: usize) -> (usize, f64) {
             _ => String::new(),
         }
     );
-    (n, fast_us)
+    Measured {
+        dofs,
+        n,
+        fast_us,
+        ref_us,
+        highs_us: highs.map(|(us, _)| us),
+    }
 }
 
 /// The paper-style sweep on the 300-muscle limb: 10,000 Fibonacci directions, all
@@ -388,24 +442,67 @@ fn main() {
             .unwrap_or_default()
     );
     if run("sizes") {
-        let points: Vec<(usize, f64)> = [100, 300, 1000, 2000]
+        let mut all: Vec<Measured> = [(7, 100), (7, 300), (7, 1000), (7, 2000), (3, 2000)]
             .into_iter()
-            .map(|n| size(7, n))
+            .map(|(dofs, n)| size(dofs, n))
             .collect();
-        size(3, 2000);
-        // Least squares slope of log t on log n.
-        let k = points.len() as f64;
-        let (lx, ly): (Vec<f64>, Vec<f64>) = points
+        // Two more passes of the default solver alone, spread over the run: the
+        // fastest of the three stands (a slow phase of the machine only adds).
+        for _ in 0..2 {
+            for m in &mut all {
+                m.fast_us = m.fast_us.min(fast_us(m.dofs, m.n));
+            }
+        }
+        println!("the default solver per LP, the fastest of 3 passes over the run:");
+        for m in &all {
+            println!(
+                "  {} dofs x {:>4} muscles: {:9.2} us/LP, {:.1}x clarabel{}",
+                m.dofs,
+                m.n,
+                m.fast_us,
+                m.ref_us / m.fast_us,
+                match m.highs_us {
+                    Some(h) => format!(", {:.0}x HiGHS ({h:.1} us/LP)", h / m.fast_us),
+                    None => String::new(),
+                }
+            );
+        }
+        // Least squares slope of log t on log n over the 7-dof sizes.
+        let points: Vec<(f64, f64)> = all
             .iter()
-            .map(|&(n, t)| ((n as f64).ln(), t.ln()))
-            .unzip();
-        let (mx, my) = (lx.iter().sum::<f64>() / k, ly.iter().sum::<f64>() / k);
-        let sxy: f64 = lx.iter().zip(&ly).map(|(x, y)| (x - mx) * (y - my)).sum();
-        let sxx: f64 = lx.iter().map(|x| (x - mx) * (x - mx)).sum();
+            .filter(|m| m.dofs == 7)
+            .map(|m| ((m.n as f64).ln(), m.fast_us.ln()))
+            .collect();
+        let k = points.len() as f64;
+        let mx = points.iter().map(|p| p.0).sum::<f64>() / k;
+        let my = points.iter().map(|p| p.1).sum::<f64>() / k;
+        let sxy: f64 = points.iter().map(|(x, y)| (x - mx) * (y - my)).sum();
+        let sxx: f64 = points.iter().map(|(x, _)| (x - mx) * (x - mx)).sum();
         println!(
             "growth of the fast solver's time per LP, 7 dofs, 100..2,000 muscles: n^{:.2}",
             sxy / sxx
         );
+    }
+    // `fast:N`: only the default solver's map at N muscles (7 dofs), 20 times
+    // (or $LP_SIZES_RUNS),
+    // for a profiler (`perf stat -e instructions`): prints the LPs solved.
+    for arg in &only {
+        if let Some(n) = arg.strip_prefix("fast:").and_then(|n| n.parse().ok()) {
+            let (p, dirs, spec) = bench_problem(7, n);
+            let make = || -> Box<dyn LpSolver> { Box::new(Fallback::new(Simplex::new())) };
+            let runs = std::env::var("LP_SIZES_RUNS")
+                .ok()
+                .and_then(|r| r.parse().ok())
+                .unwrap_or(20);
+            let lps: u64 = (0..runs)
+                .map(|_| {
+                    vectormap(&p, &dirs, &spec, &make, &Control::new())
+                        .expect("not cancelled")
+                        .lp_count
+                })
+                .sum();
+            println!("fast:{n}: {lps} LPs solved");
+        }
     }
     if run("sweep300") {
         sweep300(

@@ -36,6 +36,8 @@ pub(super) struct Core<'a> {
     pub(super) iters: usize,
     pub(super) max_iters: usize,
     pub(super) pivots: u64,
+    /// Of `pivots`, those of the primal simplex finishing a perturbed dual optimum.
+    pub(super) cleanup_pivots: u64,
     pub(super) refactors: u64,
     /// `w.rhs` = b - N x_N for the current non-basic values (set by `evaluate` and
     /// `compute_xb`, cleared when a simplex loop moves a non-basic variable).

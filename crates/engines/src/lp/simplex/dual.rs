@@ -1,4 +1,4 @@
-//! The dual simplex: leaving row by largest violation, Harris two-pass ratio test on
+//! The dual simplex: leaving row by dual steepest edge, Harris two-pass ratio test on
 //! the reduced costs (the long-step test on wide LPs), and the move to dual
 //! feasibility it starts from.
 
@@ -269,7 +269,7 @@ impl Core<'_> {
         best
     }
 
-    /// Dual simplex iterations from a dual feasible basis (largest violation
+    /// Dual simplex iterations from a dual feasible basis (steepest-edge row
     /// leaves; Harris or long-step ratio test on the reduced costs); see `dual`.
     pub(super) fn dual_iterations(&mut self) -> Result<End, LpError> {
         let (m, n) = (self.m, self.n);
@@ -288,20 +288,24 @@ impl Core<'_> {
         }
         loop {
             self.tick()?;
-            // Pricing: leaving row r.
+            // Pricing: leaving row r, by dual steepest edge: the largest
+            // viol_i^2 / ||e_i^T B^-1||^2 (the weights exact, O(m^2)).
             let (mut r, mut best) = (NONE, 0.0);
             for i in 0..m {
                 let jb = self.s.basis[i];
                 let (viol, _) = self.violation(jb);
                 if viol > 0.0 {
+                    let row = &self.s.binv[i * m..(i + 1) * m];
+                    let weight: f64 = row.iter().map(|v| v * v).sum();
+                    let score = viol * viol / weight.max(f64::MIN_POSITIVE);
                     let better = if bland {
                         r == NONE || jb < self.s.basis[r]
                     } else {
-                        viol > best
+                        score > best
                     };
                     if better {
                         r = i;
-                        best = viol;
+                        best = score;
                     }
                 }
             }

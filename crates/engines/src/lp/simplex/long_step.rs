@@ -15,13 +15,11 @@
 //! |alpha_rq| first.
 
 use super::bound_state::BoundState::{AtLower, AtUpper};
+use super::breakpoints::{Breakpoint, HISTOGRAM_COLUMNS, Histogram, select_breakpoint};
 use super::core::{Core, End};
 use super::settings::LONG_STEP_COLUMNS;
-use super::work::{Breakpoint, Work};
+use super::work::Work;
 use crate::lp::LpError;
-
-/// Below this many candidates in the active range the selection sorts them.
-const SORT_BELOW: usize = 24;
 
 /// The outcome of the long-step ratio test.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -36,8 +34,8 @@ pub(super) enum LongStep {
 impl Work {
     /// The long-step ratio test for the leaving row in `alpha_row` (see
     /// `dual_ratio` for `below`, the eligibility rule and the keys), whose basic
-    /// variable violates its bound by `delta` > 0. Leaves the eligible columns in
-    /// `cand`, those to flip first.
+    /// variable violates its bound by `delta` > 0. Leaves the columns it kept
+    /// first in `cand` (which stays at least nt long), those to flip first.
     pub(super) fn long_step_ratio(
         &mut self,
         nt: usize,
@@ -46,38 +44,70 @@ impl Work {
         delta: f64,
     ) -> LongStep {
         let s_dir = if below { -1.0 } else { 1.0 };
-        self.cand.clear();
-        for j in 0..nt {
-            let (a, t, f) = (self.alpha_row[j], self.toward[j], self.free[j]);
+        let (alpha, toward, free) = (&self.alpha_row[..nt], &self.toward[..nt], &self.free[..nt]);
+        let (d, lo, up) = (&self.d[..nt], &self.lo[..nt], &self.up[..nt]);
+        // Branch-free compaction (eligibility is data, and mispredicts): every
+        // column is written at `len`, which only the kept advance. A column whose
+        // weight alone exceeds delta ends the step at or before its breakpoint, so
+        // the smallest such t, `cap`, bounds every breakpoint that can matter:
+        // columns past the running cap are not kept (the passed set and the
+        // entering column are unchanged; Harris' bound is capped at `cap` below).
+        // On wide rows the kept weights are binned by t as they are written
+        // (`Histogram`).
+        let binned = nt >= HISTOGRAM_COLUMNS;
+        let cand = &mut self.cand;
+        if cand.len() < nt {
+            cand.resize(nt, Breakpoint::default());
+        }
+        let mut bins = binned.then(|| self.hist.cleared());
+        let (mut len, mut cap) = (0, f64::INFINITY);
+        for (j, (((&a, &t), &f), ((&dj, &l), &u))) in alpha
+            .iter()
+            .zip(toward)
+            .zip(free)
+            .zip(d.iter().zip(lo).zip(up))
+            .enumerate()
+        {
             let (k1, k2) = (t * s_dir * a, f * a.abs());
             let key = if k1 > k2 { k1 } else { k2 };
-            if key > super::settings::PIVOT_TOL {
-                let num = (t * self.d[j]).max(0.0);
-                let range = if f > 0.0 {
-                    f64::INFINITY
-                } else {
-                    self.up[j] - self.lo[j]
-                };
-                self.cand.push(Breakpoint {
-                    t: num / key,
-                    weight: key * range,
-                    num,
-                    key,
-                    j,
-                });
+            let eligible = key > super::settings::PIVOT_TOL;
+            let num = (t * dj).max(0.0);
+            let range = if f > 0.0 { f64::INFINITY } else { u - l };
+            let (bp, weight) = (num / key, key * range);
+            let heavy = eligible & (weight >= delta);
+            cap = if heavy & (bp < cap) { bp } else { cap };
+            let keep = eligible & (bp <= cap);
+            let c = Breakpoint {
+                t: bp,
+                weight: if keep { weight } else { 0.0 },
+                num,
+                key,
+                j,
+            };
+            if let Some(bins) = bins.as_deref_mut() {
+                // Four partial sums per bin: runs of one bin do not chain.
+                bins[Histogram::bin(c.t)][j % 4] += c.weight;
             }
+            cand[len] = c;
+            len += usize::from(keep);
         }
-        let (flips, left) = select_breakpoint(&mut self.cand, delta);
-        if flips == self.cand.len() {
+        let kept = &mut self.cand[..len];
+        let (flips, left) = if binned {
+            self.hist.select(kept, delta)
+        } else {
+            select_breakpoint(kept, delta)
+        };
+        if flips == len {
             return LongStep::Infeasible { left };
         }
         // Harris among the breakpoints not flipped: the largest key whose breakpoint
-        // is within the tolerance-relaxed bound tmax = min (num + dtol) / key.
-        let rest = &self.cand[flips..];
+        // is within the tolerance-relaxed bound tmax = min (num + dtol) / key, and
+        // within `cap` (the columns not kept lie past it).
+        let rest = &self.cand[flips..len];
         let tmax = rest
             .iter()
             .map(|c| (c.num + dtol) / c.key)
-            .fold(f64::INFINITY, f64::min);
+            .fold(cap, f64::min);
         let mut best = rest[0];
         for c in rest {
             if c.num <= tmax * c.key && (c.key > best.key || (c.key == best.key && c.j < best.j)) {
@@ -137,7 +167,10 @@ impl Core<'_> {
         }
         self.compute_duals();
         if (0..n + m).any(|j| self.dual_infeasible_at(j)) {
-            self.primal()
+            let before = self.pivots;
+            let end = self.primal();
+            self.cleanup_pivots += self.pivots - before;
+            end
         } else {
             Ok(End::Optimal)
         }
@@ -184,124 +217,6 @@ impl Core<'_> {
             let row = &s.binv[i * m..(i + 1) * m];
             let v: f64 = row.iter().zip(&w.dx).map(|(p, d)| p * d).sum();
             w.x[s.basis[i]] -= v;
-        }
-    }
-}
-
-/// Reorders `cand` so that its first `f` entries are the breakpoints a long step
-/// passes (all with t no larger than any other entry's, and delta minus their
-/// weights > 0) and entry f, if any, is the breakpoint where the slope would turn
-/// non-positive; returns (f, delta minus the passed weights). Expected O(len):
-/// quickselect on t with the weights summed per side.
-fn select_breakpoint(cand: &mut [Breakpoint], mut slope: f64) -> (usize, f64) {
-    let (mut lo, mut hi) = (0, cand.len());
-    while hi - lo > SORT_BELOW {
-        let mid = lo + (hi - lo) / 2;
-        let (a, b, c) = (cand[lo].t, cand[mid].t, cand[hi - 1].t);
-        let pivot = a.max(b.min(c)).min(b.max(c));
-        // Three-way partition of [lo, hi): t < pivot, t == pivot, t > pivot.
-        let (mut lt, mut i, mut gt) = (lo, lo, hi);
-        while i < gt {
-            if cand[i].t < pivot {
-                cand.swap(lt, i);
-                lt += 1;
-                i += 1;
-            } else if cand[i].t > pivot {
-                gt -= 1;
-                cand.swap(i, gt);
-            } else {
-                i += 1;
-            }
-        }
-        let below: f64 = cand[lo..lt].iter().map(|c| c.weight).sum();
-        if slope - below <= 0.0 {
-            hi = lt;
-            continue;
-        }
-        let equal: f64 = cand[lt..gt].iter().map(|c| c.weight).sum();
-        if slope - below - equal <= 0.0 {
-            // The breakpoint is among the ties at `pivot`: pass those below.
-            slope -= below;
-            lo = lt;
-            hi = gt;
-            break;
-        }
-        slope -= below + equal;
-        lo = gt;
-    }
-    cand[lo..hi].sort_unstable_by(|x, y| x.t.total_cmp(&y.t));
-    while lo < hi && slope - cand[lo].weight > 0.0 {
-        slope -= cand[lo].weight;
-        lo += 1;
-    }
-    if lo == hi && hi < cand.len() {
-        // Only after the tie case: every tie passed (round-off in the sums).
-        let rest = &mut cand[hi..];
-        let k = (0..rest.len())
-            .min_by(|&x, &y| rest[x].t.total_cmp(&rest[y].t))
-            .unwrap_or(0);
-        rest.swap(0, k);
-    }
-    (lo, slope)
-}
-
-#[cfg(test)]
-mod tests {
-    use super::*;
-
-    /// The selection against a sort of all breakpoints, on random instances with
-    /// ties (t from a few values) and infinite weights.
-    #[test]
-    fn selection_matches_a_full_sort() {
-        let mut state = 12345u64;
-        let mut next = move || {
-            state ^= state << 13;
-            state ^= state >> 7;
-            state ^= state << 17;
-            (state >> 11) as f64 / (1u64 << 53) as f64
-        };
-        for trial in 0..2000 {
-            let len = 1 + (next() * 300.0) as usize;
-            let ties = trial % 3 == 0;
-            let mut cand: Vec<Breakpoint> = (0..len)
-                .map(|j| Breakpoint {
-                    t: if ties { (next() * 5.0).floor() } else { next() },
-                    weight: if next() < 0.02 { f64::INFINITY } else { next() },
-                    num: 0.0,
-                    key: 1.0,
-                    j,
-                })
-                .collect();
-            let slope = next() * len as f64 * 0.6;
-            let mut sorted = cand.clone();
-            sorted.sort_by(|x, y| x.t.total_cmp(&y.t));
-            let (f, left) = select_breakpoint(&mut cand, slope);
-            // The passed prefix: t no larger than the rest, weights within slope.
-            let passed: f64 = cand[..f].iter().map(|c| c.weight).sum();
-            assert!(
-                (slope - passed - left).abs() <= 1e-9 * (1.0 + slope),
-                "trial {trial}"
-            );
-            assert!(left > 0.0 || f == 0 && left == slope, "trial {trial}");
-            let tmax = cand[..f]
-                .iter()
-                .map(|c| c.t)
-                .fold(f64::NEG_INFINITY, f64::max);
-            assert!(cand[f..].iter().all(|c| c.t >= tmax), "trial {trial}");
-            if f < len {
-                assert!(left - cand[f].weight <= 0.0, "trial {trial}");
-                assert!(cand[f..].iter().all(|c| c.t >= cand[f].t), "trial {trial}");
-                // The sorted walk passes as many breakpoints' worth of t.
-                let mut s = slope;
-                let mut k = 0;
-                while k < len && s - sorted[k].weight > 0.0 {
-                    s -= sorted[k].weight;
-                    k += 1;
-                }
-                assert_eq!(sorted[k].t, cand[f].t, "trial {trial}");
-            } else {
-                assert!(passed < slope, "trial {trial}");
-            }
         }
     }
 }

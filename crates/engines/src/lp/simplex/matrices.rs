@@ -117,8 +117,51 @@ impl Matrices {
 }
 
 /// The columns (m values each) in which `old` and `new` differ bitwise, into `out`.
+/// A sweep's matrices are equal or differ in their last column only (the
+/// max-force LPs' -tau_d), so that case is one vectorised pass over the rest
+/// and one over the last column; otherwise column by column.
 fn differing_columns(old: &[f64], new: &[f64], m: usize, out: &mut Vec<usize>) {
     out.clear();
-    let columns = old.chunks_exact(m.max(1)).zip(new.chunks_exact(m.max(1)));
-    out.extend((columns.enumerate()).filter_map(|(j, (o, c))| (!same_bits(o, c)).then_some(j)));
+    let m = m.max(1);
+    let last = old.len().saturating_sub(m);
+    if same_bits(&old[..last], &new[..last]) {
+        if !same_bits(&old[last..], &new[last..]) {
+            out.push(last / m);
+        }
+        return;
+    }
+    let columns = old.chunks_exact(m).zip(new.chunks_exact(m));
+    for (j, (o, c)) in columns.enumerate() {
+        if !same_bits(o, c) {
+            out.push(j);
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::differing_columns;
+
+    /// Every set of changed columns of a 3 x 5 matrix (the last alone, none,
+    /// others with or without the last) is found, as a plain column-by-column
+    /// comparison finds it; -0.0 differs from 0.0 bitwise.
+    #[test]
+    fn differing_columns_are_those_a_plain_comparison_finds() {
+        let (m, n) = (3, 5);
+        let old: Vec<f64> = (0..m * n).map(|k| k as f64 * 0.5).collect();
+        let mut out = vec![];
+        for mask in 0u32..(1 << n) {
+            let mut new = old.clone();
+            for j in (0..n).filter(|j| mask & (1 << j) != 0) {
+                new[j * m + (j % m)] = if old[j * m + (j % m)] == 0.0 {
+                    -0.0
+                } else {
+                    7.0
+                };
+            }
+            differing_columns(&old, &new, m, &mut out);
+            let expected: Vec<usize> = (0..n).filter(|j| mask & (1 << j) != 0).collect();
+            assert_eq!(out, expected, "mask {mask:b}");
+        }
+    }
 }

@@ -18,9 +18,10 @@
 //!
 //! * **Warm start** (a slot seen before): the slot's basis and bound states are reused.
 //!   If the basis is dual feasible (d_j >= 0 at lower, <= 0 at upper) but x_B violates a
-//!   bound, as when only b changed, the **dual simplex** runs (leaving row: largest
-//!   bound violation; entering column: Harris two-pass ratio test on d_j / alpha_rj,
-//!   or on LPs of at least [`LONG_STEP_COLUMNS`] columns the long-step ratio test,
+//!   bound, as when only b changed, the **dual simplex** runs (leaving row by dual
+//!   steepest edge, the largest viol_i^2 / ||e_i^T B^-1||^2; entering column:
+//!   Harris two-pass ratio test on d_j / alpha_rj, or on LPs of at least
+//!   [`LONG_STEP_COLUMNS`] columns the long-step ratio test,
 //!   which flips boxed columns to their other bound past their breakpoints while the
 //!   leaving variable stays infeasible, so an LP needs about m iterations, not about
 //!   n, on costs perturbed by [`PERTURBATION`] against dual degeneracy and restored
@@ -64,6 +65,7 @@
 mod affine;
 mod basis;
 mod bound_state;
+mod breakpoints;
 mod certify;
 mod core;
 mod dual;
@@ -113,6 +115,9 @@ pub struct SimplexStats {
     pub warm_dual: u64,
     /// Solves that started from the artificial basis.
     pub cold_starts: u64,
+    /// Of `pivots`, those of the primal simplex that finishes a wide LP's dual
+    /// optimum once its perturbed costs are restored (`long_step`).
+    pub cleanup_pivots: u64,
     /// From-scratch computations of B^-1.
     pub refactors: u64,
     /// Solves that returned an error.
@@ -275,13 +280,15 @@ impl Simplex {
             iters: 0,
             max_iters: 50 * (n + m) + 500,
             pivots: 0,
+            cleanup_pivots: 0,
             refactors: 0,
             rhs_fresh: false,
         };
         let e = self.a_cache.recent();
         let result = core.run_all(generation, (e.base, &e.changed), x_out);
-        let (pivots, refactors, dtol) = (core.pivots, core.refactors, core.dtol);
-        self.count(pivots, refactors);
+        let (pivots, cleanup, refactors, dtol) =
+            (core.pivots, core.cleanup_pivots, core.refactors, core.dtol);
+        self.count(pivots, cleanup, refactors);
         let optimal = matches!(result, Ok((LpStatus::Optimal { .. }, _)));
         if slot < MAX_SLOTS {
             let s = &mut self.slots[slot];
@@ -306,10 +313,12 @@ impl Simplex {
         result.map(|(st, _)| st)
     }
 
-    /// Counts one solve with its pivots and refactorisations.
-    fn count(&mut self, pivots: u64, refactors: u64) {
+    /// Counts one solve with its pivots (`cleanup` of them finishing a perturbed
+    /// optimum) and refactorisations.
+    fn count(&mut self, pivots: u64, cleanup: u64, refactors: u64) {
         self.stats.solves += 1;
         self.stats.pivots += pivots;
+        self.stats.cleanup_pivots += cleanup;
         self.stats.refactors += refactors;
         if pivots == 0 {
             self.stats.no_pivot += 1;
@@ -351,7 +360,8 @@ impl LpSolver for Simplex {
             "method": "dense bounded-variable revised simplex, explicit basis inverse, \
                        per-slot warm start (no-pivot fast path when only b changed, dual \
                        simplex when the basis stays dual feasible, primal otherwise), \
-                       long-step (bound-flipping) dual ratio test on wide LPs, \
+                       dual steepest-edge leaving rows, long-step (bound-flipping) \
+                       dual ratio test on wide LPs, \
                        two-phase cold start, Bland's rule after degenerate stalls",
             "long_step_columns": LONG_STEP_COLUMNS,
             "cost_perturbation": PERTURBATION,

@@ -4,7 +4,7 @@
 use super::Simplex;
 use super::core::{Core, End};
 use super::kernels::same_bits;
-use super::settings::MAX_SLOTS;
+use super::settings::{LONG_STEP_COLUMNS, MAX_SLOTS};
 use super::slots::{SlotState, store_basis_cache, swap_cached};
 use crate::lp::{BoxLp, LpError, LpStatus};
 
@@ -18,8 +18,12 @@ impl Simplex {
     /// basis and no usable seed starts the full `solve` from the sibling's basis
     /// (copied in; the solve prices it for this cost, so from the sibling's point,
     /// feasible when b is the same, the primal simplex usually needs a few pivots
-    /// where a cold start needs about m). Otherwise the full `solve` runs, from
-    /// whatever basis the slot holds.
+    /// where a cold start needs about m). So does a wide LP (n >=
+    /// `LONG_STEP_COLUMNS`) whose best basis leaves at least m basic variables out
+    /// of bounds (b moved far, as between distant directions), when the costed
+    /// columns are non-basic in the sibling's basis (its duals for this cost are
+    /// then 0, so at most those columns need a flip). Otherwise the full `solve`
+    /// runs, from whatever basis the slot holds.
     pub fn resolve_b(
         &mut self,
         slot: usize,
@@ -70,6 +74,7 @@ impl Simplex {
                     Err(_) => {}
                 }
             }
+            let far = n >= LONG_STEP_COLUMNS && fewest != u32::MAX && fewest as usize >= m;
             if let Some(from) = start {
                 self.copy_slot(from, slot);
             } else if let Some(from) = sibling
@@ -77,7 +82,8 @@ impl Simplex {
                 && from < MAX_SLOTS
                 && slot < MAX_SLOTS
                 && self.reusable(from)
-                && !self.slots.get(slot).is_some_and(|s| s.valid)
+                && (!self.slots.get(slot).is_some_and(|s| s.valid)
+                    || far && self.costs_nonbasic(from, lp.cost))
             {
                 // The sibling's cache (reduced costs, no-pivot data) is for its own
                 // cost: only its basis is taken.
@@ -158,6 +164,7 @@ impl Simplex {
             iters: 0,
             max_iters: 50 * (n + m) + 500,
             pivots: 0,
+            cleanup_pivots: 0,
             refactors: 0,
             // rhs, the products and x_B are those of the slot's basis (the dual
             // simplex keeps them up to date: `Core::exchange_products`).
@@ -168,7 +175,8 @@ impl Simplex {
             Ok(End::Optimal) => core.certify(x_out).ok(),
             _ => None,
         };
-        let (pivots, refactors, dtol) = (core.pivots, core.refactors, core.dtol);
+        let (pivots, cleanup, refactors, dtol) =
+            (core.pivots, core.cleanup_pivots, core.refactors, core.dtol);
         let s = &mut self.slots[slot];
         s.cache_ok = result.is_some();
         // After an error or a failed check B^-1 may be unusable (a failed
@@ -176,9 +184,19 @@ impl Simplex {
         s.valid &= result.is_some() || matches!(end, Ok(End::Infeasible));
         let objective = result?;
         store_basis_cache(s, lp, &mut self.w, dtol);
-        self.count(pivots, refactors);
+        self.count(pivots, cleanup, refactors);
         self.stats.warm_dual += 1;
         Some(LpStatus::Optimal { objective })
+    }
+
+    /// Whether every column with a cost is non-basic in `slot`'s basis (its
+    /// duals for this cost are then 0, and its basis dual feasible for it up to
+    /// the costed columns' own bounds).
+    fn costs_nonbasic(&self, slot: usize, cost: &[f64]) -> bool {
+        let s = &self.slots[slot];
+        s.basis
+            .iter()
+            .all(|&j| cost.get(j).is_none_or(|&c| c == 0.0))
     }
 
     /// Copies slot `from`'s state into `slot`.

@@ -22,8 +22,10 @@ fn optimum(r: Result<LpStatus, LpError>, what: &str) -> f64 {
 /// (max c s.t. A x - c tau = 0, 0 <= x <= 1, c >= 0) and, at alpha 0.9 and 0.5,
 /// the min and max of x_j for `muscles` muscles s.t. A x = alpha c tau,
 /// 0 <= x <= 1; each solved by the simplex cold (a slot without state), warm in
-/// its slot as directions change (`solve`, `resolve_b` for the bounds), and by
-/// clarabel. Returns the cold solves' pivots per LP.
+/// its slot as directions change (`solve`, `resolve_b` for the bounds), warm with
+/// the last bound solved at this direction and alpha as `resolve_b`'s sibling (as
+/// the sweep calls it: taken when the slot's own basis is far), and by clarabel.
+/// Returns the cold solves' pivots per LP.
 fn agree_with_clarabel(seed: u64, dofs: usize, n: usize, dirs: usize, muscles: usize) -> f64 {
     let model = synthetic_limb(seed, dofs, n);
     let a = model.torque_matrix();
@@ -34,6 +36,7 @@ fn agree_with_clarabel(seed: u64, dofs: usize, n: usize, dirs: usize, muscles: u
         .rows(0, 3)
         .transpose();
     let (mut cold, mut warm, mut reference) = (Simplex::new(), Simplex::new(), Clarabel::new());
+    let mut sib = Simplex::new();
     let mut mf = DMatrix::zeros(dofs, n + 1);
     mf.columns_mut(0, n).copy_from(&a);
     let mut mf_cost = vec![0.0; n + 1];
@@ -56,7 +59,11 @@ fn agree_with_clarabel(seed: u64, dofs: usize, n: usize, dirs: usize, muscles: u
             upper: &upper,
         };
         let c_ref = -optimum(reference.solve(0, &lp, &mut x), "clarabel max force");
-        for (name, s, slot) in [("cold", &mut cold, usize::MAX), ("warm", &mut warm, 0)] {
+        for (name, s, slot) in [
+            ("cold", &mut cold, usize::MAX),
+            ("warm", &mut warm, 0),
+            ("sibling", &mut sib, 0),
+        ] {
             let c = -optimum(s.solve(slot, &lp, &mut x), name);
             assert!(
                 (c - c_ref).abs() <= AGREE * c_ref.abs().max(1.0),
@@ -67,6 +74,7 @@ fn agree_with_clarabel(seed: u64, dofs: usize, n: usize, dirs: usize, muscles: u
         cold_lps += 1;
         for (ai, alpha) in [0.9, 0.5].into_iter().enumerate() {
             let b: Vec<f64> = tau.iter().map(|t| alpha * c_ref * t).collect();
+            let mut sibling = None;
             for mi in 0..muscles {
                 let j = mi * n / muscles;
                 for sense in [1.0, -1.0] {
@@ -85,7 +93,15 @@ fn agree_with_clarabel(seed: u64, dofs: usize, n: usize, dirs: usize, muscles: u
                     let got_warm =
                         optimum(warm.resolve_b(slot, &[], None, &lp, &mut x[..n]), "warm");
                     assert!(lp.violation(&x[..n]) <= 1e-9 * (1.0 + c_ref), "residual");
-                    for (route, got) in [("cold", got_cold), ("warm", got_warm)] {
+                    let got_sib = optimum(
+                        sib.resolve_b(slot, &[], sibling, &lp, &mut x[..n]),
+                        "sibling",
+                    );
+                    assert!(lp.violation(&x[..n]) <= 1e-9 * (1.0 + c_ref), "residual");
+                    sibling = Some(slot);
+                    for (route, got) in
+                        [("cold", got_cold), ("warm", got_warm), ("sibling", got_sib)]
+                    {
                         assert!(
                             (got - want).abs() <= AGREE,
                             "{n} muscles, direction {k}, alpha {alpha}, muscle {j}, sense \
@@ -100,6 +116,7 @@ fn agree_with_clarabel(seed: u64, dofs: usize, n: usize, dirs: usize, muscles: u
     let st = cold.stats();
     assert_eq!(st.failures, 0, "no cold solve failed");
     assert_eq!(warm.stats().failures, 0, "no warm solve failed");
+    assert_eq!(sib.stats().failures, 0, "no sibling-started solve failed");
     st.pivots as f64 / cold_lps as f64
 }
 

@@ -1,5 +1,6 @@
 //! Work arrays shared by all slots of one solver.
 
+use super::breakpoints::{Breakpoint, Histogram};
 use crate::lp::AtBounds;
 
 /// Work arrays shared by all slots (sized n + m or m).
@@ -28,21 +29,10 @@ pub(super) struct Work {
     /// The long-step ratio test's eligible columns (`long_step`), and the
     /// change of N x_N its flips make (m).
     pub(super) cand: Vec<Breakpoint>,
+    /// The candidates' weights binned by breakpoint (wide rows only).
+    pub(super) hist: Histogram,
     pub(super) dx: Vec<f64>,
     /// The entries of the last certified x at their bounds (`LpSolver::at_bounds`;
     /// n <= `at_bounds::WORD` only).
     pub(super) at: AtBounds,
-}
-
-/// One eligible column of the ratio test: its breakpoint t = num / key, the slope
-/// it takes away when flipped (`weight` = key (u - l), infinite when it cannot
-/// flip), its index and `num`, `key` as in `Work::dual_ratio`
-/// (the long-step ratio test, `long_step`).
-#[derive(Debug, Clone, Copy, Default)]
-pub(super) struct Breakpoint {
-    pub(super) t: f64,
-    pub(super) weight: f64,
-    pub(super) num: f64,
-    pub(super) key: f64,
-    pub(super) j: usize,
 }
