@@ -1,4 +1,4 @@
-//! LP benchmarks on cat birdy (run briefly: `cargo bench --bench lp`):
+//! LP benchmarks on cat birdy by default (run briefly: `cargo bench --bench lp`):
 //! (a) per-LP time of clarabel, simplex cold and simplex warm (coherent and
 //!     golden-angle order; `solve`, and `resolve_b` seeded by an adjacent alpha) on the
 //!     activation-bound LPs, every one of them solved;
@@ -10,6 +10,10 @@
 //!     and sorted by kind (max force, bounds per alpha) and by how it was solved
 //!     (no pivot on its own slot's basis, no pivot on the seed's, warm dual simplex,
 //!     full solve), with pivots per LP.
+//!
+//! `LP_BENCH_MODEL=leg.json` runs them on another model, and
+//! `LP_BENCH_DIRECTIONS=2000` sets (e)'s direction count (e.g. one frame of a
+//! `motion_vectormap` job: `cargo bench --bench lp -- breakdown`).
 
 use std::path::PathBuf;
 use std::sync::{Arc, Mutex};
@@ -61,7 +65,10 @@ fn model() -> LimbModel {
     let dir = std::env::var_os("MUSCLEFEAS_MODELS")
         .map(PathBuf::from)
         .unwrap_or_else(|| PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../shared/models"));
-    let bytes = std::fs::read(dir.join("cat-birdy.json")).expect("cat-birdy.json");
+    let path = std::env::var_os("LP_BENCH_MODEL")
+        .map(PathBuf::from)
+        .unwrap_or_else(|| dir.join("cat-birdy.json"));
+    let bytes = std::fs::read(&path).unwrap_or_else(|e| panic!("{}: {e}", path.display()));
     LimbModel::from_json_bytes(&bytes).expect("valid model")
 }
 
@@ -491,7 +498,11 @@ impl Drop for Probe {
 /// cost (two `ticks` per LP, measured here) is subtracted from each row, and ticks are
 /// converted to CPU seconds by the run's CPU time over its ticks.
 fn breakdown(model: &LimbModel) {
-    let dirs = Directions::fibonacci(10_000);
+    let count = std::env::var("LP_BENCH_DIRECTIONS").map_or(10_000, |v| {
+        v.parse()
+            .expect("LP_BENCH_DIRECTIONS: a number of directions")
+    });
+    let dirs = Directions::fibonacci(count);
     let p = ForceProblem::new(model, &ActivationLimits::default()).expect("problem");
     let n = p.n_muscles();
     let spec = SweepSpec {

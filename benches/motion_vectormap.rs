@@ -98,11 +98,11 @@ async fn main() {
         cpu.push(cpu_s(s.pid()) - cpu0);
     }
     println!(
-        "211 frames x 2,000 directions of max force, POST -> succeeded: median {:.3} s of {:?}; \
-         server CPU {:?} s",
+        "211 frames x 2,000 directions of max force, POST -> succeeded: median {:.3} s of {}; \
+         server CPU {} s",
         median(maps.clone()),
-        maps,
-        cpu
+        list(&maps),
+        list(&cpu)
     );
     let (mut bounds, mut cpu) = (vec![], vec![]);
     let mut last = String::new();
@@ -124,12 +124,12 @@ async fn main() {
     let r = get_json(&c, s.url(&format!("/v1/jobs/{last}/result"))).await;
     println!(
         "211 frames x 2,000 directions with 43 muscles' bounds at 6 alphas ({} LPs solved, {} bounds implied), \
-         POST -> succeeded: median {:.3} s of {:?}; server CPU {:?} s",
+         POST -> succeeded: median {:.3} s of {}; server CPU {} s",
         r["lp_count"],
         r["implied_bounds"],
         median(bounds.clone()),
-        bounds,
-        cpu
+        list(&bounds),
+        list(&cpu)
     );
     println!("load average after: {}", load_average());
 }
@@ -175,4 +175,10 @@ fn tempfile_dir() -> std::path::PathBuf {
     let d = std::env::temp_dir().join(format!("musclefeas-bench-mvm-{}", std::process::id()));
     std::fs::create_dir_all(&d).unwrap();
     d
+}
+
+/// Seconds as "[0.652, 0.621]": three decimals, not the float's shortest form.
+fn list(seconds: &[f64]) -> String {
+    let each: Vec<String> = seconds.iter().map(|t| format!("{t:.3}")).collect();
+    format!("[{}]", each.join(", "))
 }

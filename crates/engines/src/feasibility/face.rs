@@ -22,10 +22,15 @@
 //! * when every edge is open and no f_k is 0, F(s) is the slice of the vertex's
 //!   tangent cone, conv{v_k}, so every bound is over the v_k.
 //!
-//! Muscles along *flat* edges (f_k = 0: the optimum is a whole face, as when one
+//! Along a *flat* edge (f_k = 0: the optimum is a whole face, as when one
 //! joint's strength alone limits the force and the muscles not crossing it are
-//! free) and, then, the basic ones are left to the LPs, as is everything when the
-//! vertex is degenerate. Since t_k grows with c - s, an edge closed at some s stays
+//! free) c does not fall. When the basics stay strictly inside their limits all
+//! the way to k's far limit, at the face point w_k = a* + (hi_k - lo_k)
+//! (sigma_k e_k + da_B), the far bound of k is that limit wherever an open
+//! descending edge h can take w_k down to F(s) (w_k + t_h (sigma_h e_h + da_B^h)
+//! within the limits); the near bound is its limit as above. The other flat
+//! muscles' far bounds and, then, the basic ones are left to the LPs, as is
+//! everything when the vertex is degenerate. Since t_k grows with c - s, an edge closed at some s stays
 //! closed below it.
 //!
 //! M^-1 also re-solves the max-force LP along a nearby tau (the next direction of
@@ -66,6 +71,15 @@ struct Edge {
     open_until: f64,
 }
 
+/// A flat edge along which its muscle reaches its far limit on the optimal face.
+#[derive(Debug, Clone, Copy)]
+struct FullFlat {
+    muscle: usize,
+    sigma: f64,
+    /// |f_k| (hi_k - lo_k): how far from c round-off in f_k may leave w_k.
+    slip: f64,
+}
+
 /// The edges of the max-force optimum's tangent cone, for `bounds_at`. Buffers
 /// are reused from direction to direction.
 #[derive(Debug, Clone)]
@@ -83,6 +97,10 @@ pub struct OptimalFace {
     edges: Vec<Edge>,
     /// Per edge, the basics' rates da_B (|B| values each).
     rates: Vec<f64>,
+    /// The flat edges open over their muscle's whole range.
+    full_flats: Vec<FullFlat>,
+    /// Per full flat edge, the basics at its far point w_k (|B| values each).
+    flat_far: Vec<f64>,
     /// Per muscle, its index in `edges` (usize::MAX if it has none).
     edge_of: Vec<usize>,
     /// Muscles at a limit along flat edges.
@@ -116,6 +134,8 @@ impl OptimalFace {
             is_basic: vec![false; n],
             edges: Vec::with_capacity(n),
             rates: Vec::with_capacity(n * m),
+            full_flats: Vec::with_capacity(n),
+            flat_far: Vec::with_capacity(n * m),
             edge_of: vec![usize::MAX; n],
             flats: 0,
             flat_slack: 0.0,
@@ -235,6 +255,8 @@ impl OptimalFace {
         self.force = 0.0;
         self.edges.clear();
         self.rates.clear();
+        self.full_flats.clear();
+        self.flat_far.clear();
         self.edge_of.fill(usize::MAX);
         self.flats = 0;
         self.flat_slack = 0.0;
@@ -286,6 +308,23 @@ impl OptimalFace {
             if fall <= FLAT * force {
                 self.flats += 1;
                 self.flat_slack += fall.abs() * (hi - lo);
+                // w_k: the basics, da_B = -y per unit of a_k, after the whole range.
+                let start = self.flat_far.len();
+                let mut inside = true;
+                for (&b, i) in self.basic.iter().zip(0..) {
+                    let v = at[b] - (hi - lo) * y(i);
+                    inside &= p.lower[b] < v && v < p.upper[b];
+                    self.flat_far.push(v);
+                }
+                if inside {
+                    self.full_flats.push(FullFlat {
+                        muscle: k,
+                        sigma,
+                        slip: fall.abs() * (hi - lo),
+                    });
+                } else {
+                    self.flat_far.truncate(start);
+                }
                 continue;
             }
             // The edge is open while t <= the first t where a_k or a basic reaches
@@ -385,7 +424,45 @@ impl OptimalFace {
                 }
             }
         }
+        for (f, flat) in self.full_flats.iter().enumerate() {
+            let far = &self.flat_far[f * nb..(f + 1) * nb];
+            if self.descends_from(p, far, flat.slip) {
+                let k = flat.muscle;
+                if flat.sigma > 0.0 {
+                    self.upper[k] = p.upper[k];
+                } else {
+                    self.lower[k] = p.lower[k];
+                }
+            }
+        }
         true
+    }
+
+    /// Whether some open edge h (its reach t_h from the last `bounds_at`) takes
+    /// a face point with basics `far` down to F(s) within the limits: the basics
+    /// far + t da_B^h and a_h = a*_h + sigma_h t for every t within
+    /// `slip` / f_h of t_h (round-off in the point's c). Linear in t, so the two
+    /// ends decide.
+    fn descends_from(&self, p: &ForceProblem, far: &[f64], slip: f64) -> bool {
+        let nb = self.basic.len();
+        self.edges
+            .iter()
+            .zip(&self.reach)
+            .enumerate()
+            .any(|(e, (edge, &t))| {
+                let spread = slip / edge.fall;
+                let h = edge.muscle;
+                if t.is_nan() || t < spread || t + spread > p.upper[h] - p.lower[h] {
+                    return false;
+                }
+                let rates = &self.rates[e * nb..(e + 1) * nb];
+                [t - spread, t + spread].iter().all(|&t| {
+                    (self.basic.iter().zip(far).zip(rates)).all(|((&b, &v), &rate)| {
+                        let v = v + t * rate;
+                        p.lower[b] < v && v < p.upper[b]
+                    })
+                })
+            })
     }
 }
 
@@ -620,11 +697,13 @@ mod tests {
     /// (`free` of them, strong) can balance any torque at the other joints: the
     /// optimum is then a whole face, along which those muscles move freely (flat
     /// edges). The far bounds of the muscles crossing that joint are still in closed
-    /// form, and equal the LPs'; the free muscles' bounds are left to the LPs.
+    /// form, and so is a free muscle's range when the face reaches both its limits;
+    /// every bound given equals the LPs', and the rest are left to them.
     #[test]
-    fn along_flat_edges_only_the_bounds_they_leave_open_are_given() {
+    fn along_flat_edges_the_limits_the_face_reaches_are_given() {
         let mut seed = 0x2545_f491_4f6c_dd1du64;
         let (mut faces, mut given, mut left, mut far) = (0, 0, 0, 0);
+        let (mut free_given, mut free_left) = (0, 0);
         for trial in 0..40 {
             let (m, n, free) = (3 + trial % 3, 12 + trial % 5, 6);
             let (mut p, mut tau) = random_problem(&mut seed, m, n);
@@ -649,10 +728,15 @@ mod tests {
             }
             face.bounds_at(&p, FRACTIONS[0] * force);
             for k in 0..free {
-                assert!(
-                    face.lower[k].is_nan() || face.upper[k].is_nan(),
-                    "trial {trial}: free muscle {k} has both bounds"
-                );
+                for v in [face.lower[k], face.upper[k]] {
+                    assert!(
+                        v.is_nan() || v == p.lower[k] || v == p.upper[k],
+                        "trial {trial}: free muscle {k}'s bound {v} is not at a limit"
+                    );
+                }
+                let both = !face.lower[k].is_nan() && !face.upper[k].is_nan();
+                free_given += usize::from(both);
+                free_left += usize::from(!both);
             }
             far += (free..n)
                 .filter(|&k| {
@@ -663,20 +747,22 @@ mod tests {
         }
         println!(
             "{faces} optima with flat edges: {given} bounds given ({far} just off a limit \
-             at 1 - 1e-9), {left} left"
+             at 1 - 1e-9), {left} left; free muscles with their whole range given at \
+             1 - 1e-9: {free_given}, not: {free_left}"
         );
         assert!(faces >= 12, "only {faces} of 40 optima had flat edges");
         assert!(
-            given > 0 && left > 0 && far > 0,
-            "given {given} ({far}), left {left}"
+            given > 0 && left > 0 && far > 0 && free_given > 0 && free_left > 0,
+            "given {given} ({far}), left {left}, free {free_given} / {free_left}"
         );
     }
 
     /// A muscle that produces no torque can take any activation at maximal force:
-    /// the optimum is not unique, and that muscle's upper bound (1, not near 0) is
-    /// left to the LPs, while its lower bound (0) and the others are given.
+    /// the optimum is not unique (a flat edge the basics need not follow), and
+    /// that muscle's whole range [0, 1] is given, as are the others, equal to the
+    /// LPs'.
     #[test]
-    fn a_non_unique_optimum_is_left_to_the_lps() {
+    fn a_muscle_free_on_the_optimal_face_gets_its_whole_range() {
         let mut seed = 7u64;
         let (mut p, tau) = random_problem(&mut seed, 3, 8);
         p.a.column_mut(5).fill(0.0);
@@ -685,7 +771,6 @@ mod tests {
         let (mut face, force) = vertex(&p, &tau).expect("a simple vertex");
         let (given, _) = check_against_lps(&p, &tau, &mut face, force * (1.0 - 1e-9));
         assert!(given > 0);
-        assert!(face.upper[5].is_nan(), "upper {}", face.upper[5]);
-        assert_eq!(face.lower[5], 0.0);
+        assert_eq!((face.lower[5], face.upper[5]), (0.0, 1.0));
     }
 }

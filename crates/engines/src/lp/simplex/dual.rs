@@ -278,12 +278,14 @@ impl Core<'_> {
         let mut bland = false;
         let mut retries = 0;
         {
-            let (s, w) = (&*self.s, &mut *self.w);
-            for j in 0..nt {
-                let (st, movable) = (s.status[j], w.lo[j] != w.up[j]);
-                let movable = movable && st != Basic;
-                w.toward[j] = if movable { st.toward() } else { 0.0 };
-                w.free[j] = if movable && st == AtZero { 1.0 } else { 0.0 };
+            // One pass, slices of one length (no bounds checks, no branches).
+            let w = &mut *self.w;
+            let keys = w.toward[..nt].iter_mut().zip(&mut w.free[..nt]);
+            let columns = self.s.status[..nt].iter().zip(&w.lo[..nt]).zip(&w.up[..nt]);
+            for ((toward, free), ((&st, lo), up)) in keys.zip(columns) {
+                let movable = lo != up && st != Basic;
+                *toward = if movable { st.toward() } else { 0.0 };
+                *free = if movable && st == AtZero { 1.0 } else { 0.0 };
             }
         }
         loop {
