@@ -23,14 +23,13 @@ const SORT_BELOW: usize = 24;
 const OCTAVES: usize = 80;
 /// Bins of the histogram.
 const BINS: usize = 4 * OCTAVES + 2;
-/// Below this many candidates `select` goes straight to `select_breakpoint`.
-const HISTOGRAM_ABOVE: usize = 96;
-/// Rows of at least this many columns are binned (about half are candidates).
-pub(super) const HISTOGRAM_COLUMNS: usize = 2 * HISTOGRAM_ABOVE;
+/// Up to this many candidates `select` goes straight to `select_breakpoint`
+/// (and `long_step` bins none).
+pub(super) const HISTOGRAM_ABOVE: usize = 96;
 
 /// The candidates' weights summed by bins of their breakpoint t, monotone in t
-/// (the float's exponent and two leading mantissa bits), built while the
-/// candidates are: the bin where the slope turns non-positive is found from
+/// (the float's exponent and two leading mantissa bits), built over the kept
+/// candidates: the bin where the slope turns non-positive is found from
 /// the sums alone, so only its few candidates are selected among.
 #[derive(Debug, Default)]
 pub(super) struct Histogram(Vec<[f64; 4]>);

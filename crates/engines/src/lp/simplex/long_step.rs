@@ -15,11 +15,13 @@
 //! |alpha_rq| first.
 
 use super::bound_state::BoundState::{AtLower, AtUpper};
-use super::breakpoints::{Breakpoint, HISTOGRAM_COLUMNS, Histogram, select_breakpoint};
+use super::breakpoints::{Breakpoint, HISTOGRAM_ABOVE, Histogram, select_breakpoint};
 use super::core::{Core, End};
 use super::settings::LONG_STEP_COLUMNS;
+use super::settings::PIVOT_TOL;
 use super::work::Work;
 use crate::lp::LpError;
+use crate::lp::avx2::{self, Kernel};
 
 /// The outcome of the long-step ratio test.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -44,55 +46,64 @@ impl Work {
         delta: f64,
     ) -> LongStep {
         let s_dir = if below { -1.0 } else { 1.0 };
-        let (alpha, toward, free) = (&self.alpha_row[..nt], &self.toward[..nt], &self.free[..nt]);
-        let (d, lo, up) = (&self.d[..nt], &self.lo[..nt], &self.up[..nt]);
-        // Branch-free compaction (eligibility is data, and mispredicts): every
-        // column is written at `len`, which only the kept advance. A column whose
-        // weight alone exceeds delta ends the step at or before its breakpoint, so
-        // the smallest such t, `cap`, bounds every breakpoint that can matter:
-        // columns past the running cap are not kept (the passed set and the
-        // entering column are unchanged; Harris' bound is capped at `cap` below).
-        // On wide rows the kept weights are binned by t as they are written
-        // (`Histogram`).
-        let binned = nt >= HISTOGRAM_COLUMNS;
-        let cand = &mut self.cand;
-        if cand.len() < nt {
-            cand.resize(nt, Breakpoint::default());
+        // A column whose weight alone exceeds delta ends the step at or before
+        // its breakpoint, so the smallest such t, `cap`, bounds every breakpoint
+        // that can matter: eligible columns past it are not kept (the passed set
+        // and the entering column are those of all eligible columns; Harris'
+        // bound is capped at `cap` below). Three passes: the breakpoints of all
+        // columns and the cap (`Breakpoints`: a map and a minimum, so they
+        // vectorise), the kept columns' indices (branch-free: eligibility is
+        // data, and mispredicts), the kept columns' candidates.
+        self.bp.resize(nt, 0.0);
+        self.heavy.resize(nt, 0.0);
+        self.kept.resize(nt, 0);
+        if self.cand.len() < nt {
+            self.cand.resize(nt, Breakpoint::default());
         }
-        let mut bins = binned.then(|| self.hist.cleared());
-        let (mut len, mut cap) = (0, f64::INFINITY);
-        for (j, (((&a, &t), &f), ((&dj, &l), &u))) in alpha
-            .iter()
-            .zip(toward)
-            .zip(free)
-            .zip(d.iter().zip(lo).zip(up))
-            .enumerate()
-        {
-            let (k1, k2) = (t * s_dir * a, f * a.abs());
-            let key = if k1 > k2 { k1 } else { k2 };
-            let eligible = key > super::settings::PIVOT_TOL;
-            let num = (t * dj).max(0.0);
-            let range = if f > 0.0 { f64::INFINITY } else { u - l };
-            let (bp, weight) = (num / key, key * range);
-            let heavy = eligible & (weight >= delta);
-            cap = if heavy & (bp < cap) { bp } else { cap };
-            let keep = eligible & (bp <= cap);
-            let c = Breakpoint {
-                t: bp,
-                weight: if keep { weight } else { 0.0 },
+        let cap = avx2::run(Breakpoints {
+            alpha: &self.alpha_row[..nt],
+            toward: &self.toward[..nt],
+            free: &self.free[..nt],
+            d: &self.d[..nt],
+            lo: &self.lo[..nt],
+            up: &self.up[..nt],
+            s_dir,
+            delta,
+            t: &mut self.bp[..nt],
+            heavy: &mut self.heavy[..nt],
+        });
+        let mut len = 0;
+        for (j, &t) in self.bp.iter().enumerate() {
+            self.kept[len] = j;
+            len += usize::from(t <= cap);
+        }
+        for (c, &j) in self.cand.iter_mut().zip(&self.kept[..len]) {
+            let (key, num, range) = column_keys(
+                self.alpha_row[j],
+                self.toward[j],
+                self.free[j],
+                self.d[j],
+                self.lo[j],
+                self.up[j],
+                s_dir,
+            );
+            *c = Breakpoint {
+                t: self.bp[j],
+                weight: key * range,
                 num,
                 key,
                 j,
             };
-            if let Some(bins) = bins.as_deref_mut() {
-                // Four partial sums per bin: runs of one bin do not chain.
-                bins[Histogram::bin(c.t)][j % 4] += c.weight;
-            }
-            cand[len] = c;
-            len += usize::from(keep);
         }
+        // Many kept candidates: their weights binned by t (`Histogram`), so only
+        // the crossing bin's are selected among.
         let kept = &mut self.cand[..len];
-        let (flips, left) = if binned {
+        let (flips, left) = if len > HISTOGRAM_ABOVE {
+            let bins = self.hist.cleared();
+            for c in kept.iter() {
+                // Four partial sums per bin: runs of one bin do not chain.
+                bins[Histogram::bin(c.t)][c.j % 4] += c.weight;
+            }
             self.hist.select(kept, delta)
         } else {
             select_breakpoint(kept, delta)
@@ -119,6 +130,75 @@ impl Work {
             step: best.t,
             flips,
         }
+    }
+}
+
+/// Column j's ratio-test key (eligible when > `PIVOT_TOL`), numerator and
+/// range (see `Work::dual_ratio`): key = max(toward_j s_dir alpha_rj,
+/// free_j |alpha_rj|), num = max(toward_j d_j, 0), range = u_j - l_j (+inf for a
+/// free column).
+#[inline(always)]
+fn column_keys(a: f64, t: f64, f: f64, dj: f64, l: f64, u: f64, s_dir: f64) -> (f64, f64, f64) {
+    let (k1, k2) = (t * s_dir * a, f * a.abs());
+    let key = if k1 > k2 { k1 } else { k2 };
+    let num = (t * dj).max(0.0);
+    let range = if f > 0.0 { f64::INFINITY } else { u - l };
+    (key, num, range)
+}
+
+/// The long-step ratio test's first pass, a map over the columns and a minimum
+/// (so both vectorise, `avx2::run`): each column's breakpoint num / key into
+/// `t` (NaN where not eligible) and into `heavy` where its weight key (u - l)
+/// alone is at least `delta` (+inf elsewhere); returns the cap, the smallest
+/// of `heavy` (in four lanes: a minimum is exact, so their order does not
+/// matter).
+struct Breakpoints<'a> {
+    alpha: &'a [f64],
+    toward: &'a [f64],
+    free: &'a [f64],
+    d: &'a [f64],
+    lo: &'a [f64],
+    up: &'a [f64],
+    s_dir: f64,
+    delta: f64,
+    t: &'a mut [f64],
+    heavy: &'a mut [f64],
+}
+
+impl Kernel for Breakpoints<'_> {
+    type Out = f64;
+
+    #[inline(always)]
+    fn run(self) -> f64 {
+        let n = self.t.len();
+        let (alpha, toward, free) = (&self.alpha[..n], &self.toward[..n], &self.free[..n]);
+        let (d, lo, up, heavy) = (
+            &self.d[..n],
+            &self.lo[..n],
+            &self.up[..n],
+            &mut self.heavy[..n],
+        );
+        for j in 0..n {
+            let (key, num, range) =
+                column_keys(alpha[j], toward[j], free[j], d[j], lo[j], up[j], self.s_dir);
+            let eligible = key > PIVOT_TOL;
+            let t = num / key;
+            let weighty = eligible & (key * range >= self.delta);
+            self.t[j] = if eligible { t } else { f64::NAN };
+            heavy[j] = if weighty { t } else { f64::INFINITY };
+        }
+        let mut caps = [f64::INFINITY; 4];
+        let mut rows = heavy.chunks_exact(4);
+        for row in &mut rows {
+            for (c, &h) in caps.iter_mut().zip(row) {
+                *c = if h < *c { h } else { *c };
+            }
+        }
+        for (c, &h) in caps.iter_mut().zip(rows.remainder()) {
+            *c = if h < *c { h } else { *c };
+        }
+        caps.iter()
+            .fold(f64::INFINITY, |a, &c| if c < a { c } else { a })
     }
 }
 

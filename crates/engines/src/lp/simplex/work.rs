@@ -26,8 +26,13 @@ pub(super) struct Work {
     pub(super) nx: Vec<f64>,
     pub(super) nabs: Vec<f64>,
     pub(super) bmat: Vec<f64>,
-    /// The long-step ratio test's eligible columns (`long_step`), and the
+    /// The long-step ratio test's breakpoints per column (NaN where not
+    /// eligible; `heavy`: +inf where the column's weight is below the slope),
+    /// its kept columns' indices and their candidates (`long_step`), and the
     /// change of N x_N its flips make (m).
+    pub(super) bp: Vec<f64>,
+    pub(super) heavy: Vec<f64>,
+    pub(super) kept: Vec<usize>,
     pub(super) cand: Vec<Breakpoint>,
     /// The candidates' weights binned by breakpoint (wide rows only).
     pub(super) hist: Histogram,
