@@ -23,6 +23,7 @@ use musclefeas::lp::fallback::Fallback;
 use musclefeas::lp::simplex::{Simplex, SimplexStats};
 use musclefeas::lp::{AtBounds, BoxLp, LpError, LpSolver, LpStatus};
 use musclefeas::model::synthetic::synthetic_limb;
+use musclefeas::numerics::splitmix::SplitMix64;
 use musclefeas::sphere::{Directions, coherent_order, normalised};
 use nalgebra::{DMatrix, Vector3};
 
@@ -90,14 +91,8 @@ impl Drop for Counted {
 
 /// `count` directions uniform on the sphere, from `seed`.
 fn random_directions(seed: u64, count: usize) -> Directions {
-    let mut s = seed;
-    let mut next = move || {
-        s = s.wrapping_add(0x9e37_79b9_7f4a_7c15);
-        let mut z = s;
-        z = (z ^ (z >> 30)).wrapping_mul(0xbf58_476d_1ce4_e5b9);
-        z = (z ^ (z >> 27)).wrapping_mul(0x94d0_49bb_1331_11eb);
-        ((z ^ (z >> 31)) >> 11) as f64 / (1u64 << 53) as f64
-    };
+    let mut rng = SplitMix64::new(seed);
+    let mut next = move || rng.next_f64();
     Directions(
         (0..count)
             .map(|_| {

@@ -12,23 +12,17 @@
 use musclefeas::jobs::inputs::MemoryInputs;
 use musclefeas::jobs::spec::prepare;
 use musclefeas::model::{LimbModel, Motion, content_id};
+use musclefeas::numerics::splitmix::SplitMix64;
 use proptest::prelude::*;
 use serde_json::{Value, json};
 
-/// A small deterministic generator (splitmix64) that drives the respelling, so
-/// each proptest case is reproducible from its seed.
-struct Mix(u64);
+/// The service's SplitMix64 drives the respelling, so each proptest case is
+/// reproducible from its seed.
+struct Mix(SplitMix64);
 
 impl Mix {
-    fn next(&mut self) -> u64 {
-        self.0 = self.0.wrapping_add(0x9e37_79b9_7f4a_7c15);
-        let mut z = self.0;
-        z = (z ^ (z >> 30)).wrapping_mul(0xbf58_476d_1ce4_e5b9);
-        z = (z ^ (z >> 27)).wrapping_mul(0x94d0_49bb_1331_11eb);
-        z ^ (z >> 31)
-    }
     fn below(&mut self, n: usize) -> usize {
-        (self.next() % n as u64) as usize
+        (self.0.next_u64() % n as u64) as usize
     }
 }
 
@@ -158,7 +152,7 @@ proptest! {
     fn demo_model_id_ignores_key_order_whitespace_and_number_spelling(seed in any::<u64>()) {
         let v = demo_model();
         let plain = serde_json::to_vec(&v).unwrap();
-        let text = respell(&v, &mut Mix(seed));
+        let text = respell(&v, &mut Mix(SplitMix64::new(seed)));
         prop_assert_eq!(model_id(text.as_bytes()), model_id(&plain), "{}", text);
     }
 
@@ -168,7 +162,7 @@ proptest! {
     ) {
         let plain = serde_json::to_vec(&v).unwrap();
         let id = model_id(&plain);
-        let text = respell(&v, &mut Mix(seed));
+        let text = respell(&v, &mut Mix(SplitMix64::new(seed)));
         prop_assert_eq!(model_id(text.as_bytes()), id.clone(), "{}", text);
         // The canonical JSON is itself a model with the same id.
         let canonical = LimbModel::from_json_bytes(&plain).unwrap().to_canonical_json();
@@ -338,7 +332,7 @@ proptest! {
             let again = prepare(&first.params, &inputs).await.expect("canonical parameters are valid");
             prop_assert_eq!(&again.params, &first.params);
             prop_assert_eq!(&again.id, &first.id);
-            let text = respell(&body, &mut Mix(seed));
+            let text = respell(&body, &mut Mix(SplitMix64::new(seed)));
             let respelled: Value = serde_json::from_str(&text).unwrap();
             let third = prepare(&respelled, &inputs).await.expect("respelled body is valid");
             prop_assert_eq!(&third.id, &first.id, "{}", text);

@@ -12,25 +12,22 @@ use std::time::{Duration, Instant};
 
 use crate::common::postgres::OwnCluster;
 use crate::common::*;
+use musclefeas::numerics::splitmix::SplitMix64;
 use serde_json::Value;
 
 /// Seconds claimed work stays leased without a heartbeat (`--lease-s`).
 pub const LEASE_S: u64 = 3;
 
-/// SplitMix64: a small seeded generator, so a soak's schedule can be replayed.
-pub struct Rng(u64);
+/// The service's SplitMix64, seeded, so a soak's schedule can be replayed.
+pub struct Rng(SplitMix64);
 
 impl Rng {
     pub fn new(seed: u64) -> Rng {
-        Rng(seed)
+        Rng(SplitMix64::new(seed))
     }
 
     pub fn next(&mut self) -> u64 {
-        self.0 = self.0.wrapping_add(0x9e37_79b9_7f4a_7c15);
-        let mut z = self.0;
-        z = (z ^ (z >> 30)).wrapping_mul(0xbf58_476d_1ce4_e5b9);
-        z = (z ^ (z >> 27)).wrapping_mul(0x94d0_49bb_1331_11eb);
-        z ^ (z >> 31)
+        self.0.next_u64()
     }
 
     /// Uniform in `0..n` (n > 0).
@@ -40,7 +37,7 @@ impl Rng {
 
     /// Uniform in `[lo, hi)`.
     pub fn between(&mut self, lo: f64, hi: f64) -> f64 {
-        lo + (hi - lo) * (self.next() >> 11) as f64 / (1u64 << 53) as f64
+        lo + (hi - lo) * self.0.next_f64()
     }
 
     pub fn pick<'a, T>(&mut self, items: &'a [T]) -> &'a T {
