@@ -325,13 +325,7 @@ async fn frames_match_independent_lps_and_qp() {
         "feasible {feasible}, infeasible {infeasible}"
     );
     // The table form has one row per frame.
-    let csv = c
-        .get(s.url(&format!("/v1/jobs/{id}/result?format=csv")))
-        .send()
-        .await
-        .unwrap();
-    assert_eq!(csv.status(), 200);
-    let text = csv.text().await.unwrap();
+    let text = get_text(&c, s.url(&format!("/v1/jobs/{id}/result?format=csv"))).await;
     assert_eq!(text.lines().count(), POSTURES + 1);
     assert!(text.lines().next().unwrap().contains("optimum_flexor"));
     // The figures: bands with the optimum, and the capacity with its line at 1.

@@ -222,13 +222,7 @@ async fn per_frame_max_force_equals_independent_lps_and_the_one_posture_vectorma
     );
     // The table: one row per frame and direction.
     let id = submit(&c, &s, &request(&model, &motion)).await;
-    let csv = c
-        .get(s.url(&format!("/v1/jobs/{id}/result?format=csv")))
-        .send()
-        .await
-        .unwrap();
-    assert_eq!(csv.status(), 200);
-    let text = csv.text().await.unwrap();
+    let text = get_text(&c, s.url(&format!("/v1/jobs/{id}/result?format=csv"))).await;
     assert!(
         text.starts_with("frame,time_s,direction,x,y,z,max_force"),
         "{}",

@@ -516,15 +516,11 @@ pub async fn get_json(c: &reqwest::Client, url: String) -> serde_json::Value {
         .expect("JSON body")
 }
 
-/// GETs `url` and returns the body as text.
+/// GETs `url`, which must answer 200, and returns the body as text.
 pub async fn get_text(c: &reqwest::Client, url: String) -> String {
-    c.get(url)
-        .send()
-        .await
-        .expect("GET")
-        .text()
-        .await
-        .expect("text body")
+    let r = c.get(&url).send().await.expect("GET");
+    assert_eq!(r.status(), 200, "GET {url}");
+    r.text().await.expect("text body")
 }
 
 /// POSTs a model file's bytes as JSON; returns the response, whatever it is.
