@@ -5,8 +5,10 @@
 //! `vectormap()` with the default solver (simplex, clarabel fallback) and with
 //! clarabel alone, and the same LPs one `linprog` call each through scipy's HiGHS
 //! (benches/highs_sizes.py, one BLAS thread) in the same run. Per LP: process CPU
-//! time over the LPs solved, the fastest of 5 rounds (HiGHS: of 3). Also: each solver's pivots per LP on the same LPs solved cold, the time
-//! per pivot, the growth exponent of the time per LP in n (least squares of log t on
+//! time over the LPs solved, the fastest of 5 rounds (HiGHS: of 3), and for the
+//! default solver the fastest of 3 such passes over the run. Also: each
+//! solver's pivots per LP on the same LPs solved cold, the time per pivot, the
+//! growth exponent of the time per LP in n (least squares of log t on
 //! log n over the 7-dof sizes), and (`sweep300`) the paper-style sweep (10,000
 //! directions, all muscles, 6 alphas) on the 300-muscle limb, extrapolated from its
 //! first coherent chunks.

@@ -30,8 +30,8 @@
 //! descending edge h can take w_k down to F(s) (w_k + t_h (sigma_h e_h + da_B^h)
 //! within the limits); the near bound is its limit as above. The other flat
 //! muscles' far bounds and, then, the basic ones are left to the LPs, as is
-//! everything when the vertex is degenerate. Since t_k grows with c - s, an edge closed at some s stays
-//! closed below it.
+//! everything when the vertex is degenerate. Since t_k grows with c - s, an
+//! edge closed at some s stays closed below it.
 //!
 //! M^-1 also re-solves the max-force LP along a nearby tau (the next direction of
 //! a sweep) on the same basis, as the simplex's no-pivot path would: a_B and c from
