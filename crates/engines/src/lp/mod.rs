@@ -65,8 +65,10 @@ pub trait LpSolver: Send {
     /// data and start from any of these bases. `sibling`: a slot whose last LP had
     /// the same A and bounds but another cost, e.g. another muscle's bound in the
     /// same direction and alpha, for a slot that has no basis of its own yet; with
-    /// the same b too, its optimal basis is a primal feasible start. The default
-    /// ignores the promise, the seeds and the sibling.
+    /// the same b too, its optimal basis is a primal feasible start. The sibling's
+    /// LP may also have had more columns, A's first (the direction's max-force LP
+    /// on [A | -tau_d] for its first bound LP): its basis on A's columns is then
+    /// the start. The default ignores the promise, the seeds and the sibling.
     fn resolve_b(
         &mut self,
         slot: usize,

@@ -23,7 +23,7 @@ use nalgebra::{DVector, Vector3};
 use super::lps::{Peak, Workspace, least_force, peak_force};
 use super::map::DirectionStatus;
 use super::plan::BoundPlan;
-use super::slots::{bound_slot, min_force_slot};
+use super::slots::{MAX_FORCE_SLOT, bound_slot, min_force_slot};
 use super::spec::{ALPHA_BACKOFF, SweepSpec};
 use crate::control::{Cancelled, Control};
 use crate::feasibility::problem::ForceProblem;
@@ -293,9 +293,12 @@ impl BoundWalk<'_> {
             seeds[n_seeds] = bound_slot(k, mi, n_sel, upper);
             n_seeds += 1;
         }
+        // The first bound LP of an alpha has no sibling yet: the max-force LP's
+        // basis on the muscles' columns is one (its point, scaled, is feasible).
+        let sibling = self.sibling.unwrap_or(MAX_FORCE_SLOT);
         let solved = self
             .solver
-            .resolve_b(slot, &seeds[..n_seeds], self.sibling, &lp, &mut ws.x);
+            .resolve_b(slot, &seeds[..n_seeds], Some(sibling), &lp, &mut ws.x);
         let value = match solved {
             Ok(LpStatus::Optimal { .. }) => {
                 self.sibling = Some(slot);

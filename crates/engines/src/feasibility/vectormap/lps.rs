@@ -5,6 +5,7 @@
 
 use nalgebra::{DMatrix, DVector};
 
+use super::slots::MAX_FORCE_SLOT;
 use super::spec::ALPHA_BACKOFF;
 use crate::feasibility::face::OptimalFace;
 use crate::feasibility::problem::ForceProblem;
@@ -187,7 +188,7 @@ pub(super) fn peak_force(
         lower: &ws.lower_aug,
         upper: &ws.upper_aug,
     };
-    Ok(match solver.solve(0, &lp, &mut ws.x_aug)? {
+    Ok(match solver.solve(MAX_FORCE_SLOT, &lp, &mut ws.x_aug)? {
         LpStatus::Optimal { .. } => {
             let force = ws.x_aug[n].max(0.0);
             let face_set =

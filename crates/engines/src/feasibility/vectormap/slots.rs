@@ -1,8 +1,11 @@
 //! The slot numbers of a direction's LPs, under which a warm-starting solver
 //! keeps each LP's basis from one direction to the next, and their inverse.
 
-/// Slot numbers of the LPs of one direction (for warm-starting solvers): 0 the
-/// max-force LP, then the bound LPs, then the min-force LP.
+/// Slot numbers of the LPs of one direction (for warm-starting solvers):
+/// `MAX_FORCE_SLOT` the max-force LP, then the bound LPs, then the min-force LP.
+pub(super) const MAX_FORCE_SLOT: usize = 0;
+
+/// The slot of the bound LP of selected muscle `mi` at alpha index `ai`.
 pub(super) fn bound_slot(ai: usize, mi: usize, n_sel: usize, upper: bool) -> usize {
     1 + 2 * (ai * n_sel + mi) + usize::from(upper)
 }
@@ -33,7 +36,7 @@ impl SweepLp {
     pub fn of_slot(slot: usize, n_alphas: usize, n_sel: usize) -> Self {
         let bounds = 2 * n_alphas * n_sel;
         match slot {
-            0 => SweepLp::MaxForce,
+            MAX_FORCE_SLOT => SweepLp::MaxForce,
             s if s <= bounds => SweepLp::Bound {
                 alpha: (s - 1) / 2 / n_sel,
                 muscle: (s - 1) / 2 % n_sel,
@@ -53,7 +56,10 @@ mod tests {
     #[test]
     fn slot_roles_invert_the_numbering() {
         let (n_alphas, n_sel) = (3, 5);
-        assert_eq!(SweepLp::of_slot(0, n_alphas, n_sel), SweepLp::MaxForce);
+        assert_eq!(
+            SweepLp::of_slot(MAX_FORCE_SLOT, n_alphas, n_sel),
+            SweepLp::MaxForce
+        );
         let mut seen = std::collections::BTreeSet::new();
         for alpha in 0..n_alphas {
             for muscle in 0..n_sel {

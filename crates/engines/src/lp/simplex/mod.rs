@@ -166,38 +166,7 @@ impl Simplex {
         }
         self.m = m;
         self.n = n;
-        let nt = n + m;
-        let w = &mut self.w;
-        for v in [
-            &mut w.x,
-            &mut w.d,
-            &mut w.lo,
-            &mut w.up,
-            &mut w.cost,
-            &mut w.alpha_row,
-            &mut w.toward,
-            &mut w.free,
-        ] {
-            v.clear();
-            v.resize(nt, 0.0);
-        }
-        w.xn.clear();
-        w.xn.resize(n, 0.0);
-        for v in [
-            &mut w.y,
-            &mut w.col,
-            &mut w.rhs,
-            &mut w.nx,
-            &mut w.nabs,
-            &mut w.dx,
-        ] {
-            v.clear();
-            v.resize(m, 0.0);
-        }
-        w.bmat.clear();
-        w.bmat.resize(m * m, 0.0);
-        w.cand.clear();
-        w.cand.reserve(nt);
+        self.w.shape(m, n);
     }
 
     /// The full solve; `try_fast` = false when the caller has just tried (and

@@ -2,9 +2,10 @@
 //! slot's or a seed's basis, then the dual simplex from the cached reduced costs.
 
 use super::Simplex;
+use super::bound_state::BoundState::Basic;
 use super::core::{Core, End};
 use super::kernels::same_bits;
-use super::settings::{LONG_STEP_COLUMNS, MAX_SLOTS};
+use super::settings::{LONG_STEP_COLUMNS, MAX_SLOTS, REFACTOR_EVERY};
 use super::slots::{SlotState, store_basis_cache, swap_cached};
 use crate::lp::{BoxLp, LpError, LpStatus};
 
@@ -16,7 +17,8 @@ impl Simplex {
     /// bounds (the slot's own on a tie; a seed's is copied into the slot; with no
     /// basis of its own, the slot takes the first usable seed's). A slot with no
     /// basis and no usable seed starts the full `solve` from the sibling's basis
-    /// (copied in; the solve prices it for this cost, so from the sibling's point,
+    /// (copied in, or narrowed to A's columns from a wider LP's: `narrow_slot`;
+    /// the solve prices it for this cost, so from the sibling's point,
     /// feasible when b is the same, the primal simplex usually needs a few pivots
     /// where a cold start needs about m). So does a wide LP (n >=
     /// `LONG_STEP_COLUMNS`) whose best basis leaves at least m basic variables out
@@ -34,7 +36,13 @@ impl Simplex {
     ) -> Result<LpStatus, LpError> {
         let (m, n) = lp.a.shape();
         let mut try_fast = true;
-        if m == self.m && n == self.n && x_out.len() == n && lp.check().is_ok() {
+        // A narrow LP of another shape than the last one solved (the first bound
+        // LP after a max-force LP) goes straight to the full solve: measured on the
+        // 31-muscle sweep, that takes 7 % fewer instructions than these paths. A
+        // wide one takes them, for the sibling's narrowed basis when its own is far.
+        let shaped = n == self.n || n >= LONG_STEP_COLUMNS;
+        if shaped && x_out.len() == n && lp.check().is_ok() {
+            self.set_shape(m, n);
             debug_assert!(
                 !self.reusable(slot) || self.same_data(slot, lp),
                 "resolve_b: slot {slot} was last solved with other A, cost or bounds"
@@ -82,12 +90,17 @@ impl Simplex {
                 && from < MAX_SLOTS
                 && slot < MAX_SLOTS
                 && self.reusable(from)
+                && self.slots[from].status.len() >= n + m
                 && (!self.slots.get(slot).is_some_and(|s| s.valid)
                     || far && self.costs_nonbasic(from, lp.cost))
             {
                 // The sibling's cache (reduced costs, no-pivot data) is for its own
                 // cost: only its basis is taken.
-                self.copy_slot(from, slot);
+                if self.slots[from].status.len() == n + m {
+                    self.copy_slot(from, slot);
+                } else {
+                    self.narrow_slot(from, slot, n);
+                }
                 self.slots[slot].cache_ok = false;
                 return self.solve_inner(slot, false, lp, x_out);
             }
@@ -197,6 +210,49 @@ impl Simplex {
         s.basis
             .iter()
             .all(|&j| cost.get(j).is_none_or(|&c| c == 0.0))
+    }
+
+    /// Slot `from`'s basis into `slot` for an LP on the first `n` of its columns
+    /// (a max-force LP's [A | -tau] for a bound LP on A): the kept columns' and
+    /// the artificials' bound states carry over, and a dropped basic column's row
+    /// goes to the non-basic artificial that B^-1 weighs most in that row (the
+    /// basis stays non-singular when that weight is not 0). B^-1 is left to the
+    /// solve's refactorisation (`updates` at its limit; a singular basis starts
+    /// cold).
+    fn narrow_slot(&mut self, from: usize, slot: usize, n: usize) {
+        let m = self.m;
+        if self.slots.len() <= slot {
+            self.slots.resize_with(slot + 1, SlotState::default);
+        }
+        let src = std::mem::take(&mut self.slots[from]);
+        let wide = src.status.len() - m;
+        let dst = &mut self.slots[slot];
+        dst.shape(m, n);
+        dst.status[..n].copy_from_slice(&src.status[..n]);
+        dst.status[n..].copy_from_slice(&src.status[wide..]);
+        dst.art_sign.copy_from_slice(&src.art_sign);
+        for r in 0..m {
+            let j = src.basis[r];
+            dst.basis[r] = if j < n {
+                j
+            } else if j >= wide {
+                n + (j - wide)
+            } else {
+                let row = &src.binv[r * m..(r + 1) * m];
+                let k = (0..m)
+                    .filter(|&k| dst.status[n + k] != Basic)
+                    .max_by(|&x, &y| row[x].abs().total_cmp(&row[y].abs()))
+                    .unwrap_or(0);
+                dst.status[n + k] = Basic;
+                n + k
+            };
+        }
+        dst.binv.copy_from_slice(&src.binv);
+        dst.generation = src.generation;
+        dst.updates = REFACTOR_EVERY;
+        dst.valid = true;
+        dst.cache_ok = false;
+        self.slots[from] = src;
     }
 
     /// Copies slot `from`'s state into `slot`.

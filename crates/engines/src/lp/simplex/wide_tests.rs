@@ -23,8 +23,10 @@ fn optimum(r: Result<LpStatus, LpError>, what: &str) -> f64 {
 /// the min and max of x_j for `muscles` muscles s.t. A x = alpha c tau,
 /// 0 <= x <= 1; each solved by the simplex cold (a slot without state), warm in
 /// its slot as directions change (`solve`, `resolve_b` for the bounds), warm with
-/// the last bound solved at this direction and alpha as `resolve_b`'s sibling (as
-/// the sweep calls it: taken when the slot's own basis is far), and by clarabel.
+/// the last bound solved at this direction and alpha as `resolve_b`'s sibling, or
+/// for the first the max-force LP's slot (a wider LP: its basis narrowed to A's
+/// columns), as the sweep calls it (taken when the slot has no basis or its own
+/// is far), and by clarabel.
 /// Returns the cold solves' pivots per LP.
 fn agree_with_clarabel(seed: u64, dofs: usize, n: usize, dirs: usize, muscles: usize) -> f64 {
     let model = synthetic_limb(seed, dofs, n);
@@ -94,7 +96,7 @@ fn agree_with_clarabel(seed: u64, dofs: usize, n: usize, dirs: usize, muscles: u
                         optimum(warm.resolve_b(slot, &[], None, &lp, &mut x[..n]), "warm");
                     assert!(lp.violation(&x[..n]) <= 1e-9 * (1.0 + c_ref), "residual");
                     let got_sib = optimum(
-                        sib.resolve_b(slot, &[], sibling, &lp, &mut x[..n]),
+                        sib.resolve_b(slot, &[], Some(sibling.unwrap_or(0)), &lp, &mut x[..n]),
                         "sibling",
                     );
                     assert!(lp.violation(&x[..n]) <= 1e-9 * (1.0 + c_ref), "residual");

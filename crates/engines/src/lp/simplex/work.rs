@@ -41,3 +41,40 @@ pub(super) struct Work {
     /// n <= `at_bounds::WORD` only).
     pub(super) at: AtBounds,
 }
+
+impl Work {
+    /// Every array sized for m rows and n structural columns (zeroed).
+    pub(super) fn shape(&mut self, m: usize, n: usize) {
+        let nt = n + m;
+        for v in [
+            &mut self.x,
+            &mut self.d,
+            &mut self.lo,
+            &mut self.up,
+            &mut self.cost,
+            &mut self.alpha_row,
+            &mut self.toward,
+            &mut self.free,
+        ] {
+            v.clear();
+            v.resize(nt, 0.0);
+        }
+        self.xn.clear();
+        self.xn.resize(n, 0.0);
+        for v in [
+            &mut self.y,
+            &mut self.col,
+            &mut self.rhs,
+            &mut self.nx,
+            &mut self.nabs,
+            &mut self.dx,
+        ] {
+            v.clear();
+            v.resize(m, 0.0);
+        }
+        self.bmat.clear();
+        self.bmat.resize(m * m, 0.0);
+        self.cand.clear();
+        self.cand.reserve(nt);
+    }
+}
