@@ -168,17 +168,17 @@ impl Core<'_> {
         }
     }
 
+    /// Whether non-basic, movable x_j's reduced cost has the wrong sign for its
+    /// bound (toward_j d_j < -dtol at a bound, |d_j| > dtol at zero). Without
+    /// branches: which bound a column is at is data, and mispredicts.
     #[inline]
     pub(super) fn dual_infeasible_at(&self, j: usize) -> bool {
         let (s, w) = (&*self.s, &*self.w);
-        let d = w.d[j];
-        match s.status[j] {
-            Basic => false,
-            _ if w.lo[j] == w.up[j] => false,
-            AtLower => d < -self.dtol,
-            AtUpper => d > self.dtol,
-            _ => d.abs() > self.dtol,
-        }
+        let (d, st) = (w.d[j], s.status[j]);
+        let at_bound = (st == AtLower) | (st == AtUpper);
+        let wrong = (at_bound & (st.toward() * d < -self.dtol))
+            | ((st == AtZero) & (d.abs() > self.dtol));
+        wrong & (w.lo[j] != w.up[j])
     }
 
     /// Moves dual-infeasible non-basic variables to the bound their reduced cost
