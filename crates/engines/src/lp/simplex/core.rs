@@ -6,7 +6,7 @@ use super::settings::LONG_STEP_COLUMNS;
 use super::settings::{REFACTOR_EVERY, not_converged};
 use super::slots::SlotState;
 use super::work::Work;
-use crate::lp::{LpError, LpStatus};
+use crate::lp::{BoxLp, LpError, LpStatus};
 
 /// "No index" in pricing and ratio tests.
 pub(super) const NONE: usize = usize::MAX;
@@ -42,6 +42,40 @@ pub(super) struct Core<'a> {
     /// `w.rhs` = b - N x_N for the current non-basic values (set by `evaluate` and
     /// `compute_xb`, cleared when a simplex loop moves a non-basic variable).
     pub(super) rhs_fresh: bool,
+}
+
+impl<'a> Core<'a> {
+    /// A solve of `lp` with A by columns (`a`) and by rows (`at`), the slot state
+    /// `s` and the work arrays `w`: counters at 0, at most 50 (n + m) + 500
+    /// iterations. `rhs_fresh`: whether `w` already holds the products of `s`'s
+    /// basis (a warm start from the slot's cache).
+    pub(super) fn new(
+        lp: &BoxLp<'a>,
+        (a, at): (&'a [f64], &'a [f64]),
+        s: &'a mut SlotState,
+        w: &'a mut Work,
+        dtol: f64,
+        rhs_fresh: bool,
+    ) -> Self {
+        let (m, n) = lp.a.shape();
+        Core {
+            m,
+            n,
+            a,
+            at,
+            b: lp.b,
+            cost_lp: lp.cost,
+            s,
+            w,
+            dtol,
+            iters: 0,
+            max_iters: 50 * (n + m) + 500,
+            pivots: 0,
+            cleanup_pivots: 0,
+            refactors: 0,
+            rhs_fresh,
+        }
+    }
 }
 
 impl Core<'_> {

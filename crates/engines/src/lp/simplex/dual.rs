@@ -176,8 +176,8 @@ impl Core<'_> {
         let (s, w) = (&*self.s, &*self.w);
         let (d, st) = (w.d[j], s.status[j]);
         let at_bound = (st == AtLower) | (st == AtUpper);
-        let wrong = (at_bound & (st.toward() * d < -self.dtol))
-            | ((st == AtZero) & (d.abs() > self.dtol));
+        let wrong =
+            (at_bound & (st.toward() * d < -self.dtol)) | ((st == AtZero) & (d.abs() > self.dtol));
         wrong & (w.lo[j] != w.up[j])
     }
 

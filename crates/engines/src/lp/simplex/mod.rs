@@ -236,23 +236,8 @@ impl Simplex {
             &mut self.scratch
         };
         s.shape(m, n);
-        let mut core = Core {
-            m,
-            n,
-            a,
-            at: &self.a_cache.recent().at,
-            b: lp.b,
-            cost_lp: lp.cost,
-            s,
-            w,
-            dtol: DUAL_TOL * (1.0 + cmax),
-            iters: 0,
-            max_iters: 50 * (n + m) + 500,
-            pivots: 0,
-            cleanup_pivots: 0,
-            refactors: 0,
-            rhs_fresh: false,
-        };
+        let dtol = DUAL_TOL * (1.0 + cmax);
+        let mut core = Core::new(lp, (a, &self.a_cache.recent().at), s, w, dtol, false);
         let e = self.a_cache.recent();
         let result = core.run_all(generation, (e.base, &e.changed), x_out);
         let (pivots, cleanup, refactors, dtol) =

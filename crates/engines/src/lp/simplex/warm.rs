@@ -164,25 +164,10 @@ impl Simplex {
             let row = &s.binv[i * m..(i + 1) * m];
             w.x[s.basis[i]] = row.iter().zip(&w.rhs).map(|(p, r)| p * r).sum();
         }
-        let mut core = Core {
-            m,
-            n,
-            a: &e.a,
-            at: &e.at,
-            b: lp.b,
-            cost_lp: lp.cost,
-            dtol: s.dtol,
-            s,
-            w,
-            iters: 0,
-            max_iters: 50 * (n + m) + 500,
-            pivots: 0,
-            cleanup_pivots: 0,
-            refactors: 0,
-            // rhs, the products and x_B are those of the slot's basis (the dual
-            // simplex keeps them up to date: `Core::exchange_products`).
-            rhs_fresh: true,
-        };
+        // rhs, the products and x_B are those of the slot's basis (the dual
+        // simplex keeps them up to date: `Core::exchange_products`).
+        let dtol = s.dtol;
+        let mut core = Core::new(lp, (&e.a, &e.at), s, w, dtol, true);
         let end = core.dual();
         let result = match end {
             Ok(End::Optimal) => core.certify(x_out).ok(),
