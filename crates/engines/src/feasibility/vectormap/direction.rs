@@ -16,7 +16,10 @@
 //! dual feasible start) and then at the next smaller alpha (the previous
 //! direction's basis, which fits often enough to spare a fifth of the dual simplex
 //! runs); a slot with no basis yet starts from the last bound LP solved at this
-//! alpha (its sibling: the same b, so its point is feasible).
+//! alpha (its sibling: the same b, so its point is feasible), the alpha's first
+//! from the max-force LP's basis narrowed to the muscles' columns (its point,
+//! scaled by alpha, is feasible). On wide models these are also the start of a
+//! slot whose own basis is far from the new b.
 
 use nalgebra::{DVector, Vector3};
 
