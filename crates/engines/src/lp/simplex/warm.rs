@@ -201,8 +201,8 @@ impl Simplex {
     /// (a max-force LP's [A | -tau] for a bound LP on A): the kept columns' and
     /// the artificials' bound states carry over, and a dropped basic column's row
     /// goes to the non-basic artificial that B^-1 weighs most in that row (the
-    /// basis stays non-singular when that weight is not 0). B^-1 is left to the
-    /// solve's refactorisation (`updates` at its limit; a singular basis starts
+    /// basis stays non-singular when that weight is not 0). B^-1 is not copied:
+    /// the solve refactors it (`updates` at its limit; a singular basis starts
     /// cold).
     fn narrow_slot(&mut self, from: usize, slot: usize, n: usize) {
         let m = self.m;
@@ -232,7 +232,6 @@ impl Simplex {
                 n + k
             };
         }
-        dst.binv.copy_from_slice(&src.binv);
         dst.generation = src.generation;
         dst.updates = REFACTOR_EVERY;
         dst.valid = true;
