@@ -670,3 +670,103 @@ fn only_a_vertex_solvers_optimum_is_reused_along_the_sweep() {
         assert!((a - b).abs() <= 1e-7 * b, "dir {k}: {a} against {b}");
     }
 }
+
+/// A ranges sweep (`ranges_in_order`) against the full sweep reduced here: on
+/// `p` over `dirs`, every bound's least and greatest value over the directions
+/// where its alpha is `ok` equal to 1e-9 (the LPs it solves are the full sweep's,
+/// from other warm starts), the statuses equal and c(d) to 1e-12 relative (its
+/// chunks of directions are longer, so its warm starts differ); every bound is
+/// solved, implied or pruned, and at least `min_pruned` of the full sweep's bound
+/// LPs are pruned. Returns (bound LPs solved, pruned) of the ranges sweep.
+pub(crate) fn ranges_match_the_full_sweep(
+    p: &ForceProblem,
+    dirs: &Directions,
+    spec: &SweepSpec,
+    min_pruned: f64,
+    label: &str,
+) -> (u64, u64) {
+    use musclefeas::feasibility::DirectionStatus;
+    use musclefeas::feasibility::vectormap::{
+        RANGE_VALUES, ranges_in_order, vectormap_in_order, visiting_order,
+    };
+    use musclefeas::lp::fallback::Fallback;
+    use musclefeas::lp::simplex::Simplex;
+    let fast = || -> Box<dyn LpSolver> { Box::new(Fallback::new(Simplex::new())) };
+    let order = visiting_order(dirs);
+    let full = vectormap_in_order(p, dirs, &order.0, spec, &fast, &Control::new()).unwrap();
+    let r = ranges_in_order(p, dirs, &order.0, spec, &fast, &Control::new()).unwrap();
+    assert_eq!(r.map.status, full.status, "{label}");
+    assert_eq!(r.map.alpha_status, full.alpha_status, "{label}");
+    assert_eq!(r.map.max_force.len(), full.max_force.len());
+    for (a, b) in r.map.max_force.iter().zip(&full.max_force) {
+        let same = a.to_bits() == b.to_bits() || (a - b).abs() <= 1e-12 * b.abs();
+        assert!(same, "{label}: c(d) {a} vs {b}");
+    }
+    let (n, n_a) = (dirs.len(), spec.alphas.len());
+    let mut worst = 0.0f64;
+    for mi in 0..spec.muscles.len() {
+        for ai in 0..n_a {
+            let at = (mi * n_a + ai) * RANGE_VALUES;
+            for (b, upper) in [false, true].into_iter().enumerate() {
+                let series = full.bound(upper, mi, ai);
+                let ok = (0..n).filter(|&k| full.alpha_status[ai * n + k] == DirectionStatus::Ok);
+                let (lo, hi) = ok
+                    .map(|k| series[k])
+                    .fold((f64::INFINITY, f64::NEG_INFINITY), |(lo, hi), x| {
+                        (lo.min(x), hi.max(x))
+                    });
+                let got = [r.ranges[at + 2 * b], r.ranges[at + 2 * b + 1]];
+                for (g, want) in got.into_iter().zip([lo, hi]) {
+                    if want.is_infinite() {
+                        assert!(
+                            g.is_nan(),
+                            "{label}: muscle {mi} alpha {ai}: {g} where no direction is ok"
+                        );
+                        continue;
+                    }
+                    worst = worst.max((g - want).abs());
+                    assert!(
+                        (g - want).abs() <= 1e-9,
+                        "{label}: muscle {mi} alpha {ai} upper {upper}: range end {g} vs {want}"
+                    );
+                }
+            }
+        }
+    }
+    let full_bounds = full.lp_count - n as u64;
+    let bounds = full.lp_count + full.implied_bounds;
+    assert_eq!(
+        r.map.lp_count + r.map.implied_bounds + r.pruned,
+        bounds,
+        "{label}"
+    );
+    let solved = r.map.lp_count - n as u64;
+    println!(
+        "{label}: ranges to {worst:.1e}; bound LPs {solved} of the full sweep's {full_bounds} \
+         ({} pruned, {} implied)",
+        r.pruned, r.map.implied_bounds
+    );
+    assert!(
+        r.pruned as f64 >= min_pruned * full_bounds as f64,
+        "{label}: {} of {full_bounds} pruned",
+        r.pruned
+    );
+    (solved, r.pruned)
+}
+
+/// The ranges sweep on the cats (31 muscles, no floors: the max-force point
+/// carried down the alphas), 5,000 directions (two ranges chunks, twenty
+/// of the full sweep's).
+#[test]
+fn ranges_sweep_equals_the_full_sweep_reduced() {
+    let alphas = vec![0.5, 0.6, 0.7, 0.8, 0.9, 1.0];
+    let dirs = Directions::fibonacci(5000);
+    for file in CATS {
+        let p = ForceProblem::new(&load_model(file), &ActivationLimits::default()).unwrap();
+        let spec = SweepSpec {
+            alphas: alphas.clone(),
+            muscles: (0..p.n_muscles()).collect(),
+        };
+        ranges_match_the_full_sweep(&p, &dirs, &spec, 0.4, file);
+    }
+}

@@ -330,3 +330,17 @@ fn steep_closed_form_is_exact_at_alpha_one() {
     );
     assert!((o.lower[0] - want).abs() <= 1e-6 && (o.upper[1] - 1.0).abs() <= 1e-6);
 }
+
+/// Under floors (zero force infeasible: no activation of zero force to carry
+/// points down the alphas, alphas infeasible in some directions) the ranges
+/// sweep still equals the full sweep reduced (`ranges_match_the_full_sweep`).
+#[test]
+fn ranges_sweep_under_floors_equals_the_full_sweep_reduced() {
+    let p = floored_nikey();
+    let spec = SweepSpec {
+        alphas: vec![0.5, 0.6, 0.7, 0.8, 0.9, 1.0],
+        muscles: (0..p.n_muscles()).collect(),
+    };
+    let dirs = Directions::fibonacci(1000);
+    crate::feasibility::ranges_match_the_full_sweep(&p, &dirs, &spec, 0.1, "floored nikey");
+}

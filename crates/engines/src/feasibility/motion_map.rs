@@ -4,28 +4,26 @@
 //!
 //!   c_k(d) = max c  s.t.  A_k a = c J_k,v^T d,  lo <= a <= hi,  c >= 0,
 //!
-//! solved by the one-posture vectormap engine ([`vectormap_in_order`]) on the
-//! same directions at every frame. Each frame's vectormap is reduced to what a
-//! time series holds: c_k(d) per direction, the peak max_d c_k(d) and its
-//! direction, and, per selected muscle and alpha, the range over directions of
-//! each activation bound (the lower bound's least and greatest value, the
-//! upper bound's likewise); optionally the volume of the frame's feasible
-//! force polytope. A frame's numbers depend on that frame alone (its
-//! vectormap starts from fresh solvers), so frames computed in any grouping
-//! or order are the same bits.
+//! solved by the one-posture vectormap engine on the same directions at every
+//! frame. Each frame's vectormap is reduced to what a time series holds: c_k(d)
+//! per direction, the peak max_d c_k(d) and its direction, and, per selected
+//! muscle and alpha, the range over directions of each activation bound (the
+//! lower bound's least and greatest value, the upper bound's likewise: the
+//! sweep reports these itself, [`ranges_in_order`], solving only the bound LPs
+//! that could move them); optionally the volume of the frame's feasible force
+//! polytope. A frame's numbers depend on that frame alone (its vectormap starts
+//! from fresh solvers), so frames computed in any grouping or order are the
+//! same bits.
 
 use rayon::prelude::*;
 
 use super::polytope::{PolytopeError, PolytopeSpec, feasible_force_polytope};
-use super::vectormap::{DirectionStatus, vectormap_in_order, visiting_order};
+pub use super::vectormap::RANGE_VALUES;
+use super::vectormap::{DirectionStatus, RangeSweep, ranges_in_order, visiting_order};
 use super::{ForceProblem, SweepSpec};
 use crate::control::{Cancelled, Control};
 use crate::lp::LpSolver;
 use crate::sphere::Directions;
-
-/// Values per (muscle, alpha) in [`FrameMap::bound_ranges`]: the least and
-/// greatest lower bound, then the least and greatest upper bound.
-pub const RANGE_VALUES: usize = 4;
 
 /// One frame's force set, reduced.
 #[derive(Debug, Clone, PartialEq)]
@@ -46,6 +44,9 @@ pub struct FrameMap {
     pub volume: Option<f64>,
     pub lp_count: u64,
     pub implied_bounds: u64,
+    /// Bound LPs not solved because their value could not move a range
+    /// (`vectormap::ranges_in_order`).
+    pub pruned_bounds: u64,
     pub fallbacks: u64,
 }
 
@@ -77,7 +78,11 @@ fn frame_map(
     make_solver: &(dyn Fn() -> Box<dyn LpSolver> + Sync),
     control: &Control,
 ) -> Result<FrameMap, Cancelled> {
-    let vm = vectormap_in_order(p, dirs, order, spec, make_solver, control)?;
+    let RangeSweep {
+        map: vm,
+        ranges: bound_ranges,
+        pruned,
+    } = ranges_in_order(p, dirs, order, spec, make_solver, control)?;
     let n = vm.n_dirs();
     let ok = |k: usize| vm.status[k] == DirectionStatus::Ok;
     let max_force: Vec<f64> = (0..n)
@@ -89,27 +94,6 @@ fn frame_map(
             Some((c, _)) if c >= max_force[k] => best,
             _ => Some((max_force[k], k)),
         });
-    let n_a = spec.alphas.len();
-    let mut bound_ranges = vec![f64::NAN; spec.muscles.len() * n_a * RANGE_VALUES];
-    for mi in 0..spec.muscles.len() {
-        for ai in 0..n_a {
-            let alpha_ok = |k: &usize| vm.alpha_status[ai * n + k] == DirectionStatus::Ok;
-            let at = (mi * n_a + ai) * RANGE_VALUES;
-            for (b, upper) in [false, true].into_iter().enumerate() {
-                let series = vm.bound(upper, mi, ai);
-                let (lo, hi) = (0..n)
-                    .filter(alpha_ok)
-                    .map(|k| series[k])
-                    .fold((f64::INFINITY, f64::NEG_INFINITY), |(lo, hi), x| {
-                        (lo.min(x), hi.max(x))
-                    });
-                if lo <= hi {
-                    bound_ranges[at + 2 * b] = lo;
-                    bound_ranges[at + 2 * b + 1] = hi;
-                }
-            }
-        }
-    }
     let volume = if volume {
         polytope_volume(p, make_solver, control)?
     } else {
@@ -123,6 +107,7 @@ fn frame_map(
         volume,
         lp_count: vm.lp_count,
         implied_bounds: vm.implied_bounds,
+        pruned_bounds: pruned,
         fallbacks: vm.fallbacks,
     })
 }

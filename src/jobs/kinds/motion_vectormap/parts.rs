@@ -2,7 +2,7 @@
 //! binary arrays (so the merge reads back the computed bits), one row per
 //! frame: `max_force` (directions), `bound_ranges` (4 per muscle and alpha)
 //! and `frame` (peak force, peak direction index, directions not ok,
-//! volume, LPs, implied bounds, fallbacks; NaN for none).
+//! volume, LPs, implied bounds, fallbacks, pruned bounds; NaN for none).
 
 use std::time::Instant;
 
@@ -12,7 +12,11 @@ use crate::result::codec::ResultDoc;
 use crate::result::layout::Field;
 
 /// Values per frame in the `frame` array.
-const FRAME_VALUES: usize = 7;
+const FRAME_VALUES: usize = 8;
+
+/// Values per frame in parts stored before the count of pruned bounds (read
+/// as none pruned, so a job queued across an upgrade keeps its parts).
+const FRAME_VALUES_BEFORE_PRUNING: usize = 7;
 
 fn field(name: &str) -> Field {
     Field::Own {
@@ -60,6 +64,7 @@ pub fn encode(maps: &[FrameMap], t0: Instant) -> Vec<u8> {
             m.lp_count as f64,
             m.implied_bounds as f64,
             m.fallbacks as f64,
+            m.pruned_bounds as f64,
         ]
     });
     doc.push(field("frame"), vec![c, FRAME_VALUES], rows);
@@ -73,13 +78,16 @@ pub fn decode(part: &Part, shape: Shape) -> Result<Vec<FrameMap>, ChunkError> {
     let max_force = part.array(&field("max_force"))?;
     let ranges = part.array(&field("bound_ranges"))?;
     let rows = part.array(&field("frame"))?;
-    if max_force.len() != c * n || ranges.len() != c * r || rows.len() != c * FRAME_VALUES {
+    let width = [FRAME_VALUES, FRAME_VALUES_BEFORE_PRUNING]
+        .into_iter()
+        .find(|w| rows.len() == c * w);
+    let (Some(width), true, true) = (width, max_force.len() == c * n, ranges.len() == c * r) else {
         return Err(part.corrupt("arrays of the wrong length".into()));
-    }
+    };
     let some = |x: f64| (!x.is_nan()).then_some(x);
     Ok((0..c)
         .map(|i| {
-            let row = &rows[i * FRAME_VALUES..(i + 1) * FRAME_VALUES];
+            let row = &rows[i * width..(i + 1) * width];
             FrameMap {
                 max_force: max_force[i * n..(i + 1) * n].to_vec(),
                 peak: some(row[0]).zip(some(row[1]).map(|k| k as usize)),
@@ -89,7 +97,69 @@ pub fn decode(part: &Part, shape: Shape) -> Result<Vec<FrameMap>, ChunkError> {
                 lp_count: row[4] as u64,
                 implied_bounds: row[5] as u64,
                 fallbacks: row[6] as u64,
+                pruned_bounds: row.get(7).map_or(0, |&x| x as u64),
             }
         })
         .collect())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::result::codec::StoredResult;
+    use crate::store::ChunkRecord;
+
+    fn part(bytes: Vec<u8>, frames: u64) -> Part {
+        Part {
+            chunk: ChunkRecord {
+                job_id: "j".into(),
+                index: 0,
+                start: 0,
+                end: frames,
+            },
+            stored: StoredResult::open(bytes).unwrap(),
+            compute_s: 0.0,
+        }
+    }
+
+    /// Frames round-trip through a part; a part written before the count of
+    /// pruned bounds (7 values a frame) still decodes, with none pruned.
+    #[test]
+    fn frames_round_trip_and_older_parts_decode() {
+        let frame = |k: u64| FrameMap {
+            max_force: vec![1.0 + k as f64, f64::NAN],
+            peak: Some((1.0 + k as f64, 0)),
+            not_ok: 1,
+            bound_ranges: vec![0.0, 0.5, 0.25, 1.0],
+            volume: None,
+            lp_count: 10 + k,
+            implied_bounds: 20,
+            pruned_bounds: 30 + k,
+            fallbacks: 0,
+        };
+        let maps = vec![frame(0), frame(1)];
+        let shape = Shape {
+            directions: 2,
+            ranges: 1,
+        };
+        let back = decode(&part(encode(&maps, Instant::now()), 2), shape).unwrap();
+        assert_eq!(
+            format!("{back:?}"),
+            format!("{maps:?}"),
+            "NaN-aware equality"
+        );
+        let mut doc = ResultDoc::new(serde_json::json!({}));
+        doc.push(field("max_force"), vec![1, 2], vec![2.0, 3.0]);
+        doc.push(field("bound_ranges"), vec![1, 4], vec![0.0, 0.5, 0.25, 1.0]);
+        let old_row = vec![3.0, 1.0, 0.0, f64::NAN, 7.0, 8.0, 0.0];
+        doc.push(field("frame"), vec![1, 7], old_row);
+        let old = decode(&part(encode_part(doc, Instant::now()), 1), shape).unwrap();
+        assert_eq!((old[0].lp_count, old[0].implied_bounds), (7, 8));
+        assert_eq!((old[0].pruned_bounds, old[0].peak), (0, Some((3.0, 1))));
+        let mut doc = ResultDoc::new(serde_json::json!({}));
+        doc.push(field("max_force"), vec![1, 2], vec![2.0, 3.0]);
+        doc.push(field("bound_ranges"), vec![1, 4], vec![0.0; 4]);
+        doc.push(field("frame"), vec![1, 6], vec![0.0; 6]);
+        assert!(decode(&part(encode_part(doc, Instant::now()), 1), shape).is_err());
+    }
 }

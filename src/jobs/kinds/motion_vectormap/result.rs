@@ -67,6 +67,10 @@ pub(crate) struct MotionVectormap {
     pub lp_count: u64,
     /// Bounds known without an LP (at a limit, or implied at the optimum).
     pub implied_bounds: u64,
+    /// Bound LPs not solved because no value they could have would move a
+    /// range over directions (it lies between a known activation and a range
+    /// end already at the muscle's limit).
+    pub pruned_bounds: u64,
     /// LPs the fast solver handed to its fallback.
     pub fallbacks: u64,
     /// The motion's columns as used: `{used, ignored, missing}` and, where
@@ -152,6 +156,7 @@ impl MotionVectormap {
             volume: any_volume.then(|| maps.iter().map(|m| m.volume).collect()),
             lp_count: maps.iter().map(|m| m.lp_count).sum(),
             implied_bounds: maps.iter().map(|m| m.implied_bounds).sum(),
+            pruned_bounds: maps.iter().map(|m| m.pruned_bounds).sum(),
             fallbacks: maps.iter().map(|m| m.fallbacks).sum(),
             motion_columns,
         }

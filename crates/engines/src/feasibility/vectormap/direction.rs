@@ -8,7 +8,8 @@
 //! bound known to be at its limit: some LP of this alpha and direction ended at
 //! a point with the muscle at that limit (such a point attains it, and no point
 //! passes it), or it was at the limit at a larger alpha and is at zero force too
-//! (`BoundPlan`).
+//! (`BoundPlan`). A ranges sweep also skips a bound that cannot move its range
+//! over directions (`ranges`).
 //!
 //! b = alpha (1 - ALPHA_BACKOFF) c(d) tau_d; each slot's A, cost and bounds never
 //! change, so the LPs go through `LpSolver::resolve_b`, seeded with the same bound
@@ -26,6 +27,7 @@ use nalgebra::{DVector, Vector3};
 use super::lps::{Peak, Workspace, least_force, peak_force};
 use super::map::DirectionStatus;
 use super::plan::BoundPlan;
+use super::ranges::Ranges;
 use super::slots::{MAX_FORCE_SLOT, bound_slot, min_force_slot};
 use super::spec::{ALPHA_BACKOFF, SweepSpec};
 use crate::control::{Cancelled, Control};
@@ -42,16 +44,25 @@ pub(super) struct Sweep<'a> {
 }
 
 /// Where one direction's numbers go in its chunk's buffers: the activation at
-/// maximal force (n), bound i at `bounds[i * stride]` and alpha ai's status at
-/// `alpha_status[ai * stride]` (bounds not computed are left as they are).
+/// maximal force (n), bound i at `bounds[i * bound_stride]` and alpha ai's
+/// status at `alpha_status[ai * stride]` (bounds not computed are left as they
+/// are). A ranges sweep's `bounds` hold its current direction's alone
+/// (`bound_stride` 1).
 pub(super) struct Rows<'a> {
     pub(super) activation: &'a mut [f64],
     pub(super) bounds: &'a mut [f64],
     pub(super) alpha_status: &'a mut [DirectionStatus],
     pub(super) stride: usize,
+    pub(super) bound_stride: usize,
 }
 
 impl Rows<'_> {
+    /// Where the bound of selected muscle `mi` (of `n_sel`) at alpha index
+    /// `ai` goes in `bounds`.
+    fn bound_at(&self, ai: usize, mi: usize, n_sel: usize, upper: bool) -> usize {
+        (2 * (ai * n_sel + mi) + usize::from(upper)) * self.bound_stride
+    }
+
     fn mark_alphas(&mut self, n_alphas: usize, status: DirectionStatus) {
         for ai in 0..n_alphas {
             self.alpha_status[ai * self.stride] = status;
@@ -83,9 +94,10 @@ impl Solved {
 }
 
 /// Solves direction d (see the module's doc), writing tau_d to `tau` and its
-/// numbers to `rows`. Checks `control` before every bound LP: on a large model
-/// one direction's 2 x alphas x muscles LPs take minutes, and a cancel must not
-/// wait for them.
+/// numbers to `rows`; with `ranges`, only the bounds that could move the
+/// chunk's ranges are solved (the others are NaN in `rows`). Checks `control`
+/// before every bound LP: on a large model one direction's 2 x alphas x muscles
+/// LPs take minutes, and a cancel must not wait for them.
 pub(super) fn solve_direction(
     sweep: &Sweep,
     d: &Vector3<f64>,
@@ -93,6 +105,7 @@ pub(super) fn solve_direction(
     ws: &mut Workspace,
     tau: &mut DVector<f64>,
     mut rows: Rows,
+    mut ranges: Option<&mut Ranges>,
 ) -> Result<Solved, Cancelled> {
     let (p, spec) = (sweep.p, sweep.spec);
     let (n_alphas, n_sel) = (spec.alphas.len(), spec.muscles.len());
@@ -122,6 +135,9 @@ pub(super) fn solve_direction(
         return Ok(Solved::stopped(DirectionStatus::Failed, force, lps));
     };
     rows.mark_alphas(n_alphas, DirectionStatus::Ok);
+    if let Some(r) = ranges.as_deref_mut() {
+        r.start_direction(&ws.x_aug[..p.n_muscles()], force);
+    }
     let walk = BoundWalk {
         sweep,
         solver,
@@ -136,6 +152,7 @@ pub(super) fn solve_direction(
         status: DirectionStatus::Ok,
         lps,
         implied: 0,
+        ranges,
     };
     walk.run()
 }
@@ -162,6 +179,8 @@ struct BoundWalk<'a> {
     status: DirectionStatus,
     lps: u64,
     implied: u64,
+    /// A ranges sweep's chunk ranges (`ranges`).
+    ranges: Option<&'a mut Ranges>,
 }
 
 impl BoundWalk<'_> {
@@ -196,6 +215,9 @@ impl BoundWalk<'_> {
         }
         self.carry_known(alpha);
         let scale = (alpha * (1.0 - ALPHA_BACKOFF) * self.force).max(self.least);
+        if let Some(r) = self.ranges.as_deref_mut() {
+            r.start_alpha(scale, self.sweep.plan.rest.as_deref());
+        }
         self.on_face = self.on_face && self.ws.face.bounds_at(self.sweep.p, scale);
         if self.on_face {
             self.mark_face_limits();
@@ -209,6 +231,19 @@ impl BoundWalk<'_> {
             for upper in [false, true] {
                 self.bound(ai, mi, j, upper)?;
             }
+        }
+        if let Some(r) = self.ranges.as_deref_mut() {
+            let (rows, n_sel) = (&self.rows, sweep.spec.muscles.len());
+            debug_assert_eq!(
+                rows.bound_stride, 1,
+                "a ranges sweep's bounds are one direction's"
+            );
+            let at = rows.bound_at(ai, 0, n_sel, false);
+            r.commit(
+                ai,
+                rows.alpha_status[ai * rows.stride],
+                &rows.bounds[at..at + 2 * n_sel],
+            );
         }
         self.neighbours[0] = Some(ai);
         Ok(())
@@ -243,10 +278,19 @@ impl BoundWalk<'_> {
     /// or (`upper`) max, implied when it can be, else solved.
     fn bound(&mut self, ai: usize, mi: usize, j: usize, upper: bool) -> Result<(), Cancelled> {
         let n_sel = self.sweep.spec.muscles.len();
-        let at = (2 * (ai * n_sel + mi) + usize::from(upper)) * self.rows.stride;
+        let at = self.rows.bound_at(ai, mi, n_sel, upper);
         if let Some(value) = self.implied_bound(j, upper) {
             self.rows.bounds[at] = value;
             self.implied += 1;
+            return Ok(());
+        }
+        let p = self.sweep.p;
+        let limit = if upper { p.upper[j] } else { p.lower[j] };
+        if let Some(r) = self.ranges.as_deref_mut()
+            && r.cannot_move(ai, mi, j, upper, limit)
+        {
+            self.rows.bounds[at] = f64::NAN;
+            r.pruned += 1;
             return Ok(());
         }
         self.sweep.control.check()?;
@@ -306,6 +350,9 @@ impl BoundWalk<'_> {
             Ok(LpStatus::Optimal { .. }) => {
                 self.sibling = Some(slot);
                 mark_at_bounds(&mut ws.known, self.solver.at_bounds(), &ws.x, p);
+                if let Some(r) = self.ranges.as_deref_mut() {
+                    r.add_point(&ws.x);
+                }
                 Some(ws.x[j].clamp(p.lower[j], p.upper[j]))
             }
             _ => None,

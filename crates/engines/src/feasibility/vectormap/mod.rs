@@ -12,6 +12,7 @@
 //! The parts: `spec` what a sweep is asked, `map` what it gives, `lps` the
 //! single LPs of a direction (and a worker's scratch space), `slots` their
 //! numbering for warm starts, `plan` what a sweep learns once at zero force,
+//! `ranges` a sweep that reports each bound's range over directions,
 //! `direction` the walk over one direction's bound LPs, `sweep` the
 //! directions' order, chunks and the parallel run with its merge.
 
@@ -19,6 +20,7 @@ mod direction;
 mod lps;
 mod map;
 mod plan;
+mod ranges;
 mod slots;
 mod spec;
 mod sweep;
@@ -27,8 +29,10 @@ pub use lps::{
     MaxForce, Workspace, activation_bound, bound_at, force_range, max_force, zero_force_feasible,
 };
 pub use map::{DirectionStatus, Vectormap, alpha_one, spread, widen};
+pub use ranges::{RANGE_VALUES, RANGES_CHUNK, RangeSweep};
 pub use slots::SweepLp;
 pub use spec::{ALPHA_BACKOFF, SweepSpec};
 pub use sweep::{
-    SWEEP_CHUNK, is_permutation, sweep_chunks, vectormap, vectormap_in_order, visiting_order,
+    SWEEP_CHUNK, is_permutation, ranges_in_order, sweep_chunks, vectormap, vectormap_in_order,
+    visiting_order,
 };

@@ -12,6 +12,7 @@ use super::direction::{Rows, Solved, Sweep, solve_direction};
 use super::lps::Workspace;
 use super::map::{DirectionStatus, Vectormap};
 use super::plan::BoundPlan;
+use super::ranges::{RANGES_CHUNK, RangeSweep, Ranges};
 use super::spec::SweepSpec;
 use crate::control::{Cancelled, Control};
 use crate::feasibility::problem::ForceProblem;
@@ -26,7 +27,7 @@ pub const SWEEP_CHUNK: usize = 256;
 /// Visiting order of a sweep and its split into chunks of `SWEEP_CHUNK`, each
 /// solved by one solver in order (so warm starts see neighbouring directions).
 pub fn sweep_chunks(dirs: &Directions) -> Vec<Vec<usize>> {
-    order_chunks(&coherent_order(dirs))
+    order_chunks(&coherent_order(dirs), SWEEP_CHUNK)
 }
 
 /// Whether `order` holds each of 0..n exactly once.
@@ -38,9 +39,9 @@ pub fn is_permutation(order: &[usize], n: usize) -> bool {
             .all(|&k| k < n && !std::mem::replace(&mut seen[k], true))
 }
 
-/// `order` split into chunks of `SWEEP_CHUNK`.
-fn order_chunks(order: &[usize]) -> Vec<Vec<usize>> {
-    order.chunks(SWEEP_CHUNK).map(<[usize]>::to_vec).collect()
+/// `order` split into chunks of `size`.
+fn order_chunks(order: &[usize], size: usize) -> Vec<Vec<usize>> {
+    order.chunks(size).map(<[usize]>::to_vec).collect()
 }
 
 /// The coherent visiting order of `dirs` and the directions in that order. A sweep
@@ -97,11 +98,49 @@ pub fn vectormap_in_order(
     make_solver: &(dyn Fn() -> Box<dyn LpSolver> + Sync),
     control: &Control,
 ) -> Result<Vectormap, Cancelled> {
+    let (chunks, outputs) = run(p, dirs, order, spec, false, make_solver, control)?;
+    let mut vm = merge(p, dirs, spec, &chunks, &outputs);
+    scatter_bounds(&mut vm, &chunks, &outputs);
+    Ok(vm)
+}
+
+/// Like `vectormap_in_order`, but each bound is reported as its range over the
+/// directions (see `ranges`), and only the LPs that could move a range are
+/// solved: the map's `lower` and `upper` are empty.
+pub fn ranges_in_order(
+    p: &ForceProblem,
+    dirs: &Directions,
+    order: &[usize],
+    spec: &SweepSpec,
+    make_solver: &(dyn Fn() -> Box<dyn LpSolver> + Sync),
+    control: &Control,
+) -> Result<RangeSweep, Cancelled> {
+    let (chunks, outputs) = run(p, dirs, order, spec, true, make_solver, control)?;
+    let mut all = Ranges::new(p.n_muscles(), spec);
+    for r in outputs.iter().filter_map(|o| o.ranges.as_ref()) {
+        all.merge(r);
+    }
+    Ok(RangeSweep::new(
+        merge(p, dirs, spec, &chunks, &outputs),
+        all,
+    ))
+}
+
+/// The chunks of `order` solved in parallel, with or without `ranges`.
+fn run(
+    p: &ForceProblem,
+    dirs: &Directions,
+    order: &[usize],
+    spec: &SweepSpec,
+    ranges: bool,
+    make_solver: &(dyn Fn() -> Box<dyn LpSolver> + Sync),
+    control: &Control,
+) -> Result<(Vec<Vec<usize>>, Vec<ChunkOut>), Cancelled> {
     assert!(
         is_permutation(order, dirs.len()),
         "visiting order is not a permutation of the directions"
     );
-    let chunks = order_chunks(order);
+    let chunks = order_chunks(order, if ranges { RANGES_CHUNK } else { SWEEP_CHUNK });
     let plan = BoundPlan::new(p, spec, make_solver().as_mut(), control)?;
     let sweep = Sweep {
         control,
@@ -111,9 +150,9 @@ pub fn vectormap_in_order(
     };
     let outputs: Vec<ChunkOut> = chunks
         .par_iter()
-        .map(|chunk| solve_chunk(&sweep, dirs, chunk, make_solver().as_mut()))
+        .map(|chunk| solve_chunk(&sweep, dirs, chunk, ranges, make_solver().as_mut()))
         .collect::<Result<_, Cancelled>>()?;
-    Ok(merge(p, dirs, spec, &chunks, &outputs))
+    Ok((chunks, outputs))
 }
 
 /// The results of one chunk of directions, row p for the chunk's p-th direction
@@ -132,11 +171,14 @@ struct ChunkOut {
     lps: u64,
     implied: u64,
     fallbacks: u64,
+    /// In a ranges sweep, the chunk's ranges.
+    ranges: Option<Ranges>,
 }
 
 impl ChunkOut {
-    /// Room for `len` directions of a sweep over `n` muscles.
-    fn new(len: usize, n: usize, spec: &SweepSpec) -> Self {
+    /// Room for `len` directions of a sweep over `n` muscles (without the
+    /// bounds of each, and with the chunk's ranges, when `ranges`).
+    fn new(len: usize, n: usize, spec: &SweepSpec, ranges: bool) -> Self {
         let (n_a, n_b) = (
             spec.alphas.len(),
             2 * spec.alphas.len() * spec.muscles.len(),
@@ -147,10 +189,11 @@ impl ChunkOut {
             status: vec![DirectionStatus::Failed; len],
             alpha_status: vec![DirectionStatus::Failed; len * n_a],
             activation: vec![f64::NAN; len * n],
-            bounds: vec![f64::NAN; len * n_b],
+            bounds: vec![f64::NAN; if ranges { 0 } else { len * n_b }],
             lps: 0,
             implied: 0,
             fallbacks: 0,
+            ranges: ranges.then(|| Ranges::new(n, spec)),
         }
     }
 
@@ -164,11 +207,13 @@ impl ChunkOut {
     }
 }
 
-/// Solves the directions `chunk` (indices into `dirs`) in order with one solver.
+/// Solves the directions `chunk` (indices into `dirs`) in order with one solver,
+/// keeping the chunk's `ranges` when asked.
 fn solve_chunk(
     sweep: &Sweep,
     dirs: &Directions,
     chunk: &[usize],
+    ranges: bool,
     solver: &mut dyn LpSolver,
 ) -> Result<ChunkOut, Cancelled> {
     let p = sweep.p;
@@ -176,17 +221,32 @@ fn solve_chunk(
     let len = chunk.len();
     let mut ws = Workspace::new(p);
     let mut tau = DVector::zeros(p.n_dofs());
-    let mut out = ChunkOut::new(len, n, sweep.spec);
+    let mut out = ChunkOut::new(len, n, sweep.spec, ranges);
+    // A ranges sweep keeps one direction's bounds at a time.
+    let mut one = vec![
+        f64::NAN;
+        if ranges {
+            2 * sweep.spec.alphas.len() * sweep.spec.muscles.len()
+        } else {
+            0
+        }
+    ];
     for (pos, &k) in chunk.iter().enumerate() {
         sweep.control.check()?;
+        let (bounds, bound_stride) = match ranges {
+            true => (&mut one[..], 1),
+            // Empty when no bounds are asked for.
+            false => (out.bounds.get_mut(pos..).unwrap_or_default(), len),
+        };
         let rows = Rows {
             activation: &mut out.activation[pos * n..(pos + 1) * n],
-            // Empty when no bounds are asked for.
-            bounds: out.bounds.get_mut(pos..).unwrap_or_default(),
+            bounds,
             alpha_status: out.alpha_status.get_mut(pos..).unwrap_or_default(),
             stride: len,
+            bound_stride,
         };
-        let solved = solve_direction(sweep, &dirs.0[k], solver, &mut ws, &mut tau, rows)?;
+        let r = out.ranges.as_mut();
+        let solved = solve_direction(sweep, &dirs.0[k], solver, &mut ws, &mut tau, rows, r)?;
         out.record(pos, &solved);
         sweep.control.advance(1);
     }
@@ -194,7 +254,8 @@ fn solve_chunk(
     Ok(out)
 }
 
-/// The vectormap of the chunks' results, in the caller's direction order.
+/// The vectormap of the chunks' results, in the caller's direction order, its
+/// bounds not yet in place (`scatter_bounds`).
 fn merge(
     p: &ForceProblem,
     dirs: &Directions,
@@ -203,9 +264,9 @@ fn merge(
     outputs: &[ChunkOut],
 ) -> Vectormap {
     let n_dirs = dirs.len();
-    let (n, n_a, n_m) = (p.n_muscles(), spec.alphas.len(), spec.muscles.len());
+    let (n, n_a) = (p.n_muscles(), spec.alphas.len());
     // Every value is written below (the chunks cover a permutation of
-    // 0..n_dirs), so the large arrays start as zeroed pages.
+    // 0..n_dirs), so the large array starts as zeroed pages.
     let mut vm = Vectormap {
         directions: dirs.clone(),
         max_force: vec![f64::NAN; n_dirs],
@@ -215,14 +276,13 @@ fn merge(
         alphas: spec.alphas.clone(),
         alpha_status: vec![DirectionStatus::Failed; n_a * n_dirs],
         muscles: spec.muscles.iter().map(|&j| p.muscles[j].clone()).collect(),
-        lower: vec![0.0; n_m * n_a * n_dirs],
-        upper: vec![0.0; n_m * n_a * n_dirs],
+        lower: Vec::new(),
+        upper: Vec::new(),
         lp_count: outputs.iter().map(|o| o.lps).sum(),
         implied_bounds: outputs.iter().map(|o| o.implied).sum(),
         fallbacks: outputs.iter().map(|o| o.fallbacks).sum(),
     };
     scatter_directions(&mut vm, chunks, outputs);
-    scatter_bounds(&mut vm, chunks, outputs);
     vm
 }
 
@@ -248,6 +308,9 @@ fn scatter_directions(vm: &mut Vectormap, chunks: &[Vec<usize>], outputs: &[Chun
 /// each row is written in place from the chunks' direction-major buffers.
 fn scatter_bounds(vm: &mut Vectormap, chunks: &[Vec<usize>], outputs: &[ChunkOut]) {
     let (n_dirs, n_a, n_m) = (vm.n_dirs(), vm.alphas.len(), vm.muscles.len());
+    // Every value is written below, so these start as zeroed pages.
+    vm.lower = vec![0.0; n_m * n_a * n_dirs];
+    vm.upper = vec![0.0; n_m * n_a * n_dirs];
     if n_dirs == 0 {
         return;
     }

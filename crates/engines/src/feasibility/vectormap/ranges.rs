@@ -1,0 +1,187 @@
+//! A sweep that reports each bound's range over directions instead of its
+//! value per direction (the motion map's reduction): per selected muscle j and
+//! alpha, min_d and max_d of lower_j(d) and of upper_j(d). A bound LP whose
+//! value cannot move either end of its range so far is not solved. With x any
+//! activation that produces the direction's force at this alpha,
+//!
+//!   lo_j <= lower_j(d) <= x_j     and     x_j <= upper_j(d) <= hi_j,
+//!
+//! so lower_j(d) cannot raise the greatest lower bound when some such x has x_j
+//! at or below it, nor lower the least when that is lo_j already (upper_j(d)
+//! likewise). The x known at (d, alpha): each bound LP's optimum there, and
+//! the larger alphas' points carried down by convexity: with a0 an activation
+//! of zero force, x at force t along d gives (s/t) x + (1 - s/t) a0 at force s,
+//! the max-force optimum (t = c(d)) first. Without a0 (activation floors that
+//! may exclude zero force) only the alpha's own optima count.
+//!
+//! The ranges prune more the more directions they have seen, so a ranges
+//! sweep takes its directions in chunks of `RANGES_CHUNK`, not `SWEEP_CHUNK`
+//! (a motion map's threads share out its frames). Each chunk keeps its own
+//! ranges and the merge takes the least of the least values and the greatest of
+//! the greatest, so which LPs are solved depends on the chunk alone: the same
+//! numbers for any thread count or split of the job. A value enters its range
+//! when its alpha ends `Ok`, as the ranges count only such alphas.
+
+use super::map::{DirectionStatus, Vectormap};
+use super::spec::SweepSpec;
+
+/// Values per (muscle, alpha) range: the least and greatest lower bound, then
+/// the least and greatest upper bound.
+pub const RANGE_VALUES: usize = 4;
+
+/// Directions one solver takes in order in a ranges sweep (fixed, so the
+/// numbers do not depend on the thread count).
+pub const RANGES_CHUNK: usize = 4096;
+
+/// A chunk's ranges so far and the box around the activations known at the
+/// (direction, alpha) being walked.
+pub(super) struct Ranges {
+    n_sel: usize,
+    /// Per `(ai * n_sel + mi) * RANGE_VALUES` (alpha-major, as a direction's
+    /// bounds are laid out), as `RANGE_VALUES` says; +inf (least) and -inf
+    /// (greatest) before any value.
+    values: Vec<f64>,
+    /// Per muscle, the least and greatest x_j over the activations known at
+    /// this direction and alpha (+inf and -inf when none is).
+    least: Vec<f64>,
+    most: Vec<f64>,
+    /// The force along d those activations produce, N.
+    force: f64,
+    /// Bound LPs not solved because their value could not move a range.
+    pub(super) pruned: u64,
+}
+
+impl Ranges {
+    /// Empty ranges for `spec`'s muscles and alphas on a model of `n` muscles.
+    pub(super) fn new(n: usize, spec: &SweepSpec) -> Self {
+        let n_sel = spec.muscles.len();
+        let empty = [f64::INFINITY, f64::NEG_INFINITY];
+        Ranges {
+            n_sel,
+            values: empty.repeat(2 * n_sel * spec.alphas.len()),
+            least: vec![f64::INFINITY; n],
+            most: vec![f64::NEG_INFINITY; n],
+            force: 0.0,
+            pruned: 0,
+        }
+    }
+
+    /// A new direction: its max-force optimum `x` at force `c` (N).
+    pub(super) fn start_direction(&mut self, x: &[f64], c: f64) {
+        self.least.copy_from_slice(x);
+        self.most.copy_from_slice(x);
+        self.force = c;
+    }
+
+    /// The next alpha of the direction, at force `s` along d: the activations
+    /// known at the larger force carried down towards `rest` (a0), or forgotten
+    /// without one.
+    pub(super) fn start_alpha(&mut self, s: f64, rest: Option<&[f64]>) {
+        match rest.filter(|_| self.force > 0.0) {
+            Some(a0) => {
+                let r = s / self.force;
+                for ((lo, hi), &z) in self.least.iter_mut().zip(&mut self.most).zip(a0) {
+                    *lo = r * *lo + (1.0 - r) * z;
+                    *hi = r * *hi + (1.0 - r) * z;
+                }
+            }
+            None => {
+                self.least.fill(f64::INFINITY);
+                self.most.fill(f64::NEG_INFINITY);
+            }
+        }
+        self.force = s;
+    }
+
+    /// Adds a bound LP's optimum at this direction and alpha (comparisons
+    /// rather than f64::min and max: x has no NaN, and these vectorise).
+    pub(super) fn add_point(&mut self, x: &[f64]) {
+        for ((lo, hi), &v) in self.least.iter_mut().zip(&mut self.most).zip(x) {
+            *lo = if v < *lo { v } else { *lo };
+            *hi = if v > *hi { v } else { *hi };
+        }
+    }
+
+    /// Whether selected muscle `mi` (the model's `j`) has its lower (`upper`:
+    /// upper) bound at alpha index `ai` inside the range so far, whatever it is;
+    /// `limit` is the muscle's lower (upper) limit.
+    pub(super) fn cannot_move(
+        &self,
+        ai: usize,
+        mi: usize,
+        j: usize,
+        upper: bool,
+        limit: f64,
+    ) -> bool {
+        let at = (ai * self.n_sel + mi) * RANGE_VALUES + if upper { 2 } else { 0 };
+        let (least, greatest) = (self.values[at], self.values[at + 1]);
+        if upper {
+            self.most[j] >= least && greatest >= limit
+        } else {
+            self.least[j] <= greatest && least <= limit
+        }
+    }
+
+    /// Takes alpha index `ai`'s bounds of this direction, `bounds[2 mi + upper]`
+    /// (NaN where not solved), into the ranges when its status is `Ok`.
+    pub(super) fn commit(&mut self, ai: usize, status: DirectionStatus, bounds: &[f64]) {
+        if status != DirectionStatus::Ok {
+            return;
+        }
+        let at = ai * self.n_sel * RANGE_VALUES;
+        let block = &mut self.values[at..at + self.n_sel * RANGE_VALUES];
+        // A NaN compares false: the range stays.
+        for (range, &v) in block.chunks_exact_mut(2).zip(bounds) {
+            range[0] = if v < range[0] { v } else { range[0] };
+            range[1] = if v > range[1] { v } else { range[1] };
+        }
+    }
+
+    /// Merges another chunk's ranges into these (least of least, greatest of
+    /// greatest).
+    pub(super) fn merge(&mut self, other: &Ranges) {
+        for (pair, theirs) in self.values.chunks_mut(2).zip(other.values.chunks(2)) {
+            pair[0] = pair[0].min(theirs[0]);
+            pair[1] = pair[1].max(theirs[1]);
+        }
+        self.pruned += other.pruned;
+    }
+}
+
+/// A ranges sweep's outcome (`ranges_in_order`).
+#[derive(Debug, Clone, PartialEq)]
+pub struct RangeSweep {
+    /// The vectormap without its per-direction bounds: `lower` and `upper`
+    /// are empty.
+    pub map: Vectormap,
+    /// Per `(mi * n_alphas + ai) * RANGE_VALUES`: min_d and max_d of the
+    /// lower bound, then of the upper bound, over the directions where alpha
+    /// ai is `Ok`; NaN where none is.
+    pub ranges: Vec<f64>,
+    /// Bound LPs not solved because their value could not move a range.
+    pub pruned: u64,
+}
+
+impl RangeSweep {
+    pub(super) fn new(map: Vectormap, ranges: Ranges) -> Self {
+        let (n_sel, n_a) = (ranges.n_sel, map.alphas.len());
+        let mut out = vec![f64::NAN; ranges.values.len()];
+        for ai in 0..n_a {
+            for mi in 0..n_sel {
+                let from = (ai * n_sel + mi) * RANGE_VALUES;
+                let to = (mi * n_a + ai) * RANGE_VALUES;
+                for b in [0, 2] {
+                    let (lo, hi) = (ranges.values[from + b], ranges.values[from + b + 1]);
+                    if lo <= hi {
+                        (out[to + b], out[to + b + 1]) = (lo, hi);
+                    }
+                }
+            }
+        }
+        RangeSweep {
+            map,
+            ranges: out,
+            pruned: ranges.pruned,
+        }
+    }
+}
