@@ -216,7 +216,7 @@ impl BoundWalk<'_> {
         self.carry_known(alpha);
         let scale = (alpha * (1.0 - ALPHA_BACKOFF) * self.force).max(self.least);
         if let Some(r) = self.ranges.as_deref_mut() {
-            r.start_alpha(scale, self.sweep.plan.rest.as_deref());
+            r.start_alpha(scale, self.sweep.plan.zero_activation);
         }
         self.on_face = self.on_face && self.ws.face.bounds_at(self.sweep.p, scale);
         if self.on_face {

@@ -30,9 +30,10 @@ pub(super) struct BoundPlan {
     /// (`upper`) at zero force is at lo_j (hi_j); not for muscles without bounds in
     /// the sweep.
     pub(super) at_rest: Vec<AtBounds>,
-    /// An activation of zero force: a = 0 when no muscle has a floor; none
-    /// otherwise (a ranges sweep then carries no point from one alpha to the next).
-    pub(super) rest: Option<Vec<f64>>,
+    /// Whether a = 0 is within the activation limits (no muscle has a floor),
+    /// an activation of zero force towards which a ranges sweep carries its
+    /// points from one alpha to the next.
+    pub(super) zero_activation: bool,
 }
 
 impl BoundPlan {
@@ -62,12 +63,12 @@ impl BoundPlan {
                 at_rest[j / WORD].insert(j % WORD, at && !upper, at && upper);
             }
         }
-        let rest = (p.lower.iter().all(|&lo| lo == 0.0)).then(|| vec![0.0; p.n_muscles()]);
+        let zero_activation = p.lower.iter().all(|&lo| lo == 0.0);
         Ok(BoundPlan {
             descending,
             zero_feasible,
             at_rest,
-            rest,
+            zero_activation,
         })
     }
 }

@@ -9,10 +9,10 @@
 //! so lower_j(d) cannot raise the greatest lower bound when some such x has x_j
 //! at or below it, nor lower the least when that is lo_j already (upper_j(d)
 //! likewise). The x known at (d, alpha): each bound LP's optimum there, and
-//! the larger alphas' points carried down by convexity: with a0 an activation
-//! of zero force, x at force t along d gives (s/t) x + (1 - s/t) a0 at force s,
-//! the max-force optimum (t = c(d)) first. Without a0 (activation floors that
-//! may exclude zero force) only the alpha's own optima count.
+//! the larger alphas' points carried down by convexity: with a0 = 0 an
+//! activation (of zero force), x at force t along d gives (s/t) x at force s,
+//! the max-force optimum (t = c(d)) first. Under activation floors only the
+//! alpha's own optima count.
 //!
 //! The ranges prune more the more directions they have seen, so a ranges
 //! sweep takes its directions in chunks of `RANGES_CHUNK`, not `SWEEP_CHUNK`
@@ -74,21 +74,17 @@ impl Ranges {
     }
 
     /// The next alpha of the direction, at force `s` along d: the activations
-    /// known at the larger force carried down towards `rest` (a0), or forgotten
-    /// without one.
-    pub(super) fn start_alpha(&mut self, s: f64, rest: Option<&[f64]>) {
-        match rest.filter(|_| self.force > 0.0) {
-            Some(a0) => {
-                let r = s / self.force;
-                for ((lo, hi), &z) in self.least.iter_mut().zip(&mut self.most).zip(a0) {
-                    *lo = r * *lo + (1.0 - r) * z;
-                    *hi = r * *hi + (1.0 - r) * z;
-                }
+    /// known at the larger force t carried down to (s/t) x when a = 0 is an
+    /// activation (`zero_activation`), forgotten otherwise.
+    pub(super) fn start_alpha(&mut self, s: f64, zero_activation: bool) {
+        if zero_activation && self.force > 0.0 {
+            let r = s / self.force;
+            for (lo, hi) in self.least.iter_mut().zip(&mut self.most) {
+                (*lo, *hi) = (r * *lo, r * *hi);
             }
-            None => {
-                self.least.fill(f64::INFINITY);
-                self.most.fill(f64::NEG_INFINITY);
-            }
+        } else {
+            self.least.fill(f64::INFINITY);
+            self.most.fill(f64::NEG_INFINITY);
         }
         self.force = s;
     }
