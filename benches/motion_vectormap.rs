@@ -9,7 +9,11 @@
 //! Beside each wall time, the server process's CPU seconds over the job
 //! (user + system, from /proc: the figure to compare on a loaded machine,
 //! where the compute threads at nice 10 wait for others) and the load
-//! average before and after.
+//! average before and after. The peer, run in the same process run: scipy's
+//! HiGHS on the leg's LPs at its converted posture (`../shared/bench/
+//! scipy_baseline.py` in the virtual environment), per LP times the job's
+//! LPs, every one solved as a Python user would (no LP implied or skipped),
+//! shared out over 2 cores without loss (the peer's best case).
 //!
 //!     cargo bench --bench motion_vectormap
 //!     MUSCLEFEAS_BENCH_SERVER_ARGS="--threads 1" cargo bench --bench motion_vectormap
@@ -77,6 +81,7 @@ async fn main() {
         "converted the leg and the walk in {:.1} s",
         t.elapsed().as_secs_f64()
     );
+    let scipy = scipy_baseline(&python::python(), &leg, 2000);
     let extra = std::env::var("MUSCLEFEAS_BENCH_SERVER_ARGS").unwrap_or_default();
     let s = Server::start(&extra.split_whitespace().collect::<Vec<_>>());
     let c = client();
@@ -132,6 +137,18 @@ async fn main() {
         list(&cpu)
     );
     println!("load average after: {}", load_average());
+    let Some(b) = scipy else { return };
+    let frames = r["time_s"].as_array().map_or(0, Vec::len) as f64;
+    let (n_dirs, bound_lps) = (2000.0, 6.0 * 2.0 * all_muscles(&leg).len() as f64);
+    let peer_max = frames * n_dirs * b.max_lp_s / 2.0;
+    let peer_bounds = peer_max + frames * n_dirs * bound_lps * b.bound_lp_s / 2.0;
+    println!(
+        "scipy-HiGHS peer on 2 cores ({frames} frames x 2,000 directions): max force {peer_max:.0} s, \
+         {:.0}x this run's median; with the bounds ({:.1} M LPs) {peer_bounds:.0} s, {:.0}x",
+        peer_max / median(maps),
+        frames * n_dirs * (1.0 + bound_lps) / 1e6,
+        peer_bounds / median(bounds),
+    );
 }
 
 /// User + system CPU seconds of process `pid` so far (/proc/PID/stat, in

@@ -45,52 +45,13 @@ async fn fetch(c: &reqwest::Client, url: &str, accept: &str) -> (f64, f64, usize
     (first.unwrap_or(0.0), t.elapsed().as_secs_f64(), bytes)
 }
 
-/// Runs the scipy baseline, printing its report; returns its extrapolated
-/// one-core time of the full paper sweep in seconds.
-fn scipy_baseline() -> Option<f64> {
-    let script = concat!(
-        env!("CARGO_MANIFEST_DIR"),
-        "/../shared/bench/scipy_baseline.py"
-    );
-    let model = models_dir().join("cat-birdy.json");
-    match std::process::Command::new("python3")
-        .arg(script)
-        .arg(&model)
-        .args(["--directions", "100", "--full", "10000"])
-        .output()
-    {
-        Ok(out) if out.status.success() => {
-            let report = String::from_utf8_lossy(&out.stdout);
-            print!("{report}");
-            // "... extrapolated 12345 s on one core"
-            report
-                .split("extrapolated ")
-                .nth(1)
-                .and_then(|t| t.split_whitespace().next())
-                .and_then(|t| t.parse().ok())
-        }
-        Ok(out) => {
-            println!(
-                "scipy baseline not run: {}",
-                String::from_utf8_lossy(&out.stderr)
-                    .lines()
-                    .last()
-                    .unwrap_or("")
-            );
-            None
-        }
-        Err(e) => {
-            println!("scipy baseline not run: {e}");
-            None
-        }
-    }
-}
-
 #[tokio::main]
 async fn main() {
     let load = std::fs::read_to_string("/proc/loadavg").unwrap_or_default();
     println!("load average: {}", load.trim());
-    let scipy_s = scipy_baseline();
+    let model = models_dir().join("cat-birdy.json");
+    let scipy_s =
+        scipy_baseline(std::path::Path::new("python3"), &model, 10_000).map(|b| b.extrapolated_s);
     let s = Server::start(&[]);
     let c = reqwest::Client::builder()
         .timeout(Duration::from_secs(600))

@@ -6,7 +6,7 @@
 
 pub mod postgres;
 
-use std::path::PathBuf;
+use std::path::{Path, PathBuf};
 
 use musclefeas::model::LimbModel;
 
@@ -27,6 +27,59 @@ pub fn load_model(file: &str) -> LimbModel {
 }
 
 pub const CATS: [&str; 3] = ["cat-birdy.json", "cat-nikey.json", "cat-russl.json"];
+
+/// What `../shared/bench/scipy_baseline.py` measured: scipy's HiGHS per
+/// max-force LP and per bound LP (s), and its one-core extrapolation of a
+/// full sweep (s).
+pub struct ScipyBaseline {
+    pub max_lp_s: f64,
+    pub bound_lp_s: f64,
+    pub extrapolated_s: f64,
+}
+
+/// Runs the scipy baseline with `python` on `model` (100 directions timed,
+/// extrapolated to a sweep of `full` directions at 6 alphas), printing its
+/// report; None, with the reason printed, when it cannot run (no numpy or
+/// scipy on that python).
+pub fn scipy_baseline(python: &Path, model: &Path, full: usize) -> Option<ScipyBaseline> {
+    let script = concat!(
+        env!("CARGO_MANIFEST_DIR"),
+        "/../shared/bench/scipy_baseline.py"
+    );
+    let out = std::process::Command::new(python)
+        .arg(script)
+        .arg(model)
+        .args(["--directions", "100", "--full", &full.to_string()])
+        .output();
+    let out = match out {
+        Ok(out) if out.status.success() => out,
+        Ok(out) => {
+            let err = String::from_utf8_lossy(&out.stderr);
+            println!(
+                "scipy baseline not run: {}",
+                err.lines().last().unwrap_or("")
+            );
+            return None;
+        }
+        Err(e) => {
+            println!("scipy baseline not run: {e}");
+            return None;
+        }
+    };
+    let report = String::from_utf8_lossy(&out.stdout);
+    print!("{report}");
+    // "... max-force LP: 812 us/LP; bound LP: 640 us/LP" and "... extrapolated
+    // 12345 s on one core".
+    let after = |key: &str| -> Option<f64> {
+        let rest = report.split(key).nth(1)?;
+        rest.split_whitespace().next()?.parse().ok()
+    };
+    Some(ScipyBaseline {
+        max_lp_s: after("max-force LP: ")? * 1e-6,
+        bound_lp_s: after("bound LP: ")? * 1e-6,
+        extrapolated_s: after("extrapolated ")?,
+    })
+}
 
 /// The database a test server uses.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
