@@ -736,11 +736,11 @@ pub(crate) fn ranges_match_the_full_sweep(
     let full_bounds = full.lp_count - n as u64;
     let bounds = full.lp_count + full.implied_bounds;
     assert_eq!(
-        r.map.lp_count + r.map.implied_bounds + r.pruned,
+        r.map.lp_count - r.peaks_resolved + r.map.implied_bounds + r.pruned,
         bounds,
         "{label}"
     );
-    let solved = r.map.lp_count - n as u64;
+    let solved = r.map.lp_count - r.peaks_resolved - n as u64;
     println!(
         "{label}: ranges to {worst:.1e}; bound LPs {solved} of the full sweep's {full_bounds} \
          ({} pruned, {} implied)",
@@ -756,7 +756,9 @@ pub(crate) fn ranges_match_the_full_sweep(
 
 /// The ranges sweep on the cats (31 muscles, no floors: the max-force point
 /// carried down the alphas), 5,000 directions (two ranges chunks, twenty
-/// of the full sweep's).
+/// of the full sweep's). Not walking the directions inside the hull of the
+/// force points (`cover`) prunes more bounds than the full sweep solves
+/// (1.8-2.4 times; without it 0.4-0.5).
 #[test]
 fn ranges_sweep_equals_the_full_sweep_reduced() {
     let alphas = vec![0.5, 0.6, 0.7, 0.8, 0.9, 1.0];
@@ -767,6 +769,6 @@ fn ranges_sweep_equals_the_full_sweep_reduced() {
             alphas: alphas.clone(),
             muscles: (0..p.n_muscles()).collect(),
         };
-        ranges_match_the_full_sweep(&p, &dirs, &spec, 0.4, file);
+        ranges_match_the_full_sweep(&p, &dirs, &spec, 1.5, file);
     }
 }

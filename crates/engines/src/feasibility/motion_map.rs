@@ -82,6 +82,8 @@ fn frame_map(
         map: vm,
         ranges: bound_ranges,
         pruned,
+        // Counted in the map's lp_count.
+        peaks_resolved: _,
     } = ranges_in_order(p, dirs, order, spec, make_solver, control)?;
     let n = vm.n_dirs();
     let ok = |k: usize| vm.status[k] == DirectionStatus::Ok;

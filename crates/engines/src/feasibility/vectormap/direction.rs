@@ -95,12 +95,16 @@ impl Solved {
 
 /// Solves direction d (see the module's doc), writing tau_d to `tau` and its
 /// numbers to `rows`; with `ranges`, only the bounds that could move the
-/// chunk's ranges are solved (the others are NaN in `rows`). Checks `control`
+/// chunk's ranges are solved (the others are NaN in `rows`). With `known`, the
+/// max force c(d) is known (a first pass's, its activation in `rows`) and only
+/// the bounds are walked, without the face's closed forms. Checks `control`
 /// before every bound LP: on a large model one direction's 2 x alphas x muscles
 /// LPs take minutes, and a cancel must not wait for them.
+#[allow(clippy::too_many_arguments)]
 pub(super) fn solve_direction(
     sweep: &Sweep,
     d: &Vector3<f64>,
+    known: Option<f64>,
     solver: &mut dyn LpSolver,
     ws: &mut Workspace,
     tau: &mut DVector<f64>,
@@ -109,9 +113,21 @@ pub(super) fn solve_direction(
 ) -> Result<Solved, Cancelled> {
     let (p, spec) = (sweep.p, sweep.spec);
     let (n_alphas, n_sel) = (spec.alphas.len(), spec.muscles.len());
-    rows.activation.fill(f64::NAN);
     p.jv_t.mul_to(d, tau);
-    let (force, face_set) = match peak_force(p, tau, solver, ws, n_sel > 0) {
+    let peak = match known {
+        Some(force) => {
+            ws.x_aug[..p.n_muscles()].copy_from_slice(rows.activation);
+            Ok(Peak::Ok {
+                force,
+                face_set: false,
+            })
+        }
+        None => {
+            rows.activation.fill(f64::NAN);
+            peak_force(p, tau, solver, ws, n_sel > 0)
+        }
+    };
+    let (force, face_set) = match peak {
         Ok(Peak::Ok { force, face_set }) => (force, face_set),
         stop => {
             let status = match stop {
@@ -124,11 +140,16 @@ pub(super) fn solve_direction(
         }
     };
     rows.activation.copy_from_slice(&ws.x_aug[..p.n_muscles()]);
+    // The max-force LP, when solved here; then the least-force LP.
+    let peak_lp = u64::from(known.is_none());
     let (least, lps) = if sweep.plan.zero_feasible {
-        (Ok(0.0), 1)
+        (Ok(0.0), peak_lp)
     } else {
         let slot = min_force_slot(n_alphas, n_sel);
-        (least_force(solver, slot, ws).map(|c| c.min(force)), 2)
+        (
+            least_force(solver, slot, ws).map(|c| c.min(force)),
+            peak_lp + 1,
+        )
     };
     let Ok(least) = least else {
         rows.mark_alphas(n_alphas, DirectionStatus::Failed);
@@ -211,6 +232,13 @@ impl BoundWalk<'_> {
         let alpha = self.sweep.spec.alphas[ai];
         if alpha * self.force < self.least {
             self.rows.alpha_status[ai * self.rows.stride] = DirectionStatus::Infeasible;
+            return Ok(());
+        }
+        let (p, muscles) = (self.sweep.p, &self.sweep.spec.muscles);
+        if let Some(r) = self.ranges.as_deref_mut()
+            && r.alpha_settled(ai, muscles, &p.lower, &p.upper)
+        {
+            r.pruned += 2 * muscles.len() as u64;
             return Ok(());
         }
         self.carry_known(alpha);

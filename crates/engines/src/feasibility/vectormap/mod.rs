@@ -13,9 +13,11 @@
 //! single LPs of a direction (and a worker's scratch space), `slots` their
 //! numbering for warm starts, `plan` what a sweep learns once at zero force,
 //! `ranges` a sweep that reports each bound's range over directions,
+//! `cover` which of its directions can hold a range's end,
 //! `direction` the walk over one direction's bound LPs, `sweep` the
 //! directions' order, chunks and the parallel run with its merge.
 
+mod cover;
 mod direction;
 mod lps;
 mod map;

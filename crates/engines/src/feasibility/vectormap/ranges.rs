@@ -14,6 +14,13 @@
 //! the max-force optimum (t = c(d)) first. Under activation floors only the
 //! alpha's own optima count.
 //!
+//! Where zero force is feasible, a chunk first finds every direction's max
+//! force and walks the vertices of those force points' hull (`cover`) before
+//! the other directions: once it has, no other direction can raise a greatest
+//! lower bound or lower a least upper one, so there a bound LP is solved only
+//! while the range's other end is off its limit, and a direction with no such
+//! end left is not walked at all.
+//!
 //! The ranges prune more the more directions they have seen, so a ranges
 //! sweep takes its directions in chunks of `RANGES_CHUNK`, not `SWEEP_CHUNK`
 //! (a motion map's threads share out its frames). Each chunk keeps its own
@@ -47,6 +54,12 @@ pub(super) struct Ranges {
     most: Vec<f64>,
     /// The force along d those activations produce, N.
     force: f64,
+    /// Per alpha, whether every hull vertex walked so far (`cover`) ended
+    /// that alpha `Ok`: its range's values count all the vertices.
+    vertices_ok: Vec<bool>,
+    /// Whether the walk is past the hull's vertices: the greatest lower and
+    /// least upper bounds of the alphas `vertices_ok` can no longer move.
+    inside_hull: bool,
     /// Bound LPs not solved because their value could not move a range.
     pub(super) pruned: u64,
 }
@@ -62,8 +75,50 @@ impl Ranges {
             least: vec![f64::INFINITY; n],
             most: vec![f64::NEG_INFINITY; n],
             force: 0.0,
+            vertices_ok: vec![true; spec.alphas.len()],
+            inside_hull: false,
             pruned: 0,
         }
+    }
+
+    /// A hull vertex's alpha `ai` ended with `status`.
+    pub(super) fn vertex_walked(&mut self, ai: usize, status: DirectionStatus) {
+        self.vertices_ok[ai] &= status == DirectionStatus::Ok;
+    }
+
+    /// The walk has passed every hull vertex (`cover`).
+    pub(super) fn enter_hull(&mut self) {
+        self.inside_hull = true;
+    }
+
+    /// Whether alpha `ai`'s greatest lower and least upper bounds are final.
+    fn covered(&self, ai: usize) -> bool {
+        self.inside_hull && self.vertices_ok[ai]
+    }
+
+    /// Whether no bound at alpha `ai` of a direction inside the hull can move
+    /// a range: the covered ends are final and the least lower and greatest
+    /// upper bounds of the selected `muscles` are at their limits `lower` and
+    /// `upper`.
+    pub(super) fn alpha_settled(
+        &self,
+        ai: usize,
+        muscles: &[usize],
+        lower: &[f64],
+        upper: &[f64],
+    ) -> bool {
+        let at = ai * self.n_sel * RANGE_VALUES;
+        let block = &self.values[at..at + self.n_sel * RANGE_VALUES];
+        self.covered(ai)
+            && block
+                .chunks_exact(RANGE_VALUES)
+                .zip(muscles)
+                .all(|(v, &j)| v[0] <= lower[j] && v[3] >= upper[j])
+    }
+
+    /// Whether every alpha is settled (`alpha_settled`).
+    pub(super) fn settled(&self, muscles: &[usize], lower: &[f64], upper: &[f64]) -> bool {
+        (0..self.vertices_ok.len()).all(|ai| self.alpha_settled(ai, muscles, lower, upper))
     }
 
     /// A new direction: its max-force optimum `x` at force `c` (N).
@@ -100,7 +155,8 @@ impl Ranges {
 
     /// Whether selected muscle `mi` (the model's `j`) has its lower (`upper`:
     /// upper) bound at alpha index `ai` inside the range so far, whatever it is;
-    /// `limit` is the muscle's lower (upper) limit.
+    /// `limit` is the muscle's lower (upper) limit. Inside the hull, the
+    /// greatest lower (least upper) end is final.
     pub(super) fn cannot_move(
         &self,
         ai: usize,
@@ -111,10 +167,11 @@ impl Ranges {
     ) -> bool {
         let at = (ai * self.n_sel + mi) * RANGE_VALUES + if upper { 2 } else { 0 };
         let (least, greatest) = (self.values[at], self.values[at + 1]);
+        let covered = self.covered(ai);
         if upper {
-            self.most[j] >= least && greatest >= limit
+            (covered || self.most[j] >= least) && greatest >= limit
         } else {
-            self.least[j] <= greatest && least <= limit
+            (covered || self.least[j] <= greatest) && least <= limit
         }
     }
 
@@ -156,10 +213,14 @@ pub struct RangeSweep {
     pub ranges: Vec<f64>,
     /// Bound LPs not solved because their value could not move a range.
     pub pruned: u64,
+    /// Of the map's `lp_count`, the max-force LPs solved a second time, to
+    /// walk the bounds of a direction after the first pass found every
+    /// direction's max force (`cover`).
+    pub peaks_resolved: u64,
 }
 
 impl RangeSweep {
-    pub(super) fn new(map: Vectormap, ranges: Ranges) -> Self {
+    pub(super) fn new(map: Vectormap, ranges: Ranges, peaks_resolved: u64) -> Self {
         let (n_sel, n_a) = (ranges.n_sel, map.alphas.len());
         let mut out = vec![f64::NAN; ranges.values.len()];
         for ai in 0..n_a {
@@ -178,6 +239,7 @@ impl RangeSweep {
             map,
             ranges: out,
             pruned: ranges.pruned,
+            peaks_resolved,
         }
     }
 }

@@ -5,11 +5,12 @@
 
 use std::sync::{Arc, Mutex};
 
-use nalgebra::{DMatrix, DVector};
+use nalgebra::{DMatrix, DVector, Vector3};
 use rayon::prelude::*;
 
+use super::cover::hull_vertices;
 use super::direction::{Rows, Solved, Sweep, solve_direction};
-use super::lps::Workspace;
+use super::lps::{Peak, Workspace, peak_force};
 use super::map::{DirectionStatus, Vectormap};
 use super::plan::BoundPlan;
 use super::ranges::{RANGES_CHUNK, RangeSweep, Ranges};
@@ -120,9 +121,11 @@ pub fn ranges_in_order(
     for r in outputs.iter().filter_map(|o| o.ranges.as_ref()) {
         all.merge(r);
     }
+    let peaks_resolved = outputs.iter().map(|o| o.peaks_resolved).sum();
     Ok(RangeSweep::new(
         merge(p, dirs, spec, &chunks, &outputs),
         all,
+        peaks_resolved,
     ))
 }
 
@@ -173,6 +176,9 @@ struct ChunkOut {
     fallbacks: u64,
     /// In a ranges sweep, the chunk's ranges.
     ranges: Option<Ranges>,
+    /// Of `lps`, the max-force LPs solved again to walk a direction's bounds
+    /// after the hull's first pass (`cover`).
+    peaks_resolved: u64,
 }
 
 impl ChunkOut {
@@ -194,6 +200,7 @@ impl ChunkOut {
             implied: 0,
             fallbacks: 0,
             ranges: ranges.then(|| Ranges::new(n, spec)),
+            peaks_resolved: 0,
         }
     }
 
@@ -208,7 +215,10 @@ impl ChunkOut {
 }
 
 /// Solves the directions `chunk` (indices into `dirs`) in order with one solver,
-/// keeping the chunk's `ranges` when asked.
+/// keeping the chunk's `ranges` when asked. A ranges sweep where zero force is
+/// feasible first finds every direction's max force and walks its hull's
+/// vertices before the others, skipping those with no range end left to move
+/// (`cover`).
 fn solve_chunk(
     sweep: &Sweep,
     dirs: &Directions,
@@ -216,23 +226,38 @@ fn solve_chunk(
     ranges: bool,
     solver: &mut dyn LpSolver,
 ) -> Result<ChunkOut, Cancelled> {
-    let p = sweep.p;
-    let n = p.n_muscles();
+    let (p, spec) = (sweep.p, sweep.spec);
+    let (n, n_a) = (p.n_muscles(), spec.alphas.len());
     let len = chunk.len();
     let mut ws = Workspace::new(p);
     let mut tau = DVector::zeros(p.n_dofs());
-    let mut out = ChunkOut::new(len, n, sweep.spec, ranges);
+    let mut out = ChunkOut::new(len, n, spec, ranges);
     // A ranges sweep keeps one direction's bounds at a time.
-    let mut one = vec![
-        f64::NAN;
-        if ranges {
-            2 * sweep.spec.alphas.len() * sweep.spec.muscles.len()
-        } else {
-            0
-        }
-    ];
-    for (pos, &k) in chunk.iter().enumerate() {
+    let n_bounds = 2 * n_a * spec.muscles.len();
+    let mut one = vec![f64::NAN; if ranges { n_bounds } else { 0 }];
+    let inside = if ranges && sweep.plan.zero_feasible && n_bounds > 0 {
+        let inside = inside_hull(sweep, dirs, chunk, solver, &mut ws, &mut tau, &mut out)?;
+        out.peaks_resolved = inside.iter().filter(|&&i| !i).count() as u64;
+        inside
+    } else {
+        vec![false; len]
+    };
+    let vertices = (0..len).filter(|&pos| !inside[pos]);
+    for pos in vertices.chain((0..len).filter(|&pos| inside[pos])) {
         sweep.control.check()?;
+        if let Some(r) = out.ranges.as_mut().filter(|_| inside[pos]) {
+            r.enter_hull();
+            if r.settled(&spec.muscles, &p.lower, &p.upper) {
+                // The first pass's max force stands; no bound can move a range.
+                out.min_force[pos] = 0.0;
+                for ai in 0..n_a {
+                    out.alpha_status[ai * len + pos] = DirectionStatus::Ok;
+                }
+                r.pruned += n_bounds as u64;
+                sweep.control.advance(1);
+                continue;
+            }
+        }
         let (bounds, bound_stride) = match ranges {
             true => (&mut one[..], 1),
             // Empty when no bounds are asked for.
@@ -245,13 +270,60 @@ fn solve_chunk(
             stride: len,
             bound_stride,
         };
+        // Inside the hull, the first pass's max force serves the bounds.
+        let known = inside[pos].then_some(out.force[pos]);
         let r = out.ranges.as_mut();
-        let solved = solve_direction(sweep, &dirs.0[k], solver, &mut ws, &mut tau, rows, r)?;
+        let solved = solve_direction(
+            sweep,
+            &dirs.0[chunk[pos]],
+            known,
+            solver,
+            &mut ws,
+            &mut tau,
+            rows,
+            r,
+        )?;
+        if let Some(r) = out.ranges.as_mut().filter(|_| !inside[pos]) {
+            for ai in 0..n_a {
+                r.vertex_walked(ai, out.alpha_status[ai * len + pos]);
+            }
+        }
         out.record(pos, &solved);
         sweep.control.advance(1);
     }
     out.fallbacks = solver.fallbacks();
     Ok(out)
+}
+
+/// A ranges sweep's first pass over `chunk`: every direction's max force,
+/// recorded in `out` where it is `Ok` (its force point c(d) d), and per
+/// direction whether that point is inside the hull of the others rather than
+/// a vertex (`cover`).
+fn inside_hull(
+    sweep: &Sweep,
+    dirs: &Directions,
+    chunk: &[usize],
+    solver: &mut dyn LpSolver,
+    ws: &mut Workspace,
+    tau: &mut DVector<f64>,
+    out: &mut ChunkOut,
+) -> Result<Vec<bool>, Cancelled> {
+    let p = sweep.p;
+    let n = p.n_muscles();
+    let mut points: Vec<Option<Vector3<f64>>> = vec![None; chunk.len()];
+    for (pos, &k) in chunk.iter().enumerate() {
+        sweep.control.check()?;
+        let d = &dirs.0[k];
+        p.jv_t.mul_to(d, tau);
+        out.lps += 1;
+        if let Ok(Peak::Ok { force, .. }) = peak_force(p, tau, solver, ws, true) {
+            out.force[pos] = force;
+            out.status[pos] = DirectionStatus::Ok;
+            out.activation[pos * n..(pos + 1) * n].copy_from_slice(&ws.x_aug[..n]);
+            points[pos] = Some(d * force);
+        }
+    }
+    Ok(hull_vertices(&points).into_iter().map(|v| !v).collect())
 }
 
 /// The vectormap of the chunks' results, in the caller's direction order, its
