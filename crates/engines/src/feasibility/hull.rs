@@ -192,16 +192,25 @@ pub fn convex_hull_checked(
         }
     }
     let live: Vec<&Face> = faces.iter().filter(|f| f.alive).collect();
-    // Final check: no hull vertex may be clearly above a facet.
-    let used: std::collections::BTreeSet<usize> = live.iter().flat_map(|f| f.v).collect();
-    for f in &live {
-        if let Some(&v) = used.iter().find(|&&v| f.n.dot(&points[v]) - f.b > slack) {
-            return Err(HullError::Topology(v));
-        }
-    }
     let mut vertices: Vec<usize> = live.iter().flat_map(|f| f.v).collect();
     vertices.sort_unstable();
     vertices.dedup();
+    // Final check: no hull vertex may be clearly above a facet (the vertices'
+    // coordinates in three arrays, so the facet-by-vertex products vectorise).
+    let coordinate = |c: usize| -> Vec<f64> { vertices.iter().map(|&v| points[v][c]).collect() };
+    let (xs, ys, zs) = (coordinate(0), coordinate(1), coordinate(2));
+    for f in &live {
+        let (n, b) = (f.n, f.b + slack);
+        let above = xs.iter().zip(&ys).zip(&zs).fold(false, |any, ((x, y), z)| {
+            any | (n.x * x + n.y * y + n.z * z > b)
+        });
+        if above {
+            let v = vertices
+                .iter()
+                .find(|&&v| f.n.dot(&points[v]) - f.b > slack);
+            return Err(HullError::Topology(*v.unwrap_or(&vertices[0])));
+        }
+    }
     Ok(Hull {
         vertices,
         facets: live.iter().map(|f| f.v).collect(),
