@@ -105,6 +105,10 @@ impl<P: LpSolver> LpSolver for Fallback<P> {
         !self.last_fell_back && self.primary.vertex()
     }
 
+    fn duals(&self, slot: usize, cost: &[f64], y: &mut [f64]) -> bool {
+        !self.last_fell_back && self.primary.duals(slot, cost, y)
+    }
+
     fn at_bounds(&self) -> Option<AtBounds> {
         if self.last_fell_back {
             None

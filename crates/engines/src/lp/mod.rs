@@ -100,6 +100,17 @@ pub trait LpSolver: Send {
         false
     }
 
+    /// Writes to `y` (length = rows of A) the dual y^T = c_B^T B^-1 of the
+    /// final basis of the last LP solved in `slot`, whose cost was `cost`;
+    /// false, leaving `y` as it was, if the solver has none (no basis, or
+    /// another solver answered). Any y gives a lower bound on the LP's
+    /// optimum by weak duality (`feasibility::vectormap` uses it so); this one
+    /// makes it tight at the LP's own b.
+    fn duals(&self, slot: usize, cost: &[f64], y: &mut [f64]) -> bool {
+        let _ = (slot, cost, y);
+        false
+    }
+
     /// How many LPs were handed to a fallback solver (0 for solvers without one).
     fn fallbacks(&self) -> u64 {
         0

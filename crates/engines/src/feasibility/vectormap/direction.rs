@@ -255,13 +255,37 @@ impl BoundWalk<'_> {
         }
         self.sibling = None;
         let sweep = self.sweep;
-        for (mi, &j) in sweep.spec.muscles.iter().enumerate() {
-            for upper in [false, true] {
-                self.bound(ai, mi, j, upper)?;
+        let n_sel = sweep.spec.muscles.len();
+        match self
+            .ranges
+            .as_deref()
+            .and_then(|r| r.open_bounds(ai))
+            .map(<[_]>::len)
+        {
+            // Inside the hull only the open bounds are walked; the rest are
+            // pruned (NaN).
+            Some(n_open) => {
+                let at = self.rows.bound_at(ai, 0, n_sel, false);
+                self.rows.bounds[at..at + 2 * n_sel].fill(f64::NAN);
+                for i in 0..n_open {
+                    let open = self.ranges.as_deref().and_then(|r| r.open_bounds(ai));
+                    let (mi, upper) = open.expect("open bounds")[i];
+                    self.bound(ai, mi, sweep.spec.muscles[mi], upper)?;
+                }
+                if let Some(r) = self.ranges.as_deref_mut() {
+                    r.pruned += (2 * n_sel - n_open) as u64;
+                }
+            }
+            None => {
+                for (mi, &j) in sweep.spec.muscles.iter().enumerate() {
+                    for upper in [false, true] {
+                        self.bound(ai, mi, j, upper)?;
+                    }
+                }
             }
         }
         if let Some(r) = self.ranges.as_deref_mut() {
-            let (rows, n_sel) = (&self.rows, sweep.spec.muscles.len());
+            let rows = &self.rows;
             debug_assert_eq!(
                 rows.bound_stride, 1,
                 "a ranges sweep's bounds are one direction's"
@@ -315,14 +339,14 @@ impl BoundWalk<'_> {
         let p = self.sweep.p;
         let limit = if upper { p.upper[j] } else { p.lower[j] };
         if let Some(r) = self.ranges.as_deref_mut()
-            && r.cannot_move(ai, mi, j, upper, limit)
+            && r.cannot_move(ai, mi, j, upper, limit, &self.ws.b)
         {
             self.rows.bounds[at] = f64::NAN;
             r.pruned += 1;
             return Ok(());
         }
         self.sweep.control.check()?;
-        match self.solve_bound(mi, j, upper, bound_slot(ai, mi, n_sel, upper)) {
+        match self.solve_bound(ai, mi, j, upper, bound_slot(ai, mi, n_sel, upper)) {
             Some(value) => self.rows.bounds[at] = value,
             // An empty set here can only be round-off in c: report, don't guess.
             None => {
@@ -348,9 +372,17 @@ impl BoundWalk<'_> {
         (in_closed_form | known).then_some(if in_closed_form { closed } else { limit })
     }
 
-    /// Solves the bound LP in `slot` from its seeds; None when it does not end
-    /// optimal. Its point's muscles at a limit become known.
-    fn solve_bound(&mut self, mi: usize, j: usize, upper: bool, slot: usize) -> Option<f64> {
+    /// Solves the bound LP in `slot` (alpha index `ai`) from its seeds; None
+    /// when it does not end optimal. Its point's muscles at a limit become
+    /// known; in a ranges sweep it adds its point and certificate.
+    fn solve_bound(
+        &mut self,
+        ai: usize,
+        mi: usize,
+        j: usize,
+        upper: bool,
+        slot: usize,
+    ) -> Option<f64> {
         let p = self.sweep.p;
         let ws = &mut *self.ws;
         ws.cost[j] = if upper { -1.0 } else { 1.0 };
@@ -380,6 +412,7 @@ impl BoundWalk<'_> {
                 mark_at_bounds(&mut ws.known, self.solver.at_bounds(), &ws.x, p);
                 if let Some(r) = self.ranges.as_deref_mut() {
                     r.add_point(&ws.x);
+                    r.keep_certificate(ai, mi, j, upper, p, &*self.solver, slot, &ws.cost);
                 }
                 Some(ws.x[j].clamp(p.lower[j], p.upper[j]))
             }

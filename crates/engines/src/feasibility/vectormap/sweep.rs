@@ -117,7 +117,7 @@ pub fn ranges_in_order(
     control: &Control,
 ) -> Result<RangeSweep, Cancelled> {
     let (chunks, outputs) = run(p, dirs, order, spec, true, make_solver, control)?;
-    let mut all = Ranges::new(p.n_muscles(), spec);
+    let mut all = Ranges::new(p, spec);
     for r in outputs.iter().filter_map(|o| o.ranges.as_ref()) {
         all.merge(r);
     }
@@ -184,7 +184,8 @@ struct ChunkOut {
 impl ChunkOut {
     /// Room for `len` directions of a sweep over `n` muscles (without the
     /// bounds of each, and with the chunk's ranges, when `ranges`).
-    fn new(len: usize, n: usize, spec: &SweepSpec, ranges: bool) -> Self {
+    fn new(len: usize, p: &ForceProblem, spec: &SweepSpec, ranges: bool) -> Self {
+        let n = p.n_muscles();
         let (n_a, n_b) = (
             spec.alphas.len(),
             2 * spec.alphas.len() * spec.muscles.len(),
@@ -199,7 +200,7 @@ impl ChunkOut {
             lps: 0,
             implied: 0,
             fallbacks: 0,
-            ranges: ranges.then(|| Ranges::new(n, spec)),
+            ranges: ranges.then(|| Ranges::new(p, spec)),
             peaks_resolved: 0,
         }
     }
@@ -231,7 +232,7 @@ fn solve_chunk(
     let len = chunk.len();
     let mut ws = Workspace::new(p);
     let mut tau = DVector::zeros(p.n_dofs());
-    let mut out = ChunkOut::new(len, n, spec, ranges);
+    let mut out = ChunkOut::new(len, p, spec, ranges);
     // A ranges sweep keeps one direction's bounds at a time.
     let n_bounds = 2 * n_a * spec.muscles.len();
     let mut one = vec![f64::NAN; if ranges { n_bounds } else { 0 }];
@@ -246,7 +247,7 @@ fn solve_chunk(
     for pos in vertices.chain((0..len).filter(|&pos| inside[pos])) {
         sweep.control.check()?;
         if let Some(r) = out.ranges.as_mut().filter(|_| inside[pos]) {
-            r.enter_hull();
+            r.enter_hull(&spec.muscles, &p.lower, &p.upper);
             if r.settled(&spec.muscles, &p.lower, &p.upper) {
                 // The first pass's max force stands; no bound can move a range.
                 out.min_force[pos] = 0.0;

@@ -308,6 +308,27 @@ impl LpSolver for Simplex {
         self.at_ok
     }
 
+    fn duals(&self, slot: usize, cost: &[f64], y: &mut [f64]) -> bool {
+        let (m, n) = (self.m, self.n);
+        let Some(s) = self.slots.get(slot).filter(|s| s.valid) else {
+            return false;
+        };
+        if !self.at_ok || y.len() != m || cost.len() != n || s.binv.len() < m * m {
+            return false;
+        }
+        // y_i = sum_k c_B[k] (B^-1)_ki; artificial columns cost nothing.
+        y.fill(0.0);
+        for (k, &jb) in s.basis.iter().enumerate() {
+            let c = if jb < n { cost[jb] } else { 0.0 };
+            if c != 0.0 {
+                for (yi, &b) in y.iter_mut().zip(&s.binv[k * m..(k + 1) * m]) {
+                    *yi += c * b;
+                }
+            }
+        }
+        true
+    }
+
     fn describe(&self) -> serde_json::Value {
         json!({
             "name": "simplex",
