@@ -152,9 +152,10 @@ impl Ranges {
     }
 
     /// Whether no bound at alpha `ai` of a direction inside the hull can move
-    /// a range: the covered ends are final and the least lower and greatest
-    /// upper bounds of the selected `muscles` are at their limits `lower` and
-    /// `upper`.
+    /// a range: the alpha is covered and each of its open bounds
+    /// (`enter_hull`) has its other end at its limit by now (least lower
+    /// bound at `lower`, greatest upper at `upper`, of the selected `muscles`;
+    /// an end at its limit stays there).
     pub(super) fn alpha_settled(
         &self,
         ai: usize,
@@ -162,13 +163,16 @@ impl Ranges {
         lower: &[f64],
         upper: &[f64],
     ) -> bool {
-        let at = ai * self.n_sel * RANGE_VALUES;
-        let block = &self.values[at..at + self.n_sel * RANGE_VALUES];
-        self.covered(ai)
-            && block
-                .chunks_exact(RANGE_VALUES)
-                .zip(muscles)
-                .all(|(v, &j)| v[0] <= lower[j] && v[3] >= upper[j])
+        self.open_bounds(ai).is_some_and(|open| {
+            open.iter().all(|&(mi, up)| {
+                let (at, j) = ((ai * self.n_sel + mi) * RANGE_VALUES, muscles[mi]);
+                if up {
+                    self.values[at + 3] >= upper[j]
+                } else {
+                    self.values[at] <= lower[j]
+                }
+            })
+        })
     }
 
     /// Whether every alpha is settled (`alpha_settled`).
