@@ -18,6 +18,10 @@
 //! greatest lower bound or lower a least upper one: its LPs are needed only for
 //! the other ends (least lower, greatest upper) while those are off their limits.
 //!
+//! Of quickhull's vertices, those inside a flat face of the hull (every facet
+//! around them in one plane) are held by the face's corners and count as
+//! inside too.
+//!
 //! The hull has a tolerance of `EPS` times the largest |f_k|: a point within it
 //! outside the vertices' hull counts as inside, which could leave a range end
 //! short by the bound's slope times that distance (about 1e-12 of the bound's
@@ -27,7 +31,7 @@
 
 use nalgebra::Vector3;
 
-use crate::feasibility::hull::convex_hull;
+use crate::feasibility::hull::{Hull, convex_hull};
 
 /// Hull tolerances tried in turn, relative to the largest |f_k| (the first
 /// that gives a hull is used).
@@ -53,13 +57,33 @@ pub(super) fn hull_vertices(points: &[Option<Vector3<f64>>]) -> Vec<bool> {
     else {
         return vertex;
     };
+    let bent = bent_vertices(&hull, &coords, EPS[0] * scale);
     for &k in &index {
         vertex[k] = false;
     }
-    for &v in &hull.vertices {
+    for &v in hull.vertices.iter().filter(|&&v| bent[v]) {
         vertex[index[v]] = true;
     }
     vertex
+}
+
+/// Per point, whether it is a hull vertex where the hull bends: not every
+/// vertex of the facets around it lies within `eps` of the plane of the first
+/// of them. A vertex whose facets lie in one plane is inside a flat face of
+/// the hull (the fan of triangles around it spans a polygon it is inside), so
+/// the face's corners hold it; quickhull keeps such points when they were
+/// taken as apexes before the face was complete.
+fn bent_vertices(hull: &Hull, points: &[Vector3<f64>], eps: f64) -> Vec<bool> {
+    let mut first: Vec<Option<usize>> = vec![None; points.len()];
+    let mut bent = vec![false; points.len()];
+    for (f, corners) in hull.facets.iter().enumerate() {
+        for &v in corners {
+            let g = *first[v].get_or_insert(f);
+            let (n, b) = (hull.normals[g], hull.offsets[g]);
+            bent[v] |= corners.iter().any(|&u| (n.dot(&points[u]) - b).abs() > eps);
+        }
+    }
+    bent
 }
 
 #[cfg(test)]
@@ -89,5 +113,41 @@ mod tests {
             .map(|i| Some(Vector3::new(i as f64, (i * i % 7) as f64, 0.0)))
             .collect();
         assert!(hull_vertices(&flat).iter().all(|&v| v));
+    }
+
+    /// A pyramid whose square base is a fan of four triangles around its
+    /// centre, as quickhull leaves a point taken as an apex before its face
+    /// was complete: the centre does not bend the hull, the corners and the
+    /// tip do.
+    #[test]
+    fn a_vertex_inside_a_flat_fan_does_not_bend_the_hull() {
+        let mut points = vec![Vector3::new(0.0, 0.0, 1.0)];
+        for (x, y) in [(1.0, 1.0), (-1.0, 1.0), (-1.0, -1.0), (1.0, -1.0)] {
+            points.push(Vector3::new(x, y, 1.0));
+        }
+        points.push(Vector3::new(0.0, 0.0, -1.0));
+        let mut facets = vec![];
+        for i in 1..=4 {
+            let next = i % 4 + 1;
+            facets.push([0, i, next]);
+            facets.push([next, i, 5]);
+        }
+        let plane = |[a, b, c]: [usize; 3]| {
+            let n = (points[b] - points[a])
+                .cross(&(points[c] - points[a]))
+                .normalize();
+            (n, n.dot(&points[a]))
+        };
+        let (normals, offsets) = facets.iter().map(|&f| plane(f)).unzip();
+        let hull = Hull {
+            vertices: (0..6).collect(),
+            facets,
+            normals,
+            offsets,
+        };
+        assert_eq!(
+            bent_vertices(&hull, &points, 1e-12),
+            [false, true, true, true, true, true]
+        );
     }
 }
