@@ -9,7 +9,8 @@
 //! a point with the muscle at that limit (such a point attains it, and no point
 //! passes it), or it was at the limit at a larger alpha and is at zero force too
 //! (`BoundPlan`). A ranges sweep also skips a bound that cannot move its range
-//! over directions (`ranges`).
+//! over directions (`ranges`); inside the hull of its force points (`cover`)
+//! it walks, on the first pass's max force, only the bounds still open there.
 //!
 //! b = alpha (1 - ALPHA_BACKOFF) c(d) tau_d; each slot's A, cost and bounds never
 //! change, so the LPs go through `LpSolver::resolve_b`, seeded with the same bound

@@ -116,9 +116,9 @@ impl Ranges {
         self.vertices_ok[ai] &= status == DirectionStatus::Ok;
     }
 
-    /// The walk has passed every hull vertex (`cover`).
-    /// (The first call notes each covered alpha's open bounds, of the selected
-    /// `muscles` with limits `lower` and `upper`.)
+    /// The walk has passed every hull vertex (`cover`). The first call notes,
+    /// per covered alpha, the open bounds of the selected `muscles` (limits
+    /// `lower` and `upper`); later calls do nothing.
     pub(super) fn enter_hull(&mut self, muscles: &[usize], lower: &[f64], upper: &[f64]) {
         if self.inside_hull {
             return;
